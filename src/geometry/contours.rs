@@ -1,0 +1,495 @@
+//! The analytic line drawing (SPEC §4, paper §4.1): interpolated occluding contours of
+//! smooth regions, sharp creases, silhouette creases and boundaries, with visibility,
+//! chained into maximal polylines and resampled uniformly in image space.
+//!
+//! Pipeline per view: classify corners and faces against the eye → emit segments (zero
+//! crossings of `g(v) = n_v·(v − eye)` inside faces, feature edges) → chain them through
+//! nodes of degree two → cast rays to find the visible arc-length intervals → resample
+//! every visible interval at `l` with the 3D surface point of each sample.
+
+use glam::{DVec2, DVec3};
+use serde::{Deserialize, Serialize};
+
+use super::resample::{ArcLength, sample_positions};
+use super::surface::{EdgeClass, Surface};
+use crate::io::camera::{Camera, Eye, ImageSize};
+
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ContourParams {
+    /// Sample spacing `l` as a fraction of the image diagonal (SPEC §4: 0.003).
+    pub sample_spacing_norm: f64,
+    /// Curves shorter than this many sample intervals are dropped.
+    pub min_curve_intervals: f64,
+    /// Feature-edge chains are split where their projection turns by more than this.
+    pub corner_angle_deg: f64,
+    /// Hits within this many local face sizes in front of a sample do not hide it: the
+    /// line of sight grazes the surface at a contour.
+    pub visibility_tolerance_faces: f64,
+}
+
+impl Default for ContourParams {
+    fn default() -> Self {
+        Self {
+            sample_spacing_norm: 0.003,
+            min_curve_intervals: 3.0,
+            corner_angle_deg: 45.0,
+            visibility_tolerance_faces: 2.0,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum CurveKind {
+    /// Occluding contour: interpolated on smooth regions, or a sharp edge between a front-
+    /// and a back-facing face (silhouette crease).
+    Silhouette,
+    /// Sharp edge between two faces facing the same way (or a non-manifold edge).
+    Crease,
+    /// Edge with a single incident face.
+    Boundary,
+}
+
+/// One resampled visible curve.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ContourCurve {
+    pub kind: CurveKind,
+    /// True for a closed loop; its last sample repeats the first.
+    pub closed: bool,
+    /// Image positions, pixels (origin top-left, y down).
+    pub points_px: Vec<DVec2>,
+    /// The surface point each sample came from, world coordinates of the mesh file.
+    pub points3d: Vec<DVec3>,
+}
+
+/// The analytic drawing of one view.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Contours {
+    pub image: ImageSize,
+    /// The sample spacing `l`, pixels.
+    pub spacing_px: f64,
+    pub curves: Vec<ContourCurve>,
+}
+
+impl Contours {
+    pub fn sample_count(&self) -> usize {
+        self.curves.iter().map(|c| c.points_px.len()).sum()
+    }
+
+    /// Total polyline length of all curves, pixels.
+    pub fn total_length_px(&self) -> f64 {
+        self.curves.iter().map(|c| ArcLength::new(&c.points_px).total()).sum()
+    }
+}
+
+/// Node where segments meet, for chaining. Interpolated contour points on a smooth edge are
+/// shared by both faces; on a sharp edge or boundary each face ends its own curve.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+enum Node {
+    Vertex(u32),
+    EdgePoint(u32),
+    /// `3·face + k`: the crossing of face edge `k` when that edge is not smooth.
+    FaceEdgePoint(u32),
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Segment {
+    nodes: [Node; 2],
+    points: [DVec3; 2],
+    kind: CurveKind,
+    /// Faces the segment lies on (twice the same face for interpolated contours).
+    faces: [u32; 2],
+}
+
+/// A chained 3D polyline before projection: `points[i]..points[i+1]` lies on `faces[i]`.
+struct Chain {
+    kind: CurveKind,
+    closed: bool,
+    points: Vec<DVec3>,
+    faces: Vec<[u32; 2]>,
+}
+
+/// Extracts the visible contours of `surface` seen by `camera`.
+pub fn extract_contours(surface: &Surface, camera: &Camera, params: &ContourParams) -> Contours {
+    let eye = camera.eye();
+    let spacing_px = params.sample_spacing_norm * camera.diag_px();
+    let segments = emit_segments(surface, eye);
+    let chains = chain_segments(&segments, camera, params.corner_angle_deg.to_radians());
+    let view = ViewContext { surface, camera, eye, params, spacing_px };
+    let mut curves = Vec::new();
+    for chain in chains {
+        for piece in split_behind_camera(chain, camera) {
+            view.visible_curves(piece, &mut curves);
+        }
+    }
+    Contours { image: camera.image, spacing_px, curves }
+}
+
+/// Where the linear function with values `ga` at `pa` and `gb` at `pb` vanishes, if it
+/// changes sign (`g ≥ 0` counts as positive). Always evaluated in the edge's canonical
+/// direction, so every caller gets bit-identical points for the same edge.
+fn crossing(ga: f64, gb: f64, pa: DVec3, pb: DVec3) -> Option<(f64, DVec3)> {
+    if (ga >= 0.0) == (gb >= 0.0) {
+        return None;
+    }
+    let t = ga / (ga - gb);
+    Some((t, pa + (pb - pa) * t))
+}
+
+fn emit_segments(surface: &Surface, eye: Eye) -> Vec<Segment> {
+    let mesh = &surface.mesh;
+    let toward = |p: DVec3| match eye {
+        Eye::Point(e) => p - e,
+        Eye::Direction(d) => d,
+    };
+    // g at every face corner, with that corner's (split) normal.
+    let g: Vec<f64> = surface
+        .triangles
+        .iter()
+        .enumerate()
+        .flat_map(|(f, t)| (0..3).map(move |k| (f, t[k], k)))
+        .map(|(f, v, k)| surface.corner_normals[3 * f + k].dot(toward(mesh.positions[v as usize])))
+        .collect();
+    // g of face `f` at both ends of its edge `k`, in the edge's canonical order.
+    let edge_g = |f: usize, k: usize| -> (f64, f64) {
+        let (ga, gb) = (g[3 * f + k], g[3 * f + (k + 1) % 3]);
+        let e = &surface.edges[surface.face_edges[f][k] as usize];
+        if surface.triangles[f][k] == e.v[0] { (ga, gb) } else { (gb, ga) }
+    };
+    let mut segments = Vec::new();
+
+    // Interpolated occluding contours: the zero set of g inside each face.
+    for f in 0..surface.triangles.len() {
+        let mut ends: Vec<(Node, DVec3)> = Vec::with_capacity(2);
+        for k in 0..3 {
+            let e = surface.face_edges[f][k];
+            let edge = &surface.edges[e as usize];
+            let (ga, gb) = edge_g(f, k);
+            if let Some((_, point)) = crossing(ga, gb, surface.position(edge.v[0]), surface.position(edge.v[1])) {
+                let node = if edge.class == EdgeClass::Smooth {
+                    Node::EdgePoint(e)
+                } else {
+                    Node::FaceEdgePoint((3 * f + k) as u32)
+                };
+                ends.push((node, point));
+            }
+        }
+        if let [(n0, p0), (n1, p1)] = ends[..] {
+            segments.push(Segment { nodes: [n0, n1], points: [p0, p1], kind: CurveKind::Silhouette, faces: [f as u32; 2] });
+        }
+    }
+
+    // Feature edges. A sharp edge is a silhouette where its two sides disagree in the sign
+    // of g (one front-, one back-facing) and a crease elsewhere; it is split at each side's
+    // zero crossing, the very node where that side's interpolated contour ends, so the
+    // occluding contour runs on along the crease instead of breaking into fragments.
+    for (e, edge) in surface.edges.iter().enumerate() {
+        let (pa, pb) = (surface.position(edge.v[0]), surface.position(edge.v[1]));
+        let whole = |kind| Segment {
+            nodes: [Node::Vertex(edge.v[0]), Node::Vertex(edge.v[1])],
+            points: [pa, pb],
+            kind,
+            faces: edge.faces,
+        };
+        match edge.class {
+            EdgeClass::Smooth => {}
+            EdgeClass::Boundary => segments.push(whole(CurveKind::Boundary)),
+            EdgeClass::NonManifold => segments.push(whole(CurveKind::Crease)),
+            EdgeClass::Sharp => {
+                let sides: [(usize, usize); 2] = edge.faces.map(|f| {
+                    let f = f as usize;
+                    (f, (0..3).find(|&k| surface.face_edges[f][k] as usize == e).unwrap_or(0))
+                });
+                let side_g = sides.map(|(f, k)| edge_g(f, k));
+                let mut breaks: Vec<(f64, Node, DVec3)> = vec![(0.0, Node::Vertex(edge.v[0]), pa)];
+                for (&(f, k), &(ga, gb)) in sides.iter().zip(&side_g) {
+                    if let Some((t, point)) = crossing(ga, gb, pa, pb) {
+                        breaks.push((t, Node::FaceEdgePoint((3 * f + k) as u32), point));
+                    }
+                }
+                breaks.push((1.0, Node::Vertex(edge.v[1]), pb));
+                breaks.sort_by(|a, b| a.0.total_cmp(&b.0));
+                for w in breaks.windows(2) {
+                    let (t0, n0, p0) = w[0];
+                    let (t1, n1, p1) = w[1];
+                    let tm = 0.5 * (t0 + t1);
+                    let sign = |(ga, gb): (f64, f64)| ga + (gb - ga) * tm >= 0.0;
+                    let kind = if sign(side_g[0]) != sign(side_g[1]) { CurveKind::Silhouette } else { CurveKind::Crease };
+                    segments.push(Segment { nodes: [n0, n1], points: [p0, p1], kind, faces: edge.faces });
+                }
+            }
+        }
+    }
+    segments
+}
+
+/// Chains segments into maximal polylines. A curve passes through a node only when exactly
+/// two segments of its kind meet there and (at mesh vertices) its projection turns by less
+/// than `corner_angle`; otherwise the node is a junction, an end or a corner. A crease
+/// ending on a silhouette therefore stops there while the silhouette runs on.
+fn chain_segments(segments: &[Segment], camera: &Camera, corner_angle: f64) -> Vec<Chain> {
+    let mut incidence: Vec<(Node, u32)> = segments
+        .iter()
+        .enumerate()
+        .flat_map(|(i, s)| [(s.nodes[0], i as u32), (s.nodes[1], i as u32)])
+        .collect();
+    incidence.sort_unstable();
+    let at_node = |node: Node| -> &[(Node, u32)] {
+        let lo = incidence.partition_point(|&(n, _)| n < node);
+        let hi = incidence.partition_point(|&(n, _)| n <= node);
+        &incidence[lo..hi]
+    };
+    let cos_corner = corner_angle.cos();
+    // The other segment through `node` if the chain may continue there from `from`.
+    let continue_through = |node: Node, from: u32| -> Option<u32> {
+        let kind = segments[from as usize].kind;
+        let mut same_kind = at_node(node).iter().map(|&(_, s)| s).filter(|&s| segments[s as usize].kind == kind);
+        let (Some(s0), Some(s1), None) = (same_kind.next(), same_kind.next(), same_kind.next()) else {
+            return None;
+        };
+        let next = if s0 == from { s1 } else { s0 };
+        if next == from {
+            return None; // a one-segment loop
+        }
+        let (a, b) = (&segments[from as usize], &segments[next as usize]);
+        if let Node::Vertex(_) = node {
+            let far = |s: &Segment| if s.nodes[0] == node { s.points[1] } else { s.points[0] };
+            let here = if a.nodes[0] == node { a.points[0] } else { a.points[1] };
+            if let (Some(p0), Some(p1), Some(p2)) = (camera.project(far(a)), camera.project(here), camera.project(far(b))) {
+                let (u, v) = ((p1 - p0).normalize_or_zero(), (p2 - p1).normalize_or_zero());
+                if u.dot(v) < cos_corner {
+                    return None;
+                }
+            }
+        }
+        Some(next)
+    };
+
+    let mut used = vec![false; segments.len()];
+    let mut chains = Vec::new();
+    for start in 0..segments.len() {
+        if used[start] {
+            continue;
+        }
+        used[start] = true;
+        let s = &segments[start];
+        // Walk forward from nodes[1], then backward from nodes[0].
+        let mut forward: Vec<(DVec3, [u32; 2])> = Vec::new(); // (next point, faces of segment reaching it)
+        let mut closed = false;
+        let (mut node, mut from) = (s.nodes[1], start as u32);
+        while let Some(next) = continue_through(node, from) {
+            if next as usize == start {
+                closed = true;
+                break;
+            }
+            if used[next as usize] {
+                break;
+            }
+            used[next as usize] = true;
+            let seg = &segments[next as usize];
+            let (far_node, far_point) = if seg.nodes[0] == node { (seg.nodes[1], seg.points[1]) } else { (seg.nodes[0], seg.points[0]) };
+            forward.push((far_point, seg.faces));
+            node = far_node;
+            from = next;
+        }
+        let mut backward: Vec<(DVec3, [u32; 2])> = Vec::new();
+        if !closed {
+            let (mut node, mut from) = (s.nodes[0], start as u32);
+            while let Some(next) = continue_through(node, from) {
+                if used[next as usize] {
+                    break;
+                }
+                used[next as usize] = true;
+                let seg = &segments[next as usize];
+                let (far_node, far_point) = if seg.nodes[0] == node { (seg.nodes[1], seg.points[1]) } else { (seg.nodes[0], seg.points[0]) };
+                backward.push((far_point, seg.faces));
+                node = far_node;
+                from = next;
+            }
+        }
+        // Assemble: reversed backward walk, the start segment, the forward walk.
+        let mut points = Vec::with_capacity(backward.len() + forward.len() + 2);
+        let mut faces = Vec::with_capacity(backward.len() + forward.len() + 1);
+        for (i, (p, _)) in backward.iter().enumerate().rev() {
+            points.push(*p);
+            // The segment between backward[i] and the next point toward the start.
+            faces.push(backward[i].1);
+        }
+        points.push(s.points[0]);
+        faces.push(s.faces);
+        points.push(s.points[1]);
+        for (p, f) in &forward {
+            points.push(*p);
+            faces.push(*f);
+        }
+        // A closed walk's last point is already back at the start node.
+        chains.push(Chain { kind: s.kind, closed, points, faces });
+    }
+    chains
+}
+
+/// Cuts a chain where it passes behind the eye (clip w ≤ 0), where no projection exists.
+fn split_behind_camera(chain: Chain, camera: &Camera) -> Vec<Chain> {
+    let in_front: Vec<bool> = chain.points.iter().map(|&p| camera.clip(p).w > 1e-9).collect();
+    if in_front.iter().all(|&b| b) {
+        return vec![chain];
+    }
+    let mut pieces = Vec::new();
+    let mut current = Chain { kind: chain.kind, closed: false, points: Vec::new(), faces: Vec::new() };
+    for (i, &p) in chain.points.iter().enumerate() {
+        if in_front[i] {
+            if !current.points.is_empty() {
+                current.faces.push(chain.faces[i - 1]);
+            }
+            current.points.push(p);
+        } else if !current.points.is_empty() {
+            pieces.push(std::mem::replace(&mut current, Chain { kind: chain.kind, closed: false, points: Vec::new(), faces: Vec::new() }));
+        }
+    }
+    if !current.points.is_empty() {
+        pieces.push(current);
+    }
+    pieces.retain(|c| c.points.len() >= 2);
+    pieces
+}
+
+struct ViewContext<'a> {
+    surface: &'a Surface,
+    camera: &'a Camera,
+    eye: Eye,
+    params: &'a ContourParams,
+    spacing_px: f64,
+}
+
+/// A chain projected to the image, queried by arc length.
+struct Projected<'a> {
+    chain: &'a Chain,
+    px: Vec<DVec2>,
+    /// Clip w per point, for perspective-correct 3D interpolation.
+    w: Vec<f64>,
+    arc: ArcLength,
+}
+
+impl Projected<'_> {
+    /// Image point, surface point and segment at arc length `s`.
+    fn at(&self, s: f64) -> (DVec2, DVec3, usize) {
+        let (i, t) = self.arc.locate(s);
+        let j = (i + 1).min(self.px.len() - 1);
+        // Screen-space fraction t ↔ 3D fraction u: u = t·w_i / ((1−t)·w_j + t·w_i).
+        let denom = (1.0 - t) * self.w[j] + t * self.w[i];
+        let u = if denom.abs() > 0.0 { t * self.w[i] / denom } else { t };
+        let p3 = self.chain.points[i].lerp(self.chain.points[j], u);
+        (self.px[i].lerp(self.px[j], t), p3, i.min(self.chain.faces.len() - 1))
+    }
+}
+
+impl ViewContext<'_> {
+    fn visible_at(&self, proj: &Projected, s: f64) -> bool {
+        let (_, p, seg) = proj.at(s);
+        let clip = self.camera.clip(p);
+        if !(clip.w > 0.0) || (clip.z / clip.w).abs() > 1.0 {
+            return false; // outside the near/far range
+        }
+        let faces = proj.chain.faces[seg];
+        let size = self.surface.face_size[faces[0] as usize].max(self.surface.face_size[faces[1] as usize]);
+        let tolerance = self.params.visibility_tolerance_faces * size;
+        !self.surface.ray_caster.occluded(self.eye, p, &faces, tolerance)
+    }
+
+    /// Appends the visible parts of `chain`, resampled, to `out`.
+    fn visible_curves(&self, chain: Chain, out: &mut Vec<ContourCurve>) {
+        let mut px = Vec::with_capacity(chain.points.len());
+        let mut w = Vec::with_capacity(chain.points.len());
+        for &p in &chain.points {
+            let clip = self.camera.clip(p);
+            // split_behind_camera guarantees w > 0 here.
+            px.push(self.camera.clip_to_px(clip).unwrap_or(DVec2::ZERO));
+            w.push(clip.w);
+        }
+        let arc = ArcLength::new(&px);
+        let proj = Projected { chain: &chain, px, w, arc };
+        let total = proj.arc.total();
+        let l = self.spacing_px;
+        if total < self.params.min_curve_intervals * l {
+            return;
+        }
+        let positions = sample_positions(total, l);
+        let visible: Vec<bool> = positions.iter().map(|&s| self.visible_at(&proj, s)).collect();
+        if visible.iter().all(|&v| v) {
+            out.push(self.resampled(&proj, &positions, chain.closed));
+            return;
+        }
+        // Visible arc-length intervals, with ends refined by bisection between the last
+        // visible and the first hidden sample.
+        let mut intervals: Vec<(f64, f64)> = Vec::new();
+        let mut i = 0;
+        while i < positions.len() {
+            if !visible[i] {
+                i += 1;
+                continue;
+            }
+            let start = i;
+            while i < positions.len() && visible[i] {
+                i += 1;
+            }
+            let end = i - 1;
+            let s0 = if start == 0 { 0.0 } else { self.refine(&proj, positions[start], positions[start - 1]) };
+            let s1 = if end + 1 == positions.len() { total } else { self.refine(&proj, positions[end], positions[end + 1]) };
+            intervals.push((s0, s1));
+        }
+        // A closed loop's first and last intervals are one curve across the seam.
+        if chain.closed && intervals.len() >= 2 && visible[0] && visible[positions.len() - 1] {
+            let (first, last) = (intervals[0], intervals[intervals.len() - 1]);
+            let count = intervals.len();
+            intervals.truncate(count - 1);
+            intervals[0] = (last.0, first.1 + total);
+        }
+        for (s0, s1) in intervals {
+            if s1 - s0 < self.params.min_curve_intervals * l {
+                continue;
+            }
+            let wrap = |s: f64| if s > total { s - total } else { s };
+            let positions: Vec<f64> = sample_positions(s1 - s0, l).into_iter().map(|s| wrap(s0 + s)).collect();
+            // Re-check the new samples: a hole narrower than the first sampling may hide one.
+            let mut run: Vec<f64> = Vec::new();
+            for s in positions {
+                if self.visible_at(&proj, s) {
+                    run.push(s);
+                } else {
+                    self.push_run(&proj, &mut run, out);
+                }
+            }
+            self.push_run(&proj, &mut run, out);
+        }
+    }
+
+    fn push_run(&self, proj: &Projected, run: &mut Vec<f64>, out: &mut Vec<ContourCurve>) {
+        let len = (run.len().saturating_sub(1)) as f64 * self.spacing_px;
+        if run.len() >= 2 && len >= self.params.min_curve_intervals * self.spacing_px {
+            out.push(self.resampled(proj, run, false));
+        }
+        run.clear();
+    }
+
+    /// Bisects between a visible and a hidden arc-length position; returns a visible one.
+    fn refine(&self, proj: &Projected, mut visible: f64, mut hidden: f64) -> f64 {
+        for _ in 0..8 {
+            let mid = 0.5 * (visible + hidden);
+            if self.visible_at(proj, mid) {
+                visible = mid;
+            } else {
+                hidden = mid;
+            }
+        }
+        visible
+    }
+
+    fn resampled(&self, proj: &Projected, positions: &[f64], closed: bool) -> ContourCurve {
+        let (points_px, points3d) = positions.iter().map(|&s| {
+            let (p2, p3, _) = proj.at(s);
+            (p2, p3)
+        }).unzip();
+        ContourCurve { kind: proj.chain.kind, closed, points_px, points3d }
+    }
+}

@@ -1,0 +1,238 @@
+//! A mesh prepared for line drawing: consistent orientation, edge adjacency, sharp edges,
+//! normals split at sharp edges, and a BVH for visibility. Built once per mesh and shared by
+//! every view (the service caches it); nothing here depends on the camera.
+
+use glam::DVec3;
+
+use super::visibility::RayCaster;
+use crate::io::mesh::Mesh;
+
+/// How an edge takes part in the drawing, independent of the view.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum EdgeClass {
+    /// Two faces, dihedral angle at most the sharp threshold: normals are shared across it.
+    Smooth,
+    /// Two faces meeting at more than the sharp threshold: a crease.
+    Sharp,
+    /// One face: a surface boundary.
+    Boundary,
+    /// More than two faces: drawn like a crease, never smoothed across.
+    NonManifold,
+}
+
+#[derive(Debug, Clone)]
+pub struct Edge {
+    /// Endpoints, `v[0] < v[1]`.
+    pub v: [u32; 2],
+    /// Incident faces (one for a boundary, two for manifold edges; the first two otherwise).
+    pub faces: [u32; 2],
+    pub face_count: u32,
+    pub class: EdgeClass,
+}
+
+#[derive(Debug, Clone, Copy)]
+pub struct SurfaceParams {
+    /// Dihedral angle above which an edge is a sharp feature (SPEC §4 default 30°).
+    pub sharp_angle_deg: f64,
+}
+
+impl Default for SurfaceParams {
+    fn default() -> Self {
+        Self { sharp_angle_deg: 30.0 }
+    }
+}
+
+/// The view-independent part of contour extraction.
+pub struct Surface {
+    pub mesh: Mesh,
+    /// Triangles after orientation repair (may differ from `mesh.triangles` by flips).
+    pub triangles: Vec<[u32; 3]>,
+    pub face_normals: Vec<DVec3>,
+    /// Edge `k` of face `f` joins corners `k` and `(k+1)%3`; this maps it to an edge index.
+    pub face_edges: Vec<[u32; 3]>,
+    pub edges: Vec<Edge>,
+    /// One normal per face corner (`3·f + k`), averaged only within a smooth group.
+    pub corner_normals: Vec<DVec3>,
+    /// Longest edge of each face, used to scale visibility tolerances locally.
+    pub face_size: Vec<f64>,
+    pub ray_caster: RayCaster,
+    pub params: SurfaceParams,
+}
+
+impl Surface {
+    pub fn new(mesh: Mesh, params: SurfaceParams) -> Self {
+        let mut triangles = mesh.triangles.clone();
+        let (edges_raw, face_edges) = build_edges(&triangles);
+        orient_consistently(&mut triangles, &edges_raw, &face_edges);
+        let face_normals: Vec<DVec3> = triangles
+            .iter()
+            .map(|t| {
+                let [a, b, c] = t.map(|i| mesh.positions[i as usize]);
+                (b - a).cross(c - a).normalize_or_zero()
+            })
+            .collect();
+        let cos_sharp = params.sharp_angle_deg.to_radians().cos();
+        let edges: Vec<Edge> = edges_raw
+            .into_iter()
+            .map(|e| {
+                let class = match e.faces.len() {
+                    1 => EdgeClass::Boundary,
+                    2 => {
+                        let (f0, f1) = (e.faces[0] as usize, e.faces[1] as usize);
+                        let consistent = traverses(&triangles[f0], e.v) != traverses(&triangles[f1], e.v);
+                        if consistent && face_normals[f0].dot(face_normals[f1]) >= cos_sharp {
+                            EdgeClass::Smooth
+                        } else {
+                            EdgeClass::Sharp
+                        }
+                    }
+                    _ => EdgeClass::NonManifold,
+                };
+                Edge {
+                    v: e.v,
+                    faces: [e.faces[0], *e.faces.get(1).unwrap_or(&e.faces[0])],
+                    face_count: e.faces.len() as u32,
+                    class,
+                }
+            })
+            .collect();
+        let corner_normals = split_normals(&mesh.positions, &triangles, &face_normals, &face_edges, &edges);
+        let face_size = triangles
+            .iter()
+            .map(|t| {
+                let [a, b, c] = t.map(|i| mesh.positions[i as usize]);
+                a.distance(b).max(b.distance(c)).max(c.distance(a))
+            })
+            .collect();
+        let ray_caster = RayCaster::new(&mesh.positions, &triangles);
+        Self { mesh, triangles, face_normals, face_edges, edges, corner_normals, face_size, ray_caster, params }
+    }
+
+    pub fn position(&self, v: u32) -> DVec3 {
+        self.mesh.positions[v as usize]
+    }
+}
+
+struct RawEdge {
+    v: [u32; 2],
+    faces: Vec<u32>,
+}
+
+/// Does the triangle traverse the (sorted) edge `v` in the direction v[0] → v[1]?
+fn traverses(tri: &[u32; 3], v: [u32; 2]) -> bool {
+    (0..3).any(|k| tri[k] == v[0] && tri[(k + 1) % 3] == v[1])
+}
+
+fn build_edges(triangles: &[[u32; 3]]) -> (Vec<RawEdge>, Vec<[u32; 3]>) {
+    // Sort (min, max, face, k) half-edges so equal edges are adjacent: faster and leaner than
+    // a hash map on large meshes.
+    let mut half: Vec<(u32, u32, u32, u8)> = Vec::with_capacity(triangles.len() * 3);
+    for (f, t) in triangles.iter().enumerate() {
+        for k in 0..3 {
+            let (a, b) = (t[k], t[(k + 1) % 3]);
+            half.push((a.min(b), a.max(b), f as u32, k as u8));
+        }
+    }
+    half.sort_unstable();
+    let mut edges: Vec<RawEdge> = Vec::with_capacity(half.len() / 2 + 1);
+    let mut face_edges = vec![[0u32; 3]; triangles.len()];
+    for (a, b, f, k) in half {
+        let same = edges.last().is_some_and(|e| e.v == [a, b]);
+        if !same {
+            edges.push(RawEdge { v: [a, b], faces: Vec::with_capacity(2) });
+        }
+        let id = edges.len() - 1;
+        edges[id].faces.push(f);
+        face_edges[f as usize][k as usize] = id as u32;
+    }
+    (edges, face_edges)
+}
+
+/// Flips faces so that neighbours across manifold edges traverse the shared edge in
+/// opposite directions (a breadth-first walk per connected component). The g-function of
+/// interpolated contours and the front/back test of creases both need this.
+fn orient_consistently(triangles: &mut [[u32; 3]], edges: &[RawEdge], face_edges: &[[u32; 3]]) {
+    let mut visited = vec![false; triangles.len()];
+    let mut queue = std::collections::VecDeque::new();
+    for seed in 0..triangles.len() {
+        if visited[seed] {
+            continue;
+        }
+        visited[seed] = true;
+        queue.push_back(seed);
+        while let Some(f) = queue.pop_front() {
+            for &e in &face_edges[f] {
+                let edge = &edges[e as usize];
+                if edge.faces.len() != 2 {
+                    continue;
+                }
+                let g = if edge.faces[0] as usize == f { edge.faces[1] } else { edge.faces[0] } as usize;
+                if visited[g] {
+                    continue;
+                }
+                visited[g] = true;
+                if traverses(&triangles[f], edge.v) == traverses(&triangles[g], edge.v) {
+                    triangles[g].swap(1, 2);
+                }
+                queue.push_back(g);
+            }
+        }
+    }
+}
+
+/// Corner normals: corners of one vertex are grouped across smooth edges (union-find), and
+/// each group gets the angle-weighted mean of its faces' normals. Normals are therefore
+/// never averaged across a sharp edge or a boundary.
+fn split_normals(
+    positions: &[DVec3],
+    triangles: &[[u32; 3]],
+    face_normals: &[DVec3],
+    face_edges: &[[u32; 3]],
+    edges: &[Edge],
+) -> Vec<DVec3> {
+    let n = triangles.len() * 3;
+    let mut parent: Vec<u32> = (0..n as u32).collect();
+    fn find(parent: &mut [u32], mut x: u32) -> u32 {
+        while parent[x as usize] != x {
+            parent[x as usize] = parent[parent[x as usize] as usize];
+            x = parent[x as usize];
+        }
+        x
+    }
+    let corner_of = |f: u32, v: u32| -> u32 {
+        let t = triangles[f as usize];
+        3 * f + (0..3).find(|&k| t[k] == v).unwrap_or(0) as u32
+    };
+    for (f, fe) in face_edges.iter().enumerate() {
+        for &e in fe {
+            let edge = &edges[e as usize];
+            // Visit each smooth edge once, from its first face.
+            if edge.class != EdgeClass::Smooth || edge.faces[0] as usize != f {
+                continue;
+            }
+            for &v in &edge.v {
+                let (a, b) = (find(&mut parent, corner_of(edge.faces[0], v)), find(&mut parent, corner_of(edge.faces[1], v)));
+                if a != b {
+                    parent[a as usize] = b;
+                }
+            }
+        }
+    }
+    let mut sums = vec![DVec3::ZERO; n];
+    for (f, t) in triangles.iter().enumerate() {
+        for k in 0..3 {
+            let p = positions[t[k] as usize];
+            let (u, w) = (positions[t[(k + 1) % 3] as usize] - p, positions[t[(k + 2) % 3] as usize] - p);
+            let angle = u.angle_between(w);
+            let root = find(&mut parent, (3 * f + k) as u32) as usize;
+            sums[root] += face_normals[f] * if angle.is_finite() { angle } else { 0.0 };
+        }
+    }
+    (0..n)
+        .map(|c| {
+            let root = find(&mut parent, c as u32) as usize;
+            let s = sums[root];
+            if s.length_squared() > 0.0 { s.normalize() } else { face_normals[c / 3] }
+        })
+        .collect()
+}
