@@ -21,10 +21,10 @@ pub struct ContourParams {
     pub sample_spacing_norm: f64,
     /// Curves shorter than this many sample intervals are dropped.
     pub min_curve_intervals: f64,
-    /// Feature-edge chains are split where their projection turns by more than this.
+    /// Feature-edge chains are split where they turn by more than this, in 3D or in the image.
     pub corner_angle_deg: f64,
-    /// Hits within this many local face sizes in front of a sample do not hide it: the
-    /// line of sight grazes the surface at a contour.
+    /// Hits within this many face sizes in front of an interpolated-contour sample do not
+    /// hide it: the line of sight grazes the surface there.
     pub visibility_tolerance_faces: f64,
 }
 
@@ -83,6 +83,10 @@ impl Contours {
     }
 }
 
+/// Visibility tolerance for samples on mesh edges, as a fraction of the mesh's bounding-box
+/// diagonal.
+const EDGE_VISIBILITY_TOLERANCE: f64 = 1e-6;
+
 /// Node where segments meet, for chaining. Interpolated contour points on a smooth edge are
 /// shared by both faces; on a sharp edge or boundary each face ends its own curve.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
@@ -93,21 +97,29 @@ enum Node {
     FaceEdgePoint(u32),
 }
 
+/// What a segment lies on, for visibility: its own faces never hide it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Support {
+    /// Inside one face: an interpolated contour.
+    Face(u32),
+    /// On a mesh edge (crease, boundary): its incident faces (the same twice at a boundary).
+    Edge([u32; 2]),
+}
+
 #[derive(Debug, Clone, Copy)]
 struct Segment {
     nodes: [Node; 2],
     points: [DVec3; 2],
     kind: CurveKind,
-    /// Faces the segment lies on (twice the same face for interpolated contours).
-    faces: [u32; 2],
+    support: Support,
 }
 
-/// A chained 3D polyline before projection: `points[i]..points[i+1]` lies on `faces[i]`.
+/// A chained 3D polyline before projection: `points[i]..points[i+1]` lies on `support[i]`.
 struct Chain {
     kind: CurveKind,
     closed: bool,
     points: Vec<DVec3>,
-    faces: Vec<[u32; 2]>,
+    support: Vec<Support>,
 }
 
 /// Extracts the visible contours of `surface` seen by `camera`.
@@ -176,7 +188,7 @@ fn emit_segments(surface: &Surface, eye: Eye) -> Vec<Segment> {
             }
         }
         if let [(n0, p0), (n1, p1)] = ends[..] {
-            segments.push(Segment { nodes: [n0, n1], points: [p0, p1], kind: CurveKind::Silhouette, faces: [f as u32; 2] });
+            segments.push(Segment { nodes: [n0, n1], points: [p0, p1], kind: CurveKind::Silhouette, support: Support::Face(f as u32) });
         }
     }
 
@@ -190,7 +202,7 @@ fn emit_segments(surface: &Surface, eye: Eye) -> Vec<Segment> {
             nodes: [Node::Vertex(edge.v[0]), Node::Vertex(edge.v[1])],
             points: [pa, pb],
             kind,
-            faces: edge.faces,
+            support: Support::Edge(edge.faces),
         };
         match edge.class {
             EdgeClass::Smooth => {}
@@ -216,7 +228,7 @@ fn emit_segments(surface: &Surface, eye: Eye) -> Vec<Segment> {
                     let tm = 0.5 * (t0 + t1);
                     let sign = |(ga, gb): (f64, f64)| ga + (gb - ga) * tm >= 0.0;
                     let kind = if sign(side_g[0]) != sign(side_g[1]) { CurveKind::Silhouette } else { CurveKind::Crease };
-                    segments.push(Segment { nodes: [n0, n1], points: [p0, p1], kind, faces: edge.faces });
+                    segments.push(Segment { nodes: [n0, n1], points: [p0, p1], kind, support: Support::Edge(edge.faces) });
                 }
             }
         }
@@ -225,8 +237,8 @@ fn emit_segments(surface: &Surface, eye: Eye) -> Vec<Segment> {
 }
 
 /// Chains segments into maximal polylines. A curve passes through a node only when exactly
-/// two segments of its kind meet there and (at mesh vertices) its projection turns by less
-/// than `corner_angle`; otherwise the node is a junction, an end or a corner. A crease
+/// two segments of its kind meet there and (at mesh vertices) it turns by less than
+/// `corner_angle`, in 3D and in the image; otherwise the node is a junction, an end or a corner. A crease
 /// ending on a silhouette therefore stops there while the silhouette runs on.
 fn chain_segments(segments: &[Segment], camera: &Camera, corner_angle: f64) -> Vec<Chain> {
     let mut incidence: Vec<(Node, u32)> = segments
@@ -254,11 +266,15 @@ fn chain_segments(segments: &[Segment], camera: &Camera, corner_angle: f64) -> V
         }
         let (a, b) = (&segments[from as usize], &segments[next as usize]);
         if let Node::Vertex(_) = node {
+            // A corner of the shape (cube edges meeting) or of its projection ends a curve.
             let far = |s: &Segment| if s.nodes[0] == node { s.points[1] } else { s.points[0] };
             let here = if a.nodes[0] == node { a.points[0] } else { a.points[1] };
+            let turns = |p0: DVec3, p1: DVec3, p2: DVec3| (p1 - p0).normalize_or_zero().dot((p2 - p1).normalize_or_zero()) < cos_corner;
+            if turns(far(a), here, far(b)) {
+                return None;
+            }
             if let (Some(p0), Some(p1), Some(p2)) = (camera.project(far(a)), camera.project(here), camera.project(far(b))) {
-                let (u, v) = ((p1 - p0).normalize_or_zero(), (p2 - p1).normalize_or_zero());
-                if u.dot(v) < cos_corner {
+                if turns(p0.extend(0.0), p1.extend(0.0), p2.extend(0.0)) {
                     return None;
                 }
             }
@@ -275,7 +291,7 @@ fn chain_segments(segments: &[Segment], camera: &Camera, corner_angle: f64) -> V
         used[start] = true;
         let s = &segments[start];
         // Walk forward from nodes[1], then backward from nodes[0].
-        let mut forward: Vec<(DVec3, [u32; 2])> = Vec::new(); // (next point, faces of segment reaching it)
+        let mut forward: Vec<(DVec3, Support)> = Vec::new(); // (next point, support of the segment reaching it)
         let mut closed = false;
         let (mut node, mut from) = (s.nodes[1], start as u32);
         while let Some(next) = continue_through(node, from) {
@@ -289,11 +305,11 @@ fn chain_segments(segments: &[Segment], camera: &Camera, corner_angle: f64) -> V
             used[next as usize] = true;
             let seg = &segments[next as usize];
             let (far_node, far_point) = if seg.nodes[0] == node { (seg.nodes[1], seg.points[1]) } else { (seg.nodes[0], seg.points[0]) };
-            forward.push((far_point, seg.faces));
+            forward.push((far_point, seg.support));
             node = far_node;
             from = next;
         }
-        let mut backward: Vec<(DVec3, [u32; 2])> = Vec::new();
+        let mut backward: Vec<(DVec3, Support)> = Vec::new();
         if !closed {
             let (mut node, mut from) = (s.nodes[0], start as u32);
             while let Some(next) = continue_through(node, from) {
@@ -303,28 +319,28 @@ fn chain_segments(segments: &[Segment], camera: &Camera, corner_angle: f64) -> V
                 used[next as usize] = true;
                 let seg = &segments[next as usize];
                 let (far_node, far_point) = if seg.nodes[0] == node { (seg.nodes[1], seg.points[1]) } else { (seg.nodes[0], seg.points[0]) };
-                backward.push((far_point, seg.faces));
+                backward.push((far_point, seg.support));
                 node = far_node;
                 from = next;
             }
         }
         // Assemble: reversed backward walk, the start segment, the forward walk.
         let mut points = Vec::with_capacity(backward.len() + forward.len() + 2);
-        let mut faces = Vec::with_capacity(backward.len() + forward.len() + 1);
-        for (i, (p, _)) in backward.iter().enumerate().rev() {
-            points.push(*p);
-            // The segment between backward[i] and the next point toward the start.
-            faces.push(backward[i].1);
+        let mut support = Vec::with_capacity(backward.len() + forward.len() + 1);
+        // Each backward entry's segment runs from its point toward the start.
+        for &(p, sup) in backward.iter().rev() {
+            points.push(p);
+            support.push(sup);
         }
         points.push(s.points[0]);
-        faces.push(s.faces);
+        support.push(s.support);
         points.push(s.points[1]);
-        for (p, f) in &forward {
-            points.push(*p);
-            faces.push(*f);
+        for &(p, sup) in &forward {
+            points.push(p);
+            support.push(sup);
         }
         // A closed walk's last point is already back at the start node.
-        chains.push(Chain { kind: s.kind, closed, points, faces });
+        chains.push(Chain { kind: s.kind, closed, points, support });
     }
     chains
 }
@@ -336,15 +352,16 @@ fn split_behind_camera(chain: Chain, camera: &Camera) -> Vec<Chain> {
         return vec![chain];
     }
     let mut pieces = Vec::new();
-    let mut current = Chain { kind: chain.kind, closed: false, points: Vec::new(), faces: Vec::new() };
+    let empty = || Chain { kind: chain.kind, closed: false, points: Vec::new(), support: Vec::new() };
+    let mut current = empty();
     for (i, &p) in chain.points.iter().enumerate() {
         if in_front[i] {
             if !current.points.is_empty() {
-                current.faces.push(chain.faces[i - 1]);
+                current.support.push(chain.support[i - 1]);
             }
             current.points.push(p);
         } else if !current.points.is_empty() {
-            pieces.push(std::mem::replace(&mut current, Chain { kind: chain.kind, closed: false, points: Vec::new(), faces: Vec::new() }));
+            pieces.push(std::mem::replace(&mut current, empty()));
         }
     }
     if !current.points.is_empty() {
@@ -380,7 +397,7 @@ impl Projected<'_> {
         let denom = (1.0 - t) * self.w[j] + t * self.w[i];
         let u = if denom.abs() > 0.0 { t * self.w[i] / denom } else { t };
         let p3 = self.chain.points[i].lerp(self.chain.points[j], u);
-        (self.px[i].lerp(self.px[j], t), p3, i.min(self.chain.faces.len() - 1))
+        (self.px[i].lerp(self.px[j], t), p3, i.min(self.chain.support.len() - 1))
     }
 }
 
@@ -391,10 +408,16 @@ impl ViewContext<'_> {
         if !(clip.w > 0.0) || (clip.z / clip.w).abs() > 1.0 {
             return false; // outside the near/far range
         }
-        let faces = proj.chain.faces[seg];
-        let size = self.surface.face_size[faces[0] as usize].max(self.surface.face_size[faces[1] as usize]);
-        let tolerance = self.params.visibility_tolerance_faces * size;
-        !self.surface.ray_caster.occluded(self.eye, p, &faces, tolerance)
+        // An interpolated contour point lies inside one face of a curved region, where the
+        // tangent line of sight can pierce the polygonal surface within about a face size
+        // of the point. A mesh-edge point lies exactly on its (ignored) faces, so only
+        // rounding needs absorbing there — a face-sized tolerance would let a big flat face
+        // (a cube's) fail to hide the edges behind it.
+        let (own, tolerance) = match proj.chain.support[seg] {
+            Support::Face(f) => ([f, f], self.params.visibility_tolerance_faces * self.surface.face_size[f as usize]),
+            Support::Edge(faces) => (faces, EDGE_VISIBILITY_TOLERANCE * self.surface.mesh_diagonal),
+        };
+        !self.surface.ray_caster.occluded(self.eye, p, &own, tolerance)
     }
 
     /// Appends the visible parts of `chain`, resampled, to `out`.

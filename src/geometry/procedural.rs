@@ -98,3 +98,20 @@ pub fn torus(major: f64, minor: f64, ring_segments: u32, tube_segments: u32) -> 
     }
     TriangleMesh { positions, triangles }
 }
+
+/// The README's example scene: a torus with a ball resting inside its ring, a cube behind
+/// it; smooth contours, creases, and occlusion between parts, in about 4k triangles.
+pub fn example_scene() -> TriangleMesh {
+    let mut scene = torus(1.0, 0.35, 64, 24);
+    scene.append(&icosphere(DVec3::new(0.0, 0.15, 0.0), 0.5, 3));
+    scene.append(&cuboid(DVec3::new(0.9, 0.2, -1.6), DVec3::new(0.8, 1.1, 0.8)));
+    scene
+}
+
+/// The camera of the README's example scene.
+pub const EXAMPLE_CAMERA_JSON: &str = r#"{
+  "image": { "width": 1024, "height": 768 },
+  "view": { "eye": [3.2, 2.4, 4.2], "target": [0.0, 0.0, -0.3], "up": [0.0, 1.0, 0.0] },
+  "projection": { "type": "perspective", "fov_y_deg": 35.0, "near": 0.01, "far": 100.0 }
+}
+"#;

@@ -55,6 +55,8 @@ pub struct Surface {
     pub corner_normals: Vec<DVec3>,
     /// Longest edge of each face, used to scale visibility tolerances locally.
     pub face_size: Vec<f64>,
+    /// Bounding-box diagonal, world units.
+    pub mesh_diagonal: f64,
     pub ray_caster: RayCaster,
     pub params: SurfaceParams,
 }
@@ -105,7 +107,8 @@ impl Surface {
             })
             .collect();
         let ray_caster = RayCaster::new(&mesh.positions, &triangles);
-        Self { mesh, triangles, face_normals, face_edges, edges, corner_normals, face_size, ray_caster, params }
+        let mesh_diagonal = mesh.bbox_diagonal();
+        Self { mesh, triangles, face_normals, face_edges, edges, corner_normals, face_size, mesh_diagonal, ray_caster, params }
     }
 
     pub fn position(&self, v: u32) -> DVec3 {

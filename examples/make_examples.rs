@@ -1,0 +1,15 @@
+//! Regenerates the README's example inputs in `examples/`:
+//! `cargo run --release --example make_examples`.
+//! A test (`tests/examples.rs`) checks that the committed files match this output.
+
+use human_perspective::geometry::procedural::{EXAMPLE_CAMERA_JSON, example_scene};
+use human_perspective::io::mesh::write_obj;
+
+fn main() -> std::io::Result<()> {
+    let scene = example_scene();
+    let mut obj = Vec::new();
+    write_obj(&scene.positions, &scene.triangles, &mut obj)?;
+    std::fs::write("examples/scene.obj", obj)?;
+    std::fs::write("examples/camera.json", EXAMPLE_CAMERA_JSON)?;
+    Ok(())
+}

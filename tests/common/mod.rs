@@ -1,0 +1,132 @@
+//! Helpers shared by the integration tests: real meshes, framed cameras, and an
+//! independent brute-force ray caster (no BVH, f64) to check visibility against.
+#![allow(dead_code)]
+
+use glam::{DVec2, DVec3};
+use human_perspective::geometry::contours::Contours;
+use human_perspective::geometry::surface::{Surface, SurfaceParams};
+use human_perspective::io::camera::{Camera, Eye, ImageSize};
+use human_perspective::io::mesh::{Mesh, MeshLimits, load_obj};
+use human_perspective::render::drawing::contours_svg;
+
+pub const MESHES: [&str; 6] = ["spot", "teapot", "fandisk", "cow", "suzanne", "stanford-bunny"];
+
+pub fn mesh_path(name: &str) -> String {
+    format!("{}/../shared/data/meshes/{name}.obj", env!("CARGO_MANIFEST_DIR"))
+}
+
+pub fn load_mesh(name: &str) -> Mesh {
+    load_obj(mesh_path(name).as_ref(), &MeshLimits::default())
+        .unwrap_or_else(|e| panic!("{name}: {e}"))
+}
+
+pub fn surface(name: &str) -> Surface {
+    Surface::new(load_mesh(name), SurfaceParams::default())
+}
+
+pub const SQUARE_1024: ImageSize = ImageSize { width: 1024, height: 1024 };
+
+/// A camera framing the mesh's bounding sphere from direction `from`.
+pub fn framed(mesh: &Mesh, image: ImageSize, from: DVec3) -> Camera {
+    let (lo, hi) = mesh.bounds();
+    Camera::framing(image, (lo + hi) * 0.5, (hi - lo).length() * 0.5, from, 35.0).unwrap()
+}
+
+/// A handful of generic view directions around the object.
+pub fn view_directions() -> Vec<DVec3> {
+    vec![
+        DVec3::new(0.6, 0.4, 1.0),
+        DVec3::new(-1.0, 0.3, 0.4),
+        DVec3::new(0.2, 0.9, -1.0),
+        DVec3::new(1.0, -0.3, -0.5),
+    ]
+}
+
+/// Writes an SVG for people to look at under `target/test-output/`.
+pub fn write_svg(name: &str, contours: &Contours) {
+    let dir = format!("{}/target/test-output", env!("CARGO_MANIFEST_DIR"));
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(format!("{dir}/{name}.svg"), contours_svg(contours)).unwrap();
+}
+
+/// Möller–Trumbore in f64; the ray parameter of the hit, if any.
+pub fn ray_triangle(origin: DVec3, dir: DVec3, [a, b, c]: [DVec3; 3]) -> Option<f64> {
+    let (e1, e2) = (b - a, c - a);
+    let p = dir.cross(e2);
+    let det = e1.dot(p);
+    if det.abs() < 1e-15 {
+        return None;
+    }
+    let inv = 1.0 / det;
+    let s = origin - a;
+    let u = s.dot(p) * inv;
+    if !(0.0..=1.0).contains(&u) {
+        return None;
+    }
+    let q = s.cross(e1);
+    let v = dir.dot(q) * inv;
+    if v < 0.0 || u + v > 1.0 {
+        return None;
+    }
+    let t = e2.dot(q) * inv;
+    (t > 0.0).then_some(t)
+}
+
+/// Distance from a point to a triangle.
+pub fn point_triangle_distance(p: DVec3, [a, b, c]: [DVec3; 3]) -> f64 {
+    let n = (b - a).cross(c - a);
+    let n_len = n.length();
+    if n_len > 0.0 {
+        let n = n / n_len;
+        let q = p - n * n.dot(p - a);
+        // Inside test with barycentric signs.
+        let inside = [(a, b), (b, c), (c, a)].iter().all(|&(u, v)| (v - u).cross(q - u).dot(n) >= -1e-15);
+        if inside {
+            return (p - q).length();
+        }
+    }
+    let seg = |u: DVec3, v: DVec3| {
+        let d = v - u;
+        let t = if d.length_squared() > 0.0 { ((p - u).dot(d) / d.length_squared()).clamp(0.0, 1.0) } else { 0.0 };
+        (u + d * t).distance(p)
+    };
+    seg(a, b).min(seg(b, c)).min(seg(c, a))
+}
+
+/// How far in front of `point` (world units) the nearest other surface crossing the line
+/// of sight lies; 0 if none. Triangles the point lies on are skipped.
+pub fn occluder_gap(mesh: &Mesh, eye: Eye, point: DVec3) -> f64 {
+    let diag = mesh.bbox_diagonal();
+    let (origin, dir, dist) = match eye {
+        Eye::Point(e) => ((e), (point - e).normalize(), (point - e).length()),
+        Eye::Direction(d) => (point - d * 10.0 * diag, d, 10.0 * diag),
+    };
+    let mut gap: f64 = 0.0;
+    for t in &mesh.triangles {
+        let tri = t.map(|i| mesh.positions[i as usize]);
+        if point_triangle_distance(point, tri) < 1e-9 * diag {
+            continue;
+        }
+        if let Some(hit) = ray_triangle(origin, dir, tri) {
+            if hit < dist {
+                gap = gap.max(dist - hit);
+            }
+        }
+    }
+    gap
+}
+
+pub fn dist_point_segment(p: DVec2, a: DVec2, b: DVec2) -> f64 {
+    let d = b - a;
+    let t = if d.length_squared() > 0.0 { ((p - a).dot(d) / d.length_squared()).clamp(0.0, 1.0) } else { 0.0 };
+    (a + d * t).distance(p)
+}
+
+/// Distance from `p` to the nearest polyline segment of any curve.
+pub fn dist_to_drawing(p: DVec2, contours: &Contours) -> f64 {
+    contours
+        .curves
+        .iter()
+        .flat_map(|c| c.points_px.windows(2).map(|w| dist_point_segment(p, w[0], w[1])))
+        .fold(f64::INFINITY, f64::min)
+}
