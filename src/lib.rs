@@ -2,11 +2,17 @@
 //! perspective, and replay that deviation on new views and shapes.
 //!
 //! Layers follow the data's path; lower layers never import higher ones:
-//! [`io`] → [`geometry`] → (matching → learning) → [`render`] → (service).
+//! [`io`] → [`geometry`] → [`synth`] (test sketches) → [`matching`] → (learning) →
+//! [`render`] → (service).
 //! The CLI ([`cli`]) and, later, the HTTP service are thin shells over these functions.
 //! See `ARCHITECTURE.md` for the map.
+
+// `!(x > 0.0)` is used on purpose throughout: unlike `x <= 0.0` it also rejects NaN.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod cli;
 pub mod geometry;
 pub mod io;
+pub mod matching;
 pub mod render;
+pub mod synth;

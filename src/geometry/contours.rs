@@ -273,10 +273,10 @@ fn chain_segments(segments: &[Segment], camera: &Camera, corner_angle: f64) -> V
             if turns(far(a), here, far(b)) {
                 return None;
             }
-            if let (Some(p0), Some(p1), Some(p2)) = (camera.project(far(a)), camera.project(here), camera.project(far(b))) {
-                if turns(p0.extend(0.0), p1.extend(0.0), p2.extend(0.0)) {
-                    return None;
-                }
+            if let (Some(p0), Some(p1), Some(p2)) = (camera.project(far(a)), camera.project(here), camera.project(far(b)))
+                && turns(p0.extend(0.0), p1.extend(0.0), p2.extend(0.0))
+            {
+                return None;
             }
         }
         Some(next)

@@ -65,7 +65,7 @@ pub struct Camera {
 impl Camera {
     /// Parses and validates camera JSON.
     pub fn from_json_str(text: &str) -> Result<Self, CameraError> {
-        let value: Value = serde_json::from_str(text)?;
+        let value: Value = serde_json::from_str(text).map_err(|e| out_of_range_field(text, &e).unwrap_or(e.into()))?;
         Self::from_json(&value)
     }
 
@@ -199,6 +199,90 @@ impl Camera {
         }
         Self { view, source, ..self.clone() }
     }
+}
+
+/// serde_json rejects a number too large for f64 (`1e999`) as a syntax error that names only a
+/// line and column; SPEC §3 wants the field. Finds the number the error points at and the
+/// path of the value it is (`view.eye[0]`), or `None` for any other error.
+fn out_of_range_field(text: &str, err: &serde_json::Error) -> Option<CameraError> {
+    if !err.to_string().starts_with("number out of range") {
+        return None;
+    }
+    // serde_json counts lines from 1 and columns in bytes.
+    let line_start: usize = text.split_inclusive('\n').take(err.line().saturating_sub(1)).map(str::len).sum();
+    let bytes = text.as_bytes();
+    let is_number_byte = |b: u8| b.is_ascii_digit() || matches!(b, b'+' | b'-' | b'.' | b'e' | b'E');
+    // The error sits on the number's last byte or just past it.
+    let mut end = (line_start + err.column()).min(bytes.len());
+    for _ in 0..2 {
+        if end > 0 && !is_number_byte(bytes[end - 1]) {
+            end -= 1;
+        }
+    }
+    let mut start = end;
+    while start > 0 && is_number_byte(bytes[start - 1]) {
+        start -= 1;
+    }
+    let literal = text.get(start..end)?;
+    if !literal.parse::<f64>().is_ok_and(f64::is_infinite) {
+        return None;
+    }
+    let field = json_path_at(&text[..start]);
+    let field = if field.is_empty() { "camera".to_string() } else { field };
+    Some(field_err(&field, format!("{literal} is out of range: must be a finite number")))
+}
+
+/// The path (`projection.matrix[2][3]`) of the value that starts right after `prefix`, a
+/// prefix of a JSON document that serde_json has already read without error.
+fn json_path_at(prefix: &str) -> String {
+    enum Frame {
+        Object { key: Option<String>, expecting_key: bool },
+        Array(usize),
+    }
+    let mut stack: Vec<Frame> = Vec::new();
+    let bytes = prefix.as_bytes();
+    let mut i = 0;
+    while i < bytes.len() {
+        match bytes[i] {
+            b'"' => {
+                let start = i;
+                i += 1;
+                while i < bytes.len() && bytes[i] != b'"' {
+                    i += if bytes[i] == b'\\' { 2 } else { 1 };
+                }
+                if let Some(Frame::Object { key, expecting_key: expecting @ true }) = stack.last_mut() {
+                    *key = prefix.get(start..=i).and_then(|s| serde_json::from_str(s).ok());
+                    *expecting = false;
+                }
+            }
+            b'{' => stack.push(Frame::Object { key: None, expecting_key: true }),
+            b'[' => stack.push(Frame::Array(0)),
+            b'}' | b']' => {
+                stack.pop();
+            }
+            b',' => match stack.last_mut() {
+                Some(Frame::Array(n)) => *n += 1,
+                Some(Frame::Object { expecting_key, .. }) => *expecting_key = true,
+                None => {}
+            },
+            _ => {}
+        }
+        i += 1;
+    }
+    let mut path = String::new();
+    for frame in &stack {
+        match frame {
+            Frame::Object { key: Some(key), .. } => {
+                if !path.is_empty() {
+                    path.push('.');
+                }
+                path.push_str(key);
+            }
+            Frame::Object { key: None, .. } => {}
+            Frame::Array(n) => path.push_str(&format!("[{n}]")),
+        }
+    }
+    path
 }
 
 fn rows(m: &DMat4) -> Vec<[f64; 4]> {

@@ -5,6 +5,7 @@
 //! boundaries), degenerate faces dropped, every coordinate finite. Topology (adjacency,
 //! sharp edges, normals) is the geometry layer's business.
 
+use std::borrow::Cow;
 use std::collections::HashMap;
 use std::path::Path;
 
@@ -32,53 +33,66 @@ pub enum MeshError {
     Read { path: String, source: std::io::Error },
     #[error("mesh is {bytes} bytes, more than the limit of {limit} bytes")]
     TooLarge { bytes: u64, limit: u64 },
-    #[error("mesh is not valid UTF-8/ASCII OBJ text")]
-    NotText,
+    /// Not UTF-8, or binary: `offset` is the first byte that is not text.
+    #[error("mesh is not OBJ text: byte {offset} is not UTF-8 text (binary file?)")]
+    NotText { offset: usize },
     #[error("malformed OBJ{}: {reason}", line.map(|l| format!(" at line {l}")).unwrap_or_default())]
     Malformed { line: Option<usize>, reason: String },
     #[error("mesh has {faces} triangles, more than the limit of {limit}")]
     TooManyFaces { faces: usize, limit: usize },
     #[error("mesh has no faces{}", if *.dropped > 0 { format!(" ({} degenerate faces were dropped)", .dropped) } else { String::new() })]
     NoFaces { dropped: usize },
-    #[error("vertex {index} has a non-finite coordinate")]
-    NonFinite { index: usize },
+    /// `index` counts vertices from 0 in input order; `line` is the OBJ line, when parsed.
+    #[error("vertex {index} has a non-finite coordinate{}", line.map(|l| format!(" at line {l}")).unwrap_or_default())]
+    NonFinite { index: usize, line: Option<usize> },
     #[error("face {face} refers to vertex {index}, but the mesh has {count} vertices")]
     IndexOutOfRange { face: usize, index: usize, count: usize },
-    #[error("mesh is flat or a single point (bounding box extent {extent:e})")]
+    /// Finite coordinates whose bounding box cannot be measured in f64 (it overflows).
+    #[error("mesh bounding box cannot be measured (extent {extent:e}): coordinates are too large")]
     Degenerate { extent: f64 },
 }
 
 /// The map from the mesh file's world coordinates to normalized object space, where the
 /// bounding-box centre is the origin and the largest half-extent is 1 (SPEC §3).
+///
+/// Normalized coordinates are `(world − center) / half_extent`, computed so that, in
+/// floating point, every point of the set lies in `[-1,1]^3` and the extreme point on the
+/// longest axis lands exactly on ±1.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Normalization {
     /// Bounding-box centre, world coordinates.
     pub center: [f64; 3],
-    /// Multiplier from world units to normalized units (1 / largest half-extent).
-    pub scale: f64,
+    /// Largest half-extent of the bounding box, world units: the world length that becomes 1.
+    pub half_extent: f64,
 }
 
 impl Normalization {
     pub fn of_points(points: &[DVec3]) -> Option<Self> {
         let (lo, hi) = bounds(points)?;
-        let half = (hi - lo) * 0.5;
-        let extent = half.max_element();
-        if !(extent > 0.0) || !extent.is_finite() {
-            return None;
-        }
-        Some(Self { center: ((lo + hi) * 0.5).to_array(), scale: 1.0 / extent })
+        // Halve before adding so that huge coordinates do not overflow.
+        let center = lo * 0.5 + hi * 0.5;
+        // The rounded differences themselves, not `(hi − lo) / 2`: dividing by the largest of
+        // them maps it to exactly 1 and, rounding being monotonic, nothing past it.
+        let half_extent = (hi - center).max(center - lo).max_element();
+        let measurable = half_extent > 0.0 && half_extent.is_finite() && center.is_finite();
+        measurable.then_some(Self { center: center.to_array(), half_extent })
     }
 
     pub fn center(&self) -> DVec3 {
         DVec3::from_array(self.center)
     }
 
+    /// Multiplier from world lengths to normalized lengths (`1 / half_extent`).
+    pub fn scale(&self) -> f64 {
+        1.0 / self.half_extent
+    }
+
     pub fn to_normalized(&self, world: DVec3) -> DVec3 {
-        (world - self.center()) * self.scale
+        (world - self.center()) / self.half_extent
     }
 
     pub fn to_world(&self, normalized: DVec3) -> DVec3 {
-        normalized / self.scale + self.center()
+        normalized * self.half_extent + self.center()
     }
 }
 
@@ -94,9 +108,13 @@ pub struct Mesh {
 
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
 pub struct CleanupReport {
+    /// Vertices given to cleanup (for a file: the vertices its faces use).
     pub input_vertices: usize,
+    /// Triangles given to cleanup (for a file: after triangulating its polygons).
     pub input_triangles: usize,
+    /// Vertices merged into another one at the same position.
     pub welded_vertices: usize,
+    /// Triangles dropped because two corners coincide or all three are collinear.
     pub degenerate_faces: usize,
 }
 
@@ -110,7 +128,7 @@ impl Mesh {
     /// Length of the bounding-box diagonal, world units.
     pub fn bbox_diagonal(&self) -> f64 {
         let (lo, hi) = self.bounds();
-        (hi - lo).length()
+        diagonal(lo, hi)
     }
 
     /// Builds a mesh from raw positions and triangles, applying the same validation and
@@ -124,7 +142,7 @@ impl Mesh {
             return Err(MeshError::TooManyFaces { faces: triangles.len(), limit: limits.max_faces });
         }
         if let Some(index) = positions.iter().position(|p| !p.is_finite()) {
-            return Err(MeshError::NonFinite { index });
+            return Err(MeshError::NonFinite { index, line: None });
         }
         for (face, tri) in triangles.iter().enumerate() {
             if let Some(&bad) = tri.iter().find(|&&i| i as usize >= positions.len()) {
@@ -155,25 +173,37 @@ pub fn parse_obj(data: &[u8], limits: &MeshLimits) -> Result<Mesh, MeshError> {
     if data.len() as u64 > limits.max_bytes {
         return Err(MeshError::TooLarge { bytes: data.len() as u64, limit: limits.max_bytes });
     }
-    let text = std::str::from_utf8(data).map_err(|_| MeshError::NotText)?;
-    // Cheap upper bound before tobj allocates: every triangle needs an `f` line.
-    let face_lines = text.lines().filter(|l| l.trim_start().starts_with("f ")).count();
-    if face_lines > limits.max_faces {
-        return Err(MeshError::TooManyFaces { faces: face_lines, limit: limits.max_faces });
+    let text = obj_text(data)?;
+    // Validate every line tobj would act on before it allocates anything: tobj's own errors
+    // say neither where nor what, it lets a 2-index `f` line through as a line, it keeps
+    // non-finite vertices that no face uses, it reads `l` polylines of 3+ points as faces,
+    // and it fails on a bare `usemtl`. This pass also gives the exact triangle count for the
+    // face limit.
+    let checked = check_obj_lines(text)?;
+    if checked.triangles > limits.max_faces {
+        return Err(MeshError::TooManyFaces { faces: checked.triangles, limit: limits.max_faces });
     }
+    let text: Cow<'_, str> = if checked.has_ignored {
+        // Blank what tobj must not see, keeping the line numbers.
+        let kept = text.lines().map(|l| if keyword(l).is_some_and(|k| IGNORED.contains(&k)) { "" } else { l });
+        Cow::Owned(kept.collect::<Vec<_>>().join("\n"))
+    } else {
+        Cow::Borrowed(text)
+    };
     let options = tobj::LoadOptions {
         triangulate: true,
         single_index: false,
         ignore_points: true,
         ignore_lines: true,
     };
-    let mut reader = std::io::BufReader::new(data);
+    let mut reader = std::io::BufReader::new(text.as_bytes());
     let (models, _materials) = tobj::load_obj_buf(&mut reader, &options, |_| {
         // Materials are irrelevant to line drawings, and a mesh must never make us open
         // another file.
         Err(tobj::LoadError::OpenFileFailed)
     })
-    .map_err(|e| MeshError::Malformed { line: locate_error_line(text, &e), reason: e.to_string() })?;
+    // Unreachable for input that passed `check_obj_lines`, kept as a clean error.
+    .map_err(|e| MeshError::Malformed { line: None, reason: e.to_string() })?;
 
     // Concatenate all objects/groups into one mesh (Suzanne's eyes are separate parts).
     let mut positions = Vec::new();
@@ -208,60 +238,156 @@ pub fn parse_obj(data: &[u8], limits: &MeshLimits) -> Result<Mesh, MeshError> {
     Mesh::from_triangles(positions, triangles, limits)
 }
 
-/// tobj reports what went wrong but not where; find the first line that shows it.
-fn locate_error_line(text: &str, err: &tobj::LoadError) -> Option<usize> {
-    let tag = match err {
-        tobj::LoadError::PositionParseError | tobj::LoadError::ScalingByZeroError => "v",
-        tobj::LoadError::NormalParseError => "vn",
-        tobj::LoadError::TexcoordParseError => "vt",
-        tobj::LoadError::FaceParseError
-        | tobj::LoadError::InvalidPolygon
-        | tobj::LoadError::FaceVertexOutOfBounds
-        | tobj::LoadError::FaceTexCoordOutOfBounds
-        | tobj::LoadError::FaceNormalOutOfBounds => "f",
-        _ => return None,
-    };
-    let mut seen_vertices = 0usize;
+/// The bytes as OBJ text: UTF-8 without binary control characters, byte-order mark removed.
+fn obj_text(data: &[u8]) -> Result<&str, MeshError> {
+    let text = std::str::from_utf8(data).map_err(|e| MeshError::NotText { offset: e.valid_up_to() })?;
+    // NUL and the other C0 controls never occur in text files; tab, line feed, vertical tab,
+    // form feed and carriage return do.
+    if let Some(offset) = data.iter().position(|&b| b < 0x20 && !matches!(b, b'\t' | b'\n' | 0x0b | 0x0c | b'\r')) {
+        return Err(MeshError::NotText { offset });
+    }
+    Ok(text.strip_prefix('\u{feff}').unwrap_or(text))
+}
+
+/// What [`check_obj_lines`] learned about a file that passed it.
+struct CheckedObj {
+    /// Triangles after fan-triangulating every face.
+    triangles: usize,
+    /// Whether the file has [`IGNORED`] statements.
+    has_ignored: bool,
+}
+
+/// Statements hidden from tobj: polylines (tobj reads those of 3+ points as faces) and
+/// materials (irrelevant to line drawings; tobj fails on a `usemtl` without a name).
+const IGNORED: [&str; 3] = ["l", "usemtl", "mtllib"];
+
+fn keyword(line: &str) -> Option<&str> {
+    line.split_whitespace().next()
+}
+
+/// A number the way tobj parses it (`f32`, or `f64` with its `use_f64` feature), as `f64`.
+fn tobj_float(word: &str) -> Option<f64> {
+    fn parse_as<T: std::str::FromStr + Into<f64>>(_: &[T], word: &str) -> Option<f64> {
+        word.parse::<T>().ok().map(Into::into)
+    }
+    parse_as(&tobj::Mesh::default().positions, word)
+}
+
+/// Validates the statements tobj reads (`v`, `vt`, `vn`, `f`) the way tobj reads them, and
+/// reports the first problem with its line number. Vertices must be defined before a face
+/// refers to them (which is also how negative, relative indices count).
+fn check_obj_lines(text: &str) -> Result<CheckedObj, MeshError> {
+    let mut counts = [0usize; 3]; // v, vt, vn defined so far
+    let mut triangles = 0usize;
+    let mut has_ignored = false;
     for (n, line) in text.lines().enumerate() {
+        let at = |reason: String| MeshError::Malformed { line: Some(n + 1), reason };
         let mut words = line.split_whitespace();
         let Some(first) = words.next() else { continue };
-        if first != tag {
-            if first == "v" {
-                seen_vertices += 1;
-            }
-            continue;
-        }
         let rest: Vec<&str> = words.collect();
-        let bad = match tag {
-            "v" => {
-                seen_vertices += 1;
-                rest.len() < 3 || rest.iter().take(4).any(|w| w.parse::<f32>().is_err())
+        let numbers = |what: &str, needed: usize| -> Result<Vec<f64>, MeshError> {
+            if rest.len() < needed {
+                return Err(at(format!("{what} has {} numbers; it needs {needed} coordinates", rest.len())));
             }
-            "vn" => rest.len() < 3 || rest.iter().any(|w| w.parse::<f32>().is_err()),
-            "vt" => rest.is_empty() || rest.iter().any(|w| w.parse::<f32>().is_err()),
-            _ => {
-                rest.len() < 3
-                    || rest.iter().any(|w| {
-                        let idx = w.split('/').next().unwrap_or("");
-                        match idx.parse::<i64>() {
-                            Ok(0) | Err(_) => true,
-                            Ok(i) if i > 0 => i as usize > seen_vertices,
-                            Ok(i) => i.unsigned_abs() as usize > seen_vertices,
-                        }
-                    })
-            }
+            rest[..needed]
+                .iter()
+                .map(|w| tobj_float(w).ok_or_else(|| at(format!("{what} coordinate `{w}` is not a number"))))
+                .collect()
         };
-        if bad {
-            return Some(n + 1);
+        match first {
+            "v" => {
+                let mut xyz = numbers("vertex", 3)?;
+                match rest.len() {
+                    3 | 6 => {} // x y z, or x y z r g b
+                    4 => {
+                        let w = tobj_float(rest[3]).ok_or_else(|| at(format!("vertex weight `{}` is not a number", rest[3])))?;
+                        if w == 0.0 {
+                            return Err(at("vertex weight w is 0".into()));
+                        }
+                        xyz.push(w);
+                    }
+                    k => {
+                        return Err(at(format!(
+                            "vertex has {k} numbers; expected 3 (x y z), 4 (x y z w) or 6 (x y z r g b)"
+                        )));
+                    }
+                }
+                if xyz.iter().any(|x| !x.is_finite()) {
+                    return Err(MeshError::NonFinite { index: counts[0], line: Some(n + 1) });
+                }
+                counts[0] += 1;
+            }
+            "vt" => {
+                numbers("texture coordinate", 2)?;
+                counts[1] += 1;
+            }
+            "vn" => {
+                numbers("normal", 3)?;
+                counts[2] += 1;
+            }
+            "f" => {
+                if rest.len() < 3 {
+                    let s = if rest.len() == 1 { "vertex" } else { "vertices" };
+                    return Err(at(format!("face has {} {s}; a face needs at least 3", rest.len())));
+                }
+                for word in &rest {
+                    check_face_vertex(word, &counts).map_err(at)?;
+                }
+                triangles = triangles.saturating_add(rest.len() - 2);
+            }
+            k if IGNORED.contains(&k) => has_ignored = true,
+            _ => {}
         }
     }
-    None
+    Ok(CheckedObj { triangles, has_ignored })
+}
+
+/// Checks one `v`, `v/vt`, `v//vn` or `v/vt/vn` word of a face against the numbers of
+/// positions, texture coordinates and normals defined so far.
+fn check_face_vertex(word: &str, counts: &[usize; 3]) -> Result<(), String> {
+    const WHAT: [(&str, &str); 3] = [("vertex", "vertices"), ("texture coordinate", "texture coordinates"), ("normal", "normals")];
+    let parts: Vec<&str> = word.split('/').collect();
+    if parts.len() > 3 || parts[0].is_empty() {
+        return Err(format!("face vertex `{word}` is not of the form v, v/vt, v//vn or v/vt/vn"));
+    }
+    for (k, part) in parts.iter().enumerate() {
+        if part.is_empty() {
+            continue;
+        }
+        let ((what, plural), count) = (WHAT[k], counts[k]);
+        let defined = if count == 1 { format!("1 {what} is") } else { format!("{count} {plural} are") };
+        let defined = format!("{defined} defined before this line");
+        let index: i64 = match part.parse() {
+            Ok(i) => i,
+            Err(_) if part.trim_start_matches(['-', '+']).bytes().all(|b| b.is_ascii_digit()) => {
+                return Err(format!("face {what} index {part} is out of range: {defined}"));
+            }
+            Err(_) => return Err(format!("face {what} index `{part}` in `{word}` is not an integer")),
+        };
+        if index == 0 {
+            return Err(format!("face {what} index 0 in `{word}` is invalid: OBJ indices start at 1"));
+        }
+        if index.unsigned_abs() > count as u64 {
+            return Err(format!("face {what} index {index} is out of range: {defined}"));
+        }
+    }
+    Ok(())
+}
+
+/// `|hi − lo|` without squaring tiny extents to 0 or huge ones to infinity.
+fn diagonal(lo: DVec3, hi: DVec3) -> f64 {
+    let size = hi - lo;
+    let largest = size.max_element();
+    if largest > 0.0 { largest * (size / largest).length() } else { largest }
 }
 
 fn bounds(points: &[DVec3]) -> Option<(DVec3, DVec3)> {
     let first = *points.first()?;
     Some(points.iter().fold((first, first), |(lo, hi), &p| (lo.min(p), hi.max(p))))
 }
+
+/// Weld distance, as a fraction of the bounding-box diagonal.
+const WELD_RELATIVE: f64 = 1e-7;
 
 /// Welds duplicate positions, drops degenerate faces and unused vertices, computes the
 /// normalization.
@@ -271,10 +397,14 @@ fn clean(positions: Vec<DVec3>, triangles: Vec<[u32; 3]>) -> Result<Mesh, MeshEr
     let Some((lo, hi)) = bounds(&positions) else {
         return Err(MeshError::NoFaces { dropped: 0 });
     };
-    let diag = (hi - lo).length();
+    let diag = diagonal(lo, hi);
+    if !diag.is_finite() {
+        // Welding and the degeneracy test below are relative to the size: it must exist.
+        return Err(MeshError::Degenerate { extent: diag });
+    }
     // Weld positions that agree to ~1e-7 of the model size: exporters write seams with the
     // same decimal digits, so equality after this quantization is the right notion.
-    let quantum = (diag * 1e-7).max(f64::MIN_POSITIVE);
+    let quantum = (diag * WELD_RELATIVE).max(f64::MIN_POSITIVE);
     let mut weld_id: HashMap<(i64, i64, i64), u32> = HashMap::with_capacity(positions.len());
     let mut welded: Vec<DVec3> = Vec::with_capacity(positions.len());
     let remap: Vec<u32> = positions
@@ -288,7 +418,17 @@ fn clean(positions: Vec<DVec3>, triangles: Vec<[u32; 3]>) -> Result<Mesh, MeshEr
         })
         .collect();
 
-    let area_eps = (diag * 1e-9).powi(2);
+    // A triangle is degenerate when a corner lies within the weld distance of the line
+    // through the other two: its height over the longest edge is at most `quantum`. (A bound
+    // on |cross| alone compares an area with a length: it depends on the model's units and
+    // misses corners that are collinear up to the rounding of their decimal digits.)
+    // Edges are measured in units of the diagonal so that squares neither overflow nor
+    // underflow, whatever the model's units.
+    let is_degenerate = |a: DVec3, b: DVec3, c: DVec3| {
+        let (ab, ac, bc) = ((b - a) / diag, (c - a) / diag, (c - b) / diag);
+        let longest_sq = ab.length_squared().max(ac.length_squared()).max(bc.length_squared());
+        ab.cross(ac).length_squared() <= WELD_RELATIVE * WELD_RELATIVE * longest_sq
+    };
     let mut degenerate = 0;
     let mut compact_id = vec![u32::MAX; welded.len()];
     let mut kept_positions = Vec::with_capacity(welded.len());
@@ -296,7 +436,7 @@ fn clean(positions: Vec<DVec3>, triangles: Vec<[u32; 3]>) -> Result<Mesh, MeshEr
     for tri in &triangles {
         let t = tri.map(|i| remap[i as usize]);
         let [a, b, c] = t.map(|i| welded[i as usize]);
-        if t[0] == t[1] || t[1] == t[2] || t[0] == t[2] || (b - a).cross(c - a).length_squared() <= area_eps {
+        if t[0] == t[1] || t[1] == t[2] || t[0] == t[2] || is_degenerate(a, b, c) {
             degenerate += 1;
             continue;
         }

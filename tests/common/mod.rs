@@ -107,10 +107,10 @@ pub fn occluder_gap(mesh: &Mesh, eye: Eye, point: DVec3) -> f64 {
         if point_triangle_distance(point, tri) < 1e-9 * diag {
             continue;
         }
-        if let Some(hit) = ray_triangle(origin, dir, tri) {
-            if hit < dist {
-                gap = gap.max(dist - hit);
-            }
+        if let Some(hit) = ray_triangle(origin, dir, tri)
+            && hit < dist
+        {
+            gap = gap.max(dist - hit);
         }
     }
     gap

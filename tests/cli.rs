@@ -1,0 +1,335 @@
+//! The `human-perspective` binary as a user runs it (SPEC §10): exit 0 with a valid drawing
+//! for good input, exit 2 with a message that says what is wrong for bad input, and
+//! `--quiet` keeps stderr empty on success.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use glam::DVec3;
+use human_perspective::geometry::procedural::icosphere;
+use human_perspective::io::mesh::write_obj;
+use serde_json::{Value, json};
+
+const BIN: &str = env!("CARGO_BIN_EXE_human-perspective");
+
+/// A temporary directory holding a small sphere mesh and a camera that frames it.
+struct Scene {
+    dir: tempfile::TempDir,
+}
+
+impl Scene {
+    fn new() -> Self {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let sphere = icosphere(DVec3::new(0.5, -0.25, 0.0), 1.0, 2);
+        let mut obj = Vec::new();
+        write_obj(&sphere.positions, &sphere.triangles, &mut obj).unwrap();
+        std::fs::write(dir.path().join("sphere.obj"), obj).unwrap();
+        std::fs::write(dir.path().join("camera.json"), camera_json().to_string()).unwrap();
+        Self { dir }
+    }
+
+    fn path(&self, name: &str) -> PathBuf {
+        self.dir.path().join(name)
+    }
+
+    fn write(&self, name: &str, contents: impl AsRef<[u8]>) -> PathBuf {
+        let path = self.path(name);
+        std::fs::write(&path, contents).unwrap();
+        path
+    }
+
+    /// `contours` with the scene's mesh and camera unless `args` name others.
+    fn contours(&self, args: &[&str]) -> Output {
+        let mut full: Vec<String> = vec!["contours".into()];
+        if !args.contains(&"--mesh") {
+            full.extend(["--mesh".into(), self.path("sphere.obj").display().to_string()]);
+        }
+        if !args.contains(&"--camera") {
+            full.extend(["--camera".into(), self.path("camera.json").display().to_string()]);
+        }
+        full.extend(args.iter().map(|s| s.to_string()));
+        run(&full)
+    }
+}
+
+fn camera_json() -> Value {
+    json!({
+        "image": { "width": 320, "height": 240 },
+        "view": { "eye": [2.0, 1.5, 5.0], "target": [0.5, -0.25, 0.0], "up": [0.0, 1.0, 0.0] },
+        "projection": { "type": "perspective", "fov_y_deg": 40.0, "near": 0.1, "far": 100.0 }
+    })
+}
+
+fn run<S: AsRef<std::ffi::OsStr>>(args: &[S]) -> Output {
+    Command::new(BIN).args(args).output().expect("run the binary")
+}
+
+fn stderr(out: &Output) -> String {
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+fn assert_success(out: &Output) {
+    assert_eq!(out.status.code(), Some(0), "stderr: {}", stderr(out));
+}
+
+/// Exit code 2 and a message on stderr mentioning every one of `mentions`.
+fn assert_bad_input(out: &Output, mentions: &[&str]) {
+    let err = stderr(out);
+    assert_eq!(out.status.code(), Some(2), "expected exit 2; stderr: {err}");
+    for m in mentions {
+        assert!(err.contains(m), "stderr does not mention {m:?}: {err}");
+    }
+    assert!(out.stdout.is_empty(), "nothing on stdout: {}", String::from_utf8_lossy(&out.stdout));
+}
+
+fn path_str(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+// ---------------------------------------------------------------------------------------
+// Success
+
+#[test]
+fn svg_output_is_a_drawing() {
+    let scene = Scene::new();
+    let out_path = scene.path("out.svg");
+    let out = scene.contours(&["--out", path_str(&out_path)]);
+    assert_success(&out);
+    let svg = std::fs::read_to_string(&out_path).expect("the SVG is written");
+    assert!(svg.trim_start().starts_with("<?xml") || svg.trim_start().starts_with("<svg"), "{svg:.200}");
+    assert!(svg.contains("<svg") && svg.trim_end().ends_with("</svg>"), "{svg:.200}");
+    assert!(svg.contains(r#"width="320""#) && svg.contains(r#"height="240""#), "image size in the SVG: {svg:.300}");
+    assert!(svg.contains("<path") || svg.contains("<polyline"), "the sphere's silhouette is drawn: {svg:.400}");
+    // Progress goes to stderr, not stdout.
+    assert!(stderr(&out).contains("contours"), "{}", stderr(&out));
+    assert!(out.stdout.is_empty());
+}
+
+#[test]
+fn json_output_has_curves_with_2d_and_3d_points() {
+    let scene = Scene::new();
+    let out_path = scene.path("out.json");
+    assert_success(&scene.contours(&["--out", path_str(&out_path)]));
+    let doc: Value = serde_json::from_str(&std::fs::read_to_string(&out_path).unwrap()).expect("valid JSON");
+    assert_eq!(doc["image"], json!({ "width": 320, "height": 240 }), "{doc:.200}");
+    let curves = doc["curves"].as_array().expect("curves array");
+    assert!(!curves.is_empty(), "a sphere has a silhouette");
+    let centre = DVec3::new(0.5, -0.25, 0.0);
+    for curve in curves {
+        assert!(curve["kind"].is_string(), "{curve:.200}");
+        let points = curve["points"].as_array().expect("points");
+        let points3d = curve["points3d"].as_array().expect("points3d");
+        assert!(points.len() >= 2, "{curve:.200}");
+        assert_eq!(points.len(), points3d.len());
+        for p in points {
+            let xy: Vec<f64> = p.as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+            assert_eq!(xy.len(), 2);
+            assert!((0.0..=320.0).contains(&xy[0]) && (0.0..=240.0).contains(&xy[1]), "{xy:?} inside the image");
+        }
+        for p in points3d {
+            let v: Vec<f64> = p.as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+            let r = (DVec3::new(v[0], v[1], v[2]) - centre).length();
+            assert!((r - 1.0).abs() < 0.05, "3D points lie on the unit sphere, in world units: r = {r}");
+        }
+    }
+    assert!(curves.iter().any(|c| c["kind"] == "silhouette"), "{:?}", curves.iter().map(|c| &c["kind"]).collect::<Vec<_>>());
+}
+
+#[test]
+fn quiet_prints_nothing_on_success() {
+    let scene = Scene::new();
+    let out_path = scene.path("out.svg");
+    let out = scene.contours(&["--quiet", "--out", path_str(&out_path)]);
+    assert_success(&out);
+    assert!(out.stderr.is_empty(), "stderr: {}", stderr(&out));
+    assert!(out.stdout.is_empty());
+    assert!(out_path.exists());
+    // `--quiet` is global: it may also come before the verb.
+    let out_path = scene.path("out2.json");
+    let out = run(&[
+        "--quiet",
+        "contours",
+        "--mesh",
+        path_str(&scene.path("sphere.obj")),
+        "--camera",
+        path_str(&scene.path("camera.json")),
+        "--out",
+        path_str(&out_path),
+    ]);
+    assert_success(&out);
+    assert!(out.stderr.is_empty(), "stderr: {}", stderr(&out));
+}
+
+#[test]
+fn quiet_still_reports_errors() {
+    let scene = Scene::new();
+    let out = scene.contours(&["--quiet", "--out", path_str(&scene.path("out.png"))]);
+    assert_bad_input(&out, &[".svg or .json"]);
+}
+
+#[test]
+fn view_offsets_are_accepted_and_change_the_drawing() {
+    let scene = Scene::new();
+    // A box, so that turning it changes what is drawn.
+    let cube = human_perspective::geometry::procedural::cuboid(DVec3::ZERO, DVec3::new(1.0, 0.6, 0.8));
+    let mut obj = Vec::new();
+    write_obj(&cube.positions, &cube.triangles, &mut obj).unwrap();
+    let mesh = scene.write("box.obj", obj);
+    let mut outputs = Vec::new();
+    for (i, (az, el)) in [("0", "0"), ("-35", "20"), ("35", "-20")].iter().enumerate() {
+        let out_path = scene.path(&format!("box{i}.json"));
+        let out = scene.contours(&["--mesh", path_str(&mesh), "--azimuth", az, "--elevation", el, "--out", path_str(&out_path)]);
+        assert_success(&out);
+        outputs.push(std::fs::read_to_string(&out_path).unwrap());
+    }
+    assert_ne!(outputs[0], outputs[1]);
+    assert_ne!(outputs[1], outputs[2]);
+}
+
+#[test]
+fn help_and_version_exit_zero() {
+    let out = run(&["--help"]);
+    assert_success(&out);
+    assert!(String::from_utf8_lossy(&out.stdout).contains("contours"));
+    let out = run(&["contours", "--help"]);
+    assert_success(&out);
+    assert!(String::from_utf8_lossy(&out.stdout).contains("--azimuth"));
+    assert_success(&run(&["--version"]));
+}
+
+// ---------------------------------------------------------------------------------------
+// Bad input: exit 2, and the message says what and where
+
+#[test]
+fn missing_mesh_file() {
+    let scene = Scene::new();
+    let missing = scene.path("nope.obj");
+    let out_path = scene.path("out.svg");
+    let out = scene.contours(&["--mesh", path_str(&missing), "--out", path_str(&out_path)]);
+    assert_bad_input(&out, &["nope.obj", "cannot read"]);
+    assert!(!out_path.exists(), "no output on failure");
+}
+
+#[test]
+fn malformed_obj() {
+    let scene = Scene::new();
+    let mesh = scene.write("bad.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 x\n");
+    let out = scene.contours(&["--mesh", path_str(&mesh), "--out", path_str(&scene.path("out.svg"))]);
+    assert_bad_input(&out, &["bad.obj", "line 4", "`x`"]);
+}
+
+#[test]
+fn obj_with_out_of_range_index() {
+    let scene = Scene::new();
+    let mesh = scene.write("bad.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\nf 1 2 4\n");
+    let out = scene.contours(&["--mesh", path_str(&mesh), "--out", path_str(&scene.path("out.svg"))]);
+    assert_bad_input(&out, &["bad.obj", "line 5", "4"]);
+}
+
+#[test]
+fn obj_without_faces() {
+    let scene = Scene::new();
+    let mesh = scene.write("empty.obj", "# nothing here\nv 0 0 0\n");
+    let out = scene.contours(&["--mesh", path_str(&mesh), "--out", path_str(&scene.path("out.svg"))]);
+    assert_bad_input(&out, &["empty.obj", "no faces"]);
+}
+
+#[test]
+fn binary_mesh_file() {
+    let scene = Scene::new();
+    let mesh = scene.write("mesh.obj", [0x7fu8, b'E', b'L', b'F', 0xff, 0x00, 0x13]);
+    let out = scene.contours(&["--mesh", path_str(&mesh), "--out", path_str(&scene.path("out.svg"))]);
+    assert_bad_input(&out, &["mesh.obj", "not OBJ text"]);
+}
+
+#[test]
+fn malformed_camera_json() {
+    let scene = Scene::new();
+    let camera = scene.write("cam.json", "{ \"image\": { \"width\": 320, \"height\": 240 }, ");
+    let out = scene.contours(&["--camera", path_str(&camera), "--out", path_str(&scene.path("out.svg"))]);
+    assert_bad_input(&out, &["cam.json", "not valid JSON", "line 1"]);
+}
+
+#[test]
+fn camera_field_error() {
+    let scene = Scene::new();
+    let mut value = camera_json();
+    value["projection"]["fov_y_deg"] = json!(180);
+    let camera = scene.write("cam.json", value.to_string());
+    let out = scene.contours(&["--camera", path_str(&camera), "--out", path_str(&scene.path("out.svg"))]);
+    assert_bad_input(&out, &["cam.json", "projection.fov_y_deg"]);
+}
+
+#[test]
+fn camera_number_out_of_range() {
+    let scene = Scene::new();
+    let text = camera_json().to_string().replace("\"fov_y_deg\":40.0", "\"fov_y_deg\":1e999");
+    assert!(text.contains("1e999"));
+    let camera = scene.write("cam.json", text);
+    let out = scene.contours(&["--camera", path_str(&camera), "--out", path_str(&scene.path("out.svg"))]);
+    assert_bad_input(&out, &["cam.json", "projection.fov_y_deg", "finite"]);
+}
+
+#[test]
+fn missing_camera_file() {
+    let scene = Scene::new();
+    let out = scene.contours(&["--camera", path_str(&scene.path("nocam.json")), "--out", path_str(&scene.path("out.svg"))]);
+    assert_bad_input(&out, &["nocam.json", "cannot read"]);
+}
+
+#[test]
+fn unsupported_output_extension() {
+    let scene = Scene::new();
+    for name in ["x.png", "x", "x.svg.bak"] {
+        let out_path = scene.path(name);
+        let out = scene.contours(&["--out", path_str(&out_path)]);
+        assert_bad_input(&out, &[name, ".svg or .json"]);
+        assert!(!out_path.exists());
+    }
+    // The extension is case-insensitive.
+    assert_success(&scene.contours(&["--quiet", "--out", path_str(&scene.path("X.SVG"))]));
+}
+
+#[test]
+fn non_finite_or_absurd_angles() {
+    let scene = Scene::new();
+    let out_path = scene.path("out.svg");
+    for (flag, value) in [("--azimuth", "nan"), ("--azimuth", "inf"), ("--elevation", "1000"), ("--azimuth", "-360.5")] {
+        let out = scene.contours(&[flag, value, "--out", path_str(&out_path)]);
+        assert_bad_input(&out, &[flag, "finite angle"]);
+    }
+    // A value that does not look like a number must be attached to be read as one.
+    let out = scene.contours(&["--elevation=-inf", "--out", path_str(&out_path)]);
+    assert_bad_input(&out, &["--elevation", "finite angle"]);
+    let out = scene.contours(&["--azimuth", "ten", "--out", path_str(&out_path)]);
+    assert_bad_input(&out, &["--azimuth", "ten"]);
+    let out = scene.contours(&["--sharp-angle-deg", "0", "--out", path_str(&out_path)]);
+    assert_bad_input(&out, &["--sharp-angle-deg"]);
+    assert!(!out_path.exists());
+}
+
+#[test]
+fn unwritable_output_path() {
+    let scene = Scene::new();
+    let missing_dir = scene.path("no-such-dir").join("out.svg");
+    assert_bad_input(&scene.contours(&["--out", path_str(&missing_dir)]), &["--out", "no-such-dir", "cannot write"]);
+    let dir = scene.path("dir.svg");
+    std::fs::create_dir(&dir).unwrap();
+    assert_bad_input(&scene.contours(&["--out", path_str(&dir)]), &["--out", "dir.svg", "cannot write"]);
+}
+
+#[test]
+fn unknown_flag() {
+    let scene = Scene::new();
+    let out = scene.contours(&["--bogus", "--out", path_str(&scene.path("out.svg"))]);
+    assert_bad_input(&out, &["--bogus"]);
+}
+
+#[test]
+fn missing_required_arguments_and_verbs() {
+    let scene = Scene::new();
+    assert_bad_input(&scene.contours(&[]), &["--out"]);
+    assert_bad_input(&run(&["contours", "--out", "x.svg"]), &["--mesh"]);
+    assert_bad_input(&run::<&str>(&[]), &["Usage"]);
+    assert_bad_input(&run(&["frobnicate"]), &["frobnicate"]);
+}
