@@ -7,11 +7,14 @@ use std::time::Instant;
 
 use clap::{Args, Parser, Subcommand};
 
-use crate::geometry::contours::{ContourParams, extract_contours};
+use crate::geometry::contours::{ContourParams, Contours, extract_contours};
 use crate::geometry::surface::{Surface, SurfaceParams};
 use crate::io::camera::{Camera, CameraError};
 use crate::io::mesh::{MeshError, MeshLimits, load_obj};
-use crate::render::drawing::{contours_json, contours_svg};
+use crate::io::sketch::{SketchLimits, load_sketch};
+use crate::matching::{MatchParams, match_contours};
+use crate::render::drawing::{contours_json, contours_svg, matching_json, matching_svg, stroke_width_for};
+use crate::synth::{DeviationField, SynthParams, synthesize};
 
 #[derive(Parser, Debug)]
 #[command(name = "human-perspective", version, about = "Learn and replay an artist's freehand perspective on line drawings")]
@@ -27,10 +30,15 @@ pub struct Cli {
 pub enum Command {
     /// Draw a mesh's visible contours (silhouettes, creases, boundaries) in a camera.
     Contours(ContoursArgs),
+    /// Match a mesh's contours to the strokes of a sketch drawn in the same camera.
+    Match(MatchArgs),
+    /// Draw a synthetic sketch with a known deviation field (test data with ground truth).
+    Synth(SynthArgs),
 }
 
+/// Which mesh, seen by which camera.
 #[derive(Args, Debug)]
-pub struct ContoursArgs {
+pub struct ViewArgs {
     /// Mesh (OBJ).
     #[arg(long)]
     pub mesh: PathBuf,
@@ -46,7 +54,48 @@ pub struct ContoursArgs {
     /// Dihedral angle above which an edge is a crease, degrees.
     #[arg(long, default_value_t = SurfaceParams::default().sharp_angle_deg)]
     pub sharp_angle_deg: f64,
+}
+
+#[derive(Args, Debug)]
+pub struct ContoursArgs {
+    #[command(flatten)]
+    pub view: ViewArgs,
     /// Output file: `.svg` (a drawing) or `.json` (polylines with 3D points).
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+#[derive(Args, Debug)]
+pub struct MatchArgs {
+    #[command(flatten)]
+    pub view: ViewArgs,
+    /// The artist's sketch: `.svg`, or `.json` (strokes or DifferSketching).
+    #[arg(long)]
+    pub sketch: PathBuf,
+    /// Scale the sketch to the camera's image if their sizes differ (else an error).
+    #[arg(long)]
+    pub rescale_sketch: bool,
+    /// Output: `.svg` (contours orange, strokes grey, matches blue) or `.json`.
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+#[derive(Args, Debug)]
+pub struct SynthArgs {
+    #[command(flatten)]
+    pub view: ViewArgs,
+    /// The artist's deviation: a preset (identity, height-scale, foreshortening, twist,
+    /// lean, mixed) or a JSON file with the field's terms.
+    #[arg(long, default_value = "mixed")]
+    pub field: String,
+    /// Random seed: the same seed gives the same sketch.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Also write the ground truth (field, parameters, per stroke point its source contour
+    /// sample) as JSON here.
+    #[arg(long)]
+    pub truth: Option<PathBuf>,
+    /// Output sketch: `.svg` or `.json`.
     #[arg(long)]
     pub out: PathBuf,
 }
@@ -111,48 +160,131 @@ fn check_angle(name: &str, value: f64) -> Result<(), CliError> {
 }
 
 fn write_output(path: &Path, contents: &str) -> Result<(), CliError> {
-    std::fs::write(path, contents).map_err(|e| CliError::Internal(format!("cannot write {}: {e}", path.display())))
+    use std::io::ErrorKind::*;
+    std::fs::write(path, contents).map_err(|e| {
+        let message = format!("--out {}: cannot write: {e}", path.display());
+        // A path that cannot name a writable file is the user's input; a failing disk is not.
+        match e.kind() {
+            NotFound | PermissionDenied | IsADirectory | NotADirectory | ReadOnlyFilesystem | InvalidFilename => {
+                CliError::BadInput(message)
+            }
+            _ => CliError::Internal(message),
+        }
+    })
 }
 
 pub fn run(cli: Cli) -> Result<(), CliError> {
     match cli.command {
         Command::Contours(args) => contours(args, cli.quiet),
+        Command::Match(args) => match_sketch(args, cli.quiet),
+        Command::Synth(args) => synth(args, cli.quiet),
     }
+}
+
+/// The analytic drawing of a view, and what it took.
+struct AnalyticView {
+    surface: Surface,
+    camera: Camera,
+    contours: Contours,
+    prepare_ms: f64,
+    extract_ms: f64,
+}
+
+fn analytic_view(view: &ViewArgs) -> Result<AnalyticView, CliError> {
+    check_angle("--azimuth", view.azimuth)?;
+    check_angle("--elevation", view.elevation)?;
+    if !(view.sharp_angle_deg > 0.0 && view.sharp_angle_deg < 180.0) {
+        return Err(CliError::BadInput(format!("--sharp-angle-deg {}: must be in (0, 180)", view.sharp_angle_deg)));
+    }
+    let camera = load_camera(&view.camera)?;
+    let mesh = load_obj(&view.mesh, &MeshLimits::default())
+        .map_err(|e| CliError::BadInput(format!("{}: {e}", view.mesh.display())))?;
+    let started = Instant::now();
+    let surface = Surface::new(mesh, SurfaceParams { sharp_angle_deg: view.sharp_angle_deg });
+    let prepared = started.elapsed();
+    let camera = camera.with_view_offset(view.azimuth, view.elevation, surface.mesh.normalization.center());
+    let contours = extract_contours(&surface, &camera, &ContourParams::default());
+    let extract = started.elapsed() - prepared;
+    Ok(AnalyticView { surface, camera, contours, prepare_ms: prepared.as_secs_f64() * 1e3, extract_ms: extract.as_secs_f64() * 1e3 })
+}
+
+fn to_json_text(value: &serde_json::Value) -> Result<String, CliError> {
+    serde_json::to_string_pretty(value).map_err(|e| CliError::Internal(e.to_string()))
 }
 
 fn contours(args: ContoursArgs, quiet: bool) -> Result<(), CliError> {
     let format = out_format(&args.out)?;
-    check_angle("--azimuth", args.azimuth)?;
-    check_angle("--elevation", args.elevation)?;
-    if !(args.sharp_angle_deg > 0.0 && args.sharp_angle_deg < 180.0) {
-        return Err(CliError::BadInput(format!("--sharp-angle-deg {}: must be in (0, 180)", args.sharp_angle_deg)));
-    }
-    let camera = load_camera(&args.camera)?;
-    let mesh = load_obj(&args.mesh, &MeshLimits::default())
-        .map_err(|e| CliError::BadInput(format!("{}: {e}", args.mesh.display())))?;
-    let started = Instant::now();
-    let surface = Surface::new(mesh, SurfaceParams { sharp_angle_deg: args.sharp_angle_deg });
-    let prepared = started.elapsed();
-    let camera = camera.with_view_offset(args.azimuth, args.elevation, surface.mesh.normalization.center());
-    let contours = extract_contours(&surface, &camera, &ContourParams::default());
-    let extracted = started.elapsed() - prepared;
+    let v = analytic_view(&args.view)?;
     let text = match format {
-        OutFormat::Svg => contours_svg(&contours),
-        OutFormat::Json => serde_json::to_string_pretty(&contours_json(&contours))
-            .map_err(|e| CliError::Internal(e.to_string()))?,
+        OutFormat::Svg => contours_svg(&v.contours),
+        OutFormat::Json => to_json_text(&contours_json(&v.contours))?,
     };
     write_output(&args.out, &text)?;
     if !quiet {
         eprintln!(
             "contours: {} triangles prepared in {:.1} ms; {} curves, {} samples ({:.0} px) in {:.1} ms -> {}",
-            surface.triangles.len(),
-            prepared.as_secs_f64() * 1e3,
-            contours.curves.len(),
-            contours.sample_count(),
-            contours.total_length_px(),
-            extracted.as_secs_f64() * 1e3,
+            v.surface.triangles.len(),
+            v.prepare_ms,
+            v.contours.curves.len(),
+            v.contours.sample_count(),
+            v.contours.total_length_px(),
+            v.extract_ms,
             args.out.display()
         );
+    }
+    Ok(())
+}
+
+fn match_sketch(args: MatchArgs, quiet: bool) -> Result<(), CliError> {
+    let format = out_format(&args.out)?;
+    let v = analytic_view(&args.view)?;
+    let sketch = load_sketch(&args.sketch, &SketchLimits::default())
+        .and_then(|s| s.fit_to_image(v.camera.image, args.rescale_sketch))
+        .map_err(|e| CliError::BadInput(format!("{}: {e}", args.sketch.display())))?;
+    let started = Instant::now();
+    let matching = match_contours(&v.contours, &sketch, &MatchParams::default());
+    let match_ms = started.elapsed().as_secs_f64() * 1e3;
+    let text = match format {
+        OutFormat::Svg => matching_svg(&v.contours, &matching),
+        OutFormat::Json => to_json_text(&matching_json(&v.contours, &matching))?,
+    };
+    write_output(&args.out, &text)?;
+    if !quiet {
+        eprintln!(
+            "match: {} of {} contour samples matched to {} strokes in {:.1} ms -> {}",
+            matching.matched_count(),
+            v.contours.sample_count(),
+            sketch.strokes.len(),
+            match_ms,
+            args.out.display()
+        );
+    }
+    Ok(())
+}
+
+fn synth(args: SynthArgs, quiet: bool) -> Result<(), CliError> {
+    let format = out_format(&args.out)?;
+    let field = match DeviationField::preset(&args.field) {
+        Some(field) => field,
+        None => {
+            let text = std::fs::read_to_string(&args.field).map_err(|e| {
+                CliError::BadInput(format!("--field {}: not a preset ({}) and not a readable file: {e}", args.field, DeviationField::PRESETS.join(", ")))
+            })?;
+            serde_json::from_str(&text).map_err(|e| CliError::BadInput(format!("--field {}: {e}", args.field)))?
+        }
+    };
+    let v = analytic_view(&args.view)?;
+    let synthetic = synthesize(&v.contours, &v.camera, &v.surface.mesh.normalization, &field, &SynthParams::default(), args.seed);
+    let text = match format {
+        OutFormat::Svg => synthetic.sketch.to_svg("black", stroke_width_for(v.camera.image)),
+        OutFormat::Json => to_json_text(&synthetic.sketch.to_json())?,
+    };
+    write_output(&args.out, &text)?;
+    if let Some(path) = &args.truth {
+        write_output(path, &to_json_text(&synthetic.truth_json())?)?;
+    }
+    if !quiet {
+        eprintln!("synth: {} strokes from {} curves (seed {}) -> {}", synthetic.sketch.strokes.len(), v.contours.curves.len(), args.seed, args.out.display());
     }
     Ok(())
 }

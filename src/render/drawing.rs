@@ -100,3 +100,52 @@ pub fn contours_json(contours: &Contours) -> serde_json::Value {
     // Serializing plain numbers and strings cannot fail.
     serde_json::to_value(doc).unwrap_or(serde_json::Value::Null)
 }
+
+/// Colour of sketch strokes in every figure (SPEC §8: grey).
+pub const SKETCH_GREY: &str = "#9a9a9a";
+/// Colour of match segments in matching figures.
+pub const MATCH_BLUE: &str = "#2b6cd4";
+
+/// A matching at a glance: strokes (grey, bottom), analytic contours (orange), and one
+/// thin segment from each matched contour sample to its stroke sample (blue), drawn more
+/// transparent the lower its confidence.
+pub fn matching_svg(contours: &Contours, matching: &crate::matching::Matching) -> String {
+    let width = stroke_width_for(contours.image);
+    let strokes = SvgLayer { id: "strokes", stroke: SKETCH_GREY, stroke_width_px: width, curves: matching.strokes.iter().map(|s| s.as_slice()).collect() };
+    let analytic = SvgLayer { id: "contours", stroke: ANALYTIC_ORANGE, stroke_width_px: width, curves: contours.curves.iter().map(|c| c.points_px.as_slice()).collect() };
+    let mut out = svg_document(contours.image, &[strokes, analytic]);
+    let mut links = String::new();
+    let _ = writeln!(links, r#"<g id="matches" stroke="{MATCH_BLUE}" stroke-width="{:.2}">"#, 0.5 * width);
+    for (curve, matches) in contours.curves.iter().zip(&matching.curves) {
+        for (p, m) in curve.points_px.iter().zip(matches) {
+            if let Some(m) = m {
+                let _ = writeln!(
+                    links,
+                    r#"<line x1="{:.2}" y1="{:.2}" x2="{:.2}" y2="{:.2}" stroke-opacity="{:.2}"/>"#,
+                    p.x, p.y, m.point_px[0], m.point_px[1], 0.25 + 0.75 * m.confidence
+                );
+            }
+        }
+    }
+    links.push_str("</g>\n");
+    // Insert before the closing tag.
+    let close = out.len() - "</svg>\n".len();
+    out.insert_str(close, &links);
+    out
+}
+
+/// The matching as JSON: per contour curve its samples and their matches.
+pub fn matching_json(contours: &Contours, matching: &crate::matching::Matching) -> serde_json::Value {
+    serde_json::json!({
+        "image": contours.image,
+        "sample_spacing_px": contours.spacing_px,
+        "matched_samples": matching.matched_count(),
+        "contour_samples": contours.sample_count(),
+        "curves": contours.curves.iter().zip(&matching.curves).map(|(c, m)| serde_json::json!({
+            "kind": c.kind,
+            "points": c.points_px.iter().map(|p| p.to_array()).collect::<Vec<_>>(),
+            "matches": m,
+        })).collect::<Vec<_>>(),
+        "strokes": matching.strokes.iter().map(|s| s.iter().map(|p| p.to_array()).collect::<Vec<_>>()).collect::<Vec<_>>(),
+    })
+}

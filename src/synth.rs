@@ -1,0 +1,341 @@
+//! A synthetic artist (SPEC §12): ground truth for matching and learning.
+//!
+//! It draws a mesh the way the paper's model says people do — every contour point projected
+//! through a *known* smooth deviation `D_true(p̂)` (a 4×4 matrix field over normalized object
+//! space, applied in clip space exactly like the learned `D`) — and then degrades the
+//! strokes the way real sketches are degraded: curves split into overlapping strokes,
+//! over-sketched duplicates, low-frequency wobble, short curves left out, and a few extra
+//! strokes that depict nothing. Every stroke point remembers the contour sample it came
+//! from, so matching precision/recall and learned-field errors can be measured exactly.
+//! Seeded and deterministic.
+
+use glam::{DMat4, DVec2, DVec3, DVec4};
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::geometry::contours::Contours;
+use crate::geometry::resample::ArcLength;
+use crate::io::camera::Camera;
+use crate::io::mesh::Normalization;
+use crate::io::sketch::{Sketch, Stroke};
+
+/// A smooth deviation field, the product of a few families (each off at 0). All terms act
+/// on clip coordinates, so they scale/rotate about the image centre, and depend only on
+/// the normalized position `p̂` — like the learned `D`, they are properties of the artist
+/// and the object, not of the view.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+#[serde(default, deny_unknown_fields)]
+pub struct DeviationField {
+    /// Local scale `1 + height_scale·ŷ`: the top drawn larger (> 0) or smaller (< 0).
+    pub height_scale: f64,
+    /// Scale `1 / (1 + foreshortening·(p̂·axis))`: parts far along `axis` drawn smaller
+    /// (> 0: exaggerated foreshortening when `axis` points away from the viewer).
+    pub foreshortening: f64,
+    /// Unit direction in normalized object space for `foreshortening`.
+    pub foreshortening_axis: [f64; 3],
+    /// Image rotation by `twist_deg·ŷ` degrees: a gentle twist about the vertical.
+    pub twist_deg: f64,
+    /// Horizontal lean: image x shifted by `lean·ŷ` in normalized device units.
+    pub lean: f64,
+}
+
+impl DeviationField {
+    /// `D_true(p̂)`, with `D[3][3] = 1` as for the learned field.
+    pub fn matrix(&self, p: DVec3) -> DMat4 {
+        let s = 1.0 + self.height_scale * p.y;
+        let axis = DVec3::from_array(self.foreshortening_axis).normalize_or_zero();
+        let f = 1.0 / (1.0 + self.foreshortening * p.dot(axis)).max(0.2);
+        let scale = DMat4::from_diagonal(DVec4::new(s * f, s * f, 1.0, 1.0));
+        let (sin, cos) = (self.twist_deg * p.y).to_radians().sin_cos();
+        let twist = DMat4::from_cols(
+            DVec4::new(cos, sin, 0.0, 0.0),
+            DVec4::new(-sin, cos, 0.0, 0.0),
+            DVec4::Z,
+            DVec4::W,
+        );
+        // x_clip += lean·ŷ·w shifts x/w by lean·ŷ.
+        let mut lean = DMat4::IDENTITY;
+        lean.w_axis.x = self.lean * p.y;
+        lean * twist * scale
+    }
+
+    /// Image position of world point `p` drawn by this artist.
+    pub fn project(&self, camera: &Camera, normalization: &Normalization, p: DVec3) -> Option<DVec2> {
+        let d = self.matrix(normalization.to_normalized(p));
+        camera.clip_to_px(d * camera.clip(p))
+    }
+
+    /// A few named fields for tests and the `synth` command.
+    pub fn preset(name: &str) -> Option<Self> {
+        let base = Self { foreshortening_axis: [0.0, 0.0, -1.0], ..Self::default() };
+        Some(match name {
+            "identity" => base,
+            "height-scale" => Self { height_scale: 0.08, ..base },
+            "foreshortening" => Self { foreshortening: 0.12, ..base },
+            "twist" => Self { twist_deg: 4.0, ..base },
+            "lean" => Self { lean: 0.03, ..base },
+            "mixed" => Self { height_scale: 0.05, foreshortening: 0.06, twist_deg: 2.0, lean: 0.015, ..base },
+            _ => return None,
+        })
+    }
+
+    pub const PRESETS: [&'static str; 6] = ["identity", "height-scale", "foreshortening", "twist", "lean", "mixed"];
+}
+
+/// How the synthetic artist degrades strokes. Lengths are fractions of the image diagonal.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SynthParams {
+    /// Strokes are split into pieces of this length range.
+    pub stroke_length_norm: [f64; 2],
+    /// Consecutive pieces of one curve overlap by this many sample intervals.
+    pub overlap_intervals: [f64; 2],
+    /// Probability that a piece is drawn twice (over-sketching), offset sideways.
+    pub oversketch_probability: f64,
+    /// Sideways offset of an over-sketched duplicate.
+    pub oversketch_offset_norm: f64,
+    /// Amplitude of the low-frequency wobble along the stroke normal.
+    pub wobble_amplitude_norm: f64,
+    /// Wavelength range of the wobble.
+    pub wobble_wavelength_norm: [f64; 2],
+    /// Curves shorter than this may be left out…
+    pub short_curve_norm: f64,
+    /// …with this probability.
+    pub missing_probability: f64,
+    /// Number of extra strokes that depict nothing.
+    pub extra_strokes: usize,
+    /// Smallest distance of an extra stroke from any contour.
+    pub extra_clearance_norm: f64,
+}
+
+impl Default for SynthParams {
+    fn default() -> Self {
+        Self {
+            stroke_length_norm: [0.08, 0.25],
+            overlap_intervals: [1.0, 3.0],
+            oversketch_probability: 0.2,
+            oversketch_offset_norm: 0.004,
+            wobble_amplitude_norm: 0.0015,
+            wobble_wavelength_norm: [0.08, 0.25],
+            short_curve_norm: 0.03,
+            missing_probability: 0.5,
+            extra_strokes: 6,
+            extra_clearance_norm: 0.012,
+        }
+    }
+}
+
+/// What a stroke point depicts.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct SampleRef {
+    pub curve: u32,
+    pub sample: u32,
+}
+
+/// How a synthetic stroke came about, so tests can single out the degraded ones.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StrokeOrigin {
+    /// A piece of one contour curve.
+    Contour,
+    /// A sideways-offset repeat of a contour piece.
+    Oversketch,
+    /// Depicts nothing.
+    Extra,
+}
+
+/// A synthetic sketch with its ground truth.
+#[derive(Debug, Clone)]
+pub struct SyntheticSketch {
+    pub sketch: Sketch,
+    /// Per stroke, per point: the contour sample it depicts (`None` for extra strokes).
+    pub sources: Vec<Vec<Option<SampleRef>>>,
+    pub origins: Vec<StrokeOrigin>,
+    /// Per contour curve, per sample: its position drawn through the true field before
+    /// stroke degradation (`None` if the curve was left out).
+    pub deviated: Vec<Option<Vec<DVec2>>>,
+    pub field: DeviationField,
+    pub params: SynthParams,
+    pub seed: u64,
+}
+
+impl SyntheticSketch {
+    /// Per contour curve, per sample: every stroke point drawn for it (several where strokes
+    /// overlap or are over-sketched, none where the curve was left out).
+    pub fn targets(&self, contours: &Contours) -> Vec<Vec<Vec<DVec2>>> {
+        let mut targets: Vec<Vec<Vec<DVec2>>> = contours.curves.iter().map(|c| vec![Vec::new(); c.points_px.len()]).collect();
+        for (stroke, sources) in self.sketch.strokes.iter().zip(&self.sources) {
+            for (p, r) in stroke.points_px.iter().zip(sources) {
+                if let Some(r) = r {
+                    targets[r.curve as usize][r.sample as usize].push(*p);
+                }
+            }
+        }
+        targets
+    }
+
+    /// The sidecar JSON: field, parameters, seed, and per stroke point its source sample.
+    pub fn truth_json(&self) -> serde_json::Value {
+        serde_json::json!({
+            "seed": self.seed,
+            "field": self.field,
+            "params": self.params,
+            "strokes": self.sources.iter().zip(&self.origins).map(|(s, o)| serde_json::json!({
+                "origin": o,
+                "sources": s.iter().map(|r| r.map(|r| [r.curve, r.sample])).collect::<Vec<_>>(),
+            })).collect::<Vec<_>>(),
+        })
+    }
+}
+
+/// Draws `contours` (the analytic drawing in `camera`) as the synthetic artist would.
+pub fn synthesize(
+    contours: &Contours,
+    camera: &Camera,
+    normalization: &Normalization,
+    field: &DeviationField,
+    params: &SynthParams,
+    seed: u64,
+) -> SyntheticSketch {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let diag = camera.diag_px();
+    let l = contours.spacing_px;
+    let mut strokes: Vec<Stroke> = Vec::new();
+    let mut sources: Vec<Vec<Option<SampleRef>>> = Vec::new();
+    let mut origins = Vec::new();
+    let mut deviated = Vec::with_capacity(contours.curves.len());
+
+    for (ci, curve) in contours.curves.iter().enumerate() {
+        let length = ArcLength::new(&curve.points_px).total();
+        if length < params.short_curve_norm * diag && rng.random::<f64>() < params.missing_probability {
+            deviated.push(None);
+            continue;
+        }
+        let points: Vec<DVec2> = curve
+            .points3d
+            .iter()
+            .zip(&curve.points_px)
+            .map(|(p, fallback)| field.project(camera, normalization, *p).unwrap_or(*fallback))
+            .collect();
+        let wobbled = wobble(&points, params, diag, &mut rng);
+        deviated.push(Some(points));
+        // Split into pieces that overlap a little.
+        let n = wobbled.len();
+        let mut start = 0usize;
+        while start + 1 < n {
+            let piece_len = rng.random_range(params.stroke_length_norm[0]..=params.stroke_length_norm[1]) * diag;
+            let mut end = (start + (piece_len / l).round().max(2.0) as usize).min(n - 1);
+            if n - 1 - end < 3 {
+                end = n - 1; // no stub at the end of the curve
+            }
+            let range: Vec<usize> = (start..=end).collect();
+            let refs: Vec<Option<SampleRef>> = range.iter().map(|&i| Some(SampleRef { curve: ci as u32, sample: i as u32 })).collect();
+            strokes.push(Stroke { points_px: range.iter().map(|&i| wobbled[i]).collect() });
+            sources.push(refs.clone());
+            origins.push(StrokeOrigin::Contour);
+            if rng.random::<f64>() < params.oversketch_probability && range.len() >= 4 {
+                let offset = params.oversketch_offset_norm * diag * if rng.random::<bool>() { 1.0 } else { -1.0 };
+                let repeat = offset_polyline(&range.iter().map(|&i| wobbled[i]).collect::<Vec<_>>(), offset);
+                // A quick re-stroke is sloppier: twice the wobble at a third of the wavelength.
+                let sloppy = SynthParams {
+                    wobble_amplitude_norm: 2.0 * params.wobble_amplitude_norm,
+                    wobble_wavelength_norm: params.wobble_wavelength_norm.map(|w| w / 3.0),
+                    ..*params
+                };
+                let repeat = wobble(&repeat, &sloppy, diag, &mut rng);
+                strokes.push(Stroke { points_px: repeat });
+                sources.push(refs);
+                origins.push(StrokeOrigin::Oversketch);
+            }
+            if end == n - 1 {
+                break;
+            }
+            let overlap = rng.random_range(params.overlap_intervals[0]..=params.overlap_intervals[1]).round() as usize;
+            start = end.saturating_sub(overlap).max(start + 1);
+        }
+    }
+
+    // Extra strokes: gentle arcs in the drawing's bounding box, like construction lines.
+    // They keep `extra_clearance_norm` from every deviated contour, so they depict nothing
+    // but can still lure a matcher.
+    let all: Vec<DVec2> = deviated.iter().flatten().flatten().copied().collect();
+    if let Some((lo, hi)) = bounds(&all) {
+        let clearance = params.extra_clearance_norm * diag;
+        let mut made = 0;
+        for _ in 0..params.extra_strokes * 50 {
+            if made == params.extra_strokes {
+                break;
+            }
+            let start = DVec2::new(rng.random_range(lo.x..=hi.x), rng.random_range(lo.y..=hi.y));
+            let angle = rng.random_range(0.0..std::f64::consts::TAU);
+            let length = rng.random_range(0.05..0.12) * diag;
+            let bend = rng.random_range(-0.4..0.4);
+            let n = (length / l).ceil().max(3.0) as usize;
+            let pts: Vec<DVec2> = (0..=n)
+                .map(|k| {
+                    let t = k as f64 / n as f64;
+                    let a = angle + bend * t;
+                    start + DVec2::new(a.cos(), a.sin()) * (t * length)
+                })
+                .collect();
+            let clear = pts.iter().all(|p| all.iter().all(|q| q.distance(*p) > clearance));
+            if clear {
+                sources.push(vec![None; pts.len()]);
+                strokes.push(Stroke { points_px: pts });
+                origins.push(StrokeOrigin::Extra);
+                made += 1;
+            }
+        }
+    }
+
+    SyntheticSketch {
+        sketch: Sketch { image: Some(camera.image), strokes },
+        sources,
+        origins,
+        deviated,
+        field: *field,
+        params: *params,
+        seed,
+    }
+}
+
+/// Adds a smooth offset along the polyline's normal: a sum of two sinusoids of random
+/// phase and wavelength, so strokes bend gently the way a hand does.
+fn wobble(points: &[DVec2], params: &SynthParams, diag: f64, rng: &mut ChaCha8Rng) -> Vec<DVec2> {
+    let amplitude = params.wobble_amplitude_norm * diag;
+    let waves: Vec<(f64, f64)> = (0..2)
+        .map(|_| {
+            let wavelength = rng.random_range(params.wobble_wavelength_norm[0]..=params.wobble_wavelength_norm[1]) * diag;
+            (std::f64::consts::TAU / wavelength, rng.random_range(0.0..std::f64::consts::TAU))
+        })
+        .collect();
+    let mut s = 0.0;
+    points
+        .iter()
+        .enumerate()
+        .map(|(i, &p)| {
+            if i > 0 {
+                s += p.distance(points[i - 1]);
+            }
+            let offset = amplitude * 0.5 * waves.iter().map(|(k, phase)| (k * s + phase).sin()).sum::<f64>();
+            p + normal_at(points, i) * offset
+        })
+        .collect()
+}
+
+fn normal_at(points: &[DVec2], i: usize) -> DVec2 {
+    let n = points.len();
+    let a = points[i.saturating_sub(1)];
+    let b = points[(i + 1).min(n - 1)];
+    (b - a).normalize_or_zero().perp()
+}
+
+fn offset_polyline(points: &[DVec2], offset: f64) -> Vec<DVec2> {
+    (0..points.len()).map(|i| points[i] + normal_at(points, i) * offset).collect()
+}
+
+fn bounds(points: &[DVec2]) -> Option<(DVec2, DVec2)> {
+    let first = *points.first()?;
+    Some(points.iter().fold((first, first), |(lo, hi), &p| (lo.min(p), hi.max(p))))
+}
