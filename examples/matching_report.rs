@@ -81,12 +81,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         println!("best on tuning seeds 1-3: {params:?}\n");
     }
     let report = cases(&[101, 102, 103, 104, 105])?;
-    println!("| mesh | HMM precision | HMM recall | nearest-neighbour precision | nearest-neighbour recall |");
+    let plain = MatchParams { warp_iterations: 0, ..params };
+    println!("| mesh | precision | recall | plain HMM (no warp) precision / recall | nearest neighbour precision / recall |");
     println!("| --- | --- | --- | --- | --- |");
     for mesh in MESHES {
         let (hmm, nn) = evaluate(&report, &params, Some(mesh));
-        let ((p, r), (np, nr)) = (mean(&hmm), mean(&nn));
-        println!("| {mesh} | {p:.3} | {r:.3} | {np:.3} | {nr:.3} |");
+        let (plain_hmm, _) = evaluate(&report, &plain, Some(mesh));
+        let ((p, r), (pp, pr), (np, nr)) = (mean(&hmm), mean(&plain_hmm), mean(&nn));
+        println!("| {mesh} | {p:.3} | {r:.3} | {pp:.3} / {pr:.3} | {np:.3} / {nr:.3} |");
     }
     println!("\n{} sketches per mesh: fields {FIELDS:?}, seeds 101-105, 1024² view, tolerance 1.5·l", FIELDS.len() * 5);
     Ok(())

@@ -50,6 +50,14 @@ impl Scene {
         full.extend(args.iter().map(|s| s.to_string()));
         run(&full)
     }
+
+    /// Any verb with the scene's mesh and camera.
+    fn verb(&self, verb: &str, args: &[&str]) -> Output {
+        let mut full: Vec<String> = vec![verb.into(), "--mesh".into(), self.path("sphere.obj").display().to_string()];
+        full.extend(["--camera".into(), self.path("camera.json").display().to_string()]);
+        full.extend(args.iter().map(|s| s.to_string()));
+        run(&full)
+    }
 }
 
 fn camera_json() -> Value {
@@ -332,4 +340,71 @@ fn missing_required_arguments_and_verbs() {
     assert_bad_input(&run(&["contours", "--out", "x.svg"]), &["--mesh"]);
     assert_bad_input(&run::<&str>(&[]), &["Usage"]);
     assert_bad_input(&run(&["frobnicate"]), &["frobnicate"]);
+}
+
+/// `synth` writes a sketch and its ground truth; the same seed gives the same bytes.
+#[test]
+fn synth_writes_a_seeded_sketch_and_its_truth() {
+    let scene = Scene::new();
+    let (a, b, truth) = (scene.path("a.json"), scene.path("b.json"), scene.path("truth.json"));
+    for out in [&a, &b] {
+        let o = scene.verb("synth", &["--field", "twist", "--seed", "5", "--truth", truth.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+        assert_success(&o);
+    }
+    assert_eq!(std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap(), "same seed, same sketch");
+    let sketch: Value = serde_json::from_slice(&std::fs::read(&a).unwrap()).unwrap();
+    assert!(sketch["strokes"].as_array().is_some_and(|s| !s.is_empty()));
+    assert_eq!(sketch["image"]["width"], 320);
+    let truth: Value = serde_json::from_slice(&std::fs::read(&truth).unwrap()).unwrap();
+    assert_eq!(truth["field"]["twist_deg"], 4.0);
+    assert_eq!(truth["strokes"].as_array().unwrap().len(), sketch["strokes"].as_array().unwrap().len());
+    let svg = scene.path("s.svg");
+    assert_success(&scene.verb("synth", &["--seed", "6", "--out", svg.to_str().unwrap()]));
+    assert!(std::fs::read_to_string(&svg).unwrap().contains("<path"));
+}
+
+#[test]
+fn synth_rejects_an_unknown_field() {
+    let scene = Scene::new();
+    let out = scene.path("s.json");
+    assert_bad_input(&scene.verb("synth", &["--field", "wobbly", "--out", out.to_str().unwrap()]), &["--field wobbly", "not a preset"]);
+    let bad = scene.write("field.json", r#"{"twist_degrees": 3}"#);
+    assert_bad_input(&scene.verb("synth", &["--field", bad.to_str().unwrap(), "--out", out.to_str().unwrap()]), &["twist_degrees"]);
+}
+
+/// `match` on a synthetic sketch of the same view: a picture with the three layers, and
+/// JSON with a match for most contour samples.
+#[test]
+fn match_draws_and_lists_the_matches() {
+    let scene = Scene::new();
+    let sketch = scene.path("sketch.svg");
+    assert_success(&scene.verb("synth", &["--out", sketch.to_str().unwrap()]));
+    let (svg, json) = (scene.path("m.svg"), scene.path("m.json"));
+    assert_success(&scene.verb("match", &["--sketch", sketch.to_str().unwrap(), "--out", svg.to_str().unwrap()]));
+    let text = std::fs::read_to_string(&svg).unwrap();
+    for layer in [r#"id="strokes""#, r#"id="contours""#, r#"id="matches""#, "<line "] {
+        assert!(text.contains(layer), "matching SVG lacks {layer}");
+    }
+    assert_success(&scene.verb("match", &["--sketch", sketch.to_str().unwrap(), "--out", json.to_str().unwrap()]));
+    let doc: Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
+    let (matched, total) = (doc["matched_samples"].as_u64().unwrap(), doc["contour_samples"].as_u64().unwrap());
+    assert!(matched * 10 >= total * 8, "{matched} of {total} matched");
+    let first = doc["curves"][0]["matches"].as_array().unwrap().iter().find(|m| !m.is_null()).unwrap();
+    for key in ["stroke", "sample", "point_px", "confidence"] {
+        assert!(!first[key].is_null(), "match lacks {key}");
+    }
+}
+
+/// A real 512² sketch against a 320×240 camera: refused unless rescaling is asked for, and
+/// then refused for its different aspect ratio; a malformed sketch names the problem.
+#[test]
+fn match_rejects_bad_sketches() {
+    let scene = Scene::new();
+    let out = scene.path("m.json");
+    let real = format!("{}/../shared/data/sketches/opensketch-designer2-trash-bin.svg", env!("CARGO_MANIFEST_DIR"));
+    assert_bad_input(&scene.verb("match", &["--sketch", &real, "--out", out.to_str().unwrap()]), &["512", "320"]);
+    assert_bad_input(&scene.verb("match", &["--sketch", &real, "--rescale-sketch", "--out", out.to_str().unwrap()]), &["aspect"]);
+    let broken = scene.write("broken.svg", "<svg xmlns=\"http://www.w3.org/2000/svg\"><path d=\"M 0 0 L");
+    assert_bad_input(&scene.verb("match", &["--sketch", broken.to_str().unwrap(), "--out", out.to_str().unwrap()]), &["broken.svg"]);
+    assert_bad_input(&scene.verb("match", &["--sketch", scene.path("missing.svg").to_str().unwrap(), "--out", out.to_str().unwrap()]), &["missing.svg"]);
 }

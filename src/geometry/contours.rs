@@ -290,40 +290,28 @@ fn chain_segments(segments: &[Segment], camera: &Camera, corner_angle: f64) -> V
         }
         used[start] = true;
         let s = &segments[start];
-        // Walk forward from nodes[1], then backward from nodes[0].
-        let mut forward: Vec<(DVec3, Support)> = Vec::new(); // (next point, support of the segment reaching it)
-        let mut closed = false;
-        let (mut node, mut from) = (s.nodes[1], start as u32);
-        while let Some(next) = continue_through(node, from) {
-            if next as usize == start {
-                closed = true;
-                break;
-            }
-            if used[next as usize] {
-                break;
-            }
-            used[next as usize] = true;
-            let seg = &segments[next as usize];
-            let (far_node, far_point) = if seg.nodes[0] == node { (seg.nodes[1], seg.points[1]) } else { (seg.nodes[0], seg.points[0]) };
-            forward.push((far_point, seg.support));
-            node = far_node;
-            from = next;
-        }
-        let mut backward: Vec<(DVec3, Support)> = Vec::new();
-        if !closed {
-            let (mut node, mut from) = (s.nodes[0], start as u32);
+        // Walks from `node`, leaving segment `start`: the points reached, each with the
+        // support of the segment reaching it, and whether the walk came back to `start`.
+        let mut walk = |mut node: Node| -> (Vec<(DVec3, Support)>, bool) {
+            let (mut reached, mut from) = (Vec::new(), start as u32);
             while let Some(next) = continue_through(node, from) {
+                if next as usize == start {
+                    return (reached, true);
+                }
                 if used[next as usize] {
                     break;
                 }
                 used[next as usize] = true;
                 let seg = &segments[next as usize];
                 let (far_node, far_point) = if seg.nodes[0] == node { (seg.nodes[1], seg.points[1]) } else { (seg.nodes[0], seg.points[0]) };
-                backward.push((far_point, seg.support));
+                reached.push((far_point, seg.support));
                 node = far_node;
                 from = next;
             }
-        }
+            (reached, false)
+        };
+        let (forward, closed) = walk(s.nodes[1]);
+        let backward = if closed { Vec::new() } else { walk(s.nodes[0]).0 };
         // Assemble: reversed backward walk, the start segment, the forward walk.
         let mut points = Vec::with_capacity(backward.len() + forward.len() + 2);
         let mut support = Vec::with_capacity(backward.len() + forward.len() + 1);
