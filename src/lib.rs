@@ -2,7 +2,7 @@
 //! perspective, and replay that deviation on new views and shapes.
 //!
 //! Layers follow the data's path; lower layers never import higher ones:
-//! [`io`] → [`geometry`] → [`synth`] (test sketches) → [`matching`] → (learning) →
+//! [`io`] → [`geometry`] → [`synth`] (test sketches) → [`matching`] → [`learning`] →
 //! [`render`] → (service).
 //! The CLI ([`cli`]) and, later, the HTTP service are thin shells over these functions.
 //! See `ARCHITECTURE.md` for the map.
@@ -13,6 +13,7 @@
 pub mod cli;
 pub mod geometry;
 pub mod io;
+pub mod learning;
 pub mod matching;
 pub mod render;
 pub mod synth;

@@ -107,6 +107,8 @@ pub struct SynthParams {
     pub extra_strokes: usize,
     /// Smallest distance of an extra stroke from any contour.
     pub extra_clearance_norm: f64,
+    /// Length range of extra strokes.
+    pub extra_length_norm: [f64; 2],
 }
 
 impl Default for SynthParams {
@@ -120,8 +122,9 @@ impl Default for SynthParams {
             wobble_wavelength_norm: [0.08, 0.25],
             short_curve_norm: 0.03,
             missing_probability: 0.5,
-            extra_strokes: 6,
+            extra_strokes: 2,
             extra_clearance_norm: 0.012,
+            extra_length_norm: [0.03, 0.08],
         }
     }
 }
@@ -269,7 +272,7 @@ pub fn synthesize(
             }
             let start = DVec2::new(rng.random_range(lo.x..=hi.x), rng.random_range(lo.y..=hi.y));
             let angle = rng.random_range(0.0..std::f64::consts::TAU);
-            let length = rng.random_range(0.05..0.12) * diag;
+            let length = rng.random_range(params.extra_length_norm[0]..=params.extra_length_norm[1]) * diag;
             let bend = rng.random_range(-0.4..0.4);
             let n = (length / l).ceil().max(3.0) as usize;
             let pts: Vec<DVec2> = (0..=n)

@@ -1,0 +1,187 @@
+//! Training data: contour samples with their targets, turned into tensors once.
+//!
+//! A *pair* is one view of one mesh with, per contour sample, where the artist put it
+//! (a matched stroke sample and its confidence, or — for self-augmentation — a known
+//! deviated position with full confidence). Many pairs train one model.
+
+use std::ops::Range;
+
+use glam::{DVec2, DVec3, DVec4};
+use tch::{Device, Kind, Tensor};
+
+use super::losses::{Edges, Triplets};
+use crate::geometry::contours::Contours;
+use crate::io::camera::{Camera, ImageSize};
+use crate::io::mesh::Normalization;
+use crate::matching::Matching;
+
+/// One training pair on the host, in f64.
+#[derive(Debug, Clone)]
+pub struct PairSamples {
+    pub image: ImageSize,
+    /// `p̂`: normalized object coordinates of each sample.
+    pub points_norm: Vec<DVec3>,
+    /// `x = C·[p; 1]`: clip coordinates in the pair's camera.
+    pub clip: Vec<DVec4>,
+    pub analytic_px: Vec<DVec2>,
+    /// Target position and confidence; `alpha = 0` where the sample has none.
+    pub target_px: Vec<DVec2>,
+    pub alpha: Vec<f64>,
+    /// Sample ranges of the curves (shape and slope terms live within a curve).
+    pub curves: Vec<Range<usize>>,
+}
+
+impl PairSamples {
+    fn base(contours: &Contours, camera: &Camera, normalization: &Normalization) -> Self {
+        let mut s = Self {
+            image: camera.image,
+            points_norm: Vec::new(),
+            clip: Vec::new(),
+            analytic_px: Vec::new(),
+            target_px: Vec::new(),
+            alpha: Vec::new(),
+            curves: Vec::new(),
+        };
+        for c in &contours.curves {
+            let start = s.points_norm.len();
+            for (p3, p2) in c.points3d.iter().zip(&c.points_px) {
+                s.points_norm.push(normalization.to_normalized(*p3));
+                s.clip.push(camera.clip(*p3));
+                s.analytic_px.push(*p2);
+            }
+            s.curves.push(start..s.points_norm.len());
+        }
+        s.target_px = s.analytic_px.clone();
+        s.alpha = vec![0.0; s.analytic_px.len()];
+        s
+    }
+
+    /// A sketch pair: targets are the matched stroke samples, weighted by confidence.
+    pub fn from_matching(contours: &Contours, camera: &Camera, normalization: &Normalization, matching: &Matching) -> Self {
+        let mut s = Self::base(contours, camera, normalization);
+        let mut k = 0;
+        for matches in &matching.curves {
+            for m in matches {
+                if let Some(m) = m {
+                    s.target_px[k] = DVec2::from_array(m.point_px);
+                    s.alpha[k] = m.confidence.max(1e-3);
+                }
+                k += 1;
+            }
+        }
+        s
+    }
+
+    /// An augmentation pair: every sample's target is known (`targets` per curve, per
+    /// sample), with full confidence.
+    pub fn from_targets(contours: &Contours, camera: &Camera, normalization: &Normalization, targets: &[Vec<DVec2>]) -> Self {
+        let mut s = Self::base(contours, camera, normalization);
+        for (k, t) in targets.iter().flatten().enumerate() {
+            s.target_px[k] = *t;
+            s.alpha[k] = 1.0;
+        }
+        s
+    }
+
+    pub fn len(&self) -> usize {
+        self.points_norm.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.points_norm.is_empty()
+    }
+}
+
+/// All pairs as tensors. Image positions are in units of each pair's image diagonal.
+pub struct TrainingTensors {
+    pub points: Tensor,
+    pub clip: Tensor,
+    pub size_px: Tensor,
+    /// `[N, 1]` image diagonal per sample.
+    pub diag: Tensor,
+    pub analytic: Tensor,
+    pub analytic_depth: Tensor,
+    pub target: Tensor,
+    pub alpha: Tensor,
+    pub triplets: Triplets,
+    pub edges: Edges,
+    pub len: i64,
+}
+
+fn floats(values: impl IntoIterator<Item = f32>, shape: &[i64]) -> Tensor {
+    let v: Vec<f32> = values.into_iter().collect();
+    Tensor::from_slice(&v).view(shape).to_device(Device::Cpu)
+}
+
+impl TrainingTensors {
+    pub fn new(pairs: &[PairSamples]) -> Self {
+        let n: usize = pairs.iter().map(|p| p.len()).sum();
+        let ni = n as i64;
+        let all = || pairs.iter().flat_map(|p| (0..p.len()).map(move |k| (p, k)));
+        let diag = |p: &PairSamples| p.image.diag_px();
+        let points = floats(all().flat_map(|(p, k)| p.points_norm[k].to_array().map(|x| x as f32)), &[ni, 3]);
+        let clip = floats(all().flat_map(|(p, k)| p.clip[k].to_array().map(|x| x as f32)), &[ni, 4]);
+        let size_px = floats(all().flat_map(|(p, _)| [p.image.width as f32, p.image.height as f32]), &[ni, 2]);
+        let diag_t = floats(all().map(|(p, _)| diag(p) as f32), &[ni, 1]);
+        let analytic = floats(all().flat_map(|(p, k)| (p.analytic_px[k] / diag(p)).to_array().map(|x| x as f32)), &[ni, 2]);
+        let analytic_depth = floats(all().map(|(p, k)| (p.clip[k].z / p.clip[k].w) as f32), &[ni]);
+        let target = floats(all().flat_map(|(p, k)| (p.target_px[k] / diag(p)).to_array().map(|x| x as f32)), &[ni, 2]);
+        let alpha = floats(all().map(|(p, k)| p.alpha[k] as f32), &[ni]);
+
+        // Curve structure, in global sample indices.
+        let (mut tj, mut ti, mut tk, mut cos, mut sin, mut ratio, mut length, mut weight) = (vec![], vec![], vec![], vec![], vec![], vec![], vec![], vec![]);
+        let (mut ea, mut eb, mut normal, mut elen) = (vec![], vec![], vec![], vec![]);
+        let mut offset = 0usize;
+        for p in pairs {
+            let d = diag(p);
+            for range in &p.curves {
+                for k in range.clone() {
+                    if k + 1 < range.end {
+                        let e = (p.analytic_px[k + 1] - p.analytic_px[k]) / d;
+                        let len = e.length();
+                        if len > 1e-9 {
+                            ea.push((offset + k) as i64);
+                            eb.push((offset + k + 1) as i64);
+                            normal.extend((e.perp() / len).to_array().map(|x| x as f32));
+                            elen.push(len as f32);
+                        }
+                    }
+                    if k > range.start && k + 1 < range.end {
+                        let a = (p.analytic_px[k - 1] - p.analytic_px[k]) / d;
+                        let b = (p.analytic_px[k + 1] - p.analytic_px[k]) / d;
+                        if a.length() > 1e-9 && b.length() > 1e-9 {
+                            let angle = a.angle_to(b);
+                            tj.push((offset + k - 1) as i64);
+                            ti.push((offset + k) as i64);
+                            tk.push((offset + k + 1) as i64);
+                            cos.push(angle.cos() as f32);
+                            sin.push(angle.sin() as f32);
+                            ratio.push((b.length() / a.length()) as f32);
+                            length.push(a.length() as f32);
+                            let alpha_min = p.alpha[k - 1].min(p.alpha[k]).min(p.alpha[k + 1]);
+                            weight.push((1.0 - alpha_min + 1e-3) as f32);
+                        }
+                    }
+                }
+            }
+            offset += p.len();
+        }
+        let t = tj.len() as i64;
+        let e = ea.len() as i64;
+        let triplets = Triplets {
+            j: Tensor::from_slice(&tj),
+            i: Tensor::from_slice(&ti),
+            k: Tensor::from_slice(&tk),
+            cos: floats(cos, &[t]),
+            sin: floats(sin, &[t]),
+            ratio: floats(ratio, &[t]),
+            length: floats(length, &[t]),
+            weight: floats(weight, &[t]),
+        };
+        let edges = Edges { a: Tensor::from_slice(&ea), b: Tensor::from_slice(&eb), normal: floats(normal, &[e, 2]), length: floats(elen, &[e]) };
+        Self { points, clip, size_px, diag: diag_t, analytic, analytic_depth, target, alpha, triplets, edges, len: ni }
+    }
+}
+
+/// Kind of every float tensor here.
+pub const FLOAT: (Kind, Device) = (Kind::Float, Device::Cpu);

@@ -1,0 +1,100 @@
+//! The deviation field `D(p̂)` (paper §3): an MLP on normalized object coordinates whose 15
+//! outputs fill a 4×4 matrix with `D[3][3] = 1`, and the projection `proj(p̂, D)` shared by
+//! training and inference.
+
+use serde::{Deserialize, Serialize};
+use tch::{Kind, Tensor, nn, nn::Module};
+
+/// Architecture of the deviation MLP.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct MlpConfig {
+    /// Hidden layers (SPEC §7 default 3).
+    pub hidden_layers: usize,
+    /// Units per hidden layer (default 128).
+    pub width: usize,
+}
+
+impl Default for MlpConfig {
+    fn default() -> Self {
+        Self { hidden_layers: 3, width: 128 }
+    }
+}
+
+/// `D(p̂) = I + Δ(p̂)`: hidden SiLU layers, then a linear layer initialised to zero, so an
+/// untrained model is exactly the analytic projection.
+#[derive(Debug)]
+pub struct DeviationMlp {
+    layers: nn::Sequential,
+}
+
+impl DeviationMlp {
+    pub fn new(root: &nn::Path, config: &MlpConfig) -> Self {
+        let mut layers = nn::seq();
+        let mut inputs = 3i64;
+        for l in 0..config.hidden_layers {
+            layers = layers.add(nn::linear(root / format!("hidden{l}"), inputs, config.width as i64, Default::default())).add_fn(|x| x.silu());
+            inputs = config.width as i64;
+        }
+        let zero = nn::LinearConfig { ws_init: nn::Init::Const(0.0), bs_init: Some(nn::Init::Const(0.0)), bias: true };
+        layers = layers.add(nn::linear(root / "out", inputs, 15, zero));
+        Self { layers }
+    }
+
+    /// `[N, 3]` normalized points → `[N, 4, 4]` deviation matrices.
+    pub fn matrices(&self, points: &Tensor) -> Tensor {
+        let n = points.size()[0];
+        let delta15 = self.layers.forward(points);
+        // Append the fixed zero for Δ[3][3] so that D[3][3] = 1.
+        let delta = Tensor::cat(&[delta15, Tensor::zeros([n, 1], (Kind::Float, points.device()))], 1).view([n, 4, 4]);
+        delta + Tensor::eye(4, (Kind::Float, points.device()))
+    }
+}
+
+/// The viewport of one camera: pixels of the image (for `[N, 2]` per-sample sizes when
+/// pairs of different images are trained together).
+pub struct Viewport<'a> {
+    /// `[N, 2]` image width and height per sample.
+    pub size_px: &'a Tensor,
+}
+
+/// `proj(p̂, D)` (paper §4.1): `y = D · x` for clip coordinates `x = C·[p; 1]`, then the
+/// perspective divide by `y_w` and the viewport transform to pixels (y down). `clip` is
+/// `[N, 4]`, `d` is `[N, 4, 4]`; returns `[N, 2]` pixels and `[N]` NDC depth.
+pub fn project(d: &Tensor, clip: &Tensor, viewport: &Viewport) -> (Tensor, Tensor) {
+    let y = d.bmm(&clip.unsqueeze(-1)).squeeze_dim(-1);
+    let w = y.select(1, 3).unsqueeze(1);
+    let ndc = y.narrow(1, 0, 3) / &w;
+    let x_px = (ndc.select(1, 0) + 1.0) * 0.5 * viewport.size_px.select(1, 0);
+    let y_px = (1.0 - ndc.select(1, 1)) * 0.5 * viewport.size_px.select(1, 1);
+    (Tensor::stack(&[x_px, y_px], 1), ndc.select(1, 2))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use tch::Device;
+
+    #[test]
+    fn untrained_mlp_is_exactly_the_identity() {
+        tch::manual_seed(3);
+        let vs = nn::VarStore::new(Device::Cpu);
+        let mlp = DeviationMlp::new(&vs.root(), &MlpConfig::default());
+        let points = Tensor::rand([64, 3], (Kind::Float, Device::Cpu)) * 2.0 - 1.0;
+        let d = mlp.matrices(&points);
+        let eye = Tensor::eye(4, (Kind::Float, Device::Cpu)).expand([64, 4, 4], false);
+        assert_eq!((d - eye).abs().max().double_value(&[]), 0.0);
+    }
+
+    #[test]
+    fn projection_with_identity_matches_the_analytic_projection() {
+        // A clip point (x, y, z, w) = (0.5, -0.25, 0.1, 2): NDC (0.25, -0.125).
+        let clip = Tensor::from_slice(&[0.5f32, -0.25, 0.1, 2.0]).view([1, 4]);
+        let size = Tensor::from_slice(&[800.0f32, 600.0]).view([1, 2]);
+        let d = Tensor::eye(4, (Kind::Float, Device::Cpu)).unsqueeze(0);
+        let (px, depth) = project(&d, &clip, &Viewport { size_px: &size });
+        let px: Vec<f32> = px.view([-1]).try_into().unwrap();
+        assert!((px[0] - 500.0).abs() < 1e-4 && (px[1] - 337.5).abs() < 1e-4, "{px:?}");
+        assert!((depth.double_value(&[0]) - 0.05).abs() < 1e-6);
+    }
+}

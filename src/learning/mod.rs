@@ -1,0 +1,8 @@
+//! Learning the human perspective deviation `D(p̂)` with libtorch on the CPU (paper §3,
+//! §4.3, §4.5; SPEC §7): the MLP and projection ([`mlp`]), the five losses ([`losses`]),
+//! training data from matchings and self-augmentation ([`data`]), the optimisation
+//! ([`train`]) and the model file ([`model`]).
+pub mod data;
+pub mod losses;
+pub mod mlp;
+pub mod train;

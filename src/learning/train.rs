@@ -1,0 +1,195 @@
+//! Optimisation (SPEC §7): Adam with a cosine learning-rate decay per stage, deterministic
+//! for a seed, reporting progress and cancellable between iterations.
+
+use std::ops::ControlFlow;
+
+use serde::{Deserialize, Serialize};
+use tch::{Kind, Tensor, nn, nn::OptimizerConfig};
+
+use super::data::{FLOAT, TrainingTensors};
+use super::losses::{data_loss, depth_loss, shape_loss, slope_loss, smoothness_loss};
+use super::mlp::{DeviationMlp, MlpConfig, Viewport, project};
+
+/// Weights of the five loss terms (paper §4.3 defaults).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct LossWeights {
+    pub data: f64,
+    pub shape: f64,
+    pub slope: f64,
+    pub smoothness: f64,
+    pub depth: f64,
+}
+
+impl Default for LossWeights {
+    fn default() -> Self {
+        Self { data: 0.001, shape: 10.0, slope: 1.0, smoothness: 1.0, depth: 1e-5 }
+    }
+}
+
+/// How one stage is optimised.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct OptimConfig {
+    pub iterations: usize,
+    /// Adam's initial learning rate; it decays to `final_lr_factor` times this (cosine).
+    pub learning_rate: f64,
+    pub final_lr_factor: f64,
+    /// σ of the smoothness weights, normalized object units.
+    pub smoothness_sigma: f64,
+    /// Anchors per iteration for `L_S`, half on contour samples, half uniform in the box.
+    pub smoothness_pairs: usize,
+    /// Random pairs per iteration for `L_depth`.
+    pub depth_pairs: usize,
+}
+
+impl Default for OptimConfig {
+    fn default() -> Self {
+        Self { iterations: 600, learning_rate: 1e-4, final_lr_factor: 0.05, smoothness_sigma: 0.1, smoothness_pairs: 512, depth_pairs: 512 }
+    }
+}
+
+/// The value of each loss term (unweighted) and the weighted total.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct LossTerms {
+    pub total: f64,
+    pub data: f64,
+    pub shape: f64,
+    pub slope: f64,
+    pub smoothness: f64,
+    pub depth: f64,
+}
+
+/// Where training is, for progress reports.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Progress<'a> {
+    pub stage: &'a str,
+    pub iteration: usize,
+    pub iterations: usize,
+    pub loss: LossTerms,
+}
+
+/// A trainable deviation field: the variables and the network reading them.
+pub struct DeviationModel {
+    pub vs: nn::VarStore,
+    pub mlp: DeviationMlp,
+    pub config: MlpConfig,
+}
+
+impl DeviationModel {
+    pub fn new(config: MlpConfig, seed: u64) -> Self {
+        tch::manual_seed(seed as i64);
+        let vs = nn::VarStore::new(tch::Device::Cpu);
+        let mlp = DeviationMlp::new(&vs.root(), &config);
+        Self { vs, mlp, config }
+    }
+
+    /// `[N, 3]` normalized points → `[N, 4, 4]`, without gradients.
+    pub fn matrices(&self, points: &Tensor) -> Tensor {
+        tch::no_grad(|| self.mlp.matrices(points))
+    }
+}
+
+/// Evaluates all five terms on the training tensors.
+fn losses(model: &DeviationModel, data: &TrainingTensors, weights: &LossWeights, optim: &OptimConfig) -> (Tensor, LossTerms) {
+    let d = model.mlp.matrices(&data.points);
+    let (px, depth) = project(&d, &data.clip, &Viewport { size_px: &data.size_px });
+    let deviated = px / &data.diag;
+    let l_data = data_loss(&deviated, &data.analytic, &data.target, &data.alpha);
+    let l_shape = shape_loss(&deviated, &data.triplets);
+    let l_slope = slope_loss(&deviated, &data.edges);
+    // Smoothness anchors: contour samples and uniform points of [-1, 1]³.
+    let half = (optim.smoothness_pairs / 2).max(1) as i64;
+    let on_curves = data.points.index_select(0, &Tensor::randint(data.len, [half], (Kind::Int64, tch::Device::Cpu)));
+    let in_box = Tensor::rand([half, 3], FLOAT) * 2.0 - 1.0;
+    let anchor = Tensor::cat(&[on_curves, in_box], 0);
+    let partner = &anchor + Tensor::randn([2 * half, 3], FLOAT) * optim.smoothness_sigma;
+    let both = model.mlp.matrices(&Tensor::cat(&[&anchor, &partner], 0));
+    let l_smooth = smoothness_loss(&both.narrow(0, 0, 2 * half), &both.narrow(0, 2 * half, 2 * half), &anchor, &partner, optim.smoothness_sigma);
+    let pairs = optim.depth_pairs.max(1) as i64;
+    let a = Tensor::randint(data.len, [pairs], (Kind::Int64, tch::Device::Cpu));
+    let b = Tensor::randint(data.len, [pairs], (Kind::Int64, tch::Device::Cpu));
+    let l_depth = depth_loss(&depth, &data.analytic_depth, &a, &b);
+    let total = &l_data * weights.data + &l_shape * weights.shape + &l_slope * weights.slope + &l_smooth * weights.smoothness + &l_depth * weights.depth;
+    let terms = LossTerms {
+        total: total.double_value(&[]),
+        data: l_data.double_value(&[]),
+        shape: l_shape.double_value(&[]),
+        slope: l_slope.double_value(&[]),
+        smoothness: l_smooth.double_value(&[]),
+        depth: l_depth.double_value(&[]),
+    };
+    (total, terms)
+}
+
+/// Why training stopped early.
+#[derive(Debug, thiserror::Error)]
+pub enum TrainError {
+    #[error("training was cancelled")]
+    Cancelled,
+    #[error("no training samples have a target")]
+    NoTargets,
+    #[error("libtorch: {0}")]
+    Torch(#[from] tch::TchError),
+    #[error("the loss became non-finite at {stage} iteration {iteration}")]
+    Diverged { stage: String, iteration: usize },
+}
+
+/// Runs one stage of Adam on `data`. `progress` is called every iteration; returning
+/// `ControlFlow::Break` cancels.
+pub fn optimise(
+    model: &mut DeviationModel,
+    data: &TrainingTensors,
+    weights: &LossWeights,
+    optim: &OptimConfig,
+    stage: &str,
+    progress: &mut dyn FnMut(&Progress) -> ControlFlow<()>,
+) -> Result<LossTerms, TrainError> {
+    if data.alpha.gt(0.0).any().int64_value(&[]) == 0 {
+        return Err(TrainError::NoTargets);
+    }
+    let mut opt = nn::Adam::default().build(&model.vs, optim.learning_rate)?;
+    let mut last = LossTerms::default();
+    for it in 0..optim.iterations {
+        let t = it as f64 / optim.iterations.max(1) as f64;
+        let lr = optim.learning_rate * (optim.final_lr_factor + (1.0 - optim.final_lr_factor) * 0.5 * (1.0 + (std::f64::consts::PI * t).cos()));
+        opt.set_lr(lr);
+        let (total, terms) = losses(model, data, weights, optim);
+        if !terms.total.is_finite() {
+            return Err(TrainError::Diverged { stage: stage.to_string(), iteration: it });
+        }
+        opt.backward_step(&total);
+        last = terms;
+        if progress(&Progress { stage, iteration: it + 1, iterations: optim.iterations, loss: terms }).is_break() {
+            return Err(TrainError::Cancelled);
+        }
+    }
+    Ok(last)
+}
+
+impl DeviationModel {
+    /// Where this model's artist draws each contour sample of `contours` (seen by `camera`,
+    /// the mesh normalized by `normalization`): `proj(p̂, D(p̂))` per sample, no
+    /// regularization.
+    pub fn deviate(&self, contours: &crate::geometry::contours::Contours, camera: &crate::io::camera::Camera, normalization: &crate::io::mesh::Normalization) -> Vec<Vec<glam::DVec2>> {
+        let pair = super::data::PairSamples::from_targets(contours, camera, normalization, &[]);
+        if pair.is_empty() {
+            return contours.curves.iter().map(|_| Vec::new()).collect();
+        }
+        let n = pair.len() as i64;
+        let points: Vec<f32> = pair.points_norm.iter().flat_map(|p| p.to_array().map(|x| x as f32)).collect();
+        let clip: Vec<f32> = pair.clip.iter().flat_map(|p| p.to_array().map(|x| x as f32)).collect();
+        let size: Vec<f32> = (0..n).flat_map(|_| [camera.image.width as f32, camera.image.height as f32]).collect();
+        let size = Tensor::from_slice(&size).view([n, 2]);
+        let d = self.matrices(&Tensor::from_slice(&points).view([n, 3]));
+        let (px, _) = tch::no_grad(|| project(&d, &Tensor::from_slice(&clip).view([n, 4]), &Viewport { size_px: &size }));
+        let flat: Vec<f32> = px.view([-1]).try_into().unwrap_or_default();
+        let mut out = Vec::with_capacity(contours.curves.len());
+        let mut k = 0;
+        for c in &contours.curves {
+            out.push((0..c.points_px.len()).map(|i| glam::DVec2::new(flat[2 * (k + i)] as f64, flat[2 * (k + i) + 1] as f64)).collect());
+            k += c.points_px.len();
+        }
+        out
+    }
+}
