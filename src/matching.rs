@@ -57,8 +57,8 @@ impl Default for MatchParams {
             sigma_confidence_deg: 10.0,
             conflict_radius_factor: 2.0,
             stroke_spacing_factor: 0.5,
-            consistency_scale_intervals: 1.0,
-            end_penalty: 2.0,
+            consistency_scale_intervals: 1.5,
+            end_penalty: 4.0,
             warp_iterations: 2,
             warp_degree: 2,
         }

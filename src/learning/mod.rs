@@ -5,4 +5,5 @@
 pub mod data;
 pub mod losses;
 pub mod mlp;
+pub mod model;
 pub mod train;
