@@ -10,10 +10,13 @@ use clap::{Args, Parser, Subcommand};
 use crate::geometry::contours::{ContourParams, Contours, extract_contours};
 use crate::geometry::surface::{Surface, SurfaceParams};
 use crate::io::camera::{Camera, CameraError};
-use crate::io::mesh::{MeshError, MeshLimits, load_obj};
+use crate::io::mesh::{MeshError, MeshLimits, load_obj, parse_obj};
+use crate::learning::model::{read_model, sha256_hex, write_model};
+use crate::learning::pipeline::{TrainConfig, train_from_sketch};
+use crate::learning::train::TrainError;
 use crate::io::sketch::{SketchLimits, load_sketch};
 use crate::matching::{MatchParams, match_contours};
-use crate::render::drawing::{contours_json, contours_svg, matching_json, matching_svg, stroke_width_for};
+use crate::render::drawing::{RenderLayers, contours_json, contours_svg, deviated_json, deviated_svg, matching_json, matching_svg, stroke_width_for};
 use crate::synth::{DeviationField, SynthParams, synthesize};
 
 #[derive(Parser, Debug)]
@@ -34,6 +37,57 @@ pub enum Command {
     Match(MatchArgs),
     /// Draw a synthetic sketch with a known deviation field (test data with ground truth).
     Synth(SynthArgs),
+    /// Learn an artist's deviation from a sketch of a mesh; writes a model file (.hpm).
+    Train(TrainArgs),
+    /// Draw a mesh with a trained model's deviation, from any view.
+    Render(RenderArgs),
+}
+
+#[derive(Args, Debug)]
+pub struct TrainArgs {
+    /// Mesh (OBJ).
+    #[arg(long)]
+    pub mesh: PathBuf,
+    /// The artist's sketch of it: `.svg` or `.json`.
+    #[arg(long)]
+    pub sketch: PathBuf,
+    /// Camera JSON aligning the mesh with the sketch.
+    #[arg(long)]
+    pub camera: PathBuf,
+    /// Training configuration JSON (every field optional; see the README).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Scale the sketch to the camera's image if their sizes differ.
+    #[arg(long)]
+    pub rescale_sketch: bool,
+    /// Output model file (`.hpm`).
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+#[derive(Args, Debug)]
+pub struct RenderArgs {
+    /// Model file written by `train`.
+    #[arg(long)]
+    pub model: PathBuf,
+    /// Mesh to draw (default: the model's training mesh).
+    #[arg(long)]
+    pub mesh: Option<PathBuf>,
+    /// Camera JSON (default: the model's training camera).
+    #[arg(long)]
+    pub camera: Option<PathBuf>,
+    /// Rotate the object about the camera's up axis, degrees.
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    pub azimuth: f64,
+    /// Rotate the object about the camera's right axis, degrees.
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    pub elevation: f64,
+    /// SVG layers, comma-separated: `deviated` (black), `analytic` (orange).
+    #[arg(long, default_value = "deviated")]
+    pub layers: String,
+    /// Output: `.svg` or `.json`.
+    #[arg(long)]
+    pub out: PathBuf,
 }
 
 /// Which mesh, seen by which camera.
@@ -178,6 +232,8 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         Command::Contours(args) => contours(args, cli.quiet),
         Command::Match(args) => match_sketch(args, cli.quiet),
         Command::Synth(args) => synth(args, cli.quiet),
+        Command::Train(args) => train(args, cli.quiet),
+        Command::Render(args) => render(args, cli.quiet),
     }
 }
 
@@ -285,6 +341,77 @@ fn synth(args: SynthArgs, quiet: bool) -> Result<(), CliError> {
     }
     if !quiet {
         eprintln!("synth: {} strokes from {} curves (seed {}) -> {}", synthetic.sketch.strokes.len(), v.contours.curves.len(), args.seed, args.out.display());
+    }
+    Ok(())
+}
+
+fn read_input(path: &Path, what: &str) -> Result<Vec<u8>, CliError> {
+    std::fs::read(path).map_err(|e| CliError::BadInput(format!("cannot read {what} {}: {e}", path.display())))
+}
+
+fn train(args: TrainArgs, quiet: bool) -> Result<(), CliError> {
+    let config: TrainConfig = match &args.config {
+        Some(path) => serde_json::from_slice(&read_input(path, "config")?).map_err(|e| CliError::BadInput(format!("{}: {e}", path.display())))?,
+        None => TrainConfig::default(),
+    };
+    let camera = load_camera(&args.camera)?;
+    let mesh_bytes = read_input(&args.mesh, "mesh")?;
+    let mesh = parse_obj(&mesh_bytes, &MeshLimits::default()).map_err(|e| CliError::BadInput(format!("{}: {e}", args.mesh.display())))?;
+    let sketch = load_sketch(&args.sketch, &SketchLimits::default())
+        .and_then(|s| s.fit_to_image(camera.image, args.rescale_sketch))
+        .map_err(|e| CliError::BadInput(format!("{}: {e}", args.sketch.display())))?;
+    let surface = Surface::new(mesh, SurfaceParams::default());
+    let mut last_report = Instant::now();
+    let trained = train_from_sketch(&surface, &sha256_hex(&mesh_bytes), &camera, &sketch, &config, &mut |p| {
+        if !quiet && (p.iteration == p.iterations || last_report.elapsed().as_secs_f64() > 0.5) {
+            last_report = Instant::now();
+            eprintln!("train: {} {}/{} loss {:.6} (data {:.4}, shape {:.2e}, slope {:.2e}, smoothness {:.2e}, depth {:.2e})", p.stage, p.iteration, p.iterations, p.loss.total, p.loss.data, p.loss.shape, p.loss.slope, p.loss.smoothness, p.loss.depth);
+        }
+        std::ops::ControlFlow::Continue(())
+    })
+    .map_err(|e| match e {
+        TrainError::NoTargets => CliError::BadInput(format!("{}: no stroke matches any contour of the mesh in this camera; is the camera right?", args.sketch.display())),
+        other => CliError::Internal(other.to_string()),
+    })?;
+    let bytes = write_model(&trained.model, &trained.metadata, Some(&mesh_bytes)).map_err(|e| CliError::Internal(e.to_string()))?;
+    std::fs::write(&args.out, bytes).map_err(|e| CliError::BadInput(format!("--out {}: cannot write: {e}", args.out.display())))?;
+    if !quiet {
+        let m = &trained.metrics;
+        eprintln!(
+            "train: alignment ratio {:.3} (chamfer {:.5} -> {:.5}), smoothness ratio {:.2}, {} of {} samples matched, {:.1} s -> {}",
+            m.alignment_ratio, m.chamfer_analytic, m.chamfer_deviated, m.smoothness_ratio, m.matched_samples, m.contour_samples, m.training_seconds, args.out.display()
+        );
+    }
+    Ok(())
+}
+
+fn render(args: RenderArgs, quiet: bool) -> Result<(), CliError> {
+    let format = out_format(&args.out)?;
+    check_angle("--azimuth", args.azimuth)?;
+    check_angle("--elevation", args.elevation)?;
+    let layers = RenderLayers::parse(&args.layers).map_err(|e| CliError::BadInput(format!("--layers {}: {e}", args.layers)))?;
+    let file = read_model(&read_input(&args.model, "model")?).map_err(|e| CliError::BadInput(format!("{}: {e}", args.model.display())))?;
+    let mesh = match (&args.mesh, &file.mesh_obj) {
+        (Some(path), _) => load_obj(path, &MeshLimits::default()).map_err(|e| CliError::BadInput(format!("{}: {e}", path.display())))?,
+        (None, Some(obj)) => parse_obj(obj, &MeshLimits::default()).map_err(|e| CliError::BadInput(format!("{}: embedded mesh: {e}", args.model.display())))?,
+        (None, None) => return Err(CliError::BadInput(format!("{} carries no mesh: pass --mesh", args.model.display()))),
+    };
+    let camera = match &args.camera {
+        Some(path) => load_camera(path)?,
+        None => Camera::from_json(&file.metadata.training_camera).map_err(|e| CliError::BadInput(format!("{}: training camera: {e}", args.model.display())))?,
+    };
+    let started = Instant::now();
+    let surface = Surface::new(mesh, SurfaceParams::default());
+    let camera = camera.with_view_offset(args.azimuth, args.elevation, surface.mesh.normalization.center());
+    let contours = extract_contours(&surface, &camera, &ContourParams::default());
+    let deviated = file.model.deviate(&contours, &camera, &surface.mesh.normalization);
+    let text = match format {
+        OutFormat::Svg => deviated_svg(&contours, &deviated, None, &layers),
+        OutFormat::Json => to_json_text(&deviated_json(&contours, &deviated))?,
+    };
+    write_output(&args.out, &text)?;
+    if !quiet {
+        eprintln!("render: {} curves in {:.1} ms -> {}", contours.curves.len(), started.elapsed().as_secs_f64() * 1e3, args.out.display());
     }
     Ok(())
 }

@@ -408,3 +408,38 @@ fn match_rejects_bad_sketches() {
     assert_bad_input(&scene.verb("match", &["--sketch", broken.to_str().unwrap(), "--out", out.to_str().unwrap()]), &["broken.svg"]);
     assert_bad_input(&scene.verb("match", &["--sketch", scene.path("missing.svg").to_str().unwrap(), "--out", out.to_str().unwrap()]), &["missing.svg"]);
 }
+
+/// `train` on a synthetic sketch writes a model that `render` draws from other views and
+/// as JSON; a corrupt model or an unknown layer is bad input.
+#[test]
+fn train_then_render() {
+    let scene = Scene::new();
+    let sketch = scene.path("sketch.json");
+    assert_success(&scene.verb("synth", &["--field", "height-scale", "--out", sketch.to_str().unwrap()]));
+    let config = scene.write("config.json", r#"{"initial": {"iterations": 40}, "threads": 1}"#);
+    let model = scene.path("model.hpm");
+    let out = run(&[
+        "train", "--mesh", scene.path("sphere.obj").to_str().unwrap(), "--camera", scene.path("camera.json").to_str().unwrap(),
+        "--sketch", sketch.to_str().unwrap(), "--config", config.to_str().unwrap(), "--out", model.to_str().unwrap(),
+    ]);
+    assert_success(&out);
+    assert!(stderr(&out).contains("alignment ratio"), "train reports its metrics: {}", stderr(&out));
+    let svg = scene.path("r.svg");
+    assert_success(&run(&["render", "--model", model.to_str().unwrap(), "--azimuth", "20", "--layers", "analytic,deviated", "--out", svg.to_str().unwrap()]));
+    let text = std::fs::read_to_string(&svg).unwrap();
+    assert!(text.contains(r#"id="deviated""#) && text.contains(r#"id="analytic""#));
+    let json = scene.path("r.json");
+    assert_success(&run(&["render", "--model", model.to_str().unwrap(), "--mesh", scene.path("sphere.obj").to_str().unwrap(), "--out", json.to_str().unwrap()]));
+    let doc: Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
+    let curve = &doc["curves"][0];
+    assert_eq!(curve["points"].as_array().unwrap().len(), curve["analytic_points"].as_array().unwrap().len());
+
+    let broken = scene.write("broken.hpm", &std::fs::read(&model).unwrap()[..100]);
+    assert_bad_input(&run(&["render", "--model", broken.to_str().unwrap(), "--out", svg.to_str().unwrap()]), &["broken.hpm", "truncated"]);
+    assert_bad_input(&run(&["render", "--model", model.to_str().unwrap(), "--layers", "shadows", "--out", svg.to_str().unwrap()]), &["shadows"]);
+    let bad_config = scene.write("bad.json", r#"{"iterations": 5}"#);
+    assert_bad_input(&run(&[
+        "train", "--mesh", scene.path("sphere.obj").to_str().unwrap(), "--camera", scene.path("camera.json").to_str().unwrap(),
+        "--sketch", sketch.to_str().unwrap(), "--config", bad_config.to_str().unwrap(), "--out", model.to_str().unwrap(),
+    ]), &["iterations"]);
+}

@@ -6,4 +6,5 @@ pub mod data;
 pub mod losses;
 pub mod mlp;
 pub mod model;
+pub mod pipeline;
 pub mod train;

@@ -2,7 +2,8 @@
 //!
 //! Layout: the magic line `HPM1\n`, a little-endian `u64` length and that many bytes of
 //! JSON metadata, a `u64` length and that many bytes of weights in the safetensors format
-//! (f32, named by their VarStore paths). The metadata carries everything needed to use the
+//! (f32, named by their VarStore paths), and a `u64` length and the training mesh's OBJ
+//! bytes (length 0: none), so a model file renders its own mesh. The metadata carries everything needed to use the
 //! weights: the architecture, the training mesh's normalization and camera, the source
 //! mesh's hash, the training configuration and the metrics. Inside the service models are
 //! database rows; the file is the export/import format.
@@ -69,7 +70,7 @@ pub fn sha256_hex(data: &[u8]) -> String {
 }
 
 /// Serializes a model and its metadata.
-pub fn write_model(model: &DeviationModel, metadata: &ModelMetadata) -> Result<Vec<u8>, ModelError> {
+pub fn write_model(model: &DeviationModel, metadata: &ModelMetadata, mesh_obj: Option<&[u8]>) -> Result<Vec<u8>, ModelError> {
     let meta = serde_json::to_vec(metadata)?;
     let mut named: Vec<(String, Vec<u8>, Vec<usize>)> = Vec::new();
     for (name, tensor) in model.vs.variables() {
@@ -94,6 +95,9 @@ pub fn write_model(model: &DeviationModel, metadata: &ModelMetadata) -> Result<V
     out.extend_from_slice(&meta);
     out.extend_from_slice(&(weights.len() as u64).to_le_bytes());
     out.extend_from_slice(&weights);
+    let mesh = mesh_obj.unwrap_or_default();
+    out.extend_from_slice(&(mesh.len() as u64).to_le_bytes());
+    out.extend_from_slice(mesh);
     Ok(out)
 }
 
@@ -114,8 +118,16 @@ fn take_len(data: &mut &[u8], what: &'static str) -> Result<u64, ModelError> {
     Ok(u64::from_le_bytes(a))
 }
 
+/// A model file's contents.
+pub struct ModelFile {
+    pub model: DeviationModel,
+    pub metadata: ModelMetadata,
+    /// The training mesh's OBJ bytes, if the file carries them.
+    pub mesh_obj: Option<Vec<u8>>,
+}
+
 /// Reads a model file; every way it can be wrong is a [`ModelError`], never a panic.
-pub fn read_model(data: &[u8]) -> Result<(DeviationModel, ModelMetadata), ModelError> {
+pub fn read_model(data: &[u8]) -> Result<ModelFile, ModelError> {
     let mut rest = data;
     if take(&mut rest, MAGIC.len() as u64, "header").ok() != Some(MAGIC) {
         return Err(ModelError::NotAModel);
@@ -136,6 +148,9 @@ pub fn read_model(data: &[u8]) -> Result<(DeviationModel, ModelMetadata), ModelE
     let metadata: ModelMetadata = serde_json::from_slice(meta_bytes)?;
     let weights_len = take_len(&mut rest, "weights length")?;
     let weights = take(&mut rest, weights_len, "weights")?;
+    let mesh_len = take_len(&mut rest, "mesh length")?;
+    let mesh = take(&mut rest, mesh_len, "mesh")?;
+    let mesh_obj = (!mesh.is_empty()).then(|| mesh.to_vec());
     if !rest.is_empty() {
         return Err(ModelError::Trailing(rest.len()));
     }
@@ -166,7 +181,7 @@ pub fn read_model(data: &[u8]) -> Result<(DeviationModel, ModelMetadata), ModelE
         let shape: Vec<i64> = expected.iter().map(|&s| s as i64).collect();
         tch::no_grad(|| var.copy_(&Tensor::from_slice(&values).view(shape.as_slice())));
     }
-    Ok((model, metadata))
+    Ok(ModelFile { model, metadata, mesh_obj })
 }
 
 #[cfg(test)]
@@ -201,9 +216,11 @@ mod tests {
     #[test]
     fn a_model_round_trips_through_its_file() {
         let model = trained();
-        let bytes = write_model(&model, &metadata()).unwrap();
-        let (back, meta) = read_model(&bytes).unwrap();
-        assert_eq!(meta, metadata());
+        let bytes = write_model(&model, &metadata(), Some(b"v 0 0 0")).unwrap();
+        let file = read_model(&bytes).unwrap();
+        assert_eq!(file.metadata, metadata());
+        assert_eq!(file.mesh_obj.as_deref(), Some(&b"v 0 0 0"[..]));
+        let back = file.model;
         let p = Tensor::rand([20, 3], (Kind::Float, tch::Device::Cpu));
         let diff = (model.matrices(&p) - back.matrices(&p)).abs().max().double_value(&[]);
         assert_eq!(diff, 0.0);
@@ -211,7 +228,8 @@ mod tests {
 
     #[test]
     fn corrupted_or_incompatible_files_fail_cleanly() {
-        let bytes = write_model(&trained(), &metadata()).unwrap();
+        let bytes = write_model(&trained(), &metadata(), None).unwrap();
+        assert!(read_model(&bytes).is_ok_and(|f| f.mesh_obj.is_none()));
         assert!(matches!(read_model(b"hello"), Err(ModelError::NotAModel)));
         for cut in [6, 20, bytes.len() / 2, bytes.len() - 1] {
             assert!(read_model(&bytes[..cut]).is_err(), "truncated at {cut}");
@@ -229,10 +247,10 @@ mod tests {
         // A different architecture in the metadata than in the weights.
         let mut meta = metadata();
         meta.mlp.width = 32;
-        let mismatched = write_model(&trained(), &meta).unwrap();
+        let mismatched = write_model(&trained(), &meta, None).unwrap();
         assert!(matches!(read_model(&mismatched), Err(ModelError::Incompatible(_))));
         let mut future = metadata();
         future.format_version = 99;
-        assert!(matches!(read_model(&write_model(&trained(), &future).unwrap()), Err(ModelError::Version { found: 99 })));
+        assert!(matches!(read_model(&write_model(&trained(), &future, None).unwrap()), Err(ModelError::Version { found: 99 })));
     }
 }

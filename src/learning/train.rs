@@ -3,14 +3,24 @@
 
 use std::ops::ControlFlow;
 
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
-use tch::{Kind, Tensor, nn, nn::OptimizerConfig};
+use tch::{Tensor, nn, nn::OptimizerConfig};
 
-use super::data::{FLOAT, TrainingTensors};
+use super::data::TrainingTensors;
 use super::losses::{data_loss, depth_loss, shape_loss, slope_loss, smoothness_loss};
 use super::mlp::{DeviationMlp, MlpConfig, Viewport, project};
 
-/// Weights of the five loss terms (paper §4.3 defaults).
+/// Weights of the five loss terms.
+///
+/// The paper's weights are `w1..w5 = 0.001, 10, 1, 1, 1e-5`, but it leaves the terms'
+/// normalizations unstated. With ours (means over samples, positions in image diagonals,
+/// slope relative to edge length) those weights under-fit: on synthetic sketches of spot
+/// the deviation barely leaves the analytic drawing (training-view chamfer ratio 0.63, ±15°
+/// 0.49). The defaults keep the paper's ordering — shape above everything, priors above
+/// data — with data ×10 and slope and smoothness ×0.1, chosen by measurement on seed 1
+/// (`examples/learning_report.rs`): ratios 0.37 / 0.19 on the same case.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct LossWeights {
@@ -23,8 +33,13 @@ pub struct LossWeights {
 
 impl Default for LossWeights {
     fn default() -> Self {
-        Self { data: 0.001, shape: 10.0, slope: 1.0, smoothness: 1.0, depth: 1e-5 }
+        Self { data: 0.01, shape: 10.0, slope: 0.1, smoothness: 0.1, depth: 1e-5 }
     }
+}
+
+impl LossWeights {
+    /// The paper's weights, for comparison (see the type's docs).
+    pub const PAPER: LossWeights = LossWeights { data: 0.001, shape: 10.0, slope: 1.0, smoothness: 1.0, depth: 1e-5 };
 }
 
 /// How one stage is optimised.
@@ -74,14 +89,20 @@ pub struct DeviationModel {
     pub vs: nn::VarStore,
     pub mlp: DeviationMlp,
     pub config: MlpConfig,
+    /// Seeds the weights and every per-iteration sample drawn while training.
+    pub seed: u64,
 }
 
 impl DeviationModel {
     pub fn new(config: MlpConfig, seed: u64) -> Self {
+        // libtorch's generator is process-global: seeding and drawing the initial weights
+        // must not interleave with another model being built on another thread.
+        static INIT: std::sync::Mutex<()> = std::sync::Mutex::new(());
+        let _guard = INIT.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
         tch::manual_seed(seed as i64);
         let vs = nn::VarStore::new(tch::Device::Cpu);
         let mlp = DeviationMlp::new(&vs.root(), &config);
-        Self { vs, mlp, config }
+        Self { vs, mlp, config, seed }
     }
 
     /// `[N, 3]` normalized points → `[N, 4, 4]`, without gradients.
@@ -91,24 +112,44 @@ impl DeviationModel {
 }
 
 /// Evaluates all five terms on the training tensors.
-fn losses(model: &DeviationModel, data: &TrainingTensors, weights: &LossWeights, optim: &OptimConfig) -> (Tensor, LossTerms) {
+fn losses(model: &DeviationModel, data: &TrainingTensors, weights: &LossWeights, optim: &OptimConfig, rng: &mut ChaCha8Rng) -> (Tensor, LossTerms) {
     let d = model.mlp.matrices(&data.points);
     let (px, depth) = project(&d, &data.clip, &Viewport { size_px: &data.size_px });
     let deviated = px / &data.diag;
     let l_data = data_loss(&deviated, &data.analytic, &data.target, &data.alpha);
     let l_shape = shape_loss(&deviated, &data.triplets);
     let l_slope = slope_loss(&deviated, &data.edges);
-    // Smoothness anchors: contour samples and uniform points of [-1, 1]³.
-    let half = (optim.smoothness_pairs / 2).max(1) as i64;
-    let on_curves = data.points.index_select(0, &Tensor::randint(data.len, [half], (Kind::Int64, tch::Device::Cpu)));
-    let in_box = Tensor::rand([half, 3], FLOAT) * 2.0 - 1.0;
+    // Smoothness anchors: contour samples and uniform points of [-1, 1]³; partners nearby.
+    // Sampled from our own seeded generator, not libtorch's global one, so that training
+    // is deterministic even with other models training on other threads.
+    let half = (optim.smoothness_pairs / 2).max(1);
+    let indices = |rng: &mut ChaCha8Rng, n: usize| -> Tensor {
+        let v: Vec<i64> = (0..n).map(|_| rng.random_range(0..data.len)).collect();
+        Tensor::from_slice(&v)
+    };
+    let uniform = |rng: &mut ChaCha8Rng, n: usize| -> Tensor {
+        let v: Vec<f32> = (0..n).map(|_| rng.random_range(-1.0f32..1.0)).collect();
+        Tensor::from_slice(&v)
+    };
+    let normal = |rng: &mut ChaCha8Rng, n: usize| -> Tensor {
+        // Box–Muller.
+        let v: Vec<f32> = (0..n)
+            .map(|_| {
+                let (u1, u2) = (rng.random_range(f32::EPSILON..1.0f32), rng.random::<f32>());
+                (-2.0 * u1.ln()).sqrt() * (std::f32::consts::TAU * u2).cos()
+            })
+            .collect();
+        Tensor::from_slice(&v)
+    };
+    let on_curves = data.points.index_select(0, &indices(rng, half));
+    let in_box = uniform(rng, half * 3).view([half as i64, 3]);
     let anchor = Tensor::cat(&[on_curves, in_box], 0);
-    let partner = &anchor + Tensor::randn([2 * half, 3], FLOAT) * optim.smoothness_sigma;
+    let partner = &anchor + normal(rng, 2 * half * 3).view([2 * half as i64, 3]) * optim.smoothness_sigma;
     let both = model.mlp.matrices(&Tensor::cat(&[&anchor, &partner], 0));
-    let l_smooth = smoothness_loss(&both.narrow(0, 0, 2 * half), &both.narrow(0, 2 * half, 2 * half), &anchor, &partner, optim.smoothness_sigma);
-    let pairs = optim.depth_pairs.max(1) as i64;
-    let a = Tensor::randint(data.len, [pairs], (Kind::Int64, tch::Device::Cpu));
-    let b = Tensor::randint(data.len, [pairs], (Kind::Int64, tch::Device::Cpu));
+    let h2 = 2 * half as i64;
+    let l_smooth = smoothness_loss(&both.narrow(0, 0, h2), &both.narrow(0, h2, h2), &anchor, &partner, optim.smoothness_sigma);
+    let pairs = optim.depth_pairs.max(1);
+    let (a, b) = (indices(rng, pairs), indices(rng, pairs));
     let l_depth = depth_loss(&depth, &data.analytic_depth, &a, &b);
     let total = &l_data * weights.data + &l_shape * weights.shape + &l_slope * weights.slope + &l_smooth * weights.smoothness + &l_depth * weights.depth;
     let terms = LossTerms {
@@ -150,11 +191,12 @@ pub fn optimise(
     }
     let mut opt = nn::Adam::default().build(&model.vs, optim.learning_rate)?;
     let mut last = LossTerms::default();
+    let mut rng = ChaCha8Rng::seed_from_u64(model.seed ^ stage.bytes().fold(0u64, |h, b| h.wrapping_mul(31).wrapping_add(b as u64)));
     for it in 0..optim.iterations {
         let t = it as f64 / optim.iterations.max(1) as f64;
         let lr = optim.learning_rate * (optim.final_lr_factor + (1.0 - optim.final_lr_factor) * 0.5 * (1.0 + (std::f64::consts::PI * t).cos()));
         opt.set_lr(lr);
-        let (total, terms) = losses(model, data, weights, optim);
+        let (total, terms) = losses(model, data, weights, optim, &mut rng);
         if !terms.total.is_finite() {
             return Err(TrainError::Diverged { stage: stage.to_string(), iteration: it });
         }

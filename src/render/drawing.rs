@@ -149,3 +149,59 @@ pub fn matching_json(contours: &Contours, matching: &crate::matching::Matching) 
         "strokes": matching.strokes.iter().map(|s| s.iter().map(|p| p.to_array()).collect::<Vec<_>>()).collect::<Vec<_>>(),
     })
 }
+
+/// Which layers a render draws (SPEC §8).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct RenderLayers {
+    pub deviated: bool,
+    pub analytic: bool,
+    pub sketch: bool,
+}
+
+impl RenderLayers {
+    /// Parses `deviated,analytic,sketch` (any non-empty subset).
+    pub fn parse(text: &str) -> Result<Self, String> {
+        let mut layers = Self { deviated: false, analytic: false, sketch: false };
+        for name in text.split(',').map(str::trim) {
+            match name {
+                "deviated" => layers.deviated = true,
+                "analytic" => layers.analytic = true,
+                "sketch" => layers.sketch = true,
+                other => return Err(format!("unknown layer `{other}` (layers: deviated, analytic, sketch)")),
+            }
+        }
+        Ok(layers)
+    }
+}
+
+/// A render: the sketch (grey, when given and asked for), the analytic contours (orange)
+/// and the deviated contours (black, on top).
+pub fn deviated_svg(contours: &Contours, deviated: &[Vec<glam::DVec2>], sketch: Option<&[Vec<glam::DVec2>]>, layers: &RenderLayers) -> String {
+    let width = stroke_width_for(contours.image);
+    let mut out = Vec::new();
+    if let (true, Some(strokes)) = (layers.sketch, sketch) {
+        out.push(SvgLayer { id: "sketch", stroke: SKETCH_GREY, stroke_width_px: width, curves: strokes.iter().map(|s| s.as_slice()).collect() });
+    }
+    if layers.analytic {
+        out.push(SvgLayer { id: "analytic", stroke: ANALYTIC_ORANGE, stroke_width_px: width, curves: contours.curves.iter().map(|c| c.points_px.as_slice()).collect() });
+    }
+    if layers.deviated {
+        out.push(SvgLayer { id: "deviated", stroke: "black", stroke_width_px: width, curves: deviated.iter().map(|c| c.as_slice()).collect() });
+    }
+    svg_document(contours.image, &out)
+}
+
+/// A render as JSON (SPEC §8): the §4 schema with `points` deviated, plus `analytic_points`.
+pub fn deviated_json(contours: &Contours, deviated: &[Vec<glam::DVec2>]) -> serde_json::Value {
+    serde_json::json!({
+        "image": contours.image,
+        "sample_spacing_px": contours.spacing_px,
+        "curves": contours.curves.iter().zip(deviated).map(|(c, d)| serde_json::json!({
+            "kind": c.kind,
+            "closed": c.closed,
+            "points": d.iter().map(|p| p.to_array()).collect::<Vec<_>>(),
+            "points3d": c.points3d.iter().map(|p| p.to_array()).collect::<Vec<_>>(),
+            "analytic_points": c.points_px.iter().map(|p| p.to_array()).collect::<Vec<_>>(),
+        })).collect::<Vec<_>>(),
+    })
+}

@@ -1,0 +1,88 @@
+//! Learning quality on synthetic sketches with a known deviation field (issue 4's
+//! acceptance table, in progress). For each mesh, field and seed: synthesize a sketch in
+//! the training view, match, train, then compare
+//! - the training view: chamfer(deviated, sketch) / chamfer(analytic, sketch);
+//! - novel views at ±15° and ±30° azimuth: chamfer(render, true-field render) /
+//!   chamfer(analytic, true-field render).
+//!
+//! `cargo run --release --example learning_report -- [--weights data,shape,slope,smooth,depth] [--iterations N]`
+
+use std::ops::ControlFlow;
+
+use glam::{DVec2, DVec3};
+use human_perspective::geometry::contours::{ContourParams, Contours, extract_contours};
+use human_perspective::geometry::metrics::chamfer;
+use human_perspective::geometry::surface::{Surface, SurfaceParams};
+use human_perspective::io::camera::{Camera, ImageSize};
+use human_perspective::io::mesh::{MeshLimits, load_obj};
+use human_perspective::learning::data::{PairSamples, TrainingTensors};
+use human_perspective::learning::mlp::MlpConfig;
+use human_perspective::learning::train::{DeviationModel, LossWeights, OptimConfig, optimise};
+use human_perspective::matching::{MatchParams, match_contours};
+use human_perspective::synth::{DeviationField, SynthParams, synthesize};
+
+fn polylines(c: &Contours) -> Vec<Vec<DVec2>> {
+    c.curves.iter().map(|c| c.points_px.clone()).collect()
+}
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    tch::set_num_threads(2);
+    let args: Vec<String> = std::env::args().collect();
+    let arg = |name: &str| args.iter().position(|a| a == name).and_then(|i| args.get(i + 1)).cloned();
+    let mut weights = LossWeights::default();
+    if let Some(w) = arg("--weights") {
+        let v: Vec<f64> = w.split(',').map(|x| x.parse()).collect::<Result<_, _>>()?;
+        if v.len() != 5 {
+            return Err("--weights takes five comma-separated numbers".into());
+        }
+        weights = LossWeights { data: v[0], shape: v[1], slope: v[2], smoothness: v[3], depth: v[4] };
+    }
+    let mut optim = OptimConfig::default();
+    if let Some(n) = arg("--iterations") {
+        optim.iterations = n.parse()?;
+    }
+    let meshes: Vec<String> = arg("--meshes").map(|m| m.split(',').map(String::from).collect()).unwrap_or_else(|| vec!["spot".into(), "teapot".into(), "fandisk".into()]);
+    let fields: Vec<String> = arg("--fields").map(|m| m.split(',').map(String::from).collect()).unwrap_or_else(|| vec!["height-scale".into(), "twist".into(), "mixed".into()]);
+    let seeds: Vec<u64> = arg("--seeds").map(|m| m.split(',').map(|s| s.parse().unwrap_or(101)).collect()).unwrap_or_else(|| vec![101]);
+    println!("weights {weights:?}, {} iterations", optim.iterations);
+    println!("| mesh | field | seed | train view | ±15° | ±30° | seconds |");
+    println!("| --- | --- | --- | --- | --- | --- | --- |");
+    for mesh_name in &meshes {
+        let mesh = load_obj(format!("{}/../shared/data/meshes/{mesh_name}.obj", env!("CARGO_MANIFEST_DIR")).as_ref(), &MeshLimits::default())?;
+        let (lo, hi) = mesh.bounds();
+        let camera = Camera::framing(ImageSize { width: 1024, height: 1024 }, (lo + hi) * 0.5, (hi - lo).length() * 0.5, DVec3::new(0.6, 0.4, 1.0), 35.0)?;
+        let surface = Surface::new(mesh, SurfaceParams::default());
+        let norm = surface.mesh.normalization;
+        let contours = extract_contours(&surface, &camera, &ContourParams::default());
+        let (l, diag) = (contours.spacing_px, camera.diag_px());
+        for field_name in &fields {
+            let field = DeviationField::preset(field_name).ok_or("unknown field")?;
+            for &seed in &seeds {
+                let synthetic = synthesize(&contours, &camera, &norm, &field, &SynthParams::default(), seed);
+                let matching = match_contours(&contours, &synthetic.sketch, &MatchParams::default());
+                let data = TrainingTensors::new(&[PairSamples::from_matching(&contours, &camera, &norm, &matching)]);
+                let mut model = DeviationModel::new(MlpConfig::default(), seed);
+                let started = std::time::Instant::now();
+                optimise(&mut model, &data, &weights, &optim, "initial", &mut |_| ControlFlow::Continue(()))?;
+                let seconds = started.elapsed().as_secs_f64();
+                let strokes: Vec<Vec<DVec2>> = synthetic.sketch.strokes.iter().map(|s| s.points_px.clone()).collect();
+                let deviated = model.deviate(&contours, &camera, &norm);
+                let train = chamfer(&deviated, &strokes, l, diag).unwrap_or(f64::NAN) / chamfer(&polylines(&contours), &strokes, l, diag).unwrap_or(f64::NAN);
+                let mut novel = Vec::new();
+                for angles in [[-15.0, 15.0], [-30.0, 30.0]] {
+                    let mut ratios = Vec::new();
+                    for az in angles {
+                        let view = camera.with_view_offset(az, 0.0, norm.center());
+                        let c = extract_contours(&surface, &view, &ContourParams::default());
+                        let truth: Vec<Vec<DVec2>> = c.curves.iter().map(|c| c.points3d.iter().zip(&c.points_px).map(|(p, q)| field.project(&view, &norm, *p).unwrap_or(*q)).collect()).collect();
+                        let render = model.deviate(&c, &view, &norm);
+                        ratios.push(chamfer(&render, &truth, l, diag).unwrap_or(f64::NAN) / chamfer(&polylines(&c), &truth, l, diag).unwrap_or(f64::NAN));
+                    }
+                    novel.push(ratios.iter().sum::<f64>() / ratios.len() as f64);
+                }
+                println!("| {mesh_name} | {field_name} | {seed} | {train:.3} | {:.3} | {:.3} | {seconds:.1} |", novel[0], novel[1]);
+            }
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,130 @@
+//! From a (mesh, sketch, camera) pair to a stored model: the function the CLI's `train`
+//! and the service's training jobs both call.
+//!
+//! Stages: analytic contours in the training camera → matching to the strokes → Adam on
+//! the five losses → metrics (SPEC §9) → metadata. Self-augmentation (SPEC §7) is not yet
+//! part of it.
+
+use std::ops::ControlFlow;
+
+use glam::DVec2;
+use serde::{Deserialize, Serialize};
+
+use super::data::{PairSamples, TrainingTensors};
+use super::mlp::MlpConfig;
+use super::model::{FORMAT_VERSION, ModelMetadata};
+use super::train::{DeviationModel, LossWeights, OptimConfig, Progress, TrainError, optimise};
+use crate::geometry::contours::{ContourParams, Contours, extract_contours};
+use crate::geometry::metrics::{chamfer, roughness};
+use crate::geometry::surface::Surface;
+use crate::io::camera::Camera;
+use crate::io::sketch::Sketch;
+use crate::matching::{MatchParams, match_contours};
+
+/// Everything that configures a training run (the `--config` JSON; every field optional).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TrainConfig {
+    pub seed: u64,
+    /// libtorch intra-op threads (0: leave libtorch's default).
+    pub threads: usize,
+    pub mlp: MlpConfig,
+    pub weights: LossWeights,
+    pub initial: OptimConfig,
+    pub matching: MatchParams,
+    pub contours: ContourParams,
+}
+
+impl Default for TrainConfig {
+    fn default() -> Self {
+        Self {
+            seed: 1,
+            threads: 0,
+            mlp: MlpConfig::default(),
+            weights: LossWeights::default(),
+            initial: OptimConfig::default(),
+            matching: MatchParams::default(),
+            contours: ContourParams::default(),
+        }
+    }
+}
+
+/// Metrics of a model in its training view (SPEC §9).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct TrainingMetrics {
+    /// chamfer(analytic, sketch), fraction of the image diagonal.
+    pub chamfer_analytic: f64,
+    /// chamfer(deviated, sketch).
+    pub chamfer_deviated: f64,
+    /// chamfer_deviated / chamfer_analytic.
+    pub alignment_ratio: f64,
+    /// Roughness of the deviated curves over that of the analytic ones (1: as smooth).
+    pub smoothness_ratio: f64,
+    pub matched_samples: usize,
+    pub contour_samples: usize,
+    pub training_seconds: f64,
+}
+
+/// A trained model with what it was trained on.
+pub struct TrainedModel {
+    pub model: DeviationModel,
+    pub metadata: ModelMetadata,
+    pub metrics: TrainingMetrics,
+}
+
+fn polylines(curves: &Contours) -> Vec<Vec<DVec2>> {
+    curves.curves.iter().map(|c| c.points_px.clone()).collect()
+}
+
+/// Trains a deviation model on one pair. `sketch` must already live in `camera`'s image
+/// (see `Sketch::fit_to_image`); `mesh_sha256` identifies the mesh file.
+pub fn train_from_sketch(
+    surface: &Surface,
+    mesh_sha256: &str,
+    camera: &Camera,
+    sketch: &Sketch,
+    config: &TrainConfig,
+    progress: &mut dyn FnMut(&Progress) -> ControlFlow<()>,
+) -> Result<TrainedModel, TrainError> {
+    if config.threads > 0 {
+        tch::set_num_threads(config.threads as i32);
+    }
+    let started = std::time::Instant::now();
+    let normalization = surface.mesh.normalization;
+    let contours = extract_contours(surface, camera, &config.contours);
+    let matching = match_contours(&contours, sketch, &config.matching);
+    if matching.matched_count() == 0 {
+        return Err(TrainError::NoTargets);
+    }
+    let data = TrainingTensors::new(&[PairSamples::from_matching(&contours, camera, &normalization, &matching)]);
+    let mut model = DeviationModel::new(config.mlp, config.seed);
+    optimise(&mut model, &data, &config.weights, &config.initial, "initial", progress)?;
+
+    let (l, diag) = (contours.spacing_px, camera.diag_px());
+    let strokes: Vec<Vec<DVec2>> = sketch.strokes.iter().map(|s| s.points_px.clone()).collect();
+    let analytic = polylines(&contours);
+    let deviated = model.deviate(&contours, camera, &normalization);
+    let chamfer_analytic = chamfer(&analytic, &strokes, l, diag).unwrap_or(f64::NAN);
+    let chamfer_deviated = chamfer(&deviated, &strokes, l, diag).unwrap_or(f64::NAN);
+    let rough_analytic = roughness(&analytic);
+    let metrics = TrainingMetrics {
+        chamfer_analytic,
+        chamfer_deviated,
+        alignment_ratio: chamfer_deviated / chamfer_analytic,
+        smoothness_ratio: if rough_analytic > 0.0 { roughness(&deviated) / rough_analytic } else { 1.0 },
+        matched_samples: matching.matched_count(),
+        contour_samples: contours.sample_count(),
+        training_seconds: started.elapsed().as_secs_f64(),
+    };
+    let metadata = ModelMetadata {
+        format_version: FORMAT_VERSION,
+        crate_version: env!("CARGO_PKG_VERSION").to_string(),
+        mlp: config.mlp,
+        normalization,
+        training_camera: camera.to_json(),
+        source_mesh_sha256: mesh_sha256.to_string(),
+        train_config: serde_json::to_value(config).unwrap_or(serde_json::Value::Null),
+        metrics: serde_json::to_value(metrics).unwrap_or(serde_json::Value::Null),
+    };
+    Ok(TrainedModel { model, metadata, metrics })
+}
