@@ -5,7 +5,7 @@
 //! - novel views at ±15° and ±30° azimuth: chamfer(render, true-field render) /
 //!   chamfer(analytic, true-field render).
 //!
-//! `cargo run --release --example learning_report -- [--weights data,shape,slope,smooth,depth] [--iterations N]`
+//! `cargo run --release --example learning_report -- [--weights data,shape,slope,smooth,depth] [--iterations N] [--no-augmentation] [--meshes a,b] [--fields a,b] [--seeds 1,2]`
 
 use std::ops::ControlFlow;
 
@@ -15,10 +15,8 @@ use human_perspective::geometry::metrics::chamfer;
 use human_perspective::geometry::surface::{Surface, SurfaceParams};
 use human_perspective::io::camera::{Camera, ImageSize};
 use human_perspective::io::mesh::{MeshLimits, load_obj};
-use human_perspective::learning::data::{PairSamples, TrainingTensors};
-use human_perspective::learning::mlp::MlpConfig;
-use human_perspective::learning::train::{DeviationModel, LossWeights, OptimConfig, optimise};
-use human_perspective::matching::{MatchParams, match_contours};
+use human_perspective::learning::pipeline::{AugmentationConfig, TrainConfig, train_from_sketch};
+use human_perspective::learning::train::{LossWeights, OptimConfig};
 use human_perspective::synth::{DeviationField, SynthParams, synthesize};
 
 fn polylines(c: &Contours) -> Vec<Vec<DVec2>> {
@@ -41,6 +39,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     if let Some(n) = arg("--iterations") {
         optim.iterations = n.parse()?;
     }
+    let mut augmentation = AugmentationConfig::default();
+    if args.iter().any(|a| a == "--no-augmentation") {
+        augmentation.enabled = false;
+    }
     let meshes: Vec<String> = arg("--meshes").map(|m| m.split(',').map(String::from).collect()).unwrap_or_else(|| vec!["spot".into(), "teapot".into(), "fandisk".into()]);
     let fields: Vec<String> = arg("--fields").map(|m| m.split(',').map(String::from).collect()).unwrap_or_else(|| vec!["height-scale".into(), "twist".into(), "mixed".into()]);
     let seeds: Vec<u64> = arg("--seeds").map(|m| m.split(',').map(|s| s.parse().unwrap_or(101)).collect()).unwrap_or_else(|| vec![101]);
@@ -59,11 +61,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let field = DeviationField::preset(field_name).ok_or("unknown field")?;
             for &seed in &seeds {
                 let synthetic = synthesize(&contours, &camera, &norm, &field, &SynthParams::default(), seed);
-                let matching = match_contours(&contours, &synthetic.sketch, &MatchParams::default());
-                let data = TrainingTensors::new(&[PairSamples::from_matching(&contours, &camera, &norm, &matching)]);
-                let mut model = DeviationModel::new(MlpConfig::default(), seed);
                 let started = std::time::Instant::now();
-                optimise(&mut model, &data, &weights, &optim, "initial", &mut |_| ControlFlow::Continue(()))?;
+                let config = TrainConfig { seed, weights, initial: optim, augmentation: augmentation.clone(), ..TrainConfig::default() };
+                let trained = train_from_sketch(&surface, "report", &camera, &synthetic.sketch, &config, &|_, d: &[Vec<DVec2>]| d.to_vec(), &mut |_| ControlFlow::Continue(()))?;
+                let model = trained.model;
                 let seconds = started.elapsed().as_secs_f64();
                 let strokes: Vec<Vec<DVec2>> = synthetic.sketch.strokes.iter().map(|s| s.points_px.clone()).collect();
                 let deviated = model.deviate(&contours, &camera, &norm);

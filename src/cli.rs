@@ -362,7 +362,7 @@ fn train(args: TrainArgs, quiet: bool) -> Result<(), CliError> {
         .map_err(|e| CliError::BadInput(format!("{}: {e}", args.sketch.display())))?;
     let surface = Surface::new(mesh, SurfaceParams::default());
     let mut last_report = Instant::now();
-    let trained = train_from_sketch(&surface, &sha256_hex(&mesh_bytes), &camera, &sketch, &config, &mut |p| {
+    let trained = train_from_sketch(&surface, &sha256_hex(&mesh_bytes), &camera, &sketch, &config, &|_, d: &[Vec<glam::DVec2>]| d.to_vec(), &mut |p| {
         if !quiet && (p.iteration == p.iterations || last_report.elapsed().as_secs_f64() > 0.5) {
             last_report = Instant::now();
             eprintln!("train: {} {}/{} loss {:.6} (data {:.4}, shape {:.2e}, slope {:.2e}, smoothness {:.2e}, depth {:.2e})", p.stage, p.iteration, p.iterations, p.loss.total, p.loss.data, p.loss.shape, p.loss.slope, p.loss.smoothness, p.loss.depth);

@@ -416,7 +416,7 @@ fn train_then_render() {
     let scene = Scene::new();
     let sketch = scene.path("sketch.json");
     assert_success(&scene.verb("synth", &["--field", "height-scale", "--out", sketch.to_str().unwrap()]));
-    let config = scene.write("config.json", r#"{"initial": {"iterations": 40}, "threads": 1}"#);
+    let config = scene.write("config.json", r#"{"initial": {"iterations": 40}, "threads": 1, "augmentation": {"enabled": false}}"#);
     let model = scene.path("model.hpm");
     let out = run(&[
         "train", "--mesh", scene.path("sphere.obj").to_str().unwrap(), "--camera", scene.path("camera.json").to_str().unwrap(),

@@ -13,7 +13,7 @@ use human_perspective::geometry::metrics::chamfer;
 use human_perspective::geometry::surface::Surface;
 use human_perspective::io::camera::Camera;
 use human_perspective::learning::model::{read_model, sha256_hex, write_model};
-use human_perspective::learning::pipeline::{TrainConfig, TrainedModel, train_from_sketch};
+use human_perspective::learning::pipeline::{AugmentationConfig, AugmentationRound, TrainConfig, TrainedModel, train_from_sketch};
 use human_perspective::learning::train::{OptimConfig, TrainError};
 use human_perspective::synth::{DeviationField, SynthParams, synthesize};
 
@@ -23,14 +23,24 @@ fn setup() -> (Surface, Camera, DeviationField) {
     (surface, camera, DeviationField::preset("height-scale").unwrap())
 }
 
+/// Short stages so CI stays quick: the full schedule is measured by the learning report.
 fn quick() -> TrainConfig {
-    TrainConfig { initial: OptimConfig { iterations: 300, ..OptimConfig::default() }, threads: 2, ..TrainConfig::default() }
+    TrainConfig {
+        initial: OptimConfig { iterations: 300, ..OptimConfig::default() },
+        augmentation: tiny_augmentation(2.0, 40),
+        threads: 2,
+        ..TrainConfig::default()
+    }
+}
+
+fn tiny_augmentation(range_deg: f64, iterations: usize) -> AugmentationConfig {
+    AugmentationConfig { enabled: true, rounds: vec![AugmentationRound { range_deg, step_deg: 1.0, optim: OptimConfig { iterations, ..OptimConfig::default() } }] }
 }
 
 fn train(surface: &Surface, camera: &Camera, field: &DeviationField, config: &TrainConfig) -> TrainedModel {
     let contours = extract_contours(surface, camera, &ContourParams::default());
     let synthetic = synthesize(&contours, camera, &surface.mesh.normalization, field, &SynthParams::default(), 101);
-    train_from_sketch(surface, "test", camera, &synthetic.sketch, config, &mut |_| ControlFlow::Continue(())).unwrap()
+    train_from_sketch(surface, "test", camera, &synthetic.sketch, config, &|_, d: &[Vec<DVec2>]| d.to_vec(), &mut |_| ControlFlow::Continue(())).unwrap()
 }
 
 /// chamfer(model's render, true-field render) / chamfer(analytic, true-field render).
@@ -63,30 +73,40 @@ fn training_carries_the_deviation_to_the_training_view_and_novel_views() {
 #[test]
 fn training_is_deterministic_for_a_seed_and_cancellable() {
     let (surface, camera, field) = setup();
-    let config = TrainConfig { initial: OptimConfig { iterations: 40, ..OptimConfig::default() }, threads: 1, ..TrainConfig::default() };
+    let config = TrainConfig { initial: OptimConfig { iterations: 40, ..OptimConfig::default() }, augmentation: tiny_augmentation(1.0, 5), threads: 1, ..TrainConfig::default() };
     let contours = extract_contours(&surface, &camera, &ContourParams::default());
     let a = train(&surface, &camera, &field, &config).model.deviate(&contours, &camera, &surface.mesh.normalization);
     let b = train(&surface, &camera, &field, &config).model.deviate(&contours, &camera, &surface.mesh.normalization);
     assert_eq!(a, b, "same seed, same model");
-    let other = TrainConfig { seed: 2, ..config };
+    let other = TrainConfig { seed: 2, ..config.clone() };
     let c = train(&surface, &camera, &field, &other).model.deviate(&contours, &camera, &surface.mesh.normalization);
     assert_ne!(a, c, "another seed, another model");
 
     let synthetic = synthesize(&contours, &camera, &surface.mesh.normalization, &field, &SynthParams::default(), 101);
     let mut seen = Vec::new();
-    let result = train_from_sketch(&surface, "test", &camera, &synthetic.sketch, &config, &mut |p| {
+    let result = train_from_sketch(&surface, "test", &camera, &synthetic.sketch, &config, &|_, d: &[Vec<DVec2>]| d.to_vec(), &mut |p| {
         seen.push((p.stage.to_string(), p.iteration, p.loss.total));
         if p.iteration == 5 { ControlFlow::Break(()) } else { ControlFlow::Continue(()) }
     });
     assert!(matches!(result, Err(TrainError::Cancelled)));
     assert_eq!(seen.iter().map(|s| s.1).collect::<Vec<_>>(), vec![1, 2, 3, 4, 5]);
+    // Uncancelled, progress covers the initial stage and the augmentation round.
+    let mut stages = Vec::new();
+    train_from_sketch(&surface, "test", &camera, &synthetic.sketch, &config, &|_, d: &[Vec<DVec2>]| d.to_vec(), &mut |p| {
+        if p.iteration == p.iterations {
+            stages.push(p.stage.to_string());
+        }
+        ControlFlow::Continue(())
+    })
+    .unwrap();
+    assert_eq!(stages, ["initial", "augment-1"]);
     assert!(seen.iter().all(|s| s.0 == "initial" && s.2.is_finite()));
 }
 
 #[test]
 fn a_trained_model_survives_its_file_with_metrics() {
     let (surface, camera, field) = setup();
-    let config = TrainConfig { initial: OptimConfig { iterations: 30, ..OptimConfig::default() }, ..TrainConfig::default() };
+    let config = TrainConfig { initial: OptimConfig { iterations: 30, ..OptimConfig::default() }, augmentation: AugmentationConfig { enabled: false, ..AugmentationConfig::default() }, ..TrainConfig::default() };
     let trained = train(&surface, &camera, &field, &config);
     let bytes = write_model(&trained.model, &trained.metadata, Some(b"o mesh")).unwrap();
     let file = read_model(&bytes).unwrap();

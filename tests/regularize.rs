@@ -1,63 +1,456 @@
+//! Regularization of deviated drawings (SPEC §8): T-junctions of the analytic drawing are
+//! found, broken by a deviation, and restored; overshoots are trimmed; nothing else moves.
+//! Constructed drawings check the geometry exactly, real meshes under the synthetic artist's
+//! field check that it works where junctions come from visibility.
+
 mod common;
 
-use glam::DVec2;
-use human_perspective::geometry::contours::extract_contours;
+use common::*;
+use glam::{DVec2, DVec3};
+use human_perspective::geometry::contours::{ContourCurve, ContourParams, Contours, CurveKind, extract_contours};
+use human_perspective::geometry::resample::turning_angles;
 use human_perspective::io::camera::Eye;
+use human_perspective::render::drawing::{ANALYTIC_ORANGE, SvgLayer, svg_document};
+use human_perspective::render::regularize::{
+    End, Junction, RegularizeParams, count_held_junctions, find_junctions, regularize, regularize_detailed,
+};
+use human_perspective::synth::DeviationField;
 
-fn dist_seg(p: DVec2, a: DVec2, b: DVec2) -> f64 { common::dist_point_segment(p, a, b) }
+// ---------------------------------------------------------------------------------------
+// Constructed drawings
 
+/// Sample spacing of a 1024² drawing at the default `l = 0.003·diag`, pixels.
+fn spacing_px() -> f64 {
+    ContourParams::default().sample_spacing_norm * SQUARE_1024.diag_px()
+}
+
+fn tolerance_px() -> f64 {
+    RegularizeParams::default().junction_tolerance_norm * SQUARE_1024.diag_px()
+}
+
+fn open_curve(points_px: Vec<DVec2>) -> ContourCurve {
+    let points3d = vec![DVec3::ZERO; points_px.len()];
+    ContourCurve { kind: CurveKind::Silhouette, closed: false, points_px, points3d }
+}
+
+fn drawing(curves: Vec<ContourCurve>) -> Contours {
+    Contours { image: SQUARE_1024, spacing_px: spacing_px(), curves }
+}
+
+/// `count` samples from `start`, `spacing_px()` apart along `direction`.
+fn line(start: DVec2, direction: DVec2, count: usize) -> Vec<DVec2> {
+    let step = direction.normalize() * spacing_px();
+    (0..count).map(|k| start + step * k as f64).collect()
+}
+
+fn translated(points: &[DVec2], by: DVec2) -> Vec<DVec2> {
+    points.iter().map(|&p| p + by).collect()
+}
+
+fn lerp_at(points: &[DVec2], segment: usize, t: f64) -> DVec2 {
+    points[segment].lerp(points[segment + 1], t)
+}
+
+fn distance_to_polyline(p: DVec2, points: &[DVec2]) -> f64 {
+    points.windows(2).map(|w| dist_point_segment(p, w[0], w[1])).fold(f64::INFINITY, f64::min)
+}
+
+/// B: horizontal through y = 500 from x = 300 to the right. A: vertical, coming down onto B
+/// at x = 512.3 (inside B's segment 49, not at a sample). Returns (drawing, segment, t) with
+/// A as curve 0 (ending on B) and B as curve 1.
+fn t_junction() -> (Contours, usize, f64) {
+    let l = spacing_px();
+    let b = line(DVec2::new(300.0, 500.0), DVec2::X, 93);
+    let a_count = 41;
+    let a = line(DVec2::new(512.3, 500.0 - (a_count - 1) as f64 * l), DVec2::Y, a_count);
+    let s = (512.3 - 300.0) / l;
+    (drawing(vec![open_curve(a), open_curve(b)]), s.floor() as usize, s.fract())
+}
+
+#[test]
+fn t_junction_is_found_at_its_parameter() {
+    let (contours, segment, t) = t_junction();
+    let junctions = find_junctions(&contours, &RegularizeParams::default());
+    assert_eq!(junctions.len(), 1, "{junctions:?}");
+    let j = junctions[0];
+    assert_eq!((j.curve, j.end, j.other, j.segment, j.at_other_end), (0, End::End, 1, segment, false));
+    assert!((j.t - t).abs() < 1e-9, "t {} vs {t}", j.t);
+    assert_eq!(count_held_junctions(&junctions, &analytic(&contours), tolerance_px()), 1);
+}
+
+fn analytic(contours: &Contours) -> Vec<Vec<DVec2>> {
+    contours.curves.iter().map(|c| c.points_px.clone()).collect()
+}
+
+#[test]
+fn detached_t_junction_is_reattached_smoothly() {
+    let params = RegularizeParams::default();
+    let (contours, segment, t) = t_junction();
+    let junctions = find_junctions(&contours, &params);
+    let (a, b) = (&contours.curves[0].points_px, &contours.curves[1].points_px);
+    // A moves 5 px left, B 5 px up and right: A's end is 4 px below B and 8 px to the left
+    // of its parameter, so the correction is mostly across A.
+    let deviated = vec![translated(a, DVec2::new(-5.0, 0.0)), translated(b, DVec2::new(3.0, -4.0))];
+    assert_eq!(count_held_junctions(&junctions, &deviated, tolerance_px()), 0, "the deviation must break the junction");
+
+    let out = regularize(&contours, &deviated, &params);
+    assert_eq!(out.len(), 2);
+    assert_eq!(out[1], deviated[1], "B has no junction of its own");
+    assert_eq!(out[0].len(), deviated[0].len(), "nothing to trim");
+    let end = *out[0].last().unwrap();
+    assert!(end.distance(lerp_at(&deviated[1], segment, t)) < 1e-6, "A's end {end} is not at B's parameter");
+    assert_eq!(count_held_junctions(&junctions, &out, tolerance_px()), 1);
+
+    let n = params.blend_samples;
+    let last = out[0].len() - 1;
+    for i in 0..=last - n {
+        assert_eq!(out[0][i], deviated[0][i], "sample {i} is {} from the end, outside the blend", last - i);
+    }
+    // Each sample moves by w·δ with w(k) a smoothstep over n samples, so a segment is the
+    // straight step l·û plus δ·Δw (|Δw| ≤ max|s'|/n = 1.5/n) and consecutive segments differ
+    // by δ·Δ²w (|Δ²w| ≤ max|s''|/n² = 6/n²): the turning angle is at most
+    // asin(|δ|·6/n² / (l − |δ|·1.5/n)). Moving the end alone would turn by atan(|δ|/l)-ish.
+    let delta = end - deviated[0][last];
+    let l = spacing_px();
+    let nf = n as f64;
+    let bound = (delta.length() * 6.0 / (nf * nf) / (l - delta.length() * 1.5 / nf)).asin();
+    let naive_kink = (l * DVec2::Y).angle_to(l * DVec2::Y + delta).abs();
+    assert!(bound < 0.5 * naive_kink, "bound {bound} does not say anything against {naive_kink}");
+    let worst = turning_angles(&out[0]).iter().fold(0.0f64, |m, a| m.max(a.abs()));
+    println!("reattach: |δ| = {:.2} px, worst turning {worst:.3} rad, bound {bound:.3}, end-only kink {naive_kink:.3}", delta.length());
+    assert!(worst <= bound, "turning {worst} rad exceeds the smoothstep bound {bound}");
+}
+
+/// A (in either orientation) pushed `overshoot_px` down across B, B shifted a little.
+fn overshoot_case(overshoot_px: f64, reversed: bool) -> (Contours, Vec<Vec<DVec2>>, Vec<Vec<DVec2>>, f64) {
+    let (mut contours, _, _) = t_junction();
+    if reversed {
+        contours.curves[0].points_px.reverse();
+    }
+    let (a, b) = (&contours.curves[0].points_px, &contours.curves[1].points_px);
+    let b_shift = DVec2::new(2.0, -1.0);
+    let deviated = vec![translated(a, DVec2::new(0.0, overshoot_px)), translated(b, b_shift)];
+    let out = regularize(&contours, &deviated, &RegularizeParams::default());
+    (contours, deviated, out, 500.0 + b_shift.y)
+}
+
+#[test]
+fn overshoot_is_pulled_back_onto_the_occluder() {
+    for reversed in [false, true] {
+        let (contours, deviated, out, b_y) = overshoot_case(8.0, reversed);
+        let junctions = find_junctions(&contours, &RegularizeParams::default());
+        assert_eq!(junctions.len(), 1);
+        assert!(deviated[0].iter().any(|p| p.y > b_y + 1.0), "the raw deviation overshoots");
+        let end = if reversed { out[0][0] } else { *out[0].last().unwrap() };
+        assert!(distance_to_polyline(end, &out[1]) < 1e-6, "reversed {reversed}: end {end} is off B");
+        let far = out[0].iter().filter(|p| p.y > b_y + 1e-9).count();
+        assert_eq!(far, 0, "reversed {reversed}: {far} samples of A beyond B");
+        assert_eq!(count_held_junctions(&junctions, &out, tolerance_px()), 1);
+    }
+}
+
+#[test]
+fn overshoot_beyond_the_blend_is_trimmed_at_the_crossing() {
+    let params = RegularizeParams::default();
+    let l = spacing_px();
+    // Far enough that the samples just outside the blend region are still past B: only a cut
+    // at the crossing can leave nothing on the far side.
+    let overshoot = 1.5 * params.blend_samples as f64 * l;
+    for reversed in [false, true] {
+        let (contours, deviated, out, b_y) = overshoot_case(overshoot, reversed);
+        let n = params.blend_samples;
+        let outside_blend = if reversed { deviated[0][n + 1] } else { deviated[0][deviated[0].len() - 2 - n] };
+        assert!(outside_blend.y > b_y, "the case must need trimming");
+        let detailed = regularize_detailed(&contours, &deviated, &params);
+        assert_eq!(detailed.curves, out);
+        let kept = &detailed.kept[0];
+        assert!(kept.len() < deviated[0].len(), "reversed {reversed}: nothing was trimmed");
+        let end = if reversed { out[0][0] } else { *out[0].last().unwrap() };
+        assert!(distance_to_polyline(end, &out[1]) < 1e-6, "reversed {reversed}: end {end} is off B");
+        assert!(out[0].iter().all(|p| p.y <= b_y + 1e-9), "reversed {reversed}: samples of A beyond B");
+        // The cut sits on the raw curve's own crossing (A is straight and vertical).
+        assert!((end.x - deviated[0][0].x).abs() < 1e-9 && (end.y - b_y).abs() < 1e-9, "end {end}");
+        // Everything kept but the moved end is the raw deviated curve, by index.
+        for (i, p) in out[0].iter().enumerate() {
+            let input = kept.start + i;
+            let is_end = if reversed { i == 0 } else { i + 1 == out[0].len() };
+            if !is_end {
+                assert_eq!(*p, deviated[0][input], "reversed {reversed}: sample {input} moved");
+            }
+        }
+        assert_eq!(count_held_junctions(&find_junctions(&contours, &params), &out, tolerance_px()), 1);
+    }
+}
+
+#[test]
+fn nested_junctions_attach_to_final_curves() {
+    let l = spacing_px();
+    // C horizontal at y = 500; B comes down onto C at x = 450.7; A comes from the left onto
+    // B 3.4 samples above B's end, inside B's blend region. Curve 0 = A, 1 = B, 2 = C: in
+    // index order A would attach to B before B is moved.
+    let c = line(DVec2::new(300.0, 500.0), DVec2::X, 93);
+    let b = line(DVec2::new(450.7, 500.0 - 60.0 * l), DVec2::Y, 61);
+    let a_y = 500.0 - 3.4 * l;
+    let a = line(DVec2::new(450.7 - 30.0 * l, a_y), DVec2::X, 31);
+    let contours = drawing(vec![open_curve(a), open_curve(b), open_curve(c)]);
+    let params = RegularizeParams::default();
+    let junctions = find_junctions(&contours, &params);
+    let mut pairs: Vec<(usize, usize)> = junctions.iter().map(|j| (j.curve, j.other)).collect();
+    pairs.sort();
+    assert_eq!(pairs, vec![(0, 1), (1, 2)], "{junctions:?}");
+
+    let deviated = vec![contours.curves[0].points_px.clone(), translated(&contours.curves[1].points_px, DVec2::new(5.0, 0.0)), translated(&contours.curves[2].points_px, DVec2::new(0.0, 6.0))];
+    assert_eq!(count_held_junctions(&junctions, &deviated, tolerance_px()), 0);
+    let out = regularize(&contours, &deviated, &params);
+    for j in &junctions {
+        let end = match j.end {
+            End::Start => out[j.curve][0],
+            End::End => *out[j.curve].last().unwrap(),
+        };
+        let target = lerp_at(&out[j.other], j.segment, j.t);
+        assert!(end.distance(target) < 1e-6, "curve {} is {} px off curve {}", j.curve, end.distance(target), j.other);
+    }
+    assert_eq!(count_held_junctions(&junctions, &out, tolerance_px()), 2);
+}
+
+#[test]
+fn corner_of_two_ends_attaches_once() {
+    // A comes down to (500, 500); B starts 1 px to its right and runs right: ends meeting.
+    let l = spacing_px();
+    let a = line(DVec2::new(500.0, 500.0 - 20.0 * l), DVec2::Y, 21);
+    let b = line(DVec2::new(501.0, 500.0), DVec2::X, 21);
+    let contours = drawing(vec![open_curve(a), open_curve(b)]);
+    let params = RegularizeParams::default();
+    let junctions = find_junctions(&contours, &params);
+    assert_eq!(junctions.len(), 1, "{junctions:?}");
+    let j = junctions[0];
+    assert_eq!((j.curve, j.end, j.other, j.at_other_end), (1, End::Start, 0, true));
+    let deviated = vec![translated(&contours.curves[0].points_px, DVec2::new(-6.0, 0.0)), translated(&contours.curves[1].points_px, DVec2::new(0.0, 6.0))];
+    assert_eq!(count_held_junctions(&junctions, &deviated, tolerance_px()), 0);
+    let out = regularize(&contours, &deviated, &params);
+    assert_eq!(out[0], deviated[0], "the lower index stays");
+    assert_eq!(count_held_junctions(&junctions, &out, tolerance_px()), 1);
+}
+
+#[test]
+fn degenerate_input_never_panics_and_is_left_alone() {
+    let params = RegularizeParams::default();
+    let (t_contours, _, _) = t_junction();
+    let closed_loop = {
+        let mut points: Vec<DVec2> = (0..40).map(|k| DVec2::new(700.0, 300.0) + 30.0 * DVec2::from_angle(k as f64 * 0.16)).collect();
+        points.push(points[0]);
+        ContourCurve { closed: true, ..open_curve(points) }
+    };
+    let mut curves = t_contours.curves.clone();
+    curves.push(open_curve(Vec::new()));
+    curves.push(open_curve(vec![DVec2::new(512.3, 500.0)])); // a single point on B
+    curves.push(closed_loop);
+    let contours = drawing(curves);
+    let junctions = find_junctions(&contours, &params);
+    assert_eq!(junctions.len(), 1, "only A's end: {junctions:?}");
+    let deviated: Vec<Vec<DVec2>> = contours.curves.iter().map(|c| translated(&c.points_px, DVec2::new(1.0, 7.0))).collect();
+    let out = regularize(&contours, &deviated, &params);
+    assert_eq!(&out[2..], &deviated[2..]);
+
+    // One array short: everything comes back unchanged.
+    assert_eq!(regularize(&contours, &deviated[..4], &params), deviated[..4].to_vec());
+    assert!(regularize(&contours, &[], &params).is_empty());
+    // A's array the wrong length: A is unchanged, and so is the rest.
+    let mut wrong = deviated.clone();
+    wrong[0].pop();
+    let moved_b = {
+        let mut w = wrong.clone();
+        w[1] = translated(&contours.curves[1].points_px, DVec2::new(0.0, -9.0));
+        w
+    };
+    assert_eq!(regularize(&contours, &moved_b, &params), moved_b);
+    // B's array the wrong length: A's junction cannot be evaluated, A is unchanged.
+    let mut short_b = deviated.clone();
+    short_b[1].truncate(10);
+    assert_eq!(regularize(&contours, &short_b, &params), short_b);
+    // Non-finite deviated points do not propagate into other curves.
+    let mut nan = deviated.clone();
+    nan[1] = vec![DVec2::NAN; nan[1].len()];
+    let out = regularize(&contours, &nan, &params);
+    assert_eq!(out[0], nan[0], "a NaN target is skipped");
+    // An empty drawing, and a drawing of one single-point curve.
+    assert!(regularize(&drawing(Vec::new()), &[], &params).is_empty());
+    let lone = drawing(vec![open_curve(vec![DVec2::new(1.0, 2.0)])]);
+    assert!(find_junctions(&lone, &params).is_empty());
+    assert_eq!(regularize(&lone, &[vec![DVec2::new(3.0, 4.0)]], &params), vec![vec![DVec2::new(3.0, 4.0)]]);
+    // Junctions naming curves that are not there do not hold, and do not panic.
+    let stray = Junction { curve: 7, end: End::Start, other: 0, segment: 0, t: 0.0, at_other_end: false };
+    assert_eq!(count_held_junctions(&[stray], &out, 1e9), 0);
+}
+
+#[test]
+fn params_deserialize_with_defaults_and_reject_unknown_fields() {
+    let params: RegularizeParams = serde_json::from_str("{}").unwrap();
+    assert_eq!(params, RegularizeParams::default());
+    let params: RegularizeParams = serde_json::from_str(r#"{"blend_samples": 3}"#).unwrap();
+    assert_eq!(params.blend_samples, 3);
+    assert!(serde_json::from_str::<RegularizeParams>(r#"{"blend": 3}"#).is_err());
+}
+
+// ---------------------------------------------------------------------------------------
+// Real meshes under the synthetic artist
+
+#[test]
+fn real_mesh_junctions_are_broken_by_deviation_and_restored() {
+    let params = RegularizeParams::default();
+    let mixed = DeviationField::preset("mixed").unwrap();
+    // The preset breaks only a few junctions (the curves meeting there are close in 3D
+    // compared to the field's scale); three times its terms is a clumsier artist.
+    let strong = DeviationField {
+        height_scale: 3.0 * mixed.height_scale,
+        foreshortening: 3.0 * mixed.foreshortening,
+        twist_deg: 3.0 * mixed.twist_deg,
+        lean: 3.0 * mixed.lean,
+        ..mixed
+    };
+    let n = params.blend_samples;
+    for (mesh, (field_name, field)) in ["spot", "teapot", "fandisk"].into_iter().flat_map(|m| [("mixed", mixed), ("mixed×3", strong)].map(|f| (m, f))) {
+        let surface = surface(mesh);
+        let (mut analytic_total, mut raw_total, mut regular_total) = (0, 0, 0);
+        for (view, dir) in view_directions().into_iter().enumerate() {
+            let camera = framed(&surface.mesh, SQUARE_1024, dir);
+            let contours = extract_contours(&surface, &camera, &ContourParams::default());
+            let tolerance = params.junction_tolerance_px(&contours);
+            let junctions = find_junctions(&contours, &params);
+            let deviated: Vec<Vec<DVec2>> = contours
+                .curves
+                .iter()
+                .map(|c| c.points3d.iter().map(|&p| field.project(&camera, &surface.mesh.normalization, p).expect("in front of the camera")).collect())
+                .collect();
+            let detailed = regularize_detailed(&contours, &deviated, &params);
+            assert_eq!(detailed.junctions, junctions, "every curve has a deviated array of its length");
+            let analytic_held = count_held_junctions(&junctions, &analytic(&contours), tolerance);
+            let raw_held = count_held_junctions(&junctions, &deviated, tolerance);
+            let regular_held = count_held_junctions(&junctions, &detailed.curves, tolerance);
+            let corrections: Vec<f64> = junctions
+                .iter()
+                .map(|j| {
+                    let raw_end = match j.end {
+                        End::Start => deviated[j.curve][0],
+                        End::End => *deviated[j.curve].last().unwrap(),
+                    };
+                    raw_end.distance(lerp_at(&deviated[j.other], j.segment, j.t)) / contours.spacing_px
+                })
+                .collect();
+            let trimmed = detailed.kept.iter().zip(&deviated).filter(|(k, d)| k.len() < d.len()).count();
+            println!(
+                "{mesh} {field_name} view {view}: {} curves, {} junctions ({} end to end): held analytic {analytic_held}, raw deviated {raw_held}, regularized {regular_held}; {trimmed} curves trimmed; raw gap at junctions max {:.2}·l",
+                contours.curves.len(),
+                junctions.len(),
+                junctions.iter().filter(|j| j.at_other_end).count(),
+                corrections.iter().fold(0.0f64, |m, &c| m.max(c))
+            );
+            assert_eq!(analytic_held, junctions.len(), "{mesh} view {view}: every junction holds analytically");
+            assert_eq!(regular_held, junctions.len(), "{mesh} view {view}: regularization restores every junction");
+            {
+                let dump = serde_json::json!({
+                    "analytic": analytic(&contours).iter().map(|c| c.iter().map(|p| [p.x, p.y]).collect::<Vec<_>>()).collect::<Vec<_>>(),
+                    "raw": deviated.iter().map(|c| c.iter().map(|p| [p.x, p.y]).collect::<Vec<_>>()).collect::<Vec<_>>(),
+                    "reg": detailed.curves.iter().map(|c| c.iter().map(|p| [p.x, p.y]).collect::<Vec<_>>()).collect::<Vec<_>>(),
+                    "kept": detailed.kept.iter().map(|k| [k.start, k.end]).collect::<Vec<_>>(),
+                    "junctions": junctions.iter().map(|j| serde_json::json!([j.curve, j.end == End::Start, j.other, j.segment, j.t, j.at_other_end])).collect::<Vec<_>>(),
+                });
+                std::fs::write(format!("/tmp/scratch/{mesh}-{}-{view}.json", if field_name == "mixed" { "mixed" } else { "strong" }), dump.to_string()).unwrap();
+            }
+            for (c, k) in detailed.kept.iter().enumerate() {
+                if k.len() < deviated[c].len() {
+                    println!("   trim curve {c} {k:?} of {} {:?}", deviated[c].len(), junctions.iter().filter(|j| j.curve == c).collect::<Vec<_>>());
+                }
+            }
+            write_regularized_svg(&format!("regularize-{mesh}-{}-{view}", if field_name == "mixed" { "mixed" } else { "strong" }), &contours, &deviated, &detailed.curves);
+
+            // Away from junction ends nothing moves; trims stay within the end's window.
+            for (c, (out, kept)) in detailed.curves.iter().zip(&detailed.kept).enumerate() {
+                let len = deviated[c].len();
+                let ends: Vec<usize> = junctions.iter().filter(|j| j.curve == c).map(|j| if j.end == End::Start { 0 } else { len - 1 }).collect();
+                assert!(kept.start <= 2 * n + 3 && len - kept.end <= 2 * n + 3, "{mesh} view {view} curve {c}: trimmed {kept:?} of {len}");
+                if ends.is_empty() {
+                    assert_eq!(*out, deviated[c], "{mesh} view {view}: curve {c} without junctions moved");
+                }
+                for (i, p) in out.iter().enumerate() {
+                    let input = kept.start + i;
+                    if ends.iter().all(|&e| e.abs_diff(input) >= n) && i != 0 && i + 1 != out.len() {
+                        assert_eq!(*p, deviated[c][input], "{mesh} view {view}: curve {c} sample {input} moved");
+                    }
+                }
+            }
+            analytic_total += analytic_held;
+            raw_total += raw_held;
+            regular_total += regular_held;
+        }
+        println!("{mesh} {field_name}: junctions {analytic_total}, held raw deviated {raw_total}, regularized {regular_total}");
+        assert!(analytic_total >= 8, "{mesh}: only {analytic_total} junctions in four views");
+        assert!(raw_total < analytic_total, "{mesh}: the field breaks no junction, so nothing is tested");
+    }
+}
+
+/// Raw deviated (grey), analytic (orange) and regularized (black) drawings, for people.
+fn write_regularized_svg(name: &str, contours: &Contours, raw: &[Vec<DVec2>], regular: &[Vec<DVec2>]) {
+    let dir = format!("{}/target/test-output", env!("CARGO_MANIFEST_DIR"));
+    let svg = svg_document(
+        contours.image,
+        &[
+            SvgLayer { id: "analytic", stroke: ANALYTIC_ORANGE, stroke_width_px: 1.0, curves: contours.curves.iter().map(|c| c.points_px.as_slice()).collect() },
+            SvgLayer { id: "raw-deviated", stroke: "#999999", stroke_width_px: 2.0, curves: raw.iter().map(Vec::as_slice).collect() },
+            SvgLayer { id: "regularized", stroke: "black", stroke_width_px: 1.0, curves: regular.iter().map(Vec::as_slice).collect() },
+        ],
+    );
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(format!("{dir}/{name}.svg"), svg).unwrap();
+}
+
+/// How far each open curve end of the real meshes lies from other curves and from itself, in
+/// units of `l`, split by whether the curve runs on hidden behind something in front (an
+/// occlusion end) — the measurement behind `junction_tolerance_norm`.
+/// `cargo test --release --test regularize -- --ignored --nocapture`
 #[test]
 #[ignore]
 fn measure_end_distances() {
     let bins = [0.001, 0.01, 0.05, 0.1, 0.25, 0.5, 0.75, 1.0, 1.5, 2.0, 4.0, f64::INFINITY];
-    for name in common::MESHES {
-        let surface = common::surface(name);
-        let mut hist_c = vec![vec![0usize; bins.len()]; 3];
-        let mut hist_s = vec![0usize; bins.len()];
-        let mut gap = Vec::new();
-        for dir in common::view_directions() {
-            let camera = common::framed(&surface.mesh, common::SQUARE_1024, dir);
-            let eye = camera.eye();
-            let c = extract_contours(&surface, &camera, &Default::default());
-            let l = c.spacing_px;
-            for (ci, cur) in c.curves.iter().enumerate() {
-                if cur.closed || cur.points_px.len() < 2 { continue; }
-                let n = cur.points_px.len();
-                for (e, p) in [(0usize, cur.points_px[0]), (n - 1, cur.points_px[n - 1])] {
-                    let mut d_o = f64::INFINITY;
-                    let mut q3 = glam::DVec3::ZERO;
-                    for (oi, o) in c.curves.iter().enumerate() {
-                        if oi == ci { continue; }
-                        for (k, w) in o.points_px.windows(2).enumerate() {
-                            let d = dist_seg(p, w[0], w[1]);
-                            if d < d_o { d_o = d; q3 = o.points3d[k]; }
+    let bin = |d: f64| bins.iter().position(|&b| d < b).unwrap_or(bins.len() - 1);
+    println!("bins (upper edges, ·l): {bins:?}");
+    for name in MESHES {
+        let surface = surface(name);
+        let diag = surface.mesh.bbox_diagonal();
+        let mut hist = [vec![0usize; bins.len()], vec![0usize; bins.len()], vec![0usize; bins.len()], vec![0usize; bins.len()]];
+        for dir in view_directions() {
+            let camera = framed(&surface.mesh, SQUARE_1024, dir);
+            let eye: Eye = camera.eye();
+            let contours = extract_contours(&surface, &camera, &ContourParams::default());
+            let l = contours.spacing_px;
+            for (ci, curve) in contours.curves.iter().enumerate() {
+                let n = curve.points_px.len();
+                if curve.closed || n < 2 {
+                    continue;
+                }
+                for e in [0, n - 1] {
+                    let p = curve.points_px[e];
+                    let (mut d_other, mut q3) = (f64::INFINITY, DVec3::ZERO);
+                    for (oi, other) in contours.curves.iter().enumerate().filter(|(oi, _)| *oi != ci) {
+                        let _ = oi;
+                        for (k, w) in other.points_px.windows(2).enumerate() {
+                            let d = dist_point_segment(p, w[0], w[1]);
+                            if d < d_other {
+                                (d_other, q3) = (d, other.points3d[k]);
+                            }
                         }
                     }
-                    let p3 = cur.points3d[e];
-                    let depth = |x: glam::DVec3| match eye { Eye::Point(ep) => x.distance(ep), Eye::Direction(dd) => x.dot(dd) };
-                    let rel = (depth(p3) - depth(q3)) / surface.mesh.bbox_diagonal();
-                    let _ = rel;
-                    let prev = cur.points3d[if e == 0 { 1 } else { n - 2 }];
-                    let mut class = 2;
-                    for step in [0.25, 0.5, 1.0] {
-                        let ext = p3 + (p3 - prev) * step;
-                        if surface.ray_caster.occluded(eye, ext, &[], 0.03 * surface.mesh.bbox_diagonal()) { class = 1; }
-                    }
-                    if p3.distance(q3) < 1e-6 * surface.mesh.bbox_diagonal() { class = 0; }
-                    let mut d_s = f64::INFINITY;
-                    for (k, w) in cur.points_px.windows(2).enumerate() {
-                        let far = if e == 0 { k >= 10 } else { k + 10 < n - 1 };
-                        if far { d_s = d_s.min(dist_seg(p, w[0], w[1])); }
-                    }
-                    let (d_o, d_s) = (d_o / l, d_s / l);
-                    hist_c[class][bins.iter().position(|&b| d_o < b || b.is_infinite()).unwrap()] += 1;
-                    hist_s[bins.iter().position(|&b| d_s < b || b.is_infinite()).unwrap()] += 1;
-                    if (0.1..2.0).contains(&d_o) && class == 1 { gap.push((d_o, format!("{:?}", cur.kind))); }
+                    // Own segments more than 10 samples from this end.
+                    let d_self = curve.points_px.windows(2).enumerate().filter(|(k, _)| if e == 0 { *k >= 10 } else { k + 10 < n - 1 }).map(|(_, w)| dist_point_segment(p, w[0], w[1])).fold(f64::INFINITY, f64::min);
+                    let p3 = curve.points3d[e];
+                    let prev = curve.points3d[if e == 0 { 1 } else { n - 2 }];
+                    let occlusion_end = [0.25, 0.5, 1.0].iter().any(|&step| surface.ray_caster.occluded(eye, p3 + (p3 - prev) * step, &[], 0.03 * diag));
+                    let class = if p3.distance(q3) < 1e-6 * diag { 0 } else if occlusion_end { 1 } else { 2 };
+                    hist[class][bin(d_other / l)] += 1;
+                    hist[3][bin(d_self / l)] += 1;
                 }
             }
         }
-        gap.sort_by(|a, b| a.0.total_cmp(&b.0));
-        println!("{name}: coincident3d {:?}\n  occlusion-end {:?}\n  other-end {:?}", hist_c[0], hist_c[1], hist_c[2]);
-        println!("{name}: \n      self {hist_s:?}\n      gap {:?}", gap.iter().map(|g| format!("{:.2}{}", g.0, &g.1[..1])).collect::<Vec<_>>());
+        println!("{name}:\n  same 3D point  {:?}\n  occlusion end  {:?}\n  other end      {:?}\n  to itself      {:?}", hist[0], hist[1], hist[2], hist[3]);
     }
 }

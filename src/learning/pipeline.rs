@@ -2,8 +2,12 @@
 //! and the service's training jobs both call.
 //!
 //! Stages: analytic contours in the training camera → matching to the strokes → Adam on
-//! the five losses → metrics (SPEC §9) → metadata. Self-augmentation (SPEC §7) is not yet
-//! part of it.
+//! the five losses ("initial") → self-augmentation rounds (SPEC §7, paper §4.5): the object
+//! rotated about the camera's up axis, its analytic contours paired with the current
+//! model's regularized render as known correspondences, and the model retrained on the
+//! original pair plus those ("augment-1", "augment-2") → metrics (SPEC §9) → metadata.
+//!
+//! Regularization lives in the render layer, above this one, so the caller passes it in.
 
 use std::ops::ControlFlow;
 
@@ -22,7 +26,7 @@ use crate::io::sketch::Sketch;
 use crate::matching::{MatchParams, match_contours};
 
 /// Everything that configures a training run (the `--config` JSON; every field optional).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct TrainConfig {
     pub seed: u64,
@@ -33,7 +37,55 @@ pub struct TrainConfig {
     pub initial: OptimConfig,
     pub matching: MatchParams,
     pub contours: ContourParams,
+    pub augmentation: AugmentationConfig,
 }
+
+/// Self-augmentation rounds (SPEC §7). The paper uses ±5° then ±10° in 1° steps.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct AugmentationConfig {
+    pub enabled: bool,
+    pub rounds: Vec<AugmentationRound>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct AugmentationRound {
+    /// Azimuths from `-range_deg` to `range_deg`…
+    pub range_deg: f64,
+    /// …every `step_deg` (0° is the original pair, not repeated).
+    pub step_deg: f64,
+    pub optim: OptimConfig,
+}
+
+impl Default for AugmentationRound {
+    fn default() -> Self {
+        Self { range_deg: 5.0, step_deg: 1.0, optim: OptimConfig { iterations: 200, ..OptimConfig::default() } }
+    }
+}
+
+impl Default for AugmentationConfig {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            rounds: vec![AugmentationRound::default(), AugmentationRound { range_deg: 10.0, ..AugmentationRound::default() }],
+        }
+    }
+}
+
+impl AugmentationRound {
+    /// The azimuths of this round, without 0.
+    pub fn azimuths_deg(&self) -> Vec<f64> {
+        if !(self.step_deg > 0.0) || !(self.range_deg > 0.0) {
+            return Vec::new();
+        }
+        let n = (self.range_deg / self.step_deg).floor() as i64;
+        (-n..=n).filter(|&k| k != 0).map(|k| k as f64 * self.step_deg).collect()
+    }
+}
+
+/// Restores the analytic topology of a deviated drawing (the render layer's regularization).
+pub type Regularizer<'a> = &'a dyn Fn(&Contours, &[Vec<DVec2>]) -> Vec<Vec<DVec2>>;
 
 impl Default for TrainConfig {
     fn default() -> Self {
@@ -45,6 +97,7 @@ impl Default for TrainConfig {
             initial: OptimConfig::default(),
             matching: MatchParams::default(),
             contours: ContourParams::default(),
+            augmentation: AugmentationConfig::default(),
         }
     }
 }
@@ -84,6 +137,7 @@ pub fn train_from_sketch(
     camera: &Camera,
     sketch: &Sketch,
     config: &TrainConfig,
+    regularize: Regularizer,
     progress: &mut dyn FnMut(&Progress) -> ControlFlow<()>,
 ) -> Result<TrainedModel, TrainError> {
     if config.threads > 0 {
@@ -96,9 +150,22 @@ pub fn train_from_sketch(
     if matching.matched_count() == 0 {
         return Err(TrainError::NoTargets);
     }
-    let data = TrainingTensors::new(&[PairSamples::from_matching(&contours, camera, &normalization, &matching)]);
+    let original = PairSamples::from_matching(&contours, camera, &normalization, &matching);
     let mut model = DeviationModel::new(config.mlp, config.seed);
-    optimise(&mut model, &data, &config.weights, &config.initial, "initial", progress)?;
+    optimise(&mut model, &TrainingTensors::new(std::slice::from_ref(&original)), &config.weights, &config.initial, "initial", progress)?;
+    if config.augmentation.enabled {
+        for (r, round) in config.augmentation.rounds.iter().enumerate() {
+            let mut pairs = vec![original.clone()];
+            for azimuth in round.azimuths_deg() {
+                let view = camera.with_view_offset(azimuth, 0.0, normalization.center());
+                let analytic = extract_contours(surface, &view, &config.contours);
+                let deviated = regularize(&analytic, &model.deviate(&analytic, &view, &normalization));
+                pairs.push(PairSamples::from_targets(&analytic, &view, &normalization, &deviated));
+            }
+            let stage = format!("augment-{}", r + 1);
+            optimise(&mut model, &TrainingTensors::new(&pairs), &config.weights, &round.optim, &stage, progress)?;
+        }
+    }
 
     let (l, diag) = (contours.spacing_px, camera.diag_px());
     let strokes: Vec<Vec<DVec2>> = sketch.strokes.iter().map(|s| s.points_px.clone()).collect();

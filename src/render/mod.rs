@@ -1,3 +1,4 @@
-//! Output of drawings (SVG and the SPEC §4 JSON). Deviated rendering and regularization
-//! arrive here with the learning layer.
+//! Output of drawings (SVG and the SPEC §4 JSON) and the regularization of deviated
+//! drawings (SPEC §8). Deviated rendering arrives here with the learning layer.
 pub mod drawing;
+pub mod regularize;
