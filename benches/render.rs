@@ -1,0 +1,51 @@
+//! Render time with a loaded model (SPEC §13: spot, one view, p50 ≤ 25 ms): analytic
+//! contours of the view plus the deviation of every sample. Run:
+//! `source scripts/env.sh && cargo bench --bench render`.
+//! Training time is reported per run by `cargo run --release --example learning_report`.
+
+use std::ops::ControlFlow;
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use glam::{DVec2, DVec3};
+use human_perspective::geometry::contours::{ContourParams, extract_contours};
+use human_perspective::geometry::surface::{Surface, SurfaceParams};
+use human_perspective::io::camera::{Camera, ImageSize};
+use human_perspective::io::mesh::{MeshLimits, load_obj};
+use human_perspective::learning::pipeline::{AugmentationConfig, TrainConfig, train_from_sketch};
+use human_perspective::learning::train::OptimConfig;
+use human_perspective::synth::{DeviationField, SynthParams, synthesize};
+
+fn bench(c: &mut Criterion) {
+    let path = format!("{}/../shared/data/meshes/spot.obj", env!("CARGO_MANIFEST_DIR"));
+    let mesh = load_obj(path.as_ref(), &MeshLimits::default()).unwrap_or_else(|e| panic!("benchmark input {path}: {e}"));
+    let (lo, hi) = mesh.bounds();
+    let camera = Camera::framing(ImageSize { width: 1024, height: 1024 }, (lo + hi) * 0.5, (hi - lo).length() * 0.5, DVec3::new(0.6, 0.4, 1.0), 35.0)
+        .expect("a framing camera of a real mesh is valid");
+    let surface = Surface::new(mesh, SurfaceParams::default());
+    let norm = surface.mesh.normalization;
+    let contours = extract_contours(&surface, &camera, &ContourParams::default());
+    let sketch = synthesize(&contours, &camera, &norm, &DeviationField::preset("mixed").expect("preset"), &SynthParams::default(), 1).sketch;
+    // Render time does not depend on how well the model is trained.
+    let config = TrainConfig {
+        initial: OptimConfig { iterations: 10, ..OptimConfig::default() },
+        augmentation: AugmentationConfig { enabled: false, ..AugmentationConfig::default() },
+        ..TrainConfig::default()
+    };
+    let model = train_from_sketch(&surface, "bench", &camera, &sketch, &config, &|_, d: &[Vec<DVec2>]| d.to_vec(), &mut |_| ControlFlow::Continue(()))
+        .expect("training a benchmark model")
+        .model;
+    let view = camera.with_view_offset(20.0, 0.0, norm.center());
+    c.bench_function("render/spot/1024", |b| {
+        b.iter(|| {
+            let contours = extract_contours(&surface, &view, &ContourParams::default());
+            model.deviate(&contours, &view, &norm)
+        })
+    });
+}
+
+criterion_group! {
+    name = benches;
+    config = Criterion::default().sample_size(50).measurement_time(std::time::Duration::from_secs(3));
+    targets = bench
+}
+criterion_main!(benches);
