@@ -5,7 +5,7 @@
 //! - novel views at ±15° and ±30° azimuth: chamfer(render, true-field render) /
 //!   chamfer(analytic, true-field render).
 //!
-//! `cargo run --release --example learning_report -- [--weights data,shape,slope,smooth,depth] [--iterations N] [--no-augmentation] [--meshes a,b] [--fields a,b] [--seeds 1,2]`
+//! `cargo run --release --example learning_report -- [--weights data,shape,slope,smooth,depth] [--iterations N] [--no-augmentation] [--baseline-2d] [--meshes a,b] [--fields a,b] [--seeds 1,2]`
 
 use std::ops::ControlFlow;
 
@@ -15,6 +15,7 @@ use human_perspective::geometry::metrics::chamfer;
 use human_perspective::geometry::surface::{Surface, SurfaceParams};
 use human_perspective::io::camera::{Camera, ImageSize};
 use human_perspective::io::mesh::{MeshLimits, load_obj};
+use human_perspective::learning::mlp::{MlpConfig, ModelKind};
 use human_perspective::learning::pipeline::{AugmentationConfig, TrainConfig, train_from_sketch};
 use human_perspective::learning::train::{LossWeights, OptimConfig};
 use human_perspective::synth::{DeviationField, SynthParams, synthesize};
@@ -43,10 +44,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     if args.iter().any(|a| a == "--no-augmentation") {
         augmentation.enabled = false;
     }
+    let kind = if args.iter().any(|a| a == "--baseline-2d") { ModelKind::Offset2d } else { ModelKind::Deviation3d };
     let meshes: Vec<String> = arg("--meshes").map(|m| m.split(',').map(String::from).collect()).unwrap_or_else(|| vec!["spot".into(), "teapot".into(), "fandisk".into()]);
     let fields: Vec<String> = arg("--fields").map(|m| m.split(',').map(String::from).collect()).unwrap_or_else(|| vec!["height-scale".into(), "twist".into(), "mixed".into()]);
     let seeds: Vec<u64> = arg("--seeds").map(|m| m.split(',').map(|s| s.parse().unwrap_or(101)).collect()).unwrap_or_else(|| vec![101]);
-    println!("weights {weights:?}, {} iterations", optim.iterations);
+    println!("{kind:?}, weights {weights:?}, {} iterations, augmentation {}", optim.iterations, augmentation.enabled);
     println!("| mesh | field | seed | train view | ±15° | ±30° | seconds |");
     println!("| --- | --- | --- | --- | --- | --- | --- |");
     for mesh_name in &meshes {
@@ -62,7 +64,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             for &seed in &seeds {
                 let synthetic = synthesize(&contours, &camera, &norm, &field, &SynthParams::default(), seed);
                 let started = std::time::Instant::now();
-                let config = TrainConfig { seed, weights, initial: optim, augmentation: augmentation.clone(), ..TrainConfig::default() };
+                let mlp = MlpConfig { kind, ..MlpConfig::default() };
+                let config = TrainConfig { seed, weights, mlp, initial: optim, augmentation: augmentation.clone(), ..TrainConfig::default() };
                 let trained = train_from_sketch(&surface, "report", &camera, &synthetic.sketch, &config, &|_, d: &[Vec<DVec2>]| d.to_vec(), &mut |_| ControlFlow::Continue(()))?;
                 let model = trained.model;
                 let seconds = started.elapsed().as_secs_f64();

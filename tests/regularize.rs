@@ -454,3 +454,42 @@ fn measure_end_distances() {
         println!("{name}:\n  same 3D point  {:?}\n  occlusion end  {:?}\n  other end      {:?}\n  to itself      {:?}", hist[0], hist[1], hist[2], hist[3]);
     }
 }
+
+#[test]
+#[ignore]
+fn measure_blend() {
+    let mixed = DeviationField::preset("mixed").unwrap();
+    for blend in [4usize, 6, 8, 12, 16] {
+        let params = RegularizeParams { blend_samples: blend, ..Default::default() };
+        let mut added = Vec::new();
+        let mut deltas = Vec::new();
+        for mesh in MESHES {
+            let surface = surface(mesh);
+            for dir in view_directions() {
+                let camera = framed(&surface.mesh, SQUARE_1024, dir);
+                let contours = extract_contours(&surface, &camera, &ContourParams::default());
+                let l = contours.spacing_px;
+                let deviated: Vec<Vec<DVec2>> = contours.curves.iter().map(|c| c.points3d.iter().map(|&p| mixed.project(&camera, &surface.mesh.normalization, p).unwrap()).collect()).collect();
+                let d = regularize_detailed(&contours, &deviated, &params);
+                for j in &d.junctions {
+                    let raw_end = if j.end == End::Start { deviated[j.curve][0] } else { *deviated[j.curve].last().unwrap() };
+                    deltas.push(raw_end.distance(lerp_at(&deviated[j.other], j.segment, j.t)) / l);
+                }
+                for (c, out) in d.curves.iter().enumerate() {
+                    let raw = &deviated[c][d.kept[c].clone()];
+                    let (a, b) = (turning_angles(out), turning_angles(raw));
+                    // skip the cut ends' neighbours
+                    for i in 1..a.len().saturating_sub(1) {
+                        let x = ((a[i] - b[i] + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI).abs();
+                        if x > 1.0 && blend == 8 { println!("  {mesh} {dir} curve {c} i {i} of {} kept {:?} added {x:.2} raw {:.2} js {:?}", out.len(), d.kept[c], b[i], d.junctions.iter().filter(|j| j.curve == c).map(|j| (j.end, j.other, j.at_other_end)).collect::<Vec<_>>()); }
+                        added.push(x);
+                    }
+                }
+            }
+        }
+        added.sort_by(f64::total_cmp);
+        deltas.sort_by(f64::total_cmp);
+        let q = |v: &Vec<f64>, f: f64| v[((v.len() - 1) as f64 * f) as usize];
+        println!("blend {blend}: |δ|/l p50 {:.2} p90 {:.2} p99 {:.2} max {:.2}; added turning p99.9 {:.3} max {:.3} rad", q(&deltas, 0.5), q(&deltas, 0.9), q(&deltas, 0.99), q(&deltas, 1.0), q(&added, 0.999), q(&added, 1.0));
+    }
+}

@@ -5,10 +5,23 @@
 use serde::{Deserialize, Serialize};
 use tch::{Kind, Tensor, nn, nn::Module};
 
+/// What the network models.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ModelKind {
+    /// The method: a 4×4 deviation `D(p̂)` of the projection, from 3D normalized coordinates.
+    #[default]
+    Deviation3d,
+    /// The paper's 2D ablation: a 2D offset of each analytic image point, from its image
+    /// coordinates (trained with the data, shape and slope terms only).
+    Offset2d,
+}
+
 /// Architecture of the deviation MLP.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct MlpConfig {
+    pub kind: ModelKind,
     /// Hidden layers (SPEC §7 default 3).
     pub hidden_layers: usize,
     /// Units per hidden layer (default 128).
@@ -17,7 +30,7 @@ pub struct MlpConfig {
 
 impl Default for MlpConfig {
     fn default() -> Self {
-        Self { hidden_layers: 3, width: 128 }
+        Self { kind: ModelKind::Deviation3d, hidden_layers: 3, width: 128 }
     }
 }
 
@@ -30,15 +43,23 @@ pub struct DeviationMlp {
 
 impl DeviationMlp {
     pub fn new(root: &nn::Path, config: &MlpConfig) -> Self {
+        let (mut inputs, outputs) = match config.kind {
+            ModelKind::Deviation3d => (3i64, 15i64),
+            ModelKind::Offset2d => (2, 2),
+        };
         let mut layers = nn::seq();
-        let mut inputs = 3i64;
         for l in 0..config.hidden_layers {
             layers = layers.add(nn::linear(root / format!("hidden{l}"), inputs, config.width as i64, Default::default())).add_fn(|x| x.silu());
             inputs = config.width as i64;
         }
         let zero = nn::LinearConfig { ws_init: nn::Init::Const(0.0), bs_init: Some(nn::Init::Const(0.0)), bias: true };
-        layers = layers.add(nn::linear(root / "out", inputs, 15, zero));
+        layers = layers.add(nn::linear(root / "out", inputs, outputs, zero));
         Self { layers }
+    }
+
+    /// `[N, 2]` image points (diagonal units) → `[N, 2]` offsets, for [`ModelKind::Offset2d`].
+    pub fn offsets(&self, points: &Tensor) -> Tensor {
+        self.layers.forward(points)
     }
 
     /// `[N, 3]` normalized points → `[N, 4, 4]` deviation matrices.
@@ -80,6 +101,9 @@ mod tests {
         tch::manual_seed(3);
         let vs = nn::VarStore::new(Device::Cpu);
         let mlp = DeviationMlp::new(&vs.root(), &MlpConfig::default());
+        let offsets = DeviationMlp::new(&(vs.root() / "baseline"), &MlpConfig { kind: ModelKind::Offset2d, ..MlpConfig::default() });
+        let image_points = Tensor::rand([64, 2], (Kind::Float, Device::Cpu));
+        assert_eq!(offsets.offsets(&image_points).abs().max().double_value(&[]), 0.0, "the 2D baseline starts at zero offset");
         let points = Tensor::rand([64, 3], (Kind::Float, Device::Cpu)) * 2.0 - 1.0;
         let d = mlp.matrices(&points);
         let eye = Tensor::eye(4, (Kind::Float, Device::Cpu)).expand([64, 4, 4], false);

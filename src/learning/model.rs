@@ -192,7 +192,7 @@ mod tests {
         ModelMetadata {
             format_version: FORMAT_VERSION,
             crate_version: env!("CARGO_PKG_VERSION").into(),
-            mlp: MlpConfig { hidden_layers: 2, width: 16 },
+            mlp: MlpConfig { hidden_layers: 2, width: 16, ..MlpConfig::default() },
             normalization: Normalization { center: [0.0, 1.0, 0.0], half_extent: 2.0 },
             training_camera: serde_json::json!({"image": {"width": 8, "height": 8}}),
             source_mesh_sha256: sha256_hex(b"mesh"),
@@ -202,7 +202,7 @@ mod tests {
     }
 
     fn trained() -> DeviationModel {
-        let model = DeviationModel::new(MlpConfig { hidden_layers: 2, width: 16 }, 7);
+        let model = DeviationModel::new(MlpConfig { hidden_layers: 2, width: 16, ..MlpConfig::default() }, 7);
         // Perturb every weight so the round trip is not trivially zeros.
         for (_, mut v) in model.vs.variables() {
             tch::no_grad(|| {

@@ -10,7 +10,7 @@ use tch::{Tensor, nn, nn::OptimizerConfig};
 
 use super::data::TrainingTensors;
 use super::losses::{data_loss, depth_loss, shape_loss, slope_loss, smoothness_loss};
-use super::mlp::{DeviationMlp, MlpConfig, Viewport, project};
+use super::mlp::{DeviationMlp, MlpConfig, ModelKind, Viewport, project};
 
 /// Weights of the five loss terms.
 ///
@@ -105,7 +105,7 @@ impl DeviationModel {
         Self { vs, mlp, config, seed }
     }
 
-    /// `[N, 3]` normalized points → `[N, 4, 4]`, without gradients.
+    /// `[N, 3]` normalized points → `[N, 4, 4]`, without gradients (3D models only).
     pub fn matrices(&self, points: &Tensor) -> Tensor {
         tch::no_grad(|| self.mlp.matrices(points))
     }
@@ -113,6 +113,22 @@ impl DeviationModel {
 
 /// Evaluates all five terms on the training tensors.
 fn losses(model: &DeviationModel, data: &TrainingTensors, weights: &LossWeights, optim: &OptimConfig, rng: &mut ChaCha8Rng) -> (Tensor, LossTerms) {
+    if model.config.kind == ModelKind::Offset2d {
+        // The 2D ablation: offsets of the analytic image points; no 3D terms.
+        let deviated = &data.analytic + model.mlp.offsets(&data.analytic);
+        let l_data = data_loss(&deviated, &data.analytic, &data.target, &data.alpha);
+        let l_shape = shape_loss(&deviated, &data.triplets);
+        let l_slope = slope_loss(&deviated, &data.edges);
+        let total = &l_data * weights.data + &l_shape * weights.shape + &l_slope * weights.slope;
+        let terms = LossTerms {
+            total: total.double_value(&[]),
+            data: l_data.double_value(&[]),
+            shape: l_shape.double_value(&[]),
+            slope: l_slope.double_value(&[]),
+            ..LossTerms::default()
+        };
+        return (total, terms);
+    }
     let d = model.mlp.matrices(&data.points);
     let (px, depth) = project(&d, &data.clip, &Viewport { size_px: &data.size_px });
     let deviated = px / &data.diag;
@@ -219,12 +235,19 @@ impl DeviationModel {
             return contours.curves.iter().map(|_| Vec::new()).collect();
         }
         let n = pair.len() as i64;
-        let points: Vec<f32> = pair.points_norm.iter().flat_map(|p| p.to_array().map(|x| x as f32)).collect();
-        let clip: Vec<f32> = pair.clip.iter().flat_map(|p| p.to_array().map(|x| x as f32)).collect();
-        let size: Vec<f32> = (0..n).flat_map(|_| [camera.image.width as f32, camera.image.height as f32]).collect();
-        let size = Tensor::from_slice(&size).view([n, 2]);
-        let d = self.matrices(&Tensor::from_slice(&points).view([n, 3]));
-        let (px, _) = tch::no_grad(|| project(&d, &Tensor::from_slice(&clip).view([n, 4]), &Viewport { size_px: &size }));
+        let px = if self.config.kind == ModelKind::Offset2d {
+            let diag = camera.diag_px();
+            let analytic: Vec<f32> = pair.analytic_px.iter().flat_map(|p| (*p / diag).to_array().map(|x| x as f32)).collect();
+            let analytic = Tensor::from_slice(&analytic).view([n, 2]);
+            tch::no_grad(|| (&analytic + self.mlp.offsets(&analytic)) * diag)
+        } else {
+            let points: Vec<f32> = pair.points_norm.iter().flat_map(|p| p.to_array().map(|x| x as f32)).collect();
+            let clip: Vec<f32> = pair.clip.iter().flat_map(|p| p.to_array().map(|x| x as f32)).collect();
+            let size: Vec<f32> = (0..n).flat_map(|_| [camera.image.width as f32, camera.image.height as f32]).collect();
+            let size = Tensor::from_slice(&size).view([n, 2]);
+            let d = self.matrices(&Tensor::from_slice(&points).view([n, 3]));
+            tch::no_grad(|| project(&d, &Tensor::from_slice(&clip).view([n, 4]), &Viewport { size_px: &size })).0
+        };
         let flat: Vec<f32> = px.view([-1]).try_into().unwrap_or_default();
         let mut out = Vec::with_capacity(contours.curves.len());
         let mut k = 0;

@@ -292,6 +292,7 @@ pub fn regularize_detailed(contours: &Contours, deviated: &[Vec<DVec2>], params:
         }
         let window_segments = if mine.len() > 1 { (range.len() - 1) / 2 } else { range.len() - 1 }
             .min(2 * params.blend_samples + 2);
+        let tolerance_px = params.junction_tolerance_px(contours);
         for j in &mine {
             if j.other == c {
                 continue;
@@ -299,7 +300,14 @@ pub fn regularize_detailed(contours: &Contours, deviated: &[Vec<DVec2>], params:
             let (before, after) = points.split_at_mut(c.max(j.other));
             let (curve, other) = if c < j.other { (&mut before[c], &after[0]) } else { (&mut after[0], &before[j.other]) };
             let other_range = kept[j.other].clone();
-            trim_overshoot(curve, &mut kept[c], j.end, other, &other_range, window_segments);
+            let window = EndWindow {
+                end: j.end,
+                segments: window_segments,
+                tolerance_px,
+                analytic: &contours.curves[c].points_px,
+                analytic_other: &contours.curves[j.other].points_px,
+            };
+            trim_overshoot(curve, &mut kept[c], other, &other_range, &window);
         }
     }
 
@@ -372,40 +380,71 @@ fn point_at(points: &[DVec2], range: &Range<usize>, segment: usize, t: f64) -> O
     p.is_finite().then_some(p)
 }
 
-/// Cuts `curve` at the crossing with `other` farthest from `end` within `window_segments`
-/// segments of it, ignoring the end itself (which the re-attachment put on `other`).
-fn trim_overshoot(
-    curve: &mut [DVec2],
-    range: &mut Range<usize>,
+/// What [`trim_overshoot`] needs to know about one junction end.
+struct EndWindow<'a> {
     end: End,
-    other: &[DVec2],
-    other_range: &Range<usize>,
-    window_segments: usize,
-) {
-    if range.len() < 3 || other_range.len() < 2 || other_range.end > other.len() {
+    /// Segments from the end searched for an overshoot.
+    segments: usize,
+    tolerance_px: f64,
+    /// The analytic curve and the analytic other curve, for which side of the other the
+    /// curve comes from.
+    analytic: &'a [DVec2],
+    analytic_other: &'a [DVec2],
+}
+
+/// Cuts `curve` where it crosses over to the far side of `other` near its end.
+///
+/// The near side is where the analytic curve comes from: the side of the analytic other curve
+/// its window sample farthest from that curve lies on. A curve whose analytic window stays
+/// within the tolerance of the other runs along it (overlapping silhouettes, as at the
+/// teapot's rim), and its crossings are no overshoot — it is left alone. Otherwise the cut is
+/// at the crossing just outside the window's farthest far-side sample, so nothing on the far
+/// side survives; a far-side stretch reaching past the window is not a local end defect.
+fn trim_overshoot(curve: &mut [DVec2], range: &mut Range<usize>, other: &[DVec2], other_range: &Range<usize>, window: &EndWindow) {
+    if range.len() < 3 || other_range.len() < 2 || other_range.end > other.len() || window.analytic.len() != curve.len() {
         return;
     }
+    let end = window.end;
+    let segments = window.segments.min(range.len() - 1);
+    let full = 0..curve.len();
+    let near = (1..=segments.min(full.len() - 1))
+        .map(|k| side_of(window.analytic[end.from_end(&full, k)], window.analytic_other))
+        .max_by(|a, b| a.0.total_cmp(&b.0));
+    let Some((near_distance, near_side)) = near else {
+        return;
+    };
+    if !(near_distance > window.tolerance_px) {
+        return;
+    }
+    let other = &other[other_range.clone()];
     let end_point = curve[end.from_end(range, 0)];
-    // Crossings closer than this to the end are the end touching `other`.
-    let touching_px = 1e-6 * (1.0 + end_point.abs().max_element());
+    // Closer than this to `other` is on it (the end itself, after re-attachment).
+    let on_px = 1e-6 * (1.0 + end_point.abs().max_element());
+    let far_sample = (1..=segments).rev().find(|&k| {
+        let (distance, side) = side_of(curve[end.from_end(range, k)], other);
+        distance > on_px && side != near_side
+    });
+    let Some(far_sample) = far_sample else {
+        return;
+    };
+    // The first crossing outward from that sample, `u` measured from sample k toward k+1.
     let mut cut: Option<(usize, f64, DVec2)> = None;
-    for k in 0..window_segments.min(range.len() - 1) {
+    for k in far_sample..segments {
         let (a, b) = (curve[end.from_end(range, k)], curve[end.from_end(range, k + 1)]);
         let (lo, hi) = (a.min(b), a.max(b));
-        for s in other_range.start..other_range.end - 1 {
-            let (p, q) = (other[s], other[s + 1]);
+        for w in other.windows(2) {
+            let (p, q) = (w[0], w[1]);
             if p.max(q).cmplt(lo).any() || p.min(q).cmpgt(hi).any() {
                 continue;
             }
-            let Some((u, x)) = segment_crossing(a, b, p, q) else {
-                continue;
-            };
-            if x.distance(end_point) <= touching_px {
-                continue;
-            }
-            if cut.is_none_or(|(k0, u0, _)| (k, u) > (k0, u0)) {
+            if let Some((u, x)) = segment_crossing(a, b, p, q)
+                && cut.is_none_or(|(_, u0, _)| u < u0)
+            {
                 cut = Some((k, u, x));
             }
+        }
+        if cut.is_some() {
+            break;
         }
     }
     let Some((k, u, x)) = cut else {
@@ -422,6 +461,21 @@ fn trim_overshoot(
         End::Start => range.start += drop,
         End::End => range.end -= drop,
     }
+}
+
+/// Distance from `x` to a polyline and the side it is on (+1 left of the nearest segment's
+/// direction, -1 right, 0 on it).
+fn side_of(x: DVec2, polyline: &[DVec2]) -> (f64, i8) {
+    let mut best = (f64::INFINITY, 0i8);
+    for w in polyline.windows(2) {
+        let (_, c) = closest_on_segment(x, w[0], w[1]);
+        let d = c.distance(x);
+        if d < best.0 {
+            let cross = (w[1] - w[0]).perp_dot(x - c);
+            best = (d, if cross > 0.0 { 1 } else if cross < 0.0 { -1 } else { 0 });
+        }
+    }
+    best
 }
 
 /// Where segments `a→b` and `p→q` cross: the fraction along `a→b` and the point. Parallel
