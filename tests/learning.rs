@@ -13,7 +13,7 @@ use human_perspective::geometry::metrics::chamfer;
 use human_perspective::geometry::surface::Surface;
 use human_perspective::io::camera::Camera;
 use human_perspective::learning::model::{read_model, sha256_hex, write_model};
-use human_perspective::learning::pipeline::{AugmentationConfig, AugmentationRound, TrainConfig, TrainedModel, train_from_sketch};
+use human_perspective::learning::pipeline::{AugmentationConfig, AugmentationRound, PairInput, TrainConfig, TrainedModel, train_from_pairs, train_from_sketch};
 use human_perspective::learning::train::{OptimConfig, TrainError};
 use human_perspective::synth::{DeviationField, SynthParams, synthesize};
 
@@ -110,11 +110,35 @@ fn a_trained_model_survives_its_file_with_metrics() {
     let trained = train(&surface, &camera, &field, &config);
     let bytes = write_model(&trained.model, &trained.metadata, Some(b"o mesh")).unwrap();
     let file = read_model(&bytes).unwrap();
-    assert_eq!(file.metadata.metrics["alignment_ratio"].as_f64(), Some(trained.metrics.alignment_ratio));
+    assert_eq!(file.metadata.metrics["training_view"]["alignment_ratio"].as_f64(), Some(trained.metrics.alignment_ratio));
     assert_eq!(file.metadata.normalization, surface.mesh.normalization);
     assert_eq!(Camera::from_json(&file.metadata.training_camera).unwrap().matrix(), camera.matrix());
     let contours = extract_contours(&surface, &camera, &ContourParams::default());
     let n = surface.mesh.normalization;
     assert_eq!(file.model.deviate(&contours, &camera, &n), trained.model.deviate(&contours, &camera, &n));
     assert_eq!(sha256_hex(b"abc"), "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad");
+}
+
+/// Two views of one mesh train one model; metrics are reported for each pair.
+#[test]
+fn several_pairs_train_one_model() {
+    let (surface, camera, field) = setup();
+    let second = camera.with_view_offset(40.0, 0.0, surface.mesh.normalization.center());
+    let sketch_of = |cam: &Camera| {
+        let c = extract_contours(&surface, cam, &ContourParams::default());
+        synthesize(&c, cam, &surface.mesh.normalization, &field, &SynthParams::default(), 101).sketch
+    };
+    let (a, b) = (sketch_of(&camera), sketch_of(&second));
+    let inputs = [
+        PairInput { surface: &surface, mesh_sha256: "m", camera: &camera, sketch: &a },
+        PairInput { surface: &surface, mesh_sha256: "m", camera: &second, sketch: &b },
+    ];
+    let config = TrainConfig { augmentation: AugmentationConfig { enabled: false, ..AugmentationConfig::default() }, ..quick() };
+    let trained = train_from_pairs(&inputs, &config, &|_, d: &[Vec<DVec2>]| d.to_vec(), &mut |_| ControlFlow::Continue(())).unwrap();
+    let pairs = trained.metadata.metrics["pairs"].as_array().unwrap();
+    assert_eq!(pairs.len(), 2);
+    for p in pairs {
+        let ratio = p["alignment_ratio"].as_f64().unwrap();
+        assert!(ratio < 0.7, "each pair's drawing moves toward its sketch ({ratio:.3})");
+    }
 }

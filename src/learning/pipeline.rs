@@ -129,8 +129,16 @@ fn polylines(curves: &Contours) -> Vec<Vec<DVec2>> {
     curves.curves.iter().map(|c| c.points_px.clone()).collect()
 }
 
-/// Trains a deviation model on one pair. `sketch` must already live in `camera`'s image
-/// (see `Sketch::fit_to_image`); `mesh_sha256` identifies the mesh file.
+/// One (mesh, camera, sketch) pair to learn from. `sketch` must already live in `camera`'s
+/// image (see `Sketch::fit_to_image`); `mesh_sha256` identifies the mesh file.
+pub struct PairInput<'a> {
+    pub surface: &'a Surface,
+    pub mesh_sha256: &'a str,
+    pub camera: &'a Camera,
+    pub sketch: &'a Sketch,
+}
+
+/// Trains a deviation model on one pair.
 pub fn train_from_sketch(
     surface: &Surface,
     mesh_sha256: &str,
@@ -140,58 +148,93 @@ pub fn train_from_sketch(
     regularize: Regularizer,
     progress: &mut dyn FnMut(&Progress) -> ControlFlow<()>,
 ) -> Result<TrainedModel, TrainError> {
+    train_from_pairs(&[PairInput { surface, mesh_sha256, camera, sketch }], config, regularize, progress)
+}
+
+/// What one pair contributes: its drawing, matching and samples.
+struct Prepared<'a> {
+    input: &'a PairInput<'a>,
+    contours: Contours,
+    samples: PairSamples,
+    matched: usize,
+}
+
+/// Trains one model on several pairs (SPEC §7: multi-pair training). Each pair's mesh is
+/// normalized on its own; the model's metadata (default mesh, training camera) and
+/// metrics are those of the first pair, with every pair's metrics listed too.
+pub fn train_from_pairs(
+    inputs: &[PairInput],
+    config: &TrainConfig,
+    regularize: Regularizer,
+    progress: &mut dyn FnMut(&Progress) -> ControlFlow<()>,
+) -> Result<TrainedModel, TrainError> {
     if config.threads > 0 {
         tch::set_num_threads(config.threads as i32);
     }
     let started = std::time::Instant::now();
-    let normalization = surface.mesh.normalization;
-    let contours = extract_contours(surface, camera, &config.contours);
-    let matching = match_contours(&contours, sketch, &config.matching);
-    if matching.matched_count() == 0 {
+    let mut prepared = Vec::with_capacity(inputs.len());
+    for input in inputs {
+        let normalization = input.surface.mesh.normalization;
+        let contours = extract_contours(input.surface, input.camera, &config.contours);
+        let matching = match_contours(&contours, input.sketch, &config.matching);
+        let samples = PairSamples::from_matching(&contours, input.camera, &normalization, &matching);
+        prepared.push(Prepared { input, contours, samples, matched: matching.matched_count() });
+    }
+    if prepared.is_empty() || prepared.iter().all(|p| p.matched == 0) {
         return Err(TrainError::NoTargets);
     }
-    let original = PairSamples::from_matching(&contours, camera, &normalization, &matching);
+    let originals: Vec<PairSamples> = prepared.iter().map(|p| p.samples.clone()).collect();
     let mut model = DeviationModel::new(config.mlp, config.seed);
-    optimise(&mut model, &TrainingTensors::new(std::slice::from_ref(&original)), &config.weights, &config.initial, "initial", progress)?;
+    optimise(&mut model, &TrainingTensors::new(&originals), &config.weights, &config.initial, "initial", progress)?;
     if config.augmentation.enabled {
         for (r, round) in config.augmentation.rounds.iter().enumerate() {
-            let mut pairs = vec![original.clone()];
-            for azimuth in round.azimuths_deg() {
-                let view = camera.with_view_offset(azimuth, 0.0, normalization.center());
-                let analytic = extract_contours(surface, &view, &config.contours);
-                let deviated = regularize(&analytic, &model.deviate(&analytic, &view, &normalization));
-                pairs.push(PairSamples::from_targets(&analytic, &view, &normalization, &deviated));
+            let mut pairs = originals.clone();
+            for p in &prepared {
+                let normalization = p.input.surface.mesh.normalization;
+                for azimuth in round.azimuths_deg() {
+                    let view = p.input.camera.with_view_offset(azimuth, 0.0, normalization.center());
+                    let analytic = extract_contours(p.input.surface, &view, &config.contours);
+                    let deviated = regularize(&analytic, &model.deviate(&analytic, &view, &normalization));
+                    pairs.push(PairSamples::from_targets(&analytic, &view, &normalization, &deviated));
+                }
             }
             let stage = format!("augment-{}", r + 1);
             optimise(&mut model, &TrainingTensors::new(&pairs), &config.weights, &round.optim, &stage, progress)?;
         }
     }
-
-    let (l, diag) = (contours.spacing_px, camera.diag_px());
-    let strokes: Vec<Vec<DVec2>> = sketch.strokes.iter().map(|s| s.points_px.clone()).collect();
-    let analytic = polylines(&contours);
-    let deviated = model.deviate(&contours, camera, &normalization);
-    let chamfer_analytic = chamfer(&analytic, &strokes, l, diag).unwrap_or(f64::NAN);
-    let chamfer_deviated = chamfer(&deviated, &strokes, l, diag).unwrap_or(f64::NAN);
-    let rough_analytic = roughness(&analytic);
-    let metrics = TrainingMetrics {
-        chamfer_analytic,
-        chamfer_deviated,
-        alignment_ratio: chamfer_deviated / chamfer_analytic,
-        smoothness_ratio: if rough_analytic > 0.0 { roughness(&deviated) / rough_analytic } else { 1.0 },
-        matched_samples: matching.matched_count(),
-        contour_samples: contours.sample_count(),
-        training_seconds: started.elapsed().as_secs_f64(),
-    };
+    let seconds = started.elapsed().as_secs_f64();
+    let per_pair: Vec<TrainingMetrics> = prepared.iter().map(|p| pair_metrics(&model, p, regularize, seconds)).collect();
+    let first = &prepared[0];
+    let metrics = per_pair[0];
     let metadata = ModelMetadata {
         format_version: FORMAT_VERSION,
         crate_version: env!("CARGO_PKG_VERSION").to_string(),
         mlp: config.mlp,
-        normalization,
-        training_camera: camera.to_json(),
-        source_mesh_sha256: mesh_sha256.to_string(),
+        normalization: first.input.surface.mesh.normalization,
+        training_camera: first.input.camera.to_json(),
+        source_mesh_sha256: first.input.mesh_sha256.to_string(),
         train_config: serde_json::to_value(config).unwrap_or(serde_json::Value::Null),
-        metrics: serde_json::to_value(metrics).unwrap_or(serde_json::Value::Null),
+        metrics: serde_json::json!({ "training_view": metrics, "pairs": per_pair }),
     };
     Ok(TrainedModel { model, metadata, metrics })
+}
+
+/// SPEC §9 metrics of the model on one pair's training view (regularized render).
+fn pair_metrics(model: &DeviationModel, p: &Prepared, regularize: Regularizer, training_seconds: f64) -> TrainingMetrics {
+    let (l, diag) = (p.contours.spacing_px, p.input.camera.diag_px());
+    let strokes: Vec<Vec<DVec2>> = p.input.sketch.strokes.iter().map(|s| s.points_px.clone()).collect();
+    let analytic = polylines(&p.contours);
+    let deviated = regularize(&p.contours, &model.deviate(&p.contours, p.input.camera, &p.input.surface.mesh.normalization));
+    let chamfer_analytic = chamfer(&analytic, &strokes, l, diag).unwrap_or(f64::NAN);
+    let chamfer_deviated = chamfer(&deviated, &strokes, l, diag).unwrap_or(f64::NAN);
+    let rough_analytic = roughness(&analytic);
+    TrainingMetrics {
+        chamfer_analytic,
+        chamfer_deviated,
+        alignment_ratio: chamfer_deviated / chamfer_analytic,
+        smoothness_ratio: if rough_analytic > 0.0 { roughness(&deviated) / rough_analytic } else { 1.0 },
+        matched_samples: p.matched,
+        contour_samples: p.contours.sample_count(),
+        training_seconds,
+    }
 }
