@@ -6,12 +6,12 @@
 use std::ops::ControlFlow;
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use glam::{DVec2, DVec3};
+use glam::DVec3;
 use human_perspective::geometry::contours::{ContourParams, extract_contours};
 use human_perspective::geometry::surface::{Surface, SurfaceParams};
 use human_perspective::io::camera::{Camera, ImageSize};
 use human_perspective::io::mesh::{MeshLimits, load_obj};
-use human_perspective::learning::pipeline::{AugmentationConfig, TrainConfig, train_from_sketch};
+use human_perspective::learning::pipeline::{AugmentationConfig, TrainConfig, no_regularization, train_from_sketch};
 use human_perspective::learning::train::OptimConfig;
 use human_perspective::synth::{DeviationField, SynthParams, synthesize};
 
@@ -31,7 +31,7 @@ fn bench(c: &mut Criterion) {
         augmentation: AugmentationConfig { enabled: false, ..AugmentationConfig::default() },
         ..TrainConfig::default()
     };
-    let model = train_from_sketch(&surface, "bench", &camera, &sketch, &config, &|_, d: &[Vec<DVec2>]| d.to_vec(), &mut |_| ControlFlow::Continue(()))
+    let model = train_from_sketch(&surface, "bench", &camera, &sketch, &config, &no_regularization, &mut |_| ControlFlow::Continue(()))
         .expect("training a benchmark model")
         .model;
     let view = camera.with_view_offset(20.0, 0.0, norm.center());

@@ -16,7 +16,7 @@ use human_perspective::geometry::surface::{Surface, SurfaceParams};
 use human_perspective::io::camera::{Camera, ImageSize};
 use human_perspective::io::mesh::{MeshLimits, load_obj};
 use human_perspective::learning::mlp::{MlpConfig, ModelKind};
-use human_perspective::learning::pipeline::{AugmentationConfig, TrainConfig, train_from_sketch};
+use human_perspective::learning::pipeline::{AugmentationConfig, TrainConfig, no_regularization, train_from_sketch};
 use human_perspective::learning::train::{LossWeights, OptimConfig};
 use human_perspective::synth::{DeviationField, SynthParams, synthesize};
 
@@ -66,7 +66,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 let started = std::time::Instant::now();
                 let mlp = MlpConfig { kind, ..MlpConfig::default() };
                 let config = TrainConfig { seed, weights, mlp, initial: optim, augmentation: augmentation.clone(), ..TrainConfig::default() };
-                let trained = train_from_sketch(&surface, "report", &camera, &synthetic.sketch, &config, &|_, d: &[Vec<DVec2>]| d.to_vec(), &mut |_| ControlFlow::Continue(()))?;
+                let trained = train_from_sketch(&surface, "report", &camera, &synthetic.sketch, &config, &no_regularization, &mut |_| ControlFlow::Continue(()))?;
                 let model = trained.model;
                 let seconds = started.elapsed().as_secs_f64();
                 let strokes: Vec<Vec<DVec2>> = synthetic.sketch.strokes.iter().map(|s| s.points_px.clone()).collect();

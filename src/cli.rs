@@ -12,10 +12,11 @@ use crate::geometry::surface::{Surface, SurfaceParams};
 use crate::io::camera::{Camera, CameraError};
 use crate::io::mesh::{MeshError, MeshLimits, load_obj, parse_obj};
 use crate::learning::model::{read_model, sha256_hex, write_model};
-use crate::learning::pipeline::{TrainConfig, train_from_sketch};
+use crate::learning::pipeline::{TrainConfig, cross_view_consistency, train_from_sketch};
 use crate::learning::train::TrainError;
 use crate::io::sketch::{SketchLimits, load_sketch};
 use crate::matching::{MatchParams, match_contours};
+use crate::render::regularize::regularize_with_kept_ranges;
 use crate::render::drawing::{RenderLayers, contours_json, contours_svg, deviated_json, deviated_svg, matching_json, matching_svg, stroke_width_for};
 use crate::synth::{DeviationField, SynthParams, synthesize};
 
@@ -41,6 +42,18 @@ pub enum Command {
     Train(TrainArgs),
     /// Draw a mesh with a trained model's deviation, from any view.
     Render(RenderArgs),
+    /// Print a model's metrics as JSON (stored ones, and cross-view consistency).
+    Eval(EvalArgs),
+}
+
+#[derive(Args, Debug)]
+pub struct EvalArgs {
+    /// Model file written by `train`.
+    #[arg(long)]
+    pub model: PathBuf,
+    /// Also measure cross-view consistency at this azimuth, degrees (retrains a small model).
+    #[arg(long, allow_negative_numbers = true)]
+    pub consistency_deg: Option<f64>,
 }
 
 #[derive(Args, Debug)]
@@ -234,6 +247,7 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         Command::Synth(args) => synth(args, cli.quiet),
         Command::Train(args) => train(args, cli.quiet),
         Command::Render(args) => render(args, cli.quiet),
+        Command::Eval(args) => eval(args, cli.quiet),
     }
 }
 
@@ -362,7 +376,7 @@ fn train(args: TrainArgs, quiet: bool) -> Result<(), CliError> {
         .map_err(|e| CliError::BadInput(format!("{}: {e}", args.sketch.display())))?;
     let surface = Surface::new(mesh, SurfaceParams::default());
     let mut last_report = Instant::now();
-    let trained = train_from_sketch(&surface, &sha256_hex(&mesh_bytes), &camera, &sketch, &config, &|_, d: &[Vec<glam::DVec2>]| d.to_vec(), &mut |p| {
+    let trained = train_from_sketch(&surface, &sha256_hex(&mesh_bytes), &camera, &sketch, &config, &regularize_with_kept_ranges, &mut |p| {
         if !quiet && (p.iteration == p.iterations || last_report.elapsed().as_secs_f64() > 0.5) {
             last_report = Instant::now();
             eprintln!("train: {} {}/{} loss {:.6} (data {:.4}, shape {:.2e}, slope {:.2e}, smoothness {:.2e}, depth {:.2e})", p.stage, p.iteration, p.iterations, p.loss.total, p.loss.data, p.loss.shape, p.loss.slope, p.loss.smoothness, p.loss.depth);
@@ -404,14 +418,40 @@ fn render(args: RenderArgs, quiet: bool) -> Result<(), CliError> {
     let surface = Surface::new(mesh, SurfaceParams::default());
     let camera = camera.with_view_offset(args.azimuth, args.elevation, surface.mesh.normalization.center());
     let contours = extract_contours(&surface, &camera, &ContourParams::default());
-    let deviated = file.model.deviate(&contours, &camera, &surface.mesh.normalization);
+    let deviated = regularize_with_kept_ranges(&contours, &file.model.deviate(&contours, &camera, &surface.mesh.normalization));
     let text = match format {
-        OutFormat::Svg => deviated_svg(&contours, &deviated, None, &layers),
+        OutFormat::Svg => deviated_svg(&contours, &deviated.iter().map(|(_, c)| c.clone()).collect::<Vec<_>>(), None, &layers),
         OutFormat::Json => to_json_text(&deviated_json(&contours, &deviated))?,
     };
     write_output(&args.out, &text)?;
     if !quiet {
         eprintln!("render: {} curves in {:.1} ms -> {}", contours.curves.len(), started.elapsed().as_secs_f64() * 1e3, args.out.display());
     }
+    Ok(())
+}
+
+fn eval(args: EvalArgs, quiet: bool) -> Result<(), CliError> {
+    let file = read_model(&read_input(&args.model, "model")?).map_err(|e| CliError::BadInput(format!("{}: {e}", args.model.display())))?;
+    let mut report = serde_json::json!({
+        "model": args.model.display().to_string(),
+        "kind": file.metadata.mlp.kind,
+        "source_mesh_sha256": file.metadata.source_mesh_sha256,
+        "metrics": file.metadata.metrics,
+    });
+    if let Some(angle) = args.consistency_deg {
+        check_angle("--consistency-deg", angle)?;
+        let obj = file.mesh_obj.as_deref().ok_or_else(|| CliError::BadInput(format!("{} carries no mesh to evaluate on", args.model.display())))?;
+        let mesh = parse_obj(obj, &MeshLimits::default()).map_err(|e| CliError::BadInput(format!("{}: embedded mesh: {e}", args.model.display())))?;
+        let camera = Camera::from_json(&file.metadata.training_camera).map_err(|e| CliError::BadInput(format!("{}: training camera: {e}", args.model.display())))?;
+        let config: TrainConfig = serde_json::from_value(file.metadata.train_config.clone()).unwrap_or_default();
+        let surface = Surface::new(mesh, SurfaceParams::default());
+        if !quiet {
+            eprintln!("eval: relearning from the {angle}° render for cross-view consistency");
+        }
+        let value = cross_view_consistency(&file.model, &surface, &camera, angle, &config, &regularize_with_kept_ranges)
+            .map_err(|e| CliError::Internal(e.to_string()))?;
+        report["cross_view_consistency"] = serde_json::json!({ "angle_deg": angle, "chamfer": value });
+    }
+    println!("{}", to_json_text(&report)?);
     Ok(())
 }

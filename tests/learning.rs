@@ -15,6 +15,7 @@ use human_perspective::io::camera::Camera;
 use human_perspective::learning::model::{read_model, sha256_hex, write_model};
 use human_perspective::learning::pipeline::{AugmentationConfig, AugmentationRound, PairInput, TrainConfig, TrainedModel, train_from_pairs, train_from_sketch};
 use human_perspective::learning::train::{OptimConfig, TrainError};
+use human_perspective::render::regularize::regularize_with_kept_ranges;
 use human_perspective::synth::{DeviationField, SynthParams, synthesize};
 
 fn setup() -> (Surface, Camera, DeviationField) {
@@ -40,7 +41,7 @@ fn tiny_augmentation(range_deg: f64, iterations: usize) -> AugmentationConfig {
 fn train(surface: &Surface, camera: &Camera, field: &DeviationField, config: &TrainConfig) -> TrainedModel {
     let contours = extract_contours(surface, camera, &ContourParams::default());
     let synthetic = synthesize(&contours, camera, &surface.mesh.normalization, field, &SynthParams::default(), 101);
-    train_from_sketch(surface, "test", camera, &synthetic.sketch, config, &|_, d: &[Vec<DVec2>]| d.to_vec(), &mut |_| ControlFlow::Continue(())).unwrap()
+    train_from_sketch(surface, "test", camera, &synthetic.sketch, config, &regularize_with_kept_ranges, &mut |_| ControlFlow::Continue(())).unwrap()
 }
 
 /// chamfer(model's render, true-field render) / chamfer(analytic, true-field render).
@@ -84,7 +85,7 @@ fn training_is_deterministic_for_a_seed_and_cancellable() {
 
     let synthetic = synthesize(&contours, &camera, &surface.mesh.normalization, &field, &SynthParams::default(), 101);
     let mut seen = Vec::new();
-    let result = train_from_sketch(&surface, "test", &camera, &synthetic.sketch, &config, &|_, d: &[Vec<DVec2>]| d.to_vec(), &mut |p| {
+    let result = train_from_sketch(&surface, "test", &camera, &synthetic.sketch, &config, &regularize_with_kept_ranges, &mut |p| {
         seen.push((p.stage.to_string(), p.iteration, p.loss.total));
         if p.iteration == 5 { ControlFlow::Break(()) } else { ControlFlow::Continue(()) }
     });
@@ -92,7 +93,7 @@ fn training_is_deterministic_for_a_seed_and_cancellable() {
     assert_eq!(seen.iter().map(|s| s.1).collect::<Vec<_>>(), vec![1, 2, 3, 4, 5]);
     // Uncancelled, progress covers the initial stage and the augmentation round.
     let mut stages = Vec::new();
-    train_from_sketch(&surface, "test", &camera, &synthetic.sketch, &config, &|_, d: &[Vec<DVec2>]| d.to_vec(), &mut |p| {
+    train_from_sketch(&surface, "test", &camera, &synthetic.sketch, &config, &regularize_with_kept_ranges, &mut |p| {
         if p.iteration == p.iterations {
             stages.push(p.stage.to_string());
         }
@@ -134,7 +135,7 @@ fn several_pairs_train_one_model() {
         PairInput { surface: &surface, mesh_sha256: "m", camera: &second, sketch: &b },
     ];
     let config = TrainConfig { augmentation: AugmentationConfig { enabled: false, ..AugmentationConfig::default() }, ..quick() };
-    let trained = train_from_pairs(&inputs, &config, &|_, d: &[Vec<DVec2>]| d.to_vec(), &mut |_| ControlFlow::Continue(())).unwrap();
+    let trained = train_from_pairs(&inputs, &config, &regularize_with_kept_ranges, &mut |_| ControlFlow::Continue(())).unwrap();
     let pairs = trained.metadata.metrics["pairs"].as_array().unwrap();
     assert_eq!(pairs.len(), 2);
     for p in pairs {

@@ -9,7 +9,6 @@ use common::*;
 use glam::{DVec2, DVec3};
 use human_perspective::geometry::contours::{ContourCurve, ContourParams, Contours, CurveKind, extract_contours};
 use human_perspective::geometry::resample::turning_angles;
-use human_perspective::io::camera::Eye;
 use human_perspective::render::drawing::{ANALYTIC_ORANGE, SvgLayer, svg_document};
 use human_perspective::render::regularize::{
     End, Junction, RegularizeParams, count_held_junctions, find_junctions, regularize, regularize_detailed,
@@ -183,6 +182,27 @@ fn overshoot_beyond_the_blend_is_trimmed_at_the_crossing() {
 }
 
 #[test]
+fn curve_running_along_another_is_not_cut() {
+    // A runs 0.5 px below B for 25 samples (overlapping silhouettes): both its ends are on B,
+    // and the deviation dips it across B a few samples from each end. Those crossings are
+    // not overshoots.
+    let b = line(DVec2::new(300.0, 500.0), DVec2::X, 93);
+    let a = line(DVec2::new(400.0, 500.5), DVec2::X, 25);
+    let contours = drawing(vec![open_curve(a), open_curve(b)]);
+    let params = RegularizeParams::default();
+    let junctions = find_junctions(&contours, &params);
+    assert_eq!(junctions.len(), 2, "{junctions:?}");
+    let dips = |k: usize| (2..=4).contains(&k.min(24 - k));
+    let wobbled: Vec<DVec2> = contours.curves[0].points_px.iter().enumerate().map(|(k, p)| *p - DVec2::new(0.0, if dips(k) { 1.2 } else { 0.0 })).collect();
+    let deviated = vec![wobbled, contours.curves[1].points_px.clone()];
+    let sides: Vec<bool> = deviated[0].iter().map(|p| p.y > 500.0).collect();
+    assert!(sides.contains(&true) && sides.contains(&false), "the deviation must cross B");
+    let detailed = regularize_detailed(&contours, &deviated, &params);
+    assert_eq!(detailed.kept[0], 0..25, "A was cut");
+    assert_eq!(count_held_junctions(&junctions, &detailed.curves, tolerance_px()), 2);
+}
+
+#[test]
 fn nested_junctions_attach_to_final_curves() {
     let l = spacing_px();
     // C horizontal at y = 500; B comes down onto C at x = 450.7; A comes from the left onto
@@ -278,6 +298,23 @@ fn degenerate_input_never_panics_and_is_left_alone() {
     let lone = drawing(vec![open_curve(vec![DVec2::new(1.0, 2.0)])]);
     assert!(find_junctions(&lone, &params).is_empty());
     assert_eq!(regularize(&lone, &[vec![DVec2::new(3.0, 4.0)]], &params), vec![vec![DVec2::new(3.0, 4.0)]]);
+    // A NaN inside A stays where it is and changes nothing else.
+    let mut hole = deviated.clone();
+    hole[0][38] = DVec2::NAN;
+    let out = regularize(&contours, &hole, &params);
+    assert!(out[0][38].is_nan() && out[0][..30] == hole[0][..30] && out[1] == hole[1]);
+    // Extreme parameters (as a config file may hold) do not panic.
+    for extreme in [
+        RegularizeParams { blend_samples: usize::MAX, ..params },
+        RegularizeParams { blend_samples: 0, ..params },
+        RegularizeParams { junction_tolerance_norm: f64::NAN, ..params },
+        RegularizeParams { junction_tolerance_norm: -1.0, ..params },
+        RegularizeParams { junction_tolerance_norm: f64::INFINITY, ..params },
+        RegularizeParams { junction_tolerance_norm: 10.0, ..params },
+    ] {
+        let out = regularize(&contours, &deviated, &extreme);
+        assert_eq!(out.len(), deviated.len());
+    }
     // Junctions naming curves that are not there do not hold, and do not panic.
     let stray = Junction { curve: 7, end: End::Start, other: 0, segment: 0, t: 0.0, at_other_end: false };
     assert_eq!(count_held_junctions(&[stray], &out, 1e9), 0);
@@ -337,55 +374,54 @@ fn real_mesh_junctions_are_broken_by_deviation_and_restored() {
                     raw_end.distance(lerp_at(&deviated[j.other], j.segment, j.t)) / contours.spacing_px
                 })
                 .collect();
+            // Junctions whose two points are one surface point deviate alike and hold anyway.
+            let diag = surface.mesh.bbox_diagonal();
+            let same_point = junctions
+                .iter()
+                .filter(|j| {
+                    let (c, o) = (&contours.curves[j.curve].points3d, &contours.curves[j.other].points3d);
+                    let p = if j.end == End::Start { c[0] } else { c[c.len() - 1] };
+                    p.distance(o[j.segment].lerp(o[j.segment + 1], j.t)) < 1e-6 * diag
+                })
+                .count();
             let trimmed = detailed.kept.iter().zip(&deviated).filter(|(k, d)| k.len() < d.len()).count();
             println!(
-                "{mesh} {field_name} view {view}: {} curves, {} junctions ({} end to end): held analytic {analytic_held}, raw deviated {raw_held}, regularized {regular_held}; {trimmed} curves trimmed; raw gap at junctions max {:.2}·l",
+                "{mesh} {field_name} view {view}: {} curves, {} junctions ({} end to end, {same_point} at one surface point): held analytic {analytic_held}, raw deviated {raw_held}, regularized {regular_held}; {trimmed} curves trimmed; raw gap at junctions max {:.2}·l",
                 contours.curves.len(),
                 junctions.len(),
                 junctions.iter().filter(|j| j.at_other_end).count(),
                 corrections.iter().fold(0.0f64, |m, &c| m.max(c))
             );
-            assert_eq!(analytic_held, junctions.len(), "{mesh} view {view}: every junction holds analytically");
-            assert_eq!(regular_held, junctions.len(), "{mesh} view {view}: regularization restores every junction");
-            {
-                let dump = serde_json::json!({
-                    "analytic": analytic(&contours).iter().map(|c| c.iter().map(|p| [p.x, p.y]).collect::<Vec<_>>()).collect::<Vec<_>>(),
-                    "raw": deviated.iter().map(|c| c.iter().map(|p| [p.x, p.y]).collect::<Vec<_>>()).collect::<Vec<_>>(),
-                    "reg": detailed.curves.iter().map(|c| c.iter().map(|p| [p.x, p.y]).collect::<Vec<_>>()).collect::<Vec<_>>(),
-                    "kept": detailed.kept.iter().map(|k| [k.start, k.end]).collect::<Vec<_>>(),
-                    "junctions": junctions.iter().map(|j| serde_json::json!([j.curve, j.end == End::Start, j.other, j.segment, j.t, j.at_other_end])).collect::<Vec<_>>(),
-                });
-                std::fs::write(format!("/tmp/scratch/{mesh}-{}-{view}.json", if field_name == "mixed" { "mixed" } else { "strong" }), dump.to_string()).unwrap();
-            }
-            for (c, k) in detailed.kept.iter().enumerate() {
-                if k.len() < deviated[c].len() {
-                    println!("   trim curve {c} {k:?} of {} {:?}", deviated[c].len(), junctions.iter().filter(|j| j.curve == c).collect::<Vec<_>>());
-                }
-            }
+            assert_eq!(analytic_held, junctions.len(), "{mesh} {field_name} view {view}: every junction holds analytically");
+            assert_eq!(regular_held, junctions.len(), "{mesh} {field_name} view {view}: regularization restores every junction");
             write_regularized_svg(&format!("regularize-{mesh}-{}-{view}", if field_name == "mixed" { "mixed" } else { "strong" }), &contours, &deviated, &detailed.curves);
 
             // Away from junction ends nothing moves; trims stay within the end's window.
+            let mut moved_px = 0.0f64;
             for (c, (out, kept)) in detailed.curves.iter().zip(&detailed.kept).enumerate() {
                 let len = deviated[c].len();
                 let ends: Vec<usize> = junctions.iter().filter(|j| j.curve == c).map(|j| if j.end == End::Start { 0 } else { len - 1 }).collect();
-                assert!(kept.start <= 2 * n + 3 && len - kept.end <= 2 * n + 3, "{mesh} view {view} curve {c}: trimmed {kept:?} of {len}");
+                assert!(kept.start <= 2 * n + 3 && len - kept.end <= 2 * n + 3, "{mesh} {field_name} view {view} curve {c}: trimmed {kept:?} of {len}");
                 if ends.is_empty() {
-                    assert_eq!(*out, deviated[c], "{mesh} view {view}: curve {c} without junctions moved");
+                    assert_eq!(*out, deviated[c], "{mesh} {field_name} view {view}: curve {c} without junctions moved");
                 }
                 for (i, p) in out.iter().enumerate() {
                     let input = kept.start + i;
+                    moved_px = moved_px.max(p.distance(deviated[c][input]));
                     if ends.iter().all(|&e| e.abs_diff(input) >= n) && i != 0 && i + 1 != out.len() {
-                        assert_eq!(*p, deviated[c][input], "{mesh} view {view}: curve {c} sample {input} moved");
+                        assert_eq!(*p, deviated[c][input], "{mesh} {field_name} view {view}: curve {c} sample {input} moved");
                     }
                 }
             }
+            println!("   largest move of a sample {:.2}·l", moved_px / contours.spacing_px);
             analytic_total += analytic_held;
             raw_total += raw_held;
             regular_total += regular_held;
         }
         println!("{mesh} {field_name}: junctions {analytic_total}, held raw deviated {raw_total}, regularized {regular_total}");
         assert!(analytic_total >= 8, "{mesh}: only {analytic_total} junctions in four views");
-        assert!(raw_total < analytic_total, "{mesh}: the field breaks no junction, so nothing is tested");
+        assert!(raw_total < analytic_total, "{mesh} {field_name}: the field breaks no junction, so nothing is tested");
+        assert_eq!(regular_total, analytic_total);
     }
 }
 
@@ -402,94 +438,4 @@ fn write_regularized_svg(name: &str, contours: &Contours, raw: &[Vec<DVec2>], re
     );
     std::fs::create_dir_all(&dir).unwrap();
     std::fs::write(format!("{dir}/{name}.svg"), svg).unwrap();
-}
-
-/// How far each open curve end of the real meshes lies from other curves and from itself, in
-/// units of `l`, split by whether the curve runs on hidden behind something in front (an
-/// occlusion end) — the measurement behind `junction_tolerance_norm`.
-/// `cargo test --release --test regularize -- --ignored --nocapture`
-#[test]
-#[ignore]
-fn measure_end_distances() {
-    let bins = [0.001, 0.01, 0.05, 0.1, 0.25, 0.5, 0.75, 1.0, 1.5, 2.0, 4.0, f64::INFINITY];
-    let bin = |d: f64| bins.iter().position(|&b| d < b).unwrap_or(bins.len() - 1);
-    println!("bins (upper edges, ·l): {bins:?}");
-    for name in MESHES {
-        let surface = surface(name);
-        let diag = surface.mesh.bbox_diagonal();
-        let mut hist = [vec![0usize; bins.len()], vec![0usize; bins.len()], vec![0usize; bins.len()], vec![0usize; bins.len()]];
-        for dir in view_directions() {
-            let camera = framed(&surface.mesh, SQUARE_1024, dir);
-            let eye: Eye = camera.eye();
-            let contours = extract_contours(&surface, &camera, &ContourParams::default());
-            let l = contours.spacing_px;
-            for (ci, curve) in contours.curves.iter().enumerate() {
-                let n = curve.points_px.len();
-                if curve.closed || n < 2 {
-                    continue;
-                }
-                for e in [0, n - 1] {
-                    let p = curve.points_px[e];
-                    let (mut d_other, mut q3) = (f64::INFINITY, DVec3::ZERO);
-                    for (oi, other) in contours.curves.iter().enumerate().filter(|(oi, _)| *oi != ci) {
-                        let _ = oi;
-                        for (k, w) in other.points_px.windows(2).enumerate() {
-                            let d = dist_point_segment(p, w[0], w[1]);
-                            if d < d_other {
-                                (d_other, q3) = (d, other.points3d[k]);
-                            }
-                        }
-                    }
-                    // Own segments more than 10 samples from this end.
-                    let d_self = curve.points_px.windows(2).enumerate().filter(|(k, _)| if e == 0 { *k >= 10 } else { k + 10 < n - 1 }).map(|(_, w)| dist_point_segment(p, w[0], w[1])).fold(f64::INFINITY, f64::min);
-                    let p3 = curve.points3d[e];
-                    let prev = curve.points3d[if e == 0 { 1 } else { n - 2 }];
-                    let occlusion_end = [0.25, 0.5, 1.0].iter().any(|&step| surface.ray_caster.occluded(eye, p3 + (p3 - prev) * step, &[], 0.03 * diag));
-                    let class = if p3.distance(q3) < 1e-6 * diag { 0 } else if occlusion_end { 1 } else { 2 };
-                    hist[class][bin(d_other / l)] += 1;
-                    hist[3][bin(d_self / l)] += 1;
-                }
-            }
-        }
-        println!("{name}:\n  same 3D point  {:?}\n  occlusion end  {:?}\n  other end      {:?}\n  to itself      {:?}", hist[0], hist[1], hist[2], hist[3]);
-    }
-}
-
-#[test]
-#[ignore]
-fn measure_blend() {
-    let mixed = DeviationField::preset("mixed").unwrap();
-    for blend in [4usize, 6, 8, 12, 16] {
-        let params = RegularizeParams { blend_samples: blend, ..Default::default() };
-        let mut added = Vec::new();
-        let mut deltas = Vec::new();
-        for mesh in MESHES {
-            let surface = surface(mesh);
-            for dir in view_directions() {
-                let camera = framed(&surface.mesh, SQUARE_1024, dir);
-                let contours = extract_contours(&surface, &camera, &ContourParams::default());
-                let l = contours.spacing_px;
-                let deviated: Vec<Vec<DVec2>> = contours.curves.iter().map(|c| c.points3d.iter().map(|&p| mixed.project(&camera, &surface.mesh.normalization, p).unwrap()).collect()).collect();
-                let d = regularize_detailed(&contours, &deviated, &params);
-                for j in &d.junctions {
-                    let raw_end = if j.end == End::Start { deviated[j.curve][0] } else { *deviated[j.curve].last().unwrap() };
-                    deltas.push(raw_end.distance(lerp_at(&deviated[j.other], j.segment, j.t)) / l);
-                }
-                for (c, out) in d.curves.iter().enumerate() {
-                    let raw = &deviated[c][d.kept[c].clone()];
-                    let (a, b) = (turning_angles(out), turning_angles(raw));
-                    // skip the cut ends' neighbours
-                    for i in 1..a.len().saturating_sub(1) {
-                        let x = ((a[i] - b[i] + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI).abs();
-                        if x > 1.0 && blend == 8 { println!("  {mesh} {dir} curve {c} i {i} of {} kept {:?} added {x:.2} raw {:.2} js {:?}", out.len(), d.kept[c], b[i], d.junctions.iter().filter(|j| j.curve == c).map(|j| (j.end, j.other, j.at_other_end)).collect::<Vec<_>>()); }
-                        added.push(x);
-                    }
-                }
-            }
-        }
-        added.sort_by(f64::total_cmp);
-        deltas.sort_by(f64::total_cmp);
-        let q = |v: &Vec<f64>, f: f64| v[((v.len() - 1) as f64 * f) as usize];
-        println!("blend {blend}: |δ|/l p50 {:.2} p90 {:.2} p99 {:.2} max {:.2}; added turning p99.9 {:.3} max {:.3} rad", q(&deltas, 0.5), q(&deltas, 0.9), q(&deltas, 0.99), q(&deltas, 1.0), q(&added, 0.999), q(&added, 1.0));
-    }
 }

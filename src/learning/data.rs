@@ -72,15 +72,24 @@ impl PairSamples {
         s
     }
 
-    /// An augmentation pair: every sample's target is known (`targets` per curve, per
-    /// sample), with full confidence.
-    pub fn from_targets(contours: &Contours, camera: &Camera, normalization: &Normalization, targets: &[Vec<DVec2>]) -> Self {
+    /// An augmentation pair: per curve, the range of samples that have a known target and
+    /// those targets (a regularized render), with full confidence; other samples have none.
+    pub fn from_targets(contours: &Contours, camera: &Camera, normalization: &Normalization, targets: &[(Range<usize>, Vec<DVec2>)]) -> Self {
         let mut s = Self::base(contours, camera, normalization);
-        for (k, t) in targets.iter().flatten().enumerate() {
-            s.target_px[k] = *t;
-            s.alpha[k] = 1.0;
+        for (curve, (kept, points)) in s.curves.clone().iter().zip(targets) {
+            for (i, p) in kept.clone().zip(points) {
+                if i < curve.len() {
+                    s.target_px[curve.start + i] = *p;
+                    s.alpha[curve.start + i] = 1.0;
+                }
+            }
         }
         s
+    }
+
+    /// The samples of `contours` without targets (for inference).
+    pub fn untargeted(contours: &Contours, camera: &Camera, normalization: &Normalization) -> Self {
+        Self::base(contours, camera, normalization)
     }
 
     pub fn len(&self) -> usize {

@@ -84,8 +84,20 @@ impl AugmentationRound {
     }
 }
 
-/// Restores the analytic topology of a deviated drawing (the render layer's regularization).
-pub type Regularizer<'a> = &'a dyn Fn(&Contours, &[Vec<DVec2>]) -> Vec<Vec<DVec2>>;
+/// Restores the analytic topology of a deviated drawing (the render layer's regularization):
+/// per curve, the range of its samples that survive (overshoots are trimmed) and their
+/// regularized positions.
+pub type Regularizer<'a> = &'a dyn Fn(&Contours, &[Vec<DVec2>]) -> Vec<(std::ops::Range<usize>, Vec<DVec2>)>;
+
+/// The regularizer that changes nothing (tests of learning alone).
+pub fn no_regularization(_: &Contours, deviated: &[Vec<DVec2>]) -> Vec<(std::ops::Range<usize>, Vec<DVec2>)> {
+    deviated.iter().map(|c| (0..c.len(), c.clone())).collect()
+}
+
+/// Just the curves of a regularized drawing.
+fn curves_of(regularized: Vec<(std::ops::Range<usize>, Vec<DVec2>)>) -> Vec<Vec<DVec2>> {
+    regularized.into_iter().map(|(_, c)| c).collect()
+}
 
 impl Default for TrainConfig {
     fn default() -> Self {
@@ -224,7 +236,7 @@ fn pair_metrics(model: &DeviationModel, p: &Prepared, regularize: Regularizer, t
     let (l, diag) = (p.contours.spacing_px, p.input.camera.diag_px());
     let strokes: Vec<Vec<DVec2>> = p.input.sketch.strokes.iter().map(|s| s.points_px.clone()).collect();
     let analytic = polylines(&p.contours);
-    let deviated = regularize(&p.contours, &model.deviate(&p.contours, p.input.camera, &p.input.surface.mesh.normalization));
+    let deviated = curves_of(regularize(&p.contours, &model.deviate(&p.contours, p.input.camera, &p.input.surface.mesh.normalization)));
     let chamfer_analytic = chamfer(&analytic, &strokes, l, diag).unwrap_or(f64::NAN);
     let chamfer_deviated = chamfer(&deviated, &strokes, l, diag).unwrap_or(f64::NAN);
     let rough_analytic = roughness(&analytic);
@@ -237,4 +249,29 @@ fn pair_metrics(model: &DeviationModel, p: &Prepared, regularize: Regularizer, t
         contour_samples: p.contours.sample_count(),
         training_seconds,
     }
+}
+
+/// Cross-view consistency (SPEC §9, paper §5): render with `model` at `angle_deg`, learn a
+/// new model from that render as if it were a sketch, render the original view with the
+/// new model, and measure the chamfer distance (image diagonals) to `model`'s own render
+/// of the original view. Small means the deviation is a consistent function of the shape,
+/// not of the view.
+pub fn cross_view_consistency(
+    model: &DeviationModel,
+    surface: &Surface,
+    camera: &Camera,
+    angle_deg: f64,
+    config: &TrainConfig,
+    regularize: Regularizer,
+) -> Result<f64, TrainError> {
+    let normalization = surface.mesh.normalization;
+    let rotated = camera.with_view_offset(angle_deg, 0.0, normalization.center());
+    let at_angle = extract_contours(surface, &rotated, &config.contours);
+    let strokes = curves_of(regularize(&at_angle, &model.deviate(&at_angle, &rotated, &normalization)));
+    let sketch = Sketch { image: Some(rotated.image), strokes: strokes.into_iter().filter(|s| s.len() >= 2).map(|points_px| crate::io::sketch::Stroke { points_px }).collect() };
+    let relearned = train_from_sketch(surface, "consistency", &rotated, &sketch, config, regularize, &mut |_| ControlFlow::Continue(()))?;
+    let original = extract_contours(surface, camera, &config.contours);
+    let reference = curves_of(regularize(&original, &model.deviate(&original, camera, &normalization)));
+    let again = curves_of(regularize(&original, &relearned.model.deviate(&original, camera, &normalization)));
+    Ok(chamfer(&again, &reference, original.spacing_px, camera.diag_px()).unwrap_or(f64::NAN))
 }

@@ -230,7 +230,7 @@ impl DeviationModel {
     /// the mesh normalized by `normalization`): `proj(p̂, D(p̂))` per sample, no
     /// regularization.
     pub fn deviate(&self, contours: &crate::geometry::contours::Contours, camera: &crate::io::camera::Camera, normalization: &crate::io::mesh::Normalization) -> Vec<Vec<glam::DVec2>> {
-        let pair = super::data::PairSamples::from_targets(contours, camera, normalization, &[]);
+        let pair = super::data::PairSamples::untargeted(contours, camera, normalization);
         if pair.is_empty() {
             return contours.curves.iter().map(|_| Vec::new()).collect();
         }

@@ -192,16 +192,21 @@ pub fn deviated_svg(contours: &Contours, deviated: &[Vec<glam::DVec2>], sketch: 
 }
 
 /// A render as JSON (SPEC §8): the §4 schema with `points` deviated, plus `analytic_points`.
-pub fn deviated_json(contours: &Contours, deviated: &[Vec<glam::DVec2>]) -> serde_json::Value {
+/// `deviated` holds per curve the range of its samples that survived regularization and
+/// their positions, so `points3d` and `analytic_points` stay aligned with `points`.
+pub fn deviated_json(contours: &Contours, deviated: &[(std::ops::Range<usize>, Vec<glam::DVec2>)]) -> serde_json::Value {
     serde_json::json!({
         "image": contours.image,
         "sample_spacing_px": contours.spacing_px,
-        "curves": contours.curves.iter().zip(deviated).map(|(c, d)| serde_json::json!({
-            "kind": c.kind,
-            "closed": c.closed,
-            "points": d.iter().map(|p| p.to_array()).collect::<Vec<_>>(),
-            "points3d": c.points3d.iter().map(|p| p.to_array()).collect::<Vec<_>>(),
-            "analytic_points": c.points_px.iter().map(|p| p.to_array()).collect::<Vec<_>>(),
-        })).collect::<Vec<_>>(),
+        "curves": contours.curves.iter().zip(deviated).map(|(c, (kept, d))| {
+            let kept = kept.start.min(c.points_px.len())..kept.end.min(c.points_px.len());
+            serde_json::json!({
+                "kind": c.kind,
+                "closed": c.closed && kept.len() == c.points_px.len(),
+                "points": d.iter().map(|p| p.to_array()).collect::<Vec<_>>(),
+                "points3d": c.points3d[kept.clone()].iter().map(|p| p.to_array()).collect::<Vec<_>>(),
+                "analytic_points": c.points_px[kept].iter().map(|p| p.to_array()).collect::<Vec<_>>(),
+            })
+        }).collect::<Vec<_>>(),
     })
 }

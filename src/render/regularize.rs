@@ -9,37 +9,49 @@
 //! end that still crosses the other curve is cut at the crossing. Everything away from
 //! junction ends keeps the deviation exactly — it is the artist's style.
 //!
-//! Decisions the spec left open:
-//! - **Tolerance.** An end is on another curve when within `junction_tolerance_norm` of it.
-//!   Measured on the six real meshes in four views each (the ignored test
-//!   `measure_end_distances` in `tests/regularize.rs`): ends where the curve runs on hidden
-//!   behind an occluder sit mostly within 0.1·l of the occluder's polyline (visibility is
-//!   bisected to l/256, then the polylines' chord error), with a tail out to about l on
-//!   coarse meshes (cow, teapot: the occluder is drawn as the interpolated contour, the ray
-//!   hits the polygonal surface, up to a fraction of a face apart). 0.75·l takes 89% of the
-//!   occlusion ends that lie within 2·l of some curve; beyond it the distances are flat —
-//!   indistinguishable from curves that merely pass near an end. 0.75·l is 2.25 stroke widths
-//!   (`stroke_width_for`), a gap that reads as touching anyway.
+//! Decisions the spec left open (measurements: the ignored tests `measure_end_distances` and
+//! `measure_blend` in `tests/regularize.rs`, six real meshes in four views each):
+//! - **Tolerance** 0.75·l. Of the open-curve ends where the curve runs on hidden behind
+//!   something in front (occlusion ends, the T-junctions of the drawing) and that lie within
+//!   2·l of another curve, 69% lie within 0.1·l of it (visibility is bisected to l/256, then
+//!   the polylines' chord error), 84% within 0.5·l, 89% within 0.75·l, 94% within l — the
+//!   tail is coarse meshes (cow, teapot), where the occluder is drawn as the interpolated
+//!   contour but the ray hits the polygonal surface, a fraction of a face apart. Ends that
+//!   are not occlusion ends lie at every distance (about 150 of 3,470 ends per 0.25·l), so
+//!   every widening also takes curves that merely pass near an end. 0.75·l is 2.25 stroke
+//!   widths (`stroke_width_for`): an analytic gap below it reads as touching, one above it
+//!   as a gap, so the tolerance is where the analytic drawing's look changes.
 //! - **Which curves.** Only open curves have ends; an end may lie on a closed curve anywhere.
-//!   A curve's end on its own interior is not a junction: it occurred at 7 of about 3,500
-//!   ends measured, and re-attaching a curve to itself would move its own target.
+//!   A curve's end on its own interior is not a junction: 5 of the 3,470 ends measured lie
+//!   within the tolerance of their own curve (10 samples away or more), and re-attaching a
+//!   curve to itself would move its own target.
 //! - **End meeting end.** An end prefers a candidate whose nearest point is away from that
 //!   curve's ends (a true T). Failing one, an end within the tolerance of another curve's
 //!   end is a junction too (`at_other_end`): the corners and continuations of the analytic
 //!   drawing are its topology as much as the T's. When two ends choose each other, only the
 //!   higher-indexed curve attaches (to the lower), or the two would chase each other.
-//!   Ends that share their 3D point deviate identically and hold without help.
+//!   Ends that share their 3D point (crease corners: most of fandisk's junctions) deviate
+//!   identically and hold without help.
 //! - **Order.** A curve is attached only after every curve it attaches to is final
 //!   (topological order, smallest index first among the ready ones); in a cycle the
 //!   smallest unprocessed index goes next, its unfinished targets taken as they are.
-//! - **Trimming** looks for crossings with the other curve within the last
-//!   `2·blend_samples + 2` segments of the end (half the curve if both ends are junctions):
-//!   the re-attachment moves at most the blend region, so an overshoot left after it starts
-//!   just beyond; a crossing farther back is not an end defect, and cutting there would
-//!   delete drawing. The cut keeps the farthest crossing from the end, so nothing is left
-//!   on the far side, and moves the nearest sample onto it (so the last interval stays in
-//!   `[l/2, 3l/2)` for uniform input). [`regularize_detailed`] says which input samples
-//!   survive, for callers that carry `points3d` along.
+//! - **Blend** 8 samples. Under the synthetic `mixed` field the end corrections are small
+//!   (median 0.04·l, 99th percentile 1.4·l, largest 2.7·l); the turning the blend adds stays
+//!   below 0.34 rad at the 99.9th percentile with 8 samples, 0.42 with 4, 0.29 with 16 —
+//!   longer blends buy little smoothness and spread the departure from the learned
+//!   deviation over more of the curve. A curve shorter than the blend is blended over its
+//!   whole length, each end's correction vanishing at the other end.
+//! - **Trimming** looks within the last `2·blend_samples + 2` segments of the end (half the
+//!   curve if both ends are junctions): the re-attachment moves at most the blend region, so
+//!   an overshoot left after it starts just beyond; a far-side stretch reaching farther back
+//!   is not an end defect, and cutting it would delete drawing. The near side is where the
+//!   analytic curve comes from; the curve is cut at the crossing just outside its farthest
+//!   far-side sample, and the nearest sample moves onto the crossing (so the last interval
+//!   stays in `[l/2, 3l/2)` for uniform input). A curve whose analytic end stays within the
+//!   tolerance of the other all along the window runs along it (the overlapping rim
+//!   silhouettes of the teapot) and is never cut: its crossings are not overshoots.
+//!   [`regularize_detailed`] says which input samples survive, for callers that carry
+//!   `points3d` along.
 
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
@@ -60,9 +72,7 @@ pub struct RegularizeParams {
     pub junction_tolerance_norm: f64,
     /// The correction that re-attaches an end fades out (smoothstep) over this many samples
     /// of the curve's end; samples farther from the end keep their deviated position.
-    /// Default 8 (8·l = 2.4% of the diagonal): at the largest corrections measured on real
-    /// meshes (about 3·l) the blend adds at most ~0.3 rad of turning, while the distorted
-    /// stretch stays short against the curves it sits on.
+    /// Default 8 (8·l = 2.4% of the diagonal; module docs: measured).
     pub blend_samples: usize,
 }
 
@@ -92,7 +102,7 @@ pub enum End {
 impl End {
     /// Index of the sample `k` steps in from this end of the samples in `range`
     /// (`range` non-empty, `k < range.len()`).
-    fn from_end(self, range: &Range<usize>, k: usize) -> usize {
+    fn step_in(self, range: &Range<usize>, k: usize) -> usize {
         match self {
             End::Start => range.start + k,
             End::End => range.end - 1 - k,
@@ -161,7 +171,7 @@ pub fn find_junctions(contours: &Contours, params: &RegularizeParams) -> Vec<Jun
         }
         let all = 0..points.len();
         for end in [End::Start, End::End] {
-            let p = points[end.from_end(&all, 0)];
+            let p = points[end.step_in(&all, 0)];
             if !p.is_finite() {
                 continue;
             }
@@ -200,7 +210,12 @@ pub fn find_junctions(contours: &Contours, params: &RegularizeParams) -> Vec<Jun
 
 /// Of two ends that chose each other end to end, keeps the higher-indexed curve's junction.
 fn drop_mutual_end_meetings(found: Vec<Junction>, contours: &Contours) -> Vec<Junction> {
-    // Which end of curve `c` the point of junction `j` (on `c`) is nearest to.
+    let slot = |curve: usize, end: End| 2 * curve + usize::from(end == End::End);
+    let mut at_end: Vec<Option<usize>> = vec![None; 2 * contours.curves.len()];
+    for (i, j) in found.iter().enumerate() {
+        at_end[slot(j.curve, j.end)] = Some(i);
+    }
+    // Which end of `j.other` the junction's point is nearer to.
     let nearest_end = |j: &Junction| -> End {
         let points = &contours.curves[j.other].points_px;
         let q = points[j.segment].lerp(points[(j.segment + 1).min(points.len() - 1)], j.t);
@@ -209,14 +224,14 @@ fn drop_mutual_end_meetings(found: Vec<Junction>, contours: &Contours) -> Vec<Ju
             _ => End::Start,
         }
     };
-    let chosen = |curve: usize, end: End| found.iter().find(|j| j.curve == curve && j.end == end);
     found
         .iter()
         .filter(|j| {
             if !j.at_other_end || j.curve > j.other {
                 return true;
             }
-            let mutual = chosen(j.other, nearest_end(j))
+            let mutual = at_end[slot(j.other, nearest_end(j))]
+                .map(|i| &found[i])
                 .is_some_and(|k| k.other == j.curve && k.at_other_end && nearest_end(k) == j.end);
             !mutual
         })
@@ -281,17 +296,17 @@ pub fn regularize_detailed(contours: &Contours, deviated: &[Vec<DVec2>], params:
             .iter()
             .filter_map(|j| {
                 let target = point_at(&points[j.other], &kept[j.other], j.segment, j.t)?;
-                let delta = target - points[c][j.end.from_end(&range, 0)];
+                let delta = target - points[c][j.end.step_in(&range, 0)];
                 delta.is_finite().then_some((j.end, delta))
             })
             .collect();
         for &(end, delta) in &corrections {
             for k in 0..=blend {
-                points[c][end.from_end(&range, k)] += delta * blend_weight(k, blend);
+                points[c][end.step_in(&range, k)] += delta * blend_weight(k, blend);
             }
         }
         let window_segments = if mine.len() > 1 { (range.len() - 1) / 2 } else { range.len() - 1 }
-            .min(2 * params.blend_samples + 2);
+            .min(params.blend_samples.saturating_mul(2).saturating_add(2));
         let tolerance_px = params.junction_tolerance_px(contours);
         for j in &mine {
             if j.other == c {
@@ -408,7 +423,7 @@ fn trim_overshoot(curve: &mut [DVec2], range: &mut Range<usize>, other: &[DVec2]
     let segments = window.segments.min(range.len() - 1);
     let full = 0..curve.len();
     let near = (1..=segments.min(full.len() - 1))
-        .map(|k| side_of(window.analytic[end.from_end(&full, k)], window.analytic_other))
+        .map(|k| side_of(window.analytic[end.step_in(&full, k)], window.analytic_other))
         .max_by(|a, b| a.0.total_cmp(&b.0));
     let Some((near_distance, near_side)) = near else {
         return;
@@ -417,12 +432,12 @@ fn trim_overshoot(curve: &mut [DVec2], range: &mut Range<usize>, other: &[DVec2]
         return;
     }
     let other = &other[other_range.clone()];
-    let end_point = curve[end.from_end(range, 0)];
+    let end_point = curve[end.step_in(range, 0)];
     // Closer than this to `other` is on it (the end itself, after re-attachment).
     let on_px = 1e-6 * (1.0 + end_point.abs().max_element());
     let far_sample = (1..=segments).rev().find(|&k| {
-        let (distance, side) = side_of(curve[end.from_end(range, k)], other);
-        distance > on_px && side != near_side
+        let (distance, side) = side_of(curve[end.step_in(range, k)], other);
+        distance.is_finite() && distance > on_px && side != near_side
     });
     let Some(far_sample) = far_sample else {
         return;
@@ -430,7 +445,7 @@ fn trim_overshoot(curve: &mut [DVec2], range: &mut Range<usize>, other: &[DVec2]
     // The first crossing outward from that sample, `u` measured from sample k toward k+1.
     let mut cut: Option<(usize, f64, DVec2)> = None;
     for k in far_sample..segments {
-        let (a, b) = (curve[end.from_end(range, k)], curve[end.from_end(range, k + 1)]);
+        let (a, b) = (curve[end.step_in(range, k)], curve[end.step_in(range, k + 1)]);
         let (lo, hi) = (a.min(b), a.max(b));
         for w in other.windows(2) {
             let (p, q) = (w[0], w[1]);
@@ -456,7 +471,7 @@ fn trim_overshoot(curve: &mut [DVec2], range: &mut Range<usize>, other: &[DVec2]
     if range.len() - drop < 2 {
         return;
     }
-    curve[end.from_end(range, drop)] = x;
+    curve[end.step_in(range, drop)] = x;
     match end {
         End::Start => range.start += drop,
         End::End => range.end -= drop,
@@ -506,6 +521,14 @@ fn distance_to_polyline(p: DVec2, points: &[DVec2]) -> f64 {
         [only] => p.distance(*only),
         _ => points.windows(2).map(|w| closest_on_segment(p, w[0], w[1]).1.distance(p)).fold(f64::INFINITY, f64::min),
     }
+}
+
+/// Regularization with the default parameters, per curve the surviving sample range and
+/// the regularized positions: the form renders need to keep `points3d` aligned, and the
+/// one training's self-augmentation takes (`learning::pipeline::Regularizer`).
+pub fn regularize_with_kept_ranges(contours: &Contours, deviated: &[Vec<DVec2>]) -> Vec<(Range<usize>, Vec<DVec2>)> {
+    let r = regularize_detailed(contours, deviated, &RegularizeParams::default());
+    r.kept.into_iter().zip(r.curves).collect()
 }
 
 #[cfg(test)]
