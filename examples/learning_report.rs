@@ -16,7 +16,8 @@ use human_perspective::geometry::surface::{Surface, SurfaceParams};
 use human_perspective::io::camera::{Camera, ImageSize};
 use human_perspective::io::mesh::{MeshLimits, load_obj};
 use human_perspective::learning::mlp::{MlpConfig, ModelKind};
-use human_perspective::learning::pipeline::{AugmentationConfig, TrainConfig, no_regularization, train_from_sketch};
+use human_perspective::learning::pipeline::{AugmentationConfig, TrainConfig, train_from_sketch};
+use human_perspective::render::regularize::regularize_with_kept_ranges;
 use human_perspective::learning::train::{LossWeights, OptimConfig};
 use human_perspective::synth::{DeviationField, SynthParams, synthesize};
 
@@ -66,11 +67,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 let started = std::time::Instant::now();
                 let mlp = MlpConfig { kind, ..MlpConfig::default() };
                 let config = TrainConfig { seed, weights, mlp, initial: optim, augmentation: augmentation.clone(), ..TrainConfig::default() };
-                let trained = train_from_sketch(&surface, "report", &camera, &synthetic.sketch, &config, &no_regularization, &mut |_| ControlFlow::Continue(()))?;
+                let trained = train_from_sketch(&surface, "report", &camera, &synthetic.sketch, &config, &regularize_with_kept_ranges, &mut |_| ControlFlow::Continue(()))?;
                 let model = trained.model;
                 let seconds = started.elapsed().as_secs_f64();
                 let strokes: Vec<Vec<DVec2>> = synthetic.sketch.strokes.iter().map(|s| s.points_px.clone()).collect();
-                let deviated = model.deviate(&contours, &camera, &norm);
+                let deviated: Vec<Vec<DVec2>> = regularize_with_kept_ranges(&contours, &model.deviate(&contours, &camera, &norm)).into_iter().map(|(_, r)| r).collect();
                 let train = chamfer(&deviated, &strokes, l, diag).unwrap_or(f64::NAN) / chamfer(&polylines(&contours), &strokes, l, diag).unwrap_or(f64::NAN);
                 let mut novel = Vec::new();
                 for angles in [[-15.0, 15.0], [-30.0, 30.0]] {
@@ -79,7 +80,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                         let view = camera.with_view_offset(az, 0.0, norm.center());
                         let c = extract_contours(&surface, &view, &ContourParams::default());
                         let truth: Vec<Vec<DVec2>> = c.curves.iter().map(|c| c.points3d.iter().zip(&c.points_px).map(|(p, q)| field.project(&view, &norm, *p).unwrap_or(*q)).collect()).collect();
-                        let render = model.deviate(&c, &view, &norm);
+                        let render: Vec<Vec<DVec2>> = regularize_with_kept_ranges(&c, &model.deviate(&c, &view, &norm)).into_iter().map(|(_, r)| r).collect();
                         ratios.push(chamfer(&render, &truth, l, diag).unwrap_or(f64::NAN) / chamfer(&polylines(&c), &truth, l, diag).unwrap_or(f64::NAN));
                     }
                     novel.push(ratios.iter().sum::<f64>() / ratios.len() as f64);

@@ -434,6 +434,12 @@ fn train_then_render() {
     let curve = &doc["curves"][0];
     assert_eq!(curve["points"].as_array().unwrap().len(), curve["analytic_points"].as_array().unwrap().len());
 
+    let eval = run(&["eval", "--model", model.to_str().unwrap(), "--consistency-deg", "10"]);
+    assert_success(&eval);
+    let report: Value = serde_json::from_slice(&eval.stdout).unwrap();
+    assert!(report["metrics"]["training_view"]["alignment_ratio"].as_f64().is_some());
+    assert!(report["cross_view_consistency"]["chamfer"].as_f64().is_some_and(|c| c.is_finite() && c >= 0.0));
+
     let broken = scene.write("broken.hpm", &std::fs::read(&model).unwrap()[..100]);
     assert_bad_input(&run(&["render", "--model", broken.to_str().unwrap(), "--out", svg.to_str().unwrap()]), &["broken.hpm", "truncated"]);
     assert_bad_input(&run(&["render", "--model", model.to_str().unwrap(), "--layers", "shadows", "--out", svg.to_str().unwrap()]), &["shadows"]);
