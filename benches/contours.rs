@@ -19,9 +19,9 @@ fn bench(c: &mut Criterion) {
             Ok(mesh) => mesh,
             Err(e) => panic!("benchmark input {path}: {e}"),
         };
-        let (lo, hi) = mesh.bounds();
+        let (center, radius) = mesh.bounding_sphere();
         let image = ImageSize { width: 1024, height: 1024 };
-        let camera = Camera::framing(image, (lo + hi) * 0.5, (hi - lo).length() * 0.5, DVec3::new(0.6, 0.4, 1.0), 35.0)
+        let camera = Camera::framing(image, center, radius, DVec3::new(0.6, 0.4, 1.0), 35.0)
             .expect("a framing camera of a real mesh is valid");
         c.bench_function(&format!("prepare/{name}"), |b| {
             b.iter(|| Surface::new(mesh.clone(), SurfaceParams::default()))

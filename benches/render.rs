@@ -18,8 +18,8 @@ use human_perspective::synth::{DeviationField, SynthParams, synthesize};
 fn bench(c: &mut Criterion) {
     let path = format!("{}/../shared/data/meshes/spot.obj", env!("CARGO_MANIFEST_DIR"));
     let mesh = load_obj(path.as_ref(), &MeshLimits::default()).unwrap_or_else(|e| panic!("benchmark input {path}: {e}"));
-    let (lo, hi) = mesh.bounds();
-    let camera = Camera::framing(ImageSize { width: 1024, height: 1024 }, (lo + hi) * 0.5, (hi - lo).length() * 0.5, DVec3::new(0.6, 0.4, 1.0), 35.0)
+    let (center, radius) = mesh.bounding_sphere();
+    let camera = Camera::framing(ImageSize { width: 1024, height: 1024 }, center, radius, DVec3::new(0.6, 0.4, 1.0), 35.0)
         .expect("a framing camera of a real mesh is valid");
     let surface = Surface::new(mesh, SurfaceParams::default());
     let norm = surface.mesh.normalization;

@@ -21,8 +21,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     ];
     for (name, from) in views {
         let mesh = load_obj(format!("../shared/data/meshes/{name}.obj").as_ref(), &MeshLimits::default())?;
-        let (lo, hi) = mesh.bounds();
-        let camera = Camera::framing(ImageSize { width: 640, height: 640 }, (lo + hi) * 0.5, (hi - lo).length() * 0.5, from, 35.0)?;
+        let (center, radius) = mesh.bounding_sphere();
+        let camera = Camera::framing(ImageSize { width: 640, height: 640 }, center, radius, from, 35.0)?;
         let surface = Surface::new(mesh, SurfaceParams::default());
         let contours = extract_contours(&surface, &camera, &ContourParams::default());
         std::fs::write(format!("docs/gallery/{name}.svg"), contours_svg(&contours))?;

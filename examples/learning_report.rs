@@ -54,8 +54,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     println!("| --- | --- | --- | --- | --- | --- | --- |");
     for mesh_name in &meshes {
         let mesh = load_obj(format!("{}/../shared/data/meshes/{mesh_name}.obj", env!("CARGO_MANIFEST_DIR")).as_ref(), &MeshLimits::default())?;
-        let (lo, hi) = mesh.bounds();
-        let camera = Camera::framing(ImageSize { width: 1024, height: 1024 }, (lo + hi) * 0.5, (hi - lo).length() * 0.5, DVec3::new(0.6, 0.4, 1.0), 35.0)?;
+        let (center, radius) = mesh.bounding_sphere();
+        let camera = Camera::framing(ImageSize { width: 1024, height: 1024 }, center, radius, DVec3::new(0.6, 0.4, 1.0), 35.0)?;
         let surface = Surface::new(mesh, SurfaceParams::default());
         let norm = surface.mesh.normalization;
         let contours = extract_contours(&surface, &camera, &ContourParams::default());

@@ -24,8 +24,8 @@ fn cases(seeds: &[u64]) -> Result<Vec<Case>, Box<dyn std::error::Error>> {
     let mut out = Vec::new();
     for mesh in MESHES {
         let m = load_obj(format!("{}/../shared/data/meshes/{mesh}.obj", env!("CARGO_MANIFEST_DIR")).as_ref(), &MeshLimits::default())?;
-        let (lo, hi) = m.bounds();
-        let camera = Camera::framing(ImageSize { width: 1024, height: 1024 }, (lo + hi) * 0.5, (hi - lo).length() * 0.5, DVec3::new(0.6, 0.4, 1.0), 35.0)?;
+        let (center, radius) = m.bounding_sphere();
+        let camera = Camera::framing(ImageSize { width: 1024, height: 1024 }, center, radius, DVec3::new(0.6, 0.4, 1.0), 35.0)?;
         let surface = Surface::new(m, SurfaceParams::default());
         let contours = extract_contours(&surface, &camera, &ContourParams::default());
         for field in FIELDS {

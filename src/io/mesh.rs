@@ -125,6 +125,13 @@ impl Mesh {
         bounds(&self.positions).unwrap_or((DVec3::ZERO, DVec3::ZERO))
     }
 
+    /// Centre and radius of the sphere around the bounding box, world units (cameras
+    /// frame meshes by it).
+    pub fn bounding_sphere(&self) -> (DVec3, f64) {
+        let (lo, hi) = self.bounds();
+        ((lo + hi) * 0.5, (hi - lo).length() * 0.5)
+    }
+
     /// Length of the bounding-box diagonal, world units.
     pub fn bbox_diagonal(&self) -> f64 {
         let (lo, hi) = self.bounds();

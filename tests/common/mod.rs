@@ -28,8 +28,8 @@ pub const SQUARE_1024: ImageSize = ImageSize { width: 1024, height: 1024 };
 
 /// A camera framing the mesh's bounding sphere from direction `from`.
 pub fn framed(mesh: &Mesh, image: ImageSize, from: DVec3) -> Camera {
-    let (lo, hi) = mesh.bounds();
-    Camera::framing(image, (lo + hi) * 0.5, (hi - lo).length() * 0.5, from, 35.0).unwrap()
+    let (center, radius) = mesh.bounding_sphere();
+    Camera::framing(image, center, radius, from, 35.0).unwrap()
 }
 
 /// A handful of generic view directions around the object.
