@@ -249,6 +249,10 @@ impl DeviationModel {
             tch::no_grad(|| project(&d, &Tensor::from_slice(&clip).view([n, 4]), &Viewport { size_px: &size })).0
         };
         let flat: Vec<f32> = px.view([-1]).try_into().unwrap_or_default();
+        if flat.len() != 2 * pair.len() {
+            // Cannot happen for a float tensor of this shape; fall back to the analytic drawing.
+            return contours.curves.iter().map(|c| c.points_px.clone()).collect();
+        }
         let mut out = Vec::with_capacity(contours.curves.len());
         let mut k = 0;
         for c in &contours.curves {
