@@ -1,6 +1,7 @@
 //! Draws the README gallery from the real meshes in `../shared/data/meshes`:
 //! `cargo run --release --example gallery` writes `docs/gallery/*.svg`: the analytic
-//! drawings of three real meshes, and a matching of the example scene.
+//! drawings of three real meshes, a matching of the example scene, and renders of a model
+//! learned from a synthetic sketch of spot (training view, 30° around, on the cow).
 
 use glam::DVec3;
 use human_perspective::geometry::contours::{ContourParams, extract_contours};
@@ -9,7 +10,12 @@ use human_perspective::io::camera::{Camera, ImageSize};
 use human_perspective::io::mesh::{MeshLimits, load_obj};
 use human_perspective::geometry::procedural::EXAMPLE_CAMERA_JSON;
 use human_perspective::matching::{MatchParams, match_contours};
-use human_perspective::render::drawing::{contours_svg, matching_svg};
+use std::ops::ControlFlow;
+
+use glam::DVec2;
+use human_perspective::learning::pipeline::{TrainConfig, train_from_sketch};
+use human_perspective::render::drawing::{RenderLayers, contours_svg, deviated_svg, matching_svg};
+use human_perspective::render::regularize::regularize_with_kept_ranges;
 use human_perspective::synth::{DeviationField, SynthParams, synthesize};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -38,5 +44,34 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let matching = match_contours(&contours, &synthetic.sketch, &MatchParams::default());
     std::fs::write("docs/gallery/example-matching.svg", matching_svg(&contours, &matching))?;
     println!("docs/gallery/example-matching.svg: {} of {} samples matched", matching.matched_count(), contours.sample_count());
+    learned_gallery()
+}
+
+/// A model trained on a synthetic sketch of spot, drawn in its training view (with the
+/// sketch), 30° around, and on the cow (cross-shape).
+fn learned_gallery() -> Result<(), Box<dyn std::error::Error>> {
+    let image = ImageSize { width: 640, height: 640 };
+    let from = DVec3::new(-1.0, 0.3, 0.4);
+    let spot = Surface::new(load_obj("../shared/data/meshes/spot.obj".as_ref(), &MeshLimits::default())?, SurfaceParams::default());
+    let (center, radius) = spot.mesh.bounding_sphere();
+    let camera = Camera::framing(image, center, radius, from, 35.0)?;
+    let contours = extract_contours(&spot, &camera, &ContourParams::default());
+    let field = DeviationField::preset("mixed").ok_or("preset")?;
+    let sketch = synthesize(&contours, &camera, &spot.mesh.normalization, &field, &SynthParams::default(), 5).sketch;
+    let trained = train_from_sketch(&spot, "gallery", &camera, &sketch, &TrainConfig::default(), &regularize_with_kept_ranges, &mut |_| ControlFlow::Continue(()))?;
+    println!("learned spot: alignment ratio {:.3}", trained.metrics.alignment_ratio);
+    let strokes: Vec<Vec<DVec2>> = sketch.strokes.iter().map(|s| s.points_px.clone()).collect();
+    let draw = |surface: &Surface, view: &Camera, with_sketch: Option<&[Vec<DVec2>]>, name: &str| -> std::io::Result<()> {
+        let c = extract_contours(surface, view, &ContourParams::default());
+        let deviated: Vec<Vec<DVec2>> = regularize_with_kept_ranges(&c, &trained.model.deviate(&c, view, &surface.mesh.normalization)).into_iter().map(|(_, r)| r).collect();
+        let layers = RenderLayers { deviated: true, analytic: true, sketch: with_sketch.is_some() };
+        std::fs::write(format!("docs/gallery/{name}.svg"), deviated_svg(&c, &deviated, with_sketch, &layers))
+    };
+    draw(&spot, &camera, Some(&strokes), "learned-spot-training-view")?;
+    draw(&spot, &camera.with_view_offset(30.0, 0.0, spot.mesh.normalization.center()), None, "learned-spot-azimuth-30")?;
+    let cow = Surface::new(load_obj("../shared/data/meshes/cow.obj".as_ref(), &MeshLimits::default())?, SurfaceParams::default());
+    let (center, radius) = cow.mesh.bounding_sphere();
+    draw(&cow, &Camera::framing(image, center, radius, DVec3::new(0.3, 0.3, 1.0), 35.0)?, None, "learned-spot-on-cow")?;
+    println!("docs/gallery/learned-*.svg");
     Ok(())
 }
