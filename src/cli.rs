@@ -95,9 +95,13 @@ pub struct RenderArgs {
     /// Rotate the object about the camera's right axis, degrees.
     #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     pub elevation: f64,
-    /// SVG layers, comma-separated: `deviated` (black), `analytic` (orange).
+    /// SVG layers, comma-separated: `deviated` (black), `analytic` (orange), `sketch`
+    /// (grey; needs `--sketch`).
     #[arg(long, default_value = "deviated")]
     pub layers: String,
+    /// The artist's sketch, drawn as the `sketch` layer (the training view's, typically).
+    #[arg(long)]
+    pub sketch: Option<PathBuf>,
     /// Output: `.svg` or `.json`.
     #[arg(long)]
     pub out: PathBuf,
@@ -419,8 +423,21 @@ fn render(args: RenderArgs, quiet: bool) -> Result<(), CliError> {
     let camera = camera.with_view_offset(args.azimuth, args.elevation, surface.mesh.normalization.center());
     let contours = extract_contours(&surface, &camera, &ContourParams::default());
     let deviated = regularize_with_kept_ranges(&contours, &file.model.deviate(&contours, &camera, &surface.mesh.normalization));
+    let strokes = match (&args.sketch, layers.sketch) {
+        (Some(path), _) => Some(
+            load_sketch(path, &SketchLimits::default())
+                .and_then(|s| s.fit_to_image(camera.image, false))
+                .map_err(|e| CliError::BadInput(format!("{}: {e}", path.display())))?
+                .strokes
+                .into_iter()
+                .map(|s| s.points_px)
+                .collect::<Vec<_>>(),
+        ),
+        (None, true) => return Err(CliError::BadInput("--layers sketch needs --sketch".into())),
+        (None, false) => None,
+    };
     let text = match format {
-        OutFormat::Svg => deviated_svg(&contours, &deviated.iter().map(|(_, c)| c.clone()).collect::<Vec<_>>(), None, &layers),
+        OutFormat::Svg => deviated_svg(&contours, &deviated.iter().map(|(_, c)| c.clone()).collect::<Vec<_>>(), strokes.as_deref(), &layers),
         OutFormat::Json => to_json_text(&deviated_json(&contours, &deviated))?,
     };
     write_output(&args.out, &text)?;

@@ -428,6 +428,9 @@ fn train_then_render() {
     assert_success(&run(&["render", "--model", model.to_str().unwrap(), "--azimuth", "20", "--layers", "analytic,deviated", "--out", svg.to_str().unwrap()]));
     let text = std::fs::read_to_string(&svg).unwrap();
     assert!(text.contains(r#"id="deviated""#) && text.contains(r#"id="analytic""#));
+    assert_success(&run(&["render", "--model", model.to_str().unwrap(), "--sketch", sketch.to_str().unwrap(), "--layers", "sketch,analytic,deviated", "--out", svg.to_str().unwrap()]));
+    assert!(std::fs::read_to_string(&svg).unwrap().contains(r#"id="sketch""#));
+    assert_bad_input(&run(&["render", "--model", model.to_str().unwrap(), "--layers", "sketch", "--out", svg.to_str().unwrap()]), &["--sketch"]);
     let json = scene.path("r.json");
     assert_success(&run(&["render", "--model", model.to_str().unwrap(), "--mesh", scene.path("sphere.obj").to_str().unwrap(), "--out", json.to_str().unwrap()]));
     let doc: Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
