@@ -50,8 +50,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let fields: Vec<String> = arg("--fields").map(|m| m.split(',').map(String::from).collect()).unwrap_or_else(|| vec!["height-scale".into(), "twist".into(), "mixed".into()]);
     let seeds: Vec<u64> = arg("--seeds").map(|m| m.split(',').map(|s| s.parse().unwrap_or(101)).collect()).unwrap_or_else(|| vec![101]);
     println!("{kind:?}, weights {weights:?}, {} iterations, augmentation {}", optim.iterations, augmentation.enabled);
-    println!("| mesh | field | seed | train view | ±15° | ±30° | seconds |");
-    println!("| --- | --- | --- | --- | --- | --- | --- |");
+    println!("| mesh | field | seed | train view | ±15° | ±30° | cross-shape | seconds |");
+    println!("| --- | --- | --- | --- | --- | --- | --- | --- |");
     for mesh_name in &meshes {
         let mesh = load_obj(format!("{}/../shared/data/meshes/{mesh_name}.obj", env!("CARGO_MANIFEST_DIR")).as_ref(), &MeshLimits::default())?;
         let (center, radius) = mesh.bounding_sphere();
@@ -85,7 +85,29 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                     }
                     novel.push(ratios.iter().sum::<f64>() / ratios.len() as f64);
                 }
-                println!("| {mesh_name} | {field_name} | {seed} | {train:.3} | {:.3} | {:.3} | {seconds:.1} |", novel[0], novel[1]);
+                // Cross-shape (issue 4): spot's model on the cow, teapot's on spot, each target
+                // framed from the same direction and normalized on its own.
+                let cross = match mesh_name.as_str() {
+                    "spot" => Some("cow"),
+                    "teapot" => Some("spot"),
+                    _ => None,
+                };
+                let cross = match cross {
+                    Some(target) => {
+                        let t = load_obj(format!("{}/../shared/data/meshes/{target}.obj", env!("CARGO_MANIFEST_DIR")).as_ref(), &MeshLimits::default())?;
+                        let (center, radius) = t.bounding_sphere();
+                        let view = Camera::framing(ImageSize { width: 1024, height: 1024 }, center, radius, DVec3::new(0.6, 0.4, 1.0), 35.0)?;
+                        let ts = Surface::new(t, SurfaceParams::default());
+                        let tn = ts.mesh.normalization;
+                        let c = extract_contours(&ts, &view, &ContourParams::default());
+                        let truth: Vec<Vec<DVec2>> = c.curves.iter().map(|c| c.points3d.iter().zip(&c.points_px).map(|(p, q)| field.project(&view, &tn, *p).unwrap_or(*q)).collect()).collect();
+                        let render: Vec<Vec<DVec2>> = regularize_with_kept_ranges(&c, &model.deviate(&c, &view, &tn)).into_iter().map(|(_, r)| r).collect();
+                        let r = chamfer(&render, &truth, l, diag).unwrap_or(f64::NAN) / chamfer(&polylines(&c), &truth, l, diag).unwrap_or(f64::NAN);
+                        format!("{r:.3} ({target})")
+                    }
+                    None => "–".to_string(),
+                };
+                println!("| {mesh_name} | {field_name} | {seed} | {train:.3} | {:.3} | {:.3} | {cross} | {seconds:.1} |", novel[0], novel[1]);
             }
         }
     }
