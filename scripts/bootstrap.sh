@@ -7,7 +7,7 @@
 set -euo pipefail
 
 TORCH_VERSION="2.15.0"
-cache_root="${XDG_CACHE_HOME:-$HOME/.cache}/human-perspective"
+cache_root="${XDG_CACHE_HOME:-${HOME:-/tmp}/.cache}/human-perspective"
 venv="${HP_TORCH_VENV:-$cache_root/torch-$TORCH_VERSION}"
 stamp="$venv/.hp-torch-$TORCH_VERSION-ok"
 
