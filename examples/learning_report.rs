@@ -67,7 +67,20 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 let started = std::time::Instant::now();
                 let mlp = MlpConfig { kind, ..MlpConfig::default() };
                 let config = TrainConfig { seed, weights, mlp, initial: optim, augmentation: augmentation.clone(), ..TrainConfig::default() };
-                let trained = train_from_sketch(&surface, "report", &camera, &synthetic.sketch, &config, &regularize_with_kept_ranges, &mut |_| ControlFlow::Continue(()))?;
+                // Iterations per second of each stage, from the progress reports.
+                let mut stages: Vec<(String, usize, std::time::Instant)> = Vec::new();
+                let mut rates: Vec<String> = Vec::new();
+                let trained = train_from_sketch(&surface, "report", &camera, &synthetic.sketch, &config, &regularize_with_kept_ranges, &mut |p| {
+                    if p.iteration == 1 {
+                        stages.push((p.stage.to_string(), 1, std::time::Instant::now()));
+                    } else if p.iteration == p.iterations
+                        && let Some((name, first, at)) = stages.last()
+                    {
+                        rates.push(format!("{name} {:.0} it/s", (p.iteration - first) as f64 / at.elapsed().as_secs_f64()));
+                    }
+                    ControlFlow::Continue(())
+                })?;
+                eprintln!("{mesh_name}/{field_name}/{seed}: {}", rates.join(", "));
                 let model = trained.model;
                 let seconds = started.elapsed().as_secs_f64();
                 let strokes: Vec<Vec<DVec2>> = synthetic.sketch.strokes.iter().map(|s| s.points_px.clone()).collect();
