@@ -5,24 +5,19 @@
 //! service has the mesh cached. Preparing the mesh (adjacency, split normals, BVH) happens
 //! once per mesh and is timed separately as `prepare/*`.
 
+// The integration tests' loaders of the real meshes.
+#[path = "../tests/common/mod.rs"]
+mod common;
+
 use criterion::{Criterion, criterion_group, criterion_main};
 use glam::DVec3;
 use human_perspective::geometry::contours::{ContourParams, extract_contours};
 use human_perspective::geometry::surface::{Surface, SurfaceParams};
-use human_perspective::io::camera::{Camera, ImageSize};
-use human_perspective::io::mesh::{MeshLimits, load_obj};
 
 fn bench(c: &mut Criterion) {
     for name in ["spot", "stanford-bunny"] {
-        let path = format!("{}/../shared/data/meshes/{name}.obj", env!("CARGO_MANIFEST_DIR"));
-        let mesh = match load_obj(path.as_ref(), &MeshLimits::default()) {
-            Ok(mesh) => mesh,
-            Err(e) => panic!("benchmark input {path}: {e}"),
-        };
-        let (center, radius) = mesh.bounding_sphere();
-        let image = ImageSize { width: 1024, height: 1024 };
-        let camera = Camera::framing(image, center, radius, DVec3::new(0.6, 0.4, 1.0), 35.0)
-            .expect("a framing camera of a real mesh is valid");
+        let mesh = common::load_mesh(name);
+        let camera = common::framed(&mesh, common::SQUARE_1024, DVec3::new(0.6, 0.4, 1.0));
         c.bench_function(&format!("prepare/{name}"), |b| {
             b.iter(|| Surface::new(mesh.clone(), SurfaceParams::default()))
         });

@@ -1,22 +1,19 @@
 //! Matching time for spot at 1024² with a synthetic sketch (issue 3: well under a second).
 //! Run: `source scripts/env.sh && cargo bench --bench matching`.
 
+// The integration tests' loaders of the real meshes.
+#[path = "../tests/common/mod.rs"]
+mod common;
+
 use criterion::{Criterion, criterion_group, criterion_main};
 use glam::DVec3;
 use human_perspective::geometry::contours::{ContourParams, extract_contours};
-use human_perspective::geometry::surface::{Surface, SurfaceParams};
-use human_perspective::io::camera::{Camera, ImageSize};
-use human_perspective::io::mesh::{MeshLimits, load_obj};
 use human_perspective::matching::{MatchParams, match_contours};
 use human_perspective::synth::{DeviationField, SynthParams, synthesize};
 
 fn bench(c: &mut Criterion) {
-    let path = format!("{}/../shared/data/meshes/spot.obj", env!("CARGO_MANIFEST_DIR"));
-    let mesh = load_obj(path.as_ref(), &MeshLimits::default()).unwrap_or_else(|e| panic!("benchmark input {path}: {e}"));
-    let (center, radius) = mesh.bounding_sphere();
-    let camera = Camera::framing(ImageSize { width: 1024, height: 1024 }, center, radius, DVec3::new(0.6, 0.4, 1.0), 35.0)
-        .expect("a framing camera of a real mesh is valid");
-    let surface = Surface::new(mesh, SurfaceParams::default());
+    let surface = common::surface("spot");
+    let camera = common::framed(&surface.mesh, common::SQUARE_1024, DVec3::new(0.6, 0.4, 1.0));
     let contours = extract_contours(&surface, &camera, &ContourParams::default());
     let field = DeviationField::preset("mixed").expect("preset exists");
     let synthetic = synthesize(&contours, &camera, &surface.mesh.normalization, &field, &SynthParams::default(), 101);

@@ -15,7 +15,7 @@ use std::ops::ControlFlow;
 use glam::DVec2;
 use human_perspective::learning::pipeline::{TrainConfig, train_from_sketch};
 use human_perspective::render::drawing::{RenderLayers, contours_svg, deviated_svg, matching_svg};
-use human_perspective::render::regularize::regularize_with_kept_ranges;
+use human_perspective::render::regularize::{curves_only, regularize_with_kept_ranges, render_deviated};
 use human_perspective::synth::{DeviationField, SynthParams, synthesize};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -63,7 +63,7 @@ fn learned_gallery() -> Result<(), Box<dyn std::error::Error>> {
     let strokes: Vec<Vec<DVec2>> = sketch.strokes.iter().map(|s| s.points_px.clone()).collect();
     let draw = |surface: &Surface, view: &Camera, with_sketch: Option<&[Vec<DVec2>]>, name: &str| -> std::io::Result<()> {
         let c = extract_contours(surface, view, &ContourParams::default());
-        let deviated: Vec<Vec<DVec2>> = regularize_with_kept_ranges(&c, &trained.model.deviate(&c, view, &surface.mesh.normalization)).into_iter().map(|(_, r)| r).collect();
+        let deviated = curves_only(render_deviated(&trained.model, &c, view, &surface.mesh.normalization));
         let layers = RenderLayers { deviated: true, analytic: true, sketch: with_sketch.is_some() };
         std::fs::write(format!("docs/gallery/{name}.svg"), deviated_svg(&c, &deviated, with_sketch, &layers))
     };

@@ -10,19 +10,23 @@
 use std::ops::ControlFlow;
 
 use glam::{DVec2, DVec3};
-use human_perspective::geometry::contours::{ContourParams, Contours, extract_contours};
+use human_perspective::geometry::contours::{ContourParams, extract_contours};
 use human_perspective::geometry::metrics::chamfer;
 use human_perspective::geometry::surface::{Surface, SurfaceParams};
 use human_perspective::io::camera::{Camera, ImageSize};
 use human_perspective::io::mesh::{MeshLimits, load_obj};
 use human_perspective::learning::mlp::{MlpConfig, ModelKind};
 use human_perspective::learning::pipeline::{AugmentationConfig, TrainConfig, train_from_sketch};
-use human_perspective::render::regularize::regularize_with_kept_ranges;
+use human_perspective::render::regularize::{curves_only, regularize_with_kept_ranges, render_deviated};
 use human_perspective::learning::train::{LossWeights, OptimConfig};
 use human_perspective::synth::{DeviationField, SynthParams, synthesize};
 
-fn polylines(c: &Contours) -> Vec<Vec<DVec2>> {
-    c.curves.iter().map(|c| c.points_px.clone()).collect()
+/// A real mesh prepared, with a 1024² camera framing it from the report's direction.
+fn framed_surface(name: &str) -> Result<(Surface, Camera), Box<dyn std::error::Error>> {
+    let mesh = load_obj(format!("{}/../shared/data/meshes/{name}.obj", env!("CARGO_MANIFEST_DIR")).as_ref(), &MeshLimits::default())?;
+    let (center, radius) = mesh.bounding_sphere();
+    let camera = Camera::framing(ImageSize { width: 1024, height: 1024 }, center, radius, DVec3::new(0.6, 0.4, 1.0), 35.0)?;
+    Ok((Surface::new(mesh, SurfaceParams::default()), camera))
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -53,10 +57,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     println!("| mesh | field | seed | train view | ±15° | ±30° | cross-shape | seconds |");
     println!("| --- | --- | --- | --- | --- | --- | --- | --- |");
     for mesh_name in &meshes {
-        let mesh = load_obj(format!("{}/../shared/data/meshes/{mesh_name}.obj", env!("CARGO_MANIFEST_DIR")).as_ref(), &MeshLimits::default())?;
-        let (center, radius) = mesh.bounding_sphere();
-        let camera = Camera::framing(ImageSize { width: 1024, height: 1024 }, center, radius, DVec3::new(0.6, 0.4, 1.0), 35.0)?;
-        let surface = Surface::new(mesh, SurfaceParams::default());
+        let (surface, camera) = framed_surface(mesh_name)?;
         let norm = surface.mesh.normalization;
         let contours = extract_contours(&surface, &camera, &ContourParams::default());
         let (l, diag) = (contours.spacing_px, camera.diag_px());
@@ -84,17 +85,17 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 let model = trained.model;
                 let seconds = started.elapsed().as_secs_f64();
                 let strokes: Vec<Vec<DVec2>> = synthetic.sketch.strokes.iter().map(|s| s.points_px.clone()).collect();
-                let deviated: Vec<Vec<DVec2>> = regularize_with_kept_ranges(&contours, &model.deviate(&contours, &camera, &norm)).into_iter().map(|(_, r)| r).collect();
-                let train = chamfer(&deviated, &strokes, l, diag).unwrap_or(f64::NAN) / chamfer(&polylines(&contours), &strokes, l, diag).unwrap_or(f64::NAN);
+                let deviated: Vec<Vec<DVec2>> = curves_only(render_deviated(&model, &contours, &camera, &norm));
+                let train = chamfer(&deviated, &strokes, l, diag).unwrap_or(f64::NAN) / chamfer(&contours.polylines(), &strokes, l, diag).unwrap_or(f64::NAN);
                 let mut novel = Vec::new();
                 for angles in [[-15.0, 15.0], [-30.0, 30.0]] {
                     let mut ratios = Vec::new();
                     for az in angles {
                         let view = camera.with_view_offset(az, 0.0, norm.center());
                         let c = extract_contours(&surface, &view, &ContourParams::default());
-                        let truth: Vec<Vec<DVec2>> = c.curves.iter().map(|c| c.points3d.iter().zip(&c.points_px).map(|(p, q)| field.project(&view, &norm, *p).unwrap_or(*q)).collect()).collect();
-                        let render: Vec<Vec<DVec2>> = regularize_with_kept_ranges(&c, &model.deviate(&c, &view, &norm)).into_iter().map(|(_, r)| r).collect();
-                        ratios.push(chamfer(&render, &truth, l, diag).unwrap_or(f64::NAN) / chamfer(&polylines(&c), &truth, l, diag).unwrap_or(f64::NAN));
+                        let truth = field.drawing(&c, &view, &norm);
+                        let render: Vec<Vec<DVec2>> = curves_only(render_deviated(&model, &c, &view, &norm));
+                        ratios.push(chamfer(&render, &truth, l, diag).unwrap_or(f64::NAN) / chamfer(&c.polylines(), &truth, l, diag).unwrap_or(f64::NAN));
                     }
                     novel.push(ratios.iter().sum::<f64>() / ratios.len() as f64);
                 }
@@ -107,15 +108,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 };
                 let cross = match cross {
                     Some(target) => {
-                        let t = load_obj(format!("{}/../shared/data/meshes/{target}.obj", env!("CARGO_MANIFEST_DIR")).as_ref(), &MeshLimits::default())?;
-                        let (center, radius) = t.bounding_sphere();
-                        let view = Camera::framing(ImageSize { width: 1024, height: 1024 }, center, radius, DVec3::new(0.6, 0.4, 1.0), 35.0)?;
-                        let ts = Surface::new(t, SurfaceParams::default());
+                        let (ts, view) = framed_surface(target)?;
                         let tn = ts.mesh.normalization;
                         let c = extract_contours(&ts, &view, &ContourParams::default());
-                        let truth: Vec<Vec<DVec2>> = c.curves.iter().map(|c| c.points3d.iter().zip(&c.points_px).map(|(p, q)| field.project(&view, &tn, *p).unwrap_or(*q)).collect()).collect();
-                        let render: Vec<Vec<DVec2>> = regularize_with_kept_ranges(&c, &model.deviate(&c, &view, &tn)).into_iter().map(|(_, r)| r).collect();
-                        let r = chamfer(&render, &truth, l, diag).unwrap_or(f64::NAN) / chamfer(&polylines(&c), &truth, l, diag).unwrap_or(f64::NAN);
+                        let truth = field.drawing(&c, &view, &tn);
+                        let render: Vec<Vec<DVec2>> = curves_only(render_deviated(&model, &c, &view, &tn));
+                        let r = chamfer(&render, &truth, l, diag).unwrap_or(f64::NAN) / chamfer(&c.polylines(), &truth, l, diag).unwrap_or(f64::NAN);
                         format!("{r:.3} ({target})")
                     }
                     None => "–".to_string(),

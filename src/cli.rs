@@ -16,7 +16,7 @@ use crate::learning::pipeline::{TrainConfig, cross_view_consistency, train_from_
 use crate::learning::train::TrainError;
 use crate::io::sketch::{SketchLimits, load_sketch};
 use crate::matching::{MatchParams, match_contours};
-use crate::render::regularize::regularize_with_kept_ranges;
+use crate::render::regularize::{curves_only, regularize_with_kept_ranges, render_deviated};
 use crate::render::drawing::{RenderLayers, contours_json, contours_svg, deviated_json, deviated_svg, matching_json, matching_svg, stroke_width_for};
 use crate::synth::{DeviationField, SynthParams, synthesize};
 
@@ -422,7 +422,7 @@ fn render(args: RenderArgs, quiet: bool) -> Result<(), CliError> {
     let surface = Surface::new(mesh, SurfaceParams::default());
     let camera = camera.with_view_offset(args.azimuth, args.elevation, surface.mesh.normalization.center());
     let contours = extract_contours(&surface, &camera, &ContourParams::default());
-    let deviated = regularize_with_kept_ranges(&contours, &file.model.deviate(&contours, &camera, &surface.mesh.normalization));
+    let deviated = render_deviated(&file.model, &contours, &camera, &surface.mesh.normalization);
     let strokes = match (&args.sketch, layers.sketch) {
         (Some(path), _) => Some(
             load_sketch(path, &SketchLimits::default())
@@ -437,7 +437,7 @@ fn render(args: RenderArgs, quiet: bool) -> Result<(), CliError> {
         (None, false) => None,
     };
     let text = match format {
-        OutFormat::Svg => deviated_svg(&contours, &deviated.iter().map(|(_, c)| c.clone()).collect::<Vec<_>>(), strokes.as_deref(), &layers),
+        OutFormat::Svg => deviated_svg(&contours, &curves_only(deviated), strokes.as_deref(), &layers),
         OutFormat::Json => to_json_text(&deviated_json(&contours, &deviated))?,
     };
     write_output(&args.out, &text)?;

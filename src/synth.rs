@@ -66,6 +66,16 @@ impl DeviationField {
         camera.clip_to_px(d * camera.clip(p))
     }
 
+    /// The true-field drawing of `contours` (seen by `camera`): every sample drawn by this
+    /// artist, the analytic position where the projection is undefined.
+    pub fn drawing(&self, contours: &Contours, camera: &Camera, normalization: &Normalization) -> Vec<Vec<DVec2>> {
+        contours
+            .curves
+            .iter()
+            .map(|c| c.points3d.iter().zip(&c.points_px).map(|(p, q)| self.project(camera, normalization, *p).unwrap_or(*q)).collect())
+            .collect()
+    }
+
     /// A few named fields for tests and the `synth` command.
     pub fn preset(name: &str) -> Option<Self> {
         let base = Self { foreshortening_axis: [0.0, 0.0, -1.0], ..Self::default() };

@@ -7,7 +7,7 @@ mod common;
 use std::ops::ControlFlow;
 
 use common::*;
-use glam::{DVec2, DVec3};
+use glam::DVec3;
 use human_perspective::geometry::contours::{ContourParams, Contours, extract_contours};
 use human_perspective::geometry::metrics::chamfer;
 use human_perspective::geometry::surface::Surface;
@@ -48,8 +48,8 @@ fn train(surface: &Surface, camera: &Camera, field: &DeviationField, config: &Tr
 fn ratio_to_truth(trained: &TrainedModel, surface: &Surface, camera: &Camera, field: &DeviationField) -> f64 {
     let norm = surface.mesh.normalization;
     let c: Contours = extract_contours(surface, camera, &ContourParams::default());
-    let truth: Vec<Vec<DVec2>> = c.curves.iter().map(|c| c.points3d.iter().map(|p| field.project(camera, &norm, *p).unwrap()).collect()).collect();
-    let analytic: Vec<Vec<DVec2>> = c.curves.iter().map(|c| c.points_px.clone()).collect();
+    let truth = field.drawing(&c, camera, &norm);
+    let analytic = c.polylines();
     let render = trained.model.deviate(&c, camera, &norm);
     let (l, d) = (c.spacing_px, camera.diag_px());
     chamfer(&render, &truth, l, d).unwrap() / chamfer(&analytic, &truth, l, d).unwrap()

@@ -77,6 +77,11 @@ impl Contours {
         self.curves.iter().map(|c| c.points_px.len()).sum()
     }
 
+    /// The curves' image polylines (the analytic drawing as plain points).
+    pub fn polylines(&self) -> Vec<Vec<DVec2>> {
+        self.curves.iter().map(|c| c.points_px.clone()).collect()
+    }
+
     /// Total polyline length of all curves, pixels.
     pub fn total_length_px(&self) -> f64 {
         self.curves.iter().map(|c| ArcLength::new(&c.points_px).total()).sum()

@@ -137,10 +137,6 @@ pub struct TrainedModel {
     pub metrics: TrainingMetrics,
 }
 
-fn polylines(curves: &Contours) -> Vec<Vec<DVec2>> {
-    curves.curves.iter().map(|c| c.points_px.clone()).collect()
-}
-
 /// One (mesh, camera, sketch) pair to learn from. `sketch` must already live in `camera`'s
 /// image (see `Sketch::fit_to_image`); `mesh_sha256` identifies the mesh file.
 pub struct PairInput<'a> {
@@ -235,7 +231,7 @@ pub fn train_from_pairs(
 fn pair_metrics(model: &DeviationModel, p: &Prepared, regularize: Regularizer, training_seconds: f64) -> TrainingMetrics {
     let (l, diag) = (p.contours.spacing_px, p.input.camera.diag_px());
     let strokes: Vec<Vec<DVec2>> = p.input.sketch.strokes.iter().map(|s| s.points_px.clone()).collect();
-    let analytic = polylines(&p.contours);
+    let analytic = p.contours.polylines();
     let deviated = curves_of(regularize(&p.contours, &model.deviate(&p.contours, p.input.camera, &p.input.surface.mesh.normalization)));
     let chamfer_analytic = chamfer(&analytic, &strokes, l, diag).unwrap_or(f64::NAN);
     let chamfer_deviated = chamfer(&deviated, &strokes, l, diag).unwrap_or(f64::NAN);

@@ -523,6 +523,23 @@ fn distance_to_polyline(p: DVec2, points: &[DVec2]) -> f64 {
     }
 }
 
+/// A model's drawing of `contours` (seen by `camera`, the mesh normalized by
+/// `normalization`): every sample deviated, then regularized with the defaults; per curve
+/// the surviving sample range and positions (see [`regularize_with_kept_ranges`]).
+pub fn render_deviated(
+    model: &crate::learning::train::DeviationModel,
+    contours: &Contours,
+    camera: &crate::io::camera::Camera,
+    normalization: &crate::io::mesh::Normalization,
+) -> Vec<(Range<usize>, Vec<DVec2>)> {
+    regularize_with_kept_ranges(contours, &model.deviate(contours, camera, normalization))
+}
+
+/// Just the curves of [`render_deviated`]'s output.
+pub fn curves_only(drawing: Vec<(Range<usize>, Vec<DVec2>)>) -> Vec<Vec<DVec2>> {
+    drawing.into_iter().map(|(_, c)| c).collect()
+}
+
 /// Regularization with the default parameters, per curve the surviving sample range and
 /// the regularized positions: the form renders need to keep `points3d` aligned, and the
 /// one training's self-augmentation takes (`learning::pipeline::Regularizer`).
