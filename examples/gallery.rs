@@ -18,6 +18,9 @@ use human_perspective::render::drawing::{RenderLayers, contours_svg, deviated_sv
 use human_perspective::render::regularize::{curves_only, regularize_with_kept_ranges, render_deviated};
 use human_perspective::synth::{DeviationField, SynthParams, synthesize};
 
+#[path = "../tests/common/mod.rs"]
+mod common;
+
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     std::fs::create_dir_all("docs/gallery")?;
     let views = [
@@ -48,7 +51,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
 }
 
 /// A model trained on a synthetic sketch of spot, drawn in its training view (with the
-/// sketch), 30° around, and on the cow (cross-shape).
+/// sketch), 30° around, and on the cow turned to face like spot (cross-shape).
 fn learned_gallery() -> Result<(), Box<dyn std::error::Error>> {
     let image = ImageSize { width: 640, height: 640 };
     let from = DVec3::new(-1.0, 0.3, 0.4);
@@ -56,7 +59,7 @@ fn learned_gallery() -> Result<(), Box<dyn std::error::Error>> {
     let (center, radius) = spot.mesh.bounding_sphere();
     let camera = Camera::framing(image, center, radius, from, 35.0)?;
     let contours = extract_contours(&spot, &camera, &ContourParams::default());
-    let field = DeviationField::preset("mixed").ok_or("preset")?;
+    let field = DeviationField::preset("mixed").ok_or("preset")?.calibrated(&contours, &camera, &spot.mesh.normalization, DeviationField::PAPER_DEVIATION_NORM);
     let sketch = synthesize(&contours, &camera, &spot.mesh.normalization, &field, &SynthParams::default(), 5).sketch;
     let trained = train_from_sketch(&spot, "gallery", &camera, &sketch, &TrainConfig::default(), &regularize_with_kept_ranges, &mut |_| ControlFlow::Continue(()))?;
     println!("learned spot: alignment ratio {:.3}", trained.metrics.alignment_ratio);
@@ -69,9 +72,9 @@ fn learned_gallery() -> Result<(), Box<dyn std::error::Error>> {
     };
     draw(&spot, &camera, Some(&strokes), "learned-spot-training-view")?;
     draw(&spot, &camera.with_view_offset(30.0, 0.0, spot.mesh.normalization.center()), None, "learned-spot-azimuth-30")?;
-    let cow = Surface::new(load_obj("../shared/data/meshes/cow.obj".as_ref(), &MeshLimits::default())?, SurfaceParams::default());
+    let cow = Surface::new(common::turned_mesh("cow", common::COW_TO_SPOT_YAW_DEG), SurfaceParams::default());
     let (center, radius) = cow.mesh.bounding_sphere();
-    draw(&cow, &Camera::framing(image, center, radius, DVec3::new(0.3, 0.3, 1.0), 35.0)?, None, "learned-spot-on-cow")?;
+    draw(&cow, &Camera::framing(image, center, radius, from, 35.0)?, None, "learned-spot-on-cow")?;
     println!("docs/gallery/learned-*.svg");
     Ok(())
 }

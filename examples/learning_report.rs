@@ -1,38 +1,85 @@
-//! Learning quality on synthetic sketches with a known deviation field (issue 4's
-//! acceptance table, in progress). For each mesh, field and seed: synthesize a sketch in
-//! the training view, match, train, then compare
+//! Learning quality on synthetic sketches with a known deviation field: issue 4's acceptance
+//! table. For each mesh, field, seed and variant (full model; no self-augmentation; the 2D
+//! baseline): synthesize a sketch in the training view, match, train, then measure
 //! - the training view: chamfer(deviated, sketch) / chamfer(analytic, sketch);
 //! - novel views at ±15° and ±30° azimuth: chamfer(render, true-field render) /
-//!   chamfer(analytic, true-field render).
+//!   chamfer(analytic, true-field render), the mean of the two signs;
+//! - cross-shape (spot's model on cow, teapot's on spot), against the true field there;
+//! - the smoothness ratio and the T-junctions held by the regularized training-view render.
 //!
-//! `cargo run --release --example learning_report -- [--weights data,shape,slope,smooth,depth] [--iterations N] [--no-augmentation] [--baseline-2d] [--meshes a,b] [--fields a,b] [--seeds 1,2]`
+//! Every field is calibrated on the training view so the artist's drawing is
+//! `--deviation-norm` (default: the paper's average, 7.75e-3 of the diagonal) away from the
+//! analytic one, so the presets are comparable across meshes.
+//!
+//! `cargo run --release --example learning_report -- [--seeds 101,102] [--meshes spot,teapot,fandisk]
+//!  [--fields height-scale,foreshortening,twist,mixed] [--variants full,no-augmentation,baseline-2d]
+//!  [--weights data,shape,slope,smooth,depth] [--iterations N] [--deviation-norm X] [--threads 2]
+//!  [--synth '{"extra_strokes": 12}']` (the synthetic artist's `SynthParams` as JSON)
+//!
+//! Prints one row per run, then per mesh and variant the means over fields and seeds.
 
+use std::collections::BTreeMap;
 use std::ops::ControlFlow;
 
 use glam::{DVec2, DVec3};
-use human_perspective::geometry::contours::{ContourParams, extract_contours};
-use human_perspective::geometry::metrics::chamfer;
+use human_perspective::geometry::contours::{ContourParams, Contours, extract_contours};
+use human_perspective::geometry::metrics::{chamfer, roughness};
 use human_perspective::geometry::surface::{Surface, SurfaceParams};
-use human_perspective::io::camera::{Camera, ImageSize};
-use human_perspective::io::mesh::{MeshLimits, load_obj};
+use human_perspective::io::camera::Camera;
+use human_perspective::io::mesh::Normalization;
 use human_perspective::learning::mlp::{MlpConfig, ModelKind};
 use human_perspective::learning::pipeline::{AugmentationConfig, TrainConfig, train_from_sketch};
-use human_perspective::render::regularize::{curves_only, regularize_with_kept_ranges, render_deviated};
-use human_perspective::learning::train::{LossWeights, OptimConfig};
+use human_perspective::learning::train::{DeviationModel, LossWeights, OptimConfig};
+use human_perspective::render::regularize::{RegularizeParams, count_held_junctions, curves_only, find_junctions, regularize_with_kept_ranges, render_deviated};
 use human_perspective::synth::{DeviationField, SynthParams, synthesize};
 
-/// A real mesh prepared, with a 1024² camera framing it from the report's direction.
-fn framed_surface(name: &str) -> Result<(Surface, Camera), Box<dyn std::error::Error>> {
-    let mesh = load_obj(format!("{}/../shared/data/meshes/{name}.obj", env!("CARGO_MANIFEST_DIR")).as_ref(), &MeshLimits::default())?;
-    let (center, radius) = mesh.bounding_sphere();
-    let camera = Camera::framing(ImageSize { width: 1024, height: 1024 }, center, radius, DVec3::new(0.6, 0.4, 1.0), 35.0)?;
-    Ok((Surface::new(mesh, SurfaceParams::default()), camera))
+#[path = "../tests/common/mod.rs"]
+mod common;
+
+/// A real mesh turned `yaw_deg` about its vertical axis and prepared, with a 1024² camera
+/// framing it from the report's direction.
+fn framed_surface(name: &str, yaw_deg: f64) -> (Surface, Camera) {
+    let mesh = common::turned_mesh(name, yaw_deg);
+    let camera = common::framed(&mesh, common::SQUARE_1024, DVec3::new(0.6, 0.4, 1.0));
+    (Surface::new(mesh, SurfaceParams::default()), camera)
+}
+
+/// In one view: chamfer(model's render, true-field render) / chamfer(analytic, true-field
+/// render), and the render's roughness relative to the analytic drawing's.
+fn ratio_to_truth(model: &DeviationModel, field: &DeviationField, contours: &Contours, view: &Camera, norm: &Normalization) -> (f64, f64) {
+    let (l, diag) = (contours.spacing_px, view.diag_px());
+    let truth = field.drawing(contours, view, norm);
+    let render = curves_only(render_deviated(model, contours, view, norm));
+    let analytic = contours.polylines();
+    let ratio = chamfer(&render, &truth, l, diag).unwrap_or(f64::NAN) / chamfer(&analytic, &truth, l, diag).unwrap_or(f64::NAN);
+    (ratio, roughness(&render) / roughness(&analytic))
+}
+
+#[derive(Default, Clone)]
+struct Row {
+    train: f64,
+    novel15: f64,
+    novel30: f64,
+    /// Roughness ratio of the ±30° renders.
+    smoothness30: f64,
+    cross: Option<f64>,
+    smoothness: f64,
+    junctions: (usize, usize),
+    seconds: f64,
+}
+
+fn list(args: &[String], name: &str, default: &[&str]) -> Vec<String> {
+    args.iter()
+        .position(|a| a == name)
+        .and_then(|i| args.get(i + 1))
+        .map(|v| v.split(',').map(String::from).collect())
+        .unwrap_or_else(|| default.iter().map(|s| s.to_string()).collect())
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    tch::set_num_threads(2);
     let args: Vec<String> = std::env::args().collect();
     let arg = |name: &str| args.iter().position(|a| a == name).and_then(|i| args.get(i + 1)).cloned();
+    let threads: usize = arg("--threads").map(|v| v.parse()).transpose()?.unwrap_or(2);
     let mut weights = LossWeights::default();
     if let Some(w) = arg("--weights") {
         let v: Vec<f64> = w.split(',').map(|x| x.parse()).collect::<Result<_, _>>()?;
@@ -45,82 +92,128 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     if let Some(n) = arg("--iterations") {
         optim.iterations = n.parse()?;
     }
-    let mut augmentation = AugmentationConfig::default();
-    if args.iter().any(|a| a == "--no-augmentation") {
-        augmentation.enabled = false;
-    }
-    let kind = if args.iter().any(|a| a == "--baseline-2d") { ModelKind::Offset2d } else { ModelKind::Deviation3d };
-    let meshes: Vec<String> = arg("--meshes").map(|m| m.split(',').map(String::from).collect()).unwrap_or_else(|| vec!["spot".into(), "teapot".into(), "fandisk".into()]);
-    let fields: Vec<String> = arg("--fields").map(|m| m.split(',').map(String::from).collect()).unwrap_or_else(|| vec!["height-scale".into(), "twist".into(), "mixed".into()]);
-    let seeds: Vec<u64> = arg("--seeds").map(|m| m.split(',').map(|s| s.parse().unwrap_or(101)).collect()).unwrap_or_else(|| vec![101]);
-    println!("{kind:?}, weights {weights:?}, {} iterations, augmentation {}", optim.iterations, augmentation.enabled);
-    println!("| mesh | field | seed | train view | ±15° | ±30° | cross-shape | seconds |");
-    println!("| --- | --- | --- | --- | --- | --- | --- | --- |");
+    let target_norm: f64 = arg("--deviation-norm").map(|v| v.parse()).transpose()?.unwrap_or(DeviationField::PAPER_DEVIATION_NORM);
+    let meshes = list(&args, "--meshes", &["spot", "teapot", "fandisk"]);
+    let fields = list(&args, "--fields", &["height-scale", "foreshortening", "twist", "mixed"]);
+    let seeds: Vec<u64> = list(&args, "--seeds", &["101"]).iter().map(|s| s.parse()).collect::<Result<_, _>>()?;
+    let variants = list(&args, "--variants", &["full"]);
+    let synth: SynthParams = arg("--synth").map(|j| serde_json::from_str(&j)).transpose()?.unwrap_or_default();
+    println!("weights {weights:?}, {} initial iterations, fields calibrated to a deviation of {target_norm} of the diagonal", optim.iterations);
+    println!();
+    println!("| mesh | field | seed | variant | train view | ±15° | ±30° | cross-shape | smoothness | smoothness ±30° | junctions held | seconds |");
+    println!("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |");
+    let mut rows: BTreeMap<(String, String), Vec<Row>> = BTreeMap::new();
     for mesh_name in &meshes {
-        let (surface, camera) = framed_surface(mesh_name)?;
+        let (surface, camera) = framed_surface(mesh_name, 0.0);
         let norm = surface.mesh.normalization;
         let contours = extract_contours(&surface, &camera, &ContourParams::default());
         let (l, diag) = (contours.spacing_px, camera.diag_px());
+        let views: Vec<(f64, Camera, Contours)> = [-30.0, -15.0, 15.0, 30.0]
+            .into_iter()
+            .map(|az| {
+                let view = camera.with_view_offset(az, 0.0, norm.center());
+                let c = extract_contours(&surface, &view, &ContourParams::default());
+                (az, view, c)
+            })
+            .collect();
+        // Cross-shape: spot's model on the cow, teapot's on spot, each target framed from
+        // the same direction and normalized on its own, the cow turned to face like spot.
+        let cross = match mesh_name.as_str() {
+            "spot" => Some(("cow", common::COW_TO_SPOT_YAW_DEG)),
+            "teapot" => Some(("spot", 0.0)),
+            _ => None,
+        };
+        let cross = match cross {
+            Some((name, yaw_deg)) => {
+                let (ts, view) = framed_surface(name, yaw_deg);
+                let c = extract_contours(&ts, &view, &ContourParams::default());
+                Some((name, ts.mesh.normalization, view, c))
+            }
+            None => None,
+        };
+        let junctions = find_junctions(&contours, &RegularizeParams::default());
+        let tolerance = RegularizeParams::default().junction_tolerance_px(&contours);
         for field_name in &fields {
-            let field = DeviationField::preset(field_name).ok_or("unknown field")?;
+            let field = DeviationField::preset(field_name).ok_or("unknown field")?.calibrated(&contours, &camera, &norm, target_norm);
             for &seed in &seeds {
-                let synthetic = synthesize(&contours, &camera, &norm, &field, &SynthParams::default(), seed);
-                let started = std::time::Instant::now();
-                let mlp = MlpConfig { kind, ..MlpConfig::default() };
-                let config = TrainConfig { seed, weights, mlp, initial: optim, augmentation: augmentation.clone(), ..TrainConfig::default() };
-                // Iterations per second of each stage, from the progress reports.
-                let mut stages: Vec<(String, usize, std::time::Instant)> = Vec::new();
-                let mut rates: Vec<String> = Vec::new();
-                let trained = train_from_sketch(&surface, "report", &camera, &synthetic.sketch, &config, &regularize_with_kept_ranges, &mut |p| {
-                    if p.iteration == 1 {
-                        stages.push((p.stage.to_string(), 1, std::time::Instant::now()));
-                    } else if p.iteration == p.iterations
-                        && let Some((name, first, at)) = stages.last()
-                    {
-                        rates.push(format!("{name} {:.0} it/s", (p.iteration - first) as f64 / at.elapsed().as_secs_f64()));
-                    }
-                    ControlFlow::Continue(())
-                })?;
-                eprintln!("{mesh_name}/{field_name}/{seed}: {}", rates.join(", "));
-                let model = trained.model;
-                let seconds = started.elapsed().as_secs_f64();
-                let strokes: Vec<Vec<DVec2>> = synthetic.sketch.strokes.iter().map(|s| s.points_px.clone()).collect();
-                let deviated: Vec<Vec<DVec2>> = curves_only(render_deviated(&model, &contours, &camera, &norm));
-                let train = chamfer(&deviated, &strokes, l, diag).unwrap_or(f64::NAN) / chamfer(&contours.polylines(), &strokes, l, diag).unwrap_or(f64::NAN);
-                let mut novel = Vec::new();
-                for angles in [[-15.0, 15.0], [-30.0, 30.0]] {
-                    let mut ratios = Vec::new();
-                    for az in angles {
-                        let view = camera.with_view_offset(az, 0.0, norm.center());
-                        let c = extract_contours(&surface, &view, &ContourParams::default());
-                        let truth = field.drawing(&c, &view, &norm);
-                        let render: Vec<Vec<DVec2>> = curves_only(render_deviated(&model, &c, &view, &norm));
-                        ratios.push(chamfer(&render, &truth, l, diag).unwrap_or(f64::NAN) / chamfer(&c.polylines(), &truth, l, diag).unwrap_or(f64::NAN));
-                    }
-                    novel.push(ratios.iter().sum::<f64>() / ratios.len() as f64);
+                let synthetic = synthesize(&contours, &camera, &norm, &field, &synth, seed);
+                for variant in &variants {
+                    let (kind, augmentation) = match variant.as_str() {
+                        "full" => (ModelKind::Deviation3d, AugmentationConfig::default()),
+                        "no-augmentation" => (ModelKind::Deviation3d, AugmentationConfig { enabled: false, ..AugmentationConfig::default() }),
+                        "baseline-2d" => (ModelKind::Offset2d, AugmentationConfig::default()),
+                        other => return Err(format!("unknown variant {other}").into()),
+                    };
+                    let started = std::time::Instant::now();
+                    let mlp = MlpConfig { kind, ..MlpConfig::default() };
+                    let config = TrainConfig { seed, threads, weights, mlp, initial: optim, augmentation, ..TrainConfig::default() };
+                    // Iterations per second of each stage, from the progress reports.
+                    let mut stages: Vec<(String, std::time::Instant)> = Vec::new();
+                    let mut rates: Vec<String> = Vec::new();
+                    let trained = train_from_sketch(&surface, "report", &camera, &synthetic.sketch, &config, &regularize_with_kept_ranges, &mut |p| {
+                        if p.iteration == 1 {
+                            stages.push((p.stage.to_string(), std::time::Instant::now()));
+                        } else if p.iteration == p.iterations
+                            && let Some((name, at)) = stages.last()
+                        {
+                            rates.push(format!("{name} {:.0} it/s", (p.iteration - 1) as f64 / at.elapsed().as_secs_f64()));
+                        }
+                        ControlFlow::Continue(())
+                    })?;
+                    let seconds = started.elapsed().as_secs_f64();
+                    eprintln!("{mesh_name}/{field_name}/{seed}/{variant}: {}", rates.join(", "));
+                    let model = &trained.model;
+                    let strokes: Vec<Vec<DVec2>> = synthetic.sketch.strokes.iter().map(|s| s.points_px.clone()).collect();
+                    let deviated = curves_only(render_deviated(model, &contours, &camera, &norm));
+                    let train = chamfer(&deviated, &strokes, l, diag).unwrap_or(f64::NAN) / chamfer(&contours.polylines(), &strokes, l, diag).unwrap_or(f64::NAN);
+                    let novel = |range: f64| {
+                        let r: Vec<(f64, f64)> = views.iter().filter(|(az, _, _)| az.abs() == range).map(|(_, v, c)| ratio_to_truth(model, &field, c, v, &norm)).collect();
+                        let n = r.len() as f64;
+                        (r.iter().map(|x| x.0).sum::<f64>() / n, r.iter().map(|x| x.1).sum::<f64>() / n)
+                    };
+                    let (novel15, novel30) = (novel(15.0), novel(30.0));
+                    let row = Row {
+                        train,
+                        novel15: novel15.0,
+                        novel30: novel30.0,
+                        smoothness30: novel30.1,
+                        cross: cross.as_ref().map(|(_, tn, view, c)| ratio_to_truth(model, &field, c, view, tn).0),
+                        smoothness: trained.metrics.smoothness_ratio,
+                        junctions: (count_held_junctions(&junctions, &deviated, tolerance), junctions.len()),
+                        seconds,
+                    };
+                    let cross_text = match (&cross, row.cross) {
+                        (Some((name, ..)), Some(r)) => format!("{r:.3} ({name})"),
+                        _ => "–".into(),
+                    };
+                    println!(
+                        "| {mesh_name} | {field_name} | {seed} | {variant} | {:.3} | {:.3} | {:.3} | {cross_text} | {:.2} | {:.2} | {}/{} | {seconds:.1} |",
+                        row.train, row.novel15, row.novel30, row.smoothness, row.smoothness30, row.junctions.0, row.junctions.1
+                    );
+                    rows.entry((mesh_name.clone(), variant.clone())).or_default().push(row);
                 }
-                // Cross-shape (issue 4): spot's model on the cow, teapot's on spot, each target
-                // framed from the same direction and normalized on its own.
-                let cross = match mesh_name.as_str() {
-                    "spot" => Some("cow"),
-                    "teapot" => Some("spot"),
-                    _ => None,
-                };
-                let cross = match cross {
-                    Some(target) => {
-                        let (ts, view) = framed_surface(target)?;
-                        let tn = ts.mesh.normalization;
-                        let c = extract_contours(&ts, &view, &ContourParams::default());
-                        let truth = field.drawing(&c, &view, &tn);
-                        let render: Vec<Vec<DVec2>> = curves_only(render_deviated(&model, &c, &view, &tn));
-                        let r = chamfer(&render, &truth, l, diag).unwrap_or(f64::NAN) / chamfer(&c.polylines(), &truth, l, diag).unwrap_or(f64::NAN);
-                        format!("{r:.3} ({target})")
-                    }
-                    None => "–".to_string(),
-                };
-                println!("| {mesh_name} | {field_name} | {seed} | {train:.3} | {:.3} | {:.3} | {cross} | {seconds:.1} |", novel[0], novel[1]);
             }
         }
+    }
+    println!();
+    println!("Means over fields and seeds:");
+    println!();
+    println!("| mesh | variant | runs | train view | ±15° | ±30° | cross-shape | smoothness (max) | smoothness ±30° | seconds |");
+    println!("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |");
+    for ((mesh, variant), rs) in &rows {
+        let mean = |f: &dyn Fn(&Row) -> f64| rs.iter().map(f).sum::<f64>() / rs.len() as f64;
+        let cross: Vec<f64> = rs.iter().filter_map(|r| r.cross).collect();
+        let cross = if cross.is_empty() { "–".to_string() } else { format!("{:.3}", cross.iter().sum::<f64>() / cross.len() as f64) };
+        let smooth_max = rs.iter().map(|r| r.smoothness).fold(0.0, f64::max);
+        println!(
+            "| {mesh} | {variant} | {} | {:.3} | {:.3} | {:.3} | {cross} | {smooth_max:.2} | {:.2} | {:.1} |",
+            rs.len(),
+            mean(&|r| r.train),
+            mean(&|r| r.novel15),
+            mean(&|r| r.novel30),
+            mean(&|r| r.smoothness30),
+            mean(&|r| r.seconds)
+        );
     }
     Ok(())
 }

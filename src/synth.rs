@@ -76,6 +76,45 @@ impl DeviationField {
             .collect()
     }
 
+    /// This field with every family's strength multiplied by `k` (the axis kept).
+    pub fn scaled(&self, k: f64) -> Self {
+        Self {
+            height_scale: self.height_scale * k,
+            foreshortening: self.foreshortening * k,
+            foreshortening_axis: self.foreshortening_axis,
+            twist_deg: self.twist_deg * k,
+            lean: self.lean * k,
+        }
+    }
+
+    /// How far this artist's drawing of `contours` is from the analytic one: their chamfer
+    /// distance as a fraction of the image diagonal (the paper's measure, §5.1).
+    pub fn deviation_norm(&self, contours: &Contours, camera: &Camera, normalization: &Normalization) -> f64 {
+        let drawing = self.drawing(contours, camera, normalization);
+        crate::geometry::metrics::chamfer(&contours.polylines(), &drawing, contours.spacing_px, camera.diag_px()).unwrap_or(0.0)
+    }
+
+    /// This field scaled so that its deviation on `contours` is `target_norm` of the image
+    /// diagonal. The presets' strengths are in normalized object units, so the same preset
+    /// moves a flat teapot far less than a tall cow; calibrating makes fields comparable
+    /// across meshes (the paper's sketches deviate by 7.75e-3 of the diagonal on average).
+    /// The identity field is returned unchanged.
+    pub fn calibrated(&self, contours: &Contours, camera: &Camera, normalization: &Normalization, target_norm: f64) -> Self {
+        let mut field = *self;
+        // The deviation is close to linear in the strength: a few secant steps converge.
+        for _ in 0..4 {
+            let current = field.deviation_norm(contours, camera, normalization);
+            if current <= 0.0 || !current.is_finite() {
+                return field;
+            }
+            field = field.scaled(target_norm / current);
+        }
+        field
+    }
+
+    /// The paper's average analytic-to-sketch chamfer distance (fraction of the diagonal).
+    pub const PAPER_DEVIATION_NORM: f64 = 7.75e-3;
+
     /// A few named fields for tests and the `synth` command.
     pub fn preset(name: &str) -> Option<Self> {
         let base = Self { foreshortening_axis: [0.0, 0.0, -1.0], ..Self::default() };

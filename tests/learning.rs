@@ -1,6 +1,6 @@
-//! Learning a deviation from a synthetic sketch with a known field (issue 4, in progress):
-//! training moves the drawing toward the artist's in the training view and in novel views,
-//! is deterministic for a seed, reports progress and can be cancelled.
+//! Learning a deviation from a synthetic sketch with a known field (issue 4): training
+//! meets the acceptance bounds in the training view, novel views and on another shape, is
+//! deterministic for a seed, reports progress and can be cancelled.
 
 mod common;
 
@@ -13,9 +13,10 @@ use human_perspective::geometry::metrics::chamfer;
 use human_perspective::geometry::surface::Surface;
 use human_perspective::io::camera::Camera;
 use human_perspective::learning::model::{read_model, sha256_hex, write_model};
+use human_perspective::learning::mlp::{MlpConfig, ModelKind};
 use human_perspective::learning::pipeline::{AugmentationConfig, AugmentationRound, PairInput, TrainConfig, TrainedModel, train_from_pairs, train_from_sketch};
 use human_perspective::learning::train::{OptimConfig, TrainError};
-use human_perspective::render::regularize::regularize_with_kept_ranges;
+use human_perspective::render::regularize::{RegularizeParams, count_held_junctions, curves_only, find_junctions, regularize_with_kept_ranges, render_deviated};
 use human_perspective::synth::{DeviationField, SynthParams, synthesize};
 
 fn setup() -> (Surface, Camera, DeviationField) {
@@ -44,31 +45,78 @@ fn train(surface: &Surface, camera: &Camera, field: &DeviationField, config: &Tr
     train_from_sketch(surface, "test", camera, &synthetic.sketch, config, &regularize_with_kept_ranges, &mut |_| ControlFlow::Continue(())).unwrap()
 }
 
-/// chamfer(model's render, true-field render) / chamfer(analytic, true-field render).
+/// chamfer(model's regularized render, true-field render) / chamfer(analytic, true-field
+/// render) in one view.
 fn ratio_to_truth(trained: &TrainedModel, surface: &Surface, camera: &Camera, field: &DeviationField) -> f64 {
     let norm = surface.mesh.normalization;
     let c: Contours = extract_contours(surface, camera, &ContourParams::default());
     let truth = field.drawing(&c, camera, &norm);
-    let analytic = c.polylines();
-    let render = trained.model.deviate(&c, camera, &norm);
+    let render = curves_only(render_deviated(&trained.model, &c, camera, &norm));
     let (l, d) = (c.spacing_px, camera.diag_px());
-    chamfer(&render, &truth, l, d).unwrap() / chamfer(&analytic, &truth, l, d).unwrap()
+    chamfer(&render, &truth, l, d).unwrap() / chamfer(&c.polylines(), &truth, l, d).unwrap()
 }
 
+/// Spot drawn by the synthetic artist with `field` at the paper's deviation strength
+/// (report seed 101), and a model trained on it with a shortened schedule (300 initial
+/// iterations, one ±5° augmentation round; the full schedule is the report's).
+fn acceptance_case(field: &str, kind: ModelKind) -> (Surface, Camera, DeviationField, TrainedModel) {
+    let spot = surface("spot");
+    let camera = framed(&spot.mesh, SQUARE_1024, DVec3::new(0.6, 0.4, 1.0));
+    let contours = extract_contours(&spot, &camera, &ContourParams::default());
+    let field = DeviationField::preset(field).unwrap().calibrated(&contours, &camera, &spot.mesh.normalization, DeviationField::PAPER_DEVIATION_NORM);
+    let config = TrainConfig { augmentation: tiny_augmentation(5.0, 60), mlp: MlpConfig { kind, ..MlpConfig::default() }, ..quick() };
+    let trained = train(&spot, &camera, &field, &config);
+    (spot, camera, field, trained)
+}
+
+/// Mean ratio to the true field at azimuths ±`range_deg`.
+fn novel_view_ratio(trained: &TrainedModel, surface: &Surface, camera: &Camera, field: &DeviationField, range_deg: f64) -> f64 {
+    let center = surface.mesh.normalization.center();
+    [-range_deg, range_deg].iter().map(|&az| ratio_to_truth(trained, surface, &camera.with_view_offset(az, 0.0, center), field)).sum::<f64>() / 2.0
+}
+
+/// Issue 4's bounds in the training view and novel views, on one case small enough for CI
+/// (the full table over meshes, fields and seeds is `examples/learning_report.rs`).
 #[test]
-fn training_carries_the_deviation_to_the_training_view_and_novel_views() {
-    let (surface, camera, field) = setup();
-    let trained = train(&surface, &camera, &field, &quick());
+fn acceptance_training_view_and_novel_views() {
+    let (spot, camera, field, trained) = acceptance_case("mixed", ModelKind::Deviation3d);
     let m = trained.metrics;
-    println!("alignment ratio {:.3}, smoothness ratio {:.2}", m.alignment_ratio, m.smoothness_ratio);
-    assert!(m.alignment_ratio < 0.6, "training view: chamfer to the sketch only fell to {:.3} of the analytic", m.alignment_ratio);
-    assert!(m.smoothness_ratio < 1.5, "the deviated drawing is rougher than the analytic one ({:.2})", m.smoothness_ratio);
-    for az in [-15.0, 15.0] {
-        let view = camera.with_view_offset(az, 0.0, surface.mesh.normalization.center());
-        let r = ratio_to_truth(&trained, &surface, &view, &field);
-        println!("azimuth {az}: ratio to the true field {r:.3}");
-        assert!(r < 0.6, "azimuth {az}: ratio {r:.3}");
+    println!("training view: alignment ratio {:.3}, smoothness ratio {:.2}", m.alignment_ratio, m.smoothness_ratio);
+    assert!(m.alignment_ratio <= 0.40, "training view: chamfer to the sketch only fell to {:.3} of the analytic", m.alignment_ratio);
+    assert!(m.smoothness_ratio <= 1.5, "the deviated drawing is rougher than the analytic one ({:.2})", m.smoothness_ratio);
+    let contours = extract_contours(&spot, &camera, &ContourParams::default());
+    let junctions = find_junctions(&contours, &RegularizeParams::default());
+    let deviated = curves_only(render_deviated(&trained.model, &contours, &camera, &spot.mesh.normalization));
+    let held = count_held_junctions(&junctions, &deviated, RegularizeParams::default().junction_tolerance_px(&contours));
+    assert_eq!(held, junctions.len(), "T-junctions of the analytic drawing are kept");
+    for (range, bound) in [(15.0, 0.5), (30.0, 0.6)] {
+        let r = novel_view_ratio(&trained, &spot, &camera, &field, range);
+        println!("±{range}°: ratio to the true field {r:.3}");
+        assert!(r <= bound, "±{range}°: ratio {r:.3} > {bound}");
     }
+}
+
+/// Cross-shape: spot's model draws the cow (turned to face like spot) close to the same
+/// artist's true drawing of it.
+#[test]
+fn acceptance_cross_shape() {
+    let (_, _, field, trained) = acceptance_case("height-scale", ModelKind::Deviation3d);
+    let cow = Surface::new(turned_mesh("cow", COW_TO_SPOT_YAW_DEG), Default::default());
+    let view = framed(&cow.mesh, SQUARE_1024, DVec3::new(0.6, 0.4, 1.0));
+    let r = ratio_to_truth(&trained, &cow, &view, &field);
+    println!("spot's model on the cow: ratio to the true field {r:.3}");
+    assert!(r <= 0.6, "cross-shape ratio {r:.3} > 0.6");
+}
+
+/// The paper's 2D ablation: where the artist's deviation depends on depth, a 2D offset
+/// field learned in one view is wrong 30° away; the 3D deviation is not.
+#[test]
+fn the_3d_model_beats_the_2d_baseline_at_30_degrees() {
+    let (spot, camera, field, model_3d) = acceptance_case("foreshortening", ModelKind::Deviation3d);
+    let (_, _, _, model_2d) = acceptance_case("foreshortening", ModelKind::Offset2d);
+    let (r3, r2) = (novel_view_ratio(&model_3d, &spot, &camera, &field, 30.0), novel_view_ratio(&model_2d, &spot, &camera, &field, 30.0));
+    println!("±30°: 3D {r3:.3}, 2D {r2:.3}");
+    assert!(r3 < r2, "the 3D model ({r3:.3}) should beat the 2D baseline ({r2:.3}) at ±30°");
 }
 
 #[test]
@@ -141,5 +189,29 @@ fn several_pairs_train_one_model() {
     for p in pairs {
         let ratio = p["alignment_ratio"].as_f64().unwrap();
         assert!(ratio < 0.7, "each pair's drawing moves toward its sketch ({ratio:.3})");
+    }
+}
+
+/// The synthetic artist's fields are calibrated per mesh, so that one preset deviates
+/// equally on a flat teapot and a tall cow (the learning report relies on this).
+#[test]
+fn calibrated_fields_deviate_by_the_asked_fraction_of_the_diagonal() {
+    for name in ["spot", "teapot"] {
+        let surface = surface(name);
+        let camera = framed(&surface.mesh, SQUARE_1024, DVec3::new(0.6, 0.4, 1.0));
+        let n = surface.mesh.normalization;
+        let contours = extract_contours(&surface, &camera, &ContourParams::default());
+        for preset in ["height-scale", "twist", "mixed"] {
+            let field = DeviationField::preset(preset).unwrap();
+            let target = DeviationField::PAPER_DEVIATION_NORM;
+            let calibrated = field.calibrated(&contours, &camera, &n, target);
+            let reached = calibrated.deviation_norm(&contours, &camera, &n);
+            assert!((reached - target).abs() < 0.03 * target, "{name}/{preset}: {reached:.5} instead of {target}");
+            // The same field, only stronger or weaker: every family scaled alike.
+            let k = calibrated.twist_deg.max(calibrated.height_scale) / field.twist_deg.max(field.height_scale);
+            assert!((calibrated.scaled(1.0 / k).height_scale - field.height_scale).abs() < 1e-12 && (calibrated.lean - field.lean * k).abs() < 1e-12, "{name}/{preset}");
+        }
+        let identity = DeviationField::preset("identity").unwrap();
+        assert_eq!(identity.calibrated(&contours, &camera, &n, 0.01), identity, "nothing to scale");
     }
 }

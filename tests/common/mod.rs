@@ -24,6 +24,17 @@ pub fn surface(name: &str) -> Surface {
     Surface::new(load_mesh(name), SurfaceParams::default())
 }
 
+/// A real mesh turned `yaw_deg` about the vertical axis (cleaned again).
+pub fn turned_mesh(name: &str, yaw_deg: f64) -> Mesh {
+    let mesh = load_mesh(name);
+    let turn = glam::DQuat::from_rotation_y(yaw_deg.to_radians());
+    Mesh::from_triangles(mesh.positions.iter().map(|p| turn * *p).collect(), mesh.triangles, &MeshLimits::default()).unwrap_or_else(|e| panic!("{name}: {e}"))
+}
+
+/// The cow's file faces +x where spot's faces +z: cross-shape renders turn it by this much
+/// so both face the same way, as a user aligns the shapes they draw with one model.
+pub const COW_TO_SPOT_YAW_DEG: f64 = 90.0;
+
 pub const SQUARE_1024: ImageSize = ImageSize { width: 1024, height: 1024 };
 
 /// A camera framing the mesh's bounding sphere from direction `from`.
