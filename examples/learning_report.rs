@@ -16,9 +16,9 @@
 //!  [--weights data,shape,slope,smooth,depth] [--iterations N] [--deviation-norm X] [--threads 2]
 //!  [--synth '{"extra_strokes": 12}']` (the synthetic artist's `SynthParams` as JSON)
 //!
-//! Prints one row per run, then per mesh and variant the means over fields and seeds.
+//! Prints one row per run, then the means per mesh and per field (for each variant);
+//! `docs/learning-report.md` is its output for the README's tables.
 
-use std::collections::BTreeMap;
 use std::ops::ControlFlow;
 
 use glam::{DVec2, DVec3};
@@ -65,7 +65,19 @@ struct Row {
     cross: Option<f64>,
     smoothness: f64,
     junctions: (usize, usize),
-    seconds: f64,
+}
+
+/// Rows grouped by (mesh or field, variant), in the order first met.
+#[derive(Default)]
+struct Groups(Vec<((String, String), Vec<Row>)>);
+
+impl Groups {
+    fn push(&mut self, key: (String, String), row: Row) {
+        match self.0.iter_mut().find(|(k, _)| *k == key) {
+            Some((_, rows)) => rows.push(row),
+            None => self.0.push((key, vec![row])),
+        }
+    }
 }
 
 fn list(args: &[String], name: &str, default: &[&str]) -> Vec<String> {
@@ -102,7 +114,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     println!();
     println!("| mesh | field | seed | variant | train view | ±15° | ±30° | cross-shape | smoothness | smoothness ±30° | junctions held | seconds |");
     println!("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |");
-    let mut rows: BTreeMap<(String, String), Vec<Row>> = BTreeMap::new();
+    // Rows grouped for the summaries, in the order met.
+    let (mut by_mesh, mut by_field) = (Groups::default(), Groups::default());
     for mesh_name in &meshes {
         let (surface, camera) = framed_surface(mesh_name, 0.0);
         let norm = surface.mesh.normalization;
@@ -180,7 +193,6 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                         cross: cross.as_ref().map(|(_, tn, view, c)| ratio_to_truth(model, &field, c, view, tn).0),
                         smoothness: trained.metrics.smoothness_ratio,
                         junctions: (count_held_junctions(&junctions, &deviated, tolerance), junctions.len()),
-                        seconds,
                     };
                     let cross_text = match (&cross, row.cross) {
                         (Some((name, ..)), Some(r)) => format!("{r:.3} ({name})"),
@@ -190,30 +202,35 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                         "| {mesh_name} | {field_name} | {seed} | {variant} | {:.3} | {:.3} | {:.3} | {cross_text} | {:.2} | {:.2} | {}/{} | {seconds:.1} |",
                         row.train, row.novel15, row.novel30, row.smoothness, row.smoothness30, row.junctions.0, row.junctions.1
                     );
-                    rows.entry((mesh_name.clone(), variant.clone())).or_default().push(row);
+                    by_mesh.push((mesh_name.clone(), variant.clone()), row.clone());
+                    by_field.push((field_name.clone(), variant.clone()), row);
                 }
             }
         }
     }
-    println!();
-    println!("Means over fields and seeds:");
-    println!();
-    println!("| mesh | variant | runs | train view | ±15° | ±30° | cross-shape | smoothness (max) | smoothness ±30° | seconds |");
-    println!("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |");
-    for ((mesh, variant), rs) in &rows {
-        let mean = |f: &dyn Fn(&Row) -> f64| rs.iter().map(f).sum::<f64>() / rs.len() as f64;
-        let cross: Vec<f64> = rs.iter().filter_map(|r| r.cross).collect();
-        let cross = if cross.is_empty() { "–".to_string() } else { format!("{:.3}", cross.iter().sum::<f64>() / cross.len() as f64) };
-        let smooth_max = rs.iter().map(|r| r.smoothness).fold(0.0, f64::max);
-        println!(
-            "| {mesh} | {variant} | {} | {:.3} | {:.3} | {:.3} | {cross} | {smooth_max:.2} | {:.2} | {:.1} |",
-            rs.len(),
-            mean(&|r| r.train),
-            mean(&|r| r.novel15),
-            mean(&|r| r.novel30),
-            mean(&|r| r.smoothness30),
-            mean(&|r| r.seconds)
-        );
-    }
+    let summary = |title: &str, key: &str, groups: &Groups| {
+        println!();
+        println!("{title}");
+        println!();
+        println!("| {key} | variant | runs | train view | ±15° | ±30° | cross-shape | smoothness (max) | smoothness ±30° | all junctions held |");
+        println!("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |");
+        for ((name, variant), rs) in &groups.0 {
+            let mean = |f: &dyn Fn(&Row) -> f64| rs.iter().map(f).sum::<f64>() / rs.len() as f64;
+            let cross: Vec<f64> = rs.iter().filter_map(|r| r.cross).collect();
+            let cross = if cross.is_empty() { "–".to_string() } else { format!("{:.3}", cross.iter().sum::<f64>() / cross.len() as f64) };
+            let smooth_max = rs.iter().map(|r| r.smoothness).fold(0.0, f64::max);
+            let held = if rs.iter().all(|r| r.junctions.0 == r.junctions.1) { "yes" } else { "no" };
+            println!(
+                "| {name} | {variant} | {} | {:.3} | {:.3} | {:.3} | {cross} | {smooth_max:.2} | {:.2} | {held} |",
+                rs.len(),
+                mean(&|r| r.train),
+                mean(&|r| r.novel15),
+                mean(&|r| r.novel30),
+                mean(&|r| r.smoothness30)
+            );
+        }
+    };
+    summary("Means per mesh and variant:", "mesh", &by_mesh);
+    summary("Means per field and variant:", "field", &by_field);
     Ok(())
 }
