@@ -1,12 +1,11 @@
 #!/usr/bin/env bash
-# Runs the main job on the shipped example: draws examples/scene.obj seen by
-# examples/camera.json into out/scene.svg. On a fresh machine it first installs libtorch
-# and builds; later runs take a second. Extra arguments go to the `contours` command.
+# Runs the main job: the HTTP service with its embedded defaults — SQLite under ./data,
+# listening on 127.0.0.1:8080 — and prints where it listens and where the API description
+# is. On a fresh machine it first installs libtorch and builds; later runs start at once.
+# Extra arguments go to `serve` (see `human-perspective serve --help`; HP_* env works too).
+# The command-line drawing of the example is `human-perspective contours` (README).
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/env.sh"
 cd "$hp_root"
 cargo build --release --quiet
-mkdir -p out
-./target/release/human-perspective contours \
-    --mesh examples/scene.obj --camera examples/camera.json --out out/scene.svg "$@"
-echo "open out/scene.svg to see the drawing" >&2
+exec ./target/release/human-perspective serve "$@"

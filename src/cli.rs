@@ -7,17 +7,17 @@ use std::time::Instant;
 
 use clap::{Args, Parser, Subcommand};
 
+use crate::api::{self, ApiError, RenderFormat, ViewRequest, parse_train_config, render_view, train_model};
 use crate::geometry::contours::{ContourParams, Contours, extract_contours};
 use crate::geometry::surface::{Surface, SurfaceParams};
 use crate::io::camera::{Camera, CameraError};
 use crate::io::mesh::{MeshError, MeshLimits, load_obj, parse_obj};
-use crate::learning::model::{read_model, sha256_hex, write_model};
-use crate::learning::pipeline::{TrainConfig, cross_view_consistency, train_from_sketch};
-use crate::learning::train::TrainError;
+use crate::learning::model::read_model;
+use crate::learning::pipeline::{TrainConfig, cross_view_consistency};
 use crate::io::sketch::{SketchLimits, load_sketch};
 use crate::matching::{MatchParams, match_contours};
-use crate::render::regularize::{curves_only, regularize_with_kept_ranges, render_deviated};
-use crate::render::drawing::{RenderLayers, contours_json, contours_svg, deviated_json, deviated_svg, matching_json, matching_svg, stroke_width_for};
+use crate::render::regularize::regularize_with_kept_ranges;
+use crate::render::drawing::{contours_json, contours_svg, matching_json, matching_svg, stroke_width_for};
 use crate::synth::{DeviationField, SynthParams, synthesize};
 
 #[derive(Parser, Debug)]
@@ -44,6 +44,64 @@ pub enum Command {
     Render(RenderArgs),
     /// Print a model's metrics as JSON (stored ones, and cross-view consistency).
     Eval(EvalArgs),
+    /// Run the HTTP service (REST API, training job queue, SQLite model store, renders).
+    Serve(ServeArgs),
+}
+
+/// `serve`: every flag also reads an `HP_*` environment variable.
+#[derive(Args, Debug)]
+pub struct ServeArgs {
+    /// Address to listen on (port 0: any free port; the chosen address is printed).
+    #[arg(long, alias = "addr", env = "HP_LISTEN", default_value = "127.0.0.1:8080")]
+    pub listen: String,
+    /// Directory of the SQLite database.
+    #[arg(long, env = "HP_DATA_DIR", default_value = "data")]
+    pub data_dir: PathBuf,
+    /// sqlx SQLite URL (default: sqlite://<data-dir>/hp.db).
+    #[arg(long, env = "HP_DATABASE")]
+    pub database: Option<String>,
+    /// Training workers (each trains one job at a time).
+    #[arg(long, env = "HP_WORKERS", default_value_t = 1)]
+    pub workers: usize,
+    /// libtorch intra-op threads (0: libtorch's default).
+    #[arg(long, env = "HP_TORCH_THREADS", default_value_t = 1)]
+    pub torch_threads: usize,
+    /// Bearer token every /v1 route requires (none: no auth).
+    #[arg(long, env = "HP_API_TOKEN", hide_env_values = true)]
+    pub api_token: Option<String>,
+    /// Allowed CORS origins, comma-separated (`*`: any; empty: no CORS).
+    #[arg(long, env = "HP_CORS_ORIGINS", value_delimiter = ',', default_value = "")]
+    pub cors_origins: Vec<String>,
+    /// Largest request body, bytes.
+    #[arg(long, env = "HP_MAX_BODY_BYTES", default_value_t = 64 * 1024 * 1024)]
+    pub max_body_bytes: usize,
+    /// Largest mesh (OBJ), bytes.
+    #[arg(long, env = "HP_MAX_MESH_BYTES", default_value_t = 48 * 1024 * 1024)]
+    pub max_mesh_bytes: u64,
+    /// Most triangles in a mesh.
+    #[arg(long, env = "HP_MAX_MESH_FACES", default_value_t = 1_000_000)]
+    pub max_mesh_faces: usize,
+    /// Largest sketch, bytes.
+    #[arg(long, env = "HP_MAX_SKETCH_BYTES", default_value_t = 16 * 1024 * 1024)]
+    pub max_sketch_bytes: u64,
+    /// Per-request timeout, seconds.
+    #[arg(long, env = "HP_REQUEST_TIMEOUT_SECS", default_value_t = 30)]
+    pub request_timeout_secs: u64,
+    /// Renders computed at the same time (more wait).
+    #[arg(long, env = "HP_RENDER_CONCURRENCY", default_value_t = 4)]
+    pub render_concurrency: usize,
+    /// Loaded models kept for renders.
+    #[arg(long, env = "HP_MODEL_CACHE", default_value_t = 16)]
+    pub model_cache: usize,
+    /// Prepared meshes kept for renders.
+    #[arg(long, env = "HP_MESH_CACHE", default_value_t = 16)]
+    pub mesh_cache: usize,
+    /// Starts of a job before one interrupted by crashes is failed.
+    #[arg(long, env = "HP_MAX_ATTEMPTS", default_value_t = 3)]
+    pub max_attempts: i64,
+    /// Log format on stderr: `text` or `json` (filter with RUST_LOG).
+    #[arg(long, env = "HP_LOG_FORMAT", default_value = "text")]
+    pub log_format: String,
 }
 
 #[derive(Args, Debug)]
@@ -223,11 +281,7 @@ fn load_camera(path: &Path) -> Result<Camera, CliError> {
 }
 
 fn check_angle(name: &str, value: f64) -> Result<(), CliError> {
-    if value.is_finite() && value.abs() <= 360.0 {
-        Ok(())
-    } else {
-        Err(CliError::BadInput(format!("{name} {value}: must be a finite angle within ±360 degrees")))
-    }
+    api::check_angle(name, value).map(|_| ()).map_err(|e| CliError::BadInput(e.to_string()))
 }
 
 fn write_output(path: &Path, contents: &str) -> Result<(), CliError> {
@@ -252,6 +306,7 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         Command::Train(args) => train(args, cli.quiet),
         Command::Render(args) => render(args, cli.quiet),
         Command::Eval(args) => eval(args, cli.quiet),
+        Command::Serve(args) => serve(args, cli.quiet),
     }
 }
 
@@ -369,7 +424,7 @@ fn read_input(path: &Path, what: &str) -> Result<Vec<u8>, CliError> {
 
 fn train(args: TrainArgs, quiet: bool) -> Result<(), CliError> {
     let config: TrainConfig = match &args.config {
-        Some(path) => serde_json::from_slice(&read_input(path, "config")?).map_err(|e| CliError::BadInput(format!("{}: {e}", path.display())))?,
+        Some(path) => parse_train_config(&read_input(path, "config")?).map_err(|e| CliError::BadInput(format!("{}: {e}", path.display())))?,
         None => TrainConfig::default(),
     };
     let camera = load_camera(&args.camera)?;
@@ -380,7 +435,7 @@ fn train(args: TrainArgs, quiet: bool) -> Result<(), CliError> {
         .map_err(|e| CliError::BadInput(format!("{}: {e}", args.sketch.display())))?;
     let surface = Surface::new(mesh, SurfaceParams::default());
     let mut last_report = Instant::now();
-    let trained = train_from_sketch(&surface, &sha256_hex(&mesh_bytes), &camera, &sketch, &config, &regularize_with_kept_ranges, &mut |p| {
+    let output = train_model(&mesh_bytes, &surface, &camera, &sketch, &config, &mut |p| {
         if !quiet && (p.iteration == p.iterations || last_report.elapsed().as_secs_f64() > 0.5) {
             last_report = Instant::now();
             eprintln!("train: {} {}/{} loss {:.6} (data {:.4}, shape {:.2e}, slope {:.2e}, smoothness {:.2e}, depth {:.2e})", p.stage, p.iteration, p.iterations, p.loss.total, p.loss.data, p.loss.shape, p.loss.slope, p.loss.smoothness, p.loss.depth);
@@ -388,11 +443,11 @@ fn train(args: TrainArgs, quiet: bool) -> Result<(), CliError> {
         std::ops::ControlFlow::Continue(())
     })
     .map_err(|e| match e {
-        TrainError::NoTargets => CliError::BadInput(format!("{}: no stroke matches any contour of the mesh in this camera; is the camera right?", args.sketch.display())),
+        ApiError::NoTargets => CliError::BadInput(format!("{}: {e}", args.sketch.display())),
         other => CliError::Internal(other.to_string()),
     })?;
-    let bytes = write_model(&trained.model, &trained.metadata, Some(&mesh_bytes)).map_err(|e| CliError::Internal(e.to_string()))?;
-    std::fs::write(&args.out, bytes).map_err(|e| CliError::BadInput(format!("--out {}: cannot write: {e}", args.out.display())))?;
+    let trained = &output.trained;
+    std::fs::write(&args.out, &output.hpm).map_err(|e| CliError::BadInput(format!("--out {}: cannot write: {e}", args.out.display())))?;
     if !quiet {
         let m = &trained.metrics;
         eprintln!(
@@ -407,7 +462,7 @@ fn render(args: RenderArgs, quiet: bool) -> Result<(), CliError> {
     let format = out_format(&args.out)?;
     check_angle("--azimuth", args.azimuth)?;
     check_angle("--elevation", args.elevation)?;
-    let layers = RenderLayers::parse(&args.layers).map_err(|e| CliError::BadInput(format!("--layers {}: {e}", args.layers)))?;
+    let layers = api::parse_layers(&args.layers).map_err(|e| CliError::BadInput(format!("--{e}")))?;
     let file = read_model(&read_input(&args.model, "model")?).map_err(|e| CliError::BadInput(format!("{}: {e}", args.model.display())))?;
     let mesh = match (&args.mesh, &file.mesh_obj) {
         (Some(path), _) => load_obj(path, &MeshLimits::default()).map_err(|e| CliError::BadInput(format!("{}: {e}", path.display())))?,
@@ -420,29 +475,33 @@ fn render(args: RenderArgs, quiet: bool) -> Result<(), CliError> {
     };
     let started = Instant::now();
     let surface = Surface::new(mesh, SurfaceParams::default());
-    let camera = camera.with_view_offset(args.azimuth, args.elevation, surface.mesh.normalization.center());
-    let contours = extract_contours(&surface, &camera, &ContourParams::default());
-    let deviated = render_deviated(&file.model, &contours, &camera, &surface.mesh.normalization);
-    let strokes = match (&args.sketch, layers.sketch) {
-        (Some(path), _) => Some(
+    let sketch = match &args.sketch {
+        Some(path) => Some(
             load_sketch(path, &SketchLimits::default())
                 .and_then(|s| s.fit_to_image(camera.image, false))
-                .map_err(|e| CliError::BadInput(format!("{}: {e}", path.display())))?
-                .strokes
-                .into_iter()
-                .map(|s| s.points_px)
-                .collect::<Vec<_>>(),
+                .map_err(|e| CliError::BadInput(format!("{}: {e}", path.display())))?,
         ),
-        (None, true) => return Err(CliError::BadInput("--layers sketch needs --sketch".into())),
-        (None, false) => None,
+        None => None,
     };
-    let text = match format {
-        OutFormat::Svg => deviated_svg(&contours, &curves_only(deviated), strokes.as_deref(), &layers),
-        OutFormat::Json => to_json_text(&deviated_json(&contours, &deviated))?,
+    let view = ViewRequest {
+        camera: &camera,
+        azimuth_deg: args.azimuth,
+        elevation_deg: args.elevation,
+        layers,
+        format: match format {
+            OutFormat::Svg => RenderFormat::Svg,
+            OutFormat::Json => RenderFormat::Json,
+        },
+        sketch: sketch.as_ref(),
     };
+    let text = render_view(&file.model, &surface, &view).map_err(|e| match e {
+        ApiError::NoSketch => CliError::BadInput("--layers sketch needs --sketch".into()),
+        e if e.is_bad_input() => CliError::BadInput(e.to_string()),
+        e => CliError::Internal(e.to_string()),
+    })?;
     write_output(&args.out, &text)?;
     if !quiet {
-        eprintln!("render: {} curves in {:.1} ms -> {}", contours.curves.len(), started.elapsed().as_secs_f64() * 1e3, args.out.display());
+        eprintln!("render: {:.1} ms -> {}", started.elapsed().as_secs_f64() * 1e3, args.out.display());
     }
     Ok(())
 }
@@ -471,4 +530,43 @@ fn eval(args: EvalArgs, quiet: bool) -> Result<(), CliError> {
     }
     println!("{}", to_json_text(&report)?);
     Ok(())
+}
+
+fn serve(args: ServeArgs, quiet: bool) -> Result<(), CliError> {
+    if args.max_attempts < 1 {
+        return Err(CliError::BadInput(format!("--max-attempts {}: must be at least 1", args.max_attempts)));
+    }
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(if quiet { "warn" } else { "info" }));
+    let logs = tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr);
+    let installed = match args.log_format.as_str() {
+        "json" => logs.json().try_init(),
+        "text" => logs.try_init(),
+        other => return Err(CliError::BadInput(format!("--log-format {other}: must be text or json"))),
+    };
+    if let Err(e) = installed {
+        return Err(CliError::Internal(format!("cannot set up logging: {e}")));
+    }
+    let config = crate::service::ServiceConfig {
+        listen: args.listen,
+        data_dir: args.data_dir,
+        database: args.database,
+        workers: args.workers,
+        torch_threads: args.torch_threads,
+        api_token: args.api_token.filter(|t| !t.is_empty()),
+        cors_origins: args.cors_origins.into_iter().map(|o| o.trim().to_string()).filter(|o| !o.is_empty()).collect(),
+        max_body_bytes: args.max_body_bytes,
+        max_mesh_bytes: args.max_mesh_bytes,
+        max_mesh_faces: args.max_mesh_faces,
+        max_sketch_bytes: args.max_sketch_bytes,
+        request_timeout: std::time::Duration::from_secs(args.request_timeout_secs.max(1)),
+        render_concurrency: args.render_concurrency,
+        model_cache: args.model_cache,
+        mesh_cache: args.mesh_cache,
+        max_attempts: args.max_attempts,
+    };
+    let runtime = tokio::runtime::Builder::new_multi_thread().enable_all().build().map_err(|e| CliError::Internal(format!("cannot start the async runtime: {e}")))?;
+    runtime.block_on(crate::service::serve(config)).map_err(|e| match e {
+        crate::service::StartError::Config(_) | crate::service::StartError::Listen { .. } | crate::service::StartError::DataDir { .. } => CliError::BadInput(e.to_string()),
+        other => CliError::Internal(other.to_string()),
+    })
 }

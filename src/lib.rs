@@ -3,17 +3,19 @@
 //!
 //! Layers follow the data's path; lower layers never import higher ones:
 //! [`io`] → [`geometry`] → [`synth`] (test sketches) → [`matching`] → [`learning`] →
-//! [`render`] → (service).
-//! The CLI ([`cli`]) and, later, the HTTP service are thin shells over these functions.
+//! [`render`] → [`api`] (operations shared by the front ends) → [`service`].
+//! The CLI ([`cli`]) and the HTTP service ([`service`]) are thin shells over these functions.
 //! See `ARCHITECTURE.md` for the map.
 
 // `!(x > 0.0)` is used on purpose throughout: unlike `x <= 0.0` it also rejects NaN.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+pub mod api;
 pub mod cli;
 pub mod geometry;
 pub mod io;
 pub mod learning;
 pub mod matching;
 pub mod render;
+pub mod service;
 pub mod synth;

@@ -197,6 +197,17 @@ pub fn parse_sketch_with_report(
     }
 }
 
+/// Parses a sketch whose format is not named (an upload): JSON when its first non-blank
+/// byte is `{` (stroke JSON or DifferSketching, by the first stroke's key), SVG otherwise.
+pub fn parse_sketch_sniffed(data: &[u8], limits: &SketchLimits) -> Result<Sketch, SketchError> {
+    if data.len() as u64 > limits.max_bytes {
+        return Err(SketchError::TooLarge { bytes: data.len() as u64, limit: limits.max_bytes });
+    }
+    let json = data.iter().find(|b| !b.is_ascii_whitespace()) == Some(&b'{');
+    let parsed = if json { parse_json(data, Flavor::Auto, limits) } else { parse_svg(data, limits) };
+    parsed.map(|(sketch, _)| sketch)
+}
+
 /// Reads a sketch file. The format comes from the extension: `.svg` is SVG; `.json` is
 /// StrokesJson when its strokes have `points`, DifferSketching when they have `path`.
 pub fn load_sketch(path: &Path, limits: &SketchLimits) -> Result<Sketch, SketchError> {

@@ -1,0 +1,198 @@
+//! The operations the CLI and the HTTP service share, on bytes and parsed values rather than
+//! files or requests: check a view's parameters, render a model's view, validate a training
+//! configuration, train a model into `.hpm` bytes. One piece of code for each, so the two
+//! front ends cannot drift apart. Errors are typed; each front end maps them once (exit
+//! codes, HTTP statuses).
+
+use std::ops::ControlFlow;
+
+use glam::DVec2;
+
+use crate::geometry::contours::{ContourParams, Contours, extract_contours};
+use crate::geometry::surface::Surface;
+use crate::io::camera::{Camera, CameraError};
+use crate::io::mesh::MeshError;
+use crate::io::sketch::{Sketch, SketchError};
+use crate::learning::model::{ModelError, write_model};
+use crate::learning::pipeline::{TrainConfig, TrainedModel, train_from_sketch};
+use crate::learning::train::{DeviationModel, Progress, TrainError};
+use crate::render::drawing::{RenderLayers, deviated_json, deviated_svg};
+use crate::render::regularize::{curves_only, regularize_with_kept_ranges, render_deviated};
+
+/// Largest accepted view offset, degrees (a full turn either way).
+pub const MAX_ANGLE_DEG: f64 = 360.0;
+
+/// Bounds on a training configuration, so one request cannot occupy a worker for days or
+/// exhaust memory.
+pub const MAX_TOTAL_ITERATIONS: usize = 100_000;
+pub const MAX_MLP_WIDTH: usize = 1024;
+pub const MAX_HIDDEN_LAYERS: usize = 16;
+pub const MAX_SAMPLED_PAIRS: usize = 100_000;
+pub const MAX_AUGMENTED_VIEWS: usize = 400;
+
+#[derive(Debug, thiserror::Error)]
+pub enum ApiError {
+    #[error("{name} {value}: must be a finite angle within ±{MAX_ANGLE_DEG} degrees")]
+    Angle { name: String, value: f64 },
+    #[error("layers `{text}`: {reason}")]
+    Layers { text: String, reason: String },
+    #[error("the `sketch` layer needs the artist's sketch, and there is none for this render")]
+    NoSketch,
+    #[error("mesh: {0}")]
+    Mesh(#[from] MeshError),
+    #[error("sketch: {0}")]
+    Sketch(#[from] SketchError),
+    #[error("camera: {0}")]
+    Camera(#[from] CameraError),
+    #[error("config: {0}")]
+    Config(String),
+    #[error("{0}")]
+    Model(#[from] ModelError),
+    #[error("no stroke matches any contour of the mesh in this camera; is the camera right?")]
+    NoTargets,
+    #[error("training was cancelled")]
+    Cancelled,
+    #[error("training failed: {0}")]
+    Train(TrainError),
+    #[error("cannot encode the output: {0}")]
+    Encode(#[from] serde_json::Error),
+    #[error("cannot write the model: {0}")]
+    ModelWrite(ModelError),
+}
+
+impl ApiError {
+    /// True when the caller's input is at fault (not this program or the machine).
+    pub fn is_bad_input(&self) -> bool {
+        !matches!(self, ApiError::Train(_) | ApiError::Encode(_) | ApiError::ModelWrite(_) | ApiError::Cancelled)
+    }
+}
+
+impl From<TrainError> for ApiError {
+    fn from(e: TrainError) -> Self {
+        match e {
+            TrainError::NoTargets => ApiError::NoTargets,
+            TrainError::Cancelled => ApiError::Cancelled,
+            other => ApiError::Train(other),
+        }
+    }
+}
+
+/// A view offset must be a finite angle within a full turn.
+pub fn check_angle(name: &str, value: f64) -> Result<f64, ApiError> {
+    if value.is_finite() && value.abs() <= MAX_ANGLE_DEG {
+        Ok(value)
+    } else {
+        Err(ApiError::Angle { name: name.to_string(), value })
+    }
+}
+
+/// Parses a `layers` list (`deviated,analytic,sketch`).
+pub fn parse_layers(text: &str) -> Result<RenderLayers, ApiError> {
+    RenderLayers::parse(text).map_err(|reason| ApiError::Layers { text: text.to_string(), reason })
+}
+
+/// What a render is written as.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RenderFormat {
+    Svg,
+    Json,
+}
+
+/// One view of a mesh drawn by a model: the camera (view offsets relative to it), which
+/// layers, and which format.
+pub struct ViewRequest<'a> {
+    pub camera: &'a Camera,
+    pub azimuth_deg: f64,
+    pub elevation_deg: f64,
+    pub layers: RenderLayers,
+    pub format: RenderFormat,
+    /// The artist's strokes, for the `sketch` layer (in the camera's image).
+    pub sketch: Option<&'a Sketch>,
+}
+
+/// Renders `surface` seen by the request's camera (rotated by its offsets about the mesh's
+/// centre) with `model`'s deviation, regularized: SVG or the SPEC §8 JSON.
+pub fn render_view(model: &DeviationModel, surface: &Surface, view: &ViewRequest) -> Result<String, ApiError> {
+    check_angle("azimuth_deg", view.azimuth_deg)?;
+    check_angle("elevation_deg", view.elevation_deg)?;
+    let strokes: Option<Vec<Vec<DVec2>>> = match (view.sketch, view.layers.sketch) {
+        (Some(sketch), true) => Some(sketch.strokes.iter().map(|s| s.points_px.clone()).collect()),
+        (None, true) => return Err(ApiError::NoSketch),
+        (_, false) => None,
+    };
+    let camera = view.camera.with_view_offset(view.azimuth_deg, view.elevation_deg, surface.mesh.normalization.center());
+    let contours: Contours = extract_contours(surface, &camera, &ContourParams::default());
+    let deviated = render_deviated(model, &contours, &camera, &surface.mesh.normalization);
+    Ok(match view.format {
+        RenderFormat::Svg => deviated_svg(&contours, &curves_only(deviated), strokes.as_deref(), &view.layers),
+        RenderFormat::Json => serde_json::to_string_pretty(&deviated_json(&contours, &deviated))?,
+    })
+}
+
+/// Parses a training configuration (JSON; every field optional) and checks its bounds.
+pub fn parse_train_config(bytes: &[u8]) -> Result<TrainConfig, ApiError> {
+    let config: TrainConfig = serde_json::from_slice(bytes).map_err(|e| ApiError::Config(e.to_string()))?;
+    check_train_config(&config)?;
+    Ok(config)
+}
+
+/// Rejects configurations that would run for days or exhaust memory.
+pub fn check_train_config(config: &TrainConfig) -> Result<(), ApiError> {
+    let bad = |reason: String| Err(ApiError::Config(reason));
+    let mlp = &config.mlp;
+    if mlp.width == 0 || mlp.width > MAX_MLP_WIDTH {
+        return bad(format!("mlp.width {}: must be in 1..={MAX_MLP_WIDTH}", mlp.width));
+    }
+    if mlp.hidden_layers > MAX_HIDDEN_LAYERS {
+        return bad(format!("mlp.hidden_layers {}: must be at most {MAX_HIDDEN_LAYERS}", mlp.hidden_layers));
+    }
+    let mut stages = vec![("initial".to_string(), config.initial)];
+    if config.augmentation.enabled {
+        let mut views = 0usize;
+        for (k, round) in config.augmentation.rounds.iter().enumerate() {
+            views = views.saturating_add(round.azimuths_deg().len());
+            stages.push((format!("augmentation.rounds[{k}].optim"), round.optim));
+        }
+        if views > MAX_AUGMENTED_VIEWS {
+            return bad(format!("augmentation: {views} augmented views, more than {MAX_AUGMENTED_VIEWS}"));
+        }
+    }
+    let mut total = 0usize;
+    for (name, optim) in &stages {
+        total = total.saturating_add(optim.iterations);
+        for (field, value) in [("smoothness_pairs", optim.smoothness_pairs), ("depth_pairs", optim.depth_pairs)] {
+            if value > MAX_SAMPLED_PAIRS {
+                return bad(format!("{name}.{field} {value}: must be at most {MAX_SAMPLED_PAIRS}"));
+            }
+        }
+        if !(optim.learning_rate.is_finite() && optim.learning_rate > 0.0) {
+            return bad(format!("{name}.learning_rate {}: must be a positive number", optim.learning_rate));
+        }
+    }
+    if total > MAX_TOTAL_ITERATIONS {
+        return bad(format!("{total} iterations in all stages, more than {MAX_TOTAL_ITERATIONS}"));
+    }
+    Ok(())
+}
+
+/// A trained model and its `.hpm` bytes (the training mesh embedded).
+pub struct TrainOutput {
+    pub trained: TrainedModel,
+    pub hpm: Vec<u8>,
+}
+
+/// Trains on one (mesh, sketch, camera) pair with the default regularization. `sketch` must
+/// live in `camera`'s image (`Sketch::fit_to_image`); `progress` may cancel.
+pub fn train_model(
+    mesh_obj: &[u8],
+    surface: &Surface,
+    camera: &Camera,
+    sketch: &Sketch,
+    config: &TrainConfig,
+    progress: &mut dyn FnMut(&Progress) -> ControlFlow<()>,
+) -> Result<TrainOutput, ApiError> {
+    let mesh_sha = crate::learning::model::sha256_hex(mesh_obj);
+    let trained = train_from_sketch(surface, &mesh_sha, camera, sketch, config, &regularize_with_kept_ranges, progress)?;
+    let hpm = write_model(&trained.model, &trained.metadata, Some(mesh_obj)).map_err(ApiError::ModelWrite)?;
+    Ok(TrainOutput { trained, hpm })
+}

@@ -1,0 +1,361 @@
+//! SQLite storage (sqlx): meshes, the job queue and models. Every write that touches more
+//! than one row runs in a transaction, so a crash leaves either all of it or none.
+
+use std::str::FromStr;
+use std::time::Duration;
+
+use serde::Serialize;
+use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePoolOptions, SqliteSynchronous};
+use sqlx::{FromRow, SqlitePool};
+
+/// The SQLite expression for "now" in the stored timestamp format.
+const NOW: &str = "strftime('%Y-%m-%dT%H:%M:%fZ', 'now')";
+
+#[derive(Debug, thiserror::Error)]
+pub enum OpenError {
+    #[error("{0}")]
+    Db(#[from] sqlx::Error),
+    #[error("{0}")]
+    Migrate(#[from] sqlx::migrate::MigrateError),
+}
+
+pub async fn open(url: &str) -> Result<SqlitePool, OpenError> {
+    let options = SqliteConnectOptions::from_str(url)?
+        .create_if_missing(true)
+        .journal_mode(SqliteJournalMode::Wal)
+        .synchronous(SqliteSynchronous::Normal)
+        .busy_timeout(Duration::from_secs(10))
+        .foreign_keys(true);
+    let pool = SqlitePoolOptions::new().max_connections(8).connect_with(options).await?;
+    sqlx::migrate!("./migrations").run(&pool).await?;
+    Ok(pool)
+}
+
+#[derive(Debug, Clone, FromRow, Serialize)]
+pub struct MeshRow {
+    pub id: String,
+    pub bytes: i64,
+    pub vertices: i64,
+    pub faces: i64,
+    pub created_at: String,
+}
+
+/// Inserts a mesh unless it exists (content-addressed); true when it was new.
+pub async fn insert_mesh<'e, E: sqlx::SqliteExecutor<'e>>(db: E, id: &str, obj: &[u8], vertices: usize, faces: usize) -> Result<bool, sqlx::Error> {
+    let done = sqlx::query("INSERT INTO meshes (id, obj, bytes, vertices, faces) VALUES (?, ?, ?, ?, ?) ON CONFLICT (id) DO NOTHING")
+        .bind(id)
+        .bind(obj)
+        .bind(obj.len() as i64)
+        .bind(vertices as i64)
+        .bind(faces as i64)
+        .execute(db)
+        .await?;
+    Ok(done.rows_affected() == 1)
+}
+
+pub async fn get_mesh(db: &SqlitePool, id: &str) -> Result<Option<MeshRow>, sqlx::Error> {
+    sqlx::query_as("SELECT id, bytes, vertices, faces, created_at FROM meshes WHERE id = ?").bind(id).fetch_optional(db).await
+}
+
+pub async fn mesh_obj(db: &SqlitePool, id: &str) -> Result<Option<Vec<u8>>, sqlx::Error> {
+    sqlx::query_scalar("SELECT obj FROM meshes WHERE id = ?").bind(id).fetch_optional(db).await
+}
+
+/// A page of a list: rows after `after` (a `seq`), at most `limit`.
+pub struct Page<T> {
+    pub items: Vec<T>,
+    pub next_cursor: Option<i64>,
+}
+
+#[derive(FromRow)]
+struct WithSeq<T> {
+    seq: i64,
+    #[sqlx(flatten)]
+    row: T,
+}
+
+fn page<T>(rows: Vec<WithSeq<T>>, limit: i64) -> Page<T> {
+    let next_cursor = if rows.len() as i64 > limit { rows.get(limit as usize - 1).map(|r| r.seq) } else { None };
+    Page { items: rows.into_iter().take(limit as usize).map(|r| r.row).collect(), next_cursor }
+}
+
+pub async fn list_meshes(db: &SqlitePool, after: i64, limit: i64) -> Result<Page<MeshRow>, sqlx::Error> {
+    let rows = sqlx::query_as("SELECT seq, id, bytes, vertices, faces, created_at FROM meshes WHERE seq > ? ORDER BY seq LIMIT ?")
+        .bind(after)
+        .bind(limit + 1)
+        .fetch_all(db)
+        .await?;
+    Ok(page(rows, limit))
+}
+
+/// Deletes a mesh unless an unfinished job needs it. `Ok(None)`: no such mesh;
+/// `Ok(Some(false))`: in use.
+pub async fn delete_mesh(db: &SqlitePool, id: &str) -> Result<Option<bool>, sqlx::Error> {
+    let mut tx = db.begin().await?;
+    let exists: Option<i64> = sqlx::query_scalar("SELECT seq FROM meshes WHERE id = ?").bind(id).fetch_optional(&mut *tx).await?;
+    if exists.is_none() {
+        return Ok(None);
+    }
+    let in_use: i64 = sqlx::query_scalar("SELECT COUNT(*) FROM jobs WHERE mesh_id = ? AND status IN ('queued', 'running')").bind(id).fetch_one(&mut *tx).await?;
+    if in_use > 0 {
+        return Ok(Some(false));
+    }
+    sqlx::query("DELETE FROM meshes WHERE id = ?").bind(id).execute(&mut *tx).await?;
+    tx.commit().await?;
+    Ok(Some(true))
+}
+
+#[derive(Debug, Clone, FromRow, Serialize)]
+pub struct JobRow {
+    pub id: String,
+    pub status: String,
+    pub mesh_id: String,
+    pub stage: Option<String>,
+    pub progress: f64,
+    pub loss: Option<f64>,
+    pub attempts: i64,
+    pub error: Option<String>,
+    pub model_id: Option<String>,
+    pub training_seconds: f64,
+    pub created_at: String,
+    pub started_at: Option<String>,
+    pub finished_at: Option<String>,
+    pub updated_at: String,
+}
+
+const JOB_COLUMNS: &str = "id, status, mesh_id, stage, progress, loss, attempts, error, model_id, training_seconds, created_at, started_at, finished_at, updated_at";
+
+pub struct NewJob<'a> {
+    pub id: &'a str,
+    pub mesh_id: &'a str,
+    /// The mesh bytes when uploaded with the job (stored content-addressed in the same
+    /// transaction as the job).
+    pub mesh: Option<(&'a [u8], usize, usize)>,
+    pub sketch: &'a [u8],
+    pub camera: &'a str,
+    pub config: &'a str,
+    pub rescale_sketch: bool,
+}
+
+pub async fn insert_job(db: &SqlitePool, job: &NewJob<'_>) -> Result<JobRow, sqlx::Error> {
+    let mut tx = db.begin().await?;
+    if let Some((obj, vertices, faces)) = job.mesh {
+        insert_mesh(&mut *tx, job.mesh_id, obj, vertices, faces).await?;
+    }
+    sqlx::query("INSERT INTO jobs (id, status, mesh_id, sketch, camera, config, rescale_sketch) VALUES (?, 'queued', ?, ?, ?, ?, ?)")
+        .bind(job.id)
+        .bind(job.mesh_id)
+        .bind(job.sketch)
+        .bind(job.camera)
+        .bind(job.config)
+        .bind(job.rescale_sketch)
+        .execute(&mut *tx)
+        .await?;
+    let row = sqlx::query_as(&format!("SELECT {JOB_COLUMNS} FROM jobs WHERE id = ?")).bind(job.id).fetch_one(&mut *tx).await?;
+    tx.commit().await?;
+    Ok(row)
+}
+
+pub async fn get_job(db: &SqlitePool, id: &str) -> Result<Option<JobRow>, sqlx::Error> {
+    sqlx::query_as(&format!("SELECT {JOB_COLUMNS} FROM jobs WHERE id = ?")).bind(id).fetch_optional(db).await
+}
+
+pub async fn list_jobs(db: &SqlitePool, status: Option<&str>, after: i64, limit: i64) -> Result<Page<JobRow>, sqlx::Error> {
+    let rows = sqlx::query_as(&format!("SELECT seq, {JOB_COLUMNS} FROM jobs WHERE seq > ? AND (? IS NULL OR status = ?) ORDER BY seq LIMIT ?"))
+        .bind(after)
+        .bind(status)
+        .bind(status)
+        .bind(limit + 1)
+        .fetch_all(db)
+        .await?;
+    Ok(page(rows, limit))
+}
+
+/// What a worker needs to run a job.
+#[derive(FromRow)]
+pub struct ClaimedJob {
+    pub id: String,
+    pub mesh_id: String,
+    pub sketch: Vec<u8>,
+    pub camera: String,
+    pub config: String,
+    pub rescale_sketch: bool,
+    pub attempts: i64,
+}
+
+/// Takes the oldest queued job and marks it running (one statement: two workers never
+/// take the same job).
+pub async fn claim_job(db: &SqlitePool) -> Result<Option<ClaimedJob>, sqlx::Error> {
+    sqlx::query_as(&format!(
+        "UPDATE jobs SET status = 'running', attempts = attempts + 1, started_at = {NOW}, updated_at = {NOW}, stage = NULL, progress = 0, loss = NULL
+         WHERE id = (SELECT id FROM jobs WHERE status = 'queued' ORDER BY seq LIMIT 1)
+         RETURNING id, mesh_id, sketch, camera, config, rescale_sketch, attempts"
+    ))
+    .fetch_optional(db)
+    .await
+}
+
+pub async fn update_progress(db: &SqlitePool, id: &str, stage: &str, progress: f64, loss: f64) -> Result<(), sqlx::Error> {
+    sqlx::query(&format!("UPDATE jobs SET stage = ?, progress = ?, loss = ?, updated_at = {NOW} WHERE id = ? AND status = 'running'"))
+        .bind(stage)
+        .bind(progress)
+        .bind(if loss.is_finite() { Some(loss) } else { None })
+        .bind(id)
+        .execute(db)
+        .await?;
+    Ok(())
+}
+
+/// How a job's run ended, other than success.
+pub enum JobEnd<'a> {
+    Failed(&'a str),
+    Cancelled,
+    /// Interrupted by a shutdown: back to the queue, this start not counted.
+    Requeued,
+}
+
+pub async fn finish_job(db: &SqlitePool, id: &str, end: JobEnd<'_>, training_seconds: f64) -> Result<(), sqlx::Error> {
+    let (sql, reason) = match end {
+        JobEnd::Failed(reason) => (format!("UPDATE jobs SET status = 'failed', error = ?, finished_at = {NOW}, updated_at = {NOW}, training_seconds = training_seconds + ? WHERE id = ?"), Some(reason)),
+        JobEnd::Cancelled => (format!("UPDATE jobs SET status = 'cancelled', finished_at = {NOW}, updated_at = {NOW}, training_seconds = training_seconds + ? WHERE id = ?"), None),
+        JobEnd::Requeued => (format!("UPDATE jobs SET status = 'queued', attempts = MAX(attempts - 1, 0), stage = NULL, progress = 0, updated_at = {NOW}, training_seconds = training_seconds + ? WHERE id = ?"), None),
+    };
+    let mut q = sqlx::query(&sql);
+    if let Some(reason) = reason {
+        q = q.bind(reason);
+    }
+    q.bind(training_seconds).bind(id).execute(db).await?;
+    Ok(())
+}
+
+pub struct NewModel<'a> {
+    pub id: &'a str,
+    pub hpm: &'a [u8],
+    pub kind: &'a str,
+    pub source_mesh_sha256: &'a str,
+    pub training_camera: &'a str,
+    pub train_config: &'a str,
+    pub metrics: &'a str,
+    pub sketch: Option<&'a [u8]>,
+    pub job_id: Option<&'a str>,
+}
+
+async fn insert_model_in<'e, E: sqlx::SqliteExecutor<'e>>(db: E, m: &NewModel<'_>) -> Result<(), sqlx::Error> {
+    sqlx::query("INSERT INTO models (id, hpm, bytes, kind, source_mesh_sha256, training_camera, train_config, metrics, sketch, job_id) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?)")
+        .bind(m.id)
+        .bind(m.hpm)
+        .bind(m.hpm.len() as i64)
+        .bind(m.kind)
+        .bind(m.source_mesh_sha256)
+        .bind(m.training_camera)
+        .bind(m.train_config)
+        .bind(m.metrics)
+        .bind(m.sketch)
+        .bind(m.job_id)
+        .execute(db)
+        .await?;
+    Ok(())
+}
+
+pub async fn insert_model(db: &SqlitePool, m: &NewModel<'_>) -> Result<(), sqlx::Error> {
+    insert_model_in(db, m).await
+}
+
+/// The model row and the job's success in one transaction: a model is visible exactly when
+/// its job says succeeded. False when the job was no longer running (cancelled meanwhile):
+/// then nothing is written.
+pub async fn complete_job(db: &SqlitePool, job_id: &str, m: &NewModel<'_>, training_seconds: f64) -> Result<bool, sqlx::Error> {
+    let mut tx = db.begin().await?;
+    let done = sqlx::query(&format!(
+        "UPDATE jobs SET status = 'succeeded', model_id = ?, stage = 'done', progress = 1, finished_at = {NOW}, updated_at = {NOW}, training_seconds = training_seconds + ? WHERE id = ? AND status = 'running'"
+    ))
+    .bind(m.id)
+    .bind(training_seconds)
+    .bind(job_id)
+    .execute(&mut *tx)
+    .await?;
+    if done.rows_affected() != 1 {
+        return Ok(false);
+    }
+    insert_model_in(&mut *tx, m).await?;
+    tx.commit().await?;
+    Ok(true)
+}
+
+/// Queued → cancelled at once. Returns the status the job had (None: no such job).
+pub async fn cancel_queued(db: &SqlitePool, id: &str) -> Result<Option<String>, sqlx::Error> {
+    let mut tx = db.begin().await?;
+    let status: Option<String> = sqlx::query_scalar("SELECT status FROM jobs WHERE id = ?").bind(id).fetch_optional(&mut *tx).await?;
+    if status.as_deref() == Some("queued") {
+        sqlx::query(&format!("UPDATE jobs SET status = 'cancelled', finished_at = {NOW}, updated_at = {NOW} WHERE id = ?")).bind(id).execute(&mut *tx).await?;
+    }
+    tx.commit().await?;
+    Ok(status)
+}
+
+/// Start-up recovery: jobs left `running` by a crash go back to the queue, or fail once
+/// they have been started `max_attempts` times. Returns (re-queued, failed).
+pub async fn recover_interrupted(db: &SqlitePool, max_attempts: i64) -> Result<(u64, u64), sqlx::Error> {
+    let mut tx = db.begin().await?;
+    let failed = sqlx::query(&format!(
+        "UPDATE jobs SET status = 'failed', error = 'interrupted ' || attempts || ' times (the server stopped while it trained); giving up', finished_at = {NOW}, updated_at = {NOW}
+         WHERE status = 'running' AND attempts >= ?"
+    ))
+    .bind(max_attempts)
+    .execute(&mut *tx)
+    .await?
+    .rows_affected();
+    let requeued = sqlx::query(&format!("UPDATE jobs SET status = 'queued', stage = NULL, progress = 0, updated_at = {NOW} WHERE status = 'running'"))
+        .execute(&mut *tx)
+        .await?
+        .rows_affected();
+    tx.commit().await?;
+    Ok((requeued, failed))
+}
+
+#[derive(Debug, Clone, FromRow)]
+pub struct ModelRow {
+    pub id: String,
+    pub bytes: i64,
+    pub kind: String,
+    pub source_mesh_sha256: String,
+    pub training_camera: String,
+    pub train_config: String,
+    pub metrics: String,
+    pub job_id: Option<String>,
+    pub has_sketch: bool,
+    pub created_at: String,
+}
+
+const MODEL_COLUMNS: &str = "id, bytes, kind, source_mesh_sha256, training_camera, train_config, metrics, job_id, sketch IS NOT NULL AS has_sketch, created_at";
+
+pub async fn get_model(db: &SqlitePool, id: &str) -> Result<Option<ModelRow>, sqlx::Error> {
+    sqlx::query_as(&format!("SELECT {MODEL_COLUMNS} FROM models WHERE id = ?")).bind(id).fetch_optional(db).await
+}
+
+pub async fn list_models(db: &SqlitePool, after: i64, limit: i64) -> Result<Page<ModelRow>, sqlx::Error> {
+    let rows = sqlx::query_as(&format!("SELECT seq, {MODEL_COLUMNS} FROM models WHERE seq > ? ORDER BY seq LIMIT ?"))
+        .bind(after)
+        .bind(limit + 1)
+        .fetch_all(db)
+        .await?;
+    Ok(page(rows, limit))
+}
+
+/// The `.hpm` bytes and the training sketch of a model.
+pub async fn model_blobs(db: &SqlitePool, id: &str) -> Result<Option<(Vec<u8>, Option<Vec<u8>>)>, sqlx::Error> {
+    sqlx::query_as("SELECT hpm, sketch FROM models WHERE id = ?").bind(id).fetch_optional(db).await
+}
+
+pub async fn delete_model(db: &SqlitePool, id: &str) -> Result<bool, sqlx::Error> {
+    Ok(sqlx::query("DELETE FROM models WHERE id = ?").bind(id).execute(db).await?.rows_affected() == 1)
+}
+
+/// Jobs per status, for `/metrics` and readiness.
+pub async fn job_counts(db: &SqlitePool) -> Result<Vec<(String, i64)>, sqlx::Error> {
+    sqlx::query_as("SELECT status, COUNT(*) FROM jobs GROUP BY status").fetch_all(db).await
+}
+
+pub async fn total_training_seconds(db: &SqlitePool) -> Result<f64, sqlx::Error> {
+    sqlx::query_scalar("SELECT COALESCE(SUM(training_seconds), 0.0) FROM jobs").fetch_one(db).await
+}

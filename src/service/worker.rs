@@ -1,0 +1,190 @@
+//! Training workers. Each takes the oldest queued job from SQLite, trains on a dedicated OS
+//! thread (never on the async runtime nor the blocking pool renders use), publishes
+//! progress at most 4 times a second, and ends the job in one write: the model row and the
+//! job's success in one transaction, or failed / cancelled / back to the queue.
+
+use std::ops::ControlFlow;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use crate::api::{self, ApiError};
+use crate::geometry::surface::{Surface, SurfaceParams};
+use crate::io::camera::Camera;
+use crate::io::mesh::parse_obj;
+use crate::io::sketch::parse_sketch_sniffed;
+use crate::learning::pipeline::TrainConfig;
+
+use super::AppState;
+use super::store::{self, ClaimedJob, JobEnd, NewModel};
+
+/// How often running jobs' progress is written to the database.
+const PROGRESS_INTERVAL: Duration = Duration::from_millis(250);
+
+#[derive(Clone, Default)]
+struct Snapshot {
+    stage: String,
+    fraction: f64,
+    loss: f64,
+    version: u64,
+}
+
+pub async fn run(state: Arc<AppState>, index: usize) {
+    tracing::info!(worker = index, "training worker started");
+    while !state.is_shutting_down() {
+        match store::claim_job(&state.db).await {
+            Ok(Some(job)) => run_job(&state, job).await,
+            Ok(None) => {
+                tokio::select! {
+                    _ = state.job_added.notified() => {}
+                    _ = tokio::time::sleep(Duration::from_secs(2)) => {}
+                }
+            }
+            Err(e) => {
+                tracing::error!(worker = index, error = %e, "cannot read the job queue");
+                tokio::time::sleep(Duration::from_secs(1)).await;
+            }
+        }
+    }
+    tracing::info!(worker = index, "training worker stopped");
+}
+
+/// Total iterations of a configuration's stages, for the 0–1 progress.
+fn total_iterations(config: &TrainConfig) -> usize {
+    let mut total = config.initial.iterations;
+    if config.augmentation.enabled {
+        total += config.augmentation.rounds.iter().map(|r| r.optim.iterations).sum::<usize>();
+    }
+    total.max(1)
+}
+
+/// The training itself, on the worker's thread: parse the stored inputs (they were
+/// validated when the job was posted), train, return the output.
+fn train_blocking(job: &ClaimedJob, mesh_obj: &[u8], state: &AppState, cancel: &AtomicBool, snapshot: &Mutex<Snapshot>) -> Result<(api::TrainOutput, Vec<u8>), ApiError> {
+    let mut config = api::parse_train_config(job.config.as_bytes())?;
+    // The server owns libtorch's thread count; a job's config cannot change it.
+    config.threads = 0;
+    let camera = Camera::from_json_str(&job.camera)?;
+    let mesh = parse_obj(mesh_obj, &state.config.mesh_limits())?;
+    let sketch = parse_sketch_sniffed(&job.sketch, &state.config.sketch_limits())?.fit_to_image(camera.image, job.rescale_sketch)?;
+    let surface = Surface::new(mesh, SurfaceParams::default());
+    let total = total_iterations(&config) as f64;
+    let (mut offset, mut stage_name, mut stage_len) = (0usize, String::new(), 0usize);
+    let output = api::train_model(mesh_obj, &surface, &camera, &sketch, &config, &mut |p| {
+        if p.stage != stage_name {
+            offset += stage_len;
+            stage_name = p.stage.to_string();
+        }
+        stage_len = p.iterations;
+        if let Ok(mut s) = snapshot.lock() {
+            s.stage = p.stage.to_string();
+            s.fraction = ((offset + p.iteration) as f64 / total).min(0.99);
+            s.loss = p.loss.total;
+            s.version += 1;
+        }
+        if cancel.load(Ordering::SeqCst) || state.is_shutting_down() { ControlFlow::Break(()) } else { ControlFlow::Continue(()) }
+    })?;
+    // The sketch as stored, in the training camera's image, for renders' sketch layer.
+    Ok((output, sketch.to_json().to_string().into_bytes()))
+}
+
+async fn run_job(state: &Arc<AppState>, job: ClaimedJob) {
+    let id = job.id.clone();
+    tracing::info!(job = %id, attempt = job.attempts, "training job started");
+    let mesh_obj = match store::mesh_obj(&state.db, &job.mesh_id).await {
+        Ok(Some(obj)) => obj,
+        Ok(None) => {
+            let reason = format!("mesh `{}` no longer exists", job.mesh_id);
+            end(state, &id, JobEnd::Failed(&reason), 0.0).await;
+            return;
+        }
+        Err(e) => {
+            tracing::error!(job = %id, error = %e, "cannot load the job's mesh; back to the queue");
+            end(state, &id, JobEnd::Requeued, 0.0).await;
+            tokio::time::sleep(Duration::from_secs(1)).await;
+            return;
+        }
+    };
+    // A DELETE that came before this point left its flag here already.
+    let cancel = match state.running.lock() {
+        Ok(mut running) => running.entry(id.clone()).or_default().clone(),
+        Err(_) => Arc::new(AtomicBool::new(false)),
+    };
+    let snapshot = Arc::new(Mutex::new(Snapshot::default()));
+    let (tx, mut rx) = tokio::sync::oneshot::channel();
+    let started = Instant::now();
+    {
+        let (state, cancel, snapshot) = (state.clone(), cancel.clone(), snapshot.clone());
+        let spawned = std::thread::Builder::new().name(format!("train-{id}")).spawn(move || {
+            let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| train_blocking(&job, &mesh_obj, &state, &cancel, &snapshot)));
+            let _ = tx.send(result);
+        });
+        if let Err(e) = spawned {
+            tracing::error!(job = %id, error = %e, "cannot start a training thread");
+        }
+    }
+    let mut tick = tokio::time::interval(PROGRESS_INTERVAL);
+    let mut written = 0u64;
+    let result = loop {
+        tokio::select! {
+            r = &mut rx => break r,
+            _ = tick.tick() => {
+                let s = snapshot.lock().map(|s| s.clone()).unwrap_or_default();
+                if s.version != written {
+                    written = s.version;
+                    if let Err(e) = store::update_progress(&state.db, &id, &s.stage, s.fraction, s.loss).await {
+                        tracing::warn!(job = %id, error = %e, "cannot store progress");
+                    }
+                }
+            }
+        }
+    };
+    let seconds = started.elapsed().as_secs_f64();
+    if let Ok(mut running) = state.running.lock() {
+        running.remove(&id);
+    }
+    match result {
+        Ok(Ok(Ok((output, sketch)))) => {
+            let model_id = uuid::Uuid::new_v4().to_string();
+            let meta = &output.trained.metadata;
+            let text = |v: &serde_json::Value| v.to_string();
+            let kind = serde_json::to_value(meta.mlp.kind).ok().and_then(|v| v.as_str().map(str::to_string)).unwrap_or_default();
+            let row = NewModel {
+                id: &model_id,
+                hpm: &output.hpm,
+                kind: &kind,
+                source_mesh_sha256: &meta.source_mesh_sha256,
+                training_camera: &text(&meta.training_camera),
+                train_config: &text(&meta.train_config),
+                metrics: &text(&meta.metrics),
+                sketch: Some(&sketch),
+                job_id: Some(&id),
+            };
+            match store::complete_job(&state.db, &id, &row, seconds).await {
+                Ok(true) => tracing::info!(job = %id, model = %model_id, seconds, "training job succeeded"),
+                Ok(false) => tracing::warn!(job = %id, "job stopped running before its model was stored; model dropped"),
+                Err(e) => {
+                    tracing::error!(job = %id, error = %e, "cannot store the model");
+                    end(state, &id, JobEnd::Failed(&format!("cannot store the model: {e}")), seconds).await;
+                }
+            }
+        }
+        Ok(Ok(Err(ApiError::Cancelled))) if !cancel.load(Ordering::SeqCst) => end(state, &id, JobEnd::Requeued, seconds).await,
+        Ok(Ok(Err(ApiError::Cancelled))) => end(state, &id, JobEnd::Cancelled, seconds).await,
+        Ok(Ok(Err(e))) => end(state, &id, JobEnd::Failed(&e.to_string()), seconds).await,
+        Ok(Err(_panic)) => end(state, &id, JobEnd::Failed("internal error: training panicked"), seconds).await,
+        Err(_closed) => end(state, &id, JobEnd::Failed("internal error: the training thread did not report"), seconds).await,
+    }
+}
+
+async fn end(state: &AppState, id: &str, how: JobEnd<'_>, seconds: f64) {
+    let label = match &how {
+        JobEnd::Failed(reason) => format!("failed: {reason}"),
+        JobEnd::Cancelled => "cancelled".into(),
+        JobEnd::Requeued => "re-queued".into(),
+    };
+    match store::finish_job(&state.db, id, how, seconds).await {
+        Ok(()) => tracing::info!(job = %id, "training job {label}"),
+        Err(e) => tracing::error!(job = %id, error = %e, "cannot record that the job {label}"),
+    }
+}

@@ -1,0 +1,195 @@
+//! Helpers for the service tests: start the real server binary on a free loopback port,
+//! talk HTTP to it, make training inputs from the real spot mesh and a synthetic sketch.
+#![allow(dead_code)]
+
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use glam::DVec3;
+use human_perspective::geometry::contours::{ContourParams, extract_contours};
+use human_perspective::geometry::surface::{Surface, SurfaceParams};
+use human_perspective::io::camera::{Camera, ImageSize};
+use human_perspective::io::mesh::{MeshLimits, parse_obj};
+use human_perspective::render::drawing::stroke_width_for;
+use human_perspective::synth::{DeviationField, SynthParams, synthesize};
+use reqwest::blocking::{Client, Response, multipart};
+use serde_json::Value;
+
+/// Training that finishes in a couple of seconds.
+pub const QUICK_CONFIG: &str = r#"{"initial": {"iterations": 40}, "augmentation": {"enabled": false}}"#;
+/// Training that runs long enough to be interrupted (several seconds on spot).
+pub const LONG_CONFIG: &str = r#"{"initial": {"iterations": 1500}, "augmentation": {"enabled": false}}"#;
+
+pub struct Server {
+    pub child: Child,
+    pub base: String,
+    pub data_dir: PathBuf,
+}
+
+impl Server {
+    /// Starts `human-perspective serve` on 127.0.0.1:0 with `data_dir`; waits until it
+    /// prints the address it listens on.
+    pub fn start(data_dir: &Path, extra: &[&str]) -> Server {
+        std::fs::create_dir_all(data_dir).unwrap();
+        let log = std::fs::OpenOptions::new().create(true).append(true).open(data_dir.join("server.log")).unwrap();
+        let mut child = Command::new(env!("CARGO_BIN_EXE_human-perspective"))
+            .args(["serve", "--listen", "127.0.0.1:0", "--data-dir"])
+            .arg(data_dir)
+            .args(extra)
+            .env_remove("HP_API_TOKEN")
+            .stdout(Stdio::piped())
+            .stderr(Stdio::from(log))
+            .spawn()
+            .expect("the server binary starts");
+        let stdout = child.stdout.take().unwrap();
+        let mut lines = BufReader::new(stdout).lines();
+        let line = lines.next().and_then(|l| l.ok()).unwrap_or_else(|| {
+            let log = std::fs::read_to_string(data_dir.join("server.log")).unwrap_or_default();
+            panic!("the server printed nothing; log:\n{log}")
+        });
+        let addr = line
+            .split("listening on http://")
+            .nth(1)
+            .and_then(|rest| rest.split_whitespace().next())
+            .unwrap_or_else(|| panic!("no address in `{line}`"))
+            .to_string();
+        assert!(line.contains("/openapi.yaml"), "the start line says where the docs are: {line}");
+        // Keep draining stdout so the server never blocks on a full pipe.
+        std::thread::spawn(move || for _ in lines {});
+        Server { child, base: format!("http://{addr}"), data_dir: data_dir.to_path_buf() }
+    }
+
+    pub fn url(&self, path: &str) -> String {
+        format!("{}{path}", self.base)
+    }
+
+    /// kill -9.
+    pub fn kill(mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+
+    /// SIGTERM, then wait for a clean exit.
+    pub fn terminate(mut self) -> std::process::ExitStatus {
+        let status = Command::new("kill").arg("-TERM").arg(self.child.id().to_string()).status().unwrap();
+        assert!(status.success());
+        let started = Instant::now();
+        loop {
+            if let Some(status) = self.child.try_wait().unwrap() {
+                return status;
+            }
+            assert!(started.elapsed() < Duration::from_secs(60), "the server did not stop after SIGTERM");
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    }
+
+    pub fn log(&self) -> String {
+        std::fs::read_to_string(self.data_dir.join("server.log")).unwrap_or_default()
+    }
+}
+
+impl Drop for Server {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+pub fn client() -> Client {
+    Client::builder().timeout(Duration::from_secs(60)).build().unwrap()
+}
+
+pub fn mesh_bytes(name: &str) -> Vec<u8> {
+    std::fs::read(format!("{}/../shared/data/meshes/{name}.obj", env!("CARGO_MANIFEST_DIR"))).unwrap()
+}
+
+/// A camera framing `obj`, as camera JSON.
+pub fn camera_for(obj: &[u8], image: ImageSize) -> Camera {
+    let mesh = parse_obj(obj, &MeshLimits::default()).unwrap();
+    let (center, radius) = mesh.bounding_sphere();
+    Camera::framing(image, center, radius, DVec3::new(0.6, 0.4, 1.0), 35.0).unwrap()
+}
+
+/// Training inputs: the spot mesh, a camera framing it (512²), and a synthetic sketch
+/// (SVG) of it with the `height-scale` deviation.
+pub struct Inputs {
+    pub obj: Vec<u8>,
+    pub camera: String,
+    pub sketch: String,
+}
+
+pub fn spot_inputs() -> Inputs {
+    let obj = mesh_bytes("spot");
+    let camera = camera_for(&obj, ImageSize { width: 512, height: 512 });
+    let surface = Surface::new(parse_obj(&obj, &MeshLimits::default()).unwrap(), SurfaceParams::default());
+    let contours = extract_contours(&surface, &camera, &ContourParams::default());
+    let field = DeviationField::preset("height-scale").unwrap();
+    let synthetic = synthesize(&contours, &camera, &surface.mesh.normalization, &field, &SynthParams::default(), 7);
+    Inputs { obj, camera: camera.to_json().to_string(), sketch: synthetic.sketch.to_svg("black", stroke_width_for(camera.image)) }
+}
+
+pub fn part(bytes: impl Into<Vec<u8>>, file_name: &str) -> multipart::Part {
+    multipart::Part::bytes(bytes.into()).file_name(file_name.to_string())
+}
+
+/// Posts a training job; returns the response.
+pub fn post_job(server: &Server, inputs: &Inputs, mesh_id: Option<&str>, config: &str) -> Response {
+    let mut form = multipart::Form::new()
+        .part("sketch", part(inputs.sketch.clone(), "sketch.svg"))
+        .text("camera", inputs.camera.clone())
+        .text("config", config.to_string());
+    form = match mesh_id {
+        Some(id) => form.text("mesh_id", id.to_string()),
+        None => form.part("mesh", part(inputs.obj.clone(), "mesh.obj")),
+    };
+    client().post(server.url("/v1/training-jobs")).multipart(form).send().unwrap()
+}
+
+pub fn json(response: Response) -> Value {
+    let status = response.status();
+    let text = response.text().unwrap();
+    serde_json::from_str(&text).unwrap_or_else(|e| panic!("{status}: not JSON ({e}): {text}"))
+}
+
+pub fn get_json(server: &Server, path: &str) -> Value {
+    let response = client().get(server.url(path)).send().unwrap();
+    assert_eq!(response.status(), 200, "GET {path}");
+    json(response)
+}
+
+/// Polls a job until `done(job)` holds; panics with the job after `timeout`.
+pub fn wait_job(server: &Server, id: &str, timeout: Duration, done: impl Fn(&Value) -> bool) -> Value {
+    let started = Instant::now();
+    loop {
+        let job = get_json(server, &format!("/v1/training-jobs/{id}"));
+        if done(&job) {
+            return job;
+        }
+        assert!(started.elapsed() < timeout, "job did not get there in {timeout:?}: {job}\nlog:\n{}", server.log());
+        std::thread::sleep(Duration::from_millis(100));
+    }
+}
+
+pub fn finished(job: &Value) -> bool {
+    matches!(job["status"].as_str(), Some("succeeded" | "failed" | "cancelled"))
+}
+
+/// Asserts a problem+json error with this status; returns its detail.
+pub fn assert_problem(response: Response, status: u16, what: &str) -> String {
+    let got = response.status().as_u16();
+    let content_type = response.headers().get("content-type").and_then(|v| v.to_str().ok()).unwrap_or("").to_string();
+    let text = response.text().unwrap();
+    assert_eq!(got, status, "{what}: status ({text})");
+    assert_eq!(content_type, "application/problem+json", "{what}: content type ({text})");
+    let problem: Value = serde_json::from_str(&text).unwrap_or_else(|e| panic!("{what}: problem is not JSON ({e}): {text}"));
+    assert_eq!(problem["status"].as_u64(), Some(status as u64), "{what}: {problem}");
+    let detail = problem["detail"].as_str().unwrap_or_else(|| panic!("{what}: no detail: {problem}")).to_string();
+    assert!(!detail.is_empty(), "{what}: empty detail");
+    detail
+}
+
+pub fn temp_dir(name: &str) -> tempfile::TempDir {
+    tempfile::Builder::new().prefix(&format!("hp-{name}-")).tempdir().unwrap()
+}

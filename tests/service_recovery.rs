@@ -1,0 +1,63 @@
+//! Persistence and recovery: SIGTERM puts the running job back to the queue without
+//! counting the attempt; kill -9 mid-training leaves a job that the next start re-queues
+//! (attempts incremented) and completes; after `--max-attempts` crashes it fails with a
+//! reason. The database stays intact throughout.
+
+mod service_common;
+
+use std::time::Duration;
+
+use service_common::*;
+
+fn running_with_progress(job: &serde_json::Value) -> bool {
+    job["status"] == "running" && job["progress"].as_f64().is_some_and(|p| p > 0.0)
+}
+
+#[test]
+fn jobs_survive_shutdowns_and_crashes() {
+    let dir = temp_dir("recovery");
+    let inputs = spot_inputs();
+    let server = Server::start(dir.path(), &[]);
+    let job = json(post_job(&server, &inputs, None, LONG_CONFIG));
+    let id = job["id"].as_str().unwrap().to_string();
+    let mesh_id = job["mesh_id"].as_str().unwrap().to_string();
+    let running = wait_job(&server, &id, Duration::from_secs(120), running_with_progress);
+    assert_eq!(running["attempts"], 1);
+    assert!(running["stage"] == "initial" && running["loss"].is_number(), "progress is visible while it runs: {running}");
+
+    // Graceful shutdown: the job goes back to the queue, this start not counted.
+    let status = server.terminate();
+    assert!(status.success(), "SIGTERM exits cleanly: {status}");
+    let server = Server::start(dir.path(), &[]);
+    let running = wait_job(&server, &id, Duration::from_secs(120), running_with_progress);
+    assert_eq!(running["attempts"], 1, "a graceful shutdown does not use up an attempt: {running}");
+
+    // Crash: kill -9 while it trains. The next start re-queues it and it completes.
+    server.kill();
+    let server = Server::start(dir.path(), &[]);
+    let done = wait_job(&server, &id, Duration::from_secs(240), finished);
+    assert_eq!(done["status"], "succeeded", "{done}\n{}", server.log());
+    assert_eq!(done["attempts"], 2, "the crashed start counts: {done}");
+    let model_id = done["model_id"].as_str().unwrap();
+    let model = get_json(&server, &format!("/v1/models/{model_id}"));
+    assert!(model["metrics"]["training_view"]["alignment_ratio"].is_number());
+    let render = client().get(server.url(&format!("/v1/models/{model_id}/render?azimuth_deg=20"))).send().unwrap();
+    assert_eq!(render.status(), 200);
+    // Nothing lost, nothing duplicated.
+    let jobs = get_json(&server, "/v1/training-jobs");
+    assert_eq!(jobs["items"].as_array().unwrap().len(), 1);
+    assert_eq!(get_json(&server, "/v1/models")["items"].as_array().unwrap().len(), 1);
+    assert_eq!(get_json(&server, &format!("/v1/meshes/{mesh_id}"))["id"], mesh_id.as_str());
+
+    // Bounded attempts: a job whose starts all crash fails with a reason.
+    let job = json(post_job(&server, &inputs, Some(&mesh_id), LONG_CONFIG));
+    let id = job["id"].as_str().unwrap().to_string();
+    wait_job(&server, &id, Duration::from_secs(120), running_with_progress);
+    server.kill();
+    let server = Server::start(dir.path(), &["--max-attempts", "1"]);
+    let failed = get_json(&server, &format!("/v1/training-jobs/{id}"));
+    assert_eq!(failed["status"], "failed", "{failed}");
+    assert!(failed["error"].as_str().unwrap().contains("interrupted"), "{failed}");
+    assert_eq!(get_json(&server, "/v1/models")["items"].as_array().unwrap().len(), 1, "no half-written model");
+    assert_eq!(get_json(&server, "/readyz")["status"], "ready");
+}
