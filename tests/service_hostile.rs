@@ -6,6 +6,43 @@ mod service_common;
 use reqwest::blocking::multipart::Form;
 use service_common::*;
 
+/// Posts a multipart body of `bytes` over a raw socket, reading the answer while it writes:
+/// the server answers 413 and closes before the client has sent everything, which HTTP
+/// client libraries report as a send error instead of the response.
+fn oversized_post(server: &Server, path: &str, bytes: usize) -> String {
+    use std::io::{Read, Write};
+    let addr = server.base.trim_start_matches("http://").to_string();
+    let mut stream = std::net::TcpStream::connect(&addr).unwrap();
+    let mut reader = stream.try_clone().unwrap();
+    let reading = std::thread::spawn(move || {
+        let mut got = Vec::new();
+        let mut buf = [0u8; 4096];
+        while let Ok(n) = reader.read(&mut buf) {
+            if n == 0 {
+                break;
+            }
+            got.extend_from_slice(&buf[..n]);
+        }
+        String::from_utf8_lossy(&got).to_string()
+    });
+    let head = "--B\r\nContent-Disposition: form-data; name=\"mesh\"; filename=\"m.obj\"\r\n\r\n";
+    let tail = "\r\n--B--\r\n";
+    let length = head.len() + bytes + tail.len();
+    let _ = write!(stream, "POST {path} HTTP/1.1\r\nHost: {addr}\r\nContent-Type: multipart/form-data; boundary=B\r\nContent-Length: {length}\r\nConnection: close\r\n\r\n{head}");
+    let chunk = vec![b'#'; 64 * 1024];
+    let mut sent = 0;
+    while sent < bytes {
+        let n = chunk.len().min(bytes - sent);
+        if stream.write_all(&chunk[..n]).is_err() {
+            break;
+        }
+        sent += n;
+    }
+    let _ = stream.write_all(tail.as_bytes());
+    let _ = stream.shutdown(std::net::Shutdown::Write);
+    reading.join().unwrap()
+}
+
 #[test]
 fn bad_input_is_a_clean_4xx() {
     let dir = temp_dir("hostile");
@@ -17,7 +54,7 @@ fn bad_input_is_a_clean_4xx() {
 
     // Meshes.
     let d = assert_problem(post_mesh(mesh_form(b"v 0 0 0\nv 1 0 0\nf 1 2 3\n".to_vec())), 422, "face index out of range");
-    assert!(d.contains("vertex 3") || d.contains("refers to vertex"), "{d}");
+    assert!(d.contains("index 3 is out of range"), "{d}");
     let truncated = inputs.obj[..inputs.obj.len() / 2].to_vec();
     let cut = String::from_utf8_lossy(&truncated).rfind('\n').unwrap();
     let mut truncated = truncated[..cut].to_vec();
@@ -29,8 +66,8 @@ fn bad_input_is_a_clean_4xx() {
     let big_mesh: Vec<u8> = b"v 0 0 0\n".iter().copied().cycle().take(1_500_000).collect();
     let d = assert_problem(post_mesh(mesh_form(big_mesh)), 413, "mesh over the mesh limit");
     assert!(d.contains("limit"), "{d}");
-    let huge: Vec<u8> = vec![b'#'; 3_000_000];
-    assert_problem(post_mesh(mesh_form(huge)), 413, "body over the body limit");
+    let answer = oversized_post(&server, "/v1/meshes", 3_000_000);
+    assert!(answer.starts_with("HTTP/1.1 413") && answer.contains("application/problem+json") && answer.contains("limit"), "body over the body limit: {answer}");
     assert_problem(post_mesh(Form::new().text("other", "x")), 400, "unknown field");
     assert_problem(post_mesh(Form::new()), 400, "missing field");
     assert_problem(http.post(server.url("/v1/meshes")).header("content-type", "application/json").body("{}").send().unwrap(), 415, "JSON instead of multipart");
@@ -38,56 +75,43 @@ fn bad_input_is_a_clean_4xx() {
     let d = assert_problem(http.post(server.url("/v1/meshes")).header("content-type", "multipart/form-data; boundary=X").body(raw).send().unwrap(), 400, "truncated multipart");
     assert!(d.contains("multipart"), "{d}");
 
-    // Training jobs.
-    let job = |f: &dyn Fn(Form) -> Form| {
-        let form = Form::new()
-            .part("mesh", part(inputs.obj.clone(), "m.obj"))
-            .part("sketch", part(inputs.sketch.clone(), "s.svg"))
-            .text("camera", inputs.camera.clone());
-        http.post(server.url("/v1/training-jobs")).multipart(f(form)).send().unwrap()
-    };
-    let with = |name: &'static str, value: &'static str| move |form: Form| form.text(name, value);
-    let form_without = |skip: &'static str| {
-        move |_: Form| {
-            let mut form = Form::new();
-            if skip != "mesh" {
-                form = form.part("mesh", part(inputs.obj.clone(), "m.obj"));
+    // Training jobs: a form from the good inputs with parts left out, replaced or added.
+    let job = |skip: &[&str], replace: &[(&str, Vec<u8>)], add: &[(&str, &str)]| {
+        let mut form = Form::new();
+        for (name, good) in [("mesh", inputs.obj.clone()), ("sketch", inputs.sketch.clone().into_bytes()), ("camera", inputs.camera.clone().into_bytes())] {
+            if skip.contains(&name) {
+                continue;
             }
-            if skip != "sketch" {
-                form = form.part("sketch", part(inputs.sketch.clone(), "s.svg"));
-            }
-            if skip != "camera" {
-                form = form.text("camera", inputs.camera.clone());
-            }
-            form
+            let bytes = replace.iter().find(|(n, _)| *n == name).map(|(_, b)| b.clone()).unwrap_or(good);
+            form = form.part(name, part(bytes, name));
         }
+        for (name, value) in add {
+            form = form.text(name.to_string(), value.to_string());
+        }
+        http.post(server.url("/v1/training-jobs")).multipart(form).send().unwrap()
     };
     for skip in ["mesh", "sketch", "camera"] {
-        let d = assert_problem(job(&form_without(skip)), 400, skip);
+        let d = assert_problem(job(&[skip], &[], &[]), 400, skip);
         assert!(d.contains(skip), "{skip}: {d}");
     }
-    let bad_svg = |_: Form| Form::new().part("mesh", part(inputs.obj.clone(), "m.obj")).part("sketch", part("<svg><path d=\"M 0 0 L", "s.svg")).text("camera", inputs.camera.clone());
-    let d = assert_problem(job(&bad_svg), 422, "malformed SVG");
+    let d = assert_problem(job(&[], &[("sketch", b"<svg><path d=\"M 0 0 L".to_vec())], &[]), 422, "malformed SVG");
     assert!(d.starts_with("sketch"), "{d}");
-    let d = assert_problem(job(&|f: Form| f.text("config", r#"{"initial": {"iterations": 1000000000}}"#)), 422, "absurd iterations");
+    let d = assert_problem(job(&[], &[("sketch", b"{\"strokes\": [{\"points\": [[0, \"x\"]]}]}".to_vec())], &[]), 422, "malformed stroke JSON");
+    assert!(d.contains("strokes[0]"), "{d}");
+    let d = assert_problem(job(&[], &[], &[("config", r#"{"initial": {"iterations": 1000000000}}"#)]), 422, "absurd iterations");
     assert!(d.contains("iterations"), "{d}");
-    let d = assert_problem(job(&with("config", r#"{"learning_speed": 3}"#)), 422, "unknown config field");
+    let d = assert_problem(job(&[], &[], &[("config", r#"{"learning_speed": 3}"#)]), 422, "unknown config field");
     assert!(d.contains("learning_speed"), "{d}");
-    assert_problem(job(&with("config", "{not json")), 422, "config not JSON");
-    assert_problem(job(&with("mesh_id", "0000000000000000000000000000000000000000000000000000000000000000")), 400, "mesh and mesh_id");
-    let camera_form = |camera: &'static str| {
-        move |_: Form| Form::new().part("mesh", part(inputs.obj.clone(), "m.obj")).part("sketch", part(inputs.sketch.clone(), "s.svg")).text("camera", camera)
-    };
-    let d = assert_problem(job(&camera_form("{\"image\": ")), 422, "camera JSON truncated");
+    assert_problem(job(&[], &[], &[("config", "{not json")]), 422, "config not JSON");
+    assert_problem(job(&[], &[], &[("mesh_id", "0000000000000000000000000000000000000000000000000000000000000000")]), 400, "mesh and mesh_id");
+    assert_problem(job(&[], &[], &[("colour", "red")]), 400, "unknown form field");
+    let d = assert_problem(job(&[], &[("camera", b"{\"image\": ".to_vec())], &[]), 422, "camera JSON truncated");
     assert!(d.contains("camera"), "{d}");
-    let d = assert_problem(job(&camera_form(r#"{"image": {"width": -5, "height": 10}, "view": {}, "projection": {}}"#)), 422, "camera with bad fields");
+    let bad_camera = br#"{"image": {"width": -5, "height": 10}, "view": {}, "projection": {}}"#.to_vec();
+    let d = assert_problem(job(&[], &[("camera", bad_camera)], &[]), 422, "camera with bad fields");
     assert!(d.contains("camera"), "{d}");
-    let sketch_only = |_: Form| Form::new().text("mesh_id", "../../etc/passwd").part("sketch", part(inputs.sketch.clone(), "s.svg")).text("camera", inputs.camera.clone());
-    assert_problem(job(&sketch_only), 422, "path-like mesh_id");
-    let big_sketch = |_: Form| {
-        Form::new().part("mesh", part(inputs.obj.clone(), "m.obj")).part("sketch", part(vec![b' '; 300_000], "s.svg")).text("camera", inputs.camera.clone())
-    };
-    assert_problem(job(&big_sketch), 413, "sketch over the sketch limit");
+    assert_problem(job(&["mesh"], &[], &[("mesh_id", "../../etc/passwd")]), 422, "path-like mesh_id");
+    assert_problem(job(&[], &[("sketch", vec![b' '; 300_000])], &[]), 413, "sketch over the sketch limit");
 
     // Lists and ids.
     for (path, status) in [
@@ -116,7 +140,7 @@ fn bad_input_is_a_clean_4xx() {
     assert!(d.contains("truncated"), "{d}");
 
     // Renders with absurd parameters (a real model is needed to get past the id).
-    let done = wait_job(&server, json(job(&|f: Form| f.text("config", QUICK_CONFIG)))["id"].as_str().unwrap(), std::time::Duration::from_secs(180), finished);
+    let done = wait_job(&server, json(job(&[], &[], &[("config", QUICK_CONFIG)]))["id"].as_str().unwrap(), std::time::Duration::from_secs(180), finished);
     assert_eq!(done["status"], "succeeded", "{done}");
     let model = done["model_id"].as_str().unwrap();
     for (query, status) in [
