@@ -90,7 +90,7 @@ paths:
               type: object
               required: [mesh]
               properties:
-                mesh: { type: string, format: binary, description: OBJ file. }
+                mesh: { type: string, format: binary, description: OBJ file., example: "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n" }
       responses:
         "201":
           description: Stored.
@@ -99,6 +99,9 @@ paths:
           content:
             application/json:
               schema: { $ref: "#/components/schemas/Mesh" }
+          links:
+            GetMesh: { operationId: getMesh, parameters: { id: "$response.body#/id" } }
+            DeleteMesh: { operationId: deleteMesh, parameters: { id: "$response.body#/id" } }
         "200":
           description: These bytes were stored already.
           headers:
@@ -106,6 +109,9 @@ paths:
           content:
             application/json:
               schema: { $ref: "#/components/schemas/Mesh" }
+          links:
+            GetMesh: { operationId: getMesh, parameters: { id: "$response.body#/id" } }
+            DeleteMesh: { operationId: deleteMesh, parameters: { id: "$response.body#/id" } }
         "400": { $ref: "#/components/responses/BadRequest" }
         "401": { $ref: "#/components/responses/Unauthorized" }
         "413": { $ref: "#/components/responses/TooLarge" }
@@ -182,6 +188,9 @@ paths:
           content:
             application/json:
               schema: { $ref: "#/components/schemas/TrainingJob" }
+          links:
+            GetTrainingJob: { operationId: getTrainingJob, parameters: { id: "$response.body#/id" } }
+            CancelTrainingJob: { operationId: cancelTrainingJob, parameters: { id: "$response.body#/id" } }
         "400": { $ref: "#/components/responses/BadRequest" }
         "401": { $ref: "#/components/responses/Unauthorized" }
         "413": { $ref: "#/components/responses/TooLarge" }
@@ -258,6 +267,11 @@ paths:
           content:
             application/json:
               schema: { $ref: "#/components/schemas/Model" }
+          links:
+            GetModel: { operationId: getModel, parameters: { id: "$response.body#/id" } }
+            DownloadModel: { operationId: downloadModel, parameters: { id: "$response.body#/id" } }
+            RenderModel: { operationId: renderModel, parameters: { id: "$response.body#/id" } }
+            DeleteModel: { operationId: deleteModel, parameters: { id: "$response.body#/id" } }
         "400": { $ref: "#/components/responses/BadRequest" }
         "401": { $ref: "#/components/responses/Unauthorized" }
         "413": { $ref: "#/components/responses/TooLarge" }
