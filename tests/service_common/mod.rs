@@ -34,7 +34,9 @@ impl Server {
     pub fn start(data_dir: &Path, extra: &[&str]) -> Server {
         std::fs::create_dir_all(data_dir).unwrap();
         let log = std::fs::OpenOptions::new().create(true).append(true).open(data_dir.join("server.log")).unwrap();
-        let mut child = Command::new(env!("CARGO_BIN_EXE_human-perspective"))
+        // Tests get the binary from cargo; the bench (an example) uses the release build.
+        let binary = option_env!("CARGO_BIN_EXE_human-perspective").unwrap_or(concat!(env!("CARGO_MANIFEST_DIR"), "/target/release/human-perspective"));
+        let mut child = Command::new(binary)
             .args(["serve", "--listen", "127.0.0.1:0", "--data-dir"])
             .arg(data_dir)
             .args(extra)
@@ -121,8 +123,13 @@ pub struct Inputs {
 }
 
 pub fn spot_inputs() -> Inputs {
+    spot_inputs_at(512)
+}
+
+/// [`spot_inputs`] in a square image of `side` pixels.
+pub fn spot_inputs_at(side: u32) -> Inputs {
     let obj = mesh_bytes("spot");
-    let camera = camera_for(&obj, ImageSize { width: 512, height: 512 });
+    let camera = camera_for(&obj, ImageSize { width: side, height: side });
     let surface = Surface::new(parse_obj(&obj, &MeshLimits::default()).unwrap(), SurfaceParams::default());
     let contours = extract_contours(&surface, &camera, &ContourParams::default());
     let field = DeviationField::preset("height-scale").unwrap();
