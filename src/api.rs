@@ -32,7 +32,7 @@ pub const MAX_AUGMENTED_VIEWS: usize = 400;
 
 #[derive(Debug, thiserror::Error)]
 pub enum ApiError {
-    #[error("{name} {value}: must be a finite angle within ±{MAX_ANGLE_DEG} degrees")]
+    #[error("{name} {value:?}: must be a finite angle within ±{MAX_ANGLE_DEG} degrees")]
     Angle { name: String, value: f64 },
     #[error("layers `{text}`: {reason}")]
     Layers { text: String, reason: String },
