@@ -72,18 +72,15 @@ impl Metrics {
             let _ = writeln!(out, "hp_jobs{{status=\"{status}\"}} {n}");
         }
         let queued = jobs.iter().find(|(s, _)| s == "queued").map_or(0, |(_, n)| *n);
-        let _ = writeln!(out, "# HELP hp_queue_depth Training jobs waiting for a worker.");
-        let _ = writeln!(out, "# TYPE hp_queue_depth gauge");
-        let _ = writeln!(out, "hp_queue_depth {queued}");
-        let _ = writeln!(out, "# HELP hp_training_seconds_total Seconds spent training, all jobs.");
-        let _ = writeln!(out, "# TYPE hp_training_seconds_total counter");
-        let _ = writeln!(out, "hp_training_seconds_total {training_seconds}");
-        let _ = writeln!(out, "# HELP hp_cached_models Models loaded in the render cache.");
-        let _ = writeln!(out, "# TYPE hp_cached_models gauge");
-        let _ = writeln!(out, "hp_cached_models {cached_models}");
-        let _ = writeln!(out, "# HELP hp_cached_meshes Prepared meshes in the render cache.");
-        let _ = writeln!(out, "# TYPE hp_cached_meshes gauge");
-        let _ = writeln!(out, "hp_cached_meshes {cached_meshes}");
+        let mut single = |name: &str, kind: &str, help: &str, value: String| {
+            let _ = writeln!(out, "# HELP {name} {help}");
+            let _ = writeln!(out, "# TYPE {name} {kind}");
+            let _ = writeln!(out, "{name} {value}");
+        };
+        single("hp_queue_depth", "gauge", "Training jobs waiting for a worker.", queued.to_string());
+        single("hp_training_seconds_total", "counter", "Seconds spent training, all jobs.", training_seconds.to_string());
+        single("hp_cached_models", "gauge", "Models loaded in the render cache.", cached_models.to_string());
+        single("hp_cached_meshes", "gauge", "Prepared meshes in the render cache.", cached_meshes.to_string());
         out
     }
 }

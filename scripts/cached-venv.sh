@@ -1,0 +1,23 @@
+# Sourced by scripts that need a Python package from PyPI: `hp_cached_venv DIR SPEC [CHECK...]`
+# installs the pip requirement SPEC into the venv DIR unless a stamp says it is there, runs
+# the optional CHECK command, and only then writes the stamp. Progress goes to stderr.
+hp_cached_venv() {
+    local venv="$1" spec="$2"
+    local stamp="$venv/.hp-$(echo "$spec" | tr -c 'A-Za-z0-9.=\n' '-' | sed 's/==/-/')-ok"
+    [ -f "$stamp" ] && return 0
+    local python
+    python="$(command -v python3 || true)"
+    if [ -z "$python" ]; then
+        echo "python3 is required to install $spec from PyPI" >&2
+        return 1
+    fi
+    echo "installing $spec into $venv (first run only)" >&2
+    mkdir -p "$(dirname "$venv")"
+    "$python" -m venv "$venv"
+    "$venv/bin/python" -m pip install --quiet --disable-pip-version-check --upgrade pip >&2
+    "$venv/bin/python" -m pip install --quiet --disable-pip-version-check "$spec" >&2
+    if [ "$#" -gt 2 ]; then
+        "${@:3}" >&2
+    fi
+    touch "$stamp"
+}
