@@ -146,15 +146,29 @@ pub fn check_train_config(config: &TrainConfig) -> Result<(), ApiError> {
     if mlp.hidden_layers > MAX_HIDDEN_LAYERS {
         return bad(format!("mlp.hidden_layers {}: must be at most {MAX_HIDDEN_LAYERS}", mlp.hidden_layers));
     }
+    // Parameters whose extremes make contour extraction or matching explode in size.
+    let within = |name: &str, value: f64, lo: f64, hi: f64| {
+        if (lo..=hi).contains(&value) { Ok(()) } else { Err(ApiError::Config(format!("{name} {value:?}: must be in [{lo}, {hi}]"))) }
+    };
+    within("contours.sample_spacing_norm", config.contours.sample_spacing_norm, 5e-4, 0.1)?;
+    within("contours.min_curve_intervals", config.contours.min_curve_intervals, 0.0, 1e3)?;
+    within("matching.radius_norm", config.matching.radius_norm, 1e-4, 1.0)?;
+    within("matching.stroke_spacing_factor", config.matching.stroke_spacing_factor, 0.1, 10.0)?;
+    within("matching.max_candidates", config.matching.max_candidates as f64, 1.0, 256.0)?;
+    within("matching.warp_iterations", config.matching.warp_iterations as f64, 0.0, 10.0)?;
+    within("matching.warp_degree", config.matching.warp_degree as f64, 0.0, 4.0)?;
     let mut stages = vec![("initial".to_string(), config.initial)];
     if config.augmentation.enabled {
-        let mut views = 0usize;
+        let mut views = 0f64;
         for (k, round) in config.augmentation.rounds.iter().enumerate() {
-            views = views.saturating_add(round.azimuths_deg().len());
+            // Count before listing them: a tiny step would list billions.
+            if round.step_deg > 0.0 && round.range_deg > 0.0 {
+                views += 2.0 * (round.range_deg / round.step_deg).floor();
+            }
+            if !(views <= MAX_AUGMENTED_VIEWS as f64) {
+                return bad(format!("augmentation: more than {MAX_AUGMENTED_VIEWS} augmented views (rounds[{k}]: range_deg {}, step_deg {})", round.range_deg, round.step_deg));
+            }
             stages.push((format!("augmentation.rounds[{k}].optim"), round.optim));
-        }
-        if views > MAX_AUGMENTED_VIEWS {
-            return bad(format!("augmentation: {views} augmented views, more than {MAX_AUGMENTED_VIEWS}"));
         }
     }
     let mut total = 0usize;
@@ -167,6 +181,9 @@ pub fn check_train_config(config: &TrainConfig) -> Result<(), ApiError> {
         }
         if !(optim.learning_rate.is_finite() && optim.learning_rate > 0.0) {
             return bad(format!("{name}.learning_rate {}: must be a positive number", optim.learning_rate));
+        }
+        if !(optim.smoothness_sigma > 0.0 && optim.smoothness_sigma.is_finite()) {
+            return bad(format!("{name}.smoothness_sigma {}: must be a positive number", optim.smoothness_sigma));
         }
     }
     if total > MAX_TOTAL_ITERATIONS {

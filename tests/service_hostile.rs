@@ -103,6 +103,11 @@ fn bad_input_is_a_clean_4xx() {
     let d = assert_problem(job(&[], &[], &[("config", r#"{"learning_speed": 3}"#)]), 422, "unknown config field");
     assert!(d.contains("learning_speed"), "{d}");
     assert_problem(job(&[], &[], &[("config", "{not json")]), 422, "config not JSON");
+    let d = assert_problem(job(&[], &[], &[("config", r#"{"augmentation": {"rounds": [{"range_deg": 1e300, "step_deg": 1e-300}]}}"#)]), 422, "billions of augmented views");
+    assert!(d.contains("augmented views"), "{d}");
+    let d = assert_problem(job(&[], &[], &[("config", r#"{"contours": {"sample_spacing_norm": 1e-12}}"#)]), 422, "absurd sample spacing");
+    assert!(d.contains("sample_spacing_norm"), "{d}");
+    assert_problem(job(&[], &[], &[("config", r#"{"mlp": {"width": 100000000}}"#)]), 422, "absurd MLP");
     assert_problem(job(&[], &[], &[("mesh_id", "0000000000000000000000000000000000000000000000000000000000000000")]), 400, "mesh and mesh_id");
     assert_problem(job(&[], &[], &[("colour", "red")]), 400, "unknown form field");
     let d = assert_problem(job(&[], &[("camera", b"{\"image\": ".to_vec())], &[]), 422, "camera JSON truncated");
@@ -127,6 +132,7 @@ fn bad_input_is_a_clean_4xx() {
         ("/v1/models/00000000-0000-0000-0000-000000000000", 404),
         ("/v1/models/00000000-0000-0000-0000-000000000000/file", 404),
         ("/v1/nothing-here", 404),
+        ("/v1/meshes/", 404),
     ] {
         assert_problem(http.get(server.url(path)).send().unwrap(), status, path);
     }

@@ -139,8 +139,8 @@ fn constant_time_eq(a: &[u8], b: &[u8]) -> bool {
     a.len() == b.len() && a.iter().zip(b).fold(0u8, |acc, (x, y)| acc | (x ^ y)) == 0
 }
 
-async fn not_found() -> ServiceError {
-    ServiceError::NotFound { what: "route", id: "this path".into() }
+async fn not_found() -> Response {
+    problem(StatusCode::NOT_FOUND, "no route has this path (the routes are in /openapi.yaml)")
 }
 
 async fn method_not_allowed() -> Response {
@@ -237,6 +237,7 @@ fn no_status_filter(q: &ListQuery) -> Result<()> {
 async fn fields(multipart: std::result::Result<Multipart, axum::extract::multipart::MultipartRejection>, allowed: &[&str]) -> Result<HashMap<String, Bytes>> {
     let mut multipart = multipart.map_err(|e| ServiceError::UnsupportedMediaType(format!("expected a multipart/form-data body: {}", e.body_text())))?;
     let mut out = HashMap::new();
+    let mut refused = None;
     loop {
         let field = match multipart.next_field().await {
             Ok(Some(f)) => f,
@@ -244,15 +245,22 @@ async fn fields(multipart: std::result::Result<Multipart, axum::extract::multipa
             Err(e) => return Err(multipart_error(e)),
         };
         let name = field.name().unwrap_or_default().to_string();
-        if !allowed.contains(&name.as_str()) {
-            return Err(ServiceError::BadRequest(format!("unknown form field `{name}` (fields: {})", allowed.join(", "))));
-        }
         let data = field.bytes().await.map_err(multipart_error)?;
-        if out.insert(name.clone(), data).is_some() {
-            return Err(ServiceError::BadRequest(format!("form field `{name}` is given twice")));
+        // A refused field still has its data read, so the client gets its answer after
+        // sending the whole body, on a connection that stays usable.
+        if refused.is_some() {
+            continue;
+        }
+        if !allowed.contains(&name.as_str()) {
+            refused = Some(ServiceError::BadRequest(format!("unknown form field `{name}` (fields: {})", allowed.join(", "))));
+        } else if out.insert(name.clone(), data).is_some() {
+            refused = Some(ServiceError::BadRequest(format!("form field `{name}` is given twice")));
         }
     }
-    Ok(out)
+    match refused {
+        Some(e) => Err(e),
+        None => Ok(out),
+    }
 }
 
 fn multipart_error(e: axum::extract::multipart::MultipartError) -> ServiceError {

@@ -94,6 +94,9 @@ impl Server {
 
 impl Drop for Server {
     fn drop(&mut self) {
+        if std::thread::panicking() {
+            eprintln!("server log ({}):\n{}", self.base, self.log());
+        }
         let _ = self.child.kill();
         let _ = self.child.wait();
     }
