@@ -16,6 +16,9 @@ fn user_journey() {
     let server = Server::start(dir.path(), &[]);
     let http = client();
     assert_eq!(get_json(&server, "/healthz")["status"], "ok");
+    let traced = http.get(server.url("/v1/meshes")).header("x-request-id", "trace-me-42").send().unwrap();
+    assert_eq!(traced.headers()["x-request-id"], "trace-me-42", "request ids are propagated");
+    assert!(http.get(server.url("/v1/meshes")).send().unwrap().headers().contains_key("x-request-id"), "and made when absent");
     assert_eq!(get_json(&server, "/readyz")["status"], "ready");
     let docs = http.get(server.url("/openapi.yaml")).send().unwrap().text().unwrap();
     assert!(docs.starts_with("openapi: 3") && docs.contains("/v1/models/{id}/render"), "the served contract is the repo's openapi.yaml");

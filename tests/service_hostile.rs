@@ -183,7 +183,7 @@ fn bad_input_is_a_clean_4xx() {
 #[test]
 fn bearer_token_guards_every_v1_route() {
     let dir = temp_dir("auth");
-    let server = Server::start(dir.path(), &["--api-token", "s3cret"]);
+    let server = Server::start(dir.path(), &["--api-token", "s3cret", "--cors-origins", "https://app.example"]);
     let http = client();
     for path in ["/v1/meshes", "/v1/models", "/v1/training-jobs", "/v1/models/00000000-0000-0000-0000-000000000000/render"] {
         let response = http.get(server.url(path)).send().unwrap();
@@ -193,4 +193,16 @@ fn bearer_token_guards_every_v1_route() {
     }
     assert_eq!(http.get(server.url("/v1/meshes")).bearer_auth("s3cret").send().unwrap().status(), 200);
     assert_eq!(http.get(server.url("/healthz")).send().unwrap().status(), 200, "health needs no token");
+    // CORS: the configured origin is allowed (preflight needs no token), others are not.
+    let preflight = |origin: &str| {
+        http.request(reqwest::Method::OPTIONS, server.url("/v1/models"))
+            .header("origin", origin)
+            .header("access-control-request-method", "GET")
+            .header("access-control-request-headers", "authorization")
+            .send()
+            .unwrap()
+    };
+    let allowed = preflight("https://app.example");
+    assert_eq!(allowed.headers().get("access-control-allow-origin").map(|v| v.to_str().unwrap().to_string()), Some("https://app.example".to_string()));
+    assert!(preflight("https://evil.example").headers().get("access-control-allow-origin").is_none());
 }

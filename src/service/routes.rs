@@ -488,22 +488,7 @@ async fn import_model(State(state): Shared, multipart: std::result::Result<Multi
     };
     let meta = checked.map_err(ApiError::Model)?;
     let id = uuid::Uuid::new_v4().to_string();
-    let kind = serde_json::to_value(meta.mlp.kind).ok().and_then(|v| v.as_str().map(str::to_string)).unwrap_or_default();
-    store::insert_model(
-        &state.db,
-        &NewModel {
-            id: &id,
-            hpm: &hpm,
-            kind: &kind,
-            source_mesh_sha256: &meta.source_mesh_sha256,
-            training_camera: &meta.training_camera.to_string(),
-            train_config: &meta.train_config.to_string(),
-            metrics: &meta.metrics.to_string(),
-            sketch: None,
-            job_id: None,
-        },
-    )
-    .await?;
+    store::insert_model(&state.db, &NewModel { id: &id, hpm: &hpm, metadata: &meta, sketch: None, job_id: None }).await?;
     let row = store::get_model(&state.db, &id).await?.ok_or_else(|| ServiceError::Internal("model vanished after insert".into()))?;
     Ok((StatusCode::CREATED, [(header::LOCATION, format!("/v1/models/{id}"))], Json(model_json(row))).into_response())
 }

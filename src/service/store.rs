@@ -8,6 +8,8 @@ use serde::Serialize;
 use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePoolOptions, SqliteSynchronous};
 use sqlx::{FromRow, SqlitePool};
 
+use crate::learning::model::ModelMetadata;
+
 /// The SQLite expression for "now" in the stored timestamp format.
 const NOW: &str = "strftime('%Y-%m-%dT%H:%M:%fZ', 'now')";
 
@@ -228,28 +230,27 @@ pub async fn finish_job(db: &SqlitePool, id: &str, end: JobEnd<'_>, training_sec
     Ok(())
 }
 
+/// A model row: the `.hpm` bytes and, from their metadata, the queryable columns.
 pub struct NewModel<'a> {
     pub id: &'a str,
     pub hpm: &'a [u8],
-    pub kind: &'a str,
-    pub source_mesh_sha256: &'a str,
-    pub training_camera: &'a str,
-    pub train_config: &'a str,
-    pub metrics: &'a str,
+    pub metadata: &'a ModelMetadata,
     pub sketch: Option<&'a [u8]>,
     pub job_id: Option<&'a str>,
 }
 
 async fn insert_model_in<'e, E: sqlx::SqliteExecutor<'e>>(db: E, m: &NewModel<'_>) -> Result<(), sqlx::Error> {
+    let meta = m.metadata;
+    let kind = serde_json::to_value(meta.mlp.kind).ok().and_then(|v| v.as_str().map(str::to_string)).unwrap_or_default();
     sqlx::query("INSERT INTO models (id, hpm, bytes, kind, source_mesh_sha256, training_camera, train_config, metrics, sketch, job_id) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?)")
         .bind(m.id)
         .bind(m.hpm)
         .bind(m.hpm.len() as i64)
-        .bind(m.kind)
-        .bind(m.source_mesh_sha256)
-        .bind(m.training_camera)
-        .bind(m.train_config)
-        .bind(m.metrics)
+        .bind(kind)
+        .bind(&meta.source_mesh_sha256)
+        .bind(meta.training_camera.to_string())
+        .bind(meta.train_config.to_string())
+        .bind(meta.metrics.to_string())
         .bind(m.sketch)
         .bind(m.job_id)
         .execute(db)

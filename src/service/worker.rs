@@ -146,20 +146,7 @@ async fn run_job(state: &Arc<AppState>, job: ClaimedJob) {
     match result {
         Ok(Ok(Ok((output, sketch)))) => {
             let model_id = uuid::Uuid::new_v4().to_string();
-            let meta = &output.trained.metadata;
-            let text = |v: &serde_json::Value| v.to_string();
-            let kind = serde_json::to_value(meta.mlp.kind).ok().and_then(|v| v.as_str().map(str::to_string)).unwrap_or_default();
-            let row = NewModel {
-                id: &model_id,
-                hpm: &output.hpm,
-                kind: &kind,
-                source_mesh_sha256: &meta.source_mesh_sha256,
-                training_camera: &text(&meta.training_camera),
-                train_config: &text(&meta.train_config),
-                metrics: &text(&meta.metrics),
-                sketch: Some(&sketch),
-                job_id: Some(&id),
-            };
+            let row = NewModel { id: &model_id, hpm: &output.hpm, metadata: &output.trained.metadata, sketch: Some(&sketch), job_id: Some(&id) };
             match store::complete_job(&state.db, &id, &row, seconds).await {
                 Ok(true) => tracing::info!(job = %id, model = %model_id, seconds, "training job succeeded"),
                 Ok(false) => tracing::warn!(job = %id, "job stopped running before its model was stored; model dropped"),
