@@ -11,13 +11,13 @@ use glam::DVec2;
 use crate::geometry::contours::{ContourParams, Contours, extract_contours};
 use crate::geometry::surface::Surface;
 use crate::io::camera::{Camera, CameraError};
-use crate::io::mesh::MeshError;
+use crate::io::mesh::{MeshError, Normalization};
 use crate::io::sketch::{Sketch, SketchError};
 use crate::learning::model::{ModelError, write_model};
 use crate::learning::pipeline::{TrainConfig, TrainedModel, train_from_sketch};
 use crate::learning::train::{DeviationModel, Progress, TrainError};
 use crate::render::drawing::{RenderLayers, deviated_json, deviated_svg};
-use crate::render::regularize::{curves_only, regularize_with_kept_ranges, render_deviated};
+use crate::render::regularize::{curves_only, regularize_with_kept_ranges};
 
 /// Largest accepted view offset, degrees (a full turn either way).
 pub const MAX_ANGLE_DEG: f64 = 360.0;
@@ -113,6 +113,16 @@ pub struct ViewRequest<'a> {
 /// Renders `surface` seen by the request's camera (rotated by its offsets about the mesh's
 /// centre) with `model`'s deviation, regularized: SVG or the SPEC §8 JSON.
 pub fn render_view(model: &DeviationModel, surface: &Surface, view: &ViewRequest) -> Result<String, ApiError> {
+    render_view_with(surface, view, |contours, camera, normalization| model.deviate(contours, camera, normalization))
+}
+
+/// [`render_view`] with the deviation given as a function (`DeviationModel::deviate`), so a
+/// caller sharing one model between threads can lock it for just that call.
+pub fn render_view_with(
+    surface: &Surface,
+    view: &ViewRequest,
+    deviate: impl FnOnce(&Contours, &Camera, &Normalization) -> Vec<Vec<DVec2>>,
+) -> Result<String, ApiError> {
     check_angle("azimuth_deg", view.azimuth_deg)?;
     check_angle("elevation_deg", view.elevation_deg)?;
     let strokes: Option<Vec<Vec<DVec2>>> = match (view.sketch, view.layers.sketch) {
@@ -122,7 +132,9 @@ pub fn render_view(model: &DeviationModel, surface: &Surface, view: &ViewRequest
     };
     let camera = view.camera.with_view_offset(view.azimuth_deg, view.elevation_deg, surface.mesh.normalization.center());
     let contours: Contours = extract_contours(surface, &camera, &ContourParams::default());
-    let deviated = render_deviated(model, &contours, &camera, &surface.mesh.normalization);
+    // What `render::regularize::render_deviated` does, with the deviation as a function
+    // (keep the two the same; `src/render` is not this module's to change).
+    let deviated = regularize_with_kept_ranges(&contours, &deviate(&contours, &camera, &surface.mesh.normalization));
     Ok(match view.format {
         RenderFormat::Svg => deviated_svg(&contours, &curves_only(deviated), strokes.as_deref(), &view.layers),
         RenderFormat::Json => serde_json::to_string_pretty(&deviated_json(&contours, &deviated))?,

@@ -405,10 +405,8 @@ const STATUSES: [&str; 5] = ["queued", "running", "succeeded", "failed", "cancel
 async fn list_jobs(State(state): Shared, q: std::result::Result<Query<ListQuery>, QueryRejection>) -> Result<Json<serde_json::Value>> {
     let q = query(q)?;
     let (after, limit) = paging(&q)?;
-    if let Some(s) = &q.status {
-        if !STATUSES.contains(&s.as_str()) {
-            return Err(ServiceError::BadRequest(format!("status `{s}`: one of {}", STATUSES.join(", "))));
-        }
+    if let Some(s) = q.status.as_ref().filter(|s| !STATUSES.contains(&s.as_str())) {
+        return Err(ServiceError::BadRequest(format!("status `{s}`: one of {}", STATUSES.join(", "))));
     }
     Ok(page_json(store::list_jobs(&state.db, q.status.as_deref(), after, limit).await?, job_json))
 }
@@ -589,8 +587,11 @@ async fn render(state: &Arc<AppState>, id: &str, headers: &HeaderMap, spec: Rend
         // The training sketch lives in the training camera's image: only drawn there.
         let sketch = model.sketch.as_ref().filter(|s| s.image == Some(camera.image));
         let view = ViewRequest { camera, azimuth_deg: spec.azimuth_deg, elevation_deg: spec.elevation_deg, layers, format, sketch };
-        let deviation = model.model.lock().unwrap_or_else(|p| p.into_inner());
-        api::render_view(&deviation, &surface, &view)
+        // Only the network's forward pass holds the model's lock; contours and
+        // regularization of concurrent renders of one model run in parallel.
+        api::render_view_with(&surface, &view, |contours, camera, normalization| {
+            model.model.lock().unwrap_or_else(|p| p.into_inner()).deviate(contours, camera, normalization)
+        })
     })
     .await
     .map_err(|e| ServiceError::Internal(format!("render: {e}")))?;
