@@ -130,6 +130,8 @@ pub async fn serve(config: ServiceConfig) -> Result<(), StartError> {
         tracing::warn!(requeued, failed, "recovered jobs interrupted by a crash");
     }
     if config.torch_threads > 0 {
+        // This thread's count; training and render threads set their own (OpenMP's is
+        // per thread).
         tch::set_num_threads(config.torch_threads as i32);
     }
     if config.workers == 0 || config.render_concurrency == 0 {

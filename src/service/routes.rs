@@ -581,7 +581,12 @@ async fn render(state: &Arc<AppState>, id: &str, headers: &HeaderMap, spec: Rend
     }
     let _slot = state.render_slots.acquire().await.map_err(|_| ServiceError::Unavailable("the server is shutting down".into()))?;
     let format = spec.format;
+    let torch_threads = state.config.torch_threads;
     let rendered = tokio::task::spawn_blocking(move || {
+        if torch_threads > 0 {
+            // Per thread under OpenMP; the blocking pool's threads start with the default.
+            tch::set_num_threads(torch_threads as i32);
+        }
         let layers = api::parse_layers(&spec.layers_text)?;
         let camera = spec.camera.as_ref().unwrap_or(&model.training_camera);
         // The training sketch lives in the training camera's image: only drawn there.

@@ -62,8 +62,9 @@ fn total_iterations(config: &TrainConfig) -> usize {
 /// validated when the job was posted), train, return the output.
 fn train_blocking(job: &ClaimedJob, mesh_obj: &[u8], state: &AppState, cancel: &AtomicBool, snapshot: &Mutex<Snapshot>) -> Result<(api::TrainOutput, Vec<u8>), ApiError> {
     let mut config = api::parse_train_config(job.config.as_bytes())?;
-    // The server owns libtorch's thread count; a job's config cannot change it.
-    config.threads = 0;
+    // The server owns libtorch's thread count; a job's config cannot change it. Training
+    // sets it on its own thread (OpenMP's count is per thread).
+    config.threads = state.config.torch_threads;
     let camera = Camera::from_json_str(&job.camera)?;
     let mesh = parse_obj(mesh_obj, &state.config.mesh_limits())?;
     let sketch = parse_sketch_sniffed(&job.sketch, &state.config.sketch_limits())?.fit_to_image(camera.image, job.rescale_sketch)?;
