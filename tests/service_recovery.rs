@@ -28,12 +28,14 @@ fn jobs_survive_shutdowns_and_crashes() {
     // Graceful shutdown: the job goes back to the queue, this start not counted.
     let status = server.terminate();
     assert!(status.success(), "SIGTERM exits cleanly: {status}");
+    assert_eq!(inspect_database(dir.path(), &id), ("ok".to_string(), "queued".to_string(), 0), "back in the queue, the start not counted");
     let server = Server::start(dir.path(), &[]);
     let running = wait_job(&server, &id, Duration::from_secs(120), running_with_progress);
     assert_eq!(running["attempts"], 1, "a graceful shutdown does not use up an attempt: {running}");
 
     // Crash: kill -9 while it trains. The next start re-queues it and it completes.
     server.kill();
+    assert_eq!(inspect_database(dir.path(), &id), ("ok".to_string(), "running".to_string(), 1), "the crash left the job running; the database is intact");
     let server = Server::start(dir.path(), &[]);
     let done = wait_job(&server, &id, Duration::from_secs(240), finished);
     assert_eq!(done["status"], "succeeded", "{done}\n{}", server.log());

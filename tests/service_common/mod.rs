@@ -203,3 +203,17 @@ pub fn assert_problem(response: Response, status: u16, what: &str) -> String {
 pub fn temp_dir(name: &str) -> tempfile::TempDir {
     tempfile::Builder::new().prefix(&format!("hp-{name}-")).tempdir().unwrap()
 }
+
+/// Reads the stopped server's SQLite database directly: `PRAGMA integrity_check` and a
+/// job's (status, attempts).
+pub fn inspect_database(data_dir: &Path, job_id: &str) -> (String, String, i64) {
+    let url = format!("sqlite://{}?mode=ro", data_dir.join("hp.db").display());
+    let runtime = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
+    runtime.block_on(async {
+        use sqlx::Connection;
+        let mut db = sqlx::SqliteConnection::connect(&url).await.unwrap();
+        let integrity: String = sqlx::query_scalar("PRAGMA integrity_check").fetch_one(&mut db).await.unwrap();
+        let (status, attempts): (String, i64) = sqlx::query_as("SELECT status, attempts FROM jobs WHERE id = ?").bind(job_id).fetch_one(&mut db).await.unwrap();
+        (integrity, status, attempts)
+    })
+}
