@@ -132,8 +132,8 @@ pub fn render_view_with(
     };
     let camera = view.camera.with_view_offset(view.azimuth_deg, view.elevation_deg, surface.mesh.normalization.center());
     let contours: Contours = extract_contours(surface, &camera, &ContourParams::default());
-    // What `render::regularize::render_deviated` does, with the deviation as a function
-    // (keep the two the same; `src/render` is not this module's to change).
+    // `render::regularize::render_deviated` with the deviation as a function, so the
+    // service can hold a model's lock for the forward pass only.
     let deviated = regularize_with_kept_ranges(&contours, &deviate(&contours, &camera, &surface.mesh.normalization));
     Ok(match view.format {
         RenderFormat::Svg => deviated_svg(&contours, &curves_only(deviated), strokes.as_deref(), &view.layers),
