@@ -13,7 +13,7 @@
 //!
 //! `cargo run --release --example learning_report -- [--seeds 101,102] [--meshes spot,teapot,fandisk]
 //!  [--fields height-scale,foreshortening,twist,mixed] [--variants full,no-augmentation,baseline-2d]
-//!  [--weights data,shape,slope,smooth,depth] [--iterations N] [--deviation-norm X] [--threads 2]
+//!  [--weights data,shape,slope,smooth,depth] [--iterations N] [--deviation-norm X] [--threads 2] [--translation-gain G]
 //!  [--synth '{"extra_strokes": 12}']` (the synthetic artist's `SynthParams` as JSON)
 //!
 //! Prints one row per run, then the means per mesh and per field (for each variant);
@@ -109,8 +109,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let fields = list(&args, "--fields", &["height-scale", "foreshortening", "twist", "mixed"]);
     let seeds: Vec<u64> = list(&args, "--seeds", &["101"]).iter().map(|s| s.parse()).collect::<Result<_, _>>()?;
     let variants = list(&args, "--variants", &["full"]);
+    let translation_gain: f64 = arg("--translation-gain").map(|v| v.parse()).transpose()?.unwrap_or(MlpConfig::default().translation_gain);
     let synth: SynthParams = arg("--synth").map(|j| serde_json::from_str(&j)).transpose()?.unwrap_or_default();
-    println!("weights {weights:?}, {} initial iterations, fields calibrated to a deviation of {target_norm} of the diagonal", optim.iterations);
+    println!("weights {weights:?}, {} initial iterations, translation gain {translation_gain}, fields calibrated to a deviation of {target_norm} of the diagonal", optim.iterations);
     println!();
     println!("| mesh | field | seed | variant | train view | ±15° | ±30° | cross-shape | smoothness | smoothness ±30° | junctions held | seconds |");
     println!("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |");
@@ -158,7 +159,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                         other => return Err(format!("unknown variant {other}").into()),
                     };
                     let started = std::time::Instant::now();
-                    let mlp = MlpConfig { kind, ..MlpConfig::default() };
+                    let mlp = MlpConfig { kind, translation_gain, ..MlpConfig::default() };
                     let config = TrainConfig { seed, threads, weights, mlp, initial: optim, augmentation, ..TrainConfig::default() };
                     // Iterations per second of each stage, from the progress reports.
                     let mut stages: Vec<(String, std::time::Instant)> = Vec::new();

@@ -162,6 +162,7 @@ pub fn check_train_config(config: &TrainConfig) -> Result<(), ApiError> {
     let within = |name: &str, value: f64, lo: f64, hi: f64| {
         if (lo..=hi).contains(&value) { Ok(()) } else { Err(ApiError::Config(format!("{name} {value:?}: must be in [{lo}, {hi}]"))) }
     };
+    within("mlp.translation_gain", mlp.translation_gain, 0.0, 10.0)?;
     within("contours.sample_spacing_norm", config.contours.sample_spacing_norm, 5e-4, 0.1)?;
     within("contours.min_curve_intervals", config.contours.min_curve_intervals, 0.0, 1e3)?;
     within("matching.radius_norm", config.matching.radius_norm, 1e-4, 1.0)?;

@@ -18,7 +18,7 @@ pub enum ModelKind {
 }
 
 /// Architecture of the deviation MLP.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct MlpConfig {
     pub kind: ModelKind,
@@ -26,19 +26,29 @@ pub struct MlpConfig {
     pub hidden_layers: usize,
     /// Units per hidden layer (default 128).
     pub width: usize,
+    /// Gain on the outputs `Δ[0..2][2..4]`, the entries that multiply clip `z` and `w` into
+    /// image `x` and `y`, i.e. that shift the image point. With gain 1, gradient descent
+    /// explains the training view's deviations mostly by shifts (their gradient is the
+    /// largest), and shifts do not carry to other views the way scales and rotations do; a
+    /// small gain makes the linear entries the first explanation. 0.02 was chosen on the
+    /// tuning seed (`examples/learning_report.rs --translation-gain`): ±30° ratio 0.46 →
+    /// 0.31 on fandisk, 0.29 → 0.24 on spot, the training view unchanged.
+    pub translation_gain: f64,
 }
 
 impl Default for MlpConfig {
     fn default() -> Self {
-        Self { kind: ModelKind::Deviation3d, hidden_layers: 3, width: 128 }
+        Self { kind: ModelKind::Deviation3d, hidden_layers: 3, width: 128, translation_gain: 0.02 }
     }
 }
 
 /// `D(p̂) = I + Δ(p̂)`: hidden SiLU layers, then a linear layer initialised to zero, so an
-/// untrained model is exactly the analytic projection.
+/// untrained model is exactly the analytic projection; the shift entries of `Δ` are scaled
+/// by [`MlpConfig::translation_gain`].
 #[derive(Debug)]
 pub struct DeviationMlp {
     layers: nn::Sequential,
+    gain: Option<Tensor>,
 }
 
 impl DeviationMlp {
@@ -54,7 +64,14 @@ impl DeviationMlp {
         }
         let zero = nn::LinearConfig { ws_init: nn::Init::Const(0.0), bs_init: Some(nn::Init::Const(0.0)), bias: true };
         layers = layers.add(nn::linear(root / "out", inputs, outputs, zero));
-        Self { layers }
+        let gain = (config.kind == ModelKind::Deviation3d && config.translation_gain != 1.0).then(|| {
+            let mut g = vec![1.0f32; 15];
+            for i in [2, 3, 6, 7] {
+                g[i] = config.translation_gain as f32;
+            }
+            Tensor::from_slice(&g).view([1, 15])
+        });
+        Self { layers, gain }
     }
 
     /// `[N, 2]` image points (diagonal units) → `[N, 2]` offsets, for [`ModelKind::Offset2d`].
@@ -65,7 +82,10 @@ impl DeviationMlp {
     /// `[N, 3]` normalized points → `[N, 4, 4]` deviation matrices.
     pub fn matrices(&self, points: &Tensor) -> Tensor {
         let n = points.size()[0];
-        let delta15 = self.layers.forward(points);
+        let mut delta15 = self.layers.forward(points);
+        if let Some(g) = &self.gain {
+            delta15 = delta15 * g;
+        }
         // Append the fixed zero for Δ[3][3] so that D[3][3] = 1.
         let delta = Tensor::cat(&[delta15, Tensor::zeros([n, 1], (Kind::Float, points.device()))], 1).view([n, 4, 4]);
         delta + Tensor::eye(4, (Kind::Float, points.device()))
@@ -108,6 +128,24 @@ mod tests {
         let d = mlp.matrices(&points);
         let eye = Tensor::eye(4, (Kind::Float, Device::Cpu)).expand([64, 4, 4], false);
         assert_eq!((d - eye).abs().max().double_value(&[]), 0.0);
+    }
+
+    #[test]
+    fn the_gain_scales_exactly_the_shift_entries() {
+        let vs = nn::VarStore::new(Device::Cpu);
+        let mlp = DeviationMlp::new(&vs.root(), &MlpConfig { translation_gain: 0.25, ..MlpConfig::default() });
+        // Every raw output 1: Δ is 1 everywhere but the shift entries (0.25) and Δ[3][3] (0).
+        tch::no_grad(|| {
+            for (name, mut t) in vs.variables() {
+                if name == "out.bias" {
+                    let _ = t.fill_(1.0);
+                }
+            }
+        });
+        let delta = mlp.matrices(&Tensor::zeros([1, 3], (Kind::Float, Device::Cpu))) - Tensor::eye(4, (Kind::Float, Device::Cpu));
+        let delta: Vec<f32> = delta.view([-1]).try_into().unwrap();
+        let expected: Vec<f32> = (0..16).map(|i| if i == 15 { 0.0 } else if [2, 3, 6, 7].contains(&i) { 0.25 } else { 1.0 }).collect();
+        assert_eq!(delta, expected);
     }
 
     #[test]

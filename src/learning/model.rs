@@ -20,7 +20,7 @@ use crate::io::mesh::Normalization;
 
 const MAGIC: &[u8] = b"HPM1\n";
 /// Version of the metadata schema; files with another are refused.
-pub const FORMAT_VERSION: u32 = 1;
+pub const FORMAT_VERSION: u32 = 2;
 /// Largest accepted metadata block (the weights are bounded by the architecture).
 const MAX_METADATA_BYTES: u64 = 16 * 1024 * 1024;
 
