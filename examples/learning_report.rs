@@ -44,15 +44,11 @@ fn framed_surface(name: &str, yaw_deg: f64) -> (Surface, Camera) {
     (Surface::new(mesh, SurfaceParams::default()), camera)
 }
 
-/// In one view: chamfer(model's render, true-field render) / chamfer(analytic, true-field
-/// render), and the render's roughness relative to the analytic drawing's.
+/// In one view: [`common::ratio_to_truth`], and the render's roughness relative to the
+/// analytic drawing's.
 fn ratio_to_truth(model: &DeviationModel, field: &DeviationField, contours: &Contours, view: &Camera, norm: &Normalization) -> (f64, f64) {
-    let (l, diag) = (contours.spacing_px, view.diag_px());
-    let truth = field.drawing(contours, view, norm);
-    let render = curves_only(render_deviated(model, contours, view, norm));
-    let analytic = contours.polylines();
-    let ratio = chamfer(&render, &truth, l, diag).unwrap_or(f64::NAN) / chamfer(&analytic, &truth, l, diag).unwrap_or(f64::NAN);
-    (ratio, roughness(&render) / roughness(&analytic))
+    let (ratio, render) = common::ratio_to_truth(model, field, contours, view, norm);
+    (ratio, roughness(&render) / roughness(&contours.polylines()))
 }
 
 #[derive(Default, Clone)]

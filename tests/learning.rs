@@ -9,7 +9,6 @@ use std::ops::ControlFlow;
 use common::*;
 use glam::DVec3;
 use human_perspective::geometry::contours::{ContourParams, Contours, extract_contours};
-use human_perspective::geometry::metrics::chamfer;
 use human_perspective::geometry::surface::Surface;
 use human_perspective::io::camera::Camera;
 use human_perspective::learning::model::{read_model, sha256_hex, write_model};
@@ -45,15 +44,10 @@ fn train(surface: &Surface, camera: &Camera, field: &DeviationField, config: &Tr
     train_from_sketch(surface, "test", camera, &synthetic.sketch, config, &regularize_with_kept_ranges, &mut |_| ControlFlow::Continue(())).unwrap()
 }
 
-/// chamfer(model's regularized render, true-field render) / chamfer(analytic, true-field
-/// render) in one view.
+/// [`common::ratio_to_truth`] of `surface` seen by `camera`.
 fn ratio_to_truth(trained: &TrainedModel, surface: &Surface, camera: &Camera, field: &DeviationField) -> f64 {
-    let norm = surface.mesh.normalization;
     let c: Contours = extract_contours(surface, camera, &ContourParams::default());
-    let truth = field.drawing(&c, camera, &norm);
-    let render = curves_only(render_deviated(&trained.model, &c, camera, &norm));
-    let (l, d) = (c.spacing_px, camera.diag_px());
-    chamfer(&render, &truth, l, d).unwrap() / chamfer(&c.polylines(), &truth, l, d).unwrap()
+    common::ratio_to_truth(&trained.model, field, &c, camera, &surface.mesh.normalization).0
 }
 
 /// Spot drawn by the synthetic artist with `field` at the paper's deviation strength

@@ -6,7 +6,11 @@ use glam::{DVec2, DVec3};
 use human_perspective::geometry::contours::Contours;
 use human_perspective::geometry::surface::{Surface, SurfaceParams};
 use human_perspective::io::camera::{Camera, Eye, ImageSize};
-use human_perspective::io::mesh::{Mesh, MeshLimits, load_obj};
+use human_perspective::geometry::metrics::chamfer;
+use human_perspective::io::mesh::{Mesh, MeshLimits, Normalization, load_obj};
+use human_perspective::learning::train::DeviationModel;
+use human_perspective::render::regularize::{curves_only, render_deviated};
+use human_perspective::synth::DeviationField;
 use human_perspective::render::drawing::contours_svg;
 
 pub const MESHES: [&str; 6] = ["spot", "teapot", "fandisk", "cow", "suzanne", "stanford-bunny"];
@@ -22,6 +26,17 @@ pub fn load_mesh(name: &str) -> Mesh {
 
 pub fn surface(name: &str) -> Surface {
     Surface::new(load_mesh(name), SurfaceParams::default())
+}
+
+/// How close a model comes to the synthetic artist in one view (novel views, cross-shape):
+/// chamfer(model's regularized render, true-field drawing) / chamfer(analytic, true-field
+/// drawing), NaN if a drawing is empty; and the render, for further measures.
+pub fn ratio_to_truth(model: &DeviationModel, field: &DeviationField, contours: &Contours, view: &Camera, norm: &Normalization) -> (f64, Vec<Vec<DVec2>>) {
+    let (l, diag) = (contours.spacing_px, view.diag_px());
+    let truth = field.drawing(contours, view, norm);
+    let render = curves_only(render_deviated(model, contours, view, norm));
+    let ratio = chamfer(&render, &truth, l, diag).unwrap_or(f64::NAN) / chamfer(&contours.polylines(), &truth, l, diag).unwrap_or(f64::NAN);
+    (ratio, render)
 }
 
 /// A real mesh turned `yaw_deg` about the vertical axis (cleaned again).
