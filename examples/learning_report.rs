@@ -1,6 +1,7 @@
 //! Learning quality on synthetic sketches with a known deviation field: issue 4's acceptance
-//! table. For each mesh, field, seed and variant (full model; no self-augmentation; the 2D
-//! baseline): synthesize a sketch in the training view, match, train, then measure
+//! table. For each mesh, field, seed and variant (full model; no self-augmentation; no
+//! self-augmentation but its iterations spent on the initial stage; the 2D baseline):
+//! synthesize a sketch in the training view, match, train, then measure
 //! - the training view: chamfer(deviated, sketch) / chamfer(analytic, sketch);
 //! - novel views at ±15° and ±30° azimuth: chamfer(render, true-field render) /
 //!   chamfer(analytic, true-field render), the mean of the two signs;
@@ -12,9 +13,12 @@
 //! analytic one, so the presets are comparable across meshes.
 //!
 //! `cargo run --release --example learning_report -- [--seeds 101,102] [--meshes spot,teapot,fandisk]
-//!  [--fields height-scale,foreshortening,twist,mixed] [--variants full,no-augmentation,baseline-2d]
+//!  [--fields height-scale,foreshortening,twist,mixed]
+//!  [--variants full,no-augmentation,no-augmentation-same-iterations,baseline-2d]
 //!  [--weights data,shape,slope,smooth,depth] [--iterations N] [--deviation-norm X] [--threads 2] [--translation-gain G]
-//!  [--synth '{"extra_strokes": 12}']` (the synthetic artist's `SynthParams` as JSON)
+//!  [--synth '{"slip_probability": 0.3}'] [--augmentation '{"rounds": [{"range_deg": 5}]}']`
+//! (`--synth`: the synthetic artist's `SynthParams` as JSON; `--augmentation`: the full
+//! variant's `AugmentationConfig`)
 //!
 //! Prints one row per run, then the means per mesh and per field (for each variant);
 //! `docs/learning-report.md` is its output for the README's tables.
@@ -106,6 +110,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let seeds: Vec<u64> = list(&args, "--seeds", &["101"]).iter().map(|s| s.parse()).collect::<Result<_, _>>()?;
     let variants = list(&args, "--variants", &["full"]);
     let translation_gain: f64 = arg("--translation-gain").map(|v| v.parse()).transpose()?.unwrap_or(MlpConfig::default().translation_gain);
+    let full_augmentation: AugmentationConfig = arg("--augmentation").map(|j| serde_json::from_str(&j)).transpose()?.unwrap_or_default();
     let synth: SynthParams = arg("--synth").map(|j| serde_json::from_str(&j)).transpose()?.unwrap_or_default();
     println!("weights {weights:?}, {} initial iterations, translation gain {translation_gain}, fields calibrated to a deviation of {target_norm} of the diagonal", optim.iterations);
     println!();
@@ -149,14 +154,21 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 let synthetic = synthesize(&contours, &camera, &norm, &field, &synth, seed);
                 for variant in &variants {
                     let (kind, augmentation) = match variant.as_str() {
-                        "full" => (ModelKind::Deviation3d, AugmentationConfig::default()),
+                        "full" => (ModelKind::Deviation3d, full_augmentation.clone()),
                         "no-augmentation" => (ModelKind::Deviation3d, AugmentationConfig { enabled: false, ..AugmentationConfig::default() }),
+                        // The ablation at an equal budget: the augmentation rounds' iterations
+                        // spent on the initial stage instead.
+                        "no-augmentation-same-iterations" => (ModelKind::Deviation3d, AugmentationConfig { enabled: false, ..AugmentationConfig::default() }),
                         "baseline-2d" => (ModelKind::Offset2d, AugmentationConfig::default()),
                         other => return Err(format!("unknown variant {other}").into()),
                     };
                     let started = std::time::Instant::now();
                     let mlp = MlpConfig { kind, translation_gain, ..MlpConfig::default() };
-                    let config = TrainConfig { seed, threads, weights, mlp, initial: optim, augmentation, ..TrainConfig::default() };
+                    let mut initial = optim;
+                    if variant == "no-augmentation-same-iterations" {
+                        initial.iterations += full_augmentation.rounds.iter().map(|r| r.optim.iterations).sum::<usize>();
+                    }
+                    let config = TrainConfig { seed, threads, weights, mlp, initial, augmentation, ..TrainConfig::default() };
                     // Iterations per second of each stage, from the progress reports.
                     let mut stages: Vec<(String, std::time::Instant)> = Vec::new();
                     let mut rates: Vec<String> = Vec::new();

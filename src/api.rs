@@ -181,6 +181,12 @@ pub fn check_train_config(config: &TrainConfig) -> Result<(), ApiError> {
             if !(views <= MAX_AUGMENTED_VIEWS as f64) {
                 return bad(format!("augmentation: more than {MAX_AUGMENTED_VIEWS} augmented views (rounds[{k}]: range_deg {}, step_deg {})", round.range_deg, round.step_deg));
             }
+            within(&format!("augmentation.rounds[{k}].target_confidence"), round.target_confidence, 1e-3, 1.0)?;
+            if let Some(share) = round.original_share
+                && !(share > 0.0 && share < 1.0)
+            {
+                return bad(format!("augmentation.rounds[{k}].original_share {share:?}: must be in (0, 1), or null"));
+            }
             stages.push((format!("augmentation.rounds[{k}].optim"), round.optim));
         }
     }

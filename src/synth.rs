@@ -158,6 +158,12 @@ pub struct SynthParams {
     pub extra_clearance_norm: f64,
     /// Length range of extra strokes.
     pub extra_length_norm: [f64; 2],
+    /// Probability that a piece is a slip: drawn with a bump away from where the artist's
+    /// perspective puts it (a half sine along the piece's normal), an error of the hand
+    /// that no smooth deviation explains — what the paper's self-augmentation is for.
+    pub slip_probability: f64,
+    /// Peak offset of a slip.
+    pub slip_amplitude_norm: f64,
 }
 
 impl Default for SynthParams {
@@ -174,6 +180,8 @@ impl Default for SynthParams {
             extra_strokes: 2,
             extra_clearance_norm: 0.012,
             extra_length_norm: [0.03, 0.08],
+            slip_probability: 0.0,
+            slip_amplitude_norm: 0.006,
         }
     }
 }
@@ -283,12 +291,18 @@ pub fn synthesize(
             }
             let range: Vec<usize> = (start..=end).collect();
             let refs: Vec<Option<SampleRef>> = range.iter().map(|&i| Some(SampleRef { curve: ci as u32, sample: i as u32 })).collect();
-            strokes.push(Stroke { points_px: range.iter().map(|&i| wobbled[i]).collect() });
+            let mut piece: Vec<DVec2> = range.iter().map(|&i| wobbled[i]).collect();
+            // No draw at all when slips are off, so default sketches stay as they were.
+            if params.slip_probability > 0.0 && rng.random::<f64>() < params.slip_probability {
+                let amplitude = params.slip_amplitude_norm * diag * if rng.random::<bool>() { 1.0 } else { -1.0 };
+                piece = slip(&piece, amplitude);
+            }
+            strokes.push(Stroke { points_px: piece.clone() });
             sources.push(refs.clone());
             origins.push(StrokeOrigin::Contour);
             if rng.random::<f64>() < params.oversketch_probability && range.len() >= 4 {
                 let offset = params.oversketch_offset_norm * diag * if rng.random::<bool>() { 1.0 } else { -1.0 };
-                let repeat = offset_polyline(&range.iter().map(|&i| wobbled[i]).collect::<Vec<_>>(), offset);
+                let repeat = offset_polyline(&piece, offset);
                 // A quick re-stroke is sloppier: twice the wobble at a third of the wavelength.
                 let sloppy = SynthParams {
                     wobble_amplitude_norm: 2.0 * params.wobble_amplitude_norm,
@@ -374,6 +388,13 @@ fn wobble(points: &[DVec2], params: &SynthParams, diag: f64, rng: &mut ChaCha8Rn
             p + normal_at(points, i) * offset
         })
         .collect()
+}
+
+/// Offsets a piece along its normal by a half sine of peak `amplitude` (zero at both ends,
+/// so the slip stays attached to its neighbours).
+fn slip(points: &[DVec2], amplitude: f64) -> Vec<DVec2> {
+    let last = (points.len() - 1).max(1) as f64;
+    (0..points.len()).map(|i| points[i] + normal_at(points, i) * amplitude * (std::f64::consts::PI * i as f64 / last).sin()).collect()
 }
 
 fn normal_at(points: &[DVec2], i: usize) -> DVec2 {

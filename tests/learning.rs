@@ -35,7 +35,7 @@ fn quick() -> TrainConfig {
 }
 
 fn tiny_augmentation(range_deg: f64, iterations: usize) -> AugmentationConfig {
-    AugmentationConfig { enabled: true, rounds: vec![AugmentationRound { range_deg, step_deg: 1.0, optim: OptimConfig { iterations, ..OptimConfig::default() } }] }
+    AugmentationConfig { enabled: true, rounds: vec![AugmentationRound { range_deg, step_deg: 1.0, optim: OptimConfig { iterations, ..OptimConfig::default() }, ..AugmentationRound::default() }] }
 }
 
 fn train(surface: &Surface, camera: &Camera, field: &DeviationField, config: &TrainConfig) -> TrainedModel {
@@ -54,11 +54,15 @@ fn ratio_to_truth(trained: &TrainedModel, surface: &Surface, camera: &Camera, fi
 /// (report seed 101), and a model trained on it with a shortened schedule (300 initial
 /// iterations, one ±5° augmentation round; the full schedule is the report's).
 fn acceptance_case(field: &str, kind: ModelKind) -> (Surface, Camera, DeviationField, TrainedModel) {
+    acceptance_case_with(field, kind, tiny_augmentation(5.0, 60))
+}
+
+fn acceptance_case_with(field: &str, kind: ModelKind, augmentation: AugmentationConfig) -> (Surface, Camera, DeviationField, TrainedModel) {
     let spot = surface("spot");
     let camera = framed(&spot.mesh, SQUARE_1024, DVec3::new(0.6, 0.4, 1.0));
     let contours = extract_contours(&spot, &camera, &ContourParams::default());
     let field = DeviationField::preset(field).unwrap().calibrated(&contours, &camera, &spot.mesh.normalization, DeviationField::PAPER_DEVIATION_NORM);
-    let config = TrainConfig { augmentation: tiny_augmentation(5.0, 60), mlp: MlpConfig { kind, ..MlpConfig::default() }, ..quick() };
+    let config = TrainConfig { augmentation, mlp: MlpConfig { kind, ..MlpConfig::default() }, ..quick() };
     let trained = train(&spot, &camera, &field, &config);
     (spot, camera, field, trained)
 }
@@ -111,6 +115,24 @@ fn the_3d_model_beats_the_2d_baseline_at_30_degrees() {
     let (r3, r2) = (novel_view_ratio(&model_3d, &spot, &camera, &field, 30.0), novel_view_ratio(&model_2d, &spot, &camera, &field, 30.0));
     println!("±30°: 3D {r3:.3}, 2D {r2:.3}");
     assert!(r3 < r2, "the 3D model ({r3:.3}) should beat the 2D baseline ({r2:.3}) at ±30°");
+}
+
+/// Self-augmentation retrains on the model's own regularized renders 1–5° around, with the
+/// sketch keeping half the data term: the model must stay where the sketch put it, in the
+/// training view and 30° away. Rendering the augmented views with the wrong camera moves
+/// it. (It does not improve them on synthetic sketches
+/// either — README, "How well it learns".)
+#[test]
+fn self_augmentation_keeps_what_the_sketch_taught() {
+    let (spot, camera, field, with) = acceptance_case("mixed", ModelKind::Deviation3d);
+    let (_, _, _, without) = acceptance_case_with("mixed", ModelKind::Deviation3d, AugmentationConfig { enabled: false, ..AugmentationConfig::default() });
+    let (a, b) = (with.metrics.alignment_ratio, without.metrics.alignment_ratio);
+    let (a30, b30) = (novel_view_ratio(&with, &spot, &camera, &field, 30.0), novel_view_ratio(&without, &spot, &camera, &field, 30.0));
+    println!("with / without augmentation: training view {a:.3} / {b:.3}, ±30° {a30:.3} / {b30:.3}");
+    // Measured: 0.001 and 0.003 apart; deviating the augmented views with the training
+    // camera instead of theirs moves ±30° by 0.014.
+    assert!((a - b).abs() <= 0.01, "augmentation moved the training view: {a:.3} vs {b:.3}");
+    assert!((a30 - b30).abs() <= 0.008, "augmentation moved the ±30° views: {a30:.3} vs {b30:.3}");
 }
 
 #[test]

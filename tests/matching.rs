@@ -8,7 +8,7 @@ mod common;
 use common::*;
 use glam::{DVec2, DVec3};
 use human_perspective::geometry::contours::{ContourCurve, ContourParams, Contours, CurveKind, extract_contours};
-use human_perspective::io::camera::ImageSize;
+use human_perspective::io::camera::{Camera, ImageSize};
 use human_perspective::io::sketch::{Sketch, Stroke};
 use human_perspective::matching::{MatchParams, Matching, match_contours, nearest_neighbour_matches, score_matching};
 use human_perspective::synth::{DeviationField, StrokeOrigin, SynthParams, SyntheticSketch, synthesize};
@@ -157,14 +157,21 @@ fn confidence_is_lower_on_oversketched_and_extra_strokes() {
     assert!(mean(&degraded) < mean(&clean) - 0.05, "clean {:.3} vs degraded {:.3}", mean(&clean), mean(&degraded));
 }
 
-/// The synthetic artist is deterministic for a seed and different across seeds.
-#[test]
-fn synthetic_sketches_are_seeded() {
+/// The synthetic artist drawing spot with the `mixed` field: sketches by seed, and the camera.
+fn spot_artist(params: SynthParams) -> (impl Fn(u64) -> SyntheticSketch, Camera) {
     let surface = surface("spot");
     let camera = framed(&surface.mesh, SQUARE_1024, DVec3::new(0.6, 0.4, 1.0));
     let contours = extract_contours(&surface, &camera, &ContourParams::default());
     let field = DeviationField::preset("mixed").unwrap();
-    let make = |seed| synthesize(&contours, &camera, &surface.mesh.normalization, &field, &SynthParams::default(), seed);
+    let normalization = surface.mesh.normalization;
+    let view = camera.clone();
+    (move |seed| synthesize(&contours, &view, &normalization, &field, &params, seed), camera)
+}
+
+/// The synthetic artist is deterministic for a seed and different across seeds.
+#[test]
+fn synthetic_sketches_are_seeded() {
+    let (make, camera) = spot_artist(SynthParams::default());
     assert_eq!(make(7).sketch, make(7).sketch);
     assert_ne!(make(7).sketch, make(8).sketch);
     // Every stroke point's recorded source is the deviated contour sample it was drawn from,
@@ -183,4 +190,35 @@ fn synthetic_sketches_are_seeded() {
             }
         }
     }
+}
+
+/// Slips bend about the asked fraction of pieces by up to their amplitude, away from where
+/// the artist's perspective puts them; the ends stay attached.
+#[test]
+fn slips_bend_pieces_by_their_amplitude() {
+    let params = SynthParams { slip_probability: 0.5, slip_amplitude_norm: 0.006, oversketch_probability: 0.0, ..SynthParams::default() };
+    let (make, camera) = spot_artist(params);
+    let diag = camera.diag_px();
+    let s = make(7);
+    let wobble = params.wobble_amplitude_norm * diag;
+    let amplitude = params.slip_amplitude_norm * diag;
+    let (mut pieces, mut slipped) = (0, 0);
+    for ((stroke, sources), origin) in s.sketch.strokes.iter().zip(&s.sources).zip(&s.origins) {
+        if *origin != StrokeOrigin::Contour {
+            continue;
+        }
+        let offsets: Vec<f64> = stroke.points_px.iter().zip(sources).map(|(p, r)| {
+            let r = r.unwrap();
+            p.distance(s.deviated[r.curve as usize].as_ref().unwrap()[r.sample as usize])
+        }).collect();
+        let peak = offsets.iter().copied().fold(0.0, f64::max);
+        assert!(peak <= amplitude + 1.5 * wobble, "offset {peak:.2} px beyond slip + wobble");
+        assert!(offsets[0] <= 1.5 * wobble && offsets[offsets.len() - 1] <= 1.5 * wobble, "a slip's ends stay on the curve");
+        pieces += 1;
+        if peak > 0.5 * amplitude {
+            slipped += 1;
+        }
+    }
+    let fraction = slipped as f64 / pieces as f64;
+    assert!(pieces > 20 && (0.25..0.75).contains(&fraction), "{slipped} of {pieces} pieces slipped");
 }

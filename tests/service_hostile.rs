@@ -105,6 +105,10 @@ fn bad_input_is_a_clean_4xx() {
     assert_problem(job(&[], &[], &[("config", "{not json")]), 422, "config not JSON");
     let d = assert_problem(job(&[], &[], &[("config", r#"{"augmentation": {"rounds": [{"range_deg": 1e300, "step_deg": 1e-300}]}}"#)]), 422, "billions of augmented views");
     assert!(d.contains("augmented views"), "{d}");
+    let d = assert_problem(job(&[], &[], &[("config", r#"{"augmentation": {"rounds": [{"original_share": 1.0}]}}"#)]), 422, "original pairs outweighing everything");
+    assert!(d.contains("rounds[0].original_share"), "{d}");
+    let d = assert_problem(job(&[], &[], &[("config", r#"{"augmentation": {"rounds": [{}, {"target_confidence": 0}]}}"#)]), 422, "augmented targets without confidence");
+    assert!(d.contains("rounds[1].target_confidence"), "{d}");
     let d = assert_problem(job(&[], &[], &[("config", r#"{"contours": {"sample_spacing_norm": 1e-12}}"#)]), 422, "absurd sample spacing");
     assert!(d.contains("sample_spacing_norm"), "{d}");
     assert_problem(job(&[], &[], &[("config", r#"{"mlp": {"width": 100000000}}"#)]), 422, "absurd MLP");

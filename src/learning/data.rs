@@ -27,6 +27,9 @@ pub struct PairSamples {
     /// Target position and confidence; `alpha = 0` where the sample has none.
     pub target_px: Vec<DVec2>,
     pub alpha: Vec<f64>,
+    /// Multiplies this pair's confidences in the data term (not in the shape term's
+    /// `1 − α`): how much the pair counts as evidence.
+    pub data_weight: f64,
     /// Sample ranges of the curves (shape and slope terms live within a curve).
     pub curves: Vec<Range<usize>>,
 }
@@ -40,6 +43,7 @@ impl PairSamples {
             analytic_px: Vec::new(),
             target_px: Vec::new(),
             alpha: Vec::new(),
+            data_weight: 1.0,
             curves: Vec::new(),
         };
         for c in &contours.curves {
@@ -73,14 +77,15 @@ impl PairSamples {
     }
 
     /// An augmentation pair: per curve, the range of samples that have a known target and
-    /// those targets (a regularized render), with full confidence; other samples have none.
-    pub fn from_targets(contours: &Contours, camera: &Camera, normalization: &Normalization, targets: &[(Range<usize>, Vec<DVec2>)]) -> Self {
+    /// those targets (a regularized render), with confidence `confidence`; other samples
+    /// have none.
+    pub fn from_targets(contours: &Contours, camera: &Camera, normalization: &Normalization, targets: &[(Range<usize>, Vec<DVec2>)], confidence: f64) -> Self {
         let mut s = Self::base(contours, camera, normalization);
         for (curve, (kept, points)) in s.curves.clone().iter().zip(targets) {
             for (i, p) in kept.clone().zip(points) {
                 if i < curve.len() {
                     s.target_px[curve.start + i] = *p;
-                    s.alpha[curve.start + i] = 1.0;
+                    s.alpha[curve.start + i] = confidence;
                 }
             }
         }
@@ -135,7 +140,7 @@ impl TrainingTensors {
         let analytic = floats(all().flat_map(|(p, k)| (p.analytic_px[k] / diag(p)).to_array().map(|x| x as f32)), &[ni, 2]);
         let analytic_depth = floats(all().map(|(p, k)| (p.clip[k].z / p.clip[k].w) as f32), &[ni]);
         let target = floats(all().flat_map(|(p, k)| (p.target_px[k] / diag(p)).to_array().map(|x| x as f32)), &[ni, 2]);
-        let alpha = floats(all().map(|(p, k)| p.alpha[k] as f32), &[ni]);
+        let alpha = floats(all().map(|(p, k)| (p.alpha[k] * p.data_weight) as f32), &[ni]);
 
         // Curve structure, in global sample indices.
         let (mut tj, mut ti, mut tk, mut cos, mut sin, mut ratio, mut length, mut weight) = (vec![], vec![], vec![], vec![], vec![], vec![], vec![], vec![]);

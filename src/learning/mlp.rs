@@ -82,10 +82,10 @@ impl DeviationMlp {
     /// `[N, 3]` normalized points → `[N, 4, 4]` deviation matrices.
     pub fn matrices(&self, points: &Tensor) -> Tensor {
         let n = points.size()[0];
-        let mut delta15 = self.layers.forward(points);
-        if let Some(g) = &self.gain {
-            delta15 = delta15 * g;
-        }
+        let delta15 = match &self.gain {
+            Some(g) => self.layers.forward(points) * g,
+            None => self.layers.forward(points),
+        };
         // Append the fixed zero for Δ[3][3] so that D[3][3] = 1.
         let delta = Tensor::cat(&[delta15, Tensor::zeros([n, 1], (Kind::Float, points.device()))], 1).view([n, 4, 4]);
         delta + Tensor::eye(4, (Kind::Float, points.device()))

@@ -55,12 +55,23 @@ pub struct AugmentationRound {
     pub range_deg: f64,
     /// …every `step_deg` (0° is the original pair, not repeated).
     pub step_deg: f64,
+    /// Confidence `α` of the augmented targets, 1 by default (the paper's known
+    /// correspondences). Below 1 the shape term keeps a weight `1 − α + ε` on the augmented
+    /// views (eq. 9), so the priors act there too; measured on seed 1 (0.5, 0.2) that
+    /// pulls the drawing toward the analytic one and worsens every view.
+    pub target_confidence: f64,
+    /// The original pairs' share of the data term in this round, in (0, 1). Default 0.5:
+    /// the sketch counts as much as all augmented views together, so the only real
+    /// evidence is not diluted 10–20× by the model's own renders (measured on seed 1: the
+    /// training view then no longer loses from augmentation). `null`: every target
+    /// sample counts alike, the paper's literal "original plus augmented data".
+    pub original_share: Option<f64>,
     pub optim: OptimConfig,
 }
 
 impl Default for AugmentationRound {
     fn default() -> Self {
-        Self { range_deg: 5.0, step_deg: 1.0, optim: OptimConfig { iterations: 200, ..OptimConfig::default() } }
+        Self { range_deg: 5.0, step_deg: 1.0, target_confidence: 1.0, original_share: Some(0.5), optim: OptimConfig { iterations: 200, ..OptimConfig::default() } }
     }
 }
 
@@ -203,8 +214,11 @@ pub fn train_from_pairs(
                     let view = p.input.camera.with_view_offset(azimuth, 0.0, normalization.center());
                     let analytic = extract_contours(p.input.surface, &view, &config.contours);
                     let deviated = regularize(&analytic, &model.deviate(&analytic, &view, &normalization));
-                    pairs.push(PairSamples::from_targets(&analytic, &view, &normalization, &deviated));
+                    pairs.push(PairSamples::from_targets(&analytic, &view, &normalization, &deviated, round.target_confidence));
                 }
+            }
+            if let Some(share) = round.original_share {
+                share_data_term(&mut pairs, originals.len(), share);
             }
             let stage = format!("augment-{}", r + 1);
             optimise(&mut model, &TrainingTensors::new(&pairs), &config.weights, &round.optim, &stage, progress)?;
@@ -225,6 +239,18 @@ pub fn train_from_pairs(
         metrics: serde_json::json!({ "training_view": metrics, "pairs": per_pair }),
     };
     Ok(TrainedModel { model, metadata, metrics })
+}
+
+/// Weights the first `originals` pairs' data term so they carry `share` of the total
+/// confidence (the rest being the augmented pairs').
+fn share_data_term(pairs: &mut [PairSamples], originals: usize, share: f64) {
+    let confidence = |ps: &[PairSamples]| ps.iter().map(|p| p.alpha.iter().sum::<f64>() * p.data_weight).sum::<f64>();
+    let (original, augmented) = pairs.split_at_mut(originals.min(pairs.len()));
+    let (o, a) = (confidence(original), confidence(augmented));
+    if o > 0.0 && a > 0.0 && share > 0.0 && share < 1.0 {
+        let scale = share / (1.0 - share) * a / o;
+        original.iter_mut().for_each(|p| p.data_weight *= scale);
+    }
 }
 
 /// SPEC §9 metrics of the model on one pair's training view (regularized render).
@@ -270,4 +296,42 @@ pub fn cross_view_consistency(
     let reference = curves_of(regularize(&original, &model.deviate(&original, camera, &normalization)));
     let again = curves_of(regularize(&original, &relearned.model.deviate(&original, camera, &normalization)));
     Ok(chamfer(&again, &reference, original.spacing_px, camera.diag_px()).unwrap_or(f64::NAN))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::io::camera::ImageSize;
+
+    fn pair(targets: usize, alpha: f64) -> PairSamples {
+        PairSamples {
+            image: ImageSize { width: 10, height: 10 },
+            points_norm: vec![glam::DVec3::ZERO; targets],
+            clip: vec![glam::DVec4::ONE; targets],
+            analytic_px: vec![DVec2::ZERO; targets],
+            target_px: vec![DVec2::ONE; targets],
+            alpha: vec![alpha; targets],
+            data_weight: 1.0,
+            curves: vec![std::ops::Range { start: 0, end: targets }],
+        }
+    }
+
+    fn total(ps: &[PairSamples]) -> f64 {
+        ps.iter().map(|p| p.alpha.iter().sum::<f64>() * p.data_weight).sum()
+    }
+
+    #[test]
+    fn the_original_pairs_get_their_share_of_the_data_term() {
+        // Two originals (part-confident matches), ten augmented views.
+        let mut pairs = vec![pair(40, 0.5), pair(60, 0.8)];
+        pairs.extend((0..10).map(|_| pair(100, 1.0)));
+        share_data_term(&mut pairs, 2, 0.5);
+        let (o, a) = (total(&pairs[..2]), total(&pairs[2..]));
+        assert!((o / (o + a) - 0.5).abs() < 1e-12, "share {}", o / (o + a));
+        assert_eq!(pairs[0].data_weight, pairs[1].data_weight, "the originals keep their relative weights");
+        assert!(pairs[2..].iter().all(|p| p.data_weight == 1.0));
+        share_data_term(&mut pairs, 2, 0.25);
+        let (o, a) = (total(&pairs[..2]), total(&pairs[2..]));
+        assert!((o / (o + a) - 0.25).abs() < 1e-12, "share {}", o / (o + a));
+    }
 }
