@@ -244,13 +244,17 @@ pub fn train_from_pairs(
 /// Weights the first `originals` pairs' data term so they carry `share` of the total
 /// confidence (the rest being the augmented pairs').
 fn share_data_term(pairs: &mut [PairSamples], originals: usize, share: f64) {
-    let confidence = |ps: &[PairSamples]| ps.iter().map(|p| p.alpha.iter().sum::<f64>() * p.data_weight).sum::<f64>();
     let (original, augmented) = pairs.split_at_mut(originals.min(pairs.len()));
-    let (o, a) = (confidence(original), confidence(augmented));
+    let (o, a) = (data_confidence(original), data_confidence(augmented));
     if o > 0.0 && a > 0.0 && share > 0.0 && share < 1.0 {
         let scale = share / (1.0 - share) * a / o;
         original.iter_mut().for_each(|p| p.data_weight *= scale);
     }
+}
+
+/// The pairs' summed confidence as the data term weighs it.
+fn data_confidence(pairs: &[PairSamples]) -> f64 {
+    pairs.iter().map(|p| p.alpha.iter().sum::<f64>() * p.data_weight).sum()
 }
 
 /// SPEC §9 metrics of the model on one pair's training view (regularized render).
@@ -308,16 +312,13 @@ mod tests {
             image: ImageSize { width: 10, height: 10 },
             points_norm: vec![glam::DVec3::ZERO; targets],
             clip: vec![glam::DVec4::ONE; targets],
-            analytic_px: vec![DVec2::ZERO; targets],
+            // A gently bending curve, so every inner sample makes a shape triplet.
+            analytic_px: (0..targets).map(|i| DVec2::new(i as f64, 0.1 * (i * i) as f64)).collect(),
             target_px: vec![DVec2::ONE; targets],
             alpha: vec![alpha; targets],
             data_weight: 1.0,
             curves: vec![std::ops::Range { start: 0, end: targets }],
         }
-    }
-
-    fn total(ps: &[PairSamples]) -> f64 {
-        ps.iter().map(|p| p.alpha.iter().sum::<f64>() * p.data_weight).sum()
     }
 
     #[test]
@@ -326,12 +327,25 @@ mod tests {
         let mut pairs = vec![pair(40, 0.5), pair(60, 0.8)];
         pairs.extend((0..10).map(|_| pair(100, 1.0)));
         share_data_term(&mut pairs, 2, 0.5);
-        let (o, a) = (total(&pairs[..2]), total(&pairs[2..]));
+        let (o, a) = (data_confidence(&pairs[..2]), data_confidence(&pairs[2..]));
         assert!((o / (o + a) - 0.5).abs() < 1e-12, "share {}", o / (o + a));
         assert_eq!(pairs[0].data_weight, pairs[1].data_weight, "the originals keep their relative weights");
         assert!(pairs[2..].iter().all(|p| p.data_weight == 1.0));
         share_data_term(&mut pairs, 2, 0.25);
-        let (o, a) = (total(&pairs[..2]), total(&pairs[2..]));
+        let (o, a) = (data_confidence(&pairs[..2]), data_confidence(&pairs[2..]));
         assert!((o / (o + a) - 0.25).abs() < 1e-12, "share {}", o / (o + a));
+    }
+
+    #[test]
+    fn a_pairs_data_weight_scales_its_data_term_only() {
+        let mut weighted = pair(5, 0.5);
+        weighted.data_weight = 3.0;
+        let plain = TrainingTensors::new(&[pair(5, 0.5)]);
+        let t = TrainingTensors::new(&[weighted]);
+        let values = |x: &tch::Tensor| Vec::<f32>::try_from(x.flatten(0, -1)).unwrap_or_default();
+        assert_eq!(values(&t.alpha), vec![1.5; 5], "data term: α × weight");
+        assert_eq!(values(&t.triplets.weight), values(&plain.triplets.weight), "shape term: 1 − α + ε, unweighted");
+        assert_eq!(values(&t.triplets.weight).len(), 3, "one triplet per inner sample");
+        assert!(values(&t.triplets.weight).iter().all(|w| (w - 0.501).abs() < 1e-6));
     }
 }
