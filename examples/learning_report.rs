@@ -153,21 +153,20 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             for &seed in &seeds {
                 let synthetic = synthesize(&contours, &camera, &norm, &field, &synth, seed);
                 for variant in &variants {
-                    let (kind, augmentation) = match variant.as_str() {
-                        "full" => (ModelKind::Deviation3d, full_augmentation.clone()),
-                        "no-augmentation" => (ModelKind::Deviation3d, AugmentationConfig { enabled: false, ..AugmentationConfig::default() }),
-                        // The ablation at an equal budget: the augmentation rounds' iterations
-                        // spent on the initial stage instead.
-                        "no-augmentation-same-iterations" => (ModelKind::Deviation3d, AugmentationConfig { enabled: false, ..AugmentationConfig::default() }),
-                        "baseline-2d" => (ModelKind::Offset2d, AugmentationConfig::default()),
+                    let off = AugmentationConfig { enabled: false, ..AugmentationConfig::default() };
+                    // The ablation at an equal budget spends the rounds' iterations on the
+                    // initial stage instead.
+                    let rounds_iterations = full_augmentation.rounds.iter().map(|r| r.optim.iterations).sum::<usize>();
+                    let (kind, augmentation, extra_iterations) = match variant.as_str() {
+                        "full" => (ModelKind::Deviation3d, full_augmentation.clone(), 0),
+                        "no-augmentation" => (ModelKind::Deviation3d, off, 0),
+                        "no-augmentation-same-iterations" => (ModelKind::Deviation3d, off, rounds_iterations),
+                        "baseline-2d" => (ModelKind::Offset2d, AugmentationConfig::default(), 0),
                         other => return Err(format!("unknown variant {other}").into()),
                     };
                     let started = std::time::Instant::now();
                     let mlp = MlpConfig { kind, translation_gain, ..MlpConfig::default() };
-                    let mut initial = optim;
-                    if variant == "no-augmentation-same-iterations" {
-                        initial.iterations += full_augmentation.rounds.iter().map(|r| r.optim.iterations).sum::<usize>();
-                    }
+                    let initial = OptimConfig { iterations: optim.iterations + extra_iterations, ..optim };
                     let config = TrainConfig { seed, threads, weights, mlp, initial, augmentation, ..TrainConfig::default() };
                     // Iterations per second of each stage, from the progress reports.
                     let mut stages: Vec<(String, std::time::Instant)> = Vec::new();
