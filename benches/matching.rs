@@ -16,9 +16,18 @@ fn bench(c: &mut Criterion) {
     let camera = common::framed(&surface.mesh, common::SQUARE_1024, DVec3::new(0.6, 0.4, 1.0));
     let contours = extract_contours(&surface, &camera, &ContourParams::default());
     let field = DeviationField::preset("mixed").expect("preset exists");
-    let synthetic = synthesize(&contours, &camera, &surface.mesh.normalization, &field, &SynthParams::default(), 101);
+    let synthetic = synthesize(
+        &contours,
+        &camera,
+        &surface.mesh.normalization,
+        &field,
+        &SynthParams::default(),
+        101,
+    );
     let params = MatchParams::default();
-    c.bench_function("match/spot/1024", |b| b.iter(|| match_contours(&contours, &synthetic.sketch, &params)));
+    c.bench_function("match/spot/1024", |b| {
+        b.iter(|| match_contours(&contours, &synthetic.sketch, &params))
+    });
 }
 
 criterion_group! {

@@ -12,7 +12,9 @@ mod common;
 use criterion::{Criterion, criterion_group, criterion_main};
 use glam::DVec3;
 use human_perspective::geometry::contours::{ContourParams, extract_contours};
-use human_perspective::learning::pipeline::{AugmentationConfig, TrainConfig, no_regularization, train_from_sketch};
+use human_perspective::learning::pipeline::{
+    AugmentationConfig, TrainConfig, no_regularization, train_from_sketch,
+};
 use human_perspective::learning::train::OptimConfig;
 use human_perspective::synth::{DeviationField, SynthParams, synthesize};
 
@@ -21,16 +23,32 @@ fn bench(c: &mut Criterion) {
     let camera = common::framed(&surface.mesh, common::SQUARE_1024, DVec3::new(0.6, 0.4, 1.0));
     let norm = surface.mesh.normalization;
     let contours = extract_contours(&surface, &camera, &ContourParams::default());
-    let sketch = synthesize(&contours, &camera, &norm, &DeviationField::preset("mixed").expect("preset"), &SynthParams::default(), 1).sketch;
+    let sketch = synthesize(
+        &contours,
+        &camera,
+        &norm,
+        &DeviationField::preset("mixed").expect("preset"),
+        &SynthParams::default(),
+        1,
+    )
+    .sketch;
     // Render time does not depend on how well the model is trained.
     let config = TrainConfig {
         initial: OptimConfig { iterations: 10, ..OptimConfig::default() },
         augmentation: AugmentationConfig { enabled: false, ..AugmentationConfig::default() },
         ..TrainConfig::default()
     };
-    let model = train_from_sketch(&surface, "bench", &camera, &sketch, &config, &no_regularization, &mut |_| ControlFlow::Continue(()))
-        .expect("training a benchmark model")
-        .model;
+    let model = train_from_sketch(
+        &surface,
+        "bench",
+        &camera,
+        &sketch,
+        &config,
+        &no_regularization,
+        &mut |_| ControlFlow::Continue(()),
+    )
+    .expect("training a benchmark model")
+    .model;
     let view = camera.with_view_offset(20.0, 0.0, norm.center());
     c.bench_function("render/spot/1024", |b| {
         b.iter(|| {

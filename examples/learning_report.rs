@@ -34,7 +34,10 @@ use human_perspective::io::mesh::Normalization;
 use human_perspective::learning::mlp::{MlpConfig, ModelKind};
 use human_perspective::learning::pipeline::{AugmentationConfig, TrainConfig, train_from_sketch};
 use human_perspective::learning::train::{DeviationModel, LossWeights, OptimConfig};
-use human_perspective::render::regularize::{RegularizeParams, count_held_junctions, curves_only, find_junctions, regularize_with_kept_ranges, render_deviated};
+use human_perspective::render::regularize::{
+    RegularizeParams, count_held_junctions, curves_only, find_junctions,
+    regularize_with_kept_ranges, render_deviated,
+};
 use human_perspective::synth::{DeviationField, SynthParams, synthesize};
 
 #[path = "../tests/common/mod.rs"]
@@ -50,7 +53,13 @@ fn framed_surface(name: &str, yaw_deg: f64) -> (Surface, Camera) {
 
 /// In one view: [`common::ratio_to_truth`], and the render's roughness relative to the
 /// analytic drawing's.
-fn ratio_to_truth(model: &DeviationModel, field: &DeviationField, contours: &Contours, view: &Camera, norm: &Normalization) -> (f64, f64) {
+fn ratio_to_truth(
+    model: &DeviationModel,
+    field: &DeviationField,
+    contours: &Contours,
+    view: &Camera,
+    norm: &Normalization,
+) -> (f64, f64) {
     let (ratio, render) = common::ratio_to_truth(model, field, contours, view, norm);
     (ratio, roughness(&render) / roughness(&contours.polylines()))
 }
@@ -90,7 +99,8 @@ fn list(args: &[String], name: &str, default: &[&str]) -> Vec<String> {
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().collect();
-    let arg = |name: &str| args.iter().position(|a| a == name).and_then(|i| args.get(i + 1)).cloned();
+    let arg =
+        |name: &str| args.iter().position(|a| a == name).and_then(|i| args.get(i + 1)).cloned();
     let threads: usize = arg("--threads").map(|v| v.parse()).transpose()?.unwrap_or(2);
     let mut weights = LossWeights::default();
     if let Some(w) = arg("--weights") {
@@ -98,23 +108,38 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         if v.len() != 5 {
             return Err("--weights takes five comma-separated numbers".into());
         }
-        weights = LossWeights { data: v[0], shape: v[1], slope: v[2], smoothness: v[3], depth: v[4] };
+        weights =
+            LossWeights { data: v[0], shape: v[1], slope: v[2], smoothness: v[3], depth: v[4] };
     }
     let mut optim = OptimConfig::default();
     if let Some(n) = arg("--iterations") {
         optim.iterations = n.parse()?;
     }
-    let target_norm: f64 = arg("--deviation-norm").map(|v| v.parse()).transpose()?.unwrap_or(DeviationField::PAPER_DEVIATION_NORM);
+    let target_norm: f64 = arg("--deviation-norm")
+        .map(|v| v.parse())
+        .transpose()?
+        .unwrap_or(DeviationField::PAPER_DEVIATION_NORM);
     let meshes = list(&args, "--meshes", &["spot", "teapot", "fandisk"]);
     let fields = list(&args, "--fields", &["height-scale", "foreshortening", "twist", "mixed"]);
-    let seeds: Vec<u64> = list(&args, "--seeds", &["101"]).iter().map(|s| s.parse()).collect::<Result<_, _>>()?;
+    let seeds: Vec<u64> =
+        list(&args, "--seeds", &["101"]).iter().map(|s| s.parse()).collect::<Result<_, _>>()?;
     let variants = list(&args, "--variants", &["full"]);
-    let translation_gain: f64 = arg("--translation-gain").map(|v| v.parse()).transpose()?.unwrap_or(MlpConfig::default().translation_gain);
-    let full_augmentation: AugmentationConfig = arg("--augmentation").map(|j| serde_json::from_str(&j)).transpose()?.unwrap_or_default();
-    let synth: SynthParams = arg("--synth").map(|j| serde_json::from_str(&j)).transpose()?.unwrap_or_default();
-    println!("weights {weights:?}, {} initial iterations, translation gain {translation_gain}, fields calibrated to a deviation of {target_norm} of the diagonal", optim.iterations);
+    let translation_gain: f64 = arg("--translation-gain")
+        .map(|v| v.parse())
+        .transpose()?
+        .unwrap_or(MlpConfig::default().translation_gain);
+    let full_augmentation: AugmentationConfig =
+        arg("--augmentation").map(|j| serde_json::from_str(&j)).transpose()?.unwrap_or_default();
+    let synth: SynthParams =
+        arg("--synth").map(|j| serde_json::from_str(&j)).transpose()?.unwrap_or_default();
+    println!(
+        "weights {weights:?}, {} initial iterations, translation gain {translation_gain}, fields calibrated to a deviation of {target_norm} of the diagonal",
+        optim.iterations
+    );
     println!();
-    println!("| mesh | field | seed | variant | train view | ±15° | ±30° | cross-shape | smoothness | smoothness ±30° | junctions held | seconds |");
+    println!(
+        "| mesh | field | seed | variant | train view | ±15° | ±30° | cross-shape | smoothness | smoothness ±30° | junctions held | seconds |"
+    );
     println!("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |");
     // Rows grouped for the summaries, in the order met.
     let (mut by_mesh, mut by_field) = (Groups::default(), Groups::default());
@@ -149,48 +174,86 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let junctions = find_junctions(&contours, &RegularizeParams::default());
         let tolerance = RegularizeParams::default().junction_tolerance_px(&contours);
         for field_name in &fields {
-            let field = DeviationField::preset(field_name).ok_or("unknown field")?.calibrated(&contours, &camera, &norm, target_norm);
+            let field = DeviationField::preset(field_name).ok_or("unknown field")?.calibrated(
+                &contours,
+                &camera,
+                &norm,
+                target_norm,
+            );
             for &seed in &seeds {
                 let synthetic = synthesize(&contours, &camera, &norm, &field, &synth, seed);
                 for variant in &variants {
-                    let off = AugmentationConfig { enabled: false, ..AugmentationConfig::default() };
+                    let off =
+                        AugmentationConfig { enabled: false, ..AugmentationConfig::default() };
                     // The ablation at an equal budget spends the rounds' iterations on the
                     // initial stage instead.
-                    let rounds_iterations = full_augmentation.rounds.iter().map(|r| r.optim.iterations).sum::<usize>();
+                    let rounds_iterations =
+                        full_augmentation.rounds.iter().map(|r| r.optim.iterations).sum::<usize>();
                     let (kind, augmentation, extra_iterations) = match variant.as_str() {
                         "full" => (ModelKind::Deviation3d, full_augmentation.clone(), 0),
                         "no-augmentation" => (ModelKind::Deviation3d, off, 0),
-                        "no-augmentation-same-iterations" => (ModelKind::Deviation3d, off, rounds_iterations),
+                        "no-augmentation-same-iterations" => {
+                            (ModelKind::Deviation3d, off, rounds_iterations)
+                        }
                         "baseline-2d" => (ModelKind::Offset2d, AugmentationConfig::default(), 0),
                         other => return Err(format!("unknown variant {other}").into()),
                     };
                     let started = std::time::Instant::now();
                     let mlp = MlpConfig { kind, translation_gain, ..MlpConfig::default() };
-                    let initial = OptimConfig { iterations: optim.iterations + extra_iterations, ..optim };
-                    let config = TrainConfig { seed, threads, weights, mlp, initial, augmentation, ..TrainConfig::default() };
+                    let initial =
+                        OptimConfig { iterations: optim.iterations + extra_iterations, ..optim };
+                    let config = TrainConfig {
+                        seed,
+                        threads,
+                        weights,
+                        mlp,
+                        initial,
+                        augmentation,
+                        ..TrainConfig::default()
+                    };
                     // Iterations per second of each stage, from the progress reports.
                     let mut stages: Vec<(String, std::time::Instant)> = Vec::new();
                     let mut rates: Vec<String> = Vec::new();
-                    let trained = train_from_sketch(&surface, "report", &camera, &synthetic.sketch, &config, &regularize_with_kept_ranges, &mut |p| {
-                        if p.iteration == 1 {
-                            stages.push((p.stage.to_string(), std::time::Instant::now()));
-                        } else if p.iteration == p.iterations
-                            && let Some((name, at)) = stages.last()
-                        {
-                            rates.push(format!("{name} {:.0} it/s", (p.iteration - 1) as f64 / at.elapsed().as_secs_f64()));
-                        }
-                        ControlFlow::Continue(())
-                    })?;
+                    let trained = train_from_sketch(
+                        &surface,
+                        "report",
+                        &camera,
+                        &synthetic.sketch,
+                        &config,
+                        &regularize_with_kept_ranges,
+                        &mut |p| {
+                            if p.iteration == 1 {
+                                stages.push((p.stage.to_string(), std::time::Instant::now()));
+                            } else if p.iteration == p.iterations
+                                && let Some((name, at)) = stages.last()
+                            {
+                                rates.push(format!(
+                                    "{name} {:.0} it/s",
+                                    (p.iteration - 1) as f64 / at.elapsed().as_secs_f64()
+                                ));
+                            }
+                            ControlFlow::Continue(())
+                        },
+                    )?;
                     let seconds = started.elapsed().as_secs_f64();
                     eprintln!("{mesh_name}/{field_name}/{seed}/{variant}: {}", rates.join(", "));
                     let model = &trained.model;
-                    let strokes: Vec<Vec<DVec2>> = synthetic.sketch.strokes.iter().map(|s| s.points_px.clone()).collect();
+                    let strokes: Vec<Vec<DVec2>> =
+                        synthetic.sketch.strokes.iter().map(|s| s.points_px.clone()).collect();
                     let deviated = curves_only(render_deviated(model, &contours, &camera, &norm));
-                    let train = chamfer(&deviated, &strokes, l, diag).unwrap_or(f64::NAN) / chamfer(&contours.polylines(), &strokes, l, diag).unwrap_or(f64::NAN);
+                    let train = chamfer(&deviated, &strokes, l, diag).unwrap_or(f64::NAN)
+                        / chamfer(&contours.polylines(), &strokes, l, diag).unwrap_or(f64::NAN);
                     let novel = |range: f64| {
-                        let r: Vec<(f64, f64)> = views.iter().filter(|(az, _, _)| az.abs() == range).map(|(_, v, c)| ratio_to_truth(model, &field, c, v, &norm)).collect();
+                        let r: Vec<(f64, f64)> = views
+                            .iter()
+                            .filter(|(az, _, _)| az.abs() == range)
+                            .map(|(_, v, c)| ratio_to_truth(model, &field, c, v, &norm))
+                            .collect();
                         let n = r.len() as f64;
-                        (r.iter().map(|x| x.0).sum::<f64>() / n, r.iter().map(|x| x.1).sum::<f64>() / n)
+                        (
+                            r.iter().map(|x| x.0).sum::<f64>() / n,
+                            r.iter().map(|x| x.1).sum::<f64>() / n,
+                        )
                     };
                     let (novel15, novel30) = (novel(15.0), novel(30.0));
                     let row = Row {
@@ -198,9 +261,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                         novel15: novel15.0,
                         novel30: novel30.0,
                         smoothness30: novel30.1,
-                        cross: cross.as_ref().map(|(_, tn, view, c)| ratio_to_truth(model, &field, c, view, tn).0),
+                        cross: cross
+                            .as_ref()
+                            .map(|(_, tn, view, c)| ratio_to_truth(model, &field, c, view, tn).0),
                         smoothness: trained.metrics.smoothness_ratio,
-                        junctions: (count_held_junctions(&junctions, &deviated, tolerance), junctions.len()),
+                        junctions: (
+                            count_held_junctions(&junctions, &deviated, tolerance),
+                            junctions.len(),
+                        ),
                     };
                     let cross_text = match (&cross, row.cross) {
                         (Some((name, ..)), Some(r)) => format!("{r:.3} ({name})"),
@@ -208,7 +276,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                     };
                     println!(
                         "| {mesh_name} | {field_name} | {seed} | {variant} | {:.3} | {:.3} | {:.3} | {cross_text} | {:.2} | {:.2} | {}/{} | {seconds:.1} |",
-                        row.train, row.novel15, row.novel30, row.smoothness, row.smoothness30, row.junctions.0, row.junctions.1
+                        row.train,
+                        row.novel15,
+                        row.novel30,
+                        row.smoothness,
+                        row.smoothness30,
+                        row.junctions.0,
+                        row.junctions.1
                     );
                     by_mesh.push((mesh_name.clone(), variant.clone()), row.clone());
                     by_field.push((field_name.clone(), variant.clone()), row);
@@ -220,12 +294,18 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         println!();
         println!("{title}");
         println!();
-        println!("| {key} | variant | runs | train view | ±15° | ±30° | cross-shape | smoothness (max) | smoothness ±30° | all junctions held |");
+        println!(
+            "| {key} | variant | runs | train view | ±15° | ±30° | cross-shape | smoothness (max) | smoothness ±30° | all junctions held |"
+        );
         println!("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |");
         for ((name, variant), rs) in &groups.0 {
             let mean = |f: &dyn Fn(&Row) -> f64| rs.iter().map(f).sum::<f64>() / rs.len() as f64;
             let cross: Vec<f64> = rs.iter().filter_map(|r| r.cross).collect();
-            let cross = if cross.is_empty() { "–".to_string() } else { format!("{:.3}", cross.iter().sum::<f64>() / cross.len() as f64) };
+            let cross = if cross.is_empty() {
+                "–".to_string()
+            } else {
+                format!("{:.3}", cross.iter().sum::<f64>() / cross.len() as f64)
+            };
             let smooth_max = rs.iter().map(|r| r.smoothness).fold(0.0, f64::max);
             let held = if rs.iter().all(|r| r.junctions.0 == r.junctions.1) { "yes" } else { "no" };
             println!(

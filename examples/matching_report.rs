@@ -8,7 +8,9 @@ use human_perspective::geometry::contours::{ContourParams, Contours, extract_con
 use human_perspective::geometry::surface::{Surface, SurfaceParams};
 use human_perspective::io::camera::{Camera, ImageSize};
 use human_perspective::io::mesh::{MeshLimits, load_obj};
-use human_perspective::matching::{MatchParams, MatchScore, match_contours, nearest_neighbour_matches, score_matching};
+use human_perspective::matching::{
+    MatchParams, MatchScore, match_contours, nearest_neighbour_matches, score_matching,
+};
 use human_perspective::synth::{DeviationField, SynthParams, SyntheticSketch, synthesize};
 
 const MESHES: [&str; 3] = ["spot", "teapot", "fandisk"];
@@ -23,15 +25,31 @@ struct Case {
 fn cases(seeds: &[u64]) -> Result<Vec<Case>, Box<dyn std::error::Error>> {
     let mut out = Vec::new();
     for mesh in MESHES {
-        let m = load_obj(format!("{}/../shared/data/meshes/{mesh}.obj", env!("CARGO_MANIFEST_DIR")).as_ref(), &MeshLimits::default())?;
+        let m = load_obj(
+            format!("{}/../shared/data/meshes/{mesh}.obj", env!("CARGO_MANIFEST_DIR")).as_ref(),
+            &MeshLimits::default(),
+        )?;
         let (center, radius) = m.bounding_sphere();
-        let camera = Camera::framing(ImageSize { width: 1024, height: 1024 }, center, radius, DVec3::new(0.6, 0.4, 1.0), 35.0)?;
+        let camera = Camera::framing(
+            ImageSize { width: 1024, height: 1024 },
+            center,
+            radius,
+            DVec3::new(0.6, 0.4, 1.0),
+            35.0,
+        )?;
         let surface = Surface::new(m, SurfaceParams::default());
         let contours = extract_contours(&surface, &camera, &ContourParams::default());
         for field in FIELDS {
             let field = DeviationField::preset(field).ok_or("unknown preset")?;
             for &seed in seeds {
-                let synthetic = synthesize(&contours, &camera, &surface.mesh.normalization, &field, &SynthParams::default(), seed);
+                let synthetic = synthesize(
+                    &contours,
+                    &camera,
+                    &surface.mesh.normalization,
+                    &field,
+                    &SynthParams::default(),
+                    seed,
+                );
                 out.push(Case { mesh, contours: contours.clone(), synthetic });
             }
         }
@@ -41,17 +59,32 @@ fn cases(seeds: &[u64]) -> Result<Vec<Case>, Box<dyn std::error::Error>> {
 
 fn mean(scores: &[MatchScore]) -> (f64, f64) {
     let n = scores.len().max(1) as f64;
-    (scores.iter().map(|s| s.precision).sum::<f64>() / n, scores.iter().map(|s| s.recall).sum::<f64>() / n)
+    (
+        scores.iter().map(|s| s.precision).sum::<f64>() / n,
+        scores.iter().map(|s| s.recall).sum::<f64>() / n,
+    )
 }
 
-fn evaluate(cases: &[Case], params: &MatchParams, mesh: Option<&str>) -> (Vec<MatchScore>, Vec<MatchScore>) {
+fn evaluate(
+    cases: &[Case],
+    params: &MatchParams,
+    mesh: Option<&str>,
+) -> (Vec<MatchScore>, Vec<MatchScore>) {
     let mut hmm = Vec::new();
     let mut nn = Vec::new();
     for case in cases.iter().filter(|c| mesh.is_none_or(|m| m == c.mesh)) {
         let targets = case.synthetic.targets(&case.contours);
         let tol = 1.5 * case.contours.spacing_px;
-        hmm.push(score_matching(&match_contours(&case.contours, &case.synthetic.sketch, params), &targets, tol));
-        nn.push(score_matching(&nearest_neighbour_matches(&case.contours, &case.synthetic.sketch, params), &targets, tol));
+        hmm.push(score_matching(
+            &match_contours(&case.contours, &case.synthetic.sketch, params),
+            &targets,
+            tol,
+        ));
+        nn.push(score_matching(
+            &nearest_neighbour_matches(&case.contours, &case.synthetic.sketch, params),
+            &targets,
+            tol,
+        ));
     }
     (hmm, nn)
 }
@@ -65,11 +98,20 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             for consistency in [0.5, 1.0, 1.5] {
                 for end_penalty in [0.0, 2.0, 4.0] {
                     for (warp_iterations, warp_degree) in [(0, 2), (2, 2), (3, 2)] {
-                        let p = MatchParams { sigma_score: sigma, consistency_scale_intervals: consistency, end_penalty, warp_iterations, warp_degree, ..params };
+                        let p = MatchParams {
+                            sigma_score: sigma,
+                            consistency_scale_intervals: consistency,
+                            end_penalty,
+                            warp_iterations,
+                            warp_degree,
+                            ..params
+                        };
                         let (precision, recall) = mean(&evaluate(&tuning, &p, None).0);
                         // Precision matters most (wrong matches teach a wrong deviation), then recall.
                         let objective = precision + 0.5 * recall;
-                        println!("tune: sigma {sigma} consistency {consistency} end {end_penalty} warp {warp_iterations}x{warp_degree}: precision {precision:.4} recall {recall:.4}");
+                        println!(
+                            "tune: sigma {sigma} consistency {consistency} end {end_penalty} warp {warp_iterations}x{warp_degree}: precision {precision:.4} recall {recall:.4}"
+                        );
                         if objective > best.0 {
                             best = (objective, p);
                         }
@@ -82,7 +124,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     let report = cases(&[101, 102, 103, 104, 105])?;
     let plain = MatchParams { warp_iterations: 0, ..params };
-    println!("| mesh | precision | recall | plain HMM (no warp) precision / recall | nearest neighbour precision / recall |");
+    println!(
+        "| mesh | precision | recall | plain HMM (no warp) precision / recall | nearest neighbour precision / recall |"
+    );
     println!("| --- | --- | --- | --- | --- |");
     for mesh in MESHES {
         let (hmm, nn) = evaluate(&report, &params, Some(mesh));
@@ -90,6 +134,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let ((p, r), (pp, pr), (np, nr)) = (mean(&hmm), mean(&plain_hmm), mean(&nn));
         println!("| {mesh} | {p:.3} | {r:.3} | {pp:.3} / {pr:.3} | {np:.3} / {nr:.3} |");
     }
-    println!("\n{} sketches per mesh: fields {FIELDS:?}, seeds 101-105, 1024² view, tolerance 1.5·l", FIELDS.len() * 5);
+    println!(
+        "\n{} sketches per mesh: fields {FIELDS:?}, seeds 101-105, 1024² view, tolerance 1.5·l",
+        FIELDS.len() * 5
+    );
     Ok(())
 }

@@ -33,7 +33,12 @@ fn measure_end_distances() {
     for name in MESHES {
         let surface = surface(name);
         let diag = surface.mesh.bbox_diagonal();
-        let mut hist = [vec![0usize; bins.len()], vec![0usize; bins.len()], vec![0usize; bins.len()], vec![0usize; bins.len()]];
+        let mut hist = [
+            vec![0usize; bins.len()],
+            vec![0usize; bins.len()],
+            vec![0usize; bins.len()],
+            vec![0usize; bins.len()],
+        ];
         for dir in view_directions() {
             let camera = framed(&surface.mesh, SQUARE_1024, dir);
             let eye: Eye = camera.eye();
@@ -47,7 +52,9 @@ fn measure_end_distances() {
                 for e in [0, n - 1] {
                     let p = curve.points_px[e];
                     let (mut d_other, mut q3) = (f64::INFINITY, DVec3::ZERO);
-                    for (oi, other) in contours.curves.iter().enumerate().filter(|(oi, _)| *oi != ci) {
+                    for (oi, other) in
+                        contours.curves.iter().enumerate().filter(|(oi, _)| *oi != ci)
+                    {
                         let _ = oi;
                         for (k, w) in other.points_px.windows(2).enumerate() {
                             let d = dist_point_segment(p, w[0], w[1]);
@@ -57,17 +64,34 @@ fn measure_end_distances() {
                         }
                     }
                     // Own segments more than 10 samples from this end.
-                    let d_self = curve.points_px.windows(2).enumerate().filter(|(k, _)| if e == 0 { *k >= 10 } else { k + 10 < n - 1 }).map(|(_, w)| dist_point_segment(p, w[0], w[1])).fold(f64::INFINITY, f64::min);
+                    let d_self = curve
+                        .points_px
+                        .windows(2)
+                        .enumerate()
+                        .filter(|(k, _)| if e == 0 { *k >= 10 } else { k + 10 < n - 1 })
+                        .map(|(_, w)| dist_point_segment(p, w[0], w[1]))
+                        .fold(f64::INFINITY, f64::min);
                     let p3 = curve.points3d[e];
                     let prev = curve.points3d[if e == 0 { 1 } else { n - 2 }];
-                    let occlusion_end = [0.25, 0.5, 1.0].iter().any(|&step| surface.ray_caster.occluded(eye, p3 + (p3 - prev) * step, &[], 0.03 * diag));
-                    let class = if p3.distance(q3) < 1e-6 * diag { 0 } else if occlusion_end { 1 } else { 2 };
+                    let occlusion_end = [0.25, 0.5, 1.0].iter().any(|&step| {
+                        surface.ray_caster.occluded(eye, p3 + (p3 - prev) * step, &[], 0.03 * diag)
+                    });
+                    let class = if p3.distance(q3) < 1e-6 * diag {
+                        0
+                    } else if occlusion_end {
+                        1
+                    } else {
+                        2
+                    };
                     hist[class][bin(d_other / l)] += 1;
                     hist[3][bin(d_self / l)] += 1;
                 }
             }
         }
-        println!("{name}:\n  same 3D point  {:?}\n  occlusion end  {:?}\n  other end      {:?}\n  to itself      {:?}", hist[0], hist[1], hist[2], hist[3]);
+        println!(
+            "{name}:\n  same 3D point  {:?}\n  occlusion end  {:?}\n  other end      {:?}\n  to itself      {:?}",
+            hist[0], hist[1], hist[2], hist[3]
+        );
     }
 }
 
@@ -86,23 +110,50 @@ fn measure_blend() {
                 let camera = framed(&surface.mesh, SQUARE_1024, dir);
                 let contours = extract_contours(&surface, &camera, &ContourParams::default());
                 let l = contours.spacing_px;
-                let deviated: Vec<Vec<DVec2>> = contours.curves.iter().map(|c| c.points3d.iter().map(|&p| mixed.project(&camera, &surface.mesh.normalization, p).unwrap()).collect()).collect();
+                let deviated: Vec<Vec<DVec2>> = contours
+                    .curves
+                    .iter()
+                    .map(|c| {
+                        c.points3d
+                            .iter()
+                            .map(|&p| {
+                                mixed.project(&camera, &surface.mesh.normalization, p).unwrap()
+                            })
+                            .collect()
+                    })
+                    .collect();
                 let d = regularize_detailed(&contours, &deviated, &params);
                 for j in &d.junctions {
-                    let raw_end = if j.end == End::Start { deviated[j.curve][0] } else { *deviated[j.curve].last().unwrap() };
+                    let raw_end = if j.end == End::Start {
+                        deviated[j.curve][0]
+                    } else {
+                        *deviated[j.curve].last().unwrap()
+                    };
                     deltas.push(raw_end.distance(lerp_at(&deviated[j.other], j.segment, j.t)) / l);
                 }
                 for (c, out) in d.curves.iter().enumerate() {
                     let raw = &deviated[c][d.kept[c].clone()];
                     let (a, b) = (turning_angles(out), turning_angles(raw));
                     // Wrapped: a raw cusp turns by ±π either way.
-                    added.extend((1..a.len().saturating_sub(1)).map(|i| (a[i] - b[i] + PI).rem_euclid(TAU) - PI).map(f64::abs));
+                    added.extend(
+                        (1..a.len().saturating_sub(1))
+                            .map(|i| (a[i] - b[i] + PI).rem_euclid(TAU) - PI)
+                            .map(f64::abs),
+                    );
                 }
             }
         }
         added.sort_by(f64::total_cmp);
         deltas.sort_by(f64::total_cmp);
         let q = |v: &Vec<f64>, f: f64| v[((v.len() - 1) as f64 * f) as usize];
-        println!("blend {blend}: |δ|/l p50 {:.2} p90 {:.2} p99 {:.2} max {:.2}; added turning p99.9 {:.3} max {:.3} rad", q(&deltas, 0.5), q(&deltas, 0.9), q(&deltas, 0.99), q(&deltas, 1.0), q(&added, 0.999), q(&added, 1.0));
+        println!(
+            "blend {blend}: |δ|/l p50 {:.2} p90 {:.2} p99 {:.2} max {:.2}; added turning p99.9 {:.3} max {:.3} rad",
+            q(&deltas, 0.5),
+            q(&deltas, 0.9),
+            q(&deltas, 0.99),
+            q(&deltas, 1.0),
+            q(&added, 0.999),
+            q(&added, 1.0)
+        );
     }
 }

@@ -63,7 +63,13 @@ pub enum ApiError {
 impl ApiError {
     /// True when the caller's input is at fault (not this program or the machine).
     pub fn is_bad_input(&self) -> bool {
-        !matches!(self, ApiError::Train(_) | ApiError::Encode(_) | ApiError::ModelWrite(_) | ApiError::Cancelled)
+        !matches!(
+            self,
+            ApiError::Train(_)
+                | ApiError::Encode(_)
+                | ApiError::ModelWrite(_)
+                | ApiError::Cancelled
+        )
     }
 }
 
@@ -112,8 +118,14 @@ pub struct ViewRequest<'a> {
 
 /// Renders `surface` seen by the request's camera (rotated by its offsets about the mesh's
 /// centre) with `model`'s deviation, regularized: SVG or the SPEC §8 JSON.
-pub fn render_view(model: &DeviationModel, surface: &Surface, view: &ViewRequest) -> Result<String, ApiError> {
-    render_view_with(surface, view, |contours, camera, normalization| model.deviate(contours, camera, normalization))
+pub fn render_view(
+    model: &DeviationModel,
+    surface: &Surface,
+    view: &ViewRequest,
+) -> Result<String, ApiError> {
+    render_view_with(surface, view, |contours, camera, normalization| {
+        model.deviate(contours, camera, normalization)
+    })
 }
 
 /// [`render_view`] with the deviation given as a function (`DeviationModel::deviate`), so a
@@ -130,20 +142,30 @@ pub fn render_view_with(
         (None, true) => return Err(ApiError::NoSketch),
         (_, false) => None,
     };
-    let camera = view.camera.with_view_offset(view.azimuth_deg, view.elevation_deg, surface.mesh.normalization.center());
+    let camera = view.camera.with_view_offset(
+        view.azimuth_deg,
+        view.elevation_deg,
+        surface.mesh.normalization.center(),
+    );
     let contours: Contours = extract_contours(surface, &camera, &ContourParams::default());
     // `render::regularize::render_deviated` with the deviation as a function, so the
     // service can hold a model's lock for the forward pass only.
-    let deviated = regularize_with_kept_ranges(&contours, &deviate(&contours, &camera, &surface.mesh.normalization));
+    let deviated = regularize_with_kept_ranges(
+        &contours,
+        &deviate(&contours, &camera, &surface.mesh.normalization),
+    );
     Ok(match view.format {
-        RenderFormat::Svg => deviated_svg(&contours, &curves_only(deviated), strokes.as_deref(), &view.layers),
+        RenderFormat::Svg => {
+            deviated_svg(&contours, &curves_only(deviated), strokes.as_deref(), &view.layers)
+        }
         RenderFormat::Json => serde_json::to_string_pretty(&deviated_json(&contours, &deviated))?,
     })
 }
 
 /// Parses a training configuration (JSON; every field optional) and checks its bounds.
 pub fn parse_train_config(bytes: &[u8]) -> Result<TrainConfig, ApiError> {
-    let config: TrainConfig = serde_json::from_slice(bytes).map_err(|e| ApiError::Config(e.to_string()))?;
+    let config: TrainConfig =
+        serde_json::from_slice(bytes).map_err(|e| ApiError::Config(e.to_string()))?;
     check_train_config(&config)?;
     Ok(config)
 }
@@ -156,11 +178,18 @@ pub fn check_train_config(config: &TrainConfig) -> Result<(), ApiError> {
         return bad(format!("mlp.width {}: must be in 1..={MAX_MLP_WIDTH}", mlp.width));
     }
     if mlp.hidden_layers > MAX_HIDDEN_LAYERS {
-        return bad(format!("mlp.hidden_layers {}: must be at most {MAX_HIDDEN_LAYERS}", mlp.hidden_layers));
+        return bad(format!(
+            "mlp.hidden_layers {}: must be at most {MAX_HIDDEN_LAYERS}",
+            mlp.hidden_layers
+        ));
     }
     // Parameters whose extremes make contour extraction or matching explode in size.
     let within = |name: &str, value: f64, lo: f64, hi: f64| {
-        if (lo..=hi).contains(&value) { Ok(()) } else { Err(ApiError::Config(format!("{name} {value:?}: must be in [{lo}, {hi}]"))) }
+        if (lo..=hi).contains(&value) {
+            Ok(())
+        } else {
+            Err(ApiError::Config(format!("{name} {value:?}: must be in [{lo}, {hi}]")))
+        }
     };
     within("mlp.translation_gain", mlp.translation_gain, 0.0, 10.0)?;
     within("contours.sample_spacing_norm", config.contours.sample_spacing_norm, 5e-4, 0.1)?;
@@ -179,13 +208,23 @@ pub fn check_train_config(config: &TrainConfig) -> Result<(), ApiError> {
                 views += 2.0 * (round.range_deg / round.step_deg).floor();
             }
             if !(views <= MAX_AUGMENTED_VIEWS as f64) {
-                return bad(format!("augmentation: more than {MAX_AUGMENTED_VIEWS} augmented views (rounds[{k}]: range_deg {}, step_deg {})", round.range_deg, round.step_deg));
+                return bad(format!(
+                    "augmentation: more than {MAX_AUGMENTED_VIEWS} augmented views (rounds[{k}]: range_deg {}, step_deg {})",
+                    round.range_deg, round.step_deg
+                ));
             }
-            within(&format!("augmentation.rounds[{k}].target_confidence"), round.target_confidence, 1e-3, 1.0)?;
+            within(
+                &format!("augmentation.rounds[{k}].target_confidence"),
+                round.target_confidence,
+                1e-3,
+                1.0,
+            )?;
             if let Some(share) = round.original_share
                 && !(share > 0.0 && share < 1.0)
             {
-                return bad(format!("augmentation.rounds[{k}].original_share {share:?}: must be in (0, 1), or null"));
+                return bad(format!(
+                    "augmentation.rounds[{k}].original_share {share:?}: must be in (0, 1), or null"
+                ));
             }
             stages.push((format!("augmentation.rounds[{k}].optim"), round.optim));
         }
@@ -193,16 +232,24 @@ pub fn check_train_config(config: &TrainConfig) -> Result<(), ApiError> {
     let mut total = 0usize;
     for (name, optim) in &stages {
         total = total.saturating_add(optim.iterations);
-        for (field, value) in [("smoothness_pairs", optim.smoothness_pairs), ("depth_pairs", optim.depth_pairs)] {
+        for (field, value) in
+            [("smoothness_pairs", optim.smoothness_pairs), ("depth_pairs", optim.depth_pairs)]
+        {
             if value > MAX_SAMPLED_PAIRS {
                 return bad(format!("{name}.{field} {value}: must be at most {MAX_SAMPLED_PAIRS}"));
             }
         }
         if !(optim.learning_rate.is_finite() && optim.learning_rate > 0.0) {
-            return bad(format!("{name}.learning_rate {}: must be a positive number", optim.learning_rate));
+            return bad(format!(
+                "{name}.learning_rate {}: must be a positive number",
+                optim.learning_rate
+            ));
         }
         if !(optim.smoothness_sigma > 0.0 && optim.smoothness_sigma.is_finite()) {
-            return bad(format!("{name}.smoothness_sigma {}: must be a positive number", optim.smoothness_sigma));
+            return bad(format!(
+                "{name}.smoothness_sigma {}: must be a positive number",
+                optim.smoothness_sigma
+            ));
         }
     }
     if total > MAX_TOTAL_ITERATIONS {
@@ -228,7 +275,16 @@ pub fn train_model(
     progress: &mut dyn FnMut(&Progress) -> ControlFlow<()>,
 ) -> Result<TrainOutput, ApiError> {
     let mesh_sha = crate::learning::model::sha256_hex(mesh_obj);
-    let trained = train_from_sketch(surface, &mesh_sha, camera, sketch, config, &regularize_with_kept_ranges, progress)?;
-    let hpm = write_model(&trained.model, &trained.metadata, Some(mesh_obj)).map_err(ApiError::ModelWrite)?;
+    let trained = train_from_sketch(
+        surface,
+        &mesh_sha,
+        camera,
+        sketch,
+        config,
+        &regularize_with_kept_ranges,
+        progress,
+    )?;
+    let hpm = write_model(&trained.model, &trained.metadata, Some(mesh_obj))
+        .map_err(ApiError::ModelWrite)?;
     Ok(TrainOutput { trained, hpm })
 }

@@ -7,21 +7,29 @@ use std::time::Instant;
 
 use clap::{Args, Parser, Subcommand};
 
-use crate::api::{self, ApiError, RenderFormat, ViewRequest, parse_train_config, render_view, train_model};
+use crate::api::{
+    self, ApiError, RenderFormat, ViewRequest, parse_train_config, render_view, train_model,
+};
 use crate::geometry::contours::{ContourParams, Contours, extract_contours};
 use crate::geometry::surface::{Surface, SurfaceParams};
 use crate::io::camera::{Camera, CameraError};
 use crate::io::mesh::{MeshError, MeshLimits, load_obj, parse_obj};
+use crate::io::sketch::{SketchLimits, load_sketch};
 use crate::learning::model::read_model;
 use crate::learning::pipeline::{TrainConfig, cross_view_consistency};
-use crate::io::sketch::{SketchLimits, load_sketch};
 use crate::matching::{MatchParams, match_contours};
+use crate::render::drawing::{
+    contours_json, contours_svg, matching_json, matching_svg, stroke_width_for,
+};
 use crate::render::regularize::regularize_with_kept_ranges;
-use crate::render::drawing::{contours_json, contours_svg, matching_json, matching_svg, stroke_width_for};
 use crate::synth::{DeviationField, SynthParams, synthesize};
 
 #[derive(Parser, Debug)]
-#[command(name = "human-perspective", version, about = "Learn and replay an artist's freehand perspective on line drawings")]
+#[command(
+    name = "human-perspective",
+    version,
+    about = "Learn and replay an artist's freehand perspective on line drawings"
+)]
 pub struct Cli {
     /// Print nothing on stderr but errors.
     #[arg(long, global = true)]
@@ -270,13 +278,17 @@ fn out_format(path: &Path) -> Result<OutFormat, CliError> {
     match path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref() {
         Some("svg") => Ok(OutFormat::Svg),
         Some("json") => Ok(OutFormat::Json),
-        _ => Err(CliError::BadInput(format!("--out {}: the file name must end in .svg or .json", path.display()))),
+        _ => Err(CliError::BadInput(format!(
+            "--out {}: the file name must end in .svg or .json",
+            path.display()
+        ))),
     }
 }
 
 fn load_camera(path: &Path) -> Result<Camera, CliError> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| CliError::BadInput(format!("cannot read camera file {}: {e}", path.display())))?;
+    let text = std::fs::read_to_string(path).map_err(|e| {
+        CliError::BadInput(format!("cannot read camera file {}: {e}", path.display()))
+    })?;
     Camera::from_json_str(&text).map_err(|e| CliError::BadInput(format!("{}: {e}", path.display())))
 }
 
@@ -290,9 +302,8 @@ fn write_output(path: &Path, contents: &str) -> Result<(), CliError> {
         let message = format!("--out {}: cannot write: {e}", path.display());
         // A path that cannot name a writable file is the user's input; a failing disk is not.
         match e.kind() {
-            NotFound | PermissionDenied | IsADirectory | NotADirectory | ReadOnlyFilesystem | InvalidFilename => {
-                CliError::BadInput(message)
-            }
+            NotFound | PermissionDenied | IsADirectory | NotADirectory | ReadOnlyFilesystem
+            | InvalidFilename => CliError::BadInput(message),
             _ => CliError::Internal(message),
         }
     })
@@ -323,7 +334,10 @@ fn analytic_view(view: &ViewArgs) -> Result<AnalyticView, CliError> {
     check_angle("--azimuth", view.azimuth)?;
     check_angle("--elevation", view.elevation)?;
     if !(view.sharp_angle_deg > 0.0 && view.sharp_angle_deg < 180.0) {
-        return Err(CliError::BadInput(format!("--sharp-angle-deg {}: must be in (0, 180)", view.sharp_angle_deg)));
+        return Err(CliError::BadInput(format!(
+            "--sharp-angle-deg {}: must be in (0, 180)",
+            view.sharp_angle_deg
+        )));
     }
     let camera = load_camera(&view.camera)?;
     let mesh = load_obj(&view.mesh, &MeshLimits::default())
@@ -331,10 +345,17 @@ fn analytic_view(view: &ViewArgs) -> Result<AnalyticView, CliError> {
     let started = Instant::now();
     let surface = Surface::new(mesh, SurfaceParams { sharp_angle_deg: view.sharp_angle_deg });
     let prepared = started.elapsed();
-    let camera = camera.with_view_offset(view.azimuth, view.elevation, surface.mesh.normalization.center());
+    let camera =
+        camera.with_view_offset(view.azimuth, view.elevation, surface.mesh.normalization.center());
     let contours = extract_contours(&surface, &camera, &ContourParams::default());
     let extract = started.elapsed() - prepared;
-    Ok(AnalyticView { surface, camera, contours, prepare_ms: prepared.as_secs_f64() * 1e3, extract_ms: extract.as_secs_f64() * 1e3 })
+    Ok(AnalyticView {
+        surface,
+        camera,
+        contours,
+        prepare_ms: prepared.as_secs_f64() * 1e3,
+        extract_ms: extract.as_secs_f64() * 1e3,
+    })
 }
 
 fn to_json_text(value: &serde_json::Value) -> Result<String, CliError> {
@@ -397,13 +418,25 @@ fn synth(args: SynthArgs, quiet: bool) -> Result<(), CliError> {
         Some(field) => field,
         None => {
             let text = std::fs::read_to_string(&args.field).map_err(|e| {
-                CliError::BadInput(format!("--field {}: not a preset ({}) and not a readable file: {e}", args.field, DeviationField::PRESETS.join(", ")))
+                CliError::BadInput(format!(
+                    "--field {}: not a preset ({}) and not a readable file: {e}",
+                    args.field,
+                    DeviationField::PRESETS.join(", ")
+                ))
             })?;
-            serde_json::from_str(&text).map_err(|e| CliError::BadInput(format!("--field {}: {e}", args.field)))?
+            serde_json::from_str(&text)
+                .map_err(|e| CliError::BadInput(format!("--field {}: {e}", args.field)))?
         }
     };
     let v = analytic_view(&args.view)?;
-    let synthetic = synthesize(&v.contours, &v.camera, &v.surface.mesh.normalization, &field, &SynthParams::default(), args.seed);
+    let synthetic = synthesize(
+        &v.contours,
+        &v.camera,
+        &v.surface.mesh.normalization,
+        &field,
+        &SynthParams::default(),
+        args.seed,
+    );
     let text = match format {
         OutFormat::Svg => synthetic.sketch.to_svg("black", stroke_width_for(v.camera.image)),
         OutFormat::Json => to_json_text(&synthetic.sketch.to_json())?,
@@ -413,23 +446,32 @@ fn synth(args: SynthArgs, quiet: bool) -> Result<(), CliError> {
         write_output(path, &to_json_text(&synthetic.truth_json())?)?;
     }
     if !quiet {
-        eprintln!("synth: {} strokes from {} curves (seed {}) -> {}", synthetic.sketch.strokes.len(), v.contours.curves.len(), args.seed, args.out.display());
+        eprintln!(
+            "synth: {} strokes from {} curves (seed {}) -> {}",
+            synthetic.sketch.strokes.len(),
+            v.contours.curves.len(),
+            args.seed,
+            args.out.display()
+        );
     }
     Ok(())
 }
 
 fn read_input(path: &Path, what: &str) -> Result<Vec<u8>, CliError> {
-    std::fs::read(path).map_err(|e| CliError::BadInput(format!("cannot read {what} {}: {e}", path.display())))
+    std::fs::read(path)
+        .map_err(|e| CliError::BadInput(format!("cannot read {what} {}: {e}", path.display())))
 }
 
 fn train(args: TrainArgs, quiet: bool) -> Result<(), CliError> {
     let config: TrainConfig = match &args.config {
-        Some(path) => parse_train_config(&read_input(path, "config")?).map_err(|e| CliError::BadInput(format!("{}: {e}", path.display())))?,
+        Some(path) => parse_train_config(&read_input(path, "config")?)
+            .map_err(|e| CliError::BadInput(format!("{}: {e}", path.display())))?,
         None => TrainConfig::default(),
     };
     let camera = load_camera(&args.camera)?;
     let mesh_bytes = read_input(&args.mesh, "mesh")?;
-    let mesh = parse_obj(&mesh_bytes, &MeshLimits::default()).map_err(|e| CliError::BadInput(format!("{}: {e}", args.mesh.display())))?;
+    let mesh = parse_obj(&mesh_bytes, &MeshLimits::default())
+        .map_err(|e| CliError::BadInput(format!("{}: {e}", args.mesh.display())))?;
     let sketch = load_sketch(&args.sketch, &SketchLimits::default())
         .and_then(|s| s.fit_to_image(camera.image, args.rescale_sketch))
         .map_err(|e| CliError::BadInput(format!("{}: {e}", args.sketch.display())))?;
@@ -447,12 +489,21 @@ fn train(args: TrainArgs, quiet: bool) -> Result<(), CliError> {
         other => CliError::Internal(other.to_string()),
     })?;
     let trained = &output.trained;
-    std::fs::write(&args.out, &output.hpm).map_err(|e| CliError::BadInput(format!("--out {}: cannot write: {e}", args.out.display())))?;
+    std::fs::write(&args.out, &output.hpm).map_err(|e| {
+        CliError::BadInput(format!("--out {}: cannot write: {e}", args.out.display()))
+    })?;
     if !quiet {
         let m = &trained.metrics;
         eprintln!(
             "train: alignment ratio {:.3} (chamfer {:.5} -> {:.5}), smoothness ratio {:.2}, {} of {} samples matched, {:.1} s -> {}",
-            m.alignment_ratio, m.chamfer_analytic, m.chamfer_deviated, m.smoothness_ratio, m.matched_samples, m.contour_samples, m.training_seconds, args.out.display()
+            m.alignment_ratio,
+            m.chamfer_analytic,
+            m.chamfer_deviated,
+            m.smoothness_ratio,
+            m.matched_samples,
+            m.contour_samples,
+            m.training_seconds,
+            args.out.display()
         );
     }
     Ok(())
@@ -462,16 +513,28 @@ fn render(args: RenderArgs, quiet: bool) -> Result<(), CliError> {
     let format = out_format(&args.out)?;
     check_angle("--azimuth", args.azimuth)?;
     check_angle("--elevation", args.elevation)?;
-    let layers = api::parse_layers(&args.layers).map_err(|e| CliError::BadInput(format!("--{e}")))?;
-    let file = read_model(&read_input(&args.model, "model")?).map_err(|e| CliError::BadInput(format!("{}: {e}", args.model.display())))?;
+    let layers =
+        api::parse_layers(&args.layers).map_err(|e| CliError::BadInput(format!("--{e}")))?;
+    let file = read_model(&read_input(&args.model, "model")?)
+        .map_err(|e| CliError::BadInput(format!("{}: {e}", args.model.display())))?;
     let mesh = match (&args.mesh, &file.mesh_obj) {
-        (Some(path), _) => load_obj(path, &MeshLimits::default()).map_err(|e| CliError::BadInput(format!("{}: {e}", path.display())))?,
-        (None, Some(obj)) => parse_obj(obj, &MeshLimits::default()).map_err(|e| CliError::BadInput(format!("{}: embedded mesh: {e}", args.model.display())))?,
-        (None, None) => return Err(CliError::BadInput(format!("{} carries no mesh: pass --mesh", args.model.display()))),
+        (Some(path), _) => load_obj(path, &MeshLimits::default())
+            .map_err(|e| CliError::BadInput(format!("{}: {e}", path.display())))?,
+        (None, Some(obj)) => parse_obj(obj, &MeshLimits::default()).map_err(|e| {
+            CliError::BadInput(format!("{}: embedded mesh: {e}", args.model.display()))
+        })?,
+        (None, None) => {
+            return Err(CliError::BadInput(format!(
+                "{} carries no mesh: pass --mesh",
+                args.model.display()
+            )));
+        }
     };
     let camera = match &args.camera {
         Some(path) => load_camera(path)?,
-        None => Camera::from_json(&file.metadata.training_camera).map_err(|e| CliError::BadInput(format!("{}: training camera: {e}", args.model.display())))?,
+        None => Camera::from_json(&file.metadata.training_camera).map_err(|e| {
+            CliError::BadInput(format!("{}: training camera: {e}", args.model.display()))
+        })?,
     };
     let started = Instant::now();
     let surface = Surface::new(mesh, SurfaceParams::default());
@@ -501,13 +564,18 @@ fn render(args: RenderArgs, quiet: bool) -> Result<(), CliError> {
     })?;
     write_output(&args.out, &text)?;
     if !quiet {
-        eprintln!("render: {:.1} ms -> {}", started.elapsed().as_secs_f64() * 1e3, args.out.display());
+        eprintln!(
+            "render: {:.1} ms -> {}",
+            started.elapsed().as_secs_f64() * 1e3,
+            args.out.display()
+        );
     }
     Ok(())
 }
 
 fn eval(args: EvalArgs, quiet: bool) -> Result<(), CliError> {
-    let file = read_model(&read_input(&args.model, "model")?).map_err(|e| CliError::BadInput(format!("{}: {e}", args.model.display())))?;
+    let file = read_model(&read_input(&args.model, "model")?)
+        .map_err(|e| CliError::BadInput(format!("{}: {e}", args.model.display())))?;
     let mut report = serde_json::json!({
         "model": args.model.display().to_string(),
         "kind": file.metadata.mlp.kind,
@@ -516,17 +584,32 @@ fn eval(args: EvalArgs, quiet: bool) -> Result<(), CliError> {
     });
     if let Some(angle) = args.consistency_deg {
         check_angle("--consistency-deg", angle)?;
-        let obj = file.mesh_obj.as_deref().ok_or_else(|| CliError::BadInput(format!("{} carries no mesh to evaluate on", args.model.display())))?;
-        let mesh = parse_obj(obj, &MeshLimits::default()).map_err(|e| CliError::BadInput(format!("{}: embedded mesh: {e}", args.model.display())))?;
-        let camera = Camera::from_json(&file.metadata.training_camera).map_err(|e| CliError::BadInput(format!("{}: training camera: {e}", args.model.display())))?;
-        let config: TrainConfig = serde_json::from_value(file.metadata.train_config.clone()).unwrap_or_default();
+        let obj = file.mesh_obj.as_deref().ok_or_else(|| {
+            CliError::BadInput(format!("{} carries no mesh to evaluate on", args.model.display()))
+        })?;
+        let mesh = parse_obj(obj, &MeshLimits::default()).map_err(|e| {
+            CliError::BadInput(format!("{}: embedded mesh: {e}", args.model.display()))
+        })?;
+        let camera = Camera::from_json(&file.metadata.training_camera).map_err(|e| {
+            CliError::BadInput(format!("{}: training camera: {e}", args.model.display()))
+        })?;
+        let config: TrainConfig =
+            serde_json::from_value(file.metadata.train_config.clone()).unwrap_or_default();
         let surface = Surface::new(mesh, SurfaceParams::default());
         if !quiet {
             eprintln!("eval: relearning from the {angle}° render for cross-view consistency");
         }
-        let value = cross_view_consistency(&file.model, &surface, &camera, angle, &config, &regularize_with_kept_ranges)
-            .map_err(|e| CliError::Internal(e.to_string()))?;
-        report["cross_view_consistency"] = serde_json::json!({ "angle_deg": angle, "chamfer": value });
+        let value = cross_view_consistency(
+            &file.model,
+            &surface,
+            &camera,
+            angle,
+            &config,
+            &regularize_with_kept_ranges,
+        )
+        .map_err(|e| CliError::Internal(e.to_string()))?;
+        report["cross_view_consistency"] =
+            serde_json::json!({ "angle_deg": angle, "chamfer": value });
     }
     println!("{}", to_json_text(&report)?);
     Ok(())
@@ -534,14 +617,21 @@ fn eval(args: EvalArgs, quiet: bool) -> Result<(), CliError> {
 
 fn serve(args: ServeArgs, quiet: bool) -> Result<(), CliError> {
     if args.max_attempts < 1 {
-        return Err(CliError::BadInput(format!("--max-attempts {}: must be at least 1", args.max_attempts)));
+        return Err(CliError::BadInput(format!(
+            "--max-attempts {}: must be at least 1",
+            args.max_attempts
+        )));
     }
-    let filter = tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(if quiet { "warn" } else { "info" }));
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| {
+        tracing_subscriber::EnvFilter::new(if quiet { "warn" } else { "info" })
+    });
     let logs = tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr);
     let installed = match args.log_format.as_str() {
         "json" => logs.json().try_init(),
         "text" => logs.try_init(),
-        other => return Err(CliError::BadInput(format!("--log-format {other}: must be text or json"))),
+        other => {
+            return Err(CliError::BadInput(format!("--log-format {other}: must be text or json")));
+        }
     };
     if let Err(e) = installed {
         return Err(CliError::Internal(format!("cannot set up logging: {e}")));
@@ -553,7 +643,12 @@ fn serve(args: ServeArgs, quiet: bool) -> Result<(), CliError> {
         workers: args.workers,
         torch_threads: args.torch_threads,
         api_token: args.api_token.filter(|t| !t.is_empty()),
-        cors_origins: args.cors_origins.into_iter().map(|o| o.trim().to_string()).filter(|o| !o.is_empty()).collect(),
+        cors_origins: args
+            .cors_origins
+            .into_iter()
+            .map(|o| o.trim().to_string())
+            .filter(|o| !o.is_empty())
+            .collect(),
         max_body_bytes: args.max_body_bytes,
         max_mesh_bytes: args.max_mesh_bytes,
         max_mesh_faces: args.max_mesh_faces,
@@ -564,9 +659,14 @@ fn serve(args: ServeArgs, quiet: bool) -> Result<(), CliError> {
         mesh_cache: args.mesh_cache,
         max_attempts: args.max_attempts,
     };
-    let runtime = tokio::runtime::Builder::new_multi_thread().enable_all().build().map_err(|e| CliError::Internal(format!("cannot start the async runtime: {e}")))?;
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()
+        .map_err(|e| CliError::Internal(format!("cannot start the async runtime: {e}")))?;
     runtime.block_on(crate::service::serve(config)).map_err(|e| match e {
-        crate::service::StartError::Config(_) | crate::service::StartError::Listen { .. } | crate::service::StartError::DataDir { .. } => CliError::BadInput(e.to_string()),
+        crate::service::StartError::Config(_)
+        | crate::service::StartError::Listen { .. }
+        | crate::service::StartError::DataDir { .. } => CliError::BadInput(e.to_string()),
         other => CliError::Internal(other.to_string()),
     })
 }

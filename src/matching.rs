@@ -110,7 +110,8 @@ struct StrokeSamples {
 impl StrokeSamples {
     /// `per_bucket`: how many consecutive samples make one stroke portion of length `l`.
     fn new(strokes: &[Vec<DVec2>], per_bucket: usize) -> Self {
-        let (mut points, mut tans, mut turning, mut origin, mut is_end) = (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        let (mut points, mut tans, mut turning, mut origin, mut is_end) =
+            (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
         let (mut bucket, mut next_bucket) = (Vec::new(), 0u32);
         for (s, stroke) in strokes.iter().enumerate() {
             points.extend_from_slice(stroke);
@@ -121,7 +122,13 @@ impl StrokeSamples {
             bucket.extend((0..stroke.len()).map(|i| next_bucket + (i / per_bucket.max(1)) as u32));
             next_bucket += stroke.len().div_ceil(per_bucket.max(1)) as u32;
         }
-        let tree = RTree::bulk_load(points.iter().enumerate().map(|(i, p)| GeomWithData::new([p.x, p.y], i as u32)).collect());
+        let tree = RTree::bulk_load(
+            points
+                .iter()
+                .enumerate()
+                .map(|(i, p)| GeomWithData::new([p.x, p.y], i as u32))
+                .collect(),
+        );
         Self { points, tangents: tans, turning, origin, is_end, bucket, tree }
     }
 
@@ -130,7 +137,13 @@ impl StrokeSamples {
     }
 
     /// Up to `k` nearest samples within `radius` of `p`, nearest first, skipping `excluded`.
-    fn candidates(&self, p: DVec2, radius: f64, k: usize, excluded: impl Fn(u32) -> bool) -> Vec<u32> {
+    fn candidates(
+        &self,
+        p: DVec2,
+        radius: f64,
+        k: usize,
+        excluded: impl Fn(u32) -> bool,
+    ) -> Vec<u32> {
         let mut found: Vec<(f64, u32)> = self
             .tree
             .locate_within_distance([p.x, p.y], radius * radius)
@@ -175,7 +188,8 @@ impl Scorer<'_> {
     /// The HMM's emission: compatibility, and the end-of-curve prior.
     fn log_emission(&self, curve: &CurveSamples, i: usize, q: u32) -> f64 {
         let at_end = !curve.closed && (i == 0 || i + 1 == curve.points.len());
-        let end = if at_end && !self.strokes.is_end[q as usize] { -self.params.end_penalty } else { 0.0 };
+        let end =
+            if at_end && !self.strokes.is_end[q as usize] { -self.params.end_penalty } else { 0.0 };
         self.log_compatibility(curve, i, q) + end
     }
 
@@ -183,7 +197,9 @@ impl Scorer<'_> {
     /// length and direction; the mismatch is measured in sample intervals `l` so it lives on
     /// the same scale as the compatibility terms.
     fn log_consistency(&self, curve: &CurveSamples, i: usize, qa: u32, qb: u32) -> f64 {
-        let dp = ((curve.points[i + 1] - curve.points[i]) - (self.strokes.points[qb as usize] - self.strokes.points[qa as usize])).length()
+        let dp = ((curve.points[i + 1] - curve.points[i])
+            - (self.strokes.points[qb as usize] - self.strokes.points[qa as usize]))
+            .length()
             / (self.params.consistency_scale_intervals * self.spacing);
         -dp * dp / (2.0 * self.params.sigma_score.powi(2))
     }
@@ -192,7 +208,8 @@ impl Scorer<'_> {
     /// when it runs the opposite way.
     fn confidence(&self, curve: &CurveSamples, i: usize, q: u32) -> f64 {
         let same_direction = curve.tangents[i].dot(self.strokes.tangents[q as usize]) >= 0.0;
-        let stroke_turn = self.strokes.turning[q as usize] * if same_direction { 1.0 } else { -1.0 };
+        let stroke_turn =
+            self.strokes.turning[q as usize] * if same_direction { 1.0 } else { -1.0 };
         let diff = (curve.turning[i] - stroke_turn).to_degrees();
         (-diff * diff / (2.0 * self.params.sigma_confidence_deg.powi(2))).exp()
     }
@@ -216,7 +233,9 @@ impl Scorer<'_> {
             // score[k][s]: best log score of the chain ending at sample k in state s.
             let mut score: Vec<Vec<f64>> = Vec::with_capacity(end - start);
             let mut back: Vec<Vec<u32>> = Vec::with_capacity(end - start);
-            score.push(candidates[start].iter().map(|&q| self.log_emission(curve, start, q)).collect());
+            score.push(
+                candidates[start].iter().map(|&q| self.log_emission(curve, start, q)).collect(),
+            );
             back.push(vec![0; candidates[start].len()]);
             for k in start + 1..end {
                 let prev = &score[k - 1 - start];
@@ -262,16 +281,27 @@ impl Scorer<'_> {
 pub fn match_contours(contours: &Contours, sketch: &Sketch, params: &MatchParams) -> Matching {
     let spacing = contours.spacing_px;
     let diag = contours.image.diag_px();
-    let strokes: Vec<Vec<DVec2>> = sketch.strokes.iter().map(|s| resample_polyline(&s.points_px, spacing * params.stroke_spacing_factor)).collect();
-    let samples = StrokeSamples::new(&strokes, (1.0 / params.stroke_spacing_factor).round() as usize);
+    let strokes: Vec<Vec<DVec2>> = sketch
+        .strokes
+        .iter()
+        .map(|s| resample_polyline(&s.points_px, spacing * params.stroke_spacing_factor))
+        .collect();
+    let samples =
+        StrokeSamples::new(&strokes, (1.0 / params.stroke_spacing_factor).round() as usize);
     let scorer = Scorer { params, radius: params.radius_norm * diag, spacing, strokes: &samples };
-    let mut predicted: Vec<Vec<DVec2>> = contours.curves.iter().map(|c| c.points_px.clone()).collect();
+    let mut predicted: Vec<Vec<DVec2>> =
+        contours.curves.iter().map(|c| c.points_px.clone()).collect();
     let mut iteration = 0;
     loop {
         let curves: Vec<CurveSamples> = predicted
             .iter()
             .zip(&contours.curves)
-            .map(|(points, c)| CurveSamples { points, closed: c.closed, tangents: tangents(points), turning: turning_angles(points) })
+            .map(|(points, c)| CurveSamples {
+                points,
+                closed: c.closed,
+                tangents: tangents(points),
+                turning: turning_angles(points),
+            })
             .collect();
         let result = hmm_round(&curves, &scorer);
         if iteration == params.warp_iterations {
@@ -279,7 +309,11 @@ pub fn match_contours(contours: &Contours, sketch: &Sketch, params: &MatchParams
         }
         iteration += 1;
         let warp = Warp::fit(contours, &result, &samples, params.warp_degree, spacing);
-        predicted = contours.curves.iter().map(|c| c.points_px.iter().map(|&p| warp.apply(p)).collect()).collect();
+        predicted = contours
+            .curves
+            .iter()
+            .map(|c| c.points_px.iter().map(|&p| warp.apply(p)).collect())
+            .collect();
     }
 }
 
@@ -292,7 +326,11 @@ fn hmm_round(curves: &[CurveSamples], scorer: &Scorer) -> Vec<Vec<Option<u32>>> 
     let first: Vec<Vec<Option<u32>>> = curves
         .iter()
         .map(|c| {
-            let candidates: Vec<Vec<u32>> = c.points.iter().map(|&p| samples.candidates(p, scorer.radius, params.max_candidates, |_| false)).collect();
+            let candidates: Vec<Vec<u32>> = c
+                .points
+                .iter()
+                .map(|&p| samples.candidates(p, scorer.radius, params.max_candidates, |_| false))
+                .collect();
             scorer.viterbi(c, &candidates)
         })
         .collect();
@@ -319,7 +357,8 @@ fn hmm_round(curves: &[CurveSamples], scorer: &Scorer) -> Vec<Vec<Option<u32>>> 
     let mut result: Vec<Vec<Option<u32>>> = first.clone();
     let mut fallback: Vec<Vec<Option<u32>>> = first.iter().map(|c| vec![None; c.len()]).collect();
     for (ci, c) in curves.iter().enumerate() {
-        let conflicted: Vec<bool> = first[ci].iter().map(|m| m.is_some_and(|q| contested[bucket(q)])).collect();
+        let conflicted: Vec<bool> =
+            first[ci].iter().map(|m| m.is_some_and(|q| contested[bucket(q)])).collect();
         if !conflicted.iter().any(|&b| b) {
             continue;
         }
@@ -331,14 +370,24 @@ fn hmm_round(curves: &[CurveSamples], scorer: &Scorer) -> Vec<Vec<Option<u32>>> 
                 if !conflicted[i] {
                     return Vec::new();
                 }
-                samples.candidates(p, scorer.radius * params.conflict_radius_factor, params.max_candidates, |q| claimed_by[bucket(q)].is_some())
+                samples.candidates(
+                    p,
+                    scorer.radius * params.conflict_radius_factor,
+                    params.max_candidates,
+                    |q| claimed_by[bucket(q)].is_some(),
+                )
             })
             .collect();
         let second = scorer.viterbi(c, &candidates);
         for i in 0..c.points.len() {
             if let (true, Some(q1)) = (conflicted[i], first[ci][i]) {
                 match second[i] {
-                    Some(q2) if scorer.compatibility_distance(c, i, q2) < scorer.compatibility_distance(c, i, q1) => result[ci][i] = Some(q2),
+                    Some(q2)
+                        if scorer.compatibility_distance(c, i, q2)
+                            < scorer.compatibility_distance(c, i, q1) =>
+                    {
+                        result[ci][i] = Some(q2)
+                    }
                     Some(q2) => fallback[ci][i] = Some(q2),
                     None => {}
                 }
@@ -367,7 +416,8 @@ fn hmm_round(curves: &[CurveSamples], scorer: &Scorer) -> Vec<Vec<Option<u32>>> 
             if owner[bucket(q)].is_some_and(|(_, who)| who == ci as u32) {
                 continue;
             }
-            result[ci][i] = fallback[ci][i].filter(|&f| owner[bucket(f)].is_none_or(|(_, who)| who == ci as u32));
+            result[ci][i] = fallback[ci][i]
+                .filter(|&f| owner[bucket(f)].is_none_or(|(_, who)| who == ci as u32));
             if let Some(f) = result[ci][i] {
                 owner[bucket(f)] = Some((0.0, ci as u32));
             }
@@ -378,7 +428,11 @@ fn hmm_round(curves: &[CurveSamples], scorer: &Scorer) -> Vec<Vec<Option<u32>>> 
 }
 
 /// The public form of a round's result: stroke indices, positions and scores.
-fn describe(curves: &[CurveSamples], result: &[Vec<Option<u32>>], scorer: &Scorer) -> Vec<Vec<Option<Match>>> {
+fn describe(
+    curves: &[CurveSamples],
+    result: &[Vec<Option<u32>>],
+    scorer: &Scorer,
+) -> Vec<Vec<Option<Match>>> {
     let samples = scorer.strokes;
     result
         .iter()
@@ -407,10 +461,18 @@ fn describe(curves: &[CurveSamples], result: &[Vec<Option<u32>>], scorer: &Score
 
 /// The baseline the HMM is compared with: each contour sample takes its nearest stroke
 /// sample within `r`, with no consistency and no conflict resolution.
-pub fn nearest_neighbour_matches(contours: &Contours, sketch: &Sketch, params: &MatchParams) -> Matching {
+pub fn nearest_neighbour_matches(
+    contours: &Contours,
+    sketch: &Sketch,
+    params: &MatchParams,
+) -> Matching {
     let spacing = contours.spacing_px;
     let radius = params.radius_norm * contours.image.diag_px();
-    let strokes: Vec<Vec<DVec2>> = sketch.strokes.iter().map(|s| resample_polyline(&s.points_px, spacing * params.stroke_spacing_factor)).collect();
+    let strokes: Vec<Vec<DVec2>> = sketch
+        .strokes
+        .iter()
+        .map(|s| resample_polyline(&s.points_px, spacing * params.stroke_spacing_factor))
+        .collect();
     let samples = StrokeSamples::new(&strokes, 1);
     let curves = contours
         .curves
@@ -422,7 +484,13 @@ pub fn nearest_neighbour_matches(contours: &Contours, sketch: &Sketch, params: &
                     samples.candidates(p, radius, 1, |_| false).first().map(|&q| {
                         let (stroke, sample) = samples.origin[q as usize];
                         let s = samples.points[q as usize];
-                        Match { stroke, sample, point_px: [s.x, s.y], compatibility: 1.0, confidence: 1.0 }
+                        Match {
+                            stroke,
+                            sample,
+                            point_px: [s.x, s.y],
+                            compatibility: 1.0,
+                            confidence: 1.0,
+                        }
                     })
                 })
                 .collect()
@@ -446,7 +514,11 @@ pub struct MatchScore {
 /// Scores `matching` against `targets` (per curve, per sample, the positions of its true
 /// correspondents; empty where the sample depicts nothing): a match is correct when it
 /// lies within `tolerance_px` of one of them (the issue's `1.5·l`).
-pub fn score_matching(matching: &Matching, targets: &[Vec<Vec<DVec2>>], tolerance_px: f64) -> MatchScore {
+pub fn score_matching(
+    matching: &Matching,
+    targets: &[Vec<Vec<DVec2>>],
+    tolerance_px: f64,
+) -> MatchScore {
     let (mut matched, mut correct, mut matchable, mut found) = (0usize, 0usize, 0usize, 0usize);
     for (curve, truth) in matching.curves.iter().zip(targets) {
         for (m, t) in curve.iter().zip(truth) {
@@ -462,7 +534,12 @@ pub fn score_matching(matching: &Matching, targets: &[Vec<Vec<DVec2>>], toleranc
         }
     }
     let ratio = |a: usize, b: usize| if b == 0 { 1.0 } else { a as f64 / b as f64 };
-    MatchScore { precision: ratio(correct, matched), recall: ratio(found, matchable), matched, matchable }
+    MatchScore {
+        precision: ratio(correct, matched),
+        recall: ratio(found, matchable),
+        matched,
+        matchable,
+    }
 }
 
 /// A smooth image warp `p ↦ p + Σ_k a_k φ_k(p)` over monomials of the normalized image
@@ -493,9 +570,20 @@ impl Warp {
         self.monomials(p).iter().zip(&self.coefficients).fold(p, |acc, (m, c)| acc + *c * *m)
     }
 
-    fn fit(contours: &Contours, result: &[Vec<Option<u32>>], samples: &StrokeSamples, degree: usize, spacing: f64) -> Self {
+    fn fit(
+        contours: &Contours,
+        result: &[Vec<Option<u32>>],
+        samples: &StrokeSamples,
+        degree: usize,
+        spacing: f64,
+    ) -> Self {
         let image = DVec2::new(contours.image.width as f64, contours.image.height as f64);
-        let mut warp = Warp { center: image * 0.5, half: 0.5 * image.max_element(), degree, coefficients: Vec::new() };
+        let mut warp = Warp {
+            center: image * 0.5,
+            half: 0.5 * image.max_element(),
+            degree,
+            coefficients: Vec::new(),
+        };
         let terms = warp.monomials(DVec2::ZERO).len();
         let unknowns = 2 * terms;
         let mut rows: Vec<(Vec<f64>, f64)> = Vec::new();
@@ -540,7 +628,8 @@ impl Warp {
                 None => break,
             }
         }
-        warp.coefficients = (0..terms).map(|k| DVec2::new(solution[k], solution[terms + k])).collect();
+        warp.coefficients =
+            (0..terms).map(|k| DVec2::new(solution[k], solution[terms + k])).collect();
         warp
     }
 }

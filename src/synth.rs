@@ -61,18 +61,34 @@ impl DeviationField {
     }
 
     /// Image position of world point `p` drawn by this artist.
-    pub fn project(&self, camera: &Camera, normalization: &Normalization, p: DVec3) -> Option<DVec2> {
+    pub fn project(
+        &self,
+        camera: &Camera,
+        normalization: &Normalization,
+        p: DVec3,
+    ) -> Option<DVec2> {
         let d = self.matrix(normalization.to_normalized(p));
         camera.clip_to_px(d * camera.clip(p))
     }
 
     /// The true-field drawing of `contours` (seen by `camera`): every sample drawn by this
     /// artist, the analytic position where the projection is undefined.
-    pub fn drawing(&self, contours: &Contours, camera: &Camera, normalization: &Normalization) -> Vec<Vec<DVec2>> {
+    pub fn drawing(
+        &self,
+        contours: &Contours,
+        camera: &Camera,
+        normalization: &Normalization,
+    ) -> Vec<Vec<DVec2>> {
         contours
             .curves
             .iter()
-            .map(|c| c.points3d.iter().zip(&c.points_px).map(|(p, q)| self.project(camera, normalization, *p).unwrap_or(*q)).collect())
+            .map(|c| {
+                c.points3d
+                    .iter()
+                    .zip(&c.points_px)
+                    .map(|(p, q)| self.project(camera, normalization, *p).unwrap_or(*q))
+                    .collect()
+            })
             .collect()
     }
 
@@ -89,9 +105,20 @@ impl DeviationField {
 
     /// How far this artist's drawing of `contours` is from the analytic one: their chamfer
     /// distance as a fraction of the image diagonal (the paper's measure, §5.1).
-    pub fn deviation_norm(&self, contours: &Contours, camera: &Camera, normalization: &Normalization) -> f64 {
+    pub fn deviation_norm(
+        &self,
+        contours: &Contours,
+        camera: &Camera,
+        normalization: &Normalization,
+    ) -> f64 {
         let drawing = self.drawing(contours, camera, normalization);
-        crate::geometry::metrics::chamfer(&contours.polylines(), &drawing, contours.spacing_px, camera.diag_px()).unwrap_or(0.0)
+        crate::geometry::metrics::chamfer(
+            &contours.polylines(),
+            &drawing,
+            contours.spacing_px,
+            camera.diag_px(),
+        )
+        .unwrap_or(0.0)
     }
 
     /// This field scaled so that its deviation on `contours` is `target_norm` of the image
@@ -99,7 +126,13 @@ impl DeviationField {
     /// moves a flat teapot far less than a tall cow; calibrating makes fields comparable
     /// across meshes (the paper's sketches deviate by 7.75e-3 of the diagonal on average).
     /// The identity field is returned unchanged.
-    pub fn calibrated(&self, contours: &Contours, camera: &Camera, normalization: &Normalization, target_norm: f64) -> Self {
+    pub fn calibrated(
+        &self,
+        contours: &Contours,
+        camera: &Camera,
+        normalization: &Normalization,
+        target_norm: f64,
+    ) -> Self {
         let mut field = *self;
         // The deviation is close to linear in the strength: a few secant steps converge.
         for _ in 0..4 {
@@ -124,12 +157,19 @@ impl DeviationField {
             "foreshortening" => Self { foreshortening: 0.12, ..base },
             "twist" => Self { twist_deg: 4.0, ..base },
             "lean" => Self { lean: 0.03, ..base },
-            "mixed" => Self { height_scale: 0.05, foreshortening: 0.06, twist_deg: 2.0, lean: 0.015, ..base },
+            "mixed" => Self {
+                height_scale: 0.05,
+                foreshortening: 0.06,
+                twist_deg: 2.0,
+                lean: 0.015,
+                ..base
+            },
             _ => return None,
         })
     }
 
-    pub const PRESETS: [&'static str; 6] = ["identity", "height-scale", "foreshortening", "twist", "lean", "mixed"];
+    pub const PRESETS: [&'static str; 6] =
+        ["identity", "height-scale", "foreshortening", "twist", "lean", "mixed"];
 }
 
 /// How the synthetic artist degrades strokes. Lengths are fractions of the image diagonal.
@@ -224,7 +264,8 @@ impl SyntheticSketch {
     /// Per contour curve, per sample: every stroke point drawn for it (several where strokes
     /// overlap or are over-sketched, none where the curve was left out).
     pub fn targets(&self, contours: &Contours) -> Vec<Vec<Vec<DVec2>>> {
-        let mut targets: Vec<Vec<Vec<DVec2>>> = contours.curves.iter().map(|c| vec![Vec::new(); c.points_px.len()]).collect();
+        let mut targets: Vec<Vec<Vec<DVec2>>> =
+            contours.curves.iter().map(|c| vec![Vec::new(); c.points_px.len()]).collect();
         for (stroke, sources) in self.sketch.strokes.iter().zip(&self.sources) {
             for (p, r) in stroke.points_px.iter().zip(sources) {
                 if let Some(r) = r {
@@ -268,7 +309,9 @@ pub fn synthesize(
 
     for (ci, curve) in contours.curves.iter().enumerate() {
         let length = ArcLength::new(&curve.points_px).total();
-        if length < params.short_curve_norm * diag && rng.random::<f64>() < params.missing_probability {
+        if length < params.short_curve_norm * diag
+            && rng.random::<f64>() < params.missing_probability
+        {
             deviated.push(None);
             continue;
         }
@@ -284,24 +327,33 @@ pub fn synthesize(
         let n = wobbled.len();
         let mut start = 0usize;
         while start + 1 < n {
-            let piece_len = rng.random_range(params.stroke_length_norm[0]..=params.stroke_length_norm[1]) * diag;
+            let piece_len = rng
+                .random_range(params.stroke_length_norm[0]..=params.stroke_length_norm[1])
+                * diag;
             let mut end = (start + (piece_len / l).round().max(2.0) as usize).min(n - 1);
             if n - 1 - end < 3 {
                 end = n - 1; // no stub at the end of the curve
             }
             let range: Vec<usize> = (start..=end).collect();
-            let refs: Vec<Option<SampleRef>> = range.iter().map(|&i| Some(SampleRef { curve: ci as u32, sample: i as u32 })).collect();
+            let refs: Vec<Option<SampleRef>> = range
+                .iter()
+                .map(|&i| Some(SampleRef { curve: ci as u32, sample: i as u32 }))
+                .collect();
             let mut piece: Vec<DVec2> = range.iter().map(|&i| wobbled[i]).collect();
             // No draw at all when slips are off, so default sketches stay as they were.
             if params.slip_probability > 0.0 && rng.random::<f64>() < params.slip_probability {
-                let amplitude = params.slip_amplitude_norm * diag * if rng.random::<bool>() { 1.0 } else { -1.0 };
+                let amplitude = params.slip_amplitude_norm
+                    * diag
+                    * if rng.random::<bool>() { 1.0 } else { -1.0 };
                 piece = slip(&piece, amplitude);
             }
             strokes.push(Stroke { points_px: piece.clone() });
             sources.push(refs.clone());
             origins.push(StrokeOrigin::Contour);
             if rng.random::<f64>() < params.oversketch_probability && range.len() >= 4 {
-                let offset = params.oversketch_offset_norm * diag * if rng.random::<bool>() { 1.0 } else { -1.0 };
+                let offset = params.oversketch_offset_norm
+                    * diag
+                    * if rng.random::<bool>() { 1.0 } else { -1.0 };
                 let repeat = offset_polyline(&piece, offset);
                 // A quick re-stroke is sloppier: twice the wobble at a third of the wavelength.
                 let sloppy = SynthParams {
@@ -317,7 +369,9 @@ pub fn synthesize(
             if end == n - 1 {
                 break;
             }
-            let overlap = rng.random_range(params.overlap_intervals[0]..=params.overlap_intervals[1]).round() as usize;
+            let overlap = rng
+                .random_range(params.overlap_intervals[0]..=params.overlap_intervals[1])
+                .round() as usize;
             start = end.saturating_sub(overlap).max(start + 1);
         }
     }
@@ -335,7 +389,8 @@ pub fn synthesize(
             }
             let start = DVec2::new(rng.random_range(lo.x..=hi.x), rng.random_range(lo.y..=hi.y));
             let angle = rng.random_range(0.0..std::f64::consts::TAU);
-            let length = rng.random_range(params.extra_length_norm[0]..=params.extra_length_norm[1]) * diag;
+            let length =
+                rng.random_range(params.extra_length_norm[0]..=params.extra_length_norm[1]) * diag;
             let bend = rng.random_range(-0.4..0.4);
             let n = (length / l).ceil().max(3.0) as usize;
             let pts: Vec<DVec2> = (0..=n)
@@ -372,7 +427,9 @@ fn wobble(points: &[DVec2], params: &SynthParams, diag: f64, rng: &mut ChaCha8Rn
     let amplitude = params.wobble_amplitude_norm * diag;
     let waves: Vec<(f64, f64)> = (0..2)
         .map(|_| {
-            let wavelength = rng.random_range(params.wobble_wavelength_norm[0]..=params.wobble_wavelength_norm[1]) * diag;
+            let wavelength = rng
+                .random_range(params.wobble_wavelength_norm[0]..=params.wobble_wavelength_norm[1])
+                * diag;
             (std::f64::consts::TAU / wavelength, rng.random_range(0.0..std::f64::consts::TAU))
         })
         .collect();
@@ -384,7 +441,8 @@ fn wobble(points: &[DVec2], params: &SynthParams, diag: f64, rng: &mut ChaCha8Rn
             if i > 0 {
                 s += p.distance(points[i - 1]);
             }
-            let offset = amplitude * 0.5 * waves.iter().map(|(k, phase)| (k * s + phase).sin()).sum::<f64>();
+            let offset =
+                amplitude * 0.5 * waves.iter().map(|(k, phase)| (k * s + phase).sin()).sum::<f64>();
             p + normal_at(points, i) * offset
         })
         .collect()
@@ -394,7 +452,12 @@ fn wobble(points: &[DVec2], params: &SynthParams, diag: f64, rng: &mut ChaCha8Rn
 /// so the slip stays attached to its neighbours).
 fn slip(points: &[DVec2], amplitude: f64) -> Vec<DVec2> {
     let last = (points.len() - 1).max(1) as f64;
-    (0..points.len()).map(|i| points[i] + normal_at(points, i) * amplitude * (std::f64::consts::PI * i as f64 / last).sin()).collect()
+    (0..points.len())
+        .map(|i| {
+            points[i]
+                + normal_at(points, i) * amplitude * (std::f64::consts::PI * i as f64 / last).sin()
+        })
+        .collect()
 }
 
 fn normal_at(points: &[DVec2], i: usize) -> DVec2 {

@@ -4,7 +4,9 @@
 //! named by its path in `CameraError::Field`.
 
 use glam::{DMat4, DVec2, DVec3, DVec4};
-use human_perspective::io::camera::{Camera, CameraError, Eye, ImageSize, MAX_IMAGE_SIDE_PX, ProjectionKind};
+use human_perspective::io::camera::{
+    Camera, CameraError, Eye, ImageSize, MAX_IMAGE_SIDE_PX, ProjectionKind,
+};
 use serde_json::{Value, json};
 
 const IMAGE: ImageSize = ImageSize { width: 1024, height: 768 };
@@ -27,13 +29,19 @@ fn ortho_example() -> Value {
 }
 
 fn parse(value: &Value) -> Camera {
-    let camera = Camera::from_json(value).unwrap_or_else(|e| panic!("should parse: {e}\n{value:#}"));
+    let camera =
+        Camera::from_json(value).unwrap_or_else(|e| panic!("should parse: {e}\n{value:#}"));
     // The text path agrees with the value path (to rounding: serde_json's default float
     // parser is not exactly round-trip).
     let again = Camera::from_json_str(&value.to_string()).unwrap();
     assert_eq!((camera.image, camera.kind), (again.image, again.kind));
-    let close = |a: &DMat4, b: &DMat4| a.abs_diff_eq(*b, 1e-12 * a.abs().to_cols_array().iter().fold(1.0f64, |m, x| m.max(*x)));
-    assert!(close(&camera.view, &again.view) && close(&camera.projection, &again.projection), "{value}");
+    let close = |a: &DMat4, b: &DMat4| {
+        a.abs_diff_eq(*b, 1e-12 * a.abs().to_cols_array().iter().fold(1.0f64, |m, x| m.max(*x)))
+    };
+    assert!(
+        close(&camera.view, &again.view) && close(&camera.projection, &again.projection),
+        "{value}"
+    );
     camera
 }
 
@@ -109,7 +117,10 @@ fn pixel_y_points_down_and_x_right() {
         let camera = parse(&value);
         let (up, right) = camera.up_right();
         let above = px(&camera, DVec3::new(0.0, 0.3, 0.0));
-        assert!(above.y < CENTRE.y, "a point above the target must be higher in the image: {above}");
+        assert!(
+            above.y < CENTRE.y,
+            "a point above the target must be higher in the image: {above}"
+        );
         let below = px(&camera, DVec3::new(0.0, -0.3, 0.0));
         assert!(below.y > CENTRE.y, "{below}");
         let r = px(&camera, right * 0.3);
@@ -129,7 +140,12 @@ fn perspective_fov_is_vertical_and_aspect_stretches_x() {
     let half = (17.5f64).to_radians().tan() * distance;
     assert_px_near(px(&camera, up * half), DVec2::new(512.0, 0.0), 1e-7, "top edge");
     assert_px_near(px(&camera, -up * half), DVec2::new(512.0, 768.0), 1e-7, "bottom edge");
-    assert_px_near(px(&camera, right * half * 1024.0 / 768.0), DVec2::new(1024.0, 384.0), 1e-7, "right edge");
+    assert_px_near(
+        px(&camera, right * half * 1024.0 / 768.0),
+        DVec2::new(1024.0, 384.0),
+        1e-7,
+        "right edge",
+    );
 }
 
 #[test]
@@ -150,7 +166,10 @@ fn up_defaults_to_y() {
     let mut value = spec_example();
     value["view"].as_object_mut().unwrap().remove("up");
     let (default_up, y_up) = (parse(&value), parse(&spec_example()));
-    assert_eq!((default_up.view, default_up.projection, default_up.kind), (y_up.view, y_up.projection, y_up.kind));
+    assert_eq!(
+        (default_up.view, default_up.projection, default_up.kind),
+        (y_up.view, y_up.projection, y_up.kind)
+    );
 }
 
 #[test]
@@ -261,12 +280,20 @@ fn eye_of_look_at_cameras_is_the_json_eye() {
         assert_vec_near(eye_point(&camera), DVec3::from_array(eye), tol, "eye");
     }
     let camera = parse(&ortho_example());
-    assert_vec_near(eye_direction(&camera), -DVec3::new(3.0, 2.0, 4.0).normalize(), 1e-12, "direction into the scene");
+    assert_vec_near(
+        eye_direction(&camera),
+        -DVec3::new(3.0, 2.0, 4.0).normalize(),
+        1e-12,
+        "direction into the scene",
+    );
 }
 
 /// A camera-to-world pose: rotated and placed at `eye`. The view matrix is its inverse.
 fn pose(eye: DVec3) -> DMat4 {
-    DMat4::from_translation(eye) * DMat4::from_rotation_y(0.6) * DMat4::from_rotation_x(-0.3) * DMat4::from_rotation_z(0.2)
+    DMat4::from_translation(eye)
+        * DMat4::from_rotation_y(0.6)
+        * DMat4::from_rotation_x(-0.3)
+        * DMat4::from_rotation_z(0.2)
 }
 
 #[test]
@@ -326,7 +353,8 @@ fn image_sides_at_the_limit_are_accepted() {
 
 #[test]
 fn look_at_and_framing_constructors_build_valid_cameras() {
-    let camera = Camera::look_at(IMAGE, DVec3::new(3.0, 2.0, 4.0), DVec3::ZERO, DVec3::Y, 35.0).unwrap();
+    let camera =
+        Camera::look_at(IMAGE, DVec3::new(3.0, 2.0, 4.0), DVec3::ZERO, DVec3::Y, 35.0).unwrap();
     assert_px_near(px(&camera, DVec3::ZERO), CENTRE, 1e-9, "look_at target");
     let centre = DVec3::new(1.0, -2.0, 0.5);
     let framed = Camera::framing(IMAGE, centre, 2.0, DVec3::new(0.6, 0.4, 1.0), 35.0).unwrap();
@@ -393,7 +421,12 @@ fn azimuth_moves_the_eye_clockwise_in_object_coordinates() {
     // The object turning counter-clockwise is the camera circling it clockwise.
     let turned = front_camera().with_view_offset(30.0, 0.0, DVec3::ZERO);
     let a = 30f64.to_radians();
-    assert_vec_near(eye_point(&turned), DVec3::new(-5.0 * a.sin(), 0.0, 5.0 * a.cos()), 1e-9, "eye");
+    assert_vec_near(
+        eye_point(&turned),
+        DVec3::new(-5.0 * a.sin(), 0.0, 5.0 * a.cos()),
+        1e-9,
+        "eye",
+    );
 }
 
 #[test]
@@ -407,7 +440,12 @@ fn elevation_tips_the_front_down_and_shows_the_top() {
     let top = DVec3::new(0.0, 0.5, 0.0);
     assert!(depth(&tipped, top) < depth(&camera, top), "top comes toward the camera");
     let e = 20f64.to_radians();
-    assert_vec_near(eye_point(&tipped), DVec3::new(0.0, 5.0 * e.sin(), 5.0 * e.cos()), 1e-9, "eye rises");
+    assert_vec_near(
+        eye_point(&tipped),
+        DVec3::new(0.0, 5.0 * e.sin(), 5.0 * e.cos()),
+        1e-9,
+        "eye rises",
+    );
 }
 
 #[test]
@@ -429,7 +467,12 @@ fn view_offset_pivots_about_an_off_origin_point() {
     }));
     for (az, el) in [(25.0, 0.0), (0.0, -15.0), (-70.0, 40.0), (180.0, 10.0)] {
         let moved = camera.with_view_offset(az, el, pivot);
-        assert_px_near(px(&moved, pivot), DVec2::new(400.0, 300.0), 1e-8, &format!("pivot at ({az}, {el})"));
+        assert_px_near(
+            px(&moved, pivot),
+            DVec2::new(400.0, 300.0),
+            1e-8,
+            &format!("pivot at ({az}, {el})"),
+        );
         // The eye keeps its distance to the pivot: a rigid rotation.
         let d = (eye_point(&moved) - pivot).length();
         assert!((d - (DVec3::new(4.0, 3.0, 6.0) - pivot).length()).abs() < 1e-9, "{d}");
@@ -455,7 +498,8 @@ fn view_offset_of_an_orthographic_camera_rotates_its_direction() {
     // Rotating the object by +90° about up is looking along the original direction rotated
     // by -90° about up, in object coordinates.
     let up = camera.up_right().0;
-    let expected = DMat4::from_axis_angle(up, -90f64.to_radians()).transform_vector3(eye_direction(&camera));
+    let expected =
+        DMat4::from_axis_angle(up, -90f64.to_radians()).transform_vector3(eye_direction(&camera));
     assert_vec_near(eye_direction(&turned), expected, 1e-12, "direction");
 }
 
@@ -472,7 +516,10 @@ fn rejects(value: &Value, field: &str) -> String {
 }
 
 fn rejects_text(text: &str, field: &str) -> String {
-    rejects_err(Camera::from_json_str(text).expect_err(&format!("should reject {field}:\n{text}")), field)
+    rejects_err(
+        Camera::from_json_str(text).expect_err(&format!("should reject {field}:\n{text}")),
+        field,
+    )
 }
 
 fn rejects_err(err: CameraError, expected: &str) -> String {
@@ -480,7 +527,10 @@ fn rejects_err(err: CameraError, expected: &str) -> String {
     match err {
         CameraError::Field { field, reason } => {
             assert_eq!(field, expected, "wrong field in: {msg}");
-            assert!(msg.contains(&format!("`{expected}`")), "message does not name `{expected}`: {msg}");
+            assert!(
+                msg.contains(&format!("`{expected}`")),
+                "message does not name `{expected}`: {msg}"
+            );
             assert!(!reason.is_empty());
             reason
         }
@@ -502,7 +552,12 @@ fn with(mut value: Value, pointer: &str, new: Value) -> Value {
 }
 
 fn without(mut value: Value, parent: &str, key: &str) -> Value {
-    value.pointer_mut(parent).and_then(Value::as_object_mut).unwrap().remove(key).expect("key present");
+    value
+        .pointer_mut(parent)
+        .and_then(Value::as_object_mut)
+        .unwrap()
+        .remove(key)
+        .expect("key present");
     value
 }
 
@@ -535,7 +590,10 @@ fn image_sizes_are_checked() {
     let reason = rejects(&with(spec_example(), "/image/width", json!(0)), "image.width");
     assert!(reason.contains("at least 1"), "{reason}");
     rejects(&with(spec_example(), "/image/height", json!(0)), "image.height");
-    let reason = rejects(&with(spec_example(), "/image/height", json!(MAX_IMAGE_SIDE_PX + 1)), "image.height");
+    let reason = rejects(
+        &with(spec_example(), "/image/height", json!(MAX_IMAGE_SIDE_PX + 1)),
+        "image.height",
+    );
     assert!(reason.contains(&MAX_IMAGE_SIDE_PX.to_string()), "{reason}");
     rejects(&with(spec_example(), "/image/width", json!(u64::MAX)), "image.width");
     for bad in [json!(640.5), json!(-640), json!("640"), json!(true), json!(null), json!([640])] {
@@ -550,7 +608,11 @@ fn eye_equal_to_target_is_rejected() {
     let reason = rejects(&value, "view.target");
     assert!(reason.contains("view.eye"), "{reason}");
     // Far from the origin too.
-    let value = with(with(spec_example(), "/view/eye", json!([1e6, 1e6, 1e6])), "/view/target", json!([1e6, 1e6, 1e6]));
+    let value = with(
+        with(spec_example(), "/view/eye", json!([1e6, 1e6, 1e6])),
+        "/view/target",
+        json!([1e6, 1e6, 1e6]),
+    );
     rejects(&value, "view.target");
 }
 
@@ -572,18 +634,26 @@ fn vectors_must_be_three_numbers() {
     rejects(&with(spec_example(), "/view/eye", json!([1.0, 2.0])), "view.eye");
     rejects(&with(spec_example(), "/view/eye", json!([1.0, 2.0, 3.0, 4.0])), "view.eye");
     rejects(&with(spec_example(), "/view/eye", json!("3,2,4")), "view.eye");
-    let reason = rejects(&with(spec_example(), "/view/target", json!([0.0, "x", 0.0])), "view.target[1]");
+    let reason =
+        rejects(&with(spec_example(), "/view/target", json!([0.0, "x", 0.0])), "view.target[1]");
     assert!(reason.contains("number"), "{reason}");
     rejects(&with(spec_example(), "/view/up", json!([0.0, 1.0, null])), "view.up[2]");
 }
 
 #[test]
 fn field_of_view_outside_0_180_is_rejected() {
-    for fov in [json!(0), json!(0.0), json!(180), json!(180.0), json!(-5), json!(1e308), json!(720)] {
-        let reason = rejects(&with(spec_example(), "/projection/fov_y_deg", fov.clone()), "projection.fov_y_deg");
+    for fov in [json!(0), json!(0.0), json!(180), json!(180.0), json!(-5), json!(1e308), json!(720)]
+    {
+        let reason = rejects(
+            &with(spec_example(), "/projection/fov_y_deg", fov.clone()),
+            "projection.fov_y_deg",
+        );
         assert!(reason.contains("(0, 180)"), "{fov}: {reason}");
     }
-    let reason = rejects(&with(spec_example(), "/projection/fov_y_deg", json!("abc")), "projection.fov_y_deg");
+    let reason = rejects(
+        &with(spec_example(), "/projection/fov_y_deg", json!("abc")),
+        "projection.fov_y_deg",
+    );
     assert!(reason.contains("number"), "{reason}");
     rejects(&with(spec_example(), "/projection/fov_y_deg", json!(null)), "projection.fov_y_deg");
     // Just inside is fine.
@@ -594,7 +664,8 @@ fn field_of_view_outside_0_180_is_rejected() {
 #[test]
 fn perspective_near_must_be_positive() {
     for near in [json!(0), json!(0.0), json!(-0.5)] {
-        let reason = rejects(&with(spec_example(), "/projection/near", near.clone()), "projection.near");
+        let reason =
+            rejects(&with(spec_example(), "/projection/near", near.clone()), "projection.near");
         assert!(reason.contains("positive"), "{near}: {reason}");
     }
     rejects(&with(spec_example(), "/projection/near", json!("0.1")), "projection.near");
@@ -605,14 +676,25 @@ fn perspective_near_must_be_positive() {
 #[test]
 fn far_must_exceed_near() {
     for (near, far) in [(1.0, 1.0), (1.0, 0.5), (0.01, -3.0)] {
-        let value = with(with(spec_example(), "/projection/near", json!(near)), "/projection/far", json!(far));
+        let value = with(
+            with(spec_example(), "/projection/near", json!(near)),
+            "/projection/far",
+            json!(far),
+        );
         let reason = rejects(&value, "projection.far");
         assert!(reason.contains("projection.near"), "{reason}");
-        let value = with(with(ortho_example(), "/projection/near", json!(near)), "/projection/far", json!(far));
+        let value = with(
+            with(ortho_example(), "/projection/near", json!(near)),
+            "/projection/far",
+            json!(far),
+        );
         rejects(&value, "projection.far");
     }
     // The default far (100) against a near beyond it.
-    rejects(&with(without(spec_example(), "/projection", "far"), "/projection/near", json!(200.0)), "projection.far");
+    rejects(
+        &with(without(spec_example(), "/projection", "far"), "/projection/near", json!(200.0)),
+        "projection.far",
+    );
 }
 
 #[test]
@@ -624,8 +706,14 @@ fn orthographic_half_height_must_be_positive() {
 
 #[test]
 fn unknown_projection_type_is_rejected() {
-    let reason = rejects(&with(spec_example(), "/projection/type", json!("fisheye")), "projection.type");
-    assert!(reason.contains("fisheye") && reason.contains("perspective") && reason.contains("orthographic"), "{reason}");
+    let reason =
+        rejects(&with(spec_example(), "/projection/type", json!("fisheye")), "projection.type");
+    assert!(
+        reason.contains("fisheye")
+            && reason.contains("perspective")
+            && reason.contains("orthographic"),
+        "{reason}"
+    );
     rejects(&with(spec_example(), "/projection/type", json!("Perspective")), "projection.type");
     rejects(&with(spec_example(), "/projection/type", json!(1)), "projection.type");
 }
@@ -643,7 +731,8 @@ fn unknown_fields_are_rejected_by_path() {
     // A matrix replaces the parametric fields, it does not sit beside them.
     let value = with(spec_example(), "/view/matrix", rows(&DMat4::IDENTITY));
     rejects(&value, "view.eye");
-    let value = with(spec_example(), "/projection/matrix", perspective_rows(35.0, 4.0 / 3.0, 0.1, 10.0));
+    let value =
+        with(spec_example(), "/projection/matrix", perspective_rows(35.0, 4.0 / 3.0, 0.1, 10.0));
     // (`far` is the first of them in key order.)
     rejects(&value, "projection.far");
 }
@@ -658,39 +747,73 @@ fn with_projection_matrix(matrix: Value) -> Value {
 
 #[test]
 fn view_matrix_shape_and_entries_are_checked() {
-    let reason = rejects(&with_view_matrix(json!([[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, -5]])), "view.matrix");
+    let reason = rejects(
+        &with_view_matrix(json!([[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, -5]])),
+        "view.matrix",
+    );
     assert!(reason.contains("4 rows"), "{reason}");
-    rejects(&with_view_matrix(json!([1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, -5, 0, 0, 0, 1])), "view.matrix");
-    rejects(&with_view_matrix(json!([[1, 0, 0, 0], 0, [0, 0, 1, -5], [0, 0, 0, 1]])), "view.matrix[1]");
-    rejects(&with_view_matrix(json!([[1, 0, 0, 0], [0, 1, 0], [0, 0, 1, -5], [0, 0, 0, 1]])), "view.matrix[1]");
+    rejects(
+        &with_view_matrix(json!([1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, -5, 0, 0, 0, 1])),
+        "view.matrix",
+    );
+    rejects(
+        &with_view_matrix(json!([[1, 0, 0, 0], 0, [0, 0, 1, -5], [0, 0, 0, 1]])),
+        "view.matrix[1]",
+    );
+    rejects(
+        &with_view_matrix(json!([[1, 0, 0, 0], [0, 1, 0], [0, 0, 1, -5], [0, 0, 0, 1]])),
+        "view.matrix[1]",
+    );
     rejects(&with_view_matrix(json!("identity")), "view.matrix");
-    let reason = rejects(&with_view_matrix(json!([[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, "x"], [0, 0, 0, 1]])), "view.matrix[2][3]");
+    let reason = rejects(
+        &with_view_matrix(json!([[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, "x"], [0, 0, 0, 1]])),
+        "view.matrix[2][3]",
+    );
     assert!(reason.contains("number"), "{reason}");
 }
 
 #[test]
 fn singular_or_projective_view_matrix_is_rejected() {
-    let reason = rejects(&with_view_matrix(json!([[0, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, -5], [0, 0, 0, 1]])), "view.matrix");
+    let reason = rejects(
+        &with_view_matrix(json!([[0, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, -5], [0, 0, 0, 1]])),
+        "view.matrix",
+    );
     assert!(reason.contains("singular"), "{reason}");
-    rejects(&with_view_matrix(json!([[1, 2, 3, 0], [2, 4, 6, 0], [0, 0, 1, -5], [0, 0, 0, 1]])), "view.matrix");
-    let reason = rejects(&with_view_matrix(json!([[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, -5], [0, 0, 1, 1]])), "view.matrix");
+    rejects(
+        &with_view_matrix(json!([[1, 2, 3, 0], [2, 4, 6, 0], [0, 0, 1, -5], [0, 0, 0, 1]])),
+        "view.matrix",
+    );
+    let reason = rejects(
+        &with_view_matrix(json!([[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, -5], [0, 0, 1, 1]])),
+        "view.matrix",
+    );
     assert!(reason.contains("last row"), "{reason}");
 }
 
 #[test]
 fn projection_matrix_must_be_perspective_or_orthographic() {
     let good = perspective_rows(35.0, 4.0 / 3.0, 0.1, 10.0);
-    for last in [json!([0, 0, 1, 0]), json!([0, 0, -1, 1]), json!([0, 1, 0, 0]), json!([0, 0, 0, -1]), json!([0, 0, 0, 0])] {
+    for last in [
+        json!([0, 0, 1, 0]),
+        json!([0, 0, -1, 1]),
+        json!([0, 1, 0, 0]),
+        json!([0, 0, 0, -1]),
+        json!([0, 0, 0, 0]),
+    ] {
         let value = with_projection_matrix(good.clone());
         let value = with(value, "/projection/matrix/3", last.clone());
         let reason = rejects(&value, "projection.matrix");
         assert!(reason.contains("last row"), "{last}: {reason}");
     }
     // Right last row, but a zero row: singular.
-    let value = with(with_projection_matrix(good.clone()), "/projection/matrix/1", json!([0, 0, 0, 0]));
+    let value =
+        with(with_projection_matrix(good.clone()), "/projection/matrix/1", json!([0, 0, 0, 0]));
     let reason = rejects(&value, "projection.matrix");
     assert!(reason.contains("singular"), "{reason}");
-    rejects(&with(with_projection_matrix(good), "/projection/matrix/0/0", json!("f")), "projection.matrix[0][0]");
+    rejects(
+        &with(with_projection_matrix(good), "/projection/matrix/0/0", json!("f")),
+        "projection.matrix[0][0]",
+    );
 }
 
 #[test]
@@ -711,7 +834,8 @@ fn numbers_too_large_for_f64_name_their_field() {
     }
     // Pretty-printed, on a later line, inside a matrix.
     let mut value = spec_example();
-    value["view"] = json!({ "matrix": [[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 12345], [0, 0, 0, 1]] });
+    value["view"] =
+        json!({ "matrix": [[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 12345], [0, 0, 0, 1]] });
     let pretty = serde_json::to_string_pretty(&value).unwrap();
     let reason = rejects_text(&pretty.replace("12345", "-1.5e309"), "view.matrix[2][3]");
     assert!(reason.contains("-1.5e309"), "{reason}");
@@ -726,9 +850,12 @@ fn non_finite_values_built_in_code_are_rejected() {
     // null, which must be rejected by name rather than read as 0.
     let value = with(spec_example(), "/projection/fov_y_deg", json!(f64::NAN));
     rejects(&value, "projection.fov_y_deg");
-    let err = Camera::look_at(IMAGE, DVec3::new(f64::INFINITY, 0.0, 0.0), DVec3::ZERO, DVec3::Y, 35.0).unwrap_err();
+    let err =
+        Camera::look_at(IMAGE, DVec3::new(f64::INFINITY, 0.0, 0.0), DVec3::ZERO, DVec3::Y, 35.0)
+            .unwrap_err();
     rejects_err(err, "view.eye[0]");
-    let err = Camera::look_at(IMAGE, DVec3::new(0.0, 0.0, 5.0), DVec3::ZERO, DVec3::Y, f64::NAN).unwrap_err();
+    let err = Camera::look_at(IMAGE, DVec3::new(0.0, 0.0, 5.0), DVec3::ZERO, DVec3::Y, f64::NAN)
+        .unwrap_err();
     rejects_err(err, "projection.fov_y_deg");
 }
 

@@ -53,7 +53,8 @@ impl Scene {
 
     /// Any verb with the scene's mesh and camera.
     fn verb(&self, verb: &str, args: &[&str]) -> Output {
-        let mut full: Vec<String> = vec![verb.into(), "--mesh".into(), self.path("sphere.obj").display().to_string()];
+        let mut full: Vec<String> =
+            vec![verb.into(), "--mesh".into(), self.path("sphere.obj").display().to_string()];
         full.extend(["--camera".into(), self.path("camera.json").display().to_string()]);
         full.extend(args.iter().map(|s| s.to_string()));
         run(&full)
@@ -104,10 +105,19 @@ fn svg_output_is_a_drawing() {
     let out = scene.contours(&["--out", path_str(&out_path)]);
     assert_success(&out);
     let svg = std::fs::read_to_string(&out_path).expect("the SVG is written");
-    assert!(svg.trim_start().starts_with("<?xml") || svg.trim_start().starts_with("<svg"), "{svg:.200}");
+    assert!(
+        svg.trim_start().starts_with("<?xml") || svg.trim_start().starts_with("<svg"),
+        "{svg:.200}"
+    );
     assert!(svg.contains("<svg") && svg.trim_end().ends_with("</svg>"), "{svg:.200}");
-    assert!(svg.contains(r#"width="320""#) && svg.contains(r#"height="240""#), "image size in the SVG: {svg:.300}");
-    assert!(svg.contains("<path") || svg.contains("<polyline"), "the sphere's silhouette is drawn: {svg:.400}");
+    assert!(
+        svg.contains(r#"width="320""#) && svg.contains(r#"height="240""#),
+        "image size in the SVG: {svg:.300}"
+    );
+    assert!(
+        svg.contains("<path") || svg.contains("<polyline"),
+        "the sphere's silhouette is drawn: {svg:.400}"
+    );
     // Progress goes to stderr, not stdout.
     assert!(stderr(&out).contains("contours"), "{}", stderr(&out));
     assert!(out.stdout.is_empty());
@@ -118,7 +128,8 @@ fn json_output_has_curves_with_2d_and_3d_points() {
     let scene = Scene::new();
     let out_path = scene.path("out.json");
     assert_success(&scene.contours(&["--out", path_str(&out_path)]));
-    let doc: Value = serde_json::from_str(&std::fs::read_to_string(&out_path).unwrap()).expect("valid JSON");
+    let doc: Value =
+        serde_json::from_str(&std::fs::read_to_string(&out_path).unwrap()).expect("valid JSON");
     assert_eq!(doc["image"], json!({ "width": 320, "height": 240 }), "{doc:.200}");
     let curves = doc["curves"].as_array().expect("curves array");
     assert!(!curves.is_empty(), "a sphere has a silhouette");
@@ -132,15 +143,25 @@ fn json_output_has_curves_with_2d_and_3d_points() {
         for p in points {
             let xy: Vec<f64> = p.as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
             assert_eq!(xy.len(), 2);
-            assert!((0.0..=320.0).contains(&xy[0]) && (0.0..=240.0).contains(&xy[1]), "{xy:?} inside the image");
+            assert!(
+                (0.0..=320.0).contains(&xy[0]) && (0.0..=240.0).contains(&xy[1]),
+                "{xy:?} inside the image"
+            );
         }
         for p in points3d {
             let v: Vec<f64> = p.as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
             let r = (DVec3::new(v[0], v[1], v[2]) - centre).length();
-            assert!((r - 1.0).abs() < 0.05, "3D points lie on the unit sphere, in world units: r = {r}");
+            assert!(
+                (r - 1.0).abs() < 0.05,
+                "3D points lie on the unit sphere, in world units: r = {r}"
+            );
         }
     }
-    assert!(curves.iter().any(|c| c["kind"] == "silhouette"), "{:?}", curves.iter().map(|c| &c["kind"]).collect::<Vec<_>>());
+    assert!(
+        curves.iter().any(|c| c["kind"] == "silhouette"),
+        "{:?}",
+        curves.iter().map(|c| &c["kind"]).collect::<Vec<_>>()
+    );
 }
 
 #[test]
@@ -179,14 +200,24 @@ fn quiet_still_reports_errors() {
 fn view_offsets_are_accepted_and_change_the_drawing() {
     let scene = Scene::new();
     // A box, so that turning it changes what is drawn.
-    let cube = human_perspective::geometry::procedural::cuboid(DVec3::ZERO, DVec3::new(1.0, 0.6, 0.8));
+    let cube =
+        human_perspective::geometry::procedural::cuboid(DVec3::ZERO, DVec3::new(1.0, 0.6, 0.8));
     let mut obj = Vec::new();
     write_obj(&cube.positions, &cube.triangles, &mut obj).unwrap();
     let mesh = scene.write("box.obj", obj);
     let mut outputs = Vec::new();
     for (i, (az, el)) in [("0", "0"), ("-35", "20"), ("35", "-20")].iter().enumerate() {
         let out_path = scene.path(&format!("box{i}.json"));
-        let out = scene.contours(&["--mesh", path_str(&mesh), "--azimuth", az, "--elevation", el, "--out", path_str(&out_path)]);
+        let out = scene.contours(&[
+            "--mesh",
+            path_str(&mesh),
+            "--azimuth",
+            az,
+            "--elevation",
+            el,
+            "--out",
+            path_str(&out_path),
+        ]);
         assert_success(&out);
         outputs.push(std::fs::read_to_string(&out_path).unwrap());
     }
@@ -222,7 +253,8 @@ fn missing_mesh_file() {
 fn malformed_obj() {
     let scene = Scene::new();
     let mesh = scene.write("bad.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 x\n");
-    let out = scene.contours(&["--mesh", path_str(&mesh), "--out", path_str(&scene.path("out.svg"))]);
+    let out =
+        scene.contours(&["--mesh", path_str(&mesh), "--out", path_str(&scene.path("out.svg"))]);
     assert_bad_input(&out, &["bad.obj", "line 4", "`x`"]);
 }
 
@@ -230,7 +262,8 @@ fn malformed_obj() {
 fn obj_with_out_of_range_index() {
     let scene = Scene::new();
     let mesh = scene.write("bad.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\nf 1 2 4\n");
-    let out = scene.contours(&["--mesh", path_str(&mesh), "--out", path_str(&scene.path("out.svg"))]);
+    let out =
+        scene.contours(&["--mesh", path_str(&mesh), "--out", path_str(&scene.path("out.svg"))]);
     assert_bad_input(&out, &["bad.obj", "line 5", "4"]);
 }
 
@@ -238,7 +271,8 @@ fn obj_with_out_of_range_index() {
 fn obj_without_faces() {
     let scene = Scene::new();
     let mesh = scene.write("empty.obj", "# nothing here\nv 0 0 0\n");
-    let out = scene.contours(&["--mesh", path_str(&mesh), "--out", path_str(&scene.path("out.svg"))]);
+    let out =
+        scene.contours(&["--mesh", path_str(&mesh), "--out", path_str(&scene.path("out.svg"))]);
     assert_bad_input(&out, &["empty.obj", "no faces"]);
 }
 
@@ -246,7 +280,8 @@ fn obj_without_faces() {
 fn binary_mesh_file() {
     let scene = Scene::new();
     let mesh = scene.write("mesh.obj", [0x7fu8, b'E', b'L', b'F', 0xff, 0x00, 0x13]);
-    let out = scene.contours(&["--mesh", path_str(&mesh), "--out", path_str(&scene.path("out.svg"))]);
+    let out =
+        scene.contours(&["--mesh", path_str(&mesh), "--out", path_str(&scene.path("out.svg"))]);
     assert_bad_input(&out, &["mesh.obj", "not OBJ text"]);
 }
 
@@ -254,7 +289,8 @@ fn binary_mesh_file() {
 fn malformed_camera_json() {
     let scene = Scene::new();
     let camera = scene.write("cam.json", "{ \"image\": { \"width\": 320, \"height\": 240 }, ");
-    let out = scene.contours(&["--camera", path_str(&camera), "--out", path_str(&scene.path("out.svg"))]);
+    let out =
+        scene.contours(&["--camera", path_str(&camera), "--out", path_str(&scene.path("out.svg"))]);
     assert_bad_input(&out, &["cam.json", "not valid JSON", "line 1"]);
 }
 
@@ -264,7 +300,8 @@ fn camera_field_error() {
     let mut value = camera_json();
     value["projection"]["fov_y_deg"] = json!(180);
     let camera = scene.write("cam.json", value.to_string());
-    let out = scene.contours(&["--camera", path_str(&camera), "--out", path_str(&scene.path("out.svg"))]);
+    let out =
+        scene.contours(&["--camera", path_str(&camera), "--out", path_str(&scene.path("out.svg"))]);
     assert_bad_input(&out, &["cam.json", "projection.fov_y_deg"]);
 }
 
@@ -274,14 +311,20 @@ fn camera_number_out_of_range() {
     let text = camera_json().to_string().replace("\"fov_y_deg\":40.0", "\"fov_y_deg\":1e999");
     assert!(text.contains("1e999"));
     let camera = scene.write("cam.json", text);
-    let out = scene.contours(&["--camera", path_str(&camera), "--out", path_str(&scene.path("out.svg"))]);
+    let out =
+        scene.contours(&["--camera", path_str(&camera), "--out", path_str(&scene.path("out.svg"))]);
     assert_bad_input(&out, &["cam.json", "projection.fov_y_deg", "finite"]);
 }
 
 #[test]
 fn missing_camera_file() {
     let scene = Scene::new();
-    let out = scene.contours(&["--camera", path_str(&scene.path("nocam.json")), "--out", path_str(&scene.path("out.svg"))]);
+    let out = scene.contours(&[
+        "--camera",
+        path_str(&scene.path("nocam.json")),
+        "--out",
+        path_str(&scene.path("out.svg")),
+    ]);
     assert_bad_input(&out, &["nocam.json", "cannot read"]);
 }
 
@@ -302,7 +345,12 @@ fn unsupported_output_extension() {
 fn non_finite_or_absurd_angles() {
     let scene = Scene::new();
     let out_path = scene.path("out.svg");
-    for (flag, value) in [("--azimuth", "nan"), ("--azimuth", "inf"), ("--elevation", "1000"), ("--azimuth", "-360.5")] {
+    for (flag, value) in [
+        ("--azimuth", "nan"),
+        ("--azimuth", "inf"),
+        ("--elevation", "1000"),
+        ("--azimuth", "-360.5"),
+    ] {
         let out = scene.contours(&[flag, value, "--out", path_str(&out_path)]);
         assert_bad_input(&out, &[flag, "finite angle"]);
     }
@@ -320,10 +368,16 @@ fn non_finite_or_absurd_angles() {
 fn unwritable_output_path() {
     let scene = Scene::new();
     let missing_dir = scene.path("no-such-dir").join("out.svg");
-    assert_bad_input(&scene.contours(&["--out", path_str(&missing_dir)]), &["--out", "no-such-dir", "cannot write"]);
+    assert_bad_input(
+        &scene.contours(&["--out", path_str(&missing_dir)]),
+        &["--out", "no-such-dir", "cannot write"],
+    );
     let dir = scene.path("dir.svg");
     std::fs::create_dir(&dir).unwrap();
-    assert_bad_input(&scene.contours(&["--out", path_str(&dir)]), &["--out", "dir.svg", "cannot write"]);
+    assert_bad_input(
+        &scene.contours(&["--out", path_str(&dir)]),
+        &["--out", "dir.svg", "cannot write"],
+    );
 }
 
 #[test]
@@ -348,7 +402,19 @@ fn synth_writes_a_seeded_sketch_and_its_truth() {
     let scene = Scene::new();
     let (a, b, truth) = (scene.path("a.json"), scene.path("b.json"), scene.path("truth.json"));
     for out in [&a, &b] {
-        let o = scene.verb("synth", &["--field", "twist", "--seed", "5", "--truth", truth.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+        let o = scene.verb(
+            "synth",
+            &[
+                "--field",
+                "twist",
+                "--seed",
+                "5",
+                "--truth",
+                truth.to_str().unwrap(),
+                "--out",
+                out.to_str().unwrap(),
+            ],
+        );
         assert_success(&o);
     }
     assert_eq!(std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap(), "same seed, same sketch");
@@ -357,7 +423,10 @@ fn synth_writes_a_seeded_sketch_and_its_truth() {
     assert_eq!(sketch["image"]["width"], 320);
     let truth: Value = serde_json::from_slice(&std::fs::read(&truth).unwrap()).unwrap();
     assert_eq!(truth["field"]["twist_deg"], 4.0);
-    assert_eq!(truth["strokes"].as_array().unwrap().len(), sketch["strokes"].as_array().unwrap().len());
+    assert_eq!(
+        truth["strokes"].as_array().unwrap().len(),
+        sketch["strokes"].as_array().unwrap().len()
+    );
     let svg = scene.path("s.svg");
     assert_success(&scene.verb("synth", &["--seed", "6", "--out", svg.to_str().unwrap()]));
     assert!(std::fs::read_to_string(&svg).unwrap().contains("<path"));
@@ -367,9 +436,15 @@ fn synth_writes_a_seeded_sketch_and_its_truth() {
 fn synth_rejects_an_unknown_field() {
     let scene = Scene::new();
     let out = scene.path("s.json");
-    assert_bad_input(&scene.verb("synth", &["--field", "wobbly", "--out", out.to_str().unwrap()]), &["--field wobbly", "not a preset"]);
+    assert_bad_input(
+        &scene.verb("synth", &["--field", "wobbly", "--out", out.to_str().unwrap()]),
+        &["--field wobbly", "not a preset"],
+    );
     let bad = scene.write("field.json", r#"{"twist_degrees": 3}"#);
-    assert_bad_input(&scene.verb("synth", &["--field", bad.to_str().unwrap(), "--out", out.to_str().unwrap()]), &["twist_degrees"]);
+    assert_bad_input(
+        &scene.verb("synth", &["--field", bad.to_str().unwrap(), "--out", out.to_str().unwrap()]),
+        &["twist_degrees"],
+    );
 }
 
 /// `match` on a synthetic sketch of the same view: a picture with the three layers, and
@@ -380,16 +455,26 @@ fn match_draws_and_lists_the_matches() {
     let sketch = scene.path("sketch.svg");
     assert_success(&scene.verb("synth", &["--out", sketch.to_str().unwrap()]));
     let (svg, json) = (scene.path("m.svg"), scene.path("m.json"));
-    assert_success(&scene.verb("match", &["--sketch", sketch.to_str().unwrap(), "--out", svg.to_str().unwrap()]));
+    assert_success(
+        &scene
+            .verb("match", &["--sketch", sketch.to_str().unwrap(), "--out", svg.to_str().unwrap()]),
+    );
     let text = std::fs::read_to_string(&svg).unwrap();
     for layer in [r#"id="strokes""#, r#"id="contours""#, r#"id="matches""#, "<line "] {
         assert!(text.contains(layer), "matching SVG lacks {layer}");
     }
-    assert_success(&scene.verb("match", &["--sketch", sketch.to_str().unwrap(), "--out", json.to_str().unwrap()]));
+    assert_success(
+        &scene.verb(
+            "match",
+            &["--sketch", sketch.to_str().unwrap(), "--out", json.to_str().unwrap()],
+        ),
+    );
     let doc: Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
-    let (matched, total) = (doc["matched_samples"].as_u64().unwrap(), doc["contour_samples"].as_u64().unwrap());
+    let (matched, total) =
+        (doc["matched_samples"].as_u64().unwrap(), doc["contour_samples"].as_u64().unwrap());
     assert!(matched * 10 >= total * 8, "{matched} of {total} matched");
-    let first = doc["curves"][0]["matches"].as_array().unwrap().iter().find(|m| !m.is_null()).unwrap();
+    let first =
+        doc["curves"][0]["matches"].as_array().unwrap().iter().find(|m| !m.is_null()).unwrap();
     for key in ["stroke", "sample", "point_px", "confidence"] {
         assert!(!first[key].is_null(), "match lacks {key}");
     }
@@ -401,12 +486,40 @@ fn match_draws_and_lists_the_matches() {
 fn match_rejects_bad_sketches() {
     let scene = Scene::new();
     let out = scene.path("m.json");
-    let real = format!("{}/../shared/data/sketches/opensketch-designer2-trash-bin.svg", env!("CARGO_MANIFEST_DIR"));
-    assert_bad_input(&scene.verb("match", &["--sketch", &real, "--out", out.to_str().unwrap()]), &["512", "320"]);
-    assert_bad_input(&scene.verb("match", &["--sketch", &real, "--rescale-sketch", "--out", out.to_str().unwrap()]), &["aspect"]);
-    let broken = scene.write("broken.svg", "<svg xmlns=\"http://www.w3.org/2000/svg\"><path d=\"M 0 0 L");
-    assert_bad_input(&scene.verb("match", &["--sketch", broken.to_str().unwrap(), "--out", out.to_str().unwrap()]), &["broken.svg"]);
-    assert_bad_input(&scene.verb("match", &["--sketch", scene.path("missing.svg").to_str().unwrap(), "--out", out.to_str().unwrap()]), &["missing.svg"]);
+    let real = format!(
+        "{}/../shared/data/sketches/opensketch-designer2-trash-bin.svg",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    assert_bad_input(
+        &scene.verb("match", &["--sketch", &real, "--out", out.to_str().unwrap()]),
+        &["512", "320"],
+    );
+    assert_bad_input(
+        &scene.verb(
+            "match",
+            &["--sketch", &real, "--rescale-sketch", "--out", out.to_str().unwrap()],
+        ),
+        &["aspect"],
+    );
+    let broken =
+        scene.write("broken.svg", "<svg xmlns=\"http://www.w3.org/2000/svg\"><path d=\"M 0 0 L");
+    assert_bad_input(
+        &scene
+            .verb("match", &["--sketch", broken.to_str().unwrap(), "--out", out.to_str().unwrap()]),
+        &["broken.svg"],
+    );
+    assert_bad_input(
+        &scene.verb(
+            "match",
+            &[
+                "--sketch",
+                scene.path("missing.svg").to_str().unwrap(),
+                "--out",
+                out.to_str().unwrap(),
+            ],
+        ),
+        &["missing.svg"],
+    );
 }
 
 /// `train` on a synthetic sketch writes a model that `render` draws from other views and
@@ -415,40 +528,130 @@ fn match_rejects_bad_sketches() {
 fn train_then_render() {
     let scene = Scene::new();
     let sketch = scene.path("sketch.json");
-    assert_success(&scene.verb("synth", &["--field", "height-scale", "--out", sketch.to_str().unwrap()]));
-    let config = scene.write("config.json", r#"{"initial": {"iterations": 40}, "threads": 1, "augmentation": {"enabled": false}}"#);
+    assert_success(
+        &scene.verb("synth", &["--field", "height-scale", "--out", sketch.to_str().unwrap()]),
+    );
+    let config = scene.write(
+        "config.json",
+        r#"{"initial": {"iterations": 40}, "threads": 1, "augmentation": {"enabled": false}}"#,
+    );
     let model = scene.path("model.hpm");
     let out = run(&[
-        "train", "--mesh", scene.path("sphere.obj").to_str().unwrap(), "--camera", scene.path("camera.json").to_str().unwrap(),
-        "--sketch", sketch.to_str().unwrap(), "--config", config.to_str().unwrap(), "--out", model.to_str().unwrap(),
+        "train",
+        "--mesh",
+        scene.path("sphere.obj").to_str().unwrap(),
+        "--camera",
+        scene.path("camera.json").to_str().unwrap(),
+        "--sketch",
+        sketch.to_str().unwrap(),
+        "--config",
+        config.to_str().unwrap(),
+        "--out",
+        model.to_str().unwrap(),
     ]);
     assert_success(&out);
-    assert!(stderr(&out).contains("alignment ratio"), "train reports its metrics: {}", stderr(&out));
+    assert!(
+        stderr(&out).contains("alignment ratio"),
+        "train reports its metrics: {}",
+        stderr(&out)
+    );
     let svg = scene.path("r.svg");
-    assert_success(&run(&["render", "--model", model.to_str().unwrap(), "--azimuth", "20", "--layers", "analytic,deviated", "--out", svg.to_str().unwrap()]));
+    assert_success(&run(&[
+        "render",
+        "--model",
+        model.to_str().unwrap(),
+        "--azimuth",
+        "20",
+        "--layers",
+        "analytic,deviated",
+        "--out",
+        svg.to_str().unwrap(),
+    ]));
     let text = std::fs::read_to_string(&svg).unwrap();
     assert!(text.contains(r#"id="deviated""#) && text.contains(r#"id="analytic""#));
-    assert_success(&run(&["render", "--model", model.to_str().unwrap(), "--sketch", sketch.to_str().unwrap(), "--layers", "sketch,analytic,deviated", "--out", svg.to_str().unwrap()]));
+    assert_success(&run(&[
+        "render",
+        "--model",
+        model.to_str().unwrap(),
+        "--sketch",
+        sketch.to_str().unwrap(),
+        "--layers",
+        "sketch,analytic,deviated",
+        "--out",
+        svg.to_str().unwrap(),
+    ]));
     assert!(std::fs::read_to_string(&svg).unwrap().contains(r#"id="sketch""#));
-    assert_bad_input(&run(&["render", "--model", model.to_str().unwrap(), "--layers", "sketch", "--out", svg.to_str().unwrap()]), &["--sketch"]);
+    assert_bad_input(
+        &run(&[
+            "render",
+            "--model",
+            model.to_str().unwrap(),
+            "--layers",
+            "sketch",
+            "--out",
+            svg.to_str().unwrap(),
+        ]),
+        &["--sketch"],
+    );
     let json = scene.path("r.json");
-    assert_success(&run(&["render", "--model", model.to_str().unwrap(), "--mesh", scene.path("sphere.obj").to_str().unwrap(), "--out", json.to_str().unwrap()]));
+    assert_success(&run(&[
+        "render",
+        "--model",
+        model.to_str().unwrap(),
+        "--mesh",
+        scene.path("sphere.obj").to_str().unwrap(),
+        "--out",
+        json.to_str().unwrap(),
+    ]));
     let doc: Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
     let curve = &doc["curves"][0];
-    assert_eq!(curve["points"].as_array().unwrap().len(), curve["analytic_points"].as_array().unwrap().len());
+    assert_eq!(
+        curve["points"].as_array().unwrap().len(),
+        curve["analytic_points"].as_array().unwrap().len()
+    );
 
     let eval = run(&["eval", "--model", model.to_str().unwrap(), "--consistency-deg", "10"]);
     assert_success(&eval);
     let report: Value = serde_json::from_slice(&eval.stdout).unwrap();
     assert!(report["metrics"]["training_view"]["alignment_ratio"].as_f64().is_some());
-    assert!(report["cross_view_consistency"]["chamfer"].as_f64().is_some_and(|c| c.is_finite() && c >= 0.0));
+    assert!(
+        report["cross_view_consistency"]["chamfer"]
+            .as_f64()
+            .is_some_and(|c| c.is_finite() && c >= 0.0)
+    );
 
     let broken = scene.write("broken.hpm", &std::fs::read(&model).unwrap()[..100]);
-    assert_bad_input(&run(&["render", "--model", broken.to_str().unwrap(), "--out", svg.to_str().unwrap()]), &["broken.hpm", "truncated"]);
-    assert_bad_input(&run(&["render", "--model", model.to_str().unwrap(), "--layers", "shadows", "--out", svg.to_str().unwrap()]), &["shadows"]);
+    assert_bad_input(
+        &run(&["render", "--model", broken.to_str().unwrap(), "--out", svg.to_str().unwrap()]),
+        &["broken.hpm", "truncated"],
+    );
+    assert_bad_input(
+        &run(&[
+            "render",
+            "--model",
+            model.to_str().unwrap(),
+            "--layers",
+            "shadows",
+            "--out",
+            svg.to_str().unwrap(),
+        ]),
+        &["shadows"],
+    );
     let bad_config = scene.write("bad.json", r#"{"iterations": 5}"#);
-    assert_bad_input(&run(&[
-        "train", "--mesh", scene.path("sphere.obj").to_str().unwrap(), "--camera", scene.path("camera.json").to_str().unwrap(),
-        "--sketch", sketch.to_str().unwrap(), "--config", bad_config.to_str().unwrap(), "--out", model.to_str().unwrap(),
-    ]), &["iterations"]);
+    assert_bad_input(
+        &run(&[
+            "train",
+            "--mesh",
+            scene.path("sphere.obj").to_str().unwrap(),
+            "--camera",
+            scene.path("camera.json").to_str().unwrap(),
+            "--sketch",
+            sketch.to_str().unwrap(),
+            "--config",
+            bad_config.to_str().unwrap(),
+            "--out",
+            model.to_str().unwrap(),
+        ]),
+        &["iterations"],
+    );
 }

@@ -6,7 +6,7 @@ mod common;
 use common::*;
 use glam::{DVec2, DVec3};
 use human_perspective::geometry::contours::{ContourParams, Contours, CurveKind, extract_contours};
-use human_perspective::geometry::procedural::{cuboid, icosphere, TriangleMesh};
+use human_perspective::geometry::procedural::{TriangleMesh, cuboid, icosphere};
 use human_perspective::geometry::resample::turning_angles;
 use human_perspective::geometry::surface::{Surface, SurfaceParams};
 use human_perspective::io::camera::{Camera, Eye, ImageSize};
@@ -14,7 +14,11 @@ use human_perspective::io::mesh::{Mesh, MeshLimits};
 use serde_json::json;
 
 fn surface_of(m: &TriangleMesh) -> Surface {
-    Surface::new(Mesh::from_triangles(m.positions.clone(), m.triangles.clone(), &MeshLimits::default()).unwrap(), SurfaceParams::default())
+    Surface::new(
+        Mesh::from_triangles(m.positions.clone(), m.triangles.clone(), &MeshLimits::default())
+            .unwrap(),
+        SurfaceParams::default(),
+    )
 }
 
 fn contours(surface: &Surface, camera: &Camera) -> Contours {
@@ -40,21 +44,41 @@ fn no_hidden_sample_is_kept_on_real_meshes() {
             write_svg(&format!("visibility-{name}-{v}"), &drawing);
             let eye = camera.eye();
             let mut hidden = Vec::new();
-            for (kind, p) in drawing.curves.iter().flat_map(|c| c.points3d.iter().map(|p| (c.kind, p))) {
-                let under: Vec<[DVec3; 3]> = mesh.triangles.iter().map(|t| t.map(|i| mesh.positions[i as usize])).filter(|&tri| point_triangle_distance(*p, tri) < 1e-9 * diag).collect();
+            for (kind, p) in
+                drawing.curves.iter().flat_map(|c| c.points3d.iter().map(|p| (c.kind, p)))
+            {
+                let under: Vec<[DVec3; 3]> = mesh
+                    .triangles
+                    .iter()
+                    .map(|t| t.map(|i| mesh.positions[i as usize]))
+                    .filter(|&tri| point_triangle_distance(*p, tri) < 1e-9 * diag)
+                    .collect();
                 let threshold = if kind == CurveKind::Silhouette {
-                    3.0 * under.iter().map(|[a, b, c]| a.distance(*b).max(b.distance(*c)).max(c.distance(*a))).fold(0.0, f64::max)
+                    3.0 * under
+                        .iter()
+                        .map(|[a, b, c]| a.distance(*b).max(b.distance(*c)).max(c.distance(*a)))
+                        .fold(0.0, f64::max)
                 } else {
                     1e-4 * diag
                 };
                 let gap = occluder_gap(mesh, eye, *p);
                 // Samples within half a pixel of the occluder's outline are at the end of a
                 // visible run; they count as hidden only if a half-pixel shift keeps them so.
-                if gap > threshold && half_pixel_shifts(&camera, *p).iter().all(|&q| occluder_gap(mesh, eye, q) > threshold) {
+                if gap > threshold
+                    && half_pixel_shifts(&camera, *p)
+                        .iter()
+                        .all(|&q| occluder_gap(mesh, eye, q) > threshold)
+                {
                     hidden.push((gap / diag, *p));
                 }
             }
-            assert!(hidden.is_empty(), "{name} view {v}: {} of {} samples hidden, e.g. {:?}", hidden.len(), drawing.sample_count(), &hidden[..hidden.len().min(3)]);
+            assert!(
+                hidden.is_empty(),
+                "{name} view {v}: {} of {} samples hidden, e.g. {:?}",
+                hidden.len(),
+                drawing.sample_count(),
+                &hidden[..hidden.len().min(3)]
+            );
         }
     }
 }
@@ -79,10 +103,20 @@ fn half_pixel_shifts(camera: &Camera, p: DVec3) -> Vec<DVec3> {
 /// exactly its samples outside the near sphere's image disk (T-junctions at the right place).
 #[test]
 fn sphere_hiding_part_of_another_sphere_cuts_its_contour_at_the_occluding_contour() {
-    check_two_spheres("sphere-occlusion", (DVec3::new(0.6, 0.3, 1.5), 0.7), (DVec3::new(-0.3, 0.0, -1.0), 1.2), 5);
+    check_two_spheres(
+        "sphere-occlusion",
+        (DVec3::new(0.6, 0.3, 1.5), 0.7),
+        (DVec3::new(-0.3, 0.0, -1.0), 1.2),
+        5,
+    );
 }
 
-fn check_two_spheres(name: &str, (near_c, near_r): (DVec3, f64), (far_c, far_r): (DVec3, f64), subdivisions: u32) {
+fn check_two_spheres(
+    name: &str,
+    (near_c, near_r): (DVec3, f64),
+    (far_c, far_r): (DVec3, f64),
+    subdivisions: u32,
+) {
     let mut scene = icosphere(near_c, near_r, subdivisions);
     scene.append(&icosphere(far_c, far_r, subdivisions));
     let surface = surface_of(&scene);
@@ -106,12 +140,16 @@ fn check_two_spheres(name: &str, (near_c, near_r): (DVec3, f64), (far_c, far_r):
             if p.distance(far_c) < far_r * 1.01 {
                 far_samples += 1;
                 let inside_px = inside_near(*p) * px_per_radian;
-                assert!(inside_px < 0.5, "{name}: far-sphere sample {p} is {inside_px:.2} px inside the near sphere's disk");
+                assert!(
+                    inside_px < 0.5,
+                    "{name}: far-sphere sample {p} is {inside_px:.2} px inside the near sphere's disk"
+                );
             }
         }
     }
     // The far contour is cut into one open curve ending on the near sphere's outline.
-    let far: Vec<_> = drawing.curves.iter().filter(|c| c.points3d[0].distance(far_c) < far_r * 1.01).collect();
+    let far: Vec<_> =
+        drawing.curves.iter().filter(|c| c.points3d[0].distance(far_c) < far_r * 1.01).collect();
     assert_eq!(far.len(), 1, "the far sphere's contour is one curve");
     assert!(!far[0].closed);
     for end in [far[0].points3d[0], *far[0].points3d.last().unwrap()] {
@@ -120,7 +158,10 @@ fn check_two_spheres(name: &str, (near_c, near_r): (DVec3, f64), (far_c, far_r):
     }
     // And nothing visible was dropped: its arc outside the disk has the expected length.
     let length = human_perspective::geometry::resample::ArcLength::new(&far[0].points_px).total();
-    assert!(far_samples > 100 && length > 0.5 * std::f64::consts::TAU * 100.0, "far contour too short: {length:.0} px");
+    assert!(
+        far_samples > 100 && length > 0.5 * std::f64::consts::TAU * 100.0,
+        "far contour too short: {length:.0} px"
+    );
 }
 
 /// A small box in front of a large one: the large box's drawing loses exactly the part
@@ -132,7 +173,14 @@ fn box_hiding_part_of_another_drops_exactly_the_hidden_part() {
     let mut scene = back.clone();
     scene.append(&front);
     let surface = surface_of(&scene);
-    let camera = Camera::look_at(ImageSize { width: 800, height: 600 }, DVec3::new(3.0, 2.5, 9.0), DVec3::ZERO, DVec3::Y, 35.0).unwrap();
+    let camera = Camera::look_at(
+        ImageSize { width: 800, height: 600 },
+        DVec3::new(3.0, 2.5, 9.0),
+        DVec3::ZERO,
+        DVec3::Y,
+        35.0,
+    )
+    .unwrap();
     let drawing = contours(&surface, &camera);
     write_svg("box-occlusion", &drawing);
 
@@ -164,7 +212,10 @@ fn box_hiding_part_of_another_drops_exactly_the_hidden_part() {
     }
     // 2. Every point of the back box's visible-in-isolation edges that lies clearly outside
     //    the front box's projection is drawn.
-    let eye = match camera.eye() { Eye::Point(e) => e, Eye::Direction(_) => unreachable!() };
+    let eye = match camera.eye() {
+        Eye::Point(e) => e,
+        Eye::Direction(_) => unreachable!(),
+    };
     let mut checked = 0;
     for (a, b) in visible_box_edges(&back, eye) {
         for k in 0..=100 {
@@ -172,7 +223,10 @@ fn box_hiding_part_of_another_drops_exactly_the_hidden_part() {
             let px = camera.project(p).unwrap();
             if signed_inside(px) < -2.0 {
                 checked += 1;
-                assert!(dist_to_drawing(px, &drawing) < 0.5, "visible point {px:?} of the back box was dropped");
+                assert!(
+                    dist_to_drawing(px, &drawing) < 0.5,
+                    "visible point {px:?} of the back box was dropped"
+                );
             }
         }
     }
@@ -188,7 +242,10 @@ fn box_hiding_part_of_another_drops_exactly_the_hidden_part() {
             cut_ends += usize::from(on_outline && !at_corner);
         }
     }
-    assert!(cut_ends >= 2, "edges passing behind the front box must be split there ({cut_ends} cut ends)");
+    assert!(
+        cut_ends >= 2,
+        "edges passing behind the front box must be split there ({cut_ends} cut ends)"
+    );
 }
 
 fn convex_hull(mut pts: Vec<DVec2>) -> Vec<DVec2> {
@@ -252,7 +309,9 @@ fn sphere_contour_is_a_circle_of_the_predicted_radius_in_perspective() {
     let (radius, distance, fov_deg) = (1.0, 5.0, 40.0f64);
     let sphere = surface_of(&icosphere(DVec3::ZERO, radius, 5));
     let image = ImageSize { width: 900, height: 700 };
-    let camera = Camera::look_at(image, DVec3::new(0.0, 0.0, distance), DVec3::ZERO, DVec3::Y, fov_deg).unwrap();
+    let camera =
+        Camera::look_at(image, DVec3::new(0.0, 0.0, distance), DVec3::ZERO, DVec3::Y, fov_deg)
+            .unwrap();
     let drawing = contours(&sphere, &camera);
     write_svg("sphere-perspective", &drawing);
     let f = 0.5 * image.height as f64 / (0.5 * fov_deg.to_radians()).tan();
@@ -286,11 +345,17 @@ fn assert_circle(drawing: &Contours, center: DVec2, expected_px: f64) {
     for p in &curve.points_px {
         let r = p.distance(center);
         // The mesh's faces lie inside the sphere by at most e²/8R (≈ 1.5e-4 R here).
-        assert!((r - expected_px).abs() < 0.003 * expected_px, "radius {r:.3} px, expected {expected_px:.3} px");
+        assert!(
+            (r - expected_px).abs() < 0.003 * expected_px,
+            "radius {r:.3} px, expected {expected_px:.3} px"
+        );
     }
     let length = human_perspective::geometry::resample::ArcLength::new(&curve.points_px).total();
     let circumference = std::f64::consts::TAU * expected_px;
-    assert!((length - circumference).abs() < 0.005 * circumference, "length {length}, expected {circumference}");
+    assert!(
+        (length - circumference).abs() < 0.005 * circumference,
+        "length {length}, expected {circumference}"
+    );
 }
 
 /// A cube shows exactly the edges with a front-facing side, each as its own curve.
@@ -306,7 +371,14 @@ fn cube_drawing_has_the_visible_edges_of_each_view() {
         (DVec3::new(5.0, 0.2, 0.1), 4),
     ];
     for (v, (eye, edge_count)) in views.into_iter().enumerate() {
-        let camera = Camera::look_at(ImageSize { width: 600, height: 600 }, eye, DVec3::ZERO, DVec3::Y, 30.0).unwrap();
+        let camera = Camera::look_at(
+            ImageSize { width: 600, height: 600 },
+            eye,
+            DVec3::ZERO,
+            DVec3::Y,
+            30.0,
+        )
+        .unwrap();
         let drawing = contours(&surface, &camera);
         write_svg(&format!("cube-{v}"), &drawing);
         let visible = visible_box_edges(&cube, eye);
@@ -316,7 +388,8 @@ fn cube_drawing_has_the_visible_edges_of_each_view() {
             let (pa, pb) = (camera.project(*a).unwrap(), camera.project(*b).unwrap());
             let matched = drawing.curves.iter().any(|c| {
                 let (s, e) = (c.points_px[0], *c.points_px.last().unwrap());
-                (s.distance(pa) < 0.5 && e.distance(pb) < 0.5) || (s.distance(pb) < 0.5 && e.distance(pa) < 0.5)
+                (s.distance(pa) < 0.5 && e.distance(pb) < 0.5)
+                    || (s.distance(pb) < 0.5 && e.distance(pa) < 0.5)
             });
             assert!(matched, "view {v}: visible edge {a} – {b} not drawn end to end");
         }
@@ -324,7 +397,10 @@ fn cube_drawing_has_the_visible_edges_of_each_view() {
             let outline = c.kind == CurveKind::Silhouette;
             let (s, e) = (c.points3d[0], *c.points3d.last().unwrap());
             // Silhouette creases are the edges between a front and a back side.
-            let between_front_and_back = visible.iter().any(|(a, b)| ((*a - s).length() < 1e-9 && (*b - e).length() < 1e-9) || ((*a - e).length() < 1e-9 && (*b - s).length() < 1e-9));
+            let between_front_and_back = visible.iter().any(|(a, b)| {
+                ((*a - s).length() < 1e-9 && (*b - e).length() < 1e-9)
+                    || ((*a - e).length() < 1e-9 && (*b - s).length() < 1e-9)
+            });
             assert!(between_front_and_back, "view {v}: curve {s} – {e} is not a visible edge");
             let _ = outline;
         }
@@ -337,18 +413,29 @@ fn points3d_reproject_onto_points_and_lie_on_the_surface() {
     for name in ["spot", "teapot", "fandisk"] {
         let surface = surface(name);
         let diag = surface.mesh.bbox_diagonal();
-        let camera = framed(&surface.mesh, SQUARE_1024, DVec3::new(0.6, 0.4, 1.0)).with_view_offset(20.0, -10.0, surface.mesh.normalization.center());
+        let camera = framed(&surface.mesh, SQUARE_1024, DVec3::new(0.6, 0.4, 1.0))
+            .with_view_offset(20.0, -10.0, surface.mesh.normalization.center());
         let drawing = contours(&surface, &camera);
         assert!(drawing.sample_count() > 200);
         for c in &drawing.curves {
             for (p2, p3) in c.points_px.iter().zip(&c.points3d) {
                 let back = camera.project(*p3).unwrap();
-                assert!(back.distance(*p2) < 1e-6, "{name}: {p3} projects to {back}, sample at {p2}");
+                assert!(
+                    back.distance(*p2) < 1e-6,
+                    "{name}: {p3} projects to {back}, sample at {p2}"
+                );
             }
         }
         // Surface distance by brute force on every 7th sample (enough, and keeps it quick).
         for p3 in drawing.curves.iter().flat_map(|c| &c.points3d).step_by(7) {
-            let d = surface.mesh.triangles.iter().map(|t| point_triangle_distance(*p3, t.map(|i| surface.mesh.positions[i as usize]))).fold(f64::INFINITY, f64::min);
+            let d = surface
+                .mesh
+                .triangles
+                .iter()
+                .map(|t| {
+                    point_triangle_distance(*p3, t.map(|i| surface.mesh.positions[i as usize]))
+                })
+                .fold(f64::INFINITY, f64::min);
             assert!(d < 1e-9 * diag, "{name}: sample {p3} is {d:e} off the surface");
         }
     }
@@ -366,7 +453,10 @@ fn turning_statistics(drawing: &Contours) -> (f64, f64, f64) {
         // Ends of open curves are where they vanish behind something: skip 2 samples.
         let interior = if n > 4 { &t[2..n - 2] } else { &t[0..0] };
         angles.extend(interior.iter().map(|a| a.abs().to_degrees()));
-        zigzags += interior.windows(2).filter(|w| w[0] * w[1] < 0.0 && w[0].abs().min(w[1].abs()) > 20f64.to_radians()).count();
+        zigzags += interior
+            .windows(2)
+            .filter(|w| w[0] * w[1] < 0.0 && w[0].abs().min(w[1].abs()) > 20f64.to_radians())
+            .count();
     }
     angles.sort_by(f64::total_cmp);
     let n = angles.len().max(1);
@@ -381,7 +471,11 @@ fn contours_of_smooth_meshes_do_not_zig_zag() {
         for from in view_directions() {
             let camera = framed(&surface.mesh, SQUARE_1024, from);
             let (median, p90, zigzag) = turning_statistics(&contours(&surface, &camera));
-            assert!(median < 4.0 && p90 < 20.0 && zigzag < 0.02, "{name} {from}: median {median:.1}°, p90 {p90:.1}°, zig-zag {:.1}%", zigzag * 100.0);
+            assert!(
+                median < 4.0 && p90 < 20.0 && zigzag < 0.02,
+                "{name} {from}: median {median:.1}°, p90 {p90:.1}°, zig-zag {:.1}%",
+                zigzag * 100.0
+            );
         }
     }
 }
@@ -390,14 +484,23 @@ fn contours_of_smooth_meshes_do_not_zig_zag() {
 /// would give, fails every bound.
 #[test]
 fn turning_statistics_flag_a_zig_zag_curve() {
-    let points: Vec<DVec2> = (0..200).map(|i| DVec2::new(i as f64 * 4.0, if i % 2 == 0 { 0.0 } else { 2.5 })).collect();
+    let points: Vec<DVec2> =
+        (0..200).map(|i| DVec2::new(i as f64 * 4.0, if i % 2 == 0 { 0.0 } else { 2.5 })).collect();
     let drawing = Contours {
         image: SQUARE_1024,
         spacing_px: 4.0,
-        curves: vec![human_perspective::geometry::contours::ContourCurve { kind: CurveKind::Silhouette, closed: false, points3d: vec![DVec3::ZERO; points.len()], points_px: points }],
+        curves: vec![human_perspective::geometry::contours::ContourCurve {
+            kind: CurveKind::Silhouette,
+            closed: false,
+            points3d: vec![DVec3::ZERO; points.len()],
+            points_px: points,
+        }],
     };
     let (median, p90, zigzag) = turning_statistics(&drawing);
-    assert!(median >= 4.0 && p90 >= 20.0 && zigzag >= 0.02, "median {median}, p90 {p90}, zig-zag {zigzag}");
+    assert!(
+        median >= 4.0 && p90 >= 20.0 && zigzag >= 0.02,
+        "median {median}, p90 {p90}, zig-zag {zigzag}"
+    );
 }
 
 /// Samples are `l` apart along every curve (the last interval of a curve excepted, which
@@ -433,7 +536,10 @@ fn resampled_spacing_is_within_one_percent_of_l() {
             }
         }
         assert!(straight > 300, "{name}: only {straight} straight intervals checked");
-        assert!(within as f64 >= 0.97 * straight as f64, "{name}: {within}/{straight} straight intervals within 1% of l");
+        assert!(
+            within as f64 >= 0.97 * straight as f64,
+            "{name}: {within}/{straight} straight intervals within 1% of l"
+        );
     }
 }
 
@@ -449,7 +555,10 @@ fn every_shipped_mesh_draws_plausibly_in_several_views() {
             let n = drawing.curves.len();
             let length = drawing.total_length_px();
             assert!((3..=600).contains(&n), "{name} view {v}: {n} curves");
-            assert!(length > 1500.0 && length < 60_000.0, "{name} view {v}: total length {length:.0} px");
+            assert!(
+                length > 1500.0 && length < 60_000.0,
+                "{name} view {v}: total length {length:.0} px"
+            );
             // The drawing spans most of the object's projected extent.
             let (mut lo, mut hi) = (DVec2::splat(f64::INFINITY), DVec2::splat(f64::NEG_INFINITY));
             for p in drawing.curves.iter().flat_map(|c| &c.points_px) {
@@ -463,7 +572,10 @@ fn every_shipped_mesh_draws_plausibly_in_several_views() {
                 ohi = ohi.max(q);
             }
             let (span, object) = (hi - lo, ohi - olo);
-            assert!(span.x > 0.9 * object.x && span.y > 0.9 * object.y, "{name} view {v}: drawing spans {span}, object {object}");
+            assert!(
+                span.x > 0.9 * object.x && span.y > 0.9 * object.y,
+                "{name} view {v}: drawing spans {span}, object {object}"
+            );
         }
     }
 }

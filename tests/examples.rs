@@ -14,7 +14,10 @@ fn committed_example_inputs_match_the_generator() {
     let mut obj = Vec::new();
     write_obj(&scene.positions, &scene.triangles, &mut obj).unwrap();
     let committed = std::fs::read(format!("{root}/examples/scene.obj")).unwrap();
-    assert!(committed == obj, "examples/scene.obj is stale: run `cargo run --release --example make_examples`");
+    assert!(
+        committed == obj,
+        "examples/scene.obj is stale: run `cargo run --release --example make_examples`"
+    );
     let camera = std::fs::read_to_string(format!("{root}/examples/camera.json")).unwrap();
     assert_eq!(camera, EXAMPLE_CAMERA_JSON);
 }
@@ -22,9 +25,14 @@ fn committed_example_inputs_match_the_generator() {
 #[test]
 fn example_scene_draws_torus_ball_and_box() {
     let root = env!("CARGO_MANIFEST_DIR");
-    let mesh = load_obj(format!("{root}/examples/scene.obj").as_ref(), &MeshLimits::default()).unwrap();
+    let mesh =
+        load_obj(format!("{root}/examples/scene.obj").as_ref(), &MeshLimits::default()).unwrap();
     let camera = Camera::from_json_str(EXAMPLE_CAMERA_JSON).unwrap();
-    let drawing = extract_contours(&Surface::new(mesh, SurfaceParams::default()), &camera, &ContourParams::default());
+    let drawing = extract_contours(
+        &Surface::new(mesh, SurfaceParams::default()),
+        &camera,
+        &ContourParams::default(),
+    );
     use human_perspective::geometry::contours::CurveKind::*;
     let count = |k| drawing.curves.iter().filter(|c| c.kind == k).count();
     // Torus outer and inner outline, ball, the box's outline edges; three box creases at

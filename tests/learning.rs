@@ -11,11 +11,17 @@ use glam::DVec3;
 use human_perspective::geometry::contours::{ContourParams, Contours, extract_contours};
 use human_perspective::geometry::surface::Surface;
 use human_perspective::io::camera::Camera;
-use human_perspective::learning::model::{read_model, sha256_hex, write_model};
 use human_perspective::learning::mlp::{MlpConfig, ModelKind};
-use human_perspective::learning::pipeline::{AugmentationConfig, AugmentationRound, PairInput, TrainConfig, TrainedModel, train_from_pairs, train_from_sketch};
+use human_perspective::learning::model::{read_model, sha256_hex, write_model};
+use human_perspective::learning::pipeline::{
+    AugmentationConfig, AugmentationRound, PairInput, TrainConfig, TrainedModel, train_from_pairs,
+    train_from_sketch,
+};
 use human_perspective::learning::train::{OptimConfig, TrainError};
-use human_perspective::render::regularize::{RegularizeParams, count_held_junctions, curves_only, find_junctions, regularize_with_kept_ranges, render_deviated};
+use human_perspective::render::regularize::{
+    RegularizeParams, count_held_junctions, curves_only, find_junctions,
+    regularize_with_kept_ranges, render_deviated,
+};
 use human_perspective::synth::{DeviationField, SynthParams, synthesize};
 
 fn setup() -> (Surface, Camera, DeviationField) {
@@ -35,17 +41,51 @@ fn quick() -> TrainConfig {
 }
 
 fn tiny_augmentation(range_deg: f64, iterations: usize) -> AugmentationConfig {
-    AugmentationConfig { enabled: true, rounds: vec![AugmentationRound { range_deg, step_deg: 1.0, optim: OptimConfig { iterations, ..OptimConfig::default() }, ..AugmentationRound::default() }] }
+    AugmentationConfig {
+        enabled: true,
+        rounds: vec![AugmentationRound {
+            range_deg,
+            step_deg: 1.0,
+            optim: OptimConfig { iterations, ..OptimConfig::default() },
+            ..AugmentationRound::default()
+        }],
+    }
 }
 
-fn train(surface: &Surface, camera: &Camera, field: &DeviationField, config: &TrainConfig) -> TrainedModel {
+fn train(
+    surface: &Surface,
+    camera: &Camera,
+    field: &DeviationField,
+    config: &TrainConfig,
+) -> TrainedModel {
     let contours = extract_contours(surface, camera, &ContourParams::default());
-    let synthetic = synthesize(&contours, camera, &surface.mesh.normalization, field, &SynthParams::default(), 101);
-    train_from_sketch(surface, "test", camera, &synthetic.sketch, config, &regularize_with_kept_ranges, &mut |_| ControlFlow::Continue(())).unwrap()
+    let synthetic = synthesize(
+        &contours,
+        camera,
+        &surface.mesh.normalization,
+        field,
+        &SynthParams::default(),
+        101,
+    );
+    train_from_sketch(
+        surface,
+        "test",
+        camera,
+        &synthetic.sketch,
+        config,
+        &regularize_with_kept_ranges,
+        &mut |_| ControlFlow::Continue(()),
+    )
+    .unwrap()
 }
 
 /// [`common::ratio_to_truth`] of `surface` seen by `camera`.
-fn ratio_to_truth(trained: &TrainedModel, surface: &Surface, camera: &Camera, field: &DeviationField) -> f64 {
+fn ratio_to_truth(
+    trained: &TrainedModel,
+    surface: &Surface,
+    camera: &Camera,
+    field: &DeviationField,
+) -> f64 {
     let c: Contours = extract_contours(surface, camera, &ContourParams::default());
     common::ratio_to_truth(&trained.model, field, &c, camera, &surface.mesh.normalization).0
 }
@@ -53,24 +93,49 @@ fn ratio_to_truth(trained: &TrainedModel, surface: &Surface, camera: &Camera, fi
 /// Spot drawn by the synthetic artist with `field` at the paper's deviation strength
 /// (report seed 101), and a model trained on it with a shortened schedule (300 initial
 /// iterations, one ±5° augmentation round; the full schedule is the report's).
-fn acceptance_case(field: &str, kind: ModelKind) -> (Surface, Camera, DeviationField, TrainedModel) {
+fn acceptance_case(
+    field: &str,
+    kind: ModelKind,
+) -> (Surface, Camera, DeviationField, TrainedModel) {
     acceptance_case_with(field, kind, tiny_augmentation(5.0, 60))
 }
 
-fn acceptance_case_with(field: &str, kind: ModelKind, augmentation: AugmentationConfig) -> (Surface, Camera, DeviationField, TrainedModel) {
+fn acceptance_case_with(
+    field: &str,
+    kind: ModelKind,
+    augmentation: AugmentationConfig,
+) -> (Surface, Camera, DeviationField, TrainedModel) {
     let spot = surface("spot");
     let camera = framed(&spot.mesh, SQUARE_1024, DVec3::new(0.6, 0.4, 1.0));
     let contours = extract_contours(&spot, &camera, &ContourParams::default());
-    let field = DeviationField::preset(field).unwrap().calibrated(&contours, &camera, &spot.mesh.normalization, DeviationField::PAPER_DEVIATION_NORM);
-    let config = TrainConfig { augmentation, mlp: MlpConfig { kind, ..MlpConfig::default() }, ..quick() };
+    let field = DeviationField::preset(field).unwrap().calibrated(
+        &contours,
+        &camera,
+        &spot.mesh.normalization,
+        DeviationField::PAPER_DEVIATION_NORM,
+    );
+    let config =
+        TrainConfig { augmentation, mlp: MlpConfig { kind, ..MlpConfig::default() }, ..quick() };
     let trained = train(&spot, &camera, &field, &config);
     (spot, camera, field, trained)
 }
 
 /// Mean ratio to the true field at azimuths ±`range_deg`.
-fn novel_view_ratio(trained: &TrainedModel, surface: &Surface, camera: &Camera, field: &DeviationField, range_deg: f64) -> f64 {
+fn novel_view_ratio(
+    trained: &TrainedModel,
+    surface: &Surface,
+    camera: &Camera,
+    field: &DeviationField,
+    range_deg: f64,
+) -> f64 {
     let center = surface.mesh.normalization.center();
-    [-range_deg, range_deg].iter().map(|&az| ratio_to_truth(trained, surface, &camera.with_view_offset(az, 0.0, center), field)).sum::<f64>() / 2.0
+    [-range_deg, range_deg]
+        .iter()
+        .map(|&az| {
+            ratio_to_truth(trained, surface, &camera.with_view_offset(az, 0.0, center), field)
+        })
+        .sum::<f64>()
+        / 2.0
 }
 
 /// Issue 4's bounds in the training view and novel views, on one case small enough for CI
@@ -79,13 +144,29 @@ fn novel_view_ratio(trained: &TrainedModel, surface: &Surface, camera: &Camera, 
 fn acceptance_training_view_and_novel_views() {
     let (spot, camera, field, trained) = acceptance_case("mixed", ModelKind::Deviation3d);
     let m = trained.metrics;
-    println!("training view: alignment ratio {:.3}, smoothness ratio {:.2}", m.alignment_ratio, m.smoothness_ratio);
-    assert!(m.alignment_ratio <= 0.40, "training view: chamfer to the sketch only fell to {:.3} of the analytic", m.alignment_ratio);
-    assert!(m.smoothness_ratio <= 1.5, "the deviated drawing is rougher than the analytic one ({:.2})", m.smoothness_ratio);
+    println!(
+        "training view: alignment ratio {:.3}, smoothness ratio {:.2}",
+        m.alignment_ratio, m.smoothness_ratio
+    );
+    assert!(
+        m.alignment_ratio <= 0.40,
+        "training view: chamfer to the sketch only fell to {:.3} of the analytic",
+        m.alignment_ratio
+    );
+    assert!(
+        m.smoothness_ratio <= 1.5,
+        "the deviated drawing is rougher than the analytic one ({:.2})",
+        m.smoothness_ratio
+    );
     let contours = extract_contours(&spot, &camera, &ContourParams::default());
     let junctions = find_junctions(&contours, &RegularizeParams::default());
-    let deviated = curves_only(render_deviated(&trained.model, &contours, &camera, &spot.mesh.normalization));
-    let held = count_held_junctions(&junctions, &deviated, RegularizeParams::default().junction_tolerance_px(&contours));
+    let deviated =
+        curves_only(render_deviated(&trained.model, &contours, &camera, &spot.mesh.normalization));
+    let held = count_held_junctions(
+        &junctions,
+        &deviated,
+        RegularizeParams::default().junction_tolerance_px(&contours),
+    );
     assert_eq!(held, junctions.len(), "T-junctions of the analytic drawing are kept");
     for (range, bound) in [(15.0, 0.5), (30.0, 0.6)] {
         let r = novel_view_ratio(&trained, &spot, &camera, &field, range);
@@ -112,7 +193,10 @@ fn acceptance_cross_shape() {
 fn the_3d_model_beats_the_2d_baseline_at_30_degrees() {
     let (spot, camera, field, model_3d) = acceptance_case("foreshortening", ModelKind::Deviation3d);
     let (_, _, _, model_2d) = acceptance_case("foreshortening", ModelKind::Offset2d);
-    let (r3, r2) = (novel_view_ratio(&model_3d, &spot, &camera, &field, 30.0), novel_view_ratio(&model_2d, &spot, &camera, &field, 30.0));
+    let (r3, r2) = (
+        novel_view_ratio(&model_3d, &spot, &camera, &field, 30.0),
+        novel_view_ratio(&model_2d, &spot, &camera, &field, 30.0),
+    );
     println!("±30°: 3D {r3:.3}, 2D {r2:.3}");
     assert!(r3 < r2, "the 3D model ({r3:.3}) should beat the 2D baseline ({r2:.3}) at ±30°");
 }
@@ -125,10 +209,19 @@ fn the_3d_model_beats_the_2d_baseline_at_30_degrees() {
 #[test]
 fn self_augmentation_keeps_what_the_sketch_taught() {
     let (spot, camera, field, with) = acceptance_case("mixed", ModelKind::Deviation3d);
-    let (_, _, _, without) = acceptance_case_with("mixed", ModelKind::Deviation3d, AugmentationConfig { enabled: false, ..AugmentationConfig::default() });
+    let (_, _, _, without) = acceptance_case_with(
+        "mixed",
+        ModelKind::Deviation3d,
+        AugmentationConfig { enabled: false, ..AugmentationConfig::default() },
+    );
     let (a, b) = (with.metrics.alignment_ratio, without.metrics.alignment_ratio);
-    let (a30, b30) = (novel_view_ratio(&with, &spot, &camera, &field, 30.0), novel_view_ratio(&without, &spot, &camera, &field, 30.0));
-    println!("with / without augmentation: training view {a:.3} / {b:.3}, ±30° {a30:.3} / {b30:.3}");
+    let (a30, b30) = (
+        novel_view_ratio(&with, &spot, &camera, &field, 30.0),
+        novel_view_ratio(&without, &spot, &camera, &field, 30.0),
+    );
+    println!(
+        "with / without augmentation: training view {a:.3} / {b:.3}, ±30° {a30:.3} / {b30:.3}"
+    );
     // Measured: 0.001 and 0.003 apart; deviating the augmented views with the training
     // camera instead of theirs moves ±30° by 0.014.
     assert!((a - b).abs() <= 0.01, "augmentation moved the training view: {a:.3} vs {b:.3}");
@@ -138,31 +231,71 @@ fn self_augmentation_keeps_what_the_sketch_taught() {
 #[test]
 fn training_is_deterministic_for_a_seed_and_cancellable() {
     let (surface, camera, field) = setup();
-    let config = TrainConfig { initial: OptimConfig { iterations: 40, ..OptimConfig::default() }, augmentation: tiny_augmentation(1.0, 5), threads: 1, ..TrainConfig::default() };
+    let config = TrainConfig {
+        initial: OptimConfig { iterations: 40, ..OptimConfig::default() },
+        augmentation: tiny_augmentation(1.0, 5),
+        threads: 1,
+        ..TrainConfig::default()
+    };
     let contours = extract_contours(&surface, &camera, &ContourParams::default());
-    let a = train(&surface, &camera, &field, &config).model.deviate(&contours, &camera, &surface.mesh.normalization);
-    let b = train(&surface, &camera, &field, &config).model.deviate(&contours, &camera, &surface.mesh.normalization);
+    let a = train(&surface, &camera, &field, &config).model.deviate(
+        &contours,
+        &camera,
+        &surface.mesh.normalization,
+    );
+    let b = train(&surface, &camera, &field, &config).model.deviate(
+        &contours,
+        &camera,
+        &surface.mesh.normalization,
+    );
     assert_eq!(a, b, "same seed, same model");
     let other = TrainConfig { seed: 2, ..config.clone() };
-    let c = train(&surface, &camera, &field, &other).model.deviate(&contours, &camera, &surface.mesh.normalization);
+    let c = train(&surface, &camera, &field, &other).model.deviate(
+        &contours,
+        &camera,
+        &surface.mesh.normalization,
+    );
     assert_ne!(a, c, "another seed, another model");
 
-    let synthetic = synthesize(&contours, &camera, &surface.mesh.normalization, &field, &SynthParams::default(), 101);
+    let synthetic = synthesize(
+        &contours,
+        &camera,
+        &surface.mesh.normalization,
+        &field,
+        &SynthParams::default(),
+        101,
+    );
     let mut seen = Vec::new();
-    let result = train_from_sketch(&surface, "test", &camera, &synthetic.sketch, &config, &regularize_with_kept_ranges, &mut |p| {
-        seen.push((p.stage.to_string(), p.iteration, p.loss.total));
-        if p.iteration == 5 { ControlFlow::Break(()) } else { ControlFlow::Continue(()) }
-    });
+    let result = train_from_sketch(
+        &surface,
+        "test",
+        &camera,
+        &synthetic.sketch,
+        &config,
+        &regularize_with_kept_ranges,
+        &mut |p| {
+            seen.push((p.stage.to_string(), p.iteration, p.loss.total));
+            if p.iteration == 5 { ControlFlow::Break(()) } else { ControlFlow::Continue(()) }
+        },
+    );
     assert!(matches!(result, Err(TrainError::Cancelled)));
     assert_eq!(seen.iter().map(|s| s.1).collect::<Vec<_>>(), vec![1, 2, 3, 4, 5]);
     // Uncancelled, progress covers the initial stage and the augmentation round.
     let mut stages = Vec::new();
-    train_from_sketch(&surface, "test", &camera, &synthetic.sketch, &config, &regularize_with_kept_ranges, &mut |p| {
-        if p.iteration == p.iterations {
-            stages.push(p.stage.to_string());
-        }
-        ControlFlow::Continue(())
-    })
+    train_from_sketch(
+        &surface,
+        "test",
+        &camera,
+        &synthetic.sketch,
+        &config,
+        &regularize_with_kept_ranges,
+        &mut |p| {
+            if p.iteration == p.iterations {
+                stages.push(p.stage.to_string());
+            }
+            ControlFlow::Continue(())
+        },
+    )
     .unwrap();
     assert_eq!(stages, ["initial", "augment-1"]);
     assert!(seen.iter().all(|s| s.0 == "initial" && s.2.is_finite()));
@@ -171,17 +304,33 @@ fn training_is_deterministic_for_a_seed_and_cancellable() {
 #[test]
 fn a_trained_model_survives_its_file_with_metrics() {
     let (surface, camera, field) = setup();
-    let config = TrainConfig { initial: OptimConfig { iterations: 30, ..OptimConfig::default() }, augmentation: AugmentationConfig { enabled: false, ..AugmentationConfig::default() }, ..TrainConfig::default() };
+    let config = TrainConfig {
+        initial: OptimConfig { iterations: 30, ..OptimConfig::default() },
+        augmentation: AugmentationConfig { enabled: false, ..AugmentationConfig::default() },
+        ..TrainConfig::default()
+    };
     let trained = train(&surface, &camera, &field, &config);
     let bytes = write_model(&trained.model, &trained.metadata, Some(b"o mesh")).unwrap();
     let file = read_model(&bytes).unwrap();
-    assert_eq!(file.metadata.metrics["training_view"]["alignment_ratio"].as_f64(), Some(trained.metrics.alignment_ratio));
+    assert_eq!(
+        file.metadata.metrics["training_view"]["alignment_ratio"].as_f64(),
+        Some(trained.metrics.alignment_ratio)
+    );
     assert_eq!(file.metadata.normalization, surface.mesh.normalization);
-    assert_eq!(Camera::from_json(&file.metadata.training_camera).unwrap().matrix(), camera.matrix());
+    assert_eq!(
+        Camera::from_json(&file.metadata.training_camera).unwrap().matrix(),
+        camera.matrix()
+    );
     let contours = extract_contours(&surface, &camera, &ContourParams::default());
     let n = surface.mesh.normalization;
-    assert_eq!(file.model.deviate(&contours, &camera, &n), trained.model.deviate(&contours, &camera, &n));
-    assert_eq!(sha256_hex(b"abc"), "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad");
+    assert_eq!(
+        file.model.deviate(&contours, &camera, &n),
+        trained.model.deviate(&contours, &camera, &n)
+    );
+    assert_eq!(
+        sha256_hex(b"abc"),
+        "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad"
+    );
 }
 
 /// Two views of one mesh train one model; metrics are reported for each pair.
@@ -191,15 +340,22 @@ fn several_pairs_train_one_model() {
     let second = camera.with_view_offset(40.0, 0.0, surface.mesh.normalization.center());
     let sketch_of = |cam: &Camera| {
         let c = extract_contours(&surface, cam, &ContourParams::default());
-        synthesize(&c, cam, &surface.mesh.normalization, &field, &SynthParams::default(), 101).sketch
+        synthesize(&c, cam, &surface.mesh.normalization, &field, &SynthParams::default(), 101)
+            .sketch
     };
     let (a, b) = (sketch_of(&camera), sketch_of(&second));
     let inputs = [
         PairInput { surface: &surface, mesh_sha256: "m", camera: &camera, sketch: &a },
         PairInput { surface: &surface, mesh_sha256: "m", camera: &second, sketch: &b },
     ];
-    let config = TrainConfig { augmentation: AugmentationConfig { enabled: false, ..AugmentationConfig::default() }, ..quick() };
-    let trained = train_from_pairs(&inputs, &config, &regularize_with_kept_ranges, &mut |_| ControlFlow::Continue(())).unwrap();
+    let config = TrainConfig {
+        augmentation: AugmentationConfig { enabled: false, ..AugmentationConfig::default() },
+        ..quick()
+    };
+    let trained = train_from_pairs(&inputs, &config, &regularize_with_kept_ranges, &mut |_| {
+        ControlFlow::Continue(())
+    })
+    .unwrap();
     let pairs = trained.metadata.metrics["pairs"].as_array().unwrap();
     assert_eq!(pairs.len(), 2);
     for p in pairs {
@@ -222,10 +378,18 @@ fn calibrated_fields_deviate_by_the_asked_fraction_of_the_diagonal() {
             let target = DeviationField::PAPER_DEVIATION_NORM;
             let calibrated = field.calibrated(&contours, &camera, &n, target);
             let reached = calibrated.deviation_norm(&contours, &camera, &n);
-            assert!((reached - target).abs() < 0.03 * target, "{name}/{preset}: {reached:.5} instead of {target}");
+            assert!(
+                (reached - target).abs() < 0.03 * target,
+                "{name}/{preset}: {reached:.5} instead of {target}"
+            );
             // The same field, only stronger or weaker: every family scaled alike.
-            let k = calibrated.twist_deg.max(calibrated.height_scale) / field.twist_deg.max(field.height_scale);
-            assert!((calibrated.scaled(1.0 / k).height_scale - field.height_scale).abs() < 1e-12 && (calibrated.lean - field.lean * k).abs() < 1e-12, "{name}/{preset}");
+            let k = calibrated.twist_deg.max(calibrated.height_scale)
+                / field.twist_deg.max(field.height_scale);
+            assert!(
+                (calibrated.scaled(1.0 / k).height_scale - field.height_scale).abs() < 1e-12
+                    && (calibrated.lean - field.lean * k).abs() < 1e-12,
+                "{name}/{preset}"
+            );
         }
         let identity = DeviationField::preset("identity").unwrap();
         assert_eq!(identity.calibrated(&contours, &camera, &n, 0.01), identity, "nothing to scale");

@@ -6,7 +6,9 @@
 use std::path::{Path, PathBuf};
 
 use glam::DVec3;
-use human_perspective::io::mesh::{Mesh, MeshError, MeshLimits, Normalization, load_obj, parse_obj, write_obj};
+use human_perspective::io::mesh::{
+    Mesh, MeshError, MeshLimits, Normalization, load_obj, parse_obj, write_obj,
+};
 use proptest::prelude::*;
 
 const REAL_MESHES: [&str; 6] = ["teapot", "spot", "fandisk", "cow", "suzanne", "stanford-bunny"];
@@ -16,7 +18,8 @@ fn real_mesh_path(name: &str) -> PathBuf {
 }
 
 fn load_real(name: &str) -> Mesh {
-    load_obj(&real_mesh_path(name), &MeshLimits::default()).unwrap_or_else(|e| panic!("{name}: {e}"))
+    load_obj(&real_mesh_path(name), &MeshLimits::default())
+        .unwrap_or_else(|e| panic!("{name}: {e}"))
 }
 
 /// Writes `contents` to a fresh file in a fresh temporary directory. The directory lives as
@@ -39,8 +42,10 @@ fn load_err(contents: &[u8], limits: &MeshLimits) -> MeshError {
 
 fn load_ok(contents: &[u8]) -> Mesh {
     let (_dir, path) = write_temp(contents);
-    let mesh = load_obj(&path, &MeshLimits::default()).unwrap_or_else(|e| panic!("should load: {e}"));
-    let again = parse_obj(contents, &MeshLimits::default()).unwrap_or_else(|e| panic!("should parse: {e}"));
+    let mesh =
+        load_obj(&path, &MeshLimits::default()).unwrap_or_else(|e| panic!("should load: {e}"));
+    let again =
+        parse_obj(contents, &MeshLimits::default()).unwrap_or_else(|e| panic!("should parse: {e}"));
     assert_eq!(mesh.triangles, again.triangles);
     assert_eq!(mesh.positions, again.positions);
     mesh
@@ -51,12 +56,17 @@ fn load_ok(contents: &[u8]) -> Mesh {
 fn assert_malformed(err: &MeshError, line: usize, mentions: &[&str]) {
     let msg = err.to_string();
     match err {
-        MeshError::Malformed { line: got, .. } => assert_eq!(*got, Some(line), "wrong line in: {msg}"),
+        MeshError::Malformed { line: got, .. } => {
+            assert_eq!(*got, Some(line), "wrong line in: {msg}")
+        }
         other => panic!("expected Malformed at line {line}, got {other:?} ({msg})"),
     }
     assert!(msg.contains(&format!("line {line}")), "message does not name line {line}: {msg}");
     for m in mentions {
-        assert!(msg.to_lowercase().contains(&m.to_lowercase()), "message does not mention {m:?}: {msg}");
+        assert!(
+            msg.to_lowercase().contains(&m.to_lowercase()),
+            "message does not mention {m:?}: {msg}"
+        );
     }
 }
 
@@ -111,7 +121,8 @@ fn face_with_non_numeric_texcoord_index_is_malformed_at_its_line() {
 
 #[test]
 fn face_with_too_many_slashes_is_malformed() {
-    let err = load_err(format!("{TRIANGLE_VERTICES}f 1/1/1/1 2 3\n").as_bytes(), &MeshLimits::default());
+    let err =
+        load_err(format!("{TRIANGLE_VERTICES}f 1/1/1/1 2 3\n").as_bytes(), &MeshLimits::default());
     assert_malformed(&err, 4, &["`1/1/1/1`"]);
 }
 
@@ -131,7 +142,8 @@ fn face_with_index_past_the_end_is_malformed_and_names_index_and_count() {
 #[test]
 fn face_with_relative_index_before_the_start_is_malformed() {
     // Negative indices count back from the last vertex defined so far: -4 of 3 is invalid.
-    let err = load_err(format!("{TRIANGLE_VERTICES}f -1 -2 -4\n").as_bytes(), &MeshLimits::default());
+    let err =
+        load_err(format!("{TRIANGLE_VERTICES}f -1 -2 -4\n").as_bytes(), &MeshLimits::default());
     assert_malformed(&err, 4, &["-4", "3 vertices"]);
 }
 
@@ -151,7 +163,8 @@ fn face_with_normal_index_out_of_range_is_malformed() {
 
 #[test]
 fn face_with_two_indices_is_malformed() {
-    let err = load_err(format!("{TRIANGLE_VERTICES}f 1 2 3\nf 1 2\n").as_bytes(), &MeshLimits::default());
+    let err =
+        load_err(format!("{TRIANGLE_VERTICES}f 1 2 3\nf 1 2\n").as_bytes(), &MeshLimits::default());
     assert_malformed(&err, 5, &["2 vertices", "at least 3"]);
 }
 
@@ -177,7 +190,10 @@ fn polylines_are_ignored_not_read_as_faces() {
 
 #[test]
 fn crlf_line_endings_keep_line_numbers() {
-    let err = load_err(b"v 0 0 0\r\nv 1 0 0\r\nv 0 1 0\r\nf 1 2 3\r\nf 1 2 7\r\n", &MeshLimits::default());
+    let err = load_err(
+        b"v 0 0 0\r\nv 1 0 0\r\nv 0 1 0\r\nf 1 2 3\r\nf 1 2 7\r\n",
+        &MeshLimits::default(),
+    );
     assert_malformed(&err, 5, &["7"]);
 }
 
@@ -253,7 +269,8 @@ fn non_finite_vertex_is_rejected_even_if_no_face_uses_it() {
 
 #[test]
 fn non_finite_vertex_in_second_object_names_its_file_line() {
-    let text = "o a\nv 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\no b\nv 0 0 1\nv 1 0 1\nv 0 inf 1\nf 4 5 6\n";
+    let text =
+        "o a\nv 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\no b\nv 0 0 1\nv 1 0 1\nv 0 inf 1\nf 4 5 6\n";
     assert_non_finite(text, 5, 9);
 }
 
@@ -290,7 +307,10 @@ fn more_triangles_than_max_faces_is_too_many_faces() {
     let msg = err.to_string();
     assert!(msg.contains('3') && msg.contains('2') && msg.contains("limit"), "{msg}");
     let limits = MeshLimits { max_faces: 3, ..MeshLimits::default() };
-    assert_eq!(parse_obj(text.as_bytes(), &limits).expect("3 faces fit a limit of 3").triangles.len(), 3);
+    assert_eq!(
+        parse_obj(text.as_bytes(), &limits).expect("3 faces fit a limit of 3").triangles.len(),
+        3
+    );
 }
 
 #[test]
@@ -323,7 +343,10 @@ fn invalid_utf8_is_not_text() {
     assert!(matches!(err, MeshError::NotText { .. }), "{err:?}");
     let msg = err.to_string();
     assert!(msg.contains("not") && msg.contains("text"), "{msg}");
-    assert!(msg.contains(&format!("byte {}", bytes.len() - 5)), "message should locate the bad byte: {msg}");
+    assert!(
+        msg.contains(&format!("byte {}", bytes.len() - 5)),
+        "message should locate the bad byte: {msg}"
+    );
 }
 
 #[test]
@@ -361,7 +384,8 @@ fn utf8_byte_order_mark_is_ignored() {
 
 #[test]
 fn utf8_comments_and_names_are_fine() {
-    let mesh = load_ok("# modèle — été\no théière\nv 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n".as_bytes());
+    let mesh =
+        load_ok("# modèle — été\no théière\nv 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n".as_bytes());
     assert_eq!(mesh.triangles.len(), 1);
 }
 
@@ -389,7 +413,8 @@ fn collinear_faces_are_dropped_and_counted() {
 fn collinear_faces_with_inexact_decimals_are_dropped() {
     // 0.1, 0.2, 0.3 are not exact binary fractions: the points are collinear only up to
     // rounding, which must still count as degenerate.
-    let text = "v 0.1 0.2 0.3\nv 0.2 0.4 0.6\nv 0.3 0.6 0.9\nv 0.7 1.4 2.1\nf 1 2 3\nf 1 3 4\nf 2 4 1\n";
+    let text =
+        "v 0.1 0.2 0.3\nv 0.2 0.4 0.6\nv 0.3 0.6 0.9\nv 0.7 1.4 2.1\nf 1 2 3\nf 1 3 4\nf 2 4 1\n";
     let err = load_err(text.as_bytes(), &MeshLimits::default());
     assert!(matches!(err, MeshError::NoFaces { dropped: 3 }), "{err:?}");
 }
@@ -452,17 +477,24 @@ fn degeneracy_does_not_depend_on_units() {
     // A right triangle and a thin but genuine sliver (height 1e-5 of its length): the same
     // shape in micrometres, metres or kilometres must keep the same faces.
     for scale in [1e-200, 1e-9, 1e-6, 1.0, 1e3, 1e9, 1e200] {
-        let positions = [DVec3::ZERO, DVec3::X, DVec3::Y, DVec3::new(0.5, -1e-5, 0.0)].map(|p| p * scale).to_vec();
-        let mesh = Mesh::from_triangles(positions, vec![[0, 1, 2], [0, 3, 1]], &MeshLimits::default())
-            .unwrap_or_else(|e| panic!("scale {scale}: {e}"));
+        let positions = [DVec3::ZERO, DVec3::X, DVec3::Y, DVec3::new(0.5, -1e-5, 0.0)]
+            .map(|p| p * scale)
+            .to_vec();
+        let mesh =
+            Mesh::from_triangles(positions, vec![[0, 1, 2], [0, 3, 1]], &MeshLimits::default())
+                .unwrap_or_else(|e| panic!("scale {scale}: {e}"));
         assert_eq!(mesh.triangles.len(), 2, "scale {scale}: {:?}", mesh.report);
         assert_eq!(mesh.report.welded_vertices, 0, "scale {scale}");
         let diag = mesh.bbox_diagonal() / scale;
         let expected = DVec3::new(1.0, 1.0 + 1e-5, 0.0).length();
         assert!((diag - expected).abs() < 1e-9, "scale {scale}: diagonal {diag} × scale");
         // A corner 1e-10 of the size off the line is collinear at every scale.
-        let positions = [DVec3::ZERO, DVec3::X, DVec3::Y, DVec3::new(0.5, -1e-10, 0.0)].map(|p| p * scale).to_vec();
-        let mesh = Mesh::from_triangles(positions, vec![[0, 1, 2], [0, 3, 1]], &MeshLimits::default()).unwrap();
+        let positions = [DVec3::ZERO, DVec3::X, DVec3::Y, DVec3::new(0.5, -1e-10, 0.0)]
+            .map(|p| p * scale)
+            .to_vec();
+        let mesh =
+            Mesh::from_triangles(positions, vec![[0, 1, 2], [0, 3, 1]], &MeshLimits::default())
+                .unwrap();
         assert_eq!(mesh.triangles.len(), 1, "scale {scale}: {:?}", mesh.report);
         assert_eq!(mesh.report.degenerate_faces, 1);
     }
@@ -473,7 +505,14 @@ fn welding_merges_near_duplicates_only() {
     // Two triangles sharing an edge whose copies differ by 1e-9 of the model size weld into
     // 4 vertices; at 1e-4 they stay apart.
     let build = |gap: f64| {
-        let positions = vec![DVec3::ZERO, DVec3::X, DVec3::Y, DVec3::new(gap, 0.0, 0.0), DVec3::new(0.0, 1.0 + gap, 0.0), DVec3::ONE];
+        let positions = vec![
+            DVec3::ZERO,
+            DVec3::X,
+            DVec3::Y,
+            DVec3::new(gap, 0.0, 0.0),
+            DVec3::new(0.0, 1.0 + gap, 0.0),
+            DVec3::ONE,
+        ];
         Mesh::from_triangles(positions, vec![[0, 1, 2], [3, 5, 4]], &MeshLimits::default()).unwrap()
     };
     let welded = build(1e-9);
@@ -486,27 +525,44 @@ fn welding_merges_near_duplicates_only() {
 
 #[test]
 fn from_triangles_rejects_non_finite_and_out_of_range() {
-    let err = Mesh::from_triangles(vec![DVec3::ZERO, DVec3::X, DVec3::new(0.0, f64::NAN, 0.0)], vec![[0, 1, 2]], &MeshLimits::default())
-        .unwrap_err();
+    let err = Mesh::from_triangles(
+        vec![DVec3::ZERO, DVec3::X, DVec3::new(0.0, f64::NAN, 0.0)],
+        vec![[0, 1, 2]],
+        &MeshLimits::default(),
+    )
+    .unwrap_err();
     assert!(matches!(err, MeshError::NonFinite { index: 2, .. }), "{err:?}");
     assert!(err.to_string().contains("vertex 2"), "{err}");
-    let err = Mesh::from_triangles(vec![DVec3::ZERO, DVec3::X, DVec3::Y], vec![[0, 1, 2], [0, 1, 3]], &MeshLimits::default())
-        .unwrap_err();
+    let err = Mesh::from_triangles(
+        vec![DVec3::ZERO, DVec3::X, DVec3::Y],
+        vec![[0, 1, 2], [0, 1, 3]],
+        &MeshLimits::default(),
+    )
+    .unwrap_err();
     assert!(matches!(err, MeshError::IndexOutOfRange { face: 1, index: 3, count: 3 }), "{err:?}");
     let msg = err.to_string();
-    assert!(msg.contains("face 1") && msg.contains("vertex 3") && msg.contains("3 vertices"), "{msg}");
+    assert!(
+        msg.contains("face 1") && msg.contains("vertex 3") && msg.contains("3 vertices"),
+        "{msg}"
+    );
 }
 
 #[test]
 fn from_triangles_with_no_triangles_has_no_faces() {
-    let err = Mesh::from_triangles(vec![DVec3::ZERO, DVec3::X, DVec3::Y], vec![], &MeshLimits::default()).unwrap_err();
+    let err =
+        Mesh::from_triangles(vec![DVec3::ZERO, DVec3::X, DVec3::Y], vec![], &MeshLimits::default())
+            .unwrap_err();
     assert!(matches!(err, MeshError::NoFaces { dropped: 0 }), "{err:?}");
 }
 
 #[test]
 fn from_triangles_with_an_overflowing_extent_is_degenerate_not_silently_welded() {
     // Every coordinate is finite, but the bounding box is wider than f64 can measure.
-    let positions = vec![DVec3::splat(-1e308), DVec3::new(1e308, -1e308, -1e308), DVec3::new(-1e308, 1e308, 1e308)];
+    let positions = vec![
+        DVec3::splat(-1e308),
+        DVec3::new(1e308, -1e308, -1e308),
+        DVec3::new(-1e308, 1e308, 1e308),
+    ];
     let err = Mesh::from_triangles(positions, vec![[0, 1, 2]], &MeshLimits::default()).unwrap_err();
     assert!(matches!(err, MeshError::Degenerate { .. }), "{err:?}");
     assert!(err.to_string().contains("extent"), "{err}");
@@ -589,7 +645,8 @@ fn teapot_welds_duplicated_seam_vertices() {
     assert_eq!(mesh.report.input_triangles, 6320);
     assert_eq!(mesh.positions.len(), mesh.report.input_vertices - mesh.report.welded_vertices);
     // After welding no two kept vertices share a position.
-    let mut keys: Vec<[u64; 3]> = mesh.positions.iter().map(|p| p.to_array().map(f64::to_bits)).collect();
+    let mut keys: Vec<[u64; 3]> =
+        mesh.positions.iter().map(|p| p.to_array().map(f64::to_bits)).collect();
     keys.sort_unstable();
     keys.dedup();
     assert_eq!(keys.len(), mesh.positions.len());
@@ -624,7 +681,11 @@ fn real_meshes_have_valid_indices_and_no_degenerate_triangles() {
             t.iter().for_each(|&i| used[i as usize] = true);
         }
         assert!(used.iter().all(|&u| u), "{name}: unused vertex kept");
-        assert_eq!(mesh.triangles.len() + mesh.report.degenerate_faces, mesh.report.input_triangles, "{name}");
+        assert_eq!(
+            mesh.triangles.len() + mesh.report.degenerate_faces,
+            mesh.report.input_triangles,
+            "{name}"
+        );
     }
 }
 
@@ -639,7 +700,10 @@ fn real_meshes_normalize_into_the_unit_cube() {
         // The bounding box maps into [-1,1]^3, with no rounding past the faces of the cube...
         for p in &mesh.positions {
             let q = n.to_normalized(*p);
-            assert!(q.abs().max_element() <= 1.0, "{name}: {p} normalizes to {q}, outside [-1,1]^3");
+            assert!(
+                q.abs().max_element() <= 1.0,
+                "{name}: {p} normalizes to {q}, outside [-1,1]^3"
+            );
         }
         // ...and touches it on the longest axis: largest half-extent is exactly 1.
         let half = (nhi - nlo) * 0.5;
@@ -671,7 +735,8 @@ fn normalization_of_degenerate_point_sets_is_none() {
 fn soup() -> impl Strategy<Value = (Vec<DVec3>, Vec<[u32; 3]>)> {
     prop::collection::vec((-50i32..=50, -50i32..=50, -50i32..=50), 3..40).prop_flat_map(|pts| {
         let n = pts.len() as u32;
-        let positions: Vec<DVec3> = pts.iter().map(|&(x, y, z)| DVec3::new(x as f64, y as f64, z as f64)).collect();
+        let positions: Vec<DVec3> =
+            pts.iter().map(|&(x, y, z)| DVec3::new(x as f64, y as f64, z as f64)).collect();
         // Bias toward repeated indices so degenerate faces are common.
         let index = prop_oneof![3 => 0..n, 1 => 0..n.min(3)];
         (Just(positions), prop::collection::vec([index.clone(), index.clone(), index], 1..60))
@@ -768,7 +833,10 @@ proptest! {
 }
 
 /// Whatever parsing returned must be a sound mesh or a displayable error.
-fn check_outcome(result: Result<Mesh, MeshError>, limits: &MeshLimits) -> Result<(), TestCaseError> {
+fn check_outcome(
+    result: Result<Mesh, MeshError>,
+    limits: &MeshLimits,
+) -> Result<(), TestCaseError> {
     match result {
         Ok(mesh) => {
             prop_assert!(!mesh.triangles.is_empty());
@@ -778,7 +846,9 @@ fn check_outcome(result: Result<Mesh, MeshError>, limits: &MeshLimits) -> Result
                 prop_assert!(t.iter().all(|&i| (i as usize) < mesh.positions.len()));
                 prop_assert!(t[0] != t[1] && t[1] != t[2] && t[0] != t[2]);
             }
-            prop_assert!(mesh.normalization.half_extent.is_finite() && mesh.normalization.half_extent > 0.0);
+            prop_assert!(
+                mesh.normalization.half_extent.is_finite() && mesh.normalization.half_extent > 0.0
+            );
         }
         Err(e) => prop_assert!(!e.to_string().is_empty()),
     }

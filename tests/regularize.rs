@@ -7,11 +7,14 @@ mod common;
 
 use common::*;
 use glam::{DVec2, DVec3};
-use human_perspective::geometry::contours::{ContourCurve, ContourParams, Contours, CurveKind, extract_contours};
+use human_perspective::geometry::contours::{
+    ContourCurve, ContourParams, Contours, CurveKind, extract_contours,
+};
 use human_perspective::geometry::resample::turning_angles;
 use human_perspective::render::drawing::{ANALYTIC_ORANGE, SvgLayer, svg_document};
 use human_perspective::render::regularize::{
-    End, Junction, RegularizeParams, count_held_junctions, find_junctions, regularize, regularize_detailed,
+    End, Junction, RegularizeParams, count_held_junctions, find_junctions, regularize,
+    regularize_detailed,
 };
 use human_perspective::synth::DeviationField;
 
@@ -72,7 +75,10 @@ fn t_junction_is_found_at_its_parameter() {
     let junctions = find_junctions(&contours, &RegularizeParams::default());
     assert_eq!(junctions.len(), 1, "{junctions:?}");
     let j = junctions[0];
-    assert_eq!((j.curve, j.end, j.other, j.segment, j.at_other_end), (0, End::End, 1, segment, false));
+    assert_eq!(
+        (j.curve, j.end, j.other, j.segment, j.at_other_end),
+        (0, End::End, 1, segment, false)
+    );
     assert!((j.t - t).abs() < 1e-9, "t {} vs {t}", j.t);
     assert_eq!(count_held_junctions(&junctions, &analytic(&contours), tolerance_px()), 1);
 }
@@ -90,20 +96,32 @@ fn detached_t_junction_is_reattached_smoothly() {
     // A moves 5 px left, B 5 px up and right: A's end is 4 px below B and 8 px to the left
     // of its parameter, so the correction is mostly across A.
     let deviated = vec![translated(a, DVec2::new(-5.0, 0.0)), translated(b, DVec2::new(3.0, -4.0))];
-    assert_eq!(count_held_junctions(&junctions, &deviated, tolerance_px()), 0, "the deviation must break the junction");
+    assert_eq!(
+        count_held_junctions(&junctions, &deviated, tolerance_px()),
+        0,
+        "the deviation must break the junction"
+    );
 
     let out = regularize(&contours, &deviated, &params);
     assert_eq!(out.len(), 2);
     assert_eq!(out[1], deviated[1], "B has no junction of its own");
     assert_eq!(out[0].len(), deviated[0].len(), "nothing to trim");
     let end = *out[0].last().unwrap();
-    assert!(end.distance(lerp_at(&deviated[1], segment, t)) < 1e-6, "A's end {end} is not at B's parameter");
+    assert!(
+        end.distance(lerp_at(&deviated[1], segment, t)) < 1e-6,
+        "A's end {end} is not at B's parameter"
+    );
     assert_eq!(count_held_junctions(&junctions, &out, tolerance_px()), 1);
 
     let n = params.blend_samples;
     let last = out[0].len() - 1;
     for i in 0..=last - n {
-        assert_eq!(out[0][i], deviated[0][i], "sample {i} is {} from the end, outside the blend", last - i);
+        assert_eq!(
+            out[0][i],
+            deviated[0][i],
+            "sample {i} is {} from the end, outside the blend",
+            last - i
+        );
     }
     // Each sample moves by w·δ with w(k) a smoothstep over n samples, so a segment is the
     // straight step l·û plus δ·Δw (|Δw| ≤ max|s'|/n = 1.5/n) and consecutive segments differ
@@ -116,12 +134,18 @@ fn detached_t_junction_is_reattached_smoothly() {
     let naive_kink = (l * DVec2::Y).angle_to(l * DVec2::Y + delta).abs();
     assert!(bound < 0.5 * naive_kink, "bound {bound} does not say anything against {naive_kink}");
     let worst = turning_angles(&out[0]).iter().fold(0.0f64, |m, a| m.max(a.abs()));
-    println!("reattach: |δ| = {:.2} px, worst turning {worst:.3} rad, bound {bound:.3}, end-only kink {naive_kink:.3}", delta.length());
+    println!(
+        "reattach: |δ| = {:.2} px, worst turning {worst:.3} rad, bound {bound:.3}, end-only kink {naive_kink:.3}",
+        delta.length()
+    );
     assert!(worst <= bound, "turning {worst} rad exceeds the smoothstep bound {bound}");
 }
 
 /// A (in either orientation) pushed `overshoot_px` down across B, B shifted a little.
-fn overshoot_case(overshoot_px: f64, reversed: bool) -> (Contours, Vec<Vec<DVec2>>, Vec<Vec<DVec2>>, f64) {
+fn overshoot_case(
+    overshoot_px: f64,
+    reversed: bool,
+) -> (Contours, Vec<Vec<DVec2>>, Vec<Vec<DVec2>>, f64) {
     let (mut contours, _, _) = t_junction();
     if reversed {
         contours.curves[0].points_px.reverse();
@@ -141,7 +165,10 @@ fn overshoot_is_pulled_back_onto_the_occluder() {
         assert_eq!(junctions.len(), 1);
         assert!(deviated[0].iter().any(|p| p.y > b_y + 1.0), "the raw deviation overshoots");
         let end = if reversed { out[0][0] } else { *out[0].last().unwrap() };
-        assert!(distance_to_polyline(end, &out[1]) < 1e-6, "reversed {reversed}: end {end} is off B");
+        assert!(
+            distance_to_polyline(end, &out[1]) < 1e-6,
+            "reversed {reversed}: end {end} is off B"
+        );
         let far = out[0].iter().filter(|p| p.y > b_y + 1e-9).count();
         assert_eq!(far, 0, "reversed {reversed}: {far} samples of A beyond B");
         assert_eq!(count_held_junctions(&junctions, &out, tolerance_px()), 1);
@@ -158,15 +185,22 @@ fn overshoot_beyond_the_blend_is_trimmed_at_the_crossing() {
     for reversed in [false, true] {
         let (contours, deviated, out, b_y) = overshoot_case(overshoot, reversed);
         let n = params.blend_samples;
-        let outside_blend = if reversed { deviated[0][n + 1] } else { deviated[0][deviated[0].len() - 2 - n] };
+        let outside_blend =
+            if reversed { deviated[0][n + 1] } else { deviated[0][deviated[0].len() - 2 - n] };
         assert!(outside_blend.y > b_y, "the case must need trimming");
         let detailed = regularize_detailed(&contours, &deviated, &params);
         assert_eq!(detailed.curves, out);
         let kept = &detailed.kept[0];
         assert!(kept.len() < deviated[0].len(), "reversed {reversed}: nothing was trimmed");
         let end = if reversed { out[0][0] } else { *out[0].last().unwrap() };
-        assert!(distance_to_polyline(end, &out[1]) < 1e-6, "reversed {reversed}: end {end} is off B");
-        assert!(out[0].iter().all(|p| p.y <= b_y + 1e-9), "reversed {reversed}: samples of A beyond B");
+        assert!(
+            distance_to_polyline(end, &out[1]) < 1e-6,
+            "reversed {reversed}: end {end} is off B"
+        );
+        assert!(
+            out[0].iter().all(|p| p.y <= b_y + 1e-9),
+            "reversed {reversed}: samples of A beyond B"
+        );
         // The cut sits on the raw curve's own crossing (A is straight and vertical).
         assert!((end.x - deviated[0][0].x).abs() < 1e-9 && (end.y - b_y).abs() < 1e-9, "end {end}");
         // Everything kept but the moved end is the raw deviated curve, by index.
@@ -177,7 +211,10 @@ fn overshoot_beyond_the_blend_is_trimmed_at_the_crossing() {
                 assert_eq!(*p, deviated[0][input], "reversed {reversed}: sample {input} moved");
             }
         }
-        assert_eq!(count_held_junctions(&find_junctions(&contours, &params), &out, tolerance_px()), 1);
+        assert_eq!(
+            count_held_junctions(&find_junctions(&contours, &params), &out, tolerance_px()),
+            1
+        );
     }
 }
 
@@ -193,7 +230,12 @@ fn curve_running_along_another_is_not_cut() {
     let junctions = find_junctions(&contours, &params);
     assert_eq!(junctions.len(), 2, "{junctions:?}");
     let dips = |k: usize| (2..=4).contains(&k.min(24 - k));
-    let wobbled: Vec<DVec2> = contours.curves[0].points_px.iter().enumerate().map(|(k, p)| *p - DVec2::new(0.0, if dips(k) { 1.2 } else { 0.0 })).collect();
+    let wobbled: Vec<DVec2> = contours.curves[0]
+        .points_px
+        .iter()
+        .enumerate()
+        .map(|(k, p)| *p - DVec2::new(0.0, if dips(k) { 1.2 } else { 0.0 }))
+        .collect();
     let deviated = vec![wobbled, contours.curves[1].points_px.clone()];
     let sides: Vec<bool> = deviated[0].iter().map(|p| p.y > 500.0).collect();
     assert!(sides.contains(&true) && sides.contains(&false), "the deviation must cross B");
@@ -219,7 +261,11 @@ fn nested_junctions_attach_to_final_curves() {
     pairs.sort();
     assert_eq!(pairs, vec![(0, 1), (1, 2)], "{junctions:?}");
 
-    let deviated = vec![contours.curves[0].points_px.clone(), translated(&contours.curves[1].points_px, DVec2::new(5.0, 0.0)), translated(&contours.curves[2].points_px, DVec2::new(0.0, 6.0))];
+    let deviated = vec![
+        contours.curves[0].points_px.clone(),
+        translated(&contours.curves[1].points_px, DVec2::new(5.0, 0.0)),
+        translated(&contours.curves[2].points_px, DVec2::new(0.0, 6.0)),
+    ];
     assert_eq!(count_held_junctions(&junctions, &deviated, tolerance_px()), 0);
     let out = regularize(&contours, &deviated, &params);
     for j in &junctions {
@@ -228,7 +274,13 @@ fn nested_junctions_attach_to_final_curves() {
             End::End => *out[j.curve].last().unwrap(),
         };
         let target = lerp_at(&out[j.other], j.segment, j.t);
-        assert!(end.distance(target) < 1e-6, "curve {} is {} px off curve {}", j.curve, end.distance(target), j.other);
+        assert!(
+            end.distance(target) < 1e-6,
+            "curve {} is {} px off curve {}",
+            j.curve,
+            end.distance(target),
+            j.other
+        );
     }
     assert_eq!(count_held_junctions(&junctions, &out, tolerance_px()), 2);
 }
@@ -245,7 +297,10 @@ fn corner_of_two_ends_attaches_once() {
     assert_eq!(junctions.len(), 1, "{junctions:?}");
     let j = junctions[0];
     assert_eq!((j.curve, j.end, j.other, j.at_other_end), (1, End::Start, 0, true));
-    let deviated = vec![translated(&contours.curves[0].points_px, DVec2::new(-6.0, 0.0)), translated(&contours.curves[1].points_px, DVec2::new(0.0, 6.0))];
+    let deviated = vec![
+        translated(&contours.curves[0].points_px, DVec2::new(-6.0, 0.0)),
+        translated(&contours.curves[1].points_px, DVec2::new(0.0, 6.0)),
+    ];
     assert_eq!(count_held_junctions(&junctions, &deviated, tolerance_px()), 0);
     let out = regularize(&contours, &deviated, &params);
     assert_eq!(out[0], deviated[0], "the lower index stays");
@@ -257,7 +312,9 @@ fn degenerate_input_never_panics_and_is_left_alone() {
     let params = RegularizeParams::default();
     let (t_contours, _, _) = t_junction();
     let closed_loop = {
-        let mut points: Vec<DVec2> = (0..40).map(|k| DVec2::new(700.0, 300.0) + 30.0 * DVec2::from_angle(k as f64 * 0.16)).collect();
+        let mut points: Vec<DVec2> = (0..40)
+            .map(|k| DVec2::new(700.0, 300.0) + 30.0 * DVec2::from_angle(k as f64 * 0.16))
+            .collect();
         points.push(points[0]);
         ContourCurve { closed: true, ..open_curve(points) }
     };
@@ -268,7 +325,8 @@ fn degenerate_input_never_panics_and_is_left_alone() {
     let contours = drawing(curves);
     let junctions = find_junctions(&contours, &params);
     assert_eq!(junctions.len(), 1, "only A's end: {junctions:?}");
-    let deviated: Vec<Vec<DVec2>> = contours.curves.iter().map(|c| translated(&c.points_px, DVec2::new(1.0, 7.0))).collect();
+    let deviated: Vec<Vec<DVec2>> =
+        contours.curves.iter().map(|c| translated(&c.points_px, DVec2::new(1.0, 7.0))).collect();
     let out = regularize(&contours, &deviated, &params);
     assert_eq!(&out[2..], &deviated[2..]);
 
@@ -297,7 +355,10 @@ fn degenerate_input_never_panics_and_is_left_alone() {
     assert!(regularize(&drawing(Vec::new()), &[], &params).is_empty());
     let lone = drawing(vec![open_curve(vec![DVec2::new(1.0, 2.0)])]);
     assert!(find_junctions(&lone, &params).is_empty());
-    assert_eq!(regularize(&lone, &[vec![DVec2::new(3.0, 4.0)]], &params), vec![vec![DVec2::new(3.0, 4.0)]]);
+    assert_eq!(
+        regularize(&lone, &[vec![DVec2::new(3.0, 4.0)]], &params),
+        vec![vec![DVec2::new(3.0, 4.0)]]
+    );
     // A NaN inside A stays where it is and changes nothing else.
     let mut hole = deviated.clone();
     hole[0][38] = DVec2::NAN;
@@ -316,7 +377,8 @@ fn degenerate_input_never_panics_and_is_left_alone() {
         assert_eq!(out.len(), deviated.len());
     }
     // Junctions naming curves that are not there do not hold, and do not panic.
-    let stray = Junction { curve: 7, end: End::Start, other: 0, segment: 0, t: 0.0, at_other_end: false };
+    let stray =
+        Junction { curve: 7, end: End::Start, other: 0, segment: 0, t: 0.0, at_other_end: false };
     assert_eq!(count_held_junctions(&[stray], &out, 1e9), 0);
 }
 
@@ -346,7 +408,10 @@ fn real_mesh_junctions_are_broken_by_deviation_and_restored() {
         ..mixed
     };
     let n = params.blend_samples;
-    for (mesh, (field_name, field)) in ["spot", "teapot", "fandisk"].into_iter().flat_map(|m| [("mixed", mixed), ("mixed×3", strong)].map(|f| (m, f))) {
+    for (mesh, (field_name, field)) in ["spot", "teapot", "fandisk"]
+        .into_iter()
+        .flat_map(|m| [("mixed", mixed), ("mixed×3", strong)].map(|f| (m, f)))
+    {
         let surface = surface(mesh);
         let (mut analytic_total, mut raw_total, mut regular_total) = (0, 0, 0);
         for (view, dir) in view_directions().into_iter().enumerate() {
@@ -357,10 +422,22 @@ fn real_mesh_junctions_are_broken_by_deviation_and_restored() {
             let deviated: Vec<Vec<DVec2>> = contours
                 .curves
                 .iter()
-                .map(|c| c.points3d.iter().map(|&p| field.project(&camera, &surface.mesh.normalization, p).expect("in front of the camera")).collect())
+                .map(|c| {
+                    c.points3d
+                        .iter()
+                        .map(|&p| {
+                            field
+                                .project(&camera, &surface.mesh.normalization, p)
+                                .expect("in front of the camera")
+                        })
+                        .collect()
+                })
                 .collect();
             let detailed = regularize_detailed(&contours, &deviated, &params);
-            assert_eq!(detailed.junctions, junctions, "every curve has a deviated array of its length");
+            assert_eq!(
+                detailed.junctions, junctions,
+                "every curve has a deviated array of its length"
+            );
             let analytic_held = count_held_junctions(&junctions, &analytic(&contours), tolerance);
             let raw_held = count_held_junctions(&junctions, &deviated, tolerance);
             let regular_held = count_held_junctions(&junctions, &detailed.curves, tolerance);
@@ -371,7 +448,8 @@ fn real_mesh_junctions_are_broken_by_deviation_and_restored() {
                         End::Start => deviated[j.curve][0],
                         End::End => *deviated[j.curve].last().unwrap(),
                     };
-                    raw_end.distance(lerp_at(&deviated[j.other], j.segment, j.t)) / contours.spacing_px
+                    raw_end.distance(lerp_at(&deviated[j.other], j.segment, j.t))
+                        / contours.spacing_px
                 })
                 .collect();
             // Junctions whose two points are one surface point deviate alike and hold anyway.
@@ -379,12 +457,14 @@ fn real_mesh_junctions_are_broken_by_deviation_and_restored() {
             let same_point = junctions
                 .iter()
                 .filter(|j| {
-                    let (c, o) = (&contours.curves[j.curve].points3d, &contours.curves[j.other].points3d);
+                    let (c, o) =
+                        (&contours.curves[j.curve].points3d, &contours.curves[j.other].points3d);
                     let p = if j.end == End::Start { c[0] } else { c[c.len() - 1] };
                     p.distance(o[j.segment].lerp(o[j.segment + 1], j.t)) < 1e-6 * diag
                 })
                 .count();
-            let trimmed = detailed.kept.iter().zip(&deviated).filter(|(k, d)| k.len() < d.len()).count();
+            let trimmed =
+                detailed.kept.iter().zip(&deviated).filter(|(k, d)| k.len() < d.len()).count();
             println!(
                 "{mesh} {field_name} view {view}: {} curves, {} junctions ({} end to end, {same_point} at one surface point): held analytic {analytic_held}, raw deviated {raw_held}, regularized {regular_held}; {trimmed} curves trimmed; raw gap at junctions max {:.2}·l",
                 contours.curves.len(),
@@ -392,24 +472,54 @@ fn real_mesh_junctions_are_broken_by_deviation_and_restored() {
                 junctions.iter().filter(|j| j.at_other_end).count(),
                 corrections.iter().fold(0.0f64, |m, &c| m.max(c))
             );
-            assert_eq!(analytic_held, junctions.len(), "{mesh} {field_name} view {view}: every junction holds analytically");
-            assert_eq!(regular_held, junctions.len(), "{mesh} {field_name} view {view}: regularization restores every junction");
-            write_regularized_svg(&format!("regularize-{mesh}-{}-{view}", if field_name == "mixed" { "mixed" } else { "strong" }), &contours, &deviated, &detailed.curves);
+            assert_eq!(
+                analytic_held,
+                junctions.len(),
+                "{mesh} {field_name} view {view}: every junction holds analytically"
+            );
+            assert_eq!(
+                regular_held,
+                junctions.len(),
+                "{mesh} {field_name} view {view}: regularization restores every junction"
+            );
+            write_regularized_svg(
+                &format!(
+                    "regularize-{mesh}-{}-{view}",
+                    if field_name == "mixed" { "mixed" } else { "strong" }
+                ),
+                &contours,
+                &deviated,
+                &detailed.curves,
+            );
 
             // Away from junction ends nothing moves; trims stay within the end's window.
             let mut moved_px = 0.0f64;
             for (c, (out, kept)) in detailed.curves.iter().zip(&detailed.kept).enumerate() {
                 let len = deviated[c].len();
-                let ends: Vec<usize> = junctions.iter().filter(|j| j.curve == c).map(|j| if j.end == End::Start { 0 } else { len - 1 }).collect();
-                assert!(kept.start <= 2 * n + 3 && len - kept.end <= 2 * n + 3, "{mesh} {field_name} view {view} curve {c}: trimmed {kept:?} of {len}");
+                let ends: Vec<usize> = junctions
+                    .iter()
+                    .filter(|j| j.curve == c)
+                    .map(|j| if j.end == End::Start { 0 } else { len - 1 })
+                    .collect();
+                assert!(
+                    kept.start <= 2 * n + 3 && len - kept.end <= 2 * n + 3,
+                    "{mesh} {field_name} view {view} curve {c}: trimmed {kept:?} of {len}"
+                );
                 if ends.is_empty() {
-                    assert_eq!(*out, deviated[c], "{mesh} {field_name} view {view}: curve {c} without junctions moved");
+                    assert_eq!(
+                        *out, deviated[c],
+                        "{mesh} {field_name} view {view}: curve {c} without junctions moved"
+                    );
                 }
                 for (i, p) in out.iter().enumerate() {
                     let input = kept.start + i;
                     moved_px = moved_px.max(p.distance(deviated[c][input]));
-                    if ends.iter().all(|&e| e.abs_diff(input) >= n) && i != 0 && i + 1 != out.len() {
-                        assert_eq!(*p, deviated[c][input], "{mesh} {field_name} view {view}: curve {c} sample {input} moved");
+                    if ends.iter().all(|&e| e.abs_diff(input) >= n) && i != 0 && i + 1 != out.len()
+                    {
+                        assert_eq!(
+                            *p, deviated[c][input],
+                            "{mesh} {field_name} view {view}: curve {c} sample {input} moved"
+                        );
                     }
                 }
             }
@@ -418,22 +528,47 @@ fn real_mesh_junctions_are_broken_by_deviation_and_restored() {
             raw_total += raw_held;
             regular_total += regular_held;
         }
-        println!("{mesh} {field_name}: junctions {analytic_total}, held raw deviated {raw_total}, regularized {regular_total}");
+        println!(
+            "{mesh} {field_name}: junctions {analytic_total}, held raw deviated {raw_total}, regularized {regular_total}"
+        );
         assert!(analytic_total >= 8, "{mesh}: only {analytic_total} junctions in four views");
-        assert!(raw_total < analytic_total, "{mesh} {field_name}: the field breaks no junction, so nothing is tested");
+        assert!(
+            raw_total < analytic_total,
+            "{mesh} {field_name}: the field breaks no junction, so nothing is tested"
+        );
         assert_eq!(regular_total, analytic_total);
     }
 }
 
 /// Raw deviated (grey), analytic (orange) and regularized (black) drawings, for people.
-fn write_regularized_svg(name: &str, contours: &Contours, raw: &[Vec<DVec2>], regular: &[Vec<DVec2>]) {
+fn write_regularized_svg(
+    name: &str,
+    contours: &Contours,
+    raw: &[Vec<DVec2>],
+    regular: &[Vec<DVec2>],
+) {
     let dir = format!("{}/target/test-output", env!("CARGO_MANIFEST_DIR"));
     let svg = svg_document(
         contours.image,
         &[
-            SvgLayer { id: "analytic", stroke: ANALYTIC_ORANGE, stroke_width_px: 1.0, curves: contours.curves.iter().map(|c| c.points_px.as_slice()).collect() },
-            SvgLayer { id: "raw-deviated", stroke: "#999999", stroke_width_px: 2.0, curves: raw.iter().map(Vec::as_slice).collect() },
-            SvgLayer { id: "regularized", stroke: "black", stroke_width_px: 1.0, curves: regular.iter().map(Vec::as_slice).collect() },
+            SvgLayer {
+                id: "analytic",
+                stroke: ANALYTIC_ORANGE,
+                stroke_width_px: 1.0,
+                curves: contours.curves.iter().map(|c| c.points_px.as_slice()).collect(),
+            },
+            SvgLayer {
+                id: "raw-deviated",
+                stroke: "#999999",
+                stroke_width_px: 2.0,
+                curves: raw.iter().map(Vec::as_slice).collect(),
+            },
+            SvgLayer {
+                id: "regularized",
+                stroke: "black",
+                stroke_width_px: 1.0,
+                curves: regular.iter().map(Vec::as_slice).collect(),
+            },
         ],
     );
     std::fs::create_dir_all(&dir).unwrap();

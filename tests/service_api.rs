@@ -16,16 +16,28 @@ fn user_journey() {
     let server = Server::start(dir.path(), &[]);
     let http = client();
     assert_eq!(get_json(&server, "/healthz")["status"], "ok");
-    let traced = http.get(server.url("/v1/meshes")).header("x-request-id", "trace-me-42").send().unwrap();
+    let traced =
+        http.get(server.url("/v1/meshes")).header("x-request-id", "trace-me-42").send().unwrap();
     assert_eq!(traced.headers()["x-request-id"], "trace-me-42", "request ids are propagated");
-    assert!(http.get(server.url("/v1/meshes")).send().unwrap().headers().contains_key("x-request-id"), "and made when absent");
+    assert!(
+        http.get(server.url("/v1/meshes")).send().unwrap().headers().contains_key("x-request-id"),
+        "and made when absent"
+    );
     assert_eq!(get_json(&server, "/readyz")["status"], "ready");
     let docs = http.get(server.url("/openapi.yaml")).send().unwrap().text().unwrap();
-    assert!(docs.starts_with("openapi: 3") && docs.contains("/v1/models/{id}/render"), "the served contract is the repo's openapi.yaml");
+    assert!(
+        docs.starts_with("openapi: 3") && docs.contains("/v1/models/{id}/render"),
+        "the served contract is the repo's openapi.yaml"
+    );
 
     // Meshes: content-addressed, deduplicated.
     let inputs = spot_inputs();
-    let upload = |bytes: &[u8]| http.post(server.url("/v1/meshes")).multipart(multipart::Form::new().part("mesh", part(bytes.to_vec(), "m.obj"))).send().unwrap();
+    let upload = |bytes: &[u8]| {
+        http.post(server.url("/v1/meshes"))
+            .multipart(multipart::Form::new().part("mesh", part(bytes.to_vec(), "m.obj")))
+            .send()
+            .unwrap()
+    };
     let first = upload(&inputs.obj);
     assert_eq!(first.status(), 201);
     let spot = json(first);
@@ -58,47 +70,75 @@ fn user_journey() {
     assert_eq!(job["status"], "succeeded", "{job}\n{}", server.log());
     assert_eq!(job["progress"], 1.0);
     assert_eq!(job["attempts"], 1);
-    assert!(job["started_at"].is_string() && job["finished_at"].is_string() && job["error"].is_null());
+    assert!(
+        job["started_at"].is_string() && job["finished_at"].is_string() && job["error"].is_null()
+    );
     let model_id = job["model_id"].as_str().unwrap().to_string();
     let listed = get_json(&server, "/v1/training-jobs?status=succeeded");
     assert_eq!(listed["items"][0]["id"], job_id.as_str());
-    assert_eq!(get_json(&server, "/v1/training-jobs?status=queued")["items"].as_array().unwrap().len(), 0);
+    assert_eq!(
+        get_json(&server, "/v1/training-jobs?status=queued")["items"].as_array().unwrap().len(),
+        0
+    );
 
     // The model and its metrics.
     let model = get_json(&server, &format!("/v1/models/{model_id}"));
     assert_eq!(model["mesh_id"], spot_id.as_str());
     assert_eq!(model["job_id"], job_id.as_str());
-    let ratio = model["metrics"]["training_view"]["alignment_ratio"].as_f64().expect("metrics.training_view.alignment_ratio");
+    let ratio = model["metrics"]["training_view"]["alignment_ratio"]
+        .as_f64()
+        .expect("metrics.training_view.alignment_ratio");
     assert!(ratio.is_finite() && ratio > 0.0, "{ratio}");
     assert_eq!(model["config"]["initial"]["iterations"], 40);
     assert_eq!(get_json(&server, "/v1/models")["items"][0]["id"], model_id.as_str());
 
     // Renders: three views, JSON, another mesh, an explicit camera, conditional GET.
-    let render = |query: &str| http.get(server.url(&format!("/v1/models/{model_id}/render?{query}"))).send().unwrap();
+    let render = |query: &str| {
+        http.get(server.url(&format!("/v1/models/{model_id}/render?{query}"))).send().unwrap()
+    };
     let mut views = Vec::new();
-    for query in ["azimuth_deg=0", "azimuth_deg=25&elevation_deg=10", "azimuth_deg=-30&layers=analytic,deviated"] {
+    for query in [
+        "azimuth_deg=0",
+        "azimuth_deg=25&elevation_deg=10",
+        "azimuth_deg=-30&layers=analytic,deviated",
+    ] {
         let response = render(query);
         assert_eq!(response.status(), 200, "{query}");
         assert_eq!(response.headers()["content-type"], "image/svg+xml");
         assert!(response.headers().contains_key("etag"));
         let svg = response.text().unwrap();
-        assert!(svg.contains("<svg") && svg.contains(r#"id="deviated""#), "{query}: {}", &svg[..svg.len().min(300)]);
+        assert!(
+            svg.contains("<svg") && svg.contains(r#"id="deviated""#),
+            "{query}: {}",
+            &svg[..svg.len().min(300)]
+        );
         views.push(svg);
     }
     assert!(views[2].contains(r#"id="analytic""#));
     assert!(views[0] != views[1] && views[1] != views[2], "different views draw differently");
     let sketched = render("layers=sketch,deviated").text().unwrap();
-    assert!(sketched.contains(r#"id="sketch""#), "the training sketch is drawn in the training view");
+    assert!(
+        sketched.contains(r#"id="sketch""#),
+        "the training sketch is drawn in the training view"
+    );
     let as_json = json(render("azimuth_deg=15&format=json"));
     let curves = as_json["curves"].as_array().unwrap();
-    assert!(!curves.is_empty() && curves.iter().all(|c| c["points"].as_array().unwrap().len() == c["points3d"].as_array().unwrap().len()));
+    assert!(
+        !curves.is_empty()
+            && curves.iter().all(|c| c["points"].as_array().unwrap().len()
+                == c["points3d"].as_array().unwrap().len())
+    );
     let on_cow = render(&format!("mesh_id={cow_id}&azimuth_deg=10"));
     assert_eq!(on_cow.status(), 200);
     let cow_svg = on_cow.text().unwrap();
     assert!(cow_svg.contains(r#"id="deviated""#) && cow_svg != views[0]);
     let first_view = render("azimuth_deg=0");
     let etag = first_view.headers()["etag"].to_str().unwrap().to_string();
-    let cached = http.get(server.url(&format!("/v1/models/{model_id}/render?azimuth_deg=0"))).header("if-none-match", &etag).send().unwrap();
+    let cached = http
+        .get(server.url(&format!("/v1/models/{model_id}/render?azimuth_deg=0")))
+        .header("if-none-match", &etag)
+        .send()
+        .unwrap();
     assert_eq!(cached.status(), 304);
     let camera: serde_json::Value = serde_json::from_str(&inputs.camera).unwrap();
     let posted_render = http
@@ -107,36 +147,83 @@ fn user_journey() {
         .send()
         .unwrap();
     assert_eq!(posted_render.status(), 200);
-    assert_eq!(posted_render.text().unwrap(), views[1], "POST with the training camera draws what GET draws");
+    assert_eq!(
+        posted_render.text().unwrap(),
+        views[1],
+        "POST with the training camera draws what GET draws"
+    );
 
     // Download, re-import: the same drawing under a new id.
     let file = http.get(server.url(&format!("/v1/models/{model_id}/file"))).send().unwrap();
     assert_eq!(file.status(), 200);
     let hpm = file.bytes().unwrap().to_vec();
     assert!(hpm.starts_with(b"HPM1\n"));
-    let imported = http.post(server.url("/v1/models")).multipart(multipart::Form::new().part("model", part(hpm, "m.hpm"))).send().unwrap();
+    let imported = http
+        .post(server.url("/v1/models"))
+        .multipart(multipart::Form::new().part("model", part(hpm, "m.hpm")))
+        .send()
+        .unwrap();
     assert_eq!(imported.status(), 201);
     let imported = json(imported);
     let imported_id = imported["id"].as_str().unwrap().to_string();
     assert_ne!(imported_id, model_id);
     assert_eq!(imported["metrics"], model["metrics"]);
-    let again = http.get(server.url(&format!("/v1/models/{imported_id}/render?azimuth_deg=25&elevation_deg=10"))).send().unwrap().text().unwrap();
+    let again = http
+        .get(
+            server.url(&format!("/v1/models/{imported_id}/render?azimuth_deg=25&elevation_deg=10")),
+        )
+        .send()
+        .unwrap()
+        .text()
+        .unwrap();
     assert_eq!(again, views[1], "the imported model draws the same");
 
     // Deletes.
-    assert_eq!(http.delete(server.url(&format!("/v1/models/{imported_id}"))).send().unwrap().status(), 204);
-    assert_problem(http.get(server.url(&format!("/v1/models/{imported_id}"))).send().unwrap(), 404, "deleted model");
-    assert_problem(http.get(server.url(&format!("/v1/models/{imported_id}/render"))).send().unwrap(), 404, "deleted model's render");
-    assert_eq!(http.delete(server.url(&format!("/v1/meshes/{cow_id}"))).send().unwrap().status(), 204);
-    assert_problem(http.get(server.url(&format!("/v1/meshes/{cow_id}"))).send().unwrap(), 404, "deleted mesh");
-    assert_problem(http.delete(server.url(&format!("/v1/training-jobs/{job_id}"))).send().unwrap(), 409, "cancel a finished job");
-    assert_eq!(get_json(&server, &format!("/v1/models/{model_id}"))["id"], model_id.as_str(), "the trained model is still there");
+    assert_eq!(
+        http.delete(server.url(&format!("/v1/models/{imported_id}"))).send().unwrap().status(),
+        204
+    );
+    assert_problem(
+        http.get(server.url(&format!("/v1/models/{imported_id}"))).send().unwrap(),
+        404,
+        "deleted model",
+    );
+    assert_problem(
+        http.get(server.url(&format!("/v1/models/{imported_id}/render"))).send().unwrap(),
+        404,
+        "deleted model's render",
+    );
+    assert_eq!(
+        http.delete(server.url(&format!("/v1/meshes/{cow_id}"))).send().unwrap().status(),
+        204
+    );
+    assert_problem(
+        http.get(server.url(&format!("/v1/meshes/{cow_id}"))).send().unwrap(),
+        404,
+        "deleted mesh",
+    );
+    assert_problem(
+        http.delete(server.url(&format!("/v1/training-jobs/{job_id}"))).send().unwrap(),
+        409,
+        "cancel a finished job",
+    );
+    assert_eq!(
+        get_json(&server, &format!("/v1/models/{model_id}"))["id"],
+        model_id.as_str(),
+        "the trained model is still there"
+    );
 
     // Metrics.
     let metrics = http.get(server.url("/metrics")).send().unwrap().text().unwrap();
-    assert!(metrics.contains(r#"hp_http_requests_total{method="GET",route="/v1/models/{id}/render",status="200"}"#), "{metrics}");
+    assert!(
+        metrics.contains(
+            r#"hp_http_requests_total{method="GET",route="/v1/models/{id}/render",status="200"}"#
+        ),
+        "{metrics}"
+    );
     assert!(metrics.contains("hp_http_request_duration_seconds_bucket"));
     assert!(metrics.contains(r#"hp_jobs{status="succeeded"} 1"#));
     assert!(metrics.contains("hp_queue_depth 0"));
-    assert!(metrics.lines().any(|l| l.starts_with("hp_training_seconds_total ") && l.split(' ').nth(1).and_then(|v| v.parse::<f64>().ok()).is_some_and(|v| v > 0.0)));
+    assert!(metrics.lines().any(|l| l.starts_with("hp_training_seconds_total ")
+        && l.split(' ').nth(1).and_then(|v| v.parse::<f64>().ok()).is_some_and(|v| v > 0.0)));
 }

@@ -13,7 +13,8 @@ fn renders_while_training_and_cancellation() {
     let inputs = spot_inputs();
     let server = Server::start(dir.path(), &[]);
     let quick = json(post_job(&server, &inputs, None, QUICK_CONFIG));
-    let quick = wait_job(&server, quick["id"].as_str().unwrap(), Duration::from_secs(180), finished);
+    let quick =
+        wait_job(&server, quick["id"].as_str().unwrap(), Duration::from_secs(180), finished);
     assert_eq!(quick["status"], "succeeded", "{quick}");
     let model_id = quick["model_id"].as_str().unwrap().to_string();
     let mesh_id = quick["mesh_id"].as_str().unwrap().to_string();
@@ -31,7 +32,10 @@ fn renders_while_training_and_cancellation() {
                 (0..8)
                     .map(|k| {
                         let format = if k % 2 == 0 { "svg" } else { "json" };
-                        let url = format!("{base}/v1/models/{model_id}/render?azimuth_deg={}&format={format}", t * 10 + k);
+                        let url = format!(
+                            "{base}/v1/models/{model_id}/render?azimuth_deg={}&format={format}",
+                            t * 10 + k
+                        );
                         let response = http.get(url).send().unwrap();
                         let ok = response.status() == 200;
                         let body = response.bytes().unwrap();
@@ -48,7 +52,8 @@ fn renders_while_training_and_cancellation() {
     assert_eq!(still["status"], "running", "the renders ran while the job trained: {still}");
 
     // Cancel the running job: 202, then cancelled within an iteration.
-    let cancel = client().delete(server.url(&format!("/v1/training-jobs/{long_id}"))).send().unwrap();
+    let cancel =
+        client().delete(server.url(&format!("/v1/training-jobs/{long_id}"))).send().unwrap();
     assert_eq!(cancel.status(), 202);
     let cancelled = wait_job(&server, &long_id, Duration::from_secs(30), finished);
     assert_eq!(cancelled["status"], "cancelled", "{cancelled}");
@@ -58,12 +63,20 @@ fn renders_while_training_and_cancellation() {
     let a = json(post_job(&server, &inputs, Some(&mesh_id), LONG_CONFIG));
     let b = json(post_job(&server, &inputs, Some(&mesh_id), LONG_CONFIG));
     let b_id = b["id"].as_str().unwrap();
-    let cancel_b = client().delete(server.url(&format!("/v1/training-jobs/{b_id}"))).send().unwrap();
+    let cancel_b =
+        client().delete(server.url(&format!("/v1/training-jobs/{b_id}"))).send().unwrap();
     assert_eq!(cancel_b.status(), 200, "b waits behind a");
     assert_eq!(json(cancel_b)["status"], "cancelled");
     let a_id = a["id"].as_str().unwrap();
     wait_job(&server, a_id, Duration::from_secs(120), |j| j["status"] == "running");
-    assert_eq!(client().delete(server.url(&format!("/v1/training-jobs/{a_id}"))).send().unwrap().status(), 202);
+    assert_eq!(
+        client().delete(server.url(&format!("/v1/training-jobs/{a_id}"))).send().unwrap().status(),
+        202
+    );
     wait_job(&server, a_id, Duration::from_secs(30), finished);
-    assert_eq!(get_json(&server, "/v1/models")["items"].as_array().unwrap().len(), 1, "cancelled jobs leave no model");
+    assert_eq!(
+        get_json(&server, "/v1/models")["items"].as_array().unwrap().len(),
+        1,
+        "cancelled jobs leave no model"
+    );
 }

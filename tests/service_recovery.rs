@@ -23,19 +23,30 @@ fn jobs_survive_shutdowns_and_crashes() {
     let mesh_id = job["mesh_id"].as_str().unwrap().to_string();
     let running = wait_job(&server, &id, Duration::from_secs(120), running_with_progress);
     assert_eq!(running["attempts"], 1);
-    assert!(running["stage"] == "initial" && running["loss"].is_number(), "progress is visible while it runs: {running}");
+    assert!(
+        running["stage"] == "initial" && running["loss"].is_number(),
+        "progress is visible while it runs: {running}"
+    );
 
     // Graceful shutdown: the job goes back to the queue, this start not counted.
     let status = server.terminate();
     assert!(status.success(), "SIGTERM exits cleanly: {status}");
-    assert_eq!(inspect_database(dir.path(), &id), ("ok".to_string(), "queued".to_string(), 0), "back in the queue, the start not counted");
+    assert_eq!(
+        inspect_database(dir.path(), &id),
+        ("ok".to_string(), "queued".to_string(), 0),
+        "back in the queue, the start not counted"
+    );
     let server = Server::start(dir.path(), &[]);
     let running = wait_job(&server, &id, Duration::from_secs(120), running_with_progress);
     assert_eq!(running["attempts"], 1, "a graceful shutdown does not use up an attempt: {running}");
 
     // Crash: kill -9 while it trains. The next start re-queues it and it completes.
     server.kill();
-    assert_eq!(inspect_database(dir.path(), &id), ("ok".to_string(), "running".to_string(), 1), "the crash left the job running; the database is intact");
+    assert_eq!(
+        inspect_database(dir.path(), &id),
+        ("ok".to_string(), "running".to_string(), 1),
+        "the crash left the job running; the database is intact"
+    );
     let server = Server::start(dir.path(), &[]);
     let done = wait_job(&server, &id, Duration::from_secs(240), finished);
     assert_eq!(done["status"], "succeeded", "{done}\n{}", server.log());
@@ -43,7 +54,10 @@ fn jobs_survive_shutdowns_and_crashes() {
     let model_id = done["model_id"].as_str().unwrap();
     let model = get_json(&server, &format!("/v1/models/{model_id}"));
     assert!(model["metrics"]["training_view"]["alignment_ratio"].is_number());
-    let render = client().get(server.url(&format!("/v1/models/{model_id}/render?azimuth_deg=20"))).send().unwrap();
+    let render = client()
+        .get(server.url(&format!("/v1/models/{model_id}/render?azimuth_deg=20")))
+        .send()
+        .unwrap();
     assert_eq!(render.status(), 200);
     // Nothing lost, nothing duplicated.
     let jobs = get_json(&server, "/v1/training-jobs");
@@ -60,6 +74,10 @@ fn jobs_survive_shutdowns_and_crashes() {
     let failed = get_json(&server, &format!("/v1/training-jobs/{id}"));
     assert_eq!(failed["status"], "failed", "{failed}");
     assert!(failed["error"].as_str().unwrap().contains("interrupted"), "{failed}");
-    assert_eq!(get_json(&server, "/v1/models")["items"].as_array().unwrap().len(), 1, "no half-written model");
+    assert_eq!(
+        get_json(&server, "/v1/models")["items"].as_array().unwrap().len(),
+        1,
+        "no half-written model"
+    );
     assert_eq!(get_json(&server, "/readyz")["status"], "ready");
 }

@@ -17,6 +17,9 @@ fn one_autograd_step_follows_the_analytic_gradient() {
     let lr = 0.01;
     let stepped = tch::no_grad(|| &w - w.grad() * lr).double_value(&[0]);
     assert!((stepped - (0.5 + 14.0 * lr)).abs() < 1e-6);
-    let new_loss = (Tensor::from_slice(&[stepped as f32]) * &x - &y).pow_tensor_scalar(2).mean(Kind::Float).double_value(&[]);
+    let new_loss = (Tensor::from_slice(&[stepped as f32]) * &x - &y)
+        .pow_tensor_scalar(2)
+        .mean(Kind::Float)
+        .double_value(&[]);
     assert!(new_loss < loss.double_value(&[]), "a gradient step lowers the loss");
 }

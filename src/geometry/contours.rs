@@ -183,7 +183,9 @@ fn emit_segments(surface: &Surface, eye: Eye) -> Vec<Segment> {
             let e = surface.face_edges[f][k];
             let edge = &surface.edges[e as usize];
             let (ga, gb) = edge_g(f, k);
-            if let Some((_, point)) = crossing(ga, gb, surface.position(edge.v[0]), surface.position(edge.v[1])) {
+            if let Some((_, point)) =
+                crossing(ga, gb, surface.position(edge.v[0]), surface.position(edge.v[1]))
+            {
                 let node = if edge.class == EdgeClass::Smooth {
                     Node::EdgePoint(e)
                 } else {
@@ -193,7 +195,12 @@ fn emit_segments(surface: &Surface, eye: Eye) -> Vec<Segment> {
             }
         }
         if let [(n0, p0), (n1, p1)] = ends[..] {
-            segments.push(Segment { nodes: [n0, n1], points: [p0, p1], kind: CurveKind::Silhouette, support: Support::Face(f as u32) });
+            segments.push(Segment {
+                nodes: [n0, n1],
+                points: [p0, p1],
+                kind: CurveKind::Silhouette,
+                support: Support::Face(f as u32),
+            });
         }
     }
 
@@ -232,8 +239,17 @@ fn emit_segments(surface: &Surface, eye: Eye) -> Vec<Segment> {
                     let (t1, n1, p1) = w[1];
                     let tm = 0.5 * (t0 + t1);
                     let sign = |(ga, gb): (f64, f64)| ga + (gb - ga) * tm >= 0.0;
-                    let kind = if sign(side_g[0]) != sign(side_g[1]) { CurveKind::Silhouette } else { CurveKind::Crease };
-                    segments.push(Segment { nodes: [n0, n1], points: [p0, p1], kind, support: Support::Edge(edge.faces) });
+                    let kind = if sign(side_g[0]) != sign(side_g[1]) {
+                        CurveKind::Silhouette
+                    } else {
+                        CurveKind::Crease
+                    };
+                    segments.push(Segment {
+                        nodes: [n0, n1],
+                        points: [p0, p1],
+                        kind,
+                        support: Support::Edge(edge.faces),
+                    });
                 }
             }
         }
@@ -261,8 +277,10 @@ fn chain_segments(segments: &[Segment], camera: &Camera, corner_angle: f64) -> V
     // The other segment through `node` if the chain may continue there from `from`.
     let continue_through = |node: Node, from: u32| -> Option<u32> {
         let kind = segments[from as usize].kind;
-        let mut same_kind = at_node(node).iter().map(|&(_, s)| s).filter(|&s| segments[s as usize].kind == kind);
-        let (Some(s0), Some(s1), None) = (same_kind.next(), same_kind.next(), same_kind.next()) else {
+        let mut same_kind =
+            at_node(node).iter().map(|&(_, s)| s).filter(|&s| segments[s as usize].kind == kind);
+        let (Some(s0), Some(s1), None) = (same_kind.next(), same_kind.next(), same_kind.next())
+        else {
             return None;
         };
         let next = if s0 == from { s1 } else { s0 };
@@ -274,11 +292,14 @@ fn chain_segments(segments: &[Segment], camera: &Camera, corner_angle: f64) -> V
             // A corner of the shape (cube edges meeting) or of its projection ends a curve.
             let far = |s: &Segment| if s.nodes[0] == node { s.points[1] } else { s.points[0] };
             let here = if a.nodes[0] == node { a.points[0] } else { a.points[1] };
-            let turns = |p0: DVec3, p1: DVec3, p2: DVec3| (p1 - p0).normalize_or_zero().dot((p2 - p1).normalize_or_zero()) < cos_corner;
+            let turns = |p0: DVec3, p1: DVec3, p2: DVec3| {
+                (p1 - p0).normalize_or_zero().dot((p2 - p1).normalize_or_zero()) < cos_corner
+            };
             if turns(far(a), here, far(b)) {
                 return None;
             }
-            if let (Some(p0), Some(p1), Some(p2)) = (camera.project(far(a)), camera.project(here), camera.project(far(b)))
+            if let (Some(p0), Some(p1), Some(p2)) =
+                (camera.project(far(a)), camera.project(here), camera.project(far(b)))
                 && turns(p0.extend(0.0), p1.extend(0.0), p2.extend(0.0))
             {
                 return None;
@@ -308,7 +329,11 @@ fn chain_segments(segments: &[Segment], camera: &Camera, corner_angle: f64) -> V
                 }
                 used[next as usize] = true;
                 let seg = &segments[next as usize];
-                let (far_node, far_point) = if seg.nodes[0] == node { (seg.nodes[1], seg.points[1]) } else { (seg.nodes[0], seg.points[0]) };
+                let (far_node, far_point) = if seg.nodes[0] == node {
+                    (seg.nodes[1], seg.points[1])
+                } else {
+                    (seg.nodes[0], seg.points[0])
+                };
                 reached.push((far_point, seg.support));
                 node = far_node;
                 from = next;
@@ -345,7 +370,8 @@ fn split_behind_camera(chain: Chain, camera: &Camera) -> Vec<Chain> {
         return vec![chain];
     }
     let mut pieces = Vec::new();
-    let empty = || Chain { kind: chain.kind, closed: false, points: Vec::new(), support: Vec::new() };
+    let empty =
+        || Chain { kind: chain.kind, closed: false, points: Vec::new(), support: Vec::new() };
     let mut current = empty();
     for (i, &p) in chain.points.iter().enumerate() {
         if in_front[i] {
@@ -407,7 +433,10 @@ impl ViewContext<'_> {
         // rounding needs absorbing there — a face-sized tolerance would let a big flat face
         // (a cube's) fail to hide the edges behind it.
         let (own, tolerance) = match proj.chain.support[seg] {
-            Support::Face(f) => ([f, f], self.params.visibility_tolerance_faces * self.surface.face_size[f as usize]),
+            Support::Face(f) => (
+                [f, f],
+                self.params.visibility_tolerance_faces * self.surface.face_size[f as usize],
+            ),
             Support::Edge(faces) => (faces, EDGE_VISIBILITY_TOLERANCE * self.surface.mesh_diagonal),
         };
         !self.surface.ray_caster.occluded(self.eye, p, &own, tolerance)
@@ -450,8 +479,16 @@ impl ViewContext<'_> {
                 i += 1;
             }
             let end = i - 1;
-            let s0 = if start == 0 { 0.0 } else { self.refine(&proj, positions[start], positions[start - 1]) };
-            let s1 = if end + 1 == positions.len() { total } else { self.refine(&proj, positions[end], positions[end + 1]) };
+            let s0 = if start == 0 {
+                0.0
+            } else {
+                self.refine(&proj, positions[start], positions[start - 1])
+            };
+            let s1 = if end + 1 == positions.len() {
+                total
+            } else {
+                self.refine(&proj, positions[end], positions[end + 1])
+            };
             intervals.push((s0, s1));
         }
         // A closed loop's first and last intervals are one curve across the seam.
@@ -466,7 +503,8 @@ impl ViewContext<'_> {
                 continue;
             }
             let wrap = |s: f64| if s > total { s - total } else { s };
-            let positions: Vec<f64> = sample_positions(s1 - s0, l).into_iter().map(|s| wrap(s0 + s)).collect();
+            let positions: Vec<f64> =
+                sample_positions(s1 - s0, l).into_iter().map(|s| wrap(s0 + s)).collect();
             // Re-check the new samples: a hole narrower than the first sampling may hide one.
             let mut run: Vec<f64> = Vec::new();
             for s in positions {
@@ -502,10 +540,13 @@ impl ViewContext<'_> {
     }
 
     fn resampled(&self, proj: &Projected, positions: &[f64], closed: bool) -> ContourCurve {
-        let (points_px, points3d) = positions.iter().map(|&s| {
-            let (p2, p3, _) = proj.at(s);
-            (p2, p3)
-        }).unzip();
+        let (points_px, points3d) = positions
+            .iter()
+            .map(|&s| {
+                let (p2, p3, _) = proj.at(s);
+                (p2, p3)
+            })
+            .unzip();
         ContourCurve { kind: proj.chain.kind, closed, points_px, points3d }
     }
 }

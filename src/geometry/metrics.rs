@@ -10,16 +10,25 @@ use super::resample::resample_polyline;
 /// Returns `None` if either drawing is empty.
 pub fn chamfer(a: &[Vec<DVec2>], b: &[Vec<DVec2>], spacing_px: f64, diag_px: f64) -> Option<f64> {
     let sample = |curves: &[Vec<DVec2>]| -> Vec<DVec2> {
-        curves.iter().filter(|c| !c.is_empty()).flat_map(|c| if c.len() == 1 { c.clone() } else { resample_polyline(c, spacing_px) }).collect()
+        curves
+            .iter()
+            .filter(|c| !c.is_empty())
+            .flat_map(|c| if c.len() == 1 { c.clone() } else { resample_polyline(c, spacing_px) })
+            .collect()
     };
     let (pa, pb) = (sample(a), sample(b));
     if pa.is_empty() || pb.is_empty() {
         return None;
     }
     let one_way = |from: &[DVec2], to: &[DVec2]| -> f64 {
-        let tree = RTree::bulk_load(to.iter().enumerate().map(|(i, p)| GeomWithData::new([p.x, p.y], i)).collect());
+        let tree = RTree::bulk_load(
+            to.iter().enumerate().map(|(i, p)| GeomWithData::new([p.x, p.y], i)).collect(),
+        );
         from.iter()
-            .map(|p| tree.nearest_neighbor([p.x, p.y]).map_or(0.0, |n| DVec2::from_array(*n.geom()).distance(*p)))
+            .map(|p| {
+                tree.nearest_neighbor([p.x, p.y])
+                    .map_or(0.0, |n| DVec2::from_array(*n.geom()).distance(*p))
+            })
             .sum::<f64>()
             / from.len() as f64
     };

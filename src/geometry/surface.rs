@@ -81,7 +81,8 @@ impl Surface {
                     1 => EdgeClass::Boundary,
                     2 => {
                         let (f0, f1) = (e.faces[0] as usize, e.faces[1] as usize);
-                        let consistent = traverses(&triangles[f0], e.v) != traverses(&triangles[f1], e.v);
+                        let consistent =
+                            traverses(&triangles[f0], e.v) != traverses(&triangles[f1], e.v);
                         if consistent && face_normals[f0].dot(face_normals[f1]) >= cos_sharp {
                             EdgeClass::Smooth
                         } else {
@@ -98,7 +99,8 @@ impl Surface {
                 }
             })
             .collect();
-        let corner_normals = split_normals(&mesh.positions, &triangles, &face_normals, &face_edges, &edges);
+        let corner_normals =
+            split_normals(&mesh.positions, &triangles, &face_normals, &face_edges, &edges);
         let face_size = triangles
             .iter()
             .map(|t| {
@@ -108,7 +110,18 @@ impl Surface {
             .collect();
         let ray_caster = RayCaster::new(&mesh.positions, &triangles);
         let mesh_diagonal = mesh.bbox_diagonal();
-        Self { mesh, triangles, face_normals, face_edges, edges, corner_normals, face_size, mesh_diagonal, ray_caster, params }
+        Self {
+            mesh,
+            triangles,
+            face_normals,
+            face_edges,
+            edges,
+            corner_normals,
+            face_size,
+            mesh_diagonal,
+            ray_caster,
+            params,
+        }
     }
 
     pub fn position(&self, v: u32) -> DVec3 {
@@ -169,7 +182,8 @@ fn orient_consistently(triangles: &mut [[u32; 3]], edges: &[RawEdge], face_edges
                 if edge.faces.len() != 2 {
                     continue;
                 }
-                let g = if edge.faces[0] as usize == f { edge.faces[1] } else { edge.faces[0] } as usize;
+                let g = if edge.faces[0] as usize == f { edge.faces[1] } else { edge.faces[0] }
+                    as usize;
                 if visited[g] {
                     continue;
                 }
@@ -214,7 +228,10 @@ fn split_normals(
                 continue;
             }
             for &v in &edge.v {
-                let (a, b) = (find(&mut parent, corner_of(edge.faces[0], v)), find(&mut parent, corner_of(edge.faces[1], v)));
+                let (a, b) = (
+                    find(&mut parent, corner_of(edge.faces[0], v)),
+                    find(&mut parent, corner_of(edge.faces[1], v)),
+                );
                 if a != b {
                     parent[a as usize] = b;
                 }
@@ -225,7 +242,8 @@ fn split_normals(
     for (f, t) in triangles.iter().enumerate() {
         for k in 0..3 {
             let p = positions[t[k] as usize];
-            let (u, w) = (positions[t[(k + 1) % 3] as usize] - p, positions[t[(k + 2) % 3] as usize] - p);
+            let (u, w) =
+                (positions[t[(k + 1) % 3] as usize] - p, positions[t[(k + 2) % 3] as usize] - p);
             let angle = u.angle_between(w);
             let root = find(&mut parent, (3 * f + k) as u32) as usize;
             sums[root] += face_normals[f] * if angle.is_finite() { angle } else { 0.0 };

@@ -65,7 +65,8 @@ pub struct Camera {
 impl Camera {
     /// Parses and validates camera JSON.
     pub fn from_json_str(text: &str) -> Result<Self, CameraError> {
-        let value: Value = serde_json::from_str(text).map_err(|e| out_of_range_field(text, &e).unwrap_or(e.into()))?;
+        let value: Value = serde_json::from_str(text)
+            .map_err(|e| out_of_range_field(text, &e).unwrap_or(e.into()))?;
         Self::from_json(&value)
     }
 
@@ -96,7 +97,13 @@ impl Camera {
     /// A perspective camera that frames a bounding sphere (`center`, `radius`) seen from the
     /// unit direction `from` (pointing from the object to the eye), y up, with a margin.
     /// Tests, benchmarks and the gallery frame the real meshes this way.
-    pub fn framing(image: ImageSize, center: DVec3, radius: f64, from: DVec3, fov_y_deg: f64) -> Result<Self, CameraError> {
+    pub fn framing(
+        image: ImageSize,
+        center: DVec3,
+        radius: f64,
+        from: DVec3,
+        fov_y_deg: f64,
+    ) -> Result<Self, CameraError> {
         let half = (0.5 * fov_y_deg.to_radians()).tan().atan();
         let aspect = (image.width as f64 / image.height as f64).min(1.0);
         // Distance at which the sphere fills 85% of the smaller image side.
@@ -209,9 +216,11 @@ fn out_of_range_field(text: &str, err: &serde_json::Error) -> Option<CameraError
         return None;
     }
     // serde_json counts lines from 1 and columns in bytes.
-    let line_start: usize = text.split_inclusive('\n').take(err.line().saturating_sub(1)).map(str::len).sum();
+    let line_start: usize =
+        text.split_inclusive('\n').take(err.line().saturating_sub(1)).map(str::len).sum();
     let bytes = text.as_bytes();
-    let is_number_byte = |b: u8| b.is_ascii_digit() || matches!(b, b'+' | b'-' | b'.' | b'e' | b'E');
+    let is_number_byte =
+        |b: u8| b.is_ascii_digit() || matches!(b, b'+' | b'-' | b'.' | b'e' | b'E');
     // The error sits on the number's last byte or just past it.
     let mut end = (line_start + err.column()).min(bytes.len());
     for _ in 0..2 {
@@ -250,7 +259,9 @@ fn json_path_at(prefix: &str) -> String {
                 while i < bytes.len() && bytes[i] != b'"' {
                     i += if bytes[i] == b'\\' { 2 } else { 1 };
                 }
-                if let Some(Frame::Object { key, expecting_key: expecting @ true }) = stack.last_mut() {
+                if let Some(Frame::Object { key, expecting_key: expecting @ true }) =
+                    stack.last_mut()
+                {
                     *key = prefix.get(start..=i).and_then(|s| serde_json::from_str(s).ok());
                     *expecting = false;
                 }
@@ -301,9 +312,16 @@ fn get<'a>(obj: &'a Map<String, Value>, parent: &str, key: &str) -> Result<&'a V
     obj.get(key).ok_or_else(|| field_err(&path(parent, key), "is required"))
 }
 
-fn reject_unknown(obj: &Map<String, Value>, parent: &str, allowed: &[&str]) -> Result<(), CameraError> {
+fn reject_unknown(
+    obj: &Map<String, Value>,
+    parent: &str,
+    allowed: &[&str],
+) -> Result<(), CameraError> {
     match obj.keys().find(|k| !allowed.contains(&k.as_str())) {
-        Some(k) => Err(field_err(&path(parent, k), format!("unknown field (expected one of: {})", allowed.join(", ")))),
+        Some(k) => Err(field_err(
+            &path(parent, k),
+            format!("unknown field (expected one of: {})", allowed.join(", ")),
+        )),
         None => Ok(()),
     }
 }
@@ -317,12 +335,20 @@ fn number(value: &Value, field: &str) -> Result<f64, CameraError> {
     }
 }
 
-fn optional_number(obj: &Map<String, Value>, parent: &str, key: &str, default: f64) -> Result<f64, CameraError> {
+fn optional_number(
+    obj: &Map<String, Value>,
+    parent: &str,
+    key: &str,
+    default: f64,
+) -> Result<f64, CameraError> {
     obj.get(key).map_or(Ok(default), |v| number(v, &path(parent, key)))
 }
 
 fn vec3(value: &Value, field: &str) -> Result<DVec3, CameraError> {
-    let arr = value.as_array().filter(|a| a.len() == 3).ok_or_else(|| field_err(field, "must be an array of 3 numbers"))?;
+    let arr = value
+        .as_array()
+        .filter(|a| a.len() == 3)
+        .ok_or_else(|| field_err(field, "must be an array of 3 numbers"))?;
     let mut out = [0.0; 3];
     for (i, v) in arr.iter().enumerate() {
         out[i] = number(v, &format!("{field}[{i}]"))?;
@@ -331,10 +357,16 @@ fn vec3(value: &Value, field: &str) -> Result<DVec3, CameraError> {
 }
 
 fn mat4(value: &Value, field: &str) -> Result<DMat4, CameraError> {
-    let rows = value.as_array().filter(|a| a.len() == 4).ok_or_else(|| field_err(field, "must be 4 rows of 4 numbers (row-major)"))?;
+    let rows = value
+        .as_array()
+        .filter(|a| a.len() == 4)
+        .ok_or_else(|| field_err(field, "must be 4 rows of 4 numbers (row-major)"))?;
     let mut m = [[0.0; 4]; 4];
     for (r, row) in rows.iter().enumerate() {
-        let row = row.as_array().filter(|a| a.len() == 4).ok_or_else(|| field_err(&format!("{field}[{r}]"), "must be a row of 4 numbers"))?;
+        let row = row
+            .as_array()
+            .filter(|a| a.len() == 4)
+            .ok_or_else(|| field_err(&format!("{field}[{r}]"), "must be a row of 4 numbers"))?;
         for (c, v) in row.iter().enumerate() {
             m[r][c] = number(v, &format!("{field}[{r}][{c}]"))?;
         }
@@ -352,7 +384,10 @@ fn parse_image(value: &Value) -> Result<ImageSize, CameraError> {
         match v.as_u64() {
             Some(0) => Err(field_err(&field, "must be at least 1 pixel")),
             Some(n) if n <= MAX_IMAGE_SIDE_PX as u64 => Ok(n as u32),
-            Some(n) => Err(field_err(&field, format!("{n} exceeds the limit of {MAX_IMAGE_SIDE_PX} pixels"))),
+            Some(n) => Err(field_err(
+                &field,
+                format!("{n} exceeds the limit of {MAX_IMAGE_SIDE_PX} pixels"),
+            )),
             None => Err(field_err(&field, "must be a positive integer")),
         }
     };
@@ -369,7 +404,10 @@ fn parse_view(value: &Value) -> Result<DMat4, CameraError> {
             return Err(field_err("view.matrix", "is singular"));
         }
         if m.row(3).truncate().length() > 1e-9 || (m.row(3).w - 1.0).abs() > 1e-9 {
-            return Err(field_err("view.matrix", "last row must be [0, 0, 0, 1] (an affine world→camera map)"));
+            return Err(field_err(
+                "view.matrix",
+                "last row must be [0, 0, 0, 1] (an affine world→camera map)",
+            ));
         }
         return Ok(m);
     }
@@ -388,12 +426,18 @@ fn parse_view(value: &Value) -> Result<DMat4, CameraError> {
         return Err(field_err("view.up", "must not be the zero vector"));
     }
     if forward.normalize().cross(up.normalize()).length() < 1e-6 {
-        return Err(field_err("view.up", "must not be parallel to the viewing direction (target − eye)"));
+        return Err(field_err(
+            "view.up",
+            "must not be parallel to the viewing direction (target − eye)",
+        ));
     }
     Ok(look_at(eye, target, up))
 }
 
-fn parse_projection(value: &Value, image: ImageSize) -> Result<(DMat4, ProjectionKind), CameraError> {
+fn parse_projection(
+    value: &Value,
+    image: ImageSize,
+) -> Result<(DMat4, ProjectionKind), CameraError> {
     let obj = object(value, "projection")?;
     let aspect = image.width as f64 / image.height as f64;
     if obj.contains_key("matrix") {
@@ -402,19 +446,28 @@ fn parse_projection(value: &Value, image: ImageSize) -> Result<(DMat4, Projectio
         let last = m.row(3);
         // Classify by the row that produces w: perspective cameras put −z (scaled) into w,
         // orthographic ones a constant 1. Anything else has no single eye we could cast from.
-        let kind = if last.x.abs() < 1e-12 && last.y.abs() < 1e-12 && last.z < 0.0 && last.w.abs() < 1e-12 {
+        let kind = if last.x.abs() < 1e-12
+            && last.y.abs() < 1e-12
+            && last.z < 0.0
+            && last.w.abs() < 1e-12
+        {
             ProjectionKind::Perspective
         } else if last.truncate().length() < 1e-12 && last.w > 0.0 {
             ProjectionKind::Orthographic
         } else {
-            return Err(field_err("projection.matrix", "last row must be [0, 0, −c, 0] (perspective) or [0, 0, 0, c] (orthographic), c > 0"));
+            return Err(field_err(
+                "projection.matrix",
+                "last row must be [0, 0, −c, 0] (perspective) or [0, 0, 0, c] (orthographic), c > 0",
+            ));
         };
         if !(m.determinant().abs() > 1e-18) {
             return Err(field_err("projection.matrix", "is singular"));
         }
         return Ok((m, kind));
     }
-    let kind = get(obj, "projection", "type")?.as_str().ok_or_else(|| field_err("projection.type", "must be \"perspective\" or \"orthographic\""))?;
+    let kind = get(obj, "projection", "type")?.as_str().ok_or_else(|| {
+        field_err("projection.type", "must be \"perspective\" or \"orthographic\"")
+    })?;
     let near_far = |default_near: f64| -> Result<(f64, f64), CameraError> {
         let near = optional_number(obj, "projection", "near", default_near)?;
         let far = optional_number(obj, "projection", "far", 100.0)?;
@@ -428,28 +481,35 @@ fn parse_projection(value: &Value, image: ImageSize) -> Result<(DMat4, Projectio
             reject_unknown(obj, "projection", &["type", "fov_y_deg", "near", "far"])?;
             let fov = number(get(obj, "projection", "fov_y_deg")?, "projection.fov_y_deg")?;
             if !(fov > 0.0 && fov < 180.0) {
-                return Err(field_err("projection.fov_y_deg", format!("{fov} is outside (0, 180)")));
+                return Err(field_err(
+                    "projection.fov_y_deg",
+                    format!("{fov} is outside (0, 180)"),
+                ));
             }
             let (near, far) = near_far(0.01)?;
             if !(near > 0.0) {
-                return Err(field_err("projection.near", "must be positive for a perspective camera"));
+                return Err(field_err(
+                    "projection.near",
+                    "must be positive for a perspective camera",
+                ));
             }
             Ok((perspective_gl(fov.to_radians(), aspect, near, far), ProjectionKind::Perspective))
         }
         "orthographic" => {
             reject_unknown(obj, "projection", &["type", "half_height", "near", "far"])?;
-            let half_height = number(get(obj, "projection", "half_height")?, "projection.half_height")?;
+            let half_height =
+                number(get(obj, "projection", "half_height")?, "projection.half_height")?;
             if !(half_height > 0.0) {
                 return Err(field_err("projection.half_height", "must be positive"));
             }
             let (near, far) = near_far(0.0)?;
             let half_width = half_height * aspect;
-            Ok((
-                orthographic_gl(half_width, half_height, near, far),
-                ProjectionKind::Orthographic,
-            ))
+            Ok((orthographic_gl(half_width, half_height, near, far), ProjectionKind::Orthographic))
         }
-        other => Err(field_err("projection.type", format!("\"{other}\" is not \"perspective\" or \"orthographic\""))),
+        other => Err(field_err(
+            "projection.type",
+            format!("\"{other}\" is not \"perspective\" or \"orthographic\""),
+        )),
     }
 }
 

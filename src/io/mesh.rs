@@ -146,7 +146,10 @@ impl Mesh {
         limits: &MeshLimits,
     ) -> Result<Self, MeshError> {
         if triangles.len() > limits.max_faces {
-            return Err(MeshError::TooManyFaces { faces: triangles.len(), limit: limits.max_faces });
+            return Err(MeshError::TooManyFaces {
+                faces: triangles.len(),
+                limit: limits.max_faces,
+            });
         }
         if let Some(index) = positions.iter().position(|p| !p.is_finite()) {
             return Err(MeshError::NonFinite { index, line: None });
@@ -192,7 +195,9 @@ pub fn parse_obj(data: &[u8], limits: &MeshLimits) -> Result<Mesh, MeshError> {
     }
     let text: Cow<'_, str> = if checked.has_ignored {
         // Blank what tobj must not see, keeping the line numbers.
-        let kept = text.lines().map(|l| if keyword(l).is_some_and(|k| IGNORED.contains(&k)) { "" } else { l });
+        let kept = text
+            .lines()
+            .map(|l| if keyword(l).is_some_and(|k| IGNORED.contains(&k)) { "" } else { l });
         Cow::Owned(kept.collect::<Vec<_>>().join("\n"))
     } else {
         Cow::Borrowed(text)
@@ -219,7 +224,10 @@ pub fn parse_obj(data: &[u8], limits: &MeshLimits) -> Result<Mesh, MeshError> {
         let m = &model.mesh;
         let base = positions.len();
         if m.positions.len() % 3 != 0 || m.indices.len() % 3 != 0 {
-            return Err(MeshError::Malformed { line: None, reason: "incomplete vertex or face".into() });
+            return Err(MeshError::Malformed {
+                line: None,
+                reason: "incomplete vertex or face".into(),
+            });
         }
         positions.extend(
             m.positions.chunks_exact(3).map(|c| DVec3::new(c[0] as f64, c[1] as f64, c[2] as f64)),
@@ -236,7 +244,10 @@ pub fn parse_obj(data: &[u8], limits: &MeshLimits) -> Result<Mesh, MeshError> {
             triangles.push(local.map(|i| (base + i) as u32));
         }
         if triangles.len() > limits.max_faces {
-            return Err(MeshError::TooManyFaces { faces: triangles.len(), limit: limits.max_faces });
+            return Err(MeshError::TooManyFaces {
+                faces: triangles.len(),
+                limit: limits.max_faces,
+            });
         }
     }
     if positions.len() > u32::MAX as usize {
@@ -247,10 +258,13 @@ pub fn parse_obj(data: &[u8], limits: &MeshLimits) -> Result<Mesh, MeshError> {
 
 /// The bytes as OBJ text: UTF-8 without binary control characters, byte-order mark removed.
 fn obj_text(data: &[u8]) -> Result<&str, MeshError> {
-    let text = std::str::from_utf8(data).map_err(|e| MeshError::NotText { offset: e.valid_up_to() })?;
+    let text =
+        std::str::from_utf8(data).map_err(|e| MeshError::NotText { offset: e.valid_up_to() })?;
     // NUL and the other C0 controls never occur in text files; tab, line feed, vertical tab,
     // form feed and carriage return do.
-    if let Some(offset) = data.iter().position(|&b| b < 0x20 && !matches!(b, b'\t' | b'\n' | 0x0b | 0x0c | b'\r')) {
+    if let Some(offset) =
+        data.iter().position(|&b| b < 0x20 && !matches!(b, b'\t' | b'\n' | 0x0b | 0x0c | b'\r'))
+    {
         return Err(MeshError::NotText { offset });
     }
     Ok(text.strip_prefix('\u{feff}').unwrap_or(text))
@@ -294,11 +308,17 @@ fn check_obj_lines(text: &str) -> Result<CheckedObj, MeshError> {
         let rest: Vec<&str> = words.collect();
         let numbers = |what: &str, needed: usize| -> Result<Vec<f64>, MeshError> {
             if rest.len() < needed {
-                return Err(at(format!("{what} has {} numbers; it needs {needed} coordinates", rest.len())));
+                return Err(at(format!(
+                    "{what} has {} numbers; it needs {needed} coordinates",
+                    rest.len()
+                )));
             }
             rest[..needed]
                 .iter()
-                .map(|w| tobj_float(w).ok_or_else(|| at(format!("{what} coordinate `{w}` is not a number"))))
+                .map(|w| {
+                    tobj_float(w)
+                        .ok_or_else(|| at(format!("{what} coordinate `{w}` is not a number")))
+                })
                 .collect()
         };
         match first {
@@ -307,7 +327,9 @@ fn check_obj_lines(text: &str) -> Result<CheckedObj, MeshError> {
                 match rest.len() {
                     3 | 6 => {} // x y z, or x y z r g b
                     4 => {
-                        let w = tobj_float(rest[3]).ok_or_else(|| at(format!("vertex weight `{}` is not a number", rest[3])))?;
+                        let w = tobj_float(rest[3]).ok_or_else(|| {
+                            at(format!("vertex weight `{}` is not a number", rest[3]))
+                        })?;
                         if w == 0.0 {
                             return Err(at("vertex weight w is 0".into()));
                         }
@@ -335,7 +357,10 @@ fn check_obj_lines(text: &str) -> Result<CheckedObj, MeshError> {
             "f" => {
                 if rest.len() < 3 {
                     let s = if rest.len() == 1 { "vertex" } else { "vertices" };
-                    return Err(at(format!("face has {} {s}; a face needs at least 3", rest.len())));
+                    return Err(at(format!(
+                        "face has {} {s}; a face needs at least 3",
+                        rest.len()
+                    )));
                 }
                 for word in &rest {
                     check_face_vertex(word, &counts).map_err(at)?;
@@ -352,7 +377,11 @@ fn check_obj_lines(text: &str) -> Result<CheckedObj, MeshError> {
 /// Checks one `v`, `v/vt`, `v//vn` or `v/vt/vn` word of a face against the numbers of
 /// positions, texture coordinates and normals defined so far.
 fn check_face_vertex(word: &str, counts: &[usize; 3]) -> Result<(), String> {
-    const WHAT: [(&str, &str); 3] = [("vertex", "vertices"), ("texture coordinate", "texture coordinates"), ("normal", "normals")];
+    const WHAT: [(&str, &str); 3] = [
+        ("vertex", "vertices"),
+        ("texture coordinate", "texture coordinates"),
+        ("normal", "normals"),
+    ];
     let parts: Vec<&str> = word.split('/').collect();
     if parts.len() > 3 || parts[0].is_empty() {
         return Err(format!("face vertex `{word}` is not of the form v, v/vt, v//vn or v/vt/vn"));
@@ -362,17 +391,22 @@ fn check_face_vertex(word: &str, counts: &[usize; 3]) -> Result<(), String> {
             continue;
         }
         let ((what, plural), count) = (WHAT[k], counts[k]);
-        let defined = if count == 1 { format!("1 {what} is") } else { format!("{count} {plural} are") };
+        let defined =
+            if count == 1 { format!("1 {what} is") } else { format!("{count} {plural} are") };
         let defined = format!("{defined} defined before this line");
         let index: i64 = match part.parse() {
             Ok(i) => i,
             Err(_) if part.trim_start_matches(['-', '+']).bytes().all(|b| b.is_ascii_digit()) => {
                 return Err(format!("face {what} index {part} is out of range: {defined}"));
             }
-            Err(_) => return Err(format!("face {what} index `{part}` in `{word}` is not an integer")),
+            Err(_) => {
+                return Err(format!("face {what} index `{part}` in `{word}` is not an integer"));
+            }
         };
         if index == 0 {
-            return Err(format!("face {what} index 0 in `{word}` is invalid: OBJ indices start at 1"));
+            return Err(format!(
+                "face {what} index 0 in `{word}` is invalid: OBJ indices start at 1"
+            ));
         }
         if index.unsigned_abs() > count as u64 {
             return Err(format!("face {what} index {index} is out of range: {defined}"));

@@ -112,7 +112,9 @@ pub enum SketchError {
     /// A JSON coordinate that is not a finite f64 (`1e999`); indices count from 0 in the file.
     #[error("stroke {stroke}, point {point}: coordinate {value} is not a finite number")]
     NonFinite { stroke: usize, point: usize, value: String },
-    #[error("stroke {stroke}, point {point}: coordinate {value} is farther than {MAX_COORDINATE_PX:e} px from the origin")]
+    #[error(
+        "stroke {stroke}, point {point}: coordinate {value} is farther than {MAX_COORDINATE_PX:e} px from the origin"
+    )]
     OutOfRange { stroke: usize, point: usize, value: f64 },
     #[error("sketch has more than {limit} strokes")]
     TooManyStrokes { limit: usize },
@@ -177,7 +179,11 @@ pub struct SketchReport {
 /// mapped onto them; otherwise (other units, percentages, missing) the viewBox size, the
 /// viewBox's user units being the pixels; with neither, no size (user units are pixels).
 /// A fractional size is rounded to whole pixels and the points scaled with it.
-pub fn parse_sketch(data: &[u8], format: SketchFormat, limits: &SketchLimits) -> Result<Sketch, SketchError> {
+pub fn parse_sketch(
+    data: &[u8],
+    format: SketchFormat,
+    limits: &SketchLimits,
+) -> Result<Sketch, SketchError> {
     parse_sketch_with_report(data, format, limits).map(|(sketch, _)| sketch)
 }
 
@@ -204,7 +210,8 @@ pub fn parse_sketch_sniffed(data: &[u8], limits: &SketchLimits) -> Result<Sketch
         return Err(SketchError::TooLarge { bytes: data.len() as u64, limit: limits.max_bytes });
     }
     let json = data.iter().find(|b| !b.is_ascii_whitespace()) == Some(&b'{');
-    let parsed = if json { parse_json(data, Flavor::Auto, limits) } else { parse_svg(data, limits) };
+    let parsed =
+        if json { parse_json(data, Flavor::Auto, limits) } else { parse_svg(data, limits) };
     parsed.map(|(sketch, _)| sketch)
 }
 
@@ -215,17 +222,23 @@ pub fn load_sketch(path: &Path, limits: &SketchLimits) -> Result<Sketch, SketchE
 }
 
 /// [`load_sketch`], also saying what cleanup did.
-pub fn load_sketch_with_report(path: &Path, limits: &SketchLimits) -> Result<(Sketch, SketchReport), SketchError> {
+pub fn load_sketch_with_report(
+    path: &Path,
+    limits: &SketchLimits,
+) -> Result<(Sketch, SketchReport), SketchError> {
     let shown = || path.display().to_string();
     let extension = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
     let flavor = match extension.as_deref() {
         Some("svg") => None,
         Some("json") => Some(Flavor::Auto),
         other => {
-            let found = other.map(|e| format!("extension `.{e}`")).unwrap_or_else(|| "no extension".into());
+            let found =
+                other.map(|e| format!("extension `.{e}`")).unwrap_or_else(|| "no extension".into());
             return Err(SketchError::UnknownFormat {
                 what: shown(),
-                reason: format!("{found}; sketches are .svg or .json (stroke JSON or DifferSketching)"),
+                reason: format!(
+                    "{found}; sketches are .svg or .json (stroke JSON or DifferSketching)"
+                ),
             });
         }
     };
@@ -246,7 +259,9 @@ pub fn load_sketch_with_report(path: &Path, limits: &SketchLimits) -> Result<(Sk
         Some(flavor) => parse_json(&data, flavor, limits),
     };
     result.map_err(|e| match e {
-        SketchError::UnknownFormat { reason, .. } => SketchError::UnknownFormat { what: shown(), reason },
+        SketchError::UnknownFormat { reason, .. } => {
+            SketchError::UnknownFormat { what: shown(), reason }
+        }
         other => other,
     })
 }
@@ -301,7 +316,9 @@ impl Sketch {
         let strokes = self
             .strokes
             .iter()
-            .map(|s| json!({ "points": s.points_px.iter().map(|p| [p.x, p.y]).collect::<Vec<_>>() }))
+            .map(
+                |s| json!({ "points": s.points_px.iter().map(|p| [p.x, p.y]).collect::<Vec<_>>() }),
+            )
             .collect();
         let mut root = Map::new();
         if let Some(image) = self.image {
@@ -437,7 +454,9 @@ fn check_image_side(value: f64, what: &str) -> Result<u32, SketchError> {
     let rounded = value.round();
     if !(rounded >= 1.0 && rounded <= MAX_IMAGE_SIDE_PX as f64) {
         return Err(SketchError::ImageSize {
-            reason: format!("{what} is {value} px; it must be between 1 and {MAX_IMAGE_SIDE_PX} px"),
+            reason: format!(
+                "{what} is {value} px; it must be between 1 and {MAX_IMAGE_SIDE_PX} px"
+            ),
         });
     }
     Ok(rounded as u32)
@@ -509,7 +528,8 @@ impl JsonReader<'_> {
         if let Where::Point(stroke, point) = at {
             // serde_json rejects numbers beyond f64 (`1e999`) as a syntax error.
             if e.to_string().starts_with("number out of range") {
-                let value = literal_at(data, e.line(), e.column()).unwrap_or_else(|| "beyond f64".into());
+                let value =
+                    literal_at(data, e.line(), e.column()).unwrap_or_else(|| "beyond f64".into());
                 return SketchError::NonFinite { stroke, point, value };
             }
         }
@@ -528,8 +548,10 @@ impl JsonReader<'_> {
 /// The number literal that ends at (`line`, `column`), as serde_json reports positions (from
 /// 1, columns in bytes, on the number's last byte).
 fn literal_at(data: &[u8], line: usize, column: usize) -> Option<String> {
-    let line_start: usize = data.split_inclusive(|&b| b == b'\n').take(line.saturating_sub(1)).map(<[u8]>::len).sum();
-    let is_number_byte = |b: u8| b.is_ascii_digit() || matches!(b, b'+' | b'-' | b'.' | b'e' | b'E');
+    let line_start: usize =
+        data.split_inclusive(|&b| b == b'\n').take(line.saturating_sub(1)).map(<[u8]>::len).sum();
+    let is_number_byte =
+        |b: u8| b.is_ascii_digit() || matches!(b, b'+' | b'-' | b'.' | b'e' | b'E');
     let end = (line_start + column).min(data.len());
     let mut start = end;
     while start > line_start && is_number_byte(data[start - 1]) {
@@ -539,7 +561,11 @@ fn literal_at(data: &[u8], line: usize, column: usize) -> Option<String> {
     (!literal.is_empty()).then(|| literal.to_string())
 }
 
-fn parse_json(data: &[u8], flavor: Flavor, limits: &SketchLimits) -> Result<(Sketch, SketchReport), SketchError> {
+fn parse_json(
+    data: &[u8],
+    flavor: Flavor,
+    limits: &SketchLimits,
+) -> Result<(Sketch, SketchReport), SketchError> {
     let data = data.strip_prefix(b"\xef\xbb\xbf").unwrap_or(data);
     let reader = JsonReader {
         builder: RefCell::new(Builder::new(limits)),
@@ -549,7 +575,10 @@ fn parse_json(data: &[u8], flavor: Flavor, limits: &SketchLimits) -> Result<(Ske
         failure: RefCell::new(None),
     };
     let mut de = serde_json::Deserializer::from_slice(data);
-    RootSeed(&reader).deserialize(&mut de).and_then(|()| de.end()).map_err(|e| reader.error(e, data))?;
+    RootSeed(&reader)
+        .deserialize(&mut de)
+        .and_then(|()| de.end())
+        .map_err(|e| reader.error(e, data))?;
     // DifferSketching carries no image size; whatever `image` such a file has is not ours.
     let image = match reader.flavor.get() {
         Flavor::Differ => None,
@@ -559,12 +588,16 @@ fn parse_json(data: &[u8], flavor: Flavor, limits: &SketchLimits) -> Result<(Ske
 }
 
 fn json_image(value: &Value) -> Result<ImageSize, SketchError> {
-    let field = |field: &str, reason: String| SketchError::JsonField { field: field.into(), reason };
-    let obj = value
-        .as_object()
-        .ok_or_else(|| field("image", format!("{value} is not an object {{\"width\": W, \"height\": H}}")))?;
+    let field =
+        |field: &str, reason: String| SketchError::JsonField { field: field.into(), reason };
+    let obj = value.as_object().ok_or_else(|| {
+        field("image", format!("{value} is not an object {{\"width\": W, \"height\": H}}"))
+    })?;
     if let Some(key) = obj.keys().find(|k| !matches!(k.as_str(), "width" | "height")) {
-        return Err(field(&format!("image.{key}"), "unknown field; expected `width` and `height`".into()));
+        return Err(field(
+            &format!("image.{key}"),
+            "unknown field; expected `width` and `height`".into(),
+        ));
     }
     let side = |name: &str| -> Result<u32, SketchError> {
         let path = format!("image.{name}");
@@ -572,7 +605,14 @@ fn json_image(value: &Value) -> Result<ImageSize, SketchError> {
         v.as_u64()
             .filter(|&n| (1..=MAX_IMAGE_SIDE_PX as u64).contains(&n))
             .map(|n| n as u32)
-            .ok_or_else(|| field(&path, format!("{v} is not a whole number of pixels between 1 and {MAX_IMAGE_SIDE_PX}")))
+            .ok_or_else(|| {
+                field(
+                    &path,
+                    format!(
+                        "{v} is not a whole number of pixels between 1 and {MAX_IMAGE_SIDE_PX}"
+                    ),
+                )
+            })
     };
     Ok(ImageSize { width: side("width")?, height: side("height")? })
 }
@@ -617,7 +657,10 @@ impl<'de> Visitor<'de> for RootSeed<'_, '_> {
         if !strokes {
             return Err(r.fail(match r.flavor.get() {
                 Flavor::Auto => r.not_a_sketch("the JSON object has no `strokes` array"),
-                _ => SketchError::JsonField { field: "strokes".into(), reason: "missing: a sketch has a `strokes` array".into() },
+                _ => SketchError::JsonField {
+                    field: "strokes".into(),
+                    reason: "missing: a sketch has a `strokes` array".into(),
+                },
             }));
         }
         Ok(())
@@ -703,7 +746,10 @@ impl<'de> Visitor<'de> for StrokeSeed<'_, '_> {
                 )),
                 flavor => SketchError::JsonField {
                     field: format!("strokes[{i}]"),
-                    reason: format!("has no `{}` array", if flavor == Flavor::Differ { "path" } else { "points" }),
+                    reason: format!(
+                        "has no `{}` array",
+                        if flavor == Flavor::Differ { "path" } else { "points" }
+                    ),
                 },
             }));
         }
@@ -762,7 +808,9 @@ impl<'de> Visitor<'de> for PointSeed {
         let x: f64 = seq.next_element()?.ok_or_else(|| de::Error::invalid_length(0, &self))?;
         let y: f64 = seq.next_element()?.ok_or_else(|| de::Error::invalid_length(1, &self))?;
         if seq.next_element::<IgnoredAny>()?.is_some() {
-            return Err(de::Error::custom("a point has more than two coordinates; expected [x, y]"));
+            return Err(de::Error::custom(
+                "a point has more than two coordinates; expected [x, y]",
+            ));
         }
         Ok(DVec2::new(x, y))
     }
@@ -773,16 +821,25 @@ impl<'de> Visitor<'de> for PointSeed {
 
 fn parse_svg(data: &[u8], limits: &SketchLimits) -> Result<(Sketch, SketchReport), SketchError> {
     if data.starts_with(&[0x1f, 0x8b]) {
-        return Err(SketchError::NotSvg { reason: "the file is gzip-compressed (svgz); decompress it first".into() });
+        return Err(SketchError::NotSvg {
+            reason: "the file is gzip-compressed (svgz); decompress it first".into(),
+        });
     }
-    let text = std::str::from_utf8(data).map_err(|e| SketchError::NotText { offset: e.valid_up_to() })?;
+    let text =
+        std::str::from_utf8(data).map_err(|e| SketchError::NotText { offset: e.valid_up_to() })?;
     let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     check_entities(text, limits.max_bytes)?;
-    let options = roxmltree::ParsingOptions { allow_dtd: true, nodes_limit: MAX_XML_NODES, entity_resolver: None };
+    let options = roxmltree::ParsingOptions {
+        allow_dtd: true,
+        nodes_limit: MAX_XML_NODES,
+        entity_resolver: None,
+    };
     let doc = roxmltree::Document::parse_with_options(text, options).map_err(SketchError::Xml)?;
     let root = doc.root_element();
     if root.tag_name().name() != "svg" {
-        return Err(SketchError::NotSvg { reason: format!("the root element is <{}>, not <svg>", root.tag_name().name()) });
+        return Err(SketchError::NotSvg {
+            reason: format!("the root element is <{}>, not <svg>", root.tag_name().name()),
+        });
     }
     if root.tag_name().namespace() != Some(SVG_NS) {
         return Err(SketchError::NotSvg {
@@ -978,7 +1035,10 @@ enum Canvas {
 impl Canvas {
     fn of_root(root: roxmltree::Node) -> Result<Self, SketchError> {
         let bad = |name: &str, value: &str, e: &dyn fmt::Display| {
-            element_error(root, format!("attribute `{name}`=\"{}\" is malformed: {e}", shorten(value)))
+            element_error(
+                root,
+                format!("attribute `{name}`=\"{}\" is malformed: {e}", shorten(value)),
+            )
         };
         let length = |name: &str| -> Result<Option<svgtypes::Length>, SketchError> {
             root.attribute(name)
@@ -993,15 +1053,21 @@ impl Canvas {
         if let Some(vb) = view_box
             && !(vb.w > 0.0 && vb.h > 0.0 && vb.x.is_finite() && vb.y.is_finite())
         {
-            return Err(SketchError::ImageSize { reason: format!("the viewBox is {} x {}; it must be positive", vb.w, vb.h) });
+            return Err(SketchError::ImageSize {
+                reason: format!("the viewBox is {} x {}; it must be positive", vb.w, vb.h),
+            });
         }
         let aspect = root
             .attribute("preserveAspectRatio")
-            .map(|v| svgtypes::AspectRatio::from_str(v).map_err(|e| bad("preserveAspectRatio", v, &e)))
+            .map(|v| {
+                svgtypes::AspectRatio::from_str(v).map_err(|e| bad("preserveAspectRatio", v, &e))
+            })
             .transpose()?
             .unwrap_or_default();
         use svgtypes::LengthUnit::{None as Unitless, Percent, Px};
-        let px = |l: Option<svgtypes::Length>| l.filter(|l| matches!(l.unit, Unitless | Px)).map(|l| l.number);
+        let px = |l: Option<svgtypes::Length>| {
+            l.filter(|l| matches!(l.unit, Unitless | Px)).map(|l| l.number)
+        };
         let missing = |l: Option<svgtypes::Length>| l.is_none_or(|l| l.unit == Percent);
         // Sizes are checked here, before usvg, which would reject them without saying which.
         Ok(match (px(width), px(height), view_box) {
@@ -1029,8 +1095,12 @@ impl Canvas {
     fn placement(&self, size: usvg::Size) -> Result<(Option<ImageSize>, DAffine2), SketchError> {
         let (sw, sh) = (size.width() as f64, size.height() as f64);
         let sized = |w: f64, h: f64| -> Result<(ImageSize, DAffine2), SketchError> {
-            let image = ImageSize { width: check_image_side(w, "width")?, height: check_image_side(h, "height")? };
-            let scale = DAffine2::from_scale(DVec2::new(image.width as f64 / w, image.height as f64 / h));
+            let image = ImageSize {
+                width: check_image_side(w, "width")?,
+                height: check_image_side(h, "height")?,
+            };
+            let scale =
+                DAffine2::from_scale(DVec2::new(image.width as f64 / w, image.height as f64 / h));
             Ok((image, scale))
         };
         Ok(match *self {
@@ -1042,7 +1112,10 @@ impl Canvas {
             Canvas::ViewBox { view_box: vb, aspect } => {
                 let (image, scale) = sized(vb.w, vb.h)?;
                 let root = view_box_transform(vb, aspect, sw, sh);
-                (Some(image), scale * DAffine2::from_translation(DVec2::new(-vb.x, -vb.y)) * root.inverse())
+                (
+                    Some(image),
+                    scale * DAffine2::from_translation(DVec2::new(-vb.x, -vb.y)) * root.inverse(),
+                )
             }
             Canvas::Unsized => (None, DAffine2::IDENTITY),
             Canvas::Converted => {
@@ -1054,11 +1127,17 @@ impl Canvas {
 }
 
 /// The viewBox → viewport map of SVG (`preserveAspectRatio` included), as usvg applies it.
-fn view_box_transform(vb: svgtypes::ViewBox, aspect: svgtypes::AspectRatio, width: f64, height: f64) -> DAffine2 {
+fn view_box_transform(
+    vb: svgtypes::ViewBox,
+    aspect: svgtypes::AspectRatio,
+    width: f64,
+    height: f64,
+) -> DAffine2 {
     use svgtypes::Align;
     let (sx, sy) = (width / vb.w, height / vb.h);
     if aspect.align == Align::None {
-        return DAffine2::from_scale(DVec2::new(sx, sy)) * DAffine2::from_translation(DVec2::new(-vb.x, -vb.y));
+        return DAffine2::from_scale(DVec2::new(sx, sy))
+            * DAffine2::from_translation(DVec2::new(-vb.x, -vb.y));
     }
     let s = if aspect.slice { sx.max(sy) } else { sx.min(sy) };
     let (ax, ay) = match aspect.align {
@@ -1073,7 +1152,9 @@ fn view_box_transform(vb: svgtypes::ViewBox, aspect: svgtypes::AspectRatio, widt
         Align::XMaxYMax => (1.0, 1.0),
     };
     let offset = DVec2::new((width - vb.w * s) * ax, (height - vb.h * s) * ay);
-    DAffine2::from_translation(offset) * DAffine2::from_scale(DVec2::splat(s)) * DAffine2::from_translation(DVec2::new(-vb.x, -vb.y))
+    DAffine2::from_translation(offset)
+        * DAffine2::from_scale(DVec2::splat(s))
+        * DAffine2::from_translation(DVec2::new(-vb.x, -vb.y))
 }
 
 fn shorten(text: &str) -> String {
@@ -1113,15 +1194,20 @@ fn check_entities(text: &str, limit: u64) -> Result<(), SketchError> {
     let mut decls: HashMap<&str, Vec<Decl>> = HashMap::new();
     let mut body = text.len();
     for token in xmlparser::Tokenizer::from(text) {
-        let token = token.map_err(|e| SketchError::Entity { reason: format!("the DOCTYPE cannot be read: {e}") })?;
+        let token = token.map_err(|e| SketchError::Entity {
+            reason: format!("the DOCTYPE cannot be read: {e}"),
+        })?;
         match token {
             xmlparser::Token::EntityDeclaration { name, definition, .. } => {
                 let decl = match definition {
-                    xmlparser::EntityDefinition::EntityValue(value) => Decl::Internal(value.as_str()),
-                    xmlparser::EntityDefinition::ExternalId(xmlparser::ExternalId::System(uri))
-                    | xmlparser::EntityDefinition::ExternalId(xmlparser::ExternalId::Public(_, uri)) => {
-                        Decl::External(shorten(uri.as_str()))
+                    xmlparser::EntityDefinition::EntityValue(value) => {
+                        Decl::Internal(value.as_str())
                     }
+                    xmlparser::EntityDefinition::ExternalId(xmlparser::ExternalId::System(uri))
+                    | xmlparser::EntityDefinition::ExternalId(xmlparser::ExternalId::Public(
+                        _,
+                        uri,
+                    )) => Decl::External(shorten(uri.as_str())),
                 };
                 decls.entry(name.as_str()).or_default().push(decl);
             }
@@ -1141,7 +1227,8 @@ fn check_entities(text: &str, limit: u64) -> Result<(), SketchError> {
         text.match_indices('&').filter_map(|(i, _)| {
             let rest = &text[i + 1..];
             let end = rest.find(|c: char| c == ';' || c == '&' || c == '<' || c.is_whitespace())?;
-            (rest.as_bytes()[end] == b';' && end > 0 && !rest.starts_with('#')).then(|| &rest[..end])
+            (rest.as_bytes()[end] == b';' && end > 0 && !rest.starts_with('#'))
+                .then(|| &rest[..end])
         })
     }
     fn size<'a>(
@@ -1157,7 +1244,9 @@ fn check_entities(text: &str, limit: u64) -> Result<(), SketchError> {
         let Some(list) = decls.get(name) else { return Ok(0) };
         if depth > MAX_ENTITY_DEPTH {
             return Err(SketchError::Entity {
-                reason: format!("entity references nest deeper than {MAX_ENTITY_DEPTH} levels at `{name}` (a loop?)"),
+                reason: format!(
+                    "entity references nest deeper than {MAX_ENTITY_DEPTH} levels at `{name}` (a loop?)"
+                ),
             });
         }
         let mut largest = 0u64;
@@ -1165,7 +1254,9 @@ fn check_entities(text: &str, limit: u64) -> Result<(), SketchError> {
             match decl {
                 Decl::External(uri) => {
                     return Err(SketchError::Entity {
-                        reason: format!("the SVG uses the external entity `{name}` (\"{uri}\"); external entities are never loaded"),
+                        reason: format!(
+                            "the SVG uses the external entity `{name}` (\"{uri}\"); external entities are never loaded"
+                        ),
                     });
                 }
                 Decl::Internal(value) => {
@@ -1186,7 +1277,9 @@ fn check_entities(text: &str, limit: u64) -> Result<(), SketchError> {
         total = total.saturating_add(size(r, &decls, &mut sizes, 0)?);
         if total > limit {
             return Err(SketchError::Entity {
-                reason: format!("entity references would expand the SVG beyond the limit of {limit} bytes"),
+                reason: format!(
+                    "entity references would expand the SVG beyond the limit of {limit} bytes"
+                ),
             });
         }
     }
@@ -1208,18 +1301,24 @@ impl std::ops::AddAssign for Cost {
 }
 
 fn svg_element<'a, 'i>(node: roxmltree::Node<'a, 'i>) -> Option<&'a str> {
-    (node.is_element() && node.tag_name().namespace() == Some(SVG_NS)).then(|| node.tag_name().name())
+    (node.is_element() && node.tag_name().namespace() == Some(SVG_NS))
+        .then(|| node.tag_name().name())
 }
 
 /// Validates what usvg would otherwise skip silently (path data, point lists, shape lengths,
 /// transforms) and returns each shape's own cost.
-fn validate_svg(doc: &roxmltree::Document) -> Result<HashMap<roxmltree::NodeId, Cost>, SketchError> {
+fn validate_svg(
+    doc: &roxmltree::Document,
+) -> Result<HashMap<roxmltree::NodeId, Cost>, SketchError> {
     use svgtypes::PathSegment as S;
     let mut costs = HashMap::new();
     for node in doc.descendants() {
         let Some(tag) = svg_element(node) else { continue };
         let bad = |name: &str, value: &str, e: &dyn fmt::Display| {
-            element_error(node, format!("attribute `{name}`=\"{}\" is malformed: {e}", shorten(value)))
+            element_error(
+                node,
+                format!("attribute `{name}`=\"{}\" is malformed: {e}", shorten(value)),
+            )
         };
         if let Some(t) = node.attribute("transform") {
             svgtypes::Transform::from_str(t).map_err(|e| bad("transform", t, &e))?;
@@ -1239,9 +1338,13 @@ fn validate_svg(doc: &roxmltree::Document) -> Result<HashMap<roxmltree::NodeId, 
                 let d = node.attribute("d").unwrap_or("");
                 let mut cost = Cost::default();
                 for segment in svgtypes::PathParser::from(d) {
-                    let segment = segment.map_err(|e| element_error(node, format!("path data `d` is malformed: {e}")))?;
+                    let segment = segment.map_err(|e| {
+                        element_error(node, format!("path data `d` is malformed: {e}"))
+                    })?;
                     let numbers: &[f64] = match &segment {
-                        S::MoveTo { x, y, .. } | S::LineTo { x, y, .. } | S::SmoothQuadratic { x, y, .. } => &[*x, *y],
+                        S::MoveTo { x, y, .. }
+                        | S::LineTo { x, y, .. }
+                        | S::SmoothQuadratic { x, y, .. } => &[*x, *y],
                         S::HorizontalLineTo { x, .. } => &[*x],
                         S::VerticalLineTo { y, .. } => &[*y],
                         S::CurveTo { x1, y1, x2, y2, x, y, .. } => &[*x1, *y1, *x2, *y2, *x, *y],
@@ -1252,7 +1355,10 @@ fn validate_svg(doc: &roxmltree::Document) -> Result<HashMap<roxmltree::NodeId, 
                     };
                     // usvg stores f32: larger values would silently become infinite.
                     if let Some(v) = numbers.iter().find(|v| !(v.abs() <= f32::MAX as f64)) {
-                        return Err(element_error(node, format!("path data `d` has the coordinate {v}, too large for SVG")));
+                        return Err(element_error(
+                            node,
+                            format!("path data `d` has the coordinate {v}, too large for SVG"),
+                        ));
                     }
                     match segment {
                         S::MoveTo { .. } => cost.strokes += 1,
@@ -1270,13 +1376,21 @@ fn validate_svg(doc: &roxmltree::Document) -> Result<HashMap<roxmltree::NodeId, 
                     for number in svgtypes::NumberListParser::from(points.trim()) {
                         let v = number.map_err(|e| bad("points", points, &e))?;
                         if !(v.abs() <= f32::MAX as f64) {
-                            return Err(bad("points", points, &format_args!("the coordinate {v} is too large for SVG")));
+                            return Err(bad(
+                                "points",
+                                points,
+                                &format_args!("the coordinate {v} is too large for SVG"),
+                            ));
                         }
                         n += 1;
                     }
                 }
                 if n % 2 == 1 {
-                    return Err(bad("points", points, &format_args!("it has {n} numbers, not x y pairs")));
+                    return Err(bad(
+                        "points",
+                        points,
+                        &format_args!("it has {n} numbers, not x y pairs"),
+                    ));
                 }
                 Cost { strokes: 1, vertices: n / 2 + 1 }
             }
@@ -1301,8 +1415,23 @@ fn validate_svg(doc: &roxmltree::Document) -> Result<HashMap<roxmltree::NodeId, 
 
 /// Elements whose content is never drawn where it stands (only referenced, or not geometry).
 const NOT_DRAWN: [&str; 17] = [
-    "defs", "symbol", "clipPath", "mask", "pattern", "marker", "linearGradient", "radialGradient", "filter",
-    "style", "script", "metadata", "title", "desc", "image", "text", "foreignObject",
+    "defs",
+    "symbol",
+    "clipPath",
+    "mask",
+    "pattern",
+    "marker",
+    "linearGradient",
+    "radialGradient",
+    "filter",
+    "style",
+    "script",
+    "metadata",
+    "title",
+    "desc",
+    "image",
+    "text",
+    "foreignObject",
 ];
 
 struct CostWalk<'a, 'i> {
@@ -1317,7 +1446,10 @@ impl<'a, 'i> CostWalk<'a, 'i> {
     fn drawn(&mut self, node: roxmltree::Node<'a, 'i>, depth: usize) -> Result<Cost, SketchError> {
         let Some(tag) = svg_element(node) else { return Ok(Cost::default()) };
         if depth > MAX_SVG_DEPTH {
-            return Err(element_error(node, format!("elements (and `use` references) nest deeper than {MAX_SVG_DEPTH} levels")));
+            return Err(element_error(
+                node,
+                format!("elements (and `use` references) nest deeper than {MAX_SVG_DEPTH} levels"),
+            ));
         }
         if let Some(&cost) = self.own.get(&node.id()) {
             return Ok(cost);
@@ -1325,14 +1457,19 @@ impl<'a, 'i> CostWalk<'a, 'i> {
         match tag {
             "use" => {
                 let href = node.attribute((XLINK_NS, "href")).or_else(|| node.attribute("href"));
-                let Some(target) = href.and_then(|h| h.strip_prefix('#')).and_then(|id| self.ids.get(id).copied()) else {
+                let Some(target) =
+                    href.and_then(|h| h.strip_prefix('#')).and_then(|id| self.ids.get(id).copied())
+                else {
                     return Ok(Cost::default());
                 };
                 // A cycle is an error in SVG; usvg skips direct ones and fails on the others
                 // with a message that does not say why.
                 if self.active.contains(&target.id()) || node.ancestors().any(|a| a == target) {
                     let id = shorten(target.attribute("id").unwrap_or_default());
-                    return Err(element_error(node, format!("refers to `#{id}`, which contains this reference (a cycle)")));
+                    return Err(element_error(
+                        node,
+                        format!("refers to `#{id}`, which contains this reference (a cycle)"),
+                    ));
                 }
                 if let Some(&cost) = self.memo.get(&target.id()) {
                     return Ok(cost);
@@ -1350,14 +1487,22 @@ impl<'a, 'i> CostWalk<'a, 'i> {
     }
 
     /// What `node` draws when referenced (a `symbol`'s or `marker`'s content, too).
-    fn content(&mut self, node: roxmltree::Node<'a, 'i>, depth: usize) -> Result<Cost, SketchError> {
+    fn content(
+        &mut self,
+        node: roxmltree::Node<'a, 'i>,
+        depth: usize,
+    ) -> Result<Cost, SketchError> {
         match svg_element(node) {
             Some(t) if NOT_DRAWN.contains(&t) => self.children(node, depth),
             _ => self.drawn(node, depth),
         }
     }
 
-    fn children(&mut self, node: roxmltree::Node<'a, 'i>, depth: usize) -> Result<Cost, SketchError> {
+    fn children(
+        &mut self,
+        node: roxmltree::Node<'a, 'i>,
+        depth: usize,
+    ) -> Result<Cost, SketchError> {
         let mut cost = Cost::default();
         for child in node.children() {
             cost += self.drawn(child, depth + 1)?;
@@ -1389,7 +1534,8 @@ fn check_svg_cost(
     }
     if marker.strokes > 0 {
         total.strokes = total.strokes.saturating_add(total.vertices.saturating_mul(marker.strokes));
-        total.vertices = total.vertices.saturating_add(total.vertices.saturating_mul(marker.vertices));
+        total.vertices =
+            total.vertices.saturating_add(total.vertices.saturating_mul(marker.vertices));
     }
     if total.strokes > limits.max_strokes as u64 {
         return Err(SketchError::TooManyStrokes { limit: limits.max_strokes });

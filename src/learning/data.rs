@@ -61,7 +61,12 @@ impl PairSamples {
     }
 
     /// A sketch pair: targets are the matched stroke samples, weighted by confidence.
-    pub fn from_matching(contours: &Contours, camera: &Camera, normalization: &Normalization, matching: &Matching) -> Self {
+    pub fn from_matching(
+        contours: &Contours,
+        camera: &Camera,
+        normalization: &Normalization,
+        matching: &Matching,
+    ) -> Self {
         let mut s = Self::base(contours, camera, normalization);
         let mut k = 0;
         for matches in &matching.curves {
@@ -79,7 +84,13 @@ impl PairSamples {
     /// An augmentation pair: per curve, the range of samples that have a known target and
     /// those targets (a regularized render), with confidence `confidence`; other samples
     /// have none.
-    pub fn from_targets(contours: &Contours, camera: &Camera, normalization: &Normalization, targets: &[(Range<usize>, Vec<DVec2>)], confidence: f64) -> Self {
+    pub fn from_targets(
+        contours: &Contours,
+        camera: &Camera,
+        normalization: &Normalization,
+        targets: &[(Range<usize>, Vec<DVec2>)],
+        confidence: f64,
+    ) -> Self {
         let mut s = Self::base(contours, camera, normalization);
         for (curve, (kept, points)) in s.curves.clone().iter().zip(targets) {
             for (i, p) in kept.clone().zip(points) {
@@ -133,17 +144,31 @@ impl TrainingTensors {
         let ni = n as i64;
         let all = || pairs.iter().flat_map(|p| (0..p.len()).map(move |k| (p, k)));
         let diag = |p: &PairSamples| p.image.diag_px();
-        let points = floats(all().flat_map(|(p, k)| p.points_norm[k].to_array().map(|x| x as f32)), &[ni, 3]);
-        let clip = floats(all().flat_map(|(p, k)| p.clip[k].to_array().map(|x| x as f32)), &[ni, 4]);
-        let size_px = floats(all().flat_map(|(p, _)| [p.image.width as f32, p.image.height as f32]), &[ni, 2]);
+        let points = floats(
+            all().flat_map(|(p, k)| p.points_norm[k].to_array().map(|x| x as f32)),
+            &[ni, 3],
+        );
+        let clip =
+            floats(all().flat_map(|(p, k)| p.clip[k].to_array().map(|x| x as f32)), &[ni, 4]);
+        let size_px = floats(
+            all().flat_map(|(p, _)| [p.image.width as f32, p.image.height as f32]),
+            &[ni, 2],
+        );
         let diag_t = floats(all().map(|(p, _)| diag(p) as f32), &[ni, 1]);
-        let analytic = floats(all().flat_map(|(p, k)| (p.analytic_px[k] / diag(p)).to_array().map(|x| x as f32)), &[ni, 2]);
+        let analytic = floats(
+            all().flat_map(|(p, k)| (p.analytic_px[k] / diag(p)).to_array().map(|x| x as f32)),
+            &[ni, 2],
+        );
         let analytic_depth = floats(all().map(|(p, k)| (p.clip[k].z / p.clip[k].w) as f32), &[ni]);
-        let target = floats(all().flat_map(|(p, k)| (p.target_px[k] / diag(p)).to_array().map(|x| x as f32)), &[ni, 2]);
+        let target = floats(
+            all().flat_map(|(p, k)| (p.target_px[k] / diag(p)).to_array().map(|x| x as f32)),
+            &[ni, 2],
+        );
         let alpha = floats(all().map(|(p, k)| (p.alpha[k] * p.data_weight) as f32), &[ni]);
 
         // Curve structure, in global sample indices.
-        let (mut tj, mut ti, mut tk, mut cos, mut sin, mut ratio, mut length, mut weight) = (vec![], vec![], vec![], vec![], vec![], vec![], vec![], vec![]);
+        let (mut tj, mut ti, mut tk, mut cos, mut sin, mut ratio, mut length, mut weight) =
+            (vec![], vec![], vec![], vec![], vec![], vec![], vec![], vec![]);
         let (mut ea, mut eb, mut normal, mut elen) = (vec![], vec![], vec![], vec![]);
         let mut offset = 0usize;
         for p in pairs {
@@ -192,8 +217,25 @@ impl TrainingTensors {
             length: floats(length, &[t]),
             weight: floats(weight, &[t]),
         };
-        let edges = Edges { a: Tensor::from_slice(&ea), b: Tensor::from_slice(&eb), normal: floats(normal, &[e, 2]), length: floats(elen, &[e]) };
-        Self { points, clip, size_px, diag: diag_t, analytic, analytic_depth, target, alpha, triplets, edges, len: ni }
+        let edges = Edges {
+            a: Tensor::from_slice(&ea),
+            b: Tensor::from_slice(&eb),
+            normal: floats(normal, &[e, 2]),
+            length: floats(elen, &[e]),
+        };
+        Self {
+            points,
+            clip,
+            size_px,
+            diag: diag_t,
+            analytic,
+            analytic_depth,
+            target,
+            alpha,
+            triplets,
+            edges,
+            len: ni,
+        }
     }
 }
 

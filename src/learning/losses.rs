@@ -14,8 +14,13 @@ const EPS: f64 = 1e-8;
 pub fn data_loss(deviated: &Tensor, analytic: &Tensor, target: &Tensor, alpha: &Tensor) -> Tensor {
     let matched = alpha.gt(0.0).to_kind(Kind::Float);
     let n = matched.sum(Kind::Float).clamp_min(1.0);
-    let avg = ((analytic - target).abs().sum_dim_intlist(1, false, Kind::Float) * &matched).sum(Kind::Float) / &n + EPS;
-    ((deviated - target).abs().sum_dim_intlist(1, false, Kind::Float) * alpha).sum(Kind::Float) / n / avg
+    let avg = ((analytic - target).abs().sum_dim_intlist(1, false, Kind::Float) * &matched)
+        .sum(Kind::Float)
+        / &n
+        + EPS;
+    ((deviated - target).abs().sum_dim_intlist(1, false, Kind::Float) * alpha).sum(Kind::Float)
+        / n
+        / avg
 }
 
 /// Consecutive-sample triplets `(j, i, k)` of the curves with what the analytic drawing
@@ -40,12 +45,18 @@ pub struct Triplets {
 /// scale and rotation, penalizing non-uniform scale and shear. As in the paper the residual
 /// is absolute (here in image-diagonal units), averaged over the triplets.
 pub fn shape_loss(deviated: &Tensor, t: &Triplets) -> Tensor {
-    let (pj, pi, pk) = (deviated.index_select(0, &t.j), deviated.index_select(0, &t.i), deviated.index_select(0, &t.k));
+    let (pj, pi, pk) = (
+        deviated.index_select(0, &t.j),
+        deviated.index_select(0, &t.i),
+        deviated.index_select(0, &t.k),
+    );
     let a = &pj - &pi;
     let (ax, ay) = (a.select(1, 0), a.select(1, 1));
-    let rotated = Tensor::stack(&[&t.cos * &ax - &t.sin * &ay, &t.sin * &ax + &t.cos * &ay], 1) * t.ratio.unsqueeze(1);
+    let rotated = Tensor::stack(&[&t.cos * &ax - &t.sin * &ay, &t.sin * &ax + &t.cos * &ay], 1)
+        * t.ratio.unsqueeze(1);
     let residual = pk - pi - rotated;
-    (residual.pow_tensor_scalar(2).sum_dim_intlist(1, false, Kind::Float) * &t.weight).mean(Kind::Float)
+    (residual.pow_tensor_scalar(2).sum_dim_intlist(1, false, Kind::Float) * &t.weight)
+        .mean(Kind::Float)
 }
 
 /// Consecutive-sample edges `(a, b)` with the analytic edge's unit normal and length.
@@ -60,22 +71,40 @@ pub struct Edges {
 /// edge's normal, relative to the analytic length — slopes are kept.
 pub fn slope_loss(deviated: &Tensor, e: &Edges) -> Tensor {
     let edge = deviated.index_select(0, &e.b) - deviated.index_select(0, &e.a);
-    ((edge * &e.normal).sum_dim_intlist(1, false, Kind::Float) / &e.length).pow_tensor_scalar(2).mean(Kind::Float)
+    ((edge * &e.normal).sum_dim_intlist(1, false, Kind::Float) / &e.length)
+        .pow_tensor_scalar(2)
+        .mean(Kind::Float)
 }
 
 /// `L_S` (eq. 11) estimated on sampled pairs: `e^{−‖s_i − s_j‖²/2σ²} ‖D_i − D_j‖_F`
 /// averaged over pairs, where the partner `s_j` of each anchor `s_i` is drawn near it, so
 /// the estimate costs O(pairs), never O(N²).
-pub fn smoothness_loss(d_anchor: &Tensor, d_partner: &Tensor, anchor: &Tensor, partner: &Tensor, sigma: f64) -> Tensor {
+pub fn smoothness_loss(
+    d_anchor: &Tensor,
+    d_partner: &Tensor,
+    anchor: &Tensor,
+    partner: &Tensor,
+    sigma: f64,
+) -> Tensor {
     let dist2 = (anchor - partner).pow_tensor_scalar(2).sum_dim_intlist(1, false, Kind::Float);
     let weight = (dist2 / (-2.0 * sigma * sigma)).exp();
-    let frob = ((d_anchor - d_partner).pow_tensor_scalar(2).sum_dim_intlist([1, 2].as_slice(), false, Kind::Float) + 1e-12).sqrt();
+    let frob = ((d_anchor - d_partner).pow_tensor_scalar(2).sum_dim_intlist(
+        [1, 2].as_slice(),
+        false,
+        Kind::Float,
+    ) + 1e-12)
+        .sqrt();
     (weight * frob).mean(Kind::Float)
 }
 
 /// `L_depth` (eq. 12) on sampled pairs: the difference in (NDC) depth of two deviated
 /// points should equal their analytic difference, so the deviation never flips depth order.
-pub fn depth_loss(deviated_depth: &Tensor, analytic_depth: &Tensor, a: &Tensor, b: &Tensor) -> Tensor {
+pub fn depth_loss(
+    deviated_depth: &Tensor,
+    analytic_depth: &Tensor,
+    a: &Tensor,
+    b: &Tensor,
+) -> Tensor {
     let dev = deviated_depth.index_select(0, a) - deviated_depth.index_select(0, b);
     let ana = analytic_depth.index_select(0, a) - analytic_depth.index_select(0, b);
     (dev - ana).abs().mean(Kind::Float)
@@ -95,10 +124,12 @@ mod tests {
     /// A curved polyline (quarter circle) with its triplets and edges.
     fn arc() -> (Tensor, Triplets, Edges) {
         let n = 12;
-        let pts: Vec<f32> = (0..n).flat_map(|i| {
-            let a = i as f32 / (n - 1) as f32 * 1.5;
-            [0.3 * a.cos(), 0.3 * a.sin()]
-        }).collect();
+        let pts: Vec<f32> = (0..n)
+            .flat_map(|i| {
+                let a = i as f32 / (n - 1) as f32 * 1.5;
+                [0.3 * a.cos(), 0.3 * a.sin()]
+            })
+            .collect();
         let p = t(&pts, &[n, 2]);
         let (mut j, mut i, mut k) = (vec![], vec![], vec![]);
         for c in 1..n - 1 {
@@ -112,7 +143,16 @@ mod tests {
         let angle = b.select(1, 1).atan2(&b.select(1, 0)) - a.select(1, 1).atan2(&a.select(1, 0));
         let la = a.pow_tensor_scalar(2).sum_dim_intlist(1, false, Kind::Float).sqrt();
         let lb = b.pow_tensor_scalar(2).sum_dim_intlist(1, false, Kind::Float).sqrt();
-        let trip = Triplets { j: ji, i: ii, k: ki, cos: angle.cos(), sin: angle.sin(), ratio: &lb / &la, length: la, weight: Tensor::ones([n - 2], F) };
+        let trip = Triplets {
+            j: ji,
+            i: ii,
+            k: ki,
+            cos: angle.cos(),
+            sin: angle.sin(),
+            ratio: &lb / &la,
+            length: la,
+            weight: Tensor::ones([n - 2], F),
+        };
         let ea = Tensor::arange(n - 1, (Kind::Int64, Device::Cpu));
         let eb = &ea + 1;
         let e = p.index_select(0, &eb) - p.index_select(0, &ea);
@@ -170,8 +210,10 @@ mod tests {
         let partner = &anchor + Tensor::randn([32, 3], F) * 0.05;
         let constant = (Tensor::eye(4, F) * 1.3).expand([32, 4, 4], true);
         assert!(value(smoothness_loss(&constant, &constant, &anchor, &partner, 0.1)) < 1e-5);
-        let varying = Tensor::eye(4, F).unsqueeze(0) + anchor.sum_dim_intlist(1, false, Kind::Float).view([32, 1, 1]);
-        let varying_p = Tensor::eye(4, F).unsqueeze(0) + partner.sum_dim_intlist(1, false, Kind::Float).view([32, 1, 1]);
+        let varying = Tensor::eye(4, F).unsqueeze(0)
+            + anchor.sum_dim_intlist(1, false, Kind::Float).view([32, 1, 1]);
+        let varying_p = Tensor::eye(4, F).unsqueeze(0)
+            + partner.sum_dim_intlist(1, false, Kind::Float).view([32, 1, 1]);
         assert!(value(smoothness_loss(&varying, &varying_p, &anchor, &partner, 0.1)) > 1e-3);
     }
 
@@ -179,7 +221,10 @@ mod tests {
     fn depth_loss_is_zero_when_depth_differences_are_kept() {
         let depth = t(&[0.1, 0.5, 0.3, 0.9], &[4]);
         let (a, b) = (Tensor::from_slice(&[0i64, 1, 2]), Tensor::from_slice(&[3i64, 2, 0]));
-        assert!(value(depth_loss(&(&depth + 0.2), &depth, &a, &b)) < 1e-7, "a shift keeps differences");
+        assert!(
+            value(depth_loss(&(&depth + 0.2), &depth, &a, &b)) < 1e-7,
+            "a shift keeps differences"
+        );
         let flipped = -&depth;
         assert!(value(depth_loss(&flipped, &depth, &a, &b)) > 0.1, "an inversion is penalized");
     }

@@ -59,18 +59,30 @@ impl DeviationMlp {
         };
         let mut layers = nn::seq();
         for l in 0..config.hidden_layers {
-            layers = layers.add(nn::linear(root / format!("hidden{l}"), inputs, config.width as i64, Default::default())).add_fn(|x| x.silu());
+            layers = layers
+                .add(nn::linear(
+                    root / format!("hidden{l}"),
+                    inputs,
+                    config.width as i64,
+                    Default::default(),
+                ))
+                .add_fn(|x| x.silu());
             inputs = config.width as i64;
         }
-        let zero = nn::LinearConfig { ws_init: nn::Init::Const(0.0), bs_init: Some(nn::Init::Const(0.0)), bias: true };
+        let zero = nn::LinearConfig {
+            ws_init: nn::Init::Const(0.0),
+            bs_init: Some(nn::Init::Const(0.0)),
+            bias: true,
+        };
         layers = layers.add(nn::linear(root / "out", inputs, outputs, zero));
-        let gain = (config.kind == ModelKind::Deviation3d && config.translation_gain != 1.0).then(|| {
-            let mut g = vec![1.0f32; 15];
-            for i in [2, 3, 6, 7] {
-                g[i] = config.translation_gain as f32;
-            }
-            Tensor::from_slice(&g).view([1, 15])
-        });
+        let gain =
+            (config.kind == ModelKind::Deviation3d && config.translation_gain != 1.0).then(|| {
+                let mut g = vec![1.0f32; 15];
+                for i in [2, 3, 6, 7] {
+                    g[i] = config.translation_gain as f32;
+                }
+                Tensor::from_slice(&g).view([1, 15])
+            });
         Self { layers, gain }
     }
 
@@ -87,7 +99,9 @@ impl DeviationMlp {
             None => self.layers.forward(points),
         };
         // Append the fixed zero for Δ[3][3] so that D[3][3] = 1.
-        let delta = Tensor::cat(&[delta15, Tensor::zeros([n, 1], (Kind::Float, points.device()))], 1).view([n, 4, 4]);
+        let delta =
+            Tensor::cat(&[delta15, Tensor::zeros([n, 1], (Kind::Float, points.device()))], 1)
+                .view([n, 4, 4]);
         delta + Tensor::eye(4, (Kind::Float, points.device()))
     }
 }
@@ -121,9 +135,16 @@ mod tests {
         tch::manual_seed(3);
         let vs = nn::VarStore::new(Device::Cpu);
         let mlp = DeviationMlp::new(&vs.root(), &MlpConfig::default());
-        let offsets = DeviationMlp::new(&(vs.root() / "baseline"), &MlpConfig { kind: ModelKind::Offset2d, ..MlpConfig::default() });
+        let offsets = DeviationMlp::new(
+            &(vs.root() / "baseline"),
+            &MlpConfig { kind: ModelKind::Offset2d, ..MlpConfig::default() },
+        );
         let image_points = Tensor::rand([64, 2], (Kind::Float, Device::Cpu));
-        assert_eq!(offsets.offsets(&image_points).abs().max().double_value(&[]), 0.0, "the 2D baseline starts at zero offset");
+        assert_eq!(
+            offsets.offsets(&image_points).abs().max().double_value(&[]),
+            0.0,
+            "the 2D baseline starts at zero offset"
+        );
         let points = Tensor::rand([64, 3], (Kind::Float, Device::Cpu)) * 2.0 - 1.0;
         let d = mlp.matrices(&points);
         let eye = Tensor::eye(4, (Kind::Float, Device::Cpu)).expand([64, 4, 4], false);
@@ -133,7 +154,10 @@ mod tests {
     #[test]
     fn the_gain_scales_exactly_the_shift_entries() {
         let vs = nn::VarStore::new(Device::Cpu);
-        let mlp = DeviationMlp::new(&vs.root(), &MlpConfig { translation_gain: 0.25, ..MlpConfig::default() });
+        let mlp = DeviationMlp::new(
+            &vs.root(),
+            &MlpConfig { translation_gain: 0.25, ..MlpConfig::default() },
+        );
         // Every raw output 1: Δ is 1 everywhere but the shift entries (0.25) and Δ[3][3] (0).
         tch::no_grad(|| {
             for (name, mut t) in vs.variables() {
@@ -142,9 +166,20 @@ mod tests {
                 }
             }
         });
-        let delta = mlp.matrices(&Tensor::zeros([1, 3], (Kind::Float, Device::Cpu))) - Tensor::eye(4, (Kind::Float, Device::Cpu));
+        let delta = mlp.matrices(&Tensor::zeros([1, 3], (Kind::Float, Device::Cpu)))
+            - Tensor::eye(4, (Kind::Float, Device::Cpu));
         let delta: Vec<f32> = delta.view([-1]).try_into().unwrap();
-        let expected: Vec<f32> = (0..16).map(|i| if i == 15 { 0.0 } else if [2, 3, 6, 7].contains(&i) { 0.25 } else { 1.0 }).collect();
+        let expected: Vec<f32> = (0..16)
+            .map(|i| {
+                if i == 15 {
+                    0.0
+                } else if [2, 3, 6, 7].contains(&i) {
+                    0.25
+                } else {
+                    1.0
+                }
+            })
+            .collect();
         assert_eq!(delta, expected);
     }
 

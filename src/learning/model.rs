@@ -54,7 +54,9 @@ pub enum ModelError {
     MetadataTooLarge(u64),
     #[error("model metadata is invalid: {0}")]
     Metadata(#[from] serde_json::Error),
-    #[error("model format version {found} is not supported (this build reads version {FORMAT_VERSION})")]
+    #[error(
+        "model format version {found} is not supported (this build reads version {FORMAT_VERSION})"
+    )]
     Version { found: u32 },
     #[error("model weights are invalid: {0}")]
     Weights(String),
@@ -70,13 +72,20 @@ pub fn sha256_hex(data: &[u8]) -> String {
 }
 
 /// Serializes a model and its metadata.
-pub fn write_model(model: &DeviationModel, metadata: &ModelMetadata, mesh_obj: Option<&[u8]>) -> Result<Vec<u8>, ModelError> {
+pub fn write_model(
+    model: &DeviationModel,
+    metadata: &ModelMetadata,
+    mesh_obj: Option<&[u8]>,
+) -> Result<Vec<u8>, ModelError> {
     let meta = serde_json::to_vec(metadata)?;
     let mut named: Vec<(String, Vec<u8>, Vec<usize>)> = Vec::new();
     for (name, tensor) in model.vs.variables() {
         let t = tensor.to_kind(Kind::Float).contiguous();
         let shape: Vec<usize> = t.size().iter().map(|&s| s as usize).collect();
-        let values: Vec<f32> = t.view([-1]).try_into().map_err(|e: tch::TchError| ModelError::Weights(e.to_string()))?;
+        let values: Vec<f32> = t
+            .view([-1])
+            .try_into()
+            .map_err(|e: tch::TchError| ModelError::Weights(e.to_string()))?;
         named.push((name, values.iter().flat_map(|v| v.to_le_bytes()).collect(), shape));
     }
     named.sort_by(|a, b| a.0.cmp(&b.0));
@@ -88,7 +97,8 @@ pub fn write_model(model: &DeviationModel, metadata: &ModelMetadata, mesh_obj: O
                 .map_err(|e| ModelError::Weights(format!("{e:?}")))
         })
         .collect::<Result<Vec<_>, _>>()?;
-    let weights = safetensors::tensor::serialize(views, &None).map_err(|e| ModelError::Weights(format!("{e:?}")))?;
+    let weights = safetensors::tensor::serialize(views, &None)
+        .map_err(|e| ModelError::Weights(format!("{e:?}")))?;
     let mut out = Vec::with_capacity(MAGIC.len() + 16 + meta.len() + weights.len());
     out.extend_from_slice(MAGIC);
     out.extend_from_slice(&(meta.len() as u64).to_le_bytes());
@@ -154,27 +164,51 @@ pub fn read_model(data: &[u8]) -> Result<ModelFile, ModelError> {
     if !rest.is_empty() {
         return Err(ModelError::Trailing(rest.len()));
     }
-    if metadata.mlp.hidden_layers == 0 || metadata.mlp.hidden_layers > 16 || metadata.mlp.width == 0 || metadata.mlp.width > 4096 {
-        return Err(ModelError::Incompatible(format!("architecture {:?} is out of range", metadata.mlp)));
+    if metadata.mlp.hidden_layers == 0
+        || metadata.mlp.hidden_layers > 16
+        || metadata.mlp.width == 0
+        || metadata.mlp.width > 4096
+    {
+        return Err(ModelError::Incompatible(format!(
+            "architecture {:?} is out of range",
+            metadata.mlp
+        )));
     }
     let n = &metadata.normalization;
-    if !(n.half_extent > 0.0 && n.half_extent.is_finite() && n.center.iter().all(|c| c.is_finite())) {
-        return Err(ModelError::Incompatible("the training normalization is not finite and positive".into()));
+    if !(n.half_extent > 0.0 && n.half_extent.is_finite() && n.center.iter().all(|c| c.is_finite()))
+    {
+        return Err(ModelError::Incompatible(
+            "the training normalization is not finite and positive".into(),
+        ));
     }
-    let tensors = safetensors::SafeTensors::deserialize(weights).map_err(|e| ModelError::Weights(format!("{e:?}")))?;
+    let tensors = safetensors::SafeTensors::deserialize(weights)
+        .map_err(|e| ModelError::Weights(format!("{e:?}")))?;
     let model = DeviationModel::new(metadata.mlp, 0);
     let mut variables: HashMap<String, Tensor> = model.vs.variables();
     let stored: HashMap<String, _> = tensors.tensors().into_iter().collect();
     if stored.len() != variables.len() {
-        return Err(ModelError::Incompatible(format!("{} weight tensors, the architecture has {}", stored.len(), variables.len())));
+        return Err(ModelError::Incompatible(format!(
+            "{} weight tensors, the architecture has {}",
+            stored.len(),
+            variables.len()
+        )));
     }
     for (name, var) in variables.iter_mut() {
-        let view = stored.get(name).ok_or_else(|| ModelError::Incompatible(format!("weight `{name}` is missing")))?;
+        let view = stored
+            .get(name)
+            .ok_or_else(|| ModelError::Incompatible(format!("weight `{name}` is missing")))?;
         let expected: Vec<usize> = var.size().iter().map(|&s| s as usize).collect();
         if view.shape() != expected.as_slice() || view.dtype() != safetensors::Dtype::F32 {
-            return Err(ModelError::Incompatible(format!("weight `{name}` has shape {:?}, expected {expected:?} (f32)", view.shape())));
+            return Err(ModelError::Incompatible(format!(
+                "weight `{name}` has shape {:?}, expected {expected:?} (f32)",
+                view.shape()
+            )));
         }
-        let values: Vec<f32> = view.data().chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect();
+        let values: Vec<f32> = view
+            .data()
+            .chunks_exact(4)
+            .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+            .collect();
         if values.iter().any(|v| !v.is_finite()) {
             return Err(ModelError::Weights(format!("weight `{name}` has non-finite values")));
         }
@@ -202,7 +236,10 @@ mod tests {
     }
 
     fn trained() -> DeviationModel {
-        let model = DeviationModel::new(MlpConfig { hidden_layers: 2, width: 16, ..MlpConfig::default() }, 7);
+        let model = DeviationModel::new(
+            MlpConfig { hidden_layers: 2, width: 16, ..MlpConfig::default() },
+            7,
+        );
         // Perturb every weight so the round trip is not trivially zeros.
         for (_, mut v) in model.vs.variables() {
             tch::no_grad(|| {
@@ -251,6 +288,9 @@ mod tests {
         assert!(matches!(read_model(&mismatched), Err(ModelError::Incompatible(_))));
         let mut future = metadata();
         future.format_version = 99;
-        assert!(matches!(read_model(&write_model(&trained(), &future, None).unwrap()), Err(ModelError::Version { found: 99 })));
+        assert!(matches!(
+            read_model(&write_model(&trained(), &future, None).unwrap()),
+            Err(ModelError::Version { found: 99 })
+        ));
     }
 }

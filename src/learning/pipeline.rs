@@ -71,7 +71,13 @@ pub struct AugmentationRound {
 
 impl Default for AugmentationRound {
     fn default() -> Self {
-        Self { range_deg: 5.0, step_deg: 1.0, target_confidence: 1.0, original_share: Some(0.5), optim: OptimConfig { iterations: 200, ..OptimConfig::default() } }
+        Self {
+            range_deg: 5.0,
+            step_deg: 1.0,
+            target_confidence: 1.0,
+            original_share: Some(0.5),
+            optim: OptimConfig { iterations: 200, ..OptimConfig::default() },
+        }
     }
 }
 
@@ -79,7 +85,10 @@ impl Default for AugmentationConfig {
     fn default() -> Self {
         Self {
             enabled: true,
-            rounds: vec![AugmentationRound::default(), AugmentationRound { range_deg: 10.0, ..AugmentationRound::default() }],
+            rounds: vec![
+                AugmentationRound::default(),
+                AugmentationRound { range_deg: 10.0, ..AugmentationRound::default() },
+            ],
         }
     }
 }
@@ -98,10 +107,14 @@ impl AugmentationRound {
 /// Restores the analytic topology of a deviated drawing (the render layer's regularization):
 /// per curve, the range of its samples that survive (overshoots are trimmed) and their
 /// regularized positions.
-pub type Regularizer<'a> = &'a dyn Fn(&Contours, &[Vec<DVec2>]) -> Vec<(std::ops::Range<usize>, Vec<DVec2>)>;
+pub type Regularizer<'a> =
+    &'a dyn Fn(&Contours, &[Vec<DVec2>]) -> Vec<(std::ops::Range<usize>, Vec<DVec2>)>;
 
 /// The regularizer that changes nothing (tests of learning alone).
-pub fn no_regularization(_: &Contours, deviated: &[Vec<DVec2>]) -> Vec<(std::ops::Range<usize>, Vec<DVec2>)> {
+pub fn no_regularization(
+    _: &Contours,
+    deviated: &[Vec<DVec2>],
+) -> Vec<(std::ops::Range<usize>, Vec<DVec2>)> {
     deviated.iter().map(|c| (0..c.len(), c.clone())).collect()
 }
 
@@ -167,7 +180,12 @@ pub fn train_from_sketch(
     regularize: Regularizer,
     progress: &mut dyn FnMut(&Progress) -> ControlFlow<()>,
 ) -> Result<TrainedModel, TrainError> {
-    train_from_pairs(&[PairInput { surface, mesh_sha256, camera, sketch }], config, regularize, progress)
+    train_from_pairs(
+        &[PairInput { surface, mesh_sha256, camera, sketch }],
+        config,
+        regularize,
+        progress,
+    )
 }
 
 /// What one pair contributes: its drawing, matching and samples.
@@ -196,7 +214,8 @@ pub fn train_from_pairs(
         let normalization = input.surface.mesh.normalization;
         let contours = extract_contours(input.surface, input.camera, &config.contours);
         let matching = match_contours(&contours, input.sketch, &config.matching);
-        let samples = PairSamples::from_matching(&contours, input.camera, &normalization, &matching);
+        let samples =
+            PairSamples::from_matching(&contours, input.camera, &normalization, &matching);
         prepared.push(Prepared { input, contours, samples, matched: matching.matched_count() });
     }
     if prepared.is_empty() || prepared.iter().all(|p| p.matched == 0) {
@@ -204,28 +223,51 @@ pub fn train_from_pairs(
     }
     let originals: Vec<PairSamples> = prepared.iter().map(|p| p.samples.clone()).collect();
     let mut model = DeviationModel::new(config.mlp, config.seed);
-    optimise(&mut model, &TrainingTensors::new(&originals), &config.weights, &config.initial, "initial", progress)?;
+    optimise(
+        &mut model,
+        &TrainingTensors::new(&originals),
+        &config.weights,
+        &config.initial,
+        "initial",
+        progress,
+    )?;
     if config.augmentation.enabled {
         for (r, round) in config.augmentation.rounds.iter().enumerate() {
             let mut pairs = originals.clone();
             for p in &prepared {
                 let normalization = p.input.surface.mesh.normalization;
                 for azimuth in round.azimuths_deg() {
-                    let view = p.input.camera.with_view_offset(azimuth, 0.0, normalization.center());
+                    let view =
+                        p.input.camera.with_view_offset(azimuth, 0.0, normalization.center());
                     let analytic = extract_contours(p.input.surface, &view, &config.contours);
-                    let deviated = regularize(&analytic, &model.deviate(&analytic, &view, &normalization));
-                    pairs.push(PairSamples::from_targets(&analytic, &view, &normalization, &deviated, round.target_confidence));
+                    let deviated =
+                        regularize(&analytic, &model.deviate(&analytic, &view, &normalization));
+                    pairs.push(PairSamples::from_targets(
+                        &analytic,
+                        &view,
+                        &normalization,
+                        &deviated,
+                        round.target_confidence,
+                    ));
                 }
             }
             if let Some(share) = round.original_share {
                 share_data_term(&mut pairs, originals.len(), share);
             }
             let stage = format!("augment-{}", r + 1);
-            optimise(&mut model, &TrainingTensors::new(&pairs), &config.weights, &round.optim, &stage, progress)?;
+            optimise(
+                &mut model,
+                &TrainingTensors::new(&pairs),
+                &config.weights,
+                &round.optim,
+                &stage,
+                progress,
+            )?;
         }
     }
     let seconds = started.elapsed().as_secs_f64();
-    let per_pair: Vec<TrainingMetrics> = prepared.iter().map(|p| pair_metrics(&model, p, regularize, seconds)).collect();
+    let per_pair: Vec<TrainingMetrics> =
+        prepared.iter().map(|p| pair_metrics(&model, p, regularize, seconds)).collect();
     let first = &prepared[0];
     let metrics = per_pair[0];
     let metadata = ModelMetadata {
@@ -258,11 +300,20 @@ fn data_confidence(pairs: &[PairSamples]) -> f64 {
 }
 
 /// SPEC §9 metrics of the model on one pair's training view (regularized render).
-fn pair_metrics(model: &DeviationModel, p: &Prepared, regularize: Regularizer, training_seconds: f64) -> TrainingMetrics {
+fn pair_metrics(
+    model: &DeviationModel,
+    p: &Prepared,
+    regularize: Regularizer,
+    training_seconds: f64,
+) -> TrainingMetrics {
     let (l, diag) = (p.contours.spacing_px, p.input.camera.diag_px());
-    let strokes: Vec<Vec<DVec2>> = p.input.sketch.strokes.iter().map(|s| s.points_px.clone()).collect();
+    let strokes: Vec<Vec<DVec2>> =
+        p.input.sketch.strokes.iter().map(|s| s.points_px.clone()).collect();
     let analytic = p.contours.polylines();
-    let deviated = curves_of(regularize(&p.contours, &model.deviate(&p.contours, p.input.camera, &p.input.surface.mesh.normalization)));
+    let deviated = curves_of(regularize(
+        &p.contours,
+        &model.deviate(&p.contours, p.input.camera, &p.input.surface.mesh.normalization),
+    ));
     let chamfer_analytic = chamfer(&analytic, &strokes, l, diag).unwrap_or(f64::NAN);
     let chamfer_deviated = chamfer(&deviated, &strokes, l, diag).unwrap_or(f64::NAN);
     let rough_analytic = roughness(&analytic);
@@ -270,7 +321,11 @@ fn pair_metrics(model: &DeviationModel, p: &Prepared, regularize: Regularizer, t
         chamfer_analytic,
         chamfer_deviated,
         alignment_ratio: chamfer_deviated / chamfer_analytic,
-        smoothness_ratio: if rough_analytic > 0.0 { roughness(&deviated) / rough_analytic } else { 1.0 },
+        smoothness_ratio: if rough_analytic > 0.0 {
+            roughness(&deviated) / rough_analytic
+        } else {
+            1.0
+        },
         matched_samples: p.matched,
         contour_samples: p.contours.sample_count(),
         training_seconds,
@@ -293,12 +348,32 @@ pub fn cross_view_consistency(
     let normalization = surface.mesh.normalization;
     let rotated = camera.with_view_offset(angle_deg, 0.0, normalization.center());
     let at_angle = extract_contours(surface, &rotated, &config.contours);
-    let strokes = curves_of(regularize(&at_angle, &model.deviate(&at_angle, &rotated, &normalization)));
-    let sketch = Sketch { image: Some(rotated.image), strokes: strokes.into_iter().filter(|s| s.len() >= 2).map(|points_px| crate::io::sketch::Stroke { points_px }).collect() };
-    let relearned = train_from_sketch(surface, "consistency", &rotated, &sketch, config, regularize, &mut |_| ControlFlow::Continue(()))?;
+    let strokes =
+        curves_of(regularize(&at_angle, &model.deviate(&at_angle, &rotated, &normalization)));
+    let sketch = Sketch {
+        image: Some(rotated.image),
+        strokes: strokes
+            .into_iter()
+            .filter(|s| s.len() >= 2)
+            .map(|points_px| crate::io::sketch::Stroke { points_px })
+            .collect(),
+    };
+    let relearned = train_from_sketch(
+        surface,
+        "consistency",
+        &rotated,
+        &sketch,
+        config,
+        regularize,
+        &mut |_| ControlFlow::Continue(()),
+    )?;
     let original = extract_contours(surface, camera, &config.contours);
-    let reference = curves_of(regularize(&original, &model.deviate(&original, camera, &normalization)));
-    let again = curves_of(regularize(&original, &relearned.model.deviate(&original, camera, &normalization)));
+    let reference =
+        curves_of(regularize(&original, &model.deviate(&original, camera, &normalization)));
+    let again = curves_of(regularize(
+        &original,
+        &relearned.model.deviate(&original, camera, &normalization),
+    ));
     Ok(chamfer(&again, &reference, original.spacing_px, camera.diag_px()).unwrap_or(f64::NAN))
 }
 
@@ -329,7 +404,10 @@ mod tests {
         share_data_term(&mut pairs, 2, 0.5);
         let (o, a) = (data_confidence(&pairs[..2]), data_confidence(&pairs[2..]));
         assert!((o / (o + a) - 0.5).abs() < 1e-12, "share {}", o / (o + a));
-        assert_eq!(pairs[0].data_weight, pairs[1].data_weight, "the originals keep their relative weights");
+        assert_eq!(
+            pairs[0].data_weight, pairs[1].data_weight,
+            "the originals keep their relative weights"
+        );
         assert!(pairs[2..].iter().all(|p| p.data_weight == 1.0));
         share_data_term(&mut pairs, 2, 0.25);
         let (o, a) = (data_confidence(&pairs[..2]), data_confidence(&pairs[2..]));
@@ -344,7 +422,11 @@ mod tests {
         let t = TrainingTensors::new(&[weighted]);
         let values = |x: &tch::Tensor| Vec::<f32>::try_from(x.flatten(0, -1)).unwrap_or_default();
         assert_eq!(values(&t.alpha), vec![1.5; 5], "data term: α × weight");
-        assert_eq!(values(&t.triplets.weight), values(&plain.triplets.weight), "shape term: 1 − α + ε, unweighted");
+        assert_eq!(
+            values(&t.triplets.weight),
+            values(&plain.triplets.weight),
+            "shape term: 1 − α + ε, unweighted"
+        );
         assert_eq!(values(&t.triplets.weight).len(), 3, "one triplet per inner sample");
         assert!(values(&t.triplets.weight).iter().all(|w| (w - 0.501).abs() < 1e-6));
     }

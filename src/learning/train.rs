@@ -39,7 +39,8 @@ impl Default for LossWeights {
 
 impl LossWeights {
     /// The paper's weights, for comparison (see the type's docs).
-    pub const PAPER: LossWeights = LossWeights { data: 0.001, shape: 10.0, slope: 1.0, smoothness: 1.0, depth: 1e-5 };
+    pub const PAPER: LossWeights =
+        LossWeights { data: 0.001, shape: 10.0, slope: 1.0, smoothness: 1.0, depth: 1e-5 };
 }
 
 /// How one stage is optimised.
@@ -60,7 +61,14 @@ pub struct OptimConfig {
 
 impl Default for OptimConfig {
     fn default() -> Self {
-        Self { iterations: 600, learning_rate: 1e-4, final_lr_factor: 0.05, smoothness_sigma: 0.1, smoothness_pairs: 512, depth_pairs: 512 }
+        Self {
+            iterations: 600,
+            learning_rate: 1e-4,
+            final_lr_factor: 0.05,
+            smoothness_sigma: 0.1,
+            smoothness_pairs: 512,
+            depth_pairs: 512,
+        }
     }
 }
 
@@ -112,7 +120,13 @@ impl DeviationModel {
 }
 
 /// Evaluates all five terms on the training tensors.
-fn losses(model: &DeviationModel, data: &TrainingTensors, weights: &LossWeights, optim: &OptimConfig, rng: &mut ChaCha8Rng) -> (Tensor, LossTerms) {
+fn losses(
+    model: &DeviationModel,
+    data: &TrainingTensors,
+    weights: &LossWeights,
+    optim: &OptimConfig,
+    rng: &mut ChaCha8Rng,
+) -> (Tensor, LossTerms) {
     if model.config.kind == ModelKind::Offset2d {
         // The 2D ablation: offsets of the analytic image points; no 3D terms.
         let deviated = &data.analytic + model.mlp.offsets(&data.analytic);
@@ -160,14 +174,25 @@ fn losses(model: &DeviationModel, data: &TrainingTensors, weights: &LossWeights,
     let on_curves = data.points.index_select(0, &indices(rng, half));
     let in_box = uniform(rng, half * 3).view([half as i64, 3]);
     let anchor = Tensor::cat(&[on_curves, in_box], 0);
-    let partner = &anchor + normal(rng, 2 * half * 3).view([2 * half as i64, 3]) * optim.smoothness_sigma;
+    let partner =
+        &anchor + normal(rng, 2 * half * 3).view([2 * half as i64, 3]) * optim.smoothness_sigma;
     let both = model.mlp.matrices(&Tensor::cat(&[&anchor, &partner], 0));
     let h2 = 2 * half as i64;
-    let l_smooth = smoothness_loss(&both.narrow(0, 0, h2), &both.narrow(0, h2, h2), &anchor, &partner, optim.smoothness_sigma);
+    let l_smooth = smoothness_loss(
+        &both.narrow(0, 0, h2),
+        &both.narrow(0, h2, h2),
+        &anchor,
+        &partner,
+        optim.smoothness_sigma,
+    );
     let pairs = optim.depth_pairs.max(1);
     let (a, b) = (indices(rng, pairs), indices(rng, pairs));
     let l_depth = depth_loss(&depth, &data.analytic_depth, &a, &b);
-    let total = &l_data * weights.data + &l_shape * weights.shape + &l_slope * weights.slope + &l_smooth * weights.smoothness + &l_depth * weights.depth;
+    let total = &l_data * weights.data
+        + &l_shape * weights.shape
+        + &l_slope * weights.slope
+        + &l_smooth * weights.smoothness
+        + &l_depth * weights.depth;
     let terms = LossTerms {
         total: total.double_value(&[]),
         data: l_data.double_value(&[]),
@@ -207,10 +232,14 @@ pub fn optimise(
     }
     let mut opt = nn::Adam::default().build(&model.vs, optim.learning_rate)?;
     let mut last = LossTerms::default();
-    let mut rng = ChaCha8Rng::seed_from_u64(model.seed ^ stage.bytes().fold(0u64, |h, b| h.wrapping_mul(31).wrapping_add(b as u64)));
+    let mut rng = ChaCha8Rng::seed_from_u64(
+        model.seed ^ stage.bytes().fold(0u64, |h, b| h.wrapping_mul(31).wrapping_add(b as u64)),
+    );
     for it in 0..optim.iterations {
         let t = it as f64 / optim.iterations.max(1) as f64;
-        let lr = optim.learning_rate * (optim.final_lr_factor + (1.0 - optim.final_lr_factor) * 0.5 * (1.0 + (std::f64::consts::PI * t).cos()));
+        let lr = optim.learning_rate
+            * (optim.final_lr_factor
+                + (1.0 - optim.final_lr_factor) * 0.5 * (1.0 + (std::f64::consts::PI * t).cos()));
         opt.set_lr(lr);
         let (total, terms) = losses(model, data, weights, optim, &mut rng);
         if !terms.total.is_finite() {
@@ -218,7 +247,14 @@ pub fn optimise(
         }
         opt.backward_step(&total);
         last = terms;
-        if progress(&Progress { stage, iteration: it + 1, iterations: optim.iterations, loss: terms }).is_break() {
+        if progress(&Progress {
+            stage,
+            iteration: it + 1,
+            iterations: optim.iterations,
+            loss: terms,
+        })
+        .is_break()
+        {
             return Err(TrainError::Cancelled);
         }
     }
@@ -229,7 +265,12 @@ impl DeviationModel {
     /// Where this model's artist draws each contour sample of `contours` (seen by `camera`,
     /// the mesh normalized by `normalization`): `proj(p̂, D(p̂))` per sample, no
     /// regularization.
-    pub fn deviate(&self, contours: &crate::geometry::contours::Contours, camera: &crate::io::camera::Camera, normalization: &crate::io::mesh::Normalization) -> Vec<Vec<glam::DVec2>> {
+    pub fn deviate(
+        &self,
+        contours: &crate::geometry::contours::Contours,
+        camera: &crate::io::camera::Camera,
+        normalization: &crate::io::mesh::Normalization,
+    ) -> Vec<Vec<glam::DVec2>> {
         let pair = super::data::PairSamples::untargeted(contours, camera, normalization);
         if pair.is_empty() {
             return contours.curves.iter().map(|_| Vec::new()).collect();
@@ -237,16 +278,27 @@ impl DeviationModel {
         let n = pair.len() as i64;
         let px = if self.config.kind == ModelKind::Offset2d {
             let diag = camera.diag_px();
-            let analytic: Vec<f32> = pair.analytic_px.iter().flat_map(|p| (*p / diag).to_array().map(|x| x as f32)).collect();
+            let analytic: Vec<f32> = pair
+                .analytic_px
+                .iter()
+                .flat_map(|p| (*p / diag).to_array().map(|x| x as f32))
+                .collect();
             let analytic = Tensor::from_slice(&analytic).view([n, 2]);
             tch::no_grad(|| (&analytic + self.mlp.offsets(&analytic)) * diag)
         } else {
-            let points: Vec<f32> = pair.points_norm.iter().flat_map(|p| p.to_array().map(|x| x as f32)).collect();
-            let clip: Vec<f32> = pair.clip.iter().flat_map(|p| p.to_array().map(|x| x as f32)).collect();
-            let size: Vec<f32> = (0..n).flat_map(|_| [camera.image.width as f32, camera.image.height as f32]).collect();
+            let points: Vec<f32> =
+                pair.points_norm.iter().flat_map(|p| p.to_array().map(|x| x as f32)).collect();
+            let clip: Vec<f32> =
+                pair.clip.iter().flat_map(|p| p.to_array().map(|x| x as f32)).collect();
+            let size: Vec<f32> = (0..n)
+                .flat_map(|_| [camera.image.width as f32, camera.image.height as f32])
+                .collect();
             let size = Tensor::from_slice(&size).view([n, 2]);
             let d = self.matrices(&Tensor::from_slice(&points).view([n, 3]));
-            tch::no_grad(|| project(&d, &Tensor::from_slice(&clip).view([n, 4]), &Viewport { size_px: &size })).0
+            tch::no_grad(|| {
+                project(&d, &Tensor::from_slice(&clip).view([n, 4]), &Viewport { size_px: &size })
+            })
+            .0
         };
         let flat: Vec<f32> = px.view([-1]).try_into().unwrap_or_default();
         if flat.len() != 2 * pair.len() {
@@ -256,7 +308,13 @@ impl DeviationModel {
         let mut out = Vec::with_capacity(contours.curves.len());
         let mut k = 0;
         for c in &contours.curves {
-            out.push((0..c.points_px.len()).map(|i| glam::DVec2::new(flat[2 * (k + i)] as f64, flat[2 * (k + i) + 1] as f64)).collect());
+            out.push(
+                (0..c.points_px.len())
+                    .map(|i| {
+                        glam::DVec2::new(flat[2 * (k + i)] as f64, flat[2 * (k + i) + 1] as f64)
+                    })
+                    .collect(),
+            );
             k += c.points_px.len();
         }
         out

@@ -111,18 +111,36 @@ pub const MATCH_BLUE: &str = "#2b6cd4";
 /// transparent the lower its confidence.
 pub fn matching_svg(contours: &Contours, matching: &crate::matching::Matching) -> String {
     let width = stroke_width_for(contours.image);
-    let strokes = SvgLayer { id: "strokes", stroke: SKETCH_GREY, stroke_width_px: width, curves: matching.strokes.iter().map(|s| s.as_slice()).collect() };
-    let analytic = SvgLayer { id: "contours", stroke: ANALYTIC_ORANGE, stroke_width_px: width, curves: contours.curves.iter().map(|c| c.points_px.as_slice()).collect() };
+    let strokes = SvgLayer {
+        id: "strokes",
+        stroke: SKETCH_GREY,
+        stroke_width_px: width,
+        curves: matching.strokes.iter().map(|s| s.as_slice()).collect(),
+    };
+    let analytic = SvgLayer {
+        id: "contours",
+        stroke: ANALYTIC_ORANGE,
+        stroke_width_px: width,
+        curves: contours.curves.iter().map(|c| c.points_px.as_slice()).collect(),
+    };
     let mut out = svg_document(contours.image, &[strokes, analytic]);
     let mut links = String::new();
-    let _ = writeln!(links, r#"<g id="matches" stroke="{MATCH_BLUE}" stroke-width="{:.2}">"#, 0.5 * width);
+    let _ = writeln!(
+        links,
+        r#"<g id="matches" stroke="{MATCH_BLUE}" stroke-width="{:.2}">"#,
+        0.5 * width
+    );
     for (curve, matches) in contours.curves.iter().zip(&matching.curves) {
         for (p, m) in curve.points_px.iter().zip(matches) {
             if let Some(m) = m {
                 let _ = writeln!(
                     links,
                     r#"<line x1="{:.2}" y1="{:.2}" x2="{:.2}" y2="{:.2}" stroke-opacity="{:.2}"/>"#,
-                    p.x, p.y, m.point_px[0], m.point_px[1], 0.25 + 0.75 * m.confidence
+                    p.x,
+                    p.y,
+                    m.point_px[0],
+                    m.point_px[1],
+                    0.25 + 0.75 * m.confidence
                 );
             }
         }
@@ -135,7 +153,10 @@ pub fn matching_svg(contours: &Contours, matching: &crate::matching::Matching) -
 }
 
 /// The matching as JSON: per contour curve its samples and their matches.
-pub fn matching_json(contours: &Contours, matching: &crate::matching::Matching) -> serde_json::Value {
+pub fn matching_json(
+    contours: &Contours,
+    matching: &crate::matching::Matching,
+) -> serde_json::Value {
     serde_json::json!({
         "image": contours.image,
         "sample_spacing_px": contours.spacing_px,
@@ -167,7 +188,11 @@ impl RenderLayers {
                 "deviated" => layers.deviated = true,
                 "analytic" => layers.analytic = true,
                 "sketch" => layers.sketch = true,
-                other => return Err(format!("unknown layer `{other}` (layers: deviated, analytic, sketch)")),
+                other => {
+                    return Err(format!(
+                        "unknown layer `{other}` (layers: deviated, analytic, sketch)"
+                    ));
+                }
             }
         }
         Ok(layers)
@@ -176,17 +201,37 @@ impl RenderLayers {
 
 /// A render: the sketch (grey, when given and asked for), the analytic contours (orange)
 /// and the deviated contours (black, on top).
-pub fn deviated_svg(contours: &Contours, deviated: &[Vec<glam::DVec2>], sketch: Option<&[Vec<glam::DVec2>]>, layers: &RenderLayers) -> String {
+pub fn deviated_svg(
+    contours: &Contours,
+    deviated: &[Vec<glam::DVec2>],
+    sketch: Option<&[Vec<glam::DVec2>]>,
+    layers: &RenderLayers,
+) -> String {
     let width = stroke_width_for(contours.image);
     let mut out = Vec::new();
     if let (true, Some(strokes)) = (layers.sketch, sketch) {
-        out.push(SvgLayer { id: "sketch", stroke: SKETCH_GREY, stroke_width_px: width, curves: strokes.iter().map(|s| s.as_slice()).collect() });
+        out.push(SvgLayer {
+            id: "sketch",
+            stroke: SKETCH_GREY,
+            stroke_width_px: width,
+            curves: strokes.iter().map(|s| s.as_slice()).collect(),
+        });
     }
     if layers.analytic {
-        out.push(SvgLayer { id: "analytic", stroke: ANALYTIC_ORANGE, stroke_width_px: width, curves: contours.curves.iter().map(|c| c.points_px.as_slice()).collect() });
+        out.push(SvgLayer {
+            id: "analytic",
+            stroke: ANALYTIC_ORANGE,
+            stroke_width_px: width,
+            curves: contours.curves.iter().map(|c| c.points_px.as_slice()).collect(),
+        });
     }
     if layers.deviated {
-        out.push(SvgLayer { id: "deviated", stroke: "black", stroke_width_px: width, curves: deviated.iter().map(|c| c.as_slice()).collect() });
+        out.push(SvgLayer {
+            id: "deviated",
+            stroke: "black",
+            stroke_width_px: width,
+            curves: deviated.iter().map(|c| c.as_slice()).collect(),
+        });
     }
     svg_document(contours.image, &out)
 }
@@ -194,7 +239,10 @@ pub fn deviated_svg(contours: &Contours, deviated: &[Vec<glam::DVec2>], sketch: 
 /// A render as JSON (SPEC §8): the §4 schema with `points` deviated, plus `analytic_points`.
 /// `deviated` holds per curve the range of its samples that survived regularization and
 /// their positions, so `points3d` and `analytic_points` stay aligned with `points`.
-pub fn deviated_json(contours: &Contours, deviated: &[(std::ops::Range<usize>, Vec<glam::DVec2>)]) -> serde_json::Value {
+pub fn deviated_json(
+    contours: &Contours,
+    deviated: &[(std::ops::Range<usize>, Vec<glam::DVec2>)],
+) -> serde_json::Value {
     serde_json::json!({
         "image": contours.image,
         "sample_spacing_px": contours.spacing_px,

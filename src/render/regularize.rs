@@ -154,11 +154,11 @@ pub fn find_junctions(contours: &Contours, params: &RegularizeParams) -> Vec<Jun
         .iter()
         .enumerate()
         .flat_map(|(c, points)| {
-            points
-                .windows(2)
-                .enumerate()
-                .filter(|(_, w)| w[0].is_finite() && w[1].is_finite())
-                .map(move |(s, w)| GeomWithData::new(Line::new(w[0].to_array(), w[1].to_array()), (c, s)))
+            points.windows(2).enumerate().filter(|(_, w)| w[0].is_finite() && w[1].is_finite()).map(
+                move |(s, w)| {
+                    GeomWithData::new(Line::new(w[0].to_array(), w[1].to_array()), (c, s))
+                },
+            )
         })
         .collect();
     let tree = RTree::bulk_load(segments);
@@ -195,8 +195,10 @@ pub fn find_junctions(contours: &Contours, params: &RegularizeParams) -> Vec<Jun
                 .map(|(o, s, t, d)| {
                     let q = curves[o][s].lerp(curves[o][s + 1], t);
                     let other = &contours.curves[o];
-                    let near = |end: Option<&DVec2>| end.is_some_and(|&e| e.distance(q) <= tolerance_px);
-                    let at_other_end = !other.closed && (near(other.points_px.first()) || near(other.points_px.last()));
+                    let near =
+                        |end: Option<&DVec2>| end.is_some_and(|&e| e.distance(q) <= tolerance_px);
+                    let at_other_end = !other.closed
+                        && (near(other.points_px.first()) || near(other.points_px.last()));
                     (at_other_end, d, o, s, t)
                 })
                 .min_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)).then(a.2.cmp(&b.2)));
@@ -242,7 +244,11 @@ fn drop_mutual_end_meetings(found: Vec<Junction>, contours: &Contours) -> Vec<Ju
 /// How many `junctions` still hold in `curves`: the junction curve's end lies within
 /// `tolerance_px` of the other curve's polyline. Junctions naming missing or empty curves do
 /// not hold.
-pub fn count_held_junctions(junctions: &[Junction], curves: &[Vec<DVec2>], tolerance_px: f64) -> usize {
+pub fn count_held_junctions(
+    junctions: &[Junction],
+    curves: &[Vec<DVec2>],
+    tolerance_px: f64,
+) -> usize {
     junctions
         .iter()
         .filter(|j| {
@@ -264,20 +270,30 @@ pub fn count_held_junctions(junctions: &[Junction], curves: &[Vec<DVec2>], toler
 /// junctions are returned unchanged, as is everything if `deviated` does not have one array
 /// per curve; a curve whose array has the wrong length is unchanged and takes part in no
 /// junction.
-pub fn regularize(contours: &Contours, deviated: &[Vec<DVec2>], params: &RegularizeParams) -> Vec<Vec<DVec2>> {
+pub fn regularize(
+    contours: &Contours,
+    deviated: &[Vec<DVec2>],
+    params: &RegularizeParams,
+) -> Vec<Vec<DVec2>> {
     regularize_detailed(contours, deviated, params).curves
 }
 
 /// [`regularize`], also saying which input samples survive and which junctions were enforced.
-pub fn regularize_detailed(contours: &Contours, deviated: &[Vec<DVec2>], params: &RegularizeParams) -> Regularized {
+pub fn regularize_detailed(
+    contours: &Contours,
+    deviated: &[Vec<DVec2>],
+    params: &RegularizeParams,
+) -> Regularized {
     let mut points: Vec<Vec<DVec2>> = deviated.to_vec();
     let mut kept: Vec<Range<usize>> = points.iter().map(|c| 0..c.len()).collect();
     if deviated.len() != contours.curves.len() {
         return Regularized { curves: points, kept, junctions: Vec::new() };
     }
     let fits = |c: usize| deviated[c].len() == contours.curves[c].points_px.len();
-    let junctions: Vec<Junction> =
-        find_junctions(contours, params).into_iter().filter(|j| fits(j.curve) && fits(j.other)).collect();
+    let junctions: Vec<Junction> = find_junctions(contours, params)
+        .into_iter()
+        .filter(|j| fits(j.curve) && fits(j.other))
+        .collect();
     let mut by_curve: Vec<Vec<usize>> = vec![Vec::new(); points.len()];
     for (i, j) in junctions.iter().enumerate() {
         by_curve[j.curve].push(i);
@@ -313,7 +329,11 @@ pub fn regularize_detailed(contours: &Contours, deviated: &[Vec<DVec2>], params:
                 continue;
             }
             let (before, after) = points.split_at_mut(c.max(j.other));
-            let (curve, other) = if c < j.other { (&mut before[c], &after[0]) } else { (&mut after[0], &before[j.other]) };
+            let (curve, other) = if c < j.other {
+                (&mut before[c], &after[0])
+            } else {
+                (&mut after[0], &before[j.other])
+            };
             let other_range = kept[j.other].clone();
             let window = EndWindow {
                 end: j.end,
@@ -339,7 +359,8 @@ fn processing_order(junctions: &[Junction], n: usize) -> Vec<usize> {
         waiting[j.curve] += 1;
         dependents[j.other].push(j.curve);
     }
-    let mut ready: BinaryHeap<Reverse<usize>> = (0..n).filter(|&c| waiting[c] == 0).map(Reverse).collect();
+    let mut ready: BinaryHeap<Reverse<usize>> =
+        (0..n).filter(|&c| waiting[c] == 0).map(Reverse).collect();
     let mut done = vec![false; n];
     let mut order = Vec::with_capacity(n);
     let mut next_unprocessed = 0;
@@ -415,8 +436,18 @@ struct EndWindow<'a> {
 /// teapot's rim), and its crossings are no overshoot — it is left alone. Otherwise the cut is
 /// at the crossing just outside the window's farthest far-side sample, so nothing on the far
 /// side survives; a far-side stretch reaching past the window is not a local end defect.
-fn trim_overshoot(curve: &mut [DVec2], range: &mut Range<usize>, other: &[DVec2], other_range: &Range<usize>, window: &EndWindow) {
-    if range.len() < 3 || other_range.len() < 2 || other_range.end > other.len() || window.analytic.len() != curve.len() {
+fn trim_overshoot(
+    curve: &mut [DVec2],
+    range: &mut Range<usize>,
+    other: &[DVec2],
+    other_range: &Range<usize>,
+    window: &EndWindow,
+) {
+    if range.len() < 3
+        || other_range.len() < 2
+        || other_range.end > other.len()
+        || window.analytic.len() != curve.len()
+    {
         return;
     }
     let end = window.end;
@@ -487,7 +518,16 @@ fn side_of(x: DVec2, polyline: &[DVec2]) -> (f64, i8) {
         let d = c.distance(x);
         if d < best.0 {
             let cross = (w[1] - w[0]).perp_dot(x - c);
-            best = (d, if cross > 0.0 { 1 } else if cross < 0.0 { -1 } else { 0 });
+            best = (
+                d,
+                if cross > 0.0 {
+                    1
+                } else if cross < 0.0 {
+                    -1
+                } else {
+                    0
+                },
+            );
         }
     }
     best
@@ -519,7 +559,10 @@ fn distance_to_polyline(p: DVec2, points: &[DVec2]) -> f64 {
     match points {
         [] => f64::INFINITY,
         [only] => p.distance(*only),
-        _ => points.windows(2).map(|w| closest_on_segment(p, w[0], w[1]).1.distance(p)).fold(f64::INFINITY, f64::min),
+        _ => points
+            .windows(2)
+            .map(|w| closest_on_segment(p, w[0], w[1]).1.distance(p))
+            .fold(f64::INFINITY, f64::min),
     }
 }
 
@@ -543,7 +586,10 @@ pub fn curves_only(drawing: Vec<(Range<usize>, Vec<DVec2>)>) -> Vec<Vec<DVec2>> 
 /// Regularization with the default parameters, per curve the surviving sample range and
 /// the regularized positions: the form renders need to keep `points3d` aligned, and the
 /// one training's self-augmentation takes (`learning::pipeline::Regularizer`).
-pub fn regularize_with_kept_ranges(contours: &Contours, deviated: &[Vec<DVec2>]) -> Vec<(Range<usize>, Vec<DVec2>)> {
+pub fn regularize_with_kept_ranges(
+    contours: &Contours,
+    deviated: &[Vec<DVec2>],
+) -> Vec<(Range<usize>, Vec<DVec2>)> {
     let r = regularize_detailed(contours, deviated, &RegularizeParams::default());
     r.kept.into_iter().zip(r.curves).collect()
 }
@@ -564,7 +610,12 @@ mod tests {
 
     #[test]
     fn crossing_of_perpendicular_segments() {
-        let hit = segment_crossing(DVec2::new(0.0, -1.0), DVec2::new(0.0, 1.0), DVec2::new(-1.0, 0.5), DVec2::new(1.0, 0.5));
+        let hit = segment_crossing(
+            DVec2::new(0.0, -1.0),
+            DVec2::new(0.0, 1.0),
+            DVec2::new(-1.0, 0.5),
+            DVec2::new(1.0, 0.5),
+        );
         let (u, x) = hit.expect("the segments cross");
         assert!((u - 0.75).abs() < 1e-12 && x.distance(DVec2::new(0.0, 0.5)) < 1e-12);
         assert!(segment_crossing(DVec2::ZERO, DVec2::X, DVec2::Y, DVec2::new(1.0, 1.0)).is_none());
@@ -572,7 +623,14 @@ mod tests {
 
     #[test]
     fn order_puts_targets_first_and_survives_cycles() {
-        let j = |curve, other| Junction { curve, end: End::End, other, segment: 0, t: 0.0, at_other_end: false };
+        let j = |curve, other| Junction {
+            curve,
+            end: End::End,
+            other,
+            segment: 0,
+            t: 0.0,
+            at_other_end: false,
+        };
         assert_eq!(processing_order(&[j(0, 1), j(1, 2)], 3), vec![2, 1, 0]);
         assert_eq!(processing_order(&[j(0, 1), j(1, 0), j(2, 0)], 3), vec![0, 1, 2]);
     }

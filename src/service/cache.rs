@@ -39,7 +39,10 @@ fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
 impl RenderCache {
     pub fn new(models: usize, meshes: usize) -> Self {
         let cap = |n: usize| NonZeroUsize::new(n).unwrap_or(NonZeroUsize::MIN);
-        Self { models: Mutex::new(LruCache::new(cap(models))), meshes: Mutex::new(LruCache::new(cap(meshes))) }
+        Self {
+            models: Mutex::new(LruCache::new(cap(models))),
+            meshes: Mutex::new(LruCache::new(cap(meshes))),
+        }
     }
 
     pub fn model(&self, id: &str) -> Option<Arc<LoadedModel>> {

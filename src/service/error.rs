@@ -38,7 +38,11 @@ impl From<ApiError> for ServiceError {
     fn from(e: ApiError) -> Self {
         use crate::io::mesh::MeshError;
         use crate::io::sketch::SketchError;
-        if matches!(e, ApiError::Mesh(MeshError::TooLarge { .. }) | ApiError::Sketch(SketchError::TooLarge { .. })) {
+        if matches!(
+            e,
+            ApiError::Mesh(MeshError::TooLarge { .. })
+                | ApiError::Sketch(SketchError::TooLarge { .. })
+        ) {
             ServiceError::TooLarge(e.to_string())
         } else if e.is_bad_input() {
             ServiceError::Invalid(e.to_string())
@@ -59,7 +63,9 @@ impl ServiceError {
             ServiceError::UnsupportedMediaType(_) => StatusCode::UNSUPPORTED_MEDIA_TYPE,
             ServiceError::Unauthorized => StatusCode::UNAUTHORIZED,
             ServiceError::Unavailable(_) => StatusCode::SERVICE_UNAVAILABLE,
-            ServiceError::Database(_) | ServiceError::Internal(_) => StatusCode::INTERNAL_SERVER_ERROR,
+            ServiceError::Database(_) | ServiceError::Internal(_) => {
+                StatusCode::INTERNAL_SERVER_ERROR
+            }
         }
     }
 }
@@ -85,7 +91,10 @@ impl IntoResponse for ServiceError {
         }
         let mut response = problem(status, &self.to_string());
         if matches!(self, ServiceError::Unauthorized) {
-            response.headers_mut().insert(header::WWW_AUTHENTICATE, HeaderValue::from_static("Bearer realm=\"human-perspective\""));
+            response.headers_mut().insert(
+                header::WWW_AUTHENTICATE,
+                HeaderValue::from_static("Bearer realm=\"human-perspective\""),
+            );
         }
         response
     }

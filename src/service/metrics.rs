@@ -6,7 +6,8 @@ use std::fmt::Write;
 use std::sync::Mutex;
 
 /// Upper bounds of the latency buckets, seconds.
-const BUCKETS: [f64; 12] = [0.001, 0.0025, 0.005, 0.01, 0.025, 0.05, 0.1, 0.25, 0.5, 1.0, 2.5, 10.0];
+const BUCKETS: [f64; 12] =
+    [0.001, 0.0025, 0.005, 0.01, 0.025, 0.05, 0.1, 0.25, 0.5, 1.0, 2.5, 10.0];
 
 #[derive(Default)]
 struct Histogram {
@@ -33,7 +34,9 @@ fn label(value: &str) -> String {
 
 impl Metrics {
     pub fn record(&self, method: &str, route: &str, status: u16, seconds: f64) {
-        *lock(&self.requests).entry((method.to_string(), route.to_string(), status)).or_default() += 1;
+        *lock(&self.requests)
+            .entry((method.to_string(), route.to_string(), status))
+            .or_default() += 1;
         let mut latency = lock(&self.latency);
         let h = latency.entry((method.to_string(), route.to_string())).or_default();
         for (count, bound) in h.counts.iter_mut().zip(BUCKETS) {
@@ -47,21 +50,45 @@ impl Metrics {
 
     /// The exposition text; `jobs` per status, the training seconds so far, and the number of
     /// models/renders cached come from the caller.
-    pub fn render(&self, jobs: &[(String, i64)], training_seconds: f64, cached_models: usize, cached_meshes: usize) -> String {
+    pub fn render(
+        &self,
+        jobs: &[(String, i64)],
+        training_seconds: f64,
+        cached_models: usize,
+        cached_meshes: usize,
+    ) -> String {
         let mut out = String::new();
-        let _ = writeln!(out, "# HELP hp_http_requests_total HTTP requests by method, route and status.");
+        let _ = writeln!(
+            out,
+            "# HELP hp_http_requests_total HTTP requests by method, route and status."
+        );
         let _ = writeln!(out, "# TYPE hp_http_requests_total counter");
         for ((method, route, status), n) in lock(&self.requests).iter() {
-            let _ = writeln!(out, "hp_http_requests_total{{method=\"{}\",route=\"{}\",status=\"{status}\"}} {n}", label(method), label(route));
+            let _ = writeln!(
+                out,
+                "hp_http_requests_total{{method=\"{}\",route=\"{}\",status=\"{status}\"}} {n}",
+                label(method),
+                label(route)
+            );
         }
-        let _ = writeln!(out, "# HELP hp_http_request_duration_seconds HTTP request latency by method and route.");
+        let _ = writeln!(
+            out,
+            "# HELP hp_http_request_duration_seconds HTTP request latency by method and route."
+        );
         let _ = writeln!(out, "# TYPE hp_http_request_duration_seconds histogram");
         for ((method, route), h) in lock(&self.latency).iter() {
             let labels = format!("method=\"{}\",route=\"{}\"", label(method), label(route));
             for (count, bound) in h.counts.iter().zip(BUCKETS) {
-                let _ = writeln!(out, "hp_http_request_duration_seconds_bucket{{{labels},le=\"{bound}\"}} {count}");
+                let _ = writeln!(
+                    out,
+                    "hp_http_request_duration_seconds_bucket{{{labels},le=\"{bound}\"}} {count}"
+                );
             }
-            let _ = writeln!(out, "hp_http_request_duration_seconds_bucket{{{labels},le=\"+Inf\"}} {}", h.count);
+            let _ = writeln!(
+                out,
+                "hp_http_request_duration_seconds_bucket{{{labels},le=\"+Inf\"}} {}",
+                h.count
+            );
             let _ = writeln!(out, "hp_http_request_duration_seconds_sum{{{labels}}} {}", h.sum);
             let _ = writeln!(out, "hp_http_request_duration_seconds_count{{{labels}}} {}", h.count);
         }
@@ -77,10 +104,30 @@ impl Metrics {
             let _ = writeln!(out, "# TYPE {name} {kind}");
             let _ = writeln!(out, "{name} {value}");
         };
-        single("hp_queue_depth", "gauge", "Training jobs waiting for a worker.", queued.to_string());
-        single("hp_training_seconds_total", "counter", "Seconds spent training, all jobs.", training_seconds.to_string());
-        single("hp_cached_models", "gauge", "Models loaded in the render cache.", cached_models.to_string());
-        single("hp_cached_meshes", "gauge", "Prepared meshes in the render cache.", cached_meshes.to_string());
+        single(
+            "hp_queue_depth",
+            "gauge",
+            "Training jobs waiting for a worker.",
+            queued.to_string(),
+        );
+        single(
+            "hp_training_seconds_total",
+            "counter",
+            "Seconds spent training, all jobs.",
+            training_seconds.to_string(),
+        );
+        single(
+            "hp_cached_models",
+            "gauge",
+            "Models loaded in the render cache.",
+            cached_models.to_string(),
+        );
+        single(
+            "hp_cached_meshes",
+            "gauge",
+            "Prepared meshes in the render cache.",
+            cached_meshes.to_string(),
+        );
         out
     }
 }

@@ -119,13 +119,21 @@ impl AppState {
 /// Starts the server and runs until SIGTERM or Ctrl-C. Prints the address it listens on
 /// (and where its API description is) on stdout once it accepts connections.
 pub async fn serve(config: ServiceConfig) -> Result<(), StartError> {
-    std::fs::create_dir_all(&config.data_dir).map_err(|source| StartError::DataDir { path: config.data_dir.display().to_string(), source })?;
-    let url = config.database.clone().unwrap_or_else(|| format!("sqlite://{}", config.data_dir.join("hp.db").display()));
+    std::fs::create_dir_all(&config.data_dir).map_err(|source| StartError::DataDir {
+        path: config.data_dir.display().to_string(),
+        source,
+    })?;
+    let url = config
+        .database
+        .clone()
+        .unwrap_or_else(|| format!("sqlite://{}", config.data_dir.join("hp.db").display()));
     let db = store::open(&url).await.map_err(|e| match e {
         StoreOpenError::Db(source) => StartError::Database { url: url.clone(), source },
         StoreOpenError::Migrate(source) => StartError::Migrate { url: url.clone(), source },
     })?;
-    let (requeued, failed) = store::recover_interrupted(&db, config.max_attempts).await.map_err(|source| StartError::Database { url: url.clone(), source })?;
+    let (requeued, failed) = store::recover_interrupted(&db, config.max_attempts)
+        .await
+        .map_err(|source| StartError::Database { url: url.clone(), source })?;
     if requeued + failed > 0 {
         tracing::warn!(requeued, failed, "recovered jobs interrupted by a crash");
     }
@@ -135,10 +143,16 @@ pub async fn serve(config: ServiceConfig) -> Result<(), StartError> {
         tch::set_num_threads(config.torch_threads as i32);
     }
     if config.workers == 0 || config.render_concurrency == 0 {
-        return Err(StartError::Config("--workers and --render-concurrency must be at least 1".into()));
+        return Err(StartError::Config(
+            "--workers and --render-concurrency must be at least 1".into(),
+        ));
     }
-    let listener = tokio::net::TcpListener::bind(&config.listen).await.map_err(|source| StartError::Listen { addr: config.listen.clone(), source })?;
-    let addr: SocketAddr = listener.local_addr().map_err(|source| StartError::Listen { addr: config.listen.clone(), source })?;
+    let listener = tokio::net::TcpListener::bind(&config.listen)
+        .await
+        .map_err(|source| StartError::Listen { addr: config.listen.clone(), source })?;
+    let addr: SocketAddr = listener
+        .local_addr()
+        .map_err(|source| StartError::Listen { addr: config.listen.clone(), source })?;
     let state = Arc::new(AppState {
         cache: cache::RenderCache::new(config.model_cache, config.mesh_cache),
         render_slots: Semaphore::new(config.render_concurrency),
@@ -149,17 +163,22 @@ pub async fn serve(config: ServiceConfig) -> Result<(), StartError> {
         db,
         config,
     });
-    let workers: Vec<_> = (0..state.config.workers).map(|k| tokio::spawn(worker::run(state.clone(), k))).collect();
+    let workers: Vec<_> =
+        (0..state.config.workers).map(|k| tokio::spawn(worker::run(state.clone(), k))).collect();
     let app = routes::router(state.clone())?;
     tracing::info!(%addr, database = %url, workers = state.config.workers, "listening");
-    println!("human-perspective: listening on http://{addr} (API description: http://{addr}/openapi.yaml; database {url})");
+    println!(
+        "human-perspective: listening on http://{addr} (API description: http://{addr}/openapi.yaml; database {url})"
+    );
     use std::io::Write as _;
     let _ = std::io::stdout().flush();
     let shutdown_state = state.clone();
     axum::serve(listener, app)
         .with_graceful_shutdown(async move {
             shutdown_signal().await;
-            tracing::info!("shutting down: no new connections; the running job goes back to the queue");
+            tracing::info!(
+                "shutting down: no new connections; the running job goes back to the queue"
+            );
             shutdown_state.shutting_down.store(true, Ordering::SeqCst);
             shutdown_state.job_added.notify_waiters();
         })

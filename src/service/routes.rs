@@ -57,7 +57,10 @@ pub fn router(state: Arc<AppState>) -> std::result::Result<Router, StartError> {
         .layer(DefaultBodyLimit::max(state.config.max_body_bytes))
         .layer(middleware::from_fn_with_state(state.clone(), record_metrics));
     // Outermost first: time-out, problem-ify plain error responses, CORS, ids, tracing.
-    app = app.layer(tower_http::timeout::TimeoutLayer::with_status_code(StatusCode::REQUEST_TIMEOUT, state.config.request_timeout));
+    app = app.layer(tower_http::timeout::TimeoutLayer::with_status_code(
+        StatusCode::REQUEST_TIMEOUT,
+        state.config.request_timeout,
+    ));
     app = app.layer(middleware::map_response(problem_for_plain_errors));
     if let Some(cors) = cors_layer(&state.config.cors_origins)? {
         app = app.layer(cors);
@@ -85,13 +88,21 @@ fn cors_layer(origins: &[String]) -> std::result::Result<Option<CorsLayer>, Star
     let base = CorsLayer::new()
         .allow_methods([Method::GET, Method::POST, Method::DELETE])
         .allow_headers([header::AUTHORIZATION, header::CONTENT_TYPE, header::IF_NONE_MATCH])
-        .expose_headers([header::ETAG, header::LOCATION, header::HeaderName::from_static("x-request-id")]);
+        .expose_headers([
+            header::ETAG,
+            header::LOCATION,
+            header::HeaderName::from_static("x-request-id"),
+        ]);
     if origins.iter().any(|o| o == "*") {
         return Ok(Some(base.allow_origin(Any)));
     }
     let values = origins
         .iter()
-        .map(|o| HeaderValue::from_str(o).map_err(|_| StartError::Config(format!("CORS origin `{o}` is not a valid header value"))))
+        .map(|o| {
+            HeaderValue::from_str(o).map_err(|_| {
+                StartError::Config(format!("CORS origin `{o}` is not a valid header value"))
+            })
+        })
         .collect::<std::result::Result<Vec<_>, _>>()?;
     Ok(Some(base.allow_origin(AllowOrigin::list(values))))
 }
@@ -100,15 +111,25 @@ fn cors_layer(origins: &[String]) -> std::result::Result<Option<CorsLayer>, Star
 /// the contract says every error is problem+json. Mapped here, once.
 async fn problem_for_plain_errors(response: Response) -> Response {
     let status = response.status();
-    let is_problem = response.headers().get(header::CONTENT_TYPE).is_some_and(|v| v.as_bytes().starts_with(PROBLEM_JSON.as_bytes()));
+    let is_problem = response
+        .headers()
+        .get(header::CONTENT_TYPE)
+        .is_some_and(|v| v.as_bytes().starts_with(PROBLEM_JSON.as_bytes()));
     if !(status.is_client_error() || status.is_server_error()) || is_problem {
         return response;
     }
     let headers = response.headers().clone();
-    let text = axum::body::to_bytes(response.into_body(), 64 * 1024).await.map(|b| String::from_utf8_lossy(&b).trim().to_string()).unwrap_or_default();
+    let text = axum::body::to_bytes(response.into_body(), 64 * 1024)
+        .await
+        .map(|b| String::from_utf8_lossy(&b).trim().to_string())
+        .unwrap_or_default();
     let detail = match status {
-        StatusCode::PAYLOAD_TOO_LARGE => format!("the request body is larger than the limit ({text})"),
-        StatusCode::REQUEST_TIMEOUT => "the request took longer than the server's timeout".to_string(),
+        StatusCode::PAYLOAD_TOO_LARGE => {
+            format!("the request body is larger than the limit ({text})")
+        }
+        StatusCode::REQUEST_TIMEOUT => {
+            "the request took longer than the server's timeout".to_string()
+        }
         _ if text.is_empty() => status.canonical_reason().unwrap_or("error").to_string(),
         _ => text,
     };
@@ -123,16 +144,29 @@ async fn problem_for_plain_errors(response: Response) -> Response {
 
 async fn record_metrics(State(state): Shared, req: Request, next: Next) -> Response {
     let method = req.method().to_string();
-    let route = req.extensions().get::<MatchedPath>().map(|p| p.as_str().to_string()).unwrap_or_else(|| "unmatched".into());
+    let route = req
+        .extensions()
+        .get::<MatchedPath>()
+        .map(|p| p.as_str().to_string())
+        .unwrap_or_else(|| "unmatched".into());
     let started = Instant::now();
     let response = next.run(req).await;
-    state.metrics.record(&method, &route, response.status().as_u16(), started.elapsed().as_secs_f64());
+    state.metrics.record(
+        &method,
+        &route,
+        response.status().as_u16(),
+        started.elapsed().as_secs_f64(),
+    );
     response
 }
 
 async fn require_token(State(state): Shared, req: Request, next: Next) -> Response {
     if let Some(token) = &state.config.api_token {
-        let given = req.headers().get(header::AUTHORIZATION).and_then(|v| v.to_str().ok()).and_then(|v| v.strip_prefix("Bearer "));
+        let given = req
+            .headers()
+            .get(header::AUTHORIZATION)
+            .and_then(|v| v.to_str().ok())
+            .and_then(|v| v.strip_prefix("Bearer "));
         if !given.is_some_and(|g| constant_time_eq(g.as_bytes(), token.as_bytes())) {
             return ServiceError::Unauthorized.into_response();
         }
@@ -160,7 +194,10 @@ async fn readyz(State(state): Shared) -> Result<Json<serde_json::Value>> {
     if state.is_shutting_down() {
         return Err(ServiceError::Unavailable("the server is shutting down".into()));
     }
-    sqlx::query("SELECT 1").execute(&state.db).await.map_err(|e| ServiceError::Unavailable(format!("database: {e}")))?;
+    sqlx::query("SELECT 1")
+        .execute(&state.db)
+        .await
+        .map_err(|e| ServiceError::Unavailable(format!("database: {e}")))?;
     Ok(Json(serde_json::json!({ "status": "ready" })))
 }
 
@@ -190,7 +227,9 @@ fn mesh_id(id: &str) -> Result<String> {
 
 /// Job and model ids are UUIDs.
 fn uuid_id(what: &'static str, id: &str) -> Result<String> {
-    uuid::Uuid::parse_str(id).map(|u| u.hyphenated().to_string()).map_err(|_| ServiceError::NotFound { what, id: id.to_string() })
+    uuid::Uuid::parse_str(id)
+        .map(|u| u.hyphenated().to_string())
+        .map_err(|_| ServiceError::NotFound { what, id: id.to_string() })
 }
 
 const DEFAULT_LIMIT: i64 = 20;
@@ -216,7 +255,9 @@ fn paging(q: &ListQuery) -> Result<(i64, i64)> {
     }
     let after = match &q.cursor {
         None => 0,
-        Some(c) => c.parse::<i64>().ok().filter(|&n| n >= 0).ok_or_else(|| ServiceError::BadRequest(format!("cursor `{c}`: not a cursor this server returned")))?,
+        Some(c) => c.parse::<i64>().ok().filter(|&n| n >= 0).ok_or_else(|| {
+            ServiceError::BadRequest(format!("cursor `{c}`: not a cursor this server returned"))
+        })?,
     };
     Ok((after, limit))
 }
@@ -230,7 +271,9 @@ fn page_json<T>(page: Page<T>, item: impl Fn(T) -> serde_json::Value) -> Json<se
 
 fn no_status_filter(q: &ListQuery) -> Result<()> {
     match q.status {
-        Some(_) => Err(ServiceError::BadRequest("status: only training jobs can be filtered by status".into())),
+        Some(_) => Err(ServiceError::BadRequest(
+            "status: only training jobs can be filtered by status".into(),
+        )),
         None => Ok(()),
     }
 }
@@ -239,8 +282,16 @@ fn no_status_filter(q: &ListQuery) -> Result<()> {
 // Multipart uploads.
 
 /// Reads a multipart body's fields (each at most once, only those `allowed`).
-async fn fields(multipart: std::result::Result<Multipart, axum::extract::multipart::MultipartRejection>, allowed: &[&str]) -> Result<HashMap<String, Bytes>> {
-    let mut multipart = multipart.map_err(|e| ServiceError::UnsupportedMediaType(format!("expected a multipart/form-data body: {}", e.body_text())))?;
+async fn fields(
+    multipart: std::result::Result<Multipart, axum::extract::multipart::MultipartRejection>,
+    allowed: &[&str],
+) -> Result<HashMap<String, Bytes>> {
+    let mut multipart = multipart.map_err(|e| {
+        ServiceError::UnsupportedMediaType(format!(
+            "expected a multipart/form-data body: {}",
+            e.body_text()
+        ))
+    })?;
     let mut out = HashMap::new();
     let mut refused = None;
     loop {
@@ -257,7 +308,10 @@ async fn fields(multipart: std::result::Result<Multipart, axum::extract::multipa
             continue;
         }
         if !allowed.contains(&name.as_str()) {
-            refused = Some(ServiceError::BadRequest(format!("unknown form field `{name}` (fields: {})", allowed.join(", "))));
+            refused = Some(ServiceError::BadRequest(format!(
+                "unknown form field `{name}` (fields: {})",
+                allowed.join(", ")
+            )));
         } else if out.insert(name.clone(), data).is_some() {
             refused = Some(ServiceError::BadRequest(format!("form field `{name}` is given twice")));
         }
@@ -270,7 +324,10 @@ async fn fields(multipart: std::result::Result<Multipart, axum::extract::multipa
 
 fn multipart_error(e: axum::extract::multipart::MultipartError) -> ServiceError {
     if e.status() == StatusCode::PAYLOAD_TOO_LARGE {
-        ServiceError::TooLarge(format!("the request body is larger than the limit: {}", e.body_text()))
+        ServiceError::TooLarge(format!(
+            "the request body is larger than the limit: {}",
+            e.body_text()
+        ))
     } else {
         ServiceError::BadRequest(format!("malformed multipart body: {}", e.body_text()))
     }
@@ -281,7 +338,14 @@ fn required<'a>(fields: &'a HashMap<String, Bytes>, name: &str) -> Result<&'a By
 }
 
 fn text_field<'a>(fields: &'a HashMap<String, Bytes>, name: &str) -> Result<Option<&'a str>> {
-    fields.get(name).map(|b| std::str::from_utf8(b).map_err(|_| ServiceError::Invalid(format!("form field `{name}` is not UTF-8 text")))).transpose()
+    fields
+        .get(name)
+        .map(|b| {
+            std::str::from_utf8(b).map_err(|_| {
+                ServiceError::Invalid(format!("form field `{name}` is not UTF-8 text"))
+            })
+        })
+        .transpose()
 }
 
 // ---------------------------------------------------------------------------------------
@@ -295,29 +359,42 @@ fn mesh_json(m: store::MeshRow) -> serde_json::Value {
 /// its vertex and face counts.
 async fn checked_mesh(state: &AppState, obj: Bytes) -> Result<(String, usize, usize)> {
     let limits = state.config.mesh_limits();
-    let counted = tokio::task::spawn_blocking(move || parse_obj(&obj, &limits).map(|m| (sha256_hex(&obj), m.positions.len(), m.triangles.len())))
-        .await
-        .map_err(|e| ServiceError::Internal(format!("mesh parsing: {e}")))?;
+    let counted = tokio::task::spawn_blocking(move || {
+        parse_obj(&obj, &limits).map(|m| (sha256_hex(&obj), m.positions.len(), m.triangles.len()))
+    })
+    .await
+    .map_err(|e| ServiceError::Internal(format!("mesh parsing: {e}")))?;
     counted.map_err(|e| ServiceError::from(ApiError::Mesh(e)))
 }
 
-async fn create_mesh(State(state): Shared, multipart: std::result::Result<Multipart, axum::extract::multipart::MultipartRejection>) -> Result<Response> {
+async fn create_mesh(
+    State(state): Shared,
+    multipart: std::result::Result<Multipart, axum::extract::multipart::MultipartRejection>,
+) -> Result<Response> {
     let fields = fields(multipart, &["mesh"]).await?;
     let obj = required(&fields, "mesh")?.clone();
     let (id, vertices, faces) = checked_mesh(&state, obj.clone()).await?;
     let created = store::insert_mesh(&state.db, &id, &obj, vertices, faces).await?;
-    let row = store::get_mesh(&state.db, &id).await?.ok_or_else(|| ServiceError::Internal("mesh vanished after insert".into()))?;
+    let row = store::get_mesh(&state.db, &id)
+        .await?
+        .ok_or_else(|| ServiceError::Internal("mesh vanished after insert".into()))?;
     let status = if created { StatusCode::CREATED } else { StatusCode::OK };
-    Ok((status, [(header::LOCATION, format!("/v1/meshes/{id}"))], Json(mesh_json(row))).into_response())
+    Ok((status, [(header::LOCATION, format!("/v1/meshes/{id}"))], Json(mesh_json(row)))
+        .into_response())
 }
 
 async fn get_mesh(State(state): Shared, Path(id): Path<String>) -> Result<Json<serde_json::Value>> {
     let id = mesh_id(&id)?;
-    let row = store::get_mesh(&state.db, &id).await?.ok_or(ServiceError::NotFound { what: "mesh", id })?;
+    let row = store::get_mesh(&state.db, &id)
+        .await?
+        .ok_or(ServiceError::NotFound { what: "mesh", id })?;
     Ok(Json(mesh_json(row)))
 }
 
-async fn list_meshes(State(state): Shared, q: std::result::Result<Query<ListQuery>, QueryRejection>) -> Result<Json<serde_json::Value>> {
+async fn list_meshes(
+    State(state): Shared,
+    q: std::result::Result<Query<ListQuery>, QueryRejection>,
+) -> Result<Json<serde_json::Value>> {
     let q = query(q)?;
     no_status_filter(&q)?;
     let (after, limit) = paging(&q)?;
@@ -328,7 +405,9 @@ async fn delete_mesh(State(state): Shared, Path(id): Path<String>) -> Result<Sta
     let id = mesh_id(&id)?;
     match store::delete_mesh(&state.db, &id).await? {
         None => Err(ServiceError::NotFound { what: "mesh", id }),
-        Some(false) => Err(ServiceError::Conflict(format!("mesh `{id}` is used by a queued or running training job"))),
+        Some(false) => Err(ServiceError::Conflict(format!(
+            "mesh `{id}` is used by a queued or running training job"
+        ))),
         Some(true) => {
             state.cache.forget_mesh(&id);
             Ok(StatusCode::NO_CONTENT)
@@ -348,36 +427,60 @@ fn job_json(j: JobRow) -> serde_json::Value {
     })
 }
 
-async fn create_job(State(state): Shared, multipart: std::result::Result<Multipart, axum::extract::multipart::MultipartRejection>) -> Result<Response> {
-    let fields = fields(multipart, &["mesh", "mesh_id", "sketch", "camera", "config", "rescale_sketch"]).await?;
-    let camera_text = text_field(&fields, "camera")?.ok_or_else(|| ServiceError::BadRequest("missing form field `camera`".into()))?.to_string();
+async fn create_job(
+    State(state): Shared,
+    multipart: std::result::Result<Multipart, axum::extract::multipart::MultipartRejection>,
+) -> Result<Response> {
+    let fields =
+        fields(multipart, &["mesh", "mesh_id", "sketch", "camera", "config", "rescale_sketch"])
+            .await?;
+    let camera_text = text_field(&fields, "camera")?
+        .ok_or_else(|| ServiceError::BadRequest("missing form field `camera`".into()))?
+        .to_string();
     let camera = Camera::from_json_str(&camera_text).map_err(ApiError::Camera)?;
     let config_text = text_field(&fields, "config")?.unwrap_or("{}").to_string();
     api::parse_train_config(config_text.as_bytes())?;
     let rescale_sketch = match text_field(&fields, "rescale_sketch")? {
         None | Some("false") => false,
         Some("true") => true,
-        Some(other) => return Err(ServiceError::BadRequest(format!("rescale_sketch `{other}`: must be true or false"))),
+        Some(other) => {
+            return Err(ServiceError::BadRequest(format!(
+                "rescale_sketch `{other}`: must be true or false"
+            )));
+        }
     };
     let sketch = required(&fields, "sketch")?.clone();
     let limits = state.config.sketch_limits();
     let image = camera.image;
     let checked = {
         let sketch = sketch.clone();
-        tokio::task::spawn_blocking(move || parse_sketch_sniffed(&sketch, &limits).and_then(|s| s.fit_to_image(image, rescale_sketch)).map(|_| ()))
-            .await
-            .map_err(|e| ServiceError::Internal(format!("sketch parsing: {e}")))?
+        tokio::task::spawn_blocking(move || {
+            parse_sketch_sniffed(&sketch, &limits)
+                .and_then(|s| s.fit_to_image(image, rescale_sketch))
+                .map(|_| ())
+        })
+        .await
+        .map_err(|e| ServiceError::Internal(format!("sketch parsing: {e}")))?
     };
     checked.map_err(ApiError::Sketch)?;
     let (mesh_id, upload) = match (fields.get("mesh"), text_field(&fields, "mesh_id")?) {
-        (Some(_), Some(_)) => return Err(ServiceError::BadRequest("give either `mesh` or `mesh_id`, not both".into())),
-        (None, None) => return Err(ServiceError::BadRequest("missing form field `mesh` (an OBJ file) or `mesh_id`".into())),
+        (Some(_), Some(_)) => {
+            return Err(ServiceError::BadRequest(
+                "give either `mesh` or `mesh_id`, not both".into(),
+            ));
+        }
+        (None, None) => {
+            return Err(ServiceError::BadRequest(
+                "missing form field `mesh` (an OBJ file) or `mesh_id`".into(),
+            ));
+        }
         (Some(obj), None) => {
             let (id, vertices, faces) = checked_mesh(&state, obj.clone()).await?;
             (id, Some((obj.clone(), vertices, faces)))
         }
         (None, Some(given)) => {
-            let id = mesh_id(given.trim()).map_err(|_| ServiceError::Invalid(format!("mesh_id `{given}`: no such mesh")))?;
+            let id = mesh_id(given.trim())
+                .map_err(|_| ServiceError::Invalid(format!("mesh_id `{given}`: no such mesh")))?;
             if store::get_mesh(&state.db, &id).await?.is_none() {
                 return Err(ServiceError::Invalid(format!("mesh_id `{id}`: no such mesh")));
             }
@@ -396,22 +499,35 @@ async fn create_job(State(state): Shared, multipart: std::result::Result<Multipa
     };
     let row = store::insert_job(&state.db, &job).await?;
     state.job_added.notify_one();
-    Ok((StatusCode::ACCEPTED, [(header::LOCATION, format!("/v1/training-jobs/{id}"))], Json(job_json(row))).into_response())
+    Ok((
+        StatusCode::ACCEPTED,
+        [(header::LOCATION, format!("/v1/training-jobs/{id}"))],
+        Json(job_json(row)),
+    )
+        .into_response())
 }
 
 async fn get_job(State(state): Shared, Path(id): Path<String>) -> Result<Json<serde_json::Value>> {
     let id = uuid_id("training job", &id)?;
-    let row = store::get_job(&state.db, &id).await?.ok_or(ServiceError::NotFound { what: "training job", id })?;
+    let row = store::get_job(&state.db, &id)
+        .await?
+        .ok_or(ServiceError::NotFound { what: "training job", id })?;
     Ok(Json(job_json(row)))
 }
 
 const STATUSES: [&str; 5] = ["queued", "running", "succeeded", "failed", "cancelled"];
 
-async fn list_jobs(State(state): Shared, q: std::result::Result<Query<ListQuery>, QueryRejection>) -> Result<Json<serde_json::Value>> {
+async fn list_jobs(
+    State(state): Shared,
+    q: std::result::Result<Query<ListQuery>, QueryRejection>,
+) -> Result<Json<serde_json::Value>> {
     let q = query(q)?;
     let (after, limit) = paging(&q)?;
     if let Some(s) = q.status.as_ref().filter(|s| !STATUSES.contains(&s.as_str())) {
-        return Err(ServiceError::BadRequest(format!("status `{s}`: one of {}", STATUSES.join(", "))));
+        return Err(ServiceError::BadRequest(format!(
+            "status `{s}`: one of {}",
+            STATUSES.join(", ")
+        )));
     }
     Ok(page_json(store::list_jobs(&state.db, q.status.as_deref(), after, limit).await?, job_json))
 }
@@ -419,19 +535,30 @@ async fn list_jobs(State(state): Shared, q: std::result::Result<Query<ListQuery>
 /// Queued: cancelled now (200). Running: asked to stop at its next iteration (202).
 async fn cancel_job(State(state): Shared, Path(id): Path<String>) -> Result<Response> {
     let id = uuid_id("training job", &id)?;
-    let status = store::cancel_queued(&state.db, &id).await?.ok_or_else(|| ServiceError::NotFound { what: "training job", id: id.clone() })?;
+    let status = store::cancel_queued(&state.db, &id)
+        .await?
+        .ok_or_else(|| ServiceError::NotFound { what: "training job", id: id.clone() })?;
     let code = match status.as_str() {
         "queued" => StatusCode::OK,
         "running" => {
             // The worker may not have registered the job yet: it adopts this flag then.
             if let Ok(mut running) = state.running.lock() {
-                running.entry(id.clone()).or_default().store(true, std::sync::atomic::Ordering::SeqCst);
+                running
+                    .entry(id.clone())
+                    .or_default()
+                    .store(true, std::sync::atomic::Ordering::SeqCst);
             }
             StatusCode::ACCEPTED
         }
-        other => return Err(ServiceError::Conflict(format!("training job `{id}` has already ended ({other})"))),
+        other => {
+            return Err(ServiceError::Conflict(format!(
+                "training job `{id}` has already ended ({other})"
+            )));
+        }
     };
-    let row = store::get_job(&state.db, &id).await?.ok_or(ServiceError::NotFound { what: "training job", id })?;
+    let row = store::get_job(&state.db, &id)
+        .await?
+        .ok_or(ServiceError::NotFound { what: "training job", id })?;
     Ok((code, Json(job_json(row))).into_response())
 }
 
@@ -450,13 +577,21 @@ fn model_json(m: ModelRow) -> serde_json::Value {
     })
 }
 
-async fn get_model(State(state): Shared, Path(id): Path<String>) -> Result<Json<serde_json::Value>> {
+async fn get_model(
+    State(state): Shared,
+    Path(id): Path<String>,
+) -> Result<Json<serde_json::Value>> {
     let id = uuid_id("model", &id)?;
-    let row = store::get_model(&state.db, &id).await?.ok_or(ServiceError::NotFound { what: "model", id })?;
+    let row = store::get_model(&state.db, &id)
+        .await?
+        .ok_or(ServiceError::NotFound { what: "model", id })?;
     Ok(Json(model_json(row)))
 }
 
-async fn list_models(State(state): Shared, q: std::result::Result<Query<ListQuery>, QueryRejection>) -> Result<Json<serde_json::Value>> {
+async fn list_models(
+    State(state): Shared,
+    q: std::result::Result<Query<ListQuery>, QueryRejection>,
+) -> Result<Json<serde_json::Value>> {
     let q = query(q)?;
     no_status_filter(&q)?;
     let (after, limit) = paging(&q)?;
@@ -474,26 +609,47 @@ async fn delete_model(State(state): Shared, Path(id): Path<String>) -> Result<St
 
 async fn download_model(State(state): Shared, Path(id): Path<String>) -> Result<Response> {
     let id = uuid_id("model", &id)?;
-    let (hpm, _) = store::model_blobs(&state.db, &id).await?.ok_or(ServiceError::NotFound { what: "model", id: id.clone() })?;
+    let (hpm, _) = store::model_blobs(&state.db, &id)
+        .await?
+        .ok_or(ServiceError::NotFound { what: "model", id: id.clone() })?;
     Ok((
-        [(header::CONTENT_TYPE, "application/octet-stream".to_string()), (header::CONTENT_DISPOSITION, format!("attachment; filename=\"{id}.hpm\""))],
+        [
+            (header::CONTENT_TYPE, "application/octet-stream".to_string()),
+            (header::CONTENT_DISPOSITION, format!("attachment; filename=\"{id}.hpm\"")),
+        ],
         hpm,
     )
         .into_response())
 }
 
-async fn import_model(State(state): Shared, multipart: std::result::Result<Multipart, axum::extract::multipart::MultipartRejection>) -> Result<Response> {
+async fn import_model(
+    State(state): Shared,
+    multipart: std::result::Result<Multipart, axum::extract::multipart::MultipartRejection>,
+) -> Result<Response> {
     let fields = fields(multipart, &["model"]).await?;
     let hpm = required(&fields, "model")?.clone();
     let checked = {
         let hpm = hpm.clone();
-        tokio::task::spawn_blocking(move || read_model(&hpm).map(|f| f.metadata)).await.map_err(|e| ServiceError::Internal(format!("model parsing: {e}")))?
+        tokio::task::spawn_blocking(move || read_model(&hpm).map(|f| f.metadata))
+            .await
+            .map_err(|e| ServiceError::Internal(format!("model parsing: {e}")))?
     };
     let meta = checked.map_err(ApiError::Model)?;
     let id = uuid::Uuid::new_v4().to_string();
-    store::insert_model(&state.db, &NewModel { id: &id, hpm: &hpm, metadata: &meta, sketch: None, job_id: None }).await?;
-    let row = store::get_model(&state.db, &id).await?.ok_or_else(|| ServiceError::Internal("model vanished after insert".into()))?;
-    Ok((StatusCode::CREATED, [(header::LOCATION, format!("/v1/models/{id}"))], Json(model_json(row))).into_response())
+    store::insert_model(
+        &state.db,
+        &NewModel { id: &id, hpm: &hpm, metadata: &meta, sketch: None, job_id: None },
+    )
+    .await?;
+    let row = store::get_model(&state.db, &id)
+        .await?
+        .ok_or_else(|| ServiceError::Internal("model vanished after insert".into()))?;
+    Ok((
+        StatusCode::CREATED,
+        [(header::LOCATION, format!("/v1/models/{id}"))],
+        Json(model_json(row)),
+    )
+        .into_response())
 }
 
 // ---------------------------------------------------------------------------------------
@@ -532,59 +688,128 @@ struct RenderSpec {
 }
 
 impl RenderSpec {
-    fn new(camera: Option<serde_json::Value>, azimuth: Option<f64>, elevation: Option<f64>, mesh: Option<String>, layers: Option<String>, format: Option<String>) -> Result<Self> {
+    fn new(
+        camera: Option<serde_json::Value>,
+        azimuth: Option<f64>,
+        elevation: Option<f64>,
+        mesh: Option<String>,
+        layers: Option<String>,
+        format: Option<String>,
+    ) -> Result<Self> {
         let bad = |e: ApiError| ServiceError::BadRequest(e.to_string());
         let azimuth_deg = api::check_angle("azimuth_deg", azimuth.unwrap_or(0.0)).map_err(bad)?;
-        let elevation_deg = api::check_angle("elevation_deg", elevation.unwrap_or(0.0)).map_err(bad)?;
+        let elevation_deg =
+            api::check_angle("elevation_deg", elevation.unwrap_or(0.0)).map_err(bad)?;
         let layers_text = layers.unwrap_or_else(|| "deviated".into());
         api::parse_layers(&layers_text).map_err(bad)?;
         let format = match format.as_deref().unwrap_or("svg") {
             "svg" => RenderFormat::Svg,
             "json" => RenderFormat::Json,
-            other => return Err(ServiceError::BadRequest(format!("format `{other}`: must be svg or json"))),
+            other => {
+                return Err(ServiceError::BadRequest(format!(
+                    "format `{other}`: must be svg or json"
+                )));
+            }
         };
-        let mesh_id = mesh.map(|m| mesh_id(&m).map_err(|_| ServiceError::NotFound { what: "mesh", id: m.clone() })).transpose()?;
+        let mesh_id = mesh
+            .map(|m| {
+                mesh_id(&m).map_err(|_| ServiceError::NotFound { what: "mesh", id: m.clone() })
+            })
+            .transpose()?;
         let camera_key = camera.as_ref().map(|c| c.to_string()).unwrap_or_default();
-        let camera = camera.map(|c| Camera::from_json(&c).map_err(|e| ServiceError::Invalid(ApiError::Camera(e).to_string()))).transpose()?;
+        let camera = camera
+            .map(|c| {
+                Camera::from_json(&c)
+                    .map_err(|e| ServiceError::Invalid(ApiError::Camera(e).to_string()))
+            })
+            .transpose()?;
         Ok(Self { camera, camera_key, azimuth_deg, elevation_deg, mesh_id, layers_text, format })
     }
 
     fn etag(&self, model_id: &str) -> String {
-        let key = format!("{model_id}|{:?}|{}|{}|{}|{}|{:?}", self.mesh_id, self.camera_key, self.azimuth_deg, self.elevation_deg, self.layers_text, self.format);
+        let key = format!(
+            "{model_id}|{:?}|{}|{}|{}|{}|{:?}",
+            self.mesh_id,
+            self.camera_key,
+            self.azimuth_deg,
+            self.elevation_deg,
+            self.layers_text,
+            self.format
+        );
         format!("\"{}\"", &sha256_hex(key.as_bytes())[..32])
     }
 }
 
-async fn render_get(State(state): Shared, Path(id): Path<String>, headers: HeaderMap, q: std::result::Result<Query<RenderQuery>, QueryRejection>) -> Result<Response> {
+async fn render_get(
+    State(state): Shared,
+    Path(id): Path<String>,
+    headers: HeaderMap,
+    q: std::result::Result<Query<RenderQuery>, QueryRejection>,
+) -> Result<Response> {
     let q = query(q)?;
-    let spec = RenderSpec::new(None, q.azimuth_deg, q.elevation_deg, q.mesh_id, q.layers, q.format)?;
+    let spec =
+        RenderSpec::new(None, q.azimuth_deg, q.elevation_deg, q.mesh_id, q.layers, q.format)?;
     render(&state, &id, &headers, spec).await
 }
 
-async fn render_post(State(state): Shared, Path(id): Path<String>, headers: HeaderMap, body: std::result::Result<Json<RenderBody>, JsonRejection>) -> Result<Response> {
+async fn render_post(
+    State(state): Shared,
+    Path(id): Path<String>,
+    headers: HeaderMap,
+    body: std::result::Result<Json<RenderBody>, JsonRejection>,
+) -> Result<Response> {
     let Json(b) = body.map_err(|e| match e {
-        JsonRejection::MissingJsonContentType(_) => ServiceError::UnsupportedMediaType(format!("expected an application/json body: {}", e.body_text())),
-        JsonRejection::BytesRejection(_) if e.status() == StatusCode::PAYLOAD_TOO_LARGE => ServiceError::TooLarge(e.body_text()),
+        JsonRejection::MissingJsonContentType(_) => ServiceError::UnsupportedMediaType(format!(
+            "expected an application/json body: {}",
+            e.body_text()
+        )),
+        JsonRejection::BytesRejection(_) if e.status() == StatusCode::PAYLOAD_TOO_LARGE => {
+            ServiceError::TooLarge(e.body_text())
+        }
         JsonRejection::JsonDataError(_) => ServiceError::Invalid(e.body_text()),
         _ => ServiceError::BadRequest(e.body_text()),
     })?;
-    let camera = b.camera.ok_or_else(|| ServiceError::Invalid("missing field `camera` (camera JSON)".into()))?;
-    let spec = RenderSpec::new(Some(camera), b.azimuth_deg, b.elevation_deg, b.mesh_id, b.layers, b.format)?;
+    let camera = b
+        .camera
+        .ok_or_else(|| ServiceError::Invalid("missing field `camera` (camera JSON)".into()))?;
+    let spec = RenderSpec::new(
+        Some(camera),
+        b.azimuth_deg,
+        b.elevation_deg,
+        b.mesh_id,
+        b.layers,
+        b.format,
+    )?;
     render(&state, &id, &headers, spec).await
 }
 
-async fn render(state: &Arc<AppState>, id: &str, headers: &HeaderMap, spec: RenderSpec) -> Result<Response> {
+async fn render(
+    state: &Arc<AppState>,
+    id: &str,
+    headers: &HeaderMap,
+    spec: RenderSpec,
+) -> Result<Response> {
     let id = uuid_id("model", id)?;
     let etag = spec.etag(&id);
     let model = loaded_model(state, &id).await?;
     let surface = match &spec.mesh_id {
         Some(mesh) => prepared_mesh(state, mesh).await?,
-        None => model.surface.clone().ok_or_else(|| ServiceError::Invalid(format!("model `{id}` carries no mesh: pass mesh_id")))?,
+        None => model.surface.clone().ok_or_else(|| {
+            ServiceError::Invalid(format!("model `{id}` carries no mesh: pass mesh_id"))
+        })?,
     };
-    if headers.get(header::IF_NONE_MATCH).and_then(|v| v.to_str().ok()).is_some_and(|v| v.split(',').any(|t| t.trim() == etag || t.trim() == "*")) {
+    if headers
+        .get(header::IF_NONE_MATCH)
+        .and_then(|v| v.to_str().ok())
+        .is_some_and(|v| v.split(',').any(|t| t.trim() == etag || t.trim() == "*"))
+    {
         return Ok((StatusCode::NOT_MODIFIED, [(header::ETAG, etag)]).into_response());
     }
-    let _slot = state.render_slots.acquire().await.map_err(|_| ServiceError::Unavailable("the server is shutting down".into()))?;
+    let _slot = state
+        .render_slots
+        .acquire()
+        .await
+        .map_err(|_| ServiceError::Unavailable("the server is shutting down".into()))?;
     let format = spec.format;
     let torch_threads = state.config.torch_threads;
     let rendered = tokio::task::spawn_blocking(move || {
@@ -596,11 +821,22 @@ async fn render(state: &Arc<AppState>, id: &str, headers: &HeaderMap, spec: Rend
         let camera = spec.camera.as_ref().unwrap_or(&model.training_camera);
         // The training sketch lives in the training camera's image: only drawn there.
         let sketch = model.sketch.as_ref().filter(|s| s.image == Some(camera.image));
-        let view = ViewRequest { camera, azimuth_deg: spec.azimuth_deg, elevation_deg: spec.elevation_deg, layers, format, sketch };
+        let view = ViewRequest {
+            camera,
+            azimuth_deg: spec.azimuth_deg,
+            elevation_deg: spec.elevation_deg,
+            layers,
+            format,
+            sketch,
+        };
         // Only the network's forward pass holds the model's lock; contours and
         // regularization of concurrent renders of one model run in parallel.
         api::render_view_with(&surface, &view, |contours, camera, normalization| {
-            model.model.lock().unwrap_or_else(|p| p.into_inner()).deviate(contours, camera, normalization)
+            model.model.lock().unwrap_or_else(|p| p.into_inner()).deviate(
+                contours,
+                camera,
+                normalization,
+            )
         })
     })
     .await
@@ -613,7 +849,15 @@ async fn render(state: &Arc<AppState>, id: &str, headers: &HeaderMap, spec: Rend
         RenderFormat::Svg => "image/svg+xml",
         RenderFormat::Json => "application/json",
     };
-    Ok(([(header::CONTENT_TYPE, content_type.to_string()), (header::ETAG, etag), (header::CACHE_CONTROL, "private, max-age=3600".to_string())], text).into_response())
+    Ok((
+        [
+            (header::CONTENT_TYPE, content_type.to_string()),
+            (header::ETAG, etag),
+            (header::CACHE_CONTROL, "private, max-age=3600".to_string()),
+        ],
+        text,
+    )
+        .into_response())
 }
 
 /// The model from the cache, or loaded from the store (and cached).
@@ -621,23 +865,39 @@ async fn loaded_model(state: &Arc<AppState>, id: &str) -> Result<Arc<LoadedModel
     if let Some(m) = state.cache.model(id) {
         return Ok(m);
     }
-    let (hpm, sketch) = store::model_blobs(&state.db, id).await?.ok_or_else(|| ServiceError::NotFound { what: "model", id: id.to_string() })?;
+    let (hpm, sketch) = store::model_blobs(&state.db, id)
+        .await?
+        .ok_or_else(|| ServiceError::NotFound { what: "model", id: id.to_string() })?;
     let (mesh_limits, sketch_limits) = (state.config.mesh_limits(), state.config.sketch_limits());
     let id_owned = id.to_string();
     let loaded = tokio::task::spawn_blocking(move || -> Result<LoadedModel> {
         // Stored models were checked when written; a failure here is the store's fault.
-        let internal = |what: &str, e: &dyn std::fmt::Display| ServiceError::Internal(format!("stored model `{id_owned}`: {what}: {e}"));
+        let internal = |what: &str, e: &dyn std::fmt::Display| {
+            ServiceError::Internal(format!("stored model `{id_owned}`: {what}: {e}"))
+        };
         let file = read_model(&hpm).map_err(|e| internal("file", &e))?;
-        let training_camera = Camera::from_json(&file.metadata.training_camera).map_err(|e| internal("training camera", &e))?;
+        let training_camera = Camera::from_json(&file.metadata.training_camera)
+            .map_err(|e| internal("training camera", &e))?;
         let surface = match &file.mesh_obj {
-            Some(obj) => Some(Arc::new(Surface::new(parse_obj(obj, &mesh_limits).map_err(|e| internal("embedded mesh", &e))?, SurfaceParams::default()))),
+            Some(obj) => Some(Arc::new(Surface::new(
+                parse_obj(obj, &mesh_limits).map_err(|e| internal("embedded mesh", &e))?,
+                SurfaceParams::default(),
+            ))),
             None => None,
         };
         let sketch: Option<Sketch> = match sketch {
-            Some(bytes) => Some(parse_sketch_sniffed(&bytes, &sketch_limits).map_err(|e| internal("sketch", &e))?),
+            Some(bytes) => Some(
+                parse_sketch_sniffed(&bytes, &sketch_limits).map_err(|e| internal("sketch", &e))?,
+            ),
             None => None,
         };
-        Ok(LoadedModel { model: std::sync::Mutex::new(file.model), metadata: file.metadata, training_camera, surface, sketch })
+        Ok(LoadedModel {
+            model: std::sync::Mutex::new(file.model),
+            metadata: file.metadata,
+            training_camera,
+            surface,
+            sketch,
+        })
     })
     .await
     .map_err(|e| ServiceError::Internal(format!("model loading: {e}")))??;
@@ -650,12 +910,16 @@ async fn prepared_mesh(state: &Arc<AppState>, id: &str) -> Result<Arc<Surface>> 
     if let Some(s) = state.cache.mesh(id) {
         return Ok(s);
     }
-    let obj = store::mesh_obj(&state.db, id).await?.ok_or_else(|| ServiceError::NotFound { what: "mesh", id: id.to_string() })?;
+    let obj = store::mesh_obj(&state.db, id)
+        .await?
+        .ok_or_else(|| ServiceError::NotFound { what: "mesh", id: id.to_string() })?;
     let limits = state.config.mesh_limits();
-    let surface = tokio::task::spawn_blocking(move || parse_obj(&obj, &limits).map(|m| Arc::new(Surface::new(m, SurfaceParams::default()))))
-        .await
-        .map_err(|e| ServiceError::Internal(format!("mesh preparation: {e}")))?
-        .map_err(|e| ServiceError::Internal(format!("stored mesh `{id}`: {e}")))?;
+    let surface = tokio::task::spawn_blocking(move || {
+        parse_obj(&obj, &limits).map(|m| Arc::new(Surface::new(m, SurfaceParams::default())))
+    })
+    .await
+    .map_err(|e| ServiceError::Internal(format!("mesh preparation: {e}")))?
+    .map_err(|e| ServiceError::Internal(format!("stored mesh `{id}`: {e}")))?;
     state.cache.put_mesh(id, surface.clone());
     Ok(surface)
 }

@@ -43,7 +43,13 @@ pub struct MeshRow {
 }
 
 /// Inserts a mesh unless it exists (content-addressed); true when it was new.
-pub async fn insert_mesh<'e, E: sqlx::SqliteExecutor<'e>>(db: E, id: &str, obj: &[u8], vertices: usize, faces: usize) -> Result<bool, sqlx::Error> {
+pub async fn insert_mesh<'e, E: sqlx::SqliteExecutor<'e>>(
+    db: E,
+    id: &str,
+    obj: &[u8],
+    vertices: usize,
+    faces: usize,
+) -> Result<bool, sqlx::Error> {
     let done = sqlx::query("INSERT INTO meshes (id, obj, bytes, vertices, faces) VALUES (?, ?, ?, ?, ?) ON CONFLICT (id) DO NOTHING")
         .bind(id)
         .bind(obj)
@@ -56,7 +62,10 @@ pub async fn insert_mesh<'e, E: sqlx::SqliteExecutor<'e>>(db: E, id: &str, obj: 
 }
 
 pub async fn get_mesh(db: &SqlitePool, id: &str) -> Result<Option<MeshRow>, sqlx::Error> {
-    sqlx::query_as("SELECT id, bytes, vertices, faces, created_at FROM meshes WHERE id = ?").bind(id).fetch_optional(db).await
+    sqlx::query_as("SELECT id, bytes, vertices, faces, created_at FROM meshes WHERE id = ?")
+        .bind(id)
+        .fetch_optional(db)
+        .await
 }
 
 pub async fn mesh_obj(db: &SqlitePool, id: &str) -> Result<Option<Vec<u8>>, sqlx::Error> {
@@ -77,11 +86,16 @@ struct WithSeq<T> {
 }
 
 fn page<T>(rows: Vec<WithSeq<T>>, limit: i64) -> Page<T> {
-    let next_cursor = if rows.len() as i64 > limit { rows.get(limit as usize - 1).map(|r| r.seq) } else { None };
+    let next_cursor =
+        if rows.len() as i64 > limit { rows.get(limit as usize - 1).map(|r| r.seq) } else { None };
     Page { items: rows.into_iter().take(limit as usize).map(|r| r.row).collect(), next_cursor }
 }
 
-pub async fn list_meshes(db: &SqlitePool, after: i64, limit: i64) -> Result<Page<MeshRow>, sqlx::Error> {
+pub async fn list_meshes(
+    db: &SqlitePool,
+    after: i64,
+    limit: i64,
+) -> Result<Page<MeshRow>, sqlx::Error> {
     let rows = sqlx::query_as("SELECT seq, id, bytes, vertices, faces, created_at FROM meshes WHERE seq > ? ORDER BY seq LIMIT ?")
         .bind(after)
         .bind(limit + 1)
@@ -94,11 +108,19 @@ pub async fn list_meshes(db: &SqlitePool, after: i64, limit: i64) -> Result<Page
 /// `Ok(Some(false))`: in use.
 pub async fn delete_mesh(db: &SqlitePool, id: &str) -> Result<Option<bool>, sqlx::Error> {
     let mut tx = db.begin().await?;
-    let exists: Option<i64> = sqlx::query_scalar("SELECT seq FROM meshes WHERE id = ?").bind(id).fetch_optional(&mut *tx).await?;
+    let exists: Option<i64> = sqlx::query_scalar("SELECT seq FROM meshes WHERE id = ?")
+        .bind(id)
+        .fetch_optional(&mut *tx)
+        .await?;
     if exists.is_none() {
         return Ok(None);
     }
-    let in_use: i64 = sqlx::query_scalar("SELECT COUNT(*) FROM jobs WHERE mesh_id = ? AND status IN ('queued', 'running')").bind(id).fetch_one(&mut *tx).await?;
+    let in_use: i64 = sqlx::query_scalar(
+        "SELECT COUNT(*) FROM jobs WHERE mesh_id = ? AND status IN ('queued', 'running')",
+    )
+    .bind(id)
+    .fetch_one(&mut *tx)
+    .await?;
     if in_use > 0 {
         return Ok(Some(false));
     }
@@ -153,16 +175,27 @@ pub async fn insert_job(db: &SqlitePool, job: &NewJob<'_>) -> Result<JobRow, sql
         .bind(job.rescale_sketch)
         .execute(&mut *tx)
         .await?;
-    let row = sqlx::query_as(&format!("SELECT {JOB_COLUMNS} FROM jobs WHERE id = ?")).bind(job.id).fetch_one(&mut *tx).await?;
+    let row = sqlx::query_as(&format!("SELECT {JOB_COLUMNS} FROM jobs WHERE id = ?"))
+        .bind(job.id)
+        .fetch_one(&mut *tx)
+        .await?;
     tx.commit().await?;
     Ok(row)
 }
 
 pub async fn get_job(db: &SqlitePool, id: &str) -> Result<Option<JobRow>, sqlx::Error> {
-    sqlx::query_as(&format!("SELECT {JOB_COLUMNS} FROM jobs WHERE id = ?")).bind(id).fetch_optional(db).await
+    sqlx::query_as(&format!("SELECT {JOB_COLUMNS} FROM jobs WHERE id = ?"))
+        .bind(id)
+        .fetch_optional(db)
+        .await
 }
 
-pub async fn list_jobs(db: &SqlitePool, status: Option<&str>, after: i64, limit: i64) -> Result<Page<JobRow>, sqlx::Error> {
+pub async fn list_jobs(
+    db: &SqlitePool,
+    status: Option<&str>,
+    after: i64,
+    limit: i64,
+) -> Result<Page<JobRow>, sqlx::Error> {
     let rows = sqlx::query_as(&format!("SELECT seq, {JOB_COLUMNS} FROM jobs WHERE seq > ? AND (? IS NULL OR status = ?) ORDER BY seq LIMIT ?"))
         .bind(after)
         .bind(status)
@@ -197,7 +230,13 @@ pub async fn claim_job(db: &SqlitePool) -> Result<Option<ClaimedJob>, sqlx::Erro
     .await
 }
 
-pub async fn update_progress(db: &SqlitePool, id: &str, stage: &str, progress: f64, loss: f64) -> Result<(), sqlx::Error> {
+pub async fn update_progress(
+    db: &SqlitePool,
+    id: &str,
+    stage: &str,
+    progress: f64,
+    loss: f64,
+) -> Result<(), sqlx::Error> {
     sqlx::query(&format!("UPDATE jobs SET stage = ?, progress = ?, loss = ?, updated_at = {NOW} WHERE id = ? AND status = 'running'"))
         .bind(stage)
         .bind(progress)
@@ -216,11 +255,31 @@ pub enum JobEnd<'a> {
     Requeued,
 }
 
-pub async fn finish_job(db: &SqlitePool, id: &str, end: JobEnd<'_>, training_seconds: f64) -> Result<(), sqlx::Error> {
+pub async fn finish_job(
+    db: &SqlitePool,
+    id: &str,
+    end: JobEnd<'_>,
+    training_seconds: f64,
+) -> Result<(), sqlx::Error> {
     let (sql, reason) = match end {
-        JobEnd::Failed(reason) => (format!("UPDATE jobs SET status = 'failed', error = ?, finished_at = {NOW}, updated_at = {NOW}, training_seconds = training_seconds + ? WHERE id = ?"), Some(reason)),
-        JobEnd::Cancelled => (format!("UPDATE jobs SET status = 'cancelled', finished_at = {NOW}, updated_at = {NOW}, training_seconds = training_seconds + ? WHERE id = ?"), None),
-        JobEnd::Requeued => (format!("UPDATE jobs SET status = 'queued', attempts = MAX(attempts - 1, 0), stage = NULL, progress = 0, updated_at = {NOW}, training_seconds = training_seconds + ? WHERE id = ?"), None),
+        JobEnd::Failed(reason) => (
+            format!(
+                "UPDATE jobs SET status = 'failed', error = ?, finished_at = {NOW}, updated_at = {NOW}, training_seconds = training_seconds + ? WHERE id = ?"
+            ),
+            Some(reason),
+        ),
+        JobEnd::Cancelled => (
+            format!(
+                "UPDATE jobs SET status = 'cancelled', finished_at = {NOW}, updated_at = {NOW}, training_seconds = training_seconds + ? WHERE id = ?"
+            ),
+            None,
+        ),
+        JobEnd::Requeued => (
+            format!(
+                "UPDATE jobs SET status = 'queued', attempts = MAX(attempts - 1, 0), stage = NULL, progress = 0, updated_at = {NOW}, training_seconds = training_seconds + ? WHERE id = ?"
+            ),
+            None,
+        ),
     };
     let mut q = sqlx::query(&sql);
     if let Some(reason) = reason {
@@ -239,9 +298,15 @@ pub struct NewModel<'a> {
     pub job_id: Option<&'a str>,
 }
 
-async fn insert_model_in<'e, E: sqlx::SqliteExecutor<'e>>(db: E, m: &NewModel<'_>) -> Result<(), sqlx::Error> {
+async fn insert_model_in<'e, E: sqlx::SqliteExecutor<'e>>(
+    db: E,
+    m: &NewModel<'_>,
+) -> Result<(), sqlx::Error> {
     let meta = m.metadata;
-    let kind = serde_json::to_value(meta.mlp.kind).ok().and_then(|v| v.as_str().map(str::to_string)).unwrap_or_default();
+    let kind = serde_json::to_value(meta.mlp.kind)
+        .ok()
+        .and_then(|v| v.as_str().map(str::to_string))
+        .unwrap_or_default();
     sqlx::query("INSERT INTO models (id, hpm, bytes, kind, source_mesh_sha256, training_camera, train_config, metrics, sketch, job_id) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?)")
         .bind(m.id)
         .bind(m.hpm)
@@ -265,7 +330,12 @@ pub async fn insert_model(db: &SqlitePool, m: &NewModel<'_>) -> Result<(), sqlx:
 /// The model row and the job's success in one transaction: a model is visible exactly when
 /// its job says succeeded. False when the job was no longer running (cancelled meanwhile):
 /// then nothing is written.
-pub async fn complete_job(db: &SqlitePool, job_id: &str, m: &NewModel<'_>, training_seconds: f64) -> Result<bool, sqlx::Error> {
+pub async fn complete_job(
+    db: &SqlitePool,
+    job_id: &str,
+    m: &NewModel<'_>,
+    training_seconds: f64,
+) -> Result<bool, sqlx::Error> {
     let mut tx = db.begin().await?;
     let done = sqlx::query(&format!(
         "UPDATE jobs SET status = 'succeeded', model_id = ?, stage = 'done', progress = 1, finished_at = {NOW}, updated_at = {NOW}, training_seconds = training_seconds + ? WHERE id = ? AND status = 'running'"
@@ -286,7 +356,10 @@ pub async fn complete_job(db: &SqlitePool, job_id: &str, m: &NewModel<'_>, train
 /// Queued → cancelled at once. Returns the status the job had (None: no such job).
 pub async fn cancel_queued(db: &SqlitePool, id: &str) -> Result<Option<String>, sqlx::Error> {
     let mut tx = db.begin().await?;
-    let status: Option<String> = sqlx::query_scalar("SELECT status FROM jobs WHERE id = ?").bind(id).fetch_optional(&mut *tx).await?;
+    let status: Option<String> = sqlx::query_scalar("SELECT status FROM jobs WHERE id = ?")
+        .bind(id)
+        .fetch_optional(&mut *tx)
+        .await?;
     if status.as_deref() == Some("queued") {
         sqlx::query(&format!("UPDATE jobs SET status = 'cancelled', finished_at = {NOW}, updated_at = {NOW} WHERE id = ?")).bind(id).execute(&mut *tx).await?;
     }
@@ -296,7 +369,10 @@ pub async fn cancel_queued(db: &SqlitePool, id: &str) -> Result<Option<String>, 
 
 /// Start-up recovery: jobs left `running` by a crash go back to the queue, or fail once
 /// they have been started `max_attempts` times. Returns (re-queued, failed).
-pub async fn recover_interrupted(db: &SqlitePool, max_attempts: i64) -> Result<(u64, u64), sqlx::Error> {
+pub async fn recover_interrupted(
+    db: &SqlitePool,
+    max_attempts: i64,
+) -> Result<(u64, u64), sqlx::Error> {
     let mut tx = db.begin().await?;
     let failed = sqlx::query(&format!(
         "UPDATE jobs SET status = 'failed', error = 'interrupted ' || attempts || ' times (the server stopped while it trained); giving up', finished_at = {NOW}, updated_at = {NOW}
@@ -331,25 +407,38 @@ pub struct ModelRow {
 const MODEL_COLUMNS: &str = "id, bytes, kind, source_mesh_sha256, training_camera, train_config, metrics, job_id, sketch IS NOT NULL AS has_sketch, created_at";
 
 pub async fn get_model(db: &SqlitePool, id: &str) -> Result<Option<ModelRow>, sqlx::Error> {
-    sqlx::query_as(&format!("SELECT {MODEL_COLUMNS} FROM models WHERE id = ?")).bind(id).fetch_optional(db).await
+    sqlx::query_as(&format!("SELECT {MODEL_COLUMNS} FROM models WHERE id = ?"))
+        .bind(id)
+        .fetch_optional(db)
+        .await
 }
 
-pub async fn list_models(db: &SqlitePool, after: i64, limit: i64) -> Result<Page<ModelRow>, sqlx::Error> {
-    let rows = sqlx::query_as(&format!("SELECT seq, {MODEL_COLUMNS} FROM models WHERE seq > ? ORDER BY seq LIMIT ?"))
-        .bind(after)
-        .bind(limit + 1)
-        .fetch_all(db)
-        .await?;
+pub async fn list_models(
+    db: &SqlitePool,
+    after: i64,
+    limit: i64,
+) -> Result<Page<ModelRow>, sqlx::Error> {
+    let rows = sqlx::query_as(&format!(
+        "SELECT seq, {MODEL_COLUMNS} FROM models WHERE seq > ? ORDER BY seq LIMIT ?"
+    ))
+    .bind(after)
+    .bind(limit + 1)
+    .fetch_all(db)
+    .await?;
     Ok(page(rows, limit))
 }
 
 /// The `.hpm` bytes and the training sketch of a model.
-pub async fn model_blobs(db: &SqlitePool, id: &str) -> Result<Option<(Vec<u8>, Option<Vec<u8>>)>, sqlx::Error> {
+pub async fn model_blobs(
+    db: &SqlitePool,
+    id: &str,
+) -> Result<Option<(Vec<u8>, Option<Vec<u8>>)>, sqlx::Error> {
     sqlx::query_as("SELECT hpm, sketch FROM models WHERE id = ?").bind(id).fetch_optional(db).await
 }
 
 pub async fn delete_model(db: &SqlitePool, id: &str) -> Result<bool, sqlx::Error> {
-    Ok(sqlx::query("DELETE FROM models WHERE id = ?").bind(id).execute(db).await?.rows_affected() == 1)
+    Ok(sqlx::query("DELETE FROM models WHERE id = ?").bind(id).execute(db).await?.rows_affected()
+        == 1)
 }
 
 /// Jobs per status, for `/metrics` and readiness.

@@ -60,14 +60,21 @@ fn total_iterations(config: &TrainConfig) -> usize {
 
 /// The training itself, on the worker's thread: parse the stored inputs (they were
 /// validated when the job was posted), train, return the output.
-fn train_blocking(job: &ClaimedJob, mesh_obj: &[u8], state: &AppState, cancel: &AtomicBool, snapshot: &Mutex<Snapshot>) -> Result<(api::TrainOutput, Vec<u8>), ApiError> {
+fn train_blocking(
+    job: &ClaimedJob,
+    mesh_obj: &[u8],
+    state: &AppState,
+    cancel: &AtomicBool,
+    snapshot: &Mutex<Snapshot>,
+) -> Result<(api::TrainOutput, Vec<u8>), ApiError> {
     let mut config = api::parse_train_config(job.config.as_bytes())?;
     // The server owns libtorch's thread count; a job's config cannot change it. Training
     // sets it on its own thread (OpenMP's count is per thread).
     config.threads = state.config.torch_threads;
     let camera = Camera::from_json_str(&job.camera)?;
     let mesh = parse_obj(mesh_obj, &state.config.mesh_limits())?;
-    let sketch = parse_sketch_sniffed(&job.sketch, &state.config.sketch_limits())?.fit_to_image(camera.image, job.rescale_sketch)?;
+    let sketch = parse_sketch_sniffed(&job.sketch, &state.config.sketch_limits())?
+        .fit_to_image(camera.image, job.rescale_sketch)?;
     let surface = Surface::new(mesh, SurfaceParams::default());
     let total = total_iterations(&config) as f64;
     let (mut offset, mut stage_name, mut stage_len) = (0usize, String::new(), 0usize);
@@ -83,7 +90,11 @@ fn train_blocking(job: &ClaimedJob, mesh_obj: &[u8], state: &AppState, cancel: &
             s.loss = p.loss.total;
             s.version += 1;
         }
-        if cancel.load(Ordering::SeqCst) || state.is_shutting_down() { ControlFlow::Break(()) } else { ControlFlow::Continue(()) }
+        if cancel.load(Ordering::SeqCst) || state.is_shutting_down() {
+            ControlFlow::Break(())
+        } else {
+            ControlFlow::Continue(())
+        }
     })?;
     // The sketch as stored, in the training camera's image, for renders' sketch layer.
     Ok((output, sketch.to_json().to_string().into_bytes()))
@@ -117,7 +128,9 @@ async fn run_job(state: &Arc<AppState>, job: ClaimedJob) {
     {
         let (state, cancel, snapshot) = (state.clone(), cancel.clone(), snapshot.clone());
         let spawned = std::thread::Builder::new().name(format!("train-{id}")).spawn(move || {
-            let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| train_blocking(&job, &mesh_obj, &state, &cancel, &snapshot)));
+            let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                train_blocking(&job, &mesh_obj, &state, &cancel, &snapshot)
+            }));
             let _ = tx.send(result);
         });
         if let Err(e) = spawned {
@@ -147,21 +160,49 @@ async fn run_job(state: &Arc<AppState>, job: ClaimedJob) {
     match result {
         Ok(Ok(Ok((output, sketch)))) => {
             let model_id = uuid::Uuid::new_v4().to_string();
-            let row = NewModel { id: &model_id, hpm: &output.hpm, metadata: &output.trained.metadata, sketch: Some(&sketch), job_id: Some(&id) };
+            let row = NewModel {
+                id: &model_id,
+                hpm: &output.hpm,
+                metadata: &output.trained.metadata,
+                sketch: Some(&sketch),
+                job_id: Some(&id),
+            };
             match store::complete_job(&state.db, &id, &row, seconds).await {
-                Ok(true) => tracing::info!(job = %id, model = %model_id, seconds, "training job succeeded"),
-                Ok(false) => tracing::warn!(job = %id, "job stopped running before its model was stored; model dropped"),
+                Ok(true) => {
+                    tracing::info!(job = %id, model = %model_id, seconds, "training job succeeded")
+                }
+                Ok(false) => {
+                    tracing::warn!(job = %id, "job stopped running before its model was stored; model dropped")
+                }
                 Err(e) => {
                     tracing::error!(job = %id, error = %e, "cannot store the model");
-                    end(state, &id, JobEnd::Failed(&format!("cannot store the model: {e}")), seconds).await;
+                    end(
+                        state,
+                        &id,
+                        JobEnd::Failed(&format!("cannot store the model: {e}")),
+                        seconds,
+                    )
+                    .await;
                 }
             }
         }
-        Ok(Ok(Err(ApiError::Cancelled))) if !cancel.load(Ordering::SeqCst) => end(state, &id, JobEnd::Requeued, seconds).await,
+        Ok(Ok(Err(ApiError::Cancelled))) if !cancel.load(Ordering::SeqCst) => {
+            end(state, &id, JobEnd::Requeued, seconds).await
+        }
         Ok(Ok(Err(ApiError::Cancelled))) => end(state, &id, JobEnd::Cancelled, seconds).await,
         Ok(Ok(Err(e))) => end(state, &id, JobEnd::Failed(&e.to_string()), seconds).await,
-        Ok(Err(_panic)) => end(state, &id, JobEnd::Failed("internal error: training panicked"), seconds).await,
-        Err(_closed) => end(state, &id, JobEnd::Failed("internal error: the training thread did not report"), seconds).await,
+        Ok(Err(_panic)) => {
+            end(state, &id, JobEnd::Failed("internal error: training panicked"), seconds).await
+        }
+        Err(_closed) => {
+            end(
+                state,
+                &id,
+                JobEnd::Failed("internal error: the training thread did not report"),
+                seconds,
+            )
+            .await
+        }
     }
 }
 

@@ -4,14 +4,14 @@
 
 use glam::{DVec2, DVec3};
 use human_perspective::geometry::contours::Contours;
+use human_perspective::geometry::metrics::chamfer;
 use human_perspective::geometry::surface::{Surface, SurfaceParams};
 use human_perspective::io::camera::{Camera, Eye, ImageSize};
-use human_perspective::geometry::metrics::chamfer;
 use human_perspective::io::mesh::{Mesh, MeshLimits, Normalization, load_obj};
 use human_perspective::learning::train::DeviationModel;
+use human_perspective::render::drawing::contours_svg;
 use human_perspective::render::regularize::{curves_only, render_deviated};
 use human_perspective::synth::DeviationField;
-use human_perspective::render::drawing::contours_svg;
 
 pub const MESHES: [&str; 6] = ["spot", "teapot", "fandisk", "cow", "suzanne", "stanford-bunny"];
 
@@ -31,11 +31,18 @@ pub fn surface(name: &str) -> Surface {
 /// How close a model comes to the synthetic artist in one view (novel views, cross-shape):
 /// chamfer(model's regularized render, true-field drawing) / chamfer(analytic, true-field
 /// drawing), NaN if a drawing is empty; and the render, for further measures.
-pub fn ratio_to_truth(model: &DeviationModel, field: &DeviationField, contours: &Contours, view: &Camera, norm: &Normalization) -> (f64, Vec<Vec<DVec2>>) {
+pub fn ratio_to_truth(
+    model: &DeviationModel,
+    field: &DeviationField,
+    contours: &Contours,
+    view: &Camera,
+    norm: &Normalization,
+) -> (f64, Vec<Vec<DVec2>>) {
     let (l, diag) = (contours.spacing_px, view.diag_px());
     let truth = field.drawing(contours, view, norm);
     let render = curves_only(render_deviated(model, contours, view, norm));
-    let ratio = chamfer(&render, &truth, l, diag).unwrap_or(f64::NAN) / chamfer(&contours.polylines(), &truth, l, diag).unwrap_or(f64::NAN);
+    let ratio = chamfer(&render, &truth, l, diag).unwrap_or(f64::NAN)
+        / chamfer(&contours.polylines(), &truth, l, diag).unwrap_or(f64::NAN);
     (ratio, render)
 }
 
@@ -43,7 +50,12 @@ pub fn ratio_to_truth(model: &DeviationModel, field: &DeviationField, contours: 
 pub fn turned_mesh(name: &str, yaw_deg: f64) -> Mesh {
     let mesh = load_mesh(name);
     let turn = glam::DQuat::from_rotation_y(yaw_deg.to_radians());
-    Mesh::from_triangles(mesh.positions.iter().map(|p| turn * *p).collect(), mesh.triangles, &MeshLimits::default()).unwrap_or_else(|e| panic!("{name}: {e}"))
+    Mesh::from_triangles(
+        mesh.positions.iter().map(|p| turn * *p).collect(),
+        mesh.triangles,
+        &MeshLimits::default(),
+    )
+    .unwrap_or_else(|e| panic!("{name}: {e}"))
 }
 
 /// The cow's file faces +x where spot's faces +z: cross-shape renders turn it by this much
@@ -106,14 +118,19 @@ pub fn point_triangle_distance(p: DVec3, [a, b, c]: [DVec3; 3]) -> f64 {
         let n = n / n_len;
         let q = p - n * n.dot(p - a);
         // Inside test with barycentric signs.
-        let inside = [(a, b), (b, c), (c, a)].iter().all(|&(u, v)| (v - u).cross(q - u).dot(n) >= -1e-15);
+        let inside =
+            [(a, b), (b, c), (c, a)].iter().all(|&(u, v)| (v - u).cross(q - u).dot(n) >= -1e-15);
         if inside {
             return (p - q).length();
         }
     }
     let seg = |u: DVec3, v: DVec3| {
         let d = v - u;
-        let t = if d.length_squared() > 0.0 { ((p - u).dot(d) / d.length_squared()).clamp(0.0, 1.0) } else { 0.0 };
+        let t = if d.length_squared() > 0.0 {
+            ((p - u).dot(d) / d.length_squared()).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
         (u + d * t).distance(p)
     };
     seg(a, b).min(seg(b, c)).min(seg(c, a))
@@ -144,7 +161,11 @@ pub fn occluder_gap(mesh: &Mesh, eye: Eye, point: DVec3) -> f64 {
 
 pub fn dist_point_segment(p: DVec2, a: DVec2, b: DVec2) -> f64 {
     let d = b - a;
-    let t = if d.length_squared() > 0.0 { ((p - a).dot(d) / d.length_squared()).clamp(0.0, 1.0) } else { 0.0 };
+    let t = if d.length_squared() > 0.0 {
+        ((p - a).dot(d) / d.length_squared()).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
     (a + d * t).distance(p)
 }
 

@@ -18,9 +18,11 @@ use reqwest::blocking::{Client, Response, multipart};
 use serde_json::Value;
 
 /// Training that finishes in a couple of seconds.
-pub const QUICK_CONFIG: &str = r#"{"initial": {"iterations": 40}, "augmentation": {"enabled": false}}"#;
+pub const QUICK_CONFIG: &str =
+    r#"{"initial": {"iterations": 40}, "augmentation": {"enabled": false}}"#;
 /// Training that runs long enough to be interrupted (several seconds on spot).
-pub const LONG_CONFIG: &str = r#"{"initial": {"iterations": 1500}, "augmentation": {"enabled": false}}"#;
+pub const LONG_CONFIG: &str =
+    r#"{"initial": {"iterations": 1500}, "augmentation": {"enabled": false}}"#;
 
 pub struct Server {
     pub child: Child,
@@ -33,9 +35,14 @@ impl Server {
     /// prints the address it listens on.
     pub fn start(data_dir: &Path, extra: &[&str]) -> Server {
         std::fs::create_dir_all(data_dir).unwrap();
-        let log = std::fs::OpenOptions::new().create(true).append(true).open(data_dir.join("server.log")).unwrap();
+        let log = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(data_dir.join("server.log"))
+            .unwrap();
         // Tests get the binary from cargo; the bench (an example) uses the release build.
-        let binary = option_env!("CARGO_BIN_EXE_human-perspective").unwrap_or(concat!(env!("CARGO_MANIFEST_DIR"), "/target/release/human-perspective"));
+        let binary = option_env!("CARGO_BIN_EXE_human-perspective")
+            .unwrap_or(concat!(env!("CARGO_MANIFEST_DIR"), "/target/release/human-perspective"));
         let mut child = Command::new(binary)
             .args(["serve", "--listen", "127.0.0.1:0", "--data-dir"])
             .arg(data_dir)
@@ -75,14 +82,18 @@ impl Server {
 
     /// SIGTERM, then wait for a clean exit.
     pub fn terminate(mut self) -> std::process::ExitStatus {
-        let status = Command::new("kill").arg("-TERM").arg(self.child.id().to_string()).status().unwrap();
+        let status =
+            Command::new("kill").arg("-TERM").arg(self.child.id().to_string()).status().unwrap();
         assert!(status.success());
         let started = Instant::now();
         loop {
             if let Some(status) = self.child.try_wait().unwrap() {
                 return status;
             }
-            assert!(started.elapsed() < Duration::from_secs(60), "the server did not stop after SIGTERM");
+            assert!(
+                started.elapsed() < Duration::from_secs(60),
+                "the server did not stop after SIGTERM"
+            );
             std::thread::sleep(Duration::from_millis(50));
         }
     }
@@ -107,7 +118,8 @@ pub fn client() -> Client {
 }
 
 pub fn mesh_bytes(name: &str) -> Vec<u8> {
-    std::fs::read(format!("{}/../shared/data/meshes/{name}.obj", env!("CARGO_MANIFEST_DIR"))).unwrap()
+    std::fs::read(format!("{}/../shared/data/meshes/{name}.obj", env!("CARGO_MANIFEST_DIR")))
+        .unwrap()
 }
 
 /// A camera framing `obj`, as camera JSON.
@@ -133,11 +145,23 @@ pub fn spot_inputs() -> Inputs {
 pub fn spot_inputs_at(side: u32) -> Inputs {
     let obj = mesh_bytes("spot");
     let camera = camera_for(&obj, ImageSize { width: side, height: side });
-    let surface = Surface::new(parse_obj(&obj, &MeshLimits::default()).unwrap(), SurfaceParams::default());
+    let surface =
+        Surface::new(parse_obj(&obj, &MeshLimits::default()).unwrap(), SurfaceParams::default());
     let contours = extract_contours(&surface, &camera, &ContourParams::default());
     let field = DeviationField::preset("height-scale").unwrap();
-    let synthetic = synthesize(&contours, &camera, &surface.mesh.normalization, &field, &SynthParams::default(), 7);
-    Inputs { obj, camera: camera.to_json().to_string(), sketch: synthetic.sketch.to_svg("black", stroke_width_for(camera.image)) }
+    let synthetic = synthesize(
+        &contours,
+        &camera,
+        &surface.mesh.normalization,
+        &field,
+        &SynthParams::default(),
+        7,
+    );
+    Inputs {
+        obj,
+        camera: camera.to_json().to_string(),
+        sketch: synthetic.sketch.to_svg("black", stroke_width_for(camera.image)),
+    }
 }
 
 pub fn part(bytes: impl Into<Vec<u8>>, file_name: &str) -> multipart::Part {
@@ -170,14 +194,23 @@ pub fn get_json(server: &Server, path: &str) -> Value {
 }
 
 /// Polls a job until `done(job)` holds; panics with the job after `timeout`.
-pub fn wait_job(server: &Server, id: &str, timeout: Duration, done: impl Fn(&Value) -> bool) -> Value {
+pub fn wait_job(
+    server: &Server,
+    id: &str,
+    timeout: Duration,
+    done: impl Fn(&Value) -> bool,
+) -> Value {
     let started = Instant::now();
     loop {
         let job = get_json(server, &format!("/v1/training-jobs/{id}"));
         if done(&job) {
             return job;
         }
-        assert!(started.elapsed() < timeout, "job did not get there in {timeout:?}: {job}\nlog:\n{}", server.log());
+        assert!(
+            started.elapsed() < timeout,
+            "job did not get there in {timeout:?}: {job}\nlog:\n{}",
+            server.log()
+        );
         std::thread::sleep(Duration::from_millis(100));
     }
 }
@@ -189,13 +222,22 @@ pub fn finished(job: &Value) -> bool {
 /// Asserts a problem+json error with this status; returns its detail.
 pub fn assert_problem(response: Response, status: u16, what: &str) -> String {
     let got = response.status().as_u16();
-    let content_type = response.headers().get("content-type").and_then(|v| v.to_str().ok()).unwrap_or("").to_string();
+    let content_type = response
+        .headers()
+        .get("content-type")
+        .and_then(|v| v.to_str().ok())
+        .unwrap_or("")
+        .to_string();
     let text = response.text().unwrap();
     assert_eq!(got, status, "{what}: status ({text})");
     assert_eq!(content_type, "application/problem+json", "{what}: content type ({text})");
-    let problem: Value = serde_json::from_str(&text).unwrap_or_else(|e| panic!("{what}: problem is not JSON ({e}): {text}"));
+    let problem: Value = serde_json::from_str(&text)
+        .unwrap_or_else(|e| panic!("{what}: problem is not JSON ({e}): {text}"));
     assert_eq!(problem["status"].as_u64(), Some(status as u64), "{what}: {problem}");
-    let detail = problem["detail"].as_str().unwrap_or_else(|| panic!("{what}: no detail: {problem}")).to_string();
+    let detail = problem["detail"]
+        .as_str()
+        .unwrap_or_else(|| panic!("{what}: no detail: {problem}"))
+        .to_string();
     assert!(!detail.is_empty(), "{what}: empty detail");
     detail
 }
@@ -212,8 +254,14 @@ pub fn inspect_database(data_dir: &Path, job_id: &str) -> (String, String, i64) 
     runtime.block_on(async {
         use sqlx::Connection;
         let mut db = sqlx::SqliteConnection::connect(&url).await.unwrap();
-        let integrity: String = sqlx::query_scalar("PRAGMA integrity_check").fetch_one(&mut db).await.unwrap();
-        let (status, attempts): (String, i64) = sqlx::query_as("SELECT status, attempts FROM jobs WHERE id = ?").bind(job_id).fetch_one(&mut db).await.unwrap();
+        let integrity: String =
+            sqlx::query_scalar("PRAGMA integrity_check").fetch_one(&mut db).await.unwrap();
+        let (status, attempts): (String, i64) =
+            sqlx::query_as("SELECT status, attempts FROM jobs WHERE id = ?")
+                .bind(job_id)
+                .fetch_one(&mut db)
+                .await
+                .unwrap();
         (integrity, status, attempts)
     })
 }
