@@ -515,7 +515,7 @@ components:
         stage:
           type: string
           nullable: true
-          description: "`initial`, `augment-1`, `augment-2`, ...; `done` when succeeded."
+          description: "`initial`, `augmentation.rounds[0]`, `augmentation.rounds[1]`, ... (the path of the stage's settings in the configuration); `done` when succeeded."
         progress: { type: number, minimum: 0, maximum: 1 }
         loss: { type: number, nullable: true, description: Current total loss. }
         attempts: { type: integer, description: Times the job was started (a crash re-queues it). }

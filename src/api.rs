@@ -13,9 +13,10 @@ use crate::geometry::surface::Surface;
 use crate::io::camera::{Camera, CameraError};
 use crate::io::mesh::{MeshError, Normalization};
 use crate::io::sketch::{Sketch, SketchError};
-use crate::learning::model::{ModelError, write_model};
+use crate::learning::model_file::{ModelError, write_model};
 use crate::learning::pipeline::{TrainConfig, TrainedModel, train_from_sketch};
-use crate::learning::train::{DeviationModel, Progress, TrainError};
+use crate::learning::model::DeviationModel;
+use crate::learning::train::{Progress, TrainError};
 use crate::render::drawing::{RenderLayers, deviated_json, deviated_svg};
 use crate::render::regularize::{curves_only, regularize_with_kept_ranges};
 
@@ -274,7 +275,7 @@ pub fn train_model(
     config: &TrainConfig,
     progress: &mut dyn FnMut(&Progress) -> ControlFlow<()>,
 ) -> Result<TrainOutput, ApiError> {
-    let mesh_sha = crate::learning::model::sha256_hex(mesh_obj);
+    let mesh_sha = crate::learning::model_file::sha256_hex(mesh_obj);
     let trained = train_from_sketch(
         surface,
         &mesh_sha,

@@ -15,7 +15,7 @@ use crate::geometry::surface::{Surface, SurfaceParams};
 use crate::io::camera::{Camera, CameraError};
 use crate::io::mesh::{MeshError, MeshLimits, load_obj, parse_obj};
 use crate::io::sketch::{SketchLimits, load_sketch};
-use crate::learning::model::read_model;
+use crate::learning::model_file::read_model;
 use crate::learning::pipeline::{TrainConfig, cross_view_consistency};
 use crate::matching::{MatchParams, match_contours};
 use crate::render::drawing::{
@@ -579,7 +579,7 @@ fn eval(args: EvalArgs, quiet: bool) -> Result<(), CliError> {
     let mut report = serde_json::json!({
         "model": args.model.display().to_string(),
         "kind": file.metadata.mlp.kind,
-        "source_mesh_sha256": file.metadata.source_mesh_sha256,
+        "mesh_id": file.metadata.mesh_id,
         "metrics": file.metadata.metrics,
     });
     if let Some(angle) = args.consistency_deg {
@@ -594,7 +594,7 @@ fn eval(args: EvalArgs, quiet: bool) -> Result<(), CliError> {
             CliError::BadInput(format!("{}: training camera: {e}", args.model.display()))
         })?;
         let config: TrainConfig =
-            serde_json::from_value(file.metadata.train_config.clone()).unwrap_or_default();
+            serde_json::from_value(file.metadata.config.clone()).unwrap_or_default();
         let surface = Surface::new(mesh, SurfaceParams::default());
         if !quiet {
             eprintln!("eval: relearning from the {angle}° render for cross-view consistency");

@@ -12,7 +12,7 @@ use human_perspective::geometry::contours::{ContourParams, Contours, extract_con
 use human_perspective::geometry::surface::Surface;
 use human_perspective::io::camera::Camera;
 use human_perspective::learning::mlp::{MlpConfig, ModelKind};
-use human_perspective::learning::model::{read_model, sha256_hex, write_model};
+use human_perspective::learning::model_file::{read_model, sha256_hex, write_model};
 use human_perspective::learning::pipeline::{
     AugmentationConfig, AugmentationRound, PairInput, TrainConfig, TrainedModel, train_from_pairs,
     train_from_sketch,
@@ -297,7 +297,7 @@ fn training_is_deterministic_for_a_seed_and_cancellable() {
         },
     )
     .unwrap();
-    assert_eq!(stages, ["initial", "augment-1"]);
+    assert_eq!(stages, ["initial", "augmentation.rounds[0]"]);
     assert!(seen.iter().all(|s| s.0 == "initial" && s.2.is_finite()));
 }
 
@@ -345,8 +345,8 @@ fn several_pairs_train_one_model() {
     };
     let (a, b) = (sketch_of(&camera), sketch_of(&second));
     let inputs = [
-        PairInput { surface: &surface, mesh_sha256: "m", camera: &camera, sketch: &a },
-        PairInput { surface: &surface, mesh_sha256: "m", camera: &second, sketch: &b },
+        PairInput { surface: &surface, mesh_id: "m", camera: &camera, sketch: &a },
+        PairInput { surface: &surface, mesh_id: "m", camera: &second, sketch: &b },
     ];
     let config = TrainConfig {
         augmentation: AugmentationConfig { enabled: false, ..AugmentationConfig::default() },

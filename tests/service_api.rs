@@ -6,7 +6,7 @@ mod service_common;
 
 use std::time::Duration;
 
-use human_perspective::learning::model::sha256_hex;
+use human_perspective::learning::model_file::sha256_hex;
 use reqwest::blocking::multipart;
 use service_common::*;
 

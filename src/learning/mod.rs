@@ -1,10 +1,12 @@
 //! Learning the human perspective deviation `D(p̂)` with libtorch on the CPU (paper §3,
 //! §4.3, §4.5; SPEC §7): the MLP and projection ([`mlp`]), the five losses ([`losses`]),
 //! training data from matchings and self-augmentation ([`data`]), the optimisation
-//! ([`train`]) and the model file ([`model`]).
+//! ([`train`]) of the trainable [`model`], the whole pipeline ([`pipeline`]) and the model
+//! file ([`model_file`]).
 pub mod data;
 pub mod losses;
 pub mod mlp;
 pub mod model;
+pub mod model_file;
 pub mod pipeline;
 pub mod train;

@@ -5,7 +5,7 @@
 //! the five losses ("initial") → self-augmentation rounds (SPEC §7, paper §4.5): the object
 //! rotated about the camera's up axis, its analytic contours paired with the current
 //! model's regularized render as known correspondences, and the model retrained on the
-//! original pair plus those ("augment-1", "augment-2") → metrics (SPEC §9) → metadata.
+//! original pair plus those (`augmentation.rounds[0]`, `[1]`, …) → metrics (SPEC §9) → metadata.
 //!
 //! Regularization lives in the render layer, above this one, so the caller passes it in.
 
@@ -16,8 +16,9 @@ use serde::{Deserialize, Serialize};
 
 use super::data::{PairSamples, TrainingTensors};
 use super::mlp::MlpConfig;
-use super::model::{FORMAT_VERSION, ModelMetadata};
-use super::train::{DeviationModel, LossWeights, OptimConfig, Progress, TrainError, optimise};
+use super::model_file::{FORMAT_VERSION, ModelMetadata};
+use super::model::DeviationModel;
+use super::train::{LossWeights, OptimConfig, Progress, Stage, TrainError, optimise};
 use crate::geometry::contours::{ContourParams, Contours, extract_contours};
 use crate::geometry::metrics::{chamfer, roughness};
 use crate::geometry::surface::Surface;
@@ -162,10 +163,10 @@ pub struct TrainedModel {
 }
 
 /// One (mesh, camera, sketch) pair to learn from. `sketch` must already live in `camera`'s
-/// image (see `Sketch::fit_to_image`); `mesh_sha256` identifies the mesh file.
+/// image (see `Sketch::fit_to_image`); `mesh_id` identifies the mesh file.
 pub struct PairInput<'a> {
     pub surface: &'a Surface,
-    pub mesh_sha256: &'a str,
+    pub mesh_id: &'a str,
     pub camera: &'a Camera,
     pub sketch: &'a Sketch,
 }
@@ -173,7 +174,7 @@ pub struct PairInput<'a> {
 /// Trains a deviation model on one pair.
 pub fn train_from_sketch(
     surface: &Surface,
-    mesh_sha256: &str,
+    mesh_id: &str,
     camera: &Camera,
     sketch: &Sketch,
     config: &TrainConfig,
@@ -181,7 +182,7 @@ pub fn train_from_sketch(
     progress: &mut dyn FnMut(&Progress) -> ControlFlow<()>,
 ) -> Result<TrainedModel, TrainError> {
     train_from_pairs(
-        &[PairInput { surface, mesh_sha256, camera, sketch }],
+        &[PairInput { surface, mesh_id, camera, sketch }],
         config,
         regularize,
         progress,
@@ -228,7 +229,7 @@ pub fn train_from_pairs(
         &TrainingTensors::new(&originals),
         &config.weights,
         &config.initial,
-        "initial",
+        &Stage::initial(),
         progress,
     )?;
     if config.augmentation.enabled {
@@ -254,13 +255,12 @@ pub fn train_from_pairs(
             if let Some(share) = round.original_share {
                 share_data_term(&mut pairs, originals.len(), share);
             }
-            let stage = format!("augment-{}", r + 1);
             optimise(
                 &mut model,
                 &TrainingTensors::new(&pairs),
                 &config.weights,
                 &round.optim,
-                &stage,
+                &Stage::augmentation_round(r),
                 progress,
             )?;
         }
@@ -276,8 +276,8 @@ pub fn train_from_pairs(
         mlp: config.mlp,
         normalization: first.input.surface.mesh.normalization,
         training_camera: first.input.camera.to_json(),
-        source_mesh_sha256: first.input.mesh_sha256.to_string(),
-        train_config: serde_json::to_value(config).unwrap_or(serde_json::Value::Null),
+        mesh_id: first.input.mesh_id.to_string(),
+        config: serde_json::to_value(config).unwrap_or(serde_json::Value::Null),
         metrics: serde_json::json!({ "training_view": metrics, "pairs": per_pair }),
     };
     Ok(TrainedModel { model, metadata, metrics })

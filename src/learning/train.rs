@@ -10,7 +10,8 @@ use tch::{Tensor, nn, nn::OptimizerConfig};
 
 use super::data::TrainingTensors;
 use super::losses::{data_loss, depth_loss, shape_loss, slope_loss, smoothness_loss};
-use super::mlp::{DeviationMlp, MlpConfig, ModelKind, Viewport, project};
+use super::mlp::{ModelKind, Viewport, project};
+use super::model::DeviationModel;
 
 /// Weights of the five loss terms.
 ///
@@ -92,32 +93,6 @@ pub struct Progress<'a> {
     pub loss: LossTerms,
 }
 
-/// A trainable deviation field: the variables and the network reading them.
-pub struct DeviationModel {
-    pub vs: nn::VarStore,
-    pub mlp: DeviationMlp,
-    pub config: MlpConfig,
-    /// Seeds the weights and every per-iteration sample drawn while training.
-    pub seed: u64,
-}
-
-impl DeviationModel {
-    pub fn new(config: MlpConfig, seed: u64) -> Self {
-        // libtorch's generator is process-global: seeding and drawing the initial weights
-        // must not interleave with another model being built on another thread.
-        static INIT: std::sync::Mutex<()> = std::sync::Mutex::new(());
-        let _guard = INIT.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
-        tch::manual_seed(seed as i64);
-        let vs = nn::VarStore::new(tch::Device::Cpu);
-        let mlp = DeviationMlp::new(&vs.root(), &config);
-        Self { vs, mlp, config, seed }
-    }
-
-    /// `[N, 3]` normalized points → `[N, 4, 4]`, without gradients (3D models only).
-    pub fn matrices(&self, points: &Tensor) -> Tensor {
-        tch::no_grad(|| self.mlp.matrices(points))
-    }
-}
 
 /// Evaluates all five terms on the training tensors.
 fn losses(
@@ -217,6 +192,42 @@ pub enum TrainError {
     Diverged { stage: String, iteration: usize },
 }
 
+/// A stage of training: its name in progress reports, jobs and logs — the path of its
+/// settings in the training configuration (`initial`, `augmentation.rounds[0]`, …) — and
+/// the key that seeds its per-iteration sampling.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Stage {
+    name: String,
+    seed_key: String,
+}
+
+impl Stage {
+    /// The initial stage, on the sketch alone.
+    pub fn initial() -> Self {
+        Self { name: "initial".into(), seed_key: "initial".into() }
+    }
+
+    /// Self-augmentation round `index` (from 0), set by `augmentation.rounds[index]`. Its
+    /// seed key is the round's name from before stages were named after their settings
+    /// (`augment-1`, …), so a seed trains the same model as it always did.
+    pub fn augmentation_round(index: usize) -> Self {
+        Self {
+            name: format!("augmentation.rounds[{index}]"),
+            seed_key: format!("augment-{}", index + 1),
+        }
+    }
+
+    /// The stage's name.
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    fn seed(&self, model_seed: u64) -> u64 {
+        model_seed
+            ^ self.seed_key.bytes().fold(0u64, |h, b| h.wrapping_mul(31).wrapping_add(b as u64))
+    }
+}
+
 /// Runs one stage of Adam on `data`. `progress` is called every iteration; returning
 /// `ControlFlow::Break` cancels.
 pub fn optimise(
@@ -224,7 +235,7 @@ pub fn optimise(
     data: &TrainingTensors,
     weights: &LossWeights,
     optim: &OptimConfig,
-    stage: &str,
+    stage: &Stage,
     progress: &mut dyn FnMut(&Progress) -> ControlFlow<()>,
 ) -> Result<LossTerms, TrainError> {
     if data.alpha.gt(0.0).any().int64_value(&[]) == 0 {
@@ -232,9 +243,7 @@ pub fn optimise(
     }
     let mut opt = nn::Adam::default().build(&model.vs, optim.learning_rate)?;
     let mut last = LossTerms::default();
-    let mut rng = ChaCha8Rng::seed_from_u64(
-        model.seed ^ stage.bytes().fold(0u64, |h, b| h.wrapping_mul(31).wrapping_add(b as u64)),
-    );
+    let mut rng = ChaCha8Rng::seed_from_u64(stage.seed(model.seed));
     for it in 0..optim.iterations {
         let t = it as f64 / optim.iterations.max(1) as f64;
         let lr = optim.learning_rate
@@ -243,12 +252,12 @@ pub fn optimise(
         opt.set_lr(lr);
         let (total, terms) = losses(model, data, weights, optim, &mut rng);
         if !terms.total.is_finite() {
-            return Err(TrainError::Diverged { stage: stage.to_string(), iteration: it });
+            return Err(TrainError::Diverged { stage: stage.name.clone(), iteration: it });
         }
         opt.backward_step(&total);
         last = terms;
         if progress(&Progress {
-            stage,
+            stage: &stage.name,
             iteration: it + 1,
             iterations: optim.iterations,
             loss: terms,
@@ -261,62 +270,3 @@ pub fn optimise(
     Ok(last)
 }
 
-impl DeviationModel {
-    /// Where this model's artist draws each contour sample of `contours` (seen by `camera`,
-    /// the mesh normalized by `normalization`): `proj(p̂, D(p̂))` per sample, no
-    /// regularization.
-    pub fn deviate(
-        &self,
-        contours: &crate::geometry::contours::Contours,
-        camera: &crate::io::camera::Camera,
-        normalization: &crate::io::mesh::Normalization,
-    ) -> Vec<Vec<glam::DVec2>> {
-        let pair = super::data::PairSamples::untargeted(contours, camera, normalization);
-        if pair.is_empty() {
-            return contours.curves.iter().map(|_| Vec::new()).collect();
-        }
-        let n = pair.len() as i64;
-        let px = if self.config.kind == ModelKind::Offset2d {
-            let diag = camera.diag_px();
-            let analytic: Vec<f32> = pair
-                .analytic_px
-                .iter()
-                .flat_map(|p| (*p / diag).to_array().map(|x| x as f32))
-                .collect();
-            let analytic = Tensor::from_slice(&analytic).view([n, 2]);
-            tch::no_grad(|| (&analytic + self.mlp.offsets(&analytic)) * diag)
-        } else {
-            let points: Vec<f32> =
-                pair.points_norm.iter().flat_map(|p| p.to_array().map(|x| x as f32)).collect();
-            let clip: Vec<f32> =
-                pair.clip.iter().flat_map(|p| p.to_array().map(|x| x as f32)).collect();
-            let size: Vec<f32> = (0..n)
-                .flat_map(|_| [camera.image.width as f32, camera.image.height as f32])
-                .collect();
-            let size = Tensor::from_slice(&size).view([n, 2]);
-            let d = self.matrices(&Tensor::from_slice(&points).view([n, 3]));
-            tch::no_grad(|| {
-                project(&d, &Tensor::from_slice(&clip).view([n, 4]), &Viewport { size_px: &size })
-            })
-            .0
-        };
-        let flat: Vec<f32> = px.view([-1]).try_into().unwrap_or_default();
-        if flat.len() != 2 * pair.len() {
-            // Cannot happen for a float tensor of this shape; fall back to the analytic drawing.
-            return contours.curves.iter().map(|c| c.points_px.clone()).collect();
-        }
-        let mut out = Vec::with_capacity(contours.curves.len());
-        let mut k = 0;
-        for c in &contours.curves {
-            out.push(
-                (0..c.points_px.len())
-                    .map(|i| {
-                        glam::DVec2::new(flat[2 * (k + i)] as f64, flat[2 * (k + i) + 1] as f64)
-                    })
-                    .collect(),
-            );
-            k += c.points_px.len();
-        }
-        out
-    }
-}

@@ -570,7 +570,7 @@ fn distance_to_polyline(p: DVec2, points: &[DVec2]) -> f64 {
 /// `normalization`): every sample deviated, then regularized with the defaults; per curve
 /// the surviving sample range and positions (see [`regularize_with_kept_ranges`]).
 pub fn render_deviated(
-    model: &crate::learning::train::DeviationModel,
+    model: &crate::learning::model::DeviationModel,
     contours: &Contours,
     camera: &crate::io::camera::Camera,
     normalization: &crate::io::mesh::Normalization,

@@ -22,7 +22,7 @@ use crate::geometry::surface::{Surface, SurfaceParams};
 use crate::io::camera::Camera;
 use crate::io::mesh::parse_obj;
 use crate::io::sketch::{Sketch, parse_sketch_sniffed};
-use crate::learning::model::{read_model, sha256_hex};
+use crate::learning::model_file::{read_model, sha256_hex};
 
 use super::cache::LoadedModel;
 use super::error::{PROBLEM_JSON, ServiceError, problem};
@@ -571,8 +571,8 @@ fn json_text(text: &str) -> serde_json::Value {
 
 fn model_json(m: ModelRow) -> serde_json::Value {
     serde_json::json!({
-        "id": m.id, "kind": m.kind, "mesh_id": m.source_mesh_sha256, "training_camera": json_text(&m.training_camera),
-        "config": json_text(&m.train_config), "metrics": json_text(&m.metrics), "job_id": m.job_id,
+        "id": m.id, "kind": m.kind, "mesh_id": m.mesh_id, "training_camera": json_text(&m.training_camera),
+        "config": json_text(&m.config), "metrics": json_text(&m.metrics), "job_id": m.job_id,
         "has_sketch": m.has_sketch, "bytes": m.bytes, "created_at": m.created_at,
     })
 }

@@ -8,7 +8,7 @@ use serde::Serialize;
 use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePoolOptions, SqliteSynchronous};
 use sqlx::{FromRow, SqlitePool};
 
-use crate::learning::model::ModelMetadata;
+use crate::learning::model_file::ModelMetadata;
 
 /// The SQLite expression for "now" in the stored timestamp format.
 const NOW: &str = "strftime('%Y-%m-%dT%H:%M:%fZ', 'now')";
@@ -307,14 +307,14 @@ async fn insert_model_in<'e, E: sqlx::SqliteExecutor<'e>>(
         .ok()
         .and_then(|v| v.as_str().map(str::to_string))
         .unwrap_or_default();
-    sqlx::query("INSERT INTO models (id, hpm, bytes, kind, source_mesh_sha256, training_camera, train_config, metrics, sketch, job_id) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?)")
+    sqlx::query("INSERT INTO models (id, hpm, bytes, kind, mesh_id, training_camera, config, metrics, sketch, job_id) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?)")
         .bind(m.id)
         .bind(m.hpm)
         .bind(m.hpm.len() as i64)
         .bind(kind)
-        .bind(&meta.source_mesh_sha256)
+        .bind(&meta.mesh_id)
         .bind(meta.training_camera.to_string())
-        .bind(meta.train_config.to_string())
+        .bind(meta.config.to_string())
         .bind(meta.metrics.to_string())
         .bind(m.sketch)
         .bind(m.job_id)
@@ -395,16 +395,16 @@ pub struct ModelRow {
     pub id: String,
     pub bytes: i64,
     pub kind: String,
-    pub source_mesh_sha256: String,
+    pub mesh_id: String,
     pub training_camera: String,
-    pub train_config: String,
+    pub config: String,
     pub metrics: String,
     pub job_id: Option<String>,
     pub has_sketch: bool,
     pub created_at: String,
 }
 
-const MODEL_COLUMNS: &str = "id, bytes, kind, source_mesh_sha256, training_camera, train_config, metrics, job_id, sketch IS NOT NULL AS has_sketch, created_at";
+const MODEL_COLUMNS: &str = "id, bytes, kind, mesh_id, training_camera, config, metrics, job_id, sketch IS NOT NULL AS has_sketch, created_at";
 
 pub async fn get_model(db: &SqlitePool, id: &str) -> Result<Option<ModelRow>, sqlx::Error> {
     sqlx::query_as(&format!("SELECT {MODEL_COLUMNS} FROM models WHERE id = ?"))

@@ -8,7 +8,7 @@ use human_perspective::geometry::metrics::chamfer;
 use human_perspective::geometry::surface::{Surface, SurfaceParams};
 use human_perspective::io::camera::{Camera, Eye, ImageSize};
 use human_perspective::io::mesh::{Mesh, MeshLimits, Normalization, load_obj};
-use human_perspective::learning::train::DeviationModel;
+use human_perspective::learning::model::DeviationModel;
 use human_perspective::render::drawing::contours_svg;
 use human_perspective::render::regularize::{curves_only, render_deviated};
 use human_perspective::synth::DeviationField;

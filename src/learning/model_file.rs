@@ -1,0 +1,299 @@
+//! The model file (`.hpm`): what a trained deviation is, in one self-describing file.
+//!
+//! Layout: the magic line `HPM1\n`, a little-endian `u64` length and that many bytes of
+//! JSON metadata, a `u64` length and that many bytes of weights in the safetensors format
+//! (f32, named by their VarStore paths), and a `u64` length and the training mesh's OBJ
+//! bytes (length 0: none), so a model file renders its own mesh. The metadata carries everything needed to use the
+//! weights: the architecture, the training mesh's normalization and camera, the source
+//! mesh's hash, the training configuration and the metrics. Inside the service models are
+//! database rows; the file is the export/import format.
+
+use std::collections::HashMap;
+
+use serde::{Deserialize, Serialize};
+use sha2::{Digest, Sha256};
+use tch::{Kind, Tensor};
+
+use super::mlp::MlpConfig;
+use super::model::DeviationModel;
+use crate::io::mesh::Normalization;
+
+const MAGIC: &[u8] = b"HPM1\n";
+/// Version of the metadata schema; files with another are refused.
+pub const FORMAT_VERSION: u32 = 2;
+/// Largest accepted metadata block (the weights are bounded by the architecture).
+const MAX_METADATA_BYTES: u64 = 16 * 1024 * 1024;
+
+/// Everything about a trained model except its weights.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ModelMetadata {
+    pub format_version: u32,
+    /// Version of human-perspective that wrote the file.
+    pub crate_version: String,
+    pub mlp: MlpConfig,
+    /// Normalization of the training mesh (a render of another mesh uses that mesh's own).
+    pub normalization: Normalization,
+    /// The training camera, as camera JSON (view offsets are relative to it).
+    pub training_camera: serde_json::Value,
+    /// The training mesh's id: the SHA-256 of its OBJ file, hex (its id in the service).
+    /// Files written before the field had one name call it `source_mesh_sha256`.
+    #[serde(alias = "source_mesh_sha256")]
+    pub mesh_id: String,
+    /// The training configuration, as given ([`TrainConfig`](super::pipeline::TrainConfig)).
+    #[serde(alias = "train_config")]
+    pub config: serde_json::Value,
+    /// Metrics measured after training (SPEC §9).
+    pub metrics: serde_json::Value,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum ModelError {
+    #[error("not a human-perspective model file (missing the HPM1 header)")]
+    NotAModel,
+    #[error("model file is truncated ({0})")]
+    Truncated(&'static str),
+    #[error("model metadata is {0} bytes, more than the limit")]
+    MetadataTooLarge(u64),
+    #[error("model metadata is invalid: {0}")]
+    Metadata(#[from] serde_json::Error),
+    #[error(
+        "model format version {found} is not supported (this build reads version {FORMAT_VERSION})"
+    )]
+    Version { found: u32 },
+    #[error("model weights are invalid: {0}")]
+    Weights(String),
+    #[error("model weights do not fit the architecture: {0}")]
+    Incompatible(String),
+    #[error("{0} trailing bytes after the weights")]
+    Trailing(usize),
+}
+
+/// Hex SHA-256 of some bytes (meshes are identified by content).
+pub fn sha256_hex(data: &[u8]) -> String {
+    Sha256::digest(data).iter().map(|b| format!("{b:02x}")).collect()
+}
+
+/// Serializes a model and its metadata.
+pub fn write_model(
+    model: &DeviationModel,
+    metadata: &ModelMetadata,
+    mesh_obj: Option<&[u8]>,
+) -> Result<Vec<u8>, ModelError> {
+    let meta = serde_json::to_vec(metadata)?;
+    let mut named: Vec<(String, Vec<u8>, Vec<usize>)> = Vec::new();
+    for (name, tensor) in model.vs.variables() {
+        let t = tensor.to_kind(Kind::Float).contiguous();
+        let shape: Vec<usize> = t.size().iter().map(|&s| s as usize).collect();
+        let values: Vec<f32> = t
+            .view([-1])
+            .try_into()
+            .map_err(|e: tch::TchError| ModelError::Weights(e.to_string()))?;
+        named.push((name, values.iter().flat_map(|v| v.to_le_bytes()).collect(), shape));
+    }
+    named.sort_by(|a, b| a.0.cmp(&b.0));
+    let views = named
+        .iter()
+        .map(|(name, bytes, shape)| {
+            safetensors::tensor::TensorView::new(safetensors::Dtype::F32, shape.clone(), bytes)
+                .map(|v| (name.clone(), v))
+                .map_err(|e| ModelError::Weights(format!("{e:?}")))
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    let weights = safetensors::tensor::serialize(views, &None)
+        .map_err(|e| ModelError::Weights(format!("{e:?}")))?;
+    let mut out = Vec::with_capacity(MAGIC.len() + 16 + meta.len() + weights.len());
+    out.extend_from_slice(MAGIC);
+    out.extend_from_slice(&(meta.len() as u64).to_le_bytes());
+    out.extend_from_slice(&meta);
+    out.extend_from_slice(&(weights.len() as u64).to_le_bytes());
+    out.extend_from_slice(&weights);
+    let mesh = mesh_obj.unwrap_or_default();
+    out.extend_from_slice(&(mesh.len() as u64).to_le_bytes());
+    out.extend_from_slice(mesh);
+    Ok(out)
+}
+
+fn take<'a>(data: &mut &'a [u8], n: u64, what: &'static str) -> Result<&'a [u8], ModelError> {
+    let n = usize::try_from(n).map_err(|_| ModelError::Truncated(what))?;
+    if data.len() < n {
+        return Err(ModelError::Truncated(what));
+    }
+    let (head, rest) = data.split_at(n);
+    *data = rest;
+    Ok(head)
+}
+
+fn take_len(data: &mut &[u8], what: &'static str) -> Result<u64, ModelError> {
+    let bytes = take(data, 8, what)?;
+    let mut a = [0u8; 8];
+    a.copy_from_slice(bytes);
+    Ok(u64::from_le_bytes(a))
+}
+
+/// A model file's contents.
+pub struct ModelFile {
+    pub model: DeviationModel,
+    pub metadata: ModelMetadata,
+    /// The training mesh's OBJ bytes, if the file carries them.
+    pub mesh_obj: Option<Vec<u8>>,
+}
+
+/// Reads a model file; every way it can be wrong is a [`ModelError`], never a panic.
+pub fn read_model(data: &[u8]) -> Result<ModelFile, ModelError> {
+    let mut rest = data;
+    if take(&mut rest, MAGIC.len() as u64, "header").ok() != Some(MAGIC) {
+        return Err(ModelError::NotAModel);
+    }
+    let meta_len = take_len(&mut rest, "metadata length")?;
+    if meta_len > MAX_METADATA_BYTES {
+        return Err(ModelError::MetadataTooLarge(meta_len));
+    }
+    let meta_bytes = take(&mut rest, meta_len, "metadata")?;
+    // Check the version before the full schema, so old/new files get the right message.
+    let version = serde_json::from_slice::<serde_json::Value>(meta_bytes)?
+        .get("format_version")
+        .and_then(|v| v.as_u64())
+        .unwrap_or(0) as u32;
+    if version != FORMAT_VERSION {
+        return Err(ModelError::Version { found: version });
+    }
+    let metadata: ModelMetadata = serde_json::from_slice(meta_bytes)?;
+    let weights_len = take_len(&mut rest, "weights length")?;
+    let weights = take(&mut rest, weights_len, "weights")?;
+    let mesh_len = take_len(&mut rest, "mesh length")?;
+    let mesh = take(&mut rest, mesh_len, "mesh")?;
+    let mesh_obj = (!mesh.is_empty()).then(|| mesh.to_vec());
+    if !rest.is_empty() {
+        return Err(ModelError::Trailing(rest.len()));
+    }
+    if metadata.mlp.hidden_layers == 0
+        || metadata.mlp.hidden_layers > 16
+        || metadata.mlp.width == 0
+        || metadata.mlp.width > 4096
+    {
+        return Err(ModelError::Incompatible(format!(
+            "architecture {:?} is out of range",
+            metadata.mlp
+        )));
+    }
+    let n = &metadata.normalization;
+    if !(n.half_extent > 0.0 && n.half_extent.is_finite() && n.center.iter().all(|c| c.is_finite()))
+    {
+        return Err(ModelError::Incompatible(
+            "the training normalization is not finite and positive".into(),
+        ));
+    }
+    let tensors = safetensors::SafeTensors::deserialize(weights)
+        .map_err(|e| ModelError::Weights(format!("{e:?}")))?;
+    let model = DeviationModel::new(metadata.mlp, 0);
+    let mut variables: HashMap<String, Tensor> = model.vs.variables();
+    let stored: HashMap<String, _> = tensors.tensors().into_iter().collect();
+    if stored.len() != variables.len() {
+        return Err(ModelError::Incompatible(format!(
+            "{} weight tensors, the architecture has {}",
+            stored.len(),
+            variables.len()
+        )));
+    }
+    for (name, var) in variables.iter_mut() {
+        let view = stored
+            .get(name)
+            .ok_or_else(|| ModelError::Incompatible(format!("weight `{name}` is missing")))?;
+        let expected: Vec<usize> = var.size().iter().map(|&s| s as usize).collect();
+        if view.shape() != expected.as_slice() || view.dtype() != safetensors::Dtype::F32 {
+            return Err(ModelError::Incompatible(format!(
+                "weight `{name}` has shape {:?}, expected {expected:?} (f32)",
+                view.shape()
+            )));
+        }
+        let values: Vec<f32> = view
+            .data()
+            .chunks_exact(4)
+            .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+            .collect();
+        if values.iter().any(|v| !v.is_finite()) {
+            return Err(ModelError::Weights(format!("weight `{name}` has non-finite values")));
+        }
+        let shape: Vec<i64> = expected.iter().map(|&s| s as i64).collect();
+        tch::no_grad(|| var.copy_(&Tensor::from_slice(&values).view(shape.as_slice())));
+    }
+    Ok(ModelFile { model, metadata, mesh_obj })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn metadata() -> ModelMetadata {
+        ModelMetadata {
+            format_version: FORMAT_VERSION,
+            crate_version: env!("CARGO_PKG_VERSION").into(),
+            mlp: MlpConfig { hidden_layers: 2, width: 16, ..MlpConfig::default() },
+            normalization: Normalization { center: [0.0, 1.0, 0.0], half_extent: 2.0 },
+            training_camera: serde_json::json!({"image": {"width": 8, "height": 8}}),
+            mesh_id: sha256_hex(b"mesh"),
+            config: serde_json::json!({}),
+            metrics: serde_json::json!({"alignment_ratio": 0.5}),
+        }
+    }
+
+    fn trained() -> DeviationModel {
+        let model = DeviationModel::new(
+            MlpConfig { hidden_layers: 2, width: 16, ..MlpConfig::default() },
+            7,
+        );
+        // Perturb every weight so the round trip is not trivially zeros.
+        for (_, mut v) in model.vs.variables() {
+            tch::no_grad(|| {
+                let noise = Tensor::randn(v.size(), (Kind::Float, tch::Device::Cpu)) * 0.1;
+                v.copy_(&(&v + noise))
+            });
+        }
+        model
+    }
+
+    #[test]
+    fn a_model_round_trips_through_its_file() {
+        let model = trained();
+        let bytes = write_model(&model, &metadata(), Some(b"v 0 0 0")).unwrap();
+        let file = read_model(&bytes).unwrap();
+        assert_eq!(file.metadata, metadata());
+        assert_eq!(file.mesh_obj.as_deref(), Some(&b"v 0 0 0"[..]));
+        let back = file.model;
+        let p = Tensor::rand([20, 3], (Kind::Float, tch::Device::Cpu));
+        let diff = (model.matrices(&p) - back.matrices(&p)).abs().max().double_value(&[]);
+        assert_eq!(diff, 0.0);
+    }
+
+    #[test]
+    fn corrupted_or_incompatible_files_fail_cleanly() {
+        let bytes = write_model(&trained(), &metadata(), None).unwrap();
+        assert!(read_model(&bytes).is_ok_and(|f| f.mesh_obj.is_none()));
+        assert!(matches!(read_model(b"hello"), Err(ModelError::NotAModel)));
+        for cut in [6, 20, bytes.len() / 2, bytes.len() - 1] {
+            assert!(read_model(&bytes[..cut]).is_err(), "truncated at {cut}");
+        }
+        let mut trailing = bytes.clone();
+        trailing.push(0);
+        assert!(matches!(read_model(&trailing), Err(ModelError::Trailing(1))));
+        // Flip bytes in the weights region: either the safetensors header breaks or values
+        // change — never a panic.
+        for at in [bytes.len() - 5, bytes.len() / 2 + 40] {
+            let mut flipped = bytes.clone();
+            flipped[at] ^= 0xff;
+            let _ = read_model(&flipped);
+        }
+        // A different architecture in the metadata than in the weights.
+        let mut meta = metadata();
+        meta.mlp.width = 32;
+        let mismatched = write_model(&trained(), &meta, None).unwrap();
+        assert!(matches!(read_model(&mismatched), Err(ModelError::Incompatible(_))));
+        let mut future = metadata();
+        future.format_version = 99;
+        assert!(matches!(
+            read_model(&write_model(&trained(), &future, None).unwrap()),
+            Err(ModelError::Version { found: 99 })
+        ));
+    }
+}
