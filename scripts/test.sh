@@ -9,3 +9,10 @@ bash scripts/lint.sh
 # command (scripts/run.sh) shares the same build.
 cargo test --release --all-targets "$@"
 cargo test --release --doc "$@"
+# scripts/run.sh must find this build ready: the binary the tests used is the one it runs.
+stale="$(cargo build --release --message-format=json 2>/dev/null | grep -c '"fresh":false' || true)"
+if [ "$stale" != "0" ]; then
+    echo "cargo build --release recompiled $stale crates after the tests: scripts/run.sh would" \
+        "not share the test build (do the dev-dependencies' features differ? see Cargo.toml)" >&2
+    exit 1
+fi
