@@ -16,8 +16,8 @@ use serde::{Deserialize, Serialize};
 
 use super::data::{PairSamples, TrainingTensors};
 use super::mlp::MlpConfig;
-use super::model_file::{FORMAT_VERSION, ModelMetadata};
 use super::model::DeviationModel;
+use super::model_file::{FORMAT_VERSION, ModelMetadata};
 use super::train::{LossWeights, OptimConfig, Progress, Stage, TrainError, optimise};
 use crate::geometry::contours::{ContourParams, Contours, extract_contours};
 use crate::geometry::metrics::{chamfer, roughness};

@@ -93,7 +93,6 @@ pub struct Progress<'a> {
     pub loss: LossTerms,
 }
 
-
 /// Evaluates all five terms on the training tensors.
 fn losses(
     model: &DeviationModel,
@@ -269,4 +268,3 @@ pub fn optimise(
     }
     Ok(last)
 }
-

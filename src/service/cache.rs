@@ -10,8 +10,8 @@ use lru::LruCache;
 use crate::geometry::surface::Surface;
 use crate::io::camera::Camera;
 use crate::io::sketch::Sketch;
-use crate::learning::model_file::ModelMetadata;
 use crate::learning::model::DeviationModel;
+use crate::learning::model_file::ModelMetadata;
 
 /// A model ready to render.
 pub struct LoadedModel {
