@@ -1,8 +1,8 @@
-//! Regenerates the README's example inputs in `examples/`:
+//! Regenerates the README's example inputs in `examples/` (scene, camera, a second shape):
 //! `cargo run --release --example make_examples`.
 //! A test (`tests/examples.rs`) checks that the committed files match this output.
 
-use human_perspective::geometry::procedural::{EXAMPLE_CAMERA_JSON, example_scene};
+use human_perspective::geometry::procedural::{EXAMPLE_CAMERA_JSON, example_scene, example_torus};
 use human_perspective::io::mesh::write_obj;
 
 fn main() -> std::io::Result<()> {
@@ -10,6 +10,10 @@ fn main() -> std::io::Result<()> {
     let mut obj = Vec::new();
     write_obj(&scene.positions, &scene.triangles, &mut obj)?;
     std::fs::write("examples/scene.obj", obj)?;
+    let torus = example_torus();
+    let mut obj = Vec::new();
+    write_obj(&torus.positions, &torus.triangles, &mut obj)?;
+    std::fs::write("examples/torus.obj", obj)?;
     std::fs::write("examples/camera.json", EXAMPLE_CAMERA_JSON)?;
     Ok(())
 }

@@ -2,7 +2,7 @@
 //! `cargo run --example make_examples` writes, and the example draws a sensible picture.
 
 use human_perspective::geometry::contours::{ContourParams, extract_contours};
-use human_perspective::geometry::procedural::{EXAMPLE_CAMERA_JSON, example_scene};
+use human_perspective::geometry::procedural::{EXAMPLE_CAMERA_JSON, example_scene, example_torus};
 use human_perspective::geometry::surface::{Surface, SurfaceParams};
 use human_perspective::io::camera::Camera;
 use human_perspective::io::mesh::{MeshLimits, load_obj, write_obj};
@@ -17,6 +17,14 @@ fn committed_example_inputs_match_the_generator() {
     assert!(
         committed == obj,
         "examples/scene.obj is stale: run `cargo run --release --example make_examples`"
+    );
+    let torus = example_torus();
+    let mut obj = Vec::new();
+    write_obj(&torus.positions, &torus.triangles, &mut obj).unwrap();
+    let committed = std::fs::read(format!("{root}/examples/torus.obj")).unwrap();
+    assert!(
+        committed == obj,
+        "examples/torus.obj is stale: run `cargo run --release --example make_examples`"
     );
     let camera = std::fs::read_to_string(format!("{root}/examples/camera.json")).unwrap();
     assert_eq!(camera, EXAMPLE_CAMERA_JSON);

@@ -135,6 +135,13 @@ pub fn example_scene() -> TriangleMesh {
     scene
 }
 
+/// The README's second example shape, for rendering a model on a mesh it was not trained
+/// on: a fat torus alone (the scene's ring is thinner and shares the frame with a ball and
+/// a box).
+pub fn example_torus() -> TriangleMesh {
+    torus(1.0, 0.5, 48, 24)
+}
+
 /// The camera of the README's example scene.
 pub const EXAMPLE_CAMERA_JSON: &str = r#"{
   "image": { "width": 1024, "height": 768 },
