@@ -1,564 +1,1357 @@
-openapi: 3.0.3
+openapi: 3.1.0
 info:
   title: human-perspective service
+  description: 'Learns how an artist''s freehand perspective deviates from analytic perspective and renders meshes with that deviation (SPEC §11). Every error is an RFC 9457 `application/problem+json` document with a precise `detail`. When the server has an API token (`HP_API_TOKEN`), every `/v1` route requires `Authorization: Bearer <token>`.'
   version: 0.1.0
-  description: |
-    Learns how an artist's freehand perspective deviates from analytic perspective and
-    renders meshes with that deviation (SPEC §11). Every error is an RFC 9457
-    `application/problem+json` document with a precise `detail`. When the server has an API
-    token (`HP_API_TOKEN`), every `/v1` route requires `Authorization: Bearer <token>`.
 servers:
-  - url: http://127.0.0.1:8080
-security:
-  - {}
-  - bearer: []
+- url: http://127.0.0.1:8080
 paths:
   /healthz:
     get:
-      operationId: healthz
       summary: Liveness (the process answers).
-      security: []
+      operationId: healthz
       responses:
-        "200":
+        '200':
           description: Alive.
           content:
             application/json:
-              schema: { $ref: "#/components/schemas/Status" }
+              schema:
+                $ref: '#/components/schemas/StatusView'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '408':
+          $ref: '#/components/responses/Timeout'
+      security:
+      - {}
   /readyz:
     get:
-      operationId: readyz
       summary: Readiness (the database answers and the server is not shutting down).
-      security: []
+      operationId: readyz
       responses:
-        "200":
+        '200':
           description: Ready.
           content:
             application/json:
-              schema: { $ref: "#/components/schemas/Status" }
-        "503": { $ref: "#/components/responses/Unavailable" }
+              schema:
+                $ref: '#/components/schemas/StatusView'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '408':
+          $ref: '#/components/responses/Timeout'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+      security:
+      - {}
   /metrics:
     get:
-      operationId: metrics
       summary: Prometheus metrics (request counts and latencies by route, queue depth, jobs by status, training seconds).
-      security: []
+      operationId: metrics
       responses:
-        "200":
+        '200':
           description: Prometheus text exposition format 0.0.4.
           content:
             text/plain:
-              schema: { type: string }
+              schema:
+                type: string
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '408':
+          $ref: '#/components/responses/Timeout'
+      security:
+      - {}
   /openapi.yaml:
     get:
-      operationId: openapi
       summary: This document.
-      security: []
+      operationId: openapi
       responses:
-        "200":
+        '200':
           description: The OpenAPI description.
           content:
             application/yaml:
-              schema: { type: string }
-
+              schema:
+                type: string
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '408':
+          $ref: '#/components/responses/Timeout'
+      security:
+      - {}
   /v1/meshes:
     get:
-      operationId: listMeshes
       summary: Meshes, oldest first.
+      operationId: listMeshes
       parameters:
-        - $ref: "#/components/parameters/Limit"
-        - $ref: "#/components/parameters/Cursor"
+      - name: limit
+        in: query
+        description: Items per page.
+        required: false
+        schema:
+          type: integer
+          format: int64
+          default: 20
+          maximum: 100
+          minimum: 1
+      - name: cursor
+        in: query
+        description: The `next_cursor` of the previous page.
+        required: false
+        schema:
+          type: string
       responses:
-        "200":
+        '200':
           description: A page of meshes.
           content:
             application/json:
               schema:
-                type: object
-                required: [items, next_cursor]
-                properties:
-                  items: { type: array, items: { $ref: "#/components/schemas/Mesh" } }
-                  next_cursor: { $ref: "#/components/schemas/NextCursor" }
-        "400": { $ref: "#/components/responses/BadRequest" }
-        "401": { $ref: "#/components/responses/Unauthorized" }
+                $ref: '#/components/schemas/Page_Mesh'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '408':
+          $ref: '#/components/responses/Timeout'
     post:
-      operationId: createMesh
       summary: Upload a mesh (OBJ). Content-addressed; uploading the same bytes again returns the existing mesh.
+      operationId: createMesh
       requestBody:
-        required: true
         content:
           multipart/form-data:
             schema:
-              type: object
-              required: [mesh]
-              properties:
-                mesh: { type: string, format: binary, description: OBJ file., example: "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n" }
+              $ref: '#/components/schemas/MeshUpload'
+        required: true
       responses:
-        "201":
-          description: Stored.
-          headers:
-            Location: { $ref: "#/components/headers/Location" }
-          content:
-            application/json:
-              schema: { $ref: "#/components/schemas/Mesh" }
-          links:
-            GetMesh: { operationId: getMesh, parameters: { id: "$response.body#/id" } }
-            DeleteMesh: { operationId: deleteMesh, parameters: { id: "$response.body#/id" } }
-        "200":
+        '200':
           description: These bytes were stored already.
           headers:
-            Location: { $ref: "#/components/headers/Location" }
+            Location:
+              schema:
+                type: string
+              description: The new resource.
           content:
             application/json:
-              schema: { $ref: "#/components/schemas/Mesh" }
-          links:
-            GetMesh: { operationId: getMesh, parameters: { id: "$response.body#/id" } }
-            DeleteMesh: { operationId: deleteMesh, parameters: { id: "$response.body#/id" } }
-        "400": { $ref: "#/components/responses/BadRequest" }
-        "401": { $ref: "#/components/responses/Unauthorized" }
-        "413": { $ref: "#/components/responses/TooLarge" }
-        "415": { $ref: "#/components/responses/UnsupportedMediaType" }
-        "422": { $ref: "#/components/responses/Invalid" }
+              schema:
+                $ref: '#/components/schemas/Mesh'
+        '201':
+          description: Stored.
+          headers:
+            Location:
+              schema:
+                type: string
+              description: The new resource.
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/Mesh'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '408':
+          $ref: '#/components/responses/Timeout'
+        '413':
+          $ref: '#/components/responses/TooLarge'
+        '415':
+          $ref: '#/components/responses/UnsupportedMediaType'
+        '422':
+          $ref: '#/components/responses/Invalid'
   /v1/meshes/{id}:
-    parameters:
-      - $ref: "#/components/parameters/MeshId"
     get:
+      summary: The mesh's metadata.
       operationId: getMesh
+      parameters:
+      - name: id
+        in: path
+        description: SHA-256 of the OBJ bytes, hex.
+        required: true
+        schema:
+          type: string
       responses:
-        "200":
+        '200':
           description: The mesh's metadata.
           content:
             application/json:
-              schema: { $ref: "#/components/schemas/Mesh" }
-        "401": { $ref: "#/components/responses/Unauthorized" }
-        "404": { $ref: "#/components/responses/NotFound" }
+              schema:
+                $ref: '#/components/schemas/Mesh'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '408':
+          $ref: '#/components/responses/Timeout'
     delete:
-      operationId: deleteMesh
       summary: Delete a mesh (models keep their own copy of their training mesh).
+      operationId: deleteMesh
+      parameters:
+      - name: id
+        in: path
+        description: SHA-256 of the OBJ bytes, hex.
+        required: true
+        schema:
+          type: string
       responses:
-        "204": { description: Deleted. }
-        "401": { $ref: "#/components/responses/Unauthorized" }
-        "404": { $ref: "#/components/responses/NotFound" }
-        "409": { $ref: "#/components/responses/Conflict" }
-
+        '204':
+          description: Deleted.
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '408':
+          $ref: '#/components/responses/Timeout'
+        '409':
+          $ref: '#/components/responses/Conflict'
   /v1/training-jobs:
     get:
-      operationId: listTrainingJobs
       summary: Training jobs, oldest first.
+      operationId: listTrainingJobs
       parameters:
-        - $ref: "#/components/parameters/Limit"
-        - $ref: "#/components/parameters/Cursor"
-        - name: status
-          in: query
-          required: false
-          schema: { $ref: "#/components/schemas/JobStatus" }
+      - name: limit
+        in: query
+        description: Items per page.
+        required: false
+        schema:
+          type: integer
+          format: int64
+          default: 20
+          maximum: 100
+          minimum: 1
+      - name: cursor
+        in: query
+        description: The `next_cursor` of the previous page.
+        required: false
+        schema:
+          type: string
+      - name: status
+        in: query
+        description: Only jobs with this status.
+        required: false
+        schema:
+          $ref: '#/components/schemas/JobStatus'
       responses:
-        "200":
+        '200':
           description: A page of jobs.
           content:
             application/json:
               schema:
-                type: object
-                required: [items, next_cursor]
-                properties:
-                  items: { type: array, items: { $ref: "#/components/schemas/TrainingJob" } }
-                  next_cursor: { $ref: "#/components/schemas/NextCursor" }
-        "400": { $ref: "#/components/responses/BadRequest" }
-        "401": { $ref: "#/components/responses/Unauthorized" }
+                $ref: '#/components/schemas/Page_TrainingJob'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '408':
+          $ref: '#/components/responses/Timeout'
     post:
-      operationId: createTrainingJob
       summary: Queue a training job. Inputs are checked now (4xx), training happens later.
+      operationId: createTrainingJob
       requestBody:
-        required: true
         content:
           multipart/form-data:
             schema:
-              type: object
-              required: [sketch, camera]
-              properties:
-                mesh: { type: string, format: binary, description: OBJ file (or give mesh_id). }
-                mesh_id: { type: string, description: Id of an uploaded mesh (or give mesh). }
-                sketch: { type: string, format: binary, description: SVG or stroke JSON, in the camera's image. }
-                camera: { type: string, description: Camera JSON (SPEC §3). }
-                config: { type: string, description: Training configuration JSON; every field optional. }
-                rescale_sketch: { type: string, enum: ["true", "false"], description: Scale a sketch drawn for another image size. }
+              $ref: '#/components/schemas/TrainingJobForm'
+        required: true
       responses:
-        "202":
+        '202':
           description: Queued.
           headers:
-            Location: { $ref: "#/components/headers/Location" }
+            Location:
+              schema:
+                type: string
+              description: The new resource.
           content:
             application/json:
-              schema: { $ref: "#/components/schemas/TrainingJob" }
-          links:
-            GetTrainingJob: { operationId: getTrainingJob, parameters: { id: "$response.body#/id" } }
-            CancelTrainingJob: { operationId: cancelTrainingJob, parameters: { id: "$response.body#/id" } }
-        "400": { $ref: "#/components/responses/BadRequest" }
-        "401": { $ref: "#/components/responses/Unauthorized" }
-        "413": { $ref: "#/components/responses/TooLarge" }
-        "415": { $ref: "#/components/responses/UnsupportedMediaType" }
-        "422": { $ref: "#/components/responses/Invalid" }
+              schema:
+                $ref: '#/components/schemas/TrainingJob'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '408':
+          $ref: '#/components/responses/Timeout'
+        '413':
+          $ref: '#/components/responses/TooLarge'
+        '415':
+          $ref: '#/components/responses/UnsupportedMediaType'
+        '422':
+          $ref: '#/components/responses/Invalid'
   /v1/training-jobs/{id}:
-    parameters:
-      - $ref: "#/components/parameters/Uuid"
     get:
+      summary: The job, with its progress while it runs; `wait` long-polls until it ends.
       operationId: getTrainingJob
+      parameters:
+      - name: id
+        in: path
+        description: The job's id (a UUID).
+        required: true
+        schema:
+          type: string
+      - name: wait
+        in: query
+        description: |-
+          Long-poll: answer as soon as the job has ended (succeeded, failed or cancelled), or
+          after this many seconds with its current state, whichever comes first. At most 25
+          and under the server's request timeout.
+        required: false
+        schema:
+          type: integer
+          format: int64
+          default: 0
+          maximum: 25
+          minimum: 0
       responses:
-        "200":
+        '200':
           description: The job, with its progress while it runs.
           content:
             application/json:
-              schema: { $ref: "#/components/schemas/TrainingJob" }
-        "401": { $ref: "#/components/responses/Unauthorized" }
-        "404": { $ref: "#/components/responses/NotFound" }
+              schema:
+                $ref: '#/components/schemas/TrainingJob'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '408':
+          $ref: '#/components/responses/Timeout'
     delete:
-      operationId: cancelTrainingJob
       summary: Cancel. A queued job is cancelled at once (200); a running one stops at its next iteration (202).
+      operationId: cancelTrainingJob
+      parameters:
+      - name: id
+        in: path
+        description: The job's id (a UUID).
+        required: true
+        schema:
+          type: string
       responses:
-        "200":
+        '200':
           description: Cancelled.
           content:
             application/json:
-              schema: { $ref: "#/components/schemas/TrainingJob" }
-        "202":
+              schema:
+                $ref: '#/components/schemas/TrainingJob'
+        '202':
           description: Cancellation requested; the job becomes `cancelled` within an iteration.
           content:
             application/json:
-              schema: { $ref: "#/components/schemas/TrainingJob" }
-        "401": { $ref: "#/components/responses/Unauthorized" }
-        "404": { $ref: "#/components/responses/NotFound" }
-        "409": { $ref: "#/components/responses/Conflict" }
-
+              schema:
+                $ref: '#/components/schemas/TrainingJob'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '408':
+          $ref: '#/components/responses/Timeout'
+        '409':
+          $ref: '#/components/responses/Conflict'
   /v1/models:
     get:
-      operationId: listModels
       summary: Models, oldest first.
+      operationId: listModels
       parameters:
-        - $ref: "#/components/parameters/Limit"
-        - $ref: "#/components/parameters/Cursor"
+      - name: limit
+        in: query
+        description: Items per page.
+        required: false
+        schema:
+          type: integer
+          format: int64
+          default: 20
+          maximum: 100
+          minimum: 1
+      - name: cursor
+        in: query
+        description: The `next_cursor` of the previous page.
+        required: false
+        schema:
+          type: string
       responses:
-        "200":
+        '200':
           description: A page of models.
           content:
             application/json:
               schema:
-                type: object
-                required: [items, next_cursor]
-                properties:
-                  items: { type: array, items: { $ref: "#/components/schemas/Model" } }
-                  next_cursor: { $ref: "#/components/schemas/NextCursor" }
-        "400": { $ref: "#/components/responses/BadRequest" }
-        "401": { $ref: "#/components/responses/Unauthorized" }
+                $ref: '#/components/schemas/Page_Model'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '408':
+          $ref: '#/components/responses/Timeout'
     post:
-      operationId: importModel
       summary: Import a model file (.hpm, as downloaded from /v1/models/{id}/file or written by the CLI's train).
+      operationId: importModel
       requestBody:
-        required: true
         content:
           multipart/form-data:
             schema:
-              type: object
-              required: [model]
-              properties:
-                model: { type: string, format: binary }
+              $ref: '#/components/schemas/ModelUpload'
+        required: true
       responses:
-        "201":
+        '201':
           description: Imported under a new id.
           headers:
-            Location: { $ref: "#/components/headers/Location" }
+            Location:
+              schema:
+                type: string
+              description: The new resource.
           content:
             application/json:
-              schema: { $ref: "#/components/schemas/Model" }
-          links:
-            GetModel: { operationId: getModel, parameters: { id: "$response.body#/id" } }
-            DownloadModel: { operationId: downloadModel, parameters: { id: "$response.body#/id" } }
-            RenderModel: { operationId: renderModel, parameters: { id: "$response.body#/id" } }
-            DeleteModel: { operationId: deleteModel, parameters: { id: "$response.body#/id" } }
-        "400": { $ref: "#/components/responses/BadRequest" }
-        "401": { $ref: "#/components/responses/Unauthorized" }
-        "413": { $ref: "#/components/responses/TooLarge" }
-        "415": { $ref: "#/components/responses/UnsupportedMediaType" }
-        "422": { $ref: "#/components/responses/Invalid" }
+              schema:
+                $ref: '#/components/schemas/Model'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '408':
+          $ref: '#/components/responses/Timeout'
+        '413':
+          $ref: '#/components/responses/TooLarge'
+        '415':
+          $ref: '#/components/responses/UnsupportedMediaType'
+        '422':
+          $ref: '#/components/responses/Invalid'
   /v1/models/{id}:
-    parameters:
-      - $ref: "#/components/parameters/Uuid"
     get:
+      summary: The model's metadata and metrics.
       operationId: getModel
+      parameters:
+      - name: id
+        in: path
+        description: The model's id (a UUID).
+        required: true
+        schema:
+          type: string
       responses:
-        "200":
+        '200':
           description: The model's metadata and metrics.
           content:
             application/json:
-              schema: { $ref: "#/components/schemas/Model" }
-        "401": { $ref: "#/components/responses/Unauthorized" }
-        "404": { $ref: "#/components/responses/NotFound" }
+              schema:
+                $ref: '#/components/schemas/Model'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '408':
+          $ref: '#/components/responses/Timeout'
     delete:
+      summary: Delete a model.
       operationId: deleteModel
+      parameters:
+      - name: id
+        in: path
+        description: The model's id (a UUID).
+        required: true
+        schema:
+          type: string
       responses:
-        "204": { description: Deleted. }
-        "401": { $ref: "#/components/responses/Unauthorized" }
-        "404": { $ref: "#/components/responses/NotFound" }
+        '204':
+          description: Deleted.
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '408':
+          $ref: '#/components/responses/Timeout'
   /v1/models/{id}/file:
-    parameters:
-      - $ref: "#/components/parameters/Uuid"
     get:
-      operationId: downloadModel
       summary: The model file (.hpm; weights, metadata and training mesh).
+      operationId: downloadModel
+      parameters:
+      - name: id
+        in: path
+        description: The model's id (a UUID).
+        required: true
+        schema:
+          type: string
       responses:
-        "200":
+        '200':
           description: The file.
           content:
             application/octet-stream:
-              schema: { type: string, format: binary }
-        "401": { $ref: "#/components/responses/Unauthorized" }
-        "404": { $ref: "#/components/responses/NotFound" }
+              schema:
+                type: array
+                items:
+                  type: integer
+                  format: int32
+                  minimum: 0
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '408':
+          $ref: '#/components/responses/Timeout'
   /v1/models/{id}/render:
-    parameters:
-      - $ref: "#/components/parameters/Uuid"
     get:
-      operationId: renderModel
       summary: Draw a mesh (default the model's training mesh) with the model's deviation, in its training camera rotated by the offsets.
+      operationId: renderModel
       parameters:
-        - name: azimuth_deg
-          in: query
-          schema: { type: number, minimum: -360, maximum: 360, default: 0 }
-        - name: elevation_deg
-          in: query
-          schema: { type: number, minimum: -360, maximum: 360, default: 0 }
-        - name: mesh_id
-          in: query
-          schema: { type: string, pattern: "^[0-9a-f]{64}$" }
-        - $ref: "#/components/parameters/Layers"
-        - $ref: "#/components/parameters/Format"
-        - name: If-None-Match
-          in: header
-          schema: { type: string }
-      responses:
-        "200": { $ref: "#/components/responses/Render" }
-        "304": { $ref: "#/components/responses/NotModified" }
-        "400": { $ref: "#/components/responses/BadRequest" }
-        "401": { $ref: "#/components/responses/Unauthorized" }
-        "404": { $ref: "#/components/responses/NotFound" }
-        "422": { $ref: "#/components/responses/Invalid" }
-    post:
-      operationId: renderModelWithCamera
-      summary: Draw with an explicit camera (offsets relative to it).
-      parameters:
-        - name: If-None-Match
-          in: header
-          schema: { type: string }
-      requestBody:
+      - name: id
+        in: path
+        description: The model's id (a UUID).
         required: true
+        schema:
+          type: string
+      - name: azimuth_deg
+        in: query
+        description: Turn about the camera's up axis through the mesh's centre, degrees.
+        required: false
+        schema:
+          type: number
+          format: double
+          default: 0
+          maximum: 360
+          minimum: -360
+      - name: elevation_deg
+        in: query
+        description: Turn about the camera's right axis, degrees.
+        required: false
+        schema:
+          type: number
+          format: double
+          default: 0
+          maximum: 360
+          minimum: -360
+      - name: mesh_id
+        in: query
+        description: Draw this uploaded mesh instead of the training mesh (normalized the same way).
+        required: false
+        schema:
+          type: string
+          pattern: ^[0-9a-f]{64}$
+      - name: layers
+        in: query
+        description: |-
+          Comma-separated subset of `deviated` (black), `analytic` (orange), `sketch` (grey;
+          models trained here, training camera only).
+        required: false
+        schema:
+          type: string
+          default: deviated
+      - name: format
+        in: query
+        description: svg or json.
+        required: false
+        schema:
+          oneOf:
+          - $ref: '#/components/schemas/Format'
+          default: svg
+      - name: If-None-Match
+        in: header
+        description: ETags of renders the client has (weak ones match too), or `*`.
+        required: false
+        schema:
+          type:
+          - string
+          - 'null'
+      responses:
+        '200':
+          $ref: '#/components/responses/Rendered'
+        '304':
+          $ref: '#/components/responses/NotModified'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '408':
+          $ref: '#/components/responses/Timeout'
+        '422':
+          $ref: '#/components/responses/Invalid'
+    post:
+      summary: Draw with an explicit camera (offsets relative to it).
+      operationId: renderModelWithCamera
+      parameters:
+      - name: id
+        in: path
+        description: The model's id (a UUID).
+        required: true
+        schema:
+          type: string
+      - name: If-None-Match
+        in: header
+        description: ETags of renders the client has (weak ones match too), or `*`.
+        required: false
+        schema:
+          type:
+          - string
+          - 'null'
+      requestBody:
         content:
           application/json:
             schema:
-              type: object
-              additionalProperties: false
-              required: [camera]
-              properties:
-                camera: { type: object, description: Camera JSON (SPEC §3). }
-                azimuth_deg: { type: number, minimum: -360, maximum: 360, default: 0 }
-                elevation_deg: { type: number, minimum: -360, maximum: 360, default: 0 }
-                mesh_id: { type: string, pattern: "^[0-9a-f]{64}$" }
-                layers: { type: string, default: deviated }
-                format: { type: string, enum: [svg, json], default: svg }
+              $ref: '#/components/schemas/RenderBody'
+        required: true
       responses:
-        "200": { $ref: "#/components/responses/Render" }
-        "304": { $ref: "#/components/responses/NotModified" }
-        "400": { $ref: "#/components/responses/BadRequest" }
-        "401": { $ref: "#/components/responses/Unauthorized" }
-        "404": { $ref: "#/components/responses/NotFound" }
-        "413": { $ref: "#/components/responses/TooLarge" }
-        "415": { $ref: "#/components/responses/UnsupportedMediaType" }
-        "422": { $ref: "#/components/responses/Invalid" }
-
+        '200':
+          $ref: '#/components/responses/Rendered'
+        '304':
+          $ref: '#/components/responses/NotModified'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '408':
+          $ref: '#/components/responses/Timeout'
+        '413':
+          $ref: '#/components/responses/TooLarge'
+        '415':
+          $ref: '#/components/responses/UnsupportedMediaType'
+        '422':
+          $ref: '#/components/responses/Invalid'
 components:
-  securitySchemes:
-    bearer:
-      type: http
-      scheme: bearer
-  parameters:
-    MeshId:
-      name: id
-      in: path
-      required: true
-      description: SHA-256 of the OBJ bytes, hex.
-      schema: { type: string }
-    Uuid:
-      name: id
-      in: path
-      required: true
-      schema: { type: string }
-    Limit:
-      name: limit
-      in: query
-      required: false
-      schema: { type: integer, minimum: 1, maximum: 100, default: 20 }
-    Cursor:
-      name: cursor
-      in: query
-      required: false
-      description: The `next_cursor` of the previous page.
-      schema: { type: string }
-    Layers:
-      name: layers
-      in: query
-      required: false
-      description: Comma-separated subset of `deviated` (black), `analytic` (orange), `sketch` (grey; models trained here, training camera only).
-      schema: { type: string, default: deviated }
+  schemas:
     Format:
-      name: format
-      in: query
-      required: false
-      schema: { type: string, enum: [svg, json], default: svg }
-  headers:
-    Location:
-      description: The new resource.
-      schema: { type: string }
-    ETag:
-      description: Strong validator from the model id and the view parameters.
-      schema: { type: string }
+      type: string
+      description: What a render is written as.
+      enum:
+      - svg
+      - json
+    JobId:
+      type: string
+      format: uuid
+      description: 'A training job''s id: a random UUID.'
+    JobStatus:
+      type: string
+      description: Where a training job is in its life. Stored as lowercase TEXT, sent as lowercase JSON.
+      enum:
+      - queued
+      - running
+      - succeeded
+      - failed
+      - cancelled
+    Mesh:
+      type: object
+      description: A stored mesh (its OBJ bytes are not sent back).
+      required:
+      - id
+      - bytes
+      - vertices
+      - faces
+      - created_at
+      properties:
+        id:
+          $ref: '#/components/schemas/MeshId'
+          description: SHA-256 of the OBJ bytes, hex.
+        bytes:
+          type: integer
+          format: int64
+          description: Size of the OBJ file.
+        vertices:
+          type: integer
+          format: int64
+          description: Vertices after welding duplicate positions.
+        faces:
+          type: integer
+          format: int64
+          description: Triangles after triangulating polygons.
+        created_at:
+          type: string
+          format: date-time
+          description: When it was first uploaded (RFC 3339, UTC).
+    MeshId:
+      type: string
+      description: 'A mesh''s id: the SHA-256 of its OBJ bytes, 64 lowercase hex digits.'
+      pattern: ^[0-9a-f]{64}$
+    MeshUpload:
+      type: object
+      description: The upload form.
+      required:
+      - mesh
+      properties:
+        mesh:
+          type: string
+          format: binary
+          description: OBJ file.
+          example: |
+            v 0 0 0
+            v 1 0 0
+            v 0 1 0
+            f 1 2 3
+    Model:
+      type: object
+      description: 'A stored model''s metadata and metrics (the file itself: `/v1/models/{id}/file`).'
+      required:
+      - id
+      - kind
+      - mesh_id
+      - training_camera
+      - config
+      - metrics
+      - job_id
+      - has_sketch
+      - bytes
+      - created_at
+      properties:
+        id:
+          $ref: '#/components/schemas/ModelId'
+          description: The model's id.
+        kind:
+          type: string
+          description: The deviation's architecture (`mlp.kind` of the configuration).
+        mesh_id:
+          $ref: '#/components/schemas/MeshId'
+          description: SHA-256 of the training mesh (its mesh id when uploaded here).
+        training_camera:
+          type: object
+          description: The training camera (camera JSON, SPEC §3).
+        config:
+          type: object
+          description: The training configuration, every field filled in.
+        metrics:
+          type: object
+          description: |-
+            SPEC §9 metrics: `training_view` (chamfer_analytic, chamfer_deviated,
+            alignment_ratio, smoothness_ratio, ...) and `pairs`.
+        job_id:
+          oneOf:
+          - type: 'null'
+          - $ref: '#/components/schemas/JobId'
+            description: The job that trained it (null when imported).
+        has_sketch:
+          type: boolean
+          description: |-
+            Whether the artist's sketch is stored with it (models trained here), for renders'
+            `sketch` layer.
+        bytes:
+          type: integer
+          format: int64
+          description: Size of the `.hpm` file.
+        created_at:
+          type: string
+          format: date-time
+          description: When it was stored.
+    ModelId:
+      type: string
+      format: uuid
+      description: 'A model''s id: a random UUID (an imported file gets a new one).'
+    ModelUpload:
+      type: object
+      description: The import form.
+      required:
+      - model
+      properties:
+        model:
+          type: string
+          format: binary
+          description: The model file (.hpm).
+    Page_Mesh:
+      type: object
+      description: A page of a list, oldest first.
+      required:
+      - items
+      - next_cursor
+      properties:
+        items:
+          type: array
+          items:
+            type: object
+            description: A stored mesh (its OBJ bytes are not sent back).
+            required:
+            - id
+            - bytes
+            - vertices
+            - faces
+            - created_at
+            properties:
+              id:
+                $ref: '#/components/schemas/MeshId'
+                description: SHA-256 of the OBJ bytes, hex.
+              bytes:
+                type: integer
+                format: int64
+                description: Size of the OBJ file.
+              vertices:
+                type: integer
+                format: int64
+                description: Vertices after welding duplicate positions.
+              faces:
+                type: integer
+                format: int64
+                description: Triangles after triangulating polygons.
+              created_at:
+                type: string
+                format: date-time
+                description: When it was first uploaded (RFC 3339, UTC).
+          description: At most `limit` resources.
+        next_cursor:
+          type:
+          - string
+          - 'null'
+          description: Pass as `cursor` for the next page; null on the last page.
+    Page_Model:
+      type: object
+      description: A page of a list, oldest first.
+      required:
+      - items
+      - next_cursor
+      properties:
+        items:
+          type: array
+          items:
+            type: object
+            description: 'A stored model''s metadata and metrics (the file itself: `/v1/models/{id}/file`).'
+            required:
+            - id
+            - kind
+            - mesh_id
+            - training_camera
+            - config
+            - metrics
+            - job_id
+            - has_sketch
+            - bytes
+            - created_at
+            properties:
+              id:
+                $ref: '#/components/schemas/ModelId'
+                description: The model's id.
+              kind:
+                type: string
+                description: The deviation's architecture (`mlp.kind` of the configuration).
+              mesh_id:
+                $ref: '#/components/schemas/MeshId'
+                description: SHA-256 of the training mesh (its mesh id when uploaded here).
+              training_camera:
+                type: object
+                description: The training camera (camera JSON, SPEC §3).
+              config:
+                type: object
+                description: The training configuration, every field filled in.
+              metrics:
+                type: object
+                description: |-
+                  SPEC §9 metrics: `training_view` (chamfer_analytic, chamfer_deviated,
+                  alignment_ratio, smoothness_ratio, ...) and `pairs`.
+              job_id:
+                oneOf:
+                - type: 'null'
+                - $ref: '#/components/schemas/JobId'
+                  description: The job that trained it (null when imported).
+              has_sketch:
+                type: boolean
+                description: |-
+                  Whether the artist's sketch is stored with it (models trained here), for renders'
+                  `sketch` layer.
+              bytes:
+                type: integer
+                format: int64
+                description: Size of the `.hpm` file.
+              created_at:
+                type: string
+                format: date-time
+                description: When it was stored.
+          description: At most `limit` resources.
+        next_cursor:
+          type:
+          - string
+          - 'null'
+          description: Pass as `cursor` for the next page; null on the last page.
+    Page_TrainingJob:
+      type: object
+      description: A page of a list, oldest first.
+      required:
+      - items
+      - next_cursor
+      properties:
+        items:
+          type: array
+          items:
+            type: object
+            description: A training job and its progress.
+            required:
+            - id
+            - status
+            - mesh_id
+            - stage
+            - progress
+            - loss
+            - attempts
+            - error
+            - model_id
+            - training_seconds
+            - created_at
+            - started_at
+            - finished_at
+            - updated_at
+            properties:
+              id:
+                $ref: '#/components/schemas/JobId'
+                description: The job's id.
+              status:
+                $ref: '#/components/schemas/JobStatus'
+                description: Where the job is in its life.
+              mesh_id:
+                $ref: '#/components/schemas/MeshId'
+                description: The mesh it trains on.
+              stage:
+                type:
+                - string
+                - 'null'
+                description: |-
+                  `initial`, `augmentation.rounds[0]`, `augmentation.rounds[1]`, ... (the path of the
+                  stage's settings in the configuration); `done` when succeeded.
+              progress:
+                type: number
+                format: double
+                description: Fraction of the training's iterations done, 0 to 1.
+                maximum: 1
+                minimum: 0
+              loss:
+                type:
+                - number
+                - 'null'
+                format: double
+                description: Current total loss.
+              attempts:
+                type: integer
+                format: int64
+                description: Times the job was started (a crash re-queues it).
+              error:
+                type:
+                - string
+                - 'null'
+                description: Why it failed.
+              model_id:
+                oneOf:
+                - type: 'null'
+                - $ref: '#/components/schemas/ModelId'
+                  description: The trained model, once succeeded.
+              training_seconds:
+                type: number
+                format: double
+                description: Seconds spent training, over all attempts.
+              created_at:
+                type: string
+                format: date-time
+                description: When it was queued.
+              started_at:
+                type:
+                - string
+                - 'null'
+                format: date-time
+                description: When its last attempt started.
+              finished_at:
+                type:
+                - string
+                - 'null'
+                format: date-time
+                description: When it ended.
+              updated_at:
+                type: string
+                format: date-time
+                description: When any of its fields last changed.
+          description: At most `limit` resources.
+        next_cursor:
+          type:
+          - string
+          - 'null'
+          description: Pass as `cursor` for the next page; null on the last page.
+    Problem:
+      type: object
+      description: 'An RFC 9457 problem document: every error body.'
+      required:
+      - type
+      - title
+      - status
+      - detail
+      properties:
+        type:
+          type: string
+          description: 'Always `about:blank`: the status says what kind of problem it is.'
+        title:
+          type: string
+          description: The status's reason phrase.
+        status:
+          type: integer
+          format: int32
+          description: The HTTP status.
+          minimum: 0
+        detail:
+          type: string
+          description: What is wrong, precisely (the field, the value, the limit).
+    RenderBody:
+      type: object
+      description: '`POST`''s body: the view parameters and a camera.'
+      required:
+      - camera
+      properties:
+        camera:
+          type: object
+          description: Camera JSON (SPEC §3).
+        azimuth_deg:
+          type:
+          - number
+          - 'null'
+          format: double
+          description: Turn about the camera's up axis through the mesh's centre, degrees.
+          default: 0
+          maximum: 360
+          minimum: -360
+        elevation_deg:
+          type:
+          - number
+          - 'null'
+          format: double
+          description: Turn about the camera's right axis, degrees.
+          default: 0
+          maximum: 360
+          minimum: -360
+        mesh_id:
+          type:
+          - string
+          - 'null'
+          description: Draw this uploaded mesh instead of the training mesh.
+          pattern: ^[0-9a-f]{64}$
+        layers:
+          type:
+          - string
+          - 'null'
+          description: Comma-separated subset of `deviated`, `analytic`, `sketch`.
+          default: deviated
+        format:
+          oneOf:
+          - type: 'null'
+          - $ref: '#/components/schemas/Format'
+            description: svg or json.
+          default: svg
+      additionalProperties: false
+    RenderCurve:
+      type: object
+      description: |-
+        One curve: deviated image points, the surface points they depict, and their analytic
+        projections.
+      required:
+      - kind
+      - closed
+      - points
+      - points3d
+      - analytic_points
+      properties:
+        kind:
+          type: string
+          description: '`silhouette`, `crease` or `boundary`.'
+        closed:
+          type: boolean
+        points:
+          type: array
+          items:
+            type: array
+            items:
+              type: number
+              format: double
+        points3d:
+          type: array
+          items:
+            type: array
+            items:
+              type: number
+              format: double
+        analytic_points:
+          type: array
+          items:
+            type: array
+            items:
+              type: number
+              format: double
+    RenderImage:
+      type: object
+      description: The image's size, pixels.
+      required:
+      - width
+      - height
+      properties:
+        width:
+          type: integer
+          format: int32
+          minimum: 0
+        height:
+          type: integer
+          format: int32
+          minimum: 0
+    RenderJson:
+      type: object
+      description: 'A render as JSON: the SPEC §4 schema plus `analytic_points`.'
+      required:
+      - image
+      - sample_spacing_px
+      - curves
+      properties:
+        image:
+          $ref: '#/components/schemas/RenderImage'
+        sample_spacing_px:
+          type: number
+          format: double
+          description: Distance between samples along a curve, pixels.
+        curves:
+          type: array
+          items:
+            $ref: '#/components/schemas/RenderCurve'
+    StatusView:
+      type: object
+      description: '`{"status": …}`: liveness and readiness.'
+      required:
+      - status
+      properties:
+        status:
+          type: string
+          description: '`ok` (alive) or `ready`.'
+    TrainingJob:
+      type: object
+      description: A training job and its progress.
+      required:
+      - id
+      - status
+      - mesh_id
+      - stage
+      - progress
+      - loss
+      - attempts
+      - error
+      - model_id
+      - training_seconds
+      - created_at
+      - started_at
+      - finished_at
+      - updated_at
+      properties:
+        id:
+          $ref: '#/components/schemas/JobId'
+          description: The job's id.
+        status:
+          $ref: '#/components/schemas/JobStatus'
+          description: Where the job is in its life.
+        mesh_id:
+          $ref: '#/components/schemas/MeshId'
+          description: The mesh it trains on.
+        stage:
+          type:
+          - string
+          - 'null'
+          description: |-
+            `initial`, `augmentation.rounds[0]`, `augmentation.rounds[1]`, ... (the path of the
+            stage's settings in the configuration); `done` when succeeded.
+        progress:
+          type: number
+          format: double
+          description: Fraction of the training's iterations done, 0 to 1.
+          maximum: 1
+          minimum: 0
+        loss:
+          type:
+          - number
+          - 'null'
+          format: double
+          description: Current total loss.
+        attempts:
+          type: integer
+          format: int64
+          description: Times the job was started (a crash re-queues it).
+        error:
+          type:
+          - string
+          - 'null'
+          description: Why it failed.
+        model_id:
+          oneOf:
+          - type: 'null'
+          - $ref: '#/components/schemas/ModelId'
+            description: The trained model, once succeeded.
+        training_seconds:
+          type: number
+          format: double
+          description: Seconds spent training, over all attempts.
+        created_at:
+          type: string
+          format: date-time
+          description: When it was queued.
+        started_at:
+          type:
+          - string
+          - 'null'
+          format: date-time
+          description: When its last attempt started.
+        finished_at:
+          type:
+          - string
+          - 'null'
+          format: date-time
+          description: When it ended.
+        updated_at:
+          type: string
+          format: date-time
+          description: When any of its fields last changed.
+    TrainingJobForm:
+      type: object
+      description: The form of a new job.
+      required:
+      - sketch
+      - camera
+      properties:
+        mesh:
+          type:
+          - string
+          - 'null'
+          format: binary
+          description: OBJ file (or give mesh_id).
+        mesh_id:
+          type:
+          - string
+          - 'null'
+          description: Id of an uploaded mesh (or give mesh).
+        sketch:
+          type: string
+          format: binary
+          description: SVG or stroke JSON, in the camera's image.
+        camera:
+          type: string
+          description: Camera JSON (SPEC §3).
+        config:
+          type:
+          - string
+          - 'null'
+          description: Training configuration JSON; every field optional.
+        rescale_sketch:
+          type:
+          - boolean
+          - 'null'
+          description: Scale a sketch drawn for another image size.
   responses:
-    Render:
-      description: The drawing.
-      headers:
-        ETag: { $ref: "#/components/headers/ETag" }
-        Cache-Control:
-          schema: { type: string }
-      content:
-        image/svg+xml:
-          schema: { type: string }
-        application/json:
-          schema: { $ref: "#/components/schemas/RenderJson" }
-    NotModified:
-      description: The client's copy (If-None-Match) is current.
-      headers:
-        ETag: { $ref: "#/components/headers/ETag" }
     BadRequest:
       description: Malformed request (a parameter, a missing or unknown field).
       content:
         application/problem+json:
-          schema: { $ref: "#/components/schemas/Problem" }
-    Unauthorized:
-      description: Missing or wrong bearer token.
-      headers:
-        WWW-Authenticate:
-          schema: { type: string }
-      content:
-        application/problem+json:
-          schema: { $ref: "#/components/schemas/Problem" }
-    NotFound:
-      description: No such resource (ids that are not ids name nothing).
-      content:
-        application/problem+json:
-          schema: { $ref: "#/components/schemas/Problem" }
+          schema:
+            $ref: '#/components/schemas/Problem'
     Conflict:
       description: The resource's state does not allow this.
       content:
         application/problem+json:
-          schema: { $ref: "#/components/schemas/Problem" }
-    TooLarge:
-      description: The body is over the limit.
-      content:
-        application/problem+json:
-          schema: { $ref: "#/components/schemas/Problem" }
-    UnsupportedMediaType:
-      description: The body is not of the expected type.
-      content:
-        application/problem+json:
-          schema: { $ref: "#/components/schemas/Problem" }
+          schema:
+            $ref: '#/components/schemas/Problem'
     Invalid:
       description: Well-formed but invalid content (mesh, sketch, camera, config, model file).
       content:
         application/problem+json:
-          schema: { $ref: "#/components/schemas/Problem" }
+          schema:
+            $ref: '#/components/schemas/Problem'
+    MethodNotAllowed:
+      description: The path exists but not with this method.
+      headers:
+        Allow:
+          schema:
+            type: string
+          description: The methods the path accepts.
+      content:
+        application/problem+json:
+          schema:
+            $ref: '#/components/schemas/Problem'
+    NotFound:
+      description: No such resource (ids that are not ids name nothing).
+      content:
+        application/problem+json:
+          schema:
+            $ref: '#/components/schemas/Problem'
+    NotModified:
+      description: The client's copy (If-None-Match) is current.
+      headers:
+        Cache-Control:
+          schema:
+            type: string
+          description: How long the client may reuse it.
+        ETag:
+          schema:
+            type: string
+          description: Strong validator from the model id and the view parameters.
+    Rendered:
+      description: The drawing.
+      headers:
+        Cache-Control:
+          schema:
+            type: string
+          description: How long the client may reuse it.
+        ETag:
+          schema:
+            type: string
+          description: Strong validator from the model id and the view parameters.
+      content:
+        image/svg+xml:
+          schema:
+            type: string
+        application/json:
+          schema:
+            $ref: '#/components/schemas/RenderJson'
+    Timeout:
+      description: The request took longer than the server's timeout (`HP_REQUEST_TIMEOUT_SECS`).
+      content:
+        application/problem+json:
+          schema:
+            $ref: '#/components/schemas/Problem'
+    TooLarge:
+      description: The body is over the limit.
+      content:
+        application/problem+json:
+          schema:
+            $ref: '#/components/schemas/Problem'
+    Unauthorized:
+      description: Missing or wrong bearer token.
+      headers:
+        WWW-Authenticate:
+          schema:
+            type: string
+          description: '`Bearer realm="human-perspective"`'
+      content:
+        application/problem+json:
+          schema:
+            $ref: '#/components/schemas/Problem'
     Unavailable:
       description: Not ready.
       content:
         application/problem+json:
-          schema: { $ref: "#/components/schemas/Problem" }
-  schemas:
-    Status:
-      type: object
-      required: [status]
-      properties:
-        status: { type: string }
-    Problem:
-      type: object
-      required: [type, title, status, detail]
-      properties:
-        type: { type: string }
-        title: { type: string }
-        status: { type: integer }
-        detail: { type: string }
-    NextCursor:
-      type: string
-      nullable: true
-      description: Pass as `cursor` for the next page; null on the last page.
-    Mesh:
-      type: object
-      required: [id, bytes, vertices, faces, created_at]
-      properties:
-        id: { type: string, pattern: "^[0-9a-f]{64}$" }
-        bytes: { type: integer }
-        vertices: { type: integer }
-        faces: { type: integer }
-        created_at: { type: string, format: date-time }
-    JobStatus:
-      type: string
-      enum: [queued, running, succeeded, failed, cancelled]
-    TrainingJob:
-      type: object
-      required: [id, status, mesh_id, stage, progress, loss, attempts, error, model_id, training_seconds, created_at, started_at, finished_at, updated_at]
-      properties:
-        id: { type: string, format: uuid }
-        status: { $ref: "#/components/schemas/JobStatus" }
-        mesh_id: { type: string }
-        stage:
-          type: string
-          nullable: true
-          description: "`initial`, `augmentation.rounds[0]`, `augmentation.rounds[1]`, ... (the path of the stage's settings in the configuration); `done` when succeeded."
-        progress: { type: number, minimum: 0, maximum: 1 }
-        loss: { type: number, nullable: true, description: Current total loss. }
-        attempts: { type: integer, description: Times the job was started (a crash re-queues it). }
-        error: { type: string, nullable: true }
-        model_id: { type: string, nullable: true }
-        training_seconds: { type: number }
-        created_at: { type: string, format: date-time }
-        started_at: { type: string, format: date-time, nullable: true }
-        finished_at: { type: string, format: date-time, nullable: true }
-        updated_at: { type: string, format: date-time }
-    Model:
-      type: object
-      required: [id, kind, mesh_id, training_camera, config, metrics, job_id, has_sketch, bytes, created_at]
-      properties:
-        id: { type: string, format: uuid }
-        kind: { type: string }
-        mesh_id: { type: string, description: SHA-256 of the training mesh (its mesh id when uploaded here). }
-        training_camera: { type: object }
-        config: { type: object }
-        metrics: { type: object, description: "SPEC §9 metrics: `training_view` (chamfer_analytic, chamfer_deviated, alignment_ratio, smoothness_ratio, ...) and `pairs`." }
-        job_id: { type: string, nullable: true }
-        has_sketch: { type: boolean }
-        bytes: { type: integer }
-        created_at: { type: string, format: date-time }
-    RenderJson:
-      type: object
-      required: [image, sample_spacing_px, curves]
-      properties:
-        image:
-          type: object
-          required: [width, height]
-          properties:
-            width: { type: integer }
-            height: { type: integer }
-        sample_spacing_px: { type: number }
-        curves:
-          type: array
-          items:
-            type: object
-            required: [kind, closed, points, points3d, analytic_points]
-            properties:
-              kind: { type: string }
-              closed: { type: boolean }
-              points: { type: array, items: { type: array, items: { type: number } } }
-              points3d: { type: array, items: { type: array, items: { type: number } } }
-              analytic_points: { type: array, items: { type: array, items: { type: number } } }
+          schema:
+            $ref: '#/components/schemas/Problem'
+    UnsupportedMediaType:
+      description: The body is not of the expected type.
+      content:
+        application/problem+json:
+          schema:
+            $ref: '#/components/schemas/Problem'
+  securitySchemes:
+    bearer:
+      type: http
+      scheme: bearer
+security:
+- {}
+- bearer: []

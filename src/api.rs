@@ -9,13 +9,13 @@ use std::ops::ControlFlow;
 use glam::DVec2;
 
 use crate::geometry::contours::{ContourParams, Contours, extract_contours};
-use crate::geometry::surface::Surface;
+use crate::geometry::surface::{Surface, SurfaceParams};
 use crate::io::camera::{Camera, CameraError};
-use crate::io::mesh::{MeshError, Normalization};
+use crate::io::mesh::{MeshError, MeshLimits, Normalization, parse_obj};
 use crate::io::sketch::{Sketch, SketchError};
-use crate::learning::model_file::{ModelError, write_model};
-use crate::learning::pipeline::{TrainConfig, TrainedModel, train_from_sketch};
 use crate::learning::model::DeviationModel;
+use crate::learning::model_file::{ModelError, ModelMetadata, read_model, write_model};
+use crate::learning::pipeline::{TrainConfig, TrainedModel, train_from_sketch};
 use crate::learning::train::{Progress, TrainError};
 use crate::render::drawing::{RenderLayers, deviated_json, deviated_svg};
 use crate::render::regularize::{curves_only, regularize_with_kept_ranges};
@@ -49,6 +49,12 @@ pub enum ApiError {
     Config(String),
     #[error("{0}")]
     Model(#[from] ModelError),
+    /// A model file's embedded training mesh does not parse.
+    #[error("embedded mesh: {0}")]
+    EmbeddedMesh(MeshError),
+    /// A model file's training camera does not parse.
+    #[error("training camera: {0}")]
+    TrainingCamera(CameraError),
     #[error("no stroke matches any contour of the mesh in this camera; is the camera right?")]
     NoTargets,
     #[error("training was cancelled")]
@@ -288,4 +294,31 @@ pub fn train_model(
     let hpm = write_model(&trained.model, &trained.metadata, Some(mesh_obj))
         .map_err(ApiError::ModelWrite)?;
     Ok(TrainOutput { trained, hpm })
+}
+
+/// A model file read and made ready to render: what both front ends need from a `.hpm`.
+pub struct LoadedModel {
+    /// The trained deviation `D(p̂)`.
+    pub model: DeviationModel,
+    /// Architecture, configuration, the training mesh's normalization and id, metrics.
+    pub metadata: ModelMetadata,
+    /// The camera the model was trained in (view offsets are relative to it).
+    pub training_camera: Camera,
+    /// The training mesh the file carries, prepared for contour extraction (none when the
+    /// file was written without it).
+    pub surface: Option<Surface>,
+}
+
+/// Reads a `.hpm` file: its weights and metadata, its training camera, and its embedded
+/// training mesh (checked against `mesh_limits`) prepared as a [`Surface`].
+pub fn load_model(hpm: &[u8], mesh_limits: &MeshLimits) -> Result<LoadedModel, ApiError> {
+    let file = read_model(hpm)?;
+    let training_camera =
+        Camera::from_json(&file.metadata.training_camera).map_err(ApiError::TrainingCamera)?;
+    let surface = file
+        .mesh_obj
+        .map(|obj| parse_obj(&obj, mesh_limits).map(|m| Surface::new(m, SurfaceParams::default())))
+        .transpose()
+        .map_err(ApiError::EmbeddedMesh)?;
+    Ok(LoadedModel { model: file.model, metadata: file.metadata, training_camera, surface })
 }

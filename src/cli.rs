@@ -15,7 +15,6 @@ use crate::geometry::surface::{Surface, SurfaceParams};
 use crate::io::camera::{Camera, CameraError};
 use crate::io::mesh::{MeshError, MeshLimits, load_obj, parse_obj};
 use crate::io::sketch::{SketchLimits, load_sketch};
-use crate::learning::model_file::read_model;
 use crate::learning::pipeline::{TrainConfig, cross_view_consistency};
 use crate::matching::{MatchParams, match_contours};
 use crate::render::drawing::{
@@ -515,14 +514,16 @@ fn render(args: RenderArgs, quiet: bool) -> Result<(), CliError> {
     check_angle("--elevation", args.elevation)?;
     let layers =
         api::parse_layers(&args.layers).map_err(|e| CliError::BadInput(format!("--{e}")))?;
-    let file = read_model(&read_input(&args.model, "model")?)
-        .map_err(|e| CliError::BadInput(format!("{}: {e}", args.model.display())))?;
-    let mesh = match (&args.mesh, &file.mesh_obj) {
-        (Some(path), _) => load_obj(path, &MeshLimits::default())
-            .map_err(|e| CliError::BadInput(format!("{}: {e}", path.display())))?,
-        (None, Some(obj)) => parse_obj(obj, &MeshLimits::default()).map_err(|e| {
-            CliError::BadInput(format!("{}: embedded mesh: {e}", args.model.display()))
-        })?,
+    // Timed from the model's loading, which prepares its mesh.
+    let started = Instant::now();
+    let loaded = load_model_file(&args.model)?;
+    let surface = match (&args.mesh, loaded.surface) {
+        (Some(path), _) => Surface::new(
+            load_obj(path, &MeshLimits::default())
+                .map_err(|e| CliError::BadInput(format!("{}: {e}", path.display())))?,
+            SurfaceParams::default(),
+        ),
+        (None, Some(surface)) => surface,
         (None, None) => {
             return Err(CliError::BadInput(format!(
                 "{} carries no mesh: pass --mesh",
@@ -532,12 +533,8 @@ fn render(args: RenderArgs, quiet: bool) -> Result<(), CliError> {
     };
     let camera = match &args.camera {
         Some(path) => load_camera(path)?,
-        None => Camera::from_json(&file.metadata.training_camera).map_err(|e| {
-            CliError::BadInput(format!("{}: training camera: {e}", args.model.display()))
-        })?,
+        None => loaded.training_camera,
     };
-    let started = Instant::now();
-    let surface = Surface::new(mesh, SurfaceParams::default());
     let sketch = match &args.sketch {
         Some(path) => Some(
             load_sketch(path, &SketchLimits::default())
@@ -557,7 +554,7 @@ fn render(args: RenderArgs, quiet: bool) -> Result<(), CliError> {
         },
         sketch: sketch.as_ref(),
     };
-    let text = render_view(&file.model, &surface, &view).map_err(|e| match e {
+    let text = render_view(&loaded.model, &surface, &view).map_err(|e| match e {
         ApiError::NoSketch => CliError::BadInput("--layers sketch needs --sketch".into()),
         e if e.is_bad_input() => CliError::BadInput(e.to_string()),
         e => CliError::Internal(e.to_string()),
@@ -573,36 +570,34 @@ fn render(args: RenderArgs, quiet: bool) -> Result<(), CliError> {
     Ok(())
 }
 
+/// A model file read with [`api::load_model`]; its errors name the file.
+fn load_model_file(path: &Path) -> Result<api::LoadedModel, CliError> {
+    api::load_model(&read_input(path, "model")?, &MeshLimits::default())
+        .map_err(|e| CliError::BadInput(format!("{}: {e}", path.display())))
+}
+
 fn eval(args: EvalArgs, quiet: bool) -> Result<(), CliError> {
-    let file = read_model(&read_input(&args.model, "model")?)
-        .map_err(|e| CliError::BadInput(format!("{}: {e}", args.model.display())))?;
+    let loaded = load_model_file(&args.model)?;
     let mut report = serde_json::json!({
         "model": args.model.display().to_string(),
-        "kind": file.metadata.mlp.kind,
-        "mesh_id": file.metadata.mesh_id,
-        "metrics": file.metadata.metrics,
+        "kind": loaded.metadata.mlp.kind,
+        "mesh_id": loaded.metadata.mesh_id,
+        "metrics": loaded.metadata.metrics,
     });
     if let Some(angle) = args.consistency_deg {
         check_angle("--consistency-deg", angle)?;
-        let obj = file.mesh_obj.as_deref().ok_or_else(|| {
+        let surface = loaded.surface.as_ref().ok_or_else(|| {
             CliError::BadInput(format!("{} carries no mesh to evaluate on", args.model.display()))
         })?;
-        let mesh = parse_obj(obj, &MeshLimits::default()).map_err(|e| {
-            CliError::BadInput(format!("{}: embedded mesh: {e}", args.model.display()))
-        })?;
-        let camera = Camera::from_json(&file.metadata.training_camera).map_err(|e| {
-            CliError::BadInput(format!("{}: training camera: {e}", args.model.display()))
-        })?;
         let config: TrainConfig =
-            serde_json::from_value(file.metadata.config.clone()).unwrap_or_default();
-        let surface = Surface::new(mesh, SurfaceParams::default());
+            serde_json::from_value(loaded.metadata.config.clone()).unwrap_or_default();
         if !quiet {
             eprintln!("eval: relearning from the {angle}° render for cross-view consistency");
         }
         let value = cross_view_consistency(
-            &file.model,
-            &surface,
-            &camera,
+            &loaded.model,
+            surface,
+            &loaded.training_camera,
             angle,
             &config,
             &regularize_with_kept_ranges,

@@ -10,20 +10,73 @@ use service_common::*;
 
 const CHECKS: &str = "not_a_server_error,status_code_conformance,content_type_conformance,response_headers_conformance,response_schema_conformance,use_after_free,ensure_resource_availability";
 
+/// The committed `openapi.yaml` is the document the code generates (and `/openapi.yaml`
+/// serves); with `HP_UPDATE_OPENAPI=1` this test rewrites it.
 #[test]
-fn openapi_describes_every_route() {
-    let root = env!("CARGO_MANIFEST_DIR");
-    let routes = std::fs::read_to_string(format!("{root}/src/service/routes.rs")).unwrap();
-    let spec = std::fs::read_to_string(format!("{root}/openapi.yaml")).unwrap();
-    let mut seen = 0;
-    for line in routes.lines().map(str::trim).filter(|l| l.starts_with(".route(\"")) {
-        let path = line.trim_start_matches(".route(\"").split('"').next().unwrap();
-        let top_level = ["/healthz", "/readyz", "/metrics", "/openapi.yaml"].contains(&path);
-        let full = if top_level { path.to_string() } else { format!("/v1{path}") };
-        assert!(spec.contains(&format!("\n  {full}:\n")), "openapi.yaml does not describe {full}");
-        seen += 1;
+fn committed_openapi_is_generated() {
+    let path = format!("{}/openapi.yaml", env!("CARGO_MANIFEST_DIR"));
+    let generated = human_perspective::service::routes::openapi_yaml().unwrap();
+    if std::env::var_os("HP_UPDATE_OPENAPI").is_some() {
+        std::fs::write(&path, &generated).unwrap();
     }
-    assert_eq!(seen, 12, "the route list was read");
+    let committed = std::fs::read_to_string(&path).unwrap_or_default();
+    assert!(
+        committed == generated,
+        "openapi.yaml is not the document the routes generate; update it with\n    \
+         source scripts/env.sh && HP_UPDATE_OPENAPI=1 cargo test --release --test \
+         service_contract committed_openapi_is_generated"
+    );
+    for path in ["/healthz", "/v1/meshes/{id}", "/v1/training-jobs/{id}", "/v1/models/{id}/render"]
+    {
+        assert!(committed.contains(&format!("\n  {path}:\n")), "{path} is described");
+    }
+}
+
+/// A real validator (openapi-spec-validator, PyPI) accepts the committed document; the
+/// test fails, not skips, when the validator cannot be installed.
+#[test]
+fn openapi_passes_a_validator() {
+    let root = env!("CARGO_MANIFEST_DIR");
+    let installed = Command::new("bash")
+        .arg(format!("{root}/scripts/openapi-validator.sh"))
+        .output()
+        .expect("bash runs");
+    assert!(
+        installed.status.success(),
+        "openapi-spec-validator could not be installed:\n{}",
+        String::from_utf8_lossy(&installed.stderr)
+    );
+    let validator = String::from_utf8_lossy(&installed.stdout)
+        .lines()
+        .last()
+        .unwrap_or_default()
+        .trim()
+        .to_string();
+    let checked = Command::new(&validator)
+        .arg(format!("{root}/openapi.yaml"))
+        .output()
+        .unwrap_or_else(|e| panic!("cannot run {validator}: {e}"));
+    let report = format!(
+        "{}{}",
+        String::from_utf8_lossy(&checked.stdout),
+        String::from_utf8_lossy(&checked.stderr)
+    );
+    assert!(
+        checked.status.success() && report.contains(": OK"),
+        "openapi.yaml is invalid:\n{report}"
+    );
+    // The validator is not a rubber stamp: a dangling reference fails it.
+    let broken_path =
+        std::env::temp_dir().join(format!("hp-broken-openapi-{}.yaml", std::process::id()));
+    let committed = std::fs::read_to_string(format!("{root}/openapi.yaml")).unwrap();
+    std::fs::write(
+        &broken_path,
+        committed.replace("#/components/responses/NotFound", "#/components/responses/Gone"),
+    )
+    .unwrap();
+    let broken = Command::new(&validator).arg(&broken_path).output().unwrap();
+    let _ = std::fs::remove_file(&broken_path);
+    assert!(!broken.status.success(), "the validator rejects a dangling $ref");
 }
 
 #[test]

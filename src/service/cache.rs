@@ -1,24 +1,25 @@
-//! Bounded LRU caches for renders: loaded models (weights, metadata, their embedded mesh
-//! prepared) and prepared meshes (`Surface`), so a render of a warm model only extracts
-//! contours and runs the network.
+//! Bounded LRU caches for renders: loaded models (weights, their embedded mesh prepared, the
+//! artist's sketch) and prepared meshes (`Surface`), so a render of a warm model only
+//! extracts contours and runs the network.
 
 use std::num::NonZeroUsize;
 use std::sync::{Arc, Mutex};
 
 use lru::LruCache;
 
+use super::resources::{MeshId, ModelId};
+use crate::api::LoadedModel;
 use crate::geometry::surface::Surface;
 use crate::io::camera::Camera;
 use crate::io::sketch::Sketch;
-use crate::learning::model_file::ModelMetadata;
 use crate::learning::model::DeviationModel;
 
-/// A model ready to render.
-pub struct LoadedModel {
+/// A stored model ready to render.
+pub struct RenderableModel {
     /// Only read (no-grad forward passes) once loaded. Behind a mutex because `tch`'s
     /// tensors are not `Sync`; the forward pass is a small part of a render.
     pub model: Mutex<DeviationModel>,
-    pub metadata: ModelMetadata,
+    /// The camera renders are relative to by default.
     pub training_camera: Camera,
     /// The training mesh the file carries, prepared.
     pub surface: Option<Arc<Surface>>,
@@ -26,9 +27,22 @@ pub struct LoadedModel {
     pub sketch: Option<Sketch>,
 }
 
+impl RenderableModel {
+    /// A loaded model file and the sketch stored with it.
+    pub fn new(loaded: LoadedModel, sketch: Option<Sketch>) -> Self {
+        Self {
+            model: Mutex::new(loaded.model),
+            training_camera: loaded.training_camera,
+            surface: loaded.surface.map(Arc::new),
+            sketch,
+        }
+    }
+}
+
+/// The caches, shared by concurrent renders.
 pub struct RenderCache {
-    models: Mutex<LruCache<String, Arc<LoadedModel>>>,
-    meshes: Mutex<LruCache<String, Arc<Surface>>>,
+    models: Mutex<LruCache<ModelId, Arc<RenderableModel>>>,
+    meshes: Mutex<LruCache<MeshId, Arc<Surface>>>,
 }
 
 fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
@@ -37,6 +51,7 @@ fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
 }
 
 impl RenderCache {
+    /// Caches holding at most `models` models and `meshes` meshes (at least one each).
     pub fn new(models: usize, meshes: usize) -> Self {
         let cap = |n: usize| NonZeroUsize::new(n).unwrap_or(NonZeroUsize::MIN);
         Self {
@@ -45,30 +60,37 @@ impl RenderCache {
         }
     }
 
-    pub fn model(&self, id: &str) -> Option<Arc<LoadedModel>> {
+    /// A cached model (now the most recently used).
+    pub fn model(&self, id: &ModelId) -> Option<Arc<RenderableModel>> {
         lock(&self.models).get(id).cloned()
     }
 
-    pub fn put_model(&self, id: &str, model: Arc<LoadedModel>) {
-        lock(&self.models).put(id.to_string(), model);
+    /// Caches a model, evicting the least recently used one when full.
+    pub fn put_model(&self, id: &ModelId, model: Arc<RenderableModel>) {
+        lock(&self.models).put(id.clone(), model);
     }
 
-    pub fn forget_model(&self, id: &str) {
+    /// Drops a deleted model.
+    pub fn forget_model(&self, id: &ModelId) {
         lock(&self.models).pop(id);
     }
 
-    pub fn mesh(&self, id: &str) -> Option<Arc<Surface>> {
+    /// A cached prepared mesh (now the most recently used).
+    pub fn mesh(&self, id: &MeshId) -> Option<Arc<Surface>> {
         lock(&self.meshes).get(id).cloned()
     }
 
-    pub fn put_mesh(&self, id: &str, surface: Arc<Surface>) {
-        lock(&self.meshes).put(id.to_string(), surface);
+    /// Caches a prepared mesh, evicting the least recently used one when full.
+    pub fn put_mesh(&self, id: &MeshId, surface: Arc<Surface>) {
+        lock(&self.meshes).put(id.clone(), surface);
     }
 
-    pub fn forget_mesh(&self, id: &str) {
+    /// Drops a deleted mesh.
+    pub fn forget_mesh(&self, id: &MeshId) {
         lock(&self.meshes).pop(id);
     }
 
+    /// (models, meshes) cached now, for `/metrics`.
     pub fn sizes(&self) -> (usize, usize) {
         (lock(&self.models).len(), lock(&self.meshes).len())
     }

@@ -1,12 +1,21 @@
 //! The service's errors and their one mapping to HTTP: RFC 9457 `application/problem+json`.
 
+use axum::extract::multipart::{MultipartError, MultipartRejection};
+use axum::extract::rejection::{JsonRejection, PathRejection, QueryRejection};
 use axum::http::{HeaderValue, StatusCode, header};
 use axum::response::{IntoResponse, Response};
 
+use serde::Serialize;
+use utoipa::ToSchema;
+
+use super::resources::ResourceId;
 use crate::api::ApiError;
 
+/// The media type of every error body.
 pub const PROBLEM_JSON: &str = "application/problem+json";
 
+/// Everything a request can fail with; [`ServiceError::status`] is its HTTP status and the
+/// message its problem's `detail`.
 #[derive(Debug, thiserror::Error)]
 pub enum ServiceError {
     /// The request is malformed: a missing field, an unparsable parameter (400).
@@ -15,23 +24,92 @@ pub enum ServiceError {
     /// Well-formed but invalid content: a broken mesh, sketch, camera or config (422).
     #[error("{0}")]
     Invalid(String),
+    /// No such resource (404); ids that do not parse name nothing either.
     #[error("{what} `{id}` does not exist")]
-    NotFound { what: &'static str, id: String },
+    NotFound {
+        /// The resource kind (`mesh`, `training job`, `model`).
+        what: &'static str,
+        /// The id as given.
+        id: String,
+    },
     /// The resource's state forbids the operation (409).
     #[error("{0}")]
     Conflict(String),
+    /// A body, mesh or sketch over its limit (413).
     #[error("{0}")]
     TooLarge(String),
+    /// The body is not of the media type the route reads (415).
     #[error("{0}")]
     UnsupportedMediaType(String),
+    /// The server has a token and the request did not bring it (401).
     #[error("this route requires `Authorization: Bearer <token>`")]
     Unauthorized,
+    /// Not ready: shutting down, or the database does not answer (503).
     #[error("{0}")]
     Unavailable(String),
+    /// The store failed (500).
     #[error("database: {0}")]
     Database(#[from] sqlx::Error),
+    /// A fault of this program (500).
     #[error("{0}")]
     Internal(String),
+}
+
+impl ServiceError {
+    /// No resource of `T`'s kind with the id `id`.
+    pub fn not_found<T: ResourceId>(id: impl Into<String>) -> Self {
+        ServiceError::NotFound { what: T::WHAT, id: id.into() }
+    }
+}
+
+impl From<JsonRejection> for ServiceError {
+    fn from(e: JsonRejection) -> Self {
+        match e {
+            JsonRejection::MissingJsonContentType(_) => ServiceError::UnsupportedMediaType(
+                format!("expected an application/json body: {}", e.body_text()),
+            ),
+            JsonRejection::BytesRejection(_) if e.status() == StatusCode::PAYLOAD_TOO_LARGE => {
+                ServiceError::TooLarge(e.body_text())
+            }
+            JsonRejection::JsonDataError(_) => ServiceError::Invalid(e.body_text()),
+            _ => ServiceError::BadRequest(e.body_text()),
+        }
+    }
+}
+
+impl From<QueryRejection> for ServiceError {
+    fn from(e: QueryRejection) -> Self {
+        ServiceError::BadRequest(format!("query: {}", e.body_text()))
+    }
+}
+
+/// Our routes' path parameters are plain text, so this is a router fault.
+impl From<PathRejection> for ServiceError {
+    fn from(e: PathRejection) -> Self {
+        ServiceError::Internal(format!("path: {}", e.body_text()))
+    }
+}
+
+impl From<MultipartRejection> for ServiceError {
+    fn from(e: MultipartRejection) -> Self {
+        ServiceError::UnsupportedMediaType(format!(
+            "expected a multipart/form-data body: {}",
+            e.body_text()
+        ))
+    }
+}
+
+impl From<MultipartError> for ServiceError {
+    fn from(e: MultipartError) -> Self {
+        if e.status() == StatusCode::PAYLOAD_TOO_LARGE {
+            ServiceError::TooLarge(format!(
+                "the request body is larger than the limit: {}",
+                e.body_text()
+            ))
+        } else {
+            ServiceError::BadRequest(format!("malformed multipart body: {}", e.body_text()))
+        }
+    }
 }
 
 impl From<ApiError> for ServiceError {
@@ -53,6 +131,7 @@ impl From<ApiError> for ServiceError {
 }
 
 impl ServiceError {
+    /// The response's status.
     pub fn status(&self) -> StatusCode {
         match self {
             ServiceError::BadRequest(_) => StatusCode::BAD_REQUEST,
@@ -70,15 +149,30 @@ impl ServiceError {
     }
 }
 
+/// An RFC 9457 problem document: every error body.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct Problem {
+    /// Always `about:blank`: the status says what kind of problem it is.
+    #[serde(rename = "type")]
+    pub kind: &'static str,
+    /// The status's reason phrase.
+    pub title: &'static str,
+    /// The HTTP status.
+    pub status: u16,
+    /// What is wrong, precisely (the field, the value, the limit).
+    pub detail: String,
+}
+
 /// A problem document for `status` with `detail`.
 pub fn problem(status: StatusCode, detail: &str) -> Response {
-    let body = serde_json::json!({
-        "type": "about:blank",
-        "title": status.canonical_reason().unwrap_or("Error"),
-        "status": status.as_u16(),
-        "detail": detail,
-    });
-    let mut response = (status, body.to_string()).into_response();
+    let body = Problem {
+        kind: "about:blank",
+        title: status.canonical_reason().unwrap_or("Error"),
+        status: status.as_u16(),
+        detail: detail.to_string(),
+    };
+    let text = serde_json::to_string(&body).unwrap_or_default();
+    let mut response = (status, text).into_response();
     response.headers_mut().insert(header::CONTENT_TYPE, HeaderValue::from_static(PROBLEM_JSON));
     response
 }

@@ -7,6 +7,7 @@
 pub mod cache;
 pub mod error;
 pub mod metrics;
+pub mod resources;
 pub mod routes;
 pub mod store;
 pub mod worker;

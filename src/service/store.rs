@@ -4,23 +4,30 @@
 use std::str::FromStr;
 use std::time::Duration;
 
-use serde::Serialize;
 use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePoolOptions, SqliteSynchronous};
 use sqlx::{FromRow, SqlitePool};
 
+use super::resources::{
+    JobId, JobStatus, MeshId, MeshView, ModelId, ModelView, Page, TrainingJobView,
+};
 use crate::learning::model_file::ModelMetadata;
 
 /// The SQLite expression for "now" in the stored timestamp format.
 const NOW: &str = "strftime('%Y-%m-%dT%H:%M:%fZ', 'now')";
 
+/// Why the database could not be opened.
 #[derive(Debug, thiserror::Error)]
 pub enum OpenError {
+    /// Connecting (or creating the file) failed.
     #[error("{0}")]
     Db(#[from] sqlx::Error),
+    /// The schema could not be brought up to date.
     #[error("{0}")]
     Migrate(#[from] sqlx::migrate::MigrateError),
 }
 
+/// Opens (creating if missing) the SQLite database at the sqlx `url` and runs the migrations:
+/// WAL journal, foreign keys on, writers wait up to 10 s for each other.
 pub async fn open(url: &str) -> Result<SqlitePool, OpenError> {
     let options = SqliteConnectOptions::from_str(url)?
         .create_if_missing(true)
@@ -33,49 +40,39 @@ pub async fn open(url: &str) -> Result<SqlitePool, OpenError> {
     Ok(pool)
 }
 
-#[derive(Debug, Clone, FromRow, Serialize)]
-pub struct MeshRow {
-    pub id: String,
-    pub bytes: i64,
-    pub vertices: i64,
-    pub faces: i64,
-    pub created_at: String,
-}
-
 /// Inserts a mesh unless it exists (content-addressed); true when it was new.
 pub async fn insert_mesh<'e, E: sqlx::SqliteExecutor<'e>>(
     db: E,
-    id: &str,
+    id: &MeshId,
     obj: &[u8],
     vertices: usize,
     faces: usize,
 ) -> Result<bool, sqlx::Error> {
-    let done = sqlx::query("INSERT INTO meshes (id, obj, bytes, vertices, faces) VALUES (?, ?, ?, ?, ?) ON CONFLICT (id) DO NOTHING")
-        .bind(id)
-        .bind(obj)
-        .bind(obj.len() as i64)
-        .bind(vertices as i64)
-        .bind(faces as i64)
-        .execute(db)
-        .await?;
+    let done = sqlx::query(concat!(
+        "INSERT INTO meshes (id, obj, bytes, vertices, faces) VALUES (?, ?, ?, ?, ?) ",
+        "ON CONFLICT (id) DO NOTHING"
+    ))
+    .bind(id)
+    .bind(obj)
+    .bind(obj.len() as i64)
+    .bind(vertices as i64)
+    .bind(faces as i64)
+    .execute(db)
+    .await?;
     Ok(done.rows_affected() == 1)
 }
 
-pub async fn get_mesh(db: &SqlitePool, id: &str) -> Result<Option<MeshRow>, sqlx::Error> {
+/// A mesh's metadata.
+pub async fn get_mesh(db: &SqlitePool, id: &MeshId) -> Result<Option<MeshView>, sqlx::Error> {
     sqlx::query_as("SELECT id, bytes, vertices, faces, created_at FROM meshes WHERE id = ?")
         .bind(id)
         .fetch_optional(db)
         .await
 }
 
+/// A mesh's OBJ bytes (the worker passes the id its job row names).
 pub async fn mesh_obj(db: &SqlitePool, id: &str) -> Result<Option<Vec<u8>>, sqlx::Error> {
     sqlx::query_scalar("SELECT obj FROM meshes WHERE id = ?").bind(id).fetch_optional(db).await
-}
-
-/// A page of a list: rows after `after` (a `seq`), at most `limit`.
-pub struct Page<T> {
-    pub items: Vec<T>,
-    pub next_cursor: Option<i64>,
 }
 
 #[derive(FromRow)]
@@ -85,28 +82,37 @@ struct WithSeq<T> {
     row: T,
 }
 
+/// A page from the rows after a `seq` (`limit + 1` were read, so a further one tells that
+/// there is a next page); its cursor is the last item's `seq`.
 fn page<T>(rows: Vec<WithSeq<T>>, limit: i64) -> Page<T> {
-    let next_cursor =
-        if rows.len() as i64 > limit { rows.get(limit as usize - 1).map(|r| r.seq) } else { None };
+    let next_cursor = if rows.len() as i64 > limit {
+        rows.get(limit as usize - 1).map(|r| r.seq.to_string())
+    } else {
+        None
+    };
     Page { items: rows.into_iter().take(limit as usize).map(|r| r.row).collect(), next_cursor }
 }
 
+/// Meshes after the cursor `after` (a `seq`; 0: from the start), at most `limit`.
 pub async fn list_meshes(
     db: &SqlitePool,
     after: i64,
     limit: i64,
-) -> Result<Page<MeshRow>, sqlx::Error> {
-    let rows = sqlx::query_as("SELECT seq, id, bytes, vertices, faces, created_at FROM meshes WHERE seq > ? ORDER BY seq LIMIT ?")
-        .bind(after)
-        .bind(limit + 1)
-        .fetch_all(db)
-        .await?;
+) -> Result<Page<MeshView>, sqlx::Error> {
+    let rows = sqlx::query_as(concat!(
+        "SELECT seq, id, bytes, vertices, faces, created_at FROM meshes ",
+        "WHERE seq > ? ORDER BY seq LIMIT ?"
+    ))
+    .bind(after)
+    .bind(limit + 1)
+    .fetch_all(db)
+    .await?;
     Ok(page(rows, limit))
 }
 
 /// Deletes a mesh unless an unfinished job needs it. `Ok(None)`: no such mesh;
 /// `Ok(Some(false))`: in use.
-pub async fn delete_mesh(db: &SqlitePool, id: &str) -> Result<Option<bool>, sqlx::Error> {
+pub async fn delete_mesh(db: &SqlitePool, id: &MeshId) -> Result<Option<bool>, sqlx::Error> {
     let mut tx = db.begin().await?;
     let exists: Option<i64> = sqlx::query_scalar("SELECT seq FROM meshes WHERE id = ?")
         .bind(id)
@@ -129,52 +135,50 @@ pub async fn delete_mesh(db: &SqlitePool, id: &str) -> Result<Option<bool>, sqlx
     Ok(Some(true))
 }
 
-#[derive(Debug, Clone, FromRow, Serialize)]
-pub struct JobRow {
-    pub id: String,
-    pub status: String,
-    pub mesh_id: String,
-    pub stage: Option<String>,
-    pub progress: f64,
-    pub loss: Option<f64>,
-    pub attempts: i64,
-    pub error: Option<String>,
-    pub model_id: Option<String>,
-    pub training_seconds: f64,
-    pub created_at: String,
-    pub started_at: Option<String>,
-    pub finished_at: Option<String>,
-    pub updated_at: String,
-}
+/// The columns of a [`TrainingJobView`].
+const JOB_COLUMNS: &str = concat!(
+    "id, status, mesh_id, stage, progress, loss, attempts, error, model_id, training_seconds, ",
+    "created_at, started_at, finished_at, updated_at"
+);
 
-const JOB_COLUMNS: &str = "id, status, mesh_id, stage, progress, loss, attempts, error, model_id, training_seconds, created_at, started_at, finished_at, updated_at";
-
+/// A job to queue, its inputs checked.
 pub struct NewJob<'a> {
-    pub id: &'a str,
-    pub mesh_id: &'a str,
+    /// The new job's id.
+    pub id: &'a JobId,
+    /// The mesh it trains on.
+    pub mesh_id: &'a MeshId,
     /// The mesh bytes when uploaded with the job (stored content-addressed in the same
-    /// transaction as the job).
+    /// transaction as the job), with their vertex and face counts.
     pub mesh: Option<(&'a [u8], usize, usize)>,
+    /// The sketch file as uploaded (SVG, stroke JSON or DifferSketching JSON).
     pub sketch: &'a [u8],
+    /// Camera JSON.
     pub camera: &'a str,
+    /// Training configuration JSON.
     pub config: &'a str,
+    /// Whether a sketch drawn for another image size is scaled to the camera's.
     pub rescale_sketch: bool,
 }
 
-pub async fn insert_job(db: &SqlitePool, job: &NewJob<'_>) -> Result<JobRow, sqlx::Error> {
+/// Queues a job (and stores its uploaded mesh) in one transaction; the job as stored.
+pub async fn insert_job(db: &SqlitePool, job: &NewJob<'_>) -> Result<TrainingJobView, sqlx::Error> {
     let mut tx = db.begin().await?;
     if let Some((obj, vertices, faces)) = job.mesh {
         insert_mesh(&mut *tx, job.mesh_id, obj, vertices, faces).await?;
     }
-    sqlx::query("INSERT INTO jobs (id, status, mesh_id, sketch, camera, config, rescale_sketch) VALUES (?, 'queued', ?, ?, ?, ?, ?)")
-        .bind(job.id)
-        .bind(job.mesh_id)
-        .bind(job.sketch)
-        .bind(job.camera)
-        .bind(job.config)
-        .bind(job.rescale_sketch)
-        .execute(&mut *tx)
-        .await?;
+    sqlx::query(concat!(
+        "INSERT INTO jobs (id, status, mesh_id, sketch, camera, config, rescale_sketch) ",
+        "VALUES (?, ?, ?, ?, ?, ?, ?)"
+    ))
+    .bind(job.id)
+    .bind(JobStatus::Queued)
+    .bind(job.mesh_id)
+    .bind(job.sketch)
+    .bind(job.camera)
+    .bind(job.config)
+    .bind(job.rescale_sketch)
+    .execute(&mut *tx)
+    .await?;
     let row = sqlx::query_as(&format!("SELECT {JOB_COLUMNS} FROM jobs WHERE id = ?"))
         .bind(job.id)
         .fetch_one(&mut *tx)
@@ -183,38 +187,51 @@ pub async fn insert_job(db: &SqlitePool, job: &NewJob<'_>) -> Result<JobRow, sql
     Ok(row)
 }
 
-pub async fn get_job(db: &SqlitePool, id: &str) -> Result<Option<JobRow>, sqlx::Error> {
+/// A training job.
+pub async fn get_job(db: &SqlitePool, id: &JobId) -> Result<Option<TrainingJobView>, sqlx::Error> {
     sqlx::query_as(&format!("SELECT {JOB_COLUMNS} FROM jobs WHERE id = ?"))
         .bind(id)
         .fetch_optional(db)
         .await
 }
 
+/// Jobs (with this status, if given) after the cursor `after`, at most `limit`.
 pub async fn list_jobs(
     db: &SqlitePool,
-    status: Option<&str>,
+    status: Option<JobStatus>,
     after: i64,
     limit: i64,
-) -> Result<Page<JobRow>, sqlx::Error> {
-    let rows = sqlx::query_as(&format!("SELECT seq, {JOB_COLUMNS} FROM jobs WHERE seq > ? AND (? IS NULL OR status = ?) ORDER BY seq LIMIT ?"))
-        .bind(after)
-        .bind(status)
-        .bind(status)
-        .bind(limit + 1)
-        .fetch_all(db)
-        .await?;
+) -> Result<Page<TrainingJobView>, sqlx::Error> {
+    let rows = sqlx::query_as(&format!(
+        "SELECT seq, {JOB_COLUMNS} FROM jobs WHERE seq > ? AND (? IS NULL OR status = ?) \
+         ORDER BY seq LIMIT ?"
+    ))
+    .bind(after)
+    .bind(status)
+    .bind(status)
+    .bind(limit + 1)
+    .fetch_all(db)
+    .await?;
     Ok(page(rows, limit))
 }
 
-/// What a worker needs to run a job.
+/// What a worker needs to run a job (the worker's functions take ids as the queue's rows
+/// hold them).
 #[derive(FromRow)]
 pub struct ClaimedJob {
+    /// The job's id.
     pub id: String,
+    /// The mesh it trains on.
     pub mesh_id: String,
+    /// The sketch file as uploaded.
     pub sketch: Vec<u8>,
+    /// Camera JSON.
     pub camera: String,
+    /// Training configuration JSON.
     pub config: String,
+    /// Whether the sketch is scaled to the camera's image.
     pub rescale_sketch: bool,
+    /// Times the job was started, this start included.
     pub attempts: i64,
 }
 
@@ -222,7 +239,8 @@ pub struct ClaimedJob {
 /// take the same job).
 pub async fn claim_job(db: &SqlitePool) -> Result<Option<ClaimedJob>, sqlx::Error> {
     sqlx::query_as(&format!(
-        "UPDATE jobs SET status = 'running', attempts = attempts + 1, started_at = {NOW}, updated_at = {NOW}, stage = NULL, progress = 0, loss = NULL
+        "UPDATE jobs SET status = 'running', attempts = attempts + 1, started_at = {NOW}, \
+         updated_at = {NOW}, stage = NULL, progress = 0, loss = NULL
          WHERE id = (SELECT id FROM jobs WHERE status = 'queued' ORDER BY seq LIMIT 1)
          RETURNING id, mesh_id, sketch, camera, config, rescale_sketch, attempts"
     ))
@@ -230,6 +248,7 @@ pub async fn claim_job(db: &SqlitePool) -> Result<Option<ClaimedJob>, sqlx::Erro
     .await
 }
 
+/// A running job's stage, progress (0–1) and loss (not finite: stored as null).
 pub async fn update_progress(
     db: &SqlitePool,
     id: &str,
@@ -237,24 +256,30 @@ pub async fn update_progress(
     progress: f64,
     loss: f64,
 ) -> Result<(), sqlx::Error> {
-    sqlx::query(&format!("UPDATE jobs SET stage = ?, progress = ?, loss = ?, updated_at = {NOW} WHERE id = ? AND status = 'running'"))
-        .bind(stage)
-        .bind(progress)
-        .bind(if loss.is_finite() { Some(loss) } else { None })
-        .bind(id)
-        .execute(db)
-        .await?;
+    sqlx::query(&format!(
+        "UPDATE jobs SET stage = ?, progress = ?, loss = ?, updated_at = {NOW} \
+         WHERE id = ? AND status = 'running'"
+    ))
+    .bind(stage)
+    .bind(progress)
+    .bind(if loss.is_finite() { Some(loss) } else { None })
+    .bind(id)
+    .execute(db)
+    .await?;
     Ok(())
 }
 
 /// How a job's run ended, other than success.
 pub enum JobEnd<'a> {
+    /// Failed, for this reason.
     Failed(&'a str),
+    /// Stopped by a `DELETE`.
     Cancelled,
     /// Interrupted by a shutdown: back to the queue, this start not counted.
     Requeued,
 }
 
+/// Ends a job's run (other than success), adding `training_seconds` to its total.
 pub async fn finish_job(
     db: &SqlitePool,
     id: &str,
@@ -264,19 +289,23 @@ pub async fn finish_job(
     let (sql, reason) = match end {
         JobEnd::Failed(reason) => (
             format!(
-                "UPDATE jobs SET status = 'failed', error = ?, finished_at = {NOW}, updated_at = {NOW}, training_seconds = training_seconds + ? WHERE id = ?"
+                "UPDATE jobs SET status = 'failed', error = ?, finished_at = {NOW}, \
+                 updated_at = {NOW}, training_seconds = training_seconds + ? WHERE id = ?"
             ),
             Some(reason),
         ),
         JobEnd::Cancelled => (
             format!(
-                "UPDATE jobs SET status = 'cancelled', finished_at = {NOW}, updated_at = {NOW}, training_seconds = training_seconds + ? WHERE id = ?"
+                "UPDATE jobs SET status = 'cancelled', finished_at = {NOW}, updated_at = {NOW}, \
+                 training_seconds = training_seconds + ? WHERE id = ?"
             ),
             None,
         ),
         JobEnd::Requeued => (
             format!(
-                "UPDATE jobs SET status = 'queued', attempts = MAX(attempts - 1, 0), stage = NULL, progress = 0, updated_at = {NOW}, training_seconds = training_seconds + ? WHERE id = ?"
+                "UPDATE jobs SET status = 'queued', attempts = MAX(attempts - 1, 0), stage = NULL, \
+                 progress = 0, updated_at = {NOW}, training_seconds = training_seconds + ? \
+                 WHERE id = ?"
             ),
             None,
         ),
@@ -291,10 +320,15 @@ pub async fn finish_job(
 
 /// A model row: the `.hpm` bytes and, from their metadata, the queryable columns.
 pub struct NewModel<'a> {
+    /// The new model's id.
     pub id: &'a str,
+    /// The model file.
     pub hpm: &'a [u8],
+    /// The file's metadata (read from `hpm`).
     pub metadata: &'a ModelMetadata,
+    /// The artist's sketch as stroke JSON in the training camera's image (models trained here).
     pub sketch: Option<&'a [u8]>,
+    /// The job that trained it.
     pub job_id: Option<&'a str>,
 }
 
@@ -307,22 +341,26 @@ async fn insert_model_in<'e, E: sqlx::SqliteExecutor<'e>>(
         .ok()
         .and_then(|v| v.as_str().map(str::to_string))
         .unwrap_or_default();
-    sqlx::query("INSERT INTO models (id, hpm, bytes, kind, mesh_id, training_camera, config, metrics, sketch, job_id) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?)")
-        .bind(m.id)
-        .bind(m.hpm)
-        .bind(m.hpm.len() as i64)
-        .bind(kind)
-        .bind(&meta.mesh_id)
-        .bind(meta.training_camera.to_string())
-        .bind(meta.config.to_string())
-        .bind(meta.metrics.to_string())
-        .bind(m.sketch)
-        .bind(m.job_id)
-        .execute(db)
-        .await?;
+    sqlx::query(concat!(
+        "INSERT INTO models (id, hpm, bytes, kind, mesh_id, training_camera, config, metrics, ",
+        "sketch, job_id) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?)"
+    ))
+    .bind(m.id)
+    .bind(m.hpm)
+    .bind(m.hpm.len() as i64)
+    .bind(kind)
+    .bind(&meta.mesh_id)
+    .bind(meta.training_camera.to_string())
+    .bind(meta.config.to_string())
+    .bind(meta.metrics.to_string())
+    .bind(m.sketch)
+    .bind(m.job_id)
+    .execute(db)
+    .await?;
     Ok(())
 }
 
+/// Stores an imported model.
 pub async fn insert_model(db: &SqlitePool, m: &NewModel<'_>) -> Result<(), sqlx::Error> {
     insert_model_in(db, m).await
 }
@@ -338,7 +376,9 @@ pub async fn complete_job(
 ) -> Result<bool, sqlx::Error> {
     let mut tx = db.begin().await?;
     let done = sqlx::query(&format!(
-        "UPDATE jobs SET status = 'succeeded', model_id = ?, stage = 'done', progress = 1, finished_at = {NOW}, updated_at = {NOW}, training_seconds = training_seconds + ? WHERE id = ? AND status = 'running'"
+        "UPDATE jobs SET status = 'succeeded', model_id = ?, stage = 'done', progress = 1, \
+         finished_at = {NOW}, updated_at = {NOW}, training_seconds = training_seconds + ? \
+         WHERE id = ? AND status = 'running'"
     ))
     .bind(m.id)
     .bind(training_seconds)
@@ -354,14 +394,20 @@ pub async fn complete_job(
 }
 
 /// Queued → cancelled at once. Returns the status the job had (None: no such job).
-pub async fn cancel_queued(db: &SqlitePool, id: &str) -> Result<Option<String>, sqlx::Error> {
+pub async fn cancel_queued(db: &SqlitePool, id: &JobId) -> Result<Option<JobStatus>, sqlx::Error> {
     let mut tx = db.begin().await?;
-    let status: Option<String> = sqlx::query_scalar("SELECT status FROM jobs WHERE id = ?")
+    let status: Option<JobStatus> = sqlx::query_scalar("SELECT status FROM jobs WHERE id = ?")
         .bind(id)
         .fetch_optional(&mut *tx)
         .await?;
-    if status.as_deref() == Some("queued") {
-        sqlx::query(&format!("UPDATE jobs SET status = 'cancelled', finished_at = {NOW}, updated_at = {NOW} WHERE id = ?")).bind(id).execute(&mut *tx).await?;
+    if status == Some(JobStatus::Queued) {
+        sqlx::query(&format!(
+            "UPDATE jobs SET status = 'cancelled', finished_at = {NOW}, updated_at = {NOW} \
+             WHERE id = ?"
+        ))
+        .bind(id)
+        .execute(&mut *tx)
+        .await?;
     }
     tx.commit().await?;
     Ok(status)
@@ -375,49 +421,46 @@ pub async fn recover_interrupted(
 ) -> Result<(u64, u64), sqlx::Error> {
     let mut tx = db.begin().await?;
     let failed = sqlx::query(&format!(
-        "UPDATE jobs SET status = 'failed', error = 'interrupted ' || attempts || ' times (the server stopped while it trained); giving up', finished_at = {NOW}, updated_at = {NOW}
+        "UPDATE jobs SET status = 'failed', \
+         error = 'interrupted ' || attempts || ' times (the server stopped while it trained); giving up', \
+         finished_at = {NOW}, updated_at = {NOW}
          WHERE status = 'running' AND attempts >= ?"
     ))
     .bind(max_attempts)
     .execute(&mut *tx)
     .await?
     .rows_affected();
-    let requeued = sqlx::query(&format!("UPDATE jobs SET status = 'queued', stage = NULL, progress = 0, updated_at = {NOW} WHERE status = 'running'"))
-        .execute(&mut *tx)
-        .await?
-        .rows_affected();
+    let requeued = sqlx::query(&format!(
+        "UPDATE jobs SET status = 'queued', stage = NULL, progress = 0, updated_at = {NOW} \
+         WHERE status = 'running'"
+    ))
+    .execute(&mut *tx)
+    .await?
+    .rows_affected();
     tx.commit().await?;
     Ok((requeued, failed))
 }
 
-#[derive(Debug, Clone, FromRow)]
-pub struct ModelRow {
-    pub id: String,
-    pub bytes: i64,
-    pub kind: String,
-    pub mesh_id: String,
-    pub training_camera: String,
-    pub config: String,
-    pub metrics: String,
-    pub job_id: Option<String>,
-    pub has_sketch: bool,
-    pub created_at: String,
-}
+/// The columns of a [`ModelView`].
+const MODEL_COLUMNS: &str = concat!(
+    "id, bytes, kind, mesh_id, training_camera, config, metrics, job_id, ",
+    "sketch IS NOT NULL AS has_sketch, created_at"
+);
 
-const MODEL_COLUMNS: &str = "id, bytes, kind, mesh_id, training_camera, config, metrics, job_id, sketch IS NOT NULL AS has_sketch, created_at";
-
-pub async fn get_model(db: &SqlitePool, id: &str) -> Result<Option<ModelRow>, sqlx::Error> {
+/// A model's metadata.
+pub async fn get_model(db: &SqlitePool, id: &ModelId) -> Result<Option<ModelView>, sqlx::Error> {
     sqlx::query_as(&format!("SELECT {MODEL_COLUMNS} FROM models WHERE id = ?"))
         .bind(id)
         .fetch_optional(db)
         .await
 }
 
+/// Models after the cursor `after`, at most `limit`.
 pub async fn list_models(
     db: &SqlitePool,
     after: i64,
     limit: i64,
-) -> Result<Page<ModelRow>, sqlx::Error> {
+) -> Result<Page<ModelView>, sqlx::Error> {
     let rows = sqlx::query_as(&format!(
         "SELECT seq, {MODEL_COLUMNS} FROM models WHERE seq > ? ORDER BY seq LIMIT ?"
     ))
@@ -431,12 +474,13 @@ pub async fn list_models(
 /// The `.hpm` bytes and the training sketch of a model.
 pub async fn model_blobs(
     db: &SqlitePool,
-    id: &str,
+    id: &ModelId,
 ) -> Result<Option<(Vec<u8>, Option<Vec<u8>>)>, sqlx::Error> {
     sqlx::query_as("SELECT hpm, sketch FROM models WHERE id = ?").bind(id).fetch_optional(db).await
 }
 
-pub async fn delete_model(db: &SqlitePool, id: &str) -> Result<bool, sqlx::Error> {
+/// Deletes a model; false when there was none.
+pub async fn delete_model(db: &SqlitePool, id: &ModelId) -> Result<bool, sqlx::Error> {
     Ok(sqlx::query("DELETE FROM models WHERE id = ?").bind(id).execute(db).await?.rows_affected()
         == 1)
 }
@@ -446,6 +490,7 @@ pub async fn job_counts(db: &SqlitePool) -> Result<Vec<(String, i64)>, sqlx::Err
     sqlx::query_as("SELECT status, COUNT(*) FROM jobs GROUP BY status").fetch_all(db).await
 }
 
+/// Seconds spent training, over all jobs and attempts.
 pub async fn total_training_seconds(db: &SqlitePool) -> Result<f64, sqlx::Error> {
     sqlx::query_scalar("SELECT COALESCE(SUM(training_seconds), 0.0) FROM jobs").fetch_one(db).await
 }

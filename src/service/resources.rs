@@ -1,0 +1,287 @@
+//! The service's resources as typed values: ids that parse (text that does not parse names
+//! nothing: 404), the training job's status, and the JSON views handlers return. The OpenAPI
+//! schemas are derived from these views and the store reads them straight from SQL, so each
+//! field is declared once.
+
+use std::fmt;
+
+use serde::{Serialize, Serializer};
+use utoipa::ToSchema;
+
+use crate::learning::model_file::sha256_hex;
+
+/// Where a training job is in its life. Stored as lowercase TEXT, sent as lowercase JSON.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, sqlx::Type, ToSchema)]
+#[serde(rename_all = "lowercase")]
+#[sqlx(rename_all = "lowercase")]
+pub enum JobStatus {
+    /// Waiting for a worker.
+    Queued,
+    /// A worker is training it.
+    Running,
+    /// Trained; its model is stored (`model_id`).
+    Succeeded,
+    /// Training failed (`error` says why).
+    Failed,
+    /// Cancelled by `DELETE`.
+    Cancelled,
+}
+
+impl JobStatus {
+    /// Every status, in the order of a job's life.
+    pub const ALL: [JobStatus; 5] = [
+        JobStatus::Queued,
+        JobStatus::Running,
+        JobStatus::Succeeded,
+        JobStatus::Failed,
+        JobStatus::Cancelled,
+    ];
+
+    /// The status's name in the API and the database.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            JobStatus::Queued => "queued",
+            JobStatus::Running => "running",
+            JobStatus::Succeeded => "succeeded",
+            JobStatus::Failed => "failed",
+            JobStatus::Cancelled => "cancelled",
+        }
+    }
+
+    /// The status named `text`, if any.
+    pub fn parse(text: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|s| s.as_str() == text)
+    }
+
+    /// True once the job will not change any more (succeeded, failed or cancelled).
+    pub fn has_ended(self) -> bool {
+        matches!(self, JobStatus::Succeeded | JobStatus::Failed | JobStatus::Cancelled)
+    }
+}
+
+impl fmt::Display for JobStatus {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+/// An id of a resource kind: what it is called in messages, and how text becomes one.
+pub trait ResourceId: Sized {
+    /// The resource's name in messages (`mesh `…` does not exist`).
+    const WHAT: &'static str;
+    /// The id `text` spells, in its canonical form; `None` when it is no such id.
+    fn parse(text: &str) -> Option<Self>;
+}
+
+/// The common parts of an id newtype over its canonical text.
+macro_rules! text_id {
+    ($name:ident) => {
+        impl $name {
+            /// The id's canonical text.
+            pub fn as_str(&self) -> &str {
+                &self.0
+            }
+        }
+
+        impl fmt::Display for $name {
+            fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+                f.write_str(&self.0)
+            }
+        }
+    };
+}
+
+/// A mesh's id: the SHA-256 of its OBJ bytes, 64 lowercase hex digits.
+#[derive(Debug, Clone, PartialEq, Eq, Hash, Serialize, sqlx::Type, ToSchema)]
+#[serde(transparent)]
+#[sqlx(transparent)]
+#[schema(value_type = String, pattern = "^[0-9a-f]{64}$")]
+pub struct MeshId(String);
+text_id!(MeshId);
+
+impl MeshId {
+    /// The id of these OBJ bytes.
+    pub fn of_obj(obj: &[u8]) -> Self {
+        MeshId(sha256_hex(obj))
+    }
+}
+
+impl ResourceId for MeshId {
+    const WHAT: &'static str = "mesh";
+    /// Hex of either case (normalized to lowercase); anything else (a path, a traversal)
+    /// names nothing.
+    fn parse(text: &str) -> Option<Self> {
+        (text.len() == 64 && text.bytes().all(|b| b.is_ascii_hexdigit()))
+            .then(|| MeshId(text.to_ascii_lowercase()))
+    }
+}
+
+/// The canonical (hyphenated, lowercase) form of a UUID.
+fn uuid_text(text: &str) -> Option<String> {
+    uuid::Uuid::parse_str(text).ok().map(|u| u.hyphenated().to_string())
+}
+
+/// A training job's id: a random UUID.
+#[derive(Debug, Clone, PartialEq, Eq, Hash, Serialize, sqlx::Type, ToSchema)]
+#[serde(transparent)]
+#[sqlx(transparent)]
+#[schema(value_type = String, format = Uuid)]
+pub struct JobId(String);
+text_id!(JobId);
+
+impl JobId {
+    /// A new random id.
+    pub fn new_random() -> Self {
+        JobId(uuid::Uuid::new_v4().to_string())
+    }
+}
+
+impl ResourceId for JobId {
+    const WHAT: &'static str = "training job";
+    fn parse(text: &str) -> Option<Self> {
+        uuid_text(text).map(JobId)
+    }
+}
+
+/// A model's id: a random UUID (an imported file gets a new one).
+#[derive(Debug, Clone, PartialEq, Eq, Hash, Serialize, sqlx::Type, ToSchema)]
+#[serde(transparent)]
+#[sqlx(transparent)]
+#[schema(value_type = String, format = Uuid)]
+pub struct ModelId(String);
+text_id!(ModelId);
+
+impl ModelId {
+    /// A new random id.
+    pub fn new_random() -> Self {
+        ModelId(uuid::Uuid::new_v4().to_string())
+    }
+}
+
+impl ResourceId for ModelId {
+    const WHAT: &'static str = "model";
+    fn parse(text: &str) -> Option<Self> {
+        uuid_text(text).map(ModelId)
+    }
+}
+
+/// `{"status": …}`: liveness and readiness.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct StatusView {
+    /// `ok` (alive) or `ready`.
+    pub status: &'static str,
+}
+
+/// A page of a list, oldest first.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct Page<T> {
+    /// At most `limit` resources.
+    pub items: Vec<T>,
+    /// Pass as `cursor` for the next page; null on the last page.
+    #[schema(required = true)]
+    pub next_cursor: Option<String>,
+}
+
+/// A stored mesh (its OBJ bytes are not sent back).
+#[derive(Debug, Clone, Serialize, sqlx::FromRow, ToSchema)]
+#[schema(as = Mesh)]
+pub struct MeshView {
+    /// SHA-256 of the OBJ bytes, hex.
+    pub id: MeshId,
+    /// Size of the OBJ file.
+    pub bytes: i64,
+    /// Vertices after welding duplicate positions.
+    pub vertices: i64,
+    /// Triangles after triangulating polygons.
+    pub faces: i64,
+    /// When it was first uploaded (RFC 3339, UTC).
+    #[schema(format = DateTime)]
+    pub created_at: String,
+}
+
+/// A training job and its progress.
+#[derive(Debug, Clone, Serialize, sqlx::FromRow, ToSchema)]
+#[schema(as = TrainingJob)]
+pub struct TrainingJobView {
+    /// The job's id.
+    pub id: JobId,
+    /// Where the job is in its life.
+    pub status: JobStatus,
+    /// The mesh it trains on.
+    pub mesh_id: MeshId,
+    /// `initial`, `augmentation.rounds[0]`, `augmentation.rounds[1]`, ... (the path of the
+    /// stage's settings in the configuration); `done` when succeeded.
+    #[schema(required = true)]
+    pub stage: Option<String>,
+    /// Fraction of the training's iterations done, 0 to 1.
+    #[schema(minimum = 0, maximum = 1)]
+    pub progress: f64,
+    /// Current total loss.
+    #[schema(required = true)]
+    pub loss: Option<f64>,
+    /// Times the job was started (a crash re-queues it).
+    pub attempts: i64,
+    /// Why it failed.
+    #[schema(required = true)]
+    pub error: Option<String>,
+    /// The trained model, once succeeded.
+    #[schema(required = true)]
+    pub model_id: Option<ModelId>,
+    /// Seconds spent training, over all attempts.
+    pub training_seconds: f64,
+    /// When it was queued.
+    #[schema(format = DateTime)]
+    pub created_at: String,
+    /// When its last attempt started.
+    #[schema(required = true, format = DateTime)]
+    pub started_at: Option<String>,
+    /// When it ended.
+    #[schema(required = true, format = DateTime)]
+    pub finished_at: Option<String>,
+    /// When any of its fields last changed.
+    #[schema(format = DateTime)]
+    pub updated_at: String,
+}
+
+/// A stored model's metadata and metrics (the file itself: `/v1/models/{id}/file`).
+#[derive(Debug, Clone, Serialize, sqlx::FromRow, ToSchema)]
+#[schema(as = Model)]
+pub struct ModelView {
+    /// The model's id.
+    pub id: ModelId,
+    /// The deviation's architecture (`mlp.kind` of the configuration).
+    pub kind: String,
+    /// SHA-256 of the training mesh (its mesh id when uploaded here).
+    pub mesh_id: MeshId,
+    /// The training camera (camera JSON, SPEC §3).
+    #[serde(serialize_with = "json_text")]
+    #[schema(value_type = Object)]
+    pub training_camera: String,
+    /// The training configuration, every field filled in.
+    #[serde(serialize_with = "json_text")]
+    #[schema(value_type = Object)]
+    pub config: String,
+    /// SPEC §9 metrics: `training_view` (chamfer_analytic, chamfer_deviated,
+    /// alignment_ratio, smoothness_ratio, ...) and `pairs`.
+    #[serde(serialize_with = "json_text")]
+    #[schema(value_type = Object)]
+    pub metrics: String,
+    /// The job that trained it (null when imported).
+    #[schema(required = true)]
+    pub job_id: Option<JobId>,
+    /// Whether the artist's sketch is stored with it (models trained here), for renders'
+    /// `sketch` layer.
+    pub has_sketch: bool,
+    /// Size of the `.hpm` file.
+    pub bytes: i64,
+    /// When it was stored.
+    #[schema(format = DateTime)]
+    pub created_at: String,
+}
+
+/// JSON the store keeps as text, sent as JSON (text that is not JSON becomes null).
+fn json_text<S: Serializer>(text: &str, serializer: S) -> Result<S::Ok, S::Error> {
+    serde_json::from_str::<serde_json::Value>(text)
+        .unwrap_or(serde_json::Value::Null)
+        .serialize(serializer)
+}

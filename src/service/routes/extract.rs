@@ -1,0 +1,161 @@
+//! Extractors whose rejections are problem+json ([`ServiceError`]): JSON bodies, queries,
+//! path ids and multipart forms read into typed structs.
+
+use std::collections::HashMap;
+
+use axum::body::Bytes;
+use axum::extract::{FromRequest, FromRequestParts, Multipart, Request};
+use axum::http::request::Parts;
+use serde::Deserialize;
+use utoipa::IntoParams;
+
+use crate::service::error::ServiceError;
+use crate::service::resources::ResourceId;
+
+/// A JSON body (`axum::Json`): 415 without a JSON content type, 413 over the limit, 422 for
+/// JSON of the wrong shape, 400 for text that is not JSON.
+#[derive(FromRequest)]
+#[from_request(via(axum::Json), rejection(ServiceError))]
+pub struct Json<T>(pub T);
+
+/// A query string (`axum::extract::Query`): 400 naming what does not parse.
+#[derive(FromRequestParts)]
+#[from_request(via(axum::extract::Query), rejection(ServiceError))]
+pub struct Query<T>(pub T);
+
+/// A path parameter (`axum::extract::Path`).
+#[derive(FromRequestParts)]
+#[from_request(via(axum::extract::Path), rejection(ServiceError))]
+pub struct Path<T>(pub T);
+
+/// A resource id from the URL path (`{id}`): text that is no id of its kind names nothing,
+/// so it is a 404 like an unknown id.
+pub struct Id<T>(pub T);
+
+impl<S: Send + Sync, T: ResourceId> FromRequestParts<S> for Id<T> {
+    type Rejection = ServiceError;
+
+    async fn from_request_parts(parts: &mut Parts, state: &S) -> Result<Self, ServiceError> {
+        let Path(text) = Path::<String>::from_request_parts(parts, state).await?;
+        T::parse(&text).map(Id).ok_or_else(|| ServiceError::not_found::<T>(text))
+    }
+}
+
+/// A `multipart/form-data` body (`axum::extract::Multipart`): 415 for any other.
+#[derive(FromRequest)]
+#[from_request(rejection(ServiceError))]
+struct MultipartBody(Multipart);
+
+/// A form type: the fields it accepts, and how it is built from them.
+pub trait FromFields: Sized {
+    /// The field names a client may send.
+    const FIELDS: &'static [&'static str];
+    /// The form from its fields (each given at most once, none unknown).
+    fn from_fields(fields: Fields) -> Result<Self, ServiceError>;
+}
+
+/// A multipart form read into `T`: 400 for an unknown, repeated or missing field.
+pub struct Form<T>(pub T);
+
+impl<S: Send + Sync, T: FromFields> FromRequest<S> for Form<T> {
+    type Rejection = ServiceError;
+
+    async fn from_request(req: Request, state: &S) -> Result<Self, ServiceError> {
+        let MultipartBody(multipart) = MultipartBody::from_request(req, state).await?;
+        T::from_fields(Fields::read(multipart, T::FIELDS).await?).map(Form)
+    }
+}
+
+/// A multipart body's fields by name.
+pub struct Fields(HashMap<String, Bytes>);
+
+impl Fields {
+    /// Reads every field (each at most once, only those `allowed`).
+    async fn read(mut multipart: Multipart, allowed: &[&str]) -> Result<Self, ServiceError> {
+        let mut out = HashMap::new();
+        let mut refused = None;
+        while let Some(field) = multipart.next_field().await? {
+            let name = field.name().unwrap_or_default().to_string();
+            let data = field.bytes().await?;
+            // A refused field still has its data read, so the client gets its answer after
+            // sending the whole body, on a connection that stays usable.
+            if refused.is_some() {
+                continue;
+            }
+            if !allowed.contains(&name.as_str()) {
+                refused = Some(ServiceError::BadRequest(format!(
+                    "unknown form field `{name}` (fields: {})",
+                    allowed.join(", ")
+                )));
+            } else if out.insert(name.clone(), data).is_some() {
+                refused =
+                    Some(ServiceError::BadRequest(format!("form field `{name}` is given twice")));
+            }
+        }
+        match refused {
+            Some(e) => Err(e),
+            None => Ok(Fields(out)),
+        }
+    }
+
+    /// A field's bytes, if given.
+    pub fn bytes(&mut self, name: &str) -> Option<Bytes> {
+        self.0.remove(name)
+    }
+
+    /// A field's bytes; 400 when missing.
+    pub fn required(&mut self, name: &str) -> Result<Bytes, ServiceError> {
+        self.bytes(name)
+            .ok_or_else(|| ServiceError::BadRequest(format!("missing form field `{name}`")))
+    }
+
+    /// A text field, if given; 422 when it is not UTF-8.
+    pub fn text(&mut self, name: &str) -> Result<Option<String>, ServiceError> {
+        self.bytes(name)
+            .map(|b| {
+                String::from_utf8(b.to_vec()).map_err(|_| {
+                    ServiceError::Invalid(format!("form field `{name}` is not UTF-8 text"))
+                })
+            })
+            .transpose()
+    }
+}
+
+/// Lists' page size when `limit` is not given.
+const DEFAULT_LIMIT: i64 = 20;
+/// Lists' largest page.
+const MAX_LIMIT: i64 = 100;
+
+/// Paging of a list: `limit` and the `cursor` a previous page returned.
+#[derive(Deserialize, IntoParams)]
+#[serde(deny_unknown_fields)]
+#[into_params(parameter_in = Query)]
+pub struct PageQuery {
+    /// Items per page.
+    #[param(minimum = 1, maximum = 100, default = 20)]
+    pub limit: Option<i64>,
+    /// The `next_cursor` of the previous page.
+    pub cursor: Option<String>,
+}
+
+/// (after, limit) for the store: the `seq` the page starts after, and its size.
+pub fn paging(limit: Option<i64>, cursor: Option<&str>) -> Result<(i64, i64), ServiceError> {
+    let limit = limit.unwrap_or(DEFAULT_LIMIT);
+    if !(1..=MAX_LIMIT).contains(&limit) {
+        return Err(ServiceError::BadRequest(format!("limit {limit}: must be in 1..={MAX_LIMIT}")));
+    }
+    let after = match cursor {
+        None => 0,
+        Some(c) => c.parse::<i64>().ok().filter(|&n| n >= 0).ok_or_else(|| {
+            ServiceError::BadRequest(format!("cursor `{c}`: not a cursor this server returned"))
+        })?,
+    };
+    Ok((after, limit))
+}
+
+impl PageQuery {
+    /// (after, limit) for the store.
+    pub fn paging(&self) -> Result<(i64, i64), ServiceError> {
+        paging(self.limit, self.cursor.as_deref())
+    }
+}

@@ -1,0 +1,59 @@
+//! Liveness, readiness, Prometheus metrics and this API's description.
+
+use std::sync::Arc;
+
+use axum::Json;
+use axum::extract::{Extension, State};
+use axum::http::header;
+use axum::response::{IntoResponse, Response};
+
+use super::openapi::{OpenApiText, Unavailable};
+use crate::service::AppState;
+use crate::service::error::ServiceError;
+use crate::service::resources::StatusView;
+use crate::service::store;
+
+/// Liveness (the process answers).
+#[utoipa::path(get, path = "/healthz", operation_id = "healthz", security(()),
+    responses((status = 200, description = "Alive.", body = StatusView)))]
+pub async fn healthz() -> Json<StatusView> {
+    Json(StatusView { status: "ok" })
+}
+
+/// Readiness (the database answers and the server is not shutting down).
+#[utoipa::path(get, path = "/readyz", operation_id = "readyz", security(()),
+    responses(
+        (status = 200, description = "Ready.", body = StatusView),
+        (status = 503, response = Unavailable),
+    ))]
+pub async fn readyz(State(state): State<Arc<AppState>>) -> Result<Json<StatusView>, ServiceError> {
+    if state.is_shutting_down() {
+        return Err(ServiceError::Unavailable("the server is shutting down".into()));
+    }
+    sqlx::query("SELECT 1")
+        .execute(&state.db)
+        .await
+        .map_err(|e| ServiceError::Unavailable(format!("database: {e}")))?;
+    Ok(Json(StatusView { status: "ready" }))
+}
+
+/// Prometheus metrics (request counts and latencies by route, queue depth, jobs by status,
+/// training seconds).
+#[utoipa::path(get, path = "/metrics", operation_id = "metrics", security(()),
+    responses((status = 200, description = "Prometheus text exposition format 0.0.4.",
+        body = String, content_type = "text/plain")))]
+pub async fn metrics(State(state): State<Arc<AppState>>) -> Result<Response, ServiceError> {
+    let jobs = store::job_counts(&state.db).await?;
+    let seconds = store::total_training_seconds(&state.db).await?;
+    let (models, meshes) = state.cache.sizes();
+    let text = state.metrics.render(&jobs, seconds, models, meshes);
+    Ok(([(header::CONTENT_TYPE, "text/plain; version=0.0.4; charset=utf-8")], text).into_response())
+}
+
+/// This document.
+#[utoipa::path(get, path = "/openapi.yaml", operation_id = "openapi", security(()),
+    responses((status = 200, description = "The OpenAPI description.", body = String,
+        content_type = "application/yaml")))]
+pub async fn openapi(Extension(doc): Extension<OpenApiText>) -> Response {
+    ([(header::CONTENT_TYPE, "application/yaml")], doc.0).into_response()
+}

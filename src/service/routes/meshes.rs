@@ -1,0 +1,141 @@
+//! `/v1/meshes`: content-addressed OBJ uploads.
+
+use std::sync::Arc;
+
+use axum::Json;
+use axum::body::Bytes;
+use axum::extract::State;
+use axum::http::{StatusCode, header};
+use axum::response::{IntoResponse, Response};
+use utoipa::ToSchema;
+
+use super::extract::{Fields, Form, FromFields, Id, PageQuery, Query};
+use super::openapi::{BadRequest, Conflict, Invalid, NotFound, TooLarge, UnsupportedMediaType};
+use crate::api::ApiError;
+use crate::io::mesh::parse_obj;
+use crate::service::AppState;
+use crate::service::error::ServiceError;
+use crate::service::resources::{MeshId, MeshView, Page};
+use crate::service::store;
+
+/// The upload form.
+#[derive(ToSchema)]
+pub struct MeshUpload {
+    /// OBJ file.
+    #[schema(value_type = String, format = Binary, example = "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")]
+    mesh: Bytes,
+}
+
+impl FromFields for MeshUpload {
+    const FIELDS: &'static [&'static str] = &["mesh"];
+    fn from_fields(mut fields: Fields) -> Result<Self, ServiceError> {
+        Ok(MeshUpload { mesh: fields.required("mesh")? })
+    }
+}
+
+/// A checked OBJ upload: its id and its vertex and face counts.
+pub struct CheckedMesh {
+    /// SHA-256 of the bytes.
+    pub id: MeshId,
+    /// Vertices after welding.
+    pub vertices: usize,
+    /// Triangles.
+    pub faces: usize,
+}
+
+/// Parses an OBJ upload (on the blocking pool: a large mesh takes a while).
+pub async fn check_mesh(state: &AppState, obj: Bytes) -> Result<CheckedMesh, ServiceError> {
+    let limits = state.config.mesh_limits();
+    let parsed = tokio::task::spawn_blocking(move || {
+        parse_obj(&obj, &limits).map(|m| CheckedMesh {
+            id: MeshId::of_obj(&obj),
+            vertices: m.positions.len(),
+            faces: m.triangles.len(),
+        })
+    })
+    .await
+    .map_err(|e| ServiceError::Internal(format!("mesh parsing: {e}")))?;
+    parsed.map_err(|e| ServiceError::from(ApiError::Mesh(e)))
+}
+
+/// Meshes, oldest first.
+#[utoipa::path(get, path = "/meshes", operation_id = "listMeshes", params(PageQuery),
+    responses(
+        (status = 200, description = "A page of meshes.", body = Page<MeshView>),
+        (status = 400, response = BadRequest),
+    ))]
+pub async fn list_meshes(
+    State(state): State<Arc<AppState>>,
+    Query(q): Query<PageQuery>,
+) -> Result<Json<Page<MeshView>>, ServiceError> {
+    let (after, limit) = q.paging()?;
+    Ok(Json(store::list_meshes(&state.db, after, limit).await?))
+}
+
+/// Upload a mesh (OBJ). Content-addressed; uploading the same bytes again returns the
+/// existing mesh.
+#[utoipa::path(post, path = "/meshes", operation_id = "createMesh",
+    request_body(content = MeshUpload, content_type = "multipart/form-data"),
+    responses(
+        (status = 201, description = "Stored.", body = MeshView,
+            headers(("Location" = String, description = "The new resource."))),
+        (status = 200, description = "These bytes were stored already.", body = MeshView,
+            headers(("Location" = String, description = "The new resource."))),
+        (status = 400, response = BadRequest),
+        (status = 413, response = TooLarge),
+        (status = 415, response = UnsupportedMediaType),
+        (status = 422, response = Invalid),
+    ))]
+pub async fn create_mesh(
+    State(state): State<Arc<AppState>>,
+    Form(upload): Form<MeshUpload>,
+) -> Result<Response, ServiceError> {
+    let mesh = check_mesh(&state, upload.mesh.clone()).await?;
+    let created =
+        store::insert_mesh(&state.db, &mesh.id, &upload.mesh, mesh.vertices, mesh.faces).await?;
+    let view = store::get_mesh(&state.db, &mesh.id)
+        .await?
+        .ok_or_else(|| ServiceError::Internal("mesh vanished after insert".into()))?;
+    let status = if created { StatusCode::CREATED } else { StatusCode::OK };
+    Ok((status, [(header::LOCATION, format!("/v1/meshes/{}", mesh.id))], Json(view))
+        .into_response())
+}
+
+/// The mesh's metadata.
+#[utoipa::path(get, path = "/meshes/{id}", operation_id = "getMesh",
+    params(("id" = String, Path, description = "SHA-256 of the OBJ bytes, hex.")),
+    responses(
+        (status = 200, description = "The mesh's metadata.", body = MeshView),
+        (status = 404, response = NotFound),
+    ))]
+pub async fn get_mesh(
+    State(state): State<Arc<AppState>>,
+    Id(id): Id<MeshId>,
+) -> Result<Json<MeshView>, ServiceError> {
+    let view = store::get_mesh(&state.db, &id).await?;
+    view.map(Json).ok_or_else(|| ServiceError::not_found::<MeshId>(id.as_str()))
+}
+
+/// Delete a mesh (models keep their own copy of their training mesh).
+#[utoipa::path(delete, path = "/meshes/{id}", operation_id = "deleteMesh",
+    params(("id" = String, Path, description = "SHA-256 of the OBJ bytes, hex.")),
+    responses(
+        (status = 204, description = "Deleted."),
+        (status = 404, response = NotFound),
+        (status = 409, response = Conflict),
+    ))]
+pub async fn delete_mesh(
+    State(state): State<Arc<AppState>>,
+    Id(id): Id<MeshId>,
+) -> Result<StatusCode, ServiceError> {
+    match store::delete_mesh(&state.db, &id).await? {
+        None => Err(ServiceError::not_found::<MeshId>(id.as_str())),
+        Some(false) => Err(ServiceError::Conflict(format!(
+            "mesh `{id}` is used by a queued or running training job"
+        ))),
+        Some(true) => {
+            state.cache.forget_mesh(&id);
+            Ok(StatusCode::NO_CONTENT)
+        }
+    }
+}

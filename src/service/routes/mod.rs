@@ -1,0 +1,110 @@
+//! The HTTP layer, one module per resource in the style of axum's examples: handlers of a
+//! few lines parse with the extractors of `extract`, call the store or the library, and
+//! return a view ([`crate::service::resources`]). Each handler's `#[utoipa::path]`
+//! describes it, and the router is assembled from those descriptions, so the served
+//! OpenAPI document (`/openapi.yaml`, committed as `openapi.yaml`) cannot drift from the
+//! routes.
+
+mod extract;
+mod health;
+mod meshes;
+mod middleware;
+mod models;
+mod openapi;
+mod renders;
+mod training_jobs;
+
+use std::sync::Arc;
+
+use axum::Router;
+use axum::body::Bytes;
+use axum::extract::{DefaultBodyLimit, Extension};
+use axum::http::StatusCode;
+use axum::middleware::{from_fn_with_state, map_response};
+use tower_http::compression::CompressionLayer;
+use tower_http::compression::predicate::{NotForContentType, Predicate, SizeAbove};
+use tower_http::request_id::{MakeRequestUuid, PropagateRequestIdLayer, SetRequestIdLayer};
+use tower_http::timeout::TimeoutLayer;
+use tower_http::trace::TraceLayer;
+use utoipa::OpenApi as _;
+use utoipa_axum::router::OpenApiRouter;
+use utoipa_axum::routes;
+
+pub use training_jobs::MAX_WAIT_SECS;
+
+use super::{AppState, StartError};
+
+type Routes = OpenApiRouter<Arc<AppState>>;
+
+/// The `/v1` routes (the resources).
+fn v1_routes() -> Routes {
+    OpenApiRouter::new()
+        .routes(routes!(meshes::list_meshes, meshes::create_mesh))
+        .routes(routes!(meshes::get_mesh, meshes::delete_mesh))
+        .routes(routes!(training_jobs::list_jobs, training_jobs::create_job))
+        .routes(routes!(training_jobs::get_job, training_jobs::cancel_job))
+        .routes(routes!(models::list_models, models::import_model))
+        .routes(routes!(models::get_model, models::delete_model))
+        .routes(routes!(models::download_model))
+        .routes(routes!(renders::render_get, renders::render_post))
+}
+
+/// Every route, `v1` (its layers applied by the caller) nested under `/v1`.
+fn all_routes(v1: Routes) -> Routes {
+    OpenApiRouter::with_openapi(openapi::ApiDoc::openapi())
+        .routes(routes!(health::healthz))
+        .routes(routes!(health::readyz))
+        .routes(routes!(health::metrics))
+        .routes(routes!(health::openapi))
+        .nest("/v1", v1)
+}
+
+/// The OpenAPI document of the routes.
+pub fn openapi() -> utoipa::openapi::OpenApi {
+    let mut doc = all_routes(v1_routes()).into_openapi();
+    openapi::complete(&mut doc);
+    doc
+}
+
+/// [`openapi`] as YAML, the form `/openapi.yaml` serves and `openapi.yaml` commits.
+pub fn openapi_yaml() -> Result<String, StartError> {
+    openapi().to_yaml().map_err(|e| StartError::Config(format!("OpenAPI document: {e}")))
+}
+
+/// The service: the routes and, outermost first, request ids, tracing, compression, CORS,
+/// problem-ifying plain errors, the timeout, metrics and the body limit.
+pub fn router(state: Arc<AppState>) -> Result<Router, StartError> {
+    let v1 = v1_routes().route_layer(from_fn_with_state(state.clone(), middleware::require_token));
+    let (app, mut doc) = all_routes(v1).split_for_parts();
+    openapi::complete(&mut doc);
+    let yaml = doc.to_yaml().map_err(|e| StartError::Config(format!("OpenAPI document: {e}")))?;
+    let mut app = app
+        .fallback(middleware::not_found)
+        .method_not_allowed_fallback(middleware::method_not_allowed)
+        .layer(Extension(openapi::OpenApiText(Bytes::from(yaml))))
+        .layer(DefaultBodyLimit::max(state.config.max_body_bytes))
+        .layer(from_fn_with_state(state.clone(), middleware::record_metrics))
+        .layer(TimeoutLayer::with_status_code(
+            StatusCode::REQUEST_TIMEOUT,
+            state.config.request_timeout,
+        ))
+        .layer(map_response(middleware::problem_for_plain_errors));
+    if let Some(cors) = middleware::cors_layer(&state.config.cors_origins)? {
+        app = app.layer(cors);
+    }
+    // JSON and SVG compress well; the .hpm download (mostly float weights) does not.
+    let compressible = SizeAbove::new(256)
+        .and(NotForContentType::GRPC)
+        .and(NotForContentType::IMAGES)
+        .and(NotForContentType::const_new("application/octet-stream"));
+    Ok(app
+        .layer(CompressionLayer::new().compress_when(compressible))
+        .layer(
+            TraceLayer::new_for_http()
+                .make_span_with(middleware::request_span)
+                .on_response(middleware::log_response),
+        )
+        .layer(PropagateRequestIdLayer::x_request_id())
+        .layer(SetRequestIdLayer::x_request_id(MakeRequestUuid))
+        .with_state(state))
+}

@@ -1,0 +1,137 @@
+//! `/v1/models`: trained models (from jobs, or imported `.hpm` files), their files.
+
+use std::sync::Arc;
+
+use axum::Json;
+use axum::body::Bytes;
+use axum::extract::State;
+use axum::http::{StatusCode, header};
+use axum::response::{IntoResponse, Response};
+use utoipa::ToSchema;
+
+use super::extract::{Fields, Form, FromFields, Id, PageQuery, Query};
+use super::openapi::{BadRequest, Invalid, NotFound, TooLarge, UnsupportedMediaType};
+use crate::api::ApiError;
+use crate::learning::model_file::read_model;
+use crate::service::AppState;
+use crate::service::error::ServiceError;
+use crate::service::resources::{ModelId, ModelView, Page};
+use crate::service::store::{self, NewModel};
+
+/// The import form.
+#[derive(ToSchema)]
+pub struct ModelUpload {
+    /// The model file (.hpm).
+    #[schema(value_type = String, format = Binary)]
+    model: Bytes,
+}
+
+impl FromFields for ModelUpload {
+    const FIELDS: &'static [&'static str] = &["model"];
+    fn from_fields(mut fields: Fields) -> Result<Self, ServiceError> {
+        Ok(ModelUpload { model: fields.required("model")? })
+    }
+}
+
+/// The model's metadata and metrics.
+#[utoipa::path(get, path = "/models/{id}", operation_id = "getModel",
+    params(("id" = String, Path, description = "The model's id (a UUID).")),
+    responses(
+        (status = 200, description = "The model's metadata and metrics.", body = ModelView),
+        (status = 404, response = NotFound),
+    ))]
+pub async fn get_model(
+    State(state): State<Arc<AppState>>,
+    Id(id): Id<ModelId>,
+) -> Result<Json<ModelView>, ServiceError> {
+    let view = store::get_model(&state.db, &id).await?;
+    view.map(Json).ok_or_else(|| ServiceError::not_found::<ModelId>(id.as_str()))
+}
+
+/// Models, oldest first.
+#[utoipa::path(get, path = "/models", operation_id = "listModels", params(PageQuery),
+    responses(
+        (status = 200, description = "A page of models.", body = Page<ModelView>),
+        (status = 400, response = BadRequest),
+    ))]
+pub async fn list_models(
+    State(state): State<Arc<AppState>>,
+    Query(q): Query<PageQuery>,
+) -> Result<Json<Page<ModelView>>, ServiceError> {
+    let (after, limit) = q.paging()?;
+    Ok(Json(store::list_models(&state.db, after, limit).await?))
+}
+
+/// Delete a model.
+#[utoipa::path(delete, path = "/models/{id}", operation_id = "deleteModel",
+    params(("id" = String, Path, description = "The model's id (a UUID).")),
+    responses((status = 204, description = "Deleted."), (status = 404, response = NotFound)))]
+pub async fn delete_model(
+    State(state): State<Arc<AppState>>,
+    Id(id): Id<ModelId>,
+) -> Result<StatusCode, ServiceError> {
+    if !store::delete_model(&state.db, &id).await? {
+        return Err(ServiceError::not_found::<ModelId>(id.as_str()));
+    }
+    state.cache.forget_model(&id);
+    Ok(StatusCode::NO_CONTENT)
+}
+
+/// The model file (.hpm; weights, metadata and training mesh).
+#[utoipa::path(get, path = "/models/{id}/file", operation_id = "downloadModel",
+    params(("id" = String, Path, description = "The model's id (a UUID).")),
+    responses(
+        (status = 200, description = "The file.", body = [u8],
+            content_type = "application/octet-stream"),
+        (status = 404, response = NotFound),
+    ))]
+pub async fn download_model(
+    State(state): State<Arc<AppState>>,
+    Id(id): Id<ModelId>,
+) -> Result<Response, ServiceError> {
+    let (hpm, _) = store::model_blobs(&state.db, &id)
+        .await?
+        .ok_or_else(|| ServiceError::not_found::<ModelId>(id.as_str()))?;
+    Ok((
+        [
+            (header::CONTENT_TYPE, "application/octet-stream".to_string()),
+            (header::CONTENT_DISPOSITION, format!("attachment; filename=\"{id}.hpm\"")),
+        ],
+        hpm,
+    )
+        .into_response())
+}
+
+/// Import a model file (.hpm, as downloaded from /v1/models/{id}/file or written by the
+/// CLI's train).
+#[utoipa::path(post, path = "/models", operation_id = "importModel",
+    request_body(content = ModelUpload, content_type = "multipart/form-data"),
+    responses(
+        (status = 201, description = "Imported under a new id.", body = ModelView,
+            headers(("Location" = String, description = "The new resource."))),
+        (status = 400, response = BadRequest),
+        (status = 413, response = TooLarge),
+        (status = 415, response = UnsupportedMediaType),
+        (status = 422, response = Invalid),
+    ))]
+pub async fn import_model(
+    State(state): State<Arc<AppState>>,
+    Form(upload): Form<ModelUpload>,
+) -> Result<Response, ServiceError> {
+    let hpm = upload.model;
+    let checked = {
+        let hpm = hpm.clone();
+        tokio::task::spawn_blocking(move || read_model(&hpm).map(|f| f.metadata))
+            .await
+            .map_err(|e| ServiceError::Internal(format!("model parsing: {e}")))?
+    };
+    let meta = checked.map_err(ApiError::Model)?;
+    let id = ModelId::new_random();
+    let row = NewModel { id: id.as_str(), hpm: &hpm, metadata: &meta, sketch: None, job_id: None };
+    store::insert_model(&state.db, &row).await?;
+    let view = store::get_model(&state.db, &id)
+        .await?
+        .ok_or_else(|| ServiceError::Internal("model vanished after insert".into()))?;
+    Ok((StatusCode::CREATED, [(header::LOCATION, format!("/v1/models/{id}"))], Json(view))
+        .into_response())
+}

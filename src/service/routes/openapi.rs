@@ -1,0 +1,130 @@
+//! The parts of the OpenAPI document that are not a handler's own: the API's description,
+//! the problem+json error responses handlers refer to, the bearer scheme, and the responses
+//! every operation can give (405, 408; 401 under `/v1`).
+
+use axum::body::Bytes;
+use utoipa::ToResponse;
+use utoipa::openapi::header::HeaderBuilder;
+use utoipa::openapi::path::Operation;
+use utoipa::openapi::schema::{ObjectBuilder, Type};
+use utoipa::openapi::security::{HttpAuthScheme, HttpBuilder, SecurityScheme};
+use utoipa::openapi::{ContentBuilder, OpenApi, Ref, RefOr, Response, ResponseBuilder};
+
+use super::renders::body::{RenderCurve, RenderImage, RenderJson, Rendered};
+use crate::service::error::{PROBLEM_JSON, Problem};
+
+/// The generated document as served at `/openapi.yaml`.
+#[derive(Clone)]
+pub struct OpenApiText(pub Bytes);
+
+/// The description, servers, security and shared components.
+#[derive(utoipa::OpenApi)]
+#[openapi(
+    info(
+        title = "human-perspective service",
+        description = "Learns how an artist's freehand perspective deviates from analytic \
+perspective and renders meshes with that deviation (SPEC §11). Every error is an RFC 9457 \
+`application/problem+json` document with a precise `detail`. When the server has an API token \
+(`HP_API_TOKEN`), every `/v1` route requires `Authorization: Bearer <token>`."
+    ),
+    servers((url = "http://127.0.0.1:8080")),
+    security((), ("bearer" = [])),
+    components(
+        schemas(Problem, RenderJson, RenderImage, RenderCurve),
+        responses(
+            Rendered, NotModified, BadRequest, Unauthorized, NotFound, MethodNotAllowed, Timeout,
+            Conflict, TooLarge, UnsupportedMediaType, Invalid, Unavailable
+        )
+    )
+)]
+pub struct ApiDoc;
+
+/// The client's copy (If-None-Match) is current.
+#[derive(ToResponse)]
+#[response(headers(
+    ("ETag" = String, description = "Strong validator from the model id and the view parameters."),
+    ("Cache-Control" = String, description = "How long the client may reuse it."),
+))]
+pub struct NotModified;
+
+/// Declares problem+json responses: a unit struct per response component, its description
+/// and the headers it carries besides the body.
+macro_rules! problem_responses {
+    ($($(#[doc = $doc:literal])+ $name:ident $([$header:literal: $header_doc:literal])?;)+) => {$(
+        $(#[doc = $doc])+
+        pub struct $name;
+
+        impl<'s> ToResponse<'s> for $name {
+            fn response() -> (&'s str, RefOr<Response>) {
+                let description = [$($doc.trim()),+].join(" ");
+                let headers: &[(&str, &str)] = &[$(($header, $header_doc))?];
+                (stringify!($name), problem_response(&description, headers))
+            }
+        }
+    )+};
+}
+
+problem_responses! {
+    /// Malformed request (a parameter, a missing or unknown field).
+    BadRequest;
+    /// Missing or wrong bearer token.
+    Unauthorized ["WWW-Authenticate": "`Bearer realm=\"human-perspective\"`"];
+    /// No such resource (ids that are not ids name nothing).
+    NotFound;
+    /// The path exists but not with this method.
+    MethodNotAllowed ["Allow": "The methods the path accepts."];
+    /// The request took longer than the server's timeout (`HP_REQUEST_TIMEOUT_SECS`).
+    Timeout;
+    /// The resource's state does not allow this.
+    Conflict;
+    /// The body is over the limit.
+    TooLarge;
+    /// The body is not of the expected type.
+    UnsupportedMediaType;
+    /// Well-formed but invalid content (mesh, sketch, camera, config, model file).
+    Invalid;
+    /// Not ready.
+    Unavailable;
+}
+
+/// A response whose body is a [`Problem`], with these (name, description) headers.
+fn problem_response(description: &str, headers: &[(&str, &str)]) -> RefOr<Response> {
+    let content = ContentBuilder::new().schema(Some(Ref::from_schema_name("Problem"))).build();
+    let mut response =
+        ResponseBuilder::new().description(description).content(PROBLEM_JSON, content);
+    for (name, about) in headers {
+        let schema = ObjectBuilder::new().schema_type(Type::String);
+        response = response
+            .header(*name, HeaderBuilder::new().schema(schema).description(Some(*about)).build());
+    }
+    RefOr::T(response.build())
+}
+
+/// Completes the document assembled from the handlers: the bearer scheme, one-line
+/// summaries, and on every operation the responses any request can get — 405 (with `Allow`)
+/// and 408 — plus 401 under `/v1`, where the token is checked.
+pub fn complete(doc: &mut OpenApi) {
+    // Filled in from Cargo.toml, which names no license.
+    doc.info.license = None;
+    let bearer = SecurityScheme::Http(HttpBuilder::new().scheme(HttpAuthScheme::Bearer).build());
+    doc.components.get_or_insert_with(Default::default).add_security_scheme("bearer", bearer);
+    for (path, item) in doc.paths.paths.iter_mut() {
+        let operations = [&mut item.get, &mut item.post, &mut item.delete, &mut item.put];
+        for operation in operations.into_iter().flatten() {
+            // A summary is one line; doc comments wrap theirs.
+            if let Some(summary) = operation.summary.as_mut() {
+                *summary = summary.replace('\n', " ");
+            }
+            if path.starts_with("/v1/") {
+                add_response(operation, "401", "Unauthorized");
+            }
+            add_response(operation, "405", "MethodNotAllowed");
+            add_response(operation, "408", "Timeout");
+        }
+    }
+}
+
+fn add_response(operation: &mut Operation, status: &str, component: &str) {
+    let reference = RefOr::Ref(Ref::from_response_name(component));
+    operation.responses.responses.entry(status.to_string()).or_insert(reference);
+}

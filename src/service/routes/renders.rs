@@ -1,0 +1,402 @@
+//! `/v1/models/{id}/render`: a model's deviation drawn on a mesh, in its training camera
+//! (turned by view offsets) or in a camera the request gives.
+
+use std::sync::Arc;
+
+use axum::extract::State;
+use axum::http::{HeaderMap, HeaderValue, StatusCode, header};
+use axum::response::{IntoResponse, Response};
+use headers::{ETag, HeaderMapExt, IfNoneMatch};
+use serde::Deserialize;
+use utoipa::ToSchema;
+
+use super::extract::{Id, Json, Query};
+use super::openapi::{BadRequest, Invalid, NotFound, NotModified, TooLarge, UnsupportedMediaType};
+use crate::api::{self, ApiError, RenderFormat, ViewRequest};
+use crate::geometry::surface::{Surface, SurfaceParams};
+use crate::io::camera::Camera;
+use crate::io::mesh::parse_obj;
+use crate::io::sketch::parse_sketch_sniffed;
+use crate::learning::model_file::sha256_hex;
+use crate::service::AppState;
+use crate::service::cache::RenderableModel;
+use crate::service::error::ServiceError;
+use crate::service::resources::{MeshId, ModelId, ResourceId};
+use crate::service::store;
+
+/// How long a client may reuse a render: a model never changes under its id.
+const CACHE_CONTROL: &str = "private, max-age=3600";
+
+/// What a render is written as.
+#[derive(Clone, Copy, ToSchema)]
+#[schema(rename_all = "lowercase")]
+pub enum Format {
+    /// A drawing.
+    Svg,
+    /// The SPEC §4 curves with `analytic_points`.
+    Json,
+}
+
+impl Format {
+    /// The `format` parameter (default svg).
+    fn parse(text: Option<&str>) -> Result<RenderFormat, ServiceError> {
+        let format = match text.unwrap_or("svg") {
+            "svg" => Format::Svg,
+            "json" => Format::Json,
+            other => {
+                return Err(ServiceError::BadRequest(format!(
+                    "format `{other}`: must be svg or json"
+                )));
+            }
+        };
+        Ok(match format {
+            Format::Svg => RenderFormat::Svg,
+            Format::Json => RenderFormat::Json,
+        })
+    }
+}
+
+/// `GET`'s view parameters.
+#[derive(Deserialize, utoipa::IntoParams)]
+#[serde(deny_unknown_fields)]
+#[into_params(parameter_in = Query)]
+pub struct RenderQuery {
+    /// Turn about the camera's up axis through the mesh's centre, degrees.
+    #[param(minimum = -360, maximum = 360, default = 0)]
+    azimuth_deg: Option<f64>,
+    /// Turn about the camera's right axis, degrees.
+    #[param(minimum = -360, maximum = 360, default = 0)]
+    elevation_deg: Option<f64>,
+    /// Draw this uploaded mesh instead of the training mesh (normalized the same way).
+    #[param(pattern = "^[0-9a-f]{64}$")]
+    mesh_id: Option<String>,
+    /// Comma-separated subset of `deviated` (black), `analytic` (orange), `sketch` (grey;
+    /// models trained here, training camera only).
+    #[param(default = "deviated")]
+    layers: Option<String>,
+    /// svg or json.
+    #[param(value_type = Option<Format>, default = "svg")]
+    format: Option<String>,
+}
+
+/// `POST`'s body: the view parameters and a camera.
+#[derive(Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct RenderBody {
+    /// Camera JSON (SPEC §3).
+    #[schema(value_type = Object, required = true)]
+    camera: Option<serde_json::Value>,
+    /// Turn about the camera's up axis through the mesh's centre, degrees.
+    #[schema(minimum = -360, maximum = 360, default = 0)]
+    azimuth_deg: Option<f64>,
+    /// Turn about the camera's right axis, degrees.
+    #[schema(minimum = -360, maximum = 360, default = 0)]
+    elevation_deg: Option<f64>,
+    /// Draw this uploaded mesh instead of the training mesh.
+    #[schema(pattern = "^[0-9a-f]{64}$")]
+    mesh_id: Option<String>,
+    /// Comma-separated subset of `deviated`, `analytic`, `sketch`.
+    #[schema(default = "deviated")]
+    layers: Option<String>,
+    /// svg or json.
+    #[schema(value_type = Option<Format>, default = "svg")]
+    format: Option<String>,
+}
+
+/// A render request, checked.
+struct RenderSpec {
+    camera: Option<Camera>,
+    camera_key: String,
+    azimuth_deg: f64,
+    elevation_deg: f64,
+    mesh_id: Option<MeshId>,
+    layers_text: String,
+    format: RenderFormat,
+}
+
+impl RenderSpec {
+    fn new(q: RenderQuery, camera: Option<serde_json::Value>) -> Result<Self, ServiceError> {
+        let bad = |e: ApiError| ServiceError::BadRequest(e.to_string());
+        let azimuth_deg =
+            api::check_angle("azimuth_deg", q.azimuth_deg.unwrap_or(0.0)).map_err(bad)?;
+        let elevation_deg =
+            api::check_angle("elevation_deg", q.elevation_deg.unwrap_or(0.0)).map_err(bad)?;
+        let layers_text = q.layers.unwrap_or_else(|| "deviated".into());
+        api::parse_layers(&layers_text).map_err(bad)?;
+        let format = Format::parse(q.format.as_deref())?;
+        let mesh_id = q
+            .mesh_id
+            .map(|m| MeshId::parse(&m).ok_or_else(|| ServiceError::not_found::<MeshId>(m)))
+            .transpose()?;
+        let camera_key = camera.as_ref().map(|c| c.to_string()).unwrap_or_default();
+        let camera = camera
+            .map(|c| {
+                Camera::from_json(&c)
+                    .map_err(|e| ServiceError::Invalid(ApiError::Camera(e).to_string()))
+            })
+            .transpose()?;
+        Ok(Self { camera, camera_key, azimuth_deg, elevation_deg, mesh_id, layers_text, format })
+    }
+
+    /// A strong validator from the model id and everything that shapes the drawing.
+    fn etag(&self, model_id: &ModelId) -> Result<ETag, ServiceError> {
+        let key = format!(
+            "{model_id}|{:?}|{}|{}|{}|{}|{:?}",
+            self.mesh_id.as_ref().map(MeshId::as_str),
+            self.camera_key,
+            self.azimuth_deg,
+            self.elevation_deg,
+            self.layers_text,
+            self.format
+        );
+        format!("\"{}\"", &sha256_hex(key.as_bytes())[..32])
+            .parse()
+            .map_err(|_| ServiceError::Internal("render validator: not an entity tag".into()))
+    }
+}
+
+/// Draw a mesh (default the model's training mesh) with the model's deviation, in its
+/// training camera rotated by the offsets.
+#[utoipa::path(get, path = "/models/{id}/render", operation_id = "renderModel",
+    params(
+        ("id" = String, Path, description = "The model's id (a UUID)."),
+        RenderQuery,
+        ("If-None-Match" = Option<String>, Header,
+            description = "ETags of renders the client has (weak ones match too), or `*`."),
+    ),
+    responses(
+        (status = 200, response = body::Rendered),
+        (status = 304, response = NotModified),
+        (status = 400, response = BadRequest),
+        (status = 404, response = NotFound),
+        (status = 422, response = Invalid),
+    ))]
+pub async fn render_get(
+    State(state): State<Arc<AppState>>,
+    Id(id): Id<ModelId>,
+    headers: HeaderMap,
+    Query(q): Query<RenderQuery>,
+) -> Result<Response, ServiceError> {
+    render(&state, id, &headers, RenderSpec::new(q, None)?).await
+}
+
+/// Draw with an explicit camera (offsets relative to it).
+#[utoipa::path(post, path = "/models/{id}/render", operation_id = "renderModelWithCamera",
+    params(
+        ("id" = String, Path, description = "The model's id (a UUID)."),
+        ("If-None-Match" = Option<String>, Header,
+            description = "ETags of renders the client has (weak ones match too), or `*`."),
+    ),
+    request_body = RenderBody,
+    responses(
+        (status = 200, response = body::Rendered),
+        (status = 304, response = NotModified),
+        (status = 400, response = BadRequest),
+        (status = 404, response = NotFound),
+        (status = 413, response = TooLarge),
+        (status = 415, response = UnsupportedMediaType),
+        (status = 422, response = Invalid),
+    ))]
+pub async fn render_post(
+    State(state): State<Arc<AppState>>,
+    Id(id): Id<ModelId>,
+    headers: HeaderMap,
+    Json(b): Json<RenderBody>,
+) -> Result<Response, ServiceError> {
+    let camera = b
+        .camera
+        .ok_or_else(|| ServiceError::Invalid("missing field `camera` (camera JSON)".into()))?;
+    let q = RenderQuery {
+        azimuth_deg: b.azimuth_deg,
+        elevation_deg: b.elevation_deg,
+        mesh_id: b.mesh_id,
+        layers: b.layers,
+        format: b.format,
+    };
+    render(&state, id, &headers, RenderSpec::new(q, Some(camera))?).await
+}
+
+async fn render(
+    state: &Arc<AppState>,
+    id: ModelId,
+    headers: &HeaderMap,
+    spec: RenderSpec,
+) -> Result<Response, ServiceError> {
+    let etag = spec.etag(&id)?;
+    let model = loaded_model(state, &id).await?;
+    let surface = match &spec.mesh_id {
+        Some(mesh) => prepared_mesh(state, mesh).await?,
+        None => model.surface.clone().ok_or_else(|| {
+            ServiceError::Invalid(format!("model `{id}` carries no mesh: pass mesh_id"))
+        })?,
+    };
+    let mut response = if headers
+        .typed_get::<IfNoneMatch>()
+        .is_some_and(|client_has| !client_has.precondition_passes(&etag))
+    {
+        // The weak comparison of RFC 9110 §13.1.2: `W/"…"` and `*` match too.
+        StatusCode::NOT_MODIFIED.into_response()
+    } else {
+        let format = spec.format;
+        let text = draw(state, &id, model, surface, spec).await?;
+        let content_type = match format {
+            RenderFormat::Svg => "image/svg+xml",
+            RenderFormat::Json => "application/json",
+        };
+        ([(header::CONTENT_TYPE, content_type)], text).into_response()
+    };
+    response.headers_mut().typed_insert(etag);
+    response.headers_mut().insert(header::CACHE_CONTROL, HeaderValue::from_static(CACHE_CONTROL));
+    Ok(response)
+}
+
+/// Draws the view on the blocking pool, behind the render semaphore.
+async fn draw(
+    state: &AppState,
+    id: &ModelId,
+    model: Arc<RenderableModel>,
+    surface: Arc<Surface>,
+    spec: RenderSpec,
+) -> Result<String, ServiceError> {
+    let _slot = state
+        .render_slots
+        .acquire()
+        .await
+        .map_err(|_| ServiceError::Unavailable("the server is shutting down".into()))?;
+    let torch_threads = state.config.torch_threads;
+    let rendered = tokio::task::spawn_blocking(move || {
+        if torch_threads > 0 {
+            // Per thread under OpenMP; the blocking pool's threads start with the default.
+            tch::set_num_threads(torch_threads as i32);
+        }
+        let layers = api::parse_layers(&spec.layers_text)?;
+        let camera = spec.camera.as_ref().unwrap_or(&model.training_camera);
+        // The training sketch lives in the training camera's image: only drawn there.
+        let sketch = model.sketch.as_ref().filter(|s| s.image == Some(camera.image));
+        let view = ViewRequest {
+            camera,
+            azimuth_deg: spec.azimuth_deg,
+            elevation_deg: spec.elevation_deg,
+            layers,
+            format: spec.format,
+            sketch,
+        };
+        // Only the network's forward pass holds the model's lock; contours and
+        // regularization of concurrent renders of one model run in parallel.
+        api::render_view_with(&surface, &view, |contours, camera, normalization| {
+            model.model.lock().unwrap_or_else(|p| p.into_inner()).deviate(
+                contours,
+                camera,
+                normalization,
+            )
+        })
+    })
+    .await
+    .map_err(|e| ServiceError::Internal(format!("render: {e}")))?;
+    rendered.map_err(|e| match e {
+        ApiError::NoSketch => ServiceError::Invalid(format!(
+            "layers: model `{id}` has no sketch for this view (only models trained here, in \
+             their training camera)"
+        )),
+        other => ServiceError::from(other),
+    })
+}
+
+/// The model from the cache, or loaded from the store (and cached).
+async fn loaded_model(
+    state: &AppState,
+    id: &ModelId,
+) -> Result<Arc<RenderableModel>, ServiceError> {
+    if let Some(m) = state.cache.model(id) {
+        return Ok(m);
+    }
+    let (hpm, sketch) = store::model_blobs(&state.db, id)
+        .await?
+        .ok_or_else(|| ServiceError::not_found::<ModelId>(id.as_str()))?;
+    let (mesh_limits, sketch_limits) = (state.config.mesh_limits(), state.config.sketch_limits());
+    let loaded = tokio::task::spawn_blocking(move || -> Result<_, String> {
+        let loaded = api::load_model(&hpm, &mesh_limits).map_err(|e| e.to_string())?;
+        let sketch = sketch
+            .map(|bytes| parse_sketch_sniffed(&bytes, &sketch_limits))
+            .transpose()
+            .map_err(|e| format!("sketch: {e}"))?;
+        Ok(RenderableModel::new(loaded, sketch))
+    })
+    .await
+    .map_err(|e| ServiceError::Internal(format!("model loading: {e}")))?
+    // Stored models were checked when written; a failure here is the store's fault.
+    .map_err(|e| ServiceError::Internal(format!("stored model `{id}`: {e}")))?;
+    let loaded = Arc::new(loaded);
+    state.cache.put_model(id, loaded.clone());
+    Ok(loaded)
+}
+
+/// An uploaded mesh prepared for rendering, from the cache or the store (and cached).
+async fn prepared_mesh(state: &AppState, id: &MeshId) -> Result<Arc<Surface>, ServiceError> {
+    if let Some(s) = state.cache.mesh(id) {
+        return Ok(s);
+    }
+    let obj = store::mesh_obj(&state.db, id.as_str())
+        .await?
+        .ok_or_else(|| ServiceError::not_found::<MeshId>(id.as_str()))?;
+    let limits = state.config.mesh_limits();
+    let surface = tokio::task::spawn_blocking(move || {
+        parse_obj(&obj, &limits).map(|m| Arc::new(Surface::new(m, SurfaceParams::default())))
+    })
+    .await
+    .map_err(|e| ServiceError::Internal(format!("mesh preparation: {e}")))?
+    .map_err(|e| ServiceError::Internal(format!("stored mesh `{id}`: {e}")))?;
+    state.cache.put_mesh(id, surface.clone());
+    Ok(surface)
+}
+
+/// The shapes of a render's bodies, for the OpenAPI document only: the SVG is text and the
+/// JSON is written by `render::drawing::deviated_json`.
+#[allow(dead_code)]
+pub mod body {
+    use utoipa::{ToResponse, ToSchema};
+
+    /// The drawing, `image/svg+xml` or `application/json`.
+    #[derive(ToResponse)]
+    #[response(
+        description = "The drawing.",
+        headers(
+            ("ETag" = String, description = "Strong validator from the model id and the view parameters."),
+            ("Cache-Control" = String, description = "How long the client may reuse it."),
+        ),
+    )]
+    pub enum Rendered {
+        /// A drawing.
+        Svg(#[content("image/svg+xml")] String),
+        /// SPEC §4 curves with the analytic points.
+        Json(#[content("application/json")] RenderJson),
+    }
+
+    /// A render as JSON: the SPEC §4 schema plus `analytic_points`.
+    #[derive(ToSchema)]
+    pub struct RenderJson {
+        image: RenderImage,
+        /// Distance between samples along a curve, pixels.
+        sample_spacing_px: f64,
+        curves: Vec<RenderCurve>,
+    }
+
+    /// The image's size, pixels.
+    #[derive(ToSchema)]
+    pub struct RenderImage {
+        width: u32,
+        height: u32,
+    }
+
+    /// One curve: deviated image points, the surface points they depict, and their analytic
+    /// projections.
+    #[derive(ToSchema)]
+    pub struct RenderCurve {
+        /// `silhouette`, `crease` or `boundary`.
+        kind: String,
+        closed: bool,
+        points: Vec<[f64; 2]>,
+        points3d: Vec<[f64; 3]>,
+        analytic_points: Vec<[f64; 2]>,
+    }
+}

@@ -1,0 +1,290 @@
+//! `/v1/training-jobs`: the queue. Inputs are checked when a job is posted (4xx); the
+//! workers train later.
+
+use std::sync::Arc;
+use std::sync::atomic::Ordering;
+use std::time::Duration;
+
+use axum::Json;
+use axum::body::Bytes;
+use axum::extract::State;
+use axum::http::{StatusCode, header};
+use axum::response::{IntoResponse, Response};
+use serde::Deserialize;
+use utoipa::ToSchema;
+
+use super::extract::{Fields, Form, FromFields, Id, Query, paging};
+use super::meshes::check_mesh;
+use super::openapi::{BadRequest, Conflict, Invalid, NotFound, TooLarge, UnsupportedMediaType};
+use crate::api::{self, ApiError};
+use crate::io::camera::Camera;
+use crate::io::sketch::parse_sketch_sniffed;
+use crate::service::AppState;
+use crate::service::error::ServiceError;
+use crate::service::resources::{JobId, JobStatus, MeshId, Page, ResourceId, TrainingJobView};
+use crate::service::store::{self, NewJob};
+
+/// The longest `wait`, seconds (and always under the request timeout).
+pub const MAX_WAIT_SECS: u64 = 25;
+/// How often a waiting request reads the job: as often as workers write progress.
+const WAIT_POLL: Duration = Duration::from_millis(250);
+
+/// The form of a new job.
+#[derive(ToSchema)]
+pub struct TrainingJobForm {
+    /// OBJ file (or give mesh_id).
+    #[schema(value_type = Option<String>, format = Binary)]
+    mesh: Option<Bytes>,
+    /// Id of an uploaded mesh (or give mesh).
+    mesh_id: Option<String>,
+    /// SVG or stroke JSON, in the camera's image.
+    #[schema(value_type = String, format = Binary)]
+    sketch: Bytes,
+    /// Camera JSON (SPEC §3).
+    camera: String,
+    /// Training configuration JSON; every field optional.
+    config: Option<String>,
+    /// Scale a sketch drawn for another image size.
+    #[schema(value_type = Option<bool>)]
+    rescale_sketch: bool,
+}
+
+impl FromFields for TrainingJobForm {
+    const FIELDS: &'static [&'static str] =
+        &["mesh", "mesh_id", "sketch", "camera", "config", "rescale_sketch"];
+    fn from_fields(mut fields: Fields) -> Result<Self, ServiceError> {
+        let camera = fields
+            .text("camera")?
+            .ok_or_else(|| ServiceError::BadRequest("missing form field `camera`".into()))?;
+        let rescale_sketch = match fields.text("rescale_sketch")?.as_deref() {
+            None | Some("false") => false,
+            Some("true") => true,
+            Some(other) => {
+                return Err(ServiceError::BadRequest(format!(
+                    "rescale_sketch `{other}`: must be true or false"
+                )));
+            }
+        };
+        Ok(TrainingJobForm {
+            camera,
+            rescale_sketch,
+            config: fields.text("config")?,
+            mesh_id: fields.text("mesh_id")?,
+            sketch: fields.required("sketch")?,
+            mesh: fields.bytes("mesh"),
+        })
+    }
+}
+
+/// Queue a training job. Inputs are checked now (4xx), training happens later.
+#[utoipa::path(post, path = "/training-jobs", operation_id = "createTrainingJob",
+    request_body(content = TrainingJobForm, content_type = "multipart/form-data"),
+    responses(
+        (status = 202, description = "Queued.", body = TrainingJobView,
+            headers(("Location" = String, description = "The new resource."))),
+        (status = 400, response = BadRequest),
+        (status = 413, response = TooLarge),
+        (status = 415, response = UnsupportedMediaType),
+        (status = 422, response = Invalid),
+    ))]
+pub async fn create_job(
+    State(state): State<Arc<AppState>>,
+    Form(form): Form<TrainingJobForm>,
+) -> Result<Response, ServiceError> {
+    let camera = Camera::from_json_str(&form.camera).map_err(ApiError::Camera)?;
+    let config = form.config.as_deref().unwrap_or("{}");
+    api::parse_train_config(config.as_bytes())?;
+    check_sketch(&state, form.sketch.clone(), &camera, form.rescale_sketch).await?;
+    let (mesh_id, upload) = match (form.mesh, form.mesh_id) {
+        (Some(_), Some(_)) => {
+            return Err(ServiceError::BadRequest(
+                "give either `mesh` or `mesh_id`, not both".into(),
+            ));
+        }
+        (None, None) => {
+            return Err(ServiceError::BadRequest(
+                "missing form field `mesh` (an OBJ file) or `mesh_id`".into(),
+            ));
+        }
+        (Some(obj), None) => {
+            let mesh = check_mesh(&state, obj.clone()).await?;
+            (mesh.id, Some((obj, mesh.vertices, mesh.faces)))
+        }
+        (None, Some(given)) => (existing_mesh(&state, &given).await?, None),
+    };
+    let id = JobId::new_random();
+    let job = NewJob {
+        id: &id,
+        mesh_id: &mesh_id,
+        mesh: upload.as_ref().map(|(obj, v, f)| (obj.as_ref(), *v, *f)),
+        sketch: &form.sketch,
+        camera: &form.camera,
+        config,
+        rescale_sketch: form.rescale_sketch,
+    };
+    let view = store::insert_job(&state.db, &job).await?;
+    state.job_added.notify_one();
+    Ok((StatusCode::ACCEPTED, [(header::LOCATION, format!("/v1/training-jobs/{id}"))], Json(view))
+        .into_response())
+}
+
+/// Parses the sketch and fits it to the camera's image (on the blocking pool).
+async fn check_sketch(
+    state: &AppState,
+    sketch: Bytes,
+    camera: &Camera,
+    rescale: bool,
+) -> Result<(), ServiceError> {
+    let (limits, image) = (state.config.sketch_limits(), camera.image);
+    let checked = tokio::task::spawn_blocking(move || {
+        parse_sketch_sniffed(&sketch, &limits).and_then(|s| s.fit_to_image(image, rescale))
+    })
+    .await
+    .map_err(|e| ServiceError::Internal(format!("sketch parsing: {e}")))?;
+    checked.map(|_| ()).map_err(|e| ApiError::Sketch(e).into())
+}
+
+/// The `mesh_id` form field: a stored mesh, or 422.
+async fn existing_mesh(state: &AppState, given: &str) -> Result<MeshId, ServiceError> {
+    let id = MeshId::parse(given.trim())
+        .ok_or_else(|| ServiceError::Invalid(format!("mesh_id `{given}`: no such mesh")))?;
+    if store::get_mesh(&state.db, &id).await?.is_none() {
+        return Err(ServiceError::Invalid(format!("mesh_id `{id}`: no such mesh")));
+    }
+    Ok(id)
+}
+
+/// `GET /v1/training-jobs/{id}`'s parameters.
+#[derive(Deserialize, utoipa::IntoParams)]
+#[serde(deny_unknown_fields)]
+#[into_params(parameter_in = Query)]
+pub struct JobQuery {
+    /// Long-poll: answer as soon as the job has ended (succeeded, failed or cancelled), or
+    /// after this many seconds with its current state, whichever comes first. At most 25
+    /// and under the server's request timeout.
+    #[param(value_type = Option<u64>, minimum = 0, maximum = 25, default = 0)]
+    wait: Option<String>,
+}
+
+/// The job, with its progress while it runs; `wait` long-polls until it ends.
+#[utoipa::path(get, path = "/training-jobs/{id}", operation_id = "getTrainingJob",
+    params(("id" = String, Path, description = "The job's id (a UUID)."), JobQuery),
+    responses(
+        (status = 200, description = "The job, with its progress while it runs.",
+            body = TrainingJobView),
+        (status = 400, response = BadRequest),
+        (status = 404, response = NotFound),
+    ))]
+pub async fn get_job(
+    State(state): State<Arc<AppState>>,
+    Id(id): Id<JobId>,
+    Query(q): Query<JobQuery>,
+) -> Result<Json<TrainingJobView>, ServiceError> {
+    let wait = wait_bound(&state, q.wait.as_deref())?;
+    let deadline = tokio::time::Instant::now() + wait;
+    loop {
+        let job = store::get_job(&state.db, &id)
+            .await?
+            .ok_or_else(|| ServiceError::not_found::<JobId>(id.as_str()))?;
+        let now = tokio::time::Instant::now();
+        if job.status.has_ended() || now >= deadline || state.is_shutting_down() {
+            return Ok(Json(job));
+        }
+        tokio::time::sleep(WAIT_POLL.min(deadline - now)).await;
+    }
+}
+
+/// `wait` seconds as a duration: at most [`MAX_WAIT_SECS`], and a second under the request
+/// timeout so the answer is the job rather than a 408.
+fn wait_bound(state: &AppState, wait: Option<&str>) -> Result<Duration, ServiceError> {
+    let timeout = state.config.request_timeout.as_secs();
+    let max = MAX_WAIT_SECS.min(timeout.saturating_sub(1));
+    let Some(text) = wait else { return Ok(Duration::ZERO) };
+    match text.parse::<u64>() {
+        Ok(seconds) if seconds <= max => Ok(Duration::from_secs(seconds)),
+        _ => {
+            let why = if max < MAX_WAIT_SECS {
+                format!(" (the server's request timeout is {timeout} s)")
+            } else {
+                String::new()
+            };
+            Err(ServiceError::BadRequest(format!(
+                "wait `{text}`: must be a whole number of seconds in 0..={max}{why}"
+            )))
+        }
+    }
+}
+
+/// `GET /v1/training-jobs`'s parameters.
+#[derive(Deserialize, utoipa::IntoParams)]
+#[serde(deny_unknown_fields)]
+#[into_params(parameter_in = Query)]
+pub struct JobListQuery {
+    /// Items per page.
+    #[param(minimum = 1, maximum = 100, default = 20)]
+    limit: Option<i64>,
+    /// The `next_cursor` of the previous page.
+    cursor: Option<String>,
+    /// Only jobs with this status.
+    #[param(value_type = Option<JobStatus>)]
+    status: Option<String>,
+}
+
+/// Training jobs, oldest first.
+#[utoipa::path(get, path = "/training-jobs", operation_id = "listTrainingJobs",
+    params(JobListQuery),
+    responses(
+        (status = 200, description = "A page of jobs.", body = Page<TrainingJobView>),
+        (status = 400, response = BadRequest),
+    ))]
+pub async fn list_jobs(
+    State(state): State<Arc<AppState>>,
+    Query(q): Query<JobListQuery>,
+) -> Result<Json<Page<TrainingJobView>>, ServiceError> {
+    let (after, limit) = paging(q.limit, q.cursor.as_deref())?;
+    let status = q
+        .status
+        .map(|s| {
+            JobStatus::parse(&s).ok_or_else(|| {
+                let all: Vec<_> = JobStatus::ALL.iter().map(|s| s.as_str()).collect();
+                ServiceError::BadRequest(format!("status `{s}`: one of {}", all.join(", ")))
+            })
+        })
+        .transpose()?;
+    Ok(Json(store::list_jobs(&state.db, status, after, limit).await?))
+}
+
+/// Cancel. A queued job is cancelled at once (200); a running one stops at its next
+/// iteration (202).
+#[utoipa::path(delete, path = "/training-jobs/{id}", operation_id = "cancelTrainingJob",
+    params(("id" = String, Path, description = "The job's id (a UUID).")),
+    responses(
+        (status = 200, description = "Cancelled.", body = TrainingJobView),
+        (status = 202, description = "Cancellation requested; the job becomes `cancelled` \
+            within an iteration.", body = TrainingJobView),
+        (status = 404, response = NotFound),
+        (status = 409, response = Conflict),
+    ))]
+pub async fn cancel_job(
+    State(state): State<Arc<AppState>>,
+    Id(id): Id<JobId>,
+) -> Result<Response, ServiceError> {
+    let not_found = || ServiceError::not_found::<JobId>(id.as_str());
+    let code = match store::cancel_queued(&state.db, &id).await?.ok_or_else(not_found)? {
+        JobStatus::Queued => StatusCode::OK,
+        JobStatus::Running => {
+            // The worker may not have registered the job yet: it adopts this flag then.
+            if let Ok(mut running) = state.running.lock() {
+                running.entry(id.to_string()).or_default().store(true, Ordering::SeqCst);
+            }
+            StatusCode::ACCEPTED
+        }
+        ended => {
+            return Err(ServiceError::Conflict(format!(
+                "training job `{id}` has already ended ({ended})"
+            )));
+        }
+    };
+    let view = store::get_job(&state.db, &id).await?.ok_or_else(not_found)?;
+    Ok((code, Json(view)).into_response())
+}
