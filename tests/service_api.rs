@@ -1,10 +1,13 @@
 //! The whole user journey against the real server over HTTP: upload meshes, train from a
 //! synthetic sketch, read the model's metrics, render views (SVG and JSON, another mesh, an
-//! explicit camera), download and re-import the model, list, delete; metrics and docs.
+//! explicit camera), download and re-import the model, list, delete; metrics and docs. Also
+//! the HTTP details: long-polling a job, weak validators, compression, 405 with `Allow`,
+//! and the JSON request log.
 
 mod service_common;
 
-use std::time::Duration;
+use std::io::Read;
+use std::time::{Duration, Instant};
 
 use human_perspective::learning::model_file::sha256_hex;
 use reqwest::blocking::multipart;
@@ -226,4 +229,120 @@ fn user_journey() {
     assert!(metrics.contains("hp_queue_depth 0"));
     assert!(metrics.lines().any(|l| l.starts_with("hp_training_seconds_total ")
         && l.split(' ').nth(1).and_then(|v| v.parse::<f64>().ok()).is_some_and(|v| v > 0.0)));
+}
+
+/// `GET /v1/training-jobs/{id}?wait=S` answers at the bound while the job runs, and as soon
+/// as it ends (here: cancelled) when that comes first; out-of-range waits are 400s.
+#[test]
+fn long_poll_waits_for_the_end_of_a_job() {
+    let dir = temp_dir("long-poll");
+    let server = Server::start(dir.path(), &[]);
+    let http = client();
+    let job = json(post_job(&server, &spot_inputs(), None, LONG_CONFIG));
+    let id = job["id"].as_str().unwrap().to_string();
+    let started = Instant::now();
+    let still = get_json(&server, &format!("/v1/training-jobs/{id}?wait=2"));
+    let waited = started.elapsed();
+    assert!(!finished(&still), "a 1500-iteration job is still going after 2 s: {still}");
+    assert!(
+        waited >= Duration::from_millis(1900) && waited < Duration::from_secs(6),
+        "answered at the bound: {waited:?}"
+    );
+    wait_job(&server, &id, Duration::from_secs(120), |j| j["status"] == "running");
+    let cancel = http.delete(server.url(&format!("/v1/training-jobs/{id}"))).send().unwrap();
+    assert_eq!(cancel.status(), 202);
+    let started = Instant::now();
+    let ended = get_json(&server, &format!("/v1/training-jobs/{id}?wait=25"));
+    let waited = started.elapsed();
+    assert_eq!(ended["status"], "cancelled", "{ended}");
+    assert!(waited < Duration::from_secs(10), "answered when the job ended: {waited:?}");
+    let started = Instant::now();
+    assert_eq!(
+        get_json(&server, &format!("/v1/training-jobs/{id}?wait=25"))["status"],
+        "cancelled"
+    );
+    assert!(started.elapsed() < Duration::from_secs(1), "an ended job answers at once");
+    for wait in ["26", "-1", "soon"] {
+        let d = assert_problem(
+            http.get(server.url(&format!("/v1/training-jobs/{id}?wait={wait}"))).send().unwrap(),
+            400,
+            wait,
+        );
+        assert!(d.contains("wait") && d.contains("25"), "{wait}: {d}");
+    }
+}
+
+/// Conditional renders with weak validators, compressed JSON and SVG, 405 with `Allow`, and
+/// the request log's latency as a number.
+#[test]
+fn http_details() {
+    let dir = temp_dir("http-details");
+    let server = Server::start(dir.path(), &["--log-format", "json"]);
+    let http = client();
+    let job = json(post_job(&server, &spot_inputs(), None, QUICK_CONFIG));
+    let job =
+        get_json(&server, &format!("/v1/training-jobs/{}?wait=25", job["id"].as_str().unwrap()));
+    assert_eq!(job["status"], "succeeded", "{job}");
+    let render = server
+        .url(&format!("/v1/models/{}/render?azimuth_deg=5", job["model_id"].as_str().unwrap()));
+
+    let plain = http.get(&render).send().unwrap();
+    assert_eq!(plain.status(), 200);
+    assert!(plain.headers().get("content-encoding").is_none(), "not compressed unasked");
+    let etag = plain.headers()["etag"].to_str().unwrap().to_string();
+    let svg = plain.text().unwrap();
+    for validator in
+        [etag.clone(), format!("W/{etag}"), format!("\"other\", W/{etag}"), "*".to_string()]
+    {
+        let cached = http.get(&render).header("if-none-match", &validator).send().unwrap();
+        assert_eq!(cached.status(), 304, "If-None-Match: {validator}");
+        assert_eq!(cached.headers()["etag"], etag.as_str(), "{validator}");
+        assert_eq!(cached.headers()["cache-control"], "private, max-age=3600", "{validator}");
+    }
+    let other = http.get(&render).header("if-none-match", "W/\"other\"").send().unwrap();
+    assert_eq!(other.status(), 200, "another tag does not match");
+
+    for (url, accept) in [
+        (render.clone(), "gzip"),
+        (render.clone(), "br;q=0.5, gzip"),
+        (server.url("/openapi.yaml"), "gzip"),
+    ] {
+        let identity = http.get(&url).send().unwrap().bytes().unwrap();
+        let compressed = http.get(&url).header("accept-encoding", accept).send().unwrap();
+        assert_eq!(compressed.headers()["content-encoding"], "gzip", "{url} ({accept})");
+        let body = compressed.bytes().unwrap();
+        assert!(
+            body.len() * 2 < identity.len(),
+            "{url}: {} of {} bytes",
+            body.len(),
+            identity.len()
+        );
+        let mut decoded = Vec::new();
+        flate2::read::GzDecoder::new(&body[..]).read_to_end(&mut decoded).unwrap();
+        assert_eq!(decoded, identity, "{url}: gzip decodes to the same body");
+    }
+    assert_eq!(
+        svg.as_bytes(),
+        http.get(&render).send().unwrap().bytes().unwrap(),
+        "renders repeat"
+    );
+    let page =
+        http.get(server.url("/v1/training-jobs")).header("accept-encoding", "br").send().unwrap();
+    assert_eq!(page.headers()["content-encoding"], "br", "JSON in brotli when asked");
+
+    let put = http.put(server.url("/v1/meshes")).body("x").send().unwrap();
+    assert_eq!(put.status(), 405);
+    let allow = put.headers()["allow"].to_str().unwrap().to_string();
+    assert!(allow.contains("GET") && allow.contains("POST") && !allow.contains("PUT"), "{allow}");
+    assert_problem(put, 405, "PUT");
+
+    let log = server.log();
+    let line = log
+        .lines()
+        .filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok())
+        .find(|l| l["fields"]["message"] == "finished processing request")
+        .unwrap_or_else(|| panic!("a JSON line per request:\n{log}"));
+    let latency = &line["fields"]["latency_ms"];
+    assert!(latency.as_f64().is_some_and(|ms| ms >= 0.0), "latency_ms is a number: {line}");
+    assert!(line["fields"]["status"].is_u64(), "{line}");
 }
