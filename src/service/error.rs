@@ -55,13 +55,6 @@ pub enum ServiceError {
     Internal(String),
 }
 
-impl ServiceError {
-    /// No resource of `T`'s kind with the id `id`.
-    pub fn not_found<T: ResourceId>(id: impl Into<String>) -> Self {
-        ServiceError::NotFound { what: T::WHAT, id: id.into() }
-    }
-}
-
 impl From<JsonRejection> for ServiceError {
     fn from(e: JsonRejection) -> Self {
         match e {
@@ -131,6 +124,11 @@ impl From<ApiError> for ServiceError {
 }
 
 impl ServiceError {
+    /// No resource of `T`'s kind with the id `id`.
+    pub fn not_found<T: ResourceId>(id: impl Into<String>) -> Self {
+        ServiceError::NotFound { what: T::WHAT, id: id.into() }
+    }
+
     /// The response's status.
     pub fn status(&self) -> StatusCode {
         match self {
