@@ -250,6 +250,7 @@ fn bad_input_is_a_clean_4xx() {
         ("/v1/models/..%2F..%2Fetc%2Fpasswd", 404),
         ("/v1/meshes/%2e%2e%2fx", 404),
         ("/v1/training-jobs/not-a-uuid", 404),
+        ("/v1/models/%FF", 400),
         ("/v1/models/00000000-0000-0000-0000-000000000000", 404),
         ("/v1/models/00000000-0000-0000-0000-000000000000/file", 404),
         ("/v1/nothing-here", 404),

@@ -76,10 +76,16 @@ impl From<QueryRejection> for ServiceError {
     }
 }
 
-/// Our routes' path parameters are plain text, so this is a router fault.
+/// A path parameter that is not text (bad percent-encoding, not UTF-8) is the client's
+/// fault; a missing one would be the router's.
 impl From<PathRejection> for ServiceError {
     fn from(e: PathRejection) -> Self {
-        ServiceError::Internal(format!("path: {}", e.body_text()))
+        match e {
+            PathRejection::FailedToDeserializePathParams(_) => {
+                ServiceError::BadRequest(e.body_text())
+            }
+            _ => ServiceError::Internal(format!("path: {}", e.body_text())),
+        }
     }
 }
 
