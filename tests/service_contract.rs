@@ -1,6 +1,8 @@
-//! The contract: `openapi.yaml` (served at /openapi.yaml) against the running server,
-//! checked by schemathesis (PyPI; `scripts/schemathesis.sh` installs it into a cached venv).
-//! The test fails — it does not skip — when schemathesis cannot be installed or run.
+//! The contract: `openapi.yaml` is the document the routes generate (and /openapi.yaml
+//! serves), a real validator accepts it, and the running server conforms to it, checked by
+//! schemathesis. Both tools come from PyPI (`scripts/openapi-validator.sh`,
+//! `scripts/schemathesis.sh` install them into cached venvs); the tests fail — they do not
+//! skip — when a tool cannot be installed or run.
 
 mod service_common;
 
@@ -8,42 +10,79 @@ use std::process::Command;
 
 use service_common::*;
 
+/// Runs a `scripts/` installer; the tool's path (its last line of output).
+fn installed_tool(script: &str) -> String {
+    let root = env!("CARGO_MANIFEST_DIR");
+    let installed =
+        Command::new("bash").arg(format!("{root}/scripts/{script}")).output().expect("bash runs");
+    assert!(
+        installed.status.success(),
+        "scripts/{script} could not install its tool:\n{}",
+        String::from_utf8_lossy(&installed.stderr)
+    );
+    String::from_utf8_lossy(&installed.stdout).lines().last().unwrap_or_default().trim().to_string()
+}
+
 const CHECKS: &str = "not_a_server_error,status_code_conformance,content_type_conformance,response_headers_conformance,response_schema_conformance,use_after_free,ensure_resource_availability";
 
+/// The committed `openapi.yaml` is the document the code generates (and `/openapi.yaml`
+/// serves); with `HP_UPDATE_OPENAPI=1` this test rewrites it.
 #[test]
-fn openapi_describes_every_route() {
-    let root = env!("CARGO_MANIFEST_DIR");
-    let routes = std::fs::read_to_string(format!("{root}/src/service/routes.rs")).unwrap();
-    let spec = std::fs::read_to_string(format!("{root}/openapi.yaml")).unwrap();
-    let mut seen = 0;
-    for line in routes.lines().map(str::trim).filter(|l| l.starts_with(".route(\"")) {
-        let path = line.trim_start_matches(".route(\"").split('"').next().unwrap();
-        let top_level = ["/healthz", "/readyz", "/metrics", "/openapi.yaml"].contains(&path);
-        let full = if top_level { path.to_string() } else { format!("/v1{path}") };
-        assert!(spec.contains(&format!("\n  {full}:\n")), "openapi.yaml does not describe {full}");
-        seen += 1;
+fn committed_openapi_is_generated() {
+    let path = format!("{}/openapi.yaml", env!("CARGO_MANIFEST_DIR"));
+    let generated = human_perspective::service::routes::openapi_yaml().unwrap();
+    if std::env::var_os("HP_UPDATE_OPENAPI").is_some() {
+        std::fs::write(&path, &generated).unwrap();
     }
-    assert_eq!(seen, 12, "the route list was read");
+    let committed = std::fs::read_to_string(&path).unwrap_or_default();
+    assert!(
+        committed == generated,
+        "openapi.yaml is not the document the routes generate; update it with\n    \
+         source scripts/env.sh && HP_UPDATE_OPENAPI=1 cargo test --release --test \
+         service_contract committed_openapi_is_generated"
+    );
+    for path in ["/healthz", "/v1/meshes/{id}", "/v1/training-jobs/{id}", "/v1/models/{id}/render"]
+    {
+        assert!(committed.contains(&format!("\n  {path}:\n")), "{path} is described");
+    }
+}
+
+/// A real validator (openapi-spec-validator, PyPI) accepts the committed document; the
+/// test fails, not skips, when the validator cannot be installed.
+#[test]
+fn openapi_passes_a_validator() {
+    let root = env!("CARGO_MANIFEST_DIR");
+    let validator = installed_tool("openapi-validator.sh");
+    let checked = Command::new(&validator)
+        .arg(format!("{root}/openapi.yaml"))
+        .output()
+        .unwrap_or_else(|e| panic!("cannot run {validator}: {e}"));
+    let report = format!(
+        "{}{}",
+        String::from_utf8_lossy(&checked.stdout),
+        String::from_utf8_lossy(&checked.stderr)
+    );
+    assert!(
+        checked.status.success() && report.contains(": OK"),
+        "openapi.yaml is invalid:\n{report}"
+    );
+    // The validator is not a rubber stamp: a dangling reference fails it.
+    let broken_path =
+        std::env::temp_dir().join(format!("hp-broken-openapi-{}.yaml", std::process::id()));
+    let committed = std::fs::read_to_string(format!("{root}/openapi.yaml")).unwrap();
+    std::fs::write(
+        &broken_path,
+        committed.replace("#/components/responses/NotFound", "#/components/responses/Gone"),
+    )
+    .unwrap();
+    let broken = Command::new(&validator).arg(&broken_path).output().unwrap();
+    let _ = std::fs::remove_file(&broken_path);
+    assert!(!broken.status.success(), "the validator rejects a dangling $ref");
 }
 
 #[test]
 fn server_conforms_to_openapi() {
-    let root = env!("CARGO_MANIFEST_DIR");
-    let installed = Command::new("bash")
-        .arg(format!("{root}/scripts/schemathesis.sh"))
-        .output()
-        .expect("bash runs");
-    assert!(
-        installed.status.success(),
-        "schemathesis could not be installed:\n{}",
-        String::from_utf8_lossy(&installed.stderr)
-    );
-    let schemathesis = String::from_utf8_lossy(&installed.stdout)
-        .lines()
-        .last()
-        .unwrap_or_default()
-        .trim()
-        .to_string();
+    let schemathesis = installed_tool("schemathesis.sh");
     let dir = temp_dir("contract");
     let server = Server::start(dir.path(), &[]);
     // A real model, so the read-only model routes (renders above all) answer 200 with
