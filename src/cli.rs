@@ -22,6 +22,7 @@ use crate::render::drawing::{
     contours_json, contours_svg, matching_json, matching_svg, stroke_width_for,
 };
 use crate::render::regularize::regularize_with_kept_ranges;
+use crate::service::defaults;
 use crate::synth::{DeviationField, SynthParams, synthesize};
 
 #[derive(Parser, Debug)]
@@ -54,25 +55,28 @@ pub enum Command {
     Eval(EvalArgs),
     /// Run the HTTP service (REST API, training job queue, SQLite model store, renders).
     Serve(ServeArgs),
+    /// Ask a running service whether it is healthy: exit 0 if its /healthz answers 200, else 1.
+    Healthcheck(HealthcheckArgs),
 }
 
-/// `serve`: every flag also reads an `HP_*` environment variable.
+/// `serve`: every flag also reads an `HP_*` environment variable; the defaults are
+/// [`crate::service::defaults`].
 #[derive(Args, Debug)]
 pub struct ServeArgs {
     /// Address to listen on (port 0: any free port; the chosen address is printed).
-    #[arg(long, alias = "addr", env = "HP_LISTEN", default_value = "127.0.0.1:8080")]
+    #[arg(long, alias = "addr", env = "HP_LISTEN", default_value = defaults::LISTEN)]
     pub listen: String,
     /// Directory of the SQLite database.
-    #[arg(long, env = "HP_DATA_DIR", default_value = "data")]
+    #[arg(long, env = "HP_DATA_DIR", default_value = defaults::DATA_DIR)]
     pub data_dir: PathBuf,
     /// sqlx SQLite URL (default: sqlite://<data-dir>/hp.db).
     #[arg(long, env = "HP_DATABASE")]
     pub database: Option<String>,
     /// Training workers (each trains one job at a time).
-    #[arg(long, env = "HP_WORKERS", default_value_t = 1)]
+    #[arg(long, env = "HP_WORKERS", default_value_t = defaults::WORKERS)]
     pub workers: usize,
     /// libtorch intra-op threads (0: libtorch's default).
-    #[arg(long, env = "HP_TORCH_THREADS", default_value_t = 1)]
+    #[arg(long, env = "HP_TORCH_THREADS", default_value_t = defaults::TORCH_THREADS)]
     pub torch_threads: usize,
     /// Bearer token every /v1 route requires (none: no auth).
     #[arg(long, env = "HP_API_TOKEN", hide_env_values = true)]
@@ -81,35 +85,59 @@ pub struct ServeArgs {
     #[arg(long, env = "HP_CORS_ORIGINS", value_delimiter = ',', default_value = "")]
     pub cors_origins: Vec<String>,
     /// Largest request body, bytes.
-    #[arg(long, env = "HP_MAX_BODY_BYTES", default_value_t = 64 * 1024 * 1024)]
+    #[arg(long, env = "HP_MAX_BODY_BYTES", default_value_t = defaults::MAX_BODY_BYTES)]
     pub max_body_bytes: usize,
     /// Largest mesh (OBJ), bytes.
-    #[arg(long, env = "HP_MAX_MESH_BYTES", default_value_t = 48 * 1024 * 1024)]
+    #[arg(long, env = "HP_MAX_MESH_BYTES", default_value_t = defaults::MAX_MESH_BYTES)]
     pub max_mesh_bytes: u64,
     /// Most triangles in a mesh.
-    #[arg(long, env = "HP_MAX_MESH_FACES", default_value_t = 1_000_000)]
+    #[arg(long, env = "HP_MAX_MESH_FACES", default_value_t = defaults::MAX_MESH_FACES)]
     pub max_mesh_faces: usize,
     /// Largest sketch, bytes.
-    #[arg(long, env = "HP_MAX_SKETCH_BYTES", default_value_t = 16 * 1024 * 1024)]
+    #[arg(long, env = "HP_MAX_SKETCH_BYTES", default_value_t = defaults::MAX_SKETCH_BYTES)]
     pub max_sketch_bytes: u64,
     /// Per-request timeout, seconds.
-    #[arg(long, env = "HP_REQUEST_TIMEOUT_SECS", default_value_t = 30)]
+    #[arg(
+        long,
+        env = "HP_REQUEST_TIMEOUT_SECS",
+        default_value_t = defaults::REQUEST_TIMEOUT.as_secs()
+    )]
     pub request_timeout_secs: u64,
     /// Renders computed at the same time (more wait).
-    #[arg(long, env = "HP_RENDER_CONCURRENCY", default_value_t = 4)]
+    #[arg(long, env = "HP_RENDER_CONCURRENCY", default_value_t = defaults::RENDER_CONCURRENCY)]
     pub render_concurrency: usize,
     /// Loaded models kept for renders.
-    #[arg(long, env = "HP_MODEL_CACHE", default_value_t = 16)]
+    #[arg(long, env = "HP_MODEL_CACHE", default_value_t = defaults::MODEL_CACHE)]
     pub model_cache: usize,
     /// Prepared meshes kept for renders.
-    #[arg(long, env = "HP_MESH_CACHE", default_value_t = 16)]
+    #[arg(long, env = "HP_MESH_CACHE", default_value_t = defaults::MESH_CACHE)]
     pub mesh_cache: usize,
     /// Starts of a job before one interrupted by crashes is failed.
-    #[arg(long, env = "HP_MAX_ATTEMPTS", default_value_t = 3)]
+    #[arg(long, env = "HP_MAX_ATTEMPTS", default_value_t = defaults::MAX_ATTEMPTS)]
     pub max_attempts: i64,
-    /// Log format on stderr: `text` or `json` (filter with RUST_LOG).
-    #[arg(long, env = "HP_LOG_FORMAT", default_value = "text")]
-    pub log_format: String,
+    /// Log format on stderr (filter with RUST_LOG); text is coloured only on a terminal.
+    #[arg(long, env = "HP_LOG_FORMAT", value_enum, default_value_t = LogFormat::Text)]
+    pub log_format: LogFormat,
+}
+
+/// `serve --log-format`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum LogFormat {
+    /// One human-readable line per event.
+    Text,
+    /// One JSON object per event.
+    Json,
+}
+
+/// `healthcheck`: for a container's `HEALTHCHECK` (exit 0 healthy, 1 not).
+#[derive(Args, Debug)]
+pub struct HealthcheckArgs {
+    /// URL to GET; healthy when it answers 200.
+    #[arg(long, default_value_t = format!("http://{}/healthz", defaults::LISTEN))]
+    pub url: String,
+    /// Seconds to wait for the answer, connecting included.
+    #[arg(long, default_value_t = 3.0)]
+    pub timeout_secs: f64,
 }
 
 #[derive(Args, Debug)]
@@ -318,6 +346,7 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         Command::Render(args) => render(args, cli.quiet),
         Command::Eval(args) => eval(args, cli.quiet),
         Command::Serve(args) => serve(args, cli.quiet),
+        Command::Healthcheck(args) => healthcheck(args, cli.quiet),
     }
 }
 
@@ -622,20 +651,7 @@ fn serve(args: ServeArgs, quiet: bool) -> Result<(), CliError> {
             args.max_attempts
         )));
     }
-    let filter = tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| {
-        tracing_subscriber::EnvFilter::new(if quiet { "warn" } else { "info" })
-    });
-    let logs = tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr);
-    let installed = match args.log_format.as_str() {
-        "json" => logs.json().try_init(),
-        "text" => logs.try_init(),
-        other => {
-            return Err(CliError::BadInput(format!("--log-format {other}: must be text or json")));
-        }
-    };
-    if let Err(e) = installed {
-        return Err(CliError::Internal(format!("cannot set up logging: {e}")));
-    }
+    init_logs(args.log_format, quiet)?;
     let config = crate::service::ServiceConfig {
         listen: args.listen,
         data_dir: args.data_dir,
@@ -669,4 +685,45 @@ fn serve(args: ServeArgs, quiet: bool) -> Result<(), CliError> {
         | crate::service::StartError::DataDir { .. } => CliError::BadInput(e.to_string()),
         other => CliError::Internal(other.to_string()),
     })
+}
+
+/// Logs on stderr; text has colour codes only when stderr is a terminal (and `NO_COLOR` is
+/// unset): a file or a log collector gets plain text.
+fn init_logs(format: LogFormat, quiet: bool) -> Result<(), CliError> {
+    use std::io::IsTerminal as _;
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| {
+        tracing_subscriber::EnvFilter::new(if quiet { "warn" } else { "info" })
+    });
+    let logs = tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr);
+    let installed = match format {
+        LogFormat::Json => logs.json().try_init(),
+        LogFormat::Text if std::io::stderr().is_terminal() => logs.try_init(),
+        LogFormat::Text => logs.with_ansi(false).try_init(),
+    };
+    installed.map_err(|e| CliError::Internal(format!("cannot set up logging: {e}")))
+}
+
+fn healthcheck(args: HealthcheckArgs, quiet: bool) -> Result<(), CliError> {
+    let timeout = std::time::Duration::try_from_secs_f64(args.timeout_secs)
+        .ok()
+        .filter(|t| !t.is_zero())
+        .ok_or_else(|| {
+            CliError::BadInput(format!("--timeout-secs {}: must be positive", args.timeout_secs))
+        })?;
+    let runtime = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .map_err(|e| CliError::Internal(format!("cannot start the async runtime: {e}")))?;
+    match runtime.block_on(crate::service::health::check(&args.url, timeout)) {
+        Ok(()) => {
+            if !quiet {
+                println!("healthy: {}", args.url);
+            }
+            Ok(())
+        }
+        Err(e @ crate::service::health::HealthError::BadUrl { .. }) => {
+            Err(CliError::BadInput(e.to_string()))
+        }
+        Err(e) => Err(CliError::Internal(format!("unhealthy: {e}"))),
+    }
 }

@@ -1,51 +1,107 @@
-//! Request counters and latency histograms by route, rendered as Prometheus text together
-//! with gauges read from the store at scrape time.
+//! The `/metrics` exposition (Prometheus text format, via the `prometheus` crate): request
+//! counters and latency histograms by route, gauges read from the store at scrape time, the
+//! process's own `process_*` metrics (CPU, memory, file descriptors, start time; Linux
+//! `/proc`) and a build-info metric.
 
-use std::collections::BTreeMap;
-use std::fmt::Write;
 use std::sync::Mutex;
+
+use prometheus::{
+    Counter, HistogramOpts, HistogramVec, IntCounterVec, IntGauge, IntGaugeVec, Opts, Registry,
+    TextEncoder,
+};
 
 /// Upper bounds of the latency buckets, seconds.
 const BUCKETS: [f64; 12] =
     [0.001, 0.0025, 0.005, 0.01, 0.025, 0.05, 0.1, 0.25, 0.5, 1.0, 2.5, 10.0];
 
-#[derive(Default)]
-struct Histogram {
-    counts: [u64; BUCKETS.len()],
-    count: u64,
-    sum: f64,
-}
+/// Every job status, so each has a gauge even at 0.
+const JOB_STATUSES: [&str; 5] = ["queued", "running", "succeeded", "failed", "cancelled"];
 
-#[derive(Default)]
+/// The service's metrics; one per server, shared by the request middleware and `/metrics`.
 pub struct Metrics {
-    requests: Mutex<BTreeMap<(String, String, u16), u64>>,
-    latency: Mutex<BTreeMap<(String, String), Histogram>>,
+    registry: Registry,
+    requests: IntCounterVec,
+    latency: HistogramVec,
+    jobs: IntGaugeVec,
+    queue_depth: IntGauge,
+    training_seconds: Counter,
+    cached_models: IntGauge,
+    cached_meshes: IntGauge,
+    /// Held while the scrape-time values are set and gathered, so two scrapes at once
+    /// cannot mix their values.
+    scrape: Mutex<()>,
 }
 
-fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
-    // A panic while holding a counter cannot leave it inconsistent enough to matter.
-    m.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
-}
-
-/// Escapes a label value (Prometheus text format).
-fn label(value: &str) -> String {
-    value.replace('\\', "\\\\").replace('"', "\\\"").replace('\n', "\\n")
+/// What the build embedded: the crate version, the git commit when the build was given one
+/// (`HP_GIT_COMMIT`, e.g. the container build's argument), the libtorch version `build.rs`
+/// found.
+fn build_info() -> Opts {
+    let mut opts = Opts::new("human_perspective_build_info", "The running build; always 1.")
+        .const_label("version", env!("CARGO_PKG_VERSION"));
+    for (name, value) in
+        [("git_commit", option_env!("HP_GIT_COMMIT")), ("torch", option_env!("HP_TORCH_VERSION"))]
+    {
+        if let Some(value) = value.filter(|v| !v.is_empty()) {
+            opts = opts.const_label(name, value);
+        }
+    }
+    opts
 }
 
 impl Metrics {
+    /// Registers every metric; fails only if two share a name (a programming error).
+    pub fn new() -> prometheus::Result<Self> {
+        let registry = Registry::new();
+        let requests = IntCounterVec::new(
+            Opts::new("hp_http_requests_total", "HTTP requests by method, route and status."),
+            &["method", "route", "status"],
+        )?;
+        let latency = HistogramVec::new(
+            HistogramOpts::new(
+                "hp_http_request_duration_seconds",
+                "HTTP request latency by method and route.",
+            )
+            .buckets(BUCKETS.to_vec()),
+            &["method", "route"],
+        )?;
+        let jobs = IntGaugeVec::new(Opts::new("hp_jobs", "Training jobs by status."), &["status"])?;
+        let queue_depth = IntGauge::new("hp_queue_depth", "Training jobs waiting for a worker.")?;
+        let training_seconds =
+            Counter::new("hp_training_seconds_total", "Seconds spent training, all jobs.")?;
+        let cached_models =
+            IntGauge::new("hp_cached_models", "Models loaded in the render cache.")?;
+        let cached_meshes =
+            IntGauge::new("hp_cached_meshes", "Prepared meshes in the render cache.")?;
+        let build = IntGauge::with_opts(build_info())?;
+        build.set(1);
+        registry.register(Box::new(requests.clone()))?;
+        registry.register(Box::new(latency.clone()))?;
+        registry.register(Box::new(jobs.clone()))?;
+        registry.register(Box::new(queue_depth.clone()))?;
+        registry.register(Box::new(training_seconds.clone()))?;
+        registry.register(Box::new(cached_models.clone()))?;
+        registry.register(Box::new(cached_meshes.clone()))?;
+        registry.register(Box::new(build))?;
+        #[cfg(target_os = "linux")]
+        registry.register(Box::new(prometheus::process_collector::ProcessCollector::for_self()))?;
+        Ok(Self {
+            registry,
+            requests,
+            latency,
+            jobs,
+            queue_depth,
+            training_seconds,
+            cached_models,
+            cached_meshes,
+            scrape: Mutex::new(()),
+        })
+    }
+
+    /// Counts one answered request and its latency (`seconds`); `route` is the matched
+    /// route's pattern, so ids do not multiply the series.
     pub fn record(&self, method: &str, route: &str, status: u16, seconds: f64) {
-        *lock(&self.requests)
-            .entry((method.to_string(), route.to_string(), status))
-            .or_default() += 1;
-        let mut latency = lock(&self.latency);
-        let h = latency.entry((method.to_string(), route.to_string())).or_default();
-        for (count, bound) in h.counts.iter_mut().zip(BUCKETS) {
-            if seconds <= bound {
-                *count += 1;
-            }
-        }
-        h.count += 1;
-        h.sum += seconds;
+        self.requests.with_label_values(&[method, route, &status.to_string()]).inc();
+        self.latency.with_label_values(&[method, route]).observe(seconds);
     }
 
     /// The exposition text; `jobs` per status, the training seconds so far, and the number of
@@ -57,77 +113,26 @@ impl Metrics {
         cached_models: usize,
         cached_meshes: usize,
     ) -> String {
+        // A panic while holding the guard leaves no state behind it to repair.
+        let _scrape = self.scrape.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
+        let count = |status: &str| jobs.iter().find(|(s, _)| s == status).map_or(0, |(_, n)| *n);
+        for status in JOB_STATUSES {
+            self.jobs.with_label_values(&[status]).set(count(status));
+        }
+        self.queue_depth.set(count("queued"));
+        // The store holds the total; the counter shows it.
+        self.training_seconds.reset();
+        self.training_seconds.inc_by(training_seconds);
+        self.cached_models.set(gauge_value(cached_models));
+        self.cached_meshes.set(gauge_value(cached_meshes));
         let mut out = String::new();
-        let _ = writeln!(
-            out,
-            "# HELP hp_http_requests_total HTTP requests by method, route and status."
-        );
-        let _ = writeln!(out, "# TYPE hp_http_requests_total counter");
-        for ((method, route, status), n) in lock(&self.requests).iter() {
-            let _ = writeln!(
-                out,
-                "hp_http_requests_total{{method=\"{}\",route=\"{}\",status=\"{status}\"}} {n}",
-                label(method),
-                label(route)
-            );
+        if let Err(e) = TextEncoder::new().encode_utf8(&self.registry.gather(), &mut out) {
+            tracing::error!(error = %e, "cannot encode the metrics");
         }
-        let _ = writeln!(
-            out,
-            "# HELP hp_http_request_duration_seconds HTTP request latency by method and route."
-        );
-        let _ = writeln!(out, "# TYPE hp_http_request_duration_seconds histogram");
-        for ((method, route), h) in lock(&self.latency).iter() {
-            let labels = format!("method=\"{}\",route=\"{}\"", label(method), label(route));
-            for (count, bound) in h.counts.iter().zip(BUCKETS) {
-                let _ = writeln!(
-                    out,
-                    "hp_http_request_duration_seconds_bucket{{{labels},le=\"{bound}\"}} {count}"
-                );
-            }
-            let _ = writeln!(
-                out,
-                "hp_http_request_duration_seconds_bucket{{{labels},le=\"+Inf\"}} {}",
-                h.count
-            );
-            let _ = writeln!(out, "hp_http_request_duration_seconds_sum{{{labels}}} {}", h.sum);
-            let _ = writeln!(out, "hp_http_request_duration_seconds_count{{{labels}}} {}", h.count);
-        }
-        let _ = writeln!(out, "# HELP hp_jobs Training jobs by status.");
-        let _ = writeln!(out, "# TYPE hp_jobs gauge");
-        for status in ["queued", "running", "succeeded", "failed", "cancelled"] {
-            let n = jobs.iter().find(|(s, _)| s == status).map_or(0, |(_, n)| *n);
-            let _ = writeln!(out, "hp_jobs{{status=\"{status}\"}} {n}");
-        }
-        let queued = jobs.iter().find(|(s, _)| s == "queued").map_or(0, |(_, n)| *n);
-        let mut single = |name: &str, kind: &str, help: &str, value: String| {
-            let _ = writeln!(out, "# HELP {name} {help}");
-            let _ = writeln!(out, "# TYPE {name} {kind}");
-            let _ = writeln!(out, "{name} {value}");
-        };
-        single(
-            "hp_queue_depth",
-            "gauge",
-            "Training jobs waiting for a worker.",
-            queued.to_string(),
-        );
-        single(
-            "hp_training_seconds_total",
-            "counter",
-            "Seconds spent training, all jobs.",
-            training_seconds.to_string(),
-        );
-        single(
-            "hp_cached_models",
-            "gauge",
-            "Models loaded in the render cache.",
-            cached_models.to_string(),
-        );
-        single(
-            "hp_cached_meshes",
-            "gauge",
-            "Prepared meshes in the render cache.",
-            cached_meshes.to_string(),
-        );
         out
     }
+}
+
+fn gauge_value(n: usize) -> i64 {
+    i64::try_from(n).unwrap_or(i64::MAX)
 }

@@ -2,10 +2,13 @@
 //! requests and call [`crate::api`] and the store ([`store`], SQLite via sqlx); training
 //! jobs run on dedicated worker threads ([`worker`]), renders on the blocking pool behind a
 //! semaphore, so a render never waits behind training. Errors map to problem+json once
-//! ([`error`]).
+//! ([`error`]). [`ServiceConfig`] and its [`defaults`] configure a server; [`metrics`] is
+//! `/metrics`; [`health`] is the client a container's health check runs.
 
 pub mod cache;
+mod config;
 pub mod error;
+pub mod health;
 pub mod metrics;
 pub mod routes;
 pub mod store;
@@ -13,7 +16,6 @@ pub mod worker;
 
 use std::collections::HashMap;
 use std::net::SocketAddr;
-use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
@@ -21,96 +23,76 @@ use std::time::Duration;
 use sqlx::SqlitePool;
 use tokio::sync::{Notify, Semaphore};
 
-use crate::io::mesh::MeshLimits;
-use crate::io::sketch::SketchLimits;
+pub use config::{ServiceConfig, defaults};
 
-/// Everything that configures a server (CLI flags / `HP_*` env, see `cli::ServeArgs`).
-#[derive(Debug, Clone)]
-pub struct ServiceConfig {
-    pub listen: String,
-    pub data_dir: PathBuf,
-    /// sqlx SQLite URL; default `sqlite://<data_dir>/hp.db`.
-    pub database: Option<String>,
-    pub workers: usize,
-    pub torch_threads: usize,
-    pub api_token: Option<String>,
-    /// Allowed CORS origins; `*` allows any; empty: no CORS headers.
-    pub cors_origins: Vec<String>,
-    pub max_body_bytes: usize,
-    pub max_mesh_bytes: u64,
-    pub max_mesh_faces: usize,
-    pub max_sketch_bytes: u64,
-    pub request_timeout: Duration,
-    pub render_concurrency: usize,
-    pub model_cache: usize,
-    pub mesh_cache: usize,
-    pub max_attempts: i64,
-}
-
-impl Default for ServiceConfig {
-    fn default() -> Self {
-        Self {
-            listen: "127.0.0.1:8080".into(),
-            data_dir: PathBuf::from("data"),
-            database: None,
-            workers: 1,
-            torch_threads: 1,
-            api_token: None,
-            cors_origins: Vec::new(),
-            max_body_bytes: 64 * 1024 * 1024,
-            max_mesh_bytes: 48 * 1024 * 1024,
-            max_mesh_faces: 1_000_000,
-            max_sketch_bytes: 16 * 1024 * 1024,
-            request_timeout: Duration::from_secs(30),
-            render_concurrency: 4,
-            model_cache: 16,
-            mesh_cache: 16,
-            max_attempts: 3,
-        }
-    }
-}
-
-impl ServiceConfig {
-    pub fn mesh_limits(&self) -> MeshLimits {
-        MeshLimits { max_bytes: self.max_mesh_bytes, max_faces: self.max_mesh_faces }
-    }
-
-    pub fn sketch_limits(&self) -> SketchLimits {
-        SketchLimits { max_bytes: self.max_sketch_bytes, ..SketchLimits::default() }
-    }
-}
-
+/// Why a server did not start, or stopped with an error.
 #[derive(Debug, thiserror::Error)]
 pub enum StartError {
+    /// The data directory cannot be created.
     #[error("data directory {path}: {source}")]
-    DataDir { path: String, source: std::io::Error },
+    DataDir {
+        /// The directory.
+        path: String,
+        /// Why not.
+        source: std::io::Error,
+    },
+    /// The database cannot be opened or read.
     #[error("database {url}: {source}")]
-    Database { url: String, source: sqlx::Error },
+    Database {
+        /// Its sqlx URL.
+        url: String,
+        /// Why not.
+        source: sqlx::Error,
+    },
+    /// The database's schema cannot be brought up to date.
     #[error("database {url}: migrations: {source}")]
-    Migrate { url: String, source: sqlx::migrate::MigrateError },
+    Migrate {
+        /// Its sqlx URL.
+        url: String,
+        /// Why not.
+        source: sqlx::migrate::MigrateError,
+    },
+    /// The address cannot be bound.
     #[error("cannot listen on {addr}: {source}")]
-    Listen { addr: String, source: std::io::Error },
+    Listen {
+        /// The address asked for.
+        addr: String,
+        /// Why not.
+        source: std::io::Error,
+    },
+    /// A configuration value is out of range.
     #[error("{0}")]
     Config(String),
+    /// The metrics registry refused a metric (a programming error).
+    #[error("metrics: {0}")]
+    Metrics(#[from] prometheus::Error),
+    /// The server failed while running.
     #[error("server: {0}")]
     Serve(std::io::Error),
 }
 
 /// Shared by handlers and workers.
 pub struct AppState {
+    /// The configuration the server started with.
     pub config: ServiceConfig,
+    /// The store's connection pool.
     pub db: SqlitePool,
+    /// Request counters and histograms for `/metrics`.
     pub metrics: metrics::Metrics,
+    /// Loaded models and prepared meshes for renders.
     pub cache: cache::RenderCache,
+    /// Render permits (`render_concurrency`); renders beyond them wait.
     pub render_slots: Semaphore,
     /// Wakes idle workers when a job is queued (and on shutdown).
     pub job_added: Notify,
+    /// Set once by the shutdown signal; see [`AppState::is_shutting_down`].
     pub shutting_down: AtomicBool,
     /// Cancellation flags of running jobs, by job id.
     pub running: std::sync::Mutex<HashMap<String, Arc<AtomicBool>>>,
 }
 
 impl AppState {
+    /// Whether SIGTERM / Ctrl-C arrived: workers stop and put their job back.
     pub fn is_shutting_down(&self) -> bool {
         self.shutting_down.load(Ordering::SeqCst)
     }
@@ -156,7 +138,7 @@ pub async fn serve(config: ServiceConfig) -> Result<(), StartError> {
     let state = Arc::new(AppState {
         cache: cache::RenderCache::new(config.model_cache, config.mesh_cache),
         render_slots: Semaphore::new(config.render_concurrency),
-        metrics: metrics::Metrics::default(),
+        metrics: metrics::Metrics::new()?,
         job_added: Notify::new(),
         shutting_down: AtomicBool::new(false),
         running: std::sync::Mutex::new(HashMap::new()),
@@ -192,6 +174,7 @@ pub async fn serve(config: ServiceConfig) -> Result<(), StartError> {
     Ok(())
 }
 
+/// Why the store could not be opened (re-exported for [`serve`]'s callers).
 pub use store::OpenError as StoreOpenError;
 
 async fn shutdown_signal() {

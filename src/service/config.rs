@@ -1,0 +1,116 @@
+//! The server's configuration and its defaults. [`defaults`] is the one place each default
+//! lives: [`ServiceConfig::default`] and the `serve` command's flags (and so its `--help`)
+//! both read it.
+
+use std::path::PathBuf;
+use std::time::Duration;
+
+use crate::io::mesh::MeshLimits;
+use crate::io::sketch::SketchLimits;
+
+/// The default of every [`ServiceConfig`] field that has one.
+pub mod defaults {
+    use std::time::Duration;
+
+    const MIB: usize = 1024 * 1024;
+
+    /// Loopback only: exposing the service is a decision (`--listen 0.0.0.0:8080`).
+    pub const LISTEN: &str = "127.0.0.1:8080";
+    /// Relative to the working directory.
+    pub const DATA_DIR: &str = "data";
+    /// One job trains at a time.
+    pub const WORKERS: usize = 1;
+    /// libtorch intra-op threads per training or render.
+    pub const TORCH_THREADS: usize = 1;
+    /// Bytes; room for the largest mesh plus a sketch in one multipart request.
+    pub const MAX_BODY_BYTES: usize = 64 * MIB;
+    /// Bytes of OBJ.
+    pub const MAX_MESH_BYTES: u64 = 48 * MIB as u64;
+    /// Triangles.
+    pub const MAX_MESH_FACES: usize = 1_000_000;
+    /// Bytes of SVG or stroke JSON.
+    pub const MAX_SKETCH_BYTES: u64 = 16 * MIB as u64;
+    /// Whole requests; a render of a large mesh takes a few seconds.
+    pub const REQUEST_TIMEOUT: Duration = Duration::from_secs(30);
+    /// Renders computed at once; more wait for a slot.
+    pub const RENDER_CONCURRENCY: usize = 4;
+    /// Loaded models kept for renders.
+    pub const MODEL_CACHE: usize = 16;
+    /// Prepared meshes kept for renders.
+    pub const MESH_CACHE: usize = 16;
+    /// Starts of a crash-interrupted job before it fails.
+    pub const MAX_ATTEMPTS: i64 = 3;
+}
+
+/// Everything that configures a server (CLI flags / `HP_*` env, see `cli::ServeArgs`).
+#[derive(Debug, Clone)]
+pub struct ServiceConfig {
+    /// Address to listen on; port 0 picks a free one.
+    pub listen: String,
+    /// Where the SQLite database lives (created if missing).
+    pub data_dir: PathBuf,
+    /// sqlx SQLite URL; default `sqlite://<data_dir>/hp.db`.
+    pub database: Option<String>,
+    /// Training workers, each training one job at a time.
+    pub workers: usize,
+    /// libtorch intra-op threads of each training and render thread (0: libtorch's default).
+    pub torch_threads: usize,
+    /// When set, every `/v1` route requires `Authorization: Bearer <token>`.
+    pub api_token: Option<String>,
+    /// Allowed CORS origins; `*` allows any; empty: no CORS headers.
+    pub cors_origins: Vec<String>,
+    /// Largest request body, bytes.
+    pub max_body_bytes: usize,
+    /// Largest mesh (OBJ), bytes.
+    pub max_mesh_bytes: u64,
+    /// Most triangles in a mesh.
+    pub max_mesh_faces: usize,
+    /// Largest sketch, bytes.
+    pub max_sketch_bytes: u64,
+    /// Per-request timeout (`408` after it).
+    pub request_timeout: Duration,
+    /// Renders computed at the same time.
+    pub render_concurrency: usize,
+    /// Loaded models kept in the render cache.
+    pub model_cache: usize,
+    /// Prepared meshes kept in the render cache.
+    pub mesh_cache: usize,
+    /// Starts of a crash-interrupted job before it is failed.
+    pub max_attempts: i64,
+}
+
+impl Default for ServiceConfig {
+    fn default() -> Self {
+        Self {
+            listen: defaults::LISTEN.into(),
+            data_dir: PathBuf::from(defaults::DATA_DIR),
+            database: None,
+            workers: defaults::WORKERS,
+            torch_threads: defaults::TORCH_THREADS,
+            api_token: None,
+            cors_origins: Vec::new(),
+            max_body_bytes: defaults::MAX_BODY_BYTES,
+            max_mesh_bytes: defaults::MAX_MESH_BYTES,
+            max_mesh_faces: defaults::MAX_MESH_FACES,
+            max_sketch_bytes: defaults::MAX_SKETCH_BYTES,
+            request_timeout: defaults::REQUEST_TIMEOUT,
+            render_concurrency: defaults::RENDER_CONCURRENCY,
+            model_cache: defaults::MODEL_CACHE,
+            mesh_cache: defaults::MESH_CACHE,
+            max_attempts: defaults::MAX_ATTEMPTS,
+        }
+    }
+}
+
+impl ServiceConfig {
+    /// The limits uploaded and stored meshes are parsed with.
+    pub fn mesh_limits(&self) -> MeshLimits {
+        MeshLimits { max_bytes: self.max_mesh_bytes, max_faces: self.max_mesh_faces }
+    }
+
+    /// The limits uploaded and stored sketches are parsed with (stroke and point counts as
+    /// the library's defaults).
+    pub fn sketch_limits(&self) -> SketchLimits {
+        SketchLimits { max_bytes: self.max_sketch_bytes, ..SketchLimits::default() }
+    }
+}

@@ -1,0 +1,81 @@
+//! The client side of `/healthz`: one plain-HTTP GET with a deadline, for the
+//! `healthcheck` command a container's `HEALTHCHECK` runs (its image has no curl).
+
+use std::time::Duration;
+
+use axum::body::Bytes;
+use axum::http::{StatusCode, Uri};
+use http_body_util::Empty;
+use hyper_util::client::legacy::Client;
+use hyper_util::rt::TokioExecutor;
+
+/// Why a server is not healthy, or the question could not be asked.
+#[derive(Debug, thiserror::Error)]
+pub enum HealthError {
+    /// The URL is not an `http://` URL (HTTPS needs TLS, which the probe does not carry).
+    #[error("{url}: not an http:// URL: {reason}")]
+    BadUrl {
+        /// The URL given.
+        url: String,
+        /// What is wrong with it.
+        reason: String,
+    },
+    /// No answer: refused, reset, not HTTP.
+    #[error("{url}: no answer: {reason}")]
+    Unreachable {
+        /// The URL asked.
+        url: String,
+        /// The connection's error and its causes (e.g. "connection refused").
+        reason: String,
+    },
+    /// No answer within the deadline.
+    #[error("{url}: no answer within {seconds} s")]
+    Timeout {
+        /// The URL asked.
+        url: String,
+        /// The deadline, seconds.
+        seconds: f64,
+    },
+    /// An answer other than `200`.
+    #[error("{url}: answered {status}")]
+    Status {
+        /// The URL asked.
+        url: String,
+        /// The status it answered.
+        status: StatusCode,
+    },
+}
+
+/// GETs `url` and succeeds when it answers `200 OK` within `timeout` (connecting included).
+pub async fn check(url: &str, timeout: Duration) -> Result<(), HealthError> {
+    let uri: Uri =
+        url.parse().map_err(|e: axum::http::uri::InvalidUri| bad_url(url, e.to_string()))?;
+    if uri.scheme_str() != Some("http") {
+        return Err(bad_url(url, "the scheme must be http".into()));
+    }
+    let client = Client::builder(TokioExecutor::new()).build_http::<Empty<Bytes>>();
+    let answer = tokio::time::timeout(timeout, client.get(uri)).await.map_err(|_| {
+        HealthError::Timeout { url: url.to_string(), seconds: timeout.as_secs_f64() }
+    })?;
+    let response = answer
+        .map_err(|e| HealthError::Unreachable { url: url.to_string(), reason: causes(&e) })?;
+    match response.status() {
+        StatusCode::OK => Ok(()),
+        status => Err(HealthError::Status { url: url.to_string(), status }),
+    }
+}
+
+/// An error and its sources, `: `-separated (hyper's own message is only "client error").
+fn causes(error: &dyn std::error::Error) -> String {
+    let mut text = error.to_string();
+    let mut source = error.source();
+    while let Some(cause) = source {
+        text = format!("{text}: {cause}");
+        source = cause.source();
+    }
+    text
+}
+
+fn bad_url(url: &str, reason: String) -> HealthError {
+    HealthError::BadUrl { url: url.to_string(), reason }
+}
