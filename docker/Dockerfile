@@ -1,21 +1,43 @@
-# The service in a container: `docker compose -f docker/compose.yaml up` (README).
+# syntax=docker/dockerfile:1
+# The service in a container: `docker compose -f docker/compose.yaml up --build` (README).
+# tests/container.rs rebuilds the runtime stage's file set from this file's
+# `COPY --from=build` lines, its ENV, ENTRYPOINT and HEALTHCHECK, and runs the binary with it.
+
 # Build stage: Rust + PyPI's torch wheel (it carries libtorch), as scripts/bootstrap.sh does.
 FROM rust:1.95-bookworm AS build
-RUN apt-get update && apt-get install -y --no-install-recommends python3 python3-venv && rm -rf /var/lib/apt/lists/*
+RUN apt-get update && apt-get install -y --no-install-recommends python3 python3-venv \
+    && rm -rf /var/lib/apt/lists/*
 ENV HP_TORCH_VENV=/opt/torch
 WORKDIR /src
+# Torch before the sources: this layer (5 GB) is rebuilt only when the bootstrap changes.
+COPY scripts/bootstrap.sh scripts/cached-venv.sh scripts/
+RUN bash scripts/bootstrap.sh
 COPY . .
-RUN bash scripts/bootstrap.sh && . scripts/env.sh && cargo build --release --locked
+# The commit the build reports in /metrics' human_perspective_build_info (optional).
+ARG GIT_COMMIT=""
+# Cargo's registry and target dir persist across builds (BuildKit cache mounts), so a source
+# edit recompiles only this crate; the binary is copied out of the cache.
+RUN --mount=type=cache,target=/usr/local/cargo/registry \
+    --mount=type=cache,target=/src/target \
+    . scripts/env.sh \
+    && HP_GIT_COMMIT="$GIT_COMMIT" cargo build --release --locked \
+    && cp target/release/human-perspective /usr/local/bin/human-perspective
 
-# Runtime stage: the binary and libtorch's shared libraries (the binary's rpath points into
-# the venv, so the venv keeps its path).
+# Runtime stage: the binary and the shared libraries it loads. Its rpath points into the
+# venv's torch/lib, so those keep their paths; libtorch_cpu.so finds libcudart.so.13 and
+# libcupti.so.13 through its own rpath ($ORIGIN/../../nvidia/cu13/lib).
 FROM debian:bookworm-slim
-RUN apt-get update && apt-get install -y --no-install-recommends libgomp1 ca-certificates && rm -rf /var/lib/apt/lists/* \
+RUN apt-get update && apt-get install -y --no-install-recommends libgomp1 ca-certificates \
+    && rm -rf /var/lib/apt/lists/* \
     && useradd --system --home /data hp && mkdir -p /data && chown hp /data
 COPY --from=build /opt/torch/lib/python3.11/site-packages/torch/lib /opt/torch/lib/python3.11/site-packages/torch/lib
-COPY --from=build /src/target/release/human-perspective /usr/local/bin/human-perspective
+COPY --from=build /opt/torch/lib/python3.11/site-packages/nvidia/cu13/lib /opt/torch/lib/python3.11/site-packages/nvidia/cu13/lib
+COPY --from=build /usr/local/bin/human-perspective /usr/local/bin/human-perspective
 USER hp
 ENV HP_LISTEN=0.0.0.0:8080 HP_DATA_DIR=/data
 EXPOSE 8080
 VOLUME /data
+# `healthcheck` GETs /healthz on HP_LISTEN's port (the image has no curl): 0 healthy, 1 not.
+HEALTHCHECK --interval=30s --timeout=10s --start-period=20s --retries=3 \
+    CMD ["/usr/local/bin/human-perspective", "healthcheck"]
 ENTRYPOINT ["/usr/local/bin/human-perspective", "serve"]

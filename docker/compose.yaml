@@ -1,10 +1,13 @@
 # `docker compose -f docker/compose.yaml up --build`: the service on localhost:8080 with its
-# SQLite database in the `hp-data` volume.
+# SQLite database in the `hp-data` volume. `GIT_COMMIT=$(git rev-parse HEAD) docker compose …`
+# puts the commit into /metrics' build info.
 services:
   human-perspective:
     build:
       context: ..
       dockerfile: docker/Dockerfile
+      args:
+        GIT_COMMIT: ${GIT_COMMIT:-}
     ports:
       - "127.0.0.1:8080:8080"
     environment:

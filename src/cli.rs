@@ -132,9 +132,13 @@ pub enum LogFormat {
 /// `healthcheck`: for a container's `HEALTHCHECK` (exit 0 healthy, 1 not).
 #[derive(Args, Debug)]
 pub struct HealthcheckArgs {
-    /// URL to GET; healthy when it answers 200.
-    #[arg(long, default_value_t = format!("http://{}/healthz", defaults::LISTEN))]
-    pub url: String,
+    /// URL to GET; healthy when it answers 200 (default: /healthz on --listen's port).
+    #[arg(long)]
+    pub url: Option<String>,
+    /// The server's listen address, as `serve` reads it; a wildcard address (0.0.0.0, [::])
+    /// is asked on loopback.
+    #[arg(long, env = "HP_LISTEN", default_value = defaults::LISTEN)]
+    pub listen: String,
     /// Seconds to wait for the answer, connecting included.
     #[arg(long, default_value_t = 3.0)]
     pub timeout_secs: f64,
@@ -714,10 +718,11 @@ fn healthcheck(args: HealthcheckArgs, quiet: bool) -> Result<(), CliError> {
         .enable_all()
         .build()
         .map_err(|e| CliError::Internal(format!("cannot start the async runtime: {e}")))?;
-    match runtime.block_on(crate::service::health::check(&args.url, timeout)) {
+    let url = args.url.unwrap_or_else(|| crate::service::health::healthz_url(&args.listen));
+    match runtime.block_on(crate::service::health::check(&url, timeout)) {
         Ok(()) => {
             if !quiet {
-                println!("healthy: {}", args.url);
+                println!("healthy: {url}");
             }
             Ok(())
         }

@@ -108,8 +108,18 @@ fn logs_are_plain_text_off_a_terminal_and_json_when_asked() {
 }
 
 fn healthcheck(args: &[&str]) -> (Output, Duration) {
+    healthcheck_listening_on(None, args)
+}
+
+/// `healthcheck ARGS` with `HP_LISTEN` set to `listen` (or unset).
+fn healthcheck_listening_on(listen: Option<&str>, args: &[&str]) -> (Output, Duration) {
+    let mut command = Command::new(BINARY);
+    command.arg("healthcheck").args(args).env_remove("HP_LISTEN");
+    if let Some(listen) = listen {
+        command.env("HP_LISTEN", listen);
+    }
     let started = Instant::now();
-    let output = Command::new(BINARY).arg("healthcheck").args(args).output().unwrap();
+    let output = command.output().unwrap();
     (output, started.elapsed())
 }
 
@@ -120,6 +130,13 @@ fn healthcheck_exits_0_when_healthy_1_when_not_2_on_bad_input() {
     let healthz = server.url("/healthz");
     let (ok, _) = healthcheck(&["--url", &healthz]);
     assert_eq!(ok.status.code(), Some(0), "{ok:?}");
+    // Without --url it asks /healthz where serve listens (HP_LISTEN, as in the container),
+    // a wildcard address on loopback.
+    let port = server.base.rsplit(':').next().unwrap();
+    for listen in [format!("127.0.0.1:{port}"), format!("0.0.0.0:{port}")] {
+        let (ok, _) = healthcheck_listening_on(Some(&listen), &[]);
+        assert_eq!(ok.status.code(), Some(0), "HP_LISTEN={listen}: {ok:?}");
+    }
 
     let (not_found, _) = healthcheck(&["--url", &server.url("/no-such-route")]);
     assert_eq!(not_found.status.code(), Some(1), "a 404 is not healthy: {not_found:?}");

@@ -1,6 +1,7 @@
 //! The client side of `/healthz`: one plain-HTTP GET with a deadline, for the
 //! `healthcheck` command a container's `HEALTHCHECK` runs (its image has no curl).
 
+use std::net::{IpAddr, Ipv4Addr, Ipv6Addr, SocketAddr};
 use std::time::Duration;
 
 use axum::body::Bytes;
@@ -46,6 +47,21 @@ pub enum HealthError {
     },
 }
 
+/// The `/healthz` URL of a server listening on `listen` (`serve --listen`): a wildcard
+/// address is reached on the loopback address of its family; a `host:port` is kept as is.
+pub fn healthz_url(listen: &str) -> String {
+    match listen.parse::<SocketAddr>() {
+        Ok(addr) if addr.ip().is_unspecified() => {
+            let loopback: IpAddr = match addr {
+                SocketAddr::V4(_) => Ipv4Addr::LOCALHOST.into(),
+                SocketAddr::V6(_) => Ipv6Addr::LOCALHOST.into(),
+            };
+            format!("http://{}/healthz", SocketAddr::new(loopback, addr.port()))
+        }
+        _ => format!("http://{listen}/healthz"),
+    }
+}
+
 /// GETs `url` and succeeds when it answers `200 OK` within `timeout` (connecting included).
 pub async fn check(url: &str, timeout: Duration) -> Result<(), HealthError> {
     let uri: Uri =
@@ -78,4 +94,17 @@ fn causes(error: &dyn std::error::Error) -> String {
 
 fn bad_url(url: &str, reason: String) -> HealthError {
     HealthError::BadUrl { url: url.to_string(), reason }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::healthz_url;
+
+    #[test]
+    fn wildcard_addresses_are_asked_on_loopback() {
+        assert_eq!(healthz_url("0.0.0.0:8080"), "http://127.0.0.1:8080/healthz");
+        assert_eq!(healthz_url("[::]:9000"), "http://[::1]:9000/healthz");
+        assert_eq!(healthz_url("127.0.0.1:8080"), "http://127.0.0.1:8080/healthz");
+        assert_eq!(healthz_url("localhost:8080"), "http://localhost:8080/healthz");
+    }
 }
