@@ -5,6 +5,8 @@
 
 # Build stage: Rust + PyPI's torch wheel (it carries libtorch), as scripts/bootstrap.sh does.
 FROM rust:1.95-bookworm AS build
+# The project's scripts are bash (env.sh reads BASH_SOURCE); RUN's default is dash.
+SHELL ["/bin/bash", "-euo", "pipefail", "-c"]
 RUN apt-get update && apt-get install -y --no-install-recommends python3 python3-venv \
     && rm -rf /var/lib/apt/lists/*
 ENV HP_TORCH_VENV=/opt/torch

@@ -68,6 +68,16 @@ fn exec_form(args: &str) -> Vec<String> {
     serde_json::from_str(args).unwrap_or_else(|e| panic!("not an exec-form array ({e}): {args}"))
 }
 
+/// The Dockerfile's stages.
+fn dockerfile_stages() -> Vec<Vec<Instruction>> {
+    stages(&std::fs::read_to_string(format!("{REPO}/docker/Dockerfile")).unwrap())
+}
+
+/// The stage named `build`, which the runtime stage copies from.
+fn build_stage(stages: &[Vec<Instruction>]) -> &[Instruction] {
+    stages.iter().find(|s| s[0].args.ends_with(" AS build")).expect("a build stage")
+}
+
 /// What the runtime (last) stage is made of.
 struct RuntimeStage {
     /// `COPY --from=build SRC DST`, as (SRC, DST).
@@ -80,9 +90,8 @@ struct RuntimeStage {
 }
 
 fn runtime_stage() -> RuntimeStage {
-    let text = std::fs::read_to_string(format!("{REPO}/docker/Dockerfile")).unwrap();
-    let stages = stages(&text);
-    let build = stages.iter().find(|s| s[0].args.ends_with(" AS build")).expect("a build stage");
+    let stages = dockerfile_stages();
+    let build = build_stage(&stages);
     let build_venv = build
         .iter()
         .filter(|i| i.keyword == "ENV")
@@ -367,4 +376,20 @@ fn the_runtime_stage_runs_the_binary() {
     drop(server);
     let health = image.command(&image.stage.healthcheck, &overrides).output().unwrap();
     assert_eq!(health.status.code(), Some(1), "HEALTHCHECK once it stopped: {health:?}");
+}
+
+/// The build stage copies the bootstrap scripts alone before the sources (so a source edit
+/// keeps the torch layer): those files must exist, under the names the Dockerfile uses.
+#[test]
+fn the_build_stages_early_copies_exist() {
+    let stages = dockerfile_stages();
+    let build = build_stage(&stages);
+    let copies: Vec<&str> =
+        build.iter().filter(|i| i.keyword == "COPY").map(|i| i.args.as_str()).collect();
+    let sources = copies.first().expect("a COPY before the sources'").split_whitespace();
+    let sources: Vec<&str> = sources.filter(|w| !w.starts_with("--")).collect();
+    for source in &sources[..sources.len() - 1] {
+        assert!(Path::new(REPO).join(source).is_file(), "the build stage copies {source}");
+    }
+    assert_eq!(copies.last(), Some(&". ."), "the sources come last: {copies:?}");
 }
