@@ -69,7 +69,7 @@ pub struct ServeArgs {
     /// Directory of the SQLite database.
     #[arg(long, env = "HP_DATA_DIR", default_value = defaults::DATA_DIR)]
     pub data_dir: PathBuf,
-    /// sqlx SQLite URL (default: sqlite://<data-dir>/hp.db).
+    /// sqlx SQLite URL (default: `sqlite://<data-dir>/hp.db`).
     #[arg(long, env = "HP_DATABASE")]
     pub database: Option<String>,
     /// Training workers (each trains one job at a time).
@@ -135,8 +135,8 @@ pub struct HealthcheckArgs {
     /// URL to GET; healthy when it answers 200 (default: /healthz on --listen's port).
     #[arg(long)]
     pub url: Option<String>,
-    /// The server's listen address, as `serve` reads it; a wildcard address (0.0.0.0, [::])
-    /// is asked on loopback.
+    /// The server's listen address, as `serve` reads it; a wildcard address (`0.0.0.0`,
+    /// `[::]`) is asked on loopback.
     #[arg(long, env = "HP_LISTEN", default_value = defaults::LISTEN)]
     pub listen: String,
     /// Seconds to wait for the answer, connecting included.

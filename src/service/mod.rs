@@ -33,7 +33,7 @@ pub enum StartError {
     DataDir {
         /// The directory.
         path: String,
-        /// Why not.
+        /// The filesystem's error.
         source: std::io::Error,
     },
     /// The database cannot be opened or read.
@@ -41,7 +41,7 @@ pub enum StartError {
     Database {
         /// Its sqlx URL.
         url: String,
-        /// Why not.
+        /// sqlx's error.
         source: sqlx::Error,
     },
     /// The database's schema cannot be brought up to date.
@@ -49,7 +49,7 @@ pub enum StartError {
     Migrate {
         /// Its sqlx URL.
         url: String,
-        /// Why not.
+        /// The failed migration's error.
         source: sqlx::migrate::MigrateError,
     },
     /// The address cannot be bound.
@@ -57,7 +57,7 @@ pub enum StartError {
     Listen {
         /// The address asked for.
         addr: String,
-        /// Why not.
+        /// The socket's error (address in use, not permitted, not an address).
         source: std::io::Error,
     },
     /// A configuration value is out of range.

@@ -3,8 +3,8 @@
 //! progress at most 4 times a second, and ends the job in one write: the model row and the
 //! job's success in one transaction, or failed / cancelled / back to the queue.
 //!
-//! A job runs in two halves joined by [`JobOutcome`]: [`execute`] decides how the training
-//! ended (today on a thread of this process), [`settle`] records it, whatever ran it.
+//! A job runs in two halves joined by `JobOutcome`: `execute` decides how the training ended
+//! (today on a thread of this process), `settle` records it, whatever ran it.
 
 use std::ops::ControlFlow;
 use std::sync::atomic::{AtomicBool, Ordering};
