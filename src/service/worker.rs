@@ -11,6 +11,8 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
+use tokio::sync::oneshot;
+
 use crate::api::{self, ApiError};
 use crate::geometry::surface::{Surface, SurfaceParams};
 use crate::io::camera::Camera;
@@ -116,37 +118,9 @@ async fn execute(state: &Arc<AppState>, job: ClaimedJob) -> (JobOutcome, f64) {
         Err(_) => Arc::new(AtomicBool::new(false)),
     };
     let snapshot = Arc::new(Mutex::new(Snapshot::default()));
-    let (tx, mut rx) = tokio::sync::oneshot::channel();
     let started = Instant::now();
-    {
-        let (state, cancel, snapshot) = (state.clone(), cancel.clone(), snapshot.clone());
-        let spawned = std::thread::Builder::new().name(format!("train-{id}")).spawn(move || {
-            let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-                train_blocking(&job, &mesh_obj, &state, &cancel, &snapshot)
-            }));
-            let _ = tx.send(result);
-        });
-        if let Err(e) = spawned {
-            tracing::error!(job = %id, error = %e, "cannot start a training thread");
-        }
-    }
-    let mut tick = tokio::time::interval(PROGRESS_INTERVAL);
-    let mut written = 0u64;
-    let report = loop {
-        tokio::select! {
-            r = &mut rx => break r.ok(),
-            _ = tick.tick() => {
-                let s = snapshot.lock().map(|s| s.clone()).unwrap_or_default();
-                if s.version != written {
-                    written = s.version;
-                    let stored = store::update_progress(&state.db, &id, &s.stage, s.fraction, s.loss);
-                    if let Err(e) = stored.await {
-                        tracing::warn!(job = %id, error = %e, "cannot store progress");
-                    }
-                }
-            }
-        }
-    };
+    let report = spawn_training(state, job, mesh_obj, &cancel, &snapshot);
+    let report = follow_progress(state, &id, &snapshot, report).await;
     let seconds = started.elapsed().as_secs_f64();
     if let Ok(mut running) = state.running.lock() {
         running.remove(&id);
@@ -154,9 +128,62 @@ async fn execute(state: &Arc<AppState>, job: ClaimedJob) -> (JobOutcome, f64) {
     (outcome(report, cancel.load(Ordering::SeqCst)), seconds)
 }
 
+/// The training's result, or its panic.
+type TrainResult = std::thread::Result<Result<Trained, ApiError>>;
+
+/// Starts the training on its own OS thread; the receiver gets its result (or nothing, if the
+/// thread could not start).
+fn spawn_training(
+    state: &Arc<AppState>,
+    job: ClaimedJob,
+    mesh_obj: Vec<u8>,
+    cancel: &Arc<AtomicBool>,
+    snapshot: &Arc<Mutex<Snapshot>>,
+) -> oneshot::Receiver<TrainResult> {
+    let (tx, rx) = oneshot::channel();
+    let (state, cancel, snapshot) = (state.clone(), cancel.clone(), snapshot.clone());
+    let id = job.id.clone();
+    let spawned = std::thread::Builder::new().name(format!("train-{id}")).spawn(move || {
+        let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            train_blocking(&job, &mesh_obj, &state, &cancel, &snapshot)
+        }));
+        let _ = tx.send(result);
+    });
+    if let Err(e) = spawned {
+        tracing::error!(job = %id, error = %e, "cannot start a training thread");
+    }
+    rx
+}
+
+/// Writes the training's progress to the store (when it changed) until it reports.
+async fn follow_progress(
+    state: &AppState,
+    id: &str,
+    snapshot: &Mutex<Snapshot>,
+    mut report: oneshot::Receiver<TrainResult>,
+) -> ThreadReport {
+    let mut tick = tokio::time::interval(PROGRESS_INTERVAL);
+    let mut written = 0u64;
+    loop {
+        tokio::select! {
+            r = &mut report => return r.ok(),
+            _ = tick.tick() => {
+                let s = snapshot.lock().map(|s| s.clone()).unwrap_or_default();
+                if s.version != written {
+                    written = s.version;
+                    let stored = store::update_progress(&state.db, id, &s.stage, s.fraction, s.loss);
+                    if let Err(e) = stored.await {
+                        tracing::warn!(job = %id, error = %e, "cannot store progress");
+                    }
+                }
+            }
+        }
+    }
+}
+
 /// What the training thread reported: `None` when it ended without a word, else whether it
 /// panicked, else the training's result.
-type ThreadReport = Option<std::thread::Result<Result<Trained, ApiError>>>;
+type ThreadReport = Option<TrainResult>;
 
 /// Decides a run's outcome from its thread's report and whether a `DELETE` asked it to stop
 /// (a stop nobody asked for is a shutdown's).
