@@ -26,12 +26,11 @@ RUN --mount=type=cache,target=/usr/local/cargo/registry \
     && cp target/release/human-perspective /usr/local/bin/human-perspective
 
 # Runtime stage: the binary and the shared libraries it loads. Its rpath points into the
-# venv's torch/lib, so those keep their paths; libtorch_cpu.so finds libcudart.so.13 and
-# libcupti.so.13 through its own rpath ($ORIGIN/../../nvidia/cu13/lib).
+# venv's torch/lib, so those keep their paths; libtorch_cpu.so finds libgomp.so.1 there and
+# libcudart.so.13 and libcupti.so.13 through its own rpath ($ORIGIN/../../nvidia/cu13/lib).
+# Everything else it links (libstdc++, libgcc_s, libc) is in the base image.
 FROM debian:bookworm-slim
-RUN apt-get update && apt-get install -y --no-install-recommends libgomp1 ca-certificates \
-    && rm -rf /var/lib/apt/lists/* \
-    && useradd --system --home /data hp && mkdir -p /data && chown hp /data
+RUN useradd --system --home /data hp && mkdir -p /data && chown hp /data
 COPY --from=build /opt/torch/lib/python3.11/site-packages/torch/lib /opt/torch/lib/python3.11/site-packages/torch/lib
 COPY --from=build /opt/torch/lib/python3.11/site-packages/nvidia/cu13/lib /opt/torch/lib/python3.11/site-packages/nvidia/cu13/lib
 COPY --from=build /usr/local/bin/human-perspective /usr/local/bin/human-perspective
