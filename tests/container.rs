@@ -176,7 +176,8 @@ fn patchelf() -> String {
     String::from_utf8(out.stdout).unwrap().lines().last().expect("a path").to_string()
 }
 
-fn run(patchelf: &str, args: &[&str]) -> String {
+/// `patchelf ARGS`, its stdout.
+fn patchelf_output(patchelf: &str, args: &[&str]) -> String {
     let out = Command::new(patchelf).args(args).output().unwrap();
     assert!(out.status.success(), "patchelf {args:?}: {}", String::from_utf8_lossy(&out.stderr));
     String::from_utf8(out.stdout).unwrap().trim().to_string()
@@ -194,7 +195,7 @@ impl Image {
         let patchelf = patchelf();
         // The local build's rpath is its venv's torch/lib; the image's is the same directory
         // of the build stage's venv.
-        let local_rpath = PathBuf::from(run(&patchelf, &["--print-rpath", BINARY]));
+        let local_rpath = PathBuf::from(patchelf_output(&patchelf, &["--print-rpath", BINARY]));
         let local_site_packages = Some(local_rpath.as_path())
             .filter(|rpath| rpath.ends_with("torch/lib"))
             .and_then(|rpath| rpath.parent()?.parent())
@@ -220,7 +221,10 @@ impl Image {
                 std::fs::create_dir_all(target.parent().unwrap()).unwrap();
                 std::fs::copy(&local, &target).unwrap();
                 let rpath = rooted(root.path(), &format!("{image_site_packages}/torch/lib"));
-                run(&patchelf, &["--set-rpath", rpath.to_str().unwrap(), target.to_str().unwrap()]);
+                patchelf_output(
+                    &patchelf,
+                    &["--set-rpath", rpath.to_str().unwrap(), target.to_str().unwrap()],
+                );
             } else {
                 assert!(local.exists(), "the Dockerfile copies {src}, locally {local:?}: missing");
                 link_tree(&local, &target);
