@@ -23,6 +23,7 @@ use crate::render::drawing::{
 };
 use crate::render::regularize::regularize_with_kept_ranges;
 use crate::service::defaults;
+use crate::service::healthcheck::{HealthcheckError, check_health, healthz_url};
 use crate::synth::{DeviationField, SynthParams, synthesize};
 
 #[derive(Parser, Debug)]
@@ -718,17 +719,15 @@ fn healthcheck(args: HealthcheckArgs, quiet: bool) -> Result<(), CliError> {
         .enable_all()
         .build()
         .map_err(|e| CliError::Internal(format!("cannot start the async runtime: {e}")))?;
-    let url = args.url.unwrap_or_else(|| crate::service::health::healthz_url(&args.listen));
-    match runtime.block_on(crate::service::health::check(&url, timeout)) {
+    let url = args.url.unwrap_or_else(|| healthz_url(&args.listen));
+    match runtime.block_on(check_health(&url, timeout)) {
         Ok(()) => {
             if !quiet {
                 println!("healthy: {url}");
             }
             Ok(())
         }
-        Err(e @ crate::service::health::HealthError::BadUrl { .. }) => {
-            Err(CliError::BadInput(e.to_string()))
-        }
+        Err(e @ HealthcheckError::BadUrl { .. }) => Err(CliError::BadInput(e.to_string())),
         Err(e) => Err(CliError::Internal(format!("unhealthy: {e}"))),
     }
 }

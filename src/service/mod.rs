@@ -3,12 +3,13 @@
 //! jobs run on dedicated worker threads ([`worker`]), renders on the blocking pool behind a
 //! semaphore, so a render never waits behind training. Errors map to problem+json once
 //! ([`error`]). [`ServiceConfig`] and its [`defaults`] configure a server; [`metrics`] is
-//! `/metrics`; [`health`] is the client a container's health check runs.
+//! `/metrics`; [`healthcheck`] is the client the `healthcheck` command (a container's health
+//! check) runs against `/healthz`.
 
 pub mod cache;
 mod config;
 pub mod error;
-pub mod health;
+pub mod healthcheck;
 pub mod metrics;
 pub mod routes;
 pub mod store;

@@ -12,7 +12,7 @@ use hyper_util::rt::TokioExecutor;
 
 /// Why a server is not healthy, or the question could not be asked.
 #[derive(Debug, thiserror::Error)]
-pub enum HealthError {
+pub enum HealthcheckError {
     /// The URL is not an `http://` URL (HTTPS needs TLS, which the probe does not carry).
     #[error("{url}: not an http:// URL: {reason}")]
     BadUrl {
@@ -63,7 +63,7 @@ pub fn healthz_url(listen: &str) -> String {
 }
 
 /// GETs `url` and succeeds when it answers `200 OK` within `timeout` (connecting included).
-pub async fn check(url: &str, timeout: Duration) -> Result<(), HealthError> {
+pub async fn check_health(url: &str, timeout: Duration) -> Result<(), HealthcheckError> {
     let uri: Uri =
         url.parse().map_err(|e: axum::http::uri::InvalidUri| bad_url(url, e.to_string()))?;
     if uri.scheme_str() != Some("http") {
@@ -71,13 +71,13 @@ pub async fn check(url: &str, timeout: Duration) -> Result<(), HealthError> {
     }
     let client = Client::builder(TokioExecutor::new()).build_http::<Empty<Bytes>>();
     let answer = tokio::time::timeout(timeout, client.get(uri)).await.map_err(|_| {
-        HealthError::Timeout { url: url.to_string(), seconds: timeout.as_secs_f64() }
+        HealthcheckError::Timeout { url: url.to_string(), seconds: timeout.as_secs_f64() }
     })?;
     let response = answer
-        .map_err(|e| HealthError::Unreachable { url: url.to_string(), reason: causes(&e) })?;
+        .map_err(|e| HealthcheckError::Unreachable { url: url.to_string(), reason: causes(&e) })?;
     match response.status() {
         StatusCode::OK => Ok(()),
-        status => Err(HealthError::Status { url: url.to_string(), status }),
+        status => Err(HealthcheckError::Status { url: url.to_string(), status }),
     }
 }
 
@@ -92,8 +92,8 @@ fn causes(error: &dyn std::error::Error) -> String {
     text
 }
 
-fn bad_url(url: &str, reason: String) -> HealthError {
-    HealthError::BadUrl { url: url.to_string(), reason }
+fn bad_url(url: &str, reason: String) -> HealthcheckError {
+    HealthcheckError::BadUrl { url: url.to_string(), reason }
 }
 
 #[cfg(test)]
