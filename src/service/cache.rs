@@ -13,7 +13,6 @@ use crate::geometry::surface::Surface;
 use crate::io::camera::Camera;
 use crate::io::sketch::Sketch;
 use crate::learning::model::DeviationModel;
-use crate::learning::model_file::ModelMetadata;
 
 /// A stored model ready to render.
 pub struct RenderableModel {
