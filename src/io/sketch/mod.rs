@@ -1,0 +1,298 @@
+//! Sketches (SPEC §5): the artist's strokes as polylines in image pixels (origin top-left,
+//! y down), read from SVG, from the project's stroke JSON, or from DifferSketching JSON.
+//!
+//! **SVG** goes through `usvg` (resvg's tree), which applies CSS, nested transforms, the
+//! viewBox, `use`, and turns every shape, arc and relative or shorthand path command into
+//! absolute Bézier paths. This module then flattens those into polylines by adaptive
+//! subdivision to [`FLATTEN_TOLERANCE_PX`] in image pixels; each subpath is one stroke.
+//! Before usvg sees a file, it is parsed here with `roxmltree` (the same parser usvg uses,
+//! and the document is handed over, not parsed twice) to
+//! - bound entity expansion (billion laughs) exactly, before anything is expanded;
+//! - validate path data, point lists, lengths and transforms, so that a malformed file is an
+//!   error naming the element, instead of SVG's rule of silently drawing up to the error;
+//! - bound what `use` references and markers could multiply;
+//! - read the root's `width`/`height` as written (usvg converts every unit to px, but the
+//!   image size of a sketch in mm is its viewBox, see [`parse_sketch`]).
+//!
+//! usvg stores geometry in `f32`: SVG coordinates come out rounded to single precision
+//! (1.5e-5 px at 512 px), far below any drawing's precision. JSON coordinates stay `f64`.
+//!
+//! **JSON** is read with a streaming serde visitor: strokes and points are counted against
+//! [`SketchLimits`] while they are read, and every error names the stroke and point.
+//!
+//! Nothing here opens another file or touches the network: external entities are never
+//! resolved (a reference to one is an error), and usvg's image loaders are replaced by ones
+//! that load nothing, so `<image>` (a file, or an SVG in a data URL) contributes no strokes.
+//! External `use` references are ignored, as usvg only follows `#id` links.
+//!
+//! One file per concern: `svg` (with its pre-checks), `json` (stroke JSON and
+//! DifferSketching, one streaming reader for both: they differ in one key), `builder` (the
+//! cleanup every format shares), `write` (the StrokesJson and SVG forms of a [`Sketch`]).
+
+mod builder;
+mod json;
+mod svg;
+mod write;
+
+use std::io::Read;
+use std::path::Path;
+
+use glam::DVec2;
+use usvg::roxmltree;
+
+use crate::io::camera::ImageSize;
+use json::{Flavor, parse_json};
+use svg::parse_svg;
+
+/// Curves are flattened until no point of the curve is farther than this from the polyline.
+pub const FLATTEN_TOLERANCE_PX: f64 = 0.1;
+
+/// Coordinates farther than this from the image origin are rejected: no drawing has them
+/// (600 times the largest image side), and they would make sums of squares overflow and
+/// flattening produce unbounded work.
+pub const MAX_COORDINATE_PX: f64 = 1e7;
+
+/// Limits that keep a hostile or accidental upload from exhausting memory or time.
+#[derive(Debug, Clone, Copy)]
+pub struct SketchLimits {
+    /// Largest accepted file, in bytes (for SVG, also the largest size after entity expansion).
+    pub max_bytes: u64,
+    /// Most strokes (SVG subpaths or JSON stroke entries, before dropping empty ones).
+    pub max_strokes: usize,
+    /// Most points in all strokes together, after flattening and removing duplicates.
+    pub max_points: usize,
+}
+
+impl Default for SketchLimits {
+    fn default() -> Self {
+        Self { max_bytes: 32 * 1024 * 1024, max_strokes: 100_000, max_points: 5_000_000 }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SketchFormat {
+    /// SVG paths and shapes.
+    Svg,
+    /// The project's own `{"image": {...}, "strokes": [{"points": [[x, y], ...]}]}`.
+    StrokesJson,
+    /// DifferSketching's `{"strokes": [{"path": [[x, y], ...]}]}`, with no image size.
+    DifferSketching,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum SketchError {
+    #[error("cannot read sketch file {path}: {source}")]
+    Read { path: String, source: std::io::Error },
+    #[error("sketch is {bytes} bytes, more than the limit of {limit} bytes")]
+    TooLarge { bytes: u64, limit: u64 },
+    /// `what` is the file (or "sketch" for data in memory).
+    #[error("{what}: unknown sketch format: {reason}")]
+    UnknownFormat { what: String, reason: String },
+    /// The SVG is not UTF-8 text: `offset` is the first byte that is not.
+    #[error("sketch is not SVG text: byte {offset} is not UTF-8 text (binary file?)")]
+    NotText { offset: usize },
+    /// Not JSON at all (syntax), with serde_json's line and column.
+    #[error("sketch is not valid JSON: {0}")]
+    Json(serde_json::Error),
+    /// JSON whose shape is wrong; `field` is the path of the value (`strokes[3].points[5]`).
+    #[error("sketch JSON field `{field}`: {reason}")]
+    JsonField { field: String, reason: String },
+    /// A JSON coordinate that is not a finite f64 (`1e999`); indices count from 0 in the file.
+    #[error("stroke {stroke}, point {point}: coordinate {value} is not a finite number")]
+    NonFinite { stroke: usize, point: usize, value: String },
+    #[error(
+        "stroke {stroke}, point {point}: coordinate {value} is farther than {MAX_COORDINATE_PX:e} px from the origin"
+    )]
+    OutOfRange { stroke: usize, point: usize, value: f64 },
+    #[error("sketch has more than {limit} strokes")]
+    TooManyStrokes { limit: usize },
+    #[error("sketch has more than {limit} points")]
+    TooManyPoints { limit: usize },
+    /// Not well-formed XML (roxmltree's message has the line and column).
+    #[error("SVG is not well-formed XML: {0}")]
+    Xml(roxmltree::Error),
+    #[error("not an SVG: {reason}")]
+    NotSvg { reason: String },
+    /// Entity declarations that would be loaded from elsewhere or expand without bound.
+    #[error("SVG entities rejected: {reason}")]
+    Entity { reason: String },
+    /// A problem in one element; `element` names it (`<path id="4"> at line 12`).
+    #[error("SVG {element}: {reason}")]
+    SvgElement { element: String, reason: String },
+    /// usvg could not build its tree.
+    #[error("SVG cannot be read: {0}")]
+    Svg(usvg::Error),
+    #[error("sketch image size: {reason}")]
+    ImageSize { reason: String },
+    #[error("sketch has no strokes with at least 2 distinct points{}", if *.input_strokes > 0 { format!(" ({} of {} strokes collapsed to a single point or none)", .dropped, .input_strokes) } else { String::new() })]
+    Empty { input_strokes: usize, dropped: usize },
+    #[error("sketch image is {}x{} px but the camera image is {}x{} px (rescale explicitly to use it)", .sketch.width, .sketch.height, .image.width, .image.height)]
+    ImageMismatch { sketch: ImageSize, image: ImageSize },
+    #[error("cannot rescale the {}x{} px sketch to {}x{} px: the aspect ratios differ by more than 1%", .sketch.width, .sketch.height, .image.width, .image.height)]
+    AspectMismatch { sketch: ImageSize, image: ImageSize },
+}
+
+/// One stroke: a polyline in image pixels with at least 2 points and no two consecutive
+/// points equal.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Stroke {
+    pub points_px: Vec<DVec2>,
+}
+
+/// A parsed sketch: never empty; `image` is `None` when the file has no size (DifferSketching,
+/// an SVG without width, height and viewBox) and the camera's image is to be used
+/// ([`Sketch::fit_to_image`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Sketch {
+    pub image: Option<ImageSize>,
+    pub strokes: Vec<Stroke>,
+}
+
+/// What cleanup did, for logs and tests.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
+pub struct SketchReport {
+    /// Strokes in the input: SVG subpaths of visible paths, JSON stroke entries.
+    pub input_strokes: usize,
+    /// Strokes dropped because they have fewer than 2 distinct points.
+    pub dropped_strokes: usize,
+    /// Consecutive duplicate points removed.
+    pub duplicate_points: usize,
+    /// SVG filled, unstroked paths covering the whole image (a background, not a stroke).
+    pub background_paths: usize,
+}
+
+/// Parses a sketch held in memory (uploads arrive this way).
+///
+/// SVG image size: `width` and `height` when both are in px (or unitless), the viewBox then
+/// mapped onto them; otherwise (other units, percentages, missing) the viewBox size, the
+/// viewBox's user units being the pixels; with neither, no size (user units are pixels).
+/// A fractional size is rounded to whole pixels and the points scaled with it.
+pub fn parse_sketch(
+    data: &[u8],
+    format: SketchFormat,
+    limits: &SketchLimits,
+) -> Result<Sketch, SketchError> {
+    parse_sketch_with_report(data, format, limits).map(|(sketch, _)| sketch)
+}
+
+/// [`parse_sketch`], also saying what cleanup did.
+pub fn parse_sketch_with_report(
+    data: &[u8],
+    format: SketchFormat,
+    limits: &SketchLimits,
+) -> Result<(Sketch, SketchReport), SketchError> {
+    if data.len() as u64 > limits.max_bytes {
+        return Err(SketchError::TooLarge { bytes: data.len() as u64, limit: limits.max_bytes });
+    }
+    match format {
+        SketchFormat::Svg => parse_svg(data, limits),
+        SketchFormat::StrokesJson => parse_json(data, Flavor::Strokes, limits),
+        SketchFormat::DifferSketching => parse_json(data, Flavor::Differ, limits),
+    }
+}
+
+/// Parses a sketch whose format is not named (an upload): JSON when its first non-blank
+/// byte is `{` (stroke JSON or DifferSketching, by the first stroke's key), SVG otherwise.
+pub fn parse_sketch_sniffed(data: &[u8], limits: &SketchLimits) -> Result<Sketch, SketchError> {
+    if data.len() as u64 > limits.max_bytes {
+        return Err(SketchError::TooLarge { bytes: data.len() as u64, limit: limits.max_bytes });
+    }
+    let json = data.iter().find(|b| !b.is_ascii_whitespace()) == Some(&b'{');
+    let parsed =
+        if json { parse_json(data, Flavor::Auto, limits) } else { parse_svg(data, limits) };
+    parsed.map(|(sketch, _)| sketch)
+}
+
+/// Reads a sketch file. The format comes from the extension: `.svg` is SVG; `.json` is
+/// StrokesJson when its strokes have `points`, DifferSketching when they have `path`.
+pub fn load_sketch(path: &Path, limits: &SketchLimits) -> Result<Sketch, SketchError> {
+    load_sketch_with_report(path, limits).map(|(sketch, _)| sketch)
+}
+
+/// [`load_sketch`], also saying what cleanup did.
+pub fn load_sketch_with_report(
+    path: &Path,
+    limits: &SketchLimits,
+) -> Result<(Sketch, SketchReport), SketchError> {
+    let shown = || path.display().to_string();
+    let extension = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
+    let flavor = match extension.as_deref() {
+        Some("svg") => None,
+        Some("json") => Some(Flavor::Auto),
+        other => {
+            let found =
+                other.map(|e| format!("extension `.{e}`")).unwrap_or_else(|| "no extension".into());
+            return Err(SketchError::UnknownFormat {
+                what: shown(),
+                reason: format!(
+                    "{found}; sketches are .svg or .json (stroke JSON or DifferSketching)"
+                ),
+            });
+        }
+    };
+    let read_err = |source| SketchError::Read { path: shown(), source };
+    let file = std::fs::File::open(path).map_err(read_err)?;
+    let bytes = file.metadata().map_err(read_err)?.len();
+    if bytes > limits.max_bytes {
+        return Err(SketchError::TooLarge { bytes, limit: limits.max_bytes });
+    }
+    // Read at most one byte past the limit: the size on disk says nothing for special files.
+    let mut data = Vec::new();
+    file.take(limits.max_bytes.saturating_add(1)).read_to_end(&mut data).map_err(read_err)?;
+    if data.len() as u64 > limits.max_bytes {
+        return Err(SketchError::TooLarge { bytes: data.len() as u64, limit: limits.max_bytes });
+    }
+    let result = match flavor {
+        None => parse_svg(&data, limits),
+        Some(flavor) => parse_json(&data, flavor, limits),
+    };
+    result.map_err(|e| match e {
+        SketchError::UnknownFormat { reason, .. } => {
+            SketchError::UnknownFormat { what: shown(), reason }
+        }
+        other => other,
+    })
+}
+
+impl Sketch {
+    /// Makes the sketch live in `image`: if it has no size (DifferSketching), adopts `image`;
+    /// if its size equals `image`, unchanged; otherwise, if `rescale` is true, scales the
+    /// points (x by W'/W, y by H'/H; an error if the aspect ratios differ by more than 1%,
+    /// since that would distort the drawing), else returns [`SketchError::ImageMismatch`]
+    /// naming both sizes: a sketch drawn for another image must not be matched silently.
+    pub fn fit_to_image(self, image: ImageSize, rescale: bool) -> Result<Sketch, SketchError> {
+        let sketch = match self.image {
+            None => return Ok(Sketch { image: Some(image), strokes: self.strokes }),
+            Some(own) if own == image => return Ok(self),
+            Some(own) => own,
+        };
+        if !rescale {
+            return Err(SketchError::ImageMismatch { sketch, image });
+        }
+        let aspect = |s: ImageSize| s.width as f64 / s.height as f64;
+        if !((aspect(sketch) / aspect(image) - 1.0).abs() <= 0.01) {
+            return Err(SketchError::AspectMismatch { sketch, image });
+        }
+        let scale = DVec2::new(
+            image.width as f64 / sketch.width as f64,
+            image.height as f64 / sketch.height as f64,
+        );
+        let strokes = self
+            .strokes
+            .into_iter()
+            .map(|s| Stroke { points_px: s.points_px.into_iter().map(|p| p * scale).collect() })
+            .collect();
+        Ok(Sketch { image: Some(image), strokes })
+    }
+
+    pub fn point_count(&self) -> usize {
+        self.strokes.iter().map(|s| s.points_px.len()).sum()
+    }
+
+    /// Bounding box of all points (min, max), None if empty.
+    pub fn bounds(&self) -> Option<(DVec2, DVec2)> {
+        let mut points = self.strokes.iter().flat_map(|s| s.points_px.iter().copied());
+        let first = points.next()?;
+        Some(points.fold((first, first), |(lo, hi), p| (lo.min(p), hi.max(p))))
+    }
+}
