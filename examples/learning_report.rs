@@ -32,8 +32,8 @@ use human_perspective::geometry::surface::{Surface, SurfaceParams};
 use human_perspective::io::camera::Camera;
 use human_perspective::io::mesh::Normalization;
 use human_perspective::learning::mlp::{MlpConfig, ModelKind};
-use human_perspective::learning::pipeline::{AugmentationConfig, TrainConfig, train_from_sketch};
 use human_perspective::learning::model::DeviationModel;
+use human_perspective::learning::pipeline::{AugmentationConfig, TrainConfig, train_from_sketch};
 use human_perspective::learning::train::{LossWeights, OptimConfig};
 use human_perspective::render::regularize::{
     RegularizeParams, count_held_junctions, curves_only, find_junctions,

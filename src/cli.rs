@@ -1,19 +1,22 @@
 //! The command line (SPEC §10). Each verb parses its inputs, calls the same library
 //! functions the service uses, and writes its output; errors are mapped to exit codes once,
-//! here: 2 for bad input, 1 for internal errors.
+//! in `error` ([`CliError`]): 2 for bad input, 1 for internal errors.
+
+mod error;
+mod progress;
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use clap::{Args, Parser, Subcommand};
 
-use crate::api::{
-    self, ApiError, RenderFormat, ViewRequest, parse_train_config, render_view, train_model,
-};
+pub use self::error::{About, CliError};
+use self::progress::TrainProgress;
+use crate::api::{self, RenderFormat, ViewRequest, parse_train_config, render_view, train_model};
 use crate::geometry::contours::{ContourParams, Contours, extract_contours};
 use crate::geometry::surface::{Surface, SurfaceParams};
-use crate::io::camera::{Camera, CameraError};
-use crate::io::mesh::{MeshError, MeshLimits, load_obj, parse_obj};
+use crate::io::camera::Camera;
+use crate::io::mesh::{MeshLimits, load_obj, parse_obj};
 use crate::io::sketch::{SketchLimits, load_sketch};
 use crate::learning::model_file::read_model;
 use crate::learning::pipeline::{TrainConfig, cross_view_consistency};
@@ -237,48 +240,12 @@ pub struct SynthArgs {
     pub out: PathBuf,
 }
 
-/// An error with the exit code it maps to.
-#[derive(Debug, thiserror::Error)]
-pub enum CliError {
-    #[error("{0}")]
-    BadInput(String),
-    #[error("{0}")]
-    Internal(String),
-}
-
-impl CliError {
-    pub fn exit_code(&self) -> i32 {
-        match self {
-            CliError::BadInput(_) => 2,
-            CliError::Internal(_) => 1,
-        }
-    }
-}
-
-impl From<MeshError> for CliError {
-    fn from(e: MeshError) -> Self {
-        CliError::BadInput(format!("mesh: {e}"))
-    }
-}
-
-impl From<CameraError> for CliError {
-    fn from(e: CameraError) -> Self {
-        CliError::BadInput(e.to_string())
-    }
-}
-
-/// Output formats chosen by the `--out` extension.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum OutFormat {
-    Svg,
-    Json,
-}
-
-fn out_format(path: &Path) -> Result<OutFormat, CliError> {
+/// The format of a drawing (`--out`), by the file name's extension: `.svg` or `.json`.
+fn out_format(path: &Path) -> Result<RenderFormat, CliError> {
     match path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref() {
-        Some("svg") => Ok(OutFormat::Svg),
-        Some("json") => Ok(OutFormat::Json),
-        _ => Err(CliError::BadInput(format!(
+        Some("svg") => Ok(RenderFormat::Svg),
+        Some("json") => Ok(RenderFormat::Json),
+        _ => Err(CliError::bad_input(format!(
             "--out {}: the file name must end in .svg or .json",
             path.display()
         ))),
@@ -287,26 +254,29 @@ fn out_format(path: &Path) -> Result<OutFormat, CliError> {
 
 fn load_camera(path: &Path) -> Result<Camera, CliError> {
     let text = std::fs::read_to_string(path).map_err(|e| {
-        CliError::BadInput(format!("cannot read camera file {}: {e}", path.display()))
+        CliError::bad_input(format!("cannot read camera file {}: {e}", path.display()))
     })?;
-    Camera::from_json_str(&text).map_err(|e| CliError::BadInput(format!("{}: {e}", path.display())))
+    Camera::from_json_str(&text).about(path.display())
 }
 
-fn check_angle(name: &str, value: f64) -> Result<(), CliError> {
-    api::check_angle(name, value).map(|_| ()).map_err(|e| CliError::BadInput(e.to_string()))
-}
-
-fn write_output(path: &Path, contents: &str) -> Result<(), CliError> {
+/// Writes an output file (`flag` names the option that chose `path`), creating missing
+/// parent folders: `--out out/sketch.svg` works in a fresh checkout.
+fn write_output(flag: &str, path: &Path, contents: impl AsRef<[u8]>) -> Result<(), CliError> {
     use std::io::ErrorKind::*;
-    std::fs::write(path, contents).map_err(|e| {
-        let message = format!("--out {}: cannot write: {e}", path.display());
-        // A path that cannot name a writable file is the user's input; a failing disk is not.
-        match e.kind() {
-            NotFound | PermissionDenied | IsADirectory | NotADirectory | ReadOnlyFilesystem
-            | InvalidFilename => CliError::BadInput(message),
-            _ => CliError::Internal(message),
-        }
-    })
+    let parent = path.parent().filter(|p| !p.as_os_str().is_empty());
+    parent
+        .map_or(Ok(()), std::fs::create_dir_all)
+        .and_then(|()| std::fs::write(path, contents))
+        .map_err(|e| {
+            let message = format!("{flag} {}: cannot write: {e}", path.display());
+            // A path that cannot name a writable file is the user's input (a file where a
+            // folder should be: `AlreadyExists`); a failing disk is not.
+            match e.kind() {
+                NotFound | PermissionDenied | IsADirectory | NotADirectory | AlreadyExists
+                | ReadOnlyFilesystem | InvalidFilename => CliError::BadInput(message),
+                _ => CliError::Internal(message),
+            }
+        })
 }
 
 pub fn run(cli: Cli) -> Result<(), CliError> {
@@ -331,17 +301,16 @@ struct AnalyticView {
 }
 
 fn analytic_view(view: &ViewArgs) -> Result<AnalyticView, CliError> {
-    check_angle("--azimuth", view.azimuth)?;
-    check_angle("--elevation", view.elevation)?;
+    api::check_angle("--azimuth", view.azimuth)?;
+    api::check_angle("--elevation", view.elevation)?;
     if !(view.sharp_angle_deg > 0.0 && view.sharp_angle_deg < 180.0) {
-        return Err(CliError::BadInput(format!(
+        return Err(CliError::bad_input(format!(
             "--sharp-angle-deg {}: must be in (0, 180)",
             view.sharp_angle_deg
         )));
     }
     let camera = load_camera(&view.camera)?;
-    let mesh = load_obj(&view.mesh, &MeshLimits::default())
-        .map_err(|e| CliError::BadInput(format!("{}: {e}", view.mesh.display())))?;
+    let mesh = load_obj(&view.mesh, &MeshLimits::default()).about(view.mesh.display())?;
     let started = Instant::now();
     let surface = Surface::new(mesh, SurfaceParams { sharp_angle_deg: view.sharp_angle_deg });
     let prepared = started.elapsed();
@@ -359,17 +328,17 @@ fn analytic_view(view: &ViewArgs) -> Result<AnalyticView, CliError> {
 }
 
 fn to_json_text(value: &serde_json::Value) -> Result<String, CliError> {
-    serde_json::to_string_pretty(value).map_err(|e| CliError::Internal(e.to_string()))
+    serde_json::to_string_pretty(value).map_err(CliError::internal)
 }
 
 fn contours(args: ContoursArgs, quiet: bool) -> Result<(), CliError> {
     let format = out_format(&args.out)?;
     let v = analytic_view(&args.view)?;
     let text = match format {
-        OutFormat::Svg => contours_svg(&v.contours),
-        OutFormat::Json => to_json_text(&contours_json(&v.contours))?,
+        RenderFormat::Svg => contours_svg(&v.contours),
+        RenderFormat::Json => to_json_text(&contours_json(&v.contours))?,
     };
-    write_output(&args.out, &text)?;
+    write_output("--out", &args.out, text)?;
     if !quiet {
         eprintln!(
             "contours: {} triangles prepared in {:.1} ms; {} curves, {} samples ({:.0} px) in {:.1} ms -> {}",
@@ -390,15 +359,15 @@ fn match_sketch(args: MatchArgs, quiet: bool) -> Result<(), CliError> {
     let v = analytic_view(&args.view)?;
     let sketch = load_sketch(&args.sketch, &SketchLimits::default())
         .and_then(|s| s.fit_to_image(v.camera.image, args.rescale_sketch))
-        .map_err(|e| CliError::BadInput(format!("{}: {e}", args.sketch.display())))?;
+        .about(args.sketch.display())?;
     let started = Instant::now();
     let matching = match_contours(&v.contours, &sketch, &MatchParams::default());
     let match_ms = started.elapsed().as_secs_f64() * 1e3;
     let text = match format {
-        OutFormat::Svg => matching_svg(&v.contours, &matching),
-        OutFormat::Json => to_json_text(&matching_json(&v.contours, &matching))?,
+        RenderFormat::Svg => matching_svg(&v.contours, &matching),
+        RenderFormat::Json => to_json_text(&matching_json(&v.contours, &matching))?,
     };
-    write_output(&args.out, &text)?;
+    write_output("--out", &args.out, text)?;
     if !quiet {
         eprintln!(
             "match: {} of {} contour samples matched to {} strokes in {:.1} ms -> {}",
@@ -418,14 +387,14 @@ fn synth(args: SynthArgs, quiet: bool) -> Result<(), CliError> {
         Some(field) => field,
         None => {
             let text = std::fs::read_to_string(&args.field).map_err(|e| {
-                CliError::BadInput(format!(
+                CliError::bad_input(format!(
                     "--field {}: not a preset ({}) and not a readable file: {e}",
                     args.field,
                     DeviationField::PRESETS.join(", ")
                 ))
             })?;
             serde_json::from_str(&text)
-                .map_err(|e| CliError::BadInput(format!("--field {}: {e}", args.field)))?
+                .map_err(|e| CliError::bad_input(format!("--field {}: {e}", args.field)))?
         }
     };
     let v = analytic_view(&args.view)?;
@@ -438,12 +407,12 @@ fn synth(args: SynthArgs, quiet: bool) -> Result<(), CliError> {
         args.seed,
     );
     let text = match format {
-        OutFormat::Svg => synthetic.sketch.to_svg("black", stroke_width_for(v.camera.image)),
-        OutFormat::Json => to_json_text(&synthetic.sketch.to_json())?,
+        RenderFormat::Svg => synthetic.sketch.to_svg("black", stroke_width_for(v.camera.image)),
+        RenderFormat::Json => to_json_text(&synthetic.sketch.to_json())?,
     };
-    write_output(&args.out, &text)?;
+    write_output("--out", &args.out, text)?;
     if let Some(path) = &args.truth {
-        write_output(path, &to_json_text(&synthetic.truth_json())?)?;
+        write_output("--truth", path, to_json_text(&synthetic.truth_json())?)?;
     }
     if !quiet {
         eprintln!(
@@ -459,43 +428,35 @@ fn synth(args: SynthArgs, quiet: bool) -> Result<(), CliError> {
 
 fn read_input(path: &Path, what: &str) -> Result<Vec<u8>, CliError> {
     std::fs::read(path)
-        .map_err(|e| CliError::BadInput(format!("cannot read {what} {}: {e}", path.display())))
+        .map_err(|e| CliError::bad_input(format!("cannot read {what} {}: {e}", path.display())))
 }
 
 fn train(args: TrainArgs, quiet: bool) -> Result<(), CliError> {
     let config: TrainConfig = match &args.config {
-        Some(path) => parse_train_config(&read_input(path, "config")?)
-            .map_err(|e| CliError::BadInput(format!("{}: {e}", path.display())))?,
+        Some(path) => parse_train_config(&read_input(path, "config")?).about(path.display())?,
         None => TrainConfig::default(),
     };
     let camera = load_camera(&args.camera)?;
     let mesh_bytes = read_input(&args.mesh, "mesh")?;
-    let mesh = parse_obj(&mesh_bytes, &MeshLimits::default())
-        .map_err(|e| CliError::BadInput(format!("{}: {e}", args.mesh.display())))?;
+    let mesh = parse_obj(&mesh_bytes, &MeshLimits::default()).about(args.mesh.display())?;
     let sketch = load_sketch(&args.sketch, &SketchLimits::default())
         .and_then(|s| s.fit_to_image(camera.image, args.rescale_sketch))
-        .map_err(|e| CliError::BadInput(format!("{}: {e}", args.sketch.display())))?;
+        .about(args.sketch.display())?;
     let surface = Surface::new(mesh, SurfaceParams::default());
-    let mut last_report = Instant::now();
+    let mut progress = TrainProgress::new(quiet);
     let output = train_model(&mesh_bytes, &surface, &camera, &sketch, &config, &mut |p| {
-        if !quiet && (p.iteration == p.iterations || last_report.elapsed().as_secs_f64() > 0.5) {
-            last_report = Instant::now();
-            eprintln!("train: {} {}/{} loss {:.6} (data {:.4}, shape {:.2e}, slope {:.2e}, smoothness {:.2e}, depth {:.2e})", p.stage, p.iteration, p.iterations, p.loss.total, p.loss.data, p.loss.shape, p.loss.slope, p.loss.smoothness, p.loss.depth);
-        }
+        progress.update(p);
         std::ops::ControlFlow::Continue(())
-    })
-    .map_err(|e| match e {
-        ApiError::NoTargets => CliError::BadInput(format!("{}: {e}", args.sketch.display())),
-        other => CliError::Internal(other.to_string()),
-    })?;
-    let trained = &output.trained;
-    std::fs::write(&args.out, &output.hpm).map_err(|e| {
-        CliError::BadInput(format!("--out {}: cannot write: {e}", args.out.display()))
-    })?;
+    });
+    drop(progress);
+    // The only bad input training finds is a sketch that matches nothing.
+    let output = output.about(args.sketch.display())?;
+    write_output("--out", &args.out, &output.hpm)?;
     if !quiet {
-        let m = &trained.metrics;
+        let m = &output.trained.metrics;
         eprintln!(
-            "train: alignment ratio {:.3} (chamfer {:.5} -> {:.5}), smoothness ratio {:.2}, {} of {} samples matched, {:.1} s -> {}",
+            "train: alignment ratio {:.3} (chamfer {:.5} -> {:.5}), smoothness ratio {:.2}, \
+             {} of {} samples matched, {:.1} s -> {}",
             m.alignment_ratio,
             m.chamfer_analytic,
             m.chamfer_deviated,
@@ -511,10 +472,12 @@ fn train(args: TrainArgs, quiet: bool) -> Result<(), CliError> {
 
 fn render(args: RenderArgs, quiet: bool) -> Result<(), CliError> {
     let format = out_format(&args.out)?;
-    check_angle("--azimuth", args.azimuth)?;
-    check_angle("--elevation", args.elevation)?;
-    let layers =
-        api::parse_layers(&args.layers).map_err(|e| CliError::BadInput(format!("--{e}")))?;
+    api::check_angle("--azimuth", args.azimuth)?;
+    api::check_angle("--elevation", args.elevation)?;
+    let layers = api::parse_layers(&args.layers)?;
+    if layers.sketch && args.sketch.is_none() {
+        return Err(CliError::bad_input("--layers sketch needs --sketch"));
+    }
     let file = read_model(&read_input(&args.model, "model")?)
         .map_err(|e| CliError::BadInput(format!("{}: {e}", args.model.display())))?;
     let mesh = match (&args.mesh, &file.mesh_obj) {
@@ -542,7 +505,7 @@ fn render(args: RenderArgs, quiet: bool) -> Result<(), CliError> {
         Some(path) => Some(
             load_sketch(path, &SketchLimits::default())
                 .and_then(|s| s.fit_to_image(camera.image, false))
-                .map_err(|e| CliError::BadInput(format!("{}: {e}", path.display())))?,
+                .about(path.display())?,
         ),
         None => None,
     };
@@ -551,18 +514,11 @@ fn render(args: RenderArgs, quiet: bool) -> Result<(), CliError> {
         azimuth_deg: args.azimuth,
         elevation_deg: args.elevation,
         layers,
-        format: match format {
-            OutFormat::Svg => RenderFormat::Svg,
-            OutFormat::Json => RenderFormat::Json,
-        },
+        format,
         sketch: sketch.as_ref(),
     };
-    let text = render_view(&file.model, &surface, &view).map_err(|e| match e {
-        ApiError::NoSketch => CliError::BadInput("--layers sketch needs --sketch".into()),
-        e if e.is_bad_input() => CliError::BadInput(e.to_string()),
-        e => CliError::Internal(e.to_string()),
-    })?;
-    write_output(&args.out, &text)?;
+    let text = render_view(&file.model, &surface, &view)?;
+    write_output("--out", &args.out, text)?;
     if !quiet {
         eprintln!(
             "render: {:.1} ms -> {}",
@@ -583,7 +539,7 @@ fn eval(args: EvalArgs, quiet: bool) -> Result<(), CliError> {
         "metrics": file.metadata.metrics,
     });
     if let Some(angle) = args.consistency_deg {
-        check_angle("--consistency-deg", angle)?;
+        api::check_angle("--consistency-deg", angle)?;
         let obj = file.mesh_obj.as_deref().ok_or_else(|| {
             CliError::BadInput(format!("{} carries no mesh to evaluate on", args.model.display()))
         })?;
@@ -607,7 +563,8 @@ fn eval(args: EvalArgs, quiet: bool) -> Result<(), CliError> {
             &config,
             &regularize_with_kept_ranges,
         )
-        .map_err(|e| CliError::Internal(e.to_string()))?;
+        // Relearning from the model's own render: a failure is not the input's fault.
+        .map_err(CliError::internal)?;
         report["cross_view_consistency"] =
             serde_json::json!({ "angle_deg": angle, "chamfer": value });
     }

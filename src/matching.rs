@@ -108,6 +108,13 @@ struct StrokeSamples {
 }
 
 impl StrokeSamples {
+    /// The public form of flat sample `q` as a contour sample's match, with its scores.
+    fn match_of(&self, q: u32, compatibility: f64, confidence: f64) -> Match {
+        let (stroke, sample) = self.origin[q as usize];
+        let p = self.points[q as usize];
+        Match { stroke, sample, point_px: [p.x, p.y], compatibility, confidence }
+    }
+
     /// `per_bucket`: how many consecutive samples make one stroke portion of length `l`.
     fn new(strokes: &[Vec<DVec2>], per_bucket: usize) -> Self {
         let (mut points, mut tans, mut turning, mut origin, mut is_end) =
@@ -443,15 +450,11 @@ fn describe(
                 .enumerate()
                 .map(|(i, q)| {
                     q.map(|q| {
-                        let (stroke, sample) = samples.origin[q as usize];
-                        let p = samples.points[q as usize];
-                        Match {
-                            stroke,
-                            sample,
-                            point_px: [p.x, p.y],
-                            compatibility: scorer.log_compatibility(&curves[ci], i, q).exp(),
-                            confidence: scorer.confidence(&curves[ci], i, q),
-                        }
+                        samples.match_of(
+                            q,
+                            scorer.log_compatibility(&curves[ci], i, q).exp(),
+                            scorer.confidence(&curves[ci], i, q),
+                        )
                     })
                 })
                 .collect()
@@ -481,17 +484,10 @@ pub fn nearest_neighbour_matches(
             c.points_px
                 .iter()
                 .map(|&p| {
-                    samples.candidates(p, radius, 1, |_| false).first().map(|&q| {
-                        let (stroke, sample) = samples.origin[q as usize];
-                        let s = samples.points[q as usize];
-                        Match {
-                            stroke,
-                            sample,
-                            point_px: [s.x, s.y],
-                            compatibility: 1.0,
-                            confidence: 1.0,
-                        }
-                    })
+                    samples
+                        .candidates(p, radius, 1, |_| false)
+                        .first()
+                        .map(|&q| samples.match_of(q, 1.0, 1.0))
                 })
                 .collect()
         })

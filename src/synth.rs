@@ -14,7 +14,7 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::geometry::contours::Contours;
+use crate::geometry::contours::{ContourCurve, Contours};
 use crate::geometry::resample::ArcLength;
 use crate::io::camera::Camera;
 use crate::io::mesh::Normalization;
@@ -79,16 +79,21 @@ impl DeviationField {
         camera: &Camera,
         normalization: &Normalization,
     ) -> Vec<Vec<DVec2>> {
-        contours
-            .curves
+        contours.curves.iter().map(|c| self.draw_curve(c, camera, normalization)).collect()
+    }
+
+    /// One curve of [`DeviationField::drawing`].
+    pub fn draw_curve(
+        &self,
+        curve: &ContourCurve,
+        camera: &Camera,
+        normalization: &Normalization,
+    ) -> Vec<DVec2> {
+        curve
+            .points3d
             .iter()
-            .map(|c| {
-                c.points3d
-                    .iter()
-                    .zip(&c.points_px)
-                    .map(|(p, q)| self.project(camera, normalization, *p).unwrap_or(*q))
-                    .collect()
-            })
+            .zip(&curve.points_px)
+            .map(|(p, q)| self.project(camera, normalization, *p).unwrap_or(*q))
             .collect()
     }
 
@@ -290,7 +295,9 @@ impl SyntheticSketch {
     }
 }
 
-/// Draws `contours` (the analytic drawing in `camera`) as the synthetic artist would.
+/// Draws `contours` (the analytic drawing in `camera`) as the synthetic artist would: each
+/// curve (some short ones left out) through the true field, wobbled, split into overlapping
+/// pieces (some slipped, some over-sketched), then a few extra strokes that depict nothing.
 pub fn synthesize(
     contours: &Contours,
     camera: &Camera,
@@ -299,100 +306,148 @@ pub fn synthesize(
     params: &SynthParams,
     seed: u64,
 ) -> SyntheticSketch {
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let diag = camera.diag_px();
-    let l = contours.spacing_px;
-    let mut strokes: Vec<Stroke> = Vec::new();
-    let mut sources: Vec<Vec<Option<SampleRef>>> = Vec::new();
-    let mut origins = Vec::new();
+    let mut pen = Pen {
+        rng: ChaCha8Rng::seed_from_u64(seed),
+        params,
+        diag: camera.diag_px(),
+        spacing: contours.spacing_px,
+        strokes: Vec::new(),
+        sources: Vec::new(),
+        origins: Vec::new(),
+    };
     let mut deviated = Vec::with_capacity(contours.curves.len());
-
     for (ci, curve) in contours.curves.iter().enumerate() {
-        let length = ArcLength::new(&curve.points_px).total();
-        if length < params.short_curve_norm * diag
-            && rng.random::<f64>() < params.missing_probability
-        {
+        if pen.leaves_out(curve) {
             deviated.push(None);
             continue;
         }
-        let points: Vec<DVec2> = curve
-            .points3d
-            .iter()
-            .zip(&curve.points_px)
-            .map(|(p, fallback)| field.project(camera, normalization, *p).unwrap_or(*fallback))
-            .collect();
-        let wobbled = wobble(&points, params, diag, &mut rng);
+        let points = field.draw_curve(curve, camera, normalization);
+        let wobbled = wobble(&points, params, pen.diag, &mut pen.rng);
         deviated.push(Some(points));
-        // Split into pieces that overlap a little.
-        let n = wobbled.len();
+        pen.draw_in_pieces(ci as u32, &wobbled);
+    }
+    pen.draw_extra_strokes(&deviated.iter().flatten().flatten().copied().collect::<Vec<_>>());
+    SyntheticSketch {
+        sketch: Sketch { image: Some(camera.image), strokes: pen.strokes },
+        sources: pen.sources,
+        origins: pen.origins,
+        deviated,
+        field: *field,
+        params: *params,
+        seed,
+    }
+}
+
+/// The synthetic artist's hand: one seeded generator drawing every random choice in a fixed
+/// order (the same seed gives the same sketch), and the strokes drawn so far.
+struct Pen<'a> {
+    rng: ChaCha8Rng,
+    params: &'a SynthParams,
+    /// Image diagonal and contour sample spacing, pixels.
+    diag: f64,
+    spacing: f64,
+    strokes: Vec<Stroke>,
+    sources: Vec<Vec<Option<SampleRef>>>,
+    origins: Vec<StrokeOrigin>,
+}
+
+impl Pen<'_> {
+    fn push(
+        &mut self,
+        points_px: Vec<DVec2>,
+        sources: Vec<Option<SampleRef>>,
+        origin: StrokeOrigin,
+    ) {
+        self.strokes.push(Stroke { points_px });
+        self.sources.push(sources);
+        self.origins.push(origin);
+    }
+
+    /// +1 or −1, at random.
+    fn sign(&mut self) -> f64 {
+        if self.rng.random::<bool>() { 1.0 } else { -1.0 }
+    }
+
+    /// Whether a short curve is left out (a draw only for short curves).
+    fn leaves_out(&mut self, curve: &ContourCurve) -> bool {
+        ArcLength::new(&curve.points_px).total() < self.params.short_curve_norm * self.diag
+            && self.rng.random::<f64>() < self.params.missing_probability
+    }
+
+    /// Splits curve `curve`'s drawn samples into strokes that overlap a little.
+    fn draw_in_pieces(&mut self, curve: u32, drawn: &[DVec2]) {
+        let params = self.params;
+        let n = drawn.len();
         let mut start = 0usize;
         while start + 1 < n {
-            let piece_len = rng
-                .random_range(params.stroke_length_norm[0]..=params.stroke_length_norm[1])
-                * diag;
-            let mut end = (start + (piece_len / l).round().max(2.0) as usize).min(n - 1);
+            let piece_len =
+                self.rng.random_range(params.stroke_length_norm[0]..=params.stroke_length_norm[1])
+                    * self.diag;
+            let mut end = (start + (piece_len / self.spacing).round().max(2.0) as usize).min(n - 1);
             if n - 1 - end < 3 {
                 end = n - 1; // no stub at the end of the curve
             }
-            let range: Vec<usize> = (start..=end).collect();
-            let refs: Vec<Option<SampleRef>> = range
-                .iter()
-                .map(|&i| Some(SampleRef { curve: ci as u32, sample: i as u32 }))
-                .collect();
-            let mut piece: Vec<DVec2> = range.iter().map(|&i| wobbled[i]).collect();
-            // No draw at all when slips are off, so default sketches stay as they were.
-            if params.slip_probability > 0.0 && rng.random::<f64>() < params.slip_probability {
-                let amplitude = params.slip_amplitude_norm
-                    * diag
-                    * if rng.random::<bool>() { 1.0 } else { -1.0 };
-                piece = slip(&piece, amplitude);
-            }
-            strokes.push(Stroke { points_px: piece.clone() });
-            sources.push(refs.clone());
-            origins.push(StrokeOrigin::Contour);
-            if rng.random::<f64>() < params.oversketch_probability && range.len() >= 4 {
-                let offset = params.oversketch_offset_norm
-                    * diag
-                    * if rng.random::<bool>() { 1.0 } else { -1.0 };
-                let repeat = offset_polyline(&piece, offset);
-                // A quick re-stroke is sloppier: twice the wobble at a third of the wavelength.
-                let sloppy = SynthParams {
-                    wobble_amplitude_norm: 2.0 * params.wobble_amplitude_norm,
-                    wobble_wavelength_norm: params.wobble_wavelength_norm.map(|w| w / 3.0),
-                    ..*params
-                };
-                let repeat = wobble(&repeat, &sloppy, diag, &mut rng);
-                strokes.push(Stroke { points_px: repeat });
-                sources.push(refs);
-                origins.push(StrokeOrigin::Oversketch);
-            }
+            let refs = (start..=end).map(|i| Some(SampleRef { curve, sample: i as u32 })).collect();
+            self.draw_piece(drawn[start..=end].to_vec(), refs);
             if end == n - 1 {
                 break;
             }
-            let overlap = rng
+            let overlap = self
+                .rng
                 .random_range(params.overlap_intervals[0]..=params.overlap_intervals[1])
                 .round() as usize;
             start = end.saturating_sub(overlap).max(start + 1);
         }
     }
 
-    // Extra strokes: gentle arcs in the drawing's bounding box, like construction lines.
-    // They keep `extra_clearance_norm` from every deviated contour, so they depict nothing
-    // but can still lure a matcher.
-    let all: Vec<DVec2> = deviated.iter().flatten().flatten().copied().collect();
-    if let Some((lo, hi)) = bounds(&all) {
+    /// One piece of a curve: maybe slipped, maybe drawn twice (over-sketched).
+    fn draw_piece(&mut self, mut piece: Vec<DVec2>, refs: Vec<Option<SampleRef>>) {
+        let params = self.params;
+        // No draw at all when slips are off, so default sketches stay as they were.
+        if params.slip_probability > 0.0 && self.rng.random::<f64>() < params.slip_probability {
+            let amplitude = params.slip_amplitude_norm * self.diag * self.sign();
+            piece = slip(&piece, amplitude);
+        }
+        let oversketch =
+            self.rng.random::<f64>() < params.oversketch_probability && piece.len() >= 4;
+        let repeat = oversketch.then(|| {
+            let offset = params.oversketch_offset_norm * self.diag * self.sign();
+            let repeat = offset_polyline(&piece, offset);
+            // A quick re-stroke is sloppier: twice the wobble at a third of the wavelength.
+            let sloppy = SynthParams {
+                wobble_amplitude_norm: 2.0 * params.wobble_amplitude_norm,
+                wobble_wavelength_norm: params.wobble_wavelength_norm.map(|w| w / 3.0),
+                ..*params
+            };
+            wobble(&repeat, &sloppy, self.diag, &mut self.rng)
+        });
+        self.push(piece, refs.clone(), StrokeOrigin::Contour);
+        if let Some(repeat) = repeat {
+            self.push(repeat, refs, StrokeOrigin::Oversketch);
+        }
+    }
+
+    /// Extra strokes: gentle arcs in the drawing's bounding box, like construction lines.
+    /// They keep `extra_clearance_norm` from every point of `drawing` (the deviated
+    /// contours), so they depict nothing but can still lure a matcher.
+    fn draw_extra_strokes(&mut self, drawing: &[DVec2]) {
+        let Some((lo, hi)) = bounds(drawing) else { return };
+        let params = self.params;
+        let diag = self.diag;
         let clearance = params.extra_clearance_norm * diag;
         let mut made = 0;
         for _ in 0..params.extra_strokes * 50 {
             if made == params.extra_strokes {
                 break;
             }
-            let start = DVec2::new(rng.random_range(lo.x..=hi.x), rng.random_range(lo.y..=hi.y));
-            let angle = rng.random_range(0.0..std::f64::consts::TAU);
+            let start =
+                DVec2::new(self.rng.random_range(lo.x..=hi.x), self.rng.random_range(lo.y..=hi.y));
+            let angle = self.rng.random_range(0.0..std::f64::consts::TAU);
             let length =
-                rng.random_range(params.extra_length_norm[0]..=params.extra_length_norm[1]) * diag;
-            let bend = rng.random_range(-0.4..0.4);
-            let n = (length / l).ceil().max(3.0) as usize;
+                self.rng.random_range(params.extra_length_norm[0]..=params.extra_length_norm[1])
+                    * diag;
+            let bend = self.rng.random_range(-0.4..0.4);
+            let n = (length / self.spacing).ceil().max(3.0) as usize;
             let pts: Vec<DVec2> = (0..=n)
                 .map(|k| {
                     let t = k as f64 / n as f64;
@@ -400,24 +455,13 @@ pub fn synthesize(
                     start + DVec2::new(a.cos(), a.sin()) * (t * length)
                 })
                 .collect();
-            let clear = pts.iter().all(|p| all.iter().all(|q| q.distance(*p) > clearance));
+            let clear = pts.iter().all(|p| drawing.iter().all(|q| q.distance(*p) > clearance));
             if clear {
-                sources.push(vec![None; pts.len()]);
-                strokes.push(Stroke { points_px: pts });
-                origins.push(StrokeOrigin::Extra);
+                let sources = vec![None; pts.len()];
+                self.push(pts, sources, StrokeOrigin::Extra);
                 made += 1;
             }
         }
-    }
-
-    SyntheticSketch {
-        sketch: Sketch { image: Some(camera.image), strokes },
-        sources,
-        origins,
-        deviated,
-        field: *field,
-        params: *params,
-        seed,
     }
 }
 

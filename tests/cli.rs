@@ -367,10 +367,17 @@ fn non_finite_or_absurd_angles() {
 #[test]
 fn unwritable_output_path() {
     let scene = Scene::new();
-    let missing_dir = scene.path("no-such-dir").join("out.svg");
+    let file = scene.write("a-file", "not a folder");
     assert_bad_input(
-        &scene.contours(&["--out", path_str(&missing_dir)]),
-        &["--out", "no-such-dir", "cannot write"],
+        &scene.contours(&["--out", path_str(&file.join("out.svg"))]),
+        &["--out", "a-file", "cannot write"],
+    );
+    assert_bad_input(
+        &scene.verb(
+            "synth",
+            &["--truth", path_str(&file.join("t.json")), "--out", path_str(&scene.path("s.json"))],
+        ),
+        &["--truth", "a-file", "cannot write"],
     );
     let dir = scene.path("dir.svg");
     std::fs::create_dir(&dir).unwrap();
@@ -378,6 +385,33 @@ fn unwritable_output_path() {
         &scene.contours(&["--out", path_str(&dir)]),
         &["--out", "dir.svg", "cannot write"],
     );
+}
+
+/// Every output path creates the folders it names: the README's quick start writes
+/// `out/sketch.svg` in a fresh checkout. (`train` and `render`: `train_then_render`.)
+#[test]
+fn outputs_create_missing_parent_folders() {
+    let scene = Scene::new();
+    let (mesh, camera) = (scene.path("sphere.obj"), scene.path("camera.json"));
+    let view = ["--mesh", path_str(&mesh), "--camera", path_str(&camera)];
+    // Relative paths, from the scene's folder, as the README runs them.
+    let in_scene = |args: &[&str]| {
+        let out = Command::new(BIN).args(args).current_dir(scene.dir.path()).output();
+        out.expect("run the binary")
+    };
+    let synth =
+        [&["synth"][..], &view, &["--truth", "out/truth/t.json", "--out", "out/sketch.svg"]];
+    assert_success(&in_scene(&synth.concat()));
+    assert!(scene.path("out/sketch.svg").is_file() && scene.path("out/truth/t.json").is_file());
+    // A bare file name has no folder to create.
+    assert_success(&in_scene(&[&["contours"][..], &view, &["--out", "c.json"]].concat()));
+    assert!(scene.path("c.json").is_file());
+    let matched = scene.path("match/deeper/m.svg");
+    let sketch = scene.path("out/sketch.svg");
+    assert_success(
+        &scene.verb("match", &["--sketch", path_str(&sketch), "--out", path_str(&matched)]),
+    );
+    assert!(matched.is_file());
 }
 
 #[test]
@@ -535,7 +569,7 @@ fn train_then_render() {
         "config.json",
         r#"{"initial": {"iterations": 40}, "threads": 1, "augmentation": {"enabled": false}}"#,
     );
-    let model = scene.path("model.hpm");
+    let model = scene.path("models/model.hpm");
     let out = run(&[
         "train",
         "--mesh",
@@ -555,7 +589,7 @@ fn train_then_render() {
         "train reports its metrics: {}",
         stderr(&out)
     );
-    let svg = scene.path("r.svg");
+    let svg = scene.path("renders/r.svg");
     assert_success(&run(&[
         "render",
         "--model",
@@ -654,4 +688,46 @@ fn train_then_render() {
         ]),
         &["iterations"],
     );
+}
+
+/// `train` with stderr not a terminal (a pipe here) prints plain lines: each stage's first and
+/// last, at most one per tenth of the stage in between, then the metrics; `--quiet`, nothing.
+#[test]
+fn train_reports_each_stage_in_a_few_plain_lines() {
+    let scene = Scene::new();
+    let sketch = scene.path("sketch.json");
+    assert_success(&scene.verb("synth", &["--out", path_str(&sketch)]));
+    let config = scene.write(
+        "config.json",
+        r#"{"initial": {"iterations": 60}, "threads": 1, "augmentation": {"rounds": [
+            {"range_deg": 1, "step_deg": 1, "optim": {"iterations": 30}}]}}"#,
+    );
+    let model = scene.path("model.hpm");
+    let args =
+        ["--sketch", path_str(&sketch), "--config", path_str(&config), "--out", path_str(&model)];
+    let out = scene.verb("train", &args);
+    assert_success(&out);
+    let err = stderr(&out);
+    let mut lines = err.lines().peekable();
+    for (stage, n) in [("initial", 60), ("augmentation.rounds[0]", 30)] {
+        assert_eq!(lines.next(), Some(format!("train: {stage}: {n} iterations").as_str()), "{err}");
+        let (end, mut between, mut last) = (format!("train: {stage} {n}/{n} loss "), 0, 0);
+        while let Some(line) = lines.next_if(|l| !l.starts_with(&end)) {
+            let progress = line.strip_prefix(&format!("train: {stage} ")).unwrap_or_default();
+            let done: usize = progress.split('/').next().and_then(|k| k.parse().ok()).unwrap_or(0);
+            assert!(done > last && done < n && progress.contains(" loss "), "{line}\n{err}");
+            (between, last) = (between + 1, done);
+        }
+        assert!(between <= 9, "at most one line per tenth of {stage}: {err}");
+        let line = lines.next().unwrap_or_default();
+        assert!(line.starts_with(&end) && line.contains("(data "), "{stage} ends: {err}");
+    }
+    assert!(lines.next().is_some_and(|l| l.starts_with("train: alignment ratio ")), "{err}");
+    assert_eq!(lines.next(), None, "{err}");
+
+    std::fs::remove_file(&model).unwrap();
+    let quiet = scene.verb("train", &[&["--quiet"][..], &args].concat());
+    assert_success(&quiet);
+    assert!(quiet.stderr.is_empty(), "--quiet: {}", stderr(&quiet));
+    assert!(model.is_file());
 }

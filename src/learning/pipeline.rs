@@ -16,8 +16,8 @@ use serde::{Deserialize, Serialize};
 
 use super::data::{PairSamples, TrainingTensors};
 use super::mlp::MlpConfig;
-use super::model_file::{FORMAT_VERSION, ModelMetadata};
 use super::model::DeviationModel;
+use super::model_file::{FORMAT_VERSION, ModelMetadata};
 use super::train::{LossWeights, OptimConfig, Progress, Stage, TrainError, optimise};
 use crate::geometry::contours::{ContourParams, Contours, extract_contours};
 use crate::geometry::metrics::{chamfer, roughness};
@@ -119,8 +119,9 @@ pub fn no_regularization(
     deviated.iter().map(|c| (0..c.len(), c.clone())).collect()
 }
 
-/// Just the curves of a regularized drawing.
-fn curves_of(regularized: Vec<(std::ops::Range<usize>, Vec<DVec2>)>) -> Vec<Vec<DVec2>> {
+/// Just the curves of a regularized drawing (a [`Regularizer`]'s output), without the
+/// sample ranges they kept.
+pub fn curves_only(regularized: Vec<(std::ops::Range<usize>, Vec<DVec2>)>) -> Vec<Vec<DVec2>> {
     regularized.into_iter().map(|(_, c)| c).collect()
 }
 
@@ -310,7 +311,7 @@ fn pair_metrics(
     let strokes: Vec<Vec<DVec2>> =
         p.input.sketch.strokes.iter().map(|s| s.points_px.clone()).collect();
     let analytic = p.contours.polylines();
-    let deviated = curves_of(regularize(
+    let deviated = curves_only(regularize(
         &p.contours,
         &model.deviate(&p.contours, p.input.camera, &p.input.surface.mesh.normalization),
     ));
@@ -349,7 +350,7 @@ pub fn cross_view_consistency(
     let rotated = camera.with_view_offset(angle_deg, 0.0, normalization.center());
     let at_angle = extract_contours(surface, &rotated, &config.contours);
     let strokes =
-        curves_of(regularize(&at_angle, &model.deviate(&at_angle, &rotated, &normalization)));
+        curves_only(regularize(&at_angle, &model.deviate(&at_angle, &rotated, &normalization)));
     let sketch = Sketch {
         image: Some(rotated.image),
         strokes: strokes
@@ -369,8 +370,8 @@ pub fn cross_view_consistency(
     )?;
     let original = extract_contours(surface, camera, &config.contours);
     let reference =
-        curves_of(regularize(&original, &model.deviate(&original, camera, &normalization)));
-    let again = curves_of(regularize(
+        curves_only(regularize(&original, &model.deviate(&original, camera, &normalization)));
+    let again = curves_only(regularize(
         &original,
         &relearned.model.deviate(&original, camera, &normalization),
     ));

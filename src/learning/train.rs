@@ -93,7 +93,6 @@ pub struct Progress<'a> {
     pub loss: LossTerms,
 }
 
-
 /// Evaluates all five terms on the training tensors.
 fn losses(
     model: &DeviationModel,
@@ -105,25 +104,12 @@ fn losses(
     if model.config.kind == ModelKind::Offset2d {
         // The 2D ablation: offsets of the analytic image points; no 3D terms.
         let deviated = &data.analytic + model.mlp.offsets(&data.analytic);
-        let l_data = data_loss(&deviated, &data.analytic, &data.target, &data.alpha);
-        let l_shape = shape_loss(&deviated, &data.triplets);
-        let l_slope = slope_loss(&deviated, &data.edges);
-        let total = &l_data * weights.data + &l_shape * weights.shape + &l_slope * weights.slope;
-        let terms = LossTerms {
-            total: total.double_value(&[]),
-            data: l_data.double_value(&[]),
-            shape: l_shape.double_value(&[]),
-            slope: l_slope.double_value(&[]),
-            ..LossTerms::default()
-        };
-        return (total, terms);
+        return TermTensors::image(&deviated, data).weighted(weights);
     }
     let d = model.mlp.matrices(&data.points);
     let (px, depth) = project(&d, &data.clip, &Viewport { size_px: &data.size_px });
     let deviated = px / &data.diag;
-    let l_data = data_loss(&deviated, &data.analytic, &data.target, &data.alpha);
-    let l_shape = shape_loss(&deviated, &data.triplets);
-    let l_slope = slope_loss(&deviated, &data.edges);
+    let image_terms = TermTensors::image(&deviated, data);
     // Smoothness anchors: contour samples and uniform points of [-1, 1]³; partners nearby.
     // Sampled from our own seeded generator, not libtorch's global one, so that training
     // is deterministic even with other models training on other threads.
@@ -163,20 +149,53 @@ fn losses(
     let pairs = optim.depth_pairs.max(1);
     let (a, b) = (indices(rng, pairs), indices(rng, pairs));
     let l_depth = depth_loss(&depth, &data.analytic_depth, &a, &b);
-    let total = &l_data * weights.data
-        + &l_shape * weights.shape
-        + &l_slope * weights.slope
-        + &l_smooth * weights.smoothness
-        + &l_depth * weights.depth;
-    let terms = LossTerms {
-        total: total.double_value(&[]),
-        data: l_data.double_value(&[]),
-        shape: l_shape.double_value(&[]),
-        slope: l_slope.double_value(&[]),
-        smoothness: l_smooth.double_value(&[]),
-        depth: l_depth.double_value(&[]),
-    };
-    (total, terms)
+    TermTensors { smoothness: Some(l_smooth), depth: Some(l_depth), ..image_terms }
+        .weighted(weights)
+}
+
+/// The loss terms as tensors, unweighted; the 2D ablation has no 3D terms (`None`).
+struct TermTensors {
+    data: Tensor,
+    shape: Tensor,
+    slope: Tensor,
+    smoothness: Option<Tensor>,
+    depth: Option<Tensor>,
+}
+
+impl TermTensors {
+    /// The terms of the deviated image points alone (data, shape, slope).
+    fn image(deviated: &Tensor, data: &TrainingTensors) -> Self {
+        Self {
+            data: data_loss(deviated, &data.analytic, &data.target, &data.alpha),
+            shape: shape_loss(deviated, &data.triplets),
+            slope: slope_loss(deviated, &data.edges),
+            smoothness: None,
+            depth: None,
+        }
+    }
+
+    /// The weighted total (summed in the terms' order, data first) and every term's value.
+    fn weighted(self, weights: &LossWeights) -> (Tensor, LossTerms) {
+        let image =
+            &self.data * weights.data + &self.shape * weights.shape + &self.slope * weights.slope;
+        // Not `+=`: tch's is in place; the sum stays the one training always computed.
+        let total = [(&self.smoothness, weights.smoothness), (&self.depth, weights.depth)]
+            .into_iter()
+            .fold(image, |total, (term, weight)| match term {
+                Some(term) => total + term * weight,
+                None => total,
+            });
+        let value = |t: &Option<Tensor>| t.as_ref().map_or(0.0, |t| t.double_value(&[]));
+        let terms = LossTerms {
+            total: total.double_value(&[]),
+            data: self.data.double_value(&[]),
+            shape: self.shape.double_value(&[]),
+            slope: self.slope.double_value(&[]),
+            smoothness: value(&self.smoothness),
+            depth: value(&self.depth),
+        };
+        (total, terms)
+    }
 }
 
 /// Why training stopped early.
@@ -269,4 +288,3 @@ pub fn optimise(
     }
     Ok(last)
 }
-

@@ -578,10 +578,9 @@ pub fn render_deviated(
     regularize_with_kept_ranges(contours, &model.deviate(contours, camera, normalization))
 }
 
-/// Just the curves of [`render_deviated`]'s output.
-pub fn curves_only(drawing: Vec<(Range<usize>, Vec<DVec2>)>) -> Vec<Vec<DVec2>> {
-    drawing.into_iter().map(|(_, c)| c).collect()
-}
+/// Just the curves of [`render_deviated`]'s output: one function for every drawing with
+/// kept ranges, defined where training first needs it (learning, below this layer).
+pub use crate::learning::pipeline::curves_only;
 
 /// Regularization with the default parameters, per curve the surviving sample range and
 /// the regularized positions: the form renders need to keep `points3d` aligned, and the
