@@ -98,20 +98,28 @@ pub fn parse_layers(text: &str) -> Result<RenderLayers, ApiError> {
     RenderLayers::parse(text).map_err(|reason| ApiError::Layers { text: text.to_string(), reason })
 }
 
-/// What a render is written as.
+/// What a drawing is written as: a render here and in the service, and every drawing the
+/// CLI writes (chosen there by the `--out` extension).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum RenderFormat {
+    /// An SVG document (SPEC §8 colours and layers).
     Svg,
+    /// The SPEC §4/§8 JSON: curves with image and 3D points.
     Json,
 }
 
 /// One view of a mesh drawn by a model: the camera (view offsets relative to it), which
 /// layers, and which format.
 pub struct ViewRequest<'a> {
+    /// The camera the view offsets turn the object in.
     pub camera: &'a Camera,
+    /// Rotation about the camera's up axis, degrees ([`check_angle`]).
     pub azimuth_deg: f64,
+    /// Rotation about the camera's right axis, degrees.
     pub elevation_deg: f64,
+    /// Which layers an SVG draws.
     pub layers: RenderLayers,
+    /// SVG or JSON.
     pub format: RenderFormat,
     /// The artist's strokes, for the `sketch` layer (in the camera's image).
     pub sketch: Option<&'a Sketch>,
@@ -261,7 +269,9 @@ pub fn check_train_config(config: &TrainConfig) -> Result<(), ApiError> {
 
 /// A trained model and its `.hpm` bytes (the training mesh embedded).
 pub struct TrainOutput {
+    /// The model with its metadata and metrics.
     pub trained: TrainedModel,
+    /// The model file, ready to store or write.
     pub hpm: Vec<u8>,
 }
 

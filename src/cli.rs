@@ -33,14 +33,17 @@ use crate::synth::{DeviationField, SynthParams, synthesize};
     version,
     about = "Learn and replay an artist's freehand perspective on line drawings"
 )]
+/// The parsed command line: global flags and one verb.
 pub struct Cli {
     /// Print nothing on stderr but errors.
     #[arg(long, global = true)]
     pub quiet: bool,
+    /// The verb to run.
     #[command(subcommand)]
     pub command: Command,
 }
 
+/// The verbs (SPEC §10).
 #[derive(Subcommand, Debug)]
 pub enum Command {
     /// Draw a mesh's visible contours (silhouettes, creases, boundaries) in a camera.
@@ -115,6 +118,7 @@ pub struct ServeArgs {
     pub log_format: String,
 }
 
+/// `eval`: a model file's metrics.
 #[derive(Args, Debug)]
 pub struct EvalArgs {
     /// Model file written by `train`.
@@ -125,6 +129,7 @@ pub struct EvalArgs {
     pub consistency_deg: Option<f64>,
 }
 
+/// `train`: a mesh, a sketch of it and the camera aligning them → a model file.
 #[derive(Args, Debug)]
 pub struct TrainArgs {
     /// Mesh (OBJ).
@@ -147,6 +152,7 @@ pub struct TrainArgs {
     pub out: PathBuf,
 }
 
+/// `render`: a model's deviation applied to a mesh in any view.
 #[derive(Args, Debug)]
 pub struct RenderArgs {
     /// Model file written by `train`.
@@ -196,8 +202,10 @@ pub struct ViewArgs {
     pub sharp_angle_deg: f64,
 }
 
+/// `contours`: the analytic drawing of a view.
 #[derive(Args, Debug)]
 pub struct ContoursArgs {
+    /// The mesh and view.
     #[command(flatten)]
     pub view: ViewArgs,
     /// Output file: `.svg` (a drawing) or `.json` (polylines with 3D points).
@@ -205,8 +213,10 @@ pub struct ContoursArgs {
     pub out: PathBuf,
 }
 
+/// `match`: contours to a sketch's strokes.
 #[derive(Args, Debug)]
 pub struct MatchArgs {
+    /// The mesh and view.
     #[command(flatten)]
     pub view: ViewArgs,
     /// The artist's sketch: `.svg`, or `.json` (strokes or DifferSketching).
@@ -220,8 +230,10 @@ pub struct MatchArgs {
     pub out: PathBuf,
 }
 
+/// `synth`: a synthetic sketch with its ground truth.
 #[derive(Args, Debug)]
 pub struct SynthArgs {
+    /// The mesh and view.
     #[command(flatten)]
     pub view: ViewArgs,
     /// The artist's deviation: a preset (identity, height-scale, foreshortening, twist,
@@ -279,6 +291,7 @@ fn write_output(flag: &str, path: &Path, contents: impl AsRef<[u8]>) -> Result<(
         })
 }
 
+/// Runs one parsed command line.
 pub fn run(cli: Cli) -> Result<(), CliError> {
     match cli.command {
         Command::Contours(args) => contours(args, cli.quiet),

@@ -1,3 +1,7 @@
+//! The `human-perspective` binary: parses the command line and runs it
+//! ([`human_perspective::cli`]), printing an error and exiting with its code (2 bad input,
+//! 1 internal) on failure.
+
 use clap::Parser;
 
 fn main() {

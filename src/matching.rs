@@ -68,8 +68,9 @@ impl Default for MatchParams {
 /// A contour sample's match.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Match {
-    /// Stroke index in the sketch, and sample index within the resampled stroke.
+    /// Stroke index in the sketch.
     pub stroke: u32,
+    /// Sample index within the resampled stroke ([`Matching::strokes`]).
     pub sample: u32,
     /// The matched stroke sample's position, pixels.
     pub point_px: [f64; 2],
@@ -82,12 +83,14 @@ pub struct Match {
 /// For every contour curve and sample, its match or `None`.
 #[derive(Debug, Clone)]
 pub struct Matching {
+    /// Per contour curve, per sample: its match, if any.
     pub curves: Vec<Vec<Option<Match>>>,
     /// The strokes as resampled for matching; `Match::sample` indexes these.
     pub strokes: Vec<Vec<DVec2>>,
 }
 
 impl Matching {
+    /// Contour samples with a match.
     pub fn matched_count(&self) -> usize {
         self.curves.iter().flatten().filter(|m| m.is_some()).count()
     }
@@ -503,7 +506,9 @@ pub struct MatchScore {
     pub precision: f64,
     /// Matched samples that have a true correspondent, over all that have one.
     pub recall: f64,
+    /// Matched contour samples.
     pub matched: usize,
+    /// Contour samples that have a true correspondent.
     pub matchable: usize,
 }
 

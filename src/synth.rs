@@ -173,6 +173,7 @@ impl DeviationField {
         })
     }
 
+    /// The names [`DeviationField::preset`] knows.
     pub const PRESETS: [&'static str; 6] =
         ["identity", "height-scale", "foreshortening", "twist", "lean", "mixed"];
 }
@@ -234,7 +235,9 @@ impl Default for SynthParams {
 /// What a stroke point depicts.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub struct SampleRef {
+    /// The contour curve's index in [`Contours::curves`].
     pub curve: u32,
+    /// The sample's index in that curve.
     pub sample: u32,
 }
 
@@ -253,15 +256,20 @@ pub enum StrokeOrigin {
 /// A synthetic sketch with its ground truth.
 #[derive(Debug, Clone)]
 pub struct SyntheticSketch {
+    /// The sketch, in the camera's image.
     pub sketch: Sketch,
     /// Per stroke, per point: the contour sample it depicts (`None` for extra strokes).
     pub sources: Vec<Vec<Option<SampleRef>>>,
+    /// Per stroke: how it came about.
     pub origins: Vec<StrokeOrigin>,
     /// Per contour curve, per sample: its position drawn through the true field before
     /// stroke degradation (`None` if the curve was left out).
     pub deviated: Vec<Option<Vec<DVec2>>>,
+    /// The true field it was drawn with.
     pub field: DeviationField,
+    /// The degradations it was drawn with.
     pub params: SynthParams,
+    /// The seed it was drawn with.
     pub seed: u64,
 }
 

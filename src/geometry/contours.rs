@@ -14,6 +14,7 @@ use super::resample::{ArcLength, sample_positions};
 use super::surface::{EdgeClass, Surface};
 use crate::io::camera::{Camera, Eye, ImageSize};
 
+/// Parameters of contour extraction and resampling.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct ContourParams {
@@ -39,6 +40,7 @@ impl Default for ContourParams {
     }
 }
 
+/// What a contour curve depicts (SPEC §4).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum CurveKind {
@@ -54,6 +56,7 @@ pub enum CurveKind {
 /// One resampled visible curve.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ContourCurve {
+    /// What the curve depicts.
     pub kind: CurveKind,
     /// True for a closed loop; its last sample repeats the first.
     pub closed: bool,
@@ -66,13 +69,16 @@ pub struct ContourCurve {
 /// The analytic drawing of one view.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Contours {
+    /// The image the drawing lives in.
     pub image: ImageSize,
     /// The sample spacing `l`, pixels.
     pub spacing_px: f64,
+    /// The visible curves, resampled at `spacing_px`.
     pub curves: Vec<ContourCurve>,
 }
 
 impl Contours {
+    /// Samples in all curves together.
     pub fn sample_count(&self) -> usize {
         self.curves.iter().map(|c| c.points_px.len()).sum()
     }

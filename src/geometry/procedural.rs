@@ -6,7 +6,9 @@ use glam::DVec3;
 /// Triangle soup with shared vertices, ready for [`crate::io::mesh::Mesh::from_triangles`].
 #[derive(Debug, Clone, Default)]
 pub struct TriangleMesh {
+    /// Vertex positions.
     pub positions: Vec<DVec3>,
+    /// Triangles as indices into `positions`.
     pub triangles: Vec<[u32; 3]>,
 }
 

@@ -14,6 +14,7 @@ pub struct ArcLength {
 }
 
 impl ArcLength {
+    /// The cumulative lengths of `points`.
     pub fn new(points: &[DVec2]) -> Self {
         let mut cumulative = Vec::with_capacity(points.len());
         let mut total = 0.0;
@@ -26,6 +27,7 @@ impl ArcLength {
         Self { cumulative }
     }
 
+    /// The polyline's length.
     pub fn total(&self) -> f64 {
         self.cumulative.last().copied().unwrap_or(0.0)
     }

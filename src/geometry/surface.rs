@@ -20,16 +20,20 @@ pub enum EdgeClass {
     NonManifold,
 }
 
+/// A mesh edge with its faces and class (SPEC §4's feature edges).
 #[derive(Debug, Clone)]
 pub struct Edge {
     /// Endpoints, `v[0] < v[1]`.
     pub v: [u32; 2],
     /// Incident faces (one for a boundary, two for manifold edges; the first two otherwise).
     pub faces: [u32; 2],
+    /// Faces incident to the edge (may exceed 2 for non-manifold edges).
     pub face_count: u32,
+    /// Smooth, sharp, boundary or non-manifold.
     pub class: EdgeClass,
 }
 
+/// Parameters of the view-independent preparation.
 #[derive(Debug, Clone, Copy)]
 pub struct SurfaceParams {
     /// Dihedral angle above which an edge is a sharp feature (SPEC §4 default 30°).
@@ -44,12 +48,15 @@ impl Default for SurfaceParams {
 
 /// The view-independent part of contour extraction.
 pub struct Surface {
+    /// The cleaned mesh (world coordinates).
     pub mesh: Mesh,
     /// Triangles after orientation repair (may differ from `mesh.triangles` by flips).
     pub triangles: Vec<[u32; 3]>,
+    /// Unit normal of each face in `triangles`.
     pub face_normals: Vec<DVec3>,
     /// Edge `k` of face `f` joins corners `k` and `(k+1)%3`; this maps it to an edge index.
     pub face_edges: Vec<[u32; 3]>,
+    /// Every edge once, indexed by `face_edges`.
     pub edges: Vec<Edge>,
     /// One normal per face corner (`3·f + k`), averaged only within a smooth group.
     pub corner_normals: Vec<DVec3>,
@@ -57,11 +64,14 @@ pub struct Surface {
     pub face_size: Vec<f64>,
     /// Bounding-box diagonal, world units.
     pub mesh_diagonal: f64,
+    /// The BVH over the triangles, for visibility.
     pub ray_caster: RayCaster,
+    /// What the surface was prepared with.
     pub params: SurfaceParams,
 }
 
 impl Surface {
+    /// Prepares `mesh` once for every view: orientation, edges, normals, BVH.
     pub fn new(mesh: Mesh, params: SurfaceParams) -> Self {
         let mut triangles = mesh.triangles.clone();
         let (edges_raw, face_edges) = build_edges(&triangles);
@@ -124,6 +134,7 @@ impl Surface {
         }
     }
 
+    /// Position of vertex `v`, world coordinates.
     pub fn position(&self, v: u32) -> DVec3 {
         self.mesh.positions[v as usize]
     }

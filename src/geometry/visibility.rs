@@ -15,6 +15,8 @@ use obvhs::{
 
 use crate::io::camera::Eye;
 
+/// Ray casting against a triangle BVH (`obvhs`), in a local frame centred on the mesh so that
+/// f32 traversal keeps precision far from the origin.
 pub struct RayCaster {
     bvh: CwBvh,
     /// Triangles in BVH order, in the caster's local frame.
@@ -29,6 +31,7 @@ pub struct RayCaster {
 }
 
 impl RayCaster {
+    /// Builds the BVH over `triangles`.
     pub fn new(positions: &[DVec3], triangles: &[[u32; 3]]) -> Self {
         let (lo, hi) = positions.iter().fold(
             (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),

@@ -10,21 +10,32 @@ use serde_json::{Map, Value, json};
 /// Largest accepted image side, pixels.
 pub const MAX_IMAGE_SIDE_PX: u32 = 16_384;
 
+/// Why camera JSON was rejected.
 #[derive(Debug, thiserror::Error)]
 pub enum CameraError {
+    /// Not JSON (serde_json's message has the line and column).
     #[error("camera is not valid JSON: {0}")]
     Json(#[from] serde_json::Error),
+    /// A field that is missing, unknown or out of range.
     #[error("camera field `{field}`: {reason}")]
-    Field { field: String, reason: String },
+    Field {
+        /// The field's path (`projection.fov_y_deg`).
+        field: String,
+        /// What is wrong with it.
+        reason: String,
+    },
 }
 
 fn field_err(field: &str, reason: impl Into<String>) -> CameraError {
     CameraError::Field { field: field.to_string(), reason: reason.into() }
 }
 
+/// An image's size in pixels.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct ImageSize {
+    /// Columns, pixels.
     pub width: u32,
+    /// Rows, pixels.
     pub height: u32,
 }
 
@@ -35,9 +46,12 @@ impl ImageSize {
     }
 }
 
+/// A camera's projection.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ProjectionKind {
+    /// A centre of projection (the eye); sizes shrink with depth.
     Perspective,
+    /// Parallel rays along one direction.
     Orthographic,
 }
 
@@ -54,9 +68,13 @@ pub enum Eye {
 /// (camera → clip, OpenGL conventions) and image size.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Camera {
+    /// The image the camera draws, pixels.
     pub image: ImageSize,
+    /// World → camera (`M`).
     pub view: DMat4,
+    /// Camera → clip (`P`).
     pub projection: DMat4,
+    /// Which kind `projection` is.
     pub kind: ProjectionKind,
     /// The JSON this camera was parsed from, kept to write it back unchanged.
     source: Value,
@@ -70,6 +88,7 @@ impl Camera {
         Self::from_json(&value)
     }
 
+    /// Validates camera JSON already parsed (a model file's training camera).
     pub fn from_json(value: &Value) -> Result<Self, CameraError> {
         let root = object(value, "camera")?;
         reject_unknown(root, "", &["image", "view", "projection"])?;
@@ -148,6 +167,7 @@ impl Camera {
         self.clip_to_px(self.clip(world))
     }
 
+    /// The image diagonal, pixels ([`ImageSize::diag_px`]).
     pub fn diag_px(&self) -> f64 {
         self.image.diag_px()
     }

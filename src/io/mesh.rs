@@ -27,29 +27,87 @@ impl Default for MeshLimits {
     }
 }
 
+/// Why a mesh was rejected, naming the line, vertex or face at fault (indices from 0 in
+/// input order, lines from 1).
 #[derive(Debug, thiserror::Error)]
 pub enum MeshError {
+    /// The file could not be opened or read.
     #[error("cannot read mesh file {path}: {source}")]
-    Read { path: String, source: std::io::Error },
+    Read {
+        /// The file, as given.
+        path: String,
+        /// What the operating system said.
+        source: std::io::Error,
+    },
+    /// The input is larger than [`MeshLimits::max_bytes`].
     #[error("mesh is {bytes} bytes, more than the limit of {limit} bytes")]
-    TooLarge { bytes: u64, limit: u64 },
-    /// Not UTF-8, or binary: `offset` is the first byte that is not text.
+    TooLarge {
+        /// The input's size, bytes.
+        bytes: u64,
+        /// The limit, bytes.
+        limit: u64,
+    },
+    /// Not UTF-8, or binary.
     #[error("mesh is not OBJ text: byte {offset} is not UTF-8 text (binary file?)")]
-    NotText { offset: usize },
-    #[error("malformed OBJ{}: {reason}", line.map(|l| format!(" at line {l}")).unwrap_or_default())]
-    Malformed { line: Option<usize>, reason: String },
+    NotText {
+        /// The first byte that is not text.
+        offset: usize,
+    },
+    /// OBJ syntax `tobj` rejects.
+    #[error(
+        "malformed OBJ{}: {reason}",
+        line.map(|l| format!(" at line {l}")).unwrap_or_default()
+    )]
+    Malformed {
+        /// The OBJ line, when known.
+        line: Option<usize>,
+        /// What is wrong.
+        reason: String,
+    },
+    /// More triangles (after triangulation) than [`MeshLimits::max_faces`].
     #[error("mesh has {faces} triangles, more than the limit of {limit}")]
-    TooManyFaces { faces: usize, limit: usize },
-    #[error("mesh has no faces{}", if *.dropped > 0 { format!(" ({} degenerate faces were dropped)", .dropped) } else { String::new() })]
-    NoFaces { dropped: usize },
-    /// `index` counts vertices from 0 in input order; `line` is the OBJ line, when parsed.
-    #[error("vertex {index} has a non-finite coordinate{}", line.map(|l| format!(" at line {l}")).unwrap_or_default())]
-    NonFinite { index: usize, line: Option<usize> },
+    TooManyFaces {
+        /// Triangles in the input.
+        faces: usize,
+        /// The limit.
+        limit: usize,
+    },
+    /// No triangle survives cleanup.
+    #[error(
+        "mesh has no faces{}",
+        if *.dropped > 0 { format!(" ({} degenerate faces were dropped)", .dropped) } else { String::new() }
+    )]
+    NoFaces {
+        /// Degenerate triangles dropped.
+        dropped: usize,
+    },
+    /// A vertex coordinate that is NaN or infinite.
+    #[error(
+        "vertex {index} has a non-finite coordinate{}",
+        line.map(|l| format!(" at line {l}")).unwrap_or_default()
+    )]
+    NonFinite {
+        /// The vertex.
+        index: usize,
+        /// Its OBJ line, when parsed from a file.
+        line: Option<usize>,
+    },
+    /// A face refers to a vertex that does not exist.
     #[error("face {face} refers to vertex {index}, but the mesh has {count} vertices")]
-    IndexOutOfRange { face: usize, index: usize, count: usize },
+    IndexOutOfRange {
+        /// The face.
+        face: usize,
+        /// The vertex index it names.
+        index: usize,
+        /// Vertices in the mesh.
+        count: usize,
+    },
     /// Finite coordinates whose bounding box cannot be measured in f64 (it overflows).
     #[error("mesh bounding box cannot be measured (extent {extent:e}): coordinates are too large")]
-    Degenerate { extent: f64 },
+    Degenerate {
+        /// The extent that overflowed, world units.
+        extent: f64,
+    },
 }
 
 /// The map from the mesh file's world coordinates to normalized object space, where the
@@ -67,6 +125,8 @@ pub struct Normalization {
 }
 
 impl Normalization {
+    /// The normalization of a point set's bounding box; `None` when it is empty, flat in
+    /// every axis, or too large to measure.
     pub fn of_points(points: &[DVec3]) -> Option<Self> {
         let (lo, hi) = bounds(points)?;
         // Halve before adding so that huge coordinates do not overflow.
@@ -78,6 +138,7 @@ impl Normalization {
         measurable.then_some(Self { center: center.to_array(), half_extent })
     }
 
+    /// Bounding-box centre, world coordinates: the normalized origin.
     pub fn center(&self) -> DVec3 {
         DVec3::from_array(self.center)
     }
@@ -87,10 +148,12 @@ impl Normalization {
         1.0 / self.half_extent
     }
 
+    /// World → normalized object space (`p̂`, the learned field's input).
     pub fn to_normalized(&self, world: DVec3) -> DVec3 {
         (world - self.center()) / self.half_extent
     }
 
+    /// Normalized object space → world.
     pub fn to_world(&self, normalized: DVec3) -> DVec3 {
         normalized * self.half_extent + self.center()
     }
@@ -99,13 +162,17 @@ impl Normalization {
 /// A cleaned triangle mesh in world coordinates.
 #[derive(Debug, Clone)]
 pub struct Mesh {
+    /// Vertex positions, world coordinates (welded: no two equal).
     pub positions: Vec<DVec3>,
+    /// Triangles as indices into `positions`, none degenerate.
     pub triangles: Vec<[u32; 3]>,
+    /// The map to normalized object space.
     pub normalization: Normalization,
     /// What cleanup did, for logs and tests.
     pub report: CleanupReport,
 }
 
+/// What mesh cleanup did, for logs and tests.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
 pub struct CleanupReport {
     /// Vertices given to cleanup (for a file: the vertices its faces use).

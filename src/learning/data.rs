@@ -18,14 +18,17 @@ use crate::matching::Matching;
 /// One training pair on the host, in f64.
 #[derive(Debug, Clone)]
 pub struct PairSamples {
+    /// The pair's camera image.
     pub image: ImageSize,
     /// `p̂`: normalized object coordinates of each sample.
     pub points_norm: Vec<DVec3>,
     /// `x = C·[p; 1]`: clip coordinates in the pair's camera.
     pub clip: Vec<DVec4>,
+    /// The analytic drawing's position of each sample, pixels.
     pub analytic_px: Vec<DVec2>,
     /// Target position and confidence; `alpha = 0` where the sample has none.
     pub target_px: Vec<DVec2>,
+    /// Confidence `α` of each target, in [0, 1].
     pub alpha: Vec<f64>,
     /// Multiplies this pair's confidences in the data term (not in the shape term's
     /// `1 − α`): how much the pair counts as evidence.
@@ -108,10 +111,12 @@ impl PairSamples {
         Self::base(contours, camera, normalization)
     }
 
+    /// Samples in the pair.
     pub fn len(&self) -> usize {
         self.points_norm.len()
     }
 
+    /// Whether the pair has no samples.
     pub fn is_empty(&self) -> bool {
         self.points_norm.is_empty()
     }
@@ -119,17 +124,27 @@ impl PairSamples {
 
 /// All pairs as tensors. Image positions are in units of each pair's image diagonal.
 pub struct TrainingTensors {
+    /// `[N, 3]` `p̂` of each sample (float).
     pub points: Tensor,
+    /// `[N, 4]` clip coordinates of each sample.
     pub clip: Tensor,
+    /// `[N, 2]` image width and height, pixels, of each sample's pair.
     pub size_px: Tensor,
     /// `[N, 1]` image diagonal per sample.
     pub diag: Tensor,
+    /// `[N, 2]` analytic positions, image diagonals.
     pub analytic: Tensor,
+    /// `[N]` analytic depth, for `L_depth`'s order.
     pub analytic_depth: Tensor,
+    /// `[N, 2]` target positions, image diagonals.
     pub target: Tensor,
+    /// `[N]` data-term confidence: `α` times the pair's `data_weight`.
     pub alpha: Tensor,
+    /// The shape term's triplets.
     pub triplets: Triplets,
+    /// The slope term's edges.
     pub edges: Edges,
+    /// `N`, samples in all pairs.
     pub len: i64,
 }
 
@@ -139,6 +154,7 @@ fn floats(values: impl IntoIterator<Item = f32>, shape: &[i64]) -> Tensor {
 }
 
 impl TrainingTensors {
+    /// Stacks the pairs' samples, their curves' triplets and edges (indices offset per pair).
     pub fn new(pairs: &[PairSamples]) -> Self {
         let n: usize = pairs.iter().map(|p| p.len()).sum();
         let ni = n as i64;

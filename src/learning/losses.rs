@@ -26,11 +26,15 @@ pub fn data_loss(deviated: &Tensor, analytic: &Tensor, target: &Tensor, alpha: &
 /// Consecutive-sample triplets `(j, i, k)` of the curves with what the analytic drawing
 /// says about them.
 pub struct Triplets {
+    /// Index of each triplet's previous sample.
     pub j: Tensor,
+    /// Index of each triplet's middle sample.
     pub i: Tensor,
+    /// Index of each triplet's next sample.
     pub k: Tensor,
     /// Rotation `R_i` taking `p_j − p_i` to the direction of `p_k − p_i`.
     pub cos: Tensor,
+    /// The rotation's sine (`cos` above).
     pub sin: Tensor,
     /// `‖p_k − p_i‖ / ‖p_j − p_i‖`.
     pub ratio: Tensor,
@@ -61,9 +65,13 @@ pub fn shape_loss(deviated: &Tensor, t: &Triplets) -> Tensor {
 
 /// Consecutive-sample edges `(a, b)` with the analytic edge's unit normal and length.
 pub struct Edges {
+    /// Index of each edge's first sample.
     pub a: Tensor,
+    /// Index of each edge's second sample.
     pub b: Tensor,
+    /// `[E, 2]` unit normal of the analytic edge.
     pub normal: Tensor,
+    /// `[E]` length of the analytic edge, image diagonals.
     pub length: Tensor,
 }
 

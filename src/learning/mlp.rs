@@ -21,6 +21,7 @@ pub enum ModelKind {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct MlpConfig {
+    /// 3D deviation field (the paper's) or the 2D ablation.
     pub kind: ModelKind,
     /// Hidden layers (SPEC §7 default 3).
     pub hidden_layers: usize,
@@ -52,6 +53,7 @@ pub struct DeviationMlp {
 }
 
 impl DeviationMlp {
+    /// Creates the layers under `root` (the weights of the last one zero).
     pub fn new(root: &nn::Path, config: &MlpConfig) -> Self {
         let (mut inputs, outputs) = match config.kind {
             ModelKind::Deviation3d => (3i64, 15i64),

@@ -7,14 +7,18 @@ use super::mlp::{DeviationMlp, MlpConfig, ModelKind, Viewport, project};
 
 /// A trainable deviation field: the variables and the network reading them.
 pub struct DeviationModel {
+    /// The variables (weights), on the CPU.
     pub vs: nn::VarStore,
+    /// The network reading them.
     pub mlp: DeviationMlp,
+    /// Its architecture.
     pub config: MlpConfig,
     /// Seeds the weights and every per-iteration sample drawn while training.
     pub seed: u64,
 }
 
 impl DeviationModel {
+    /// An untrained model (exactly the analytic projection), its weights drawn from `seed`.
     pub fn new(config: MlpConfig, seed: u64) -> Self {
         // libtorch's generator is process-global: seeding and drawing the initial weights
         // must not interleave with another model being built on another thread.

@@ -28,9 +28,11 @@ const MAX_METADATA_BYTES: u64 = 16 * 1024 * 1024;
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ModelMetadata {
+    /// The `.hpm` format version that wrote the file ([`FORMAT_VERSION`]).
     pub format_version: u32,
     /// Version of human-perspective that wrote the file.
     pub crate_version: String,
+    /// The network's architecture (needed to read the weights back).
     pub mlp: MlpConfig,
     /// Normalization of the training mesh (a render of another mesh uses that mesh's own).
     pub normalization: Normalization,
@@ -47,24 +49,36 @@ pub struct ModelMetadata {
     pub metrics: serde_json::Value,
 }
 
+/// Why a `.hpm` file could not be read or written.
 #[derive(Debug, thiserror::Error)]
 pub enum ModelError {
+    /// The file does not start with the `HPM1` magic.
     #[error("not a human-perspective model file (missing the HPM1 header)")]
     NotAModel,
+    /// The file ends inside the named part.
     #[error("model file is truncated ({0})")]
     Truncated(&'static str),
+    /// The metadata is larger than the reader accepts, bytes.
     #[error("model metadata is {0} bytes, more than the limit")]
     MetadataTooLarge(u64),
+    /// The metadata is not valid JSON of [`ModelMetadata`].
     #[error("model metadata is invalid: {0}")]
     Metadata(#[from] serde_json::Error),
     #[error(
         "model format version {found} is not supported (this build reads version {FORMAT_VERSION})"
     )]
-    Version { found: u32 },
+    /// A format version this build cannot read.
+    Version {
+        /// The version the file says.
+        found: u32,
+    },
+    /// The safetensors weights cannot be decoded.
     #[error("model weights are invalid: {0}")]
     Weights(String),
+    /// The weights' names or shapes differ from the architecture's.
     #[error("model weights do not fit the architecture: {0}")]
     Incompatible(String),
+    /// Bytes after the last part (a concatenated or corrupt file).
     #[error("{0} trailing bytes after the weights")]
     Trailing(usize),
 }
@@ -133,7 +147,9 @@ fn take_len(data: &mut &[u8], what: &'static str) -> Result<u64, ModelError> {
 
 /// A model file's contents.
 pub struct ModelFile {
+    /// The model, weights loaded.
     pub model: DeviationModel,
+    /// What the file says about it.
     pub metadata: ModelMetadata,
     /// The training mesh's OBJ bytes, if the file carries them.
     pub mesh_obj: Option<Vec<u8>>,

@@ -30,14 +30,21 @@ use crate::matching::{MatchParams, match_contours};
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct TrainConfig {
+    /// Seeds the initial weights and every stage's sampling: the same seed trains the same model.
     pub seed: u64,
     /// libtorch intra-op threads (0: leave libtorch's default).
     pub threads: usize,
+    /// The network's architecture.
     pub mlp: MlpConfig,
+    /// Weights of the five loss terms.
     pub weights: LossWeights,
+    /// The initial stage, on the sketch alone.
     pub initial: OptimConfig,
+    /// Matching of the contours to the strokes.
     pub matching: MatchParams,
+    /// Contour extraction (sample spacing `l`, short curves).
     pub contours: ContourParams,
+    /// Self-augmentation after the initial stage.
     pub augmentation: AugmentationConfig,
 }
 
@@ -45,10 +52,14 @@ pub struct TrainConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct AugmentationConfig {
+    /// Whether the rounds run at all.
     pub enabled: bool,
+    /// The rounds, in order: `augmentation.rounds[0]`, `[1]`, …
     pub rounds: Vec<AugmentationRound>,
 }
 
+/// One self-augmentation round: rotated views paired with the current model's renders, then
+/// a stage of training on them and the originals.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct AugmentationRound {
@@ -67,6 +78,7 @@ pub struct AugmentationRound {
     /// training view then no longer loses from augmentation). `null`: every target
     /// sample counts alike, the paper's literal "original plus augmented data".
     pub original_share: Option<f64>,
+    /// The round's stage of training.
     pub optim: OptimConfig,
 }
 
@@ -151,24 +163,34 @@ pub struct TrainingMetrics {
     pub alignment_ratio: f64,
     /// Roughness of the deviated curves over that of the analytic ones (1: as smooth).
     pub smoothness_ratio: f64,
+    /// Contour samples with a matched stroke.
     pub matched_samples: usize,
+    /// Contour samples in the training view.
     pub contour_samples: usize,
+    /// Wall time of the whole training, seconds.
     pub training_seconds: f64,
 }
 
 /// A trained model with what it was trained on.
 pub struct TrainedModel {
+    /// The trained model.
     pub model: DeviationModel,
+    /// What the `.hpm` file records about it.
     pub metadata: ModelMetadata,
+    /// Its metrics in the (first) training view.
     pub metrics: TrainingMetrics,
 }
 
 /// One (mesh, camera, sketch) pair to learn from. `sketch` must already live in `camera`'s
 /// image (see `Sketch::fit_to_image`); `mesh_id` identifies the mesh file.
 pub struct PairInput<'a> {
+    /// The mesh, prepared.
     pub surface: &'a Surface,
+    /// The mesh file's id (SHA-256 of its bytes, hex), recorded in the model's metadata.
     pub mesh_id: &'a str,
+    /// The camera the sketch was drawn in.
     pub camera: &'a Camera,
+    /// The artist's sketch, in the camera's image.
     pub sketch: &'a Sketch,
 }
 

@@ -25,10 +25,15 @@ use super::model::DeviationModel;
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct LossWeights {
+    /// Weight of `L_data` (eq. 8), the sketch's pull.
     pub data: f64,
+    /// Weight of `L_shape` (eq. 9), local shape preservation.
     pub shape: f64,
+    /// Weight of `L_slope` (eq. 10), edges keeping their analytic direction.
     pub slope: f64,
+    /// Weight of `L_S` (eq. 11), smoothness of `D` over normalized space.
     pub smoothness: f64,
+    /// Weight of `L_depth` (eq. 12), depth order of sample pairs.
     pub depth: f64,
 }
 
@@ -48,9 +53,11 @@ impl LossWeights {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct OptimConfig {
+    /// Adam steps in the stage.
     pub iterations: usize,
     /// Adam's initial learning rate; it decays to `final_lr_factor` times this (cosine).
     pub learning_rate: f64,
+    /// The learning rate at the stage's end, as a fraction of `learning_rate`.
     pub final_lr_factor: f64,
     /// σ of the smoothness weights, normalized object units.
     pub smoothness_sigma: f64,
@@ -76,20 +83,30 @@ impl Default for OptimConfig {
 /// The value of each loss term (unweighted) and the weighted total.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct LossTerms {
+    /// The weighted sum, the quantity minimised.
     pub total: f64,
+    /// `L_data`.
     pub data: f64,
+    /// `L_shape`.
     pub shape: f64,
+    /// `L_slope`.
     pub slope: f64,
+    /// `L_S` (0 for the 2D ablation).
     pub smoothness: f64,
+    /// `L_depth` (0 for the 2D ablation).
     pub depth: f64,
 }
 
 /// Where training is, for progress reports.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Progress<'a> {
+    /// The stage's name ([`Stage::name`]).
     pub stage: &'a str,
+    /// Iterations done in the stage, from 1.
     pub iteration: usize,
+    /// Iterations the stage has.
     pub iterations: usize,
+    /// The loss terms of that iteration.
     pub loss: LossTerms,
 }
 
@@ -201,14 +218,23 @@ impl TermTensors {
 /// Why training stopped early.
 #[derive(Debug, thiserror::Error)]
 pub enum TrainError {
+    /// The progress callback returned `Break`.
     #[error("training was cancelled")]
     Cancelled,
+    /// No training sample has a target (confidence > 0).
     #[error("no training samples have a target")]
     NoTargets,
+    /// libtorch failed.
     #[error("libtorch: {0}")]
     Torch(#[from] tch::TchError),
+    /// The loss became NaN or infinite.
     #[error("the loss became non-finite at {stage} iteration {iteration}")]
-    Diverged { stage: String, iteration: usize },
+    Diverged {
+        /// The stage's name.
+        stage: String,
+        /// The iteration (from 0) whose loss was not finite.
+        iteration: usize,
+    },
 }
 
 /// A stage of training: its name in progress reports, jobs and logs — the path of its

@@ -13,9 +13,13 @@ pub const ANALYTIC_ORANGE: &str = "#f28c28";
 
 /// One layer of polylines drawn with one style.
 pub struct SvgLayer<'a> {
+    /// The `<g>` element's id (`deviated`, `analytic`, `sketch`).
     pub id: &'a str,
+    /// SVG stroke paint.
     pub stroke: &'a str,
+    /// Stroke width, pixels.
     pub stroke_width_px: f64,
+    /// The polylines, image pixels.
     pub curves: Vec<&'a [glam::DVec2]>,
 }
 
@@ -174,8 +178,11 @@ pub fn matching_json(
 /// Which layers a render draws (SPEC §8).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct RenderLayers {
+    /// The model's drawing, black.
     pub deviated: bool,
+    /// The analytic drawing, orange.
     pub analytic: bool,
+    /// The artist's strokes, grey.
     pub sketch: bool,
 }
 

@@ -64,6 +64,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::geometry::contours::Contours;
 
+/// Parameters of regularization (SPEC §8).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct RegularizeParams {
@@ -115,11 +116,13 @@ impl End {
 pub struct Junction {
     /// The curve whose end it is.
     pub curve: usize,
+    /// Which end of `curve`.
     pub end: End,
     /// The curve the end lies on (never `curve` itself).
     pub other: usize,
-    /// Where on `other`: between its samples `segment` and `segment + 1`, at fraction `t`.
+    /// Where on `other`: between its samples `segment` and `segment + 1`…
     pub segment: usize,
+    /// …at this fraction of that segment, in [0, 1].
     pub t: f64,
     /// The point is within the tolerance of one of `other`'s own ends: the curves meet end
     /// to end (a corner or continuation) rather than in a T.

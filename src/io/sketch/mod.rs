@@ -69,6 +69,7 @@ impl Default for SketchLimits {
     }
 }
 
+/// A sketch file's format (a file's extension, an upload's field, or sniffed).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum SketchFormat {
     /// SVG paths and shapes.
@@ -79,63 +80,162 @@ pub enum SketchFormat {
     DifferSketching,
 }
 
+/// Why a sketch was rejected, naming the file, element, stroke or point at fault. Stroke and
+/// point indices count from 0 in the input.
 #[derive(Debug, thiserror::Error)]
 pub enum SketchError {
+    /// The file could not be opened or read.
     #[error("cannot read sketch file {path}: {source}")]
-    Read { path: String, source: std::io::Error },
+    Read {
+        /// The file, as given.
+        path: String,
+        /// What the operating system said.
+        source: std::io::Error,
+    },
+    /// The input is larger than [`SketchLimits::max_bytes`].
     #[error("sketch is {bytes} bytes, more than the limit of {limit} bytes")]
-    TooLarge { bytes: u64, limit: u64 },
-    /// `what` is the file (or "sketch" for data in memory).
+    TooLarge {
+        /// The input's size (for SVG, possibly after entity expansion), bytes.
+        bytes: u64,
+        /// The limit, bytes.
+        limit: u64,
+    },
+    /// Neither SVG nor a known JSON form.
     #[error("{what}: unknown sketch format: {reason}")]
-    UnknownFormat { what: String, reason: String },
-    /// The SVG is not UTF-8 text: `offset` is the first byte that is not.
+    UnknownFormat {
+        /// The file (or "sketch" for data in memory).
+        what: String,
+        /// What was found instead.
+        reason: String,
+    },
+    /// The SVG is not UTF-8 text.
     #[error("sketch is not SVG text: byte {offset} is not UTF-8 text (binary file?)")]
-    NotText { offset: usize },
+    NotText {
+        /// The first byte that is not UTF-8.
+        offset: usize,
+    },
     /// Not JSON at all (syntax), with serde_json's line and column.
     #[error("sketch is not valid JSON: {0}")]
     Json(serde_json::Error),
-    /// JSON whose shape is wrong; `field` is the path of the value (`strokes[3].points[5]`).
+    /// JSON whose shape is wrong.
     #[error("sketch JSON field `{field}`: {reason}")]
-    JsonField { field: String, reason: String },
-    /// A JSON coordinate that is not a finite f64 (`1e999`); indices count from 0 in the file.
+    JsonField {
+        /// The path of the value (`strokes[3].points[5]`).
+        field: String,
+        /// What is wrong with it.
+        reason: String,
+    },
+    /// A JSON coordinate that is not a finite f64 (`1e999`).
     #[error("stroke {stroke}, point {point}: coordinate {value} is not a finite number")]
-    NonFinite { stroke: usize, point: usize, value: String },
+    NonFinite {
+        /// The stroke's index.
+        stroke: usize,
+        /// The point's index in its stroke.
+        point: usize,
+        /// The number as written.
+        value: String,
+    },
+    /// A coordinate beyond [`MAX_COORDINATE_PX`].
     #[error(
-        "stroke {stroke}, point {point}: coordinate {value} is farther than {MAX_COORDINATE_PX:e} px from the origin"
+        "stroke {stroke}, point {point}: coordinate {value} is farther than \
+         {MAX_COORDINATE_PX:e} px from the origin"
     )]
-    OutOfRange { stroke: usize, point: usize, value: f64 },
+    OutOfRange {
+        /// The stroke's index.
+        stroke: usize,
+        /// The point's index in its stroke.
+        point: usize,
+        /// The coordinate, pixels.
+        value: f64,
+    },
+    /// More strokes than [`SketchLimits::max_strokes`].
     #[error("sketch has more than {limit} strokes")]
-    TooManyStrokes { limit: usize },
+    TooManyStrokes {
+        /// The limit.
+        limit: usize,
+    },
+    /// More points than [`SketchLimits::max_points`].
     #[error("sketch has more than {limit} points")]
-    TooManyPoints { limit: usize },
+    TooManyPoints {
+        /// The limit.
+        limit: usize,
+    },
     /// Not well-formed XML (roxmltree's message has the line and column).
     #[error("SVG is not well-formed XML: {0}")]
     Xml(roxmltree::Error),
+    /// Well-formed XML, but not an SVG document (or a compressed one).
     #[error("not an SVG: {reason}")]
-    NotSvg { reason: String },
+    NotSvg {
+        /// What the document is instead.
+        reason: String,
+    },
     /// Entity declarations that would be loaded from elsewhere or expand without bound.
     #[error("SVG entities rejected: {reason}")]
-    Entity { reason: String },
-    /// A problem in one element; `element` names it (`<path id="4"> at line 12`).
+    Entity {
+        /// Which entity, and why.
+        reason: String,
+    },
+    /// A problem in one element.
     #[error("SVG {element}: {reason}")]
-    SvgElement { element: String, reason: String },
+    SvgElement {
+        /// The element (`<path id="4"> at line 12`).
+        element: String,
+        /// What is wrong with it.
+        reason: String,
+    },
     /// usvg could not build its tree.
     #[error("SVG cannot be read: {0}")]
     Svg(usvg::Error),
+    /// The declared image size is unusable (missing half, zero, too large).
     #[error("sketch image size: {reason}")]
-    ImageSize { reason: String },
-    #[error("sketch has no strokes with at least 2 distinct points{}", if *.input_strokes > 0 { format!(" ({} of {} strokes collapsed to a single point or none)", .dropped, .input_strokes) } else { String::new() })]
-    Empty { input_strokes: usize, dropped: usize },
-    #[error("sketch image is {}x{} px but the camera image is {}x{} px (rescale explicitly to use it)", .sketch.width, .sketch.height, .image.width, .image.height)]
-    ImageMismatch { sketch: ImageSize, image: ImageSize },
-    #[error("cannot rescale the {}x{} px sketch to {}x{} px: the aspect ratios differ by more than 1%", .sketch.width, .sketch.height, .image.width, .image.height)]
-    AspectMismatch { sketch: ImageSize, image: ImageSize },
+    ImageSize {
+        /// Which size, and why.
+        reason: String,
+    },
+    /// No stroke survives cleanup.
+    #[error(
+        "sketch has no strokes with at least 2 distinct points{}",
+        if *.input_strokes > 0 {
+            format!(" ({} of {} strokes collapsed to a single point or none)", .dropped, .input_strokes)
+        } else {
+            String::new()
+        }
+    )]
+    Empty {
+        /// Strokes in the input.
+        input_strokes: usize,
+        /// Strokes dropped for having fewer than 2 distinct points.
+        dropped: usize,
+    },
+    /// The sketch was drawn for another image size, and rescaling was not asked for.
+    #[error(
+        "sketch image is {}x{} px but the camera image is {}x{} px (rescale explicitly to use it)",
+        .sketch.width, .sketch.height, .image.width, .image.height
+    )]
+    ImageMismatch {
+        /// The sketch's image.
+        sketch: ImageSize,
+        /// The camera's image.
+        image: ImageSize,
+    },
+    /// Rescaling would distort the drawing.
+    #[error(
+        "cannot rescale the {}x{} px sketch to {}x{} px: the aspect ratios differ by more than 1%",
+        .sketch.width, .sketch.height, .image.width, .image.height
+    )]
+    AspectMismatch {
+        /// The sketch's image.
+        sketch: ImageSize,
+        /// The camera's image.
+        image: ImageSize,
+    },
 }
 
 /// One stroke: a polyline in image pixels with at least 2 points and no two consecutive
 /// points equal.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Stroke {
+    /// The points, image pixels (origin top-left, y down).
     pub points_px: Vec<DVec2>,
 }
 
@@ -144,7 +244,9 @@ pub struct Stroke {
 /// ([`Sketch::fit_to_image`]).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Sketch {
+    /// The image the strokes live in, if the file says.
     pub image: Option<ImageSize>,
+    /// The strokes, in the file's order.
     pub strokes: Vec<Stroke>,
 }
 
@@ -285,6 +387,7 @@ impl Sketch {
         Ok(Sketch { image: Some(image), strokes })
     }
 
+    /// Points in all strokes together.
     pub fn point_count(&self) -> usize {
         self.strokes.iter().map(|s| s.points_px.len()).sum()
     }
