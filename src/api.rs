@@ -24,39 +24,67 @@ use crate::render::regularize::{curves_only, regularize_with_kept_ranges};
 pub const MAX_ANGLE_DEG: f64 = 360.0;
 
 /// Bounds on a training configuration, so one request cannot occupy a worker for days or
-/// exhaust memory.
+/// exhaust memory: Adam iterations in all stages together…
 pub const MAX_TOTAL_ITERATIONS: usize = 100_000;
+/// …units per hidden layer…
 pub const MAX_MLP_WIDTH: usize = 1024;
+/// …hidden layers…
 pub const MAX_HIDDEN_LAYERS: usize = 16;
+/// …smoothness or depth pairs sampled per iteration…
 pub const MAX_SAMPLED_PAIRS: usize = 100_000;
+/// …and rotated views in all augmentation rounds together.
 pub const MAX_AUGMENTED_VIEWS: usize = 400;
 
+/// Why an operation failed; [`ApiError::is_bad_input`] tells the front ends whose fault.
 #[derive(Debug, thiserror::Error)]
 pub enum ApiError {
+    /// A view offset that is not a finite angle within [`MAX_ANGLE_DEG`].
     #[error("{name} {value:?}: must be a finite angle within ±{MAX_ANGLE_DEG} degrees")]
-    Angle { name: String, value: f64 },
+    Angle {
+        /// The parameter, as the caller names it (`azimuth_deg`, `--azimuth`).
+        name: String,
+        /// The value given, degrees.
+        value: f64,
+    },
+    /// A layer list that does not parse.
     #[error("layers `{text}`: {reason}")]
-    Layers { text: String, reason: String },
+    Layers {
+        /// The list as given.
+        text: String,
+        /// What is wrong with it.
+        reason: String,
+    },
+    /// The `sketch` layer was asked for, and the render has no sketch.
     #[error("the `sketch` layer needs the artist's sketch, and there is none for this render")]
     NoSketch,
+    /// The mesh was rejected.
     #[error("mesh: {0}")]
     Mesh(#[from] MeshError),
+    /// The sketch was rejected.
     #[error("sketch: {0}")]
     Sketch(#[from] SketchError),
+    /// The camera was rejected.
     #[error("camera: {0}")]
     Camera(#[from] CameraError),
+    /// The training configuration does not parse or is out of bounds.
     #[error("config: {0}")]
     Config(String),
+    /// A model file could not be read.
     #[error("{0}")]
     Model(#[from] ModelError),
+    /// Matching found no stroke for any contour sample: nothing to learn from.
     #[error("no stroke matches any contour of the mesh in this camera; is the camera right?")]
     NoTargets,
+    /// The progress callback stopped training.
     #[error("training was cancelled")]
     Cancelled,
+    /// Training failed (libtorch, divergence).
     #[error("training failed: {0}")]
     Train(TrainError),
+    /// Output could not be encoded as JSON.
     #[error("cannot encode the output: {0}")]
     Encode(#[from] serde_json::Error),
+    /// A trained model could not be written as `.hpm` bytes.
     #[error("cannot write the model: {0}")]
     ModelWrite(ModelError),
 }
@@ -218,7 +246,8 @@ pub fn check_train_config(config: &TrainConfig) -> Result<(), ApiError> {
             }
             if !(views <= MAX_AUGMENTED_VIEWS as f64) {
                 return bad(format!(
-                    "augmentation: more than {MAX_AUGMENTED_VIEWS} augmented views (rounds[{k}]: range_deg {}, step_deg {})",
+                    "augmentation: more than {MAX_AUGMENTED_VIEWS} augmented views \
+                     (rounds[{k}]: range_deg {}, step_deg {})",
                     round.range_deg, round.step_deg
                 ));
             }
