@@ -15,7 +15,8 @@
 //! `cargo run --release --example learning_report -- [--seeds 101,102] [--meshes spot,teapot,fandisk]
 //!  [--fields height-scale,foreshortening,twist,mixed]
 //!  [--variants full,no-augmentation,no-augmentation-same-iterations,baseline-2d]
-//!  [--weights data,shape,slope,smooth,depth] [--iterations N] [--deviation-norm X] [--threads 2] [--translation-gain G]
+//!  [--weights data,shape,slope,smooth,depth] [--iterations N] [--deviation-norm X] [--threads 2]
+//!  [--translation-gain G]
 //!  [--synth '{"slip_probability": 0.3}'] [--augmentation '{"rounds": [{"range_deg": 5}]}']`
 //! (`--synth`: the synthetic artist's `SynthParams` as JSON; `--augmentation`: the full
 //! variant's `AugmentationConfig`)
@@ -134,12 +135,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let synth: SynthParams =
         arg("--synth").map(|j| serde_json::from_str(&j)).transpose()?.unwrap_or_default();
     println!(
-        "weights {weights:?}, {} initial iterations, translation gain {translation_gain}, fields calibrated to a deviation of {target_norm} of the diagonal",
+        "weights {weights:?}, {} initial iterations, translation gain {translation_gain}, fields \
+         calibrated to a deviation of {target_norm} of the diagonal",
         optim.iterations
     );
     println!();
     println!(
-        "| mesh | field | seed | variant | train view | ±15° | ±30° | cross-shape | smoothness | smoothness ±30° | junctions held | seconds |"
+        "| mesh | field | seed | variant | train view | ±15° | ±30° | cross-shape | smoothness | \
+         smoothness ±30° | junctions held | seconds |"
     );
     println!("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |");
     // Rows grouped for the summaries, in the order met.
@@ -276,7 +279,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                         _ => "–".into(),
                     };
                     println!(
-                        "| {mesh_name} | {field_name} | {seed} | {variant} | {:.3} | {:.3} | {:.3} | {cross_text} | {:.2} | {:.2} | {}/{} | {seconds:.1} |",
+                        "| {mesh_name} | {field_name} | {seed} | {variant} | {:.3} | {:.3} | \
+                         {:.3} | {cross_text} | {:.2} | {:.2} | {}/{} | {seconds:.1} |",
                         row.train,
                         row.novel15,
                         row.novel30,
@@ -296,7 +300,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         println!("{title}");
         println!();
         println!(
-            "| {key} | variant | runs | train view | ±15° | ±30° | cross-shape | smoothness (max) | smoothness ±30° | all junctions held |"
+            "| {key} | variant | runs | train view | ±15° | ±30° | cross-shape | smoothness (max) \
+             | smoothness ±30° | all junctions held |"
         );
         println!("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |");
         for ((name, variant), rs) in &groups.0 {

@@ -110,7 +110,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                         // Precision matters most (wrong matches teach a wrong deviation), then recall.
                         let objective = precision + 0.5 * recall;
                         println!(
-                            "tune: sigma {sigma} consistency {consistency} end {end_penalty} warp {warp_iterations}x{warp_degree}: precision {precision:.4} recall {recall:.4}"
+                            "tune: sigma {sigma} consistency {consistency} end {end_penalty} warp \
+                             {warp_iterations}x{warp_degree}: precision {precision:.4} recall \
+                             {recall:.4}"
                         );
                         if objective > best.0 {
                             best = (objective, p);

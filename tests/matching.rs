@@ -96,7 +96,8 @@ fn hmm_matching_meets_precision_and_recall_on_synthetic_sketches() {
         let n = cases.len() as f64;
         let (precision, recall, nn_precision) = (precision / n, recall / n, nn_precision / n);
         println!(
-            "{mesh}: mean HMM precision {precision:.3}, recall {recall:.3}; nearest neighbour precision {nn_precision:.3}"
+            "{mesh}: mean HMM precision {precision:.3}, recall {recall:.3}; nearest neighbour \
+             precision {nn_precision:.3}"
         );
         assert!(precision >= 0.90, "{mesh}: mean precision {precision:.3}");
         assert!(recall >= 0.85, "{mesh}: mean recall {recall:.3}");

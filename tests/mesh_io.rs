@@ -769,7 +769,8 @@ proptest! {
                 prop_assert_eq!(mesh.triangles.len(), expected.len());
                 prop_assert_eq!(mesh.report.degenerate_faces, triangles.len() - expected.len());
                 prop_assert!(mesh.positions.iter().all(|p| p.is_finite()));
-                let got: Vec<[DVec3; 3]> = mesh.triangles.iter().map(|t| t.map(|i| mesh.positions[i as usize])).collect();
+                let got: Vec<[DVec3; 3]> =
+                    mesh.triangles.iter().map(|t| t.map(|i| mesh.positions[i as usize])).collect();
                 prop_assert_eq!(got, expected);
             }
             Err(MeshError::NoFaces { dropped }) => {
@@ -786,7 +787,8 @@ proptest! {
         offset in prop::array::uniform3(-1e9f64..1e9),
         scale in prop_oneof![Just(1e-9), Just(1e-3), Just(1.0), Just(1e3), Just(1e9)],
     ) {
-        let points: Vec<DVec3> = points.iter().map(|&p| DVec3::from_array(p) * scale + DVec3::from_array(offset)).collect();
+        let points: Vec<DVec3> =
+            points.iter().map(|&p| DVec3::from_array(p) * scale + DVec3::from_array(offset)).collect();
         let Some(n) = Normalization::of_points(&points) else {
             // Only a set of coincident points has no normalization.
             prop_assert!(points.iter().all(|p| *p == points[0]));

@@ -466,7 +466,10 @@ fn real_mesh_junctions_are_broken_by_deviation_and_restored() {
             let trimmed =
                 detailed.kept.iter().zip(&deviated).filter(|(k, d)| k.len() < d.len()).count();
             println!(
-                "{mesh} {field_name} view {view}: {} curves, {} junctions ({} end to end, {same_point} at one surface point): held analytic {analytic_held}, raw deviated {raw_held}, regularized {regular_held}; {trimmed} curves trimmed; raw gap at junctions max {:.2}·l",
+                "{mesh} {field_name} view {view}: {} curves, {} junctions ({} end to end, \
+                 {same_point} at one surface point): held analytic {analytic_held}, raw deviated \
+                 {raw_held}, regularized {regular_held}; {trimmed} curves trimmed; raw gap at \
+                 junctions max {:.2}·l",
                 contours.curves.len(),
                 junctions.len(),
                 junctions.iter().filter(|j| j.at_other_end).count(),
@@ -529,7 +532,8 @@ fn real_mesh_junctions_are_broken_by_deviation_and_restored() {
             regular_total += regular_held;
         }
         println!(
-            "{mesh} {field_name}: junctions {analytic_total}, held raw deviated {raw_total}, regularized {regular_total}"
+            "{mesh} {field_name}: junctions {analytic_total}, held raw deviated {raw_total}, \
+             regularized {regular_total}"
         );
         assert!(analytic_total >= 8, "{mesh}: only {analytic_total} junctions in four views");
         assert!(

@@ -494,8 +494,11 @@ fn nested_transforms_compose() {
 #[test]
 fn view_box_maps_onto_the_image() {
     let sketch = |root: &str| {
-        svg_sketch(&format!(r#"<svg xmlns="http://www.w3.org/2000/svg" {root}><path d="M 60 70 L 80 90" stroke="black"/></svg>"#))
-            .unwrap_or_else(|e| panic!("{root}: {e}"))
+        svg_sketch(&format!(concat!(
+            r#"<svg xmlns="http://www.w3.org/2000/svg" {root}>"#,
+            r#"<path d="M 60 70 L 80 90" stroke="black"/></svg>"#
+        )))
+        .unwrap_or_else(|e| panic!("{root}: {e}"))
     };
     let s = sketch(r#"width="500" height="500" viewBox="0 0 100 100""#);
     assert_eq!(s.image, Some(ImageSize { width: 500, height: 500 }));
@@ -567,7 +570,8 @@ fn css_and_use_are_applied() {
 fn external_entities_are_never_resolved() {
     let xxe = r#"<?xml version="1.0"?>
 <!DOCTYPE svg [ <!ENTITY xxe SYSTEM "file:///etc/passwd"> ]>
-<svg xmlns="http://www.w3.org/2000/svg" width="100" height="100"><desc>&xxe;</desc><path id="&xxe;" d="M 0 0 L 10 10" stroke="black"/></svg>"#;
+<svg xmlns="http://www.w3.org/2000/svg" width="100" height="100"><desc>&xxe;</desc>
+<path id="&xxe;" d="M 0 0 L 10 10" stroke="black"/></svg>"#;
     let e = expect_err(svg_sketch(xxe), "XXE");
     let message = e.to_string();
     assert!(matches!(e, SketchError::Entity { .. }), "{message}");
@@ -575,7 +579,8 @@ fn external_entities_are_never_resolved() {
     assert!(!message.contains("root:"), "file content leaked: {message}");
     // Declared but unused: harmless, ignored. So is a DTD reference, which is never fetched.
     let unused = r#"<!DOCTYPE svg [ <!ENTITY xxe SYSTEM "file:///etc/passwd"> ]>
-<svg xmlns="http://www.w3.org/2000/svg" width="100" height="100"><path id="a" d="M 0 0 L 10 10" stroke="black"/></svg>"#;
+<svg xmlns="http://www.w3.org/2000/svg" width="100" height="100">
+<path id="a" d="M 0 0 L 10 10" stroke="black"/></svg>"#;
     assert_eq!(svg_sketch(unused).map(|s| s.strokes.len()).ok(), Some(1));
     let public = r#"<?xml version="1.0" standalone="no"?>
 <!DOCTYPE svg PUBLIC "-//W3C//DTD SVG 1.1//EN" "http://www.w3.org/Graphics/SVG/1.1/DTD/svg11.dtd">
@@ -590,16 +595,19 @@ fn external_entities_are_never_resolved() {
 
 #[test]
 fn images_and_external_references_are_not_loaded() {
-    let passwd = svg(
-        r#"<image href="file:///etc/passwd" width="100" height="100"/><image xmlns:xlink="http://www.w3.org/1999/xlink" xlink:href="/etc/passwd" width="10" height="10"/>
-        <use href="http://example.com/strokes.svg#a"/><use href="other.svg#a"/><path d="M 0 0 L 10 10" stroke="black"/>"#,
-    );
+    let passwd = svg(r#"<image href="file:///etc/passwd" width="100" height="100"/>
+        <image xmlns:xlink="http://www.w3.org/1999/xlink" xlink:href="/etc/passwd" width="10" height="10"/>
+        <use href="http://example.com/strokes.svg#a"/><use href="other.svg#a"/>
+        <path d="M 0 0 L 10 10" stroke="black"/>"#);
     let s = svg_sketch(&passwd).unwrap_or_else(|e| panic!("{e}"));
     assert_eq!(s.strokes.len(), 1, "only the path is a stroke");
     let only_image = svg(r#"<image href="file:///etc/passwd" width="100" height="100"/>"#);
     assert!(matches!(expect_err(svg_sketch(&only_image), "image only"), SketchError::Empty { .. }));
     // An SVG inside a data URL is not parsed either (its strokes would count otherwise).
-    let inner = r#"<svg xmlns="http://www.w3.org/2000/svg" width="10" height="10"><path d="M0 0 L9 9" stroke="black"/></svg>"#;
+    let inner = concat!(
+        r#"<svg xmlns="http://www.w3.org/2000/svg" width="10" height="10">"#,
+        r#"<path d="M0 0 L9 9" stroke="black"/></svg>"#
+    );
     let data_url = svg(&format!(
         r#"<image href="data:image/svg+xml;utf8,{}" width="100" height="100"/>"#,
         inner.replace('"', "'").replace('<', "%3C").replace('>', "%3E")
@@ -617,14 +625,19 @@ fn entity_expansion_bombs_fail_fast() {
         let prev = if i == 1 { "lol".to_string() } else { format!("lol{}", i - 1) };
         laughs.push_str(&format!("<!ENTITY lol{i} \"{}\">\n", format!("&{prev};").repeat(10)));
     }
-    laughs.push_str("]>\n<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"10\" height=\"10\"><desc>&lol9;</desc><path d=\"M0 0 L1 1\" stroke=\"black\"/></svg>");
+    laughs.push_str(
+        "]>\n<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"10\" height=\"10\">\
+         <desc>&lol9;</desc><path d=\"M0 0 L1 1\" stroke=\"black\"/></svg>",
+    );
     // Wide rather than deep: a 100 kB entity used 1000 times (roxmltree alone would build it).
     let wide = format!(
-        "<!DOCTYPE svg [<!ENTITY big \"{}\">]>\n<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"10\" height=\"10\"><desc>{}</desc></svg>",
+        "<!DOCTYPE svg [<!ENTITY big \"{}\">]>\n\
+         <svg xmlns=\"http://www.w3.org/2000/svg\" width=\"10\" height=\"10\"><desc>{}</desc></svg>",
         "x".repeat(100_000),
         "&big;".repeat(1000)
     );
-    let looped = "<!DOCTYPE svg [<!ENTITY a \"&b;\"><!ENTITY b \"&a;\">]><svg xmlns=\"http://www.w3.org/2000/svg\"><desc>&a;</desc></svg>";
+    let looped = "<!DOCTYPE svg [<!ENTITY a \"&b;\"><!ENTITY b \"&a;\">]>\
+                  <svg xmlns=\"http://www.w3.org/2000/svg\"><desc>&a;</desc></svg>";
     for (name, text) in
         [("billion laughs", laughs.as_str()), ("wide", wide.as_str()), ("loop", looped)]
     {
@@ -651,9 +664,10 @@ fn use_and_marker_bombs_hit_the_limits_before_expanding() {
     assert!(start.elapsed() < Duration::from_secs(2), "took {:?}", start.elapsed());
     // A marker with content, drawn at every vertex of a long path.
     let vertices: String = (0..20_000).map(|i| format!(" L {} {}", i % 100, i / 100)).collect();
-    let marker = svg(&format!(
-        r#"<marker id="m"><path d="M0 0 L1 1 M2 2 L3 3 M4 4 L5 5 M6 6 L7 7 M8 8 L9 9" stroke="black"/></marker><path d="M 0 0{vertices}" stroke="black" marker-mid="url(#m)"/>"#
-    ));
+    let marker = svg(&format!(concat!(
+        r#"<marker id="m"><path d="M0 0 L1 1 M2 2 L3 3 M4 4 L5 5 M6 6 L7 7 M8 8 L9 9" stroke="black"/>"#,
+        r#"</marker><path d="M 0 0{vertices}" stroke="black" marker-mid="url(#m)"/>"#
+    )));
     let e = expect_err(svg_sketch(&marker), "marker bomb");
     assert!(matches!(e, SketchError::TooManyStrokes { .. }), "{e}");
     // Cycles of `use` are an error in SVG, direct or not.
@@ -822,7 +836,8 @@ fn bad_json_names_stroke_and_point() {
     );
     assert!(matches!(e, SketchError::Empty { input_strokes: 1, dropped: 1 }), "{e}");
     assert!(e.to_string().contains("no strokes with at least 2 distinct points"), "{e}");
-    let text = r#"{"strokes": [{"points": [[1, 1]]}, {"points": [[2, 2], [2, 2], [2, 2]]}, {"points": [[0, 0], [0, 0], [5, 5], [5, 5], [0, 0]]}]}"#;
+    let text = r#"{"strokes": [{"points": [[1, 1]]}, {"points": [[2, 2], [2, 2], [2, 2]]},
+        {"points": [[0, 0], [0, 0], [5, 5], [5, 5], [0, 0]]}]}"#;
     let (s, report) =
         parse_sketch_with_report(text.as_bytes(), SketchFormat::StrokesJson, &limits())
             .unwrap_or_else(|e| panic!("{e}"));
@@ -919,7 +934,8 @@ fn files_are_sniffed_by_extension_and_content() {
     // DifferSketching files carry no image size; one written in is not theirs.
     let differ = write(
         "d.json",
-        r#"{"image": {"width": 64, "height": 32}, "strokes": [{"id": 1, "path": [[0, 0], [1, 2]], "pressure": [0.1, 0.2]}], "undo_count": 0}"#,
+        r#"{"image": {"width": 64, "height": 32},
+            "strokes": [{"id": 1, "path": [[0, 0], [1, 2]], "pressure": [0.1, 0.2]}], "undo_count": 0}"#,
     );
     let s = load_sketch(&differ, &limits()).unwrap_or_else(|e| panic!("{e}"));
     assert_eq!((s.image, s.strokes.len()), (None, 1));

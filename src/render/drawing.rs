@@ -171,7 +171,11 @@ pub fn matching_json(
             "points": c.points_px.iter().map(|p| p.to_array()).collect::<Vec<_>>(),
             "matches": m,
         })).collect::<Vec<_>>(),
-        "strokes": matching.strokes.iter().map(|s| s.iter().map(|p| p.to_array()).collect::<Vec<_>>()).collect::<Vec<_>>(),
+        "strokes": matching
+            .strokes
+            .iter()
+            .map(|s| s.iter().map(|p| p.to_array()).collect::<Vec<_>>())
+            .collect::<Vec<_>>(),
     })
 }
 

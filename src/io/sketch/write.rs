@@ -43,7 +43,8 @@ impl Sketch {
         let mut svg = format!(
             "<svg xmlns=\"{SVG_NS}\" width=\"{w}\" height=\"{h}\" viewBox=\"{x0} {y0} {w} {h}\">\n\
              <rect x=\"{x0}\" y=\"{y0}\" width=\"{w}\" height=\"{h}\" fill=\"white\"/>\n\
-             <g fill=\"none\" stroke=\"{}\" stroke-width=\"{width_px}\" stroke-linecap=\"round\" stroke-linejoin=\"round\">\n",
+             <g fill=\"none\" stroke=\"{}\" stroke-width=\"{width_px}\" \
+             stroke-linecap=\"round\" stroke-linejoin=\"round\">\n",
             xml_escape(stroke)
         );
         for s in &self.strokes {

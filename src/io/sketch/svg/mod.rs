@@ -141,7 +141,8 @@ fn add_svg_path(
             return Err(SketchError::SvgElement {
                 element: element(),
                 reason: format!(
-                    "stroke {}: point ({}, {}) px is not finite or farther than {MAX_COORDINATE_PX:e} px from the origin",
+                    "stroke {}: point ({}, {}) px is not finite or farther than \
+                     {MAX_COORDINATE_PX:e} px from the origin",
                     b.stroke_index(),
                     q.x,
                     q.y
