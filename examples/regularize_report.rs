@@ -110,18 +110,7 @@ fn measure_blend() {
                 let camera = framed(&surface.mesh, SQUARE_1024, dir);
                 let contours = extract_contours(&surface, &camera, &ContourParams::default());
                 let l = contours.spacing_px;
-                let deviated: Vec<Vec<DVec2>> = contours
-                    .curves
-                    .iter()
-                    .map(|c| {
-                        c.points3d
-                            .iter()
-                            .map(|&p| {
-                                mixed.project(&camera, &surface.mesh.normalization, p).unwrap()
-                            })
-                            .collect()
-                    })
-                    .collect();
+                let deviated = mixed.drawing(&contours, &camera, &surface.mesh.normalization);
                 let d = regularize_detailed(&contours, &deviated, &params);
                 for j in &d.junctions {
                     let raw_end = if j.end == End::Start {

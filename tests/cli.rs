@@ -51,6 +51,13 @@ impl Scene {
         run(&full)
     }
 
+    /// `contours` into `out.svg`, with `flag` (`--mesh`, `--camera`) naming a file `name`
+    /// that holds `contents`.
+    fn contours_with(&self, flag: &str, name: &str, contents: impl AsRef<[u8]>) -> Output {
+        let input = self.write(name, contents);
+        self.contours(&[flag, path_str(&input), "--out", path_str(&self.path("out.svg"))])
+    }
+
     /// Any verb with the scene's mesh and camera.
     fn verb(&self, verb: &str, args: &[&str]) -> Output {
         let mut full: Vec<String> =
@@ -252,45 +259,41 @@ fn missing_mesh_file() {
 #[test]
 fn malformed_obj() {
     let scene = Scene::new();
-    let mesh = scene.write("bad.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 x\n");
-    let out =
-        scene.contours(&["--mesh", path_str(&mesh), "--out", path_str(&scene.path("out.svg"))]);
+    let out = scene.contours_with("--mesh", "bad.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 x\n");
     assert_bad_input(&out, &["bad.obj", "line 4", "`x`"]);
 }
 
 #[test]
 fn obj_with_out_of_range_index() {
     let scene = Scene::new();
-    let mesh = scene.write("bad.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\nf 1 2 4\n");
     let out =
-        scene.contours(&["--mesh", path_str(&mesh), "--out", path_str(&scene.path("out.svg"))]);
+        scene.contours_with("--mesh", "bad.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\nf 1 2 4\n");
     assert_bad_input(&out, &["bad.obj", "line 5", "4"]);
 }
 
 #[test]
 fn obj_without_faces() {
     let scene = Scene::new();
-    let mesh = scene.write("empty.obj", "# nothing here\nv 0 0 0\n");
-    let out =
-        scene.contours(&["--mesh", path_str(&mesh), "--out", path_str(&scene.path("out.svg"))]);
+    let out = scene.contours_with("--mesh", "empty.obj", "# nothing here\nv 0 0 0\n");
     assert_bad_input(&out, &["empty.obj", "no faces"]);
 }
 
 #[test]
 fn binary_mesh_file() {
     let scene = Scene::new();
-    let mesh = scene.write("mesh.obj", [0x7fu8, b'E', b'L', b'F', 0xff, 0x00, 0x13]);
     let out =
-        scene.contours(&["--mesh", path_str(&mesh), "--out", path_str(&scene.path("out.svg"))]);
+        scene.contours_with("--mesh", "mesh.obj", [0x7fu8, b'E', b'L', b'F', 0xff, 0x00, 0x13]);
     assert_bad_input(&out, &["mesh.obj", "not OBJ text"]);
 }
 
 #[test]
 fn malformed_camera_json() {
     let scene = Scene::new();
-    let camera = scene.write("cam.json", "{ \"image\": { \"width\": 320, \"height\": 240 }, ");
-    let out =
-        scene.contours(&["--camera", path_str(&camera), "--out", path_str(&scene.path("out.svg"))]);
+    let out = scene.contours_with(
+        "--camera",
+        "cam.json",
+        "{ \"image\": { \"width\": 320, \"height\": 240 }, ",
+    );
     assert_bad_input(&out, &["cam.json", "not valid JSON", "line 1"]);
 }
 
@@ -299,9 +302,7 @@ fn camera_field_error() {
     let scene = Scene::new();
     let mut value = camera_json();
     value["projection"]["fov_y_deg"] = json!(180);
-    let camera = scene.write("cam.json", value.to_string());
-    let out =
-        scene.contours(&["--camera", path_str(&camera), "--out", path_str(&scene.path("out.svg"))]);
+    let out = scene.contours_with("--camera", "cam.json", value.to_string());
     assert_bad_input(&out, &["cam.json", "projection.fov_y_deg"]);
 }
 
@@ -310,9 +311,7 @@ fn camera_number_out_of_range() {
     let scene = Scene::new();
     let text = camera_json().to_string().replace("\"fov_y_deg\":40.0", "\"fov_y_deg\":1e999");
     assert!(text.contains("1e999"));
-    let camera = scene.write("cam.json", text);
-    let out =
-        scene.contours(&["--camera", path_str(&camera), "--out", path_str(&scene.path("out.svg"))]);
+    let out = scene.contours_with("--camera", "cam.json", text);
     assert_bad_input(&out, &["cam.json", "projection.fov_y_deg", "finite"]);
 }
 

@@ -17,7 +17,7 @@ use human_perspective::learning::pipeline::{
     AugmentationConfig, AugmentationRound, PairInput, TrainConfig, TrainedModel, train_from_pairs,
     train_from_sketch,
 };
-use human_perspective::learning::train::{OptimConfig, TrainError};
+use human_perspective::learning::train::{OptimConfig, Progress, TrainError};
 use human_perspective::render::regularize::{
     RegularizeParams, count_held_junctions, curves_only, find_junctions,
     regularize_with_kept_ranges, render_deviated,
@@ -265,37 +265,33 @@ fn training_is_deterministic_for_a_seed_and_cancellable() {
         &SynthParams::default(),
         101,
     );
+    let train = |progress: &mut dyn FnMut(&Progress) -> ControlFlow<()>| {
+        let sketch = &synthetic.sketch;
+        train_from_sketch(
+            &surface,
+            "test",
+            &camera,
+            sketch,
+            &config,
+            &regularize_with_kept_ranges,
+            progress,
+        )
+    };
     let mut seen = Vec::new();
-    let result = train_from_sketch(
-        &surface,
-        "test",
-        &camera,
-        &synthetic.sketch,
-        &config,
-        &regularize_with_kept_ranges,
-        &mut |p| {
-            seen.push((p.stage.to_string(), p.iteration, p.loss.total));
-            if p.iteration == 5 { ControlFlow::Break(()) } else { ControlFlow::Continue(()) }
-        },
-    );
+    let result = train(&mut |p| {
+        seen.push((p.stage.to_string(), p.iteration, p.loss.total));
+        if p.iteration == 5 { ControlFlow::Break(()) } else { ControlFlow::Continue(()) }
+    });
     assert!(matches!(result, Err(TrainError::Cancelled)));
     assert_eq!(seen.iter().map(|s| s.1).collect::<Vec<_>>(), vec![1, 2, 3, 4, 5]);
     // Uncancelled, progress covers the initial stage and the augmentation round.
     let mut stages = Vec::new();
-    train_from_sketch(
-        &surface,
-        "test",
-        &camera,
-        &synthetic.sketch,
-        &config,
-        &regularize_with_kept_ranges,
-        &mut |p| {
-            if p.iteration == p.iterations {
-                stages.push(p.stage.to_string());
-            }
-            ControlFlow::Continue(())
-        },
-    )
+    train(&mut |p| {
+        if p.iteration == p.iterations {
+            stages.push(p.stage.to_string());
+        }
+        ControlFlow::Continue(())
+    })
     .unwrap();
     assert_eq!(stages, ["initial", "augmentation.rounds[0]"]);
     assert!(seen.iter().all(|s| s.0 == "initial" && s.2.is_finite()));

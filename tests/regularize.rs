@@ -419,20 +419,7 @@ fn real_mesh_junctions_are_broken_by_deviation_and_restored() {
             let contours = extract_contours(&surface, &camera, &ContourParams::default());
             let tolerance = params.junction_tolerance_px(&contours);
             let junctions = find_junctions(&contours, &params);
-            let deviated: Vec<Vec<DVec2>> = contours
-                .curves
-                .iter()
-                .map(|c| {
-                    c.points3d
-                        .iter()
-                        .map(|&p| {
-                            field
-                                .project(&camera, &surface.mesh.normalization, p)
-                                .expect("in front of the camera")
-                        })
-                        .collect()
-                })
-                .collect();
+            let deviated = field.drawing(&contours, &camera, &surface.mesh.normalization);
             let detailed = regularize_detailed(&contours, &deviated, &params);
             assert_eq!(
                 detailed.junctions, junctions,

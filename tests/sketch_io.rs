@@ -146,6 +146,14 @@ fn d_attributes(text: &str) -> Vec<&str> {
     out
 }
 
+/// Bounding box (min, max) of points read independently from a file.
+fn raw_bounds(points: &[(f64, f64)]) -> (DVec2, DVec2) {
+    let min = points.iter().fold(v(f64::INFINITY, f64::INFINITY), |m, p| m.min(v(p.0, p.1)));
+    let max =
+        points.iter().fold(v(f64::NEG_INFINITY, f64::NEG_INFINITY), |m, p| m.max(v(p.0, p.1)));
+    (min, max)
+}
+
 fn distinct_points(points: &[(f64, f64)]) -> usize {
     let mut sorted: Vec<(f64, f64)> = points.to_vec();
     sorted.sort_by(|a, b| a.partial_cmp(b).unwrap_or(std::cmp::Ordering::Equal));
@@ -172,9 +180,7 @@ fn opensketch_svgs_match_an_independent_reading_of_their_path_data() {
         let drawn: Vec<&Vec<(f64, f64)>> =
             subpaths.iter().filter(|s| distinct_points(s) >= 2).collect();
         let raw: Vec<(f64, f64)> = drawn.iter().flat_map(|s| s.iter().copied()).collect();
-        let min = raw.iter().fold(v(f64::INFINITY, f64::INFINITY), |m, p| m.min(v(p.0, p.1)));
-        let max =
-            raw.iter().fold(v(f64::NEG_INFINITY, f64::NEG_INFINITY), |m, p| m.max(v(p.0, p.1)));
+        let (min, max) = raw_bounds(&raw);
 
         let (sketch, report) = load_sketch_with_report(&real(name), &limits())
             .unwrap_or_else(|e| panic!("{name}: {e}"));
@@ -228,9 +234,7 @@ fn differsketching_jsons_match_an_independent_reading() {
         let drawn: Vec<&Vec<(f64, f64)>> =
             paths.iter().filter(|p| distinct_points(p) >= 2).collect();
         let raw: Vec<(f64, f64)> = drawn.iter().flat_map(|s| s.iter().copied()).collect();
-        let min = raw.iter().fold(v(f64::INFINITY, f64::INFINITY), |m, p| m.min(v(p.0, p.1)));
-        let max =
-            raw.iter().fold(v(f64::NEG_INFINITY, f64::NEG_INFINITY), |m, p| m.max(v(p.0, p.1)));
+        let (min, max) = raw_bounds(&raw);
 
         let (sketch, report) = load_sketch_with_report(&real(name), &limits())
             .unwrap_or_else(|e| panic!("{name}: {e}"));
@@ -494,10 +498,13 @@ fn nested_transforms_compose() {
 #[test]
 fn view_box_maps_onto_the_image() {
     let sketch = |root: &str| {
-        svg_sketch(&format!(concat!(
-            r#"<svg xmlns="http://www.w3.org/2000/svg" {root}>"#,
-            r#"<path d="M 60 70 L 80 90" stroke="black"/></svg>"#
-        )))
+        svg_sketch(&format!(
+            concat!(
+                r#"<svg xmlns="http://www.w3.org/2000/svg" {root}>"#,
+                r#"<path d="M 60 70 L 80 90" stroke="black"/></svg>"#
+            ),
+            root = root
+        ))
         .unwrap_or_else(|e| panic!("{root}: {e}"))
     };
     let s = sketch(r#"width="500" height="500" viewBox="0 0 100 100""#);
@@ -664,10 +671,13 @@ fn use_and_marker_bombs_hit_the_limits_before_expanding() {
     assert!(start.elapsed() < Duration::from_secs(2), "took {:?}", start.elapsed());
     // A marker with content, drawn at every vertex of a long path.
     let vertices: String = (0..20_000).map(|i| format!(" L {} {}", i % 100, i / 100)).collect();
-    let marker = svg(&format!(concat!(
-        r#"<marker id="m"><path d="M0 0 L1 1 M2 2 L3 3 M4 4 L5 5 M6 6 L7 7 M8 8 L9 9" stroke="black"/>"#,
-        r#"</marker><path d="M 0 0{vertices}" stroke="black" marker-mid="url(#m)"/>"#
-    )));
+    let marker = svg(&format!(
+        concat!(
+            r#"<marker id="m"><path d="M0 0 L1 1 M2 2 L3 3 M4 4 L5 5 M6 6 L7 7 M8 8 L9 9" stroke="black"/>"#,
+            r#"</marker><path d="M 0 0{vertices}" stroke="black" marker-mid="url(#m)"/>"#
+        ),
+        vertices = vertices
+    ));
     let e = expect_err(svg_sketch(&marker), "marker bomb");
     assert!(matches!(e, SketchError::TooManyStrokes { .. }), "{e}");
     // Cycles of `use` are an error in SVG, direct or not.
