@@ -1,6 +1,6 @@
 //! Regenerates the README's example inputs in `examples/`:
 //! `cargo run --release --example make_examples`.
-//! A test (`tests/examples.rs`) checks that the committed files match this output.
+//! A test (`tests/integration/examples.rs`) checks that the committed files match this output.
 
 use human_perspective::geometry::procedural::{EXAMPLE_CAMERA_JSON, example_scene};
 use human_perspective::io::mesh::write_obj;

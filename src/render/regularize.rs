@@ -10,7 +10,7 @@
 //! junction ends keeps the deviation exactly — it is the artist's style.
 //!
 //! Decisions the spec left open (measurements: the ignored tests `measure_end_distances` and
-//! `measure_blend` in `tests/regularize.rs`, six real meshes in four views each):
+//! `measure_blend` in `tests/integration/regularize.rs`, six real meshes in four views each):
 //! - **Tolerance** 0.75·l. Of the open-curve ends where the curve runs on hidden behind
 //!   something in front (occlusion ends, the T-junctions of the drawing) and that lie within
 //!   2·l of another curve, 69% lie within 0.1·l of it (visibility is bisected to l/256, then

@@ -3,7 +3,7 @@
 //! (`cargo run --release --example matching_report -- --tune`); these tests use other
 //! seeds.
 
-mod common;
+use crate::common;
 
 use common::*;
 use glam::{DVec2, DVec3};

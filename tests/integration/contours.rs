@@ -1,7 +1,7 @@
 //! Contour extraction on real and procedural meshes: visibility, analytic shapes,
 //! 3D sample points, smoothness, spacing and plausibility (issue: foundation, item 6).
 
-mod common;
+use crate::common;
 
 use common::*;
 use glam::{DVec2, DVec3};
@@ -505,7 +505,7 @@ fn turning_statistics_flag_a_zig_zag_curve() {
 
 /// Samples are `l` apart along every curve (the last interval of a curve excepted, which
 /// lies in [l/2, 3l/2)). Arc length between samples is exact by construction (property
-/// tests in `tests/resample.rs`); here the chords are checked: never longer than `l`, and
+/// tests in `resample.rs`); here the chords are checked: never longer than `l`, and
 /// within 1% of it on at least 97% of the locally straight stretches (turning < 5° at both
 /// samples, away from curve ends). The rest are hairpins narrower than one interval that
 /// polygonal contours of noisy scans (the bunny) have, where the chord is legitimately

@@ -2,7 +2,7 @@
 //! meets the acceptance bounds in the training view, novel views and on another shape, is
 //! deterministic for a seed, reports progress and can be cancelled.
 
-mod common;
+use crate::common;
 
 use std::ops::ControlFlow;
 

@@ -3,7 +3,7 @@
 //! Constructed drawings check the geometry exactly, real meshes under the synthetic artist's
 //! field check that it works where junctions come from visibility.
 
-mod common;
+use crate::common;
 
 use common::*;
 use glam::{DVec2, DVec3};
