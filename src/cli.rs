@@ -27,13 +27,13 @@ use crate::render::drawing::{
 use crate::render::regularize::regularize_with_kept_ranges;
 use crate::synth::{DeviationField, SynthParams, synthesize};
 
+/// The parsed command line: global flags and one verb.
 #[derive(Parser, Debug)]
 #[command(
     name = "human-perspective",
     version,
     about = "Learn and replay an artist's freehand perspective on line drawings"
 )]
-/// The parsed command line: global flags and one verb.
 pub struct Cli {
     /// Print nothing on stderr but errors.
     #[arg(long, global = true)]

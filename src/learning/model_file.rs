@@ -64,10 +64,10 @@ pub enum ModelError {
     /// The metadata is not valid JSON of [`ModelMetadata`].
     #[error("model metadata is invalid: {0}")]
     Metadata(#[from] serde_json::Error),
+    /// A format version this build cannot read.
     #[error(
         "model format version {found} is not supported (this build reads version {FORMAT_VERSION})"
     )]
-    /// A format version this build cannot read.
     Version {
         /// The version the file says.
         found: u32,
