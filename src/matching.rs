@@ -17,7 +17,7 @@ use crate::geometry::resample::{resample_polyline, tangents, turning_angles};
 use crate::io::sketch::Sketch;
 
 /// Matching parameters; the defaults were chosen on synthetic sketches with known
-/// correspondences (see `tests/matching.rs` and the README's matching table).
+/// correspondences (see `tests/integration/matching.rs` and the README's matching table).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct MatchParams {
@@ -68,8 +68,9 @@ impl Default for MatchParams {
 /// A contour sample's match.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Match {
-    /// Stroke index in the sketch, and sample index within the resampled stroke.
+    /// Stroke index in the sketch.
     pub stroke: u32,
+    /// Sample index within the resampled stroke ([`Matching::strokes`]).
     pub sample: u32,
     /// The matched stroke sample's position, pixels.
     pub point_px: [f64; 2],
@@ -82,12 +83,14 @@ pub struct Match {
 /// For every contour curve and sample, its match or `None`.
 #[derive(Debug, Clone)]
 pub struct Matching {
+    /// Per contour curve, per sample: its match, if any.
     pub curves: Vec<Vec<Option<Match>>>,
     /// The strokes as resampled for matching; `Match::sample` indexes these.
     pub strokes: Vec<Vec<DVec2>>,
 }
 
 impl Matching {
+    /// Contour samples with a match.
     pub fn matched_count(&self) -> usize {
         self.curves.iter().flatten().filter(|m| m.is_some()).count()
     }
@@ -108,6 +111,13 @@ struct StrokeSamples {
 }
 
 impl StrokeSamples {
+    /// The public form of flat sample `q` as a contour sample's match, with its scores.
+    fn match_of(&self, q: u32, compatibility: f64, confidence: f64) -> Match {
+        let (stroke, sample) = self.origin[q as usize];
+        let p = self.points[q as usize];
+        Match { stroke, sample, point_px: [p.x, p.y], compatibility, confidence }
+    }
+
     /// `per_bucket`: how many consecutive samples make one stroke portion of length `l`.
     fn new(strokes: &[Vec<DVec2>], per_bucket: usize) -> Self {
         let (mut points, mut tans, mut turning, mut origin, mut is_end) =
@@ -443,15 +453,11 @@ fn describe(
                 .enumerate()
                 .map(|(i, q)| {
                     q.map(|q| {
-                        let (stroke, sample) = samples.origin[q as usize];
-                        let p = samples.points[q as usize];
-                        Match {
-                            stroke,
-                            sample,
-                            point_px: [p.x, p.y],
-                            compatibility: scorer.log_compatibility(&curves[ci], i, q).exp(),
-                            confidence: scorer.confidence(&curves[ci], i, q),
-                        }
+                        samples.match_of(
+                            q,
+                            scorer.log_compatibility(&curves[ci], i, q).exp(),
+                            scorer.confidence(&curves[ci], i, q),
+                        )
                     })
                 })
                 .collect()
@@ -481,17 +487,10 @@ pub fn nearest_neighbour_matches(
             c.points_px
                 .iter()
                 .map(|&p| {
-                    samples.candidates(p, radius, 1, |_| false).first().map(|&q| {
-                        let (stroke, sample) = samples.origin[q as usize];
-                        let s = samples.points[q as usize];
-                        Match {
-                            stroke,
-                            sample,
-                            point_px: [s.x, s.y],
-                            compatibility: 1.0,
-                            confidence: 1.0,
-                        }
-                    })
+                    samples
+                        .candidates(p, radius, 1, |_| false)
+                        .first()
+                        .map(|&q| samples.match_of(q, 1.0, 1.0))
                 })
                 .collect()
         })
@@ -507,7 +506,9 @@ pub struct MatchScore {
     pub precision: f64,
     /// Matched samples that have a true correspondent, over all that have one.
     pub recall: f64,
+    /// Matched contour samples.
     pub matched: usize,
+    /// Contour samples that have a true correspondent.
     pub matchable: usize,
 }
 

@@ -25,10 +25,15 @@ use super::model::DeviationModel;
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct LossWeights {
+    /// Weight of `L_data` (eq. 8), the sketch's pull.
     pub data: f64,
+    /// Weight of `L_shape` (eq. 9), local shape preservation.
     pub shape: f64,
+    /// Weight of `L_slope` (eq. 10), edges keeping their analytic direction.
     pub slope: f64,
+    /// Weight of `L_S` (eq. 11), smoothness of `D` over normalized space.
     pub smoothness: f64,
+    /// Weight of `L_depth` (eq. 12), depth order of sample pairs.
     pub depth: f64,
 }
 
@@ -48,9 +53,11 @@ impl LossWeights {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct OptimConfig {
+    /// Adam steps in the stage.
     pub iterations: usize,
     /// Adam's initial learning rate; it decays to `final_lr_factor` times this (cosine).
     pub learning_rate: f64,
+    /// The learning rate at the stage's end, as a fraction of `learning_rate`.
     pub final_lr_factor: f64,
     /// σ of the smoothness weights, normalized object units.
     pub smoothness_sigma: f64,
@@ -76,20 +83,30 @@ impl Default for OptimConfig {
 /// The value of each loss term (unweighted) and the weighted total.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct LossTerms {
+    /// The weighted sum, the quantity minimised.
     pub total: f64,
+    /// `L_data`.
     pub data: f64,
+    /// `L_shape`.
     pub shape: f64,
+    /// `L_slope`.
     pub slope: f64,
+    /// `L_S` (0 for the 2D ablation).
     pub smoothness: f64,
+    /// `L_depth` (0 for the 2D ablation).
     pub depth: f64,
 }
 
 /// Where training is, for progress reports.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Progress<'a> {
+    /// The stage's name ([`Stage::name`]).
     pub stage: &'a str,
+    /// Iterations done in the stage, from 1.
     pub iteration: usize,
+    /// Iterations the stage has.
     pub iterations: usize,
+    /// The loss terms of that iteration.
     pub loss: LossTerms,
 }
 
@@ -104,25 +121,12 @@ fn losses(
     if model.config.kind == ModelKind::Offset2d {
         // The 2D ablation: offsets of the analytic image points; no 3D terms.
         let deviated = &data.analytic + model.mlp.offsets(&data.analytic);
-        let l_data = data_loss(&deviated, &data.analytic, &data.target, &data.alpha);
-        let l_shape = shape_loss(&deviated, &data.triplets);
-        let l_slope = slope_loss(&deviated, &data.edges);
-        let total = &l_data * weights.data + &l_shape * weights.shape + &l_slope * weights.slope;
-        let terms = LossTerms {
-            total: total.double_value(&[]),
-            data: l_data.double_value(&[]),
-            shape: l_shape.double_value(&[]),
-            slope: l_slope.double_value(&[]),
-            ..LossTerms::default()
-        };
-        return (total, terms);
+        return TermTensors::image(&deviated, data).weighted(weights);
     }
     let d = model.mlp.matrices(&data.points);
     let (px, depth) = project(&d, &data.clip, &Viewport { size_px: &data.size_px });
     let deviated = px / &data.diag;
-    let l_data = data_loss(&deviated, &data.analytic, &data.target, &data.alpha);
-    let l_shape = shape_loss(&deviated, &data.triplets);
-    let l_slope = slope_loss(&deviated, &data.edges);
+    let image_terms = TermTensors::image(&deviated, data);
     // Smoothness anchors: contour samples and uniform points of [-1, 1]³; partners nearby.
     // Sampled from our own seeded generator, not libtorch's global one, so that training
     // is deterministic even with other models training on other threads.
@@ -162,33 +166,75 @@ fn losses(
     let pairs = optim.depth_pairs.max(1);
     let (a, b) = (indices(rng, pairs), indices(rng, pairs));
     let l_depth = depth_loss(&depth, &data.analytic_depth, &a, &b);
-    let total = &l_data * weights.data
-        + &l_shape * weights.shape
-        + &l_slope * weights.slope
-        + &l_smooth * weights.smoothness
-        + &l_depth * weights.depth;
-    let terms = LossTerms {
-        total: total.double_value(&[]),
-        data: l_data.double_value(&[]),
-        shape: l_shape.double_value(&[]),
-        slope: l_slope.double_value(&[]),
-        smoothness: l_smooth.double_value(&[]),
-        depth: l_depth.double_value(&[]),
-    };
-    (total, terms)
+    TermTensors { smoothness: Some(l_smooth), depth: Some(l_depth), ..image_terms }
+        .weighted(weights)
+}
+
+/// The loss terms as tensors, unweighted; the 2D ablation has no 3D terms (`None`).
+struct TermTensors {
+    data: Tensor,
+    shape: Tensor,
+    slope: Tensor,
+    smoothness: Option<Tensor>,
+    depth: Option<Tensor>,
+}
+
+impl TermTensors {
+    /// The terms of the deviated image points alone (data, shape, slope).
+    fn image(deviated: &Tensor, data: &TrainingTensors) -> Self {
+        Self {
+            data: data_loss(deviated, &data.analytic, &data.target, &data.alpha),
+            shape: shape_loss(deviated, &data.triplets),
+            slope: slope_loss(deviated, &data.edges),
+            smoothness: None,
+            depth: None,
+        }
+    }
+
+    /// The weighted total (summed in the terms' order, data first) and every term's value.
+    fn weighted(self, weights: &LossWeights) -> (Tensor, LossTerms) {
+        let image =
+            &self.data * weights.data + &self.shape * weights.shape + &self.slope * weights.slope;
+        // Not `+=`: tch's is in place; the sum stays the one training always computed.
+        let total = [(&self.smoothness, weights.smoothness), (&self.depth, weights.depth)]
+            .into_iter()
+            .fold(image, |total, (term, weight)| match term {
+                Some(term) => total + term * weight,
+                None => total,
+            });
+        let value = |t: &Option<Tensor>| t.as_ref().map_or(0.0, |t| t.double_value(&[]));
+        let terms = LossTerms {
+            total: total.double_value(&[]),
+            data: self.data.double_value(&[]),
+            shape: self.shape.double_value(&[]),
+            slope: self.slope.double_value(&[]),
+            smoothness: value(&self.smoothness),
+            depth: value(&self.depth),
+        };
+        (total, terms)
+    }
 }
 
 /// Why training stopped early.
 #[derive(Debug, thiserror::Error)]
 pub enum TrainError {
+    /// The progress callback returned `Break`.
     #[error("training was cancelled")]
     Cancelled,
+    /// No training sample has a target (confidence > 0).
     #[error("no training samples have a target")]
     NoTargets,
+    /// libtorch failed.
     #[error("libtorch: {0}")]
     Torch(#[from] tch::TchError),
+    /// The loss became NaN or infinite.
     #[error("the loss became non-finite at {stage} iteration {iteration}")]
-    Diverged { stage: String, iteration: usize },
+    Diverged {
+        /// The stage's name.
+        stage: String,
+        /// The iteration (from 0) whose loss was not finite.
+        iteration: usize,
+    },
 }
 
 /// A stage of training: its name in progress reports, jobs and logs — the path of its

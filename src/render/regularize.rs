@@ -10,7 +10,7 @@
 //! junction ends keeps the deviation exactly — it is the artist's style.
 //!
 //! Decisions the spec left open (measurements: the ignored tests `measure_end_distances` and
-//! `measure_blend` in `tests/regularize.rs`, six real meshes in four views each):
+//! `measure_blend` in `tests/integration/regularize.rs`, six real meshes in four views each):
 //! - **Tolerance** 0.75·l. Of the open-curve ends where the curve runs on hidden behind
 //!   something in front (occlusion ends, the T-junctions of the drawing) and that lie within
 //!   2·l of another curve, 69% lie within 0.1·l of it (visibility is bisected to l/256, then
@@ -64,6 +64,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::geometry::contours::Contours;
 
+/// Parameters of regularization (SPEC §8).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct RegularizeParams {
@@ -115,11 +116,13 @@ impl End {
 pub struct Junction {
     /// The curve whose end it is.
     pub curve: usize,
+    /// Which end of `curve`.
     pub end: End,
     /// The curve the end lies on (never `curve` itself).
     pub other: usize,
-    /// Where on `other`: between its samples `segment` and `segment + 1`, at fraction `t`.
+    /// Where on `other`: between its samples `segment` and `segment + 1`…
     pub segment: usize,
+    /// …at this fraction of that segment, in [0, 1].
     pub t: f64,
     /// The point is within the tolerance of one of `other`'s own ends: the curves meet end
     /// to end (a corner or continuation) rather than in a T.
@@ -578,10 +581,9 @@ pub fn render_deviated(
     regularize_with_kept_ranges(contours, &model.deviate(contours, camera, normalization))
 }
 
-/// Just the curves of [`render_deviated`]'s output.
-pub fn curves_only(drawing: Vec<(Range<usize>, Vec<DVec2>)>) -> Vec<Vec<DVec2>> {
-    drawing.into_iter().map(|(_, c)| c).collect()
-}
+/// Just the curves of [`render_deviated`]'s output: one function for every drawing with
+/// kept ranges, defined where training first needs it (learning, below this layer).
+pub use crate::learning::pipeline::curves_only;
 
 /// Regularization with the default parameters, per curve the surviving sample range and
 /// the regularized positions: the form renders need to keep `points3d` aligned, and the

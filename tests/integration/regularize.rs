@@ -3,7 +3,7 @@
 //! Constructed drawings check the geometry exactly, real meshes under the synthetic artist's
 //! field check that it works where junctions come from visibility.
 
-mod common;
+use crate::common;
 
 use common::*;
 use glam::{DVec2, DVec3};
@@ -419,20 +419,7 @@ fn real_mesh_junctions_are_broken_by_deviation_and_restored() {
             let contours = extract_contours(&surface, &camera, &ContourParams::default());
             let tolerance = params.junction_tolerance_px(&contours);
             let junctions = find_junctions(&contours, &params);
-            let deviated: Vec<Vec<DVec2>> = contours
-                .curves
-                .iter()
-                .map(|c| {
-                    c.points3d
-                        .iter()
-                        .map(|&p| {
-                            field
-                                .project(&camera, &surface.mesh.normalization, p)
-                                .expect("in front of the camera")
-                        })
-                        .collect()
-                })
-                .collect();
+            let deviated = field.drawing(&contours, &camera, &surface.mesh.normalization);
             let detailed = regularize_detailed(&contours, &deviated, &params);
             assert_eq!(
                 detailed.junctions, junctions,
@@ -466,7 +453,10 @@ fn real_mesh_junctions_are_broken_by_deviation_and_restored() {
             let trimmed =
                 detailed.kept.iter().zip(&deviated).filter(|(k, d)| k.len() < d.len()).count();
             println!(
-                "{mesh} {field_name} view {view}: {} curves, {} junctions ({} end to end, {same_point} at one surface point): held analytic {analytic_held}, raw deviated {raw_held}, regularized {regular_held}; {trimmed} curves trimmed; raw gap at junctions max {:.2}·l",
+                "{mesh} {field_name} view {view}: {} curves, {} junctions ({} end to end, \
+                 {same_point} at one surface point): held analytic {analytic_held}, raw deviated \
+                 {raw_held}, regularized {regular_held}; {trimmed} curves trimmed; raw gap at \
+                 junctions max {:.2}·l",
                 contours.curves.len(),
                 junctions.len(),
                 junctions.iter().filter(|j| j.at_other_end).count(),
@@ -529,7 +519,8 @@ fn real_mesh_junctions_are_broken_by_deviation_and_restored() {
             regular_total += regular_held;
         }
         println!(
-            "{mesh} {field_name}: junctions {analytic_total}, held raw deviated {raw_total}, regularized {regular_total}"
+            "{mesh} {field_name}: junctions {analytic_total}, held raw deviated {raw_total}, \
+             regularized {regular_total}"
         );
         assert!(analytic_total >= 8, "{mesh}: only {analytic_total} junctions in four views");
         assert!(
