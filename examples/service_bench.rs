@@ -132,7 +132,8 @@ fn main() {
     let (end_rss, peak_rss) = rss_mb(pid);
 
     println!(
-        "service_bench: spot, 1024² training camera, {clients} clients × {seconds} s, SVG renders at 36 azimuths (cached model and mesh)"
+        "service_bench: spot, 1024² training camera, {clients} clients × {seconds} s, \
+         SVG renders at 36 azimuths (cached model and mesh)"
     );
     println!("| load | renders | failed | renders/s | p50 ms | p99 ms |");
     println!("| --- | --- | --- | --- | --- | --- |");
@@ -148,6 +149,7 @@ fn main() {
     }
     println!("the job trained {:.0} iterations/s during the loaded phase", iterations / seconds);
     println!(
-        "RSS: idle {idle_rss:.0} MB, after the first model {warm_rss:.0} MB, at the end {end_rss:.0} MB, peak (VmHWM) {peak_rss:.0} MB"
+        "RSS: idle {idle_rss:.0} MB, after the first model {warm_rss:.0} MB, \
+         at the end {end_rss:.0} MB, peak (VmHWM) {peak_rss:.0} MB"
     );
 }

@@ -23,7 +23,11 @@ fn installed_tool(script: &str) -> String {
     String::from_utf8_lossy(&installed.stdout).lines().last().unwrap_or_default().trim().to_string()
 }
 
-const CHECKS: &str = "not_a_server_error,status_code_conformance,content_type_conformance,response_headers_conformance,response_schema_conformance,use_after_free,ensure_resource_availability";
+const CHECKS: &str = concat!(
+    "not_a_server_error,status_code_conformance,content_type_conformance,",
+    "response_headers_conformance,response_schema_conformance,use_after_free,",
+    "ensure_resource_availability"
+);
 
 /// The committed `openapi.yaml` is the document the code generates (and `/openapi.yaml`
 /// serves); with `HP_UPDATE_OPENAPI=1` this test rewrites it.
@@ -98,7 +102,12 @@ fn server_conforms_to_openapi() {
     let model_id = job["model_id"].as_str().unwrap();
     let pinned: String = ["getModel", "downloadModel", "renderModel", "renderModelWithCamera"]
         .iter()
-        .map(|op| format!("[[operations]]\ninclude-operation-id = \"{op}\"\nparameters = {{ \"path.id\" = \"{model_id}\" }}\n\n"))
+        .map(|op| {
+            format!(
+                "[[operations]]\ninclude-operation-id = \"{op}\"\n\
+                 parameters = {{ \"path.id\" = \"{model_id}\" }}\n\n"
+            )
+        })
         .collect();
     std::fs::write(dir.path().join("schemathesis.toml"), pinned).unwrap();
     let seed = std::env::var("HP_SCHEMATHESIS_SEED").unwrap_or_else(|_| "1".into());

@@ -30,7 +30,9 @@ fn oversized_post(server: &Server, path: &str, bytes: usize) -> String {
     let length = head.len() + bytes + tail.len();
     let _ = write!(
         stream,
-        "POST {path} HTTP/1.1\r\nHost: {addr}\r\nContent-Type: multipart/form-data; boundary=B\r\nContent-Length: {length}\r\nConnection: close\r\n\r\n{head}"
+        "POST {path} HTTP/1.1\r\nHost: {addr}\r\n\
+         Content-Type: multipart/form-data; boundary=B\r\n\
+         Content-Length: {length}\r\nConnection: close\r\n\r\n{head}"
     );
     let chunk = vec![b'#'; 64 * 1024];
     let mut sent = 0;
