@@ -143,8 +143,13 @@ fn every_name_in_architecture_md_exists() {
             }
             continue;
         }
-        if root().join("tests").join(format!("{span}.rs")).is_file() {
-            checked += 1; // a test binary
+        let test_file = |dir: &str| root().join(dir).join(format!("{span}.rs")).is_file();
+        if test_file("tests") || test_file("tests/integration") {
+            checked += 1; // a test binary or a module of the integration tests
+            continue;
+        }
+        if sources.iter().any(|s| s.contains(&format!("\"{span}\""))) {
+            checked += 1; // a name the code writes out (a metric, a JSON field)
             continue;
         }
         let single_lowercase = segments.len() == 1 && span.starts_with(|c: char| c.is_lowercase());
