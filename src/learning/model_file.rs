@@ -283,6 +283,18 @@ mod tests {
     }
 
     #[test]
+    fn metadata_written_with_the_old_field_names_still_reads() {
+        let mut old = serde_json::to_value(metadata()).unwrap();
+        let fields = old.as_object_mut().unwrap();
+        let mesh_id = fields.remove("mesh_id").unwrap();
+        let config = fields.remove("config").unwrap();
+        fields.insert("source_mesh_sha256".into(), mesh_id);
+        fields.insert("train_config".into(), config);
+        let read: ModelMetadata = serde_json::from_value(old).unwrap();
+        assert_eq!(read, metadata());
+    }
+
+    #[test]
     fn corrupted_or_incompatible_files_fail_cleanly() {
         let bytes = write_model(&trained(), &metadata(), None).unwrap();
         assert!(read_model(&bytes).is_ok_and(|f| f.mesh_obj.is_none()));
