@@ -8,9 +8,8 @@
 set -euo pipefail
 
 TORCH_VERSION="2.15.0"
-cache_root="${XDG_CACHE_HOME:-${HOME:-/tmp}/.cache}/human-perspective"
-venv="${HP_TORCH_VENV:-$cache_root/torch-$TORCH_VERSION}"
 source "$(dirname "${BASH_SOURCE[0]}")/cached-venv.sh"
+venv="${HP_TORCH_VENV:-$hp_cache_root/torch-$TORCH_VERSION}"
 hp_cached_venv "$venv" "torch==$TORCH_VERSION" \
     "$venv/bin/python" -c "import torch; assert torch.__version__.startswith('$TORCH_VERSION'), torch.__version__"
 echo "$venv"

@@ -1,6 +1,8 @@
 # Sourced by scripts that need a Python package from PyPI: `hp_cached_venv DIR SPEC [CHECK...]`
 # installs the pip requirement SPEC into the venv DIR unless a stamp says it is there, runs
 # the optional CHECK command, and only then writes the stamp. Progress goes to stderr.
+# `hp_cache_root` is where the venvs live by default: one per user, shared by every clone.
+hp_cache_root="${XDG_CACHE_HOME:-${HOME:-/tmp}/.cache}/human-perspective"
 hp_cached_venv() {
     local venv="$1" spec="$2"
     local stamp="$venv/.hp-$(echo "$spec" | tr -c 'A-Za-z0-9.=\n' '-' | sed 's/==/-/')-ok"

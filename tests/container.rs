@@ -1,11 +1,13 @@
 //! The container's runtime stage, reproduced without a container engine. The test reads
 //! `docker/Dockerfile`, copies exactly what the runtime stage's `COPY --from=build` lines
 //! copy (from the local torch venv and build) into a temporary root, points a copy of the
-//! binary's rpath into that root only (patchelf, `scripts/patchelf.sh`), and runs it with an
-//! empty environment plus the stage's `ENV`: `--version`, a `contours` render, the
+//! binary's rpath into that root only (patchelf, `scripts/pypi-tool.sh patchelf`), and runs
+//! it with an empty environment plus the stage's `ENV`: `--version`, a `contours` render, the
 //! `ENTRYPOINT` (`serve`) and the `HEALTHCHECK`. `ldd` must resolve every library inside
 //! the root or the system's own directories — so a library directory the Dockerfile
 //! forgets fails here as the container would (exit 127).
+
+mod service_common;
 
 use std::io::{BufRead, BufReader};
 use std::net::TcpListener;
@@ -170,12 +172,6 @@ fn link_tree(src: &Path, dst: &Path) {
     }
 }
 
-fn patchelf() -> String {
-    let out = Command::new("bash").arg(format!("{REPO}/scripts/patchelf.sh")).output().unwrap();
-    assert!(out.status.success(), "scripts/patchelf.sh: {}", String::from_utf8_lossy(&out.stderr));
-    String::from_utf8(out.stdout).unwrap().lines().last().expect("a path").to_string()
-}
-
 /// `patchelf ARGS`, its stdout.
 fn patchelf_output(patchelf: &str, args: &[&str]) -> String {
     let out = Command::new(patchelf).args(args).output().unwrap();
@@ -192,7 +188,7 @@ struct Image {
 impl Image {
     fn build() -> Image {
         let stage = runtime_stage();
-        let patchelf = patchelf();
+        let patchelf = service_common::pypi_tool("patchelf");
         // The local build's rpath is its venv's torch/lib; the image's is the same directory
         // of the build stage's venv.
         let local_rpath = PathBuf::from(patchelf_output(&patchelf, &["--print-rpath", BINARY]));

@@ -1,7 +1,7 @@
 //! The contract: `openapi.yaml` is the document the routes generate (and /openapi.yaml
 //! serves), a real validator accepts it, and the running server conforms to it, checked by
-//! schemathesis. Both tools come from PyPI (`scripts/openapi-validator.sh`,
-//! `scripts/schemathesis.sh` install them into cached venvs); the tests fail — they do not
+//! schemathesis. Both tools come from PyPI (`scripts/pypi-tool.sh` installs them into cached
+//! venvs); the tests fail — they do not
 //! skip — when a tool cannot be installed or run.
 
 mod service_common;
@@ -11,18 +11,6 @@ use std::process::Command;
 use service_common::*;
 
 /// Runs a `scripts/` installer; the tool's path (its last line of output).
-fn installed_tool(script: &str) -> String {
-    let root = env!("CARGO_MANIFEST_DIR");
-    let installed =
-        Command::new("bash").arg(format!("{root}/scripts/{script}")).output().expect("bash runs");
-    assert!(
-        installed.status.success(),
-        "scripts/{script} could not install its tool:\n{}",
-        String::from_utf8_lossy(&installed.stderr)
-    );
-    String::from_utf8_lossy(&installed.stdout).lines().last().unwrap_or_default().trim().to_string()
-}
-
 const CHECKS: &str = concat!(
     "not_a_server_error,status_code_conformance,content_type_conformance,",
     "response_headers_conformance,response_schema_conformance,use_after_free,",
@@ -56,7 +44,7 @@ fn committed_openapi_is_generated() {
 #[test]
 fn openapi_passes_a_validator() {
     let root = env!("CARGO_MANIFEST_DIR");
-    let validator = installed_tool("openapi-validator.sh");
+    let validator = pypi_tool("openapi-spec-validator");
     let checked = Command::new(&validator)
         .arg(format!("{root}/openapi.yaml"))
         .output()
@@ -86,7 +74,7 @@ fn openapi_passes_a_validator() {
 
 #[test]
 fn server_conforms_to_openapi() {
-    let schemathesis = installed_tool("schemathesis.sh");
+    let schemathesis = pypi_tool("schemathesis");
     let dir = temp_dir("contract");
     let server = Server::start(dir.path(), &[]);
     // A real model, so the read-only model routes (renders above all) answer 200 with

@@ -265,3 +265,17 @@ pub fn inspect_database(data_dir: &Path, job_id: &str) -> (String, String, i64) 
         (integrity, status, attempts)
     })
 }
+
+/// A pinned PyPI tool's executable, installed into its cached venv by
+/// `scripts/pypi-tool.sh NAME` if need be. Panics (the test fails, it is not skipped) when
+/// the tool cannot be installed.
+pub fn pypi_tool(name: &str) -> String {
+    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/scripts/pypi-tool.sh");
+    let installed = Command::new("bash").arg(script).arg(name).output().expect("bash runs");
+    assert!(
+        installed.status.success(),
+        "scripts/pypi-tool.sh {name} could not install the tool:\n{}",
+        String::from_utf8_lossy(&installed.stderr)
+    );
+    String::from_utf8_lossy(&installed.stdout).lines().last().unwrap_or_default().trim().to_string()
+}
