@@ -8,6 +8,8 @@ use std::ops::ControlFlow;
 
 use glam::DVec2;
 
+use crate::cancel::{CancelFlag, Cancelled};
+
 use crate::geometry::contours::{ContourParams, Contours, extract_contours};
 use crate::geometry::surface::{Surface, SurfaceParams};
 use crate::io::camera::{Camera, CameraError};
@@ -81,8 +83,9 @@ pub enum ApiError {
     /// Matching found no stroke for any contour sample: nothing to learn from.
     #[error("no stroke matches any contour of the mesh in this camera; is the camera right?")]
     NoTargets,
-    /// The progress callback stopped training.
-    #[error("training was cancelled")]
+    /// The work was stopped from outside: training by its progress callback, a render by
+    /// its [`CancelFlag`].
+    #[error("the work was cancelled")]
     Cancelled,
     /// Training failed (libtorch, divergence).
     #[error("training failed: {0}")]
@@ -105,6 +108,12 @@ impl ApiError {
                 | ApiError::ModelWrite(_)
                 | ApiError::Cancelled
         )
+    }
+}
+
+impl From<Cancelled> for ApiError {
+    fn from(_: Cancelled) -> Self {
+        ApiError::Cancelled
     }
 }
 
@@ -165,17 +174,20 @@ pub fn render_view(
     model: &DeviationModel,
     surface: &Surface,
     view: &ViewRequest,
+    cancel: &CancelFlag,
 ) -> Result<String, ApiError> {
-    render_view_with(surface, view, |contours, camera, normalization| {
+    render_view_with(surface, view, cancel, |contours, camera, normalization| {
         model.deviate(contours, camera, normalization)
     })
 }
 
 /// [`render_view`] with the deviation given as a function (`DeviationModel::deviate`), so a
-/// caller sharing one model between threads can lock it for just that call.
+/// caller sharing one model between threads can lock it for just that call. Stops with
+/// [`ApiError::Cancelled`] soon after `cancel` is raised.
 pub fn render_view_with(
     surface: &Surface,
     view: &ViewRequest,
+    cancel: &CancelFlag,
     deviate: impl FnOnce(&Contours, &Camera, &Normalization) -> Vec<Vec<DVec2>>,
 ) -> Result<String, ApiError> {
     check_angle("azimuth_deg", view.azimuth_deg)?;
@@ -190,13 +202,16 @@ pub fn render_view_with(
         view.elevation_deg,
         surface.mesh.normalization.center(),
     );
+    cancel.check()?;
     let contours: Contours = extract_contours(surface, &camera, &ContourParams::default());
+    cancel.check()?;
     // `render::regularize::render_deviated` with the deviation as a function, so the
     // service can hold a model's lock for the forward pass only.
     let deviated = regularize_with_kept_ranges(
         &contours,
         &deviate(&contours, &camera, &surface.mesh.normalization),
     );
+    cancel.check()?;
     Ok(match view.format {
         RenderFormat::Svg => {
             deviated_svg(&contours, &curves_only(deviated), strokes.as_deref(), &view.layers)

@@ -13,6 +13,7 @@ use clap::{Args, Parser, Subcommand};
 pub use self::error::{About, CliError};
 use self::progress::TrainProgress;
 use crate::api::{self, RenderFormat, ViewRequest, parse_train_config, render_view, train_model};
+use crate::cancel::CancelFlag;
 use crate::geometry::contours::{ContourParams, Contours, extract_contours};
 use crate::geometry::surface::{Surface, SurfaceParams};
 use crate::io::camera::Camera;
@@ -560,7 +561,7 @@ fn render(args: RenderArgs, quiet: bool) -> Result<(), CliError> {
         format,
         sketch: sketch.as_ref(),
     };
-    let text = render_view(&loaded.model, &surface, &view)?;
+    let text = render_view(&loaded.model, &surface, &view, &CancelFlag::never())?;
     write_output("--out", &args.out, text)?;
     if !quiet {
         eprintln!(

@@ -2,7 +2,7 @@
 //! perspective, and replay that deviation on new views and shapes.
 //!
 //! Layers follow the data's path; lower layers never import higher ones:
-//! [`io`] → [`geometry`] → [`synth`] (test sketches) → [`matching`] → [`learning`] →
+//! [`cancel`] (stopping work, below every layer) · [`io`] → [`geometry`] → [`synth`] (test sketches) → [`matching`] → [`learning`] →
 //! [`render`] → [`api`] (operations shared by the front ends) → [`service`].
 //! The CLI ([`cli`]) and the HTTP service ([`service`]) are thin shells over these functions.
 //! See `ARCHITECTURE.md` for the map.
@@ -13,6 +13,7 @@
 #![cfg_attr(not(test), warn(clippy::unwrap_used, clippy::expect_used))]
 
 pub mod api;
+pub mod cancel;
 pub mod cli;
 pub mod geometry;
 pub mod io;

@@ -13,6 +13,7 @@ use utoipa::ToSchema;
 use super::extract::{Id, Json, Query};
 use super::openapi::{BadRequest, Invalid, NotFound, NotModified, TooLarge, UnsupportedMediaType};
 use crate::api::{self, ApiError, RenderFormat, ViewRequest};
+use crate::cancel::CancelFlag;
 use crate::geometry::surface::{Surface, SurfaceParams};
 use crate::io::camera::Camera;
 use crate::io::mesh::parse_obj;
@@ -264,6 +265,10 @@ async fn draw(
         .await
         .map_err(|_| ServiceError::Unavailable("the server is shutting down".into()))?;
     let torch_threads = state.config.torch_threads;
+    // Dropped with this future (a request timeout, a client gone): the render stops at its
+    // next check and frees its slot.
+    let cancel = CancelFlag::new();
+    let _stop_when_dropped = cancel.cancel_on_drop();
     let rendered = tokio::task::spawn_blocking(move || {
         if torch_threads > 0 {
             // Per thread under OpenMP; the blocking pool's threads start with the default.
@@ -283,7 +288,7 @@ async fn draw(
         };
         // Only the network's forward pass holds the model's lock; contours and
         // regularization of concurrent renders of one model run in parallel.
-        api::render_view_with(&surface, &view, |contours, camera, normalization| {
+        api::render_view_with(&surface, &view, &cancel, |contours, camera, normalization| {
             model.model.lock().unwrap_or_else(|p| p.into_inner()).deviate(
                 contours,
                 camera,
