@@ -2,9 +2,10 @@
 //! perspective, and replay that deviation on new views and shapes.
 //!
 //! Layers follow the data's path; lower layers never import higher ones:
-//! [`cancel`] (stopping work, below every layer) · [`io`] → [`geometry`] → [`synth`] (test sketches) → [`matching`] → [`learning`] →
+//! [`io`] → [`geometry`] → [`synth`] (test sketches) → [`matching`] → [`learning`] →
 //! [`render`] → [`api`] (operations shared by the front ends) → [`service`].
 //! The CLI ([`cli`]) and the HTTP service ([`service`]) are thin shells over these functions.
+//! [`cancel`] sits below them all: any layer's loops can stop when the caller gives up.
 //! See `ARCHITECTURE.md` for the map.
 
 // `!(x > 0.0)` is used on purpose throughout: unlike `x <= 0.0` it also rejects NaN.
