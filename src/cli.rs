@@ -64,6 +64,9 @@ pub enum Command {
     Serve(ServeArgs),
     /// Ask a running service whether it is healthy: exit 0 if its /healthz answers 200, else 1.
     Healthcheck(HealthcheckArgs),
+    /// Internal: the service's worker process for one run of a training job.
+    #[command(hide = true)]
+    WorkJob(WorkJobArgs),
 }
 
 /// `serve`: every flag also reads an `HP_*` environment variable; the defaults are
@@ -125,6 +128,28 @@ pub struct ServeArgs {
     /// Log format on stderr (filter with RUST_LOG); text is coloured only on a terminal.
     #[arg(long, env = "HP_LOG_FORMAT", value_enum, default_value_t = LogFormat::Text)]
     pub log_format: LogFormat,
+
+    // Training jobs' worker processes and lifecycle.
+    /// MiB a job's worker process may keep resident; above it the job fails (0: no limit).
+    #[arg(long, env = "HP_JOB_MEMORY_LIMIT_MB", default_value_t = defaults::JOB_MEMORY_LIMIT_MB)]
+    pub job_memory_limit_mb: u64,
+    /// Seconds one run of a job may take; past it the job fails (0: no limit).
+    #[arg(
+        long,
+        env = "HP_JOB_TIME_LIMIT_SECS",
+        default_value_t = defaults::JOB_TIME_LIMIT.as_secs()
+    )]
+    pub job_time_limit_secs: u64,
+    /// Days ended jobs (succeeded, failed, cancelled) are kept; their models stay (0: forever).
+    #[arg(long, env = "HP_JOB_RETENTION_DAYS", default_value_t = defaults::JOB_RETENTION_DAYS)]
+    pub job_retention_days: u64,
+}
+
+/// `work-job`: the service starts it for each run of a training job (not for use by hand).
+#[derive(Args, Debug)]
+pub struct WorkJobArgs {
+    /// The run's directory, holding the inputs the service wrote.
+    pub dir: PathBuf,
 }
 
 /// `serve --log-format`.
@@ -335,6 +360,7 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         Command::Eval(args) => eval(args, cli.quiet),
         Command::Serve(args) => serve(args, cli.quiet),
         Command::Healthcheck(args) => healthcheck(args, cli.quiet),
+        Command::WorkJob(args) => work_job(args),
     }
 }
 
@@ -643,6 +669,10 @@ fn serve(args: ServeArgs, quiet: bool) -> Result<(), CliError> {
         model_cache: args.model_cache,
         mesh_cache: args.mesh_cache,
         max_attempts: args.max_attempts,
+
+        job_memory_limit_mb: args.job_memory_limit_mb,
+        job_time_limit: std::time::Duration::from_secs(args.job_time_limit_secs),
+        job_retention_days: args.job_retention_days,
     };
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .enable_all()
@@ -694,4 +724,11 @@ fn healthcheck(args: HealthcheckArgs, quiet: bool) -> Result<(), CliError> {
         Err(e @ HealthcheckError::BadUrl { .. }) => Err(CliError::BadInput(e.to_string())),
         Err(e) => Err(CliError::Internal(format!("unhealthy: {e}"))),
     }
+}
+
+/// The service's worker process: trains the job in `args.dir` and reports on stdout
+/// ([`crate::service::worker::child`]).
+fn work_job(args: WorkJobArgs) -> Result<(), CliError> {
+    crate::service::worker::child::work_job(&args.dir)
+        .map_err(|e| CliError::BadInput(e.to_string()))
 }

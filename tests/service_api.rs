@@ -205,11 +205,6 @@ fn user_journey() {
         404,
         "deleted mesh",
     );
-    assert_problem(
-        http.delete(server.url(&format!("/v1/training-jobs/{job_id}"))).send().unwrap(),
-        409,
-        "cancel a finished job",
-    );
     assert_eq!(
         get_json(&server, &format!("/v1/models/{model_id}"))["id"],
         model_id.as_str(),
@@ -227,8 +222,36 @@ fn user_journey() {
     assert!(metrics.contains("hp_http_request_duration_seconds_bucket"));
     assert!(metrics.contains(r#"hp_jobs{status="succeeded"} 1"#));
     assert!(metrics.contains("hp_queue_depth 0"));
-    assert!(metrics.lines().any(|l| l.starts_with("hp_training_seconds_total ")
-        && l.split(' ').nth(1).and_then(|v| v.parse::<f64>().ok()).is_some_and(|v| v > 0.0)));
+    let trained_seconds = |metrics: &str| {
+        metrics
+            .lines()
+            .find_map(|l| l.strip_prefix("hp_training_seconds_total "))
+            .and_then(|v| v.parse::<f64>().ok())
+            .unwrap_or(0.0)
+    };
+    let seconds = trained_seconds(&metrics);
+    assert!(seconds > 0.0, "{metrics}");
+
+    // Deleting an ended job removes the job; its model stays, and its training time stays
+    // counted (a counter never goes down).
+    assert_eq!(
+        http.delete(server.url(&format!("/v1/training-jobs/{job_id}"))).send().unwrap().status(),
+        204,
+        "delete a finished job"
+    );
+    assert_problem(
+        http.get(server.url(&format!("/v1/training-jobs/{job_id}"))).send().unwrap(),
+        404,
+        "deleted job",
+    );
+    assert_eq!(
+        get_json(&server, &format!("/v1/models/{model_id}"))["id"],
+        model_id.as_str(),
+        "the trained model outlives its job"
+    );
+    let metrics = http.get(server.url("/metrics")).send().unwrap().text().unwrap();
+    assert!(metrics.contains(r#"hp_jobs{status="succeeded"} 0"#), "{metrics}");
+    assert_eq!(trained_seconds(&metrics), seconds, "{metrics}");
 }
 
 /// `GET /v1/training-jobs/{id}?wait=S` answers at the bound while the job runs, and as soon

@@ -40,6 +40,15 @@ pub mod defaults {
     pub const MESH_CACHE: usize = 16;
     /// Starts of a crash-interrupted job before it fails.
     pub const MAX_ATTEMPTS: i64 = 3;
+
+    // Training jobs' worker processes and lifecycle.
+    /// MiB a job's worker process may keep resident; a default training of the largest
+    /// examples stays well under it.
+    pub const JOB_MEMORY_LIMIT_MB: u64 = 2048;
+    /// Wall time of one run of a job; the default training takes minutes.
+    pub const JOB_TIME_LIMIT: Duration = Duration::from_secs(3600);
+    /// Days an ended job is kept (0: forever).
+    pub const JOB_RETENTION_DAYS: u64 = 30;
 }
 
 /// Everything that configures a server (CLI flags / `HP_*` env, see `cli::ServeArgs`).
@@ -77,6 +86,15 @@ pub struct ServiceConfig {
     pub mesh_cache: usize,
     /// Starts of a crash-interrupted job before it is failed.
     pub max_attempts: i64,
+
+    // Training jobs' worker processes and lifecycle.
+    /// MiB of resident memory a job's worker process may use before it is killed and the
+    /// job fails (0: no limit); its address space is capped a fixed headroom above it.
+    pub job_memory_limit_mb: u64,
+    /// Wall time one run of a job may take before it is killed and fails (zero: no limit).
+    pub job_time_limit: Duration,
+    /// Days ended jobs are kept before the hourly sweep deletes them (0: forever).
+    pub job_retention_days: u64,
 }
 
 impl Default for ServiceConfig {
@@ -98,6 +116,10 @@ impl Default for ServiceConfig {
             model_cache: defaults::MODEL_CACHE,
             mesh_cache: defaults::MESH_CACHE,
             max_attempts: defaults::MAX_ATTEMPTS,
+
+            job_memory_limit_mb: defaults::JOB_MEMORY_LIMIT_MB,
+            job_time_limit: defaults::JOB_TIME_LIMIT,
+            job_retention_days: defaults::JOB_RETENTION_DAYS,
         }
     }
 }

@@ -149,6 +149,7 @@ pub async fn serve(config: ServiceConfig) -> Result<(), StartError> {
     });
     let workers: Vec<_> =
         (0..state.config.workers).map(|k| tokio::spawn(worker::run(state.clone(), k))).collect();
+    tokio::spawn(worker::sweep(state.clone()));
     let app = routes::router(state.clone())?;
     tracing::info!(%addr, database = %url, workers = state.config.workers, "listening");
     println!(

@@ -393,24 +393,48 @@ pub async fn complete_job(
     Ok(true)
 }
 
-/// Queued → cancelled at once. Returns the status the job had (None: no such job).
-pub async fn cancel_queued(db: &SqlitePool, id: &JobId) -> Result<Option<JobStatus>, sqlx::Error> {
+/// A `DELETE` of a job: a queued one is cancelled at once, an ended one (succeeded, failed,
+/// cancelled) is deleted (its model stays), a running one is left to its worker. Returns
+/// the status the job had (None: no such job).
+pub async fn cancel_or_delete_job(
+    db: &SqlitePool,
+    id: &JobId,
+) -> Result<Option<JobStatus>, sqlx::Error> {
     let mut tx = db.begin().await?;
     let status: Option<JobStatus> = sqlx::query_scalar("SELECT status FROM jobs WHERE id = ?")
         .bind(id)
         .fetch_optional(&mut *tx)
         .await?;
-    if status == Some(JobStatus::Queued) {
-        sqlx::query(&format!(
-            "UPDATE jobs SET status = 'cancelled', finished_at = {NOW}, updated_at = {NOW} \
-             WHERE id = ?"
-        ))
-        .bind(id)
-        .execute(&mut *tx)
-        .await?;
+    match status {
+        Some(JobStatus::Queued) => {
+            sqlx::query(&format!(
+                "UPDATE jobs SET status = 'cancelled', finished_at = {NOW}, updated_at = {NOW} \
+                 WHERE id = ?"
+            ))
+            .bind(id)
+            .execute(&mut *tx)
+            .await?;
+        }
+        Some(s) if s.has_ended() => {
+            sqlx::query("DELETE FROM jobs WHERE id = ?").bind(id).execute(&mut *tx).await?;
+        }
+        _ => {}
     }
     tx.commit().await?;
     Ok(status)
+}
+
+/// Retention: deletes the jobs that ended more than `days` days ago (their models stay).
+/// Returns how many.
+pub async fn delete_ended_jobs(db: &SqlitePool, days: u64) -> Result<u64, sqlx::Error> {
+    let done = sqlx::query(
+        "DELETE FROM jobs WHERE status IN ('succeeded', 'failed', 'cancelled') \
+         AND finished_at < strftime('%Y-%m-%dT%H:%M:%fZ', 'now', ?)",
+    )
+    .bind(format!("-{days} days"))
+    .execute(db)
+    .await?;
+    Ok(done.rows_affected())
 }
 
 /// Start-up recovery: jobs left `running` by a crash go back to the queue, or fail once
@@ -490,7 +514,12 @@ pub async fn job_counts(db: &SqlitePool) -> Result<Vec<(String, i64)>, sqlx::Err
     sqlx::query_as("SELECT status, COUNT(*) FROM jobs GROUP BY status").fetch_all(db).await
 }
 
-/// Seconds spent training, over all jobs and attempts.
+/// Seconds spent training, over all jobs and attempts, deleted jobs' included.
 pub async fn total_training_seconds(db: &SqlitePool) -> Result<f64, sqlx::Error> {
-    sqlx::query_scalar("SELECT COALESCE(SUM(training_seconds), 0.0) FROM jobs").fetch_one(db).await
+    sqlx::query_scalar(
+        "SELECT COALESCE((SELECT SUM(training_seconds) FROM jobs), 0.0) \
+         + COALESCE((SELECT training_seconds FROM deleted_jobs WHERE id = 1), 0.0)",
+    )
+    .fetch_one(db)
+    .await
 }

@@ -1,28 +1,33 @@
-//! Training workers. Each takes the oldest queued job from SQLite, trains on a dedicated OS
-//! thread (never on the async runtime nor the blocking pool renders use), publishes
-//! progress at most 4 times a second, and ends the job in one write: the model row and the
-//! job's success in one transaction, or failed / cancelled / back to the queue.
+//! Training workers. Each takes the oldest queued job from SQLite and runs it in a worker
+//! process of its own (the same binary's hidden `work-job` verb, [`child`]), supervised from
+//! a dedicated OS thread (never the async runtime nor the blocking pool renders use). The
+//! server writes progress at most 4 times a second and ends the job in one write: the model
+//! row and the job's success in one transaction, or failed / cancelled / back to the queue.
 //!
-//! A job runs in two halves joined by `JobOutcome`: `execute` decides how the training ended
-//! (today on a thread of this process), `settle` records it, whatever ran it.
+//! A worker process that aborts, is killed, or exceeds its memory (`--job-memory-limit-mb`)
+//! or time (`--job-time-limit-secs`) limit fails its job with the reason, and the server
+//! keeps serving: a child's crash is the job's failure, never retried. Only the *server's*
+//! crash leaves a job `running`, re-queued at the next start (`store::recover_interrupted`).
+//!
+//! A job runs in two halves joined by `JobOutcome`: `execute` decides how the run ended,
+//! `settle` records it. [`sweep`] deletes ended jobs past `--job-retention-days`.
 
-use std::ops::ControlFlow;
+pub mod child;
+
+use std::io::{BufRead, BufReader, Write as _};
+use std::os::unix::process::{CommandExt as _, ExitStatusExt as _};
+use std::path::Path;
+use std::process::{Command, ExitStatus, Stdio};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use tokio::sync::oneshot;
 
-use crate::api::{self, ApiError};
-use crate::geometry::surface::{Surface, SurfaceParams};
-use crate::io::camera::Camera;
-use crate::io::mesh::parse_obj;
-use crate::io::sketch::parse_sketch_sniffed;
-use crate::learning::model_file::ModelMetadata;
-use crate::learning::pipeline::TrainConfig;
-
+use self::child::{Event, Settings};
 use super::AppState;
 use super::store::{self, ClaimedJob, JobEnd, NewModel};
+use crate::learning::model_file::ModelMetadata;
 
 /// How often running jobs' progress is written to the database.
 const PROGRESS_INTERVAL: Duration = Duration::from_millis(250);
@@ -30,6 +35,24 @@ const PROGRESS_INTERVAL: Duration = Duration::from_millis(250);
 /// How long a worker waits after putting a job back because the store failed, so a broken
 /// database does not spin it.
 const STORE_RETRY_PAUSE: Duration = Duration::from_secs(1);
+
+/// How often the supervisor looks at its worker process (exit, stop requests, limits).
+const SUPERVISE_INTERVAL: Duration = Duration::from_millis(100);
+
+/// How long a worker process asked to stop (stdin closed) has before it is killed.
+const STOP_GRACE: Duration = Duration::from_secs(2);
+
+/// How long a worker process's death by a signal waits for the server's own shutdown flag:
+/// a signal sent to the whole process group (a terminal's Ctrl-C, a service manager
+/// stopping every process) is the server's stop, not the job's failure.
+const SIGNAL_SHUTDOWN_WINDOW: Duration = Duration::from_secs(1);
+
+/// Address space a worker process may reserve beyond its resident-memory limit: libtorch
+/// and glibc reserve far more virtual memory than they touch (thread stacks, malloc arenas,
+/// the CUDA-less allocator's pools). Measured: see the notes on `--job-memory-limit-mb`.
+const ADDRESS_SPACE_HEADROOM_BYTES: u64 = 4 << 30;
+
+const MIB: u64 = 1 << 20;
 
 #[derive(Clone, Default)]
 struct Snapshot {
@@ -57,11 +80,11 @@ enum JobOutcome {
     Trained(Box<Trained>),
     /// Stopped at a `DELETE`'s request.
     Cancelled,
-    /// Stopped by a shutdown, or unable to start for a passing reason (the store failed):
-    /// back to the queue, this start not counted.
+    /// Stopped by a shutdown, or unable to start for a passing reason (the store or the
+    /// disk failed): back to the queue, this start not counted.
     Interrupted,
-    /// Cannot succeed (bad stored input, a training error, a panic); the reason is shown to
-    /// the client.
+    /// Cannot succeed (bad stored input, a training error, the worker process crashed or
+    /// exceeded a limit); the reason is shown to the client.
     Failed(String),
 }
 
@@ -119,7 +142,7 @@ async fn execute(state: &Arc<AppState>, job: ClaimedJob) -> (JobOutcome, f64) {
     };
     let snapshot = Arc::new(Mutex::new(Snapshot::default()));
     let started = Instant::now();
-    let report = spawn_training(state, job, mesh_obj, &cancel, &snapshot);
+    let report = spawn_supervisor(state, job, mesh_obj, &cancel, &snapshot);
     let report = follow_progress(state, &id, &snapshot, report).await;
     let seconds = started.elapsed().as_secs_f64();
     if let Ok(mut running) = state.running.lock() {
@@ -128,29 +151,40 @@ async fn execute(state: &Arc<AppState>, job: ClaimedJob) -> (JobOutcome, f64) {
     (outcome(report, cancel.load(Ordering::SeqCst)), seconds)
 }
 
-/// The training's result, or its panic.
-type TrainResult = std::thread::Result<Result<Trained, ApiError>>;
+/// How a worker process's run ended, as its supervisor saw it.
+enum RunReport {
+    /// Trained; the output read back.
+    Trained(Box<Trained>),
+    /// Stopped because the server asked (a `DELETE` or a shutdown).
+    Stopped,
+    /// The job failed, for this reason.
+    Failed(String),
+    /// The run could not be prepared for a passing reason (the disk); logged.
+    NotStarted,
+}
 
-/// Starts the training on its own OS thread; the receiver gets its result (or nothing, if the
-/// thread could not start).
-fn spawn_training(
+/// Starts the job's supervisor on its own OS thread; the receiver gets its report (or
+/// nothing, if the thread could not start or panicked).
+fn spawn_supervisor(
     state: &Arc<AppState>,
     job: ClaimedJob,
     mesh_obj: Vec<u8>,
     cancel: &Arc<AtomicBool>,
     snapshot: &Arc<Mutex<Snapshot>>,
-) -> oneshot::Receiver<TrainResult> {
+) -> oneshot::Receiver<RunReport> {
     let (tx, rx) = oneshot::channel();
     let (state, cancel, snapshot) = (state.clone(), cancel.clone(), snapshot.clone());
     let id = job.id.clone();
-    let spawned = std::thread::Builder::new().name(format!("train-{id}")).spawn(move || {
-        let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-            train_blocking(&job, &mesh_obj, &state, &cancel, &snapshot)
+    let spawned = std::thread::Builder::new().name(format!("job-{id}")).spawn(move || {
+        let report = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            supervise(&state, &job, &mesh_obj, &cancel, &snapshot)
         }));
-        let _ = tx.send(result);
+        if let Ok(report) = report {
+            let _ = tx.send(report);
+        }
     });
     if let Err(e) = spawned {
-        tracing::error!(job = %id, error = %e, "cannot start a training thread");
+        tracing::error!(job = %id, error = %e, "cannot start a supervisor thread");
     }
     rx
 }
@@ -160,8 +194,8 @@ async fn follow_progress(
     state: &AppState,
     id: &str,
     snapshot: &Mutex<Snapshot>,
-    mut report: oneshot::Receiver<TrainResult>,
-) -> ThreadReport {
+    mut report: oneshot::Receiver<RunReport>,
+) -> Option<RunReport> {
     let mut tick = tokio::time::interval(PROGRESS_INTERVAL);
     let mut written = 0u64;
     loop {
@@ -181,20 +215,328 @@ async fn follow_progress(
     }
 }
 
-/// What the training thread reported: `None` when it ended without a word, else whether it
-/// panicked, else the training's result.
-type ThreadReport = Option<TrainResult>;
-
-/// Decides a run's outcome from its thread's report and whether a `DELETE` asked it to stop
-/// (a stop nobody asked for is a shutdown's).
-fn outcome(report: ThreadReport, cancel_requested: bool) -> JobOutcome {
+/// Decides a run's outcome from its supervisor's report and whether a `DELETE` asked it to
+/// stop (a stop nobody asked for is a shutdown's).
+fn outcome(report: Option<RunReport>, cancel_requested: bool) -> JobOutcome {
     match report {
-        Some(Ok(Ok(trained))) => JobOutcome::Trained(Box::new(trained)),
-        Some(Ok(Err(ApiError::Cancelled))) if cancel_requested => JobOutcome::Cancelled,
-        Some(Ok(Err(ApiError::Cancelled))) => JobOutcome::Interrupted,
-        Some(Ok(Err(e))) => JobOutcome::Failed(e.to_string()),
-        Some(Err(_panic)) => JobOutcome::Failed("internal error: training panicked".into()),
-        None => JobOutcome::Failed("internal error: the training thread did not report".into()),
+        Some(RunReport::Trained(trained)) => JobOutcome::Trained(trained),
+        Some(RunReport::Stopped) if cancel_requested => JobOutcome::Cancelled,
+        Some(RunReport::Stopped | RunReport::NotStarted) => JobOutcome::Interrupted,
+        Some(RunReport::Failed(reason)) => JobOutcome::Failed(reason),
+        None => JobOutcome::Failed("internal error: the job's supervisor did not report".into()),
+    }
+}
+
+/// Writes a run's inputs into a fresh directory under `<data-dir>/work/` (removed when the
+/// returned guard drops).
+fn prepare(
+    state: &AppState,
+    job: &ClaimedJob,
+    mesh_obj: &[u8],
+) -> std::io::Result<tempfile::TempDir> {
+    let root = work_root(state);
+    std::fs::create_dir_all(&root)?;
+    let dir = tempfile::Builder::new().prefix(&format!("{}.", job.id)).tempdir_in(&root)?;
+    let config = &state.config;
+    let memory = config.job_memory_limit_mb.saturating_mul(MIB);
+    let settings = Settings {
+        rescale_sketch: job.rescale_sketch,
+        torch_threads: config.torch_threads,
+        max_mesh_bytes: config.max_mesh_bytes,
+        max_mesh_faces: config.max_mesh_faces,
+        max_sketch_bytes: config.max_sketch_bytes,
+        address_space_bytes: if memory == 0 {
+            0
+        } else {
+            memory.saturating_add(ADDRESS_SPACE_HEADROOM_BYTES)
+        },
+    };
+    let settings = serde_json::to_vec(&settings).map_err(std::io::Error::other)?;
+    std::fs::write(dir.path().join(child::SETTINGS_FILE), settings)?;
+    std::fs::write(dir.path().join(child::MESH_FILE), mesh_obj)?;
+    std::fs::write(dir.path().join(child::SKETCH_FILE), &job.sketch)?;
+    std::fs::write(dir.path().join(child::CAMERA_FILE), &job.camera)?;
+    std::fs::write(dir.path().join(child::CONFIG_FILE), &job.config)?;
+    Ok(dir)
+}
+
+/// Where runs' directories live.
+fn work_root(state: &AppState) -> std::path::PathBuf {
+    state.config.data_dir.join("work")
+}
+
+/// What the supervisor saw of a worker process while it ran.
+#[derive(Default)]
+struct Watch {
+    /// Why the supervisor killed it for a limit (the job's failure reason).
+    limit_hit: Option<String>,
+    /// When the server asked it to stop.
+    stop_asked: Option<Instant>,
+    /// The largest resident set seen, bytes.
+    peak_rss: u64,
+    /// The largest address space seen, bytes.
+    peak_vm: u64,
+}
+
+/// Runs one job in a worker process and watches it until it exits: forwards its progress
+/// to `snapshot`, stops it on a `DELETE` or a shutdown, kills it past its limits.
+fn supervise(
+    state: &AppState,
+    job: &ClaimedJob,
+    mesh_obj: &[u8],
+    cancel: &AtomicBool,
+    snapshot: &Arc<Mutex<Snapshot>>,
+) -> RunReport {
+    let id = job.id.as_str();
+    let dir = match prepare(state, job, mesh_obj) {
+        Ok(dir) => dir,
+        Err(e) => {
+            tracing::error!(job = %id, error = %e, "cannot write the job's inputs; back to the queue");
+            return RunReport::NotStarted;
+        }
+    };
+    let exe = match std::env::current_exe() {
+        Ok(exe) => exe,
+        Err(e) => return RunReport::Failed(format!("cannot find the worker program: {e}")),
+    };
+    let spawned = Command::new(exe)
+        .arg("work-job")
+        .arg(dir.path())
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        // Its own process group: a terminal's Ctrl-C reaches the server, which stops it.
+        .process_group(0)
+        .spawn();
+    let mut process = match spawned {
+        Ok(process) => process,
+        Err(e) => return RunReport::Failed(format!("cannot start the worker process: {e}")),
+    };
+    let pid = process.id();
+    tracing::info!(job = %id, pid, "worker process started");
+    let events = process.stdout.take().and_then(|out| read_events(out, id, snapshot));
+    let last_words = process.stderr.take().and_then(|err| forward_stderr(err, id.to_string(), pid));
+    let mut stdin = process.stdin.take();
+    let started = Instant::now();
+    let limits =
+        (state.config.job_memory_limit_mb.saturating_mul(MIB), state.config.job_time_limit);
+    let mut watch = Watch::default();
+    let status = loop {
+        match process.try_wait() {
+            Ok(Some(status)) => break Some(status),
+            Ok(None) => {}
+            Err(e) => {
+                tracing::error!(job = %id, pid, error = %e, "cannot wait for the worker process");
+                let _ = process.kill();
+                break process.wait().ok();
+            }
+        }
+        if watch.stop_asked.is_none() && (cancel.load(Ordering::SeqCst) || state.is_shutting_down())
+        {
+            // A line, then the end of the stream: the child stops at its next iteration.
+            if let Some(mut pipe) = stdin.take() {
+                let _ = writeln!(pipe, "stop");
+            }
+            watch.stop_asked = Some(Instant::now());
+        }
+        let overdue = watch.stop_asked.is_some_and(|t| t.elapsed() > STOP_GRACE);
+        let (rss, vm) = memory_of(pid).unwrap_or_default();
+        watch.peak_rss = watch.peak_rss.max(rss);
+        watch.peak_vm = watch.peak_vm.max(vm);
+        if watch.limit_hit.is_none() && watch.stop_asked.is_none() {
+            watch.limit_hit = limit_hit(limits, started.elapsed(), rss);
+        }
+        if overdue || watch.limit_hit.is_some() {
+            let _ = process.kill();
+        }
+        std::thread::sleep(SUPERVISE_INTERVAL);
+    };
+    drop(stdin);
+    let event = events.and_then(|t| t.join().ok()).flatten();
+    let last_words = last_words.and_then(|t| t.join().ok()).flatten();
+    let seconds = started.elapsed().as_secs_f64();
+    tracing::info!(
+        job = %id, pid, seconds,
+        peak_rss_mib = watch.peak_rss / MIB, peak_vm_mib = watch.peak_vm / MIB,
+        status = %status.map(|s| s.to_string()).unwrap_or_default(),
+        "worker process ended"
+    );
+    if watch.stop_asked.is_none()
+        && status.is_some_and(|s| s.signal().is_some())
+        && watch.limit_hit.is_none()
+    {
+        let until = Instant::now() + SIGNAL_SHUTDOWN_WINDOW;
+        while !state.is_shutting_down() && Instant::now() < until {
+            std::thread::sleep(SUPERVISE_INTERVAL);
+        }
+        if state.is_shutting_down() {
+            watch.stop_asked = Some(Instant::now());
+        }
+    }
+    match judge(status, &watch, event, last_words) {
+        Verdict::Trained => read_output(dir.path()),
+        Verdict::Stopped => RunReport::Stopped,
+        Verdict::Failed(reason) => RunReport::Failed(reason),
+    }
+}
+
+/// The reason to kill a worker process that went past a limit, if it did: `limits` are its
+/// resident bytes and wall time (zero: none), `elapsed` and `rss` what it is at.
+fn limit_hit(limits: (u64, Duration), elapsed: Duration, rss: u64) -> Option<String> {
+    let (memory, time) = limits;
+    if memory > 0 && rss > memory {
+        return Some(format!(
+            "worker process exceeded its memory limit of {} MiB ({} MiB resident)",
+            memory / MIB,
+            rss / MIB
+        ));
+    }
+    if !time.is_zero() && elapsed > time {
+        return Some(format!("worker process exceeded its time limit of {} s", time.as_secs()));
+    }
+    None
+}
+
+/// How a worker process's run ended, before its output is read.
+#[derive(Debug, PartialEq)]
+enum Verdict {
+    Trained,
+    Stopped,
+    Failed(String),
+}
+
+/// Decides how a run ended from the process's exit, what the supervisor saw, the child's
+/// last event and its last line on stderr.
+fn judge(
+    status: Option<ExitStatus>,
+    watch: &Watch,
+    event: Option<Event>,
+    last_words: Option<String>,
+) -> Verdict {
+    if let Some(reason) = &watch.limit_hit {
+        return Verdict::Failed(reason.clone());
+    }
+    if watch.stop_asked.is_some() {
+        return Verdict::Stopped;
+    }
+    let exited_cleanly = status.is_some_and(|s| s.success());
+    match event {
+        Some(Event::Trained) if exited_cleanly => return Verdict::Trained,
+        Some(Event::Failed { reason }) if exited_cleanly => return Verdict::Failed(reason),
+        _ => {}
+    }
+    let mut reason = match status {
+        Some(s) => match (s.signal(), s.code()) {
+            (Some(signal), _) => {
+                format!("worker process killed by signal {signal} ({})", signal_name(signal))
+            }
+            (None, Some(code)) => format!("worker process exited with code {code}"),
+            (None, None) => format!("worker process ended: {s}"),
+        },
+        None => "worker process: its end is unknown".into(),
+    };
+    if let Some(words) = last_words {
+        reason = format!("{reason}; its last words: {words}");
+    }
+    Verdict::Failed(reason)
+}
+
+/// The usual name of a signal that ends a process.
+fn signal_name(signal: i32) -> &'static str {
+    match signal {
+        1 => "SIGHUP",
+        2 => "SIGINT",
+        4 => "SIGILL",
+        6 => "SIGABRT",
+        7 => "SIGBUS",
+        8 => "SIGFPE",
+        9 => "SIGKILL",
+        11 => "SIGSEGV",
+        13 => "SIGPIPE",
+        15 => "SIGTERM",
+        24 => "SIGXCPU",
+        25 => "SIGXFSZ",
+        _ => "signal",
+    }
+}
+
+/// A process's resident set and address space, bytes, from `/proc/PID/status` (None where
+/// there is no such file).
+fn memory_of(pid: u32) -> Option<(u64, u64)> {
+    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
+    let field = |name: &str| {
+        status.lines().find_map(|line| {
+            let kib = line.strip_prefix(name)?.trim().strip_suffix("kB")?.trim();
+            kib.parse::<u64>().ok().map(|k| k * 1024)
+        })
+    };
+    Some((field("VmRSS:")?, field("VmSize:").unwrap_or(0)))
+}
+
+/// Reads the child's events on a thread of their own: progress into `snapshot`; the thread
+/// returns the child's last other event (None if the thread could not start).
+fn read_events(
+    out: std::process::ChildStdout,
+    id: &str,
+    snapshot: &Arc<Mutex<Snapshot>>,
+) -> Option<std::thread::JoinHandle<Option<Event>>> {
+    let (id, snapshot) = (id.to_string(), snapshot.clone());
+    let reader = move || {
+        let mut last = None;
+        for line in BufReader::new(out).lines() {
+            let Ok(line) = line else { break };
+            match serde_json::from_str::<Event>(&line) {
+                Ok(Event::Progress { stage, fraction, loss }) => {
+                    if let Ok(mut s) = snapshot.lock() {
+                        s.stage = stage;
+                        s.fraction = fraction;
+                        s.loss = loss.unwrap_or(f64::NAN);
+                        s.version += 1;
+                    }
+                }
+                Ok(event) => last = Some(event),
+                Err(_) => tracing::info!(job = %id, output = %line, "worker process said"),
+            }
+        }
+        last
+    };
+    std::thread::Builder::new().name("job-events".into()).spawn(reader).ok()
+}
+
+/// Forwards the child's stderr to the log, line by line, on a thread of its own; the
+/// thread returns the last non-empty line (a panic's or an abort's message).
+fn forward_stderr(
+    err: std::process::ChildStderr,
+    id: String,
+    pid: u32,
+) -> Option<std::thread::JoinHandle<Option<String>>> {
+    let reader = move || {
+        let mut last = None;
+        for line in BufReader::new(err).lines() {
+            let Ok(line) = line else { break };
+            if !line.trim().is_empty() {
+                tracing::warn!(job = %id, pid, stderr = %line, "worker process");
+                last = Some(line.trim().chars().take(500).collect());
+            }
+        }
+        last
+    };
+    std::thread::Builder::new().name("job-stderr".into()).spawn(reader).ok()
+}
+
+/// A trained run's output files, read back from its directory.
+fn read_output(dir: &Path) -> RunReport {
+    let read = |name: &str| std::fs::read(dir.join(name));
+    let output = (|| -> Result<Trained, String> {
+        let hpm = read(child::MODEL_FILE).map_err(|e| e.to_string())?;
+        let metadata = read(child::METADATA_FILE).map_err(|e| e.to_string())?;
+        let metadata = serde_json::from_slice(&metadata).map_err(|e| e.to_string())?;
+        let sketch = read(child::SKETCH_OUT_FILE).map_err(|e| e.to_string())?;
+        Ok(Trained { hpm, metadata, sketch })
+    })();
+    match output {
+        Ok(trained) => RunReport::Trained(Box::new(trained)),
+        Err(e) => RunReport::Failed(format!("internal error: the worker process's output: {e}")),
     }
 }
 
@@ -244,56 +586,94 @@ async fn finish(state: &AppState, id: &str, how: JobEnd<'_>, seconds: f64) {
     }
 }
 
-/// Total iterations of a configuration's stages, for the 0–1 progress.
-fn total_iterations(config: &TrainConfig) -> usize {
-    let mut total = config.initial.iterations;
-    if config.augmentation.enabled {
-        total += config.augmentation.rounds.iter().map(|r| r.optim.iterations).sum::<usize>();
+/// How often ended jobs past their retention are deleted and stale run directories removed.
+const SWEEP_INTERVAL: Duration = Duration::from_secs(3600);
+
+/// At start and then hourly: deletes ended jobs that ended more than `--job-retention-days`
+/// ago (0: keeps them; their models stay) and removes run directories no running job owns
+/// (left by a server that was killed).
+pub async fn sweep(state: Arc<AppState>) {
+    loop {
+        let days = state.config.job_retention_days;
+        if days > 0 {
+            match store::delete_ended_jobs(&state.db, days).await {
+                Ok(0) => {}
+                Ok(deleted) => tracing::info!(deleted, days, "deleted jobs past their retention"),
+                Err(e) => tracing::warn!(error = %e, "cannot delete jobs past their retention"),
+            }
+        }
+        remove_stale_work_dirs(&state);
+        tokio::time::sleep(SWEEP_INTERVAL).await;
     }
-    total.max(1)
 }
 
-/// The training itself, on the worker's thread: parse the stored inputs (they were
-/// validated when the job was posted), train, return the output.
-fn train_blocking(
-    job: &ClaimedJob,
-    mesh_obj: &[u8],
-    state: &AppState,
-    cancel: &AtomicBool,
-    snapshot: &Mutex<Snapshot>,
-) -> Result<Trained, ApiError> {
-    let mut config = api::parse_train_config(job.config.as_bytes())?;
-    // The server owns libtorch's thread count; a job's config cannot change it. Training
-    // sets it on its own thread (OpenMP's count is per thread).
-    config.threads = state.config.torch_threads;
-    let camera = Camera::from_json_str(&job.camera)?;
-    let mesh = parse_obj(mesh_obj, &state.config.mesh_limits())?;
-    let sketch = parse_sketch_sniffed(&job.sketch, &state.config.sketch_limits())?
-        .fit_to_image(camera.image, job.rescale_sketch)?;
-    let surface = Surface::new(mesh, SurfaceParams::default());
-    let total = total_iterations(&config) as f64;
-    let (mut offset, mut stage_name, mut stage_len) = (0usize, String::new(), 0usize);
-    let output = api::train_model(mesh_obj, &surface, &camera, &sketch, &config, &mut |p| {
-        if p.stage != stage_name {
-            offset += stage_len;
-            stage_name = p.stage.to_string();
+/// Removes the run directories of jobs this server is not running. A run registers its job
+/// in `state.running` before creating its directory and removes the directory before
+/// unregistering, so a directory without a registered job is stale.
+fn remove_stale_work_dirs(state: &AppState) {
+    let Ok(entries) = std::fs::read_dir(work_root(state)) else { return };
+    for entry in entries.flatten() {
+        let name = entry.file_name().to_string_lossy().to_string();
+        let job = name.split('.').next().unwrap_or_default().to_string();
+        let running = state.running.lock().map(|r| r.contains_key(&job)).unwrap_or(true);
+        if !running && std::fs::remove_dir_all(entry.path()).is_ok() {
+            tracing::info!(dir = %entry.path().display(), "removed a stale run directory");
         }
-        stage_len = p.iterations;
-        if let Ok(mut s) = snapshot.lock() {
-            s.stage = p.stage.to_string();
-            s.fraction = ((offset + p.iteration) as f64 / total).min(0.99);
-            s.loss = p.loss.total;
-            s.version += 1;
-        }
-        if cancel.load(Ordering::SeqCst) || state.is_shutting_down() {
-            ControlFlow::Break(())
-        } else {
-            ControlFlow::Continue(())
-        }
-    })?;
-    Ok(Trained {
-        hpm: output.hpm,
-        metadata: output.trained.metadata,
-        sketch: sketch.to_json().to_string().into_bytes(),
-    })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn exited(code: i32) -> Option<ExitStatus> {
+        Some(ExitStatus::from_raw(code << 8))
+    }
+
+    fn signalled(signal: i32) -> Option<ExitStatus> {
+        Some(ExitStatus::from_raw(signal))
+    }
+
+    #[test]
+    fn a_run_is_judged_by_its_exit_and_what_the_supervisor_saw() {
+        let quiet = Watch::default();
+        assert_eq!(judge(exited(0), &quiet, Some(Event::Trained), None), Verdict::Trained);
+        let failed = Event::Failed { reason: "mesh: no faces".into() };
+        assert_eq!(
+            judge(exited(0), &quiet, Some(failed), None),
+            Verdict::Failed("mesh: no faces".into())
+        );
+        // Trained, then crashed on its way out: no output to trust.
+        assert_eq!(
+            judge(signalled(6), &quiet, Some(Event::Trained), Some("double free".into())),
+            Verdict::Failed(
+                "worker process killed by signal 6 (SIGABRT); its last words: double free".into()
+            )
+        );
+        assert_eq!(
+            judge(exited(101), &quiet, None, None),
+            Verdict::Failed("worker process exited with code 101".into())
+        );
+        // Asked to stop: whatever its end, it stopped.
+        let stopping = Watch { stop_asked: Some(Instant::now()), ..Watch::default() };
+        assert_eq!(judge(signalled(9), &stopping, None, None), Verdict::Stopped);
+        // Killed for a limit: the limit is the reason.
+        let over = Watch { limit_hit: Some("over".into()), ..Watch::default() };
+        assert_eq!(judge(signalled(9), &over, None, None), Verdict::Failed("over".into()));
+    }
+
+    #[test]
+    fn limits_name_what_was_exceeded() {
+        let limits = (300 * MIB, Duration::from_secs(2));
+        assert_eq!(limit_hit(limits, Duration::from_secs(1), 299 * MIB), None);
+        assert_eq!(
+            limit_hit(limits, Duration::from_secs(1), 301 * MIB).as_deref(),
+            Some("worker process exceeded its memory limit of 300 MiB (301 MiB resident)")
+        );
+        assert_eq!(
+            limit_hit(limits, Duration::from_millis(2001), 0).as_deref(),
+            Some("worker process exceeded its time limit of 2 s")
+        );
+        assert_eq!(limit_hit((0, Duration::ZERO), Duration::MAX, u64::MAX), None);
+    }
 }

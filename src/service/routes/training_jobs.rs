@@ -15,7 +15,7 @@ use utoipa::ToSchema;
 
 use super::extract::{Fields, Form, FromFields, Id, Query, paging};
 use super::meshes::check_mesh;
-use super::openapi::{BadRequest, Conflict, Invalid, NotFound, TooLarge, UnsupportedMediaType};
+use super::openapi::{BadRequest, Invalid, NotFound, TooLarge, UnsupportedMediaType};
 use crate::api::{self, ApiError};
 use crate::io::camera::Camera;
 use crate::io::sketch::parse_sketch_sniffed;
@@ -254,23 +254,24 @@ pub async fn list_jobs(
     Ok(Json(store::list_jobs(&state.db, status, after, limit).await?))
 }
 
-/// Cancel. A queued job is cancelled at once (200); a running one stops at its next
-/// iteration (202).
+/// Cancel or delete. A queued job is cancelled at once (200); a running one stops within a
+/// few seconds (202); an ended one (succeeded, failed, cancelled) is deleted (204; its model
+/// stays).
 #[utoipa::path(delete, path = "/training-jobs/{id}", operation_id = "cancelTrainingJob",
     params(("id" = String, Path, description = "The job's id (a UUID).")),
     responses(
         (status = 200, description = "Cancelled.", body = TrainingJobView),
         (status = 202, description = "Cancellation requested; the job becomes `cancelled` \
-            within an iteration.", body = TrainingJobView),
+            within a few seconds.", body = TrainingJobView),
+        (status = 204, description = "The ended job was deleted; its model, if any, stays."),
         (status = 404, response = NotFound),
-        (status = 409, response = Conflict),
     ))]
 pub async fn cancel_job(
     State(state): State<Arc<AppState>>,
     Id(id): Id<JobId>,
 ) -> Result<Response, ServiceError> {
     let not_found = || ServiceError::not_found::<JobId>(id.as_str());
-    let code = match store::cancel_queued(&state.db, &id).await?.ok_or_else(not_found)? {
+    let code = match store::cancel_or_delete_job(&state.db, &id).await?.ok_or_else(not_found)? {
         JobStatus::Queued => StatusCode::OK,
         JobStatus::Running => {
             // The worker may not have registered the job yet: it adopts this flag then.
@@ -279,11 +280,7 @@ pub async fn cancel_job(
             }
             StatusCode::ACCEPTED
         }
-        ended => {
-            return Err(ServiceError::Conflict(format!(
-                "training job `{id}` has already ended ({ended})"
-            )));
-        }
+        _ended => return Ok(StatusCode::NO_CONTENT.into_response()),
     };
     let view = store::get_job(&state.db, &id).await?.ok_or_else(not_found)?;
     Ok((code, Json(view)).into_response())

@@ -1,0 +1,251 @@
+//! The worker process: `human-perspective work-job DIR`, started by the server for each run of
+//! a training job (never by hand). The server writes the job's inputs into `DIR`; the child
+//! trains through the same [`api::train_model`] as the CLI's `train`, reports progress and
+//! its end as JSON lines ([`Event`]) on stdout and leaves its output in `DIR`.
+//!
+//! The child stops when its stdin closes or receives a line: the server closes it to cancel
+//! or shut down, and the kernel closes it when the server dies (even by `kill -9`), so a
+//! child never outlives its server. It caps its own address space (`RLIMIT_AS`) before
+//! loading anything, so a runaway allocation fails in the child, not on the machine.
+
+use std::io::{BufRead, Write};
+use std::ops::ControlFlow;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use serde::{Deserialize, Serialize};
+
+use crate::api::{self, ApiError};
+use crate::geometry::surface::{Surface, SurfaceParams};
+use crate::io::camera::Camera;
+use crate::io::mesh::{MeshLimits, parse_obj};
+use crate::io::sketch::{SketchLimits, parse_sketch_sniffed};
+use crate::learning::pipeline::TrainConfig;
+
+/// The run's settings (JSON), written by the server.
+pub(super) const SETTINGS_FILE: &str = "settings.json";
+/// The mesh's OBJ bytes.
+pub(super) const MESH_FILE: &str = "mesh.obj";
+/// The sketch file as uploaded.
+pub(super) const SKETCH_FILE: &str = "sketch";
+/// Camera JSON.
+pub(super) const CAMERA_FILE: &str = "camera.json";
+/// Training configuration JSON.
+pub(super) const CONFIG_FILE: &str = "config.json";
+/// Output: the `.hpm` model file.
+pub(super) const MODEL_FILE: &str = "model.hpm";
+/// Output: the model's metadata (JSON).
+pub(super) const METADATA_FILE: &str = "metadata.json";
+/// Output: the training sketch as stroke JSON in the camera's image.
+pub(super) const SKETCH_OUT_FILE: &str = "sketch-out.json";
+
+/// How often the child reports progress at most (the server writes it 4 times a second).
+const PROGRESS_EVERY: Duration = Duration::from_millis(100);
+/// How long a child whose stdin closed waits for its training to stop before exiting anyway
+/// (a stage that does not iterate, like matching, does not look at the stop flag).
+const SELF_EXIT_GRACE: Duration = Duration::from_secs(3);
+/// The exit code of a child that exits because its stdin closed.
+const EXIT_STOPPED: i32 = 3;
+
+/// A run's settings: what the server's configuration says about it.
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct Settings {
+    /// Whether a sketch drawn for another image size is scaled to the camera's.
+    pub rescale_sketch: bool,
+    /// libtorch intra-op threads (the server's `--torch-threads`).
+    pub torch_threads: usize,
+    /// The server's mesh limits.
+    pub max_mesh_bytes: u64,
+    /// The server's mesh limits.
+    pub max_mesh_faces: usize,
+    /// The server's sketch size limit.
+    pub max_sketch_bytes: u64,
+    /// The child's `RLIMIT_AS`, bytes (0: none).
+    pub address_space_bytes: u64,
+}
+
+/// One line of the child's stdout.
+#[derive(Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "event", rename_all = "snake_case")]
+pub(super) enum Event {
+    /// Training progress: the stage, the job's 0–1 fraction, the loss (null: not finite).
+    Progress {
+        /// The stage's name.
+        stage: String,
+        /// The whole job's progress, 0–1.
+        fraction: f64,
+        /// The total loss of the last iteration.
+        loss: Option<f64>,
+    },
+    /// Trained: the output files are in the directory.
+    Trained,
+    /// The job cannot succeed, for this reason (bad stored input, a training error).
+    Failed {
+        /// Shown to the client.
+        reason: String,
+    },
+    /// Stopped because stdin closed or said so.
+    Stopped,
+}
+
+/// Why `work-job` could not run (its directory is not a job's).
+#[derive(Debug, thiserror::Error)]
+pub enum WorkJobError {
+    /// A file of the directory cannot be read or written.
+    #[error("{path}: {source}")]
+    File {
+        /// The file.
+        path: PathBuf,
+        /// The filesystem's error.
+        source: std::io::Error,
+    },
+    /// The settings file is not the server's.
+    #[error("settings.json: {0}")]
+    Settings(serde_json::Error),
+    /// The address-space limit cannot be set.
+    #[error("cannot limit the address space: {0}")]
+    Limit(std::io::Error),
+}
+
+fn read(dir: &Path, name: &str) -> Result<Vec<u8>, WorkJobError> {
+    let path = dir.join(name);
+    std::fs::read(&path).map_err(|source| WorkJobError::File { path, source })
+}
+
+fn write(dir: &Path, name: &str, bytes: &[u8]) -> Result<(), WorkJobError> {
+    let path = dir.join(name);
+    std::fs::write(&path, bytes).map_err(|source| WorkJobError::File { path, source })
+}
+
+/// Writes one event line on stdout; false when nobody reads it any more.
+fn emit(event: &Event) -> bool {
+    let Ok(line) = serde_json::to_string(event) else { return false };
+    let mut out = std::io::stdout().lock();
+    writeln!(out, "{line}").and_then(|()| out.flush()).is_ok()
+}
+
+/// Runs the job in `dir` (the `work-job` verb). Training's own failures are reported as an
+/// [`Event::Failed`] line, not as an error: an error means `dir` is not a job's directory.
+pub fn work_job(dir: &Path) -> Result<(), WorkJobError> {
+    let settings: Settings =
+        serde_json::from_slice(&read(dir, SETTINGS_FILE)?).map_err(WorkJobError::Settings)?;
+    if settings.address_space_bytes > 0 {
+        let limit = settings.address_space_bytes;
+        rlimit::setrlimit(rlimit::Resource::AS, limit, limit).map_err(WorkJobError::Limit)?;
+    }
+    let stop = Arc::new(AtomicBool::new(false));
+    watch_stdin(stop.clone());
+    let mesh_obj = read(dir, MESH_FILE)?;
+    let sketch = read(dir, SKETCH_FILE)?;
+    let camera = read(dir, CAMERA_FILE)?;
+    let config = read(dir, CONFIG_FILE)?;
+    let trained = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        train(&settings, &mesh_obj, &sketch, &camera, &config, &stop)
+    }));
+    let event = match trained {
+        Ok(Ok(output)) => {
+            write(dir, MODEL_FILE, &output.hpm)?;
+            write(dir, METADATA_FILE, &output.metadata)?;
+            write(dir, SKETCH_OUT_FILE, &output.sketch)?;
+            Event::Trained
+        }
+        Ok(Err(ApiError::Cancelled)) => Event::Stopped,
+        Ok(Err(e)) => Event::Failed { reason: e.to_string() },
+        Err(panic) => {
+            let what = panic
+                .downcast_ref::<&str>()
+                .map(|s| s.to_string())
+                .or_else(|| panic.downcast_ref::<String>().cloned())
+                .unwrap_or_default();
+            Event::Failed { reason: format!("internal error: training panicked: {what}") }
+        }
+    };
+    emit(&event);
+    Ok(())
+}
+
+/// Sets `stop` when stdin gets a line or closes (the server asks, or died), and exits the
+/// process if training has not stopped [`SELF_EXIT_GRACE`] later.
+fn watch_stdin(stop: Arc<AtomicBool>) {
+    let spawned = std::thread::Builder::new().name("stdin-watch".into()).spawn(move || {
+        let mut line = String::new();
+        // Any line, the end of the stream or an error all mean the same: stop.
+        let _ = std::io::stdin().lock().read_line(&mut line);
+        stop.store(true, Ordering::SeqCst);
+        std::thread::sleep(SELF_EXIT_GRACE);
+        std::process::exit(EXIT_STOPPED);
+    });
+    if spawned.is_err() {
+        // Without the watcher the child could outlive its server: do not train.
+        std::process::exit(EXIT_STOPPED);
+    }
+}
+
+/// The output files' contents.
+struct Output {
+    hpm: Vec<u8>,
+    metadata: Vec<u8>,
+    sketch: Vec<u8>,
+}
+
+/// Total iterations of a configuration's stages, for the 0–1 progress.
+fn total_iterations(config: &TrainConfig) -> usize {
+    let mut total = config.initial.iterations;
+    if config.augmentation.enabled {
+        total += config.augmentation.rounds.iter().map(|r| r.optim.iterations).sum::<usize>();
+    }
+    total.max(1)
+}
+
+/// Parses the inputs (they were validated when the job was posted), trains, returns the
+/// output files.
+fn train(
+    settings: &Settings,
+    mesh_obj: &[u8],
+    sketch: &[u8],
+    camera: &[u8],
+    config: &[u8],
+    stop: &AtomicBool,
+) -> Result<Output, ApiError> {
+    let mut config = api::parse_train_config(config)?;
+    // The server owns libtorch's thread count; a job's config cannot change it.
+    config.threads = settings.torch_threads;
+    let camera = Camera::from_json_str(&String::from_utf8_lossy(camera))?;
+    let mesh_limits =
+        MeshLimits { max_bytes: settings.max_mesh_bytes, max_faces: settings.max_mesh_faces };
+    let mesh = parse_obj(mesh_obj, &mesh_limits)?;
+    let sketch_limits =
+        SketchLimits { max_bytes: settings.max_sketch_bytes, ..SketchLimits::default() };
+    let sketch = parse_sketch_sniffed(sketch, &sketch_limits)?
+        .fit_to_image(camera.image, settings.rescale_sketch)?;
+    let surface = Surface::new(mesh, SurfaceParams::default());
+    let total = total_iterations(&config) as f64;
+    let (mut offset, mut stage_name, mut stage_len) = (0usize, String::new(), 0usize);
+    let mut last_report: Option<Instant> = None;
+    let output = api::train_model(mesh_obj, &surface, &camera, &sketch, &config, &mut |p| {
+        let new_stage = p.stage != stage_name;
+        if new_stage {
+            offset += stage_len;
+            stage_name = p.stage.to_string();
+        }
+        stage_len = p.iterations;
+        if new_stage || last_report.is_none_or(|t| t.elapsed() >= PROGRESS_EVERY) {
+            last_report = Some(Instant::now());
+            let loss = p.loss.total;
+            let event = Event::Progress {
+                stage: p.stage.to_string(),
+                fraction: ((offset + p.iteration) as f64 / total).min(0.99),
+                loss: loss.is_finite().then_some(loss),
+            };
+            if !emit(&event) {
+                stop.store(true, Ordering::SeqCst);
+            }
+        }
+        if stop.load(Ordering::SeqCst) { ControlFlow::Break(()) } else { ControlFlow::Continue(()) }
+    })?;
+    let metadata = serde_json::to_vec(&output.trained.metadata)?;
+    Ok(Output { hpm: output.hpm, metadata, sketch: sketch.to_json().to_string().into_bytes() })
+}
