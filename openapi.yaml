@@ -326,7 +326,7 @@ paths:
         '408':
           $ref: '#/components/responses/Timeout'
     delete:
-      summary: Cancel. A queued job is cancelled at once (200); a running one stops at its next iteration (202).
+      summary: Cancel or delete. A queued job is cancelled at once (200); a running one stops within a few seconds (202); an ended one (succeeded, failed, cancelled) is deleted (204; its model stays).
       operationId: cancelTrainingJob
       parameters:
       - name: id
@@ -343,11 +343,13 @@ paths:
               schema:
                 $ref: '#/components/schemas/TrainingJob'
         '202':
-          description: Cancellation requested; the job becomes `cancelled` within an iteration.
+          description: Cancellation requested; the job becomes `cancelled` within a few seconds.
           content:
             application/json:
               schema:
                 $ref: '#/components/schemas/TrainingJob'
+        '204':
+          description: The ended job was deleted; its model, if any, stays.
         '401':
           $ref: '#/components/responses/Unauthorized'
         '404':
@@ -356,8 +358,6 @@ paths:
           $ref: '#/components/responses/MethodNotAllowed'
         '408':
           $ref: '#/components/responses/Timeout'
-        '409':
-          $ref: '#/components/responses/Conflict'
   /v1/models:
     get:
       summary: Models, oldest first.
