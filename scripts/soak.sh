@@ -6,7 +6,8 @@
 # 0) and samples of the server's resident memory (VmRSS), and exits 1 if anything was lost
 # or answered 5xx.
 #
-#   scripts/soak.sh [--minutes 20] [--restart-every 120] [--binary target/release/human-perspective]
+#   scripts/soak.sh [--minutes 20] [--restart-every 120] [--job-every 15]
+#                   [--binary target/release/human-perspective]
 #
 # Needs a release build (cargo build --release) and curl. Scratch files go to a temporary
 # directory, kept when the soak fails (its path is printed).
@@ -15,13 +16,15 @@ set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 minutes=20
 restart_every=120
+job_every=15
 binary="$root/target/release/human-perspective"
 while [ $# -gt 0 ]; do
     case "$1" in
         --minutes) minutes="$2"; shift 2 ;;
         --restart-every) restart_every="$2"; shift 2 ;;
+        --job-every) job_every="$2"; shift 2 ;;
         --binary) binary="$2"; shift 2 ;;
-        -h | --help) sed -n '2,12p' "$0"; exit 0 ;;
+        -h | --help) sed -n '2,13p' "$0"; exit 0 ;;
         *) echo "soak.sh: unknown argument $1" >&2; exit 2 ;;
     esac
 done
@@ -72,7 +75,10 @@ code_of() { curl -sS -o "$scratch/body" -w '%{http_code}' --max-time 60 "$@" 2>/
 count() {
     local code="$1" what="$2"
     case "$code" in
-        5*) server_errors=$((server_errors + 1)); echo "$code $what $(head -c 300 "$scratch/body")" >>"$scratch/5xx.txt" ;;
+        5*)
+            server_errors=$((server_errors + 1))
+            echo "$code $what $(head -c 300 "$scratch/body")" >>"$scratch/5xx.txt"
+            ;;
         000) refused=$((refused + 1)) ;;
     esac
 }
@@ -83,7 +89,8 @@ submit_job() {
         -F camera=@"$root/examples/camera.json" -F "config=$config" "$base/v1/training-jobs")
     count "$code" "POST /v1/training-jobs"
     if [ "$code" = 202 ]; then
-        sed 's/.*"id":"\([^"]*\)".*/\1/' "$scratch/body" >>"$scratch/jobs.txt"
+        # One id a line (the body ends without a newline).
+        printf '%s\n' "$(sed 's/.*"id":"\([^"]*\)".*/\1/' "$scratch/body")" >>"$scratch/jobs.txt"
         submitted=$((submitted + 1))
     fi
 }
@@ -130,7 +137,7 @@ while [ "$(date +%s)" -lt "$deadline" ]; do
     fi
     if [ "$now" -ge "$next_job" ]; then
         submit_job
-        next_job=$((now + 15))
+        next_job=$((now + job_every))
     fi
     if [ "$now" -ge "$next_sample" ]; then
         sample_rss
@@ -158,7 +165,8 @@ while read -r id; do
 done <"$scratch/jobs.txt"
 
 echo "soak finished after $(( $(date +%s) - t0 )) s, $restarts kill -9 restarts"
-echo "jobs submitted: $submitted, lost: $lost; by status now:$(for s in "${!statuses[@]}"; do printf ' %s %s' "$s" "${statuses[$s]}"; done)"
+by_status=$(for s in "${!statuses[@]}"; do printf ' %s %s' "$s" "${statuses[$s]}"; done)
+echo "jobs submitted: $submitted, lost: $lost; by status now:$by_status"
 echo "renders: $renders; 5xx answers: $server_errors; no answer (server restarting): $refused"
 echo "server VmRSS, MiB, by second of the soak (each restart starts afresh):"
 awk '{printf "  %5d s %5d MiB\n", $1, $2}' "$scratch/rss.txt"

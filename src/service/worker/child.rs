@@ -1,7 +1,7 @@
 //! The worker process: `human-perspective work-job DIR`, started by the server for each run of
 //! a training job (never by hand). The server writes the job's inputs into `DIR`; the child
 //! trains through the same [`api::train_model`] as the CLI's `train`, reports progress and
-//! its end as JSON lines ([`Event`]) on stdout and leaves its output in `DIR`.
+//! its end as JSON lines (`Event`) on stdout and leaves its output in `DIR`.
 //!
 //! The child stops when its stdin closes or receives a line: the server closes it to cancel
 //! or shut down, and the kernel closes it when the server dies (even by `kill -9`), so a
@@ -128,7 +128,7 @@ fn emit(event: &Event) -> bool {
 }
 
 /// Runs the job in `dir` (the `work-job` verb). Training's own failures are reported as an
-/// [`Event::Failed`] line, not as an error: an error means `dir` is not a job's directory.
+/// `Event::Failed` line, not as an error: an error means `dir` is not a job's directory.
 pub fn work_job(dir: &Path) -> Result<(), WorkJobError> {
     let settings: Settings =
         serde_json::from_slice(&read(dir, SETTINGS_FILE)?).map_err(WorkJobError::Settings)?;
