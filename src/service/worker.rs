@@ -48,9 +48,12 @@ const STOP_GRACE: Duration = Duration::from_secs(2);
 const SIGNAL_SHUTDOWN_WINDOW: Duration = Duration::from_secs(1);
 
 /// Address space a worker process may reserve beyond its resident-memory limit: libtorch
-/// and glibc reserve far more virtual memory than they touch (thread stacks, malloc arenas,
-/// the CUDA-less allocator's pools). Measured: see the notes on `--job-memory-limit-mb`.
-const ADDRESS_SPACE_HEADROOM_BYTES: u64 = 4 << 30;
+/// and glibc reserve far more virtual memory than they touch (thread stacks, a malloc arena
+/// per thread). Measured on spot with `--torch-threads 1`: 505 MiB of address space for
+/// 161 MiB resident. So: a base, plus a share per libtorch thread.
+const ADDRESS_SPACE_BASE_BYTES: u64 = 1 << 30;
+/// See [`ADDRESS_SPACE_BASE_BYTES`]: per libtorch thread (stack and malloc arena: 64 MiB).
+const ADDRESS_SPACE_PER_THREAD_BYTES: u64 = 128 << 20;
 
 const MIB: u64 = 1 << 20;
 
@@ -239,17 +242,18 @@ fn prepare(
     let dir = tempfile::Builder::new().prefix(&format!("{}.", job.id)).tempdir_in(&root)?;
     let config = &state.config;
     let memory = config.job_memory_limit_mb.saturating_mul(MIB);
+    // 0: libtorch's default, a thread per core.
+    let threads = match config.torch_threads {
+        0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
+        n => n,
+    };
     let settings = Settings {
         rescale_sketch: job.rescale_sketch,
         torch_threads: config.torch_threads,
         max_mesh_bytes: config.max_mesh_bytes,
         max_mesh_faces: config.max_mesh_faces,
         max_sketch_bytes: config.max_sketch_bytes,
-        address_space_bytes: if memory == 0 {
-            0
-        } else {
-            memory.saturating_add(ADDRESS_SPACE_HEADROOM_BYTES)
-        },
+        address_space_bytes: if memory == 0 { 0 } else { address_space_limit(memory, threads) },
     };
     let settings = serde_json::to_vec(&settings).map_err(std::io::Error::other)?;
     std::fs::write(dir.path().join(child::SETTINGS_FILE), settings)?;
@@ -258,6 +262,13 @@ fn prepare(
     std::fs::write(dir.path().join(child::CAMERA_FILE), &job.camera)?;
     std::fs::write(dir.path().join(child::CONFIG_FILE), &job.config)?;
     Ok(dir)
+}
+
+/// The `RLIMIT_AS` of a worker process allowed `memory` resident bytes with `threads`
+/// libtorch threads.
+fn address_space_limit(memory: u64, threads: usize) -> u64 {
+    let per_thread = ADDRESS_SPACE_PER_THREAD_BYTES.saturating_mul(threads as u64);
+    memory.saturating_add(ADDRESS_SPACE_BASE_BYTES).saturating_add(per_thread)
 }
 
 /// Where runs' directories live.
