@@ -15,12 +15,15 @@ use crate::geometry::surface::{Surface, SurfaceParams};
 use crate::io::camera::{Camera, CameraError};
 use crate::io::mesh::{MeshError, MeshLimits, Normalization, parse_obj};
 use crate::io::sketch::{Sketch, SketchError};
+use crate::learning::cost::{TrainingBudget, TrainingCost, estimate_training_cost};
 use crate::learning::model::DeviationModel;
 use crate::learning::model_file::{ModelError, ModelMetadata, read_model, write_model};
 use crate::learning::pipeline::{TrainConfig, TrainedModel, train_from_sketch};
 use crate::learning::train::{Progress, TrainError};
 use crate::render::drawing::{RenderLayers, deviated_json, deviated_svg};
-use crate::render::regularize::{curves_only, regularize_with_kept_ranges};
+use crate::render::regularize::{
+    curves_only, regularize_with_kept_ranges, regularize_with_kept_ranges_checked,
+};
 
 /// Largest accepted view offset, degrees (a full turn either way).
 pub const MAX_ANGLE_DEG: f64 = 360.0;
@@ -28,10 +31,9 @@ pub const MAX_ANGLE_DEG: f64 = 360.0;
 /// Bounds on a training configuration, so one request cannot occupy a worker for days or
 /// exhaust memory: Adam iterations in all stages together…
 pub const MAX_TOTAL_ITERATIONS: usize = 100_000;
-/// …units per hidden layer…
-pub const MAX_MLP_WIDTH: usize = 1024;
-/// …hidden layers…
-pub const MAX_HIDDEN_LAYERS: usize = 16;
+/// …units per hidden layer and hidden layers (the learning layer's bounds, which model
+/// files are held to as well)…
+pub use crate::learning::mlp::{MAX_HIDDEN_LAYERS, MAX_MLP_WIDTH};
 /// …smoothness or depth pairs sampled per iteration…
 pub const MAX_SAMPLED_PAIRS: usize = 100_000;
 /// …and rotated views in all augmentation rounds together.
@@ -71,6 +73,10 @@ pub enum ApiError {
     /// The training configuration does not parse or is out of bounds.
     #[error("config: {0}")]
     Config(String),
+    /// The training's estimated cost is over the budget; the message gives the estimate
+    /// and names the fields that drive it.
+    #[error("config: {0}")]
+    TrainingBudget(String),
     /// A model file could not be read.
     #[error("{0}")]
     Model(#[from] ModelError),
@@ -207,10 +213,11 @@ pub fn render_view_with(
     cancel.check()?;
     // `render::regularize::render_deviated` with the deviation as a function, so the
     // service can hold a model's lock for the forward pass only.
-    let deviated = regularize_with_kept_ranges(
+    let deviated = regularize_with_kept_ranges_checked(
         &contours,
         &deviate(&contours, &camera, &surface.mesh.normalization),
-    );
+        cancel,
+    )?;
     cancel.check()?;
     Ok(match view.format {
         RenderFormat::Svg => {
@@ -231,16 +238,7 @@ pub fn parse_train_config(bytes: &[u8]) -> Result<TrainConfig, ApiError> {
 /// Rejects configurations that would run for days or exhaust memory.
 pub fn check_train_config(config: &TrainConfig) -> Result<(), ApiError> {
     let bad = |reason: String| Err(ApiError::Config(reason));
-    let mlp = &config.mlp;
-    if mlp.width == 0 || mlp.width > MAX_MLP_WIDTH {
-        return bad(format!("mlp.width {}: must be in 1..={MAX_MLP_WIDTH}", mlp.width));
-    }
-    if mlp.hidden_layers > MAX_HIDDEN_LAYERS {
-        return bad(format!(
-            "mlp.hidden_layers {}: must be at most {MAX_HIDDEN_LAYERS}",
-            mlp.hidden_layers
-        ));
-    }
+    config.mlp.check().map_err(|reason| ApiError::Config(format!("mlp.{reason}")))?;
     // Parameters whose extremes make contour extraction or matching explode in size.
     let within = |name: &str, value: f64, lo: f64, hi: f64| {
         if (lo..=hi).contains(&value) {
@@ -249,7 +247,6 @@ pub fn check_train_config(config: &TrainConfig) -> Result<(), ApiError> {
             Err(ApiError::Config(format!("{name} {value:?}: must be in [{lo}, {hi}]")))
         }
     };
-    within("mlp.translation_gain", mlp.translation_gain, 0.0, 10.0)?;
     within("contours.sample_spacing_norm", config.contours.sample_spacing_norm, 5e-4, 0.1)?;
     within("contours.min_curve_intervals", config.contours.min_curve_intervals, 0.0, 1e3)?;
     within("matching.radius_norm", config.matching.radius_norm, 1e-4, 1.0)?;
@@ -317,6 +314,36 @@ pub fn check_train_config(config: &TrainConfig) -> Result<(), ApiError> {
     Ok(())
 }
 
+/// Estimates what training `config` on `surface` seen by `camera` will cost
+/// ([`estimate_training_cost`]), counting the training view's contour samples (an
+/// extraction costs milliseconds next to the training it bounds).
+pub fn training_cost(surface: &Surface, camera: &Camera, config: &TrainConfig) -> TrainingCost {
+    let contours = extract_contours(surface, camera, &config.contours);
+    estimate_training_cost(config, contours.sample_count())
+}
+
+/// [`training_cost`] of a mesh given as OBJ bytes (parsed against `mesh_limits` and
+/// prepared here), for callers that hold only the bytes (a job submission).
+pub fn training_cost_of_obj(
+    mesh_obj: &[u8],
+    mesh_limits: &MeshLimits,
+    camera: &Camera,
+    config: &TrainConfig,
+) -> Result<TrainingCost, ApiError> {
+    let mesh = parse_obj(mesh_obj, mesh_limits)?;
+    Ok(training_cost(&Surface::new(mesh, SurfaceParams::default()), camera, config))
+}
+
+/// [`ApiError::TrainingBudget`] when `cost` is over `budget`, naming the fields of
+/// `config` that drive it.
+pub fn check_training_cost(
+    config: &TrainConfig,
+    cost: &TrainingCost,
+    budget: &TrainingBudget,
+) -> Result<(), ApiError> {
+    cost.check(config, budget).map_err(ApiError::TrainingBudget)
+}
+
 /// A trained model and its `.hpm` bytes (the training mesh embedded).
 pub struct TrainOutput {
     /// The model with its metadata and metrics.
@@ -363,8 +390,11 @@ pub struct LoadedModel {
     pub surface: Option<Surface>,
 }
 
-/// Reads a `.hpm` file: its weights and metadata, its training camera, and its embedded
-/// training mesh (checked against `mesh_limits`) prepared as a [`Surface`].
+/// Reads a `.hpm` file and checks everything a render of it uses: the weights against the
+/// architecture (before allocating them), the training camera, and the embedded training
+/// mesh (checked against `mesh_limits`) prepared as a [`Surface`]. The service's import
+/// and its renders, and the CLI's `render` and `eval`, all read model files through it, so a
+/// file that imports renders.
 pub fn load_model(hpm: &[u8], mesh_limits: &MeshLimits) -> Result<LoadedModel, ApiError> {
     let file = read_model(hpm)?;
     let training_camera =
@@ -375,4 +405,20 @@ pub fn load_model(hpm: &[u8], mesh_limits: &MeshLimits) -> Result<LoadedModel, A
         .transpose()
         .map_err(ApiError::EmbeddedMesh)?;
     Ok(LoadedModel { model: file.model, metadata: file.metadata, training_camera, surface })
+}
+
+/// [`load_model`], and the artist's sketch stored with the model (the service keeps it
+/// beside the file) parsed against `sketch_limits`: everything a stored model's render
+/// reads, checked in one place.
+pub fn load_model_with_sketch(
+    hpm: &[u8],
+    sketch: Option<&[u8]>,
+    mesh_limits: &MeshLimits,
+    sketch_limits: &crate::io::sketch::SketchLimits,
+) -> Result<(LoadedModel, Option<Sketch>), ApiError> {
+    let loaded = load_model(hpm, mesh_limits)?;
+    let sketch = sketch
+        .map(|bytes| crate::io::sketch::parse_sketch_sniffed(bytes, sketch_limits))
+        .transpose()?;
+    Ok((loaded, sketch))
 }

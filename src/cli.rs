@@ -19,6 +19,7 @@ use crate::geometry::surface::{Surface, SurfaceParams};
 use crate::io::camera::Camera;
 use crate::io::mesh::{MeshLimits, load_obj, parse_obj};
 use crate::io::sketch::{SketchLimits, load_sketch};
+use crate::learning::cost::TrainingBudget;
 use crate::learning::pipeline::{TrainConfig, cross_view_consistency};
 use crate::matching::{MatchParams, match_contours};
 use crate::render::drawing::{
@@ -125,6 +126,18 @@ pub struct ServeArgs {
     /// Log format on stderr (filter with RUST_LOG); text is coloured only on a terminal.
     #[arg(long, env = "HP_LOG_FORMAT", value_enum, default_value_t = LogFormat::Text)]
     pub log_format: LogFormat,
+
+    /// Training jobs whose estimated work (one libtorch thread) is longer are refused with
+    /// a 422, seconds.
+    #[arg(long, env = "HP_MAX_TRAINING_SECONDS", default_value_t = defaults::MAX_TRAINING_SECONDS)]
+    pub max_training_seconds: f64,
+    /// Training jobs whose estimated peak memory is larger are refused with a 422, MiB.
+    #[arg(
+        long,
+        env = "HP_MAX_TRAINING_MEMORY_MIB",
+        default_value_t = defaults::MAX_TRAINING_MEMORY_MIB
+    )]
+    pub max_training_memory_mib: u64,
 }
 
 /// `serve --log-format`.
@@ -183,6 +196,13 @@ pub struct TrainArgs {
     /// Output model file (`.hpm`).
     #[arg(long)]
     pub out: PathBuf,
+    /// Refuse (exit 2) a configuration whose estimated work is longer, seconds (the
+    /// estimate is printed either way; the server refuses over its own budget).
+    #[arg(long)]
+    pub max_training_seconds: Option<f64>,
+    /// Refuse (exit 2) a configuration whose estimated peak memory is larger, MiB.
+    #[arg(long)]
+    pub max_training_memory_mib: Option<u64>,
 }
 
 /// `render`: a model's deviation applied to a mesh in any view.
@@ -490,6 +510,18 @@ fn train(args: TrainArgs, quiet: bool) -> Result<(), CliError> {
         .and_then(|s| s.fit_to_image(camera.image, args.rescale_sketch))
         .about(args.sketch.display())?;
     let surface = Surface::new(mesh, SurfaceParams::default());
+    let cost = api::training_cost(&surface, &camera, &config);
+    if !quiet {
+        eprintln!("train: {}", cost.summary());
+    }
+    let budget = TrainingBudget {
+        max_seconds: args.max_training_seconds.unwrap_or(f64::INFINITY),
+        max_memory_bytes: args
+            .max_training_memory_mib
+            .map_or(f64::INFINITY, |mib| mib as f64 * 1024.0 * 1024.0),
+    };
+    let config_name = args.config.as_ref().map_or("--config".into(), |p| p.display().to_string());
+    api::check_training_cost(&config, &cost, &budget).about(config_name)?;
     let mut progress = TrainProgress::new(quiet);
     let output = train_model(&mesh_bytes, &surface, &camera, &sketch, &config, &mut |p| {
         progress.update(p);
@@ -614,6 +646,12 @@ fn eval(args: EvalArgs, quiet: bool) -> Result<(), CliError> {
 }
 
 fn serve(args: ServeArgs, quiet: bool) -> Result<(), CliError> {
+    if !(args.max_training_seconds > 0.0) {
+        return Err(CliError::BadInput(format!(
+            "--max-training-seconds {}: must be a positive number",
+            args.max_training_seconds
+        )));
+    }
     if args.max_attempts < 1 {
         return Err(CliError::BadInput(format!(
             "--max-attempts {}: must be at least 1",
@@ -643,6 +681,9 @@ fn serve(args: ServeArgs, quiet: bool) -> Result<(), CliError> {
         model_cache: args.model_cache,
         mesh_cache: args.mesh_cache,
         max_attempts: args.max_attempts,
+
+        max_training_seconds: args.max_training_seconds,
+        max_training_memory_mib: args.max_training_memory_mib,
     };
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .enable_all()

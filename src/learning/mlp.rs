@@ -43,6 +43,70 @@ impl Default for MlpConfig {
     }
 }
 
+/// Most units per hidden layer a model may have (training configurations and model files
+/// alike), so neither a request nor a file can make the network itself exhaust memory.
+pub const MAX_MLP_WIDTH: usize = 1024;
+/// Most hidden layers a model may have (see [`MAX_MLP_WIDTH`]).
+pub const MAX_HIDDEN_LAYERS: usize = 16;
+
+impl MlpConfig {
+    /// Inputs and outputs of the network for its kind.
+    pub fn inputs_outputs(&self) -> (usize, usize) {
+        match self.kind {
+            ModelKind::Deviation3d => (3, 15),
+            ModelKind::Offset2d => (2, 2),
+        }
+    }
+
+    /// Checks the architecture against [`MAX_MLP_WIDTH`] and [`MAX_HIDDEN_LAYERS`] and the
+    /// gain's range; the error names the field (`width`, `hidden_layers`, …).
+    pub fn check(&self) -> Result<(), String> {
+        if self.width == 0 || self.width > MAX_MLP_WIDTH {
+            return Err(format!("width {}: must be in 1..={MAX_MLP_WIDTH}", self.width));
+        }
+        if self.hidden_layers > MAX_HIDDEN_LAYERS {
+            return Err(format!(
+                "hidden_layers {}: must be at most {MAX_HIDDEN_LAYERS}",
+                self.hidden_layers
+            ));
+        }
+        if !(0.0..=10.0).contains(&self.translation_gain) {
+            return Err(format!("translation_gain {:?}: must be in [0, 10]", self.translation_gain));
+        }
+        Ok(())
+    }
+
+    /// The network's variables as [`DeviationMlp::new`] names and shapes them
+    /// (`hidden0.weight` `[width, inputs]`, …, `out.bias` `[outputs]`), computed without
+    /// allocating them: what a model file's weights must be.
+    pub fn parameter_shapes(&self) -> Vec<(String, Vec<usize>)> {
+        let (mut inputs, outputs) = self.inputs_outputs();
+        let mut shapes = Vec::with_capacity(2 * self.hidden_layers + 2);
+        for l in 0..self.hidden_layers {
+            shapes.push((format!("hidden{l}.weight"), vec![self.width, inputs]));
+            shapes.push((format!("hidden{l}.bias"), vec![self.width]));
+            inputs = self.width;
+        }
+        shapes.push(("out.weight".into(), vec![outputs, inputs]));
+        shapes.push(("out.bias".into(), vec![outputs]));
+        shapes
+    }
+
+    /// Scalar parameters of the network (weights and biases).
+    pub fn parameter_count(&self) -> usize {
+        self.parameter_shapes().iter().map(|(_, s)| s.iter().product::<usize>()).sum()
+    }
+
+    /// Multiply-adds of one forward pass of one point through the network.
+    pub fn forward_multiply_adds(&self) -> usize {
+        let (inputs, outputs) = self.inputs_outputs();
+        match self.hidden_layers {
+            0 => inputs * outputs,
+            l => inputs * self.width + (l - 1) * self.width * self.width + self.width * outputs,
+        }
+    }
+}
+
 /// `D(p̂) = I + Δ(p̂)`: hidden SiLU layers, then a linear layer initialised to zero, so an
 /// untrained model is exactly the analytic projection; the shift entries of `Δ` are scaled
 /// by [`MlpConfig::translation_gain`].
@@ -55,10 +119,8 @@ pub struct DeviationMlp {
 impl DeviationMlp {
     /// Creates the layers under `root` (the weights of the last one zero).
     pub fn new(root: &nn::Path, config: &MlpConfig) -> Self {
-        let (mut inputs, outputs) = match config.kind {
-            ModelKind::Deviation3d => (3i64, 15i64),
-            ModelKind::Offset2d => (2, 2),
-        };
+        let (inputs, outputs) = config.inputs_outputs();
+        let (mut inputs, outputs) = (inputs as i64, outputs as i64);
         let mut layers = nn::seq();
         for l in 0..config.hidden_layers {
             layers = layers
@@ -151,6 +213,29 @@ mod tests {
         let d = mlp.matrices(&points);
         let eye = Tensor::eye(4, (Kind::Float, Device::Cpu)).expand([64, 4, 4], false);
         assert_eq!((d - eye).abs().max().double_value(&[]), 0.0);
+    }
+
+    #[test]
+    fn parameter_shapes_are_the_networks_variables() {
+        for config in [
+            MlpConfig { hidden_layers: 0, width: 4, ..MlpConfig::default() },
+            MlpConfig { hidden_layers: 2, width: 5, ..MlpConfig::default() },
+            MlpConfig { kind: ModelKind::Offset2d, hidden_layers: 1, width: 3, ..MlpConfig::default() },
+        ] {
+            let vs = nn::VarStore::new(Device::Cpu);
+            let _mlp = DeviationMlp::new(&vs.root(), &config);
+            let mut built: Vec<(String, Vec<usize>)> = vs
+                .variables()
+                .into_iter()
+                .map(|(name, t)| (name, t.size().iter().map(|&s| s as usize).collect()))
+                .collect();
+            built.sort();
+            let mut expected = config.parameter_shapes();
+            expected.sort();
+            assert_eq!(built, expected, "{config:?}");
+            let total: usize = built.iter().map(|(_, s)| s.iter().product::<usize>()).sum();
+            assert_eq!(config.parameter_count(), total);
+        }
     }
 
     #[test]

@@ -183,16 +183,12 @@ pub fn read_model(data: &[u8]) -> Result<ModelFile, ModelError> {
     if !rest.is_empty() {
         return Err(ModelError::Trailing(rest.len()));
     }
-    if metadata.mlp.hidden_layers == 0
-        || metadata.mlp.hidden_layers > 16
-        || metadata.mlp.width == 0
-        || metadata.mlp.width > 4096
-    {
-        return Err(ModelError::Incompatible(format!(
-            "architecture {:?} is out of range",
-            metadata.mlp
-        )));
-    }
+    // Everything about the weights is checked against the metadata before any tensor or
+    // network is allocated: a few hundred bytes of metadata must not cost gigabytes.
+    metadata
+        .mlp
+        .check()
+        .map_err(|reason| ModelError::Incompatible(format!("architecture: mlp.{reason}")))?;
     let n = &metadata.normalization;
     if !(n.half_extent > 0.0 && n.half_extent.is_finite() && n.center.iter().all(|c| c.is_finite()))
     {
@@ -202,37 +198,49 @@ pub fn read_model(data: &[u8]) -> Result<ModelFile, ModelError> {
     }
     let tensors = safetensors::SafeTensors::deserialize(weights)
         .map_err(|e| ModelError::Weights(format!("{e:?}")))?;
-    let model = DeviationModel::new(metadata.mlp, 0);
-    let mut variables: HashMap<String, Tensor> = model.vs.variables();
     let stored: HashMap<String, _> = tensors.tensors().into_iter().collect();
-    if stored.len() != variables.len() {
+    let expected = metadata.mlp.parameter_shapes();
+    if stored.len() != expected.len() {
         return Err(ModelError::Incompatible(format!(
             "{} weight tensors, the architecture has {}",
             stored.len(),
-            variables.len()
+            expected.len()
         )));
     }
-    for (name, var) in variables.iter_mut() {
+    let mut values: HashMap<&str, Vec<f32>> = HashMap::with_capacity(expected.len());
+    for (name, shape) in &expected {
         let view = stored
             .get(name)
             .ok_or_else(|| ModelError::Incompatible(format!("weight `{name}` is missing")))?;
-        let expected: Vec<usize> = var.size().iter().map(|&s| s as usize).collect();
-        if view.shape() != expected.as_slice() || view.dtype() != safetensors::Dtype::F32 {
+        let count: usize = shape.iter().product();
+        if view.shape() != shape.as_slice()
+            || view.dtype() != safetensors::Dtype::F32
+            || view.data().len() != 4 * count
+        {
             return Err(ModelError::Incompatible(format!(
-                "weight `{name}` has shape {:?}, expected {expected:?} (f32)",
-                view.shape()
+                "weight `{name}` has shape {:?} ({:?}, {} bytes), expected {shape:?} (F32, {} bytes)",
+                view.shape(),
+                view.dtype(),
+                view.data().len(),
+                4 * count
             )));
         }
-        let values: Vec<f32> = view
+        let floats: Vec<f32> = view
             .data()
             .chunks_exact(4)
             .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
             .collect();
-        if values.iter().any(|v| !v.is_finite()) {
+        if floats.iter().any(|v| !v.is_finite()) {
             return Err(ModelError::Weights(format!("weight `{name}` has non-finite values")));
         }
-        let shape: Vec<i64> = expected.iter().map(|&s| s as i64).collect();
-        tch::no_grad(|| var.copy_(&Tensor::from_slice(&values).view(shape.as_slice())));
+        values.insert(name, floats);
+    }
+    let model = DeviationModel::new(metadata.mlp, 0);
+    for (name, mut var) in model.vs.variables() {
+        let (Some(floats), shape) = (values.get(name.as_str()), var.size()) else {
+            return Err(ModelError::Incompatible(format!("weight `{name}` is not in the file")));
+        };
+        tch::no_grad(|| var.copy_(&Tensor::from_slice(floats).view(shape.as_slice())));
     }
     Ok(ModelFile { model, metadata, mesh_obj })
 }
@@ -317,6 +325,20 @@ mod tests {
         meta.mlp.width = 32;
         let mismatched = write_model(&trained(), &meta, None).unwrap();
         assert!(matches!(read_model(&mismatched), Err(ModelError::Incompatible(_))));
+        // An architecture out of the training bounds is refused by name, and one within
+        // them whose weights do not match names the first tensor that differs.
+        let mut huge = metadata();
+        huge.mlp.width = 4096;
+        huge.mlp.hidden_layers = 16;
+        let err = read_model(&write_model(&trained(), &huge, None).unwrap()).err();
+        assert!(
+            matches!(&err, Some(ModelError::Incompatible(m)) if m.contains("mlp.width 4096")),
+            "{err:?}"
+        );
+        let mut deep = metadata();
+        deep.mlp.hidden_layers = 3;
+        let err = read_model(&write_model(&trained(), &deep, None).unwrap()).err();
+        assert!(matches!(&err, Some(ModelError::Incompatible(m)) if m.contains("weight")), "{err:?}");
         let mut future = metadata();
         future.format_version = 99;
         assert!(matches!(

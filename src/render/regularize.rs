@@ -62,6 +62,7 @@ use rstar::RTree;
 use rstar::primitives::{GeomWithData, Line};
 use serde::{Deserialize, Serialize};
 
+use crate::cancel::{CancelFlag, Cancelled};
 use crate::geometry::contours::Contours;
 
 /// Parameters of regularization (SPEC §8).
@@ -148,9 +149,18 @@ type SegmentRef = GeomWithData<Line<[f64; 2]>, (usize, usize)>;
 /// another curve (module docs for the choices). Segments go into an R-tree, so the cost is
 /// O(N log N) in the number of samples.
 pub fn find_junctions(contours: &Contours, params: &RegularizeParams) -> Vec<Junction> {
+    find_junctions_checked(contours, params, &CancelFlag::never()).unwrap_or_default()
+}
+
+/// [`find_junctions`], stopping with [`Cancelled`] soon after `cancel` is raised.
+pub fn find_junctions_checked(
+    contours: &Contours,
+    params: &RegularizeParams,
+    cancel: &CancelFlag,
+) -> Result<Vec<Junction>, Cancelled> {
     let tolerance_px = params.junction_tolerance_px(contours);
     if !(tolerance_px >= 0.0) || !tolerance_px.is_finite() {
-        return Vec::new();
+        return Ok(Vec::new());
     }
     let curves: Vec<&[DVec2]> = contours.curves.iter().map(|c| c.points_px.as_slice()).collect();
     let segments: Vec<SegmentRef> = curves
@@ -164,10 +174,13 @@ pub fn find_junctions(contours: &Contours, params: &RegularizeParams) -> Vec<Jun
             )
         })
         .collect();
+    cancel.check()?;
     let tree = RTree::bulk_load(segments);
+    cancel.check()?;
 
     let mut found: Vec<Junction> = Vec::new();
     for (c, curve) in contours.curves.iter().enumerate() {
+        cancel.check()?;
         let points = &curve.points_px;
         if curve.closed || points.len() < 2 {
             continue;
@@ -210,7 +223,7 @@ pub fn find_junctions(contours: &Contours, params: &RegularizeParams) -> Vec<Jun
             }
         }
     }
-    drop_mutual_end_meetings(found, contours)
+    Ok(drop_mutual_end_meetings(found, contours))
 }
 
 /// Of two ends that chose each other end to end, keeps the higher-indexed curve's junction.
@@ -287,13 +300,31 @@ pub fn regularize_detailed(
     deviated: &[Vec<DVec2>],
     params: &RegularizeParams,
 ) -> Regularized {
+    regularize_detailed_checked(contours, deviated, params, &CancelFlag::never()).unwrap_or_else(
+        // Unreachable: nobody raises `never`'s flag. The unregularized drawing otherwise.
+        |_| Regularized {
+            curves: deviated.to_vec(),
+            kept: deviated.iter().map(|c| 0..c.len()).collect(),
+            junctions: Vec::new(),
+        },
+    )
+}
+
+/// [`regularize_detailed`], stopping with [`Cancelled`] soon after `cancel` is raised (a
+/// render past its timeout).
+pub fn regularize_detailed_checked(
+    contours: &Contours,
+    deviated: &[Vec<DVec2>],
+    params: &RegularizeParams,
+    cancel: &CancelFlag,
+) -> Result<Regularized, Cancelled> {
     let mut points: Vec<Vec<DVec2>> = deviated.to_vec();
     let mut kept: Vec<Range<usize>> = points.iter().map(|c| 0..c.len()).collect();
     if deviated.len() != contours.curves.len() {
-        return Regularized { curves: points, kept, junctions: Vec::new() };
+        return Ok(Regularized { curves: points, kept, junctions: Vec::new() });
     }
     let fits = |c: usize| deviated[c].len() == contours.curves[c].points_px.len();
-    let junctions: Vec<Junction> = find_junctions(contours, params)
+    let junctions: Vec<Junction> = find_junctions_checked(contours, params, cancel)?
         .into_iter()
         .filter(|j| fits(j.curve) && fits(j.other))
         .collect();
@@ -303,6 +334,7 @@ pub fn regularize_detailed(
     }
 
     for c in processing_order(&junctions, points.len()) {
+        cancel.check()?;
         let mine: Vec<Junction> = by_curve[c].iter().map(|&i| junctions[i]).collect();
         if mine.is_empty() || points[c].len() < 2 {
             continue;
@@ -350,7 +382,7 @@ pub fn regularize_detailed(
     }
 
     let curves = points.iter().zip(&kept).map(|(p, r)| p[r.clone()].to_vec()).collect();
-    Regularized { curves, kept, junctions }
+    Ok(Regularized { curves, kept, junctions })
 }
 
 /// Curves in an order where each comes after the curves its junctions attach to; in a cycle,
@@ -594,6 +626,17 @@ pub fn regularize_with_kept_ranges(
 ) -> Vec<(Range<usize>, Vec<DVec2>)> {
     let r = regularize_detailed(contours, deviated, &RegularizeParams::default());
     r.kept.into_iter().zip(r.curves).collect()
+}
+
+/// [`regularize_with_kept_ranges`], stopping with [`Cancelled`] soon after `cancel` is
+/// raised: what a render calls.
+pub fn regularize_with_kept_ranges_checked(
+    contours: &Contours,
+    deviated: &[Vec<DVec2>],
+    cancel: &CancelFlag,
+) -> Result<Vec<(Range<usize>, Vec<DVec2>)>, Cancelled> {
+    let r = regularize_detailed_checked(contours, deviated, &RegularizeParams::default(), cancel)?;
+    Ok(r.kept.into_iter().zip(r.curves).collect())
 }
 
 #[cfg(test)]

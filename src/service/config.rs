@@ -7,6 +7,7 @@ use std::time::Duration;
 
 use crate::io::mesh::MeshLimits;
 use crate::io::sketch::SketchLimits;
+use crate::learning::cost::TrainingBudget;
 
 /// The default of every [`ServiceConfig`] field that has one.
 pub mod defaults {
@@ -40,6 +41,13 @@ pub mod defaults {
     pub const MESH_CACHE: usize = 16;
     /// Starts of a crash-interrupted job before it fails.
     pub const MAX_ATTEMPTS: i64 = 3;
+
+    /// Estimated seconds of work a training job may cost (`learning::cost`, one libtorch
+    /// thread): the default configuration is about a minute on spot, the 100 000-iteration
+    /// benchmark job about ten.
+    pub const MAX_TRAINING_SECONDS: f64 = 2.0 * 3600.0;
+    /// Estimated peak memory a training job may use, MiB (libtorch's runtime on top).
+    pub const MAX_TRAINING_MEMORY_MIB: u64 = 1024;
 }
 
 /// Everything that configures a server (CLI flags / `HP_*` env, see `cli::ServeArgs`).
@@ -77,6 +85,11 @@ pub struct ServiceConfig {
     pub mesh_cache: usize,
     /// Starts of a crash-interrupted job before it is failed.
     pub max_attempts: i64,
+
+    /// Training jobs whose estimated work is longer are refused (`422`), seconds.
+    pub max_training_seconds: f64,
+    /// Training jobs whose estimated peak memory is larger are refused (`422`), MiB.
+    pub max_training_memory_mib: u64,
 }
 
 impl Default for ServiceConfig {
@@ -98,6 +111,9 @@ impl Default for ServiceConfig {
             model_cache: defaults::MODEL_CACHE,
             mesh_cache: defaults::MESH_CACHE,
             max_attempts: defaults::MAX_ATTEMPTS,
+
+            max_training_seconds: defaults::MAX_TRAINING_SECONDS,
+            max_training_memory_mib: defaults::MAX_TRAINING_MEMORY_MIB,
         }
     }
 }
@@ -112,5 +128,14 @@ impl ServiceConfig {
     /// the library's defaults).
     pub fn sketch_limits(&self) -> SketchLimits {
         SketchLimits { max_bytes: self.max_sketch_bytes, ..SketchLimits::default() }
+    }
+
+    /// The most a training job may cost ([`Self::max_training_seconds`],
+    /// [`Self::max_training_memory_mib`]).
+    pub fn training_budget(&self) -> TrainingBudget {
+        TrainingBudget {
+            max_seconds: self.max_training_seconds,
+            max_memory_bytes: self.max_training_memory_mib as f64 * 1024.0 * 1024.0,
+        }
     }
 }

@@ -20,3 +20,4 @@ mod regularize;
 mod resample;
 mod sketch_io;
 mod torch;
+mod training_budget;

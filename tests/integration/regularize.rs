@@ -12,9 +12,11 @@ use human_perspective::geometry::contours::{
 };
 use human_perspective::geometry::resample::turning_angles;
 use human_perspective::render::drawing::{ANALYTIC_ORANGE, SvgLayer, svg_document};
+use human_perspective::cancel::{CancelFlag, Cancelled};
 use human_perspective::render::regularize::{
-    End, Junction, RegularizeParams, count_held_junctions, find_junctions, regularize,
-    regularize_detailed,
+    End, Junction, RegularizeParams, count_held_junctions, find_junctions,
+    find_junctions_checked, regularize, regularize_detailed, regularize_detailed_checked,
+    regularize_with_kept_ranges_checked,
 };
 use human_perspective::synth::DeviationField;
 
@@ -564,4 +566,27 @@ fn write_regularized_svg(
     );
     std::fs::create_dir_all(&dir).unwrap();
     std::fs::write(format!("{dir}/{name}.svg"), svg).unwrap();
+}
+
+#[test]
+fn a_raised_flag_stops_regularization_and_a_quiet_one_changes_nothing() {
+    let (contours, _, _) = t_junction();
+    let deviated: Vec<Vec<DVec2>> = contours
+        .curves
+        .iter()
+        .map(|c| translated(&c.points_px, DVec2::new(3.0, -2.0)))
+        .collect();
+    let params = RegularizeParams::default();
+    let quiet = CancelFlag::new();
+    let checked = regularize_detailed_checked(&contours, &deviated, &params, &quiet).unwrap();
+    assert_eq!(checked.curves, regularize(&contours, &deviated, &params));
+    assert_eq!(checked.junctions.len(), 1, "the T-junction is enforced");
+    let raised = CancelFlag::new();
+    raised.cancel();
+    assert_eq!(
+        regularize_detailed_checked(&contours, &deviated, &params, &raised).err(),
+        Some(Cancelled)
+    );
+    assert_eq!(find_junctions_checked(&contours, &params, &raised), Err(Cancelled));
+    assert!(regularize_with_kept_ranges_checked(&contours, &deviated, &raised).is_err());
 }

@@ -11,9 +11,9 @@ use utoipa::ToSchema;
 
 use super::extract::{Fields, Form, FromFields, Id, PageQuery, Query};
 use super::openapi::{BadRequest, Invalid, NotFound, TooLarge, UnsupportedMediaType};
-use crate::api::ApiError;
-use crate::learning::model_file::read_model;
+use crate::api;
 use crate::service::AppState;
+use crate::service::cache::RenderableModel;
 use crate::service::error::ServiceError;
 use crate::service::resources::{ModelId, ModelView, Page};
 use crate::service::store::{self, NewModel};
@@ -119,16 +119,27 @@ pub async fn import_model(
     Form(upload): Form<ModelUpload>,
 ) -> Result<Response, ServiceError> {
     let hpm = upload.model;
+    // Everything a render reads is checked now (weights, training camera, embedded mesh
+    // parsed and prepared), by the function renders load with: a file that imports renders.
+    // Preparing a mesh is a render's work, so it waits for a render slot.
+    let slot = state
+        .render_slots
+        .acquire()
+        .await
+        .map_err(|_| ServiceError::Unavailable("the server is shutting down".into()))?;
     let checked = {
-        let hpm = hpm.clone();
-        tokio::task::spawn_blocking(move || read_model(&hpm).map(|f| f.metadata))
+        let (hpm, limits) = (hpm.clone(), state.config.mesh_limits());
+        tokio::task::spawn_blocking(move || api::load_model(&hpm, &limits))
             .await
-            .map_err(|e| ServiceError::Internal(format!("model parsing: {e}")))?
+            .map_err(|e| ServiceError::Internal(format!("model checking: {e}")))?
     };
-    let meta = checked.map_err(ApiError::Model)?;
+    drop(slot);
+    let loaded = checked?;
+    let meta = loaded.metadata.clone();
     let id = ModelId::new_random();
     let row = NewModel { id: id.as_str(), hpm: &hpm, metadata: &meta, sketch: None, job_id: None };
     store::insert_model(&state.db, &row).await?;
+    state.cache.put_model(&id, Arc::new(RenderableModel::new(loaded, None)));
     let view = store::get_model(&state.db, &id)
         .await?
         .ok_or_else(|| ServiceError::Internal("model vanished after insert".into()))?;

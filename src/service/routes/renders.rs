@@ -17,7 +17,6 @@ use crate::cancel::CancelFlag;
 use crate::geometry::surface::{Surface, SurfaceParams};
 use crate::io::camera::Camera;
 use crate::io::mesh::parse_obj;
-use crate::io::sketch::parse_sketch_sniffed;
 use crate::learning::model_file::sha256_hex;
 use crate::service::AppState;
 use crate::service::cache::RenderableModel;
@@ -319,18 +318,18 @@ async fn loaded_model(
         .await?
         .ok_or_else(|| ServiceError::not_found::<ModelId>(id.as_str()))?;
     let (mesh_limits, sketch_limits) = (state.config.mesh_limits(), state.config.sketch_limits());
-    let loaded = tokio::task::spawn_blocking(move || -> Result<_, String> {
-        let loaded = api::load_model(&hpm, &mesh_limits).map_err(|e| e.to_string())?;
-        let sketch = sketch
-            .map(|bytes| parse_sketch_sniffed(&bytes, &sketch_limits))
-            .transpose()
-            .map_err(|e| format!("sketch: {e}"))?;
-        Ok(RenderableModel::new(loaded, sketch))
+    let loaded = tokio::task::spawn_blocking(move || {
+        api::load_model_with_sketch(&hpm, sketch.as_deref(), &mesh_limits, &sketch_limits)
+            .map(|(loaded, sketch)| RenderableModel::new(loaded, sketch))
     })
     .await
     .map_err(|e| ServiceError::Internal(format!("model loading: {e}")))?
-    // Stored models were checked when written; a failure here is the store's fault.
-    .map_err(|e| ServiceError::Internal(format!("stored model `{id}`: {e}")))?;
+    // Imports are checked by the same function; a file stored before it checked everything
+    // (or under larger limits) is still the uploader's input: a 4xx naming what is wrong.
+    .map_err(|e| match ServiceError::from(e) {
+        ServiceError::Invalid(m) => ServiceError::Invalid(format!("stored model `{id}`: {m}")),
+        other => other,
+    })?;
     let loaded = Arc::new(loaded);
     state.cache.put_model(id, loaded.clone());
     Ok(loaded)

@@ -112,6 +112,39 @@ pub async fn create_job(
         }
         (None, Some(given)) => (existing_mesh(&state, &given).await?, None),
     };
+    // The work this job will cause, against the server's budget (issue 11): a 422 with the
+    // estimate, naming the fields that drive it. The estimate without the mesh is a lower
+    // bound, checked first so a hopeless configuration costs no mesh preparation; then the
+    // training view's contour samples are counted (preparation is render work: a slot).
+    {
+        let train_config = api::parse_train_config(config.as_bytes())?;
+        let budget = state.config.training_budget();
+        let floor = crate::learning::cost::estimate_training_cost(&train_config, 0);
+        api::check_training_cost(&train_config, &floor, &budget)?;
+        let obj: Bytes = match &upload {
+            Some((obj, _, _)) => obj.clone(),
+            None => store::mesh_obj(&state.db, mesh_id.as_str())
+                .await?
+                .map(Bytes::from)
+                .ok_or_else(|| ServiceError::Invalid(format!("mesh_id `{mesh_id}`: no such mesh")))?,
+        };
+        let slot = state
+            .render_slots
+            .acquire()
+            .await
+            .map_err(|_| ServiceError::Unavailable("the server is shutting down".into()))?;
+        let limits = state.config.mesh_limits();
+        let estimated = tokio::task::spawn_blocking(move || {
+            let cost = api::training_cost_of_obj(&obj, &limits, &camera, &train_config);
+            (cost, train_config)
+        })
+        .await
+        .map_err(|e| ServiceError::Internal(format!("training cost: {e}")))?;
+        drop(slot);
+        let (cost, train_config) = (estimated.0?, estimated.1);
+        api::check_training_cost(&train_config, &cost, &budget)?;
+        tracing::info!(cost = %cost.summary(), "training job accepted");
+    }
     let id = JobId::new_random();
     let job = NewJob {
         id: &id,
