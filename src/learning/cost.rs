@@ -24,7 +24,10 @@ pub const MULTIPLY_ADDS_PER_SECOND: f64 = 6.0e9;
 pub const SECONDS_PER_ITERATION: f64 = 1.0e-3;
 /// Host-side cost of one sampled pair per iteration (random draws, index tensors, the depth
 /// term), seconds.
-pub const SECONDS_PER_SAMPLED_PAIR: f64 = 5.0e-8;
+pub const SECONDS_PER_SAMPLED_PAIR: f64 = 1.2e-7;
+/// Fixed cost of one hidden layer per iteration (its kernels' dispatch, forward and
+/// backward), seconds.
+pub const SECONDS_PER_LAYER_ITERATION: f64 = 1.5e-3;
 /// Per-point elementwise work besides the MLP (projection, losses), in multiply-adds.
 const POINT_OVERHEAD_MULTIPLY_ADDS: f64 = 400.0;
 /// Adam's elementwise work per parameter and iteration, in multiply-adds.
@@ -33,7 +36,7 @@ const ADAM_MULTIPLY_ADDS_PER_PARAMETER: f64 = 12.0;
 const BYTES_PER_SAMPLE: f64 = 1024.0;
 /// Float copies of each hidden activation alive at the backward pass's peak (saved linear
 /// output and SiLU, and the gradients being formed).
-const ACTIVATION_COPIES: f64 = 3.0;
+const ACTIVATION_COPIES: f64 = 4.0;
 
 /// The estimate for one configuration.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
@@ -105,7 +108,10 @@ pub fn estimate_training_cost(config: &TrainConfig, training_samples: usize) -> 
             + parameters * ADAM_MULTIPLY_ADDS_PER_PARAMETER;
         let n = optim.iterations as f64;
         multiply_adds += n * per_iteration;
-        host_seconds += n * (SECONDS_PER_ITERATION + sampled_pairs * SECONDS_PER_SAMPLED_PAIR);
+        host_seconds += n
+            * (SECONDS_PER_ITERATION
+                + mlp.hidden_layers as f64 * SECONDS_PER_LAYER_ITERATION
+                + sampled_pairs * SECONDS_PER_SAMPLED_PAIR);
         // Each augmented view is rendered once by the current model (a forward pass).
         multiply_adds += (samples - training_samples as f64) * forward;
         iterations = iterations.saturating_add(optim.iterations);

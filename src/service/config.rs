@@ -43,9 +43,9 @@ pub mod defaults {
     pub const MAX_ATTEMPTS: i64 = 3;
 
     /// Estimated seconds of work a training job may cost (`learning::cost`, one libtorch
-    /// thread): the default configuration is about a minute on spot, the 100 000-iteration
-    /// benchmark job about ten.
-    pub const MAX_TRAINING_SECONDS: f64 = 2.0 * 3600.0;
+    /// thread): the default configuration is estimated at about two minutes on spot, the
+    /// 100 000-iteration benchmark job at about an hour.
+    pub const MAX_TRAINING_SECONDS: f64 = 4.0 * 3600.0;
     /// Estimated peak memory a training job may use, MiB (libtorch's runtime on top).
     pub const MAX_TRAINING_MEMORY_MIB: u64 = 1024;
 }

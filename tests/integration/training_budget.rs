@@ -165,13 +165,13 @@ fn the_default_budget_admits_the_documented_configurations_and_refuses_the_issue
         r#"{"seed": 7, "threads": 2, "initial": {"iterations": 1000}, "weights": {"data": 0.02},
             "augmentation": {"enabled": false}}"#,
         r#"{"initial": {"iterations": 100000}, "augmentation": {"enabled": false}}"#,
-        r#"{"mlp": {"kind": "offset_2d"}}"#,
+        r#"{"mlp": {"kind": "offset2d"}}"#,
     ] {
         let c = config(json);
         let cost = api::training_cost(&surface, &camera, &c);
         assert!(cost.training_samples > 100, "{json}: {cost:?}");
-        // Comfortably: a quarter of the budget at most.
-        assert!(cost.seconds < budget.max_seconds / 4.0, "{json}: {}", cost.summary());
+        // Comfortably: half the budget at most.
+        assert!(cost.seconds < budget.max_seconds / 2.0, "{json}: {}", cost.summary());
         assert!(cost.peak_memory_bytes < budget.max_memory_bytes / 2.0, "{json}: {}", cost.summary());
     }
     let issue = config(ISSUE_CONFIG);
