@@ -32,19 +32,50 @@ fn status_kib(field: &str) -> f64 {
 fn main() {
     let inputs = service_common::spot_inputs();
     let camera = Camera::from_json_str(&inputs.camera).unwrap();
-    let surface =
-        Surface::new(parse_obj(&inputs.obj, &MeshLimits::default()).unwrap(), SurfaceParams::default());
+    let surface = Surface::new(
+        parse_obj(&inputs.obj, &MeshLimits::default()).unwrap(),
+        SurfaceParams::default(),
+    );
     let sketch = parse_sketch_sniffed(inputs.sketch.as_bytes(), &SketchLimits::default())
         .and_then(|s| s.fit_to_image(camera.image, false))
         .unwrap();
     let configs = [
-        ("default, no augmentation, 300 it", r#"{"initial": {"iterations": 300}, "augmentation": {"enabled": false}}"#),
-        ("width 512 x 4, 20 it", r#"{"mlp": {"width": 512, "hidden_layers": 4}, "initial": {"iterations": 20}, "augmentation": {"enabled": false}}"#),
-        ("width 1024 x 3, 5 it", r#"{"mlp": {"width": 1024, "hidden_layers": 3}, "initial": {"iterations": 5}, "augmentation": {"enabled": false}}"#),
-        ("width 64 x 12, 100 it", r#"{"mlp": {"width": 64, "hidden_layers": 12}, "initial": {"iterations": 100}, "augmentation": {"enabled": false}}"#),
-        ("smoothness 20 000 pairs, 40 it", r#"{"initial": {"iterations": 40, "smoothness_pairs": 20000}, "augmentation": {"enabled": false}}"#),
-        ("depth 100 000 pairs, 100 it", r#"{"initial": {"iterations": 100, "depth_pairs": 100000}, "augmentation": {"enabled": false}}"#),
-        ("default augmentation, 100 + 2 x 50 it", r#"{"initial": {"iterations": 100}, "augmentation": {"rounds": [{"range_deg": 5, "optim": {"iterations": 50}}, {"range_deg": 10, "optim": {"iterations": 50}}]}}"#),
+        (
+            "default, no augmentation, 300 it",
+            r#"{"initial": {"iterations": 300},
+                "augmentation": {"enabled": false}}"#,
+        ),
+        (
+            "width 512 x 4, 20 it",
+            r#"{"mlp": {"width": 512, "hidden_layers": 4}, "initial": {"iterations": 20},
+                "augmentation": {"enabled": false}}"#,
+        ),
+        (
+            "width 1024 x 3, 5 it",
+            r#"{"mlp": {"width": 1024, "hidden_layers": 3}, "initial": {"iterations": 5},
+                "augmentation": {"enabled": false}}"#,
+        ),
+        (
+            "width 64 x 12, 100 it",
+            r#"{"mlp": {"width": 64, "hidden_layers": 12}, "initial": {"iterations": 100},
+                "augmentation": {"enabled": false}}"#,
+        ),
+        (
+            "smoothness 20 000 pairs, 40 it",
+            r#"{"initial": {"iterations": 40, "smoothness_pairs": 20000},
+                "augmentation": {"enabled": false}}"#,
+        ),
+        (
+            "depth 100 000 pairs, 100 it",
+            r#"{"initial": {"iterations": 100, "depth_pairs": 100000},
+                "augmentation": {"enabled": false}}"#,
+        ),
+        (
+            "default augmentation, 100 + 2 x 50 it",
+            r#"{"initial": {"iterations": 100}, "augmentation": {"rounds": [
+                {"range_deg": 5, "optim": {"iterations": 50}},
+                {"range_deg": 10, "optim": {"iterations": 50}}]}}"#,
+        ),
         ("the default configuration", "{}"),
     ];
     println!(

@@ -207,8 +207,7 @@ fn drivers(config: &TrainConfig, training_samples: usize) -> String {
         for (k, round) in config.augmentation.rounds.iter().enumerate() {
             stage(&format!("augmentation.rounds[{k}].optim"), &round.optim);
         }
-        let views: usize =
-            config.augmentation.rounds.iter().map(|r| r.azimuths_deg().len()).sum();
+        let views: usize = config.augmentation.rounds.iter().map(|r| r.azimuths_deg().len()).sum();
         fields.push(format!("augmentation ({views} rotated views: range_deg / step_deg)"));
     }
     fields.push(format!(

@@ -71,7 +71,10 @@ impl MlpConfig {
             ));
         }
         if !(0.0..=10.0).contains(&self.translation_gain) {
-            return Err(format!("translation_gain {:?}: must be in [0, 10]", self.translation_gain));
+            return Err(format!(
+                "translation_gain {:?}: must be in [0, 10]",
+                self.translation_gain
+            ));
         }
         Ok(())
     }
@@ -220,7 +223,12 @@ mod tests {
         for config in [
             MlpConfig { hidden_layers: 0, width: 4, ..MlpConfig::default() },
             MlpConfig { hidden_layers: 2, width: 5, ..MlpConfig::default() },
-            MlpConfig { kind: ModelKind::Offset2d, hidden_layers: 1, width: 3, ..MlpConfig::default() },
+            MlpConfig {
+                kind: ModelKind::Offset2d,
+                hidden_layers: 1,
+                width: 3,
+                ..MlpConfig::default()
+            },
         ] {
             let vs = nn::VarStore::new(Device::Cpu);
             let _mlp = DeviationMlp::new(&vs.root(), &config);

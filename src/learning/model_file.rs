@@ -338,7 +338,10 @@ mod tests {
         let mut deep = metadata();
         deep.mlp.hidden_layers = 3;
         let err = read_model(&write_model(&trained(), &deep, None).unwrap()).err();
-        assert!(matches!(&err, Some(ModelError::Incompatible(m)) if m.contains("weight")), "{err:?}");
+        assert!(
+            matches!(&err, Some(ModelError::Incompatible(m)) if m.contains("weight")),
+            "{err:?}"
+        );
         let mut future = metadata();
         future.format_version = 99;
         assert!(matches!(

@@ -628,13 +628,16 @@ pub fn regularize_with_kept_ranges(
     r.kept.into_iter().zip(r.curves).collect()
 }
 
+/// One regularized curve: the range of its samples that survive and their positions.
+pub type KeptCurve = (Range<usize>, Vec<DVec2>);
+
 /// [`regularize_with_kept_ranges`], stopping with [`Cancelled`] soon after `cancel` is
 /// raised: what a render calls.
 pub fn regularize_with_kept_ranges_checked(
     contours: &Contours,
     deviated: &[Vec<DVec2>],
     cancel: &CancelFlag,
-) -> Result<Vec<(Range<usize>, Vec<DVec2>)>, Cancelled> {
+) -> Result<Vec<KeptCurve>, Cancelled> {
     let r = regularize_detailed_checked(contours, deviated, &RegularizeParams::default(), cancel)?;
     Ok(r.kept.into_iter().zip(r.curves).collect())
 }

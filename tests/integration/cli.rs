@@ -709,7 +709,10 @@ fn train_reports_each_stage_in_a_few_plain_lines() {
     let err = stderr(&out);
     let mut lines = err.lines().peekable();
     let estimate = lines.next().unwrap_or_default();
-    assert!(estimate.starts_with("train: estimated ") && estimate.contains("90 iterations"), "{err}");
+    assert!(
+        estimate.starts_with("train: estimated ") && estimate.contains("90 iterations"),
+        "{err}"
+    );
     for (stage, n) in [("initial", 60), ("augmentation.rounds[0]", 30)] {
         assert_eq!(lines.next(), Some(format!("train: {stage}: {n} iterations").as_str()), "{err}");
         let (end, mut between, mut last) = (format!("train: {stage} {n}/{n} loss "), 0, 0);

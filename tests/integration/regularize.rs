@@ -7,15 +7,15 @@ use crate::common;
 
 use common::*;
 use glam::{DVec2, DVec3};
+use human_perspective::cancel::{CancelFlag, Cancelled};
 use human_perspective::geometry::contours::{
     ContourCurve, ContourParams, Contours, CurveKind, extract_contours,
 };
 use human_perspective::geometry::resample::turning_angles;
 use human_perspective::render::drawing::{ANALYTIC_ORANGE, SvgLayer, svg_document};
-use human_perspective::cancel::{CancelFlag, Cancelled};
 use human_perspective::render::regularize::{
-    End, Junction, RegularizeParams, count_held_junctions, find_junctions,
-    find_junctions_checked, regularize, regularize_detailed, regularize_detailed_checked,
+    End, Junction, RegularizeParams, count_held_junctions, find_junctions, find_junctions_checked,
+    regularize, regularize_detailed, regularize_detailed_checked,
     regularize_with_kept_ranges_checked,
 };
 use human_perspective::synth::DeviationField;
@@ -571,11 +571,8 @@ fn write_regularized_svg(
 #[test]
 fn a_raised_flag_stops_regularization_and_a_quiet_one_changes_nothing() {
     let (contours, _, _) = t_junction();
-    let deviated: Vec<Vec<DVec2>> = contours
-        .curves
-        .iter()
-        .map(|c| translated(&c.points_px, DVec2::new(3.0, -2.0)))
-        .collect();
+    let deviated: Vec<Vec<DVec2>> =
+        contours.curves.iter().map(|c| translated(&c.points_px, DVec2::new(3.0, -2.0))).collect();
     let params = RegularizeParams::default();
     let quiet = CancelFlag::new();
     let checked = regularize_detailed_checked(&contours, &deviated, &params, &quiet).unwrap();

@@ -96,10 +96,12 @@ impl Scene {
         let contours = extract_contours(&surface, &camera, &ContourParams::default());
         let field = DeviationField::preset("height-scale").unwrap();
         let params = SynthParams::default();
-        let sketch = synthesize(&contours, &camera, &surface.mesh.normalization, &field, &params, 7);
+        let sketch =
+            synthesize(&contours, &camera, &surface.mesh.normalization, &field, &params, 7);
         std::fs::write(dir.path().join("spot.obj"), &obj).unwrap();
         std::fs::write(dir.path().join("camera.json"), camera.to_json().to_string()).unwrap();
-        std::fs::write(dir.path().join("sketch.json"), sketch.sketch.to_json().to_string()).unwrap();
+        std::fs::write(dir.path().join("sketch.json"), sketch.sketch.to_json().to_string())
+            .unwrap();
         Scene { dir }
     }
 
@@ -115,7 +117,8 @@ impl Scene {
     fn train(&self, config: &str, extra: &[&str]) -> Run {
         let config = self.write("config.json", config);
         let p = |name: &str| self.path(name).to_str().unwrap().to_string();
-        let (mesh, camera, sketch, out) = (p("spot.obj"), p("camera.json"), p("sketch.json"), p("m.hpm"));
+        let (mesh, camera, sketch, out) =
+            (p("spot.obj"), p("camera.json"), p("sketch.json"), p("m.hpm"));
         let args = ["train", "--mesh", &mesh, "--camera", &camera, "--sketch", &sketch];
         let args = [&args[..], &["--config", &config, "--out", &out], extra].concat();
         run_measured(&args)
@@ -127,11 +130,16 @@ fn train_prints_its_estimate_and_refuses_over_a_budget_it_is_given() {
     let scene = Scene::new();
     let refused = scene.train(ISSUE_CONFIG, &["--max-training-seconds", "3600"]);
     assert_eq!(refused.code, Some(2), "{}", refused.stderr);
-    for field in ["mlp.width 1024", "mlp.hidden_layers 16", "initial.iterations 100000", "contour samples"]
+    for field in
+        ["mlp.width 1024", "mlp.hidden_layers 16", "initial.iterations 100000", "contour samples"]
     {
         assert!(refused.stderr.contains(field), "{field}: {}", refused.stderr);
     }
-    assert!(refused.stderr.contains("train: estimated "), "the estimate is printed: {}", refused.stderr);
+    assert!(
+        refused.stderr.contains("train: estimated "),
+        "the estimate is printed: {}",
+        refused.stderr
+    );
     assert!(!scene.path("m.hpm").exists(), "nothing was trained");
     assert!(refused.peak_rss_mib < 1536.0, "peak RSS {:.0} MiB", refused.peak_rss_mib);
 
@@ -144,7 +152,8 @@ fn train_prints_its_estimate_and_refuses_over_a_budget_it_is_given() {
     assert!(memory.stderr.contains("MiB of peak memory"), "{}", memory.stderr);
 
     // Within the budget it trains, the estimate printed first.
-    let quick = r#"{"initial": {"iterations": 20}, "threads": 1, "augmentation": {"enabled": false}}"#;
+    let quick =
+        r#"{"initial": {"iterations": 20}, "threads": 1, "augmentation": {"enabled": false}}"#;
     let trained = scene.train(quick, &["--max-training-seconds", "3600"]);
     assert_eq!(trained.code, Some(0), "{}", trained.stderr);
     assert!(trained.stderr.starts_with("train: estimated "), "{}", trained.stderr);
@@ -172,7 +181,11 @@ fn the_default_budget_admits_the_documented_configurations_and_refuses_the_issue
         assert!(cost.training_samples > 100, "{json}: {cost:?}");
         // Comfortably: half the budget at most.
         assert!(cost.seconds < budget.max_seconds / 2.0, "{json}: {}", cost.summary());
-        assert!(cost.peak_memory_bytes < budget.max_memory_bytes / 2.0, "{json}: {}", cost.summary());
+        assert!(
+            cost.peak_memory_bytes < budget.max_memory_bytes / 2.0,
+            "{json}: {}",
+            cost.summary()
+        );
     }
     let issue = config(ISSUE_CONFIG);
     let cost = api::training_cost(&surface, &camera, &issue);
@@ -223,7 +236,9 @@ fn render_refuses_model_files_that_cannot_render_before_allocating_them() {
         ),
         (
             "an embedded mesh that is not OBJ",
-            model_file(dir.path(), |_, mesh| *mesh = Some(b"\x89PNG\r\n\x1a\n\0\0\0\rIHDR".to_vec())),
+            model_file(dir.path(), |_, mesh| {
+                *mesh = Some(b"\x89PNG\r\n\x1a\n\0\0\0\rIHDR".to_vec())
+            }),
             "embedded mesh",
         ),
         (

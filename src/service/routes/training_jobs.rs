@@ -123,10 +123,11 @@ pub async fn create_job(
         api::check_training_cost(&train_config, &floor, &budget)?;
         let obj: Bytes = match &upload {
             Some((obj, _, _)) => obj.clone(),
-            None => store::mesh_obj(&state.db, mesh_id.as_str())
-                .await?
-                .map(Bytes::from)
-                .ok_or_else(|| ServiceError::Invalid(format!("mesh_id `{mesh_id}`: no such mesh")))?,
+            None => {
+                store::mesh_obj(&state.db, mesh_id.as_str()).await?.map(Bytes::from).ok_or_else(
+                    || ServiceError::Invalid(format!("mesh_id `{mesh_id}`: no such mesh")),
+                )?
+            }
         };
         let slot = state
             .render_slots
