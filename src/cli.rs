@@ -19,6 +19,7 @@ use crate::geometry::surface::{Surface, SurfaceParams};
 use crate::io::camera::Camera;
 use crate::io::mesh::{MeshLimits, load_obj, parse_obj};
 use crate::io::sketch::{SketchLimits, load_sketch};
+use crate::learning::cost::TrainingBudget;
 use crate::learning::pipeline::{TrainConfig, cross_view_consistency};
 use crate::matching::{MatchParams, match_contours};
 use crate::render::drawing::{
@@ -143,6 +144,19 @@ pub struct ServeArgs {
     /// Days ended jobs (succeeded, failed, cancelled) are kept; their models stay (0: forever).
     #[arg(long, env = "HP_JOB_RETENTION_DAYS", default_value_t = defaults::JOB_RETENTION_DAYS)]
     pub job_retention_days: u64,
+
+    // Training jobs' estimated cost.
+    /// Training jobs whose estimated work (one libtorch thread) is longer are refused with
+    /// a 422, seconds.
+    #[arg(long, env = "HP_MAX_TRAINING_SECONDS", default_value_t = defaults::MAX_TRAINING_SECONDS)]
+    pub max_training_seconds: f64,
+    /// Training jobs whose estimated peak memory is larger are refused with a 422, MiB.
+    #[arg(
+        long,
+        env = "HP_MAX_TRAINING_MEMORY_MIB",
+        default_value_t = defaults::MAX_TRAINING_MEMORY_MIB
+    )]
+    pub max_training_memory_mib: u64,
 }
 
 /// `work-job`: the service starts it for each run of a training job (not for use by hand).
@@ -208,6 +222,13 @@ pub struct TrainArgs {
     /// Output model file (`.hpm`).
     #[arg(long)]
     pub out: PathBuf,
+    /// Refuse (exit 2) a configuration whose estimated work is longer, seconds (the
+    /// estimate is printed either way; the server refuses over its own budget).
+    #[arg(long)]
+    pub max_training_seconds: Option<f64>,
+    /// Refuse (exit 2) a configuration whose estimated peak memory is larger, MiB.
+    #[arg(long)]
+    pub max_training_memory_mib: Option<u64>,
 }
 
 /// `render`: a model's deviation applied to a mesh in any view.
@@ -516,6 +537,18 @@ fn train(args: TrainArgs, quiet: bool) -> Result<(), CliError> {
         .and_then(|s| s.fit_to_image(camera.image, args.rescale_sketch))
         .about(args.sketch.display())?;
     let surface = Surface::new(mesh, SurfaceParams::default());
+    let cost = api::training_cost(&surface, &camera, &config);
+    if !quiet {
+        eprintln!("train: {}", cost.summary());
+    }
+    let budget = TrainingBudget {
+        max_seconds: args.max_training_seconds.unwrap_or(f64::INFINITY),
+        max_memory_bytes: args
+            .max_training_memory_mib
+            .map_or(f64::INFINITY, |mib| mib as f64 * 1024.0 * 1024.0),
+    };
+    let config_name = args.config.as_ref().map_or("--config".into(), |p| p.display().to_string());
+    api::check_training_cost(&config, &cost, &budget).about(config_name)?;
     let mut progress = TrainProgress::new(quiet);
     let output = train_model(&mesh_bytes, &surface, &camera, &sketch, &config, &mut |p| {
         progress.update(p);
@@ -640,6 +673,12 @@ fn eval(args: EvalArgs, quiet: bool) -> Result<(), CliError> {
 }
 
 fn serve(args: ServeArgs, quiet: bool) -> Result<(), CliError> {
+    if !(args.max_training_seconds > 0.0) {
+        return Err(CliError::BadInput(format!(
+            "--max-training-seconds {}: must be a positive number",
+            args.max_training_seconds
+        )));
+    }
     if args.max_attempts < 1 {
         return Err(CliError::BadInput(format!(
             "--max-attempts {}: must be at least 1",
@@ -673,6 +712,8 @@ fn serve(args: ServeArgs, quiet: bool) -> Result<(), CliError> {
         job_memory_limit_mb: args.job_memory_limit_mb,
         job_time_limit: std::time::Duration::from_secs(args.job_time_limit_secs),
         job_retention_days: args.job_retention_days,
+        max_training_seconds: args.max_training_seconds,
+        max_training_memory_mib: args.max_training_memory_mib,
     };
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .enable_all()

@@ -7,6 +7,7 @@ use std::time::Duration;
 
 use crate::io::mesh::MeshLimits;
 use crate::io::sketch::SketchLimits;
+use crate::learning::cost::TrainingBudget;
 
 /// The default of every [`ServiceConfig`] field that has one.
 pub mod defaults {
@@ -49,6 +50,14 @@ pub mod defaults {
     pub const JOB_TIME_LIMIT: Duration = Duration::from_secs(3600);
     /// Days an ended job is kept (0: forever).
     pub const JOB_RETENTION_DAYS: u64 = 30;
+
+    // Training jobs' estimated cost.
+    /// Estimated seconds of work a training job may cost (`learning::cost`, one libtorch
+    /// thread): the default configuration is estimated at about two minutes on spot, the
+    /// 100 000-iteration benchmark job at about an hour.
+    pub const MAX_TRAINING_SECONDS: f64 = 4.0 * 3600.0;
+    /// Estimated peak memory a training job may use, MiB (libtorch's runtime on top).
+    pub const MAX_TRAINING_MEMORY_MIB: u64 = 1024;
 }
 
 /// Everything that configures a server (CLI flags / `HP_*` env, see `cli::ServeArgs`).
@@ -95,6 +104,12 @@ pub struct ServiceConfig {
     pub job_time_limit: Duration,
     /// Days ended jobs are kept before the hourly sweep deletes them (0: forever).
     pub job_retention_days: u64,
+
+    // Training jobs' estimated cost.
+    /// Training jobs whose estimated work is longer are refused (`422`), seconds.
+    pub max_training_seconds: f64,
+    /// Training jobs whose estimated peak memory is larger are refused (`422`), MiB.
+    pub max_training_memory_mib: u64,
 }
 
 impl Default for ServiceConfig {
@@ -120,6 +135,8 @@ impl Default for ServiceConfig {
             job_memory_limit_mb: defaults::JOB_MEMORY_LIMIT_MB,
             job_time_limit: defaults::JOB_TIME_LIMIT,
             job_retention_days: defaults::JOB_RETENTION_DAYS,
+            max_training_seconds: defaults::MAX_TRAINING_SECONDS,
+            max_training_memory_mib: defaults::MAX_TRAINING_MEMORY_MIB,
         }
     }
 }
@@ -134,5 +151,14 @@ impl ServiceConfig {
     /// the library's defaults).
     pub fn sketch_limits(&self) -> SketchLimits {
         SketchLimits { max_bytes: self.max_sketch_bytes, ..SketchLimits::default() }
+    }
+
+    /// The most a training job may cost ([`Self::max_training_seconds`],
+    /// [`Self::max_training_memory_mib`]).
+    pub fn training_budget(&self) -> TrainingBudget {
+        TrainingBudget {
+            max_seconds: self.max_training_seconds,
+            max_memory_bytes: self.max_training_memory_mib as f64 * 1024.0 * 1024.0,
+        }
     }
 }
