@@ -13,6 +13,7 @@ mod camera_io;
 mod cli;
 mod contours;
 mod examples;
+mod fuzz_regressions;
 mod learning;
 mod matching;
 mod mesh_io;

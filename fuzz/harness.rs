@@ -1,0 +1,108 @@
+//! The body of every fuzz target, shared by the `cargo fuzz` targets (`fuzz/fuzz_targets/`)
+//! and the stable replay of the regression corpus (`tests/integration/fuzz_regressions.rs`,
+//! which includes this file with `#[path]`), so an input replays through exactly the code
+//! that found it.
+//!
+//! Each function feeds untrusted bytes to one reader the way the service and the CLI do,
+//! then does the first work a successful parse leads to (mesh preparation, a render), since
+//! that is where small inputs have caused large work. Errors are fine; a panic, an abort, a
+//! timeout or running out of memory is a finding.
+
+use std::sync::OnceLock;
+
+use glam::DVec3;
+use human_perspective::api::{self, RenderFormat, ViewRequest};
+use human_perspective::cancel::CancelFlag;
+use human_perspective::geometry::procedural::cuboid;
+use human_perspective::geometry::surface::{Surface, SurfaceParams};
+use human_perspective::io::camera::{Camera, ImageSize};
+use human_perspective::io::mesh::{Mesh, MeshLimits, parse_obj};
+use human_perspective::io::sketch::{
+    SketchFormat, SketchLimits, parse_sketch, parse_sketch_sniffed,
+};
+
+/// Every target: its name (the `cargo fuzz` target and the corpus directory) and its body.
+pub const TARGETS: &[(&str, fn(&[u8]))] = &[
+    ("obj", obj),
+    ("sketch_svg", sketch_svg),
+    ("sketch_strokes_json", sketch_strokes_json),
+    ("sketch_differ_json", sketch_differ_json),
+    ("camera_json", camera_json),
+    ("train_config", train_config),
+    ("hpm", hpm),
+];
+
+/// An OBJ upload: parsed with the default limits, then prepared for contour extraction.
+pub fn obj(data: &[u8]) {
+    if let Ok(mesh) = parse_obj(data, &MeshLimits::default()) {
+        let _ = Surface::new(mesh, SurfaceParams::default());
+    }
+}
+
+/// An SVG sketch, read as SVG and as an upload whose format is sniffed.
+pub fn sketch_svg(data: &[u8]) {
+    sketch(data, SketchFormat::Svg);
+}
+
+/// A stroke-JSON sketch, read as such and sniffed.
+pub fn sketch_strokes_json(data: &[u8]) {
+    sketch(data, SketchFormat::StrokesJson);
+}
+
+/// A DifferSketching sketch, read as such and sniffed.
+pub fn sketch_differ_json(data: &[u8]) {
+    sketch(data, SketchFormat::DifferSketching);
+}
+
+/// Reads `data` in `format` and sniffed (the service's uploads), and fits the sketch to its
+/// own image (or a 512 px square when it names none), as a job does with its camera's image.
+fn sketch(data: &[u8], format: SketchFormat) {
+    let limits = SketchLimits::default();
+    if let Ok(sketch) = parse_sketch(data, format, &limits) {
+        let image = sketch.image.unwrap_or(ImageSize { width: 512, height: 512 });
+        let _ = sketch.fit_to_image(image, false);
+    }
+    let _ = parse_sketch_sniffed(data, &limits);
+}
+
+/// A camera (an upload's or a render request's), then a render of a unit cube at the origin
+/// in that camera: the camera decides how much contour a view takes.
+pub fn camera_json(data: &[u8]) {
+    let Ok(text) = std::str::from_utf8(data) else { return };
+    let Ok(camera) = Camera::from_json_str(text) else { return };
+    let Ok(layers) = api::parse_layers("deviated") else { return };
+    let view = ViewRequest {
+        camera: &camera,
+        azimuth_deg: 0.0,
+        elevation_deg: 0.0,
+        layers,
+        format: RenderFormat::Json,
+        sketch: None,
+    };
+    // No model: the "deviation" is the analytic contour itself.
+    let _ = api::render_view_with(cube(), &view, &CancelFlag::default(), |contours, _, _| {
+        contours.polylines()
+    });
+}
+
+/// The unit cube every camera is tried on, prepared once.
+fn cube() -> &'static Surface {
+    static CUBE: OnceLock<Surface> = OnceLock::new();
+    CUBE.get_or_init(|| {
+        let box_mesh = cuboid(DVec3::ZERO, DVec3::ONE);
+        let mesh = Mesh::from_triangles(box_mesh.positions, box_mesh.triangles, &MeshLimits::default())
+            .unwrap_or_else(|e| panic!("the unit cube is a valid mesh: {e}"));
+        Surface::new(mesh, SurfaceParams::default())
+    })
+}
+
+/// A training configuration (a job submission's or the CLI's `--config`).
+pub fn train_config(data: &[u8]) {
+    let _ = api::parse_train_config(data);
+}
+
+/// A `.hpm` import: weights, metadata, training camera and embedded mesh (prepared), with
+/// the default mesh limits.
+pub fn hpm(data: &[u8]) {
+    let _ = api::load_model(data, &MeshLimits::default());
+}
