@@ -13,13 +13,16 @@ use std::sync::OnceLock;
 use glam::DVec3;
 use human_perspective::api::{self, RenderFormat, ViewRequest};
 use human_perspective::cancel::CancelFlag;
+use human_perspective::geometry::contours::ContourParams;
 use human_perspective::geometry::procedural::cuboid;
+use human_perspective::geometry::resample::resample_polyline;
 use human_perspective::geometry::surface::{Surface, SurfaceParams};
 use human_perspective::io::camera::{Camera, ImageSize};
 use human_perspective::io::mesh::{Mesh, MeshLimits, parse_obj};
 use human_perspective::io::sketch::{
     SketchFormat, SketchLimits, parse_sketch, parse_sketch_sniffed,
 };
+use human_perspective::matching::MatchParams;
 
 /// Every target: its name (the `cargo fuzz` target and the corpus directory) and its body.
 pub const TARGETS: &[(&str, fn(&[u8]))] = &[
@@ -54,13 +57,22 @@ pub fn sketch_differ_json(data: &[u8]) {
     sketch(data, SketchFormat::DifferSketching);
 }
 
-/// Reads `data` in `format` and sniffed (the service's uploads), and fits the sketch to its
-/// own image (or a 512 px square when it names none), as a job does with its camera's image.
+/// Reads `data` in `format` and sniffed (the service's uploads); fits the sketch to its own
+/// image (or a 512 px square when it names none), as a job does with its camera's image, and
+/// resamples its strokes at the default configuration's stroke spacing, as matching does
+/// (`matching::match_contours`): the length a sketch's strokes have decides that work.
 fn sketch(data: &[u8], format: SketchFormat) {
     let limits = SketchLimits::default();
     if let Ok(sketch) = parse_sketch(data, format, &limits) {
         let image = sketch.image.unwrap_or(ImageSize { width: 512, height: 512 });
-        let _ = sketch.fit_to_image(image, false);
+        if let Ok(sketch) = sketch.fit_to_image(image, false) {
+            let spacing_px = ContourParams::default().sample_spacing_norm
+                * image.diag_px()
+                * MatchParams::default().stroke_spacing_factor;
+            for stroke in &sketch.strokes {
+                let _ = resample_polyline(&stroke.points_px, spacing_px);
+            }
+        }
     }
     let _ = parse_sketch_sniffed(data, &limits);
 }

@@ -71,7 +71,7 @@ def main():
     obj = "v 0 0 0\nv 1 0 0\nv 0 1 0\n" + "f 1 2 3\n" * 30_000
     (REGRESSIONS / "obj" / "issue11-30000-duplicate-faces.obj").write_text(obj)
     path = "M 0 0" + " c 1e6 1e6 -1e6 -1e6 1 1" * 5_000
-    svg = f'<svg xmlns="http://www.w3.org/2000/svg" width="512" height="512"><path d="{path}"/></svg>\n'
+    svg = f'<svg xmlns="http://www.w3.org/2000/svg" width="512" height="512"><path d="{path}" fill="none" stroke="black"/></svg>\n'
     (REGRESSIONS / "sketch_svg" / "issue11-cubic-1e6-120kb.svg").write_text(svg)
     svg = ('<svg xmlns="http://www.w3.org/2000/svg" width="512" height="512">'
            '<path d="M 0 0 Q 9e6 9e6 0 0 T 1 1 T 2 2" fill="none" stroke="black"/></svg>\n')
