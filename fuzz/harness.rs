@@ -102,8 +102,9 @@ fn cube() -> &'static Surface {
     static CUBE: OnceLock<Surface> = OnceLock::new();
     CUBE.get_or_init(|| {
         let box_mesh = cuboid(DVec3::ZERO, DVec3::ONE);
-        let mesh = Mesh::from_triangles(box_mesh.positions, box_mesh.triangles, &MeshLimits::default())
-            .unwrap_or_else(|e| panic!("the unit cube is a valid mesh: {e}"));
+        let mesh =
+            Mesh::from_triangles(box_mesh.positions, box_mesh.triangles, &MeshLimits::default())
+                .unwrap_or_else(|e| panic!("the unit cube is a valid mesh: {e}"));
         Surface::new(mesh, SurfaceParams::default())
     })
 }

@@ -93,7 +93,7 @@ for target in "${targets[@]}"; do
     crashes="$(grep -c '^crash-' <<<"$found" || true)"
     ooms="$(grep -c '^oom-' <<<"$found" || true)"
     timeouts="$(grep -c '^timeout-' <<<"$found" || true)"
-    per_sec="$(awk -v n="$execs" -v t="$wall" 'BEGIN { printf "%d", t > 0 ? n / t : 0 }')"
+    per_sec="$(awk -v n="$execs" -v t="$wall" 'BEGIN { printf "%d", (t > 0 ? n / t : 0) }')"
     line="$(printf '%-20s execs %9s  exec/s %6s  wall %7.1f s  cov %5s  ft %6s  crashes %s  ooms %s  timeouts %s  (exit %s, log fuzz/%s)' \
         "$target" "$execs" "$per_sec" "$wall" "$cov" "$ft" "$crashes" "$ooms" "$timeouts" "$status" "$log")"
     echo "$line"

@@ -1,4 +1,4 @@
-//! `cargo fuzz run camera_json`: the body is [`harness::camera_json`], shared with the regression replay.
+//! `cargo fuzz run camera_json`: its body is [`harness::camera_json`], which the regression replay shares.
 #![no_main]
 
 #[allow(dead_code)]
