@@ -1,4 +1,4 @@
-//! `cargo fuzz run camera_json`: its body is [`harness::camera_json`], which the regression replay shares.
+//! `cargo fuzz run camera_json`: the body is [`harness::camera_json`], shared with the replay.
 #![no_main]
 
 #[allow(dead_code)]

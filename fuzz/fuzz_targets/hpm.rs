@@ -1,4 +1,4 @@
-//! `cargo fuzz run hpm`: its body is [`harness::hpm`], which the regression replay shares.
+//! `cargo fuzz run hpm`: the body is [`harness::hpm`], shared with the replay.
 #![no_main]
 
 #[allow(dead_code)]

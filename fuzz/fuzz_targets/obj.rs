@@ -1,4 +1,4 @@
-//! `cargo fuzz run obj`: its body is [`harness::obj`], which the regression replay shares.
+//! `cargo fuzz run obj`: the body is [`harness::obj`], shared with the replay.
 #![no_main]
 
 #[allow(dead_code)]

@@ -1,4 +1,4 @@
-//! `cargo fuzz run sketch_differ_json`: its body is [`harness::sketch_differ_json`], which the regression replay shares.
+//! `cargo fuzz run sketch_differ_json`: the body is [`harness::sketch_differ_json`], shared with the replay.
 #![no_main]
 
 #[allow(dead_code)]

@@ -1,4 +1,4 @@
-//! `cargo fuzz run sketch_strokes_json`: its body is [`harness::sketch_strokes_json`], which the regression replay shares.
+//! `cargo fuzz run sketch_strokes_json`: the body is [`harness::sketch_strokes_json`], shared with the replay.
 #![no_main]
 
 #[allow(dead_code)]

@@ -1,4 +1,4 @@
-//! `cargo fuzz run sketch_svg`: its body is [`harness::sketch_svg`], which the regression replay shares.
+//! `cargo fuzz run sketch_svg`: the body is [`harness::sketch_svg`], shared with the replay.
 #![no_main]
 
 #[allow(dead_code)]

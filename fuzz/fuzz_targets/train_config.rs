@@ -1,4 +1,4 @@
-//! `cargo fuzz run train_config`: its body is [`harness::train_config`], which the regression replay shares.
+//! `cargo fuzz run train_config`: the body is [`harness::train_config`], shared with the replay.
 #![no_main]
 
 #[allow(dead_code)]
