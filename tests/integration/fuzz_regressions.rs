@@ -16,9 +16,10 @@ mod harness;
 const CHILD_ENV: &str = "HP_FUZZ_REPLAY";
 /// This test's name as libtest filters it, for the children to run only it.
 const THIS_TEST: &str = "fuzz_regressions::every_fuzz_regression_returns_within_its_budget";
-/// The child's address space (`ulimit -v`). Loading libtorch maps ~1.5 GB of it before
-/// any input is read; the fuzzers cap resident memory at 1 GiB on top of that.
-const ADDRESS_SPACE_KIB: u64 = 3 * 1024 * 1024;
+/// The child's address space (`ulimit -v`), with glibc's arenas capped (`MALLOC_ARENA_MAX`)
+/// so that the machine's core count does not change it. This binary with libtorch loaded
+/// replays every seed within 1 GiB; the fuzzers cap resident memory at 1 GiB.
+const ADDRESS_SPACE_KIB: u64 = 1280 * 1024;
 /// Generous next to the fuzzers' 5 s, for slower machines: far below "runs for minutes".
 const TIME_BUDGET: Duration = Duration::from_secs(30);
 
@@ -68,6 +69,7 @@ fn replay_in_child(target: &str, path: &Path) -> Result<(), String> {
         .arg(exe)
         .args([THIS_TEST, "--exact", "--nocapture", "--test-threads=1"])
         .env(CHILD_ENV, format!("{target}:{}", path.display()))
+        .env("MALLOC_ARENA_MAX", "2")
         .stdin(Stdio::null())
         .stdout(log.try_clone().expect("the log's handle"))
         .stderr(log.try_clone().expect("the log's handle"))
@@ -112,10 +114,10 @@ fn every_fuzz_regression_returns_within_its_budget() {
         .collect();
     assert!(
         failures.is_empty(),
-        "{} of {} fuzz regressions failed (cap {} GiB address space, {TIME_BUDGET:?}):\n{}",
+        "{} of {} fuzz regressions failed (cap {} MiB address space, {TIME_BUDGET:?}):\n{}",
         failures.len(),
         inputs.len(),
-        ADDRESS_SPACE_KIB >> 20,
+        ADDRESS_SPACE_KIB >> 10,
         failures.join("\n")
     );
 }
