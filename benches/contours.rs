@@ -11,6 +11,7 @@ mod common;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use glam::DVec3;
+use human_perspective::cancel::CancelFlag;
 use human_perspective::geometry::contours::{ContourParams, extract_contours};
 use human_perspective::geometry::surface::{Surface, SurfaceParams};
 
@@ -24,7 +25,7 @@ fn bench(c: &mut Criterion) {
         let surface = Surface::new(mesh, SurfaceParams::default());
         let params = ContourParams::default();
         c.bench_function(&format!("contours/{name}/1024"), |b| {
-            b.iter(|| extract_contours(&surface, &camera, &params))
+            b.iter(|| extract_contours(&surface, &camera, &params, &CancelFlag::never()).unwrap())
         });
     }
 }

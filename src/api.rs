@@ -10,7 +10,7 @@ use glam::DVec2;
 
 use crate::cancel::{CancelFlag, Cancelled};
 
-use crate::geometry::contours::{ContourParams, Contours, extract_contours};
+use crate::geometry::contours::{ContourError, ContourParams, Contours, extract_contours};
 use crate::geometry::surface::{Surface, SurfaceParams};
 use crate::io::camera::{Camera, CameraError};
 use crate::io::mesh::{MeshError, MeshLimits, Normalization, parse_obj};
@@ -80,6 +80,11 @@ pub enum ApiError {
     /// A model file's training camera does not parse.
     #[error("training camera: {0}")]
     TrainingCamera(CameraError),
+    /// The view would take more contour samples than the budget (a camera zoomed in far, an
+    /// object right in front of the eye). Never [`ContourError::Cancelled`]: that is
+    /// [`ApiError::Cancelled`].
+    #[error("view: {0}")]
+    Contours(ContourError),
     /// Matching found no stroke for any contour sample: nothing to learn from.
     #[error("no stroke matches any contour of the mesh in this camera; is the camera right?")]
     NoTargets,
@@ -117,11 +122,21 @@ impl From<Cancelled> for ApiError {
     }
 }
 
+impl From<ContourError> for ApiError {
+    fn from(e: ContourError) -> Self {
+        match e {
+            ContourError::Cancelled(_) => ApiError::Cancelled,
+            other => ApiError::Contours(other),
+        }
+    }
+}
+
 impl From<TrainError> for ApiError {
     fn from(e: TrainError) -> Self {
         match e {
             TrainError::NoTargets => ApiError::NoTargets,
             TrainError::Cancelled => ApiError::Cancelled,
+            TrainError::Contours(e) => e.into(),
             other => ApiError::Train(other),
         }
     }
@@ -202,8 +217,8 @@ pub fn render_view_with(
         view.elevation_deg,
         surface.mesh.normalization.center(),
     );
-    cancel.check()?;
-    let contours: Contours = extract_contours(surface, &camera, &ContourParams::default());
+    let contours: Contours =
+        extract_contours(surface, &camera, &ContourParams::default(), cancel)?;
     cancel.check()?;
     // `render::regularize::render_deviated` with the deviation as a function, so the
     // service can hold a model's lock for the forward pass only.

@@ -10,9 +10,37 @@
 use glam::{DVec2, DVec3};
 use serde::{Deserialize, Serialize};
 
-use super::resample::{ArcLength, sample_positions};
+use super::resample::{ArcLength, sample_count, sample_positions};
 use super::surface::{EdgeClass, Surface};
+use crate::cancel::{CancelFlag, Cancelled};
 use crate::io::camera::{Camera, Eye, ImageSize};
+
+/// Most contour samples one view may take (every chain's first, uniform sampling together,
+/// hidden parts included), so that no camera can make a render unbounded: a typical view of
+/// a real mesh takes a few thousand; a field of view of 0.01° on Spot would take 3.3 M.
+pub const MAX_CONTOUR_SAMPLES: usize = 500_000;
+
+/// Why the contours of a view could not be extracted.
+#[derive(Debug, thiserror::Error)]
+pub enum ContourError {
+    /// The view's visible-or-not chains are longer, in samples, than the budget: the camera is
+    /// zoomed in far (a tiny `projection.fov_y_deg` or `projection.half_height`), or the
+    /// object passes right in front of the eye.
+    #[error(
+        "the view needs about {estimated} contour samples, more than the budget of {budget} \
+         (max_samples): the object projects far larger than the image; widen the camera's \
+         field of view (projection.fov_y_deg / projection.half_height) or move it back"
+    )]
+    TooManySamples {
+        /// Samples the view's chains would take (saturating; `u64::MAX` for an unbounded one).
+        estimated: u64,
+        /// The budget, [`ContourParams::max_samples`].
+        budget: usize,
+    },
+    /// The extraction's [`CancelFlag`] was raised.
+    #[error("the work was cancelled")]
+    Cancelled(#[from] Cancelled),
+}
 
 /// Parameters of contour extraction and resampling.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -27,6 +55,10 @@ pub struct ContourParams {
     /// Hits within this many face sizes in front of an interpolated-contour sample do not
     /// hide it: the line of sight grazes the surface there.
     pub visibility_tolerance_faces: f64,
+    /// The view's sample budget ([`MAX_CONTOUR_SAMPLES`]); not part of a configuration file,
+    /// so an upload cannot raise it.
+    #[serde(skip)]
+    pub max_samples: usize,
 }
 
 impl Default for ContourParams {
@@ -36,6 +68,7 @@ impl Default for ContourParams {
             min_curve_intervals: 3.0,
             corner_angle_deg: 45.0,
             visibility_tolerance_faces: 2.0,
+            max_samples: MAX_CONTOUR_SAMPLES,
         }
     }
 }
@@ -134,19 +167,45 @@ struct Chain {
 }
 
 /// Extracts the visible contours of `surface` seen by `camera`.
-pub fn extract_contours(surface: &Surface, camera: &Camera, params: &ContourParams) -> Contours {
+///
+/// The work is bounded before it is done: the chains are projected, their samples counted
+/// ([`ContourError::TooManySamples`] over [`ContourParams::max_samples`]), and only then
+/// sampled and ray cast. `cancel` is checked per chain and every few hundred samples.
+pub fn extract_contours(
+    surface: &Surface,
+    camera: &Camera,
+    params: &ContourParams,
+    cancel: &CancelFlag,
+) -> Result<Contours, ContourError> {
     let eye = camera.eye();
     let spacing_px = params.sample_spacing_norm * camera.diag_px();
     let segments = emit_segments(surface, eye);
+    cancel.check()?;
     let chains = chain_segments(&segments, camera, params.corner_angle_deg.to_radians());
-    let view = ViewContext { surface, camera, eye, params, spacing_px };
-    let mut curves = Vec::new();
+    cancel.check()?;
+    let view = ViewContext { surface, camera, eye, params, spacing_px, cancel };
+    let mut projected = Vec::new();
+    let mut estimated = 0u64;
     for chain in chains {
-        for piece in split_behind_camera(chain, camera) {
-            view.visible_curves(piece, &mut curves);
+        for piece in split_outside_depth_range(chain, camera) {
+            let proj = view.project(piece);
+            let total = proj.arc.total();
+            if total < params.min_curve_intervals * spacing_px {
+                continue; // never sampled
+            }
+            estimated = estimated.saturating_add(sample_count(total, spacing_px));
+            if estimated > params.max_samples as u64 {
+                return Err(ContourError::TooManySamples { estimated, budget: params.max_samples });
+            }
+            projected.push(proj);
         }
+        cancel.check()?;
     }
-    Contours { image: camera.image, spacing_px, curves }
+    let mut curves = Vec::new();
+    for proj in &projected {
+        view.visible_curves(proj, &mut curves)?;
+    }
+    Ok(Contours { image: camera.image, spacing_px, curves })
 }
 
 /// Where the linear function with values `ga` at `pa` and `gb` at `pb` vanishes, if it
@@ -268,25 +327,25 @@ fn emit_segments(surface: &Surface, eye: Eye) -> Vec<Segment> {
 /// `corner_angle`, in 3D and in the image; otherwise the node is a junction, an end or a corner. A crease
 /// ending on a silhouette therefore stops there while the silhouette runs on.
 fn chain_segments(segments: &[Segment], camera: &Camera, corner_angle: f64) -> Vec<Chain> {
-    let mut incidence: Vec<(Node, u32)> = segments
+    // Sorted by node, then kind: the segments of one kind at a node are one binary-searched
+    // slice, so a node where thousands of segments meet costs no more than any other.
+    let rank = |kind: CurveKind| kind as u8;
+    let mut incidence: Vec<(Node, u8, u32)> = segments
         .iter()
         .enumerate()
-        .flat_map(|(i, s)| [(s.nodes[0], i as u32), (s.nodes[1], i as u32)])
+        .flat_map(|(i, s)| [(s.nodes[0], rank(s.kind), i as u32), (s.nodes[1], rank(s.kind), i as u32)])
         .collect();
     incidence.sort_unstable();
-    let at_node = |node: Node| -> &[(Node, u32)] {
-        let lo = incidence.partition_point(|&(n, _)| n < node);
-        let hi = incidence.partition_point(|&(n, _)| n <= node);
+    let at_node = |node: Node, kind: u8| -> &[(Node, u8, u32)] {
+        let lo = incidence.partition_point(|&(n, k, _)| (n, k) < (node, kind));
+        let hi = incidence.partition_point(|&(n, k, _)| (n, k) <= (node, kind));
         &incidence[lo..hi]
     };
     let cos_corner = corner_angle.cos();
     // The other segment through `node` if the chain may continue there from `from`.
     let continue_through = |node: Node, from: u32| -> Option<u32> {
         let kind = segments[from as usize].kind;
-        let mut same_kind =
-            at_node(node).iter().map(|&(_, s)| s).filter(|&s| segments[s as usize].kind == kind);
-        let (Some(s0), Some(s1), None) = (same_kind.next(), same_kind.next(), same_kind.next())
-        else {
+        let &[(_, _, s0), (_, _, s1)] = at_node(node, rank(kind)) else {
             return None;
         };
         let next = if s0 == from { s1 } else { s0 };
@@ -369,10 +428,19 @@ fn chain_segments(segments: &[Segment], camera: &Camera, corner_angle: f64) -> V
     chains
 }
 
-/// Cuts a chain where it passes behind the eye (clip w ≤ 0), where no projection exists.
-fn split_behind_camera(chain: Chain, camera: &Camera) -> Vec<Chain> {
-    let in_front: Vec<bool> = chain.points.iter().map(|&p| camera.clip(p).w > 1e-9).collect();
-    if in_front.iter().all(|&b| b) {
+/// Cuts a chain where it leaves the camera's depth range (in front of the near plane, behind
+/// the eye, past the far plane). No sample there is visible, and a point just in front of the
+/// eye projects arbitrarily far: the chain's length in the image would mean nothing.
+fn split_outside_depth_range(chain: Chain, camera: &Camera) -> Vec<Chain> {
+    let in_range: Vec<bool> = chain
+        .points
+        .iter()
+        .map(|&p| {
+            let clip = camera.clip(p);
+            clip.w > 1e-9 && clip.z.abs() <= clip.w
+        })
+        .collect();
+    if in_range.iter().all(|&b| b) {
         return vec![chain];
     }
     let mut pieces = Vec::new();
@@ -380,7 +448,7 @@ fn split_behind_camera(chain: Chain, camera: &Camera) -> Vec<Chain> {
         || Chain { kind: chain.kind, closed: false, points: Vec::new(), support: Vec::new() };
     let mut current = empty();
     for (i, &p) in chain.points.iter().enumerate() {
-        if in_front[i] {
+        if in_range[i] {
             if !current.points.is_empty() {
                 current.support.push(chain.support[i - 1]);
             }
@@ -402,18 +470,22 @@ struct ViewContext<'a> {
     eye: Eye,
     params: &'a ContourParams,
     spacing_px: f64,
+    cancel: &'a CancelFlag,
 }
 
+/// Samples between two checks of the cancel flag (a ray cast each: well under a millisecond).
+const SAMPLES_PER_CANCEL_CHECK: usize = 256;
+
 /// A chain projected to the image, queried by arc length.
-struct Projected<'a> {
-    chain: &'a Chain,
+struct Projected {
+    chain: Chain,
     px: Vec<DVec2>,
     /// Clip w per point, for perspective-correct 3D interpolation.
     w: Vec<f64>,
     arc: ArcLength,
 }
 
-impl Projected<'_> {
+impl Projected {
     /// Image point, surface point and segment at arc length `s`.
     fn at(&self, s: f64) -> (DVec2, DVec3, usize) {
         let (i, t) = self.arc.locate(s);
@@ -448,28 +520,47 @@ impl ViewContext<'_> {
         !self.surface.ray_caster.occluded(self.eye, p, &own, tolerance)
     }
 
-    /// Appends the visible parts of `chain`, resampled, to `out`.
-    fn visible_curves(&self, chain: Chain, out: &mut Vec<ContourCurve>) {
+    /// The chain in the image, with its arc length.
+    fn project(&self, chain: Chain) -> Projected {
         let mut px = Vec::with_capacity(chain.points.len());
         let mut w = Vec::with_capacity(chain.points.len());
         for &p in &chain.points {
             let clip = self.camera.clip(p);
-            // split_behind_camera guarantees w > 0 here.
+            // split_outside_depth_range guarantees w > 0 here.
             px.push(self.camera.clip_to_px(clip).unwrap_or(DVec2::ZERO));
             w.push(clip.w);
         }
         let arc = ArcLength::new(&px);
-        let proj = Projected { chain: &chain, px, w, arc };
+        Projected { chain, px, w, arc }
+    }
+
+    /// Visibility of each sample, checking the cancel flag as it goes.
+    fn visibility(&self, proj: &Projected, positions: &[f64]) -> Result<Vec<bool>, Cancelled> {
+        let mut visible = Vec::with_capacity(positions.len());
+        for chunk in positions.chunks(SAMPLES_PER_CANCEL_CHECK) {
+            self.cancel.check()?;
+            visible.extend(chunk.iter().map(|&s| self.visible_at(proj, s)));
+        }
+        Ok(visible)
+    }
+
+    /// Appends the visible parts of the projected chain, resampled, to `out`.
+    fn visible_curves(
+        &self,
+        proj: &Projected,
+        out: &mut Vec<ContourCurve>,
+    ) -> Result<(), Cancelled> {
+        let chain = &proj.chain;
         let total = proj.arc.total();
         let l = self.spacing_px;
         if total < self.params.min_curve_intervals * l {
-            return;
+            return Ok(());
         }
         let positions = sample_positions(total, l);
-        let visible: Vec<bool> = positions.iter().map(|&s| self.visible_at(&proj, s)).collect();
+        let visible = self.visibility(proj, &positions)?;
         if visible.iter().all(|&v| v) {
-            out.push(self.resampled(&proj, &positions, chain.closed));
-            return;
+            out.push(self.resampled(proj, &positions, chain.closed));
+            return Ok(());
         }
         // Visible arc-length intervals, with ends refined by bisection between the last
         // visible and the first hidden sample.
@@ -488,12 +579,12 @@ impl ViewContext<'_> {
             let s0 = if start == 0 {
                 0.0
             } else {
-                self.refine(&proj, positions[start], positions[start - 1])
+                self.refine(proj, positions[start], positions[start - 1])
             };
             let s1 = if end + 1 == positions.len() {
                 total
             } else {
-                self.refine(&proj, positions[end], positions[end + 1])
+                self.refine(proj, positions[end], positions[end + 1])
             };
             intervals.push((s0, s1));
         }
@@ -512,16 +603,18 @@ impl ViewContext<'_> {
             let positions: Vec<f64> =
                 sample_positions(s1 - s0, l).into_iter().map(|s| wrap(s0 + s)).collect();
             // Re-check the new samples: a hole narrower than the first sampling may hide one.
+            let visible = self.visibility(proj, &positions)?;
             let mut run: Vec<f64> = Vec::new();
-            for s in positions {
-                if self.visible_at(&proj, s) {
+            for (s, seen) in positions.into_iter().zip(visible) {
+                if seen {
                     run.push(s);
                 } else {
-                    self.push_run(&proj, &mut run, out);
+                    self.push_run(proj, &mut run, out);
                 }
             }
-            self.push_run(&proj, &mut run, out);
+            self.push_run(proj, &mut run, out);
         }
+        Ok(())
     }
 
     fn push_run(&self, proj: &Projected, run: &mut Vec<f64>, out: &mut Vec<ContourCurve>) {

@@ -48,15 +48,34 @@ impl ArcLength {
     }
 }
 
+/// How many samples [`sample_positions`] gives a curve of length `total` at spacing
+/// `spacing`, computed without listing them, so that callers can bound the work first.
+/// Saturates at `u64::MAX` (an infinite length).
+pub fn sample_count(total: f64, spacing: f64) -> u64 {
+    if !(total > 0.0) || !(spacing > 0.0) {
+        return 0;
+    }
+    if !(total / spacing < (1u64 << 62) as f64) {
+        return u64::MAX;
+    }
+    interior_samples(total, spacing) as u64 + 2
+}
+
+/// Samples strictly between the first (at 0) and the last (at `total`): the spacing rule.
+fn interior_samples(total: f64, spacing: f64) -> usize {
+    let n = (total / spacing).floor() as usize;
+    let remainder = total - n as f64 * spacing;
+    if n > 0 && remainder < 0.5 * spacing { n - 1 } else { n }
+}
+
 /// Arc-length positions of the samples on a curve of length `total` at spacing `spacing`
-/// (see the module docs for the rule). Returns an empty list for an empty curve.
+/// (see the module docs for the rule). Returns an empty list for an empty curve. The caller
+/// bounds the count first ([`sample_count`]).
 pub fn sample_positions(total: f64, spacing: f64) -> Vec<f64> {
     if !(total > 0.0) || !(spacing > 0.0) {
         return Vec::new();
     }
-    let n = (total / spacing).floor() as usize;
-    let remainder = total - n as f64 * spacing;
-    let interior = if n > 0 && remainder < 0.5 * spacing { n - 1 } else { n };
+    let interior = interior_samples(total, spacing);
     let mut out: Vec<f64> = (0..=interior).map(|k| k as f64 * spacing).collect();
     out.push(total);
     out

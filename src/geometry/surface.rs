@@ -5,6 +5,7 @@
 use glam::DVec3;
 
 use super::visibility::RayCaster;
+use crate::cancel::{CancelFlag, Cancelled};
 use crate::io::mesh::Mesh;
 
 /// How an edge takes part in the drawing, independent of the view.
@@ -71,11 +72,24 @@ pub struct Surface {
 }
 
 impl Surface {
-    /// Prepares `mesh` once for every view: orientation, edges, normals, BVH.
+    /// Prepares `mesh` once for every view: orientation, edges, normals, BVH. Work that may
+    /// have to stop early (a render whose request timed out) calls [`Surface::prepare`].
     pub fn new(mesh: Mesh, params: SurfaceParams) -> Self {
+        match Self::prepare(mesh, params, &CancelFlag::never()) {
+            Ok(surface) => surface,
+            Err(Cancelled) => unreachable!("a flag nobody raises was raised"),
+        }
+    }
+
+    /// [`Surface::new`], stopping with [`Cancelled`] soon after `cancel` is raised. Every step
+    /// is near-linear in the faces (sorting, hashing, breadth-first walks, union-find), with
+    /// no recursion whose depth follows the input.
+    pub fn prepare(mesh: Mesh, params: SurfaceParams, cancel: &CancelFlag) -> Result<Self, Cancelled> {
         let mut triangles = mesh.triangles.clone();
         let (edges_raw, face_edges) = build_edges(&triangles);
+        cancel.check()?;
         orient_consistently(&mut triangles, &edges_raw, &face_edges);
+        cancel.check()?;
         let face_normals: Vec<DVec3> = triangles
             .iter()
             .map(|t| {
@@ -109,8 +123,10 @@ impl Surface {
                 }
             })
             .collect();
+        cancel.check()?;
         let corner_normals =
             split_normals(&mesh.positions, &triangles, &face_normals, &face_edges, &edges);
+        cancel.check()?;
         let face_size = triangles
             .iter()
             .map(|t| {
@@ -120,7 +136,7 @@ impl Surface {
             .collect();
         let ray_caster = RayCaster::new(&mesh.positions, &triangles);
         let mesh_diagonal = mesh.bbox_diagonal();
-        Self {
+        Ok(Self {
             mesh,
             triangles,
             face_normals,
@@ -131,7 +147,7 @@ impl Surface {
             mesh_diagonal,
             ray_caster,
             params,
-        }
+        })
     }
 
     /// Position of vertex `v`, world coordinates.

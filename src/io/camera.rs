@@ -10,6 +10,13 @@ use serde_json::{Map, Value, json};
 /// Largest accepted image side, pixels.
 pub const MAX_IMAGE_SIDE_PX: u32 = 16_384;
 
+/// Smallest accepted vertical field of view, degrees. Contour samples grow as the inverse of
+/// the field of view (0.01° on Spot: 3.3 M samples); 1° is a 1400 mm telephoto lens. Other
+/// zooms (a tiny orthographic `half_height`, a projection matrix) are bounded by the contour
+/// sample budget instead (`geometry::contours::MAX_CONTOUR_SAMPLES`): they have no unit-free
+/// minimum.
+pub const MIN_FOV_Y_DEG: f64 = 1.0;
+
 /// Why camera JSON was rejected.
 #[derive(Debug, thiserror::Error)]
 pub enum CameraError {
@@ -500,10 +507,10 @@ fn parse_projection(
         "perspective" => {
             reject_unknown(obj, "projection", &["type", "fov_y_deg", "near", "far"])?;
             let fov = number(get(obj, "projection", "fov_y_deg")?, "projection.fov_y_deg")?;
-            if !(fov > 0.0 && fov < 180.0) {
+            if !(fov >= MIN_FOV_Y_DEG && fov < 180.0) {
                 return Err(field_err(
                     "projection.fov_y_deg",
-                    format!("{fov} is outside (0, 180)"),
+                    format!("{fov} is outside [{MIN_FOV_Y_DEG}, 180) degrees"),
                 ));
             }
             let (near, far) = near_far(0.01)?;

@@ -2,11 +2,11 @@
 //!
 //! What leaves this module is a clean triangle soup with shared vertices: polygons
 //! triangulated, duplicate positions welded (the teapot's seams would otherwise show up as
-//! boundaries), degenerate faces dropped, every coordinate finite. Topology (adjacency,
+//! boundaries), degenerate and duplicate faces dropped, every coordinate finite. Topology (adjacency,
 //! sharp edges, normals) is the geometry layer's business.
 
 use std::borrow::Cow;
-use std::collections::HashMap;
+use std::collections::{HashMap, HashSet};
 use std::path::Path;
 
 use glam::DVec3;
@@ -183,6 +183,10 @@ pub struct CleanupReport {
     pub welded_vertices: usize,
     /// Triangles dropped because two corners coincide or all three are collinear.
     pub degenerate_faces: usize,
+    /// Triangles dropped because another one has the same three corners (in any order or
+    /// orientation): a duplicate adds nothing to a drawing, and thousands of copies of one
+    /// face would make a single edge non-manifold thousands of times over.
+    pub duplicate_faces: usize,
 }
 
 impl Mesh {
@@ -497,8 +501,8 @@ fn bounds(points: &[DVec3]) -> Option<(DVec3, DVec3)> {
 /// Weld distance, as a fraction of the bounding-box diagonal.
 const WELD_RELATIVE: f64 = 1e-7;
 
-/// Welds duplicate positions, drops degenerate faces and unused vertices, computes the
-/// normalization.
+/// Welds duplicate positions, drops degenerate and duplicate faces and unused vertices,
+/// computes the normalization.
 fn clean(positions: Vec<DVec3>, triangles: Vec<[u32; 3]>) -> Result<Mesh, MeshError> {
     let input_vertices = positions.len();
     let input_triangles = triangles.len();
@@ -538,6 +542,10 @@ fn clean(positions: Vec<DVec3>, triangles: Vec<[u32; 3]>) -> Result<Mesh, MeshEr
         ab.cross(ac).length_squared() <= WELD_RELATIVE * WELD_RELATIVE * longest_sq
     };
     let mut degenerate = 0;
+    // Faces seen so far, by their sorted corners: duplicates are found by hashing, in time
+    // linear in the faces.
+    let mut seen: HashSet<[u32; 3]> = HashSet::with_capacity(triangles.len());
+    let mut duplicates = 0;
     let mut compact_id = vec![u32::MAX; welded.len()];
     let mut kept_positions = Vec::with_capacity(welded.len());
     let mut kept = Vec::with_capacity(triangles.len());
@@ -546,6 +554,12 @@ fn clean(positions: Vec<DVec3>, triangles: Vec<[u32; 3]>) -> Result<Mesh, MeshEr
         let [a, b, c] = t.map(|i| welded[i as usize]);
         if t[0] == t[1] || t[1] == t[2] || t[0] == t[2] || is_degenerate(a, b, c) {
             degenerate += 1;
+            continue;
+        }
+        let mut corners = t;
+        corners.sort_unstable();
+        if !seen.insert(corners) {
+            duplicates += 1;
             continue;
         }
         kept.push(t.map(|i| {
@@ -571,6 +585,7 @@ fn clean(positions: Vec<DVec3>, triangles: Vec<[u32; 3]>) -> Result<Mesh, MeshEr
             input_triangles,
             welded_vertices: input_vertices - welded.len(),
             degenerate_faces: degenerate,
+            duplicate_faces: duplicates,
         },
     })
 }

@@ -19,6 +19,7 @@ use super::mlp::MlpConfig;
 use super::model::DeviationModel;
 use super::model_file::{FORMAT_VERSION, ModelMetadata};
 use super::train::{LossWeights, OptimConfig, Progress, Stage, TrainError, optimise};
+use crate::cancel::CancelFlag;
 use crate::geometry::contours::{ContourParams, Contours, extract_contours};
 use crate::geometry::metrics::{chamfer, roughness};
 use crate::geometry::surface::Surface;
@@ -236,7 +237,7 @@ pub fn train_from_pairs(
     let mut prepared = Vec::with_capacity(inputs.len());
     for input in inputs {
         let normalization = input.surface.mesh.normalization;
-        let contours = extract_contours(input.surface, input.camera, &config.contours);
+        let contours = extract_contours(input.surface, input.camera, &config.contours, &CancelFlag::never())?;
         let matching = match_contours(&contours, input.sketch, &config.matching);
         let samples =
             PairSamples::from_matching(&contours, input.camera, &normalization, &matching);
@@ -263,7 +264,7 @@ pub fn train_from_pairs(
                 for azimuth in round.azimuths_deg() {
                     let view =
                         p.input.camera.with_view_offset(azimuth, 0.0, normalization.center());
-                    let analytic = extract_contours(p.input.surface, &view, &config.contours);
+                    let analytic = extract_contours(p.input.surface, &view, &config.contours, &CancelFlag::never())?;
                     let deviated =
                         regularize(&analytic, &model.deviate(&analytic, &view, &normalization));
                     pairs.push(PairSamples::from_targets(
@@ -370,7 +371,7 @@ pub fn cross_view_consistency(
 ) -> Result<f64, TrainError> {
     let normalization = surface.mesh.normalization;
     let rotated = camera.with_view_offset(angle_deg, 0.0, normalization.center());
-    let at_angle = extract_contours(surface, &rotated, &config.contours);
+    let at_angle = extract_contours(surface, &rotated, &config.contours, &CancelFlag::never())?;
     let strokes =
         curves_only(regularize(&at_angle, &model.deviate(&at_angle, &rotated, &normalization)));
     let sketch = Sketch {
@@ -390,7 +391,7 @@ pub fn cross_view_consistency(
         regularize,
         &mut |_| ControlFlow::Continue(()),
     )?;
-    let original = extract_contours(surface, camera, &config.contours);
+    let original = extract_contours(surface, camera, &config.contours, &CancelFlag::never())?;
     let reference =
         curves_only(regularize(&original, &model.deviate(&original, camera, &normalization)));
     let again = curves_only(regularize(

@@ -235,6 +235,18 @@ pub enum TrainError {
         /// The iteration (from 0) whose loss was not finite.
         iteration: usize,
     },
+    /// A view's contours are over their sample budget (the training view or an augmented one).
+    #[error("contours: {0}")]
+    Contours(crate::geometry::contours::ContourError),
+}
+
+impl From<crate::geometry::contours::ContourError> for TrainError {
+    fn from(e: crate::geometry::contours::ContourError) -> Self {
+        match e {
+            crate::geometry::contours::ContourError::Cancelled(_) => TrainError::Cancelled,
+            other => TrainError::Contours(other),
+        }
+    }
 }
 
 /// A stage of training: its name in progress reports, jobs and logs — the path of its

@@ -8,6 +8,7 @@ use std::ops::ControlFlow;
 
 use common::*;
 use glam::DVec3;
+use human_perspective::cancel::CancelFlag;
 use human_perspective::geometry::contours::{ContourParams, Contours, extract_contours};
 use human_perspective::geometry::surface::Surface;
 use human_perspective::io::camera::Camera;
@@ -58,7 +59,7 @@ fn train(
     field: &DeviationField,
     config: &TrainConfig,
 ) -> TrainedModel {
-    let contours = extract_contours(surface, camera, &ContourParams::default());
+    let contours = extract_contours(surface, camera, &ContourParams::default(), &CancelFlag::never()).unwrap();
     let synthetic = synthesize(
         &contours,
         camera,
@@ -86,7 +87,7 @@ fn ratio_to_truth(
     camera: &Camera,
     field: &DeviationField,
 ) -> f64 {
-    let c: Contours = extract_contours(surface, camera, &ContourParams::default());
+    let c: Contours = extract_contours(surface, camera, &ContourParams::default(), &CancelFlag::never()).unwrap();
     common::ratio_to_truth(&trained.model, field, &c, camera, &surface.mesh.normalization).0
 }
 
@@ -107,7 +108,7 @@ fn acceptance_case_with(
 ) -> (Surface, Camera, DeviationField, TrainedModel) {
     let spot = surface("spot");
     let camera = framed(&spot.mesh, SQUARE_1024, DVec3::new(0.6, 0.4, 1.0));
-    let contours = extract_contours(&spot, &camera, &ContourParams::default());
+    let contours = extract_contours(&spot, &camera, &ContourParams::default(), &CancelFlag::never()).unwrap();
     let field = DeviationField::preset(field).unwrap().calibrated(
         &contours,
         &camera,
@@ -158,7 +159,7 @@ fn acceptance_training_view_and_novel_views() {
         "the deviated drawing is rougher than the analytic one ({:.2})",
         m.smoothness_ratio
     );
-    let contours = extract_contours(&spot, &camera, &ContourParams::default());
+    let contours = extract_contours(&spot, &camera, &ContourParams::default(), &CancelFlag::never()).unwrap();
     let junctions = find_junctions(&contours, &RegularizeParams::default());
     let deviated =
         curves_only(render_deviated(&trained.model, &contours, &camera, &spot.mesh.normalization));
@@ -237,7 +238,7 @@ fn training_is_deterministic_for_a_seed_and_cancellable() {
         threads: 1,
         ..TrainConfig::default()
     };
-    let contours = extract_contours(&surface, &camera, &ContourParams::default());
+    let contours = extract_contours(&surface, &camera, &ContourParams::default(), &CancelFlag::never()).unwrap();
     let a = train(&surface, &camera, &field, &config).model.deviate(
         &contours,
         &camera,
@@ -317,7 +318,7 @@ fn a_trained_model_survives_its_file_with_metrics() {
         Camera::from_json(&file.metadata.training_camera).unwrap().matrix(),
         camera.matrix()
     );
-    let contours = extract_contours(&surface, &camera, &ContourParams::default());
+    let contours = extract_contours(&surface, &camera, &ContourParams::default(), &CancelFlag::never()).unwrap();
     let n = surface.mesh.normalization;
     assert_eq!(
         file.model.deviate(&contours, &camera, &n),
@@ -335,7 +336,7 @@ fn several_pairs_train_one_model() {
     let (surface, camera, field) = setup();
     let second = camera.with_view_offset(40.0, 0.0, surface.mesh.normalization.center());
     let sketch_of = |cam: &Camera| {
-        let c = extract_contours(&surface, cam, &ContourParams::default());
+        let c = extract_contours(&surface, cam, &ContourParams::default(), &CancelFlag::never()).unwrap();
         synthesize(&c, cam, &surface.mesh.normalization, &field, &SynthParams::default(), 101)
             .sketch
     };
@@ -368,7 +369,7 @@ fn calibrated_fields_deviate_by_the_asked_fraction_of_the_diagonal() {
         let surface = surface(name);
         let camera = framed(&surface.mesh, SQUARE_1024, DVec3::new(0.6, 0.4, 1.0));
         let n = surface.mesh.normalization;
-        let contours = extract_contours(&surface, &camera, &ContourParams::default());
+        let contours = extract_contours(&surface, &camera, &ContourParams::default(), &CancelFlag::never()).unwrap();
         for preset in ["height-scale", "twist", "mixed"] {
             let field = DeviationField::preset(preset).unwrap();
             let target = DeviationField::PAPER_DEVIATION_NORM;

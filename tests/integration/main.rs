@@ -9,6 +9,7 @@
 #[path = "../common/mod.rs"]
 mod common;
 
+mod budgets;
 mod camera_io;
 mod cli;
 mod contours;

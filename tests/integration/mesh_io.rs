@@ -665,7 +665,8 @@ fn stanford_bunny_loads() {
     let mesh = load_real("stanford-bunny");
     assert_eq!(mesh.report.input_triangles, 69451);
     assert!(mesh.triangles.len() > 69_000, "{:?}", mesh.report);
-    assert_eq!(mesh.triangles.len() + mesh.report.degenerate_faces, 69451);
+    let report = mesh.report;
+    assert_eq!(mesh.triangles.len() + report.degenerate_faces + report.duplicate_faces, 69451);
     assert!(mesh.positions.iter().all(|p| p.is_finite()));
 }
 
@@ -682,7 +683,7 @@ fn real_meshes_have_valid_indices_and_no_degenerate_triangles() {
         }
         assert!(used.iter().all(|&u| u), "{name}: unused vertex kept");
         assert_eq!(
-            mesh.triangles.len() + mesh.report.degenerate_faces,
+            mesh.triangles.len() + mesh.report.degenerate_faces + mesh.report.duplicate_faces,
             mesh.report.input_triangles,
             "{name}"
         );
@@ -759,15 +760,25 @@ proptest! {
     fn written_soups_parse_back_to_their_non_degenerate_triangles((positions, triangles) in soup()) {
         let mut obj = Vec::new();
         write_obj(&positions, &triangles, &mut obj).unwrap();
-        let expected: Vec<[DVec3; 3]> = triangles
+        let kept: Vec<&[u32; 3]> =
+            triangles.iter().filter(|t| !is_degenerate(&positions, t)).collect();
+        // The first of faces with the same corners (in any order) is kept.
+        let mut seen = std::collections::HashSet::new();
+        let expected: Vec<[DVec3; 3]> = kept
             .iter()
-            .filter(|t| !is_degenerate(&positions, t))
+            .filter(|t| {
+                let mut corners = t.map(|i| positions[i as usize].to_array().map(f64::to_bits));
+                corners.sort_unstable();
+                seen.insert(corners)
+            })
             .map(|t| t.map(|i| positions[i as usize]))
             .collect();
+        let duplicates = kept.len() - expected.len();
         match parse_obj(&obj, &MeshLimits::default()) {
             Ok(mesh) => {
                 prop_assert_eq!(mesh.triangles.len(), expected.len());
-                prop_assert_eq!(mesh.report.degenerate_faces, triangles.len() - expected.len());
+                prop_assert_eq!(mesh.report.degenerate_faces, triangles.len() - kept.len());
+                prop_assert_eq!(mesh.report.duplicate_faces, duplicates);
                 prop_assert!(mesh.positions.iter().all(|p| p.is_finite()));
                 let got: Vec<[DVec3; 3]> =
                     mesh.triangles.iter().map(|t| t.map(|i| mesh.positions[i as usize])).collect();

@@ -1,9 +1,10 @@
 //! The cleanup every format shares: consecutive duplicates removed, strokes that collapse
-//! dropped, the limits enforced while points arrive.
+//! dropped, the limits enforced while points arrive (points per stroke and per sketch) and
+//! once the image is known (how far outside it, how long in all).
 
 use glam::DVec2;
 
-use super::{Sketch, SketchError, SketchLimits, SketchReport, Stroke};
+use super::{Sketch, SketchError, SketchLimits, SketchReport, Stroke, check_drawn_in};
 use crate::io::camera::ImageSize;
 
 /// Collects strokes, removing consecutive duplicates, dropping strokes that collapse, and
@@ -11,6 +12,8 @@ use crate::io::camera::ImageSize;
 pub(super) struct Builder<'l> {
     limits: &'l SketchLimits,
     strokes: Vec<Stroke>,
+    /// The input index of each kept stroke, for errors found after building.
+    input_index: Vec<usize>,
     current: Vec<DVec2>,
     /// Whether a stroke has begun and not ended.
     open: bool,
@@ -22,7 +25,15 @@ pub(super) struct Builder<'l> {
 impl<'l> Builder<'l> {
     pub(super) fn new(limits: &'l SketchLimits) -> Self {
         let report = SketchReport::default();
-        Self { limits, strokes: Vec::new(), current: Vec::new(), open: false, points: 0, report }
+        Self {
+            limits,
+            strokes: Vec::new(),
+            input_index: Vec::new(),
+            current: Vec::new(),
+            open: false,
+            points: 0,
+            report,
+        }
     }
 
     /// Ends the current stroke, if any, and starts the next.
@@ -34,6 +45,11 @@ impl<'l> Builder<'l> {
         self.report.input_strokes += 1;
         self.open = true;
         Ok(())
+    }
+
+    /// The limits being enforced.
+    pub(super) fn limits(&self) -> &SketchLimits {
+        self.limits
     }
 
     /// Input index of the stroke being built (the last begun).
@@ -49,6 +65,12 @@ impl<'l> Builder<'l> {
         if self.points >= self.limits.max_points {
             return Err(SketchError::TooManyPoints { limit: self.limits.max_points });
         }
+        if self.current.len() >= self.limits.max_stroke_points {
+            return Err(SketchError::TooManyStrokePoints {
+                stroke: self.stroke_index(),
+                limit: self.limits.max_stroke_points,
+            });
+        }
         self.current.push(p);
         self.points += 1;
         Ok(())
@@ -60,6 +82,7 @@ impl<'l> Builder<'l> {
         }
         if self.current.len() >= 2 {
             self.strokes.push(Stroke { points_px: std::mem::take(&mut self.current) });
+            self.input_index.push(self.stroke_index());
         } else {
             self.points -= self.current.len();
             self.current.clear();
@@ -77,6 +100,9 @@ impl<'l> Builder<'l> {
                 input_strokes: self.report.input_strokes,
                 dropped: self.report.dropped_strokes,
             });
+        }
+        if let Some(image) = image {
+            check_drawn_in(&self.strokes, |k| self.input_index[k], image, self.limits)?;
         }
         Ok((Sketch { image, strokes: self.strokes }, self.report))
     }

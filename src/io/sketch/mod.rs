@@ -52,7 +52,9 @@ pub const FLATTEN_TOLERANCE_PX: f64 = 0.1;
 /// flattening produce unbounded work.
 pub const MAX_COORDINATE_PX: f64 = 1e7;
 
-/// Limits that keep a hostile or accidental upload from exhausting memory or time.
+/// Limits that keep a hostile or accidental upload from exhausting memory or time. The
+/// last two bound the work of every later stage: matching resamples strokes at a fraction of
+/// the image diagonal, so a bounded length in diagonals is a bounded number of samples.
 #[derive(Debug, Clone, Copy)]
 pub struct SketchLimits {
     /// Largest accepted file, in bytes (for SVG, also the largest size after entity expansion).
@@ -61,11 +63,28 @@ pub struct SketchLimits {
     pub max_strokes: usize,
     /// Most points in all strokes together, after flattening and removing duplicates.
     pub max_points: usize,
+    /// Most points in one stroke, after flattening and removing duplicates.
+    pub max_stroke_points: usize,
+    /// How far outside the image a point (an SVG control point too) may lie, in image sizes:
+    /// 1 accepts `x` in `[−W, 2W]` and `y` in `[−H, 2H]`. A pen running past the edge stays
+    /// far within it; a point beyond it is in the wrong coordinates, and is rejected (not
+    /// clipped: clipping would change the drawing silently).
+    pub max_outside_images: f64,
+    /// Most stroke length in all strokes together, in image diagonals (the real sketches in
+    /// `shared/data` are 3 to 21).
+    pub max_length_diag: f64,
 }
 
 impl Default for SketchLimits {
     fn default() -> Self {
-        Self { max_bytes: 32 * 1024 * 1024, max_strokes: 100_000, max_points: 5_000_000 }
+        Self {
+            max_bytes: 32 * 1024 * 1024,
+            max_strokes: 100_000,
+            max_points: 5_000_000,
+            max_stroke_points: 200_000,
+            max_outside_images: 1.0,
+            max_length_diag: 250.0,
+        }
     }
 }
 
@@ -159,6 +178,43 @@ pub enum SketchError {
     TooManyPoints {
         /// The limit.
         limit: usize,
+    },
+    /// More points in one stroke than [`SketchLimits::max_stroke_points`].
+    #[error("stroke {stroke} has more than {limit} points (max_stroke_points)")]
+    TooManyStrokePoints {
+        /// The stroke's index.
+        stroke: usize,
+        /// The limit.
+        limit: usize,
+    },
+    /// A point farther outside the image than [`SketchLimits::max_outside_images`].
+    #[error(
+        "stroke {stroke}: point ({x}, {y}) px is more than {limit} image sizes outside the \
+         {}x{} px image (max_outside_images)",
+        .image.width, .image.height
+    )]
+    OutsideImage {
+        /// The stroke's index.
+        stroke: usize,
+        /// The point, pixels.
+        x: f64,
+        /// The point, pixels.
+        y: f64,
+        /// The image.
+        image: ImageSize,
+        /// The limit, image sizes.
+        limit: f64,
+    },
+    /// Strokes longer in all than [`SketchLimits::max_length_diag`].
+    #[error(
+        "the strokes are {length_diag:.1} image diagonals long in all, more than the limit of \
+         {limit} (max_length_diag)"
+    )]
+    TooLong {
+        /// The strokes' total length, image diagonals.
+        length_diag: f64,
+        /// The limit, image diagonals.
+        limit: f64,
     },
     /// Not well-formed XML (roxmltree's message has the line and column).
     #[error("SVG is not well-formed XML: {0}")]
@@ -356,15 +412,55 @@ pub fn load_sketch_with_report(
     })
 }
 
+/// Checks strokes against the image they are drawn in: every point within
+/// [`SketchLimits::max_outside_images`] of it, the total length within
+/// [`SketchLimits::max_length_diag`]. `input_index` maps a stroke to its index in the input.
+pub(super) fn check_drawn_in(
+    strokes: &[Stroke],
+    input_index: impl Fn(usize) -> usize,
+    image: ImageSize,
+    limits: &SketchLimits,
+) -> Result<(), SketchError> {
+    let size = DVec2::new(image.width as f64, image.height as f64);
+    let margin = size * limits.max_outside_images;
+    let (lo, hi) = (-margin, size + margin);
+    let mut length_px = 0.0;
+    for (k, stroke) in strokes.iter().enumerate() {
+        if let Some(p) = stroke.points_px.iter().find(|p| !(p.cmpge(lo).all() && p.cmple(hi).all()))
+        {
+            return Err(SketchError::OutsideImage {
+                stroke: input_index(k),
+                x: p.x,
+                y: p.y,
+                image,
+                limit: limits.max_outside_images,
+            });
+        }
+        length_px += stroke.points_px.windows(2).map(|w| w[0].distance(w[1])).sum::<f64>();
+    }
+    let length_diag = length_px / image.diag_px();
+    if !(length_diag <= limits.max_length_diag) {
+        return Err(SketchError::TooLong { length_diag, limit: limits.max_length_diag });
+    }
+    Ok(())
+}
+
 impl Sketch {
     /// Makes the sketch live in `image`: if it has no size (DifferSketching), adopts `image`;
     /// if its size equals `image`, unchanged; otherwise, if `rescale` is true, scales the
     /// points (x by W'/W, y by H'/H; an error if the aspect ratios differ by more than 1%,
     /// since that would distort the drawing), else returns [`SketchError::ImageMismatch`]
     /// naming both sizes: a sketch drawn for another image must not be matched silently.
+    ///
+    /// A sketch without a size is checked against `image` as it adopts it, with the default
+    /// [`SketchLimits::max_outside_images`] and [`SketchLimits::max_length_diag`] (a sized
+    /// one was checked against its own image when parsed; rescaling keeps both in bounds).
     pub fn fit_to_image(self, image: ImageSize, rescale: bool) -> Result<Sketch, SketchError> {
         let sketch = match self.image {
-            None => return Ok(Sketch { image: Some(image), strokes: self.strokes }),
+            None => {
+                check_drawn_in(&self.strokes, |k| k, image, &SketchLimits::default())?;
+                return Ok(Sketch { image: Some(image), strokes: self.strokes });
+            }
             Some(own) if own == image => return Ok(self),
             Some(own) => own,
         };

@@ -134,9 +134,31 @@ fn add_svg_path(
         }
     };
     // Every point, control points included, is checked before use: flattening a curve with
-    // absurd control points would take unbounded time.
+    // absurd control points would take unbounded time. With an image, the bound is the
+    // image's neighbourhood (`max_outside_images`), named here with the element.
+    let outside = builder.limits().max_outside_images;
+    let bounds = image.map(|image| {
+        let size = DVec2::new(image.width as f64, image.height as f64);
+        (-size * outside, size * (1.0 + outside))
+    });
     let map = |b: &Builder, p: usvg::tiny_skia_path::Point| -> Result<DVec2, SketchError> {
         let q = t.transform_point2(point(p));
+        if let (Some((lo, hi)), Some(image)) = (bounds, image)
+            && !(q.cmpge(lo).all() && q.cmple(hi).all())
+        {
+            return Err(SketchError::SvgElement {
+                element: element(),
+                reason: format!(
+                    "stroke {}: point ({}, {}) px is more than {outside} image sizes outside \
+                     the {}x{} px image (max_outside_images)",
+                    b.stroke_index(),
+                    q.x,
+                    q.y,
+                    image.width,
+                    image.height
+                ),
+            });
+        }
         if !(q.x.abs() <= MAX_COORDINATE_PX && q.y.abs() <= MAX_COORDINATE_PX) {
             return Err(SketchError::SvgElement {
                 element: element(),
