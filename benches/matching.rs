@@ -15,7 +15,9 @@ use human_perspective::synth::{DeviationField, SynthParams, synthesize};
 fn bench(c: &mut Criterion) {
     let surface = common::surface("spot");
     let camera = common::framed(&surface.mesh, common::SQUARE_1024, DVec3::new(0.6, 0.4, 1.0));
-    let contours = extract_contours(&surface, &camera, &ContourParams::default(), &CancelFlag::never()).unwrap();
+    let contours =
+        extract_contours(&surface, &camera, &ContourParams::default(), &CancelFlag::never())
+            .unwrap();
     let field = DeviationField::preset("mixed").expect("preset exists");
     let synthetic = synthesize(
         &contours,

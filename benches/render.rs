@@ -23,7 +23,9 @@ fn bench(c: &mut Criterion) {
     let surface = common::surface("spot");
     let camera = common::framed(&surface.mesh, common::SQUARE_1024, DVec3::new(0.6, 0.4, 1.0));
     let norm = surface.mesh.normalization;
-    let contours = extract_contours(&surface, &camera, &ContourParams::default(), &CancelFlag::never()).unwrap();
+    let contours =
+        extract_contours(&surface, &camera, &ContourParams::default(), &CancelFlag::never())
+            .unwrap();
     let sketch = synthesize(
         &contours,
         &camera,
@@ -53,7 +55,9 @@ fn bench(c: &mut Criterion) {
     let view = camera.with_view_offset(20.0, 0.0, norm.center());
     c.bench_function("render/spot/1024", |b| {
         b.iter(|| {
-            let contours = extract_contours(&surface, &view, &ContourParams::default(), &CancelFlag::never()).unwrap();
+            let contours =
+                extract_contours(&surface, &view, &ContourParams::default(), &CancelFlag::never())
+                    .unwrap();
             model.deviate(&contours, &view, &norm)
         })
     });

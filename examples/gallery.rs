@@ -38,7 +38,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let camera =
             Camera::framing(ImageSize { width: 640, height: 640 }, center, radius, from, 35.0)?;
         let surface = Surface::new(mesh, SurfaceParams::default());
-        let contours = extract_contours(&surface, &camera, &ContourParams::default(), &CancelFlag::never()).unwrap();
+        let contours =
+            extract_contours(&surface, &camera, &ContourParams::default(), &CancelFlag::never())
+                .unwrap();
         std::fs::write(format!("docs/gallery/{name}.svg"), contours_svg(&contours))?;
         println!("docs/gallery/{name}.svg: {} curves", contours.curves.len());
     }
@@ -46,7 +48,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mesh = load_obj("examples/scene.obj".as_ref(), &MeshLimits::default())?;
     let camera = Camera::from_json_str(EXAMPLE_CAMERA_JSON)?;
     let surface = Surface::new(mesh, SurfaceParams::default());
-    let contours = extract_contours(&surface, &camera, &ContourParams::default(), &CancelFlag::never()).unwrap();
+    let contours =
+        extract_contours(&surface, &camera, &ContourParams::default(), &CancelFlag::never())
+            .unwrap();
     let field = DeviationField::preset("mixed").ok_or("preset")?;
     let synthetic = synthesize(
         &contours,
@@ -77,7 +81,8 @@ fn learned_gallery() -> Result<(), Box<dyn std::error::Error>> {
     );
     let (center, radius) = spot.mesh.bounding_sphere();
     let camera = Camera::framing(image, center, radius, from, 35.0)?;
-    let contours = extract_contours(&spot, &camera, &ContourParams::default(), &CancelFlag::never()).unwrap();
+    let contours =
+        extract_contours(&spot, &camera, &ContourParams::default(), &CancelFlag::never()).unwrap();
     let field = DeviationField::preset("mixed").ok_or("preset")?.calibrated(
         &contours,
         &camera,
@@ -109,7 +114,8 @@ fn learned_gallery() -> Result<(), Box<dyn std::error::Error>> {
                 with_sketch: Option<&[Vec<DVec2>]>,
                 name: &str|
      -> std::io::Result<()> {
-        let c = extract_contours(surface, view, &ContourParams::default(), &CancelFlag::never()).unwrap();
+        let c = extract_contours(surface, view, &ContourParams::default(), &CancelFlag::never())
+            .unwrap();
         let deviated =
             curves_only(render_deviated(&trained.model, &c, view, &surface.mesh.normalization));
         let layers = RenderLayers { deviated: true, analytic: true, sketch: with_sketch.is_some() };

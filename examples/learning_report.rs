@@ -151,13 +151,21 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     for mesh_name in &meshes {
         let (surface, camera) = framed_surface(mesh_name, 0.0);
         let norm = surface.mesh.normalization;
-        let contours = extract_contours(&surface, &camera, &ContourParams::default(), &CancelFlag::never()).unwrap();
+        let contours =
+            extract_contours(&surface, &camera, &ContourParams::default(), &CancelFlag::never())
+                .unwrap();
         let (l, diag) = (contours.spacing_px, camera.diag_px());
         let views: Vec<(f64, Camera, Contours)> = [-30.0, -15.0, 15.0, 30.0]
             .into_iter()
             .map(|az| {
                 let view = camera.with_view_offset(az, 0.0, norm.center());
-                let c = extract_contours(&surface, &view, &ContourParams::default(), &CancelFlag::never()).unwrap();
+                let c = extract_contours(
+                    &surface,
+                    &view,
+                    &ContourParams::default(),
+                    &CancelFlag::never(),
+                )
+                .unwrap();
                 (az, view, c)
             })
             .collect();
@@ -171,7 +179,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let cross = match cross {
             Some((name, yaw_deg)) => {
                 let (ts, view) = framed_surface(name, yaw_deg);
-                let c = extract_contours(&ts, &view, &ContourParams::default(), &CancelFlag::never()).unwrap();
+                let c =
+                    extract_contours(&ts, &view, &ContourParams::default(), &CancelFlag::never())
+                        .unwrap();
                 Some((name, ts.mesh.normalization, view, c))
             }
             None => None,

@@ -39,7 +39,9 @@ fn cases(seeds: &[u64]) -> Result<Vec<Case>, Box<dyn std::error::Error>> {
             35.0,
         )?;
         let surface = Surface::new(m, SurfaceParams::default());
-        let contours = extract_contours(&surface, &camera, &ContourParams::default(), &CancelFlag::never()).unwrap();
+        let contours =
+            extract_contours(&surface, &camera, &ContourParams::default(), &CancelFlag::never())
+                .unwrap();
         for field in FIELDS {
             let field = DeviationField::preset(field).ok_or("unknown preset")?;
             for &seed in seeds {

@@ -43,7 +43,13 @@ fn measure_end_distances() {
         for dir in view_directions() {
             let camera = framed(&surface.mesh, SQUARE_1024, dir);
             let eye: Eye = camera.eye();
-            let contours = extract_contours(&surface, &camera, &ContourParams::default(), &CancelFlag::never()).unwrap();
+            let contours = extract_contours(
+                &surface,
+                &camera,
+                &ContourParams::default(),
+                &CancelFlag::never(),
+            )
+            .unwrap();
             let l = contours.spacing_px;
             for (ci, curve) in contours.curves.iter().enumerate() {
                 let n = curve.points_px.len();
@@ -109,7 +115,13 @@ fn measure_blend() {
             let surface = surface(mesh);
             for dir in view_directions() {
                 let camera = framed(&surface.mesh, SQUARE_1024, dir);
-                let contours = extract_contours(&surface, &camera, &ContourParams::default(), &CancelFlag::never()).unwrap();
+                let contours = extract_contours(
+                    &surface,
+                    &camera,
+                    &ContourParams::default(),
+                    &CancelFlag::never(),
+                )
+                .unwrap();
                 let l = contours.spacing_px;
                 let deviated = mixed.drawing(&contours, &camera, &surface.mesh.normalization);
                 let d = regularize_detailed(&contours, &deviated, &params);

@@ -217,8 +217,7 @@ pub fn render_view_with(
         view.elevation_deg,
         surface.mesh.normalization.center(),
     );
-    let contours: Contours =
-        extract_contours(surface, &camera, &ContourParams::default(), cancel)?;
+    let contours: Contours = extract_contours(surface, &camera, &ContourParams::default(), cancel)?;
     cancel.check()?;
     // `render::regularize::render_deviated` with the deviation as a function, so the
     // service can hold a model's lock for the forward pass only.

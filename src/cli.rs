@@ -363,8 +363,9 @@ fn analytic_view(view: &ViewArgs) -> Result<AnalyticView, CliError> {
     let prepared = started.elapsed();
     let camera =
         camera.with_view_offset(view.azimuth, view.elevation, surface.mesh.normalization.center());
-    let contours = extract_contours(&surface, &camera, &ContourParams::default(), &CancelFlag::never())
-        .map_err(api::ApiError::from)?;
+    let contours =
+        extract_contours(&surface, &camera, &ContourParams::default(), &CancelFlag::never())
+            .map_err(api::ApiError::from)?;
     let extract = started.elapsed() - prepared;
     Ok(AnalyticView {
         surface,

@@ -52,6 +52,20 @@ fn fan_obj(count: usize) -> String {
     obj
 }
 
+/// `count` distinct triangles with one centroid: `(p, z − p, −z)`.
+fn same_centroid_obj(count: usize) -> String {
+    let mut obj = String::from("v 0 0 -1\n");
+    for k in 0..count {
+        let a = k as f64 * std::f64::consts::TAU / count as f64;
+        let (x, y) = (a.cos(), a.sin());
+        obj.push_str(&format!("v {x} {y} 0\nv {} {} 1\n", -x, -y));
+    }
+    for k in 0..count {
+        obj.push_str(&format!("f {} {} 1\n", 2 * k + 2, 2 * k + 3));
+    }
+    obj
+}
+
 #[test]
 fn hostile_small_inputs_get_a_4xx_or_a_bounded_answer_and_the_server_stays_up() {
     let dir = temp_dir("budgets");
@@ -70,6 +84,7 @@ fn hostile_small_inputs_get_a_4xx_or_a_bounded_answer_and_the_server_stays_up() 
     for (name, obj) in [
         ("30 000 duplicate faces", duplicate_faces_obj(30_000)),
         ("a fan of 30 000 faces on one edge", fan_obj(30_000)),
+        ("30 000 faces with one centroid", same_centroid_obj(30_000)),
         ("a ±1e6 triangle", "v -1e6 -1e6 0\nv 1e6 -1e6 0\nv 0 1e6 1e6\nf 1 2 3\n".to_string()),
     ] {
         let mesh = upload_mesh(&server, &obj);
@@ -109,7 +124,8 @@ fn hostile_small_inputs_get_a_4xx_or_a_bounded_answer_and_the_server_stays_up() 
         assert_healthy(&server, "a narrow field of view");
     }
     let mut zoomed = camera.clone();
-    zoomed["projection"] = json!({ "type": "orthographic", "half_height": 1e-5, "near": 0.0, "far": 100.0 });
+    zoomed["projection"] =
+        json!({ "type": "orthographic", "half_height": 1e-5, "near": 0.0, "far": 100.0 });
     let detail = assert_problem(render_with(zoomed), 422, "tiny orthographic window");
     assert!(detail.contains("max_samples"), "{detail}");
     assert_healthy(&server, "a tiny orthographic window");

@@ -333,7 +333,9 @@ fn chain_segments(segments: &[Segment], camera: &Camera, corner_angle: f64) -> V
     let mut incidence: Vec<(Node, u8, u32)> = segments
         .iter()
         .enumerate()
-        .flat_map(|(i, s)| [(s.nodes[0], rank(s.kind), i as u32), (s.nodes[1], rank(s.kind), i as u32)])
+        .flat_map(|(i, s)| {
+            [(s.nodes[0], rank(s.kind), i as u32), (s.nodes[1], rank(s.kind), i as u32)]
+        })
         .collect();
     incidence.sort_unstable();
     let at_node = |node: Node, kind: u8| -> &[(Node, u8, u32)] {

@@ -84,7 +84,11 @@ impl Surface {
     /// [`Surface::new`], stopping with [`Cancelled`] soon after `cancel` is raised. Every step
     /// is near-linear in the faces (sorting, hashing, breadth-first walks, union-find), with
     /// no recursion whose depth follows the input.
-    pub fn prepare(mesh: Mesh, params: SurfaceParams, cancel: &CancelFlag) -> Result<Self, Cancelled> {
+    pub fn prepare(
+        mesh: Mesh,
+        params: SurfaceParams,
+        cancel: &CancelFlag,
+    ) -> Result<Self, Cancelled> {
         let mut triangles = mesh.triangles.clone();
         let (edges_raw, face_edges) = build_edges(&triangles);
         cancel.check()?;

@@ -237,7 +237,8 @@ pub fn train_from_pairs(
     let mut prepared = Vec::with_capacity(inputs.len());
     for input in inputs {
         let normalization = input.surface.mesh.normalization;
-        let contours = extract_contours(input.surface, input.camera, &config.contours, &CancelFlag::never())?;
+        let contours =
+            extract_contours(input.surface, input.camera, &config.contours, &CancelFlag::never())?;
         let matching = match_contours(&contours, input.sketch, &config.matching);
         let samples =
             PairSamples::from_matching(&contours, input.camera, &normalization, &matching);
@@ -264,7 +265,12 @@ pub fn train_from_pairs(
                 for azimuth in round.azimuths_deg() {
                     let view =
                         p.input.camera.with_view_offset(azimuth, 0.0, normalization.center());
-                    let analytic = extract_contours(p.input.surface, &view, &config.contours, &CancelFlag::never())?;
+                    let analytic = extract_contours(
+                        p.input.surface,
+                        &view,
+                        &config.contours,
+                        &CancelFlag::never(),
+                    )?;
                     let deviated =
                         regularize(&analytic, &model.deviate(&analytic, &view, &normalization));
                     pairs.push(PairSamples::from_targets(

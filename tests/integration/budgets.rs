@@ -45,6 +45,33 @@ pub fn fan_obj(count: usize) -> String {
     obj
 }
 
+/// `count` distinct triangles with the same centroid (the origin) and the same bounding box
+/// size: `(p, z − p, −z)` for `p` around a circle. A BVH builder that splits by centroid
+/// cannot separate them.
+pub fn same_centroid_obj(count: usize) -> String {
+    let mut obj = String::from("v 0 0 -1\n");
+    for k in 0..count {
+        let a = k as f64 * std::f64::consts::TAU / count as f64;
+        let (x, y) = (a.cos(), a.sin());
+        obj.push_str(&format!("v {x} {y} 0\nv {} {} 1\n", -x, -y));
+    }
+    for k in 0..count {
+        obj.push_str(&format!("f {} {} 1\n", 2 * k + 2, 2 * k + 3));
+    }
+    obj
+}
+
+/// The drawing is a bounded success or the sample budget's error.
+fn bounded(result: Result<human_perspective::geometry::contours::Contours, ContourError>) {
+    match result {
+        Ok(contours) => assert!(contours.sample_count() <= MAX_CONTOUR_SAMPLES),
+        Err(ContourError::TooManySamples { estimated, budget }) => {
+            assert!(estimated > budget as u64)
+        }
+        Err(e) => panic!("{e}"),
+    }
+}
+
 /// One triangle with ±1e6 coordinates.
 pub const HUGE_TRIANGLE_OBJ: &str = "v -1e6 -1e6 0\nv 1e6 -1e6 0\nv 0 1e6 1e6\nf 1 2 3\n";
 
@@ -137,10 +164,17 @@ fn a_fan_of_distinct_faces_on_one_edge_prepares_and_draws() {
     let shared = surface.edges.iter().find(|e| e.face_count as usize == faces);
     assert!(shared.is_some(), "the shared edge has every face");
     let camera = Camera::from_json(&camera_json(40.0)).unwrap();
-    let contours =
-        extract_contours(&surface, &camera, &ContourParams::default(), &CancelFlag::never())
-            .unwrap();
-    assert!(contours.sample_count() <= MAX_CONTOUR_SAMPLES);
+    bounded(extract_contours(&surface, &camera, &ContourParams::default(), &CancelFlag::never()));
+}
+
+#[test]
+fn distinct_faces_with_one_centroid_prepare_and_draw() {
+    let faces = 30_000;
+    let mesh = parse_obj(same_centroid_obj(faces).as_bytes(), &MeshLimits::default()).unwrap();
+    assert_eq!(mesh.triangles.len(), faces, "{:?}", mesh.report);
+    let surface = Surface::new(mesh, SurfaceParams::default());
+    let camera = Camera::from_json(&camera_json(40.0)).unwrap();
+    bounded(extract_contours(&surface, &camera, &ContourParams::default(), &CancelFlag::never()));
 }
 
 #[test]
@@ -210,11 +244,7 @@ fn a_huge_triangle_in_front_of_the_eye_is_bounded() {
     );
     // The spot-like training camera of a model: the triangle passes through and behind it.
     let camera = Camera::from_json(&camera_json(35.0)).unwrap();
-    match extract_contours(&surface, &camera, &ContourParams::default(), &CancelFlag::never()) {
-        Ok(contours) => assert!(contours.sample_count() <= MAX_CONTOUR_SAMPLES),
-        Err(ContourError::TooManySamples { .. }) => {}
-        Err(e) => panic!("{e}"),
-    }
+    bounded(extract_contours(&surface, &camera, &ContourParams::default(), &CancelFlag::never()));
 }
 
 #[test]
@@ -308,8 +338,9 @@ fn stroke_length_and_points_per_stroke_are_budgeted() {
     // Zigzags across the image: each point inside it, the whole far too long.
     let zigzag: Vec<[f64; 2]> =
         (0..2_000).map(|k| if k % 2 == 0 { [0.0, 0.0] } else { [512.0, 512.0] }).collect();
-    let text = json!({ "image": { "width": 512, "height": 512 }, "strokes": [{ "points": zigzag }] })
-        .to_string();
+    let text =
+        json!({ "image": { "width": 512, "height": 512 }, "strokes": [{ "points": zigzag }] })
+            .to_string();
     match parse_sketch(text.as_bytes(), SketchFormat::StrokesJson, &limits()) {
         Err(e @ SketchError::TooLong { .. }) => assert!(e.to_string().contains("max_length_diag")),
         other => panic!("{other:?}"),

@@ -40,7 +40,10 @@ fn example_scene_draws_torus_ball_and_box() {
     let drawing = extract_contours(
         &Surface::new(mesh, SurfaceParams::default()),
         &camera,
-        &ContourParams::default(),&CancelFlag::never()).unwrap();
+        &ContourParams::default(),
+        &CancelFlag::never(),
+    )
+    .unwrap();
     use human_perspective::geometry::contours::CurveKind::*;
     let count = |k| drawing.curves.iter().filter(|c| c.kind == k).count();
     // Torus outer and inner outline, ball, the box's outline edges; three box creases at

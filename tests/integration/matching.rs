@@ -32,7 +32,9 @@ struct Case {
 fn cases(mesh: &str) -> Vec<Case> {
     let surface = surface(mesh);
     let camera = framed(&surface.mesh, SQUARE_1024, DVec3::new(0.6, 0.4, 1.0));
-    let contours = extract_contours(&surface, &camera, &ContourParams::default(), &CancelFlag::never()).unwrap();
+    let contours =
+        extract_contours(&surface, &camera, &ContourParams::default(), &CancelFlag::never())
+            .unwrap();
     let mut out = Vec::new();
     for field in FIELDS {
         for seed in REPORT_SEEDS {
@@ -250,7 +252,9 @@ fn confidence_is_lower_on_oversketched_and_extra_strokes() {
 fn spot_artist(params: SynthParams) -> (impl Fn(u64) -> SyntheticSketch, Camera) {
     let surface = surface("spot");
     let camera = framed(&surface.mesh, SQUARE_1024, DVec3::new(0.6, 0.4, 1.0));
-    let contours = extract_contours(&surface, &camera, &ContourParams::default(), &CancelFlag::never()).unwrap();
+    let contours =
+        extract_contours(&surface, &camera, &ContourParams::default(), &CancelFlag::never())
+            .unwrap();
     let field = DeviationField::preset("mixed").unwrap();
     let normalization = surface.mesh.normalization;
     let view = camera.clone();

@@ -417,7 +417,13 @@ fn real_mesh_junctions_are_broken_by_deviation_and_restored() {
         let (mut analytic_total, mut raw_total, mut regular_total) = (0, 0, 0);
         for (view, dir) in view_directions().into_iter().enumerate() {
             let camera = framed(&surface.mesh, SQUARE_1024, dir);
-            let contours = extract_contours(&surface, &camera, &ContourParams::default(), &CancelFlag::never()).unwrap();
+            let contours = extract_contours(
+                &surface,
+                &camera,
+                &ContourParams::default(),
+                &CancelFlag::never(),
+            )
+            .unwrap();
             let tolerance = params.junction_tolerance_px(&contours);
             let junctions = find_junctions(&contours, &params);
             let deviated = field.drawing(&contours, &camera, &surface.mesh.normalization);

@@ -148,7 +148,9 @@ pub fn spot_inputs_at(side: u32) -> Inputs {
     let camera = camera_for(&obj, ImageSize { width: side, height: side });
     let surface =
         Surface::new(parse_obj(&obj, &MeshLimits::default()).unwrap(), SurfaceParams::default());
-    let contours = extract_contours(&surface, &camera, &ContourParams::default(), &CancelFlag::never()).unwrap();
+    let contours =
+        extract_contours(&surface, &camera, &ContourParams::default(), &CancelFlag::never())
+            .unwrap();
     let field = DeviationField::preset("height-scale").unwrap();
     let synthetic = synthesize(
         &contours,
