@@ -7,8 +7,9 @@
 
 use glam::{DVec3, Vec3A};
 use obvhs::{
-    BvhBuildParams,
-    cwbvh::{CwBvh, builder::build_cwbvh_from_tris},
+    aabb::Aabb,
+    bvh2::{Bvh2, node::Bvh2Node},
+    cwbvh::{CwBvh, bvh2_to_cwbvh::bvh2_to_cwbvh},
     ray::Ray,
     triangle::Triangle,
 };
@@ -49,8 +50,10 @@ impl RayCaster {
                 v2: local(positions[t[2] as usize]),
             })
             .collect();
-        let mut build_time = std::time::Duration::default();
-        let bvh = build_cwbvh_from_tris(&tris, BvhBuildParams::medium_build(), &mut build_time);
+        // obvhs's own builder (PLOC) makes a chain as deep as the input from many heavily
+        // overlapping triangles (30 000 near-copies of one face: a minute, then a stack
+        // overflow in its recursive conversion); a median split always halves.
+        let bvh = bvh2_to_cwbvh(&median_split_bvh2(&tris), 3, true, false);
         // Reorder triangles to the BVH's primitive order for cache-friendly traversal.
         let face_of: Vec<u32> = bvh.primitive_indices.clone();
         let ordered = face_of.iter().map(|&i| tris[i as usize]).collect();
@@ -87,4 +90,42 @@ impl RayCaster {
             }
         })
     }
+}
+
+/// A binary BVH over `tris` by object median: each node's triangles are split in half at the
+/// median centroid along the longest axis of their centroids' bounds. Depth ⌈log2 n⌉ whatever
+/// the input (equal centroids still split in half), O(n log n) time, an explicit stack.
+fn median_split_bvh2(tris: &[Triangle]) -> Bvh2 {
+    let boxes: Vec<Aabb> = tris.iter().map(Triangle::aabb).collect();
+    let centroids: Vec<Vec3A> = boxes.iter().map(Aabb::center).collect();
+    let mut order: Vec<u32> = (0..tris.len() as u32).collect();
+    let mut nodes = vec![Bvh2Node::default()];
+    // (node, first, end) over `order`.
+    let mut stack = vec![(0usize, 0usize, tris.len())];
+    while let Some((node, lo, hi)) = stack.pop() {
+        let part = &mut order[lo..hi];
+        let (mut bounds, mut spread) = (Aabb::empty(), Aabb::empty());
+        for &i in part.iter() {
+            bounds = bounds.union(&boxes[i as usize]);
+            spread.extend(centroids[i as usize]);
+        }
+        nodes[node].aabb = bounds;
+        if part.len() <= 1 {
+            nodes[node].prim_count = part.len() as u32;
+            nodes[node].first_index = lo as u32;
+            continue;
+        }
+        let axis = spread.largest_axis();
+        let half = part.len() / 2;
+        part.select_nth_unstable_by(half, |&a, &b| {
+            centroids[a as usize][axis].total_cmp(&centroids[b as usize][axis])
+        });
+        let first = nodes.len();
+        nodes.extend([Bvh2Node::default(); 2]);
+        nodes[node].prim_count = 0;
+        nodes[node].first_index = first as u32;
+        stack.push((first, lo, lo + half));
+        stack.push((first + 1, lo + half, hi));
+    }
+    Bvh2 { nodes, primitive_indices: order, ..Bvh2::default() }
 }

@@ -61,6 +61,20 @@ pub fn same_centroid_obj(count: usize) -> String {
     obj
 }
 
+/// `count` copies of one triangle, each with its own vertices moved by a tiny, growing offset
+/// (above the weld distance): nearly identical, so hashing keeps them all.
+pub fn near_duplicates_obj(count: usize) -> String {
+    let mut obj = String::new();
+    for k in 0..count {
+        let e = k as f64 * 1e-5;
+        obj.push_str(&format!("v {e} 0 0\nv {} {e} 0\nv 0 {} {e}\n", 1.0 + e, 1.0 + e));
+    }
+    for k in 0..count {
+        obj.push_str(&format!("f {} {} {}\n", 3 * k + 1, 3 * k + 2, 3 * k + 3));
+    }
+    obj
+}
+
 /// The drawing is a bounded success or the sample budget's error.
 fn bounded(result: Result<human_perspective::geometry::contours::Contours, ContourError>) {
     match result {
@@ -163,6 +177,18 @@ fn a_fan_of_distinct_faces_on_one_edge_prepares_and_draws() {
     assert_eq!(surface.triangles.len(), faces);
     let shared = surface.edges.iter().find(|e| e.face_count as usize == faces);
     assert!(shared.is_some(), "the shared edge has every face");
+    let camera = Camera::from_json(&camera_json(40.0)).unwrap();
+    bounded(extract_contours(&surface, &camera, &ContourParams::default(), &CancelFlag::never()));
+}
+
+#[test]
+fn nearly_identical_faces_prepare_and_draw() {
+    let faces = 30_000;
+    let mesh = parse_obj(near_duplicates_obj(faces).as_bytes(), &MeshLimits::default()).unwrap();
+    assert_eq!(mesh.triangles.len(), faces, "{:?}", mesh.report);
+    let started = Instant::now();
+    let surface = Surface::new(mesh, SurfaceParams::default());
+    eprintln!("near duplicates prepared in {:?}", started.elapsed());
     let camera = Camera::from_json(&camera_json(40.0)).unwrap();
     bounded(extract_contours(&surface, &camera, &ContourParams::default(), &CancelFlag::never()));
 }
