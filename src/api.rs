@@ -330,10 +330,15 @@ pub fn check_train_config(config: &TrainConfig) -> Result<(), ApiError> {
 
 /// Estimates what training `config` on `surface` seen by `camera` will cost
 /// ([`estimate_training_cost`]), counting the training view's contour samples (an
-/// extraction costs milliseconds next to the training it bounds).
-pub fn training_cost(surface: &Surface, camera: &Camera, config: &TrainConfig) -> TrainingCost {
-    let contours = extract_contours(surface, camera, &config.contours);
-    estimate_training_cost(config, contours.sample_count())
+/// extraction costs milliseconds next to the training it bounds). A view over the contour
+/// sample budget is an error here already, as training would be.
+pub fn training_cost(
+    surface: &Surface,
+    camera: &Camera,
+    config: &TrainConfig,
+) -> Result<TrainingCost, ApiError> {
+    let contours = extract_contours(surface, camera, &config.contours, &CancelFlag::never())?;
+    Ok(estimate_training_cost(config, contours.sample_count()))
 }
 
 /// [`training_cost`] of a mesh given as OBJ bytes (parsed against `mesh_limits` and
@@ -345,7 +350,7 @@ pub fn training_cost_of_obj(
     config: &TrainConfig,
 ) -> Result<TrainingCost, ApiError> {
     let mesh = parse_obj(mesh_obj, mesh_limits)?;
-    Ok(training_cost(&Surface::new(mesh, SurfaceParams::default()), camera, config))
+    training_cost(&Surface::new(mesh, SurfaceParams::default()), camera, config)
 }
 
 /// [`ApiError::TrainingBudget`] when `cost` is over `budget`, naming the fields of

@@ -539,7 +539,7 @@ fn train(args: TrainArgs, quiet: bool) -> Result<(), CliError> {
         .and_then(|s| s.fit_to_image(camera.image, args.rescale_sketch))
         .about(args.sketch.display())?;
     let surface = Surface::new(mesh, SurfaceParams::default());
-    let cost = api::training_cost(&surface, &camera, &config);
+    let cost = api::training_cost(&surface, &camera, &config)?;
     if !quiet {
         eprintln!("train: {}", cost.summary());
     }

@@ -10,6 +10,7 @@ use std::process::{Command, Stdio};
 use std::time::Duration;
 
 use human_perspective::api;
+use human_perspective::cancel::CancelFlag;
 use human_perspective::geometry::contours::{ContourParams, extract_contours};
 use human_perspective::geometry::surface::{Surface, SurfaceParams};
 use human_perspective::io::camera::{Camera, ImageSize};
@@ -93,7 +94,9 @@ impl Scene {
             parse_obj(&obj, &MeshLimits::default()).unwrap(),
             SurfaceParams::default(),
         );
-        let contours = extract_contours(&surface, &camera, &ContourParams::default());
+        let contours =
+            extract_contours(&surface, &camera, &ContourParams::default(), &CancelFlag::never())
+                .unwrap();
         let field = DeviationField::preset("height-scale").unwrap();
         let params = SynthParams::default();
         let sketch =
@@ -177,7 +180,7 @@ fn the_default_budget_admits_the_documented_configurations_and_refuses_the_issue
         r#"{"mlp": {"kind": "offset2d"}}"#,
     ] {
         let c = config(json);
-        let cost = api::training_cost(&surface, &camera, &c);
+        let cost = api::training_cost(&surface, &camera, &c).expect("spot's training view is within the sample budget");
         assert!(cost.training_samples > 100, "{json}: {cost:?}");
         // Comfortably: half the budget at most.
         assert!(cost.seconds < budget.max_seconds / 2.0, "{json}: {}", cost.summary());
@@ -188,7 +191,7 @@ fn the_default_budget_admits_the_documented_configurations_and_refuses_the_issue
         );
     }
     let issue = config(ISSUE_CONFIG);
-    let cost = api::training_cost(&surface, &camera, &issue);
+    let cost = api::training_cost(&surface, &camera, &issue).expect("spot's training view is within the sample budget");
     let refused = api::check_training_cost(&issue, &cost, &budget);
     assert!(matches!(refused, Err(api::ApiError::TrainingBudget(_))), "{}", cost.summary());
     // Even with no contour sample at all, the issue's configuration is over: the service
