@@ -125,6 +125,26 @@ pub struct ServeArgs {
     /// Log format on stderr (filter with RUST_LOG); text is coloured only on a terminal.
     #[arg(long, env = "HP_LOG_FORMAT", value_enum, default_value_t = LogFormat::Text)]
     pub log_format: LogFormat,
+    /// Connections open at once (lowered to fit the file-descriptor limit).
+    #[arg(long, env = "HP_MAX_CONNECTIONS", default_value_t = defaults::MAX_CONNECTIONS)]
+    pub max_connections: usize,
+    /// Seconds a client has to send a request's headers.
+    #[arg(
+        long,
+        env = "HP_HEADER_READ_TIMEOUT_SECS",
+        default_value_t = defaults::HEADER_READ_TIMEOUT.as_secs()
+    )]
+    pub header_read_timeout_secs: u64,
+    /// Bearer token /metrics requires (none: the API token, if any).
+    #[arg(long, env = "HP_METRICS_TOKEN", hide_env_values = true)]
+    pub metrics_token: Option<String>,
+    /// Seconds an Idempotency-Key and its first response are remembered.
+    #[arg(
+        long,
+        env = "HP_IDEMPOTENCY_TTL_SECS",
+        default_value_t = defaults::IDEMPOTENCY_TTL.as_secs()
+    )]
+    pub idempotency_ttl_secs: u64,
 }
 
 /// `serve --log-format`.
@@ -643,12 +663,21 @@ fn serve(args: ServeArgs, quiet: bool) -> Result<(), CliError> {
         model_cache: args.model_cache,
         mesh_cache: args.mesh_cache,
         max_attempts: args.max_attempts,
+
+        max_connections: args.max_connections,
+        header_read_timeout: std::time::Duration::from_secs(args.header_read_timeout_secs.max(1)),
+        metrics_token: args.metrics_token.filter(|t| !t.is_empty()),
+        idempotency_ttl: std::time::Duration::from_secs(args.idempotency_ttl_secs.max(1)),
     };
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .enable_all()
         .build()
         .map_err(|e| CliError::Internal(format!("cannot start the async runtime: {e}")))?;
-    runtime.block_on(crate::service::serve(config)).map_err(|e| match e {
+    let served = runtime.block_on(crate::service::serve(config));
+    // Blocking work still running (a mesh preparation between cancellation checks) must not
+    // hold the exit: dropping a runtime would wait for it.
+    runtime.shutdown_timeout(std::time::Duration::from_secs(1));
+    served.map_err(|e| match e {
         crate::service::StartError::Config(_)
         | crate::service::StartError::Listen { .. }
         | crate::service::StartError::DataDir { .. } => CliError::BadInput(e.to_string()),

@@ -40,6 +40,15 @@ pub mod defaults {
     pub const MESH_CACHE: usize = 16;
     /// Starts of a crash-interrupted job before it fails.
     pub const MAX_ATTEMPTS: i64 = 3;
+
+    // HTTP hardening (connections, metrics, retries).
+    /// Open connections at once; lowered to fit the process's file-descriptor limit.
+    pub const MAX_CONNECTIONS: usize = 1024;
+    /// A client has this long to send a request's headers (the next ones too, on a kept-alive
+    /// connection) before its connection is closed.
+    pub const HEADER_READ_TIMEOUT: Duration = Duration::from_secs(10);
+    /// How long an `Idempotency-Key` is remembered.
+    pub const IDEMPOTENCY_TTL: Duration = Duration::from_secs(24 * 3600);
 }
 
 /// Everything that configures a server (CLI flags / `HP_*` env, see `cli::ServeArgs`).
@@ -77,6 +86,18 @@ pub struct ServiceConfig {
     pub mesh_cache: usize,
     /// Starts of a crash-interrupted job before it is failed.
     pub max_attempts: i64,
+
+    // HTTP hardening.
+    /// Connections open at once (also bounded by the file-descriptor limit); beyond it, the
+    /// oldest connection that has not sent a whole request yet is closed, else the new one.
+    pub max_connections: usize,
+    /// Time a client has to send a request's headers.
+    pub header_read_timeout: Duration,
+    /// When set, `/metrics` requires `Authorization: Bearer <metrics_token>`; unset, it
+    /// requires the `api_token` when there is one.
+    pub metrics_token: Option<String>,
+    /// How long an `Idempotency-Key` and its first response are kept.
+    pub idempotency_ttl: Duration,
 }
 
 impl Default for ServiceConfig {
@@ -98,6 +119,11 @@ impl Default for ServiceConfig {
             model_cache: defaults::MODEL_CACHE,
             mesh_cache: defaults::MESH_CACHE,
             max_attempts: defaults::MAX_ATTEMPTS,
+
+            max_connections: defaults::MAX_CONNECTIONS,
+            header_read_timeout: defaults::HEADER_READ_TIMEOUT,
+            metrics_token: None,
+            idempotency_ttl: defaults::IDEMPOTENCY_TTL,
         }
     }
 }

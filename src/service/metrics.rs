@@ -27,6 +27,7 @@ pub struct Metrics {
     training_seconds: Counter,
     cached_models: IntGauge,
     cached_meshes: IntGauge,
+    renders: IntGauge,
     /// Held while the scrape-time values are set and gathered, so two scrapes at once
     /// cannot mix their values.
     scrape: Mutex<()>,
@@ -72,6 +73,10 @@ impl Metrics {
             IntGauge::new("hp_cached_models", "Models loaded in the render cache.")?;
         let cached_meshes =
             IntGauge::new("hp_cached_meshes", "Prepared meshes in the render cache.")?;
+        let renders = IntGauge::new(
+            "hp_renders_in_progress",
+            "Render slots held: renders preparing a mesh, loading a model or drawing.",
+        )?;
         let build = IntGauge::with_opts(build_info())?;
         build.set(1);
         registry.register(Box::new(requests.clone()))?;
@@ -81,6 +86,7 @@ impl Metrics {
         registry.register(Box::new(training_seconds.clone()))?;
         registry.register(Box::new(cached_models.clone()))?;
         registry.register(Box::new(cached_meshes.clone()))?;
+        registry.register(Box::new(renders.clone()))?;
         registry.register(Box::new(build))?;
         #[cfg(target_os = "linux")]
         registry.register(Box::new(prometheus::process_collector::ProcessCollector::for_self()))?;
@@ -93,6 +99,7 @@ impl Metrics {
             training_seconds,
             cached_models,
             cached_meshes,
+            renders,
             scrape: Mutex::new(()),
         })
     }
@@ -104,14 +111,15 @@ impl Metrics {
         self.latency.with_label_values(&[method, route]).observe(seconds);
     }
 
-    /// The exposition text; `jobs` per status, the training seconds so far, and the number of
-    /// models/renders cached come from the caller.
+    /// The exposition text; `jobs` per status, the training seconds so far, the number of
+    /// models/meshes cached and of render slots held come from the caller.
     pub fn render(
         &self,
         jobs: &[(String, i64)],
         training_seconds: f64,
         cached_models: usize,
         cached_meshes: usize,
+        renders_in_progress: usize,
     ) -> String {
         // A panic while holding the guard leaves no state behind it to repair.
         let _scrape = self.scrape.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
@@ -125,6 +133,7 @@ impl Metrics {
         self.training_seconds.inc_by(training_seconds);
         self.cached_models.set(gauge_value(cached_models));
         self.cached_meshes.set(gauge_value(cached_meshes));
+        self.renders.set(gauge_value(renders_in_progress));
         let mut out = String::new();
         if let Err(e) = TextEncoder::new().encode_utf8(&self.registry.gather(), &mut out) {
             tracing::error!(error = %e, "cannot encode the metrics");

@@ -8,6 +8,7 @@
 
 pub mod cache;
 mod config;
+pub mod connections;
 pub mod error;
 pub mod healthcheck;
 pub mod metrics;
@@ -19,11 +20,13 @@ pub mod worker;
 use std::collections::HashMap;
 use std::net::SocketAddr;
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::Duration;
 
 use sqlx::SqlitePool;
 use tokio::sync::{Notify, Semaphore};
+
+use crate::cancel::CancelFlag;
 
 pub use config::{ServiceConfig, defaults};
 
@@ -83,20 +86,68 @@ pub struct AppState {
     pub metrics: metrics::Metrics,
     /// Loaded models and prepared meshes for renders.
     pub cache: cache::RenderCache,
-    /// Render permits (`render_concurrency`); renders beyond them wait.
-    pub render_slots: Semaphore,
+    /// Render permits (`render_concurrency`); renders beyond them wait. A render's work
+    /// (mesh preparation, model loading, drawing) holds one until it has stopped.
+    pub render_slots: Arc<Semaphore>,
     /// Wakes idle workers when a job is queued (and on shutdown).
     pub job_added: Notify,
     /// Set once by the shutdown signal; see [`AppState::is_shutting_down`].
     pub shutting_down: AtomicBool,
     /// Cancellation flags of running jobs, by job id.
     pub running: std::sync::Mutex<HashMap<String, Arc<AtomicBool>>>,
+    /// Cancellation flags of the renders in flight, raised on shutdown.
+    pub renders: InFlight,
+}
+
+/// Cancellation flags of work in flight (renders), so a shutdown can stop them all.
+#[derive(Default)]
+pub struct InFlight {
+    next_id: AtomicU64,
+    flags: std::sync::Mutex<HashMap<u64, CancelFlag>>,
+}
+
+impl InFlight {
+    fn flags(&self) -> std::sync::MutexGuard<'_, HashMap<u64, CancelFlag>> {
+        // Flags are inserted and removed whole: a poisoned map is still consistent.
+        self.flags.lock().unwrap_or_else(|p| p.into_inner())
+    }
+
+    /// Tracks `flag` until the guard is dropped.
+    pub fn register(&self, flag: &CancelFlag) -> InFlightGuard<'_> {
+        let id = self.next_id.fetch_add(1, Ordering::Relaxed);
+        self.flags().insert(id, flag.clone());
+        InFlightGuard(self, id)
+    }
+
+    /// Raises every tracked flag.
+    pub fn cancel_all(&self) {
+        for flag in self.flags().values() {
+            flag.cancel();
+        }
+    }
+}
+
+/// Stops tracking a flag of [`InFlight`] when dropped.
+pub struct InFlightGuard<'a>(&'a InFlight, u64);
+
+impl Drop for InFlightGuard<'_> {
+    fn drop(&mut self) {
+        self.0.flags().remove(&self.1);
+    }
 }
 
 impl AppState {
     /// Whether SIGTERM / Ctrl-C arrived: workers stop and put their job back.
     pub fn is_shutting_down(&self) -> bool {
         self.shutting_down.load(Ordering::SeqCst)
+    }
+
+    /// The shutdown signal's work: refuse new work, stop renders in flight, wake workers
+    /// (they stop and put their job back).
+    fn begin_shutdown(&self) {
+        self.shutting_down.store(true, Ordering::SeqCst);
+        self.renders.cancel_all();
+        self.job_added.notify_waiters();
     }
 }
 
@@ -126,10 +177,22 @@ pub async fn serve(config: ServiceConfig) -> Result<(), StartError> {
         // per thread).
         tch::set_num_threads(config.torch_threads as i32);
     }
-    if config.workers == 0 || config.render_concurrency == 0 {
+    if config.workers == 0 || config.render_concurrency == 0 || config.max_connections == 0 {
         return Err(StartError::Config(
-            "--workers and --render-concurrency must be at least 1".into(),
+            "--workers, --render-concurrency and --max-connections must be at least 1".into(),
         ));
+    }
+    let fd_limit = connections::fd_limit();
+    let limits = connections::Limits {
+        max_connections: connections::connection_cap(config.max_connections, fd_limit),
+        header_read_timeout: config.header_read_timeout,
+    };
+    if limits.max_connections < config.max_connections {
+        tracing::warn!(
+            max_connections = limits.max_connections,
+            fd_limit,
+            "--max-connections lowered to fit the open-files limit"
+        );
     }
     let listener = tokio::net::TcpListener::bind(&config.listen)
         .await
@@ -139,11 +202,12 @@ pub async fn serve(config: ServiceConfig) -> Result<(), StartError> {
         .map_err(|source| StartError::Listen { addr: config.listen.clone(), source })?;
     let state = Arc::new(AppState {
         cache: cache::RenderCache::new(config.model_cache, config.mesh_cache),
-        render_slots: Semaphore::new(config.render_concurrency),
+        render_slots: Arc::new(Semaphore::new(config.render_concurrency)),
         metrics: metrics::Metrics::new()?,
         job_added: Notify::new(),
         shutting_down: AtomicBool::new(false),
         running: std::sync::Mutex::new(HashMap::new()),
+        renders: InFlight::default(),
         db,
         config,
     });
@@ -157,17 +221,15 @@ pub async fn serve(config: ServiceConfig) -> Result<(), StartError> {
     use std::io::Write as _;
     let _ = std::io::stdout().flush();
     let shutdown_state = state.clone();
-    axum::serve(listener, app)
-        .with_graceful_shutdown(async move {
-            shutdown_signal().await;
-            tracing::info!(
-                "shutting down: no new connections; the running job goes back to the queue"
-            );
-            shutdown_state.shutting_down.store(true, Ordering::SeqCst);
-            shutdown_state.job_added.notify_waiters();
-        })
-        .await
-        .map_err(StartError::Serve)?;
+    connections::serve_connections(listener, app, limits, async move {
+        shutdown_signal().await;
+        tracing::info!(
+            "shutting down: no new connections, renders cancelled; the running job goes back \
+             to the queue"
+        );
+        shutdown_state.begin_shutdown();
+    })
+    .await;
     for w in workers {
         // A worker re-queues its job within one training iteration; don't hang forever.
         let _ = tokio::time::timeout(Duration::from_secs(60), w).await;

@@ -494,3 +494,151 @@ pub async fn job_counts(db: &SqlitePool) -> Result<Vec<(String, i64)>, sqlx::Err
 pub async fn total_training_seconds(db: &SqlitePool) -> Result<f64, sqlx::Error> {
     sqlx::query_scalar("SELECT COALESCE(SUM(training_seconds), 0.0) FROM jobs").fetch_one(db).await
 }
+
+// Idempotency keys (`routes::idempotency`): a key's first request, its fingerprint and,
+// once it succeeded, its response.
+
+/// The clock idempotency expiries are kept in: whole seconds since 1970.
+const UNIX_NOW: &str = "CAST(strftime('%s', 'now') AS INTEGER)";
+
+/// A successful response kept for replay.
+#[derive(Debug, Clone)]
+pub struct StoredResponse {
+    /// The HTTP status.
+    pub status: u16,
+    /// Its `Content-Type`.
+    pub content_type: Option<String>,
+    /// Its `Location`.
+    pub location: Option<String>,
+    /// Its body.
+    pub body: Vec<u8>,
+}
+
+/// What a request with an idempotency key should do.
+#[derive(Debug)]
+pub enum IdempotencyClaim {
+    /// The key is new (now claimed): run the request.
+    New,
+    /// The same request succeeded before: answer this again.
+    Replay(StoredResponse),
+    /// The same request is still running.
+    InProgress,
+    /// The key was used with another request.
+    Mismatch,
+}
+
+/// Claims `key` on `route` for a request with this `fingerprint`, or tells what the key
+/// already holds. Expired keys are swept first; a new key lives `ttl_secs`.
+pub async fn claim_idempotency_key(
+    db: &SqlitePool,
+    route: &str,
+    key: &str,
+    fingerprint: &str,
+    ttl_secs: i64,
+) -> Result<IdempotencyClaim, sqlx::Error> {
+    sqlx::query(&format!("DELETE FROM idempotency_keys WHERE expires_at <= {UNIX_NOW}"))
+        .execute(db)
+        .await?;
+    let inserted = sqlx::query(&format!(
+        "INSERT INTO idempotency_keys (route, key, fingerprint, expires_at) \
+         VALUES (?, ?, ?, {UNIX_NOW} + ?) ON CONFLICT (route, key) DO NOTHING"
+    ))
+    .bind(route)
+    .bind(key)
+    .bind(fingerprint)
+    .bind(ttl_secs)
+    .execute(db)
+    .await?;
+    if inserted.rows_affected() == 1 {
+        return Ok(IdempotencyClaim::New);
+    }
+    type Row = (String, Option<i64>, Option<String>, Option<String>, Option<Vec<u8>>);
+    let row: Option<Row> = sqlx::query_as(
+        "SELECT fingerprint, status, content_type, location, body FROM idempotency_keys \
+         WHERE route = ? AND key = ?",
+    )
+    .bind(route)
+    .bind(key)
+    .fetch_optional(db)
+    .await?;
+    Ok(match row {
+        // Released between the insert and this read: the client may retry at once.
+        None => IdempotencyClaim::InProgress,
+        Some((stored, _, _, _, _)) if stored != fingerprint => IdempotencyClaim::Mismatch,
+        Some((_, Some(status), content_type, location, body)) => {
+            IdempotencyClaim::Replay(StoredResponse {
+                status: u16::try_from(status).unwrap_or(200),
+                content_type,
+                location,
+                body: body.unwrap_or_default(),
+            })
+        }
+        Some(_) => IdempotencyClaim::InProgress,
+    })
+}
+
+/// Stores the response of a claimed key's request.
+pub async fn complete_idempotency_key(
+    db: &SqlitePool,
+    route: &str,
+    key: &str,
+    response: &StoredResponse,
+) -> Result<(), sqlx::Error> {
+    sqlx::query(
+        "UPDATE idempotency_keys SET status = ?, content_type = ?, location = ?, body = ? \
+         WHERE route = ? AND key = ?",
+    )
+    .bind(i64::from(response.status))
+    .bind(&response.content_type)
+    .bind(&response.location)
+    .bind(&response.body)
+    .bind(route)
+    .bind(key)
+    .execute(db)
+    .await?;
+    Ok(())
+}
+
+/// Forgets a claimed key whose request stored no response (it failed or was cancelled).
+pub async fn release_idempotency_key(
+    db: &SqlitePool,
+    route: &str,
+    key: &str,
+) -> Result<(), sqlx::Error> {
+    sqlx::query("DELETE FROM idempotency_keys WHERE route = ? AND key = ? AND status IS NULL")
+        .bind(route)
+        .bind(key)
+        .execute(db)
+        .await?;
+    Ok(())
+}
+
+/// Forgets a key whatever it holds (its replay would name a resource deleted since).
+pub async fn forget_idempotency_key(
+    db: &SqlitePool,
+    route: &str,
+    key: &str,
+) -> Result<(), sqlx::Error> {
+    sqlx::query("DELETE FROM idempotency_keys WHERE route = ? AND key = ?")
+        .bind(route)
+        .bind(key)
+        .execute(db)
+        .await?;
+    Ok(())
+}
+
+/// Whether the resource an idempotent POST on `route` created (its id) still exists.
+pub async fn created_resource_exists(
+    db: &SqlitePool,
+    route: &str,
+    id: &str,
+) -> Result<bool, sqlx::Error> {
+    let sql = match route {
+        "/v1/meshes" => "SELECT COUNT(*) FROM meshes WHERE id = ?",
+        "/v1/training-jobs" => "SELECT COUNT(*) FROM jobs WHERE id = ?",
+        "/v1/models" => "SELECT COUNT(*) FROM models WHERE id = ?",
+        _ => return Ok(true),
+    };
+    let n: i64 = sqlx::query_scalar(sql).bind(id).fetch_one(db).await?;
+    Ok(n > 0)
+}

@@ -34,6 +34,12 @@ impl Server {
     /// Starts `human-perspective serve` on 127.0.0.1:0 with `data_dir`; waits until it
     /// prints the address it listens on.
     pub fn start(data_dir: &Path, extra: &[&str]) -> Server {
+        Server::start_limited(data_dir, extra, None)
+    }
+
+    /// [`Server::start`] with the soft limit on open files lowered to `open_files` (the shell's
+    /// `ulimit -n`, then `exec`: the child is the server itself).
+    pub fn start_limited(data_dir: &Path, extra: &[&str], open_files: Option<u64>) -> Server {
         std::fs::create_dir_all(data_dir).unwrap();
         let log = std::fs::OpenOptions::new()
             .create(true)
@@ -43,7 +49,15 @@ impl Server {
         // Tests get the binary from cargo; the bench (an example) uses the release build.
         let binary = option_env!("CARGO_BIN_EXE_human-perspective")
             .unwrap_or(concat!(env!("CARGO_MANIFEST_DIR"), "/target/release/human-perspective"));
-        let mut child = Command::new(binary)
+        let mut command = match open_files {
+            None => Command::new(binary),
+            Some(n) => {
+                let mut shell = Command::new("sh");
+                shell.arg("-c").arg(format!("ulimit -n {n} && exec \"$0\" \"$@\"")).arg(binary);
+                shell
+            }
+        };
+        let mut child = command
             .args(["serve", "--listen", "127.0.0.1:0", "--data-dir"])
             .arg(data_dir)
             .args(extra)

@@ -7,7 +7,7 @@ use axum::extract::{Extension, State};
 use axum::http::header;
 use axum::response::{IntoResponse, Response};
 
-use super::openapi::{OpenApiText, Unavailable};
+use super::openapi::{OpenApiText, Unauthorized, Unavailable};
 use crate::service::AppState;
 use crate::service::error::ServiceError;
 use crate::service::resources::StatusView;
@@ -38,15 +38,21 @@ pub async fn readyz(State(state): State<Arc<AppState>>) -> Result<Json<StatusVie
 }
 
 /// Prometheus metrics (request counts and latencies by route, queue depth, jobs by status,
-/// training seconds).
-#[utoipa::path(get, path = "/metrics", operation_id = "metrics", security(()),
-    responses((status = 200, description = "Prometheus text exposition format 0.0.4.",
-        body = String, content_type = "text/plain")))]
+/// training seconds, render slots in use). Requires `Authorization: Bearer` with the metrics
+/// token (`HP_METRICS_TOKEN`) when set, else with the API token when there is one.
+#[utoipa::path(get, path = "/metrics", operation_id = "metrics", security((), ("bearer" = [])),
+    responses(
+        (status = 200, description = "Prometheus text exposition format 0.0.4.",
+            body = String, content_type = "text/plain"),
+        (status = 401, response = Unauthorized),
+    ))]
 pub async fn metrics(State(state): State<Arc<AppState>>) -> Result<Response, ServiceError> {
     let jobs = store::job_counts(&state.db).await?;
     let seconds = store::total_training_seconds(&state.db).await?;
     let (models, meshes) = state.cache.sizes();
-    let text = state.metrics.render(&jobs, seconds, models, meshes);
+    let renders =
+        state.config.render_concurrency.saturating_sub(state.render_slots.available_permits());
+    let text = state.metrics.render(&jobs, seconds, models, meshes, renders);
     Ok(([(header::CONTENT_TYPE, "text/plain; version=0.0.4; charset=utf-8")], text).into_response())
 }
 

@@ -116,7 +116,9 @@ pub async fn get_mesh(
     view.map(Json).ok_or_else(|| ServiceError::not_found::<MeshId>(id.as_str()))
 }
 
-/// Delete a mesh (models keep their own copy of their training mesh).
+/// Delete a mesh. Refused (409) while a queued or running job trains on it. Models trained on
+/// it keep rendering (each embeds its training mesh); their `mesh_id` then names no stored
+/// mesh, until the same OBJ is uploaded again (ids are content hashes).
 #[utoipa::path(delete, path = "/meshes/{id}", operation_id = "deleteMesh",
     params(("id" = String, Path, description = "SHA-256 of the OBJ bytes, hex.")),
     responses(

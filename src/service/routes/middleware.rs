@@ -5,9 +5,11 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use axum::extract::{MatchedPath, Request, State};
-use axum::http::{HeaderValue, Method, StatusCode, header};
+use axum::http::{HeaderMap, HeaderValue, Method, StatusCode, header};
 use axum::middleware::Next;
 use axum::response::{IntoResponse, Response};
+use headers::authorization::Bearer;
+use headers::{Authorization, HeaderMapExt};
 use tower_http::cors::{AllowOrigin, Any, CorsLayer};
 use tracing::Span;
 
@@ -20,17 +22,35 @@ pub async fn require_token(
     req: Request,
     next: Next,
 ) -> Response {
-    if let Some(token) = &state.config.api_token {
-        let given = req
-            .headers()
-            .get(header::AUTHORIZATION)
-            .and_then(|v| v.to_str().ok())
-            .and_then(|v| v.strip_prefix("Bearer "));
-        if !given.is_some_and(|g| constant_time_eq(g.as_bytes(), token.as_bytes())) {
-            return ServiceError::Unauthorized.into_response();
-        }
+    if let Some(token) = &state.config.api_token
+        && !bearer_matches(req.headers(), token)
+    {
+        return ServiceError::Unauthorized.into_response();
     }
     next.run(req).await
+}
+
+/// `/metrics` requires `--metrics-token` when set, else the API token when there is one.
+pub async fn require_metrics_token(
+    State(state): State<Arc<AppState>>,
+    req: Request,
+    next: Next,
+) -> Response {
+    let token = state.config.metrics_token.as_ref().or(state.config.api_token.as_ref());
+    if let Some(token) = token
+        && !bearer_matches(req.headers(), token)
+    {
+        return ServiceError::Unauthorized.into_response();
+    }
+    next.run(req).await
+}
+
+/// Whether the request brings `Authorization: Bearer <token>`; the scheme's name is
+/// case-insensitive (RFC 7235 §2.1), as `headers` decodes it.
+fn bearer_matches(headers: &HeaderMap, token: &str) -> bool {
+    headers
+        .typed_get::<Authorization<Bearer>>()
+        .is_some_and(|given| constant_time_eq(given.token().as_bytes(), token.as_bytes()))
 }
 
 /// Compares without an early exit, so the time taken does not tell how much of a guess
@@ -39,22 +59,41 @@ fn constant_time_eq(a: &[u8], b: &[u8]) -> bool {
     a.len() == b.len() && a.iter().zip(b).fold(0u8, |acc, (x, y)| acc | (x ^ y)) == 0
 }
 
-/// Counts each request and its latency by method, route template and status.
+/// The methods metrics name; any other is counted as `other`, so invented methods cannot
+/// multiply the series.
+const KNOWN_METHODS: [Method; 7] = [
+    Method::GET,
+    Method::HEAD,
+    Method::POST,
+    Method::PUT,
+    Method::DELETE,
+    Method::PATCH,
+    Method::OPTIONS,
+];
+
+/// A request's `method` label: the method when it is a known one, else `other`.
+fn method_label(method: &Method) -> &'static str {
+    KNOWN_METHODS.iter().find(|m| *m == method).map_or("other", Method::as_str)
+}
+
+/// Counts each request and its latency by method, route template and status: labels come
+/// only from the known methods and the routes' templates (`other` for the rest), never from
+/// the raw request.
 pub async fn record_metrics(
     State(state): State<Arc<AppState>>,
     req: Request,
     next: Next,
 ) -> Response {
-    let method = req.method().to_string();
+    let method = method_label(req.method());
     let route = req
         .extensions()
         .get::<MatchedPath>()
         .map(|p| p.as_str().to_string())
-        .unwrap_or_else(|| "unmatched".into());
+        .unwrap_or_else(|| "other".into());
     let started = Instant::now();
     let response = next.run(req).await;
     state.metrics.record(
-        &method,
+        method,
         &route,
         response.status().as_u16(),
         started.elapsed().as_secs_f64(),
@@ -130,7 +169,12 @@ pub fn cors_layer(origins: &[String]) -> Result<Option<CorsLayer>, StartError> {
     }
     let base = CorsLayer::new()
         .allow_methods([Method::GET, Method::POST, Method::DELETE])
-        .allow_headers([header::AUTHORIZATION, header::CONTENT_TYPE, header::IF_NONE_MATCH])
+        .allow_headers([
+            header::AUTHORIZATION,
+            header::CONTENT_TYPE,
+            header::IF_NONE_MATCH,
+            header::HeaderName::from_static(super::idempotency::HEADER),
+        ])
         .expose_headers([
             header::ETAG,
             header::LOCATION,
@@ -148,4 +192,34 @@ pub fn cors_layer(origins: &[String]) -> Result<Option<CorsLayer>, StartError> {
         })
         .collect::<Result<Vec<_>, _>>()?;
     Ok(Some(base.allow_origin(AllowOrigin::list(values))))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_bearer_scheme_is_case_insensitive_and_the_token_is_not() {
+        let with = |value: &str| {
+            let mut headers = HeaderMap::new();
+            headers.insert(header::AUTHORIZATION, HeaderValue::from_str(value).unwrap());
+            bearer_matches(&headers, "s3cret")
+        };
+        for accepted in ["Bearer s3cret", "bearer s3cret", "BEARER s3cret", "bEaReR s3cret"] {
+            assert!(with(accepted), "{accepted}");
+        }
+        for refused in ["Bearer S3CRET", "Bearer s3cre", "Basic s3cret", "Bearers3cret", "s3cret"] {
+            assert!(!with(refused), "{refused}");
+        }
+        assert!(!bearer_matches(&HeaderMap::new(), "s3cret"));
+    }
+
+    #[test]
+    fn unknown_methods_are_labelled_other() {
+        assert_eq!(method_label(&Method::GET), "GET");
+        assert_eq!(method_label(&Method::DELETE), "DELETE");
+        let invented = Method::from_bytes(&[b'X'; 4096]).unwrap();
+        assert_eq!(method_label(&invented), "other");
+        assert_eq!(method_label(&Method::TRACE), "other");
+    }
 }

@@ -7,6 +7,7 @@
 
 mod extract;
 mod health;
+pub mod idempotency;
 mod meshes;
 mod middleware;
 mod models;
@@ -49,19 +50,25 @@ fn v1_routes() -> Routes {
         .routes(routes!(renders::render_get, renders::render_post))
 }
 
-/// Every route, `v1` (its layers applied by the caller) nested under `/v1`.
-fn all_routes(v1: Routes) -> Routes {
+/// `/metrics`, apart: it has its own token.
+fn metrics_routes() -> Routes {
+    OpenApiRouter::new().routes(routes!(health::metrics))
+}
+
+/// Every route, `v1` and `metrics` (their layers applied by the caller), `v1` nested under
+/// `/v1`.
+fn all_routes(v1: Routes, metrics: Routes) -> Routes {
     OpenApiRouter::with_openapi(openapi::ApiDoc::openapi())
         .routes(routes!(health::healthz))
         .routes(routes!(health::readyz))
-        .routes(routes!(health::metrics))
+        .merge(metrics)
         .routes(routes!(health::openapi))
         .nest("/v1", v1)
 }
 
 /// The OpenAPI document of the routes.
 pub fn openapi() -> utoipa::openapi::OpenApi {
-    let mut doc = all_routes(v1_routes()).into_openapi();
+    let mut doc = all_routes(v1_routes(), metrics_routes()).into_openapi();
     openapi::complete(&mut doc);
     doc
 }
@@ -74,8 +81,13 @@ pub fn openapi_yaml() -> Result<String, StartError> {
 /// The service: the routes and, outermost first, request ids, tracing, compression, CORS,
 /// problem-ifying plain errors, the timeout, metrics and the body limit.
 pub fn router(state: Arc<AppState>) -> Result<Router, StartError> {
-    let v1 = v1_routes().route_layer(from_fn_with_state(state.clone(), middleware::require_token));
-    let (app, mut doc) = all_routes(v1).split_for_parts();
+    // The token is checked first (outermost), before an idempotency key touches the store.
+    let v1 = v1_routes()
+        .route_layer(from_fn_with_state(state.clone(), idempotency::idempotent))
+        .route_layer(from_fn_with_state(state.clone(), middleware::require_token));
+    let metrics = metrics_routes()
+        .route_layer(from_fn_with_state(state.clone(), middleware::require_metrics_token));
+    let (app, mut doc) = all_routes(v1, metrics).split_for_parts();
     openapi::complete(&mut doc);
     let yaml = doc.to_yaml().map_err(|e| StartError::Config(format!("OpenAPI document: {e}")))?;
     let mut app = app

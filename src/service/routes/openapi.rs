@@ -5,11 +5,12 @@
 use axum::body::Bytes;
 use utoipa::ToResponse;
 use utoipa::openapi::header::HeaderBuilder;
-use utoipa::openapi::path::Operation;
+use utoipa::openapi::path::{Operation, ParameterBuilder, ParameterIn};
 use utoipa::openapi::schema::{ObjectBuilder, Type};
 use utoipa::openapi::security::{HttpAuthScheme, HttpBuilder, SecurityScheme};
-use utoipa::openapi::{ContentBuilder, OpenApi, Ref, RefOr, Response, ResponseBuilder};
+use utoipa::openapi::{ContentBuilder, OpenApi, Ref, RefOr, Required, Response, ResponseBuilder};
 
+use super::idempotency;
 use super::renders::body::{RenderCurve, RenderImage, RenderJson, Rendered};
 use crate::service::error::{PROBLEM_JSON, Problem};
 
@@ -25,7 +26,8 @@ pub struct OpenApiText(pub Bytes);
         description = "Learns how an artist's freehand perspective deviates from analytic \
 perspective and renders meshes with that deviation (SPEC §11). Every error is an RFC 9457 \
 `application/problem+json` document with a precise `detail`. When the server has an API token \
-(`HP_API_TOKEN`), every `/v1` route requires `Authorization: Bearer <token>`."
+(`HP_API_TOKEN`), every `/v1` route requires `Authorization: Bearer <token>` (the scheme's name \
+in any case), and so does `/metrics` (with `HP_METRICS_TOKEN` instead when that is set)."
     ),
     servers((url = "http://127.0.0.1:8080")),
     security((), ("bearer" = [])),
@@ -121,7 +123,37 @@ pub fn complete(doc: &mut OpenApi) {
             add_response(operation, "405", "MethodNotAllowed");
             add_response(operation, "408", "Timeout");
         }
+        if let Some(post) =
+            item.post.as_mut().filter(|_| idempotency::ROUTES.contains(&path.as_str()))
+        {
+            add_idempotency_key(post);
+        }
     }
+}
+
+/// The `Idempotency-Key` header of the creating POSTs, and the answers it adds.
+fn add_idempotency_key(operation: &mut Operation) {
+    let schema = ObjectBuilder::new()
+        .schema_type(Type::String)
+        .min_length(Some(1))
+        .max_length(Some(idempotency::MAX_KEY_CHARS))
+        .pattern(Some(idempotency::KEY_PATTERN));
+    let parameter = ParameterBuilder::new()
+        .name("Idempotency-Key")
+        .parameter_in(ParameterIn::Header)
+        .required(Required::False)
+        .schema(Some(schema))
+        .description(Some(
+            "Makes a retry safe: a request repeating an earlier successful one's key and \
+             content gets that first response again (same status and id, header \
+             `Idempotent-Replayed: true`) instead of creating anew. The same key with another \
+             request is a 422; a retry while the first runs, a 409. Keys are kept \
+             `HP_IDEMPOTENCY_TTL_SECS` (default 24 h).",
+        ))
+        .build();
+    operation.parameters.get_or_insert_with(Vec::new).push(parameter);
+    add_response(operation, "409", "Conflict");
+    add_response(operation, "422", "Invalid");
 }
 
 fn add_response(operation: &mut Operation, status: &str, component: &str) {

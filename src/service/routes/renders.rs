@@ -217,6 +217,11 @@ pub async fn render_post(
     render(&state, id, &headers, RenderSpec::new(q, Some(camera))?).await
 }
 
+/// A render slot ([`AppState::render_slots`]), shared by the request and each piece of
+/// blocking work it starts: the permit returns when the last of them ends, so a request that
+/// timed out keeps its slot until its work has actually stopped.
+type Slot = Arc<tokio::sync::OwnedSemaphorePermit>;
+
 async fn render(
     state: &Arc<AppState>,
     id: ModelId,
@@ -224,9 +229,20 @@ async fn render(
     spec: RenderSpec,
 ) -> Result<Response, ServiceError> {
     let etag = spec.etag(&id)?;
-    let model = loaded_model(state, &id).await?;
+    let shutting_down = || ServiceError::Unavailable("the server is shutting down".into());
+    let slot: Slot =
+        Arc::new(state.render_slots.clone().acquire_owned().await.map_err(|_| shutting_down())?);
+    // Raised when this future is dropped (a request timeout, a client gone) or by a shutdown:
+    // the work stops at its next check.
+    let cancel = CancelFlag::new();
+    let _stop_when_dropped = cancel.cancel_on_drop();
+    let _tracked = state.renders.register(&cancel);
+    if state.is_shutting_down() {
+        return Err(shutting_down());
+    }
+    let model = loaded_model(state, &id, &slot).await?;
     let surface = match &spec.mesh_id {
-        Some(mesh) => prepared_mesh(state, mesh).await?,
+        Some(mesh) => prepared_mesh(state, mesh, &slot).await?,
         None => model.surface.clone().ok_or_else(|| {
             ServiceError::Invalid(format!("model `{id}` carries no mesh: pass mesh_id"))
         })?,
@@ -239,7 +255,7 @@ async fn render(
         StatusCode::NOT_MODIFIED.into_response()
     } else {
         let format = spec.format;
-        let text = draw(state, &id, model, surface, spec).await?;
+        let text = draw(state, &id, model, surface, spec, slot, cancel).await?;
         let content_type = match format {
             RenderFormat::Svg => "image/svg+xml",
             RenderFormat::Json => "application/json",
@@ -251,25 +267,20 @@ async fn render(
     Ok(response)
 }
 
-/// Draws the view on the blocking pool, behind the render semaphore.
+/// Draws the view on the blocking pool, holding the render slot until the drawing stops.
 async fn draw(
     state: &AppState,
     id: &ModelId,
     model: Arc<RenderableModel>,
     surface: Arc<Surface>,
     spec: RenderSpec,
+    slot: Slot,
+    cancel: CancelFlag,
 ) -> Result<String, ServiceError> {
-    let _slot = state
-        .render_slots
-        .acquire()
-        .await
-        .map_err(|_| ServiceError::Unavailable("the server is shutting down".into()))?;
     let torch_threads = state.config.torch_threads;
-    // Dropped with this future (a request timeout, a client gone): the render stops at its
-    // next check and frees its slot.
-    let cancel = CancelFlag::new();
-    let _stop_when_dropped = cancel.cancel_on_drop();
+    let flag = cancel.clone();
     let rendered = tokio::task::spawn_blocking(move || {
+        let _slot = slot;
         if torch_threads > 0 {
             // Per thread under OpenMP; the blocking pool's threads start with the default.
             tch::set_num_threads(torch_threads as i32);
@@ -288,7 +299,7 @@ async fn draw(
         };
         // Only the network's forward pass holds the model's lock; contours and
         // regularization of concurrent renders of one model run in parallel.
-        api::render_view_with(&surface, &view, &cancel, |contours, camera, normalization| {
+        api::render_view_with(&surface, &view, &flag, |contours, camera, normalization| {
             model.model.lock().unwrap_or_else(|p| p.into_inner()).deviate(
                 contours,
                 camera,
@@ -303,14 +314,19 @@ async fn draw(
             "layers: model `{id}` has no sketch for this view (only models trained here, in \
              their training camera)"
         )),
+        // Only a shutdown gets here: a timed-out request's future is gone.
+        ApiError::Cancelled => ServiceError::Unavailable(
+            "the render was cancelled: the server is shutting down".into(),
+        ),
         other => ServiceError::from(other),
     })
 }
 
-/// The model from the cache, or loaded from the store (and cached).
+/// The model from the cache, or loaded from the store (and cached) under the render slot.
 async fn loaded_model(
     state: &AppState,
     id: &ModelId,
+    slot: &Slot,
 ) -> Result<Arc<RenderableModel>, ServiceError> {
     if let Some(m) = state.cache.model(id) {
         return Ok(m);
@@ -319,7 +335,9 @@ async fn loaded_model(
         .await?
         .ok_or_else(|| ServiceError::not_found::<ModelId>(id.as_str()))?;
     let (mesh_limits, sketch_limits) = (state.config.mesh_limits(), state.config.sketch_limits());
+    let slot = slot.clone();
     let loaded = tokio::task::spawn_blocking(move || -> Result<_, String> {
+        let _slot = slot;
         let loaded = api::load_model(&hpm, &mesh_limits).map_err(|e| e.to_string())?;
         let sketch = sketch
             .map(|bytes| parse_sketch_sniffed(&bytes, &sketch_limits))
@@ -336,8 +354,13 @@ async fn loaded_model(
     Ok(loaded)
 }
 
-/// An uploaded mesh prepared for rendering, from the cache or the store (and cached).
-async fn prepared_mesh(state: &AppState, id: &MeshId) -> Result<Arc<Surface>, ServiceError> {
+/// An uploaded mesh prepared for rendering (parsed, `Surface::new`), from the cache or the
+/// store (and cached) under the render slot.
+async fn prepared_mesh(
+    state: &AppState,
+    id: &MeshId,
+    slot: &Slot,
+) -> Result<Arc<Surface>, ServiceError> {
     if let Some(s) = state.cache.mesh(id) {
         return Ok(s);
     }
@@ -345,7 +368,9 @@ async fn prepared_mesh(state: &AppState, id: &MeshId) -> Result<Arc<Surface>, Se
         .await?
         .ok_or_else(|| ServiceError::not_found::<MeshId>(id.as_str()))?;
     let limits = state.config.mesh_limits();
+    let slot = slot.clone();
     let surface = tokio::task::spawn_blocking(move || {
+        let _slot = slot;
         parse_obj(&obj, &limits).map(|m| Arc::new(Surface::new(m, SurfaceParams::default())))
     })
     .await
