@@ -1,7 +1,7 @@
 openapi: 3.1.0
 info:
   title: human-perspective service
-  description: 'Learns how an artist''s freehand perspective deviates from analytic perspective and renders meshes with that deviation (SPEC §11). Every error is an RFC 9457 `application/problem+json` document with a precise `detail`. When the server has an API token (`HP_API_TOKEN`), every `/v1` route requires `Authorization: Bearer <token>`.'
+  description: 'Learns how an artist''s freehand perspective deviates from analytic perspective and renders meshes with that deviation (SPEC §11). Every error is an RFC 9457 `application/problem+json` document with a precise `detail`. When the server has an API token (`HP_API_TOKEN`), every `/v1` route requires `Authorization: Bearer <token>` (the scheme''s name in any case), and so does `/metrics` (with `HP_METRICS_TOKEN` instead when that is set).'
   version: 0.1.0
 servers:
 - url: http://127.0.0.1:8080
@@ -44,7 +44,7 @@ paths:
       - {}
   /metrics:
     get:
-      summary: Prometheus metrics (request counts and latencies by route, queue depth, jobs by status, training seconds).
+      summary: 'Prometheus metrics (request counts and latencies by route, queue depth, jobs by status, training seconds, render slots in use). Requires `Authorization: Bearer` with the metrics token (`HP_METRICS_TOKEN`) when set, else with the API token when there is one.'
       operationId: metrics
       responses:
         '200':
@@ -53,12 +53,15 @@ paths:
             text/plain:
               schema:
                 type: string
+        '401':
+          $ref: '#/components/responses/Unauthorized'
         '405':
           $ref: '#/components/responses/MethodNotAllowed'
         '408':
           $ref: '#/components/responses/Timeout'
       security:
       - {}
+      - bearer: []
   /openapi.yaml:
     get:
       summary: This document.
@@ -115,6 +118,16 @@ paths:
     post:
       summary: Upload a mesh (OBJ). Content-addressed; uploading the same bytes again returns the existing mesh.
       operationId: createMesh
+      parameters:
+      - name: Idempotency-Key
+        in: header
+        description: 'Makes a retry safe: a request repeating an earlier successful one''s key and content gets that first response again (same status and id, header `Idempotent-Replayed: true`) instead of creating anew. The same key with another request is a 422; a retry while the first runs, a 409. Keys are kept `HP_IDEMPOTENCY_TTL_SECS` (default 24 h).'
+        required: false
+        schema:
+          type: string
+          maxLength: 255
+          minLength: 1
+          pattern: ^[A-Za-z0-9_.:~+/=-]{1,255}$
       requestBody:
         content:
           multipart/form-data:
@@ -152,6 +165,8 @@ paths:
           $ref: '#/components/responses/MethodNotAllowed'
         '408':
           $ref: '#/components/responses/Timeout'
+        '409':
+          $ref: '#/components/responses/Conflict'
         '413':
           $ref: '#/components/responses/TooLarge'
         '415':
@@ -185,7 +200,7 @@ paths:
         '408':
           $ref: '#/components/responses/Timeout'
     delete:
-      summary: Delete a mesh (models keep their own copy of their training mesh).
+      summary: Delete a mesh. Refused (409) while a queued or running job trains on it. Models trained on it keep rendering (each embeds its training mesh); their `mesh_id` then names no stored mesh, until the same OBJ is uploaded again (ids are content hashes).
       operationId: deleteMesh
       parameters:
       - name: id
@@ -252,6 +267,16 @@ paths:
     post:
       summary: Queue a training job. Inputs are checked now (4xx), training happens later.
       operationId: createTrainingJob
+      parameters:
+      - name: Idempotency-Key
+        in: header
+        description: 'Makes a retry safe: a request repeating an earlier successful one''s key and content gets that first response again (same status and id, header `Idempotent-Replayed: true`) instead of creating anew. The same key with another request is a 422; a retry while the first runs, a 409. Keys are kept `HP_IDEMPOTENCY_TTL_SECS` (default 24 h).'
+        required: false
+        schema:
+          type: string
+          maxLength: 255
+          minLength: 1
+          pattern: ^[A-Za-z0-9_.:~+/=-]{1,255}$
       requestBody:
         content:
           multipart/form-data:
@@ -278,6 +303,8 @@ paths:
           $ref: '#/components/responses/MethodNotAllowed'
         '408':
           $ref: '#/components/responses/Timeout'
+        '409':
+          $ref: '#/components/responses/Conflict'
         '413':
           $ref: '#/components/responses/TooLarge'
         '415':
@@ -397,6 +424,16 @@ paths:
     post:
       summary: Import a model file (.hpm, as downloaded from /v1/models/{id}/file or written by the CLI's train).
       operationId: importModel
+      parameters:
+      - name: Idempotency-Key
+        in: header
+        description: 'Makes a retry safe: a request repeating an earlier successful one''s key and content gets that first response again (same status and id, header `Idempotent-Replayed: true`) instead of creating anew. The same key with another request is a 422; a retry while the first runs, a 409. Keys are kept `HP_IDEMPOTENCY_TTL_SECS` (default 24 h).'
+        required: false
+        schema:
+          type: string
+          maxLength: 255
+          minLength: 1
+          pattern: ^[A-Za-z0-9_.:~+/=-]{1,255}$
       requestBody:
         content:
           multipart/form-data:
@@ -423,6 +460,8 @@ paths:
           $ref: '#/components/responses/MethodNotAllowed'
         '408':
           $ref: '#/components/responses/Timeout'
+        '409':
+          $ref: '#/components/responses/Conflict'
         '413':
           $ref: '#/components/responses/TooLarge'
         '415':

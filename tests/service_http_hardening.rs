@@ -206,10 +206,10 @@ fn sigterm_stops_the_server_promptly_while_renders_run() {
     let (model_id, _) = trained_model(&server);
     assert!(upload_mesh(&server, mesh_bytes("stanford-bunny"), None).status().is_success());
     let url = server.url(&format!("/v1/models/{model_id}/render"));
-    // Six slow renders in one slot: finishing them all would take many seconds.
-    let renders: Vec<_> = (0..6)
+    // Twenty slow renders in one slot: finishing them all would take well over 10 s.
+    let renders: Vec<_> = (0..20)
         .map(|k| {
-            let (url, body) = (url.clone(), slow_render_body(SLOW_SIDE, 10.0 * k as f64));
+            let (url, body) = (url.clone(), slow_render_body(SLOW_SIDE, 5.0 * k as f64));
             std::thread::spawn(move || client().post(url).json(&body).send().map(|r| r.status()))
         })
         .collect();
@@ -222,13 +222,14 @@ fn sigterm_stops_the_server_promptly_while_renders_run() {
     let status = server.terminate();
     let took = stopping.elapsed();
     assert!(status.success(), "clean exit: {status:?}");
-    assert!(took < Duration::from_secs(8), "SIGTERM took {took:?} with renders running");
-    for render in renders {
-        // Cancelled (503) or cut off with the connection; none is served as if nothing happened.
-        if let Ok(status) = render.join().unwrap() {
-            assert!(status == 503 || status == 200, "a render during shutdown: {status}");
-        }
-    }
+    // Under the shutdown grace (5 s): the renders were cancelled, not waited for.
+    assert!(took < Duration::from_secs(4), "SIGTERM took {took:?} with renders running");
+    let answered: Vec<u16> =
+        renders.into_iter().filter_map(|r| r.join().unwrap().ok()).map(|s| s.as_u16()).collect();
+    // Cancelled renders answer 503; one may have finished before the signal; a request not
+    // yet accepted when the listener closed gets no answer.
+    assert!(answered.iter().all(|s| [200, 503].contains(s)), "{answered:?}");
+    assert!(answered.contains(&503), "the running render was cancelled: {answered:?}");
 }
 
 #[test]
@@ -331,12 +332,13 @@ fn idempotency_keys_make_creating_posts_safe_to_retry() {
 #[test]
 fn idempotency_keys_expire() {
     let dir = temp_dir("idempotency-ttl");
-    let server = Server::start(dir.path(), &["--idempotency-ttl-secs", "1"]);
+    let server = Server::start(dir.path(), &["--idempotency-ttl-secs", "2"]);
     let spot = mesh_bytes("spot");
     assert_eq!(upload_mesh(&server, spot.clone(), Some("short-lived")).status(), 201);
     let replayed = upload_mesh(&server, spot.clone(), Some("short-lived"));
     assert_eq!(replayed.headers()["idempotent-replayed"], "true");
-    std::thread::sleep(Duration::from_millis(2100));
+    // Expiries are whole seconds: 2 s from the first request are over after 3.
+    std::thread::sleep(Duration::from_millis(3100));
     // Expired: the request runs again (the mesh exists now: 200), and another body is fine.
     let again = upload_mesh(&server, spot, Some("short-lived"));
     assert_eq!(again.status(), 200);

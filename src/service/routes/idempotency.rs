@@ -78,7 +78,6 @@ async fn run_once(
     req: Request,
     next: Next,
 ) -> Result<Response, Response> {
-    let key = check_key(value).map_err(IntoResponse::into_response)?;
     let (parts, body) = req.into_parts();
     let bytes = axum::body::to_bytes(body, state.config.max_body_bytes).await.map_err(|e| {
         let limit = state.config.max_body_bytes;
@@ -92,6 +91,8 @@ async fn run_once(
         }
         .into_response()
     })?;
+    // Checked once the body is read, so the client gets the answer on a usable connection.
+    let key = check_key(value).map_err(IntoResponse::into_response)?;
     let fingerprint = fingerprint(route, &parts, &bytes).await;
     let ttl_secs = i64::try_from(state.config.idempotency_ttl.as_secs()).unwrap_or(i64::MAX);
     let claim = claim(state, route, key, &fingerprint, ttl_secs)
