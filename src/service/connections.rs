@@ -49,8 +49,9 @@ pub struct Limits {
     pub header_read_timeout: Duration,
 }
 
-/// `configured` lowered so that the connections and [`RESERVED_FDS`] fit in `fd_limit` (the
-/// soft `RLIMIT_NOFILE`), keeping at least half of the limit for connections; at least 1.
+/// `configured` lowered so that the connections and 64 reserved descriptors fit in
+/// `fd_limit` (the soft `RLIMIT_NOFILE`), keeping at least half of the limit for connections;
+/// at least 1.
 pub fn connection_cap(configured: usize, fd_limit: Option<u64>) -> usize {
     let Some(limit) = fd_limit else { return configured.max(1) };
     let limit = usize::try_from(limit).unwrap_or(usize::MAX);

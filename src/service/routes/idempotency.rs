@@ -31,7 +31,7 @@ pub const ROUTES: [&str; 3] = ["/v1/meshes", "/v1/training-jobs", "/v1/models"];
 /// The longest key.
 pub const MAX_KEY_CHARS: usize = 255;
 /// What a key may contain (UUIDs, ULIDs, base64 and the like): the regular expression the
-/// OpenAPI document states, checked by [`check_key`].
+/// OpenAPI document states (checked without a regex engine).
 pub const KEY_PATTERN: &str = "^[A-Za-z0-9_.:~+/=-]{1,255}$";
 /// The largest response kept for replay (the views are a few KB).
 const MAX_STORED_BYTES: usize = 1024 * 1024;
