@@ -36,7 +36,7 @@ const EVICTION_WAIT: Duration = Duration::from_millis(200);
 
 /// The answer to a connection over the cap (written if the socket takes it at once).
 const OVER_CAPACITY: &[u8] = b"HTTP/1.1 503 Service Unavailable\r\n\
-content-type: application/problem+json\r\nconnection: close\r\ncontent-length: 108\r\n\r\n\
+content-type: application/problem+json\r\nconnection: close\r\ncontent-length: 102\r\n\r\n\
 {\"type\":\"about:blank\",\"title\":\"Service Unavailable\",\"status\":503,\
 \"detail\":\"too many open connections\"}";
 
