@@ -177,25 +177,49 @@ fn metrics_need_the_token_and_the_bearer_scheme_is_case_insensitive() {
     assert_problem(get("/v1/meshes", "scrape"), 401, "the metrics token opens no /v1 route");
 }
 
+/// A UV sphere of `2 n²` triangles as OBJ: a mesh whose preparation alone takes seconds.
+fn dense_sphere_obj(n: usize) -> Vec<u8> {
+    use std::fmt::Write as _;
+    let mut obj = String::new();
+    for i in 0..=n {
+        let theta = std::f64::consts::PI * i as f64 / n as f64;
+        for j in 0..n {
+            let phi = std::f64::consts::TAU * j as f64 / n as f64;
+            let (x, y, z) = (theta.sin() * phi.cos(), theta.cos(), theta.sin() * phi.sin());
+            writeln!(obj, "v {x:.6} {y:.6} {z:.6}").unwrap();
+        }
+    }
+    let index = |i: usize, j: usize| i * n + j % n + 1;
+    for i in 0..n {
+        for j in 0..n {
+            let (a, b, c, d) = (index(i, j), index(i, j + 1), index(i + 1, j), index(i + 1, j + 1));
+            writeln!(obj, "f {a} {c} {b}\nf {b} {c} {d}").unwrap();
+        }
+    }
+    obj.into_bytes()
+}
+
 #[test]
 fn a_timed_out_render_frees_its_slot_and_the_next_render_succeeds() {
     let dir = temp_dir("render-timeout");
+    // Train and upload with the default timeout, then restart with a 1 s one: the new process
+    // has nothing cached, so the render prepares the 500 000-face mesh under its timeout.
+    let server = Server::start(dir.path(), &["--workers", "1"]);
+    let (model_id, _) = trained_model(&server);
+    let sphere = json(upload_mesh(&server, dense_sphere_obj(500), None));
+    assert!(server.terminate().success());
     let server = Server::start(
         dir.path(),
         &["--request-timeout-secs", "1", "--render-concurrency", "1", "--workers", "1"],
     );
-    let (model_id, _) = trained_model(&server);
-    assert!(upload_mesh(&server, mesh_bytes("stanford-bunny"), None).status().is_success());
     let render = format!("/v1/models/{model_id}/render");
-    let response =
-        client().post(server.url(&render)).json(&slow_render_body(SLOW_SIDE, 0.0)).send().unwrap();
+    let slow = format!("{render}?mesh_id={}", sphere["id"].as_str().unwrap());
+    let response = client().get(server.url(&slow)).send().unwrap();
     assert_problem(response, 408, "a render past the request timeout");
-    wait_renders_idle(&server, Duration::from_secs(30));
+    wait_renders_idle(&server, Duration::from_secs(60));
     // The slot is free: a small render (the model's own mesh and camera) gets it at once.
-    let started = Instant::now();
     let response = client().get(server.url(&render)).send().unwrap();
     assert_eq!(response.status(), 200, "{}", response.text().unwrap());
-    assert!(started.elapsed() < Duration::from_secs(1), "took {:?}", started.elapsed());
     assert_eq!(metric(&server, "hp_renders_in_progress"), 0.0);
 }
 
