@@ -58,6 +58,15 @@ pub mod defaults {
     pub const MAX_TRAINING_SECONDS: f64 = 4.0 * 3600.0;
     /// Estimated peak memory a training job may use, MiB (libtorch's runtime on top).
     pub const MAX_TRAINING_MEMORY_MIB: u64 = 1024;
+
+    // HTTP hardening (connections, metrics, retries).
+    /// Open connections at once; lowered to fit the process's file-descriptor limit.
+    pub const MAX_CONNECTIONS: usize = 1024;
+    /// A client has this long to send a request's headers (the next ones too, on a kept-alive
+    /// connection) before its connection is closed.
+    pub const HEADER_READ_TIMEOUT: Duration = Duration::from_secs(10);
+    /// How long an `Idempotency-Key` is remembered.
+    pub const IDEMPOTENCY_TTL: Duration = Duration::from_secs(24 * 3600);
 }
 
 /// Everything that configures a server (CLI flags / `HP_*` env, see `cli::ServeArgs`).
@@ -110,6 +119,18 @@ pub struct ServiceConfig {
     pub max_training_seconds: f64,
     /// Training jobs whose estimated peak memory is larger are refused (`422`), MiB.
     pub max_training_memory_mib: u64,
+
+    // HTTP hardening.
+    /// Connections open at once (also bounded by the file-descriptor limit); beyond it, the
+    /// oldest connection that has not sent a whole request yet is closed, else the new one.
+    pub max_connections: usize,
+    /// Time a client has to send a request's headers.
+    pub header_read_timeout: Duration,
+    /// When set, `/metrics` requires `Authorization: Bearer <metrics_token>`; unset, it
+    /// requires the `api_token` when there is one.
+    pub metrics_token: Option<String>,
+    /// How long an `Idempotency-Key` and its first response are kept.
+    pub idempotency_ttl: Duration,
 }
 
 impl Default for ServiceConfig {
@@ -137,6 +158,10 @@ impl Default for ServiceConfig {
             job_retention_days: defaults::JOB_RETENTION_DAYS,
             max_training_seconds: defaults::MAX_TRAINING_SECONDS,
             max_training_memory_mib: defaults::MAX_TRAINING_MEMORY_MIB,
+            max_connections: defaults::MAX_CONNECTIONS,
+            header_read_timeout: defaults::HEADER_READ_TIMEOUT,
+            metrics_token: None,
+            idempotency_ttl: defaults::IDEMPOTENCY_TTL,
         }
     }
 }
