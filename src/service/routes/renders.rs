@@ -241,7 +241,7 @@ async fn render(
     }
     let model = loaded_model(state, &id, &slot).await?;
     let surface = match &spec.mesh_id {
-        Some(mesh) => prepared_mesh(state, mesh, &slot).await?,
+        Some(mesh) => prepared_mesh(state, mesh, &slot, &cancel).await?,
         None => model.surface.clone().ok_or_else(|| {
             ServiceError::Invalid(format!("model `{id}` carries no mesh: pass mesh_id"))
         })?,
@@ -359,6 +359,7 @@ async fn prepared_mesh(
     state: &AppState,
     id: &MeshId,
     slot: &Slot,
+    cancel: &CancelFlag,
 ) -> Result<Arc<Surface>, ServiceError> {
     if let Some(s) = state.cache.mesh(id) {
         return Ok(s);
@@ -367,14 +368,17 @@ async fn prepared_mesh(
         .await?
         .ok_or_else(|| ServiceError::not_found::<MeshId>(id.as_str()))?;
     let limits = state.config.mesh_limits();
-    let slot = slot.clone();
+    let (slot, cancel, name) = (slot.clone(), cancel.clone(), id.as_str().to_string());
     let surface = tokio::task::spawn_blocking(move || {
         let _slot = slot;
-        parse_obj(&obj, &limits).map(|m| Arc::new(Surface::new(m, SurfaceParams::default())))
+        let mesh = parse_obj(&obj, &limits).map_err(|e| format!("stored mesh `{name}`: {e}"))?;
+        Surface::prepare(mesh, SurfaceParams::default(), &cancel)
+            .map(Arc::new)
+            .map_err(|_| "mesh preparation was cancelled".to_string())
     })
     .await
     .map_err(|e| ServiceError::Internal(format!("mesh preparation: {e}")))?
-    .map_err(|e| ServiceError::Internal(format!("stored mesh `{id}`: {e}")))?;
+    .map_err(ServiceError::Internal)?;
     state.cache.put_mesh(id, surface.clone());
     Ok(surface)
 }
