@@ -180,7 +180,8 @@ fn the_default_budget_admits_the_documented_configurations_and_refuses_the_issue
         r#"{"mlp": {"kind": "offset2d"}}"#,
     ] {
         let c = config(json);
-        let cost = api::training_cost(&surface, &camera, &c).expect("spot's training view is within the sample budget");
+        let cost = api::training_cost(&surface, &camera, &c)
+            .expect("spot's training view is within the sample budget");
         assert!(cost.training_samples > 100, "{json}: {cost:?}");
         // Comfortably: half the budget at most.
         assert!(cost.seconds < budget.max_seconds / 2.0, "{json}: {}", cost.summary());
@@ -191,7 +192,8 @@ fn the_default_budget_admits_the_documented_configurations_and_refuses_the_issue
         );
     }
     let issue = config(ISSUE_CONFIG);
-    let cost = api::training_cost(&surface, &camera, &issue).expect("spot's training view is within the sample budget");
+    let cost = api::training_cost(&surface, &camera, &issue)
+        .expect("spot's training view is within the sample budget");
     let refused = api::check_training_cost(&issue, &cost, &budget);
     assert!(matches!(refused, Err(api::ApiError::TrainingBudget(_))), "{}", cost.summary());
     // Even with no contour sample at all, the issue's configuration is over: the service
