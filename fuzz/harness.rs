@@ -24,8 +24,11 @@ use human_perspective::io::sketch::{
 };
 use human_perspective::matching::MatchParams;
 
+/// A fuzz target's body: runs one input, panicking only on a bug.
+pub type TargetBody = fn(&[u8]);
+
 /// Every target: its name (the `cargo fuzz` target and the corpus directory) and its body.
-pub const TARGETS: &[(&str, fn(&[u8]))] = &[
+pub const TARGETS: &[(&str, TargetBody)] = &[
     ("obj", obj),
     ("sketch_svg", sketch_svg),
     ("sketch_strokes_json", sketch_strokes_json),
