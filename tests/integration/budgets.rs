@@ -336,6 +336,17 @@ fn far_curves_in_svg_are_rejected_naming_the_element_and_stroke() {
 }
 
 #[test]
+fn unsized_svg_keeps_the_absolute_coordinate_bound() {
+    let svg = r#"<svg xmlns="http://www.w3.org/2000/svg"><path id="far" d="M 0 0 L 1e9 5" stroke="black"/></svg>"#;
+    match parse_sketch(svg.as_bytes(), SketchFormat::Svg, &limits()) {
+        Err(e @ SketchError::SvgElement { .. }) => {
+            assert!(e.to_string().contains("far") && e.to_string().contains("farther than"), "{e}")
+        }
+        other => panic!("{other:?}"),
+    }
+}
+
+#[test]
 fn far_points_in_stroke_json_are_rejected_naming_the_stroke() {
     match parse_sketch(far_points_json().as_bytes(), SketchFormat::StrokesJson, &limits()) {
         Err(e @ SketchError::OutsideImage { stroke: 1, .. }) => {

@@ -641,14 +641,22 @@ fn vectors_must_be_three_numbers() {
 }
 
 #[test]
-fn field_of_view_outside_0_180_is_rejected() {
-    for fov in [json!(0), json!(0.0), json!(180), json!(180.0), json!(-5), json!(1e308), json!(720)]
-    {
+fn field_of_view_outside_1_180_is_rejected() {
+    for fov in [
+        json!(0),
+        json!(0.0),
+        json!(0.5),
+        json!(180),
+        json!(180.0),
+        json!(-5),
+        json!(1e308),
+        json!(720),
+    ] {
         let reason = rejects(
             &with(spec_example(), "/projection/fov_y_deg", fov.clone()),
             "projection.fov_y_deg",
         );
-        assert!(reason.contains("(0, 180)"), "{fov}: {reason}");
+        assert!(reason.contains("[1, 180)"), "{fov}: {reason}");
     }
     let reason = rejects(
         &with(spec_example(), "/projection/fov_y_deg", json!("abc")),
@@ -657,7 +665,7 @@ fn field_of_view_outside_0_180_is_rejected() {
     assert!(reason.contains("number"), "{reason}");
     rejects(&with(spec_example(), "/projection/fov_y_deg", json!(null)), "projection.fov_y_deg");
     // Just inside is fine.
-    parse(&with(spec_example(), "/projection/fov_y_deg", json!(0.001)));
+    parse(&with(spec_example(), "/projection/fov_y_deg", json!(1.0)));
     parse(&with(spec_example(), "/projection/fov_y_deg", json!(179.9)));
 }
 

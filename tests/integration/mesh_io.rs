@@ -618,7 +618,9 @@ fn groups_objects_and_materials_are_concatenated_without_opening_files() {
     let text = "mtllib /etc/passwd\no first\nusemtl red\nv 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n\
                 g second\nusemtl blue\nv 0 0 1\nv 1 0 1\nv 0 1 1\nf 4 5 6\ns off\nf -1 -2 -3\n";
     let mesh = load_ok(text.as_bytes());
-    assert_eq!(mesh.triangles.len(), 3);
+    // `f -1 -2 -3` is `f 4 5 6` reversed: the same face, dropped as a duplicate.
+    assert_eq!(mesh.triangles.len(), 2);
+    assert_eq!(mesh.report.duplicate_faces, 1);
     assert_eq!(mesh.positions.len(), 6);
 }
 
@@ -656,7 +658,9 @@ fn teapot_welds_duplicated_seam_vertices() {
 fn suzanne_quads_and_parts_triangulate_to_968_triangles() {
     let mesh = load_real("suzanne");
     assert_eq!(mesh.report.input_triangles, 968, "{:?}", mesh.report);
-    assert_eq!(mesh.triangles.len(), 968, "{:?}", mesh.report);
+    // Two of them coincide once the 2 seam vertices are welded: one is dropped.
+    assert_eq!(mesh.report.duplicate_faces, 1, "{:?}", mesh.report);
+    assert_eq!(mesh.triangles.len(), 967, "{:?}", mesh.report);
     assert_eq!(mesh.report.degenerate_faces, 0);
 }
 

@@ -795,10 +795,10 @@ fn bad_numbers_in_svg_name_the_element() {
         (r#"<polyline id="bad" points="0 0 5 5 7" stroke="black"/>"#, "points"),
         (r#"<polyline id="bad" points="0 0 5 inf" stroke="black"/>"#, "points"),
         (r#"<circle id="bad" cx="1" cy="1" r="NaN" stroke="black"/>"#, "`r`"),
-        (r#"<path id="bad" d="M 0 0 L 1e9 5" stroke="black"/>"#, "farther than"),
+        (r#"<path id="bad" d="M 0 0 L 1e9 5" stroke="black"/>"#, "max_outside_images"),
         (
             r#"<g transform="scale(1e30)"><path id="bad" d="M 0 0 L 1 1" stroke="black"/></g>"#,
-            "farther than",
+            "max_outside_images",
         ),
     ] {
         let e = expect_err(svg_sketch(&svg(body)), body);
@@ -1024,7 +1024,7 @@ fn json_round_trip_is_exact() {
         assert_eq!(back, sketch, "{name}");
     }
     let fractional = Sketch {
-        image: Some(ImageSize { width: 7, height: 3 }),
+        image: Some(ImageSize { width: 7000, height: 3100 }),
         strokes: vec![Stroke {
             points_px: vec![v(0.1, 1.0 / 3.0), v(-2.5e-7, 6.02e23 / 1e20), v(1e-300, 5.0)],
         }],

@@ -189,8 +189,8 @@ pub enum SketchError {
     },
     /// A point farther outside the image than [`SketchLimits::max_outside_images`].
     #[error(
-        "stroke {stroke}: point ({x}, {y}) px is more than {limit} image sizes outside the \
-         {}x{} px image (max_outside_images)",
+        "stroke {stroke}: point ({x}, {y}) px is farther outside the {}x{} px image than \
+         {limit} times its size (max_outside_images)",
         .image.width, .image.height
     )]
     OutsideImage {

@@ -149,8 +149,8 @@ fn add_svg_path(
             return Err(SketchError::SvgElement {
                 element: element(),
                 reason: format!(
-                    "stroke {}: point ({}, {}) px is more than {outside} image sizes outside \
-                     the {}x{} px image (max_outside_images)",
+                    "stroke {}: point ({}, {}) px is farther outside the {}x{} px image \
+                     than {outside} times its size (max_outside_images)",
                     b.stroke_index(),
                     q.x,
                     q.y,
