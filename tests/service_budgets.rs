@@ -132,10 +132,16 @@ fn hostile_small_inputs_get_a_4xx_or_a_bounded_answer_and_the_server_stays_up() 
 
     // Sketches whose curves or points lie far outside the image, as training jobs.
     let far_cubics = format!(
-        r#"<svg xmlns="http://www.w3.org/2000/svg" width="512" height="512"><path d="M 0 0 {}" stroke="black" fill="none"/></svg>"#,
+        concat!(
+            r#"<svg xmlns="http://www.w3.org/2000/svg" width="512" height="512">"#,
+            r#"<path d="M 0 0 {}" stroke="black" fill="none"/></svg>"#
+        ),
         "c 1e6 1e6 -1e6 -1e6 1 1 ".repeat(5_000)
     );
-    let far_quad = r#"<svg xmlns="http://www.w3.org/2000/svg" width="512" height="512"><path d="M 0 0 Q 9e6 9e6 0 0 T 1 1 T 2 2" stroke="black" fill="none"/></svg>"#;
+    let far_quad = concat!(
+        r#"<svg xmlns="http://www.w3.org/2000/svg" width="512" height="512">"#,
+        r#"<path d="M 0 0 Q 9e6 9e6 0 0 T 1 1 T 2 2" stroke="black" fill="none"/></svg>"#
+    );
     let far_json = json!({
         "image": { "width": 512, "height": 512 },
         "strokes": [{ "points": [[10, 10], [9e6, 9e6], [20, 20]] }]

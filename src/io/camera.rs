@@ -507,7 +507,7 @@ fn parse_projection(
         "perspective" => {
             reject_unknown(obj, "projection", &["type", "fov_y_deg", "near", "far"])?;
             let fov = number(get(obj, "projection", "fov_y_deg")?, "projection.fov_y_deg")?;
-            if !(fov >= MIN_FOV_Y_DEG && fov < 180.0) {
+            if !(MIN_FOV_Y_DEG..180.0).contains(&fov) {
                 return Err(field_err(
                     "projection.fov_y_deg",
                     format!("{fov} is outside [{MIN_FOV_Y_DEG}, 180) degrees"),

@@ -112,13 +112,19 @@ fn orthographic_on(center: DVec3, half_height: f64) -> Value {
 /// at 5 000), in a 512² image.
 pub fn far_cubics_svg(repeats: usize) -> String {
     format!(
-        r#"<svg xmlns="http://www.w3.org/2000/svg" width="512" height="512"><path d="M 0 0 {}" stroke="black" fill="none"/></svg>"#,
+        concat!(
+            r#"<svg xmlns="http://www.w3.org/2000/svg" width="512" height="512">"#,
+            r#"<path d="M 0 0 {}" stroke="black" fill="none"/></svg>"#
+        ),
         "c 1e6 1e6 -1e6 -1e6 1 1 ".repeat(repeats)
     )
 }
 
 /// The issue's 198-byte SVG: a quadratic with a control point at 9e6.
-pub const FAR_QUAD_SVG: &str = r#"<svg xmlns="http://www.w3.org/2000/svg" width="512" height="512"><path d="M 0 0 Q 9e6 9e6 0 0 T 1 1 T 2 2" stroke="black" fill="none"/></svg>"#;
+pub const FAR_QUAD_SVG: &str = concat!(
+    r#"<svg xmlns="http://www.w3.org/2000/svg" width="512" height="512">"#,
+    r#"<path d="M 0 0 Q 9e6 9e6 0 0 T 1 1 T 2 2" stroke="black" fill="none"/></svg>"#
+);
 
 /// Stroke JSON in a 512² image whose second stroke has a point far outside it.
 pub fn far_points_json() -> String {
