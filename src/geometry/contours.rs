@@ -23,13 +23,14 @@ pub const MAX_CONTOUR_SAMPLES: usize = 500_000;
 /// Why the contours of a view could not be extracted.
 #[derive(Debug, thiserror::Error)]
 pub enum ContourError {
-    /// The view's visible-or-not chains are longer, in samples, than the budget: the camera is
-    /// zoomed in far (a tiny `projection.fov_y_deg` or `projection.half_height`), or the
-    /// object passes right in front of the eye.
+    /// The view's chains (visible or not) are longer, in samples, than the budget: the camera
+    /// is zoomed in far (a tiny `projection.fov_y_deg` or `projection.half_height`), the object
+    /// passes right in front of the eye, or the mesh has tens of thousands of feature lines.
     #[error(
         "the view needs about {estimated} contour samples, more than the budget of {budget} \
-         (max_samples): the object projects far larger than the image; widen the camera's \
-         field of view (projection.fov_y_deg / projection.half_height) or move it back"
+         (max_samples): the camera is zoomed in far (widen projection.fov_y_deg or \
+         projection.half_height, or move it back), the object passes right in front of the \
+         eye, or the mesh has that many feature lines"
     )]
     TooManySamples {
         /// Samples the view's chains would take (saturating; `u64::MAX` for an unbounded one).
