@@ -4,66 +4,21 @@
 //! far SVG curves, a 0.01° camera, a ±1e6 triangle); the bounds are on status and memory.
 
 mod service_common;
+#[path = "common/hostile.rs"]
+mod hostile;
 
 use std::time::Duration;
 
 use reqwest::blocking::multipart;
 use serde_json::{Value, json};
+use hostile::*;
 use service_common::*;
-
-/// Peak resident memory of `pid` (VmHWM), bytes.
-fn peak_rss_bytes(pid: u32) -> u64 {
-    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap();
-    let line = status.lines().find(|l| l.starts_with("VmHWM:")).expect("VmHWM in status");
-    let kb: u64 = line.split_whitespace().nth(1).unwrap().parse().unwrap();
-    kb * 1024
-}
-
-fn assert_healthy(server: &Server, after: &str) {
-    let response = client().get(server.url("/healthz")).send();
-    let ok = response.as_ref().is_ok_and(|r| r.status() == 200);
-    assert!(ok, "/healthz after {after}: {response:?}\n{}", server.log());
-}
 
 fn upload_mesh(server: &Server, obj: &str) -> Value {
     let form = multipart::Form::new().part("mesh", part(obj.as_bytes().to_vec(), "m.obj"));
     let response = client().post(server.url("/v1/meshes")).multipart(form).send().unwrap();
     assert!(response.status().is_success(), "upload: {}", response.status());
     json(response)
-}
-
-/// 3 vertices and `copies` copies of `f 1 2 3`.
-fn duplicate_faces_obj(copies: usize) -> String {
-    let mut obj = String::from("v 0 0 0\nv 1 0 0\nv 0 1 0\n");
-    obj.push_str(&"f 1 2 3\n".repeat(copies));
-    obj
-}
-
-/// `count` distinct triangles sharing one edge.
-fn fan_obj(count: usize) -> String {
-    let mut obj = String::from("v 0 0 0\nv 0 0 1\n");
-    for k in 0..count {
-        let a = k as f64 * std::f64::consts::TAU / count as f64;
-        obj.push_str(&format!("v {} {} 0.5\n", a.cos(), a.sin()));
-    }
-    for k in 0..count {
-        obj.push_str(&format!("f 1 2 {}\n", k + 3));
-    }
-    obj
-}
-
-/// `count` distinct triangles with one centroid: `(p, z − p, −z)`.
-fn same_centroid_obj(count: usize) -> String {
-    let mut obj = String::from("v 0 0 -1\n");
-    for k in 0..count {
-        let a = k as f64 * std::f64::consts::TAU / count as f64;
-        let (x, y) = (a.cos(), a.sin());
-        obj.push_str(&format!("v {x} {y} 0\nv {} {} 1\n", -x, -y));
-    }
-    for k in 0..count {
-        obj.push_str(&format!("f {} {} 1\n", 2 * k + 2, 2 * k + 3));
-    }
-    obj
 }
 
 #[test]
@@ -105,7 +60,7 @@ fn hostile_small_inputs_get_a_4xx_or_a_bounded_answer_and_the_server_stays_up() 
             }
             other => panic!("{name}: status {other}: {}", response.text().unwrap_or_default()),
         }
-        assert_healthy(&server, name);
+        server.assert_healthy(name);
     }
 
     // Cameras that zoom in without bound.
@@ -121,36 +76,20 @@ fn hostile_small_inputs_get_a_4xx_or_a_bounded_answer_and_the_server_stays_up() 
         narrow["projection"]["fov_y_deg"] = json!(fov);
         let detail = assert_problem(render_with(narrow), 422, "narrow field of view");
         assert!(detail.contains("projection.fov_y_deg"), "{detail}");
-        assert_healthy(&server, "a narrow field of view");
+        server.assert_healthy("a narrow field of view");
     }
     let mut zoomed = camera.clone();
     zoomed["projection"] =
         json!({ "type": "orthographic", "half_height": 1e-5, "near": 0.0, "far": 100.0 });
     let detail = assert_problem(render_with(zoomed), 422, "tiny orthographic window");
     assert!(detail.contains("max_samples"), "{detail}");
-    assert_healthy(&server, "a tiny orthographic window");
+    server.assert_healthy("a tiny orthographic window");
 
     // Sketches whose curves or points lie far outside the image, as training jobs.
-    let far_cubics = format!(
-        concat!(
-            r#"<svg xmlns="http://www.w3.org/2000/svg" width="512" height="512">"#,
-            r#"<path d="M 0 0 {}" stroke="black" fill="none"/></svg>"#
-        ),
-        "c 1e6 1e6 -1e6 -1e6 1 1 ".repeat(5_000)
-    );
-    let far_quad = concat!(
-        r#"<svg xmlns="http://www.w3.org/2000/svg" width="512" height="512">"#,
-        r#"<path d="M 0 0 Q 9e6 9e6 0 0 T 1 1 T 2 2" stroke="black" fill="none"/></svg>"#
-    );
-    let far_json = json!({
-        "image": { "width": 512, "height": 512 },
-        "strokes": [{ "points": [[10, 10], [9e6, 9e6], [20, 20]] }]
-    })
-    .to_string();
     for (name, sketch, file) in [
-        ("far cubics", far_cubics, "s.svg"),
-        ("a far quadratic", far_quad.to_string(), "s.svg"),
-        ("far stroke JSON points", far_json, "s.json"),
+        ("far cubics", far_cubics_svg(5_000), "s.svg"),
+        ("a far quadratic", FAR_QUAD_SVG.to_string(), "s.svg"),
+        ("far stroke JSON points", far_points_json(), "s.json"),
     ] {
         let form = multipart::Form::new()
             .part("sketch", part(sketch, file))
@@ -160,10 +99,8 @@ fn hostile_small_inputs_get_a_4xx_or_a_bounded_answer_and_the_server_stays_up() 
         let response = http.post(server.url("/v1/training-jobs")).multipart(form).send().unwrap();
         let detail = assert_problem(response, 422, name);
         assert!(detail.contains("max_outside_images"), "{name}: {detail}");
-        assert_healthy(&server, name);
+        server.assert_healthy(name);
     }
 
-    let peak = peak_rss_bytes(server.child.id());
-    assert!(peak < 1_500_000_000, "peak RSS {} MB", peak / 1_000_000);
-    eprintln!("server peak RSS: {} MB", peak / 1_000_000);
+    eprintln!("server peak RSS: {:.0} MiB", server.peak_rss_mib());
 }

@@ -17,18 +17,6 @@ use human_perspective::learning::model_file::{
 use reqwest::blocking::multipart::Form;
 use service_common::*;
 
-/// VmHWM (peak resident memory) of a process, MiB.
-fn peak_rss_mib(pid: u32) -> f64 {
-    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap_or_default();
-    status
-        .lines()
-        .find(|l| l.starts_with("VmHWM:"))
-        .and_then(|l| l.split_whitespace().nth(1))
-        .and_then(|kb| kb.parse::<f64>().ok())
-        .map(|kb| kb / 1024.0)
-        .unwrap_or_else(|| panic!("no VmHWM for {pid}"))
-}
-
 /// A small model of spot (2 × 16), written with `change` applied to its metadata and
 /// embedded mesh.
 fn model_file(change: impl FnOnce(&mut ModelMetadata, &mut Option<Vec<u8>>)) -> Vec<u8> {
@@ -56,13 +44,6 @@ fn import(server: &Server, hpm: Vec<u8>) -> reqwest::blocking::Response {
     client().post(server.url("/v1/models")).multipart(form).send().unwrap()
 }
 
-fn assert_healthy(server: &Server, after: &str) {
-    let health = client().get(server.url("/healthz")).send().unwrap();
-    assert_eq!(health.status(), 200, "/healthz after {after}");
-    let peak = peak_rss_mib(server.child.id());
-    assert!(peak < 1536.0, "peak RSS {peak:.0} MiB after {after}");
-}
-
 #[test]
 fn a_model_file_that_imports_renders_and_one_that_would_not_is_a_422() {
     let dir = temp_dir("model-hardening");
@@ -80,13 +61,13 @@ fn a_model_file_that_imports_renders_and_one_that_would_not_is_a_422() {
         ("metadata claiming 4096 x 16", huge, "mlp.width 4096"),
         ("weights of another architecture", too_deep, "weight"),
     ] {
-        let before = peak_rss_mib(server.child.id());
+        let before = server.peak_rss_mib();
         let detail = assert_problem(import(&server, hpm), 422, what);
         assert!(detail.contains(mentions), "{what}: {detail}");
         // The 4096 × 16 network alone is 1.1 GB: nothing of that size may be allocated.
-        let grown = peak_rss_mib(server.child.id()) - before;
+        let grown = server.peak_rss_mib() - before;
         assert!(grown < 256.0, "{what}: the peak RSS grew by {grown:.0} MiB");
-        assert_healthy(&server, what);
+        server.assert_healthy(what);
     }
     assert_eq!(get_json(&server, "/v1/models")["items"].as_array().map(Vec::len), Some(0));
 
@@ -99,7 +80,7 @@ fn a_model_file_that_imports_renders_and_one_that_would_not_is_a_422() {
             client().get(server.url(&format!("/v1/models/{id}/render{query}"))).send().unwrap();
         assert_eq!(render.status(), 200, "render{query}");
     }
-    assert_healthy(&server, "renders");
+    server.assert_healthy("renders");
 }
 
 #[test]
@@ -122,7 +103,7 @@ fn training_over_the_budget_is_refused_with_the_estimate_and_its_drivers() {
     ] {
         assert!(detail.contains(field), "{field}: {detail}");
     }
-    assert_healthy(&server, "the issue's config");
+    server.assert_healthy("the issue's config");
     // Over the memory budget alone, from the training view's contour samples: wide
     // augmentation multiplies them.
     let wide = r#"{"mlp": {"width": 1024, "hidden_layers": 16}, "initial": {"iterations": 1},
@@ -140,7 +121,7 @@ fn training_over_the_budget_is_refused_with_the_estimate_and_its_drivers() {
         let id = json(accepted)["id"].as_str().unwrap().to_string();
         client().delete(server.url(&format!("/v1/training-jobs/{id}"))).send().unwrap();
     }
-    assert_healthy(&server, "accepted jobs");
+    server.assert_healthy("accepted jobs");
     drop(server);
 
     // …and the budget is the server's to set.
@@ -148,5 +129,5 @@ fn training_over_the_budget_is_refused_with_the_estimate_and_its_drivers() {
     let strict = Server::start(dir.path(), &["--max-training-seconds", "0.5"]);
     let detail = assert_problem(post_job(&strict, &inputs, None, LONG_CONFIG), 422, "strict");
     assert!(detail.contains("initial.iterations 1500") && detail.contains("budget"), "{detail}");
-    assert_healthy(&strict, "a strict budget");
+    strict.assert_healthy("a strict budget");
 }

@@ -8,6 +8,8 @@
 
 #[path = "../common/mod.rs"]
 mod common;
+#[path = "../common/hostile.rs"]
+mod hostile;
 
 mod budgets;
 mod camera_io;

@@ -116,6 +116,28 @@ impl Server {
     pub fn log(&self) -> String {
         std::fs::read_to_string(self.data_dir.join("server.log")).unwrap_or_default()
     }
+
+    /// The server's peak resident memory (VmHWM), MiB.
+    pub fn peak_rss_mib(&self) -> f64 {
+        let pid = self.child.id();
+        let status = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap_or_default();
+        status
+            .lines()
+            .find(|l| l.starts_with("VmHWM:"))
+            .and_then(|l| l.split_whitespace().nth(1))
+            .and_then(|kb| kb.parse::<f64>().ok())
+            .map(|kb| kb / 1024.0)
+            .unwrap_or_else(|| panic!("no VmHWM for the server ({pid})"))
+    }
+
+    /// `/healthz` answers `200` and the peak RSS is within issue 11's 1.5 GB, after `after`.
+    pub fn assert_healthy(&self, after: &str) {
+        let response = client().get(self.url("/healthz")).send();
+        let ok = response.as_ref().is_ok_and(|r| r.status() == 200);
+        assert!(ok, "/healthz after {after}: {response:?}\n{}", self.log());
+        let peak = self.peak_rss_mib();
+        assert!(peak < 1430.0, "peak RSS {peak:.0} MiB (over 1.5 GB) after {after}");
+    }
 }
 
 impl Drop for Server {
