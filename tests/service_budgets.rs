@@ -3,15 +3,15 @@
 //! memory stays bounded. The inputs are the ones the issue measured (30 000 duplicate faces,
 //! far SVG curves, a 0.01° camera, a ±1e6 triangle); the bounds are on status and memory.
 
-mod service_common;
 #[path = "common/hostile.rs"]
 mod hostile;
+mod service_common;
 
 use std::time::Duration;
 
+use hostile::*;
 use reqwest::blocking::multipart;
 use serde_json::{Value, json};
-use hostile::*;
 use service_common::*;
 
 fn upload_mesh(server: &Server, obj: &str) -> Value {
