@@ -10,7 +10,6 @@ use std::io::{Read, Write};
 use std::net::TcpStream;
 use std::time::{Duration, Instant};
 
-use human_perspective::io::camera::ImageSize;
 use reqwest::blocking::multipart::Form;
 use serde_json::Value;
 use service_common::*;
@@ -50,21 +49,6 @@ fn upload_mesh(server: &Server, obj: Vec<u8>, key: Option<&str>) -> reqwest::blo
     }
     request.send().unwrap()
 }
-
-/// A render of the bunny in a large image: seconds of work.
-fn slow_render_body(side: u32, azimuth_deg: f64) -> Value {
-    let camera = camera_for(&mesh_bytes("stanford-bunny"), ImageSize { width: side, height: side });
-    serde_json::json!({
-        "camera": camera.to_json(),
-        "mesh_id": human_perspective::service::resources::MeshId::of_obj(
-            &mesh_bytes("stanford-bunny")
-        ).as_str(),
-        "azimuth_deg": azimuth_deg,
-    })
-}
-
-/// The image side that makes a bunny render slow.
-const SLOW_SIDE: u32 = 8192;
 
 #[test]
 fn stalled_headers_neither_starve_healthz_nor_stay_open() {
@@ -226,15 +210,20 @@ fn a_timed_out_render_frees_its_slot_and_the_next_render_succeeds() {
 #[test]
 fn sigterm_stops_the_server_promptly_while_renders_run() {
     let dir = temp_dir("render-shutdown");
-    let server = Server::start(dir.path(), &["--render-concurrency", "1", "--workers", "1"]);
+    // Train and upload, then restart: the new process has nothing cached, so each render
+    // first prepares the 500 000-face mesh (seconds), in one slot. Renders of an already
+    // prepared mesh take milliseconds, too quick to be caught running.
+    let server = Server::start(dir.path(), &["--workers", "1"]);
     let (model_id, _) = trained_model(&server);
-    assert!(upload_mesh(&server, mesh_bytes("stanford-bunny"), None).status().is_success());
-    let url = server.url(&format!("/v1/models/{model_id}/render"));
-    // Twenty slow renders in one slot: finishing them all would take well over 10 s.
+    let sphere = json(upload_mesh(&server, dense_sphere_obj(500), None));
+    assert!(server.terminate().success());
+    let server = Server::start(dir.path(), &["--render-concurrency", "1", "--workers", "1"]);
+    let url = server
+        .url(&format!("/v1/models/{model_id}/render?mesh_id={}", sphere["id"].as_str().unwrap()));
     let renders: Vec<_> = (0..20)
         .map(|k| {
-            let (url, body) = (url.clone(), slow_render_body(SLOW_SIDE, 5.0 * k as f64));
-            std::thread::spawn(move || client().post(url).json(&body).send().map(|r| r.status()))
+            let url = format!("{url}&azimuth_deg={}", 5 * k);
+            std::thread::spawn(move || client().get(url).send().map(|r| r.status()))
         })
         .collect();
     let started = Instant::now();

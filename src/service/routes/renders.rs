@@ -371,14 +371,17 @@ async fn prepared_mesh(
     let (slot, cancel, name) = (slot.clone(), cancel.clone(), id.as_str().to_string());
     let surface = tokio::task::spawn_blocking(move || {
         let _slot = slot;
-        let mesh = parse_obj(&obj, &limits).map_err(|e| format!("stored mesh `{name}`: {e}"))?;
-        Surface::prepare(mesh, SurfaceParams::default(), &cancel)
-            .map(Arc::new)
-            .map_err(|_| "mesh preparation was cancelled".to_string())
+        let mesh = parse_obj(&obj, &limits)
+            .map_err(|e| ServiceError::Internal(format!("stored mesh `{name}`: {e}")))?;
+        // Cancelled: a timed-out request answers nobody; a shutdown answers 503, as `draw`.
+        Surface::prepare(mesh, SurfaceParams::default(), &cancel).map(Arc::new).map_err(|_| {
+            ServiceError::Unavailable(
+                "the render was cancelled: the server is shutting down".into(),
+            )
+        })
     })
     .await
-    .map_err(|e| ServiceError::Internal(format!("mesh preparation: {e}")))?
-    .map_err(ServiceError::Internal)?;
+    .map_err(|e| ServiceError::Internal(format!("mesh preparation: {e}")))??;
     state.cache.put_mesh(id, surface.clone());
     Ok(surface)
 }
