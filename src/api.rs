@@ -11,8 +11,9 @@ use glam::DVec2;
 use crate::cancel::{CancelFlag, Cancelled};
 
 use crate::geometry::contours::{ContourError, ContourParams, Contours, extract_contours};
+use crate::geometry::fitting::{CameraFit, FitError, FitParams};
 use crate::geometry::surface::{Surface, SurfaceParams};
-use crate::io::camera::{Camera, CameraError};
+use crate::io::camera::{Camera, CameraError, ImageSize};
 use crate::io::mesh::{MeshError, MeshLimits, Normalization, parse_obj};
 use crate::io::sketch::{Sketch, SketchError};
 use crate::learning::cost::{TrainingBudget, TrainingCost, estimate_training_cost};
@@ -91,6 +92,17 @@ pub enum ApiError {
     /// [`ApiError::Cancelled`].
     #[error("view: {0}")]
     Contours(ContourError),
+    /// A camera could not be fitted to the sketch (never [`FitError::Cancelled`]: that is
+    /// [`ApiError::Cancelled`]).
+    #[error("camera fit: {0}")]
+    Fit(FitError),
+    /// A camera fit needs the sketch's image size, and neither the sketch nor the request
+    /// gives one.
+    #[error(
+        "the sketch does not say its image size (DifferSketching JSON, an SVG without width, \
+         height or viewBox): give it (`--image WIDTHxHEIGHT`, the `image` field)"
+    )]
+    NoImageSize,
     /// Matching found no stroke for any contour sample: nothing to learn from.
     #[error("no stroke matches any contour of the mesh in this camera; is the camera right?")]
     NoTargets,
@@ -133,6 +145,15 @@ impl From<ContourError> for ApiError {
         match e {
             ContourError::Cancelled(_) => ApiError::Cancelled,
             other => ApiError::Contours(other),
+        }
+    }
+}
+
+impl From<FitError> for ApiError {
+    fn from(e: FitError) -> Self {
+        match e {
+            FitError::Cancelled(_) => ApiError::Cancelled,
+            other => ApiError::Fit(other),
         }
     }
 }
@@ -239,6 +260,24 @@ pub fn render_view_with(
         }
         RenderFormat::Json => serde_json::to_string_pretty(&deviated_json(&contours, &deviated))?,
     })
+}
+
+/// Fits the camera that aligns `surface`'s contours with `sketch` ([`crate::geometry::fitting`]):
+/// the sketch is placed in `image` when given (scaled to it if its own size differs, as
+/// `--rescale-sketch` does), else in its own image; returns the fit and the sketch as it was
+/// fitted (in the fitted camera's image, ready to train on).
+pub fn fit_camera(
+    surface: &Surface,
+    sketch: Sketch,
+    image: Option<ImageSize>,
+    params: &FitParams,
+    progress: &mut dyn FnMut(f64),
+    cancel: &CancelFlag,
+) -> Result<(CameraFit, Sketch), ApiError> {
+    let image = image.or(sketch.image).ok_or(ApiError::NoImageSize)?;
+    let sketch = sketch.fit_to_image(image, true)?;
+    let fit = crate::geometry::fitting::fit_camera(surface, &sketch, image, params, progress, cancel)?;
+    Ok((fit, sketch))
 }
 
 /// Parses a training configuration (JSON; every field optional) and checks its bounds.
@@ -372,17 +411,19 @@ pub struct TrainOutput {
 }
 
 /// Trains on one (mesh, sketch, camera) pair with the default regularization. `sketch` must
-/// live in `camera`'s image (`Sketch::fit_to_image`); `progress` may cancel.
+/// live in `camera`'s image (`Sketch::fit_to_image`); `progress` may cancel. `camera_fit` is
+/// the fit that found `camera`, if it was fitted: the model file keeps it.
 pub fn train_model(
     mesh_obj: &[u8],
     surface: &Surface,
     camera: &Camera,
     sketch: &Sketch,
     config: &TrainConfig,
+    camera_fit: Option<&CameraFit>,
     progress: &mut dyn FnMut(&Progress) -> ControlFlow<()>,
 ) -> Result<TrainOutput, ApiError> {
     let mesh_sha = crate::learning::model_file::sha256_hex(mesh_obj);
-    let trained = train_from_sketch(
+    let mut trained = train_from_sketch(
         surface,
         &mesh_sha,
         camera,
@@ -391,6 +432,9 @@ pub fn train_model(
         &regularize_with_kept_ranges,
         progress,
     )?;
+    if let Some(fit) = camera_fit {
+        trained.metadata.camera_fit = Some(serde_json::to_value(fit.to_json())?);
+    }
     let hpm = write_model(&trained.model, &trained.metadata, Some(mesh_obj))
         .map_err(ApiError::ModelWrite)?;
     Ok(TrainOutput { trained, hpm })

@@ -3,6 +3,7 @@
 //! in `error` ([`CliError`]): 2 for bad input, 1 for internal errors.
 
 mod error;
+mod fit;
 mod progress;
 
 use std::path::{Path, PathBuf};
@@ -53,6 +54,8 @@ pub enum Command {
     Contours(ContoursArgs),
     /// Match a mesh's contours to the strokes of a sketch drawn in the same camera.
     Match(MatchArgs),
+    /// Find the camera that aligns a mesh with a sketch of it (writes camera JSON).
+    FitCamera(fit::FitCameraArgs),
     /// Draw a synthetic sketch with a known deviation field (test data with ground truth).
     Synth(SynthArgs),
     /// Learn an artist's deviation from a sketch of a mesh; writes a model file (.hpm).
@@ -232,9 +235,14 @@ pub struct TrainArgs {
     /// The artist's sketch of it: `.svg` or `.json`.
     #[arg(long)]
     pub sketch: PathBuf,
-    /// Camera JSON aligning the mesh with the sketch.
+    /// Camera JSON aligning the mesh with the sketch, or `auto`: fit it to the sketch first
+    /// (as `fit-camera` does, with the options below; the fitted camera is printed and kept
+    /// in the model file).
     #[arg(long)]
     pub camera: PathBuf,
+    /// With `--camera auto`: how to search for it.
+    #[command(flatten)]
+    pub fit: fit::FitArgs,
     /// Training configuration JSON (every field optional; see the README).
     #[arg(long)]
     pub config: Option<PathBuf>,
@@ -372,6 +380,12 @@ fn load_camera(path: &Path) -> Result<Camera, CliError> {
     Camera::from_json_str(&text).about(path.display())
 }
 
+/// Reads and prepares a mesh file.
+fn load_surface(path: &Path) -> Result<Surface, CliError> {
+    let mesh = load_obj(path, &MeshLimits::default()).about(path.display())?;
+    Ok(Surface::new(mesh, SurfaceParams::default()))
+}
+
 /// Writes an output file (`flag` names the option that chose `path`), creating missing
 /// parent folders: `--out out/sketch.svg` works in a fresh checkout.
 fn write_output(flag: &str, path: &Path, contents: impl AsRef<[u8]>) -> Result<(), CliError> {
@@ -397,6 +411,7 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
     match cli.command {
         Command::Contours(args) => contours(args, cli.quiet),
         Command::Match(args) => match_sketch(args, cli.quiet),
+        Command::FitCamera(args) => fit::fit_camera(args, cli.quiet),
         Command::Synth(args) => synth(args, cli.quiet),
         Command::Train(args) => train(args, cli.quiet),
         Command::Render(args) => render(args, cli.quiet),
@@ -554,13 +569,24 @@ fn train(args: TrainArgs, quiet: bool) -> Result<(), CliError> {
         Some(path) => parse_train_config(&read_input(path, "config")?).about(path.display())?,
         None => TrainConfig::default(),
     };
-    let camera = load_camera(&args.camera)?;
     let mesh_bytes = read_input(&args.mesh, "mesh")?;
     let mesh = parse_obj(&mesh_bytes, &MeshLimits::default()).about(args.mesh.display())?;
-    let sketch = load_sketch(&args.sketch, &SketchLimits::default())
-        .and_then(|s| s.fit_to_image(camera.image, args.rescale_sketch))
-        .about(args.sketch.display())?;
     let surface = Surface::new(mesh, SurfaceParams::default());
+    let sketch = load_sketch(&args.sketch, &SketchLimits::default()).about(args.sketch.display())?;
+    let (camera, sketch, camera_fit) = if args.camera == Path::new("auto") {
+        let (fit, sketch) =
+            args.fit.fit(&surface, sketch, "train", quiet).about(args.sketch.display())?;
+        if !quiet {
+            let camera = serde_json::to_string(&fit.camera.to_json()).map_err(CliError::internal)?;
+            eprintln!("train: fitted camera {camera}");
+        }
+        (fit.camera.clone(), sketch, Some(fit))
+    } else {
+        let camera = load_camera(&args.camera)?;
+        let sketch =
+            sketch.fit_to_image(camera.image, args.rescale_sketch).about(args.sketch.display())?;
+        (camera, sketch, None)
+    };
     let cost = api::training_cost(&surface, &camera, &config)?;
     if !quiet {
         eprintln!("train: {}", cost.summary());
@@ -574,7 +600,7 @@ fn train(args: TrainArgs, quiet: bool) -> Result<(), CliError> {
     let config_name = args.config.as_ref().map_or("--config".into(), |p| p.display().to_string());
     api::check_training_cost(&config, &cost, &budget).about(config_name)?;
     let mut progress = TrainProgress::new(quiet);
-    let output = train_model(&mesh_bytes, &surface, &camera, &sketch, &config, &mut |p| {
+    let output = train_model(&mesh_bytes, &surface, &camera, &sketch, &config, camera_fit.as_ref(), &mut |p| {
         progress.update(p);
         std::ops::ControlFlow::Continue(())
     });

@@ -2,6 +2,7 @@
 //! ([`surface`]), visibility ([`visibility`]), contours ([`contours`]) and polyline
 //! resampling ([`resample`]). Depends only on [`crate::io`].
 pub mod contours;
+pub mod fitting;
 pub mod metrics;
 pub mod procedural;
 pub mod resample;

@@ -51,6 +51,23 @@ impl ImageSize {
     pub fn diag_px(&self) -> f64 {
         (self.width as f64).hypot(self.height as f64)
     }
+
+    /// Parses `WIDTHxHEIGHT` (`1024x768`), each side 1 to [`MAX_IMAGE_SIDE_PX`] pixels: the
+    /// CLI's `--image` and the service's `image` field.
+    pub fn parse(text: &str) -> Result<Self, CameraError> {
+        let side = |s: &str| match s.trim().parse::<u32>() {
+            Ok(n) if (1..=MAX_IMAGE_SIDE_PX).contains(&n) => Some(n),
+            _ => None,
+        };
+        let sides = text.split_once(['x', 'X']);
+        match sides.and_then(|(w, h)| Some(ImageSize { width: side(w)?, height: side(h)? })) {
+            Some(size) => Ok(size),
+            None => Err(field_err(
+                "image",
+                format!("{text:?} is not WIDTHxHEIGHT with sides of 1 to {MAX_IMAGE_SIDE_PX} pixels"),
+            )),
+        }
+    }
 }
 
 /// A camera's projection.

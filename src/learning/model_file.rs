@@ -47,6 +47,11 @@ pub struct ModelMetadata {
     pub config: serde_json::Value,
     /// Metrics measured after training (SPEC §9).
     pub metrics: serde_json::Value,
+    /// When the training camera was fitted to the sketch (`train --camera auto`, a job
+    /// without a camera): the fit's residual, confidence, alternatives and seconds (SPEC
+    /// §14, the camera itself being `training_camera`). Absent when the camera was given.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub camera_fit: Option<serde_json::Value>,
 }
 
 /// Why a `.hpm` file could not be read or written.
@@ -259,6 +264,7 @@ mod tests {
             mesh_id: sha256_hex(b"mesh"),
             config: serde_json::json!({}),
             metrics: serde_json::json!({"alignment_ratio": 0.5}),
+            camera_fit: None,
         }
     }
 

@@ -309,6 +309,7 @@ pub fn train_from_pairs(
         mesh_id: first.input.mesh_id.to_string(),
         config: serde_json::to_value(config).unwrap_or(serde_json::Value::Null),
         metrics: serde_json::json!({ "training_view": metrics, "pairs": per_pair }),
+        camera_fit: None,
     };
     Ok(TrainedModel { model, metadata, metrics })
 }

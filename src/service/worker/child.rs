@@ -225,7 +225,7 @@ fn train(
     let total = total_iterations(&config) as f64;
     let (mut offset, mut stage_name, mut stage_len) = (0usize, String::new(), 0usize);
     let mut last_report: Option<Instant> = None;
-    let output = api::train_model(mesh_obj, &surface, &camera, &sketch, &config, &mut |p| {
+    let output = api::train_model(mesh_obj, &surface, &camera, &sketch, &config, None, &mut |p| {
         let new_stage = p.stage != stage_name;
         if new_stage {
             offset += stage_len;

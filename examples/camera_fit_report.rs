@@ -1,0 +1,186 @@
+//! Camera fitting on synthetic sketches (issue 12's table): for every mesh and seed, a random
+//! true camera (direction anywhere on the sphere, roll within ±20°, field of view 20°–60°, one
+//! case in four orthographic, the object filling 55–85% of the image and off centre by up to
+//! 5%), the analytic drawing drawn by the synthetic artist through a calibrated deviation
+//! field with the stroke degradations on, then `fit_camera` with the true camera hidden (the
+//! projection kind is given, as `fit-camera --projection` takes it). A case succeeds when the
+//! rotation error is ≤ 3°, the relative field-of-view error ≤ 15% (perspective) and the residual
+//! ≤ 1.1× the true camera's.
+//!
+//! `cargo run --release --example camera_fit_report -- [--seeds 1,2,3,4,5,6,7,8]
+//!  [--meshes spot,teapot,...] [--fields mixed,height-scale,...] [--params '{...}']`
+//! (`--params`: JSON overrides of `FitParams`' numbers: directions, rolls, refined,
+//! max_evaluations, truncation_norm, sample_spacing_norm, initial_fov_deg)
+//!
+//! Tuning seeds: 1–8. Report seeds: 101–108 (the README's table).
+
+use std::time::Instant;
+
+use glam::{DQuat, DVec3};
+use human_perspective::cancel::CancelFlag;
+use human_perspective::geometry::contours::extract_default_contours;
+use human_perspective::geometry::fitting::pose::{Pose, Subject, rotation_angle_deg};
+use human_perspective::geometry::fitting::{FitParams, fit_camera, residual};
+use human_perspective::geometry::surface::{Surface, SurfaceParams};
+use human_perspective::io::camera::{Camera, ImageSize, ProjectionKind};
+use human_perspective::synth::{DeviationField, SynthParams, synthesize};
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde_json::json;
+
+#[path = "../tests/common/mod.rs"]
+mod common;
+
+const IMAGE: ImageSize = ImageSize { width: 1024, height: 1024 };
+
+/// The hidden camera of one case.
+fn true_camera(surface: &Surface, rng: &mut ChaCha8Rng) -> Result<Camera, Box<dyn std::error::Error>> {
+    let (center, radius) = surface.mesh.bounding_sphere();
+    let z: f64 = rng.random_range(-1.0..1.0);
+    let phi: f64 = rng.random_range(0.0..std::f64::consts::TAU);
+    let r = (1.0 - z * z).sqrt();
+    let from = DVec3::new(r * phi.cos(), z, r * phi.sin());
+    let roll_deg: f64 = rng.random_range(-20.0..20.0);
+    let orthographic = rng.random_bool(0.25);
+    let fov_y_deg: f64 = rng.random_range(20.0..60.0);
+    let fill: f64 = rng.random_range(0.55..0.85);
+    let shift = [rng.random_range(-0.05..0.05), rng.random_range(-0.05..0.05)];
+    let up_world = if from.cross(DVec3::Y).length() < 1e-3 { DVec3::Z } else { DVec3::Y };
+    let forward = -from;
+    let right = forward.cross(up_world).normalize();
+    let up0 = right.cross(forward);
+    let up = DQuat::from_axis_angle(forward, roll_deg.to_radians()) * up0;
+    // The sphere's image radius is `fill` of half the image.
+    let half = 0.5 * fill;
+    let (eye, projection) = if orthographic {
+        let half_height = radius / (2.0 * half);
+        (center + from * 4.0 * radius, json!({"type": "orthographic", "half_height": half_height,
+            "near": 2.0 * radius, "far": 6.0 * radius}))
+    } else {
+        let t = (0.5 * fov_y_deg.to_radians()).tan();
+        let distance = radius / (2.0 * half * t).atan().sin();
+        (center + from * distance, json!({"type": "perspective", "fov_y_deg": fov_y_deg,
+            "near": (distance - 1.5 * radius).max(0.05 * distance), "far": distance + 1.5 * radius}))
+    };
+    // Off centre: look at a point beside the centre.
+    let span = if orthographic { radius / (2.0 * half) } else { eye.distance(center) * (0.5 * fov_y_deg.to_radians()).tan() };
+    let target = center - (right * shift[0] + up * shift[1]) * 2.0 * span;
+    Ok(Camera::from_json(&json!({
+        "image": {"width": IMAGE.width, "height": IMAGE.height},
+        "view": {"eye": eye.to_array(), "target": target.to_array(), "up": up.to_array()},
+        "projection": projection,
+    }))?)
+}
+
+fn fov_of(camera: &Camera) -> Option<f64> {
+    (camera.kind == ProjectionKind::Perspective)
+        .then(|| (2.0 * (1.0 / camera.projection.y_axis.y).atan()).to_degrees())
+}
+
+fn list(args: &[String], name: &str, default: &[&str]) -> Vec<String> {
+    args.iter()
+        .position(|a| a == name)
+        .and_then(|i| args.get(i + 1))
+        .map(|v| v.split(',').map(String::from).collect())
+        .unwrap_or_else(|| default.iter().map(|s| s.to_string()).collect())
+}
+
+fn percentile(sorted: &[f64], q: f64) -> f64 {
+    if sorted.is_empty() {
+        return f64::NAN;
+    }
+    sorted[((sorted.len() - 1) as f64 * q).round() as usize]
+}
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let args: Vec<String> = std::env::args().collect();
+    let seeds: Vec<u64> = list(&args, "--seeds", &["1", "2", "3", "4", "5", "6", "7", "8"])
+        .iter()
+        .map(|s| s.parse())
+        .collect::<Result<_, _>>()?;
+    let meshes = list(&args, "--meshes", &common::MESHES);
+    let fields = list(&args, "--fields", &["mixed", "height-scale", "foreshortening", "twist"]);
+    let mut base = FitParams::default();
+    if let Some(i) = args.iter().position(|a| a == "--params") {
+        let v: serde_json::Value = serde_json::from_str(args.get(i + 1).ok_or("--params JSON")?)?;
+        let num = |k: &str| v.get(k).and_then(|x| x.as_f64());
+        if let Some(x) = num("directions") { base.directions = x as usize; }
+        if let Some(x) = num("rolls") { base.rolls = x as usize; }
+        if let Some(x) = num("refined") { base.refined = x as usize; }
+        if let Some(x) = num("max_evaluations") { base.max_evaluations = x as usize; }
+        if let Some(x) = num("truncation_norm") { base.truncation_norm = x; }
+        if let Some(x) = num("sample_spacing_norm") { base.sample_spacing_norm = x; }
+        if let Some(x) = num("initial_fov_deg") { base.initial_fov_deg = x; }
+    }
+    println!("| mesh | seed | field | true camera | rotation error | fov error | residual / true | seconds | success | true view among alternatives |");
+    println!("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |");
+    let (mut times, mut successes, mut cases) = (Vec::new(), 0usize, 0usize);
+    let mut per_mesh: Vec<(String, usize, usize)> = Vec::new();
+    for mesh_name in &meshes {
+        let surface = Surface::new(common::load_mesh(mesh_name), SurfaceParams::default());
+        let norm = surface.mesh.normalization;
+        let (mut mesh_ok, mut mesh_cases) = (0, 0);
+        for (k, &seed) in seeds.iter().enumerate() {
+            let mut rng = ChaCha8Rng::seed_from_u64(seed * 1000 + mesh_name.len() as u64);
+            let truth = true_camera(&surface, &mut rng)?;
+            let contours = extract_default_contours(&surface, &truth)?;
+            let field_name = &fields[k % fields.len()];
+            let field = DeviationField::preset(field_name).ok_or("unknown field")?.calibrated(
+                &contours,
+                &truth,
+                &norm,
+                DeviationField::PAPER_DEVIATION_NORM,
+            );
+            let sketch = synthesize(&contours, &truth, &norm, &field, &SynthParams::default(), seed).sketch;
+            let params = FitParams { projection: truth.kind, seed, ..base.clone() };
+            let started = Instant::now();
+            let fit = fit_camera(&surface, &sketch, IMAGE, &params, &mut |_| {}, &CancelFlag::never())?;
+            let seconds = started.elapsed().as_secs_f64();
+            let true_residual = residual(&surface, &sketch, &truth, &params, &CancelFlag::never())?;
+            let subject = Subject { center: norm.center(), radius: 1.0 };
+            let rot = |c: &Camera| Pose::of_camera(c, &subject).map(|p| p.rotation);
+            let (Some(rt), Some(rf)) = (rot(&truth), rot(&fit.camera)) else {
+                return Err("a camera does not see the object's centre".into());
+            };
+            let rotation_error = rotation_angle_deg(rt, rf);
+            let fov_error = match (fov_of(&truth), fov_of(&fit.camera)) {
+                (Some(t), Some(f)) => Some((f - t).abs() / t),
+                _ => None,
+            };
+            let ratio = fit.residual / true_residual;
+            let ok = rotation_error <= 3.0 && fov_error.is_none_or(|e| e <= 0.15) && ratio <= 1.1;
+            let among = fit.alternatives.iter().any(|a| rot(&a.camera).is_some_and(|r| rotation_angle_deg(rt, r) <= 3.0));
+            let described = match fov_of(&truth) {
+                Some(f) => format!("perspective {f:.0}°"),
+                None => "orthographic".into(),
+            };
+            println!(
+                "| {mesh_name} | {seed} | {field_name} | {described} | {rotation_error:.2}° | {} | {ratio:.3} | {seconds:.2} | {} | {} |",
+                fov_error.map_or("–".into(), |e| format!("{:.1}%", e * 100.0)),
+                if ok { "yes" } else { "**no**" },
+                if ok { "–" } else if among { "yes" } else { "no" },
+            );
+            times.push(seconds);
+            cases += 1;
+            mesh_cases += 1;
+            if ok {
+                successes += 1;
+                mesh_ok += 1;
+            }
+        }
+        per_mesh.push((mesh_name.clone(), mesh_ok, mesh_cases));
+    }
+    times.sort_by(f64::total_cmp);
+    println!();
+    for (mesh, ok, n) in &per_mesh {
+        println!("- {mesh}: {ok}/{n}");
+    }
+    println!(
+        "\nsuccess {successes}/{cases} ({:.0}%), fit time median {:.2} s, p90 {:.2} s, max {:.2} s",
+        100.0 * successes as f64 / cases.max(1) as f64,
+        percentile(&times, 0.5),
+        percentile(&times, 0.9),
+        percentile(&times, 1.0)
+    );
+    Ok(())
+}

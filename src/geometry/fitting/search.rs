@@ -1,0 +1,543 @@
+//! The search: global placement of many views on cheap distance-field scores, then
+//! Nelder–Mead on the exact objective (see the module above for the plan).
+
+use std::cell::{Cell, RefCell};
+use std::f64::consts::{PI, TAU};
+use std::time::Instant;
+
+use argmin::core::{CostFunction, Executor};
+use argmin::solver::neldermead::NelderMead;
+use glam::{DQuat, DVec2, DVec3};
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rstar::RTree;
+
+use super::field::DistanceField;
+use super::pose::{Lens, Pose, Subject, looking_from, rolled, rotation_angle_deg};
+use super::{CameraFit, FitAlternative, FitError, FitParams, InitialView};
+use crate::cancel::{CancelFlag, Cancelled};
+use crate::geometry::contours::{ContourError, ContourParams, extract_contours};
+use crate::geometry::resample::resample_polyline;
+use crate::geometry::surface::Surface;
+use crate::io::camera::{Camera, ImageSize, ProjectionKind};
+use crate::io::sketch::Sketch;
+
+/// Side of the square image the global search draws each direction in, pixels.
+const CANONICAL_SIDE_PX: u32 = 256;
+/// The object's radius in that image, pixels.
+const CANONICAL_RADIUS_PX: f64 = 96.0;
+/// Distances in a canonical drawing's field are capped here, canonical pixels.
+const CANONICAL_CAP_PX: f64 = 80.0;
+/// Samples of each drawing scored per placement in the global search.
+const GLOBAL_SAMPLES: usize = 400;
+/// Stroke samples scored per exact evaluation.
+const REFINE_SAMPLES: usize = 1500;
+/// Placements (direction, roll) kept for the 2D refinement.
+const PLACEMENTS_REFINED_2D: usize = 24;
+/// Two views closer than this are the same view, degrees.
+const DISTINCT_DEG: f64 = 20.0;
+/// Most alternatives reported.
+const MAX_ALTERNATIVES: usize = 3;
+
+/// Why an optimization stopped early.
+enum Stop {
+    Cancelled(Cancelled),
+    Evaluations,
+    Time,
+}
+
+/// The exact objective, shared by every stage that re-extracts contours.
+struct Objective<'a> {
+    surface: &'a Surface,
+    subject: Subject,
+    image: ImageSize,
+    strokes: DistanceField,
+    samples: Vec<DVec2>,
+    tau_px: f64,
+    contours: ContourParams,
+    cancel: &'a CancelFlag,
+    evaluations: Cell<usize>,
+}
+
+impl<'a> Objective<'a> {
+    fn new(
+        surface: &'a Surface,
+        sketch: &Sketch,
+        image: ImageSize,
+        params: &FitParams,
+        cancel: &'a CancelFlag,
+    ) -> Self {
+        let diag = image.diag_px();
+        let tau_px = params.truncation_norm * diag;
+        let polylines: Vec<Vec<DVec2>> = sketch.strokes.iter().map(|s| s.points_px.clone()).collect();
+        let corner = DVec2::new(image.width as f64, image.height as f64);
+        let strokes = DistanceField::of_polylines(&polylines, DVec2::ZERO, corner, diag / 700.0, tau_px);
+        let spacing = params.sample_spacing_norm * diag;
+        let all: Vec<DVec2> = polylines
+            .iter()
+            .flat_map(|l| if l.len() > 1 { resample_polyline(l, spacing) } else { l.clone() })
+            .collect();
+        let contours = ContourParams { sample_spacing_norm: params.sample_spacing_norm, ..ContourParams::default() };
+        Self {
+            surface,
+            subject: subject_of(surface),
+            image,
+            strokes,
+            samples: evenly(&all, REFINE_SAMPLES),
+            tau_px,
+            contours,
+            cancel,
+            evaluations: Cell::new(0),
+        }
+    }
+
+    /// The visible contour samples of `camera` in pixels (none when over the sample budget:
+    /// such a view is scored as matching nothing).
+    fn contour_points(&self, camera: &Camera) -> Result<Vec<DVec2>, Cancelled> {
+        self.evaluations.set(self.evaluations.get() + 1);
+        match extract_contours(self.surface, camera, &self.contours, self.cancel) {
+            Ok(c) => Ok(c.curves.into_iter().flat_map(|c| c.points_px).collect()),
+            Err(ContourError::TooManySamples { .. }) => Ok(Vec::new()),
+            Err(ContourError::Cancelled(c)) => Err(c),
+        }
+    }
+
+    /// The residual of a drawing: symmetric truncated chamfer / diagonal.
+    fn residual_of(&self, points: &[DVec2]) -> f64 {
+        let tau = self.tau_px;
+        if points.is_empty() {
+            return tau / self.image.diag_px();
+        }
+        let to_strokes = points.iter().map(|p| self.strokes.at(*p).min(tau)).sum::<f64>() / points.len() as f64;
+        let tree = RTree::bulk_load(points.iter().map(|p| [p.x, p.y]).collect());
+        let to_contours = self
+            .samples
+            .iter()
+            .map(|s| tree.nearest_neighbor([s.x, s.y]).map_or(tau, |n| DVec2::from_array(*n).distance(*s).min(tau)))
+            .sum::<f64>()
+            / self.samples.len().max(1) as f64;
+        0.5 * (to_strokes + to_contours) / self.image.diag_px()
+    }
+
+    /// The residual of a camera.
+    fn residual(&self, camera: &Camera) -> Result<f64, Cancelled> {
+        Ok(self.residual_of(&self.contour_points(camera)?))
+    }
+
+    /// The residual of a pose (a pose that makes no valid camera matches nothing).
+    fn pose_residual(&self, pose: &Pose) -> Result<f64, Cancelled> {
+        match pose.camera(self.image, &self.subject) {
+            Ok(camera) => self.residual(&camera),
+            Err(_) => Ok(self.tau_px / self.image.diag_px()),
+        }
+    }
+}
+
+/// The centre (the normalized frame's origin) and the radius of the mesh.
+fn subject_of(surface: &Surface) -> Subject {
+    let center = surface.mesh.normalization.center();
+    let radius = surface.mesh.positions.iter().map(|p| p.distance(center)).fold(0.0, f64::max);
+    Subject { center, radius: radius.max(1e-9) }
+}
+
+/// At most `n` of `points`, evenly spread over the list (deterministic).
+fn evenly(points: &[DVec2], n: usize) -> Vec<DVec2> {
+    if points.len() <= n {
+        return points.to_vec();
+    }
+    (0..n).map(|i| points[i * points.len() / n]).collect()
+}
+
+/// Centroid and root-mean-square distance from it.
+fn moments(points: &[DVec2]) -> (DVec2, f64) {
+    let n = points.len().max(1) as f64;
+    let centroid = points.iter().copied().sum::<DVec2>() / n;
+    let rms = (points.iter().map(|p| p.distance_squared(centroid)).sum::<f64>() / n).sqrt();
+    (centroid, rms)
+}
+
+/// One direction's canonical drawing: the camera rotation, the contour samples as offsets
+/// from the image of the object's centre, and their distance field.
+struct View {
+    rotation: DQuat,
+    offsets: Vec<DVec2>,
+    field: DistanceField,
+    centroid: DVec2,
+    rms: f64,
+}
+
+/// A placement of a view's drawing on the sketch: turned by `roll` (image radians), scaled
+/// by `scale`, the object's centre at `center` (sketch pixels).
+#[derive(Debug, Clone, Copy)]
+struct Placement {
+    view: usize,
+    roll: f64,
+    scale: f64,
+    center: DVec2,
+    score: f64,
+}
+
+/// The global search's cheap score of a placement (both ways, truncated, / diagonal).
+fn placement_score(view: &View, strokes: &DistanceField, samples: &[DVec2], tau: f64, diag: f64, p: &Placement) -> f64 {
+    if !(p.scale > 1e-9 && p.scale.is_finite()) || view.offsets.is_empty() {
+        return tau / diag;
+    }
+    let (sin, cos) = p.roll.sin_cos();
+    let turn = |v: DVec2| DVec2::new(cos * v.x - sin * v.y, sin * v.x + cos * v.y);
+    let back = |v: DVec2| DVec2::new(cos * v.x + sin * v.y, -sin * v.x + cos * v.y);
+    let a = view.offsets.iter().map(|u| strokes.at(p.center + turn(*u) * p.scale)).sum::<f64>()
+        / view.offsets.len() as f64;
+    let b = samples.iter().map(|x| (p.scale * view.field.at(back(*x - p.center) / p.scale)).min(tau)).sum::<f64>()
+        / samples.len().max(1) as f64;
+    0.5 * (a + b) / diag
+}
+
+/// Unit directions spread evenly (a Fibonacci spiral) over the cap within `cone_deg` of
+/// `axis` (the whole sphere at 180°), turned by `spin`.
+fn directions(count: usize, axis: DVec3, cone_deg: f64, spin: DQuat) -> Vec<DVec3> {
+    let to_axis = DQuat::from_rotation_arc(DVec3::Z, axis.normalize());
+    let min_z = cone_deg.to_radians().cos();
+    let golden = PI * (3.0 - 5f64.sqrt());
+    (0..count)
+        .map(|i| {
+            let z = 1.0 - (1.0 - min_z) * (i as f64 + 0.5) / count as f64;
+            let r = (1.0 - z * z).max(0.0).sqrt();
+            let phi = golden * i as f64;
+            let local = DVec3::new(r * phi.cos(), r * phi.sin(), z);
+            let local = if cone_deg >= 180.0 { spin * local } else { local };
+            to_axis * local
+        })
+        .collect()
+}
+
+/// A uniformly random rotation (Shoemake).
+fn random_rotation(rng: &mut ChaCha8Rng) -> DQuat {
+    let (u1, u2, u3): (f64, f64, f64) = (rng.random(), rng.random(), rng.random());
+    let (a, b) = ((1.0 - u1).sqrt(), u1.sqrt());
+    DQuat::from_xyzw(a * (TAU * u2).sin(), a * (TAU * u2).cos(), b * (TAU * u3).sin(), b * (TAU * u3).cos())
+        .normalize()
+}
+
+/// Minimizes `f` by Nelder–Mead from `x0` with a simplex of `steps`, until it converges, or
+/// `f` stops it; returns the best point seen and its value.
+fn minimize(
+    f: &dyn Fn(&[f64]) -> Result<f64, Stop>,
+    x0: &[f64],
+    steps: &[f64],
+    max_iterations: u64,
+) -> Result<(Vec<f64>, f64), Cancelled> {
+    struct Problem<'a> {
+        f: &'a dyn Fn(&[f64]) -> Result<f64, Stop>,
+        best: &'a RefCell<(Vec<f64>, f64)>,
+        stop: &'a RefCell<Option<Stop>>,
+    }
+    impl CostFunction for Problem<'_> {
+        type Param = Vec<f64>;
+        type Output = f64;
+        fn cost(&self, x: &Vec<f64>) -> Result<f64, argmin::core::Error> {
+            match (self.f)(x) {
+                Ok(v) => {
+                    let mut best = self.best.borrow_mut();
+                    if v < best.1 {
+                        *best = (x.clone(), v);
+                    }
+                    Ok(v)
+                }
+                Err(stop) => {
+                    *self.stop.borrow_mut() = Some(stop);
+                    Err(argmin::core::Error::msg("stopped"))
+                }
+            }
+        }
+    }
+    let best = RefCell::new((x0.to_vec(), f64::INFINITY));
+    let stop = RefCell::new(None);
+    let mut simplex = vec![x0.to_vec()];
+    for (i, step) in steps.iter().enumerate() {
+        let mut x = x0.to_vec();
+        x[i] += step;
+        simplex.push(x);
+    }
+    let Ok(solver) = NelderMead::new(simplex).with_sd_tolerance(1e-7) else {
+        return Ok(best.into_inner());
+    };
+    let problem = Problem { f, best: &best, stop: &stop };
+    // An error is a stop (kept in `stop`) or a solver complaint; either way the best point
+    // seen is the answer.
+    let _ = Executor::new(problem, solver).configure(|state| state.max_iters(max_iterations)).run();
+    if let Some(Stop::Cancelled(c)) = stop.into_inner() {
+        return Err(c);
+    }
+    Ok(best.into_inner())
+}
+
+/// Fits the camera whose contour drawing of `surface` best matches `sketch` (its strokes in
+/// the pixels of `image`). `progress` receives the fraction done, 0–1.
+pub fn fit_camera(
+    surface: &Surface,
+    sketch: &Sketch,
+    image: ImageSize,
+    params: &FitParams,
+    progress: &mut dyn FnMut(f64),
+    cancel: &CancelFlag,
+) -> Result<CameraFit, FitError> {
+    params.check()?;
+    let started = Instant::now();
+    let objective = Objective::new(surface, sketch, image, params, cancel);
+    let diag = image.diag_px();
+    let tau = objective.tau_px;
+    let subject = objective.subject;
+    let initial_pose = match &params.initial {
+        Some(InitialView::Camera(camera)) => Pose::of_camera(camera, &subject),
+        _ => None,
+    };
+    let lens = match (params.projection, initial_pose.map(|p| p.lens)) {
+        (ProjectionKind::Orthographic, _) => Lens::Orthographic,
+        (ProjectionKind::Perspective, Some(Lens::Perspective { fov_y_deg })) => Lens::Perspective {
+            fov_y_deg: fov_y_deg.clamp(params.fov_range_deg[0], params.fov_range_deg[1]),
+        },
+        (ProjectionKind::Perspective, _) => Lens::Perspective { fov_y_deg: params.initial_fov_deg },
+    };
+
+    // 1. One canonical drawing per direction.
+    let mut rng = ChaCha8Rng::seed_from_u64(params.seed);
+    let spin = random_rotation(&mut rng);
+    let (axis, cone, count) = match &params.initial {
+        None => (DVec3::Z, 180.0, params.directions),
+        Some(initial) => {
+            let axis = match initial {
+                InitialView::Direction(d) => d.normalize(),
+                InitialView::Camera(_) => {
+                    initial_pose.map_or(DVec3::Z, |p| p.rotation.inverse() * DVec3::Z)
+                }
+            };
+            let share = (1.0 - params.initial_cone_deg.to_radians().cos()) / 2.0;
+            (axis, params.initial_cone_deg, ((params.directions as f64 * share).ceil() as usize).max(24))
+        }
+    };
+    let canonical = ImageSize { width: CANONICAL_SIDE_PX, height: CANONICAL_SIDE_PX };
+    let canonical_center = DVec2::splat(CANONICAL_SIDE_PX as f64 * 0.5);
+    let canonical_scale = CANONICAL_RADIUS_PX / subject.radius;
+    let canonical_params = ContourParams { sample_spacing_norm: 2.0 / canonical.diag_px(), ..ContourParams::default() };
+    let mut views = Vec::with_capacity(count);
+    for (i, from) in directions(count, axis, cone, spin).into_iter().enumerate() {
+        progress(0.4 * i as f64 / count as f64);
+        let pose = Pose { rotation: looking_from(from), center_px: canonical_center, scale_px: canonical_scale, lens };
+        let Ok(camera) = pose.camera(canonical, &subject) else { continue };
+        objective.evaluations.set(objective.evaluations.get() + 1);
+        let contours = match extract_contours(surface, &camera, &canonical_params, cancel) {
+            Ok(c) => c,
+            Err(ContourError::TooManySamples { .. }) => continue,
+            Err(ContourError::Cancelled(c)) => return Err(c.into()),
+        };
+        let offsets: Vec<DVec2> =
+            contours.curves.iter().flat_map(|c| c.points_px.iter().map(|p| *p - canonical_center)).collect();
+        if offsets.len() < 2 {
+            continue;
+        }
+        let lines: Vec<Vec<DVec2>> =
+            contours.curves.iter().map(|c| c.points_px.iter().map(|p| *p - canonical_center).collect()).collect();
+        let (lo, hi) = offsets.iter().fold((offsets[0], offsets[0]), |(lo, hi), p| (lo.min(*p), hi.max(*p)));
+        let field = DistanceField::of_polylines(&lines, lo, hi, 1.0, CANONICAL_CAP_PX);
+        let offsets = evenly(&offsets, GLOBAL_SAMPLES);
+        let (centroid, rms) = moments(&offsets);
+        views.push(View { rotation: pose.rotation, offsets, field, centroid, rms });
+    }
+    if views.is_empty() {
+        return Err(FitError::NoContours);
+    }
+
+    // Every roll of every view, framed by moments.
+    let global_samples = evenly(&objective.samples, GLOBAL_SAMPLES);
+    let (stroke_centroid, stroke_rms) = moments(&global_samples);
+    let within_cone = |rotation: DQuat| match initial_pose {
+        Some(initial) => rotation_angle_deg(rotation, initial.rotation) <= params.initial_cone_deg,
+        None => true,
+    };
+    let mut placements = Vec::new();
+    for (vi, view) in views.iter().enumerate() {
+        cancel.check()?;
+        let scale = stroke_rms / view.rms.max(1e-9);
+        for k in 0..params.rolls {
+            let roll = TAU * k as f64 / params.rolls as f64;
+            if !within_cone(rolled(view.rotation, -roll)) {
+                continue;
+            }
+            let (sin, cos) = roll.sin_cos();
+            let c = view.centroid * scale;
+            let center = stroke_centroid - DVec2::new(cos * c.x - sin * c.y, sin * c.x + cos * c.y);
+            let mut p = Placement { view: vi, roll, scale, center, score: 0.0 };
+            p.score = placement_score(view, &objective.strokes, &global_samples, tau, diag, &p);
+            placements.push(p);
+        }
+    }
+    placements.sort_by(|a, b| a.score.total_cmp(&b.score));
+
+    // 2. The best placements refined in the plane, on the fields.
+    progress(0.4);
+    let roll_step = TAU / params.rolls as f64;
+    let mut refined_2d: Vec<Placement> = Vec::new();
+    for p in placements.iter().take(PLACEMENTS_REFINED_2D) {
+        cancel.check()?;
+        let view = &views[p.view];
+        let at = |x: &[f64]| Placement {
+            roll: p.roll + x[0],
+            scale: p.scale * x[1].exp(),
+            center: p.center + DVec2::new(x[2], x[3]) * diag,
+            ..*p
+        };
+        let f = |x: &[f64]| Ok(placement_score(view, &objective.strokes, &global_samples, tau, diag, &at(x)));
+        let (x, score) = minimize(&f, &[0.0; 4], &[0.5 * roll_step, 0.1, 0.02, 0.02], 80)?;
+        refined_2d.push(Placement { score, ..at(&x) });
+    }
+    refined_2d.sort_by(|a, b| a.score.total_cmp(&b.score));
+
+    // 3. The best distinct poses refined on the exact objective.
+    let mut starts: Vec<Pose> = Vec::new();
+    if let Some(initial) = initial_pose {
+        starts.push(Pose { lens, ..initial });
+    }
+    for p in &refined_2d {
+        let pose = Pose {
+            rotation: rolled(views[p.view].rotation, -p.roll),
+            center_px: p.center,
+            scale_px: p.scale * canonical_scale,
+            lens,
+        };
+        if starts.iter().all(|s| rotation_angle_deg(s.rotation, pose.rotation) > DISTINCT_DEG) {
+            starts.push(pose);
+        }
+        if starts.len() >= params.refined {
+            break;
+        }
+    }
+    progress(0.5);
+    let mut results: Vec<(Pose, f64)> = Vec::new();
+    let deadline = params.max_seconds;
+    for (si, start) in starts.iter().enumerate() {
+        let done = si as f64 / starts.len() as f64;
+        progress(0.5 + 0.5 * done);
+        if started.elapsed().as_secs_f64() > deadline && !results.is_empty() {
+            break;
+        }
+        match refine(&objective, start, params, &started) {
+            Ok(r) => results.push(r),
+            Err(c) => return Err(c.into()),
+        }
+    }
+    results.sort_by(|a, b| a.1.total_cmp(&b.1));
+    let Some(&(best_pose, best_residual)) = results.first() else {
+        return Err(FitError::NoContours);
+    };
+    let camera_of = |pose: &Pose| pose.camera(image, &subject);
+    let camera = camera_of(&best_pose).map_err(|_| FitError::NoContours)?;
+    let mut kept = vec![best_pose];
+    let mut alternatives = Vec::new();
+    for (pose, residual) in results.iter().skip(1) {
+        if alternatives.len() >= MAX_ALTERNATIVES || *residual > params.alternative_factor * best_residual {
+            break;
+        }
+        if kept.iter().all(|k| rotation_angle_deg(k.rotation, pose.rotation) > DISTINCT_DEG) {
+            if let Ok(camera) = camera_of(pose) {
+                kept.push(*pose);
+                alternatives.push(FitAlternative { camera, residual: *residual });
+            }
+        }
+    }
+    let runner_up = results
+        .iter()
+        .skip(1)
+        .find(|(pose, _)| rotation_angle_deg(pose.rotation, best_pose.rotation) > DISTINCT_DEG)
+        .map(|r| r.1);
+    progress(1.0);
+    Ok(CameraFit {
+        camera,
+        residual: best_residual,
+        confidence: confidence(best_residual, runner_up, params.truncation_norm),
+        alternatives,
+        seconds: started.elapsed().as_secs_f64(),
+        evaluations: objective.evaluations.get(),
+    })
+}
+
+/// 0–1: how low the residual is against the truncation (a residual of half the truncation
+/// is no fit at all), times how clearly it beats the best distinct other view (a mirror view
+/// within 5% leaves little confidence in either).
+fn confidence(residual: f64, runner_up: Option<f64>, truncation_norm: f64) -> f64 {
+    let quality = (1.0 - residual / (0.5 * truncation_norm)).clamp(0.0, 1.0);
+    let margin = match runner_up {
+        Some(r) if residual > 0.0 => 1.0 - (-(r / residual - 1.0).max(0.0) / 0.15).exp(),
+        _ => 1.0,
+    };
+    quality * margin
+}
+
+/// Nelder–Mead on the exact objective from `start`: rotation (3, camera frame), the centre's
+/// image position and the scale, and the field of view (perspective), in two rounds (the
+/// second from the first's best with smaller steps).
+fn refine(objective: &Objective, start: &Pose, params: &FitParams, started: &Instant) -> Result<(Pose, f64), Cancelled> {
+    let diag = objective.image.diag_px();
+    let [fov_lo, fov_hi] = params.fov_range_deg;
+    let pose_at = |base: &Pose, x: &[f64]| -> (Pose, f64) {
+        let turn = DQuat::from_scaled_axis(DVec3::new(x[0], x[1], x[2]));
+        let mut pose = Pose {
+            rotation: (turn * base.rotation).normalize(),
+            center_px: base.center_px + DVec2::new(x[3], x[4]) * diag,
+            scale_px: base.scale_px * x[5].exp(),
+            lens: base.lens,
+        };
+        let mut penalty = 0.0;
+        if let (Lens::Perspective { fov_y_deg }, Some(&t)) = (base.lens, x.get(6)) {
+            let half = (0.5 * fov_y_deg.to_radians()).tan().ln() + t;
+            let wanted = (2.0 * half.exp().atan()).to_degrees();
+            let fov = wanted.clamp(fov_lo, fov_hi);
+            penalty = 1e-3 * (wanted / fov).ln().abs();
+            pose.lens = Lens::Perspective { fov_y_deg: fov };
+        }
+        (pose, penalty)
+    };
+    let dims = match start.lens {
+        Lens::Perspective { .. } => 7,
+        Lens::Orthographic => 6,
+    };
+    let budget = params.max_evaluations;
+    let used = Cell::new(0usize);
+    let mut base = *start;
+    let mut best = objective.pose_residual(&base)?;
+    for (factor, share) in [(1.0, 0.6), (0.3, 0.4)] {
+        let limit = used.get() + (share * budget as f64) as usize;
+        let f = |x: &[f64]| -> Result<f64, Stop> {
+            if used.get() >= limit {
+                return Err(Stop::Evaluations);
+            }
+            if started.elapsed().as_secs_f64() > params.max_seconds {
+                return Err(Stop::Time);
+            }
+            used.set(used.get() + 1);
+            let (pose, penalty) = pose_at(&base, x);
+            objective.pose_residual(&pose).map(|r| r + penalty).map_err(Stop::Cancelled)
+        };
+        let steps = [0.05, 0.05, 0.05, 0.01, 0.01, 0.05, 0.3].map(|s| s * factor);
+        let (x, value) = minimize(&f, &vec![0.0; dims], &steps[..dims], 10_000)?;
+        if value < best {
+            best = value;
+            base = pose_at(&base, &x).0;
+        }
+    }
+    Ok((base, objective.pose_residual(&base)?))
+}
+
+/// The fit's residual of `camera` for `sketch` (symmetric truncated chamfer / diagonal, the
+/// contours drawn at [`FitParams::sample_spacing_norm`]): what [`fit_camera`] minimizes, so a
+/// benchmark can compare a fitted camera with the true one.
+pub fn residual(
+    surface: &Surface,
+    sketch: &Sketch,
+    camera: &Camera,
+    params: &FitParams,
+    cancel: &CancelFlag,
+) -> Result<f64, FitError> {
+    params.check()?;
+    let objective = Objective::new(surface, sketch, camera.image, params, cancel);
+    Ok(objective.residual(camera)?)
+}
