@@ -7,17 +7,14 @@ mod common;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use glam::DVec3;
-use human_perspective::cancel::CancelFlag;
-use human_perspective::geometry::contours::{ContourParams, extract_contours};
+use human_perspective::geometry::contours::extract_default_contours;
 use human_perspective::matching::{MatchParams, match_contours};
 use human_perspective::synth::{DeviationField, SynthParams, synthesize};
 
 fn bench(c: &mut Criterion) {
     let surface = common::surface("spot");
     let camera = common::framed(&surface.mesh, common::SQUARE_1024, DVec3::new(0.6, 0.4, 1.0));
-    let contours =
-        extract_contours(&surface, &camera, &ContourParams::default(), &CancelFlag::never())
-            .unwrap();
+    let contours = extract_default_contours(&surface, &camera).unwrap();
     let field = DeviationField::preset("mixed").expect("preset exists");
     let synthetic = synthesize(
         &contours,

@@ -11,8 +11,7 @@ mod common;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use glam::DVec3;
-use human_perspective::cancel::CancelFlag;
-use human_perspective::geometry::contours::{ContourParams, extract_contours};
+use human_perspective::geometry::contours::extract_default_contours;
 use human_perspective::learning::pipeline::{
     AugmentationConfig, TrainConfig, no_regularization, train_from_sketch,
 };
@@ -23,9 +22,7 @@ fn bench(c: &mut Criterion) {
     let surface = common::surface("spot");
     let camera = common::framed(&surface.mesh, common::SQUARE_1024, DVec3::new(0.6, 0.4, 1.0));
     let norm = surface.mesh.normalization;
-    let contours =
-        extract_contours(&surface, &camera, &ContourParams::default(), &CancelFlag::never())
-            .unwrap();
+    let contours = extract_default_contours(&surface, &camera).unwrap();
     let sketch = synthesize(
         &contours,
         &camera,
@@ -55,9 +52,7 @@ fn bench(c: &mut Criterion) {
     let view = camera.with_view_offset(20.0, 0.0, norm.center());
     c.bench_function("render/spot/1024", |b| {
         b.iter(|| {
-            let contours =
-                extract_contours(&surface, &view, &ContourParams::default(), &CancelFlag::never())
-                    .unwrap();
+            let contours = extract_default_contours(&surface, &view).unwrap();
             model.deviate(&contours, &view, &norm)
         })
     });

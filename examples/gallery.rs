@@ -4,8 +4,7 @@
 //! learned from a synthetic sketch of spot (training view, 30° around, on the cow).
 
 use glam::DVec3;
-use human_perspective::cancel::CancelFlag;
-use human_perspective::geometry::contours::{ContourParams, extract_contours};
+use human_perspective::geometry::contours::extract_default_contours;
 use human_perspective::geometry::procedural::EXAMPLE_CAMERA_JSON;
 use human_perspective::geometry::surface::{Surface, SurfaceParams};
 use human_perspective::io::camera::{Camera, ImageSize};
@@ -38,9 +37,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let camera =
             Camera::framing(ImageSize { width: 640, height: 640 }, center, radius, from, 35.0)?;
         let surface = Surface::new(mesh, SurfaceParams::default());
-        let contours =
-            extract_contours(&surface, &camera, &ContourParams::default(), &CancelFlag::never())
-                .unwrap();
+        let contours = extract_default_contours(&surface, &camera).unwrap();
         std::fs::write(format!("docs/gallery/{name}.svg"), contours_svg(&contours))?;
         println!("docs/gallery/{name}.svg: {} curves", contours.curves.len());
     }
@@ -48,9 +45,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mesh = load_obj("examples/scene.obj".as_ref(), &MeshLimits::default())?;
     let camera = Camera::from_json_str(EXAMPLE_CAMERA_JSON)?;
     let surface = Surface::new(mesh, SurfaceParams::default());
-    let contours =
-        extract_contours(&surface, &camera, &ContourParams::default(), &CancelFlag::never())
-            .unwrap();
+    let contours = extract_default_contours(&surface, &camera).unwrap();
     let field = DeviationField::preset("mixed").ok_or("preset")?;
     let synthetic = synthesize(
         &contours,
@@ -81,8 +76,7 @@ fn learned_gallery() -> Result<(), Box<dyn std::error::Error>> {
     );
     let (center, radius) = spot.mesh.bounding_sphere();
     let camera = Camera::framing(image, center, radius, from, 35.0)?;
-    let contours =
-        extract_contours(&spot, &camera, &ContourParams::default(), &CancelFlag::never()).unwrap();
+    let contours = extract_default_contours(&spot, &camera).unwrap();
     let field = DeviationField::preset("mixed").ok_or("preset")?.calibrated(
         &contours,
         &camera,
@@ -114,8 +108,7 @@ fn learned_gallery() -> Result<(), Box<dyn std::error::Error>> {
                 with_sketch: Option<&[Vec<DVec2>]>,
                 name: &str|
      -> std::io::Result<()> {
-        let c = extract_contours(surface, view, &ContourParams::default(), &CancelFlag::never())
-            .unwrap();
+        let c = extract_default_contours(surface, view).unwrap();
         let deviated =
             curves_only(render_deviated(&trained.model, &c, view, &surface.mesh.normalization));
         let layers = RenderLayers { deviated: true, analytic: true, sketch: with_sketch.is_some() };

@@ -27,8 +27,7 @@
 use std::ops::ControlFlow;
 
 use glam::{DVec2, DVec3};
-use human_perspective::cancel::CancelFlag;
-use human_perspective::geometry::contours::{ContourParams, Contours, extract_contours};
+use human_perspective::geometry::contours::{Contours, extract_default_contours};
 use human_perspective::geometry::metrics::{chamfer, roughness};
 use human_perspective::geometry::surface::{Surface, SurfaceParams};
 use human_perspective::io::camera::Camera;
@@ -151,21 +150,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     for mesh_name in &meshes {
         let (surface, camera) = framed_surface(mesh_name, 0.0);
         let norm = surface.mesh.normalization;
-        let contours =
-            extract_contours(&surface, &camera, &ContourParams::default(), &CancelFlag::never())
-                .unwrap();
+        let contours = extract_default_contours(&surface, &camera).unwrap();
         let (l, diag) = (contours.spacing_px, camera.diag_px());
         let views: Vec<(f64, Camera, Contours)> = [-30.0, -15.0, 15.0, 30.0]
             .into_iter()
             .map(|az| {
                 let view = camera.with_view_offset(az, 0.0, norm.center());
-                let c = extract_contours(
-                    &surface,
-                    &view,
-                    &ContourParams::default(),
-                    &CancelFlag::never(),
-                )
-                .unwrap();
+                let c = extract_default_contours(&surface, &view).unwrap();
                 (az, view, c)
             })
             .collect();
@@ -179,9 +170,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let cross = match cross {
             Some((name, yaw_deg)) => {
                 let (ts, view) = framed_surface(name, yaw_deg);
-                let c =
-                    extract_contours(&ts, &view, &ContourParams::default(), &CancelFlag::never())
-                        .unwrap();
+                let c = extract_default_contours(&ts, &view).unwrap();
                 Some((name, ts.mesh.normalization, view, c))
             }
             None => None,

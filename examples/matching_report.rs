@@ -4,8 +4,7 @@
 //! prints the best.
 
 use glam::DVec3;
-use human_perspective::cancel::CancelFlag;
-use human_perspective::geometry::contours::{ContourParams, Contours, extract_contours};
+use human_perspective::geometry::contours::{Contours, extract_default_contours};
 use human_perspective::geometry::surface::{Surface, SurfaceParams};
 use human_perspective::io::camera::{Camera, ImageSize};
 use human_perspective::io::mesh::{MeshLimits, load_obj};
@@ -39,9 +38,7 @@ fn cases(seeds: &[u64]) -> Result<Vec<Case>, Box<dyn std::error::Error>> {
             35.0,
         )?;
         let surface = Surface::new(m, SurfaceParams::default());
-        let contours =
-            extract_contours(&surface, &camera, &ContourParams::default(), &CancelFlag::never())
-                .unwrap();
+        let contours = extract_default_contours(&surface, &camera).unwrap();
         for field in FIELDS {
             let field = DeviationField::preset(field).ok_or("unknown preset")?;
             for &seed in seeds {

@@ -6,8 +6,7 @@ mod common;
 
 use common::*;
 use glam::{DVec2, DVec3};
-use human_perspective::cancel::CancelFlag;
-use human_perspective::geometry::contours::{ContourParams, extract_contours};
+use human_perspective::geometry::contours::extract_default_contours;
 use human_perspective::geometry::resample::turning_angles;
 use human_perspective::io::camera::Eye;
 use human_perspective::render::regularize::{End, RegularizeParams, regularize_detailed};
@@ -43,13 +42,7 @@ fn measure_end_distances() {
         for dir in view_directions() {
             let camera = framed(&surface.mesh, SQUARE_1024, dir);
             let eye: Eye = camera.eye();
-            let contours = extract_contours(
-                &surface,
-                &camera,
-                &ContourParams::default(),
-                &CancelFlag::never(),
-            )
-            .unwrap();
+            let contours = extract_default_contours(&surface, &camera).unwrap();
             let l = contours.spacing_px;
             for (ci, curve) in contours.curves.iter().enumerate() {
                 let n = curve.points_px.len();
@@ -115,13 +108,7 @@ fn measure_blend() {
             let surface = surface(mesh);
             for dir in view_directions() {
                 let camera = framed(&surface.mesh, SQUARE_1024, dir);
-                let contours = extract_contours(
-                    &surface,
-                    &camera,
-                    &ContourParams::default(),
-                    &CancelFlag::never(),
-                )
-                .unwrap();
+                let contours = extract_default_contours(&surface, &camera).unwrap();
                 let l = contours.spacing_px;
                 let deviated = mixed.drawing(&contours, &camera, &surface.mesh.normalization);
                 let d = regularize_detailed(&contours, &deviated, &params);

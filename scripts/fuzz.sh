@@ -41,6 +41,12 @@ while [ $# -gt 0 ]; do
 done
 [ ${#targets[@]} -gt 0 ] || targets=("${all_targets[@]}")
 
+# A new machine has the nightly toolchain but not cargo-fuzz: install it once (crates.io).
+if ! cargo +nightly fuzz --version >/dev/null 2>&1; then
+    echo "installing cargo-fuzz (first run only)" >&2
+    cargo install cargo-fuzz --locked
+fi
+
 # Release with the service's settings (no debug assertions), no sanitizer (see above).
 cargo +nightly fuzz build -O --sanitizer none "${targets[@]:0:1}" >/dev/null
 [ ${#targets[@]} -eq 1 ] || cargo +nightly fuzz build -O --sanitizer none >/dev/null

@@ -14,7 +14,7 @@ pub use self::error::{About, CliError};
 use self::progress::TrainProgress;
 use crate::api::{self, RenderFormat, ViewRequest, parse_train_config, render_view, train_model};
 use crate::cancel::CancelFlag;
-use crate::geometry::contours::{ContourParams, Contours, extract_contours};
+use crate::geometry::contours::{Contours, extract_default_contours};
 use crate::geometry::surface::{Surface, SurfaceParams};
 use crate::io::camera::Camera;
 use crate::io::mesh::{MeshLimits, load_obj, parse_obj};
@@ -432,9 +432,7 @@ fn analytic_view(view: &ViewArgs) -> Result<AnalyticView, CliError> {
     let prepared = started.elapsed();
     let camera =
         camera.with_view_offset(view.azimuth, view.elevation, surface.mesh.normalization.center());
-    let contours =
-        extract_contours(&surface, &camera, &ContourParams::default(), &CancelFlag::never())
-            .map_err(api::ApiError::from)?;
+    let contours = extract_default_contours(&surface, &camera).map_err(api::ApiError::from)?;
     let extract = started.elapsed() - prepared;
     Ok(AnalyticView {
         surface,

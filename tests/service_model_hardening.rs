@@ -5,38 +5,21 @@
 //! cost is over the budget (`--max-training-seconds`) is a 422 with the estimate, naming
 //! the fields that drive it. After each, `/healthz` answers and the peak RSS stays bounded.
 
+#[path = "common/hostile.rs"]
+mod hostile;
 mod service_common;
 
+use hostile::model_file_bytes;
 use human_perspective::io::camera::ImageSize;
-use human_perspective::io::mesh::{MeshLimits, parse_obj};
-use human_perspective::learning::mlp::MlpConfig;
-use human_perspective::learning::model::DeviationModel;
-use human_perspective::learning::model_file::{
-    FORMAT_VERSION, ModelMetadata, sha256_hex, write_model,
-};
+use human_perspective::learning::model_file::ModelMetadata;
 use reqwest::blocking::multipart::Form;
 use service_common::*;
 
-/// A small model of spot (2 × 16), written with `change` applied to its metadata and
-/// embedded mesh.
+/// A small model of spot whose metadata and embedded mesh `change` alters.
 fn model_file(change: impl FnOnce(&mut ModelMetadata, &mut Option<Vec<u8>>)) -> Vec<u8> {
-    let mlp = MlpConfig { hidden_layers: 2, width: 16, ..MlpConfig::default() };
     let obj = mesh_bytes("spot");
     let camera = camera_for(&obj, ImageSize { width: 256, height: 256 });
-    let mesh = parse_obj(&obj, &MeshLimits::default()).unwrap();
-    let mut metadata = ModelMetadata {
-        format_version: FORMAT_VERSION,
-        crate_version: "test".into(),
-        mlp,
-        normalization: mesh.normalization,
-        training_camera: camera.to_json(),
-        mesh_id: sha256_hex(&obj),
-        config: serde_json::json!({}),
-        metrics: serde_json::json!({}),
-    };
-    let mut embedded = Some(obj);
-    change(&mut metadata, &mut embedded);
-    write_model(&DeviationModel::new(mlp, 1), &metadata, embedded.as_deref()).unwrap()
+    model_file_bytes(obj, &camera, change)
 }
 
 fn import(server: &Server, hpm: Vec<u8>) -> reqwest::blocking::Response {

@@ -167,6 +167,15 @@ struct Chain {
     support: Vec<Support>,
 }
 
+/// [`extract_contours`] with the default [`ContourParams`] and no cancellation: the drawing the
+/// CLI, the examples and the benches make of one view.
+pub fn extract_default_contours(
+    surface: &Surface,
+    camera: &Camera,
+) -> Result<Contours, ContourError> {
+    extract_contours(surface, camera, &ContourParams::default(), &CancelFlag::never())
+}
+
 /// Extracts the visible contours of `surface` seen by `camera`.
 ///
 /// The work is bounded before it is done: the chains are projected, their samples counted

@@ -4,6 +4,13 @@
 
 #![allow(dead_code)]
 
+use human_perspective::io::camera::Camera;
+use human_perspective::io::mesh::{MeshLimits, parse_obj};
+use human_perspective::learning::mlp::MlpConfig;
+use human_perspective::learning::model::DeviationModel;
+use human_perspective::learning::model_file::{
+    FORMAT_VERSION, ModelMetadata, sha256_hex, write_model,
+};
 use serde_json::json;
 
 /// 3 vertices and `copies` copies of `f 1 2 3` (the issue's 240 KB file at 30 000).
@@ -88,4 +95,28 @@ pub fn far_points_json() -> String {
         ]
     })
     .to_string()
+}
+
+/// A small (2 × 16) model file of the mesh `obj` trained from `camera`, written with
+/// `change` applied to its metadata and embedded mesh: the bad `.hpm` files of the issue.
+pub fn model_file_bytes(
+    obj: Vec<u8>,
+    camera: &Camera,
+    change: impl FnOnce(&mut ModelMetadata, &mut Option<Vec<u8>>),
+) -> Vec<u8> {
+    let mlp = MlpConfig { hidden_layers: 2, width: 16, ..MlpConfig::default() };
+    let mesh = parse_obj(&obj, &MeshLimits::default()).unwrap();
+    let mut metadata = ModelMetadata {
+        format_version: FORMAT_VERSION,
+        crate_version: "test".into(),
+        mlp,
+        normalization: mesh.normalization,
+        training_camera: camera.to_json(),
+        mesh_id: sha256_hex(&obj),
+        config: json!({}),
+        metrics: json!({}),
+    };
+    let mut embedded = Some(obj);
+    change(&mut metadata, &mut embedded);
+    write_model(&DeviationModel::new(mlp, 1), &metadata, embedded.as_deref()).unwrap()
 }

@@ -9,7 +9,7 @@ use std::time::{Duration, Instant};
 use glam::{DVec2, DVec3};
 use human_perspective::cancel::{CancelFlag, Cancelled};
 use human_perspective::geometry::contours::{
-    ContourError, ContourParams, MAX_CONTOUR_SAMPLES, extract_contours,
+    ContourError, ContourParams, MAX_CONTOUR_SAMPLES, extract_contours, extract_default_contours,
 };
 use human_perspective::geometry::resample::{sample_count, sample_positions};
 use human_perspective::geometry::surface::{Surface, SurfaceParams};
@@ -85,9 +85,7 @@ fn duplicate_faces_are_removed_by_hashing() {
         SurfaceParams::default(),
     );
     let camera = Camera::from_json(&camera_json(40.0)).unwrap();
-    let contours =
-        extract_contours(&surface, &camera, &ContourParams::default(), &CancelFlag::never())
-            .unwrap();
+    let contours = extract_default_contours(&surface, &camera).unwrap();
     assert!(contours.sample_count() > 0 && contours.sample_count() < 10_000);
 }
 
@@ -101,7 +99,7 @@ fn a_fan_of_distinct_faces_on_one_edge_prepares_and_draws() {
     let shared = surface.edges.iter().find(|e| e.face_count as usize == faces);
     assert!(shared.is_some(), "the shared edge has every face");
     let camera = Camera::from_json(&camera_json(40.0)).unwrap();
-    bounded(extract_contours(&surface, &camera, &ContourParams::default(), &CancelFlag::never()));
+    bounded(extract_default_contours(&surface, &camera));
 }
 
 #[test]
@@ -113,7 +111,7 @@ fn nearly_identical_faces_prepare_and_draw() {
     let surface = Surface::new(mesh, SurfaceParams::default());
     eprintln!("near duplicates prepared in {:?}", started.elapsed());
     let camera = Camera::from_json(&camera_json(40.0)).unwrap();
-    bounded(extract_contours(&surface, &camera, &ContourParams::default(), &CancelFlag::never()));
+    bounded(extract_default_contours(&surface, &camera));
 }
 
 #[test]
@@ -123,7 +121,7 @@ fn distinct_faces_with_one_centroid_prepare_and_draw() {
     assert_eq!(mesh.triangles.len(), faces, "{:?}", mesh.report);
     let surface = Surface::new(mesh, SurfaceParams::default());
     let camera = Camera::from_json(&camera_json(40.0)).unwrap();
-    bounded(extract_contours(&surface, &camera, &ContourParams::default(), &CancelFlag::never()));
+    bounded(extract_default_contours(&surface, &camera));
 }
 
 #[test]
@@ -155,7 +153,7 @@ fn a_zoomed_orthographic_view_is_over_the_sample_budget() {
     let surface = common::surface("spot");
     let center = surface.mesh.normalization.center();
     let camera = Camera::from_json(&orthographic_on(center, 1e-5)).unwrap();
-    match extract_contours(&surface, &camera, &ContourParams::default(), &CancelFlag::never()) {
+    match extract_default_contours(&surface, &camera) {
         Err(ContourError::TooManySamples { estimated, budget }) => {
             assert_eq!(budget, MAX_CONTOUR_SAMPLES);
             assert!(estimated > budget as u64);
@@ -164,9 +162,7 @@ fn a_zoomed_orthographic_view_is_over_the_sample_budget() {
     }
     // A normal window on the same mesh is well within it.
     let camera = Camera::from_json(&orthographic_on(center, 1.0)).unwrap();
-    let contours =
-        extract_contours(&surface, &camera, &ContourParams::default(), &CancelFlag::never())
-            .unwrap();
+    let contours = extract_default_contours(&surface, &camera).unwrap();
     assert!(contours.sample_count() > 100 && contours.sample_count() < MAX_CONTOUR_SAMPLES / 10);
 }
 
@@ -176,8 +172,7 @@ fn the_budget_is_the_parameter_and_counts_before_sampling() {
     let (center, radius) = surface.mesh.bounding_sphere();
     let image = ImageSize { width: 512, height: 512 };
     let camera = Camera::framing(image, center, radius, DVec3::new(0.6, 0.4, 1.0), 35.0).unwrap();
-    let full = extract_contours(&surface, &camera, &ContourParams::default(), &CancelFlag::never())
-        .unwrap();
+    let full = extract_default_contours(&surface, &camera).unwrap();
     let tight = ContourParams { max_samples: full.sample_count() / 2, ..ContourParams::default() };
     assert!(matches!(
         extract_contours(&surface, &camera, &tight, &CancelFlag::never()),
@@ -193,7 +188,7 @@ fn a_huge_triangle_in_front_of_the_eye_is_bounded() {
     );
     // The spot-like training camera of a model: the triangle passes through and behind it.
     let camera = Camera::from_json(&camera_json(35.0)).unwrap();
-    bounded(extract_contours(&surface, &camera, &ContourParams::default(), &CancelFlag::never()));
+    bounded(extract_default_contours(&surface, &camera));
 }
 
 #[test]

@@ -5,8 +5,7 @@ use crate::common;
 
 use common::*;
 use glam::{DVec2, DVec3};
-use human_perspective::cancel::CancelFlag;
-use human_perspective::geometry::contours::{ContourParams, Contours, CurveKind, extract_contours};
+use human_perspective::geometry::contours::{Contours, CurveKind, extract_default_contours};
 use human_perspective::geometry::procedural::{TriangleMesh, cuboid, icosphere};
 use human_perspective::geometry::resample::turning_angles;
 use human_perspective::geometry::surface::{Surface, SurfaceParams};
@@ -23,7 +22,7 @@ fn surface_of(m: &TriangleMesh) -> Surface {
 }
 
 fn contours(surface: &Surface, camera: &Camera) -> Contours {
-    extract_contours(surface, camera, &ContourParams::default(), &CancelFlag::never()).unwrap()
+    extract_default_contours(surface, camera).unwrap()
 }
 
 /// No output sample has a surface clearly in front of it, checked with an independent

@@ -1,8 +1,7 @@
 //! The README's example inputs are made by the project: the committed files equal what
 //! `cargo run --example make_examples` writes, and the example draws a sensible picture.
 
-use human_perspective::cancel::CancelFlag;
-use human_perspective::geometry::contours::{ContourParams, extract_contours};
+use human_perspective::geometry::contours::extract_default_contours;
 use human_perspective::geometry::procedural::{EXAMPLE_CAMERA_JSON, example_scene, example_torus};
 use human_perspective::geometry::surface::{Surface, SurfaceParams};
 use human_perspective::io::camera::Camera;
@@ -37,13 +36,8 @@ fn example_scene_draws_torus_ball_and_box() {
     let mesh =
         load_obj(format!("{root}/examples/scene.obj").as_ref(), &MeshLimits::default()).unwrap();
     let camera = Camera::from_json_str(EXAMPLE_CAMERA_JSON).unwrap();
-    let drawing = extract_contours(
-        &Surface::new(mesh, SurfaceParams::default()),
-        &camera,
-        &ContourParams::default(),
-        &CancelFlag::never(),
-    )
-    .unwrap();
+    let drawing =
+        extract_default_contours(&Surface::new(mesh, SurfaceParams::default()), &camera).unwrap();
     use human_perspective::geometry::contours::CurveKind::*;
     let count = |k| drawing.curves.iter().filter(|c| c.kind == k).count();
     // Torus outer and inner outline, ball, the box's outline edges; three box creases at

@@ -8,8 +8,7 @@ use std::ops::ControlFlow;
 
 use common::*;
 use glam::DVec3;
-use human_perspective::cancel::CancelFlag;
-use human_perspective::geometry::contours::{ContourParams, Contours, extract_contours};
+use human_perspective::geometry::contours::{Contours, extract_default_contours};
 use human_perspective::geometry::surface::Surface;
 use human_perspective::io::camera::Camera;
 use human_perspective::learning::mlp::{MlpConfig, ModelKind};
@@ -59,8 +58,7 @@ fn train(
     field: &DeviationField,
     config: &TrainConfig,
 ) -> TrainedModel {
-    let contours =
-        extract_contours(surface, camera, &ContourParams::default(), &CancelFlag::never()).unwrap();
+    let contours = extract_default_contours(surface, camera).unwrap();
     let synthetic = synthesize(
         &contours,
         camera,
@@ -88,8 +86,7 @@ fn ratio_to_truth(
     camera: &Camera,
     field: &DeviationField,
 ) -> f64 {
-    let c: Contours =
-        extract_contours(surface, camera, &ContourParams::default(), &CancelFlag::never()).unwrap();
+    let c: Contours = extract_default_contours(surface, camera).unwrap();
     common::ratio_to_truth(&trained.model, field, &c, camera, &surface.mesh.normalization).0
 }
 
@@ -110,8 +107,7 @@ fn acceptance_case_with(
 ) -> (Surface, Camera, DeviationField, TrainedModel) {
     let spot = surface("spot");
     let camera = framed(&spot.mesh, SQUARE_1024, DVec3::new(0.6, 0.4, 1.0));
-    let contours =
-        extract_contours(&spot, &camera, &ContourParams::default(), &CancelFlag::never()).unwrap();
+    let contours = extract_default_contours(&spot, &camera).unwrap();
     let field = DeviationField::preset(field).unwrap().calibrated(
         &contours,
         &camera,
@@ -162,8 +158,7 @@ fn acceptance_training_view_and_novel_views() {
         "the deviated drawing is rougher than the analytic one ({:.2})",
         m.smoothness_ratio
     );
-    let contours =
-        extract_contours(&spot, &camera, &ContourParams::default(), &CancelFlag::never()).unwrap();
+    let contours = extract_default_contours(&spot, &camera).unwrap();
     let junctions = find_junctions(&contours, &RegularizeParams::default());
     let deviated =
         curves_only(render_deviated(&trained.model, &contours, &camera, &spot.mesh.normalization));
@@ -242,9 +237,7 @@ fn training_is_deterministic_for_a_seed_and_cancellable() {
         threads: 1,
         ..TrainConfig::default()
     };
-    let contours =
-        extract_contours(&surface, &camera, &ContourParams::default(), &CancelFlag::never())
-            .unwrap();
+    let contours = extract_default_contours(&surface, &camera).unwrap();
     let a = train(&surface, &camera, &field, &config).model.deviate(
         &contours,
         &camera,
@@ -324,9 +317,7 @@ fn a_trained_model_survives_its_file_with_metrics() {
         Camera::from_json(&file.metadata.training_camera).unwrap().matrix(),
         camera.matrix()
     );
-    let contours =
-        extract_contours(&surface, &camera, &ContourParams::default(), &CancelFlag::never())
-            .unwrap();
+    let contours = extract_default_contours(&surface, &camera).unwrap();
     let n = surface.mesh.normalization;
     assert_eq!(
         file.model.deviate(&contours, &camera, &n),
@@ -344,8 +335,7 @@ fn several_pairs_train_one_model() {
     let (surface, camera, field) = setup();
     let second = camera.with_view_offset(40.0, 0.0, surface.mesh.normalization.center());
     let sketch_of = |cam: &Camera| {
-        let c = extract_contours(&surface, cam, &ContourParams::default(), &CancelFlag::never())
-            .unwrap();
+        let c = extract_default_contours(&surface, cam).unwrap();
         synthesize(&c, cam, &surface.mesh.normalization, &field, &SynthParams::default(), 101)
             .sketch
     };
@@ -378,9 +368,7 @@ fn calibrated_fields_deviate_by_the_asked_fraction_of_the_diagonal() {
         let surface = surface(name);
         let camera = framed(&surface.mesh, SQUARE_1024, DVec3::new(0.6, 0.4, 1.0));
         let n = surface.mesh.normalization;
-        let contours =
-            extract_contours(&surface, &camera, &ContourParams::default(), &CancelFlag::never())
-                .unwrap();
+        let contours = extract_default_contours(&surface, &camera).unwrap();
         for preset in ["height-scale", "twist", "mixed"] {
             let field = DeviationField::preset(preset).unwrap();
             let target = DeviationField::PAPER_DEVIATION_NORM;

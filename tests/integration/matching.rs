@@ -7,9 +7,8 @@ use crate::common;
 
 use common::*;
 use glam::{DVec2, DVec3};
-use human_perspective::cancel::CancelFlag;
 use human_perspective::geometry::contours::{
-    ContourCurve, ContourParams, Contours, CurveKind, extract_contours,
+    ContourCurve, Contours, CurveKind, extract_default_contours,
 };
 use human_perspective::io::camera::{Camera, ImageSize};
 use human_perspective::io::sketch::{Sketch, Stroke};
@@ -32,9 +31,7 @@ struct Case {
 fn cases(mesh: &str) -> Vec<Case> {
     let surface = surface(mesh);
     let camera = framed(&surface.mesh, SQUARE_1024, DVec3::new(0.6, 0.4, 1.0));
-    let contours =
-        extract_contours(&surface, &camera, &ContourParams::default(), &CancelFlag::never())
-            .unwrap();
+    let contours = extract_default_contours(&surface, &camera).unwrap();
     let mut out = Vec::new();
     for field in FIELDS {
         for seed in REPORT_SEEDS {
@@ -252,9 +249,7 @@ fn confidence_is_lower_on_oversketched_and_extra_strokes() {
 fn spot_artist(params: SynthParams) -> (impl Fn(u64) -> SyntheticSketch, Camera) {
     let surface = surface("spot");
     let camera = framed(&surface.mesh, SQUARE_1024, DVec3::new(0.6, 0.4, 1.0));
-    let contours =
-        extract_contours(&surface, &camera, &ContourParams::default(), &CancelFlag::never())
-            .unwrap();
+    let contours = extract_default_contours(&surface, &camera).unwrap();
     let field = DeviationField::preset("mixed").unwrap();
     let normalization = surface.mesh.normalization;
     let view = camera.clone();

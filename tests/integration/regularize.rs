@@ -9,7 +9,7 @@ use common::*;
 use glam::{DVec2, DVec3};
 use human_perspective::cancel::{CancelFlag, Cancelled};
 use human_perspective::geometry::contours::{
-    ContourCurve, ContourParams, Contours, CurveKind, extract_contours,
+    ContourCurve, ContourParams, Contours, CurveKind, extract_default_contours,
 };
 use human_perspective::geometry::resample::turning_angles;
 use human_perspective::render::drawing::{ANALYTIC_ORANGE, SvgLayer, svg_document};
@@ -418,13 +418,7 @@ fn real_mesh_junctions_are_broken_by_deviation_and_restored() {
         let (mut analytic_total, mut raw_total, mut regular_total) = (0, 0, 0);
         for (view, dir) in view_directions().into_iter().enumerate() {
             let camera = framed(&surface.mesh, SQUARE_1024, dir);
-            let contours = extract_contours(
-                &surface,
-                &camera,
-                &ContourParams::default(),
-                &CancelFlag::never(),
-            )
-            .unwrap();
+            let contours = extract_default_contours(&surface, &camera).unwrap();
             let tolerance = params.junction_tolerance_px(&contours);
             let junctions = find_junctions(&contours, &params);
             let deviated = field.drawing(&contours, &camera, &surface.mesh.normalization);

@@ -9,18 +9,14 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::Duration;
 
+use crate::hostile::model_file_bytes;
 use human_perspective::api;
-use human_perspective::cancel::CancelFlag;
-use human_perspective::geometry::contours::{ContourParams, extract_contours};
+use human_perspective::geometry::contours::extract_default_contours;
 use human_perspective::geometry::surface::{Surface, SurfaceParams};
 use human_perspective::io::camera::{Camera, ImageSize};
 use human_perspective::io::mesh::{MeshLimits, parse_obj};
 use human_perspective::learning::cost::estimate_training_cost;
-use human_perspective::learning::mlp::MlpConfig;
-use human_perspective::learning::model::DeviationModel;
-use human_perspective::learning::model_file::{
-    FORMAT_VERSION, ModelMetadata, sha256_hex, write_model,
-};
+use human_perspective::learning::model_file::{ModelMetadata, sha256_hex};
 use human_perspective::learning::pipeline::TrainConfig;
 use human_perspective::service::ServiceConfig;
 use human_perspective::synth::{DeviationField, SynthParams, synthesize};
@@ -94,9 +90,7 @@ impl Scene {
             parse_obj(&obj, &MeshLimits::default()).unwrap(),
             SurfaceParams::default(),
         );
-        let contours =
-            extract_contours(&surface, &camera, &ContourParams::default(), &CancelFlag::never())
-                .unwrap();
+        let contours = extract_default_contours(&surface, &camera).unwrap();
         let field = DeviationField::preset("height-scale").unwrap();
         let params = SynthParams::default();
         let sketch =
@@ -204,22 +198,8 @@ fn the_default_budget_admits_the_documented_configurations_and_refuses_the_issue
 
 /// A small model of spot whose metadata and embedded mesh `change` alters, as a file.
 fn model_file(dir: &Path, change: impl FnOnce(&mut ModelMetadata, &mut Option<Vec<u8>>)) -> String {
-    let mlp = MlpConfig { hidden_layers: 2, width: 16, ..MlpConfig::default() };
     let obj = spot_obj();
-    let mesh = parse_obj(&obj, &MeshLimits::default()).unwrap();
-    let mut metadata = ModelMetadata {
-        format_version: FORMAT_VERSION,
-        crate_version: "test".into(),
-        mlp,
-        normalization: mesh.normalization,
-        training_camera: spot_camera(&obj, 256).to_json(),
-        mesh_id: sha256_hex(&obj),
-        config: serde_json::json!({}),
-        metrics: serde_json::json!({}),
-    };
-    let mut embedded = Some(obj);
-    change(&mut metadata, &mut embedded);
-    let bytes = write_model(&DeviationModel::new(mlp, 1), &metadata, embedded.as_deref()).unwrap();
+    let bytes = model_file_bytes(obj.clone(), &spot_camera(&obj, 256), change);
     let path = dir.join(format!("model-{}.hpm", &sha256_hex(&bytes)[..8]));
     std::fs::write(&path, bytes).unwrap();
     path.to_str().unwrap().to_string()

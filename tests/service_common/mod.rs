@@ -8,8 +8,7 @@ use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use glam::DVec3;
-use human_perspective::cancel::CancelFlag;
-use human_perspective::geometry::contours::{ContourParams, extract_contours};
+use human_perspective::geometry::contours::extract_default_contours;
 use human_perspective::geometry::surface::{Surface, SurfaceParams};
 use human_perspective::io::camera::{Camera, ImageSize};
 use human_perspective::io::mesh::{MeshLimits, parse_obj};
@@ -184,9 +183,7 @@ pub fn spot_inputs_at(side: u32) -> Inputs {
     let camera = camera_for(&obj, ImageSize { width: side, height: side });
     let surface =
         Surface::new(parse_obj(&obj, &MeshLimits::default()).unwrap(), SurfaceParams::default());
-    let contours =
-        extract_contours(&surface, &camera, &ContourParams::default(), &CancelFlag::never())
-            .unwrap();
+    let contours = extract_default_contours(&surface, &camera).unwrap();
     let field = DeviationField::preset("height-scale").unwrap();
     let synthetic = synthesize(
         &contours,
