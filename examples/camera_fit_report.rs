@@ -20,7 +20,7 @@ use glam::{DQuat, DVec3};
 use human_perspective::cancel::CancelFlag;
 use human_perspective::geometry::contours::extract_default_contours;
 use human_perspective::geometry::fitting::pose::{Pose, Subject, rotation_angle_deg};
-use human_perspective::geometry::fitting::{FitParams, fit_camera, residual};
+use human_perspective::geometry::fitting::{FitParams, InitialView, fit_camera, residual};
 use human_perspective::geometry::surface::{Surface, SurfaceParams};
 use human_perspective::io::camera::{Camera, ImageSize, ProjectionKind};
 use human_perspective::synth::{DeviationField, SynthParams, synthesize};
@@ -132,7 +132,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 DeviationField::PAPER_DEVIATION_NORM,
             );
             let sketch = synthesize(&contours, &truth, &norm, &field, &SynthParams::default(), seed).sketch;
-            let params = FitParams { projection: truth.kind, seed, ..base.clone() };
+            let mut params = FitParams { projection: truth.kind, seed, ..base.clone() };
+            if args.iter().any(|a| a == "--from-truth") {
+                // Diagnosis: where the refinement goes from the true camera.
+                params.initial = Some(InitialView::Camera(truth.clone()));
+                params.initial_cone_deg = 5.0;
+            }
             let started = Instant::now();
             let fit = fit_camera(&surface, &sketch, IMAGE, &params, &mut |_| {}, &CancelFlag::never())?;
             let seconds = started.elapsed().as_secs_f64();

@@ -115,6 +115,7 @@ pub fn model_file_bytes(
         mesh_id: sha256_hex(&obj),
         config: json!({}),
         metrics: json!({}),
+        camera_fit: None,
     };
     let mut embedded = Some(obj);
     change(&mut metadata, &mut embedded);

@@ -16,6 +16,7 @@ mod camera_io;
 mod cli;
 mod contours;
 mod examples;
+mod fitting;
 mod fuzz_regressions;
 mod learning;
 mod matching;
