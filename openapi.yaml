@@ -670,8 +670,139 @@ paths:
           $ref: '#/components/responses/UnsupportedMediaType'
         '422':
           $ref: '#/components/responses/Invalid'
+  /v1/camera-fits:
+    post:
+      summary: 'Fit the camera that aligns a mesh with a sketch of it: the camera (SPEC §3), its residual (symmetric truncated chamfer / image diagonal), a confidence and up to 3 distinct views that fit nearly as well. Synchronous: a few seconds, bounded by the request timeout.'
+      operationId: fitCamera
+      requestBody:
+        content:
+          multipart/form-data:
+            schema:
+              $ref: '#/components/schemas/CameraFitForm'
+        required: true
+      responses:
+        '200':
+          description: The fitted camera.
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/CameraFit'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '408':
+          $ref: '#/components/responses/Timeout'
+        '413':
+          $ref: '#/components/responses/TooLarge'
+        '415':
+          $ref: '#/components/responses/UnsupportedMediaType'
+        '422':
+          $ref: '#/components/responses/Invalid'
+        '503':
+          $ref: '#/components/responses/Unavailable'
 components:
   schemas:
+    CameraFit:
+      type: object
+      description: A fitted camera (`POST /v1/camera-fits`; SPEC §14).
+      required:
+      - camera
+      - residual
+      - confidence
+      - alternatives
+      - seconds
+      properties:
+        camera:
+          type: object
+          description: The fitted camera (camera JSON, SPEC §3).
+        residual:
+          type: number
+          format: double
+          description: Symmetric truncated chamfer between its contours and the strokes / image diagonal.
+        confidence:
+          type: number
+          format: double
+          description: '0–1: high when the residual is low and no distinct view comes close.'
+        alternatives:
+          type: array
+          items:
+            $ref: '#/components/schemas/CameraFitAlternative'
+          description: Up to 3 distinct views whose residual is within 1.5× the best, best first.
+        seconds:
+          type: number
+          format: double
+          description: Wall time of the fit, seconds.
+    CameraFitAlternative:
+      type: object
+      description: Another view that fits nearly as well.
+      required:
+      - camera
+      - residual
+      properties:
+        camera:
+          type: object
+          description: The camera (camera JSON, SPEC §3).
+        residual:
+          type: number
+          format: double
+          description: Its residual.
+    CameraFitForm:
+      type: object
+      description: The form of a camera fit.
+      required:
+      - sketch
+      properties:
+        mesh:
+          type:
+          - string
+          - 'null'
+          format: binary
+          description: OBJ file (or give mesh_id).
+        mesh_id:
+          type:
+          - string
+          - 'null'
+          description: Id of an uploaded mesh (or give mesh).
+        sketch:
+          type: string
+          format: binary
+          description: SVG, stroke JSON or DifferSketching JSON.
+        image:
+          type:
+          - string
+          - 'null'
+          description: |-
+            The sketch's image, `WIDTHxHEIGHT` (default: the size the sketch gives; needed for
+            DifferSketching JSON). A sketch of another size is scaled to it.
+          example: 1024x1024
+        initial_camera:
+          type:
+          - string
+          - 'null'
+          description: 'Camera JSON near the right one: the search stays within 35° of it.'
+        view_direction:
+          type:
+          - string
+          - 'null'
+          description: |-
+            Roughly where the eye is, `x,y,z`: the direction from the object towards it (any
+            roll); the search stays within 35° of it.
+          example: 0.6,0.4,1
+        projection:
+          type:
+          - string
+          - 'null'
+          description: '`perspective` (default; the field of view is fitted too) or `orthographic`.'
+        seed:
+          type:
+          - integer
+          - 'null'
+          format: int64
+          description: Seed of the search (the same seed gives the same camera); default 0.
+          minimum: 0
     Format:
       type: string
       description: What a render is written as.

@@ -34,7 +34,10 @@ mod common;
 const IMAGE: ImageSize = ImageSize { width: 1024, height: 1024 };
 
 /// The hidden camera of one case.
-fn true_camera(surface: &Surface, rng: &mut ChaCha8Rng) -> Result<Camera, Box<dyn std::error::Error>> {
+fn true_camera(
+    surface: &Surface,
+    rng: &mut ChaCha8Rng,
+) -> Result<Camera, Box<dyn std::error::Error>> {
     let (center, radius) = surface.mesh.bounding_sphere();
     let z: f64 = rng.random_range(-1.0..1.0);
     let phi: f64 = rng.random_range(0.0..std::f64::consts::TAU);
@@ -54,16 +57,26 @@ fn true_camera(surface: &Surface, rng: &mut ChaCha8Rng) -> Result<Camera, Box<dy
     let half = 0.5 * fill;
     let (eye, projection) = if orthographic {
         let half_height = radius / (2.0 * half);
-        (center + from * 4.0 * radius, json!({"type": "orthographic", "half_height": half_height,
-            "near": 2.0 * radius, "far": 6.0 * radius}))
+        (
+            center + from * 4.0 * radius,
+            json!({"type": "orthographic", "half_height": half_height,
+            "near": 2.0 * radius, "far": 6.0 * radius}),
+        )
     } else {
         let t = (0.5 * fov_y_deg.to_radians()).tan();
         let distance = radius / (2.0 * half * t).atan().sin();
-        (center + from * distance, json!({"type": "perspective", "fov_y_deg": fov_y_deg,
-            "near": (distance - 1.5 * radius).max(0.05 * distance), "far": distance + 1.5 * radius}))
+        (
+            center + from * distance,
+            json!({"type": "perspective", "fov_y_deg": fov_y_deg,
+            "near": (distance - 1.5 * radius).max(0.05 * distance), "far": distance + 1.5 * radius}),
+        )
     };
     // Off centre: look at a point beside the centre.
-    let span = if orthographic { radius / (2.0 * half) } else { eye.distance(center) * (0.5 * fov_y_deg.to_radians()).tan() };
+    let span = if orthographic {
+        radius / (2.0 * half)
+    } else {
+        eye.distance(center) * (0.5 * fov_y_deg.to_radians()).tan()
+    };
     let target = center - (right * shift[0] + up * shift[1]) * 2.0 * span;
     Ok(Camera::from_json(&json!({
         "image": {"width": IMAGE.width, "height": IMAGE.height},
@@ -104,15 +117,31 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     if let Some(i) = args.iter().position(|a| a == "--params") {
         let v: serde_json::Value = serde_json::from_str(args.get(i + 1).ok_or("--params JSON")?)?;
         let num = |k: &str| v.get(k).and_then(|x| x.as_f64());
-        if let Some(x) = num("directions") { base.directions = x as usize; }
-        if let Some(x) = num("rolls") { base.rolls = x as usize; }
-        if let Some(x) = num("refined") { base.refined = x as usize; }
-        if let Some(x) = num("max_evaluations") { base.max_evaluations = x as usize; }
-        if let Some(x) = num("truncation_norm") { base.truncation_norm = x; }
-        if let Some(x) = num("sample_spacing_norm") { base.sample_spacing_norm = x; }
-        if let Some(x) = num("initial_fov_deg") { base.initial_fov_deg = x; }
+        if let Some(x) = num("directions") {
+            base.directions = x as usize;
+        }
+        if let Some(x) = num("rolls") {
+            base.rolls = x as usize;
+        }
+        if let Some(x) = num("refined") {
+            base.refined = x as usize;
+        }
+        if let Some(x) = num("max_evaluations") {
+            base.max_evaluations = x as usize;
+        }
+        if let Some(x) = num("truncation_norm") {
+            base.truncation_norm = x;
+        }
+        if let Some(x) = num("sample_spacing_norm") {
+            base.sample_spacing_norm = x;
+        }
+        if let Some(x) = num("initial_fov_deg") {
+            base.initial_fov_deg = x;
+        }
     }
-    println!("| mesh | seed | field | true camera | rotation error | fov error | residual / true | seconds | success | true view among alternatives |");
+    println!(
+        "| mesh | seed | field | true camera | rotation error | fov error | residual / true | seconds | success | true view among alternatives |"
+    );
     println!("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |");
     let (mut times, mut successes, mut cases) = (Vec::new(), 0usize, 0usize);
     let mut per_mesh: Vec<(String, usize, usize)> = Vec::new();
@@ -131,7 +160,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 &norm,
                 DeviationField::PAPER_DEVIATION_NORM,
             );
-            let sketch = synthesize(&contours, &truth, &norm, &field, &SynthParams::default(), seed).sketch;
+            let sketch =
+                synthesize(&contours, &truth, &norm, &field, &SynthParams::default(), seed).sketch;
             let mut params = FitParams { projection: truth.kind, seed, ..base.clone() };
             if args.iter().any(|a| a == "--from-truth") {
                 // Diagnosis: where the refinement goes from the true camera.
@@ -139,7 +169,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 params.initial_cone_deg = 5.0;
             }
             let started = Instant::now();
-            let fit = fit_camera(&surface, &sketch, IMAGE, &params, &mut |_| {}, &CancelFlag::never())?;
+            let fit =
+                fit_camera(&surface, &sketch, IMAGE, &params, &mut |_| {}, &CancelFlag::never())?;
             let seconds = started.elapsed().as_secs_f64();
             let true_residual = residual(&surface, &sketch, &truth, &params, &CancelFlag::never())?;
             let subject = Subject { center: norm.center(), radius: 1.0 };
@@ -154,7 +185,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             };
             let ratio = fit.residual / true_residual;
             let ok = rotation_error <= 3.0 && fov_error.is_none_or(|e| e <= 0.15) && ratio <= 1.1;
-            let among = fit.alternatives.iter().any(|a| rot(&a.camera).is_some_and(|r| rotation_angle_deg(rt, r) <= 3.0));
+            let among = fit
+                .alternatives
+                .iter()
+                .any(|a| rot(&a.camera).is_some_and(|r| rotation_angle_deg(rt, r) <= 3.0));
             let described = match fov_of(&truth) {
                 Some(f) => format!("perspective {f:.0}°"),
                 None => "orthographic".into(),
@@ -163,7 +197,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 "| {mesh_name} | {seed} | {field_name} | {described} | {rotation_error:.2}° | {} | {ratio:.3} | {seconds:.2} | {} | {} |",
                 fov_error.map_or("–".into(), |e| format!("{:.1}%", e * 100.0)),
                 if ok { "yes" } else { "**no**" },
-                if ok { "–" } else if among { "yes" } else { "no" },
+                if ok {
+                    "–"
+                } else if among {
+                    "yes"
+                } else {
+                    "no"
+                },
             );
             times.push(seconds);
             cases += 1;

@@ -276,7 +276,8 @@ pub fn fit_camera(
 ) -> Result<(CameraFit, Sketch), ApiError> {
     let image = image.or(sketch.image).ok_or(ApiError::NoImageSize)?;
     let sketch = sketch.fit_to_image(image, true)?;
-    let fit = crate::geometry::fitting::fit_camera(surface, &sketch, image, params, progress, cancel)?;
+    let fit =
+        crate::geometry::fitting::fit_camera(surface, &sketch, image, params, progress, cancel)?;
     Ok((fit, sketch))
 }
 

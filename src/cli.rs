@@ -570,12 +570,14 @@ fn train(args: TrainArgs, quiet: bool) -> Result<(), CliError> {
     let mesh_bytes = read_input(&args.mesh, "mesh")?;
     let mesh = parse_obj(&mesh_bytes, &MeshLimits::default()).about(args.mesh.display())?;
     let surface = Surface::new(mesh, SurfaceParams::default());
-    let sketch = load_sketch(&args.sketch, &SketchLimits::default()).about(args.sketch.display())?;
+    let sketch =
+        load_sketch(&args.sketch, &SketchLimits::default()).about(args.sketch.display())?;
     let (camera, sketch, camera_fit) = if args.camera == Path::new("auto") {
         let (fit, sketch) =
             args.fit.fit(&surface, sketch, "train", quiet).about(args.sketch.display())?;
         if !quiet {
-            let camera = serde_json::to_string(&fit.camera.to_json()).map_err(CliError::internal)?;
+            let camera =
+                serde_json::to_string(&fit.camera.to_json()).map_err(CliError::internal)?;
             eprintln!("train: fitted camera {camera}");
         }
         (fit.camera.clone(), sketch, Some(fit))
@@ -598,10 +600,18 @@ fn train(args: TrainArgs, quiet: bool) -> Result<(), CliError> {
     let config_name = args.config.as_ref().map_or("--config".into(), |p| p.display().to_string());
     api::check_training_cost(&config, &cost, &budget).about(config_name)?;
     let mut progress = TrainProgress::new(quiet);
-    let output = train_model(&mesh_bytes, &surface, &camera, &sketch, &config, camera_fit.as_ref(), &mut |p| {
-        progress.update(p);
-        std::ops::ControlFlow::Continue(())
-    });
+    let output = train_model(
+        &mesh_bytes,
+        &surface,
+        &camera,
+        &sketch,
+        &config,
+        camera_fit.as_ref(),
+        &mut |p| {
+            progress.update(p);
+            std::ops::ControlFlow::Continue(())
+        },
+    );
     drop(progress);
     // The only bad input training finds is a sketch that matches nothing.
     let output = output.about(args.sketch.display())?;

@@ -116,9 +116,10 @@ impl FitArgs {
     ) -> Result<(CameraFit, Sketch), CliError> {
         let (image, params) = self.params()?;
         let bar = (!quiet && std::io::stderr().is_terminal()).then(|| {
-            let style = ProgressStyle::with_template("{prefix}: fitting the camera [{bar:30}] {percent}%")
-                .map(|s| s.progress_chars("=> "))
-                .unwrap_or_else(|_| ProgressStyle::default_bar());
+            let style =
+                ProgressStyle::with_template("{prefix}: fitting the camera [{bar:30}] {percent}%")
+                    .map(|s| s.progress_chars("=> "))
+                    .unwrap_or_else(|_| ProgressStyle::default_bar());
             ProgressBar::new(100).with_style(style).with_prefix(verb.to_string())
         });
         let result = api::fit_camera(
@@ -178,7 +179,8 @@ pub fn fit_camera(args: FitCameraArgs, quiet: bool) -> Result<(), CliError> {
     let surface = super::load_surface(&args.mesh)?;
     let sketch = crate::io::sketch::load_sketch(&args.sketch, &Default::default())
         .about(args.sketch.display())?;
-    let (fit, _) = args.fit.fit(&surface, sketch, "fit-camera", quiet).about(args.sketch.display())?;
+    let (fit, _) =
+        args.fit.fit(&surface, sketch, "fit-camera", quiet).about(args.sketch.display())?;
     write_output("--out", &args.out, to_json_text(&fit.camera.to_json())?)?;
     if let Some(report) = &args.report {
         let json = serde_json::to_value(fit.to_json()).map_err(CliError::internal)?;

@@ -64,7 +64,9 @@ impl ImageSize {
             Some(size) => Ok(size),
             None => Err(field_err(
                 "image",
-                format!("{text:?} is not WIDTHxHEIGHT with sides of 1 to {MAX_IMAGE_SIDE_PX} pixels"),
+                format!(
+                    "{text:?} is not WIDTHxHEIGHT with sides of 1 to {MAX_IMAGE_SIDE_PX} pixels"
+                ),
             )),
         }
     }

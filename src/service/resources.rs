@@ -285,3 +285,47 @@ fn json_text<S: Serializer>(text: &str, serializer: S) -> Result<S::Ok, S::Error
         .unwrap_or(serde_json::Value::Null)
         .serialize(serializer)
 }
+
+/// A fitted camera (`POST /v1/camera-fits`; SPEC §14).
+#[derive(Debug, Clone, Serialize, ToSchema)]
+#[schema(as = CameraFit)]
+pub struct CameraFitView {
+    /// The fitted camera (camera JSON, SPEC §3).
+    #[schema(value_type = Object)]
+    pub camera: serde_json::Value,
+    /// Symmetric truncated chamfer between its contours and the strokes / image diagonal.
+    pub residual: f64,
+    /// 0–1: high when the residual is low and no distinct view comes close.
+    pub confidence: f64,
+    /// Up to 3 distinct views whose residual is within 1.5× the best, best first.
+    pub alternatives: Vec<CameraFitAlternativeView>,
+    /// Wall time of the fit, seconds.
+    pub seconds: f64,
+}
+
+/// Another view that fits nearly as well.
+#[derive(Debug, Clone, Serialize, ToSchema)]
+#[schema(as = CameraFitAlternative)]
+pub struct CameraFitAlternativeView {
+    /// The camera (camera JSON, SPEC §3).
+    #[schema(value_type = Object)]
+    pub camera: serde_json::Value,
+    /// Its residual.
+    pub residual: f64,
+}
+
+impl From<crate::geometry::fitting::CameraFitJson> for CameraFitView {
+    fn from(fit: crate::geometry::fitting::CameraFitJson) -> Self {
+        CameraFitView {
+            camera: fit.camera,
+            residual: fit.residual,
+            confidence: fit.confidence,
+            alternatives: fit
+                .alternatives
+                .into_iter()
+                .map(|a| CameraFitAlternativeView { camera: a.camera, residual: a.residual })
+                .collect(),
+            seconds: fit.seconds,
+        }
+    }
+}

@@ -51,8 +51,15 @@ fn hidden_camera(surface: &Surface, from: DVec3, kind: ProjectionKind) -> Camera
 fn sketch_in(surface: &Surface, camera: &Camera, seed: u64) -> Sketch {
     let contours = extract_default_contours(surface, camera).unwrap();
     let field = DeviationField::preset("identity").unwrap();
-    synthesize(&contours, camera, &surface.mesh.normalization, &field, &SynthParams::default(), seed)
-        .sketch
+    synthesize(
+        &contours,
+        camera,
+        &surface.mesh.normalization,
+        &field,
+        &SynthParams::default(),
+        seed,
+    )
+    .sketch
 }
 
 fn rotation(camera: &Camera, surface: &Surface) -> glam::DQuat {
@@ -75,14 +82,25 @@ fn a_sketch_drawn_in_a_hidden_camera_gives_that_camera_back_deterministically() 
     let sketch = sketch_in(&surface, &truth, 5);
     let params = FitParams { seed: 3, ..FitParams::default() };
     let mut fractions = Vec::new();
-    let found = fit_camera(&surface, &sketch, IMAGE, &params, &mut |f| fractions.push(f), &CancelFlag::never())
-        .unwrap();
+    let found = fit_camera(
+        &surface,
+        &sketch,
+        IMAGE,
+        &params,
+        &mut |f| fractions.push(f),
+        &CancelFlag::never(),
+    )
+    .unwrap();
     let error = rotation_angle_deg(rotation(&found.camera, &surface), rotation(&truth, &surface));
     assert!(error <= 3.0, "rotation error {error}°");
     let fov_error = (fov_deg(&found.camera) / 40.0 - 1.0).abs();
     assert!(fov_error <= 0.15, "field of view {}°", fov_deg(&found.camera));
     let true_residual = residual(&surface, &sketch, &truth, &params, &CancelFlag::never()).unwrap();
-    assert!(found.residual <= 1.1 * true_residual, "{} vs the truth's {true_residual}", found.residual);
+    assert!(
+        found.residual <= 1.1 * true_residual,
+        "{} vs the truth's {true_residual}",
+        found.residual
+    );
     assert!(found.confidence > 0.3 && found.confidence <= 1.0, "confidence {}", found.confidence);
     assert!(fractions.windows(2).all(|w| w[0] <= w[1]), "progress goes forward: {fractions:?}");
     assert_eq!(fractions.last(), Some(&1.0));
@@ -137,7 +155,13 @@ fn a_raised_flag_stops_the_fit_and_bad_parameters_are_named() {
     for (params, field) in [
         (FitParams { fov_range_deg: [50.0, 20.0], ..FitParams::default() }, "fov_range_deg"),
         (FitParams { max_seconds: f64::NAN, ..FitParams::default() }, "max_seconds"),
-        (FitParams { initial: Some(InitialView::Direction(DVec3::ZERO)), ..FitParams::default() }, "initial"),
+        (
+            FitParams {
+                initial: Some(InitialView::Direction(DVec3::ZERO)),
+                ..FitParams::default()
+            },
+            "initial",
+        ),
     ] {
         let err = fit(&surface, &sketch, &params).unwrap_err();
         assert!(matches!(err, FitError::Param { field: f, .. } if f == field), "{err}");
@@ -197,8 +221,11 @@ fn fit_camera_and_train_camera_auto_through_the_cli() {
 
     // train --camera auto: the fitted camera is printed and kept in the model file.
     let config = dir.path().join("config.json");
-    std::fs::write(&config, r#"{"initial": {"iterations": 40}, "threads": 1, "augmentation": {"enabled": false}}"#)
-        .unwrap();
+    std::fs::write(
+        &config,
+        r#"{"initial": {"iterations": 40}, "threads": 1, "augmentation": {"enabled": false}}"#,
+    )
+    .unwrap();
     let model = dir.path().join("model.hpm");
     let run = Command::new(BIN)
         .args(["train", "--mesh", &mesh, "--camera", "auto", "--sketch"])

@@ -25,7 +25,13 @@ impl DistanceField {
     /// The field of `polylines` over the box `min..max` (grown by `cap` on every side), with
     /// cells of about `cell` (wider if the box would need more than 1024 per side).
     /// Polylines are drawn by resampling them at half a cell; single points are drawn as is.
-    pub fn of_polylines(polylines: &[Vec<DVec2>], min: DVec2, max: DVec2, cell: f64, cap: f64) -> Self {
+    pub fn of_polylines(
+        polylines: &[Vec<DVec2>],
+        min: DVec2,
+        max: DVec2,
+        cell: f64,
+        cap: f64,
+    ) -> Self {
         let origin = min - DVec2::splat(cap);
         let extent = (max + DVec2::splat(cap) - origin).max(DVec2::splat(1e-9));
         let cell = cell.max(extent.max_element() / MAX_SIDE_CELLS as f64).max(1e-9);
@@ -159,14 +165,16 @@ mod tests {
             vec![DVec2::new(70.0, 70.0)],
         ];
         let cap = 25.0;
-        let field =
-            DistanceField::of_polylines(&lines, DVec2::ZERO, DVec2::splat(100.0), 1.0, cap);
-        let drawn: Vec<DVec2> =
-            lines.iter().flat_map(|l| if l.len() > 1 { resample_polyline(l, 0.1) } else { l.clone() }).collect();
+        let field = DistanceField::of_polylines(&lines, DVec2::ZERO, DVec2::splat(100.0), 1.0, cap);
+        let drawn: Vec<DVec2> = lines
+            .iter()
+            .flat_map(|l| if l.len() > 1 { resample_polyline(l, 0.1) } else { l.clone() })
+            .collect();
         for i in 0..40 {
             for j in 0..40 {
                 let p = DVec2::new(i as f64 * 3.1 - 10.0, j as f64 * 2.9 - 5.0);
-                let truth = drawn.iter().map(|q| q.distance(p)).fold(f64::INFINITY, f64::min).min(cap);
+                let truth =
+                    drawn.iter().map(|q| q.distance(p)).fold(f64::INFINITY, f64::min).min(cap);
                 let got = field.at(p);
                 assert!((got - truth).abs() <= 1.0, "at {p}: field {got}, truth {truth}");
             }

@@ -63,6 +63,8 @@ pub struct FitParams {
     /// Alternatives reported: distinct views whose residual is within this factor of the
     /// best one's.
     pub alternative_factor: f64,
+    /// Threads the search uses (0: one per core, at most 4). The result does not depend on it.
+    pub threads: usize,
 }
 
 impl Default for FitParams {
@@ -82,6 +84,7 @@ impl Default for FitParams {
             truncation_norm: 0.04,
             sample_spacing_norm: 0.005,
             alternative_factor: 1.5,
+            threads: 0,
         }
     }
 }
@@ -185,6 +188,14 @@ impl CameraFit {
 }
 
 impl FitParams {
+    /// The threads to search with.
+    pub fn worker_threads(&self) -> usize {
+        match self.threads {
+            0 => std::thread::available_parallelism().map_or(1, |n| n.get().min(4)),
+            n => n.min(64),
+        }
+    }
+
     /// Checks the ranges, naming the parameter that is out.
     pub fn check(&self) -> Result<(), FitError> {
         let bad = |field, reason: &str| Err(FitError::Param { field, reason: reason.into() });

@@ -65,7 +65,11 @@ impl Pose {
                 DVec3::new(offset.x * depth / f, -offset.y * depth / f, -depth)
             }
             // Orthographic: depth only places near and far.
-            None => DVec3::new(offset.x / self.scale_px, -offset.y / self.scale_px, -3.0 * subject.radius),
+            None => DVec3::new(
+                offset.x / self.scale_px,
+                -offset.y / self.scale_px,
+                -3.0 * subject.radius,
+            ),
         }
     }
 
@@ -123,7 +127,12 @@ impl Pose {
             }
             ProjectionKind::Orthographic => Lens::Orthographic,
         };
-        (scale_px > 0.0 && scale_px.is_finite()).then_some(Self { rotation, center_px, scale_px, lens })
+        (scale_px > 0.0 && scale_px.is_finite()).then_some(Self {
+            rotation,
+            center_px,
+            scale_px,
+            lens,
+        })
     }
 }
 
@@ -152,7 +161,9 @@ pub fn rolled(rotation: DQuat, angle_rad: f64) -> DQuat {
 
 /// The view matrix of a rotation about `center` (for tests).
 pub fn view_matrix(rotation: DQuat, center_in_camera: DVec3, center: DVec3) -> DMat4 {
-    DMat4::from_translation(center_in_camera) * DMat4::from_quat(rotation) * DMat4::from_translation(-center)
+    DMat4::from_translation(center_in_camera)
+        * DMat4::from_quat(rotation)
+        * DMat4::from_translation(-center)
 }
 
 #[cfg(test)]
@@ -185,7 +196,11 @@ mod tests {
                 }
                 (a, b) => assert_eq!(a, b),
             }
-            let m = view_matrix(pose.rotation, pose.center_in_camera(image, &subject()), subject().center);
+            let m = view_matrix(
+                pose.rotation,
+                pose.center_in_camera(image, &subject()),
+                subject().center,
+            );
             assert!(camera.view.abs_diff_eq(m, 1e-9), "{lens:?}");
         }
     }

@@ -3,6 +3,8 @@
 
 use std::cell::{Cell, RefCell};
 use std::f64::consts::{PI, TAU};
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
 use argmin::core::{CostFunction, Executor};
@@ -56,7 +58,7 @@ struct Objective<'a> {
     tau_px: f64,
     contours: ContourParams,
     cancel: &'a CancelFlag,
-    evaluations: Cell<usize>,
+    evaluations: AtomicUsize,
 }
 
 impl<'a> Objective<'a> {
@@ -69,15 +71,20 @@ impl<'a> Objective<'a> {
     ) -> Self {
         let diag = image.diag_px();
         let tau_px = params.truncation_norm * diag;
-        let polylines: Vec<Vec<DVec2>> = sketch.strokes.iter().map(|s| s.points_px.clone()).collect();
+        let polylines: Vec<Vec<DVec2>> =
+            sketch.strokes.iter().map(|s| s.points_px.clone()).collect();
         let corner = DVec2::new(image.width as f64, image.height as f64);
-        let strokes = DistanceField::of_polylines(&polylines, DVec2::ZERO, corner, diag / 700.0, tau_px);
+        let strokes =
+            DistanceField::of_polylines(&polylines, DVec2::ZERO, corner, diag / 700.0, tau_px);
         let spacing = params.sample_spacing_norm * diag;
         let all: Vec<DVec2> = polylines
             .iter()
             .flat_map(|l| if l.len() > 1 { resample_polyline(l, spacing) } else { l.clone() })
             .collect();
-        let contours = ContourParams { sample_spacing_norm: params.sample_spacing_norm, ..ContourParams::default() };
+        let contours = ContourParams {
+            sample_spacing_norm: params.sample_spacing_norm,
+            ..ContourParams::default()
+        };
         Self {
             surface,
             subject: subject_of(surface),
@@ -87,14 +94,14 @@ impl<'a> Objective<'a> {
             tau_px,
             contours,
             cancel,
-            evaluations: Cell::new(0),
+            evaluations: AtomicUsize::new(0),
         }
     }
 
     /// The visible contour samples of `camera` in pixels (none when over the sample budget:
     /// such a view is scored as matching nothing).
     fn contour_points(&self, camera: &Camera) -> Result<Vec<DVec2>, Cancelled> {
-        self.evaluations.set(self.evaluations.get() + 1);
+        self.evaluations.fetch_add(1, Ordering::Relaxed);
         match extract_contours(self.surface, camera, &self.contours, self.cancel) {
             Ok(c) => Ok(c.curves.into_iter().flat_map(|c| c.points_px).collect()),
             Err(ContourError::TooManySamples { .. }) => Ok(Vec::new()),
@@ -108,12 +115,16 @@ impl<'a> Objective<'a> {
         if points.is_empty() {
             return tau / self.image.diag_px();
         }
-        let to_strokes = points.iter().map(|p| self.strokes.at(*p).min(tau)).sum::<f64>() / points.len() as f64;
+        let to_strokes =
+            points.iter().map(|p| self.strokes.at(*p).min(tau)).sum::<f64>() / points.len() as f64;
         let tree = RTree::bulk_load(points.iter().map(|p| [p.x, p.y]).collect());
         let to_contours = self
             .samples
             .iter()
-            .map(|s| tree.nearest_neighbor([s.x, s.y]).map_or(tau, |n| DVec2::from_array(*n).distance(*s).min(tau)))
+            .map(|s| {
+                tree.nearest_neighbor([s.x, s.y])
+                    .map_or(tau, |n| DVec2::from_array(*n).distance(*s).min(tau))
+            })
             .sum::<f64>()
             / self.samples.len().max(1) as f64;
         0.5 * (to_strokes + to_contours) / self.image.diag_px()
@@ -178,7 +189,14 @@ struct Placement {
 }
 
 /// The global search's cheap score of a placement (both ways, truncated, / diagonal).
-fn placement_score(view: &View, strokes: &DistanceField, samples: &[DVec2], tau: f64, diag: f64, p: &Placement) -> f64 {
+fn placement_score(
+    view: &View,
+    strokes: &DistanceField,
+    samples: &[DVec2],
+    tau: f64,
+    diag: f64,
+    p: &Placement,
+) -> f64 {
     if !(p.scale > 1e-9 && p.scale.is_finite()) || view.offsets.is_empty() {
         return tau / diag;
     }
@@ -187,7 +205,10 @@ fn placement_score(view: &View, strokes: &DistanceField, samples: &[DVec2], tau:
     let back = |v: DVec2| DVec2::new(cos * v.x + sin * v.y, -sin * v.x + cos * v.y);
     let a = view.offsets.iter().map(|u| strokes.at(p.center + turn(*u) * p.scale)).sum::<f64>()
         / view.offsets.len() as f64;
-    let b = samples.iter().map(|x| (p.scale * view.field.at(back(*x - p.center) / p.scale)).min(tau)).sum::<f64>()
+    let b = samples
+        .iter()
+        .map(|x| (p.scale * view.field.at(back(*x - p.center) / p.scale)).min(tau))
+        .sum::<f64>()
         / samples.len().max(1) as f64;
     0.5 * (a + b) / diag
 }
@@ -214,8 +235,52 @@ fn directions(count: usize, axis: DVec3, cone_deg: f64, spin: DQuat) -> Vec<DVec
 fn random_rotation(rng: &mut ChaCha8Rng) -> DQuat {
     let (u1, u2, u3): (f64, f64, f64) = (rng.random(), rng.random(), rng.random());
     let (a, b) = ((1.0 - u1).sqrt(), u1.sqrt());
-    DQuat::from_xyzw(a * (TAU * u2).sin(), a * (TAU * u2).cos(), b * (TAU * u3).sin(), b * (TAU * u3).cos())
-        .normalize()
+    DQuat::from_xyzw(
+        a * (TAU * u2).sin(),
+        a * (TAU * u2).cos(),
+        b * (TAU * u3).sin(),
+        b * (TAU * u3).cos(),
+    )
+    .normalize()
+}
+
+/// `job(0..n)` on `threads` scoped threads (item `i` on thread `i % threads`), the results
+/// in index order whatever the threads' timing, so the search stays deterministic; `done`
+/// hears how many items have finished, from the calling thread. The first error wins.
+fn in_parallel<T: Send>(
+    threads: usize,
+    n: usize,
+    job: impl Fn(usize) -> Result<T, Cancelled> + Sync,
+    done: &mut dyn FnMut(usize),
+) -> Result<Vec<T>, Cancelled> {
+    let finished = AtomicUsize::new(0);
+    let slots: Vec<Mutex<Option<Result<T, Cancelled>>>> =
+        (0..n).map(|_| Mutex::new(None)).collect();
+    std::thread::scope(|scope| {
+        let workers: Vec<_> = (0..threads.clamp(1, n.max(1)))
+            .map(|t| {
+                let (job, slots, finished) = (&job, &slots, &finished);
+                scope.spawn(move || {
+                    for i in (t..n).step_by(threads.max(1)) {
+                        let result = job(i);
+                        if let Ok(mut slot) = slots[i].lock() {
+                            *slot = Some(result);
+                        }
+                        finished.fetch_add(1, Ordering::Relaxed);
+                    }
+                })
+            })
+            .collect();
+        while workers.iter().any(|w| !w.is_finished()) {
+            done(finished.load(Ordering::Relaxed));
+            std::thread::sleep(std::time::Duration::from_millis(20));
+        }
+    });
+    done(n);
+    slots
+        .into_iter()
+        .map(|slot| slot.into_inner().ok().flatten().unwrap_or(Err(Cancelled)))
+        .collect()
 }
 
 /// Minimizes `f` by Nelder–Mead from `x0` with a simplex of `steps`, until it converges, or
@@ -312,37 +377,59 @@ pub fn fit_camera(
                 }
             };
             let share = (1.0 - params.initial_cone_deg.to_radians().cos()) / 2.0;
-            (axis, params.initial_cone_deg, ((params.directions as f64 * share).ceil() as usize).max(24))
+            (
+                axis,
+                params.initial_cone_deg,
+                ((params.directions as f64 * share).ceil() as usize).max(24),
+            )
         }
     };
     let canonical = ImageSize { width: CANONICAL_SIDE_PX, height: CANONICAL_SIDE_PX };
     let canonical_center = DVec2::splat(CANONICAL_SIDE_PX as f64 * 0.5);
     let canonical_scale = CANONICAL_RADIUS_PX / subject.radius;
-    let canonical_params = ContourParams { sample_spacing_norm: 2.0 / canonical.diag_px(), ..ContourParams::default() };
-    let mut views = Vec::with_capacity(count);
-    for (i, from) in directions(count, axis, cone, spin).into_iter().enumerate() {
-        progress(0.4 * i as f64 / count as f64);
-        let pose = Pose { rotation: looking_from(from), center_px: canonical_center, scale_px: canonical_scale, lens };
-        let Ok(camera) = pose.camera(canonical, &subject) else { continue };
-        objective.evaluations.set(objective.evaluations.get() + 1);
+    let canonical_params = ContourParams {
+        sample_spacing_norm: 2.0 / canonical.diag_px(),
+        ..ContourParams::default()
+    };
+    let directions = directions(count, axis, cone, spin);
+    let canonical_view = |from: DVec3| -> Result<Option<View>, Cancelled> {
+        let pose = Pose {
+            rotation: looking_from(from),
+            center_px: canonical_center,
+            scale_px: canonical_scale,
+            lens,
+        };
+        let Ok(camera) = pose.camera(canonical, &subject) else { return Ok(None) };
+        objective.evaluations.fetch_add(1, Ordering::Relaxed);
         let contours = match extract_contours(surface, &camera, &canonical_params, cancel) {
             Ok(c) => c,
-            Err(ContourError::TooManySamples { .. }) => continue,
-            Err(ContourError::Cancelled(c)) => return Err(c.into()),
+            Err(ContourError::TooManySamples { .. }) => return Ok(None),
+            Err(ContourError::Cancelled(c)) => return Err(c),
         };
-        let offsets: Vec<DVec2> =
-            contours.curves.iter().flat_map(|c| c.points_px.iter().map(|p| *p - canonical_center)).collect();
+        let lines: Vec<Vec<DVec2>> = contours
+            .curves
+            .iter()
+            .map(|c| c.points_px.iter().map(|p| *p - canonical_center).collect())
+            .collect();
+        let offsets: Vec<DVec2> = lines.iter().flatten().copied().collect();
         if offsets.len() < 2 {
-            continue;
+            return Ok(None);
         }
-        let lines: Vec<Vec<DVec2>> =
-            contours.curves.iter().map(|c| c.points_px.iter().map(|p| *p - canonical_center).collect()).collect();
-        let (lo, hi) = offsets.iter().fold((offsets[0], offsets[0]), |(lo, hi), p| (lo.min(*p), hi.max(*p)));
+        let (lo, hi) =
+            offsets.iter().fold((offsets[0], offsets[0]), |(lo, hi), p| (lo.min(*p), hi.max(*p)));
         let field = DistanceField::of_polylines(&lines, lo, hi, 1.0, CANONICAL_CAP_PX);
         let offsets = evenly(&offsets, GLOBAL_SAMPLES);
         let (centroid, rms) = moments(&offsets);
-        views.push(View { rotation: pose.rotation, offsets, field, centroid, rms });
-    }
+        Ok(Some(View { rotation: pose.rotation, offsets, field, centroid, rms }))
+    };
+    let threads = params.worker_threads();
+    let views: Vec<View> =
+        in_parallel(threads, directions.len(), |i| canonical_view(directions[i]), &mut |done| {
+            progress(0.4 * done as f64 / count as f64)
+        })?
+        .into_iter()
+        .flatten()
+        .collect();
     if views.is_empty() {
         return Err(FitError::NoContours);
     }
@@ -386,7 +473,9 @@ pub fn fit_camera(
             center: p.center + DVec2::new(x[2], x[3]) * diag,
             ..*p
         };
-        let f = |x: &[f64]| Ok(placement_score(view, &objective.strokes, &global_samples, tau, diag, &at(x)));
+        let f = |x: &[f64]| {
+            Ok(placement_score(view, &objective.strokes, &global_samples, tau, diag, &at(x)))
+        };
         let (x, score) = minimize(&f, &[0.0; 4], &[0.5 * roll_step, 0.1, 0.02, 0.02], 80)?;
         refined_2d.push(Placement { score, ..at(&x) });
     }
@@ -412,19 +501,12 @@ pub fn fit_camera(
         }
     }
     progress(0.5);
-    let mut results: Vec<(Pose, f64)> = Vec::new();
-    let deadline = params.max_seconds;
-    for (si, start) in starts.iter().enumerate() {
-        let done = si as f64 / starts.len() as f64;
-        progress(0.5 + 0.5 * done);
-        if started.elapsed().as_secs_f64() > deadline && !results.is_empty() {
-            break;
-        }
-        match refine(&objective, start, params, &started) {
-            Ok(r) => results.push(r),
-            Err(c) => return Err(c.into()),
-        }
-    }
+    let mut results: Vec<(Pose, f64)> = in_parallel(
+        threads,
+        starts.len(),
+        |i| refine(&objective, &starts[i], params, &started),
+        &mut |done| progress(0.5 + 0.5 * done as f64 / starts.len() as f64),
+    )?;
     results.sort_by(|a, b| a.1.total_cmp(&b.1));
     let Some(&(best_pose, best_residual)) = results.first() else {
         return Err(FitError::NoContours);
@@ -434,7 +516,9 @@ pub fn fit_camera(
     let mut kept = vec![best_pose];
     let mut alternatives = Vec::new();
     for (pose, residual) in results.iter().skip(1) {
-        if alternatives.len() >= MAX_ALTERNATIVES || *residual > params.alternative_factor * best_residual {
+        if alternatives.len() >= MAX_ALTERNATIVES
+            || *residual > params.alternative_factor * best_residual
+        {
             break;
         }
         if kept.iter().all(|k| rotation_angle_deg(k.rotation, pose.rotation) > DISTINCT_DEG) {
@@ -456,7 +540,7 @@ pub fn fit_camera(
         confidence: confidence(best_residual, runner_up, params.truncation_norm),
         alternatives,
         seconds: started.elapsed().as_secs_f64(),
-        evaluations: objective.evaluations.get(),
+        evaluations: objective.evaluations.load(Ordering::Relaxed),
     })
 }
 
@@ -475,7 +559,12 @@ fn confidence(residual: f64, runner_up: Option<f64>, truncation_norm: f64) -> f6
 /// Nelder–Mead on the exact objective from `start`: rotation (3, camera frame), the centre's
 /// image position and the scale, and the field of view (perspective), in two rounds (the
 /// second from the first's best with smaller steps).
-fn refine(objective: &Objective, start: &Pose, params: &FitParams, started: &Instant) -> Result<(Pose, f64), Cancelled> {
+fn refine(
+    objective: &Objective,
+    start: &Pose,
+    params: &FitParams,
+    started: &Instant,
+) -> Result<(Pose, f64), Cancelled> {
     let diag = objective.image.diag_px();
     let [fov_lo, fov_hi] = params.fov_range_deg;
     let pose_at = |base: &Pose, x: &[f64]| -> (Pose, f64) {

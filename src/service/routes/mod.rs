@@ -5,6 +5,7 @@
 //! OpenAPI document (`/openapi.yaml`, committed as `openapi.yaml`) cannot drift from the
 //! routes.
 
+mod camera_fits;
 mod extract;
 mod health;
 pub mod idempotency;
@@ -48,6 +49,7 @@ fn v1_routes() -> Routes {
         .routes(routes!(models::get_model, models::delete_model))
         .routes(routes!(models::download_model))
         .routes(routes!(renders::render_get, renders::render_post))
+        .routes(routes!(camera_fits::fit_camera))
 }
 
 /// `/metrics`, apart: it has its own token.

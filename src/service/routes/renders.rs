@@ -219,7 +219,7 @@ pub async fn render_post(
 /// A render slot ([`AppState::render_slots`]), shared by the request and each piece of
 /// blocking work it starts: the permit returns when the last of them ends, so a request that
 /// timed out keeps its slot until its work has actually stopped.
-type Slot = Arc<tokio::sync::OwnedSemaphorePermit>;
+pub(super) type Slot = Arc<tokio::sync::OwnedSemaphorePermit>;
 
 async fn render(
     state: &Arc<AppState>,
@@ -355,7 +355,7 @@ async fn loaded_model(
 
 /// An uploaded mesh prepared for rendering (parsed, `Surface::new`), from the cache or the
 /// store (and cached) under the render slot.
-async fn prepared_mesh(
+pub(super) async fn prepared_mesh(
     state: &AppState,
     id: &MeshId,
     slot: &Slot,

@@ -179,7 +179,7 @@ async fn check_sketch(
 }
 
 /// The `mesh_id` form field: a stored mesh, or 422.
-async fn existing_mesh(state: &AppState, given: &str) -> Result<MeshId, ServiceError> {
+pub(super) async fn existing_mesh(state: &AppState, given: &str) -> Result<MeshId, ServiceError> {
     let id = MeshId::parse(given.trim())
         .ok_or_else(|| ServiceError::Invalid(format!("mesh_id `{given}`: no such mesh")))?;
     if store::get_mesh(&state.db, &id).await?.is_none() {

@@ -1,0 +1,220 @@
+//! `/v1/camera-fits`: the camera that aligns a mesh with a sketch of it (issue 12), fitted
+//! within the request. A fit takes seconds (the README's table), so it is synchronous: it
+//! holds a render slot, its time budget is the request timeout less a margin (past it, the
+//! best camera so far), and a request that times out or goes away stops its fit.
+
+use std::sync::Arc;
+
+use axum::Json;
+use axum::body::Bytes;
+use axum::extract::State;
+use glam::DVec3;
+use utoipa::ToSchema;
+
+use super::extract::{Fields, Form, FromFields};
+use super::openapi::{BadRequest, Invalid, TooLarge, Unavailable, UnsupportedMediaType};
+use super::renders::{Slot, prepared_mesh};
+use super::training_jobs::existing_mesh;
+use crate::api::{self, ApiError};
+use crate::cancel::CancelFlag;
+use crate::geometry::fitting::{FitParams, InitialView};
+use crate::geometry::surface::{Surface, SurfaceParams};
+use crate::io::camera::{Camera, ImageSize, ProjectionKind};
+use crate::io::mesh::parse_obj;
+use crate::io::sketch::parse_sketch_sniffed;
+use crate::service::AppState;
+use crate::service::error::ServiceError;
+use crate::service::resources::CameraFitView;
+
+/// Seconds of the request timeout kept for everything but the search.
+const MARGIN_SECS: f64 = 3.0;
+
+/// The form of a camera fit.
+#[derive(ToSchema)]
+pub struct CameraFitForm {
+    /// OBJ file (or give mesh_id).
+    #[schema(value_type = Option<String>, format = Binary)]
+    mesh: Option<Bytes>,
+    /// Id of an uploaded mesh (or give mesh).
+    mesh_id: Option<String>,
+    /// SVG, stroke JSON or DifferSketching JSON.
+    #[schema(value_type = String, format = Binary)]
+    sketch: Bytes,
+    /// The sketch's image, `WIDTHxHEIGHT` (default: the size the sketch gives; needed for
+    /// DifferSketching JSON). A sketch of another size is scaled to it.
+    #[schema(example = "1024x1024")]
+    image: Option<String>,
+    /// Camera JSON near the right one: the search stays within 35° of it.
+    initial_camera: Option<String>,
+    /// Roughly where the eye is, `x,y,z`: the direction from the object towards it (any
+    /// roll); the search stays within 35° of it.
+    #[schema(example = "0.6,0.4,1")]
+    view_direction: Option<String>,
+    /// `perspective` (default; the field of view is fitted too) or `orthographic`.
+    projection: Option<String>,
+    /// Seed of the search (the same seed gives the same camera); default 0.
+    #[schema(value_type = Option<u64>)]
+    seed: Option<String>,
+}
+
+impl FromFields for CameraFitForm {
+    const FIELDS: &'static [&'static str] = &[
+        "mesh",
+        "mesh_id",
+        "sketch",
+        "image",
+        "initial_camera",
+        "view_direction",
+        "projection",
+        "seed",
+    ];
+    fn from_fields(mut fields: Fields) -> Result<Self, ServiceError> {
+        Ok(CameraFitForm {
+            mesh: fields.bytes("mesh"),
+            mesh_id: fields.text("mesh_id")?,
+            sketch: fields.required("sketch")?,
+            image: fields.text("image")?,
+            initial_camera: fields.text("initial_camera")?,
+            view_direction: fields.text("view_direction")?,
+            projection: fields.text("projection")?,
+            seed: fields.text("seed")?,
+        })
+    }
+}
+
+impl CameraFitForm {
+    /// The image size and the search parameters the form asks for (422 naming the field).
+    fn params(&self, max_seconds: f64) -> Result<(Option<ImageSize>, FitParams), ServiceError> {
+        let image =
+            self.image.as_deref().map(ImageSize::parse).transpose().map_err(ApiError::Camera)?;
+        let projection = match self.projection.as_deref().map(str::trim) {
+            None | Some("perspective") => ProjectionKind::Perspective,
+            Some("orthographic") => ProjectionKind::Orthographic,
+            Some(other) => {
+                return Err(ServiceError::Invalid(format!(
+                    "projection `{other}`: must be perspective or orthographic"
+                )));
+            }
+        };
+        let seed = match self.seed.as_deref().map(str::trim) {
+            None => 0,
+            Some(text) => text.parse::<u64>().map_err(|_| {
+                ServiceError::Invalid(format!("seed `{text}`: must be a non-negative integer"))
+            })?,
+        };
+        let initial = match (&self.initial_camera, &self.view_direction) {
+            (Some(_), Some(_)) => {
+                return Err(ServiceError::BadRequest(
+                    "give either `initial_camera` or `view_direction`, not both".into(),
+                ));
+            }
+            (Some(json), None) => Some(InitialView::Camera(
+                Camera::from_json_str(json)
+                    .map_err(|e| ServiceError::Invalid(format!("initial_camera: {e}")))?,
+            )),
+            (None, Some(text)) => Some(InitialView::Direction(parse_direction(text)?)),
+            (None, None) => None,
+        };
+        let params = FitParams { projection, seed, initial, max_seconds, ..FitParams::default() };
+        params.check().map_err(ApiError::from)?;
+        Ok((image, params))
+    }
+}
+
+/// `x,y,z`, finite and not zero.
+fn parse_direction(text: &str) -> Result<DVec3, ServiceError> {
+    let bad =
+        || ServiceError::Invalid(format!("view_direction `{text}`: must be x,y,z, not all zero"));
+    let parts: Vec<f64> = text
+        .split(',')
+        .map(|s| s.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .map_err(|_| bad())?;
+    match parts.as_slice() {
+        &[x, y, z] if DVec3::new(x, y, z).is_finite() && DVec3::new(x, y, z).length() > 1e-9 => {
+            Ok(DVec3::new(x, y, z))
+        }
+        _ => Err(bad()),
+    }
+}
+
+/// Fit the camera that aligns a mesh with a sketch of it: the camera (SPEC §3), its residual
+/// (symmetric truncated chamfer / image diagonal), a confidence and up to 3 distinct views
+/// that fit nearly as well. Synchronous: a few seconds, bounded by the request timeout.
+#[utoipa::path(post, path = "/camera-fits", operation_id = "fitCamera",
+    request_body(content = CameraFitForm, content_type = "multipart/form-data"),
+    responses(
+        (status = 200, description = "The fitted camera.", body = CameraFitView),
+        (status = 400, response = BadRequest),
+        (status = 413, response = TooLarge),
+        (status = 415, response = UnsupportedMediaType),
+        (status = 422, response = Invalid),
+        (status = 503, response = Unavailable),
+    ))]
+pub async fn fit_camera(
+    State(state): State<Arc<AppState>>,
+    Form(form): Form<CameraFitForm>,
+) -> Result<Json<CameraFitView>, ServiceError> {
+    let budget = (state.config.request_timeout.as_secs_f64() - MARGIN_SECS).max(1.0);
+    let (image, params) = form.params(budget.min(FitParams::default().max_seconds))?;
+    let shutting_down = || ServiceError::Unavailable("the server is shutting down".into());
+    let slot: Slot =
+        Arc::new(state.render_slots.clone().acquire_owned().await.map_err(|_| shutting_down())?);
+    // Raised when this future is dropped (a request timeout, a client gone) or by a shutdown.
+    let cancel = CancelFlag::new();
+    let _stop_when_dropped = cancel.cancel_on_drop();
+    let _tracked = state.renders.register(&cancel);
+    let surface = match (form.mesh, form.mesh_id) {
+        (Some(_), Some(_)) => {
+            return Err(ServiceError::BadRequest(
+                "give either `mesh` or `mesh_id`, not both".into(),
+            ));
+        }
+        (None, None) => {
+            return Err(ServiceError::BadRequest(
+                "missing form field `mesh` (an OBJ file) or `mesh_id`".into(),
+            ));
+        }
+        (None, Some(given)) => {
+            let id = existing_mesh(&state, &given).await?;
+            prepared_mesh(&state, &id, &slot, &cancel).await?
+        }
+        (Some(obj), None) => {
+            let limits = state.config.mesh_limits();
+            let (slot, cancel) = (slot.clone(), cancel.clone());
+            // An upload is prepared for this fit only (not cached: only stored meshes are).
+            tokio::task::spawn_blocking(move || {
+                let _slot = slot;
+                let mesh = parse_obj(&obj, &limits).map_err(ApiError::Mesh)?;
+                Surface::prepare(mesh, SurfaceParams::default(), &cancel)
+                    .map(Arc::new)
+                    .map_err(ApiError::from)
+            })
+            .await
+            .map_err(|e| ServiceError::Internal(format!("mesh preparation: {e}")))?
+            .map_err(cancelled_or)?
+        }
+    };
+    let sketch_limits = state.config.sketch_limits();
+    let (sketch_bytes, flag) = (form.sketch, cancel.clone());
+    let fitted = tokio::task::spawn_blocking(move || {
+        let _slot = slot;
+        let sketch = parse_sketch_sniffed(&sketch_bytes, &sketch_limits)?;
+        api::fit_camera(&surface, sketch, image, &params, &mut |_| {}, &flag).map(|(fit, _)| fit)
+    })
+    .await
+    .map_err(|e| ServiceError::Internal(format!("camera fit: {e}")))?
+    .map_err(cancelled_or)?;
+    tracing::info!(residual = fitted.residual, seconds = fitted.seconds, "camera fitted");
+    Ok(Json(CameraFitView::from(fitted.to_json())))
+}
+
+/// Only a shutdown gets a cancelled fit answered (a timed-out request's future is gone).
+fn cancelled_or(e: ApiError) -> ServiceError {
+    match e {
+        ApiError::Cancelled => ServiceError::Unavailable(
+            "the camera fit was cancelled: the server is shutting down".into(),
+        ),
+        other => ServiceError::from(other),
+    }
+}
