@@ -878,6 +878,7 @@ components:
       - kind
       - mesh_id
       - training_camera
+      - camera_fit
       - config
       - metrics
       - job_id
@@ -897,6 +898,14 @@ components:
         training_camera:
           type: object
           description: The training camera (camera JSON, SPEC §3).
+        camera_fit:
+          type:
+          - object
+          - 'null'
+          description: |-
+            When the training camera was fitted to the sketch (a job without a camera, `train
+            --camera auto`): the fit, `{camera, residual, confidence, alternatives, seconds}`;
+            null when the camera was given.
         config:
           type: object
           description: The training configuration, every field filled in.
@@ -998,6 +1007,7 @@ components:
             - kind
             - mesh_id
             - training_camera
+            - camera_fit
             - config
             - metrics
             - job_id
@@ -1017,6 +1027,14 @@ components:
               training_camera:
                 type: object
                 description: The training camera (camera JSON, SPEC §3).
+              camera_fit:
+                type:
+                - object
+                - 'null'
+                description: |-
+                  When the training camera was fitted to the sketch (a job without a camera, `train
+                  --camera auto`): the fit, `{camera, residual, confidence, alternatives, seconds}`;
+                  null when the camera was given.
               config:
                 type: object
                 description: The training configuration, every field filled in.
@@ -1388,7 +1406,6 @@ components:
       description: The form of a new job.
       required:
       - sketch
-      - camera
       properties:
         mesh:
           type:
@@ -1404,10 +1421,26 @@ components:
         sketch:
           type: string
           format: binary
-          description: SVG or stroke JSON, in the camera's image.
+          description: SVG, stroke JSON or DifferSketching JSON, in the camera's image.
         camera:
-          type: string
-          description: Camera JSON (SPEC §3).
+          type:
+          - string
+          - 'null'
+          description: |-
+            Camera JSON (SPEC §3), or `auto` (the default when absent): the worker fits the
+            camera to the sketch first (stage `fitting_camera`), as `POST /v1/camera-fits` does.
+        image:
+          type:
+          - string
+          - 'null'
+          description: |-
+            With an automatic camera: the sketch's image, `WIDTHxHEIGHT` (default: the size
+            the sketch gives; needed for DifferSketching JSON).
+        projection:
+          type:
+          - string
+          - 'null'
+          description: 'With an automatic camera: `perspective` (default) or `orthographic`.'
         config:
           type:
           - string

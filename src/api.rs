@@ -13,7 +13,7 @@ use crate::cancel::{CancelFlag, Cancelled};
 use crate::geometry::contours::{ContourError, ContourParams, Contours, extract_contours};
 use crate::geometry::fitting::{CameraFit, FitError, FitParams};
 use crate::geometry::surface::{Surface, SurfaceParams};
-use crate::io::camera::{Camera, CameraError, ImageSize};
+use crate::io::camera::{Camera, CameraError, ImageSize, ProjectionKind};
 use crate::io::mesh::{MeshError, MeshLimits, Normalization, parse_obj};
 use crate::io::sketch::{Sketch, SketchError};
 use crate::learning::cost::{TrainingBudget, TrainingCost, estimate_training_cost};
@@ -103,6 +103,9 @@ pub enum ApiError {
          height or viewBox): give it (`--image WIDTHxHEIGHT`, the `image` field)"
     )]
     NoImageSize,
+    /// A request parameter is out of range (the message names it).
+    #[error("{0}")]
+    Parameter(String),
     /// Matching found no stroke for any contour sample: nothing to learn from.
     #[error("no stroke matches any contour of the mesh in this camera; is the camera right?")]
     NoTargets,
@@ -281,6 +284,70 @@ pub fn fit_camera(
     Ok((fit, sketch))
 }
 
+/// Parses a projection's name: `perspective` or `orthographic`.
+pub fn parse_projection(name: &str, text: &str) -> Result<ProjectionKind, ApiError> {
+    match text.trim() {
+        "perspective" => Ok(ProjectionKind::Perspective),
+        "orthographic" => Ok(ProjectionKind::Orthographic),
+        other => Err(ApiError::Parameter(format!(
+            "{name} `{other}`: must be perspective or orthographic"
+        ))),
+    }
+}
+
+/// A training job's camera: given, or fitted to the sketch before training (SPEC §14: a
+/// job whose `camera` is absent or `auto`). The store keeps [`TrainingCamera::to_stored`]
+/// in the job's camera column; the worker reads it back with [`TrainingCamera::parse`].
+#[derive(Debug, Clone)]
+pub enum TrainingCamera {
+    /// The client's camera JSON.
+    Given(Camera),
+    /// Fit one first, so.
+    Fitted(CameraFitRequest),
+}
+
+/// How a job's camera is to be fitted.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CameraFitRequest {
+    /// The sketch's image (default: the size the sketch gives).
+    pub image: Option<ImageSize>,
+    /// `perspective` or `orthographic`.
+    pub projection: String,
+    /// The search's seed.
+    pub seed: u64,
+}
+
+impl CameraFitRequest {
+    /// The search's parameters (the projection checked), with a time budget.
+    pub fn params(&self, max_seconds: f64) -> Result<FitParams, ApiError> {
+        let projection = parse_projection("projection", &self.projection)?;
+        Ok(FitParams { projection, seed: self.seed, max_seconds, ..FitParams::default() })
+    }
+}
+
+impl TrainingCamera {
+    /// Reads a stored job's camera: camera JSON, or `{"fit": CameraFitRequest}`.
+    pub fn parse(text: &str) -> Result<Self, ApiError> {
+        let value: serde_json::Value =
+            serde_json::from_str(text).map_err(|e| ApiError::Camera(CameraError::Json(e)))?;
+        match value.get("fit") {
+            Some(fit) => serde_json::from_value(fit.clone())
+                .map(TrainingCamera::Fitted)
+                .map_err(|e| ApiError::Parameter(format!("camera fit: {e}"))),
+            None => Ok(TrainingCamera::Given(Camera::from_json(&value)?)),
+        }
+    }
+
+    /// What the store keeps.
+    pub fn to_stored(&self) -> String {
+        match self {
+            TrainingCamera::Given(camera) => camera.to_json().to_string(),
+            TrainingCamera::Fitted(fit) => serde_json::json!({ "fit": fit }).to_string(),
+        }
+    }
+}
+
 /// Parses a training configuration (JSON; every field optional) and checks its bounds.
 pub fn parse_train_config(bytes: &[u8]) -> Result<TrainConfig, ApiError> {
     let config: TrainConfig =
@@ -382,14 +449,26 @@ pub fn training_cost(
 }
 
 /// [`training_cost`] of a mesh given as OBJ bytes (parsed against `mesh_limits` and
-/// prepared here), for callers that hold only the bytes (a job submission).
+/// prepared here), for callers that hold only the bytes (a job submission). A camera still
+/// to be fitted (`None`) is estimated by a view framing the mesh in `image`: the fitted one
+/// frames it too, so its contour samples are of that order.
 pub fn training_cost_of_obj(
     mesh_obj: &[u8],
     mesh_limits: &MeshLimits,
-    camera: &Camera,
+    camera: Option<&Camera>,
+    image: ImageSize,
     config: &TrainConfig,
 ) -> Result<TrainingCost, ApiError> {
     let mesh = parse_obj(mesh_obj, mesh_limits)?;
+    let framed;
+    let camera = match camera {
+        Some(camera) => camera,
+        None => {
+            let (center, radius) = mesh.bounding_sphere();
+            framed = Camera::framing(image, center, radius, glam::DVec3::new(0.6, 0.4, 1.0), 35.0)?;
+            &framed
+        }
+    };
     training_cost(&Surface::new(mesh, SurfaceParams::default()), camera, config)
 }
 

@@ -109,3 +109,89 @@ fn a_camera_fit_finds_the_hidden_camera_and_bad_fields_are_named() {
     assert!(sized["residual"].as_f64().is_some(), "{sized}");
     server.assert_healthy("camera fits");
 }
+
+#[test]
+fn a_training_job_without_a_camera_fits_one_first_and_keeps_the_fit() {
+    let dir = temp_dir("auto-camera-job");
+    let server = Server::start(dir.path(), &["--torch-threads", "1"]);
+    let obj = mesh_bytes("spot");
+    let truth = camera_for(&obj, ImageSize { width: 512, height: 512 });
+    let surface =
+        Surface::new(parse_obj(&obj, &MeshLimits::default()).unwrap(), SurfaceParams::default());
+    let contours = extract_default_contours(&surface, &truth).unwrap();
+    let identity = DeviationField::preset("identity").unwrap();
+    let sketch = synthesize(
+        &contours,
+        &truth,
+        &surface.mesh.normalization,
+        &identity,
+        &SynthParams::default(),
+        9,
+    )
+    .sketch;
+    let post =
+        |form: Form| client().post(server.url("/v1/training-jobs")).multipart(form).send().unwrap();
+    let job = json(post(
+        Form::new()
+            .part("mesh", part(obj.clone(), "spot.obj"))
+            .part("sketch", part(sketch.to_json().to_string(), "sketch.json"))
+            .text("config", QUICK_CONFIG),
+    ));
+    let id = job["id"].as_str().unwrap().to_string();
+    let stages = std::cell::RefCell::new(Vec::<String>::new());
+    let done = wait_job(&server, &id, std::time::Duration::from_secs(240), |job| {
+        let mut stages = stages.borrow_mut();
+        if let Some(stage) = job["stage"].as_str()
+            && stages.last().is_none_or(|s| s != stage)
+        {
+            stages.push(stage.to_string());
+        }
+        finished(job)
+    });
+    let stages = stages.into_inner();
+    assert_eq!(done["status"], "succeeded", "{done}\n{}", server.log());
+    assert!(stages.iter().any(|s| s == "fitting_camera"), "stages seen: {stages:?}");
+    let model = get_json(&server, &format!("/v1/models/{}", done["model_id"].as_str().unwrap()));
+    let fit = &model["camera_fit"];
+    assert!(fit["residual"].as_f64().is_some_and(|r| r > 0.0), "{model}");
+    assert_eq!(fit["camera"], model["training_camera"], "the fit's camera is the training camera");
+    let camera = Camera::from_json(&model["training_camera"]).unwrap();
+    let subject = Subject { center: surface.mesh.normalization.center(), radius: 1.0 };
+    let rotation = |c: &Camera| Pose::of_camera(c, &subject).unwrap().rotation;
+    assert!(rotation_angle_deg(rotation(&camera), rotation(&truth)) <= 3.0, "{model}");
+
+    // A given camera has no fit; `image` next to a given camera is refused.
+    let given = json(post_job(&server, &spot_inputs(), None, QUICK_CONFIG));
+    let done = wait_job(
+        &server,
+        given["id"].as_str().unwrap(),
+        std::time::Duration::from_secs(240),
+        finished,
+    );
+    let model = get_json(&server, &format!("/v1/models/{}", done["model_id"].as_str().unwrap()));
+    assert!(model["camera_fit"].is_null(), "{model}");
+    let inputs = spot_inputs();
+    let refused = post(
+        Form::new()
+            .part("mesh", part(inputs.obj.clone(), "spot.obj"))
+            .part("sketch", part(inputs.sketch.clone(), "sketch.svg"))
+            .text("camera", inputs.camera.clone())
+            .text("image", "512x512"),
+    );
+    let detail = assert_problem(refused, 400, "image with a given camera");
+    assert!(detail.contains("image"), "{detail}");
+    // A sketch without a size and no `image`: 422 at submission.
+    let strokes: Vec<_> = sketch
+        .strokes
+        .iter()
+        .map(|s| serde_json::json!({"path": s.points_px.iter().map(|p| [p.x, p.y]).collect::<Vec<_>>()}))
+        .collect();
+    let refused = post(
+        Form::new()
+            .part("mesh", part(obj, "spot.obj"))
+            .part("sketch", part(serde_json::json!({"strokes": strokes}).to_string(), "d.json")),
+    );
+    let detail = assert_problem(refused, 422, "no image size");
+    assert!(detail.contains("image"), "{detail}");
+    server.assert_healthy("automatic-camera jobs");
+}

@@ -257,6 +257,12 @@ pub struct ModelView {
     #[serde(serialize_with = "json_text")]
     #[schema(value_type = Object)]
     pub training_camera: String,
+    /// When the training camera was fitted to the sketch (a job without a camera, `train
+    /// --camera auto`): the fit, `{camera, residual, confidence, alternatives, seconds}`;
+    /// null when the camera was given.
+    #[serde(serialize_with = "json_text_or_null")]
+    #[schema(value_type = Option<Object>, required = true)]
+    pub camera_fit: Option<String>,
     /// The training configuration, every field filled in.
     #[serde(serialize_with = "json_text")]
     #[schema(value_type = Object)]
@@ -284,6 +290,17 @@ fn json_text<S: Serializer>(text: &str, serializer: S) -> Result<S::Ok, S::Error
     serde_json::from_str::<serde_json::Value>(text)
         .unwrap_or(serde_json::Value::Null)
         .serialize(serializer)
+}
+
+/// [`json_text`] of a nullable column: null stays null.
+fn json_text_or_null<S: Serializer>(
+    text: &Option<String>,
+    serializer: S,
+) -> Result<S::Ok, S::Error> {
+    match text {
+        Some(text) => json_text(text, serializer),
+        None => serializer.serialize_none(),
+    }
 }
 
 /// A fitted camera (`POST /v1/camera-fits`; SPEC §14).

@@ -343,7 +343,7 @@ async fn insert_model_in<'e, E: sqlx::SqliteExecutor<'e>>(
         .unwrap_or_default();
     sqlx::query(concat!(
         "INSERT INTO models (id, hpm, bytes, kind, mesh_id, training_camera, config, metrics, ",
-        "sketch, job_id) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?)"
+        "sketch, job_id, camera_fit) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)"
     ))
     .bind(m.id)
     .bind(m.hpm)
@@ -355,6 +355,7 @@ async fn insert_model_in<'e, E: sqlx::SqliteExecutor<'e>>(
     .bind(meta.metrics.to_string())
     .bind(m.sketch)
     .bind(m.job_id)
+    .bind(meta.camera_fit.as_ref().map(|fit| fit.to_string()))
     .execute(db)
     .await?;
     Ok(())
@@ -467,7 +468,7 @@ pub async fn recover_interrupted(
 
 /// The columns of a [`ModelView`].
 const MODEL_COLUMNS: &str = concat!(
-    "id, bytes, kind, mesh_id, training_camera, config, metrics, job_id, ",
+    "id, bytes, kind, mesh_id, training_camera, camera_fit, config, metrics, job_id, ",
     "sketch IS NOT NULL AS has_sketch, created_at"
 );
 

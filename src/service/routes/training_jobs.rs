@@ -16,8 +16,8 @@ use utoipa::ToSchema;
 use super::extract::{Fields, Form, FromFields, Id, Query, paging};
 use super::meshes::check_mesh;
 use super::openapi::{BadRequest, Invalid, NotFound, TooLarge, UnsupportedMediaType};
-use crate::api::{self, ApiError};
-use crate::io::camera::Camera;
+use crate::api::{self, ApiError, CameraFitRequest, TrainingCamera};
+use crate::io::camera::{Camera, ImageSize};
 use crate::io::sketch::parse_sketch_sniffed;
 use crate::service::AppState;
 use crate::service::error::ServiceError;
@@ -37,11 +37,17 @@ pub struct TrainingJobForm {
     mesh: Option<Bytes>,
     /// Id of an uploaded mesh (or give mesh).
     mesh_id: Option<String>,
-    /// SVG or stroke JSON, in the camera's image.
+    /// SVG, stroke JSON or DifferSketching JSON, in the camera's image.
     #[schema(value_type = String, format = Binary)]
     sketch: Bytes,
-    /// Camera JSON (SPEC §3).
-    camera: String,
+    /// Camera JSON (SPEC §3), or `auto` (the default when absent): the worker fits the
+    /// camera to the sketch first (stage `fitting_camera`), as `POST /v1/camera-fits` does.
+    camera: Option<String>,
+    /// With an automatic camera: the sketch's image, `WIDTHxHEIGHT` (default: the size
+    /// the sketch gives; needed for DifferSketching JSON).
+    image: Option<String>,
+    /// With an automatic camera: `perspective` (default) or `orthographic`.
+    projection: Option<String>,
     /// Training configuration JSON; every field optional.
     config: Option<String>,
     /// Scale a sketch drawn for another image size.
@@ -51,11 +57,9 @@ pub struct TrainingJobForm {
 
 impl FromFields for TrainingJobForm {
     const FIELDS: &'static [&'static str] =
-        &["mesh", "mesh_id", "sketch", "camera", "config", "rescale_sketch"];
+        &["mesh", "mesh_id", "sketch", "camera", "image", "projection", "config", "rescale_sketch"];
     fn from_fields(mut fields: Fields) -> Result<Self, ServiceError> {
-        let camera = fields
-            .text("camera")?
-            .ok_or_else(|| ServiceError::BadRequest("missing form field `camera`".into()))?;
+        let camera = fields.text("camera")?;
         let rescale_sketch = match fields.text("rescale_sketch")?.as_deref() {
             None | Some("false") => false,
             Some("true") => true,
@@ -67,6 +71,8 @@ impl FromFields for TrainingJobForm {
         };
         Ok(TrainingJobForm {
             camera,
+            image: fields.text("image")?,
+            projection: fields.text("projection")?,
             rescale_sketch,
             config: fields.text("config")?,
             mesh_id: fields.text("mesh_id")?,
@@ -91,10 +97,10 @@ pub async fn create_job(
     State(state): State<Arc<AppState>>,
     Form(form): Form<TrainingJobForm>,
 ) -> Result<Response, ServiceError> {
-    let camera = Camera::from_json_str(&form.camera).map_err(ApiError::Camera)?;
+    let camera = training_camera(&form)?;
     let config = form.config.as_deref().unwrap_or("{}");
     api::parse_train_config(config.as_bytes())?;
-    check_sketch(&state, form.sketch.clone(), &camera, form.rescale_sketch).await?;
+    let image = check_sketch(&state, form.sketch.clone(), &camera, form.rescale_sketch).await?;
     let (mesh_id, upload) = match (form.mesh, form.mesh_id) {
         (Some(_), Some(_)) => {
             return Err(ServiceError::BadRequest(
@@ -135,8 +141,13 @@ pub async fn create_job(
             .await
             .map_err(|_| ServiceError::Unavailable("the server is shutting down".into()))?;
         let limits = state.config.mesh_limits();
+        let camera = camera.clone();
         let estimated = tokio::task::spawn_blocking(move || {
-            let cost = api::training_cost_of_obj(&obj, &limits, &camera, &train_config);
+            let given = match &camera {
+                TrainingCamera::Given(c) => Some(c),
+                TrainingCamera::Fitted(_) => None,
+            };
+            let cost = api::training_cost_of_obj(&obj, &limits, given, image, &train_config);
             (cost, train_config)
         })
         .await
@@ -152,7 +163,7 @@ pub async fn create_job(
         mesh_id: &mesh_id,
         mesh: upload.as_ref().map(|(obj, v, f)| (obj.as_ref(), *v, *f)),
         sketch: &form.sketch,
-        camera: &form.camera,
+        camera: &camera.to_stored(),
         config,
         rescale_sketch: form.rescale_sketch,
     };
@@ -162,20 +173,57 @@ pub async fn create_job(
         .into_response())
 }
 
-/// Parses the sketch and fits it to the camera's image (on the blocking pool).
+/// The form's camera: camera JSON, or `auto`/absent for one fitted first (then `image` and
+/// `projection` say how; they are refused next to a given camera).
+fn training_camera(form: &TrainingJobForm) -> Result<TrainingCamera, ServiceError> {
+    match form.camera.as_deref().map(str::trim) {
+        None | Some("auto") => {
+            let image = form
+                .image
+                .as_deref()
+                .map(ImageSize::parse)
+                .transpose()
+                .map_err(ApiError::Camera)?;
+            let projection = form.projection.as_deref().unwrap_or("perspective").trim();
+            api::parse_projection("projection", projection)?;
+            let request = CameraFitRequest { image, projection: projection.to_string(), seed: 0 };
+            Ok(TrainingCamera::Fitted(request))
+        }
+        Some(json) => {
+            if form.image.is_some() || form.projection.is_some() {
+                return Err(ServiceError::BadRequest(
+                    "`image` and `projection` go with `camera` auto (a fitted camera), not with \
+                     a given one"
+                        .into(),
+                ));
+            }
+            Ok(TrainingCamera::Given(Camera::from_json_str(json).map_err(ApiError::Camera)?))
+        }
+    }
+}
+
+/// Parses the sketch and fits it to the camera's image, or, for a camera still to be fitted,
+/// to the image the request or the sketch gives (on the blocking pool). Returns that image.
 async fn check_sketch(
     state: &AppState,
     sketch: Bytes,
-    camera: &Camera,
+    camera: &TrainingCamera,
     rescale: bool,
-) -> Result<(), ServiceError> {
-    let (limits, image) = (state.config.sketch_limits(), camera.image);
+) -> Result<ImageSize, ServiceError> {
+    let limits = state.config.sketch_limits();
+    let (image, rescale) = match camera {
+        TrainingCamera::Given(camera) => (Some(camera.image), rescale),
+        TrainingCamera::Fitted(fit) => (fit.image, true),
+    };
     let checked = tokio::task::spawn_blocking(move || {
-        parse_sketch_sniffed(&sketch, &limits).and_then(|s| s.fit_to_image(image, rescale))
+        let sketch = parse_sketch_sniffed(&sketch, &limits)?;
+        let image = image.or(sketch.image).ok_or(ApiError::NoImageSize)?;
+        sketch.fit_to_image(image, rescale)?;
+        Ok::<_, ApiError>(image)
     })
     .await
     .map_err(|e| ServiceError::Internal(format!("sketch parsing: {e}")))?;
-    checked.map(|_| ()).map_err(|e| ApiError::Sketch(e).into())
+    Ok(checked?)
 }
 
 /// The `mesh_id` form field: a stored mesh, or 422.

@@ -17,9 +17,10 @@ use std::time::{Duration, Instant};
 
 use serde::{Deserialize, Serialize};
 
-use crate::api::{self, ApiError};
+use crate::api::{self, ApiError, TrainingCamera};
+use crate::cancel::CancelFlag;
+use crate::geometry::fitting::FitParams;
 use crate::geometry::surface::{Surface, SurfaceParams};
-use crate::io::camera::Camera;
 use crate::io::mesh::{MeshLimits, parse_obj};
 use crate::io::sketch::{SketchLimits, parse_sketch_sniffed};
 use crate::learning::pipeline::TrainConfig;
@@ -40,6 +41,12 @@ pub(super) const MODEL_FILE: &str = "model.hpm";
 pub(super) const METADATA_FILE: &str = "metadata.json";
 /// Output: the training sketch as stroke JSON in the camera's image.
 pub(super) const SKETCH_OUT_FILE: &str = "sketch-out.json";
+
+/// The stage of a job whose camera is fitted first.
+pub const FITTING_STAGE: &str = "fitting_camera";
+/// The share of a job's progress its camera fit takes (a fit takes seconds, training a
+/// minute or more).
+const FIT_SHARE: f64 = 0.05;
 
 /// How often the child reports progress at most (the server writes it 4 times a second).
 const PROGRESS_EVERY: Duration = Duration::from_millis(100);
@@ -213,39 +220,80 @@ fn train(
     let mut config = api::parse_train_config(config)?;
     // The server owns libtorch's thread count; a job's config cannot change it.
     config.threads = settings.torch_threads;
-    let camera = Camera::from_json_str(&String::from_utf8_lossy(camera))?;
+    let training_camera = TrainingCamera::parse(&String::from_utf8_lossy(camera))?;
     let mesh_limits =
         MeshLimits { max_bytes: settings.max_mesh_bytes, max_faces: settings.max_mesh_faces };
     let mesh = parse_obj(mesh_obj, &mesh_limits)?;
     let sketch_limits =
         SketchLimits { max_bytes: settings.max_sketch_bytes, ..SketchLimits::default() };
-    let sketch = parse_sketch_sniffed(sketch, &sketch_limits)?
-        .fit_to_image(camera.image, settings.rescale_sketch)?;
+    let sketch = parse_sketch_sniffed(sketch, &sketch_limits)?;
     let surface = Surface::new(mesh, SurfaceParams::default());
+    // A camera to fit comes first: stage `fitting_camera`, the first FIT_SHARE of progress.
+    let (camera, sketch, fit, fit_share) = match training_camera {
+        TrainingCamera::Given(camera) => {
+            let sketch = sketch.fit_to_image(camera.image, settings.rescale_sketch)?;
+            (camera, sketch, None, 0.0)
+        }
+        TrainingCamera::Fitted(request) => {
+            let cancel = CancelFlag::new();
+            let mut last_report: Option<Instant> = None;
+            let params = request.params(FitParams::default().max_seconds)?;
+            let (fit, sketch) = api::fit_camera(
+                &surface,
+                sketch,
+                request.image,
+                &params,
+                &mut |fraction| {
+                    if stop.load(Ordering::SeqCst) {
+                        cancel.cancel();
+                    }
+                    if last_report.is_none_or(|t| t.elapsed() >= PROGRESS_EVERY) {
+                        last_report = Some(Instant::now());
+                        let event = Event::Progress {
+                            stage: FITTING_STAGE.into(),
+                            fraction: FIT_SHARE * fraction,
+                            loss: None,
+                        };
+                        if !emit(&event) {
+                            cancel.cancel();
+                        }
+                    }
+                },
+                &cancel,
+            )?;
+            (fit.camera.clone(), sketch, Some(fit), FIT_SHARE)
+        }
+    };
     let total = total_iterations(&config) as f64;
     let (mut offset, mut stage_name, mut stage_len) = (0usize, String::new(), 0usize);
     let mut last_report: Option<Instant> = None;
-    let output = api::train_model(mesh_obj, &surface, &camera, &sketch, &config, None, &mut |p| {
-        let new_stage = p.stage != stage_name;
-        if new_stage {
-            offset += stage_len;
-            stage_name = p.stage.to_string();
-        }
-        stage_len = p.iterations;
-        if new_stage || last_report.is_none_or(|t| t.elapsed() >= PROGRESS_EVERY) {
-            last_report = Some(Instant::now());
-            let loss = p.loss.total;
-            let event = Event::Progress {
-                stage: p.stage.to_string(),
-                fraction: ((offset + p.iteration) as f64 / total).min(0.99),
-                loss: loss.is_finite().then_some(loss),
-            };
-            if !emit(&event) {
-                stop.store(true, Ordering::SeqCst);
+    let output =
+        api::train_model(mesh_obj, &surface, &camera, &sketch, &config, fit.as_ref(), &mut |p| {
+            let new_stage = p.stage != stage_name;
+            if new_stage {
+                offset += stage_len;
+                stage_name = p.stage.to_string();
             }
-        }
-        if stop.load(Ordering::SeqCst) { ControlFlow::Break(()) } else { ControlFlow::Continue(()) }
-    })?;
+            stage_len = p.iterations;
+            if new_stage || last_report.is_none_or(|t| t.elapsed() >= PROGRESS_EVERY) {
+                last_report = Some(Instant::now());
+                let loss = p.loss.total;
+                let event = Event::Progress {
+                    stage: p.stage.to_string(),
+                    fraction: fit_share
+                        + (1.0 - fit_share) * ((offset + p.iteration) as f64 / total).min(0.99),
+                    loss: loss.is_finite().then_some(loss),
+                };
+                if !emit(&event) {
+                    stop.store(true, Ordering::SeqCst);
+                }
+            }
+            if stop.load(Ordering::SeqCst) {
+                ControlFlow::Break(())
+            } else {
+                ControlFlow::Continue(())
+            }
+        })?;
     let metadata = serde_json::to_vec(&output.trained.metadata)?;
     Ok(Output { hpm: output.hpm, metadata, sketch: sketch.to_json().to_string().into_bytes() })
 }
