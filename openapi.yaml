@@ -578,11 +578,33 @@ paths:
           minimum: -360
       - name: mesh_id
         in: query
-        description: Draw this uploaded mesh instead of the training mesh (normalized the same way).
+        description: |-
+          Draw this uploaded mesh instead of the training mesh (placed where it was, see
+          `placement`).
         required: false
         schema:
           type: string
           pattern: ^[0-9a-f]{64}$
+      - name: placement
+        in: query
+        description: |-
+          `training` (default): the mesh's normalized frame put where the training mesh's was
+          (its bounding-box centre and largest half-extent), turned by `turn_deg`; `file`: the
+          file's own coordinates.
+        required: false
+        schema:
+          oneOf:
+          - $ref: '#/components/schemas/PlacementName'
+          default: training
+      - name: turn_deg
+        in: query
+        description: |-
+          With `placement=training`: turn the mesh by `yaw` (about y) or `yaw,pitch` (then
+          about x) degrees, for a file that faces another way.
+        required: false
+        schema:
+          type: string
+        example: '90'
       - name: layers
         in: query
         description: |-
@@ -1167,6 +1189,14 @@ components:
           - string
           - 'null'
           description: Pass as `cursor` for the next page; null on the last page.
+    PlacementName:
+      type: string
+      description: |-
+        Where a render puts the drawn mesh (`placement`), for the OpenAPI document only:
+        `api::Placement::parse` reads the parameter.
+      enum:
+      - training
+      - file
     Problem:
       type: object
       description: 'An RFC 9457 problem document: every error body.'
@@ -1223,6 +1253,17 @@ components:
           - 'null'
           description: Draw this uploaded mesh instead of the training mesh.
           pattern: ^[0-9a-f]{64}$
+        placement:
+          oneOf:
+          - type: 'null'
+          - $ref: '#/components/schemas/PlacementName'
+            description: '`training` (default) or `file`, as in the GET.'
+          default: training
+        turn_deg:
+          type:
+          - string
+          - 'null'
+          description: 'With `placement=training`: `yaw` or `yaw,pitch` degrees, as in the GET.'
         layers:
           type:
           - string

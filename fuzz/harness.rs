@@ -93,10 +93,12 @@ pub fn camera_json(data: &[u8]) {
         layers,
         format: RenderFormat::Json,
         sketch: None,
+        placement: api::Placement::default(),
+        training: &cube().mesh.normalization,
     };
     // No model: the "deviation" is the analytic contour itself.
     let _ = api::render_view_with(cube(), &view, &CancelFlag::default(), |contours, _, _| {
-        contours.polylines()
+        contours.curves.iter().map(|c| c.points_px.iter().copied().map(Some).collect()).collect()
     });
 }
 

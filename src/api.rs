@@ -21,6 +21,7 @@ use crate::learning::model::DeviationModel;
 use crate::learning::model_file::{ModelError, ModelMetadata, read_model, write_model};
 use crate::learning::pipeline::{TrainConfig, TrainedModel, train_from_sketch};
 use crate::learning::train::{Progress, TrainError};
+use crate::render::bounds::split_unbounded;
 use crate::render::drawing::{RenderLayers, deviated_json, deviated_svg};
 use crate::render::regularize::{
     curves_only, regularize_with_kept_ranges, regularize_with_kept_ranges_checked,
@@ -196,6 +197,100 @@ pub enum RenderFormat {
     Json,
 }
 
+/// Where a render puts the mesh it draws in the model's training world (issue 12): the
+/// training camera only frames the training mesh, and another file is modelled at its own
+/// scale and origin.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Placement {
+    /// Where the training mesh was (the default): the mesh's normalized frame mapped onto
+    /// the training mesh's (bounding-box centre and largest half-extent), turned first by
+    /// `yaw_deg` about the vertical (y) and then by `pitch_deg` about x, for files that face
+    /// another way.
+    Training {
+        /// Turn about y, degrees.
+        yaw_deg: f64,
+        /// Turn about x, degrees.
+        pitch_deg: f64,
+    },
+    /// The file's own coordinates, as they are.
+    File,
+}
+
+impl Default for Placement {
+    fn default() -> Self {
+        Placement::Training { yaw_deg: 0.0, pitch_deg: 0.0 }
+    }
+}
+
+impl Placement {
+    /// From a render's `placement` (`training` or `file`) and `turn_deg` (`yaw` or
+    /// `yaw,pitch`, only with `training`) parameters, named as the caller names them.
+    pub fn parse(
+        placement: Option<&str>,
+        turn: Option<&str>,
+        names: [&str; 2],
+    ) -> Result<Self, ApiError> {
+        let [placement_name, turn_name] = names;
+        let turn = match turn {
+            None => None,
+            Some(text) => {
+                let angles: Vec<f64> = text
+                    .split(',')
+                    .map(|a| a.trim().parse::<f64>())
+                    .collect::<Result<_, _>>()
+                    .map_err(|_| {
+                        ApiError::Parameter(format!(
+                            "{turn_name} `{text}`: must be yaw or yaw,pitch in degrees"
+                        ))
+                    })?;
+                match angles.as_slice() {
+                    &[yaw] => Some((check_angle(turn_name, yaw)?, 0.0)),
+                    &[yaw, pitch] => {
+                        Some((check_angle(turn_name, yaw)?, check_angle(turn_name, pitch)?))
+                    }
+                    _ => {
+                        return Err(ApiError::Parameter(format!(
+                            "{turn_name} `{text}`: must be yaw or yaw,pitch in degrees"
+                        )));
+                    }
+                }
+            }
+        };
+        match placement.map(str::trim) {
+            None | Some("training") => {
+                let (yaw_deg, pitch_deg) = turn.unwrap_or((0.0, 0.0));
+                Ok(Placement::Training { yaw_deg, pitch_deg })
+            }
+            Some("file") if turn.is_none() => Ok(Placement::File),
+            Some("file") => Err(ApiError::Parameter(format!(
+                "{turn_name} turns a mesh placed where the training mesh was; with \
+                 {placement_name} file the file's coordinates are kept as they are"
+            ))),
+            Some(other) => Err(ApiError::Parameter(format!(
+                "{placement_name} `{other}`: must be training or file"
+            ))),
+        }
+    }
+
+    /// The map from the drawn mesh's file coordinates (normalized by `drawn`) to the
+    /// training world (normalized by `training`).
+    pub fn matrix(&self, drawn: &Normalization, training: &Normalization) -> glam::DMat4 {
+        use glam::{DMat4, DVec3};
+        match *self {
+            Placement::File => DMat4::IDENTITY,
+            Placement::Training { yaw_deg, pitch_deg } => {
+                let turn = DMat4::from_rotation_x(pitch_deg.to_radians())
+                    * DMat4::from_rotation_y(yaw_deg.to_radians());
+                DMat4::from_translation(training.center())
+                    * DMat4::from_scale(DVec3::splat(training.half_extent))
+                    * turn
+                    * DMat4::from_scale(DVec3::splat(1.0 / drawn.half_extent))
+                    * DMat4::from_translation(-drawn.center())
+            }
+        }
+    }
+}
+
 /// One view of a mesh drawn by a model: the camera (view offsets relative to it), which
 /// layers, and which format.
 pub struct ViewRequest<'a> {
@@ -211,10 +306,16 @@ pub struct ViewRequest<'a> {
     pub format: RenderFormat,
     /// The artist's strokes, for the `sketch` layer (in the camera's image).
     pub sketch: Option<&'a Sketch>,
+    /// Where the drawn mesh is put in the training world.
+    pub placement: Placement,
+    /// The training mesh's normalization (the model's metadata): the frame `D(p̂)` lives in.
+    pub training: &'a Normalization,
 }
 
-/// Renders `surface` seen by the request's camera (rotated by its offsets about the mesh's
-/// centre) with `model`'s deviation, regularized: SVG or the SPEC §8 JSON.
+/// Renders `surface`, placed in the training world ([`Placement`]) and seen by the
+/// request's camera (rotated by its offsets about the placed mesh's centre), with `model`'s
+/// deviation, cut where it leaves the picture ([`crate::render::bounds`]) and regularized:
+/// SVG or the SPEC §8 JSON, `points3d` in the drawn file's coordinates.
 pub fn render_view(
     model: &DeviationModel,
     surface: &Surface,
@@ -222,7 +323,7 @@ pub fn render_view(
     cancel: &CancelFlag,
 ) -> Result<String, ApiError> {
     render_view_with(surface, view, cancel, |contours, camera, normalization| {
-        model.deviate(contours, camera, normalization)
+        model.deviate_bounded(contours, camera, normalization)
     })
 }
 
@@ -233,7 +334,7 @@ pub fn render_view_with(
     surface: &Surface,
     view: &ViewRequest,
     cancel: &CancelFlag,
-    deviate: impl FnOnce(&Contours, &Camera, &Normalization) -> Vec<Vec<DVec2>>,
+    deviate: impl FnOnce(&Contours, &Camera, &Normalization) -> Vec<Vec<Option<DVec2>>>,
 ) -> Result<String, ApiError> {
     check_angle("azimuth_deg", view.azimuth_deg)?;
     check_angle("elevation_deg", view.elevation_deg)?;
@@ -242,20 +343,21 @@ pub fn render_view_with(
         (None, true) => return Err(ApiError::NoSketch),
         (_, false) => None,
     };
-    let camera = view.camera.with_view_offset(
-        view.azimuth_deg,
-        view.elevation_deg,
-        surface.mesh.normalization.center(),
-    );
-    let contours: Contours = extract_contours(surface, &camera, &ContourParams::default(), cancel)?;
+    // The training world: the camera turns about the placed mesh's centre, and `D` is
+    // evaluated where the mesh sits in the training mesh's frame.
+    let placement = view.placement.matrix(&surface.mesh.normalization, view.training);
+    let pivot = placement.transform_point3(surface.mesh.normalization.center());
+    let camera = view.camera.with_view_offset(view.azimuth_deg, view.elevation_deg, pivot);
+    let drawing_camera = camera.with_model_transform(placement);
+    let contours: Contours =
+        extract_contours(surface, &drawing_camera, &ContourParams::default(), cancel)?;
+    cancel.check()?;
+    let placed = contours.transformed(placement);
+    let (contours, bounded) = split_unbounded(&contours, &deviate(&placed, &camera, view.training));
     cancel.check()?;
     // `render::regularize::render_deviated` with the deviation as a function, so the
     // service can hold a model's lock for the forward pass only.
-    let deviated = regularize_with_kept_ranges_checked(
-        &contours,
-        &deviate(&contours, &camera, &surface.mesh.normalization),
-        cancel,
-    )?;
+    let deviated = regularize_with_kept_ranges_checked(&contours, &bounded, cancel)?;
     cancel.check()?;
     Ok(match view.format {
         RenderFormat::Svg => {

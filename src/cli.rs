@@ -267,9 +267,19 @@ pub struct RenderArgs {
     /// Model file written by `train`.
     #[arg(long)]
     pub model: PathBuf,
-    /// Mesh to draw (default: the model's training mesh).
+    /// Mesh to draw (default: the model's training mesh), placed where the training mesh was
+    /// (see --placement).
     #[arg(long)]
     pub mesh: Option<PathBuf>,
+    /// `training` (default): the mesh's normalized frame put where the training mesh's was
+    /// (bounding-box centre, largest half-extent), turned by --turn-deg; `file`: the file's
+    /// own coordinates.
+    #[arg(long)]
+    pub placement: Option<String>,
+    /// With `--placement training`: turn the mesh by `yaw` (about y) or `yaw,pitch` (then
+    /// about x) degrees, for a file that faces another way.
+    #[arg(long, allow_hyphen_values = true)]
+    pub turn_deg: Option<String>,
     /// Camera JSON (default: the model's training camera).
     #[arg(long)]
     pub camera: Option<PathBuf>,
@@ -639,6 +649,11 @@ fn render(args: RenderArgs, quiet: bool) -> Result<(), CliError> {
     api::check_angle("--azimuth", args.azimuth)?;
     api::check_angle("--elevation", args.elevation)?;
     let layers = api::parse_layers(&args.layers)?;
+    let placement = api::Placement::parse(
+        args.placement.as_deref(),
+        args.turn_deg.as_deref(),
+        ["--placement", "--turn-deg"],
+    )?;
     if layers.sketch && args.sketch.is_none() {
         return Err(CliError::bad_input("--layers sketch needs --sketch"));
     }
@@ -677,6 +692,8 @@ fn render(args: RenderArgs, quiet: bool) -> Result<(), CliError> {
         layers,
         format,
         sketch: sketch.as_ref(),
+        placement,
+        training: &loaded.metadata.normalization,
     };
     let text = render_view(&loaded.model, &surface, &view, &CancelFlag::never())?;
     write_output("--out", &args.out, text)?;

@@ -122,6 +122,18 @@ impl Contours {
         self.curves.iter().map(|c| c.points_px.clone()).collect()
     }
 
+    /// The same drawing with every `points3d` mapped by `model` (an affine map), e.g. from
+    /// a mesh file's coordinates into the world it is placed in.
+    pub fn transformed(&self, model: glam::DMat4) -> Contours {
+        let mut out = self.clone();
+        if model != glam::DMat4::IDENTITY {
+            for curve in &mut out.curves {
+                curve.points3d.iter_mut().for_each(|p| *p = model.transform_point3(*p));
+            }
+        }
+        out
+    }
+
     /// Total polyline length of all curves, pixels.
     pub fn total_length_px(&self) -> f64 {
         self.curves.iter().map(|c| ArcLength::new(&c.points_px).total()).sum()

@@ -254,6 +254,23 @@ impl Camera {
     }
 }
 
+impl Camera {
+    /// This camera seeing a mesh placed in its world by `model` (mesh file → this camera's
+    /// world, an invertible affine map): the map is folded into the view matrix, so geometry
+    /// stays in the file's coordinates, as [`Camera::with_view_offset`] keeps it.
+    pub fn with_model_transform(&self, model: DMat4) -> Self {
+        if model == DMat4::IDENTITY {
+            return self.clone();
+        }
+        let view = self.view * model;
+        let mut source = self.source.clone();
+        if let Some(obj) = source.as_object_mut() {
+            obj.insert("view".into(), json!({ "matrix": rows(&view) }));
+        }
+        Self { view, source, ..self.clone() }
+    }
+}
+
 /// serde_json rejects a number too large for f64 (`1e999`) as a syntax error that names only a
 /// line and column; SPEC §3 wants the field. Finds the number the error points at and the
 /// path of the value it is (`view.eye[0]`), or `None` for any other error.

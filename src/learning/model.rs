@@ -36,6 +36,15 @@ impl DeviationModel {
     }
 }
 
+/// How far outside its image a deviated point may land before a render cuts it out: this
+/// many image sizes, centred on the image (a point at 2.5e10 px is no drawing, and a client
+/// that resamples or rasterizes it runs out of memory).
+pub const MAX_RENDER_EXTENT_IMAGES: f64 = 4.0;
+
+/// A deviated sample whose homogeneous `w` is below this share of the analytic one (near
+/// zero or negative: at or behind the eye after the deviation) has no image position.
+pub const MIN_W_RATIO: f64 = 0.05;
+
 impl DeviationModel {
     /// Where this model's artist draws each contour sample of `contours` (seen by `camera`,
     /// the mesh normalized by `normalization`): `proj(p̂, D(p̂))` per sample, no
@@ -46,12 +55,64 @@ impl DeviationModel {
         camera: &crate::io::camera::Camera,
         normalization: &crate::io::mesh::Normalization,
     ) -> Vec<Vec<glam::DVec2>> {
+        let (px, _) = self.forward(contours, camera, normalization);
+        px
+    }
+
+    /// [`DeviationModel::deviate`] for a render: a sample is `None` where the deviation leaves
+    /// it without a sane image position — its `w` near zero or negative
+    /// ([`MIN_W_RATIO`]), or the point more than [`MAX_RENDER_EXTENT_IMAGES`] image sizes
+    /// out (`render::bounds` cuts the curves there).
+    pub fn deviate_bounded(
+        &self,
+        contours: &crate::geometry::contours::Contours,
+        camera: &crate::io::camera::Camera,
+        normalization: &crate::io::mesh::Normalization,
+    ) -> Vec<Vec<Option<glam::DVec2>>> {
+        let (px, w_ratio) = self.forward(contours, camera, normalization);
+        let size = glam::DVec2::new(camera.image.width as f64, camera.image.height as f64);
+        let (lo, hi) = (
+            size * (0.5 - 0.5 * MAX_RENDER_EXTENT_IMAGES),
+            size * (0.5 + 0.5 * MAX_RENDER_EXTENT_IMAGES),
+        );
+        px.into_iter()
+            .zip(w_ratio)
+            .map(|(curve, ratios)| {
+                curve
+                    .into_iter()
+                    .zip(ratios)
+                    .map(|(p, r)| {
+                        let inside = p.x >= lo.x && p.y >= lo.y && p.x <= hi.x && p.y <= hi.y;
+                        (r > MIN_W_RATIO && inside).then_some(p)
+                    })
+                    .collect()
+            })
+            .collect()
+    }
+
+    /// Per curve and sample: the deviated position, pixels, and the ratio of its homogeneous
+    /// `w` to the analytic one (1 for the 2D baseline, which has no `w`).
+    fn forward(
+        &self,
+        contours: &crate::geometry::contours::Contours,
+        camera: &crate::io::camera::Camera,
+        normalization: &crate::io::mesh::Normalization,
+    ) -> (Vec<Vec<glam::DVec2>>, Vec<Vec<f64>>) {
         let pair = super::data::PairSamples::untargeted(contours, camera, normalization);
+        let analytic = || -> (Vec<Vec<glam::DVec2>>, Vec<Vec<f64>>) {
+            (
+                contours.curves.iter().map(|c| c.points_px.clone()).collect(),
+                contours.curves.iter().map(|c| vec![1.0; c.points_px.len()]).collect(),
+            )
+        };
         if pair.is_empty() {
-            return contours.curves.iter().map(|_| Vec::new()).collect();
+            return (
+                contours.curves.iter().map(|_| Vec::new()).collect(),
+                contours.curves.iter().map(|_| Vec::new()).collect(),
+            );
         }
         let n = pair.len() as i64;
-        let px = if self.config.kind == ModelKind::Offset2d {
+        let (px, w_ratio) = if self.config.kind == ModelKind::Offset2d {
             let diag = camera.diag_px();
             let analytic: Vec<f32> = pair
                 .analytic_px
@@ -59,7 +120,8 @@ impl DeviationModel {
                 .flat_map(|p| (*p / diag).to_array().map(|x| x as f32))
                 .collect();
             let analytic = Tensor::from_slice(&analytic).view([n, 2]);
-            tch::no_grad(|| (&analytic + self.mlp.offsets(&analytic)) * diag)
+            let px = tch::no_grad(|| (&analytic + self.mlp.offsets(&analytic)) * diag);
+            (px, Tensor::ones([n], (tch::Kind::Float, tch::Device::Cpu)))
         } else {
             let points: Vec<f32> =
                 pair.points_norm.iter().flat_map(|p| p.to_array().map(|x| x as f32)).collect();
@@ -69,29 +131,34 @@ impl DeviationModel {
                 .flat_map(|_| [camera.image.width as f32, camera.image.height as f32])
                 .collect();
             let size = Tensor::from_slice(&size).view([n, 2]);
+            let clip = Tensor::from_slice(&clip).view([n, 4]);
             let d = self.matrices(&Tensor::from_slice(&points).view([n, 3]));
             tch::no_grad(|| {
-                project(&d, &Tensor::from_slice(&clip).view([n, 4]), &Viewport { size_px: &size })
+                let px = project(&d, &clip, &Viewport { size_px: &size }).0;
+                let w = d.bmm(&clip.unsqueeze(-1)).squeeze_dim(-1).select(1, 3);
+                (px, w / clip.select(1, 3))
             })
-            .0
         };
         let flat: Vec<f32> = px.view([-1]).try_into().unwrap_or_default();
-        if flat.len() != 2 * pair.len() {
-            // Cannot happen for a float tensor of this shape; fall back to the analytic drawing.
-            return contours.curves.iter().map(|c| c.points_px.clone()).collect();
+        let ratios: Vec<f32> = w_ratio.view([-1]).try_into().unwrap_or_default();
+        if flat.len() != 2 * pair.len() || ratios.len() != pair.len() {
+            // Cannot happen for float tensors of these shapes; fall back to the analytic drawing.
+            return analytic();
         }
-        let mut out = Vec::with_capacity(contours.curves.len());
+        let (mut out, mut out_w) = (Vec::new(), Vec::new());
         let mut k = 0;
         for c in &contours.curves {
+            let m = c.points_px.len();
             out.push(
-                (0..c.points_px.len())
+                (0..m)
                     .map(|i| {
                         glam::DVec2::new(flat[2 * (k + i)] as f64, flat[2 * (k + i) + 1] as f64)
                     })
                     .collect(),
             );
-            k += c.points_px.len();
+            out_w.push((k..k + m).map(|i| ratios[i] as f64).collect());
+            k += m;
         }
-        out
+        (out, out_w)
     }
 }

@@ -11,6 +11,7 @@ use super::resources::{MeshId, ModelId};
 use crate::api::LoadedModel;
 use crate::geometry::surface::Surface;
 use crate::io::camera::Camera;
+use crate::io::mesh::Normalization;
 use crate::io::sketch::Sketch;
 use crate::learning::model::DeviationModel;
 
@@ -21,6 +22,8 @@ pub struct RenderableModel {
     pub model: Mutex<DeviationModel>,
     /// The camera renders are relative to by default.
     pub training_camera: Camera,
+    /// The training mesh's normalization: where renders place other meshes.
+    pub training: Normalization,
     /// The training mesh the file carries, prepared.
     pub surface: Option<Arc<Surface>>,
     /// The artist's sketch, in the training camera's image.
@@ -33,6 +36,7 @@ impl RenderableModel {
         Self {
             model: Mutex::new(loaded.model),
             training_camera: loaded.training_camera,
+            training: loaded.metadata.normalization,
             surface: loaded.surface.map(Arc::new),
             sketch,
         }

@@ -21,6 +21,7 @@ mod fuzz_regressions;
 mod learning;
 mod matching;
 mod mesh_io;
+mod placement;
 mod regularize;
 mod resample;
 mod sketch_io;

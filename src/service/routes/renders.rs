@@ -12,7 +12,7 @@ use utoipa::ToSchema;
 
 use super::extract::{Id, Json, Query};
 use super::openapi::{BadRequest, Invalid, NotFound, NotModified, TooLarge, UnsupportedMediaType};
-use crate::api::{self, ApiError, RenderFormat, ViewRequest};
+use crate::api::{self, ApiError, Placement, RenderFormat, ViewRequest};
 use crate::cancel::CancelFlag;
 use crate::geometry::surface::{Surface, SurfaceParams};
 use crate::io::camera::Camera;
@@ -35,6 +35,18 @@ pub enum Format {
     Svg,
     /// The SPEC §4 curves with `analytic_points`.
     Json,
+}
+
+/// Where a render puts the drawn mesh (`placement`), for the OpenAPI document only:
+/// `api::Placement::parse` reads the parameter.
+#[allow(dead_code)]
+#[derive(Clone, Copy, ToSchema)]
+#[schema(rename_all = "lowercase")]
+pub enum PlacementName {
+    /// Where the training mesh was (normalized frame onto the training mesh's).
+    Training,
+    /// The file's own coordinates.
+    File,
 }
 
 impl Format {
@@ -67,9 +79,19 @@ pub struct RenderQuery {
     /// Turn about the camera's right axis, degrees.
     #[param(minimum = -360, maximum = 360, default = 0)]
     elevation_deg: Option<f64>,
-    /// Draw this uploaded mesh instead of the training mesh (normalized the same way).
+    /// Draw this uploaded mesh instead of the training mesh (placed where it was, see
+    /// `placement`).
     #[param(pattern = "^[0-9a-f]{64}$")]
     mesh_id: Option<String>,
+    /// `training` (default): the mesh's normalized frame put where the training mesh's was
+    /// (its bounding-box centre and largest half-extent), turned by `turn_deg`; `file`: the
+    /// file's own coordinates.
+    #[param(value_type = Option<PlacementName>, default = "training")]
+    placement: Option<String>,
+    /// With `placement=training`: turn the mesh by `yaw` (about y) or `yaw,pitch` (then
+    /// about x) degrees, for a file that faces another way.
+    #[param(example = "90")]
+    turn_deg: Option<String>,
     /// Comma-separated subset of `deviated` (black), `analytic` (orange), `sketch` (grey;
     /// models trained here, training camera only).
     #[param(default = "deviated")]
@@ -95,6 +117,11 @@ pub struct RenderBody {
     /// Draw this uploaded mesh instead of the training mesh.
     #[schema(pattern = "^[0-9a-f]{64}$")]
     mesh_id: Option<String>,
+    /// `training` (default) or `file`, as in the GET.
+    #[schema(value_type = Option<PlacementName>, default = "training")]
+    placement: Option<String>,
+    /// With `placement=training`: `yaw` or `yaw,pitch` degrees, as in the GET.
+    turn_deg: Option<String>,
     /// Comma-separated subset of `deviated`, `analytic`, `sketch`.
     #[schema(default = "deviated")]
     layers: Option<String>,
@@ -110,6 +137,7 @@ struct RenderSpec {
     azimuth_deg: f64,
     elevation_deg: f64,
     mesh_id: Option<MeshId>,
+    placement: Placement,
     layers_text: String,
     format: RenderFormat,
 }
@@ -128,6 +156,12 @@ impl RenderSpec {
             .mesh_id
             .map(|m| MeshId::parse(&m).ok_or_else(|| ServiceError::not_found::<MeshId>(m)))
             .transpose()?;
+        let placement = Placement::parse(
+            q.placement.as_deref(),
+            q.turn_deg.as_deref(),
+            ["placement", "turn_deg"],
+        )
+        .map_err(bad)?;
         let camera_key = camera.as_ref().map(|c| c.to_string()).unwrap_or_default();
         let camera = camera
             .map(|c| {
@@ -135,14 +169,24 @@ impl RenderSpec {
                     .map_err(|e| ServiceError::Invalid(ApiError::Camera(e).to_string()))
             })
             .transpose()?;
-        Ok(Self { camera, camera_key, azimuth_deg, elevation_deg, mesh_id, layers_text, format })
+        Ok(Self {
+            camera,
+            camera_key,
+            azimuth_deg,
+            elevation_deg,
+            mesh_id,
+            placement,
+            layers_text,
+            format,
+        })
     }
 
     /// A strong validator from the model id and everything that shapes the drawing.
     fn etag(&self, model_id: &ModelId) -> Result<ETag, ServiceError> {
         let key = format!(
-            "{model_id}|{:?}|{}|{}|{}|{}|{:?}",
+            "{model_id}|{:?}|{:?}|{}|{}|{}|{}|{:?}",
             self.mesh_id.as_ref().map(MeshId::as_str),
+            self.placement,
             self.camera_key,
             self.azimuth_deg,
             self.elevation_deg,
@@ -210,6 +254,8 @@ pub async fn render_post(
         azimuth_deg: b.azimuth_deg,
         elevation_deg: b.elevation_deg,
         mesh_id: b.mesh_id,
+        placement: b.placement,
+        turn_deg: b.turn_deg,
         layers: b.layers,
         format: b.format,
     };
@@ -295,11 +341,13 @@ async fn draw(
             layers,
             format: spec.format,
             sketch,
+            placement: spec.placement,
+            training: &model.training,
         };
         // Only the network's forward pass holds the model's lock; contours and
         // regularization of concurrent renders of one model run in parallel.
         api::render_view_with(&surface, &view, &flag, |contours, camera, normalization| {
-            model.model.lock().unwrap_or_else(|p| p.into_inner()).deviate(
+            model.model.lock().unwrap_or_else(|p| p.into_inner()).deviate_bounded(
                 contours,
                 camera,
                 normalization,
