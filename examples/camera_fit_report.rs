@@ -8,11 +8,26 @@
 //! ≤ 1.1× the true camera's.
 //!
 //! `cargo run --release --example camera_fit_report -- [--seeds 1,2,3,4,5,6,7,8]
-//!  [--meshes spot,teapot,...] [--fields mixed,height-scale,...] [--params '{...}']`
+//!  [--meshes spot,teapot,...] [--fields mixed,height-scale,...] [--deviation-norm X]
+//!  [--params '{...}'] [--end-to-end]`
+//! (`--deviation-norm`: the fields are calibrated to this chamfer / diagonal, default the
+//! paper's average 7.75e-3; `--fields identity` draws with no deviation)
 //! (`--params`: JSON overrides of `FitParams`' numbers: directions, rolls, refined,
 //! max_evaluations, truncation_norm, sample_spacing_norm, initial_fov_deg)
 //!
 //! Tuning seeds: 1–8. Report seeds: 101–108 (the README's table).
+//!
+//! `--real`: instead, fit every shipped mesh to every real human sketch in
+//! `../shared/data/sketches` (they depict other objects: a check that real strokes end in
+//! bounded time with a result or a clear error; DifferSketching files in an 800² image).
+//!
+//! `--end-to-end`: also train a model (the default configuration) with the true camera and
+//! one with the fitted camera, and print both models' training-view ratio (chamfer of the
+//! deviated training-view render to the sketch / chamfer of the true camera's analytic
+//! drawing to the sketch: one denominator, so a fitted camera that explains part of the
+//! deviation is not rewarded for it) and ±30° ratio (chamfer of the render at ±30° from the
+//! model's own camera to the true artist's drawing at ±30° from the true camera / the true
+//! camera's analytic drawing's, as the learning report measures novel views).
 
 use std::time::Instant;
 
@@ -21,8 +36,14 @@ use human_perspective::cancel::CancelFlag;
 use human_perspective::geometry::contours::extract_default_contours;
 use human_perspective::geometry::fitting::pose::{Pose, Subject, rotation_angle_deg};
 use human_perspective::geometry::fitting::{FitParams, InitialView, fit_camera, residual};
+use human_perspective::geometry::metrics::chamfer;
 use human_perspective::geometry::surface::{Surface, SurfaceParams};
 use human_perspective::io::camera::{Camera, ImageSize, ProjectionKind};
+use human_perspective::io::sketch::Sketch;
+use human_perspective::learning::pipeline::{TrainConfig, train_from_sketch};
+use human_perspective::render::regularize::{
+    curves_only, regularize_with_kept_ranges, render_deviated,
+};
 use human_perspective::synth::{DeviationField, SynthParams, synthesize};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -85,6 +106,104 @@ fn true_camera(
     }))?)
 }
 
+/// The training-view and ±30° ratios of a model trained on `sketch` in `camera` (see the
+/// module docs), against the artist's truth (`field` in `truth`).
+fn end_to_end(
+    surface: &Surface,
+    sketch: &Sketch,
+    camera: &Camera,
+    truth: &Camera,
+    field: &DeviationField,
+    seed: u64,
+) -> Result<(f64, f64), Box<dyn std::error::Error>> {
+    let norm = surface.mesh.normalization;
+    let config = TrainConfig { seed, threads: 2, ..TrainConfig::default() };
+    let trained = train_from_sketch(
+        surface,
+        "report",
+        camera,
+        sketch,
+        &config,
+        &regularize_with_kept_ranges,
+        &mut |_| std::ops::ControlFlow::Continue(()),
+    )?;
+    let model = &trained.model;
+    let strokes: Vec<Vec<glam::DVec2>> =
+        sketch.strokes.iter().map(|s| s.points_px.clone()).collect();
+    let own = extract_default_contours(surface, camera)?;
+    let analytic = extract_default_contours(surface, truth)?;
+    let (l, diag) = (analytic.spacing_px, truth.diag_px());
+    let deviated = curves_only(render_deviated(model, &own, camera, &norm));
+    let train = chamfer(&deviated, &strokes, l, diag).unwrap_or(f64::NAN)
+        / chamfer(&analytic.polylines(), &strokes, l, diag).unwrap_or(f64::NAN);
+    let mut novel = 0.0;
+    for az in [-30.0, 30.0] {
+        let view = camera.with_view_offset(az, 0.0, norm.center());
+        let true_view = truth.with_view_offset(az, 0.0, norm.center());
+        let seen = extract_default_contours(surface, &view)?;
+        let true_seen = extract_default_contours(surface, &true_view)?;
+        let artist = field.drawing(&true_seen, &true_view, &norm);
+        let render = curves_only(render_deviated(model, &seen, &view, &norm));
+        novel += 0.5 * chamfer(&render, &artist, l, diag).unwrap_or(f64::NAN)
+            / chamfer(&true_seen.polylines(), &artist, l, diag).unwrap_or(f64::NAN);
+    }
+    Ok((train, novel))
+}
+
+/// `--real`: every shipped mesh against every real sketch.
+fn real_sketches(meshes: &[String]) -> Result<(), Box<dyn std::error::Error>> {
+    let dir = format!("{}/../shared/data/sketches", env!("CARGO_MANIFEST_DIR"));
+    let mut files: Vec<_> =
+        std::fs::read_dir(&dir)?.filter_map(|e| e.ok().map(|e| e.path())).collect();
+    files.sort();
+    println!("| sketch | mesh | result | residual | confidence | alternatives | seconds |");
+    println!("| --- | --- | --- | --- | --- | --- | --- |");
+    let mut times = Vec::new();
+    for mesh_name in meshes {
+        let surface = Surface::new(common::load_mesh(mesh_name), SurfaceParams::default());
+        for file in &files {
+            let name = file.file_name().and_then(|n| n.to_str()).unwrap_or("?").to_string();
+            let sketch = match human_perspective::io::sketch::load_sketch(file, &Default::default())
+            {
+                Ok(s) => s,
+                Err(e) => {
+                    println!("| {name} | {mesh_name} | sketch refused: {e} | | | | |");
+                    continue;
+                }
+            };
+            let image = sketch.image.unwrap_or(ImageSize { width: 800, height: 800 });
+            let started = Instant::now();
+            let fit = human_perspective::api::fit_camera(
+                &surface,
+                sketch,
+                Some(image),
+                &FitParams::default(),
+                &mut |_| {},
+                &CancelFlag::never(),
+            );
+            let seconds = started.elapsed().as_secs_f64();
+            times.push(seconds);
+            match fit {
+                Ok((fit, _)) => println!(
+                    "| {name} | {mesh_name} | camera | {:.4} | {:.2} | {} | {seconds:.2} |",
+                    fit.residual,
+                    fit.confidence,
+                    fit.alternatives.len()
+                ),
+                Err(e) => println!("| {name} | {mesh_name} | error: {e} | | | | {seconds:.2} |"),
+            }
+        }
+    }
+    times.sort_by(f64::total_cmp);
+    println!(
+        "\n{} fits, median {:.2} s, max {:.2} s",
+        times.len(),
+        percentile(&times, 0.5),
+        percentile(&times, 1.0)
+    );
+    Ok(())
+}
+
 fn fov_of(camera: &Camera) -> Option<f64> {
     (camera.kind == ProjectionKind::Perspective)
         .then(|| (2.0 * (1.0 / camera.projection.y_axis.y).atan()).to_degrees())
@@ -113,6 +232,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .collect::<Result<_, _>>()?;
     let meshes = list(&args, "--meshes", &common::MESHES);
     let fields = list(&args, "--fields", &["mixed", "height-scale", "foreshortening", "twist"]);
+    let deviation_norm: f64 = match args.iter().position(|a| a == "--deviation-norm") {
+        Some(i) => args.get(i + 1).ok_or("--deviation-norm X")?.parse()?,
+        None => DeviationField::PAPER_DEVIATION_NORM,
+    };
     let mut base = FitParams::default();
     if let Some(i) = args.iter().position(|a| a == "--params") {
         let v: serde_json::Value = serde_json::from_str(args.get(i + 1).ok_or("--params JSON")?)?;
@@ -139,12 +262,17 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             base.initial_fov_deg = x;
         }
     }
+    if args.iter().any(|a| a == "--real") {
+        return real_sketches(&meshes);
+    }
     println!(
-        "| mesh | seed | field | true camera | rotation error | fov error | residual / true | seconds | success | true view among alternatives |"
+        "| mesh | seed | field | true camera | rotation error | fov error | residual / true | \
+         seconds | success | true view among alternatives |"
     );
     println!("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |");
     let (mut times, mut successes, mut cases) = (Vec::new(), 0usize, 0usize);
     let mut per_mesh: Vec<(String, usize, usize)> = Vec::new();
+    let mut end_to_end_rows: Vec<(f64, f64)> = Vec::new();
     for mesh_name in &meshes {
         let surface = Surface::new(common::load_mesh(mesh_name), SurfaceParams::default());
         let norm = surface.mesh.normalization;
@@ -158,14 +286,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 &contours,
                 &truth,
                 &norm,
-                DeviationField::PAPER_DEVIATION_NORM,
+                deviation_norm,
             );
             let sketch =
                 synthesize(&contours, &truth, &norm, &field, &SynthParams::default(), seed).sketch;
             let mut params = FitParams { projection: truth.kind, seed, ..base.clone() };
             if args.iter().any(|a| a == "--from-truth") {
                 // Diagnosis: where the refinement goes from the true camera.
-                params.initial = Some(InitialView::Camera(truth.clone()));
+                params.initial = Some(InitialView::Camera(Box::new(truth.clone())));
                 params.initial_cone_deg = 5.0;
             }
             let started = Instant::now();
@@ -194,7 +322,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 None => "orthographic".into(),
             };
             println!(
-                "| {mesh_name} | {seed} | {field_name} | {described} | {rotation_error:.2}° | {} | {ratio:.3} | {seconds:.2} | {} | {} |",
+                "| {mesh_name} | {seed} | {field_name} | {described} | {rotation_error:.2}° | {} | \
+                 {ratio:.3} | {seconds:.2} | {} | {} |",
                 fov_error.map_or("–".into(), |e| format!("{:.1}%", e * 100.0)),
                 if ok { "yes" } else { "**no**" },
                 if ok {
@@ -205,6 +334,18 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                     "no"
                 },
             );
+            if args.iter().any(|a| a == "--end-to-end") {
+                let (t_true, n_true) = end_to_end(&surface, &sketch, &truth, &truth, &field, seed)?;
+                let (t_fit, n_fit) =
+                    end_to_end(&surface, &sketch, &fit.camera, &truth, &field, seed)?;
+                println!(
+                    "|  | end to end | training view: true camera {t_true:.3}, fitted {t_fit:.3} \
+                     ({:+.3}) | ±30°: true {n_true:.3}, fitted {n_fit:.3} ({:+.3}) |  |  |  |  |  |  |",
+                    t_fit - t_true,
+                    n_fit - n_true
+                );
+                end_to_end_rows.push((t_fit - t_true, n_fit - n_true));
+            }
             times.push(seconds);
             cases += 1;
             mesh_cases += 1;
@@ -227,5 +368,18 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         percentile(&times, 0.9),
         percentile(&times, 1.0)
     );
+    if !end_to_end_rows.is_empty() {
+        let n = end_to_end_rows.len() as f64;
+        let worst =
+            |f: fn(&(f64, f64)) -> f64| end_to_end_rows.iter().map(f).fold(f64::MIN, f64::max);
+        println!(
+            "end to end, fitted minus true camera: training view mean {:+.3} (worst {:+.3}), \
+             ±30° mean {:+.3} (worst {:+.3})",
+            end_to_end_rows.iter().map(|r| r.0).sum::<f64>() / n,
+            worst(|r| r.0),
+            end_to_end_rows.iter().map(|r| r.1).sum::<f64>() / n,
+            worst(|r| r.1),
+        );
+    }
     Ok(())
 }

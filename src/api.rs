@@ -243,9 +243,9 @@ impl Placement {
                             "{turn_name} `{text}`: must be yaw or yaw,pitch in degrees"
                         ))
                     })?;
-                match angles.as_slice() {
-                    &[yaw] => Some((check_angle(turn_name, yaw)?, 0.0)),
-                    &[yaw, pitch] => {
+                match *angles.as_slice() {
+                    [yaw] => Some((check_angle(turn_name, yaw)?, 0.0)),
+                    [yaw, pitch] => {
                         Some((check_angle(turn_name, yaw)?, check_angle(turn_name, pitch)?))
                     }
                     _ => {
@@ -403,7 +403,7 @@ pub fn parse_projection(name: &str, text: &str) -> Result<ProjectionKind, ApiErr
 #[derive(Debug, Clone)]
 pub enum TrainingCamera {
     /// The client's camera JSON.
-    Given(Camera),
+    Given(Box<Camera>),
     /// Fit one first, so.
     Fitted(CameraFitRequest),
 }
@@ -437,7 +437,7 @@ impl TrainingCamera {
             Some(fit) => serde_json::from_value(fit.clone())
                 .map(TrainingCamera::Fitted)
                 .map_err(|e| ApiError::Parameter(format!("camera fit: {e}"))),
-            None => Ok(TrainingCamera::Given(Camera::from_json(&value)?)),
+            None => Ok(TrainingCamera::Given(Box::new(Camera::from_json(&value)?))),
         }
     }
 

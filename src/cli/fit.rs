@@ -88,7 +88,7 @@ impl FitArgs {
             (Some(_), Some(_)) => {
                 return Err(CliError::bad_input("give --initial or --direction, not both"));
             }
-            (Some(path), None) => Some(InitialView::Camera(load_camera(path)?)),
+            (Some(path), None) => Some(InitialView::Camera(Box::new(load_camera(path)?))),
             (None, Some(d)) => match d.as_slice() {
                 &[x, y, z] => Some(InitialView::Direction(DVec3::new(x, y, z))),
                 _ => return Err(CliError::bad_input("--direction takes x,y,z")),

@@ -5,7 +5,7 @@
 //! The objective is a robust chamfer between the two drawings, both ways and truncated
 //! ([`FitParams::truncation_norm`]), so that strokes depicting nothing and contours the artist
 //! left out cost a bounded amount. It is full of local minima (a mirrored view, the back view,
-//! a rolled one draw similar outlines), so the search is global first ([`search`]):
+//! a rolled one draw similar outlines), so the search ([`fit_camera`]) is global first:
 //!
 //! 1. the contours are drawn once from each of a few hundred view directions; every roll of
 //!    each drawing is placed on the sketch with the framing solved in closed form from 2D
@@ -94,7 +94,7 @@ impl Default for FitParams {
 pub enum InitialView {
     /// A camera near the right one: the search stays within
     /// [`FitParams::initial_cone_deg`] of its rotation and starts from its field of view.
-    Camera(Camera),
+    Camera(Box<Camera>),
     /// Roughly where the eye is: the unit direction from the object towards it, world
     /// coordinates (any roll).
     Direction(DVec3),
@@ -227,10 +227,10 @@ impl FitParams {
         if !(self.alternative_factor >= 1.0) {
             return bad("alternative_factor", "must be at least 1");
         }
-        if let Some(InitialView::Direction(d)) = &self.initial {
-            if !(d.is_finite() && d.length() > 1e-9) {
-                return bad("initial", "the view direction must be a finite non-zero vector");
-            }
+        if let Some(InitialView::Direction(d)) = &self.initial
+            && !(d.is_finite() && d.length() > 1e-9)
+        {
+            return bad("initial", "the view direction must be a finite non-zero vector");
         }
         Ok(())
     }

@@ -12,7 +12,8 @@ use argmin::solver::neldermead::NelderMead;
 use glam::{DQuat, DVec2, DVec3};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use rstar::RTree;
+use rstar::primitives::Line;
+use rstar::{PointDistance, RTree};
 
 use super::field::DistanceField;
 use super::pose::{Lens, Pose, Subject, looking_from, rolled, rotation_angle_deg};
@@ -38,6 +39,8 @@ const REFINE_SAMPLES: usize = 1500;
 const PLACEMENTS_REFINED_2D: usize = 24;
 /// Two views closer than this are the same view, degrees.
 const DISTINCT_DEG: f64 = 20.0;
+/// Distinct candidates given the finer refinement rounds.
+const POLISHED: usize = 2;
 /// Most alternatives reported.
 const MAX_ALTERNATIVES: usize = 3;
 
@@ -98,32 +101,43 @@ impl<'a> Objective<'a> {
         }
     }
 
-    /// The visible contour samples of `camera` in pixels (none when over the sample budget:
+    /// The visible contour curves of `camera` in pixels (none when over the sample budget:
     /// such a view is scored as matching nothing).
-    fn contour_points(&self, camera: &Camera) -> Result<Vec<DVec2>, Cancelled> {
+    fn contour_curves(&self, camera: &Camera) -> Result<Vec<Vec<DVec2>>, Cancelled> {
         self.evaluations.fetch_add(1, Ordering::Relaxed);
         match extract_contours(self.surface, camera, &self.contours, self.cancel) {
-            Ok(c) => Ok(c.curves.into_iter().flat_map(|c| c.points_px).collect()),
+            Ok(c) => Ok(c.curves.into_iter().map(|c| c.points_px).collect()),
             Err(ContourError::TooManySamples { .. }) => Ok(Vec::new()),
             Err(ContourError::Cancelled(c)) => Err(c),
         }
     }
 
-    /// The residual of a drawing: symmetric truncated chamfer / diagonal.
-    fn residual_of(&self, points: &[DVec2]) -> f64 {
+    /// The residual of a drawing: symmetric truncated chamfer / diagonal. Contour samples
+    /// look up the strokes' distance field; stroke samples measure to the contour curves'
+    /// segments (not their samples, so the objective does not jump as samples slide along
+    /// a curve while the camera moves).
+    fn residual_of(&self, curves: &[Vec<DVec2>]) -> f64 {
         let tau = self.tau_px;
-        if points.is_empty() {
+        let samples: usize = curves.iter().map(Vec::len).sum();
+        if samples == 0 {
             return tau / self.image.diag_px();
         }
-        let to_strokes =
-            points.iter().map(|p| self.strokes.at(*p).min(tau)).sum::<f64>() / points.len() as f64;
-        let tree = RTree::bulk_load(points.iter().map(|p| [p.x, p.y]).collect());
+        let to_strokes = curves.iter().flatten().map(|p| self.strokes.at(*p).min(tau)).sum::<f64>()
+            / samples as f64;
+        let segments: Vec<Line<[f64; 2]>> = curves
+            .iter()
+            .flat_map(|c| {
+                let lone = (c.len() == 1).then(|| Line::new([c[0].x, c[0].y], [c[0].x, c[0].y]));
+                c.windows(2).map(|w| Line::new([w[0].x, w[0].y], [w[1].x, w[1].y])).chain(lone)
+            })
+            .collect();
+        let tree = RTree::bulk_load(segments);
         let to_contours = self
             .samples
             .iter()
             .map(|s| {
-                tree.nearest_neighbor([s.x, s.y])
-                    .map_or(tau, |n| DVec2::from_array(*n).distance(*s).min(tau))
+                let q = [s.x, s.y];
+                tree.nearest_neighbor(q).map_or(tau, |line| line.distance_2(&q).sqrt().min(tau))
             })
             .sum::<f64>()
             / self.samples.len().max(1) as f64;
@@ -132,7 +146,7 @@ impl<'a> Objective<'a> {
 
     /// The residual of a camera.
     fn residual(&self, camera: &Camera) -> Result<f64, Cancelled> {
-        Ok(self.residual_of(&self.contour_points(camera)?))
+        Ok(self.residual_of(&self.contour_curves(camera)?))
     }
 
     /// The residual of a pose (a pose that makes no valid camera matches nothing).
@@ -501,12 +515,36 @@ pub fn fit_camera(
         }
     }
     progress(0.5);
+    // Every start gets a coarse round; the best few distinct ones two finer rounds.
+    let budget = params.max_evaluations as f64;
+    let coarse = [(1.0, (0.55 * budget) as usize)];
+    let fine = [(0.3, (0.25 * budget) as usize), (0.1, (0.2 * budget) as usize)];
     let mut results: Vec<(Pose, f64)> = in_parallel(
         threads,
         starts.len(),
-        |i| refine(&objective, &starts[i], params, &started),
-        &mut |done| progress(0.5 + 0.5 * done as f64 / starts.len() as f64),
+        |i| refine(&objective, &starts[i], &coarse, params, &started),
+        &mut |done| progress(0.5 + 0.35 * done as f64 / starts.len() as f64),
     )?;
+    results.sort_by(|a, b| a.1.total_cmp(&b.1));
+    let mut polished: Vec<usize> = Vec::new();
+    for (i, (pose, _)) in results.iter().enumerate() {
+        if polished.len() < POLISHED
+            && polished
+                .iter()
+                .all(|&j| rotation_angle_deg(results[j].0.rotation, pose.rotation) > DISTINCT_DEG)
+        {
+            polished.push(i);
+        }
+    }
+    let finer = in_parallel(
+        threads,
+        polished.len(),
+        |k| refine(&objective, &results[polished[k]].0, &fine, params, &started),
+        &mut |done| progress(0.85 + 0.15 * done as f64 / polished.len().max(1) as f64),
+    )?;
+    for (k, result) in finer.into_iter().enumerate() {
+        results[polished[k]] = result;
+    }
     results.sort_by(|a, b| a.1.total_cmp(&b.1));
     let Some(&(best_pose, best_residual)) = results.first() else {
         return Err(FitError::NoContours);
@@ -521,11 +559,11 @@ pub fn fit_camera(
         {
             break;
         }
-        if kept.iter().all(|k| rotation_angle_deg(k.rotation, pose.rotation) > DISTINCT_DEG) {
-            if let Ok(camera) = camera_of(pose) {
-                kept.push(*pose);
-                alternatives.push(FitAlternative { camera, residual: *residual });
-            }
+        if kept.iter().all(|k| rotation_angle_deg(k.rotation, pose.rotation) > DISTINCT_DEG)
+            && let Ok(camera) = camera_of(pose)
+        {
+            kept.push(*pose);
+            alternatives.push(FitAlternative { camera, residual: *residual });
         }
     }
     let runner_up = results
@@ -557,11 +595,13 @@ fn confidence(residual: f64, runner_up: Option<f64>, truncation_norm: f64) -> f6
 }
 
 /// Nelder–Mead on the exact objective from `start`: rotation (3, camera frame), the centre's
-/// image position and the scale, and the field of view (perspective), in two rounds (the
-/// second from the first's best with smaller steps).
+/// image position and the scale, and the field of view (perspective), in `rounds` (each
+/// from the previous one's best, its steps scaled by the round's factor, with at most its
+/// number of evaluations).
 fn refine(
     objective: &Objective,
     start: &Pose,
+    rounds: &[(f64, usize)],
     params: &FitParams,
     started: &Instant,
 ) -> Result<(Pose, f64), Cancelled> {
@@ -589,12 +629,11 @@ fn refine(
         Lens::Perspective { .. } => 7,
         Lens::Orthographic => 6,
     };
-    let budget = params.max_evaluations;
     let used = Cell::new(0usize);
     let mut base = *start;
     let mut best = objective.pose_residual(&base)?;
-    for (factor, share) in [(1.0, 0.6), (0.3, 0.4)] {
-        let limit = used.get() + (share * budget as f64) as usize;
+    for &(factor, evaluations) in rounds {
+        let limit = used.get() + evaluations;
         let f = |x: &[f64]| -> Result<f64, Stop> {
             if used.get() >= limit {
                 return Err(Stop::Evaluations);

@@ -108,10 +108,10 @@ impl CameraFitForm {
                     "give either `initial_camera` or `view_direction`, not both".into(),
                 ));
             }
-            (Some(json), None) => Some(InitialView::Camera(
+            (Some(json), None) => Some(InitialView::Camera(Box::new(
                 Camera::from_json_str(json)
                     .map_err(|e| ServiceError::Invalid(format!("initial_camera: {e}")))?,
-            )),
+            ))),
             (None, Some(text)) => Some(InitialView::Direction(parse_direction(text)?)),
             (None, None) => None,
         };

@@ -144,7 +144,7 @@ pub async fn create_job(
         let camera = camera.clone();
         let estimated = tokio::task::spawn_blocking(move || {
             let given = match &camera {
-                TrainingCamera::Given(c) => Some(c),
+                TrainingCamera::Given(c) => Some(c.as_ref()),
                 TrainingCamera::Fitted(_) => None,
             };
             let cost = api::training_cost_of_obj(&obj, &limits, given, image, &train_config);
@@ -197,7 +197,8 @@ fn training_camera(form: &TrainingJobForm) -> Result<TrainingCamera, ServiceErro
                         .into(),
                 ));
             }
-            Ok(TrainingCamera::Given(Camera::from_json_str(json).map_err(ApiError::Camera)?))
+            let camera = Camera::from_json_str(json).map_err(ApiError::Camera)?;
+            Ok(TrainingCamera::Given(Box::new(camera)))
         }
     }
 }

@@ -232,7 +232,7 @@ fn train(
     let (camera, sketch, fit, fit_share) = match training_camera {
         TrainingCamera::Given(camera) => {
             let sketch = sketch.fit_to_image(camera.image, settings.rescale_sketch)?;
-            (camera, sketch, None, 0.0)
+            (*camera, sketch, None, 0.0)
         }
         TrainingCamera::Fitted(request) => {
             let cancel = CancelFlag::new();
