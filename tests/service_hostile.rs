@@ -141,10 +141,17 @@ fn bad_input_is_a_clean_4xx() {
         }
         http.post(server.url("/v1/training-jobs")).multipart(form).send().unwrap()
     };
-    for skip in ["mesh", "sketch", "camera"] {
+    // (Without a camera the job fits one first: `service_camera_fits`.)
+    for skip in ["mesh", "sketch"] {
         let d = assert_problem(job(&[skip], &[], &[]), 400, skip);
         assert!(d.contains(skip), "{skip}: {d}");
     }
+    let d = assert_problem(
+        job(&["camera"], &[], &[("projection", "fisheye")]),
+        422,
+        "an automatic camera's unknown projection",
+    );
+    assert!(d.contains("projection"), "{d}");
     let d = assert_problem(
         job(&[], &[("sketch", b"<svg><path d=\"M 0 0 L".to_vec())], &[]),
         422,

@@ -46,7 +46,7 @@ pub struct FitArgs {
     pub initial: Option<PathBuf>,
     /// Roughly where the eye is: `x,y,z`, the direction from the object towards it (world
     /// coordinates of the mesh file); the search stays within 35° of it, any roll.
-    #[arg(long, value_delimiter = ',', num_args = 3, allow_negative_numbers = true)]
+    #[arg(long, value_delimiter = ',', allow_negative_numbers = true)]
     pub direction: Option<Vec<f64>>,
     /// The projection to fit.
     #[arg(long, value_enum, default_value_t = ProjectionArg::Perspective)]

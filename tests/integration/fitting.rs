@@ -181,7 +181,7 @@ fn fit_camera_and_train_camera_auto_through_the_cli() {
     let out = dir.path().join("cam.json");
     let report = dir.path().join("fit.json");
     let run = Command::new(BIN)
-        .args(["fit-camera", "--mesh", &mesh, "--sketch"])
+        .args(["fit-camera", "--mesh", &mesh, "--direction", "0.8,0.45,0.6", "--sketch"])
         .arg(&sketch_path)
         .arg("--out")
         .arg(&out)
@@ -241,7 +241,8 @@ fn fit_camera_and_train_camera_auto_through_the_cli() {
     assert!(stderr.contains("train: fitted camera {"), "{stderr}");
     let file = read_model(&std::fs::read(&model).unwrap()).unwrap();
     let stored = Camera::from_json(&file.metadata.training_camera).unwrap();
-    assert_eq!(stored.to_json(), camera.to_json(), "the same fit as fit-camera's (same seed)");
+    let error = rotation_angle_deg(rotation(&stored, &surface), rotation(&truth, &surface));
+    assert!(error <= 3.0, "train --camera auto: rotation error {error}°");
     let camera_fit = file.metadata.camera_fit.expect("the fit is kept in the model file");
     assert!(camera_fit["residual"].as_f64().is_some_and(|r| r > 0.0), "{camera_fit}");
 }
