@@ -11,29 +11,48 @@ use human_perspective::geometry::fitting::{FitParams, residual};
 use human_perspective::geometry::surface::{Surface, SurfaceParams};
 use human_perspective::io::camera::{Camera, ImageSize};
 use human_perspective::io::mesh::{MeshLimits, parse_obj};
+use human_perspective::io::sketch::Sketch;
 use human_perspective::synth::{DeviationField, SynthParams, synthesize};
 use reqwest::blocking::multipart::Form;
 use service_common::*;
+
+/// Spot, a camera framing it in a `side`² image, and the synthetic artist's sketch of it
+/// there with no deviation (degradations on): the camera is the best one there is.
+struct Drawn {
+    obj: Vec<u8>,
+    surface: Surface,
+    truth: Camera,
+    sketch: Sketch,
+}
+
+fn drawn_spot(side: u32, seed: u64) -> Drawn {
+    let obj = mesh_bytes("spot");
+    let truth = camera_for(&obj, ImageSize { width: side, height: side });
+    let surface =
+        Surface::new(parse_obj(&obj, &MeshLimits::default()).unwrap(), SurfaceParams::default());
+    let contours = extract_default_contours(&surface, &truth).unwrap();
+    let identity = DeviationField::preset("identity").unwrap();
+    let norm = surface.mesh.normalization;
+    let sketch =
+        synthesize(&contours, &truth, &norm, &identity, &SynthParams::default(), seed).sketch;
+    Drawn { obj, surface, truth, sketch }
+}
+
+/// The sketch as DifferSketching JSON: no image size.
+fn without_size(sketch: &Sketch) -> String {
+    let strokes: Vec<_> = sketch
+        .strokes
+        .iter()
+        .map(|s| serde_json::json!({"path": s.points_px.iter().map(|p| [p.x, p.y]).collect::<Vec<_>>()}))
+        .collect();
+    serde_json::json!({"strokes": strokes}).to_string()
+}
 
 #[test]
 fn a_camera_fit_finds_the_hidden_camera_and_bad_fields_are_named() {
     let dir = temp_dir("camera-fits");
     let server = Server::start(dir.path(), &[]);
-    let obj = mesh_bytes("spot");
-    let truth = camera_for(&obj, ImageSize { width: 640, height: 640 });
-    let surface =
-        Surface::new(parse_obj(&obj, &MeshLimits::default()).unwrap(), SurfaceParams::default());
-    let contours = extract_default_contours(&surface, &truth).unwrap();
-    let identity = DeviationField::preset("identity").unwrap();
-    let sketch = synthesize(
-        &contours,
-        &truth,
-        &surface.mesh.normalization,
-        &identity,
-        &SynthParams::default(),
-        3,
-    )
-    .sketch;
+    let Drawn { obj, surface, truth, sketch } = drawn_spot(640, 3);
     let sketch_json = sketch.to_json().to_string();
     let subject = Subject { center: surface.mesh.normalization.center(), radius: 1.0 };
     let rotation = |c: &Camera| Pose::of_camera(c, &subject).unwrap().rotation;
@@ -70,12 +89,7 @@ fn a_camera_fit_finds_the_hidden_camera_and_bad_fields_are_named() {
     assert!(rotation_angle_deg(rotation(&camera), rotation(&truth)) <= 3.0, "{stored}");
 
     // Bad fields: 422 naming them; the server stays healthy.
-    let strokes: Vec<_> = sketch
-        .strokes
-        .iter()
-        .map(|s| serde_json::json!({"path": s.points_px.iter().map(|p| [p.x, p.y]).collect::<Vec<_>>()}))
-        .collect();
-    let differ = serde_json::json!({"strokes": strokes}).to_string();
+    let differ = without_size(&sketch);
     for (what, form, mentions) in [
         (
             "an unknown projection",
@@ -114,21 +128,7 @@ fn a_camera_fit_finds_the_hidden_camera_and_bad_fields_are_named() {
 fn a_training_job_without_a_camera_fits_one_first_and_keeps_the_fit() {
     let dir = temp_dir("auto-camera-job");
     let server = Server::start(dir.path(), &["--torch-threads", "1"]);
-    let obj = mesh_bytes("spot");
-    let truth = camera_for(&obj, ImageSize { width: 512, height: 512 });
-    let surface =
-        Surface::new(parse_obj(&obj, &MeshLimits::default()).unwrap(), SurfaceParams::default());
-    let contours = extract_default_contours(&surface, &truth).unwrap();
-    let identity = DeviationField::preset("identity").unwrap();
-    let sketch = synthesize(
-        &contours,
-        &truth,
-        &surface.mesh.normalization,
-        &identity,
-        &SynthParams::default(),
-        9,
-    )
-    .sketch;
+    let Drawn { obj, surface, truth, sketch } = drawn_spot(512, 9);
     let post =
         |form: Form| client().post(server.url("/v1/training-jobs")).multipart(form).send().unwrap();
     let job = json(post(
@@ -181,15 +181,10 @@ fn a_training_job_without_a_camera_fits_one_first_and_keeps_the_fit() {
     let detail = assert_problem(refused, 400, "image with a given camera");
     assert!(detail.contains("image"), "{detail}");
     // A sketch without a size and no `image`: 422 at submission.
-    let strokes: Vec<_> = sketch
-        .strokes
-        .iter()
-        .map(|s| serde_json::json!({"path": s.points_px.iter().map(|p| [p.x, p.y]).collect::<Vec<_>>()}))
-        .collect();
     let refused = post(
         Form::new()
             .part("mesh", part(obj, "spot.obj"))
-            .part("sketch", part(serde_json::json!({"strokes": strokes}).to_string(), "d.json")),
+            .part("sketch", part(without_size(&sketch), "d.json")),
     );
     let detail = assert_problem(refused, 422, "no image size");
     assert!(detail.contains("image"), "{detail}");

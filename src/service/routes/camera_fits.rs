@@ -11,7 +11,7 @@ use axum::extract::State;
 use glam::DVec3;
 use utoipa::ToSchema;
 
-use super::extract::{Fields, Form, FromFields};
+use super::extract::{Fields, Form, FromFields, MeshField};
 use super::openapi::{BadRequest, Invalid, TooLarge, Unavailable, UnsupportedMediaType};
 use super::renders::{Slot, prepared_mesh};
 use super::training_jobs::existing_mesh;
@@ -164,22 +164,12 @@ pub async fn fit_camera(
     let cancel = CancelFlag::new();
     let _stop_when_dropped = cancel.cancel_on_drop();
     let _tracked = state.renders.register(&cancel);
-    let surface = match (form.mesh, form.mesh_id) {
-        (Some(_), Some(_)) => {
-            return Err(ServiceError::BadRequest(
-                "give either `mesh` or `mesh_id`, not both".into(),
-            ));
-        }
-        (None, None) => {
-            return Err(ServiceError::BadRequest(
-                "missing form field `mesh` (an OBJ file) or `mesh_id`".into(),
-            ));
-        }
-        (None, Some(given)) => {
+    let surface = match MeshField::from_parts(form.mesh, form.mesh_id)? {
+        MeshField::Stored(given) => {
             let id = existing_mesh(&state, &given).await?;
             prepared_mesh(&state, &id, &slot, &cancel).await?
         }
-        (Some(obj), None) => {
+        MeshField::Upload(obj) => {
             let limits = state.config.mesh_limits();
             let (slot, cancel) = (slot.clone(), cancel.clone());
             // An upload is prepared for this fit only (not cached: only stored meshes are).

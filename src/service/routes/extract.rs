@@ -159,3 +159,27 @@ impl PageQuery {
         paging(self.limit, self.cursor.as_deref())
     }
 }
+
+/// A form's mesh: an uploaded OBJ (`mesh`) or a stored one (`mesh_id`), exactly one of them.
+pub enum MeshField {
+    /// The `mesh` part's bytes.
+    Upload(Bytes),
+    /// The `mesh_id` field, as given.
+    Stored(String),
+}
+
+impl MeshField {
+    /// The one of `mesh` and `mesh_id` the form gives (400 for both or neither).
+    pub fn from_parts(mesh: Option<Bytes>, mesh_id: Option<String>) -> Result<Self, ServiceError> {
+        match (mesh, mesh_id) {
+            (Some(_), Some(_)) => {
+                Err(ServiceError::BadRequest("give either `mesh` or `mesh_id`, not both".into()))
+            }
+            (None, None) => Err(ServiceError::BadRequest(
+                "missing form field `mesh` (an OBJ file) or `mesh_id`".into(),
+            )),
+            (Some(obj), None) => Ok(MeshField::Upload(obj)),
+            (None, Some(id)) => Ok(MeshField::Stored(id)),
+        }
+    }
+}

@@ -13,7 +13,7 @@ use axum::response::{IntoResponse, Response};
 use serde::Deserialize;
 use utoipa::ToSchema;
 
-use super::extract::{Fields, Form, FromFields, Id, Query, paging};
+use super::extract::{Fields, Form, FromFields, Id, MeshField, Query, paging};
 use super::meshes::check_mesh;
 use super::openapi::{BadRequest, Invalid, NotFound, TooLarge, UnsupportedMediaType};
 use crate::api::{self, ApiError, CameraFitRequest, TrainingCamera};
@@ -101,22 +101,12 @@ pub async fn create_job(
     let config = form.config.as_deref().unwrap_or("{}");
     api::parse_train_config(config.as_bytes())?;
     let image = check_sketch(&state, form.sketch.clone(), &camera, form.rescale_sketch).await?;
-    let (mesh_id, upload) = match (form.mesh, form.mesh_id) {
-        (Some(_), Some(_)) => {
-            return Err(ServiceError::BadRequest(
-                "give either `mesh` or `mesh_id`, not both".into(),
-            ));
-        }
-        (None, None) => {
-            return Err(ServiceError::BadRequest(
-                "missing form field `mesh` (an OBJ file) or `mesh_id`".into(),
-            ));
-        }
-        (Some(obj), None) => {
+    let (mesh_id, upload) = match MeshField::from_parts(form.mesh, form.mesh_id)? {
+        MeshField::Upload(obj) => {
             let mesh = check_mesh(&state, obj.clone()).await?;
             (mesh.id, Some((obj, mesh.vertices, mesh.faces)))
         }
-        (None, Some(given)) => (existing_mesh(&state, &given).await?, None),
+        MeshField::Stored(given) => (existing_mesh(&state, &given).await?, None),
     };
     // The work this job will cause, against the server's budget (issue 11): a 422 with the
     // estimate, naming the fields that drive it. The estimate without the mesh is a lower
