@@ -209,14 +209,6 @@ fn fov_of(camera: &Camera) -> Option<f64> {
         .then(|| (2.0 * (1.0 / camera.projection.y_axis.y).atan()).to_degrees())
 }
 
-fn list(args: &[String], name: &str, default: &[&str]) -> Vec<String> {
-    args.iter()
-        .position(|a| a == name)
-        .and_then(|i| args.get(i + 1))
-        .map(|v| v.split(',').map(String::from).collect())
-        .unwrap_or_else(|| default.iter().map(|s| s.to_string()).collect())
-}
-
 fn percentile(sorted: &[f64], q: f64) -> f64 {
     if sorted.is_empty() {
         return f64::NAN;
@@ -226,12 +218,14 @@ fn percentile(sorted: &[f64], q: f64) -> f64 {
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().collect();
-    let seeds: Vec<u64> = list(&args, "--seeds", &["1", "2", "3", "4", "5", "6", "7", "8"])
-        .iter()
-        .map(|s| s.parse())
-        .collect::<Result<_, _>>()?;
-    let meshes = list(&args, "--meshes", &common::MESHES);
-    let fields = list(&args, "--fields", &["mixed", "height-scale", "foreshortening", "twist"]);
+    let seeds: Vec<u64> =
+        common::list_arg(&args, "--seeds", &["1", "2", "3", "4", "5", "6", "7", "8"])
+            .iter()
+            .map(|s| s.parse())
+            .collect::<Result<_, _>>()?;
+    let meshes = common::list_arg(&args, "--meshes", &common::MESHES);
+    let fields =
+        common::list_arg(&args, "--fields", &["mixed", "height-scale", "foreshortening", "twist"]);
     let deviation_norm: f64 = match args.iter().position(|a| a == "--deviation-norm") {
         Some(i) => args.get(i + 1).ok_or("--deviation-norm X")?.parse()?,
         None => DeviationField::PAPER_DEVIATION_NORM,

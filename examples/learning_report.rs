@@ -91,14 +91,6 @@ impl Groups {
     }
 }
 
-fn list(args: &[String], name: &str, default: &[&str]) -> Vec<String> {
-    args.iter()
-        .position(|a| a == name)
-        .and_then(|i| args.get(i + 1))
-        .map(|v| v.split(',').map(String::from).collect())
-        .unwrap_or_else(|| default.iter().map(|s| s.to_string()).collect())
-}
-
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().collect();
     let arg =
@@ -121,11 +113,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .map(|v| v.parse())
         .transpose()?
         .unwrap_or(DeviationField::PAPER_DEVIATION_NORM);
-    let meshes = list(&args, "--meshes", &["spot", "teapot", "fandisk"]);
-    let fields = list(&args, "--fields", &["height-scale", "foreshortening", "twist", "mixed"]);
-    let seeds: Vec<u64> =
-        list(&args, "--seeds", &["101"]).iter().map(|s| s.parse()).collect::<Result<_, _>>()?;
-    let variants = list(&args, "--variants", &["full"]);
+    let meshes = common::list_arg(&args, "--meshes", &["spot", "teapot", "fandisk"]);
+    let fields =
+        common::list_arg(&args, "--fields", &["height-scale", "foreshortening", "twist", "mixed"]);
+    let seeds: Vec<u64> = common::list_arg(&args, "--seeds", &["101"])
+        .iter()
+        .map(|s| s.parse())
+        .collect::<Result<_, _>>()?;
+    let variants = common::list_arg(&args, "--variants", &["full"]);
     let translation_gain: f64 = arg("--translation-gain")
         .map(|v| v.parse())
         .transpose()?

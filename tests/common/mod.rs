@@ -177,3 +177,12 @@ pub fn dist_to_drawing(p: DVec2, contours: &Contours) -> f64 {
         .flat_map(|c| c.points_px.windows(2).map(|w| dist_point_segment(p, w[0], w[1])))
         .fold(f64::INFINITY, f64::min)
 }
+
+/// A report's comma-separated list argument (`--meshes spot,cow`), or `default`.
+pub fn list_arg(args: &[String], name: &str, default: &[&str]) -> Vec<String> {
+    args.iter()
+        .position(|a| a == name)
+        .and_then(|i| args.get(i + 1))
+        .map(|v| v.split(',').map(String::from).collect())
+        .unwrap_or_else(|| default.iter().map(|s| s.to_string()).collect())
+}
