@@ -10,7 +10,7 @@
 //! 1. the contours are drawn once from each of a few hundred view directions; every roll of
 //!    each drawing is placed on the sketch with the framing solved in closed form from 2D
 //!    moments and scored against distance fields of both drawings (lookups, no re-render);
-//! 2. the best placements get a cheap 2D refinement (roll, scale, position) on those fields;
+//! 2. the best framings get a cheap 2D refinement (roll, scale, position) on those fields;
 //! 3. the best few distinct ones are refined by Nelder–Mead on the exact objective (contours
 //!    re-extracted at every evaluation) over rotation, framing and field of view.
 //!

@@ -1,4 +1,4 @@
-//! The search: global placement of many views on cheap distance-field scores, then
+//! The search: global framing of many views on cheap distance-field scores, then
 //! Nelder–Mead on the exact objective (see the module above for the plan).
 
 use std::cell::{Cell, RefCell};
@@ -31,12 +31,12 @@ const CANONICAL_SIDE_PX: u32 = 256;
 const CANONICAL_RADIUS_PX: f64 = 96.0;
 /// Distances in a canonical drawing's field are capped here, canonical pixels.
 const CANONICAL_CAP_PX: f64 = 80.0;
-/// Samples of each drawing scored per placement in the global search.
+/// Samples of each drawing scored per framing in the global search.
 const GLOBAL_SAMPLES: usize = 400;
 /// Stroke samples scored per exact evaluation.
 const REFINE_SAMPLES: usize = 1500;
-/// Placements (direction, roll) kept for the 2D refinement.
-const PLACEMENTS_REFINED_2D: usize = 24;
+/// Framings (direction, roll) kept for the 2D refinement.
+const FRAMINGS_REFINED_2D: usize = 24;
 /// Two views closer than this are the same view, degrees.
 const DISTINCT_DEG: f64 = 20.0;
 /// Distinct candidates given the finer refinement rounds.
@@ -191,10 +191,10 @@ struct View {
     rms: f64,
 }
 
-/// A placement of a view's drawing on the sketch: turned by `roll` (image radians), scaled
+/// A framing of a view's drawing on the sketch: turned by `roll` (image radians), scaled
 /// by `scale`, the object's centre at `center` (sketch pixels).
 #[derive(Debug, Clone, Copy)]
-struct Placement {
+struct Framing {
     view: usize,
     roll: f64,
     scale: f64,
@@ -202,14 +202,14 @@ struct Placement {
     score: f64,
 }
 
-/// The global search's cheap score of a placement (both ways, truncated, / diagonal).
-fn placement_score(
+/// The global search's cheap score of a framing (both ways, truncated, / diagonal).
+fn framing_score(
     view: &View,
     strokes: &DistanceField,
     samples: &[DVec2],
     tau: f64,
     diag: f64,
-    p: &Placement,
+    p: &Framing,
 ) -> f64 {
     if !(p.scale > 1e-9 && p.scale.is_finite()) || view.offsets.is_empty() {
         return tau / diag;
@@ -455,7 +455,7 @@ pub fn fit_camera(
         Some(initial) => rotation_angle_deg(rotation, initial.rotation) <= params.initial_cone_deg,
         None => true,
     };
-    let mut placements = Vec::new();
+    let mut framings = Vec::new();
     for (vi, view) in views.iter().enumerate() {
         cancel.check()?;
         let scale = stroke_rms / view.rms.max(1e-9);
@@ -467,31 +467,31 @@ pub fn fit_camera(
             let (sin, cos) = roll.sin_cos();
             let c = view.centroid * scale;
             let center = stroke_centroid - DVec2::new(cos * c.x - sin * c.y, sin * c.x + cos * c.y);
-            let mut p = Placement { view: vi, roll, scale, center, score: 0.0 };
-            p.score = placement_score(view, &objective.strokes, &global_samples, tau, diag, &p);
-            placements.push(p);
+            let mut p = Framing { view: vi, roll, scale, center, score: 0.0 };
+            p.score = framing_score(view, &objective.strokes, &global_samples, tau, diag, &p);
+            framings.push(p);
         }
     }
-    placements.sort_by(|a, b| a.score.total_cmp(&b.score));
+    framings.sort_by(|a, b| a.score.total_cmp(&b.score));
 
-    // 2. The best placements refined in the plane, on the fields.
+    // 2. The best framings refined in the plane, on the fields.
     progress(0.4);
     let roll_step = TAU / params.rolls as f64;
-    let mut refined_2d: Vec<Placement> = Vec::new();
-    for p in placements.iter().take(PLACEMENTS_REFINED_2D) {
+    let mut refined_2d: Vec<Framing> = Vec::new();
+    for p in framings.iter().take(FRAMINGS_REFINED_2D) {
         cancel.check()?;
         let view = &views[p.view];
-        let at = |x: &[f64]| Placement {
+        let at = |x: &[f64]| Framing {
             roll: p.roll + x[0],
             scale: p.scale * x[1].exp(),
             center: p.center + DVec2::new(x[2], x[3]) * diag,
             ..*p
         };
         let f = |x: &[f64]| {
-            Ok(placement_score(view, &objective.strokes, &global_samples, tau, diag, &at(x)))
+            Ok(framing_score(view, &objective.strokes, &global_samples, tau, diag, &at(x)))
         };
         let (x, score) = minimize(&f, &[0.0; 4], &[0.5 * roll_step, 0.1, 0.02, 0.02], 80)?;
-        refined_2d.push(Placement { score, ..at(&x) });
+        refined_2d.push(Framing { score, ..at(&x) });
     }
     refined_2d.sort_by(|a, b| a.score.total_cmp(&b.score));
 

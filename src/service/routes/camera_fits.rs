@@ -19,7 +19,7 @@ use crate::api::{self, ApiError};
 use crate::cancel::CancelFlag;
 use crate::geometry::fitting::{FitParams, InitialView};
 use crate::geometry::surface::{Surface, SurfaceParams};
-use crate::io::camera::{Camera, ImageSize, ProjectionKind};
+use crate::io::camera::{Camera, ImageSize};
 use crate::io::mesh::parse_obj;
 use crate::io::sketch::parse_sketch_sniffed;
 use crate::service::AppState;
@@ -87,15 +87,10 @@ impl CameraFitForm {
     fn params(&self, max_seconds: f64) -> Result<(Option<ImageSize>, FitParams), ServiceError> {
         let image =
             self.image.as_deref().map(ImageSize::parse).transpose().map_err(ApiError::Camera)?;
-        let projection = match self.projection.as_deref().map(str::trim) {
-            None | Some("perspective") => ProjectionKind::Perspective,
-            Some("orthographic") => ProjectionKind::Orthographic,
-            Some(other) => {
-                return Err(ServiceError::Invalid(format!(
-                    "projection `{other}`: must be perspective or orthographic"
-                )));
-            }
-        };
+        let projection = api::parse_projection(
+            "projection",
+            self.projection.as_deref().unwrap_or("perspective"),
+        )?;
         let seed = match self.seed.as_deref().map(str::trim) {
             None => 0,
             Some(text) => text.parse::<u64>().map_err(|_| {
