@@ -13,10 +13,9 @@ use utoipa::ToSchema;
 
 use super::extract::{Fields, Form, FromFields, MeshField};
 use super::openapi::{BadRequest, Invalid, TooLarge, Unavailable, UnsupportedMediaType};
-use super::renders::{Slot, prepared_mesh};
+use super::renders::{SlotWork, prepared_mesh};
 use super::training_jobs::existing_mesh;
 use crate::api::{self, ApiError};
-use crate::cancel::CancelFlag;
 use crate::geometry::fitting::{FitParams, InitialView};
 use crate::geometry::surface::{Surface, SurfaceParams};
 use crate::io::camera::{Camera, ImageSize};
@@ -152,13 +151,8 @@ pub async fn fit_camera(
 ) -> Result<Json<CameraFitView>, ServiceError> {
     let budget = (state.config.request_timeout.as_secs_f64() - MARGIN_SECS).max(1.0);
     let (image, params) = form.params(budget.min(FitParams::default().max_seconds))?;
-    let shutting_down = || ServiceError::Unavailable("the server is shutting down".into());
-    let slot: Slot =
-        Arc::new(state.render_slots.clone().acquire_owned().await.map_err(|_| shutting_down())?);
-    // Raised when this future is dropped (a request timeout, a client gone) or by a shutdown.
-    let cancel = CancelFlag::new();
-    let _stop_when_dropped = cancel.cancel_on_drop();
-    let _tracked = state.renders.register(&cancel);
+    let work = SlotWork::start(&state).await?;
+    let (slot, cancel) = (work.slot.clone(), work.cancel.clone());
     let surface = match MeshField::from_parts(form.mesh, form.mesh_id)? {
         MeshField::Stored(given) => {
             let id = existing_mesh(&state, &given).await?;

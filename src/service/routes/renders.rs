@@ -13,16 +13,16 @@ use utoipa::ToSchema;
 use super::extract::{Id, Json, Query};
 use super::openapi::{BadRequest, Invalid, NotFound, NotModified, TooLarge, UnsupportedMediaType};
 use crate::api::{self, ApiError, Placement, RenderFormat, ViewRequest};
-use crate::cancel::CancelFlag;
+use crate::cancel::{CancelFlag, CancelOnDrop};
 use crate::geometry::surface::{Surface, SurfaceParams};
 use crate::io::camera::Camera;
 use crate::io::mesh::parse_obj;
 use crate::learning::model_file::sha256_hex;
-use crate::service::AppState;
 use crate::service::cache::RenderableModel;
 use crate::service::error::ServiceError;
 use crate::service::resources::{MeshId, ModelId, ResourceId};
 use crate::service::store;
+use crate::service::{AppState, InFlightGuard};
 
 /// How long a client may reuse a render: a model never changes under its id.
 const CACHE_CONTROL: &str = "private, max-age=3600";
@@ -267,6 +267,39 @@ pub async fn render_post(
 /// timed out keeps its slot until its work has actually stopped.
 pub(super) type Slot = Arc<tokio::sync::OwnedSemaphorePermit>;
 
+/// One request's work under a render slot: the slot, and a cancellation flag raised when
+/// this is dropped (a request timeout, a client gone: the future holding it is dropped) or by
+/// a shutdown, so the blocking work stops at its next check. Renders and camera fits start
+/// their work this way.
+pub(super) struct SlotWork<'a> {
+    /// The slot, for each blocking task the request starts.
+    pub slot: Slot,
+    /// The work's cancellation flag.
+    pub cancel: CancelFlag,
+    _raise_on_drop: CancelOnDrop,
+    _tracked: InFlightGuard<'a>,
+}
+
+impl<'a> SlotWork<'a> {
+    /// Waits for a render slot; `503` when the server is shutting down.
+    pub async fn start(state: &'a AppState) -> Result<Self, ServiceError> {
+        let shutting_down = || ServiceError::Unavailable("the server is shutting down".into());
+        let permit =
+            state.render_slots.clone().acquire_owned().await.map_err(|_| shutting_down())?;
+        let cancel = CancelFlag::new();
+        let work = SlotWork {
+            slot: Arc::new(permit),
+            _raise_on_drop: cancel.cancel_on_drop(),
+            _tracked: state.renders.register(&cancel),
+            cancel,
+        };
+        if state.is_shutting_down() {
+            return Err(shutting_down());
+        }
+        Ok(work)
+    }
+}
+
 async fn render(
     state: &Arc<AppState>,
     id: ModelId,
@@ -274,20 +307,11 @@ async fn render(
     spec: RenderSpec,
 ) -> Result<Response, ServiceError> {
     let etag = spec.etag(&id)?;
-    let shutting_down = || ServiceError::Unavailable("the server is shutting down".into());
-    let slot: Slot =
-        Arc::new(state.render_slots.clone().acquire_owned().await.map_err(|_| shutting_down())?);
-    // Raised when this future is dropped (a request timeout, a client gone) or by a shutdown:
-    // the work stops at its next check.
-    let cancel = CancelFlag::new();
-    let _stop_when_dropped = cancel.cancel_on_drop();
-    let _tracked = state.renders.register(&cancel);
-    if state.is_shutting_down() {
-        return Err(shutting_down());
-    }
-    let model = loaded_model(state, &id, &slot).await?;
+    let work = SlotWork::start(state).await?;
+    let (slot, cancel) = (&work.slot, &work.cancel);
+    let model = loaded_model(state, &id, slot).await?;
     let surface = match &spec.mesh_id {
-        Some(mesh) => prepared_mesh(state, mesh, &slot, &cancel).await?,
+        Some(mesh) => prepared_mesh(state, mesh, slot, cancel).await?,
         None => model.surface.clone().ok_or_else(|| {
             ServiceError::Invalid(format!("model `{id}` carries no mesh: pass mesh_id"))
         })?,
@@ -300,7 +324,7 @@ async fn render(
         StatusCode::NOT_MODIFIED.into_response()
     } else {
         let format = spec.format;
-        let text = draw(state, &id, model, surface, spec, slot, cancel).await?;
+        let text = draw(state, &id, model, surface, spec, slot.clone(), cancel.clone()).await?;
         let content_type = match format {
             RenderFormat::Svg => "image/svg+xml",
             RenderFormat::Json => "application/json",
