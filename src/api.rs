@@ -379,11 +379,21 @@ pub fn fit_camera(
     progress: &mut dyn FnMut(f64),
     cancel: &CancelFlag,
 ) -> Result<(CameraFit, Sketch), ApiError> {
-    let image = image.or(sketch.image).ok_or(ApiError::NoImageSize)?;
-    let sketch = sketch.fit_to_image(image, true)?;
+    let (sketch, image) = sketch_in_image(sketch, image, true)?;
     let fit =
         crate::geometry::fitting::fit_camera(surface, &sketch, image, params, progress, cancel)?;
     Ok((fit, sketch))
+}
+
+/// The sketch in `image` when given (else in its own image; [`ApiError::NoImageSize`] when
+/// it has none): [`Sketch::fit_to_image`], `rescale` as there. Returns it and that image.
+pub fn sketch_in_image(
+    sketch: Sketch,
+    image: Option<ImageSize>,
+    rescale: bool,
+) -> Result<(Sketch, ImageSize), ApiError> {
+    let image = image.or(sketch.image).ok_or(ApiError::NoImageSize)?;
+    Ok((sketch.fit_to_image(image, rescale)?, image))
 }
 
 /// Parses a projection's name: `perspective` or `orthographic`.

@@ -101,11 +101,15 @@ impl<'a> Objective<'a> {
         }
     }
 
-    /// The visible contour curves of `camera` in pixels (none when over the sample budget:
-    /// such a view is scored as matching nothing).
-    fn contour_curves(&self, camera: &Camera) -> Result<Vec<Vec<DVec2>>, Cancelled> {
+    /// The visible contour curves of `camera` drawn with `params`, in pixels (none when over
+    /// the sample budget: such a view matches nothing), counted as an evaluation.
+    fn contour_curves(
+        &self,
+        camera: &Camera,
+        params: &ContourParams,
+    ) -> Result<Vec<Vec<DVec2>>, Cancelled> {
         self.evaluations.fetch_add(1, Ordering::Relaxed);
-        match extract_contours(self.surface, camera, &self.contours, self.cancel) {
+        match extract_contours(self.surface, camera, params, self.cancel) {
             Ok(c) => Ok(c.curves.into_iter().map(|c| c.points_px).collect()),
             Err(ContourError::TooManySamples { .. }) => Ok(Vec::new()),
             Err(ContourError::Cancelled(c)) => Err(c),
@@ -146,7 +150,7 @@ impl<'a> Objective<'a> {
 
     /// The residual of a camera.
     fn residual(&self, camera: &Camera) -> Result<f64, Cancelled> {
-        Ok(self.residual_of(&self.contour_curves(camera)?))
+        Ok(self.residual_of(&self.contour_curves(camera, &self.contours)?))
     }
 
     /// The residual of a pose (a pose that makes no valid camera matches nothing).
@@ -414,16 +418,10 @@ pub fn fit_camera(
             lens,
         };
         let Ok(camera) = pose.camera(canonical, &subject) else { return Ok(None) };
-        objective.evaluations.fetch_add(1, Ordering::Relaxed);
-        let contours = match extract_contours(surface, &camera, &canonical_params, cancel) {
-            Ok(c) => c,
-            Err(ContourError::TooManySamples { .. }) => return Ok(None),
-            Err(ContourError::Cancelled(c)) => return Err(c),
-        };
-        let lines: Vec<Vec<DVec2>> = contours
-            .curves
-            .iter()
-            .map(|c| c.points_px.iter().map(|p| *p - canonical_center).collect())
+        let lines: Vec<Vec<DVec2>> = objective
+            .contour_curves(&camera, &canonical_params)?
+            .into_iter()
+            .map(|c| c.into_iter().map(|p| p - canonical_center).collect())
             .collect();
         let offsets: Vec<DVec2> = lines.iter().flatten().copied().collect();
         if offsets.len() < 2 {

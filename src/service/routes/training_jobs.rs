@@ -208,9 +208,7 @@ async fn check_sketch(
     };
     let checked = tokio::task::spawn_blocking(move || {
         let sketch = parse_sketch_sniffed(&sketch, &limits)?;
-        let image = image.or(sketch.image).ok_or(ApiError::NoImageSize)?;
-        sketch.fit_to_image(image, rescale)?;
-        Ok::<_, ApiError>(image)
+        api::sketch_in_image(sketch, image, rescale).map(|(_, image)| image)
     })
     .await
     .map_err(|e| ServiceError::Internal(format!("sketch parsing: {e}")))?;
