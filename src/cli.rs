@@ -453,7 +453,10 @@ fn analytic_view(view: &ViewArgs) -> Result<AnalyticView, CliError> {
     let camera = load_camera(&view.camera)?;
     let mesh = load_obj(&view.mesh, &MeshLimits::default()).about(view.mesh.display())?;
     let started = Instant::now();
-    let surface = Surface::new(mesh, SurfaceParams { sharp_angle_deg: view.sharp_angle_deg });
+    let surface = Surface::new(
+        mesh,
+        SurfaceParams { sharp_angle_deg: view.sharp_angle_deg, ..SurfaceParams::default() },
+    );
     let prepared = started.elapsed();
     let camera =
         camera.with_view_offset(view.azimuth, view.elevation, surface.mesh.normalization.center());

@@ -56,6 +56,21 @@ pub struct ContourParams {
     /// Hits within this many face sizes in front of an interpolated-contour sample do not
     /// hide it: the line of sight grazes the surface there.
     pub visibility_tolerance_faces: f64,
+    /// Runs of samples shorter than this many intervals whose visibility differs from both
+    /// neighbouring runs are decided with them (visible dashes in a hidden stretch hidden,
+    /// short hidden gaps in a visible curve visible): a coarse mesh's facets make the line of
+    /// sight flicker in and out along a contour, which would chop it into dashes. 0 is off.
+    pub visibility_hysteresis_intervals: f64,
+    /// Curves whose ends lie closer than this many intervals and continue each other (see
+    /// [`ContourParams::join_angle_deg`]) are joined into one. 0 is off.
+    pub join_gap_intervals: f64,
+    /// Most a joined curve may turn at the joint, degrees.
+    pub join_angle_deg: f64,
+    /// Curves shorter than this many intervals are dropped unless an end touches another
+    /// curve (within [`ContourParams::join_gap_intervals`], or one interval): an isolated
+    /// fragment depicts nothing, while a stub ending at a T-junction shows an occlusion.
+    /// 0 is off.
+    pub min_isolated_intervals: f64,
     /// The view's sample budget ([`MAX_CONTOUR_SAMPLES`]); not part of a configuration file,
     /// so an upload cannot raise it.
     #[serde(skip)]
@@ -69,6 +84,10 @@ impl Default for ContourParams {
             min_curve_intervals: 3.0,
             corner_angle_deg: 45.0,
             visibility_tolerance_faces: 2.0,
+            visibility_hysteresis_intervals: 3.0,
+            join_gap_intervals: 1.0,
+            join_angle_deg: 45.0,
+            min_isolated_intervals: 5.0,
             max_samples: MAX_CONTOUR_SAMPLES,
         }
     }
@@ -98,6 +117,14 @@ pub struct ContourCurve {
     pub points_px: Vec<DVec2>,
     /// The surface point each sample came from, world coordinates of the mesh file.
     pub points3d: Vec<DVec3>,
+}
+
+/// A visible curve before cleanup, and which of its ends (first, last sample) are where
+/// something in front starts hiding it.
+#[derive(Debug, Clone)]
+pub(super) struct VisibleCurve {
+    pub(super) curve: ContourCurve,
+    pub(super) occluded_ends: [bool; 2],
 }
 
 /// The analytic drawing of one view.
@@ -223,10 +250,12 @@ pub fn extract_contours(
         }
         cancel.check()?;
     }
-    let mut curves = Vec::new();
+    let mut visible = Vec::new();
     for proj in &projected {
-        view.visible_curves(proj, &mut curves)?;
+        view.visible_curves(proj, &mut visible)?;
     }
+    let curves =
+        super::cleanup::clean_curves(visible, params, spacing_px, |curve| view.on_outline(curve));
     Ok(Contours { image: camera.image, spacing_px, curves })
 }
 
@@ -488,6 +517,59 @@ fn split_outside_depth_range(chain: Chain, camera: &Camera) -> Vec<Chain> {
     pieces
 }
 
+/// Flips every run of equal visibility shorter than `min_run` samples that lies between two
+/// runs of the other kind (around the seam too, for a closed chain), so that a flickering
+/// stretch is decided by its longer neighbours. Hidden gaps are filled before visible
+/// dashes are removed: of a dash-gap-dash pattern the drawing keeps the line. Flipping runs
+/// of one value never shortens another run of that value, so one sweep per value suffices.
+/// The ends of an open chain are left as they are (a curve may end in a short hidden run).
+fn steady_visibility(
+    visible: &mut [bool],
+    min_run: usize,
+    closed: bool,
+    may_fill: impl Fn(usize) -> bool,
+) {
+    let n = visible.len();
+    for flipped in [false, true] {
+        let runs = runs_of(visible, closed);
+        if runs.len() < if closed { 2 } else { 3 } {
+            continue;
+        }
+        for (k, &(start, len, value)) in runs.iter().enumerate() {
+            let interior = closed || (k > 0 && k + 1 < runs.len());
+            let allowed = value || (0..len).all(|i| may_fill((start + i) % n));
+            if interior && value == flipped && len < min_run && allowed {
+                for i in 0..len {
+                    visible[(start + i) % n] = !value;
+                }
+            }
+        }
+    }
+}
+
+/// Runs of equal values: (first index, length, value). For a closed sequence a run may wrap
+/// past the end, and the first run starts where the value changes.
+fn runs_of(values: &[bool], closed: bool) -> Vec<(usize, usize, bool)> {
+    let n = values.len();
+    let offset = if closed {
+        match (0..n).find(|&i| values[i] != values[(i + n - 1) % n]) {
+            Some(i) => i,
+            None => return vec![(0, n, values[0])],
+        }
+    } else {
+        0
+    };
+    let mut runs: Vec<(usize, usize, bool)> = Vec::new();
+    for j in 0..n {
+        let i = (offset + j) % n;
+        match runs.last_mut() {
+            Some(run) if run.2 == values[i] => run.1 += 1,
+            _ => runs.push((i, 1, values[i])),
+        }
+    }
+    runs
+}
+
 struct ViewContext<'a> {
     surface: &'a Surface,
     camera: &'a Camera,
@@ -496,6 +578,10 @@ struct ViewContext<'a> {
     spacing_px: f64,
     cancel: &'a CancelFlag,
 }
+
+/// How much more tolerance a hidden gap in a visible curve gets before it is filled as
+/// flicker ([`ContourParams::visibility_hysteresis_intervals`]).
+const FLICKER_SLACK: f64 = 1.4;
 
 /// Samples between two checks of the cancel flag (a ray cast each: well under a millisecond).
 const SAMPLES_PER_CANCEL_CHECK: usize = 256;
@@ -524,6 +610,11 @@ impl Projected {
 
 impl ViewContext<'_> {
     fn visible_at(&self, proj: &Projected, s: f64) -> bool {
+        self.visible_within(proj, s, 1.0)
+    }
+
+    /// [`ViewContext::visible_at`] with the tolerance scaled by `slack`.
+    fn visible_within(&self, proj: &Projected, s: f64, slack: f64) -> bool {
         let (_, p, seg) = proj.at(s);
         let clip = self.camera.clip(p);
         if !(clip.w > 0.0) || (clip.z / clip.w).abs() > 1.0 {
@@ -541,7 +632,38 @@ impl ViewContext<'_> {
             ),
             Support::Edge(faces) => (faces, EDGE_VISIBILITY_TOLERANCE * self.surface.mesh_diagonal),
         };
-        !self.surface.ray_caster.occluded(self.eye, p, &own, tolerance)
+        !self.surface.ray_caster.occluded(self.eye, p, &own, slack * tolerance)
+    }
+
+    /// Whether `curve` is a piece of the object's outline: beside its middle sample, half a
+    /// sample interval to one side in the image, the line of sight meets no surface at all.
+    fn on_outline(&self, curve: &ContourCurve) -> bool {
+        let n = curve.points_px.len();
+        if n < 2 {
+            return false;
+        }
+        let i = (n / 2).min(n - 2);
+        let (p, q) = (curve.points_px[i], curve.points_px[i + 1]);
+        let side = (q - p).perp().normalize_or_zero() * (0.5 * self.spacing_px);
+        let middle = 0.5 * (p + q);
+        [middle + side, middle - side].iter().any(|&beside| self.background_at(beside))
+    }
+
+    /// Whether the line of sight through image point `px` misses the surface.
+    fn background_at(&self, px: DVec2) -> bool {
+        let size = DVec2::new(self.camera.image.width as f64, self.camera.image.height as f64);
+        let ndc = DVec2::new(2.0 * px.x / size.x - 1.0, 1.0 - 2.0 * px.y / size.y);
+        let inverse = self.camera.matrix().inverse();
+        let unproject = |z: f64| {
+            let h = inverse * glam::DVec4::new(ndc.x, ndc.y, z, 1.0);
+            (h.w.abs() > 1e-300).then(|| h.truncate() / h.w)
+        };
+        // The far end of the line of sight, well behind the object: its far-plane point, or
+        // for a distant far plane a point a few mesh sizes past the near plane's.
+        let (Some(near), Some(far)) = (unproject(-1.0), unproject(1.0)) else { return false };
+        let reach = 4.0 * self.surface.mesh_diagonal + near.distance(self.surface.mesh.normalization.center());
+        let end = near + (far - near).normalize_or_zero() * reach.min(near.distance(far));
+        !self.surface.ray_caster.occluded(self.eye, end, &[], 0.0)
     }
 
     /// The chain in the image, with its arc length.
@@ -572,7 +694,7 @@ impl ViewContext<'_> {
     fn visible_curves(
         &self,
         proj: &Projected,
-        out: &mut Vec<ContourCurve>,
+        out: &mut Vec<VisibleCurve>,
     ) -> Result<(), Cancelled> {
         let chain = &proj.chain;
         let total = proj.arc.total();
@@ -581,9 +703,13 @@ impl ViewContext<'_> {
             return Ok(());
         }
         let positions = sample_positions(total, l);
-        let visible = self.visibility(proj, &positions)?;
+        let mut visible = self.visibility(proj, &positions)?;
+        self.steady(proj, &positions, &mut visible, chain.closed);
         if visible.iter().all(|&v| v) {
-            out.push(self.resampled(proj, &positions, chain.closed));
+            out.push(VisibleCurve {
+                curve: self.resampled(proj, &positions, chain.closed),
+                occluded_ends: [false; 2],
+            });
             return Ok(());
         }
         // Visible arc-length intervals, with ends refined by bisection between the last
@@ -627,7 +753,8 @@ impl ViewContext<'_> {
             let positions: Vec<f64> =
                 sample_positions(s1 - s0, l).into_iter().map(|s| wrap(s0 + s)).collect();
             // Re-check the new samples: a hole narrower than the first sampling may hide one.
-            let visible = self.visibility(proj, &positions)?;
+            let mut visible = self.visibility(proj, &positions)?;
+            self.steady(proj, &positions, &mut visible, false);
             let mut run: Vec<f64> = Vec::new();
             for (s, seen) in positions.into_iter().zip(visible) {
                 if seen {
@@ -641,10 +768,28 @@ impl ViewContext<'_> {
         Ok(())
     }
 
-    fn push_run(&self, proj: &Projected, run: &mut Vec<f64>, out: &mut Vec<ContourCurve>) {
+    /// Applies [`ContourParams::visibility_hysteresis_intervals`] to samples spaced `l` at
+    /// `positions`. A hidden gap is filled only where every sample in it is visible with
+    /// [`FLICKER_SLACK`] times the tolerance: a line of sight that grazes the facets beside
+    /// the contour, not a surface clearly in front of it.
+    fn steady(&self, proj: &Projected, positions: &[f64], visible: &mut [bool], closed: bool) {
+        let min_run = self.params.visibility_hysteresis_intervals.ceil();
+        if min_run >= 1.0 {
+            let grazing = |i: usize| self.visible_within(proj, positions[i], FLICKER_SLACK);
+            steady_visibility(visible, min_run as usize, closed, grazing);
+        }
+    }
+
+    fn push_run(&self, proj: &Projected, run: &mut Vec<f64>, out: &mut Vec<VisibleCurve>) {
         let len = (run.len().saturating_sub(1)) as f64 * self.spacing_px;
-        if run.len() >= 2 && len >= self.params.min_curve_intervals * self.spacing_px {
-            out.push(self.resampled(proj, run, false));
+        if let (true, Some(&first), Some(&last)) =
+            (run.len() >= 2 && len >= self.params.min_curve_intervals * self.spacing_px, run.first(), run.last())
+        {
+            // Where a run stops short of an open chain's end, something hides the chain.
+            let total = proj.arc.total();
+            let closed = proj.chain.closed;
+            let occluded_ends = [closed || first > 1e-9, closed || last < total - 1e-9];
+            out.push(VisibleCurve { curve: self.resampled(proj, run, false), occluded_ends });
         }
         run.clear();
     }

@@ -35,15 +35,26 @@ pub struct Edge {
 }
 
 /// Parameters of the view-independent preparation.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct SurfaceParams {
-    /// Dihedral angle above which an edge is a sharp feature (SPEC §4 default 30°).
+    /// Dihedral angle above which an edge may be a sharp feature (SPEC §4 default 30°).
     pub sharp_angle_deg: f64,
+    /// An edge over [`SurfaceParams::sharp_angle_deg`] is a crease only if its dihedral
+    /// angle is at least this many times the bend of the surface just beside it (see
+    /// [`crease_contrast`]): a real crease is a fold between two smooth sides, while the
+    /// faceting of a coarse smooth mesh bends every edge about as much as its neighbours.
+    /// 0 keeps every edge over the angle.
+    pub crease_contrast: f64,
+    /// Sharp edges form feature lines (edges joined at shared vertices); a line shorter
+    /// than this share of the mesh's bounding-box diagonal is no crease but a few faceted
+    /// edges, and is smoothed over. 0 keeps every line.
+    pub min_crease_length_norm: f64,
 }
 
 impl Default for SurfaceParams {
     fn default() -> Self {
-        Self { sharp_angle_deg: 30.0 }
+        Self { sharp_angle_deg: 30.0, crease_contrast: 2.0, min_crease_length_norm: 0.05 }
     }
 }
 
@@ -101,22 +112,27 @@ impl Surface {
                 (b - a).cross(c - a).normalize_or_zero()
             })
             .collect();
-        let cos_sharp = params.sharp_angle_deg.to_radians().cos();
+        let sharp = params.sharp_angle_deg.to_radians();
+        let bends = dihedral_angles(&triangles, &face_normals, &edges_raw);
         let edges: Vec<Edge> = edges_raw
-            .into_iter()
-            .map(|e| {
+            .iter()
+            .enumerate()
+            .map(|(i, e)| {
                 let class = match e.faces.len() {
                     1 => EdgeClass::Boundary,
-                    2 => {
-                        let (f0, f1) = (e.faces[0] as usize, e.faces[1] as usize);
-                        let consistent =
-                            traverses(&triangles[f0], e.v) != traverses(&triangles[f1], e.v);
-                        if consistent && face_normals[f0].dot(face_normals[f1]) >= cos_sharp {
-                            EdgeClass::Smooth
-                        } else {
-                            EdgeClass::Sharp
+                    2 => match bends[i] {
+                        None => EdgeClass::Sharp, // the two faces disagree in orientation
+                        Some(bend) if bend <= sharp => EdgeClass::Smooth,
+                        Some(bend) => {
+                            let beside = crease_contrast(&face_edges, &edges_raw, &bends, i);
+                            if params.crease_contrast > 0.0 && bend < params.crease_contrast * beside
+                            {
+                                EdgeClass::Smooth
+                            } else {
+                                EdgeClass::Sharp
+                            }
                         }
-                    }
+                    },
                     _ => EdgeClass::NonManifold,
                 };
                 Edge {
@@ -127,6 +143,11 @@ impl Surface {
                 }
             })
             .collect();
+        let mut edges = edges;
+        if params.min_crease_length_norm > 0.0 {
+            let min_length = params.min_crease_length_norm * mesh.bbox_diagonal();
+            smooth_short_creases(&mut edges, &mesh.positions, min_length);
+        }
         cancel.check()?;
         let corner_normals =
             split_normals(&mesh.positions, &triangles, &face_normals, &face_edges, &edges);
@@ -157,6 +178,78 @@ impl Surface {
     /// Position of vertex `v`, world coordinates.
     pub fn position(&self, v: u32) -> DVec3 {
         self.mesh.positions[v as usize]
+    }
+}
+
+/// The dihedral angle of every manifold edge whose two faces are consistently oriented,
+/// radians (0 for coplanar faces); `None` for the others.
+fn dihedral_angles(
+    triangles: &[[u32; 3]],
+    face_normals: &[DVec3],
+    edges: &[RawEdge],
+) -> Vec<Option<f64>> {
+    edges
+        .iter()
+        .map(|e| {
+            let [f0, f1] = e.faces[..] else { return None };
+            let consistent = traverses(&triangles[f0 as usize], e.v)
+                != traverses(&triangles[f1 as usize], e.v);
+            let cos = face_normals[f0 as usize].dot(face_normals[f1 as usize]).clamp(-1.0, 1.0);
+            consistent.then(|| cos.acos())
+        })
+        .collect()
+}
+
+/// How much the surface bends just beside edge `e`: for each of its two faces the smaller
+/// bend of the face's two other edges (a face at a crease corner has two crease edges, but
+/// its third edge lies in a smooth side), the larger of the two faces' values. A fold between
+/// smooth sides has a small value beside it; faceting has values like the edge's own.
+fn crease_contrast(
+    face_edges: &[[u32; 3]],
+    edges: &[RawEdge],
+    bends: &[Option<f64>],
+    edge: usize,
+) -> f64 {
+    // A boundary beside the edge says nothing of the bend; an unoriented or non-manifold
+    // neighbour counts as bent all the way.
+    let side = |f: u32| -> f64 {
+        let min = face_edges[f as usize]
+            .iter()
+            .filter(|&&other| other as usize != edge && edges[other as usize].faces.len() != 1)
+            .map(|&other| bends[other as usize].unwrap_or(std::f64::consts::PI))
+            .fold(f64::INFINITY, f64::min);
+        if min.is_finite() { min } else { 0.0 }
+    };
+    edges[edge].faces.iter().take(2).map(|&f| side(f)).fold(0.0, f64::max)
+}
+
+/// Reclassifies as smooth the sharp edges of every feature line (sharp edges connected
+/// through shared vertices) shorter than `min_length`, world units.
+fn smooth_short_creases(edges: &mut [Edge], positions: &[DVec3], min_length: f64) {
+    let mut parent: Vec<u32> = (0..positions.len() as u32).collect();
+    fn find(parent: &mut [u32], mut x: u32) -> u32 {
+        while parent[x as usize] != x {
+            parent[x as usize] = parent[parent[x as usize] as usize];
+            x = parent[x as usize];
+        }
+        x
+    }
+    let sharp = |e: &Edge| e.class == EdgeClass::Sharp;
+    for e in edges.iter().filter(|e| sharp(e)) {
+        let (a, b) = (find(&mut parent, e.v[0]), find(&mut parent, e.v[1]));
+        if a != b {
+            parent[a as usize] = b;
+        }
+    }
+    let mut length = vec![0.0; positions.len()];
+    for e in edges.iter().filter(|e| sharp(e)) {
+        let root = find(&mut parent, e.v[0]) as usize;
+        length[root] += positions[e.v[0] as usize].distance(positions[e.v[1] as usize]);
+    }
+    for e in edges.iter_mut().filter(|e| e.class == EdgeClass::Sharp) {
+        if length[find(&mut parent, e.v[0]) as usize] < min_length {
+            e.class = EdgeClass::Smooth;
+        }
     }
 }
 

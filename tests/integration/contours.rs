@@ -25,53 +25,17 @@ fn contours(surface: &Surface, camera: &Camera) -> Contours {
     extract_default_contours(surface, camera).unwrap()
 }
 
-/// No output sample has a surface clearly in front of it, checked with an independent
-/// brute-force ray caster (f64, no BVH). A polygonal mesh only approximates the smooth
-/// surface whose contours we draw: at a contour the line of sight grazes the surface, and
-/// the polygons around the sample may cross it within about a face of the sample. "Clearly"
-/// is therefore three times the longest edge of the faces under the sample on silhouettes,
-/// and 1e-4 of the mesh size on creases and boundaries, where the line of sight does not
-/// graze. Samples within half a pixel of an occluder's outline are tolerated.
+/// No output sample has a surface clearly in front of it, by the independent brute-force
+/// check of [`hidden_samples`].
 #[test]
 fn no_hidden_sample_is_kept_on_real_meshes() {
     for name in ["spot", "teapot", "fandisk", "cow"] {
         let surface = surface(name);
-        let mesh = &surface.mesh;
-        let diag = mesh.bbox_diagonal();
         for (v, from) in view_directions().into_iter().enumerate() {
-            let camera = framed(mesh, SQUARE_1024, from);
+            let camera = framed(&surface.mesh, SQUARE_1024, from);
             let drawing = contours(&surface, &camera);
             write_svg(&format!("visibility-{name}-{v}"), &drawing);
-            let eye = camera.eye();
-            let mut hidden = Vec::new();
-            for (kind, p) in
-                drawing.curves.iter().flat_map(|c| c.points3d.iter().map(|p| (c.kind, p)))
-            {
-                let under: Vec<[DVec3; 3]> = mesh
-                    .triangles
-                    .iter()
-                    .map(|t| t.map(|i| mesh.positions[i as usize]))
-                    .filter(|&tri| point_triangle_distance(*p, tri) < 1e-9 * diag)
-                    .collect();
-                let threshold = if kind == CurveKind::Silhouette {
-                    3.0 * under
-                        .iter()
-                        .map(|[a, b, c]| a.distance(*b).max(b.distance(*c)).max(c.distance(*a)))
-                        .fold(0.0, f64::max)
-                } else {
-                    1e-4 * diag
-                };
-                let gap = occluder_gap(mesh, eye, *p);
-                // Samples within half a pixel of the occluder's outline are at the end of a
-                // visible run; they count as hidden only if a half-pixel shift keeps them so.
-                if gap > threshold
-                    && half_pixel_shifts(&camera, *p)
-                        .iter()
-                        .all(|&q| occluder_gap(mesh, eye, q) > threshold)
-                {
-                    hidden.push((gap / diag, *p));
-                }
-            }
+            let hidden = hidden_samples(&surface.mesh, &camera, &drawing);
             assert!(
                 hidden.is_empty(),
                 "{name} view {v}: {} of {} samples hidden, e.g. {:?}",
@@ -81,22 +45,6 @@ fn no_hidden_sample_is_kept_on_real_meshes() {
             );
         }
     }
-}
-
-/// Points at the same depth as `p` whose images are `p`'s shifted by half a pixel.
-fn half_pixel_shifts(camera: &Camera, p: DVec3) -> Vec<DVec3> {
-    let c = camera.matrix();
-    let clip = c * p.extend(1.0);
-    let ndc = clip.truncate() / clip.w;
-    let (dx, dy) = (1.0 / camera.image.width as f64, 1.0 / camera.image.height as f64);
-    let inverse = c.inverse();
-    [(dx, 0.0), (-dx, 0.0), (0.0, dy), (0.0, -dy)]
-        .iter()
-        .map(|&(x, y)| {
-            let w = inverse * (ndc + DVec3::new(x, y, 0.0)).extend(1.0);
-            w.truncate() / w.w
-        })
-        .collect()
 }
 
 /// Two spheres, the near one hiding part of the far one: the far sphere's contour keeps

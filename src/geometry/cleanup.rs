@@ -1,0 +1,234 @@
+//! The last step of the analytic drawing (issue 13): curves that continue each other across
+//! a tiny gap become one, and isolated fragments that no artist would draw are dropped.
+//!
+//! Both work on the resampled visible curves of one view, in the image: a gap is measured in
+//! pixels, and a fragment is short where it is seen. Curves are never moved or resampled, so
+//! every sample keeps its exact surface point and visibility.
+
+use glam::DVec2;
+use rstar::{RTree, primitives::GeomWithData};
+
+use super::contours::{ContourCurve, ContourParams, CurveKind, VisibleCurve};
+use super::resample::ArcLength;
+
+/// Joins curves that continue each other ([`ContourParams::join_gap_intervals`],
+/// [`ContourParams::join_angle_deg`]), then drops the isolated short ones
+/// ([`ContourParams::min_isolated_intervals`]).
+pub(super) fn clean_curves(
+    curves: Vec<VisibleCurve>,
+    params: &ContourParams,
+    spacing_px: f64,
+    on_outline: impl Fn(&ContourCurve) -> bool,
+) -> Vec<ContourCurve> {
+    let joined = if params.join_gap_intervals > 0.0 {
+        join_continuing(curves, params.join_gap_intervals * spacing_px, params.join_angle_deg)
+    } else {
+        curves
+    };
+    let kept = if params.min_isolated_intervals > 0.0 {
+        let touch_px = params.join_gap_intervals.max(1.0) * spacing_px;
+        drop_isolated(joined, params.min_isolated_intervals * spacing_px, touch_px, on_outline)
+    } else {
+        joined
+    };
+    kept.into_iter().map(|v| v.curve).collect()
+}
+
+/// One end of an open curve: which curve, whether it is the last sample, where it is and the
+/// direction the curve leaves it in (outward).
+#[derive(Debug, Clone, Copy)]
+struct End {
+    curve: usize,
+    last: bool,
+    at: DVec2,
+    outward: DVec2,
+}
+
+fn ends_of(curves: &[VisibleCurve]) -> Vec<End> {
+    let mut ends = Vec::new();
+    for (i, v) in curves.iter().enumerate() {
+        let p = &v.curve.points_px;
+        if v.curve.closed || p.len() < 2 {
+            continue;
+        }
+        let n = p.len();
+        let outward = |a: DVec2, b: DVec2| (a - b).normalize_or_zero();
+        ends.push(End { curve: i, last: false, at: p[0], outward: outward(p[0], p[1]) });
+        ends.push(End { curve: i, last: true, at: p[n - 1], outward: outward(p[n - 1], p[n - 2]) });
+    }
+    ends
+}
+
+/// Links pairs of ends closer than `gap_px` whose curves continue each other: the two
+/// outward directions nearly opposite, and the step across the gap turning by at most
+/// `angle_deg` from either. Closest pairs are linked first; each end takes one link.
+fn join_continuing(curves: Vec<VisibleCurve>, gap_px: f64, angle_deg: f64) -> Vec<VisibleCurve> {
+    let ends = ends_of(&curves);
+    let tree = RTree::bulk_load(
+        ends.iter().enumerate().map(|(k, e)| GeomWithData::new([e.at.x, e.at.y], k)).collect(),
+    );
+    let cos_max = angle_deg.to_radians().cos();
+    let continues = |a: &End, b: &End| -> bool {
+        if a.outward.dot(-b.outward) < cos_max {
+            return false;
+        }
+        let step = b.at - a.at;
+        // A gap of (nearly) zero length has no direction of its own.
+        let along = step.normalize_or_zero();
+        step.length() < 1e-9 || (a.outward.dot(along) >= cos_max && (-b.outward).dot(along) >= cos_max)
+    };
+    let mut pairs: Vec<(f64, usize, usize)> = Vec::new();
+    for (k, a) in ends.iter().enumerate() {
+        for near in tree.locate_within_distance([a.at.x, a.at.y], gap_px * gap_px) {
+            let m = near.data;
+            if m <= k {
+                continue; // each unordered pair once, and never an end with itself
+            }
+            let b = &ends[m];
+            if curves[a.curve].curve.kind != curves[b.curve].curve.kind {
+                continue; // a curve depicts one thing
+            }
+            // A curve's own two ends may close it into a loop, if it is more than a hook.
+            let too_short_a_loop = b.curve == a.curve && curves[a.curve].curve.points_px.len() < 4;
+            if !too_short_a_loop && continues(a, b) {
+                pairs.push((a.at.distance(b.at), k, m));
+            }
+        }
+    }
+    pairs.sort_by(|x, y| x.0.total_cmp(&y.0));
+    let mut link: Vec<Option<usize>> = vec![None; ends.len()];
+    for (_, k, m) in pairs {
+        if link[k].is_none() && link[m].is_none() {
+            link[k] = Some(m);
+            link[m] = Some(k);
+        }
+    }
+    assemble(&curves, &ends, &link)
+}
+
+/// Walks the links into joined curves, every curve in exactly one; a walk that comes back to
+/// where it started is a closed curve.
+fn assemble(curves: &[VisibleCurve], ends: &[End], link: &[Option<usize>]) -> Vec<VisibleCurve> {
+    let mut end_index = vec![[usize::MAX; 2]; curves.len()];
+    for (k, e) in ends.iter().enumerate() {
+        end_index[e.curve][e.last as usize] = k;
+    }
+    // The end linked to `curve`'s first (`last == false`) or last sample.
+    let linked = |curve: usize, last: bool| -> Option<&End> {
+        let k = end_index[curve][last as usize];
+        if k == usize::MAX { None } else { link[k].map(|m| &ends[m]) }
+    };
+    let mut used = vec![false; curves.len()];
+    let mut out = Vec::with_capacity(curves.len());
+    for start in 0..curves.len() {
+        if used[start] {
+            continue;
+        }
+        // Walk back from `start`'s first sample to the first piece of its run of linked
+        // curves, or around a loop back to `start`; `back_last`: which end of `curve` the
+        // run comes in by. Every step visits another curve: at most `curves.len()` steps.
+        let (mut curve, mut back_last, mut is_loop) = (start, false, false);
+        for _ in 0..curves.len() {
+            let Some(end) = linked(curve, back_last) else { break };
+            if end.curve == start {
+                is_loop = true;
+                break;
+            }
+            (curve, back_last) = (end.curve, !end.last);
+        }
+        if is_loop {
+            (curve, back_last) = (start, false);
+        }
+        // Walk forward: a piece entered by its last sample is walked reversed.
+        let mut pieces: Vec<(usize, bool)> = Vec::new();
+        let (mut current, mut entered_last) = (curve, back_last);
+        for _ in 0..curves.len() {
+            if used[current] {
+                break;
+            }
+            used[current] = true;
+            pieces.push((current, entered_last));
+            let Some(end) = linked(current, !entered_last) else { break };
+            (current, entered_last) = (end.curve, end.last);
+        }
+        out.push(if pieces.len() == 1 && !is_loop {
+            curves[pieces[0].0].clone()
+        } else {
+            concatenate(curves, &pieces, is_loop)
+        });
+    }
+    out
+}
+
+/// One curve of `pieces` (each `(curve, reversed)`, all of one kind).
+fn concatenate(curves: &[VisibleCurve], pieces: &[(usize, bool)], closed: bool) -> VisibleCurve {
+    let mut joined = ContourCurve {
+        kind: curves[pieces[0].0].curve.kind,
+        closed,
+        points_px: Vec::new(),
+        points3d: Vec::new(),
+    };
+    for &(c, reversed) in pieces {
+        let curve = &curves[c].curve;
+        let n = curve.points_px.len();
+        for j in 0..n {
+            let i = if reversed { n - 1 - j } else { j };
+            // Pieces meeting at one point share it once.
+            if joined.points_px.last().is_some_and(|q| q.distance(curve.points_px[i]) < 1e-9) {
+                continue;
+            }
+            joined.points_px.push(curve.points_px[i]);
+            joined.points3d.push(curve.points3d[i]);
+        }
+    }
+    if closed && let (Some(&p), Some(&q)) = (joined.points_px.first(), joined.points3d.first()) {
+        joined.points_px.push(p);
+        joined.points3d.push(q);
+    }
+    let end_of = |(c, reversed): (usize, bool), first: bool| {
+        curves[c].occluded_ends[(first == reversed) as usize]
+    };
+    let occluded_ends = match (pieces.first(), pieces.last()) {
+        (Some(&a), Some(&b)) if !closed => [end_of(a, true), end_of(b, false)],
+        _ => [false; 2],
+    };
+    VisibleCurve { curve: joined, occluded_ends }
+}
+
+/// Drops curves shorter than `min_length_px` unless they show an occlusion (an end where
+/// something starts hiding the curve, within `touch_px` of a curve at least that long: a
+/// T-junction) or are a piece of the object's outline (`on_outline`): a short dash of the
+/// outline is a piece of the shape every artist draws.
+fn drop_isolated(
+    curves: Vec<VisibleCurve>,
+    min_length_px: f64,
+    touch_px: f64,
+    on_outline: impl Fn(&ContourCurve) -> bool,
+) -> Vec<VisibleCurve> {
+    let long: Vec<bool> =
+        curves.iter().map(|v| ArcLength::new(&v.curve.points_px).total() >= min_length_px).collect();
+    let tree = RTree::bulk_load(
+        curves
+            .iter()
+            .zip(&long)
+            .filter(|(_, long)| **long)
+            .flat_map(|(v, _)| v.curve.points_px.iter().map(|p| [p.x, p.y]))
+            .collect(),
+    );
+    // Samples are at most `l` apart: a point within `touch_px` of a curve is within this
+    // of one of its samples.
+    let reach = touch_px + 0.5 * touch_px.min(min_length_px);
+    let touches = |p: &DVec2| tree.locate_within_distance([p.x, p.y], reach * reach).next().is_some();
+    curves
+        .into_iter()
+        .zip(long)
+        .filter(|(v, long)| {
+            let c = &v.curve;
+            let shows = |end: usize, p: Option<&DVec2>| v.occluded_ends[end] && p.is_some_and(touches);
+            *long
+                || (!c.closed && (shows(0, c.points_px.first()) || shows(1, c.points_px.last())))
+                || (c.kind == CurveKind::Silhouette && on_outline(c))
+        })
+        .map(|(v, _)| v)
+        .collect()
+}
