@@ -10,18 +10,19 @@
 
 use std::time::Instant;
 
+use human_perspective::cancel::CancelFlag;
 use human_perspective::geometry::contours::{ContourParams, extract_contours};
 use human_perspective::geometry::metrics::{short_curve_share, silhouette_coverage};
 use human_perspective::geometry::surface::{Surface, SurfaceParams};
 use human_perspective::render::drawing::contours_svg;
-use human_perspective::cancel::CancelFlag;
 
 #[path = "../tests/common/mod.rs"]
 mod common;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().collect();
-    let arg = |name: &str| args.iter().position(|a| a == name).and_then(|i| args.get(i + 1)).cloned();
+    let arg =
+        |name: &str| args.iter().position(|a| a == name).and_then(|i| args.get(i + 1)).cloned();
     let meshes = common::list_arg(&args, "--meshes", &common::MESHES);
     let params: ContourParams =
         arg("--params").map(|j| serde_json::from_str(&j)).transpose()?.unwrap_or_default();
@@ -33,10 +34,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     println!(
         "# cargo run --release --example drawing_report -- {}",
-        args.iter().skip(1).map(|a| if a.contains(' ') { format!("'{a}'") } else { a.clone() })
-            .collect::<Vec<_>>().join(" ")
+        args.iter()
+            .skip(1)
+            .map(|a| if a.contains(' ') { format!("'{a}'") } else { a.clone() })
+            .collect::<Vec<_>>()
+            .join(" ")
     );
-    println!("| mesh | view | curves | shorter than 5·l | silhouette coverage | hidden samples | ms |");
+    println!(
+        "| mesh | view | curves | shorter than 5·l | silhouette coverage | hidden samples | ms |"
+    );
     println!("| --- | --- | --- | --- | --- | --- | --- |");
     let mut summary = Vec::new();
     for name in &meshes {
@@ -49,8 +55,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let drawing = extract_contours(&surface, &camera, &params, &CancelFlag::never())?;
             let ms = start.elapsed().as_secs_f64() * 1e3;
             let short = short_curve_share(&drawing, 5.0);
-            let coverage = silhouette_coverage(&surface.mesh, &camera, &drawing, drawing.spacing_px)
-                .unwrap_or(0.0);
+            let coverage =
+                silhouette_coverage(&surface.mesh, &camera, &drawing, drawing.spacing_px)
+                    .unwrap_or(0.0);
             let hidden = common::hidden_samples(&surface.mesh, &camera, &drawing).len();
             worst_short = worst_short.max(short);
             worst_coverage = worst_coverage.min(coverage);

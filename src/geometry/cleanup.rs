@@ -5,7 +5,7 @@
 //! pixels, and a fragment is short where it is seen. Curves are never moved or resampled, so
 //! every sample keeps its exact surface point and visibility.
 
-use glam::DVec2;
+use glam::{DVec2, DVec3};
 use rstar::{RTree, primitives::GeomWithData};
 
 use super::contours::{ContourCurve, ContourParams, CurveKind, VisibleCurve};
@@ -42,19 +42,27 @@ struct End {
     last: bool,
     at: DVec2,
     outward: DVec2,
+    /// The outward direction on the surface.
+    outward3d: DVec3,
 }
 
 fn ends_of(curves: &[VisibleCurve]) -> Vec<End> {
     let mut ends = Vec::new();
     for (i, v) in curves.iter().enumerate() {
-        let p = &v.curve.points_px;
-        if v.curve.closed || p.len() < 2 {
+        let (p, q) = (&v.curve.points_px, &v.curve.points3d);
+        if v.curve.closed || p.len() < 2 || q.len() != p.len() {
             continue;
         }
         let n = p.len();
-        let outward = |a: DVec2, b: DVec2| (a - b).normalize_or_zero();
-        ends.push(End { curve: i, last: false, at: p[0], outward: outward(p[0], p[1]) });
-        ends.push(End { curve: i, last: true, at: p[n - 1], outward: outward(p[n - 1], p[n - 2]) });
+        let end = |last: bool, (a, b): (usize, usize)| End {
+            curve: i,
+            last,
+            at: p[a],
+            outward: (p[a] - p[b]).normalize_or_zero(),
+            outward3d: (q[a] - q[b]).normalize_or_zero(),
+        };
+        ends.push(end(false, (0, 1)));
+        ends.push(end(true, (n - 1, n - 2)));
     }
     ends
 }
@@ -68,14 +76,20 @@ fn join_continuing(curves: Vec<VisibleCurve>, gap_px: f64, angle_deg: f64) -> Ve
         ends.iter().enumerate().map(|(k, e)| GeomWithData::new([e.at.x, e.at.y], k)).collect(),
     );
     let cos_max = angle_deg.to_radians().cos();
+    // Ends at one point are a node where the chaining of segments stopped: where the
+    // curve turns there on the surface (a cube's corner) or in the image, that decision
+    // stands; where it stopped because a third branch met it, now hidden, the two visible
+    // branches are one curve again. Across a real gap, both curves must head over it.
     let continues = |a: &End, b: &End| -> bool {
         if a.outward.dot(-b.outward) < cos_max {
             return false;
         }
         let step = b.at - a.at;
-        // A gap of (nearly) zero length has no direction of its own.
-        let along = step.normalize_or_zero();
-        step.length() < 1e-9 || (a.outward.dot(along) >= cos_max && (-b.outward).dot(along) >= cos_max)
+        if step.length() < 1e-9 {
+            return a.outward3d.dot(-b.outward3d) >= cos_max;
+        }
+        let along = step.normalize();
+        a.outward.dot(along) >= cos_max && (-b.outward).dot(along) >= cos_max
     };
     let mut pairs: Vec<(f64, usize, usize)> = Vec::new();
     for (k, a) in ends.iter().enumerate() {
@@ -171,19 +185,13 @@ fn concatenate(curves: &[VisibleCurve], pieces: &[(usize, bool)], closed: bool) 
     for &(c, reversed) in pieces {
         let curve = &curves[c].curve;
         let n = curve.points_px.len();
-        for j in 0..n {
-            let i = if reversed { n - 1 - j } else { j };
-            // Pieces meeting at one point share it once.
-            if joined.points_px.last().is_some_and(|q| q.distance(curve.points_px[i]) < 1e-9) {
-                continue;
-            }
-            joined.points_px.push(curve.points_px[i]);
-            joined.points3d.push(curve.points3d[i]);
-        }
+        let order = (0..n).map(|j| if reversed { n - 1 - j } else { j });
+        let samples: Vec<(DVec2, DVec3)> =
+            order.map(|i| (curve.points_px[i], curve.points3d[i])).collect();
+        extend(&mut joined, &samples);
     }
     if closed && let (Some(&p), Some(&q)) = (joined.points_px.first(), joined.points3d.first()) {
-        joined.points_px.push(p);
-        joined.points3d.push(q);
+        extend(&mut joined, &[(p, q)]);
     }
     let end_of = |(c, reversed): (usize, bool), first: bool| {
         curves[c].occluded_ends[(first == reversed) as usize]
@@ -193,6 +201,20 @@ fn concatenate(curves: &[VisibleCurve], pieces: &[(usize, bool)], closed: bool) 
         _ => [false; 2],
     };
     VisibleCurve { curve: joined, occluded_ends }
+}
+
+/// Appends the samples of one piece to `curve`, a sample shared with the curve's last one
+/// once. Nothing is resampled: every sample keeps the surface point it was found at, so a
+/// joined curve keeps its pieces' spacing, a piece's last interval (up to 1.5·l) and the gap
+/// (at most the join distance) included.
+fn extend(curve: &mut ContourCurve, samples: &[(DVec2, DVec3)]) {
+    for &(p, q) in samples {
+        if curve.points_px.last().is_some_and(|last| last.distance(p) < 1e-9) {
+            continue;
+        }
+        curve.points_px.push(p);
+        curve.points3d.push(q);
+    }
 }
 
 /// Drops curves shorter than `min_length_px` unless they show an occlusion (an end where
@@ -205,8 +227,10 @@ fn drop_isolated(
     touch_px: f64,
     on_outline: impl Fn(&ContourCurve) -> bool,
 ) -> Vec<VisibleCurve> {
-    let long: Vec<bool> =
-        curves.iter().map(|v| ArcLength::new(&v.curve.points_px).total() >= min_length_px).collect();
+    let long: Vec<bool> = curves
+        .iter()
+        .map(|v| ArcLength::new(&v.curve.points_px).total() >= min_length_px)
+        .collect();
     let tree = RTree::bulk_load(
         curves
             .iter()
@@ -218,17 +242,133 @@ fn drop_isolated(
     // Samples are at most `l` apart: a point within `touch_px` of a curve is within this
     // of one of its samples.
     let reach = touch_px + 0.5 * touch_px.min(min_length_px);
-    let touches = |p: &DVec2| tree.locate_within_distance([p.x, p.y], reach * reach).next().is_some();
+    let touches =
+        |p: &DVec2| tree.locate_within_distance([p.x, p.y], reach * reach).next().is_some();
     curves
         .into_iter()
         .zip(long)
         .filter(|(v, long)| {
             let c = &v.curve;
-            let shows = |end: usize, p: Option<&DVec2>| v.occluded_ends[end] && p.is_some_and(touches);
+            let shows =
+                |end: usize, p: Option<&DVec2>| v.occluded_ends[end] && p.is_some_and(touches);
             *long
                 || (!c.closed && (shows(0, c.points_px.first()) || shows(1, c.points_px.last())))
                 || (c.kind == CurveKind::Silhouette && on_outline(c))
         })
         .map(|(v, _)| v)
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::contours::CurveKind;
+
+    /// A straight curve from `a` to `b` sampled every pixel.
+    fn line(
+        a: (f64, f64),
+        b: (f64, f64),
+        kind: CurveKind,
+        occluded_ends: [bool; 2],
+    ) -> VisibleCurve {
+        let (a, b) = (DVec2::new(a.0, a.1), DVec2::new(b.0, b.1));
+        let n = a.distance(b).round() as usize;
+        let points_px: Vec<DVec2> = (0..=n).map(|i| a.lerp(b, i as f64 / n as f64)).collect();
+        let points3d = points_px.iter().map(|p| p.extend(0.0)).collect::<Vec<DVec3>>();
+        VisibleCurve {
+            curve: ContourCurve { kind, closed: false, points_px, points3d },
+            occluded_ends,
+        }
+    }
+
+    const L: f64 = 4.0;
+
+    fn clean(curves: Vec<VisibleCurve>) -> Vec<ContourCurve> {
+        clean_curves(curves, &ContourParams::default(), L, |_| false)
+    }
+
+    #[test]
+    fn curves_continuing_each_other_across_a_tiny_gap_become_one() {
+        let s = CurveKind::Silhouette;
+        // The second runs backwards: its last sample is the one next to the first's end.
+        let out = clean(vec![
+            line((0.0, 0.0), (40.0, 0.0), s, [false; 2]),
+            line((80.0, 0.0), (42.0, 0.0), s, [false; 2]),
+        ]);
+        assert_eq!(out.len(), 1, "{out:?}");
+        let joined = &out[0];
+        assert_eq!(joined.points_px.first(), Some(&DVec2::new(0.0, 0.0)));
+        assert_eq!(joined.points_px.last(), Some(&DVec2::new(80.0, 0.0)));
+        assert_eq!(joined.points_px.len(), joined.points3d.len());
+        assert!(joined.points_px.windows(2).all(|w| w[1].x > w[0].x), "in order along the line");
+    }
+
+    #[test]
+    fn corners_wide_gaps_and_other_kinds_are_not_joined() {
+        let s = CurveKind::Silhouette;
+        let corner = clean(vec![
+            line((0.0, 0.0), (40.0, 0.0), s, [false; 2]),
+            line((41.0, 1.0), (41.0, 60.0), s, [false; 2]),
+        ]);
+        assert_eq!(corner.len(), 2, "a right-angle corner stays two curves");
+        let gap = clean(vec![
+            line((0.0, 0.0), (40.0, 0.0), s, [false; 2]),
+            line((40.0 + 2.0 * L, 0.0), (90.0, 0.0), s, [false; 2]),
+        ]);
+        assert_eq!(gap.len(), 2, "a gap of two intervals is a gap");
+        let kinds = clean(vec![
+            line((0.0, 0.0), (40.0, 0.0), s, [false; 2]),
+            line((41.0, 0.0), (90.0, 0.0), CurveKind::Crease, [false; 2]),
+        ]);
+        assert_eq!(kinds.len(), 2, "a silhouette and a crease depict different things");
+    }
+
+    #[test]
+    fn a_curve_whose_ends_meet_closes_into_a_loop() {
+        let s = CurveKind::Silhouette;
+        let out = clean(vec![
+            line((0.0, 0.0), (40.0, 0.0), s, [false; 2]),
+            line((40.0, 0.0), (40.0, 40.0), s, [false; 2]),
+        ]);
+        // A square's corners stay corners: two curves.
+        assert_eq!(out.len(), 2);
+        // A circle drawn as two arcs with tiny gaps closes.
+        let arc = |from: f64, to: f64| {
+            let points_px: Vec<DVec2> = (0..=40)
+                .map(|i| {
+                    let t = (from + (to - from) * i as f64 / 40.0).to_radians();
+                    DVec2::new(100.0 + 50.0 * t.cos(), 100.0 + 50.0 * t.sin())
+                })
+                .collect();
+            let points3d = points_px.iter().map(|p| p.extend(0.0)).collect();
+            VisibleCurve {
+                curve: ContourCurve { kind: s, closed: false, points_px, points3d },
+                occluded_ends: [false; 2],
+            }
+        };
+        let circle = clean(vec![arc(0.0, 178.0), arc(180.0, 358.0)]);
+        assert_eq!(circle.len(), 1);
+        assert!(circle[0].closed);
+        assert_eq!(circle[0].points_px.first(), circle[0].points_px.last());
+    }
+
+    #[test]
+    fn isolated_fragments_go_and_occlusion_stubs_and_outline_pieces_stay() {
+        let s = CurveKind::Silhouette;
+        let long = line((0.0, 0.0), (200.0, 0.0), s, [false; 2]);
+        // A stub of 3·l ending on the long curve where it goes behind it: a T-junction.
+        let stub = line((100.0, 12.0), (100.0, 1.0), s, [false, true]);
+        // The same stub ending there by itself (no occlusion), and a fragment far away.
+        let touching = line((50.0, 12.0), (50.0, 1.0), s, [false; 2]);
+        let far = line((100.0, 80.0), (112.0, 80.0), s, [true; 2]);
+        let out = clean(vec![long.clone(), stub.clone(), touching.clone(), far.clone()]);
+        assert_eq!(out.len(), 2, "{out:?}");
+        assert!(out.contains(&stub.curve));
+        let outline = clean_curves(vec![long, far.clone()], &ContourParams::default(), L, |c| {
+            c == &far.curve
+        });
+        assert_eq!(outline.len(), 2, "a piece of the outline stays");
+        let off = ContourParams { min_isolated_intervals: 0.0, ..ContourParams::default() };
+        assert_eq!(clean_curves(vec![touching, far], &off, L, |_| false).len(), 2);
+    }
 }

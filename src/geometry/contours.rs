@@ -661,7 +661,8 @@ impl ViewContext<'_> {
         // The far end of the line of sight, well behind the object: its far-plane point, or
         // for a distant far plane a point a few mesh sizes past the near plane's.
         let (Some(near), Some(far)) = (unproject(-1.0), unproject(1.0)) else { return false };
-        let reach = 4.0 * self.surface.mesh_diagonal + near.distance(self.surface.mesh.normalization.center());
+        let reach = 4.0 * self.surface.mesh_diagonal
+            + near.distance(self.surface.mesh.normalization.center());
         let end = near + (far - near).normalize_or_zero() * reach.min(near.distance(far));
         !self.surface.ray_caster.occluded(self.eye, end, &[], 0.0)
     }
@@ -782,9 +783,11 @@ impl ViewContext<'_> {
 
     fn push_run(&self, proj: &Projected, run: &mut Vec<f64>, out: &mut Vec<VisibleCurve>) {
         let len = (run.len().saturating_sub(1)) as f64 * self.spacing_px;
-        if let (true, Some(&first), Some(&last)) =
-            (run.len() >= 2 && len >= self.params.min_curve_intervals * self.spacing_px, run.first(), run.last())
-        {
+        if let (true, Some(&first), Some(&last)) = (
+            run.len() >= 2 && len >= self.params.min_curve_intervals * self.spacing_px,
+            run.first(),
+            run.last(),
+        ) {
             // Where a run stops short of an open chain's end, something hides the chain.
             let total = proj.arc.total();
             let closed = proj.chain.closed;
@@ -816,5 +819,46 @@ impl ViewContext<'_> {
             })
             .unzip();
         ContourCurve { kind: proj.chain.kind, closed, points_px, points3d }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn pattern(s: &str) -> Vec<bool> {
+        s.chars().map(|c| c == '#').collect()
+    }
+
+    fn shown(v: &[bool]) -> String {
+        v.iter().map(|&b| if b { '#' } else { '.' }).collect()
+    }
+
+    #[test]
+    fn flicker_is_decided_by_the_longer_neighbours() {
+        let cases = [
+            // A short hidden gap in a visible curve is filled; a long one stays.
+            ("#####..#####", "############"),
+            ("####.....####", "####.....####"),
+            // A visible dash in a hidden stretch goes, unless it is long.
+            ("....##......", "............"),
+            ("...#####....", "...#####...."),
+            // Dash-gap-dash: the gaps are filled first, so the line stays.
+            ("....#.#.#.#####", "....###########"),
+            // The ends of an open chain are left alone.
+            ("#.....##", "#.....##"),
+        ];
+        for (input, expected) in cases {
+            let mut v = pattern(input);
+            steady_visibility(&mut v, 3, false, |_| true);
+            assert_eq!(shown(&v), expected, "{input}");
+        }
+        // Around a closed loop's seam, and a gap that is not grazing stays hidden.
+        let mut v = pattern(".#########.");
+        steady_visibility(&mut v, 3, true, |_| true);
+        assert_eq!(shown(&v), "###########");
+        let mut v = pattern("#####..#####");
+        steady_visibility(&mut v, 3, false, |_| false);
+        assert_eq!(shown(&v), "#####..#####");
     }
 }

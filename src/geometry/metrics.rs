@@ -79,8 +79,13 @@ pub fn silhouette_coverage(
 ) -> Option<f64> {
     let (w, h) = (camera.image.width as usize, camera.image.height as usize);
     let mask = object_mask(mesh, camera);
-    let inside = |x: i64, y: i64| x >= 0 && y >= 0 && (x as usize) < w && (y as usize) < h
-        && mask[y as usize * w + x as usize];
+    let inside = |x: i64, y: i64| {
+        x >= 0
+            && y >= 0
+            && (x as usize) < w
+            && (y as usize) < h
+            && mask[y as usize * w + x as usize]
+    };
     let tree = RTree::bulk_load(
         contours
             .curves
@@ -95,7 +100,8 @@ pub fn silhouette_coverage(
             if !inside(x, y) {
                 continue;
             }
-            let edge = [(1, 0), (-1, 0), (0, 1), (0, -1)].iter().any(|(dx, dy)| !inside(x + dx, y + dy));
+            let edge =
+                [(1, 0), (-1, 0), (0, 1), (0, -1)].iter().any(|(dx, dy)| !inside(x + dx, y + dy));
             if !edge {
                 continue;
             }

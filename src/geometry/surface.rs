@@ -125,7 +125,8 @@ impl Surface {
                         Some(bend) if bend <= sharp => EdgeClass::Smooth,
                         Some(bend) => {
                             let beside = crease_contrast(&face_edges, &edges_raw, &bends, i);
-                            if params.crease_contrast > 0.0 && bend < params.crease_contrast * beside
+                            if params.crease_contrast > 0.0
+                                && bend < params.crease_contrast * beside
                             {
                                 EdgeClass::Smooth
                             } else {
@@ -192,8 +193,8 @@ fn dihedral_angles(
         .iter()
         .map(|e| {
             let [f0, f1] = e.faces[..] else { return None };
-            let consistent = traverses(&triangles[f0 as usize], e.v)
-                != traverses(&triangles[f1 as usize], e.v);
+            let consistent =
+                traverses(&triangles[f0 as usize], e.v) != traverses(&triangles[f1 as usize], e.v);
             let cos = face_normals[f0 as usize].dot(face_normals[f1 as usize]).clamp(-1.0, 1.0);
             consistent.then(|| cos.acos())
         })
