@@ -3,10 +3,12 @@
 //! coverage (boundary pixels of the rasterized mask within `l` of a drawn curve) and the
 //! samples that an independent brute-force ray caster finds hidden.
 //!
-//! `cargo run --release --example drawing_report -- [--meshes spot,cow] [--params JSON]
-//!  [--surface JSON] [--svg DIR]`
-//! (`--params`: `ContourParams` as JSON, e.g. `'{"cleanup": false}'` for the drawing before
-//! cleanup; `--surface`: `SurfaceParams`; `--svg`: write every drawing there.)
+//! `cargo run --release --example drawing_report -- [--meshes spot,cow] [--no-cleanup]
+//!  [--params JSON] [--surface JSON] [--svg DIR]`
+//! (`--no-cleanup`: the drawing before issue 13, like `contours --no-cleanup`; `--params`:
+//! `ContourParams` as JSON, e.g. `'{"join_gap_intervals": 0}'` to switch one step off;
+//! `--surface`: `SurfaceParams`, e.g. `'{"crease_contrast": 0}'`; `--svg`: write every drawing
+//! there.)
 
 use std::time::Instant;
 
@@ -24,10 +26,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let arg =
         |name: &str| args.iter().position(|a| a == name).and_then(|i| args.get(i + 1)).cloned();
     let meshes = common::list_arg(&args, "--meshes", &common::MESHES);
-    let params: ContourParams =
+    let raw = args.iter().any(|a| a == "--no-cleanup");
+    let mut params: ContourParams =
         arg("--params").map(|j| serde_json::from_str(&j)).transpose()?.unwrap_or_default();
-    let surface_params: SurfaceParams =
+    let mut surface_params: SurfaceParams =
         arg("--surface").map(|j| serde_json::from_str(&j)).transpose()?.unwrap_or_default();
+    if raw {
+        (params, surface_params) = (params.without_cleanup(), surface_params.every_sharp_edge());
+    }
     let svg_dir = arg("--svg");
     if let Some(dir) = &svg_dir {
         std::fs::create_dir_all(dir)?;

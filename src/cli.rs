@@ -15,7 +15,7 @@ pub use self::error::{About, CliError};
 use self::progress::TrainProgress;
 use crate::api::{self, RenderFormat, ViewRequest, parse_train_config, render_view, train_model};
 use crate::cancel::CancelFlag;
-use crate::geometry::contours::{Contours, extract_default_contours};
+use crate::geometry::contours::{ContourParams, Contours, extract_contours};
 use crate::geometry::surface::{Surface, SurfaceParams};
 use crate::io::camera::Camera;
 use crate::io::mesh::{MeshLimits, load_obj, parse_obj};
@@ -319,6 +319,10 @@ pub struct ViewArgs {
     /// Dihedral angle above which an edge is a crease, degrees.
     #[arg(long, default_value_t = SurfaceParams::default().sharp_angle_deg)]
     pub sharp_angle_deg: f64,
+    /// The drawing without its cleanup: every edge over the angle a crease, no visibility
+    /// hysteresis, no joining across gaps, no fragment dropped.
+    #[arg(long)]
+    pub no_cleanup: bool,
 }
 
 /// `contours`: the analytic drawing of a view.
@@ -453,14 +457,19 @@ fn analytic_view(view: &ViewArgs) -> Result<AnalyticView, CliError> {
     let camera = load_camera(&view.camera)?;
     let mesh = load_obj(&view.mesh, &MeshLimits::default()).about(view.mesh.display())?;
     let started = Instant::now();
-    let surface = Surface::new(
-        mesh,
-        SurfaceParams { sharp_angle_deg: view.sharp_angle_deg, ..SurfaceParams::default() },
-    );
+    let (mut surface_params, mut contour_params) =
+        (SurfaceParams::default(), ContourParams::default());
+    if view.no_cleanup {
+        (surface_params, contour_params) =
+            (surface_params.every_sharp_edge(), contour_params.without_cleanup());
+    }
+    let surface_params = SurfaceParams { sharp_angle_deg: view.sharp_angle_deg, ..surface_params };
+    let surface = Surface::new(mesh, surface_params);
     let prepared = started.elapsed();
     let camera =
         camera.with_view_offset(view.azimuth, view.elevation, surface.mesh.normalization.center());
-    let contours = extract_default_contours(&surface, &camera).map_err(api::ApiError::from)?;
+    let contours = extract_contours(&surface, &camera, &contour_params, &CancelFlag::never())
+        .map_err(api::ApiError::from)?;
     let extract = started.elapsed() - prepared;
     Ok(AnalyticView {
         surface,

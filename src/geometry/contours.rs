@@ -93,6 +93,19 @@ impl Default for ContourParams {
     }
 }
 
+impl ContourParams {
+    /// These parameters with the drawing's cleanup off (no visibility hysteresis, no
+    /// joining, no fragment dropped): the drawing as extracted before issue 13.
+    pub fn without_cleanup(self) -> Self {
+        Self {
+            visibility_hysteresis_intervals: 0.0,
+            join_gap_intervals: 0.0,
+            min_isolated_intervals: 0.0,
+            ..self
+        }
+    }
+}
+
 /// What a contour curve depicts (SPEC §4).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]

@@ -54,7 +54,15 @@ pub struct SurfaceParams {
 
 impl Default for SurfaceParams {
     fn default() -> Self {
-        Self { sharp_angle_deg: 30.0, crease_contrast: 2.0, min_crease_length_norm: 0.05 }
+        Self { sharp_angle_deg: 30.0, crease_contrast: 3.0, min_crease_length_norm: 0.0 }
+    }
+}
+
+impl SurfaceParams {
+    /// These parameters with every edge over the angle a crease (no crease-contrast or
+    /// feature-length test): the creases as found before issue 13.
+    pub fn every_sharp_edge(self) -> Self {
+        Self { crease_contrast: 0.0, min_crease_length_norm: 0.0, ..self }
     }
 }
 

@@ -55,18 +55,8 @@ fn no_hidden_sample_is_kept_on_real_meshes() {
 /// The drawing before cleanup (issue 13's "before"): every crease over the angle, no
 /// visibility hysteresis, no joining, no fragment dropped.
 fn uncleaned(name: &str) -> (Surface, ContourParams) {
-    let params = SurfaceParams {
-        crease_contrast: 0.0,
-        min_crease_length_norm: 0.0,
-        ..SurfaceParams::default()
-    };
-    let contour_params = ContourParams {
-        visibility_hysteresis_intervals: 0.0,
-        join_gap_intervals: 0.0,
-        min_isolated_intervals: 0.0,
-        ..ContourParams::default()
-    };
-    (Surface::new(load_mesh(name), params), contour_params)
+    let surface = Surface::new(load_mesh(name), SurfaceParams::default().every_sharp_edge());
+    (surface, ContourParams::default().without_cleanup())
 }
 
 /// Issue 13's measure of a clean drawing, in 4 views of every shipped mesh: coarse meshes
