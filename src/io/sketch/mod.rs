@@ -25,12 +25,19 @@
 //! that load nothing, so `<image>` (a file, or an SVG in a data URL) contributes no strokes.
 //! External `use` references are ignored, as usvg only follows `#id` links.
 //!
+//! **PNG and JPEG** (a scan or a photo of a drawing) are vectorized: binarized, thinned to a
+//! skeleton, traced into polylines split at junctions and smoothed, in the picture's pixels
+//! (see `raster`). Their format is sniffed from the content, and the header's size is
+//! checked against [`SketchLimits`] before any pixel is decoded.
+//!
 //! One file per concern: `svg` (with its pre-checks), `json` (stroke JSON and
-//! DifferSketching, one streaming reader for both: they differ in one key), `builder` (the
-//! cleanup every format shares), `write` (the StrokesJson and SVG forms of a [`Sketch`]).
+//! DifferSketching, one streaming reader for both: they differ in one key), `raster` (the
+//! vectorizer, one file per stage), `builder` (the cleanup every format shares), `write`
+//! (the StrokesJson, SVG and raster forms of a [`Sketch`]).
 
 mod builder;
 mod json;
+mod raster;
 mod svg;
 mod write;
 
@@ -42,6 +49,8 @@ use usvg::roxmltree;
 
 use crate::io::camera::ImageSize;
 use json::{Flavor, parse_json};
+pub use raster::{Binarization, Polarity, RasterReport};
+use raster::{RasterKind, parse_raster, sniff};
 use svg::parse_svg;
 
 /// Curves are flattened until no point of the curve is farther than this from the polyline.
@@ -73,6 +82,13 @@ pub struct SketchLimits {
     /// Most stroke length in all strokes together, in image diagonals (the real sketches in
     /// `shared/data` are 3 to 21).
     pub max_length_diag: f64,
+    /// Longest side of a PNG or JPEG, pixels (read from the header, before decoding).
+    pub max_raster_side_px: u32,
+    /// Most pixels in a PNG or JPEG (the vectorizer needs a few bytes a pixel).
+    pub max_raster_pixels: u64,
+    /// Most bytes the decoder may allocate for a PNG or JPEG (its pixels at their own depth
+    /// and colour type, and its working buffers).
+    pub max_raster_decoded_bytes: u64,
 }
 
 impl Default for SketchLimits {
@@ -84,6 +100,9 @@ impl Default for SketchLimits {
             max_stroke_points: 200_000,
             max_outside_images: 1.0,
             max_length_diag: 250.0,
+            max_raster_side_px: 8192,
+            max_raster_pixels: 40_000_000,
+            max_raster_decoded_bytes: 512 * 1024 * 1024,
         }
     }
 }
@@ -97,6 +116,10 @@ pub enum SketchFormat {
     StrokesJson,
     /// DifferSketching's `{"strokes": [{"path": [[x, y], ...]}]}`, with no image size.
     DifferSketching,
+    /// A PNG picture of a drawing, vectorized.
+    Png,
+    /// A JPEG picture of a drawing, vectorized.
+    Jpeg,
 }
 
 /// Why a sketch was rejected, naming the file, element, stroke or point at fault. Stroke and
@@ -248,6 +271,29 @@ pub enum SketchError {
         /// Which size, and why.
         reason: String,
     },
+    /// A PNG or JPEG that cannot be decoded: truncated, corrupt, or not of its format.
+    #[error("{format} cannot be decoded: {reason}")]
+    RasterDecode {
+        /// `PNG` or `JPEG`.
+        format: &'static str,
+        /// What the decoder found.
+        reason: String,
+    },
+    /// A PNG or JPEG larger than [`SketchLimits::max_raster_side_px`],
+    /// [`SketchLimits::max_raster_pixels`] or [`SketchLimits::max_raster_decoded_bytes`].
+    #[error("{format} is too large: {reason}")]
+    RasterTooLarge {
+        /// `PNG` or `JPEG`.
+        format: &'static str,
+        /// Its size, and the limit.
+        reason: String,
+    },
+    /// A PNG or JPEG in which no line could be found (blank, or only specks).
+    #[error("no strokes found in the image: {reason}")]
+    NoStrokes {
+        /// What the image holds instead.
+        reason: String,
+    },
     /// No stroke survives cleanup.
     #[error(
         "sketch has no strokes with at least 2 distinct points{}",
@@ -346,23 +392,68 @@ pub fn parse_sketch_with_report(
         SketchFormat::Svg => parse_svg(data, limits),
         SketchFormat::StrokesJson => parse_json(data, Flavor::Strokes, limits),
         SketchFormat::DifferSketching => parse_json(data, Flavor::Differ, limits),
+        SketchFormat::Png => raster_only(data, RasterKind::Png, limits),
+        SketchFormat::Jpeg => raster_only(data, RasterKind::Jpeg, limits),
     }
 }
 
-/// Parses a sketch whose format is not named (an upload): JSON when its first non-blank
-/// byte is `{` (stroke JSON or DifferSketching, by the first stroke's key), SVG otherwise.
+/// A raster sketch of the named kind; content of another format is an error naming it.
+fn raster_only(
+    data: &[u8],
+    kind: RasterKind,
+    limits: &SketchLimits,
+) -> Result<(Sketch, SketchReport), SketchError> {
+    if sniff(data) != Some(kind) {
+        return Err(SketchError::RasterDecode {
+            format: kind.name(),
+            reason: format!("the data does not start with the {} signature", kind.name()),
+        });
+    }
+    parse_raster(data, kind, limits).map(|(sketch, report, _)| (sketch, report))
+}
+
+/// Parses a sketch whose format is not named (an upload), by its content: PNG or JPEG by
+/// their signatures, JSON when its first non-blank byte is `{` (stroke JSON or
+/// DifferSketching, by the first stroke's key), SVG otherwise.
 pub fn parse_sketch_sniffed(data: &[u8], limits: &SketchLimits) -> Result<Sketch, SketchError> {
+    parse_sniffed(data, limits).map(|(sketch, _)| sketch)
+}
+
+fn parse_sniffed(
+    data: &[u8],
+    limits: &SketchLimits,
+) -> Result<(Sketch, SketchReport), SketchError> {
     if data.len() as u64 > limits.max_bytes {
         return Err(SketchError::TooLarge { bytes: data.len() as u64, limit: limits.max_bytes });
     }
+    if let Some(kind) = sniff(data) {
+        return parse_raster(data, kind, limits).map(|(sketch, report, _)| (sketch, report));
+    }
     let json = data.iter().find(|b| !b.is_ascii_whitespace()) == Some(&b'{');
-    let parsed =
-        if json { parse_json(data, Flavor::Auto, limits) } else { parse_svg(data, limits) };
-    parsed.map(|(sketch, _)| sketch)
+    if json { parse_json(data, Flavor::Auto, limits) } else { parse_svg(data, limits) }
+}
+
+/// Vectorizes a PNG or JPEG held in memory (sniffed by content), also saying what the
+/// vectorizer found: the `vectorize` verb.
+pub fn vectorize_raster(
+    data: &[u8],
+    limits: &SketchLimits,
+) -> Result<(Sketch, RasterReport), SketchError> {
+    if data.len() as u64 > limits.max_bytes {
+        return Err(SketchError::TooLarge { bytes: data.len() as u64, limit: limits.max_bytes });
+    }
+    let kind = sniff(data).ok_or_else(|| SketchError::UnknownFormat {
+        what: "sketch".into(),
+        reason: "not a PNG or JPEG (neither signature at its start)".into(),
+    })?;
+    parse_raster(data, kind, limits).map(|(sketch, _, raster)| (sketch, raster))
 }
 
 /// Reads a sketch file. The format comes from the extension: `.svg` is SVG; `.json` is
-/// StrokesJson when its strokes have `points`, DifferSketching when they have `path`.
+/// StrokesJson when its strokes have `points`, DifferSketching when they have `path`;
+/// `.png`, `.jpg` and `.jpeg` are pictures, vectorized. A file whose content starts with the
+/// PNG or JPEG signature is read as that picture whatever its extension (a JPEG saved as
+/// `.png` is common).
 pub fn load_sketch(path: &Path, limits: &SketchLimits) -> Result<Sketch, SketchError> {
     load_sketch_with_report(path, limits).map(|(sketch, _)| sketch)
 }
@@ -374,35 +465,30 @@ pub fn load_sketch_with_report(
 ) -> Result<(Sketch, SketchReport), SketchError> {
     let shown = || path.display().to_string();
     let extension = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
-    let flavor = match extension.as_deref() {
-        Some("svg") => None,
-        Some("json") => Some(Flavor::Auto),
+    let named = match extension.as_deref() {
+        Some("svg") => SketchFormat::Svg,
+        Some("json") => SketchFormat::StrokesJson,
+        Some("png") => SketchFormat::Png,
+        Some("jpg" | "jpeg") => SketchFormat::Jpeg,
         other => {
             let found =
                 other.map(|e| format!("extension `.{e}`")).unwrap_or_else(|| "no extension".into());
             return Err(SketchError::UnknownFormat {
                 what: shown(),
                 reason: format!(
-                    "{found}; sketches are .svg or .json (stroke JSON or DifferSketching)"
+                    "{found}; sketches are .svg, .json (stroke JSON or DifferSketching), \
+                     .png, .jpg or .jpeg"
                 ),
             });
         }
     };
-    let read_err = |source| SketchError::Read { path: shown(), source };
-    let file = std::fs::File::open(path).map_err(read_err)?;
-    let bytes = file.metadata().map_err(read_err)?.len();
-    if bytes > limits.max_bytes {
-        return Err(SketchError::TooLarge { bytes, limit: limits.max_bytes });
-    }
-    // Read at most one byte past the limit: the size on disk says nothing for special files.
-    let mut data = Vec::new();
-    file.take(limits.max_bytes.saturating_add(1)).read_to_end(&mut data).map_err(read_err)?;
-    if data.len() as u64 > limits.max_bytes {
-        return Err(SketchError::TooLarge { bytes: data.len() as u64, limit: limits.max_bytes });
-    }
-    let result = match flavor {
-        None => parse_svg(&data, limits),
-        Some(flavor) => parse_json(&data, flavor, limits),
+    let data = read_limited(path, limits)?;
+    let result = match (sniff(&data), named) {
+        (Some(kind), _) => parse_raster(&data, kind, limits).map(|(s, report, _)| (s, report)),
+        (None, SketchFormat::Png) => raster_only(&data, RasterKind::Png, limits),
+        (None, SketchFormat::Jpeg) => raster_only(&data, RasterKind::Jpeg, limits),
+        (None, SketchFormat::Svg) => parse_svg(&data, limits),
+        (None, _) => parse_json(&data, Flavor::Auto, limits),
     };
     result.map_err(|e| match e {
         SketchError::UnknownFormat { reason, .. } => {
@@ -410,6 +496,23 @@ pub fn load_sketch_with_report(
         }
         other => other,
     })
+}
+
+/// Reads a file of at most [`SketchLimits::max_bytes`] (one byte past it is read, not more:
+/// the size on disk says nothing for special files).
+pub(crate) fn read_limited(path: &Path, limits: &SketchLimits) -> Result<Vec<u8>, SketchError> {
+    let read_err = |source| SketchError::Read { path: path.display().to_string(), source };
+    let file = std::fs::File::open(path).map_err(read_err)?;
+    let bytes = file.metadata().map_err(read_err)?.len();
+    if bytes > limits.max_bytes {
+        return Err(SketchError::TooLarge { bytes, limit: limits.max_bytes });
+    }
+    let mut data = Vec::new();
+    file.take(limits.max_bytes.saturating_add(1)).read_to_end(&mut data).map_err(read_err)?;
+    if data.len() as u64 > limits.max_bytes {
+        return Err(SketchError::TooLarge { bytes: data.len() as u64, limit: limits.max_bytes });
+    }
+    Ok(data)
 }
 
 /// Checks strokes against the image they are drawn in: every point within

@@ -1,0 +1,170 @@
+//! Stage 1: the file to grey levels. The format is sniffed from the first bytes (never from a
+//! name), the dimensions are read from the header and checked against [`SketchLimits`]
+//! before any pixel is decoded (a 100-byte PNG can declare 100000×100000 pixels), and the
+//! decoder runs under `image`'s own allocation limit as a second fence.
+
+use std::io::Cursor;
+
+use image::{DynamicImage, ImageDecoder, ImageFormat, ImageReader, Limits};
+
+use super::Plane;
+use crate::io::sketch::{SketchError, SketchLimits};
+
+/// The raster formats accepted as sketches.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum RasterKind {
+    /// PNG (any bit depth and colour type; alpha is composited on white).
+    Png,
+    /// JPEG (baseline or progressive, grey or colour).
+    Jpeg,
+}
+
+impl RasterKind {
+    /// The format's name in messages.
+    pub(crate) fn name(self) -> &'static str {
+        match self {
+            RasterKind::Png => "PNG",
+            RasterKind::Jpeg => "JPEG",
+        }
+    }
+
+    fn image_format(self) -> ImageFormat {
+        match self {
+            RasterKind::Png => ImageFormat::Png,
+            RasterKind::Jpeg => ImageFormat::Jpeg,
+        }
+    }
+}
+
+/// PNG's eight-byte signature.
+const PNG_MAGIC: &[u8] = b"\x89PNG\r\n\x1a\n";
+/// JPEG's start-of-image marker followed by the first marker's `FF`.
+const JPEG_MAGIC: &[u8] = &[0xFF, 0xD8, 0xFF];
+
+/// The raster format `data` starts with, if any.
+pub(crate) fn sniff(data: &[u8]) -> Option<RasterKind> {
+    if data.starts_with(PNG_MAGIC) {
+        Some(RasterKind::Png)
+    } else if data.starts_with(JPEG_MAGIC) {
+        Some(RasterKind::Jpeg)
+    } else {
+        None
+    }
+}
+
+/// Decodes `data` (of format `kind`) to one grey level per pixel, 0 black to 255 white,
+/// alpha composited on white paper (a transparent background is paper, not ink).
+pub(super) fn decode_grey(
+    data: &[u8],
+    kind: RasterKind,
+    limits: &SketchLimits,
+) -> Result<Plane, SketchError> {
+    let format = kind.name();
+    let decode_err = |e: image::ImageError| match e {
+        image::ImageError::Limits(limit) => SketchError::RasterTooLarge {
+            format,
+            reason: format!("decoding needs more memory than allowed ({limit})"),
+        },
+        other => SketchError::RasterDecode { format, reason: other.to_string() },
+    };
+    let mut reader = ImageReader::with_format(Cursor::new(data), kind.image_format());
+    let mut decoder_limits = Limits::default();
+    decoder_limits.max_image_width = Some(limits.max_raster_side_px);
+    decoder_limits.max_image_height = Some(limits.max_raster_side_px);
+    decoder_limits.max_alloc = Some(limits.max_raster_decoded_bytes);
+    reader.limits(decoder_limits);
+    // Reading the header only: the dimensions are checked before any pixel is decoded.
+    let decoder = reader.into_decoder().map_err(decode_err)?;
+    let (width, height) = decoder.dimensions();
+    check_dimensions(kind, width, height, decoder.total_bytes(), limits)?;
+    let image = DynamicImage::from_decoder(decoder).map_err(decode_err)?;
+    Ok(to_grey(image))
+}
+
+/// Rejects an image with no pixels, a side over [`SketchLimits::max_raster_side_px`], more
+/// pixels than [`SketchLimits::max_raster_pixels`] or a decoded size over
+/// [`SketchLimits::max_raster_decoded_bytes`], naming its size.
+fn check_dimensions(
+    kind: RasterKind,
+    width: u32,
+    height: u32,
+    decoded_bytes: u64,
+    limits: &SketchLimits,
+) -> Result<(), SketchError> {
+    let format = kind.name();
+    if width == 0 || height == 0 {
+        return Err(SketchError::RasterDecode {
+            format,
+            reason: format!("the image is {width}x{height} px: it has no pixels"),
+        });
+    }
+    let pixels = width as u64 * height as u64;
+    let reason = if width.max(height) > limits.max_raster_side_px {
+        format!("a side is longer than {} px (max_raster_side_px)", limits.max_raster_side_px)
+    } else if pixels > limits.max_raster_pixels {
+        format!("more than {} pixels (max_raster_pixels)", limits.max_raster_pixels)
+    } else if decoded_bytes > limits.max_raster_decoded_bytes {
+        format!(
+            "{decoded_bytes} bytes decoded, more than {} (max_raster_decoded_bytes)",
+            limits.max_raster_decoded_bytes
+        )
+    } else {
+        return Ok(());
+    };
+    Err(SketchError::RasterTooLarge { format, reason: format!("{width}x{height} px: {reason}") })
+}
+
+/// Grey levels of any decoded image: colour by luma, alpha composited on white.
+fn to_grey(image: DynamicImage) -> Plane {
+    let (width, height) = (image.width() as usize, image.height() as usize);
+    let data = if image.color().has_alpha() {
+        let grey_alpha = image.to_luma_alpha8();
+        drop(image);
+        grey_alpha
+            .pixels()
+            .map(|p| {
+                let [g, a] = p.0;
+                // g·a + 255·(1 − a), in integers rounded to nearest.
+                ((g as u32 * a as u32 + 255 * (255 - a as u32) + 127) / 255) as u8
+            })
+            .collect()
+    } else {
+        image.into_luma8().into_raw()
+    };
+    Plane { width, height, data }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sniffs_png_and_jpeg_by_their_magic_bytes() {
+        assert_eq!(sniff(b"\x89PNG\r\n\x1a\n\0\0"), Some(RasterKind::Png));
+        assert_eq!(sniff(&[0xFF, 0xD8, 0xFF, 0xE0]), Some(RasterKind::Jpeg));
+        assert_eq!(sniff(b"<svg"), None);
+        assert_eq!(sniff(b"\x89PN"), None);
+        assert_eq!(sniff(&[0xFF, 0xD8]), None);
+    }
+
+    #[test]
+    fn transparent_pixels_are_white_paper() {
+        let mut image = image::RgbaImage::new(2, 1);
+        image.put_pixel(0, 0, image::Rgba([0, 0, 0, 0]));
+        image.put_pixel(1, 0, image::Rgba([0, 0, 0, 255]));
+        let grey = to_grey(DynamicImage::ImageRgba8(image));
+        assert_eq!(grey.data, vec![255, 0]);
+    }
+
+    #[test]
+    fn a_declared_size_over_the_limits_is_refused_before_decoding() {
+        let limits = SketchLimits::default();
+        let e = check_dimensions(RasterKind::Png, 100_000, 100_000, 1 << 34, &limits).unwrap_err();
+        assert!(matches!(e, SketchError::RasterTooLarge { .. }), "{e}");
+        assert!(e.to_string().contains("100000x100000"), "{e}");
+        let e = check_dimensions(RasterKind::Png, 8000, 8000, 64_000_000, &limits).unwrap_err();
+        assert!(e.to_string().contains("max_raster_pixels"), "{e}");
+        assert!(check_dimensions(RasterKind::Png, 0, 10, 0, &limits).is_err());
+        assert!(check_dimensions(RasterKind::Png, 1024, 1024, 1 << 20, &limits).is_ok());
+    }
+}
