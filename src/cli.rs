@@ -19,7 +19,7 @@ use crate::geometry::contours::{Contours, extract_default_contours};
 use crate::geometry::surface::{Surface, SurfaceParams};
 use crate::io::camera::Camera;
 use crate::io::mesh::{MeshLimits, load_obj, parse_obj};
-use crate::io::sketch::{SketchLimits, load_sketch};
+use crate::io::sketch::{SketchLimits, load_sketch, read_limited, vectorize_raster};
 use crate::learning::cost::TrainingBudget;
 use crate::learning::pipeline::{TrainConfig, cross_view_consistency};
 use crate::matching::{MatchParams, match_contours};
@@ -66,6 +66,9 @@ pub enum Command {
     Eval(EvalArgs),
     /// Run the HTTP service (REST API, training job queue, SQLite model store, renders).
     Serve(ServeArgs),
+    /// Vectorize a picture of a drawing (PNG or JPEG) into strokes, as every `--sketch` does,
+    /// and write them (SVG to look at, or stroke JSON).
+    Vectorize(VectorizeArgs),
     /// Ask a running service whether it is healthy: exit 0 if its /healthz answers 200, else 1.
     Healthcheck(HealthcheckArgs),
     /// Internal: the service's worker process for one run of a training job.
@@ -232,7 +235,7 @@ pub struct TrainArgs {
     /// Mesh (OBJ).
     #[arg(long)]
     pub mesh: PathBuf,
-    /// The artist's sketch of it: `.svg` or `.json`.
+    /// The artist's sketch of it: `.svg`, `.json`, or a picture (`.png`, `.jpg`) vectorized.
     #[arg(long)]
     pub sketch: PathBuf,
     /// Camera JSON aligning the mesh with the sketch, or `auto`: fit it to the sketch first
@@ -293,7 +296,8 @@ pub struct RenderArgs {
     /// (grey; needs `--sketch`).
     #[arg(long, default_value = "deviated")]
     pub layers: String,
-    /// The artist's sketch, drawn as the `sketch` layer (the training view's, typically).
+    /// The artist's sketch, drawn as the `sketch` layer (the training view's, typically):
+    /// `.svg`, `.json`, or a picture (`.png`, `.jpg`) vectorized.
     #[arg(long)]
     pub sketch: Option<PathBuf>,
     /// Output: `.svg` or `.json`.
@@ -338,7 +342,8 @@ pub struct MatchArgs {
     /// The mesh and view.
     #[command(flatten)]
     pub view: ViewArgs,
-    /// The artist's sketch: `.svg`, or `.json` (strokes or DifferSketching).
+    /// The artist's sketch: `.svg`, `.json` (strokes or DifferSketching), or a picture
+    /// (`.png`, `.jpg`) vectorized.
     #[arg(long)]
     pub sketch: PathBuf,
     /// Scale the sketch to the camera's image if their sizes differ (else an error).
@@ -347,6 +352,21 @@ pub struct MatchArgs {
     /// Output: `.svg` (contours orange, strokes grey, matches blue) or `.json`.
     #[arg(long)]
     pub out: PathBuf,
+}
+
+/// `vectorize`: a picture of a drawing to strokes.
+#[derive(Args, Debug)]
+pub struct VectorizeArgs {
+    /// The picture: PNG or JPEG (told by its content).
+    #[arg(long)]
+    pub sketch: PathBuf,
+    /// Output: `.svg` (black strokes on white, in the picture's size) or `.json` (stroke JSON).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// With an `.svg` output: the strokes' width, pixels (default: the drawing width for the
+    /// picture's size).
+    #[arg(long)]
+    pub stroke_width_px: Option<f64>,
 }
 
 /// `synth`: a synthetic sketch with its ground truth.
@@ -366,7 +386,8 @@ pub struct SynthArgs {
     /// sample) as JSON here.
     #[arg(long)]
     pub truth: Option<PathBuf>,
-    /// Output sketch: `.svg` or `.json`.
+    /// Output sketch: `.svg`, `.json`, or `.png` (the SVG drawing as a grey picture, for
+    /// trying raster input).
     #[arg(long)]
     pub out: PathBuf,
 }
@@ -423,6 +444,7 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         Command::Match(args) => match_sketch(args, cli.quiet),
         Command::FitCamera(args) => fit::fit_camera(args, cli.quiet),
         Command::Synth(args) => synth(args, cli.quiet),
+        Command::Vectorize(args) => vectorize(args, cli.quiet),
         Command::Train(args) => train(args, cli.quiet),
         Command::Render(args) => render(args, cli.quiet),
         Command::Eval(args) => eval(args, cli.quiet),
@@ -522,8 +544,67 @@ fn match_sketch(args: MatchArgs, quiet: bool) -> Result<(), CliError> {
     Ok(())
 }
 
-fn synth(args: SynthArgs, quiet: bool) -> Result<(), CliError> {
+fn vectorize(args: VectorizeArgs, quiet: bool) -> Result<(), CliError> {
     let format = out_format(&args.out)?;
+    let limits = SketchLimits::default();
+    let data = read_limited(&args.sketch, &limits).about(args.sketch.display())?;
+    let started = Instant::now();
+    let (sketch, found) = vectorize_raster(&data, &limits).about(args.sketch.display())?;
+    let ms = started.elapsed().as_secs_f64() * 1e3;
+    let text = match format {
+        RenderFormat::Svg => {
+            let width = args.stroke_width_px.unwrap_or_else(|| stroke_width_for(found.image));
+            if !(width > 0.0 && width <= 100.0) {
+                return Err(CliError::bad_input(format!(
+                    "--stroke-width-px {width}: must be in (0, 100]"
+                )));
+            }
+            sketch.to_svg("black", width)
+        }
+        RenderFormat::Json => to_json_text(&sketch.to_json())?,
+    };
+    write_output("--out", &args.out, text)?;
+    if !quiet {
+        let binarization = match found.binarization {
+            crate::io::sketch::Binarization::Otsu => "Otsu",
+            crate::io::sketch::Binarization::Adaptive => "adaptive (shaded paper)",
+        };
+        let polarity = match found.polarity {
+            crate::io::sketch::Polarity::DarkOnLight => "dark on light",
+            crate::io::sketch::Polarity::LightOnDark => "light on dark",
+        };
+        eprintln!(
+            "vectorize: {} {}x{} px, {polarity}, {binarization} threshold {}, lines {:.1} px wide: \
+             {} strokes, {} points in {ms:.0} ms -> {}",
+            found.format,
+            found.image.width,
+            found.image.height,
+            found.threshold,
+            found.line_width_px,
+            sketch.strokes.len(),
+            sketch.point_count(),
+            args.out.display()
+        );
+    }
+    Ok(())
+}
+
+/// `synth --out`'s formats: a drawing's, and a picture.
+fn synth_format(path: &Path) -> Result<Option<RenderFormat>, CliError> {
+    let extension = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
+    if extension.as_deref() == Some("png") {
+        return Ok(None);
+    }
+    out_format(path).map(Some).map_err(|_| {
+        CliError::bad_input(format!(
+            "--out {}: the file name must end in .svg, .json or .png",
+            path.display()
+        ))
+    })
+}
+
+fn synth(args: SynthArgs, quiet: bool) -> Result<(), CliError> {
+    let format = synth_format(&args.out)?;
     let field = match DeviationField::preset(&args.field) {
         Some(field) => field,
         None => {
@@ -547,11 +628,18 @@ fn synth(args: SynthArgs, quiet: bool) -> Result<(), CliError> {
         &SynthParams::default(),
         args.seed,
     );
-    let text = match format {
-        RenderFormat::Svg => synthetic.sketch.to_svg("black", stroke_width_for(v.camera.image)),
-        RenderFormat::Json => to_json_text(&synthetic.sketch.to_json())?,
+    let width_px = stroke_width_for(v.camera.image);
+    let contents = match format {
+        Some(RenderFormat::Svg) => synthetic.sketch.to_svg("black", width_px).into_bytes(),
+        Some(RenderFormat::Json) => to_json_text(&synthetic.sketch.to_json())?.into_bytes(),
+        None => synthetic.sketch.to_png(width_px).ok_or_else(|| {
+            CliError::bad_input(format!(
+                "--out {}: the camera's image is too large for a picture",
+                args.out.display()
+            ))
+        })?,
     };
-    write_output("--out", &args.out, text)?;
+    write_output("--out", &args.out, contents)?;
     if let Some(path) = &args.truth {
         write_output("--truth", path, to_json_text(&synthetic.truth_json())?)?;
     }

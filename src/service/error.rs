@@ -119,6 +119,7 @@ impl From<ApiError> for ServiceError {
             e,
             ApiError::Mesh(MeshError::TooLarge { .. })
                 | ApiError::Sketch(SketchError::TooLarge { .. })
+                | ApiError::Sketch(SketchError::RasterTooLarge { .. })
         ) {
             ServiceError::TooLarge(e.to_string())
         } else if e.is_bad_input() {

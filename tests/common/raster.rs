@@ -139,3 +139,35 @@ pub fn encode(picture: &GrayImage, d: &Degradation) -> Vec<u8> {
 pub fn degraded_file(sketch: &Sketch, d: &Degradation, seed: u64) -> Vec<u8> {
     encode(&degraded_picture(sketch, d, seed), d)
 }
+
+/// A PNG of `width × height` grey pixels all `level`.
+pub fn flat_png(width: u32, height: u32, level: u8) -> Vec<u8> {
+    let picture = GrayImage::from_pixel(width, height, image::Luma([level]));
+    encode(&picture, &Degradation { jpeg_quality: None, ..Degradation::standard(1.0) })
+}
+
+/// A decompression bomb: a valid 1×1 PNG whose header (CRC fixed) declares
+/// `width × height` pixels.
+pub fn png_declaring(width: u32, height: u32) -> Vec<u8> {
+    let mut png = flat_png(1, 1, 255);
+    // Signature (8), IHDR length (4), "IHDR" (4), width (4), height (4), …, CRC at 29.
+    png[16..20].copy_from_slice(&width.to_be_bytes());
+    png[20..24].copy_from_slice(&height.to_be_bytes());
+    let mut crc = flate2::Crc::new();
+    crc.update(&png[12..29]);
+    png[29..33].copy_from_slice(&crc.sum().to_be_bytes());
+    png
+}
+
+/// `jpeg`'s headers (everything up to its first start-of-scan marker) followed by
+/// `garbage_bytes` seeded random bytes and, if `end`, the end-of-image marker.
+pub fn jpeg_with_garbage_scan(jpeg: &[u8], garbage_bytes: usize, seed: u64, end: bool) -> Vec<u8> {
+    let sos = jpeg.windows(2).position(|w| w == [0xFF, 0xDA]).expect("a JPEG has a scan");
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut out = jpeg[..sos].to_vec();
+    out.extend((0..garbage_bytes).map(|_| rng.random::<u8>()));
+    if end {
+        out.extend_from_slice(&[0xFF, 0xD9]);
+    }
+    out
+}

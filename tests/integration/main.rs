@@ -10,6 +10,8 @@
 mod common;
 #[path = "../common/hostile.rs"]
 mod hostile;
+#[path = "../common/raster.rs"]
+mod pictures;
 
 mod budgets;
 mod camera_io;
@@ -22,6 +24,7 @@ mod learning;
 mod matching;
 mod mesh_io;
 mod placement;
+mod raster;
 mod regularize;
 mod resample;
 mod sketch_io;

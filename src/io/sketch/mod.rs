@@ -442,9 +442,9 @@ pub fn vectorize_raster(
     if data.len() as u64 > limits.max_bytes {
         return Err(SketchError::TooLarge { bytes: data.len() as u64, limit: limits.max_bytes });
     }
-    let kind = sniff(data).ok_or_else(|| SketchError::UnknownFormat {
-        what: "sketch".into(),
-        reason: "not a PNG or JPEG (neither signature at its start)".into(),
+    let kind = sniff(data).ok_or_else(|| SketchError::RasterDecode {
+        format: "PNG or JPEG",
+        reason: "the data starts with neither format's signature".into(),
     })?;
     parse_raster(data, kind, limits).map(|(sketch, _, raster)| (sketch, raster))
 }

@@ -36,7 +36,8 @@ pub struct CameraFitForm {
     mesh: Option<Bytes>,
     /// Id of an uploaded mesh (or give mesh).
     mesh_id: Option<String>,
-    /// SVG, stroke JSON or DifferSketching JSON.
+    /// SVG, stroke JSON, DifferSketching JSON, or a PNG or JPEG picture of the drawing
+    /// (vectorized; its pixels are the image); told by its content.
     #[schema(value_type = String, format = Binary)]
     sketch: Bytes,
     /// The sketch's image, `WIDTHxHEIGHT` (default: the size the sketch gives; needed for

@@ -37,7 +37,8 @@ pub struct TrainingJobForm {
     mesh: Option<Bytes>,
     /// Id of an uploaded mesh (or give mesh).
     mesh_id: Option<String>,
-    /// SVG, stroke JSON or DifferSketching JSON, in the camera's image.
+    /// SVG, stroke JSON, DifferSketching JSON, or a PNG or JPEG picture of the drawing
+    /// (vectorized; its pixels are the image), in the camera's image; told by its content.
     #[schema(value_type = String, format = Binary)]
     sketch: Bytes,
     /// Camera JSON (SPEC §3), or `auto` (the default when absent): the worker fits the

@@ -60,6 +60,13 @@ pub(super) fn decode_grey(
     limits: &SketchLimits,
 ) -> Result<Plane, SketchError> {
     let format = kind.name();
+    if kind == RasterKind::Jpeg && !jpeg_has_end(data) {
+        // The decoder would fill the missing rows with grey and call it a picture.
+        return Err(SketchError::RasterDecode {
+            format,
+            reason: "the file is truncated: no end-of-image marker after its last scan".into(),
+        });
+    }
     let decode_err = |e: image::ImageError| match e {
         image::ImageError::Limits(limit) => SketchError::RasterTooLarge {
             format,
@@ -68,9 +75,8 @@ pub(super) fn decode_grey(
         other => SketchError::RasterDecode { format, reason: other.to_string() },
     };
     let mut reader = ImageReader::with_format(Cursor::new(data), kind.image_format());
+    // The sides are checked below, naming the size; the decoder's own fence is memory.
     let mut decoder_limits = Limits::default();
-    decoder_limits.max_image_width = Some(limits.max_raster_side_px);
-    decoder_limits.max_image_height = Some(limits.max_raster_side_px);
     decoder_limits.max_alloc = Some(limits.max_raster_decoded_bytes);
     reader.limits(decoder_limits);
     // Reading the header only: the dimensions are checked before any pixel is decoded.
@@ -79,6 +85,14 @@ pub(super) fn decode_grey(
     check_dimensions(kind, width, height, decoder.total_bytes(), limits)?;
     let image = DynamicImage::from_decoder(decoder).map_err(decode_err)?;
     Ok(to_grey(image))
+}
+
+/// Whether a JPEG's end-of-image marker (`FF D9`) follows its last start of scan (`FF DA`):
+/// entropy-coded data never holds `FF D9` (a data `FF` is followed by `00` or a restart
+/// marker), so a file cut short in a scan has none.
+fn jpeg_has_end(data: &[u8]) -> bool {
+    let last_scan = data.windows(2).rposition(|w| w == [0xFF, 0xDA]);
+    last_scan.is_some_and(|at| data[at..].windows(2).any(|w| w == [0xFF, 0xD9]))
 }
 
 /// Rejects an image with no pixels, a side over [`SketchLimits::max_raster_side_px`], more
