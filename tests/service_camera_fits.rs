@@ -190,3 +190,45 @@ fn a_training_job_without_a_camera_fits_one_first_and_keeps_the_fit() {
     assert!(detail.contains("image"), "{detail}");
     server.assert_healthy("automatic-camera jobs");
 }
+
+#[test]
+fn a_png_sketch_fits_its_camera_and_trains_a_model() {
+    let dir = temp_dir("raster-sketch");
+    let server = Server::start(dir.path(), &["--torch-threads", "1"]);
+    let Drawn { obj, surface, truth, sketch } = drawn_spot(640, 3);
+    let png = sketch.to_png(1.5).unwrap();
+    let fitted = json(
+        client()
+            .post(server.url("/v1/camera-fits"))
+            .multipart(
+                Form::new()
+                    .part("mesh", part(obj.clone(), "spot.obj"))
+                    .part("sketch", part(png.clone(), "sketch.png")),
+            )
+            .send()
+            .unwrap(),
+    );
+    let camera = Camera::from_json(&fitted["camera"]).unwrap();
+    let subject = Subject { center: surface.mesh.normalization.center(), radius: 1.0 };
+    let rotation = |c: &Camera| Pose::of_camera(c, &subject).unwrap().rotation;
+    let error = rotation_angle_deg(rotation(&camera), rotation(&truth));
+    assert!(error <= 3.0, "rotation error {error}° from the PNG: {fitted}");
+
+    let job = json(
+        client()
+            .post(server.url("/v1/training-jobs"))
+            .multipart(
+                Form::new()
+                    .part("mesh", part(obj, "spot.obj"))
+                    .part("sketch", part(png, "sketch.png"))
+                    .text("camera", truth.to_json().to_string())
+                    .text("config", QUICK_CONFIG),
+            )
+            .send()
+            .unwrap(),
+    );
+    let id = job["id"].as_str().unwrap_or_else(|| panic!("{job}")).to_string();
+    let done = wait_job(&server, &id, std::time::Duration::from_secs(240), finished);
+    assert_eq!(done["status"], "succeeded", "{done}\n{}", server.log());
+    server.assert_healthy("raster sketches");
+}

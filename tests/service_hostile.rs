@@ -2,6 +2,8 @@
 //! stored, and the server healthy afterwards. Also bearer-token auth.
 
 mod service_common;
+#[path = "common/raster.rs"]
+mod raster;
 
 use reqwest::blocking::multipart::Form;
 use service_common::*;
@@ -247,6 +249,25 @@ fn bad_input_is_a_clean_4xx() {
         413,
         "sketch over the sketch limit",
     );
+    // Hostile pictures: a bomb refused from its header, truncated and garbage files named.
+    let d = assert_problem(
+        job(&[], &[("sketch", raster::png_declaring(100_000, 100_000))], &[]),
+        413,
+        "PNG declaring 100000x100000 pixels",
+    );
+    assert!(d.contains("PNG") && d.contains("100000x100000"), "{d}");
+    let png = raster::flat_png(300, 200, 255);
+    let d = assert_problem(job(&[], &[("sketch", png[..png.len() - 20].to_vec())], &[]), 422, "cut PNG");
+    assert!(d.contains("PNG cannot be decoded"), "{d}");
+    let d = assert_problem(job(&[], &[("sketch", png)], &[]), 422, "blank PNG");
+    assert!(d.contains("no strokes found"), "{d}");
+    let jpeg = raster::encode(
+        &image::GrayImage::from_pixel(64, 64, image::Luma([200])),
+        &raster::Degradation::standard(1.0),
+    );
+    let garbage = raster::jpeg_with_garbage_scan(&jpeg, 5000, 1, false);
+    let d = assert_problem(job(&[], &[("sketch", garbage)], &[]), 422, "JPEG with a garbage scan");
+    assert!(d.contains("JPEG cannot be decoded"), "{d}");
 
     // Lists and ids.
     for (path, status) in [
