@@ -791,7 +791,9 @@ components:
         sketch:
           type: string
           format: binary
-          description: SVG, stroke JSON or DifferSketching JSON.
+          description: |-
+            SVG, stroke JSON, DifferSketching JSON, or a PNG or JPEG picture of the drawing
+            (vectorized; its pixels are the image); told by its content.
         image:
           type:
           - string
@@ -1462,7 +1464,9 @@ components:
         sketch:
           type: string
           format: binary
-          description: SVG, stroke JSON or DifferSketching JSON, in the camera's image.
+          description: |-
+            SVG, stroke JSON, DifferSketching JSON, or a PNG or JPEG picture of the drawing
+            (vectorized; its pixels are the image), in the camera's image; told by its content.
         camera:
           type:
           - string
