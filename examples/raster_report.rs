@@ -28,7 +28,9 @@ use human_perspective::geometry::surface::{Surface, SurfaceParams};
 use human_perspective::io::sketch::{Sketch, SketchLimits, vectorize_raster};
 use human_perspective::learning::pipeline::{TrainConfig, train_from_sketch};
 use human_perspective::matching::{MatchParams, match_contours, score_matching};
-use human_perspective::render::regularize::{curves_only, regularize_with_kept_ranges, render_deviated};
+use human_perspective::render::regularize::{
+    curves_only, regularize_with_kept_ranges, render_deviated,
+};
 use human_perspective::synth::{DeviationField, SynthParams, synthesize};
 
 #[path = "../tests/common/mod.rs"]

@@ -1,9 +1,9 @@
 //! Hostile and broken input: each a clean 4xx problem+json with a precise detail, nothing
 //! stored, and the server healthy afterwards. Also bearer-token auth.
 
-mod service_common;
 #[path = "common/raster.rs"]
 mod raster;
+mod service_common;
 
 use reqwest::blocking::multipart::Form;
 use service_common::*;
@@ -257,7 +257,11 @@ fn bad_input_is_a_clean_4xx() {
     );
     assert!(d.contains("PNG") && d.contains("100000x100000"), "{d}");
     let png = raster::flat_png(300, 200, 255);
-    let d = assert_problem(job(&[], &[("sketch", png[..png.len() - 20].to_vec())], &[]), 422, "cut PNG");
+    let d = assert_problem(
+        job(&[], &[("sketch", png[..png.len() - 20].to_vec())], &[]),
+        422,
+        "cut PNG",
+    );
     assert!(d.contains("PNG cannot be decoded"), "{d}");
     let d = assert_problem(job(&[], &[("sketch", png)], &[]), 422, "blank PNG");
     assert!(d.contains("no strokes found"), "{d}");

@@ -47,7 +47,8 @@ impl Degradation {
 /// Smooth value noise in [0, 1] on a grid of `cell_px` cells (bilinear between random
 /// values at the grid's corners).
 fn value_noise(width: usize, height: usize, cell_px: f64, rng: &mut ChaCha8Rng) -> Vec<f64> {
-    let (cols, rows) = ((width as f64 / cell_px) as usize + 2, (height as f64 / cell_px) as usize + 2);
+    let (cols, rows) =
+        ((width as f64 / cell_px) as usize + 2, (height as f64 / cell_px) as usize + 2);
     let grid: Vec<f64> = (0..cols * rows).map(|_| rng.random::<f64>()).collect();
     let mut out = Vec::with_capacity(width * height);
     for y in 0..height {

@@ -42,7 +42,12 @@ fn a_jpeg_of_a_sketch_vectorizes_back_to_its_strokes() {
     let (contours, camera, sketch) = spot_sketch();
     let limits = SketchLimits::default();
     for (what, d, polarity, binarization) in [
-        ("3 px lines, JPEG 60", Degradation::standard(3.0), Polarity::DarkOnLight, Binarization::Otsu),
+        (
+            "3 px lines, JPEG 60",
+            Degradation::standard(3.0),
+            Polarity::DarkOnLight,
+            Binarization::Otsu,
+        ),
         (
             "pencil on shaded paper",
             Degradation { pencil: true, shading: true, ..Degradation::standard(2.0) },
@@ -60,8 +65,13 @@ fn a_jpeg_of_a_sketch_vectorizes_back_to_its_strokes() {
         let (vectorized, found) = vectorize_raster(&file, &limits).unwrap();
         assert_eq!(vectorized.image, Some(camera.image), "{what}");
         assert_eq!((found.polarity, found.binarization), (polarity, binarization), "{what}");
-        let c = chamfer(&polylines(&vectorized), &polylines(&sketch), contours.spacing_px, camera.diag_px())
-            .unwrap();
+        let c = chamfer(
+            &polylines(&vectorized),
+            &polylines(&sketch),
+            contours.spacing_px,
+            camera.diag_px(),
+        )
+        .unwrap();
         assert!(c <= 1.5e-3, "{what}: chamfer {c:.2e} of the diagonal");
         // The same strokes through the sniffing parser (uploads) and the file loader.
         assert_eq!(parse_sketch_sniffed(&file, &limits).unwrap(), vectorized, "{what}");
@@ -75,7 +85,9 @@ fn pictures_load_by_content_whatever_their_extension() {
     let jpeg = raster::degraded_file(&sketch, &Degradation::standard(2.0), 1);
     let png = sketch.to_png(2.0).unwrap();
     let limits = SketchLimits::default();
-    for (name, bytes) in [("a.png", &png), ("b.jpg", &jpeg), ("c.jpeg", &jpeg), ("jpeg-named.png", &jpeg)] {
+    for (name, bytes) in
+        [("a.png", &png), ("b.jpg", &jpeg), ("c.jpeg", &jpeg), ("jpeg-named.png", &jpeg)]
+    {
         let path = dir.path().join(name);
         std::fs::write(&path, bytes).unwrap();
         let loaded = load_sketch(&path, &limits).unwrap_or_else(|e| panic!("{name}: {e}"));
@@ -84,7 +96,10 @@ fn pictures_load_by_content_whatever_their_extension() {
     let svg_named_png = dir.path().join("not-really.png");
     std::fs::write(&svg_named_png, sketch.to_svg("black", 2.0)).unwrap();
     let e = load_sketch(&svg_named_png, &limits).unwrap_err();
-    assert!(matches!(e, SketchError::RasterDecode { .. }) && e.to_string().contains("signature"), "{e}");
+    assert!(
+        matches!(e, SketchError::RasterDecode { .. }) && e.to_string().contains("signature"),
+        "{e}"
+    );
     assert!(parse_sketch(&png, SketchFormat::Png, &limits).is_ok());
     let e = parse_sketch(&png, SketchFormat::Jpeg, &limits).unwrap_err();
     assert!(e.to_string().contains("JPEG signature"), "{e}");
@@ -115,7 +130,11 @@ fn hostile_pictures_are_clean_errors() {
     let (_, _, sketch) = spot_sketch();
     let png = sketch.to_png(2.0).unwrap();
     let jpeg = raster::degraded_file(&sketch, &Degradation::standard(2.0), 1);
-    for (what, cut) in [("PNG", &png[..png.len() / 2]), ("PNG header", &png[..20]), ("JPEG", &jpeg[..jpeg.len() / 3])] {
+    for (what, cut) in [
+        ("PNG", &png[..png.len() / 2]),
+        ("PNG header", &png[..20]),
+        ("JPEG", &jpeg[..jpeg.len() / 3]),
+    ] {
         let e = refused(cut, what);
         assert!(
             matches!(e, SketchError::RasterDecode { .. } | SketchError::NoStrokes { .. }),
@@ -127,7 +146,10 @@ fn hostile_pictures_are_clean_errors() {
     for end in [false, true] {
         let garbage = raster::jpeg_with_garbage_scan(&jpeg, 20_000, 3, end);
         let e = refused(&garbage, "garbage scan");
-        assert!(matches!(e, SketchError::RasterDecode { .. } | SketchError::NoStrokes { .. }), "{e}");
+        assert!(
+            matches!(e, SketchError::RasterDecode { .. } | SketchError::NoStrokes { .. }),
+            "{e}"
+        );
     }
 
     // Blank pictures: no strokes, said so.
@@ -153,23 +175,38 @@ fn the_vectorize_verb_writes_strokes_and_refuses_bad_pictures() {
     let dir = tempfile::tempdir().unwrap();
     let input = dir.path().join("spot.jpg");
     std::fs::write(&input, raster::degraded_file(&sketch, &Degradation::standard(2.0), 1)).unwrap();
-    let run = |args: &[&std::ffi::OsStr]| Command::new(env!("CARGO_BIN_EXE_human-perspective")).args(args).output().unwrap();
+    let run = |args: &[&std::ffi::OsStr]| {
+        Command::new(env!("CARGO_BIN_EXE_human-perspective")).args(args).output().unwrap()
+    };
     let (svg, json) = (dir.path().join("out.svg"), dir.path().join("out.json"));
     for out in [&svg, &json] {
-        let o = run(&["vectorize".as_ref(), "--sketch".as_ref(), input.as_os_str(), "--out".as_ref(), out.as_os_str()]);
+        let o = run(&[
+            "vectorize".as_ref(),
+            "--sketch".as_ref(),
+            input.as_os_str(),
+            "--out".as_ref(),
+            out.as_os_str(),
+        ]);
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
         let said = String::from_utf8_lossy(&o.stderr);
         assert!(said.contains("JPEG 1024x1024") && said.contains("Otsu threshold"), "{said}");
     }
     let limits = SketchLimits::default();
     let from_svg = parse_sketch(&std::fs::read(&svg).unwrap(), SketchFormat::Svg, &limits).unwrap();
-    let from_json = parse_sketch(&std::fs::read(&json).unwrap(), SketchFormat::StrokesJson, &limits).unwrap();
+    let from_json =
+        parse_sketch(&std::fs::read(&json).unwrap(), SketchFormat::StrokesJson, &limits).unwrap();
     assert_eq!(from_json.strokes.len(), from_svg.strokes.len());
     assert_eq!(from_json, load_sketch(&input, &limits).unwrap());
 
     let bomb = dir.path().join("bomb.png");
     std::fs::write(&bomb, raster::png_declaring(100_000, 100_000)).unwrap();
-    let o = run(&["vectorize".as_ref(), "--sketch".as_ref(), bomb.as_os_str(), "--out".as_ref(), svg.as_os_str()]);
+    let o = run(&[
+        "vectorize".as_ref(),
+        "--sketch".as_ref(),
+        bomb.as_os_str(),
+        "--out".as_ref(),
+        svg.as_os_str(),
+    ]);
     assert_eq!(o.status.code(), Some(2));
     let said = String::from_utf8_lossy(&o.stderr);
     assert!(said.contains("bomb.png") && said.contains("100000x100000"), "{said}");

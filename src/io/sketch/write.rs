@@ -63,7 +63,8 @@ impl Sketch {
     /// rendered to grey levels at the image's size (or, without one, the points' bounds).
     /// `None` when the drawing has no pixels or more than 2²⁶ of them.
     pub fn to_grey_image(&self, width_px: f64) -> Option<image::GrayImage> {
-        let tree = usvg::Tree::from_str(&self.to_svg("black", width_px), &Default::default()).ok()?;
+        let tree =
+            usvg::Tree::from_str(&self.to_svg("black", width_px), &Default::default()).ok()?;
         let size = tree.size().to_int_size();
         if size.width() as u64 * size.height() as u64 > 1 << 26 {
             return None;

@@ -61,11 +61,11 @@ const MAX_PINHOLE_PX: usize = 6;
 /// Finds the ink in `grey`.
 pub(super) fn binarize(grey: &Plane) -> Result<InkMask, NoInk> {
     let smooth = blur(grey);
-    let histogram = histogram(&smooth.data);
+    let grey_levels = histogram(&smooth.data);
     let (lo, median, hi) = (
-        percentile(&histogram, 0.002),
-        percentile(&histogram, 0.5),
-        percentile(&histogram, 0.998),
+        percentile(&grey_levels, 0.002),
+        percentile(&grey_levels, 0.5),
+        percentile(&grey_levels, 0.998),
     );
     let polarity = polarity(lo, median, hi);
     let contrast = match polarity {
@@ -87,7 +87,7 @@ pub(super) fn binarize(grey: &Plane) -> Result<InkMask, NoInk> {
     let paper = if binarization == Binarization::Adaptive { &paper } else { &global };
     let mut ink = ink_strength(&smooth, paper, polarity);
     drop(smooth);
-    let threshold = otsu(&histogram_of(&ink.data)).max(1);
+    let threshold = otsu(&histogram(&ink.data)).max(1);
     for v in &mut ink.data {
         *v = u8::from(*v > threshold);
     }
@@ -138,10 +138,6 @@ fn histogram(values: &[u8]) -> [u64; 256] {
         bins[v as usize] += 1;
     }
     bins
-}
-
-fn histogram_of(values: &[u8]) -> [u64; 256] {
-    histogram(values)
 }
 
 /// The grey level below which `fraction` of the pixels lie.
@@ -348,12 +344,8 @@ mod tests {
     #[test]
     fn otsu_splits_a_bimodal_histogram_between_its_modes() {
         let mut bins = [0u64; 256];
-        for v in 20..=40 {
-            bins[v] = 1000;
-        }
-        for v in 180..=200 {
-            bins[v] = 100;
-        }
+        bins[20..=40].fill(1000);
+        bins[180..=200].fill(100);
         let t = otsu(&bins);
         assert!((40..180).contains(&t), "threshold {t}");
         assert_eq!(otsu(&[0; 256]), 0);

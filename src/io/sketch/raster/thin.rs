@@ -27,7 +27,8 @@ fn ring(plane: &Plane, i: usize) -> u8 {
 }
 
 /// N, NE, E, SE, S, SW, W, NW as (dx, dy), y down.
-const RING: [(isize, isize); 8] = [(0, -1), (1, -1), (1, 0), (1, 1), (0, 1), (-1, 1), (-1, 0), (-1, -1)];
+const RING: [(isize, isize); 8] =
+    [(0, -1), (1, -1), (1, 0), (1, 1), (0, 1), (-1, 1), (-1, 0), (-1, -1)];
 
 fn bit(bits: u8, k: usize) -> bool {
     bits & (1 << (k % 8)) != 0
@@ -51,7 +52,8 @@ fn guo_hall_removable(bits: u8, step: usize) -> bool {
     if !(2..=3).contains(&n) {
         return false;
     }
-    let m = if step == 0 { (p(6) || p(7) || !p(9)) && p(8) } else { (p(2) || p(3) || !p(5)) && p(4) };
+    let m =
+        if step == 0 { (p(6) || p(7) || !p(9)) && p(8) } else { (p(2) || p(3) || !p(5)) && p(4) };
     !m
 }
 

@@ -248,8 +248,9 @@ mod tests {
     #[test]
     fn a_t_junction_gives_three_branches_meeting_there() {
         // A bar along y = 10 from x = 5 to 35 and a stem down from (20, 10) to (20, 30).
-        let skeleton =
-            plane(40, 40, |x, y| (y == 10 && (5..=35).contains(&x)) || (x == 20 && (10..=30).contains(&y)));
+        let skeleton = plane(40, 40, |x, y| {
+            (y == 10 && (5..=35).contains(&x)) || (x == 20 && (10..=30).contains(&y))
+        });
         let branches = trace(&skeleton, 2.0);
         assert_eq!(branches.len(), 3, "{branches:?}");
         let junction = DVec2::new(20.5, 10.5);
@@ -280,8 +281,9 @@ mod tests {
 
     #[test]
     fn a_short_spur_is_removed_and_its_line_stays_whole() {
-        let skeleton =
-            plane(40, 20, |x, y| (y == 10 && (2..=37).contains(&x)) || (x == 20 && (11..=12).contains(&y)));
+        let skeleton = plane(40, 20, |x, y| {
+            (y == 10 && (2..=37).contains(&x)) || (x == 20 && (11..=12).contains(&y))
+        });
         let branches = trace(&skeleton, 4.0);
         assert_eq!(branches.len(), 1, "{branches:?}");
         assert!((length_px(&branches[0].points_px) - 35.0).abs() < 0.5);
