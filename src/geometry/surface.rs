@@ -41,8 +41,9 @@ pub struct SurfaceParams {
     /// Dihedral angle above which an edge may be a sharp feature (SPEC §4 default 30°).
     pub sharp_angle_deg: f64,
     /// An edge over [`SurfaceParams::sharp_angle_deg`] is a crease only if its dihedral
-    /// angle is at least this many times the bend of the surface just beside it (see
-    /// [`crease_contrast`]): a real crease is a fold between two smooth sides, while the
+    /// angle is at least this many times the bend of the surface just beside it (for each of
+    /// its two faces, the smaller bend of the face's other two edges; the larger of the two):
+    /// a real crease is a fold between two smooth sides, while the
     /// faceting of a coarse smooth mesh bends every edge about as much as its neighbours.
     /// 0 keeps every edge over the angle.
     pub crease_contrast: f64,
@@ -132,7 +133,7 @@ impl Surface {
                         None => EdgeClass::Sharp, // the two faces disagree in orientation
                         Some(bend) if bend <= sharp => EdgeClass::Smooth,
                         Some(bend) => {
-                            let beside = crease_contrast(&face_edges, &edges_raw, &bends, i);
+                            let beside = bend_beside(&face_edges, &edges_raw, &bends, i);
                             if params.crease_contrast > 0.0
                                 && bend < params.crease_contrast * beside
                             {
@@ -213,7 +214,7 @@ fn dihedral_angles(
 /// bend of the face's two other edges (a face at a crease corner has two crease edges, but
 /// its third edge lies in a smooth side), the larger of the two faces' values. A fold between
 /// smooth sides has a small value beside it; faceting has values like the edge's own.
-fn crease_contrast(
+fn bend_beside(
     face_edges: &[[u32; 3]],
     edges: &[RawEdge],
     bends: &[Option<f64>],
