@@ -66,10 +66,11 @@ pub struct ContourParams {
     pub join_gap_intervals: f64,
     /// Most a joined curve may turn at the joint, degrees.
     pub join_angle_deg: f64,
-    /// Curves shorter than this many intervals are dropped unless an end touches another
-    /// curve (within [`ContourParams::join_gap_intervals`], or one interval): an isolated
-    /// fragment depicts nothing, while a stub ending at a T-junction shows an occlusion.
-    /// 0 is off.
+    /// Curves shorter than this many intervals are dropped unless they end at a T-junction
+    /// (an end where something starts hiding them lies within
+    /// [`ContourParams::join_gap_intervals`], or one interval, of a longer curve: it shows an
+    /// occlusion) or are a piece of the object's outline: an isolated fragment depicts
+    /// nothing. 0 is off.
     pub min_isolated_intervals: f64,
     /// The view's sample budget ([`MAX_CONTOUR_SAMPLES`]); not part of a configuration file,
     /// so an upload cannot raise it.
