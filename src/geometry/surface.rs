@@ -123,7 +123,7 @@ impl Surface {
             .collect();
         let sharp = params.sharp_angle_deg.to_radians();
         let bends = dihedral_angles(&triangles, &face_normals, &edges_raw);
-        let edges: Vec<Edge> = edges_raw
+        let mut edges: Vec<Edge> = edges_raw
             .iter()
             .enumerate()
             .map(|(i, e)| {
@@ -153,7 +153,6 @@ impl Surface {
                 }
             })
             .collect();
-        let mut edges = edges;
         if params.min_crease_length_norm > 0.0 {
             let min_length = params.min_crease_length_norm * mesh.bbox_diagonal();
             smooth_short_creases(&mut edges, &mesh.positions, min_length);
@@ -233,17 +232,19 @@ fn bend_beside(
     edges[edge].faces.iter().take(2).map(|&f| side(f)).fold(0.0, f64::max)
 }
 
+/// The root of `x` in a union-find forest, halving the path on the way.
+fn find(parent: &mut [u32], mut x: u32) -> u32 {
+    while parent[x as usize] != x {
+        parent[x as usize] = parent[parent[x as usize] as usize];
+        x = parent[x as usize];
+    }
+    x
+}
+
 /// Reclassifies as smooth the sharp edges of every feature line (sharp edges connected
 /// through shared vertices) shorter than `min_length`, world units.
 fn smooth_short_creases(edges: &mut [Edge], positions: &[DVec3], min_length: f64) {
     let mut parent: Vec<u32> = (0..positions.len() as u32).collect();
-    fn find(parent: &mut [u32], mut x: u32) -> u32 {
-        while parent[x as usize] != x {
-            parent[x as usize] = parent[parent[x as usize] as usize];
-            x = parent[x as usize];
-        }
-        x
-    }
     let sharp = |e: &Edge| e.class == EdgeClass::Sharp;
     for e in edges.iter().filter(|e| sharp(e)) {
         let (a, b) = (find(&mut parent, e.v[0]), find(&mut parent, e.v[1]));
@@ -343,13 +344,6 @@ fn split_normals(
 ) -> Vec<DVec3> {
     let n = triangles.len() * 3;
     let mut parent: Vec<u32> = (0..n as u32).collect();
-    fn find(parent: &mut [u32], mut x: u32) -> u32 {
-        while parent[x as usize] != x {
-            parent[x as usize] = parent[parent[x as usize] as usize];
-            x = parent[x as usize];
-        }
-        x
-    }
     let corner_of = |f: u32, v: u32| -> u32 {
         let t = triangles[f as usize];
         3 * f + (0..3).find(|&k| t[k] == v).unwrap_or(0) as u32
