@@ -220,7 +220,8 @@ fn extend(curve: &mut ContourCurve, samples: &[(DVec2, DVec3)]) {
 /// Drops curves shorter than `min_length_px` unless they show an occlusion (an end where
 /// something starts hiding the curve, within `touch_px` of a curve at least that long: a
 /// T-junction) or are a piece of the object's outline (`on_outline`): a short dash of the
-/// outline is a piece of the shape every artist draws.
+/// outline is a piece of the shape every artist draws. Neither keeps a curve that lies all
+/// along a longer one: it only doubles that line.
 fn drop_isolated(
     curves: Vec<VisibleCurve>,
     min_length_px: f64,
@@ -249,11 +250,18 @@ fn drop_isolated(
         .zip(long)
         .filter(|(v, long)| {
             let c = &v.curve;
-            let shows =
-                |end: usize, p: Option<&DVec2>| v.occluded_ends[end] && p.is_some_and(touches);
-            *long
-                || (!c.closed && (shows(0, c.points_px.first()) || shows(1, c.points_px.last())))
-                || (c.kind == CurveKind::Silhouette && on_outline(c))
+            let beside = |p: Option<&DVec2>| p.is_some_and(touches);
+            let shows = |end: usize, p: Option<&DVec2>| v.occluded_ends[end] && beside(p);
+            let junction =
+                !c.closed && (shows(0, c.points_px.first()) || shows(1, c.points_px.last()));
+            let outline = c.kind == CurveKind::Silhouette && on_outline(c);
+            // Ends and middle all beside a longer curve: the piece runs alongside it and
+            // doubles a line already drawn (a noisy contour folding back beside the
+            // outline); it ends at that curve nowhere a T-junction would.
+            let doubles = beside(c.points_px.first())
+                && beside(c.points_px.get(c.points_px.len() / 2))
+                && beside(c.points_px.last());
+            *long || (!doubles && (junction || outline))
         })
         .map(|(v, _)| v)
         .collect()
@@ -364,10 +372,16 @@ mod tests {
         let out = clean(vec![long.clone(), stub.clone(), touching.clone(), far.clone()]);
         assert_eq!(out.len(), 2, "{out:?}");
         assert!(out.contains(&stub.curve));
-        let outline = clean_curves(vec![long, far.clone()], &ContourParams::default(), L, |c| {
+        let outline = clean_curves(vec![long.clone(), far.clone()], &ContourParams::default(), L, |c| {
             c == &far.curve
         });
         assert_eq!(outline.len(), 2, "a piece of the outline stays");
+        // A piece hidden at both ends running 3 px beside the long curve doubles it.
+        let double = line((60.0, 3.0), (76.0, 3.0), s, [true; 2]);
+        assert_eq!(clean(vec![long.clone(), double.clone()]), vec![long.curve.clone()]);
+        let beside_outline =
+            clean_curves(vec![long.clone(), double], &ContourParams::default(), L, |_| true);
+        assert_eq!(beside_outline.len(), 1, "not even on the outline");
         let off = ContourParams { min_isolated_intervals: 0.0, ..ContourParams::default() };
         assert_eq!(clean_curves(vec![touching, far], &off, L, |_| false).len(), 2);
     }

@@ -69,8 +69,9 @@ pub struct ContourParams {
     /// Curves shorter than this many intervals are dropped unless they end at a T-junction
     /// (an end where something starts hiding them lies within
     /// [`ContourParams::join_gap_intervals`], or one interval, of a longer curve: it shows an
-    /// occlusion) or are a piece of the object's outline: an isolated fragment depicts
-    /// nothing. 0 is off.
+    /// occlusion) or are a piece of the object's outline, and do not just run beside a
+    /// longer curve (ends and middle within that distance of it: a doubled line). An
+    /// isolated fragment depicts nothing. 0 is off.
     pub min_isolated_intervals: f64,
     /// The view's sample budget ([`MAX_CONTOUR_SAMPLES`]); not part of a configuration file,
     /// so an upload cannot raise it.
