@@ -47,13 +47,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             .join(" ")
     );
     println!(
-        "| mesh | view | curves | shorter than 5·l | silhouette coverage | hidden samples | ms |"
+        "| mesh | faces drawn | view | curves | shorter than 5·l | silhouette coverage | \
+         input mesh's outline covered | hidden samples | ms |"
     );
-    println!("| --- | --- | --- | --- | --- | --- | --- |");
+    println!("| --- | --- | --- | --- | --- | --- | --- | --- | --- |");
     let mut summary = Vec::new();
     for name in &meshes {
         let mesh = common::load_mesh(name);
-        let surface = Surface::new(mesh, surface_params);
+        let surface = Surface::new(mesh.clone(), surface_params);
         let (mut worst_short, mut worst_coverage, mut hidden_total) = (0.0f64, 1.0f64, 0usize);
         for (v, from) in common::view_directions().into_iter().enumerate() {
             let camera = common::framed(&surface.mesh, common::SQUARE_1024, from);
@@ -64,12 +65,18 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let coverage =
                 silhouette_coverage(&surface.mesh, &camera, &drawing, drawing.spacing_px)
                     .unwrap_or(0.0);
+            // Against the mesh as loaded, before any subdivision: how far the drawing of the
+            // smoother surface strays from the facets' outline.
+            let input_coverage =
+                silhouette_coverage(&mesh, &camera, &drawing, drawing.spacing_px).unwrap_or(0.0);
             let hidden = common::hidden_samples(&surface.mesh, &camera, &drawing).len();
             worst_short = worst_short.max(short);
             worst_coverage = worst_coverage.min(coverage);
             hidden_total += hidden;
             println!(
-                "| {name} | {v} | {} | {:.1}% | {coverage:.3} | {hidden} | {ms:.1} |",
+                "| {name} | {} | {v} | {} | {:.1}% | {coverage:.3} | {input_coverage:.3} | \
+                 {hidden} | {ms:.1} |",
+                surface.triangles.len(),
                 drawing.curves.len(),
                 100.0 * short
             );

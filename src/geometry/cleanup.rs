@@ -372,9 +372,10 @@ mod tests {
         let out = clean(vec![long.clone(), stub.clone(), touching.clone(), far.clone()]);
         assert_eq!(out.len(), 2, "{out:?}");
         assert!(out.contains(&stub.curve));
-        let outline = clean_curves(vec![long.clone(), far.clone()], &ContourParams::default(), L, |c| {
-            c == &far.curve
-        });
+        let outline =
+            clean_curves(vec![long.clone(), far.clone()], &ContourParams::default(), L, |c| {
+                c == &far.curve
+            });
         assert_eq!(outline.len(), 2, "a piece of the outline stays");
         // A piece hidden at both ends running 3 px beside the long curve doubles it.
         let double = line((60.0, 3.0), (76.0, 3.0), s, [true; 2]);

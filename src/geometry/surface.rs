@@ -51,19 +51,35 @@ pub struct SurfaceParams {
     /// than this share of the mesh's bounding-box diagonal is no crease but a few faceted
     /// edges, and is smoothed over. 0 keeps every line.
     pub min_crease_length_norm: f64,
+    /// A mesh with fewer faces than this is Loop-subdivided ([`super::subdivide`]), each
+    /// step four faces for one, creases kept, until it has at least this many (at most
+    /// [`MAX_SUBDIVISION_STEPS`] steps, never past [`MAX_SUBDIVIDED_FACES`]): on a coarse
+    /// mesh the contour runs a facet's width inside the outline. 0 is off.
+    pub subdivide_below_faces: usize,
 }
+
+/// Most Loop steps a coarse mesh is given (64 times its faces).
+pub const MAX_SUBDIVISION_STEPS: usize = 3;
+
+/// A step that would make more faces than this is not taken, whatever a configuration asks.
+pub const MAX_SUBDIVIDED_FACES: usize = 100_000;
 
 impl Default for SurfaceParams {
     fn default() -> Self {
-        Self { sharp_angle_deg: 30.0, crease_contrast: 3.0, min_crease_length_norm: 0.0 }
+        Self {
+            sharp_angle_deg: 30.0,
+            crease_contrast: 3.0,
+            min_crease_length_norm: 0.0,
+            subdivide_below_faces: 4000,
+        }
     }
 }
 
 impl SurfaceParams {
     /// These parameters with every edge over the angle a crease (no crease-contrast or
-    /// feature-length test): the creases as found before issue 13.
+    /// feature-length test) and no subdivision: the surface as prepared before issue 13.
     pub fn every_sharp_edge(self) -> Self {
-        Self { crease_contrast: 0.0, min_crease_length_norm: 0.0, ..self }
+        Self { crease_contrast: 0.0, min_crease_length_norm: 0.0, subdivide_below_faces: 0, ..self }
     }
 }
 
@@ -105,6 +121,31 @@ impl Surface {
     /// is near-linear in the faces (sorting, hashing, breadth-first walks, union-find), with
     /// no recursion whose depth follows the input.
     pub fn prepare(
+        mut mesh: Mesh,
+        params: SurfaceParams,
+        cancel: &CancelFlag,
+    ) -> Result<Self, Cancelled> {
+        for _ in 0..MAX_SUBDIVISION_STEPS {
+            let faces = mesh.triangles.len();
+            if faces >= params.subdivide_below_faces || 4 * faces > MAX_SUBDIVIDED_FACES {
+                break;
+            }
+            // The coarse mesh's creases (contrast test included) decide what stays sharp.
+            let coarse = Self::prepare_once(mesh, params, cancel)?;
+            let (positions, triangles) = super::subdivide::loop_step(
+                &coarse.mesh.positions,
+                &coarse.triangles,
+                &coarse.edges,
+            );
+            // The object space stays the input mesh's: a model's points mean the same.
+            mesh = Mesh { positions, triangles, ..coarse.mesh };
+            cancel.check()?;
+        }
+        Self::prepare_once(mesh, params, cancel)
+    }
+
+    /// [`Surface::prepare`] without subdivision.
+    fn prepare_once(
         mesh: Mesh,
         params: SurfaceParams,
         cancel: &CancelFlag,

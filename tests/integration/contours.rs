@@ -59,11 +59,9 @@ fn uncleaned(name: &str) -> (Surface, ContourParams) {
     (surface, ContourParams::default().without_cleanup())
 }
 
-/// Issue 13's measure of a clean drawing, in 4 views of every shipped mesh: coarse meshes
-/// keep at most 10% fragments (curves shorter than 5·l) or a third fewer than before
-/// (README: the issue's 10% is not met on all of them), fandisk and teapot at most 10% and
-/// no more fragments than before, and the outline stays covered (≥ 0.98; suzanne, 500
-/// faces, whose smoothed-over facets hide parts of its outline, ≥ 0.85 — README).
+/// Issue 13's measure of a clean drawing, in 4 views of every shipped mesh: at most 10%
+/// fragments (curves shorter than 5·l), fandisk and teapot no more fragments than before, and
+/// the outline of the surface drawn (suzanne's subdivided) covered (≥ 0.98).
 #[test]
 fn shipped_meshes_draw_clean_outlines_without_fragments() {
     for name in MESHES {
@@ -76,21 +74,18 @@ fn shipped_meshes_draw_clean_outlines_without_fragments() {
                 extract_contours(&raw, &camera, &raw_params, &CancelFlag::never()).unwrap();
             let (share, share_before) =
                 (short_curve_share(&drawing, 5.0), short_curve_share(&before, 5.0));
+            assert!(share <= 0.10, "{name} view {v}: {share:.3} (before {share_before:.3})");
             if ["fandisk", "teapot"].contains(&name) {
                 let fragments =
                     |d: &Contours| (short_curve_share(d, 5.0) * d.curves.len() as f64).round();
                 assert!(
-                    share <= 0.10 && fragments(&drawing) <= fragments(&before),
-                    "{name} view {v}: {share:.3} (before {share_before:.3})"
+                    fragments(&drawing) <= fragments(&before),
+                    "{name} view {v}: more fragments"
                 );
-            } else {
-                let bound = (0.65 * share_before).max(0.10);
-                assert!(share <= bound, "{name} view {v}: {share:.3} (before {share_before:.3})");
             }
             let coverage =
                 silhouette_coverage(&cleaned.mesh, &camera, &drawing, drawing.spacing_px).unwrap();
-            let floor = if name == "suzanne" { 0.85 } else { 0.98 };
-            assert!(coverage >= floor, "{name} view {v}: silhouette coverage {coverage:.3}");
+            assert!(coverage >= 0.98, "{name} view {v}: silhouette coverage {coverage:.3}");
         }
     }
 }
@@ -106,11 +101,7 @@ fn fandisk_keeps_every_crease_and_the_cow_loses_its_faceting() {
             .filter(|e| e.class == EdgeClass::Sharp)
             .count()
     };
-    let all = SurfaceParams {
-        crease_contrast: 0.0,
-        min_crease_length_norm: 0.0,
-        ..SurfaceParams::default()
-    };
+    let all = SurfaceParams::default().every_sharp_edge();
     let (fandisk, fandisk_all) =
         (creases("fandisk", SurfaceParams::default()), creases("fandisk", all));
     assert!(
