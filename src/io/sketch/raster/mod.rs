@@ -32,6 +32,15 @@ use super::{Sketch, SketchError, SketchLimits, SketchReport};
 use crate::io::camera::ImageSize;
 
 /// The 8 neighbours as (dx, dy), y down.
+/// At a junction, a branch's direction is measured over this many line widths from it
+/// (at least [`CONTINUE_REACH_MIN_PX`]): far enough that the blob thinning leaves at a
+/// junction does not bend it. Chosen on seeds 1–4 of `examples/raster_report.rs` among 2, 3
+/// and 5 (matching precision 0.049 below the vector sketch's without continuation, 0.033
+/// with 2 or 3, 0.036 with 5, means over the variants); on seeds 101–104 it moves precision
+/// by nothing (0.065 → 0.063 below) and chamfer by −5% (docs/raster-report.md).
+const CONTINUE_REACH_WIDTHS: f64 = 2.0;
+const CONTINUE_REACH_MIN_PX: f64 = 8.0;
+
 const NEIGHBOURS: [(isize, isize); 8] =
     [(-1, -1), (0, -1), (1, -1), (-1, 0), (1, 0), (-1, 1), (0, 1), (1, 1)];
 
@@ -95,9 +104,10 @@ pub(super) fn parse_raster(
         return Err(SketchError::TooManyPoints { limit: limits.max_points });
     }
     let line_width_px = (ink_px as f64 / skeleton_px.max(1) as f64).max(1.0);
+    let reach_px = (CONTINUE_REACH_WIDTHS * line_width_px).max(CONTINUE_REACH_MIN_PX);
     // A spur shorter than the line is wide is a bump of its outline; a branch shorter than
     // twice the width is a dot or a remainder of one.
-    let branches = trace::trace(&skeleton, line_width_px.max(2.0));
+    let branches = trace::trace(&skeleton, line_width_px.max(2.0), reach_px);
     let branch_count = branches.len();
     drop(skeleton);
     let min_length_px = (2.0 * line_width_px).max(4.0);

@@ -1,7 +1,8 @@
 //! Stage 4: the skeleton to polylines. The skeleton's pixels form a graph (8-neighbours);
 //! its nodes are the ends (one neighbour) and the junctions (three or more; adjacent junction
 //! pixels are one junction, placed at their centroid). Every branch between two nodes is one
-//! polyline, and a loop with no node is one closed polyline: junctions split strokes.
+//! polyline, and a loop with no node is one closed polyline: junctions split strokes, except
+//! that the two branches continuing each other straight through a junction stay one.
 //!
 //! Thinning grows a short spur wherever a line's outline has a bump (pencil grain, a JPEG
 //! block); a branch from an end to a junction shorter than the line is wide is such a spur
@@ -44,8 +45,9 @@ fn neighbours(skeleton: &Plane, i: usize) -> impl Iterator<Item = usize> + '_ {
 }
 
 /// Traces `skeleton` (1 on the skeleton) into branches; spurs shorter than `spur_px` are
-/// removed first.
-pub(super) fn trace(skeleton: &Plane, spur_px: f64) -> Vec<Branch> {
+/// removed first, and at junctions the branches that continue each other (directions
+/// measured over `reach_px`; 0 splits every junction) stay one.
+pub(super) fn trace(skeleton: &Plane, spur_px: f64, reach_px: f64) -> Vec<Branch> {
     let w = skeleton.width;
     let pixels: Vec<usize> = (0..skeleton.data.len()).filter(|&i| skeleton.data[i] != 0).collect();
     let degree: HashMap<usize, usize> =
@@ -129,7 +131,7 @@ pub(super) fn trace(skeleton: &Plane, spur_px: f64) -> Vec<Branch> {
         edges.push(Edge { ends: None, branch: Branch { points_px, closed: true } });
     }
     let edges = prune_spurs(edges, &node_is_end, spur_px);
-    merge_through(edges, node_px.len())
+    merge_through(edges, &node_px, reach_px)
 }
 
 /// Walks from node pixel `from` through `first` along pixels of degree 2, marking them
@@ -186,9 +188,17 @@ fn prune_spurs(edges: Vec<Edge>, node_is_end: &[bool], spur_px: f64) -> Vec<Edge
         .collect()
 }
 
+/// Most a stroke may turn where it is continued through a junction, degrees.
+const CONTINUE_ANGLE_DEG: f64 = 30.0;
+
 /// Joins the two branches at every node that has exactly two (a junction whose spur was
-/// removed, or a loop's one node), so only real ends and junctions split strokes.
-fn merge_through(edges: Vec<Edge>, nodes: usize) -> Vec<Branch> {
+/// removed, or a loop's one node), so only real ends and junctions split strokes. At a
+/// junction of three or more, the two branches that continue each other best (their
+/// directions over `reach_px` from the node within [`CONTINUE_ANGLE_DEG`] of a straight line)
+/// are one stroke and the others end there: a T-junction's bar stays whole, its stem ends
+/// on it, as in the drawing it was scanned from; a crossing keeps both lines.
+fn merge_through(edges: Vec<Edge>, node_px: &[DVec2], reach_px: f64) -> Vec<Branch> {
+    let nodes = node_px.len();
     let mut edges: Vec<Option<Edge>> = edges.into_iter().map(Some).collect();
     let mut at: Vec<Vec<usize>> = vec![Vec::new(); nodes];
     for (k, e) in edges.iter().enumerate() {
@@ -199,42 +209,114 @@ fn merge_through(edges: Vec<Edge>, nodes: usize) -> Vec<Branch> {
     }
     // Every merge removes an edge or closes one: at most one per edge.
     for node in 0..nodes {
-        if at[node].len() != 2 {
-            continue;
-        }
-        let (k1, k2) = (at[node][0], at[node][1]);
-        at[node].clear();
-        if k1 == k2 {
-            if let Some(e) = edges[k1].as_mut() {
-                e.ends = None;
-                e.branch.closed = true;
-                e.branch.points_px.pop();
-            }
-            continue;
-        }
-        let (Some(mut e1), Some(mut e2)) = (edges[k1].take(), edges[k2].take()) else { continue };
-        let (Some((a1, b1)), Some((a2, b2))) = (e1.ends, e2.ends) else { continue };
-        // e1 ends at `node`, e2 starts there.
-        let start = if b1 == node {
-            a1
+        let pairs = if at[node].len() == 2 {
+            vec![(at[node][0], at[node][1])]
         } else {
-            e1.branch.points_px.reverse();
-            b1
+            continuations(&edges, &at[node], node, node_px[node], reach_px)
         };
-        let end = if a2 == node {
-            b2
-        } else {
-            e2.branch.points_px.reverse();
-            a2
-        };
-        e1.branch.points_px.extend(e2.branch.points_px.into_iter().skip(1));
-        e1.ends = Some((start, end));
-        for k in at[end].iter_mut().filter(|k| **k == k2) {
-            *k = k1;
+        for (k1, k2) in pairs {
+            at[node].retain(|&k| k != k1 && k != k2);
+            merge_at(&mut edges, &mut at, node, k1, k2);
         }
-        edges[k1] = Some(e1);
     }
     edges.into_iter().flatten().map(|e| e.branch).collect()
+}
+
+/// The pairs of branches at junction `node` that continue each other, straightest first,
+/// each branch in one pair at most; branches with both ends there take no part.
+fn continuations(
+    edges: &[Option<Edge>],
+    incident: &[usize],
+    node: usize,
+    at_px: DVec2,
+    reach_px: f64,
+) -> Vec<(usize, usize)> {
+    if reach_px <= 0.0 {
+        return Vec::new();
+    }
+    // The direction each branch leaves the node in: towards its point `reach_px` along it.
+    let outward: Vec<(usize, DVec2)> = incident
+        .iter()
+        .filter_map(|&k| {
+            let e = edges[k].as_ref()?;
+            let (a, b) = e.ends?;
+            if a == b {
+                return None;
+            }
+            let points = &e.branch.points_px;
+            let from_start = a == node;
+            let mut travelled = 0.0;
+            let mut far = at_px;
+            for i in 1..points.len() {
+                let (p, q) = if from_start {
+                    (points[i - 1], points[i])
+                } else {
+                    (points[points.len() - i], points[points.len() - 1 - i])
+                };
+                travelled += p.distance(q);
+                far = q;
+                if travelled >= reach_px {
+                    break;
+                }
+            }
+            let d = (far - at_px).normalize_or_zero();
+            (d != DVec2::ZERO).then_some((k, d))
+        })
+        .collect();
+    let straight = -CONTINUE_ANGLE_DEG.to_radians().cos();
+    let mut candidates: Vec<(f64, usize, usize)> = Vec::new();
+    for (i, &(k1, d1)) in outward.iter().enumerate() {
+        for &(k2, d2) in &outward[i + 1..] {
+            let cos = d1.dot(d2);
+            if cos <= straight {
+                candidates.push((cos, k1, k2));
+            }
+        }
+    }
+    candidates.sort_by(|x, y| x.0.total_cmp(&y.0));
+    let mut taken: HashSet<usize> = HashSet::new();
+    let mut pairs = Vec::new();
+    for (_, k1, k2) in candidates {
+        if !taken.contains(&k1) && !taken.contains(&k2) {
+            taken.extend([k1, k2]);
+            pairs.push((k1, k2));
+        }
+    }
+    pairs
+}
+
+/// Joins branches `k1` and `k2` at `node` into `k1` (or closes `k1` when they are one loop),
+/// repointing `k2`'s other end to it.
+fn merge_at(edges: &mut [Option<Edge>], at: &mut [Vec<usize>], node: usize, k1: usize, k2: usize) {
+    if k1 == k2 {
+        if let Some(e) = edges[k1].as_mut() {
+            e.ends = None;
+            e.branch.closed = true;
+            e.branch.points_px.pop();
+        }
+        return;
+    }
+    let (Some(mut e1), Some(mut e2)) = (edges[k1].take(), edges[k2].take()) else { return };
+    let (Some((a1, b1)), Some((a2, b2))) = (e1.ends, e2.ends) else { return };
+    // e1 ends at `node`, e2 starts there.
+    let start = if b1 == node {
+        a1
+    } else {
+        e1.branch.points_px.reverse();
+        b1
+    };
+    let end = if a2 == node {
+        b2
+    } else {
+        e2.branch.points_px.reverse();
+        a2
+    };
+    e1.branch.points_px.extend(e2.branch.points_px.into_iter().skip(1));
+    e1.ends = Some((start, end));
+    for k in at[end].iter_mut().filter(|k| **k == k2) {
+        *k = k1;
+    }
+    edges[k1] = Some(e1);
 }
 
 #[cfg(test)]
@@ -251,7 +333,7 @@ mod tests {
         let skeleton = plane(40, 40, |x, y| {
             (y == 10 && (5..=35).contains(&x)) || (x == 20 && (10..=30).contains(&y))
         });
-        let branches = trace(&skeleton, 2.0);
+        let branches = trace(&skeleton, 2.0, 0.0);
         assert_eq!(branches.len(), 3, "{branches:?}");
         let junction = DVec2::new(20.5, 10.5);
         for b in &branches {
@@ -264,6 +346,33 @@ mod tests {
     }
 
     #[test]
+    fn a_t_junction_keeps_its_bar_whole_and_a_crossing_both_lines() {
+        let t = plane(40, 40, |x, y| {
+            (y == 10 && (5..=35).contains(&x)) || (x == 20 && (10..=30).contains(&y))
+        });
+        let mut lengths: Vec<f64> =
+            trace(&t, 2.0, 6.0).iter().map(|b| length_px(&b.points_px)).collect();
+        lengths.sort_by(f64::total_cmp);
+        assert_eq!(lengths.len(), 2, "{lengths:?}");
+        assert!((lengths[0] - 20.0).abs() < 1.0 && (lengths[1] - 30.0).abs() < 1.0);
+        let x = plane(40, 40, |x, y| {
+            (y == 20 && (5..=35).contains(&x)) || (x == 20 && (5..=35).contains(&y))
+        });
+        let lines = trace(&x, 2.0, 6.0);
+        assert_eq!(lines.len(), 2, "{lines:?}");
+        for line in &lines {
+            let (a, b) = (line.points_px[0], *line.points_px.last().unwrap());
+            assert!(a.x == b.x || a.y == b.y, "a straight line through: {a} → {b}");
+        }
+        // A corner at a junction is no continuation: a Y splits into three.
+        let y = plane(40, 40, |x, y| {
+            (x == 20 && (20..=35).contains(&y))
+                || (y < 20 && (x as i64 - 20).abs() == 20 - y as i64 && y >= 8)
+        });
+        assert_eq!(trace(&y, 2.0, 6.0).len(), 3);
+    }
+
+    #[test]
     fn a_circle_gives_one_closed_branch() {
         let ring = |x: usize, y: usize| {
             let r = ((x as f64 - 30.0).powi(2) + (y as f64 - 30.0).powi(2)).sqrt();
@@ -271,7 +380,7 @@ mod tests {
         };
         let mut skeleton = plane(60, 60, ring);
         super::super::thin::thin(&mut skeleton);
-        let branches = trace(&skeleton, 3.0);
+        let branches = trace(&skeleton, 3.0, 6.0);
         assert_eq!(branches.len(), 1, "{branches:?}");
         assert!(branches[0].closed);
         let r: Vec<f64> =
@@ -284,7 +393,7 @@ mod tests {
         let skeleton = plane(40, 20, |x, y| {
             (y == 10 && (2..=37).contains(&x)) || (x == 20 && (11..=12).contains(&y))
         });
-        let branches = trace(&skeleton, 4.0);
+        let branches = trace(&skeleton, 4.0, 6.0);
         assert_eq!(branches.len(), 1, "{branches:?}");
         assert!((length_px(&branches[0].points_px) - 35.0).abs() < 0.5);
     }
