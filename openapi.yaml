@@ -385,6 +385,41 @@ paths:
           $ref: '#/components/responses/MethodNotAllowed'
         '408':
           $ref: '#/components/responses/Timeout'
+  /v1/training-jobs/{id}/events:
+    get:
+      summary: The job's live events (Server-Sent Events), until it ends.
+      description: |-
+        `event: progress` (with an increasing `id:`; data: one line of `TrainingProgress` JSON)
+        at the start and whenever the job's status, stage, progress, iteration or loss changed
+        (the store is read every 250 ms); `event: end` (data: the whole `TrainingJob`) once it
+        succeeded, failed or was cancelled, and the stream closes; a job already ended gets one
+        `progress` and its `end` at once. A comment line every 15 s keeps an idle stream open.
+        The stream is bounded: after `HP_MAX_EVENT_STREAM_SECS` (or when the server stops) it sends
+        `event: timeout` and closes, and the client reconnects; `event: error` (a problem document)
+        if the job is deleted meanwhile. It is not subject to the request timeout.
+      operationId: trainingJobEvents
+      parameters:
+      - name: id
+        in: path
+        description: The job's id (a UUID).
+        required: true
+        schema:
+          type: string
+      responses:
+        '200':
+          description: 'The event stream: `progress` events (data: `TrainingProgress`), then `end` (data: `TrainingJob`), or `timeout`.'
+          content:
+            text/event-stream:
+              schema:
+                type: string
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '408':
+          $ref: '#/components/responses/Timeout'
   /v1/models:
     get:
       summary: Models, oldest first.
@@ -846,6 +881,48 @@ components:
       - succeeded
       - failed
       - cancelled
+    LossTerms:
+      type: object
+      description: |-
+        The five loss terms of one training iteration, unweighted (`learning::train::LossTerms`;
+        their weighted sum is the job's `loss`). A term that is not finite is null.
+      required:
+      - data
+      - shape
+      - slope
+      - smoothness
+      - depth
+      properties:
+        data:
+          type:
+          - number
+          - 'null'
+          format: double
+          description: '`L_data`: the deviated drawing''s distance to the matched strokes.'
+        shape:
+          type:
+          - number
+          - 'null'
+          format: double
+          description: '`L_shape`: local shape preservation.'
+        slope:
+          type:
+          - number
+          - 'null'
+          format: double
+          description: '`L_slope`: edges keeping their analytic direction.'
+        smoothness:
+          type:
+          - number
+          - 'null'
+          format: double
+          description: '`L_S`: smoothness of the deviation over the object (0 for the 2D ablation).'
+        depth:
+          type:
+          - number
+          - 'null'
+          format: double
+          description: '`L_depth`: depth order of sample pairs (0 for the 2D ablation).'
     Mesh:
       type: object
       description: A stored mesh (its OBJ bytes are not sent back).
@@ -1110,6 +1187,9 @@ components:
             - stage
             - progress
             - loss
+            - iteration
+            - iterations
+            - loss_terms
             - attempts
             - error
             - model_id
@@ -1147,6 +1227,27 @@ components:
                 - 'null'
                 format: double
                 description: Current total loss.
+              iteration:
+                type:
+                - integer
+                - 'null'
+                format: int64
+                description: |-
+                  The current stage's iteration, from 1 (null before the first one and while the
+                  camera is fitted).
+                minimum: 1
+              iterations:
+                type:
+                - integer
+                - 'null'
+                format: int64
+                description: Iterations the current stage has.
+                minimum: 1
+              loss_terms:
+                oneOf:
+                - type: 'null'
+                - $ref: '#/components/schemas/LossTerms'
+                  description: The unweighted loss terms of that iteration (null before the first one).
               attempts:
                 type: integer
                 format: int64
@@ -1369,6 +1470,9 @@ components:
       - stage
       - progress
       - loss
+      - iteration
+      - iterations
+      - loss_terms
       - attempts
       - error
       - model_id
@@ -1406,6 +1510,27 @@ components:
           - 'null'
           format: double
           description: Current total loss.
+        iteration:
+          type:
+          - integer
+          - 'null'
+          format: int64
+          description: |-
+            The current stage's iteration, from 1 (null before the first one and while the
+            camera is fitted).
+          minimum: 1
+        iterations:
+          type:
+          - integer
+          - 'null'
+          format: int64
+          description: Iterations the current stage has.
+          minimum: 1
+        loss_terms:
+          oneOf:
+          - type: 'null'
+          - $ref: '#/components/schemas/LossTerms'
+            description: The unweighted loss terms of that iteration (null before the first one).
         attempts:
           type: integer
           format: int64
@@ -1496,6 +1621,60 @@ components:
           - boolean
           - 'null'
           description: Scale a sketch drawn for another image size.
+    TrainingProgress:
+      type: object
+      description: |-
+        A training job's progress: the `data` of its event stream's `progress` events
+        (`GET /v1/training-jobs/{id}/events`): the fields of a `TrainingJob` that move while it
+        trains.
+      required:
+      - status
+      - stage
+      - progress
+      - iteration
+      - iterations
+      - loss
+      - loss_terms
+      properties:
+        status:
+          $ref: '#/components/schemas/JobStatus'
+          description: Where the job is in its life.
+        stage:
+          type:
+          - string
+          - 'null'
+          description: The stage (as in the job).
+        progress:
+          type: number
+          format: double
+          description: Fraction of the training's iterations done, 0 to 1.
+          maximum: 1
+          minimum: 0
+        iteration:
+          type:
+          - integer
+          - 'null'
+          format: int64
+          description: The current stage's iteration, from 1.
+          minimum: 1
+        iterations:
+          type:
+          - integer
+          - 'null'
+          format: int64
+          description: Iterations the current stage has.
+          minimum: 1
+        loss:
+          type:
+          - number
+          - 'null'
+          format: double
+          description: Current total loss.
+        loss_terms:
+          oneOf:
+          - type: 'null'
+          - $ref: '#/components/schemas/LossTerms'
+            description: The iteration's unweighted loss terms.
   responses:
     BadRequest:
       description: Malformed request (a parameter, a missing or unknown field).

@@ -185,6 +185,13 @@ pub struct ServeArgs {
         default_value_t = defaults::IDEMPOTENCY_TTL.as_secs()
     )]
     pub idempotency_ttl_secs: u64,
+    /// Seconds a training job's event stream stays open at most (then `event: timeout`).
+    #[arg(
+        long,
+        env = "HP_MAX_EVENT_STREAM_SECS",
+        default_value_t = defaults::MAX_EVENT_STREAM.as_secs()
+    )]
+    pub max_event_stream_secs: u64,
 }
 
 /// `work-job`: the service starts it for each run of a training job (not for use by hand).
@@ -893,6 +900,7 @@ fn serve(args: ServeArgs, quiet: bool) -> Result<(), CliError> {
         header_read_timeout: std::time::Duration::from_secs(args.header_read_timeout_secs.max(1)),
         metrics_token: args.metrics_token.filter(|t| !t.is_empty()),
         idempotency_ttl: std::time::Duration::from_secs(args.idempotency_ttl_secs.max(1)),
+        max_event_stream: std::time::Duration::from_secs(args.max_event_stream_secs.max(1)),
     };
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .enable_all()

@@ -67,6 +67,9 @@ pub mod defaults {
     pub const HEADER_READ_TIMEOUT: Duration = Duration::from_secs(10);
     /// How long an `Idempotency-Key` is remembered.
     pub const IDEMPOTENCY_TTL: Duration = Duration::from_secs(24 * 3600);
+    /// The longest a training job's event stream stays open (then `event: timeout`; the
+    /// client reconnects): the default training ends well within it.
+    pub const MAX_EVENT_STREAM: Duration = Duration::from_secs(3600);
 }
 
 /// Everything that configures a server (CLI flags / `HP_*` env, see `cli::ServeArgs`).
@@ -131,6 +134,9 @@ pub struct ServiceConfig {
     pub metrics_token: Option<String>,
     /// How long an `Idempotency-Key` and its first response are kept.
     pub idempotency_ttl: Duration,
+    /// The longest a training job's event stream (`/v1/training-jobs/{id}/events`) stays
+    /// open; it ends with `event: timeout` then.
+    pub max_event_stream: Duration,
 }
 
 impl Default for ServiceConfig {
@@ -162,6 +168,7 @@ impl Default for ServiceConfig {
             header_read_timeout: defaults::HEADER_READ_TIMEOUT,
             metrics_token: None,
             idempotency_ttl: defaults::IDEMPOTENCY_TTL,
+            max_event_stream: defaults::MAX_EVENT_STREAM,
         }
     }
 }

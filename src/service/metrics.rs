@@ -28,6 +28,8 @@ pub struct Metrics {
     cached_models: IntGauge,
     cached_meshes: IntGauge,
     renders: IntGauge,
+    /// Kept up to date by the streams themselves ([`Metrics::event_stream_opened`]).
+    event_streams: IntGauge,
     /// Held while the scrape-time values are set and gathered, so two scrapes at once
     /// cannot mix their values.
     scrape: Mutex<()>,
@@ -77,6 +79,10 @@ impl Metrics {
             "hp_renders_in_progress",
             "Render slots held: renders preparing a mesh, loading a model or drawing.",
         )?;
+        let event_streams = IntGauge::new(
+            "hp_event_streams_open",
+            "Training jobs' event streams (/v1/training-jobs/{id}/events) open now.",
+        )?;
         let build = IntGauge::with_opts(build_info())?;
         build.set(1);
         registry.register(Box::new(requests.clone()))?;
@@ -87,6 +93,7 @@ impl Metrics {
         registry.register(Box::new(cached_models.clone()))?;
         registry.register(Box::new(cached_meshes.clone()))?;
         registry.register(Box::new(renders.clone()))?;
+        registry.register(Box::new(event_streams.clone()))?;
         registry.register(Box::new(build))?;
         #[cfg(target_os = "linux")]
         registry.register(Box::new(prometheus::process_collector::ProcessCollector::for_self()))?;
@@ -100,8 +107,16 @@ impl Metrics {
             cached_models,
             cached_meshes,
             renders,
+            event_streams,
             scrape: Mutex::new(()),
         })
+    }
+
+    /// Counts an open event stream until the guard is dropped (the stream ended, or its
+    /// client went away and the server dropped it).
+    pub fn event_stream_opened(&self) -> OpenGauge {
+        self.event_streams.inc();
+        OpenGauge(self.event_streams.clone())
     }
 
     /// Counts one answered request and its latency (`seconds`); `route` is the matched
@@ -139,6 +154,15 @@ impl Metrics {
             tracing::error!(error = %e, "cannot encode the metrics");
         }
         out
+    }
+}
+
+/// One unit of a gauge of things open, given back when dropped.
+pub struct OpenGauge(IntGauge);
+
+impl Drop for OpenGauge {
+    fn drop(&mut self) {
+        self.0.dec();
     }
 }
 

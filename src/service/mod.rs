@@ -10,6 +10,7 @@ pub mod cache;
 mod config;
 pub mod connections;
 pub mod error;
+pub mod events;
 pub mod healthcheck;
 pub mod metrics;
 pub mod resources;

@@ -5,10 +5,11 @@
 
 use std::fmt;
 
-use serde::{Serialize, Serializer};
+use serde::{Deserialize, Serialize, Serializer};
 use utoipa::ToSchema;
 
 use crate::learning::model_file::sha256_hex;
+use crate::learning::train::LossTerms;
 
 /// Where a training job is in its life. Stored as lowercase TEXT, sent as lowercase JSON.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, sqlx::Type, ToSchema)]
@@ -219,6 +220,17 @@ pub struct TrainingJobView {
     /// Current total loss.
     #[schema(required = true)]
     pub loss: Option<f64>,
+    /// The current stage's iteration, from 1 (null before the first one and while the
+    /// camera is fitted).
+    #[schema(required = true, minimum = 1)]
+    pub iteration: Option<i64>,
+    /// Iterations the current stage has.
+    #[schema(required = true, minimum = 1)]
+    pub iterations: Option<i64>,
+    /// The unweighted loss terms of that iteration (null before the first one).
+    #[serde(serialize_with = "json_text_or_null")]
+    #[schema(value_type = Option<LossTermsView>, required = true)]
+    pub loss_terms: Option<String>,
     /// Times the job was started (a crash re-queues it).
     pub attempts: i64,
     /// Why it failed.
@@ -241,6 +253,84 @@ pub struct TrainingJobView {
     /// When any of its fields last changed.
     #[schema(format = DateTime)]
     pub updated_at: String,
+}
+
+/// A training job's progress: the `data` of its event stream's `progress` events
+/// (`GET /v1/training-jobs/{id}/events`): the fields of a `TrainingJob` that move while it
+/// trains.
+#[derive(Debug, Clone, Serialize, ToSchema)]
+#[schema(as = TrainingProgress)]
+pub struct TrainingProgressView {
+    /// Where the job is in its life.
+    pub status: JobStatus,
+    /// The stage (as in the job).
+    #[schema(required = true)]
+    pub stage: Option<String>,
+    /// Fraction of the training's iterations done, 0 to 1.
+    #[schema(minimum = 0, maximum = 1)]
+    pub progress: f64,
+    /// The current stage's iteration, from 1.
+    #[schema(required = true, minimum = 1)]
+    pub iteration: Option<i64>,
+    /// Iterations the current stage has.
+    #[schema(required = true, minimum = 1)]
+    pub iterations: Option<i64>,
+    /// Current total loss.
+    #[schema(required = true)]
+    pub loss: Option<f64>,
+    /// The iteration's unweighted loss terms.
+    #[serde(serialize_with = "json_text_or_null")]
+    #[schema(value_type = Option<LossTermsView>, required = true)]
+    pub loss_terms: Option<String>,
+}
+
+impl From<&TrainingJobView> for TrainingProgressView {
+    fn from(job: &TrainingJobView) -> Self {
+        TrainingProgressView {
+            status: job.status,
+            stage: job.stage.clone(),
+            progress: job.progress,
+            iteration: job.iteration,
+            iterations: job.iterations,
+            loss: job.loss,
+            loss_terms: job.loss_terms.clone(),
+        }
+    }
+}
+
+/// The five loss terms of one training iteration, unweighted (`learning::train::LossTerms`;
+/// their weighted sum is the job's `loss`). A term that is not finite is null.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize, ToSchema)]
+#[schema(as = LossTerms)]
+pub struct LossTermsView {
+    /// `L_data`: the deviated drawing's distance to the matched strokes.
+    #[schema(required = true)]
+    pub data: Option<f64>,
+    /// `L_shape`: local shape preservation.
+    #[schema(required = true)]
+    pub shape: Option<f64>,
+    /// `L_slope`: edges keeping their analytic direction.
+    #[schema(required = true)]
+    pub slope: Option<f64>,
+    /// `L_S`: smoothness of the deviation over the object (0 for the 2D ablation).
+    #[schema(required = true)]
+    pub smoothness: Option<f64>,
+    /// `L_depth`: depth order of sample pairs (0 for the 2D ablation).
+    #[schema(required = true)]
+    pub depth: Option<f64>,
+}
+
+impl From<LossTerms> for LossTermsView {
+    fn from(t: LossTerms) -> Self {
+        let finite = |v: f64| v.is_finite().then_some(v);
+        LossTermsView {
+            data: finite(t.data),
+            shape: finite(t.shape),
+            slope: finite(t.slope),
+            smoothness: finite(t.smoothness),
+            depth: finite(t.depth),
+        }
+    }
 }
 
 /// A stored model's metadata and metrics (the file itself: `/v1/models/{id}/file`).

@@ -8,7 +8,7 @@ use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePoolOptions, S
 use sqlx::{FromRow, SqlitePool};
 
 use super::resources::{
-    JobId, JobStatus, MeshId, MeshView, ModelId, ModelView, Page, TrainingJobView,
+    JobId, JobStatus, LossTermsView, MeshId, MeshView, ModelId, ModelView, Page, TrainingJobView,
 };
 use crate::learning::model_file::ModelMetadata;
 
@@ -137,9 +137,13 @@ pub async fn delete_mesh(db: &SqlitePool, id: &MeshId) -> Result<Option<bool>, s
 
 /// The columns of a [`TrainingJobView`].
 const JOB_COLUMNS: &str = concat!(
-    "id, status, mesh_id, stage, progress, loss, attempts, error, model_id, training_seconds, ",
-    "created_at, started_at, finished_at, updated_at"
+    "id, status, mesh_id, stage, progress, loss, iteration, iterations, loss_terms, attempts, error, ",
+    "model_id, training_seconds, created_at, started_at, finished_at, updated_at"
 );
+
+/// The assignments that forget a job's progress: a run starts from nothing.
+const CLEAR_PROGRESS: &str =
+    "stage = NULL, progress = 0, loss = NULL, iteration = NULL, iterations = NULL, loss_terms = NULL";
 
 /// A job to queue, its inputs checked.
 pub struct NewJob<'a> {
@@ -240,7 +244,7 @@ pub struct ClaimedJob {
 pub async fn claim_job(db: &SqlitePool) -> Result<Option<ClaimedJob>, sqlx::Error> {
     sqlx::query_as(&format!(
         "UPDATE jobs SET status = 'running', attempts = attempts + 1, started_at = {NOW}, \
-         updated_at = {NOW}, stage = NULL, progress = 0, loss = NULL
+         updated_at = {NOW}, {CLEAR_PROGRESS}
          WHERE id = (SELECT id FROM jobs WHERE status = 'queued' ORDER BY seq LIMIT 1)
          RETURNING id, mesh_id, sketch, camera, config, rescale_sketch, attempts"
     ))
@@ -248,21 +252,37 @@ pub async fn claim_job(db: &SqlitePool) -> Result<Option<ClaimedJob>, sqlx::Erro
     .await
 }
 
-/// A running job's stage, progress (0–1) and loss (not finite: stored as null).
-pub async fn update_progress(
-    db: &SqlitePool,
-    id: &str,
-    stage: &str,
-    progress: f64,
-    loss: f64,
-) -> Result<(), sqlx::Error> {
+/// Where a running job's training is, as its worker reports it.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Progress {
+    /// The stage's name.
+    pub stage: String,
+    /// The whole job's progress, 0–1.
+    pub fraction: f64,
+    /// The total loss of the last iteration (not finite: stored as null).
+    pub loss: f64,
+    /// The stage's iteration, from 1 (None while the camera is fitted).
+    pub iteration: Option<usize>,
+    /// Iterations the stage has.
+    pub iterations: Option<usize>,
+    /// The iteration's loss terms.
+    pub loss_terms: Option<LossTermsView>,
+}
+
+/// Writes a running job's progress.
+pub async fn update_progress(db: &SqlitePool, id: &str, p: &Progress) -> Result<(), sqlx::Error> {
+    let count = |n: Option<usize>| n.map(|n| i64::try_from(n).unwrap_or(i64::MAX));
+    let terms = p.loss_terms.as_ref().and_then(|t| serde_json::to_string(t).ok());
     sqlx::query(&format!(
-        "UPDATE jobs SET stage = ?, progress = ?, loss = ?, updated_at = {NOW} \
-         WHERE id = ? AND status = 'running'"
+        "UPDATE jobs SET stage = ?, progress = ?, loss = ?, iteration = ?, iterations = ?, \
+         loss_terms = ?, updated_at = {NOW} WHERE id = ? AND status = 'running'"
     ))
-    .bind(stage)
-    .bind(progress)
-    .bind(if loss.is_finite() { Some(loss) } else { None })
+    .bind(&p.stage)
+    .bind(p.fraction)
+    .bind(if p.loss.is_finite() { Some(p.loss) } else { None })
+    .bind(count(p.iteration))
+    .bind(count(p.iterations))
+    .bind(terms)
     .bind(id)
     .execute(db)
     .await?;
@@ -303,8 +323,8 @@ pub async fn finish_job(
         ),
         JobEnd::Requeued => (
             format!(
-                "UPDATE jobs SET status = 'queued', attempts = MAX(attempts - 1, 0), stage = NULL, \
-                 progress = 0, updated_at = {NOW}, training_seconds = training_seconds + ? \
+                "UPDATE jobs SET status = 'queued', attempts = MAX(attempts - 1, 0), \
+                 {CLEAR_PROGRESS}, updated_at = {NOW}, training_seconds = training_seconds + ? \
                  WHERE id = ?"
             ),
             None,
@@ -456,7 +476,7 @@ pub async fn recover_interrupted(
     .await?
     .rows_affected();
     let requeued = sqlx::query(&format!(
-        "UPDATE jobs SET status = 'queued', stage = NULL, progress = 0, updated_at = {NOW} \
+        "UPDATE jobs SET status = 'queued', {CLEAR_PROGRESS}, updated_at = {NOW} \
          WHERE status = 'running'"
     ))
     .execute(&mut *tx)

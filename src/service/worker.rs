@@ -57,11 +57,10 @@ const ADDRESS_SPACE_PER_THREAD_BYTES: u64 = 128 << 20;
 
 const MIB: u64 = 1 << 20;
 
+/// The latest progress the worker process reported, and a count of its reports.
 #[derive(Clone, Default)]
 struct Snapshot {
-    stage: String,
-    fraction: f64,
-    loss: f64,
+    progress: store::Progress,
     version: u64,
 }
 
@@ -208,8 +207,7 @@ async fn follow_progress(
                 let s = snapshot.lock().map(|s| s.clone()).unwrap_or_default();
                 if s.version != written {
                     written = s.version;
-                    let stored = store::update_progress(&state.db, id, &s.stage, s.fraction, s.loss);
-                    if let Err(e) = stored.await {
+                    if let Err(e) = store::update_progress(&state.db, id, &s.progress).await {
                         tracing::warn!(job = %id, error = %e, "cannot store progress");
                     }
                 }
@@ -497,11 +495,16 @@ fn read_events(
         for line in BufReader::new(out).lines() {
             let Ok(line) = line else { break };
             match serde_json::from_str::<Event>(&line) {
-                Ok(Event::Progress { stage, fraction, loss }) => {
+                Ok(Event::Progress { stage, fraction, loss, iteration, iterations, loss_terms }) => {
                     if let Ok(mut s) = snapshot.lock() {
-                        s.stage = stage;
-                        s.fraction = fraction;
-                        s.loss = loss.unwrap_or(f64::NAN);
+                        s.progress = store::Progress {
+                            stage,
+                            fraction,
+                            loss: loss.unwrap_or(f64::NAN),
+                            iteration,
+                            iterations,
+                            loss_terms,
+                        };
                         s.version += 1;
                     }
                 }

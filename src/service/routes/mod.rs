@@ -45,6 +45,7 @@ fn v1_routes() -> Routes {
         .routes(routes!(meshes::get_mesh, meshes::delete_mesh))
         .routes(routes!(training_jobs::list_jobs, training_jobs::create_job))
         .routes(routes!(training_jobs::get_job, training_jobs::cancel_job))
+        .routes(routes!(training_jobs::job_events))
         .routes(routes!(models::list_models, models::import_model))
         .routes(routes!(models::get_model, models::delete_model))
         .routes(routes!(models::download_model))
@@ -106,10 +107,12 @@ pub fn router(state: Arc<AppState>) -> Result<Router, StartError> {
     if let Some(cors) = middleware::cors_layer(&state.config.cors_origins)? {
         app = app.layer(cors);
     }
-    // JSON and SVG compress well; the .hpm download (mostly float weights) does not.
+    // JSON and SVG compress well; the .hpm download (mostly float weights) does not, and an
+    // event stream must not wait for a compressor's block to fill.
     let compressible = SizeAbove::new(256)
         .and(NotForContentType::GRPC)
         .and(NotForContentType::IMAGES)
+        .and(NotForContentType::SSE)
         .and(NotForContentType::const_new("application/octet-stream"));
     Ok(app
         .layer(CompressionLayer::new().compress_when(compressible))

@@ -13,6 +13,7 @@ use utoipa::openapi::{ContentBuilder, OpenApi, Ref, RefOr, Required, Response, R
 use super::idempotency;
 use super::renders::body::{RenderCurve, RenderImage, RenderJson, Rendered};
 use crate::service::error::{PROBLEM_JSON, Problem};
+use crate::service::resources::TrainingProgressView;
 
 /// The generated document as served at `/openapi.yaml`.
 #[derive(Clone)]
@@ -32,7 +33,7 @@ in any case), and so does `/metrics` (with `HP_METRICS_TOKEN` instead when that 
     servers((url = "http://127.0.0.1:8080")),
     security((), ("bearer" = [])),
     components(
-        schemas(Problem, RenderJson, RenderImage, RenderCurve),
+        schemas(Problem, RenderJson, RenderImage, RenderCurve, TrainingProgressView),
         responses(
             Rendered, NotModified, BadRequest, Unauthorized, NotFound, MethodNotAllowed, Timeout,
             Conflict, TooLarge, UnsupportedMediaType, Invalid, Unavailable

@@ -8,7 +8,7 @@ use std::time::Duration;
 use axum::Json;
 use axum::body::Bytes;
 use axum::extract::State;
-use axum::http::{StatusCode, header};
+use axum::http::{HeaderValue, StatusCode, header};
 use axum::response::{IntoResponse, Response};
 use serde::Deserialize;
 use utoipa::ToSchema;
@@ -19,8 +19,8 @@ use super::openapi::{BadRequest, Invalid, NotFound, TooLarge, UnsupportedMediaTy
 use crate::api::{self, ApiError, CameraFitRequest, TrainingCamera};
 use crate::io::camera::{Camera, ImageSize};
 use crate::io::sketch::parse_sketch_sniffed;
-use crate::service::AppState;
 use crate::service::error::ServiceError;
+use crate::service::{AppState, events};
 use crate::service::resources::{JobId, JobStatus, MeshId, Page, ResourceId, TrainingJobView};
 use crate::service::store::{self, NewJob};
 
@@ -285,6 +285,37 @@ fn wait_bound(state: &AppState, wait: Option<&str>) -> Result<Duration, ServiceE
             )))
         }
     }
+}
+
+/// The job's live events (Server-Sent Events), until it ends.
+///
+/// `event: progress` (with an increasing `id:`; data: one line of `TrainingProgress` JSON)
+/// at the start and whenever the job's status, stage, progress, iteration or loss changed
+/// (the store is read every 250 ms); `event: end` (data: the whole `TrainingJob`) once it
+/// succeeded, failed or was cancelled, and the stream closes; a job already ended gets one
+/// `progress` and its `end` at once. A comment line every 15 s keeps an idle stream open.
+/// The stream is bounded: after `HP_MAX_EVENT_STREAM_SECS` (or when the server stops) it sends
+/// `event: timeout` and closes, and the client reconnects; `event: error` (a problem document)
+/// if the job is deleted meanwhile. It is not subject to the request timeout.
+#[utoipa::path(get, path = "/training-jobs/{id}/events", operation_id = "trainingJobEvents",
+    params(("id" = String, Path, description = "The job's id (a UUID).")),
+    responses(
+        (status = 200, description = "The event stream: `progress` events (data: \
+            `TrainingProgress`), then `end` (data: `TrainingJob`), or `timeout`.",
+            body = String, content_type = "text/event-stream"),
+        (status = 404, response = NotFound),
+    ))]
+pub async fn job_events(
+    State(state): State<Arc<AppState>>,
+    Id(id): Id<JobId>,
+) -> Result<Response, ServiceError> {
+    let job = store::get_job(&state.db, &id)
+        .await?
+        .ok_or_else(|| ServiceError::not_found::<JobId>(id.as_str()))?;
+    let mut response = events::job_events(state, job).into_response();
+    // Proxies (nginx) would otherwise buffer the stream.
+    response.headers_mut().insert("x-accel-buffering", HeaderValue::from_static("no"));
+    Ok(response)
 }
 
 /// `GET /v1/training-jobs`'s parameters.

@@ -24,6 +24,7 @@ use crate::geometry::surface::{Surface, SurfaceParams};
 use crate::io::mesh::{MeshLimits, parse_obj};
 use crate::io::sketch::{SketchLimits, parse_sketch_sniffed};
 use crate::learning::pipeline::TrainConfig;
+use crate::service::resources::LossTermsView;
 
 /// The run's settings (JSON), written by the server.
 pub(super) const SETTINGS_FILE: &str = "settings.json";
@@ -78,7 +79,8 @@ pub(super) struct Settings {
 #[derive(Debug, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "event", rename_all = "snake_case")]
 pub(super) enum Event {
-    /// Training progress: the stage, the job's 0–1 fraction, the loss (null: not finite).
+    /// Training progress: the stage, the job's 0–1 fraction, the loss (null: not finite),
+    /// the stage's iteration and the loss terms (absent while the camera is fitted).
     Progress {
         /// The stage's name.
         stage: String,
@@ -86,6 +88,15 @@ pub(super) enum Event {
         fraction: f64,
         /// The total loss of the last iteration.
         loss: Option<f64>,
+        /// The stage's iteration, from 1.
+        #[serde(default)]
+        iteration: Option<usize>,
+        /// Iterations the stage has.
+        #[serde(default)]
+        iterations: Option<usize>,
+        /// The last iteration's loss terms, unweighted.
+        #[serde(default)]
+        loss_terms: Option<LossTermsView>,
     },
     /// Trained: the output files are in the directory.
     Trained,
@@ -253,6 +264,9 @@ fn train(
                             stage: FITTING_STAGE.into(),
                             fraction: FIT_SHARE * fraction,
                             loss: None,
+                            iteration: None,
+                            iterations: None,
+                            loss_terms: None,
                         };
                         if !emit(&event) {
                             cancel.cancel();
@@ -283,6 +297,9 @@ fn train(
                     fraction: fit_share
                         + (1.0 - fit_share) * ((offset + p.iteration) as f64 / total).min(0.99),
                     loss: loss.is_finite().then_some(loss),
+                    iteration: Some(p.iteration),
+                    iterations: Some(p.iterations),
+                    loss_terms: Some(p.loss.into()),
                 };
                 if !emit(&event) {
                     stop.store(true, Ordering::SeqCst);
