@@ -51,7 +51,7 @@ pub struct SurfaceParams {
     /// than this share of the mesh's bounding-box diagonal is no crease but a few faceted
     /// edges, and is smoothed over. 0 keeps every line.
     pub min_crease_length_norm: f64,
-    /// A mesh with fewer faces than this is Loop-subdivided ([`super::subdivide`]), each
+    /// A mesh with fewer faces than this is Loop-subdivided (`geometry::subdivide`), each
     /// step four faces for one, creases kept, until it has at least this many (at most
     /// [`MAX_SUBDIVISION_STEPS`] steps, never past [`MAX_SUBDIVIDED_FACES`]): on a coarse
     /// mesh the contour runs a facet's width inside the outline. 0 is off.

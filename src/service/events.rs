@@ -105,7 +105,7 @@ impl Follow {
             let job = match self.first.take() {
                 Some(job) => job,
                 None => match self.poll().await {
-                    Polled::Job(job) => job,
+                    Polled::Job(job) => *job,
                     Polled::Again => continue,
                     Polled::Over(event) => {
                         self.done = true;
@@ -141,7 +141,7 @@ impl Follow {
         }
         tokio::time::sleep(POLL.min(self.deadline - now)).await;
         match store::get_job(&self.state.db, &self.id).await {
-            Ok(Some(job)) => Polled::Job(job),
+            Ok(Some(job)) => Polled::Job(Box::new(job)),
             Ok(None) => {
                 let problem = Problem {
                     kind: "about:blank",
@@ -170,7 +170,7 @@ impl Follow {
 /// What one poll found.
 enum Polled {
     /// The job as it is now.
-    Job(TrainingJobView),
+    Job(Box<TrainingJobView>),
     /// Nothing this time (the database did not answer).
     Again,
     /// The stream's last event.

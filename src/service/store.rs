@@ -142,8 +142,10 @@ const JOB_COLUMNS: &str = concat!(
 );
 
 /// The assignments that forget a job's progress: a run starts from nothing.
-const CLEAR_PROGRESS: &str =
-    "stage = NULL, progress = 0, loss = NULL, iteration = NULL, iterations = NULL, loss_terms = NULL";
+const CLEAR_PROGRESS: &str = concat!(
+    "stage = NULL, progress = 0, loss = NULL, ",
+    "iteration = NULL, iterations = NULL, loss_terms = NULL"
+);
 
 /// A job to queue, its inputs checked.
 pub struct NewJob<'a> {

@@ -495,7 +495,14 @@ fn read_events(
         for line in BufReader::new(out).lines() {
             let Ok(line) = line else { break };
             match serde_json::from_str::<Event>(&line) {
-                Ok(Event::Progress { stage, fraction, loss, iteration, iterations, loss_terms }) => {
+                Ok(Event::Progress {
+                    stage,
+                    fraction,
+                    loss,
+                    iteration,
+                    iterations,
+                    loss_terms,
+                }) => {
                     if let Ok(mut s) = snapshot.lock() {
                         s.progress = store::Progress {
                             stage,

@@ -20,9 +20,9 @@ use crate::api::{self, ApiError, CameraFitRequest, TrainingCamera};
 use crate::io::camera::{Camera, ImageSize};
 use crate::io::sketch::parse_sketch_sniffed;
 use crate::service::error::ServiceError;
-use crate::service::{AppState, events};
 use crate::service::resources::{JobId, JobStatus, MeshId, Page, ResourceId, TrainingJobView};
 use crate::service::store::{self, NewJob};
+use crate::service::{AppState, events};
 
 /// The longest `wait`, seconds (and always under the request timeout).
 pub const MAX_WAIT_SECS: u64 = 25;
