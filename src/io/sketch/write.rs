@@ -1,11 +1,12 @@
 //! The forms a sketch is written in: StrokesJson (exact), SVG (a drawing that reads back as
 //! the same strokes), and a grey picture of that drawing (PNG: what a scan of it would be,
-//! for raster tests, reports and `synth --out *.png`).
+//! for raster tests, reports and `synth --out *.png`; drawn by [`crate::io::picture`]).
 
 use serde_json::{Map, Value, json};
 
 use super::Sketch;
 use super::svg::SVG_NS;
+use crate::io::picture::{png_bytes, rasterize_svg};
 
 impl Sketch {
     /// The StrokesJson form; `image` is left out when the sketch has none. Numbers are written
@@ -63,27 +64,21 @@ impl Sketch {
     /// rendered to grey levels at the image's size (or, without one, the points' bounds).
     /// `None` when the drawing has no pixels or more than 2²⁶ of them.
     pub fn to_grey_image(&self, width_px: f64) -> Option<image::GrayImage> {
-        let tree =
-            usvg::Tree::from_str(&self.to_svg("black", width_px), &Default::default()).ok()?;
-        let size = tree.size().to_int_size();
-        if size.width() as u64 * size.height() as u64 > 1 << 26 {
-            return None;
-        }
-        let mut pixmap = resvg::tiny_skia::Pixmap::new(size.width(), size.height())?;
-        resvg::render(&tree, resvg::tiny_skia::Transform::identity(), &mut pixmap.as_mut());
-        // The white background makes every pixel opaque: red is the grey level.
-        let grey = pixmap.pixels().iter().map(|p| p.red()).collect();
-        image::GrayImage::from_raw(size.width(), size.height(), grey)
+        let picture =
+            rasterize_svg(&self.to_svg("black", width_px), 1.0, MAX_PICTURE_PIXELS).ok()?;
+        // Black on white: every channel is the grey level.
+        let grey = picture.pixels().map(|p| p.0[0]).collect();
+        image::GrayImage::from_raw(picture.width(), picture.height(), grey)
     }
 
     /// [`Sketch::to_grey_image`] encoded as PNG.
     pub fn to_png(&self, width_px: f64) -> Option<Vec<u8>> {
-        let picture = self.to_grey_image(width_px)?;
-        let mut png = Vec::new();
-        picture.write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png).ok()?;
-        Some(png)
+        png_bytes(&self.to_grey_image(width_px)?).ok()
     }
 }
+
+/// The largest picture of a sketch, pixels.
+const MAX_PICTURE_PIXELS: u64 = 1 << 26;
 
 fn xml_escape(text: &str) -> String {
     let mut out = String::with_capacity(text.len());
