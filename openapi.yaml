@@ -550,6 +550,45 @@ paths:
           $ref: '#/components/responses/MethodNotAllowed'
         '408':
           $ref: '#/components/responses/Timeout'
+    patch:
+      summary: Change a model's label (`name`; null removes it); the model as it is now.
+      operationId: updateModel
+      parameters:
+      - name: id
+        in: path
+        description: The model's id (a UUID).
+        required: true
+        schema:
+          type: string
+      requestBody:
+        content:
+          application/json:
+            schema:
+              $ref: '#/components/schemas/ModelPatch'
+        required: true
+      responses:
+        '200':
+          description: The model, changed.
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/Model'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '408':
+          $ref: '#/components/responses/Timeout'
+        '413':
+          $ref: '#/components/responses/TooLarge'
+        '415':
+          $ref: '#/components/responses/UnsupportedMediaType'
+        '422':
+          $ref: '#/components/responses/Invalid'
   /v1/models/{id}/file:
     get:
       summary: The model file (.hpm; weights, metadata and training mesh).
@@ -651,12 +690,22 @@ paths:
           default: deviated
       - name: format
         in: query
-        description: svg or json.
+        description: svg, json or png.
         required: false
         schema:
           oneOf:
           - $ref: '#/components/schemas/Format'
           default: svg
+      - name: scale
+        in: query
+        description: 'With `format=png`: the picture''s size relative to the camera''s image.'
+        required: false
+        schema:
+          type: number
+          format: double
+          default: 1
+          maximum: 4
+          minimum: 0.25
       - name: If-None-Match
         in: header
         description: ETags of renders the client has (weak ones match too), or `*`.
@@ -727,6 +776,125 @@ paths:
           $ref: '#/components/responses/UnsupportedMediaType'
         '422':
           $ref: '#/components/responses/Invalid'
+  /v1/models/{id}/turntable:
+    get:
+      summary: 'Several views of one model side by side: the azimuths `azimuth_from_deg` to `azimuth_to_deg` in steps of `azimuth_step_deg` (at most 73), each drawn as the single render draws it (training camera, SVG), in one request.'
+      operationId: renderTurntable
+      parameters:
+      - name: id
+        in: path
+        description: The model's id (a UUID).
+        required: true
+        schema:
+          type: string
+      - name: azimuth_from_deg
+        in: query
+        description: The first view's turn about the camera's up axis, degrees.
+        required: false
+        schema:
+          type: number
+          format: double
+          default: -60
+          maximum: 360
+          minimum: -360
+      - name: azimuth_to_deg
+        in: query
+        description: |-
+          The last view's turn at most (drawn when the steps reach it), degrees; not below
+          `azimuth_from_deg`.
+        required: false
+        schema:
+          type: number
+          format: double
+          default: 60
+          maximum: 360
+          minimum: -360
+      - name: azimuth_step_deg
+        in: query
+        description: Degrees between views; more than 0, and at most 73 views in all.
+        required: false
+        schema:
+          type: number
+          format: double
+          default: 15
+          exclusiveMinimum: 0
+      - name: elevation_deg
+        in: query
+        description: Every view's turn about the camera's right axis, degrees.
+        required: false
+        schema:
+          type: number
+          format: double
+          default: 0
+          maximum: 360
+          minimum: -360
+      - name: mesh_id
+        in: query
+        description: As in the single render.
+        required: false
+        schema:
+          type: string
+          pattern: ^[0-9a-f]{64}$
+      - name: placement
+        in: query
+        description: As in the single render.
+        required: false
+        schema:
+          oneOf:
+          - $ref: '#/components/schemas/PlacementName'
+          default: training
+      - name: turn_deg
+        in: query
+        description: As in the single render.
+        required: false
+        schema:
+          type: string
+        example: '90'
+      - name: layers
+        in: query
+        description: As in the single render.
+        required: false
+        schema:
+          type: string
+          default: deviated
+      - name: If-None-Match
+        in: header
+        description: ETags of turntables the client has (weak ones match too), or `*`.
+        required: false
+        schema:
+          type:
+          - string
+          - 'null'
+      responses:
+        '200':
+          description: The views, in azimuth order.
+          headers:
+            Cache-Control:
+              schema:
+                type: string
+              description: How long the client may reuse it.
+            ETag:
+              schema:
+                type: string
+              description: Strong validator from the model id and the view parameters.
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/Turntable'
+        '304':
+          $ref: '#/components/responses/NotModified'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '408':
+          $ref: '#/components/responses/Timeout'
+        '422':
+          $ref: '#/components/responses/Invalid'
   /v1/camera-fits:
     post:
       summary: 'Fit the camera that aligns a mesh with a sketch of it: the camera (SPEC §3), its residual (symmetric truncated chamfer / image diagonal), a confidence and up to 3 distinct views that fit nearly as well. Synchronous: a few seconds, bounded by the request timeout.'
@@ -760,6 +928,42 @@ paths:
           $ref: '#/components/responses/Invalid'
         '503':
           $ref: '#/components/responses/Unavailable'
+  /v1/contours:
+    post:
+      summary: 'The analytic line drawing of a stored mesh in a camera (visible occluding contours, creases and boundaries; no model): SVG, or the SPEC §4 JSON with 3D points.'
+      operationId: drawContours
+      requestBody:
+        content:
+          application/json:
+            schema:
+              $ref: '#/components/schemas/ContoursBody'
+        required: true
+      responses:
+        '200':
+          description: The drawing.
+          content:
+            image/svg+xml:
+              schema:
+                type: string
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ContoursJson'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '408':
+          $ref: '#/components/responses/Timeout'
+        '413':
+          $ref: '#/components/responses/TooLarge'
+        '415':
+          $ref: '#/components/responses/UnsupportedMediaType'
+        '422':
+          $ref: '#/components/responses/Invalid'
 components:
   schemas:
     CameraFit:
@@ -862,12 +1066,101 @@ components:
           format: int64
           description: Seed of the search (the same seed gives the same camera); default 0.
           minimum: 0
+    ContourCurve:
+      type: object
+      description: 'One curve of the analytic drawing: image points and the surface points they depict.'
+      required:
+      - kind
+      - closed
+      - points
+      - points3d
+      properties:
+        kind:
+          type: string
+          description: '`silhouette`, `crease` or `boundary`.'
+        closed:
+          type: boolean
+        points:
+          type: array
+          items:
+            type: array
+            items:
+              type: number
+              format: double
+        points3d:
+          type: array
+          items:
+            type: array
+            items:
+              type: number
+              format: double
+    ContoursBody:
+      type: object
+      description: A view of a stored mesh.
+      required:
+      - mesh_id
+      - camera
+      properties:
+        mesh_id:
+          type: string
+          description: The mesh's id (uploaded with `POST /v1/meshes`).
+          pattern: ^[0-9a-f]{64}$
+        camera:
+          type: object
+          description: Camera JSON (SPEC §3).
+        format:
+          oneOf:
+          - type: 'null'
+          - $ref: '#/components/schemas/ContoursFormat'
+            description: svg or json.
+          default: svg
+      additionalProperties: false
+    ContoursFormat:
+      type: string
+      description: What the drawing is written as.
+      enum:
+      - svg
+      - json
+    ContoursJson:
+      type: object
+      description: |-
+        The JSON drawing's shape, for the OpenAPI document only (`render::drawing::contours_json`
+        writes it).
+      required:
+      - image
+      - sample_spacing_px
+      - curves
+      properties:
+        image:
+          type: object
+          description: The image's size, pixels.
+          required:
+          - width
+          - height
+          properties:
+            width:
+              type: integer
+              format: int32
+              minimum: 0
+            height:
+              type: integer
+              format: int32
+              minimum: 0
+        sample_spacing_px:
+          type: number
+          format: double
+          description: Distance between samples along a curve, pixels.
+        curves:
+          type: array
+          items:
+            $ref: '#/components/schemas/ContourCurve'
     Format:
       type: string
       description: What a render is written as.
       enum:
       - svg
       - json
+      - png
     JobId:
       type: string
       format: uuid
@@ -976,6 +1269,7 @@ components:
       description: 'A stored model''s metadata and metrics (the file itself: `/v1/models/{id}/file`).'
       required:
       - id
+      - name
       - kind
       - mesh_id
       - training_camera
@@ -990,6 +1284,13 @@ components:
         id:
           $ref: '#/components/schemas/ModelId'
           description: The model's id.
+        name:
+          type:
+          - string
+          - 'null'
+          description: Its label (`PATCH /v1/models/{id}`); null when it has none.
+          maxLength: 120
+          minLength: 1
         kind:
           type: string
           description: The deviation's architecture (`mlp.kind` of the configuration).
@@ -1037,6 +1338,20 @@ components:
       type: string
       format: uuid
       description: 'A model''s id: a random UUID (an imported file gets a new one).'
+    ModelPatch:
+      type: object
+      description: 'A change to a model (JSON merge patch: a field left out stays as it is).'
+      properties:
+        name:
+          type:
+          - string
+          - 'null'
+          description: |-
+            The model's label: 1–120 characters after trimming (stored trimmed), no control
+            characters; null removes it.
+          maxLength: 120
+          minLength: 1
+      additionalProperties: false
     ModelUpload:
       type: object
       description: The import form.
@@ -1105,6 +1420,7 @@ components:
             description: 'A stored model''s metadata and metrics (the file itself: `/v1/models/{id}/file`).'
             required:
             - id
+            - name
             - kind
             - mesh_id
             - training_camera
@@ -1119,6 +1435,13 @@ components:
               id:
                 $ref: '#/components/schemas/ModelId'
                 description: The model's id.
+              name:
+                type:
+                - string
+                - 'null'
+                description: Its label (`PATCH /v1/models/{id}`); null when it has none.
+                maxLength: 120
+                minLength: 1
               kind:
                 type: string
                 description: The deviation's architecture (`mlp.kind` of the configuration).
@@ -1377,8 +1700,17 @@ components:
           oneOf:
           - type: 'null'
           - $ref: '#/components/schemas/Format'
-            description: svg or json.
+            description: svg, json or png.
           default: svg
+        scale:
+          type:
+          - number
+          - 'null'
+          format: double
+          description: 'With `format=png`: the picture''s size relative to the camera''s image.'
+          default: 1
+          maximum: 4
+          minimum: 0.25
       additionalProperties: false
     RenderCurve:
       type: object
@@ -1675,6 +2007,36 @@ components:
           - type: 'null'
           - $ref: '#/components/schemas/LossTerms'
             description: The iteration's unweighted loss terms.
+    Turntable:
+      type: object
+      description: 'A turntable (`GET /v1/models/{id}/turntable`): one render per azimuth, in order.'
+      required:
+      - views
+      properties:
+        views:
+          type: array
+          items:
+            $ref: '#/components/schemas/TurntableFrame'
+          description: The views, in azimuth order.
+    TurntableFrame:
+      type: object
+      description: One view of a turntable.
+      required:
+      - azimuth_deg
+      - elevation_deg
+      - svg
+      properties:
+        azimuth_deg:
+          type: number
+          format: double
+          description: Its turn about the camera's up axis, degrees.
+        elevation_deg:
+          type: number
+          format: double
+          description: Its turn about the camera's right axis, degrees.
+        svg:
+          type: string
+          description: The drawing, as the single render draws it (`image/svg+xml` text).
   responses:
     BadRequest:
       description: Malformed request (a parameter, a missing or unknown field).
@@ -1740,6 +2102,9 @@ components:
         application/json:
           schema:
             $ref: '#/components/schemas/RenderJson'
+        image/png:
+          schema:
+            $ref: '#/components/schemas/RenderPng'
     Timeout:
       description: The request took longer than the server's timeout (`HP_REQUEST_TIMEOUT_SECS`).
       content:

@@ -22,7 +22,9 @@ use crate::learning::model_file::{ModelError, ModelMetadata, read_model, write_m
 use crate::learning::pipeline::{TrainConfig, TrainedModel, train_from_sketch};
 use crate::learning::train::{Progress, TrainError};
 use crate::render::bounds::split_unbounded;
-use crate::render::drawing::{RenderLayers, deviated_json, deviated_svg};
+use crate::render::drawing::{
+    RenderLayers, contours_json, contours_svg, deviated_json, deviated_svg,
+};
 use crate::render::regularize::{
     curves_only, regularize_with_kept_ranges, regularize_with_kept_ranges_checked,
 };
@@ -364,6 +366,27 @@ pub fn render_view_with(
             deviated_svg(&contours, &curves_only(deviated), strokes.as_deref(), &view.layers)
         }
         RenderFormat::Json => serde_json::to_string_pretty(&deviated_json(&contours, &deviated))?,
+    })
+}
+
+/// The analytic drawing of `surface` in `camera` with the default contour parameters:
+/// [`contours_text`] of its contours. Stops with [`ApiError::Cancelled`] soon after `cancel`
+/// is raised.
+pub fn analytic_drawing(
+    surface: &Surface,
+    camera: &Camera,
+    format: RenderFormat,
+    cancel: &CancelFlag,
+) -> Result<String, ApiError> {
+    let contours = extract_contours(surface, camera, &ContourParams::default(), cancel)?;
+    contours_text(&contours, format)
+}
+
+/// An analytic drawing as the CLI's `contours` writes it: SVG, or the SPEC §4 JSON.
+pub fn contours_text(contours: &Contours, format: RenderFormat) -> Result<String, ApiError> {
+    Ok(match format {
+        RenderFormat::Svg => contours_svg(contours),
+        RenderFormat::Json => serde_json::to_string_pretty(&contours_json(contours))?,
     })
 }
 

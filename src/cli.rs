@@ -23,9 +23,7 @@ use crate::io::sketch::{SketchLimits, load_sketch, read_limited, vectorize_raste
 use crate::learning::cost::TrainingBudget;
 use crate::learning::pipeline::{TrainConfig, cross_view_consistency};
 use crate::matching::{MatchParams, match_contours};
-use crate::render::drawing::{
-    contours_json, contours_svg, matching_json, matching_svg, stroke_width_for,
-};
+use crate::render::drawing::{matching_json, matching_svg, stroke_width_for};
 use crate::render::regularize::regularize_with_kept_ranges;
 use crate::service::defaults;
 use crate::service::healthcheck::{HealthcheckError, check_health, healthz_url};
@@ -516,11 +514,7 @@ fn to_json_text(value: &serde_json::Value) -> Result<String, CliError> {
 fn contours(args: ContoursArgs, quiet: bool) -> Result<(), CliError> {
     let format = out_format(&args.out)?;
     let v = analytic_view(&args.view)?;
-    let text = match format {
-        RenderFormat::Svg => contours_svg(&v.contours),
-        RenderFormat::Json => to_json_text(&contours_json(&v.contours))?,
-    };
-    write_output("--out", &args.out, text)?;
+    write_output("--out", &args.out, api::contours_text(&v.contours, format)?)?;
     if !quiet {
         eprintln!(
             "contours: {} triangles prepared in {:.1} ms; {} curves, {} samples ({:.0} px) in {:.1} ms -> {}",

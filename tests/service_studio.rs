@@ -67,8 +67,9 @@ fn open_events(server: &Server, job_id: &str) -> SseReader {
 }
 
 fn data_json(event: &Sse) -> Value {
-    serde_json::from_str(&event.data)
-        .unwrap_or_else(|e| panic!("{} event's data is not JSON ({e}): {}", event.event, event.data))
+    serde_json::from_str(&event.data).unwrap_or_else(|e| {
+        panic!("{} event's data is not JSON ({e}): {}", event.event, event.data)
+    })
 }
 
 /// A job that runs a few seconds on spot (longer than the 2 s request timeout below).
@@ -113,7 +114,10 @@ fn a_jobs_event_stream_follows_it_to_its_end() {
 
     assert!(progress.len() >= 3, "several progress events: {progress:?}");
     let first = &progress[0];
-    assert!(first["status"] == "queued" || first["status"] == "running", "the job as it was: {first}");
+    assert!(
+        first["status"] == "queued" || first["status"] == "running",
+        "the job as it was: {first}"
+    );
     let mut fraction = 0.0;
     for p in &progress {
         let f = p["progress"].as_f64().unwrap();
@@ -216,4 +220,321 @@ fn event_streams_are_bounded_and_end_with_their_client() {
     assert_problem(client().get(&url).send().unwrap(), 401, "no token");
     let with_token = client().get(&url).bearer_auth("s3cret").send().unwrap();
     assert_problem(with_token, 404, "with the token, an unknown job");
+}
+
+/// A quick model of spot trained on the server (512² training camera); its id.
+fn quick_model(server: &Server) -> String {
+    let job = json(post_job(server, &spot_inputs(), None, QUICK_CONFIG));
+    let job = wait_job(server, job["id"].as_str().unwrap(), Duration::from_secs(180), finished);
+    assert_eq!(job["status"], "succeeded", "{job}");
+    job["model_id"].as_str().unwrap().to_string()
+}
+
+/// Decodes a PNG body; its size and how many pixels are inked (the drawing's lines, thin and
+/// antialiased: darker than light grey).
+fn decode_png(bytes: &[u8]) -> (u32, u32, usize) {
+    let picture = image::load_from_memory_with_format(bytes, image::ImageFormat::Png)
+        .expect("the body is a PNG")
+        .to_rgb8();
+    let grey = |p: &image::Rgb<u8>| p.0.iter().map(|&c| c as u32).sum::<u32>() / 3;
+    let inked = picture.pixels().filter(|p| grey(p) < 224).count();
+    let corner = picture.get_pixel(0, 0).0;
+    assert_eq!(corner, [255, 255, 255], "on white");
+    (picture.width(), picture.height(), inked)
+}
+
+/// `format=png` on both render routes: a picture of the drawing, its size the camera's times
+/// `scale`, with its own validator; bad scales and formats are 4xx.
+#[test]
+fn png_renders() {
+    let dir = temp_dir("studio-png");
+    let server = Server::start(dir.path(), &[]);
+    let http = client();
+    let model = quick_model(&server);
+    let render = |query: &str| {
+        http.get(server.url(&format!("/v1/models/{model}/render?{query}"))).send().unwrap()
+    };
+    let png = render("azimuth_deg=20&format=png");
+    assert_eq!(png.status(), 200);
+    assert_eq!(png.headers()["content-type"], "image/png");
+    let png_tag = png.headers()["etag"].to_str().unwrap().to_string();
+    let bytes = png.bytes().unwrap();
+    let (w, h, inked) = decode_png(&bytes);
+    assert_eq!((w, h), (512, 512), "the training camera's image");
+    let picture = image::load_from_memory(&bytes).unwrap().to_luma8();
+    let dark = picture.pixels().filter(|p| p.0[0] < 128).count();
+    assert!(dark > 100, "some pixels are dark (black lines 0.7 px wide): {dark}");
+    assert!(inked > 500, "the drawing's lines are dark: {inked} pixels");
+    let svg = render("azimuth_deg=20");
+    assert_ne!(svg.headers()["etag"].to_str().unwrap(), png_tag, "each format its own validator");
+    let again = http
+        .get(server.url(&format!("/v1/models/{model}/render?azimuth_deg=20&format=png")))
+        .header("if-none-match", &png_tag)
+        .send()
+        .unwrap();
+    assert_eq!(again.status(), 304);
+    assert_eq!(again.headers()["cache-control"], "private, max-age=3600");
+
+    let small = render("azimuth_deg=20&format=png&scale=0.25");
+    let (w, h, inked_small) = decode_png(&small.bytes().unwrap());
+    assert_eq!((w, h), (128, 128));
+    assert!(inked_small > 50 && inked_small < inked, "{inked_small} of {inked}");
+    let large = render("format=png&scale=2&layers=analytic,deviated");
+    assert_eq!(large.status(), 200);
+    let (w, h, _) = decode_png(&large.bytes().unwrap());
+    assert_eq!((w, h), (1024, 1024));
+
+    let camera = camera_for(
+        &mesh_bytes("spot"),
+        human_perspective::io::camera::ImageSize { width: 300, height: 200 },
+    );
+    let posted = http
+        .post(server.url(&format!("/v1/models/{model}/render")))
+        .json(&serde_json::json!({"camera": camera.to_json(), "format": "png", "scale": 1.5}))
+        .send()
+        .unwrap();
+    assert_eq!(posted.status(), 200);
+    assert_eq!(posted.headers()["content-type"], "image/png");
+    let (w, h, _) = decode_png(&posted.bytes().unwrap());
+    assert_eq!((w, h), (450, 300), "the request's camera's image, times 1.5");
+
+    for (query, status) in [
+        ("format=png&scale=0.1", 400),
+        ("format=png&scale=4.5", 400),
+        ("format=png&scale=NaN", 400),
+        ("format=png&scale=big", 400),
+        ("format=gif", 400),
+    ] {
+        let detail = assert_problem(render(query), status, query);
+        assert!(detail.contains("scale") || detail.contains("format"), "{query}: {detail}");
+    }
+    let huge = human_perspective::io::camera::ImageSize { width: 4096, height: 4096 };
+    let camera = camera_for(&mesh_bytes("spot"), huge);
+    let too_large = http
+        .post(server.url(&format!("/v1/models/{model}/render")))
+        .json(&serde_json::json!({"camera": camera.to_json(), "format": "png", "scale": 2}))
+        .send()
+        .unwrap();
+    let detail = assert_problem(too_large, 422, "an 8192² picture");
+    assert!(detail.contains("scale 2") && detail.contains("8192"), "{detail}");
+    server.assert_healthy("PNG renders");
+}
+
+/// A turntable: the single render's views at each azimuth, in one request; its bounds.
+#[test]
+fn turntables() {
+    let dir = temp_dir("studio-turntable");
+    let server = Server::start(dir.path(), &[]);
+    let http = client();
+    let model = quick_model(&server);
+    let turntable = |query: &str| {
+        http.get(server.url(&format!("/v1/models/{model}/turntable?{query}"))).send().unwrap()
+    };
+    let response = turntable("");
+    assert_eq!(response.status(), 200);
+    assert_eq!(response.headers()["content-type"], "application/json");
+    let tag = response.headers()["etag"].to_str().unwrap().to_string();
+    let views = json(response)["views"].as_array().unwrap().clone();
+    let azimuths: Vec<f64> = views.iter().map(|v| v["azimuth_deg"].as_f64().unwrap()).collect();
+    assert_eq!(azimuths, [-60.0, -45.0, -30.0, -15.0, 0.0, 15.0, 30.0, 45.0, 60.0]);
+    for v in &views {
+        assert_eq!(v["elevation_deg"], 0.0);
+        let svg = v["svg"].as_str().unwrap();
+        assert!(svg.starts_with("<svg") && svg.contains(r#"id="deviated""#), "{v}");
+    }
+    let single = http
+        .get(server.url(&format!("/v1/models/{model}/render?azimuth_deg=15&elevation_deg=0")))
+        .send()
+        .unwrap()
+        .text()
+        .unwrap();
+    assert_eq!(views[5]["svg"], single.as_str(), "a view is the single render's");
+    let cached = http
+        .get(server.url(&format!("/v1/models/{model}/turntable")))
+        .header("if-none-match", &tag);
+    assert_eq!(cached.send().unwrap().status(), 304);
+
+    let some = json(turntable(
+        "azimuth_from_deg=10&azimuth_to_deg=20&azimuth_step_deg=4&elevation_deg=15\
+         &layers=analytic,deviated",
+    ));
+    let views = some["views"].as_array().unwrap();
+    assert_eq!(views.len(), 3, "10, 14, 18: {some}");
+    assert_eq!(views[2]["azimuth_deg"], 18.0);
+    assert_eq!(views[0]["elevation_deg"], 15.0);
+    assert!(views[0]["svg"].as_str().unwrap().contains(r#"id="analytic""#));
+    let all_around = json(turntable("azimuth_from_deg=-180&azimuth_to_deg=180&azimuth_step_deg=5"));
+    assert_eq!(all_around["views"].as_array().unwrap().len(), 73, "73 views are allowed");
+
+    let detail = assert_problem(
+        turntable("azimuth_from_deg=-180&azimuth_to_deg=180&azimuth_step_deg=1"),
+        422,
+        "361 views",
+    );
+    assert!(detail.contains("361") && detail.contains("73"), "{detail}");
+    for query in [
+        "azimuth_step_deg=0",
+        "azimuth_step_deg=-5",
+        "azimuth_from_deg=30&azimuth_to_deg=10",
+        "azimuth_from_deg=1e308",
+        "elevation_deg=400",
+        "layers=sketchy",
+        "format=png",
+        "placement=file&turn_deg=90",
+    ] {
+        assert_problem(turntable(query), 400, query);
+    }
+    let unknown_mesh = format!("mesh_id={}", "ab".repeat(32));
+    assert_problem(turntable(&unknown_mesh), 404, "unknown mesh");
+    let unknown = server.url("/v1/models/00000000-0000-4000-8000-000000000000/turntable");
+    assert_problem(http.get(unknown).send().unwrap(), 404, "unknown model");
+    server.assert_healthy("turntables");
+}
+
+/// Model names: PATCH sets, trims, clears and refuses them; lists show them.
+#[test]
+fn model_names() {
+    let dir = temp_dir("studio-names");
+    let server = Server::start(dir.path(), &[]);
+    let http = client();
+    let model = quick_model(&server);
+    let url = server.url(&format!("/v1/models/{model}"));
+    let patch = |body: Value| http.patch(&url).json(&body).send().unwrap();
+    assert!(get_json(&server, &format!("/v1/models/{model}"))["name"].is_null(), "none at first");
+
+    let named = patch(serde_json::json!({"name": "  Spot, height-scale  "}));
+    assert_eq!(named.status(), 200);
+    let named = json(named);
+    assert_eq!(named["name"], "Spot, height-scale", "stored trimmed");
+    assert_eq!(named["id"], model.as_str());
+    assert_eq!(get_json(&server, &format!("/v1/models/{model}"))["name"], "Spot, height-scale");
+    assert_eq!(get_json(&server, "/v1/models")["items"][0]["name"], "Spot, height-scale");
+    assert_eq!(json(patch(serde_json::json!({})))["name"], "Spot, height-scale", "{{}} keeps it");
+    let longest = "é".repeat(120);
+    assert_eq!(json(patch(serde_json::json!({ "name": longest })))["name"], longest.as_str());
+    assert!(json(patch(serde_json::json!({"name": null})))["name"].is_null(), "null clears");
+
+    for (body, what) in [
+        (serde_json::json!({"name": ""}), "empty"),
+        (serde_json::json!({"name": "   "}), "blank"),
+        (serde_json::json!({"name": "x".repeat(121)}), "121 characters"),
+        (serde_json::json!({"name": "two\nlines"}), "a control character"),
+        (serde_json::json!({"name": "bell\u{7}"}), "a bell"),
+        (serde_json::json!({"name": 7}), "a number"),
+        (serde_json::json!({"label": "x"}), "an unknown field"),
+    ] {
+        assert_problem(patch(body), 422, what);
+    }
+    let detail = assert_problem(patch(serde_json::json!({"name": "x".repeat(121)})), 422, "long");
+    assert!(detail.contains("name") && detail.contains("120"), "{detail}");
+    let plain = http.patch(&url).header("content-type", "text/plain").body(r#"{"name":"x"}"#);
+    assert_problem(plain.send().unwrap(), 415, "not JSON's content type");
+    let broken = http.patch(&url).header("content-type", "application/json").body("{name");
+    assert_problem(broken.send().unwrap(), 400, "not JSON");
+    for id in ["00000000-0000-4000-8000-000000000000", "not-a-model"] {
+        let other = server.url(&format!("/v1/models/{id}"));
+        let response = http.patch(other).json(&serde_json::json!({"name": "x"})).send().unwrap();
+        assert_problem(response, 404, id);
+    }
+    assert!(get_json(&server, &format!("/v1/models/{model}"))["name"].is_null());
+    server.assert_healthy("model names");
+}
+
+/// `POST /v1/contours`: the CLI's drawing of a stored mesh, the mesh prepared once; its
+/// errors.
+#[test]
+fn contours_of_a_stored_mesh() {
+    let dir = temp_dir("studio-contours");
+    let server = Server::start(dir.path(), &[]);
+    let http = client();
+    let obj = mesh_bytes("spot");
+    let mesh = http
+        .post(server.url("/v1/meshes"))
+        .multipart(
+            reqwest::blocking::multipart::Form::new().part("mesh", part(obj.clone(), "spot.obj")),
+        )
+        .send()
+        .unwrap();
+    let mesh_id = json(mesh)["id"].as_str().unwrap().to_string();
+    let image = human_perspective::io::camera::ImageSize { width: 1024, height: 1024 };
+    let camera = camera_for(&obj, image).to_json();
+    let contours = |body: &Value| {
+        let started = Instant::now();
+        let response = http.post(server.url("/v1/contours")).json(body).send().unwrap();
+        (response, started.elapsed())
+    };
+
+    let (first, first_took) = contours(&serde_json::json!({"mesh_id": mesh_id, "camera": camera}));
+    assert_eq!(first.status(), 200);
+    assert_eq!(first.headers()["content-type"], "image/svg+xml");
+    let svg = first.text().unwrap();
+    usvg::Tree::from_str(&svg, &usvg::Options::default()).expect("the SVG parses");
+    assert!(svg.contains(r#"id="contours""#) && svg.contains("<path"), "{}", &svg[..200]);
+
+    // The CLI's `contours` draws the same file from the same mesh and camera.
+    std::fs::write(dir.path().join("spot.obj"), &obj).unwrap();
+    std::fs::write(dir.path().join("camera.json"), camera.to_string()).unwrap();
+    let cli = std::process::Command::new(env!("CARGO_BIN_EXE_human-perspective"))
+        .args(["--quiet", "contours", "--mesh", "spot.obj", "--camera", "camera.json"])
+        .args(["--out", "cli.svg"])
+        .current_dir(dir.path())
+        .status()
+        .unwrap();
+    assert!(cli.success());
+    let from_cli = std::fs::read_to_string(dir.path().join("cli.svg")).unwrap();
+    assert_eq!(svg, from_cli, "the service draws what the CLI draws");
+
+    let metrics = http.get(server.url("/metrics")).send().unwrap().text().unwrap();
+    assert!(metrics.contains("hp_cached_meshes 1"), "the prepared mesh is cached: {metrics}");
+    let mut took = Vec::new();
+    for azimuth in [10.0, 20.0, 30.0, 40.0, 50.0] {
+        let turned = human_perspective::io::camera::Camera::from_json(&camera)
+            .unwrap()
+            .with_view_offset(azimuth, 0.0, glam::DVec3::ZERO)
+            .to_json();
+        let (response, t) = contours(&serde_json::json!({"mesh_id": mesh_id, "camera": turned}));
+        assert_eq!(response.status(), 200);
+        response.bytes().unwrap();
+        took.push(t);
+    }
+    let fastest = took.iter().min().copied().unwrap();
+    assert!(
+        fastest < Duration::from_millis(100),
+        "a view of a cached mesh is quick: {took:?} (the first, preparing it: {first_took:?})"
+    );
+
+    let (as_json, _) =
+        contours(&serde_json::json!({"mesh_id": mesh_id, "camera": camera, "format": "json"}));
+    assert_eq!(as_json.headers()["content-type"], "application/json");
+    let drawing = json(as_json);
+    assert_eq!(drawing["image"]["width"], 1024);
+    assert!(drawing["sample_spacing_px"].as_f64().is_some_and(|l| l > 0.0));
+    let curves = drawing["curves"].as_array().unwrap();
+    assert!(!curves.is_empty());
+    for c in curves {
+        let n = c["points"].as_array().unwrap().len();
+        assert!(n >= 2 && n == c["points3d"].as_array().unwrap().len(), "{c}");
+        assert!(["silhouette", "crease", "boundary"].contains(&c["kind"].as_str().unwrap()));
+    }
+
+    let mut wide = camera.clone();
+    wide["projection"]["fov_y_deg"] = serde_json::json!(190.0);
+    let unknown = "ab".repeat(32);
+    for (body, status, names) in [
+        (serde_json::json!({"mesh_id": unknown, "camera": camera}), 404, "mesh"),
+        (serde_json::json!({"mesh_id": "../etc/passwd", "camera": camera}), 404, "mesh"),
+        (serde_json::json!({"mesh_id": mesh_id, "camera": wide}), 422, "projection.fov_y_deg"),
+        (serde_json::json!({"mesh_id": mesh_id, "camera": {"image": 3}}), 422, "image"),
+        (serde_json::json!({"mesh_id": mesh_id}), 422, "camera"),
+        (serde_json::json!({"camera": camera}), 422, "mesh_id"),
+        (serde_json::json!({"mesh_id": mesh_id, "camera": camera, "x": 1}), 422, "x"),
+        (serde_json::json!({"mesh_id": mesh_id, "camera": camera, "format": "png"}), 400, "format"),
+    ] {
+        let (response, _) = contours(&body);
+        let detail = assert_problem(response, status, names);
+        assert!(detail.contains(names), "{names}: {detail}");
+    }
+    let plain = http.post(server.url("/v1/contours")).body("{}").send().unwrap();
+    assert_problem(plain, 415, "no JSON content type");
+    server.assert_healthy("contours");
 }

@@ -339,6 +339,9 @@ impl From<LossTerms> for LossTermsView {
 pub struct ModelView {
     /// The model's id.
     pub id: ModelId,
+    /// Its label (`PATCH /v1/models/{id}`); null when it has none.
+    #[schema(required = true, min_length = 1, max_length = 120)]
+    pub name: Option<String>,
     /// The deviation's architecture (`mlp.kind` of the configuration).
     pub kind: String,
     /// SHA-256 of the training mesh (its mesh id when uploaded here).
@@ -375,6 +378,26 @@ pub struct ModelView {
     pub created_at: String,
 }
 
+/// The longest model name, characters.
+pub const MAX_MODEL_NAME_CHARS: usize = 120;
+
+/// A model's name as a client gives it: trimmed, 1 to [`MAX_MODEL_NAME_CHARS`] characters, no
+/// control characters (the name is shown in lists and titles). The error says what is wrong.
+pub fn check_model_name(given: &str) -> Result<String, String> {
+    let name = given.trim();
+    let chars = name.chars().count();
+    if chars == 0 {
+        return Err("name: empty after trimming (null removes a name)".into());
+    }
+    if chars > MAX_MODEL_NAME_CHARS {
+        return Err(format!("name: {chars} characters, more than {MAX_MODEL_NAME_CHARS}"));
+    }
+    if let Some(c) = name.chars().find(|c| c.is_control()) {
+        return Err(format!("name: holds the control character U+{:04X}", u32::from(c)));
+    }
+    Ok(name.to_string())
+}
+
 /// JSON the store keeps as text, sent as JSON (text that is not JSON becomes null).
 fn json_text<S: Serializer>(text: &str, serializer: S) -> Result<S::Ok, S::Error> {
     serde_json::from_str::<serde_json::Value>(text)
@@ -391,6 +414,26 @@ fn json_text_or_null<S: Serializer>(
         Some(text) => json_text(text, serializer),
         None => serializer.serialize_none(),
     }
+}
+
+/// A turntable (`GET /v1/models/{id}/turntable`): one render per azimuth, in order.
+#[derive(Debug, Clone, Serialize, ToSchema)]
+#[schema(as = Turntable)]
+pub struct TurntableView {
+    /// The views, in azimuth order.
+    pub views: Vec<TurntableFrame>,
+}
+
+/// One view of a turntable.
+#[derive(Debug, Clone, Serialize, ToSchema)]
+#[schema(as = TurntableFrame)]
+pub struct TurntableFrame {
+    /// Its turn about the camera's up axis, degrees.
+    pub azimuth_deg: f64,
+    /// Its turn about the camera's right axis, degrees.
+    pub elevation_deg: f64,
+    /// The drawing, as the single render draws it (`image/svg+xml` text).
+    pub svg: String,
 }
 
 /// A fitted camera (`POST /v1/camera-fits`; SPEC §14).

@@ -490,7 +490,7 @@ pub async fn recover_interrupted(
 
 /// The columns of a [`ModelView`].
 const MODEL_COLUMNS: &str = concat!(
-    "id, bytes, kind, mesh_id, training_camera, camera_fit, config, metrics, job_id, ",
+    "id, name, bytes, kind, mesh_id, training_camera, camera_fit, config, metrics, job_id, ",
     "sketch IS NOT NULL AS has_sketch, created_at"
 );
 
@@ -516,6 +516,20 @@ pub async fn list_models(
     .fetch_all(db)
     .await?;
     Ok(page(rows, limit))
+}
+
+/// Sets (or with None removes) a model's name; false when there is no such model.
+pub async fn set_model_name(
+    db: &SqlitePool,
+    id: &ModelId,
+    name: Option<&str>,
+) -> Result<bool, sqlx::Error> {
+    let done = sqlx::query("UPDATE models SET name = ? WHERE id = ?")
+        .bind(name)
+        .bind(id)
+        .execute(db)
+        .await?;
+    Ok(done.rows_affected() == 1)
 }
 
 /// The `.hpm` bytes and the training sketch of a model.

@@ -168,7 +168,7 @@ pub fn cors_layer(origins: &[String]) -> Result<Option<CorsLayer>, StartError> {
         return Ok(None);
     }
     let base = CorsLayer::new()
-        .allow_methods([Method::GET, Method::POST, Method::DELETE])
+        .allow_methods([Method::GET, Method::POST, Method::PATCH, Method::DELETE])
         .allow_headers([
             header::AUTHORIZATION,
             header::CONTENT_TYPE,

@@ -6,6 +6,7 @@
 //! routes.
 
 mod camera_fits;
+mod contours;
 mod extract;
 mod health;
 pub mod idempotency;
@@ -47,10 +48,12 @@ fn v1_routes() -> Routes {
         .routes(routes!(training_jobs::get_job, training_jobs::cancel_job))
         .routes(routes!(training_jobs::job_events))
         .routes(routes!(models::list_models, models::import_model))
-        .routes(routes!(models::get_model, models::delete_model))
+        .routes(routes!(models::get_model, models::update_model, models::delete_model))
         .routes(routes!(models::download_model))
         .routes(routes!(renders::render_get, renders::render_post))
+        .routes(routes!(renders::render_turntable))
         .routes(routes!(camera_fits::fit_camera))
+        .routes(routes!(contours::draw_contours))
 }
 
 /// `/metrics`, apart: it has its own token.

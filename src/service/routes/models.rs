@@ -7,15 +7,16 @@ use axum::body::Bytes;
 use axum::extract::State;
 use axum::http::{StatusCode, header};
 use axum::response::{IntoResponse, Response};
+use serde::Deserialize;
 use utoipa::ToSchema;
 
-use super::extract::{Fields, Form, FromFields, Id, PageQuery, Query};
+use super::extract::{self, Fields, Form, FromFields, Id, PageQuery, Query};
 use super::openapi::{BadRequest, Invalid, NotFound, TooLarge, UnsupportedMediaType};
 use crate::api;
 use crate::service::AppState;
 use crate::service::cache::RenderableModel;
 use crate::service::error::ServiceError;
-use crate::service::resources::{ModelId, ModelView, Page};
+use crate::service::resources::{ModelId, ModelView, Page, check_model_name};
 use crate::service::store::{self, NewModel};
 
 /// The import form.
@@ -46,6 +47,50 @@ pub async fn get_model(
 ) -> Result<Json<ModelView>, ServiceError> {
     let view = store::get_model(&state.db, &id).await?;
     view.map(Json).ok_or_else(|| ServiceError::not_found::<ModelId>(id.as_str()))
+}
+
+/// A change to a model (JSON merge patch: a field left out stays as it is).
+#[derive(Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct ModelPatch {
+    /// The model's label: 1–120 characters after trimming (stored trimmed), no control
+    /// characters; null removes it.
+    #[serde(default, deserialize_with = "given")]
+    #[schema(value_type = Option<String>, min_length = 1, max_length = 120)]
+    name: Option<Option<String>>,
+}
+
+/// A field that is present: `Some(None)` for null, so a left-out field (None) differs.
+fn given<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Option<Option<String>>, D::Error> {
+    Option::<String>::deserialize(d).map(Some)
+}
+
+/// Change a model's label (`name`; null removes it); the model as it is now.
+#[utoipa::path(patch, path = "/models/{id}", operation_id = "updateModel",
+    params(("id" = String, Path, description = "The model's id (a UUID).")),
+    request_body = ModelPatch,
+    responses(
+        (status = 200, description = "The model, changed.", body = ModelView),
+        (status = 400, response = BadRequest),
+        (status = 404, response = NotFound),
+        (status = 413, response = TooLarge),
+        (status = 415, response = UnsupportedMediaType),
+        (status = 422, response = Invalid),
+    ))]
+pub async fn update_model(
+    State(state): State<Arc<AppState>>,
+    Id(id): Id<ModelId>,
+    extract::Json(patch): extract::Json<ModelPatch>,
+) -> Result<Json<ModelView>, ServiceError> {
+    let not_found = || ServiceError::not_found::<ModelId>(id.as_str());
+    if let Some(name) = patch.name {
+        let name =
+            name.as_deref().map(check_model_name).transpose().map_err(ServiceError::Invalid)?;
+        if !store::set_model_name(&state.db, &id, name.as_deref()).await? {
+            return Err(not_found());
+        }
+    }
+    store::get_model(&state.db, &id).await?.map(Json).ok_or_else(not_found)
 }
 
 /// Models, oldest first.

@@ -112,7 +112,8 @@ pub fn complete(doc: &mut OpenApi) {
     let bearer = SecurityScheme::Http(HttpBuilder::new().scheme(HttpAuthScheme::Bearer).build());
     doc.components.get_or_insert_with(Default::default).add_security_scheme("bearer", bearer);
     for (path, item) in doc.paths.paths.iter_mut() {
-        let operations = [&mut item.get, &mut item.post, &mut item.delete, &mut item.put];
+        let operations =
+            [&mut item.get, &mut item.post, &mut item.patch, &mut item.delete, &mut item.put];
         for operation in operations.into_iter().flatten() {
             // A summary is one line; doc comments wrap theirs.
             if let Some(summary) = operation.summary.as_mut() {

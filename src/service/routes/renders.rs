@@ -17,10 +17,11 @@ use crate::cancel::{CancelFlag, CancelOnDrop};
 use crate::geometry::surface::{Surface, SurfaceParams};
 use crate::io::camera::Camera;
 use crate::io::mesh::parse_obj;
+use crate::io::picture::{PictureError, svg_to_png};
 use crate::learning::model_file::sha256_hex;
 use crate::service::cache::RenderableModel;
 use crate::service::error::ServiceError;
-use crate::service::resources::{MeshId, ModelId, ResourceId};
+use crate::service::resources::{MeshId, ModelId, ResourceId, TurntableFrame, TurntableView};
 use crate::service::store;
 use crate::service::{AppState, InFlightGuard};
 
@@ -28,13 +29,15 @@ use crate::service::{AppState, InFlightGuard};
 const CACHE_CONTROL: &str = "private, max-age=3600";
 
 /// What a render is written as.
-#[derive(Clone, Copy, ToSchema)]
+#[derive(Debug, Clone, Copy, PartialEq, ToSchema)]
 #[schema(rename_all = "lowercase")]
 pub enum Format {
     /// A drawing.
     Svg,
     /// The SPEC §4 curves with `analytic_points`.
     Json,
+    /// The drawing as a picture (`scale` times the camera's image), on white.
+    Png,
 }
 
 /// Where a render puts the drawn mesh (`placement`), for the OpenAPI document only:
@@ -51,20 +54,48 @@ pub enum PlacementName {
 
 impl Format {
     /// The `format` parameter (default svg).
-    fn parse(text: Option<&str>) -> Result<RenderFormat, ServiceError> {
-        let format = match text.unwrap_or("svg") {
-            "svg" => Format::Svg,
-            "json" => Format::Json,
+    fn parse(text: Option<&str>) -> Result<Self, ServiceError> {
+        match text.unwrap_or("svg") {
+            "svg" => Ok(Format::Svg),
+            "json" => Ok(Format::Json),
+            "png" => Ok(Format::Png),
             other => {
-                return Err(ServiceError::BadRequest(format!(
-                    "format `{other}`: must be svg or json"
-                )));
+                Err(ServiceError::BadRequest(format!("format `{other}`: must be svg, json or png")))
             }
-        };
-        Ok(match format {
-            Format::Svg => RenderFormat::Svg,
+        }
+    }
+
+    /// What the library draws: a picture is made of the SVG.
+    fn drawing(self) -> RenderFormat {
+        match self {
+            Format::Svg | Format::Png => RenderFormat::Svg,
             Format::Json => RenderFormat::Json,
-        })
+        }
+    }
+
+    fn content_type(self) -> &'static str {
+        match self {
+            Format::Svg => "image/svg+xml",
+            Format::Json => "application/json",
+            Format::Png => "image/png",
+        }
+    }
+}
+
+/// A PNG render's pixel size relative to the camera's image.
+const SCALES: std::ops::RangeInclusive<f64> = 0.25..=4.0;
+/// The largest PNG render, pixels (4096², 64 MiB of pixmap while it is drawn).
+const MAX_PNG_PIXELS: u64 = 1 << 24;
+
+/// The `scale` parameter (default 1).
+fn parse_scale(scale: Option<f64>) -> Result<f32, ServiceError> {
+    match scale.unwrap_or(1.0) {
+        s if SCALES.contains(&s) => Ok(s as f32),
+        s => Err(ServiceError::BadRequest(format!(
+            "scale {s}: must be within {}–{} (the picture's size relative to the camera's image)",
+            SCALES.start(),
+            SCALES.end()
+        ))),
     }
 }
 
@@ -96,9 +127,12 @@ pub struct RenderQuery {
     /// models trained here, training camera only).
     #[param(default = "deviated")]
     layers: Option<String>,
-    /// svg or json.
+    /// svg, json or png.
     #[param(value_type = Option<Format>, default = "svg")]
     format: Option<String>,
+    /// With `format=png`: the picture's size relative to the camera's image.
+    #[param(minimum = 0.25, maximum = 4, default = 1)]
+    scale: Option<f64>,
 }
 
 /// `POST`'s body: the view parameters and a camera.
@@ -125,21 +159,43 @@ pub struct RenderBody {
     /// Comma-separated subset of `deviated`, `analytic`, `sketch`.
     #[schema(default = "deviated")]
     layers: Option<String>,
-    /// svg or json.
+    /// svg, json or png.
     #[schema(value_type = Option<Format>, default = "svg")]
     format: Option<String>,
+    /// With `format=png`: the picture's size relative to the camera's image.
+    #[schema(minimum = 0.25, maximum = 4, default = 1)]
+    scale: Option<f64>,
 }
 
-/// A render request, checked.
+/// The views a request draws: one, or a turntable's.
+#[derive(Debug, Clone, PartialEq)]
+enum Views {
+    /// One view, turned by this azimuth.
+    One(f64),
+    /// A turntable: these azimuths, in order.
+    Turntable(Vec<f64>),
+}
+
+impl Views {
+    fn azimuths(&self) -> &[f64] {
+        match self {
+            Views::One(azimuth) => std::slice::from_ref(azimuth),
+            Views::Turntable(azimuths) => azimuths,
+        }
+    }
+}
+
+/// A render request, checked: what every render route draws, one view or several.
 struct RenderSpec {
     camera: Option<Camera>,
     camera_key: String,
-    azimuth_deg: f64,
+    views: Views,
     elevation_deg: f64,
     mesh_id: Option<MeshId>,
     placement: Placement,
     layers_text: String,
-    format: RenderFormat,
+    format: Format,
+    scale: f32,
 }
 
 impl RenderSpec {
@@ -152,6 +208,7 @@ impl RenderSpec {
         let layers_text = q.layers.unwrap_or_else(|| "deviated".into());
         api::parse_layers(&layers_text).map_err(bad)?;
         let format = Format::parse(q.format.as_deref())?;
+        let scale = parse_scale(q.scale)?;
         let mesh_id = q
             .mesh_id
             .map(|m| MeshId::parse(&m).ok_or_else(|| ServiceError::not_found::<MeshId>(m)))
@@ -172,26 +229,28 @@ impl RenderSpec {
         Ok(Self {
             camera,
             camera_key,
-            azimuth_deg,
+            views: Views::One(azimuth_deg),
             elevation_deg,
             mesh_id,
             placement,
             layers_text,
             format,
+            scale,
         })
     }
 
-    /// A strong validator from the model id and everything that shapes the drawing.
+    /// A strong validator from the model id and everything that shapes the response.
     fn etag(&self, model_id: &ModelId) -> Result<ETag, ServiceError> {
         let key = format!(
-            "{model_id}|{:?}|{:?}|{}|{}|{}|{}|{:?}",
+            "{model_id}|{:?}|{:?}|{}|{:?}|{}|{}|{:?}|{}",
             self.mesh_id.as_ref().map(MeshId::as_str),
             self.placement,
             self.camera_key,
-            self.azimuth_deg,
+            self.views,
             self.elevation_deg,
             self.layers_text,
-            self.format
+            self.format,
+            self.scale
         );
         format!("\"{}\"", &sha256_hex(key.as_bytes())[..32])
             .parse()
@@ -258,8 +317,120 @@ pub async fn render_post(
         turn_deg: b.turn_deg,
         layers: b.layers,
         format: b.format,
+        scale: b.scale,
     };
     render(&state, id, &headers, RenderSpec::new(q, Some(camera))?).await
+}
+
+/// The most views a turntable draws (5° steps all around).
+pub const MAX_TURNTABLE_VIEWS: usize = 73;
+
+/// `GET /v1/models/{id}/turntable`'s parameters: the azimuths, and the single render's view
+/// parameters.
+#[derive(Deserialize, utoipa::IntoParams)]
+#[serde(deny_unknown_fields)]
+#[into_params(parameter_in = Query)]
+pub struct TurntableQuery {
+    /// The first view's turn about the camera's up axis, degrees.
+    #[param(minimum = -360, maximum = 360, default = -60)]
+    azimuth_from_deg: Option<f64>,
+    /// The last view's turn at most (drawn when the steps reach it), degrees; not below
+    /// `azimuth_from_deg`.
+    #[param(minimum = -360, maximum = 360, default = 60)]
+    azimuth_to_deg: Option<f64>,
+    /// Degrees between views; more than 0, and at most 73 views in all.
+    #[param(exclusive_minimum = 0, default = 15)]
+    azimuth_step_deg: Option<f64>,
+    /// Every view's turn about the camera's right axis, degrees.
+    #[param(minimum = -360, maximum = 360, default = 0)]
+    elevation_deg: Option<f64>,
+    /// As in the single render.
+    #[param(pattern = "^[0-9a-f]{64}$")]
+    mesh_id: Option<String>,
+    /// As in the single render.
+    #[param(value_type = Option<PlacementName>, default = "training")]
+    placement: Option<String>,
+    /// As in the single render.
+    #[param(example = "90")]
+    turn_deg: Option<String>,
+    /// As in the single render.
+    #[param(default = "deviated")]
+    layers: Option<String>,
+}
+
+impl TurntableQuery {
+    /// The azimuths `from, from + step, …` up to `to`, checked (400; more than
+    /// [`MAX_TURNTABLE_VIEWS`]: 422 naming the count).
+    fn azimuths(&self) -> Result<Vec<f64>, ServiceError> {
+        let bad = |e: ApiError| ServiceError::BadRequest(e.to_string());
+        let from = api::check_angle("azimuth_from_deg", self.azimuth_from_deg.unwrap_or(-60.0))
+            .map_err(bad)?;
+        let to =
+            api::check_angle("azimuth_to_deg", self.azimuth_to_deg.unwrap_or(60.0)).map_err(bad)?;
+        let step = self.azimuth_step_deg.unwrap_or(15.0);
+        if !(step.is_finite() && step > 0.0) {
+            return Err(ServiceError::BadRequest(format!(
+                "azimuth_step_deg {step}: must be a positive number of degrees"
+            )));
+        }
+        if from > to {
+            return Err(ServiceError::BadRequest(format!(
+                "azimuth_from_deg {from} is above azimuth_to_deg {to}"
+            )));
+        }
+        // The last step may fall a rounding error short of `to`: it is drawn.
+        let count = ((to - from) / step + 1e-9).floor() + 1.0;
+        if count > MAX_TURNTABLE_VIEWS as f64 {
+            return Err(ServiceError::Invalid(format!(
+                "azimuth_step_deg {step} from {from} to {to} makes {count} views: at most \
+                 {MAX_TURNTABLE_VIEWS}"
+            )));
+        }
+        Ok((0..count as usize).map(|k| from + k as f64 * step).collect())
+    }
+}
+
+/// Several views of one model side by side: the azimuths `azimuth_from_deg` to
+/// `azimuth_to_deg` in steps of `azimuth_step_deg` (at most 73), each drawn as the single
+/// render draws it (training camera, SVG), in one request.
+#[utoipa::path(get, path = "/models/{id}/turntable", operation_id = "renderTurntable",
+    params(
+        ("id" = String, Path, description = "The model's id (a UUID)."),
+        TurntableQuery,
+        ("If-None-Match" = Option<String>, Header,
+            description = "ETags of turntables the client has (weak ones match too), or `*`."),
+    ),
+    responses(
+        (status = 200, description = "The views, in azimuth order.", body = TurntableView,
+            headers(
+                ("ETag" = String, description = "Strong validator from the model id and the \
+                    view parameters."),
+                ("Cache-Control" = String, description = "How long the client may reuse it."),
+            )),
+        (status = 304, response = NotModified),
+        (status = 400, response = BadRequest),
+        (status = 404, response = NotFound),
+        (status = 422, response = Invalid),
+    ))]
+pub async fn render_turntable(
+    State(state): State<Arc<AppState>>,
+    Id(id): Id<ModelId>,
+    headers: HeaderMap,
+    Query(q): Query<TurntableQuery>,
+) -> Result<Response, ServiceError> {
+    let azimuths = q.azimuths()?;
+    let view = RenderQuery {
+        azimuth_deg: None,
+        elevation_deg: q.elevation_deg,
+        mesh_id: q.mesh_id,
+        placement: q.placement,
+        turn_deg: q.turn_deg,
+        layers: q.layers,
+        format: None,
+        scale: None,
+    };
+    let spec = RenderSpec { views: Views::Turntable(azimuths), ..RenderSpec::new(view, None)? };
+    render(&state, id, &headers, spec).await
 }
 
 /// A render slot ([`AppState::render_slots`]), shared by the request and each piece of
@@ -300,6 +471,8 @@ impl<'a> SlotWork<'a> {
     }
 }
 
+/// Every render route's work: the model and mesh under a render slot, the validator, and
+/// the views drawn (one: the drawing itself; a turntable: JSON of the views).
 async fn render(
     state: &Arc<AppState>,
     id: ModelId,
@@ -323,20 +496,34 @@ async fn render(
         // The weak comparison of RFC 9110 §13.1.2: `W/"…"` and `*` match too.
         StatusCode::NOT_MODIFIED.into_response()
     } else {
-        let format = spec.format;
-        let text = draw(state, &id, model, surface, spec, slot.clone(), cancel.clone()).await?;
-        let content_type = match format {
-            RenderFormat::Svg => "image/svg+xml",
-            RenderFormat::Json => "application/json",
-        };
-        ([(header::CONTENT_TYPE, content_type)], text).into_response()
+        let (format, views, elevation_deg) = (spec.format, spec.views.clone(), spec.elevation_deg);
+        let drawn = draw(state, &id, model, surface, spec, slot.clone(), cancel.clone()).await?;
+        match views {
+            Views::One(_) => {
+                let body = drawn.into_iter().next().unwrap_or_default();
+                ([(header::CONTENT_TYPE, format.content_type())], body).into_response()
+            }
+            Views::Turntable(azimuths) => {
+                let views = azimuths
+                    .into_iter()
+                    .zip(drawn)
+                    .map(|(azimuth_deg, svg)| TurntableFrame {
+                        azimuth_deg,
+                        elevation_deg,
+                        svg: String::from_utf8_lossy(&svg).into_owned(),
+                    })
+                    .collect();
+                axum::Json(TurntableView { views }).into_response()
+            }
+        }
     };
     response.headers_mut().typed_insert(etag);
     response.headers_mut().insert(header::CACHE_CONTROL, HeaderValue::from_static(CACHE_CONTROL));
     Ok(response)
 }
 
-/// Draws the view on the blocking pool, holding the render slot until the drawing stops.
+/// Draws the views on the blocking pool, one after the other, holding the render slot until
+/// the drawing stops: each view's body (SVG or JSON text, or a PNG picture of the SVG).
 async fn draw(
     state: &AppState,
     id: &ModelId,
@@ -345,52 +532,81 @@ async fn draw(
     spec: RenderSpec,
     slot: Slot,
     cancel: CancelFlag,
-) -> Result<String, ServiceError> {
+) -> Result<Vec<Vec<u8>>, ServiceError> {
     let torch_threads = state.config.torch_threads;
-    let flag = cancel.clone();
-    let rendered = tokio::task::spawn_blocking(move || {
+    let id = id.clone();
+    tokio::task::spawn_blocking(move || {
         let _slot = slot;
         if torch_threads > 0 {
             // Per thread under OpenMP; the blocking pool's threads start with the default.
             tch::set_num_threads(torch_threads as i32);
         }
-        let layers = api::parse_layers(&spec.layers_text)?;
+        let layers = api::parse_layers(&spec.layers_text).map_err(|e| render_error(&id, e))?;
         let camera = spec.camera.as_ref().unwrap_or(&model.training_camera);
         // The training sketch lives in the training camera's image: only drawn there.
         let sketch = model.sketch.as_ref().filter(|s| s.image == Some(camera.image));
-        let view = ViewRequest {
-            camera,
-            azimuth_deg: spec.azimuth_deg,
-            elevation_deg: spec.elevation_deg,
-            layers,
-            format: spec.format,
-            sketch,
-            placement: spec.placement,
-            training: &model.training,
-        };
-        // Only the network's forward pass holds the model's lock; contours and
-        // regularization of concurrent renders of one model run in parallel.
-        api::render_view_with(&surface, &view, &flag, |contours, camera, normalization| {
-            model.model.lock().unwrap_or_else(|p| p.into_inner()).deviate_bounded(
-                contours,
+        let mut bodies = Vec::with_capacity(spec.views.azimuths().len());
+        for &azimuth_deg in spec.views.azimuths() {
+            let view = ViewRequest {
                 camera,
-                normalization,
+                azimuth_deg,
+                elevation_deg: spec.elevation_deg,
+                layers,
+                format: spec.format.drawing(),
+                sketch,
+                placement: spec.placement,
+                training: &model.training,
+            };
+            // Only the network's forward pass holds the model's lock; contours and
+            // regularization of concurrent renders of one model run in parallel.
+            let text = api::render_view_with(
+                &surface,
+                &view,
+                &cancel,
+                |contours, camera, normalization| {
+                    model.model.lock().unwrap_or_else(|p| p.into_inner()).deviate_bounded(
+                        contours,
+                        camera,
+                        normalization,
+                    )
+                },
             )
-        })
+            .map_err(|e| render_error(&id, e))?;
+            bodies.push(match spec.format {
+                Format::Png => picture(&text, spec.scale)?,
+                Format::Svg | Format::Json => text.into_bytes(),
+            });
+        }
+        Ok(bodies)
     })
     .await
-    .map_err(|e| ServiceError::Internal(format!("render: {e}")))?;
-    rendered.map_err(|e| match e {
+    .map_err(|e| ServiceError::Internal(format!("render: {e}")))?
+}
+
+/// A drawing's SVG as a PNG picture, `scale` times its size.
+fn picture(svg: &str, scale: f32) -> Result<Vec<u8>, ServiceError> {
+    svg_to_png(svg, scale, MAX_PNG_PIXELS).map_err(|e| match e {
+        PictureError::Size { .. } => ServiceError::Invalid(format!("scale {scale}: {e}")),
+        other => ServiceError::Internal(format!("PNG render: {other}")),
+    })
+}
+
+/// A render's library error as the service answers it.
+fn render_error(id: &ModelId, e: ApiError) -> ServiceError {
+    match e {
         ApiError::NoSketch => ServiceError::Invalid(format!(
             "layers: model `{id}` has no sketch for this view (only models trained here, in \
              their training camera)"
         )),
-        // Only a shutdown gets here: a timed-out request's future is gone.
-        ApiError::Cancelled => ServiceError::Unavailable(
-            "the render was cancelled: the server is shutting down".into(),
-        ),
+        ApiError::Cancelled => cancelled(),
         other => ServiceError::from(other),
-    })
+    }
+}
+
+/// The answer of drawing work that stopped at its cancellation flag: only a shutdown gets
+/// here (a timed-out request's future is gone, nobody reads its answer).
+pub(super) fn cancelled() -> ServiceError {
+    ServiceError::Unavailable("the render was cancelled: the server is shutting down".into())
 }
 
 /// The model from the cache, or loaded from the store (and cached) under the render slot.
@@ -446,11 +662,9 @@ pub(super) async fn prepared_mesh(
         let mesh = parse_obj(&obj, &limits)
             .map_err(|e| ServiceError::Internal(format!("stored mesh `{name}`: {e}")))?;
         // Cancelled: a timed-out request answers nobody; a shutdown answers 503, as `draw`.
-        Surface::prepare(mesh, SurfaceParams::default(), &cancel).map(Arc::new).map_err(|_| {
-            ServiceError::Unavailable(
-                "the render was cancelled: the server is shutting down".into(),
-            )
-        })
+        Surface::prepare(mesh, SurfaceParams::default(), &cancel)
+            .map(Arc::new)
+            .map_err(|_| cancelled())
     })
     .await
     .map_err(|e| ServiceError::Internal(format!("mesh preparation: {e}")))??;
@@ -464,7 +678,7 @@ pub(super) async fn prepared_mesh(
 pub mod body {
     use utoipa::{ToResponse, ToSchema};
 
-    /// The drawing, `image/svg+xml` or `application/json`.
+    /// The drawing, `image/svg+xml`, `application/json` or `image/png`.
     #[derive(ToResponse)]
     #[response(
         description = "The drawing.",
@@ -478,7 +692,14 @@ pub mod body {
         Svg(#[content("image/svg+xml")] String),
         /// SPEC §4 curves with the analytic points.
         Json(#[content("application/json")] RenderJson),
+        /// The drawing as a picture on white (`format=png`).
+        Png(#[content("image/png")] RenderPng),
     }
+
+    /// A PNG picture's bytes.
+    #[derive(ToSchema)]
+    #[schema(value_type = String, format = Binary)]
+    pub struct RenderPng(Vec<u8>);
 
     /// A render as JSON: the SPEC §4 schema plus `analytic_points`.
     #[derive(ToSchema)]
