@@ -1783,6 +1783,10 @@ components:
           type: array
           items:
             $ref: '#/components/schemas/RenderCurve'
+    RenderPng:
+      type: string
+      format: binary
+      description: A PNG picture's bytes.
     StatusView:
       type: object
       description: '`{"status": …}`: liveness and readiness.'

@@ -33,8 +33,15 @@ fn committed_openapi_is_generated() {
          source scripts/env.sh && HP_UPDATE_OPENAPI=1 cargo test --release --test \
          service_contract committed_openapi_is_generated"
     );
-    for path in ["/healthz", "/v1/meshes/{id}", "/v1/training-jobs/{id}", "/v1/models/{id}/render"]
-    {
+    for path in [
+        "/healthz",
+        "/v1/meshes/{id}",
+        "/v1/training-jobs/{id}",
+        "/v1/training-jobs/{id}/events",
+        "/v1/models/{id}/render",
+        "/v1/models/{id}/turntable",
+        "/v1/contours",
+    ] {
         assert!(committed.contains(&format!("\n  {path}:\n")), "{path} is described");
     }
 }
@@ -88,15 +95,22 @@ fn server_conforms_to_openapi() {
     );
     assert_eq!(job["status"], "succeeded", "{job}");
     let model_id = job["model_id"].as_str().unwrap();
-    let pinned: String = ["getModel", "downloadModel", "renderModel", "renderModelWithCamera"]
-        .iter()
-        .map(|op| {
-            format!(
-                "[[operations]]\ninclude-operation-id = \"{op}\"\n\
+    let pinned: String = [
+        "getModel",
+        "updateModel",
+        "downloadModel",
+        "renderModel",
+        "renderModelWithCamera",
+        "renderTurntable",
+    ]
+    .iter()
+    .map(|op| {
+        format!(
+            "[[operations]]\ninclude-operation-id = \"{op}\"\n\
                  parameters = {{ \"path.id\" = \"{model_id}\" }}\n\n"
-            )
-        })
-        .collect();
+        )
+    })
+    .collect();
     std::fs::write(dir.path().join("schemathesis.toml"), pinned).unwrap();
     let seed = std::env::var("HP_SCHEMATHESIS_SEED").unwrap_or_else(|_| "1".into());
     let out = Command::new(&schemathesis)

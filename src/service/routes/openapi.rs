@@ -11,7 +11,7 @@ use utoipa::openapi::security::{HttpAuthScheme, HttpBuilder, SecurityScheme};
 use utoipa::openapi::{ContentBuilder, OpenApi, Ref, RefOr, Required, Response, ResponseBuilder};
 
 use super::idempotency;
-use super::renders::body::{RenderCurve, RenderImage, RenderJson, Rendered};
+use super::renders::body::{RenderCurve, RenderImage, RenderJson, RenderPng, Rendered};
 use crate::service::error::{PROBLEM_JSON, Problem};
 use crate::service::resources::TrainingProgressView;
 
@@ -33,7 +33,9 @@ in any case), and so does `/metrics` (with `HP_METRICS_TOKEN` instead when that 
     servers((url = "http://127.0.0.1:8080")),
     security((), ("bearer" = [])),
     components(
-        schemas(Problem, RenderJson, RenderImage, RenderCurve, TrainingProgressView),
+        schemas(
+            Problem, RenderJson, RenderImage, RenderCurve, RenderPng, TrainingProgressView
+        ),
         responses(
             Rendered, NotModified, BadRequest, Unauthorized, NotFound, MethodNotAllowed, Timeout,
             Conflict, TooLarge, UnsupportedMediaType, Invalid, Unavailable
