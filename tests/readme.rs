@@ -81,18 +81,28 @@ fn the_readme_commands_run_verbatim() {
 
     // What the blocks promise to make, and that each is what its name says.
     let out = dir.path().join("out");
-    for svg in ["scene.svg", "sketch.svg", "match.svg", "render.svg", "az30.svg", "post.svg"] {
+    for svg in [
+        "scene.svg",
+        "sketch.svg",
+        "match.svg",
+        "render.svg",
+        "az30.svg",
+        "post.svg",
+        "contours.svg",
+    ] {
         let text = std::fs::read_to_string(out.join(svg))
             .unwrap_or_else(|e| panic!("out/{svg} was written: {e}"));
         assert!(text.contains("<svg") && text.contains("<path"), "out/{svg} is a drawing");
     }
-    for json in ["scene.json", "truth.json", "render.json", "az-15.json"] {
+    for json in ["scene.json", "truth.json", "render.json", "az-15.json", "turntable.json"] {
         let text = std::fs::read_to_string(out.join(json))
             .unwrap_or_else(|e| panic!("out/{json} was written: {e}"));
         let value: serde_json::Value = serde_json::from_str(&text)
             .unwrap_or_else(|e| panic!("out/{json} is JSON: {e}\n{text}"));
         assert!(value.get("status").is_none(), "out/{json} is not a problem: {text}");
     }
+    let png = std::fs::read(out.join("az30.png")).unwrap_or_else(|e| panic!("out/az30.png: {e}"));
+    assert!(png.starts_with(b"\x89PNG\r\n\x1a\n"), "out/az30.png is a picture");
     for hpm in ["scene.hpm", "model.hpm"] {
         let bytes = std::fs::read(out.join(hpm)).unwrap_or_else(|e| panic!("out/{hpm}: {e}"));
         assert!(bytes.starts_with(b"HPM1\n"), "out/{hpm} is a model file");
