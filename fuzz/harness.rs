@@ -33,6 +33,7 @@ pub const TARGETS: &[(&str, TargetBody)] = &[
     ("sketch_svg", sketch_svg),
     ("sketch_strokes_json", sketch_strokes_json),
     ("sketch_differ_json", sketch_differ_json),
+    ("sketch_raster", sketch_raster),
     ("camera_json", camera_json),
     ("train_config", train_config),
     ("hpm", hpm),
@@ -58,6 +59,14 @@ pub fn sketch_strokes_json(data: &[u8]) {
 /// A DifferSketching sketch, read as such and sniffed.
 pub fn sketch_differ_json(data: &[u8]) {
     sketch(data, SketchFormat::DifferSketching);
+}
+
+/// A PNG or JPEG sketch (a scan, a photo): decoded, binarized, thinned and traced, as PNG, as
+/// JPEG and sniffed. The header's size is checked before any pixel is decoded, so a
+/// decompression bomb must be refused, not decoded.
+pub fn sketch_raster(data: &[u8]) {
+    sketch(data, SketchFormat::Png);
+    sketch(data, SketchFormat::Jpeg);
 }
 
 /// Reads `data` in `format` and sniffed (the service's uploads); fits the sketch to its own

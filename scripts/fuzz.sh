@@ -20,7 +20,7 @@ set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/env.sh"
 cd "$hp_root/fuzz"
 
-all_targets=(obj sketch_svg sketch_strokes_json sketch_differ_json camera_json train_config hpm)
+all_targets=(obj sketch_svg sketch_strokes_json sketch_differ_json sketch_raster camera_json train_config hpm)
 targets=()
 runs=1000000
 keep_going=0

@@ -3,7 +3,7 @@
 //! jobs run on dedicated worker threads ([`worker`]), renders on the blocking pool behind a
 //! semaphore, so a render never waits behind training. Errors map to problem+json once
 //! ([`error`]). [`ServiceConfig`] and its [`defaults`] configure a server; [`metrics`] is
-//! `/metrics`; [`healthcheck`] is the client the `healthcheck` command (a container's health
+//! `/metrics`; [`studio`] is the web page at `/`; [`healthcheck`] is the client the `healthcheck` command (a container's health
 //! check) runs against `/healthz`.
 
 pub mod cache;
@@ -15,6 +15,7 @@ pub mod metrics;
 pub mod resources;
 pub mod routes;
 pub mod store;
+pub mod studio;
 pub mod worker;
 
 use std::collections::HashMap;

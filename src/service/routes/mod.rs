@@ -23,6 +23,7 @@ use axum::body::Bytes;
 use axum::extract::{DefaultBodyLimit, Extension};
 use axum::http::StatusCode;
 use axum::middleware::{from_fn_with_state, map_response};
+use axum::routing::get;
 use tower_http::compression::CompressionLayer;
 use tower_http::compression::predicate::{NotForContentType, Predicate, SizeAbove};
 use tower_http::request_id::{MakeRequestUuid, PropagateRequestIdLayer, SetRequestIdLayer};
@@ -92,7 +93,11 @@ pub fn router(state: Arc<AppState>) -> Result<Router, StartError> {
     let (app, mut doc) = all_routes(v1, metrics).split_for_parts();
     openapi::complete(&mut doc);
     let yaml = doc.to_yaml().map_err(|e| StartError::Config(format!("OpenAPI document: {e}")))?;
+    // The studio's page and files: public (no token; the page sends the one typed into it),
+    // and not part of the API document.
     let mut app = app
+        .route("/", get(super::studio::index))
+        .route("/studio/{*path}", get(super::studio::asset))
         .fallback(middleware::not_found)
         .method_not_allowed_fallback(middleware::method_not_allowed)
         .layer(Extension(openapi::OpenApiText(Bytes::from(yaml))))

@@ -1,0 +1,562 @@
+//! The studio in a real browser (issue 14): headless Chromium driven through ChromeDriver
+//! (WebDriver, `fantoccini`) against the real server, doing what a person does — the
+//! example, fit the camera, drag it, train, watch the progress, turn the model, compare two,
+//! download a PNG — and checking what the screenshots show, not only that elements exist.
+//!
+//! `scripts/browser.sh` installs Debian's `chromium` and `chromium-driver` when missing (the
+//! test fails, it is not skipped, when it cannot). Screenshots of every step go to
+//! `target/studio-screenshots/`; `HP_UPDATE_SCREENSHOTS=1` also writes the README's copies in
+//! `docs/studio/`.
+
+mod service_common;
+
+use std::net::TcpListener;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use fantoccini::actions::{InputSource, MOUSE_BUTTON_LEFT, MouseActions, PointerAction};
+use fantoccini::elements::Element;
+use fantoccini::{Client, ClientBuilder, Locator};
+use image::{Rgba, RgbaImage};
+use serde_json::{Value, json};
+use service_common::*;
+
+type TestResult<T = ()> = Result<T, Box<dyn std::error::Error>>;
+
+/// ChromeDriver and a headless Chromium session of one window size.
+struct Browser {
+    driver: Child,
+    client: Option<Client>,
+    _profile: tempfile::TempDir,
+}
+
+impl Browser {
+    async fn start(width: u32, height: u32) -> TestResult<Browser> {
+        let installed = Command::new("bash")
+            .arg(concat!(env!("CARGO_MANIFEST_DIR"), "/scripts/browser.sh"))
+            .output()?;
+        assert!(
+            installed.status.success(),
+            "scripts/browser.sh could not provide chromium and chromedriver:\n{}",
+            String::from_utf8_lossy(&installed.stderr)
+        );
+        let paths =
+            String::from_utf8_lossy(&installed.stdout).lines().last().unwrap_or("").to_string();
+        let (chromium, chromedriver) =
+            paths.split_once(' ').ok_or("browser.sh printed no paths")?;
+        let port = TcpListener::bind("127.0.0.1:0")?.local_addr()?.port();
+        let driver = Command::new(chromedriver)
+            .arg(format!("--port={port}"))
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()?;
+        let profile = tempfile::tempdir()?;
+        let mut caps = serde_json::Map::new();
+        caps.insert("browserName".into(), json!("chrome"));
+        // The flags the machine's notes give for a closed network, and no sandbox for root.
+        caps.insert(
+            "goog:chromeOptions".into(),
+            json!({
+                "binary": chromium,
+                "args": [
+                    "--headless=new", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage",
+                    "--disable-quic", "--no-first-run", "--disable-background-networking",
+                    "--disable-component-update", "--disable-sync", "--hide-scrollbars",
+                    format!("--window-size={width},{height}"),
+                    format!("--user-data-dir={}", profile.path().display()),
+                ],
+            }),
+        );
+        let url = format!("http://127.0.0.1:{port}");
+        let started = Instant::now();
+        let client = loop {
+            let connector = hyper_util::client::legacy::connect::HttpConnector::new();
+            match ClientBuilder::new(connector).capabilities(caps.clone()).connect(&url).await {
+                Ok(client) => break client,
+                Err(e) if started.elapsed() < Duration::from_secs(20) => {
+                    let _ = e;
+                    tokio::time::sleep(Duration::from_millis(200)).await;
+                }
+                Err(e) => return Err(format!("no WebDriver session at {url}: {e}").into()),
+            }
+        };
+        Ok(Browser { driver, client: Some(client), _profile: profile })
+    }
+
+    fn client(&self) -> &Client {
+        self.client.as_ref().expect("a session until stop")
+    }
+
+    async fn stop(mut self) {
+        if let Some(client) = self.client.take() {
+            let _ = client.close().await;
+        }
+        let _ = self.driver.kill();
+        let _ = self.driver.wait();
+    }
+}
+
+impl Drop for Browser {
+    fn drop(&mut self) {
+        let _ = self.driver.kill();
+    }
+}
+
+/// Waits until the JavaScript expression `condition` is truthy, or fails naming it.
+async fn until(client: &Client, condition: &str, seconds: u64) -> TestResult {
+    let started = Instant::now();
+    loop {
+        let value = client.execute(&format!("return Boolean({condition});"), vec![]).await?;
+        if value == Value::Bool(true) {
+            return Ok(());
+        }
+        if started.elapsed() > Duration::from_secs(seconds) {
+            let errors = client
+                .execute(
+                    "return [...document.querySelectorAll('.error')].map(e => e.id + ': ' + e.textContent)\
+                     .filter(t => !t.endsWith(': ')).join('; ');",
+                    vec![],
+                )
+                .await?;
+            return Err(format!(
+                "after {seconds} s still not `{condition}`; errors shown: {errors}"
+            )
+            .into());
+        }
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
+}
+
+async fn js(client: &Client, script: &str) -> TestResult<Value> {
+    Ok(client.execute(script, vec![]).await?)
+}
+
+async fn id(client: &Client, id: &str) -> TestResult<Element> {
+    Ok(client.find(Locator::Id(id)).await?)
+}
+
+fn screenshot_dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("target/studio-screenshots")
+}
+
+/// Takes a screenshot of the page; keeps it as `name` (and in docs/studio/ when updating).
+async fn screenshot(client: &Client, name: &str) -> TestResult<RgbaImage> {
+    let png = client.screenshot().await?;
+    std::fs::create_dir_all(screenshot_dir())?;
+    std::fs::write(screenshot_dir().join(name), &png)?;
+    if std::env::var_os("HP_UPDATE_SCREENSHOTS").is_some() {
+        let docs = Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/studio");
+        std::fs::create_dir_all(&docs)?;
+        std::fs::write(docs.join(name), &png)?;
+    }
+    Ok(image::load_from_memory(&png)?.to_rgba8())
+}
+
+/// The part of `shot` under element `el` (device pixels are CSS pixels here).
+async fn crop(shot: &RgbaImage, el: &Element) -> TestResult<RgbaImage> {
+    let (x, y, w, h) = el.rectangle().await?;
+    let (x, y) = (x.max(0.0) as u32, y.max(0.0) as u32);
+    let w = (w as u32).min(shot.width().saturating_sub(x));
+    let h = (h as u32).min(shot.height().saturating_sub(y));
+    Ok(image::imageops::crop_imm(shot, x, y, w, h).to_image())
+}
+
+fn is_orange(p: &Rgba<u8>) -> bool {
+    let [r, g, b, _] = p.0.map(i32::from);
+    r > 170 && r - b > 120 && g < r * 3 / 4 && g > 20
+}
+
+fn is_dark(p: &Rgba<u8>) -> bool {
+    let [r, g, b, _] = p.0.map(i32::from);
+    r.max(g).max(b) < 150 && r.max(g).max(b) - r.min(g).min(b) < 30
+}
+
+/// Mean distance (px, capped at 60) from the overlay's orange pixels to the sketch's dark
+/// ones: how well the analytic contours lie on the sketch. A two-pass chamfer distance
+/// transform of the dark pixels.
+fn overlay_misalignment_px(region: &RgbaImage) -> (f64, usize) {
+    let (w, h) = (region.width() as usize, region.height() as usize);
+    const FAR: f64 = 1e9;
+    let mut d: Vec<f64> = region.pixels().map(|p| if is_dark(p) { 0.0 } else { FAR }).collect();
+    let (a, b) = (1.0, std::f64::consts::SQRT_2);
+    for y in 0..h {
+        for x in 0..w {
+            let mut v = d[y * w + x];
+            if x > 0 {
+                v = v.min(d[y * w + x - 1] + a);
+            }
+            if y > 0 {
+                v = v.min(d[(y - 1) * w + x] + a);
+                if x > 0 {
+                    v = v.min(d[(y - 1) * w + x - 1] + b);
+                }
+                if x + 1 < w {
+                    v = v.min(d[(y - 1) * w + x + 1] + b);
+                }
+            }
+            d[y * w + x] = v;
+        }
+    }
+    for y in (0..h).rev() {
+        for x in (0..w).rev() {
+            let mut v = d[y * w + x];
+            if x + 1 < w {
+                v = v.min(d[y * w + x + 1] + a);
+            }
+            if y + 1 < h {
+                v = v.min(d[(y + 1) * w + x] + a);
+                if x + 1 < w {
+                    v = v.min(d[(y + 1) * w + x + 1] + b);
+                }
+                if x > 0 {
+                    v = v.min(d[(y + 1) * w + x - 1] + b);
+                }
+            }
+            d[y * w + x] = v;
+        }
+    }
+    let orange: Vec<f64> = region
+        .pixels()
+        .enumerate()
+        .filter(|(_, p)| is_orange(p))
+        .map(|(i, _)| d[i].min(60.0))
+        .collect();
+    let n = orange.len();
+    (if n == 0 { f64::INFINITY } else { orange.iter().sum::<f64>() / n as f64 }, n)
+}
+
+/// Share of pixels that differ between two same-sized images.
+fn changed_share(a: &RgbaImage, b: &RgbaImage) -> f64 {
+    if a.dimensions() != b.dimensions() {
+        return 1.0;
+    }
+    let changed = a.pixels().zip(b.pixels()).filter(|(p, q)| p != q).count();
+    changed as f64 / (a.width() * a.height()).max(1) as f64
+}
+
+/// Presses `key` `times` times in element `el` (a slider).
+async fn press(el: &Element, key: fantoccini::key::Key, times: usize) -> TestResult {
+    let text: String = std::iter::repeat_n(char::from(key), times).collect();
+    el.send_keys(&text).await?;
+    Ok(())
+}
+
+/// The `src` of an image once it changed from `before` (the page swaps in a new blob URL
+/// when a render arrives).
+async fn new_src(client: &Client, image_id: &str, before: &str) -> TestResult<String> {
+    until(
+        client,
+        &format!("document.getElementById('{image_id}').src.startsWith('blob:') && document.getElementById('{image_id}').src !== '{before}' && document.getElementById('{image_id}').complete"),
+        30,
+    )
+    .await?;
+    Ok(id(client, image_id).await?.attr("src").await?.unwrap_or_default())
+}
+
+async fn src(client: &Client, image_id: &str) -> TestResult<String> {
+    Ok(id(client, image_id).await?.attr("src").await?.unwrap_or_default())
+}
+
+/// A second quick model of the example through the API (for the comparison): another seed.
+fn train_second_model(server: &Server, mesh_id: &str) -> String {
+    let sketch = std::fs::read(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/src/service/studio/assets/example/sketch.svg"
+    ))
+    .unwrap();
+    let camera =
+        std::fs::read(concat!(env!("CARGO_MANIFEST_DIR"), "/examples/camera.json")).unwrap();
+    let form = reqwest::blocking::multipart::Form::new()
+        .text("mesh_id", mesh_id.to_string())
+        .part("sketch", part(sketch, "sketch.svg"))
+        .part("camera", part(camera, "camera.json"))
+        .text(
+            "config",
+            r#"{"seed": 7, "initial": {"iterations": 300}, "augmentation": {"enabled": false}}"#,
+        );
+    let job = json(client().post(server.url("/v1/training-jobs")).multipart(form).send().unwrap());
+    let id = job["id"].as_str().unwrap().to_string();
+    let done = wait_job(server, &id, Duration::from_secs(120), finished);
+    assert_eq!(done["status"], "succeeded", "{done}");
+    done["model_id"].as_str().unwrap().to_string()
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_person_trains_turns_compares_and_downloads_in_the_studio() -> TestResult {
+    let data = temp_dir("studio-browser");
+    let server = Server::start(data.path(), &[]);
+    let browser = Browser::start(1280, 800).await?;
+    let c = browser.client();
+    c.goto(&server.url("/")).await?;
+    until(c, "document.body.dataset.ready === 'true'", 20).await?;
+
+    // Every control has a label a screen reader reads.
+    let unlabelled = js(
+        c,
+        "return [...document.querySelectorAll('input, select')].filter(e => !e.labels.length \
+         && !e.getAttribute('aria-label')).map(e => e.id);",
+    )
+    .await?;
+    assert_eq!(unlabelled, json!([]), "inputs without a label");
+
+    // 1. The example: mesh uploaded, sketch shown at its size, a first camera drawn over it.
+    id(c, "use-example").await?.click().await?;
+    until(c, "!document.getElementById('step-camera').disabled", 30).await?;
+    new_src(c, "contours-image", "").await?;
+    let canvas = id(c, "align-canvas").await?;
+    let (_, _, w, h) = canvas.rectangle().await?;
+    assert!((w / h - 1024.0 / 768.0).abs() < 0.02, "the stage has the sketch's aspect: {w}×{h}");
+    let framed = crop(&screenshot(c, "01-example.png").await?, &canvas).await?;
+    let (framed_px, _) = overlay_misalignment_px(&framed);
+
+    // 2. Fit: the contours land on the sketch's lines.
+    let before_fit = src(c, "contours-image").await?;
+    id(c, "fit-camera").await?.click().await?;
+    until(c, "document.querySelectorAll('#fit-alternatives button').length > 0", 60).await?;
+    new_src(c, "contours-image", &before_fit).await?;
+    let fitted = crop(&screenshot(c, "02-fitted.png").await?, &canvas).await?;
+    let (fitted_px, orange) = overlay_misalignment_px(&fitted);
+    assert!(orange > 500, "the overlay draws the contours ({orange} orange pixels)");
+    assert!(
+        fitted_px < 3.0 && fitted_px < framed_px,
+        "after fitting the contours lie on the sketch: {fitted_px:.2} px from its lines (framed: {framed_px:.2})"
+    );
+
+    // Dragging orbits the camera: the overlay moves off the sketch, live.
+    let before_drag = src(c, "contours-image").await?;
+    let drag = MouseActions::new("mouse".into())
+        .then(PointerAction::MoveToElement {
+            element: canvas.clone(),
+            duration: None,
+            x: 0.0,
+            y: 0.0,
+        })
+        .then(PointerAction::Down { button: MOUSE_BUTTON_LEFT })
+        .then(PointerAction::MoveBy { duration: Some(Duration::from_millis(400)), x: 60.0, y: 0.0 })
+        .then(PointerAction::MoveBy {
+            duration: Some(Duration::from_millis(400)),
+            x: 60.0,
+            y: 20.0,
+        })
+        .then(PointerAction::Up { button: MOUSE_BUTTON_LEFT });
+    c.perform_actions(drag).await?;
+    new_src(c, "contours-image", &before_drag).await?;
+    tokio::time::sleep(Duration::from_millis(600)).await; // the last position's drawing
+    let dragged = crop(&screenshot(c, "03-dragged.png").await?, &canvas).await?;
+    let (dragged_px, _) = overlay_misalignment_px(&dragged);
+    assert!(
+        dragged_px > 2.0 * fitted_px + 1.0,
+        "the drag moved the contours: {dragged_px:.2} px (fitted {fitted_px:.2})"
+    );
+    // Back to the fitted camera for training.
+    let before_back = src(c, "contours-image").await?;
+    c.find(Locator::Css("#fit-alternatives button")).await?.click().await?;
+    new_src(c, "contours-image", &before_back).await?;
+
+    // 3. Train (quick), watching the progress the server pushes.
+    id(c, "model-name").await?.send_keys("browser test").await?;
+    id(c, "train").await?.click().await?;
+    let started = Instant::now();
+    let mut seen: Vec<f64> = Vec::new();
+    let mut shot_mid = false;
+    loop {
+        let state = js(
+            c,
+            "return [Number(document.getElementById('training-progress').value), \
+             document.getElementById('training-stage').textContent, \
+             Boolean(document.getElementById('open-model'))];",
+        )
+        .await?;
+        let progress = state[0].as_f64().unwrap_or(0.0);
+        if seen.last() != Some(&progress) {
+            seen.push(progress);
+        }
+        if !shot_mid && progress > 0.3 && progress < 0.95 {
+            screenshot(c, "04-training.png").await?;
+            shot_mid = true;
+        }
+        if state[2] == Value::Bool(true) {
+            break;
+        }
+        let error = id(c, "train-error").await?.text().await?;
+        assert!(error.is_empty(), "training failed in the page: {error}");
+        assert!(started.elapsed() < Duration::from_secs(180), "training did not end: {state}");
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
+    assert!(seen.windows(2).all(|w| w[1] >= w[0]), "progress only grows: {seen:?}");
+    assert!(
+        seen.iter().filter(|p| **p > 0.0 && **p < 1.0).count() >= 3,
+        "progress arrived while it ran: {seen:?}"
+    );
+    let coloured = js(
+        c,
+        "const k = document.getElementById('loss-chart'); const d = k.getContext('2d')\
+         .getImageData(0, 0, k.width, k.height).data; let n = 0; for (let i = 0; i < d.length; i += 4) \
+         { if (d[i + 3] > 0 && (d[i] !== d[i + 1] || d[i + 1] !== d[i + 2])) n++; } return n;",
+    )
+    .await?;
+    assert!(
+        coloured.as_u64().unwrap_or(0) > 200,
+        "the loss terms are plotted: {coloured} coloured pixels"
+    );
+    if !shot_mid {
+        screenshot(c, "04-training.png").await?;
+    }
+
+    // 4. Explore the model: it has its name; the slider redraws the drawing.
+    id(c, "open-model").await?.click().await?;
+    until(c, "!document.getElementById('explore').hidden", 20).await?;
+    new_src(c, "explore-image", "").await?;
+    assert_eq!(id(c, "explore-title").await?.text().await?, "browser test");
+    let image = id(c, "explore-image").await?;
+    let straight = crop(&screenshot(c, "05-model.png").await?, &image).await?;
+    let before = src(c, "explore-image").await?;
+    press(&id(c, "azimuth").await?, fantoccini::key::Key::Right, 35).await?;
+    new_src(c, "explore-image", &before).await?;
+    tokio::time::sleep(Duration::from_millis(500)).await;
+    let turned = crop(&screenshot(c, "06-turned.png").await?, &image).await?;
+    assert_eq!(js(c, "return document.getElementById('azimuth').value;").await?, json!("35"));
+    let share = changed_share(&straight, &turned);
+    assert!(
+        share > 0.01,
+        "turning by 35° redraws the drawing ({:.3} of its pixels changed)",
+        share
+    );
+
+    // 5. Compare with a second model: one slider drives both sides.
+    let second = tokio::task::block_in_place(|| {
+        let mesh_id =
+            get_json(&server, "/v1/models")["items"][0]["mesh_id"].as_str().map(String::from);
+        train_second_model(&server, &mesh_id.expect("the first model's mesh"))
+    });
+    c.goto(&server.url("/#compare")).await?;
+    until(c, "document.querySelectorAll('#compare-b option').length >= 2", 20).await?;
+    let first_pair = new_src(c, "compare-image-b", "").await?;
+    js(
+        c,
+        &format!(
+            "const [a, b] = ['compare-a', 'compare-b'].map(i => document.getElementById(i)); \
+             a.value = [...a.options].map(o => o.value).find(v => v !== '{second}'); \
+             b.value = '{second}'; b.dispatchEvent(new Event('change'));"
+        ),
+    )
+    .await?;
+    until(
+        c,
+        "document.getElementById('compare-a').value !== document.getElementById('compare-b').value",
+        5,
+    )
+    .await?;
+    new_src(c, "compare-image-b", &first_pair).await?;
+    tokio::time::sleep(Duration::from_millis(500)).await;
+    let (a, b) = (id(c, "compare-image-a").await?, id(c, "compare-image-b").await?);
+    let shot = screenshot(c, "07-compare.png").await?;
+    let (a0, b0) = (crop(&shot, &a).await?, crop(&shot, &b).await?);
+    assert!(changed_share(&a0, &b0) > 0.001, "two models draw the same view differently");
+    let (sa, sb) = (src(c, "compare-image-a").await?, src(c, "compare-image-b").await?);
+    press(&id(c, "compare-azimuth").await?, fantoccini::key::Key::Left, 30).await?;
+    new_src(c, "compare-image-a", &sa).await?;
+    new_src(c, "compare-image-b", &sb).await?;
+    tokio::time::sleep(Duration::from_millis(500)).await;
+    let shot = screenshot(c, "08-compare-turned.png").await?;
+    assert!(changed_share(&a0, &crop(&shot, &a).await?) > 0.01, "the slider turned the left model");
+    assert!(changed_share(&b0, &crop(&shot, &b).await?) > 0.01, "and the right one");
+
+    // 6. Download the view as PNG: a real picture of the drawing.
+    c.goto(&server.url("/#models")).await?;
+    until(c, "document.querySelectorAll('.model').length >= 2", 20).await?;
+    c.find(Locator::Css(".model")).await?.click().await?;
+    new_src(c, "explore-image", "").await?;
+    id(c, "download-png").await?.click().await?;
+    until(c, "document.getElementById('download-link').download.endsWith('.png')", 20).await?;
+    let bytes = c
+        .execute_async(
+            "const done = arguments[arguments.length - 1]; \
+             fetch(document.getElementById('download-link').href).then(r => r.arrayBuffer()) \
+             .then(b => done(Array.from(new Uint8Array(b)))).catch(e => done(String(e)));",
+            vec![],
+        )
+        .await?;
+    let bytes: Vec<u8> = serde_json::from_value(bytes)?;
+    let png = image::load_from_memory_with_format(&bytes, image::ImageFormat::Png)?.to_rgba8();
+    assert!(png.width() >= 512, "a full-size picture: {}×{}", png.width(), png.height());
+    let dark = png.pixels().filter(|p| is_dark(p)).count();
+    assert!(dark > 1000, "the PNG shows the drawing ({dark} dark pixels)");
+
+    browser.stop().await;
+    server.assert_healthy("the browser session");
+    Ok(())
+}
+
+/// A narrow window stacks the page without a horizontal scroll bar; behind `--api-token` the
+/// page asks for the token next to the list it could not load, then works with it, and a
+/// running job is cancelled from the page.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_studio_fits_a_narrow_window_and_works_behind_a_token() -> TestResult {
+    let data = temp_dir("studio-token");
+    let server = Server::start(data.path(), &["--api-token", "s3cret-token"]);
+    let browser = Browser::start(420, 900).await?;
+    let c = browser.client();
+    c.goto(&server.url("/")).await?;
+    until(c, "document.body.dataset.ready === 'true'", 20).await?;
+    // The page's camera arithmetic, in the page's own module: four quarter orbits come back,
+    // an orbit keeps the distance to the target, roll and zoom do what they say.
+    let checks = c
+        .execute_async(
+            "const done = arguments[arguments.length - 1]; import('/studio/camera.js').then(m => { \
+             const c0 = { image: { width: 100, height: 100 }, view: { eye: [3, 1, 2], \
+             target: [0, 0.5, 0], up: [0, 1, 0] }, projection: { type: 'perspective', \
+             fov_y_deg: 40 } }; let c = c0; for (let i = 0; i < 4; i++) c = m.orbit(c, Math.PI / 2, 0); \
+             const gap = (p, q) => Math.hypot(...p.map((v, k) => v - q[k])); \
+             const d = (q) => gap(q.view.eye, q.view.target); \
+             done({ back: gap(c.view.eye, c0.view.eye), kept: Math.abs(d(m.orbit(c0, 0.3, 0.2)) - d(c0)), \
+             rolled: m.rollDeg(m.roll(c0, 0.25), c0), zoomed: d(m.zoom(c0, 0.5)) / d(c0), \
+             bounds: m.objBounds('v 0 0 0\\nv 1 2 3\\nvt 9 9\\nf 1 2 1') }); \
+             }).catch(e => done(String(e)));",
+            vec![],
+        )
+        .await?;
+    let number = |k: &str| checks[k].as_f64().unwrap_or(f64::NAN);
+    assert!(number("back") < 1e-9, "four quarter orbits: {checks}");
+    assert!(number("kept") < 1e-9, "an orbit keeps the distance: {checks}");
+    assert!((number("rolled") - 0.25f64.to_degrees()).abs() < 1e-6, "roll: {checks}");
+    assert!((number("zoomed") - 0.5).abs() < 1e-9, "zoom: {checks}");
+    assert_eq!(checks["bounds"], json!({"min": [0, 0, 0], "max": [1, 2, 3]}), "OBJ bounds");
+
+    let overflow =
+        js(c, "return document.documentElement.scrollWidth - window.innerWidth;").await?;
+    assert!(overflow.as_i64().unwrap_or(1) <= 0, "no horizontal scrolling at 420 px: {overflow}");
+    screenshot(c, "09-narrow.png").await?;
+
+    c.goto(&server.url("/#models")).await?;
+    until(c, "document.getElementById('models-error').textContent.includes('token')", 20).await?;
+    let token = id(c, "token").await?;
+    token.send_keys("s3cret-token\t").await?;
+    until(
+        c,
+        "document.getElementById('models-error').textContent === '' && \
+              document.getElementById('model-list').textContent.includes('No models yet')",
+        20,
+    )
+    .await?;
+    let stored = js(c, "return sessionStorage.getItem('hp-api-token');").await?;
+    assert_eq!(stored, json!("s3cret-token"), "the token stays in the tab's session storage");
+
+    // A default-schedule job, cancelled from the page while it runs.
+    c.goto(&server.url("/#new")).await?;
+    id(c, "use-example").await?.click().await?;
+    until(c, "!document.getElementById('step-train').disabled", 30).await?;
+    js(c, "const s = document.getElementById('train-config'); s.value = 'default'; s.dispatchEvent(new Event('change'));").await?;
+    id(c, "train").await?.click().await?;
+    until(c, "Number(document.getElementById('training-progress').value) > 0", 60).await?;
+    id(c, "cancel-training").await?.click().await?;
+    until(c, "document.getElementById('training-stage').textContent === 'Training cancelled.'", 30)
+        .await?;
+    assert!(
+        !id(c, "train").await?.prop("disabled").await?.is_some_and(|d| d == "true"),
+        "train again"
+    );
+    browser.stop().await;
+    Ok(())
+}
