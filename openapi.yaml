@@ -385,6 +385,41 @@ paths:
           $ref: '#/components/responses/MethodNotAllowed'
         '408':
           $ref: '#/components/responses/Timeout'
+  /v1/training-jobs/{id}/events:
+    get:
+      summary: The job's live events (Server-Sent Events), until it ends.
+      description: |-
+        `event: progress` (with an increasing `id:`; data: one line of `TrainingProgress` JSON)
+        at the start and whenever the job's status, stage, progress, iteration or loss changed
+        (the store is read every 250 ms); `event: end` (data: the whole `TrainingJob`) once it
+        succeeded, failed or was cancelled, and the stream closes; a job already ended gets one
+        `progress` and its `end` at once. A comment line every 15 s keeps an idle stream open.
+        The stream is bounded: after `HP_MAX_EVENT_STREAM_SECS` (or when the server stops) it sends
+        `event: timeout` and closes, and the client reconnects; `event: error` (a problem document)
+        if the job is deleted meanwhile. It is not subject to the request timeout.
+      operationId: trainingJobEvents
+      parameters:
+      - name: id
+        in: path
+        description: The job's id (a UUID).
+        required: true
+        schema:
+          type: string
+      responses:
+        '200':
+          description: 'The event stream: `progress` events (data: `TrainingProgress`), then `end` (data: `TrainingJob`), or `timeout`.'
+          content:
+            text/event-stream:
+              schema:
+                type: string
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '408':
+          $ref: '#/components/responses/Timeout'
   /v1/models:
     get:
       summary: Models, oldest first.
@@ -515,6 +550,45 @@ paths:
           $ref: '#/components/responses/MethodNotAllowed'
         '408':
           $ref: '#/components/responses/Timeout'
+    patch:
+      summary: Change a model's label (`name`; null removes it); the model as it is now.
+      operationId: updateModel
+      parameters:
+      - name: id
+        in: path
+        description: The model's id (a UUID).
+        required: true
+        schema:
+          type: string
+      requestBody:
+        content:
+          application/json:
+            schema:
+              $ref: '#/components/schemas/ModelPatch'
+        required: true
+      responses:
+        '200':
+          description: The model, changed.
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/Model'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '408':
+          $ref: '#/components/responses/Timeout'
+        '413':
+          $ref: '#/components/responses/TooLarge'
+        '415':
+          $ref: '#/components/responses/UnsupportedMediaType'
+        '422':
+          $ref: '#/components/responses/Invalid'
   /v1/models/{id}/file:
     get:
       summary: The model file (.hpm; weights, metadata and training mesh).
@@ -616,12 +690,22 @@ paths:
           default: deviated
       - name: format
         in: query
-        description: svg or json.
+        description: svg, json or png.
         required: false
         schema:
           oneOf:
           - $ref: '#/components/schemas/Format'
           default: svg
+      - name: scale
+        in: query
+        description: 'With `format=png`: the picture''s size relative to the camera''s image.'
+        required: false
+        schema:
+          type: number
+          format: double
+          default: 1
+          maximum: 4
+          minimum: 0.25
       - name: If-None-Match
         in: header
         description: ETags of renders the client has (weak ones match too), or `*`.
@@ -692,6 +776,125 @@ paths:
           $ref: '#/components/responses/UnsupportedMediaType'
         '422':
           $ref: '#/components/responses/Invalid'
+  /v1/models/{id}/turntable:
+    get:
+      summary: 'Several views of one model side by side: the azimuths `azimuth_from_deg` to `azimuth_to_deg` in steps of `azimuth_step_deg` (at most 73), each drawn as the single render draws it (training camera, SVG), in one request.'
+      operationId: renderTurntable
+      parameters:
+      - name: id
+        in: path
+        description: The model's id (a UUID).
+        required: true
+        schema:
+          type: string
+      - name: azimuth_from_deg
+        in: query
+        description: The first view's turn about the camera's up axis, degrees.
+        required: false
+        schema:
+          type: number
+          format: double
+          default: -60
+          maximum: 360
+          minimum: -360
+      - name: azimuth_to_deg
+        in: query
+        description: |-
+          The last view's turn at most (drawn when the steps reach it), degrees; not below
+          `azimuth_from_deg`.
+        required: false
+        schema:
+          type: number
+          format: double
+          default: 60
+          maximum: 360
+          minimum: -360
+      - name: azimuth_step_deg
+        in: query
+        description: Degrees between views; more than 0, and at most 73 views in all.
+        required: false
+        schema:
+          type: number
+          format: double
+          default: 15
+          exclusiveMinimum: 0
+      - name: elevation_deg
+        in: query
+        description: Every view's turn about the camera's right axis, degrees.
+        required: false
+        schema:
+          type: number
+          format: double
+          default: 0
+          maximum: 360
+          minimum: -360
+      - name: mesh_id
+        in: query
+        description: As in the single render.
+        required: false
+        schema:
+          type: string
+          pattern: ^[0-9a-f]{64}$
+      - name: placement
+        in: query
+        description: As in the single render.
+        required: false
+        schema:
+          oneOf:
+          - $ref: '#/components/schemas/PlacementName'
+          default: training
+      - name: turn_deg
+        in: query
+        description: As in the single render.
+        required: false
+        schema:
+          type: string
+        example: '90'
+      - name: layers
+        in: query
+        description: As in the single render.
+        required: false
+        schema:
+          type: string
+          default: deviated
+      - name: If-None-Match
+        in: header
+        description: ETags of turntables the client has (weak ones match too), or `*`.
+        required: false
+        schema:
+          type:
+          - string
+          - 'null'
+      responses:
+        '200':
+          description: The views, in azimuth order.
+          headers:
+            Cache-Control:
+              schema:
+                type: string
+              description: How long the client may reuse it.
+            ETag:
+              schema:
+                type: string
+              description: Strong validator from the model id and the view parameters.
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/Turntable'
+        '304':
+          $ref: '#/components/responses/NotModified'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '408':
+          $ref: '#/components/responses/Timeout'
+        '422':
+          $ref: '#/components/responses/Invalid'
   /v1/camera-fits:
     post:
       summary: 'Fit the camera that aligns a mesh with a sketch of it: the camera (SPEC §3), its residual (symmetric truncated chamfer / image diagonal), a confidence and up to 3 distinct views that fit nearly as well. Synchronous: a few seconds, bounded by the request timeout.'
@@ -725,6 +928,42 @@ paths:
           $ref: '#/components/responses/Invalid'
         '503':
           $ref: '#/components/responses/Unavailable'
+  /v1/contours:
+    post:
+      summary: 'The analytic line drawing of a stored mesh in a camera (visible occluding contours, creases and boundaries; no model): SVG, or the SPEC §4 JSON with 3D points.'
+      operationId: drawContours
+      requestBody:
+        content:
+          application/json:
+            schema:
+              $ref: '#/components/schemas/ContoursBody'
+        required: true
+      responses:
+        '200':
+          description: The drawing.
+          content:
+            image/svg+xml:
+              schema:
+                type: string
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ContoursJson'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '408':
+          $ref: '#/components/responses/Timeout'
+        '413':
+          $ref: '#/components/responses/TooLarge'
+        '415':
+          $ref: '#/components/responses/UnsupportedMediaType'
+        '422':
+          $ref: '#/components/responses/Invalid'
 components:
   schemas:
     CameraFit:
@@ -827,12 +1066,101 @@ components:
           format: int64
           description: Seed of the search (the same seed gives the same camera); default 0.
           minimum: 0
+    ContourCurve:
+      type: object
+      description: 'One curve of the analytic drawing: image points and the surface points they depict.'
+      required:
+      - kind
+      - closed
+      - points
+      - points3d
+      properties:
+        kind:
+          type: string
+          description: '`silhouette`, `crease` or `boundary`.'
+        closed:
+          type: boolean
+        points:
+          type: array
+          items:
+            type: array
+            items:
+              type: number
+              format: double
+        points3d:
+          type: array
+          items:
+            type: array
+            items:
+              type: number
+              format: double
+    ContoursBody:
+      type: object
+      description: A view of a stored mesh.
+      required:
+      - mesh_id
+      - camera
+      properties:
+        mesh_id:
+          type: string
+          description: The mesh's id (uploaded with `POST /v1/meshes`).
+          pattern: ^[0-9a-f]{64}$
+        camera:
+          type: object
+          description: Camera JSON (SPEC §3).
+        format:
+          oneOf:
+          - type: 'null'
+          - $ref: '#/components/schemas/ContoursFormat'
+            description: svg or json.
+          default: svg
+      additionalProperties: false
+    ContoursFormat:
+      type: string
+      description: What the drawing is written as.
+      enum:
+      - svg
+      - json
+    ContoursJson:
+      type: object
+      description: |-
+        The JSON drawing's shape, for the OpenAPI document only (`render::drawing::contours_json`
+        writes it).
+      required:
+      - image
+      - sample_spacing_px
+      - curves
+      properties:
+        image:
+          type: object
+          description: The image's size, pixels.
+          required:
+          - width
+          - height
+          properties:
+            width:
+              type: integer
+              format: int32
+              minimum: 0
+            height:
+              type: integer
+              format: int32
+              minimum: 0
+        sample_spacing_px:
+          type: number
+          format: double
+          description: Distance between samples along a curve, pixels.
+        curves:
+          type: array
+          items:
+            $ref: '#/components/schemas/ContourCurve'
     Format:
       type: string
       description: What a render is written as.
       enum:
       - svg
       - json
+      - png
     JobId:
       type: string
       format: uuid
@@ -846,6 +1174,48 @@ components:
       - succeeded
       - failed
       - cancelled
+    LossTerms:
+      type: object
+      description: |-
+        The five loss terms of one training iteration, unweighted (`learning::train::LossTerms`;
+        their weighted sum is the job's `loss`). A term that is not finite is null.
+      required:
+      - data
+      - shape
+      - slope
+      - smoothness
+      - depth
+      properties:
+        data:
+          type:
+          - number
+          - 'null'
+          format: double
+          description: '`L_data`: the deviated drawing''s distance to the matched strokes.'
+        shape:
+          type:
+          - number
+          - 'null'
+          format: double
+          description: '`L_shape`: local shape preservation.'
+        slope:
+          type:
+          - number
+          - 'null'
+          format: double
+          description: '`L_slope`: edges keeping their analytic direction.'
+        smoothness:
+          type:
+          - number
+          - 'null'
+          format: double
+          description: '`L_S`: smoothness of the deviation over the object (0 for the 2D ablation).'
+        depth:
+          type:
+          - number
+          - 'null'
+          format: double
+          description: '`L_depth`: depth order of sample pairs (0 for the 2D ablation).'
     Mesh:
       type: object
       description: A stored mesh (its OBJ bytes are not sent back).
@@ -899,6 +1269,7 @@ components:
       description: 'A stored model''s metadata and metrics (the file itself: `/v1/models/{id}/file`).'
       required:
       - id
+      - name
       - kind
       - mesh_id
       - training_camera
@@ -913,6 +1284,13 @@ components:
         id:
           $ref: '#/components/schemas/ModelId'
           description: The model's id.
+        name:
+          type:
+          - string
+          - 'null'
+          description: Its label (`PATCH /v1/models/{id}`); null when it has none.
+          maxLength: 120
+          minLength: 1
         kind:
           type: string
           description: The deviation's architecture (`mlp.kind` of the configuration).
@@ -960,6 +1338,20 @@ components:
       type: string
       format: uuid
       description: 'A model''s id: a random UUID (an imported file gets a new one).'
+    ModelPatch:
+      type: object
+      description: 'A change to a model (JSON merge patch: a field left out stays as it is).'
+      properties:
+        name:
+          type:
+          - string
+          - 'null'
+          description: |-
+            The model's label: 1–120 characters after trimming (stored trimmed), no control
+            characters; null removes it.
+          maxLength: 120
+          minLength: 1
+      additionalProperties: false
     ModelUpload:
       type: object
       description: The import form.
@@ -1028,6 +1420,7 @@ components:
             description: 'A stored model''s metadata and metrics (the file itself: `/v1/models/{id}/file`).'
             required:
             - id
+            - name
             - kind
             - mesh_id
             - training_camera
@@ -1042,6 +1435,13 @@ components:
               id:
                 $ref: '#/components/schemas/ModelId'
                 description: The model's id.
+              name:
+                type:
+                - string
+                - 'null'
+                description: Its label (`PATCH /v1/models/{id}`); null when it has none.
+                maxLength: 120
+                minLength: 1
               kind:
                 type: string
                 description: The deviation's architecture (`mlp.kind` of the configuration).
@@ -1110,6 +1510,9 @@ components:
             - stage
             - progress
             - loss
+            - iteration
+            - iterations
+            - loss_terms
             - attempts
             - error
             - model_id
@@ -1147,6 +1550,27 @@ components:
                 - 'null'
                 format: double
                 description: Current total loss.
+              iteration:
+                type:
+                - integer
+                - 'null'
+                format: int64
+                description: |-
+                  The current stage's iteration, from 1 (null before the first one and while the
+                  camera is fitted).
+                minimum: 1
+              iterations:
+                type:
+                - integer
+                - 'null'
+                format: int64
+                description: Iterations the current stage has.
+                minimum: 1
+              loss_terms:
+                oneOf:
+                - type: 'null'
+                - $ref: '#/components/schemas/LossTerms'
+                  description: The unweighted loss terms of that iteration (null before the first one).
               attempts:
                 type: integer
                 format: int64
@@ -1276,8 +1700,17 @@ components:
           oneOf:
           - type: 'null'
           - $ref: '#/components/schemas/Format'
-            description: svg or json.
+            description: svg, json or png.
           default: svg
+        scale:
+          type:
+          - number
+          - 'null'
+          format: double
+          description: 'With `format=png`: the picture''s size relative to the camera''s image.'
+          default: 1
+          maximum: 4
+          minimum: 0.25
       additionalProperties: false
     RenderCurve:
       type: object
@@ -1369,6 +1802,9 @@ components:
       - stage
       - progress
       - loss
+      - iteration
+      - iterations
+      - loss_terms
       - attempts
       - error
       - model_id
@@ -1406,6 +1842,27 @@ components:
           - 'null'
           format: double
           description: Current total loss.
+        iteration:
+          type:
+          - integer
+          - 'null'
+          format: int64
+          description: |-
+            The current stage's iteration, from 1 (null before the first one and while the
+            camera is fitted).
+          minimum: 1
+        iterations:
+          type:
+          - integer
+          - 'null'
+          format: int64
+          description: Iterations the current stage has.
+          minimum: 1
+        loss_terms:
+          oneOf:
+          - type: 'null'
+          - $ref: '#/components/schemas/LossTerms'
+            description: The unweighted loss terms of that iteration (null before the first one).
         attempts:
           type: integer
           format: int64
@@ -1496,6 +1953,90 @@ components:
           - boolean
           - 'null'
           description: Scale a sketch drawn for another image size.
+    TrainingProgress:
+      type: object
+      description: |-
+        A training job's progress: the `data` of its event stream's `progress` events
+        (`GET /v1/training-jobs/{id}/events`): the fields of a `TrainingJob` that move while it
+        trains.
+      required:
+      - status
+      - stage
+      - progress
+      - iteration
+      - iterations
+      - loss
+      - loss_terms
+      properties:
+        status:
+          $ref: '#/components/schemas/JobStatus'
+          description: Where the job is in its life.
+        stage:
+          type:
+          - string
+          - 'null'
+          description: The stage (as in the job).
+        progress:
+          type: number
+          format: double
+          description: Fraction of the training's iterations done, 0 to 1.
+          maximum: 1
+          minimum: 0
+        iteration:
+          type:
+          - integer
+          - 'null'
+          format: int64
+          description: The current stage's iteration, from 1.
+          minimum: 1
+        iterations:
+          type:
+          - integer
+          - 'null'
+          format: int64
+          description: Iterations the current stage has.
+          minimum: 1
+        loss:
+          type:
+          - number
+          - 'null'
+          format: double
+          description: Current total loss.
+        loss_terms:
+          oneOf:
+          - type: 'null'
+          - $ref: '#/components/schemas/LossTerms'
+            description: The iteration's unweighted loss terms.
+    Turntable:
+      type: object
+      description: 'A turntable (`GET /v1/models/{id}/turntable`): one render per azimuth, in order.'
+      required:
+      - views
+      properties:
+        views:
+          type: array
+          items:
+            $ref: '#/components/schemas/TurntableFrame'
+          description: The views, in azimuth order.
+    TurntableFrame:
+      type: object
+      description: One view of a turntable.
+      required:
+      - azimuth_deg
+      - elevation_deg
+      - svg
+      properties:
+        azimuth_deg:
+          type: number
+          format: double
+          description: Its turn about the camera's up axis, degrees.
+        elevation_deg:
+          type: number
+          format: double
+          description: Its turn about the camera's right axis, degrees.
+        svg:
+          type: string
+          description: The drawing, as the single render draws it (`image/svg+xml` text).
   responses:
     BadRequest:
       description: Malformed request (a parameter, a missing or unknown field).
@@ -1561,6 +2102,9 @@ components:
         application/json:
           schema:
             $ref: '#/components/schemas/RenderJson'
+        image/png:
+          schema:
+            $ref: '#/components/schemas/RenderPng'
     Timeout:
       description: The request took longer than the server's timeout (`HP_REQUEST_TIMEOUT_SECS`).
       content:

@@ -23,9 +23,7 @@ use crate::io::sketch::{SketchLimits, load_sketch, read_limited, vectorize_raste
 use crate::learning::cost::TrainingBudget;
 use crate::learning::pipeline::{TrainConfig, cross_view_consistency};
 use crate::matching::{MatchParams, match_contours};
-use crate::render::drawing::{
-    contours_json, contours_svg, matching_json, matching_svg, stroke_width_for,
-};
+use crate::render::drawing::{matching_json, matching_svg, stroke_width_for};
 use crate::render::regularize::regularize_with_kept_ranges;
 use crate::service::defaults;
 use crate::service::healthcheck::{HealthcheckError, check_health, healthz_url};
@@ -185,6 +183,13 @@ pub struct ServeArgs {
         default_value_t = defaults::IDEMPOTENCY_TTL.as_secs()
     )]
     pub idempotency_ttl_secs: u64,
+    /// Seconds a training job's event stream stays open at most (then `event: timeout`).
+    #[arg(
+        long,
+        env = "HP_MAX_EVENT_STREAM_SECS",
+        default_value_t = defaults::MAX_EVENT_STREAM.as_secs()
+    )]
+    pub max_event_stream_secs: u64,
 }
 
 /// `work-job`: the service starts it for each run of a training job (not for use by hand).
@@ -509,11 +514,7 @@ fn to_json_text(value: &serde_json::Value) -> Result<String, CliError> {
 fn contours(args: ContoursArgs, quiet: bool) -> Result<(), CliError> {
     let format = out_format(&args.out)?;
     let v = analytic_view(&args.view)?;
-    let text = match format {
-        RenderFormat::Svg => contours_svg(&v.contours),
-        RenderFormat::Json => to_json_text(&contours_json(&v.contours))?,
-    };
-    write_output("--out", &args.out, text)?;
+    write_output("--out", &args.out, api::contours_text(&v.contours, format)?)?;
     if !quiet {
         eprintln!(
             "contours: {} triangles prepared in {:.1} ms; {} curves, {} samples ({:.0} px) in {:.1} ms -> {}",
@@ -893,6 +894,7 @@ fn serve(args: ServeArgs, quiet: bool) -> Result<(), CliError> {
         header_read_timeout: std::time::Duration::from_secs(args.header_read_timeout_secs.max(1)),
         metrics_token: args.metrics_token.filter(|t| !t.is_empty()),
         idempotency_ttl: std::time::Duration::from_secs(args.idempotency_ttl_secs.max(1)),
+        max_event_stream: std::time::Duration::from_secs(args.max_event_stream_secs.max(1)),
     };
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .enable_all()

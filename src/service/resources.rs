@@ -5,10 +5,11 @@
 
 use std::fmt;
 
-use serde::{Serialize, Serializer};
+use serde::{Deserialize, Serialize, Serializer};
 use utoipa::ToSchema;
 
 use crate::learning::model_file::sha256_hex;
+use crate::learning::train::LossTerms;
 
 /// Where a training job is in its life. Stored as lowercase TEXT, sent as lowercase JSON.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, sqlx::Type, ToSchema)]
@@ -219,6 +220,17 @@ pub struct TrainingJobView {
     /// Current total loss.
     #[schema(required = true)]
     pub loss: Option<f64>,
+    /// The current stage's iteration, from 1 (null before the first one and while the
+    /// camera is fitted).
+    #[schema(required = true, minimum = 1)]
+    pub iteration: Option<i64>,
+    /// Iterations the current stage has.
+    #[schema(required = true, minimum = 1)]
+    pub iterations: Option<i64>,
+    /// The unweighted loss terms of that iteration (null before the first one).
+    #[serde(serialize_with = "json_text_or_null")]
+    #[schema(value_type = Option<LossTermsView>, required = true)]
+    pub loss_terms: Option<String>,
     /// Times the job was started (a crash re-queues it).
     pub attempts: i64,
     /// Why it failed.
@@ -243,12 +255,93 @@ pub struct TrainingJobView {
     pub updated_at: String,
 }
 
+/// A training job's progress: the `data` of its event stream's `progress` events
+/// (`GET /v1/training-jobs/{id}/events`): the fields of a `TrainingJob` that move while it
+/// trains.
+#[derive(Debug, Clone, Serialize, ToSchema)]
+#[schema(as = TrainingProgress)]
+pub struct TrainingProgressView {
+    /// Where the job is in its life.
+    pub status: JobStatus,
+    /// The stage (as in the job).
+    #[schema(required = true)]
+    pub stage: Option<String>,
+    /// Fraction of the training's iterations done, 0 to 1.
+    #[schema(minimum = 0, maximum = 1)]
+    pub progress: f64,
+    /// The current stage's iteration, from 1.
+    #[schema(required = true, minimum = 1)]
+    pub iteration: Option<i64>,
+    /// Iterations the current stage has.
+    #[schema(required = true, minimum = 1)]
+    pub iterations: Option<i64>,
+    /// Current total loss.
+    #[schema(required = true)]
+    pub loss: Option<f64>,
+    /// The iteration's unweighted loss terms.
+    #[serde(serialize_with = "json_text_or_null")]
+    #[schema(value_type = Option<LossTermsView>, required = true)]
+    pub loss_terms: Option<String>,
+}
+
+impl From<&TrainingJobView> for TrainingProgressView {
+    fn from(job: &TrainingJobView) -> Self {
+        TrainingProgressView {
+            status: job.status,
+            stage: job.stage.clone(),
+            progress: job.progress,
+            iteration: job.iteration,
+            iterations: job.iterations,
+            loss: job.loss,
+            loss_terms: job.loss_terms.clone(),
+        }
+    }
+}
+
+/// The five loss terms of one training iteration, unweighted (`learning::train::LossTerms`;
+/// their weighted sum is the job's `loss`). A term that is not finite is null.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize, ToSchema)]
+#[schema(as = LossTerms)]
+pub struct LossTermsView {
+    /// `L_data`: the deviated drawing's distance to the matched strokes.
+    #[schema(required = true)]
+    pub data: Option<f64>,
+    /// `L_shape`: local shape preservation.
+    #[schema(required = true)]
+    pub shape: Option<f64>,
+    /// `L_slope`: edges keeping their analytic direction.
+    #[schema(required = true)]
+    pub slope: Option<f64>,
+    /// `L_S`: smoothness of the deviation over the object (0 for the 2D ablation).
+    #[schema(required = true)]
+    pub smoothness: Option<f64>,
+    /// `L_depth`: depth order of sample pairs (0 for the 2D ablation).
+    #[schema(required = true)]
+    pub depth: Option<f64>,
+}
+
+impl From<LossTerms> for LossTermsView {
+    fn from(t: LossTerms) -> Self {
+        let finite = |v: f64| v.is_finite().then_some(v);
+        LossTermsView {
+            data: finite(t.data),
+            shape: finite(t.shape),
+            slope: finite(t.slope),
+            smoothness: finite(t.smoothness),
+            depth: finite(t.depth),
+        }
+    }
+}
+
 /// A stored model's metadata and metrics (the file itself: `/v1/models/{id}/file`).
 #[derive(Debug, Clone, Serialize, sqlx::FromRow, ToSchema)]
 #[schema(as = Model)]
 pub struct ModelView {
     /// The model's id.
     pub id: ModelId,
+    /// Its label (`PATCH /v1/models/{id}`); null when it has none.
+    #[schema(required = true, min_length = 1, max_length = 120)]
+    pub name: Option<String>,
     /// The deviation's architecture (`mlp.kind` of the configuration).
     pub kind: String,
     /// SHA-256 of the training mesh (its mesh id when uploaded here).
@@ -285,6 +378,26 @@ pub struct ModelView {
     pub created_at: String,
 }
 
+/// The longest model name, characters.
+pub const MAX_MODEL_NAME_CHARS: usize = 120;
+
+/// A model's name as a client gives it: trimmed, 1 to [`MAX_MODEL_NAME_CHARS`] characters, no
+/// control characters (the name is shown in lists and titles). The error says what is wrong.
+pub fn check_model_name(given: &str) -> Result<String, String> {
+    let name = given.trim();
+    let chars = name.chars().count();
+    if chars == 0 {
+        return Err("name: empty after trimming (null removes a name)".into());
+    }
+    if chars > MAX_MODEL_NAME_CHARS {
+        return Err(format!("name: {chars} characters, more than {MAX_MODEL_NAME_CHARS}"));
+    }
+    if let Some(c) = name.chars().find(|c| c.is_control()) {
+        return Err(format!("name: holds the control character U+{:04X}", u32::from(c)));
+    }
+    Ok(name.to_string())
+}
+
 /// JSON the store keeps as text, sent as JSON (text that is not JSON becomes null).
 fn json_text<S: Serializer>(text: &str, serializer: S) -> Result<S::Ok, S::Error> {
     serde_json::from_str::<serde_json::Value>(text)
@@ -301,6 +414,26 @@ fn json_text_or_null<S: Serializer>(
         Some(text) => json_text(text, serializer),
         None => serializer.serialize_none(),
     }
+}
+
+/// A turntable (`GET /v1/models/{id}/turntable`): one render per azimuth, in order.
+#[derive(Debug, Clone, Serialize, ToSchema)]
+#[schema(as = Turntable)]
+pub struct TurntableView {
+    /// The views, in azimuth order.
+    pub views: Vec<TurntableFrame>,
+}
+
+/// One view of a turntable.
+#[derive(Debug, Clone, Serialize, ToSchema)]
+#[schema(as = TurntableFrame)]
+pub struct TurntableFrame {
+    /// Its turn about the camera's up axis, degrees.
+    pub azimuth_deg: f64,
+    /// Its turn about the camera's right axis, degrees.
+    pub elevation_deg: f64,
+    /// The drawing, as the single render draws it (`image/svg+xml` text).
+    pub svg: String,
 }
 
 /// A fitted camera (`POST /v1/camera-fits`; SPEC §14).

@@ -13,6 +13,7 @@ use utoipa::openapi::{ContentBuilder, OpenApi, Ref, RefOr, Required, Response, R
 use super::idempotency;
 use super::renders::body::{RenderCurve, RenderImage, RenderJson, Rendered};
 use crate::service::error::{PROBLEM_JSON, Problem};
+use crate::service::resources::TrainingProgressView;
 
 /// The generated document as served at `/openapi.yaml`.
 #[derive(Clone)]
@@ -32,7 +33,7 @@ in any case), and so does `/metrics` (with `HP_METRICS_TOKEN` instead when that 
     servers((url = "http://127.0.0.1:8080")),
     security((), ("bearer" = [])),
     components(
-        schemas(Problem, RenderJson, RenderImage, RenderCurve),
+        schemas(Problem, RenderJson, RenderImage, RenderCurve, TrainingProgressView),
         responses(
             Rendered, NotModified, BadRequest, Unauthorized, NotFound, MethodNotAllowed, Timeout,
             Conflict, TooLarge, UnsupportedMediaType, Invalid, Unavailable
@@ -111,7 +112,8 @@ pub fn complete(doc: &mut OpenApi) {
     let bearer = SecurityScheme::Http(HttpBuilder::new().scheme(HttpAuthScheme::Bearer).build());
     doc.components.get_or_insert_with(Default::default).add_security_scheme("bearer", bearer);
     for (path, item) in doc.paths.paths.iter_mut() {
-        let operations = [&mut item.get, &mut item.post, &mut item.delete, &mut item.put];
+        let operations =
+            [&mut item.get, &mut item.post, &mut item.patch, &mut item.delete, &mut item.put];
         for operation in operations.into_iter().flatten() {
             // A summary is one line; doc comments wrap theirs.
             if let Some(summary) = operation.summary.as_mut() {
