@@ -3,8 +3,9 @@
 //! jobs run on dedicated worker threads ([`worker`]), renders on the blocking pool behind a
 //! semaphore, so a render never waits behind training. Errors map to problem+json once
 //! ([`error`]). [`ServiceConfig`] and its [`defaults`] configure a server; [`metrics`] is
-//! `/metrics`; [`studio`] is the web page at `/`; [`healthcheck`] is the client the `healthcheck` command (a container's health
-//! check) runs against `/healthz`.
+//! `/metrics`; [`events`] streams a training job's progress (Server-Sent Events, read from the
+//! store); [`studio`] is the web page at `/`; [`healthcheck`] is the client the `healthcheck`
+//! command (a container's health check) runs against `/healthz`.
 
 pub mod cache;
 mod config;
