@@ -1,6 +1,6 @@
 //! The studio (issue 14): the web page at `/` where an artist trains and explores a model,
 //! and the reference client of the API. Its files are plain ES modules with no build step,
-//! embedded in the binary ([`ASSETS`]), so the page needs no CDN and no network at run time
+//! embedded in the binary (`ASSETS`), so the page needs no CDN and no network at run time
 //! and always matches the server that serves it. The page calls only the public `/v1` API;
 //! it is served without the token (it holds no data) and sends the one the user types.
 //!
