@@ -437,6 +437,29 @@ fn model_names() {
         assert_problem(response, 404, id);
     }
     assert!(get_json(&server, &format!("/v1/models/{model}"))["name"].is_null());
+
+    // Renaming while other requests read and then write (deleting meshes): every answer is
+    // an answer, never a 500 of a locked database.
+    let base = server.base.clone();
+    let deleter = std::thread::spawn(move || {
+        let http = client();
+        let mut statuses = Vec::new();
+        for k in 0..40 {
+            let obj = format!("v 0 0 0\nv 1 0 0\nv 0 1 {k}\nf 1 2 3\n");
+            let form = reqwest::blocking::multipart::Form::new().part("mesh", part(obj, "t.obj"));
+            let mesh = json(http.post(format!("{base}/v1/meshes")).multipart(form).send().unwrap());
+            let id = mesh["id"].as_str().unwrap();
+            statuses.push(http.delete(format!("{base}/v1/meshes/{id}")).send().unwrap().status());
+        }
+        statuses
+    });
+    for k in 0..80 {
+        let renamed = patch(serde_json::json!({ "name": format!("take {k}") }));
+        assert_eq!(renamed.status(), 200, "{}", renamed.text().unwrap_or_default());
+    }
+    for status in deleter.join().unwrap() {
+        assert_eq!(status, 204, "deleting a mesh while a model is renamed");
+    }
     server.assert_healthy("model names");
 }
 

@@ -40,6 +40,16 @@ pub async fn open(url: &str) -> Result<SqlitePool, OpenError> {
     Ok(pool)
 }
 
+/// A transaction that reads and then writes: it takes the write lock at `BEGIN`
+/// (`IMMEDIATE`), waiting the busy timeout for it. A deferred one would take it at its first
+/// write, and under WAL fail at once ("database is locked", SQLITE_BUSY_SNAPSHOT) when another
+/// connection wrote since its read: a 500 for two concurrent requests.
+async fn begin_write(
+    db: &SqlitePool,
+) -> Result<sqlx::Transaction<'static, sqlx::Sqlite>, sqlx::Error> {
+    db.begin_with("BEGIN IMMEDIATE").await
+}
+
 /// Inserts a mesh unless it exists (content-addressed); true when it was new.
 pub async fn insert_mesh<'e, E: sqlx::SqliteExecutor<'e>>(
     db: E,
@@ -113,7 +123,7 @@ pub async fn list_meshes(
 /// Deletes a mesh unless an unfinished job needs it. `Ok(None)`: no such mesh;
 /// `Ok(Some(false))`: in use.
 pub async fn delete_mesh(db: &SqlitePool, id: &MeshId) -> Result<Option<bool>, sqlx::Error> {
-    let mut tx = db.begin().await?;
+    let mut tx = begin_write(db).await?;
     let exists: Option<i64> = sqlx::query_scalar("SELECT seq FROM meshes WHERE id = ?")
         .bind(id)
         .fetch_optional(&mut *tx)
@@ -423,7 +433,7 @@ pub async fn cancel_or_delete_job(
     db: &SqlitePool,
     id: &JobId,
 ) -> Result<Option<JobStatus>, sqlx::Error> {
-    let mut tx = db.begin().await?;
+    let mut tx = begin_write(db).await?;
     let status: Option<JobStatus> = sqlx::query_scalar("SELECT status FROM jobs WHERE id = ?")
         .bind(id)
         .fetch_optional(&mut *tx)
