@@ -155,7 +155,9 @@ function inputsChanged() {
   if (sketch) {
     setImage($("sketch-image"), sketch.url);
     $("align-empty").hidden = true;
-    $("align-canvas").style.aspectRatio = `${sketch.size.width} / ${sketch.size.height}`;
+    const canvas = $("align-canvas");
+    canvas.style.setProperty("--aspect", `${sketch.size.width} / ${sketch.size.height}`);
+    canvas.style.setProperty("--aspect-number", String(sketch.size.width / sketch.size.height));
   }
   const ready = Boolean(mesh && sketch);
   $("step-camera").disabled = !ready;
