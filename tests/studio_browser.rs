@@ -252,7 +252,11 @@ async fn press(el: &Element, key: fantoccini::key::Key, times: usize) -> TestRes
 async fn new_src(client: &Client, image_id: &str, before: &str) -> TestResult<String> {
     until(
         client,
-        &format!("document.getElementById('{image_id}').src.startsWith('blob:') && document.getElementById('{image_id}').src !== '{before}' && document.getElementById('{image_id}').complete"),
+        &format!(
+            "document.getElementById('{image_id}').src.startsWith('blob:') && \
+             document.getElementById('{image_id}').src !== '{before}' && \
+             document.getElementById('{image_id}').complete"
+        ),
         30,
     )
     .await?;
@@ -567,14 +571,19 @@ async fn the_studio_fits_a_narrow_window_and_works_behind_a_token() -> TestResul
     c.goto(&server.url("/#new")).await?;
     id(c, "use-example").await?.click().await?;
     until(c, "!document.getElementById('step-train').disabled", 30).await?;
-    js(c, "const s = document.getElementById('train-config'); s.value = 'default'; s.dispatchEvent(new Event('change'));").await?;
+    js(
+        c,
+        "const s = document.getElementById('train-config'); s.value = 'default'; \
+         s.dispatchEvent(new Event('change'));",
+    )
+    .await?;
     id(c, "train").await?.click().await?;
     until(c, "Number(document.getElementById('training-progress').value) > 0", 60).await?;
     id(c, "cancel-training").await?.click().await?;
     until(c, "document.getElementById('training-stage').textContent === 'Training cancelled.'", 30)
         .await?;
     assert!(
-        !id(c, "train").await?.prop("disabled").await?.is_some_and(|d| d == "true"),
+        id(c, "train").await?.prop("disabled").await?.is_none_or(|d| d != "true"),
         "train again"
     );
     browser.stop().await;
