@@ -11,6 +11,7 @@
 mod service_common;
 
 use std::net::TcpListener;
+use std::os::unix::process::CommandExt as _;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
@@ -46,10 +47,13 @@ impl Browser {
         let (chromium, chromedriver) =
             paths.split_once(' ').ok_or("browser.sh printed no paths")?;
         let port = TcpListener::bind("127.0.0.1:0")?.local_addr()?.port();
+        // In a process group of its own, with the browsers it starts: a failing test kills
+        // them all (`Drop`), not only the driver.
         let driver = Command::new(chromedriver)
             .arg(format!("--port={port}"))
             .stdout(Stdio::null())
             .stderr(Stdio::null())
+            .process_group(0)
             .spawn()?;
         let profile = tempfile::tempdir()?;
         let mut caps = serde_json::Map::new();
@@ -95,18 +99,19 @@ impl Browser {
         self.client.as_ref().expect("a session until stop")
     }
 
+    /// Ends the session (the browser quits), then the driver and its group (`Drop`).
     async fn stop(mut self) {
         if let Some(client) = self.client.take() {
             let _ = client.close().await;
         }
-        let _ = self.driver.kill();
-        let _ = self.driver.wait();
     }
 }
 
 impl Drop for Browser {
     fn drop(&mut self) {
-        let _ = self.driver.kill();
+        let group = format!("-{}", self.driver.id());
+        let _ = Command::new("kill").args(["-KILL", "--", &group]).status();
+        let _ = self.driver.wait();
     }
 }
 
