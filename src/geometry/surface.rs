@@ -131,25 +131,58 @@ impl Surface {
                 break;
             }
             // The coarse mesh's creases (contrast test included) decide what stays sharp.
-            let coarse = Self::prepare_once(mesh, params, cancel)?;
-            let (positions, triangles) = super::subdivide::loop_step(
-                &coarse.mesh.positions,
-                &coarse.triangles,
-                &coarse.edges,
-            );
+            let coarse = Topology::of(&mesh, params, cancel)?;
+            let (positions, triangles) =
+                super::subdivide::loop_step(&mesh.positions, &coarse.triangles, &coarse.edges);
             // The object space stays the input mesh's: a model's points mean the same.
-            mesh = Mesh { positions, triangles, ..coarse.mesh };
+            mesh = Mesh { positions, triangles, ..mesh };
             cancel.check()?;
         }
-        Self::prepare_once(mesh, params, cancel)
+        let Topology { triangles, face_normals, face_edges, edges } =
+            Topology::of(&mesh, params, cancel)?;
+        let corner_normals =
+            split_normals(&mesh.positions, &triangles, &face_normals, &face_edges, &edges);
+        cancel.check()?;
+        let face_size = triangles
+            .iter()
+            .map(|t| {
+                let [a, b, c] = t.map(|i| mesh.positions[i as usize]);
+                a.distance(b).max(b.distance(c)).max(c.distance(a))
+            })
+            .collect();
+        let ray_caster = RayCaster::new(&mesh.positions, &triangles);
+        let mesh_diagonal = mesh.bbox_diagonal();
+        Ok(Self {
+            mesh,
+            triangles,
+            face_normals,
+            face_edges,
+            edges,
+            corner_normals,
+            face_size,
+            mesh_diagonal,
+            ray_caster,
+            params,
+        })
     }
 
-    /// [`Surface::prepare`] without subdivision.
-    fn prepare_once(
-        mesh: Mesh,
-        params: SurfaceParams,
-        cancel: &CancelFlag,
-    ) -> Result<Self, Cancelled> {
+    /// Position of vertex `v`, world coordinates.
+    pub fn position(&self, v: u32) -> DVec3 {
+        self.mesh.positions[v as usize]
+    }
+}
+
+/// A mesh's oriented faces and classified edges: what a subdivision step needs, and the
+/// start of a [`Surface`].
+struct Topology {
+    triangles: Vec<[u32; 3]>,
+    face_normals: Vec<DVec3>,
+    face_edges: Vec<[u32; 3]>,
+    edges: Vec<Edge>,
+}
+
+impl Topology {
+    fn of(mesh: &Mesh, params: SurfaceParams, cancel: &CancelFlag) -> Result<Self, Cancelled> {
         let mut triangles = mesh.triangles.clone();
         let (edges_raw, face_edges) = build_edges(&triangles);
         cancel.check()?;
@@ -199,35 +232,7 @@ impl Surface {
             smooth_short_creases(&mut edges, &mesh.positions, min_length);
         }
         cancel.check()?;
-        let corner_normals =
-            split_normals(&mesh.positions, &triangles, &face_normals, &face_edges, &edges);
-        cancel.check()?;
-        let face_size = triangles
-            .iter()
-            .map(|t| {
-                let [a, b, c] = t.map(|i| mesh.positions[i as usize]);
-                a.distance(b).max(b.distance(c)).max(c.distance(a))
-            })
-            .collect();
-        let ray_caster = RayCaster::new(&mesh.positions, &triangles);
-        let mesh_diagonal = mesh.bbox_diagonal();
-        Ok(Self {
-            mesh,
-            triangles,
-            face_normals,
-            face_edges,
-            edges,
-            corner_normals,
-            face_size,
-            mesh_diagonal,
-            ray_caster,
-            params,
-        })
-    }
-
-    /// Position of vertex `v`, world coordinates.
-    pub fn position(&self, v: u32) -> DVec3 {
-        self.mesh.positions[v as usize]
+        Ok(Self { triangles, face_normals, face_edges, edges })
     }
 }
 
