@@ -432,7 +432,6 @@ async function loadModels(more = false) {
         img.width = 120;
         const text = document.createElement("span");
         const ratio = metricsOf(m).alignment_ratio;
-        text.innerHTML = "";
         const strong = document.createElement("strong");
         strong.textContent = labelOf(m);
         text.append(strong, document.createElement("br"),
