@@ -13,8 +13,8 @@ use utoipa::ToSchema;
 
 use super::extract::Json;
 use super::openapi::{BadRequest, Invalid, NotFound, TooLarge, UnsupportedMediaType};
-use super::renders::{SlotWork, cancelled, prepared_mesh};
-use crate::api::{self, ApiError, RenderFormat};
+use super::renders::{Format, SlotWork, cancelled, prepared_mesh};
+use crate::api::{self, ApiError};
 use crate::io::camera::Camera;
 use crate::service::AppState;
 use crate::service::error::ServiceError;
@@ -65,12 +65,13 @@ pub async fn draw_contours(
     State(state): State<Arc<AppState>>,
     Json(body): Json<ContoursBody>,
 ) -> Result<Response, ServiceError> {
-    let format = match body.format.as_deref().unwrap_or("svg") {
-        "svg" => RenderFormat::Svg,
-        "json" => RenderFormat::Json,
-        other => {
+    // The renders' formats but the picture: a drawing to overlay is lines, not pixels.
+    let format = match Format::parse(body.format.as_deref()) {
+        Ok(Format::Png) | Err(_) => {
+            let other = body.format.as_deref().unwrap_or_default();
             return Err(ServiceError::BadRequest(format!("format `{other}`: must be svg or json")));
         }
+        Ok(format) => format,
     };
     let camera = Camera::from_json(&body.camera)
         .map_err(|e| ServiceError::Invalid(ApiError::Camera(e).to_string()))?;
@@ -81,7 +82,7 @@ pub async fn draw_contours(
     let (slot, cancel) = (work.slot.clone(), work.cancel.clone());
     let drawn = tokio::task::spawn_blocking(move || {
         let _slot = slot;
-        api::analytic_drawing(&surface, &camera, format, &cancel)
+        api::analytic_drawing(&surface, &camera, format.drawing(), &cancel)
     })
     .await
     .map_err(|e| ServiceError::Internal(format!("contours: {e}")))?;
@@ -89,11 +90,7 @@ pub async fn draw_contours(
         ApiError::Cancelled => cancelled(),
         other => ServiceError::from(other),
     })?;
-    let content_type = match format {
-        RenderFormat::Svg => "image/svg+xml",
-        RenderFormat::Json => "application/json",
-    };
-    Ok(([(header::CONTENT_TYPE, content_type)], text).into_response())
+    Ok(([(header::CONTENT_TYPE, format.content_type())], text).into_response())
 }
 
 /// The JSON drawing's shape, for the OpenAPI document only (`render::drawing::contours_json`

@@ -54,7 +54,7 @@ pub enum PlacementName {
 
 impl Format {
     /// The `format` parameter (default svg).
-    fn parse(text: Option<&str>) -> Result<Self, ServiceError> {
+    pub(super) fn parse(text: Option<&str>) -> Result<Self, ServiceError> {
         match text.unwrap_or("svg") {
             "svg" => Ok(Format::Svg),
             "json" => Ok(Format::Json),
@@ -66,14 +66,14 @@ impl Format {
     }
 
     /// What the library draws: a picture is made of the SVG.
-    fn drawing(self) -> RenderFormat {
+    pub(super) fn drawing(self) -> RenderFormat {
         match self {
             Format::Svg | Format::Png => RenderFormat::Svg,
             Format::Json => RenderFormat::Json,
         }
     }
 
-    fn content_type(self) -> &'static str {
+    pub(super) fn content_type(self) -> &'static str {
         match self {
             Format::Svg => "image/svg+xml",
             Format::Json => "application/json",
