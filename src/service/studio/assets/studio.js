@@ -110,17 +110,8 @@ async function readSketch(blob, name) {
     if (!image || !(image.width > 0) || !(image.height > 0)) {
       throw new Error(`${name}: the stroke JSON has no image size ({"image": {"width", "height"}})`);
     }
-    const svg = document.createElementNS(SVG_NS, "svg");
-    svg.setAttribute("xmlns", SVG_NS);
-    svg.setAttribute("viewBox", `0 0 ${image.width} ${image.height}`);
-    for (const stroke of data.strokes || []) {
-      const line = document.createElementNS(SVG_NS, "polyline");
-      line.setAttribute("points", (stroke.points || []).map((p) => p.join(",")).join(" "));
-      line.setAttribute("fill", "none");
-      line.setAttribute("stroke", "black");
-      svg.append(line);
-    }
-    const url = URL.createObjectURL(new Blob([new XMLSerializer().serializeToString(svg)], { type: "image/svg+xml" }));
+    const lines = (data.strokes || []).map((stroke) => ({ points: stroke.points || [], closed: false }));
+    const url = linesUrl(image, lines, { colour: "black", widthPx: 1 });
     return { blob, name, url, size: { width: image.width, height: image.height } };
   }
   const url = URL.createObjectURL(blob);
@@ -200,21 +191,26 @@ const contoursRequests = new Latest(async (camera) => {
   });
 });
 
+/** Polylines (`{points: [[x, y], …], closed}`) in an image's pixels as an SVG object URL. */
+function linesUrl(image, lines, { colour, widthPx }) {
+  const svg = document.createElementNS(SVG_NS, "svg");
+  svg.setAttribute("xmlns", SVG_NS);
+  svg.setAttribute("viewBox", `0 0 ${image.width} ${image.height}`);
+  for (const l of lines) {
+    const line = document.createElementNS(SVG_NS, l.closed ? "polygon" : "polyline");
+    line.setAttribute("points", l.points.map((p) => `${Number(p[0]).toFixed(1)},${Number(p[1]).toFixed(1)}`).join(" "));
+    line.setAttribute("fill", "none");
+    line.setAttribute("stroke", colour);
+    line.setAttribute("stroke-width", String(widthPx));
+    svg.append(line);
+  }
+  return URL.createObjectURL(new Blob([new XMLSerializer().serializeToString(svg)], { type: "image/svg+xml" }));
+}
+
 /** The contours as an orange SVG over the sketch, in the sketch's pixels. */
 function drawOverlay(drawing) {
   const { width, height } = drawing.image;
-  const svg = document.createElementNS(SVG_NS, "svg");
-  svg.setAttribute("xmlns", SVG_NS);
-  svg.setAttribute("viewBox", `0 0 ${width} ${height}`);
-  for (const curve of drawing.curves) {
-    const line = document.createElementNS(SVG_NS, curve.closed ? "polygon" : "polyline");
-    line.setAttribute("points", curve.points.map((p) => `${p[0].toFixed(1)},${p[1].toFixed(1)}`).join(" "));
-    line.setAttribute("fill", "none");
-    line.setAttribute("stroke", "#f06000");
-    line.setAttribute("stroke-width", String(Math.max(1.5, (width + height) / 700)));
-    svg.append(line);
-  }
-  const url = URL.createObjectURL(new Blob([new XMLSerializer().serializeToString(svg)], { type: "image/svg+xml" }));
+  const url = linesUrl(drawing.image, drawing.curves, { colour: "#f06000", widthPx: Math.max(1.5, (width + height) / 700) });
   setImage($("contours-image"), url);
 }
 
