@@ -420,6 +420,32 @@ paths:
           $ref: '#/components/responses/MethodNotAllowed'
         '408':
           $ref: '#/components/responses/Timeout'
+  /v1/training-jobs/{id}/attempts:
+    get:
+      summary: 'The job''s attempts: every start, the replica that ran it, when, and how it ended. A job whose replica died is taken over by another once the lease expires; its attempt then ends `lease_expired` at the lease''s end, before the next attempt starts.'
+      operationId: trainingJobAttempts
+      parameters:
+      - name: id
+        in: path
+        description: The job's id (a UUID).
+        required: true
+        schema:
+          type: string
+      responses:
+        '200':
+          description: The attempts, oldest first.
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/TrainingJobAttempts'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '408':
+          $ref: '#/components/responses/Timeout'
   /v1/models:
     get:
       summary: Models, oldest first.
@@ -1242,8 +1268,7 @@ components:
           format: int64
           description: Triangles after triangulating polygons.
         created_at:
-          type: string
-          format: date-time
+          $ref: '#/components/schemas/Timestamp'
           description: When it was first uploaded (RFC 3339, UTC).
     MeshId:
       type: string
@@ -1331,8 +1356,7 @@ components:
           format: int64
           description: Size of the `.hpm` file.
         created_at:
-          type: string
-          format: date-time
+          $ref: '#/components/schemas/Timestamp'
           description: When it was stored.
     ModelId:
       type: string
@@ -1397,8 +1421,7 @@ components:
                 format: int64
                 description: Triangles after triangulating polygons.
               created_at:
-                type: string
-                format: date-time
+                $ref: '#/components/schemas/Timestamp'
                 description: When it was first uploaded (RFC 3339, UTC).
           description: At most `limit` resources.
         next_cursor:
@@ -1482,8 +1505,7 @@ components:
                 format: int64
                 description: Size of the `.hpm` file.
               created_at:
-                type: string
-                format: date-time
+                $ref: '#/components/schemas/Timestamp'
                 description: When it was stored.
           description: At most `limit` resources.
         next_cursor:
@@ -1590,24 +1612,20 @@ components:
                 format: double
                 description: Seconds spent training, over all attempts.
               created_at:
-                type: string
-                format: date-time
+                $ref: '#/components/schemas/Timestamp'
                 description: When it was queued.
               started_at:
-                type:
-                - string
-                - 'null'
-                format: date-time
-                description: When its last attempt started.
+                oneOf:
+                - type: 'null'
+                - $ref: '#/components/schemas/Timestamp'
+                  description: When its last attempt started.
               finished_at:
-                type:
-                - string
-                - 'null'
-                format: date-time
-                description: When it ended.
+                oneOf:
+                - type: 'null'
+                - $ref: '#/components/schemas/Timestamp'
+                  description: When it ended.
               updated_at:
-                type: string
-                format: date-time
+                $ref: '#/components/schemas/Timestamp'
                 description: When any of its fields last changed.
           description: At most `limit` resources.
         next_cursor:
@@ -1796,6 +1814,13 @@ components:
         status:
           type: string
           description: '`ok` (alive) or `ready`.'
+    Timestamp:
+      type: string
+      format: date-time
+      description: |-
+        A point in time as the API shows it: RFC 3339 in UTC with milliseconds
+        (`2026-12-17T11:44:41.123Z`). SQLite stores that text; PostgreSQL a `timestamptz`, read
+        into the same text, so both backends answer alike.
     TrainingJob:
       type: object
       description: A training job and its progress.
@@ -1886,25 +1911,71 @@ components:
           format: double
           description: Seconds spent training, over all attempts.
         created_at:
-          type: string
-          format: date-time
+          $ref: '#/components/schemas/Timestamp'
           description: When it was queued.
         started_at:
-          type:
-          - string
-          - 'null'
-          format: date-time
-          description: When its last attempt started.
+          oneOf:
+          - type: 'null'
+          - $ref: '#/components/schemas/Timestamp'
+            description: When its last attempt started.
         finished_at:
+          oneOf:
+          - type: 'null'
+          - $ref: '#/components/schemas/Timestamp'
+            description: When it ended.
+        updated_at:
+          $ref: '#/components/schemas/Timestamp'
+          description: When any of its fields last changed.
+    TrainingJobAttempt:
+      type: object
+      description: |-
+        One start of a training job (`GET /v1/training-jobs/{id}/attempts`): which replica ran
+        it, when, and how it ended. Consecutive attempts never overlap: a job is taken over only
+        once the previous attempt's lease expired.
+      required:
+      - attempt
+      - replica
+      - started_at
+      - ended_at
+      - outcome
+      properties:
+        attempt:
+          type: integer
+          format: int64
+          description: |-
+            Which start, from 1. Every start counts here, one a shutdown interrupted too (the
+            job's `attempts` counts those that used up an attempt).
+        replica:
+          type: string
+          description: 'The replica that ran it: `host:pid:nonce`.'
+        started_at:
+          $ref: '#/components/schemas/Timestamp'
+          description: When the replica claimed the job.
+        ended_at:
+          oneOf:
+          - type: 'null'
+          - $ref: '#/components/schemas/Timestamp'
+            description: When it ended; for a replica that died, when its lease expired. Null while it runs.
+        outcome:
           type:
           - string
           - 'null'
-          format: date-time
-          description: When it ended.
-        updated_at:
-          type: string
-          format: date-time
-          description: When any of its fields last changed.
+          description: |-
+            `succeeded`, `failed`, `cancelled`, `requeued` (a shutdown put the job back),
+            `lease_lost` (the replica could not renew its lease in time and stopped),
+            `lease_expired` (the replica stopped renewing: it died; another took the job over).
+            Null while it runs.
+    TrainingJobAttempts:
+      type: object
+      description: A training job's attempts, oldest first.
+      required:
+      - items
+      properties:
+        items:
+          type: array
+          items:
+            $ref: '#/components/schemas/TrainingJobAttempt'
+          description: Every start of the job.
     TrainingJobForm:
       type: object
       description: The form of a new job.

@@ -25,8 +25,8 @@ use crate::learning::pipeline::{TrainConfig, cross_view_consistency};
 use crate::matching::{MatchParams, match_contours};
 use crate::render::drawing::{matching_json, matching_svg, stroke_width_for};
 use crate::render::regularize::regularize_with_kept_ranges;
-use crate::service::defaults;
 use crate::service::healthcheck::{HealthcheckError, check_health, healthz_url};
+use crate::service::{Role, defaults};
 use crate::synth::{DeviationField, SynthParams, synthesize};
 
 /// The parsed command line: global flags and one verb.
@@ -84,9 +84,25 @@ pub struct ServeArgs {
     /// Directory of the SQLite database.
     #[arg(long, env = "HP_DATA_DIR", default_value = defaults::DATA_DIR)]
     pub data_dir: PathBuf,
-    /// sqlx SQLite URL (default: `sqlite://<data-dir>/hp.db`).
+    /// Database URL: `sqlite://PATH` (default: `sqlite://<data-dir>/hp.db`) or
+    /// `postgres://USER:PASSWORD@HOST:PORT/DATABASE`, which several replicas share.
     #[arg(long, env = "HP_DATABASE")]
     pub database: Option<String>,
+    /// Connections to PostgreSQL this process opens at most.
+    #[arg(
+        long,
+        env = "HP_DATABASE_MAX_CONNECTIONS",
+        default_value_t = defaults::DATABASE_MAX_CONNECTIONS
+    )]
+    pub database_max_connections: u32,
+    /// What this process does: `all` (API and training), `api` (HTTP only), `worker`
+    /// (training; HTTP serves /healthz, /readyz and /metrics).
+    #[arg(long, env = "HP_ROLE", value_enum, default_value_t = Role::All)]
+    pub role: Role,
+    /// Seconds a running job's lease lasts unrenewed: after a replica dies, another takes
+    /// its job over this long after its last renewal.
+    #[arg(long, env = "HP_JOB_LEASE_SECS", default_value_t = defaults::JOB_LEASE.as_secs())]
+    pub job_lease_secs: u64,
     /// Training workers (each trains one job at a time).
     #[arg(long, env = "HP_WORKERS", default_value_t = defaults::WORKERS)]
     pub workers: usize,
@@ -861,11 +877,20 @@ fn serve(args: ServeArgs, quiet: bool) -> Result<(), CliError> {
             args.max_attempts
         )));
     }
+    if args.job_lease_secs < 2 {
+        return Err(CliError::BadInput(format!(
+            "--job-lease-secs {}: must be at least 2 (the lease is renewed every second)",
+            args.job_lease_secs
+        )));
+    }
     init_logs(args.log_format, quiet)?;
     let config = crate::service::ServiceConfig {
         listen: args.listen,
         data_dir: args.data_dir,
         database: args.database,
+        database_max_connections: args.database_max_connections,
+        role: args.role,
+        job_lease: std::time::Duration::from_secs(args.job_lease_secs),
         workers: args.workers,
         torch_threads: args.torch_threads,
         api_token: args.api_token.filter(|t| !t.is_empty()),

@@ -174,21 +174,15 @@ fn sigterm_stops_a_running_job_within_seconds_and_workers_die_with_their_server(
 
 /// Sets a job's `finished_at` (the server stopped), as if it ended `days` ago.
 fn age_job(data_dir: &Path, job_id: &str, days: u32) {
-    let url = format!("sqlite://{}", data_dir.join("hp.db").display());
-    let runtime = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
-    runtime.block_on(async {
-        use sqlx::Connection;
-        let mut db = sqlx::SqliteConnection::connect(&url).await.unwrap();
-        let done = sqlx::query(
-            "UPDATE jobs SET finished_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now', ?) WHERE id = ?",
-        )
-        .bind(format!("-{days} days"))
-        .bind(job_id)
-        .execute(&mut db)
-        .await
-        .unwrap();
-        assert_eq!(done.rows_affected(), 1);
-    });
+    let days = days.to_string();
+    let changed = execute_sql(
+        data_dir,
+        "UPDATE jobs SET finished_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now', '-' || $1 || ' days') \
+         WHERE id = $2",
+        "UPDATE jobs SET finished_at = now() - CAST($1 AS INTEGER) * INTERVAL '1 day' WHERE id = $2",
+        &[&days, job_id],
+    );
+    assert_eq!(changed, 1);
 }
 
 #[test]

@@ -1,11 +1,12 @@
 //! Persistence and recovery: SIGTERM puts the running job back to the queue without
-//! counting the attempt; kill -9 mid-training leaves a job that the next start re-queues
-//! (attempts incremented) and completes; after `--max-attempts` crashes it fails with a
-//! reason. The database stays intact throughout.
+//! counting the attempt; kill -9 mid-training leaves a job running under a lease nobody
+//! renews, which the next start takes over once it expired (attempts incremented) and
+//! completes; after `--max-attempts` crashes it fails with a reason. The database stays
+//! intact throughout.
 
 mod service_common;
 
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use service_common::*;
 
@@ -13,11 +14,14 @@ fn running_with_progress(job: &serde_json::Value) -> bool {
     job["status"] == "running" && job["progress"].as_f64().is_some_and(|p| p > 0.0)
 }
 
+/// A short lease: a crashed server's job is taken over this long after its last renewal.
+const LEASE: &[&str] = &["--job-lease-secs", "3"];
+
 #[test]
 fn jobs_survive_shutdowns_and_crashes() {
     let dir = temp_dir("recovery");
     let inputs = spot_inputs();
-    let server = Server::start(dir.path(), &[]);
+    let server = Server::start(dir.path(), LEASE);
     let job = json(post_job(&server, &inputs, None, LONG_CONFIG));
     let id = job["id"].as_str().unwrap().to_string();
     let mesh_id = job["mesh_id"].as_str().unwrap().to_string();
@@ -36,21 +40,29 @@ fn jobs_survive_shutdowns_and_crashes() {
         ("ok".to_string(), "queued".to_string(), 0),
         "back in the queue, the start not counted"
     );
-    let server = Server::start(dir.path(), &[]);
+    let server = Server::start(dir.path(), LEASE);
     let running = wait_job(&server, &id, Duration::from_secs(120), running_with_progress);
     assert_eq!(running["attempts"], 1, "a graceful shutdown does not use up an attempt: {running}");
 
-    // Crash: kill -9 while it trains. The next start re-queues it and it completes.
+    // Crash: kill -9 while it trains. The next start takes it over once its lease expired,
+    // and it completes.
     server.kill();
+    let killed = Instant::now();
     assert_eq!(
         inspect_database(dir.path(), &id),
         ("ok".to_string(), "running".to_string(), 1),
         "the crash left the job running; the database is intact"
     );
-    let server = Server::start(dir.path(), &[]);
+    let server = Server::start(dir.path(), LEASE);
+    let retried = wait_job(&server, &id, Duration::from_secs(60), |job| job["attempts"] == 2);
+    assert!(killed.elapsed() >= Duration::from_secs(2), "taken over before the lease expired");
     let done = wait_job(&server, &id, Duration::from_secs(240), finished);
-    assert_eq!(done["status"], "succeeded", "{done}\n{}", server.log());
+    assert_eq!(done["status"], "succeeded", "{done}\n{}\n{retried}", server.log());
     assert_eq!(done["attempts"], 2, "the crashed start counts: {done}");
+    let history = get_json(&server, &format!("/v1/training-jobs/{id}/attempts"));
+    let outcomes: Vec<_> =
+        history["items"].as_array().unwrap().iter().map(|a| &a["outcome"]).collect();
+    assert_eq!(outcomes, ["requeued", "lease_expired", "succeeded"], "{history}");
     let model_id = done["model_id"].as_str().unwrap();
     let model = get_json(&server, &format!("/v1/models/{model_id}"));
     assert!(model["metrics"]["training_view"]["alignment_ratio"].is_number());
@@ -70,8 +82,8 @@ fn jobs_survive_shutdowns_and_crashes() {
     let id = job["id"].as_str().unwrap().to_string();
     wait_job(&server, &id, Duration::from_secs(120), running_with_progress);
     server.kill();
-    let server = Server::start(dir.path(), &["--max-attempts", "1"]);
-    let failed = get_json(&server, &format!("/v1/training-jobs/{id}"));
+    let server = Server::start(dir.path(), &["--max-attempts", "1", LEASE[0], LEASE[1]]);
+    let failed = wait_job(&server, &id, Duration::from_secs(30), finished);
     assert_eq!(failed["status"], "failed", "{failed}");
     assert!(failed["error"].as_str().unwrap().contains("interrupted"), "{failed}");
     assert_eq!(

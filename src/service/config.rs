@@ -41,6 +41,12 @@ pub mod defaults {
     pub const MESH_CACHE: usize = 16;
     /// Starts of a crash-interrupted job before it fails.
     pub const MAX_ATTEMPTS: i64 = 3;
+    /// A running job's lease: a replica that stops renewing it (it died) loses the job to
+    /// another this long after its last renewal. Renewed every second, so a few missed
+    /// renewals (a database hiccup) do not lose it.
+    pub const JOB_LEASE: Duration = Duration::from_secs(30);
+    /// Connections a replica's PostgreSQL pool opens at most (SQLite: fixed).
+    pub const DATABASE_MAX_CONNECTIONS: u32 = 10;
 
     // Training jobs' worker processes and lifecycle.
     /// MiB a job's worker process may keep resident; a default training of the largest
@@ -72,6 +78,40 @@ pub mod defaults {
     pub const MAX_EVENT_STREAM: Duration = Duration::from_secs(3600);
 }
 
+/// What a server process does (`serve --role`): several processes on one PostgreSQL
+/// database share the work.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum Role {
+    /// The HTTP API and training workers (one machine).
+    #[default]
+    All,
+    /// The HTTP API only: renders, uploads, the queue's writes; trains nothing.
+    Api,
+    /// Training workers only; HTTP serves just `/healthz`, `/readyz` and `/metrics`.
+    Worker,
+}
+
+impl Role {
+    /// Whether this process serves the API.
+    pub fn serves_api(self) -> bool {
+        matches!(self, Role::All | Role::Api)
+    }
+
+    /// Whether this process trains jobs.
+    pub fn trains(self) -> bool {
+        matches!(self, Role::All | Role::Worker)
+    }
+
+    /// The role's name, as `--role` takes it.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Role::All => "all",
+            Role::Api => "api",
+            Role::Worker => "worker",
+        }
+    }
+}
+
 /// Everything that configures a server (CLI flags / `HP_*` env, see `cli::ServeArgs`).
 #[derive(Debug, Clone)]
 pub struct ServiceConfig {
@@ -79,8 +119,15 @@ pub struct ServiceConfig {
     pub listen: String,
     /// Where the SQLite database lives (created if missing).
     pub data_dir: PathBuf,
-    /// sqlx SQLite URL; default `sqlite://<data_dir>/hp.db`.
+    /// sqlx database URL: `sqlite://PATH` or `postgres://…`; default
+    /// `sqlite://<data_dir>/hp.db`.
     pub database: Option<String>,
+    /// Connections the PostgreSQL pool opens at most.
+    pub database_max_connections: u32,
+    /// What this process does: API, training, or both.
+    pub role: Role,
+    /// A running job's lease (renewed every second; see [`defaults::JOB_LEASE`]).
+    pub job_lease: Duration,
     /// Training workers, each training one job at a time.
     pub workers: usize,
     /// libtorch intra-op threads of each training and render thread (0: libtorch's default).
@@ -145,6 +192,9 @@ impl Default for ServiceConfig {
             listen: defaults::LISTEN.into(),
             data_dir: PathBuf::from(defaults::DATA_DIR),
             database: None,
+            database_max_connections: defaults::DATABASE_MAX_CONNECTIONS,
+            role: Role::All,
+            job_lease: defaults::JOB_LEASE,
             workers: defaults::WORKERS,
             torch_threads: defaults::TORCH_THREADS,
             api_token: None,

@@ -26,7 +26,6 @@ use super::AppState;
 use super::error::Problem;
 use super::metrics::OpenGauge;
 use super::resources::{JobId, TrainingJobView, TrainingProgressView};
-use super::store;
 
 /// How often the job's row is read: as often as workers write progress.
 pub const POLL: Duration = Duration::from_millis(250);
@@ -140,7 +139,7 @@ impl Follow {
             return Polled::Over(self.event(names::TIMEOUT, detail));
         }
         tokio::time::sleep(POLL.min(self.deadline - now)).await;
-        match store::get_job(&self.state.db, &self.id).await {
+        match self.state.store.get_job(&self.id).await {
             Ok(Some(job)) => Polled::Job(Box::new(job)),
             Ok(None) => {
                 let problem = Problem {

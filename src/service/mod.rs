@@ -1,11 +1,12 @@
 //! The HTTP service (SPEC §11): a thin shell over the library. Handlers ([`routes`]) parse
-//! requests and call [`crate::api`] and the store ([`store`], SQLite via sqlx); training
-//! jobs run on dedicated worker threads ([`worker`]), renders on the blocking pool behind a
-//! semaphore, so a render never waits behind training. Errors map to problem+json once
-//! ([`error`]). [`ServiceConfig`] and its [`defaults`] configure a server; [`metrics`] is
-//! `/metrics`; [`events`] streams a training job's progress (Server-Sent Events, read from the
-//! store); [`studio`] is the web page at `/`; [`healthcheck`] is the client the `healthcheck`
-//! command (a container's health check) runs against `/healthz`.
+//! requests and call [`crate::api`] and the store ([`store`]: SQLite, or PostgreSQL shared by
+//! several replicas); training jobs run on dedicated worker threads ([`worker`]), renders on
+//! the blocking pool behind a semaphore, so a render never waits behind training. A process's
+//! [`Role`] says which of the two it does. Errors map to problem+json once ([`error`]).
+//! [`ServiceConfig`] and its [`defaults`] configure a server; [`metrics`] is `/metrics`;
+//! [`events`] streams a training job's progress (Server-Sent Events, read from the store, so
+//! from any replica); [`studio`] is the web page at `/`; [`healthcheck`] is the client the
+//! `healthcheck` command (a container's health check) runs against `/healthz`.
 
 pub mod cache;
 mod config;
@@ -26,12 +27,11 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::Duration;
 
-use sqlx::SqlitePool;
 use tokio::sync::{Notify, Semaphore};
 
 use crate::cancel::CancelFlag;
 
-pub use config::{ServiceConfig, defaults};
+pub use config::{Role, ServiceConfig, defaults};
 
 /// Why a server did not start, or stopped with an error.
 #[derive(Debug, thiserror::Error)]
@@ -83,8 +83,10 @@ pub enum StartError {
 pub struct AppState {
     /// The configuration the server started with.
     pub config: ServiceConfig,
-    /// The store's connection pool.
-    pub db: SqlitePool,
+    /// The store (SQLite or PostgreSQL).
+    pub store: store::Store,
+    /// This process's name in job leases and attempts: `host:pid:nonce`.
+    pub replica: String,
     /// Request counters and histograms for `/metrics`.
     pub metrics: metrics::Metrics,
     /// Loaded models and prepared meshes for renders.
@@ -96,8 +98,8 @@ pub struct AppState {
     pub job_added: Notify,
     /// Set once by the shutdown signal; see [`AppState::is_shutting_down`].
     pub shutting_down: AtomicBool,
-    /// Cancellation flags of running jobs, by job id.
-    pub running: std::sync::Mutex<HashMap<String, Arc<AtomicBool>>>,
+    /// The jobs this process is running (their run directories are not stale).
+    pub running: std::sync::Mutex<std::collections::HashSet<String>>,
     /// Cancellation flags of the renders in flight, raised on shutdown.
     pub renders: InFlight,
 }
@@ -165,16 +167,13 @@ pub async fn serve(config: ServiceConfig) -> Result<(), StartError> {
         .database
         .clone()
         .unwrap_or_else(|| format!("sqlite://{}", config.data_dir.join("hp.db").display()));
-    let db = store::open(&url).await.map_err(|e| match e {
-        StoreOpenError::Db(source) => StartError::Database { url: url.clone(), source },
-        StoreOpenError::Migrate(source) => StartError::Migrate { url: url.clone(), source },
+    let shown_url = store::redacted_url(&url);
+    let options = store::OpenOptions { max_connections: config.database_max_connections };
+    let store = store::Store::open(&url, &options).await.map_err(|e| match e {
+        StoreOpenError::Scheme(_) => StartError::Config(e.to_string()),
+        StoreOpenError::Db(source) => StartError::Database { url: shown_url.clone(), source },
+        StoreOpenError::Migrate(source) => StartError::Migrate { url: shown_url.clone(), source },
     })?;
-    let (requeued, failed) = store::recover_interrupted(&db, config.max_attempts)
-        .await
-        .map_err(|source| StartError::Database { url: url.clone(), source })?;
-    if requeued + failed > 0 {
-        tracing::warn!(requeued, failed, "recovered jobs interrupted by a crash");
-    }
     if config.torch_threads > 0 {
         // This thread's count; training and render threads set their own (OpenMP's is
         // per thread).
@@ -209,18 +208,30 @@ pub async fn serve(config: ServiceConfig) -> Result<(), StartError> {
         metrics: metrics::Metrics::new()?,
         job_added: Notify::new(),
         shutting_down: AtomicBool::new(false),
-        running: std::sync::Mutex::new(HashMap::new()),
+        running: std::sync::Mutex::new(std::collections::HashSet::new()),
         renders: InFlight::default(),
-        db,
+        store,
+        replica: replica_name(),
         config,
     });
-    let workers: Vec<_> =
-        (0..state.config.workers).map(|k| tokio::spawn(worker::run(state.clone(), k))).collect();
+    let role = state.config.role;
+    let workers: Vec<_> = if role.trains() {
+        (0..state.config.workers).map(|k| tokio::spawn(worker::run(state.clone(), k))).collect()
+    } else {
+        Vec::new()
+    };
     tokio::spawn(worker::sweep(state.clone()));
     let app = routes::router(state.clone())?;
-    tracing::info!(%addr, database = %url, workers = state.config.workers, "listening");
+    let workers_count = workers.len();
+    tracing::info!(
+        %addr, database = %shown_url, role = role.as_str(), replica = %state.replica,
+        workers = workers_count, "listening"
+    );
     println!(
-        "human-perspective: listening on http://{addr} (API description: http://{addr}/openapi.yaml; database {url})"
+        "human-perspective: listening on http://{addr} (API description: \
+         http://{addr}/openapi.yaml; database {shown_url}; role {}, replica {})",
+        role.as_str(),
+        state.replica
     );
     use std::io::Write as _;
     let _ = std::io::stdout().flush();
@@ -238,8 +249,20 @@ pub async fn serve(config: ServiceConfig) -> Result<(), StartError> {
         // A worker re-queues its job within one training iteration; don't hang forever.
         let _ = tokio::time::timeout(Duration::from_secs(60), w).await;
     }
-    state.db.close().await;
+    state.store.close().await;
     Ok(())
+}
+
+/// This process's name in job leases: the host, the process id and a random nonce (a pid
+/// is reused after a restart; a container's host name and pid may repeat across restarts).
+fn replica_name() -> String {
+    let host = std::fs::read_to_string("/proc/sys/kernel/hostname")
+        .ok()
+        .map(|h| h.trim().to_string())
+        .filter(|h| !h.is_empty())
+        .unwrap_or_else(|| "localhost".into());
+    let nonce = uuid::Uuid::new_v4().simple().to_string();
+    format!("{host}:{}:{}", std::process::id(), &nonce[..8])
 }
 
 /// Why the store could not be opened (re-exported for [`serve`]'s callers).

@@ -12,9 +12,8 @@ use crate::learning::model_file::sha256_hex;
 use crate::learning::train::LossTerms;
 
 /// Where a training job is in its life. Stored as lowercase TEXT, sent as lowercase JSON.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, sqlx::Type, ToSchema)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, ToSchema)]
 #[serde(rename_all = "lowercase")]
-#[sqlx(rename_all = "lowercase")]
 pub enum JobStatus {
     /// Waiting for a worker.
     Queued,
@@ -63,6 +62,88 @@ impl JobStatus {
 impl fmt::Display for JobStatus {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(self.as_str())
+    }
+}
+
+// Stored as its lowercase name in a text column on either engine (sqlx's derive would name a
+// PostgreSQL enum type instead).
+impl<DB: sqlx::Database> sqlx::Type<DB> for JobStatus
+where
+    str: sqlx::Type<DB>,
+{
+    fn type_info() -> DB::TypeInfo {
+        <str as sqlx::Type<DB>>::type_info()
+    }
+
+    fn compatible(ty: &DB::TypeInfo) -> bool {
+        <str as sqlx::Type<DB>>::compatible(ty)
+    }
+}
+
+impl<'q, DB: sqlx::Database> sqlx::Encode<'q, DB> for JobStatus
+where
+    &'q str: sqlx::Encode<'q, DB>,
+{
+    fn encode_by_ref(
+        &self,
+        buf: &mut <DB as sqlx::Database>::ArgumentBuffer<'q>,
+    ) -> Result<sqlx::encode::IsNull, sqlx::error::BoxDynError> {
+        <&'q str as sqlx::Encode<'q, DB>>::encode(self.as_str(), buf)
+    }
+}
+
+impl<'r, DB: sqlx::Database> sqlx::Decode<'r, DB> for JobStatus
+where
+    &'r str: sqlx::Decode<'r, DB>,
+{
+    fn decode(
+        value: <DB as sqlx::Database>::ValueRef<'r>,
+    ) -> Result<Self, sqlx::error::BoxDynError> {
+        let text = <&'r str as sqlx::Decode<'r, DB>>::decode(value)?;
+        JobStatus::parse(text).ok_or_else(|| format!("no job status `{text}`").into())
+    }
+}
+
+/// A point in time as the API shows it: RFC 3339 in UTC with milliseconds
+/// (`2026-12-17T11:44:41.123Z`). SQLite stores that text; PostgreSQL a `timestamptz`, read
+/// into the same text, so both backends answer alike.
+#[derive(Debug, Clone, PartialEq, Eq, PartialOrd, Ord, Serialize, ToSchema)]
+#[serde(transparent)]
+#[schema(value_type = String, format = DateTime)]
+pub struct Timestamp(String);
+
+impl Timestamp {
+    /// The RFC 3339 text.
+    pub fn as_str(&self) -> &str {
+        &self.0
+    }
+}
+
+impl sqlx::Type<sqlx::Sqlite> for Timestamp {
+    fn type_info() -> sqlx::sqlite::SqliteTypeInfo {
+        <String as sqlx::Type<sqlx::Sqlite>>::type_info()
+    }
+}
+
+impl<'r> sqlx::Decode<'r, sqlx::Sqlite> for Timestamp {
+    fn decode(value: sqlx::sqlite::SqliteValueRef<'r>) -> Result<Self, sqlx::error::BoxDynError> {
+        Ok(Timestamp(<String as sqlx::Decode<'r, sqlx::Sqlite>>::decode(value)?))
+    }
+}
+
+impl sqlx::Type<sqlx::Postgres> for Timestamp {
+    fn type_info() -> sqlx::postgres::PgTypeInfo {
+        <time::OffsetDateTime as sqlx::Type<sqlx::Postgres>>::type_info()
+    }
+}
+
+impl<'r> sqlx::Decode<'r, sqlx::Postgres> for Timestamp {
+    fn decode(value: sqlx::postgres::PgValueRef<'r>) -> Result<Self, sqlx::error::BoxDynError> {
+        const RFC3339_MILLIS: &[time::format_description::BorrowedFormatItem<'_>] = time::macros::format_description!(
+            "[year]-[month]-[day]T[hour]:[minute]:[second].[subsecond digits:3]Z"
+        );
+        let at = <time::OffsetDateTime as sqlx::Decode<'r, sqlx::Postgres>>::decode(value)?;
+        Ok(Timestamp(at.to_offset(time::UtcOffset::UTC).format(RFC3339_MILLIS)?))
     }
 }
 
@@ -196,8 +277,7 @@ pub struct MeshView {
     /// Triangles after triangulating polygons.
     pub faces: i64,
     /// When it was first uploaded (RFC 3339, UTC).
-    #[schema(format = DateTime)]
-    pub created_at: String,
+    pub created_at: Timestamp,
 }
 
 /// A training job and its progress.
@@ -242,17 +322,15 @@ pub struct TrainingJobView {
     /// Seconds spent training, over all attempts.
     pub training_seconds: f64,
     /// When it was queued.
-    #[schema(format = DateTime)]
-    pub created_at: String,
+    pub created_at: Timestamp,
     /// When its last attempt started.
-    #[schema(required = true, format = DateTime)]
-    pub started_at: Option<String>,
+    #[schema(required = true)]
+    pub started_at: Option<Timestamp>,
     /// When it ended.
-    #[schema(required = true, format = DateTime)]
-    pub finished_at: Option<String>,
+    #[schema(required = true)]
+    pub finished_at: Option<Timestamp>,
     /// When any of its fields last changed.
-    #[schema(format = DateTime)]
-    pub updated_at: String,
+    pub updated_at: Timestamp,
 }
 
 /// A training job's progress: the `data` of its event stream's `progress` events
@@ -296,6 +374,38 @@ impl From<&TrainingJobView> for TrainingProgressView {
             loss_terms: job.loss_terms.clone(),
         }
     }
+}
+
+/// One start of a training job (`GET /v1/training-jobs/{id}/attempts`): which replica ran
+/// it, when, and how it ended. Consecutive attempts never overlap: a job is taken over only
+/// once the previous attempt's lease expired.
+#[derive(Debug, Clone, Serialize, sqlx::FromRow, ToSchema)]
+#[schema(as = TrainingJobAttempt)]
+pub struct JobAttemptView {
+    /// Which start, from 1. Every start counts here, one a shutdown interrupted too (the
+    /// job's `attempts` counts those that used up an attempt).
+    pub attempt: i64,
+    /// The replica that ran it: `host:pid:nonce`.
+    pub replica: String,
+    /// When the replica claimed the job.
+    pub started_at: Timestamp,
+    /// When it ended; for a replica that died, when its lease expired. Null while it runs.
+    #[schema(required = true)]
+    pub ended_at: Option<Timestamp>,
+    /// `succeeded`, `failed`, `cancelled`, `requeued` (a shutdown put the job back),
+    /// `lease_lost` (the replica could not renew its lease in time and stopped),
+    /// `lease_expired` (the replica stopped renewing: it died; another took the job over).
+    /// Null while it runs.
+    #[schema(required = true)]
+    pub outcome: Option<String>,
+}
+
+/// A training job's attempts, oldest first.
+#[derive(Debug, Clone, Serialize, ToSchema)]
+#[schema(as = TrainingJobAttempts)]
+pub struct JobAttemptsView {
+    /// Every start of the job.
+    pub items: Vec<JobAttemptView>,
 }
 
 /// The five loss terms of one training iteration, unweighted (`learning::train::LossTerms`;
@@ -374,8 +484,7 @@ pub struct ModelView {
     /// Size of the `.hpm` file.
     pub bytes: i64,
     /// When it was stored.
-    #[schema(format = DateTime)]
-    pub created_at: String,
+    pub created_at: Timestamp,
 }
 
 /// The longest model name, characters.

@@ -1,13 +1,19 @@
-//! Training workers. Each takes the oldest queued job from SQLite and runs it in a worker
-//! process of its own (the same binary's hidden `work-job` verb, [`child`]), supervised from
-//! a dedicated OS thread (never the async runtime nor the blocking pool renders use). The
-//! server writes progress at most 4 times a second and ends the job in one write: the model
-//! row and the job's success in one transaction, or failed / cancelled / back to the queue.
+//! Training workers. Each claims a job from the queue the store keeps (shared by every
+//! replica on PostgreSQL) and runs it in a worker process of its own (the same binary's
+//! hidden `work-job` verb, [`child`]), supervised from a dedicated OS thread (never the async
+//! runtime nor the blocking pool renders use). The job is held by a lease: every
+//! [`HEARTBEAT_INTERVAL`] the worker renews it, writing the progress when it changed, and
+//! learns whether a `DELETE` (sent to any replica) asked it to stop. A worker that cannot
+//! renew in time, or finds that another replica took the job over, stops its run at the next
+//! iteration and keeps nothing ([`JobOutcome::LeaseLost`]). The run ends in one write, fenced
+//! by the lease: the model row and the job's success in one transaction, or failed /
+//! cancelled / back to the queue.
 //!
 //! A worker process that aborts, is killed, or exceeds its memory (`--job-memory-limit-mb`)
 //! or time (`--job-time-limit-secs`) limit fails its job with the reason, and the server
-//! keeps serving: a child's crash is the job's failure, never retried. Only the *server's*
-//! crash leaves a job `running`, re-queued at the next start (`store::recover_interrupted`).
+//! keeps serving: a child's crash is the job's failure, never retried. Only a *replica's*
+//! death leaves a job `running`: its lease expires and any replica takes the job over
+//! (`Store::claim_job`), until `--max-attempts` starts.
 //!
 //! A job runs in two halves joined by `JobOutcome`: `execute` decides how the run ended,
 //! `settle` records it. [`sweep`] deletes ended jobs past `--job-retention-days`.
@@ -26,11 +32,19 @@ use tokio::sync::oneshot;
 
 use self::child::{Event, Settings};
 use super::AppState;
-use super::store::{self, ClaimedJob, JobEnd, NewModel};
+use super::store::{self, ClaimedJob, JobEnd, Lease, LeaseCheck, NewModel};
 use crate::learning::model_file::ModelMetadata;
 
-/// How often running jobs' progress is written to the database.
-const PROGRESS_INTERVAL: Duration = Duration::from_millis(250);
+/// How often a running job's lease is renewed (with its progress, when that changed).
+const HEARTBEAT_INTERVAL: Duration = Duration::from_millis(250);
+
+/// The longest a renewal goes without progress to write: the lease is renewed at least this
+/// often, and a `DELETE` seen within it.
+const RENEWAL_INTERVAL: Duration = Duration::from_secs(1);
+
+/// How often an idle worker looks at the queue (a job queued on this replica wakes it at
+/// once; one queued on another, or a lease expiring, is seen within this).
+const QUEUE_POLL_INTERVAL: Duration = Duration::from_secs(1);
 
 /// How long a worker waits after putting a job back because the store failed, so a broken
 /// database does not spin it.
@@ -64,6 +78,22 @@ struct Snapshot {
     version: u64,
 }
 
+/// Why a run must stop before it ends by itself, raised by the heartbeat.
+#[derive(Default)]
+struct StopFlags {
+    /// A `DELETE` asked to.
+    cancel: AtomicBool,
+    /// The lease is lost: another replica took the job over, or it could not be renewed in
+    /// time.
+    lease_lost: AtomicBool,
+}
+
+impl StopFlags {
+    fn raised(&self) -> bool {
+        self.cancel.load(Ordering::SeqCst) || self.lease_lost.load(Ordering::SeqCst)
+    }
+}
+
 /// What a training run produced, as the store keeps it (plain data: no live tensors cross
 /// this boundary).
 struct Trained {
@@ -85,6 +115,8 @@ enum JobOutcome {
     /// Stopped by a shutdown, or unable to start for a passing reason (the store or the
     /// disk failed): back to the queue, this start not counted.
     Interrupted,
+    /// The lease was lost: whatever the run produced is dropped.
+    LeaseLost,
     /// Cannot succeed (bad stored input, a training error, the worker process crashed or
     /// exceeded a limit); the reason is shown to the client.
     Failed(String),
@@ -92,19 +124,22 @@ enum JobOutcome {
 
 /// Takes jobs until the server shuts down; `index` names the worker in logs.
 pub async fn run(state: Arc<AppState>, index: usize) {
-    tracing::info!(worker = index, "training worker started");
+    tracing::info!(worker = index, replica = %state.replica, "training worker started");
+    let lease_secs = state.config.job_lease.as_secs_f64();
     while !state.is_shutting_down() {
-        match store::claim_job(&state.db).await {
+        let claimed =
+            state.store.claim_job(&state.replica, lease_secs, state.config.max_attempts).await;
+        match claimed {
             Ok(Some(job)) => run_job(&state, job).await,
             Ok(None) => {
                 tokio::select! {
                     _ = state.job_added.notified() => {}
-                    _ = tokio::time::sleep(Duration::from_secs(2)) => {}
+                    _ = tokio::time::sleep(QUEUE_POLL_INTERVAL) => {}
                 }
             }
             Err(e) => {
                 tracing::error!(worker = index, error = %e, "cannot read the job queue");
-                tokio::time::sleep(Duration::from_secs(1)).await;
+                tokio::time::sleep(STORE_RETRY_PAUSE).await;
             }
         }
     }
@@ -112,11 +147,14 @@ pub async fn run(state: Arc<AppState>, index: usize) {
 }
 
 async fn run_job(state: &Arc<AppState>, job: ClaimedJob) {
-    let id = job.id.clone();
-    tracing::info!(job = %id, attempt = job.attempts, "training job started");
-    let (outcome, seconds) = execute(state, job).await;
-    let retry_later = matches!(outcome, JobOutcome::Interrupted) && !state.is_shutting_down();
-    settle(state, &id, outcome, seconds).await;
+    let lease = job.lease(&state.replica);
+    tracing::info!(
+        job = %lease.job_id, attempt = job.attempts, start = lease.start, "training job started"
+    );
+    let (outcome, seconds) = execute(state, &lease, job).await;
+    let retry_later = matches!(outcome, JobOutcome::Interrupted | JobOutcome::LeaseLost)
+        && !state.is_shutting_down();
+    settle(state, &lease, outcome, seconds).await;
     if retry_later {
         tokio::time::sleep(STORE_RETRY_PAUSE).await;
     }
@@ -124,9 +162,9 @@ async fn run_job(state: &Arc<AppState>, job: ClaimedJob) {
 
 /// Runs a claimed job's training and says how it ended, with the seconds it trained (0 when
 /// it never started).
-async fn execute(state: &Arc<AppState>, job: ClaimedJob) -> (JobOutcome, f64) {
+async fn execute(state: &Arc<AppState>, lease: &Lease, job: ClaimedJob) -> (JobOutcome, f64) {
     let id = job.id.clone();
-    let mesh_obj = match store::mesh_obj(&state.db, &job.mesh_id).await {
+    let mesh_obj = match state.store.mesh_obj(&job.mesh_id).await {
         Ok(Some(obj)) => obj,
         Ok(None) => {
             let reason = format!("mesh `{}` no longer exists", job.mesh_id);
@@ -137,20 +175,19 @@ async fn execute(state: &Arc<AppState>, job: ClaimedJob) -> (JobOutcome, f64) {
             return (JobOutcome::Interrupted, 0.0);
         }
     };
-    // A DELETE that came before this point left its flag here already.
-    let cancel = match state.running.lock() {
-        Ok(mut running) => running.entry(id.clone()).or_default().clone(),
-        Err(_) => Arc::new(AtomicBool::new(false)),
-    };
+    if let Ok(mut running) = state.running.lock() {
+        running.insert(id.clone());
+    }
+    let stop = Arc::new(StopFlags::default());
     let snapshot = Arc::new(Mutex::new(Snapshot::default()));
     let started = Instant::now();
-    let report = spawn_supervisor(state, job, mesh_obj, &cancel, &snapshot);
-    let report = follow_progress(state, &id, &snapshot, report).await;
+    let report = spawn_supervisor(state, job, mesh_obj, &stop, &snapshot);
+    let report = heartbeat(state, lease, &snapshot, &stop, report).await;
     let seconds = started.elapsed().as_secs_f64();
     if let Ok(mut running) = state.running.lock() {
         running.remove(&id);
     }
-    (outcome(report, cancel.load(Ordering::SeqCst)), seconds)
+    (outcome(report, &stop), seconds)
 }
 
 /// How a worker process's run ended, as its supervisor saw it.
@@ -171,15 +208,15 @@ fn spawn_supervisor(
     state: &Arc<AppState>,
     job: ClaimedJob,
     mesh_obj: Vec<u8>,
-    cancel: &Arc<AtomicBool>,
+    stop: &Arc<StopFlags>,
     snapshot: &Arc<Mutex<Snapshot>>,
 ) -> oneshot::Receiver<RunReport> {
     let (tx, rx) = oneshot::channel();
-    let (state, cancel, snapshot) = (state.clone(), cancel.clone(), snapshot.clone());
+    let (state, stop, snapshot) = (state.clone(), stop.clone(), snapshot.clone());
     let id = job.id.clone();
     let spawned = std::thread::Builder::new().name(format!("job-{id}")).spawn(move || {
         let report = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-            supervise(&state, &job, &mesh_obj, &cancel, &snapshot)
+            supervise(&state, &job, &mesh_obj, &stop, &snapshot)
         }));
         if let Ok(report) = report {
             let _ = tx.send(report);
@@ -191,24 +228,66 @@ fn spawn_supervisor(
     rx
 }
 
-/// Writes the training's progress to the store (when it changed) until it reports.
-async fn follow_progress(
+/// Renews the run's lease until the supervisor reports: every [`HEARTBEAT_INTERVAL`] when the
+/// progress changed (written with it), else every [`RENEWAL_INTERVAL`]. Raises `stop.cancel`
+/// when a `DELETE` asked, `stop.lease_lost` when another replica holds the job or the lease
+/// went unrenewed for its whole length (the database did not answer: another replica may
+/// take the job over from then on).
+async fn heartbeat(
     state: &AppState,
-    id: &str,
+    lease: &Lease,
     snapshot: &Mutex<Snapshot>,
+    stop: &StopFlags,
     mut report: oneshot::Receiver<RunReport>,
 ) -> Option<RunReport> {
-    let mut tick = tokio::time::interval(PROGRESS_INTERVAL);
+    let id = lease.job_id.as_str();
+    let lease_length = state.config.job_lease;
+    let mut tick = tokio::time::interval(HEARTBEAT_INTERVAL);
     let mut written = 0u64;
+    // The claim renewed it last.
+    let mut renewed = Instant::now();
     loop {
         tokio::select! {
             r = &mut report => return r.ok(),
             _ = tick.tick() => {
                 let s = snapshot.lock().map(|s| s.clone()).unwrap_or_default();
-                if s.version != written {
-                    written = s.version;
-                    if let Err(e) = store::update_progress(&state.db, id, &s.progress).await {
-                        tracing::warn!(job = %id, error = %e, "cannot store progress");
+                let changed = s.version != written;
+                if !changed && renewed.elapsed() < RENEWAL_INTERVAL {
+                    continue;
+                }
+                let asked = Instant::now();
+                let progress = changed.then_some(&s.progress);
+                let renewal = state
+                    .store
+                    .renew_lease(lease, lease_length.as_secs_f64(), progress)
+                    .await;
+                match renewal {
+                    Ok(LeaseCheck::Held { cancel_requested }) => {
+                        renewed = asked;
+                        written = s.version;
+                        if cancel_requested && !stop.cancel.swap(true, Ordering::SeqCst) {
+                            tracing::info!(job = %id, "cancellation requested; stopping");
+                        }
+                    }
+                    Ok(LeaseCheck::Lost) => {
+                        if !stop.lease_lost.swap(true, Ordering::SeqCst) {
+                            tracing::warn!(
+                                job = %id, start = lease.start,
+                                "lost the job's lease (another replica holds it, or it ended); \
+                                 stopping, the run's result will be dropped"
+                            );
+                        }
+                    }
+                    Err(e) => {
+                        tracing::warn!(job = %id, error = %e, "cannot renew the job's lease");
+                        if renewed.elapsed() >= lease_length
+                            && !stop.lease_lost.swap(true, Ordering::SeqCst)
+                        {
+                            tracing::warn!(
+                                job = %id,
+                                "the lease went unrenewed for its whole length; stopping"
+                            );
+                        }
                     }
                 }
             }
@@ -216,12 +295,15 @@ async fn follow_progress(
     }
 }
 
-/// Decides a run's outcome from its supervisor's report and whether a `DELETE` asked it to
-/// stop (a stop nobody asked for is a shutdown's).
-fn outcome(report: Option<RunReport>, cancel_requested: bool) -> JobOutcome {
+/// Decides a run's outcome from its supervisor's report and why the heartbeat stopped it (a
+/// stop nobody asked for is a shutdown's). A lost lease drops even a trained result.
+fn outcome(report: Option<RunReport>, stop: &StopFlags) -> JobOutcome {
+    if stop.lease_lost.load(Ordering::SeqCst) {
+        return JobOutcome::LeaseLost;
+    }
     match report {
         Some(RunReport::Trained(trained)) => JobOutcome::Trained(trained),
-        Some(RunReport::Stopped) if cancel_requested => JobOutcome::Cancelled,
+        Some(RunReport::Stopped) if stop.cancel.load(Ordering::SeqCst) => JobOutcome::Cancelled,
         Some(RunReport::Stopped | RunReport::NotStarted) => JobOutcome::Interrupted,
         Some(RunReport::Failed(reason)) => JobOutcome::Failed(reason),
         None => JobOutcome::Failed("internal error: the job's supervisor did not report".into()),
@@ -237,7 +319,8 @@ fn prepare(
 ) -> std::io::Result<tempfile::TempDir> {
     let root = work_root(state);
     std::fs::create_dir_all(&root)?;
-    let dir = tempfile::Builder::new().prefix(&format!("{}.", job.id)).tempdir_in(&root)?;
+    let prefix = format!("{}.{}.", std::process::id(), job.id);
+    let dir = tempfile::Builder::new().prefix(&prefix).tempdir_in(&root)?;
     let config = &state.config;
     let memory = config.job_memory_limit_mb.saturating_mul(MIB);
     // 0: libtorch's default, a thread per core.
@@ -288,12 +371,13 @@ struct Watch {
 }
 
 /// Runs one job in a worker process and watches it until it exits: forwards its progress
-/// to `snapshot`, stops it on a `DELETE` or a shutdown, kills it past its limits.
+/// to `snapshot`, stops it on a `DELETE`, a lost lease or a shutdown, kills it past its
+/// limits.
 fn supervise(
     state: &AppState,
     job: &ClaimedJob,
     mesh_obj: &[u8],
-    cancel: &AtomicBool,
+    stop: &StopFlags,
     snapshot: &Arc<Mutex<Snapshot>>,
 ) -> RunReport {
     let id = job.id.as_str();
@@ -340,8 +424,7 @@ fn supervise(
                 break process.wait().ok();
             }
         }
-        if watch.stop_asked.is_none() && (cancel.load(Ordering::SeqCst) || state.is_shutting_down())
-        {
+        if watch.stop_asked.is_none() && (stop.raised() || state.is_shutting_down()) {
             // A line, then the end of the stream: the child stops at its next iteration.
             if let Some(mut pipe) = stdin.take() {
                 let _ = writeln!(pipe, "stop");
@@ -562,18 +645,20 @@ fn read_output(dir: &Path) -> RunReport {
 }
 
 /// Records how a job ended: the model and the job's success in one transaction, or the
-/// job's end.
-async fn settle(state: &AppState, id: &str, outcome: JobOutcome, seconds: f64) {
+/// job's end — each fenced by the lease.
+async fn settle(state: &AppState, lease: &Lease, outcome: JobOutcome, seconds: f64) {
     let end = match outcome {
-        JobOutcome::Trained(trained) => return store_model(state, id, &trained, seconds).await,
+        JobOutcome::Trained(trained) => return store_model(state, lease, &trained, seconds).await,
         JobOutcome::Cancelled => JobEnd::Cancelled,
         JobOutcome::Interrupted => JobEnd::Requeued,
+        JobOutcome::LeaseLost => JobEnd::LeaseLost,
         JobOutcome::Failed(ref reason) => JobEnd::Failed(reason),
     };
-    finish(state, id, end, seconds).await;
+    finish(state, lease, end, seconds).await;
 }
 
-async fn store_model(state: &AppState, id: &str, trained: &Trained, seconds: f64) {
+async fn store_model(state: &AppState, lease: &Lease, trained: &Trained, seconds: f64) {
+    let id = lease.job_id.as_str();
     let model_id = uuid::Uuid::new_v4().to_string();
     let row = NewModel {
         id: &model_id,
@@ -582,27 +667,34 @@ async fn store_model(state: &AppState, id: &str, trained: &Trained, seconds: f64
         sketch: Some(&trained.sketch),
         job_id: Some(id),
     };
-    match store::complete_job(&state.db, id, &row, seconds).await {
+    match state.store.complete_job(lease, &row, seconds).await {
         Ok(true) => tracing::info!(job = %id, model = %model_id, seconds, "training job succeeded"),
-        Ok(false) => {
-            tracing::warn!(job = %id, "job stopped running before its model was stored; model dropped")
-        }
+        Ok(false) => tracing::warn!(
+            job = %id,
+            "the job's lease no longer held (cancelled or taken over) before its model was \
+             stored; model dropped"
+        ),
         Err(e) => {
             tracing::error!(job = %id, error = %e, "cannot store the model");
             let reason = format!("cannot store the model: {e}");
-            finish(state, id, JobEnd::Failed(&reason), seconds).await;
+            finish(state, lease, JobEnd::Failed(&reason), seconds).await;
         }
     }
 }
 
-async fn finish(state: &AppState, id: &str, how: JobEnd<'_>, seconds: f64) {
+async fn finish(state: &AppState, lease: &Lease, how: JobEnd<'_>, seconds: f64) {
+    let id = lease.job_id.as_str();
     let label = match &how {
         JobEnd::Failed(reason) => format!("failed: {reason}"),
         JobEnd::Cancelled => "cancelled".into(),
         JobEnd::Requeued => "re-queued".into(),
+        JobEnd::LeaseLost => "re-queued after its lease went unrenewed".into(),
     };
-    match store::finish_job(&state.db, id, how, seconds).await {
-        Ok(()) => tracing::info!(job = %id, "training job {label}"),
+    match state.store.finish_job(lease, how, seconds).await {
+        Ok(true) => tracing::info!(job = %id, "training job {label}"),
+        Ok(false) => {
+            tracing::info!(job = %id, "the job's lease no longer held; its end not recorded")
+        }
         Err(e) => tracing::error!(job = %id, error = %e, "cannot record that the job {label}"),
     }
 }
@@ -617,7 +709,7 @@ pub async fn sweep(state: Arc<AppState>) {
     loop {
         let days = state.config.job_retention_days;
         if days > 0 {
-            match store::delete_ended_jobs(&state.db, days).await {
+            match state.store.delete_ended_jobs(days).await {
                 Ok(0) => {}
                 Ok(deleted) => tracing::info!(deleted, days, "deleted jobs past their retention"),
                 Err(e) => tracing::warn!(error = %e, "cannot delete jobs past their retention"),
@@ -628,16 +720,24 @@ pub async fn sweep(state: Arc<AppState>) {
     }
 }
 
-/// Removes the run directories of jobs this server is not running. A run registers its job
-/// in `state.running` before creating its directory and removes the directory before
-/// unregistering, so a directory without a registered job is stale.
+/// Removes the run directories no live run owns. A directory is named `PID.JOB.random`: one
+/// of another process that is gone (a replica that was killed) is stale; one of this process
+/// is stale unless its job is registered in `state.running` (a run registers its job before
+/// creating its directory and removes the directory before unregistering). Directories of
+/// other live processes sharing the data directory are theirs.
 fn remove_stale_work_dirs(state: &AppState) {
     let Ok(entries) = std::fs::read_dir(work_root(state)) else { return };
+    let me = std::process::id().to_string();
     for entry in entries.flatten() {
         let name = entry.file_name().to_string_lossy().to_string();
-        let job = name.split('.').next().unwrap_or_default().to_string();
-        let running = state.running.lock().map(|r| r.contains_key(&job)).unwrap_or(true);
-        if !running && std::fs::remove_dir_all(entry.path()).is_ok() {
+        let mut parts = name.splitn(3, '.');
+        let (Some(pid), Some(job)) = (parts.next(), parts.next()) else { continue };
+        let stale = if pid == me {
+            !state.running.lock().map(|r| r.contains(job)).unwrap_or(true)
+        } else {
+            pid.parse::<u32>().is_ok() && !Path::new("/proc").join(pid).exists()
+        };
+        if stale && std::fs::remove_dir_all(entry.path()).is_ok() {
             tracing::info!(dir = %entry.path().display(), "removed a stale run directory");
         }
     }

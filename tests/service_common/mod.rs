@@ -2,6 +2,8 @@
 //! talk HTTP to it, make training inputs from the real spot mesh and a synthetic sketch.
 #![allow(dead_code)]
 
+pub mod postgres;
+
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
@@ -57,9 +59,14 @@ impl Server {
                 shell
             }
         };
+        command.args(["serve", "--listen", "127.0.0.1:0", "--data-dir"]).arg(data_dir);
+        // A test that names its database (several replicas on one) keeps it.
+        if let Some(url) =
+            (!extra.contains(&"--database")).then(|| postgres_database(data_dir)).flatten()
+        {
+            command.arg("--database").arg(url);
+        }
         let mut child = command
-            .args(["serve", "--listen", "127.0.0.1:0", "--data-dir"])
-            .arg(data_dir)
             .args(extra)
             .env_remove("HP_API_TOKEN")
             .stdout(Stdio::piped())
@@ -282,24 +289,116 @@ pub fn temp_dir(name: &str) -> tempfile::TempDir {
     tempfile::Builder::new().prefix(&format!("hp-{name}-")).tempdir().unwrap()
 }
 
-/// Reads the stopped server's SQLite database directly: `PRAGMA integrity_check` and a
-/// job's (status, attempts).
-pub fn inspect_database(data_dir: &Path, job_id: &str) -> (String, String, i64) {
-    let url = format!("sqlite://{}?mode=ro", data_dir.join("hp.db").display());
-    let runtime = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
-    runtime.block_on(async {
+/// The backend the service tests run against: with `HP_TEST_POSTGRES_URL` set (a superuser
+/// URL; `scripts/test.sh` runs the service suites a second time under `scripts/postgres.sh
+/// run`), every server a test starts uses a PostgreSQL database of its own, named after its
+/// data directory (so a restart on the same directory finds its data again) and created on
+/// first use; else SQLite in the data directory.
+pub fn postgres_database(data_dir: &Path) -> Option<String> {
+    let admin = std::env::var("HP_TEST_POSTGRES_URL").ok().filter(|u| !u.trim().is_empty())?;
+    let name = format!(
+        "hp_{}",
+        &human_perspective::learning::model_file::sha256_hex(data_dir.to_string_lossy().as_bytes())
+            [..20]
+    );
+    let url = database_url(&admin, &name);
+    block_on(async {
         use sqlx::Connection;
-        let mut db = sqlx::SqliteConnection::connect(&url).await.unwrap();
-        let integrity: String =
-            sqlx::query_scalar("PRAGMA integrity_check").fetch_one(&mut db).await.unwrap();
-        let (status, attempts): (String, i64) =
-            sqlx::query_as("SELECT status, attempts FROM jobs WHERE id = ?")
-                .bind(job_id)
-                .fetch_one(&mut db)
+        let mut db =
+            sqlx::PgConnection::connect(&admin).await.expect("the test PostgreSQL answers");
+        let exists: Option<i32> =
+            sqlx::query_scalar("SELECT 1 FROM pg_database WHERE datname = $1")
+                .bind(&name)
+                .fetch_optional(&mut db)
                 .await
                 .unwrap();
-        (integrity, status, attempts)
-    })
+        if exists.is_none() {
+            sqlx::query(&format!("CREATE DATABASE {name}")).execute(&mut db).await.unwrap();
+        }
+    });
+    Some(url)
+}
+
+/// `admin` (a PostgreSQL URL) with its database replaced by `name`.
+pub fn database_url(admin: &str, name: &str) -> String {
+    let (base, query) = admin.split_once('?').unwrap_or((admin, ""));
+    let authority = base.find("://").map_or(0, |i| i + 3);
+    let server = base[authority..].find('/').map_or(base, |i| &base[..authority + i]);
+    if query.is_empty() { format!("{server}/{name}") } else { format!("{server}/{name}?{query}") }
+}
+
+fn block_on<F: Future>(future: F) -> F::Output {
+    let runtime = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
+    runtime.block_on(future)
+}
+
+/// Runs one SQL statement on a stopped (or running) server's database, whichever backend it
+/// has: `sqlite_sql` on its SQLite file, `postgres_sql` on its PostgreSQL database, each with
+/// the string parameters `binds`. Returns the rows it changed.
+pub fn execute_sql(data_dir: &Path, sqlite_sql: &str, postgres_sql: &str, binds: &[&str]) -> u64 {
+    use sqlx::Connection;
+    match postgres_database(data_dir) {
+        Some(url) => block_on(async {
+            let mut db = sqlx::PgConnection::connect(&url).await.unwrap();
+            let mut q = sqlx::query(postgres_sql);
+            for b in binds {
+                q = q.bind(*b);
+            }
+            q.execute(&mut db).await.unwrap().rows_affected()
+        }),
+        None => block_on(async {
+            let url = format!("sqlite://{}", data_dir.join("hp.db").display());
+            let mut db = sqlx::SqliteConnection::connect(&url).await.unwrap();
+            let mut q = sqlx::query(sqlite_sql);
+            for b in binds {
+                q = q.bind(*b);
+            }
+            q.execute(&mut db).await.unwrap().rows_affected()
+        }),
+    }
+}
+
+/// Reads the stopped server's database directly: its integrity (SQLite: `PRAGMA
+/// integrity_check`; PostgreSQL: `amcheck`'s `bt_index_check` of every index of the jobs
+/// table) and a job's (status, attempts).
+pub fn inspect_database(data_dir: &Path, job_id: &str) -> (String, String, i64) {
+    use sqlx::Connection;
+    const JOB: &str = "SELECT status, attempts FROM jobs WHERE id = $1";
+    match postgres_database(data_dir) {
+        Some(url) => block_on(async {
+            let mut db = sqlx::PgConnection::connect(&url).await.unwrap();
+            sqlx::query("CREATE EXTENSION IF NOT EXISTS amcheck").execute(&mut db).await.unwrap();
+            let indexes: Vec<String> = sqlx::query_scalar(
+                "SELECT indexrelid::regclass::text FROM pg_index \
+                 WHERE indrelid = 'jobs'::regclass",
+            )
+            .fetch_all(&mut db)
+            .await
+            .unwrap();
+            let mut integrity = "ok".to_string();
+            for index in &indexes {
+                let checked = sqlx::query("SELECT bt_index_check($1::regclass, true)")
+                    .bind(index)
+                    .execute(&mut db)
+                    .await;
+                if let Err(e) = checked {
+                    integrity = format!("index {index}: {e}");
+                }
+            }
+            let (status, attempts): (String, i64) =
+                sqlx::query_as(JOB).bind(job_id).fetch_one(&mut db).await.unwrap();
+            (integrity, status, attempts)
+        }),
+        None => block_on(async {
+            let url = format!("sqlite://{}?mode=ro", data_dir.join("hp.db").display());
+            let mut db = sqlx::SqliteConnection::connect(&url).await.unwrap();
+            let integrity: String =
+                sqlx::query_scalar("PRAGMA integrity_check").fetch_one(&mut db).await.unwrap();
+            let (status, attempts): (String, i64) =
+                sqlx::query_as(JOB).bind(job_id).fetch_one(&mut db).await.unwrap();
+            (integrity, status, attempts)
+        }),
+    }
 }
 
 /// A pinned PyPI tool's executable, installed into its cached venv by

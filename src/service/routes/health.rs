@@ -11,7 +11,6 @@ use super::openapi::{OpenApiText, Unauthorized, Unavailable};
 use crate::service::AppState;
 use crate::service::error::ServiceError;
 use crate::service::resources::StatusView;
-use crate::service::store;
 
 /// Liveness (the process answers).
 #[utoipa::path(get, path = "/healthz", operation_id = "healthz", security(()),
@@ -30,10 +29,7 @@ pub async fn readyz(State(state): State<Arc<AppState>>) -> Result<Json<StatusVie
     if state.is_shutting_down() {
         return Err(ServiceError::Unavailable("the server is shutting down".into()));
     }
-    sqlx::query("SELECT 1")
-        .execute(&state.db)
-        .await
-        .map_err(|e| ServiceError::Unavailable(format!("database: {e}")))?;
+    state.store.ping().await.map_err(|e| ServiceError::Unavailable(format!("database: {e}")))?;
     Ok(Json(StatusView { status: "ready" }))
 }
 
@@ -47,8 +43,8 @@ pub async fn readyz(State(state): State<Arc<AppState>>) -> Result<Json<StatusVie
         (status = 401, response = Unauthorized),
     ))]
 pub async fn metrics(State(state): State<Arc<AppState>>) -> Result<Response, ServiceError> {
-    let jobs = store::job_counts(&state.db).await?;
-    let seconds = store::total_training_seconds(&state.db).await?;
+    let jobs = state.store.job_counts().await?;
+    let seconds = state.store.total_training_seconds().await?;
     let (models, meshes) = state.cache.sizes();
     let renders =
         state.config.render_concurrency.saturating_sub(state.render_slots.available_permits());

@@ -16,11 +16,10 @@ use axum::http::{HeaderValue, Method, StatusCode, header};
 use axum::middleware::Next;
 use axum::response::{IntoResponse, Response};
 use sha2::{Digest, Sha256};
-use sqlx::SqlitePool;
 
 use crate::service::AppState;
 use crate::service::error::ServiceError;
-use crate::service::store::{self, IdempotencyClaim, StoredResponse};
+use crate::service::store::{IdempotencyClaim, Store, StoredResponse};
 
 /// The request header (lowercase, as `HeaderName` wants it).
 pub const HEADER: &str = "idempotency-key";
@@ -116,11 +115,12 @@ async fn run_once(
         }
         IdempotencyClaim::New => {}
     }
-    let mut claimed = Claimed { db: state.db.clone(), route, key: key.to_string(), done: false };
+    let mut claimed =
+        Claimed { store: state.store.clone(), route, key: key.to_string(), done: false };
     let response = next.run(Request::from_parts(parts, Body::from(bytes))).await;
     if !response.status().is_success() {
         // Released before answering, so a corrected retry right after finds the key free.
-        if let Err(e) = store::release_idempotency_key(&state.db, route, key).await {
+        if let Err(e) = state.store.release_idempotency_key(route, key).await {
             tracing::error!(error = %e, "cannot release an idempotency key");
         }
         claimed.done = true;
@@ -141,7 +141,7 @@ async fn run_once(
         location: text(header::LOCATION),
         body: body.to_vec(),
     };
-    if let Err(e) = store::complete_idempotency_key(&state.db, route, key, &stored).await {
+    if let Err(e) = state.store.complete_idempotency_key(route, key, &stored).await {
         // The work is done; its answer still goes out, only a retry would redo it.
         tracing::error!(error = %e, "cannot store an idempotent response");
     } else {
@@ -159,20 +159,20 @@ async fn claim(
     fingerprint: &str,
     ttl_secs: i64,
 ) -> Result<IdempotencyClaim, sqlx::Error> {
-    let claim = store::claim_idempotency_key(&state.db, route, key, fingerprint, ttl_secs).await?;
+    let claim = state.store.claim_idempotency_key(route, key, fingerprint, ttl_secs).await?;
     let IdempotencyClaim::Replay(stored) = &claim else { return Ok(claim) };
     let created = stored.location.as_deref().and_then(|l| l.rsplit('/').next()).unwrap_or("");
-    if store::created_resource_exists(&state.db, route, created).await? {
+    if state.store.created_resource_exists(route, created).await? {
         return Ok(claim);
     }
-    store::forget_idempotency_key(&state.db, route, key).await?;
-    store::claim_idempotency_key(&state.db, route, key, fingerprint, ttl_secs).await
+    state.store.forget_idempotency_key(route, key).await?;
+    state.store.claim_idempotency_key(route, key, fingerprint, ttl_secs).await
 }
 
 /// A claimed key whose request has not stored its response: released when dropped (the
 /// request failed or was cancelled by a timeout), so a retry runs again.
 struct Claimed {
-    db: SqlitePool,
+    store: Store,
     route: &'static str,
     key: String,
     done: bool,
@@ -183,10 +183,10 @@ impl Drop for Claimed {
         if self.done {
             return;
         }
-        let (db, route, key) = (self.db.clone(), self.route, std::mem::take(&mut self.key));
+        let (store, route, key) = (self.store.clone(), self.route, std::mem::take(&mut self.key));
         if let Ok(runtime) = tokio::runtime::Handle::try_current() {
             runtime.spawn(async move {
-                if let Err(e) = store::release_idempotency_key(&db, route, &key).await {
+                if let Err(e) = store.release_idempotency_key(route, &key).await {
                     tracing::error!(error = %e, "cannot release an idempotency key");
                 }
             });

@@ -16,7 +16,6 @@ use crate::io::mesh::parse_obj;
 use crate::service::AppState;
 use crate::service::error::ServiceError;
 use crate::service::resources::{MeshId, MeshView, Page};
-use crate::service::store;
 
 /// The upload form.
 #[derive(ToSchema)]
@@ -69,7 +68,7 @@ pub async fn list_meshes(
     Query(q): Query<PageQuery>,
 ) -> Result<Json<Page<MeshView>>, ServiceError> {
     let (after, limit) = q.paging()?;
-    Ok(Json(store::list_meshes(&state.db, after, limit).await?))
+    Ok(Json(state.store.list_meshes(after, limit).await?))
 }
 
 /// Upload a mesh (OBJ). Content-addressed; uploading the same bytes again returns the
@@ -92,8 +91,10 @@ pub async fn create_mesh(
 ) -> Result<Response, ServiceError> {
     let mesh = check_mesh(&state, upload.mesh.clone()).await?;
     let created =
-        store::insert_mesh(&state.db, &mesh.id, &upload.mesh, mesh.vertices, mesh.faces).await?;
-    let view = store::get_mesh(&state.db, &mesh.id)
+        state.store.insert_mesh(&mesh.id, &upload.mesh, mesh.vertices, mesh.faces).await?;
+    let view = state
+        .store
+        .get_mesh(&mesh.id)
         .await?
         .ok_or_else(|| ServiceError::Internal("mesh vanished after insert".into()))?;
     let status = if created { StatusCode::CREATED } else { StatusCode::OK };
@@ -112,7 +113,7 @@ pub async fn get_mesh(
     State(state): State<Arc<AppState>>,
     Id(id): Id<MeshId>,
 ) -> Result<Json<MeshView>, ServiceError> {
-    let view = store::get_mesh(&state.db, &id).await?;
+    let view = state.store.get_mesh(&id).await?;
     view.map(Json).ok_or_else(|| ServiceError::not_found::<MeshId>(id.as_str()))
 }
 
@@ -130,7 +131,7 @@ pub async fn delete_mesh(
     State(state): State<Arc<AppState>>,
     Id(id): Id<MeshId>,
 ) -> Result<StatusCode, ServiceError> {
-    match store::delete_mesh(&state.db, &id).await? {
+    match state.store.delete_mesh(&id).await? {
         None => Err(ServiceError::not_found::<MeshId>(id.as_str())),
         Some(false) => Err(ServiceError::Conflict(format!(
             "mesh `{id}` is used by a queued or running training job"

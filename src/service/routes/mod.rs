@@ -48,6 +48,7 @@ fn v1_routes() -> Routes {
         .routes(routes!(training_jobs::list_jobs, training_jobs::create_job))
         .routes(routes!(training_jobs::get_job, training_jobs::cancel_job))
         .routes(routes!(training_jobs::job_events))
+        .routes(routes!(training_jobs::job_attempts))
         .routes(routes!(models::list_models, models::import_model))
         .routes(routes!(models::get_model, models::update_model, models::delete_model))
         .routes(routes!(models::download_model))
@@ -94,17 +95,27 @@ pub fn router(state: Arc<AppState>) -> Result<Router, StartError> {
         .route_layer(from_fn_with_state(state.clone(), middleware::require_token));
     let metrics = metrics_routes()
         .route_layer(from_fn_with_state(state.clone(), middleware::require_metrics_token));
-    let (app, mut doc) = all_routes(v1, metrics).split_for_parts();
-    openapi::complete(&mut doc);
-    let yaml = doc.to_yaml().map_err(|e| StartError::Config(format!("OpenAPI document: {e}")))?;
-    // The studio's page and files: public (no token; the page sends the one typed into it),
-    // and not part of the API document.
-    let mut app = app
-        .route("/", get(super::studio::index))
-        .route("/studio/{*path}", get(super::studio::asset))
+    let mut app = if state.config.role.serves_api() {
+        let (app, mut doc) = all_routes(v1, metrics).split_for_parts();
+        openapi::complete(&mut doc);
+        let yaml =
+            doc.to_yaml().map_err(|e| StartError::Config(format!("OpenAPI document: {e}")))?;
+        // The studio's page and files: public (no token; the page sends the one typed into
+        // it), and not part of the API document.
+        app.route("/", get(super::studio::index))
+            .route("/studio/{*path}", get(super::studio::asset))
+            .layer(Extension(openapi::OpenApiText(Bytes::from(yaml))))
+    } else {
+        // A worker replica: probes and metrics only (every other path is a 404 problem).
+        let probes = OpenApiRouter::new()
+            .routes(routes!(health::healthz))
+            .routes(routes!(health::readyz))
+            .merge(metrics);
+        probes.split_for_parts().0
+    };
+    app = app
         .fallback(middleware::not_found)
         .method_not_allowed_fallback(middleware::method_not_allowed)
-        .layer(Extension(openapi::OpenApiText(Bytes::from(yaml))))
         .layer(DefaultBodyLimit::max(state.config.max_body_bytes))
         .layer(from_fn_with_state(state.clone(), middleware::record_metrics))
         .layer(TimeoutLayer::with_status_code(

@@ -17,7 +17,7 @@ use crate::service::AppState;
 use crate::service::cache::RenderableModel;
 use crate::service::error::ServiceError;
 use crate::service::resources::{ModelId, ModelView, Page, check_model_name};
-use crate::service::store::{self, NewModel};
+use crate::service::store::NewModel;
 
 /// The import form.
 #[derive(ToSchema)]
@@ -45,7 +45,7 @@ pub async fn get_model(
     State(state): State<Arc<AppState>>,
     Id(id): Id<ModelId>,
 ) -> Result<Json<ModelView>, ServiceError> {
-    let view = store::get_model(&state.db, &id).await?;
+    let view = state.store.get_model(&id).await?;
     view.map(Json).ok_or_else(|| ServiceError::not_found::<ModelId>(id.as_str()))
 }
 
@@ -86,11 +86,11 @@ pub async fn update_model(
     if let Some(name) = patch.name {
         let name =
             name.as_deref().map(check_model_name).transpose().map_err(ServiceError::Invalid)?;
-        if !store::set_model_name(&state.db, &id, name.as_deref()).await? {
+        if !state.store.set_model_name(&id, name.as_deref()).await? {
             return Err(not_found());
         }
     }
-    store::get_model(&state.db, &id).await?.map(Json).ok_or_else(not_found)
+    state.store.get_model(&id).await?.map(Json).ok_or_else(not_found)
 }
 
 /// Models, oldest first.
@@ -104,7 +104,7 @@ pub async fn list_models(
     Query(q): Query<PageQuery>,
 ) -> Result<Json<Page<ModelView>>, ServiceError> {
     let (after, limit) = q.paging()?;
-    Ok(Json(store::list_models(&state.db, after, limit).await?))
+    Ok(Json(state.store.list_models(after, limit).await?))
 }
 
 /// Delete a model.
@@ -115,7 +115,7 @@ pub async fn delete_model(
     State(state): State<Arc<AppState>>,
     Id(id): Id<ModelId>,
 ) -> Result<StatusCode, ServiceError> {
-    if !store::delete_model(&state.db, &id).await? {
+    if !state.store.delete_model(&id).await? {
         return Err(ServiceError::not_found::<ModelId>(id.as_str()));
     }
     state.cache.forget_model(&id);
@@ -134,7 +134,9 @@ pub async fn download_model(
     State(state): State<Arc<AppState>>,
     Id(id): Id<ModelId>,
 ) -> Result<Response, ServiceError> {
-    let (hpm, _) = store::model_blobs(&state.db, &id)
+    let (hpm, _) = state
+        .store
+        .model_blobs(&id)
         .await?
         .ok_or_else(|| ServiceError::not_found::<ModelId>(id.as_str()))?;
     Ok((
@@ -183,9 +185,11 @@ pub async fn import_model(
     let meta = loaded.metadata.clone();
     let id = ModelId::new_random();
     let row = NewModel { id: id.as_str(), hpm: &hpm, metadata: &meta, sketch: None, job_id: None };
-    store::insert_model(&state.db, &row).await?;
+    state.store.insert_model(&row).await?;
     state.cache.put_model(&id, Arc::new(RenderableModel::new(loaded, None)));
-    let view = store::get_model(&state.db, &id)
+    let view = state
+        .store
+        .get_model(&id)
         .await?
         .ok_or_else(|| ServiceError::Internal("model vanished after insert".into()))?;
     Ok((StatusCode::CREATED, [(header::LOCATION, format!("/v1/models/{id}"))], Json(view))

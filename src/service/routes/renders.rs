@@ -22,7 +22,6 @@ use crate::learning::model_file::sha256_hex;
 use crate::service::cache::RenderableModel;
 use crate::service::error::ServiceError;
 use crate::service::resources::{MeshId, ModelId, ResourceId, TurntableFrame, TurntableView};
-use crate::service::store;
 use crate::service::{AppState, InFlightGuard};
 
 /// How long a client may reuse a render: a model never changes under its id.
@@ -618,7 +617,9 @@ async fn loaded_model(
     if let Some(m) = state.cache.model(id) {
         return Ok(m);
     }
-    let (hpm, sketch) = store::model_blobs(&state.db, id)
+    let (hpm, sketch) = state
+        .store
+        .model_blobs(id)
         .await?
         .ok_or_else(|| ServiceError::not_found::<ModelId>(id.as_str()))?;
     let (mesh_limits, sketch_limits) = (state.config.mesh_limits(), state.config.sketch_limits());
@@ -652,7 +653,9 @@ pub(super) async fn prepared_mesh(
     if let Some(s) = state.cache.mesh(id) {
         return Ok(s);
     }
-    let obj = store::mesh_obj(&state.db, id.as_str())
+    let obj = state
+        .store
+        .mesh_obj(id.as_str())
         .await?
         .ok_or_else(|| ServiceError::not_found::<MeshId>(id.as_str()))?;
     let limits = state.config.mesh_limits();

@@ -2,7 +2,6 @@
 //! workers train later.
 
 use std::sync::Arc;
-use std::sync::atomic::Ordering;
 use std::time::Duration;
 
 use axum::Json;
@@ -20,8 +19,10 @@ use crate::api::{self, ApiError, CameraFitRequest, TrainingCamera};
 use crate::io::camera::{Camera, ImageSize};
 use crate::io::sketch::parse_sketch_sniffed;
 use crate::service::error::ServiceError;
-use crate::service::resources::{JobId, JobStatus, MeshId, Page, ResourceId, TrainingJobView};
-use crate::service::store::{self, NewJob};
+use crate::service::resources::{
+    JobAttemptsView, JobId, JobStatus, MeshId, Page, ResourceId, TrainingJobView,
+};
+use crate::service::store::NewJob;
 use crate::service::{AppState, events};
 
 /// The longest `wait`, seconds (and always under the request timeout).
@@ -118,14 +119,13 @@ pub async fn create_job(
         let budget = state.config.training_budget();
         let floor = crate::learning::cost::estimate_training_cost(&train_config, 0);
         api::check_training_cost(&train_config, &floor, &budget)?;
-        let obj: Bytes = match &upload {
-            Some((obj, _, _)) => obj.clone(),
-            None => {
-                store::mesh_obj(&state.db, mesh_id.as_str()).await?.map(Bytes::from).ok_or_else(
+        let obj: Bytes =
+            match &upload {
+                Some((obj, _, _)) => obj.clone(),
+                None => state.store.mesh_obj(mesh_id.as_str()).await?.map(Bytes::from).ok_or_else(
                     || ServiceError::Invalid(format!("mesh_id `{mesh_id}`: no such mesh")),
-                )?
-            }
-        };
+                )?,
+            };
         let slot = state
             .render_slots
             .acquire()
@@ -158,7 +158,7 @@ pub async fn create_job(
         config,
         rescale_sketch: form.rescale_sketch,
     };
-    let view = store::insert_job(&state.db, &job).await?;
+    let view = state.store.insert_job(&job).await?;
     state.job_added.notify_one();
     Ok((StatusCode::ACCEPTED, [(header::LOCATION, format!("/v1/training-jobs/{id}"))], Json(view))
         .into_response())
@@ -220,7 +220,7 @@ async fn check_sketch(
 pub(super) async fn existing_mesh(state: &AppState, given: &str) -> Result<MeshId, ServiceError> {
     let id = MeshId::parse(given.trim())
         .ok_or_else(|| ServiceError::Invalid(format!("mesh_id `{given}`: no such mesh")))?;
-    if store::get_mesh(&state.db, &id).await?.is_none() {
+    if state.store.get_mesh(&id).await?.is_none() {
         return Err(ServiceError::Invalid(format!("mesh_id `{id}`: no such mesh")));
     }
     Ok(id)
@@ -255,7 +255,9 @@ pub async fn get_job(
     let wait = wait_bound(&state, q.wait.as_deref())?;
     let deadline = tokio::time::Instant::now() + wait;
     loop {
-        let job = store::get_job(&state.db, &id)
+        let job = state
+            .store
+            .get_job(&id)
             .await?
             .ok_or_else(|| ServiceError::not_found::<JobId>(id.as_str()))?;
         let now = tokio::time::Instant::now();
@@ -309,13 +311,36 @@ pub async fn job_events(
     State(state): State<Arc<AppState>>,
     Id(id): Id<JobId>,
 ) -> Result<Response, ServiceError> {
-    let job = store::get_job(&state.db, &id)
+    let job = state
+        .store
+        .get_job(&id)
         .await?
         .ok_or_else(|| ServiceError::not_found::<JobId>(id.as_str()))?;
     let mut response = events::job_events(state, job).into_response();
     // Proxies (nginx) would otherwise buffer the stream.
     response.headers_mut().insert("x-accel-buffering", HeaderValue::from_static("no"));
     Ok(response)
+}
+
+/// The job's attempts: every start, the replica that ran it, when, and how it ended. A job
+/// whose replica died is taken over by another once the lease expires; its attempt then ends
+/// `lease_expired` at the lease's end, before the next attempt starts.
+#[utoipa::path(get, path = "/training-jobs/{id}/attempts", operation_id = "trainingJobAttempts",
+    params(("id" = String, Path, description = "The job's id (a UUID).")),
+    responses(
+        (status = 200, description = "The attempts, oldest first.", body = JobAttemptsView),
+        (status = 404, response = NotFound),
+    ))]
+pub async fn job_attempts(
+    State(state): State<Arc<AppState>>,
+    Id(id): Id<JobId>,
+) -> Result<Json<JobAttemptsView>, ServiceError> {
+    let items = state
+        .store
+        .job_attempts(&id)
+        .await?
+        .ok_or_else(|| ServiceError::not_found::<JobId>(id.as_str()))?;
+    Ok(Json(JobAttemptsView { items }))
 }
 
 /// `GET /v1/training-jobs`'s parameters.
@@ -354,7 +379,7 @@ pub async fn list_jobs(
             })
         })
         .transpose()?;
-    Ok(Json(store::list_jobs(&state.db, status, after, limit).await?))
+    Ok(Json(state.store.list_jobs(status, after, limit).await?))
 }
 
 /// Cancel or delete. A queued job is cancelled at once (200); a running one stops within a
@@ -374,17 +399,14 @@ pub async fn cancel_job(
     Id(id): Id<JobId>,
 ) -> Result<Response, ServiceError> {
     let not_found = || ServiceError::not_found::<JobId>(id.as_str());
-    let code = match store::cancel_or_delete_job(&state.db, &id).await?.ok_or_else(not_found)? {
-        JobStatus::Queued => StatusCode::OK,
-        JobStatus::Running => {
-            // The worker may not have registered the job yet: it adopts this flag then.
-            if let Ok(mut running) = state.running.lock() {
-                running.entry(id.to_string()).or_default().store(true, Ordering::SeqCst);
-            }
-            StatusCode::ACCEPTED
-        }
+    match state.store.cancel_or_delete_job(&id).await?.ok_or_else(not_found)? {
+        JobStatus::Queued | JobStatus::Running => {}
         _ended => return Ok(StatusCode::NO_CONTENT.into_response()),
-    };
-    let view = store::get_job(&state.db, &id).await?.ok_or_else(not_found)?;
+    }
+    // A running job's replica (any replica) reads the request at its next lease renewal,
+    // within a second; one whose lease had expired was cancelled at once.
+    let view = state.store.get_job(&id).await?.ok_or_else(not_found)?;
+    let code =
+        if view.status == JobStatus::Running { StatusCode::ACCEPTED } else { StatusCode::OK };
     Ok((code, Json(view)).into_response())
 }

@@ -1,0 +1,547 @@
+//! Training jobs: the persistent queue every replica shares. A worker *claims* a job (the
+//! oldest queued one, or a running one whose lease expired: its replica died) and holds it
+//! by a *lease* it renews with each progress write. Every write a worker makes about its job
+//! is fenced by the lease (the job id, which start of it, which replica): a replica whose
+//! lease another one took over changes nothing, and learns so at its next renewal. Each start
+//! is recorded in `job_attempts`.
+
+use sqlx::FromRow;
+
+use super::meshes::{MeshRow, insert_mesh_on};
+use super::{Store, WithSeq, on_backend, page};
+use crate::service::resources::{
+    JobAttemptView, JobId, JobStatus, LossTermsView, MeshId, Page, TrainingJobView,
+};
+
+/// The columns of a [`TrainingJobView`].
+const JOB_COLUMNS: &str = concat!(
+    "id, status, mesh_id, stage, progress, loss, iteration, iterations, loss_terms, attempts, error, ",
+    "model_id, training_seconds, created_at, started_at, finished_at, updated_at"
+);
+
+/// The assignments that forget a job's progress: a run starts from nothing.
+const CLEAR_PROGRESS: &str = concat!(
+    "stage = NULL, progress = 0, loss = NULL, ",
+    "iteration = NULL, iterations = NULL, loss_terms = NULL"
+);
+
+/// The condition that a lease (`$1` job id, `$2` start, `$3` replica) still holds.
+const LEASE_HELD: &str = "id = $1 AND starts = $2 AND lease_owner = $3 AND status = 'running'";
+
+/// A job to queue, its inputs checked.
+pub struct NewJob<'a> {
+    /// The new job's id.
+    pub id: &'a JobId,
+    /// The mesh it trains on.
+    pub mesh_id: &'a MeshId,
+    /// The mesh bytes when uploaded with the job (stored content-addressed in the same
+    /// transaction as the job), with their vertex and face counts.
+    pub mesh: Option<(&'a [u8], usize, usize)>,
+    /// The sketch file as uploaded (SVG, stroke JSON or DifferSketching JSON).
+    pub sketch: &'a [u8],
+    /// Camera JSON.
+    pub camera: &'a str,
+    /// Training configuration JSON.
+    pub config: &'a str,
+    /// Whether a sketch drawn for another image size is scaled to the camera's.
+    pub rescale_sketch: bool,
+}
+
+/// What a worker needs to run a job (the worker's functions take ids as the queue's rows
+/// hold them).
+#[derive(FromRow)]
+pub struct ClaimedJob {
+    /// The job's id.
+    pub id: String,
+    /// The mesh it trains on.
+    pub mesh_id: String,
+    /// The sketch file as uploaded.
+    pub sketch: Vec<u8>,
+    /// Camera JSON.
+    pub camera: String,
+    /// Training configuration JSON.
+    pub config: String,
+    /// Whether the sketch is scaled to the camera's image.
+    pub rescale_sketch: bool,
+    /// Times the job was started and the start counted, this one included.
+    pub attempts: i64,
+    /// Times the job was claimed, this claim included (a shutdown's start too): the lease's
+    /// fencing token.
+    pub starts: i64,
+}
+
+/// A replica's hold on a running job: which job, which start of it, whose. Every write
+/// about the run names it, and changes nothing once another replica took the job over.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Lease {
+    /// The job.
+    pub job_id: String,
+    /// Which claim of it (the job's `starts` when claimed).
+    pub start: i64,
+    /// The replica holding it.
+    pub replica: String,
+}
+
+impl ClaimedJob {
+    /// The lease `replica` holds on this job by claiming it.
+    pub fn lease(&self, replica: &str) -> Lease {
+        Lease { job_id: self.id.clone(), start: self.starts, replica: replica.to_string() }
+    }
+}
+
+/// What renewing a lease found.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LeaseCheck {
+    /// Still held (renewed); whether a `DELETE` asked the run to stop.
+    Held {
+        /// A `DELETE` asked to stop.
+        cancel_requested: bool,
+    },
+    /// Another replica took the job over, or it ended: the run must stop and keep nothing.
+    Lost,
+}
+
+/// Where a running job's training is, as its worker reports it.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Progress {
+    /// The stage's name.
+    pub stage: String,
+    /// The whole job's progress, 0–1.
+    pub fraction: f64,
+    /// The total loss of the last iteration (not finite: stored as null).
+    pub loss: f64,
+    /// The stage's iteration, from 1 (None while the camera is fitted).
+    pub iteration: Option<usize>,
+    /// Iterations the stage has.
+    pub iterations: Option<usize>,
+    /// The iteration's loss terms.
+    pub loss_terms: Option<LossTermsView>,
+}
+
+/// How a job's run ended, other than success.
+pub enum JobEnd<'a> {
+    /// Failed, for this reason.
+    Failed(&'a str),
+    /// Stopped by a `DELETE`.
+    Cancelled,
+    /// Interrupted by a shutdown or a passing failure: back to the queue, this start not
+    /// counted.
+    Requeued,
+    /// The lease could not be renewed in time (the database did not answer): the run
+    /// stopped; if the lease still holds, the job goes back to the queue as `Requeued`.
+    LeaseLost,
+}
+
+impl JobEnd<'_> {
+    /// The outcome recorded in the attempt's row.
+    fn outcome(&self) -> &'static str {
+        match self {
+            JobEnd::Failed(_) => "failed",
+            JobEnd::Cancelled => "cancelled",
+            JobEnd::Requeued => "requeued",
+            JobEnd::LeaseLost => "lease_lost",
+        }
+    }
+}
+
+/// Closes a lease's attempt row with `$outcome` (in the transaction `$tx`).
+macro_rules! close_attempt {
+    ($tx:expr, $d:expr, $lease:expr, $outcome:expr) => {
+        sqlx::query(&format!(
+            "UPDATE job_attempts SET ended_at = {}, outcome = $3 \
+             WHERE job_id = $1 AND attempt = $2 AND ended_at IS NULL",
+            $d.now
+        ))
+        .bind(&$lease.job_id)
+        .bind($lease.start)
+        .bind($outcome)
+        .execute($tx)
+        .await
+    };
+}
+
+impl Store {
+    /// Queues a job (and stores its uploaded mesh) in one transaction; the job as stored.
+    pub async fn insert_job(&self, job: &NewJob<'_>) -> Result<TrainingJobView, sqlx::Error> {
+        let sql = format!(
+            "INSERT INTO jobs (id, status, mesh_id, sketch, camera, config, rescale_sketch) \
+             VALUES ($1, $2, $3, $4, $5, $6, $7) RETURNING {JOB_COLUMNS}"
+        );
+        on_backend!(self, |db, d| {
+            let mut tx = db.begin().await?;
+            if let Some((obj, vertices, faces)) = job.mesh {
+                let mesh = MeshRow { id: job.mesh_id, obj, vertices, faces };
+                insert_mesh_on!(&mut *tx, &mesh)?;
+            }
+            let row = sqlx::query_as(&sql)
+                .bind(job.id)
+                .bind(JobStatus::Queued)
+                .bind(job.mesh_id)
+                .bind(job.sketch)
+                .bind(job.camera)
+                .bind(job.config)
+                .bind(job.rescale_sketch)
+                .fetch_one(&mut *tx)
+                .await?;
+            tx.commit().await?;
+            Ok(row)
+        })
+    }
+
+    /// A training job.
+    pub async fn get_job(&self, id: &JobId) -> Result<Option<TrainingJobView>, sqlx::Error> {
+        let sql = format!("SELECT {JOB_COLUMNS} FROM jobs WHERE id = $1");
+        on_backend!(self, |db, d| sqlx::query_as(&sql).bind(id).fetch_optional(db).await)
+    }
+
+    /// Jobs (with this status, if given) after the cursor `after`, at most `limit`.
+    pub async fn list_jobs(
+        &self,
+        status: Option<JobStatus>,
+        after: i64,
+        limit: i64,
+    ) -> Result<Page<TrainingJobView>, sqlx::Error> {
+        let sql = format!(
+            "SELECT seq, {JOB_COLUMNS} FROM jobs WHERE seq > $1 AND ($2 IS NULL OR status = $2) \
+             ORDER BY seq LIMIT $3"
+        );
+        let rows: Vec<WithSeq<TrainingJobView>> = on_backend!(self, |db, d| {
+            sqlx::query_as(&sql).bind(after).bind(status).bind(limit + 1).fetch_all(db).await?
+        });
+        Ok(page(rows, limit))
+    }
+
+    /// A job's starts, oldest first (None: no such job).
+    pub async fn job_attempts(
+        &self,
+        id: &JobId,
+    ) -> Result<Option<Vec<JobAttemptView>>, sqlx::Error> {
+        on_backend!(self, |db, d| {
+            let exists: Option<i64> = sqlx::query_scalar("SELECT seq FROM jobs WHERE id = $1")
+                .bind(id)
+                .fetch_optional(db)
+                .await?;
+            if exists.is_none() {
+                return Ok(None);
+            }
+            let attempts = sqlx::query_as(
+                "SELECT attempt, replica, started_at, ended_at, outcome FROM job_attempts \
+                 WHERE job_id = $1 ORDER BY attempt",
+            )
+            .bind(id)
+            .fetch_all(db)
+            .await?;
+            Ok(Some(attempts))
+        })
+    }
+
+    /// Takes a job for `replica`, holding it `lease_secs`: the oldest queued one, or a
+    /// running one whose lease expired (its replica died; its open attempt is closed at the
+    /// lease's end). First ends the expired jobs that must not run again: those a `DELETE`
+    /// asked to stop (cancelled) and those started `max_attempts` times (failed). One
+    /// transaction; on PostgreSQL the claimed row is locked `SKIP LOCKED`, so replicas
+    /// claiming at once take different jobs.
+    pub async fn claim_job(
+        &self,
+        replica: &str,
+        lease_secs: f64,
+        max_attempts: i64,
+    ) -> Result<Option<ClaimedJob>, sqlx::Error> {
+        on_backend!(self, |db, d| {
+            let expired = format!("(lease_expires_at IS NULL OR lease_expires_at < {})", d.now);
+            let mut tx = db.begin_with(d.begin_write).await?;
+            // Expired jobs meeting `condition`, locked (PostgreSQL) past other claims' rows.
+            let expired_rows = |condition: &str| {
+                format!(
+                    "SELECT id FROM jobs WHERE status = 'running' AND {expired} AND {condition}{}",
+                    d.for_update_skip_locked
+                )
+            };
+            let cancelled: Vec<String> = sqlx::query_scalar(&format!(
+                "UPDATE jobs SET status = 'cancelled', finished_at = {now}, updated_at = {now} \
+                 WHERE id IN ({}) RETURNING id",
+                expired_rows("cancel_requested"),
+                now = d.now
+            ))
+            .fetch_all(&mut *tx)
+            .await?;
+            let failed: Vec<String> = sqlx::query_scalar(&format!(
+                "UPDATE jobs SET status = 'failed', \
+                 error = 'interrupted ' || attempts || ' times (the replica training it stopped \
+                 renewing its lease); giving up', finished_at = {now}, updated_at = {now} \
+                 WHERE id IN ({}) RETURNING id",
+                expired_rows("attempts >= $1"),
+                now = d.now
+            ))
+            .bind(max_attempts)
+            .fetch_all(&mut *tx)
+            .await?;
+            let close_expired = format!(
+                "UPDATE job_attempts SET outcome = 'lease_expired', \
+                 ended_at = COALESCE((SELECT lease_expires_at FROM jobs WHERE id = $1), {}) \
+                 WHERE job_id = $1 AND ended_at IS NULL",
+                d.now
+            );
+            for id in cancelled.iter().chain(&failed) {
+                sqlx::query(&close_expired).bind(id).execute(&mut *tx).await?;
+            }
+            let candidate: Option<String> = sqlx::query_scalar(&format!(
+                "SELECT id FROM jobs WHERE status = 'queued' OR (status = 'running' AND {expired}) \
+                 ORDER BY seq LIMIT 1{}",
+                d.for_update_skip_locked
+            ))
+            .fetch_optional(&mut *tx)
+            .await?;
+            let Some(id) = candidate else {
+                tx.commit().await?;
+                return Ok(None);
+            };
+            sqlx::query(&close_expired).bind(&id).execute(&mut *tx).await?;
+            let job: ClaimedJob = sqlx::query_as(&format!(
+                "UPDATE jobs SET status = 'running', attempts = attempts + 1, starts = starts + 1, \
+                 started_at = {now}, \
+                 updated_at = {now}, lease_owner = $2, lease_expires_at = {until}, \
+                 cancel_requested = FALSE, {CLEAR_PROGRESS} \
+                 WHERE id = $1 \
+                 RETURNING id, mesh_id, sketch, camera, config, rescale_sketch, attempts, starts",
+                now = d.now,
+                until = d.now_plus_secs("$3"),
+            ))
+            .bind(&id)
+            .bind(replica)
+            .bind(lease_secs)
+            .fetch_one(&mut *tx)
+            .await?;
+            sqlx::query(&format!(
+                "INSERT INTO job_attempts (job_id, attempt, replica, started_at) \
+                 VALUES ($1, $2, $3, {})",
+                d.now
+            ))
+            .bind(&job.id)
+            .bind(job.starts)
+            .bind(replica)
+            .execute(&mut *tx)
+            .await?;
+            tx.commit().await?;
+            Ok(Some(job))
+        })
+    }
+
+    /// Renews a lease for `lease_secs` from now, writing the run's progress with it when
+    /// given; says whether the lease still holds and whether a `DELETE` asked to stop.
+    pub async fn renew_lease(
+        &self,
+        lease: &Lease,
+        lease_secs: f64,
+        progress: Option<&Progress>,
+    ) -> Result<LeaseCheck, sqlx::Error> {
+        let count = |n: Option<usize>| n.map(|n| i64::try_from(n).unwrap_or(i64::MAX));
+        on_backend!(self, |db, d| {
+            let until = d.now_plus_secs("$4");
+            let held: Option<bool> = match progress {
+                None => {
+                    sqlx::query_scalar(&format!(
+                        "UPDATE jobs SET lease_expires_at = {until} WHERE {LEASE_HELD} \
+                         RETURNING cancel_requested"
+                    ))
+                    .bind(&lease.job_id)
+                    .bind(lease.start)
+                    .bind(&lease.replica)
+                    .bind(lease_secs)
+                    .fetch_optional(db)
+                    .await?
+                }
+                Some(p) => {
+                    let terms = p.loss_terms.as_ref().and_then(|t| serde_json::to_string(t).ok());
+                    sqlx::query_scalar(&format!(
+                        "UPDATE jobs SET lease_expires_at = {until}, stage = $5, progress = $6, \
+                         loss = $7, iteration = $8, iterations = $9, loss_terms = $10, \
+                         updated_at = {now} WHERE {LEASE_HELD} RETURNING cancel_requested",
+                        now = d.now
+                    ))
+                    .bind(&lease.job_id)
+                    .bind(lease.start)
+                    .bind(&lease.replica)
+                    .bind(lease_secs)
+                    .bind(&p.stage)
+                    .bind(p.fraction)
+                    .bind(if p.loss.is_finite() { Some(p.loss) } else { None })
+                    .bind(count(p.iteration))
+                    .bind(count(p.iterations))
+                    .bind(terms)
+                    .fetch_optional(db)
+                    .await?
+                }
+            };
+            Ok(match held {
+                Some(cancel_requested) => LeaseCheck::Held { cancel_requested },
+                None => LeaseCheck::Lost,
+            })
+        })
+    }
+
+    /// Ends a run (other than success) if its lease still holds, adding `training_seconds`
+    /// to the job's total and closing its attempt; false when the lease was lost (nothing
+    /// is written then but the attempt's end, if still open).
+    pub async fn finish_job(
+        &self,
+        lease: &Lease,
+        end: JobEnd<'_>,
+        training_seconds: f64,
+    ) -> Result<bool, sqlx::Error> {
+        let set = match end {
+            JobEnd::Failed(_) => {
+                "status = 'failed', error = $5, finished_at = {now}, updated_at = {now}".to_string()
+            }
+            JobEnd::Cancelled => {
+                "status = 'cancelled', finished_at = {now}, updated_at = {now}".to_string()
+            }
+            JobEnd::Requeued | JobEnd::LeaseLost => format!(
+                "status = 'queued', \
+                 attempts = CASE WHEN attempts > 0 THEN attempts - 1 ELSE 0 END, \
+                 lease_owner = NULL, lease_expires_at = NULL, {CLEAR_PROGRESS}, updated_at = {{now}}"
+            ),
+        };
+        on_backend!(self, |db, d| {
+            let sql = format!(
+                "UPDATE jobs SET {}, training_seconds = training_seconds + $4 WHERE {LEASE_HELD}",
+                set.replace("{now}", d.now)
+            );
+            let mut tx = db.begin().await?;
+            let mut q = sqlx::query(&sql)
+                .bind(&lease.job_id)
+                .bind(lease.start)
+                .bind(&lease.replica)
+                .bind(training_seconds);
+            if let JobEnd::Failed(reason) = end {
+                q = q.bind(reason);
+            }
+            let held = q.execute(&mut *tx).await?.rows_affected() == 1;
+            close_attempt!(&mut *tx, d, lease, end.outcome())?;
+            tx.commit().await?;
+            Ok(held)
+        })
+    }
+
+    /// The model row and the job's success in one transaction: a model is visible exactly
+    /// when its job says succeeded. False when the lease no longer held (the job was
+    /// cancelled meanwhile, or taken over): then nothing is written.
+    pub async fn complete_job(
+        &self,
+        lease: &Lease,
+        model: &super::NewModel<'_>,
+        training_seconds: f64,
+    ) -> Result<bool, sqlx::Error> {
+        on_backend!(self, |db, d| {
+            let mut tx = db.begin().await?;
+            let done = sqlx::query(&format!(
+                "UPDATE jobs SET status = 'succeeded', model_id = $4, stage = 'done', \
+                 progress = 1, finished_at = {now}, updated_at = {now}, \
+                 training_seconds = training_seconds + $5 WHERE {LEASE_HELD}",
+                now = d.now
+            ))
+            .bind(&lease.job_id)
+            .bind(lease.start)
+            .bind(&lease.replica)
+            .bind(model.id)
+            .bind(training_seconds)
+            .execute(&mut *tx)
+            .await?;
+            if done.rows_affected() != 1 {
+                return Ok(false);
+            }
+            super::models::insert_model_on!(&mut *tx, model)?;
+            close_attempt!(&mut *tx, d, lease, "succeeded")?;
+            tx.commit().await?;
+            Ok(true)
+        })
+    }
+
+    /// A `DELETE` of a job: a queued one is cancelled at once, an ended one (succeeded,
+    /// failed, cancelled) is deleted (its model stays), a running one is asked to stop
+    /// (`cancel_requested`, which its replica reads at its next lease renewal, whichever
+    /// replica it is) — or cancelled at once when its lease expired (no replica holds it).
+    /// Returns the status the job had (None: no such job).
+    pub async fn cancel_or_delete_job(&self, id: &JobId) -> Result<Option<JobStatus>, sqlx::Error> {
+        on_backend!(self, |db, d| {
+            let mut tx = db.begin_with(d.begin_write).await?;
+            let status: Option<JobStatus> = sqlx::query_scalar(&format!(
+                "SELECT status FROM jobs WHERE id = $1{}",
+                d.for_update
+            ))
+            .bind(id)
+            .fetch_optional(&mut *tx)
+            .await?;
+            let cancel_now = format!(
+                "UPDATE jobs SET status = 'cancelled', finished_at = {now}, updated_at = {now} \
+                 WHERE id = $1",
+                now = d.now
+            );
+            match status {
+                Some(JobStatus::Queued) => {
+                    sqlx::query(&cancel_now).bind(id).execute(&mut *tx).await?;
+                }
+                Some(JobStatus::Running) => {
+                    let held: Option<Option<bool>> = sqlx::query_scalar(&format!(
+                        "UPDATE jobs SET cancel_requested = TRUE WHERE id = $1 \
+                         RETURNING lease_expires_at > {}",
+                        d.now
+                    ))
+                    .bind(id)
+                    .fetch_optional(&mut *tx)
+                    .await?;
+                    if held != Some(Some(true)) {
+                        sqlx::query(&cancel_now).bind(id).execute(&mut *tx).await?;
+                        sqlx::query(&format!(
+                            "UPDATE job_attempts SET outcome = 'lease_expired', \
+                             ended_at = COALESCE((SELECT lease_expires_at FROM jobs WHERE id = $1), {}) \
+                             WHERE job_id = $1 AND ended_at IS NULL",
+                            d.now
+                        ))
+                        .bind(id)
+                        .execute(&mut *tx)
+                        .await?;
+                    }
+                }
+                Some(s) if s.has_ended() => {
+                    sqlx::query("DELETE FROM jobs WHERE id = $1")
+                        .bind(id)
+                        .execute(&mut *tx)
+                        .await?;
+                }
+                _ => {}
+            }
+            tx.commit().await?;
+            Ok(status)
+        })
+    }
+
+    /// Retention: deletes the jobs that ended more than `days` days ago (their models stay).
+    /// Returns how many.
+    pub async fn delete_ended_jobs(&self, days: u64) -> Result<u64, sqlx::Error> {
+        on_backend!(self, |db, d| {
+            let done = sqlx::query(&format!(
+                "DELETE FROM jobs WHERE status IN ('succeeded', 'failed', 'cancelled') \
+                 AND finished_at < {}",
+                d.now_minus_days("$1")
+            ))
+            .bind(days as f64)
+            .execute(db)
+            .await?;
+            Ok(done.rows_affected())
+        })
+    }
+
+    /// Jobs per status, for `/metrics` and readiness.
+    pub async fn job_counts(&self) -> Result<Vec<(String, i64)>, sqlx::Error> {
+        const SQL: &str = "SELECT status, COUNT(*) FROM jobs GROUP BY status";
+        on_backend!(self, |db, d| sqlx::query_as(SQL).fetch_all(db).await)
+    }
+
+    /// Seconds spent training, over all jobs and attempts, deleted jobs' included.
+    pub async fn total_training_seconds(&self) -> Result<f64, sqlx::Error> {
+        const SQL: &str = "SELECT COALESCE((SELECT SUM(training_seconds) FROM jobs), 0.0) \
+                           + COALESCE((SELECT training_seconds FROM deleted_jobs WHERE id = 1), 0.0)";
+        on_backend!(self, |db, d| sqlx::query_scalar(SQL).fetch_one(db).await)
+    }
+}

@@ -1,0 +1,261 @@
+//! The service's storage (sqlx): meshes, the job queue and models, in SQLite (the embedded
+//! default, one machine) or PostgreSQL (several replicas), chosen by the database URL. Routes
+//! and workers hold a [`Store`] and never see which: each query is written once, with `$N`
+//! placeholders both engines read, and the few expressions that differ (the clock, row locks,
+//! how a write transaction begins) come from the backend's [`Dialect`]. Every write that
+//! touches more than one row runs in a transaction, so a crash leaves either all of it or none.
+
+mod idempotency;
+mod jobs;
+mod meshes;
+mod models;
+
+use std::str::FromStr;
+use std::time::Duration;
+
+use sqlx::postgres::{PgConnectOptions, PgPoolOptions};
+use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePoolOptions, SqliteSynchronous};
+use sqlx::{FromRow, PgPool, SqlitePool};
+
+pub use idempotency::{IdempotencyClaim, StoredResponse};
+pub use jobs::{ClaimedJob, JobEnd, Lease, LeaseCheck, NewJob, Progress};
+pub use models::NewModel;
+
+use super::resources::Page;
+
+/// Why the database could not be opened.
+#[derive(Debug, thiserror::Error)]
+pub enum OpenError {
+    /// The URL names neither SQLite nor PostgreSQL.
+    #[error(
+        "unsupported database URL scheme `{0}`: use sqlite://PATH (the default) or \
+         postgres://USER@HOST:PORT/DATABASE"
+    )]
+    Scheme(String),
+    /// Connecting (or creating the file) failed.
+    #[error("{0}")]
+    Db(#[from] sqlx::Error),
+    /// The schema could not be brought up to date.
+    #[error("{0}")]
+    Migrate(#[from] sqlx::migrate::MigrateError),
+}
+
+/// Which engine a database URL names.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Engine {
+    /// `sqlite:` — a file on this machine.
+    Sqlite,
+    /// `postgres:` / `postgresql:` — a server several replicas share.
+    Postgres,
+}
+
+impl Engine {
+    /// The engine of a sqlx database URL, by its scheme.
+    pub fn of_url(url: &str) -> Result<Engine, OpenError> {
+        let scheme = url.split(':').next().unwrap_or_default();
+        match scheme {
+            "sqlite" => Ok(Engine::Sqlite),
+            "postgres" | "postgresql" => Ok(Engine::Postgres),
+            _ => Err(OpenError::Scheme(scheme.chars().take(40).collect())),
+        }
+    }
+}
+
+/// A database URL as it may be logged: a password it holds replaced by `***`.
+pub fn redacted_url(url: &str) -> String {
+    let Some((scheme, rest)) = url.split_once("://") else { return url.to_string() };
+    let Some((credentials, host)) = rest.rsplit_once('@') else { return url.to_string() };
+    match credentials.split_once(':') {
+        Some((user, _password)) => format!("{scheme}://{user}:***@{host}"),
+        None => url.to_string(),
+    }
+}
+
+/// The service's store: a connection pool to SQLite or PostgreSQL. Cheap to clone.
+#[derive(Clone)]
+pub struct Store {
+    backend: Backend,
+}
+
+#[derive(Clone)]
+enum Backend {
+    Sqlite(SqlitePool),
+    Postgres(PgPool),
+}
+
+/// What the two engines spell differently. Timestamps are text on SQLite
+/// (`2026-12-17T11:44:41.123Z`, which orders as time does) and timestamptz on PostgreSQL.
+struct Dialect {
+    /// The current time, as a timestamp column holds it.
+    now: &'static str,
+    /// The statement that begins a transaction which reads, then writes.
+    begin_write: &'static str,
+    /// The clause that locks the rows a `SELECT` in such a transaction read (SQLite: the
+    /// transaction holds the database's one write lock already).
+    for_update: &'static str,
+    /// The clause that locks the row a queue claim read, passing over rows other replicas'
+    /// claims hold.
+    for_update_skip_locked: &'static str,
+    /// The current time in whole seconds since 1970.
+    unix_now: &'static str,
+    /// `{now} + $N seconds`, `$N` a float: a template whose `{}` is the parameter.
+    now_plus_secs: &'static str,
+    /// `{now} - $N days`, `$N` a float.
+    now_minus_days: &'static str,
+}
+
+const SQLITE: Dialect = Dialect {
+    now: "strftime('%Y-%m-%dT%H:%M:%fZ', 'now')",
+    // Takes the write lock at BEGIN, waiting the busy timeout for it. A deferred transaction
+    // would take it at its first write, and under WAL fail at once ("database is locked",
+    // SQLITE_BUSY_SNAPSHOT) when another connection wrote since its read.
+    begin_write: "BEGIN IMMEDIATE",
+    for_update: "",
+    for_update_skip_locked: "",
+    unix_now: "CAST(strftime('%s', 'now') AS INTEGER)",
+    now_plus_secs: "strftime('%Y-%m-%dT%H:%M:%fZ', 'now', '+' || {} || ' seconds')",
+    now_minus_days: "strftime('%Y-%m-%dT%H:%M:%fZ', 'now', '-' || {} || ' days')",
+};
+
+const POSTGRES: Dialect = Dialect {
+    now: "now()",
+    begin_write: "BEGIN",
+    for_update: " FOR UPDATE",
+    for_update_skip_locked: " FOR UPDATE SKIP LOCKED",
+    unix_now: "CAST(EXTRACT(EPOCH FROM now()) AS BIGINT)",
+    now_plus_secs: "(now() + {} * INTERVAL '1 second')",
+    now_minus_days: "(now() - {} * INTERVAL '1 day')",
+};
+
+impl Dialect {
+    /// `now + param seconds`.
+    fn now_plus_secs(&self, param: &str) -> String {
+        self.now_plus_secs.replace("{}", param)
+    }
+
+    /// `now - param days`.
+    fn now_minus_days(&self, param: &str) -> String {
+        self.now_minus_days.replace("{}", param)
+    }
+}
+
+/// Runs `$body` with `$db` bound to the store's pool and `$d` to its [`Dialect`]: the body is
+/// written once and compiled for each engine (sqlx's types differ per engine).
+macro_rules! on_backend {
+    ($store:expr, |$db:ident, $d:ident| $body:expr) => {
+        match &$store.backend {
+            $crate::service::store::Backend::Sqlite($db) => {
+                let $d = &$crate::service::store::SQLITE;
+                let _ = $d;
+                $body
+            }
+            $crate::service::store::Backend::Postgres($db) => {
+                let $d = &$crate::service::store::POSTGRES;
+                let _ = $d;
+                $body
+            }
+        }
+    };
+}
+use on_backend;
+
+/// How a store is opened.
+#[derive(Debug, Clone)]
+pub struct OpenOptions {
+    /// Connections the pool keeps at most (PostgreSQL; SQLite's pool is fixed at 8, one
+    /// writer at a time anyway).
+    pub max_connections: u32,
+}
+
+impl Store {
+    /// Opens the database at the sqlx `url` and brings its schema up to date
+    /// (`migrations/sqlite`, `migrations/postgres`; PostgreSQL's migrator takes an advisory
+    /// lock, so replicas starting together migrate once). SQLite: the file is created if
+    /// missing; WAL journal, foreign keys on, writers wait up to 10 s for each other.
+    pub async fn open(url: &str, options: &OpenOptions) -> Result<Store, OpenError> {
+        let backend = match Engine::of_url(url)? {
+            Engine::Sqlite => {
+                let connect = SqliteConnectOptions::from_str(url)?
+                    .create_if_missing(true)
+                    .journal_mode(SqliteJournalMode::Wal)
+                    .synchronous(SqliteSynchronous::Normal)
+                    .busy_timeout(Duration::from_secs(10))
+                    .foreign_keys(true);
+                let pool =
+                    SqlitePoolOptions::new().max_connections(8).connect_with(connect).await?;
+                sqlx::migrate!("./migrations/sqlite").run(&pool).await?;
+                Backend::Sqlite(pool)
+            }
+            Engine::Postgres => {
+                let connect = PgConnectOptions::from_str(url)?;
+                let pool = PgPoolOptions::new()
+                    .max_connections(options.max_connections.max(1))
+                    .acquire_timeout(Duration::from_secs(10))
+                    .connect_with(connect)
+                    .await?;
+                sqlx::migrate!("./migrations/postgres").run(&pool).await?;
+                Backend::Postgres(pool)
+            }
+        };
+        Ok(Store { backend })
+    }
+
+    /// The engine behind this store.
+    pub fn engine(&self) -> Engine {
+        match self.backend {
+            Backend::Sqlite(_) => Engine::Sqlite,
+            Backend::Postgres(_) => Engine::Postgres,
+        }
+    }
+
+    /// Whether the database answers (readiness).
+    pub async fn ping(&self) -> Result<(), sqlx::Error> {
+        on_backend!(self, |db, d| sqlx::query("SELECT 1").execute(db).await.map(|_| ()))
+    }
+
+    /// Closes every connection (at shutdown).
+    pub async fn close(&self) {
+        on_backend!(self, |db, d| db.close().await)
+    }
+}
+
+#[derive(FromRow)]
+struct WithSeq<T> {
+    seq: i64,
+    #[sqlx(flatten)]
+    row: T,
+}
+
+/// A page from the rows after a `seq` (`limit + 1` were read, so a further one tells that
+/// there is a next page); its cursor is the last item's `seq`.
+fn page<T>(rows: Vec<WithSeq<T>>, limit: i64) -> Page<T> {
+    let next_cursor = if rows.len() as i64 > limit {
+        rows.get(limit as usize - 1).map(|r| r.seq.to_string())
+    } else {
+        None
+    };
+    Page { items: rows.into_iter().take(limit as usize).map(|r| r.row).collect(), next_cursor }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn urls_name_their_engine_and_lose_their_password_in_logs() {
+        assert_eq!(Engine::of_url("sqlite://data/hp.db").ok(), Some(Engine::Sqlite));
+        assert_eq!(Engine::of_url("postgres://hp@db:5432/hp").ok(), Some(Engine::Postgres));
+        assert_eq!(Engine::of_url("postgresql://db/hp").ok(), Some(Engine::Postgres));
+        let err = Engine::of_url("mysql://db/hp").err().map(|e| e.to_string());
+        assert!(err.is_some_and(|e| e.contains("`mysql`")));
+        assert_eq!(redacted_url("postgres://hp:s3cret@db:5432/hp"), "postgres://hp:***@db:5432/hp");
+        assert_eq!(redacted_url("postgres://hp@db/hp"), "postgres://hp@db/hp");
+        assert_eq!(redacted_url("sqlite://data/hp.db"), "sqlite://data/hp.db");
+    }
+
+    #[test]
+    fn dialects_fill_their_time_arithmetic() {
+        assert_eq!(POSTGRES.now_plus_secs("$2"), "(now() + $2 * INTERVAL '1 second')");
+        assert!(SQLITE.now_minus_days("$1").contains("'-' || $1 || ' days'"));
+    }
+}

@@ -1,0 +1,240 @@
+//! Scale-out on a real PostgreSQL server (issue 15): one API replica and two worker
+//! replicas, three processes on one database, on loopback. Twelve quick jobs; one worker is
+//! killed with SIGKILL in the middle of a job: every job still succeeds, none is lost, no
+//! two replicas ever run a job at once (its attempt history), and the killed replica's job
+//! is taken over by the other once its lease expires. A second API replica then serves the
+//! same renders with the same ETags; a DELETE sent to it stops a job another replica trains,
+//! and its event stream follows that job from there.
+//!
+//! The server is `scripts/postgres.sh`'s throw-away cluster (`HP_TEST_POSTGRES_URL` when
+//! set, else one this test starts; PostgreSQL is installed when missing — the test fails,
+//! never skips, when it cannot be).
+
+mod service_common;
+
+use std::io::{BufRead, BufReader};
+use std::time::{Duration, Instant};
+
+use serde_json::Value;
+use service_common::postgres::admin_url;
+use service_common::*;
+
+/// Short, so the takeover is quick to see; renewals come every second.
+const LEASE_SECS: u64 = 4;
+
+fn attempts(server: &Server, job: &str) -> Vec<Value> {
+    get_json(server, &format!("/v1/training-jobs/{job}/attempts"))["items"]
+        .as_array()
+        .cloned()
+        .unwrap_or_default()
+}
+
+/// A fresh database on the cluster for this test.
+fn fresh_database(admin: &str, name: &str) -> String {
+    let runtime = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
+    runtime.block_on(async {
+        use sqlx::Connection;
+        let mut db = sqlx::PgConnection::connect(admin).await.unwrap();
+        sqlx::query(&format!("DROP DATABASE IF EXISTS {name}")).execute(&mut db).await.unwrap();
+        sqlx::query(&format!("CREATE DATABASE {name}")).execute(&mut db).await.unwrap();
+    });
+    database_url(admin, name)
+}
+
+#[test]
+fn replicas_share_the_queue_survive_a_killed_worker_and_render_alike() {
+    let (admin, _cluster) = admin_url();
+    let database = fresh_database(&admin, "hp_scale_out");
+    let lease = LEASE_SECS.to_string();
+    let dirs: Vec<_> = (0..4).map(|k| temp_dir(&format!("scale-out-{k}"))).collect();
+    let replica = |k: usize, role: &str| {
+        Server::start(
+            dirs[k].path(),
+            &[
+                "--database",
+                &database,
+                "--role",
+                role,
+                "--job-lease-secs",
+                &lease,
+                "--torch-threads",
+                "1",
+            ],
+        )
+    };
+    let api = replica(0, "api");
+    let worker_a = replica(1, "worker");
+    let worker_b = replica(2, "worker");
+    let (pid_a, pid_b) = (worker_a.child.id(), worker_b.child.id());
+    let http = client();
+
+    // A worker replica serves probes and metrics, not the API.
+    assert_eq!(http.get(worker_a.url("/healthz")).send().unwrap().status(), 200);
+    assert_eq!(http.get(worker_a.url("/readyz")).send().unwrap().status(), 200);
+    assert_eq!(http.get(worker_a.url("/metrics")).send().unwrap().status(), 200);
+    assert_problem(http.get(worker_a.url("/v1/models")).send().unwrap(), 404, "worker: /v1");
+
+    // Twelve quick jobs through the API replica (the mesh uploaded once).
+    let inputs = spot_inputs();
+    let first = json(post_job(&api, &inputs, None, QUICK_CONFIG));
+    let mesh_id = first["mesh_id"].as_str().unwrap().to_string();
+    let mut jobs = vec![first["id"].as_str().unwrap().to_string()];
+    for _ in 1..12 {
+        let job = json(post_job(&api, &inputs, Some(&mesh_id), QUICK_CONFIG));
+        jobs.push(job["id"].as_str().unwrap().to_string());
+    }
+
+    // Kill worker A in the middle of a job (past its first progress), once it has finished
+    // one: both workers take from the queue.
+    let started = Instant::now();
+    let marker_a = format!(":{pid_a}:");
+    let finished_by_a = |jobs: &[String]| {
+        jobs.iter().any(|id| {
+            let history = attempts(&api, id);
+            history.last().is_some_and(|last| {
+                last["outcome"] == "succeeded"
+                    && last["replica"].as_str().is_some_and(|r| r.contains(&marker_a))
+            })
+        })
+    };
+    while !finished_by_a(&jobs) {
+        assert!(started.elapsed() < Duration::from_secs(120), "worker A finished no job");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let victim = loop {
+        assert!(started.elapsed() < Duration::from_secs(120), "worker A ran no second job");
+        let running = get_json(&api, "/v1/training-jobs?status=running&limit=100");
+        let held_by_a = running["items"].as_array().unwrap().iter().find_map(|job| {
+            let id = job["id"].as_str()?;
+            let open = attempts(&api, id).into_iter().last()?;
+            let mine = open["replica"].as_str()?.contains(&marker_a) && open["ended_at"].is_null();
+            (mine && job["progress"].as_f64()? > 0.0).then(|| id.to_string())
+        });
+        if let Some(id) = held_by_a {
+            break id;
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    worker_a.kill();
+    let killed = Instant::now();
+
+    // Worker B takes the job over once A's lease expires (A renewed it within the last
+    // second), and not before.
+    let takeover = loop {
+        let history = attempts(&api, &victim);
+        if history.len() >= 2 {
+            break killed.elapsed();
+        }
+        assert!(
+            killed.elapsed() < Duration::from_secs(LEASE_SECS + 30),
+            "nobody took job {victim} over: {history:?}\nB's log:\n{}",
+            worker_b.log()
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    println!("takeover after kill -9: {:.2} s (lease {LEASE_SECS} s)", takeover.as_secs_f64());
+    assert!(
+        takeover >= Duration::from_secs(LEASE_SECS - 1),
+        "taken over after {takeover:?}, before the lease of {LEASE_SECS} s could expire"
+    );
+    assert!(
+        takeover <= Duration::from_secs(LEASE_SECS + 4),
+        "taken over only after {takeover:?} (lease {LEASE_SECS} s)"
+    );
+
+    // Every job ends, succeeded; none trained by two replicas at once.
+    for id in &jobs {
+        let job = wait_job(&api, id, Duration::from_secs(300), finished);
+        assert_eq!(job["status"], "succeeded", "{job}");
+        let history = attempts(&api, id);
+        assert_eq!(job["attempts"].as_u64(), Some(history.len() as u64), "{id}: {history:?}");
+        for (k, attempt) in history.iter().enumerate() {
+            assert_eq!(attempt["attempt"].as_u64(), Some(k as u64 + 1), "{history:?}");
+            assert!(!attempt["ended_at"].is_null(), "{id}: an attempt left open: {history:?}");
+            let replica = attempt["replica"].as_str().unwrap();
+            assert!(
+                replica.contains(&marker_a) || replica.contains(&format!(":{pid_b}:")),
+                "{id}: attempt by an unknown replica {replica}"
+            );
+        }
+        for pair in history.windows(2) {
+            // RFC 3339 UTC text with milliseconds: ordered as time is.
+            let (ended, next) = (pair[0]["ended_at"].as_str(), pair[1]["started_at"].as_str());
+            assert!(ended <= next, "{id}: attempts overlap: {history:?}");
+            assert_eq!(pair[0]["outcome"], "lease_expired", "{id}: {history:?}");
+        }
+        assert_eq!(history.last().unwrap()["outcome"], "succeeded", "{id}: {history:?}");
+    }
+    let history = attempts(&api, &victim);
+    assert_eq!(history.len(), 2, "{history:?}");
+    assert!(history[0]["replica"].as_str().unwrap().contains(&marker_a), "{history:?}");
+    assert!(history[1]["replica"].as_str().unwrap().contains(&format!(":{pid_b}:")));
+    let trained_by = |pid: u32| {
+        jobs.iter()
+            .filter(|id| {
+                let last = attempts(&api, id).pop().unwrap();
+                last["replica"].as_str().unwrap().contains(&format!(":{pid}:"))
+            })
+            .count()
+    };
+    let (by_a, by_b) = (trained_by(pid_a), trained_by(pid_b));
+    println!("jobs finished by worker A (killed): {by_a}, by worker B: {by_b}");
+    assert_eq!(by_a + by_b, 12);
+    assert!(by_a >= 1 && by_b >= 1, "both workers finished jobs");
+
+    // A second API replica renders the same models alike: same bytes, same ETag, and the
+    // first replica's ETag is a match there.
+    let api_2 = replica(3, "api");
+    let models: Vec<String> = jobs
+        .iter()
+        .take(3)
+        .map(|id| get_json(&api, &format!("/v1/training-jobs/{id}"))["model_id"].to_string())
+        .map(|id| id.trim_matches('"').to_string())
+        .collect();
+    for model in &models {
+        let path = format!("/v1/models/{model}/render?azimuth_deg=20&elevation_deg=10");
+        let one = http.get(api.url(&path)).send().unwrap();
+        assert_eq!(one.status(), 200);
+        let etag = one.headers()["etag"].to_str().unwrap().to_string();
+        let one = one.bytes().unwrap();
+        let two = http.get(api_2.url(&path)).send().unwrap();
+        assert_eq!(two.headers()["etag"].to_str().unwrap(), etag, "{model}");
+        assert_eq!(two.bytes().unwrap(), one, "{model}: the replicas drew differently");
+        let cached = http.get(api_2.url(&path)).header("if-none-match", &etag).send().unwrap();
+        assert_eq!(cached.status(), 304, "{model}");
+    }
+
+    // A long job trained by worker B: its events stream from the second API replica, and a
+    // DELETE sent there stops it.
+    let long = json(post_job(&api, &inputs, Some(&mesh_id), LONG_CONFIG));
+    let long_id = long["id"].as_str().unwrap().to_string();
+    wait_job(&api_2, &long_id, Duration::from_secs(60), |job| {
+        job["status"] == "running" && job["progress"].as_f64().unwrap_or(0.0) > 0.0
+    });
+    let events =
+        http.get(api_2.url(&format!("/v1/training-jobs/{long_id}/events"))).send().unwrap();
+    assert_eq!(events.status(), 200);
+    let mut lines = BufReader::new(events).lines();
+    let mut progress_events = 0;
+    while progress_events < 2 {
+        let line = lines.next().expect("the stream stays open while the job runs").unwrap();
+        if line == "event: progress" {
+            progress_events += 1;
+        }
+    }
+    drop(lines);
+    let asked = Instant::now();
+    let cancel = http.delete(api_2.url(&format!("/v1/training-jobs/{long_id}"))).send().unwrap();
+    assert_eq!(cancel.status(), 202);
+    let cancelled = wait_job(&api, &long_id, Duration::from_secs(20), finished);
+    assert_eq!(cancelled["status"], "cancelled", "{cancelled}");
+    println!("cancelled across replicas in {:.2} s", asked.elapsed().as_secs_f64());
+    let history = attempts(&api, &long_id);
+    assert_eq!(history.last().unwrap()["outcome"], "cancelled", "{history:?}");
+    assert!(history.last().unwrap()["replica"].as_str().unwrap().contains(&format!(":{pid_b}:")));
+
+    for server in [api, api_2, worker_b] {
+        server.assert_healthy("the scale-out run");
+        assert!(server.terminate().success());
+    }
+}
