@@ -2,10 +2,10 @@
 //! replica on PostgreSQL) and runs it in a worker process of its own (the same binary's
 //! hidden `work-job` verb, [`child`]), supervised from a dedicated OS thread (never the async
 //! runtime nor the blocking pool renders use). The job is held by a lease: every
-//! [`HEARTBEAT_INTERVAL`] the worker renews it, writing the progress when it changed, and
+//! `HEARTBEAT_INTERVAL` the worker renews it, writing the progress when it changed, and
 //! learns whether a `DELETE` (sent to any replica) asked it to stop. A worker that cannot
 //! renew in time, or finds that another replica took the job over, stops its run at the next
-//! iteration and keeps nothing ([`JobOutcome::LeaseLost`]). The run ends in one write, fenced
+//! iteration and keeps nothing (`JobOutcome::LeaseLost`). The run ends in one write, fenced
 //! by the lease: the model row and the job's success in one transaction, or failed /
 //! cancelled / back to the queue.
 //!

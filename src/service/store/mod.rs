@@ -2,7 +2,7 @@
 //! default, one machine) or PostgreSQL (several replicas), chosen by the database URL. Routes
 //! and workers hold a [`Store`] and never see which: each query is written once, with `$N`
 //! placeholders both engines read, and the few expressions that differ (the clock, row locks,
-//! how a write transaction begins) come from the backend's [`Dialect`]. Every write that
+//! how a write transaction begins) come from the backend's `Dialect`. Every write that
 //! touches more than one row runs in a transaction, so a crash leaves either all of it or none.
 
 mod idempotency;
