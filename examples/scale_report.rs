@@ -86,8 +86,15 @@ fn job_wall_time(admin: &str, workers: usize, jobs: usize, inputs: &Inputs) -> f
     seconds
 }
 
-/// Renders per second of `clients` clients spread round-robin over `replicas` API replicas.
-fn render_rate(admin: &str, replicas: usize, clients: usize, seconds: f64, inputs: &Inputs) -> f64 {
+/// Renders per second of `clients` clients spread round-robin over `replicas` API replicas,
+/// and the size of the model file they render (`bytea`, read once per replica).
+fn render_rate(
+    admin: &str,
+    replicas: usize,
+    clients: usize,
+    seconds: f64,
+    inputs: &Inputs,
+) -> (f64, u64) {
     let mut deployment = Deployment::new(admin, &format!("hp_scale_renders_{replicas}"));
     let limits = ["--render-concurrency", "1"];
     let apis: Vec<Server> = (0..replicas).map(|_| deployment.replica("api", &limits)).collect();
@@ -95,6 +102,7 @@ fn render_rate(admin: &str, replicas: usize, clients: usize, seconds: f64, input
     let job = json(post_job(&apis[0], inputs, None, SHORT_JOB));
     let job = wait_job(&apis[0], job["id"].as_str().unwrap(), Duration::from_secs(300), finished);
     let model = job["model_id"].as_str().unwrap().to_string();
+    let model_bytes = get_json(&apis[0], &format!("/v1/models/{model}"))["bytes"].as_u64().unwrap();
     drop(worker);
     // Every replica loads the model and prepares the mesh once before the clock starts.
     for api in &apis {
@@ -125,7 +133,7 @@ fn render_rate(admin: &str, replicas: usize, clients: usize, seconds: f64, input
         })
         .collect();
     let renders: usize = threads.into_iter().map(|t| t.join().unwrap()).sum();
-    renders as f64 / started.elapsed().as_secs_f64()
+    (renders as f64 / started.elapsed().as_secs_f64(), model_bytes)
 }
 
 /// Seconds from `kill -9` of the worker training a job to the other worker's claim of it,
@@ -159,8 +167,8 @@ fn main() {
 
     let one_worker = job_wall_time(&admin, 1, jobs, &inputs);
     let two_workers = job_wall_time(&admin, 2, jobs, &inputs);
-    let one_api = render_rate(&admin, 1, clients, seconds, &inputs);
-    let two_apis = render_rate(&admin, 2, clients, seconds, &inputs);
+    let (one_api, model_bytes) = render_rate(&admin, 1, clients, seconds, &inputs);
+    let (two_apis, _) = render_rate(&admin, 2, clients, seconds, &inputs);
     let (takeover, lease) = takeover_seconds(&admin, &inputs);
 
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
@@ -180,4 +188,5 @@ fn main() {
     println!(
         "\nLease takeover after `kill -9` of the training worker: {takeover:.1} s (lease {lease} s)."
     );
+    println!("The rendered model's file: {:.0} KiB.", model_bytes as f64 / 1024.0);
 }

@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
 # Runs every gate and every test. On a fresh machine it first installs libtorch (PyPI torch
-# into a cached venv) and builds; later runs reuse both. Extra arguments go to `cargo test`.
+# into a cached venv) and builds; later runs reuse both. The tests install what else they
+# need when it is missing (Debian's chromium and postgresql). Extra arguments go to
+# `cargo test`.
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/env.sh"
 cd "$hp_root"
