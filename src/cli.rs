@@ -877,12 +877,6 @@ fn serve(args: ServeArgs, quiet: bool) -> Result<(), CliError> {
             args.max_attempts
         )));
     }
-    if args.job_lease_secs < 2 {
-        return Err(CliError::BadInput(format!(
-            "--job-lease-secs {}: must be at least 2 (the lease is renewed every second)",
-            args.job_lease_secs
-        )));
-    }
     init_logs(args.log_format, quiet)?;
     let config = crate::service::ServiceConfig {
         listen: args.listen,

@@ -260,3 +260,28 @@ fn the_readmes_configuration_table_matches_serve_help() {
     // `help_defaults` reads the `--flag` lines: every one but the global --quiet is a row.
     assert_eq!(rows, help.len() - 1, "every serve flag is in the table");
 }
+
+#[test]
+fn serve_refuses_a_bad_database_or_lease_naming_it() {
+    let dir = temp_dir("bad-serve-flags");
+    let serve = |args: &[&str]| {
+        let out = Command::new(BINARY)
+            .args(["serve", "--listen", "127.0.0.1:0", "--data-dir"])
+            .arg(dir.path())
+            .args(args)
+            .output()
+            .unwrap();
+        (out.status.code(), String::from_utf8_lossy(&out.stderr).to_string())
+    };
+    let (code, err) = serve(&["--database", "mysql://db/hp"]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("unsupported database URL scheme `mysql`"), "{err}");
+    let (code, err) = serve(&["--job-lease-secs", "1"]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("--job-lease-secs 1: must be at least 2"), "{err}");
+    // Nothing listens on port 1: the server says which database, its password hidden.
+    let (code, err) = serve(&["--database", "postgres://hp:s3cret@127.0.0.1:1/hp"]);
+    assert_eq!(code, Some(1), "{err}");
+    assert!(err.contains("postgres://hp:***@127.0.0.1:1/hp"), "{err}");
+    assert!(!err.contains("s3cret"), "the password leaked: {err}");
+}

@@ -1,10 +1,11 @@
-//! Scale-out on a real PostgreSQL server (issue 15): one API replica and two worker
+//! Scale-out on a real PostgreSQL server (issue 15). One API replica and two worker
 //! replicas, three processes on one database, on loopback. Twelve quick jobs; one worker is
 //! killed with SIGKILL in the middle of a job: every job still succeeds, none is lost, no
 //! two replicas ever run a job at once (its attempt history), and the killed replica's job
 //! is taken over by the other once its lease expires. A second API replica then serves the
 //! same renders with the same ETags; a DELETE sent to it stops a job another replica trains,
-//! and its event stream follows that job from there.
+//! and its event stream follows that job from there. A worker paused past its lease loses
+//! the job and keeps nothing of its run; and the roles work on one SQLite file too.
 //!
 //! The server is `scripts/postgres.sh`'s throw-away cluster (`HP_TEST_POSTGRES_URL` when
 //! set, else one this test starts; PostgreSQL is installed when missing — the test fails,
@@ -235,6 +236,90 @@ fn replicas_share_the_queue_survive_a_killed_worker_and_render_alike() {
 
     for server in [api, api_2, worker_b] {
         server.assert_healthy("the scale-out run");
+        assert!(server.terminate().success());
+    }
+}
+
+/// A worker that stops renewing while alive (here: SIGSTOP, as a long pause or a network
+/// partition would) loses its job to another once the lease expires; when it resumes, its
+/// next renewal finds the lease lost, it stops the run and keeps nothing of it.
+#[test]
+fn a_worker_that_lost_its_lease_stops_and_keeps_nothing() {
+    let (admin, _cluster) = admin_url();
+    let database = fresh_database(&admin, "hp_lease_lost");
+    let dirs: Vec<_> = (0..3).map(|k| temp_dir(&format!("lease-lost-{k}"))).collect();
+    let replica = |k: usize, role: &str| {
+        let args = ["--database", &database, "--role", role, "--job-lease-secs", "3"];
+        Server::start(dirs[k].path(), &args)
+    };
+    let api = replica(0, "api");
+    let paused = replica(1, "worker");
+    let inputs = spot_inputs();
+    let job = json(post_job(&api, &inputs, None, LONG_CONFIG));
+    let id = job["id"].as_str().unwrap().to_string();
+    wait_job(&api, &id, Duration::from_secs(120), |job| {
+        job["status"] == "running" && job["progress"].as_f64().unwrap_or(0.0) > 0.0
+    });
+    // Only the paused worker's process stops: its training process (a process group of its
+    // own) keeps computing, as it would through a partition.
+    let signal = |name: &str| {
+        let pid = paused.child.id().to_string();
+        assert!(std::process::Command::new("kill").args([name, &pid]).status().unwrap().success());
+    };
+    signal("-STOP");
+    let other = replica(2, "worker");
+    let other_marker = format!(":{}:", other.child.id());
+    let taken = Instant::now();
+    loop {
+        let history = attempts(&api, &id);
+        if history.len() == 2 {
+            assert_eq!(history[0]["outcome"], "lease_expired", "{history:?}");
+            assert!(history[1]["replica"].as_str().unwrap().contains(&other_marker));
+            break;
+        }
+        assert!(taken.elapsed() < Duration::from_secs(30), "not taken over: {history:?}");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    signal("-CONT");
+    let done = wait_job(&api, &id, Duration::from_secs(300), finished);
+    assert_eq!(done["status"], "succeeded", "{done}");
+    let history = attempts(&api, &id);
+    assert_eq!(history.len(), 2, "{history:?}");
+    assert_eq!(history[1]["outcome"], "succeeded", "{history:?}");
+    // The paused worker noticed and dropped its run; only the other's model exists.
+    let deadline = Instant::now() + Duration::from_secs(20);
+    while !paused.log().contains("lost the job's lease") {
+        assert!(Instant::now() < deadline, "the paused worker never noticed:\n{}", paused.log());
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    let models = get_json(&api, "/v1/models")["items"].as_array().unwrap().clone();
+    assert_eq!(models.len(), 1, "{models:?}");
+    assert_eq!(models[0]["id"], done["model_id"]);
+    for server in [api, paused, other] {
+        assert!(server.terminate().success());
+    }
+}
+
+/// The roles work on SQLite too, on one machine: an API process and a worker process on one
+/// database file share its queue.
+#[test]
+fn api_and_worker_processes_share_one_sqlite_file() {
+    let dir = temp_dir("sqlite-roles");
+    let database = format!("sqlite://{}", dir.path().join("shared.db").display());
+    let (api_dir, worker_dir) = (dir.path().join("api"), dir.path().join("worker"));
+    let api = Server::start(&api_dir, &["--database", &database, "--role", "api"]);
+    let worker = Server::start(&worker_dir, &["--database", &database, "--role", "worker"]);
+    let job = json(post_job(&api, &spot_inputs(), None, QUICK_CONFIG));
+    let id = job["id"].as_str().unwrap();
+    let done = wait_job(&api, id, Duration::from_secs(120), finished);
+    assert_eq!(done["status"], "succeeded", "{done}");
+    let history = attempts(&api, id);
+    let replica = history[0]["replica"].as_str().unwrap();
+    assert!(replica.contains(&format!(":{}:", worker.child.id())), "{history:?}");
+    let model = done["model_id"].as_str().unwrap();
+    let render = client().get(api.url(&format!("/v1/models/{model}/render"))).send().unwrap();
+    assert_eq!(render.status(), 200);
+    for server in [api, worker] {
         assert!(server.terminate().success());
     }
 }

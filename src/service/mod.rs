@@ -159,6 +159,17 @@ impl AppState {
 /// Starts the server and runs until SIGTERM or Ctrl-C. Prints the address it listens on
 /// (and where its API description is) on stdout once it accepts connections.
 pub async fn serve(config: ServiceConfig) -> Result<(), StartError> {
+    if config.workers == 0 || config.render_concurrency == 0 || config.max_connections == 0 {
+        return Err(StartError::Config(
+            "--workers, --render-concurrency and --max-connections must be at least 1".into(),
+        ));
+    }
+    if config.job_lease < Duration::from_secs(2) {
+        return Err(StartError::Config(format!(
+            "--job-lease-secs {}: must be at least 2 (the lease is renewed every second)",
+            config.job_lease.as_secs()
+        )));
+    }
     std::fs::create_dir_all(&config.data_dir).map_err(|source| StartError::DataDir {
         path: config.data_dir.display().to_string(),
         source,
@@ -178,11 +189,6 @@ pub async fn serve(config: ServiceConfig) -> Result<(), StartError> {
         // This thread's count; training and render threads set their own (OpenMP's is
         // per thread).
         tch::set_num_threads(config.torch_threads as i32);
-    }
-    if config.workers == 0 || config.render_concurrency == 0 || config.max_connections == 0 {
-        return Err(StartError::Config(
-            "--workers, --render-concurrency and --max-connections must be at least 1".into(),
-        ));
     }
     let fd_limit = connections::fd_limit();
     let limits = connections::Limits {
