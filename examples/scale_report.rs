@@ -26,18 +26,6 @@ use service_common::*;
 /// process's start, storing the model), long enough to be real work (~2 s).
 const SHORT_JOB: &str = r#"{"initial": {"iterations": 60}, "augmentation": {"enabled": false}}"#;
 
-/// A new, empty database `name` on the cluster.
-fn fresh_database(admin: &str, name: &str) -> String {
-    let runtime = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
-    runtime.block_on(async {
-        use sqlx::Connection;
-        let mut db = sqlx::PgConnection::connect(admin).await.unwrap();
-        sqlx::query(&format!("DROP DATABASE IF EXISTS {name}")).execute(&mut db).await.unwrap();
-        sqlx::query(&format!("CREATE DATABASE {name}")).execute(&mut db).await.unwrap();
-    });
-    database_url(admin, name)
-}
-
 /// Replicas of one deployment: each process gets its own data directory.
 struct Deployment {
     database: String,

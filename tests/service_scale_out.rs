@@ -30,18 +30,6 @@ fn attempts(server: &Server, job: &str) -> Vec<Value> {
         .unwrap_or_default()
 }
 
-/// A fresh database on the cluster for this test.
-fn fresh_database(admin: &str, name: &str) -> String {
-    let runtime = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
-    runtime.block_on(async {
-        use sqlx::Connection;
-        let mut db = sqlx::PgConnection::connect(admin).await.unwrap();
-        sqlx::query(&format!("DROP DATABASE IF EXISTS {name}")).execute(&mut db).await.unwrap();
-        sqlx::query(&format!("CREATE DATABASE {name}")).execute(&mut db).await.unwrap();
-    });
-    database_url(admin, name)
-}
-
 #[test]
 fn replicas_share_the_queue_survive_a_killed_worker_and_render_alike() {
     let (admin, _cluster) = admin_url();

@@ -327,6 +327,18 @@ pub fn database_url(admin: &str, name: &str) -> String {
     if query.is_empty() { format!("{server}/{name}") } else { format!("{server}/{name}?{query}") }
 }
 
+/// A new, empty database `name` on the PostgreSQL server of `admin` (a superuser URL; one
+/// left by an earlier run is dropped first); its URL.
+pub fn fresh_database(admin: &str, name: &str) -> String {
+    block_on(async {
+        use sqlx::Connection;
+        let mut db = sqlx::PgConnection::connect(admin).await.unwrap();
+        sqlx::query(&format!("DROP DATABASE IF EXISTS {name}")).execute(&mut db).await.unwrap();
+        sqlx::query(&format!("CREATE DATABASE {name}")).execute(&mut db).await.unwrap();
+    });
+    database_url(admin, name)
+}
+
 fn block_on<F: Future>(future: F) -> F::Output {
     let runtime = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
     runtime.block_on(future)
