@@ -1947,7 +1947,9 @@ components:
             job's `attempts` counts those that used up an attempt).
         replica:
           type: string
-          description: 'The replica that ran it: `host:pid:nonce`.'
+          description: |-
+            The replica that ran it: `host:pidns:pid:nonce` (its host name, pid namespace, process
+            id and a random nonce).
         started_at:
           $ref: '#/components/schemas/Timestamp'
           description: When the replica claimed the job.

@@ -1,8 +1,8 @@
 //! Persistence and recovery: SIGTERM puts the running job back to the queue without
 //! counting the attempt; kill -9 mid-training leaves a job running under a lease nobody
-//! renews, which the next start takes over once it expired (attempts incremented) and
-//! completes; after `--max-attempts` crashes it fails with a reason. The database stays
-//! intact throughout.
+//! renews, which the next start on the machine takes over at once (its process is gone: no
+//! need to wait for the lease to expire; attempts incremented) and completes; after
+//! `--max-attempts` crashes it fails with a reason. The database stays intact throughout.
 
 mod service_common;
 
@@ -14,14 +14,11 @@ fn running_with_progress(job: &serde_json::Value) -> bool {
     job["status"] == "running" && job["progress"].as_f64().is_some_and(|p| p > 0.0)
 }
 
-/// A short lease: a crashed server's job is taken over this long after its last renewal.
-const LEASE: &[&str] = &["--job-lease-secs", "3"];
-
 #[test]
 fn jobs_survive_shutdowns_and_crashes() {
     let dir = temp_dir("recovery");
     let inputs = spot_inputs();
-    let server = Server::start(dir.path(), LEASE);
+    let server = Server::start(dir.path(), &[]);
     let job = json(post_job(&server, &inputs, None, LONG_CONFIG));
     let id = job["id"].as_str().unwrap().to_string();
     let mesh_id = job["mesh_id"].as_str().unwrap().to_string();
@@ -40,22 +37,23 @@ fn jobs_survive_shutdowns_and_crashes() {
         ("ok".to_string(), "queued".to_string(), 0),
         "back in the queue, the start not counted"
     );
-    let server = Server::start(dir.path(), LEASE);
+    let server = Server::start(dir.path(), &[]);
     let running = wait_job(&server, &id, Duration::from_secs(120), running_with_progress);
     assert_eq!(running["attempts"], 1, "a graceful shutdown does not use up an attempt: {running}");
 
-    // Crash: kill -9 while it trains. The next start takes it over once its lease expired,
-    // and it completes.
+    // Crash: kill -9 while it trains. The next start takes it over at once, well within the
+    // default lease of 30 s, and it completes.
     server.kill();
-    let killed = Instant::now();
     assert_eq!(
         inspect_database(dir.path(), &id),
         ("ok".to_string(), "running".to_string(), 1),
         "the crash left the job running; the database is intact"
     );
-    let server = Server::start(dir.path(), LEASE);
+    let server = Server::start(dir.path(), &[]);
+    let restarted = Instant::now();
     let retried = wait_job(&server, &id, Duration::from_secs(60), |job| job["attempts"] == 2);
-    assert!(killed.elapsed() >= Duration::from_secs(2), "taken over before the lease expired");
+    assert!(restarted.elapsed() < Duration::from_secs(10), "taken over only after the lease");
+    assert!(server.log().contains("replica that died on this machine"), "{}", server.log());
     let done = wait_job(&server, &id, Duration::from_secs(240), finished);
     assert_eq!(done["status"], "succeeded", "{done}\n{}\n{retried}", server.log());
     assert_eq!(done["attempts"], 2, "the crashed start counts: {done}");
@@ -82,8 +80,8 @@ fn jobs_survive_shutdowns_and_crashes() {
     let id = job["id"].as_str().unwrap().to_string();
     wait_job(&server, &id, Duration::from_secs(120), running_with_progress);
     server.kill();
-    let server = Server::start(dir.path(), &["--max-attempts", "1", LEASE[0], LEASE[1]]);
-    let failed = wait_job(&server, &id, Duration::from_secs(30), finished);
+    let server = Server::start(dir.path(), &["--max-attempts", "1"]);
+    let failed = wait_job(&server, &id, Duration::from_secs(10), finished);
     assert_eq!(failed["status"], "failed", "{failed}");
     assert!(failed["error"].as_str().unwrap().contains("interrupted"), "{failed}");
     assert_eq!(

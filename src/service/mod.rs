@@ -85,7 +85,7 @@ pub struct AppState {
     pub config: ServiceConfig,
     /// The store (SQLite or PostgreSQL).
     pub store: store::Store,
-    /// This process's name in job leases and attempts: `host:pid:nonce`.
+    /// This process's name in job leases and attempts ([`worker::replica_name`]).
     pub replica: String,
     /// Request counters and histograms for `/metrics`.
     pub metrics: metrics::Metrics,
@@ -217,11 +217,12 @@ pub async fn serve(config: ServiceConfig) -> Result<(), StartError> {
         running: std::sync::Mutex::new(std::collections::HashSet::new()),
         renders: InFlight::default(),
         store,
-        replica: replica_name(),
+        replica: worker::replica_name(),
         config,
     });
     let role = state.config.role;
     let workers: Vec<_> = if role.trains() {
+        worker::take_over_dead_local_replicas(&state).await;
         (0..state.config.workers).map(|k| tokio::spawn(worker::run(state.clone(), k))).collect()
     } else {
         Vec::new()
@@ -257,18 +258,6 @@ pub async fn serve(config: ServiceConfig) -> Result<(), StartError> {
     }
     state.store.close().await;
     Ok(())
-}
-
-/// This process's name in job leases: the host, the process id and a random nonce (a pid
-/// is reused after a restart; a container's host name and pid may repeat across restarts).
-fn replica_name() -> String {
-    let host = std::fs::read_to_string("/proc/sys/kernel/hostname")
-        .ok()
-        .map(|h| h.trim().to_string())
-        .filter(|h| !h.is_empty())
-        .unwrap_or_else(|| "localhost".into());
-    let nonce = uuid::Uuid::new_v4().simple().to_string();
-    format!("{host}:{}:{}", std::process::id(), &nonce[..8])
 }
 
 /// Why the store could not be opened (re-exported for [`serve`]'s callers).

@@ -385,7 +385,8 @@ pub struct JobAttemptView {
     /// Which start, from 1. Every start counts here, one a shutdown interrupted too (the
     /// job's `attempts` counts those that used up an attempt).
     pub attempt: i64,
-    /// The replica that ran it: `host:pid:nonce`.
+    /// The replica that ran it: `host:pidns:pid:nonce` (its host name, pid namespace, process
+    /// id and a random nonce).
     pub replica: String,
     /// When the replica claimed the job.
     pub started_at: Timestamp,

@@ -327,6 +327,25 @@ impl Store {
         })
     }
 
+    /// The replicas holding running jobs' leases.
+    pub async fn lease_owners(&self) -> Result<Vec<String>, sqlx::Error> {
+        const SQL: &str = "SELECT DISTINCT lease_owner FROM jobs \
+                           WHERE status = 'running' AND lease_owner IS NOT NULL";
+        on_backend!(self, |db, d| sqlx::query_scalar(SQL).fetch_all(db).await)
+    }
+
+    /// Ends now the leases `replica` holds (it is known dead), so the next claim takes its
+    /// jobs over; how many.
+    pub async fn expire_leases_of(&self, replica: &str) -> Result<u64, sqlx::Error> {
+        on_backend!(self, |db, d| {
+            let sql = format!(
+                "UPDATE jobs SET lease_expires_at = {} WHERE status = 'running' AND lease_owner = $1",
+                d.now
+            );
+            Ok(sqlx::query(&sql).bind(replica).execute(db).await?.rows_affected())
+        })
+    }
+
     /// Renews a lease for `lease_secs` from now, writing the run's progress with it when
     /// given; says whether the lease still holds and whether a `DELETE` asked to stop.
     pub async fn renew_lease(
