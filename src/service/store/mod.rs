@@ -42,7 +42,7 @@ pub enum OpenError {
 
 /// Which engine a database URL names.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Engine {
+enum Engine {
     /// `sqlite:` — a file on this machine.
     Sqlite,
     /// `postgres:` / `postgresql:` — a server several replicas share.
@@ -51,7 +51,7 @@ pub enum Engine {
 
 impl Engine {
     /// The engine of a sqlx database URL, by its scheme.
-    pub fn of_url(url: &str) -> Result<Engine, OpenError> {
+    fn of_url(url: &str) -> Result<Engine, OpenError> {
         let scheme = url.split(':').next().unwrap_or_default();
         match scheme {
             "sqlite" => Ok(Engine::Sqlite),
@@ -198,14 +198,6 @@ impl Store {
             }
         };
         Ok(Store { backend })
-    }
-
-    /// The engine behind this store.
-    pub fn engine(&self) -> Engine {
-        match self.backend {
-            Backend::Sqlite(_) => Engine::Sqlite,
-            Backend::Postgres(_) => Engine::Postgres,
-        }
     }
 
     /// Whether the database answers (readiness).
