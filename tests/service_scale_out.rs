@@ -5,7 +5,8 @@
 //! is taken over by the other once its lease expires. A second API replica then serves the
 //! same renders with the same ETags; a DELETE sent to it stops a job another replica trains,
 //! and its event stream follows that job from there. A worker paused past its lease loses
-//! the job and keeps nothing of its run; and the roles work on one SQLite file too.
+//! the job and keeps nothing of its run; what one replica deletes, the others stop serving
+//! from their caches; and the roles work on one SQLite file too.
 //!
 //! The server is `scripts/postgres.sh`'s throw-away cluster (`HP_TEST_POSTGRES_URL` when
 //! set, else one this test starts; PostgreSQL is installed when missing — the test fails,
@@ -221,6 +222,22 @@ fn replicas_share_the_queue_survive_a_killed_worker_and_render_alike() {
     let history = attempts(&api, &long_id);
     assert_eq!(history.last().unwrap()["outcome"], "cancelled", "{history:?}");
     assert!(history.last().unwrap()["replica"].as_str().unwrap().contains(&format!(":{pid_b}:")));
+
+    // What one replica deletes, another no longer serves from its caches.
+    let contours = |server: &Server| {
+        let camera: Value = serde_json::from_str(&inputs.camera).unwrap();
+        let body = serde_json::json!({"mesh_id": mesh_id, "camera": camera});
+        http.post(server.url("/v1/contours")).json(&body).send().unwrap().status()
+    };
+    assert_eq!(contours(&api_2), 200, "the mesh is now in the second replica's cache");
+    let render_path = format!("/v1/models/{}/render?azimuth_deg=20", models[0]);
+    assert_eq!(http.get(api_2.url(&render_path)).send().unwrap().status(), 200);
+    let deleted = http.delete(api.url(&format!("/v1/models/{}", models[0]))).send().unwrap();
+    assert_eq!(deleted.status(), 204);
+    assert_problem(http.get(api_2.url(&render_path)).send().unwrap(), 404, "deleted model");
+    let deleted = http.delete(api.url(&format!("/v1/meshes/{mesh_id}"))).send().unwrap();
+    assert_eq!(deleted.status(), 204);
+    assert_eq!(contours(&api_2), 404, "a mesh deleted on another replica");
 
     for server in [api, api_2, worker_b] {
         server.assert_healthy("the scale-out run");

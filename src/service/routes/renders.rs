@@ -22,6 +22,7 @@ use crate::learning::model_file::sha256_hex;
 use crate::service::cache::RenderableModel;
 use crate::service::error::ServiceError;
 use crate::service::resources::{MeshId, ModelId, ResourceId, TurntableFrame, TurntableView};
+use crate::service::store::Stored;
 use crate::service::{AppState, InFlightGuard};
 
 /// How long a client may reuse a render: a model never changes under its id.
@@ -615,7 +616,11 @@ async fn loaded_model(
     slot: &Slot,
 ) -> Result<Arc<RenderableModel>, ServiceError> {
     if let Some(m) = state.cache.model(id) {
-        return Ok(m);
+        // Models never change, but another replica may have deleted this one.
+        if state.store.exists(Stored::Model, id.as_str()).await? {
+            return Ok(m);
+        }
+        state.cache.forget_model(id);
     }
     let (hpm, sketch) = state
         .store
@@ -651,7 +656,11 @@ pub(super) async fn prepared_mesh(
     cancel: &CancelFlag,
 ) -> Result<Arc<Surface>, ServiceError> {
     if let Some(s) = state.cache.mesh(id) {
-        return Ok(s);
+        // Meshes never change, but another replica may have deleted this one.
+        if state.store.exists(Stored::Mesh, id.as_str()).await? {
+            return Ok(s);
+        }
+        state.cache.forget_mesh(id);
     }
     let obj = state
         .store

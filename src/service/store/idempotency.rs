@@ -2,7 +2,7 @@
 //! once it succeeded, its response. Expiries are whole seconds since 1970 on the database's
 //! clock, so every replica agrees on them.
 
-use super::{Store, on_backend};
+use super::{Store, Stored, on_backend};
 
 /// A successful response kept for replay.
 #[derive(Debug, Clone)]
@@ -146,14 +146,12 @@ impl Store {
         route: &str,
         id: &str,
     ) -> Result<bool, sqlx::Error> {
-        let sql = match route {
-            "/v1/meshes" => "SELECT COUNT(*) FROM meshes WHERE id = $1",
-            "/v1/training-jobs" => "SELECT COUNT(*) FROM jobs WHERE id = $1",
-            "/v1/models" => "SELECT COUNT(*) FROM models WHERE id = $1",
+        let kind = match route {
+            "/v1/meshes" => Stored::Mesh,
+            "/v1/training-jobs" => Stored::Job,
+            "/v1/models" => Stored::Model,
             _ => return Ok(true),
         };
-        let n: i64 =
-            on_backend!(self, |db, d| sqlx::query_scalar(sql).bind(id).fetch_one(db).await?);
-        Ok(n > 0)
+        self.exists(kind, id).await
     }
 }

@@ -211,6 +211,32 @@ impl Store {
     }
 }
 
+/// What kind of stored resource an id names.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Stored {
+    /// A mesh (`meshes`).
+    Mesh,
+    /// A training job (`jobs`).
+    Job,
+    /// A model (`models`).
+    Model,
+}
+
+impl Store {
+    /// Whether the resource `id` of this kind is stored (now: another replica may have
+    /// deleted what this one's caches hold).
+    pub async fn exists(&self, kind: Stored, id: &str) -> Result<bool, sqlx::Error> {
+        let sql = match kind {
+            Stored::Mesh => "SELECT COUNT(*) FROM meshes WHERE id = $1",
+            Stored::Job => "SELECT COUNT(*) FROM jobs WHERE id = $1",
+            Stored::Model => "SELECT COUNT(*) FROM models WHERE id = $1",
+        };
+        let n: i64 =
+            on_backend!(self, |db, d| sqlx::query_scalar(sql).bind(id).fetch_one(db).await?);
+        Ok(n > 0)
+    }
+}
+
 #[derive(FromRow)]
 struct WithSeq<T> {
     seq: i64,
