@@ -160,6 +160,17 @@ macro_rules! close_attempt {
     };
 }
 
+/// Closes the open attempt of job `$1`, whose replica stopped renewing: `lease_expired`, ended
+/// when its lease expired (now, for a job that held none).
+fn close_expired_attempt(d: &super::Dialect) -> String {
+    format!(
+        "UPDATE job_attempts SET outcome = 'lease_expired', \
+         ended_at = COALESCE((SELECT lease_expires_at FROM jobs WHERE id = $1), {}) \
+         WHERE job_id = $1 AND ended_at IS NULL",
+        d.now
+    )
+}
+
 impl Store {
     /// Queues a job (and stores its uploaded mesh) in one transaction; the job as stored.
     pub async fn insert_job(&self, job: &NewJob<'_>) -> Result<TrainingJobView, sqlx::Error> {
@@ -276,12 +287,7 @@ impl Store {
             .bind(max_attempts)
             .fetch_all(&mut *tx)
             .await?;
-            let close_expired = format!(
-                "UPDATE job_attempts SET outcome = 'lease_expired', \
-                 ended_at = COALESCE((SELECT lease_expires_at FROM jobs WHERE id = $1), {}) \
-                 WHERE job_id = $1 AND ended_at IS NULL",
-                d.now
-            );
+            let close_expired = close_expired_attempt(d);
             for id in cancelled.iter().chain(&failed) {
                 sqlx::query(&close_expired).bind(id).execute(&mut *tx).await?;
             }
@@ -511,15 +517,7 @@ impl Store {
                     .await?;
                     if held != Some(Some(true)) {
                         sqlx::query(&cancel_now).bind(id).execute(&mut *tx).await?;
-                        sqlx::query(&format!(
-                            "UPDATE job_attempts SET outcome = 'lease_expired', \
-                             ended_at = COALESCE((SELECT lease_expires_at FROM jobs WHERE id = $1), {}) \
-                             WHERE job_id = $1 AND ended_at IS NULL",
-                            d.now
-                        ))
-                        .bind(id)
-                        .execute(&mut *tx)
-                        .await?;
+                        sqlx::query(&close_expired_attempt(d)).bind(id).execute(&mut *tx).await?;
                     }
                 }
                 Some(s) if s.has_ended() => {
