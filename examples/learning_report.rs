@@ -137,9 +137,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     println!();
     println!(
         "| mesh | field | seed | variant | train view | ±15° | ±30° | cross-shape | smoothness | \
-         smoothness ±30° | junctions held | seconds |"
+         smoothness ±30° | junctions held | rounds: disagreement (trained?) | seconds |"
     );
-    println!("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |");
+    println!("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |");
     // Rows grouped for the summaries, in the order met.
     let (mut by_mesh, mut by_field) = (Groups::default(), Groups::default());
     for mesh_name in &meshes {
@@ -225,6 +225,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                                 stages.push((p.stage.to_string(), std::time::Instant::now()));
                             } else if p.iteration == p.iterations
                                 && let Some((name, at)) = stages.last()
+                                && name == p.stage
                             {
                                 rates.push(format!(
                                     "{name} {:.0} it/s",
@@ -269,13 +270,25 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                             junctions.len(),
                         ),
                     };
+                    let rounds = trained
+                        .augmentation
+                        .iter()
+                        .map(|r| {
+                            format!(
+                                "{:.1e} ({})",
+                                r.disagreement_norm,
+                                if r.trained { "yes" } else { "no" }
+                            )
+                        })
+                        .collect::<Vec<_>>()
+                        .join(", ");
                     let cross_text = match (&cross, row.cross) {
                         (Some((name, ..)), Some(r)) => format!("{r:.3} ({name})"),
                         _ => "–".into(),
                     };
                     println!(
                         "| {mesh_name} | {field_name} | {seed} | {variant} | {:.3} | {:.3} | \
-                         {:.3} | {cross_text} | {:.2} | {:.2} | {}/{} | {seconds:.1} |",
+                         {:.3} | {cross_text} | {:.2} | {:.2} | {}/{} | {rounds} | {seconds:.1} |",
                         row.train,
                         row.novel15,
                         row.novel30,

@@ -538,8 +538,14 @@ pub fn check_train_config(config: &TrainConfig) -> Result<(), ApiError> {
                     "augmentation.rounds[{k}].original_share {share:?}: must be in (0, 1), or null"
                 ));
             }
+            if round.views_per_iteration == Some(0) {
+                return bad(format!(
+                    "augmentation.rounds[{k}].views_per_iteration 0: must be at least 1, or null"
+                ));
+            }
             stages.push((format!("augmentation.rounds[{k}].optim"), round.optim));
         }
+        within("augmentation.skip_below_norm", config.augmentation.skip_below_norm, 0.0, 1.0)?;
     }
     let mut total = 0usize;
     for (name, optim) in &stages {

@@ -209,6 +209,22 @@ fn bad_input_is_a_clean_4xx() {
     );
     assert!(d.contains("rounds[1].target_confidence"), "{d}");
     let d = assert_problem(
+        job(
+            &[],
+            &[],
+            &[("config", r#"{"augmentation": {"rounds": [{"views_per_iteration": 0}]}}"#)],
+        ),
+        422,
+        "a round training on no view",
+    );
+    assert!(d.contains("rounds[0].views_per_iteration"), "{d}");
+    let d = assert_problem(
+        job(&[], &[], &[("config", r#"{"augmentation": {"skip_below_norm": -1}}"#)]),
+        422,
+        "a negative skip threshold",
+    );
+    assert!(d.contains("augmentation.skip_below_norm"), "{d}");
+    let d = assert_problem(
         job(&[], &[], &[("config", r#"{"contours": {"sample_spacing_norm": 1e-12}}"#)]),
         422,
         "absurd sample spacing",

@@ -56,6 +56,9 @@ impl TrainProgress {
     }
 }
 
+/// What a skipped stage says.
+const SKIPPED: &str = "skipped: its rotated views already agree with the model";
+
 /// One stage's progress bar; it stays on screen when the stage ends.
 pub struct StageBar {
     stage: String,
@@ -77,6 +80,10 @@ impl StageBar {
     }
 
     fn update(&self, p: &Progress) {
+        if p.is_skip() {
+            self.bar.finish_with_message(SKIPPED);
+            return;
+        }
         self.bar.set_position(p.iteration as u64);
         self.bar.set_message(format!("loss {:.6}", p.loss.total));
         if p.iteration >= p.iterations {
@@ -119,6 +126,11 @@ impl<W: Write> Lines<W> {
     pub fn update(&mut self, p: &Progress, now: Instant) {
         let stage = match &mut self.stage {
             Some(stage) if stage.name == p.stage => stage,
+            _ if p.is_skip() => {
+                let _ = writeln!(self.out, "train: {}: {SKIPPED}", p.stage);
+                self.stage = None;
+                return;
+            }
             stage => {
                 // Write errors are ignored: progress must not stop training.
                 let _ = writeln!(self.out, "train: {}: {} iterations", p.stage, p.iterations);
@@ -164,6 +176,11 @@ mod tests {
         let mut lines = Lines::new(Vec::new());
         let mut now = Instant::now();
         for &(stage, iterations) in stages {
+            if iterations == 0 {
+                // How the pipeline reports a skipped round.
+                let loss = LossTerms::default();
+                lines.update(&Progress { stage, iteration: 0, iterations, loss }, now);
+            }
             for iteration in 1..=iterations {
                 now += step;
                 let loss = LossTerms { total: 1.0 / iteration as f64, ..LossTerms::default() };
@@ -188,6 +205,18 @@ mod tests {
             "{}",
             out[3]
         );
+    }
+
+    #[test]
+    fn a_skipped_round_says_so_in_one_line() {
+        let stages = [("initial", 3), ("augmentation.rounds[0]", 0), ("augmentation.rounds[1]", 2)];
+        let out = lines(&stages, Duration::from_millis(5));
+        assert_eq!(out.len(), 5, "{out:#?}");
+        assert_eq!(
+            out[2],
+            "train: augmentation.rounds[0]: skipped: its rotated views already agree with the model"
+        );
+        assert_eq!(out[3], "train: augmentation.rounds[1]: 2 iterations");
     }
 
     #[test]

@@ -5,7 +5,7 @@
 //! configuration must not hold a worker for days or exhaust memory).
 //!
 //! The model follows [`optimise`](super::train::optimise): per iteration, a stage sends its
-//! contour samples (the training view's, times one plus the round's rotated views) and the
+//! contour samples (the training view's, times one plus the rotated views it takes per iteration) and the
 //! smoothness anchors with their partners (`2·smoothness_pairs`, 3D models) forward and
 //! backward through the MLP (≈ 3 forward passes), samples its pairs on the host, and takes
 //! an Adam step over every parameter. Autograd keeps two `[points, width]` activations per
@@ -69,12 +69,16 @@ impl TrainingBudget {
         TrainingBudget { max_seconds: f64::INFINITY, max_memory_bytes: f64::INFINITY };
 }
 
-/// One stage's share: iterations, its settings, and the views its samples come from.
-fn stages(config: &TrainConfig) -> Vec<(OptimConfig, usize)> {
-    let mut stages = vec![(config.initial, 1)];
+/// One stage's share: its settings, the views each iteration's samples come from, and the
+/// views rendered before it. A round is assumed to run (whether it is skipped is measured
+/// only once the model exists).
+fn stages(config: &TrainConfig) -> Vec<(OptimConfig, usize, usize)> {
+    let mut stages = vec![(config.initial, 1, 0)];
     if config.augmentation.enabled {
         for round in &config.augmentation.rounds {
-            stages.push((round.optim, 1 + round.azimuths_deg().len()));
+            let views = round.azimuths_deg().len();
+            let per_iteration = round.views_per_iteration.unwrap_or(views).min(views);
+            stages.push((round.optim, 1 + per_iteration, views));
         }
     }
     stages
@@ -93,7 +97,7 @@ pub fn estimate_training_cost(config: &TrainConfig, training_samples: usize) -> 
     let (mut multiply_adds, mut host_seconds, mut iterations) = (0.0, 0.0, 0usize);
     let mut peak_points = 0f64;
     let mut peak_samples = 0f64;
-    for (optim, views) in stages(config) {
+    for (optim, views, rendered) in stages(config) {
         let samples = (training_samples * views) as f64;
         // Anchors on the curves and in the box, each with a partner (`optimise`).
         let smoothness_points =
@@ -113,7 +117,7 @@ pub fn estimate_training_cost(config: &TrainConfig, training_samples: usize) -> 
                 + mlp.hidden_layers as f64 * SECONDS_PER_LAYER_ITERATION
                 + sampled_pairs * SECONDS_PER_SAMPLED_PAIR);
         // Each augmented view is rendered once by the current model (a forward pass).
-        multiply_adds += (samples - training_samples as f64) * forward;
+        multiply_adds += (training_samples * rendered) as f64 * forward;
         iterations = iterations.saturating_add(optim.iterations);
         if optim.iterations > 0 {
             peak_points = peak_points.max(points);
@@ -197,15 +201,19 @@ fn drivers(config: &TrainConfig, training_samples: usize) -> String {
         format!("mlp.width {}", config.mlp.width),
         format!("mlp.hidden_layers {}", config.mlp.hidden_layers),
     ];
-    let mut stage = |name: &str, optim: &OptimConfig| {
+    let stage = |fields: &mut Vec<String>, name: &str, optim: &OptimConfig| {
         fields.push(format!("{name}.iterations {}", optim.iterations));
         fields.push(format!("{name}.smoothness_pairs {}", optim.smoothness_pairs));
         fields.push(format!("{name}.depth_pairs {}", optim.depth_pairs));
     };
-    stage("initial", &config.initial);
+    stage(&mut fields, "initial", &config.initial);
     if config.augmentation.enabled {
         for (k, round) in config.augmentation.rounds.iter().enumerate() {
-            stage(&format!("augmentation.rounds[{k}].optim"), &round.optim);
+            stage(&mut fields, &format!("augmentation.rounds[{k}].optim"), &round.optim);
+            fields.push(match round.views_per_iteration {
+                Some(n) => format!("augmentation.rounds[{k}].views_per_iteration {n}"),
+                None => format!("augmentation.rounds[{k}].views_per_iteration null (all)"),
+            });
         }
         let views: usize = config.augmentation.rounds.iter().map(|r| r.azimuths_deg().len()).sum();
         fields.push(format!("augmentation ({views} rotated views: range_deg / step_deg)"));
@@ -236,7 +244,10 @@ mod tests {
         more_pairs.initial.smoothness_pairs *= 8;
         let mut no_augmentation = base.clone();
         no_augmentation.augmentation.enabled = false;
+        let mut full_batch = base.clone();
+        full_batch.augmentation.rounds.iter_mut().for_each(|r| r.views_per_iteration = None);
         for (name, c, n) in [
+            ("full batch", &full_batch, 3000),
             ("width", &wider, 3000),
             ("layers", &deeper, 3000),
             ("iterations", &longer, 3000),

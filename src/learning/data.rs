@@ -138,8 +138,10 @@ pub struct TrainingTensors {
     pub analytic_depth: Tensor,
     /// `[N, 2]` target positions, image diagonals.
     pub target: Tensor,
-    /// `[N]` data-term confidence: `α` times the pair's `data_weight`.
+    /// `[N]` data-term confidence: `α` times the pair's `data_weight` (and the batch's scale).
     pub alpha: Tensor,
+    /// What the data, shape and slope terms are means over (the whole stage's counts).
+    pub counts: TermCounts,
     /// The shape term's triplets.
     pub triplets: Triplets,
     /// The slope term's edges.
@@ -153,72 +155,157 @@ fn floats(values: impl IntoIterator<Item = f32>, shape: &[i64]) -> Tensor {
     Tensor::from_slice(&v).view(shape).to_device(Device::Cpu)
 }
 
+/// A pair's edge `(k, k + 1)` of a curve: the analytic edge (image diagonals).
+struct CurveEdge {
+    k: usize,
+    edge: DVec2,
+}
+
+/// A pair's triplet `(k − 1, k, k + 1)` of a curve: the analytic edges to both neighbours.
+struct CurveTriplet {
+    k: usize,
+    to_previous: DVec2,
+    to_next: DVec2,
+}
+
+/// Visits the edges and triplets of a pair's curves that the slope and shape terms use
+/// (degenerate ones, with a zero-length edge, are left out), in sample order.
+fn for_each_edge_and_triplet(
+    p: &PairSamples,
+    mut on_edge: impl FnMut(CurveEdge),
+    mut on_triplet: impl FnMut(CurveTriplet),
+) {
+    let d = p.image.diag_px();
+    for range in &p.curves {
+        for k in range.clone() {
+            if k + 1 < range.end {
+                let edge = (p.analytic_px[k + 1] - p.analytic_px[k]) / d;
+                if edge.length() > 1e-9 {
+                    on_edge(CurveEdge { k, edge });
+                }
+            }
+            if k > range.start && k + 1 < range.end {
+                let to_previous = (p.analytic_px[k - 1] - p.analytic_px[k]) / d;
+                let to_next = (p.analytic_px[k + 1] - p.analytic_px[k]) / d;
+                if to_previous.length() > 1e-9 && to_next.length() > 1e-9 {
+                    on_triplet(CurveTriplet { k, to_previous, to_next });
+                }
+            }
+        }
+    }
+}
+
+/// What the data, shape and slope terms are means over: counts of a stage's whole set of
+/// pairs. A batch of some of the stage's views divides by these, not by its own counts,
+/// and scales its items up by how rarely they are drawn, so that cycling through the
+/// batches minimises the full-batch objective (an unbiased estimate of every mean).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TermCounts {
+    /// Samples with a target (`α > 0`), at least 1: `n` of eq. 6.
+    pub matched: f64,
+    /// `avg_l` of eq. 6: the analytic drawing's mean L1 distance to the targets, image
+    /// diagonals, plus `ε`.
+    pub analytic_distance: f64,
+    /// Triplets of the shape term, at least 1.
+    pub triplets: f64,
+    /// Edges of the slope term, at least 1.
+    pub edges: f64,
+}
+
+impl TermCounts {
+    /// The counts of `pairs` (every view of a stage).
+    pub fn of(pairs: &[PairSamples]) -> Self {
+        let (mut matched, mut distance, mut triplets, mut edges) = (0usize, 0.0, 0usize, 0usize);
+        for p in pairs {
+            let d = p.image.diag_px();
+            for k in 0..p.len() {
+                if p.alpha[k] > 0.0 {
+                    matched += 1;
+                    let gap = (p.analytic_px[k] - p.target_px[k]) / d;
+                    distance += gap.x.abs() + gap.y.abs();
+                }
+            }
+            for_each_edge_and_triplet(p, |_| edges += 1, |_| triplets += 1);
+        }
+        let at_least_one = |n: usize| n.max(1) as f64;
+        Self {
+            matched: at_least_one(matched),
+            analytic_distance: distance / at_least_one(matched) + super::losses::EPS,
+            triplets: at_least_one(triplets),
+            edges: at_least_one(edges),
+        }
+    }
+}
+
 impl TrainingTensors {
-    /// Stacks the pairs' samples, their curves' triplets and edges (indices offset per pair).
+    /// Stacks the pairs' samples, their curves' triplets and edges (indices offset per pair):
+    /// the full batch of a stage.
     pub fn new(pairs: &[PairSamples]) -> Self {
-        let n: usize = pairs.iter().map(|p| p.len()).sum();
+        let scaled: Vec<(&PairSamples, f64)> = pairs.iter().map(|p| (p, 1.0)).collect();
+        Self::batch(&scaled, TermCounts::of(pairs))
+    }
+
+    /// A batch of some of a stage's pairs, each with the factor its data, shape and slope
+    /// items count with, its means taken over `counts` (the whole stage's).
+    pub fn batch(pairs: &[(&PairSamples, f64)], counts: TermCounts) -> Self {
+        let n: usize = pairs.iter().map(|(p, _)| p.len()).sum();
         let ni = n as i64;
-        let all = || pairs.iter().flat_map(|p| (0..p.len()).map(move |k| (p, k)));
+        let all = || pairs.iter().flat_map(|&(p, scale)| (0..p.len()).map(move |k| (p, scale, k)));
         let diag = |p: &PairSamples| p.image.diag_px();
         let points = floats(
-            all().flat_map(|(p, k)| p.points_norm[k].to_array().map(|x| x as f32)),
+            all().flat_map(|(p, _, k)| p.points_norm[k].to_array().map(|x| x as f32)),
             &[ni, 3],
         );
         let clip =
-            floats(all().flat_map(|(p, k)| p.clip[k].to_array().map(|x| x as f32)), &[ni, 4]);
+            floats(all().flat_map(|(p, _, k)| p.clip[k].to_array().map(|x| x as f32)), &[ni, 4]);
         let size_px = floats(
-            all().flat_map(|(p, _)| [p.image.width as f32, p.image.height as f32]),
+            all().flat_map(|(p, _, _)| [p.image.width as f32, p.image.height as f32]),
             &[ni, 2],
         );
-        let diag_t = floats(all().map(|(p, _)| diag(p) as f32), &[ni, 1]);
+        let diag_t = floats(all().map(|(p, _, _)| diag(p) as f32), &[ni, 1]);
         let analytic = floats(
-            all().flat_map(|(p, k)| (p.analytic_px[k] / diag(p)).to_array().map(|x| x as f32)),
+            all().flat_map(|(p, _, k)| (p.analytic_px[k] / diag(p)).to_array().map(|x| x as f32)),
             &[ni, 2],
         );
-        let analytic_depth = floats(all().map(|(p, k)| (p.clip[k].z / p.clip[k].w) as f32), &[ni]);
+        let analytic_depth =
+            floats(all().map(|(p, _, k)| (p.clip[k].z / p.clip[k].w) as f32), &[ni]);
         let target = floats(
-            all().flat_map(|(p, k)| (p.target_px[k] / diag(p)).to_array().map(|x| x as f32)),
+            all().flat_map(|(p, _, k)| (p.target_px[k] / diag(p)).to_array().map(|x| x as f32)),
             &[ni, 2],
         );
-        let alpha = floats(all().map(|(p, k)| (p.alpha[k] * p.data_weight) as f32), &[ni]);
+        let alpha =
+            floats(all().map(|(p, scale, k)| (p.alpha[k] * p.data_weight * scale) as f32), &[ni]);
 
         // Curve structure, in global sample indices.
         let (mut tj, mut ti, mut tk, mut cos, mut sin, mut ratio, mut length, mut weight) =
             (vec![], vec![], vec![], vec![], vec![], vec![], vec![], vec![]);
-        let (mut ea, mut eb, mut normal, mut elen) = (vec![], vec![], vec![], vec![]);
+        let (mut ea, mut eb, mut normal, mut elen, mut eweight) =
+            (vec![], vec![], vec![], vec![], vec![]);
         let mut offset = 0usize;
-        for p in pairs {
-            let d = diag(p);
-            for range in &p.curves {
-                for k in range.clone() {
-                    if k + 1 < range.end {
-                        let e = (p.analytic_px[k + 1] - p.analytic_px[k]) / d;
-                        let len = e.length();
-                        if len > 1e-9 {
-                            ea.push((offset + k) as i64);
-                            eb.push((offset + k + 1) as i64);
-                            normal.extend((e.perp() / len).to_array().map(|x| x as f32));
-                            elen.push(len as f32);
-                        }
-                    }
-                    if k > range.start && k + 1 < range.end {
-                        let a = (p.analytic_px[k - 1] - p.analytic_px[k]) / d;
-                        let b = (p.analytic_px[k + 1] - p.analytic_px[k]) / d;
-                        if a.length() > 1e-9 && b.length() > 1e-9 {
-                            let angle = a.angle_to(b);
-                            tj.push((offset + k - 1) as i64);
-                            ti.push((offset + k) as i64);
-                            tk.push((offset + k + 1) as i64);
-                            cos.push(angle.cos() as f32);
-                            sin.push(angle.sin() as f32);
-                            ratio.push((b.length() / a.length()) as f32);
-                            length.push(a.length() as f32);
-                            let alpha_min = p.alpha[k - 1].min(p.alpha[k]).min(p.alpha[k + 1]);
-                            weight.push((1.0 - alpha_min + 1e-3) as f32);
-                        }
-                    }
-                }
-            }
+        for &(p, scale) in pairs {
+            for_each_edge_and_triplet(
+                p,
+                |CurveEdge { k, edge }| {
+                    let len = edge.length();
+                    ea.push((offset + k) as i64);
+                    eb.push((offset + k + 1) as i64);
+                    normal.extend((edge.perp() / len).to_array().map(|x| x as f32));
+                    elen.push(len as f32);
+                    eweight.push(scale as f32);
+                },
+                |CurveTriplet { k, to_previous: a, to_next: b }| {
+                    let angle = a.angle_to(b);
+                    tj.push((offset + k - 1) as i64);
+                    ti.push((offset + k) as i64);
+                    tk.push((offset + k + 1) as i64);
+                    cos.push(angle.cos() as f32);
+                    sin.push(angle.sin() as f32);
+                    ratio.push((b.length() / a.length()) as f32);
+                    length.push(a.length() as f32);
+                    let alpha_min = p.alpha[k - 1].min(p.alpha[k]).min(p.alpha[k + 1]);
+                    weight.push(((1.0 - alpha_min + 1e-3) * scale) as f32);
+                },
+            );
             offset += p.len();
         }
         let t = tj.len() as i64;
@@ -232,12 +319,15 @@ impl TrainingTensors {
             ratio: floats(ratio, &[t]),
             length: floats(length, &[t]),
             weight: floats(weight, &[t]),
+            count: counts.triplets,
         };
         let edges = Edges {
             a: Tensor::from_slice(&ea),
             b: Tensor::from_slice(&eb),
             normal: floats(normal, &[e, 2]),
             length: floats(elen, &[e]),
+            weight: floats(eweight, &[e]),
+            count: counts.edges,
         };
         Self {
             points,
@@ -248,6 +338,7 @@ impl TrainingTensors {
             analytic_depth,
             target,
             alpha,
+            counts,
             triplets,
             edges,
             len: ni,

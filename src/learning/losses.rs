@@ -5,22 +5,24 @@
 
 use tch::{Kind, Tensor};
 
-const EPS: f64 = 1e-8;
+use super::data::TermCounts;
+
+/// `ε` of eq. 6.
+pub const EPS: f64 = 1e-8;
 
 /// `L_data = (1/avg_l) · (1/n) Σ α_i ‖proj(p̂_i, D_i) − q_i‖₁`, with
 /// `avg_l = (1/n) Σ ‖p_i − q_i‖₁ + ε` (eq. 6): confidence-weighted L1 to the matched stroke
 /// samples, normalized by how far the analytic drawing is from them. Rows with `α = 0`
-/// (unmatched samples) contribute nothing.
-pub fn data_loss(deviated: &Tensor, analytic: &Tensor, target: &Tensor, alpha: &Tensor) -> Tensor {
-    let matched = alpha.gt(0.0).to_kind(Kind::Float);
-    let n = matched.sum(Kind::Float).clamp_min(1.0);
-    let avg = ((analytic - target).abs().sum_dim_intlist(1, false, Kind::Float) * &matched)
-        .sum(Kind::Float)
-        / &n
-        + EPS;
+/// (unmatched samples) contribute nothing. `n` and `avg_l` are the stage's
+/// ([`TermCounts`]): constants, computed once on the host.
+pub fn data_loss(
+    deviated: &Tensor,
+    target: &Tensor,
+    alpha: &Tensor,
+    counts: &TermCounts,
+) -> Tensor {
     ((deviated - target).abs().sum_dim_intlist(1, false, Kind::Float) * alpha).sum(Kind::Float)
-        / n
-        / avg
+        / (counts.matched * counts.analytic_distance)
 }
 
 /// Consecutive-sample triplets `(j, i, k)` of the curves with what the analytic drawing
@@ -40,8 +42,10 @@ pub struct Triplets {
     pub ratio: Tensor,
     /// `‖p_j − p_i‖`, to make the residual relative.
     pub length: Tensor,
-    /// `1 − min(α_j, α_i, α_k) + ε`.
+    /// `1 − min(α_j, α_i, α_k) + ε` (times the batch's scale).
     pub weight: Tensor,
+    /// Triplets the mean is over (the whole stage's, [`TermCounts::triplets`]).
+    pub count: f64,
 }
 
 /// `L_shape` (eq. 9): the deviated edge `P_k − P_i` should be `P_j − P_i` rotated by the
@@ -60,7 +64,8 @@ pub fn shape_loss(deviated: &Tensor, t: &Triplets) -> Tensor {
         * t.ratio.unsqueeze(1);
     let residual = pk - pi - rotated;
     (residual.pow_tensor_scalar(2).sum_dim_intlist(1, false, Kind::Float) * &t.weight)
-        .mean(Kind::Float)
+        .sum(Kind::Float)
+        / t.count
 }
 
 /// Consecutive-sample edges `(a, b)` with the analytic edge's unit normal and length.
@@ -73,15 +78,20 @@ pub struct Edges {
     pub normal: Tensor,
     /// `[E]` length of the analytic edge, image diagonals.
     pub length: Tensor,
+    /// `[E]` the batch's scale of each edge (1 in a full batch).
+    pub weight: Tensor,
+    /// Edges the mean is over (the whole stage's, [`TermCounts::edges`]).
+    pub count: f64,
 }
 
 /// `L_slope` (eq. 10): the squared component of each deviated edge along the analytic
 /// edge's normal, relative to the analytic length — slopes are kept.
 pub fn slope_loss(deviated: &Tensor, e: &Edges) -> Tensor {
     let edge = deviated.index_select(0, &e.b) - deviated.index_select(0, &e.a);
-    ((edge * &e.normal).sum_dim_intlist(1, false, Kind::Float) / &e.length)
-        .pow_tensor_scalar(2)
-        .mean(Kind::Float)
+    (((edge * &e.normal).sum_dim_intlist(1, false, Kind::Float) / &e.length).pow_tensor_scalar(2)
+        * &e.weight)
+        .sum(Kind::Float)
+        / e.count
 }
 
 /// `L_S` (eq. 11) estimated on sampled pairs: `e^{−‖s_i − s_j‖²/2σ²} ‖D_i − D_j‖_F`
@@ -124,6 +134,8 @@ mod tests {
     use tch::Device;
 
     const F: (Kind, Device) = (Kind::Float, Device::Cpu);
+    const ONE: TermCounts =
+        TermCounts { matched: 1.0, analytic_distance: 1.0, triplets: 1.0, edges: 1.0 };
 
     fn t(v: &[f32], shape: &[i64]) -> Tensor {
         Tensor::from_slice(v).view(shape)
@@ -160,13 +172,15 @@ mod tests {
             ratio: &lb / &la,
             length: la,
             weight: Tensor::ones([n - 2], F),
+            count: (n - 2) as f64,
         };
         let ea = Tensor::arange(n - 1, (Kind::Int64, Device::Cpu));
         let eb = &ea + 1;
         let e = p.index_select(0, &eb) - p.index_select(0, &ea);
         let len = e.pow_tensor_scalar(2).sum_dim_intlist(1, false, Kind::Float).sqrt();
         let normal = Tensor::stack(&[-e.select(1, 1), e.select(1, 0)], 1) / len.unsqueeze(1);
-        (p, trip, Edges { a: ea, b: eb, normal, length: len })
+        let weight = Tensor::ones([n - 1], F);
+        (p, trip, Edges { a: ea, b: eb, normal, length: len, weight, count: (n - 1) as f64 })
     }
 
     fn value(x: Tensor) -> f64 {
@@ -178,11 +192,14 @@ mod tests {
         let analytic = t(&[0.0, 0.0, 1.0, 1.0], &[2, 2]);
         let target = t(&[0.1, 0.0, 1.0, 1.2], &[2, 2]);
         let alpha = t(&[1.0, 1.0], &[2]);
-        assert!(value(data_loss(&target, &analytic, &target, &alpha)).abs() < 1e-6);
-        assert!((value(data_loss(&analytic, &analytic, &target, &alpha)) - 1.0).abs() < 1e-4);
+        // The analytic drawing is 0.1 and 0.2 (L1) from the targets.
+        let counts = TermCounts { matched: 2.0, analytic_distance: 0.15 + EPS, ..ONE };
+        assert!(value(data_loss(&target, &target, &alpha, &counts)).abs() < 1e-6);
+        assert!((value(data_loss(&analytic, &target, &alpha, &counts)) - 1.0).abs() < 1e-4);
         // Unmatched rows (α = 0) are ignored entirely.
         let alpha0 = t(&[1.0, 0.0], &[2]);
-        assert!((value(data_loss(&analytic, &analytic, &target, &alpha0)) - 1.0).abs() < 1e-4);
+        let counts0 = TermCounts { matched: 1.0, analytic_distance: 0.1 + EPS, ..ONE };
+        assert!((value(data_loss(&analytic, &target, &alpha0, &counts0)) - 1.0).abs() < 1e-4);
     }
 
     #[test]

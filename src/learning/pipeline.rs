@@ -14,11 +14,15 @@ use std::ops::ControlFlow;
 use glam::DVec2;
 use serde::{Deserialize, Serialize};
 
-use super::data::{PairSamples, TrainingTensors};
+use rand::SeedableRng;
+use rand::seq::SliceRandom;
+use rand_chacha::ChaCha8Rng;
+
+use super::data::{PairSamples, TermCounts, TrainingTensors};
 use super::mlp::MlpConfig;
 use super::model::DeviationModel;
 use super::model_file::{FORMAT_VERSION, ModelMetadata};
-use super::train::{LossWeights, OptimConfig, Progress, Stage, TrainError, optimise};
+use super::train::{LossTerms, LossWeights, OptimConfig, Progress, Stage, TrainError, optimise};
 use crate::cancel::CancelFlag;
 use crate::geometry::contours::{ContourParams, Contours, extract_contours};
 use crate::geometry::metrics::{chamfer, roughness};
@@ -57,6 +61,12 @@ pub struct AugmentationConfig {
     pub enabled: bool,
     /// The rounds, in order: `augmentation.rounds[0]`, `[1]`, …
     pub rounds: Vec<AugmentationRound>,
+    /// A round is skipped when its rotated views already agree with the model's own
+    /// regularized renders of them: when their [`RoundRecord::disagreement_norm`] (the
+    /// mean distance from the model's render to the round's targets, image diagonals) is
+    /// below this. Such a round's targets are where the model already draws, so retraining
+    /// on them is a fixed point (see the README's learning report). 0: every round runs.
+    pub skip_below_norm: f64,
 }
 
 /// One self-augmentation round: rotated views paired with the current model's renders, then
@@ -79,6 +89,12 @@ pub struct AugmentationRound {
     /// training view then no longer loses from augmentation). `null`: every target
     /// sample counts alike, the paper's literal "original plus augmented data".
     pub original_share: Option<f64>,
+    /// Rotated views each iteration trains on beside the original pairs: the round's views
+    /// are shuffled once and taken this many at a time, in turn, their items scaled so
+    /// that each iteration is an unbiased estimate of the full batch's objective
+    /// ([`TrainingTensors::batch`]). `null`: every view in every iteration (the full
+    /// batch, as the paper describes it; ~10× the work of one view).
+    pub views_per_iteration: Option<usize>,
     /// The round's stage of training.
     pub optim: OptimConfig,
 }
@@ -90,10 +106,20 @@ impl Default for AugmentationRound {
             step_deg: 1.0,
             target_confidence: 1.0,
             original_share: Some(0.5),
+            views_per_iteration: Some(DEFAULT_VIEWS_PER_ITERATION),
             optim: OptimConfig { iterations: 200, ..OptimConfig::default() },
         }
     }
 }
+
+/// [`AugmentationRound::views_per_iteration`]'s default.
+pub const DEFAULT_VIEWS_PER_ITERATION: usize = 1;
+/// [`AugmentationConfig::skip_below_norm`]'s default: 5e-4 of the diagonal, 0.7 px at
+/// 1024². Chosen on the tuning seed (`examples/learning_report.rs --seeds 1`, every mesh and
+/// field, with and without slips): the rounds measured 0.6–4.7e-4 and changed the novel
+/// views by noise only (±30° within 0.02 either way, 0.005 on average), so they are skipped
+/// where the model's drawing needs no more regularization than that.
+pub const DEFAULT_SKIP_BELOW_NORM: f64 = 5e-4;
 
 impl Default for AugmentationConfig {
     fn default() -> Self {
@@ -103,6 +129,7 @@ impl Default for AugmentationConfig {
                 AugmentationRound::default(),
                 AugmentationRound { range_deg: 10.0, ..AugmentationRound::default() },
             ],
+            skip_below_norm: DEFAULT_SKIP_BELOW_NORM,
         }
     }
 }
@@ -180,6 +207,25 @@ pub struct TrainedModel {
     pub metadata: ModelMetadata,
     /// Its metrics in the (first) training view.
     pub metrics: TrainingMetrics,
+    /// What each self-augmentation round measured and whether it ran.
+    pub augmentation: Vec<RoundRecord>,
+}
+
+/// What a self-augmentation round found before it trained, and what it did.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RoundRecord {
+    /// The round's stage name (`augmentation.rounds[0]`, …).
+    pub stage: String,
+    /// Rotated views (of every pair) the round made targets of.
+    pub views: usize,
+    /// Mean distance from the model's render of those views to their regularized targets,
+    /// image diagonals: how far the round would pull the model.
+    pub disagreement_norm: f64,
+    /// Whether the round trained (`false`: skipped, its disagreement below
+    /// [`AugmentationConfig::skip_below_norm`]).
+    pub trained: bool,
+    /// Seconds the round took, its views' renders included.
+    pub seconds: f64,
 }
 
 /// One (mesh, camera, sketch) pair to learn from. `sketch` must already live in `camera`'s
@@ -251,48 +297,44 @@ pub fn train_from_pairs(
     let mut model = DeviationModel::new(config.mlp, config.seed);
     optimise(
         &mut model,
-        &TrainingTensors::new(&originals),
+        &[TrainingTensors::new(&originals)],
         &config.weights,
         &config.initial,
         &Stage::initial(),
         progress,
     )?;
+    let mut records = Vec::new();
     if config.augmentation.enabled {
         for (r, round) in config.augmentation.rounds.iter().enumerate() {
-            let mut pairs = originals.clone();
+            let round_started = std::time::Instant::now();
+            let stage = Stage::augmentation_round(r);
+            let mut views = RoundViews::default();
             for p in &prepared {
-                let normalization = p.input.surface.mesh.normalization;
-                for azimuth in round.azimuths_deg() {
-                    let view =
-                        p.input.camera.with_view_offset(azimuth, 0.0, normalization.center());
-                    let analytic = extract_contours(
-                        p.input.surface,
-                        &view,
-                        &config.contours,
-                        &CancelFlag::never(),
-                    )?;
-                    let deviated =
-                        regularize(&analytic, &model.deviate(&analytic, &view, &normalization));
-                    pairs.push(PairSamples::from_targets(
-                        &analytic,
-                        &view,
-                        &normalization,
-                        &deviated,
-                        round.target_confidence,
-                    ));
-                }
+                views.add(p.input, &model, round, &config.contours, regularize)?;
             }
-            if let Some(share) = round.original_share {
-                share_data_term(&mut pairs, originals.len(), share);
+            let (disagreement_norm, augmented) = (views.disagreement_norm(), views.pairs);
+            let view_count = augmented.len();
+            let trained = disagreement_norm >= config.augmentation.skip_below_norm;
+            if trained {
+                let batches = round_batches(&originals, augmented, round, &stage, model.seed);
+                optimise(&mut model, &batches, &config.weights, &round.optim, &stage, progress)?;
+            } else if progress(&Progress {
+                stage: stage.name(),
+                iteration: 0,
+                iterations: 0,
+                loss: LossTerms::default(),
+            })
+            .is_break()
+            {
+                return Err(TrainError::Cancelled);
             }
-            optimise(
-                &mut model,
-                &TrainingTensors::new(&pairs),
-                &config.weights,
-                &round.optim,
-                &Stage::augmentation_round(r),
-                progress,
-            )?;
+            records.push(RoundRecord {
+                stage: stage.name().to_string(),
+                views: view_count,
+                disagreement_norm,
+                trained,
+                seconds: round_started.elapsed().as_secs_f64(),
+            });
         }
     }
     let seconds = started.elapsed().as_secs_f64();
@@ -308,10 +350,121 @@ pub fn train_from_pairs(
         training_camera: first.input.camera.to_json(),
         mesh_id: first.input.mesh_id.to_string(),
         config: serde_json::to_value(config).unwrap_or(serde_json::Value::Null),
-        metrics: serde_json::json!({ "training_view": metrics, "pairs": per_pair }),
+        metrics: serde_json::json!({
+            "training_view": metrics,
+            "pairs": per_pair,
+            "augmentation": records,
+        }),
         camera_fit: None,
     };
-    Ok(TrainedModel { model, metadata, metrics })
+    Ok(TrainedModel { model, metadata, metrics, augmentation: records })
+}
+
+/// A self-augmentation round's rotated views: their pairs, the model's regularized render
+/// of each as its targets, and how far those targets are from the model's own render.
+#[derive(Default)]
+pub struct RoundViews {
+    /// One pair per rotated view.
+    pub pairs: Vec<PairSamples>,
+    /// Summed distance from the model's render to the targets, image diagonals.
+    distance_norm: f64,
+    /// Targets in all views.
+    targets: usize,
+}
+
+impl RoundViews {
+    /// Adds `input`'s rotated views for `round`, drawn by `model`.
+    pub fn add(
+        &mut self,
+        input: &PairInput,
+        model: &DeviationModel,
+        round: &AugmentationRound,
+        contours: &ContourParams,
+        regularize: Regularizer,
+    ) -> Result<(), TrainError> {
+        let normalization = input.surface.mesh.normalization;
+        for azimuth in round.azimuths_deg() {
+            let view = input.camera.with_view_offset(azimuth, 0.0, normalization.center());
+            let analytic = extract_contours(input.surface, &view, contours, &CancelFlag::never())?;
+            let drawn = model.deviate(&analytic, &view, &normalization);
+            let targets = regularize(&analytic, &drawn);
+            let (distance_px, n) = distance_to_targets(&drawn, &targets);
+            self.distance_norm += distance_px / view.diag_px();
+            self.targets += n;
+            self.pairs.push(PairSamples::from_targets(
+                &analytic,
+                &view,
+                &normalization,
+                &targets,
+                round.target_confidence,
+            ));
+        }
+        Ok(())
+    }
+
+    /// [`RoundRecord::disagreement_norm`]: the mean distance per target (0 without any).
+    pub fn disagreement_norm(&self) -> f64 {
+        if self.targets > 0 { self.distance_norm / self.targets as f64 } else { 0.0 }
+    }
+}
+
+/// Summed distance (pixels) from a drawing's samples to the targets a regularizer made of
+/// them, and how many targets there are.
+fn distance_to_targets(
+    drawn: &[Vec<DVec2>],
+    targets: &[(std::ops::Range<usize>, Vec<DVec2>)],
+) -> (f64, usize) {
+    let (mut distance, mut n) = (0.0, 0usize);
+    for (curve, (kept, points)) in drawn.iter().zip(targets) {
+        for (i, target) in kept.clone().zip(points) {
+            if let Some(p) = curve.get(i) {
+                distance += p.distance(*target);
+                n += 1;
+            }
+        }
+    }
+    (distance, n)
+}
+
+/// The batches a round's iterations cycle through (see
+/// [`AugmentationRound::views_per_iteration`]): the original pairs, their data term given
+/// the round's `original_share`, in every batch; the augmented ones shuffled (seeded by the
+/// stage and `model_seed`) and taken `views_per_iteration` at a time, scaled by the number
+/// of batches so that each batch estimates the full objective; one full batch when every
+/// view is taken at once.
+pub fn round_batches(
+    originals: &[PairSamples],
+    augmented: Vec<PairSamples>,
+    round: &AugmentationRound,
+    stage: &Stage,
+    model_seed: u64,
+) -> Vec<TrainingTensors> {
+    let mut pairs = originals.to_vec();
+    pairs.extend(augmented);
+    if let Some(share) = round.original_share {
+        share_data_term(&mut pairs, originals.len(), share);
+    }
+    let (original, augmented) = pairs.split_at(originals.len());
+    let per_batch = round.views_per_iteration.unwrap_or(augmented.len()).max(1);
+    if per_batch >= augmented.len() {
+        return vec![TrainingTensors::new(&pairs)];
+    }
+    let counts = TermCounts::of(&pairs);
+    let mut order: Vec<&PairSamples> = augmented.iter().collect();
+    order.shuffle(&mut ChaCha8Rng::seed_from_u64(stage.view_order_seed(model_seed)));
+    let chunks: Vec<&[&PairSamples]> = order.chunks(per_batch).collect();
+    let scale = chunks.len() as f64;
+    chunks
+        .iter()
+        .map(|views| {
+            let batch: Vec<(&PairSamples, f64)> = original
+                .iter()
+                .map(|p| (p, 1.0))
+                .chain(views.iter().map(|&p| (p, scale)))
+                .collect();
+            TrainingTensors::batch(&batch, counts)
+        })
+        .collect()
 }
 
 /// Weights the first `originals` pairs' data term so they carry `share` of the total
@@ -443,6 +596,59 @@ mod tests {
         share_data_term(&mut pairs, 2, 0.25);
         let (o, a) = (data_confidence(&pairs[..2]), data_confidence(&pairs[2..]));
         assert!((o / (o + a) - 0.25).abs() < 1e-12, "share {}", o / (o + a));
+    }
+
+    /// The shape of `pair`, with targets moved per sample so that every view differs.
+    fn view(targets: usize, shift: f64) -> PairSamples {
+        let mut p = pair(targets, 1.0);
+        p.target_px = (0..targets).map(|i| DVec2::new(shift * i as f64, 0.3 * shift)).collect();
+        p
+    }
+
+    #[test]
+    fn round_batches_cycle_to_the_full_batch_objective() {
+        use crate::learning::losses::{data_loss, shape_loss, slope_loss};
+        let originals = vec![pair(30, 0.6)];
+        let augmented: Vec<PairSamples> =
+            (0..7).map(|v| view(20 + 3 * v, 0.5 + v as f64)).collect();
+        // Each term of a drawing that depends on the samples alone (the same in any batch).
+        let terms = |t: &TrainingTensors| -> [f64; 3] {
+            let drawn = (&t.analytic * 0.7 + &t.target * 0.3) * (&t.analytic + 1.0);
+            [
+                data_loss(&drawn, &t.target, &t.alpha, &t.counts).double_value(&[]),
+                shape_loss(&drawn, &t.triplets).double_value(&[]),
+                slope_loss(&drawn, &t.edges).double_value(&[]),
+            ]
+        };
+        let round = |views_per_iteration| AugmentationRound {
+            views_per_iteration,
+            ..AugmentationRound::default()
+        };
+        let stage = Stage::augmentation_round(0);
+        let full = round_batches(&originals, augmented.clone(), &round(None), &stage, 1);
+        assert_eq!(full.len(), 1);
+        let expected = terms(&full[0]);
+        for per_batch in [1, 2, 3] {
+            let batches =
+                round_batches(&originals, augmented.clone(), &round(Some(per_batch)), &stage, 1);
+            assert_eq!(batches.len(), augmented.len().div_ceil(per_batch));
+            let mut mean = [0.0; 3];
+            for b in &batches {
+                assert!(b.len > 30, "the originals and at least one view");
+                for (m, t) in mean.iter_mut().zip(terms(b)) {
+                    *m += t / batches.len() as f64;
+                }
+            }
+            for (name, (m, e)) in ["data", "shape", "slope"].iter().zip(mean.iter().zip(expected)) {
+                assert!(
+                    (m - e).abs() <= 1e-5 * e.abs(),
+                    "{name}, {per_batch} per batch: {m} vs {e}"
+                );
+                assert!(e > 0.0, "{name} is not trivially zero");
+            }
+        }
+        let one = round_batches(&originals, augmented.clone(), &round(Some(7)), &stage, 1);
+        assert_eq!(one.len(), 1, "as many views as there are: the full batch");
     }
 
     #[test]

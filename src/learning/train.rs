@@ -97,7 +97,8 @@ pub struct LossTerms {
     pub depth: f64,
 }
 
-/// Where training is, for progress reports.
+/// Where training is, for progress reports. A stage reported once with `iterations` 0 was
+/// skipped ([`Progress::is_skip`]).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Progress<'a> {
     /// The stage's name ([`Stage::name`]).
@@ -108,6 +109,15 @@ pub struct Progress<'a> {
     pub iterations: usize,
     /// The loss terms of that iteration.
     pub loss: LossTerms,
+}
+
+impl Progress<'_> {
+    /// Whether this reports a stage that was skipped: a self-augmentation round whose
+    /// rotated views already agreed with the model (a stage that trains reports
+    /// iterations from 1).
+    pub fn is_skip(&self) -> bool {
+        self.iterations == 0
+    }
 }
 
 /// Evaluates all five terms on the training tensors.
@@ -183,7 +193,7 @@ impl TermTensors {
     /// The terms of the deviated image points alone (data, shape, slope).
     fn image(deviated: &Tensor, data: &TrainingTensors) -> Self {
         Self {
-            data: data_loss(deviated, &data.analytic, &data.target, &data.alpha),
+            data: data_loss(deviated, &data.target, &data.alpha, &data.counts),
             shape: shape_loss(deviated, &data.triplets),
             slope: slope_loss(deviated, &data.edges),
             smoothness: None,
@@ -283,25 +293,32 @@ impl Stage {
         model_seed
             ^ self.seed_key.bytes().fold(0u64, |h, b| h.wrapping_mul(31).wrapping_add(b as u64))
     }
+
+    /// Seeds the order in which the stage takes its views, apart from its sampling.
+    pub(crate) fn view_order_seed(&self, model_seed: u64) -> u64 {
+        self.seed(model_seed).rotate_left(32) ^ 0x9e37_79b9_7f4a_7c15
+    }
 }
 
-/// Runs one stage of Adam on `data`. `progress` is called every iteration; returning
-/// `ControlFlow::Break` cancels.
+/// Runs one stage of Adam. Iteration `i` trains on `batches[i % batches.len()]`: one batch
+/// is the full batch; several are a stage's views in turn, each batch an unbiased estimate
+/// of the whole stage's objective (see [`TrainingTensors::batch`]). `progress` is called
+/// every iteration; returning `ControlFlow::Break` cancels.
 pub fn optimise(
     model: &mut DeviationModel,
-    data: &TrainingTensors,
+    batches: &[TrainingTensors],
     weights: &LossWeights,
     optim: &OptimConfig,
     stage: &Stage,
     progress: &mut dyn FnMut(&Progress) -> ControlFlow<()>,
 ) -> Result<LossTerms, TrainError> {
-    if data.alpha.gt(0.0).any().int64_value(&[]) == 0 {
+    if !batches.iter().any(|b| b.alpha.gt(0.0).any().int64_value(&[]) != 0) {
         return Err(TrainError::NoTargets);
     }
     let mut opt = nn::Adam::default().build(&model.vs, optim.learning_rate)?;
     let mut last = LossTerms::default();
     let mut rng = ChaCha8Rng::seed_from_u64(stage.seed(model.seed));
-    for it in 0..optim.iterations {
+    for (it, data) in (0..optim.iterations).zip(batches.iter().cycle()) {
         let t = it as f64 / optim.iterations.max(1) as f64;
         let lr = optim.learning_rate
             * (optim.final_lr_factor

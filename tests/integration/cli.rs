@@ -699,7 +699,8 @@ fn train_reports_each_stage_in_a_few_plain_lines() {
     let config = scene.write(
         "config.json",
         r#"{"initial": {"iterations": 60}, "threads": 1, "augmentation": {"rounds": [
-            {"range_deg": 1, "step_deg": 1, "optim": {"iterations": 30}}]}}"#,
+            {"range_deg": 1, "step_deg": 1, "optim": {"iterations": 30}}],
+            "skip_below_norm": 0}}"#,
     );
     let model = scene.path("model.hpm");
     let args =

@@ -40,6 +40,7 @@ fn quick() -> TrainConfig {
     }
 }
 
+/// One round of `iterations` on the views within `range_deg`, run whatever it measures.
 fn tiny_augmentation(range_deg: f64, iterations: usize) -> AugmentationConfig {
     AugmentationConfig {
         enabled: true,
@@ -49,6 +50,7 @@ fn tiny_augmentation(range_deg: f64, iterations: usize) -> AugmentationConfig {
             optim: OptimConfig { iterations, ..OptimConfig::default() },
             ..AugmentationRound::default()
         }],
+        skip_below_norm: 0.0,
     }
 }
 
@@ -226,6 +228,46 @@ fn self_augmentation_keeps_what_the_sketch_taught() {
     // camera instead of theirs moves ±30° by 0.014.
     assert!((a - b).abs() <= 0.01, "augmentation moved the training view: {a:.3} vs {b:.3}");
     assert!((a30 - b30).abs() <= 0.008, "augmentation moved the ±30° views: {a30:.3} vs {b30:.3}");
+}
+
+/// A round whose views agree with the model's renders closer than `skip_below_norm` is
+/// skipped, recorded as such with what it measured, and leaves the model as training
+/// without augmentation would; one that runs is recorded with the same measurement.
+#[test]
+fn a_round_whose_views_agree_is_skipped_and_recorded() {
+    let (surface, camera, field) = setup();
+    let quick = |augmentation| TrainConfig {
+        initial: OptimConfig { iterations: 40, ..OptimConfig::default() },
+        augmentation,
+        threads: 1,
+        ..TrainConfig::default()
+    };
+    let ran = train(&surface, &camera, &field, &quick(tiny_augmentation(2.0, 10)));
+    let [record] = ran.augmentation.as_slice() else { panic!("{:?}", ran.augmentation) };
+    assert!(record.trained && record.views == 4, "{record:?}");
+    // Regularization moves a trained model's drawing a little, never by a whole sample.
+    assert!(record.disagreement_norm > 0.0 && record.disagreement_norm < 1e-3, "{record:?}");
+    let skipping = AugmentationConfig {
+        skip_below_norm: 2.0 * record.disagreement_norm,
+        ..tiny_augmentation(2.0, 10)
+    };
+    let skipped = train(&surface, &camera, &field, &quick(skipping));
+    let [skip] = skipped.augmentation.as_slice() else { panic!("{:?}", skipped.augmentation) };
+    assert!(!skip.trained, "{skip:?}");
+    assert_eq!(skip.disagreement_norm, record.disagreement_norm, "measured before training");
+    let none = train(
+        &surface,
+        &camera,
+        &field,
+        &quick(AugmentationConfig { enabled: false, ..AugmentationConfig::default() }),
+    );
+    let contours = extract_default_contours(&surface, &camera).unwrap();
+    let draw = |t: &TrainedModel| t.model.deviate(&contours, &camera, &surface.mesh.normalization);
+    assert_eq!(draw(&skipped), draw(&none), "a skipped round changes nothing");
+    assert_ne!(draw(&ran), draw(&none), "a round that runs trains");
+    let metrics = &skipped.metadata.metrics["augmentation"][0];
+    assert_eq!(metrics["trained"], false, "{metrics}");
+    assert_eq!(metrics["stage"], "augmentation.rounds[0]", "{metrics}");
 }
 
 #[test]
