@@ -16,7 +16,8 @@
 //! them.
 //!
 //! `source scripts/env.sh && cargo run --release --example training_bench -- [--mesh spot]
-//! [--threads 2] [--seed 101] [--field mixed] [--out DIR] [--no-python]`
+//! [--threads 2] [--seed 101] [--field mixed] [--out DIR] [--no-python]
+//! [--schedules default,full-batch]`
 //! (`--mesh`: a mesh of `../shared/data`, or `scene` for `examples/scene.obj` in
 //! `examples/camera.json`).
 
@@ -223,8 +224,9 @@ fn main() -> Result<(), Error> {
         round.views_per_iteration = None;
     }
     let schedules = [("default", defaults), ("full-batch", full_batch)];
+    let chosen = common::list_arg(&args, "--schedules", &["default", "full-batch"]);
     let mut timed = Vec::new();
-    for (name, config) in &schedules {
+    for (name, config) in schedules.iter().filter(|(name, _)| chosen.iter().any(|c| c == name)) {
         let t = train(&surface, &camera, &sketch, config)?;
         let optimisation: f64 = t.stages.iter().map(|s| s.2).sum();
         println!(
@@ -301,7 +303,10 @@ fn main() -> Result<(), Error> {
             e / optimisation
         );
     }
-    let (default_wall, reference) = (timed[0].2.wall_seconds, eager_seconds("full-batch"));
+    let Some((_, _, default_run, _)) = timed.iter().find(|t| *t.0 == "default") else {
+        return Ok(());
+    };
+    let (default_wall, reference) = (default_run.wall_seconds, eager_seconds("full-batch"));
     println!(
         "\nthe project's default `train` (whole) against the paper's full-batch schedule in eager \
          PyTorch (optimisation only): {default_wall:.2} s vs {reference:.2} s, ratio {:.2}",

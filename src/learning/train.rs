@@ -133,10 +133,6 @@ fn losses(
         let deviated = &data.analytic + model.mlp.offsets(&data.analytic);
         return TermTensors::image(&deviated, data).weighted(weights);
     }
-    let d = model.mlp.matrices(&data.points);
-    let (px, depth) = project(&d, &data.clip, &Viewport { size_px: &data.size_px });
-    let deviated = px / &data.diag;
-    let image_terms = TermTensors::image(&deviated, data);
     // Smoothness anchors: contour samples and uniform points of [-1, 1]³; partners nearby.
     // Sampled from our own seeded generator, not libtorch's global one, so that training
     // is deterministic even with other models training on other threads.
@@ -164,11 +160,17 @@ fn losses(
     let anchor = Tensor::cat(&[on_curves, in_box], 0);
     let partner =
         &anchor + normal(rng, 2 * half * 3).view([2 * half as i64, 3]) * optim.smoothness_sigma;
-    let both = model.mlp.matrices(&Tensor::cat(&[&anchor, &partner], 0));
+    // One pass through the network for the samples, the anchors and their partners: half
+    // the kernel launches of two, on a larger (more efficient) matrix product.
     let h2 = 2 * half as i64;
+    let all = model.mlp.matrices(&Tensor::cat(&[&data.points, &anchor, &partner], 0));
+    let d = all.narrow(0, 0, data.len);
+    let (px, depth) = project(&d, &data.clip, &Viewport { size_px: &data.size_px });
+    let deviated = px / &data.diag;
+    let image_terms = TermTensors::image(&deviated, data);
     let l_smooth = smoothness_loss(
-        &both.narrow(0, 0, h2),
-        &both.narrow(0, h2, h2),
+        &all.narrow(0, data.len, h2),
+        &all.narrow(0, data.len + h2, h2),
         &anchor,
         &partner,
         optim.smoothness_sigma,
