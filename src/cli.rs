@@ -143,6 +143,10 @@ pub struct ServeArgs {
     /// Prepared meshes kept for renders.
     #[arg(long, env = "HP_MESH_CACHE", default_value_t = defaults::MESH_CACHE)]
     pub mesh_cache: usize,
+    /// Bytes of rendered responses kept (LRU by ETag), so a repeated view is a lookup (0:
+    /// none).
+    #[arg(long, env = "HP_OUTPUT_CACHE_BYTES", default_value_t = defaults::OUTPUT_CACHE_BYTES)]
+    pub output_cache_bytes: usize,
     /// Starts of a job before one interrupted by crashes is failed.
     #[arg(long, env = "HP_MAX_ATTEMPTS", default_value_t = defaults::MAX_ATTEMPTS)]
     pub max_attempts: i64,
@@ -902,6 +906,7 @@ fn serve(args: ServeArgs, quiet: bool) -> Result<(), CliError> {
         render_concurrency: args.render_concurrency,
         model_cache: args.model_cache,
         mesh_cache: args.mesh_cache,
+        output_cache_bytes: args.output_cache_bytes,
         max_attempts: args.max_attempts,
 
         job_memory_limit_mb: args.job_memory_limit_mb,

@@ -369,3 +369,129 @@ fn http_details() {
     assert!(latency.as_f64().is_some_and(|ms| ms >= 0.0), "latency_ms is a number: {line}");
     assert!(line["fields"]["status"].is_u64(), "{line}");
 }
+
+/// A view asked for again comes from the output cache: the same bytes and validator for SVG,
+/// JSON, PNG (per scale), an explicit camera and another mesh, counted in `/metrics` and
+/// bounded by `--output-cache-bytes`; what another replica deletes stops rendering at once,
+/// although its renders are cached.
+#[test]
+fn repeated_renders_come_from_the_output_cache() {
+    let dir = temp_dir("output-cache");
+    let server = Server::start(dir.path(), &[]);
+    let http = client();
+    let job = json(post_job(&server, &spot_inputs(), None, QUICK_CONFIG));
+    let job = wait_job(&server, job["id"].as_str().unwrap(), Duration::from_secs(180), finished);
+    assert_eq!(job["status"], "succeeded", "{job}");
+    let model_id = job["model_id"].as_str().unwrap().to_string();
+    let form = multipart::Form::new().part("mesh", part(mesh_bytes("cow"), "cow.obj"));
+    let cow = json(http.post(server.url("/v1/meshes")).multipart(form).send().unwrap());
+    let cow_id = cow["id"].as_str().unwrap().to_string();
+    // Another replica on the same database, its output cache room for a few SVG views.
+    let replica_dir = temp_dir("output-cache-replica");
+    let database = format!("sqlite://{}", dir.path().join("hp.db").display());
+    let bound = 40_000;
+    let replica = Server::start(
+        replica_dir.path(),
+        &["--database", &database, "--role", "api", "--output-cache-bytes", &bound.to_string()],
+    );
+
+    let counts = |server: &Server| {
+        (
+            metric(server, "hp_output_cache_hits_total"),
+            metric(server, "hp_output_cache_misses_total"),
+        )
+    };
+    let get = |server: &Server, query: &str, if_none_match: Option<&str>| {
+        let mut request = http.get(server.url(&format!("/v1/models/{model_id}/render?{query}")));
+        if let Some(tag) = if_none_match {
+            request = request.header("if-none-match", tag);
+        }
+        request.send().unwrap()
+    };
+    let mut camera: serde_json::Value = serde_json::from_str(&spot_inputs().camera).unwrap();
+    let post = |camera: &serde_json::Value| {
+        http.post(server.url(&format!("/v1/models/{model_id}/render")))
+            .json(&serde_json::json!({ "camera": camera, "azimuth_deg": 5, "format": "json" }))
+            .send()
+            .unwrap()
+    };
+    // (etag, content type, body) of a 200.
+    let answer = |response: reqwest::blocking::Response| {
+        assert_eq!(response.status(), 200);
+        assert_eq!(response.headers()["cache-control"], "private, max-age=3600");
+        let etag = response.headers()["etag"].to_str().unwrap().to_string();
+        let content_type = response.headers()["content-type"].to_str().unwrap().to_string();
+        (etag, content_type, response.bytes().unwrap().to_vec())
+    };
+    let mut drawn = Vec::new();
+    for query in [
+        "azimuth_deg=5".to_string(),
+        "azimuth_deg=5&format=json".to_string(),
+        "azimuth_deg=5&format=png&scale=0.5".to_string(),
+        "azimuth_deg=5&format=png".to_string(),
+        format!("azimuth_deg=5&mesh_id={cow_id}"),
+    ] {
+        let (hits, misses) = counts(&server);
+        let first = answer(get(&server, &query, None));
+        assert_eq!(counts(&server), (hits, misses + 1.0), "{query}: drawn");
+        let again = answer(get(&server, &query, None));
+        assert_eq!(again, first, "{query}: the same bytes, validator and type again");
+        assert_eq!(counts(&server), (hits + 1.0, misses + 1.0), "{query}: from the cache");
+        let not_modified = get(&server, &query, Some(&format!("W/{}", first.0)));
+        assert_eq!(not_modified.status(), 304, "{query}");
+        assert_eq!(not_modified.headers()["etag"], first.0.as_str(), "{query}");
+        assert_eq!(counts(&server), (hits + 2.0, misses + 1.0), "{query}: a 304 from the cache");
+        assert!(drawn.iter().all(|(etag, _, body)| etag != &first.0 && body != &first.2));
+        drawn.push(first);
+    }
+    let (hits, misses) = counts(&server);
+    let posted = answer(post(&camera));
+    assert_eq!(posted, answer(post(&camera)), "a POST's camera is part of the key");
+    assert_eq!(posted.2, drawn[1].2, "the training camera's view, as the GET drew it");
+    camera["projection"]["fov_y_deg"] =
+        (camera["projection"]["fov_y_deg"].as_f64().unwrap() + 5.0).into();
+    let wider = answer(post(&camera));
+    assert!(wider.0 != posted.0 && wider.2 != posted.2, "another camera, another render");
+    assert_eq!(counts(&server), (hits + 1.0, misses + 2.0));
+    let cached_bytes: usize = drawn.iter().chain([&posted, &wider]).map(|(_, _, b)| b.len()).sum();
+    assert_eq!(metric(&server, "hp_cached_outputs"), 7.0);
+    assert!(metric(&server, "hp_output_cache_bytes") >= cached_bytes as f64);
+
+    // The replica's bound: the least recently used views go, the newest stay; a render
+    // larger than the whole bound is never kept.
+    let views = 12;
+    for k in 0..views {
+        answer(get(&replica, &format!("azimuth_deg={}", 10 * k), None));
+        let bytes = metric(&replica, "hp_output_cache_bytes");
+        assert!(bytes > 0.0 && bytes <= bound as f64, "{bytes} bytes cached over {bound}");
+    }
+    assert!(metric(&replica, "hp_cached_outputs") < views as f64, "some views were evicted");
+    let (hits, misses) = counts(&replica);
+    answer(get(&replica, &format!("azimuth_deg={}", 10 * (views - 1)), None));
+    assert_eq!(counts(&replica), (hits + 1.0, misses), "the newest view is kept");
+    answer(get(&replica, "azimuth_deg=0", None));
+    assert_eq!(counts(&replica), (hits + 1.0, misses + 1.0), "the oldest one was evicted");
+    let large = "azimuth_deg=0&format=png&scale=4";
+    let png = answer(get(&replica, large, None));
+    assert!(png.2.len() > bound, "a {} byte picture", png.2.len());
+    assert_eq!(answer(get(&replica, large, None)), png, "drawn again, the same");
+    assert_eq!(counts(&replica), (hits + 1.0, misses + 3.0), "too large to keep");
+
+    // Deleted on the replica: the first server stops serving its cached renders.
+    let mesh_render = format!("azimuth_deg=5&mesh_id={cow_id}");
+    let deleted = http.delete(replica.url(&format!("/v1/meshes/{cow_id}"))).send().unwrap();
+    assert_eq!(deleted.status(), 204);
+    assert_problem(get(&server, &mesh_render, None), 404, "a cached render of a deleted mesh");
+    assert_eq!(metric(&server, "hp_cached_outputs"), 6.0, "its output is forgotten");
+    let deleted = http.delete(replica.url(&format!("/v1/models/{model_id}"))).send().unwrap();
+    assert_eq!(deleted.status(), 204);
+    let (hits, _) = counts(&server);
+    assert_problem(get(&server, "azimuth_deg=5", None), 404, "a cached render of a deleted model");
+    let tag = drawn[0].0.clone();
+    assert_problem(get(&server, "azimuth_deg=5", Some(&tag)), 404, "not a 304 either");
+    assert_eq!(counts(&server).0, hits, "no hit counted");
+    assert_eq!(metric(&server, "hp_cached_outputs"), 0.0, "the model's outputs are forgotten");
+    assert_eq!(metric(&replica, "hp_cached_outputs"), 0.0, "and on the replica that deleted it");
+    server.assert_healthy("the output cache");
+    replica.assert_healthy("the output cache");
+}

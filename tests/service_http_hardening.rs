@@ -14,14 +14,6 @@ use reqwest::blocking::multipart::Form;
 use serde_json::Value;
 use service_common::*;
 
-/// `/metrics`' value of an unlabelled sample.
-fn metric(server: &Server, name: &str) -> f64 {
-    let text = client().get(server.url("/metrics")).send().unwrap().text().unwrap();
-    text.lines()
-        .find_map(|l| l.strip_prefix(name)?.strip_prefix(' ')?.trim().parse().ok())
-        .unwrap_or_else(|| panic!("no sample `{name}` in:\n{text}"))
-}
-
 /// Waits until `/metrics` shows no render slot held; panics after `timeout`.
 fn wait_renders_idle(server: &Server, timeout: Duration) -> Duration {
     let started = Instant::now();

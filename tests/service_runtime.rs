@@ -199,6 +199,7 @@ fn serve_help_shows_the_configs_defaults() {
         ("--render-concurrency", config.render_concurrency.to_string()),
         ("--model-cache", config.model_cache.to_string()),
         ("--mesh-cache", config.mesh_cache.to_string()),
+        ("--output-cache-bytes", config.output_cache_bytes.to_string()),
         ("--max-attempts", config.max_attempts.to_string()),
     ] {
         assert_eq!(shown(flag), value, "{flag}");

@@ -1,10 +1,12 @@
 //! Bounded LRU caches for renders: loaded models (weights, their embedded mesh prepared, the
 //! artist's sketch) and prepared meshes (`Surface`), so a render of a warm model only
-//! extracts contours and runs the network.
+//! extracts contours and runs the network; and the rendered outputs themselves (the response
+//! bodies, by their `ETag`, bounded by bytes), so a view asked for again is only looked up.
 
 use std::num::NonZeroUsize;
 use std::sync::{Arc, Mutex};
 
+use axum::body::Bytes;
 use lru::LruCache;
 
 use super::resources::{MeshId, ModelId};
@@ -43,10 +45,48 @@ impl RenderableModel {
     }
 }
 
+/// A render's response body as served, by the `ETag` that names it: a strong validator from
+/// the model id and everything that shapes the response, so the same tag means the same bytes.
+pub struct RenderedOutput {
+    /// `image/svg+xml`, `application/json` or `image/png`.
+    pub content_type: &'static str,
+    /// The response body.
+    pub body: Bytes,
+    /// The model drawn: its deletion drops the output.
+    pub model: ModelId,
+    /// The uploaded mesh drawn (`mesh_id`), if any: its deletion drops the output.
+    pub mesh: Option<MeshId>,
+}
+
+/// What an output is counted as against the byte bound: its body, its key and the entry.
+fn output_cost(etag: &str, output: &RenderedOutput) -> usize {
+    output.body.len() + etag.len() + size_of::<RenderedOutput>() + 64
+}
+
+/// Rendered outputs by `ETag`, least recently used first out once over `max_bytes`.
+struct Outputs {
+    entries: LruCache<String, Arc<RenderedOutput>>,
+    bytes: usize,
+    max_bytes: usize,
+}
+
+impl Outputs {
+    fn remove_where(&mut self, drop: impl Fn(&RenderedOutput) -> bool) {
+        let gone: Vec<String> =
+            self.entries.iter().filter(|(_, o)| drop(o)).map(|(k, _)| k.clone()).collect();
+        for etag in gone {
+            if let Some(output) = self.entries.pop(&etag) {
+                self.bytes -= output_cost(&etag, &output);
+            }
+        }
+    }
+}
+
 /// The caches, shared by concurrent renders.
 pub struct RenderCache {
     models: Mutex<LruCache<ModelId, Arc<RenderableModel>>>,
     meshes: Mutex<LruCache<MeshId, Arc<Surface>>>,
+    outputs: Mutex<Outputs>,
 }
 
 fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
@@ -55,12 +95,18 @@ fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
 }
 
 impl RenderCache {
-    /// Caches holding at most `models` models and `meshes` meshes (at least one each).
-    pub fn new(models: usize, meshes: usize) -> Self {
+    /// Caches holding at most `models` models and `meshes` meshes (at least one each), and
+    /// rendered outputs of at most `output_bytes` in all (0: none).
+    pub fn new(models: usize, meshes: usize, output_bytes: usize) -> Self {
         let cap = |n: usize| NonZeroUsize::new(n).unwrap_or(NonZeroUsize::MIN);
         Self {
             models: Mutex::new(LruCache::new(cap(models))),
             meshes: Mutex::new(LruCache::new(cap(meshes))),
+            outputs: Mutex::new(Outputs {
+                entries: LruCache::unbounded(),
+                bytes: 0,
+                max_bytes: output_bytes,
+            }),
         }
     }
 
@@ -74,9 +120,10 @@ impl RenderCache {
         lock(&self.models).put(id.clone(), model);
     }
 
-    /// Drops a deleted model.
+    /// Drops a deleted model and its rendered outputs.
     pub fn forget_model(&self, id: &ModelId) {
         lock(&self.models).pop(id);
+        lock(&self.outputs).remove_where(|o| &o.model == id);
     }
 
     /// A cached prepared mesh (now the most recently used).
@@ -89,13 +136,87 @@ impl RenderCache {
         lock(&self.meshes).put(id.clone(), surface);
     }
 
-    /// Drops a deleted mesh.
+    /// Drops a deleted mesh and the rendered outputs that drew it.
     pub fn forget_mesh(&self, id: &MeshId) {
         lock(&self.meshes).pop(id);
+        lock(&self.outputs).remove_where(|o| o.mesh.as_ref() == Some(id));
+    }
+
+    /// The rendered output named `etag` (now the most recently used).
+    pub fn output(&self, etag: &str) -> Option<Arc<RenderedOutput>> {
+        lock(&self.outputs).entries.get(etag).cloned()
+    }
+
+    /// Caches a rendered output, evicting the least recently used ones until all fit; one
+    /// larger than the whole bound is not kept.
+    pub fn put_output(&self, etag: &str, output: Arc<RenderedOutput>) {
+        let cost = output_cost(etag, &output);
+        let mut outputs = lock(&self.outputs);
+        if cost > outputs.max_bytes {
+            return;
+        }
+        if let Some(old) = outputs.entries.put(etag.to_string(), output) {
+            outputs.bytes -= output_cost(etag, &old);
+        }
+        outputs.bytes += cost;
+        while outputs.bytes > outputs.max_bytes {
+            let Some((key, evicted)) = outputs.entries.pop_lru() else { break };
+            outputs.bytes -= output_cost(&key, &evicted);
+        }
     }
 
     /// (models, meshes) cached now, for `/metrics`.
     pub fn sizes(&self) -> (usize, usize) {
         (lock(&self.models).len(), lock(&self.meshes).len())
+    }
+
+    /// (rendered outputs, their bytes as counted against the bound) cached now, for
+    /// `/metrics`.
+    pub fn output_sizes(&self) -> (usize, usize) {
+        let outputs = lock(&self.outputs);
+        (outputs.entries.len(), outputs.bytes)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::service::resources::ResourceId;
+
+    fn output(model: &ModelId, mesh: Option<&MeshId>, bytes: usize) -> Arc<RenderedOutput> {
+        Arc::new(RenderedOutput {
+            content_type: "image/svg+xml",
+            body: Bytes::from(vec![b'x'; bytes]),
+            model: model.clone(),
+            mesh: mesh.cloned(),
+        })
+    }
+
+    #[test]
+    fn outputs_are_bounded_by_bytes_least_recently_used_first_out() {
+        let model = ModelId::parse("00000000-0000-4000-8000-000000000001").unwrap();
+        let other = ModelId::parse("00000000-0000-4000-8000-000000000002").unwrap();
+        let mesh = MeshId::parse(&"a".repeat(64)).unwrap();
+        let one = output_cost("\"a\"", &output(&model, None, 1000));
+        let cache = RenderCache::new(1, 1, 2 * one);
+        cache.put_output("\"a\"", output(&model, None, 1000));
+        cache.put_output("\"b\"", output(&model, Some(&mesh), 1000));
+        assert_eq!(cache.output_sizes(), (2, 2 * one));
+        assert!(cache.output("\"a\"").is_some(), "now the most recently used");
+        cache.put_output("\"c\"", output(&other, None, 1000));
+        assert!(cache.output("\"b\"").is_none(), "the least recently used went");
+        assert!(cache.output("\"a\"").is_some() && cache.output("\"c\"").is_some());
+        cache.put_output("\"d\"", output(&model, None, 2 * one));
+        assert!(cache.output("\"d\"").is_none(), "larger than the bound: not kept");
+        assert_eq!(cache.output_sizes(), (2, 2 * one));
+        cache.forget_model(&model);
+        assert_eq!(cache.output_sizes(), (1, one), "the model's outputs are forgotten");
+        cache.put_output("\"b\"", output(&other, Some(&mesh), 1000));
+        cache.forget_mesh(&mesh);
+        assert_eq!(cache.output_sizes(), (1, one), "the mesh's too");
+        assert!(cache.output("\"c\"").is_some());
+        let none = RenderCache::new(1, 1, 0);
+        none.put_output("\"a\"", output(&model, None, 0));
+        assert_eq!(none.output_sizes(), (0, 0), "0 bytes: nothing is cached");
     }
 }

@@ -39,6 +39,9 @@ pub mod defaults {
     pub const MODEL_CACHE: usize = 16;
     /// Prepared meshes kept for renders.
     pub const MESH_CACHE: usize = 16;
+    /// Bytes of rendered responses kept: about 5 000 SVG views of spot (12 KiB each), 300
+    /// JSON ones or 800 PNG pictures at 1024².
+    pub const OUTPUT_CACHE_BYTES: usize = 64 * MIB;
     /// Starts of a crash-interrupted job before it fails.
     pub const MAX_ATTEMPTS: i64 = 3;
     /// A running job's lease: a replica that stops renewing it (it died) loses the job to
@@ -152,6 +155,8 @@ pub struct ServiceConfig {
     pub model_cache: usize,
     /// Prepared meshes kept in the render cache.
     pub mesh_cache: usize,
+    /// Bytes of rendered responses kept, by `ETag` (0: none).
+    pub output_cache_bytes: usize,
     /// Starts of a crash-interrupted job before it is failed.
     pub max_attempts: i64,
 
@@ -207,6 +212,7 @@ impl Default for ServiceConfig {
             render_concurrency: defaults::RENDER_CONCURRENCY,
             model_cache: defaults::MODEL_CACHE,
             mesh_cache: defaults::MESH_CACHE,
+            output_cache_bytes: defaults::OUTPUT_CACHE_BYTES,
             max_attempts: defaults::MAX_ATTEMPTS,
 
             job_memory_limit_mb: defaults::JOB_MEMORY_LIMIT_MB,

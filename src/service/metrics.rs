@@ -6,8 +6,8 @@
 use std::sync::Mutex;
 
 use prometheus::{
-    Counter, HistogramOpts, HistogramVec, IntCounterVec, IntGauge, IntGaugeVec, Opts, Registry,
-    TextEncoder,
+    Counter, HistogramOpts, HistogramVec, IntCounter, IntCounterVec, IntGauge, IntGaugeVec, Opts,
+    Registry, TextEncoder,
 };
 
 /// Upper bounds of the latency buckets, seconds.
@@ -27,6 +27,12 @@ pub struct Metrics {
     training_seconds: Counter,
     cached_models: IntGauge,
     cached_meshes: IntGauge,
+    /// Renders answered from the output cache, and those it did not hold (counted by the
+    /// render routes: [`Metrics::output_cache_hit`], [`Metrics::output_cache_miss`]).
+    output_cache_hits: IntCounter,
+    output_cache_misses: IntCounter,
+    cached_outputs: IntGauge,
+    cached_output_bytes: IntGauge,
     renders: IntGauge,
     /// Kept up to date by the streams themselves ([`Metrics::event_stream_opened`]).
     event_streams: IntGauge,
@@ -75,6 +81,20 @@ impl Metrics {
             IntGauge::new("hp_cached_models", "Models loaded in the render cache.")?;
         let cached_meshes =
             IntGauge::new("hp_cached_meshes", "Prepared meshes in the render cache.")?;
+        let output_cache_hits = IntCounter::new(
+            "hp_output_cache_hits_total",
+            "Renders answered from the rendered-output cache (200 or 304), nothing drawn.",
+        )?;
+        let output_cache_misses = IntCounter::new(
+            "hp_output_cache_misses_total",
+            "Renders the rendered-output cache did not hold.",
+        )?;
+        let cached_outputs =
+            IntGauge::new("hp_cached_outputs", "Rendered responses in the output cache.")?;
+        let cached_output_bytes = IntGauge::new(
+            "hp_output_cache_bytes",
+            "Bytes of the output cache, as counted against --output-cache-bytes.",
+        )?;
         let renders = IntGauge::new(
             "hp_renders_in_progress",
             "Render slots held: renders preparing a mesh, loading a model or drawing.",
@@ -92,6 +112,10 @@ impl Metrics {
         registry.register(Box::new(training_seconds.clone()))?;
         registry.register(Box::new(cached_models.clone()))?;
         registry.register(Box::new(cached_meshes.clone()))?;
+        registry.register(Box::new(output_cache_hits.clone()))?;
+        registry.register(Box::new(output_cache_misses.clone()))?;
+        registry.register(Box::new(cached_outputs.clone()))?;
+        registry.register(Box::new(cached_output_bytes.clone()))?;
         registry.register(Box::new(renders.clone()))?;
         registry.register(Box::new(event_streams.clone()))?;
         registry.register(Box::new(build))?;
@@ -106,6 +130,10 @@ impl Metrics {
             training_seconds,
             cached_models,
             cached_meshes,
+            output_cache_hits,
+            output_cache_misses,
+            cached_outputs,
+            cached_output_bytes,
             renders,
             event_streams,
             scrape: Mutex::new(()),
@@ -119,6 +147,16 @@ impl Metrics {
         OpenGauge(self.event_streams.clone())
     }
 
+    /// Counts a render answered from the output cache.
+    pub fn output_cache_hit(&self) {
+        self.output_cache_hits.inc();
+    }
+
+    /// Counts a render the output cache did not hold.
+    pub fn output_cache_miss(&self) {
+        self.output_cache_misses.inc();
+    }
+
     /// Counts one answered request and its latency (`seconds`); `route` is the matched
     /// route's pattern, so ids do not multiply the series.
     pub fn record(&self, method: &str, route: &str, status: u16, seconds: f64) {
@@ -126,14 +164,13 @@ impl Metrics {
         self.latency.with_label_values(&[method, route]).observe(seconds);
     }
 
-    /// The exposition text; `jobs` per status, the training seconds so far, the number of
-    /// models/meshes cached and of render slots held come from the caller.
+    /// The exposition text; `jobs` per status, the training seconds so far, what the caches
+    /// hold and the number of render slots held come from the caller.
     pub fn render(
         &self,
         jobs: &[(String, i64)],
         training_seconds: f64,
-        cached_models: usize,
-        cached_meshes: usize,
+        cached: &CacheSizes,
         renders_in_progress: usize,
     ) -> String {
         // A panic while holding the guard leaves no state behind it to repair.
@@ -146,8 +183,10 @@ impl Metrics {
         // The store holds the total; the counter shows it.
         self.training_seconds.reset();
         self.training_seconds.inc_by(training_seconds);
-        self.cached_models.set(gauge_value(cached_models));
-        self.cached_meshes.set(gauge_value(cached_meshes));
+        self.cached_models.set(gauge_value(cached.models));
+        self.cached_meshes.set(gauge_value(cached.meshes));
+        self.cached_outputs.set(gauge_value(cached.outputs));
+        self.cached_output_bytes.set(gauge_value(cached.output_bytes));
         self.renders.set(gauge_value(renders_in_progress));
         let mut out = String::new();
         if let Err(e) = TextEncoder::new().encode_utf8(&self.registry.gather(), &mut out) {
@@ -155,6 +194,18 @@ impl Metrics {
         }
         out
     }
+}
+
+/// What the render caches hold at a scrape.
+pub struct CacheSizes {
+    /// Loaded models.
+    pub models: usize,
+    /// Prepared meshes.
+    pub meshes: usize,
+    /// Rendered outputs.
+    pub outputs: usize,
+    /// Their bytes, as counted against the bound.
+    pub output_bytes: usize,
 }
 
 /// One unit of a gauge of things open, given back when dropped.

@@ -89,7 +89,7 @@ pub struct AppState {
     pub replica: String,
     /// Request counters and histograms for `/metrics`.
     pub metrics: metrics::Metrics,
-    /// Loaded models and prepared meshes for renders.
+    /// Loaded models, prepared meshes and rendered outputs for renders.
     pub cache: cache::RenderCache,
     /// Render permits (`render_concurrency`); renders beyond them wait. A render's work
     /// (mesh preparation, model loading, drawing) holds one until it has stopped.
@@ -209,7 +209,11 @@ pub async fn serve(config: ServiceConfig) -> Result<(), StartError> {
         .local_addr()
         .map_err(|source| StartError::Listen { addr: config.listen.clone(), source })?;
     let state = Arc::new(AppState {
-        cache: cache::RenderCache::new(config.model_cache, config.mesh_cache),
+        cache: cache::RenderCache::new(
+            config.model_cache,
+            config.mesh_cache,
+            config.output_cache_bytes,
+        ),
         render_slots: Arc::new(Semaphore::new(config.render_concurrency)),
         metrics: metrics::Metrics::new()?,
         job_added: Notify::new(),

@@ -230,6 +230,14 @@ pub fn json(response: Response) -> Value {
     serde_json::from_str(&text).unwrap_or_else(|e| panic!("{status}: not JSON ({e}): {text}"))
 }
 
+/// `/metrics`' value of an unlabelled sample.
+pub fn metric(server: &Server, name: &str) -> f64 {
+    let text = client().get(server.url("/metrics")).send().unwrap().text().unwrap();
+    text.lines()
+        .find_map(|l| l.strip_prefix(name)?.strip_prefix(' ')?.trim().parse().ok())
+        .unwrap_or_else(|| panic!("no sample `{name}` in:\n{text}"))
+}
+
 pub fn get_json(server: &Server, path: &str) -> Value {
     let response = client().get(server.url(path)).send().unwrap();
     assert_eq!(response.status(), 200, "GET {path}");

@@ -10,6 +10,7 @@ use axum::response::{IntoResponse, Response};
 use super::openapi::{OpenApiText, Unauthorized, Unavailable};
 use crate::service::AppState;
 use crate::service::error::ServiceError;
+use crate::service::metrics::CacheSizes;
 use crate::service::resources::StatusView;
 
 /// Liveness (the process answers).
@@ -46,9 +47,11 @@ pub async fn metrics(State(state): State<Arc<AppState>>) -> Result<Response, Ser
     let jobs = state.store.job_counts().await?;
     let seconds = state.store.total_training_seconds().await?;
     let (models, meshes) = state.cache.sizes();
+    let (outputs, output_bytes) = state.cache.output_sizes();
+    let cached = CacheSizes { models, meshes, outputs, output_bytes };
     let renders =
         state.config.render_concurrency.saturating_sub(state.render_slots.available_permits());
-    let text = state.metrics.render(&jobs, seconds, models, meshes, renders);
+    let text = state.metrics.render(&jobs, seconds, &cached, renders);
     Ok(([(header::CONTENT_TYPE, "text/plain; version=0.0.4; charset=utf-8")], text).into_response())
 }
 

@@ -19,7 +19,7 @@ use crate::io::camera::Camera;
 use crate::io::mesh::parse_obj;
 use crate::io::picture::{PictureError, svg_to_png};
 use crate::learning::model_file::sha256_hex;
-use crate::service::cache::RenderableModel;
+use crate::service::cache::{RenderableModel, RenderedOutput};
 use crate::service::error::ServiceError;
 use crate::service::resources::{MeshId, ModelId, ResourceId, TurntableFrame, TurntableView};
 use crate::service::store::Stored;
@@ -239,8 +239,9 @@ impl RenderSpec {
         })
     }
 
-    /// A strong validator from the model id and everything that shapes the response.
-    fn etag(&self, model_id: &ModelId) -> Result<ETag, ServiceError> {
+    /// A strong validator from the model id and everything that shapes the response, quoted
+    /// (`"…"`): the `ETag`, and the key of the response in the output cache.
+    fn etag(&self, model_id: &ModelId) -> String {
         let key = format!(
             "{model_id}|{:?}|{:?}|{}|{:?}|{}|{}|{:?}|{}",
             self.mesh_id.as_ref().map(MeshId::as_str),
@@ -253,8 +254,6 @@ impl RenderSpec {
             self.scale
         );
         format!("\"{}\"", &sha256_hex(key.as_bytes())[..32])
-            .parse()
-            .map_err(|_| ServiceError::Internal("render validator: not an entity tag".into()))
     }
 }
 
@@ -471,15 +470,37 @@ impl<'a> SlotWork<'a> {
     }
 }
 
-/// Every render route's work: the model and mesh under a render slot, the validator, and
-/// the views drawn (one: the drawing itself; a turntable: JSON of the views).
+/// Every render route's work: the response from the output cache when it holds it (the model
+/// and mesh still stored), else the model and mesh under a render slot, the views drawn (one:
+/// the drawing itself; a turntable: JSON of the views) and the response cached; with the
+/// validator either way.
 async fn render(
     state: &Arc<AppState>,
     id: ModelId,
     headers: &HeaderMap,
     spec: RenderSpec,
 ) -> Result<Response, ServiceError> {
-    let etag = spec.etag(&id)?;
+    let tag = spec.etag(&id);
+    let etag: ETag = tag
+        .parse()
+        .map_err(|_| ServiceError::Internal("render validator: not an entity tag".into()))?;
+    if let Some(output) = state.cache.output(&tag) {
+        if state.is_shutting_down() {
+            return Err(ServiceError::Unavailable("the server is shutting down".into()));
+        }
+        // Outputs never change under their tag, but another replica may have deleted the
+        // model or the mesh: then forget them, and answer as if nothing was cached (404).
+        if still_stored(state, &output).await? {
+            state.metrics.output_cache_hit();
+            let response = if client_has(headers, &etag) {
+                StatusCode::NOT_MODIFIED.into_response()
+            } else {
+                body_response(&output)
+            };
+            return Ok(with_validator(response, etag));
+        }
+    }
+    state.metrics.output_cache_miss();
     let work = SlotWork::start(state).await?;
     let (slot, cancel) = (&work.slot, &work.cancel);
     let model = loaded_model(state, &id, slot).await?;
@@ -489,20 +510,14 @@ async fn render(
             ServiceError::Invalid(format!("model `{id}` carries no mesh: pass mesh_id"))
         })?,
     };
-    let mut response = if headers
-        .typed_get::<IfNoneMatch>()
-        .is_some_and(|client_has| !client_has.precondition_passes(&etag))
-    {
-        // The weak comparison of RFC 9110 §13.1.2: `W/"…"` and `*` match too.
+    let response = if client_has(headers, &etag) {
         StatusCode::NOT_MODIFIED.into_response()
     } else {
         let (format, views, elevation_deg) = (spec.format, spec.views.clone(), spec.elevation_deg);
+        let mesh = spec.mesh_id.clone();
         let drawn = draw(state, &id, model, surface, spec, slot.clone(), cancel.clone()).await?;
-        match views {
-            Views::One(_) => {
-                let body = drawn.into_iter().next().unwrap_or_default();
-                ([(header::CONTENT_TYPE, format.content_type())], body).into_response()
-            }
+        let (content_type, body) = match views {
+            Views::One(_) => (format.content_type(), drawn.into_iter().next().unwrap_or_default()),
             Views::Turntable(azimuths) => {
                 let views = azimuths
                     .into_iter()
@@ -513,13 +528,52 @@ async fn render(
                         svg: String::from_utf8_lossy(&svg).into_owned(),
                     })
                     .collect();
-                axum::Json(TurntableView { views }).into_response()
+                let json = serde_json::to_vec(&TurntableView { views })
+                    .map_err(|e| ServiceError::Internal(format!("turntable: {e}")))?;
+                ("application/json", json)
             }
-        }
+        };
+        let output = Arc::new(RenderedOutput { content_type, body: body.into(), model: id, mesh });
+        state.cache.put_output(&tag, output.clone());
+        body_response(&output)
     };
+    Ok(with_validator(response, etag))
+}
+
+/// Whether the model (and the uploaded mesh) a cached output drew are still stored; the
+/// caches forget what is not.
+async fn still_stored(state: &AppState, output: &RenderedOutput) -> Result<bool, ServiceError> {
+    if !state.store.exists(Stored::Model, output.model.as_str()).await? {
+        state.cache.forget_model(&output.model);
+        return Ok(false);
+    }
+    if let Some(mesh) = &output.mesh
+        && !state.store.exists(Stored::Mesh, mesh.as_str()).await?
+    {
+        state.cache.forget_mesh(mesh);
+        return Ok(false);
+    }
+    Ok(true)
+}
+
+/// Whether the client's `If-None-Match` names the render already: the weak comparison of
+/// RFC 9110 §13.1.2 (`W/"…"` and `*` match too).
+fn client_has(headers: &HeaderMap, etag: &ETag) -> bool {
+    headers
+        .typed_get::<IfNoneMatch>()
+        .is_some_and(|client_has| !client_has.precondition_passes(etag))
+}
+
+/// A rendered output as a `200`: its body (shared with the cache, not copied).
+fn body_response(output: &RenderedOutput) -> Response {
+    ([(header::CONTENT_TYPE, output.content_type)], output.body.clone()).into_response()
+}
+
+/// A render's answer (`200` or `304`) with its validator and how long it may be reused.
+fn with_validator(mut response: Response, etag: ETag) -> Response {
     response.headers_mut().typed_insert(etag);
     response.headers_mut().insert(header::CACHE_CONTROL, HeaderValue::from_static(CACHE_CONTROL));
-    Ok(response)
+    response
 }
 
 /// Draws the views on the blocking pool, one after the other, holding the render slot until
