@@ -1,9 +1,11 @@
 //! Load generator for the service: starts the release server on a free loopback port,
-//! trains a small model of spot, then measures render throughput and p50/p99 latency with
-//! several concurrent clients — idle, and while a long training job runs — the analytic
-//! contours of the stored spot mesh (`POST /v1/contours`, what the studio asks while a camera
-//! is dragged), and the server's idle and peak RSS (VmRSS / VmHWM). The README records its
-//! output.
+//! trains a small model of spot, then measures render throughput and p50/p99 latency with one
+//! and several concurrent clients: SVG, JSON and PNG renders of views asked for before (36
+//! azimuths cycling: the output cache answers) and first renders of a view (every request a
+//! new azimuth: drawn, model and mesh cached); SVG renders while a long training job runs;
+//! the analytic contours of the stored spot mesh (`POST /v1/contours`, what the studio asks
+//! while a camera is dragged), and the server's idle and peak RSS (VmRSS / VmHWM). The
+//! README records its output.
 //!
 //! `cargo build --release && cargo run --release --example service_bench [-- CLIENTS SECONDS]`
 
@@ -11,6 +13,7 @@
 mod service_common;
 
 use std::sync::Arc;
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::{Duration, Instant};
 
 use human_perspective::io::camera::Camera;
@@ -43,12 +46,36 @@ struct Load {
 /// The `k`-th request a client sends.
 type MakeRequest = Arc<dyn Fn(&Client, usize) -> RequestBuilder + Send + Sync>;
 
-/// `clients` threads render views of `model_id` (36 azimuths, SVG; `extra` query
-/// parameters) for `seconds`.
-fn load(server: &Server, model_id: &str, clients: usize, seconds: f64, extra: &str) -> Load {
+/// Which views a render load asks for.
+#[derive(Clone, Copy)]
+enum Views {
+    /// 36 azimuths, 10° apart, cycling: after the first round every view is one asked for
+    /// before.
+    Repeat,
+    /// A new azimuth every request (0.001° apart, shared by all clients): every render is the
+    /// first of its view.
+    Fresh,
+}
+
+/// How many [`Views::Fresh`] renders were asked for, in all loads.
+static FRESH: AtomicUsize = AtomicUsize::new(0);
+
+/// `clients` threads render views of `model_id` (`extra` query parameters) for `seconds`.
+fn load(
+    server: &Server,
+    model_id: &str,
+    views: Views,
+    clients: usize,
+    seconds: f64,
+    extra: &str,
+) -> Load {
     let (base, model_id, extra) = (server.base.clone(), model_id.to_string(), extra.to_string());
     let renders: MakeRequest = Arc::new(move |http, k| {
-        let azimuth = (k % 36) as f64 * 10.0 - 180.0;
+        let azimuth = match views {
+            Views::Repeat => (k % 36) as f64 * 10.0 - 180.0,
+            // Off the repeated views' 10° grid, and never the same twice (360 000 of them).
+            Views::Fresh => -179.9995 + FRESH.fetch_add(1, Ordering::Relaxed) as f64 * 1e-3,
+        };
         http.get(format!("{base}/v1/models/{model_id}/render?azimuth_deg={azimuth}{extra}"))
     });
     load_with(renders, clients, seconds)
@@ -124,12 +151,34 @@ fn main() {
     assert_eq!(job["status"], "succeeded", "{job}");
     let model_id = job["model_id"].as_str().unwrap().to_string();
     let mesh_id = job["mesh_id"].as_str().unwrap().to_string();
-    load(&server, &model_id, 1, 1.0, ""); // warm the caches
+    load(&server, &model_id, Views::Fresh, 1, 1.0, ""); // warm the model and mesh caches
     let (warm_rss, _) = rss_mb(pid);
 
-    let single = load(&server, &model_id, 1, seconds / 2.0, "");
-    let png = load(&server, &model_id, 1, seconds / 2.0, "&format=png");
-    let quiet = load(&server, &model_id, clients, seconds, "");
+    // Each format: first renders of a view, then the 36 repeated views (one round drawn
+    // first, so every measured request is a view asked for before).
+    let formats = [("SVG", ""), ("JSON", "&format=json"), ("PNG", "&format=png")];
+    let mut rows = Vec::new();
+    let mut answered = Vec::new();
+    for (name, extra) in formats {
+        let first_single = load(&server, &model_id, Views::Fresh, 1, seconds / 2.0, extra);
+        let first_many = load(&server, &model_id, Views::Fresh, clients, seconds / 2.0, extra);
+        for k in 0..36 {
+            let azimuth = k as f64 * 10.0 - 180.0;
+            let url =
+                server.url(&format!("/v1/models/{model_id}/render?azimuth_deg={azimuth}{extra}"));
+            assert_eq!(client().get(url).send().unwrap().status(), 200);
+        }
+        let hits_before = metric(&server, "hp_output_cache_hits_total");
+        let cached_single = load(&server, &model_id, Views::Repeat, 1, seconds / 2.0, extra);
+        let cached_many = load(&server, &model_id, Views::Repeat, clients, seconds, extra);
+        let hits = metric(&server, "hp_output_cache_hits_total") - hits_before;
+        let asked = (cached_single.renders + cached_many.renders) as f64;
+        rows.push((name, "cached (repeat view)", "1 client", cached_single));
+        rows.push((name, "cached (repeat view)", "", cached_many));
+        rows.push((name, "first render of a view", "1 client", first_single));
+        rows.push((name, "first render of a view", "", first_many));
+        answered.push(format!("{name} {hits:.0} of {asked:.0}"));
+    }
     let long = json(post_job(
         &server,
         &inputs,
@@ -138,7 +187,8 @@ fn main() {
     ));
     let long_id = long["id"].as_str().unwrap().to_string();
     let before = wait_job(&server, &long_id, Duration::from_secs(60), |j| j["status"] == "running");
-    let busy = load(&server, &model_id, clients, seconds, "");
+    let busy = load(&server, &model_id, Views::Repeat, clients, seconds / 2.0, "");
+    let busy_first = load(&server, &model_id, Views::Fresh, clients, seconds / 2.0, "");
     let still = get_json(&server, &format!("/v1/training-jobs/{long_id}"));
     assert_eq!(still["status"], "running", "the job trained during the whole measurement");
     let iterations = (still["progress"].as_f64().unwrap_or(0.0)
@@ -170,22 +220,25 @@ fn main() {
     let (end_rss, peak_rss) = rss_mb(pid);
 
     println!(
-        "service_bench: spot, 1024² training camera, {clients} clients × {seconds} s, \
-         SVG renders at 36 azimuths (cached model and mesh)"
+        "service_bench: spot, 1024² training camera, {clients} clients, {seconds} s per \
+         measurement ({} s with one client)",
+        seconds / 2.0
     );
-    println!("| load | renders | failed | renders/s | p50 ms | p99 ms |");
-    println!("| --- | --- | --- | --- | --- | --- |");
-    for (name, l) in [
-        ("1 client, renders only", &single),
-        ("1 client, PNG renders (1024²)", &png),
-        ("renders only", &quiet),
-        ("while a job trains", &busy),
-    ] {
+    println!("| format | views | clients | renders | failed | renders/s | p50 ms | p99 ms |");
+    println!("| --- | --- | --- | --- | --- | --- | --- | --- |");
+    let many = format!("{clients} clients");
+    let row = |format: &str, views: &str, who: &str, l: &Load| {
         println!(
-            "| {name} | {} | {} | {:.0} | {:.1} | {:.1} |",
+            "| {format} | {views} | {who} | {} | {} | {:.0} | {:.1} | {:.1} |",
             l.renders, l.failures, l.per_second, l.p50_ms, l.p99_ms
         );
+    };
+    for (format, views, who, l) in &rows {
+        row(format, views, if who.is_empty() { &many } else { who }, l);
     }
+    row("SVG", "cached (repeat view), while a job trains", &many, &busy);
+    row("SVG", "first render of a view, while a job trains", &many, &busy_first);
+    println!("the output cache answered, of the repeated views: {}", answered.join(", "));
     println!("the job trained {:.0} iterations/s during the loaded phase", iterations / seconds);
     println!(
         "POST /v1/contours, spot's stored mesh, 1024², 36 azimuths (first call, preparing the \
