@@ -444,6 +444,41 @@ fn repeated_renders_come_from_the_output_cache() {
         assert!(drawn.iter().all(|(etag, _, body)| etag != &first.0 && body != &first.2));
         drawn.push(first);
     }
+    // Compressed as the client accepts (as the compression layer would), encoded once: the
+    // same bytes again; pictures are not compressed.
+    let before = metric(&server, "hp_output_cache_bytes");
+    for (k, query, accept, coding) in [
+        (0, "azimuth_deg=5", "gzip, deflate, br", Some("br")),
+        (1, "azimuth_deg=5&format=json", "br;q=0.5, gzip", Some("gzip")),
+        (3, "azimuth_deg=5&format=png", "br", None),
+    ] {
+        let (hits, misses) = counts(&server);
+        let coded = || {
+            let url = server.url(&format!("/v1/models/{model_id}/render?{query}"));
+            let response = http.get(url).header("accept-encoding", accept).send().unwrap();
+            assert_eq!(response.status(), 200);
+            let encoding = response.headers().get("content-encoding").map(|v| v.to_str().unwrap());
+            assert_eq!(encoding, coding, "{query} ({accept})");
+            let vary = response.headers().get("vary").map(|v| v.to_str().unwrap().to_string());
+            assert_eq!(vary.is_some(), coding.is_some(), "{query}: {vary:?}");
+            assert_eq!(response.headers()["etag"], drawn[k].0.as_str());
+            response.bytes().unwrap().to_vec()
+        };
+        let (first, again) = (coded(), coded());
+        assert_eq!(first, again, "{query} ({accept}): the same coded bytes");
+        let mut plain = Vec::new();
+        match coding {
+            Some("br") => brotli::BrotliDecompress(&mut &first[..], &mut plain).unwrap(),
+            Some(_) => {
+                flate2::read::GzDecoder::new(&first[..]).read_to_end(&mut plain).unwrap();
+            }
+            None => plain = first.clone(),
+        }
+        assert_eq!(plain, drawn[k].2, "{query} ({accept}) decodes to the body");
+        assert!(coding.is_none() || first.len() * 2 < plain.len(), "{query}: compressed");
+        assert_eq!(counts(&server), (hits + 2.0, misses), "{query} ({accept}): from the cache");
+    }
+    assert!(metric(&server, "hp_output_cache_bytes") > before, "the codings are counted");
     let (hits, misses) = counts(&server);
     let posted = answer(post(&camera));
     assert_eq!(posted, answer(post(&camera)), "a POST's camera is part of the key");

@@ -3,8 +3,9 @@
 //! extracts contours and runs the network; and the rendered outputs themselves (the response
 //! bodies, by their `ETag`, bounded by bytes), so a view asked for again is only looked up.
 
+use std::io::Write as _;
 use std::num::NonZeroUsize;
-use std::sync::{Arc, Mutex};
+use std::sync::{Arc, Mutex, OnceLock};
 
 use axum::body::Bytes;
 use lru::LruCache;
@@ -45,6 +46,42 @@ impl RenderableModel {
     }
 }
 
+/// A content coding a rendered output is also kept in, as the router's compression layer
+/// would write it (the same levels), so a compressed hit is a lookup as well.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+pub enum Coding {
+    /// `gzip`, the default level.
+    Gzip,
+    /// `br`, quality 4 (the layer's: brotli's default, 11, is far too slow on the fly).
+    Brotli,
+}
+
+impl Coding {
+    /// The `Content-Encoding` name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Coding::Gzip => "gzip",
+            Coding::Brotli => "br",
+        }
+    }
+
+    fn encode(self, body: &[u8]) -> std::io::Result<Vec<u8>> {
+        let mut out = Vec::with_capacity(body.len() / 4);
+        match self {
+            Coding::Gzip => {
+                let mut gz = flate2::write::GzEncoder::new(out, flate2::Compression::default());
+                gz.write_all(body)?;
+                out = gz.finish()?;
+            }
+            Coding::Brotli => {
+                let params = brotli::enc::BrotliEncoderParams { quality: 4, ..Default::default() };
+                brotli::BrotliCompress(&mut &body[..], &mut out, &params)?;
+            }
+        }
+        Ok(out)
+    }
+}
+
 /// A render's response body as served, by the `ETag` that names it: a strong validator from
 /// the model id and everything that shapes the response, so the same tag means the same bytes.
 pub struct RenderedOutput {
@@ -56,16 +93,45 @@ pub struct RenderedOutput {
     pub model: ModelId,
     /// The uploaded mesh drawn (`mesh_id`), if any: its deletion drops the output.
     pub mesh: Option<MeshId>,
+    /// The body in each [`Coding`], made when a client first asks for it.
+    coded: [OnceLock<Bytes>; 2],
 }
 
-/// What an output is counted as against the byte bound: its body, its key and the entry.
+impl RenderedOutput {
+    /// A response body drawn of `model` (and the uploaded `mesh`).
+    pub fn new(
+        content_type: &'static str,
+        body: Bytes,
+        model: ModelId,
+        mesh: Option<MeshId>,
+    ) -> Self {
+        Self { content_type, body, model, mesh, coded: Default::default() }
+    }
+
+    /// The body in `coding`, and its bytes when this call made it (to be counted:
+    /// [`RenderCache::grew`]); `None` if the encoder failed (then send it uncompressed).
+    pub fn coded(&self, coding: Coding) -> Option<(Bytes, usize)> {
+        let slot = &self.coded[coding as usize];
+        if let Some(coded) = slot.get() {
+            return Some((coded.clone(), 0));
+        }
+        let coded = Bytes::from(coding.encode(&self.body).ok()?);
+        // Two requests may encode at once; the first one set is kept and counted.
+        let made = if slot.set(coded.clone()).is_ok() { coded.len() } else { 0 };
+        Some((slot.get().cloned().unwrap_or(coded), made))
+    }
+}
+
+/// What an output is counted as against the byte bound when cached: its body, its key and
+/// the entry (its codings are counted as they are made).
 fn output_cost(etag: &str, output: &RenderedOutput) -> usize {
     output.body.len() + etag.len() + size_of::<RenderedOutput>() + 64
 }
 
-/// Rendered outputs by `ETag`, least recently used first out once over `max_bytes`.
+/// Rendered outputs by `ETag`, each with the bytes it is counted as, least recently used
+/// first out once over `max_bytes`.
 struct Outputs {
-    entries: LruCache<String, Arc<RenderedOutput>>,
+    entries: LruCache<String, (Arc<RenderedOutput>, usize)>,
     bytes: usize,
     max_bytes: usize,
 }
@@ -73,11 +139,18 @@ struct Outputs {
 impl Outputs {
     fn remove_where(&mut self, drop: impl Fn(&RenderedOutput) -> bool) {
         let gone: Vec<String> =
-            self.entries.iter().filter(|(_, o)| drop(o)).map(|(k, _)| k.clone()).collect();
+            self.entries.iter().filter(|(_, (o, _))| drop(o)).map(|(k, _)| k.clone()).collect();
         for etag in gone {
-            if let Some(output) = self.entries.pop(&etag) {
-                self.bytes -= output_cost(&etag, &output);
+            if let Some((_, cost)) = self.entries.pop(&etag) {
+                self.bytes -= cost;
             }
+        }
+    }
+
+    fn evict_over_bound(&mut self) {
+        while self.bytes > self.max_bytes {
+            let Some((_, (_, cost))) = self.entries.pop_lru() else { break };
+            self.bytes -= cost;
         }
     }
 }
@@ -144,7 +217,7 @@ impl RenderCache {
 
     /// The rendered output named `etag` (now the most recently used).
     pub fn output(&self, etag: &str) -> Option<Arc<RenderedOutput>> {
-        lock(&self.outputs).entries.get(etag).cloned()
+        lock(&self.outputs).entries.get(etag).map(|(output, _)| output.clone())
     }
 
     /// Caches a rendered output, evicting the least recently used ones until all fit; one
@@ -155,14 +228,24 @@ impl RenderCache {
         if cost > outputs.max_bytes {
             return;
         }
-        if let Some(old) = outputs.entries.put(etag.to_string(), output) {
-            outputs.bytes -= output_cost(etag, &old);
+        if let Some((_, old)) = outputs.entries.put(etag.to_string(), (output, cost)) {
+            outputs.bytes -= old;
         }
         outputs.bytes += cost;
-        while outputs.bytes > outputs.max_bytes {
-            let Some((key, evicted)) = outputs.entries.pop_lru() else { break };
-            outputs.bytes -= output_cost(&key, &evicted);
+        outputs.evict_over_bound();
+    }
+
+    /// Counts `bytes` more for the output cached as `etag` (a coding of it was made), if it
+    /// is still that one; evicts to fit.
+    pub fn grew(&self, etag: &str, output: &Arc<RenderedOutput>, bytes: usize) {
+        let mut outputs = lock(&self.outputs);
+        let Some((cached, cost)) = outputs.entries.peek_mut(etag) else { return };
+        if !Arc::ptr_eq(cached, output) {
+            return;
         }
+        *cost += bytes;
+        outputs.bytes += bytes;
+        outputs.evict_over_bound();
     }
 
     /// (models, meshes) cached now, for `/metrics`.
@@ -184,12 +267,12 @@ mod tests {
     use crate::service::resources::ResourceId;
 
     fn output(model: &ModelId, mesh: Option<&MeshId>, bytes: usize) -> Arc<RenderedOutput> {
-        Arc::new(RenderedOutput {
-            content_type: "image/svg+xml",
-            body: Bytes::from(vec![b'x'; bytes]),
-            model: model.clone(),
-            mesh: mesh.cloned(),
-        })
+        Arc::new(RenderedOutput::new(
+            "image/svg+xml",
+            Bytes::from(vec![b'x'; bytes]),
+            model.clone(),
+            mesh.cloned(),
+        ))
     }
 
     #[test]
@@ -214,7 +297,20 @@ mod tests {
         cache.put_output("\"b\"", output(&other, Some(&mesh), 1000));
         cache.forget_mesh(&mesh);
         assert_eq!(cache.output_sizes(), (1, one), "the mesh's too");
-        assert!(cache.output("\"c\"").is_some());
+        let c = cache.output("\"c\"").expect("still cached");
+        let (gzip, made) = c.coded(Coding::Gzip).expect("gzip encodes");
+        assert!(made == gzip.len() && made > 0 && made < 1000);
+        cache.grew("\"c\"", &c, made);
+        assert_eq!(cache.output_sizes(), (1, one + made), "a coding counts when made");
+        assert_eq!(c.coded(Coding::Gzip).expect("kept"), (gzip.clone(), 0), "made once");
+        let mut plain = Vec::new();
+        std::io::Read::read_to_end(&mut flate2::read::GzDecoder::new(&gzip[..]), &mut plain)
+            .expect("gzip decodes");
+        assert_eq!(plain, c.body);
+        let (br, _) = c.coded(Coding::Brotli).expect("brotli encodes");
+        let mut plain = Vec::new();
+        brotli::BrotliDecompress(&mut &br[..], &mut plain).expect("brotli decodes");
+        assert_eq!(plain, c.body);
         let none = RenderCache::new(1, 1, 0);
         none.put_output("\"a\"", output(&model, None, 0));
         assert_eq!(none.output_sizes(), (0, 0), "0 bytes: nothing is cached");

@@ -22,7 +22,7 @@ use std::sync::Arc;
 use axum::Router;
 use axum::body::Bytes;
 use axum::extract::{DefaultBodyLimit, Extension};
-use axum::http::StatusCode;
+use axum::http::{Extensions, HeaderMap, StatusCode};
 use axum::middleware::{from_fn_with_state, map_response};
 use axum::routing::get;
 use tower_http::compression::CompressionLayer;
@@ -39,6 +39,9 @@ pub use training_jobs::MAX_WAIT_SECS;
 use super::{AppState, StartError};
 
 type Routes = OpenApiRouter<Arc<AppState>>;
+
+/// Responses from this size on are compressed when the client accepts it.
+const COMPRESS_FROM_BYTES: u16 = 256;
 
 /// The `/v1` routes (the resources).
 fn v1_routes() -> Routes {
@@ -127,8 +130,12 @@ pub fn router(state: Arc<AppState>) -> Result<Router, StartError> {
         app = app.layer(cors);
     }
     // JSON and SVG compress well; the .hpm download (mostly float weights) does not, and an
-    // event stream must not wait for a compressor's block to fill.
-    let compressible = SizeAbove::new(256)
+    // event stream must not wait for a compressor's block to fill. Renders come compressed
+    // from the output cache already.
+    let compressible = SizeAbove::new(COMPRESS_FROM_BYTES)
+        .and(|_, _, _: &HeaderMap, extensions: &Extensions| {
+            extensions.get::<renders::Negotiated>().is_none()
+        })
         .and(NotForContentType::GRPC)
         .and(NotForContentType::IMAGES)
         .and(NotForContentType::SSE)

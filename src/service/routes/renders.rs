@@ -19,7 +19,7 @@ use crate::io::camera::Camera;
 use crate::io::mesh::parse_obj;
 use crate::io::picture::{PictureError, svg_to_png};
 use crate::learning::model_file::sha256_hex;
-use crate::service::cache::{RenderableModel, RenderedOutput};
+use crate::service::cache::{Coding, RenderableModel, RenderedOutput};
 use crate::service::error::ServiceError;
 use crate::service::resources::{MeshId, ModelId, ResourceId, TurntableFrame, TurntableView};
 use crate::service::store::Stored;
@@ -495,7 +495,7 @@ async fn render(
             let response = if client_has(headers, &etag) {
                 StatusCode::NOT_MODIFIED.into_response()
             } else {
-                body_response(&output)
+                body_response(state, &tag, &output, headers)
             };
             return Ok(with_validator(response, etag));
         }
@@ -533,9 +533,9 @@ async fn render(
                 ("application/json", json)
             }
         };
-        let output = Arc::new(RenderedOutput { content_type, body: body.into(), model: id, mesh });
+        let output = Arc::new(RenderedOutput::new(content_type, body.into(), id, mesh));
         state.cache.put_output(&tag, output.clone());
-        body_response(&output)
+        body_response(state, &tag, &output, headers)
     };
     Ok(with_validator(response, etag))
 }
@@ -564,9 +564,66 @@ fn client_has(headers: &HeaderMap, etag: &ETag) -> bool {
         .is_some_and(|client_has| !client_has.precondition_passes(etag))
 }
 
-/// A rendered output as a `200`: its body (shared with the cache, not copied).
-fn body_response(output: &RenderedOutput) -> Response {
-    ([(header::CONTENT_TYPE, output.content_type)], output.body.clone()).into_response()
+/// Marks a response whose `Content-Encoding` its handler chose: the router's compression
+/// layer leaves it alone.
+#[derive(Clone, Copy)]
+pub(super) struct Negotiated;
+
+/// A rendered output as a `200`: its body (shared with the cache, not copied), in the coding
+/// the client prefers when the compression layer would compress it; a coding is made once,
+/// then kept with the output (and counted against the cache's bound).
+fn body_response(
+    state: &AppState,
+    tag: &str,
+    output: &Arc<RenderedOutput>,
+    headers: &HeaderMap,
+) -> Response {
+    let compressible = output.content_type != "image/png"
+        && output.body.len() >= usize::from(super::COMPRESS_FROM_BYTES);
+    let coded = compressible
+        .then(|| preferred_coding(headers))
+        .flatten()
+        .and_then(|coding| Some((coding, output.coded(coding)?)));
+    let content_type = (header::CONTENT_TYPE, output.content_type);
+    let mut response = match coded {
+        Some((coding, (body, made))) => {
+            if made > 0 {
+                state.cache.grew(tag, output, made);
+            }
+            ([content_type, (header::CONTENT_ENCODING, coding.name())], body).into_response()
+        }
+        None => ([content_type], output.body.clone()).into_response(),
+    };
+    if compressible {
+        response.headers_mut().insert(header::VARY, HeaderValue::from_static("accept-encoding"));
+    }
+    response.extensions_mut().insert(Negotiated);
+    response
+}
+
+/// The coding of `Accept-Encoding` the compression layer would choose: the highest `q`
+/// (above 0), on a tie brotli before gzip before identity; `None` for identity.
+fn preferred_coding(headers: &HeaderMap) -> Option<Coding> {
+    let offered = headers
+        .get_all(header::ACCEPT_ENCODING)
+        .iter()
+        .filter_map(|value| value.to_str().ok())
+        .flat_map(|value| value.split(','))
+        .filter_map(|item| {
+            let (name, q) = item.split_once(';').unwrap_or((item, "q=1"));
+            let coding = match name.trim() {
+                n if n.eq_ignore_ascii_case("br") => Some(Coding::Brotli),
+                n if n.eq_ignore_ascii_case("gzip") || n.eq_ignore_ascii_case("x-gzip") => {
+                    Some(Coding::Gzip)
+                }
+                n if n.eq_ignore_ascii_case("identity") => None,
+                _ => return None,
+            };
+            let q = q.trim().strip_prefix(['q', 'Q'])?.strip_prefix('=')?.parse::<f32>().ok()?;
+            let thousandths = (q.clamp(0.0, 1.0) * 1000.0).round() as u16;
+            (thousandths > 0).then_some((thousandths, coding))
+        });
+    offered.max().and_then(|(_, coding)| coding)
 }
 
 /// A render's answer (`200` or `304`) with its validator and how long it may be reused.
