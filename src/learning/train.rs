@@ -155,22 +155,24 @@ fn losses(
             .collect();
         Tensor::from_slice(&v)
     };
-    let on_curves = data.points.index_select(0, &indices(rng, half));
+    let on_curves = indices(rng, half);
     let in_box = uniform(rng, half * 3).view([half as i64, 3]);
-    let anchor = Tensor::cat(&[on_curves, in_box], 0);
+    let anchor = Tensor::cat(&[&data.points.index_select(0, &on_curves), &in_box], 0);
     let partner =
         &anchor + normal(rng, 2 * half * 3).view([2 * half as i64, 3]) * optim.smoothness_sigma;
-    // One pass through the network for the samples, the anchors and their partners: half
-    // the kernel launches of two, on a larger (more efficient) matrix product.
-    let h2 = 2 * half as i64;
-    let all = model.mlp.matrices(&Tensor::cat(&[&data.points, &anchor, &partner], 0));
-    let d = all.narrow(0, 0, data.len);
+    // One pass through the network for the samples, the anchors in the box and all
+    // partners: half the kernel launches of two passes, on a larger (more efficient) matrix
+    // product; the anchors on the curves are samples, whose `D` the pass has already.
+    let (n, h) = (data.len, half as i64);
+    let all = model.mlp.matrices(&Tensor::cat(&[&data.points, &in_box, &partner], 0));
+    let d = all.narrow(0, 0, n);
+    let d_anchor = Tensor::cat(&[d.index_select(0, &on_curves), all.narrow(0, n, h)], 0);
     let (px, depth) = project(&d, &data.clip, &Viewport { size_px: &data.size_px });
     let deviated = px / &data.diag;
     let image_terms = TermTensors::image(&deviated, data);
     let l_smooth = smoothness_loss(
-        &all.narrow(0, data.len, h2),
-        &all.narrow(0, data.len + h2, h2),
+        &d_anchor,
+        &all.narrow(0, n + h, 2 * h),
         &anchor,
         &partner,
         optim.smoothness_sigma,
