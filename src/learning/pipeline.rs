@@ -117,7 +117,7 @@ pub const DEFAULT_VIEWS_PER_ITERATION: usize = 1;
 /// [`AugmentationConfig::skip_below_norm`]'s default: 5e-4 of the diagonal, 0.7 px at
 /// 1024². Chosen on the tuning seed (`examples/learning_report.rs --seeds 1`, every mesh and
 /// field, with and without slips): the rounds measured 0.6–4.7e-4 and changed the novel
-/// views by noise only (±30° within 0.02 either way, 0.005 on average), so they are skipped
+/// views by noise only (±30° within 0.02 either way per run, 0.004 per mesh), so they are skipped
 /// where the model's drawing needs no more regularization than that.
 pub const DEFAULT_SKIP_BELOW_NORM: f64 = 5e-4;
 
