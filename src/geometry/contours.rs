@@ -286,19 +286,15 @@ fn crossing(ga: f64, gb: f64, pa: DVec3, pb: DVec3) -> Option<(f64, DVec3)> {
 }
 
 fn emit_segments(surface: &Surface, eye: Eye) -> Vec<Segment> {
-    let mesh = &surface.mesh;
-    let toward = |p: DVec3| match eye {
-        Eye::Point(e) => p - e,
-        Eye::Direction(d) => d,
-    };
-    // g at every face corner, with that corner's (split) normal.
-    let g: Vec<f64> = surface
-        .triangles
-        .iter()
-        .enumerate()
-        .flat_map(|(f, t)| (0..3).map(move |k| (f, t[k], k)))
-        .map(|(f, v, k)| surface.corner_normals[3 * f + k].dot(toward(mesh.positions[v as usize])))
-        .collect();
+    let positions = &surface.mesh.positions;
+    // g at every face corner, with that corner's (split) normal. One loop per kind of eye
+    // rather than a closure per corner: this runs over every corner of the mesh per view.
+    let mut g: Vec<f64> = Vec::with_capacity(3 * surface.triangles.len());
+    let corners = surface.triangles.iter().flatten().zip(&surface.corner_normals);
+    match eye {
+        Eye::Point(e) => g.extend(corners.map(|(&v, n)| n.dot(positions[v as usize] - e))),
+        Eye::Direction(d) => g.extend(corners.map(|(_, n)| n.dot(d))),
+    }
     // g of face `f` at both ends of its edge `k`, in the edge's canonical order.
     let edge_g = |f: usize, k: usize| -> (f64, f64) {
         let (ga, gb) = (g[3 * f + k], g[3 * f + (k + 1) % 3]);
@@ -308,8 +304,15 @@ fn emit_segments(surface: &Surface, eye: Eye) -> Vec<Segment> {
     let mut segments = Vec::new();
 
     // Interpolated occluding contours: the zero set of g inside each face.
-    for f in 0..surface.triangles.len() {
-        let mut ends: Vec<(Node, DVec3)> = Vec::with_capacity(2);
+    for (f, corner_g) in g.chunks_exact(3).enumerate() {
+        // A face whose corners agree in sign has no crossing (most faces, in any view); one
+        // whose corners disagree has exactly two.
+        let front = corner_g.iter().filter(|&&x| x >= 0.0).count();
+        if front == 0 || front == 3 {
+            continue;
+        }
+        let mut ends = [(Node::Vertex(0), DVec3::ZERO); 2];
+        let mut found = 0;
         for k in 0..3 {
             let e = surface.face_edges[f][k];
             let edge = &surface.edges[e as usize];
@@ -322,24 +325,26 @@ fn emit_segments(surface: &Surface, eye: Eye) -> Vec<Segment> {
                 } else {
                     Node::FaceEdgePoint((3 * f + k) as u32)
                 };
-                ends.push((node, point));
+                ends[found] = (node, point);
+                found += 1;
             }
         }
-        if let [(n0, p0), (n1, p1)] = ends[..] {
-            segments.push(Segment {
-                nodes: [n0, n1],
-                points: [p0, p1],
-                kind: CurveKind::Silhouette,
-                support: Support::Face(f as u32),
-            });
-        }
+        let [(n0, p0), (n1, p1)] = ends;
+        segments.push(Segment {
+            nodes: [n0, n1],
+            points: [p0, p1],
+            kind: CurveKind::Silhouette,
+            support: Support::Face(f as u32),
+        });
     }
 
     // Feature edges. A sharp edge is a silhouette where its two sides disagree in the sign
     // of g (one front-, one back-facing) and a crease elsewhere; it is split at each side's
     // zero crossing, the very node where that side's interpolated contour ends, so the
     // occluding contour runs on along the crease instead of breaking into fragments.
-    for (e, edge) in surface.edges.iter().enumerate() {
+    for &e in &surface.feature_edges {
+        let e = e as usize;
+        let edge = &surface.edges[e];
         let (pa, pb) = (surface.position(edge.v[0]), surface.position(edge.v[1]));
         let whole = |kind| Segment {
             nodes: [Node::Vertex(edge.v[0]), Node::Vertex(edge.v[1])],
@@ -393,32 +398,42 @@ fn emit_segments(surface: &Surface, eye: Eye) -> Vec<Segment> {
 /// `corner_angle`, in 3D and in the image; otherwise the node is a junction, an end or a corner. A crease
 /// ending on a silhouette therefore stops there while the silhouette runs on.
 fn chain_segments(segments: &[Segment], camera: &Camera, corner_angle: f64) -> Vec<Chain> {
-    // Sorted by node, then kind: the segments of one kind at a node are one binary-searched
-    // slice, so a node where thousands of segments meet costs no more than any other.
-    let rank = |kind: CurveKind| kind as u8;
-    let mut incidence: Vec<(Node, u8, u32)> = segments
+    // Sorted by node, then kind, the segment ends of one kind at a node are adjacent. A chain
+    // passes only a node where exactly two of them meet, so each end keeps the other segment
+    // of such a pair: one lookup per step, and a node where thousands of segments meet costs
+    // no more than any other.
+    const NONE: u32 = u32::MAX;
+    let key = |node: Node, kind: CurveKind| -> u64 {
+        let (tag, id) = match node {
+            Node::Vertex(v) => (0, v),
+            Node::EdgePoint(e) => (1, e),
+            Node::FaceEdgePoint(c) => (2, c),
+        };
+        (tag << 34) | (u64::from(id) << 2) | kind as u64
+    };
+    let mut incidence: Vec<(u64, u32)> = segments
         .iter()
         .enumerate()
-        .flat_map(|(i, s)| {
-            [(s.nodes[0], rank(s.kind), i as u32), (s.nodes[1], rank(s.kind), i as u32)]
-        })
+        .flat_map(|(i, s)| s.nodes.map(|node| (key(node, s.kind), i as u32)))
         .collect();
     incidence.sort_unstable();
-    let at_node = |node: Node, kind: u8| -> &[(Node, u8, u32)] {
-        let lo = incidence.partition_point(|&(n, k, _)| (n, k) < (node, kind));
-        let hi = incidence.partition_point(|&(n, k, _)| (n, k) <= (node, kind));
-        &incidence[lo..hi]
-    };
+    let mut partner = vec![[NONE; 2]; segments.len()];
+    for group in incidence.chunk_by(|a, b| a.0 == b.0) {
+        if let &[(k, s0), (_, s1)] = group {
+            for (s, other) in [(s0, s1), (s1, s0)] {
+                let seg = &segments[s as usize];
+                let end = usize::from(key(seg.nodes[0], seg.kind) != k);
+                partner[s as usize][end] = other;
+            }
+        }
+    }
     let cos_corner = corner_angle.cos();
     // The other segment through `node` if the chain may continue there from `from`.
     let continue_through = |node: Node, from: u32| -> Option<u32> {
-        let kind = segments[from as usize].kind;
-        let &[(_, _, s0), (_, _, s1)] = at_node(node, rank(kind)) else {
-            return None;
-        };
-        let next = if s0 == from { s1 } else { s0 };
-        if next == from {
-            return None; // a one-segment loop
+        let end = usize::from(segments[from as usize].nodes[0] != node);
+        let next = partner[from as usize][end];
+        if next == NONE || next == from {
+            return None; // a junction or an end, or a one-segment loop
         }
         let (a, b) = (&segments[from as usize], &segments[next as usize]);
         if let Node::Vertex(_) = node {

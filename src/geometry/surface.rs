@@ -95,6 +95,9 @@ pub struct Surface {
     pub face_edges: Vec<[u32; 3]>,
     /// Every edge once, indexed by `face_edges`.
     pub edges: Vec<Edge>,
+    /// The edges that are not [`EdgeClass::Smooth`], ascending: the only ones a view draws
+    /// as feature lines (1.5% of the bunny's), so a view need not scan every edge.
+    pub feature_edges: Vec<u32>,
     /// One normal per face corner (`3·f + k`), averaged only within a smooth group.
     pub corner_normals: Vec<DVec3>,
     /// Longest edge of each face, used to scale visibility tolerances locally.
@@ -140,6 +143,9 @@ impl Surface {
         }
         let Topology { triangles, face_normals, face_edges, edges } =
             Topology::of(&mesh, params, cancel)?;
+        let feature_edges = (0..edges.len() as u32)
+            .filter(|&e| edges[e as usize].class != EdgeClass::Smooth)
+            .collect();
         let corner_normals =
             split_normals(&mesh.positions, &triangles, &face_normals, &face_edges, &edges);
         cancel.check()?;
@@ -158,6 +164,7 @@ impl Surface {
             face_normals,
             face_edges,
             edges,
+            feature_edges,
             corner_normals,
             face_size,
             mesh_diagonal,
