@@ -217,6 +217,10 @@ fn extend(curve: &mut ContourCurve, samples: &[(DVec2, DVec3)]) {
     }
 }
 
+/// Most short curves whose neighbourhoods [`drop_isolated`] finds by scanning every sample of
+/// the long ones rather than through an R-tree of them.
+const SHORT_CURVES_WITHOUT_TREE: usize = 8;
+
 /// Drops curves shorter than `min_length_px` unless they show an occlusion (an end where
 /// something starts hiding the curve, within `touch_px` of a curve at least that long: a
 /// T-junction) or are a piece of the object's outline (`on_outline`): a short dash of the
@@ -232,19 +236,27 @@ fn drop_isolated(
         .iter()
         .map(|v| ArcLength::new(&v.curve.points_px).total() >= min_length_px)
         .collect();
-    let tree = RTree::bulk_load(
-        curves
-            .iter()
-            .zip(&long)
-            .filter(|(_, long)| **long)
-            .flat_map(|(v, _)| v.curve.points_px.iter().map(|p| [p.x, p.y]))
-            .collect(),
-    );
+    let samples: Vec<[f64; 2]> = curves
+        .iter()
+        .zip(&long)
+        .filter(|(_, long)| **long)
+        .flat_map(|(v, _)| v.curve.points_px.iter().map(|p| [p.x, p.y]))
+        .collect();
+    // Only the short curves ask what lies near them, three points each. A view has a
+    // handful: looking at every sample answers them sooner than building the tree would.
+    let short = long.iter().filter(|&&long| !long).count();
+    let tree = (short > SHORT_CURVES_WITHOUT_TREE).then(|| RTree::bulk_load(samples.clone()));
     // Samples are at most `l` apart: a point within `touch_px` of a curve is within this
     // of one of its samples.
     let reach = touch_px + 0.5 * touch_px.min(min_length_px);
-    let touches =
-        |p: &DVec2| tree.locate_within_distance([p.x, p.y], reach * reach).next().is_some();
+    let touches = |p: &DVec2| match &tree {
+        Some(tree) => tree.locate_within_distance([p.x, p.y], reach * reach).next().is_some(),
+        // The tree's squared distance, term for term.
+        None => samples.iter().any(|q| {
+            let (dx, dy) = (q[0] - p.x, q[1] - p.y);
+            dx * dx + dy * dy <= reach * reach
+        }),
+    };
     curves
         .into_iter()
         .zip(long)

@@ -7,7 +7,7 @@
 //! nodes of degree two → cast rays to find the visible arc-length intervals → resample
 //! every visible interval at `l` with the 3D surface point of each sample.
 
-use glam::{DVec2, DVec3};
+use glam::{DMat4, DVec2, DVec3};
 use serde::{Deserialize, Serialize};
 
 use super::resample::{ArcLength, sample_count, sample_positions};
@@ -166,9 +166,9 @@ impl Contours {
 
     /// The same drawing with every `points3d` mapped by `model` (an affine map), e.g. from
     /// a mesh file's coordinates into the world it is placed in.
-    pub fn transformed(&self, model: glam::DMat4) -> Contours {
+    pub fn transformed(&self, model: DMat4) -> Contours {
         let mut out = self.clone();
-        if model != glam::DMat4::IDENTITY {
+        if model != DMat4::IDENTITY {
             for curve in &mut out.curves {
                 curve.points3d.iter_mut().for_each(|p| *p = model.transform_point3(*p));
             }
@@ -247,11 +247,12 @@ pub fn extract_contours(
     cancel.check()?;
     let chains = chain_segments(&segments, camera, params.corner_angle_deg.to_radians());
     cancel.check()?;
-    let view = ViewContext { surface, camera, eye, params, spacing_px, cancel };
+    let clip = camera.matrix();
+    let view = ViewContext { surface, camera, clip, eye, params, spacing_px, cancel };
     let mut projected = Vec::new();
     let mut estimated = 0u64;
     for chain in chains {
-        for piece in split_outside_depth_range(chain, camera) {
+        for piece in split_outside_depth_range(chain, clip) {
             let proj = view.project(piece);
             let total = proj.arc.total();
             if total < params.min_curve_intervals * spacing_px {
@@ -514,12 +515,12 @@ fn chain_segments(segments: &[Segment], camera: &Camera, corner_angle: f64) -> V
 /// Cuts a chain where it leaves the camera's depth range (in front of the near plane, behind
 /// the eye, past the far plane). No sample there is visible, and a point just in front of the
 /// eye projects arbitrarily far: the chain's length in the image would mean nothing.
-fn split_outside_depth_range(chain: Chain, camera: &Camera) -> Vec<Chain> {
+fn split_outside_depth_range(chain: Chain, clip: DMat4) -> Vec<Chain> {
     let in_range: Vec<bool> = chain
         .points
         .iter()
         .map(|&p| {
-            let clip = camera.clip(p);
+            let clip = clip * p.extend(1.0);
             clip.w > 1e-9 && clip.z.abs() <= clip.w
         })
         .collect();
@@ -603,6 +604,8 @@ fn runs_of(values: &[bool], closed: bool) -> Vec<(usize, usize, bool)> {
 struct ViewContext<'a> {
     surface: &'a Surface,
     camera: &'a Camera,
+    /// `camera.matrix()`, multiplied out once: every sample is taken to clip space.
+    clip: DMat4,
     eye: Eye,
     params: &'a ContourParams,
     spacing_px: f64,
@@ -646,7 +649,7 @@ impl ViewContext<'_> {
     /// [`ViewContext::visible_at`] with the tolerance scaled by `slack`.
     fn visible_within(&self, proj: &Projected, s: f64, slack: f64) -> bool {
         let (_, p, seg) = proj.at(s);
-        let clip = self.camera.clip(p);
+        let clip = self.clip * p.extend(1.0);
         if !(clip.w > 0.0) || (clip.z / clip.w).abs() > 1.0 {
             return false; // outside the near/far range
         }
@@ -683,7 +686,7 @@ impl ViewContext<'_> {
     fn background_at(&self, px: DVec2) -> bool {
         let size = DVec2::new(self.camera.image.width as f64, self.camera.image.height as f64);
         let ndc = DVec2::new(2.0 * px.x / size.x - 1.0, 1.0 - 2.0 * px.y / size.y);
-        let inverse = self.camera.matrix().inverse();
+        let inverse = self.clip.inverse();
         let unproject = |z: f64| {
             let h = inverse * glam::DVec4::new(ndc.x, ndc.y, z, 1.0);
             (h.w.abs() > 1e-300).then(|| h.truncate() / h.w)
@@ -702,7 +705,7 @@ impl ViewContext<'_> {
         let mut px = Vec::with_capacity(chain.points.len());
         let mut w = Vec::with_capacity(chain.points.len());
         for &p in &chain.points {
-            let clip = self.camera.clip(p);
+            let clip = self.clip * p.extend(1.0);
             // split_outside_depth_range guarantees w > 0 here.
             px.push(self.camera.clip_to_px(clip).unwrap_or(DVec2::ZERO));
             w.push(clip.w);
