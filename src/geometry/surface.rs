@@ -203,18 +203,23 @@ impl Topology {
             })
             .collect();
         let sharp = params.sharp_angle_deg.to_radians();
-        let bends = dihedral_angles(&triangles, &face_normals, &edges_raw);
+        // An edge whose cosine is clearly above the angle's is smooth without its arccosine,
+        // which most edges of a smooth mesh then never need.
+        let clearly_smooth = (sharp >= 0.0).then(|| sharp.cos() + 1e-9);
+        let cosines = dihedral_cosines(&triangles, &face_normals, &edges_raw);
         let mut edges: Vec<Edge> = edges_raw
             .iter()
             .enumerate()
             .map(|(i, e)| {
-                let class = match e.faces.len() {
+                let class = match e.count {
                     1 => EdgeClass::Boundary,
-                    2 => match bends[i] {
+                    2 => match cosines[i] {
                         None => EdgeClass::Sharp, // the two faces disagree in orientation
-                        Some(bend) if bend <= sharp => EdgeClass::Smooth,
-                        Some(bend) => {
-                            let beside = bend_beside(&face_edges, &edges_raw, &bends, i);
+                        Some(cos) if clearly_smooth.is_some_and(|c| cos > c) => EdgeClass::Smooth,
+                        Some(cos) if cos.acos() <= sharp => EdgeClass::Smooth,
+                        Some(cos) => {
+                            let bend = cos.acos();
+                            let beside = bend_beside(&face_edges, &edges_raw, &cosines, i);
                             if params.crease_contrast > 0.0
                                 && bend < params.crease_contrast * beside
                             {
@@ -226,12 +231,7 @@ impl Topology {
                     },
                     _ => EdgeClass::NonManifold,
                 };
-                Edge {
-                    v: e.v,
-                    faces: [e.faces[0], *e.faces.get(1).unwrap_or(&e.faces[0])],
-                    face_count: e.faces.len() as u32,
-                    class,
-                }
+                Edge { v: e.v, faces: e.faces, face_count: e.count, class }
             })
             .collect();
         if params.min_crease_length_norm > 0.0 {
@@ -243,9 +243,9 @@ impl Topology {
     }
 }
 
-/// The dihedral angle of every manifold edge whose two faces are consistently oriented,
-/// radians (0 for coplanar faces); `None` for the others.
-fn dihedral_angles(
+/// The cosine of the dihedral angle of every manifold edge whose two faces are consistently
+/// oriented (1 for coplanar faces, clamped to [-1, 1]); `None` for the others.
+fn dihedral_cosines(
     triangles: &[[u32; 3]],
     face_normals: &[DVec3],
     edges: &[RawEdge],
@@ -253,11 +253,14 @@ fn dihedral_angles(
     edges
         .iter()
         .map(|e| {
-            let [f0, f1] = e.faces[..] else { return None };
+            if e.count != 2 {
+                return None;
+            }
+            let [f0, f1] = e.faces;
             let consistent =
                 traverses(&triangles[f0 as usize], e.v) != traverses(&triangles[f1 as usize], e.v);
             let cos = face_normals[f0 as usize].dot(face_normals[f1 as usize]).clamp(-1.0, 1.0);
-            consistent.then(|| cos.acos())
+            consistent.then_some(cos)
         })
         .collect()
 }
@@ -269,7 +272,7 @@ fn dihedral_angles(
 fn bend_beside(
     face_edges: &[[u32; 3]],
     edges: &[RawEdge],
-    bends: &[Option<f64>],
+    cosines: &[Option<f64>],
     edge: usize,
 ) -> f64 {
     // A boundary beside the edge says nothing of the bend; an unoriented or non-manifold
@@ -277,12 +280,12 @@ fn bend_beside(
     let side = |f: u32| -> f64 {
         let min = face_edges[f as usize]
             .iter()
-            .filter(|&&other| other as usize != edge && edges[other as usize].faces.len() != 1)
-            .map(|&other| bends[other as usize].unwrap_or(std::f64::consts::PI))
+            .filter(|&&other| other as usize != edge && edges[other as usize].count != 1)
+            .map(|&other| cosines[other as usize].map_or(std::f64::consts::PI, f64::acos))
             .fold(f64::INFINITY, f64::min);
         if min.is_finite() { min } else { 0.0 }
     };
-    edges[edge].faces.iter().take(2).map(|&f| side(f)).fold(0.0, f64::max)
+    edges[edge].faces.iter().map(|&f| side(f)).fold(0.0, f64::max)
 }
 
 /// The root of `x` in a union-find forest, halving the path on the way.
@@ -319,7 +322,10 @@ fn smooth_short_creases(edges: &mut [Edge], positions: &[DVec3], min_length: f64
 
 struct RawEdge {
     v: [u32; 2],
-    faces: Vec<u32>,
+    /// The first two incident faces, ascending; the first twice at a boundary.
+    faces: [u32; 2],
+    /// How many faces share the edge.
+    count: u32,
 }
 
 /// Does the triangle traverse the (sorted) edge `v` in the direction v[0] → v[1]?
@@ -328,26 +334,49 @@ fn traverses(tri: &[u32; 3], v: [u32; 2]) -> bool {
 }
 
 fn build_edges(triangles: &[[u32; 3]]) -> (Vec<RawEdge>, Vec<[u32; 3]>) {
-    // Sort (min, max, face, k) half-edges so equal edges are adjacent: faster and leaner than
-    // a hash map on large meshes.
-    let mut half: Vec<(u32, u32, u32, u8)> = Vec::with_capacity(triangles.len() * 3);
+    // Half-edges bucketed by their smaller vertex (a counting sort), each bucket then sorted
+    // by the larger one: equal edges become adjacent, in (min, max) order and with their
+    // faces ascending (a bucket is filled face by face and its sort is stable). Faster and
+    // leaner than a hash map or one sort of every half-edge on large meshes.
+    let vertices = triangles.iter().flatten().max().map_or(0, |&v| v as usize + 1);
+    let mut start = vec![0u32; vertices + 1];
+    for t in triangles {
+        for k in 0..3 {
+            start[t[k].min(t[(k + 1) % 3]) as usize + 1] += 1;
+        }
+    }
+    for v in 0..vertices {
+        start[v + 1] += start[v];
+    }
+    // (max, face, corner k) in each bucket.
+    let mut half = vec![(0u32, 0u32, 0u8); triangles.len() * 3];
+    let mut next = start.clone();
     for (f, t) in triangles.iter().enumerate() {
         for k in 0..3 {
             let (a, b) = (t[k], t[(k + 1) % 3]);
-            half.push((a.min(b), a.max(b), f as u32, k as u8));
+            let slot = &mut next[a.min(b) as usize];
+            half[*slot as usize] = (a.max(b), f as u32, k as u8);
+            *slot += 1;
         }
     }
-    half.sort_unstable();
     let mut edges: Vec<RawEdge> = Vec::with_capacity(half.len() / 2 + 1);
     let mut face_edges = vec![[0u32; 3]; triangles.len()];
-    for (a, b, f, k) in half {
-        let same = edges.last().is_some_and(|e| e.v == [a, b]);
-        if !same {
-            edges.push(RawEdge { v: [a, b], faces: Vec::with_capacity(2) });
+    for a in 0..vertices {
+        let bucket = &mut half[start[a] as usize..start[a + 1] as usize];
+        bucket.sort_by_key(|&(b, _, _)| b);
+        for &(b, f, k) in bucket.iter() {
+            let v = [a as u32, b];
+            match edges.last_mut() {
+                Some(e) if e.v == v => {
+                    if e.count == 1 {
+                        e.faces[1] = f;
+                    }
+                    e.count += 1;
+                }
+                _ => edges.push(RawEdge { v, faces: [f, f], count: 1 }),
+            }
+            face_edges[f as usize][k as usize] = (edges.len() - 1) as u32;
         }
-        let id = edges.len() - 1;
-        edges[id].faces.push(f);
-        face_edges[f as usize][k as usize] = id as u32;
     }
     (edges, face_edges)
 }
@@ -367,7 +396,7 @@ fn orient_consistently(triangles: &mut [[u32; 3]], edges: &[RawEdge], face_edges
         while let Some(f) = queue.pop_front() {
             for &e in &face_edges[f] {
                 let edge = &edges[e as usize];
-                if edge.faces.len() != 2 {
+                if edge.count != 2 {
                     continue;
                 }
                 let g = if edge.faces[0] as usize == f { edge.faces[1] } else { edge.faces[0] }

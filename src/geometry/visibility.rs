@@ -53,7 +53,10 @@ impl RayCaster {
         // obvhs's own builder (PLOC) makes a chain as deep as the input from many heavily
         // overlapping triangles (30 000 near-copies of one face: a minute, then a stack
         // overflow in its recursive conversion); a median split always halves.
-        let bvh = bvh2_to_cwbvh(&median_split_bvh2(&tris), 3, true, false);
+        let tree = median_split_bvh2(&tris);
+        // Children unordered: a visible sample's ray (most are) visits every node it crosses
+        // whatever their order, and ordering them is a fifth of the conversion.
+        let bvh = bvh2_to_cwbvh(&tree, 3, false, false);
         // Reorder triangles to the BVH's primitive order for cache-friendly traversal.
         let face_of: Vec<u32> = bvh.primitive_indices.clone();
         let ordered = face_of.iter().map(|&i| tris[i as usize]).collect();
@@ -96,30 +99,31 @@ impl RayCaster {
 /// median centroid along the longest axis of their centroids' bounds. Depth ⌈log2 n⌉ whatever
 /// the input (equal centroids still split in half), O(n log n) time, an explicit stack.
 fn median_split_bvh2(tris: &[Triangle]) -> Bvh2 {
+    if tris.is_empty() {
+        let root = Bvh2Node { aabb: Aabb::empty(), ..Bvh2Node::default() };
+        return Bvh2 { nodes: vec![root], ..Bvh2::default() };
+    }
     let boxes: Vec<Aabb> = tris.iter().map(Triangle::aabb).collect();
-    let centroids: Vec<Vec3A> = boxes.iter().map(Aabb::center).collect();
-    let mut order: Vec<u32> = (0..tris.len() as u32).collect();
+    // Each centroid beside its triangle's index: the splits read and move them together.
+    let mut order: Vec<(Vec3A, u32)> =
+        boxes.iter().zip(0..).map(|(b, i)| (b.center(), i)).collect();
     let mut nodes = vec![Bvh2Node::default()];
     // (node, first, end) over `order`.
     let mut stack = vec![(0usize, 0usize, tris.len())];
     while let Some((node, lo, hi)) = stack.pop() {
         let part = &mut order[lo..hi];
-        let (mut bounds, mut spread) = (Aabb::empty(), Aabb::empty());
-        for &i in part.iter() {
-            bounds = bounds.union(&boxes[i as usize]);
-            spread.extend(centroids[i as usize]);
-        }
-        nodes[node].aabb = bounds;
         if part.len() <= 1 {
             nodes[node].prim_count = part.len() as u32;
             nodes[node].first_index = lo as u32;
             continue;
         }
+        let mut spread = Aabb::empty();
+        for &(centroid, _) in part.iter() {
+            spread.extend(centroid);
+        }
         let axis = spread.largest_axis();
         let half = part.len() / 2;
-        part.select_nth_unstable_by(half, |&a, &b| {
-            centroids[a as usize][axis].total_cmp(&centroids[b as usize][axis])
-        });
+        part.select_nth_unstable_by(half, |a, b| a.0[axis].total_cmp(&b.0[axis]));
         let first = nodes.len();
         nodes.extend([Bvh2Node::default(); 2]);
         nodes[node].prim_count = 0;
@@ -127,5 +131,17 @@ fn median_split_bvh2(tris: &[Triangle]) -> Bvh2 {
         stack.push((first, lo, lo + half));
         stack.push((first + 1, lo + half, hi));
     }
-    Bvh2 { nodes, primitive_indices: order, ..Bvh2::default() }
+    // Bounds bottom-up, each node's from its children's rather than from all its triangles':
+    // children come after their parent, so a backward pass meets them first.
+    for i in (0..nodes.len()).rev() {
+        let node = nodes[i];
+        nodes[i].aabb = if node.is_leaf() {
+            boxes[order[node.first_index as usize].1 as usize]
+        } else {
+            let first = node.first_index as usize;
+            nodes[first].aabb.union(&nodes[first + 1].aabb)
+        };
+    }
+    let primitive_indices = order.into_iter().map(|(_, i)| i).collect();
+    Bvh2 { nodes, primitive_indices, ..Bvh2::default() }
 }
