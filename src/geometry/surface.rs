@@ -448,22 +448,36 @@ fn split_normals(
             }
         }
     }
-    let mut sums = vec![DVec3::ZERO; n];
+    // Each group numbered in order of its first corner: its sum then lives in an array of
+    // groups (about one per vertex) rather than of corners, which stays in cache.
+    const NONE: u32 = u32::MAX;
+    let mut group_of_root = vec![NONE; n];
+    let mut group = Vec::with_capacity(n);
+    let mut groups = 0;
+    for c in 0..n as u32 {
+        let slot = &mut group_of_root[find(&mut parent, c) as usize];
+        if *slot == NONE {
+            *slot = groups;
+            groups += 1;
+        }
+        group.push(*slot);
+    }
+    let mut sums = vec![DVec3::ZERO; groups as usize];
     for (f, t) in triangles.iter().enumerate() {
         for k in 0..3 {
             let p = positions[t[k] as usize];
             let (u, w) =
                 (positions[t[(k + 1) % 3] as usize] - p, positions[t[(k + 2) % 3] as usize] - p);
             let angle = u.angle_between(w);
-            let root = find(&mut parent, (3 * f + k) as u32) as usize;
-            sums[root] += face_normals[f] * if angle.is_finite() { angle } else { 0.0 };
+            sums[group[3 * f + k] as usize] +=
+                face_normals[f] * if angle.is_finite() { angle } else { 0.0 };
         }
     }
-    (0..n)
-        .map(|c| {
-            let root = find(&mut parent, c as u32) as usize;
-            let s = sums[root];
-            if s.length_squared() > 0.0 { s.normalize() } else { face_normals[c / 3] }
-        })
+    let normals: Vec<Option<DVec3>> =
+        sums.iter().map(|s| (s.length_squared() > 0.0).then(|| s.normalize())).collect();
+    group
+        .iter()
+        .enumerate()
+        .map(|(c, &g)| normals[g as usize].unwrap_or(face_normals[c / 3]))
         .collect()
 }
