@@ -146,8 +146,7 @@ impl Surface {
         let feature_edges = (0..edges.len() as u32)
             .filter(|&e| edges[e as usize].class != EdgeClass::Smooth)
             .collect();
-        let corner_normals =
-            split_normals(&mesh.positions, &triangles, &face_normals, &face_edges, &edges);
+        let corner_normals = split_normals(&mesh.positions, &triangles, &face_normals, &edges);
         cancel.check()?;
         let face_size = triangles
             .iter()
@@ -421,7 +420,6 @@ fn split_normals(
     positions: &[DVec3],
     triangles: &[[u32; 3]],
     face_normals: &[DVec3],
-    face_edges: &[[u32; 3]],
     edges: &[Edge],
 ) -> Vec<DVec3> {
     let n = triangles.len() * 3;
@@ -430,26 +428,20 @@ fn split_normals(
         let t = triangles[f as usize];
         3 * f + (0..3).find(|&k| t[k] == v).unwrap_or(0) as u32
     };
-    for (f, fe) in face_edges.iter().enumerate() {
-        for &e in fe {
-            let edge = &edges[e as usize];
-            // Visit each smooth edge once, from its first face.
-            if edge.class != EdgeClass::Smooth || edge.faces[0] as usize != f {
-                continue;
-            }
-            for &v in &edge.v {
-                let (a, b) = (
-                    find(&mut parent, corner_of(edge.faces[0], v)),
-                    find(&mut parent, corner_of(edge.faces[1], v)),
-                );
-                if a != b {
-                    parent[a as usize] = b;
-                }
+    for edge in edges.iter().filter(|e| e.class == EdgeClass::Smooth) {
+        for &v in &edge.v {
+            let (a, b) = (
+                find(&mut parent, corner_of(edge.faces[0], v)),
+                find(&mut parent, corner_of(edge.faces[1], v)),
+            );
+            if a != b {
+                parent[a as usize] = b;
             }
         }
     }
-    // Each group numbered in order of its first corner: its sum then lives in an array of
-    // groups (about one per vertex) rather than of corners, which stays in cache.
+    // Each group numbered in order of its first corner, whichever corner the unions made its
+    // root: its sum then lives in an array of groups (about one per vertex) rather than of
+    // corners, which stays in cache.
     const NONE: u32 = u32::MAX;
     let mut group_of_root = vec![NONE; n];
     let mut group = Vec::with_capacity(n);

@@ -104,9 +104,10 @@ fn median_split_bvh2(tris: &[Triangle]) -> Bvh2 {
         return Bvh2 { nodes: vec![root], ..Bvh2::default() };
     }
     let boxes: Vec<Aabb> = tris.iter().map(Triangle::aabb).collect();
-    // Each centroid beside its triangle's index: the splits read and move them together.
-    let mut order: Vec<(Vec3A, u32)> =
-        boxes.iter().zip(0..).map(|(b, i)| (b.center(), i)).collect();
+    // Each centroid beside its triangle's index, 16 bytes: the splits read and move them
+    // together.
+    let mut order: Vec<([f32; 3], u32)> =
+        boxes.iter().zip(0..).map(|(b, i)| (b.center().to_array(), i)).collect();
     let mut nodes = vec![Bvh2Node::default()];
     // (node, first, end) over `order`.
     let mut stack = vec![(0usize, 0usize, tris.len())];
@@ -119,7 +120,7 @@ fn median_split_bvh2(tris: &[Triangle]) -> Bvh2 {
         }
         let mut spread = Aabb::empty();
         for &(centroid, _) in part.iter() {
-            spread.extend(centroid);
+            spread.extend(Vec3A::from_array(centroid));
         }
         let axis = spread.largest_axis();
         let half = part.len() / 2;
