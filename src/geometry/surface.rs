@@ -141,13 +141,29 @@ impl Surface {
             mesh = Mesh { positions, triangles, ..mesh };
             cancel.check()?;
         }
-        let Topology { triangles, face_normals, face_edges, edges } =
-            Topology::of(&mesh, params, cancel)?;
+        let oriented = Oriented::of(&mesh, cancel)?;
+        // The BVH (half the preparation of a large mesh) needs only the oriented faces: it is
+        // built on a second thread while this one classifies the edges and sums the normals.
+        let bvh_faces = oriented.triangles.clone();
+        let (ray_caster, prepared) = std::thread::scope(|scope| {
+            let bvh = scope.spawn(|| RayCaster::new(&mesh.positions, &bvh_faces));
+            let prepared = Topology::classify(oriented, &mesh, params, cancel).map(|topology| {
+                let corner_normals = split_normals(
+                    &mesh.positions,
+                    &topology.triangles,
+                    &topology.face_normals,
+                    &topology.edges,
+                );
+                (topology, corner_normals)
+            });
+            let ray_caster = bvh.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic));
+            (ray_caster, prepared)
+        });
+        let (Topology { triangles, face_normals, face_edges, edges }, corner_normals) = prepared?;
+        cancel.check()?;
         let feature_edges = (0..edges.len() as u32)
             .filter(|&e| edges[e as usize].class != EdgeClass::Smooth)
             .collect();
-        let corner_normals = split_normals(&mesh.positions, &triangles, &face_normals, &edges);
-        cancel.check()?;
         let face_size = triangles
             .iter()
             .map(|t| {
@@ -155,7 +171,6 @@ impl Surface {
                 a.distance(b).max(b.distance(c)).max(c.distance(a))
             })
             .collect();
-        let ray_caster = RayCaster::new(&mesh.positions, &triangles);
         let mesh_diagonal = mesh.bbox_diagonal();
         Ok(Self {
             mesh,
@@ -187,13 +202,38 @@ struct Topology {
     edges: Vec<Edge>,
 }
 
-impl Topology {
-    fn of(mesh: &Mesh, params: SurfaceParams, cancel: &CancelFlag) -> Result<Self, Cancelled> {
+/// A mesh's faces oriented consistently, with their edges: the first step of a
+/// [`Topology`], and all the BVH needs.
+struct Oriented {
+    triangles: Vec<[u32; 3]>,
+    edges_raw: Vec<RawEdge>,
+    face_edges: Vec<[u32; 3]>,
+}
+
+impl Oriented {
+    fn of(mesh: &Mesh, cancel: &CancelFlag) -> Result<Self, Cancelled> {
         let mut triangles = mesh.triangles.clone();
         let (edges_raw, face_edges) = build_edges(&triangles);
         cancel.check()?;
         orient_consistently(&mut triangles, &edges_raw, &face_edges);
         cancel.check()?;
+        Ok(Self { triangles, edges_raw, face_edges })
+    }
+}
+
+impl Topology {
+    fn of(mesh: &Mesh, params: SurfaceParams, cancel: &CancelFlag) -> Result<Self, Cancelled> {
+        Self::classify(Oriented::of(mesh, cancel)?, mesh, params, cancel)
+    }
+
+    /// Face normals and every edge's class (smooth, sharp, boundary, non-manifold).
+    fn classify(
+        oriented: Oriented,
+        mesh: &Mesh,
+        params: SurfaceParams,
+        cancel: &CancelFlag,
+    ) -> Result<Self, Cancelled> {
+        let Oriented { triangles, edges_raw, face_edges } = oriented;
         let face_normals: Vec<DVec3> = triangles
             .iter()
             .map(|t| {
