@@ -88,9 +88,10 @@ fn training_over_the_budget_is_refused_with_the_estimate_and_its_drivers() {
     }
     server.assert_healthy("the issue's config");
     // Over the memory budget alone, from the training view's contour samples: wide
-    // augmentation multiplies them.
+    // augmentation on the full batch multiplies them (one view per iteration would not).
     let wide = r#"{"mlp": {"width": 1024, "hidden_layers": 16}, "initial": {"iterations": 1},
         "augmentation": {"rounds": [{"range_deg": 100, "step_deg": 1,
+                                     "views_per_iteration": null,
                                      "optim": {"iterations": 1}}]}}"#;
     let detail = assert_problem(post_job(&server, &inputs, None, wide), 422, "wide augmentation");
     assert!(detail.contains("peak memory") && detail.contains("contour samples"), "{detail}");

@@ -12,22 +12,24 @@
 //! hidden layer (the linear output and its SiLU) until the backward pass; Adam keeps three
 //! copies of the parameters beside them. The constants are calibrated on the development
 //! machine with one libtorch thread by `examples/training_cost.rs`, which prints measured
-//! against estimated seconds and peak memory for a range of configurations.
+//! against estimated seconds and peak memory for a range of configurations (re-run for
+//! issue 16: estimates 1.0–4.4× the measured seconds, never under; every augmentation
+//! round is assumed to run, since whether one is skipped is measured only during training).
 
 use super::pipeline::TrainConfig;
 use super::train::OptimConfig;
 
 /// Multiply-adds per second of the MLP's forward and backward passes on one libtorch thread
 /// (measured by `examples/training_cost.rs`).
-pub const MULTIPLY_ADDS_PER_SECOND: f64 = 6.0e9;
+pub const MULTIPLY_ADDS_PER_SECOND: f64 = 2.5e10;
 /// Fixed cost of one Adam iteration (the loss graph's small tensors), seconds.
-pub const SECONDS_PER_ITERATION: f64 = 1.0e-3;
+pub const SECONDS_PER_ITERATION: f64 = 5.0e-4;
 /// Host-side cost of one sampled pair per iteration (random draws, index tensors, the depth
 /// term), seconds.
 pub const SECONDS_PER_SAMPLED_PAIR: f64 = 1.2e-7;
 /// Fixed cost of one hidden layer per iteration (its kernels' dispatch, forward and
 /// backward), seconds.
-pub const SECONDS_PER_LAYER_ITERATION: f64 = 1.5e-3;
+pub const SECONDS_PER_LAYER_ITERATION: f64 = 3.0e-4;
 /// Per-point elementwise work besides the MLP (projection, losses), in multiply-adds.
 const POINT_OVERHEAD_MULTIPLY_ADDS: f64 = 400.0;
 /// Adam's elementwise work per parameter and iteration, in multiply-adds.
@@ -99,9 +101,10 @@ pub fn estimate_training_cost(config: &TrainConfig, training_samples: usize) -> 
     let mut peak_samples = 0f64;
     for (optim, views, rendered) in stages(config) {
         let samples = (training_samples * views) as f64;
-        // Anchors on the curves and in the box, each with a partner (`optimise`).
+        // Anchors in the box and every anchor's partner (`optimise`; the anchors on the
+        // curves are samples, already in the pass).
         let smoothness_points =
-            if three_d { 4.0 * (optim.smoothness_pairs / 2).max(1) as f64 } else { 0.0 };
+            if three_d { 3.0 * (optim.smoothness_pairs / 2).max(1) as f64 } else { 0.0 };
         let sampled_pairs = if three_d {
             2.0 * smoothness_points + 2.0 * optim.depth_pairs.max(1) as f64
         } else {
@@ -122,7 +125,9 @@ pub fn estimate_training_cost(config: &TrainConfig, training_samples: usize) -> 
         if optim.iterations > 0 {
             peak_points = peak_points.max(points);
         }
-        peak_samples = peak_samples.max(samples);
+        // Every rotated view's pair is held (and batched) for the whole round, whatever
+        // share of them an iteration takes.
+        peak_samples = peak_samples.max((training_samples * (1 + rendered)) as f64).max(samples);
     }
     let activations = 4.0 * ACTIVATION_COPIES * peak_points * hidden_floats.max(1.0);
     let adam = 4.0 * 4.0 * parameters;
