@@ -179,7 +179,8 @@ fn dense_sphere_obj(n: usize) -> Vec<u8> {
 fn a_timed_out_render_frees_its_slot_and_the_next_render_succeeds() {
     let dir = temp_dir("render-timeout");
     // Train and upload with the default timeout, then restart with a 1 s one: the new process
-    // has nothing cached, so the render prepares the 500 000-face mesh under its timeout.
+    // has nothing cached, so the render prepares the 500 000-face mesh under its timeout, then
+    // draws it 73 times (a turntable; one view is well under a second since issue 16).
     let server = Server::start(dir.path(), &["--workers", "1"]);
     let (model_id, _) = trained_model(&server);
     let sphere = json(upload_mesh(&server, dense_sphere_obj(500), None));
@@ -189,7 +190,11 @@ fn a_timed_out_render_frees_its_slot_and_the_next_render_succeeds() {
         &["--request-timeout-secs", "1", "--render-concurrency", "1", "--workers", "1"],
     );
     let render = format!("/v1/models/{model_id}/render");
-    let slow = format!("{render}?mesh_id={}", sphere["id"].as_str().unwrap());
+    let slow = format!(
+        "/v1/models/{model_id}/turntable?mesh_id={}&azimuth_from_deg=-180&azimuth_to_deg=180\
+         &azimuth_step_deg=5",
+        sphere["id"].as_str().unwrap()
+    );
     let response = client().get(server.url(&slow)).send().unwrap();
     assert_problem(response, 408, "a render past the request timeout");
     wait_renders_idle(&server, Duration::from_secs(60));
