@@ -132,7 +132,6 @@ fn export(batch: &TrainingTensors, path: &Path) -> Result<serde_json::Value, Err
 /// The batches `timed`'s schedule trained on, exported into `dir`: the initial stage's
 /// full batch, then each round that trained, its views drawn by the trained model (the
 /// same sizes and structure as the run's own; the values do not change the work).
-#[allow(clippy::too_many_arguments)]
 fn export_schedule(
     name: &str,
     timed: &Timed,
