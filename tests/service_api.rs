@@ -388,7 +388,7 @@ fn repeated_renders_come_from_the_output_cache() {
     let cow_id = cow["id"].as_str().unwrap().to_string();
     // Another replica on the same database, its output cache room for a few SVG views.
     let replica_dir = temp_dir("output-cache-replica");
-    let database = format!("sqlite://{}", dir.path().join("hp.db").display());
+    let database = database_of(dir.path());
     let bound = 40_000;
     let replica = Server::start(
         replica_dir.path(),

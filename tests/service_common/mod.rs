@@ -352,6 +352,14 @@ fn block_on<F: Future>(future: F) -> F::Output {
     runtime.block_on(future)
 }
 
+/// The database a server started on `data_dir` uses (without `--database`): its PostgreSQL
+/// database under `HP_TEST_POSTGRES_URL`, else the SQLite file in the directory. A second
+/// replica passes it as `--database` to share the first one's data.
+pub fn database_of(data_dir: &Path) -> String {
+    postgres_database(data_dir)
+        .unwrap_or_else(|| format!("sqlite://{}", data_dir.join("hp.db").display()))
+}
+
 /// Runs one SQL statement on a stopped (or running) server's database, whichever backend it
 /// has: `sqlite_sql` on its SQLite file, `postgres_sql` on its PostgreSQL database, each with
 /// the string parameters `binds`. Returns the rows it changed.
@@ -367,8 +375,7 @@ pub fn execute_sql(data_dir: &Path, sqlite_sql: &str, postgres_sql: &str, binds:
             q.execute(&mut db).await.unwrap().rows_affected()
         }),
         None => block_on(async {
-            let url = format!("sqlite://{}", data_dir.join("hp.db").display());
-            let mut db = sqlx::SqliteConnection::connect(&url).await.unwrap();
+            let mut db = sqlx::SqliteConnection::connect(&database_of(data_dir)).await.unwrap();
             let mut q = sqlx::query(sqlite_sql);
             for b in binds {
                 q = q.bind(*b);
