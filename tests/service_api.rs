@@ -266,7 +266,7 @@ fn long_poll_waits_for_the_end_of_a_job() {
     let started = Instant::now();
     let still = get_json(&server, &format!("/v1/training-jobs/{id}?wait=2"));
     let waited = started.elapsed();
-    assert!(!finished(&still), "a 1500-iteration job is still going after 2 s: {still}");
+    assert!(!finished(&still), "a 3000-iteration job is still going after 2 s: {still}");
     assert!(
         waited >= Duration::from_millis(1900) && waited < Duration::from_secs(6),
         "answered at the bound: {waited:?}"

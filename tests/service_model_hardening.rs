@@ -112,6 +112,6 @@ fn training_over_the_budget_is_refused_with_the_estimate_and_its_drivers() {
     let dir = temp_dir("training-budget-low");
     let strict = Server::start(dir.path(), &["--max-training-seconds", "0.5"]);
     let detail = assert_problem(post_job(&strict, &inputs, None, LONG_CONFIG), 422, "strict");
-    assert!(detail.contains("initial.iterations 1500") && detail.contains("budget"), "{detail}");
+    assert!(detail.contains("initial.iterations 3000") && detail.contains("budget"), "{detail}");
     strict.assert_healthy("a strict budget");
 }

@@ -22,9 +22,9 @@ use serde_json::Value;
 /// Training that finishes in a couple of seconds.
 pub const QUICK_CONFIG: &str =
     r#"{"initial": {"iterations": 40}, "augmentation": {"enabled": false}}"#;
-/// Training that runs long enough to be interrupted (several seconds on spot).
+/// Training that runs long enough to be interrupted (several seconds on spot, since issue 16).
 pub const LONG_CONFIG: &str =
-    r#"{"initial": {"iterations": 1500}, "augmentation": {"enabled": false}}"#;
+    r#"{"initial": {"iterations": 3000}, "augmentation": {"enabled": false}}"#;
 
 pub struct Server {
     pub child: Child,
