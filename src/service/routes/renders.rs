@@ -543,17 +543,30 @@ async fn render(
 /// Whether the model (and the uploaded mesh) a cached output drew are still stored; the
 /// caches forget what is not.
 async fn still_stored(state: &AppState, output: &RenderedOutput) -> Result<bool, ServiceError> {
-    if !state.store.exists(Stored::Model, output.model.as_str()).await? {
-        state.cache.forget_model(&output.model);
-        return Ok(false);
+    Ok(model_still_stored(state, &output.model).await?
+        && match &output.mesh {
+            Some(mesh) => mesh_still_stored(state, mesh).await?,
+            None => true,
+        })
+}
+
+/// Whether a cached model is still stored: models never change, but another replica may have
+/// deleted this one; then every cache forgets it.
+async fn model_still_stored(state: &AppState, id: &ModelId) -> Result<bool, ServiceError> {
+    let stored = state.store.exists(Stored::Model, id.as_str()).await?;
+    if !stored {
+        state.cache.forget_model(id);
     }
-    if let Some(mesh) = &output.mesh
-        && !state.store.exists(Stored::Mesh, mesh.as_str()).await?
-    {
-        state.cache.forget_mesh(mesh);
-        return Ok(false);
+    Ok(stored)
+}
+
+/// [`model_still_stored`] for an uploaded mesh.
+async fn mesh_still_stored(state: &AppState, id: &MeshId) -> Result<bool, ServiceError> {
+    let stored = state.store.exists(Stored::Mesh, id.as_str()).await?;
+    if !stored {
+        state.cache.forget_mesh(id);
     }
-    Ok(true)
+    Ok(stored)
 }
 
 /// Whether the client's `If-None-Match` names the render already: the weak comparison of
@@ -726,12 +739,10 @@ async fn loaded_model(
     id: &ModelId,
     slot: &Slot,
 ) -> Result<Arc<RenderableModel>, ServiceError> {
-    if let Some(m) = state.cache.model(id) {
-        // Models never change, but another replica may have deleted this one.
-        if state.store.exists(Stored::Model, id.as_str()).await? {
-            return Ok(m);
-        }
-        state.cache.forget_model(id);
+    if let Some(m) = state.cache.model(id)
+        && model_still_stored(state, id).await?
+    {
+        return Ok(m);
     }
     let (hpm, sketch) = state
         .store
@@ -766,12 +777,10 @@ pub(super) async fn prepared_mesh(
     slot: &Slot,
     cancel: &CancelFlag,
 ) -> Result<Arc<Surface>, ServiceError> {
-    if let Some(s) = state.cache.mesh(id) {
-        // Meshes never change, but another replica may have deleted this one.
-        if state.store.exists(Stored::Mesh, id.as_str()).await? {
-            return Ok(s);
-        }
-        state.cache.forget_mesh(id);
+    if let Some(s) = state.cache.mesh(id)
+        && mesh_still_stored(state, id).await?
+    {
+        return Ok(s);
     }
     let obj = state
         .store
