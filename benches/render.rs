@@ -49,7 +49,7 @@ fn bench(c: &mut Criterion) {
     )
     .expect("training a benchmark model")
     .model;
-    let view = camera.with_view_offset(20.0, 0.0, norm.center());
+    let view = camera.with_view_offset(20.0, 0.0, norm.center(), DVec3::Y);
     c.bench_function("render/spot/1024", |b| {
         b.iter(|| {
             let contours = extract_default_contours(&surface, &view).unwrap();

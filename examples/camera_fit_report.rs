@@ -138,8 +138,8 @@ fn end_to_end(
         / chamfer(&analytic.polylines(), &strokes, l, diag).unwrap_or(f64::NAN);
     let mut novel = 0.0;
     for az in [-30.0, 30.0] {
-        let view = camera.with_view_offset(az, 0.0, norm.center());
-        let true_view = truth.with_view_offset(az, 0.0, norm.center());
+        let view = camera.with_view_offset(az, 0.0, norm.center(), surface.mesh.up.vector());
+        let true_view = truth.with_view_offset(az, 0.0, norm.center(), surface.mesh.up.vector());
         let seen = extract_default_contours(surface, &view)?;
         let true_seen = extract_default_contours(surface, &true_view)?;
         let artist = field.drawing(&true_seen, &true_view, &norm);

@@ -120,7 +120,12 @@ fn learned_gallery() -> Result<(), Box<dyn std::error::Error>> {
     draw(&spot, &camera, Some(&strokes), "learned-spot-training-view")?;
     draw(
         &spot,
-        &camera.with_view_offset(30.0, 0.0, spot.mesh.normalization.center()),
+        &camera.with_view_offset(
+            30.0,
+            0.0,
+            spot.mesh.normalization.center(),
+            spot.mesh.up.vector(),
+        ),
         None,
         "learned-spot-azimuth-30",
     )?;

@@ -150,7 +150,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let views: Vec<(f64, Camera, Contours)> = [-30.0, -15.0, 15.0, 30.0]
             .into_iter()
             .map(|az| {
-                let view = camera.with_view_offset(az, 0.0, norm.center());
+                let view =
+                    camera.with_view_offset(az, 0.0, norm.center(), surface.mesh.up.vector());
                 let c = extract_default_contours(&surface, &view).unwrap();
                 (az, view, c)
             })

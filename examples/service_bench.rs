@@ -203,7 +203,8 @@ fn main() {
     let center = parse_obj(&inputs.obj, &MeshLimits::default()).unwrap().normalization.center();
     let bodies: Vec<String> = (0..36)
         .map(|k| {
-            let view = camera.with_view_offset(k as f64 * 10.0 - 180.0, 0.0, center);
+            let view =
+                camera.with_view_offset(k as f64 * 10.0 - 180.0, 0.0, center, glam::DVec3::Y);
             serde_json::json!({ "mesh_id": mesh_id, "camera": view.to_json() }).to_string()
         })
         .collect();

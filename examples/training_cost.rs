@@ -90,10 +90,10 @@ fn main() {
         let _ = std::fs::write("/proc/self/clear_refs", "5");
         let before = status_kib("VmRSS:");
         let started = Instant::now();
-        let trained =
-            train_model(&inputs.obj, &surface, &camera, &sketch, &config, None, &mut |_| {
-                std::ops::ControlFlow::Continue(())
-            });
+        let views = [api::TrainingView { camera: &camera, sketch: &sketch, fit: None }];
+        let trained = train_model(&inputs.obj, &surface, &views, &config, &mut |_| {
+            std::ops::ControlFlow::Continue(())
+        });
         let seconds = started.elapsed().as_secs_f64();
         let peak = (status_kib("VmHWM:") - before) / 1024.0;
         assert!(trained.is_ok(), "{name}: training failed");

@@ -104,6 +104,7 @@ pub fn camera_json(data: &[u8]) {
         sketch: None,
         placement: api::Placement::default(),
         training: &cube().mesh.normalization,
+        training_up: Default::default(),
     };
     // No model: the "deviation" is the analytic contour itself.
     let _ = api::render_view_with(cube(), &view, &CancelFlag::default(), |contours, _, _| {

@@ -11,15 +11,15 @@ use glam::DVec2;
 use crate::cancel::{CancelFlag, Cancelled};
 
 use crate::geometry::contours::{ContourError, ContourParams, Contours, extract_contours};
-use crate::geometry::fitting::{CameraFit, FitError, FitParams};
+use crate::geometry::fitting::{CameraFit, FitError, FitParams, JointFit};
 use crate::geometry::surface::{Surface, SurfaceParams};
 use crate::io::camera::{Camera, CameraError, ImageSize, ProjectionKind};
-use crate::io::mesh::{MeshError, MeshLimits, Normalization, parse_obj};
+use crate::io::mesh::{MeshError, MeshLimits, Normalization, UpAxis, parse_obj};
 use crate::io::sketch::{Sketch, SketchError};
 use crate::learning::cost::{TrainingBudget, TrainingCost, estimate_training_cost};
 use crate::learning::model::DeviationModel;
 use crate::learning::model_file::{ModelError, ModelMetadata, read_model, write_model};
-use crate::learning::pipeline::{TrainConfig, TrainedModel, train_from_sketch};
+use crate::learning::pipeline::{PairInput, TrainConfig, TrainedModel, train_from_pairs};
 use crate::learning::train::{Progress, TrainError};
 use crate::render::bounds::split_unbounded;
 use crate::render::drawing::{
@@ -28,6 +28,7 @@ use crate::render::drawing::{
 use crate::render::regularize::{
     curves_only, regularize_with_kept_ranges, regularize_with_kept_ranges_checked,
 };
+use crate::warning::Warning;
 
 /// Largest accepted view offset, degrees (a full turn either way).
 pub const MAX_ANGLE_DEG: f64 = 360.0;
@@ -109,6 +110,21 @@ pub enum ApiError {
     /// A request parameter is out of range (the message names it).
     #[error("{0}")]
     Parameter(String),
+    /// A fitted camera's confidence is below the minimum the caller asked for
+    /// (`--min-fit-confidence`, `min_fit_confidence`): refused rather than trained on.
+    #[error(
+        "the camera fit's confidence {confidence:.2} is below the minimum {minimum:.2} asked          for (sketch {sketch}); is this the mesh that was drawn? {warnings}"
+    )]
+    LowFitConfidence {
+        /// The fit's confidence.
+        confidence: f64,
+        /// The minimum asked for.
+        minimum: f64,
+        /// Which sketch (1-based).
+        sketch: usize,
+        /// The fit's warnings, as sentences.
+        warnings: String,
+    },
     /// Matching found no stroke for any contour sample: nothing to learn from.
     #[error("no stroke matches any contour of the mesh in this camera; is the camera right?")]
     NoTargets,
@@ -274,15 +290,31 @@ impl Placement {
         }
     }
 
-    /// The map from the drawn mesh's file coordinates (normalized by `drawn`) to the
-    /// training world (normalized by `training`).
-    pub fn matrix(&self, drawn: &Normalization, training: &Normalization) -> glam::DMat4 {
-        use glam::{DMat4, DVec3};
+    /// The map from the drawn mesh's file coordinates (normalized by `drawn`, its up axis
+    /// `drawn_up`) to the training world (normalized by `training`, up `training_up`), seen
+    /// by `camera`: the drawn mesh stood upright (its up axis turned onto the training
+    /// mesh's, by the shortest turn: a Z-up file's −y front faces where a Y-up file's +z
+    /// does), then turned by `yaw_deg` about that up axis and tipped by `pitch_deg` about the
+    /// horizontal axis perpendicular to the camera's line of sight (positive: its front
+    /// down, as a positive elevation tips it).
+    pub fn matrix(
+        &self,
+        drawn: &Normalization,
+        drawn_up: UpAxis,
+        training: &Normalization,
+        training_up: UpAxis,
+        camera: &Camera,
+    ) -> glam::DMat4 {
+        use glam::{DMat4, DQuat, DVec3};
         match *self {
             Placement::File => DMat4::IDENTITY,
             Placement::Training { yaw_deg, pitch_deg } => {
-                let turn = DMat4::from_rotation_x(pitch_deg.to_radians())
-                    * DMat4::from_rotation_y(yaw_deg.to_radians());
+                let up = training_up.vector();
+                let upright = DQuat::from_rotation_arc(drawn_up.vector(), up);
+                let pitch_axis = camera.horizontal_axis(training.center(), up);
+                let turn = DMat4::from_axis_angle(pitch_axis, pitch_deg.to_radians())
+                    * DMat4::from_axis_angle(up, yaw_deg.to_radians())
+                    * DMat4::from_quat(upright);
                 DMat4::from_translation(training.center())
                     * DMat4::from_scale(DVec3::splat(training.half_extent))
                     * turn
@@ -298,9 +330,10 @@ impl Placement {
 pub struct ViewRequest<'a> {
     /// The camera the view offsets turn the object in.
     pub camera: &'a Camera,
-    /// Rotation about the camera's up axis, degrees ([`check_angle`]).
+    /// Turn of the object about its up axis, degrees ([`check_angle`];
+    /// [`Camera::with_view_offset`]).
     pub azimuth_deg: f64,
-    /// Rotation about the camera's right axis, degrees.
+    /// Tip of the object about the horizontal axis across the line of sight, degrees.
     pub elevation_deg: f64,
     /// Which layers an SVG draws.
     pub layers: RenderLayers,
@@ -312,6 +345,9 @@ pub struct ViewRequest<'a> {
     pub placement: Placement,
     /// The training mesh's normalization (the model's metadata): the frame `D(p̂)` lives in.
     pub training: &'a Normalization,
+    /// The training mesh's up axis (the model's metadata): what the view turns about. The
+    /// drawn mesh's own is its `Mesh::up`.
+    pub training_up: UpAxis,
 }
 
 /// Renders `surface`, placed in the training world ([`Placement`]) and seen by the
@@ -347,9 +383,22 @@ pub fn render_view_with(
     };
     // The training world: the camera turns about the placed mesh's centre, and `D` is
     // evaluated where the mesh sits in the training mesh's frame.
-    let placement = view.placement.matrix(&surface.mesh.normalization, view.training);
+    let placement = view.placement.matrix(
+        &surface.mesh.normalization,
+        surface.mesh.up,
+        view.training,
+        view.training_up,
+        view.camera,
+    );
     let pivot = placement.transform_point3(surface.mesh.normalization.center());
-    let camera = view.camera.with_view_offset(view.azimuth_deg, view.elevation_deg, pivot);
+    // A mesh placed where the training mesh was stands on its up axis; one kept in its
+    // file's coordinates turns about its own.
+    let up = match view.placement {
+        Placement::Training { .. } => view.training_up,
+        Placement::File => surface.mesh.up,
+    };
+    let camera =
+        view.camera.with_view_offset(view.azimuth_deg, view.elevation_deg, pivot, up.vector());
     let drawing_camera = camera.with_model_transform(placement);
     let contours: Contours =
         extract_contours(surface, &drawing_camera, &ContourParams::default(), cancel)?;
@@ -408,6 +457,72 @@ pub fn fit_camera(
     Ok((fit, sketch))
 }
 
+/// Fits one camera per sketch of `surface` with a shared field of view
+/// ([`crate::geometry::fitting::fit_cameras_jointly`]; one sketch is a plain fit), each
+/// sketch placed in `image` as [`fit_camera`] places it; refuses a fit whose confidence is
+/// below `min_confidence` ([`ApiError::LowFitConfidence`]). Returns the fits and the
+/// sketches as fitted.
+pub fn fit_cameras(
+    surface: &Surface,
+    sketches: Vec<Sketch>,
+    image: Option<ImageSize>,
+    params: &FitParams,
+    min_confidence: Option<f64>,
+    progress: &mut dyn FnMut(f64),
+    cancel: &CancelFlag,
+) -> Result<(JointFit, Vec<Sketch>), ApiError> {
+    let placed: Vec<(Sketch, ImageSize)> =
+        sketches.into_iter().map(|s| sketch_in_image(s, image, true)).collect::<Result<_, _>>()?;
+    let refs: Vec<(&Sketch, ImageSize)> = placed.iter().map(|(s, i)| (s, *i)).collect();
+    let joint =
+        crate::geometry::fitting::fit_cameras_jointly(surface, &refs, params, progress, cancel)?;
+    if let Some(minimum) = min_confidence {
+        check_fit_confidence(&joint.fits, minimum)?;
+    }
+    Ok((joint, placed.into_iter().map(|(s, _)| s).collect()))
+}
+
+/// [`ApiError::LowFitConfidence`] for the first of `fits` whose confidence is below
+/// `minimum`.
+pub fn check_fit_confidence(fits: &[CameraFit], minimum: f64) -> Result<(), ApiError> {
+    match fits.iter().enumerate().find(|(_, f)| f.confidence < minimum) {
+        Some((i, fit)) => Err(ApiError::LowFitConfidence {
+            confidence: fit.confidence,
+            minimum,
+            sketch: i + 1,
+            warnings: fit
+                .warnings
+                .iter()
+                .map(|w| w.message.as_str())
+                .collect::<Vec<_>>()
+                .join("; "),
+        }),
+        None => Ok(()),
+    }
+}
+
+/// A field of view given to a fit (`--fov`, `fov_y_deg`), checked: degrees in the range a
+/// fit searches and a camera file takes.
+pub fn check_fov(name: &str, fov_y_deg: f64) -> Result<f64, ApiError> {
+    let [lo, hi] = FitParams::default().fov_range_deg;
+    if fov_y_deg.is_finite() && (1.0..=170.0).contains(&fov_y_deg) {
+        Ok(fov_y_deg)
+    } else {
+        Err(ApiError::Parameter(format!(
+            "{name} {fov_y_deg}: must be a vertical field of view in degrees, 1–170 (a fit              searches {lo:.0}–{hi:.0} when none is given)"
+        )))
+    }
+}
+
+/// A minimum fit confidence (`--min-fit-confidence`, `min_fit_confidence`), checked: 0–1.
+pub fn check_min_confidence(name: &str, value: f64) -> Result<f64, ApiError> {
+    if (0.0..=1.0).contains(&value) {
+        Ok(value)
+    } else {
+        Err(ApiError::Parameter(format!("{name} {value}: must be a confidence from 0 to 1")))
+    }
+}
+
 /// The sketch in `image` when given (else in its own image; [`ApiError::NoImageSize`] when
 /// it has none): [`Sketch::fit_to_image`], `rescale` as there. Returns it and that image.
 pub fn sketch_in_image(
@@ -451,13 +566,32 @@ pub struct CameraFitRequest {
     pub projection: String,
     /// The search's seed.
     pub seed: u64,
+    /// The field of view, degrees, when it is known: fixed instead of fitted.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fov_y_deg: Option<f64>,
+    /// Refuse a fit whose confidence is below this instead of training on it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub min_fit_confidence: Option<f64>,
 }
 
 impl CameraFitRequest {
-    /// The search's parameters (the projection checked), with a time budget.
+    /// The search's parameters (the projection and the field of view checked), with a time
+    /// budget.
     pub fn params(&self, max_seconds: f64) -> Result<FitParams, ApiError> {
         let projection = parse_projection("projection", &self.projection)?;
-        Ok(FitParams { projection, seed: self.seed, max_seconds, ..FitParams::default() })
+        let params = FitParams { projection, seed: self.seed, max_seconds, ..FitParams::default() };
+        if let Some(c) = self.min_fit_confidence {
+            check_min_confidence("min_fit_confidence", c)?;
+        }
+        match (self.fov_y_deg, projection) {
+            (None, _) => Ok(params),
+            (Some(fov), ProjectionKind::Perspective) => {
+                Ok(params.with_fixed_fov(check_fov("fov_y_deg", fov)?))
+            }
+            (Some(fov), ProjectionKind::Orthographic) => Err(ApiError::Parameter(format!(
+                "fov_y_deg {fov}: an orthographic camera has no field of view"
+            ))),
+        }
     }
 }
 
@@ -631,31 +765,63 @@ pub struct TrainOutput {
     pub hpm: Vec<u8>,
 }
 
-/// Trains on one (mesh, sketch, camera) pair with the default regularization. `sketch` must
-/// live in `camera`'s image (`Sketch::fit_to_image`); `progress` may cancel. `camera_fit` is
-/// the fit that found `camera`, if it was fitted: the model file keeps it.
+/// One sketch of the training mesh and the camera it was drawn in (given, or fitted:
+/// then `fit` is the fit that found it, which the model file keeps).
+pub struct TrainingView<'a> {
+    /// The camera the sketch was drawn in.
+    pub camera: &'a Camera,
+    /// The sketch, in the camera's image (`Sketch::fit_to_image`).
+    pub sketch: &'a Sketch,
+    /// The fit that found `camera`, when it was fitted.
+    pub fit: Option<&'a CameraFit>,
+}
+
+/// Trains on one or more sketches of one mesh (the paper's "one or more pairs"; the same
+/// artist from different views) with the default regularization; `progress` may cancel.
+/// The model's training camera is the first view's; the others are kept in
+/// `metadata.other_views`. The model carries [`ModelMetadata::warnings`]: every fit's, and
+/// [`Warning::NO_ALIGNMENT_GAIN`] when it draws the sketch no closer than the analytic
+/// drawing (typically a mesh that is not what was drawn, or a camera that does not align).
 pub fn train_model(
     mesh_obj: &[u8],
     surface: &Surface,
-    camera: &Camera,
-    sketch: &Sketch,
+    views: &[TrainingView],
     config: &TrainConfig,
-    camera_fit: Option<&CameraFit>,
     progress: &mut dyn FnMut(&Progress) -> ControlFlow<()>,
 ) -> Result<TrainOutput, ApiError> {
     let mesh_sha = crate::learning::model_file::sha256_hex(mesh_obj);
-    let mut trained = train_from_sketch(
-        surface,
-        &mesh_sha,
-        camera,
-        sketch,
-        config,
-        &regularize_with_kept_ranges,
-        progress,
-    )?;
-    if let Some(fit) = camera_fit {
-        trained.metadata.camera_fit = Some(serde_json::to_value(fit.to_json())?);
+    let pairs: Vec<PairInput> = views
+        .iter()
+        .map(|v| PairInput { surface, mesh_id: &mesh_sha, camera: v.camera, sketch: v.sketch })
+        .collect();
+    let mut trained = train_from_pairs(&pairs, config, &regularize_with_kept_ranges, progress)?;
+    let fit_json =
+        |fit: Option<&CameraFit>| fit.map(|f| serde_json::to_value(f.to_json())).transpose();
+    if let Some(first) = views.first() {
+        trained.metadata.camera_fit = fit_json(first.fit)?;
     }
+    for view in views.iter().skip(1) {
+        trained.metadata.other_views.push(serde_json::json!({
+            "camera": view.camera.to_json(),
+            "camera_fit": fit_json(view.fit)?,
+        }));
+    }
+    let mut warnings: Vec<Warning> = Vec::new();
+    for warning in views.iter().filter_map(|v| v.fit).flat_map(|f| &f.warnings) {
+        if warnings.iter().all(|w| w.code != warning.code) {
+            warnings.push(warning.clone());
+        }
+    }
+    let ratio = trained.metrics.alignment_ratio;
+    if !(ratio < 1.0) {
+        warnings.push(Warning::new(
+            Warning::NO_ALIGNMENT_GAIN,
+            format!(
+                "the model draws the sketch no closer than plain perspective does (alignment                  ratio {ratio:.2} ≥ 1): is this the mesh that was drawn, in this camera?"
+            ),
+        ));
+    }
+    trained.metadata.warnings = warnings;
     let hpm = write_model(&trained.model, &trained.metadata, Some(mesh_obj))
         .map_err(ApiError::ModelWrite)?;
     Ok(TrainOutput { trained, hpm })
@@ -685,7 +851,10 @@ pub fn load_model(hpm: &[u8], mesh_limits: &MeshLimits) -> Result<LoadedModel, A
         Camera::from_json(&file.metadata.training_camera).map_err(ApiError::TrainingCamera)?;
     let surface = file
         .mesh_obj
-        .map(|obj| parse_obj(&obj, mesh_limits).map(|m| Surface::new(m, SurfaceParams::default())))
+        .map(|obj| {
+            parse_obj(&obj, mesh_limits)
+                .map(|m| Surface::new(m.with_up(file.metadata.up_axis), SurfaceParams::default()))
+        })
         .transpose()
         .map_err(ApiError::EmbeddedMesh)?;
     Ok(LoadedModel { model: file.model, metadata: file.metadata, training_camera, surface })

@@ -16,10 +16,11 @@ use self::progress::TrainProgress;
 use crate::api::{self, RenderFormat, ViewRequest, parse_train_config, render_view, train_model};
 use crate::cancel::CancelFlag;
 use crate::geometry::contours::{ContourParams, Contours, extract_contours};
+use crate::geometry::fitting::CameraFit;
 use crate::geometry::surface::{Surface, SurfaceParams};
-use crate::io::camera::Camera;
-use crate::io::mesh::{MeshLimits, load_obj, parse_obj};
-use crate::io::sketch::{SketchLimits, load_sketch, read_limited, vectorize_raster};
+use crate::io::camera::{Camera, ProjectionKind};
+use crate::io::mesh::{MeshLimits, UpAxis, load_obj, parse_obj};
+use crate::io::sketch::{Sketch, SketchLimits, load_sketch, read_limited, vectorize_raster};
 use crate::learning::cost::TrainingBudget;
 use crate::learning::pipeline::{TrainConfig, cross_view_consistency};
 use crate::matching::{MatchParams, match_contours};
@@ -260,14 +261,21 @@ pub struct TrainArgs {
     /// Mesh (OBJ).
     #[arg(long)]
     pub mesh: PathBuf,
+    /// The mesh's up axis: `+y` (default), `+z`, `-z`, … or a vector `x,y,z`. The model
+    /// keeps it: its views turn the object about it.
+    #[arg(long, default_value = "+y", value_parser = parse_up, allow_hyphen_values = true)]
+    pub up: UpAxis,
     /// The artist's sketch of it: `.svg`, `.json`, or a picture (`.png`, `.jpg`) vectorized.
-    #[arg(long)]
-    pub sketch: PathBuf,
+    /// Repeat it for several sketches of the object from different views by the same hand:
+    /// one model learns from all of them.
+    #[arg(long, required = true)]
+    pub sketch: Vec<PathBuf>,
     /// Camera JSON aligning the mesh with the sketch, or `auto`: fit it to the sketch first
     /// (as `fit-camera` does, with the options below; the fitted camera is printed and kept
-    /// in the model file).
-    #[arg(long)]
-    pub camera: PathBuf,
+    /// in the model file). One per `--sketch`, or one `auto` for all of them: fitted cameras
+    /// share one field of view, a given perspective camera's when there is one.
+    #[arg(long, required = true)]
+    pub camera: Vec<PathBuf>,
     /// With `--camera auto`: how to search for it.
     #[command(flatten)]
     pub fit: fit::FitArgs,
@@ -304,17 +312,22 @@ pub struct RenderArgs {
     /// own coordinates.
     #[arg(long)]
     pub placement: Option<String>,
-    /// With `--placement training`: turn the mesh by `yaw` (about y) or `yaw,pitch` (then
-    /// about x) degrees, for a file that faces another way.
+    /// With `--placement training`: turn the mesh by `yaw` (about the up axis) or
+    /// `yaw,pitch` (then tipped about the horizontal axis across the line of sight,
+    /// positive: its front down) degrees, for a file that faces another way.
     #[arg(long, allow_hyphen_values = true)]
     pub turn_deg: Option<String>,
+    /// The up axis of `--mesh` (default `+y`): it is stood upright on the training mesh's.
+    #[arg(long, value_parser = parse_up, allow_hyphen_values = true)]
+    pub up: Option<UpAxis>,
     /// Camera JSON (default: the model's training camera).
     #[arg(long)]
     pub camera: Option<PathBuf>,
-    /// Rotate the object about the camera's up axis, degrees.
+    /// Turn the object about its up axis (a turntable), degrees.
     #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     pub azimuth: f64,
-    /// Rotate the object about the camera's right axis, degrees.
+    /// Tip the object about the horizontal axis across the line of sight, degrees
+    /// (positive: its front down, more of its top seen).
     #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     pub elevation: f64,
     /// SVG layers, comma-separated: `deviated` (black), `analytic` (orange), `sketch`
@@ -339,12 +352,16 @@ pub struct ViewArgs {
     /// Camera JSON (SPEC §3).
     #[arg(long)]
     pub camera: PathBuf,
-    /// Rotate the object about the camera's up axis, degrees.
+    /// Turn the object about its up axis (a turntable), degrees.
     #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     pub azimuth: f64,
-    /// Rotate the object about the camera's right axis, degrees.
+    /// Tip the object about the horizontal axis across the line of sight, degrees
+    /// (positive: its front down, more of its top seen).
     #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     pub elevation: f64,
+    /// The mesh's up axis: `+y` (default), `+z`, `-z`, … or a vector `x,y,z`.
+    #[arg(long, default_value = "+y", value_parser = parse_up, allow_hyphen_values = true)]
+    pub up: UpAxis,
     /// Dihedral angle above which an edge is a crease, degrees.
     #[arg(long, default_value_t = SurfaceParams::default().sharp_angle_deg)]
     pub sharp_angle_deg: f64,
@@ -502,7 +519,8 @@ fn analytic_view(view: &ViewArgs) -> Result<AnalyticView, CliError> {
         )));
     }
     let camera = load_camera(&view.camera)?;
-    let mesh = load_obj(&view.mesh, &MeshLimits::default()).about(view.mesh.display())?;
+    let mesh =
+        load_obj(&view.mesh, &MeshLimits::default()).about(view.mesh.display())?.with_up(view.up);
     let started = Instant::now();
     let (mut surface_params, mut contour_params) =
         (SurfaceParams::default(), ContourParams::default());
@@ -513,8 +531,12 @@ fn analytic_view(view: &ViewArgs) -> Result<AnalyticView, CliError> {
     let surface_params = SurfaceParams { sharp_angle_deg: view.sharp_angle_deg, ..surface_params };
     let surface = Surface::new(mesh, surface_params);
     let prepared = started.elapsed();
-    let camera =
-        camera.with_view_offset(view.azimuth, view.elevation, surface.mesh.normalization.center());
+    let camera = camera.with_view_offset(
+        view.azimuth,
+        view.elevation,
+        surface.mesh.normalization.center(),
+        view.up.vector(),
+    );
     let contours = extract_contours(&surface, &camera, &contour_params, &CancelFlag::never())
         .map_err(api::ApiError::from)?;
     let extract = started.elapsed() - prepared;
@@ -700,25 +722,10 @@ fn train(args: TrainArgs, quiet: bool) -> Result<(), CliError> {
     };
     let mesh_bytes = read_input(&args.mesh, "mesh")?;
     let mesh = parse_obj(&mesh_bytes, &MeshLimits::default()).about(args.mesh.display())?;
-    let surface = Surface::new(mesh, SurfaceParams::default());
-    let sketch =
-        load_sketch(&args.sketch, &SketchLimits::default()).about(args.sketch.display())?;
-    let (camera, sketch, camera_fit) = if args.camera == Path::new("auto") {
-        let (fit, sketch) =
-            args.fit.fit(&surface, sketch, "train", quiet).about(args.sketch.display())?;
-        if !quiet {
-            let camera =
-                serde_json::to_string(&fit.camera.to_json()).map_err(CliError::internal)?;
-            eprintln!("train: fitted camera {camera}");
-        }
-        (fit.camera.clone(), sketch, Some(fit))
-    } else {
-        let camera = load_camera(&args.camera)?;
-        let sketch =
-            sketch.fit_to_image(camera.image, args.rescale_sketch).about(args.sketch.display())?;
-        (camera, sketch, None)
-    };
-    let cost = api::training_cost(&surface, &camera, &config)?;
+    let surface = Surface::new(mesh.with_up(args.up), SurfaceParams::default());
+    let views = training_views(&args, &surface, quiet)?;
+    let camera = &views[0].0;
+    let cost = api::training_cost(&surface, camera, &config)?;
     if !quiet {
         eprintln!("train: {}", cost.summary());
     }
@@ -731,21 +738,19 @@ fn train(args: TrainArgs, quiet: bool) -> Result<(), CliError> {
     let config_name = args.config.as_ref().map_or("--config".into(), |p| p.display().to_string());
     api::check_training_cost(&config, &cost, &budget).about(config_name)?;
     let mut progress = TrainProgress::new(quiet);
-    let output = train_model(
-        &mesh_bytes,
-        &surface,
-        &camera,
-        &sketch,
-        &config,
-        camera_fit.as_ref(),
-        &mut |p| {
-            progress.update(p);
-            std::ops::ControlFlow::Continue(())
-        },
-    );
+    let training: Vec<api::TrainingView> = views
+        .iter()
+        .map(|(camera, sketch, fit)| api::TrainingView { camera, sketch, fit: fit.as_ref() })
+        .collect();
+    let output = train_model(&mesh_bytes, &surface, &training, &config, &mut |p| {
+        progress.update(p);
+        std::ops::ControlFlow::Continue(())
+    });
     drop(progress);
     // The only bad input training finds is a sketch that matches nothing.
-    let output = output.about(args.sketch.display())?;
+    let sketch_names =
+        args.sketch.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", ");
+    let output = output.about(sketch_names)?;
     write_output("--out", &args.out, &output.hpm)?;
     if !quiet {
         let m = &output.trained.metrics;
@@ -761,8 +766,68 @@ fn train(args: TrainArgs, quiet: bool) -> Result<(), CliError> {
             m.training_seconds,
             args.out.display()
         );
+        for w in &output.trained.metadata.warnings {
+            eprintln!("train: warning ({}): {}", w.code, w.message);
+        }
     }
     Ok(())
+}
+
+/// `train`'s sketches, each in its camera: given ones read, `auto` ones fitted together
+/// (one field of view, a given perspective camera's when there is one), each sketch in its
+/// camera's image. Returns (camera, sketch, the fit when fitted) per `--sketch`.
+fn training_views(
+    args: &TrainArgs,
+    surface: &Surface,
+    quiet: bool,
+) -> Result<Vec<(Camera, Sketch, Option<CameraFit>)>, CliError> {
+    let auto = |p: &PathBuf| p.as_path() == Path::new("auto");
+    let cameras: Vec<&PathBuf> = match args.camera.as_slice() {
+        [one] if auto(one) => vec![one; args.sketch.len()],
+        cameras if cameras.len() == args.sketch.len() => cameras.iter().collect(),
+        cameras => {
+            return Err(CliError::bad_input(format!(
+                "{} --sketch and {} --camera: give one --camera per --sketch, or one `auto` for \
+                 all",
+                args.sketch.len(),
+                cameras.len()
+            )));
+        }
+    };
+    let mut views: Vec<Option<(Camera, Sketch, Option<CameraFit>)>> = Vec::new();
+    let mut to_fit: Vec<(usize, Sketch)> = Vec::new();
+    for (i, (path, camera)) in args.sketch.iter().zip(&cameras).enumerate() {
+        let sketch = load_sketch(path, &SketchLimits::default()).about(path.display())?;
+        if auto(camera) {
+            to_fit.push((i, sketch));
+            views.push(None);
+        } else {
+            let camera = load_camera(camera)?;
+            let sketch =
+                sketch.fit_to_image(camera.image, args.rescale_sketch).about(path.display())?;
+            views.push(Some((camera, sketch, None)));
+        }
+    }
+    if !to_fit.is_empty() {
+        let given_fov = views.iter().flatten().find_map(|(c, _, _)| {
+            (c.kind == ProjectionKind::Perspective)
+                .then(|| (2.0 * (1.0 / c.projection.y_axis.y).atan()).to_degrees())
+        });
+        let names =
+            to_fit.iter().map(|(i, _)| args.sketch[*i].display().to_string()).collect::<Vec<_>>();
+        let (indices, sketches): (Vec<usize>, Vec<Sketch>) = to_fit.into_iter().unzip();
+        let (joint, sketches) =
+            args.fit.fit(surface, sketches, given_fov, "train", quiet).about(names.join(", "))?;
+        for ((i, fit), sketch) in indices.into_iter().zip(joint.fits).zip(sketches) {
+            if !quiet {
+                let camera =
+                    serde_json::to_string(&fit.camera.to_json()).map_err(CliError::internal)?;
+                eprintln!("train: fitted camera {camera}");
+            }
+            views[i] = Some((fit.camera.clone(), sketch, Some(fit)));
+        }
+    }
+    Ok(views.into_iter().flatten().collect())
 }
 
 fn render(args: RenderArgs, quiet: bool) -> Result<(), CliError> {
@@ -778,12 +843,19 @@ fn render(args: RenderArgs, quiet: bool) -> Result<(), CliError> {
     if layers.sketch && args.sketch.is_none() {
         return Err(CliError::bad_input("--layers sketch needs --sketch"));
     }
+    if args.up.is_some() && args.mesh.is_none() {
+        return Err(CliError::bad_input(
+            "--up is the up axis of --mesh; the model's own mesh keeps the one it was trained with",
+        ));
+    }
     // Timed from the model's loading, which prepares its mesh.
     let started = Instant::now();
     let loaded = load_model_file(&args.model)?;
     let surface = match (&args.mesh, loaded.surface) {
         (Some(path), _) => Surface::new(
-            load_obj(path, &MeshLimits::default()).about(path.display())?,
+            load_obj(path, &MeshLimits::default())
+                .about(path.display())?
+                .with_up(args.up.unwrap_or_default()),
             SurfaceParams::default(),
         ),
         (None, Some(surface)) => surface,
@@ -815,6 +887,7 @@ fn render(args: RenderArgs, quiet: bool) -> Result<(), CliError> {
         sketch: sketch.as_ref(),
         placement,
         training: &loaded.metadata.normalization,
+        training_up: loaded.metadata.up_axis,
     };
     let text = render_view(&loaded.model, &surface, &view, &CancelFlag::never())?;
     write_output("--out", &args.out, text)?;
@@ -981,4 +1054,9 @@ fn healthcheck(args: HealthcheckArgs, quiet: bool) -> Result<(), CliError> {
 fn work_job(args: WorkJobArgs) -> Result<(), CliError> {
     crate::service::worker::child::work_job(&args.dir)
         .map_err(|e| CliError::BadInput(e.to_string()))
+}
+
+/// `--up`'s parser ([`UpAxis::parse`]); clap reports its error with exit code 2.
+fn parse_up(text: &str) -> Result<UpAxis, String> {
+    UpAxis::parse(text)
 }

@@ -5,7 +5,8 @@
 //! [`io`] → [`geometry`] → [`synth`] (test sketches) → [`matching`] → [`learning`] →
 //! [`render`] → [`api`] (operations shared by the front ends) → [`service`].
 //! The CLI ([`cli`]) and the HTTP service ([`service`]) are thin shells over these functions.
-//! [`cancel`] sits below them all: any layer's loops can stop when the caller gives up.
+//! [`cancel`] sits below them all: any layer's loops can stop when the caller gives up;
+//! [`warning`] too: any layer can say that a result is not to be trusted blindly.
 //! See `ARCHITECTURE.md` for the map.
 
 // `!(x > 0.0)` is used on purpose throughout: unlike `x <= 0.0` it also rejects NaN.
@@ -23,3 +24,4 @@ pub mod matching;
 pub mod render;
 pub mod service;
 pub mod synth;
+pub mod warning;

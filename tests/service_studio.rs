@@ -513,7 +513,7 @@ fn contours_of_a_stored_mesh() {
     for azimuth in [10.0, 20.0, 30.0, 40.0, 50.0] {
         let turned = human_perspective::io::camera::Camera::from_json(&camera)
             .unwrap()
-            .with_view_offset(azimuth, 0.0, glam::DVec3::ZERO)
+            .with_view_offset(azimuth, 0.0, glam::DVec3::ZERO, glam::DVec3::Y)
             .to_json();
         let (response, t) = contours(&serde_json::json!({"mesh_id": mesh_id, "camera": turned}));
         assert_eq!(response.status(), 200);

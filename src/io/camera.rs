@@ -230,31 +230,49 @@ impl Camera {
         (inv.transform_vector3(DVec3::Y).normalize(), inv.transform_vector3(DVec3::X).normalize())
     }
 
-    /// The same camera looking at the object after rotating it by `azimuth_deg` about the
-    /// camera's up axis and then `elevation_deg` about its right axis, both through `pivot`
-    /// (the object's normalized origin). Positive azimuth turns the object counter-clockwise
-    /// seen from above; positive elevation tips its front down, showing more of its top.
+    /// The horizontal axis perpendicular to the line of sight from this camera to `pivot`,
+    /// for an object whose up axis is `up` (unit, world coordinates): what elevation tips the
+    /// object about. Seen from a level camera it is the camera's right axis; looking along
+    /// `up` (straight down or up) there is no horizontal direction, and the right axis is
+    /// used.
+    pub fn horizontal_axis(&self, pivot: DVec3, up: DVec3) -> DVec3 {
+        let sight = match self.eye() {
+            Eye::Point(eye) => pivot - eye,
+            Eye::Direction(d) => d,
+        };
+        let horizontal = sight.normalize_or_zero().cross(up);
+        if horizontal.length() > 1e-6 { horizontal.normalize() } else { self.up_right().1 }
+    }
+
+    /// The same camera looking at the object after turning it in its own frame (issue 25):
+    /// first by `azimuth_deg` about its up axis `up` (unit, world coordinates) through
+    /// `pivot` (the object's normalized origin), as a turntable turns it, then by
+    /// `elevation_deg` about the horizontal axis perpendicular to the line of sight
+    /// ([`Camera::horizontal_axis`]), through the same point. Positive azimuth turns the
+    /// object counter-clockwise seen from above; positive elevation tips its front down,
+    /// showing more of its top. A camera that looks down on the object sees it turn on its
+    /// turntable, not about the camera's tilted up axis.
     ///
     /// The rotation is folded into the view matrix, so geometry stays in the mesh's own
     /// coordinates and `eye()` is reported in that frame.
-    pub fn with_view_offset(&self, azimuth_deg: f64, elevation_deg: f64, pivot: DVec3) -> Self {
+    pub fn with_view_offset(
+        &self,
+        azimuth_deg: f64,
+        elevation_deg: f64,
+        pivot: DVec3,
+        up: DVec3,
+    ) -> Self {
         if azimuth_deg == 0.0 && elevation_deg == 0.0 {
             return self.clone();
         }
-        let (up, right) = self.up_right();
-        let rotation = DMat4::from_axis_angle(right, elevation_deg.to_radians())
+        let up = up.try_normalize().unwrap_or(DVec3::Y);
+        let horizontal = self.horizontal_axis(pivot, up);
+        let rotation = DMat4::from_axis_angle(horizontal, elevation_deg.to_radians())
             * DMat4::from_axis_angle(up, azimuth_deg.to_radians());
         let object = DMat4::from_translation(pivot) * rotation * DMat4::from_translation(-pivot);
-        let view = self.view * object;
-        let mut source = self.source.clone();
-        if let Some(obj) = source.as_object_mut() {
-            obj.insert("view".into(), json!({ "matrix": rows(&view) }));
-        }
-        Self { view, source, ..self.clone() }
+        self.with_model_transform(object)
     }
-}
 
-impl Camera {
     /// This camera seeing a mesh placed in its world by `model` (mesh file → this camera's
     /// world, an invertible affine map): the map is folded into the view matrix, so geometry
     /// stays in the file's coordinates, as [`Camera::with_view_offset`] keeps it.

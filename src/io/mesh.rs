@@ -159,6 +159,89 @@ impl Normalization {
     }
 }
 
+/// The direction that is up for an object, in its file's coordinates (issue 25): what a
+/// turntable turns about, and what is stood upright when another mesh is placed where the
+/// training mesh was. Y-up files are the default; many CAD and scanned files are Z-up.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct UpAxis(DVec3);
+
+impl Default for UpAxis {
+    fn default() -> Self {
+        Self(DVec3::Y)
+    }
+}
+
+impl UpAxis {
+    /// The unit vector.
+    pub fn vector(&self) -> DVec3 {
+        self.0
+    }
+
+    /// A unit axis from any finite non-zero vector.
+    pub fn from_vector(v: DVec3) -> Option<Self> {
+        let length = v.length();
+        (v.is_finite() && length > 1e-12).then(|| Self(v / length))
+    }
+
+    /// Parses `+y`, `-z`, `x` (a signed axis name) or `x,y,z` (any non-zero vector).
+    pub fn parse(text: &str) -> Result<Self, String> {
+        let bad = || format!("`{text}`: must be a signed axis (+y, -z, …) or a vector x,y,z");
+        let t = text.trim();
+        let named = |name: &str| match name {
+            "x" => Some(DVec3::X),
+            "y" => Some(DVec3::Y),
+            "z" => Some(DVec3::Z),
+            _ => None,
+        };
+        let v = if let Some(rest) = t.strip_prefix('-') {
+            named(rest).map(|v| -v)
+        } else {
+            named(t.strip_prefix('+').unwrap_or(t))
+        };
+        let v = match v {
+            Some(v) => v,
+            None => {
+                let parts: Vec<f64> = t
+                    .split(',')
+                    .map(|c| c.trim().parse::<f64>())
+                    .collect::<Result<_, _>>()
+                    .map_err(|_| bad())?;
+                match parts.as_slice() {
+                    [x, y, z] => DVec3::new(*x, *y, *z),
+                    _ => return Err(bad()),
+                }
+            }
+        };
+        Self::from_vector(v).ok_or_else(bad)
+    }
+
+    /// The axis as text: `+y`, `-z`, … for an axis, else `x,y,z`.
+    pub fn name(&self) -> String {
+        for (v, name) in [(DVec3::X, "x"), (DVec3::Y, "y"), (DVec3::Z, "z")] {
+            if self.0 == v {
+                return format!("+{name}");
+            }
+            if self.0 == -v {
+                return format!("-{name}");
+            }
+        }
+        format!("{},{},{}", self.0.x, self.0.y, self.0.z)
+    }
+}
+
+impl Serialize for UpAxis {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        serializer.serialize_str(&self.name())
+    }
+}
+
+impl<'de> Deserialize<'de> for UpAxis {
+    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        let text = String::deserialize(deserializer)?;
+        Self::parse(&text).map_err(serde::de::Error::custom)
+    }
+}
+
 /// A cleaned triangle mesh in world coordinates.
 #[derive(Debug, Clone)]
 pub struct Mesh {
@@ -168,6 +251,9 @@ pub struct Mesh {
     pub triangles: Vec<[u32; 3]>,
     /// The map to normalized object space.
     pub normalization: Normalization,
+    /// Which way is up in the file ([`UpAxis`]: `+y` unless the user says otherwise; a file
+    /// does not say it).
+    pub up: UpAxis,
     /// What cleanup did, for logs and tests.
     pub report: CleanupReport,
 }
@@ -190,6 +276,11 @@ pub struct CleanupReport {
 }
 
 impl Mesh {
+    /// The same mesh with `up` as its up axis.
+    pub fn with_up(self, up: UpAxis) -> Self {
+        Self { up, ..self }
+    }
+
     /// Axis-aligned bounds in world coordinates.
     pub fn bounds(&self) -> (DVec3, DVec3) {
         // A Mesh always has at least one face, so bounds exist.
@@ -580,6 +671,7 @@ fn clean(positions: Vec<DVec3>, triangles: Vec<[u32; 3]>) -> Result<Mesh, MeshEr
         positions: kept_positions,
         triangles: kept,
         normalization,
+        up: UpAxis::default(),
         report: CleanupReport {
             input_vertices,
             input_triangles,

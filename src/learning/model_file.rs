@@ -16,7 +16,8 @@ use tch::{Kind, Tensor};
 
 use super::mlp::MlpConfig;
 use super::model::DeviationModel;
-use crate::io::mesh::Normalization;
+use crate::io::mesh::{Normalization, UpAxis};
+use crate::warning::Warning;
 
 const MAGIC: &[u8] = b"HPM1\n";
 /// Version of the metadata schema; files with another are refused.
@@ -36,6 +37,10 @@ pub struct ModelMetadata {
     pub mlp: MlpConfig,
     /// Normalization of the training mesh (a render of another mesh uses that mesh's own).
     pub normalization: Normalization,
+    /// The training mesh's up axis: what view offsets turn the object about (issue 25).
+    /// Files written before it have none and were Y-up.
+    #[serde(default)]
+    pub up_axis: UpAxis,
     /// The training camera, as camera JSON (view offsets are relative to it).
     pub training_camera: serde_json::Value,
     /// The training mesh's id: the SHA-256 of its OBJ file, hex (its id in the service).
@@ -52,6 +57,14 @@ pub struct ModelMetadata {
     /// §14, the camera itself being `training_camera`). Absent when the camera was given.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub camera_fit: Option<serde_json::Value>,
+    /// The other sketches' views when the model learned from several (issue 25): each
+    /// `{camera, camera_fit}` (`camera_fit` null when the camera was given).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub other_views: Vec<serde_json::Value>,
+    /// What not to trust blindly about the model: its fits' warnings, and
+    /// `no_alignment_gain` when it draws the sketch no closer than plain perspective.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub warnings: Vec<Warning>,
 }
 
 /// Why a `.hpm` file could not be read or written.
@@ -260,11 +273,14 @@ mod tests {
             crate_version: env!("CARGO_PKG_VERSION").into(),
             mlp: MlpConfig { hidden_layers: 2, width: 16, ..MlpConfig::default() },
             normalization: Normalization { center: [0.0, 1.0, 0.0], half_extent: 2.0 },
+            up_axis: Default::default(),
             training_camera: serde_json::json!({"image": {"width": 8, "height": 8}}),
             mesh_id: sha256_hex(b"mesh"),
             config: serde_json::json!({}),
             metrics: serde_json::json!({"alignment_ratio": 0.5}),
             camera_fit: None,
+            other_views: Vec::new(),
+            warnings: Vec::new(),
         }
     }
 

@@ -347,6 +347,7 @@ pub fn train_from_pairs(
         crate_version: env!("CARGO_PKG_VERSION").to_string(),
         mlp: config.mlp,
         normalization: first.input.surface.mesh.normalization,
+        up_axis: first.input.surface.mesh.up,
         training_camera: first.input.camera.to_json(),
         mesh_id: first.input.mesh_id.to_string(),
         config: serde_json::to_value(config).unwrap_or(serde_json::Value::Null),
@@ -356,6 +357,8 @@ pub fn train_from_pairs(
             "augmentation": records,
         }),
         camera_fit: None,
+        other_views: Vec::new(),
+        warnings: Vec::new(),
     };
     Ok(TrainedModel { model, metadata, metrics, augmentation: records })
 }
@@ -384,7 +387,12 @@ impl RoundViews {
     ) -> Result<(), TrainError> {
         let normalization = input.surface.mesh.normalization;
         for azimuth in round.azimuths_deg() {
-            let view = input.camera.with_view_offset(azimuth, 0.0, normalization.center());
+            let view = input.camera.with_view_offset(
+                azimuth,
+                0.0,
+                normalization.center(),
+                input.surface.mesh.up.vector(),
+            );
             let analytic = extract_contours(input.surface, &view, contours, &CancelFlag::never())?;
             let drawn = model.deviate(&analytic, &view, &normalization);
             let targets = regularize(&analytic, &drawn);
@@ -530,7 +538,8 @@ pub fn cross_view_consistency(
     regularize: Regularizer,
 ) -> Result<f64, TrainError> {
     let normalization = surface.mesh.normalization;
-    let rotated = camera.with_view_offset(angle_deg, 0.0, normalization.center());
+    let rotated =
+        camera.with_view_offset(angle_deg, 0.0, normalization.center(), surface.mesh.up.vector());
     let at_angle = extract_contours(surface, &rotated, &config.contours, &CancelFlag::never())?;
     let strokes =
         curves_only(regularize(&at_angle, &model.deviate(&at_angle, &rotated, &normalization)));

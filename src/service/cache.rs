@@ -14,7 +14,7 @@ use super::resources::{MeshId, ModelId};
 use crate::api::LoadedModel;
 use crate::geometry::surface::Surface;
 use crate::io::camera::Camera;
-use crate::io::mesh::Normalization;
+use crate::io::mesh::{Normalization, UpAxis};
 use crate::io::sketch::Sketch;
 use crate::learning::model::DeviationModel;
 
@@ -27,6 +27,8 @@ pub struct RenderableModel {
     pub training_camera: Camera,
     /// The training mesh's normalization: where renders place other meshes.
     pub training: Normalization,
+    /// The training mesh's up axis: what views turn the object about.
+    pub training_up: UpAxis,
     /// The training mesh the file carries, prepared.
     pub surface: Option<Arc<Surface>>,
     /// The artist's sketch, in the training camera's image.
@@ -40,6 +42,7 @@ impl RenderableModel {
             model: Mutex::new(loaded.model),
             training_camera: loaded.training_camera,
             training: loaded.metadata.normalization,
+            training_up: loaded.metadata.up_axis,
             surface: loaded.surface.map(Arc::new),
             sketch,
         }

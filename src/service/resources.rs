@@ -561,6 +561,33 @@ pub struct CameraFitView {
     pub alternatives: Vec<CameraFitAlternativeView>,
     /// Wall time of the fit, seconds.
     pub seconds: f64,
+    /// The fields of view that fit as well as the fitted one, degrees `[low, high]`
+    /// (perspective fits whose field of view was not given): how well the sketch
+    /// determines the perspective's strength.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub fov_interval_deg: Option<[f64; 2]>,
+    /// The residual along the dolly-zoom family, `[fov_y_deg, residual]` pairs.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub fov_profile: Vec<[f64; 2]>,
+    /// What not to trust blindly about the fit.
+    pub warnings: Vec<WarningView>,
+}
+
+/// A result delivered with a reservation: a stable code and a sentence.
+#[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
+#[schema(as = Warning)]
+pub struct WarningView {
+    /// `low_fit_confidence`, `fov_at_bound`, `fov_poorly_determined` or
+    /// `no_alignment_gain`.
+    pub code: String,
+    /// What it means, for a person.
+    pub message: String,
+}
+
+impl From<crate::warning::Warning> for WarningView {
+    fn from(w: crate::warning::Warning) -> Self {
+        Self { code: w.code, message: w.message }
+    }
 }
 
 /// Another view that fits nearly as well.
@@ -586,6 +613,9 @@ impl From<crate::geometry::fitting::CameraFitJson> for CameraFitView {
                 .map(|a| CameraFitAlternativeView { camera: a.camera, residual: a.residual })
                 .collect(),
             seconds: fit.seconds,
+            fov_interval_deg: fit.fov_interval_deg,
+            fov_profile: fit.fov_profile,
+            warnings: fit.warnings.into_iter().map(WarningView::from).collect(),
         }
     }
 }

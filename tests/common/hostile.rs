@@ -111,11 +111,14 @@ pub fn model_file_bytes(
         crate_version: "test".into(),
         mlp,
         normalization: mesh.normalization,
+        up_axis: Default::default(),
         training_camera: camera.to_json(),
         mesh_id: sha256_hex(&obj),
         config: json!({}),
         metrics: json!({}),
         camera_fit: None,
+        other_views: Vec::new(),
+        warnings: Vec::new(),
     };
     let mut embedded = Some(obj);
     change(&mut metadata, &mut embedded);

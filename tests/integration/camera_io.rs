@@ -383,7 +383,7 @@ fn front_camera() -> Camera {
 #[test]
 fn zero_view_offset_is_the_same_camera() {
     let camera = front_camera();
-    assert_eq!(camera.with_view_offset(0.0, 0.0, DVec3::new(1.0, 2.0, 3.0)), camera);
+    assert_eq!(camera.with_view_offset(0.0, 0.0, DVec3::new(1.0, 2.0, 3.0), DVec3::Y), camera);
 }
 
 #[test]
@@ -391,7 +391,7 @@ fn azimuth_turns_the_object_counter_clockwise_seen_from_above() {
     let camera = front_camera();
     let centre = DVec2::new(400.0, 300.0);
     let pivot = DVec3::ZERO;
-    let turned = camera.with_view_offset(30.0, 0.0, pivot);
+    let turned = camera.with_view_offset(30.0, 0.0, pivot, DVec3::Y);
     assert_px_near(px(&turned, pivot), centre, 1e-9, "pivot stays fixed");
     // Counter-clockwise seen from above (+y): the object's +x side swings back, away from
     // the camera, so it comes nearer the centre; its front (+z) swings to the right.
@@ -408,10 +408,10 @@ fn azimuth_turns_the_object_counter_clockwise_seen_from_above() {
         assert_px_near(px(&turned, p), px(&camera, rotation.transform_point3(p)), 1e-7, "rotation");
     }
     // Negative azimuth turns the other way.
-    let back = camera.with_view_offset(-30.0, 0.0, pivot);
+    let back = camera.with_view_offset(-30.0, 0.0, pivot, DVec3::Y);
     assert!(px(&back, front).x < centre.x);
     // 90°: the +x side is straight behind the pivot, the -x side faces the camera.
-    let quarter = camera.with_view_offset(90.0, 0.0, pivot);
+    let quarter = camera.with_view_offset(90.0, 0.0, pivot, DVec3::Y);
     assert_px_near(px(&quarter, side), centre, 1e-9, "+x side behind the pivot");
     assert!(depth(&quarter, -side) < depth(&quarter, side));
 }
@@ -419,7 +419,7 @@ fn azimuth_turns_the_object_counter_clockwise_seen_from_above() {
 #[test]
 fn azimuth_moves_the_eye_clockwise_in_object_coordinates() {
     // The object turning counter-clockwise is the camera circling it clockwise.
-    let turned = front_camera().with_view_offset(30.0, 0.0, DVec3::ZERO);
+    let turned = front_camera().with_view_offset(30.0, 0.0, DVec3::ZERO, DVec3::Y);
     let a = 30f64.to_radians();
     assert_vec_near(
         eye_point(&turned),
@@ -433,7 +433,7 @@ fn azimuth_moves_the_eye_clockwise_in_object_coordinates() {
 fn elevation_tips_the_front_down_and_shows_the_top() {
     let camera = front_camera();
     let centre = DVec2::new(400.0, 300.0);
-    let tipped = camera.with_view_offset(0.0, 20.0, DVec3::ZERO);
+    let tipped = camera.with_view_offset(0.0, 20.0, DVec3::ZERO, DVec3::Y);
     assert_px_near(px(&tipped, DVec3::ZERO), centre, 1e-9, "pivot stays fixed");
     let front = DVec3::new(0.0, 0.0, 0.5);
     assert!(px(&tipped, front).y > centre.y, "front goes down: {}", px(&tipped, front));
@@ -450,7 +450,7 @@ fn elevation_tips_the_front_down_and_shows_the_top() {
 
 #[test]
 fn azimuth_is_applied_before_elevation() {
-    let both = front_camera().with_view_offset(90.0, 30.0, DVec3::ZERO);
+    let both = front_camera().with_view_offset(90.0, 30.0, DVec3::ZERO, DVec3::Y);
     // Elevation about the camera's right axis lifts the eye to (0, 2.5, 4.33); azimuth about
     // up then carries it to -x. (The other order would leave it at (-5, 0, 0).)
     let e = 30f64.to_radians();
@@ -466,7 +466,7 @@ fn view_offset_pivots_about_an_off_origin_point() {
         "projection": { "type": "perspective", "fov_y_deg": 40.0, "near": 0.1, "far": 100.0 }
     }));
     for (az, el) in [(25.0, 0.0), (0.0, -15.0), (-70.0, 40.0), (180.0, 10.0)] {
-        let moved = camera.with_view_offset(az, el, pivot);
+        let moved = camera.with_view_offset(az, el, pivot, DVec3::Y);
         assert_px_near(
             px(&moved, pivot),
             DVec2::new(400.0, 300.0),
@@ -482,7 +482,8 @@ fn view_offset_pivots_about_an_off_origin_point() {
 #[test]
 fn view_offset_camera_round_trips_through_json() {
     for value in [spec_example(), ortho_example()] {
-        let moved = parse(&value).with_view_offset(35.0, -20.0, DVec3::new(0.1, 0.2, 0.3));
+        let moved =
+            parse(&value).with_view_offset(35.0, -20.0, DVec3::new(0.1, 0.2, 0.3), DVec3::Y);
         let json = moved.to_json();
         assert!(json["view"]["matrix"].is_array(), "{json}");
         let back = Camera::from_json(&json).unwrap();
@@ -494,13 +495,85 @@ fn view_offset_camera_round_trips_through_json() {
 #[test]
 fn view_offset_of_an_orthographic_camera_rotates_its_direction() {
     let camera = parse(&ortho_example());
-    let turned = camera.with_view_offset(90.0, 0.0, DVec3::ZERO);
-    // Rotating the object by +90° about up is looking along the original direction rotated
-    // by -90° about up, in object coordinates.
-    let up = camera.up_right().0;
-    let expected =
-        DMat4::from_axis_angle(up, -90f64.to_radians()).transform_vector3(eye_direction(&camera));
+    let turned = camera.with_view_offset(90.0, 0.0, DVec3::ZERO, DVec3::Y);
+    // Rotating the object by +90° about its up axis is looking along the original direction
+    // rotated by -90° about that axis, in object coordinates.
+    let expected = DMat4::from_axis_angle(DVec3::Y, -90f64.to_radians())
+        .transform_vector3(eye_direction(&camera));
     assert_vec_near(eye_direction(&turned), expected, 1e-12, "direction");
+}
+
+/// A camera at `eye` looking at the origin with `up`, 40° (perspective).
+fn looking_at_origin(eye: DVec3, up: DVec3) -> Camera {
+    parse(&json!({
+        "image": { "width": 800, "height": 600 },
+        "view": { "eye": eye.to_array(), "target": [0.0, 0.0, 0.0], "up": up.to_array() },
+        "projection": { "type": "perspective", "fov_y_deg": 40.0, "near": 0.1, "far": 100.0 }
+    }))
+}
+
+/// Issue 25: a camera that looks down on a Y-up object sees it turn on a turntable. The
+/// object's own vertical axis through the pivot stays where it is in the image for every
+/// azimuth, and heights stay heights (each point turns in its horizontal plane).
+#[test]
+fn azimuth_turns_a_y_up_object_on_its_turntable_seen_from_above() {
+    let camera = looking_at_origin(DVec3::new(0.0, 3.5, 4.0), DVec3::Y);
+    let axis = [DVec3::new(0.0, 0.6, 0.0), DVec3::new(0.0, -0.4, 0.0)];
+    for az in [15.0, 30.0, 90.0, -140.0] {
+        let turned = camera.with_view_offset(az, 0.0, DVec3::ZERO, DVec3::Y);
+        for p in axis {
+            assert_px_near(px(&turned, p), px(&camera, p), 1e-8, &format!("axis point at {az}°"));
+        }
+        // Exactly a rotation of the object about its +y through the pivot.
+        let rotation = DMat4::from_rotation_y(az.to_radians());
+        for p in probes() {
+            assert_px_near(px(&turned, p), px(&camera, rotation.transform_point3(p)), 1e-7, "y");
+        }
+    }
+    // About the camera's tilted up axis (the old meaning) the vertical axis would swing.
+    let (camera_up, _) = camera.up_right();
+    let tilted = DMat4::from_axis_angle(camera_up, 30f64.to_radians());
+    let swung = px(&camera, tilted.transform_point3(axis[0]));
+    assert!(swung.distance(px(&camera, axis[0])) > 20.0, "the old turn moves the axis: {swung}");
+}
+
+/// The same for a Z-up object (CAD files, scans): `up` = +z turns it about +z.
+#[test]
+fn azimuth_turns_a_z_up_object_about_z() {
+    let camera = looking_at_origin(DVec3::new(4.0, -3.0, 3.0), DVec3::Z);
+    for az in [30.0, -75.0] {
+        let turned = camera.with_view_offset(az, 0.0, DVec3::ZERO, DVec3::Z);
+        let top = DVec3::new(0.0, 0.0, 0.7);
+        assert_px_near(px(&turned, top), px(&camera, top), 1e-8, "z axis stays");
+        let rotation = DMat4::from_rotation_z(az.to_radians());
+        for p in probes() {
+            assert_px_near(px(&turned, p), px(&camera, rotation.transform_point3(p)), 1e-7, "z");
+        }
+    }
+}
+
+/// Elevation tips the object about the horizontal axis across the line of sight: an axis
+/// perpendicular to both the object's up and the sight line, so a point on the sight line's
+/// vertical plane stays in it (its image x is the pivot's), and the front goes down.
+#[test]
+fn elevation_tips_about_the_horizontal_axis_across_the_line_of_sight() {
+    let eye = DVec3::new(3.0, 2.5, 3.0);
+    let camera = looking_at_origin(eye, DVec3::Y);
+    let axis = camera.horizontal_axis(DVec3::ZERO, DVec3::Y);
+    assert!(axis.dot(DVec3::Y).abs() < 1e-12, "horizontal: {axis}");
+    assert!(axis.dot(eye.normalize()).abs() < 1e-12, "across the line of sight: {axis}");
+    let tipped = camera.with_view_offset(0.0, 20.0, DVec3::ZERO, DVec3::Y);
+    let rotation = DMat4::from_axis_angle(axis, 20f64.to_radians());
+    for p in probes() {
+        assert_px_near(px(&tipped, p), px(&camera, rotation.transform_point3(p)), 1e-7, "tip");
+    }
+    // Towards the camera and level: the front of the object, which goes down.
+    let front = DVec3::new(eye.x, 0.0, eye.z).normalize() * 0.5;
+    assert!(px(&tipped, front).y > px(&camera, front).y, "front goes down");
+    // Straight down the up axis there is no horizontal direction: the camera's right.
+    let above = looking_at_origin(DVec3::new(0.0, 5.0, 0.0), DVec3::Z);
+    let right = above.horizontal_axis(DVec3::ZERO, DVec3::Y);
+    assert_vec_near(right, above.up_right().1, 1e-12, "right axis");
 }
 
 // ---------------------------------------------------------------------------------------

@@ -430,7 +430,7 @@ fn points3d_reproject_onto_points_and_lie_on_the_surface() {
         let surface = surface(name);
         let diag = surface.mesh.bbox_diagonal();
         let camera = framed(&surface.mesh, SQUARE_1024, DVec3::new(0.6, 0.4, 1.0))
-            .with_view_offset(20.0, -10.0, surface.mesh.normalization.center());
+            .with_view_offset(20.0, -10.0, surface.mesh.normalization.center(), DVec3::Y);
         let drawing = contours(&surface, &camera);
         assert!(drawing.sample_count() > 200);
         for c in &drawing.curves {

@@ -134,7 +134,12 @@ fn novel_view_ratio(
     [-range_deg, range_deg]
         .iter()
         .map(|&az| {
-            ratio_to_truth(trained, surface, &camera.with_view_offset(az, 0.0, center), field)
+            ratio_to_truth(
+                trained,
+                surface,
+                &camera.with_view_offset(az, 0.0, center, DVec3::Y),
+                field,
+            )
         })
         .sum::<f64>()
         / 2.0
@@ -375,7 +380,7 @@ fn a_trained_model_survives_its_file_with_metrics() {
 #[test]
 fn several_pairs_train_one_model() {
     let (surface, camera, field) = setup();
-    let second = camera.with_view_offset(40.0, 0.0, surface.mesh.normalization.center());
+    let second = camera.with_view_offset(40.0, 0.0, surface.mesh.normalization.center(), DVec3::Y);
     let sketch_of = |cam: &Camera| {
         let c = extract_default_contours(&surface, cam).unwrap();
         synthesize(&c, cam, &surface.mesh.normalization, &field, &SynthParams::default(), 101)

@@ -46,10 +46,9 @@ fn spot_model() -> api::LoadedModel {
         threads: 2,
         ..TrainConfig::default()
     };
-    let out = api::train_model(&obj, &surface, &camera, &sketch, &config, None, &mut |_| {
-        ControlFlow::Continue(())
-    })
-    .unwrap();
+    let views = [api::TrainingView { camera: &camera, sketch: &sketch, fit: None }];
+    let out = api::train_model(&obj, &surface, &views, &config, &mut |_| ControlFlow::Continue(()))
+        .unwrap();
     api::load_model(&out.hpm, &MeshLimits::default()).unwrap()
 }
 
@@ -70,6 +69,7 @@ fn render_json(
         sketch: None,
         placement,
         training,
+        training_up: Default::default(),
     };
     let text = render_view(model, surface, &view, &CancelFlag::never()).unwrap();
     serde_json::from_str(&text).unwrap()

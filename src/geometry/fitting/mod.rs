@@ -25,9 +25,10 @@ use glam::DVec3;
 use serde::{Deserialize, Serialize};
 
 pub use self::field::DistanceField;
-pub use self::search::{fit_camera, residual};
+pub use self::search::{JointFit, fit_camera, fit_cameras_jointly, residual};
 use crate::cancel::Cancelled;
 use crate::io::camera::{Camera, ProjectionKind};
+use crate::warning::Warning;
 
 /// How the camera is searched for.
 #[derive(Debug, Clone, PartialEq)]
@@ -65,6 +66,20 @@ pub struct FitParams {
     pub alternative_factor: f64,
     /// Threads the search uses (0: one per core, at most 4). The result does not depend on it.
     pub threads: usize,
+    /// Fields of view sampled along the dolly-zoom family to measure how well the sketch
+    /// determines it ([`FovDetermination`]; 0: not measured). Only for a perspective fit
+    /// whose field of view is not fixed.
+    pub fov_profile_points: usize,
+    /// Objective evaluations re-fitting the pose at each of those fields of view.
+    pub fov_profile_evaluations: usize,
+    /// A field of view is as good as the fitted one when its re-fitted residual is within
+    /// this fraction above the best.
+    pub fov_tolerance: f64,
+    /// A fit whose confidence is below this carries a [`Warning::LOW_FIT_CONFIDENCE`].
+    pub low_confidence: f64,
+    /// A fit whose field-of-view interval is wider than this fraction of the fitted field of
+    /// view on either side carries a [`Warning::FOV_POORLY_DETERMINED`].
+    pub fov_spread_warning: f64,
 }
 
 impl Default for FitParams {
@@ -85,6 +100,11 @@ impl Default for FitParams {
             sample_spacing_norm: 0.005,
             alternative_factor: 1.5,
             threads: 0,
+            fov_profile_points: 7,
+            fov_profile_evaluations: 40,
+            fov_tolerance: 0.05,
+            low_confidence: 0.5,
+            fov_spread_warning: 0.15,
         }
     }
 }
@@ -98,6 +118,20 @@ pub enum InitialView {
     /// Roughly where the eye is: the unit direction from the object towards it, world
     /// coordinates (any roll).
     Direction(DVec3),
+}
+
+/// How well the sketch determines the field of view (issue 25): a sketch whose parts are
+/// drawn larger or smaller with their position is explained nearly as well by a wider or
+/// narrower camera, so the fit samples the dolly-zoom family (the field of view changed at
+/// a fixed image size of the object, the pose re-fitted at each) and reports which fields of
+/// view fit within [`FitParams::fov_tolerance`] of the best.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FovDetermination {
+    /// The fields of view that fit as well, degrees: `[low, high]` (a bound of the searched
+    /// range when the residual never rises above the tolerance before it).
+    pub interval_deg: [f64; 2],
+    /// The residual along the family: `[fov_y_deg, residual]` pairs, by field of view.
+    pub profile: Vec<[f64; 2]>,
 }
 
 /// The fitted camera.
@@ -116,6 +150,11 @@ pub struct CameraFit {
     pub seconds: f64,
     /// Contour extractions made.
     pub evaluations: usize,
+    /// How well the sketch determines the field of view (perspective fits whose field of
+    /// view was not fixed).
+    pub fov: Option<FovDetermination>,
+    /// What not to trust blindly about this fit.
+    pub warnings: Vec<Warning>,
 }
 
 /// Another view that fits nearly as well.
@@ -159,6 +198,16 @@ pub struct CameraFitJson {
     pub alternatives: Vec<FitAlternativeJson>,
     /// Wall time, seconds.
     pub seconds: f64,
+    /// The fields of view that fit as well, degrees (perspective fits whose field of view
+    /// was not given).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fov_interval_deg: Option<[f64; 2]>,
+    /// The residual along the dolly-zoom family, `[fov_y_deg, residual]` pairs.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub fov_profile: Vec<[f64; 2]>,
+    /// Codes and sentences of what not to trust blindly.
+    #[serde(default)]
+    pub warnings: Vec<Warning>,
 }
 
 /// Wire form of an alternative.
@@ -183,11 +232,30 @@ impl CameraFit {
                 .map(|a| FitAlternativeJson { camera: a.camera.to_json(), residual: a.residual })
                 .collect(),
             seconds: self.seconds,
+            fov_interval_deg: self.fov.as_ref().map(|f| f.interval_deg),
+            fov_profile: self.fov.as_ref().map_or_else(Vec::new, |f| f.profile.clone()),
+            warnings: self.warnings.clone(),
         }
     }
 }
 
 impl FitParams {
+    /// These parameters with the field of view fixed at `fov_y_deg` (a perspective fit).
+    pub fn with_fixed_fov(self, fov_y_deg: f64) -> Self {
+        Self {
+            projection: ProjectionKind::Perspective,
+            fov_range_deg: [fov_y_deg, fov_y_deg],
+            initial_fov_deg: fov_y_deg,
+            ..self
+        }
+    }
+
+    /// Whether the field of view is fitted (a perspective fit over a range).
+    pub fn fits_fov(&self) -> bool {
+        self.projection == ProjectionKind::Perspective
+            && self.fov_range_deg[0] < self.fov_range_deg[1]
+    }
+
     /// The threads to search with.
     pub fn worker_threads(&self) -> usize {
         match self.threads {
@@ -226,6 +294,15 @@ impl FitParams {
         }
         if !(self.alternative_factor >= 1.0) {
             return bad("alternative_factor", "must be at least 1");
+        }
+        if self.fov_profile_points > 64 || self.fov_profile_evaluations > 10_000 {
+            return bad(
+                "fov_profile_points",
+                "must be at most 64, with at most 10 000 evaluations",
+            );
+        }
+        if !(self.fov_tolerance > 0.0 && self.fov_tolerance <= 1.0) {
+            return bad("fov_tolerance", "must be in (0, 1]");
         }
         if let Some(InitialView::Direction(d)) = &self.initial
             && !(d.is_finite() && d.length() > 1e-9)

@@ -17,13 +17,14 @@ use rstar::{PointDistance, RTree};
 
 use super::field::DistanceField;
 use super::pose::{Lens, Pose, Subject, looking_from, rolled, rotation_angle_deg};
-use super::{CameraFit, FitAlternative, FitError, FitParams, InitialView};
+use super::{CameraFit, FitAlternative, FitError, FitParams, FovDetermination, InitialView};
 use crate::cancel::{CancelFlag, Cancelled};
 use crate::geometry::contours::{ContourError, ContourParams, extract_contours};
 use crate::geometry::resample::resample_polyline;
 use crate::geometry::surface::Surface;
 use crate::io::camera::{Camera, ImageSize, ProjectionKind};
 use crate::io::sketch::Sketch;
+use crate::warning::Warning;
 
 /// Side of the square image the global search draws each direction in, pixels.
 const CANONICAL_SIDE_PX: u32 = 256;
@@ -365,8 +366,27 @@ pub fn fit_camera(
     cancel: &CancelFlag,
 ) -> Result<CameraFit, FitError> {
     params.check()?;
-    let started = Instant::now();
     let objective = Objective::new(surface, sketch, image, params, cancel);
+    Ok(fit_one(&objective, params, progress, &Instant::now())?.fit)
+}
+
+/// A fit with what a joint fit needs of it: the best pose, and the poses along the
+/// dolly-zoom family (`(u, pose, residual)` with `u = ln tan(fov/2)`).
+struct OneFit {
+    fit: CameraFit,
+    pose: Pose,
+    profile: Vec<(f64, Pose, f64)>,
+}
+
+/// [`fit_camera`] on a prepared objective.
+fn fit_one(
+    objective: &Objective,
+    params: &FitParams,
+    progress: &mut dyn FnMut(f64),
+    started: &Instant,
+) -> Result<OneFit, FitError> {
+    let started = *started;
+    let (image, cancel) = (objective.image, objective.cancel);
     let diag = image.diag_px();
     let tau = objective.tau_px;
     let subject = objective.subject;
@@ -520,7 +540,7 @@ pub fn fit_camera(
     let mut results: Vec<(Pose, f64)> = in_parallel(
         threads,
         starts.len(),
-        |i| refine(&objective, &starts[i], &coarse, params, &started),
+        |i| refine(objective, &starts[i], &coarse, params, &started, params.fits_fov()),
         &mut |done| progress(0.5 + 0.35 * done as f64 / starts.len() as f64),
     )?;
     results.sort_by(|a, b| a.1.total_cmp(&b.1));
@@ -537,15 +557,28 @@ pub fn fit_camera(
     let finer = in_parallel(
         threads,
         polished.len(),
-        |k| refine(&objective, &results[polished[k]].0, &fine, params, &started),
+        |k| refine(objective, &results[polished[k]].0, &fine, params, &started, params.fits_fov()),
         &mut |done| progress(0.85 + 0.15 * done as f64 / polished.len().max(1) as f64),
     )?;
     for (k, result) in finer.into_iter().enumerate() {
         results[polished[k]] = result;
     }
     results.sort_by(|a, b| a.1.total_cmp(&b.1));
-    let Some(&(best_pose, best_residual)) = results.first() else {
+    let Some(&(mut best_pose, mut best_residual)) = results.first() else {
         return Err(FitError::NoContours);
+    };
+    // How well the sketch determines the field of view; the family's best pose wins if it
+    // beats the search's.
+    let profile = if params.fits_fov() && params.fov_profile_points >= 2 {
+        let profile = fov_profile(objective, &best_pose, params, &started, threads)?;
+        if let Some((_, pose, residual)) =
+            profile.iter().min_by(|a, b| a.2.total_cmp(&b.2)).filter(|p| p.2 < best_residual)
+        {
+            (best_pose, best_residual) = (*pose, *residual);
+        }
+        profile
+    } else {
+        Vec::new()
     };
     let camera_of = |pose: &Pose| pose.camera(image, &subject);
     let camera = camera_of(&best_pose).map_err(|_| FitError::NoContours)?;
@@ -570,14 +603,296 @@ pub fn fit_camera(
         .find(|(pose, _)| rotation_angle_deg(pose.rotation, best_pose.rotation) > DISTINCT_DEG)
         .map(|r| r.1);
     progress(1.0);
-    Ok(CameraFit {
-        camera,
-        residual: best_residual,
-        confidence: confidence(best_residual, runner_up, params.truncation_norm),
-        alternatives,
-        seconds: started.elapsed().as_secs_f64(),
-        evaluations: objective.evaluations.load(Ordering::Relaxed),
+    let fov = (!profile.is_empty()).then(|| {
+        let points: Vec<(f64, f64)> = profile.iter().map(|p| (p.0, p.2)).collect();
+        determination(&points, params.fov_tolerance)
+    });
+    let confidence = confidence(best_residual, runner_up, params.truncation_norm);
+    let warnings = fit_warnings(&best_pose, confidence, fov.as_ref(), params);
+    Ok(OneFit {
+        fit: CameraFit {
+            camera,
+            residual: best_residual,
+            confidence,
+            alternatives,
+            seconds: started.elapsed().as_secs_f64(),
+            evaluations: objective.evaluations.load(Ordering::Relaxed),
+            fov,
+            warnings,
+        },
+        pose: best_pose,
+        profile,
     })
+}
+
+/// Several sketches of one object fitted together ([`fit_cameras_jointly`]).
+#[derive(Debug, Clone)]
+pub struct JointFit {
+    /// One fit per sketch, in order, all with the shared field of view.
+    pub fits: Vec<CameraFit>,
+    /// The shared field of view, degrees (`None`: orthographic).
+    pub fov_y_deg: Option<f64>,
+    /// How well the sketches together determine it (perspective fits whose field of view
+    /// was not fixed): the interval and the summed profile, each sketch's residual divided
+    /// by its own best.
+    pub fov: Option<FovDetermination>,
+    /// Warnings about the shared field of view (each fit carries its own too).
+    pub warnings: Vec<Warning>,
+}
+
+/// Golden-section steps locating the shared field of view between profile points.
+const JOINT_FOV_STEPS: usize = 8;
+
+/// Fits one camera per sketch of `surface` (the same artist drawing the same object from
+/// different views) with one shared field of view (issue 25): one sketch cannot tell a
+/// drawing whose parts grow with their position from a wider camera, but a deviation that
+/// belongs to the object cannot imitate a different perspective in each of several views.
+/// Each sketch is fitted on its own first (with its dolly-zoom profile); the shared field
+/// of view minimizes the sum of the sketches' profile residuals, each divided by its own
+/// best, located by golden section between the profile's points; then every pose is refined
+/// at it. With the field of view fixed (or orthographic) the fits are independent.
+pub fn fit_cameras_jointly(
+    surface: &Surface,
+    sketches: &[(&Sketch, ImageSize)],
+    params: &FitParams,
+    progress: &mut dyn FnMut(f64),
+    cancel: &CancelFlag,
+) -> Result<JointFit, FitError> {
+    params.check()?;
+    if sketches.is_empty() {
+        return Err(FitError::Param { field: "sketches", reason: "at least one is needed".into() });
+    }
+    let started = Instant::now();
+    let objectives: Vec<Objective> = sketches
+        .iter()
+        .map(|(sketch, image)| Objective::new(surface, sketch, *image, params, cancel))
+        .collect();
+    let n = objectives.len() as f64;
+    let share = if params.fits_fov() { 0.7 } else { 1.0 };
+    let mut ones = Vec::with_capacity(objectives.len());
+    for (i, objective) in objectives.iter().enumerate() {
+        let mut inner = |f: f64| progress(share * (i as f64 + f) / n);
+        ones.push(fit_one(objective, params, &mut inner, &started)?);
+    }
+    if !params.fits_fov() || ones.iter().any(|o| o.profile.is_empty()) {
+        progress(1.0);
+        let fov_y_deg = match ones[0].pose.lens {
+            Lens::Perspective { fov_y_deg } => Some(fov_y_deg),
+            Lens::Orthographic => None,
+        };
+        let fits = ones.into_iter().map(|o| o.fit).collect();
+        return Ok(JointFit { fits, fov_y_deg, fov: None, warnings: Vec::new() });
+    }
+    // The summed profile, each sketch's residual over its own best.
+    let threads = params.worker_threads();
+    let grid: Vec<f64> = ones[0].profile.iter().map(|p| p.0).collect();
+    let bests: Vec<f64> = ones.iter().map(|o| o.fit.residual.max(1e-12)).collect();
+    let summed: Vec<(f64, f64)> = grid
+        .iter()
+        .enumerate()
+        .map(|(k, &u)| (u, ones.iter().zip(&bests).map(|(o, b)| o.profile[k].2 / b).sum()))
+        .collect();
+    let Some(k) = (0..summed.len()).min_by(|&a, &b| summed[a].1.total_cmp(&summed[b].1)) else {
+        return Err(FitError::NoContours);
+    };
+    // The sum at `u`: every sketch's pose re-fitted there, from its nearest profile pose.
+    let at = |u: f64| -> Result<(f64, Vec<(Pose, f64)>), Cancelled> {
+        let nearest = (0..grid.len())
+            .min_by(|&a, &b| (grid[a] - u).abs().total_cmp(&(grid[b] - u).abs()))
+            .unwrap_or(0);
+        let fitted = in_parallel(
+            threads,
+            objectives.len(),
+            |i| {
+                profile_point(&objectives[i], &ones[i].profile[nearest].1, u, params, &started)
+                    .map(|(_, pose, r)| (pose, r))
+            },
+            &mut |_| {},
+        )?;
+        let sum = fitted.iter().zip(&bests).map(|((_, r), b)| r / b).sum();
+        Ok((sum, fitted))
+    };
+    let (mut a, mut b) = (grid[k.saturating_sub(1)], grid[(k + 1).min(grid.len() - 1)]);
+    let golden = 0.5 * (5f64.sqrt() - 1.0);
+    let (mut c, mut d) = (b - golden * (b - a), a + golden * (b - a));
+    let (mut fc, mut fd) = (at(c)?, at(d)?);
+    for step in 0..JOINT_FOV_STEPS {
+        progress(share + (1.0 - share) * 0.8 * step as f64 / JOINT_FOV_STEPS as f64);
+        if fc.0 <= fd.0 {
+            (b, d, fd) = (d, c, fc);
+            c = b - golden * (b - a);
+            fc = at(c)?;
+        } else {
+            (a, c, fc) = (c, d, fd);
+            d = a + golden * (b - a);
+            fd = at(d)?;
+        }
+    }
+    let (u, (sum, fitted)) = if fc.0 <= fd.0 { (c, fc) } else { (d, fd) };
+    // A profile point may still be better than the bracket's best (a flat or noisy sum).
+    let (u, fitted) = if summed[k].1 < sum {
+        (grid[k], ones.iter().map(|o| (o.profile[k].1, o.profile[k].2)).collect())
+    } else {
+        (u, fitted)
+    };
+    // Every pose polished at the shared field of view.
+    let fine = [(0.3, params.max_evaluations / 4), (0.1, params.max_evaluations / 5)];
+    let polished = in_parallel(
+        threads,
+        objectives.len(),
+        |i| refine(&objectives[i], &fitted[i].0, &fine, params, &started, false),
+        &mut |_| {},
+    )?;
+    let mut summed_with = summed.clone();
+    summed_with.push((u, polished.iter().zip(&bests).map(|((_, r), b)| r / b).sum()));
+    summed_with.sort_by(|x, y| x.0.total_cmp(&y.0));
+    // The interval of the sum: within the tolerance of each sketch's, summed.
+    let fov = determination(&summed_with, params.fov_tolerance);
+    let fov_y_deg = u_to_fov(u);
+    let mut fits = Vec::with_capacity(ones.len());
+    for (one, (objective, (pose, residual))) in
+        ones.into_iter().zip(objectives.iter().zip(polished))
+    {
+        let camera =
+            pose.camera(objective.image, &objective.subject).map_err(|_| FitError::NoContours)?;
+        let mut fit = one.fit;
+        fit.confidence = confidence(
+            residual,
+            fit.alternatives.first().map(|a| a.residual),
+            params.truncation_norm,
+        );
+        fit.warnings = fit_warnings(&pose, fit.confidence, Some(&fov), params);
+        fit.camera = camera;
+        fit.residual = residual;
+        fit.fov = Some(fov.clone());
+        fit.seconds = started.elapsed().as_secs_f64();
+        fits.push(fit);
+    }
+    let warnings = fits
+        .first()
+        .map(|f| {
+            f.warnings.iter().filter(|w| w.code != Warning::LOW_FIT_CONFIDENCE).cloned().collect()
+        })
+        .unwrap_or_default();
+    progress(1.0);
+    Ok(JointFit { fits, fov_y_deg: Some(fov_y_deg), fov: Some(fov), warnings })
+}
+
+/// `u = ln tan(fov/2)`: the dolly-zoom family's coordinate (a step in `u` multiplies the
+/// focal length), and back.
+fn fov_to_u(fov_y_deg: f64) -> f64 {
+    (0.5 * fov_y_deg.to_radians()).tan().ln()
+}
+
+fn u_to_fov(u: f64) -> f64 {
+    (2.0 * u.exp().atan()).to_degrees()
+}
+
+/// The pose re-fitted at each of [`FitParams::fov_profile_points`] fields of view spread
+/// evenly in `u` over the range, from `best` moved along the dolly-zoom family (the
+/// object's image centre and scale kept): `(u, pose, residual)` by `u`.
+fn fov_profile(
+    objective: &Objective,
+    best: &Pose,
+    params: &FitParams,
+    started: &Instant,
+    threads: usize,
+) -> Result<Vec<(f64, Pose, f64)>, Cancelled> {
+    let [lo, hi] = params.fov_range_deg.map(fov_to_u);
+    let n = params.fov_profile_points;
+    let grid: Vec<f64> = (0..n).map(|i| lo + (hi - lo) * i as f64 / (n - 1) as f64).collect();
+    in_parallel(
+        threads,
+        n,
+        |i| profile_point(objective, best, grid[i], params, started),
+        &mut |_| {},
+    )
+}
+
+/// One point of the dolly-zoom family: `best` at the field of view `u`, its pose re-fitted.
+fn profile_point(
+    objective: &Objective,
+    best: &Pose,
+    u: f64,
+    params: &FitParams,
+    started: &Instant,
+) -> Result<(f64, Pose, f64), Cancelled> {
+    let start = Pose { lens: Lens::Perspective { fov_y_deg: u_to_fov(u) }, ..*best };
+    let rounds = [(0.3, params.fov_profile_evaluations)];
+    let (pose, residual) = refine(objective, &start, &rounds, params, started, false)?;
+    Ok((u, pose, residual))
+}
+
+/// The interval of fields of view whose residual is within `tolerance` above the best of
+/// `points` (`(u, residual)` by `u`), crossings interpolated linearly in `u`.
+fn determination(points: &[(f64, f64)], tolerance: f64) -> FovDetermination {
+    let profile = points.iter().map(|&(u, r)| [u_to_fov(u), r]).collect();
+    let Some(k) = (0..points.len()).min_by(|&a, &b| points[a].1.total_cmp(&points[b].1)) else {
+        return FovDetermination { interval_deg: [f64::NAN; 2], profile };
+    };
+    let limit = points[k].1 * (1.0 + tolerance);
+    let crossing = |inside: (f64, f64), outside: (f64, f64)| {
+        let t = ((limit - inside.1) / (outside.1 - inside.1)).clamp(0.0, 1.0);
+        inside.0 + t * (outside.0 - inside.0)
+    };
+    let mut low = points[0].0;
+    for i in (0..k).rev() {
+        if points[i].1 > limit {
+            low = crossing(points[i + 1], points[i]);
+            break;
+        }
+    }
+    let mut high = points[points.len() - 1].0;
+    for i in k + 1..points.len() {
+        if points[i].1 > limit {
+            high = crossing(points[i - 1], points[i]);
+            break;
+        }
+    }
+    FovDetermination { interval_deg: [u_to_fov(low), u_to_fov(high)], profile }
+}
+
+/// What a fit's numbers say not to trust ([`FitParams::low_confidence`],
+/// [`FitParams::fov_spread_warning`]).
+fn fit_warnings(
+    pose: &Pose,
+    confidence: f64,
+    fov: Option<&FovDetermination>,
+    params: &FitParams,
+) -> Vec<Warning> {
+    let mut warnings = Vec::new();
+    if confidence < params.low_confidence {
+        warnings.push(Warning::new(
+            Warning::LOW_FIT_CONFIDENCE,
+            format!(
+                "the camera fit's confidence is {confidence:.2}, below {:.2}: another view fits                  nearly as well, or the drawing does not match this mesh",
+                params.low_confidence
+            ),
+        ));
+    }
+    if let (Lens::Perspective { fov_y_deg }, true) = (pose.lens, params.fits_fov()) {
+        let [lo, hi] = params.fov_range_deg;
+        if fov_y_deg <= lo + 0.5 || fov_y_deg >= hi - 0.5 {
+            warnings.push(Warning::new(
+                Warning::FOV_AT_BOUND,
+                format!(
+                    "the fitted field of view {fov_y_deg:.1}° is at a bound of the range searched                      ({lo:.0}°–{hi:.0}°)"
+                ),
+            ));
+        }
+        if let Some([a, b]) = fov.map(|f| f.interval_deg) {
+            let spread = params.fov_spread_warning;
+            if a < fov_y_deg * (1.0 - spread) || b > fov_y_deg * (1.0 + spread) {
+                warnings.push(Warning::new(
+                    Warning::FOV_POORLY_DETERMINED,
+                    format!(
+                        "the sketch fits nearly as well with a field of view anywhere from                          {a:.0}° to {b:.0}° (fitted {fov_y_deg:.1}°), so it does not tell how                          strong the perspective is: give the field of view, or a second sketch                          from another view"
+                    ),
+                ));
+            }
+        }
+    }
+    warnings
 }
 
 /// 0–1: how low the residual is against the truncation (a residual of half the truncation
@@ -602,6 +917,7 @@ fn refine(
     rounds: &[(f64, usize)],
     params: &FitParams,
     started: &Instant,
+    fit_fov: bool,
 ) -> Result<(Pose, f64), Cancelled> {
     let diag = objective.image.diag_px();
     let [fov_lo, fov_hi] = params.fov_range_deg;
@@ -624,8 +940,8 @@ fn refine(
         (pose, penalty)
     };
     let dims = match start.lens {
-        Lens::Perspective { .. } => 7,
-        Lens::Orthographic => 6,
+        Lens::Perspective { .. } if fit_fov => 7,
+        _ => 6,
     };
     let used = Cell::new(0usize);
     let mut base = *start;

@@ -18,7 +18,7 @@ use super::training_jobs::existing_mesh;
 use crate::api::{self, ApiError};
 use crate::geometry::fitting::{FitParams, InitialView};
 use crate::geometry::surface::{Surface, SurfaceParams};
-use crate::io::camera::{Camera, ImageSize};
+use crate::io::camera::{Camera, ImageSize, ProjectionKind};
 use crate::io::mesh::parse_obj;
 use crate::io::sketch::parse_sketch_sniffed;
 use crate::service::AppState;
@@ -52,6 +52,10 @@ pub struct CameraFitForm {
     view_direction: Option<String>,
     /// `perspective` (default; the field of view is fitted too) or `orthographic`.
     projection: Option<String>,
+    /// The vertical field of view in degrees when it is known: fixed instead of fitted (one
+    /// sketch rarely tells it; the answer's `fov_interval_deg` says how well it does).
+    #[schema(value_type = Option<f64>)]
+    fov_y_deg: Option<String>,
     /// Seed of the search (the same seed gives the same camera); default 0.
     #[schema(value_type = Option<u64>)]
     seed: Option<String>,
@@ -66,6 +70,7 @@ impl FromFields for CameraFitForm {
         "initial_camera",
         "view_direction",
         "projection",
+        "fov_y_deg",
         "seed",
     ];
     fn from_fields(mut fields: Fields) -> Result<Self, ServiceError> {
@@ -77,6 +82,7 @@ impl FromFields for CameraFitForm {
             initial_camera: fields.text("initial_camera")?,
             view_direction: fields.text("view_direction")?,
             projection: fields.text("projection")?,
+            fov_y_deg: fields.text("fov_y_deg")?,
             seed: fields.text("seed")?,
         })
     }
@@ -111,6 +117,18 @@ impl CameraFitForm {
             (None, None) => None,
         };
         let params = FitParams { projection, seed, initial, max_seconds, ..FitParams::default() };
+        let params = match self.fov_y_deg.as_deref() {
+            None => params,
+            Some(text) => {
+                let fov = super::training_jobs::parse_number("fov_y_deg", text)?;
+                if projection == ProjectionKind::Orthographic {
+                    return Err(ServiceError::Invalid(format!(
+                        "fov_y_deg {fov}: an orthographic camera has no field of view"
+                    )));
+                }
+                params.with_fixed_fov(api::check_fov("fov_y_deg", fov)?)
+            }
+        };
         params.check().map_err(ApiError::from)?;
         Ok((image, params))
     }

@@ -680,6 +680,7 @@ async fn draw(
                 sketch,
                 placement: spec.placement,
                 training: &model.training,
+                training_up: model.training_up,
             };
             // Only the network's forward pass holds the model's lock; contours and
             // regularization of concurrent renders of one model run in parallel.

@@ -50,6 +50,14 @@ pub struct TrainingJobForm {
     image: Option<String>,
     /// With an automatic camera: `perspective` (default) or `orthographic`.
     projection: Option<String>,
+    /// With an automatic camera: its vertical field of view in degrees when it is known,
+    /// fixed instead of fitted (one sketch rarely tells it).
+    #[schema(value_type = Option<f64>)]
+    fov_y_deg: Option<String>,
+    /// With an automatic camera: fail the job instead of training when the fit's confidence
+    /// is below this (0–1).
+    #[schema(value_type = Option<f64>)]
+    min_fit_confidence: Option<String>,
     /// Training configuration JSON; every field optional.
     config: Option<String>,
     /// Scale a sketch drawn for another image size.
@@ -58,8 +66,18 @@ pub struct TrainingJobForm {
 }
 
 impl FromFields for TrainingJobForm {
-    const FIELDS: &'static [&'static str] =
-        &["mesh", "mesh_id", "sketch", "camera", "image", "projection", "config", "rescale_sketch"];
+    const FIELDS: &'static [&'static str] = &[
+        "mesh",
+        "mesh_id",
+        "sketch",
+        "camera",
+        "image",
+        "projection",
+        "fov_y_deg",
+        "min_fit_confidence",
+        "config",
+        "rescale_sketch",
+    ];
     fn from_fields(mut fields: Fields) -> Result<Self, ServiceError> {
         let camera = fields.text("camera")?;
         let rescale_sketch = match fields.text("rescale_sketch")?.as_deref() {
@@ -75,6 +93,8 @@ impl FromFields for TrainingJobForm {
             camera,
             image: fields.text("image")?,
             projection: fields.text("projection")?,
+            fov_y_deg: fields.text("fov_y_deg")?,
+            min_fit_confidence: fields.text("min_fit_confidence")?,
             rescale_sketch,
             config: fields.text("config")?,
             mesh_id: fields.text("mesh_id")?,
@@ -177,14 +197,29 @@ fn training_camera(form: &TrainingJobForm) -> Result<TrainingCamera, ServiceErro
                 .map_err(ApiError::Camera)?;
             let projection = form.projection.as_deref().unwrap_or("perspective").trim();
             api::parse_projection("projection", projection)?;
-            let request = CameraFitRequest { image, projection: projection.to_string(), seed: 0 };
+            let number = |name: &str, text: &Option<String>| {
+                text.as_deref().map(|t| parse_number(name, t)).transpose()
+            };
+            let request = CameraFitRequest {
+                image,
+                projection: projection.to_string(),
+                seed: 0,
+                fov_y_deg: number("fov_y_deg", &form.fov_y_deg)?,
+                min_fit_confidence: number("min_fit_confidence", &form.min_fit_confidence)?,
+            };
+            // Checked now: a 4xx at submission, not a failed job later.
+            request.params(1.0)?;
             Ok(TrainingCamera::Fitted(request))
         }
         Some(json) => {
-            if form.image.is_some() || form.projection.is_some() {
+            if form.image.is_some()
+                || form.projection.is_some()
+                || form.fov_y_deg.is_some()
+                || form.min_fit_confidence.is_some()
+            {
                 return Err(ServiceError::BadRequest(
-                    "`image` and `projection` go with `camera` auto (a fitted camera), not with \
-                     a given one"
+                    "`image`, `projection`, `fov_y_deg` and `min_fit_confidence` go with \
+                     `camera` auto (a fitted camera), not with a given one"
                         .into(),
                 ));
             }
@@ -409,4 +444,13 @@ pub async fn cancel_job(
     let code =
         if view.status == JobStatus::Running { StatusCode::ACCEPTED } else { StatusCode::OK };
     Ok((code, Json(view)).into_response())
+}
+
+/// A form's number field: a finite decimal (422 naming the field).
+pub(super) fn parse_number(name: &str, text: &str) -> Result<f64, ServiceError> {
+    text.trim()
+        .parse::<f64>()
+        .ok()
+        .filter(|v| v.is_finite())
+        .ok_or_else(|| ServiceError::Invalid(format!("{name} `{text}`: must be a finite number")))
 }

@@ -249,11 +249,12 @@ fn train(
             let cancel = CancelFlag::new();
             let mut last_report: Option<Instant> = None;
             let params = request.params(FitParams::default().max_seconds)?;
-            let (fit, sketch) = api::fit_camera(
+            let (joint, mut sketches) = api::fit_cameras(
                 &surface,
-                sketch,
+                vec![sketch],
                 request.image,
                 &params,
+                request.min_fit_confidence,
                 &mut |fraction| {
                     if stop.load(Ordering::SeqCst) {
                         cancel.cancel();
@@ -275,42 +276,41 @@ fn train(
                 },
                 &cancel,
             )?;
+            let (Some(fit), Some(sketch)) = (joint.fits.into_iter().next(), sketches.pop()) else {
+                return Err(ApiError::Parameter("the camera fit returned no camera".into()));
+            };
             (fit.camera.clone(), sketch, Some(fit), FIT_SHARE)
         }
     };
     let total = total_iterations(&config) as f64;
     let (mut offset, mut stage_name, mut stage_len) = (0usize, String::new(), 0usize);
     let mut last_report: Option<Instant> = None;
-    let output =
-        api::train_model(mesh_obj, &surface, &camera, &sketch, &config, fit.as_ref(), &mut |p| {
-            let new_stage = p.stage != stage_name;
-            if new_stage {
-                offset += stage_len;
-                stage_name = p.stage.to_string();
+    let views = [api::TrainingView { camera: &camera, sketch: &sketch, fit: fit.as_ref() }];
+    let output = api::train_model(mesh_obj, &surface, &views, &config, &mut |p| {
+        let new_stage = p.stage != stage_name;
+        if new_stage {
+            offset += stage_len;
+            stage_name = p.stage.to_string();
+        }
+        stage_len = p.iterations;
+        if new_stage || last_report.is_none_or(|t| t.elapsed() >= PROGRESS_EVERY) {
+            last_report = Some(Instant::now());
+            let loss = p.loss.total;
+            let event = Event::Progress {
+                stage: p.stage.to_string(),
+                fraction: fit_share
+                    + (1.0 - fit_share) * ((offset + p.iteration) as f64 / total).min(0.99),
+                loss: loss.is_finite().then_some(loss),
+                iteration: Some(p.iteration),
+                iterations: Some(p.iterations),
+                loss_terms: Some(p.loss.into()),
+            };
+            if !emit(&event) {
+                stop.store(true, Ordering::SeqCst);
             }
-            stage_len = p.iterations;
-            if new_stage || last_report.is_none_or(|t| t.elapsed() >= PROGRESS_EVERY) {
-                last_report = Some(Instant::now());
-                let loss = p.loss.total;
-                let event = Event::Progress {
-                    stage: p.stage.to_string(),
-                    fraction: fit_share
-                        + (1.0 - fit_share) * ((offset + p.iteration) as f64 / total).min(0.99),
-                    loss: loss.is_finite().then_some(loss),
-                    iteration: Some(p.iteration),
-                    iterations: Some(p.iterations),
-                    loss_terms: Some(p.loss.into()),
-                };
-                if !emit(&event) {
-                    stop.store(true, Ordering::SeqCst);
-                }
-            }
-            if stop.load(Ordering::SeqCst) {
-                ControlFlow::Break(())
-            } else {
-                ControlFlow::Continue(())
-            }
-        })?;
+        }
+        if stop.load(Ordering::SeqCst) { ControlFlow::Break(()) } else { ControlFlow::Continue(()) }
+    })?;
     let metadata = serde_json::to_vec(&output.trained.metadata)?;
     Ok(Output { hpm: output.hpm, metadata, sketch: sketch.to_json().to_string().into_bytes() })
 }
