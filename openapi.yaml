@@ -1001,6 +1001,7 @@ components:
       - confidence
       - alternatives
       - seconds
+      - warnings
       properties:
         camera:
           type: object
@@ -1022,6 +1023,30 @@ components:
           type: number
           format: double
           description: Wall time of the fit, seconds.
+        fov_interval_deg:
+          type:
+          - array
+          - 'null'
+          items:
+            type: number
+            format: double
+          description: |-
+            The fields of view that fit as well as the fitted one, degrees `[low, high]`
+            (perspective fits whose field of view was not given): how well the sketch
+            determines the perspective's strength.
+        fov_profile:
+          type: array
+          items:
+            type: array
+            items:
+              type: number
+              format: double
+          description: The residual along the dolly-zoom family, `[fov_y_deg, residual]` pairs.
+        warnings:
+          type: array
+          items:
+            $ref: '#/components/schemas/Warning'
+          description: What not to trust blindly about the fit.
     CameraFitAlternative:
       type: object
       description: Another view that fits nearly as well.
@@ -1085,6 +1110,14 @@ components:
           - string
           - 'null'
           description: '`perspective` (default; the field of view is fitted too) or `orthographic`.'
+        fov_y_deg:
+          type:
+          - number
+          - 'null'
+          format: double
+          description: |-
+            The vertical field of view in degrees when it is known: fixed instead of fitted (one
+            sketch rarely tells it; the answer's `fov_interval_deg` says how well it does).
         seed:
           type:
           - integer
@@ -2020,6 +2053,22 @@ components:
           - string
           - 'null'
           description: 'With an automatic camera: `perspective` (default) or `orthographic`.'
+        fov_y_deg:
+          type:
+          - number
+          - 'null'
+          format: double
+          description: |-
+            With an automatic camera: its vertical field of view in degrees when it is known,
+            fixed instead of fitted (one sketch rarely tells it).
+        min_fit_confidence:
+          type:
+          - number
+          - 'null'
+          format: double
+          description: |-
+            With an automatic camera: fail the job instead of training when the fit's confidence
+            is below this (0–1).
         config:
           type:
           - string
@@ -2114,6 +2163,21 @@ components:
         svg:
           type: string
           description: The drawing, as the single render draws it (`image/svg+xml` text).
+    Warning:
+      type: object
+      description: 'A result delivered with a reservation: a stable code and a sentence.'
+      required:
+      - code
+      - message
+      properties:
+        code:
+          type: string
+          description: |-
+            `low_fit_confidence`, `fov_at_bound`, `fov_poorly_determined` or
+            `no_alignment_gain`.
+        message:
+          type: string
+          description: What it means, for a person.
   responses:
     BadRequest:
       description: Malformed request (a parameter, a missing or unknown field).

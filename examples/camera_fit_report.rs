@@ -27,7 +27,16 @@
 //! drawing to the sketch: one denominator, so a fitted camera that explains part of the
 //! deviation is not rewarded for it) and ±30° ratio (chamfer of the render at ±30° from the
 //! model's own camera to the true artist's drawing at ±30° from the true camera / the true
-//! camera's analytic drawing's, as the learning report measures novel views).
+//! camera's analytic drawing's, as the learning report measures novel views). Views turn the
+//! object in its own frame (about its up axis, issue 25).
+//!
+//! Issue 25's field-of-view modes (perspective cases only make a difference):
+//! `--fov-given`: the true field of view is given to the fit (`--fov`), only the pose is
+//! fitted. `--joint DEG`: a second sketch by the same artist (the same field, attached to the
+//! object) from the true camera turned by DEG about the object's up axis; both cameras are
+//! fitted together with one field of view (`fit_cameras_jointly`), and the end-to-end models
+//! learn from both sketches (the true one from both true cameras). Each row also says
+//! whether the true field of view lies in the fit's `fov_interval_deg`.
 
 use std::time::Instant;
 
@@ -35,12 +44,14 @@ use glam::{DQuat, DVec3};
 use human_perspective::cancel::CancelFlag;
 use human_perspective::geometry::contours::extract_default_contours;
 use human_perspective::geometry::fitting::pose::{Pose, Subject, rotation_angle_deg};
-use human_perspective::geometry::fitting::{FitParams, InitialView, fit_camera, residual};
+use human_perspective::geometry::fitting::{
+    CameraFit, FitParams, InitialView, fit_camera, fit_cameras_jointly, residual,
+};
 use human_perspective::geometry::metrics::chamfer;
 use human_perspective::geometry::surface::{Surface, SurfaceParams};
 use human_perspective::io::camera::{Camera, ImageSize, ProjectionKind};
 use human_perspective::io::sketch::Sketch;
-use human_perspective::learning::pipeline::{TrainConfig, train_from_sketch};
+use human_perspective::learning::pipeline::{PairInput, TrainConfig, train_from_pairs};
 use human_perspective::render::regularize::{
     curves_only, regularize_with_kept_ranges, render_deviated,
 };
@@ -106,27 +117,26 @@ fn true_camera(
     }))?)
 }
 
-/// The training-view and ±30° ratios of a model trained on `sketch` in `camera` (see the
-/// module docs), against the artist's truth (`field` in `truth`).
+/// The training-view and ±30° ratios of a model trained on `views` (sketch, camera; the
+/// first is the training view), see the module docs, against the artist's truth (`field`
+/// in `truth`, the first view's true camera).
 fn end_to_end(
     surface: &Surface,
-    sketch: &Sketch,
-    camera: &Camera,
+    views: &[(&Sketch, &Camera)],
     truth: &Camera,
     field: &DeviationField,
     seed: u64,
 ) -> Result<(f64, f64), Box<dyn std::error::Error>> {
     let norm = surface.mesh.normalization;
     let config = TrainConfig { seed, threads: 2, ..TrainConfig::default() };
-    let trained = train_from_sketch(
-        surface,
-        "report",
-        camera,
-        sketch,
-        &config,
-        &regularize_with_kept_ranges,
-        &mut |_| std::ops::ControlFlow::Continue(()),
-    )?;
+    let pairs: Vec<PairInput> = views
+        .iter()
+        .map(|(sketch, camera)| PairInput { surface, mesh_id: "report", camera, sketch })
+        .collect();
+    let trained = train_from_pairs(&pairs, &config, &regularize_with_kept_ranges, &mut |_| {
+        std::ops::ControlFlow::Continue(())
+    })?;
+    let (sketch, camera) = views[0];
     let model = &trained.model;
     let strokes: Vec<Vec<glam::DVec2>> =
         sketch.strokes.iter().map(|s| s.points_px.clone()).collect();
@@ -259,12 +269,19 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     if args.iter().any(|a| a == "--real") {
         return real_sketches(&meshes);
     }
+    let fov_given = args.iter().any(|a| a == "--fov-given");
+    let joint_deg: Option<f64> = match args.iter().position(|a| a == "--joint") {
+        Some(i) => Some(args.get(i + 1).ok_or("--joint DEG")?.parse()?),
+        None => None,
+    };
     println!(
-        "| mesh | seed | field | true camera | rotation error | fov error | residual / true | \
-         seconds | success | true view among alternatives |"
+        "| mesh | seed | field | true camera | rotation error | fov error | fov interval (truth) | \
+         residual / true | seconds | success | true view among alternatives |"
     );
-    println!("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |");
+    println!("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |");
     let (mut times, mut successes, mut cases) = (Vec::new(), 0usize, 0usize);
+    let mut covered: Vec<bool> = Vec::new();
+    let mut fov_errors: Vec<f64> = Vec::new();
     let mut per_mesh: Vec<(String, usize, usize)> = Vec::new();
     let mut end_to_end_rows: Vec<(f64, f64)> = Vec::new();
     for mesh_name in &meshes {
@@ -284,15 +301,49 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             );
             let sketch =
                 synthesize(&contours, &truth, &norm, &field, &SynthParams::default(), seed).sketch;
+            let up = surface.mesh.up.vector();
+            let second = match joint_deg {
+                Some(deg) => {
+                    let camera = truth.with_view_offset(deg, 0.0, norm.center(), up);
+                    let seen = extract_default_contours(&surface, &camera)?;
+                    let params = SynthParams::default();
+                    let drawn = synthesize(&seen, &camera, &norm, &field, &params, seed + 7).sketch;
+                    Some((camera, drawn))
+                }
+                None => None,
+            };
             let mut params = FitParams { projection: truth.kind, seed, ..base.clone() };
+            if let (true, Some(fov)) = (fov_given, fov_of(&truth)) {
+                params = params.with_fixed_fov(fov);
+            }
             if args.iter().any(|a| a == "--from-truth") {
                 // Diagnosis: where the refinement goes from the true camera.
                 params.initial = Some(InitialView::Camera(Box::new(truth.clone())));
                 params.initial_cone_deg = 5.0;
             }
             let started = Instant::now();
-            let fit =
-                fit_camera(&surface, &sketch, IMAGE, &params, &mut |_| {}, &CancelFlag::never())?;
+            let fits: Vec<CameraFit> = match &second {
+                None => vec![fit_camera(
+                    &surface,
+                    &sketch,
+                    IMAGE,
+                    &params,
+                    &mut |_| {},
+                    &CancelFlag::never(),
+                )?],
+                Some((_, drawn)) => {
+                    let sketches = [(&sketch, IMAGE), (drawn, IMAGE)];
+                    fit_cameras_jointly(
+                        &surface,
+                        &sketches,
+                        &params,
+                        &mut |_| {},
+                        &CancelFlag::never(),
+                    )?
+                    .fits
+                }
+            };
+            let fit = &fits[0];
             let seconds = started.elapsed().as_secs_f64();
             let true_residual = residual(&surface, &sketch, &truth, &params, &CancelFlag::never())?;
             let subject = Subject { center: norm.center(), radius: 1.0 };
@@ -306,6 +357,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 _ => None,
             };
             let ratio = fit.residual / true_residual;
+            if let Some(e) = fov_error {
+                fov_errors.push(e);
+            }
             let ok = rotation_error <= 3.0 && fov_error.is_none_or(|e| e <= 0.15) && ratio <= 1.1;
             let among = fit
                 .alternatives
@@ -315,9 +369,17 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 Some(f) => format!("perspective {f:.0}°"),
                 None => "orthographic".into(),
             };
+            let interval = fit.fov.as_ref().map(|f| f.interval_deg);
+            let inside = match (fov_of(&truth), interval) {
+                (Some(t), Some([lo, hi])) => {
+                    covered.push(t >= lo && t <= hi);
+                    format!("{lo:.0}–{hi:.0}° ({})", if t >= lo && t <= hi { "in" } else { "out" })
+                }
+                _ => "–".into(),
+            };
             println!(
                 "| {mesh_name} | {seed} | {field_name} | {described} | {rotation_error:.2}° | {} | \
-                 {ratio:.3} | {seconds:.2} | {} | {} |",
+                 {inside} | {ratio:.3} | {seconds:.2} | {} | {} |",
                 fov_error.map_or("–".into(), |e| format!("{:.1}%", e * 100.0)),
                 if ok { "yes" } else { "**no**" },
                 if ok {
@@ -329,12 +391,17 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 },
             );
             if args.iter().any(|a| a == "--end-to-end") {
-                let (t_true, n_true) = end_to_end(&surface, &sketch, &truth, &truth, &field, seed)?;
-                let (t_fit, n_fit) =
-                    end_to_end(&surface, &sketch, &fit.camera, &truth, &field, seed)?;
+                let mut true_views = vec![(&sketch, &truth)];
+                let mut fitted_views = vec![(&sketch, &fit.camera)];
+                if let (Some((camera, drawn)), Some(fit2)) = (&second, fits.get(1)) {
+                    true_views.push((drawn, camera));
+                    fitted_views.push((drawn, &fit2.camera));
+                }
+                let (t_true, n_true) = end_to_end(&surface, &true_views, &truth, &field, seed)?;
+                let (t_fit, n_fit) = end_to_end(&surface, &fitted_views, &truth, &field, seed)?;
                 println!(
                     "|  | end to end | training view: true camera {t_true:.3}, fitted {t_fit:.3} \
-                     ({:+.3}) | ±30°: true {n_true:.3}, fitted {n_fit:.3} ({:+.3}) |  |  |  |  |  |  |",
+                     ({:+.3}) | ±30°: true {n_true:.3}, fitted {n_fit:.3} ({:+.3}) |  |  |  |  |  |  |  |",
                     t_fit - t_true,
                     n_fit - n_true
                 );
@@ -362,6 +429,18 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         percentile(&times, 0.9),
         percentile(&times, 1.0)
     );
+    if !covered.is_empty() {
+        fov_errors.sort_by(f64::total_cmp);
+        println!(
+            "field of view: error median {:.1}%, within 15% in {}/{}; the truth inside the fit's \
+             interval in {}/{}",
+            100.0 * percentile(&fov_errors, 0.5),
+            fov_errors.iter().filter(|e| **e <= 0.15).count(),
+            fov_errors.len(),
+            covered.iter().filter(|c| **c).count(),
+            covered.len()
+        );
+    }
     if !end_to_end_rows.is_empty() {
         let n = end_to_end_rows.len() as f64;
         let worst =

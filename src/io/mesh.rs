@@ -180,7 +180,9 @@ impl UpAxis {
     /// A unit axis from any finite non-zero vector.
     pub fn from_vector(v: DVec3) -> Option<Self> {
         let length = v.length();
-        (v.is_finite() && length > 1e-12).then(|| Self(v / length))
+        // A unit vector is kept bit for bit, so that `name` and `parse` round-trip.
+        let unit = if (length - 1.0).abs() <= 2.0 * f64::EPSILON { v } else { v / length };
+        (v.is_finite() && length > 1e-12).then_some(Self(unit))
     }
 
     /// Parses `+y`, `-z`, `x` (a signed axis name) or `x,y,z` (any non-zero vector).
@@ -695,4 +697,38 @@ pub fn write_obj(
         writeln!(out, "f {} {} {}", t[0] + 1, t[1] + 1, t[2] + 1)?;
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn up_axes_parse_as_signed_names_or_vectors_and_print_back() {
+        for (text, v, name) in [
+            ("+y", DVec3::Y, "+y"),
+            ("y", DVec3::Y, "+y"),
+            ("-z", DVec3::NEG_Z, "-z"),
+            (" +z ", DVec3::Z, "+z"),
+            ("-x", DVec3::NEG_X, "-x"),
+            ("0,0,2", DVec3::Z, "+z"),
+        ] {
+            let up = UpAxis::parse(text).unwrap();
+            assert_eq!(up.vector(), v, "{text}");
+            assert_eq!(up.name(), name);
+            assert_eq!(UpAxis::parse(&up.name()).unwrap(), up);
+        }
+        let tilted = UpAxis::parse("0, 1, 1").unwrap();
+        assert!((tilted.vector().length() - 1.0).abs() < 1e-12);
+        assert_eq!(UpAxis::parse(&tilted.name()).unwrap(), tilted);
+        assert_eq!(UpAxis::default().vector(), DVec3::Y);
+    }
+
+    #[test]
+    fn up_axes_that_are_no_direction_are_refused_by_name() {
+        for text in ["", "up", "+w", "0,0,0", "1,2", "nan,1,0", "inf,0,0", "1,2,3,4", "--y"] {
+            let err = UpAxis::parse(text).unwrap_err();
+            assert!(err.contains(&format!("`{text}`")) && err.contains("+y"), "{text}: {err}");
+        }
+    }
 }

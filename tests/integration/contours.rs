@@ -610,3 +610,37 @@ fn every_shipped_mesh_draws_plausibly_in_several_views() {
         }
     }
 }
+
+/// Issue 25: a Z-up file with `up` +z is turned as the same object saved Y-up: spot stood on
+/// +z (its file rotated so that +y becomes +z) and seen by the camera rotated with it draws
+/// the same lines at every view offset as spot itself.
+#[test]
+fn a_z_up_mesh_turns_as_the_same_object_saved_y_up() {
+    use human_perspective::io::mesh::UpAxis;
+    let y_up = surface("spot");
+    // +y → +z: a quarter turn about +x.
+    let to_z = glam::DMat4::from_rotation_x(90f64.to_radians());
+    let z_mesh = Mesh::from_triangles(
+        y_up.mesh.positions.iter().map(|p| to_z.transform_point3(*p)).collect(),
+        y_up.mesh.triangles.clone(),
+        &MeshLimits::default(),
+    )
+    .unwrap()
+    .with_up(UpAxis::parse("+z").unwrap());
+    let z_up = Surface::new(z_mesh, SurfaceParams::default());
+    let camera = framed(&y_up.mesh, SQUARE_1024, DVec3::new(0.5, 0.7, 1.0));
+    // The same camera, seeing the rotated file: world → rotated back → camera.
+    let z_camera = camera.with_model_transform(to_z.inverse());
+    for (az, el) in [(0.0, 0.0), (35.0, 0.0), (-60.0, 15.0), (120.0, -20.0)] {
+        let a = y_up.mesh.normalization.center();
+        let b = z_up.mesh.normalization.center();
+        let seen_y = contours(&y_up, &camera.with_view_offset(az, el, a, y_up.mesh.up.vector()));
+        let seen_z = contours(&z_up, &z_camera.with_view_offset(az, el, b, z_up.mesh.up.vector()));
+        assert_eq!(seen_y.sample_count(), seen_z.sample_count(), "({az}, {el})");
+        for (p, q) in seen_y.curves.iter().zip(&seen_z.curves) {
+            for (a, b) in p.points_px.iter().zip(&q.points_px) {
+                assert!(a.distance(*b) < 1e-6, "({az}, {el}): {a} vs {b}");
+            }
+        }
+    }
+}

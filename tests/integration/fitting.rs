@@ -246,3 +246,188 @@ fn fit_camera_and_train_camera_auto_through_the_cli() {
     let camera_fit = file.metadata.camera_fit.expect("the fit is kept in the model file");
     assert!(camera_fit["residual"].as_f64().is_some_and(|r| r > 0.0), "{camera_fit}");
 }
+
+/// Issue 25: a field of view given to the fit is kept exactly (only the pose is fitted, and
+/// no interval is reported: it was not in question); one left to the fit comes with the
+/// interval that fits as well, which holds the truth for a sketch without deviation.
+#[test]
+fn a_given_field_of_view_is_kept_and_a_fitted_one_comes_with_its_interval() {
+    let surface = common::surface("spot");
+    let truth = hidden_camera(&surface, DVec3::new(0.8, 0.45, 0.6), ProjectionKind::Perspective);
+    let sketch = sketch_in(&surface, &truth, 5);
+    let fixed = fit(&surface, &sketch, &FitParams::default().with_fixed_fov(40.0)).unwrap();
+    assert!((fov_deg(&fixed.camera) - 40.0).abs() < 1e-9, "{}", fov_deg(&fixed.camera));
+    assert!(fixed.fov.is_none());
+    let error = rotation_angle_deg(rotation(&fixed.camera, &surface), rotation(&truth, &surface));
+    assert!(error <= 3.0, "rotation error {error}°");
+    let free = fit(&surface, &sketch, &FitParams::default()).unwrap();
+    let fov = free.fov.as_ref().expect("a fitted field of view is measured");
+    let [lo, hi] = fov.interval_deg;
+    assert!(lo <= fov_deg(&free.camera) && fov_deg(&free.camera) <= hi, "{lo}–{hi}");
+    assert!(lo <= 40.0 && 40.0 <= hi, "the truth is in {lo}–{hi}°");
+    assert_eq!(fov.profile.len(), FitParams::default().fov_profile_points);
+    assert!(fov.profile.windows(2).all(|w| w[0][0] < w[1][0]), "by field of view");
+    // Orthographic has no field of view to measure.
+    let ortho = FitParams { projection: ProjectionKind::Orthographic, ..FitParams::default() };
+    assert!(fit(&surface, &sketch, &ortho).unwrap().fov.is_none());
+}
+
+/// Two sketches of one object from views 40° apart, fitted together: one field of view
+/// for both, near the truth, each pose near its own true camera.
+#[test]
+fn two_sketches_are_fitted_with_one_field_of_view() {
+    let surface = common::surface("spot");
+    let first = hidden_camera(&surface, DVec3::new(0.8, 0.45, 0.6), ProjectionKind::Perspective);
+    let center = surface.mesh.normalization.center();
+    let second = first.with_view_offset(40.0, 0.0, center, DVec3::Y);
+    let sketches = [sketch_in(&surface, &first, 5), sketch_in(&surface, &second, 6)];
+    let refs: Vec<(&Sketch, ImageSize)> = sketches.iter().map(|s| (s, IMAGE)).collect();
+    let joint = human_perspective::geometry::fitting::fit_cameras_jointly(
+        &surface,
+        &refs,
+        &FitParams::default(),
+        &mut |_| {},
+        &CancelFlag::never(),
+    )
+    .unwrap();
+    assert_eq!(joint.fits.len(), 2);
+    let shared = joint.fov_y_deg.unwrap();
+    for (fit, truth) in joint.fits.iter().zip([&first, &second]) {
+        assert!((fov_deg(&fit.camera) - shared).abs() < 1e-9, "one field of view");
+        let error = rotation_angle_deg(rotation(&fit.camera, &surface), rotation(truth, &surface));
+        assert!(error <= 3.0, "rotation error {error}°");
+    }
+    assert!((shared / 40.0 - 1.0).abs() <= 0.15, "shared field of view {shared}°");
+    let [lo, hi] = joint.fov.as_ref().unwrap().interval_deg;
+    assert!(lo <= shared && shared <= hi, "{lo}–{hi}");
+}
+
+/// A sketch of one mesh fitted to another mesh is delivered with a warning: the fit's
+/// confidence is low (issue 25: say when the fit or the mesh is not to be trusted), and a
+/// minimum confidence refuses it.
+#[test]
+fn a_sketch_of_another_mesh_is_fitted_with_a_warning_or_refused() {
+    let spot = common::surface("spot");
+    let truth = hidden_camera(&spot, DVec3::new(0.8, 0.45, 0.6), ProjectionKind::Perspective);
+    let sketch = sketch_in(&spot, &truth, 5);
+    let fandisk = common::surface("fandisk");
+    let found = fit(&fandisk, &sketch, &FitParams::default()).unwrap();
+    let codes: Vec<&str> = found.warnings.iter().map(|w| w.code.as_str()).collect();
+    assert!(codes.contains(&"low_fit_confidence"), "{codes:?}, confidence {}", found.confidence);
+    let minimum = 0.5;
+    let refused = human_perspective::api::check_fit_confidence(&[found], minimum).unwrap_err();
+    assert!(
+        refused.is_bad_input() && refused.to_string().contains("below the minimum"),
+        "{refused}"
+    );
+    // The right mesh passes the same minimum.
+    let right = fit(&spot, &sketch, &FitParams::default()).unwrap();
+    assert!(right.warnings.iter().all(|w| w.code != "low_fit_confidence"), "{:?}", right.warnings);
+    human_perspective::api::check_fit_confidence(&[right], minimum).unwrap();
+}
+
+/// Issue 25 through the CLI: `fit-camera --fov` keeps the field of view, prints the
+/// interval otherwise; `train` learns from two sketches, one with its camera given and one
+/// `auto` (fitted with the given camera's field of view), and keeps both views and the
+/// mesh's up axis in the model; a bad `--fov`, `--up` or camera count is exit 2.
+#[test]
+fn several_sketches_a_given_field_of_view_and_an_up_axis_through_the_cli() {
+    let dir = tempfile::tempdir().unwrap();
+    let surface = common::surface("spot");
+    let first = hidden_camera(&surface, DVec3::new(0.8, 0.45, 0.6), ProjectionKind::Perspective);
+    let center = surface.mesh.normalization.center();
+    let second = first.with_view_offset(40.0, 0.0, center, DVec3::Y);
+    let write = |name: &str, text: String| {
+        let path = dir.path().join(name);
+        std::fs::write(&path, text).unwrap();
+        path
+    };
+    let sketch_a = write("a.json", sketch_in(&surface, &first, 5).to_json().to_string());
+    let sketch_b = write("b.json", sketch_in(&surface, &second, 6).to_json().to_string());
+    let camera_a = write("a-camera.json", first.to_json().to_string());
+    let mesh = common::mesh_path("spot");
+    let run = |args: &[&std::ffi::OsStr]| {
+        let out = Command::new(BIN).args(args).output().unwrap();
+        (out.status.code(), String::from_utf8_lossy(&out.stderr).to_string())
+    };
+    let os = |s: &str| std::ffi::OsString::from(s);
+    let out = dir.path().join("fixed.json");
+    let (code, stderr) = run(&[
+        &os("fit-camera"),
+        &os("--mesh"),
+        &os(&mesh),
+        &os("--fov"),
+        &os("40"),
+        &os("--sketch"),
+        sketch_a.as_os_str(),
+        &os("--out"),
+        out.as_os_str(),
+    ]);
+    assert_eq!(code, Some(0), "{stderr}");
+    let fixed = Camera::from_json_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    assert!((fov_deg(&fixed) - 40.0).abs() < 1e-9);
+    let (code, stderr) = run(&[
+        &os("fit-camera"),
+        &os("--mesh"),
+        &os(&mesh),
+        &os("--sketch"),
+        sketch_a.as_os_str(),
+        &os("--out"),
+        out.as_os_str(),
+    ]);
+    assert_eq!(code, Some(0), "{stderr}");
+    assert!(stderr.contains("fits as well from"), "the interval is printed: {stderr}");
+    for (flag, value) in [("--fov", "0"), ("--fov", "nan"), ("--min-fit-confidence", "2")] {
+        let (code, stderr) = run(&[
+            &os("fit-camera"),
+            &os("--mesh"),
+            &os(&mesh),
+            &os(flag),
+            &os(value),
+            &os("--sketch"),
+            sketch_a.as_os_str(),
+            &os("--out"),
+            out.as_os_str(),
+        ]);
+        assert_eq!(code, Some(2), "{flag} {value}: {stderr}");
+        assert!(stderr.contains(flag), "{stderr}");
+    }
+
+    let config = write(
+        "config.json",
+        r#"{"initial": {"iterations": 40}, "threads": 1, "augmentation": {"enabled": false}}"#
+            .into(),
+    );
+    let model = dir.path().join("model.hpm");
+    let train = |cameras: &[&std::ffi::OsStr], up: &str| {
+        let mut args = vec![os("train"), os("--mesh"), os(&mesh), os("--up"), os(up)];
+        for sketch in [&sketch_a, &sketch_b] {
+            args.extend([os("--sketch"), sketch.as_os_str().into()]);
+        }
+        for camera in cameras {
+            args.extend([os("--camera"), (*camera).into()]);
+        }
+        args.extend([os("--config"), config.as_os_str().into(), os("--out"), model.clone().into()]);
+        let refs: Vec<&std::ffi::OsStr> = args.iter().map(|a| a.as_os_str()).collect();
+        run(&refs)
+    };
+    let (code, stderr) = train(&[camera_a.as_os_str(), &os("auto")], "0,1,0");
+    assert_eq!(code, Some(0), "{stderr}");
+    assert!(stderr.contains("fitted camera"), "{stderr}");
+    let file = read_model(&std::fs::read(&model).unwrap()).unwrap();
+    assert_eq!(file.metadata.up_axis.name(), "+y");
+    assert_eq!(file.metadata.other_views.len(), 1);
+    let other = Camera::from_json(&file.metadata.other_views[0]["camera"]).unwrap();
+    assert!((fov_deg(&other) - 40.0).abs() < 1e-9, "the given camera's field of view");
+    let error = rotation_angle_deg(rotation(&other, &surface), rotation(&second, &surface));
+    assert!(error <= 3.0, "rotation error {error}°");
+    let pairs = file.metadata.metrics["pairs"].as_array().unwrap();
+    assert_eq!(pairs.len(), 2, "both sketches were learned from");
+    // One camera for two sketches that is not `auto`, and a bad up axis: exit 2.
+    let (code, stderr) = train(&[camera_a.as_os_str()], "+y");
+    assert_eq!(code, Some(2), "{stderr}");
+    assert!(stderr.contains("--camera"), "{stderr}");
+    let (code, stderr) = train(&[camera_a.as_os_str(), &os("auto")], "+w");
+    assert_eq!(code, Some(2), "{stderr}");
+    assert!(stderr.contains("--up"), "{stderr}");
+}

@@ -983,3 +983,40 @@ pub fn residual(
     let objective = Objective::new(surface, sketch, camera.image, params, cancel);
     Ok(objective.residual(camera)?)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The interval is where the profile stays within the tolerance of its lowest point,
+    /// crossings interpolated in `u`; a profile that never rises reaches the range's bounds.
+    #[test]
+    fn the_field_of_view_interval_is_where_the_profile_stays_within_the_tolerance() {
+        let u: Vec<f64> = [20.0, 30.0, 40.0, 50.0, 60.0].map(fov_to_u).to_vec();
+        let residuals = [2.0, 1.04, 1.0, 1.1, 3.0];
+        let points: Vec<(f64, f64)> = u.iter().copied().zip(residuals).collect();
+        let d = determination(&points, 0.05);
+        let [lo, hi] = d.interval_deg;
+        // Left: 1.04 is inside, 2.0 out: the crossing at 1.05 is just left of 30°.
+        assert!(lo < 30.0 && lo > 29.0, "{lo}");
+        // Right: 1.1 is out already: halfway from 40° to 50° in u.
+        let expected = u_to_fov(0.5 * (u[2] + u[3]));
+        assert!((hi - expected).abs() < 1e-9, "{hi} vs {expected}");
+        assert_eq!(d.profile.len(), 5);
+        assert!((d.profile[0][0] - 20.0).abs() < 1e-9);
+        let flat: Vec<(f64, f64)> = u.iter().map(|&u| (u, 1.0)).collect();
+        let d = determination(&flat, 0.05);
+        assert!((d.interval_deg[0] - 20.0).abs() < 1e-9 && (d.interval_deg[1] - 60.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn u_is_the_log_of_the_half_angle_tangent() {
+        for fov in [10.0, 35.0, 80.0] {
+            assert!((u_to_fov(fov_to_u(fov)) - fov).abs() < 1e-9);
+        }
+        // A step in u scales the focal length: the dolly zoom's coordinate.
+        let f = |fov: f64| 1.0 / (0.5 * f64::to_radians(fov)).tan();
+        let (a, b) = (u_to_fov(-1.0), u_to_fov(-1.0 + 2f64.ln()));
+        assert!((f(a) / f(b) - 2.0).abs() < 1e-9);
+    }
+}
