@@ -113,7 +113,8 @@ pub enum ApiError {
     /// A fitted camera's confidence is below the minimum the caller asked for
     /// (`--min-fit-confidence`, `min_fit_confidence`): refused rather than trained on.
     #[error(
-        "the camera fit's confidence {confidence:.2} is below the minimum {minimum:.2} asked          for (sketch {sketch}); is this the mesh that was drawn? {warnings}"
+        "the camera fit's confidence {confidence:.2} is below the minimum {minimum:.2} asked for \
+         (sketch {sketch}); is this the mesh that was drawn? {warnings}"
     )]
     LowFitConfidence {
         /// The fit's confidence.
@@ -509,7 +510,8 @@ pub fn check_fov(name: &str, fov_y_deg: f64) -> Result<f64, ApiError> {
         Ok(fov_y_deg)
     } else {
         Err(ApiError::Parameter(format!(
-            "{name} {fov_y_deg}: must be a vertical field of view in degrees, 1–170 (a fit              searches {lo:.0}–{hi:.0} when none is given)"
+            "{name} {fov_y_deg}: must be a vertical field of view in degrees, 1–170 (a fit \
+             searches {lo:.0}–{hi:.0} when none is given)"
         )))
     }
 }
@@ -817,7 +819,8 @@ pub fn train_model(
         warnings.push(Warning::new(
             Warning::NO_ALIGNMENT_GAIN,
             format!(
-                "the model draws the sketch no closer than plain perspective does (alignment                  ratio {ratio:.2} ≥ 1): is this the mesh that was drawn, in this camera?"
+                "the model draws the sketch no closer than plain perspective does (alignment \
+                 ratio {ratio:.2} ≥ 1): is this the mesh that was drawn, in this camera?"
             ),
         ));
     }

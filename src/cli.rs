@@ -18,7 +18,7 @@ use crate::cancel::CancelFlag;
 use crate::geometry::contours::{ContourParams, Contours, extract_contours};
 use crate::geometry::fitting::CameraFit;
 use crate::geometry::surface::{Surface, SurfaceParams};
-use crate::io::camera::{Camera, ProjectionKind};
+use crate::io::camera::Camera;
 use crate::io::mesh::{MeshLimits, UpAxis, load_obj, parse_obj};
 use crate::io::sketch::{Sketch, SketchLimits, load_sketch, read_limited, vectorize_raster};
 use crate::learning::cost::TrainingBudget;
@@ -809,10 +809,7 @@ fn training_views(
         }
     }
     if !to_fit.is_empty() {
-        let given_fov = views.iter().flatten().find_map(|(c, _, _)| {
-            (c.kind == ProjectionKind::Perspective)
-                .then(|| (2.0 * (1.0 / c.projection.y_axis.y).atan()).to_degrees())
-        });
+        let given_fov = views.iter().flatten().find_map(|(c, _, _)| c.fov_y_deg());
         let names =
             to_fit.iter().map(|(i, _)| args.sketch[*i].display().to_string()).collect::<Vec<_>>();
         let (indices, sketches): (Vec<usize>, Vec<Sketch>) = to_fit.into_iter().unzip();

@@ -202,7 +202,7 @@ fn summary(fit: &CameraFit, own_fov: bool) -> String {
         fit.seconds,
         fit.evaluations
     );
-    if let (Some(fov), true) = (fov_of(&fit.camera), own_fov) {
+    if let (Some(fov), true) = (fit.camera.fov_y_deg(), own_fov) {
         text.push_str(&format!("\n  field of view {fov:.1}°"));
         if let Some([lo, hi]) = fit.fov.as_ref().map(|f| f.interval_deg) {
             text.push_str(&format!(" (fits as well from {lo:.1}° to {hi:.1}°)"));
@@ -250,12 +250,6 @@ pub fn confidence_words(confidence: f64) -> &'static str {
     } else {
         "poor: the drawing may not match this mesh"
     }
-}
-
-/// The vertical field of view of a perspective camera, degrees.
-fn fov_of(camera: &crate::io::camera::Camera) -> Option<f64> {
-    (camera.kind == ProjectionKind::Perspective)
-        .then(|| (2.0 * (1.0 / camera.projection.y_axis.y).atan()).to_degrees())
 }
 
 /// The unit direction from the scene towards the camera.

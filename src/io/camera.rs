@@ -224,6 +224,12 @@ impl Camera {
         }
     }
 
+    /// The vertical field of view of a perspective camera, degrees (`None`: orthographic).
+    pub fn fov_y_deg(&self) -> Option<f64> {
+        (self.kind == ProjectionKind::Perspective)
+            .then(|| (2.0 * (1.0 / self.projection.y_axis.y).atan()).to_degrees())
+    }
+
     /// The camera's up and right axes in world coordinates.
     pub fn up_right(&self) -> (DVec3, DVec3) {
         let inv = self.view.inverse();

@@ -865,7 +865,8 @@ fn fit_warnings(
         warnings.push(Warning::new(
             Warning::LOW_FIT_CONFIDENCE,
             format!(
-                "the camera fit's confidence is {confidence:.2}, below {:.2}: another view fits                  nearly as well, or the drawing does not match this mesh",
+                "the camera fit's confidence is {confidence:.2}, below {:.2}: another view fits \
+                 nearly as well, or the drawing does not match this mesh",
                 params.low_confidence
             ),
         ));
@@ -876,7 +877,8 @@ fn fit_warnings(
             warnings.push(Warning::new(
                 Warning::FOV_AT_BOUND,
                 format!(
-                    "the fitted field of view {fov_y_deg:.1}° is at a bound of the range searched                      ({lo:.0}°–{hi:.0}°)"
+                    "the fitted field of view {fov_y_deg:.1}° is at a bound of the range searched \
+                     ({lo:.0}°–{hi:.0}°)"
                 ),
             ));
         }
@@ -886,7 +888,10 @@ fn fit_warnings(
                 warnings.push(Warning::new(
                     Warning::FOV_POORLY_DETERMINED,
                     format!(
-                        "the sketch fits nearly as well with a field of view anywhere from                          {a:.0}° to {b:.0}° (fitted {fov_y_deg:.1}°), so it does not tell how                          strong the perspective is: give the field of view, or a second sketch                          from another view"
+                        "the sketch fits nearly as well with a field of view anywhere from \
+                         {a:.0}° to {b:.0}° (fitted {fov_y_deg:.1}°), so it does not tell how \
+                         strong the perspective is: give the field of view, or a second sketch \
+                         from another view"
                     ),
                 ));
             }
