@@ -49,7 +49,7 @@ use human_perspective::geometry::fitting::{
 };
 use human_perspective::geometry::metrics::chamfer;
 use human_perspective::geometry::surface::{Surface, SurfaceParams};
-use human_perspective::io::camera::{Camera, ImageSize, ProjectionKind};
+use human_perspective::io::camera::{Camera, ImageSize};
 use human_perspective::io::sketch::Sketch;
 use human_perspective::learning::pipeline::{PairInput, TrainConfig, train_from_pairs};
 use human_perspective::render::regularize::{
@@ -214,11 +214,6 @@ fn real_sketches(meshes: &[String]) -> Result<(), Box<dyn std::error::Error>> {
     Ok(())
 }
 
-fn fov_of(camera: &Camera) -> Option<f64> {
-    (camera.kind == ProjectionKind::Perspective)
-        .then(|| (2.0 * (1.0 / camera.projection.y_axis.y).atan()).to_degrees())
-}
-
 fn percentile(sorted: &[f64], q: f64) -> f64 {
     if sorted.is_empty() {
         return f64::NAN;
@@ -313,7 +308,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 None => None,
             };
             let mut params = FitParams { projection: truth.kind, seed, ..base.clone() };
-            if let (true, Some(fov)) = (fov_given, fov_of(&truth)) {
+            if let (true, Some(fov)) = (fov_given, truth.fov_y_deg()) {
                 params = params.with_fixed_fov(fov);
             }
             if args.iter().any(|a| a == "--from-truth") {
@@ -352,7 +347,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 return Err("a camera does not see the object's centre".into());
             };
             let rotation_error = rotation_angle_deg(rt, rf);
-            let fov_error = match (fov_of(&truth), fov_of(&fit.camera)) {
+            let fov_error = match (truth.fov_y_deg(), fit.camera.fov_y_deg()) {
                 (Some(t), Some(f)) => Some((f - t).abs() / t),
                 _ => None,
             };
@@ -365,12 +360,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 .alternatives
                 .iter()
                 .any(|a| rot(&a.camera).is_some_and(|r| rotation_angle_deg(rt, r) <= 3.0));
-            let described = match fov_of(&truth) {
+            let described = match truth.fov_y_deg() {
                 Some(f) => format!("perspective {f:.0}°"),
                 None => "orthographic".into(),
             };
             let interval = fit.fov.as_ref().map(|f| f.interval_deg);
-            let inside = match (fov_of(&truth), interval) {
+            let inside = match (truth.fov_y_deg(), interval) {
                 (Some(t), Some([lo, hi])) => {
                     covered.push(t >= lo && t <= hi);
                     format!("{lo:.0}–{hi:.0}° ({})", if t >= lo && t <= hi { "in" } else { "out" })

@@ -44,6 +44,9 @@ const DISTINCT_DEG: f64 = 20.0;
 const POLISHED: usize = 2;
 /// Most alternatives reported.
 const MAX_ALTERNATIVES: usize = 3;
+/// Where the field-of-view profile's share of a fit's progress starts (it costs about a
+/// fifth of the fit's contour drawings).
+const PROFILE_PROGRESS_FROM: f64 = 0.85;
 
 /// Why an optimization stopped early.
 enum Stop {
@@ -376,16 +379,22 @@ struct OneFit {
     fit: CameraFit,
     pose: Pose,
     profile: Vec<(f64, Pose, f64)>,
+    /// The best distinct other view's residual (the confidence's margin).
+    runner_up: Option<f64>,
 }
 
 /// [`fit_camera`] on a prepared objective.
 fn fit_one(
     objective: &Objective,
     params: &FitParams,
-    progress: &mut dyn FnMut(f64),
+    outer_progress: &mut dyn FnMut(f64),
     started: &Instant,
 ) -> Result<OneFit, FitError> {
     let started = *started;
+    // The field-of-view profile, when measured, gets the last share of the progress.
+    let profiled = params.fits_fov() && params.fov_profile_points >= 2;
+    let search_share = if profiled { PROFILE_PROGRESS_FROM } else { 1.0 };
+    let mut progress = |f: f64| outer_progress(search_share * f);
     let (image, cancel) = (objective.image, objective.cancel);
     let diag = image.diag_px();
     let tau = objective.tau_px;
@@ -569,8 +578,10 @@ fn fit_one(
     };
     // How well the sketch determines the field of view; the family's best pose wins if it
     // beats the search's.
-    let profile = if params.fits_fov() && params.fov_profile_points >= 2 {
-        let profile = fov_profile(objective, &best_pose, params, &started, threads)?;
+    let profile = if profiled {
+        let mut profile_progress = |f: f64| outer_progress(search_share + (1.0 - search_share) * f);
+        let profile =
+            fov_profile(objective, &best_pose, params, &started, threads, &mut profile_progress)?;
         if let Some((_, pose, residual)) =
             profile.iter().min_by(|a, b| a.2.total_cmp(&b.2)).filter(|p| p.2 < best_residual)
         {
@@ -602,7 +613,7 @@ fn fit_one(
         .skip(1)
         .find(|(pose, _)| rotation_angle_deg(pose.rotation, best_pose.rotation) > DISTINCT_DEG)
         .map(|r| r.1);
-    progress(1.0);
+    outer_progress(1.0);
     let fov = (!profile.is_empty()).then(|| {
         let points: Vec<(f64, f64)> = profile.iter().map(|p| (p.0, p.2)).collect();
         determination(&points, params.fov_tolerance)
@@ -622,6 +633,7 @@ fn fit_one(
         },
         pose: best_pose,
         profile,
+        runner_up,
     })
 }
 
@@ -756,11 +768,7 @@ pub fn fit_cameras_jointly(
         let camera =
             pose.camera(objective.image, &objective.subject).map_err(|_| FitError::NoContours)?;
         let mut fit = one.fit;
-        fit.confidence = confidence(
-            residual,
-            fit.alternatives.first().map(|a| a.residual),
-            params.truncation_norm,
-        );
+        fit.confidence = confidence(residual, one.runner_up, params.truncation_norm);
         fit.warnings = fit_warnings(&pose, fit.confidence, Some(&fov), params);
         fit.camera = camera;
         fit.residual = residual;
@@ -797,6 +805,7 @@ fn fov_profile(
     params: &FitParams,
     started: &Instant,
     threads: usize,
+    progress: &mut dyn FnMut(f64),
 ) -> Result<Vec<(f64, Pose, f64)>, Cancelled> {
     let [lo, hi] = params.fov_range_deg.map(fov_to_u);
     let n = params.fov_profile_points;
@@ -805,7 +814,7 @@ fn fov_profile(
         threads,
         n,
         |i| profile_point(objective, best, grid[i], params, started),
-        &mut |_| {},
+        &mut |done| progress(done as f64 / n as f64),
     )
 }
 
