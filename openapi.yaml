@@ -1283,6 +1283,7 @@ components:
       - bytes
       - vertices
       - faces
+      - up_axis
       - created_at
       properties:
         id:
@@ -1300,6 +1301,12 @@ components:
           type: integer
           format: int64
           description: Triangles after triangulating polygons.
+        up_axis:
+          type: string
+          description: |-
+            Which way is up in the file (`+y`, `+z`, … or `x,y,z`), given at its first upload:
+            views of it turn about this axis, and it is stood upright on a model's.
+          example: +y
         created_at:
           $ref: '#/components/schemas/Timestamp'
           description: When it was first uploaded (RFC 3339, UTC).
@@ -1322,6 +1329,15 @@ components:
             v 1 0 0
             v 0 1 0
             f 1 2 3
+        up:
+          type:
+          - string
+          - 'null'
+          description: |-
+            Which way is up in the file: `+y` (default), `+z`, `-z`, … or a vector `x,y,z`.
+            Views turn the object about it; it is kept from the first upload (the same bytes
+            again with another `up` are a 409).
+          example: +z
     Model:
       type: object
       description: 'A stored model''s metadata and metrics (the file itself: `/v1/models/{id}/file`).'
@@ -1330,8 +1346,10 @@ components:
       - name
       - kind
       - mesh_id
+      - up_axis
       - training_camera
       - camera_fit
+      - warnings
       - config
       - metrics
       - job_id
@@ -1355,6 +1373,10 @@ components:
         mesh_id:
           $ref: '#/components/schemas/MeshId'
           description: SHA-256 of the training mesh (its mesh id when uploaded here).
+        up_axis:
+          type: string
+          description: 'The training mesh''s up axis: what views of the model turn the object about.'
+          example: +y
         training_camera:
           type: object
           description: The training camera (camera JSON, SPEC §3).
@@ -1366,6 +1388,13 @@ components:
             When the training camera was fitted to the sketch (a job without a camera, `train
             --camera auto`): the fit, `{camera, residual, confidence, alternatives, seconds}`;
             null when the camera was given.
+        warnings:
+          type: array
+          items:
+            $ref: '#/components/schemas/Warning'
+          description: |-
+            What not to trust blindly about the model: its fits' warnings, and
+            `no_alignment_gain` when it draws the sketch no closer than plain perspective.
         config:
           type: object
           description: The training configuration, every field filled in.
@@ -1436,6 +1465,7 @@ components:
             - bytes
             - vertices
             - faces
+            - up_axis
             - created_at
             properties:
               id:
@@ -1453,6 +1483,12 @@ components:
                 type: integer
                 format: int64
                 description: Triangles after triangulating polygons.
+              up_axis:
+                type: string
+                description: |-
+                  Which way is up in the file (`+y`, `+z`, … or `x,y,z`), given at its first upload:
+                  views of it turn about this axis, and it is stood upright on a model's.
+                example: +y
               created_at:
                 $ref: '#/components/schemas/Timestamp'
                 description: When it was first uploaded (RFC 3339, UTC).
@@ -1479,8 +1515,10 @@ components:
             - name
             - kind
             - mesh_id
+            - up_axis
             - training_camera
             - camera_fit
+            - warnings
             - config
             - metrics
             - job_id
@@ -1504,6 +1542,10 @@ components:
               mesh_id:
                 $ref: '#/components/schemas/MeshId'
                 description: SHA-256 of the training mesh (its mesh id when uploaded here).
+              up_axis:
+                type: string
+                description: 'The training mesh''s up axis: what views of the model turn the object about.'
+                example: +y
               training_camera:
                 type: object
                 description: The training camera (camera JSON, SPEC §3).
@@ -1515,6 +1557,13 @@ components:
                   When the training camera was fitted to the sketch (a job without a camera, `train
                   --camera auto`): the fit, `{camera, residual, confidence, alternatives, seconds}`;
                   null when the camera was given.
+              warnings:
+                type: array
+                items:
+                  $ref: '#/components/schemas/Warning'
+                description: |-
+                  What not to trust blindly about the model: its fits' warnings, and
+                  `no_alignment_gain` when it draws the sketch no closer than plain perspective.
               config:
                 type: object
                 description: The training configuration, every field filled in.
@@ -2069,6 +2118,13 @@ components:
           description: |-
             With an automatic camera: fail the job instead of training when the fit's confidence
             is below this (0–1).
+        up:
+          type:
+          - string
+          - 'null'
+          description: |-
+            With `mesh`: which way is up in the file (`+y` default, `+z`, … or `x,y,z`), as
+            `POST /v1/meshes` takes it; the model keeps it. A stored mesh (`mesh_id`) keeps its own.
         config:
           type:
           - string

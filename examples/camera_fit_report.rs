@@ -36,7 +36,8 @@
 //! object) from the true camera turned by DEG about the object's up axis; both cameras are
 //! fitted together with one field of view (`fit_cameras_jointly`), and the end-to-end models
 //! learn from both sketches (the true one from both true cameras). Each row also says
-//! whether the true field of view lies in the fit's `fov_interval_deg`.
+//! whether the true field of view lies in the fit's `fov_interval_deg`. `--fit-style`: the
+//! fits take a shared low-order style beside the cameras (`FitParams::fit_style`).
 
 use std::time::Instant;
 
@@ -307,7 +308,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 }
                 None => None,
             };
-            let mut params = FitParams { projection: truth.kind, seed, ..base.clone() };
+            let fit_style = args.iter().any(|a| a == "--fit-style");
+            let mut params = FitParams { projection: truth.kind, seed, fit_style, ..base.clone() };
             if let (true, Some(fov)) = (fov_given, truth.fov_y_deg()) {
                 params = params.with_fixed_fov(fov);
             }

@@ -232,3 +232,78 @@ fn a_png_sketch_fits_its_camera_and_trains_a_model() {
     assert_eq!(done["status"], "succeeded", "{done}\n{}", server.log());
     server.assert_healthy("raster sketches");
 }
+
+/// Issue 25 through the server: a mesh keeps the up axis of its upload (another one for
+/// the same bytes is a 409; a bad one a 422), a job's model carries it with its `warnings`,
+/// a camera fit returns the field of view's interval and its warnings, and a fit with the
+/// field of view given keeps it.
+#[test]
+fn up_axes_fields_of_view_and_warnings_through_the_server() {
+    let dir = temp_dir("up-axes");
+    let server = Server::start(dir.path(), &[]);
+    let Drawn { obj, sketch, .. } = drawn_spot(512, 4);
+    let upload = |up: Option<&str>| {
+        let mut form = Form::new().part("mesh", part(obj.clone(), "spot.obj"));
+        if let Some(up) = up {
+            form = form.text("up", up.to_string());
+        }
+        client().post(server.url("/v1/meshes")).multipart(form).send().unwrap()
+    };
+    let first = upload(Some("+z"));
+    assert_eq!(first.status(), 201);
+    let mesh = json(first);
+    assert_eq!(mesh["up_axis"], "+z", "{mesh}");
+    let id = mesh["id"].as_str().unwrap().to_string();
+    // The same bytes: as they are without `up` or with the same one, 409 with another.
+    assert_eq!(json(upload(None))["up_axis"], "+z");
+    assert_eq!(upload(Some("0,0,1")).status(), 200);
+    let detail = assert_problem(upload(Some("+y")), 409, "another up axis");
+    assert!(detail.contains("+z") && detail.contains("first upload"), "{detail}");
+    let detail = assert_problem(upload(Some("sideways")), 422, "a bad up axis");
+    assert!(detail.contains("up") && detail.contains("sideways"), "{detail}");
+
+    // A camera fit: the interval and the warnings; with a given field of view, kept.
+    let sketch_json = sketch.to_json().to_string();
+    let fit = |extra: &[(&str, &str)]| {
+        let mut form = Form::new()
+            .text("mesh_id", id.clone())
+            .part("sketch", part(sketch_json.clone(), "sketch.json"));
+        for (k, v) in extra {
+            form = form.text(k.to_string(), v.to_string());
+        }
+        client().post(server.url("/v1/camera-fits")).multipart(form).send().unwrap()
+    };
+    let free = json(fit(&[]));
+    let [lo, hi] = [0, 1].map(|i| free["fov_interval_deg"][i].as_f64().unwrap());
+    assert!(lo <= hi && lo >= 10.0 && hi <= 80.0, "{free}");
+    assert!(free["warnings"].is_array() && free["fov_profile"].is_array(), "{free}");
+    let fixed = json(fit(&[("fov_y_deg", "33")]));
+    let camera = Camera::from_json(&fixed["camera"]).unwrap();
+    assert!((camera.fov_y_deg().unwrap() - 33.0).abs() < 1e-9, "{fixed}");
+    assert!(fixed.get("fov_interval_deg").is_none(), "{fixed}");
+    assert_problem(fit(&[("fov_y_deg", "200")]), 422, "a field of view out of range");
+    assert_problem(
+        fit(&[("fov_y_deg", "30"), ("projection", "orthographic")]),
+        422,
+        "a field of view for an orthographic camera",
+    );
+
+    // A job on the stored mesh: `up` belongs to an upload; the model keeps the mesh's.
+    let inputs = spot_inputs();
+    let config = r#"{"initial": {"iterations": 30}, "augmentation": {"enabled": false}}"#;
+    let with_up = Form::new()
+        .text("mesh_id", id.clone())
+        .text("up", "+y")
+        .part("sketch", part(inputs.sketch.clone(), "sketch.svg"))
+        .text("camera", inputs.camera.clone());
+    let response =
+        client().post(server.url("/v1/training-jobs")).multipart(with_up).send().unwrap();
+    assert_problem(response, 400, "up with mesh_id");
+    let job = json(post_job(&server, &inputs, Some(&id), config));
+    let job_id = job["id"].as_str().unwrap();
+    let done = wait_job(&server, job_id, std::time::Duration::from_secs(120), finished);
+    assert_eq!(done["status"], "succeeded", "{done}");
+    let model = get_json(&server, &format!("/v1/models/{}", done["model_id"].as_str().unwrap()));
+    assert_eq!(model["up_axis"], "+z", "{model}");
+    assert!(model["warnings"].is_array(), "{model}");
+}

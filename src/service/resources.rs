@@ -276,6 +276,10 @@ pub struct MeshView {
     pub vertices: i64,
     /// Triangles after triangulating polygons.
     pub faces: i64,
+    /// Which way is up in the file (`+y`, `+z`, … or `x,y,z`), given at its first upload:
+    /// views of it turn about this axis, and it is stood upright on a model's.
+    #[schema(example = "+y")]
+    pub up_axis: String,
     /// When it was first uploaded (RFC 3339, UTC).
     pub created_at: Timestamp,
 }
@@ -457,6 +461,9 @@ pub struct ModelView {
     pub kind: String,
     /// SHA-256 of the training mesh (its mesh id when uploaded here).
     pub mesh_id: MeshId,
+    /// The training mesh's up axis: what views of the model turn the object about.
+    #[schema(example = "+y")]
+    pub up_axis: String,
     /// The training camera (camera JSON, SPEC §3).
     #[serde(serialize_with = "json_text")]
     #[schema(value_type = Object)]
@@ -467,6 +474,11 @@ pub struct ModelView {
     #[serde(serialize_with = "json_text_or_null")]
     #[schema(value_type = Option<Object>, required = true)]
     pub camera_fit: Option<String>,
+    /// What not to trust blindly about the model: its fits' warnings, and
+    /// `no_alignment_gain` when it draws the sketch no closer than plain perspective.
+    #[serde(serialize_with = "json_text")]
+    #[schema(value_type = Vec<WarningView>)]
+    pub warnings: String,
     /// The training configuration, every field filled in.
     #[serde(serialize_with = "json_text")]
     #[schema(value_type = Object)]

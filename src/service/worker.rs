@@ -230,8 +230,8 @@ async fn run_job(state: &Arc<AppState>, job: ClaimedJob) {
 /// it never started).
 async fn execute(state: &Arc<AppState>, lease: &Lease, job: ClaimedJob) -> (JobOutcome, f64) {
     let id = job.id.clone();
-    let mesh_obj = match state.store.mesh_obj(&job.mesh_id).await {
-        Ok(Some(obj)) => obj,
+    let mesh = match state.store.mesh_obj(&job.mesh_id).await {
+        Ok(Some(mesh)) => mesh,
         Ok(None) => {
             let reason = format!("mesh `{}` no longer exists", job.mesh_id);
             return (JobOutcome::Failed(reason), 0.0);
@@ -247,7 +247,7 @@ async fn execute(state: &Arc<AppState>, lease: &Lease, job: ClaimedJob) -> (JobO
     let stop = Arc::new(StopFlags::default());
     let snapshot = Arc::new(Mutex::new(Snapshot::default()));
     let started = Instant::now();
-    let report = spawn_supervisor(state, job, mesh_obj, &stop, &snapshot);
+    let report = spawn_supervisor(state, job, mesh, &stop, &snapshot);
     let report = heartbeat(state, lease, &snapshot, &stop, report).await;
     let seconds = started.elapsed().as_secs_f64();
     if let Ok(mut running) = state.running.lock() {
@@ -273,7 +273,7 @@ enum RunReport {
 fn spawn_supervisor(
     state: &Arc<AppState>,
     job: ClaimedJob,
-    mesh_obj: Vec<u8>,
+    mesh: (Vec<u8>, String),
     stop: &Arc<StopFlags>,
     snapshot: &Arc<Mutex<Snapshot>>,
 ) -> oneshot::Receiver<RunReport> {
@@ -282,7 +282,7 @@ fn spawn_supervisor(
     let id = job.id.clone();
     let spawned = std::thread::Builder::new().name(format!("job-{id}")).spawn(move || {
         let report = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-            supervise(&state, &job, &mesh_obj, &stop, &snapshot)
+            supervise(&state, &job, &mesh, &stop, &snapshot)
         }));
         if let Ok(report) = report {
             let _ = tx.send(report);
@@ -381,7 +381,7 @@ fn outcome(report: Option<RunReport>, stop: &StopFlags) -> JobOutcome {
 fn prepare(
     state: &AppState,
     job: &ClaimedJob,
-    mesh_obj: &[u8],
+    (mesh_obj, up_axis): &(Vec<u8>, String),
 ) -> std::io::Result<tempfile::TempDir> {
     let root = work_root(state);
     std::fs::create_dir_all(&root)?;
@@ -401,6 +401,7 @@ fn prepare(
         max_mesh_faces: config.max_mesh_faces,
         max_sketch_bytes: config.max_sketch_bytes,
         address_space_bytes: if memory == 0 { 0 } else { address_space_limit(memory, threads) },
+        up_axis: up_axis.clone(),
     };
     let settings = serde_json::to_vec(&settings).map_err(std::io::Error::other)?;
     std::fs::write(dir.path().join(child::SETTINGS_FILE), settings)?;
@@ -442,12 +443,12 @@ struct Watch {
 fn supervise(
     state: &AppState,
     job: &ClaimedJob,
-    mesh_obj: &[u8],
+    mesh: &(Vec<u8>, String),
     stop: &StopFlags,
     snapshot: &Arc<Mutex<Snapshot>>,
 ) -> RunReport {
     let id = job.id.as_str();
-    let dir = match prepare(state, job, mesh_obj) {
+    let dir = match prepare(state, job, mesh) {
         Ok(dir) => dir,
         Err(e) => {
             tracing::error!(job = %id, error = %e, "cannot write the job's inputs; back to the queue");

@@ -75,6 +75,11 @@ pub struct FitParams {
     /// A field of view is as good as the fitted one when its re-fitted residual is within
     /// this fraction above the best.
     pub fov_tolerance: f64,
+    /// Fit a low-order deviation with the cameras (a scale that grows along a direction of
+    /// the object, shared by every sketch), so that the poses and a shared field of view do
+    /// not absorb that part of the artist's style. Used when the field of view is fixed or
+    /// shared by several sketches (one sketch cannot tell it from the field of view).
+    pub fit_style: bool,
     /// A fit whose confidence is below this carries a [`Warning::LOW_FIT_CONFIDENCE`].
     pub low_confidence: f64,
     /// A fit whose field-of-view interval is wider than this fraction of the fitted field of
@@ -103,6 +108,7 @@ impl Default for FitParams {
             fov_profile_points: 7,
             fov_profile_evaluations: 40,
             fov_tolerance: 0.05,
+            fit_style: false,
             low_confidence: 0.5,
             fov_spread_warning: 0.15,
         }

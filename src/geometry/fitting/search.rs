@@ -44,6 +44,8 @@ const DISTINCT_DEG: f64 = 20.0;
 const POLISHED: usize = 2;
 /// Most alternatives reported.
 const MAX_ALTERNATIVES: usize = 3;
+/// Nelder–Mead iterations of a style fit (three coordinates, no re-extraction).
+const STYLE_ITERATIONS: u64 = 80;
 /// Where the field-of-view profile's share of a fit's progress starts (it costs about a
 /// fifth of the fit's contour drawings).
 const PROFILE_PROGRESS_FROM: f64 = 0.85;
@@ -163,6 +165,64 @@ impl<'a> Objective<'a> {
             Ok(camera) => self.residual(&camera),
             Err(_) => Ok(self.tau_px / self.image.diag_px()),
         }
+    }
+
+    /// The contour curves of a pose with each sample's normalized position `p̂` (none for
+    /// a pose that makes no valid camera), counted as an evaluation.
+    fn drawn(&self, pose: &Pose) -> Result<Vec<Vec<(DVec2, DVec3)>>, Cancelled> {
+        let Ok(camera) = pose.camera(self.image, &self.subject) else { return Ok(Vec::new()) };
+        self.evaluations.fetch_add(1, Ordering::Relaxed);
+        let normalization = self.surface.mesh.normalization;
+        match extract_contours(self.surface, &camera, &self.contours, self.cancel) {
+            Ok(c) => Ok(c
+                .curves
+                .into_iter()
+                .map(|c| {
+                    let hats = c.points3d.iter().map(|p| normalization.to_normalized(*p));
+                    c.points_px.into_iter().zip(hats).collect()
+                })
+                .collect()),
+            Err(ContourError::TooManySamples { .. }) => Ok(Vec::new()),
+            Err(ContourError::Cancelled(c)) => Err(c),
+        }
+    }
+
+    /// The residual of drawn curves seen through `style`.
+    fn styled_residual(&self, drawn: &[Vec<(DVec2, DVec3)>], style: Style) -> f64 {
+        let centre = DVec2::new(self.image.width as f64, self.image.height as f64) * 0.5;
+        let curves: Vec<Vec<DVec2>> = drawn
+            .iter()
+            .map(|c| {
+                c.iter().map(|(px, hat)| centre + (*px - centre) * style.scale(*hat)).collect()
+            })
+            .collect();
+        self.residual_of(&curves)
+    }
+
+    /// The residual of a pose drawn through `style` (the plain residual for none).
+    fn pose_residual_styled(&self, pose: &Pose, style: Style) -> Result<f64, Cancelled> {
+        if style == Style::NONE {
+            return self.pose_residual(pose);
+        }
+        Ok(self.styled_residual(&self.drawn(pose)?, style))
+    }
+}
+
+/// A low-order deviation fitted with the cameras ([`FitParams::fit_style`], issue 25): every
+/// point drawn `1 + g·p̂` times as far from the image centre (`p̂` normalized object
+/// coordinates), a scale that grows along `g` — the part of an artist's deviation that a
+/// camera would otherwise absorb as a turn or a field of view. It belongs to the object, so
+/// several views share it; the fitted cameras are reported without it (training learns the
+/// whole deviation).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Style(DVec3);
+
+impl Style {
+    const NONE: Style = Style(DVec3::ZERO);
+
+    /// The scale at `p̂`, kept positive.
+    fn scale(&self, hat: DVec3) -> f64 {
+        (1.0 + self.0.dot(hat)).max(0.2)
     }
 }
 
@@ -591,6 +651,16 @@ fn fit_one(
     } else {
         Vec::new()
     };
+    // With the field of view fixed, a shared style may take the part of the deviation that
+    // the pose would otherwise absorb.
+    if params.fit_style && !params.fits_fov() {
+        let fine = [(0.3, params.max_evaluations / 4), (0.1, params.max_evaluations / 5)];
+        let bests = [best_residual.max(1e-12)];
+        let (poses, _, _) =
+            refine_with_style(&[objective], &[best_pose], &bests, &fine, params, &started)?;
+        best_pose = poses[0];
+        best_residual = objective.pose_residual(&best_pose)?;
+    }
     let camera_of = |pose: &Pose| pose.camera(image, &subject);
     let camera = camera_of(&best_pose).map_err(|_| FitError::NoContours)?;
     let mut kept = vec![best_pose];
@@ -707,11 +777,22 @@ pub fn fit_cameras_jointly(
     let Some(k) = (0..summed.len()).min_by(|&a, &b| summed[a].1.total_cmp(&summed[b].1)) else {
         return Err(FitError::NoContours);
     };
-    // The sum at `u`: every sketch's pose re-fitted there, from its nearest profile pose.
+    let refs: Vec<&Objective> = objectives.iter().collect();
+    // The sum at `u`: every sketch's pose re-fitted there, from its nearest profile pose
+    // (with a shared style, the poses and the style in turn).
     let at = |u: f64| -> Result<(f64, Vec<(Pose, f64)>), Cancelled> {
         let nearest = (0..grid.len())
             .min_by(|&a, &b| (grid[a] - u).abs().total_cmp(&(grid[b] - u).abs()))
             .unwrap_or(0);
+        if params.fit_style {
+            let lens = Lens::Perspective { fov_y_deg: u_to_fov(u) };
+            let starts: Vec<Pose> =
+                ones.iter().map(|o| Pose { lens, ..o.profile[nearest].1 }).collect();
+            let rounds = [(0.3, params.fov_profile_evaluations)];
+            let (poses, _, sum) =
+                refine_with_style(&refs, &starts, &bests, &rounds, params, &started)?;
+            return Ok((sum, poses.into_iter().map(|p| (p, f64::NAN)).collect()));
+        }
         let fitted = in_parallel(
             threads,
             objectives.len(),
@@ -723,6 +804,15 @@ pub fn fit_cameras_jointly(
         )?;
         let sum = fitted.iter().zip(&bests).map(|((_, r), b)| r / b).sum();
         Ok((sum, fitted))
+    };
+    // With a style, the profile's sums (drawn without one) are re-measured with it.
+    let (summed, k) = if params.fit_style {
+        let summed: Vec<(f64, f64)> =
+            grid.iter().map(|&u| at(u).map(|(sum, _)| (u, sum))).collect::<Result<_, _>>()?;
+        let k = (0..summed.len()).min_by(|&a, &b| summed[a].1.total_cmp(&summed[b].1)).unwrap_or(k);
+        (summed, k)
+    } else {
+        (summed, k)
     };
     let (mut a, mut b) = (grid[k.saturating_sub(1)], grid[(k + 1).min(grid.len() - 1)]);
     let golden = 0.5 * (5f64.sqrt() - 1.0);
@@ -743,20 +833,40 @@ pub fn fit_cameras_jointly(
     let (u, (sum, fitted)) = if fc.0 <= fd.0 { (c, fc) } else { (d, fd) };
     // A profile point may still be better than the bracket's best (a flat or noisy sum).
     let (u, fitted) = if summed[k].1 < sum {
-        (grid[k], ones.iter().map(|o| (o.profile[k].1, o.profile[k].2)).collect())
+        let at_k = if params.fit_style { at(grid[k])?.1 } else { Vec::new() };
+        let poses = if params.fit_style {
+            at_k
+        } else {
+            ones.iter().map(|o| (o.profile[k].1, o.profile[k].2)).collect()
+        };
+        (grid[k], poses)
     } else {
         (u, fitted)
     };
-    // Every pose polished at the shared field of view.
+    // Every pose polished at the shared field of view (through the style, if fitted; the
+    // residuals reported are the cameras' own).
     let fine = [(0.3, params.max_evaluations / 4), (0.1, params.max_evaluations / 5)];
-    let polished = in_parallel(
-        threads,
-        objectives.len(),
-        |i| refine(&objectives[i], &fitted[i].0, &fine, params, &started, false),
-        &mut |_| {},
-    )?;
+    let (polished, final_sum): (Vec<(Pose, f64)>, f64) = if params.fit_style {
+        let starts: Vec<Pose> = fitted.iter().map(|(p, _)| *p).collect();
+        let (poses, _, sum) = refine_with_style(&refs, &starts, &bests, &fine, params, &started)?;
+        let polished = poses
+            .into_iter()
+            .zip(&objectives)
+            .map(|(p, o)| o.pose_residual(&p).map(|r| (p, r)))
+            .collect::<Result<_, _>>()?;
+        (polished, sum)
+    } else {
+        let polished: Vec<(Pose, f64)> = in_parallel(
+            threads,
+            objectives.len(),
+            |i| refine(&objectives[i], &fitted[i].0, &fine, params, &started, false),
+            &mut |_| {},
+        )?;
+        let sum = polished.iter().zip(&bests).map(|((_, r), b)| r / b).sum();
+        (polished, sum)
+    };
     let mut summed_with = summed.clone();
-    summed_with.push((u, polished.iter().zip(&bests).map(|((_, r), b)| r / b).sum()));
+    summed_with.push((u, final_sum));
     summed_with.sort_by(|x, y| x.0.total_cmp(&y.0));
     // The interval of the sum: within the tolerance of each sketch's, summed.
     let fov = determination(&summed_with, params.fov_tolerance);
@@ -933,6 +1043,19 @@ fn refine(
     started: &Instant,
     fit_fov: bool,
 ) -> Result<(Pose, f64), Cancelled> {
+    refine_styled(objective, start, rounds, params, started, fit_fov, Style::NONE)
+}
+
+/// [`refine`] with the pose drawn through `style`.
+fn refine_styled(
+    objective: &Objective,
+    start: &Pose,
+    rounds: &[(f64, usize)],
+    params: &FitParams,
+    started: &Instant,
+    fit_fov: bool,
+    style: Style,
+) -> Result<(Pose, f64), Cancelled> {
     let diag = objective.image.diag_px();
     let [fov_lo, fov_hi] = params.fov_range_deg;
     let pose_at = |base: &Pose, x: &[f64]| -> (Pose, f64) {
@@ -959,7 +1082,7 @@ fn refine(
     };
     let used = Cell::new(0usize);
     let mut base = *start;
-    let mut best = objective.pose_residual(&base)?;
+    let mut best = objective.pose_residual_styled(&base, style)?;
     for &(factor, evaluations) in rounds {
         let limit = used.get() + evaluations;
         let f = |x: &[f64]| -> Result<f64, Stop> {
@@ -971,7 +1094,10 @@ fn refine(
             }
             used.set(used.get() + 1);
             let (pose, penalty) = pose_at(&base, x);
-            objective.pose_residual(&pose).map(|r| r + penalty).map_err(Stop::Cancelled)
+            objective
+                .pose_residual_styled(&pose, style)
+                .map(|r| r + penalty)
+                .map_err(Stop::Cancelled)
         };
         let steps = [0.05, 0.05, 0.05, 0.01, 0.01, 0.05, 0.3].map(|s| s * factor);
         let (x, value) = minimize(&f, &vec![0.0; dims], &steps[..dims], 10_000)?;
@@ -980,7 +1106,59 @@ fn refine(
             base = pose_at(&base, &x).0;
         }
     }
-    Ok((base, objective.pose_residual(&base)?))
+    Ok((base, objective.pose_residual_styled(&base, style)?))
+}
+
+/// The style that best explains the sketches' strokes with their poses fixed, from
+/// `start`: Nelder–Mead over `g` on the sum of the residuals, each over `bests` (the
+/// contours drawn once per pose: a style only moves them in the image).
+fn fit_style(
+    objectives: &[&Objective],
+    poses: &[Pose],
+    bests: &[f64],
+    start: Style,
+) -> Result<(Style, f64), Cancelled> {
+    let drawn: Vec<Vec<Vec<(DVec2, DVec3)>>> =
+        objectives.iter().zip(poses).map(|(o, p)| o.drawn(p)).collect::<Result<_, _>>()?;
+    let f = |x: &[f64]| -> Result<f64, Stop> {
+        let g = start.0 + DVec3::new(x[0], x[1], x[2]);
+        // Beyond |g| = 1 a scale reaches zero inside the object: no artist draws that.
+        let penalty = (g.length() - 1.0).max(0.0);
+        let style = Style(g);
+        let sum: f64 = objectives
+            .iter()
+            .zip(&drawn)
+            .zip(bests)
+            .map(|((o, d), b)| o.styled_residual(d, style) / b)
+            .sum();
+        Ok(sum + penalty)
+    };
+    let (x, value) = minimize(&f, &[0.0; 3], &[0.05; 3], STYLE_ITERATIONS)?;
+    Ok((Style(start.0 + DVec3::new(x[0], x[1], x[2])), value))
+}
+
+/// Poses and a shared style fitted in turn at a fixed field of view (the poses' lens):
+/// the style for the poses, the poses through it, the style again. Returns the poses, the
+/// style, and the sum of the residuals over `bests`.
+fn refine_with_style(
+    objectives: &[&Objective],
+    poses: &[Pose],
+    bests: &[f64],
+    rounds: &[(f64, usize)],
+    params: &FitParams,
+    started: &Instant,
+) -> Result<(Vec<Pose>, Style, f64), Cancelled> {
+    let (style, _) = fit_style(objectives, poses, bests, Style::NONE)?;
+    let threads = params.worker_threads();
+    let refined = in_parallel(
+        threads,
+        objectives.len(),
+        |i| refine_styled(objectives[i], &poses[i], rounds, params, started, false, style),
+        &mut |_| {},
+    )?;
+    let poses: Vec<Pose> = refined.into_iter().map(|(p, _)| p).collect();
+    let (style, sum) = fit_style(objectives, &poses, bests, style)?;
+    Ok((poses, style, sum))
 }
 
 /// The fit's residual of `camera` for `sketch` (symmetric truncated chamfer / diagonal, the

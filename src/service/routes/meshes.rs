@@ -12,7 +12,7 @@ use utoipa::ToSchema;
 use super::extract::{Fields, Form, FromFields, Id, PageQuery, Query};
 use super::openapi::{BadRequest, Conflict, Invalid, NotFound, TooLarge, UnsupportedMediaType};
 use crate::api::ApiError;
-use crate::io::mesh::parse_obj;
+use crate::io::mesh::{UpAxis, parse_obj};
 use crate::service::AppState;
 use crate::service::error::ServiceError;
 use crate::service::resources::{MeshId, MeshView, Page};
@@ -23,12 +23,46 @@ pub struct MeshUpload {
     /// OBJ file.
     #[schema(value_type = String, format = Binary, example = "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")]
     mesh: Bytes,
+    /// Which way is up in the file: `+y` (default), `+z`, `-z`, … or a vector `x,y,z`.
+    /// Views turn the object about it; it is kept from the first upload (the same bytes
+    /// again with another `up` are a 409).
+    #[schema(example = "+z")]
+    up: Option<String>,
 }
 
 impl FromFields for MeshUpload {
-    const FIELDS: &'static [&'static str] = &["mesh"];
+    const FIELDS: &'static [&'static str] = &["mesh", "up"];
     fn from_fields(mut fields: Fields) -> Result<Self, ServiceError> {
-        Ok(MeshUpload { mesh: fields.required("mesh")? })
+        Ok(MeshUpload { up: fields.text("up")?, mesh: fields.required("mesh")? })
+    }
+}
+
+/// A form's `up` field, parsed (422 naming it); `+y` when absent.
+pub fn parse_up(text: Option<&str>) -> Result<UpAxis, ServiceError> {
+    match text {
+        None => Ok(UpAxis::default()),
+        Some(t) => UpAxis::parse(t).map_err(|e| ServiceError::Invalid(format!("up {e}"))),
+    }
+}
+
+/// 409 when mesh `id` is stored with another up axis than the one a request gives: a mesh
+/// keeps the up axis of its first upload (renders and models made of it rely on it).
+pub async fn check_stored_up(
+    state: &AppState,
+    id: &MeshId,
+    given: Option<UpAxis>,
+) -> Result<(), ServiceError> {
+    let Some(given) = given else { return Ok(()) };
+    match state.store.get_mesh(id).await? {
+        Some(stored) if UpAxis::parse(&stored.up_axis).ok() != Some(given) => {
+            Err(ServiceError::Conflict(format!(
+                "mesh `{id}` is stored with up axis {}, not {}: a mesh keeps the up axis of its \
+                 first upload",
+                stored.up_axis,
+                given.name()
+            )))
+        }
+        _ => Ok(()),
     }
 }
 
@@ -89,9 +123,16 @@ pub async fn create_mesh(
     State(state): State<Arc<AppState>>,
     Form(upload): Form<MeshUpload>,
 ) -> Result<Response, ServiceError> {
+    let up = upload.up.as_deref().map(|t| parse_up(Some(t))).transpose()?;
     let mesh = check_mesh(&state, upload.mesh.clone()).await?;
-    let created =
-        state.store.insert_mesh(&mesh.id, &upload.mesh, mesh.vertices, mesh.faces).await?;
+    let up_name = up.unwrap_or_default().name();
+    let created = state
+        .store
+        .insert_mesh(&mesh.id, &upload.mesh, mesh.vertices, mesh.faces, &up_name)
+        .await?;
+    if !created {
+        check_stored_up(&state, &mesh.id, up).await?;
+    }
     let view = state
         .store
         .get_mesh(&mesh.id)

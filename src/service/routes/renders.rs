@@ -16,7 +16,7 @@ use crate::api::{self, ApiError, Placement, RenderFormat, ViewRequest};
 use crate::cancel::{CancelFlag, CancelOnDrop};
 use crate::geometry::surface::{Surface, SurfaceParams};
 use crate::io::camera::Camera;
-use crate::io::mesh::parse_obj;
+use crate::io::mesh::{UpAxis, parse_obj};
 use crate::io::picture::{PictureError, svg_to_png};
 use crate::learning::model_file::sha256_hex;
 use crate::service::cache::{Coding, RenderableModel, RenderedOutput};
@@ -783,7 +783,7 @@ pub(super) async fn prepared_mesh(
     {
         return Ok(s);
     }
-    let obj = state
+    let (obj, up_axis) = state
         .store
         .mesh_obj(id.as_str())
         .await?
@@ -792,8 +792,11 @@ pub(super) async fn prepared_mesh(
     let (slot, cancel, name) = (slot.clone(), cancel.clone(), id.as_str().to_string());
     let surface = tokio::task::spawn_blocking(move || {
         let _slot = slot;
+        let up = UpAxis::parse(&up_axis)
+            .map_err(|e| ServiceError::Internal(format!("stored mesh `{name}`'s up axis {e}")))?;
         let mesh = parse_obj(&obj, &limits)
-            .map_err(|e| ServiceError::Internal(format!("stored mesh `{name}`: {e}")))?;
+            .map_err(|e| ServiceError::Internal(format!("stored mesh `{name}`: {e}")))?
+            .with_up(up);
         // Cancelled: a timed-out request answers nobody; a shutdown answers 503, as `draw`.
         Surface::prepare(mesh, SurfaceParams::default(), &cancel)
             .map(Arc::new)

@@ -13,7 +13,7 @@ use serde::Deserialize;
 use utoipa::ToSchema;
 
 use super::extract::{Fields, Form, FromFields, Id, MeshField, Query, paging};
-use super::meshes::check_mesh;
+use super::meshes::{check_mesh, check_stored_up, parse_up};
 use super::openapi::{BadRequest, Invalid, NotFound, TooLarge, UnsupportedMediaType};
 use crate::api::{self, ApiError, CameraFitRequest, TrainingCamera};
 use crate::io::camera::{Camera, ImageSize};
@@ -58,6 +58,9 @@ pub struct TrainingJobForm {
     /// is below this (0–1).
     #[schema(value_type = Option<f64>)]
     min_fit_confidence: Option<String>,
+    /// With `mesh`: which way is up in the file (`+y` default, `+z`, … or `x,y,z`), as
+    /// `POST /v1/meshes` takes it; the model keeps it. A stored mesh (`mesh_id`) keeps its own.
+    up: Option<String>,
     /// Training configuration JSON; every field optional.
     config: Option<String>,
     /// Scale a sketch drawn for another image size.
@@ -75,6 +78,7 @@ impl FromFields for TrainingJobForm {
         "projection",
         "fov_y_deg",
         "min_fit_confidence",
+        "up",
         "config",
         "rescale_sketch",
     ];
@@ -95,6 +99,7 @@ impl FromFields for TrainingJobForm {
             projection: fields.text("projection")?,
             fov_y_deg: fields.text("fov_y_deg")?,
             min_fit_confidence: fields.text("min_fit_confidence")?,
+            up: fields.text("up")?,
             rescale_sketch,
             config: fields.text("config")?,
             mesh_id: fields.text("mesh_id")?,
@@ -123,10 +128,19 @@ pub async fn create_job(
     let config = form.config.as_deref().unwrap_or("{}");
     api::parse_train_config(config.as_bytes())?;
     let image = check_sketch(&state, form.sketch.clone(), &camera, form.rescale_sketch).await?;
+    let up = form.up.as_deref().map(|t| parse_up(Some(t))).transpose()?;
     let (mesh_id, upload) = match MeshField::from_parts(form.mesh, form.mesh_id)? {
         MeshField::Upload(obj) => {
             let mesh = check_mesh(&state, obj.clone()).await?;
+            check_stored_up(&state, &mesh.id, up).await?;
             (mesh.id, Some((obj, mesh.vertices, mesh.faces)))
+        }
+        MeshField::Stored(_) if up.is_some() => {
+            return Err(ServiceError::BadRequest(
+                "`up` goes with an uploaded `mesh`; a stored mesh (`mesh_id`) keeps the up axis \
+                 of its upload"
+                    .into(),
+            ));
         }
         MeshField::Stored(given) => (existing_mesh(&state, &given).await?, None),
     };
@@ -139,13 +153,14 @@ pub async fn create_job(
         let budget = state.config.training_budget();
         let floor = crate::learning::cost::estimate_training_cost(&train_config, 0);
         api::check_training_cost(&train_config, &floor, &budget)?;
-        let obj: Bytes =
-            match &upload {
-                Some((obj, _, _)) => obj.clone(),
-                None => state.store.mesh_obj(mesh_id.as_str()).await?.map(Bytes::from).ok_or_else(
+        let obj: Bytes = match &upload {
+            Some((obj, _, _)) => obj.clone(),
+            None => {
+                state.store.mesh_obj(mesh_id.as_str()).await?.map(|m| Bytes::from(m.0)).ok_or_else(
                     || ServiceError::Invalid(format!("mesh_id `{mesh_id}`: no such mesh")),
-                )?,
-            };
+                )?
+            }
+        };
         let slot = state
             .render_slots
             .acquire()
@@ -173,6 +188,7 @@ pub async fn create_job(
         id: &id,
         mesh_id: &mesh_id,
         mesh: upload.as_ref().map(|(obj, v, f)| (obj.as_ref(), *v, *f)),
+        mesh_up_axis: &up.unwrap_or_default().name(),
         sketch: &form.sketch,
         camera: &camera.to_stored(),
         config,

@@ -37,6 +37,8 @@ pub struct NewJob<'a> {
     /// The mesh bytes when uploaded with the job (stored content-addressed in the same
     /// transaction as the job), with their vertex and face counts.
     pub mesh: Option<(&'a [u8], usize, usize)>,
+    /// The uploaded mesh's up axis ([`crate::io::mesh::UpAxis::name`]).
+    pub mesh_up_axis: &'a str,
     /// The sketch file as uploaded (SVG, stroke JSON or DifferSketching JSON).
     pub sketch: &'a [u8],
     /// Camera JSON.
@@ -181,7 +183,8 @@ impl Store {
         on_backend!(self, |db, d| {
             let mut tx = db.begin().await?;
             if let Some((obj, vertices, faces)) = job.mesh {
-                let mesh = MeshRow { id: job.mesh_id, obj, vertices, faces };
+                let up_axis = job.mesh_up_axis;
+                let mesh = MeshRow { id: job.mesh_id, obj, vertices, faces, up_axis };
                 insert_mesh_on!(&mut *tx, &mesh)?;
             }
             let row = sqlx::query_as(&sql)

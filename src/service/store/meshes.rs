@@ -4,8 +4,9 @@ use super::{Store, WithSeq, on_backend, page};
 use crate::service::resources::{MeshId, MeshView, Page};
 
 /// Inserts a mesh unless it exists (`insert_mesh_on!` binds it).
-pub(super) const INSERT_MESH_SQL: &str = "INSERT INTO meshes (id, obj, bytes, vertices, faces) \
-                                          VALUES ($1, $2, $3, $4, $5) ON CONFLICT (id) DO NOTHING";
+pub(super) const INSERT_MESH_SQL: &str = "INSERT INTO meshes (id, obj, bytes, vertices, faces, \
+                                          up_axis) VALUES ($1, $2, $3, $4, $5, $6) \
+                                          ON CONFLICT (id) DO NOTHING";
 
 /// A mesh to store with its counts.
 pub(super) struct MeshRow<'a> {
@@ -13,6 +14,8 @@ pub(super) struct MeshRow<'a> {
     pub obj: &'a [u8],
     pub vertices: usize,
     pub faces: usize,
+    /// [`crate::io::mesh::UpAxis::name`].
+    pub up_axis: &'a str,
 }
 
 /// Binds a [`MeshRow`] to [`INSERT_MESH`] and runs it on `$executor`; true when it was new.
@@ -25,6 +28,7 @@ macro_rules! insert_mesh_on {
             .bind(mesh.obj.len() as i64)
             .bind(mesh.vertices as i64)
             .bind(mesh.faces as i64)
+            .bind(mesh.up_axis)
             .execute($executor)
             .await
             .map(|done| done.rows_affected() == 1)
@@ -40,26 +44,28 @@ impl Store {
         obj: &[u8],
         vertices: usize,
         faces: usize,
+        up_axis: &str,
     ) -> Result<bool, sqlx::Error> {
-        let mesh = MeshRow { id, obj, vertices, faces };
+        let mesh = MeshRow { id, obj, vertices, faces, up_axis };
         on_backend!(self, |db, d| insert_mesh_on!(db, &mesh))
     }
 
     /// A mesh's metadata.
     pub async fn get_mesh(&self, id: &MeshId) -> Result<Option<MeshView>, sqlx::Error> {
-        const SQL: &str = "SELECT id, bytes, vertices, faces, created_at FROM meshes WHERE id = $1";
+        const SQL: &str =
+            "SELECT id, bytes, vertices, faces, up_axis, created_at FROM meshes WHERE id = $1";
         on_backend!(self, |db, d| sqlx::query_as(SQL).bind(id).fetch_optional(db).await)
     }
 
-    /// A mesh's OBJ bytes (the worker passes the id its job row names).
-    pub async fn mesh_obj(&self, id: &str) -> Result<Option<Vec<u8>>, sqlx::Error> {
-        const SQL: &str = "SELECT obj FROM meshes WHERE id = $1";
-        on_backend!(self, |db, d| sqlx::query_scalar(SQL).bind(id).fetch_optional(db).await)
+    /// A mesh's OBJ bytes and up axis (the worker passes the id its job row names).
+    pub async fn mesh_obj(&self, id: &str) -> Result<Option<(Vec<u8>, String)>, sqlx::Error> {
+        const SQL: &str = "SELECT obj, up_axis FROM meshes WHERE id = $1";
+        on_backend!(self, |db, d| sqlx::query_as(SQL).bind(id).fetch_optional(db).await)
     }
 
     /// Meshes after the cursor `after` (a `seq`; 0: from the start), at most `limit`.
     pub async fn list_meshes(&self, after: i64, limit: i64) -> Result<Page<MeshView>, sqlx::Error> {
-        const SQL: &str = "SELECT seq, id, bytes, vertices, faces, created_at FROM meshes \
+        const SQL: &str = "SELECT seq, id, bytes, vertices, faces, up_axis, created_at FROM meshes \
                            WHERE seq > $1 ORDER BY seq LIMIT $2";
         let rows: Vec<WithSeq<MeshView>> = on_backend!(self, |db, d| {
             sqlx::query_as(SQL).bind(after).bind(limit + 1).fetch_all(db).await?

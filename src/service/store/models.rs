@@ -31,7 +31,8 @@ impl NewModel<'_> {
 /// Inserts a [`NewModel`] (`insert_model_on!` binds it).
 pub(super) const INSERT_MODEL_SQL: &str = concat!(
     "INSERT INTO models (id, hpm, bytes, kind, mesh_id, training_camera, config, metrics, ",
-    "sketch, job_id, camera_fit) VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11)"
+    "sketch, job_id, camera_fit, up_axis, warnings) ",
+    "VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13)"
 );
 
 /// Binds a [`NewModel`] to [`INSERT_MODEL_SQL`] and runs it on `$executor`.
@@ -51,6 +52,8 @@ macro_rules! insert_model_on {
             .bind(m.sketch)
             .bind(m.job_id)
             .bind(meta.camera_fit.as_ref().map(|fit| fit.to_string()))
+            .bind(meta.up_axis.name())
+            .bind(serde_json::to_string(&meta.warnings).unwrap_or_else(|_| "[]".into()))
             .execute($executor)
             .await
             .map(|_| ())
@@ -60,7 +63,8 @@ pub(super) use insert_model_on;
 
 /// The columns of a [`ModelView`].
 const MODEL_COLUMNS: &str = concat!(
-    "id, name, bytes, kind, mesh_id, training_camera, camera_fit, config, metrics, job_id, ",
+    "id, name, bytes, kind, mesh_id, up_axis, training_camera, camera_fit, warnings, config, ",
+    "metrics, job_id, ",
     "sketch IS NOT NULL AS has_sketch, created_at"
 );
 

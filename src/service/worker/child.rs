@@ -21,7 +21,7 @@ use crate::api::{self, ApiError, TrainingCamera};
 use crate::cancel::CancelFlag;
 use crate::geometry::fitting::FitParams;
 use crate::geometry::surface::{Surface, SurfaceParams};
-use crate::io::mesh::{MeshLimits, parse_obj};
+use crate::io::mesh::{MeshLimits, UpAxis, parse_obj};
 use crate::io::sketch::{SketchLimits, parse_sketch_sniffed};
 use crate::learning::pipeline::TrainConfig;
 use crate::service::resources::LossTermsView;
@@ -73,6 +73,8 @@ pub(super) struct Settings {
     pub max_sketch_bytes: u64,
     /// The child's `RLIMIT_AS`, bytes (0: none).
     pub address_space_bytes: u64,
+    /// The mesh's up axis ([`UpAxis::name`]): the model keeps it.
+    pub up_axis: String,
 }
 
 /// One line of the child's stdout.
@@ -234,7 +236,8 @@ fn train(
     let training_camera = TrainingCamera::parse(&String::from_utf8_lossy(camera))?;
     let mesh_limits =
         MeshLimits { max_bytes: settings.max_mesh_bytes, max_faces: settings.max_mesh_faces };
-    let mesh = parse_obj(mesh_obj, &mesh_limits)?;
+    let up = UpAxis::parse(&settings.up_axis).map_err(ApiError::Parameter)?;
+    let mesh = parse_obj(mesh_obj, &mesh_limits)?.with_up(up);
     let sketch_limits =
         SketchLimits { max_bytes: settings.max_sketch_bytes, ..SketchLimits::default() };
     let sketch = parse_sketch_sniffed(sketch, &sketch_limits)?;
