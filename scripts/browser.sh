@@ -12,20 +12,8 @@ if [ ! -x "$chromium" ] || [ ! -x "$chromedriver" ]; then
         echo "HP_CHROMIUM/HP_CHROMEDRIVER name a missing binary: $chromium $chromedriver" >&2
         exit 1
     fi
-    sudo=""
-    if [ "$(id -u)" != "0" ]; then
-        command -v sudo >/dev/null 2>&1 || {
-            echo "chromium and chromium-driver are missing and installing them needs root:" \
-                "apt-get install chromium chromium-driver" >&2
-            exit 1
-        }
-        sudo="sudo -n"
-    fi
     echo "installing Debian's chromium and chromium-driver (the studio's browser tests)..." >&2
-    # A fresh machine's package lists may be empty or stale.
-    $sudo env DEBIAN_FRONTEND=noninteractive apt-get install -y -q chromium chromium-driver >&2 ||
-        { $sudo apt-get update -q >&2 &&
-            $sudo env DEBIAN_FRONTEND=noninteractive apt-get install -y -q chromium chromium-driver >&2; }
+    bash "$(dirname "${BASH_SOURCE[0]}")/apt-install.sh" chromium chromium-driver
 fi
 "$chromium" --version >&2
 echo "$chromium $chromedriver"

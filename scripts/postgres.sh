@@ -54,21 +54,9 @@ do_install() {
         return 0
     fi
     [ -z "${HP_PG_BINDIR:-}" ] || die "HP_PG_BINDIR names a directory without initdb: $HP_PG_BINDIR"
-    local sudo=""
-    if [ "$(id -u)" != "0" ]; then
-        command -v sudo >/dev/null 2>&1 || {
-            echo "$me: PostgreSQL's server is missing and installing it needs root:" \
-                "apt-get install postgresql" >&2
-            exit 1
-        }
-        sudo="sudo -n"
-    fi
     echo "installing Debian's postgresql (the service's scale-out tests)..." >&2
-    # Several test processes may get here at once: wait for dpkg's lock instead of failing.
-    # A fresh machine's package lists may be empty or stale.
-    local apt=(env DEBIAN_FRONTEND=noninteractive apt-get -o DPkg::Lock::Timeout=600)
-    $sudo "${apt[@]}" install -y -q postgresql >&2 ||
-        { $sudo "${apt[@]}" update -q >&2 && $sudo "${apt[@]}" install -y -q postgresql >&2; }
+    # Several test processes may get here at once: apt-install.sh lets them take turns.
+    bash "$(dirname "${BASH_SOURCE[0]}")/apt-install.sh" postgresql
     bindir="$(find_bindir)" || die "postgresql is installed but no initdb is under /usr/lib/postgresql/*/bin"
     echo "$bindir"
 }

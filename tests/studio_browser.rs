@@ -331,6 +331,13 @@ async fn a_person_trains_turns_compares_and_downloads_in_the_studio() -> TestRes
     id(c, "fit-camera").await?.click().await?;
     until(c, "document.querySelectorAll('#fit-alternatives button').length > 0", 60).await?;
     new_src(c, "contours-image", &before_fit).await?;
+    // The fit's numbers stay on the page (issue 25): its confidence in words and how well the
+    // sketch determines the field of view.
+    let summary = id(c, "fit-summary").await?.text().await?;
+    assert!(
+        summary.contains("confidence") && summary.contains("fits as well from"),
+        "the fit's summary: {summary}"
+    );
     let fitted = crop(&screenshot(c, "02-fitted.png").await?, &canvas).await?;
     let (fitted_px, orange) = overlay_misalignment_px(&fitted);
     assert!(orange > 500, "the overlay draws the contours ({orange} orange pixels)");

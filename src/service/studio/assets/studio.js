@@ -237,6 +237,7 @@ async function fitCamera() {
     const form = new FormData();
     form.append("mesh_id", draft.mesh.id);
     form.append("sketch", draft.sketch.blob, draft.sketch.name);
+    if ($("fit-keep-fov").checked) form.append("fov_y_deg", $("fov").value);
     const fit = await json("POST", "/v1/camera-fits", { body: form });
     const choices = [{ camera: fit.camera, residual: fit.residual, label: "Best fit" }].concat(
       (fit.alternatives || []).map((a, i) => ({ camera: a.camera, residual: a.residual, label: `Alternative ${i + 1}` })),
@@ -257,10 +258,43 @@ async function fitCamera() {
       }),
     );
     setCamera(fit.camera, { reference: true });
-    $("align-caption").textContent = `Fitted in ${fit.seconds.toFixed(1)} s, confidence ${fit.confidence.toFixed(2)}.`;
+    showFitSummary(fit);
   });
   button.disabled = false;
   button.textContent = "Fit automatically";
+}
+
+/** What a person should make of a confidence (the CLI says the same words). */
+function confidenceWords(confidence) {
+  if (confidence >= 0.7) return "good";
+  if (confidence >= 0.4) return "doubtful";
+  return "poor: the drawing may not match this mesh";
+}
+
+/** The fit's numbers where the decision is made: residual, confidence in words, the field of
+ * view's interval, and the warnings (kept until the next fit, not overwritten by captions). */
+function showFitSummary(fit) {
+  const fov = fit.camera.projection && fit.camera.projection.fov_y_deg;
+  let text = `Fitted in ${fit.seconds.toFixed(1)} s: residual ${(fit.residual * 100).toFixed(2)}% of the diagonal, ` +
+    `confidence ${fit.confidence.toFixed(2)} (${confidenceWords(fit.confidence)}).`;
+  if (fov) {
+    text += ` Field of view ${Number(fov).toFixed(1)}°`;
+    if (fit.fov_interval_deg) {
+      const [lo, hi] = fit.fov_interval_deg;
+      text += `; it fits as well from ${lo.toFixed(0)}° to ${hi.toFixed(0)}°.`;
+    } else {
+      text += " (kept).";
+    }
+  }
+  $("fit-summary").textContent = text;
+  $("fit-warnings").replaceChildren(
+    ...(fit.warnings || []).map((w) => {
+      const li = document.createElement("li");
+      li.dataset.code = w.code;
+      li.textContent = w.message;
+      return li;
+    }),
+  );
 }
 
 function wireCameraControls() {
