@@ -431,3 +431,19 @@ fn several_sketches_a_given_field_of_view_and_an_up_axis_through_the_cli() {
     assert_eq!(code, Some(2), "{stderr}");
     assert!(stderr.contains("--up"), "{stderr}");
 }
+
+/// A dense mesh (the bunny, 69k faces) is searched on a simplified proxy (issue 25: dense
+/// meshes fit as fast as light ones) and refined on itself: the hidden camera comes back.
+#[test]
+fn a_dense_mesh_is_fitted_through_its_proxy() {
+    let surface = common::surface("stanford-bunny");
+    assert!(surface.mesh.triangles.len() > 20_000, "the bunny is dense");
+    let truth = hidden_camera(&surface, DVec3::new(0.7, 0.4, 0.8), ProjectionKind::Perspective);
+    let sketch = sketch_in(&surface, &truth, 9);
+    let found = fit(&surface, &sketch, &FitParams::default()).unwrap();
+    let error = rotation_angle_deg(rotation(&found.camera, &surface), rotation(&truth, &surface));
+    assert!(error <= 3.0, "rotation error {error}°");
+    let true_residual =
+        residual(&surface, &sketch, &truth, &FitParams::default(), &CancelFlag::never()).unwrap();
+    assert!(found.residual <= 1.1 * true_residual, "{} vs {true_residual}", found.residual);
+}

@@ -19,6 +19,7 @@
 
 mod field;
 pub mod pose;
+mod proxy;
 mod search;
 
 use glam::DVec3;

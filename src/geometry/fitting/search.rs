@@ -60,6 +60,8 @@ enum Stop {
 /// The exact objective, shared by every stage that re-extracts contours.
 struct Objective<'a> {
     surface: &'a Surface,
+    /// What the global search draws: a dense mesh's proxy ([`super::proxy`]), or `surface`.
+    global: &'a Surface,
     subject: Subject,
     image: ImageSize,
     strokes: DistanceField,
@@ -73,6 +75,7 @@ struct Objective<'a> {
 impl<'a> Objective<'a> {
     fn new(
         surface: &'a Surface,
+        global: &'a Surface,
         sketch: &Sketch,
         image: ImageSize,
         params: &FitParams,
@@ -96,6 +99,7 @@ impl<'a> Objective<'a> {
         };
         Self {
             surface,
+            global,
             subject: subject_of(surface),
             image,
             strokes,
@@ -114,8 +118,18 @@ impl<'a> Objective<'a> {
         camera: &Camera,
         params: &ContourParams,
     ) -> Result<Vec<Vec<DVec2>>, Cancelled> {
+        self.curves_of(self.surface, camera, params)
+    }
+
+    /// [`Objective::contour_curves`] of `surface` (the mesh, or the global search's proxy).
+    fn curves_of(
+        &self,
+        surface: &Surface,
+        camera: &Camera,
+        params: &ContourParams,
+    ) -> Result<Vec<Vec<DVec2>>, Cancelled> {
         self.evaluations.fetch_add(1, Ordering::Relaxed);
-        match extract_contours(self.surface, camera, params, self.cancel) {
+        match extract_contours(surface, camera, params, self.cancel) {
             Ok(c) => Ok(c.curves.into_iter().map(|c| c.points_px).collect()),
             Err(ContourError::TooManySamples { .. }) => Ok(Vec::new()),
             Err(ContourError::Cancelled(c)) => Err(c),
@@ -429,8 +443,11 @@ pub fn fit_camera(
     cancel: &CancelFlag,
 ) -> Result<CameraFit, FitError> {
     params.check()?;
-    let objective = Objective::new(surface, sketch, image, params, cancel);
-    Ok(fit_one(&objective, params, progress, &Instant::now())?.fit)
+    let started = Instant::now();
+    let proxy = super::proxy::proxy_of(surface);
+    let global = proxy.as_ref().unwrap_or(surface);
+    let objective = Objective::new(surface, global, sketch, image, params, cancel);
+    Ok(fit_one(&objective, params, progress, &started)?.fit)
 }
 
 /// A fit with what a joint fit needs of it: the best pose, and the poses along the
@@ -508,7 +525,7 @@ fn fit_one(
         };
         let Ok(camera) = pose.camera(canonical, &subject) else { return Ok(None) };
         let lines: Vec<Vec<DVec2>> = objective
-            .contour_curves(&camera, &canonical_params)?
+            .curves_of(objective.global, &camera, &canonical_params)?
             .into_iter()
             .map(|c| c.into_iter().map(|p| p - canonical_center).collect())
             .collect();
@@ -745,9 +762,11 @@ pub fn fit_cameras_jointly(
         return Err(FitError::Param { field: "sketches", reason: "at least one is needed".into() });
     }
     let started = Instant::now();
+    let proxy = super::proxy::proxy_of(surface);
+    let global = proxy.as_ref().unwrap_or(surface);
     let objectives: Vec<Objective> = sketches
         .iter()
-        .map(|(sketch, image)| Objective::new(surface, sketch, *image, params, cancel))
+        .map(|(sketch, image)| Objective::new(surface, global, sketch, *image, params, cancel))
         .collect();
     let n = objectives.len() as f64;
     let share = if params.fits_fov() { 0.7 } else { 1.0 };
@@ -1172,7 +1191,7 @@ pub fn residual(
     cancel: &CancelFlag,
 ) -> Result<f64, FitError> {
     params.check()?;
-    let objective = Objective::new(surface, sketch, camera.image, params, cancel);
+    let objective = Objective::new(surface, surface, sketch, camera.image, params, cancel);
     Ok(objective.residual(camera)?)
 }
 
