@@ -62,6 +62,9 @@ struct Objective<'a> {
     surface: &'a Surface,
     /// What the global search draws: a dense mesh's proxy ([`super::proxy`]), or `surface`.
     global: &'a Surface,
+    /// The same objective on the proxy, for the first, coarse refinement round (none when
+    /// the mesh is its own proxy).
+    coarse: Option<Box<Objective<'a>>>,
     subject: Subject,
     image: ImageSize,
     strokes: DistanceField,
@@ -100,6 +103,12 @@ impl<'a> Objective<'a> {
         Self {
             surface,
             global,
+            coarse: (!std::ptr::eq(surface, global)).then(|| {
+                // Poses are about the mesh's own centre and radius, whatever draws them.
+                let mut coarse = Objective::new(global, global, sketch, image, params, cancel);
+                coarse.subject = subject_of(surface);
+                Box::new(coarse)
+            }),
             subject: subject_of(surface),
             image,
             strokes,
@@ -622,11 +631,21 @@ fn fit_one(
     // Every start gets a coarse round; the best few distinct ones two finer rounds.
     let budget = params.max_evaluations as f64;
     let coarse = [(1.0, (0.55 * budget) as usize)];
+    let coarse_objective = objective.coarse.as_deref().unwrap_or(objective);
     let fine = [(0.3, (0.25 * budget) as usize), (0.1, (0.2 * budget) as usize)];
     let mut results: Vec<(Pose, f64)> = in_parallel(
         threads,
         starts.len(),
-        |i| refine(objective, &starts[i], &coarse, params, &started, params.fits_fov()),
+        |i| {
+            // A dense mesh's coarse round runs on its proxy; every residual compared from here
+            // on is the mesh's own.
+            let (pose, residual) =
+                refine(coarse_objective, &starts[i], &coarse, params, &started, params.fits_fov())?;
+            match objective.coarse {
+                Some(_) => objective.pose_residual(&pose).map(|r| (pose, r)),
+                None => Ok((pose, residual)),
+            }
+        },
         &mut |done| progress(0.5 + 0.35 * done as f64 / starts.len() as f64),
     )?;
     results.sort_by(|a, b| a.1.total_cmp(&b.1));
@@ -714,7 +733,8 @@ fn fit_one(
             confidence,
             alternatives,
             seconds: started.elapsed().as_secs_f64(),
-            evaluations: objective.evaluations.load(Ordering::Relaxed),
+            evaluations: objective.evaluations.load(Ordering::Relaxed)
+                + objective.coarse.as_ref().map_or(0, |c| c.evaluations.load(Ordering::Relaxed)),
             fov,
             warnings,
         },
