@@ -2078,18 +2078,29 @@ components:
           - 'null'
           description: Id of an uploaded mesh (or give mesh).
         sketch:
-          type: string
-          format: binary
+          type: array
+          items:
+            type: string
+            format: binary
           description: |-
             SVG, stroke JSON, DifferSketching JSON, or a PNG or JPEG picture of the drawing
             (vectorized; its pixels are the image), in the camera's image; told by its content.
+            Up to 4 times: sketches of the mesh from different views by the same artist, which
+            determine the perspective better than one (the model's training view is the first).
+          maxItems: 4
+          minItems: 1
         camera:
           type:
-          - string
+          - array
           - 'null'
+          items:
+            type: string
           description: |-
             Camera JSON (SPEC §3), or `auto` (the default when absent): the worker fits the
             camera to the sketch first (stage `fitting_camera`), as `POST /v1/camera-fits` does.
+            With several sketches: once per sketch in the same order, or one `auto` for all; the
+            automatic ones are fitted together with one field of view (a given perspective
+            camera's when there is one).
         image:
           type:
           - string

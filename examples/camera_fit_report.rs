@@ -120,24 +120,44 @@ fn true_camera(
 
 /// The training-view and ±30° ratios of a model trained on `views` (sketch, camera; the
 /// first is the training view), see the module docs, against the artist's truth (`field`
-/// in `truth`, the first view's true camera).
+/// in `truth`, the first view's true camera), and the paper's objective (the weighted loss
+/// the first stage ends at, on the sketches alone): which camera the training itself prefers.
 fn end_to_end(
     surface: &Surface,
     views: &[(&Sketch, &Camera)],
     truth: &Camera,
     field: &DeviationField,
     seed: u64,
-) -> Result<(f64, f64), Box<dyn std::error::Error>> {
+    refine: bool,
+) -> Result<(f64, f64, f64, Camera), Box<dyn std::error::Error>> {
     let norm = surface.mesh.normalization;
-    let config = TrainConfig { seed, threads: 2, ..TrainConfig::default() };
+    let mut config = TrainConfig { seed, threads: 2, ..TrainConfig::default() };
+    // `HP_REPORT_TRAIN_CONFIG`: JSON overrides of the training configuration (tuning).
+    if let Ok(text) = std::env::var("HP_REPORT_TRAIN_CONFIG") {
+        let mut value = serde_json::to_value(&config)?;
+        merge(&mut value, serde_json::from_str(&text)?);
+        config = serde_json::from_value(value)?;
+    }
     let pairs: Vec<PairInput> = views
         .iter()
-        .map(|(sketch, camera)| PairInput { surface, mesh_id: "report", camera, sketch })
+        .map(|(sketch, camera)| PairInput {
+            surface,
+            mesh_id: "report",
+            camera,
+            sketch,
+            refine_camera: refine,
+        })
         .collect();
-    let trained = train_from_pairs(&pairs, &config, &regularize_with_kept_ranges, &mut |_| {
+    let mut objective = f64::NAN;
+    let trained = train_from_pairs(&pairs, &config, &regularize_with_kept_ranges, &mut |p| {
+        if p.stage == "initial" && p.iteration == p.iterations {
+            objective = p.loss.total;
+        }
         std::ops::ControlFlow::Continue(())
     })?;
-    let (sketch, camera) = views[0];
+    let sketch = views[0].0;
+    // The model's own camera: the first view's, refined by the training when it was fitted.
+    let camera = &Camera::from_json(&trained.metadata.training_camera)?;
     let model = &trained.model;
     let strokes: Vec<Vec<glam::DVec2>> =
         sketch.strokes.iter().map(|s| s.points_px.clone()).collect();
@@ -158,7 +178,19 @@ fn end_to_end(
         novel += 0.5 * chamfer(&render, &artist, l, diag).unwrap_or(f64::NAN)
             / chamfer(&true_seen.polylines(), &artist, l, diag).unwrap_or(f64::NAN);
     }
-    Ok((train, novel))
+    Ok((train, novel, objective, camera.clone()))
+}
+
+/// `patch` merged into `base`, object by object.
+fn merge(base: &mut serde_json::Value, patch: serde_json::Value) {
+    match (base, patch) {
+        (serde_json::Value::Object(b), serde_json::Value::Object(p)) => {
+            for (k, v) in p {
+                merge(b.entry(k).or_insert(serde_json::Value::Null), v);
+            }
+        }
+        (b, p) => *b = p,
+    }
 }
 
 /// `--real`: every shipped mesh against every real sketch.
@@ -266,6 +298,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         return real_sketches(&meshes);
     }
     let fov_given = args.iter().any(|a| a == "--fov-given");
+    // `--no-refinement`: the fitted cameras' models train without refining them (the
+    // default refines them, as `train` and the service do with fitted cameras).
+    let refine_fitted = !args.iter().any(|a| a == "--no-refinement");
     let joint_deg: Option<f64> = match args.iter().position(|a| a == "--joint") {
         Some(i) => Some(args.get(i + 1).ok_or("--joint DEG")?.parse()?),
         None => None,
@@ -280,6 +315,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut fov_errors: Vec<f64> = Vec::new();
     let mut per_mesh: Vec<(String, usize, usize)> = Vec::new();
     let mut end_to_end_rows: Vec<(f64, f64)> = Vec::new();
+    let mut objective_ratios: Vec<f64> = Vec::new();
     for mesh_name in &meshes {
         let surface = Surface::new(common::load_mesh(mesh_name), SurfaceParams::default());
         let norm = surface.mesh.normalization;
@@ -394,15 +430,59 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                     true_views.push((drawn, camera));
                     fitted_views.push((drawn, &fit2.camera));
                 }
-                let (t_true, n_true) = end_to_end(&surface, &true_views, &truth, &field, seed)?;
-                let (t_fit, n_fit) = end_to_end(&surface, &fitted_views, &truth, &field, seed)?;
+                let (t_true, n_true, o_true, _) =
+                    end_to_end(&surface, &true_views, &truth, &field, seed, false)?;
+                let (t_fit, n_fit, o_fit, trained_camera) =
+                    end_to_end(&surface, &fitted_views, &truth, &field, seed, refine_fitted)?;
+                let refined_error = rot(&trained_camera).map(|r| rotation_angle_deg(rt, r));
                 println!(
                     "|  | end to end | training view: true camera {t_true:.3}, fitted {t_fit:.3} \
-                     ({:+.3}) | ±30°: true {n_true:.3}, fitted {n_fit:.3} ({:+.3}) |  |  |  |  |  |  |  |",
+                     ({:+.3}) | ±30°: true {n_true:.3}, fitted {n_fit:.3} ({:+.3}) | objective / \
+                     true {:.3} | model's camera {:.2}° from the truth |  |  |  |  |  |",
                     t_fit - t_true,
-                    n_fit - n_true
+                    n_fit - n_true,
+                    o_fit / o_true,
+                    refined_error.unwrap_or(f64::NAN),
                 );
                 end_to_end_rows.push((t_fit - t_true, n_fit - n_true));
+                objective_ratios.push(o_fit / o_true);
+                if args.iter().any(|a| a == "--objective-path") && second.is_none() {
+                    // Diagnosis: the trained objective and the ±30° ratio on the way from
+                    // the fitted pose to the true one (rotation slerped, image centre and
+                    // scale interpolated, the lens the fitted one's).
+                    let radius = surface
+                        .mesh
+                        .positions
+                        .iter()
+                        .map(|p| p.distance(norm.center()))
+                        .fold(0.0, f64::max);
+                    let subject = Subject { center: norm.center(), radius };
+                    let (Some(from), Some(to)) =
+                        (Pose::of_camera(&fit.camera, &subject), Pose::of_camera(&truth, &subject))
+                    else {
+                        return Err("a camera does not see the object's centre".into());
+                    };
+                    let mut path = Vec::new();
+                    for t in [0.0, 0.25, 0.5, 0.75, 1.0] {
+                        let pose = Pose {
+                            rotation: from.rotation.slerp(to.rotation, t),
+                            center_px: from.center_px.lerp(to.center_px, t),
+                            scale_px: from.scale_px.powf(1.0 - t) * to.scale_px.powf(t),
+                            lens: from.lens,
+                        };
+                        let camera = pose.camera(IMAGE, &subject)?;
+                        let (_, n, o, _) = end_to_end(
+                            &surface,
+                            &[(&sketch, &camera)],
+                            &truth,
+                            &field,
+                            seed,
+                            false,
+                        )?;
+                        path.push(format!("t={t}: objective {:.3}, ±30° {n:.3}", o / o_true));
+                    }
+                    println!("|  | objective path | {} |  |  |  |  |  |  |  |  |", path.join("; "));
+                }
             }
             times.push(seconds);
             cases += 1;
@@ -439,6 +519,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         );
     }
     if !end_to_end_rows.is_empty() {
+        objective_ratios.sort_by(f64::total_cmp);
+        println!(
+            "the paper's objective with the fitted cameras over the true ones: median {:.3}, \
+             at most 1 (the training prefers the fitted cameras, or is indifferent) in {}/{}",
+            percentile(&objective_ratios, 0.5),
+            objective_ratios.iter().filter(|r| **r <= 1.0).count(),
+            objective_ratios.len()
+        );
         let n = end_to_end_rows.len() as f64;
         let worst =
             |f: fn(&(f64, f64)) -> f64| end_to_end_rows.iter().map(f).fold(f64::MIN, f64::max);

@@ -255,7 +255,13 @@ fn main() -> Result<(), Error> {
         return Ok(());
     }
 
-    let input = PairInput { surface: &surface, mesh_id: "bench", camera: &camera, sketch: &sketch };
+    let input = PairInput {
+        surface: &surface,
+        mesh_id: "bench",
+        camera: &camera,
+        sketch: &sketch,
+        refine_camera: false,
+    };
     let mut exported = serde_json::Map::new();
     for (name, config, t, _) in &timed {
         exported

@@ -85,7 +85,7 @@ fn main() {
     for (name, json) in configs {
         let mut config: TrainConfig = api::parse_train_config(json.as_bytes()).unwrap();
         config.threads = 1;
-        let cost = api::training_cost(&surface, &camera, &config).unwrap();
+        let cost = api::training_cost(&surface, &camera, 1, false, &config).unwrap();
         // "5" resets the peak RSS to the current RSS (proc(5)).
         let _ = std::fs::write("/proc/self/clear_refs", "5");
         let before = status_kib("VmRSS:");

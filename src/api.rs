@@ -16,7 +16,7 @@ use crate::geometry::surface::{Surface, SurfaceParams};
 use crate::io::camera::{Camera, CameraError, ImageSize, ProjectionKind};
 use crate::io::mesh::{MeshError, MeshLimits, Normalization, UpAxis, parse_obj};
 use crate::io::sketch::{Sketch, SketchError};
-use crate::learning::cost::{TrainingBudget, TrainingCost, estimate_training_cost};
+use crate::learning::cost::{TrainingBudget, TrainingCost, estimate_training_cost_of};
 use crate::learning::model::DeviationModel;
 use crate::learning::model_file::{ModelError, ModelMetadata, read_model, write_model};
 use crate::learning::pipeline::{PairInput, TrainConfig, TrainedModel, train_from_pairs};
@@ -713,16 +713,19 @@ pub fn check_train_config(config: &TrainConfig) -> Result<(), ApiError> {
 }
 
 /// Estimates what training `config` on `surface` seen by `camera` will cost
-/// ([`estimate_training_cost`]), counting the training view's contour samples (an
+/// ([`estimate_training_cost_of`]), counting the training view's contour samples (an
 /// extraction costs milliseconds next to the training it bounds). A view over the contour
 /// sample budget is an error here already, as training would be.
 pub fn training_cost(
     surface: &Surface,
     camera: &Camera,
+    views: usize,
+    fitted: bool,
     config: &TrainConfig,
 ) -> Result<TrainingCost, ApiError> {
     let contours = extract_contours(surface, camera, &config.contours, &CancelFlag::never())?;
-    Ok(estimate_training_cost(config, contours.sample_count()))
+    let samples = contours.sample_count().saturating_mul(views.max(1));
+    Ok(estimate_training_cost_of(config, samples, fitted))
 }
 
 /// [`training_cost`] of a mesh given as OBJ bytes (parsed against `mesh_limits` and
@@ -734,6 +737,8 @@ pub fn training_cost_of_obj(
     mesh_limits: &MeshLimits,
     camera: Option<&Camera>,
     image: ImageSize,
+    views: usize,
+    fitted: bool,
     config: &TrainConfig,
 ) -> Result<TrainingCost, ApiError> {
     let mesh = parse_obj(mesh_obj, mesh_limits)?;
@@ -746,7 +751,7 @@ pub fn training_cost_of_obj(
             &framed
         }
     };
-    training_cost(&Surface::new(mesh, SurfaceParams::default()), camera, config)
+    training_cost(&Surface::new(mesh, SurfaceParams::default()), camera, views, fitted, config)
 }
 
 /// [`ApiError::TrainingBudget`] when `cost` is over `budget`, naming the fields of
@@ -765,6 +770,40 @@ pub struct TrainOutput {
     pub trained: TrainedModel,
     /// The model file, ready to store or write.
     pub hpm: Vec<u8>,
+}
+
+/// The most sketches one training takes through the service (each is a pair of the
+/// paper's "one or more pairs"; the job form's `sketch` repeated).
+pub const MAX_TRAINING_SKETCHES: usize = 4;
+
+/// Training's views from sketches each with its camera, given (the sketch already in its
+/// image) or to be fitted (`None`): `fit` fits the latter together, with the field of view
+/// of the first given perspective camera fixed when there is one (one artist, one lens).
+/// Returns (camera, sketch, the fit when fitted) in the order given.
+pub fn assemble_views<E>(
+    views: Vec<(Sketch, Option<Camera>)>,
+    fit: impl FnOnce(Vec<Sketch>, Option<f64>) -> Result<(JointFit, Vec<Sketch>), E>,
+) -> Result<Vec<(Camera, Sketch, Option<CameraFit>)>, E> {
+    let given_fov = views.iter().find_map(|(_, c)| c.as_ref().and_then(Camera::fov_y_deg));
+    let mut out: Vec<Option<(Camera, Sketch, Option<CameraFit>)>> = Vec::new();
+    let mut to_fit: Vec<(usize, Sketch)> = Vec::new();
+    for (i, (sketch, camera)) in views.into_iter().enumerate() {
+        match camera {
+            Some(camera) => out.push(Some((camera, sketch, None))),
+            None => {
+                to_fit.push((i, sketch));
+                out.push(None);
+            }
+        }
+    }
+    if !to_fit.is_empty() {
+        let (indices, sketches): (Vec<usize>, Vec<Sketch>) = to_fit.into_iter().unzip();
+        let (joint, sketches) = fit(sketches, given_fov)?;
+        for ((i, fit), sketch) in indices.into_iter().zip(joint.fits).zip(sketches) {
+            out[i] = Some((fit.camera.clone(), sketch, Some(fit)));
+        }
+    }
+    Ok(out.into_iter().flatten().collect())
 }
 
 /// One sketch of the training mesh and the camera it was drawn in (given, or fitted:
@@ -794,7 +833,13 @@ pub fn train_model(
     let mesh_sha = crate::learning::model_file::sha256_hex(mesh_obj);
     let pairs: Vec<PairInput> = views
         .iter()
-        .map(|v| PairInput { surface, mesh_id: &mesh_sha, camera: v.camera, sketch: v.sketch })
+        .map(|v| PairInput {
+            surface,
+            mesh_id: &mesh_sha,
+            camera: v.camera,
+            sketch: v.sketch,
+            refine_camera: v.fit.is_some(),
+        })
         .collect();
     let mut trained = train_from_pairs(&pairs, config, &regularize_with_kept_ranges, progress)?;
     let fit_json =

@@ -725,7 +725,8 @@ fn train(args: TrainArgs, quiet: bool) -> Result<(), CliError> {
     let surface = Surface::new(mesh.with_up(args.up), SurfaceParams::default());
     let views = training_views(&args, &surface, quiet)?;
     let camera = &views[0].0;
-    let cost = api::training_cost(&surface, camera, &config)?;
+    let fitted = views.iter().any(|(_, _, fit)| fit.is_some());
+    let cost = api::training_cost(&surface, camera, views.len(), fitted, &config)?;
     if !quiet {
         eprintln!("train: {}", cost.summary());
     }
@@ -766,6 +767,16 @@ fn train(args: TrainArgs, quiet: bool) -> Result<(), CliError> {
             m.training_seconds,
             args.out.display()
         );
+        let refinements = output.trained.metadata.metrics["camera_refinement"].as_array();
+        for (i, r) in refinements.into_iter().flatten().enumerate() {
+            if let (Some(degrees), true) = (r["rotation_deg"].as_f64(), views[i].2.is_some()) {
+                let which = if views.len() > 1 { format!(" {}", i + 1) } else { String::new() };
+                eprintln!(
+                    "train: the training turned fitted camera{which} by {degrees:.2}° (the camera \
+                     its regularized deviation explains best; the model keeps it)"
+                );
+            }
+        }
         for w in &output.trained.metadata.warnings {
             eprintln!("train: warning ({}): {}", w.code, w.message);
         }
@@ -794,37 +805,36 @@ fn training_views(
             )));
         }
     };
-    let mut views: Vec<Option<(Camera, Sketch, Option<CameraFit>)>> = Vec::new();
-    let mut to_fit: Vec<(usize, Sketch)> = Vec::new();
-    for (i, (path, camera)) in args.sketch.iter().zip(&cameras).enumerate() {
+    let mut views: Vec<(Sketch, Option<Camera>)> = Vec::new();
+    for (path, camera) in args.sketch.iter().zip(&cameras) {
         let sketch = load_sketch(path, &SketchLimits::default()).about(path.display())?;
         if auto(camera) {
-            to_fit.push((i, sketch));
-            views.push(None);
+            views.push((sketch, None));
         } else {
             let camera = load_camera(camera)?;
             let sketch =
                 sketch.fit_to_image(camera.image, args.rescale_sketch).about(path.display())?;
-            views.push(Some((camera, sketch, None)));
+            views.push((sketch, Some(camera)));
         }
     }
-    if !to_fit.is_empty() {
-        let given_fov = views.iter().flatten().find_map(|(c, _, _)| c.fov_y_deg());
-        let names =
-            to_fit.iter().map(|(i, _)| args.sketch[*i].display().to_string()).collect::<Vec<_>>();
-        let (indices, sketches): (Vec<usize>, Vec<Sketch>) = to_fit.into_iter().unzip();
-        let (joint, sketches) =
-            args.fit.fit(surface, sketches, given_fov, "train", quiet).about(names.join(", "))?;
-        for ((i, fit), sketch) in indices.into_iter().zip(joint.fits).zip(sketches) {
-            if !quiet {
-                let camera =
-                    serde_json::to_string(&fit.camera.to_json()).map_err(CliError::internal)?;
-                eprintln!("train: fitted camera {camera}");
-            }
-            views[i] = Some((fit.camera.clone(), sketch, Some(fit)));
+    let names: Vec<String> = args
+        .sketch
+        .iter()
+        .zip(&cameras)
+        .filter(|(_, c)| auto(c))
+        .map(|(p, _)| p.display().to_string())
+        .collect();
+    let views = api::assemble_views(views, |sketches, given_fov| {
+        args.fit.fit(surface, sketches, given_fov, "train", quiet).about(names.join(", "))
+    })?;
+    if !quiet {
+        for fit in views.iter().filter_map(|(_, _, fit)| fit.as_ref()) {
+            let camera =
+                serde_json::to_string(&fit.camera.to_json()).map_err(CliError::internal)?;
+            eprintln!("train: fitted camera {camera}");
         }
     }
-    Ok(views.into_iter().flatten().collect())
+    Ok(views)
 }
 
 fn render(args: RenderArgs, quiet: bool) -> Result<(), CliError> {

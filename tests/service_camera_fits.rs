@@ -154,8 +154,13 @@ fn a_training_job_without_a_camera_fits_one_first_and_keeps_the_fit() {
     let model = get_json(&server, &format!("/v1/models/{}", done["model_id"].as_str().unwrap()));
     let fit = &model["camera_fit"];
     assert!(fit["residual"].as_f64().is_some_and(|r| r > 0.0), "{model}");
-    assert_eq!(fit["camera"], model["training_camera"], "the fit's camera is the training camera");
+    // The training camera is the fit's, refined by the training objective (issue 25).
     let camera = Camera::from_json(&model["training_camera"]).unwrap();
+    let fitted = Camera::from_json(&fit["camera"]).unwrap();
+    let turned = model["metrics"]["camera_refinement"][0]["rotation_deg"].as_f64().unwrap();
+    let between =
+        human_perspective::learning::camera_refinement::rotation_between_deg(&fitted, &camera);
+    assert!((turned - between).abs() < 1e-6, "{turned} {between}");
     let subject = Subject { center: surface.mesh.normalization.center(), radius: 1.0 };
     let rotation = |c: &Camera| Pose::of_camera(c, &subject).unwrap().rotation;
     assert!(rotation_angle_deg(rotation(&camera), rotation(&truth)) <= 3.0, "{model}");
@@ -306,4 +311,70 @@ fn up_axes_fields_of_view_and_warnings_through_the_server() {
     let model = get_json(&server, &format!("/v1/models/{}", done["model_id"].as_str().unwrap()));
     assert_eq!(model["up_axis"], "+z", "{model}");
     assert!(model["warnings"].is_array(), "{model}");
+}
+
+/// Issue 25: a job learns from several sketches of its mesh (the same artist, other views),
+/// each with its camera or `auto`; the automatic ones are fitted with the given perspective
+/// camera's field of view. Bad mixes of sketches and cameras are 400s naming them.
+#[test]
+fn a_job_learns_from_several_sketches_with_given_and_fitted_cameras() {
+    let dir = temp_dir("several-sketches");
+    let server = Server::start(dir.path(), &[]);
+    let Drawn { obj, surface, truth, sketch } = drawn_spot(512, 5);
+    let norm = surface.mesh.normalization;
+    let turned = truth.with_view_offset(40.0, 0.0, norm.center(), surface.mesh.up.vector());
+    let contours = extract_default_contours(&surface, &turned).unwrap();
+    let identity = DeviationField::preset("identity").unwrap();
+    let second =
+        synthesize(&contours, &turned, &norm, &identity, &SynthParams::default(), 6).sketch;
+    let (first, second) = (sketch.to_json().to_string(), second.to_json().to_string());
+    let camera = truth.to_json().to_string();
+    let config = r#"{"initial": {"iterations": 30}, "augmentation": {"enabled": false}}"#;
+    let post = |sketches: &[&String], cameras: &[&str], extra: &[(&str, &str)]| {
+        let mut form = Form::new().part("mesh", part(obj.clone(), "spot.obj"));
+        for (i, s) in sketches.iter().enumerate() {
+            form = form.part("sketch", part(s.to_string(), &format!("sketch-{i}.json")));
+        }
+        for c in cameras {
+            form = form.text("camera", c.to_string());
+        }
+        for (k, v) in extra {
+            form = form.text(k.to_string(), v.to_string());
+        }
+        form = form.text("config", config);
+        client().post(server.url("/v1/training-jobs")).multipart(form).send().unwrap()
+    };
+    let detail = assert_problem(post(&[&first, &second], &[&camera], &[]), 400, "one camera");
+    assert!(detail.contains("one camera per sketch"), "{detail}");
+    let five = [&first; 5];
+    let detail = assert_problem(post(&five, &[], &[]), 400, "five sketches");
+    assert!(detail.contains("`sketch`") && detail.contains("4"), "{detail}");
+    let both = [camera.as_str(), camera.as_str()];
+    let detail =
+        assert_problem(post(&[&first, &second], &both, &[("fov_y_deg", "30")]), 400, "fit field");
+    assert!(detail.contains("fov_y_deg"), "{detail}");
+    let detail = assert_problem(post(&[&first, &second], &[&camera, "{}"], &[]), 422, "bad camera");
+    assert!(detail.contains("camera"), "{detail}");
+
+    let job = json(post(&[&first, &second], &[&camera, "auto"], &[]));
+    let job_id = job["id"].as_str().unwrap();
+    let done = wait_job(&server, job_id, std::time::Duration::from_secs(180), finished);
+    assert_eq!(done["status"], "succeeded", "{done}");
+    let model = get_json(&server, &format!("/v1/models/{}", done["model_id"].as_str().unwrap()));
+    let metrics = &model["metrics"];
+    assert_eq!(metrics["pairs"].as_array().map(Vec::len), Some(2), "{metrics}");
+    // The model's training camera is the given one; the second was fitted at its lens.
+    let training = Camera::from_json(&model["training_camera"]).unwrap();
+    assert!((training.fov_y_deg().unwrap() - truth.fov_y_deg().unwrap()).abs() < 1e-9);
+    let file = format!("/v1/models/{}/file", done["model_id"].as_str().unwrap());
+    let bytes = client().get(server.url(&file)).send().unwrap().bytes().unwrap();
+    let loaded = human_perspective::api::load_model(&bytes, &MeshLimits::default()).unwrap();
+    let other = &loaded.metadata.other_views;
+    assert_eq!(other.len(), 1, "{other:?}");
+    let fitted = Camera::from_json(&other[0]["camera"]).unwrap();
+    assert!((fitted.fov_y_deg().unwrap() - truth.fov_y_deg().unwrap()).abs() < 1e-6, "{fitted:?}");
+    let subject = Subject { center: norm.center(), radius: 1.0 };
+    let rotation = |c: &Camera| Pose::of_camera(c, &subject).unwrap().rotation;
+    let error = rotation_angle_deg(rotation(&turned), rotation(&fitted));
+    assert!(error <= 3.0, "the second sketch's camera is {error:.2}° from its truth");
 }

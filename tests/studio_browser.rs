@@ -539,7 +539,9 @@ async fn the_studio_fits_a_narrow_window_and_works_behind_a_token() -> TestResul
              const d = (q) => gap(q.view.eye, q.view.target); \
              done({ back: gap(c.view.eye, c0.view.eye), kept: Math.abs(d(m.orbit(c0, 0.3, 0.2)) - d(c0)), \
              rolled: m.rollDeg(m.roll(c0, 0.25), c0), zoomed: d(m.zoom(c0, 0.5)) / d(c0), \
-             bounds: m.objBounds('v 0 0 0\\nv 1 2 3\\nvt 9 9\\nf 1 2 1') }); \
+             bounds: m.objBounds('v 0 0 0\\nv 1 2 3\\nvt 9 9\\nf 1 2 1'), \
+             zUp: m.framing({ min: [0, 0, 0], max: [1, 1, 1] }, c0.image, 40, m.upVector('+z')), \
+             height: m.orbit(c0, 0.7, 0, [0, 0, 1]).view.eye[2] - c0.view.eye[2] }); \
              }).catch(e => done(String(e)));",
             vec![],
         )
@@ -550,6 +552,11 @@ async fn the_studio_fits_a_narrow_window_and_works_behind_a_token() -> TestResul
     assert!((number("rolled") - 0.25f64.to_degrees()).abs() < 1e-6, "roll: {checks}");
     assert!((number("zoomed") - 0.5).abs() < 1e-9, "zoom: {checks}");
     assert_eq!(checks["bounds"], json!({"min": [0, 0, 0], "max": [1, 2, 3]}), "OBJ bounds");
+    // A Z-up mesh is framed standing on +z, seen from above, and turns about +z.
+    assert_eq!(checks["zUp"]["view"]["up"], json!([0, 0, 1]), "{checks}");
+    let above = checks["zUp"]["view"]["eye"][2].as_f64().unwrap_or(f64::NAN);
+    assert!(above > 0.5, "a Z-up mesh is seen from above: {checks}");
+    assert!(number("height").abs() < 1e-9, "a turn about +z keeps the eye's height: {checks}");
 
     let overflow =
         js(c, "return document.documentElement.scrollWidth - window.innerWidth;").await?;
@@ -578,6 +585,28 @@ async fn the_studio_fits_a_narrow_window_and_works_behind_a_token() -> TestResul
     .await?;
     let stored = js(c, "return sessionStorage.getItem('hp-api-token');").await?;
     assert_eq!(stored, json!("s3cret-token"), "the token stays in the tab's session storage");
+
+    // Standing a mesh upright: spot uploaded as Z-up from the page keeps that up axis.
+    js(
+        c,
+        "const s = document.getElementById('mesh-up'); s.value = '+z'; \
+         s.dispatchEvent(new Event('change'));",
+    )
+    .await?;
+    let spot = format!("{}/../shared/data/meshes/spot.obj", env!("CARGO_MANIFEST_DIR"));
+    id(c, "mesh-file").await?.send_keys(&spot).await?;
+    let stored = c
+        .execute_async(
+            "const done = arguments[arguments.length - 1]; const poll = () => \
+             fetch('/v1/meshes', { headers: { Authorization: 'Bearer s3cret-token' } }) \
+             .then(r => r.json()).then(p => { const m = p.items.find(i => i.up_axis === '+z'); \
+             if (m) done(m); else setTimeout(poll, 200); }).catch(e => done(String(e))); poll();",
+            vec![],
+        )
+        .await?;
+    assert_eq!(stored["up_axis"], json!("+z"), "{stored}");
+    let mesh_error = id(c, "mesh-error").await?.text().await?;
+    assert!(mesh_error.is_empty(), "{mesh_error}");
 
     // A default-schedule job, cancelled from the page while it runs.
     c.goto(&server.url("/#new")).await?;

@@ -74,8 +74,8 @@ impl TrainingBudget {
 /// One stage's share: its settings, the views each iteration's samples come from, and the
 /// views rendered before it. A round is assumed to run (whether it is skipped is measured
 /// only once the model exists).
-fn stages(config: &TrainConfig) -> Vec<(OptimConfig, usize, usize)> {
-    let mut stages = vec![(config.initial, 1, 0)];
+fn stages(config: &TrainConfig, fitted: bool) -> Vec<(OptimConfig, usize, usize)> {
+    let mut stages = vec![(config.initial, 1, 0); 1 + config.refinement_stages(fitted)];
     if config.augmentation.enabled {
         for round in &config.augmentation.rounds {
             let views = round.azimuths_deg().len();
@@ -91,6 +91,16 @@ fn stages(config: &TrainConfig) -> Vec<(OptimConfig, usize, usize)> {
 /// [`check_train_config`](crate::api::check_train_config) accepts: the number of views is
 /// bounded there.
 pub fn estimate_training_cost(config: &TrainConfig, training_samples: usize) -> TrainingCost {
+    estimate_training_cost_of(config, training_samples, false)
+}
+
+/// [`estimate_training_cost`] of a training whose cameras are `fitted` (then refined first:
+/// [`TrainConfig::camera_refinement`]'s stages count too).
+pub fn estimate_training_cost_of(
+    config: &TrainConfig,
+    training_samples: usize,
+    fitted: bool,
+) -> TrainingCost {
     let mlp = &config.mlp;
     let three_d = mlp.kind == super::mlp::ModelKind::Deviation3d;
     let forward = mlp.forward_multiply_adds() as f64;
@@ -99,7 +109,7 @@ pub fn estimate_training_cost(config: &TrainConfig, training_samples: usize) -> 
     let (mut multiply_adds, mut host_seconds, mut iterations) = (0.0, 0.0, 0usize);
     let mut peak_points = 0f64;
     let mut peak_samples = 0f64;
-    for (optim, views, rendered) in stages(config) {
+    for (optim, views, rendered) in stages(config, fitted) {
         let samples = (training_samples * views) as f64;
         // Anchors in the box and every anchor's partner (`optimise`; the anchors on the
         // curves are samples, already in the pass).

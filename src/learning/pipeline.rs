@@ -18,11 +18,15 @@ use rand::SeedableRng;
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
 
+use super::camera_refinement::{CameraRefinement, rotation_between_deg};
 use super::data::{PairSamples, TermCounts, TrainingTensors};
 use super::mlp::MlpConfig;
 use super::model::DeviationModel;
 use super::model_file::{FORMAT_VERSION, ModelMetadata};
-use super::train::{LossTerms, LossWeights, OptimConfig, Progress, Stage, TrainError, optimise};
+use super::train::{
+    LossTerms, LossWeights, OptimConfig, Progress, Stage, TrainError, optimise,
+    optimise_with_cameras,
+};
 use crate::cancel::CancelFlag;
 use crate::geometry::contours::{ContourParams, Contours, extract_contours};
 use crate::geometry::metrics::{chamfer, roughness};
@@ -51,6 +55,31 @@ pub struct TrainConfig {
     pub contours: ContourParams,
     /// Self-augmentation after the initial stage.
     pub augmentation: AugmentationConfig,
+    /// Fitted cameras ([`PairInput::refine_camera`]) refined by the training objective
+    /// first; given cameras never move.
+    pub camera_refinement: CameraRefinementConfig,
+}
+
+/// How fitted cameras are refined by the training objective before the initial stage
+/// ([`crate::learning::camera_refinement`]): `rounds` stages `camera_refinement` as long as
+/// the initial stage, each training a model with the cameras moving, then drawing and
+/// matching the contours again in the moved cameras.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct CameraRefinementConfig {
+    /// Whether fitted cameras are refined at all.
+    pub enabled: bool,
+    /// Refinement stages (each as long as the initial stage).
+    pub rounds: usize,
+    /// Adam's initial learning rate for the cameras' motions (radians and object radii per
+    /// step), on the initial stage's schedule.
+    pub learning_rate: f64,
+}
+
+impl Default for CameraRefinementConfig {
+    fn default() -> Self {
+        Self { enabled: true, rounds: 2, learning_rate: 2e-3 }
+    }
 }
 
 /// Self-augmentation rounds (SPEC §7). The paper uses ±5° then ±10° in 1° steps.
@@ -176,7 +205,19 @@ impl Default for TrainConfig {
             matching: MatchParams::default(),
             contours: ContourParams::default(),
             augmentation: AugmentationConfig::default(),
+            camera_refinement: CameraRefinementConfig::default(),
         }
+    }
+}
+
+impl TrainConfig {
+    /// The camera-refinement stages a training runs (each as long as the initial stage)
+    /// when its cameras are `fitted`.
+    pub fn refinement_stages(&self, fitted: bool) -> usize {
+        let refines = fitted
+            && self.camera_refinement.enabled
+            && self.mlp.kind == super::mlp::ModelKind::Deviation3d;
+        if refines { self.camera_refinement.rounds } else { 0 }
     }
 }
 
@@ -230,6 +271,7 @@ pub struct RoundRecord {
 
 /// One (mesh, camera, sketch) pair to learn from. `sketch` must already live in `camera`'s
 /// image (see `Sketch::fit_to_image`); `mesh_id` identifies the mesh file.
+#[derive(Clone, Copy)]
 pub struct PairInput<'a> {
     /// The mesh, prepared.
     pub surface: &'a Surface,
@@ -239,6 +281,9 @@ pub struct PairInput<'a> {
     pub camera: &'a Camera,
     /// The artist's sketch, in the camera's image.
     pub sketch: &'a Sketch,
+    /// Whether `camera` was fitted (not given) and may be refined by the training
+    /// objective ([`TrainConfig::camera_refinement`]).
+    pub refine_camera: bool,
 }
 
 /// Trains a deviation model on one pair.
@@ -252,7 +297,7 @@ pub fn train_from_sketch(
     progress: &mut dyn FnMut(&Progress) -> ControlFlow<()>,
 ) -> Result<TrainedModel, TrainError> {
     train_from_pairs(
-        &[PairInput { surface, mesh_id, camera, sketch }],
+        &[PairInput { surface, mesh_id, camera, sketch, refine_camera: false }],
         config,
         regularize,
         progress,
@@ -261,10 +306,78 @@ pub fn train_from_sketch(
 
 /// What one pair contributes: its drawing, matching and samples.
 struct Prepared<'a> {
-    input: &'a PairInput<'a>,
+    input: PairInput<'a>,
     contours: Contours,
     samples: PairSamples,
     matched: usize,
+}
+
+/// `inputs` with the cameras `refined` moved them to (all of them, or none yet).
+fn moved_inputs<'a>(inputs: &[PairInput<'a>], refined: &'a [Camera]) -> Vec<PairInput<'a>> {
+    inputs
+        .iter()
+        .enumerate()
+        .map(|(i, input)| match refined.get(i) {
+            Some(camera) => PairInput { camera, ..*input },
+            None => *input,
+        })
+        .collect()
+}
+
+/// Draws each pair's contours in its camera and matches them to its sketch.
+fn prepare<'a>(
+    inputs: &[PairInput<'a>],
+    config: &TrainConfig,
+) -> Result<Vec<Prepared<'a>>, TrainError> {
+    let mut prepared = Vec::with_capacity(inputs.len());
+    for input in inputs {
+        let normalization = input.surface.mesh.normalization;
+        let contours =
+            extract_contours(input.surface, input.camera, &config.contours, &CancelFlag::never())?;
+        let matching = match_contours(&contours, input.sketch, &config.matching);
+        let samples =
+            PairSamples::from_matching(&contours, input.camera, &normalization, &matching);
+        prepared.push(Prepared {
+            input: *input,
+            contours,
+            samples,
+            matched: matching.matched_count(),
+        });
+    }
+    if prepared.is_empty() || prepared.iter().all(|p| p.matched == 0) {
+        return Err(TrainError::NoTargets);
+    }
+    Ok(prepared)
+}
+
+/// The stage that refines the fitted cameras of `inputs` with a model trained alongside
+/// (then dropped): the cameras moved.
+fn refine_cameras(
+    inputs: &[PairInput],
+    config: &TrainConfig,
+    progress: &mut dyn FnMut(&Progress) -> ControlFlow<()>,
+) -> Result<Vec<Camera>, TrainError> {
+    let prepared = prepare(inputs, config)?;
+    let samples: Vec<PairSamples> = prepared.iter().map(|p| p.samples.clone()).collect();
+    let first = &inputs[0].surface.mesh;
+    let center = first.normalization.center();
+    let radius = first.positions.iter().map(|p| p.distance(center)).fold(0.0, f64::max);
+    let cameras: Vec<(&Camera, bool)> =
+        inputs.iter().map(|i| (i.camera, i.refine_camera)).collect();
+    let lengths: Vec<usize> = samples.iter().map(PairSamples::len).collect();
+    let refinement = CameraRefinement::new(&cameras, center, radius, &lengths);
+    let mut model = DeviationModel::new(config.mlp, config.seed);
+    optimise_with_cameras(
+        &mut model,
+        &[TrainingTensors::new(&samples)],
+        Some((&refinement, config.camera_refinement.learning_rate)),
+        &config.weights,
+        &config.initial,
+        &Stage::camera_refinement(),
+        progress,
+    )?;
+    let plain: Vec<&Camera> = inputs.iter().map(|i| i.camera).collect();
+    Ok(refinement.refined(&plain))
 }
 
 /// Trains one model on several pairs (SPEC §7: multi-pair training). Each pair's mesh is
@@ -280,19 +393,14 @@ pub fn train_from_pairs(
         tch::set_num_threads(config.threads as i32);
     }
     let started = std::time::Instant::now();
-    let mut prepared = Vec::with_capacity(inputs.len());
-    for input in inputs {
-        let normalization = input.surface.mesh.normalization;
-        let contours =
-            extract_contours(input.surface, input.camera, &config.contours, &CancelFlag::never())?;
-        let matching = match_contours(&contours, input.sketch, &config.matching);
-        let samples =
-            PairSamples::from_matching(&contours, input.camera, &normalization, &matching);
-        prepared.push(Prepared { input, contours, samples, matched: matching.matched_count() });
+    // Each round starts from the cameras the last one moved.
+    let mut refined: Vec<Camera> = Vec::new();
+    for _ in 0..config.refinement_stages(inputs.iter().any(|i| i.refine_camera)) {
+        let current = moved_inputs(inputs, &refined);
+        refined = refine_cameras(&current, config, progress)?;
     }
-    if prepared.is_empty() || prepared.iter().all(|p| p.matched == 0) {
-        return Err(TrainError::NoTargets);
-    }
+    let moved = moved_inputs(inputs, &refined);
+    let prepared = prepare(&moved, config)?;
     let originals: Vec<PairSamples> = prepared.iter().map(|p| p.samples.clone()).collect();
     let mut model = DeviationModel::new(config.mlp, config.seed);
     optimise(
@@ -310,7 +418,7 @@ pub fn train_from_pairs(
             let stage = Stage::augmentation_round(r);
             let mut views = RoundViews::default();
             for p in &prepared {
-                views.add(p.input, &model, round, &config.contours, regularize)?;
+                views.add(&p.input, &model, round, &config.contours, regularize)?;
             }
             let (disagreement_norm, augmented) = (views.disagreement_norm(), views.pairs);
             let view_count = augmented.len();
@@ -355,6 +463,13 @@ pub fn train_from_pairs(
             "training_view": metrics,
             "pairs": per_pair,
             "augmentation": records,
+            "camera_refinement": refined
+                .iter()
+                .zip(inputs)
+                .map(|(camera, input)| {
+                    serde_json::json!({ "rotation_deg": rotation_between_deg(input.camera, camera) })
+                })
+                .collect::<Vec<_>>(),
         }),
         camera_fit: None,
         other_views: Vec::new(),

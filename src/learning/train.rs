@@ -8,6 +8,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use tch::{Tensor, nn, nn::OptimizerConfig};
 
+use super::camera_refinement::CameraRefinement;
 use super::data::TrainingTensors;
 use super::losses::{data_loss, depth_loss, shape_loss, slope_loss, smoothness_loss};
 use super::mlp::{ModelKind, Viewport, project};
@@ -124,6 +125,7 @@ impl Progress<'_> {
 fn losses(
     model: &DeviationModel,
     data: &TrainingTensors,
+    cameras: Option<&CameraRefinement>,
     weights: &LossWeights,
     optim: &OptimConfig,
     rng: &mut ChaCha8Rng,
@@ -167,7 +169,11 @@ fn losses(
     let all = model.mlp.matrices(&Tensor::cat(&[&data.points, &in_box, &partner], 0));
     let d = all.narrow(0, 0, n);
     let d_anchor = Tensor::cat(&[d.index_select(0, &on_curves), all.narrow(0, n, h)], 0);
-    let (px, depth) = project(&d, &data.clip, &Viewport { size_px: &data.size_px });
+    let clip = match cameras {
+        Some(cameras) => cameras.apply(&data.clip),
+        None => data.clip.shallow_clone(),
+    };
+    let (px, depth) = project(&d, &clip, &Viewport { size_px: &data.size_px });
     let deviated = px / &data.diag;
     let image_terms = TermTensors::image(&deviated, data);
     let l_smooth = smoothness_loss(
@@ -273,6 +279,12 @@ pub struct Stage {
 }
 
 impl Stage {
+    /// The stage that refines fitted cameras with a model it then drops, before the
+    /// initial stage (its own seed key, so the initial stage trains as it always did).
+    pub fn camera_refinement() -> Self {
+        Self { name: "camera_refinement".into(), seed_key: "camera_refinement".into() }
+    }
+
     /// The initial stage, on the sketch alone.
     pub fn initial() -> Self {
         Self { name: "initial".into(), seed_key: "initial".into() }
@@ -316,10 +328,29 @@ pub fn optimise(
     stage: &Stage,
     progress: &mut dyn FnMut(&Progress) -> ControlFlow<()>,
 ) -> Result<LossTerms, TrainError> {
+    optimise_with_cameras(model, batches, None, weights, optim, stage, progress)
+}
+
+/// [`optimise`], the cameras of the (one, full) batch's pairs moved with the model when
+/// `cameras` is given (their own Adam from `cameras.1`, on the same schedule).
+pub fn optimise_with_cameras(
+    model: &mut DeviationModel,
+    batches: &[TrainingTensors],
+    cameras: Option<(&CameraRefinement, f64)>,
+    weights: &LossWeights,
+    optim: &OptimConfig,
+    stage: &Stage,
+    progress: &mut dyn FnMut(&Progress) -> ControlFlow<()>,
+) -> Result<LossTerms, TrainError> {
     if !batches.iter().any(|b| b.alpha.gt(0.0).any().int64_value(&[]) != 0) {
         return Err(TrainError::NoTargets);
     }
     let mut opt = nn::Adam::default().build(&model.vs, optim.learning_rate)?;
+    let mut camera_opt = match cameras {
+        Some((c, rate)) => Some((nn::Adam::default().build(&c.vs, rate)?, rate)),
+        None => None,
+    };
+    let cameras = cameras.map(|(c, _)| c);
     let mut last = LossTerms::default();
     let mut rng = ChaCha8Rng::seed_from_u64(stage.seed(model.seed));
     for (it, data) in (0..optim.iterations).zip(batches.iter().cycle()) {
@@ -328,11 +359,18 @@ pub fn optimise(
             * (optim.final_lr_factor
                 + (1.0 - optim.final_lr_factor) * 0.5 * (1.0 + (std::f64::consts::PI * t).cos()));
         opt.set_lr(lr);
-        let (total, terms) = losses(model, data, weights, optim, &mut rng);
+        if let Some((camera_opt, rate)) = &mut camera_opt {
+            camera_opt.set_lr(lr / optim.learning_rate * *rate);
+            camera_opt.zero_grad();
+        }
+        let (total, terms) = losses(model, data, cameras, weights, optim, &mut rng);
         if !terms.total.is_finite() {
             return Err(TrainError::Diverged { stage: stage.name.clone(), iteration: it });
         }
         opt.backward_step(&total);
+        if let Some((camera_opt, _)) = &mut camera_opt {
+            camera_opt.step();
+        }
         last = terms;
         if progress(&Progress {
             stage: &stage.name,

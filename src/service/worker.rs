@@ -402,6 +402,7 @@ fn prepare(
         max_sketch_bytes: config.max_sketch_bytes,
         address_space_bytes: if memory == 0 { 0 } else { address_space_limit(memory, threads) },
         up_axis: up_axis.clone(),
+        other_views: job.other_views.len(),
     };
     let settings = serde_json::to_vec(&settings).map_err(std::io::Error::other)?;
     std::fs::write(dir.path().join(child::SETTINGS_FILE), settings)?;
@@ -409,6 +410,11 @@ fn prepare(
     std::fs::write(dir.path().join(child::SKETCH_FILE), &job.sketch)?;
     std::fs::write(dir.path().join(child::CAMERA_FILE), &job.camera)?;
     std::fs::write(dir.path().join(child::CONFIG_FILE), &job.config)?;
+    for (i, view) in job.other_views.iter().enumerate() {
+        let (sketch, camera) = child::other_view_files(i);
+        std::fs::write(dir.path().join(sketch), &view.sketch)?;
+        std::fs::write(dir.path().join(camera), &view.camera)?;
+    }
     Ok(dir)
 }
 

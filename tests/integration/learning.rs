@@ -388,8 +388,20 @@ fn several_pairs_train_one_model() {
     };
     let (a, b) = (sketch_of(&camera), sketch_of(&second));
     let inputs = [
-        PairInput { surface: &surface, mesh_id: "m", camera: &camera, sketch: &a },
-        PairInput { surface: &surface, mesh_id: "m", camera: &second, sketch: &b },
+        PairInput {
+            surface: &surface,
+            mesh_id: "m",
+            camera: &camera,
+            sketch: &a,
+            refine_camera: false,
+        },
+        PairInput {
+            surface: &surface,
+            mesh_id: "m",
+            camera: &second,
+            sketch: &b,
+            refine_camera: false,
+        },
     ];
     let config = TrainConfig {
         augmentation: AugmentationConfig { enabled: false, ..AugmentationConfig::default() },
@@ -437,4 +449,52 @@ fn calibrated_fields_deviate_by_the_asked_fraction_of_the_diagonal() {
         let identity = DeviationField::preset("identity").unwrap();
         assert_eq!(identity.calibrated(&contours, &camera, &n, 0.01), identity, "nothing to scale");
     }
+}
+
+/// Issue 25: a fitted camera is refined by the training objective. Drawn without deviation
+/// in the true camera, a sketch given with that camera turned by 5° (as a fit that absorbed
+/// part of a deviation leaves it) is explained best by the true camera and `D = I`: the
+/// refinement brings the camera back most of the way; the same camera given (not fitted)
+/// does not move.
+#[test]
+fn a_fitted_camera_is_refined_toward_the_one_the_sketch_was_drawn_in() {
+    use human_perspective::learning::camera_refinement::rotation_between_deg;
+    let (surface, truth, _) = setup();
+    let norm = surface.mesh.normalization;
+    let contours = extract_default_contours(&surface, &truth).unwrap();
+    let identity = DeviationField::preset("identity").unwrap();
+    let sketch = synthesize(&contours, &truth, &norm, &identity, &SynthParams::default(), 7).sketch;
+    let off = truth.with_view_offset(4.0, 3.0, norm.center(), DVec3::Y);
+    let before = rotation_between_deg(&truth, &off);
+    assert!(before > 4.5, "{before}");
+    let config = TrainConfig {
+        augmentation: AugmentationConfig { enabled: false, ..AugmentationConfig::default() },
+        ..quick()
+    };
+    let train = |refine_camera: bool| {
+        let input = PairInput {
+            surface: &surface,
+            mesh_id: "m",
+            camera: &off,
+            sketch: &sketch,
+            refine_camera,
+        };
+        train_from_pairs(&[input], &config, &regularize_with_kept_ranges, &mut |_| {
+            ControlFlow::Continue(())
+        })
+        .unwrap()
+    };
+    let refined = train(true);
+    let camera = Camera::from_json(&refined.metadata.training_camera).unwrap();
+    let after = rotation_between_deg(&truth, &camera);
+    assert!(
+        after < 0.5 * before,
+        "the refined camera is {after:.2}° from the truth (was {before:.2}°)"
+    );
+    let moved = refined.metadata.metrics["camera_refinement"][0]["rotation_deg"].as_f64().unwrap();
+    assert!((moved - rotation_between_deg(&off, &camera)).abs() < 1e-6, "{moved}");
+    let given = train(false);
+    let kept = Camera::from_json(&given.metadata.training_camera).unwrap();
+    assert_eq!(kept.view, off.view, "a given camera stays");
+    assert!(given.metadata.metrics["camera_refinement"].as_array().unwrap().is_empty());
 }

@@ -174,7 +174,7 @@ fn the_default_budget_admits_the_documented_configurations_and_refuses_the_issue
         r#"{"mlp": {"kind": "offset2d"}}"#,
     ] {
         let c = config(json);
-        let cost = api::training_cost(&surface, &camera, &c)
+        let cost = api::training_cost(&surface, &camera, 1, false, &c)
             .expect("spot's training view is within the sample budget");
         assert!(cost.training_samples > 100, "{json}: {cost:?}");
         // Comfortably: half the budget at most.
@@ -186,7 +186,7 @@ fn the_default_budget_admits_the_documented_configurations_and_refuses_the_issue
         );
     }
     let issue = config(ISSUE_CONFIG);
-    let cost = api::training_cost(&surface, &camera, &issue)
+    let cost = api::training_cost(&surface, &camera, 1, false, &issue)
         .expect("spot's training view is within the sample budget");
     let refused = api::check_training_cost(&issue, &cost, &budget);
     assert!(matches!(refused, Err(api::ApiError::TrainingBudget(_))), "{}", cost.summary());

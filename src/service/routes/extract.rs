@@ -50,6 +50,9 @@ struct MultipartBody(Multipart);
 pub trait FromFields: Sized {
     /// The field names a client may send.
     const FIELDS: &'static [&'static str];
+    /// Those of [`Self::FIELDS`] a client may send more than once, with how many times at
+    /// most (read with [`Fields::all`]).
+    const REPEATABLE: &'static [(&'static str, usize)] = &[];
     /// The form from its fields (each given at most once, none unknown).
     fn from_fields(fields: Fields) -> Result<Self, ServiceError>;
 }
@@ -62,17 +65,22 @@ impl<S: Send + Sync, T: FromFields> FromRequest<S> for Form<T> {
 
     async fn from_request(req: Request, state: &S) -> Result<Self, ServiceError> {
         let MultipartBody(multipart) = MultipartBody::from_request(req, state).await?;
-        T::from_fields(Fields::read(multipart, T::FIELDS).await?).map(Form)
+        T::from_fields(Fields::read(multipart, T::FIELDS, T::REPEATABLE).await?).map(Form)
     }
 }
 
-/// A multipart body's fields by name.
-pub struct Fields(HashMap<String, Bytes>);
+/// A multipart body's fields by name, each with its values in the order sent.
+pub struct Fields(HashMap<String, Vec<Bytes>>);
 
 impl Fields {
-    /// Reads every field (each at most once, only those `allowed`).
-    async fn read(mut multipart: Multipart, allowed: &[&str]) -> Result<Self, ServiceError> {
-        let mut out = HashMap::new();
+    /// Reads every field (only those `allowed`; each at most once unless `repeatable` says
+    /// how many times).
+    async fn read(
+        mut multipart: Multipart,
+        allowed: &[&str],
+        repeatable: &[(&str, usize)],
+    ) -> Result<Self, ServiceError> {
+        let mut out: HashMap<String, Vec<Bytes>> = HashMap::new();
         let mut refused = None;
         while let Some(field) = multipart.next_field().await? {
             let name = field.name().unwrap_or_default().to_string();
@@ -87,9 +95,17 @@ impl Fields {
                     "unknown form field `{name}` (fields: {})",
                     allowed.join(", ")
                 )));
-            } else if out.insert(name.clone(), data).is_some() {
-                refused =
-                    Some(ServiceError::BadRequest(format!("form field `{name}` is given twice")));
+            } else {
+                let most = repeatable.iter().find(|(n, _)| *n == name).map_or(1, |(_, most)| *most);
+                let values = out.entry(name.clone()).or_default();
+                values.push(data);
+                if values.len() > most {
+                    refused = Some(ServiceError::BadRequest(if most == 1 {
+                        format!("form field `{name}` is given twice")
+                    } else {
+                        format!("form field `{name}` is given more than {most} times")
+                    }));
+                }
             }
         }
         match refused {
@@ -98,9 +114,14 @@ impl Fields {
         }
     }
 
-    /// A field's bytes, if given.
+    /// A field's bytes, if given (its first value).
     pub fn bytes(&mut self, name: &str) -> Option<Bytes> {
-        self.0.remove(name)
+        self.0.remove(name).and_then(|values| values.into_iter().next())
+    }
+
+    /// Every value of a repeatable field, in the order sent.
+    pub fn all(&mut self, name: &str) -> Vec<Bytes> {
+        self.0.remove(name).unwrap_or_default()
     }
 
     /// A field's bytes; 400 when missing.

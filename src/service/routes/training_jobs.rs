@@ -40,11 +40,17 @@ pub struct TrainingJobForm {
     mesh_id: Option<String>,
     /// SVG, stroke JSON, DifferSketching JSON, or a PNG or JPEG picture of the drawing
     /// (vectorized; its pixels are the image), in the camera's image; told by its content.
-    #[schema(value_type = String, format = Binary)]
-    sketch: Bytes,
+    /// Up to 4 times: sketches of the mesh from different views by the same artist, which
+    /// determine the perspective better than one (the model's training view is the first).
+    #[schema(value_type = Vec<String>, format = Binary, min_items = 1, max_items = 4)]
+    sketch: Vec<Bytes>,
     /// Camera JSON (SPEC §3), or `auto` (the default when absent): the worker fits the
     /// camera to the sketch first (stage `fitting_camera`), as `POST /v1/camera-fits` does.
-    camera: Option<String>,
+    /// With several sketches: once per sketch in the same order, or one `auto` for all; the
+    /// automatic ones are fitted together with one field of view (a given perspective
+    /// camera's when there is one).
+    #[schema(value_type = Option<Vec<String>>)]
+    camera: Vec<String>,
     /// With an automatic camera: the sketch's image, `WIDTHxHEIGHT` (default: the size
     /// the sketch gives; needed for DifferSketching JSON).
     image: Option<String>,
@@ -82,8 +88,22 @@ impl FromFields for TrainingJobForm {
         "config",
         "rescale_sketch",
     ];
+    const REPEATABLE: &'static [(&'static str, usize)] =
+        &[("sketch", api::MAX_TRAINING_SKETCHES), ("camera", api::MAX_TRAINING_SKETCHES)];
     fn from_fields(mut fields: Fields) -> Result<Self, ServiceError> {
-        let camera = fields.text("camera")?;
+        let sketch = fields.all("sketch");
+        if sketch.is_empty() {
+            return Err(ServiceError::BadRequest("missing form field `sketch`".into()));
+        }
+        let camera = fields
+            .all("camera")
+            .into_iter()
+            .map(|b| {
+                String::from_utf8(b.to_vec()).map_err(|_| {
+                    ServiceError::Invalid("form field `camera` is not UTF-8 text".into())
+                })
+            })
+            .collect::<Result<Vec<String>, _>>()?;
         let rescale_sketch = match fields.text("rescale_sketch")?.as_deref() {
             None | Some("false") => false,
             Some("true") => true,
@@ -103,7 +123,7 @@ impl FromFields for TrainingJobForm {
             rescale_sketch,
             config: fields.text("config")?,
             mesh_id: fields.text("mesh_id")?,
-            sketch: fields.required("sketch")?,
+            sketch,
             mesh: fields.bytes("mesh"),
         })
     }
@@ -124,10 +144,20 @@ pub async fn create_job(
     State(state): State<Arc<AppState>>,
     Form(form): Form<TrainingJobForm>,
 ) -> Result<Response, ServiceError> {
-    let camera = training_camera(&form)?;
+    let cameras = training_cameras(&form)?;
     let config = form.config.as_deref().unwrap_or("{}");
     api::parse_train_config(config.as_bytes())?;
-    let image = check_sketch(&state, form.sketch.clone(), &camera, form.rescale_sketch).await?;
+    let mut images = Vec::with_capacity(cameras.len());
+    for (i, (sketch, camera)) in form.sketch.iter().zip(&cameras).enumerate() {
+        let checked = check_sketch(&state, sketch.clone(), camera, form.rescale_sketch).await;
+        images.push(checked.map_err(|e| match e {
+            ServiceError::Invalid(why) if cameras.len() > 1 => {
+                ServiceError::Invalid(format!("sketch {}: {why}", i + 1))
+            }
+            other => other,
+        })?);
+    }
+    let (camera, image) = (cameras[0].clone(), images[0]);
     let up = form.up.as_deref().map(|t| parse_up(Some(t))).transpose()?;
     let (mesh_id, upload) = match MeshField::from_parts(form.mesh, form.mesh_id)? {
         MeshField::Upload(obj) => {
@@ -168,12 +198,22 @@ pub async fn create_job(
             .map_err(|_| ServiceError::Unavailable("the server is shutting down".into()))?;
         let limits = state.config.mesh_limits();
         let camera = camera.clone();
+        let views = cameras.len();
+        let fitted = cameras.iter().any(|c| matches!(c, TrainingCamera::Fitted(_)));
         let estimated = tokio::task::spawn_blocking(move || {
             let given = match &camera {
                 TrainingCamera::Given(c) => Some(c.as_ref()),
                 TrainingCamera::Fitted(_) => None,
             };
-            let cost = api::training_cost_of_obj(&obj, &limits, given, image, &train_config);
+            let cost = api::training_cost_of_obj(
+                &obj,
+                &limits,
+                given,
+                image,
+                views,
+                fitted,
+                &train_config,
+            );
             (cost, train_config)
         })
         .await
@@ -184,15 +224,23 @@ pub async fn create_job(
         tracing::info!(cost = %cost.summary(), "training job accepted");
     }
     let id = JobId::new_random();
+    let other_views: Vec<(&[u8], String)> = form
+        .sketch
+        .iter()
+        .zip(&cameras)
+        .skip(1)
+        .map(|(s, c)| (s.as_ref(), c.to_stored()))
+        .collect();
     let job = NewJob {
         id: &id,
         mesh_id: &mesh_id,
         mesh: upload.as_ref().map(|(obj, v, f)| (obj.as_ref(), *v, *f)),
         mesh_up_axis: &up.unwrap_or_default().name(),
-        sketch: &form.sketch,
+        sketch: &form.sketch[0],
         camera: &camera.to_stored(),
         config,
         rescale_sketch: form.rescale_sketch,
+        other_views: &other_views,
     };
     let view = state.store.insert_job(&job).await?;
     state.job_added.notify_one();
@@ -200,49 +248,68 @@ pub async fn create_job(
         .into_response())
 }
 
-/// The form's camera: camera JSON, or `auto`/absent for one fitted first (then `image` and
-/// `projection` say how; they are refused next to a given camera).
-fn training_camera(form: &TrainingJobForm) -> Result<TrainingCamera, ServiceError> {
-    match form.camera.as_deref().map(str::trim) {
-        None | Some("auto") => {
-            let image = form
-                .image
-                .as_deref()
-                .map(ImageSize::parse)
-                .transpose()
-                .map_err(ApiError::Camera)?;
-            let projection = form.projection.as_deref().unwrap_or("perspective").trim();
-            api::parse_projection("projection", projection)?;
-            let number = |name: &str, text: &Option<String>| {
-                text.as_deref().map(|t| parse_number(name, t)).transpose()
-            };
-            let request = CameraFitRequest {
-                image,
-                projection: projection.to_string(),
-                seed: 0,
-                fov_y_deg: number("fov_y_deg", &form.fov_y_deg)?,
-                min_fit_confidence: number("min_fit_confidence", &form.min_fit_confidence)?,
-            };
-            // Checked now: a 4xx at submission, not a failed job later.
-            request.params(1.0)?;
-            Ok(TrainingCamera::Fitted(request))
+/// The form's camera per sketch: camera JSON, or `auto`/absent for one fitted first (then
+/// `image`, `projection`, `fov_y_deg` and `min_fit_confidence` say how, for every automatic
+/// one; they are refused when no camera is automatic).
+fn training_cameras(form: &TrainingJobForm) -> Result<Vec<TrainingCamera>, ServiceError> {
+    let sketches = form.sketch.len();
+    let texts: Vec<&str> = match form.camera.as_slice() {
+        [] => vec!["auto"; sketches],
+        [one] if one.trim() == "auto" => vec!["auto"; sketches],
+        cameras if cameras.len() == sketches => cameras.iter().map(|c| c.trim()).collect(),
+        cameras => {
+            return Err(ServiceError::BadRequest(format!(
+                "{sketches} `sketch` and {} `camera` fields: give one camera per sketch, in the \
+                 same order, or one `auto` for all",
+                cameras.len()
+            )));
         }
-        Some(json) => {
-            if form.image.is_some()
-                || form.projection.is_some()
-                || form.fov_y_deg.is_some()
-                || form.min_fit_confidence.is_some()
-            {
-                return Err(ServiceError::BadRequest(
-                    "`image`, `projection`, `fov_y_deg` and `min_fit_confidence` go with \
-                     `camera` auto (a fitted camera), not with a given one"
-                        .into(),
-                ));
-            }
-            let camera = Camera::from_json_str(json).map_err(ApiError::Camera)?;
-            Ok(TrainingCamera::Given(Box::new(camera)))
-        }
+    };
+    let fitted = texts.contains(&"auto");
+    if !fitted
+        && (form.image.is_some()
+            || form.projection.is_some()
+            || form.fov_y_deg.is_some()
+            || form.min_fit_confidence.is_some())
+    {
+        return Err(ServiceError::BadRequest(
+            "`image`, `projection`, `fov_y_deg` and `min_fit_confidence` go with `camera` auto \
+             (a fitted camera), not with a given one"
+                .into(),
+        ));
     }
+    let request = if fitted { Some(fit_request(form)?) } else { None };
+    texts
+        .iter()
+        .map(|text| match (*text, &request) {
+            ("auto", Some(request)) => Ok(TrainingCamera::Fitted(request.clone())),
+            (json, _) => {
+                let camera = Camera::from_json_str(json).map_err(ApiError::Camera)?;
+                Ok(TrainingCamera::Given(Box::new(camera)))
+            }
+        })
+        .collect()
+}
+
+/// How the form's automatic cameras are fitted, checked now: a 4xx at submission, not a
+/// failed job later.
+fn fit_request(form: &TrainingJobForm) -> Result<CameraFitRequest, ServiceError> {
+    let image =
+        form.image.as_deref().map(ImageSize::parse).transpose().map_err(ApiError::Camera)?;
+    let projection = form.projection.as_deref().unwrap_or("perspective").trim();
+    api::parse_projection("projection", projection)?;
+    let number = |name: &str, text: &Option<String>| {
+        text.as_deref().map(|t| parse_number(name, t)).transpose()
+    };
+    let request = CameraFitRequest {
+        image,
+        projection: projection.to_string(),
+        seed: 0,
+        fov_y_deg: number("fov_y_deg", &form.fov_y_deg)?,
+        min_fit_confidence: number("min_fit_confidence", &form.min_fit_confidence)?,
+    };
+    request.params(1.0)?;
+    Ok(request)
 }
 
 /// Parses the sketch and fits it to the camera's image, or, for a camera still to be fitted,

@@ -47,6 +47,18 @@ pub struct NewJob<'a> {
     pub config: &'a str,
     /// Whether a sketch drawn for another image size is scaled to the camera's.
     pub rescale_sketch: bool,
+    /// Further sketches of the mesh (the same artist, other views) with their camera
+    /// JSON, in order.
+    pub other_views: &'a [(&'a [u8], String)],
+}
+
+/// A job's further sketch, as [`NewJob::other_views`] stored it.
+#[derive(FromRow)]
+pub struct StoredView {
+    /// The sketch file as uploaded.
+    pub sketch: Vec<u8>,
+    /// Camera JSON.
+    pub camera: String,
 }
 
 /// What a worker needs to run a job (the worker's functions take ids as the queue's rows
@@ -70,6 +82,9 @@ pub struct ClaimedJob {
     /// Times the job was claimed, this claim included (a shutdown's start too): the lease's
     /// fencing token.
     pub starts: i64,
+    /// Its further sketches, in order (read with the claim).
+    #[sqlx(skip)]
+    pub other_views: Vec<StoredView>,
 }
 
 /// A replica's hold on a running job: which job, which start of it, whose. Every write
@@ -197,6 +212,18 @@ impl Store {
                 .bind(job.rescale_sketch)
                 .fetch_one(&mut *tx)
                 .await?;
+            for (position, (sketch, camera)) in job.other_views.iter().enumerate() {
+                sqlx::query(
+                    "INSERT INTO job_views (job_id, position, sketch, camera) \
+                     VALUES ($1, $2, $3, $4)",
+                )
+                .bind(job.id)
+                .bind(position as i64)
+                .bind(*sketch)
+                .bind(camera)
+                .execute(&mut *tx)
+                .await?;
+            }
             tx.commit().await?;
             Ok(row)
         })
@@ -306,7 +333,7 @@ impl Store {
                 return Ok(None);
             };
             sqlx::query(&close_expired).bind(&id).execute(&mut *tx).await?;
-            let job: ClaimedJob = sqlx::query_as(&format!(
+            let mut job: ClaimedJob = sqlx::query_as(&format!(
                 "UPDATE jobs SET status = 'running', attempts = attempts + 1, starts = starts + 1, \
                  started_at = {now}, \
                  updated_at = {now}, lease_owner = $2, lease_expires_at = {until}, \
@@ -320,6 +347,12 @@ impl Store {
             .bind(replica)
             .bind(lease_secs)
             .fetch_one(&mut *tx)
+            .await?;
+            job.other_views = sqlx::query_as(
+                "SELECT sketch, camera FROM job_views WHERE job_id = $1 ORDER BY position",
+            )
+            .bind(&id)
+            .fetch_all(&mut *tx)
             .await?;
             sqlx::query(&format!(
                 "INSERT INTO job_attempts (job_id, attempt, replica, started_at) \

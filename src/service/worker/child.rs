@@ -21,6 +21,7 @@ use crate::api::{self, ApiError, TrainingCamera};
 use crate::cancel::CancelFlag;
 use crate::geometry::fitting::FitParams;
 use crate::geometry::surface::{Surface, SurfaceParams};
+use crate::io::camera::ProjectionKind;
 use crate::io::mesh::{MeshLimits, UpAxis, parse_obj};
 use crate::io::sketch::{SketchLimits, parse_sketch_sniffed};
 use crate::learning::pipeline::TrainConfig;
@@ -34,6 +35,10 @@ pub(super) const MESH_FILE: &str = "mesh.obj";
 pub(super) const SKETCH_FILE: &str = "sketch";
 /// Camera JSON.
 pub(super) const CAMERA_FILE: &str = "camera.json";
+/// The files of the job's further sketch `index` (from 0) and its camera JSON.
+pub(super) fn other_view_files(index: usize) -> (String, String) {
+    (format!("{SKETCH_FILE}-{}", index + 2), format!("camera-{}.json", index + 2))
+}
 /// Training configuration JSON.
 pub(super) const CONFIG_FILE: &str = "config.json";
 /// Output: the `.hpm` model file.
@@ -75,6 +80,9 @@ pub(super) struct Settings {
     pub address_space_bytes: u64,
     /// The mesh's up axis ([`UpAxis::name`]): the model keeps it.
     pub up_axis: String,
+    /// Further sketches of the mesh ([`other_view_files`]).
+    #[serde(default)]
+    pub other_views: usize,
 }
 
 /// One line of the child's stdout.
@@ -159,11 +167,14 @@ pub fn work_job(dir: &Path) -> Result<(), WorkJobError> {
     let stop = Arc::new(AtomicBool::new(false));
     watch_stdin(stop.clone());
     let mesh_obj = read(dir, MESH_FILE)?;
-    let sketch = read(dir, SKETCH_FILE)?;
-    let camera = read(dir, CAMERA_FILE)?;
+    let mut views = vec![(read(dir, SKETCH_FILE)?, read(dir, CAMERA_FILE)?)];
+    for i in 0..settings.other_views.min(api::MAX_TRAINING_SKETCHES) {
+        let (sketch, camera) = other_view_files(i);
+        views.push((read(dir, &sketch)?, read(dir, &camera)?));
+    }
     let config = read(dir, CONFIG_FILE)?;
     let trained = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-        train(&settings, &mesh_obj, &sketch, &camera, &config, &stop)
+        train(&settings, &mesh_obj, &views, &config, &stop)
     }));
     let event = match trained {
         Ok(Ok(output)) => {
@@ -211,9 +222,10 @@ struct Output {
     sketch: Vec<u8>,
 }
 
-/// Total iterations of a configuration's stages, for the 0–1 progress.
-fn total_iterations(config: &TrainConfig) -> usize {
-    let mut total = config.initial.iterations;
+/// Total iterations of a configuration's stages, for the 0–1 progress (its cameras
+/// `fitted`: refined first).
+fn total_iterations(config: &TrainConfig, fitted: bool) -> usize {
+    let mut total = config.initial.iterations * (1 + config.refinement_stages(fitted));
     if config.augmentation.enabled {
         total += config.augmentation.rounds.iter().map(|r| r.optim.iterations).sum::<usize>();
     }
@@ -225,71 +237,87 @@ fn total_iterations(config: &TrainConfig) -> usize {
 fn train(
     settings: &Settings,
     mesh_obj: &[u8],
-    sketch: &[u8],
-    camera: &[u8],
+    views: &[(Vec<u8>, Vec<u8>)],
     config: &[u8],
     stop: &AtomicBool,
 ) -> Result<Output, ApiError> {
     let mut config = api::parse_train_config(config)?;
     // The server owns libtorch's thread count; a job's config cannot change it.
     config.threads = settings.torch_threads;
-    let training_camera = TrainingCamera::parse(&String::from_utf8_lossy(camera))?;
     let mesh_limits =
         MeshLimits { max_bytes: settings.max_mesh_bytes, max_faces: settings.max_mesh_faces };
     let up = UpAxis::parse(&settings.up_axis).map_err(ApiError::Parameter)?;
     let mesh = parse_obj(mesh_obj, &mesh_limits)?.with_up(up);
     let sketch_limits =
         SketchLimits { max_bytes: settings.max_sketch_bytes, ..SketchLimits::default() };
-    let sketch = parse_sketch_sniffed(sketch, &sketch_limits)?;
     let surface = Surface::new(mesh, SurfaceParams::default());
-    // A camera to fit comes first: stage `fitting_camera`, the first FIT_SHARE of progress.
-    let (camera, sketch, fit, fit_share) = match training_camera {
-        TrainingCamera::Given(camera) => {
-            let sketch = sketch.fit_to_image(camera.image, settings.rescale_sketch)?;
-            (*camera, sketch, None, 0.0)
+    // Every automatic camera is fitted by the same request (the form's fit fields).
+    let mut request = None;
+    let mut inputs = Vec::with_capacity(views.len());
+    for (sketch, camera) in views {
+        let sketch = parse_sketch_sniffed(sketch, &sketch_limits)?;
+        match TrainingCamera::parse(&String::from_utf8_lossy(camera))? {
+            TrainingCamera::Given(camera) => {
+                let sketch = sketch.fit_to_image(camera.image, settings.rescale_sketch)?;
+                inputs.push((sketch, Some(*camera)));
+            }
+            TrainingCamera::Fitted(fit) => {
+                request.get_or_insert(fit);
+                inputs.push((sketch, None));
+            }
         }
-        TrainingCamera::Fitted(request) => {
-            let cancel = CancelFlag::new();
-            let mut last_report: Option<Instant> = None;
-            let params = request.params(FitParams::default().max_seconds)?;
-            let (joint, mut sketches) = api::fit_cameras(
-                &surface,
-                vec![sketch],
-                request.image,
-                &params,
-                request.min_fit_confidence,
-                &mut |fraction| {
-                    if stop.load(Ordering::SeqCst) {
+    }
+    // Cameras to fit come first: stage `fitting_camera`, the first FIT_SHARE of progress.
+    let fit_share = if request.is_some() { FIT_SHARE } else { 0.0 };
+    let views = api::assemble_views(inputs, |sketches, given_fov| {
+        let Some(request) = &request else {
+            return Err(ApiError::Parameter("a camera to fit without its fit request".into()));
+        };
+        let cancel = CancelFlag::new();
+        let mut last_report: Option<Instant> = None;
+        let mut params = request.params(FitParams::default().max_seconds)?;
+        if let (None, Some(fov), ProjectionKind::Perspective) =
+            (request.fov_y_deg, given_fov, params.projection)
+        {
+            params = params.with_fixed_fov(fov);
+        }
+        api::fit_cameras(
+            &surface,
+            sketches,
+            request.image,
+            &params,
+            request.min_fit_confidence,
+            &mut |fraction| {
+                if stop.load(Ordering::SeqCst) {
+                    cancel.cancel();
+                }
+                if last_report.is_none_or(|t| t.elapsed() >= PROGRESS_EVERY) {
+                    last_report = Some(Instant::now());
+                    let event = Event::Progress {
+                        stage: FITTING_STAGE.into(),
+                        fraction: FIT_SHARE * fraction,
+                        loss: None,
+                        iteration: None,
+                        iterations: None,
+                        loss_terms: None,
+                    };
+                    if !emit(&event) {
                         cancel.cancel();
                     }
-                    if last_report.is_none_or(|t| t.elapsed() >= PROGRESS_EVERY) {
-                        last_report = Some(Instant::now());
-                        let event = Event::Progress {
-                            stage: FITTING_STAGE.into(),
-                            fraction: FIT_SHARE * fraction,
-                            loss: None,
-                            iteration: None,
-                            iterations: None,
-                            loss_terms: None,
-                        };
-                        if !emit(&event) {
-                            cancel.cancel();
-                        }
-                    }
-                },
-                &cancel,
-            )?;
-            let (Some(fit), Some(sketch)) = (joint.fits.into_iter().next(), sketches.pop()) else {
-                return Err(ApiError::Parameter("the camera fit returned no camera".into()));
-            };
-            (fit.camera.clone(), sketch, Some(fit), FIT_SHARE)
-        }
-    };
-    let total = total_iterations(&config) as f64;
+                }
+            },
+            &cancel,
+        )
+    })?;
+    let fitted = views.iter().any(|(_, _, fit)| fit.is_some());
+    let total = total_iterations(&config, fitted) as f64;
     let (mut offset, mut stage_name, mut stage_len) = (0usize, String::new(), 0usize);
     let mut last_report: Option<Instant> = None;
-    let views = [api::TrainingView { camera: &camera, sketch: &sketch, fit: fit.as_ref() }];
-    let output = api::train_model(mesh_obj, &surface, &views, &config, &mut |p| {
+    let training: Vec<api::TrainingView> = views
+        .iter()
+        .map(|(camera, sketch, fit)| api::TrainingView { camera, sketch, fit: fit.as_ref() })
+        .collect();
+    let output = api::train_model(mesh_obj, &surface, &training, &config, &mut |p| {
         let new_stage = p.stage != stage_name;
         if new_stage {
             offset += stage_len;
@@ -315,5 +343,6 @@ fn train(
         if stop.load(Ordering::SeqCst) { ControlFlow::Break(()) } else { ControlFlow::Continue(()) }
     })?;
     let metadata = serde_json::to_vec(&output.trained.metadata)?;
-    Ok(Output { hpm: output.hpm, metadata, sketch: sketch.to_json().to_string().into_bytes() })
+    let sketch = views.first().map(|(_, s, _)| s.to_json().to_string()).unwrap_or_default();
+    Ok(Output { hpm: output.hpm, metadata, sketch: sketch.into_bytes() })
 }

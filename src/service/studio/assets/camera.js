@@ -38,11 +38,14 @@ export function lookAt(camera, distance = 3) {
   throw new Error("the camera has neither eye/target nor a view matrix");
 }
 
-/** Orbits the eye about the target: `dAzimuth` about `up`, `dElevation` about the right axis. */
-export function orbit(camera, dAzimuthRad, dElevationRad) {
+/**
+ * Orbits the eye about the target: `dAzimuth` about the object's up axis `objectUp` (a
+ * turntable; the camera's `up` when not given), `dElevation` about the right axis.
+ */
+export function orbit(camera, dAzimuthRad, dElevationRad, objectUp = null) {
   const { eye, target, up } = camera.view;
   let offset = sub(eye, target);
-  const upUnit = unit(up);
+  const upUnit = unit(objectUp || up);
   offset = rotate(offset, upUnit, dAzimuthRad);
   let newUp = rotate(up, upUnit, dAzimuthRad);
   const right = unit(cross(scale(offset, -1), newUp));
@@ -95,14 +98,29 @@ export function withDepthRange(camera, radius) {
   return { ...camera, projection: { ...camera.projection, near, far: d + 4 * radius } };
 }
 
-/** The camera framing a bounding box from the direction (1, 0.75, 1), for a first look. */
-export function framing(bounds, image, fovDeg = 40) {
+/** The unit vector of an up axis as the server names it (`+y`, `-z`, …). */
+export function upVector(name) {
+  const axis = { x: 0, y: 1, z: 2 }[name[1]];
+  const v = [0, 0, 0];
+  v[axis] = name[0] === "-" ? -1 : 1;
+  return v;
+}
+
+/**
+ * The camera framing a bounding box for a first look: from above and to the side, the
+ * object standing on `up` (the direction (1, 0.75, 1) for a Y-up object).
+ */
+export function framing(bounds, image, fovDeg = 40, up = [0, 1, 0]) {
   const center = scale(add(bounds.min, bounds.max), 0.5);
   const radius = 0.5 * norm(sub(bounds.max, bounds.min)) || 1;
   const distance = radius / Math.sin(0.85 * ((fovDeg * Math.PI) / 360));
-  const eye = add(center, scale(unit([1, 0.75, 1]), distance));
+  // Two horizontal directions: the first axis not along `up`, squared to it, and across.
+  const other = Math.abs(up[0]) > 0.5 ? [0, 0, 1] : [1, 0, 0];
+  const side = unit(sub(other, scale(up, dot(other, up))));
+  const front = cross(side, up);
+  const eye = add(center, scale(unit(add(add(side, scale(up, 0.75)), front)), distance));
   return withDepthRange(
-    { image, view: { eye, target: center, up: [0, 1, 0] }, projection: { type: "perspective", fov_y_deg: fovDeg, near: 0.01, far: 100 } },
+    { image, view: { eye, target: center, up }, projection: { type: "perspective", fov_y_deg: fovDeg, near: 0.01, far: 100 } },
     radius,
   );
 }

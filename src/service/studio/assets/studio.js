@@ -87,13 +87,21 @@ function showSection() {
 
 const draft = { mesh: null, sketch: null, camera: null, fitCamera: null };
 
-async function uploadMesh(blob, name) {
+/** Uploads an OBJ standing on `up` (`+y`, `+z`, …; the server keeps a mesh's first one). */
+async function uploadMesh(blob, name, up = "+y") {
   const form = new FormData();
   form.append("mesh", blob, name);
+  form.append("up", up);
   const view = await json("POST", "/v1/meshes", { body: form });
   const bounds = cam.objBounds(await blob.text());
   if (!bounds) throw new Error(`${name}: no vertices found`);
-  return { id: view.id, name, faces: view.faces, bounds, radius: cam.radiusOf(bounds) };
+  const upAxis = view.up_axis || up;
+  return { id: view.id, name, faces: view.faces, bounds, radius: cam.radiusOf(bounds), up: upAxis };
+}
+
+/** The training mesh's up vector (the turntable's axis), +y without a mesh. */
+function meshUp() {
+  return cam.upVector((draft.mesh && draft.mesh.up) || "+y");
 }
 
 /** The sketch's image size and a picture of it (JSON strokes are drawn as SVG here). */
@@ -155,7 +163,7 @@ function inputsChanged() {
   $("step-train").disabled = !ready;
   if (ready) {
     const image = { width: sketch.size.width, height: sketch.size.height };
-    setCamera(draft.camera ? { ...draft.camera, image } : cam.framing(mesh.bounds, image), { reference: true });
+    setCamera(draft.camera ? { ...draft.camera, image } : cam.framing(mesh.bounds, image, 40, meshUp()), { reference: true });
   }
 }
 
@@ -166,6 +174,7 @@ async function useExample() {
       fetch("/studio/example/sketch.svg").then((r) => r.blob()),
     ]);
     draft.mesh = await uploadMesh(obj, "scene.obj");
+    $("mesh-up").value = "+y"; // the example stands on +y
     draft.sketch = await readSketch(svg, "sketch.svg");
     draft.camera = null;
     inputsChanged();
@@ -310,7 +319,7 @@ function wireCameraControls() {
     const perPx = Math.PI / canvas.clientWidth; // across the picture: half a turn
     const [dx, dy] = [e.clientX - drag.x, e.clientY - drag.y];
     drag = { x: e.clientX, y: e.clientY };
-    setCamera(cam.orbit(draft.camera, -dx * perPx, -dy * perPx));
+    setCamera(cam.orbit(draft.camera, -dx * perPx, -dy * perPx, meshUp()));
   });
   const end = () => {
     drag = null;
@@ -326,10 +335,10 @@ function wireCameraControls() {
     if (!draft.camera || $("step-camera").disabled) return;
     const step = (2 * Math.PI) / 180;
     const moves = {
-      ArrowLeft: () => cam.orbit(draft.camera, step, 0),
-      ArrowRight: () => cam.orbit(draft.camera, -step, 0),
-      ArrowUp: () => cam.orbit(draft.camera, 0, step),
-      ArrowDown: () => cam.orbit(draft.camera, 0, -step),
+      ArrowLeft: () => cam.orbit(draft.camera, step, 0, meshUp()),
+      ArrowRight: () => cam.orbit(draft.camera, -step, 0, meshUp()),
+      ArrowUp: () => cam.orbit(draft.camera, 0, step, meshUp()),
+      ArrowDown: () => cam.orbit(draft.camera, 0, -step, meshUp()),
       "+": () => cam.zoom(draft.camera, 1 / 1.05),
       "=": () => cam.zoom(draft.camera, 1 / 1.05),
       "-": () => cam.zoom(draft.camera, 1.05),
@@ -543,7 +552,7 @@ async function otherMesh() {
   const file = $("other-mesh").files[0];
   if (!file) return;
   await guarded("explore-error", async () => {
-    const mesh = await uploadMesh(file, file.name);
+    const mesh = await uploadMesh(file, file.name, $("mesh-up").value);
     explore.meshId = mesh.id;
     redrawExplore();
   });
@@ -621,15 +630,19 @@ function wire() {
   for (const form of document.querySelectorAll("form")) form.addEventListener("submit", (e) => e.preventDefault());
   window.addEventListener("hashchange", showSection);
   $("use-example").addEventListener("click", useExample);
-  $("mesh-file").addEventListener("change", async () => {
+  const meshChosen = async () => {
     const file = $("mesh-file").files[0];
     if (!file) return;
     await guarded("mesh-error", async () => {
-      draft.mesh = await uploadMesh(file, file.name);
+      draft.mesh = await uploadMesh(file, file.name, $("mesh-up").value);
       draft.camera = null;
       inputsChanged();
     });
-  });
+  };
+  $("mesh-file").addEventListener("change", meshChosen);
+  // A mesh keeps the up axis of its first upload: another one for the same file is the
+  // server's 409, shown under the field.
+  $("mesh-up").addEventListener("change", meshChosen);
   $("sketch-file").addEventListener("change", async () => {
     const file = $("sketch-file").files[0];
     if (!file) return;
