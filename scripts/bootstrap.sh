@@ -11,5 +11,5 @@ TORCH_VERSION="2.15.0"
 source "$(dirname "${BASH_SOURCE[0]}")/cached-venv.sh"
 venv="${HP_TORCH_VENV:-$hp_cache_root/torch-$TORCH_VERSION}"
 hp_cached_venv "$venv" "torch==$TORCH_VERSION" \
-    "$venv/bin/python" -c "import torch; assert torch.__version__.startswith('$TORCH_VERSION'), torch.__version__"
+    "$venv/bin/python" -W ignore -c "import torch; assert torch.__version__.startswith('$TORCH_VERSION'), torch.__version__"
 echo "$venv"

@@ -13,13 +13,21 @@ hp_cached_venv() {
         echo "python3 is required to install $spec from PyPI" >&2
         return 1
     fi
-    echo "installing $spec into $venv (first run only)" >&2
     mkdir -p "$(dirname "$venv")"
-    "$python" -m venv "$venv"
-    "$venv/bin/python" -m pip install --quiet --disable-pip-version-check --upgrade pip >&2
-    "$venv/bin/python" -m pip install --quiet --disable-pip-version-check "$spec" >&2
-    if [ "$#" -gt 2 ]; then
-        "${@:3}" >&2
+    # One install per venv at a time: test processes that need the same tool at once (on a
+    # fresh machine) take turns on a lock file; the second finds the stamp the first wrote.
+    local lock
+    exec {lock}>"$venv.lock"
+    flock "$lock"
+    if [ ! -f "$stamp" ]; then
+        echo "installing $spec into $venv (first run only)" >&2
+        "$python" -m venv "$venv"
+        "$venv/bin/python" -m pip install --quiet --disable-pip-version-check --upgrade pip >&2
+        "$venv/bin/python" -m pip install --quiet --disable-pip-version-check "$spec" >&2
+        if [ "$#" -gt 2 ]; then
+            "${@:3}" >&2
+        fi
+        touch "$stamp"
     fi
-    touch "$stamp"
+    exec {lock}>&-
 }

@@ -7,5 +7,8 @@
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/env.sh"
 cd "$hp_root"
-cargo build --release --quiet
+# Cargo's own progress says what it is doing: on a fresh clone it compiles for several
+# minutes (hundreds of crates), later runs print one line.
+echo "run.sh: building the release binary (cargo build --release; the first build takes minutes)" >&2
+cargo build --release
 exec ./target/release/human-perspective serve "$@"
