@@ -9,18 +9,26 @@ use std::ops::ControlFlow;
 use glam::DVec2;
 
 use crate::cancel::{CancelFlag, Cancelled};
+use crate::learning::cost::estimate_training_cost;
 
 use crate::geometry::contours::{ContourError, ContourParams, Contours, extract_contours};
-use crate::geometry::fitting::{CameraFit, FitError, FitParams, JointFit};
-use crate::geometry::surface::{Surface, SurfaceParams};
+use crate::geometry::fitting::{CameraFit, FitError, JointFit};
 use crate::io::camera::{Camera, CameraError, ImageSize, ProjectionKind};
 use crate::io::mesh::{MeshError, MeshLimits, Normalization, UpAxis, parse_obj};
 use crate::io::sketch::{Sketch, SketchError};
-use crate::learning::cost::{TrainingBudget, TrainingCost, estimate_training_cost_of};
-use crate::learning::model::DeviationModel;
-use crate::learning::model_file::{ModelError, ModelMetadata, read_model, write_model};
-use crate::learning::pipeline::{PairInput, TrainConfig, TrainedModel, train_from_pairs};
+use crate::learning::cost::{TrainingCost, estimate_training_cost_of};
+use crate::learning::model_file::{ModelError, read_model, write_model};
+use crate::learning::pipeline::{PairInput, TrainedModel, train_from_pairs};
 use crate::learning::train::{Progress, TrainError};
+// The library's vocabulary the service and the CLI use: they reach the layers below only
+// through this module (tests/architecture.rs holds the service to it).
+pub use crate::geometry::fitting::{CameraFitJson, FitParams, InitialView};
+pub use crate::geometry::surface::{Surface, SurfaceParams};
+pub use crate::learning::cost::TrainingBudget;
+pub use crate::learning::model::DeviationModel;
+pub use crate::learning::model_file::{ModelMetadata, sha256_hex};
+pub use crate::learning::pipeline::TrainConfig;
+pub use crate::learning::train::LossTerms;
 use crate::render::bounds::split_unbounded;
 use crate::render::drawing::{
     RenderLayers, contours_json, contours_svg, deviated_json, deviated_svg,
@@ -728,6 +736,12 @@ pub fn training_cost(
     Ok(estimate_training_cost_of(config, samples, fitted))
 }
 
+/// The cost `config` has whatever the mesh (no contour samples): a lower bound, checked
+/// before a mesh is prepared so that a hopeless configuration costs nothing more.
+pub fn training_cost_floor(config: &TrainConfig) -> TrainingCost {
+    estimate_training_cost(config, 0)
+}
+
 /// [`training_cost`] of a mesh given as OBJ bytes (parsed against `mesh_limits` and
 /// prepared here), for callers that hold only the bytes (a job submission). A camera still
 /// to be fitted (`None`) is estimated by a view framing the mesh in `image`: the fitted one
@@ -830,7 +844,7 @@ pub fn train_model(
     config: &TrainConfig,
     progress: &mut dyn FnMut(&Progress) -> ControlFlow<()>,
 ) -> Result<TrainOutput, ApiError> {
-    let mesh_sha = crate::learning::model_file::sha256_hex(mesh_obj);
+    let mesh_sha = sha256_hex(mesh_obj);
     let pairs: Vec<PairInput> = views
         .iter()
         .map(|v| PairInput {

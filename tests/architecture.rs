@@ -187,3 +187,51 @@ fn the_checker_notices_what_is_missing() {
     assert!(module_file(&["geometry", "no_such_module"]).is_none());
     assert_eq!(code_spans("a `x::y` b `c`\n```\n`z`\n```\n"), ["x::y", "c"]);
 }
+
+/// The library layers below `api` that `src/service/**` must not name (issue 26: the
+/// service reaches the library only through `api`).
+const BELOW_THE_FRONT_DOOR: [&str; 4] = ["learning", "geometry", "matching", "render"];
+
+/// Where `source` names a layer below the front door: `crate::learning…` in a path or a
+/// `use crate::{…}` group. (line number, line) of each.
+fn front_door_breaches(source: &str) -> Vec<(usize, String)> {
+    source
+        .lines()
+        .enumerate()
+        .filter(|(_, line)| {
+            let code = line.split("//").next().unwrap_or("");
+            BELOW_THE_FRONT_DOOR.iter().any(|layer| {
+                code.contains(&format!("crate::{layer}"))
+                    || code.contains("crate::{") && code.contains(&format!("{layer}::"))
+            })
+        })
+        .map(|(i, line)| (i + 1, line.trim().to_string()))
+        .collect()
+}
+
+#[test]
+fn the_service_reaches_the_library_only_through_api() {
+    let mut files = Vec::new();
+    rust_files(&root().join("src/service"), &mut files);
+    assert!(files.len() > 20, "the service's files: {files:?}");
+    let mut breaches = Vec::new();
+    for file in &files {
+        let source = std::fs::read_to_string(file).unwrap();
+        for (line, text) in front_door_breaches(&source) {
+            breaches.push(format!("{}:{line}: {text}", file.display()));
+        }
+    }
+    assert!(breaches.is_empty(), "the service names a layer below `api`:\n{}", breaches.join("\n"));
+}
+
+#[test]
+fn the_front_door_check_notices_a_breach() {
+    assert_eq!(front_door_breaches("use crate::learning::train::LossTerms;").len(), 1);
+    assert_eq!(
+        front_door_breaches("let x = crate::geometry::surface::Surface::new(m, p);").len(),
+        1
+    );
+    assert_eq!(front_door_breaches("use crate::{api, render::drawing};").len(), 1);
+    assert!(front_door_breaches("use crate::api::{Surface, TrainConfig};").is_empty());
+    assert!(front_door_breaches("// crate::learning is below").is_empty());
+}

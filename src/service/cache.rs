@@ -11,12 +11,12 @@ use axum::body::Bytes;
 use lru::LruCache;
 
 use super::resources::{MeshId, ModelId};
+use crate::api::DeviationModel;
 use crate::api::LoadedModel;
-use crate::geometry::surface::Surface;
+use crate::api::Surface;
 use crate::io::camera::Camera;
 use crate::io::mesh::{Normalization, UpAxis};
 use crate::io::sketch::Sketch;
-use crate::learning::model::DeviationModel;
 
 /// A stored model ready to render.
 pub struct RenderableModel {

@@ -5,9 +5,9 @@
 use std::path::PathBuf;
 use std::time::Duration;
 
+use crate::api::TrainingBudget;
 use crate::io::mesh::MeshLimits;
 use crate::io::sketch::SketchLimits;
-use crate::learning::cost::TrainingBudget;
 
 /// The default of every [`ServiceConfig`] field that has one.
 pub mod defaults {

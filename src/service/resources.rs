@@ -8,8 +8,8 @@ use std::fmt;
 use serde::{Deserialize, Serialize, Serializer};
 use utoipa::ToSchema;
 
-use crate::learning::model_file::sha256_hex;
-use crate::learning::train::LossTerms;
+use crate::api::LossTerms;
+use crate::api::sha256_hex;
 
 /// Where a training job is in its life. Stored as lowercase TEXT, sent as lowercase JSON.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, ToSchema)]
@@ -613,8 +613,8 @@ pub struct CameraFitAlternativeView {
     pub residual: f64,
 }
 
-impl From<crate::geometry::fitting::CameraFitJson> for CameraFitView {
-    fn from(fit: crate::geometry::fitting::CameraFitJson) -> Self {
+impl From<crate::api::CameraFitJson> for CameraFitView {
+    fn from(fit: crate::api::CameraFitJson) -> Self {
         CameraFitView {
             camera: fit.camera,
             residual: fit.residual,

@@ -33,7 +33,7 @@ use tokio::sync::oneshot;
 use self::child::{Event, Settings};
 use super::AppState;
 use super::store::{self, ClaimedJob, JobEnd, Lease, LeaseCheck, NewModel};
-use crate::learning::model_file::ModelMetadata;
+use crate::api::ModelMetadata;
 
 /// How often a running job's lease is renewed (with its progress, when that changed).
 const HEARTBEAT_INTERVAL: Duration = Duration::from_millis(250);

@@ -16,8 +16,8 @@ use super::openapi::{BadRequest, Invalid, TooLarge, Unavailable, UnsupportedMedi
 use super::renders::{SlotWork, prepared_mesh};
 use super::training_jobs::existing_mesh;
 use crate::api::{self, ApiError};
-use crate::geometry::fitting::{FitParams, InitialView};
-use crate::geometry::surface::{Surface, SurfaceParams};
+use crate::api::{FitParams, InitialView};
+use crate::api::{Surface, SurfaceParams};
 use crate::io::camera::{Camera, ImageSize, ProjectionKind};
 use crate::io::mesh::parse_obj;
 use crate::io::sketch::parse_sketch_sniffed;

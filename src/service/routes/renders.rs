@@ -12,13 +12,13 @@ use utoipa::ToSchema;
 
 use super::extract::{Id, Json, Query};
 use super::openapi::{BadRequest, Invalid, NotFound, NotModified, TooLarge, UnsupportedMediaType};
+use crate::api::sha256_hex;
 use crate::api::{self, ApiError, Placement, RenderFormat, ViewRequest};
+use crate::api::{Surface, SurfaceParams};
 use crate::cancel::{CancelFlag, CancelOnDrop};
-use crate::geometry::surface::{Surface, SurfaceParams};
 use crate::io::camera::Camera;
 use crate::io::mesh::{UpAxis, parse_obj};
 use crate::io::picture::{PictureError, svg_to_png};
-use crate::learning::model_file::sha256_hex;
 use crate::service::cache::{Coding, RenderableModel, RenderedOutput};
 use crate::service::error::ServiceError;
 use crate::service::resources::{MeshId, ModelId, ResourceId, TurntableFrame, TurntableView};

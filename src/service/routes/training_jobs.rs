@@ -181,7 +181,7 @@ pub async fn create_job(
     {
         let train_config = api::parse_train_config(config.as_bytes())?;
         let budget = state.config.training_budget();
-        let floor = crate::learning::cost::estimate_training_cost(&train_config, 0);
+        let floor = api::training_cost_floor(&train_config);
         api::check_training_cost(&train_config, &floor, &budget)?;
         let obj: Bytes = match &upload {
             Some((obj, _, _)) => obj.clone(),

@@ -1,7 +1,7 @@
 //! Models: the `.hpm` bytes and, from their metadata, the queryable columns.
 
 use super::{Store, WithSeq, on_backend, page};
-use crate::learning::model_file::ModelMetadata;
+use crate::api::ModelMetadata;
 use crate::service::resources::{ModelId, ModelView, Page};
 
 /// A model row: the `.hpm` bytes and, from their metadata, the queryable columns.

@@ -14,7 +14,7 @@ use axum::http::{HeaderMap, HeaderValue, StatusCode, header};
 use axum::response::{IntoResponse, Response};
 use headers::{ETag, HeaderMapExt, IfNoneMatch};
 
-use crate::learning::model_file::sha256_hex;
+use crate::api::sha256_hex;
 use crate::service::error::problem;
 
 /// One embedded file: its path under `/studio/`, media type and content.

@@ -17,14 +17,14 @@ use std::time::{Duration, Instant};
 
 use serde::{Deserialize, Serialize};
 
+use crate::api::FitParams;
+use crate::api::TrainConfig;
 use crate::api::{self, ApiError, TrainingCamera};
+use crate::api::{Surface, SurfaceParams};
 use crate::cancel::CancelFlag;
-use crate::geometry::fitting::FitParams;
-use crate::geometry::surface::{Surface, SurfaceParams};
 use crate::io::camera::ProjectionKind;
 use crate::io::mesh::{MeshLimits, UpAxis, parse_obj};
 use crate::io::sketch::{SketchLimits, parse_sketch_sniffed};
-use crate::learning::pipeline::TrainConfig;
 use crate::service::resources::LossTermsView;
 
 /// The run's settings (JSON), written by the server.
