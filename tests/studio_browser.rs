@@ -593,8 +593,7 @@ async fn the_studio_fits_a_narrow_window_and_works_behind_a_token() -> TestResul
          s.dispatchEvent(new Event('change'));",
     )
     .await?;
-    let spot =
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/meshes/spot.obj");
+    let spot = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/meshes/spot.obj");
     let spot = std::fs::canonicalize(spot)?;
     id(c, "mesh-file").await?.send_keys(&spot.display().to_string()).await?;
     let stored = c

@@ -3,14 +3,16 @@
 //! A camera fitted to a deviated sketch absorbs whatever of the deviation a pose can imitate
 //! with the *analytic* projection, including parts that only look like a pose in this one
 //! view; new views then carry that error. The paper's own objective knows better: trained
-//! on the true camera, the data term plus the regularizers (shape, slope, smoothness,
-//! depth) end lower than on the fitted one (11 of 12 cases, 20–30% lower at the median,
-//! `camera_fit_report --end-to-end`), and the objective falls along the way from the fitted
-//! pose to the true one. So the training stage that starts from a fitted camera moves the
-//! camera too: per pair, a rigid motion `E(ω, τ)` of the eye frame about the object's
-//! centre, applied in clip space as `P·E·P⁻¹` before `D(p̂)` (eq. 4 with `C' = P·E·M`),
-//! learned with the MLP. The regularizers cost `D` and not `E`, and the sketch's data is the
-//! same: the camera takes the part of the deviation that is cheapest as a pose *for the
+//! on the fitted camera, the data term plus the regularizers (shape, slope, smoothness,
+//! depth) end 21–33% higher at the median than on the true camera, and higher in 32 of 36
+//! cases (`camera_fit_report --end-to-end`, report seeds 101–103, three modes), and on
+//! the way from the fitted pose to the true one the objective falls (all 9 tuning cases
+//! of `--objective-path`; docs/camera-fit-refinement.md).
+//!
+//! So a training that starts from a fitted camera first moves the camera: per pair, a
+//! rigid motion `E(ω, τ)` of the eye frame about the object's centre, applied in clip space
+//! as `P·E·P⁻¹` before `D(p̂)` (eq. 4 with `C' = P·E·M`), learned with a throw-away MLP.
+//! The camera then takes the part of the deviation that is cheapest as a pose *for the
 //! paper's regularizers*, rather than the part that is cheapest for the analytic drawing.
 //! Given cameras stay fixed (their motion is masked out).
 

@@ -11,6 +11,7 @@ use axum::extract::State;
 use glam::DVec3;
 use utoipa::ToSchema;
 
+use super::blocking::blocking;
 use super::extract::{Fields, Form, FromFields, MeshField};
 use super::openapi::{BadRequest, Invalid, TooLarge, Unavailable, UnsupportedMediaType};
 use super::renders::{SlotWork, prepared_mesh};
@@ -181,27 +182,25 @@ pub async fn fit_camera(
             let limits = state.config.mesh_limits();
             let (slot, cancel) = (slot.clone(), cancel.clone());
             // An upload is prepared for this fit only (not cached: only stored meshes are).
-            tokio::task::spawn_blocking(move || {
+            blocking("mesh preparation", move || {
                 let _slot = slot;
                 let mesh = parse_obj(&obj, &limits).map_err(ApiError::Mesh)?;
                 Surface::prepare(mesh, SurfaceParams::default(), &cancel)
                     .map(Arc::new)
                     .map_err(ApiError::from)
             })
-            .await
-            .map_err(|e| ServiceError::Internal(format!("mesh preparation: {e}")))?
+            .await?
             .map_err(cancelled_or)?
         }
     };
     let sketch_limits = state.config.sketch_limits();
     let (sketch_bytes, flag) = (form.sketch, cancel.clone());
-    let fitted = tokio::task::spawn_blocking(move || {
+    let fitted = blocking("camera fit", move || {
         let _slot = slot;
         let sketch = parse_sketch_sniffed(&sketch_bytes, &sketch_limits)?;
         api::fit_camera(&surface, sketch, image, &params, &mut |_| {}, &flag).map(|(fit, _)| fit)
     })
-    .await
-    .map_err(|e| ServiceError::Internal(format!("camera fit: {e}")))?
+    .await?
     .map_err(cancelled_or)?;
     tracing::info!(residual = fitted.residual, seconds = fitted.seconds, "camera fitted");
     Ok(Json(CameraFitView::from(fitted.to_json())))

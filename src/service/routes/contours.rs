@@ -11,6 +11,7 @@ use axum::response::{IntoResponse, Response};
 use serde::Deserialize;
 use utoipa::ToSchema;
 
+use super::blocking::blocking;
 use super::extract::Json;
 use super::openapi::{BadRequest, Invalid, NotFound, TooLarge, UnsupportedMediaType};
 use super::renders::{Format, SlotWork, cancelled, prepared_mesh};
@@ -80,12 +81,11 @@ pub async fn draw_contours(
     let work = SlotWork::start(&state).await?;
     let surface = prepared_mesh(&state, &id, &work.slot, &work.cancel).await?;
     let (slot, cancel) = (work.slot.clone(), work.cancel.clone());
-    let drawn = tokio::task::spawn_blocking(move || {
+    let drawn = blocking("contours", move || {
         let _slot = slot;
         api::analytic_drawing(&surface, &camera, format.drawing(), &cancel)
     })
-    .await
-    .map_err(|e| ServiceError::Internal(format!("contours: {e}")))?;
+    .await?;
     let text = drawn.map_err(|e| match e {
         ApiError::Cancelled => cancelled(),
         other => ServiceError::from(other),

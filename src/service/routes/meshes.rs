@@ -9,6 +9,7 @@ use axum::http::{StatusCode, header};
 use axum::response::{IntoResponse, Response};
 use utoipa::ToSchema;
 
+use super::blocking::blocking;
 use super::extract::{Fields, Form, FromFields, Id, PageQuery, Query};
 use super::openapi::{BadRequest, Conflict, Invalid, NotFound, TooLarge, UnsupportedMediaType};
 use crate::api::ApiError;
@@ -79,15 +80,14 @@ pub struct CheckedMesh {
 /// Parses an OBJ upload (on the blocking pool: a large mesh takes a while).
 pub async fn check_mesh(state: &AppState, obj: Bytes) -> Result<CheckedMesh, ServiceError> {
     let limits = state.config.mesh_limits();
-    let parsed = tokio::task::spawn_blocking(move || {
+    let parsed = blocking("mesh parsing", move || {
         parse_obj(&obj, &limits).map(|m| CheckedMesh {
             id: MeshId::of_obj(&obj),
             vertices: m.positions.len(),
             faces: m.triangles.len(),
         })
     })
-    .await
-    .map_err(|e| ServiceError::Internal(format!("mesh parsing: {e}")))?;
+    .await?;
     parsed.map_err(|e| ServiceError::from(ApiError::Mesh(e)))
 }
 

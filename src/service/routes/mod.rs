@@ -5,6 +5,7 @@
 //! OpenAPI document (`/openapi.yaml`, committed as `openapi.yaml`) cannot drift from the
 //! routes.
 
+mod blocking;
 mod camera_fits;
 mod contours;
 mod extract;

@@ -10,6 +10,7 @@ use axum::response::{IntoResponse, Response};
 use serde::Deserialize;
 use utoipa::ToSchema;
 
+use super::blocking::blocking;
 use super::extract::{self, Fields, Form, FromFields, Id, PageQuery, Query};
 use super::openapi::{BadRequest, Invalid, NotFound, TooLarge, UnsupportedMediaType};
 use crate::api;
@@ -176,9 +177,7 @@ pub async fn import_model(
         .map_err(|_| ServiceError::Unavailable("the server is shutting down".into()))?;
     let checked = {
         let (hpm, limits) = (hpm.clone(), state.config.mesh_limits());
-        tokio::task::spawn_blocking(move || api::load_model(&hpm, &limits))
-            .await
-            .map_err(|e| ServiceError::Internal(format!("model checking: {e}")))?
+        blocking("model checking", move || api::load_model(&hpm, &limits)).await?
     };
     drop(slot);
     let loaded = checked?;

@@ -10,6 +10,7 @@ use headers::{ETag, HeaderMapExt, IfNoneMatch};
 use serde::Deserialize;
 use utoipa::ToSchema;
 
+use super::blocking::blocking;
 use super::extract::{Id, Json, Query};
 use super::openapi::{BadRequest, Invalid, NotFound, NotModified, TooLarge, UnsupportedMediaType};
 use crate::api::sha256_hex;
@@ -659,7 +660,7 @@ async fn draw(
 ) -> Result<Vec<Vec<u8>>, ServiceError> {
     let torch_threads = state.config.torch_threads;
     let id = id.clone();
-    tokio::task::spawn_blocking(move || {
+    blocking("render", move || {
         let _slot = slot;
         if torch_threads > 0 {
             // Per thread under OpenMP; the blocking pool's threads start with the default.
@@ -704,8 +705,7 @@ async fn draw(
         }
         Ok(bodies)
     })
-    .await
-    .map_err(|e| ServiceError::Internal(format!("render: {e}")))?
+    .await?
 }
 
 /// A drawing's SVG as a PNG picture, `scale` times its size.
@@ -752,13 +752,12 @@ async fn loaded_model(
         .ok_or_else(|| ServiceError::not_found::<ModelId>(id.as_str()))?;
     let (mesh_limits, sketch_limits) = (state.config.mesh_limits(), state.config.sketch_limits());
     let slot = slot.clone();
-    let loaded = tokio::task::spawn_blocking(move || {
+    let loaded = blocking("model loading", move || {
         let _slot = slot;
         api::load_model_with_sketch(&hpm, sketch.as_deref(), &mesh_limits, &sketch_limits)
             .map(|(loaded, sketch)| RenderableModel::new(loaded, sketch))
     })
-    .await
-    .map_err(|e| ServiceError::Internal(format!("model loading: {e}")))?
+    .await?
     // Imports are checked by the same function; a file stored before it checked everything
     // (or under larger limits) is still the uploader's input: a 4xx naming what is wrong.
     .map_err(|e| match ServiceError::from(e) {
@@ -790,7 +789,7 @@ pub(super) async fn prepared_mesh(
         .ok_or_else(|| ServiceError::not_found::<MeshId>(id.as_str()))?;
     let limits = state.config.mesh_limits();
     let (slot, cancel, name) = (slot.clone(), cancel.clone(), id.as_str().to_string());
-    let surface = tokio::task::spawn_blocking(move || {
+    let surface = blocking("mesh preparation", move || {
         let _slot = slot;
         let up = UpAxis::parse(&up_axis)
             .map_err(|e| ServiceError::Internal(format!("stored mesh `{name}`'s up axis {e}")))?;
@@ -802,8 +801,7 @@ pub(super) async fn prepared_mesh(
             .map(Arc::new)
             .map_err(|_| cancelled())
     })
-    .await
-    .map_err(|e| ServiceError::Internal(format!("mesh preparation: {e}")))??;
+    .await??;
     state.cache.put_mesh(id, surface.clone());
     Ok(surface)
 }

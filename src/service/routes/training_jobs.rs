@@ -12,6 +12,7 @@ use axum::response::{IntoResponse, Response};
 use serde::Deserialize;
 use utoipa::ToSchema;
 
+use super::blocking::blocking;
 use super::extract::{Fields, Form, FromFields, Id, MeshField, Query, paging};
 use super::meshes::{check_mesh, check_stored_up, parse_up};
 use super::openapi::{BadRequest, Invalid, NotFound, TooLarge, UnsupportedMediaType};
@@ -200,7 +201,7 @@ pub async fn create_job(
         let camera = camera.clone();
         let views = cameras.len();
         let fitted = cameras.iter().any(|c| matches!(c, TrainingCamera::Fitted(_)));
-        let estimated = tokio::task::spawn_blocking(move || {
+        let estimated = blocking("training cost", move || {
             let given = match &camera {
                 TrainingCamera::Given(c) => Some(c.as_ref()),
                 TrainingCamera::Fitted(_) => None,
@@ -216,8 +217,7 @@ pub async fn create_job(
             );
             (cost, train_config)
         })
-        .await
-        .map_err(|e| ServiceError::Internal(format!("training cost: {e}")))?;
+        .await?;
         drop(slot);
         let (cost, train_config) = (estimated.0?, estimated.1);
         api::check_training_cost(&train_config, &cost, &budget)?;
@@ -325,12 +325,11 @@ async fn check_sketch(
         TrainingCamera::Given(camera) => (Some(camera.image), rescale),
         TrainingCamera::Fitted(fit) => (fit.image, true),
     };
-    let checked = tokio::task::spawn_blocking(move || {
+    let checked = blocking("sketch parsing", move || {
         let sketch = parse_sketch_sniffed(&sketch, &limits)?;
         api::sketch_in_image(sketch, image, rescale).map(|(_, image)| image)
     })
-    .await
-    .map_err(|e| ServiceError::Internal(format!("sketch parsing: {e}")))?;
+    .await?;
     Ok(checked?)
 }
 
