@@ -85,8 +85,8 @@ pub struct AppState {
     pub config: ServiceConfig,
     /// The store (SQLite or PostgreSQL).
     pub store: store::Store,
-    /// This process's name in job leases and attempts ([`worker::replica_name`]).
-    pub replica: String,
+    /// This process's name in job leases and attempts.
+    pub replica: worker::ReplicaName,
     /// Request counters and histograms for `/metrics`.
     pub metrics: metrics::Metrics,
     /// Loaded models, prepared meshes and rendered outputs for renders.
@@ -221,7 +221,7 @@ pub async fn serve(config: ServiceConfig) -> Result<(), StartError> {
         running: std::sync::Mutex::new(std::collections::HashSet::new()),
         renders: InFlight::default(),
         store,
-        replica: worker::replica_name(),
+        replica: worker::ReplicaName::of_this_process(),
         config,
     });
     let role = state.config.role;

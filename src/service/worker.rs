@@ -19,6 +19,9 @@
 //! `settle` records it. [`sweep`] deletes ended jobs past `--job-retention-days`.
 
 pub mod child;
+mod replica;
+
+pub use replica::ReplicaName;
 
 use std::io::{BufRead, BufReader, Write as _};
 use std::os::unix::process::{CommandExt as _, ExitStatusExt as _};
@@ -122,44 +125,6 @@ enum JobOutcome {
     Failed(String),
 }
 
-/// This process's name in job leases and attempts: `host:pidns:pid:nonce`. The host name and
-/// the pid namespace tell whether a lease's replica ran where this one runs, and then its pid
-/// whether it is alive; the random nonce tells apart two processes that had one pid.
-pub fn replica_name() -> String {
-    let host = std::fs::read_to_string("/proc/sys/kernel/hostname")
-        .ok()
-        .map(|h| h.trim().replace(':', "_"))
-        .filter(|h| !h.is_empty())
-        .unwrap_or_else(|| "localhost".into());
-    let nonce = uuid::Uuid::new_v4().simple().to_string();
-    format!("{host}:{}:{}:{}", pid_namespace(), std::process::id(), &nonce[..8])
-}
-
-/// This process's pid namespace (the inode `/proc/self/ns/pid` names); 0 when unknown.
-fn pid_namespace() -> u64 {
-    std::fs::read_link("/proc/self/ns/pid")
-        .ok()
-        .and_then(|link| {
-            let text = link.to_string_lossy().to_string();
-            text.trim_start_matches("pid:[").trim_end_matches(']').parse().ok()
-        })
-        .unwrap_or(0)
-}
-
-/// The pid of the replica `name` when it ran where `me` (this process's name) runs: the same
-/// host name and a known, equal pid namespace.
-fn local_pid(name: &str, me: &str) -> Option<u32> {
-    let split = |n: &str| {
-        let mut parts = n.rsplitn(4, ':');
-        let (_nonce, pid, pidns, host) =
-            (parts.next()?, parts.next()?, parts.next()?, parts.next()?);
-        Some((host.to_string(), pidns.to_string(), pid.parse::<u32>().ok()?))
-    };
-    let (host, pidns, pid) = split(name)?;
-    let (my_host, my_pidns, _) = split(me)?;
-    (host == my_host && pidns == my_pidns && pidns != "0").then_some(pid)
-}
-
 /// At a training replica's start: the running jobs of a replica that died on this machine (its
 /// process is gone: the server this one restarts, killed) are taken over at once rather than
 /// when their leases expire — a restart on one machine resumes its work right away.
@@ -173,7 +138,8 @@ pub async fn take_over_dead_local_replicas(state: &AppState) {
     };
     let me = std::process::id();
     let dead = owners.into_iter().filter(|owner| {
-        local_pid(owner, &state.replica)
+        ReplicaName::parse(owner)
+            .and_then(|owner| owner.local_pid(&state.replica))
             .is_some_and(|pid| pid != me && !Path::new("/proc").join(pid.to_string()).exists())
     });
     for owner in dead {
@@ -193,8 +159,10 @@ pub async fn run(state: Arc<AppState>, index: usize) {
     tracing::info!(worker = index, replica = %state.replica, "training worker started");
     let lease_secs = state.config.job_lease.as_secs_f64();
     while !state.is_shutting_down() {
-        let claimed =
-            state.store.claim_job(&state.replica, lease_secs, state.config.max_attempts).await;
+        let claimed = state
+            .store
+            .claim_job(state.replica.as_str(), lease_secs, state.config.max_attempts)
+            .await;
         match claimed {
             Ok(Some(job)) => run_job(&state, job).await,
             Ok(None) => {
@@ -213,7 +181,7 @@ pub async fn run(state: Arc<AppState>, index: usize) {
 }
 
 async fn run_job(state: &Arc<AppState>, job: ClaimedJob) {
-    let lease = job.lease(&state.replica);
+    let lease = job.lease(state.replica.as_str());
     tracing::info!(
         job = %lease.job_id, attempt = job.attempts, start = lease.start, "training job started"
     );
@@ -854,21 +822,6 @@ mod tests {
         // Killed for a limit: the limit is the reason.
         let over = Watch { limit_hit: Some("over".into()), ..Watch::default() };
         assert_eq!(judge(signalled(9), &over, None, None), Verdict::Failed("over".into()));
-    }
-
-    #[test]
-    fn a_lease_names_its_replica_and_where_it_ran() {
-        let me = replica_name();
-        let parts: Vec<&str> = me.split(':').collect();
-        assert_eq!(parts.len(), 4, "{me}");
-        assert_eq!(parts[2], std::process::id().to_string());
-        let here = format!("{}:{}:4242:0badcafe", parts[0], parts[1]);
-        assert_eq!(local_pid(&here, &me), Some(4242));
-        let elsewhere = format!("other-host:{}:4242:0badcafe", parts[1]);
-        assert_eq!(local_pid(&elsewhere, &me), None);
-        let other_namespace = format!("{}:1:4242:0badcafe", parts[0]);
-        assert_eq!(local_pid(&other_namespace, &me), None);
-        assert_eq!(local_pid("garbage", &me), None);
     }
 
     #[test]
