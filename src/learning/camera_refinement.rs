@@ -5,9 +5,9 @@
 //! view; new views then carry that error. The paper's own objective knows better: trained
 //! on the fitted camera, the data term plus the regularizers (shape, slope, smoothness,
 //! depth) end 21–33% higher at the median than on the true camera, and higher in 32 of 36
-//! cases (`camera_fit_report --end-to-end`, report seeds 101–103, three modes), and on
-//! the way from the fitted pose to the true one the objective falls (all 9 tuning cases
-//! of `--objective-path`; docs/camera-fit-refinement.md).
+//! cases (`camera_fit_report --end-to-end`, report seeds 101–103, three modes); on the way
+//! from the fitted pose to the true one it is lowest halfway or beyond, never at the fitted
+//! pose (all 9 tuning cases of `--objective-path`; docs/camera-fit-refinement.md).
 //!
 //! So a training that starts from a fitted camera first moves the camera: per pair, a
 //! rigid motion `E(ω, τ)` of the eye frame about the object's centre, applied in clip space
@@ -97,7 +97,15 @@ impl CameraRefinement {
         let zero = x.zeros_like();
         let skew = Tensor::stack(&[&zero, &(-&z), &y, &z, &zero, &(-&x), &(-&y), &x, &zero], 1)
             .view([k, 3, 3]);
-        let rotation = skew.linalg_matrix_exp();
+        // Rodrigues, R = I + (sin θ/θ)·K + ((1 − cos θ)/θ²)·K², elementwise: libtorch's
+        // `matrix_exp` on these 3×3s was 13× slower per iteration than the whole rest of
+        // a training step with two threads on a busy machine. θ is kept off 0 so that the
+        // gradient at the start (ω = 0) is defined.
+        let theta = (w.pow_tensor_scalar(2).sum_dim_intlist(1, true, Kind::Float) + 1e-12).sqrt();
+        let a = (theta.sin() / &theta).unsqueeze(-1);
+        let b = ((-theta.cos() + 1.0) / theta.pow_tensor_scalar(2)).unsqueeze(-1);
+        let eye = Tensor::eye(3, (Kind::Float, Device::Cpu)).unsqueeze(0);
+        let rotation = eye + &skew * a + skew.bmm(&skew) * b;
         let c = self.center.unsqueeze(-1);
         let shift = &c - rotation.bmm(&c) + (&self.tau * &self.mask * self.radius).unsqueeze(-1);
         let top = Tensor::cat(&[rotation, shift], 2);
