@@ -654,6 +654,9 @@ pub fn check_train_config(config: &TrainConfig) -> Result<(), ApiError> {
     within("matching.max_candidates", config.matching.max_candidates as f64, 1.0, 256.0)?;
     within("matching.warp_iterations", config.matching.warp_iterations as f64, 0.0, 10.0)?;
     within("matching.warp_degree", config.matching.warp_degree as f64, 0.0, 4.0)?;
+    let refinement = &config.camera_refinement;
+    within("camera_refinement.rounds", refinement.rounds as f64, 0.0, 5.0)?;
+    within("camera_refinement.learning_rate", refinement.learning_rate, 0.0, 0.1)?;
     let mut stages = vec![("initial".to_string(), config.initial)];
     if config.augmentation.enabled {
         let mut views = 0f64;

@@ -230,6 +230,12 @@ fn bad_input_is_a_clean_4xx() {
         "absurd sample spacing",
     );
     assert!(d.contains("sample_spacing_norm"), "{d}");
+    let d = assert_problem(
+        job(&[], &[], &[("config", r#"{"camera_refinement": {"rounds": 1000000000000}}"#)]),
+        422,
+        "endless camera refinement",
+    );
+    assert!(d.contains("camera_refinement.rounds"), "{d}");
     assert_problem(
         job(&[], &[], &[("config", r#"{"mlp": {"width": 100000000}}"#)]),
         422,
