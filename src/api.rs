@@ -864,9 +864,10 @@ pub fn train_model(
     if let Some(first) = views.first() {
         trained.metadata.camera_fit = fit_json(first.fit)?;
     }
-    for view in views.iter().skip(1) {
+    // The other views' cameras as trained (refined, when they were fitted).
+    for (view, camera) in views.iter().zip(&trained.cameras).skip(1) {
         trained.metadata.other_views.push(serde_json::json!({
-            "camera": view.camera.to_json(),
+            "camera": camera.to_json(),
             "camera_fit": fit_json(view.fit)?,
         }));
     }

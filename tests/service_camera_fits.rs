@@ -363,7 +363,8 @@ fn a_job_learns_from_several_sketches_with_given_and_fitted_cameras() {
     let model = get_json(&server, &format!("/v1/models/{}", done["model_id"].as_str().unwrap()));
     let metrics = &model["metrics"];
     assert_eq!(metrics["pairs"].as_array().map(Vec::len), Some(2), "{metrics}");
-    // The model's training camera is the given one; the second was fitted at its lens.
+    // The model's training camera is the given one; the second was fitted at its lens
+    // (and refined by the training, which moves the pose only).
     let training = Camera::from_json(&model["training_camera"]).unwrap();
     assert!((training.fov_y_deg().unwrap() - truth.fov_y_deg().unwrap()).abs() < 1e-9);
     let file = format!("/v1/models/{}/file", done["model_id"].as_str().unwrap());

@@ -250,6 +250,9 @@ pub struct TrainedModel {
     pub metrics: TrainingMetrics,
     /// What each self-augmentation round measured and whether it ran.
     pub augmentation: Vec<RoundRecord>,
+    /// The camera each pair trained in: its input camera, refined when it was fitted
+    /// ([`PairInput::refine_camera`]).
+    pub cameras: Vec<Camera>,
 }
 
 /// What a self-augmentation round found before it trained, and what it did.
@@ -475,7 +478,8 @@ pub fn train_from_pairs(
         other_views: Vec::new(),
         warnings: Vec::new(),
     };
-    Ok(TrainedModel { model, metadata, metrics, augmentation: records })
+    let cameras = prepared.iter().map(|p| p.input.camera.clone()).collect();
+    Ok(TrainedModel { model, metadata, metrics, augmentation: records, cameras })
 }
 
 /// A self-augmentation round's rotated views: their pairs, the model's regularized render
