@@ -19,6 +19,7 @@
 use glam::{DMat3, DMat4, DQuat, DVec3, DVec4};
 use tch::{Device, Kind, Tensor, nn};
 
+use crate::geometry::fitting::pose::rotation_angle_deg;
 use crate::io::camera::Camera;
 
 /// The learnable camera motions of a stage's pairs.
@@ -152,5 +153,5 @@ pub fn rotation_between_deg(a: &Camera, b: &Camera) -> f64 {
             m.z_axis.normalize_or_zero(),
         ))
     };
-    orientation(a).angle_between(orientation(b)).to_degrees()
+    rotation_angle_deg(orientation(a), orientation(b))
 }

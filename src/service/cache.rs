@@ -11,9 +11,7 @@ use axum::body::Bytes;
 use lru::LruCache;
 
 use super::resources::{MeshId, ModelId};
-use crate::api::DeviationModel;
-use crate::api::LoadedModel;
-use crate::api::Surface;
+use crate::api::{DeviationModel, LoadedModel, Surface};
 use crate::io::camera::Camera;
 use crate::io::mesh::{Normalization, UpAxis};
 use crate::io::sketch::Sketch;

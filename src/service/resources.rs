@@ -8,8 +8,7 @@ use std::fmt;
 use serde::{Deserialize, Serialize, Serializer};
 use utoipa::ToSchema;
 
-use crate::api::LossTerms;
-use crate::api::sha256_hex;
+use crate::api::{LossTerms, sha256_hex};
 
 /// Where a training job is in its life. Stored as lowercase TEXT, sent as lowercase JSON.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, ToSchema)]

@@ -13,9 +13,9 @@ use utoipa::ToSchema;
 use super::blocking::blocking;
 use super::extract::{Id, Json, Query};
 use super::openapi::{BadRequest, Invalid, NotFound, NotModified, TooLarge, UnsupportedMediaType};
-use crate::api::sha256_hex;
-use crate::api::{self, ApiError, Placement, RenderFormat, ViewRequest};
-use crate::api::{Surface, SurfaceParams};
+use crate::api::{
+    self, ApiError, Placement, RenderFormat, Surface, SurfaceParams, ViewRequest, sha256_hex,
+};
 use crate::cancel::{CancelFlag, CancelOnDrop};
 use crate::io::camera::Camera;
 use crate::io::mesh::{UpAxis, parse_obj};

@@ -17,10 +17,7 @@ use std::time::{Duration, Instant};
 
 use serde::{Deserialize, Serialize};
 
-use crate::api::FitParams;
-use crate::api::TrainConfig;
-use crate::api::{self, ApiError, TrainingCamera};
-use crate::api::{Surface, SurfaceParams};
+use crate::api::{self, ApiError, FitParams, Surface, SurfaceParams, TrainConfig, TrainingCamera};
 use crate::cancel::CancelFlag;
 use crate::io::camera::ProjectionKind;
 use crate::io::mesh::{MeshLimits, UpAxis, parse_obj};
