@@ -52,6 +52,7 @@ use human_perspective::geometry::metrics::chamfer;
 use human_perspective::geometry::surface::{Surface, SurfaceParams};
 use human_perspective::io::camera::{Camera, ImageSize};
 use human_perspective::io::sketch::Sketch;
+use human_perspective::learning::camera_refinement::CameraFreedom;
 use human_perspective::learning::pipeline::{PairInput, TrainConfig, train_from_pairs};
 use human_perspective::render::regularize::{
     curves_only, regularize_with_kept_ranges, render_deviated,
@@ -128,7 +129,7 @@ fn end_to_end(
     truth: &Camera,
     field: &DeviationField,
     seed: u64,
-    refine: bool,
+    freedom: CameraFreedom,
 ) -> Result<(f64, f64, f64, Camera), Box<dyn std::error::Error>> {
     let norm = surface.mesh.normalization;
     let mut config = TrainConfig { seed, threads: 2, ..TrainConfig::default() };
@@ -145,7 +146,7 @@ fn end_to_end(
             mesh_id: "report",
             camera,
             sketch,
-            refine_camera: refine,
+            camera_freedom: freedom,
         })
         .collect();
     let mut objective = f64::NAN;
@@ -313,6 +314,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let (mut times, mut successes, mut cases) = (Vec::new(), 0usize, 0usize);
     let mut covered: Vec<bool> = Vec::new();
     let mut fov_errors: Vec<f64> = Vec::new();
+    // The field of view of the model's camera (refined when it was fitted free).
+    let mut model_fov_errors: Vec<f64> = Vec::new();
     let mut per_mesh: Vec<(String, usize, usize)> = Vec::new();
     let mut end_to_end_rows: Vec<(f64, f64)> = Vec::new();
     let mut objective_ratios: Vec<f64> = Vec::new();
@@ -431,14 +434,26 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                     fitted_views.push((drawn, &fit2.camera));
                 }
                 let (t_true, n_true, o_true, _) =
-                    end_to_end(&surface, &true_views, &truth, &field, seed, false)?;
+                    end_to_end(&surface, &true_views, &truth, &field, seed, CameraFreedom::Given)?;
+                let freedom = if refine_fitted {
+                    CameraFreedom::of_fit(Some(fit))
+                } else {
+                    CameraFreedom::Given
+                };
                 let (t_fit, n_fit, o_fit, trained_camera) =
-                    end_to_end(&surface, &fitted_views, &truth, &field, seed, refine_fitted)?;
+                    end_to_end(&surface, &fitted_views, &truth, &field, seed, freedom)?;
                 let refined_error = rot(&trained_camera).map(|r| rotation_angle_deg(rt, r));
+                let refined_fov = match (truth.fov_y_deg(), trained_camera.fov_y_deg()) {
+                    (Some(t), Some(f)) => {
+                        model_fov_errors.push((f - t).abs() / t);
+                        format!(", field of view {:.1}% off", 100.0 * (f - t).abs() / t)
+                    }
+                    _ => String::new(),
+                };
                 println!(
                     "|  | end to end | training view: true camera {t_true:.3}, fitted {t_fit:.3} \
                      ({:+.3}) | ±30°: true {n_true:.3}, fitted {n_fit:.3} ({:+.3}) | objective / \
-                     true {:.3} | model's camera {:.2}° from the truth |  |  |  |  |  |",
+                     true {:.3} | model's camera {:.2}° from the truth{refined_fov} |  |  |  |  |  |",
                     t_fit - t_true,
                     n_fit - n_true,
                     o_fit / o_true,
@@ -477,7 +492,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                             &truth,
                             &field,
                             seed,
-                            false,
+                            CameraFreedom::Given,
                         )?;
                         path.push(format!("t={t}: objective {:.3}, ±30° {n:.3}", o / o_true));
                     }
@@ -516,6 +531,16 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             fov_errors.len(),
             covered.iter().filter(|c| **c).count(),
             covered.len()
+        );
+    }
+    if !model_fov_errors.is_empty() {
+        model_fov_errors.sort_by(f64::total_cmp);
+        println!(
+            "the model's field of view (the fitted one refined): error median {:.1}%, within 15% \
+             in {}/{}",
+            100.0 * percentile(&model_fov_errors, 0.5),
+            model_fov_errors.iter().filter(|e| **e <= 0.15).count(),
+            model_fov_errors.len(),
         );
     }
     if !end_to_end_rows.is_empty() {

@@ -31,6 +31,7 @@ use human_perspective::geometry::contours::extract_contours;
 use human_perspective::geometry::surface::{Surface, SurfaceParams};
 use human_perspective::io::camera::Camera;
 use human_perspective::io::mesh::{MeshLimits, parse_obj};
+use human_perspective::learning::camera_refinement::CameraFreedom;
 use human_perspective::learning::data::{PairSamples, TrainingTensors};
 use human_perspective::learning::pipeline::{
     PairInput, RoundViews, TrainConfig, TrainedModel, round_batches, train_from_sketch,
@@ -260,7 +261,7 @@ fn main() -> Result<(), Error> {
         mesh_id: "bench",
         camera: &camera,
         sketch: &sketch,
-        refine_camera: false,
+        camera_freedom: CameraFreedom::Given,
     };
     let mut exported = serde_json::Map::new();
     for (name, config, t, _) in &timed {

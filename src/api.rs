@@ -16,6 +16,7 @@ use crate::geometry::fitting::{CameraFit, FitError, JointFit};
 use crate::io::camera::{Camera, CameraError, ImageSize, ProjectionKind};
 use crate::io::mesh::{MeshError, MeshLimits, Normalization, UpAxis, parse_obj};
 use crate::io::sketch::{Sketch, SketchError};
+use crate::learning::camera_refinement::CameraFreedom;
 use crate::learning::cost::{TrainingCost, estimate_training_cost_of};
 use crate::learning::model_file::{ModelError, read_model, write_model};
 use crate::learning::pipeline::{PairInput, TrainedModel, train_from_pairs};
@@ -657,6 +658,7 @@ pub fn check_train_config(config: &TrainConfig) -> Result<(), ApiError> {
     let refinement = &config.camera_refinement;
     within("camera_refinement.rounds", refinement.rounds as f64, 0.0, 5.0)?;
     within("camera_refinement.learning_rate", refinement.learning_rate, 0.0, 0.1)?;
+    within("camera_refinement.fov_learning_rate", refinement.fov_learning_rate, 0.0, 0.1)?;
     let mut stages = vec![("initial".to_string(), config.initial)];
     if config.augmentation.enabled {
         let mut views = 0f64;
@@ -855,7 +857,7 @@ pub fn train_model(
             mesh_id: &mesh_sha,
             camera: v.camera,
             sketch: v.sketch,
-            refine_camera: v.fit.is_some(),
+            camera_freedom: CameraFreedom::of_fit(v.fit),
         })
         .collect();
     let mut trained = train_from_pairs(&pairs, config, &regularize_with_kept_ranges, progress)?;

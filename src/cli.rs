@@ -769,11 +769,17 @@ fn train(args: TrainArgs, quiet: bool) -> Result<(), CliError> {
         );
         let refinements = output.trained.metadata.metrics["camera_refinement"].as_array();
         for (i, r) in refinements.into_iter().flatten().enumerate() {
-            if let (Some(degrees), true) = (r["rotation_deg"].as_f64(), views[i].2.is_some()) {
+            if let (Some(degrees), Some(fit)) = (r["rotation_deg"].as_f64(), &views[i].2) {
                 let which = if views.len() > 1 { format!(" {}", i + 1) } else { String::new() };
+                let lens = match (fit.camera.fov_y_deg(), r["fov_y_deg"].as_f64()) {
+                    (Some(from), Some(to)) if (from - to).abs() > 0.05 => {
+                        format!(" and its field of view from {from:.1}° to {to:.1}°")
+                    }
+                    _ => String::new(),
+                };
                 eprintln!(
-                    "train: the training turned fitted camera{which} by {degrees:.2}° (the camera \
-                     its regularized deviation explains best; the model keeps it)"
+                    "train: the training turned fitted camera{which} by {degrees:.2}°{lens} (the \
+                     camera its regularized deviation explains best; the model keeps it)"
                 );
             }
         }

@@ -293,6 +293,16 @@ impl Camera {
         }
         Self { view, source, ..self.clone() }
     }
+
+    /// The camera with another projection of the same kind (a perspective one with another
+    /// focal length: the field of view refined by training), written as its matrix.
+    pub fn with_projection(&self, projection: DMat4) -> Self {
+        let mut source = self.source.clone();
+        if let Some(obj) = source.as_object_mut() {
+            obj.insert("projection".into(), json!({ "matrix": rows(&projection) }));
+        }
+        Self { projection, source, ..self.clone() }
+    }
 }
 
 /// serde_json rejects a number too large for f64 (`1e999`) as a syntax error that names only a

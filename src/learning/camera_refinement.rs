@@ -19,8 +19,40 @@
 use glam::{DMat3, DMat4, DQuat, DVec3, DVec4};
 use tch::{Device, Kind, Tensor, nn};
 
+use crate::geometry::fitting::CameraFit;
 use crate::geometry::fitting::pose::rotation_angle_deg;
 use crate::io::camera::Camera;
+
+/// What of a pair's camera the training may refine.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CameraFreedom {
+    /// Nothing: the camera was given.
+    Given,
+    /// Its pose (a fitted camera whose field of view was given, or orthographic).
+    Pose,
+    /// Its pose and its field of view (a perspective camera fitted with the field of view
+    /// free). The pairs that may refine theirs share one change of it: one artist, one
+    /// lens, as the joint fit has them.
+    PoseAndFov,
+}
+
+impl CameraFreedom {
+    /// What a camera may refine given how it was found: nothing when it was given (no
+    /// `fit`), its field of view too when the fit measured it ([`CameraFit::fov`]: a
+    /// perspective fit whose field of view was free).
+    pub fn of_fit(fit: Option<&CameraFit>) -> Self {
+        match fit {
+            None => Self::Given,
+            Some(fit) if fit.fov.is_some() => Self::PoseAndFov,
+            Some(_) => Self::Pose,
+        }
+    }
+
+    /// Whether anything moves.
+    pub fn is_refined(self) -> bool {
+        self != Self::Given
+    }
+}
 
 /// The learnable camera motions of a stage's pairs.
 pub struct CameraRefinement {
@@ -32,6 +64,15 @@ pub struct CameraRefinement {
     tau: Tensor,
     /// `[K, 1]` 1 for a pair whose camera is refined, 0 for a fixed one.
     mask: Tensor,
+    /// `[1]` the log of the zoom (the focal length's factor) shared by the pairs whose
+    /// field of view is refined, over `zoom_rate`: image coordinates scale about the image
+    /// centre.
+    log_zoom: Tensor,
+    /// What `log_zoom` is multiplied by: its learning rate over the motions' (one Adam
+    /// moves both, each variable by about its rate per step).
+    zoom_rate: f64,
+    /// `[K, 1]` 1 for a pair whose field of view is refined, 0 otherwise.
+    zoom_mask: Tensor,
     /// `[K, 4, 4]` each pair's projection `P` and its inverse.
     projection: Tensor,
     projection_inverse: Tensor,
@@ -39,6 +80,8 @@ pub struct CameraRefinement {
     center: Tensor,
     /// The object's radius, world units (what `τ` is measured in).
     radius: f64,
+    /// The object's centre, world.
+    world_center: DVec3,
     /// `[N]` the pair of each of the stage's samples (pairs in order, `lengths` each).
     pair: Tensor,
 }
@@ -49,16 +92,28 @@ fn mat4(m: &DMat4) -> Vec<f32> {
 }
 
 impl CameraRefinement {
-    /// The motions of `cameras` (each with whether it is refined) about the object's
-    /// `center` (world) of `radius`, for a stage whose pairs have `lengths` samples.
-    pub fn new(cameras: &[(&Camera, bool)], center: DVec3, radius: f64, lengths: &[usize]) -> Self {
+    /// The motions of `cameras` (each with what of it is refined) about the object's
+    /// `center` (world) of `radius`, for a stage whose pairs have `lengths` samples; the
+    /// zoom learns `zoom_rate` times as fast as the motions.
+    pub fn new(
+        cameras: &[(&Camera, CameraFreedom)],
+        center: DVec3,
+        radius: f64,
+        lengths: &[usize],
+        zoom_rate: f64,
+    ) -> Self {
         let k = cameras.len() as i64;
         let vs = nn::VarStore::new(Device::Cpu);
         let omega = vs.root().zeros("omega", &[k, 3]);
         let tau = vs.root().zeros("tau", &[k, 3]);
+        let log_zoom = vs.root().zeros("log_zoom", &[1]);
         let floats = |v: Vec<f32>, shape: &[i64]| Tensor::from_slice(&v).view(shape);
-        let mask =
-            floats(cameras.iter().map(|(_, r)| if *r { 1.0 } else { 0.0 }).collect(), &[k, 1]);
+        let indicator = |on: &dyn Fn(CameraFreedom) -> bool| {
+            let v = cameras.iter().map(|(_, f)| if on(*f) { 1.0 } else { 0.0 }).collect();
+            floats(v, &[k, 1])
+        };
+        let mask = indicator(&|f| f.is_refined());
+        let zoom_mask = indicator(&|f| f == CameraFreedom::PoseAndFov);
         let projection =
             floats(cameras.iter().flat_map(|(c, _)| mat4(&c.projection)).collect(), &[k, 4, 4]);
         let projection_inverse = floats(
@@ -82,15 +137,20 @@ impl CameraRefinement {
             omega,
             tau,
             mask,
+            log_zoom,
+            zoom_rate,
+            zoom_mask,
             projection,
             projection_inverse,
             center: floats(centers, &[k, 3]),
             radius: radius.max(1e-12),
+            world_center: center,
             pair: Tensor::from_slice(&pair),
         }
     }
 
-    /// `[K, 4, 4]` the eye-frame motions `E`: `e' = R(ω)(e − c) + c + τ·radius`.
+    /// `[K, 4, 4]` the eye-frame motions `E`: `e' = R(ω)(e − c) + c + τ·radius + (s − 1)·c_z·ẑ`
+    /// (the last term the dolly of the zoom `s`).
     fn motions(&self) -> Tensor {
         let k = self.omega.size()[0];
         let w = &self.omega * &self.mask;
@@ -108,22 +168,41 @@ impl CameraRefinement {
         let eye = Tensor::eye(3, (Kind::Float, Device::Cpu)).unsqueeze(0);
         let rotation = eye + &skew * a + skew.bmm(&skew) * b;
         let c = self.center.unsqueeze(-1);
-        let shift = &c - rotation.bmm(&c) + (&self.tau * &self.mask * self.radius).unsqueeze(-1);
+        // The zoom's dolly: the eye moves along its axis so that the plane through the
+        // centre keeps its image size (a dolly zoom), and the perspective strength is what
+        // changes; without it the zoom would mostly rescale the drawing.
+        let dolly = (self.zoom_factors() - 1.0) * self.center.select(1, 2).unsqueeze(-1);
+        let along_axis = Tensor::cat(&[dolly.zeros_like(), dolly.zeros_like(), dolly], 1);
+        let shift = &c - rotation.bmm(&c)
+            + (&self.tau * &self.mask * self.radius + along_axis).unsqueeze(-1);
         let top = Tensor::cat(&[rotation, shift], 2);
         let bottom =
             Tensor::from_slice(&[0.0f32, 0.0, 0.0, 1.0]).view([1, 1, 4]).expand([k, 1, 4], true);
         Tensor::cat(&[top, bottom], 1)
     }
 
-    /// The stage's clip coordinates `[N, 4]` in the moved cameras: `P·E·P⁻¹·x`.
+    /// `[K, 1]` each pair's zoom: the factor of its focal length.
+    fn zoom_factors(&self) -> Tensor {
+        (&self.log_zoom * self.zoom_rate * &self.zoom_mask).exp()
+    }
+
+    /// `[K, 4]` each pair's zoom as the diagonal of `Z` (x and y scaled, z and w kept).
+    fn zooms(&self) -> Tensor {
+        let s = self.zoom_factors();
+        Tensor::cat(&[&s, &s, &s.ones_like(), &s.ones_like()], 1)
+    }
+
+    /// The stage's clip coordinates `[N, 4]` in the moved cameras: `Z·P·E·P⁻¹·x`.
     pub fn apply(&self, clip: &Tensor) -> Tensor {
         let per_pair = self.projection.bmm(&self.motions()).bmm(&self.projection_inverse);
-        per_pair.index_select(0, &self.pair).bmm(&clip.unsqueeze(-1)).squeeze_dim(-1)
+        let moved = per_pair.index_select(0, &self.pair).bmm(&clip.unsqueeze(-1)).squeeze_dim(-1);
+        moved * self.zooms().index_select(0, &self.pair)
     }
 
     /// The cameras moved by what was learned (given ones unchanged).
     pub fn refined(&self, cameras: &[&Camera]) -> Vec<Camera> {
         let motions = tch::no_grad(|| self.motions()).to_kind(Kind::Double);
+        let zooms = tch::no_grad(|| self.zooms()).to_kind(Kind::Double);
         cameras
             .iter()
             .enumerate()
@@ -133,14 +212,34 @@ impl CameraRefinement {
                 let column =
                     |c: i64| DVec4::from_array([0, 1, 2, 3].map(|r| m.double_value(&[r, c])));
                 let e = DMat4::from_cols(column(0), column(1), column(2), column(3));
-                if e == DMat4::IDENTITY {
-                    return (*camera).clone();
+                let zoom = zooms.double_value(&[i as i64, 0]);
+                let moved = moved_in_eye_frame(camera, e);
+                if zoom == 1.0 {
+                    return moved;
                 }
-                // view' = E·view, as a model transform folded into the view (`view·model`).
-                camera.with_model_transform(camera.view.inverse() * e * camera.view)
+                let z = DMat4::from_diagonal(DVec4::new(zoom, zoom, 1.0, 1.0));
+                // The dolly moved the object along the axis: near and far follow it, as a
+                // fit places them, so that the zoomed camera does not clip the object.
+                let depth = -(moved.view * DVec4::from((self.world_center, 1.0))).z;
+                let r = self.radius;
+                let (near, far) = (f64::max(depth - 2.0 * r, 1e-3 * depth), depth + 2.0 * r);
+                let mut projection = z * moved.projection;
+                let (a, b) = (-(far + near) / (far - near), -2.0 * far * near / (far - near));
+                projection.z_axis.z = a;
+                projection.w_axis.z = b;
+                moved.with_projection(projection)
             })
             .collect()
     }
+}
+
+/// `camera` with its eye frame moved by `e` (eye coordinates): `view' = E·view`, as a model
+/// transform folded into the view (`view·model`).
+fn moved_in_eye_frame(camera: &Camera, e: DMat4) -> Camera {
+    if e == DMat4::IDENTITY {
+        return camera.clone();
+    }
+    camera.with_model_transform(camera.view.inverse() * e * camera.view)
 }
 
 /// The angle between two cameras' orientations, degrees.

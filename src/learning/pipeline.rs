@@ -18,7 +18,7 @@ use rand::SeedableRng;
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
 
-use super::camera_refinement::{CameraRefinement, rotation_between_deg};
+use super::camera_refinement::{CameraFreedom, CameraRefinement, rotation_between_deg};
 use super::data::{PairSamples, TermCounts, TrainingTensors};
 use super::mlp::MlpConfig;
 use super::model::DeviationModel;
@@ -55,7 +55,7 @@ pub struct TrainConfig {
     pub contours: ContourParams,
     /// Self-augmentation after the initial stage.
     pub augmentation: AugmentationConfig,
-    /// Fitted cameras ([`PairInput::refine_camera`]) refined by the training objective
+    /// Fitted cameras ([`PairInput::camera_freedom`]) refined by the training objective
     /// first; given cameras never move.
     pub camera_refinement: CameraRefinementConfig,
 }
@@ -74,11 +74,16 @@ pub struct CameraRefinementConfig {
     /// Adam's initial learning rate for the cameras' motions (radians and object radii per
     /// step), on the initial stage's schedule.
     pub learning_rate: f64,
+    /// Whether the pairs whose field of view was fitted
+    /// ([`CameraFreedom::PoseAndFov`]) refine it too (one zoom shared by all of them).
+    pub fov: bool,
+    /// Adam's initial learning rate for the log of that zoom (the focal length's factor).
+    pub fov_learning_rate: f64,
 }
 
 impl Default for CameraRefinementConfig {
     fn default() -> Self {
-        Self { enabled: true, rounds: 2, learning_rate: 2e-3 }
+        Self { enabled: true, rounds: 2, learning_rate: 2e-3, fov: false, fov_learning_rate: 5e-3 }
     }
 }
 
@@ -251,7 +256,7 @@ pub struct TrainedModel {
     /// What each self-augmentation round measured and whether it ran.
     pub augmentation: Vec<RoundRecord>,
     /// The camera each pair trained in: its input camera, refined when it was fitted
-    /// ([`PairInput::refine_camera`]).
+    /// ([`PairInput::camera_freedom`]).
     pub cameras: Vec<Camera>,
 }
 
@@ -284,9 +289,9 @@ pub struct PairInput<'a> {
     pub camera: &'a Camera,
     /// The artist's sketch, in the camera's image.
     pub sketch: &'a Sketch,
-    /// Whether `camera` was fitted (not given) and may be refined by the training
-    /// objective ([`TrainConfig::camera_refinement`]).
-    pub refine_camera: bool,
+    /// What of `camera` the training objective may refine
+    /// ([`TrainConfig::camera_refinement`]): nothing when it was given.
+    pub camera_freedom: CameraFreedom,
 }
 
 /// Trains a deviation model on one pair.
@@ -300,7 +305,7 @@ pub fn train_from_sketch(
     progress: &mut dyn FnMut(&Progress) -> ControlFlow<()>,
 ) -> Result<TrainedModel, TrainError> {
     train_from_pairs(
-        &[PairInput { surface, mesh_id, camera, sketch, refine_camera: false }],
+        &[PairInput { surface, mesh_id, camera, sketch, camera_freedom: CameraFreedom::Given }],
         config,
         regularize,
         progress,
@@ -365,10 +370,19 @@ fn refine_cameras(
     let first = &inputs[0].surface.mesh;
     let center = first.normalization.center();
     let radius = first.positions.iter().map(|p| p.distance(center)).fold(0.0, f64::max);
-    let cameras: Vec<(&Camera, bool)> =
-        inputs.iter().map(|i| (i.camera, i.refine_camera)).collect();
+    let cameras: Vec<(&Camera, CameraFreedom)> = inputs
+        .iter()
+        .map(|i| match i.camera_freedom {
+            CameraFreedom::PoseAndFov if !config.camera_refinement.fov => {
+                (i.camera, CameraFreedom::Pose)
+            }
+            freedom => (i.camera, freedom),
+        })
+        .collect();
     let lengths: Vec<usize> = samples.iter().map(PairSamples::len).collect();
-    let refinement = CameraRefinement::new(&cameras, center, radius, &lengths);
+    let rates = &config.camera_refinement;
+    let zoom_rate = rates.fov_learning_rate / rates.learning_rate.max(1e-12);
+    let refinement = CameraRefinement::new(&cameras, center, radius, &lengths, zoom_rate);
     let mut model = DeviationModel::new(config.mlp, config.seed);
     optimise_with_cameras(
         &mut model,
@@ -381,6 +395,37 @@ fn refine_cameras(
     )?;
     let plain: Vec<&Camera> = inputs.iter().map(|i| i.camera).collect();
     Ok(refinement.refined(&plain))
+}
+
+/// Runs `rounds` refinement rounds, each `round` moving the cameras the last one left
+/// (empty: the inputs' own), and returns the cameras and how many rounds were kept. A round
+/// whose cameras lose every match (`round` of the next one, or `lost` of the last one,
+/// says `NoTargets`: moved off the drawing) is undone, so the refinement never fails a
+/// training the fitted cameras could run.
+fn refinement_rounds(
+    rounds: usize,
+    mut round: impl FnMut(&[Camera]) -> Result<Vec<Camera>, TrainError>,
+    lost: impl Fn(&[Camera]) -> bool,
+) -> Result<(Vec<Camera>, usize), TrainError> {
+    let (mut refined, mut previous): (Vec<Camera>, Vec<Camera>) = (Vec::new(), Vec::new());
+    let mut kept = 0;
+    for r in 0..rounds {
+        match round(&refined) {
+            Ok(cameras) => {
+                previous = std::mem::replace(&mut refined, cameras);
+                kept += 1;
+            }
+            // The inputs' own cameras have no targets: that is the training's error.
+            Err(TrainError::NoTargets) if r > 0 => {
+                return Ok((previous, kept - 1));
+            }
+            Err(e) => return Err(e),
+        }
+    }
+    if kept > 0 && lost(&refined) {
+        return Ok((previous, kept - 1));
+    }
+    Ok((refined, kept))
 }
 
 /// Trains one model on several pairs (SPEC §7: multi-pair training). Each pair's mesh is
@@ -396,12 +441,15 @@ pub fn train_from_pairs(
         tch::set_num_threads(config.threads as i32);
     }
     let started = std::time::Instant::now();
-    // Each round starts from the cameras the last one moved.
-    let mut refined: Vec<Camera> = Vec::new();
-    for _ in 0..config.refinement_stages(inputs.iter().any(|i| i.refine_camera)) {
-        let current = moved_inputs(inputs, &refined);
-        refined = refine_cameras(&current, config, progress)?;
-    }
+    let fitted = inputs.iter().any(|i| i.camera_freedom.is_refined());
+    let (refined, rounds_kept) = refinement_rounds(
+        config.refinement_stages(fitted),
+        |cameras| refine_cameras(&moved_inputs(inputs, cameras), config, progress),
+        // (Drawn and matched once more to know: a small cost beside the rounds' stages.)
+        |cameras| {
+            matches!(prepare(&moved_inputs(inputs, cameras), config), Err(TrainError::NoTargets))
+        },
+    )?;
     let moved = moved_inputs(inputs, &refined);
     let prepared = prepare(&moved, config)?;
     let originals: Vec<PairSamples> = prepared.iter().map(|p| p.samples.clone()).collect();
@@ -470,7 +518,11 @@ pub fn train_from_pairs(
                 .iter()
                 .zip(inputs)
                 .map(|(camera, input)| {
-                    serde_json::json!({ "rotation_deg": rotation_between_deg(input.camera, camera) })
+                    serde_json::json!({
+                        "rotation_deg": rotation_between_deg(input.camera, camera),
+                        "fov_y_deg": camera.fov_y_deg(),
+                        "rounds_kept": rounds_kept,
+                    })
                 })
                 .collect::<Vec<_>>(),
         }),
@@ -706,6 +758,55 @@ mod tests {
             data_weight: 1.0,
             curves: vec![std::ops::Range { start: 0, end: targets }],
         }
+    }
+
+    /// A camera whose eye is at `x` on the x axis, so rounds can be told apart.
+    fn camera_at(x: f64) -> Camera {
+        let image = ImageSize { width: 10, height: 10 };
+        Camera::look_at(
+            image,
+            glam::DVec3::new(x, 0.0, 5.0),
+            glam::DVec3::ZERO,
+            glam::DVec3::Y,
+            30.0,
+        )
+        .unwrap()
+    }
+
+    /// Each round moves the eye by 1 and loses the drawing from round `lose_at` on (`None`:
+    /// never): the rounds' cameras, and the eye the training keeps.
+    fn run(rounds: usize, lose_at: Option<usize>) -> Result<(usize, f64), TrainError> {
+        let eye_x = |cameras: &[Camera]| match cameras.first().map(Camera::eye) {
+            Some(crate::io::camera::Eye::Point(p)) => p.x,
+            _ => 0.0,
+        };
+        let loses = |x: f64| lose_at.is_some_and(|r| x > r as f64 - 0.5);
+        let (cameras, kept) = refinement_rounds(
+            rounds,
+            |cameras| {
+                let x = eye_x(cameras);
+                // A round first draws and matches in the cameras it starts from.
+                if loses(x) { Err(TrainError::NoTargets) } else { Ok(vec![camera_at(x + 1.0)]) }
+            },
+            |cameras| loses(eye_x(cameras)),
+        )?;
+        Ok((kept, eye_x(&cameras)))
+    }
+
+    #[test]
+    fn refinement_rounds_undo_the_round_that_lost_the_drawing() {
+        let close = |(kept, x): (usize, f64), want: (usize, f64)| {
+            assert_eq!(kept, want.0);
+            assert!((x - want.1).abs() < 1e-9, "eye at {x}, want {}", want.1);
+        };
+        close(run(3, None).unwrap(), (3, 3.0));
+        // Round 2's cameras (eye at 2) lose it: round 3 finds out, round 2 is undone.
+        close(run(3, Some(2)).unwrap(), (1, 1.0));
+        // The last round's cameras lose it: found out before the training uses them.
+        close(run(3, Some(3)).unwrap(), (2, 2.0));
+        close(run(0, Some(0)).unwrap(), (0, 0.0));
+        // The inputs' own cameras have nothing to learn from: the training's error stays.
+        assert!(matches!(run(2, Some(0)), Err(TrainError::NoTargets)));
     }
 
     #[test]

@@ -11,6 +11,7 @@ use glam::DVec3;
 use human_perspective::geometry::contours::{Contours, extract_default_contours};
 use human_perspective::geometry::surface::Surface;
 use human_perspective::io::camera::Camera;
+use human_perspective::learning::camera_refinement::CameraFreedom;
 use human_perspective::learning::mlp::{MlpConfig, ModelKind};
 use human_perspective::learning::model_file::{read_model, sha256_hex, write_model};
 use human_perspective::learning::pipeline::{
@@ -393,14 +394,14 @@ fn several_pairs_train_one_model() {
             mesh_id: "m",
             camera: &camera,
             sketch: &a,
-            refine_camera: false,
+            camera_freedom: CameraFreedom::Given,
         },
         PairInput {
             surface: &surface,
             mesh_id: "m",
             camera: &second,
             sketch: &b,
-            refine_camera: false,
+            camera_freedom: CameraFreedom::Given,
         },
     ];
     let config = TrainConfig {
@@ -471,30 +472,78 @@ fn a_fitted_camera_is_refined_toward_the_one_the_sketch_was_drawn_in() {
         augmentation: AugmentationConfig { enabled: false, ..AugmentationConfig::default() },
         ..quick()
     };
-    let train = |refine_camera: bool| {
+    let train = |camera_freedom: CameraFreedom| {
         let input = PairInput {
             surface: &surface,
             mesh_id: "m",
             camera: &off,
             sketch: &sketch,
-            refine_camera,
+            camera_freedom,
         };
         train_from_pairs(&[input], &config, &regularize_with_kept_ranges, &mut |_| {
             ControlFlow::Continue(())
         })
         .unwrap()
     };
-    let refined = train(true);
+    let refined = train(CameraFreedom::Pose);
     let camera = Camera::from_json(&refined.metadata.training_camera).unwrap();
     let after = rotation_between_deg(&truth, &camera);
     assert!(
         after < 0.5 * before,
         "the refined camera is {after:.2}° from the truth (was {before:.2}°)"
     );
+    assert_eq!(camera.projection, off.projection, "the pose alone moves (CameraFreedom::Pose)");
     let moved = refined.metadata.metrics["camera_refinement"][0]["rotation_deg"].as_f64().unwrap();
     assert!((moved - rotation_between_deg(&off, &camera)).abs() < 1e-6, "{moved}");
-    let given = train(false);
+    let given = train(CameraFreedom::Given);
     let kept = Camera::from_json(&given.metadata.training_camera).unwrap();
     assert_eq!(kept.view, off.view, "a given camera stays");
     assert!(given.metadata.metrics["camera_refinement"].as_array().unwrap().is_empty());
+}
+
+/// Issue 25: a field of view fitted free is refined too. Drawn without deviation in the true
+/// camera, a sketch given with a dolly-zoomed camera (a narrower lens from farther away,
+/// the object's image the same size: what one sketch cannot tell apart) is explained best by
+/// the true lens: with [`CameraFreedom::PoseAndFov`] the refinement moves the field of view
+/// toward it (at the default rates about a third of the way in these short stages; without
+/// deviation only the regularizers tell the lenses apart). That the pose alone moves with
+/// [`CameraFreedom::Pose`] is checked above.
+#[test]
+fn a_field_of_view_fitted_free_is_refined_toward_the_drawing_camera() {
+    use human_perspective::geometry::fitting::pose::{Lens, Pose, Subject};
+    use human_perspective::learning::pipeline::CameraRefinementConfig;
+    let (surface, truth, _) = setup();
+    let norm = surface.mesh.normalization;
+    let contours = extract_default_contours(&surface, &truth).unwrap();
+    let identity = DeviationField::preset("identity").unwrap();
+    let sketch = synthesize(&contours, &truth, &norm, &identity, &SynthParams::default(), 7).sketch;
+    let subject = Subject { center: norm.center(), radius: 1.0 };
+    let true_fov = truth.fov_y_deg().unwrap();
+    let pose = Pose::of_camera(&truth, &subject).unwrap();
+    let narrow = Pose { lens: Lens::Perspective { fov_y_deg: 0.6 * true_fov }, ..pose };
+    let off = narrow.camera(truth.image, &subject).unwrap();
+    let config = TrainConfig {
+        augmentation: AugmentationConfig { enabled: false, ..AugmentationConfig::default() },
+        camera_refinement: CameraRefinementConfig {
+            fov: true,
+            ..CameraRefinementConfig::default()
+        },
+        ..quick()
+    };
+    let camera_freedom = CameraFreedom::PoseAndFov;
+    let input = PairInput {
+        surface: &surface,
+        mesh_id: "m",
+        camera: &off,
+        sketch: &sketch,
+        camera_freedom,
+    };
+    let trained = train_from_pairs(&[input], &config, &regularize_with_kept_ranges, &mut |_| {
+        ControlFlow::Continue(())
+    })
+    .unwrap();
+    let refined = Camera::from_json(&trained.metadata.training_camera).unwrap();
+    let before = (off.fov_y_deg().unwrap() - true_fov).abs();
+    let after = (refined.fov_y_deg().unwrap() - true_fov).abs();
+    assert!(after < 0.8 * before, "the field of view is {after:.2}° off (was {before:.2}°)");
 }
