@@ -236,6 +236,12 @@ fn bad_input_is_a_clean_4xx() {
         "endless camera refinement",
     );
     assert!(d.contains("camera_refinement.rounds"), "{d}");
+    let d = assert_problem(
+        job(&[], &[], &[("config", r#"{"camera_refinement": {"fov_learning_rate": 1e9}}"#)]),
+        422,
+        "a field of view that would fly off",
+    );
+    assert!(d.contains("camera_refinement.fov_learning_rate"), "{d}");
     assert_problem(
         job(&[], &[], &[("config", r#"{"mlp": {"width": 100000000}}"#)]),
         422,

@@ -452,85 +452,25 @@ fn calibrated_fields_deviate_by_the_asked_fraction_of_the_diagonal() {
     }
 }
 
-/// Issue 25: a fitted camera is refined by the training objective. Drawn without deviation
-/// in the true camera, a sketch given with that camera turned by 5° (as a fit that absorbed
-/// part of a deviation leaves it) is explained best by the true camera and `D = I`: the
-/// refinement brings the camera back most of the way; the same camera given (not fitted)
-/// does not move.
-#[test]
-fn a_fitted_camera_is_refined_toward_the_one_the_sketch_was_drawn_in() {
-    use human_perspective::learning::camera_refinement::rotation_between_deg;
+/// Issue 25's refinement tests: the setup's mesh and camera, a sketch drawn in that camera
+/// without deviation (so the camera it was drawn in explains it best, with `D = I`), and
+/// `fitted` (a fitted camera off the truth) trained with `camera_freedom` and `config`
+/// (the quick schedule without augmentation). Returns the truth and the trained model.
+fn train_on_identity_sketch(
+    fitted: impl Fn(&Surface, &Camera) -> Camera,
+    camera_freedom: CameraFreedom,
+    config: TrainConfig,
+) -> (Camera, Camera, TrainedModel) {
     let (surface, truth, _) = setup();
     let norm = surface.mesh.normalization;
     let contours = extract_default_contours(&surface, &truth).unwrap();
     let identity = DeviationField::preset("identity").unwrap();
     let sketch = synthesize(&contours, &truth, &norm, &identity, &SynthParams::default(), 7).sketch;
-    let off = truth.with_view_offset(4.0, 3.0, norm.center(), DVec3::Y);
-    let before = rotation_between_deg(&truth, &off);
-    assert!(before > 4.5, "{before}");
+    let off = fitted(&surface, &truth);
     let config = TrainConfig {
         augmentation: AugmentationConfig { enabled: false, ..AugmentationConfig::default() },
-        ..quick()
+        ..config
     };
-    let train = |camera_freedom: CameraFreedom| {
-        let input = PairInput {
-            surface: &surface,
-            mesh_id: "m",
-            camera: &off,
-            sketch: &sketch,
-            camera_freedom,
-        };
-        train_from_pairs(&[input], &config, &regularize_with_kept_ranges, &mut |_| {
-            ControlFlow::Continue(())
-        })
-        .unwrap()
-    };
-    let refined = train(CameraFreedom::Pose);
-    let camera = Camera::from_json(&refined.metadata.training_camera).unwrap();
-    let after = rotation_between_deg(&truth, &camera);
-    assert!(
-        after < 0.5 * before,
-        "the refined camera is {after:.2}° from the truth (was {before:.2}°)"
-    );
-    assert_eq!(camera.projection, off.projection, "the pose alone moves (CameraFreedom::Pose)");
-    let moved = refined.metadata.metrics["camera_refinement"][0]["rotation_deg"].as_f64().unwrap();
-    assert!((moved - rotation_between_deg(&off, &camera)).abs() < 1e-6, "{moved}");
-    let given = train(CameraFreedom::Given);
-    let kept = Camera::from_json(&given.metadata.training_camera).unwrap();
-    assert_eq!(kept.view, off.view, "a given camera stays");
-    assert!(given.metadata.metrics["camera_refinement"].as_array().unwrap().is_empty());
-}
-
-/// Issue 25: a field of view fitted free is refined too. Drawn without deviation in the true
-/// camera, a sketch given with a dolly-zoomed camera (a narrower lens from farther away,
-/// the object's image the same size: what one sketch cannot tell apart) is explained best by
-/// the true lens: with [`CameraFreedom::PoseAndFov`] the refinement moves the field of view
-/// toward it (at the default rates about a third of the way in these short stages; without
-/// deviation only the regularizers tell the lenses apart). That the pose alone moves with
-/// [`CameraFreedom::Pose`] is checked above.
-#[test]
-fn a_field_of_view_fitted_free_is_refined_toward_the_drawing_camera() {
-    use human_perspective::geometry::fitting::pose::{Lens, Pose, Subject};
-    use human_perspective::learning::pipeline::CameraRefinementConfig;
-    let (surface, truth, _) = setup();
-    let norm = surface.mesh.normalization;
-    let contours = extract_default_contours(&surface, &truth).unwrap();
-    let identity = DeviationField::preset("identity").unwrap();
-    let sketch = synthesize(&contours, &truth, &norm, &identity, &SynthParams::default(), 7).sketch;
-    let subject = Subject { center: norm.center(), radius: 1.0 };
-    let true_fov = truth.fov_y_deg().unwrap();
-    let pose = Pose::of_camera(&truth, &subject).unwrap();
-    let narrow = Pose { lens: Lens::Perspective { fov_y_deg: 0.6 * true_fov }, ..pose };
-    let off = narrow.camera(truth.image, &subject).unwrap();
-    let config = TrainConfig {
-        augmentation: AugmentationConfig { enabled: false, ..AugmentationConfig::default() },
-        camera_refinement: CameraRefinementConfig {
-            fov: true,
-            ..CameraRefinementConfig::default()
-        },
-        ..quick()
-    };
-    let camera_freedom = CameraFreedom::PoseAndFov;
     let input = PairInput {
         surface: &surface,
         mesh_id: "m",
@@ -542,7 +482,63 @@ fn a_field_of_view_fitted_free_is_refined_toward_the_drawing_camera() {
         ControlFlow::Continue(())
     })
     .unwrap();
+    (truth, off, trained)
+}
+
+/// Issue 25: a fitted camera is refined by the training objective. Drawn without deviation
+/// in the true camera, a sketch given with that camera turned by 5° (as a fit that absorbed
+/// part of a deviation leaves it) is explained best by the true camera and `D = I`: the
+/// refinement brings the camera back most of the way; the same camera given (not fitted)
+/// does not move.
+#[test]
+fn a_fitted_camera_is_refined_toward_the_one_the_sketch_was_drawn_in() {
+    use human_perspective::learning::camera_refinement::rotation_between_deg;
+    let turned = |surface: &Surface, truth: &Camera| {
+        truth.with_view_offset(4.0, 3.0, surface.mesh.normalization.center(), DVec3::Y)
+    };
+    let (truth, off, refined) = train_on_identity_sketch(turned, CameraFreedom::Pose, quick());
+    let before = rotation_between_deg(&truth, &off);
+    assert!(before > 4.5, "{before}");
+    let camera = Camera::from_json(&refined.metadata.training_camera).unwrap();
+    let after = rotation_between_deg(&truth, &camera);
+    assert!(
+        after < 0.5 * before,
+        "the refined camera is {after:.2}° from the truth (was {before:.2}°)"
+    );
+    assert_eq!(camera.projection, off.projection, "the pose alone moves (CameraFreedom::Pose)");
+    let moved = refined.metadata.metrics["camera_refinement"][0]["rotation_deg"].as_f64().unwrap();
+    assert!((moved - rotation_between_deg(&off, &camera)).abs() < 1e-6, "{moved}");
+    let (_, _, given) = train_on_identity_sketch(turned, CameraFreedom::Given, quick());
+    let kept = Camera::from_json(&given.metadata.training_camera).unwrap();
+    assert_eq!(kept.view, off.view, "a given camera stays");
+    assert!(given.metadata.metrics["camera_refinement"].as_array().unwrap().is_empty());
+}
+
+/// Issue 25: a field of view fitted free is refined too. Drawn without deviation in the true
+/// camera, a sketch given with a dolly-zoomed camera (a narrower lens from farther away,
+/// the object's image the same size: what one sketch cannot tell apart) is explained best by
+/// the true lens: with [`CameraFreedom::PoseAndFov`] the refinement moves the field of view
+/// toward it (without deviation only the regularizers tell the lenses apart, so in these
+/// short stages it goes part of the way). That the pose alone moves with
+/// [`CameraFreedom::Pose`] is checked above.
+#[test]
+fn a_field_of_view_fitted_free_is_refined_toward_the_drawing_camera() {
+    use human_perspective::geometry::fitting::pose::{Lens, Pose, Subject};
+    use human_perspective::learning::pipeline::CameraRefinementConfig;
+    let narrower = |surface: &Surface, truth: &Camera| {
+        let subject = Subject { center: surface.mesh.normalization.center(), radius: 1.0 };
+        let pose = Pose::of_camera(truth, &subject).unwrap();
+        let fov_y_deg = 0.6 * truth.fov_y_deg().unwrap();
+        Pose { lens: Lens::Perspective { fov_y_deg }, ..pose }
+            .camera(truth.image, &subject)
+            .unwrap()
+    };
+    let refinement = CameraRefinementConfig { fov: true, ..CameraRefinementConfig::default() };
+    let config = TrainConfig { camera_refinement: refinement, ..quick() };
+    let (truth, off, trained) =
+        train_on_identity_sketch(narrower, CameraFreedom::PoseAndFov, config);
     let refined = Camera::from_json(&trained.metadata.training_camera).unwrap();
+    let true_fov = truth.fov_y_deg().unwrap();
     let before = (off.fov_y_deg().unwrap() - true_fov).abs();
     let after = (refined.fov_y_deg().unwrap() - true_fov).abs();
     assert!(after < 0.8 * before, "the field of view is {after:.2}° off (was {before:.2}°)");
