@@ -77,7 +77,9 @@ pub struct CameraRefinementConfig {
     /// Whether the pairs whose field of view was fitted
     /// ([`CameraFreedom::PoseAndFov`]) refine it too (one zoom shared by all of them).
     pub fov: bool,
-    /// Adam's initial learning rate for the log of that zoom (the focal length's factor).
+    /// Adam's initial learning rate for the log of that zoom (the focal length's factor),
+    /// on the same schedule (the zoom shares the motions' Adam, scaled by this over
+    /// `learning_rate`, so with `learning_rate` 0 nothing moves).
     pub fov_learning_rate: f64,
 }
 
