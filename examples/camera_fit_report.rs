@@ -465,13 +465,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                     // Diagnosis: the trained objective and the ±30° ratio on the way from
                     // the fitted pose to the true one (rotation slerped, image centre and
                     // scale interpolated, the lens the fitted one's).
-                    let radius = surface
-                        .mesh
-                        .positions
-                        .iter()
-                        .map(|p| p.distance(norm.center()))
-                        .fold(0.0, f64::max);
-                    let subject = Subject { center: norm.center(), radius };
+                    let subject = Subject::of(&surface);
                     let (Some(from), Some(to)) =
                         (Pose::of_camera(&fit.camera, &subject), Pose::of_camera(&truth, &subject))
                     else {

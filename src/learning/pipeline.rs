@@ -29,6 +29,7 @@ use super::train::{
 };
 use crate::cancel::CancelFlag;
 use crate::geometry::contours::{ContourParams, Contours, extract_contours};
+use crate::geometry::fitting::pose::Subject;
 use crate::geometry::metrics::{chamfer, roughness};
 use crate::geometry::surface::Surface;
 use crate::io::camera::Camera;
@@ -369,9 +370,7 @@ fn refine_cameras(
 ) -> Result<Vec<Camera>, TrainError> {
     let prepared = prepare(inputs, config)?;
     let samples: Vec<PairSamples> = prepared.iter().map(|p| p.samples.clone()).collect();
-    let first = &inputs[0].surface.mesh;
-    let center = first.normalization.center();
-    let radius = first.positions.iter().map(|p| p.distance(center)).fold(0.0, f64::max);
+    let subject = Subject::of(inputs[0].surface);
     let cameras: Vec<(&Camera, CameraFreedom)> = inputs
         .iter()
         .map(|i| match i.camera_freedom {
@@ -384,7 +383,8 @@ fn refine_cameras(
     let lengths: Vec<usize> = samples.iter().map(PairSamples::len).collect();
     let rates = &config.camera_refinement;
     let zoom_rate = rates.fov_learning_rate / rates.learning_rate.max(1e-12);
-    let refinement = CameraRefinement::new(&cameras, center, radius, &lengths, zoom_rate);
+    let refinement =
+        CameraRefinement::new(&cameras, subject.center, subject.radius, &lengths, zoom_rate);
     let mut model = DeviationModel::new(config.mlp, config.seed);
     optimise_with_cameras(
         &mut model,

@@ -9,6 +9,7 @@
 use glam::{DMat3, DMat4, DQuat, DVec2, DVec3};
 use serde_json::json;
 
+use crate::geometry::surface::Surface;
 use crate::io::camera::{Camera, CameraError, ImageSize, ProjectionKind};
 
 /// The lens of a pose.
@@ -43,6 +44,16 @@ pub struct Subject {
     pub center: DVec3,
     /// Largest distance of a vertex from `center`.
     pub radius: f64,
+}
+
+impl Subject {
+    /// The prepared mesh's subject: its normalized frame's origin and the sphere about it
+    /// that holds every vertex (kept off 0 for a degenerate mesh).
+    pub fn of(surface: &Surface) -> Self {
+        let center = surface.mesh.normalization.center();
+        let radius = surface.mesh.positions.iter().map(|p| p.distance(center)).fold(0.0, f64::max);
+        Self { center, radius: radius.max(1e-9) }
+    }
 }
 
 impl Pose {

@@ -106,10 +106,10 @@ impl<'a> Objective<'a> {
             coarse: (!std::ptr::eq(surface, global)).then(|| {
                 // Poses are about the mesh's own centre and radius, whatever draws them.
                 let mut coarse = Objective::new(global, global, sketch, image, params, cancel);
-                coarse.subject = subject_of(surface);
+                coarse.subject = Subject::of(surface);
                 Box::new(coarse)
             }),
-            subject: subject_of(surface),
+            subject: Subject::of(surface),
             image,
             strokes,
             samples: evenly(&all, REFINE_SAMPLES),
@@ -247,13 +247,6 @@ impl Style {
     fn scale(&self, hat: DVec3) -> f64 {
         (1.0 + self.0.dot(hat)).max(0.2)
     }
-}
-
-/// The centre (the normalized frame's origin) and the radius of the mesh.
-fn subject_of(surface: &Surface) -> Subject {
-    let center = surface.mesh.normalization.center();
-    let radius = surface.mesh.positions.iter().map(|p| p.distance(center)).fold(0.0, f64::max);
-    Subject { center, radius: radius.max(1e-9) }
 }
 
 /// At most `n` of `points`, evenly spread over the list (deterministic).
