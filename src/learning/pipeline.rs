@@ -399,35 +399,56 @@ fn refine_cameras(
     Ok(refinement.refined(&plain))
 }
 
-/// Runs `rounds` refinement rounds, each `round` moving the cameras the last one left
-/// (empty: the inputs' own), and returns the cameras and how many rounds were kept. A round
-/// whose cameras lose every match (`round` of the next one, or `lost` of the last one,
-/// says `NoTargets`: moved off the drawing) is undone, so the refinement never fails a
-/// training the fitted cameras could run.
-fn refinement_rounds(
-    rounds: usize,
-    mut round: impl FnMut(&[Camera]) -> Result<Vec<Camera>, TrainError>,
-    lost: impl Fn(&[Camera]) -> bool,
-) -> Result<(Vec<Camera>, usize), TrainError> {
-    let (mut refined, mut previous): (Vec<Camera>, Vec<Camera>) = (Vec::new(), Vec::new());
-    let mut kept = 0;
-    for r in 0..rounds {
-        match round(&refined) {
-            Ok(cameras) => {
-                previous = std::mem::replace(&mut refined, cameras);
-                kept += 1;
+/// What the refinement rounds left: the last round's cameras (empty: the inputs' own), not
+/// yet drawn in, and the ones before them, which were.
+struct RefinementRounds {
+    last: Vec<Camera>,
+    before: Vec<Camera>,
+    kept: usize,
+}
+
+impl RefinementRounds {
+    /// Runs `rounds` rounds, each `round` moving the cameras the last one left. A round
+    /// starts by drawing and matching in them; when that finds every match lost
+    /// (`NoTargets`: moved off the drawing), the round that moved them is undone, so the
+    /// refinement never fails a training the fitted cameras could run.
+    fn run(
+        rounds: usize,
+        mut round: impl FnMut(&[Camera]) -> Result<Vec<Camera>, TrainError>,
+    ) -> Result<Self, TrainError> {
+        let mut done = Self { last: Vec::new(), before: Vec::new(), kept: 0 };
+        for r in 0..rounds {
+            match round(&done.last) {
+                Ok(cameras) => {
+                    done.before = std::mem::replace(&mut done.last, cameras);
+                    done.kept += 1;
+                }
+                // The inputs' own cameras have no targets: that is the training's error.
+                Err(TrainError::NoTargets) if r > 0 => {
+                    done.last = std::mem::take(&mut done.before);
+                    done.kept -= 1;
+                    break;
+                }
+                Err(e) => return Err(e),
             }
-            // The inputs' own cameras have no targets: that is the training's error.
-            Err(TrainError::NoTargets) if r > 0 => {
-                return Ok((previous, kept - 1));
+        }
+        Ok(done)
+    }
+
+    /// `draw` (drawing and matching) in the last round's cameras, or, when they lost every
+    /// match, in the ones before (that round undone): the cameras drawn in, the rounds kept
+    /// and what `draw` made.
+    fn draw_in<'c, T>(
+        &'c self,
+        draw: impl Fn(&'c [Camera]) -> Result<T, TrainError>,
+    ) -> Result<(&'c [Camera], usize, T), TrainError> {
+        match draw(&self.last) {
+            Err(TrainError::NoTargets) if self.kept > 0 => {
+                Ok((&self.before, self.kept - 1, draw(&self.before)?))
             }
-            Err(e) => return Err(e),
+            drawn => Ok((&self.last, self.kept, drawn?)),
         }
     }
-    if kept > 0 && lost(&refined) {
-        return Ok((previous, kept - 1));
-    }
-    Ok((refined, kept))
 }
 
 /// Trains one model on several pairs (SPEC §7: multi-pair training). Each pair's mesh is
@@ -444,16 +465,11 @@ pub fn train_from_pairs(
     }
     let started = std::time::Instant::now();
     let fitted = inputs.iter().any(|i| i.camera_freedom.is_refined());
-    let (refined, rounds_kept) = refinement_rounds(
-        config.refinement_stages(fitted),
-        |cameras| refine_cameras(&moved_inputs(inputs, cameras), config, progress),
-        // (Drawn and matched once more to know: a small cost beside the rounds' stages.)
-        |cameras| {
-            matches!(prepare(&moved_inputs(inputs, cameras), config), Err(TrainError::NoTargets))
-        },
-    )?;
-    let moved = moved_inputs(inputs, &refined);
-    let prepared = prepare(&moved, config)?;
+    let rounds = RefinementRounds::run(config.refinement_stages(fitted), |cameras| {
+        refine_cameras(&moved_inputs(inputs, cameras), config, progress)
+    })?;
+    let (refined, rounds_kept, prepared) =
+        rounds.draw_in(|cameras| prepare(&moved_inputs(inputs, cameras), config))?;
     let originals: Vec<PairSamples> = prepared.iter().map(|p| p.samples.clone()).collect();
     let mut model = DeviationModel::new(config.mlp, config.seed);
     optimise(
@@ -776,23 +792,26 @@ mod tests {
     }
 
     /// Each round moves the eye by 1 and loses the drawing from round `lose_at` on (`None`:
-    /// never): the rounds' cameras, and the eye the training keeps.
+    /// never): the rounds kept, and the eye the training draws in.
     fn run(rounds: usize, lose_at: Option<usize>) -> Result<(usize, f64), TrainError> {
         let eye_x = |cameras: &[Camera]| match cameras.first().map(Camera::eye) {
             Some(crate::io::camera::Eye::Point(p)) => p.x,
             _ => 0.0,
         };
-        let loses = |x: f64| lose_at.is_some_and(|r| x > r as f64 - 0.5);
-        let (cameras, kept) = refinement_rounds(
-            rounds,
-            |cameras| {
-                let x = eye_x(cameras);
-                // A round first draws and matches in the cameras it starts from.
-                if loses(x) { Err(TrainError::NoTargets) } else { Ok(vec![camera_at(x + 1.0)]) }
-            },
-            |cameras| loses(eye_x(cameras)),
-        )?;
-        Ok((kept, eye_x(&cameras)))
+        // Drawing and matching in cameras with the eye at `lose_at` or beyond finds nothing.
+        let draw = |cameras: &[Camera]| {
+            let x = eye_x(cameras);
+            if lose_at.is_some_and(|r| x > r as f64 - 0.5) {
+                Err(TrainError::NoTargets)
+            } else {
+                Ok(x)
+            }
+        };
+        // A round first draws and matches in the cameras it starts from.
+        let done =
+            RefinementRounds::run(rounds, |cameras| Ok(vec![camera_at(draw(cameras)? + 1.0)]))?;
+        let (_, kept, x) = done.draw_in(draw)?;
+        Ok((kept, x))
     }
 
     #[test]
@@ -806,9 +825,11 @@ mod tests {
         close(run(3, Some(2)).unwrap(), (1, 1.0));
         // The last round's cameras lose it: found out before the training uses them.
         close(run(3, Some(3)).unwrap(), (2, 2.0));
-        close(run(0, Some(0)).unwrap(), (0, 0.0));
-        // The inputs' own cameras have nothing to learn from: the training's error stays.
+        close(run(0, None).unwrap(), (0, 0.0));
+        // The inputs' own cameras have nothing to learn from: the training's error stays,
+        // refined or not.
         assert!(matches!(run(2, Some(0)), Err(TrainError::NoTargets)));
+        assert!(matches!(run(0, Some(0)), Err(TrainError::NoTargets)));
     }
 
     #[test]
