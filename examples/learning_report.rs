@@ -16,10 +16,11 @@
 //!  [--fields height-scale,foreshortening,twist,mixed]
 //!  [--variants full,no-augmentation,no-augmentation-same-iterations,baseline-2d]
 //!  [--weights data,shape,slope,smooth,depth] [--iterations N] [--deviation-norm X] [--threads 2]
-//!  [--translation-gain G]
+//!  [--translation-gain G] [--camera-axis-views]
 //!  [--synth '{"slip_probability": 0.3}'] [--augmentation '{"rounds": [{"range_deg": 5}]}']`
 //! (`--synth`: the synthetic artist's `SynthParams` as JSON; `--augmentation`: the full
-//! variant's `AugmentationConfig`)
+//! variant's `AugmentationConfig`; `--camera-axis-views`: the novel views turn the object
+//! about the camera's up axis, as views did before issue 25, for a controlled comparison)
 //!
 //! Prints one row per run, then the means per mesh and per field (for each variant);
 //! `docs/learning-report.md` is its output for the README's tables.
@@ -121,6 +122,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .map(|s| s.parse())
         .collect::<Result<_, _>>()?;
     let variants = common::list_arg(&args, "--variants", &["full"]);
+    let camera_axis_views = args.iter().any(|a| a == "--camera-axis-views");
     let translation_gain: f64 = arg("--translation-gain")
         .map(|v| v.parse())
         .transpose()?
@@ -150,8 +152,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let views: Vec<(f64, Camera, Contours)> = [-30.0, -15.0, 15.0, 30.0]
             .into_iter()
             .map(|az| {
-                let view =
-                    camera.with_view_offset(az, 0.0, norm.center(), surface.mesh.up.vector());
+                let up =
+                    if camera_axis_views { camera.up_right().0 } else { surface.mesh.up.vector() };
+                let view = camera.with_view_offset(az, 0.0, norm.center(), up);
                 let c = extract_default_contours(&surface, &view).unwrap();
                 (az, view, c)
             })

@@ -24,16 +24,25 @@ use crate::geometry::fitting::pose::rotation_angle_deg;
 use crate::io::camera::Camera;
 
 /// What of a pair's camera the training may refine.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub enum CameraFreedom {
     /// Nothing: the camera was given.
     Given,
     /// Its pose (a fitted camera whose field of view was given, or orthographic).
     Pose,
     /// Its pose and its field of view (a perspective camera fitted with the field of view
-    /// free). The pairs that may refine theirs share one change of it: one artist, one
-    /// lens, as the joint fit has them.
-    PoseAndFov,
+    /// free), the field of view kept inside `interval_deg`, the fields of view that fit the
+    /// sketch as well: the refinement chooses among the lenses the drawing allows, it does
+    /// not leave them (a wider lens lets a smooth `D` explain more of a sketch that barely
+    /// constrains it; unbounded, two of nine tuning cases ran 63% and 89% off). The pairs
+    /// that may refine theirs share one change of it: one artist, one lens, as the joint
+    /// fit has them.
+    PoseAndFov {
+        /// `[low, high]`, degrees: the fit's [`FovDetermination::interval_deg`].
+        ///
+        /// [`FovDetermination::interval_deg`]: crate::geometry::fitting::FovDetermination::interval_deg
+        interval_deg: [f64; 2],
+    },
 }
 
 impl CameraFreedom {
@@ -43,14 +52,32 @@ impl CameraFreedom {
     pub fn of_fit(fit: Option<&CameraFit>) -> Self {
         match fit {
             None => Self::Given,
-            Some(fit) if fit.fov.is_some() => Self::PoseAndFov,
-            Some(_) => Self::Pose,
+            Some(fit) => match &fit.fov {
+                Some(fov) => Self::PoseAndFov { interval_deg: fov.interval_deg },
+                None => Self::Pose,
+            },
         }
     }
 
     /// Whether anything moves.
     pub fn is_refined(self) -> bool {
         self != Self::Given
+    }
+
+    /// The factors of `camera`'s focal length that keep its field of view inside the
+    /// interval, `[low, high]` (always holding 1: the camera as it is); `None` when its
+    /// field of view is not refined.
+    fn zoom_bounds(self, camera: &Camera) -> Option<[f64; 2]> {
+        let Self::PoseAndFov { interval_deg: [low_deg, high_deg] } = self else {
+            return None;
+        };
+        let half_tan = |deg: f64| (0.5 * deg.clamp(1e-3, 179.0)).to_radians().tan();
+        let now = half_tan(camera.fov_y_deg()?);
+        // A wider lens is a shorter focal length: the high bound gives the low factor. An
+        // interval that is not a number (no minimum found) bounds nothing.
+        let low = if high_deg.is_finite() { now / half_tan(high_deg) } else { 0.0 };
+        let high = if low_deg.is_finite() { now / half_tan(low_deg) } else { f64::INFINITY };
+        Some([low.min(1.0), high.max(1.0)])
     }
 }
 
@@ -64,13 +91,16 @@ pub struct CameraRefinement {
     tau: Tensor,
     /// `[K, 1]` 1 for a pair whose camera is refined, 0 for a fixed one.
     mask: Tensor,
-    /// `[1]` the log of the zoom (the focal length's factor) shared by the pairs whose
-    /// field of view is refined, over `zoom_rate`: image coordinates scale about the image
-    /// centre.
+    /// `[1]` the zoom (the focal length's factor) shared by the pairs whose field of view
+    /// is refined, unbounded and over `zoom_rate`: image coordinates scale about the image
+    /// centre by [`CameraRefinement::zoom_factors`].
     log_zoom: Tensor,
     /// What `log_zoom` is multiplied by: its learning rate over the motions' (one Adam
     /// moves both, each variable by about its rate per step).
     zoom_rate: f64,
+    /// The log of the zoom's bounds, the intersection of every refined pair's
+    /// ([`CameraFreedom::zoom_bounds`]).
+    log_zoom_bounds: [f64; 2],
     /// `[K, 1]` 1 for a pair whose field of view is refined, 0 otherwise.
     zoom_mask: Tensor,
     /// `[K, 4, 4]` each pair's projection `P` and its inverse.
@@ -113,7 +143,14 @@ impl CameraRefinement {
             floats(v, &[k, 1])
         };
         let mask = indicator(&|f| f.is_refined());
-        let zoom_mask = indicator(&|f| f == CameraFreedom::PoseAndFov);
+        let zoom_mask = indicator(&|f| matches!(f, CameraFreedom::PoseAndFov { .. }));
+        let log_zoom_bounds = cameras.iter().filter_map(|(c, f)| f.zoom_bounds(c)).fold(
+            [f64::NEG_INFINITY, f64::INFINITY],
+            |[low, high], [l, h]| [low.max(l.ln()), high.min(h.ln())],
+        );
+        // Bounds that do not meet (pairs whose intervals disagree) keep the lens as it is.
+        let log_zoom_bounds =
+            [log_zoom_bounds[0].clamp(-20.0, 0.0), log_zoom_bounds[1].clamp(0.0, 20.0)];
         let projection =
             floats(cameras.iter().flat_map(|(c, _)| mat4(&c.projection)).collect(), &[k, 4, 4]);
         let projection_inverse = floats(
@@ -139,6 +176,7 @@ impl CameraRefinement {
             mask,
             log_zoom,
             zoom_rate,
+            log_zoom_bounds,
             zoom_mask,
             projection,
             projection_inverse,
@@ -181,9 +219,12 @@ impl CameraRefinement {
         Tensor::cat(&[top, bottom], 1)
     }
 
-    /// `[K, 1]` each pair's zoom: the factor of its focal length.
+    /// `[K, 1]` each pair's zoom: the factor of its focal length, held inside its bounds
+    /// (the gradient stops at a bound, as a projected step would).
     fn zoom_factors(&self) -> Tensor {
-        (&self.log_zoom * self.zoom_rate * &self.zoom_mask).exp()
+        let [low, high] = self.log_zoom_bounds;
+        let shared = (&self.log_zoom * self.zoom_rate).clamp(low, high);
+        (shared * &self.zoom_mask).exp()
     }
 
     /// `[K, 4]` each pair's zoom as the diagonal of `Z` (x and y scaled, z and w kept).
@@ -253,4 +294,37 @@ pub fn rotation_between_deg(a: &Camera, b: &Camera) -> f64 {
         ))
     };
     rotation_angle_deg(orientation(a), orientation(b))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::io::camera::ImageSize;
+
+    /// A refinement of one 40° camera whose field of view may move inside `interval_deg`,
+    /// with the zoom's variable set to `log_zoom`: the refined camera's field of view.
+    fn refined_fov_deg(interval_deg: [f64; 2], log_zoom: f64) -> f64 {
+        let image = ImageSize { width: 64, height: 64 };
+        let camera = Camera::look_at(image, DVec3::new(0.0, 0.0, 5.0), DVec3::ZERO, DVec3::Y, 40.0)
+            .unwrap();
+        let freedom = CameraFreedom::PoseAndFov { interval_deg };
+        let mut refinement = CameraRefinement::new(&[(&camera, freedom)], DVec3::ZERO, 1.0, &[1], 1.0);
+        tch::no_grad(|| refinement.log_zoom.copy_(&Tensor::from_slice(&[log_zoom as f32])));
+        refinement.refined(&[&camera])[0].fov_y_deg().unwrap()
+    }
+
+    #[test]
+    fn the_refined_field_of_view_stays_inside_the_fits_interval() {
+        // A long focal length narrows the lens to the interval's low end, a short one widens
+        // it to the high end; inside, the zoom is free.
+        assert!((refined_fov_deg([35.0, 45.0], 5.0) - 35.0).abs() < 1e-3);
+        assert!((refined_fov_deg([35.0, 45.0], -5.0) - 45.0).abs() < 1e-3);
+        let free = refined_fov_deg([10.0, 80.0], 0.05);
+        let expected = 2.0 * (20f64.to_radians().tan() / 0.05f64.exp()).atan().to_degrees();
+        assert!((free - expected).abs() < 1e-3, "{free} against {expected}");
+        // An interval that leaves out the camera's own field of view still allows it.
+        assert!((refined_fov_deg([50.0, 60.0], 5.0) - 40.0).abs() < 1e-3);
+        // No interval measured (not a number): unbounded.
+        assert!(refined_fov_deg([f64::NAN; 2], 1.0) < 20.0);
+    }
 }

@@ -75,8 +75,8 @@ pub struct CameraRefinementConfig {
     /// Adam's initial learning rate for the cameras' motions (radians and object radii per
     /// step), on the initial stage's schedule.
     pub learning_rate: f64,
-    /// Whether the pairs whose field of view was fitted
-    /// ([`CameraFreedom::PoseAndFov`]) refine it too (one zoom shared by all of them).
+    /// Whether the pairs whose field of view was fitted ([`CameraFreedom::PoseAndFov`])
+    /// refine it too, inside the fit's interval (one zoom shared by all of them).
     pub fov: bool,
     /// Adam's initial learning rate for the log of that zoom (the focal length's factor),
     /// on the same schedule (the zoom shares the motions' Adam, scaled by this over
@@ -374,7 +374,7 @@ fn refine_cameras(
     let cameras: Vec<(&Camera, CameraFreedom)> = inputs
         .iter()
         .map(|i| match i.camera_freedom {
-            CameraFreedom::PoseAndFov if !config.camera_refinement.fov => {
+            CameraFreedom::PoseAndFov { .. } if !config.camera_refinement.fov => {
                 (i.camera, CameraFreedom::Pose)
             }
             freedom => (i.camera, freedom),

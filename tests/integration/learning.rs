@@ -535,8 +535,10 @@ fn a_field_of_view_fitted_free_is_refined_toward_the_drawing_camera() {
     };
     let refinement = CameraRefinementConfig { fov: true, ..CameraRefinementConfig::default() };
     let config = TrainConfig { camera_refinement: refinement, ..quick() };
-    let (truth, off, trained) =
-        train_on_identity_sketch(narrower, CameraFreedom::PoseAndFov, config);
+    // The fit's whole search range: what a sketch that tells nothing about the lens allows.
+    let interval_deg = human_perspective::geometry::fitting::FitParams::default().fov_range_deg;
+    let freedom = CameraFreedom::PoseAndFov { interval_deg };
+    let (truth, off, trained) = train_on_identity_sketch(narrower, freedom, config);
     let refined = Camera::from_json(&trained.metadata.training_camera).unwrap();
     let true_fov = truth.fov_y_deg().unwrap();
     let before = (off.fov_y_deg().unwrap() - true_fov).abs();
