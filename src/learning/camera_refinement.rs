@@ -144,10 +144,12 @@ impl CameraRefinement {
         };
         let mask = indicator(&|f| f.is_refined());
         let zoom_mask = indicator(&|f| matches!(f, CameraFreedom::PoseAndFov { .. }));
-        let log_zoom_bounds = cameras.iter().filter_map(|(c, f)| f.zoom_bounds(c)).fold(
-            [f64::NEG_INFINITY, f64::INFINITY],
-            |[low, high], [l, h]| [low.max(l.ln()), high.min(h.ln())],
-        );
+        let log_zoom_bounds = cameras
+            .iter()
+            .filter_map(|(c, f)| f.zoom_bounds(c))
+            .fold([f64::NEG_INFINITY, f64::INFINITY], |[low, high], [l, h]| {
+                [low.max(l.ln()), high.min(h.ln())]
+            });
         // Bounds that do not meet (pairs whose intervals disagree) keep the lens as it is.
         let log_zoom_bounds =
             [log_zoom_bounds[0].clamp(-20.0, 0.0), log_zoom_bounds[1].clamp(0.0, 20.0)];
@@ -305,10 +307,11 @@ mod tests {
     /// with the zoom's variable set to `log_zoom`: the refined camera's field of view.
     fn refined_fov_deg(interval_deg: [f64; 2], log_zoom: f64) -> f64 {
         let image = ImageSize { width: 64, height: 64 };
-        let camera = Camera::look_at(image, DVec3::new(0.0, 0.0, 5.0), DVec3::ZERO, DVec3::Y, 40.0)
-            .unwrap();
+        let camera =
+            Camera::look_at(image, DVec3::new(0.0, 0.0, 5.0), DVec3::ZERO, DVec3::Y, 40.0).unwrap();
         let freedom = CameraFreedom::PoseAndFov { interval_deg };
-        let mut refinement = CameraRefinement::new(&[(&camera, freedom)], DVec3::ZERO, 1.0, &[1], 1.0);
+        let mut refinement =
+            CameraRefinement::new(&[(&camera, freedom)], DVec3::ZERO, 1.0, &[1], 1.0);
         tch::no_grad(|| refinement.log_zoom.copy_(&Tensor::from_slice(&[log_zoom as f32])));
         refinement.refined(&[&camera])[0].fov_y_deg().unwrap()
     }

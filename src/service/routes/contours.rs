@@ -13,8 +13,9 @@ use utoipa::ToSchema;
 
 use super::blocking::blocking;
 use super::extract::Json;
+use super::format::Format;
 use super::openapi::{BadRequest, Invalid, NotFound, TooLarge, UnsupportedMediaType};
-use super::renders::{Format, SlotWork, cancelled, prepared_mesh};
+use super::work::{SlotWork, cancelled, prepared_mesh};
 use crate::api::{self, ApiError};
 use crate::io::camera::Camera;
 use crate::service::AppState;
@@ -99,7 +100,7 @@ pub async fn draw_contours(
 #[derive(ToSchema)]
 pub struct ContoursJson {
     #[schema(inline)]
-    image: super::renders::body::RenderImage,
+    image: super::openapi::body::RenderImage,
     /// Distance between samples along a curve, pixels.
     sample_spacing_px: f64,
     curves: Vec<ContourCurve>,

@@ -9,14 +9,17 @@ mod blocking;
 mod camera_fits;
 mod contours;
 mod extract;
+mod format;
 mod health;
 pub mod idempotency;
 mod meshes;
 mod middleware;
 mod models;
+mod negotiation;
 mod openapi;
 mod renders;
 mod training_jobs;
+mod work;
 
 use std::sync::Arc;
 
@@ -135,7 +138,7 @@ pub fn router(state: Arc<AppState>) -> Result<Router, StartError> {
     // from the output cache already.
     let compressible = SizeAbove::new(COMPRESS_FROM_BYTES)
         .and(|_, _, _: &HeaderMap, extensions: &Extensions| {
-            extensions.get::<renders::Negotiated>().is_none()
+            extensions.get::<negotiation::Negotiated>().is_none()
         })
         .and(NotForContentType::GRPC)
         .and(NotForContentType::IMAGES)

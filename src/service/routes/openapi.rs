@@ -10,8 +10,8 @@ use utoipa::openapi::schema::{ObjectBuilder, Type};
 use utoipa::openapi::security::{HttpAuthScheme, HttpBuilder, SecurityScheme};
 use utoipa::openapi::{ContentBuilder, OpenApi, Ref, RefOr, Required, Response, ResponseBuilder};
 
+use self::body::{RenderCurve, RenderImage, RenderJson, RenderPng, Rendered};
 use super::idempotency;
-use super::renders::body::{RenderCurve, RenderImage, RenderJson, RenderPng, Rendered};
 use crate::service::error::{PROBLEM_JSON, Problem};
 use crate::service::resources::TrainingProgressView;
 
@@ -163,4 +163,62 @@ fn add_idempotency_key(operation: &mut Operation) {
 fn add_response(operation: &mut Operation, status: &str, component: &str) {
     let reference = RefOr::Ref(Ref::from_response_name(component));
     operation.responses.responses.entry(status.to_string()).or_insert(reference);
+}
+
+/// The shapes of a render's bodies, for the OpenAPI document only: the SVG is text and the
+/// JSON is written by `render::drawing::deviated_json`.
+#[allow(dead_code)]
+pub mod body {
+    use utoipa::{ToResponse, ToSchema};
+
+    /// The drawing, `image/svg+xml`, `application/json` or `image/png`.
+    #[derive(ToResponse)]
+    #[response(
+        description = "The drawing.",
+        headers(
+            ("ETag" = String, description = "Strong validator from the model id and the view parameters."),
+            ("Cache-Control" = String, description = "How long the client may reuse it."),
+        ),
+    )]
+    pub enum Rendered {
+        /// A drawing.
+        Svg(#[content("image/svg+xml")] String),
+        /// SPEC §4 curves with the analytic points.
+        Json(#[content("application/json")] RenderJson),
+        /// The drawing as a picture on white (`format=png`).
+        Png(#[content("image/png")] RenderPng),
+    }
+
+    /// A PNG picture's bytes.
+    #[derive(ToSchema)]
+    #[schema(value_type = String, format = Binary)]
+    pub struct RenderPng(Vec<u8>);
+
+    /// A render as JSON: the SPEC §4 schema plus `analytic_points`.
+    #[derive(ToSchema)]
+    pub struct RenderJson {
+        image: RenderImage,
+        /// Distance between samples along a curve, pixels.
+        sample_spacing_px: f64,
+        curves: Vec<RenderCurve>,
+    }
+
+    /// The image's size, pixels.
+    #[derive(ToSchema)]
+    pub struct RenderImage {
+        width: u32,
+        height: u32,
+    }
+
+    /// One curve: deviated image points, the surface points they depict, and their analytic
+    /// projections.
+    #[derive(ToSchema)]
+    pub struct RenderCurve {
+        /// `silhouette`, `crease` or `boundary`.
+        kind: String,
+        closed: bool,
+        points: Vec<[f64; 2]>,
+        points3d: Vec<[f64; 3]>,
+        analytic_points: Vec<[f64; 2]>,
+    }
 }

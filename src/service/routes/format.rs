@@ -1,0 +1,87 @@
+//! What a drawing is written as: the render routes' `format` (svg, json, png) and `scale`
+//! parameters, and the PNG picture made of a drawing's SVG. The contours route shares it.
+
+use utoipa::ToSchema;
+
+use crate::api::RenderFormat;
+use crate::io::picture::{PictureError, svg_to_png};
+use crate::service::error::ServiceError;
+
+/// What a render is written as.
+#[derive(Debug, Clone, Copy, PartialEq, ToSchema)]
+#[schema(rename_all = "lowercase")]
+pub enum Format {
+    /// A drawing.
+    Svg,
+    /// The SPEC §4 curves with `analytic_points`.
+    Json,
+    /// The drawing as a picture (`scale` times the camera's image), on white.
+    Png,
+}
+
+/// Where a render puts the drawn mesh (`placement`), for the OpenAPI document only:
+/// `api::Placement::parse` reads the parameter.
+#[allow(dead_code)]
+#[derive(Clone, Copy, ToSchema)]
+#[schema(rename_all = "lowercase")]
+pub enum PlacementName {
+    /// Where the training mesh was (normalized frame onto the training mesh's).
+    Training,
+    /// The file's own coordinates.
+    File,
+}
+
+impl Format {
+    /// The `format` parameter (default svg).
+    pub(super) fn parse(text: Option<&str>) -> Result<Self, ServiceError> {
+        match text.unwrap_or("svg") {
+            "svg" => Ok(Format::Svg),
+            "json" => Ok(Format::Json),
+            "png" => Ok(Format::Png),
+            other => {
+                Err(ServiceError::BadRequest(format!("format `{other}`: must be svg, json or png")))
+            }
+        }
+    }
+
+    /// What the library draws: a picture is made of the SVG.
+    pub(super) fn drawing(self) -> RenderFormat {
+        match self {
+            Format::Svg | Format::Png => RenderFormat::Svg,
+            Format::Json => RenderFormat::Json,
+        }
+    }
+
+    pub(super) fn content_type(self) -> &'static str {
+        match self {
+            Format::Svg => "image/svg+xml",
+            Format::Json => "application/json",
+            Format::Png => "image/png",
+        }
+    }
+}
+
+/// A PNG render's pixel size relative to the camera's image.
+const SCALES: std::ops::RangeInclusive<f64> = 0.25..=4.0;
+/// The largest PNG render, pixels (4096², 64 MiB of pixmap while it is drawn).
+const MAX_PNG_PIXELS: u64 = 1 << 24;
+
+/// The `scale` parameter (default 1).
+pub(super) fn parse_scale(scale: Option<f64>) -> Result<f32, ServiceError> {
+    match scale.unwrap_or(1.0) {
+        s if SCALES.contains(&s) => Ok(s as f32),
+        s => Err(ServiceError::BadRequest(format!(
+            "scale {s}: must be within {}–{} (the picture's size relative to the camera's image)",
+            SCALES.start(),
+            SCALES.end()
+        ))),
+    }
+}
+
+/// A drawing's SVG as a PNG picture, `scale` times its size.
+pub(super) fn picture(svg: &str, scale: f32) -> Result<Vec<u8>, ServiceError> {
+    svg_to_png(svg, scale, MAX_PNG_PIXELS).map_err(|e| match e {
+        PictureError::Size { .. } => ServiceError::Invalid(format!("scale {scale}: {e}")),
+        other => ServiceError::Internal(format!("PNG render: {other}")),
+    })
+}

@@ -1,0 +1,163 @@
+//! Heavy work under a render slot, shared by the render, contours and camera-fit routes: the
+//! slot and the request's cancellation, the model and uploaded mesh loaded once into the
+//! caches, and the checks that what a cache holds is still stored.
+
+use std::sync::Arc;
+
+use super::blocking::blocking;
+use crate::api::{self, Surface, SurfaceParams};
+use crate::cancel::{CancelFlag, CancelOnDrop};
+use crate::io::mesh::{UpAxis, parse_obj};
+use crate::service::cache::{RenderableModel, RenderedOutput};
+use crate::service::error::ServiceError;
+use crate::service::resources::{MeshId, ModelId};
+use crate::service::store::Stored;
+use crate::service::{AppState, InFlightGuard};
+
+/// A render slot ([`AppState::render_slots`]), shared by the request and each piece of
+/// blocking work it starts: the permit returns when the last of them ends, so a request that
+/// timed out keeps its slot until its work has actually stopped.
+pub(super) type Slot = Arc<tokio::sync::OwnedSemaphorePermit>;
+
+/// One request's work under a render slot: the slot, and a cancellation flag raised when
+/// this is dropped (a request timeout, a client gone: the future holding it is dropped) or by
+/// a shutdown, so the blocking work stops at its next check. Renders and camera fits start
+/// their work this way.
+pub(super) struct SlotWork<'a> {
+    /// The slot, for each blocking task the request starts.
+    pub slot: Slot,
+    /// The work's cancellation flag.
+    pub cancel: CancelFlag,
+    _raise_on_drop: CancelOnDrop,
+    _tracked: InFlightGuard<'a>,
+}
+
+impl<'a> SlotWork<'a> {
+    /// Waits for a render slot; `503` when the server is shutting down.
+    pub async fn start(state: &'a AppState) -> Result<Self, ServiceError> {
+        let shutting_down = || ServiceError::Unavailable("the server is shutting down".into());
+        let permit =
+            state.render_slots.clone().acquire_owned().await.map_err(|_| shutting_down())?;
+        let cancel = CancelFlag::new();
+        let work = SlotWork {
+            slot: Arc::new(permit),
+            _raise_on_drop: cancel.cancel_on_drop(),
+            _tracked: state.renders.register(&cancel),
+            cancel,
+        };
+        if state.is_shutting_down() {
+            return Err(shutting_down());
+        }
+        Ok(work)
+    }
+}
+
+/// Whether the model (and the uploaded mesh) a cached output drew are still stored; the
+/// caches forget what is not.
+pub(super) async fn still_stored(
+    state: &AppState,
+    output: &RenderedOutput,
+) -> Result<bool, ServiceError> {
+    Ok(model_still_stored(state, &output.model).await?
+        && match &output.mesh {
+            Some(mesh) => mesh_still_stored(state, mesh).await?,
+            None => true,
+        })
+}
+
+/// Whether a cached model is still stored: models never change, but another replica may have
+/// deleted this one; then every cache forgets it.
+async fn model_still_stored(state: &AppState, id: &ModelId) -> Result<bool, ServiceError> {
+    let stored = state.store.exists(Stored::Model, id.as_str()).await?;
+    if !stored {
+        state.cache.forget_model(id);
+    }
+    Ok(stored)
+}
+
+/// [`model_still_stored`] for an uploaded mesh.
+async fn mesh_still_stored(state: &AppState, id: &MeshId) -> Result<bool, ServiceError> {
+    let stored = state.store.exists(Stored::Mesh, id.as_str()).await?;
+    if !stored {
+        state.cache.forget_mesh(id);
+    }
+    Ok(stored)
+}
+
+/// The answer of drawing work that stopped at its cancellation flag: only a shutdown gets
+/// here (a timed-out request's future is gone, nobody reads its answer).
+pub(super) fn cancelled() -> ServiceError {
+    ServiceError::Unavailable("the render was cancelled: the server is shutting down".into())
+}
+
+/// The model from the cache, or loaded from the store (and cached) under the render slot.
+pub(super) async fn loaded_model(
+    state: &AppState,
+    id: &ModelId,
+    slot: &Slot,
+) -> Result<Arc<RenderableModel>, ServiceError> {
+    if let Some(m) = state.cache.model(id)
+        && model_still_stored(state, id).await?
+    {
+        return Ok(m);
+    }
+    let (hpm, sketch) = state
+        .store
+        .model_blobs(id)
+        .await?
+        .ok_or_else(|| ServiceError::not_found::<ModelId>(id.as_str()))?;
+    let (mesh_limits, sketch_limits) = (state.config.mesh_limits(), state.config.sketch_limits());
+    let slot = slot.clone();
+    let loaded = blocking("model loading", move || {
+        let _slot = slot;
+        api::load_model_with_sketch(&hpm, sketch.as_deref(), &mesh_limits, &sketch_limits)
+            .map(|(loaded, sketch)| RenderableModel::new(loaded, sketch))
+    })
+    .await?
+    // Imports are checked by the same function; a file stored before it checked everything
+    // (or under larger limits) is still the uploader's input: a 4xx naming what is wrong.
+    .map_err(|e| match ServiceError::from(e) {
+        ServiceError::Invalid(m) => ServiceError::Invalid(format!("stored model `{id}`: {m}")),
+        other => other,
+    })?;
+    let loaded = Arc::new(loaded);
+    state.cache.put_model(id, loaded.clone());
+    Ok(loaded)
+}
+
+/// An uploaded mesh prepared for rendering (parsed, `Surface::new`), from the cache or the
+/// store (and cached) under the render slot.
+pub(super) async fn prepared_mesh(
+    state: &AppState,
+    id: &MeshId,
+    slot: &Slot,
+    cancel: &CancelFlag,
+) -> Result<Arc<Surface>, ServiceError> {
+    if let Some(s) = state.cache.mesh(id)
+        && mesh_still_stored(state, id).await?
+    {
+        return Ok(s);
+    }
+    let (obj, up_axis) = state
+        .store
+        .mesh_obj(id.as_str())
+        .await?
+        .ok_or_else(|| ServiceError::not_found::<MeshId>(id.as_str()))?;
+    let limits = state.config.mesh_limits();
+    let (slot, cancel, name) = (slot.clone(), cancel.clone(), id.as_str().to_string());
+    let surface = blocking("mesh preparation", move || {
+        let _slot = slot;
+        let up = UpAxis::parse(&up_axis)
+            .map_err(|e| ServiceError::Internal(format!("stored mesh `{name}`'s up axis {e}")))?;
+        let mesh = parse_obj(&obj, &limits)
+            .map_err(|e| ServiceError::Internal(format!("stored mesh `{name}`: {e}")))?
+            .with_up(up);
+        // Cancelled: a timed-out request answers nobody; a shutdown answers 503, as `draw`.
+        Surface::prepare(mesh, SurfaceParams::default(), &cancel)
+            .map(Arc::new)
+            .map_err(|_| cancelled())
+    })
+    .await??;
+    state.cache.put_mesh(id, surface.clone());
+    Ok(surface)
+}
