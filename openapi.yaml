@@ -647,7 +647,7 @@ paths:
           $ref: '#/components/responses/Timeout'
   /v1/models/{id}/render:
     get:
-      summary: Draw a mesh (default the model's training mesh) with the model's deviation, in its training camera rotated by the offsets.
+      summary: Draw a mesh (default the model's training mesh) with the model's deviation, in its training camera, the object turned by the view offsets.
       operationId: renderModel
       parameters:
       - name: id
@@ -658,7 +658,7 @@ paths:
           type: string
       - name: azimuth_deg
         in: query
-        description: Turn about the camera's up axis through the mesh's centre, degrees.
+        description: Turn the object about its own up axis through its centre (a turntable), degrees.
         required: false
         schema:
           type: number
@@ -668,7 +668,7 @@ paths:
           minimum: -360
       - name: elevation_deg
         in: query
-        description: Turn about the camera's right axis, degrees.
+        description: Then tip it about the horizontal axis across the line of sight, degrees.
         required: false
         schema:
           type: number
@@ -758,7 +758,7 @@ paths:
         '422':
           $ref: '#/components/responses/Invalid'
     post:
-      summary: Draw with an explicit camera (offsets relative to it).
+      summary: Draw with an explicit camera (the object turned by the view offsets in front of it).
       operationId: renderModelWithCamera
       parameters:
       - name: id
@@ -815,7 +815,7 @@ paths:
           type: string
       - name: azimuth_from_deg
         in: query
-        description: The first view's turn about the camera's up axis, degrees.
+        description: The first view's turn of the object about its own up axis, degrees.
         required: false
         schema:
           type: number
@@ -846,7 +846,7 @@ paths:
           exclusiveMinimum: 0
       - name: elevation_deg
         in: query
-        description: Every view's turn about the camera's right axis, degrees.
+        description: Every view's tip about the horizontal axis across the line of sight, degrees.
         required: false
         schema:
           type: number
@@ -1760,7 +1760,7 @@ components:
           - number
           - 'null'
           format: double
-          description: Turn about the camera's up axis through the mesh's centre, degrees.
+          description: Turn the object about its own up axis through its centre (a turntable), degrees.
           default: 0
           maximum: 360
           minimum: -360
@@ -1769,7 +1769,7 @@ components:
           - number
           - 'null'
           format: double
-          description: Turn about the camera's right axis, degrees.
+          description: Then tip it about the horizontal axis across the line of sight, degrees.
           default: 0
           maximum: 360
           minimum: -360
@@ -2222,11 +2222,11 @@ components:
         azimuth_deg:
           type: number
           format: double
-          description: Its turn about the camera's up axis, degrees.
+          description: Its turn of the object about its own up axis, degrees.
         elevation_deg:
           type: number
           format: double
-          description: Its turn about the camera's right axis, degrees.
+          description: Its tip about the horizontal axis across the line of sight, degrees.
         svg:
           type: string
           description: The drawing, as the single render draws it (`image/svg+xml` text).

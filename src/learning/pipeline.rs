@@ -3,7 +3,7 @@
 //!
 //! Stages: analytic contours in the training camera → matching to the strokes → Adam on
 //! the five losses ("initial") → self-augmentation rounds (SPEC §7, paper §4.5): the object
-//! rotated about the camera's up axis, its analytic contours paired with the current
+//! turned about its own up axis, its analytic contours paired with the current
 //! model's regularized render as known correspondences, and the model retrained on the
 //! original pair plus those (`augmentation.rounds[0]`, `[1]`, …) → metrics (SPEC §9) → metadata.
 //!

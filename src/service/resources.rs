@@ -549,9 +549,9 @@ pub struct TurntableView {
 #[derive(Debug, Clone, Serialize, ToSchema)]
 #[schema(as = TurntableFrame)]
 pub struct TurntableFrame {
-    /// Its turn about the camera's up axis, degrees.
+    /// Its turn of the object about its own up axis, degrees.
     pub azimuth_deg: f64,
-    /// Its turn about the camera's right axis, degrees.
+    /// Its tip about the horizontal axis across the line of sight, degrees.
     pub elevation_deg: f64,
     /// The drawing, as the single render draws it (`image/svg+xml` text).
     pub svg: String,

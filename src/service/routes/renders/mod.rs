@@ -27,7 +27,7 @@ use crate::service::error::ServiceError;
 use crate::service::resources::{ModelId, TurntableFrame, TurntableView};
 
 /// Draw a mesh (default the model's training mesh) with the model's deviation, in its
-/// training camera rotated by the offsets.
+/// training camera, the object turned by the view offsets.
 #[utoipa::path(get, path = "/models/{id}/render", operation_id = "renderModel",
     params(
         ("id" = String, Path, description = "The model's id (a UUID)."),
@@ -51,7 +51,7 @@ pub async fn render_get(
     render(&state, id, &headers, RenderSpec::of_query(q)?).await
 }
 
-/// Draw with an explicit camera (offsets relative to it).
+/// Draw with an explicit camera (the object turned by the view offsets in front of it).
 #[utoipa::path(post, path = "/models/{id}/render", operation_id = "renderModelWithCamera",
     params(
         ("id" = String, Path, description = "The model's id (a UUID)."),

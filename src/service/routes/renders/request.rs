@@ -15,10 +15,10 @@ use crate::service::resources::{MeshId, ModelId, ResourceId};
 #[serde(deny_unknown_fields)]
 #[into_params(parameter_in = Query)]
 pub struct RenderQuery {
-    /// Turn about the camera's up axis through the mesh's centre, degrees.
+    /// Turn the object about its own up axis through its centre (a turntable), degrees.
     #[param(minimum = -360, maximum = 360, default = 0)]
     azimuth_deg: Option<f64>,
-    /// Turn about the camera's right axis, degrees.
+    /// Then tip it about the horizontal axis across the line of sight, degrees.
     #[param(minimum = -360, maximum = 360, default = 0)]
     elevation_deg: Option<f64>,
     /// Draw this uploaded mesh instead of the training mesh (placed where it was, see
@@ -53,10 +53,10 @@ pub struct RenderBody {
     /// Camera JSON (SPEC §3).
     #[schema(value_type = Object, required = true)]
     camera: Option<serde_json::Value>,
-    /// Turn about the camera's up axis through the mesh's centre, degrees.
+    /// Turn the object about its own up axis through its centre (a turntable), degrees.
     #[schema(minimum = -360, maximum = 360, default = 0)]
     azimuth_deg: Option<f64>,
-    /// Turn about the camera's right axis, degrees.
+    /// Then tip it about the horizontal axis across the line of sight, degrees.
     #[schema(minimum = -360, maximum = 360, default = 0)]
     elevation_deg: Option<f64>,
     /// Draw this uploaded mesh instead of the training mesh.
@@ -216,7 +216,7 @@ pub const MAX_TURNTABLE_VIEWS: usize = 73;
 #[serde(deny_unknown_fields)]
 #[into_params(parameter_in = Query)]
 pub struct TurntableQuery {
-    /// The first view's turn about the camera's up axis, degrees.
+    /// The first view's turn of the object about its own up axis, degrees.
     #[param(minimum = -360, maximum = 360, default = -60)]
     azimuth_from_deg: Option<f64>,
     /// The last view's turn at most (drawn when the steps reach it), degrees; not below
@@ -226,7 +226,7 @@ pub struct TurntableQuery {
     /// Degrees between views; more than 0, and at most 73 views in all.
     #[param(exclusive_minimum = 0, default = 15)]
     azimuth_step_deg: Option<f64>,
-    /// Every view's turn about the camera's right axis, degrees.
+    /// Every view's tip about the horizontal axis across the line of sight, degrees.
     #[param(minimum = -360, maximum = 360, default = 0)]
     elevation_deg: Option<f64>,
     /// As in the single render.
