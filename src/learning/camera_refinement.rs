@@ -33,10 +33,10 @@ pub enum CameraFreedom {
     /// Its pose and its field of view (a perspective camera fitted with the field of view
     /// free), the field of view kept inside `interval_deg`, the fields of view that fit the
     /// sketch as well: the refinement chooses among the lenses the drawing allows, it does
-    /// not leave them (a wider lens lets a smooth `D` explain more of a sketch that barely
-    /// constrains it; unbounded, two of nine tuning cases ran 63% and 89% off). The pairs
-    /// that may refine theirs share one change of it: one artist, one lens, as the joint
-    /// fit has them.
+    /// not leave them (where the sketches barely constrain the lens, the smooth `D` found
+    /// it cheaper elsewhere: unbounded, two of nine tuning cases ended 63% and 89% off the
+    /// truth). The pairs that may refine theirs share one change of it: one artist, one
+    /// lens, as the joint fit has them.
     PoseAndFov {
         /// `[low, high]`, degrees: the fit's [`FovDetermination::interval_deg`].
         ///
