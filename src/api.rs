@@ -53,7 +53,35 @@ pub const MAX_SAMPLED_PAIRS: usize = 100_000;
 /// …and rotated views in all augmentation rounds together.
 pub const MAX_AUGMENTED_VIEWS: usize = 400;
 
-/// Why an operation failed; [`ApiError::is_bad_input`] tells the front ends whose fault.
+/// What kind of failure an [`ApiError`] is: the one classification the front ends read,
+/// the service for its status and the CLI for its exit code. The line between the first
+/// two: a parameter says how to do the work, a document (mesh, sketch, camera,
+/// configuration, model file) is what the work is done on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ErrorKind {
+    /// A parameter is out of range or not one of the names it may be: an angle, a layer
+    /// list, a projection, a field of view, a placement (the service's 400; exit code 2).
+    Request,
+    /// A document is invalid or cannot serve: a broken mesh, sketch, camera, configuration
+    /// or model file, no stroke that matches, a fit refused, a training over the budget
+    /// (422; exit code 2).
+    Invalid,
+    /// An input over its size limit (413; exit 2).
+    TooLarge,
+    /// The work was stopped from outside: a shutdown, a cancelled job (503; exit 1).
+    Cancelled,
+    /// This program or the machine failed (500; exit 1).
+    Internal,
+}
+
+impl ErrorKind {
+    /// True when the caller's input is at fault (not this program or the machine).
+    pub fn is_bad_input(self) -> bool {
+        matches!(self, Self::Request | Self::Invalid | Self::TooLarge)
+    }
+}
+
+/// Why an operation failed; [`ApiError::kind`] says what kind of failure it is.
 #[derive(Debug, thiserror::Error)]
 pub enum ApiError {
     /// A view offset that is not a finite angle within [`MAX_ANGLE_DEG`].
@@ -73,7 +101,10 @@ pub enum ApiError {
         reason: String,
     },
     /// The `sketch` layer was asked for, and the render has no sketch.
-    #[error("the `sketch` layer needs the artist's sketch, and there is none for this render")]
+    #[error(
+        "layers: the `sketch` layer needs the artist's sketch, and there is none for this view \
+         (only models trained with their sketch have one, in their training camera)"
+    )]
     NoSketch,
     /// The mesh was rejected.
     #[error("mesh: {0}")]
@@ -154,15 +185,35 @@ pub enum ApiError {
 }
 
 impl ApiError {
-    /// True when the caller's input is at fault (not this program or the machine).
-    pub fn is_bad_input(&self) -> bool {
-        !matches!(
-            self,
-            ApiError::Train(_)
-                | ApiError::Encode(_)
-                | ApiError::ModelWrite(_)
-                | ApiError::Cancelled
-        )
+    /// What kind of failure this is.
+    pub fn kind(&self) -> ErrorKind {
+        match self {
+            ApiError::Mesh(MeshError::TooLarge { .. })
+            | ApiError::Sketch(SketchError::TooLarge { .. } | SketchError::RasterTooLarge { .. }) => {
+                ErrorKind::TooLarge
+            }
+            ApiError::Cancelled => ErrorKind::Cancelled,
+            ApiError::Train(_) | ApiError::Encode(_) | ApiError::ModelWrite(_) => {
+                ErrorKind::Internal
+            }
+            ApiError::Angle { .. } | ApiError::Layers { .. } | ApiError::Parameter(_) => {
+                ErrorKind::Request
+            }
+            ApiError::NoSketch
+            | ApiError::Mesh(_)
+            | ApiError::Sketch(_)
+            | ApiError::Camera(_)
+            | ApiError::Config(_)
+            | ApiError::TrainingBudget(_)
+            | ApiError::Model(_)
+            | ApiError::EmbeddedMesh(_)
+            | ApiError::TrainingCamera(_)
+            | ApiError::Contours(_)
+            | ApiError::Fit(_)
+            | ApiError::NoImageSize
+            | ApiError::LowFitConfidence { .. }
+            | ApiError::NoTargets => ErrorKind::Invalid,
+        }
     }
 }
 
@@ -543,6 +594,11 @@ pub fn sketch_in_image(
 ) -> Result<(Sketch, ImageSize), ApiError> {
     let image = image.or(sketch.image).ok_or(ApiError::NoImageSize)?;
     Ok((sketch.fit_to_image(image, rescale)?, image))
+}
+
+/// Parses an image size parameter, `WIDTHxHEIGHT` (`--image`, the `image` field).
+pub fn parse_image_size(text: &str) -> Result<ImageSize, ApiError> {
+    ImageSize::parse(text).map_err(|e| ApiError::Parameter(e.to_string()))
 }
 
 /// Parses a projection's name: `perspective` or `orthographic`.

@@ -1,5 +1,5 @@
 //! `POST /v1/camera-fits` (issue 12) through the running server: a sketch drawn in a hidden
-//! camera gives that camera back (uploaded mesh or `mesh_id`), and bad fields are 422s
+//! camera gives that camera back (uploaded mesh or `mesh_id`), and bad fields are 4xx
 //! naming them.
 
 mod service_common;
@@ -88,28 +88,32 @@ fn a_camera_fit_finds_the_hidden_camera_and_bad_fields_are_named() {
     let camera = Camera::from_json(&stored["camera"]).unwrap();
     assert!(rotation_angle_deg(rotation(&camera), rotation(&truth)) <= 3.0, "{stored}");
 
-    // Bad fields: 422 naming them; the server stays healthy.
+    // Bad fields named: a parameter is a 400, a document (the mesh) a 422; the server stays
+    // healthy.
     let differ = without_size(&sketch);
-    for (what, form, mentions) in [
+    for (what, form, status, mentions) in [
         (
             "an unknown projection",
             Form::new().text("mesh_id", mesh_id.clone()).text("projection", "fisheye"),
+            400,
             "projection",
         ),
         (
             "a bad image size",
             Form::new().text("mesh_id", mesh_id.clone()).text("image", "12x"),
+            400,
             "image",
         ),
         (
             "a zero view direction",
             Form::new().text("mesh_id", mesh_id.clone()).text("view_direction", "0,0,0"),
+            400,
             "view_direction",
         ),
-        ("an unknown mesh", Form::new().text("mesh_id", "0".repeat(64)), "mesh_id"),
+        ("an unknown mesh", Form::new().text("mesh_id", "0".repeat(64)), 422, "mesh_id"),
     ] {
         let form = form.part("sketch", part(sketch_json.clone(), "sketch.json"));
-        let detail = assert_problem(fit(form), 422, what);
+        let detail = assert_problem(fit(form), status, what);
         assert!(detail.contains(mentions), "{what}: {detail}");
     }
     let no_size =
@@ -264,7 +268,7 @@ fn up_axes_fields_of_view_and_warnings_through_the_server() {
     assert_eq!(upload(Some("0,0,1")).status(), 200);
     let detail = assert_problem(upload(Some("+y")), 409, "another up axis");
     assert!(detail.contains("+z") && detail.contains("first upload"), "{detail}");
-    let detail = assert_problem(upload(Some("sideways")), 422, "a bad up axis");
+    let detail = assert_problem(upload(Some("sideways")), 400, "a bad up axis");
     assert!(detail.contains("up") && detail.contains("sideways"), "{detail}");
 
     // A camera fit: the interval and the warnings; with a given field of view, kept.
@@ -286,10 +290,10 @@ fn up_axes_fields_of_view_and_warnings_through_the_server() {
     let camera = Camera::from_json(&fixed["camera"]).unwrap();
     assert!((camera.fov_y_deg().unwrap() - 33.0).abs() < 1e-9, "{fixed}");
     assert!(fixed.get("fov_interval_deg").is_none(), "{fixed}");
-    assert_problem(fit(&[("fov_y_deg", "200")]), 422, "a field of view out of range");
+    assert_problem(fit(&[("fov_y_deg", "200")]), 400, "a field of view out of range");
     assert_problem(
         fit(&[("fov_y_deg", "30"), ("projection", "orthographic")]),
-        422,
+        400,
         "a field of view for an orthographic camera",
     );
 

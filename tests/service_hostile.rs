@@ -150,7 +150,7 @@ fn bad_input_is_a_clean_4xx() {
     }
     let d = assert_problem(
         job(&["camera"], &[], &[("projection", "fisheye")]),
-        422,
+        400,
         "an automatic camera's unknown projection",
     );
     assert!(d.contains("projection"), "{d}");

@@ -315,7 +315,7 @@ fn png_renders() {
         .json(&serde_json::json!({"camera": camera.to_json(), "format": "png", "scale": 2}))
         .send()
         .unwrap();
-    let detail = assert_problem(too_large, 422, "an 8192² picture");
+    let detail = assert_problem(too_large, 400, "an 8192² picture");
     assert!(detail.contains("scale 2") && detail.contains("8192"), "{detail}");
     server.assert_healthy("PNG renders");
 }
@@ -368,7 +368,7 @@ fn turntables() {
 
     let detail = assert_problem(
         turntable("azimuth_from_deg=-180&azimuth_to_deg=180&azimuth_step_deg=1"),
-        422,
+        400,
         "361 views",
     );
     assert!(detail.contains("361") && detail.contains("73"), "{detail}");

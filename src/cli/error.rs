@@ -64,7 +64,7 @@ impl<T, E: Into<CliError>> About<T> for Result<T, E> {
 
 impl From<ApiError> for CliError {
     fn from(e: ApiError) -> Self {
-        if e.is_bad_input() { CliError::bad_input(e) } else { CliError::internal(e) }
+        if e.kind().is_bad_input() { CliError::bad_input(e) } else { CliError::internal(e) }
     }
 }
 

@@ -9,7 +9,7 @@ use serde::Serialize;
 use utoipa::ToSchema;
 
 use super::resources::ResourceId;
-use crate::api::ApiError;
+use crate::api::{ApiError, ErrorKind};
 
 /// The media type of every error body.
 pub const PROBLEM_JSON: &str = "application/problem+json";
@@ -18,10 +18,12 @@ pub const PROBLEM_JSON: &str = "application/problem+json";
 /// message its problem's `detail`.
 #[derive(Debug, thiserror::Error)]
 pub enum ServiceError {
-    /// The request is malformed: a missing field, an unparsable parameter (400).
+    /// The request is malformed or a parameter is wrong: not JSON or not a form, an unknown
+    /// or missing field, a parameter that does not parse or is out of range (400).
     #[error("{0}")]
     BadRequest(String),
-    /// Well-formed but invalid content: a broken mesh, sketch, camera or config (422).
+    /// A document the request carries is invalid or cannot serve: a broken mesh, sketch,
+    /// camera, config or model, no stroke that matches (422).
     #[error("{0}")]
     Invalid(String),
     /// No such resource (404); ids that do not parse name nothing either.
@@ -55,6 +57,13 @@ pub enum ServiceError {
     Internal(String),
 }
 
+/// What a rejection says is wrong without the framework's phrase around it ("Failed to
+/// deserialize query string: …"): its cause (serde's message, with the field's path for
+/// JSON), else `text`, the rejection's own.
+fn source_or_text(e: &dyn std::error::Error, text: String) -> String {
+    e.source().map_or(text, ToString::to_string)
+}
+
 impl From<JsonRejection> for ServiceError {
     fn from(e: JsonRejection) -> Self {
         match e {
@@ -64,15 +73,20 @@ impl From<JsonRejection> for ServiceError {
             JsonRejection::BytesRejection(_) if e.status() == StatusCode::PAYLOAD_TOO_LARGE => {
                 ServiceError::TooLarge(e.body_text())
             }
-            JsonRejection::JsonDataError(_) => ServiceError::Invalid(e.body_text()),
-            _ => ServiceError::BadRequest(e.body_text()),
+            JsonRejection::JsonDataError(_) => {
+                ServiceError::Invalid(format!("JSON body: {}", source_or_text(&e, e.body_text())))
+            }
+            _ => ServiceError::BadRequest(format!(
+                "JSON body: {}",
+                source_or_text(&e, e.body_text())
+            )),
         }
     }
 }
 
 impl From<QueryRejection> for ServiceError {
     fn from(e: QueryRejection) -> Self {
-        ServiceError::BadRequest(format!("query: {}", e.body_text()))
+        ServiceError::BadRequest(format!("query: {}", source_or_text(&e, e.body_text())))
     }
 }
 
@@ -82,7 +96,7 @@ impl From<PathRejection> for ServiceError {
     fn from(e: PathRejection) -> Self {
         match e {
             PathRejection::FailedToDeserializePathParams(_) => {
-                ServiceError::BadRequest(e.body_text())
+                ServiceError::BadRequest(format!("path: {}", source_or_text(&e, e.body_text())))
             }
             _ => ServiceError::Internal(format!("path: {}", e.body_text())),
         }
@@ -111,21 +125,19 @@ impl From<MultipartError> for ServiceError {
     }
 }
 
+/// The library's classification read once: [`ErrorKind`] is the status.
 impl From<ApiError> for ServiceError {
     fn from(e: ApiError) -> Self {
-        use crate::io::mesh::MeshError;
-        use crate::io::sketch::SketchError;
-        if matches!(
-            e,
-            ApiError::Mesh(MeshError::TooLarge { .. })
-                | ApiError::Sketch(SketchError::TooLarge { .. })
-                | ApiError::Sketch(SketchError::RasterTooLarge { .. })
-        ) {
-            ServiceError::TooLarge(e.to_string())
-        } else if e.is_bad_input() {
-            ServiceError::Invalid(e.to_string())
-        } else {
-            ServiceError::Internal(e.to_string())
+        match e.kind() {
+            ErrorKind::Request => ServiceError::BadRequest(e.to_string()),
+            ErrorKind::Invalid => ServiceError::Invalid(e.to_string()),
+            ErrorKind::TooLarge => ServiceError::TooLarge(e.to_string()),
+            // Only a shutdown gets cancelled work answered: a timed-out request's future is
+            // gone, and a cancelled job is not a request.
+            ErrorKind::Cancelled => {
+                ServiceError::Unavailable(format!("{e}: the server is shutting down"))
+            }
+            ErrorKind::Internal => ServiceError::Internal(e.to_string()),
         }
     }
 }

@@ -317,7 +317,7 @@ fn a_sketch_of_another_mesh_is_fitted_with_a_warning_or_refused() {
     let minimum = 0.5;
     let refused = human_perspective::api::check_fit_confidence(&[found], minimum).unwrap_err();
     assert!(
-        refused.is_bad_input() && refused.to_string().contains("below the minimum"),
+        refused.kind().is_bad_input() && refused.to_string().contains("below the minimum"),
         "{refused}"
     );
     // The right mesh passes the same minimum.

@@ -290,6 +290,10 @@ pub fn assert_problem(response: Response, status: u16, what: &str) -> String {
         .unwrap_or_else(|| panic!("{what}: no detail: {problem}"))
         .to_string();
     assert!(!detail.is_empty(), "{what}: empty detail");
+    // The framework's own phrasing never reaches a client: the detail says what is wrong.
+    for phrase in ["Failed to deserialize", "Failed to parse the request body"] {
+        assert!(!detail.contains(phrase), "{what}: framework text in the detail: {detail}");
+    }
     detail
 }
 

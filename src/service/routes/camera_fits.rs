@@ -90,8 +90,7 @@ impl FromFields for CameraFitForm {
 impl CameraFitForm {
     /// The image size and the search parameters the form asks for (422 naming the field).
     fn params(&self, max_seconds: f64) -> Result<(Option<ImageSize>, FitParams), ServiceError> {
-        let image =
-            self.image.as_deref().map(ImageSize::parse).transpose().map_err(ApiError::Camera)?;
+        let image = self.image.as_deref().map(api::parse_image_size).transpose()?;
         let projection = api::parse_projection(
             "projection",
             self.projection.as_deref().unwrap_or("perspective"),
@@ -99,7 +98,7 @@ impl CameraFitForm {
         let seed = match self.seed.as_deref().map(str::trim) {
             None => 0,
             Some(text) => text.parse::<u64>().map_err(|_| {
-                ServiceError::Invalid(format!("seed `{text}`: must be a non-negative integer"))
+                ServiceError::BadRequest(format!("seed `{text}`: must be a non-negative integer"))
             })?,
         };
         let initial = match (&self.initial_camera, &self.view_direction) {
@@ -121,7 +120,7 @@ impl CameraFitForm {
             Some(text) => {
                 let fov = super::training_jobs::parse_number("fov_y_deg", text)?;
                 if projection == ProjectionKind::Orthographic {
-                    return Err(ServiceError::Invalid(format!(
+                    return Err(ServiceError::BadRequest(format!(
                         "fov_y_deg {fov}: an orthographic camera has no field of view"
                     )));
                 }
@@ -135,8 +134,9 @@ impl CameraFitForm {
 
 /// `x,y,z`, finite and not zero.
 fn parse_direction(text: &str) -> Result<DVec3, ServiceError> {
-    let bad =
-        || ServiceError::Invalid(format!("view_direction `{text}`: must be x,y,z, not all zero"));
+    let bad = || {
+        ServiceError::BadRequest(format!("view_direction `{text}`: must be x,y,z, not all zero"))
+    };
     let parts: Vec<f64> = text
         .split(',')
         .map(|s| s.trim().parse::<f64>())
@@ -187,8 +187,7 @@ pub async fn fit_camera(
                     .map(Arc::new)
                     .map_err(ApiError::from)
             })
-            .await?
-            .map_err(cancelled_or)?
+            .await??
         }
     };
     let sketch_limits = state.config.sketch_limits();
@@ -198,18 +197,7 @@ pub async fn fit_camera(
         let sketch = parse_sketch_sniffed(&sketch_bytes, &sketch_limits)?;
         api::fit_camera(&surface, sketch, image, &params, &mut |_| {}, &flag).map(|(fit, _)| fit)
     })
-    .await?
-    .map_err(cancelled_or)?;
+    .await??;
     tracing::info!(residual = fitted.residual, seconds = fitted.seconds, "camera fitted");
     Ok(Json(CameraFitView::from(fitted.to_json())))
-}
-
-/// Only a shutdown gets a cancelled fit answered (a timed-out request's future is gone).
-fn cancelled_or(e: ApiError) -> ServiceError {
-    match e {
-        ApiError::Cancelled => ServiceError::Unavailable(
-            "the camera fit was cancelled: the server is shutting down".into(),
-        ),
-        other => ServiceError::from(other),
-    }
 }

@@ -15,7 +15,7 @@ use super::blocking::blocking;
 use super::extract::Json;
 use super::format::Format;
 use super::openapi::{BadRequest, Invalid, NotFound, TooLarge, UnsupportedMediaType};
-use super::work::{SlotWork, cancelled, prepared_mesh};
+use super::work::{SlotWork, prepared_mesh};
 use crate::api::{self, ApiError};
 use crate::io::camera::Camera;
 use crate::service::AppState;
@@ -75,22 +75,17 @@ pub async fn draw_contours(
         }
         Ok(format) => format,
     };
-    let camera = Camera::from_json(&body.camera)
-        .map_err(|e| ServiceError::Invalid(ApiError::Camera(e).to_string()))?;
+    let camera = Camera::from_json(&body.camera).map_err(ApiError::Camera)?;
     let id = MeshId::parse(body.mesh_id.trim())
         .ok_or_else(|| ServiceError::not_found::<MeshId>(body.mesh_id.clone()))?;
     let work = SlotWork::start(&state).await?;
     let surface = prepared_mesh(&state, &id, &work.slot, &work.cancel).await?;
     let (slot, cancel) = (work.slot.clone(), work.cancel.clone());
-    let drawn = blocking("contours", move || {
+    let text = blocking("contours", move || {
         let _slot = slot;
         api::analytic_drawing(&surface, &camera, format.drawing(), &cancel)
     })
-    .await?;
-    let text = drawn.map_err(|e| match e {
-        ApiError::Cancelled => cancelled(),
-        other => ServiceError::from(other),
-    })?;
+    .await??;
     Ok(([(header::CONTENT_TYPE, format.content_type())], text).into_response())
 }
 

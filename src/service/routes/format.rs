@@ -81,7 +81,7 @@ pub(super) fn parse_scale(scale: Option<f64>) -> Result<f32, ServiceError> {
 /// A drawing's SVG as a PNG picture, `scale` times its size.
 pub(super) fn picture(svg: &str, scale: f32) -> Result<Vec<u8>, ServiceError> {
     svg_to_png(svg, scale, MAX_PNG_PIXELS).map_err(|e| match e {
-        PictureError::Size { .. } => ServiceError::Invalid(format!("scale {scale}: {e}")),
+        PictureError::Size { .. } => ServiceError::BadRequest(format!("scale {scale}: {e}")),
         other => ServiceError::Internal(format!("PNG render: {other}")),
     })
 }

@@ -42,7 +42,7 @@ impl FromFields for MeshUpload {
 pub fn parse_up(text: Option<&str>) -> Result<UpAxis, ServiceError> {
     match text {
         None => Ok(UpAxis::default()),
-        Some(t) => UpAxis::parse(t).map_err(|e| ServiceError::Invalid(format!("up {e}"))),
+        Some(t) => UpAxis::parse(t).map_err(|e| ServiceError::BadRequest(format!("up {e}"))),
     }
 }
 

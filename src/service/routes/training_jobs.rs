@@ -294,8 +294,7 @@ fn training_cameras(form: &TrainingJobForm) -> Result<Vec<TrainingCamera>, Servi
 /// How the form's automatic cameras are fitted, checked now: a 4xx at submission, not a
 /// failed job later.
 fn fit_request(form: &TrainingJobForm) -> Result<CameraFitRequest, ServiceError> {
-    let image =
-        form.image.as_deref().map(ImageSize::parse).transpose().map_err(ApiError::Camera)?;
+    let image = form.image.as_deref().map(api::parse_image_size).transpose()?;
     let projection = form.projection.as_deref().unwrap_or("perspective").trim();
     api::parse_projection("projection", projection)?;
     let number = |name: &str, text: &Option<String>| {
@@ -530,9 +529,7 @@ pub async fn cancel_job(
 
 /// A form's number field: a finite decimal (422 naming the field).
 pub(super) fn parse_number(name: &str, text: &str) -> Result<f64, ServiceError> {
-    text.trim()
-        .parse::<f64>()
-        .ok()
-        .filter(|v| v.is_finite())
-        .ok_or_else(|| ServiceError::Invalid(format!("{name} `{text}`: must be a finite number")))
+    text.trim().parse::<f64>().ok().filter(|v| v.is_finite()).ok_or_else(|| {
+        ServiceError::BadRequest(format!("{name} `{text}`: must be a finite number"))
+    })
 }

@@ -5,7 +5,7 @@
 use std::sync::Arc;
 
 use super::blocking::blocking;
-use crate::api::{self, Surface, SurfaceParams};
+use crate::api::{self, ApiError, Surface, SurfaceParams};
 use crate::cancel::{CancelFlag, CancelOnDrop};
 use crate::io::mesh::{UpAxis, parse_obj};
 use crate::service::cache::{RenderableModel, RenderedOutput};
@@ -84,12 +84,6 @@ async fn mesh_still_stored(state: &AppState, id: &MeshId) -> Result<bool, Servic
     Ok(stored)
 }
 
-/// The answer of drawing work that stopped at its cancellation flag: only a shutdown gets
-/// here (a timed-out request's future is gone, nobody reads its answer).
-pub(super) fn cancelled() -> ServiceError {
-    ServiceError::Unavailable("the render was cancelled: the server is shutting down".into())
-}
-
 /// The model from the cache, or loaded from the store (and cached) under the render slot.
 pub(super) async fn loaded_model(
     state: &AppState,
@@ -155,7 +149,7 @@ pub(super) async fn prepared_mesh(
         // Cancelled: a timed-out request answers nobody; a shutdown answers 503, as `draw`.
         Surface::prepare(mesh, SurfaceParams::default(), &cancel)
             .map(Arc::new)
-            .map_err(|_| cancelled())
+            .map_err(|_| ServiceError::from(ApiError::Cancelled))
     })
     .await??;
     state.cache.put_mesh(id, surface.clone());

@@ -18,8 +18,8 @@ use super::negotiation::{body_response, client_has, with_validator};
 use super::openapi::{
     BadRequest, Invalid, NotFound, NotModified, TooLarge, UnsupportedMediaType, body,
 };
-use super::work::{Slot, SlotWork, cancelled, loaded_model, prepared_mesh, still_stored};
-use crate::api::{self, ApiError, Surface, ViewRequest};
+use super::work::{Slot, SlotWork, loaded_model, prepared_mesh, still_stored};
+use crate::api::{self, Surface, ViewRequest};
 use crate::cancel::CancelFlag;
 use crate::service::AppState;
 use crate::service::cache::{RenderableModel, RenderedOutput};
@@ -153,7 +153,7 @@ async fn render(
     } else {
         let (format, views, elevation_deg) = (spec.format, spec.views.clone(), spec.elevation_deg);
         let mesh = spec.mesh_id.clone();
-        let drawn = draw(state, &id, model, surface, spec, slot.clone(), cancel.clone()).await?;
+        let drawn = draw(state, model, surface, spec, slot.clone(), cancel.clone()).await?;
         let (content_type, body) = match views {
             Views::One(_) => (format.content_type(), drawn.into_iter().next().unwrap_or_default()),
             Views::Turntable(azimuths) => {
@@ -182,7 +182,6 @@ async fn render(
 /// the drawing stops: each view's body (SVG or JSON text, or a PNG picture of the SVG).
 async fn draw(
     state: &AppState,
-    id: &ModelId,
     model: Arc<RenderableModel>,
     surface: Arc<Surface>,
     spec: RenderSpec,
@@ -190,14 +189,13 @@ async fn draw(
     cancel: CancelFlag,
 ) -> Result<Vec<Vec<u8>>, ServiceError> {
     let torch_threads = state.config.torch_threads;
-    let id = id.clone();
     blocking("render", move || {
         let _slot = slot;
         if torch_threads > 0 {
             // Per thread under OpenMP; the blocking pool's threads start with the default.
             tch::set_num_threads(torch_threads as i32);
         }
-        let layers = api::parse_layers(&spec.layers_text).map_err(|e| render_error(&id, e))?;
+        let layers = api::parse_layers(&spec.layers_text)?;
         let camera = spec.camera.as_ref().unwrap_or(&model.training_camera);
         // The training sketch lives in the training camera's image: only drawn there.
         let sketch = model.sketch.as_ref().filter(|s| s.image == Some(camera.image));
@@ -227,8 +225,7 @@ async fn draw(
                         normalization,
                     )
                 },
-            )
-            .map_err(|e| render_error(&id, e))?;
+            )?;
             bodies.push(match spec.format {
                 Format::Png => picture(&text, spec.scale)?,
                 Format::Svg | Format::Json => text.into_bytes(),
@@ -237,16 +234,4 @@ async fn draw(
         Ok(bodies)
     })
     .await?
-}
-
-/// A render's library error as the service answers it.
-fn render_error(id: &ModelId, e: ApiError) -> ServiceError {
-    match e {
-        ApiError::NoSketch => ServiceError::Invalid(format!(
-            "layers: model `{id}` has no sketch for this view (only models trained here, in \
-             their training camera)"
-        )),
-        ApiError::Cancelled => cancelled(),
-        other => ServiceError::from(other),
-    }
 }

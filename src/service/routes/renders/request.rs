@@ -150,13 +150,10 @@ impl RenderSpec {
     }
 
     fn new(q: RenderQuery, camera: Option<serde_json::Value>) -> Result<Self, ServiceError> {
-        let bad = |e: ApiError| ServiceError::BadRequest(e.to_string());
-        let azimuth_deg =
-            api::check_angle("azimuth_deg", q.azimuth_deg.unwrap_or(0.0)).map_err(bad)?;
-        let elevation_deg =
-            api::check_angle("elevation_deg", q.elevation_deg.unwrap_or(0.0)).map_err(bad)?;
+        let azimuth_deg = api::check_angle("azimuth_deg", q.azimuth_deg.unwrap_or(0.0))?;
+        let elevation_deg = api::check_angle("elevation_deg", q.elevation_deg.unwrap_or(0.0))?;
         let layers_text = q.layers.unwrap_or_else(|| "deviated".into());
-        api::parse_layers(&layers_text).map_err(bad)?;
+        api::parse_layers(&layers_text)?;
         let format = Format::parse(q.format.as_deref())?;
         let scale = parse_scale(q.scale)?;
         let mesh_id = q
@@ -167,15 +164,9 @@ impl RenderSpec {
             q.placement.as_deref(),
             q.turn_deg.as_deref(),
             ["placement", "turn_deg"],
-        )
-        .map_err(bad)?;
+        )?;
         let camera_key = camera.as_ref().map(|c| c.to_string()).unwrap_or_default();
-        let camera = camera
-            .map(|c| {
-                Camera::from_json(&c)
-                    .map_err(|e| ServiceError::Invalid(ApiError::Camera(e).to_string()))
-            })
-            .transpose()?;
+        let camera = camera.map(|c| Camera::from_json(&c).map_err(ApiError::Camera)).transpose()?;
         Ok(Self {
             camera,
             camera_key,
@@ -244,14 +235,11 @@ pub struct TurntableQuery {
 }
 
 impl TurntableQuery {
-    /// The azimuths `from, from + step, …` up to `to`, checked (400; more than
-    /// [`MAX_TURNTABLE_VIEWS`]: 422 naming the count).
+    /// The azimuths `from, from + step, …` up to `to`, checked (400, naming the count when
+    /// it is more than [`MAX_TURNTABLE_VIEWS`]).
     fn azimuths(&self) -> Result<Vec<f64>, ServiceError> {
-        let bad = |e: ApiError| ServiceError::BadRequest(e.to_string());
-        let from = api::check_angle("azimuth_from_deg", self.azimuth_from_deg.unwrap_or(-60.0))
-            .map_err(bad)?;
-        let to =
-            api::check_angle("azimuth_to_deg", self.azimuth_to_deg.unwrap_or(60.0)).map_err(bad)?;
+        let from = api::check_angle("azimuth_from_deg", self.azimuth_from_deg.unwrap_or(-60.0))?;
+        let to = api::check_angle("azimuth_to_deg", self.azimuth_to_deg.unwrap_or(60.0))?;
         let step = self.azimuth_step_deg.unwrap_or(15.0);
         if !(step.is_finite() && step > 0.0) {
             return Err(ServiceError::BadRequest(format!(
@@ -266,7 +254,7 @@ impl TurntableQuery {
         // The last step may fall a rounding error short of `to`: it is drawn.
         let count = ((to - from) / step + 1e-9).floor() + 1.0;
         if count > MAX_TURNTABLE_VIEWS as f64 {
-            return Err(ServiceError::Invalid(format!(
+            return Err(ServiceError::BadRequest(format!(
                 "azimuth_step_deg {step} from {from} to {to} makes {count} views: at most \
                  {MAX_TURNTABLE_VIEWS}"
             )));
