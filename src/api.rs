@@ -803,30 +803,52 @@ pub fn training_cost_floor(config: &TrainConfig) -> TrainingCost {
     estimate_training_cost(config, 0)
 }
 
-/// [`training_cost`] of a mesh given as OBJ bytes (parsed against `mesh_limits` and
-/// prepared here), for callers that hold only the bytes (a job submission). A camera still
-/// to be fitted (`None`) is estimated by a view framing the mesh in `image`: the fitted one
-/// frames it too, so its contour samples are of that order.
-pub fn training_cost_of_obj(
-    mesh_obj: &[u8],
-    mesh_limits: &MeshLimits,
-    camera: Option<&Camera>,
-    image: ImageSize,
-    views: usize,
-    fitted: bool,
+/// What a training job will train on, for its cost before it is queued: the mesh as OBJ
+/// bytes (parsed against `mesh_limits` and prepared here), the first view's camera when it
+/// is given (`None`: still to be fitted), the sketches' image, how many views and whether
+/// any camera is fitted.
+pub struct JobCostInput<'a> {
+    /// The mesh, OBJ.
+    pub mesh_obj: &'a [u8],
+    /// What the mesh is parsed against.
+    pub mesh_limits: &'a MeshLimits,
+    /// The first view's camera, when it is given.
+    pub camera: Option<&'a Camera>,
+    /// The first sketch's image.
+    pub image: ImageSize,
+    /// The number of views (sketches).
+    pub views: usize,
+    /// Whether any view's camera is fitted.
+    pub fitted: bool,
+}
+
+/// A training job's estimated work checked against `budget` (issue 11): its cost, or
+/// [`ApiError::TrainingBudget`] with the estimate, naming the fields that drive it. The
+/// bound without the mesh ([`training_cost_floor`]) is checked first, so a hopeless
+/// configuration costs no mesh preparation; then the training view's contour samples are
+/// counted. A camera still to be fitted is estimated by a view framing the mesh in the
+/// image: the fitted one frames it too, so its contour samples are of that order.
+pub fn check_job_cost(
+    job: &JobCostInput,
     config: &TrainConfig,
+    budget: &TrainingBudget,
 ) -> Result<TrainingCost, ApiError> {
-    let mesh = parse_obj(mesh_obj, mesh_limits)?;
+    check_training_cost(config, &training_cost_floor(config), budget)?;
+    let mesh = parse_obj(job.mesh_obj, job.mesh_limits)?;
     let framed;
-    let camera = match camera {
+    let camera = match job.camera {
         Some(camera) => camera,
         None => {
             let (center, radius) = mesh.bounding_sphere();
-            framed = Camera::framing(image, center, radius, glam::DVec3::new(0.6, 0.4, 1.0), 35.0)?;
+            let from = glam::DVec3::new(0.6, 0.4, 1.0);
+            framed = Camera::framing(job.image, center, radius, from, 35.0)?;
             &framed
         }
     };
-    training_cost(&Surface::new(mesh, SurfaceParams::default()), camera, views, fitted, config)
+    let surface = Surface::new(mesh, SurfaceParams::default());
+    let cost = training_cost(&surface, camera, job.views, job.fitted, config)?;
+    check_training_cost(config, &cost, budget)?;
+    Ok(cost)
 }
 
 /// [`ApiError::TrainingBudget`] when `cost` is over `budget`, naming the fields of

@@ -16,7 +16,7 @@ use super::blocking::blocking;
 use super::extract::{Fields, Form, FromFields, Id, MeshField, Query, paging};
 use super::meshes::{check_mesh, check_stored_up, parse_up};
 use super::openapi::{BadRequest, Invalid, NotFound, TooLarge, UnsupportedMediaType};
-use crate::api::{self, ApiError, CameraFitRequest, TrainingCamera};
+use crate::api::{self, ApiError, CameraFitRequest, JobCostInput, TrainingCamera};
 use crate::io::camera::{Camera, ImageSize};
 use crate::io::sketch::parse_sketch_sniffed;
 use crate::service::error::ServiceError;
@@ -176,53 +176,42 @@ pub async fn create_job(
         MeshField::Stored(given) => (existing_mesh(&state, &given).await?, None),
     };
     // The work this job will cause, against the server's budget (issue 11): a 422 with the
-    // estimate, naming the fields that drive it. The estimate without the mesh is a lower
-    // bound, checked first so a hopeless configuration costs no mesh preparation; then the
-    // training view's contour samples are counted (preparation is render work: a slot).
-    {
-        let train_config = api::parse_train_config(config.as_bytes())?;
-        let budget = state.config.training_budget();
-        let floor = api::training_cost_floor(&train_config);
-        api::check_training_cost(&train_config, &floor, &budget)?;
-        let obj: Bytes = match &upload {
-            Some((obj, _, _)) => obj.clone(),
-            None => {
-                state.store.mesh_obj(mesh_id.as_str()).await?.map(|m| Bytes::from(m.0)).ok_or_else(
-                    || ServiceError::Invalid(format!("mesh_id `{mesh_id}`: no such mesh")),
-                )?
-            }
+    // estimate. Preparing the mesh for it is render work: under a slot.
+    let train_config = api::parse_train_config(config.as_bytes())?;
+    let obj: Bytes = match &upload {
+        Some((obj, _, _)) => obj.clone(),
+        None => {
+            state.store.mesh_obj(mesh_id.as_str()).await?.map(|m| Bytes::from(m.0)).ok_or_else(
+                || ServiceError::Invalid(format!("mesh_id `{mesh_id}`: no such mesh")),
+            )?
+        }
+    };
+    let slot = state
+        .render_slots
+        .acquire()
+        .await
+        .map_err(|_| ServiceError::Unavailable("the server is shutting down".into()))?;
+    let (limits, budget) = (state.config.mesh_limits(), state.config.training_budget());
+    let camera_given = match &camera {
+        TrainingCamera::Given(c) => Some(c.as_ref().clone()),
+        TrainingCamera::Fitted(_) => None,
+    };
+    let (views, fitted) =
+        (cameras.len(), cameras.iter().any(|c| matches!(c, TrainingCamera::Fitted(_))));
+    let cost = blocking("training cost", move || {
+        let job = JobCostInput {
+            mesh_obj: &obj,
+            mesh_limits: &limits,
+            camera: camera_given.as_ref(),
+            image,
+            views,
+            fitted,
         };
-        let slot = state
-            .render_slots
-            .acquire()
-            .await
-            .map_err(|_| ServiceError::Unavailable("the server is shutting down".into()))?;
-        let limits = state.config.mesh_limits();
-        let camera = camera.clone();
-        let views = cameras.len();
-        let fitted = cameras.iter().any(|c| matches!(c, TrainingCamera::Fitted(_)));
-        let estimated = blocking("training cost", move || {
-            let given = match &camera {
-                TrainingCamera::Given(c) => Some(c.as_ref()),
-                TrainingCamera::Fitted(_) => None,
-            };
-            let cost = api::training_cost_of_obj(
-                &obj,
-                &limits,
-                given,
-                image,
-                views,
-                fitted,
-                &train_config,
-            );
-            (cost, train_config)
-        })
-        .await?;
-        drop(slot);
-        let (cost, train_config) = (estimated.0?, estimated.1);
-        api::check_training_cost(&train_config, &cost, &budget)?;
-        tracing::info!(cost = %cost.summary(), "training job accepted");
-    }
+        api::check_job_cost(&job, &train_config, &budget)
+    })
+    .await??;
+    drop(slot);
+    tracing::info!(cost = %cost.summary(), "training job accepted");
     let id = JobId::new_random();
     let other_views: Vec<(&[u8], String)> = form
         .sketch
