@@ -118,20 +118,25 @@ pub enum LeaseCheck {
     Lost,
 }
 
-/// Where a running job's training is, as its worker reports it.
-#[derive(Debug, Clone, Default, PartialEq)]
+/// Where a running job's training is, as its worker process reports it (a `progress` line
+/// of its stdout, `worker::child::Event`), the lease renewal stores it and the job's view
+/// reads it back: one shape from the training to the client.
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Progress {
     /// The stage's name.
     pub stage: String,
     /// The whole job's progress, 0–1.
     pub fraction: f64,
-    /// The total loss of the last iteration (not finite: stored as null).
-    pub loss: f64,
+    /// The total loss of the last iteration (None when it is not finite: stored as null).
+    pub loss: Option<f64>,
     /// The stage's iteration, from 1 (None while the camera is fitted).
+    #[serde(default)]
     pub iteration: Option<usize>,
     /// Iterations the stage has.
+    #[serde(default)]
     pub iterations: Option<usize>,
-    /// The iteration's loss terms.
+    /// The iteration's loss terms, unweighted.
+    #[serde(default)]
     pub loss_terms: Option<LossTermsView>,
 }
 
@@ -426,7 +431,7 @@ impl Store {
                     .bind(lease_secs)
                     .bind(&p.stage)
                     .bind(p.fraction)
-                    .bind(if p.loss.is_finite() { Some(p.loss) } else { None })
+                    .bind(p.loss.filter(|loss| loss.is_finite()))
                     .bind(count(p.iteration))
                     .bind(count(p.iterations))
                     .bind(terms)

@@ -22,7 +22,7 @@ use crate::cancel::CancelFlag;
 use crate::io::camera::ProjectionKind;
 use crate::io::mesh::{MeshLimits, UpAxis, parse_obj};
 use crate::io::sketch::{SketchLimits, parse_sketch_sniffed};
-use crate::service::resources::LossTermsView;
+use crate::service::store::Progress;
 
 /// The run's settings (JSON), written by the server.
 pub(super) const SETTINGS_FILE: &str = "settings.json";
@@ -86,25 +86,9 @@ pub(super) struct Settings {
 #[derive(Debug, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "event", rename_all = "snake_case")]
 pub(super) enum Event {
-    /// Training progress: the stage, the job's 0–1 fraction, the loss (null: not finite),
-    /// the stage's iteration and the loss terms (absent while the camera is fitted).
-    Progress {
-        /// The stage's name.
-        stage: String,
-        /// The whole job's progress, 0–1.
-        fraction: f64,
-        /// The total loss of the last iteration.
-        loss: Option<f64>,
-        /// The stage's iteration, from 1.
-        #[serde(default)]
-        iteration: Option<usize>,
-        /// Iterations the stage has.
-        #[serde(default)]
-        iterations: Option<usize>,
-        /// The last iteration's loss terms, unweighted.
-        #[serde(default)]
-        loss_terms: Option<LossTermsView>,
-    },
+    /// Training progress (its fields flattened into the line: `{"event": "progress",
+    /// "stage": …}`).
+    Progress(Progress),
     /// Trained: the output files are in the directory.
     Trained,
     /// The job cannot succeed, for this reason (bad stored input, a training error).
@@ -290,14 +274,11 @@ fn train(
                 }
                 if last_report.is_none_or(|t| t.elapsed() >= PROGRESS_EVERY) {
                     last_report = Some(Instant::now());
-                    let event = Event::Progress {
+                    let event = Event::Progress(Progress {
                         stage: FITTING_STAGE.into(),
                         fraction: FIT_SHARE * fraction,
-                        loss: None,
-                        iteration: None,
-                        iterations: None,
-                        loss_terms: None,
-                    };
+                        ..Progress::default()
+                    });
                     if !emit(&event) {
                         cancel.cancel();
                     }
@@ -324,7 +305,7 @@ fn train(
         if new_stage || last_report.is_none_or(|t| t.elapsed() >= PROGRESS_EVERY) {
             last_report = Some(Instant::now());
             let loss = p.loss.total;
-            let event = Event::Progress {
+            let event = Event::Progress(Progress {
                 stage: p.stage.to_string(),
                 fraction: fit_share
                     + (1.0 - fit_share) * ((offset + p.iteration) as f64 / total).min(0.99),
@@ -332,7 +313,7 @@ fn train(
                 iteration: Some(p.iteration),
                 iterations: Some(p.iterations),
                 loss_terms: Some(p.loss.into()),
-            };
+            });
             if !emit(&event) {
                 stop.store(true, Ordering::SeqCst);
             }
@@ -342,4 +323,40 @@ fn train(
     let metadata = serde_json::to_vec(&output.trained.metadata)?;
     let sketch = views.first().map(|(_, s, _)| s.to_json().to_string()).unwrap_or_default();
     Ok(Output { hpm: output.hpm, metadata, sketch: sketch.into_bytes() })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::service::resources::LossTermsView;
+
+    /// The progress line's shape is the run directory protocol: a fitting line without
+    /// iterations, a training line with them, and a loss that was not finite (null).
+    #[test]
+    fn progress_lines_keep_their_shape() {
+        let fitting =
+            r#"{"event":"progress","stage":"fitting_camera","fraction":0.05,"loss":null}"#;
+        let parsed: Event = serde_json::from_str(fitting).unwrap();
+        let expected =
+            Progress { stage: FITTING_STAGE.into(), fraction: 0.05, ..Progress::default() };
+        assert_eq!(parsed, Event::Progress(expected));
+        let training = Event::Progress(Progress {
+            stage: "initial".into(),
+            fraction: 0.5,
+            loss: Some(0.25),
+            iteration: Some(3),
+            iterations: Some(10),
+            loss_terms: Some(LossTermsView { data: Some(0.5), ..LossTermsView::default() }),
+        });
+        let line = serde_json::to_string(&training).unwrap();
+        assert!(
+            line.starts_with(r#"{"event":"progress","stage":"initial","fraction":0.5,"#),
+            "{line}"
+        );
+        assert!(
+            line.contains(r#""iteration":3,"iterations":10,"loss_terms":{"data":0.5,"#),
+            "{line}"
+        );
+        assert_eq!(serde_json::from_str::<Event>(&line).unwrap(), training);
+    }
 }

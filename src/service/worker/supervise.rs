@@ -14,7 +14,7 @@ use tokio::sync::oneshot;
 use super::child::{self, Event, Settings};
 use super::{Snapshot, StopFlags, Trained};
 use crate::service::AppState;
-use crate::service::store::{self, ClaimedJob};
+use crate::service::store::ClaimedJob;
 
 /// How often the supervisor looks at its worker process (exit, stop requests, limits).
 const SUPERVISE_INTERVAL: Duration = Duration::from_millis(100);
@@ -349,23 +349,9 @@ fn read_events(
         for line in BufReader::new(out).lines() {
             let Ok(line) = line else { break };
             match serde_json::from_str::<Event>(&line) {
-                Ok(Event::Progress {
-                    stage,
-                    fraction,
-                    loss,
-                    iteration,
-                    iterations,
-                    loss_terms,
-                }) => {
+                Ok(Event::Progress(progress)) => {
                     if let Ok(mut s) = snapshot.lock() {
-                        s.progress = store::Progress {
-                            stage,
-                            fraction,
-                            loss: loss.unwrap_or(f64::NAN),
-                            iteration,
-                            iterations,
-                            loss_terms,
-                        };
+                        s.progress = progress;
                         s.version += 1;
                     }
                 }
