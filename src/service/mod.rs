@@ -31,7 +31,7 @@ use tokio::sync::{Notify, Semaphore};
 
 use crate::cancel::CancelFlag;
 
-pub use config::{Role, ServiceConfig, defaults};
+pub use config::{ConfigError, LogFormat, Role, ServeArgs, ServiceConfig, defaults};
 
 /// Why a server did not start, or stopped with an error.
 #[derive(Debug, thiserror::Error)]
@@ -159,17 +159,7 @@ impl AppState {
 /// Starts the server and runs until SIGTERM or Ctrl-C. Prints the address it listens on
 /// (and where its API description is) on stdout once it accepts connections.
 pub async fn serve(config: ServiceConfig) -> Result<(), StartError> {
-    if config.workers == 0 || config.render_concurrency == 0 || config.max_connections == 0 {
-        return Err(StartError::Config(
-            "--workers, --render-concurrency and --max-connections must be at least 1".into(),
-        ));
-    }
-    if config.job_lease < Duration::from_secs(2) {
-        return Err(StartError::Config(format!(
-            "--job-lease-secs {}: must be at least 2 (the lease is renewed every second)",
-            config.job_lease.as_secs()
-        )));
-    }
+    config.check().map_err(|e| StartError::Config(e.to_string()))?;
     std::fs::create_dir_all(&config.data_dir).map_err(|source| StartError::DataDir {
         path: config.data_dir.display().to_string(),
         source,

@@ -2,8 +2,12 @@
 //! lives: [`ServiceConfig::default`] and the `serve` command's flags (and so its `--help`)
 //! both read it.
 
+mod flags;
+
 use std::path::PathBuf;
 use std::time::Duration;
+
+pub use self::flags::{LogFormat, ServeArgs};
 
 use crate::api::TrainingBudget;
 use crate::io::mesh::MeshLimits;
@@ -115,7 +119,8 @@ impl Role {
     }
 }
 
-/// Everything that configures a server (CLI flags / `HP_*` env, see `cli::ServeArgs`).
+/// Everything that configures a server (CLI flags / `HP_*` env: [`ServeArgs`], converted by
+/// `TryFrom`, which checks it).
 #[derive(Debug, Clone)]
 pub struct ServiceConfig {
     /// Address to listen on; port 0 picks a free one.
@@ -229,7 +234,39 @@ impl Default for ServiceConfig {
     }
 }
 
+/// A configuration value out of range, named by its flag.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct ConfigError(String);
+
 impl ServiceConfig {
+    /// Every value a server cannot start with, named by its flag: the one place they are
+    /// checked (the flags' conversion and `serve` both call it).
+    pub fn check(&self) -> Result<(), ConfigError> {
+        let bad = |message: String| Err(ConfigError(message));
+        if !(self.max_training_seconds > 0.0) {
+            return bad(format!(
+                "--max-training-seconds {}: must be a positive number",
+                self.max_training_seconds
+            ));
+        }
+        if self.max_attempts < 1 {
+            return bad(format!("--max-attempts {}: must be at least 1", self.max_attempts));
+        }
+        if self.workers == 0 || self.render_concurrency == 0 || self.max_connections == 0 {
+            return bad(
+                "--workers, --render-concurrency and --max-connections must be at least 1".into()
+            );
+        }
+        if self.job_lease < Duration::from_secs(2) {
+            return bad(format!(
+                "--job-lease-secs {}: must be at least 2 (the lease is renewed every second)",
+                self.job_lease.as_secs()
+            ));
+        }
+        Ok(())
+    }
+
     /// The limits uploaded and stored meshes are parsed with.
     pub fn mesh_limits(&self) -> MeshLimits {
         MeshLimits { max_bytes: self.max_mesh_bytes, max_faces: self.max_mesh_faces }
