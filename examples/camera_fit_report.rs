@@ -435,10 +435,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 }
                 let (t_true, n_true, o_true, _) =
                     end_to_end(&surface, &true_views, &truth, &field, seed, CameraFreedom::Given)?;
-                let freedom = if refine_fitted {
-                    CameraFreedom::of_fit(Some(fit))
-                } else {
-                    CameraFreedom::Given
+                // The views' fits share one lens, so the first one's freedom is every one's.
+                let fitted: Vec<_> = fits.iter().take(fitted_views.len()).map(Some).collect();
+                let freedom = match CameraFreedom::of_fits(&fitted).first() {
+                    Some(&freedom) if refine_fitted => freedom,
+                    _ => CameraFreedom::Given,
                 };
                 let (t_fit, n_fit, o_fit, trained_camera) =
                     end_to_end(&surface, &fitted_views, &truth, &field, seed, freedom)?;

@@ -928,14 +928,16 @@ pub fn train_model(
     progress: &mut dyn FnMut(&Progress) -> ControlFlow<()>,
 ) -> Result<TrainOutput, ApiError> {
     let mesh_sha = sha256_hex(mesh_obj);
+    let fits: Vec<Option<&CameraFit>> = views.iter().map(|v| v.fit).collect();
     let pairs: Vec<PairInput> = views
         .iter()
-        .map(|v| PairInput {
+        .zip(CameraFreedom::of_fits(&fits))
+        .map(|(v, camera_freedom)| PairInput {
             surface,
             mesh_id: &mesh_sha,
             camera: v.camera,
             sketch: v.sketch,
-            camera_freedom: CameraFreedom::of_fit(v.fit),
+            camera_freedom,
         })
         .collect();
     let mut trained = train_from_pairs(&pairs, config, &regularize_with_kept_ranges, progress)?;

@@ -30,13 +30,14 @@ pub enum CameraFreedom {
     Given,
     /// Its pose (a fitted camera whose field of view was given, or orthographic).
     Pose,
-    /// Its pose and its field of view (a perspective camera fitted with the field of view
-    /// free), the field of view kept inside `interval_deg`, the fields of view that fit the
-    /// sketch as well: the refinement chooses among the lenses the drawing allows, it does
-    /// not leave them (where the sketches barely constrain the lens, the smooth `D` found
-    /// it cheaper elsewhere: unbounded, two of nine tuning cases ended 63% and 89% off the
-    /// truth). The pairs that may refine theirs share one change of it: one artist, one
-    /// lens, as the joint fit has them.
+    /// Its pose and its field of view (a perspective camera fitted jointly with others, the
+    /// field of view free: [`CameraFreedom::of_fits`]), the field of view kept inside
+    /// `interval_deg`, the fields of view that fit the sketches as well: the refinement
+    /// chooses among the lenses the drawing allows, it does not leave them (where the
+    /// sketches barely constrain the lens, the smooth `D` found it cheaper elsewhere:
+    /// unbounded, two of nine tuning cases ended 63% and 89% off the truth). The pairs that
+    /// may refine theirs share one change of it: one artist, one lens, as the joint fit has
+    /// them.
     PoseAndFov {
         /// `[low, high]`, degrees: the fit's [`FovDetermination::interval_deg`].
         ///
@@ -46,17 +47,30 @@ pub enum CameraFreedom {
 }
 
 impl CameraFreedom {
-    /// What a camera may refine given how it was found: nothing when it was given (no
-    /// `fit`), its field of view too when the fit measured it ([`CameraFit::fov`]: a
-    /// perspective fit whose field of view was free).
-    pub fn of_fit(fit: Option<&CameraFit>) -> Self {
-        match fit {
-            None => Self::Given,
-            Some(fit) => match &fit.fov {
-                Some(fov) => Self::PoseAndFov { interval_deg: fov.interval_deg },
-                None => Self::Pose,
-            },
-        }
+    /// What each of one training's cameras may refine given how it was found: nothing when
+    /// it was given (no fit), its pose when it was fitted, and its field of view too when
+    /// the fit measured it ([`CameraFit::fov`]: a perspective fit whose field of view was
+    /// free) from *several* sketches. One sketch cannot tell the field of view (a
+    /// deviation explains a wider or narrower lens as well), and refining it from one did
+    /// not help: report seeds, one sketch, ±30° +0.199 with it against +0.195 without;
+    /// two sketches 40° apart, +0.185 against +0.215 (docs/camera-fit-refinement.md).
+    pub fn of_fits(fits: &[Option<&CameraFit>]) -> Vec<Self> {
+        let intervals: Vec<Option<Option<[f64; 2]>>> =
+            fits.iter().map(|f| f.map(|f| f.fov.as_ref().map(|fov| fov.interval_deg))).collect();
+        Self::of_intervals(&intervals)
+    }
+
+    /// [`CameraFreedom::of_fits`] of each camera's fit (`None`: given) and the field of
+    /// view interval it measured (`None`: none).
+    fn of_intervals(fits: &[Option<Option<[f64; 2]>>]) -> Vec<Self> {
+        let measured = fits.iter().filter(|f| matches!(f, Some(Some(_)))).count();
+        fits.iter()
+            .map(|fit| match *fit {
+                None => Self::Given,
+                Some(Some(interval_deg)) if measured >= 2 => Self::PoseAndFov { interval_deg },
+                Some(_) => Self::Pose,
+            })
+            .collect()
     }
 
     /// Whether anything moves.
@@ -314,6 +328,18 @@ mod tests {
             CameraRefinement::new(&[(&camera, freedom)], DVec3::ZERO, 1.0, &[1], 1.0);
         tch::no_grad(|| refinement.log_zoom.copy_(&Tensor::from_slice(&[log_zoom as f32])));
         refinement.refined(&[&camera])[0].fov_y_deg().unwrap()
+    }
+
+    #[test]
+    fn a_field_of_view_is_refined_only_where_several_sketches_measured_it() {
+        let (given, pose, measured) = (None, Some(None), Some(Some([30.0, 50.0])));
+        let fov = CameraFreedom::PoseAndFov { interval_deg: [30.0, 50.0] };
+        use CameraFreedom::{Given, Pose};
+        assert_eq!(CameraFreedom::of_intervals(&[measured]), [Pose]);
+        assert_eq!(CameraFreedom::of_intervals(&[measured, measured]), [fov, fov]);
+        assert_eq!(CameraFreedom::of_intervals(&[given, measured]), [Given, Pose]);
+        assert_eq!(CameraFreedom::of_intervals(&[pose, pose]), [Pose, Pose]);
+        assert_eq!(CameraFreedom::of_fits(&[None]), [Given]);
     }
 
     #[test]

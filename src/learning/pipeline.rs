@@ -75,8 +75,9 @@ pub struct CameraRefinementConfig {
     /// Adam's initial learning rate for the cameras' motions (radians and object radii per
     /// step), on the initial stage's schedule.
     pub learning_rate: f64,
-    /// Whether the pairs whose field of view was fitted ([`CameraFreedom::PoseAndFov`])
-    /// refine it too, inside the fit's interval (one zoom shared by all of them).
+    /// Whether the pairs whose field of view may move ([`CameraFreedom::PoseAndFov`]: fitted
+    /// jointly from several sketches) refine it, inside the fit's interval (one zoom shared
+    /// by all of them); `false` refines their pose only.
     pub fov: bool,
     /// Adam's initial learning rate for the log of that zoom (the focal length's factor),
     /// on the same schedule (the zoom shares the motions' Adam, scaled by this over
@@ -86,7 +87,7 @@ pub struct CameraRefinementConfig {
 
 impl Default for CameraRefinementConfig {
     fn default() -> Self {
-        Self { enabled: true, rounds: 2, learning_rate: 2e-3, fov: false, fov_learning_rate: 5e-3 }
+        Self { enabled: true, rounds: 2, learning_rate: 2e-3, fov: true, fov_learning_rate: 5e-3 }
     }
 }
 
