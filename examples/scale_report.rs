@@ -14,7 +14,7 @@
 //!
 //! `cargo build --release && cargo run --release --example scale_report [-- JOBS CLIENTS SECONDS]`
 
-#[path = "../tests/service_common/mod.rs"]
+#[path = "../tests/service/common/mod.rs"]
 mod service_common;
 
 use std::time::{Duration, Instant};

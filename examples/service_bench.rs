@@ -9,7 +9,7 @@
 //!
 //! `cargo build --release && cargo run --release --example service_bench [-- CLIENTS SECONDS]`
 
-#[path = "../tests/service_common/mod.rs"]
+#[path = "../tests/service/common/mod.rs"]
 mod service_common;
 
 use std::sync::Arc;

@@ -7,7 +7,7 @@
 //!
 //! `cargo run --release --example training_cost`
 
-#[path = "../tests/service_common/mod.rs"]
+#[path = "../tests/service/common/mod.rs"]
 mod service_common;
 
 use std::time::Instant;

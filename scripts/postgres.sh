@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Throw-away PostgreSQL clusters for the service's scale-out tests (issue 15, the server's
-# `--database postgres://…`; tests/service_common/postgres.rs drives it). `install` and `stop`
+# `--database postgres://…`; tests/service/common/postgres.rs drives it). `install` and `stop`
 # are idempotent; root or sudo is needed only when the server binaries are missing.
 #
 #   postgres.sh install          installs Debian's `postgresql` unless an `initdb` is found

@@ -15,13 +15,10 @@ cargo test --release --all-targets "$@"
 cargo test --release --doc "$@"
 # The service's suites again, on PostgreSQL (issue 15): a throw-away cluster that
 # scripts/postgres.sh starts (installing Debian's server when it is missing) and stops, each
-# test server on a database of its own. tests/service_scale_out.rs ran on PostgreSQL above.
-service_suites=()
-for suite in tests/service_*.rs; do
-    name="$(basename "$suite" .rs)"
-    [ "$name" = service_scale_out ] || service_suites+=(--test "$name")
-done
-bash scripts/postgres.sh run -- cargo test --release "${service_suites[@]}" "$@"
+# test server on a database of its own. The scale-out suite ran on PostgreSQL above (it
+# starts its own cluster), and the browser's drive the same routes as the studio suite.
+bash scripts/postgres.sh run -- cargo test --release --test service "$@" -- \
+    --skip scale_out:: --skip studio_browser::
 # scripts/run.sh must find this build ready: the binary the tests used is the one it runs.
 stale="$(cargo build --release --message-format=json 2>/dev/null | grep -c '"fresh":false' || true)"
 if [ "$stale" != "0" ]; then

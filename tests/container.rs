@@ -7,6 +7,7 @@
 //! the root or the system's own directories — so a library directory the Dockerfile
 //! forgets fails here as the container would (exit 127).
 
+#[path = "service/common/mod.rs"]
 mod service_common;
 
 use std::io::{BufRead, BufReader};

@@ -4,6 +4,7 @@
 //! `examples/` folder and the built binary at `target/release/human-perspective`, no
 //! `out/`), with the service started on a free port and `HP_URL` pointing at it.
 
+#[path = "service/common/mod.rs"]
 mod service_common;
 
 use std::path::Path;

@@ -1,6 +1,6 @@
 //! Small hostile inputs of issue 11 (each a few hundred bytes to a few hundred KB that used
 //! to make the library do unbounded work), shared by the CLI tests (`tests/integration/`)
-//! and the server's (`tests/service_budgets.rs`, by `#[path]`).
+//! and the server's (`tests/service/budgets.rs`, by `#[path]`).
 
 #![allow(dead_code)]
 

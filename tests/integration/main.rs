@@ -2,7 +2,7 @@
 //! binary: every test binary links libtorch, and one link instead of eleven cuts a clean
 //! `cargo test --release --no-run` of these tests from ~102 s to ~71–87 s (test crates'
 //! build time 60–66 s → 18–23 s; measured on the 2-core dev machine under load). The
-//! service's tests (`tests/service_*.rs`) stay separate binaries.
+//! service's tests are one binary of their own, `tests/service/` (they start the server).
 //!
 //! Run one area with a filter: `cargo test --release --test integration learning::`.
 

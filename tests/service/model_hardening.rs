@@ -5,15 +5,13 @@
 //! cost is over the budget (`--max-training-seconds`) is a 422 with the estimate, naming
 //! the fields that drive it. After each, `/healthz` answers and the peak RSS stays bounded.
 
-#[path = "common/hostile.rs"]
-mod hostile;
-mod service_common;
+use crate::hostile;
 
+use crate::common::*;
 use hostile::model_file_bytes;
 use human_perspective::io::camera::ImageSize;
 use human_perspective::learning::model_file::ModelMetadata;
 use reqwest::blocking::multipart::Form;
-use service_common::*;
 
 /// A small model of spot whose metadata and embedded mesh `change` alters.
 fn model_file(change: impl FnOnce(&mut ModelMetadata, &mut Option<Vec<u8>>)) -> Vec<u8> {

@@ -12,14 +12,12 @@
 //! set, else one this test starts; PostgreSQL is installed when missing — the test fails,
 //! never skips, when it cannot be).
 
-mod service_common;
-
 use std::io::{BufRead, BufReader};
 use std::time::{Duration, Instant};
 
+use crate::common::postgres::admin_url;
+use crate::common::*;
 use serde_json::Value;
-use service_common::postgres::admin_url;
-use service_common::*;
 
 /// Short, so the takeover is quick to see; renewals come every second.
 const LEASE_SECS: u64 = 4;

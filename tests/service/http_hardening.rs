@@ -4,15 +4,13 @@
 //! slot, SIGTERM stops promptly while renders run, `Idempotency-Key` makes the creating
 //! POSTs safe to retry, and a model outlives the mesh it was trained on.
 
-mod service_common;
-
 use std::io::{Read, Write};
 use std::net::TcpStream;
 use std::time::{Duration, Instant};
 
+use crate::common::*;
 use reqwest::blocking::multipart::Form;
 use serde_json::Value;
-use service_common::*;
 
 /// Waits until `/metrics` shows no render slot held; panics after `timeout`.
 fn wait_renders_idle(server: &Server, timeout: Duration) -> Duration {

@@ -2,8 +2,7 @@
 //! camera gives that camera back (uploaded mesh or `mesh_id`), and bad fields are 4xx
 //! naming them.
 
-mod service_common;
-
+use crate::common::*;
 use human_perspective::cancel::CancelFlag;
 use human_perspective::geometry::contours::extract_default_contours;
 use human_perspective::geometry::fitting::pose::{Pose, Subject, rotation_angle_deg};
@@ -14,7 +13,6 @@ use human_perspective::io::mesh::{MeshLimits, parse_obj};
 use human_perspective::io::sketch::Sketch;
 use human_perspective::synth::{DeviationField, SynthParams, synthesize};
 use reqwest::blocking::multipart::Form;
-use service_common::*;
 
 /// Spot, a camera framing it in a `side`² image, and the synthetic artist's sketch of it
 /// there with no deviation (degradations on): the camera is the best one there is.

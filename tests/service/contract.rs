@@ -4,11 +4,9 @@
 //! venvs); the tests fail — they do not
 //! skip — when a tool cannot be installed or run.
 
-mod service_common;
-
 use std::process::Command;
 
-use service_common::*;
+use crate::common::*;
 
 /// Runs a `scripts/` installer; the tool's path (its last line of output).
 const CHECKS: &str = concat!(

@@ -8,20 +8,18 @@
 //! `target/studio-screenshots/`; `HP_UPDATE_SCREENSHOTS=1` also writes the README's copies in
 //! `docs/studio/`.
 
-mod service_common;
-
 use std::net::TcpListener;
 use std::os::unix::process::CommandExt as _;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
+use crate::common::*;
 use fantoccini::actions::{InputSource, MOUSE_BUTTON_LEFT, MouseActions, PointerAction};
 use fantoccini::elements::Element;
 use fantoccini::{Client, ClientBuilder, Locator};
 use image::{Rgba, RgbaImage};
 use serde_json::{Value, json};
-use service_common::*;
 
 type TestResult<T = ()> = Result<T, Box<dyn std::error::Error>>;
 

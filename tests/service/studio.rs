@@ -2,13 +2,11 @@
 //! (Server-Sent Events), the analytic contours of a stored mesh, PNG renders, turntables and
 //! model names — each against the real server over HTTP, failures included.
 
-mod service_common;
-
 use std::io::{BufRead, BufReader};
 use std::time::{Duration, Instant};
 
+use crate::common::*;
 use serde_json::Value;
-use service_common::*;
 
 /// One Server-Sent Event: its name, id and data.
 #[derive(Debug, Clone)]

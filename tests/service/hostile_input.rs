@@ -1,12 +1,10 @@
 //! Hostile and broken input: each a clean 4xx problem+json with a precise detail, nothing
 //! stored, and the server healthy afterwards. Also bearer-token auth.
 
-#[path = "common/raster.rs"]
-mod raster;
-mod service_common;
+use crate::raster;
 
+use crate::common::*;
 use reqwest::blocking::multipart::Form;
-use service_common::*;
 
 /// Posts a multipart body of `bytes` over a raw socket, reading the answer while it writes:
 /// the server answers 413 and closes before the client has sent everything, which HTTP
@@ -143,7 +141,7 @@ fn bad_input_is_a_clean_4xx() {
         }
         http.post(server.url("/v1/training-jobs")).multipart(form).send().unwrap()
     };
-    // (Without a camera the job fits one first: `service_camera_fits`.)
+    // (Without a camera the job fits one first: `camera_fits`.)
     for skip in ["mesh", "sketch"] {
         let d = assert_problem(job(&[skip], &[], &[]), 400, skip);
         assert!(d.contains(skip), "{skip}: {d}");

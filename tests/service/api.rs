@@ -4,14 +4,12 @@
 //! the HTTP details: long-polling a job, weak validators, compression, 405 with `Allow`,
 //! and the JSON request log.
 
-mod service_common;
-
 use std::io::Read;
 use std::time::{Duration, Instant};
 
+use crate::common::*;
 use human_perspective::learning::model_file::sha256_hex;
 use reqwest::blocking::multipart;
-use service_common::*;
 
 #[test]
 fn user_journey() {

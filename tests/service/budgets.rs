@@ -3,16 +3,14 @@
 //! memory stays bounded. The inputs are the ones the issue measured (30 000 duplicate faces,
 //! far SVG curves, a 0.01° camera, a ±1e6 triangle); the bounds are on status and memory.
 
-#[path = "common/hostile.rs"]
-mod hostile;
-mod service_common;
+use crate::hostile;
 
 use std::time::Duration;
 
+use crate::common::*;
 use hostile::*;
 use reqwest::blocking::multipart;
 use serde_json::{Value, json};
-use service_common::*;
 
 fn upload_mesh(server: &Server, obj: &str) -> Value {
     let form = multipart::Form::new().part("mesh", part(obj.as_bytes().to_vec(), "m.obj"));

@@ -4,11 +4,9 @@
 //! need to wait for the lease to expire; attempts incremented) and completes; after
 //! `--max-attempts` crashes it fails with a reason. The database stays intact throughout.
 
-mod service_common;
-
 use std::time::{Duration, Instant};
 
-use service_common::*;
+use crate::common::*;
 
 fn running_with_progress(job: &serde_json::Value) -> bool {
     job["status"] == "running" && job["progress"].as_f64().is_some_and(|p| p > 0.0)

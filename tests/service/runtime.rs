@@ -3,15 +3,13 @@
 //! 0 / 1 / 2; `serve --help` shows every default, and the README's configuration table
 //! agrees with it.
 
-mod service_common;
-
 use std::collections::HashMap;
 use std::net::TcpListener;
 use std::process::{Command, Output};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
+use crate::common::*;
 use human_perspective::service::ServiceConfig;
-use service_common::*;
 
 const BINARY: &str = env!("CARGO_BIN_EXE_human-perspective");
 

@@ -1,11 +1,9 @@
 //! Renders are served while a job trains (they never wait behind it), and a running job
 //! is cancelled at its next iteration by DELETE.
 
-mod service_common;
-
 use std::time::Duration;
 
-use service_common::*;
+use crate::common::*;
 
 #[test]
 fn renders_while_training_and_cancellation() {

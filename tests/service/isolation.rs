@@ -4,13 +4,11 @@
 //! re-queues it; a worker never outlives its server (kill -9). Ended jobs can be deleted,
 //! and the retention sweep deletes old ones (their models stay).
 
-mod service_common;
-
 use std::path::Path;
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-use service_common::*;
+use crate::common::*;
 
 fn running_with_progress(job: &serde_json::Value) -> bool {
     job["status"] == "running" && job["progress"].as_f64().is_some_and(|p| p > 0.0)
