@@ -147,7 +147,7 @@ pub async fn create_job(
 ) -> Result<Response, ServiceError> {
     let cameras = training_cameras(&form)?;
     let config = form.config.as_deref().unwrap_or("{}");
-    api::parse_train_config(config.as_bytes())?;
+    let train_config = api::parse_train_config(config.as_bytes())?;
     let mut images = Vec::with_capacity(cameras.len());
     for (i, (sketch, camera)) in form.sketch.iter().zip(&cameras).enumerate() {
         let checked = check_sketch(&state, sketch.clone(), camera, form.rescale_sketch).await;
@@ -177,7 +177,6 @@ pub async fn create_job(
     };
     // The work this job will cause, against the server's budget (issue 11): a 422 with the
     // estimate. Preparing the mesh for it is render work: under a slot.
-    let train_config = api::parse_train_config(config.as_bytes())?;
     let obj: Bytes = match &upload {
         Some((obj, _, _)) => obj.clone(),
         None => {
