@@ -236,7 +236,7 @@ impl CameraRefinement {
     }
 
     /// `[K, 1]` each pair's zoom: the factor of its focal length, held inside its bounds
-    /// (the gradient stops at a bound, as a projected step would).
+    /// (past a bound the gradient is zero, so a zoom that reaches one stays there).
     fn zoom_factors(&self) -> Tensor {
         let [low, high] = self.log_zoom_bounds;
         let shared = (&self.log_zoom * self.zoom_rate).clamp(low, high);
