@@ -28,6 +28,7 @@
 use std::ops::ControlFlow;
 
 use glam::{DVec2, DVec3};
+use human_perspective::cancel::CancelFlag;
 use human_perspective::geometry::contours::{Contours, extract_default_contours};
 use human_perspective::geometry::metrics::{chamfer, roughness};
 use human_perspective::geometry::surface::{Surface, SurfaceParams};
@@ -174,7 +175,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             }
             None => None,
         };
-        let junctions = find_junctions(&contours, &RegularizeParams::default());
+        let junctions =
+            find_junctions(&contours, &RegularizeParams::default(), &CancelFlag::never())?;
         let tolerance = RegularizeParams::default().junction_tolerance_px(&contours);
         for field_name in &fields {
             let field = DeviationField::preset(field_name).ok_or("unknown field")?.calibrated(

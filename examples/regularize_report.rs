@@ -6,10 +6,11 @@ mod common;
 
 use common::*;
 use glam::{DVec2, DVec3};
+use human_perspective::cancel::CancelFlag;
 use human_perspective::geometry::contours::extract_default_contours;
 use human_perspective::geometry::resample::turning_angles;
 use human_perspective::io::camera::Eye;
-use human_perspective::render::regularize::{End, RegularizeParams, regularize_detailed};
+use human_perspective::render::regularize::{End, RegularizeParams, regularize};
 use human_perspective::synth::DeviationField;
 use std::f64::consts::{PI, TAU};
 
@@ -111,7 +112,8 @@ fn measure_blend() {
                 let contours = extract_default_contours(&surface, &camera).unwrap();
                 let l = contours.spacing_px;
                 let deviated = mixed.drawing(&contours, &camera, &surface.mesh.normalization);
-                let d = regularize_detailed(&contours, &deviated, &params);
+                let d = regularize(&contours, &deviated, &params, &CancelFlag::never())
+                    .expect("never cancelled");
                 for j in &d.junctions {
                     let raw_end = if j.end == End::Start {
                         deviated[j.curve][0]

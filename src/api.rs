@@ -35,7 +35,7 @@ use crate::render::drawing::{
     RenderLayers, contours_json, contours_svg, deviated_json, deviated_svg,
 };
 use crate::render::regularize::{
-    curves_only, regularize_with_kept_ranges, regularize_with_kept_ranges_checked,
+    RegularizeParams, curves_only, regularize, regularize_with_kept_ranges,
 };
 use crate::warning::Warning;
 
@@ -469,7 +469,8 @@ pub fn render_view_with(
     cancel.check()?;
     // `render::regularize::render_deviated` with the deviation as a function, so the
     // service can hold a model's lock for the forward pass only.
-    let deviated = regularize_with_kept_ranges_checked(&contours, &bounded, cancel)?;
+    let deviated =
+        regularize(&contours, &bounded, &RegularizeParams::default(), cancel)?.kept_curves();
     cancel.check()?;
     Ok(match view.format {
         RenderFormat::Svg => {

@@ -65,7 +65,7 @@ fn defines(source: &str, name: &str) -> bool {
                 || rest.starts_with(',')
         })
     });
-    let reexport = source.lines().any(|line| line.contains("use ") && line.contains(name));
+    let reexport = use_paths(source).iter().any(|path| path.last().is_some_and(|s| s == name));
     item || field_or_variant || reexport
 }
 
@@ -234,4 +234,250 @@ fn the_front_door_check_notices_a_breach() {
     assert_eq!(front_door_breaches("use crate::{api, render::drawing};").len(), 1);
     assert!(front_door_breaches("use crate::api::{Surface, TrainConfig};").is_empty());
     assert!(front_door_breaches("// crate::learning is below").is_empty());
+}
+
+/// The module path of a library file (`src/geometry/contours/view.rs` →
+/// `geometry::contours::view`; a `mod.rs` names its folder, `lib.rs` the crate).
+fn module_of(file: &Path) -> Vec<String> {
+    let relative = file.strip_prefix(root().join("src")).unwrap_or(file).with_extension("");
+    let mut segments: Vec<String> =
+        relative.iter().map(|s| s.to_string_lossy().to_string()).collect();
+    if segments.last().is_some_and(|s| s == "mod" || s == "lib") {
+        segments.pop();
+    }
+    segments
+}
+
+/// The paths `code` names from its start: `a::b::C`, or each member of a group
+/// `a::{b::C, d::{E, F}}`, as segment lists (`self` in a group, and `*`, stand for the
+/// group's prefix itself).
+fn paths_at(code: &str) -> Vec<Vec<String>> {
+    let mut prefix = Vec::new();
+    let mut i = 0;
+    loop {
+        let length = code[i..].find(|c: char| !(c.is_ascii_alphanumeric() || c == '_'));
+        let end = i + length.unwrap_or(code.len() - i);
+        if end > i && (&code[i..end] != "self" || prefix.is_empty()) {
+            prefix.push(code[i..end].to_string());
+        }
+        i = end;
+        if !code[i..].starts_with("::") {
+            return vec![prefix];
+        }
+        i += 2;
+        if code[i..].starts_with('{') {
+            break;
+        }
+    }
+    // The group's members, split at its top-level commas.
+    let (mut depth, mut member, mut paths) = (0, i + 1, Vec::new());
+    for (j, c) in code[i..].char_indices().map(|(j, c)| (i + j, c)) {
+        match c {
+            '{' => depth += 1,
+            '}' | ',' if depth == 1 => {
+                let text = code[member..j].trim_start();
+                if !text.is_empty() {
+                    for tail in paths_at(&code[j - text.len()..]) {
+                        let tail = if tail == ["self"] { Vec::new() } else { tail };
+                        paths.push([prefix.clone(), tail].concat());
+                    }
+                }
+                if c == '}' {
+                    break;
+                }
+                member = j + 1;
+            }
+            '}' => depth -= 1,
+            _ => {}
+        }
+    }
+    paths
+}
+
+/// `source` without comments and without its `#[cfg(test)]` part (tests may reach anywhere).
+fn code_of(source: &str) -> String {
+    source
+        .lines()
+        .take_while(|line| !line.trim_start().starts_with("#[cfg(test)]"))
+        .map(|line| line.split("//").next().unwrap_or(""))
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+/// Whether position `at` of `code` starts a word that is not inside a path (`a::b`).
+fn starts_a_path(code: &str, at: usize) -> bool {
+    let before = code[..at].chars().next_back();
+    !before.is_some_and(|c| c.is_ascii_alphanumeric() || c == '_' || c == ':')
+}
+
+/// The paths of every `use` item in `source`, each group member separately.
+fn use_paths(source: &str) -> Vec<Vec<String>> {
+    let code = code_of(source);
+    code.match_indices("use ")
+        .filter(|&(at, _)| starts_a_path(&code, at))
+        .flat_map(|(at, _)| paths_at(code[at + 4..].trim_start()))
+        .collect()
+}
+
+/// The children `code` declares with `mod`.
+fn child_modules(code: &str) -> Vec<String> {
+    code.lines()
+        .filter_map(|l| l.trim().trim_start_matches("pub ").strip_prefix("mod "))
+        .map(|l| l.trim_end_matches(';').trim().to_string())
+        .collect()
+}
+
+/// The longest prefix of `path` that is a module with a file.
+fn module_prefix(path: &[String]) -> Option<Vec<String>> {
+    let names: Vec<&str> = path.iter().map(String::as_str).collect();
+    let k = (1..=names.len()).rev().find(|&k| module_file(&names[..k]).is_some())?;
+    Some(path[..k].to_vec())
+}
+
+/// The library modules that `source`, the file of `module`, refers to (through `crate::`,
+/// `super::`, `self::` or a child it declares with `mod`), each the longest prefix of the
+/// path that is a module with a file. A path into an ancestor of `module` counts as the
+/// ancestor's child it re-exports the item from, and not at all for the ancestor's own
+/// items: a folder's `mod.rs` declaring and re-exporting its files is its table of
+/// contents, not a dependency.
+fn modules_referred_to(module: &[String], source: &str) -> Vec<Vec<String>> {
+    let code = code_of(source);
+    let children = child_modules(&code);
+    let mut found = Vec::new();
+    for (at, _) in code.char_indices().filter(|&(at, _)| starts_a_path(&code, at)) {
+        let word: String =
+            code[at..].chars().take_while(|c| c.is_ascii_alphanumeric() || *c == '_').collect();
+        let known = ["crate", "self", "super"].contains(&word.as_str()) || children.contains(&word);
+        if !known || !code[at + word.len()..].starts_with("::") {
+            continue;
+        }
+        for path in paths_at(&code[at..]) {
+            let Some(target) = resolve(module, &path) else { continue };
+            let ancestor = target.len() < module.len() && module.starts_with(&target);
+            if !ancestor {
+                found.push(target);
+                continue;
+            }
+            // Through the ancestor's `pub use child::…::item`, if the item is one.
+            let full = absolute(module, &path);
+            let Some(item) = full.get(target.len()) else { continue };
+            let names: Vec<&str> = target.iter().map(String::as_str).collect();
+            let Some(file) = module_file(&names) else { continue };
+            let ancestor_source = std::fs::read_to_string(file).unwrap_or_default();
+            let from = use_paths(&ancestor_source)
+                .into_iter()
+                .filter(|p| p.last() == Some(item))
+                .find_map(|p| resolve(&target, &[vec!["self".to_string()], p].concat()));
+            found.extend(from.filter(|m| m.len() > target.len()));
+        }
+    }
+    found.retain(|m| m.as_slice() != module);
+    found.sort();
+    found.dedup();
+    found
+}
+
+/// `path` as named in `module` (starting with `crate`, `self`, `super` or a child of
+/// `module`), from the crate's root.
+fn absolute(module: &[String], path: &[String]) -> Vec<String> {
+    let mut base = module.to_vec();
+    let mut segments = path.iter().peekable();
+    if segments.next_if(|s| *s == "crate").is_some() {
+        base.clear();
+    } else if segments.next_if(|s| *s == "self").is_none() {
+        while segments.next_if(|s| *s == "super").is_some() {
+            base.pop();
+        }
+    }
+    base.extend(segments.cloned());
+    base
+}
+
+/// The module `path` (named in `module`) leads into.
+fn resolve(module: &[String], path: &[String]) -> Option<Vec<String>> {
+    module_prefix(&absolute(module, path))
+}
+
+/// Every pair of library modules that refer to each other, directly or through others
+/// (`a → b → … → a`), as `a ⇄ b` with the shortest way back.
+fn circles(graph: &std::collections::BTreeMap<Vec<String>, Vec<Vec<String>>>) -> Vec<String> {
+    let name = |m: &[String]| m.join("::");
+    let mut found = Vec::new();
+    for (from, targets) in graph {
+        for to in targets {
+            // Breadth-first from `to` back to `from`.
+            let mut previous = std::collections::BTreeMap::from([(to.clone(), to.clone())]);
+            let mut queue = std::collections::VecDeque::from([to.clone()]);
+            while let Some(at) = queue.pop_front() {
+                if at == *from {
+                    let mut way = vec![name(from)];
+                    let mut step = from.clone();
+                    while step != *to {
+                        step = previous[&step].clone();
+                        way.push(name(&step));
+                    }
+                    way.reverse();
+                    found.push(format!("{} → {}", name(from), way.join(" → ")));
+                    break;
+                }
+                for next in graph.get(&at).into_iter().flatten() {
+                    if !previous.contains_key(next) {
+                        previous.insert(next.clone(), at.clone());
+                        queue.push_back(next.clone());
+                    }
+                }
+            }
+        }
+    }
+    found
+}
+
+#[test]
+fn no_two_library_modules_depend_on_each_other() {
+    let mut files = Vec::new();
+    rust_files(&root().join("src"), &mut files);
+    let graph: std::collections::BTreeMap<Vec<String>, Vec<Vec<String>>> = files
+        .iter()
+        .map(|file| {
+            let module = module_of(file);
+            let source = std::fs::read_to_string(file).unwrap_or_default();
+            let refers = modules_referred_to(&module, &source);
+            (module, refers)
+        })
+        .collect();
+    let edges: usize = graph.values().map(Vec::len).sum();
+    assert!(edges > 200, "only {edges} references found: is the parser still reading the code?");
+    let found = circles(&graph);
+    assert!(found.is_empty(), "modules that depend on each other:\n{}", found.join("\n"));
+}
+
+#[test]
+fn the_circle_check_notices_a_circle() {
+    let path = |p: &str| p.split("::").map(String::from).collect::<Vec<_>>();
+    assert_eq!(
+        paths_at("super::{types::{A, B}, chain::Chain, self};"),
+        [
+            path("super::types::A"),
+            path("super::types::B"),
+            path("super::chain::Chain"),
+            path("super")
+        ]
+    );
+    let view = path("geometry::contours::view");
+    let refers = modules_referred_to(
+        &view,
+        "use super::chain::Chain;\nuse super::CurveKind;\nuse crate::io::{camera::Eye, mesh};\n\
+         // crate::render\n#[cfg(test)]\nmod tests { use crate::learning::X; }",
+    );
+    // `super::CurveKind` is `geometry::contours`' re-export from `types`.
+    let expected =
+        ["geometry::contours::chain", "geometry::contours::types", "io::camera", "io::mesh"];
+    assert_eq!(refers, expected.map(path));
+    let graph = std::collections::BTreeMap::from([
+        (path("a"), vec![path("b")]),
+        (path("b"), vec![path("c")]),
+        (path("c"), vec![path("a")]),
+        (path("d"), vec![path("a")]),
+    ]);
+    assert_eq!(circles(&graph).len(), 3, "{:?}", circles(&graph));
 }

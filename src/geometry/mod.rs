@@ -1,12 +1,11 @@
-//! Mesh processing and the analytic line drawing: topology and split normals
-//! ([`surface`]), visibility ([`visibility`]), contours ([`contours`]) and polyline
-//! resampling ([`resample`]); coarse meshes are Loop-subdivided first (`subdivide`). Depends only on [`crate::io`].
-pub mod cleanup;
+//! Mesh processing and the analytic line drawing: topology and split normals, coarse meshes
+//! Loop-subdivided first ([`surface`]), visibility ([`visibility`]), contours ([`contours`]),
+//! polyline resampling ([`resample`]), camera fitting ([`fitting`]). Depends only on
+//! [`crate::io`].
 pub mod contours;
 pub mod fitting;
 pub mod metrics;
 pub mod procedural;
 pub mod resample;
-mod subdivide;
 pub mod surface;
 pub mod visibility;

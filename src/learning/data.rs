@@ -9,7 +9,7 @@ use std::ops::Range;
 use glam::{DVec2, DVec3, DVec4};
 use tch::{Device, Kind, Tensor};
 
-use super::losses::{Edges, Triplets};
+use super::losses::{EPS, Edges, TermCounts, Triplets};
 use crate::geometry::contours::Contours;
 use crate::io::camera::{Camera, ImageSize};
 use crate::io::mesh::Normalization;
@@ -195,45 +195,26 @@ fn for_each_edge_and_triplet(
     }
 }
 
-/// What the data, shape and slope terms are means over: counts of a stage's whole set of
-/// pairs. A batch of some of the stage's views divides by these, not by its own counts,
-/// and scales its items up by how rarely they are drawn, so that cycling through the
-/// batches minimises the full-batch objective (an unbiased estimate of every mean).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct TermCounts {
-    /// Samples with a target (`α > 0`), at least 1: `n` of eq. 6.
-    pub matched: f64,
-    /// `avg_l` of eq. 6: the analytic drawing's mean L1 distance to the targets, image
-    /// diagonals, plus `ε`.
-    pub analytic_distance: f64,
-    /// Triplets of the shape term, at least 1.
-    pub triplets: f64,
-    /// Edges of the slope term, at least 1.
-    pub edges: f64,
-}
-
-impl TermCounts {
-    /// The counts of `pairs` (every view of a stage).
-    pub fn of(pairs: &[PairSamples]) -> Self {
-        let (mut matched, mut distance, mut triplets, mut edges) = (0usize, 0.0, 0usize, 0usize);
-        for p in pairs {
-            let d = p.image.diag_px();
-            for k in 0..p.len() {
-                if p.alpha[k] > 0.0 {
-                    matched += 1;
-                    let gap = (p.analytic_px[k] - p.target_px[k]) / d;
-                    distance += gap.x.abs() + gap.y.abs();
-                }
+/// The [`TermCounts`] of `pairs` (every view of a stage).
+pub fn term_counts(pairs: &[PairSamples]) -> TermCounts {
+    let (mut matched, mut distance, mut triplets, mut edges) = (0usize, 0.0, 0usize, 0usize);
+    for p in pairs {
+        let d = p.image.diag_px();
+        for k in 0..p.len() {
+            if p.alpha[k] > 0.0 {
+                matched += 1;
+                let gap = (p.analytic_px[k] - p.target_px[k]) / d;
+                distance += gap.x.abs() + gap.y.abs();
             }
-            for_each_edge_and_triplet(p, |_| edges += 1, |_| triplets += 1);
         }
-        let at_least_one = |n: usize| n.max(1) as f64;
-        Self {
-            matched: at_least_one(matched),
-            analytic_distance: distance / at_least_one(matched) + super::losses::EPS,
-            triplets: at_least_one(triplets),
-            edges: at_least_one(edges),
-        }
+        for_each_edge_and_triplet(p, |_| edges += 1, |_| triplets += 1);
+    }
+    let at_least_one = |n: usize| n.max(1) as f64;
+    TermCounts {
+        matched: at_least_one(matched),
+        analytic_distance: distance / at_least_one(matched) + EPS,
+        triplets: at_least_one(triplets),
+        edges: at_least_one(edges),
     }
 }
 
@@ -242,7 +223,7 @@ impl TrainingTensors {
     /// the full batch of a stage.
     pub fn new(pairs: &[PairSamples]) -> Self {
         let scaled: Vec<(&PairSamples, f64)> = pairs.iter().map(|p| (p, 1.0)).collect();
-        Self::batch(&scaled, TermCounts::of(pairs))
+        Self::batch(&scaled, term_counts(pairs))
     }
 
     /// A batch of some of a stage's pairs, each with the factor its data, shape and slope

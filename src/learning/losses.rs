@@ -5,10 +5,25 @@
 
 use tch::{Kind, Tensor};
 
-use super::data::TermCounts;
-
 /// `ε` of eq. 6.
 pub const EPS: f64 = 1e-8;
+
+/// What the data, shape and slope terms are means over: counts of a stage's whole set of
+/// pairs. A batch of some of the stage's views divides by these, not by its own counts,
+/// and scales its items up by how rarely they are drawn, so that cycling through the
+/// batches minimises the full-batch objective (an unbiased estimate of every mean).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TermCounts {
+    /// Samples with a target (`α > 0`), at least 1: `n` of eq. 6.
+    pub matched: f64,
+    /// `avg_l` of eq. 6: the analytic drawing's mean L1 distance to the targets, image
+    /// diagonals, plus `ε`.
+    pub analytic_distance: f64,
+    /// Triplets of the shape term, at least 1.
+    pub triplets: f64,
+    /// Edges of the slope term, at least 1.
+    pub edges: f64,
+}
 
 /// `L_data = (1/avg_l) · (1/n) Σ α_i ‖proj(p̂_i, D_i) − q_i‖₁`, with
 /// `avg_l = (1/n) Σ ‖p_i − q_i‖₁ + ε` (eq. 6): confidence-weighted L1 to the matched stroke

@@ -19,7 +19,7 @@ use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
 
 use super::camera_refinement::{CameraFreedom, CameraRefinement, rotation_between_deg};
-use super::data::{PairSamples, TermCounts, TrainingTensors};
+use super::data::{PairSamples, TrainingTensors, term_counts};
 use super::mlp::MlpConfig;
 use super::model::DeviationModel;
 use super::model_file::{FORMAT_VERSION, ModelMetadata};
@@ -647,7 +647,7 @@ pub fn round_batches(
     if per_batch >= augmented.len() {
         return vec![TrainingTensors::new(&pairs)];
     }
-    let counts = TermCounts::of(&pairs);
+    let counts = term_counts(&pairs);
     let mut order: Vec<&PairSamples> = augmented.iter().collect();
     order.shuffle(&mut ChaCha8Rng::seed_from_u64(stage.view_order_seed(model_seed)));
     let chunks: Vec<&[&PairSamples]> = order.chunks(per_batch).collect();

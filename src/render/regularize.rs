@@ -50,8 +50,12 @@
 //!   stays in `[l/2, 3l/2)` for uniform input). A curve whose analytic end stays within the
 //!   tolerance of the other all along the window runs along it (the overlapping rim
 //!   silhouettes of the teapot) and is never cut: its crossings are not overshoots.
-//!   [`regularize_detailed`] says which input samples survive, for callers that carry
+//!   [`Regularized::kept`] says which input samples survive, for callers that carry
 //!   `points3d` along.
+//!
+//! One entry point, [`regularize`] (parameters and a [`CancelFlag`]); [`find_junctions`]
+//! and [`count_held_junctions`] are its first stage and its measure, for the reports;
+//! [`regularize_with_kept_ranges`] is the form training's self-augmentation takes.
 
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
@@ -143,17 +147,27 @@ pub struct Regularized {
     pub junctions: Vec<Junction>,
 }
 
+impl Regularized {
+    /// `deviated` as it is: every sample kept, no junction enforced.
+    pub fn unchanged(deviated: &[Vec<DVec2>]) -> Self {
+        let kept = deviated.iter().map(|c| 0..c.len()).collect();
+        Self { curves: deviated.to_vec(), kept, junctions: Vec::new() }
+    }
+
+    /// Per curve, the surviving sample range and the regularized positions: the form renders
+    /// need to keep `points3d` aligned.
+    pub fn kept_curves(self) -> Vec<KeptCurve> {
+        self.kept.into_iter().zip(self.curves).collect()
+    }
+}
+
 type SegmentRef = GeomWithData<Line<[f64; 2]>, (usize, usize)>;
 
 /// T-junctions of the analytic drawing: ends of open curves lying within the tolerance of
 /// another curve (module docs for the choices). Segments go into an R-tree, so the cost is
 /// O(N log N) in the number of samples.
-pub fn find_junctions(contours: &Contours, params: &RegularizeParams) -> Vec<Junction> {
-    find_junctions_checked(contours, params, &CancelFlag::never()).unwrap_or_default()
-}
-
-/// [`find_junctions`], stopping with [`Cancelled`] soon after `cancel` is raised.
-pub fn find_junctions_checked(
+/// Stops with [`Cancelled`] soon after `cancel` is raised.
+pub fn find_junctions(
     contours: &Contours,
     params: &RegularizeParams,
     cancel: &CancelFlag,
@@ -285,46 +299,20 @@ pub fn count_held_junctions(
 /// the last `blend_samples` samples, then overshoots trimmed at the crossing. Curves without
 /// junctions are returned unchanged, as is everything if `deviated` does not have one array
 /// per curve; a curve whose array has the wrong length is unchanged and takes part in no
-/// junction.
+/// junction. Says which input samples survive and which junctions were enforced; stops with
+/// [`Cancelled`] soon after `cancel` is raised (a render past its timeout).
 pub fn regularize(
-    contours: &Contours,
-    deviated: &[Vec<DVec2>],
-    params: &RegularizeParams,
-) -> Vec<Vec<DVec2>> {
-    regularize_detailed(contours, deviated, params).curves
-}
-
-/// [`regularize`], also saying which input samples survive and which junctions were enforced.
-pub fn regularize_detailed(
-    contours: &Contours,
-    deviated: &[Vec<DVec2>],
-    params: &RegularizeParams,
-) -> Regularized {
-    regularize_detailed_checked(contours, deviated, params, &CancelFlag::never()).unwrap_or_else(
-        // Unreachable: nobody raises `never`'s flag. The unregularized drawing otherwise.
-        |_| Regularized {
-            curves: deviated.to_vec(),
-            kept: deviated.iter().map(|c| 0..c.len()).collect(),
-            junctions: Vec::new(),
-        },
-    )
-}
-
-/// [`regularize_detailed`], stopping with [`Cancelled`] soon after `cancel` is raised (a
-/// render past its timeout).
-pub fn regularize_detailed_checked(
     contours: &Contours,
     deviated: &[Vec<DVec2>],
     params: &RegularizeParams,
     cancel: &CancelFlag,
 ) -> Result<Regularized, Cancelled> {
-    let mut points: Vec<Vec<DVec2>> = deviated.to_vec();
-    let mut kept: Vec<Range<usize>> = points.iter().map(|c| 0..c.len()).collect();
     if deviated.len() != contours.curves.len() {
-        return Ok(Regularized { curves: points, kept, junctions: Vec::new() });
+        return Ok(Regularized::unchanged(deviated));
     }
+    let Regularized { curves: mut points, mut kept, .. } = Regularized::unchanged(deviated);
     let fits = |c: usize| deviated[c].len() == contours.curves[c].points_px.len();
-    let junctions: Vec<Junction> = find_junctions_checked(contours, params, cancel)?
+    let junctions: Vec<Junction> = find_junctions(contours, params, cancel)?
         .into_iter()
         .filter(|j| fits(j.curve) && fits(j.other))
         .collect();
@@ -617,30 +605,19 @@ pub fn render_deviated(
 /// kept ranges, defined where training first needs it (learning, below this layer).
 pub use crate::learning::pipeline::curves_only;
 
-/// Regularization with the default parameters, per curve the surviving sample range and
-/// the regularized positions: the form renders need to keep `points3d` aligned, and the
-/// one training's self-augmentation takes (`learning::pipeline::Regularizer`).
-pub fn regularize_with_kept_ranges(
-    contours: &Contours,
-    deviated: &[Vec<DVec2>],
-) -> Vec<(Range<usize>, Vec<DVec2>)> {
-    let r = regularize_detailed(contours, deviated, &RegularizeParams::default());
-    r.kept.into_iter().zip(r.curves).collect()
+/// Regularization with the default parameters, never cancelled, per curve the surviving
+/// sample range and the regularized positions: the form training's self-augmentation takes
+/// (`learning::pipeline::Regularizer`).
+pub fn regularize_with_kept_ranges(contours: &Contours, deviated: &[Vec<DVec2>]) -> Vec<KeptCurve> {
+    let defaults = RegularizeParams::default();
+    regularize(contours, deviated, &defaults, &CancelFlag::never())
+        // Unreachable: nobody raises `never`'s flag. The unregularized drawing otherwise.
+        .unwrap_or_else(|_| Regularized::unchanged(deviated))
+        .kept_curves()
 }
 
 /// One regularized curve: the range of its samples that survive and their positions.
 pub type KeptCurve = (Range<usize>, Vec<DVec2>);
-
-/// [`regularize_with_kept_ranges`], stopping with [`Cancelled`] soon after `cancel` is
-/// raised: what a render calls.
-pub fn regularize_with_kept_ranges_checked(
-    contours: &Contours,
-    deviated: &[Vec<DVec2>],
-    cancel: &CancelFlag,
-) -> Result<Vec<KeptCurve>, Cancelled> {
-    let r = regularize_detailed_checked(contours, deviated, &RegularizeParams::default(), cancel)?;
-    Ok(r.kept.into_iter().zip(r.curves).collect())
-}
 
 #[cfg(test)]
 mod tests {

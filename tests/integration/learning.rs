@@ -8,6 +8,7 @@ use std::ops::ControlFlow;
 
 use common::*;
 use glam::DVec3;
+use human_perspective::cancel::CancelFlag;
 use human_perspective::geometry::contours::{Contours, extract_default_contours};
 use human_perspective::geometry::surface::Surface;
 use human_perspective::io::camera::Camera;
@@ -167,7 +168,8 @@ fn acceptance_training_view_and_novel_views() {
         m.smoothness_ratio
     );
     let contours = extract_default_contours(&spot, &camera).unwrap();
-    let junctions = find_junctions(&contours, &RegularizeParams::default());
+    let junctions =
+        find_junctions(&contours, &RegularizeParams::default(), &CancelFlag::never()).unwrap();
     let deviated =
         curves_only(render_deviated(&trained.model, &contours, &camera, &spot.mesh.normalization));
     let held = count_held_junctions(

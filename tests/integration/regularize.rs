@@ -14,9 +14,7 @@ use human_perspective::geometry::contours::{
 use human_perspective::geometry::resample::turning_angles;
 use human_perspective::render::drawing::{ANALYTIC_ORANGE, SvgLayer, svg_document};
 use human_perspective::render::regularize::{
-    End, Junction, RegularizeParams, count_held_junctions, find_junctions, find_junctions_checked,
-    regularize, regularize_detailed, regularize_detailed_checked,
-    regularize_with_kept_ranges_checked,
+    End, Junction, RegularizeParams, Regularized, count_held_junctions, find_junctions, regularize,
 };
 use human_perspective::synth::DeviationField;
 
@@ -24,6 +22,29 @@ use human_perspective::synth::DeviationField;
 // Constructed drawings
 
 /// Sample spacing of a 1024² drawing at the default `l = 0.003·diag`, pixels.
+/// [`regularize`] never cancelled, with what it kept and enforced.
+fn detailed(
+    contours: &Contours,
+    deviated: &[Vec<DVec2>],
+    params: &RegularizeParams,
+) -> Regularized {
+    regularize(contours, deviated, params, &CancelFlag::never()).expect("never cancelled")
+}
+
+/// [`regularize`] never cancelled: the regularized curves.
+fn regularized(
+    contours: &Contours,
+    deviated: &[Vec<DVec2>],
+    params: &RegularizeParams,
+) -> Vec<Vec<DVec2>> {
+    detailed(contours, deviated, params).curves
+}
+
+/// [`find_junctions`] never cancelled.
+fn junctions_of(contours: &Contours, params: &RegularizeParams) -> Vec<Junction> {
+    find_junctions(contours, params, &CancelFlag::never()).expect("never cancelled")
+}
+
 fn spacing_px() -> f64 {
     ContourParams::default().sample_spacing_norm * SQUARE_1024.diag_px()
 }
@@ -74,7 +95,7 @@ fn t_junction() -> (Contours, usize, f64) {
 #[test]
 fn t_junction_is_found_at_its_parameter() {
     let (contours, segment, t) = t_junction();
-    let junctions = find_junctions(&contours, &RegularizeParams::default());
+    let junctions = junctions_of(&contours, &RegularizeParams::default());
     assert_eq!(junctions.len(), 1, "{junctions:?}");
     let j = junctions[0];
     assert_eq!(
@@ -93,7 +114,7 @@ fn analytic(contours: &Contours) -> Vec<Vec<DVec2>> {
 fn detached_t_junction_is_reattached_smoothly() {
     let params = RegularizeParams::default();
     let (contours, segment, t) = t_junction();
-    let junctions = find_junctions(&contours, &params);
+    let junctions = junctions_of(&contours, &params);
     let (a, b) = (&contours.curves[0].points_px, &contours.curves[1].points_px);
     // A moves 5 px left, B 5 px up and right: A's end is 4 px below B and 8 px to the left
     // of its parameter, so the correction is mostly across A.
@@ -104,7 +125,7 @@ fn detached_t_junction_is_reattached_smoothly() {
         "the deviation must break the junction"
     );
 
-    let out = regularize(&contours, &deviated, &params);
+    let out = regularized(&contours, &deviated, &params);
     assert_eq!(out.len(), 2);
     assert_eq!(out[1], deviated[1], "B has no junction of its own");
     assert_eq!(out[0].len(), deviated[0].len(), "nothing to trim");
@@ -155,7 +176,7 @@ fn overshoot_case(
     let (a, b) = (&contours.curves[0].points_px, &contours.curves[1].points_px);
     let b_shift = DVec2::new(2.0, -1.0);
     let deviated = vec![translated(a, DVec2::new(0.0, overshoot_px)), translated(b, b_shift)];
-    let out = regularize(&contours, &deviated, &RegularizeParams::default());
+    let out = regularized(&contours, &deviated, &RegularizeParams::default());
     (contours, deviated, out, 500.0 + b_shift.y)
 }
 
@@ -163,7 +184,7 @@ fn overshoot_case(
 fn overshoot_is_pulled_back_onto_the_occluder() {
     for reversed in [false, true] {
         let (contours, deviated, out, b_y) = overshoot_case(8.0, reversed);
-        let junctions = find_junctions(&contours, &RegularizeParams::default());
+        let junctions = junctions_of(&contours, &RegularizeParams::default());
         assert_eq!(junctions.len(), 1);
         assert!(deviated[0].iter().any(|p| p.y > b_y + 1.0), "the raw deviation overshoots");
         let end = if reversed { out[0][0] } else { *out[0].last().unwrap() };
@@ -190,7 +211,7 @@ fn overshoot_beyond_the_blend_is_trimmed_at_the_crossing() {
         let outside_blend =
             if reversed { deviated[0][n + 1] } else { deviated[0][deviated[0].len() - 2 - n] };
         assert!(outside_blend.y > b_y, "the case must need trimming");
-        let detailed = regularize_detailed(&contours, &deviated, &params);
+        let detailed = detailed(&contours, &deviated, &params);
         assert_eq!(detailed.curves, out);
         let kept = &detailed.kept[0];
         assert!(kept.len() < deviated[0].len(), "reversed {reversed}: nothing was trimmed");
@@ -214,7 +235,7 @@ fn overshoot_beyond_the_blend_is_trimmed_at_the_crossing() {
             }
         }
         assert_eq!(
-            count_held_junctions(&find_junctions(&contours, &params), &out, tolerance_px()),
+            count_held_junctions(&junctions_of(&contours, &params), &out, tolerance_px()),
             1
         );
     }
@@ -229,7 +250,7 @@ fn curve_running_along_another_is_not_cut() {
     let a = line(DVec2::new(400.0, 500.5), DVec2::X, 25);
     let contours = drawing(vec![open_curve(a), open_curve(b)]);
     let params = RegularizeParams::default();
-    let junctions = find_junctions(&contours, &params);
+    let junctions = junctions_of(&contours, &params);
     assert_eq!(junctions.len(), 2, "{junctions:?}");
     let dips = |k: usize| (2..=4).contains(&k.min(24 - k));
     let wobbled: Vec<DVec2> = contours.curves[0]
@@ -241,7 +262,7 @@ fn curve_running_along_another_is_not_cut() {
     let deviated = vec![wobbled, contours.curves[1].points_px.clone()];
     let sides: Vec<bool> = deviated[0].iter().map(|p| p.y > 500.0).collect();
     assert!(sides.contains(&true) && sides.contains(&false), "the deviation must cross B");
-    let detailed = regularize_detailed(&contours, &deviated, &params);
+    let detailed = detailed(&contours, &deviated, &params);
     assert_eq!(detailed.kept[0], 0..25, "A was cut");
     assert_eq!(count_held_junctions(&junctions, &detailed.curves, tolerance_px()), 2);
 }
@@ -258,7 +279,7 @@ fn nested_junctions_attach_to_final_curves() {
     let a = line(DVec2::new(450.7 - 30.0 * l, a_y), DVec2::X, 31);
     let contours = drawing(vec![open_curve(a), open_curve(b), open_curve(c)]);
     let params = RegularizeParams::default();
-    let junctions = find_junctions(&contours, &params);
+    let junctions = junctions_of(&contours, &params);
     let mut pairs: Vec<(usize, usize)> = junctions.iter().map(|j| (j.curve, j.other)).collect();
     pairs.sort();
     assert_eq!(pairs, vec![(0, 1), (1, 2)], "{junctions:?}");
@@ -269,7 +290,7 @@ fn nested_junctions_attach_to_final_curves() {
         translated(&contours.curves[2].points_px, DVec2::new(0.0, 6.0)),
     ];
     assert_eq!(count_held_junctions(&junctions, &deviated, tolerance_px()), 0);
-    let out = regularize(&contours, &deviated, &params);
+    let out = regularized(&contours, &deviated, &params);
     for j in &junctions {
         let end = match j.end {
             End::Start => out[j.curve][0],
@@ -295,7 +316,7 @@ fn corner_of_two_ends_attaches_once() {
     let b = line(DVec2::new(501.0, 500.0), DVec2::X, 21);
     let contours = drawing(vec![open_curve(a), open_curve(b)]);
     let params = RegularizeParams::default();
-    let junctions = find_junctions(&contours, &params);
+    let junctions = junctions_of(&contours, &params);
     assert_eq!(junctions.len(), 1, "{junctions:?}");
     let j = junctions[0];
     assert_eq!((j.curve, j.end, j.other, j.at_other_end), (1, End::Start, 0, true));
@@ -304,7 +325,7 @@ fn corner_of_two_ends_attaches_once() {
         translated(&contours.curves[1].points_px, DVec2::new(0.0, 6.0)),
     ];
     assert_eq!(count_held_junctions(&junctions, &deviated, tolerance_px()), 0);
-    let out = regularize(&contours, &deviated, &params);
+    let out = regularized(&contours, &deviated, &params);
     assert_eq!(out[0], deviated[0], "the lower index stays");
     assert_eq!(count_held_junctions(&junctions, &out, tolerance_px()), 1);
 }
@@ -325,16 +346,16 @@ fn degenerate_input_never_panics_and_is_left_alone() {
     curves.push(open_curve(vec![DVec2::new(512.3, 500.0)])); // a single point on B
     curves.push(closed_loop);
     let contours = drawing(curves);
-    let junctions = find_junctions(&contours, &params);
+    let junctions = junctions_of(&contours, &params);
     assert_eq!(junctions.len(), 1, "only A's end: {junctions:?}");
     let deviated: Vec<Vec<DVec2>> =
         contours.curves.iter().map(|c| translated(&c.points_px, DVec2::new(1.0, 7.0))).collect();
-    let out = regularize(&contours, &deviated, &params);
+    let out = regularized(&contours, &deviated, &params);
     assert_eq!(&out[2..], &deviated[2..]);
 
     // One array short: everything comes back unchanged.
-    assert_eq!(regularize(&contours, &deviated[..4], &params), deviated[..4].to_vec());
-    assert!(regularize(&contours, &[], &params).is_empty());
+    assert_eq!(regularized(&contours, &deviated[..4], &params), deviated[..4].to_vec());
+    assert!(regularized(&contours, &[], &params).is_empty());
     // A's array the wrong length: A is unchanged, and so is the rest.
     let mut wrong = deviated.clone();
     wrong[0].pop();
@@ -343,28 +364,28 @@ fn degenerate_input_never_panics_and_is_left_alone() {
         w[1] = translated(&contours.curves[1].points_px, DVec2::new(0.0, -9.0));
         w
     };
-    assert_eq!(regularize(&contours, &moved_b, &params), moved_b);
+    assert_eq!(regularized(&contours, &moved_b, &params), moved_b);
     // B's array the wrong length: A's junction cannot be evaluated, A is unchanged.
     let mut short_b = deviated.clone();
     short_b[1].truncate(10);
-    assert_eq!(regularize(&contours, &short_b, &params), short_b);
+    assert_eq!(regularized(&contours, &short_b, &params), short_b);
     // Non-finite deviated points do not propagate into other curves.
     let mut nan = deviated.clone();
     nan[1] = vec![DVec2::NAN; nan[1].len()];
-    let out = regularize(&contours, &nan, &params);
+    let out = regularized(&contours, &nan, &params);
     assert_eq!(out[0], nan[0], "a NaN target is skipped");
     // An empty drawing, and a drawing of one single-point curve.
-    assert!(regularize(&drawing(Vec::new()), &[], &params).is_empty());
+    assert!(regularized(&drawing(Vec::new()), &[], &params).is_empty());
     let lone = drawing(vec![open_curve(vec![DVec2::new(1.0, 2.0)])]);
-    assert!(find_junctions(&lone, &params).is_empty());
+    assert!(junctions_of(&lone, &params).is_empty());
     assert_eq!(
-        regularize(&lone, &[vec![DVec2::new(3.0, 4.0)]], &params),
+        regularized(&lone, &[vec![DVec2::new(3.0, 4.0)]], &params),
         vec![vec![DVec2::new(3.0, 4.0)]]
     );
     // A NaN inside A stays where it is and changes nothing else.
     let mut hole = deviated.clone();
     hole[0][38] = DVec2::NAN;
-    let out = regularize(&contours, &hole, &params);
+    let out = regularized(&contours, &hole, &params);
     assert!(out[0][38].is_nan() && out[0][..30] == hole[0][..30] && out[1] == hole[1]);
     // Extreme parameters (as a config file may hold) do not panic.
     for extreme in [
@@ -375,7 +396,7 @@ fn degenerate_input_never_panics_and_is_left_alone() {
         RegularizeParams { junction_tolerance_norm: f64::INFINITY, ..params },
         RegularizeParams { junction_tolerance_norm: 10.0, ..params },
     ] {
-        let out = regularize(&contours, &deviated, &extreme);
+        let out = regularized(&contours, &deviated, &extreme);
         assert_eq!(out.len(), deviated.len());
     }
     // Junctions naming curves that are not there do not hold, and do not panic.
@@ -420,9 +441,9 @@ fn real_mesh_junctions_are_broken_by_deviation_and_restored() {
             let camera = framed(&surface.mesh, SQUARE_1024, dir);
             let contours = extract_default_contours(&surface, &camera).unwrap();
             let tolerance = params.junction_tolerance_px(&contours);
-            let junctions = find_junctions(&contours, &params);
+            let junctions = junctions_of(&contours, &params);
             let deviated = field.drawing(&contours, &camera, &surface.mesh.normalization);
-            let detailed = regularize_detailed(&contours, &deviated, &params);
+            let detailed = detailed(&contours, &deviated, &params);
             assert_eq!(
                 detailed.junctions, junctions,
                 "every curve has a deviated array of its length"
@@ -575,15 +596,11 @@ fn a_raised_flag_stops_regularization_and_a_quiet_one_changes_nothing() {
         contours.curves.iter().map(|c| translated(&c.points_px, DVec2::new(3.0, -2.0))).collect();
     let params = RegularizeParams::default();
     let quiet = CancelFlag::new();
-    let checked = regularize_detailed_checked(&contours, &deviated, &params, &quiet).unwrap();
-    assert_eq!(checked.curves, regularize(&contours, &deviated, &params));
+    let checked = regularize(&contours, &deviated, &params, &quiet).unwrap();
+    assert_eq!(checked.curves, regularized(&contours, &deviated, &params));
     assert_eq!(checked.junctions.len(), 1, "the T-junction is enforced");
     let raised = CancelFlag::new();
     raised.cancel();
-    assert_eq!(
-        regularize_detailed_checked(&contours, &deviated, &params, &raised).err(),
-        Some(Cancelled)
-    );
-    assert_eq!(find_junctions_checked(&contours, &params, &raised), Err(Cancelled));
-    assert!(regularize_with_kept_ranges_checked(&contours, &deviated, &raised).is_err());
+    assert_eq!(regularize(&contours, &deviated, &params, &raised).err(), Some(Cancelled));
+    assert_eq!(find_junctions(&contours, &params, &raised), Err(Cancelled));
 }

@@ -462,7 +462,12 @@ struct OneFit {
     runner_up: Option<f64>,
 }
 
-/// [`fit_camera`] on a prepared objective.
+/// [`fit_camera`] on a prepared objective, in stages: canonical drawings of many view
+/// directions ([`canonical_views`]), every roll of each framed on the sketch by moments
+/// ([`framings_by_moments`]), the best framings refined in the plane on distance fields
+/// ([`refine_framings`]), the best distinct poses refined on the exact objective
+/// ([`refine_poses`]); then the field-of-view profile, the optional shared style, and the
+/// alternatives ([`distinct_alternatives`]).
 fn fit_one(
     objective: &Objective,
     params: &FitParams,
@@ -474,23 +479,110 @@ fn fit_one(
     let profiled = params.fits_fov() && params.fov_profile_points >= 2;
     let search_share = if profiled { PROFILE_PROGRESS_FROM } else { 1.0 };
     let mut progress = |f: f64| outer_progress(search_share * f);
-    let (image, cancel) = (objective.image, objective.cancel);
-    let diag = image.diag_px();
-    let tau = objective.tau_px;
+    let image = objective.image;
     let subject = objective.subject;
     let initial_pose = match &params.initial {
         Some(InitialView::Camera(camera)) => Pose::of_camera(camera, &subject),
         _ => None,
     };
-    let lens = match (params.projection, initial_pose.map(|p| p.lens)) {
+    let lens = starting_lens(params, initial_pose);
+
+    let views = canonical_views(objective, params, lens, initial_pose, &mut progress)?;
+    let framings = framings_by_moments(objective, &views, params, initial_pose)?;
+    progress(0.4);
+    let refined_2d = refine_framings(objective, &views, &framings, params)?;
+    let starts = distinct_starts(objective, &views, &refined_2d, initial_pose, lens, params);
+    progress(0.5);
+    let results = refine_poses(objective, &starts, params, &started, &mut progress)?;
+    let Some(&(mut best_pose, mut best_residual)) = results.first() else {
+        return Err(FitError::NoContours);
+    };
+    // How well the sketch determines the field of view; the family's best pose wins if it
+    // beats the search's.
+    let profile = if profiled {
+        let mut profile_progress = |f: f64| outer_progress(search_share + (1.0 - search_share) * f);
+        let threads = params.worker_threads();
+        let profile =
+            fov_profile(objective, &best_pose, params, &started, threads, &mut profile_progress)?;
+        if let Some((_, pose, residual)) =
+            profile.iter().min_by(|a, b| a.2.total_cmp(&b.2)).filter(|p| p.2 < best_residual)
+        {
+            (best_pose, best_residual) = (*pose, *residual);
+        }
+        profile
+    } else {
+        Vec::new()
+    };
+    // With the field of view fixed, a shared style may take the part of the deviation that
+    // the pose would otherwise absorb.
+    if params.fit_style && !params.fits_fov() {
+        let fine = [(0.3, params.max_evaluations / 4), (0.1, params.max_evaluations / 5)];
+        let bests = [best_residual.max(1e-12)];
+        let (poses, _, _) =
+            refine_with_style(&[objective], &[best_pose], &bests, &fine, params, &started)?;
+        best_pose = poses[0];
+        best_residual = objective.pose_residual(&best_pose)?;
+    }
+    let camera = best_pose.camera(image, &subject).map_err(|_| FitError::NoContours)?;
+    let alternatives = distinct_alternatives(objective, &results, best_residual, best_pose, params);
+    let runner_up = results
+        .iter()
+        .skip(1)
+        .find(|(pose, _)| rotation_angle_deg(pose.rotation, best_pose.rotation) > DISTINCT_DEG)
+        .map(|r| r.1);
+    outer_progress(1.0);
+    let fov = (!profile.is_empty()).then(|| {
+        let points: Vec<(f64, f64)> = profile.iter().map(|p| (p.0, p.2)).collect();
+        determination(&points, params.fov_tolerance)
+    });
+    let confidence = confidence(best_residual, runner_up, params.truncation_norm);
+    let warnings = fit_warnings(&best_pose, confidence, fov.as_ref(), params);
+    Ok(OneFit {
+        fit: CameraFit {
+            camera,
+            residual: best_residual,
+            confidence,
+            alternatives,
+            seconds: started.elapsed().as_secs_f64(),
+            evaluations: objective.evaluations.load(Ordering::Relaxed)
+                + objective.coarse.as_ref().map_or(0, |c| c.evaluations.load(Ordering::Relaxed)),
+            fov,
+            warnings,
+        },
+        pose: best_pose,
+        profile,
+        runner_up,
+    })
+}
+
+/// The lens the search starts with: orthographic, the initial camera's field of view
+/// (clamped to the range), or [`FitParams::initial_fov_deg`].
+fn starting_lens(params: &FitParams, initial_pose: Option<Pose>) -> Lens {
+    match (params.projection, initial_pose.map(|p| p.lens)) {
         (ProjectionKind::Orthographic, _) => Lens::Orthographic,
         (ProjectionKind::Perspective, Some(Lens::Perspective { fov_y_deg })) => Lens::Perspective {
             fov_y_deg: fov_y_deg.clamp(params.fov_range_deg[0], params.fov_range_deg[1]),
         },
         (ProjectionKind::Perspective, _) => Lens::Perspective { fov_y_deg: params.initial_fov_deg },
-    };
+    }
+}
 
-    // 1. One canonical drawing per direction.
+/// The scale, pixels per object unit, of every canonical drawing.
+fn canonical_scale(subject: &Subject) -> f64 {
+    CANONICAL_RADIUS_PX / subject.radius
+}
+
+/// Stage 1: one canonical drawing (a small square image, the object's centre in its middle)
+/// per view direction, over the sphere or within the initial view's cone; the first 40% of
+/// the progress.
+fn canonical_views(
+    objective: &Objective,
+    params: &FitParams,
+    lens: Lens,
+    initial_pose: Option<Pose>,
+    progress: &mut dyn FnMut(f64),
+) -> Result<Vec<View>, FitError> {
+    let subject = objective.subject;
     let mut rng = ChaCha8Rng::seed_from_u64(params.seed);
     let spin = random_rotation(&mut rng);
     let (axis, cone, count) = match &params.initial {
@@ -512,7 +604,6 @@ fn fit_one(
     };
     let canonical = ImageSize { width: CANONICAL_SIDE_PX, height: CANONICAL_SIDE_PX };
     let canonical_center = DVec2::splat(CANONICAL_SIDE_PX as f64 * 0.5);
-    let canonical_scale = CANONICAL_RADIUS_PX / subject.radius;
     let canonical_params = ContourParams {
         sample_spacing_norm: 2.0 / canonical.diag_px(),
         ..ContourParams::default()
@@ -522,7 +613,7 @@ fn fit_one(
         let pose = Pose {
             rotation: looking_from(from),
             center_px: canonical_center,
-            scale_px: canonical_scale,
+            scale_px: canonical_scale(&subject),
             lens,
         };
         let Ok(camera) = pose.camera(canonical, &subject) else { return Ok(None) };
@@ -553,8 +644,18 @@ fn fit_one(
     if views.is_empty() {
         return Err(FitError::NoContours);
     }
+    Ok(views)
+}
 
-    // Every roll of every view, framed by moments.
+/// Every roll of every view, framed on the sketch by the 2D moments of both drawings
+/// (within the initial view's cone when there is one), best score first.
+fn framings_by_moments(
+    objective: &Objective,
+    views: &[View],
+    params: &FitParams,
+    initial_pose: Option<Pose>,
+) -> Result<Vec<Framing>, Cancelled> {
+    let (tau, diag) = (objective.tau_px, objective.image.diag_px());
     let global_samples = evenly(&objective.samples, GLOBAL_SAMPLES);
     let (stroke_centroid, stroke_rms) = moments(&global_samples);
     let within_cone = |rotation: DQuat| match initial_pose {
@@ -563,7 +664,7 @@ fn fit_one(
     };
     let mut framings = Vec::new();
     for (vi, view) in views.iter().enumerate() {
-        cancel.check()?;
+        objective.cancel.check()?;
         let scale = stroke_rms / view.rms.max(1e-9);
         for k in 0..params.rolls {
             let roll = TAU * k as f64 / params.rolls as f64;
@@ -579,13 +680,23 @@ fn fit_one(
         }
     }
     framings.sort_by(|a, b| a.score.total_cmp(&b.score));
+    Ok(framings)
+}
 
-    // 2. The best framings refined in the plane, on the fields.
-    progress(0.4);
+/// Stage 2: the best framings refined in the plane (roll, scale, centre), on the distance
+/// fields; best score first.
+fn refine_framings(
+    objective: &Objective,
+    views: &[View],
+    framings: &[Framing],
+    params: &FitParams,
+) -> Result<Vec<Framing>, Cancelled> {
+    let (tau, diag) = (objective.tau_px, objective.image.diag_px());
+    let global_samples = evenly(&objective.samples, GLOBAL_SAMPLES);
     let roll_step = TAU / params.rolls as f64;
     let mut refined_2d: Vec<Framing> = Vec::new();
     for p in framings.iter().take(FRAMINGS_REFINED_2D) {
-        cancel.check()?;
+        objective.cancel.check()?;
         let view = &views[p.view];
         let at = |x: &[f64]| Framing {
             roll: p.roll + x[0],
@@ -600,17 +711,29 @@ fn fit_one(
         refined_2d.push(Framing { score, ..at(&x) });
     }
     refined_2d.sort_by(|a, b| a.score.total_cmp(&b.score));
+    Ok(refined_2d)
+}
 
-    // 3. The best distinct poses refined on the exact objective.
+/// The poses stage 3 starts from: the initial camera's (with the search's lens), then the
+/// refined framings' in order, each more than [`DISTINCT_DEG`] from those before, at most
+/// [`FitParams::refined`].
+fn distinct_starts(
+    objective: &Objective,
+    views: &[View],
+    refined_2d: &[Framing],
+    initial_pose: Option<Pose>,
+    lens: Lens,
+    params: &FitParams,
+) -> Vec<Pose> {
     let mut starts: Vec<Pose> = Vec::new();
     if let Some(initial) = initial_pose {
         starts.push(Pose { lens, ..initial });
     }
-    for p in &refined_2d {
+    for p in refined_2d {
         let pose = Pose {
             rotation: rolled(views[p.view].rotation, -p.roll),
             center_px: p.center,
-            scale_px: p.scale * canonical_scale,
+            scale_px: p.scale * canonical_scale(&objective.subject),
             lens,
         };
         if starts.iter().all(|s| rotation_angle_deg(s.rotation, pose.rotation) > DISTINCT_DEG) {
@@ -620,8 +743,20 @@ fn fit_one(
             break;
         }
     }
-    progress(0.5);
-    // Every start gets a coarse round; the best few distinct ones two finer rounds.
+    starts
+}
+
+/// Stage 3: every start refined on the exact objective in a coarse round (on a dense
+/// mesh's proxy), the best [`POLISHED`] distinct ones in two finer rounds; `(pose, residual)`
+/// best first, the progress from 50% to 100%.
+fn refine_poses(
+    objective: &Objective,
+    starts: &[Pose],
+    params: &FitParams,
+    started: &Instant,
+    progress: &mut dyn FnMut(f64),
+) -> Result<Vec<(Pose, f64)>, Cancelled> {
+    let threads = params.worker_threads();
     let budget = params.max_evaluations as f64;
     let coarse = [(1.0, (0.55 * budget) as usize)];
     let coarse_objective = objective.coarse.as_deref().unwrap_or(objective);
@@ -633,7 +768,7 @@ fn fit_one(
             // A dense mesh's coarse round runs on its proxy; every residual compared from here
             // on is the mesh's own.
             let (pose, residual) =
-                refine(coarse_objective, &starts[i], &coarse, params, &started, params.fits_fov())?;
+                refine(coarse_objective, &starts[i], &coarse, params, started, params.fits_fov())?;
             match objective.coarse {
                 Some(_) => objective.pose_residual(&pose).map(|r| (pose, r)),
                 None => Ok((pose, residual)),
@@ -655,43 +790,26 @@ fn fit_one(
     let finer = in_parallel(
         threads,
         polished.len(),
-        |k| refine(objective, &results[polished[k]].0, &fine, params, &started, params.fits_fov()),
+        |k| refine(objective, &results[polished[k]].0, &fine, params, started, params.fits_fov()),
         &mut |done| progress(0.85 + 0.15 * done as f64 / polished.len().max(1) as f64),
     )?;
     for (k, result) in finer.into_iter().enumerate() {
         results[polished[k]] = result;
     }
     results.sort_by(|a, b| a.1.total_cmp(&b.1));
-    let Some(&(mut best_pose, mut best_residual)) = results.first() else {
-        return Err(FitError::NoContours);
-    };
-    // How well the sketch determines the field of view; the family's best pose wins if it
-    // beats the search's.
-    let profile = if profiled {
-        let mut profile_progress = |f: f64| outer_progress(search_share + (1.0 - search_share) * f);
-        let profile =
-            fov_profile(objective, &best_pose, params, &started, threads, &mut profile_progress)?;
-        if let Some((_, pose, residual)) =
-            profile.iter().min_by(|a, b| a.2.total_cmp(&b.2)).filter(|p| p.2 < best_residual)
-        {
-            (best_pose, best_residual) = (*pose, *residual);
-        }
-        profile
-    } else {
-        Vec::new()
-    };
-    // With the field of view fixed, a shared style may take the part of the deviation that
-    // the pose would otherwise absorb.
-    if params.fit_style && !params.fits_fov() {
-        let fine = [(0.3, params.max_evaluations / 4), (0.1, params.max_evaluations / 5)];
-        let bests = [best_residual.max(1e-12)];
-        let (poses, _, _) =
-            refine_with_style(&[objective], &[best_pose], &bests, &fine, params, &started)?;
-        best_pose = poses[0];
-        best_residual = objective.pose_residual(&best_pose)?;
-    }
-    let camera_of = |pose: &Pose| pose.camera(image, &subject);
-    let camera = camera_of(&best_pose).map_err(|_| FitError::NoContours)?;
+    Ok(results)
+}
+
+/// The other poses worth showing: within [`FitParams::alternative_factor`] of the best
+/// residual, each more than [`DISTINCT_DEG`] from the best and from one another, at most
+/// [`MAX_ALTERNATIVES`].
+fn distinct_alternatives(
+    objective: &Objective,
+    results: &[(Pose, f64)],
+    best_residual: f64,
+    best_pose: Pose,
+    params: &FitParams,
+) -> Vec<FitAlternative> {
     let mut kept = vec![best_pose];
     let mut alternatives = Vec::new();
     for (pose, residual) in results.iter().skip(1) {
@@ -701,40 +819,13 @@ fn fit_one(
             break;
         }
         if kept.iter().all(|k| rotation_angle_deg(k.rotation, pose.rotation) > DISTINCT_DEG)
-            && let Ok(camera) = camera_of(pose)
+            && let Ok(camera) = pose.camera(objective.image, &objective.subject)
         {
             kept.push(*pose);
             alternatives.push(FitAlternative { camera, residual: *residual });
         }
     }
-    let runner_up = results
-        .iter()
-        .skip(1)
-        .find(|(pose, _)| rotation_angle_deg(pose.rotation, best_pose.rotation) > DISTINCT_DEG)
-        .map(|r| r.1);
-    outer_progress(1.0);
-    let fov = (!profile.is_empty()).then(|| {
-        let points: Vec<(f64, f64)> = profile.iter().map(|p| (p.0, p.2)).collect();
-        determination(&points, params.fov_tolerance)
-    });
-    let confidence = confidence(best_residual, runner_up, params.truncation_norm);
-    let warnings = fit_warnings(&best_pose, confidence, fov.as_ref(), params);
-    Ok(OneFit {
-        fit: CameraFit {
-            camera,
-            residual: best_residual,
-            confidence,
-            alternatives,
-            seconds: started.elapsed().as_secs_f64(),
-            evaluations: objective.evaluations.load(Ordering::Relaxed)
-                + objective.coarse.as_ref().map_or(0, |c| c.evaluations.load(Ordering::Relaxed)),
-            fov,
-            warnings,
-        },
-        pose: best_pose,
-        profile,
-        runner_up,
-    })
+    alternatives
 }
 
 /// Several sketches of one object fitted together ([`fit_cameras_jointly`]).

@@ -1,217 +1,31 @@
-//! A mesh prepared for line drawing: consistent orientation, edge adjacency, sharp edges,
-//! normals split at sharp edges, and a BVH for visibility. Built once per mesh and shared by
-//! every view (the service caches it); nothing here depends on the camera.
+//! Topology: faces oriented consistently, every edge once with its faces, each edge's class
+//! (smooth, sharp, boundary, non-manifold) and the normals split at the sharp ones.
 
 use glam::DVec3;
 
-use super::visibility::RayCaster;
+use super::types::{Edge, EdgeClass, SurfaceParams};
 use crate::cancel::{CancelFlag, Cancelled};
 use crate::io::mesh::Mesh;
 
-/// How an edge takes part in the drawing, independent of the view.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum EdgeClass {
-    /// Two faces, dihedral angle at most the sharp threshold: normals are shared across it.
-    Smooth,
-    /// Two faces meeting at more than the sharp threshold: a crease.
-    Sharp,
-    /// One face: a surface boundary.
-    Boundary,
-    /// More than two faces: drawn like a crease, never smoothed across.
-    NonManifold,
-}
-
-/// A mesh edge with its faces and class (SPEC §4's feature edges).
-#[derive(Debug, Clone)]
-pub struct Edge {
-    /// Endpoints, `v[0] < v[1]`.
-    pub v: [u32; 2],
-    /// Incident faces (one for a boundary, two for manifold edges; the first two otherwise).
-    pub faces: [u32; 2],
-    /// Faces incident to the edge (may exceed 2 for non-manifold edges).
-    pub face_count: u32,
-    /// Smooth, sharp, boundary or non-manifold.
-    pub class: EdgeClass,
-}
-
-/// Parameters of the view-independent preparation.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct SurfaceParams {
-    /// Dihedral angle above which an edge may be a sharp feature (SPEC §4 default 30°).
-    pub sharp_angle_deg: f64,
-    /// An edge over [`SurfaceParams::sharp_angle_deg`] is a crease only if its dihedral
-    /// angle is at least this many times the bend of the surface just beside it (for each of
-    /// its two faces, the smaller bend of the face's other two edges; the larger of the two):
-    /// a real crease is a fold between two smooth sides, while the
-    /// faceting of a coarse smooth mesh bends every edge about as much as its neighbours.
-    /// 0 keeps every edge over the angle.
-    pub crease_contrast: f64,
-    /// Sharp edges form feature lines (edges joined at shared vertices); a line shorter
-    /// than this share of the mesh's bounding-box diagonal is no crease but a few faceted
-    /// edges, and is smoothed over. 0 keeps every line.
-    pub min_crease_length_norm: f64,
-    /// A mesh with fewer faces than this is Loop-subdivided (`geometry::subdivide`), each
-    /// step four faces for one, creases kept, until it has at least this many (at most
-    /// [`MAX_SUBDIVISION_STEPS`] steps, never past [`MAX_SUBDIVIDED_FACES`]): on a coarse
-    /// mesh the contour runs a facet's width inside the outline. 0 is off.
-    pub subdivide_below_faces: usize,
-}
-
-/// Most Loop steps a coarse mesh is given (64 times its faces).
-pub const MAX_SUBDIVISION_STEPS: usize = 3;
-
-/// A step that would make more faces than this is not taken, whatever a configuration asks.
-pub const MAX_SUBDIVIDED_FACES: usize = 100_000;
-
-impl Default for SurfaceParams {
-    fn default() -> Self {
-        Self {
-            sharp_angle_deg: 30.0,
-            crease_contrast: 3.0,
-            min_crease_length_norm: 0.0,
-            subdivide_below_faces: 4000,
-        }
-    }
-}
-
-impl SurfaceParams {
-    /// These parameters with every edge over the angle a crease (no crease-contrast or
-    /// feature-length test) and no subdivision: the surface as prepared before issue 13.
-    pub fn every_sharp_edge(self) -> Self {
-        Self { crease_contrast: 0.0, min_crease_length_norm: 0.0, subdivide_below_faces: 0, ..self }
-    }
-}
-
-/// The view-independent part of contour extraction.
-pub struct Surface {
-    /// The cleaned mesh (world coordinates).
-    pub mesh: Mesh,
-    /// Triangles after orientation repair (may differ from `mesh.triangles` by flips).
-    pub triangles: Vec<[u32; 3]>,
-    /// Unit normal of each face in `triangles`.
-    pub face_normals: Vec<DVec3>,
-    /// Edge `k` of face `f` joins corners `k` and `(k+1)%3`; this maps it to an edge index.
-    pub face_edges: Vec<[u32; 3]>,
-    /// Every edge once, indexed by `face_edges`.
-    pub edges: Vec<Edge>,
-    /// The edges that are not [`EdgeClass::Smooth`], ascending: the only ones a view draws
-    /// as feature lines (1.5% of the bunny's), so a view need not scan every edge.
-    pub feature_edges: Vec<u32>,
-    /// One normal per face corner (`3·f + k`), averaged only within a smooth group.
-    pub corner_normals: Vec<DVec3>,
-    /// Longest edge of each face, used to scale visibility tolerances locally.
-    pub face_size: Vec<f64>,
-    /// Bounding-box diagonal, world units.
-    pub mesh_diagonal: f64,
-    /// The BVH over the triangles, for visibility.
-    pub ray_caster: RayCaster,
-    /// What the surface was prepared with.
-    pub params: SurfaceParams,
-}
-
-impl Surface {
-    /// Prepares `mesh` once for every view: orientation, edges, normals, BVH. Work that may
-    /// have to stop early (a render whose request timed out) calls [`Surface::prepare`].
-    pub fn new(mesh: Mesh, params: SurfaceParams) -> Self {
-        match Self::prepare(mesh, params, &CancelFlag::never()) {
-            Ok(surface) => surface,
-            Err(Cancelled) => unreachable!("a flag nobody raises was raised"),
-        }
-    }
-
-    /// [`Surface::new`], stopping with [`Cancelled`] soon after `cancel` is raised. Every step
-    /// is near-linear in the faces (sorting, hashing, breadth-first walks, union-find), with
-    /// no recursion whose depth follows the input.
-    pub fn prepare(
-        mut mesh: Mesh,
-        params: SurfaceParams,
-        cancel: &CancelFlag,
-    ) -> Result<Self, Cancelled> {
-        for _ in 0..MAX_SUBDIVISION_STEPS {
-            let faces = mesh.triangles.len();
-            if faces >= params.subdivide_below_faces || 4 * faces > MAX_SUBDIVIDED_FACES {
-                break;
-            }
-            // The coarse mesh's creases (contrast test included) decide what stays sharp.
-            let coarse = Topology::of(&mesh, params, cancel)?;
-            let (positions, triangles) =
-                super::subdivide::loop_step(&mesh.positions, &coarse.triangles, &coarse.edges);
-            // The object space stays the input mesh's: a model's points mean the same.
-            mesh = Mesh { positions, triangles, ..mesh };
-            cancel.check()?;
-        }
-        let oriented = Oriented::of(&mesh, cancel)?;
-        // The BVH (half the preparation of a large mesh) needs only the oriented faces: it is
-        // built on a second thread while this one classifies the edges and sums the normals.
-        let bvh_faces = oriented.triangles.clone();
-        let (ray_caster, prepared) = std::thread::scope(|scope| {
-            let bvh = scope.spawn(|| RayCaster::new(&mesh.positions, &bvh_faces));
-            let prepared = Topology::classify(oriented, &mesh, params, cancel).map(|topology| {
-                let corner_normals = split_normals(
-                    &mesh.positions,
-                    &topology.triangles,
-                    &topology.face_normals,
-                    &topology.edges,
-                );
-                (topology, corner_normals)
-            });
-            let ray_caster = bvh.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic));
-            (ray_caster, prepared)
-        });
-        let (Topology { triangles, face_normals, face_edges, edges }, corner_normals) = prepared?;
-        cancel.check()?;
-        let feature_edges = (0..edges.len() as u32)
-            .filter(|&e| edges[e as usize].class != EdgeClass::Smooth)
-            .collect();
-        let face_size = triangles
-            .iter()
-            .map(|t| {
-                let [a, b, c] = t.map(|i| mesh.positions[i as usize]);
-                a.distance(b).max(b.distance(c)).max(c.distance(a))
-            })
-            .collect();
-        let mesh_diagonal = mesh.bbox_diagonal();
-        Ok(Self {
-            mesh,
-            triangles,
-            face_normals,
-            face_edges,
-            edges,
-            feature_edges,
-            corner_normals,
-            face_size,
-            mesh_diagonal,
-            ray_caster,
-            params,
-        })
-    }
-
-    /// Position of vertex `v`, world coordinates.
-    pub fn position(&self, v: u32) -> DVec3 {
-        self.mesh.positions[v as usize]
-    }
-}
-
 /// A mesh's oriented faces and classified edges: what a subdivision step needs, and the
 /// start of a [`Surface`].
-struct Topology {
-    triangles: Vec<[u32; 3]>,
-    face_normals: Vec<DVec3>,
-    face_edges: Vec<[u32; 3]>,
-    edges: Vec<Edge>,
+pub(super) struct Topology {
+    pub(super) triangles: Vec<[u32; 3]>,
+    pub(super) face_normals: Vec<DVec3>,
+    pub(super) face_edges: Vec<[u32; 3]>,
+    pub(super) edges: Vec<Edge>,
 }
 
 /// A mesh's faces oriented consistently, with their edges: the first step of a
 /// [`Topology`], and all the BVH needs.
-struct Oriented {
-    triangles: Vec<[u32; 3]>,
+pub(super) struct Oriented {
+    pub(super) triangles: Vec<[u32; 3]>,
     edges_raw: Vec<RawEdge>,
     face_edges: Vec<[u32; 3]>,
 }
 
 impl Oriented {
-    fn of(mesh: &Mesh, cancel: &CancelFlag) -> Result<Self, Cancelled> {
+    pub(super) fn of(mesh: &Mesh, cancel: &CancelFlag) -> Result<Self, Cancelled> {
         let mut triangles = mesh.triangles.clone();
         let (edges_raw, face_edges) = build_edges(&triangles);
         cancel.check()?;
@@ -222,12 +36,16 @@ impl Oriented {
 }
 
 impl Topology {
-    fn of(mesh: &Mesh, params: SurfaceParams, cancel: &CancelFlag) -> Result<Self, Cancelled> {
+    pub(super) fn of(
+        mesh: &Mesh,
+        params: SurfaceParams,
+        cancel: &CancelFlag,
+    ) -> Result<Self, Cancelled> {
         Self::classify(Oriented::of(mesh, cancel)?, mesh, params, cancel)
     }
 
     /// Face normals and every edge's class (smooth, sharp, boundary, non-manifold).
-    fn classify(
+    pub(super) fn classify(
         oriented: Oriented,
         mesh: &Mesh,
         params: SurfaceParams,
@@ -456,7 +274,7 @@ fn orient_consistently(triangles: &mut [[u32; 3]], edges: &[RawEdge], face_edges
 /// Corner normals: corners of one vertex are grouped across smooth edges (union-find), and
 /// each group gets the angle-weighted mean of its faces' normals. Normals are therefore
 /// never averaged across a sharp edge or a boundary.
-fn split_normals(
+pub(super) fn split_normals(
     positions: &[DVec3],
     triangles: &[[u32; 3]],
     face_normals: &[DVec3],

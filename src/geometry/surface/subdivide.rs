@@ -11,7 +11,7 @@ use std::collections::HashMap;
 
 use glam::DVec3;
 
-use super::surface::{Edge, EdgeClass};
+use super::types::{Edge, EdgeClass};
 
 /// One Loop step of the consistently oriented `triangles` over `positions`, with `edges`
 /// (every edge once, sorted endpoints) and their classes: returns the new positions (the old

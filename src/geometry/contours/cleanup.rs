@@ -8,8 +8,8 @@
 use glam::{DVec2, DVec3};
 use rstar::{RTree, primitives::GeomWithData};
 
-use super::contours::{ContourCurve, ContourParams, CurveKind, VisibleCurve};
-use super::resample::ArcLength;
+use super::types::{ContourCurve, ContourParams, CurveKind, VisibleCurve};
+use crate::geometry::resample::ArcLength;
 
 /// Joins curves that continue each other ([`ContourParams::join_gap_intervals`],
 /// [`ContourParams::join_angle_deg`]), then drops the isolated short ones
