@@ -25,7 +25,7 @@ paths:
       - {}
   /readyz:
     get:
-      summary: Readiness (the database answers and the server is not shutting down).
+      summary: 'Readiness: the database answers, the training workers (if this replica runs any) can take jobs, and the server is not shutting down.'
       operationId: readyz
       responses:
         '200':

@@ -9,6 +9,7 @@ use serde::Serialize;
 use utoipa::ToSchema;
 
 use super::resources::ResourceId;
+use super::store::is_storage_full;
 use crate::api::{ApiError, ErrorKind};
 
 /// The media type of every error body.
@@ -49,12 +50,22 @@ pub enum ServiceError {
     /// Not ready: shutting down, or the database does not answer (503).
     #[error("{0}")]
     Unavailable(String),
-    /// The store failed (500).
-    #[error("database: {0}")]
+    /// The store failed: 507 when its storage is full (nothing was stored; the request may
+    /// be repeated once space is freed), else 500.
+    #[error("{}", database_detail(.0))]
     Database(#[from] sqlx::Error),
     /// A fault of this program (500).
     #[error("{0}")]
     Internal(String),
+}
+
+/// What a store error says to the client.
+fn database_detail(e: &sqlx::Error) -> String {
+    if is_storage_full(e) {
+        format!("the server's storage is full, nothing was stored; retry once space is freed ({e})")
+    } else {
+        format!("database: {e}")
+    }
 }
 
 /// What a rejection says is wrong without the framework's phrase around it ("Failed to
@@ -159,6 +170,7 @@ impl ServiceError {
             ServiceError::UnsupportedMediaType(_) => StatusCode::UNSUPPORTED_MEDIA_TYPE,
             ServiceError::Unauthorized => StatusCode::UNAUTHORIZED,
             ServiceError::Unavailable(_) => StatusCode::SERVICE_UNAVAILABLE,
+            ServiceError::Database(e) if is_storage_full(e) => StatusCode::INSUFFICIENT_STORAGE,
             ServiceError::Database(_) | ServiceError::Internal(_) => {
                 StatusCode::INTERNAL_SERVER_ERROR
             }

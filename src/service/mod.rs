@@ -102,6 +102,8 @@ pub struct AppState {
     pub running: std::sync::Mutex<std::collections::HashSet<String>>,
     /// Cancellation flags of the renders in flight, raised on shutdown.
     pub renders: InFlight,
+    /// Whether this process's training workers can take jobs (`/readyz`).
+    pub worker_health: worker::WorkerHealth,
 }
 
 /// Cancellation flags of work in flight (renders), so a shutdown can stop them all.
@@ -210,6 +212,7 @@ pub async fn serve(config: ServiceConfig) -> Result<(), StartError> {
         shutting_down: AtomicBool::new(false),
         running: std::sync::Mutex::new(std::collections::HashSet::new()),
         renders: InFlight::default(),
+        worker_health: worker::WorkerHealth::default(),
         store,
         replica: worker::ReplicaName::of_this_process(),
         config,

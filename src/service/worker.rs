@@ -134,6 +134,36 @@ pub async fn take_over_dead_local_replicas(state: &AppState) {
     }
 }
 
+/// Whether this process's training workers can take jobs, for `/readyz`: why they last could
+/// not (the job queue unreadable, a job's inputs unwritable: a full disk), until they can
+/// again (a claim finds the queue empty, or a job's inputs are written).
+#[derive(Debug, Default)]
+pub struct WorkerHealth {
+    problem: Mutex<Option<String>>,
+}
+
+impl WorkerHealth {
+    fn set(&self, problem: Option<String>) {
+        // One value replaced whole: a poisoned lock still holds a consistent one.
+        *self.problem.lock().unwrap_or_else(|p| p.into_inner()) = problem;
+    }
+
+    /// The workers cannot take jobs, for this reason.
+    pub fn failing(&self, reason: String) {
+        self.set(Some(reason));
+    }
+
+    /// The workers can take jobs.
+    pub fn working(&self) {
+        self.set(None);
+    }
+
+    /// Why the workers cannot take jobs, if they cannot.
+    pub fn problem(&self) -> Option<String> {
+        self.problem.lock().unwrap_or_else(|p| p.into_inner()).clone()
+    }
+}
+
 /// Takes jobs until the server shuts down; `index` names the worker in logs.
 pub async fn run(state: Arc<AppState>, index: usize) {
     tracing::info!(worker = index, replica = %state.replica, "training worker started");
@@ -146,6 +176,7 @@ pub async fn run(state: Arc<AppState>, index: usize) {
         match claimed {
             Ok(Some(job)) => run_job(&state, job).await,
             Ok(None) => {
+                state.worker_health.working();
                 tokio::select! {
                     _ = state.job_added.notified() => {}
                     _ = tokio::time::sleep(QUEUE_POLL_INTERVAL) => {}
@@ -153,6 +184,7 @@ pub async fn run(state: Arc<AppState>, index: usize) {
             }
             Err(e) => {
                 tracing::error!(worker = index, error = %e, "cannot read the job queue");
+                state.worker_health.failing(format!("cannot read the job queue: {e}"));
                 tokio::time::sleep(STORE_RETRY_PAUSE).await;
             }
         }

@@ -89,3 +89,94 @@ fn jobs_survive_shutdowns_and_crashes() {
     );
     assert_eq!(get_json(&server, "/readyz")["status"], "ready");
 }
+
+/// Polls `/readyz` until its status is `want` (or `within` passes); the last status and body.
+fn readiness(server: &Server, want: u16, within: Duration) -> (u16, String) {
+    let started = Instant::now();
+    loop {
+        let (status, body) = match client().get(server.url("/readyz")).send() {
+            Ok(r) => (r.status().as_u16(), r.text().unwrap_or_default()),
+            Err(e) => (0, e.to_string()),
+        };
+        if status == want || started.elapsed() > within {
+            return (status, body);
+        }
+        std::thread::sleep(Duration::from_millis(200));
+    }
+}
+
+/// Fills the filesystem under `dir` (as the server sees it) with one file; returns its path.
+fn fill(server: &Server, dir: &std::path::Path) -> std::path::PathBuf {
+    use std::io::Write;
+    let filler = server.own_path(&dir.join("filler"));
+    let mut file = std::fs::File::create(&filler).unwrap();
+    let chunk = vec![0u8; 1 << 20];
+    // Bounded: the tmpfs is 48 MiB.
+    for _ in 0..1024 {
+        if file.write_all(&chunk).and_then(|()| file.flush()).is_err() {
+            return filler;
+        }
+    }
+    panic!("the small disk never filled");
+}
+
+#[test]
+fn a_full_disk_answers_507_and_the_queue_heals_once_space_is_back() {
+    let dir = temp_dir("disk-full");
+    let data = dir.path().join("data");
+    let url = format!("sqlite://{}/hp.db", data.display());
+    let server = Server::start_on_small_disk(&data, &["--database", &url], 48);
+    let inputs = spot_inputs();
+    let job = json(post_job(&server, &inputs, None, QUICK_CONFIG));
+    let first = job["id"].as_str().unwrap().to_string();
+    let done = wait_job(&server, &first, Duration::from_secs(120), finished);
+    assert_eq!(done["status"], "succeeded", "before the disk fills: {done}");
+
+    let filler = fill(&server, &data);
+    // An upload the database has no room for: 507, nothing stored.
+    let bunny = mesh_bytes("stanford-bunny");
+    let form = reqwest::blocking::multipart::Form::new().part("mesh", part(bunny, "bunny.obj"));
+    let response = client().post(server.url("/v1/meshes")).multipart(form).send().unwrap();
+    let detail = assert_problem(response, 507, "storage is full");
+    assert!(detail.contains("retry"), "{detail}");
+    // Room for a job in the database (a stored mesh, the sketch), not for the mesh the worker
+    // writes into its run directory: the job waits in the queue, and the server is not ready.
+    let full = std::fs::metadata(&filler).unwrap().len();
+    std::fs::OpenOptions::new()
+        .write(true)
+        .open(&filler)
+        .unwrap()
+        .set_len(full - (256 << 10))
+        .unwrap();
+    let mesh_id = done["mesh_id"].as_str().unwrap();
+    let id = json(post_job(&server, &inputs, Some(mesh_id), QUICK_CONFIG))["id"]
+        .as_str()
+        .unwrap()
+        .to_string();
+    let (ready, body) = readiness(&server, 503, Duration::from_secs(20));
+    assert_eq!(ready, 503, "/readyz while the worker cannot take jobs: {body}\n{}", server.log());
+    assert!(body.contains("training workers"), "{body}");
+    let job = get_json(&server, &format!("/v1/training-jobs/{id}"));
+    assert_eq!(job["status"], "queued", "{job}");
+
+    // Space is back: ready again, and the queued job trains.
+    std::fs::remove_file(&filler).unwrap();
+    let (ready, body) = readiness(&server, 200, Duration::from_secs(30));
+    assert_eq!(ready, 200, "/readyz once space is back: {body}\n{}", server.log());
+    let healed = wait_job(&server, &id, Duration::from_secs(120), finished);
+    // Every connection the failed writes used works again (SQLite rolled their transactions
+    // back by itself; the driver still counted them open, so each later BEGIN on them failed).
+    for k in 0..24 {
+        let form = reqwest::blocking::multipart::Form::new()
+            .part("mesh", part(mesh_bytes("suzanne"), "suzanne.obj"));
+        let response = client().post(server.url("/v1/meshes")).multipart(form).send().unwrap();
+        let status = response.status().as_u16();
+        assert!(
+            status == 201 || status == 200,
+            "upload {k} after the disk was full: {status} {}",
+            response.text().unwrap_or_default()
+        );
+    }
+    assert_eq!(healed["status"], "succeeded", "{healed}\n{}", server.log());
+    assert!(!server.log().contains("non-zero transaction depth"), "{}", server.log());
+}

@@ -20,7 +20,8 @@ pub async fn healthz() -> Json<StatusView> {
     Json(StatusView { status: "ok" })
 }
 
-/// Readiness (the database answers and the server is not shutting down).
+/// Readiness: the database answers, the training workers (if this replica runs any) can take
+/// jobs, and the server is not shutting down.
 #[utoipa::path(get, path = "/readyz", operation_id = "readyz", security(()),
     responses(
         (status = 200, description = "Ready.", body = StatusView),
@@ -31,6 +32,9 @@ pub async fn readyz(State(state): State<Arc<AppState>>) -> Result<Json<StatusVie
         return Err(ServiceError::Unavailable("the server is shutting down".into()));
     }
     state.store.ping().await.map_err(|e| ServiceError::Unavailable(format!("database: {e}")))?;
+    if let Some(problem) = state.worker_health.problem() {
+        return Err(ServiceError::Unavailable(format!("the training workers {problem}")));
+    }
     Ok(Json(StatusView { status: "ready" }))
 }
 

@@ -13,9 +13,13 @@ mod models;
 use std::str::FromStr;
 use std::time::Duration;
 
-use sqlx::postgres::{PgConnectOptions, PgPoolOptions};
-use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePoolOptions, SqliteSynchronous};
-use sqlx::{FromRow, PgPool, SqlitePool};
+use sqlx::pool::PoolConnectionMetadata;
+use sqlx::postgres::{PgConnectOptions, PgPoolOptions, PgTransactionManager};
+use sqlx::sqlite::{
+    SqliteConnectOptions, SqliteJournalMode, SqlitePoolOptions, SqliteSynchronous,
+    SqliteTransactionManager,
+};
+use sqlx::{Connection, FromRow, PgPool, SqlitePool, TransactionManager};
 
 pub use idempotency::{IdempotencyClaim, StoredResponse};
 pub use jobs::{ClaimedJob, JobEnd, Lease, LeaseCheck, NewJob, Progress};
@@ -181,8 +185,13 @@ impl Store {
                     .synchronous(SqliteSynchronous::Normal)
                     .busy_timeout(Duration::from_secs(10))
                     .foreign_keys(true);
-                let pool =
-                    SqlitePoolOptions::new().max_connections(8).connect_with(connect).await?;
+                let pool = SqlitePoolOptions::new()
+                    .max_connections(8)
+                    .after_release(|conn, meta| {
+                        Box::pin(keep_outside_transactions::<SqliteTransactionManager>(conn, meta))
+                    })
+                    .connect_with(connect)
+                    .await?;
                 sqlx::migrate!("./migrations/sqlite").run(&pool).await?;
                 Backend::Sqlite(pool)
             }
@@ -191,6 +200,9 @@ impl Store {
                 let pool = PgPoolOptions::new()
                     .max_connections(options.max_connections.max(1))
                     .acquire_timeout(Duration::from_secs(10))
+                    .after_release(|conn, meta| {
+                        Box::pin(keep_outside_transactions::<PgTransactionManager>(conn, meta))
+                    })
                     .connect_with(connect)
                     .await?;
                 sqlx::migrate!("./migrations/postgres").run(&pool).await?;
@@ -208,6 +220,36 @@ impl Store {
     /// Closes every connection (at shutdown).
     pub async fn close(&self) {
         on_backend!(self, |db, d| db.close().await)
+    }
+}
+
+/// Whether a connection handed back to the pool may be used again: not while the driver
+/// still counts a transaction open on it. A write that finds the disk full makes SQLite roll
+/// its transaction back by itself; the driver's own ROLLBACK (of the dropped transaction)
+/// then fails, the driver still counts the transaction, and refuses every later `BEGIN` on
+/// that connection for good ("attempted to call begin_with at non-zero transaction depth"):
+/// the queue would stay stuck after space is freed. Such a connection is closed instead
+/// (the pool opens a fresh one when it needs one).
+async fn keep_outside_transactions<T: TransactionManager>(
+    conn: &mut <T::Database as sqlx::Database>::Connection,
+    _: PoolConnectionMetadata,
+) -> Result<bool, sqlx::Error> {
+    if T::get_transaction_depth(conn) == 0 {
+        return Ok(true);
+    }
+    // A dropped transaction's rollback may still be queued on the connection: a ping runs
+    // after it, and then the count is what the rollback left.
+    conn.ping().await?;
+    Ok(T::get_transaction_depth(conn) == 0)
+}
+
+/// Whether `e` says the storage is full: SQLite's `SQLITE_FULL` (13: the disk, or the
+/// database's page limit), PostgreSQL's `53100 disk_full`, or an I/O error of that kind.
+pub fn is_storage_full(e: &sqlx::Error) -> bool {
+    match e {
+        sqlx::Error::Database(db) => matches!(db.code().as_deref(), Some("13" | "53100")),
+        sqlx::Error::Io(io) => io.kind() == std::io::ErrorKind::StorageFull,
+        _ => false,
     }
 }
 
@@ -269,6 +311,28 @@ mod tests {
         assert_eq!(redacted_url("postgres://hp:s3cret@db:5432/hp"), "postgres://hp:***@db:5432/hp");
         assert_eq!(redacted_url("postgres://hp@db/hp"), "postgres://hp@db/hp");
         assert_eq!(redacted_url("sqlite://data/hp.db"), "sqlite://data/hp.db");
+    }
+
+    /// A write that finds the disk full makes SQLite end its transaction by itself; the driver
+    /// is not told, its ROLLBACK of the dropped transaction fails, and it still counts the
+    /// transaction open. Here SQLite is made to end it the same way (a `ROLLBACK` the driver
+    /// does not see): every later transaction still begins, on a fresh connection.
+    #[tokio::test]
+    async fn a_connection_left_inside_a_transaction_is_not_reused() {
+        let dir = tempfile::tempdir().unwrap();
+        let url = format!("sqlite://{}/hp.db", dir.path().display());
+        let store = Store::open(&url, &OpenOptions { max_connections: 1 }).await.unwrap();
+        let Backend::Sqlite(pool) = &store.backend else { panic!("a SQLite store") };
+        {
+            let mut tx = pool.begin_with(SQLITE.begin_write).await.unwrap();
+            sqlx::query("ROLLBACK").execute(&mut *tx).await.unwrap();
+        }
+        for attempt in 0..4 {
+            let tx = pool.begin_with(SQLITE.begin_write).await;
+            let tx = tx.unwrap_or_else(|e| panic!("transaction {attempt} after: {e}"));
+            tx.commit().await.unwrap();
+        }
+        assert!(store.ping().await.is_ok());
     }
 
     #[test]

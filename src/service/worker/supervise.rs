@@ -156,9 +156,11 @@ fn supervise(
         Ok(dir) => dir,
         Err(e) => {
             tracing::error!(job = %id, error = %e, "cannot write the job's inputs; back to the queue");
+            state.worker_health.failing(format!("cannot write a job's inputs: {e}"));
             return RunReport::NotStarted;
         }
     };
+    state.worker_health.working();
     let exe = match std::env::current_exe() {
         Ok(exe) => exe,
         Err(e) => return RunReport::Failed(format!("cannot find the worker program: {e}")),

@@ -42,6 +42,37 @@ impl Server {
     /// [`Server::start`] with the soft limit on open files lowered to `open_files` (the shell's
     /// `ulimit -n`, then `exec`: the child is the server itself).
     pub fn start_limited(data_dir: &Path, extra: &[&str], open_files: Option<u64>) -> Server {
+        let shell = open_files.map(|n| format!("ulimit -n {n} &&"));
+        Server::start_in(data_dir, extra, &[], shell.as_deref())
+    }
+
+    /// [`Server::start`] with its data directory a `size_mib` tmpfs of its own: the server
+    /// runs in a private mount namespace (`unshare -m`, as root; `unshare -rm` otherwise),
+    /// where the tmpfs is mounted over `data_dir`; the test reaches the files in it through
+    /// `/proc/PID/root` ([`Server::own_path`]). The log stays beside, outside the tmpfs.
+    pub fn start_on_small_disk(data_dir: &Path, extra: &[&str], size_mib: u32) -> Server {
+        let unshare: &[&str] = if is_root() { &["unshare", "-m"] } else { &["unshare", "-rm"] };
+        let probe = Command::new(unshare[0]).args(&unshare[1..]).arg("true").status();
+        assert!(
+            probe.is_ok_and(|s| s.success()),
+            "the full-disk test mounts a small tmpfs in a private mount namespace: it needs \
+             `unshare` (util-linux) and root or unprivileged user namespaces"
+        );
+        std::fs::create_dir_all(data_dir).unwrap();
+        let dir = data_dir.display().to_string().replace('\'', "");
+        let mount = format!("mount -t tmpfs -o size={size_mib}m hp-small-disk '{dir}' &&");
+        Server::start_in(data_dir, extra, unshare, Some(&mount))
+    }
+
+    /// `path` (absolute) as the server sees it, in its own mount namespace.
+    pub fn own_path(&self, path: &Path) -> PathBuf {
+        let inside = path.strip_prefix("/").unwrap_or(path);
+        PathBuf::from(format!("/proc/{}/root", self.child.id())).join(inside)
+    }
+
+    /// Starts the server through `wrapper` (a program and its arguments, which then run the
+    /// rest) and, when `shell` is given, a shell running `shell` before it `exec`s the server.
+    fn start_in(data_dir: &Path, extra: &[&str], wrapper: &[&str], shell: Option<&str>) -> Server {
         std::fs::create_dir_all(data_dir).unwrap();
         let log = std::fs::OpenOptions::new()
             .create(true)
@@ -51,14 +82,14 @@ impl Server {
         // Tests get the binary from cargo; the bench (an example) uses the release build.
         let binary = option_env!("CARGO_BIN_EXE_human-perspective")
             .unwrap_or(concat!(env!("CARGO_MANIFEST_DIR"), "/target/release/human-perspective"));
-        let mut command = match open_files {
-            None => Command::new(binary),
-            Some(n) => {
-                let mut shell = Command::new("sh");
-                shell.arg("-c").arg(format!("ulimit -n {n} && exec \"$0\" \"$@\"")).arg(binary);
-                shell
-            }
-        };
+        let mut program: Vec<String> = wrapper.iter().map(|s| s.to_string()).collect();
+        if let Some(shell) = shell {
+            program.extend(["sh", "-c"].map(String::from));
+            program.push(format!("{shell} exec \"$0\" \"$@\""));
+        }
+        program.push(binary.to_string());
+        let mut command = Command::new(&program[0]);
+        command.args(&program[1..]);
         command.args(["serve", "--listen", "127.0.0.1:0", "--data-dir"]).arg(data_dir);
         // A test that names its database (several replicas on one) keeps it.
         if let Some(url) =
@@ -154,6 +185,12 @@ impl Drop for Server {
         let _ = self.child.kill();
         let _ = self.child.wait();
     }
+}
+
+/// Whether the tests run as root.
+pub fn is_root() -> bool {
+    let status = std::fs::read_to_string("/proc/self/status").unwrap_or_default();
+    status.lines().any(|l| l.starts_with("Uid:") && l.split_whitespace().nth(1) == Some("0"))
 }
 
 pub fn client() -> Client {
