@@ -398,8 +398,9 @@ pub struct JobAttemptView {
     pub ended_at: Option<Timestamp>,
     /// `succeeded`, `failed`, `cancelled`, `requeued` (a shutdown put the job back),
     /// `lease_lost` (the replica could not renew its lease in time and stopped),
-    /// `lease_expired` (the replica stopped renewing: it died; another took the job over).
-    /// Null while it runs.
+    /// `lease_expired` (the replica stopped renewing: it died; another took the job over),
+    /// `silent` (the worker process reported no progress for `--worker-silence-secs`, was
+    /// killed, and the job went back to the queue). Null while it runs.
     #[schema(required = true)]
     pub outcome: Option<String>,
 }

@@ -100,6 +100,8 @@ enum JobOutcome {
     Interrupted,
     /// The lease was lost: whatever the run produced is dropped.
     LeaseLost,
+    /// The worker process went silent and was killed: back to the queue, this start counted.
+    Silent(String),
     /// Cannot succeed (bad stored input, a training error, the worker process crashed or
     /// exceeded a limit); the reason is shown to the client.
     Failed(String),
@@ -254,13 +256,20 @@ async fn heartbeat(
     let mut written = 0u64;
     // The claim renewed it last.
     let mut renewed = Instant::now();
+    // The last progress version seen and when it came: the lease is renewed only while the
+    // worker process reports (a stopped or hung one loses it, whatever its supervisor does).
+    let mut heard = (0u64, Instant::now());
     loop {
         tokio::select! {
             r = &mut report => return r.ok(),
             _ = tick.tick() => {
                 let s = snapshot.lock().map(|s| s.clone()).unwrap_or_default();
                 let changed = s.version != written;
-                if !changed && renewed.elapsed() < RENEWAL_INTERVAL {
+                if s.version != heard.0 {
+                    heard = (s.version, Instant::now());
+                }
+                let silent = heard.1.elapsed() > state.config.worker_silence;
+                if silent || (!changed && renewed.elapsed() < RENEWAL_INTERVAL) {
                     continue;
                 }
                 let asked = Instant::now();
@@ -314,6 +323,7 @@ fn outcome(report: Option<RunReport>, stop: &StopFlags) -> JobOutcome {
         Some(RunReport::Stopped) if stop.cancel.load(Ordering::SeqCst) => JobOutcome::Cancelled,
         Some(RunReport::Stopped | RunReport::NotStarted) => JobOutcome::Interrupted,
         Some(RunReport::Failed(reason)) => JobOutcome::Failed(reason),
+        Some(RunReport::Silent(reason)) => JobOutcome::Silent(reason),
         None => JobOutcome::Failed("internal error: the job's supervisor did not report".into()),
     }
 }
@@ -327,6 +337,9 @@ async fn settle(state: &AppState, lease: &Lease, outcome: JobOutcome, seconds: f
         JobOutcome::Interrupted => JobEnd::Requeued,
         JobOutcome::LeaseLost => JobEnd::LeaseLost,
         JobOutcome::Failed(ref reason) => JobEnd::Failed(reason),
+        JobOutcome::Silent(ref reason) => {
+            JobEnd::Silent { reason, max_attempts: state.config.max_attempts }
+        }
     };
     finish(state, lease, end, seconds).await;
 }
@@ -363,6 +376,9 @@ async fn finish(state: &AppState, lease: &Lease, how: JobEnd<'_>, seconds: f64) 
         JobEnd::Cancelled => "cancelled".into(),
         JobEnd::Requeued => "re-queued".into(),
         JobEnd::LeaseLost => "re-queued after its lease went unrenewed".into(),
+        JobEnd::Silent { reason, .. } => {
+            format!("re-queued (or failed, its attempts used up): {reason}")
+        }
     };
     match state.store.finish_job(lease, how, seconds).await {
         Ok(true) => tracing::info!(job = %id, "training job {label}"),

@@ -180,3 +180,49 @@ fn a_full_disk_answers_507_and_the_queue_heals_once_space_is_back() {
     assert_eq!(healed["status"], "succeeded", "{healed}\n{}", server.log());
     assert!(!server.log().contains("non-zero transaction depth"), "{}", server.log());
 }
+
+/// The pid of the worker process the server's log says started for `job`'s `start`-th run.
+fn worker_pid(server: &Server, job: &str, run: usize) -> Option<u32> {
+    let log = server.log();
+    let started: Vec<&str> =
+        log.lines().filter(|l| l.contains("worker process started") && l.contains(job)).collect();
+    let line = started.get(run - 1)?;
+    line.split("pid=").nth(1)?.split_whitespace().next()?.parse().ok()
+}
+
+#[test]
+fn a_stopped_worker_process_loses_its_job_and_the_job_runs_again() {
+    let dir = temp_dir("silent-worker");
+    let args = ["--worker-silence-secs", "3", "--max-attempts", "2"];
+    let server = Server::start(dir.path(), &args);
+    let job = json(post_job(&server, &spot_inputs(), None, LONG_CONFIG));
+    let id = job["id"].as_str().unwrap().to_string();
+    for run in 1..=2 {
+        wait_job(&server, &id, Duration::from_secs(120), |job| {
+            running_with_progress(job) && job["attempts"] == run
+        });
+        let pid = worker_pid(&server, &id, run as usize).expect("the log names the worker's pid");
+        let stop = std::process::Command::new("kill").args(["-STOP", &pid.to_string()]).status();
+        assert!(stop.unwrap().success());
+        let since = Instant::now();
+        // Killed after 3 s of silence and back in the queue (the first time), not held for
+        // the job's time limit (an hour).
+        let next = wait_job(&server, &id, Duration::from_secs(30), |job| {
+            job["status"] != "running" || job["attempts"].as_i64() > Some(run)
+        });
+        assert!(since.elapsed() < Duration::from_secs(15), "{next}");
+        assert!(
+            !std::path::Path::new(&format!("/proc/{pid}")).exists(),
+            "the stopped process is gone"
+        );
+    }
+    let done = wait_job(&server, &id, Duration::from_secs(30), finished);
+    assert_eq!(done["status"], "failed", "two silent runs use up two attempts: {done}");
+    let error = done["error"].as_str().unwrap_or_default();
+    assert!(error.contains("no progress for 3 s") && error.contains("2 times"), "{error}");
+    let history = get_json(&server, &format!("/v1/training-jobs/{id}/attempts"));
+    let outcomes: Vec<_> =
+        history["items"].as_array().unwrap().iter().map(|a| &a["outcome"]).collect();
+    assert_eq!(outcomes, ["silent", "silent"], "{history}");
+    server.assert_healthy("two stopped worker processes");
+}

@@ -100,6 +100,15 @@ pub struct ServeArgs {
         default_value_t = defaults::JOB_TIME_LIMIT.as_secs()
     )]
     pub job_time_limit_secs: u64,
+    /// Seconds a job's worker process may go without reporting progress (stopped, hung): past
+    /// it the process is killed, the lease no longer renewed, and the job goes back to the
+    /// queue (the run counts as an attempt).
+    #[arg(
+        long,
+        env = "HP_WORKER_SILENCE_SECS",
+        default_value_t = defaults::WORKER_SILENCE.as_secs()
+    )]
+    pub worker_silence_secs: u64,
     /// Days ended jobs (succeeded, failed, cancelled) are kept; their models stay (0: forever).
     #[arg(long, env = "HP_JOB_RETENTION_DAYS", default_value_t = defaults::JOB_RETENTION_DAYS)]
     pub job_retention_days: u64,
@@ -190,6 +199,7 @@ impl TryFrom<ServeArgs> for ServiceConfig {
             max_attempts: args.max_attempts,
             job_memory_limit_mb: args.job_memory_limit_mb,
             job_time_limit: Duration::from_secs(args.job_time_limit_secs),
+            worker_silence: Duration::from_secs(args.worker_silence_secs),
             job_retention_days: args.job_retention_days,
             max_training_seconds: args.max_training_seconds,
             max_training_memory_mib: args.max_training_memory_mib,

@@ -61,6 +61,11 @@ pub mod defaults {
     pub const JOB_MEMORY_LIMIT_MB: u64 = 2048;
     /// Wall time of one run of a job; the default training takes minutes.
     pub const JOB_TIME_LIMIT: Duration = Duration::from_secs(3600);
+    /// How long a job's worker process may go without reporting progress: it reports at
+    /// least every tenth of a second while it iterates, and its longest silent stretch
+    /// (parsing and preparing the largest mesh allowed, drawing and matching its views) takes
+    /// seconds.
+    pub const WORKER_SILENCE: Duration = Duration::from_secs(120);
     /// Days an ended job is kept (0: forever).
     pub const JOB_RETENTION_DAYS: u64 = 30;
 
@@ -171,6 +176,9 @@ pub struct ServiceConfig {
     pub job_memory_limit_mb: u64,
     /// Wall time one run of a job may take before it is killed and fails (zero: no limit).
     pub job_time_limit: Duration,
+    /// How long a worker process may report no progress before it is killed and its job
+    /// re-queued (stopped or hung: the lease is renewed only while it reports).
+    pub worker_silence: Duration,
     /// Days ended jobs are kept before the hourly sweep deletes them (0: forever).
     pub job_retention_days: u64,
 
@@ -222,6 +230,7 @@ impl Default for ServiceConfig {
 
             job_memory_limit_mb: defaults::JOB_MEMORY_LIMIT_MB,
             job_time_limit: defaults::JOB_TIME_LIMIT,
+            worker_silence: defaults::WORKER_SILENCE,
             job_retention_days: defaults::JOB_RETENTION_DAYS,
             max_training_seconds: defaults::MAX_TRAINING_SECONDS,
             max_training_memory_mib: defaults::MAX_TRAINING_MEMORY_MIB,
@@ -257,6 +266,9 @@ impl ServiceConfig {
             return bad(
                 "--workers, --render-concurrency and --max-connections must be at least 1".into()
             );
+        }
+        if self.worker_silence < Duration::from_secs(1) {
+            return bad("--worker-silence-secs 0: must be at least 1".to_string());
         }
         if self.job_lease < Duration::from_secs(2) {
             return bad(format!(

@@ -152,6 +152,14 @@ pub enum JobEnd<'a> {
     /// The lease could not be renewed in time (the database did not answer): the run
     /// stopped; if the lease still holds, the job goes back to the queue as `Requeued`.
     LeaseLost,
+    /// The worker process went silent (stopped, hung) and was killed: back to the queue,
+    /// this start counted; after `max_attempts` such starts the job fails with `reason`.
+    Silent {
+        /// What the supervisor saw (the failure's reason once the attempts are used up).
+        reason: &'a str,
+        /// Starts a job may take (`--max-attempts`).
+        max_attempts: i64,
+    },
 }
 
 impl JobEnd<'_> {
@@ -162,6 +170,7 @@ impl JobEnd<'_> {
             JobEnd::Cancelled => "cancelled",
             JobEnd::Requeued => "requeued",
             JobEnd::LeaseLost => "lease_lost",
+            JobEnd::Silent { .. } => "silent",
         }
     }
 }
@@ -467,6 +476,12 @@ impl Store {
                  attempts = CASE WHEN attempts > 0 THEN attempts - 1 ELSE 0 END, \
                  lease_owner = NULL, lease_expires_at = NULL, {CLEAR_PROGRESS}, updated_at = {{now}}"
             ),
+            JobEnd::Silent { .. } => format!(
+                "status = CASE WHEN attempts >= $6 THEN 'failed' ELSE 'queued' END, \
+                 error = CASE WHEN attempts >= $6 THEN $5 ELSE NULL END, \
+                 finished_at = CASE WHEN attempts >= $6 THEN {{now}} ELSE NULL END, \
+                 lease_owner = NULL, lease_expires_at = NULL, {CLEAR_PROGRESS}, updated_at = {{now}}"
+            ),
         };
         on_backend!(self, |db, d| {
             let sql = format!(
@@ -479,8 +494,13 @@ impl Store {
                 .bind(lease.start)
                 .bind(&lease.replica)
                 .bind(training_seconds);
-            if let JobEnd::Failed(reason) = end {
-                q = q.bind(reason);
+            match end {
+                JobEnd::Failed(reason) => q = q.bind(reason),
+                JobEnd::Silent { reason, max_attempts } => {
+                    let reason = format!("{reason}, {max_attempts} times; giving up");
+                    q = q.bind(reason).bind(max_attempts);
+                }
+                _ => {}
             }
             let held = q.execute(&mut *tx).await?.rows_affected() == 1;
             close_attempt!(&mut *tx, d, lease, end.outcome())?;

@@ -46,6 +46,9 @@ pub(super) enum RunReport {
     Failed(String),
     /// The run could not be prepared for a passing reason (the disk); logged.
     NotStarted,
+    /// The worker process reported no progress for `worker_silence` (stopped, hung) and was
+    /// killed; what the supervisor saw.
+    Silent(String),
 }
 
 /// Starts the job's supervisor on its own OS thread; the receiver gets its report (or
@@ -133,6 +136,8 @@ pub(super) fn work_root(state: &AppState) -> std::path::PathBuf {
 struct Watch {
     /// Why the supervisor killed it for a limit (the job's failure reason).
     limit_hit: Option<String>,
+    /// Why the supervisor killed it for its silence (it reported no progress for too long).
+    silent: Option<String>,
     /// When the server asked it to stop.
     stop_asked: Option<Instant>,
     /// The largest resident set seen, bytes.
@@ -187,6 +192,8 @@ fn supervise(
     let limits =
         (state.config.job_memory_limit_mb.saturating_mul(MIB), state.config.job_time_limit);
     let mut watch = Watch::default();
+    // The last progress event seen (its version in the snapshot) and when it came.
+    let mut heard = (0u64, Instant::now());
     let status = loop {
         match process.try_wait() {
             Ok(Some(status)) => break Some(status),
@@ -211,7 +218,20 @@ fn supervise(
         if watch.limit_hit.is_none() && watch.stop_asked.is_none() {
             watch.limit_hit = limit_hit(limits, started.elapsed(), rss);
         }
-        if overdue || watch.limit_hit.is_some() {
+        let version = snapshot.lock().map_or(heard.0, |s| s.version);
+        if version != heard.0 {
+            heard = (version, Instant::now());
+        }
+        let silence = state.config.worker_silence;
+        if watch.silent.is_none() && watch.stop_asked.is_none() && heard.1.elapsed() > silence {
+            let reason = format!(
+                "worker process reported no progress for {} s (stopped or hung)",
+                silence.as_secs()
+            );
+            tracing::warn!(job = %id, pid, "{reason}; killing it, the job goes back to the queue");
+            watch.silent = Some(reason);
+        }
+        if overdue || watch.limit_hit.is_some() || watch.silent.is_some() {
             let _ = process.kill();
         }
         std::thread::sleep(SUPERVISE_INTERVAL);
@@ -242,6 +262,7 @@ fn supervise(
         Verdict::Trained => read_output(dir.path()),
         Verdict::Stopped => RunReport::Stopped,
         Verdict::Failed(reason) => RunReport::Failed(reason),
+        Verdict::Silent(reason) => RunReport::Silent(reason),
     }
 }
 
@@ -268,6 +289,7 @@ enum Verdict {
     Trained,
     Stopped,
     Failed(String),
+    Silent(String),
 }
 
 /// Decides how a run ended from the process's exit, what the supervisor saw, the child's
@@ -280,6 +302,9 @@ fn judge(
 ) -> Verdict {
     if let Some(reason) = &watch.limit_hit {
         return Verdict::Failed(reason.clone());
+    }
+    if let Some(reason) = &watch.silent {
+        return Verdict::Silent(reason.clone());
     }
     if watch.stop_asked.is_some() {
         return Verdict::Stopped;
@@ -441,6 +466,9 @@ mod tests {
         // Killed for a limit: the limit is the reason.
         let over = Watch { limit_hit: Some("over".into()), ..Watch::default() };
         assert_eq!(judge(signalled(9), &over, None, None), Verdict::Failed("over".into()));
+        // Killed for its silence: back to the queue, with what was seen.
+        let silent = Watch { silent: Some("quiet".into()), ..Watch::default() };
+        assert_eq!(judge(signalled(9), &silent, None, None), Verdict::Silent("quiet".into()));
     }
 
     #[test]
