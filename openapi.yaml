@@ -311,6 +311,8 @@ paths:
           $ref: '#/components/responses/UnsupportedMediaType'
         '422':
           $ref: '#/components/responses/Invalid'
+        '429':
+          $ref: '#/components/responses/TooManyRequests'
   /v1/training-jobs/{id}:
     get:
       summary: The job, with its progress while it runs; `wait` long-polls until it ends.
@@ -2322,6 +2324,17 @@ components:
             $ref: '#/components/schemas/Problem'
     TooLarge:
       description: The body is over the limit.
+      content:
+        application/problem+json:
+          schema:
+            $ref: '#/components/schemas/Problem'
+    TooManyRequests:
+      description: 'Too much work waiting (the job queue is full): repeat the request after `Retry-After`.'
+      headers:
+        Retry-After:
+          schema:
+            type: string
+          description: Seconds to wait before repeating the request.
       content:
         application/problem+json:
           schema:

@@ -50,6 +50,14 @@ pub enum ServiceError {
     /// Not ready: shutting down, or the database does not answer (503).
     #[error("{0}")]
     Unavailable(String),
+    /// Too much work waiting (429, with `Retry-After`): the request may be repeated then.
+    #[error("{detail}")]
+    TooManyRequests {
+        /// What is full.
+        detail: String,
+        /// When to try again, seconds.
+        retry_after_secs: u64,
+    },
     /// The store failed: 507 when its storage is full (nothing was stored; the request may
     /// be repeated once space is freed), else 500.
     #[error("{}", database_detail(.0))]
@@ -170,6 +178,7 @@ impl ServiceError {
             ServiceError::UnsupportedMediaType(_) => StatusCode::UNSUPPORTED_MEDIA_TYPE,
             ServiceError::Unauthorized => StatusCode::UNAUTHORIZED,
             ServiceError::Unavailable(_) => StatusCode::SERVICE_UNAVAILABLE,
+            ServiceError::TooManyRequests { .. } => StatusCode::TOO_MANY_REQUESTS,
             ServiceError::Database(e) if is_storage_full(e) => StatusCode::INSUFFICIENT_STORAGE,
             ServiceError::Database(_) | ServiceError::Internal(_) => {
                 StatusCode::INTERNAL_SERVER_ERROR
@@ -213,6 +222,11 @@ impl IntoResponse for ServiceError {
             tracing::error!(error = %self, "request failed");
         }
         let mut response = problem(status, &self.to_string());
+        if let ServiceError::TooManyRequests { retry_after_secs, .. } = &self {
+            response
+                .headers_mut()
+                .insert(header::RETRY_AFTER, HeaderValue::from(*retry_after_secs));
+        }
         if matches!(self, ServiceError::Unauthorized) {
             response.headers_mut().insert(
                 header::WWW_AUTHENTICATE,

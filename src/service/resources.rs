@@ -503,10 +503,15 @@ pub struct ModelView {
 /// The longest model name, characters.
 pub const MAX_MODEL_NAME_CHARS: usize = 120;
 
-/// A model's name as a client gives it: trimmed, 1 to [`MAX_MODEL_NAME_CHARS`] characters, no
-/// control characters (the name is shown in lists and titles). The error says what is wrong.
+/// A model's name as a client gives it: NFC-normalized and trimmed, 1 to
+/// [`MAX_MODEL_NAME_CHARS`] characters, with no control characters, no bidirectional
+/// controls (which reorder the text shown around the name, e.g. in a list: U+202E makes
+/// `evil\u{202E}gpj.exe` read as `evilexe.jpg`), no noncharacters, and something visible (not
+/// only zero-width characters). The name is shown in lists and titles. The error says what
+/// is wrong.
 pub fn check_model_name(given: &str) -> Result<String, String> {
-    let name = given.trim();
+    use unicode_normalization::UnicodeNormalization;
+    let name: String = given.trim().nfc().collect();
     let chars = name.chars().count();
     if chars == 0 {
         return Err("name: empty after trimming (null removes a name)".into());
@@ -517,7 +522,41 @@ pub fn check_model_name(given: &str) -> Result<String, String> {
     if let Some(c) = name.chars().find(|c| c.is_control()) {
         return Err(format!("name: holds the control character U+{:04X}", u32::from(c)));
     }
-    Ok(name.to_string())
+    if let Some(c) = name.chars().find(|&c| is_bidi_control(c)) {
+        return Err(format!(
+            "name: holds the bidirectional control U+{:04X} (it reorders the text around it)",
+            u32::from(c)
+        ));
+    }
+    if let Some(c) = name.chars().find(|&c| is_noncharacter(c)) {
+        return Err(format!("name: holds the noncharacter U+{:04X}", u32::from(c)));
+    }
+    if name.chars().all(|c| c.is_whitespace() || is_invisible(c)) {
+        return Err("name: only invisible characters (zero-width spaces, joiners)".into());
+    }
+    Ok(name)
+}
+
+/// The characters that override or embed a text direction (Unicode's bidi controls).
+fn is_bidi_control(c: char) -> bool {
+    matches!(c, '\u{061C}' | '\u{200E}' | '\u{200F}' | '\u{202A}'..='\u{202E}' | '\u{2066}'..='\u{2069}')
+}
+
+/// Unicode's noncharacters: U+FDD0–U+FDEF and the last two code points of every plane.
+fn is_noncharacter(c: char) -> bool {
+    let code = u32::from(c);
+    (0xFDD0..=0xFDEF).contains(&code) || code & 0xFFFE == 0xFFFE
+}
+
+/// Characters that take no space where they are shown: zero-width spaces and joiners, word
+/// joiners and invisible operators, the byte-order mark, the soft hyphen, variation
+/// selectors and the combining grapheme joiner.
+fn is_invisible(c: char) -> bool {
+    matches!(
+        c,
+        '\u{00AD}' | '\u{034F}' | '\u{180E}' | '\u{200B}'..='\u{200D}' | '\u{2060}'..='\u{2064}'
+            | '\u{FE00}'..='\u{FE0F}' | '\u{FEFF}'
+    )
 }
 
 /// JSON the store keeps as text, sent as JSON (text that is not JSON becomes null).

@@ -378,3 +378,29 @@ fn a_model_renders_after_its_training_mesh_is_deleted() {
     assert_eq!(upload_mesh(&server, mesh_bytes("spot"), None).status(), 201);
     assert_eq!(get_json(&server, &format!("/v1/meshes/{mesh_id}"))["id"], mesh_id.as_str());
 }
+
+#[test]
+fn a_full_queue_refuses_jobs_and_every_response_says_what_it_is() {
+    let dir = temp_dir("queue-cap");
+    // An API replica: no worker takes the jobs, so they stay queued.
+    let server = Server::start(dir.path(), &["--role", "api", "--max-queued-jobs", "2"]);
+    let inputs = spot_inputs();
+    for k in 0..2 {
+        let response = post_job(&server, &inputs, None, QUICK_CONFIG);
+        assert_eq!(response.status(), 202, "job {k} of 2");
+        assert_eq!(response.headers()["x-content-type-options"], "nosniff");
+    }
+    let refused = post_job(&server, &inputs, None, QUICK_CONFIG);
+    assert_eq!(refused.headers()["retry-after"], "30", "{:?}", refused.headers());
+    assert_eq!(refused.headers()["x-content-type-options"], "nosniff");
+    let detail = assert_problem(refused, 429, "a third job on a queue of 2");
+    assert!(detail.contains("--max-queued-jobs 2"), "{detail}");
+    let jobs = get_json(&server, "/v1/training-jobs");
+    assert_eq!(jobs["items"].as_array().map(Vec::len), Some(2), "nothing stored: {jobs}");
+    for path in ["/healthz", "/openapi.yaml", "/v1/models", "/v1/no-such-route", "/"] {
+        let response = client().get(server.url(path)).send().unwrap();
+        assert_eq!(response.headers()["x-content-type-options"], "nosniff", "{path}");
+    }
+    let page = client().get(server.url("/")).send().unwrap();
+    assert_eq!(page.headers()["x-frame-options"], "DENY");
+}

@@ -408,6 +408,9 @@ fn model_names() {
     assert_eq!(get_json(&server, &format!("/v1/models/{model}"))["name"], "Spot, height-scale");
     assert_eq!(get_json(&server, "/v1/models")["items"][0]["name"], "Spot, height-scale");
     assert_eq!(json(patch(serde_json::json!({})))["name"], "Spot, height-scale", "{{}} keeps it");
+    // Normalized (NFC): an `e` and its combining accent are stored as one `é`.
+    let composed = json(patch(serde_json::json!({"name": "Cafe\u{301}"})));
+    assert_eq!(composed["name"], "Caf\u{E9}", "{composed}");
     let longest = "é".repeat(120);
     assert_eq!(json(patch(serde_json::json!({ "name": longest })))["name"], longest.as_str());
     assert!(json(patch(serde_json::json!({"name": null})))["name"].is_null(), "null clears");
@@ -418,6 +421,9 @@ fn model_names() {
         (serde_json::json!({"name": "x".repeat(121)}), "121 characters"),
         (serde_json::json!({"name": "two\nlines"}), "a control character"),
         (serde_json::json!({"name": "bell\u{7}"}), "a bell"),
+        (serde_json::json!({"name": "evil\u{202E}gpj.exe"}), "a right-to-left override"),
+        (serde_json::json!({"name": "\u{200B}\u{200D} \u{FEFF}"}), "only zero-width characters"),
+        (serde_json::json!({"name": "a\u{FFFF}"}), "a noncharacter"),
         (serde_json::json!({"name": 7}), "a number"),
         (serde_json::json!({"label": "x"}), "an unknown field"),
     ] {

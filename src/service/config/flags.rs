@@ -82,6 +82,10 @@ pub struct ServeArgs {
     /// none).
     #[arg(long, env = "HP_OUTPUT_CACHE_BYTES", default_value_t = defaults::OUTPUT_CACHE_BYTES)]
     pub output_cache_bytes: usize,
+    /// Jobs the queue holds at most (over every replica of the database); a job submitted to
+    /// a full queue is refused with 429 and `Retry-After`.
+    #[arg(long, env = "HP_MAX_QUEUED_JOBS", default_value_t = defaults::MAX_QUEUED_JOBS)]
+    pub max_queued_jobs: i64,
     /// Starts of a job before one interrupted by crashes is failed.
     #[arg(long, env = "HP_MAX_ATTEMPTS", default_value_t = defaults::MAX_ATTEMPTS)]
     pub max_attempts: i64,
@@ -197,6 +201,7 @@ impl TryFrom<ServeArgs> for ServiceConfig {
             mesh_cache: args.mesh_cache,
             output_cache_bytes: args.output_cache_bytes,
             max_attempts: args.max_attempts,
+            max_queued_jobs: args.max_queued_jobs,
             job_memory_limit_mb: args.job_memory_limit_mb,
             job_time_limit: Duration::from_secs(args.job_time_limit_secs),
             worker_silence: Duration::from_secs(args.worker_silence_secs),

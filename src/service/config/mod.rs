@@ -48,6 +48,9 @@ pub mod defaults {
     pub const OUTPUT_CACHE_BYTES: usize = 64 * MIB;
     /// Starts of a crash-interrupted job before it fails.
     pub const MAX_ATTEMPTS: i64 = 3;
+    /// Jobs the queue holds at most: a hundred jobs of the default configuration are hours
+    /// of work for one worker, and the queue is one database's, whatever the replicas.
+    pub const MAX_QUEUED_JOBS: i64 = 100;
     /// A running job's lease: a replica that stops renewing it (it died) loses the job to
     /// another this long after its last renewal. Renewed every second, so a few missed
     /// renewals (a database hiccup) do not lose it.
@@ -169,6 +172,8 @@ pub struct ServiceConfig {
     pub output_cache_bytes: usize,
     /// Starts of a crash-interrupted job before it is failed.
     pub max_attempts: i64,
+    /// Jobs the queue holds at most; more are refused (429).
+    pub max_queued_jobs: i64,
 
     // Training jobs' worker processes and lifecycle.
     /// MiB of resident memory a job's worker process may use before it is killed and the
@@ -227,6 +232,7 @@ impl Default for ServiceConfig {
             mesh_cache: defaults::MESH_CACHE,
             output_cache_bytes: defaults::OUTPUT_CACHE_BYTES,
             max_attempts: defaults::MAX_ATTEMPTS,
+            max_queued_jobs: defaults::MAX_QUEUED_JOBS,
 
             job_memory_limit_mb: defaults::JOB_MEMORY_LIMIT_MB,
             job_time_limit: defaults::JOB_TIME_LIMIT,
@@ -258,6 +264,9 @@ impl ServiceConfig {
                 "--max-training-seconds {}: must be a positive number",
                 self.max_training_seconds
             ));
+        }
+        if self.max_queued_jobs < 1 {
+            return bad(format!("--max-queued-jobs {}: must be at least 1", self.max_queued_jobs));
         }
         if self.max_attempts < 1 {
             return bad(format!("--max-attempts {}: must be at least 1", self.max_attempts));

@@ -38,7 +38,7 @@ in any case), and so does `/metrics` (with `HP_METRICS_TOKEN` instead when that 
         ),
         responses(
             Rendered, NotModified, BadRequest, Unauthorized, NotFound, MethodNotAllowed, Timeout,
-            Conflict, TooLarge, UnsupportedMediaType, Invalid, Unavailable
+            Conflict, TooLarge, UnsupportedMediaType, Invalid, Unavailable, TooManyRequests
         )
     )
 )]
@@ -90,6 +90,8 @@ problem_responses! {
     Invalid;
     /// Not ready.
     Unavailable;
+    /// Too much work waiting (the job queue is full): repeat the request after `Retry-After`.
+    TooManyRequests ["Retry-After": "Seconds to wait before repeating the request."];
 }
 
 /// A response whose body is a [`Problem`], with these (name, description) headers.

@@ -15,7 +15,9 @@ use utoipa::ToSchema;
 use super::blocking::blocking;
 use super::extract::{Fields, Form, FromFields, Id, MeshField, Query, paging};
 use super::meshes::{check_mesh, check_stored_up, parse_up};
-use super::openapi::{BadRequest, Invalid, NotFound, TooLarge, UnsupportedMediaType};
+use super::openapi::{
+    BadRequest, Invalid, NotFound, TooLarge, TooManyRequests, UnsupportedMediaType,
+};
 use crate::api::{self, ApiError, CameraFitRequest, JobCostInput, TrainingCamera};
 use crate::io::camera::{Camera, ImageSize};
 use crate::io::sketch::parse_sketch_sniffed;
@@ -30,6 +32,9 @@ use crate::service::{AppState, events};
 pub const MAX_WAIT_SECS: u64 = 25;
 /// How often a waiting request reads the job: as often as workers write progress.
 const WAIT_POLL: Duration = Duration::from_millis(250);
+/// When a job refused by a full queue may be submitted again, seconds: jobs start as often as
+/// a worker finishes one, every few seconds to minutes.
+const QUEUE_FULL_RETRY_AFTER_SECS: u64 = 30;
 
 /// The form of a new job.
 #[derive(ToSchema)]
@@ -140,12 +145,24 @@ impl FromFields for TrainingJobForm {
         (status = 413, response = TooLarge),
         (status = 415, response = UnsupportedMediaType),
         (status = 422, response = Invalid),
+        (status = 429, response = TooManyRequests),
     ))]
 pub async fn create_job(
     State(state): State<Arc<AppState>>,
     Form(form): Form<TrainingJobForm>,
 ) -> Result<Response, ServiceError> {
     let cameras = training_cameras(&form)?;
+    let queued = state.store.queued_job_count().await?;
+    if queued >= state.config.max_queued_jobs {
+        return Err(ServiceError::TooManyRequests {
+            detail: format!(
+                "the queue holds {queued} jobs, its limit (--max-queued-jobs {}): submit again \
+                 once some have started",
+                state.config.max_queued_jobs
+            ),
+            retry_after_secs: QUEUE_FULL_RETRY_AFTER_SECS,
+        });
+    }
     let config = form.config.as_deref().unwrap_or("{}");
     let train_config = api::parse_train_config(config.as_bytes())?;
     let mut images = Vec::with_capacity(cameras.len());

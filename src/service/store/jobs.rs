@@ -610,6 +610,12 @@ impl Store {
         })
     }
 
+    /// Jobs waiting in the queue (every replica's).
+    pub async fn queued_job_count(&self) -> Result<i64, sqlx::Error> {
+        const SQL: &str = "SELECT COUNT(*) FROM jobs WHERE status = 'queued'";
+        on_backend!(self, |db, d| sqlx::query_scalar(SQL).fetch_one(db).await)
+    }
+
     /// Jobs per status, for `/metrics` and readiness.
     pub async fn job_counts(&self) -> Result<Vec<(String, i64)>, sqlx::Error> {
         const SQL: &str = "SELECT status, COUNT(*) FROM jobs GROUP BY status";

@@ -90,6 +90,8 @@ fn serve(path: &str, request: &HeaderMap) -> Response {
             header::CONTENT_SECURITY_POLICY,
             HeaderValue::from_static(CONTENT_SECURITY_POLICY),
         );
+        // `frame-ancestors 'none'` for browsers that predate it: the page is never framed.
+        headers.insert(header::X_FRAME_OPTIONS, HeaderValue::from_static("DENY"));
     }
     let fresh =
         request.typed_get::<IfNoneMatch>().is_some_and(|tags| !tags.precondition_passes(etag));
