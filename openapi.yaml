@@ -422,6 +422,8 @@ paths:
           $ref: '#/components/responses/MethodNotAllowed'
         '408':
           $ref: '#/components/responses/Timeout'
+        '429':
+          $ref: '#/components/responses/TooManyRequests'
   /v1/training-jobs/{id}/attempts:
     get:
       summary: 'The job''s attempts: every start, the replica that ran it, when, and how it ended. A job whose replica died is taken over by another once the lease expires; its attempt then ends `lease_expired` at the lease''s end, before the next attempt starts.'

@@ -14,8 +14,9 @@
 //! `--request-timeout-secs`, as it must. Compression is off for `text/event-stream` (it would
 //! hold events back until a block fills: `routes::router`).
 
+use std::collections::HashMap;
 use std::convert::Infallible;
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 use axum::response::sse::{Event, KeepAlive, Sse};
@@ -32,6 +33,90 @@ pub const POLL: Duration = Duration::from_millis(250);
 /// A comment line this often keeps proxies and clients from closing an idle stream.
 pub const KEEP_ALIVE: Duration = Duration::from_secs(15);
 
+/// Streams one job may have open at once (a page and a few tabs or scripts following it).
+pub const MAX_STREAMS_PER_JOB: usize = 8;
+
+/// When a refused stream may be opened again, seconds.
+pub const STREAMS_FULL_RETRY_AFTER_SECS: u64 = 5;
+
+/// The event streams open, bounded in total and per job. Every stream holds a connection for
+/// as long as it lasts, so the total stays at half the connection cap: the other half is
+/// left to `/healthz` and ordinary requests, whoever holds streams.
+pub struct StreamSlots {
+    max_total: usize,
+    open: Mutex<HashMap<JobId, usize>>,
+}
+
+/// A stream's place in [`StreamSlots`], given back when the stream is dropped.
+pub struct StreamSlot {
+    state: Arc<AppState>,
+    job: JobId,
+}
+
+/// Why a stream could not open: what is full.
+#[derive(Debug, PartialEq)]
+pub enum StreamsFull {
+    /// The job has [`MAX_STREAMS_PER_JOB`] already.
+    Job,
+    /// The server has its total already (the number).
+    Server(usize),
+}
+
+impl StreamSlots {
+    /// Slots for at most `max_total` streams (at least 1).
+    pub fn new(max_total: usize) -> Self {
+        Self { max_total: max_total.max(1), open: Mutex::new(HashMap::new()) }
+    }
+
+    /// The total for a connection cap of `max_connections`: half of it.
+    pub fn for_connections(max_connections: usize) -> Self {
+        Self::new(max_connections / 2)
+    }
+
+    fn open(&self) -> std::sync::MutexGuard<'_, HashMap<JobId, usize>> {
+        // Counts change by one under the lock: a poisoned map is still consistent.
+        self.open.lock().unwrap_or_else(|p| p.into_inner())
+    }
+
+    /// Takes a slot for a stream of `job`, if both the job and the server have one free.
+    fn take(&self, job: &JobId) -> Result<(), StreamsFull> {
+        let mut open = self.open();
+        if open.values().sum::<usize>() >= self.max_total {
+            return Err(StreamsFull::Server(self.max_total));
+        }
+        let count = open.entry(job.clone()).or_insert(0);
+        if *count >= MAX_STREAMS_PER_JOB {
+            return Err(StreamsFull::Job);
+        }
+        *count += 1;
+        Ok(())
+    }
+
+    fn give_back(&self, job: &JobId) {
+        let mut open = self.open();
+        if let Some(count) = open.get_mut(job) {
+            *count = count.saturating_sub(1);
+            if *count == 0 {
+                open.remove(job);
+            }
+        }
+    }
+}
+
+impl StreamSlot {
+    /// A slot for a stream of `job` from the server's [`StreamSlots`].
+    pub fn take(state: &Arc<AppState>, job: &JobId) -> Result<StreamSlot, StreamsFull> {
+        state.event_streams.take(job)?;
+        Ok(StreamSlot { state: state.clone(), job: job.clone() })
+    }
+}
+
+impl Drop for StreamSlot {
+    fn drop(&mut self) {
+        self.state.event_streams.give_back(&self.job);
+    }
+}
+
 /// The event names a stream sends.
 pub mod names {
     /// The job's progress changed (data: `TrainingProgress`).
@@ -46,13 +131,15 @@ pub mod names {
 }
 
 /// The event stream of the job `first` (already read, so an unknown job was a 404 before any
-/// stream began).
+/// stream began), holding `slot` until it is dropped.
 pub fn job_events(
     state: Arc<AppState>,
     first: TrainingJobView,
+    slot: StreamSlot,
 ) -> Sse<impl Stream<Item = Result<Event, Infallible>>> {
     let deadline = Instant::now() + state.config.max_event_stream;
     let follow = Follow {
+        _slot: slot,
         id: first.id.clone(),
         _open: state.metrics.event_stream_opened(),
         state,
@@ -88,6 +175,8 @@ struct Follow {
     seq: u64,
     /// Counts this stream in `/metrics` until it is dropped.
     _open: OpenGauge,
+    /// Its place among the open streams.
+    _slot: StreamSlot,
 }
 
 impl Follow {
@@ -179,4 +268,27 @@ enum Polled {
 /// One line of JSON (an event's `data` must not hold a line break).
 fn json_line<T: serde::Serialize>(value: &T) -> String {
     serde_json::to_string(value).unwrap_or_else(|_| "null".into())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn streams_are_bounded_per_job_and_in_total() {
+        let slots = StreamSlots::for_connections(20);
+        let (a, b) = (JobId::new_random(), JobId::new_random());
+        for _ in 0..MAX_STREAMS_PER_JOB {
+            assert_eq!(slots.take(&a), Ok(()));
+        }
+        assert_eq!(slots.take(&a), Err(StreamsFull::Job));
+        assert_eq!(slots.take(&b), Ok(()), "another job still has room");
+        slots.give_back(&a);
+        assert_eq!(slots.take(&a), Ok(()), "a closed stream frees its place");
+        // 9 of 10 taken: one more, then the server is full whichever the job.
+        let c = JobId::new_random();
+        assert_eq!(slots.take(&c), Ok(()));
+        assert_eq!(slots.take(&c), Err(StreamsFull::Server(10)));
+        assert_eq!(StreamSlots::for_connections(1).max_total, 1);
+    }
 }

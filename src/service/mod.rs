@@ -104,6 +104,8 @@ pub struct AppState {
     pub renders: InFlight,
     /// Whether this process's training workers can take jobs (`/readyz`).
     pub worker_health: worker::WorkerHealth,
+    /// The event streams open, bounded below the connection cap.
+    pub event_streams: events::StreamSlots,
 }
 
 /// Cancellation flags of work in flight (renders), so a shutdown can stop them all.
@@ -213,6 +215,7 @@ pub async fn serve(config: ServiceConfig) -> Result<(), StartError> {
         running: std::sync::Mutex::new(std::collections::HashSet::new()),
         renders: InFlight::default(),
         worker_health: worker::WorkerHealth::default(),
+        event_streams: events::StreamSlots::for_connections(limits.max_connections),
         store,
         replica: worker::ReplicaName::of_this_process(),
         config,

@@ -404,3 +404,49 @@ fn a_full_queue_refuses_jobs_and_every_response_says_what_it_is() {
     let page = client().get(server.url("/")).send().unwrap();
     assert_eq!(page.headers()["x-frame-options"], "DENY");
 }
+
+#[test]
+fn event_streams_leave_room_for_every_other_request() {
+    let dir = temp_dir("stream-cap");
+    // An API replica (the jobs stay queued, their streams open) with 60 connections: at most
+    // 30 streams, 8 per job.
+    let server = Server::start(dir.path(), &["--role", "api", "--max-connections", "60"]);
+    let inputs = spot_inputs();
+    let jobs: Vec<String> = (0..4)
+        .map(|_| {
+            json(post_job(&server, &inputs, None, QUICK_CONFIG))["id"].as_str().unwrap().into()
+        })
+        .collect();
+    let stream = |job: &str| {
+        client().get(server.url(&format!("/v1/training-jobs/{job}/events"))).send().unwrap()
+    };
+    let mut held = Vec::new();
+    for k in 0..8 {
+        let response = stream(&jobs[0]);
+        assert_eq!(response.status(), 200, "stream {k} of the first job");
+        held.push(response);
+    }
+    let detail = assert_problem(stream(&jobs[0]), 429, "a ninth stream of one job");
+    assert!(detail.contains("8 event streams"), "{detail}");
+    for k in 8..30 {
+        let response = stream(&jobs[1 + (k - 8) % 3]);
+        assert_eq!(response.status(), 200, "stream {k}");
+        held.push(response);
+    }
+    let refused = stream(&jobs[3]);
+    assert_eq!(refused.headers()["retry-after"], "5");
+    let detail = assert_problem(refused, 429, "a stream past the server's 30");
+    assert!(detail.contains("30 event streams"), "{detail}");
+    // With 30 streams held, ordinary requests and probes are served.
+    for k in 0..20 {
+        for path in ["/healthz", "/v1/models", &format!("/v1/training-jobs/{}", jobs[0])] {
+            let response = client().get(server.url(path)).send().unwrap();
+            assert_eq!(response.status(), 200, "{path}, round {k}, 30 streams open");
+        }
+    }
+    // Closing streams gives their places back.
+    held.truncate(20);
+    std::thread::sleep(Duration::from_millis(500));
+    let again = stream(&jobs[3]);
+    assert_eq!(again.status(), 200, "a stream once others closed");
+}

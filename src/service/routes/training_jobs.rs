@@ -427,6 +427,7 @@ fn wait_bound(state: &AppState, wait: Option<&str>) -> Result<Duration, ServiceE
             `TrainingProgress`), then `end` (data: `TrainingJob`), or `timeout`.",
             body = String, content_type = "text/event-stream"),
         (status = 404, response = NotFound),
+        (status = 429, response = TooManyRequests),
     ))]
 pub async fn job_events(
     State(state): State<Arc<AppState>>,
@@ -437,7 +438,23 @@ pub async fn job_events(
         .get_job(&id)
         .await?
         .ok_or_else(|| ServiceError::not_found::<JobId>(id.as_str()))?;
-    let mut response = events::job_events(state, job).into_response();
+    let slot = events::StreamSlot::take(&state, &id).map_err(|full| {
+        let detail = match full {
+            events::StreamsFull::Job => format!(
+                "this job has {} event streams open already, its limit",
+                events::MAX_STREAMS_PER_JOB
+            ),
+            events::StreamsFull::Server(total) => format!(
+                "the server has {total} event streams open, its limit (half of \
+                 --max-connections, so that the rest serve other requests)"
+            ),
+        };
+        ServiceError::TooManyRequests {
+            detail,
+            retry_after_secs: events::STREAMS_FULL_RETRY_AFTER_SECS,
+        }
+    })?;
+    let mut response = events::job_events(state, job, slot).into_response();
     // Proxies (nginx) would otherwise buffer the stream.
     response.headers_mut().insert("x-accel-buffering", HeaderValue::from_static("no"));
     Ok(response)
