@@ -17,6 +17,7 @@ pub mod healthcheck;
 pub mod metrics;
 pub mod resources;
 pub mod routes;
+pub mod share;
 pub mod store;
 pub mod studio;
 pub mod worker;
@@ -106,6 +107,9 @@ pub struct AppState {
     pub worker_health: worker::WorkerHealth,
     /// The event streams open, bounded below the connection cap.
     pub event_streams: events::StreamSlots,
+    /// Slots of the long synchronous work (camera fits, model imports, training-job cost
+    /// estimates), apart from the render slots so that it never starves renders.
+    pub long_work: share::WorkShare,
 }
 
 /// Cancellation flags of work in flight (renders), so a shutdown can stop them all.
@@ -155,10 +159,15 @@ impl AppState {
     /// (they stop and put their job back).
     fn begin_shutdown(&self) {
         self.shutting_down.store(true, Ordering::SeqCst);
+        self.long_work.close();
         self.renders.cancel_all();
         self.job_added.notify_waiters();
     }
 }
+
+/// What a piece of long work (a camera fit on a mesh of a few thousand faces) takes before
+/// the server has measured its own.
+const LONG_WORK_TYPICAL: Duration = Duration::from_secs(3);
 
 /// Starts the server and runs until SIGTERM or Ctrl-C. Prints the address it listens on
 /// (and where its API description is) on stdout once it accepts connections.
@@ -216,6 +225,7 @@ pub async fn serve(config: ServiceConfig) -> Result<(), StartError> {
         renders: InFlight::default(),
         worker_health: worker::WorkerHealth::default(),
         event_streams: events::StreamSlots::for_connections(limits.max_connections),
+        long_work: share::WorkShare::new(config.long_work_concurrency, LONG_WORK_TYPICAL),
         store,
         replica: worker::ReplicaName::of_this_process(),
         config,

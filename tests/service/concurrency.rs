@@ -78,3 +78,69 @@ fn renders_while_training_and_cancellation() {
         "cancelled jobs leave no model"
     );
 }
+
+/// Uploads `obj`; its id.
+fn upload(server: &Server, obj: Vec<u8>) -> String {
+    let form = reqwest::blocking::multipart::Form::new().part("mesh", part(obj, "mesh.obj"));
+    let response = client().post(server.url("/v1/meshes")).multipart(form).send().unwrap();
+    json(response)["id"].as_str().unwrap().to_string()
+}
+
+/// Issue 27: ten camera fits on the bunny at once held every render slot for up to 27 s and a
+/// cheap drawing waited 28.2 s. Fits now take slots of their own (2): the drawings keep
+/// theirs, and a fit that would wait past the request timeout is refused at once.
+#[test]
+fn camera_fits_do_not_starve_renders() {
+    let dir = temp_dir("fits-and-renders");
+    let server = Server::start(dir.path(), &["--request-timeout-secs", "12"]);
+    let inputs = spot_inputs();
+    let bunny = upload(&server, mesh_bytes("stanford-bunny"));
+    let spot = upload(&server, inputs.obj.clone());
+    let camera: serde_json::Value = serde_json::from_str(&inputs.camera).unwrap();
+    let drawing = serde_json::json!({"mesh_id": spot, "camera": camera});
+    let draw = || {
+        let started = std::time::Instant::now();
+        let response = client().post(server.url("/v1/contours")).json(&drawing).send().unwrap();
+        assert_eq!(response.status(), 200, "{}", response.text().unwrap_or_default());
+        started.elapsed()
+    };
+    draw(); // the mesh prepared and cached
+
+    let fits: Vec<_> = (0..10)
+        .map(|_| {
+            let (url, bunny, sketch) =
+                (server.url("/v1/camera-fits"), bunny.clone(), inputs.sketch.clone());
+            std::thread::spawn(move || {
+                let form = reqwest::blocking::multipart::Form::new()
+                    .text("mesh_id", bunny)
+                    .part("sketch", part(sketch, "sketch.svg"));
+                let started = std::time::Instant::now();
+                let response = client().post(url).multipart(form).send().unwrap();
+                let retry = response.headers().get("retry-after").is_some();
+                (response.status().as_u16(), retry, started.elapsed().as_secs_f64().round())
+            })
+        })
+        .collect();
+    std::thread::sleep(Duration::from_millis(300));
+    let mut latencies: Vec<Duration> = (0..30)
+        .map(|_| {
+            let took = draw();
+            std::thread::sleep(Duration::from_millis(100));
+            took
+        })
+        .collect();
+    let answers: Vec<(u16, bool, f64)> = fits.into_iter().map(|t| t.join().unwrap()).collect();
+    latencies.sort();
+    let p99 = latencies[latencies.len() - 1];
+    println!(
+        "drawings while 10 fits ran: median {:?}, p99 {p99:?}; fits {answers:?}",
+        latencies[15]
+    );
+    assert!(p99 < Duration::from_secs(3), "a drawing waited {p99:?} behind the fits");
+    assert!(answers.iter().all(|&(status, ..)| status == 200 || status == 429), "{answers:?}");
+    assert!(answers.iter().any(|&(status, ..)| status == 200), "fits run: {answers:?}");
+    assert!(
+        answers.iter().filter(|a| a.0 == 429).all(|&(_, retry, _)| retry),
+        "a refused fit says when to retry: {answers:?}"
+    );
+}

@@ -393,11 +393,16 @@ fn minimize(
         f: &'a dyn Fn(&[f64]) -> Result<f64, Stop>,
         best: &'a RefCell<(Vec<f64>, f64)>,
         stop: &'a RefCell<Option<Stop>>,
+        /// The initial simplex's values, evaluated before the solver starts.
+        simplex: &'a [(Vec<f64>, f64)],
     }
     impl CostFunction for Problem<'_> {
         type Param = Vec<f64>;
         type Output = f64;
         fn cost(&self, x: &Vec<f64>) -> Result<f64, argmin::core::Error> {
+            if let Some((_, v)) = self.simplex.iter().find(|(p, _)| p == x) {
+                return Ok(*v);
+            }
             match (self.f)(x) {
                 Ok(v) => {
                     let mut best = self.best.borrow_mut();
@@ -421,10 +426,26 @@ fn minimize(
         x[i] += step;
         simplex.push(x);
     }
+    // The solver's start unwraps the simplex's costs: a stop there (the time budget, a
+    // cancellation) would panic inside it. So the simplex is evaluated here first, and a
+    // stop ends the search with the best point seen.
+    let mut evaluated = Vec::with_capacity(simplex.len());
+    for x in &simplex {
+        match f(x) {
+            Ok(v) => {
+                if v < best.borrow().1 {
+                    *best.borrow_mut() = (x.clone(), v);
+                }
+                evaluated.push((x.clone(), v));
+            }
+            Err(Stop::Cancelled(c)) => return Err(c),
+            Err(_) => return Ok(best.into_inner()),
+        }
+    }
     let Ok(solver) = NelderMead::new(simplex).with_sd_tolerance(1e-7) else {
         return Ok(best.into_inner());
     };
-    let problem = Problem { f, best: &best, stop: &stop };
+    let problem = Problem { f, best: &best, stop: &stop, simplex: &evaluated };
     // An error is a stop (kept in `stop`) or a solver complaint; either way the best point
     // seen is the answer.
     let _ = Executor::new(problem, solver).configure(|state| state.max_iters(max_iterations)).run();
@@ -1302,6 +1323,26 @@ pub fn residual(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A budget that runs out while the first simplex is evaluated ends the search with the
+    /// best point seen (the solver's start would have panicked on it); a cancellation there
+    /// is a cancellation.
+    #[test]
+    fn a_stop_during_the_first_simplex_ends_the_search() {
+        let calls = Cell::new(0);
+        let f = |x: &[f64]| {
+            calls.set(calls.get() + 1);
+            if calls.get() > 2 { Err(Stop::Time) } else { Ok(x.iter().map(|v| v * v).sum()) }
+        };
+        let (x, value) = minimize(&f, &[1.0, 1.0], &[0.5, 0.5], 50).unwrap();
+        assert_eq!((x, value), (vec![1.0, 1.0], 2.0), "the start and the step: the start wins");
+        let cancelled = |_: &[f64]| Err(Stop::Cancelled(Cancelled));
+        assert!(minimize(&cancelled, &[0.0], &[1.0], 50).is_err());
+        // Unstopped, the solver runs on from the evaluated simplex.
+        let bowl = |x: &[f64]| Ok((x[0] - 3.0).powi(2));
+        let (x, _) = minimize(&bowl, &[0.0], &[1.0], 200).unwrap();
+        assert!((x[0] - 3.0).abs() < 1e-3, "{x:?}");
+    }
 
     /// The interval is where the profile stays within the tolerance of its lowest point,
     /// crossings interpolated in `u`; a profile that never rises reaches the range's bounds.

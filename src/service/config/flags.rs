@@ -72,6 +72,15 @@ pub struct ServeArgs {
     /// Renders computed at the same time (more wait).
     #[arg(long, env = "HP_RENDER_CONCURRENCY", default_value_t = defaults::RENDER_CONCURRENCY)]
     pub render_concurrency: usize,
+    /// Camera fits, model imports and training-job cost estimates run at once, in slots of
+    /// their own (renders keep theirs); one that would wait past the request timeout is
+    /// refused with 429 and `Retry-After`.
+    #[arg(
+        long,
+        env = "HP_LONG_WORK_CONCURRENCY",
+        default_value_t = defaults::LONG_WORK_CONCURRENCY
+    )]
+    pub long_work_concurrency: usize,
     /// Loaded models kept for renders.
     #[arg(long, env = "HP_MODEL_CACHE", default_value_t = defaults::MODEL_CACHE)]
     pub model_cache: usize,
@@ -197,6 +206,7 @@ impl TryFrom<ServeArgs> for ServiceConfig {
             max_sketch_bytes: args.max_sketch_bytes,
             request_timeout: Duration::from_secs(args.request_timeout_secs.max(1)),
             render_concurrency: args.render_concurrency,
+            long_work_concurrency: args.long_work_concurrency,
             model_cache: args.model_cache,
             mesh_cache: args.mesh_cache,
             output_cache_bytes: args.output_cache_bytes,

@@ -39,6 +39,8 @@ pub mod defaults {
     pub const REQUEST_TIMEOUT: Duration = Duration::from_secs(30);
     /// Renders computed at once; more wait for a slot.
     pub const RENDER_CONCURRENCY: usize = 4;
+    /// Long synchronous requests (camera fits: seconds each, on several threads) at once.
+    pub const LONG_WORK_CONCURRENCY: usize = 2;
     /// Loaded models kept for renders.
     pub const MODEL_CACHE: usize = 16;
     /// Prepared meshes kept for renders.
@@ -164,6 +166,8 @@ pub struct ServiceConfig {
     pub request_timeout: Duration,
     /// Renders computed at the same time.
     pub render_concurrency: usize,
+    /// Camera fits, model imports and cost estimates at once, apart from the renders.
+    pub long_work_concurrency: usize,
     /// Loaded models kept in the render cache.
     pub model_cache: usize,
     /// Prepared meshes kept in the render cache.
@@ -228,6 +232,7 @@ impl Default for ServiceConfig {
             max_sketch_bytes: defaults::MAX_SKETCH_BYTES,
             request_timeout: defaults::REQUEST_TIMEOUT,
             render_concurrency: defaults::RENDER_CONCURRENCY,
+            long_work_concurrency: defaults::LONG_WORK_CONCURRENCY,
             model_cache: defaults::MODEL_CACHE,
             mesh_cache: defaults::MESH_CACHE,
             output_cache_bytes: defaults::OUTPUT_CACHE_BYTES,
@@ -271,9 +276,15 @@ impl ServiceConfig {
         if self.max_attempts < 1 {
             return bad(format!("--max-attempts {}: must be at least 1", self.max_attempts));
         }
-        if self.workers == 0 || self.render_concurrency == 0 || self.max_connections == 0 {
+        if self.workers == 0
+            || self.render_concurrency == 0
+            || self.long_work_concurrency == 0
+            || self.max_connections == 0
+        {
             return bad(
-                "--workers, --render-concurrency and --max-connections must be at least 1".into()
+                "--workers, --render-concurrency, --long-work-concurrency and --max-connections \
+                 must be at least 1"
+                    .into(),
             );
         }
         if self.worker_silence < Duration::from_secs(1) {

@@ -13,7 +13,9 @@ use utoipa::ToSchema;
 
 use super::blocking::blocking;
 use super::extract::{Fields, Form, FromFields, MeshField};
-use super::openapi::{BadRequest, Invalid, TooLarge, Unavailable, UnsupportedMediaType};
+use super::openapi::{
+    BadRequest, Invalid, TooLarge, TooManyRequests, Unavailable, UnsupportedMediaType,
+};
 use super::training_jobs::existing_mesh;
 use super::work::{SlotWork, prepared_mesh};
 use crate::api::{self, ApiError, FitParams, InitialView, Surface, SurfaceParams};
@@ -161,15 +163,20 @@ fn parse_direction(text: &str) -> Result<DVec3, ServiceError> {
         (status = 413, response = TooLarge),
         (status = 415, response = UnsupportedMediaType),
         (status = 422, response = Invalid),
+        (status = 429, response = TooManyRequests),
         (status = 503, response = Unavailable),
     ))]
 pub async fn fit_camera(
     State(state): State<Arc<AppState>>,
     Form(form): Form<CameraFitForm>,
 ) -> Result<Json<CameraFitView>, ServiceError> {
+    let arrived = std::time::Instant::now();
     let budget = (state.config.request_timeout.as_secs_f64() - MARGIN_SECS).max(1.0);
-    let (image, params) = form.params(budget.min(FitParams::default().max_seconds))?;
-    let work = SlotWork::start(&state).await?;
+    let (image, mut params) = form.params(budget.min(FitParams::default().max_seconds))?;
+    let work = SlotWork::start_long(&state).await?;
+    // The search gets what the wait for the slot left of the request's time.
+    params.max_seconds =
+        params.max_seconds.min((budget - arrived.elapsed().as_secs_f64()).max(1.0));
     let (slot, cancel) = (work.slot.clone(), work.cancel.clone());
     let surface = match MeshField::from_parts(form.mesh, form.mesh_id)? {
         MeshField::Stored(given) => {

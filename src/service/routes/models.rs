@@ -12,7 +12,10 @@ use utoipa::ToSchema;
 
 use super::blocking::blocking;
 use super::extract::{self, Fields, Form, FromFields, Id, PageQuery, Query};
-use super::openapi::{BadRequest, Invalid, NotFound, TooLarge, UnsupportedMediaType};
+use super::openapi::{
+    BadRequest, Invalid, NotFound, TooLarge, TooManyRequests, UnsupportedMediaType,
+};
+use super::work::SlotWork;
 use crate::api;
 use crate::service::AppState;
 use crate::service::cache::RenderableModel;
@@ -161,6 +164,7 @@ pub async fn download_model(
         (status = 413, response = TooLarge),
         (status = 415, response = UnsupportedMediaType),
         (status = 422, response = Invalid),
+        (status = 429, response = TooManyRequests),
     ))]
 pub async fn import_model(
     State(state): State<Arc<AppState>>,
@@ -169,17 +173,17 @@ pub async fn import_model(
     let hpm = upload.model;
     // Everything a render reads is checked now (weights, training camera, embedded mesh
     // parsed and prepared), by the function renders load with: a file that imports renders.
-    // Preparing a mesh is a render's work, so it waits for a render slot.
-    let slot = state
-        .render_slots
-        .acquire()
-        .await
-        .map_err(|_| ServiceError::Unavailable("the server is shutting down".into()))?;
+    // Long work (a mesh prepared, a model loaded): under a slot of its own share.
+    let work = SlotWork::start_long(&state).await?;
     let checked = {
-        let (hpm, limits) = (hpm.clone(), state.config.mesh_limits());
-        blocking("model checking", move || api::load_model(&hpm, &limits)).await?
+        let (hpm, limits, slot) = (hpm.clone(), state.config.mesh_limits(), work.slot.clone());
+        blocking("model checking", move || {
+            let _slot = slot;
+            api::load_model(&hpm, &limits)
+        })
+        .await?
     };
-    drop(slot);
+    drop(work);
     let loaded = checked?;
     let meta = loaded.metadata.clone();
     let id = ModelId::new_random();

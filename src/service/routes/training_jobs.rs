@@ -18,6 +18,7 @@ use super::meshes::{check_mesh, check_stored_up, parse_up};
 use super::openapi::{
     BadRequest, Invalid, NotFound, TooLarge, TooManyRequests, UnsupportedMediaType,
 };
+use super::work::SlotWork;
 use crate::api::{self, ApiError, CameraFitRequest, JobCostInput, TrainingCamera};
 use crate::io::camera::{Camera, ImageSize};
 use crate::io::sketch::parse_sketch_sniffed;
@@ -202,11 +203,7 @@ pub async fn create_job(
             )?
         }
     };
-    let slot = state
-        .render_slots
-        .acquire()
-        .await
-        .map_err(|_| ServiceError::Unavailable("the server is shutting down".into()))?;
+    let work = SlotWork::start_long(&state).await?;
     let (limits, budget) = (state.config.mesh_limits(), state.config.training_budget());
     let camera_given = match &camera {
         TrainingCamera::Given(c) => Some(c.as_ref().clone()),
@@ -226,7 +223,7 @@ pub async fn create_job(
         api::check_job_cost(&job, &train_config, &budget)
     })
     .await??;
-    drop(slot);
+    drop(work);
     tracing::info!(cost = %cost.summary(), "training job accepted");
     let id = JobId::new_random();
     let other_views: Vec<(&[u8], String)> = form

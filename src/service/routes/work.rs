@@ -3,6 +3,7 @@
 //! caches, and the checks that what a cache holds is still stored.
 
 use std::sync::Arc;
+use std::time::Instant;
 
 use super::blocking::blocking;
 use crate::api::{self, ApiError, Surface, SurfaceParams};
@@ -11,6 +12,7 @@ use crate::io::mesh::{UpAxis, parse_obj};
 use crate::service::cache::{RenderableModel, RenderedOutput};
 use crate::service::error::ServiceError;
 use crate::service::resources::{MeshId, ModelId};
+use crate::service::share::{ShareRefused, WorkShare};
 use crate::service::store::Stored;
 use crate::service::{AppState, InFlightGuard};
 
@@ -19,28 +21,65 @@ use crate::service::{AppState, InFlightGuard};
 /// timed out keeps its slot until its work has actually stopped.
 pub(super) type Slot = Arc<tokio::sync::OwnedSemaphorePermit>;
 
-/// One request's work under a render slot: the slot, and a cancellation flag raised when
-/// this is dropped (a request timeout, a client gone: the future holding it is dropped) or by
-/// a shutdown, so the blocking work stops at its next check. Renders and camera fits start
-/// their work this way.
+/// One request's work under a slot: the slot, and a cancellation flag raised when this is
+/// dropped (a request timeout, a client gone: the future holding it is dropped) or by a
+/// shutdown, so the blocking work stops at its next check. Renders and drawings take a
+/// render slot ([`SlotWork::start`]); camera fits and other long work a slot of
+/// [`AppState::long_work`] ([`SlotWork::start_long`]).
 pub(super) struct SlotWork<'a> {
     /// The slot, for each blocking task the request starts.
     pub slot: Slot,
     /// The work's cancellation flag.
     pub cancel: CancelFlag,
+    /// The share whose slot this is, told how long the work took when it ends.
+    share: Option<(&'a WorkShare, Instant)>,
     _raise_on_drop: CancelOnDrop,
     _tracked: InFlightGuard<'a>,
+}
+
+fn shutting_down() -> ServiceError {
+    ServiceError::Unavailable("the server is shutting down".into())
 }
 
 impl<'a> SlotWork<'a> {
     /// Waits for a render slot; `503` when the server is shutting down.
     pub async fn start(state: &'a AppState) -> Result<Self, ServiceError> {
-        let shutting_down = || ServiceError::Unavailable("the server is shutting down".into());
         let permit =
             state.render_slots.clone().acquire_owned().await.map_err(|_| shutting_down())?;
+        SlotWork::under(state, permit, None)
+    }
+
+    /// Waits for a slot of the long work; `429` with `Retry-After` when the wait and the work
+    /// would take longer than the request timeout, `503` when the server is shutting down.
+    pub async fn start_long(state: &'a AppState) -> Result<Self, ServiceError> {
+        let share = &state.long_work;
+        let timeout = state.config.request_timeout;
+        let deadline = tokio::time::Instant::now() + timeout;
+        let permit = share.acquire(deadline).await.map_err(|refused| match refused {
+            ShareRefused::TooLong { wait_secs, run_secs } => ServiceError::TooManyRequests {
+                detail: format!(
+                    "camera fits, model imports and cost estimates run {} at once; this one \
+                     would wait about {wait_secs:.0} s and take about {run_secs:.0} s, more \
+                     than the request timeout ({} s)",
+                    state.config.long_work_concurrency,
+                    timeout.as_secs()
+                ),
+                retry_after_secs: wait_secs.ceil().max(1.0) as u64,
+            },
+            ShareRefused::Closed => shutting_down(),
+        })?;
+        SlotWork::under(state, permit, Some((share, Instant::now())))
+    }
+
+    fn under(
+        state: &'a AppState,
+        permit: tokio::sync::OwnedSemaphorePermit,
+        share: Option<(&'a WorkShare, Instant)>,
+    ) -> Result<Self, ServiceError> {
         let cancel = CancelFlag::new();
         let work = SlotWork {
             slot: Arc::new(permit),
+            share,
             _raise_on_drop: cancel.cancel_on_drop(),
             _tracked: state.renders.register(&cancel),
             cancel,
@@ -49,6 +88,14 @@ impl<'a> SlotWork<'a> {
             return Err(shutting_down());
         }
         Ok(work)
+    }
+}
+
+impl Drop for SlotWork<'_> {
+    fn drop(&mut self) {
+        if let Some((share, started)) = self.share {
+            share.record(started.elapsed());
+        }
     }
 }
 
