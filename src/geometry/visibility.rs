@@ -31,7 +31,22 @@ pub struct RayCaster {
     far_local: f64,
 }
 
+/// The heap bytes a vector holds (its capacity, not its length).
+fn vec_bytes<T>(v: &[T], capacity: usize) -> usize {
+    capacity.max(v.len()) * size_of::<T>()
+}
+
 impl RayCaster {
+    /// The memory the caster holds, bytes (its BVH and triangles): what a cache counts it as.
+    pub fn heap_bytes(&self) -> usize {
+        let aabbs = self.bvh.exact_node_aabbs.as_ref();
+        vec_bytes(&self.bvh.nodes, self.bvh.nodes.capacity())
+            + vec_bytes(&self.bvh.primitive_indices, self.bvh.primitive_indices.capacity())
+            + aabbs.map_or(0, |a| vec_bytes(a, a.capacity()))
+            + vec_bytes(&self.triangles, self.triangles.capacity())
+            + vec_bytes(&self.face_of, self.face_of.capacity())
+    }
+
     /// Builds the BVH over `triangles`.
     pub fn new(positions: &[DVec3], triangles: &[[u32; 3]]) -> Self {
         let (lo, hi) = positions.iter().fold(

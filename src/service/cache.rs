@@ -1,10 +1,11 @@
 //! Bounded LRU caches for renders: loaded models (weights, their embedded mesh prepared, the
 //! artist's sketch) and prepared meshes (`Surface`), so a render of a warm model only
 //! extracts contours and runs the network; and the rendered outputs themselves (the response
-//! bodies, by their `ETag`, bounded by bytes), so a view asked for again is only looked up.
+//! bodies, by their `ETag`), so a view asked for again is only looked up. Each is bounded by
+//! the bytes its entries hold (a prepared mesh about 300 per face: a 1M-face mesh is 300 MB)
+//! as well as by a count; an entry larger than its whole bound is used, not kept.
 
 use std::io::Write as _;
-use std::num::NonZeroUsize;
 use std::sync::{Arc, Mutex, OnceLock};
 
 use axum::body::Bytes;
@@ -34,6 +35,19 @@ pub struct RenderableModel {
 }
 
 impl RenderableModel {
+    /// The memory the model holds, bytes: its weights (f32), its prepared mesh and its
+    /// sketch's points. What the model cache counts it as.
+    pub fn heap_bytes(&self) -> usize {
+        let model = self.model.lock().unwrap_or_else(|p| p.into_inner());
+        let weights = 4 * model.config.parameter_count();
+        let points: usize =
+            self.sketch.as_ref().map_or(0, |s| s.strokes.iter().map(|t| t.points_px.len()).sum());
+        weights
+            + self.surface.as_ref().map_or(0, |s| s.heap_bytes())
+            + points * size_of::<glam::DVec2>()
+            + size_of::<Self>()
+    }
+
     /// A loaded model file and the sketch stored with it.
     pub fn new(loaded: LoadedModel, sketch: Option<Sketch>) -> Self {
         Self {
@@ -156,10 +170,72 @@ impl Outputs {
     }
 }
 
+/// Values by key, each with the bytes it is counted as, least recently used first out once
+/// over `max_bytes` (or `max_entries`).
+struct Sized<K: std::hash::Hash + Eq, V> {
+    entries: LruCache<K, (V, usize)>,
+    bytes: usize,
+    max_bytes: usize,
+    max_entries: usize,
+}
+
+impl<K: std::hash::Hash + Eq, V: Clone> Sized<K, V> {
+    fn new(max_entries: usize, max_bytes: usize) -> Self {
+        Self {
+            entries: LruCache::unbounded(),
+            bytes: 0,
+            max_bytes,
+            max_entries: max_entries.max(1),
+        }
+    }
+
+    fn get(&mut self, key: &K) -> Option<V> {
+        self.entries.get(key).map(|(v, _)| v.clone())
+    }
+
+    /// Keeps `value` as `bytes`, evicting the least recently used until all fit; a value
+    /// larger than the whole bound is not kept.
+    fn put(&mut self, key: K, value: V, bytes: usize) {
+        if bytes > self.max_bytes {
+            self.pop(&key);
+            return;
+        }
+        if let Some((_, old)) = self.entries.put(key, (value, bytes)) {
+            self.bytes -= old;
+        }
+        self.bytes += bytes;
+        while self.bytes > self.max_bytes || self.entries.len() > self.max_entries {
+            let Some((_, (_, cost))) = self.entries.pop_lru() else { break };
+            self.bytes -= cost;
+        }
+    }
+
+    fn pop(&mut self, key: &K) {
+        if let Some((_, cost)) = self.entries.pop(key) {
+            self.bytes -= cost;
+        }
+    }
+}
+
+/// What the caches may hold.
+#[derive(Debug, Clone, Copy)]
+pub struct CacheBounds {
+    /// Loaded models, at most.
+    pub models: usize,
+    /// Their bytes together ([`RenderableModel::heap_bytes`]).
+    pub model_bytes: usize,
+    /// Prepared meshes, at most.
+    pub meshes: usize,
+    /// Their bytes together ([`Surface::heap_bytes`]).
+    pub mesh_bytes: usize,
+    /// Rendered outputs' bytes together (0: none cached).
+    pub output_bytes: usize,
+}
+
 /// The caches, shared by concurrent renders.
 pub struct RenderCache {
-    models: Mutex<LruCache<ModelId, Arc<RenderableModel>>>,
-    meshes: Mutex<LruCache<MeshId, Arc<Surface>>>,
+    models: Mutex<Sized<ModelId, Arc<RenderableModel>>>,
+    meshes: Mutex<Sized<MeshId, Arc<Surface>>>,
     outputs: Mutex<Outputs>,
 }
 
@@ -169,29 +245,28 @@ fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
 }
 
 impl RenderCache {
-    /// Caches holding at most `models` models and `meshes` meshes (at least one each), and
-    /// rendered outputs of at most `output_bytes` in all (0: none).
-    pub fn new(models: usize, meshes: usize, output_bytes: usize) -> Self {
-        let cap = |n: usize| NonZeroUsize::new(n).unwrap_or(NonZeroUsize::MIN);
+    /// Caches within `bounds`.
+    pub fn new(bounds: CacheBounds) -> Self {
         Self {
-            models: Mutex::new(LruCache::new(cap(models))),
-            meshes: Mutex::new(LruCache::new(cap(meshes))),
+            models: Mutex::new(Sized::new(bounds.models, bounds.model_bytes)),
+            meshes: Mutex::new(Sized::new(bounds.meshes, bounds.mesh_bytes)),
             outputs: Mutex::new(Outputs {
                 entries: LruCache::unbounded(),
                 bytes: 0,
-                max_bytes: output_bytes,
+                max_bytes: bounds.output_bytes,
             }),
         }
     }
 
     /// A cached model (now the most recently used).
     pub fn model(&self, id: &ModelId) -> Option<Arc<RenderableModel>> {
-        lock(&self.models).get(id).cloned()
+        lock(&self.models).get(id)
     }
 
-    /// Caches a model, evicting the least recently used one when full.
+    /// Caches a model, evicting the least recently used ones until it fits.
     pub fn put_model(&self, id: &ModelId, model: Arc<RenderableModel>) {
-        lock(&self.models).put(id.clone(), model);
+        let bytes = model.heap_bytes();
+        lock(&self.models).put(id.clone(), model, bytes);
     }
 
     /// Drops a deleted model and its rendered outputs.
@@ -202,12 +277,13 @@ impl RenderCache {
 
     /// A cached prepared mesh (now the most recently used).
     pub fn mesh(&self, id: &MeshId) -> Option<Arc<Surface>> {
-        lock(&self.meshes).get(id).cloned()
+        lock(&self.meshes).get(id)
     }
 
-    /// Caches a prepared mesh, evicting the least recently used one when full.
+    /// Caches a prepared mesh, evicting the least recently used ones until it fits.
     pub fn put_mesh(&self, id: &MeshId, surface: Arc<Surface>) {
-        lock(&self.meshes).put(id.clone(), surface);
+        let bytes = surface.heap_bytes();
+        lock(&self.meshes).put(id.clone(), surface, bytes);
     }
 
     /// Drops a deleted mesh and the rendered outputs that drew it.
@@ -251,7 +327,12 @@ impl RenderCache {
 
     /// (models, meshes) cached now, for `/metrics`.
     pub fn sizes(&self) -> (usize, usize) {
-        (lock(&self.models).len(), lock(&self.meshes).len())
+        (lock(&self.models).entries.len(), lock(&self.meshes).entries.len())
+    }
+
+    /// (models', meshes') bytes as counted against their bounds now, for `/metrics`.
+    pub fn byte_sizes(&self) -> (usize, usize) {
+        (lock(&self.models).bytes, lock(&self.meshes).bytes)
     }
 
     /// (rendered outputs, their bytes as counted against the bound) cached now, for
@@ -267,6 +348,10 @@ mod tests {
     use super::*;
     use crate::service::resources::ResourceId;
 
+    fn bounds(output_bytes: usize) -> CacheBounds {
+        CacheBounds { models: 1, model_bytes: 1, meshes: 1, mesh_bytes: 1, output_bytes }
+    }
+
     fn output(model: &ModelId, mesh: Option<&MeshId>, bytes: usize) -> Arc<RenderedOutput> {
         Arc::new(RenderedOutput::new(
             "image/svg+xml",
@@ -277,12 +362,32 @@ mod tests {
     }
 
     #[test]
+    fn entries_are_bounded_by_bytes_and_count_least_recently_used_first_out() {
+        let mut cache: Sized<u32, &str> = Sized::new(3, 100);
+        cache.put(1, "a", 40);
+        cache.put(2, "b", 40);
+        assert_eq!(cache.get(&1), Some("a"), "now the most recently used");
+        cache.put(3, "c", 40);
+        assert_eq!((cache.get(&2), cache.bytes), (None, 80), "over 100 bytes: the LRU went");
+        cache.put(4, "d", 101);
+        assert_eq!((cache.get(&4), cache.bytes), (None, 80), "larger than the bound: not kept");
+        cache.put(1, "a2", 10);
+        assert_eq!((cache.get(&1), cache.bytes), (Some("a2"), 50), "replaced, recounted");
+        cache.put(5, "e", 10);
+        cache.put(6, "f", 10);
+        assert_eq!(cache.entries.len(), 3, "the count bounds it too");
+        assert_eq!(cache.bytes, cache.entries.iter().map(|(_, (_, b))| b).sum::<usize>());
+        cache.pop(&6);
+        assert_eq!(cache.get(&6), None);
+    }
+
+    #[test]
     fn outputs_are_bounded_by_bytes_least_recently_used_first_out() {
         let model = ModelId::parse("00000000-0000-4000-8000-000000000001").unwrap();
         let other = ModelId::parse("00000000-0000-4000-8000-000000000002").unwrap();
         let mesh = MeshId::parse(&"a".repeat(64)).unwrap();
         let one = output_cost("\"a\"", &output(&model, None, 1000));
-        let cache = RenderCache::new(1, 1, 2 * one);
+        let cache = RenderCache::new(bounds(2 * one));
         cache.put_output("\"a\"", output(&model, None, 1000));
         cache.put_output("\"b\"", output(&model, Some(&mesh), 1000));
         assert_eq!(cache.output_sizes(), (2, 2 * one));
@@ -312,7 +417,7 @@ mod tests {
         let mut plain = Vec::new();
         brotli::BrotliDecompress(&mut &br[..], &mut plain).expect("brotli decodes");
         assert_eq!(plain, c.body);
-        let none = RenderCache::new(1, 1, 0);
+        let none = RenderCache::new(bounds(0));
         none.put_output("\"a\"", output(&model, None, 0));
         assert_eq!(none.output_sizes(), (0, 0), "0 bytes: nothing is cached");
     }

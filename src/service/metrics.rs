@@ -27,6 +27,8 @@ pub struct Metrics {
     training_seconds: Counter,
     cached_models: IntGauge,
     cached_meshes: IntGauge,
+    cached_model_bytes: IntGauge,
+    cached_mesh_bytes: IntGauge,
     /// Renders answered from the output cache, and those it did not hold (counted by the
     /// render routes: [`Metrics::output_cache_hit`], [`Metrics::output_cache_miss`]).
     output_cache_hits: IntCounter,
@@ -81,6 +83,14 @@ impl Metrics {
             IntGauge::new("hp_cached_models", "Models loaded in the render cache.")?;
         let cached_meshes =
             IntGauge::new("hp_cached_meshes", "Prepared meshes in the render cache.")?;
+        let cached_model_bytes = IntGauge::new(
+            "hp_model_cache_bytes",
+            "Bytes of the model cache, as counted against --model-cache-bytes.",
+        )?;
+        let cached_mesh_bytes = IntGauge::new(
+            "hp_mesh_cache_bytes",
+            "Bytes of the prepared-mesh cache, as counted against --mesh-cache-bytes.",
+        )?;
         let output_cache_hits = IntCounter::new(
             "hp_output_cache_hits_total",
             "Renders answered from the rendered-output cache (200 or 304), nothing drawn.",
@@ -112,6 +122,8 @@ impl Metrics {
         registry.register(Box::new(training_seconds.clone()))?;
         registry.register(Box::new(cached_models.clone()))?;
         registry.register(Box::new(cached_meshes.clone()))?;
+        registry.register(Box::new(cached_model_bytes.clone()))?;
+        registry.register(Box::new(cached_mesh_bytes.clone()))?;
         registry.register(Box::new(output_cache_hits.clone()))?;
         registry.register(Box::new(output_cache_misses.clone()))?;
         registry.register(Box::new(cached_outputs.clone()))?;
@@ -130,6 +142,8 @@ impl Metrics {
             training_seconds,
             cached_models,
             cached_meshes,
+            cached_model_bytes,
+            cached_mesh_bytes,
             output_cache_hits,
             output_cache_misses,
             cached_outputs,
@@ -185,6 +199,8 @@ impl Metrics {
         self.training_seconds.inc_by(training_seconds);
         self.cached_models.set(gauge_value(cached.models));
         self.cached_meshes.set(gauge_value(cached.meshes));
+        self.cached_model_bytes.set(gauge_value(cached.model_bytes));
+        self.cached_mesh_bytes.set(gauge_value(cached.mesh_bytes));
         self.cached_outputs.set(gauge_value(cached.outputs));
         self.cached_output_bytes.set(gauge_value(cached.output_bytes));
         self.renders.set(gauge_value(renders_in_progress));
@@ -202,6 +218,10 @@ pub struct CacheSizes {
     pub models: usize,
     /// Prepared meshes.
     pub meshes: usize,
+    /// The models' bytes, as counted against their bound.
+    pub model_bytes: usize,
+    /// The meshes' bytes, as counted against their bound.
+    pub mesh_bytes: usize,
     /// Rendered outputs.
     pub outputs: usize,
     /// Their bytes, as counted against the bound.

@@ -212,11 +212,13 @@ pub async fn serve(config: ServiceConfig) -> Result<(), StartError> {
         .local_addr()
         .map_err(|source| StartError::Listen { addr: config.listen.clone(), source })?;
     let state = Arc::new(AppState {
-        cache: cache::RenderCache::new(
-            config.model_cache,
-            config.mesh_cache,
-            config.output_cache_bytes,
-        ),
+        cache: cache::RenderCache::new(cache::CacheBounds {
+            models: config.model_cache,
+            model_bytes: config.model_cache_bytes,
+            meshes: config.mesh_cache,
+            mesh_bytes: config.mesh_cache_bytes,
+            output_bytes: config.output_cache_bytes,
+        }),
         render_slots: Arc::new(Semaphore::new(config.render_concurrency)),
         metrics: metrics::Metrics::new()?,
         job_added: Notify::new(),

@@ -9,6 +9,7 @@ use std::time::Duration;
 
 use crate::common::*;
 use hostile::*;
+use human_perspective::io::camera::ImageSize;
 use reqwest::blocking::multipart;
 use serde_json::{Value, json};
 
@@ -101,4 +102,41 @@ fn hostile_small_inputs_get_a_4xx_or_a_bounded_answer_and_the_server_stays_up() 
     }
 
     eprintln!("server peak RSS: {:.0} MiB", server.peak_rss_mib());
+}
+
+/// Issue 27: the prepared-mesh cache was bounded by a count, so fourteen 1M-face meshes kept
+/// ~270 MB each resident. It is bounded by bytes now: meshes drawn one after another stay
+/// within `--mesh-cache-bytes`, the least recently used going first, and a mesh larger than
+/// the whole bound is drawn without being kept.
+#[test]
+fn the_mesh_cache_is_bounded_by_bytes() {
+    let dir = temp_dir("mesh-cache-bytes");
+    let bound = 6_000_000.0;
+    let server = Server::start(dir.path(), &["--mesh-cache-bytes", "6000000"]);
+    let draw = |name: &str| {
+        let obj = mesh_bytes(name);
+        let camera = camera_for(&obj, ImageSize { width: 800, height: 600 }).to_json();
+        let form = multipart::Form::new().part("mesh", part(obj, "mesh.obj"));
+        let mesh = json(client().post(server.url("/v1/meshes")).multipart(form).send().unwrap());
+        let body = serde_json::json!({"mesh_id": mesh["id"], "camera": camera});
+        let response = client().post(server.url("/v1/contours")).json(&body).send().unwrap();
+        assert_eq!(response.status(), 200, "{name}: {}", response.text().unwrap_or_default());
+        (metric(&server, "hp_mesh_cache_bytes"), metric(&server, "hp_cached_meshes"))
+    };
+    let mut peak: f64 = 0.0;
+    let mut kept = Vec::new();
+    for name in ["spot", "teapot", "cow", "fandisk", "suzanne", "spot"] {
+        let (bytes, meshes) = draw(name);
+        assert!(bytes <= bound, "{name}: {bytes} cached bytes over the bound of {bound}");
+        peak = peak.max(bytes);
+        kept.push(meshes);
+    }
+    println!("mesh cache: peak {peak} bytes, meshes kept after each: {kept:?}");
+    assert!(peak > bound / 3.0, "the bound was reached for: peak {peak}");
+    assert!(kept.iter().any(|&n| n < 5.0), "meshes were evicted: {kept:?}");
+    // The bunny (69k faces, ~20 MB prepared) is larger than the whole bound: drawn, not kept.
+    let before = metric(&server, "hp_mesh_cache_bytes");
+    let (after, _) = draw("stanford-bunny");
+    assert_eq!(after, before, "a mesh larger than the bound is not cached");
+    server.assert_healthy("meshes drawn past the cache's bound");
 }

@@ -113,6 +113,25 @@ impl Surface {
         })
     }
 
+    /// The memory the prepared surface holds, bytes (its mesh, topology, normals and BVH):
+    /// what a cache counts it as. About 300 bytes per face.
+    pub fn heap_bytes(&self) -> usize {
+        fn bytes<T>(v: &Vec<T>) -> usize {
+            v.capacity() * size_of::<T>()
+        }
+        bytes(&self.mesh.positions)
+            + bytes(&self.mesh.triangles)
+            + bytes(&self.triangles)
+            + bytes(&self.face_normals)
+            + bytes(&self.face_edges)
+            + bytes(&self.edges)
+            + bytes(&self.feature_edges)
+            + bytes(&self.corner_normals)
+            + bytes(&self.face_size)
+            + self.ray_caster.heap_bytes()
+            + size_of::<Self>()
+    }
+
     /// Position of vertex `v`, world coordinates.
     pub fn position(&self, v: u32) -> DVec3 {
         self.mesh.positions[v as usize]

@@ -87,6 +87,12 @@ pub struct ServeArgs {
     /// Prepared meshes kept for renders.
     #[arg(long, env = "HP_MESH_CACHE", default_value_t = defaults::MESH_CACHE)]
     pub mesh_cache: usize,
+    /// Bytes of loaded models kept (weights, embedded mesh prepared, sketch).
+    #[arg(long, env = "HP_MODEL_CACHE_BYTES", default_value_t = defaults::MODEL_CACHE_BYTES)]
+    pub model_cache_bytes: usize,
+    /// Bytes of prepared meshes kept (about 300 per face).
+    #[arg(long, env = "HP_MESH_CACHE_BYTES", default_value_t = defaults::MESH_CACHE_BYTES)]
+    pub mesh_cache_bytes: usize,
     /// Bytes of rendered responses kept (LRU by ETag), so a repeated view is a lookup (0:
     /// none).
     #[arg(long, env = "HP_OUTPUT_CACHE_BYTES", default_value_t = defaults::OUTPUT_CACHE_BYTES)]
@@ -209,6 +215,8 @@ impl TryFrom<ServeArgs> for ServiceConfig {
             long_work_concurrency: args.long_work_concurrency,
             model_cache: args.model_cache,
             mesh_cache: args.mesh_cache,
+            model_cache_bytes: args.model_cache_bytes,
+            mesh_cache_bytes: args.mesh_cache_bytes,
             output_cache_bytes: args.output_cache_bytes,
             max_attempts: args.max_attempts,
             max_queued_jobs: args.max_queued_jobs,

@@ -45,6 +45,12 @@ pub mod defaults {
     pub const MODEL_CACHE: usize = 16;
     /// Prepared meshes kept for renders.
     pub const MESH_CACHE: usize = 16;
+    /// Bytes of loaded models kept: a model's weights are tens of KiB; its embedded training
+    /// mesh, prepared, is most of it (spot: 1.9 MB, the bunny: 21 MB).
+    pub const MODEL_CACHE_BYTES: usize = 256 * MIB;
+    /// Bytes of prepared meshes kept: about 300 per face, so two meshes of the largest size
+    /// allowed (1M faces), or a hundred of the bunny's 69k.
+    pub const MESH_CACHE_BYTES: usize = 640 * MIB;
     /// Bytes of rendered responses kept: about 5 000 SVG views of spot (12 KiB each), 300
     /// JSON ones or 800 PNG pictures at 1024².
     pub const OUTPUT_CACHE_BYTES: usize = 64 * MIB;
@@ -172,6 +178,10 @@ pub struct ServiceConfig {
     pub model_cache: usize,
     /// Prepared meshes kept in the render cache.
     pub mesh_cache: usize,
+    /// Bytes of loaded models kept.
+    pub model_cache_bytes: usize,
+    /// Bytes of prepared meshes kept.
+    pub mesh_cache_bytes: usize,
     /// Bytes of rendered responses kept, by `ETag` (0: none).
     pub output_cache_bytes: usize,
     /// Starts of a crash-interrupted job before it is failed.
@@ -235,6 +245,8 @@ impl Default for ServiceConfig {
             long_work_concurrency: defaults::LONG_WORK_CONCURRENCY,
             model_cache: defaults::MODEL_CACHE,
             mesh_cache: defaults::MESH_CACHE,
+            model_cache_bytes: defaults::MODEL_CACHE_BYTES,
+            mesh_cache_bytes: defaults::MESH_CACHE_BYTES,
             output_cache_bytes: defaults::OUTPUT_CACHE_BYTES,
             max_attempts: defaults::MAX_ATTEMPTS,
             max_queued_jobs: defaults::MAX_QUEUED_JOBS,

@@ -51,8 +51,9 @@ pub async fn metrics(State(state): State<Arc<AppState>>) -> Result<Response, Ser
     let jobs = state.store.job_counts().await?;
     let seconds = state.store.total_training_seconds().await?;
     let (models, meshes) = state.cache.sizes();
+    let (model_bytes, mesh_bytes) = state.cache.byte_sizes();
     let (outputs, output_bytes) = state.cache.output_sizes();
-    let cached = CacheSizes { models, meshes, outputs, output_bytes };
+    let cached = CacheSizes { models, meshes, model_bytes, mesh_bytes, outputs, output_bytes };
     let renders =
         state.config.render_concurrency.saturating_sub(state.render_slots.available_permits());
     let text = state.metrics.render(&jobs, seconds, &cached, renders);
