@@ -2357,7 +2357,12 @@ components:
           schema:
             $ref: '#/components/schemas/Problem'
     Unavailable:
-      description: Not ready.
+      description: 'Not ready: shutting down, or the database does not answer.'
+      headers:
+        Retry-After:
+          schema:
+            type: string
+          description: Seconds to wait before repeating the request.
       content:
         application/problem+json:
           schema:

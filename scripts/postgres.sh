@@ -13,6 +13,8 @@
 #                                on stdout's last line and writes it to DIR/url
 #   postgres.sh stop DIR         stops DIR's cluster and removes DIR (nothing to do when it is
 #                                already stopped or missing)
+#   postgres.sh pause DIR        stops DIR's server, keeping its data (a database outage)
+#   postgres.sh resume DIR       starts DIR's server again on the port of DIR/url
 #   postgres.sh run -- CMD ...   install, start in a fresh temporary DIR, run CMD with
 #                                HP_TEST_POSTGRES_URL set to the URL, stop; exits with CMD's
 #                                status
@@ -212,6 +214,41 @@ do_stop() {
     rm -rf "$dir"
 }
 
+# Stops DIR's server and keeps its data: the outage a test then recovers from (`resume`).
+do_pause() {
+    local dir bindir
+    dir="$(cd "$1" && pwd -P)"
+    log="$dir/log"
+    [ -e "$dir/.hp-postgres" ] || die "$dir was not made by \`$me start\`"
+    bindir="$(find_bindir)" || die "no PostgreSQL server binaries"
+    pick_user "$dir"
+    (cd "$dir" && "${as_user[@]}" "$bindir/pg_ctl" -D "$dir/data" -m fast -w -t 20 stop \
+        </dev/null >>"$log" 2>&1) || fail_with_log "the server did not stop"
+}
+
+# Starts a paused DIR's server again, on the port its URL names.
+do_resume() {
+    local dir bindir url port tries
+    dir="$(cd "$1" && pwd -P)"
+    log="$dir/log"
+    url="$(cat "$dir/url")" || die "$dir has no url: was it started by \`$me start\`?"
+    port="${url##*:}"
+    port="${port%%/*}"
+    bindir="$(find_bindir)" || die "no PostgreSQL server binaries"
+    pick_user "$dir"
+    # shellcheck disable=SC2094
+    (cd "$dir" && "${as_user[@]}" "$bindir/pg_ctl" -D "$dir/data" -l "$log" -o "-p $port" -w \
+        -t 60 start </dev/null >>"$log" 2>&1) || fail_with_log "the server did not start again"
+    for tries in $(seq 1 50); do
+        if "$bindir/pg_isready" -q -h 127.0.0.1 -p "$port" -U hp -d postgres </dev/null; then
+            echo "$url"
+            return 0
+        fi
+        sleep 0.2
+    done
+    fail_with_log "the server started again but does not accept connections"
+}
+
 do_run() {
     [ "${1:-}" != "--" ] || shift
     [ "$#" -gt 0 ] || die "usage: $me run -- CMD [ARGS...]"
@@ -253,11 +290,19 @@ case "${1:-}" in
         [ "$#" = 2 ] || die "usage: $me stop DIR"
         do_stop "$2"
         ;;
+    pause)
+        [ "$#" = 2 ] || die "usage: $me pause DIR"
+        do_pause "$2"
+        ;;
+    resume)
+        [ "$#" = 2 ] || die "usage: $me resume DIR"
+        do_resume "$2"
+        ;;
     run)
         shift
         do_run "$@"
         ;;
     *)
-        die "usage: $me install | start DIR | stop DIR | run -- CMD [ARGS...]"
+        die "usage: $me install | start DIR | stop DIR | pause DIR | resume DIR | run -- CMD [ARGS...]"
         ;;
 esac

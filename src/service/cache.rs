@@ -237,7 +237,12 @@ pub struct RenderCache {
     models: Mutex<Sized<ModelId, Arc<RenderableModel>>>,
     meshes: Mutex<Sized<MeshId, Arc<Surface>>>,
     outputs: Mutex<Outputs>,
+    /// When the store last said that a model or mesh (by `Stored::key`) is stored.
+    confirmed: Mutex<LruCache<String, std::time::Instant>>,
 }
+
+/// Confirmations kept: far more than the caches hold, a few hundred KiB.
+const CONFIRMATIONS: usize = 4096;
 
 fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
     // The caches hold only immutable values; a poisoned lock is still consistent.
@@ -255,7 +260,20 @@ impl RenderCache {
                 bytes: 0,
                 max_bytes: bounds.output_bytes,
             }),
+            confirmed: Mutex::new(LruCache::new(
+                std::num::NonZeroUsize::new(CONFIRMATIONS).unwrap_or(std::num::NonZeroUsize::MIN),
+            )),
         }
+    }
+
+    /// Records that the store said `key` is stored, now.
+    pub fn confirm(&self, key: String) {
+        lock(&self.confirmed).put(key, std::time::Instant::now());
+    }
+
+    /// Whether the store said `key` is stored within the last `within`.
+    pub fn confirmed_within(&self, key: &str, within: std::time::Duration) -> bool {
+        lock(&self.confirmed).peek(key).is_some_and(|at| at.elapsed() <= within)
     }
 
     /// A cached model (now the most recently used).
@@ -263,8 +281,10 @@ impl RenderCache {
         lock(&self.models).get(id)
     }
 
-    /// Caches a model, evicting the least recently used ones until it fits.
+    /// Caches a model just read from the store (which confirms it is stored), evicting the
+    /// least recently used ones until it fits.
     pub fn put_model(&self, id: &ModelId, model: Arc<RenderableModel>) {
+        self.confirm(format!("model:{id}"));
         let bytes = model.heap_bytes();
         lock(&self.models).put(id.clone(), model, bytes);
     }
@@ -272,6 +292,7 @@ impl RenderCache {
     /// Drops a deleted model and its rendered outputs.
     pub fn forget_model(&self, id: &ModelId) {
         lock(&self.models).pop(id);
+        lock(&self.confirmed).pop(&format!("model:{id}"));
         lock(&self.outputs).remove_where(|o| &o.model == id);
     }
 
@@ -280,8 +301,10 @@ impl RenderCache {
         lock(&self.meshes).get(id)
     }
 
-    /// Caches a prepared mesh, evicting the least recently used ones until it fits.
+    /// Caches a prepared mesh just read from the store, evicting the least recently used ones
+    /// until it fits.
     pub fn put_mesh(&self, id: &MeshId, surface: Arc<Surface>) {
+        self.confirm(format!("mesh:{id}"));
         let bytes = surface.heap_bytes();
         lock(&self.meshes).put(id.clone(), surface, bytes);
     }
@@ -289,6 +312,7 @@ impl RenderCache {
     /// Drops a deleted mesh and the rendered outputs that drew it.
     pub fn forget_mesh(&self, id: &MeshId) {
         lock(&self.meshes).pop(id);
+        lock(&self.confirmed).pop(&format!("mesh:{id}"));
         lock(&self.outputs).remove_where(|o| o.mesh.as_ref() == Some(id));
     }
 

@@ -9,7 +9,7 @@ use serde::Serialize;
 use utoipa::ToSchema;
 
 use super::resources::ResourceId;
-use super::store::is_storage_full;
+use super::store::{is_storage_full, is_unavailable};
 use crate::api::{ApiError, ErrorKind};
 
 /// The media type of every error body.
@@ -67,10 +67,15 @@ pub enum ServiceError {
     Internal(String),
 }
 
+/// When a `503` (a database outage, a shutdown) may be retried, seconds.
+const UNAVAILABLE_RETRY_AFTER_SECS: u64 = 5;
+
 /// What a store error says to the client.
 fn database_detail(e: &sqlx::Error) -> String {
     if is_storage_full(e) {
         format!("the server's storage is full, nothing was stored; retry once space is freed ({e})")
+    } else if is_unavailable(e) {
+        format!("the database does not answer; retry in a few seconds ({e})")
     } else {
         format!("database: {e}")
     }
@@ -180,6 +185,7 @@ impl ServiceError {
             ServiceError::Unavailable(_) => StatusCode::SERVICE_UNAVAILABLE,
             ServiceError::TooManyRequests { .. } => StatusCode::TOO_MANY_REQUESTS,
             ServiceError::Database(e) if is_storage_full(e) => StatusCode::INSUFFICIENT_STORAGE,
+            ServiceError::Database(e) if is_unavailable(e) => StatusCode::SERVICE_UNAVAILABLE,
             ServiceError::Database(_) | ServiceError::Internal(_) => {
                 StatusCode::INTERNAL_SERVER_ERROR
             }
@@ -226,6 +232,10 @@ impl IntoResponse for ServiceError {
             response
                 .headers_mut()
                 .insert(header::RETRY_AFTER, HeaderValue::from(*retry_after_secs));
+        }
+        if status == StatusCode::SERVICE_UNAVAILABLE {
+            let after = HeaderValue::from(UNAVAILABLE_RETRY_AFTER_SECS);
+            response.headers_mut().insert(header::RETRY_AFTER, after);
         }
         if matches!(self, ServiceError::Unauthorized) {
             response.headers_mut().insert(

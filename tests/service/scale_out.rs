@@ -15,7 +15,7 @@
 use std::io::{BufRead, BufReader};
 use std::time::{Duration, Instant};
 
-use crate::common::postgres::admin_url;
+use crate::common::postgres::{PostgresCluster, admin_url};
 use crate::common::*;
 use serde_json::Value;
 
@@ -325,4 +325,59 @@ fn api_and_worker_processes_share_one_sqlite_file() {
     for server in [api, worker] {
         assert!(server.terminate().success());
     }
+}
+
+/// Issue 27: with PostgreSQL stopped, every request blocked 10 s and got a 500 ("pool timed
+/// out"), cached renders included, and `/readyz` took 10 s to say 503. Now an outage is a
+/// `503` with `Retry-After` within the pool's 2 s acquire timeout, what the caches hold is
+/// still served (the store's last word that the model is stored stands in for a new one),
+/// and the server recovers by itself when the database is back.
+#[test]
+fn a_database_outage_is_a_fast_503_and_the_caches_keep_serving() {
+    let cluster = PostgresCluster::start();
+    let url = fresh_database(&cluster.url, "hp_outage");
+    let dir = temp_dir("outage");
+    let server = Server::start(dir.path(), &["--database", &url]);
+    let job = json(post_job(&server, &spot_inputs(), None, QUICK_CONFIG));
+    let done = wait_job(&server, job["id"].as_str().unwrap(), Duration::from_secs(120), finished);
+    assert_eq!(done["status"], "succeeded", "{done}");
+    let render = format!("/v1/models/{}/render?azimuth_deg=15", done["model_id"].as_str().unwrap());
+    let get = |path: &str| {
+        let started = Instant::now();
+        let response = client().get(server.url(path)).send().unwrap();
+        (response, started.elapsed())
+    };
+    for _ in 0..2 {
+        assert_eq!(get(&render).0.status(), 200, "drawn, then served from the cache");
+    }
+
+    cluster.pause();
+    let (cached, took) = get(&render);
+    assert_eq!(cached.status(), 200, "a cached render through the outage");
+    assert!(took < Duration::from_secs(4), "served in {took:?}");
+    let (listed, took) = get("/v1/models");
+    assert_eq!(listed.headers().get("retry-after").map(|v| v.to_str().unwrap()), Some("5"));
+    let detail = assert_problem(listed, 503, "a list during the outage");
+    assert!(detail.contains("database does not answer"), "{detail}");
+    assert!(took < Duration::from_secs(5), "refused in {took:?}");
+    let (ready, took) = get("/readyz");
+    assert_eq!(ready.status(), 503);
+    assert!(took < Duration::from_secs(4), "/readyz said so in {took:?}");
+
+    cluster.resume();
+    let started = Instant::now();
+    while get("/readyz").0.status() != 200 {
+        assert!(started.elapsed() < Duration::from_secs(30), "not ready again after the outage");
+        std::thread::sleep(Duration::from_millis(250));
+    }
+    assert_eq!(get("/v1/models").0.status(), 200, "recovered without a restart");
+    let again = json(post_job(
+        &server,
+        &spot_inputs(),
+        Some(done["mesh_id"].as_str().unwrap()),
+        QUICK_CONFIG,
+    ));
+    let trained =
+        wait_job(&server, again["id"].as_str().unwrap(), Duration::from_secs(120), finished);
+    assert_eq!(trained["status"], "succeeded", "a job after the outage: {trained}");
 }

@@ -13,6 +13,9 @@ use crate::service::error::ServiceError;
 use crate::service::metrics::CacheSizes;
 use crate::service::resources::StatusView;
 
+/// How long readiness waits for the database's answer.
+const READY_PING_TIMEOUT: std::time::Duration = std::time::Duration::from_secs(2);
+
 /// Liveness (the process answers).
 #[utoipa::path(get, path = "/healthz", operation_id = "healthz", security(()),
     responses((status = 200, description = "Alive.", body = StatusView)))]
@@ -31,7 +34,14 @@ pub async fn readyz(State(state): State<Arc<AppState>>) -> Result<Json<StatusVie
     if state.is_shutting_down() {
         return Err(ServiceError::Unavailable("the server is shutting down".into()));
     }
-    state.store.ping().await.map_err(|e| ServiceError::Unavailable(format!("database: {e}")))?;
+    match tokio::time::timeout(READY_PING_TIMEOUT, state.store.ping()).await {
+        Ok(Ok(())) => {}
+        Ok(Err(e)) => return Err(ServiceError::Unavailable(format!("database: {e}"))),
+        Err(_) => {
+            let secs = READY_PING_TIMEOUT.as_secs();
+            return Err(ServiceError::Unavailable(format!("database: no answer within {secs} s")));
+        }
+    }
     if let Some(problem) = state.worker_health.problem() {
         return Err(ServiceError::Unavailable(format!("the training workers {problem}")));
     }

@@ -88,8 +88,8 @@ problem_responses! {
     UnsupportedMediaType;
     /// Well-formed but invalid content (mesh, sketch, camera, config, model file).
     Invalid;
-    /// Not ready.
-    Unavailable;
+    /// Not ready: shutting down, or the database does not answer.
+    Unavailable ["Retry-After": "Seconds to wait before repeating the request."];
     /// Too much work waiting (the job queue is full): repeat the request after `Retry-After`.
     TooManyRequests ["Retry-After": "Seconds to wait before repeating the request."];
 }

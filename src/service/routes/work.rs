@@ -3,7 +3,7 @@
 //! caches, and the checks that what a cache holds is still stored.
 
 use std::sync::Arc;
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use super::blocking::blocking;
 use crate::api::{self, ApiError, Surface, SurfaceParams};
@@ -13,7 +13,7 @@ use crate::service::cache::{RenderableModel, RenderedOutput};
 use crate::service::error::ServiceError;
 use crate::service::resources::{MeshId, ModelId};
 use crate::service::share::{ShareRefused, WorkShare};
-use crate::service::store::Stored;
+use crate::service::store::{Stored, is_unavailable};
 use crate::service::{AppState, InFlightGuard};
 
 /// A render slot ([`AppState::render_slots`]), shared by the request and each piece of
@@ -112,10 +112,38 @@ pub(super) async fn still_stored(
         })
 }
 
+/// How long the store's last word that a cached model or mesh is stored stands in for a new
+/// one while the database does not answer: what the caches hold is served through an outage
+/// of that length (nothing can be deleted meanwhile: deletions go through the database).
+const STILL_STORED_GRACE: Duration = Duration::from_secs(60);
+
+/// Whether `id` (of `kind`, `key` in the confirmations) is stored, now; through an outage,
+/// what the store said within [`STILL_STORED_GRACE`].
+async fn stored_now(
+    state: &AppState,
+    kind: Stored,
+    id: &str,
+    key: String,
+) -> Result<bool, ServiceError> {
+    match state.store.exists(kind, id).await {
+        Ok(stored) => {
+            if stored {
+                state.cache.confirm(key);
+            }
+            Ok(stored)
+        }
+        Err(e) if is_unavailable(&e) && state.cache.confirmed_within(&key, STILL_STORED_GRACE) => {
+            tracing::warn!(error = %e, %key, "the database does not answer; serving what the cache holds");
+            Ok(true)
+        }
+        Err(e) => Err(e.into()),
+    }
+}
+
 /// Whether a cached model is still stored: models never change, but another replica may have
 /// deleted this one; then every cache forgets it.
 async fn model_still_stored(state: &AppState, id: &ModelId) -> Result<bool, ServiceError> {
-    let stored = state.store.exists(Stored::Model, id.as_str()).await?;
+    let stored = stored_now(state, Stored::Model, id.as_str(), format!("model:{id}")).await?;
     if !stored {
         state.cache.forget_model(id);
     }
@@ -124,7 +152,7 @@ async fn model_still_stored(state: &AppState, id: &ModelId) -> Result<bool, Serv
 
 /// [`model_still_stored`] for an uploaded mesh.
 async fn mesh_still_stored(state: &AppState, id: &MeshId) -> Result<bool, ServiceError> {
-    let stored = state.store.exists(Stored::Mesh, id.as_str()).await?;
+    let stored = stored_now(state, Stored::Mesh, id.as_str(), format!("mesh:{id}")).await?;
     if !stored {
         state.cache.forget_mesh(id);
     }

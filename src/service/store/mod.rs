@@ -163,6 +163,10 @@ macro_rules! on_backend {
 }
 use on_backend;
 
+/// How long a request waits for a PostgreSQL connection: a database that does not answer in
+/// that time is an outage, answered `503` at once rather than after the request timeout.
+const ACQUIRE_TIMEOUT: Duration = Duration::from_secs(2);
+
 /// How a store is opened.
 #[derive(Debug, Clone)]
 pub struct OpenOptions {
@@ -199,7 +203,7 @@ impl Store {
                 let connect = PgConnectOptions::from_str(url)?;
                 let pool = PgPoolOptions::new()
                     .max_connections(options.max_connections.max(1))
-                    .acquire_timeout(Duration::from_secs(10))
+                    .acquire_timeout(ACQUIRE_TIMEOUT)
                     .after_release(|conn, meta| {
                         Box::pin(keep_outside_transactions::<PgTransactionManager>(conn, meta))
                     })
@@ -241,6 +245,20 @@ async fn keep_outside_transactions<T: TransactionManager>(
     // after it, and then the count is what the rollback left.
     conn.ping().await?;
     Ok(T::get_transaction_depth(conn) == 0)
+}
+
+/// Whether `e` says the database does not answer (it is down, restarting, or every
+/// connection is taken): the pool timed out or is closed, the connection failed, or
+/// PostgreSQL is shutting down or not accepting connections (classes 08 and 57P).
+pub fn is_unavailable(e: &sqlx::Error) -> bool {
+    match e {
+        sqlx::Error::PoolTimedOut | sqlx::Error::PoolClosed => true,
+        sqlx::Error::Io(io) => io.kind() != std::io::ErrorKind::StorageFull,
+        sqlx::Error::Database(db) => {
+            db.code().is_some_and(|c| c.starts_with("08") || c.starts_with("57P"))
+        }
+        _ => false,
+    }
 }
 
 /// Whether `e` says the storage is full: SQLite's `SQLITE_FULL` (13: the disk, or the

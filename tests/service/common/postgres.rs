@@ -47,6 +47,18 @@ impl PostgresCluster {
     pub fn dir(&self) -> &Path {
         self.dir.path()
     }
+
+    /// Stops the server, keeping its data: a database outage, until [`PostgresCluster::resume`].
+    pub fn pause(&self) {
+        run_script(&[OsStr::new("pause"), self.dir.path().as_os_str()])
+            .unwrap_or_else(|e| panic!("the PostgreSQL test cluster did not stop: {e}"));
+    }
+
+    /// Starts the paused server again, on the same port.
+    pub fn resume(&self) {
+        run_script(&[OsStr::new("resume"), self.dir.path().as_os_str()])
+            .unwrap_or_else(|e| panic!("the PostgreSQL test cluster did not start again: {e}"));
+    }
 }
 
 impl Drop for PostgresCluster {
