@@ -54,11 +54,21 @@ const QUEUE_POLL_INTERVAL: Duration = Duration::from_secs(1);
 /// database does not spin it.
 const STORE_RETRY_PAUSE: Duration = Duration::from_secs(1);
 
-/// The latest progress the worker process reported, and a count of its reports.
+/// The latest progress the worker process reported, a count of its reports, and when the
+/// last came.
 #[derive(Clone, Default)]
 struct Snapshot {
     progress: store::Progress,
     version: u64,
+    heard: Option<Instant>,
+}
+
+impl Snapshot {
+    /// How long the worker process has reported nothing: since its last report, or since
+    /// `started` if it has made none.
+    fn silent_for(&self, started: Instant) -> Duration {
+        self.heard.unwrap_or(started).elapsed()
+    }
 }
 
 /// Why a run must stop before it ends by itself, raised by the heartbeat.
@@ -255,20 +265,17 @@ async fn heartbeat(
     let mut tick = tokio::time::interval(HEARTBEAT_INTERVAL);
     let mut written = 0u64;
     // The claim renewed it last.
-    let mut renewed = Instant::now();
-    // The last progress version seen and when it came: the lease is renewed only while the
-    // worker process reports (a stopped or hung one loses it, whatever its supervisor does).
-    let mut heard = (0u64, Instant::now());
+    let started = Instant::now();
+    let mut renewed = started;
     loop {
         tokio::select! {
             r = &mut report => return r.ok(),
             _ = tick.tick() => {
                 let s = snapshot.lock().map(|s| s.clone()).unwrap_or_default();
                 let changed = s.version != written;
-                if s.version != heard.0 {
-                    heard = (s.version, Instant::now());
-                }
-                let silent = heard.1.elapsed() > state.config.worker_silence;
+                // Renewed only while the worker process reports: a stopped or hung one loses
+                // its lease, whatever its supervisor does.
+                let silent = s.silent_for(started) > state.config.worker_silence;
                 if silent || (!changed && renewed.elapsed() < RENEWAL_INTERVAL) {
                     continue;
                 }

@@ -192,8 +192,6 @@ fn supervise(
     let limits =
         (state.config.job_memory_limit_mb.saturating_mul(MIB), state.config.job_time_limit);
     let mut watch = Watch::default();
-    // The last progress event seen (its version in the snapshot) and when it came.
-    let mut heard = (0u64, Instant::now());
     let status = loop {
         match process.try_wait() {
             Ok(Some(status)) => break Some(status),
@@ -218,12 +216,9 @@ fn supervise(
         if watch.limit_hit.is_none() && watch.stop_asked.is_none() {
             watch.limit_hit = limit_hit(limits, started.elapsed(), rss);
         }
-        let version = snapshot.lock().map_or(heard.0, |s| s.version);
-        if version != heard.0 {
-            heard = (version, Instant::now());
-        }
         let silence = state.config.worker_silence;
-        if watch.silent.is_none() && watch.stop_asked.is_none() && heard.1.elapsed() > silence {
+        let quiet = snapshot.lock().map_or(Duration::ZERO, |s| s.silent_for(started));
+        if watch.silent.is_none() && watch.stop_asked.is_none() && quiet > silence {
             let reason = format!(
                 "worker process reported no progress for {} s (stopped or hung)",
                 silence.as_secs()
@@ -380,6 +375,7 @@ fn read_events(
                     if let Ok(mut s) = snapshot.lock() {
                         s.progress = progress;
                         s.version += 1;
+                        s.heard = Some(Instant::now());
                     }
                 }
                 Ok(event) => last = Some(event),
