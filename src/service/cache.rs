@@ -12,6 +12,7 @@ use axum::body::Bytes;
 use lru::LruCache;
 
 use super::resources::{MeshId, ModelId};
+use super::store::Stored;
 use crate::api::{DeviationModel, LoadedModel, Surface};
 use crate::io::camera::Camera;
 use crate::io::mesh::{Normalization, UpAxis};
@@ -237,8 +238,8 @@ pub struct RenderCache {
     models: Mutex<Sized<ModelId, Arc<RenderableModel>>>,
     meshes: Mutex<Sized<MeshId, Arc<Surface>>>,
     outputs: Mutex<Outputs>,
-    /// When the store last said that a model or mesh (by `Stored::key`) is stored.
-    confirmed: Mutex<LruCache<String, std::time::Instant>>,
+    /// When the store last said that a model or mesh (its kind and id) is stored.
+    confirmed: Mutex<LruCache<(Stored, String), std::time::Instant>>,
 }
 
 /// Confirmations kept: far more than the caches hold, a few hundred KiB.
@@ -266,14 +267,15 @@ impl RenderCache {
         }
     }
 
-    /// Records that the store said `key` is stored, now.
-    pub fn confirm(&self, key: String) {
-        lock(&self.confirmed).put(key, std::time::Instant::now());
+    /// Records that the store said `id` (of `kind`) is stored, now.
+    pub fn confirm(&self, kind: Stored, id: &str) {
+        lock(&self.confirmed).put((kind, id.to_string()), std::time::Instant::now());
     }
 
-    /// Whether the store said `key` is stored within the last `within`.
-    pub fn confirmed_within(&self, key: &str, within: std::time::Duration) -> bool {
-        lock(&self.confirmed).peek(key).is_some_and(|at| at.elapsed() <= within)
+    /// Whether the store said `id` (of `kind`) is stored within the last `within`.
+    pub fn confirmed_within(&self, kind: Stored, id: &str, within: std::time::Duration) -> bool {
+        let key = (kind, id.to_string());
+        lock(&self.confirmed).peek(&key).is_some_and(|at| at.elapsed() <= within)
     }
 
     /// A cached model (now the most recently used).
@@ -284,7 +286,7 @@ impl RenderCache {
     /// Caches a model just read from the store (which confirms it is stored), evicting the
     /// least recently used ones until it fits.
     pub fn put_model(&self, id: &ModelId, model: Arc<RenderableModel>) {
-        self.confirm(format!("model:{id}"));
+        self.confirm(Stored::Model, id.as_str());
         let bytes = model.heap_bytes();
         lock(&self.models).put(id.clone(), model, bytes);
     }
@@ -292,7 +294,7 @@ impl RenderCache {
     /// Drops a deleted model and its rendered outputs.
     pub fn forget_model(&self, id: &ModelId) {
         lock(&self.models).pop(id);
-        lock(&self.confirmed).pop(&format!("model:{id}"));
+        lock(&self.confirmed).pop(&(Stored::Model, id.as_str().to_string()));
         lock(&self.outputs).remove_where(|o| &o.model == id);
     }
 
@@ -304,7 +306,7 @@ impl RenderCache {
     /// Caches a prepared mesh just read from the store, evicting the least recently used ones
     /// until it fits.
     pub fn put_mesh(&self, id: &MeshId, surface: Arc<Surface>) {
-        self.confirm(format!("mesh:{id}"));
+        self.confirm(Stored::Mesh, id.as_str());
         let bytes = surface.heap_bytes();
         lock(&self.meshes).put(id.clone(), surface, bytes);
     }
@@ -312,7 +314,7 @@ impl RenderCache {
     /// Drops a deleted mesh and the rendered outputs that drew it.
     pub fn forget_mesh(&self, id: &MeshId) {
         lock(&self.meshes).pop(id);
-        lock(&self.confirmed).pop(&format!("mesh:{id}"));
+        lock(&self.confirmed).pop(&(Stored::Mesh, id.as_str().to_string()));
         lock(&self.outputs).remove_where(|o| o.mesh.as_ref() == Some(id));
     }
 

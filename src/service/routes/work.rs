@@ -117,23 +117,20 @@ pub(super) async fn still_stored(
 /// of that length (nothing can be deleted meanwhile: deletions go through the database).
 const STILL_STORED_GRACE: Duration = Duration::from_secs(60);
 
-/// Whether `id` (of `kind`, `key` in the confirmations) is stored, now; through an outage,
-/// what the store said within [`STILL_STORED_GRACE`].
-async fn stored_now(
-    state: &AppState,
-    kind: Stored,
-    id: &str,
-    key: String,
-) -> Result<bool, ServiceError> {
+/// Whether `id` (of `kind`) is stored, now; through an outage, what the store said within
+/// [`STILL_STORED_GRACE`].
+async fn stored_now(state: &AppState, kind: Stored, id: &str) -> Result<bool, ServiceError> {
     match state.store.exists(kind, id).await {
         Ok(stored) => {
             if stored {
-                state.cache.confirm(key);
+                state.cache.confirm(kind, id);
             }
             Ok(stored)
         }
-        Err(e) if is_unavailable(&e) && state.cache.confirmed_within(&key, STILL_STORED_GRACE) => {
-            tracing::warn!(error = %e, %key, "the database does not answer; serving what the cache holds");
+        Err(e)
+            if is_unavailable(&e) && state.cache.confirmed_within(kind, id, STILL_STORED_GRACE) =>
+        {
+            tracing::warn!(error = %e, ?kind, id, "the database does not answer; serving what the cache holds");
             Ok(true)
         }
         Err(e) => Err(e.into()),
@@ -143,7 +140,7 @@ async fn stored_now(
 /// Whether a cached model is still stored: models never change, but another replica may have
 /// deleted this one; then every cache forgets it.
 async fn model_still_stored(state: &AppState, id: &ModelId) -> Result<bool, ServiceError> {
-    let stored = stored_now(state, Stored::Model, id.as_str(), format!("model:{id}")).await?;
+    let stored = stored_now(state, Stored::Model, id.as_str()).await?;
     if !stored {
         state.cache.forget_model(id);
     }
@@ -152,7 +149,7 @@ async fn model_still_stored(state: &AppState, id: &ModelId) -> Result<bool, Serv
 
 /// [`model_still_stored`] for an uploaded mesh.
 async fn mesh_still_stored(state: &AppState, id: &MeshId) -> Result<bool, ServiceError> {
-    let stored = stored_now(state, Stored::Mesh, id.as_str(), format!("mesh:{id}")).await?;
+    let stored = stored_now(state, Stored::Mesh, id.as_str()).await?;
     if !stored {
         state.cache.forget_mesh(id);
     }

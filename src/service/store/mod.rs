@@ -272,7 +272,7 @@ pub fn is_storage_full(e: &sqlx::Error) -> bool {
 }
 
 /// What kind of stored resource an id names.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Stored {
     /// A mesh (`meshes`).
     Mesh,
