@@ -22,6 +22,7 @@ use std::ops::ControlFlow;
 use std::time::Instant;
 
 use glam::{DVec2, DVec3};
+use human_perspective::cancel::CancelFlag;
 use human_perspective::geometry::contours::extract_default_contours;
 use human_perspective::geometry::metrics::chamfer;
 use human_perspective::geometry::surface::{Surface, SurfaceParams};
@@ -147,7 +148,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 let d = degradation(variant)?;
                 let file = raster::degraded_file(&synthetic.sketch, &d, seed);
                 let started = Instant::now();
-                let (vectorized, found) = vectorize_raster(&file, &limits)?;
+                let (vectorized, found) = vectorize_raster(&file, &limits, &CancelFlag::never())?;
                 let ms = started.elapsed().as_secs_f64() * 1e3;
                 let c = chamfer(&polylines(&vectorized), &original, l, diag).unwrap_or(f64::NAN);
                 let fine =
@@ -218,7 +219,7 @@ fn write_gallery(
 ) -> Result<(), Box<dyn std::error::Error>> {
     let d = Degradation { pencil: true, shading: true, ..Degradation::standard(2.0) };
     let file = raster::degraded_file(sketch, &d, seed);
-    let (vectorized, _) = vectorize_raster(&file, &SketchLimits::default())?;
+    let (vectorized, _) = vectorize_raster(&file, &SketchLimits::default(), &CancelFlag::never())?;
     std::fs::create_dir_all(dir)?;
     std::fs::write(format!("{dir}/raster-input.jpg"), &file)?;
     std::fs::write(format!("{dir}/raster-vectorized.svg"), vectorized.to_svg("black", 1.5))?;

@@ -13,6 +13,7 @@ mod service_common;
 use std::time::Instant;
 
 use human_perspective::api::{self, train_model};
+use human_perspective::cancel::CancelFlag;
 use human_perspective::geometry::surface::{Surface, SurfaceParams};
 use human_perspective::io::camera::Camera;
 use human_perspective::io::mesh::{MeshLimits, parse_obj};
@@ -36,9 +37,13 @@ fn main() {
         parse_obj(&inputs.obj, &MeshLimits::default()).unwrap(),
         SurfaceParams::default(),
     );
-    let sketch = parse_sketch_sniffed(inputs.sketch.as_bytes(), &SketchLimits::default())
-        .and_then(|s| s.fit_to_image(camera.image, false))
-        .unwrap();
+    let sketch = parse_sketch_sniffed(
+        inputs.sketch.as_bytes(),
+        &SketchLimits::default(),
+        &CancelFlag::never(),
+    )
+    .and_then(|s| s.fit_to_image(camera.image, false))
+    .unwrap();
     let configs = [
         (
             "default, no augmentation, 300 it",

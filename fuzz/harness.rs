@@ -86,7 +86,7 @@ fn sketch(data: &[u8], format: SketchFormat) {
             }
         }
     }
-    let _ = parse_sketch_sniffed(data, &limits);
+    let _ = parse_sketch_sniffed(data, &limits, &CancelFlag::never());
 }
 
 /// A camera (an upload's or a render request's), then a render of a unit cube at the origin

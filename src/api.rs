@@ -109,9 +109,10 @@ pub enum ApiError {
     /// The mesh was rejected.
     #[error("mesh: {0}")]
     Mesh(#[from] MeshError),
-    /// The sketch was rejected.
+    /// The sketch was rejected (never [`SketchError::Cancelled`]: that is
+    /// [`ApiError::Cancelled`]).
     #[error("sketch: {0}")]
-    Sketch(#[from] SketchError),
+    Sketch(SketchError),
     /// The camera was rejected.
     #[error("camera: {0}")]
     Camera(#[from] CameraError),
@@ -220,6 +221,15 @@ impl ApiError {
 impl From<Cancelled> for ApiError {
     fn from(_: Cancelled) -> Self {
         ApiError::Cancelled
+    }
+}
+
+impl From<SketchError> for ApiError {
+    fn from(e: SketchError) -> Self {
+        match e {
+            SketchError::Cancelled(_) => ApiError::Cancelled,
+            other => ApiError::Sketch(other),
+        }
     }
 }
 
@@ -1020,7 +1030,9 @@ pub fn load_model_with_sketch(
 ) -> Result<(LoadedModel, Option<Sketch>), ApiError> {
     let loaded = load_model(hpm, mesh_limits)?;
     let sketch = sketch
-        .map(|bytes| crate::io::sketch::parse_sketch_sniffed(bytes, sketch_limits))
+        .map(|bytes| {
+            crate::io::sketch::parse_sketch_sniffed(bytes, sketch_limits, &CancelFlag::never())
+        })
         .transpose()?;
     Ok((loaded, sketch))
 }

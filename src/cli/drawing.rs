@@ -215,7 +215,8 @@ pub(super) fn vectorize(args: VectorizeArgs, quiet: bool) -> Result<(), CliError
     let limits = SketchLimits::default();
     let data = read_limited(&args.sketch, &limits).about(args.sketch.display())?;
     let started = Instant::now();
-    let (sketch, found) = vectorize_raster(&data, &limits).about(args.sketch.display())?;
+    let (sketch, found) =
+        vectorize_raster(&data, &limits, &CancelFlag::never()).about(args.sketch.display())?;
     let ms = started.elapsed().as_secs_f64() * 1e3;
     let text = match format {
         RenderFormat::Svg => {

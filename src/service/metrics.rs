@@ -36,6 +36,8 @@ pub struct Metrics {
     cached_outputs: IntGauge,
     cached_output_bytes: IntGauge,
     renders: IntGauge,
+    rasters: IntGauge,
+    raster_reserved_bytes: IntGauge,
     /// Kept up to date by the streams themselves ([`Metrics::event_stream_opened`]).
     event_streams: IntGauge,
     /// Held while the scrape-time values are set and gathered, so two scrapes at once
@@ -109,6 +111,14 @@ impl Metrics {
             "hp_renders_in_progress",
             "Render slots held: renders preparing a mesh, loading a model or drawing.",
         )?;
+        let rasters = IntGauge::new(
+            "hp_rasters_in_progress",
+            "Raster sketches (PNG, JPEG) being vectorized now.",
+        )?;
+        let raster_reserved_bytes = IntGauge::new(
+            "hp_raster_reserved_bytes",
+            "Bytes of --raster-memory-bytes reserved by the raster sketches being vectorized.",
+        )?;
         let event_streams = IntGauge::new(
             "hp_event_streams_open",
             "Training jobs' event streams (/v1/training-jobs/{id}/events) open now.",
@@ -129,6 +139,8 @@ impl Metrics {
         registry.register(Box::new(cached_outputs.clone()))?;
         registry.register(Box::new(cached_output_bytes.clone()))?;
         registry.register(Box::new(renders.clone()))?;
+        registry.register(Box::new(rasters.clone()))?;
+        registry.register(Box::new(raster_reserved_bytes.clone()))?;
         registry.register(Box::new(event_streams.clone()))?;
         registry.register(Box::new(build))?;
         #[cfg(target_os = "linux")]
@@ -149,6 +161,8 @@ impl Metrics {
             cached_outputs,
             cached_output_bytes,
             renders,
+            rasters,
+            raster_reserved_bytes,
             event_streams,
             scrape: Mutex::new(()),
         })
@@ -179,13 +193,13 @@ impl Metrics {
     }
 
     /// The exposition text; `jobs` per status, the training seconds so far, what the caches
-    /// hold and the number of render slots held come from the caller.
+    /// hold and the heavy work in progress come from the caller.
     pub fn render(
         &self,
         jobs: &[(String, i64)],
         training_seconds: f64,
         cached: &CacheSizes,
-        renders_in_progress: usize,
+        work: &WorkInProgress,
     ) -> String {
         // A panic while holding the guard leaves no state behind it to repair.
         let _scrape = self.scrape.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
@@ -203,7 +217,10 @@ impl Metrics {
         self.cached_mesh_bytes.set(gauge_value(cached.mesh_bytes));
         self.cached_outputs.set(gauge_value(cached.outputs));
         self.cached_output_bytes.set(gauge_value(cached.output_bytes));
-        self.renders.set(gauge_value(renders_in_progress));
+        self.renders.set(gauge_value(work.renders));
+        self.rasters.set(gauge_value(work.rasters));
+        self.raster_reserved_bytes
+            .set(i64::try_from(work.raster_reserved_bytes).unwrap_or(i64::MAX));
         let mut out = String::new();
         if let Err(e) = TextEncoder::new().encode_utf8(&self.registry.gather(), &mut out) {
             tracing::error!(error = %e, "cannot encode the metrics");
@@ -226,6 +243,16 @@ pub struct CacheSizes {
     pub outputs: usize,
     /// Their bytes, as counted against the bound.
     pub output_bytes: usize,
+}
+
+/// The heavy work in progress at a scrape.
+pub struct WorkInProgress {
+    /// Render slots held.
+    pub renders: usize,
+    /// Raster sketches being vectorized.
+    pub rasters: usize,
+    /// The raster budget's bytes they reserved.
+    pub raster_reserved_bytes: u64,
 }
 
 /// One unit of a gauge of things open, given back when dropped.

@@ -110,6 +110,8 @@ pub struct AppState {
     /// Slots of the long synchronous work (camera fits, model imports, training-job cost
     /// estimates), apart from the render slots so that it never starves renders.
     pub long_work: share::WorkShare,
+    /// Slots and memory of raster sketches being vectorized.
+    pub raster_work: share::RasterShare,
 }
 
 /// Cancellation flags of work in flight (renders), so a shutdown can stop them all.
@@ -160,6 +162,7 @@ impl AppState {
     fn begin_shutdown(&self) {
         self.shutting_down.store(true, Ordering::SeqCst);
         self.long_work.close();
+        self.raster_work.close();
         self.renders.cancel_all();
         self.job_added.notify_waiters();
     }
@@ -168,6 +171,10 @@ impl AppState {
 /// What a piece of long work (a camera fit on a mesh of a few thousand faces) takes before
 /// the server has measured its own.
 const LONG_WORK_TYPICAL: Duration = Duration::from_secs(3);
+
+/// What vectorizing a raster sketch (a scan of a few megapixels) takes before the server has
+/// measured its own.
+const RASTER_WORK_TYPICAL: Duration = Duration::from_secs(1);
 
 /// Starts the server and runs until SIGTERM or Ctrl-C. Prints the address it listens on
 /// (and where its API description is) on stdout once it accepts connections.
@@ -228,6 +235,11 @@ pub async fn serve(config: ServiceConfig) -> Result<(), StartError> {
         worker_health: worker::WorkerHealth::default(),
         event_streams: events::StreamSlots::for_connections(limits.max_connections),
         long_work: share::WorkShare::new(config.long_work_concurrency, LONG_WORK_TYPICAL),
+        raster_work: share::RasterShare::new(
+            config.raster_concurrency,
+            config.raster_memory_bytes,
+            RASTER_WORK_TYPICAL,
+        ),
         store,
         replica: worker::ReplicaName::of_this_process(),
         config,

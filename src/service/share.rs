@@ -3,12 +3,14 @@
 //! take slots of their own ([`WorkShare`]), so that however many of them arrive, renders
 //! keep their slots. A request that would wait longer than the request timeout for its
 //! share is refused at once (`429` with `Retry-After`) instead of timing out in the queue.
+//! Raster sketches are vectorized under a [`RasterShare`]: slots, and a memory budget each
+//! picture reserves its bound from.
 
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
-use tokio::sync::{OwnedSemaphorePermit, Semaphore};
+use tokio::sync::{OwnedSemaphorePermit, Semaphore, TryAcquireError};
 use tokio::time::Instant;
 
 /// How often a waiting request checks whether it can still finish in time.
@@ -125,6 +127,108 @@ impl Drop for Waiting<'_> {
     }
 }
 
+/// Raster sketches (PNG, JPEG) vectorized at once, and the memory they may hold together:
+/// a picture takes a slot of its own [`WorkShare`] (waited for while it can still finish in
+/// time) and reserves its bound (`io::sketch::raster_work_bytes`) from the total, which is
+/// refused at once when it is not free now: only pictures holding a slot hold memory, so a
+/// full budget is a full pool.
+pub struct RasterShare {
+    slots: Arc<WorkShare>,
+    memory_mib: Arc<Semaphore>,
+    total_mib: u32,
+}
+
+/// A picture's slot and memory, held by its vectorizing until that has stopped; records the
+/// duration when dropped.
+pub struct RasterPermit {
+    _slot: OwnedSemaphorePermit,
+    _memory: OwnedSemaphorePermit,
+    slots: Arc<WorkShare>,
+    started: std::time::Instant,
+}
+
+impl Drop for RasterPermit {
+    fn drop(&mut self) {
+        self.slots.record(self.started.elapsed());
+    }
+}
+
+/// Why a picture could not be vectorized now.
+#[derive(Debug, PartialEq)]
+pub enum RasterRefused {
+    /// No slot in time, or a shutdown.
+    Share(ShareRefused),
+    /// The budget does not have the picture's bound free.
+    Memory {
+        /// The picture's bound, MiB.
+        needed_mib: u32,
+        /// Free now, MiB.
+        free_mib: u32,
+        /// The recent mean vectorizing time, seconds: when to try again.
+        run_secs: f64,
+    },
+}
+
+/// Bytes to whole MiB, rounded up (the budget's unit: a semaphore's permits are counted in
+/// `u32` chunks).
+fn mib(bytes: u64) -> u32 {
+    bytes.div_ceil(1 << 20).min(u32::MAX as u64) as u32
+}
+
+impl RasterShare {
+    /// `permits` pictures at once (at least 1), holding at most `total_bytes` together.
+    pub fn new(permits: usize, total_bytes: u64, typical: Duration) -> Self {
+        let total_mib = mib(total_bytes).max(1);
+        Self {
+            slots: Arc::new(WorkShare::new(permits, typical)),
+            memory_mib: Arc::new(Semaphore::new(total_mib as usize)),
+            total_mib,
+        }
+    }
+
+    /// A slot and `bytes` of the budget for a picture to be vectorized by `deadline`.
+    pub async fn acquire(
+        &self,
+        bytes: u64,
+        deadline: Instant,
+    ) -> Result<RasterPermit, RasterRefused> {
+        let slot = self.slots.acquire(deadline).await.map_err(RasterRefused::Share)?;
+        let needed_mib = mib(bytes).min(self.total_mib);
+        let memory =
+            self.memory_mib.clone().try_acquire_many_owned(needed_mib).map_err(|e| match e {
+                TryAcquireError::Closed => RasterRefused::Share(ShareRefused::Closed),
+                TryAcquireError::NoPermits => RasterRefused::Memory {
+                    needed_mib,
+                    free_mib: self.memory_mib.available_permits() as u32,
+                    run_secs: self.slots.mean_secs(),
+                },
+            })?;
+        Ok(RasterPermit {
+            _slot: slot,
+            _memory: memory,
+            slots: self.slots.clone(),
+            started: std::time::Instant::now(),
+        })
+    }
+
+    /// Bytes of the budget reserved now.
+    pub fn reserved_bytes(&self) -> u64 {
+        let free = self.memory_mib.available_permits() as u64;
+        (self.total_mib as u64).saturating_sub(free) << 20
+    }
+
+    /// Pictures being vectorized now.
+    pub fn in_use(&self) -> usize {
+        self.slots.in_use()
+    }
+
+    /// Stops handing out permits (shutdown).
+    pub fn close(&self) {
+        self.slots.close();
+        self.memory_mib.close();
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -165,5 +269,35 @@ mod tests {
         assert!(gave_up >= Duration::from_millis(550), "it waited: {gave_up:?}");
         assert!(gave_up < Duration::from_secs(1), "before the deadline: {gave_up:?}");
         assert_eq!(share.waiting.load(Ordering::SeqCst), 0, "no longer counted as waiting");
+    }
+
+    #[tokio::test]
+    async fn a_picture_is_refused_at_once_when_its_memory_is_not_free() {
+        let share = RasterShare::new(3, 100 << 20, Duration::from_secs(2));
+        let deadline = Instant::now() + Duration::from_secs(10);
+        let big = share.acquire(70 << 20, deadline).await.unwrap();
+        assert_eq!(share.reserved_bytes(), 70 << 20);
+        // A slot is free, 30 MiB are not enough for 40: refused now, not queued.
+        let started = Instant::now();
+        let refused = share.acquire(40 << 20, deadline).await.err();
+        assert!(started.elapsed() < Duration::from_millis(100));
+        assert!(matches!(
+            refused,
+            Some(RasterRefused::Memory { needed_mib: 40, free_mib: 30, .. })
+        ));
+        assert_eq!(share.in_use(), 1, "the refused picture's slot went back");
+        let small = share.acquire(30 << 20, deadline).await.unwrap();
+        drop(big);
+        assert_eq!(share.reserved_bytes(), 30 << 20, "a permit's memory returns when dropped");
+        // A bound over the whole budget takes all of it (the limits keep it from happening).
+        drop(small);
+        let all = share.acquire(1 << 40, deadline).await.unwrap();
+        assert_eq!(share.reserved_bytes(), 100 << 20);
+        drop(all);
+        share.close();
+        assert!(matches!(
+            share.acquire(1, deadline).await.err(),
+            Some(RasterRefused::Share(ShareRefused::Closed))
+        ));
     }
 }

@@ -172,3 +172,76 @@ pub fn jpeg_with_garbage_scan(jpeg: &[u8], garbage_bytes: usize, seed: u64, end:
     }
     out
 }
+
+/// An adversarial picture for the raster budget (`examples/raster_budget.rs` lists the
+/// cases) at `width × height`, as PNG (1-bit for the two-level cases): `noise1` is 1-bit
+/// random noise, half of it ink.
+pub fn adversarial_png(case: &str, width: u32, height: u32) -> Result<Vec<u8>, String> {
+    let mut rng = ChaCha8Rng::seed_from_u64(1);
+    let ink = |x: u32, y: u32, rng: &mut ChaCha8Rng| -> bool {
+        match case {
+            "noise1" => rng.random::<bool>(),
+            "noise30" => rng.random::<f64>() < 0.3,
+            "grid" => x.is_multiple_of(3) || y.is_multiple_of(3),
+            "checker" => (x + y).is_multiple_of(2),
+            "lines" => x % 4 < 2,
+            "lines3" => x.is_multiple_of(3),
+            "dots" => x % 4 < 2 && y % 4 < 2,
+            _ => false,
+        }
+    };
+    let mut png = Vec::new();
+    let encoder = image::codecs::png::PngEncoder::new_with_quality(
+        &mut png,
+        image::codecs::png::CompressionType::Best,
+        image::codecs::png::FilterType::Adaptive,
+    );
+    if case == "noise8" {
+        let img = GrayImage::from_fn(width, height, |_, _| image::Luma([rng.random::<u8>()]));
+        image::ImageEncoder::write_image(
+            encoder,
+            img.as_raw(),
+            width,
+            height,
+            image::ExtendedColorType::L8,
+        )
+        .map_err(|e| e.to_string())?;
+        return Ok(png);
+    }
+    if case == "noise-rgba" {
+        let img = image::RgbaImage::from_fn(width, height, |_, _| {
+            let v = rng.random::<u8>();
+            image::Rgba([v, v, v, 255 - (rng.random::<u8>() >> 2)])
+        });
+        image::ImageEncoder::write_image(
+            encoder,
+            img.as_raw(),
+            width,
+            height,
+            image::ExtendedColorType::Rgba8,
+        )
+        .map_err(|e| e.to_string())?;
+        return Ok(png);
+    }
+    if !["noise1", "noise30", "grid", "checker", "lines", "lines3", "dots"].contains(&case) {
+        return Err(format!("unknown case {case}"));
+    }
+    // 1-bit rows, most significant bit first; 0 is black (ink).
+    let row_bytes = width.div_ceil(8) as usize;
+    let mut bits = vec![0xffu8; row_bytes * height as usize];
+    for y in 0..height {
+        for x in 0..width {
+            if ink(x, y, &mut rng) {
+                bits[y as usize * row_bytes + (x / 8) as usize] &= !(0x80 >> (x % 8));
+            }
+        }
+    }
+    let mut raw = png::Encoder::new(&mut png, width, height);
+    raw.set_color(png::ColorType::Grayscale);
+    raw.set_depth(png::BitDepth::One);
+    raw.set_compression(png::Compression::High);
+    let mut writer = raw.write_header().map_err(|e| e.to_string())?;
+    writer.write_image_data(&bits).map_err(|e| e.to_string())?;
+    writer.finish().map_err(|e| e.to_string())?;
+    Ok(png)
+}

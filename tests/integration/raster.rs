@@ -7,6 +7,7 @@ use std::process::Command;
 use std::time::Instant;
 
 use glam::{DVec2, DVec3};
+use human_perspective::cancel::CancelFlag;
 use human_perspective::geometry::contours::{Contours, extract_default_contours};
 use human_perspective::geometry::metrics::chamfer;
 use human_perspective::geometry::surface::{Surface, SurfaceParams};
@@ -62,7 +63,7 @@ fn a_jpeg_of_a_sketch_vectorizes_back_to_its_strokes() {
         ),
     ] {
         let file = raster::degraded_file(&sketch, &d, 5);
-        let (vectorized, found) = vectorize_raster(&file, &limits).unwrap();
+        let (vectorized, found) = vectorize_raster(&file, &limits, &CancelFlag::never()).unwrap();
         assert_eq!(vectorized.image, Some(camera.image), "{what}");
         assert_eq!((found.polarity, found.binarization), (polarity, binarization), "{what}");
         let c = chamfer(
@@ -74,7 +75,11 @@ fn a_jpeg_of_a_sketch_vectorizes_back_to_its_strokes() {
         .unwrap();
         assert!(c <= 1.5e-3, "{what}: chamfer {c:.2e} of the diagonal");
         // The same strokes through the sniffing parser (uploads) and the file loader.
-        assert_eq!(parse_sketch_sniffed(&file, &limits).unwrap(), vectorized, "{what}");
+        assert_eq!(
+            parse_sketch_sniffed(&file, &limits, &CancelFlag::never()).unwrap(),
+            vectorized,
+            "{what}"
+        );
     }
 }
 
@@ -91,7 +96,11 @@ fn pictures_load_by_content_whatever_their_extension() {
         let path = dir.path().join(name);
         std::fs::write(&path, bytes).unwrap();
         let loaded = load_sketch(&path, &limits).unwrap_or_else(|e| panic!("{name}: {e}"));
-        assert_eq!(loaded, parse_sketch_sniffed(bytes, &limits).unwrap(), "{name}");
+        assert_eq!(
+            loaded,
+            parse_sketch_sniffed(bytes, &limits, &CancelFlag::never()).unwrap(),
+            "{name}"
+        );
     }
     let svg_named_png = dir.path().join("not-really.png");
     std::fs::write(&svg_named_png, sketch.to_svg("black", 2.0)).unwrap();
@@ -108,7 +117,7 @@ fn pictures_load_by_content_whatever_their_extension() {
 /// The error `data` is refused with, within a second (nothing large decoded).
 fn refused(data: &[u8], what: &str) -> SketchError {
     let started = Instant::now();
-    let e = parse_sketch_sniffed(data, &SketchLimits::default())
+    let e = parse_sketch_sniffed(data, &SketchLimits::default(), &CancelFlag::never())
         .err()
         .unwrap_or_else(|| panic!("{what}: accepted"));
     assert!(started.elapsed().as_secs_f64() < 1.0, "{what}: {:?}", started.elapsed());
@@ -166,7 +175,10 @@ fn hostile_pictures_are_clean_errors() {
 
     // The file-size limit holds for pictures too.
     let small = SketchLimits { max_bytes: 1000, ..SketchLimits::default() };
-    assert!(matches!(parse_sketch_sniffed(&png, &small), Err(SketchError::TooLarge { .. })));
+    assert!(matches!(
+        parse_sketch_sniffed(&png, &small, &CancelFlag::never()),
+        Err(SketchError::TooLarge { .. })
+    ));
 }
 
 #[test]

@@ -144,3 +144,73 @@ fn camera_fits_do_not_starve_renders() {
         "a refused fit says when to retry: {answers:?}"
     );
 }
+
+/// Issue 27: twenty training jobs posted at once with a 4.5 MB 6000² PNG of noise (inside
+/// every per-request limit) got `408` at 30 s while both cores stayed busy 20 s more and the
+/// process reached 5.1 GB. Pictures are now vectorized under a share of their own (2 at once,
+/// each reserving its memory bound from `--raster-memory-bytes`): the rest are refused at
+/// once with `Retry-After`, and a picture whose request ended stops being vectorized.
+#[test]
+fn raster_sketches_are_vectorized_under_a_budget_and_stop_with_their_request() {
+    let dir = temp_dir("raster-share");
+    let server = Server::start(dir.path(), &["--request-timeout-secs", "2"]);
+    let inputs = spot_inputs();
+    let spot = upload(&server, inputs.obj.clone());
+    let noise = crate::raster::adversarial_png("noise1", 6000, 6000).unwrap();
+    assert!(noise.len() > 4_000_000 && noise.len() < 5_000_000, "{} bytes", noise.len());
+    let posts: Vec<_> = (0..20)
+        .map(|_| {
+            let (url, spot, camera, noise) = (
+                server.url("/v1/training-jobs"),
+                spot.clone(),
+                inputs.camera.clone(),
+                noise.clone(),
+            );
+            std::thread::spawn(move || {
+                let form = reqwest::blocking::multipart::Form::new()
+                    .text("mesh_id", spot)
+                    .text("camera", camera)
+                    .part("sketch", part(noise, "noise.png"));
+                let response = client().post(url).multipart(form).send().unwrap();
+                let retry = response.headers().get("retry-after").is_some();
+                (response.status().as_u16(), retry, std::time::Instant::now())
+            })
+        })
+        .collect();
+    let answers: Vec<(u16, bool, std::time::Instant)> =
+        posts.into_iter().map(|t| t.join().unwrap()).collect();
+    let last = answers.iter().map(|a| a.2).max().unwrap();
+    // The vectorizing of the pictures whose requests timed out stops within a second; it
+    // would go on for 3.5 s more (5.5 s of work) without the cancellation.
+    let stopped = loop {
+        if metric(&server, "hp_rasters_in_progress") == 0.0 {
+            break last.elapsed();
+        }
+        assert!(last.elapsed() < Duration::from_secs(10), "the vectorizing never stopped");
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    let statuses: Vec<(u16, bool)> = answers.iter().map(|a| (a.0, a.1)).collect();
+    println!(
+        "20 noise pictures: {statuses:?}; vectorizing stopped {stopped:?} after the last answer"
+    );
+    assert!(stopped < Duration::from_millis(1500), "vectorizing went on {stopped:?}");
+    assert!(statuses.iter().all(|&(s, _)| s == 408 || s == 429), "{statuses:?}");
+    assert!(statuses.iter().any(|&(s, _)| s == 429), "{statuses:?}");
+    assert!(statuses.iter().filter(|a| a.0 == 429).all(|&(_, retry)| retry), "{statuses:?}");
+    assert_eq!(metric(&server, "hp_raster_reserved_bytes"), 0.0, "the budget is given back");
+    // One 6000² picture of noise reserves 546 MiB of the 768 MiB budget: at most one ran at a
+    // time, beside twenty 4.5 MB bodies.
+    let peak = server.peak_rss_mib();
+    assert!(peak < 900.0, "peak RSS {peak:.0} MiB");
+    server.assert_healthy("twenty pictures of noise");
+    // A picture whose bound alone is over the budget is refused from its header at once.
+    let small = temp_dir("raster-share-small");
+    let small = Server::start(small.path(), &["--raster-memory-bytes", "100000000"]);
+    let form = reqwest::blocking::multipart::Form::new()
+        .text("mesh_id", upload(&small, inputs.obj.clone()))
+        .text("camera", inputs.camera.clone())
+        .part("sketch", part(noise, "noise.png"));
+    let response = client().post(small.url("/v1/training-jobs")).multipart(form).send().unwrap();
+    let detail = assert_problem(response, 413, "a picture over the raster budget");
+    assert!(detail.contains("6000x6000") && detail.contains("max_raster_work_bytes"), "{detail}");
+}

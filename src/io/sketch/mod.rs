@@ -47,9 +47,10 @@ use std::path::Path;
 use glam::DVec2;
 use usvg::roxmltree;
 
+use crate::cancel::{CancelFlag, Cancelled};
 use crate::io::camera::ImageSize;
 use json::{Flavor, parse_json};
-pub use raster::{Binarization, Polarity, RasterReport};
+pub use raster::{Binarization, Polarity, RasterReport, raster_work_bytes};
 use raster::{RasterKind, parse_raster, sniff};
 use svg::parse_svg;
 
@@ -89,6 +90,9 @@ pub struct SketchLimits {
     /// Most bytes the decoder may allocate for a PNG or JPEG (its pixels at their own depth
     /// and colour type, and its working buffers).
     pub max_raster_decoded_bytes: u64,
+    /// Most memory vectorizing one PNG or JPEG may take, bytes, by [`raster_work_bytes`]'s
+    /// bound, checked from the header before decoding.
+    pub max_raster_work_bytes: u64,
 }
 
 impl Default for SketchLimits {
@@ -103,6 +107,7 @@ impl Default for SketchLimits {
             max_raster_side_px: 8192,
             max_raster_pixels: 40_000_000,
             max_raster_decoded_bytes: 512 * 1024 * 1024,
+            max_raster_work_bytes: 1024 * 1024 * 1024,
         }
     }
 }
@@ -288,6 +293,9 @@ pub enum SketchError {
         /// Its size, and the limit.
         reason: String,
     },
+    /// Vectorizing a PNG or JPEG was stopped (its request ended, the server shuts down).
+    #[error("vectorizing the sketch was cancelled")]
+    Cancelled(#[from] Cancelled),
     /// A PNG or JPEG in which no line could be found (blank, or only specks).
     #[error("no strokes found in the image: {reason}")]
     NoStrokes {
@@ -409,35 +417,38 @@ fn raster_only(
             reason: format!("the data does not start with the {} signature", kind.name()),
         });
     }
-    parse_raster(data, kind, limits).map(|(sketch, report, _)| (sketch, report))
+    parse_raster(data, kind, limits, &CancelFlag::never())
+        .map(|(sketch, report, _)| (sketch, report))
 }
 
 /// Parses a sketch whose format is not named (an upload), by its content: PNG or JPEG by
 /// their signatures, JSON when its first non-blank byte is `{` (stroke JSON or
-/// DifferSketching, by the first stroke's key), SVG otherwise.
-pub fn parse_sketch_sniffed(data: &[u8], limits: &SketchLimits) -> Result<Sketch, SketchError> {
-    parse_sniffed(data, limits).map(|(sketch, _)| sketch)
-}
-
-fn parse_sniffed(
+/// DifferSketching, by the first stroke's key), SVG otherwise. A picture's vectorizing stops
+/// with [`SketchError::Cancelled`] soon after `cancel` is raised.
+pub fn parse_sketch_sniffed(
     data: &[u8],
     limits: &SketchLimits,
-) -> Result<(Sketch, SketchReport), SketchError> {
+    cancel: &CancelFlag,
+) -> Result<Sketch, SketchError> {
     if data.len() as u64 > limits.max_bytes {
         return Err(SketchError::TooLarge { bytes: data.len() as u64, limit: limits.max_bytes });
     }
     if let Some(kind) = sniff(data) {
-        return parse_raster(data, kind, limits).map(|(sketch, report, _)| (sketch, report));
+        return parse_raster(data, kind, limits, cancel).map(|(sketch, _, _)| sketch);
     }
     let json = data.iter().find(|b| !b.is_ascii_whitespace()) == Some(&b'{');
-    if json { parse_json(data, Flavor::Auto, limits) } else { parse_svg(data, limits) }
+    let parsed =
+        if json { parse_json(data, Flavor::Auto, limits) } else { parse_svg(data, limits) };
+    parsed.map(|(sketch, _)| sketch)
 }
 
 /// Vectorizes a PNG or JPEG held in memory (sniffed by content), also saying what the
-/// vectorizer found: the `vectorize` verb.
+/// vectorizer found: the `vectorize` verb. Stops with [`SketchError::Cancelled`] soon after
+/// `cancel` is raised.
 pub fn vectorize_raster(
     data: &[u8],
     limits: &SketchLimits,
+    cancel: &CancelFlag,
 ) -> Result<(Sketch, RasterReport), SketchError> {
     if data.len() as u64 > limits.max_bytes {
         return Err(SketchError::TooLarge { bytes: data.len() as u64, limit: limits.max_bytes });
@@ -446,7 +457,7 @@ pub fn vectorize_raster(
         format: "PNG or JPEG",
         reason: "the data starts with neither format's signature".into(),
     })?;
-    parse_raster(data, kind, limits).map(|(sketch, _, raster)| (sketch, raster))
+    parse_raster(data, kind, limits, cancel).map(|(sketch, _, raster)| (sketch, raster))
 }
 
 /// Reads a sketch file. The format comes from the extension: `.svg` is SVG; `.json` is
@@ -484,7 +495,8 @@ pub fn load_sketch_with_report(
     };
     let data = read_limited(path, limits)?;
     let result = match (sniff(&data), named) {
-        (Some(kind), _) => parse_raster(&data, kind, limits).map(|(s, report, _)| (s, report)),
+        (Some(kind), _) => parse_raster(&data, kind, limits, &CancelFlag::never())
+            .map(|(s, report, _)| (s, report)),
         (None, SketchFormat::Png) => raster_only(&data, RasterKind::Png, limits),
         (None, SketchFormat::Jpeg) => raster_only(&data, RasterKind::Jpeg, limits),
         (None, SketchFormat::Svg) => parse_svg(&data, limits),

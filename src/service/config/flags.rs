@@ -81,6 +81,15 @@ pub struct ServeArgs {
         default_value_t = defaults::LONG_WORK_CONCURRENCY
     )]
     pub long_work_concurrency: usize,
+    /// Raster sketches (PNG, JPEG) vectorized at once; one that would wait past the request
+    /// timeout is refused with 429 and `Retry-After`.
+    #[arg(long, env = "HP_RASTER_CONCURRENCY", default_value_t = defaults::RASTER_CONCURRENCY)]
+    pub raster_concurrency: usize,
+    /// Bytes raster sketches may hold together while vectorized: each reserves its bound
+    /// (from its header) first, and one that finds too little free is refused with 429. Also
+    /// the most one picture may need (413 beyond).
+    #[arg(long, env = "HP_RASTER_MEMORY_BYTES", default_value_t = defaults::RASTER_MEMORY_BYTES)]
+    pub raster_memory_bytes: u64,
     /// Loaded models kept for renders.
     #[arg(long, env = "HP_MODEL_CACHE", default_value_t = defaults::MODEL_CACHE)]
     pub model_cache: usize,
@@ -213,6 +222,8 @@ impl TryFrom<ServeArgs> for ServiceConfig {
             request_timeout: Duration::from_secs(args.request_timeout_secs.max(1)),
             render_concurrency: args.render_concurrency,
             long_work_concurrency: args.long_work_concurrency,
+            raster_concurrency: args.raster_concurrency,
+            raster_memory_bytes: args.raster_memory_bytes,
             model_cache: args.model_cache,
             mesh_cache: args.mesh_cache,
             model_cache_bytes: args.model_cache_bytes,

@@ -41,6 +41,12 @@ pub mod defaults {
     pub const RENDER_CONCURRENCY: usize = 4;
     /// Long synchronous requests (camera fits: seconds each, on several threads) at once.
     pub const LONG_WORK_CONCURRENCY: usize = 2;
+    /// Raster sketches (PNG, JPEG) vectorized at once: the work is one thread each.
+    pub const RASTER_CONCURRENCY: usize = 2;
+    /// Bytes raster sketches may hold together while they are vectorized: the bound of the
+    /// largest picture the limits allow (553 MiB, 40 M pixels of noise) and the caches' 960
+    /// MiB stay under the 2 GB peak.
+    pub const RASTER_MEMORY_BYTES: u64 = 768 * MIB as u64;
     /// Loaded models kept for renders.
     pub const MODEL_CACHE: usize = 16;
     /// Prepared meshes kept for renders.
@@ -174,6 +180,11 @@ pub struct ServiceConfig {
     pub render_concurrency: usize,
     /// Camera fits, model imports and cost estimates at once, apart from the renders.
     pub long_work_concurrency: usize,
+    /// Raster sketches vectorized at once.
+    pub raster_concurrency: usize,
+    /// Bytes raster sketches may hold together while vectorized; also the most one may
+    /// (with the library's own bound, whichever is less).
+    pub raster_memory_bytes: u64,
     /// Loaded models kept in the render cache.
     pub model_cache: usize,
     /// Prepared meshes kept in the render cache.
@@ -243,6 +254,8 @@ impl Default for ServiceConfig {
             request_timeout: defaults::REQUEST_TIMEOUT,
             render_concurrency: defaults::RENDER_CONCURRENCY,
             long_work_concurrency: defaults::LONG_WORK_CONCURRENCY,
+            raster_concurrency: defaults::RASTER_CONCURRENCY,
+            raster_memory_bytes: defaults::RASTER_MEMORY_BYTES,
             model_cache: defaults::MODEL_CACHE,
             mesh_cache: defaults::MESH_CACHE,
             model_cache_bytes: defaults::MODEL_CACHE_BYTES,
@@ -265,6 +278,9 @@ impl Default for ServiceConfig {
         }
     }
 }
+
+/// The least raster budget: below it, ordinary scans would be refused.
+const MIN_RASTER_MEMORY_BYTES: u64 = 64 * 1024 * 1024;
 
 /// A configuration value out of range, named by its flag.
 #[derive(Debug, thiserror::Error)]
@@ -291,13 +307,21 @@ impl ServiceConfig {
         if self.workers == 0
             || self.render_concurrency == 0
             || self.long_work_concurrency == 0
+            || self.raster_concurrency == 0
             || self.max_connections == 0
         {
             return bad(
-                "--workers, --render-concurrency, --long-work-concurrency and --max-connections \
-                 must be at least 1"
+                "--workers, --render-concurrency, --long-work-concurrency, --raster-concurrency \
+                 and --max-connections must be at least 1"
                     .into(),
             );
+        }
+        if self.raster_memory_bytes < MIN_RASTER_MEMORY_BYTES {
+            return bad(format!(
+                "--raster-memory-bytes {}: must be at least {MIN_RASTER_MEMORY_BYTES} (a \
+                 1000x1000 picture's bound)",
+                self.raster_memory_bytes
+            ));
         }
         if self.worker_silence < Duration::from_secs(1) {
             return bad("--worker-silence-secs 0: must be at least 1".to_string());
@@ -317,9 +341,14 @@ impl ServiceConfig {
     }
 
     /// The limits uploaded and stored sketches are parsed with (stroke and point counts as
-    /// the library's defaults).
+    /// the library's defaults); no picture may need more than the whole raster budget.
     pub fn sketch_limits(&self) -> SketchLimits {
-        SketchLimits { max_bytes: self.max_sketch_bytes, ..SketchLimits::default() }
+        let library = SketchLimits::default();
+        SketchLimits {
+            max_bytes: self.max_sketch_bytes,
+            max_raster_work_bytes: library.max_raster_work_bytes.min(self.raster_memory_bytes),
+            ..library
+        }
     }
 
     /// The most a training job may cost ([`Self::max_training_seconds`],

@@ -17,11 +17,10 @@ use super::openapi::{
     BadRequest, Invalid, TooLarge, TooManyRequests, Unavailable, UnsupportedMediaType,
 };
 use super::training_jobs::existing_mesh;
-use super::work::{SlotWork, prepared_mesh};
+use super::work::{SlotWork, parsed_sketch, prepared_mesh};
 use crate::api::{self, ApiError, FitParams, InitialView, Surface, SurfaceParams};
 use crate::io::camera::{Camera, ImageSize, ProjectionKind};
 use crate::io::mesh::parse_obj;
-use crate::io::sketch::parse_sketch_sniffed;
 use crate::service::AppState;
 use crate::service::error::ServiceError;
 use crate::service::resources::CameraFitView;
@@ -197,11 +196,10 @@ pub async fn fit_camera(
             .await??
         }
     };
-    let sketch_limits = state.config.sketch_limits();
-    let (sketch_bytes, flag) = (form.sketch, cancel.clone());
+    let sketch = parsed_sketch(&state, form.sketch, &cancel).await?;
+    let flag = cancel.clone();
     let fitted = blocking("camera fit", move || {
         let _slot = slot;
-        let sketch = parse_sketch_sniffed(&sketch_bytes, &sketch_limits)?;
         api::fit_camera(&surface, sketch, image, &params, &mut |_| {}, &flag).map(|(fit, _)| fit)
     })
     .await??;

@@ -10,7 +10,7 @@ use axum::response::{IntoResponse, Response};
 use super::openapi::{OpenApiText, Unauthorized, Unavailable};
 use crate::service::AppState;
 use crate::service::error::ServiceError;
-use crate::service::metrics::CacheSizes;
+use crate::service::metrics::{CacheSizes, WorkInProgress};
 use crate::service::resources::StatusView;
 
 /// How long readiness waits for the database's answer.
@@ -64,9 +64,15 @@ pub async fn metrics(State(state): State<Arc<AppState>>) -> Result<Response, Ser
     let (model_bytes, mesh_bytes) = state.cache.byte_sizes();
     let (outputs, output_bytes) = state.cache.output_sizes();
     let cached = CacheSizes { models, meshes, model_bytes, mesh_bytes, outputs, output_bytes };
-    let renders =
-        state.config.render_concurrency.saturating_sub(state.render_slots.available_permits());
-    let text = state.metrics.render(&jobs, seconds, &cached, renders);
+    let work = WorkInProgress {
+        renders: state
+            .config
+            .render_concurrency
+            .saturating_sub(state.render_slots.available_permits()),
+        rasters: state.raster_work.in_use(),
+        raster_reserved_bytes: state.raster_work.reserved_bytes(),
+    };
+    let text = state.metrics.render(&jobs, seconds, &cached, &work);
     Ok(([(header::CONTENT_TYPE, "text/plain; version=0.0.4; charset=utf-8")], text).into_response())
 }
 

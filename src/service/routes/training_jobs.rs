@@ -18,10 +18,10 @@ use super::meshes::{check_mesh, check_stored_up, parse_up};
 use super::openapi::{
     BadRequest, Invalid, NotFound, TooLarge, TooManyRequests, UnsupportedMediaType,
 };
-use super::work::SlotWork;
+use super::work::{SlotWork, parsed_sketch};
 use crate::api::{self, ApiError, CameraFitRequest, JobCostInput, TrainingCamera};
+use crate::cancel::CancelFlag;
 use crate::io::camera::{Camera, ImageSize};
-use crate::io::sketch::parse_sketch_sniffed;
 use crate::service::error::ServiceError;
 use crate::service::resources::{
     JobAttemptsView, JobId, JobStatus, MeshId, Page, ResourceId, TrainingJobView,
@@ -321,17 +321,17 @@ async fn check_sketch(
     camera: &TrainingCamera,
     rescale: bool,
 ) -> Result<ImageSize, ServiceError> {
-    let limits = state.config.sketch_limits();
     let (image, rescale) = match camera {
         TrainingCamera::Given(camera) => (Some(camera.image), rescale),
         TrainingCamera::Fitted(fit) => (fit.image, true),
     };
-    let checked = blocking("sketch parsing", move || {
-        let sketch = parse_sketch_sniffed(&sketch, &limits)?;
-        api::sketch_in_image(sketch, image, rescale).map(|(_, image)| image)
-    })
-    .await?;
-    Ok(checked?)
+    // The request's end (a timeout, the client gone) stops a picture's vectorizing.
+    let cancel = CancelFlag::new();
+    let _stop = cancel.cancel_on_drop();
+    let sketch = parsed_sketch(state, sketch, &cancel).await?;
+    let checked =
+        blocking("sketch check", move || api::sketch_in_image(sketch, image, rescale)).await?;
+    Ok(checked.map(|(_, image)| image)?)
 }
 
 /// The `mesh_id` form field: a stored mesh, or 422.

@@ -1,18 +1,22 @@
 //! Heavy work under a render slot, shared by the render, contours and camera-fit routes: the
 //! slot and the request's cancellation, the model and uploaded mesh loaded once into the
-//! caches, and the checks that what a cache holds is still stored.
+//! caches, and the checks that what a cache holds is still stored; and uploaded sketches
+//! parsed, pictures under the raster share.
 
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use super::blocking::blocking;
+use axum::body::Bytes;
+
 use crate::api::{self, ApiError, Surface, SurfaceParams};
 use crate::cancel::{CancelFlag, CancelOnDrop};
 use crate::io::mesh::{UpAxis, parse_obj};
+use crate::io::sketch::{Sketch, parse_sketch_sniffed, raster_work_bytes};
 use crate::service::cache::{RenderableModel, RenderedOutput};
 use crate::service::error::ServiceError;
 use crate::service::resources::{MeshId, ModelId};
-use crate::service::share::{ShareRefused, WorkShare};
+use crate::service::share::{RasterRefused, ShareRefused, WorkShare};
 use crate::service::store::{Stored, is_unavailable};
 use crate::service::{AppState, InFlightGuard};
 
@@ -96,6 +100,66 @@ impl Drop for SlotWork<'_> {
         if let Some((share, started)) = self.share {
             share.record(started.elapsed());
         }
+    }
+}
+
+/// An uploaded sketch, parsed on the blocking pool. A picture (PNG, JPEG) is vectorized under
+/// a permit of [`AppState::raster_work`], a slot and its memory bound held until the work has
+/// stopped: `429` with `Retry-After` when no slot is free in time or the budget has too
+/// little free now, `413` when the picture alone needs more than one may. The vectorizing
+/// stops soon after `cancel` is raised (the request ended).
+pub(super) async fn parsed_sketch(
+    state: &AppState,
+    bytes: Bytes,
+    cancel: &CancelFlag,
+) -> Result<Sketch, ServiceError> {
+    let limits = state.config.sketch_limits();
+    let permit = match raster_work_bytes(&bytes, &limits) {
+        // Over the bound one picture may need, the parse refuses it before decoding.
+        Some(needed) if needed <= limits.max_raster_work_bytes => {
+            let deadline = tokio::time::Instant::now() + state.config.request_timeout;
+            Some(
+                state
+                    .raster_work
+                    .acquire(needed, deadline)
+                    .await
+                    .map_err(|r| raster_refused(state, r))?,
+            )
+        }
+        _ => None,
+    };
+    let cancel = cancel.clone();
+    let parsed = blocking("sketch parsing", move || {
+        let _permit = permit;
+        parse_sketch_sniffed(&bytes, &limits, &cancel)
+    })
+    .await?;
+    parsed.map_err(|e| ApiError::from(e).into())
+}
+
+fn raster_refused(state: &AppState, refused: RasterRefused) -> ServiceError {
+    let (concurrency, budget_mib) =
+        (state.config.raster_concurrency, state.config.raster_memory_bytes >> 20);
+    match refused {
+        RasterRefused::Share(ShareRefused::Closed) => shutting_down(),
+        RasterRefused::Share(ShareRefused::TooLong { wait_secs, run_secs }) => {
+            ServiceError::TooManyRequests {
+                detail: format!(
+                    "raster sketches are vectorized {concurrency} at once; this one would wait \
+                     about {wait_secs:.0} s and take about {run_secs:.0} s, more than the \
+                     request timeout ({} s)",
+                    state.config.request_timeout.as_secs()
+                ),
+                retry_after_secs: wait_secs.ceil().max(1.0) as u64,
+            }
+        }
+        RasterRefused::Memory { needed_mib, free_mib, run_secs } => ServiceError::TooManyRequests {
+            detail: format!(
+                "vectorizing this picture needs up to {needed_mib} MiB; the raster budget \
+                 (--raster-memory-bytes, {budget_mib} MiB) has {free_mib} MiB free now"
+            ),
+            retry_after_secs: run_secs.ceil().max(1.0) as u64,
+        },
     }
 }
 

@@ -236,7 +236,9 @@ fn train(
     let mut request = None;
     let mut inputs = Vec::with_capacity(views.len());
     for (sketch, camera) in views {
-        let sketch = parse_sketch_sniffed(sketch, &sketch_limits)?;
+        // Checked (and so vectorized, under the raster share) when the job was posted: it is
+        // bounded by the same limits here, and the job's own stop ends the process.
+        let sketch = parse_sketch_sniffed(sketch, &sketch_limits, &CancelFlag::never())?;
         match TrainingCamera::parse(&String::from_utf8_lossy(camera))? {
             TrainingCamera::Given(camera) => {
                 let sketch = sketch.fit_to_image(camera.image, settings.rescale_sketch)?;

@@ -7,6 +7,7 @@
 //! the global one applied to a flattened image: one threshold rule, two estimates of paper.
 
 use super::Plane;
+use crate::cancel::{CancelFlag, Cancelled};
 
 /// Which way round ink and paper are.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
@@ -39,9 +40,20 @@ pub(super) struct InkMask {
     pub(super) threshold: u8,
 }
 
-/// Why no ink could be separated from the paper.
+/// Why no ink was found.
 #[derive(Debug)]
-pub(super) struct NoInk(pub(super) String);
+pub(super) enum NoInk {
+    /// No ink could be separated from the paper: why.
+    Blank(String),
+    /// The work was cancelled.
+    Cancelled,
+}
+
+impl From<Cancelled> for NoInk {
+    fn from(_: Cancelled) -> Self {
+        NoInk::Cancelled
+    }
+}
 
 /// Least difference, in grey levels, between the paper and the strongest ink: below it the
 /// image is blank (all white, all black, or a flat grey with sensor noise).
@@ -58,9 +70,10 @@ const MIN_SPECK_PX: usize = 6;
 /// that thinning does not turn them into tiny loops.
 const MAX_PINHOLE_PX: usize = 6;
 
-/// Finds the ink in `grey`.
-pub(super) fn binarize(grey: &Plane) -> Result<InkMask, NoInk> {
+/// Finds the ink in `grey`; stops soon after `cancel` is raised.
+pub(super) fn binarize(grey: &Plane, cancel: &CancelFlag) -> Result<InkMask, NoInk> {
     let smooth = blur(grey);
+    cancel.check()?;
     let grey_levels = histogram(&smooth.data);
     let (lo, median, hi) = (
         percentile(&grey_levels, 0.002),
@@ -73,11 +86,12 @@ pub(super) fn binarize(grey: &Plane) -> Result<InkMask, NoInk> {
         Polarity::LightOnDark => hi - median,
     };
     if contrast < MIN_CONTRAST {
-        return Err(NoInk(format!(
+        return Err(NoInk::Blank(format!(
             "the image is blank: its grey levels span only {lo}–{hi} (of 0–255)"
         )));
     }
     let paper = Paper::estimate(&smooth, polarity);
+    cancel.check()?;
     let binarization = if paper.variation() as f64 > ADAPTIVE_VARIATION * contrast as f64 {
         Binarization::Adaptive
     } else {
@@ -87,15 +101,16 @@ pub(super) fn binarize(grey: &Plane) -> Result<InkMask, NoInk> {
     let paper = if binarization == Binarization::Adaptive { &paper } else { &global };
     let mut ink = ink_strength(&smooth, paper, polarity);
     drop(smooth);
+    cancel.check()?;
     let threshold = otsu(&histogram(&ink.data)).max(1);
     for v in &mut ink.data {
         *v = u8::from(*v > threshold);
     }
     let mut mask = ink;
-    remove_small_components(&mut mask, 1, MIN_SPECK_PX, true);
-    remove_small_components(&mut mask, 0, MAX_PINHOLE_PX, false);
+    remove_small_components(&mut mask, 1, MIN_SPECK_PX, true, cancel)?;
+    remove_small_components(&mut mask, 0, MAX_PINHOLE_PX, false, cancel)?;
     if !mask.data.contains(&1) {
-        return Err(NoInk("no ink is left once specks are removed".into()));
+        return Err(NoInk::Blank("no ink is left once specks are removed".into()));
     }
     Ok(InkMask { mask, polarity, binarization, threshold })
 }
@@ -288,13 +303,23 @@ fn ink_strength(grey: &Plane, paper: &Paper, polarity: Polarity) -> Plane {
 
 /// Flips the components of pixels equal to `value` that have fewer than `min_px` pixels
 /// (8-connected when `eight`, else 4-connected). Components touching the border are kept
-/// when `value` is 0 (paper reaching the edge is not a pinhole).
-fn remove_small_components(plane: &mut Plane, value: u8, min_px: usize, eight: bool) {
+/// when `value` is 0 (paper reaching the edge is not a pinhole). Stops soon after `cancel`
+/// is raised (checked once a row).
+fn remove_small_components(
+    plane: &mut Plane,
+    value: u8,
+    min_px: usize,
+    eight: bool,
+    cancel: &CancelFlag,
+) -> Result<(), Cancelled> {
     let (w, h) = (plane.width, plane.height);
     let mut seen = vec![false; plane.data.len()];
     let mut component = Vec::new();
     let mut stack = Vec::new();
     for start in 0..plane.data.len() {
+        if start.is_multiple_of(w) {
+            cancel.check()?;
+        }
         if seen[start] || plane.data[start] != value {
             continue;
         }
@@ -331,6 +356,7 @@ fn remove_small_components(plane: &mut Plane, value: u8, min_px: usize, eight: b
             }
         }
     }
+    Ok(())
 }
 
 #[cfg(test)]
@@ -364,7 +390,7 @@ mod tests {
             [(240, 20, Polarity::DarkOnLight), (15, 230, Polarity::LightOnDark)]
         {
             let grey = plane(50, 30, |x, y| if line(x, y) { ink } else { paper });
-            let found = binarize(&grey).unwrap();
+            let found = binarize(&grey, &CancelFlag::never()).unwrap();
             assert_eq!(found.polarity, polarity);
             assert_eq!(found.binarization, Binarization::Otsu);
             assert_eq!(found.mask.data[11 * 50 + 20], 1);
@@ -381,7 +407,7 @@ mod tests {
             let ink = if (100..103).contains(&y) { 60.0 } else { 0.0 };
             (paper - ink) as u8
         });
-        let found = binarize(&grey).unwrap();
+        let found = binarize(&grey, &CancelFlag::never()).unwrap();
         assert_eq!(found.binarization, Binarization::Adaptive);
         let inked: usize = found.mask.data.iter().map(|&v| v as usize).sum();
         // The line's three rows over the width, give or take the blur; no paper.
@@ -392,7 +418,7 @@ mod tests {
     #[test]
     fn blank_images_have_no_ink() {
         for level in [0, 128, 255] {
-            assert!(binarize(&plane(40, 40, |_, _| level)).is_err());
+            assert!(binarize(&plane(40, 40, |_, _| level), &CancelFlag::never()).is_err());
         }
     }
 
@@ -403,8 +429,8 @@ mod tests {
             let bar = (5..15).contains(&x) && (8..13).contains(&y) && !(x == 9 && y == 10);
             u8::from(speck || bar)
         });
-        remove_small_components(&mut p, 1, MIN_SPECK_PX, true);
-        remove_small_components(&mut p, 0, MAX_PINHOLE_PX, false);
+        remove_small_components(&mut p, 1, MIN_SPECK_PX, true, &CancelFlag::never()).unwrap();
+        remove_small_components(&mut p, 0, MAX_PINHOLE_PX, false, &CancelFlag::never()).unwrap();
         assert_eq!(p.data[2 * 20 + 2], 0, "the 4-pixel speck is gone");
         assert_eq!(p.data[10 * 20 + 9], 1, "the pinhole is filled");
         assert_eq!(p.data[0], 0, "paper at the border stays paper");

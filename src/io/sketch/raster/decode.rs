@@ -74,17 +74,45 @@ pub(super) fn decode_grey(
         },
         other => SketchError::RasterDecode { format, reason: other.to_string() },
     };
-    let mut reader = ImageReader::with_format(Cursor::new(data), kind.image_format());
-    // The sides are checked below, naming the size; the decoder's own fence is memory.
-    let mut decoder_limits = Limits::default();
-    decoder_limits.max_alloc = Some(limits.max_raster_decoded_bytes);
-    reader.limits(decoder_limits);
-    // Reading the header only: the dimensions are checked before any pixel is decoded.
-    let decoder = reader.into_decoder().map_err(decode_err)?;
+    let decoder = header_decoder(data, kind, limits).map_err(decode_err)?;
     let (width, height) = decoder.dimensions();
     check_dimensions(kind, width, height, decoder.total_bytes(), limits)?;
     let image = DynamicImage::from_decoder(decoder).map_err(decode_err)?;
     Ok(to_grey(image))
+}
+
+/// The decoder of `data` with its header read (nothing decoded yet), under the decoder's
+/// own fence, memory (the sides are checked by [`check_dimensions`], naming the size).
+fn header_decoder<'a>(
+    data: &'a [u8],
+    kind: RasterKind,
+    limits: &SketchLimits,
+) -> image::ImageResult<impl ImageDecoder + 'a> {
+    let mut reader = ImageReader::with_format(Cursor::new(data), kind.image_format());
+    let mut decoder_limits = Limits::default();
+    decoder_limits.max_alloc = Some(limits.max_raster_decoded_bytes);
+    reader.limits(decoder_limits);
+    reader.into_decoder()
+}
+
+/// What a picture's header declares: its pixels and the bytes its decoding takes.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct Header {
+    pub(super) width: u32,
+    pub(super) height: u32,
+    /// The decoded pixels at their own depth and colour type, bytes.
+    pub(super) decoded_bytes: u64,
+    /// Whether the decoded pixels are already one grey byte each (no conversion copy).
+    pub(super) grey8: bool,
+}
+
+/// The header of `data`, read without decoding a pixel; `None` when it cannot be read (the
+/// decoding then fails as fast).
+pub(super) fn header(data: &[u8], kind: RasterKind, limits: &SketchLimits) -> Option<Header> {
+    let decoder = header_decoder(data, kind, limits).ok()?;
+    let (width, height) = decoder.dimensions();
+    let grey8 = decoder.color_type() == image::ColorType::L8;
+    Some(Header { width, height, decoded_bytes: decoder.total_bytes(), grey8 })
 }
 
 /// Whether a JPEG's end-of-image marker (`FF D9`) follows its last start of scan (`FF DA`):

@@ -10,6 +10,7 @@
 //! those corner pixels whose removal keeps their neighbours connected.
 
 use super::{NEIGHBOURS, Plane};
+use crate::cancel::{CancelFlag, Cancelled};
 
 /// The 8 neighbours of `i` in the thinning papers' order P2…P9 (N, NE, E, SE, S, SW, W, NW) as bits
 /// (bit k set when neighbour k is ink), pixels outside the image being paper.
@@ -87,11 +88,16 @@ fn neighbour_groups(bits: u8) -> usize {
     groups
 }
 
-/// Thins `mask` (1 ink, 0 paper) in place to a 1-pixel 8-connected skeleton.
-pub(super) fn thin(mask: &mut Plane) {
+/// Thins `mask` (1 ink, 0 paper) in place to a 1-pixel 8-connected skeleton; stops soon
+/// after `cancel` is raised (checked every sub-iteration), the mask then half thinned.
+pub(super) fn thin(mask: &mut Plane, cancel: &CancelFlag) -> Result<(), Cancelled> {
     let w = mask.width;
-    let boundary: Vec<usize> =
-        (0..mask.data.len()).filter(|&i| mask.data[i] != 0 && ring(mask, i) != 0xFF).collect();
+    // Pixel indices as u32: the limits keep a picture far under 4G pixels, and the candidate
+    // lists are the stage's largest memory (every ink pixel of a 2-pixel line is boundary).
+    let Ok(len) = u32::try_from(mask.data.len()) else { return Ok(()) };
+    let boundary: Vec<u32> = (0..len)
+        .filter(|&i| mask.data[i as usize] != 0 && ring(mask, i as usize) != 0xFF)
+        .collect();
     // The pixels to examine in the coming sub-iteration, and in the one after.
     let mut candidates = [boundary.clone(), boundary];
     let mut queued = vec![0u8; mask.data.len()];
@@ -100,20 +106,23 @@ pub(super) fn thin(mask: &mut Plane) {
     // Each sub-iteration either removes a pixel or counts towards the two idle ones that end
     // the loop, and pixels are never added: the loop ends within 2·ink + 2 sub-iterations.
     while idle_steps < 2 {
+        cancel.check()?;
         let examined = std::mem::take(&mut candidates[0]);
-        let removed: Vec<usize> = examined
+        let removed: Vec<u32> = examined
             .into_iter()
-            .filter(|&i| mask.data[i] != 0 && guo_hall_removable(ring(mask, i), step))
+            .filter(|&i| {
+                mask.data[i as usize] != 0 && guo_hall_removable(ring(mask, i as usize), step)
+            })
             .collect();
         for &i in &removed {
-            mask.data[i] = 0;
+            mask.data[i as usize] = 0;
         }
         idle_steps = if removed.is_empty() { idle_steps + 1 } else { 0 };
         // Neighbours of removed pixels changed: examine them in both coming sub-iterations.
         candidates.swap(0, 1);
         let mut next = Vec::new();
         for &i in &removed {
-            let (x, y) = ((i % w) as isize, (i / w) as isize);
+            let (x, y) = ((i as usize % w) as isize, (i as usize / w) as isize);
             for (dx, dy) in NEIGHBOURS {
                 let (nx, ny) = (x + dx, y + dy);
                 if nx < 0 || ny < 0 || nx as usize >= w || ny as usize >= mask.height {
@@ -122,12 +131,12 @@ pub(super) fn thin(mask: &mut Plane) {
                 let j = ny as usize * w + nx as usize;
                 if mask.data[j] != 0 && queued[j] != 1 {
                     queued[j] = 1;
-                    next.push(j);
+                    next.push(j as u32);
                 }
             }
         }
         for &j in &next {
-            queued[j] = 0;
+            queued[j as usize] = 0;
         }
         candidates[0].extend_from_slice(&next);
         candidates[0].sort_unstable();
@@ -136,6 +145,7 @@ pub(super) fn thin(mask: &mut Plane) {
         step = 1 - step;
     }
     remove_staircase_corners(mask);
+    Ok(())
 }
 
 /// Removes, in raster order, each pixel that has two ink side neighbours at a right angle
@@ -213,7 +223,7 @@ mod tests {
         });
         let before = components(&p);
         let ink_before = p.data.iter().filter(|&&v| v != 0).count();
-        thin(&mut p);
+        thin(&mut p, &CancelFlag::never()).unwrap();
         assert!(is_thin(&p));
         assert_eq!(components(&p), before);
         let ink_after = p.data.iter().filter(|&&v| v != 0).count();
@@ -227,7 +237,7 @@ mod tests {
     #[test]
     fn a_filled_blob_thins_to_a_connected_skeleton() {
         let mut p = plane(60, 60, |x, y| (5..55).contains(&x) && (10..50).contains(&y));
-        thin(&mut p);
+        thin(&mut p, &CancelFlag::never()).unwrap();
         assert!(is_thin(&p));
         assert_eq!(components(&p), 1);
     }

@@ -13,6 +13,10 @@ use std::collections::{HashMap, HashSet};
 use glam::DVec2;
 
 use super::{NEIGHBOURS, Plane};
+use crate::cancel::{CancelFlag, Cancelled};
+
+/// The pixel loops check for cancellation once every this many pixels.
+const CHECK_EVERY_PX: usize = 4096;
 
 /// A traced branch: pixel centres (or junction centroids at its ends), image pixels.
 #[derive(Debug, Clone, PartialEq)]
@@ -20,6 +24,25 @@ pub(super) struct Branch {
     pub(super) points_px: Vec<DVec2>,
     /// The last point joins the first (the first point is not repeated).
     pub(super) closed: bool,
+}
+
+/// The skeleton pixels walks have passed, a flag per pixel of the picture: a byte each, less
+/// than a set of the skeleton's pixels takes once the skeleton is a few percent of them.
+struct Visited(Vec<bool>);
+
+impl Visited {
+    fn new(pixels: usize) -> Self {
+        Visited(vec![false; pixels])
+    }
+
+    fn contains(&self, i: usize) -> bool {
+        self.0[i]
+    }
+
+    /// Marks `i`; false when it was marked already.
+    fn insert(&mut self, i: usize) -> bool {
+        !std::mem::replace(&mut self.0[i], true)
+    }
 }
 
 /// A branch in the graph, with the nodes at its ends (`None` for a closed loop).
@@ -46,18 +69,27 @@ fn neighbours(skeleton: &Plane, i: usize) -> impl Iterator<Item = usize> + '_ {
 
 /// Traces `skeleton` (1 on the skeleton) into branches; spurs shorter than `spur_px` are
 /// removed first, and at junctions the branches that continue each other (directions
-/// measured over `reach_px`; 0 splits every junction) stay one.
-pub(super) fn trace(skeleton: &Plane, spur_px: f64, reach_px: f64) -> Vec<Branch> {
+/// measured over `reach_px`; 0 splits every junction) stay one. Stops soon after `cancel` is
+/// raised.
+pub(super) fn trace(
+    skeleton: &Plane,
+    spur_px: f64,
+    reach_px: f64,
+    cancel: &CancelFlag,
+) -> Result<Vec<Branch>, Cancelled> {
+    let tick = |k: usize| if k.is_multiple_of(CHECK_EVERY_PX) { cancel.check() } else { Ok(()) };
     let w = skeleton.width;
     let pixels: Vec<usize> = (0..skeleton.data.len()).filter(|&i| skeleton.data[i] != 0).collect();
-    let degree: HashMap<usize, usize> =
-        pixels.iter().map(|&i| (i, neighbours(skeleton, i).count())).collect();
+    // Counted when needed rather than kept: a map of every skeleton pixel's degree was most
+    // of tracing's memory on a noisy picture.
+    let degree = |i: usize| neighbours(skeleton, i).count();
     // Nodes: every end pixel alone, every 8-connected cluster of junction pixels together.
     let mut node_of: HashMap<usize, usize> = HashMap::new();
     let mut node_px: Vec<DVec2> = Vec::new();
     let mut node_is_end: Vec<bool> = Vec::new();
-    for &i in &pixels {
-        let d = degree[&i];
+    for (k, &i) in pixels.iter().enumerate() {
+        tick(k)?;
+        let d = degree(i);
         if d == 2 || d == 0 || node_of.contains_key(&i) {
             continue;
         }
@@ -70,7 +102,7 @@ pub(super) fn trace(skeleton: &Plane, spur_px: f64, reach_px: f64) -> Vec<Branch
             while k < cluster.len() {
                 let p = cluster[k];
                 for j in neighbours(skeleton, p) {
-                    if degree[&j] >= 3 && !node_of.contains_key(&j) {
+                    if degree(j) >= 3 && !node_of.contains_key(&j) {
                         node_of.insert(j, id);
                         cluster.push(j);
                     }
@@ -83,9 +115,10 @@ pub(super) fn trace(skeleton: &Plane, spur_px: f64, reach_px: f64) -> Vec<Branch
         node_is_end.push(d == 1);
     }
     let mut edges: Vec<Edge> = Vec::new();
-    let mut visited: HashSet<usize> = HashSet::new();
+    let mut visited = Visited::new(skeleton.data.len());
     let mut direct: HashSet<(usize, usize)> = HashSet::new();
-    for &p in &pixels {
+    for (k, &p) in pixels.iter().enumerate() {
+        tick(k)?;
         let Some(&a) = node_of.get(&p) else { continue };
         for q in neighbours(skeleton, p) {
             match node_of.get(&q) {
@@ -97,7 +130,7 @@ pub(super) fn trace(skeleton: &Plane, spur_px: f64, reach_px: f64) -> Vec<Branch
                         edges.push(Edge { ends: Some((a, b)), branch });
                     }
                 }
-                None if visited.contains(&q) => {}
+                None if visited.contains(q) => {}
                 None => {
                     let (points, end) = walk(skeleton, p, q, &node_of, &mut visited);
                     let mut points_px = vec![node_px[a]];
@@ -119,8 +152,9 @@ pub(super) fn trace(skeleton: &Plane, spur_px: f64, reach_px: f64) -> Vec<Branch
         }
     }
     // What is left are loops without a node: each a closed branch.
-    for &p in &pixels {
-        if degree[&p] != 2 || visited.contains(&p) {
+    for (k, &p) in pixels.iter().enumerate() {
+        tick(k)?;
+        if degree(p) != 2 || visited.contains(p) {
             continue;
         }
         visited.insert(p);
@@ -131,7 +165,8 @@ pub(super) fn trace(skeleton: &Plane, spur_px: f64, reach_px: f64) -> Vec<Branch
         edges.push(Edge { ends: None, branch: Branch { points_px, closed: true } });
     }
     let edges = prune_spurs(edges, &node_is_end, spur_px);
-    merge_through(edges, &node_px, reach_px)
+    cancel.check()?;
+    Ok(merge_through(edges, &node_px, reach_px))
 }
 
 /// Walks from node pixel `from` through `first` along pixels of degree 2, marking them
@@ -142,7 +177,7 @@ fn walk(
     from: usize,
     first: usize,
     node_of: &HashMap<usize, usize>,
-    visited: &mut HashSet<usize>,
+    visited: &mut Visited,
 ) -> (Vec<usize>, Option<usize>) {
     let mut points = vec![first];
     visited.insert(first);
@@ -333,7 +368,7 @@ mod tests {
         let skeleton = plane(40, 40, |x, y| {
             (y == 10 && (5..=35).contains(&x)) || (x == 20 && (10..=30).contains(&y))
         });
-        let branches = trace(&skeleton, 2.0, 0.0);
+        let branches = trace(&skeleton, 2.0, 0.0, &CancelFlag::never()).unwrap();
         assert_eq!(branches.len(), 3, "{branches:?}");
         let junction = DVec2::new(20.5, 10.5);
         for b in &branches {
@@ -350,15 +385,18 @@ mod tests {
         let t = plane(40, 40, |x, y| {
             (y == 10 && (5..=35).contains(&x)) || (x == 20 && (10..=30).contains(&y))
         });
-        let mut lengths: Vec<f64> =
-            trace(&t, 2.0, 6.0).iter().map(|b| length_px(&b.points_px)).collect();
+        let mut lengths: Vec<f64> = trace(&t, 2.0, 6.0, &CancelFlag::never())
+            .unwrap()
+            .iter()
+            .map(|b| length_px(&b.points_px))
+            .collect();
         lengths.sort_by(f64::total_cmp);
         assert_eq!(lengths.len(), 2, "{lengths:?}");
         assert!((lengths[0] - 20.0).abs() < 1.0 && (lengths[1] - 30.0).abs() < 1.0);
         let x = plane(40, 40, |x, y| {
             (y == 20 && (5..=35).contains(&x)) || (x == 20 && (5..=35).contains(&y))
         });
-        let lines = trace(&x, 2.0, 6.0);
+        let lines = trace(&x, 2.0, 6.0, &CancelFlag::never()).unwrap();
         assert_eq!(lines.len(), 2, "{lines:?}");
         for line in &lines {
             let (a, b) = (line.points_px[0], *line.points_px.last().unwrap());
@@ -369,7 +407,7 @@ mod tests {
             (x == 20 && (20..=35).contains(&y))
                 || (y < 20 && (x as i64 - 20).abs() == 20 - y as i64 && y >= 8)
         });
-        assert_eq!(trace(&y, 2.0, 6.0).len(), 3);
+        assert_eq!(trace(&y, 2.0, 6.0, &CancelFlag::never()).unwrap().len(), 3);
     }
 
     #[test]
@@ -379,8 +417,8 @@ mod tests {
             (17.0..23.0).contains(&r)
         };
         let mut skeleton = plane(60, 60, ring);
-        super::super::thin::thin(&mut skeleton);
-        let branches = trace(&skeleton, 3.0, 6.0);
+        super::super::thin::thin(&mut skeleton, &CancelFlag::never()).unwrap();
+        let branches = trace(&skeleton, 3.0, 6.0, &CancelFlag::never()).unwrap();
         assert_eq!(branches.len(), 1, "{branches:?}");
         assert!(branches[0].closed);
         let r: Vec<f64> =
@@ -393,7 +431,7 @@ mod tests {
         let skeleton = plane(40, 20, |x, y| {
             (y == 10 && (2..=37).contains(&x)) || (x == 20 && (11..=12).contains(&y))
         });
-        let branches = trace(&skeleton, 4.0, 6.0);
+        let branches = trace(&skeleton, 4.0, 6.0, &CancelFlag::never()).unwrap();
         assert_eq!(branches.len(), 1, "{branches:?}");
         assert!((length_px(&branches[0].points_px) - 35.0).abs() < 0.5);
     }
