@@ -61,21 +61,37 @@ pub fn sketch_differ_json(data: &[u8]) {
     sketch(data, SketchFormat::DifferSketching);
 }
 
-/// A PNG or JPEG sketch (a scan, a photo): decoded, binarized, thinned and traced, as PNG, as
-/// JPEG and sniffed. The header's size is checked before any pixel is decoded, so a
-/// decompression bomb must be refused, not decoded.
+/// A PNG or JPEG sketch (a scan, a photo): decoded, binarized, thinned and traced, as PNG and
+/// as JPEG (vectorizing is the same whether the format was named or sniffed: the named one
+/// only checks the signature first). The header's size is checked before any pixel is
+/// decoded, so a decompression bomb must be refused, not decoded.
+///
+/// Under a picture limit of 512² pixels rather than 40 M: every stage runs the same code at
+/// any size, and a fuzzer's 16 KB input inflates to megapixels (a second each at the
+/// default limits, which held the target at 290 executions a second).
 pub fn sketch_raster(data: &[u8]) {
-    sketch(data, SketchFormat::Png);
-    sketch(data, SketchFormat::Jpeg);
+    let limits = SketchLimits {
+        max_raster_pixels: 512 * 512,
+        max_raster_decoded_bytes: 8 << 20,
+        ..SketchLimits::default()
+    };
+    parsed(data, SketchFormat::Png, &limits);
+    parsed(data, SketchFormat::Jpeg, &limits);
 }
 
-/// Reads `data` in `format` and sniffed (the service's uploads); fits the sketch to its own
-/// image (or a 512 px square when it names none), as a job does with its camera's image, and
-/// resamples its strokes at the default configuration's stroke spacing, as matching does
-/// (`matching::match_contours`): the length a sketch's strokes have decides that work.
+/// Reads `data` in `format` and sniffed (the service's uploads), under the default limits.
 fn sketch(data: &[u8], format: SketchFormat) {
     let limits = SketchLimits::default();
-    if let Ok(sketch) = parse_sketch(data, format, &limits) {
+    parsed(data, format, &limits);
+    let _ = parse_sketch_sniffed(data, &limits, &CancelFlag::never());
+}
+
+/// Reads `data` in `format`; fits the sketch to its own image (or a 512 px square when it
+/// names none), as a job does with its camera's image, and resamples its strokes at the
+/// default configuration's stroke spacing, as matching does (`matching::match_contours`):
+/// the length a sketch's strokes have decides that work.
+fn parsed(data: &[u8], format: SketchFormat, limits: &SketchLimits) {
+    if let Ok(sketch) = parse_sketch(data, format, limits) {
         let image = sketch.image.unwrap_or(ImageSize { width: 512, height: 512 });
         if let Ok(sketch) = sketch.fit_to_image(image, false) {
             let spacing_px = ContourParams::default().sample_spacing_norm
@@ -86,7 +102,6 @@ fn sketch(data: &[u8], format: SketchFormat) {
             }
         }
     }
-    let _ = parse_sketch_sniffed(data, &limits, &CancelFlag::never());
 }
 
 /// A camera (an upload's or a render request's), then a render of a unit cube at the origin

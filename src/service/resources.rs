@@ -400,7 +400,9 @@ pub struct JobAttemptView {
     /// `lease_lost` (the replica could not renew its lease in time and stopped),
     /// `lease_expired` (the replica stopped renewing: it died; another took the job over),
     /// `silent` (the worker process reported no progress for `--worker-silence-secs`, was
-    /// killed, and the job went back to the queue). Null while it runs.
+    /// killed, and the job went back to the queue), `storage_full` (trained, but the disk or
+    /// the database had no room for the model: the job went back to the queue). Null while it
+    /// runs.
     #[schema(required = true)]
     pub outcome: Option<String>,
 }

@@ -36,7 +36,7 @@ use tokio::sync::oneshot;
 
 use self::supervise::{RunReport, spawn_supervisor};
 use super::AppState;
-use super::store::{self, ClaimedJob, JobEnd, Lease, LeaseCheck, NewModel};
+use super::store::{self, ClaimedJob, JobEnd, Lease, LeaseCheck, NewModel, is_storage_full};
 use crate::api::ModelMetadata;
 
 /// How often a running job's lease is renewed (with its progress, when that changed).
@@ -112,6 +112,9 @@ enum JobOutcome {
     LeaseLost,
     /// The worker process went silent and was killed: back to the queue, this start counted.
     Silent(String),
+    /// Trained, but the disk had no room for the output: back to the queue, this start
+    /// counted.
+    NoSpace(String),
     /// Cannot succeed (bad stored input, a training error, the worker process crashed or
     /// exceeded a limit); the reason is shown to the client.
     Failed(String),
@@ -331,6 +334,7 @@ fn outcome(report: Option<RunReport>, stop: &StopFlags) -> JobOutcome {
         Some(RunReport::Stopped | RunReport::NotStarted) => JobOutcome::Interrupted,
         Some(RunReport::Failed(reason)) => JobOutcome::Failed(reason),
         Some(RunReport::Silent(reason)) => JobOutcome::Silent(reason),
+        Some(RunReport::NoSpace(reason)) => JobOutcome::NoSpace(reason),
         None => JobOutcome::Failed("internal error: the job's supervisor did not report".into()),
     }
 }
@@ -346,6 +350,9 @@ async fn settle(state: &AppState, lease: &Lease, outcome: JobOutcome, seconds: f
         JobOutcome::Failed(ref reason) => JobEnd::Failed(reason),
         JobOutcome::Silent(ref reason) => {
             JobEnd::Silent { reason, max_attempts: state.config.max_attempts }
+        }
+        JobOutcome::NoSpace(ref reason) => {
+            JobEnd::StorageFull { reason, max_attempts: state.config.max_attempts }
         }
     };
     finish(state, lease, end, seconds).await;
@@ -371,7 +378,13 @@ async fn store_model(state: &AppState, lease: &Lease, trained: &Trained, seconds
         Err(e) => {
             tracing::error!(job = %id, error = %e, "cannot store the model");
             let reason = format!("cannot store the model: {e}");
-            finish(state, lease, JobEnd::Failed(&reason), seconds).await;
+            // A full database is the environment's fault, not the job's: it runs again.
+            let end = if is_storage_full(&e) {
+                JobEnd::StorageFull { reason: &reason, max_attempts: state.config.max_attempts }
+            } else {
+                JobEnd::Failed(&reason)
+            };
+            finish(state, lease, end, seconds).await;
         }
     }
 }
@@ -383,7 +396,7 @@ async fn finish(state: &AppState, lease: &Lease, how: JobEnd<'_>, seconds: f64) 
         JobEnd::Cancelled => "cancelled".into(),
         JobEnd::Requeued => "re-queued".into(),
         JobEnd::LeaseLost => "re-queued after its lease went unrenewed".into(),
-        JobEnd::Silent { reason, .. } => {
+        JobEnd::Silent { reason, .. } | JobEnd::StorageFull { reason, .. } => {
             format!("re-queued (or failed, its attempts used up): {reason}")
         }
     };

@@ -181,6 +181,56 @@ fn a_full_disk_answers_507_and_the_queue_heals_once_space_is_back() {
     assert!(!server.log().contains("non-zero transaction depth"), "{}", server.log());
 }
 
+/// Found by the soak (issue 27): a job that trained while the disk filled failed for good
+/// ("worker process exited with code 2 … No space left on device") though nothing was wrong
+/// with it. Its run now goes back to the queue (outcome `storage_full`, the start counted)
+/// and trains again once space is back.
+#[test]
+fn a_job_that_finds_the_disk_full_for_its_model_runs_again() {
+    let dir = temp_dir("disk-full-output");
+    let data = dir.path().join("data");
+    let url = format!("sqlite://{}/hp.db", data.display());
+    let server = Server::start_on_small_disk(&data, &["--database", &url], 48);
+    let id = json(post_job(&server, &spot_inputs(), None, LONG_CONFIG))["id"]
+        .as_str()
+        .unwrap()
+        .to_string();
+    wait_job(&server, &id, Duration::from_secs(120), running_with_progress);
+    let filler = fill(&server, &data);
+    // The run ends with no room for its model, and the job is back in the queue.
+    let attempts = wait_for_attempts(&server, &id, 1, Duration::from_secs(120));
+    let outcome = attempts[0]["outcome"].as_str().unwrap_or_default().to_string();
+    assert_eq!(outcome, "storage_full", "{attempts:?}\n{}", server.log());
+    let job = get_json(&server, &format!("/v1/training-jobs/{id}"));
+    assert_ne!(job["status"], "failed", "{job}");
+    std::fs::remove_file(&filler).unwrap();
+    let done = wait_job(&server, &id, Duration::from_secs(180), finished);
+    assert_eq!(done["status"], "succeeded", "{done}\n{}", server.log());
+    assert_eq!(done["attempts"], 2, "{done}");
+}
+
+/// The job's ended attempts, once at least `count` have ended.
+fn wait_for_attempts(
+    server: &Server,
+    id: &str,
+    count: usize,
+    within: Duration,
+) -> Vec<serde_json::Value> {
+    let since = Instant::now();
+    loop {
+        let attempts = get_json(server, &format!("/v1/training-jobs/{id}/attempts"));
+        let ended: Vec<serde_json::Value> = attempts["items"]
+            .as_array()
+            .map(|items| items.iter().filter(|a| !a["ended_at"].is_null()).cloned().collect())
+            .unwrap_or_default();
+        if ended.len() >= count {
+            return ended;
+        }
+        assert!(since.elapsed() < within, "no {count} ended attempts: {attempts}");
+        std::thread::sleep(Duration::from_millis(200));
+    }
+}
+
 /// The pid of the worker process the server's log says started for `job`'s `start`-th run.
 fn worker_pid(server: &Server, job: &str, run: usize) -> Option<u32> {
     let log = server.log();

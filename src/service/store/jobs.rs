@@ -160,6 +160,14 @@ pub enum JobEnd<'a> {
         /// Starts a job may take (`--max-attempts`).
         max_attempts: i64,
     },
+    /// The run found no room for its output (a full disk or database): back to the queue as
+    /// [`JobEnd::Silent`] is, this start counted.
+    StorageFull {
+        /// What the filesystem or the database said.
+        reason: &'a str,
+        /// Starts a job may take (`--max-attempts`).
+        max_attempts: i64,
+    },
 }
 
 impl JobEnd<'_> {
@@ -171,6 +179,7 @@ impl JobEnd<'_> {
             JobEnd::Requeued => "requeued",
             JobEnd::LeaseLost => "lease_lost",
             JobEnd::Silent { .. } => "silent",
+            JobEnd::StorageFull { .. } => "storage_full",
         }
     }
 }
@@ -476,7 +485,7 @@ impl Store {
                  attempts = CASE WHEN attempts > 0 THEN attempts - 1 ELSE 0 END, \
                  lease_owner = NULL, lease_expires_at = NULL, {CLEAR_PROGRESS}, updated_at = {{now}}"
             ),
-            JobEnd::Silent { .. } => format!(
+            JobEnd::Silent { .. } | JobEnd::StorageFull { .. } => format!(
                 "status = CASE WHEN attempts >= $6 THEN 'failed' ELSE 'queued' END, \
                  error = CASE WHEN attempts >= $6 THEN $5 ELSE NULL END, \
                  finished_at = CASE WHEN attempts >= $6 THEN {{now}} ELSE NULL END, \
@@ -496,7 +505,8 @@ impl Store {
                 .bind(training_seconds);
             match end {
                 JobEnd::Failed(reason) => q = q.bind(reason),
-                JobEnd::Silent { reason, max_attempts } => {
+                JobEnd::Silent { reason, max_attempts }
+                | JobEnd::StorageFull { reason, max_attempts } => {
                     let reason = format!("{reason}, {max_attempts} times; giving up");
                     q = q.bind(reason).bind(max_attempts);
                 }

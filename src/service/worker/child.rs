@@ -98,6 +98,12 @@ pub(super) enum Event {
     },
     /// Stopped because stdin closed or said so.
     Stopped,
+    /// Trained, but the disk had no room for the output (a passing fault of the environment,
+    /// not of the job): the job runs again.
+    NoSpace {
+        /// What the filesystem said.
+        reason: String,
+    },
 }
 
 /// Why `work-job` could not run (its directory is not a job's).
@@ -127,6 +133,11 @@ fn read(dir: &Path, name: &str) -> Result<Vec<u8>, WorkJobError> {
 fn write(dir: &Path, name: &str, bytes: &[u8]) -> Result<(), WorkJobError> {
     let path = dir.join(name);
     std::fs::write(&path, bytes).map_err(|source| WorkJobError::File { path, source })
+}
+
+/// Whether a write failed for want of space (a full disk, a quota), not for its path.
+fn is_storage_full(e: &std::io::Error) -> bool {
+    matches!(e.kind(), std::io::ErrorKind::StorageFull | std::io::ErrorKind::QuotaExceeded)
 }
 
 /// Writes one event line on stdout; false when nobody reads it any more.
@@ -159,10 +170,16 @@ pub fn work_job(dir: &Path) -> Result<(), WorkJobError> {
     }));
     let event = match trained {
         Ok(Ok(output)) => {
-            write(dir, MODEL_FILE, &output.hpm)?;
-            write(dir, METADATA_FILE, &output.metadata)?;
-            write(dir, SKETCH_OUT_FILE, &output.sketch)?;
-            Event::Trained
+            let written = write(dir, MODEL_FILE, &output.hpm)
+                .and_then(|()| write(dir, METADATA_FILE, &output.metadata))
+                .and_then(|()| write(dir, SKETCH_OUT_FILE, &output.sketch));
+            match written {
+                Ok(()) => Event::Trained,
+                Err(WorkJobError::File { path, source }) if is_storage_full(&source) => {
+                    Event::NoSpace { reason: format!("{}: {source}", path.display()) }
+                }
+                Err(e) => return Err(e),
+            }
         }
         Ok(Err(ApiError::Cancelled)) => Event::Stopped,
         Ok(Err(e)) => Event::Failed { reason: e.to_string() },

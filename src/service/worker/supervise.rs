@@ -49,6 +49,8 @@ pub(super) enum RunReport {
     /// The worker process reported no progress for `worker_silence` (stopped, hung) and was
     /// killed; what the supervisor saw.
     Silent(String),
+    /// Trained, but the disk had no room for the output; what the filesystem said.
+    NoSpace(String),
 }
 
 /// Starts the job's supervisor on its own OS thread; the receiver gets its report (or
@@ -258,6 +260,10 @@ fn supervise(
         Verdict::Stopped => RunReport::Stopped,
         Verdict::Failed(reason) => RunReport::Failed(reason),
         Verdict::Silent(reason) => RunReport::Silent(reason),
+        Verdict::NoSpace(reason) => {
+            state.worker_health.failing(format!("cannot write a job's output: {reason}"));
+            RunReport::NoSpace(reason)
+        }
     }
 }
 
@@ -285,6 +291,7 @@ enum Verdict {
     Stopped,
     Failed(String),
     Silent(String),
+    NoSpace(String),
 }
 
 /// Decides how a run ended from the process's exit, what the supervisor saw, the child's
@@ -308,6 +315,7 @@ fn judge(
     match event {
         Some(Event::Trained) if exited_cleanly => return Verdict::Trained,
         Some(Event::Failed { reason }) if exited_cleanly => return Verdict::Failed(reason),
+        Some(Event::NoSpace { reason }) if exited_cleanly => return Verdict::NoSpace(reason),
         _ => {}
     }
     let mut reason = match status {
@@ -465,6 +473,12 @@ mod tests {
         // Killed for its silence: back to the queue, with what was seen.
         let silent = Watch { silent: Some("quiet".into()), ..Watch::default() };
         assert_eq!(judge(signalled(9), &silent, None, None), Verdict::Silent("quiet".into()));
+        // Trained with no room for the output: back to the queue with what the disk said.
+        let full = Event::NoSpace { reason: "model.hpm: no space".into() };
+        assert_eq!(
+            judge(exited(0), &quiet, Some(full), None),
+            Verdict::NoSpace("model.hpm: no space".into())
+        );
     }
 
     #[test]
