@@ -66,13 +66,14 @@ pub fn sketch_differ_json(data: &[u8]) {
 /// only checks the signature first). The header's size is checked before any pixel is
 /// decoded, so a decompression bomb must be refused, not decoded.
 ///
-/// Under a picture limit of 512² pixels rather than 40 M: every stage runs the same code at
-/// any size, and a fuzzer's 16 KB input inflates to megapixels (a second each at the
-/// default limits, which held the target at 290 executions a second).
+/// Under a picture limit of 128² pixels (any shape) rather than 40 M: every stage runs the
+/// same code at any size (the paper's tiles are 16 px at least, so a picture this size has
+/// 64), and a fuzzer's 16 KB input inflates to megapixels (a second each at the default
+/// limits, which held the target at 290 executions a second; 30 ms at 512²).
 pub fn sketch_raster(data: &[u8]) {
     let limits = SketchLimits {
-        max_raster_pixels: 512 * 512,
-        max_raster_decoded_bytes: 8 << 20,
+        max_raster_pixels: 128 * 128,
+        max_raster_decoded_bytes: 1 << 20,
         ..SketchLimits::default()
     };
     parsed(data, SketchFormat::Png, &limits);

@@ -168,6 +168,36 @@ impl AppState {
     }
 }
 
+/// Opens the store; a database that does not answer (it is restarting too) is tried again
+/// every second for `wait`.
+async fn open_store(
+    url: &str,
+    shown_url: &str,
+    options: &store::OpenOptions,
+    wait: Duration,
+) -> Result<store::Store, StartError> {
+    let deadline = std::time::Instant::now() + wait;
+    loop {
+        match store::Store::open(url, options).await {
+            Ok(store) => return Ok(store),
+            Err(StoreOpenError::Db(e))
+                if store::is_unavailable(&e) && std::time::Instant::now() < deadline =>
+            {
+                tracing::warn!(database = shown_url, error = %e, "the database does not answer yet; trying again");
+                tokio::time::sleep(Duration::from_secs(1)).await;
+            }
+            Err(e) => {
+                let url = shown_url.to_string();
+                return Err(match e {
+                    StoreOpenError::Scheme(_) => StartError::Config(e.to_string()),
+                    StoreOpenError::Db(source) => StartError::Database { url, source },
+                    StoreOpenError::Migrate(source) => StartError::Migrate { url, source },
+                });
+            }
+        }
+    }
+}
+
 /// What a piece of long work (a camera fit on a mesh of a few thousand faces) takes before
 /// the server has measured its own.
 const LONG_WORK_TYPICAL: Duration = Duration::from_secs(3);
@@ -190,11 +220,7 @@ pub async fn serve(config: ServiceConfig) -> Result<(), StartError> {
         .unwrap_or_else(|| format!("sqlite://{}", config.data_dir.join("hp.db").display()));
     let shown_url = store::redacted_url(&url);
     let options = store::OpenOptions { max_connections: config.database_max_connections };
-    let store = store::Store::open(&url, &options).await.map_err(|e| match e {
-        StoreOpenError::Scheme(_) => StartError::Config(e.to_string()),
-        StoreOpenError::Db(source) => StartError::Database { url: shown_url.clone(), source },
-        StoreOpenError::Migrate(source) => StartError::Migrate { url: shown_url.clone(), source },
-    })?;
+    let store = open_store(&url, &shown_url, &options, config.database_wait).await?;
     if config.torch_threads > 0 {
         // This thread's count; training and render threads set their own (OpenMP's is
         // per thread).

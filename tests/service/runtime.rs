@@ -278,8 +278,12 @@ fn serve_refuses_a_bad_database_or_lease_naming_it() {
     let (code, err) = serve(&["--job-lease-secs", "1"]);
     assert_eq!(code, Some(2), "{err}");
     assert!(err.contains("--job-lease-secs 1: must be at least 2"), "{err}");
-    // Nothing listens on port 1: the server says which database, its password hidden.
-    let (code, err) = serve(&["--database", "postgres://hp:s3cret@127.0.0.1:1/hp"]);
+    // Nothing listens on port 1: after waiting for it, the server says which database, its
+    // password hidden.
+    let started = std::time::Instant::now();
+    let (code, err) =
+        serve(&["--database", "postgres://hp:s3cret@127.0.0.1:1/hp", "--database-wait-secs", "2"]);
+    assert!(started.elapsed() >= std::time::Duration::from_secs(2), "it waited for the database");
     assert_eq!(code, Some(1), "{err}");
     assert!(err.contains("postgres://hp:***@127.0.0.1:1/hp"), "{err}");
     assert!(!err.contains("s3cret"), "the password leaked: {err}");

@@ -363,8 +363,20 @@ fn a_database_outage_is_a_fast_503_and_the_caches_keep_serving() {
     let (ready, took) = get("/readyz");
     assert_eq!(ready.status(), 503);
     assert!(took < Duration::from_secs(4), "/readyz said so in {took:?}");
+    // A replica started during the outage (its machine restarted too) waits for the
+    // database instead of exiting (found by the soak), and serves once it is back.
+    let second_dir = temp_dir("outage-second");
+    let starting = {
+        let (path, url) = (second_dir.path().to_path_buf(), url.clone());
+        std::thread::spawn(move || Server::start(&path, &["--database", &url, "--role", "api"]))
+    };
+    std::thread::sleep(Duration::from_secs(4));
+    assert!(!starting.is_finished(), "the replica started during the outage waits for it");
 
     cluster.resume();
+    let second = starting.join().unwrap();
+    let listed = client().get(second.url("/v1/models")).send().unwrap();
+    assert_eq!(listed.status(), 200, "the replica started during the outage serves");
     let started = Instant::now();
     while get("/readyz").0.status() != 200 {
         assert!(started.elapsed() < Duration::from_secs(30), "not ready again after the outage");

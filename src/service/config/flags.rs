@@ -30,6 +30,10 @@ pub struct ServeArgs {
         default_value_t = defaults::DATABASE_MAX_CONNECTIONS
     )]
     pub database_max_connections: u32,
+    /// Seconds a server starting while its database does not answer (it restarts with the
+    /// machine) waits for it, trying again every second, before it gives up.
+    #[arg(long, env = "HP_DATABASE_WAIT_SECS", default_value_t = defaults::DATABASE_WAIT.as_secs())]
+    pub database_wait_secs: u64,
     /// What this process does: `all` (API and training), `api` (HTTP only), `worker`
     /// (training; HTTP serves /healthz, /readyz and /metrics).
     #[arg(long, env = "HP_ROLE", value_enum, default_value_t = Role::All)]
@@ -204,6 +208,7 @@ impl TryFrom<ServeArgs> for ServiceConfig {
             data_dir: args.data_dir,
             database: args.database,
             database_max_connections: args.database_max_connections,
+            database_wait: Duration::from_secs(args.database_wait_secs),
             role: args.role,
             job_lease: Duration::from_secs(args.job_lease_secs),
             workers: args.workers,

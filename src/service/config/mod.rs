@@ -71,6 +71,8 @@ pub mod defaults {
     pub const JOB_LEASE: Duration = Duration::from_secs(30);
     /// Connections a replica's PostgreSQL pool opens at most (SQLite: fixed).
     pub const DATABASE_MAX_CONNECTIONS: u32 = 10;
+    /// How long a starting server waits for a database that does not answer yet.
+    pub const DATABASE_WAIT: Duration = Duration::from_secs(60);
 
     // Training jobs' worker processes and lifecycle.
     /// MiB a job's worker process may keep resident; a default training of the largest
@@ -154,6 +156,8 @@ pub struct ServiceConfig {
     pub database: Option<String>,
     /// Connections the PostgreSQL pool opens at most.
     pub database_max_connections: u32,
+    /// How long a starting server waits for a database that does not answer yet.
+    pub database_wait: Duration,
     /// What this process does: API, training, or both.
     pub role: Role,
     /// A running job's lease (renewed every second; see [`defaults::JOB_LEASE`]).
@@ -241,6 +245,7 @@ impl Default for ServiceConfig {
             data_dir: PathBuf::from(defaults::DATA_DIR),
             database: None,
             database_max_connections: defaults::DATABASE_MAX_CONNECTIONS,
+            database_wait: defaults::DATABASE_WAIT,
             role: Role::All,
             job_lease: defaults::JOB_LEASE,
             workers: defaults::WORKERS,
