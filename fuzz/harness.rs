@@ -67,7 +67,7 @@ pub fn sketch_differ_json(data: &[u8]) {
 /// decoded, so a decompression bomb must be refused, not decoded.
 ///
 /// Under a picture limit of 128² pixels (any shape) rather than 40 M: every stage runs the
-/// same code at any size (the paper's tiles are 16 px at least, so a picture this size has
+/// same code at any size (the paper level's tiles are 16 px at least, so a picture this size has
 /// 64), and a fuzzer's 16 KB input inflates to megapixels (a second each at the default
 /// limits, which held the target at 290 executions a second; 30 ms at 512²).
 pub fn sketch_raster(data: &[u8]) {

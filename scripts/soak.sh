@@ -103,7 +103,12 @@ start_server() {
     [ -z "$database_url" ] || db=(--database "$database_url")
     "$binary" serve --listen 127.0.0.1:0 --data-dir "$data" "${db[@]}" >"$out" 2>>"$scratch/server.log" &
     server_pid=$!
-    for _ in $(seq 1 600); do
+    for _ in $(seq 1 1200); do
+        # A server started during a fault waits for the database: the fault still ends.
+        if [ "$fault_until" -gt 0 ] && [ "$(date +%s)" -ge "$fault_until" ]; then
+            fault_end
+            fault_until=0
+        fi
         if grep -q 'listening on http://' "$out" 2>/dev/null; then
             base="http://$(sed -n 's/.*listening on http:\/\/\([^ ]*\) .*/\1/p' "$out" | head -n 1)"
             return 0
@@ -124,7 +129,7 @@ start_server() {
     --out "$scratch/sketch.png"
 config='{"initial":{"iterations":300},"augmentation":{"enabled":false}}'
 
-submitted=0 renders=0 restarts=0 fits=0 streams=0 faults=0 last_fault_end=0
+submitted=0 renders=0 restarts=0 fits=0 streams=0 faults=0 last_fault_end=0 fault_until=0
 model=""
 : >"$scratch/jobs.txt"
 : >"$scratch/rss.txt"
@@ -228,7 +233,6 @@ next_job=$t0
 next_fit=$((t0 + 5))
 next_sample=$t0
 next_fault=$((t0 + fault_every))
-fault_until=0
 kind="no fault of the environment"
 [ "$disk_fault" = 1 ] && kind="a full disk for $fault_secs s every $fault_every s"
 [ "$database" = postgres ] && kind="the database stopped for $fault_secs s every $fault_every s"

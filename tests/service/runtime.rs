@@ -280,10 +280,10 @@ fn serve_refuses_a_bad_database_or_lease_naming_it() {
     assert!(err.contains("--job-lease-secs 1: must be at least 2"), "{err}");
     // Nothing listens on port 1: after waiting for it, the server says which database, its
     // password hidden.
-    let started = std::time::Instant::now();
+    let started = Instant::now();
     let (code, err) =
         serve(&["--database", "postgres://hp:s3cret@127.0.0.1:1/hp", "--database-wait-secs", "2"]);
-    assert!(started.elapsed() >= std::time::Duration::from_secs(2), "it waited for the database");
+    assert!(started.elapsed() >= Duration::from_secs(2), "it waited for the database");
     assert_eq!(code, Some(1), "{err}");
     assert!(err.contains("postgres://hp:***@127.0.0.1:1/hp"), "{err}");
     assert!(!err.contains("s3cret"), "the password leaked: {err}");

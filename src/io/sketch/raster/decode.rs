@@ -145,6 +145,9 @@ fn check_dimensions(
         format!("a side is longer than {} px (max_raster_side_px)", limits.max_raster_side_px)
     } else if pixels > limits.max_raster_pixels {
         format!("more than {} pixels (max_raster_pixels)", limits.max_raster_pixels)
+    } else if pixels > u32::MAX as u64 {
+        // The stages index pixels as u32 (whatever the limits say).
+        format!("more than {} pixels", u32::MAX)
     } else if decoded_bytes > limits.max_raster_decoded_bytes {
         format!(
             "{decoded_bytes} bytes decoded, more than {} (max_raster_decoded_bytes)",

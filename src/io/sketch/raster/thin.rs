@@ -92,9 +92,10 @@ fn neighbour_groups(bits: u8) -> usize {
 /// after `cancel` is raised (checked every sub-iteration), the mask then half thinned.
 pub(super) fn thin(mask: &mut Plane, cancel: &CancelFlag) -> Result<(), Cancelled> {
     let w = mask.width;
-    // Pixel indices as u32: the limits keep a picture far under 4G pixels, and the candidate
-    // lists are the stage's largest memory (every ink pixel of a 2-pixel line is boundary).
-    let Ok(len) = u32::try_from(mask.data.len()) else { return Ok(()) };
+    // Pixel indices as u32: decoding refuses a picture of 4G pixels or more, and the
+    // candidate lists are the stage's largest memory (every ink pixel of a 2-pixel line is
+    // boundary).
+    let len = u32::try_from(mask.data.len()).unwrap_or(u32::MAX);
     let boundary: Vec<u32> = (0..len)
         .filter(|&i| mask.data[i as usize] != 0 && ring(mask, i as usize) != 0xFF)
         .collect();
