@@ -63,6 +63,9 @@ const MIN_CONTRAST: u8 = 24;
 /// locally: a shading that strong would otherwise cross Otsu's threshold.
 const ADAPTIVE_VARIATION: f64 = 0.15;
 
+/// The loops over pixels check for cancellation once every this many.
+const CHECK_EVERY_PX: usize = 1 << 16;
+
 /// Ink components with fewer pixels are specks (noise, dust, JPEG ringing), not strokes.
 const MIN_SPECK_PX: usize = 6;
 
@@ -327,8 +330,14 @@ fn remove_small_components(
         stack.push(start);
         seen[start] = true;
         let mut touches_border = false;
-        // Each pixel is pushed once (marked when pushed): the walk ends.
+        // Each pixel is pushed once (marked when pushed): the walk ends. Noise makes one
+        // component of millions of pixels: checked within it too.
+        let mut walked = 0usize;
         while let Some(i) = stack.pop() {
+            walked += 1;
+            if walked.is_multiple_of(CHECK_EVERY_PX) {
+                cancel.check()?;
+            }
             if component.len() < min_px {
                 component.push(i);
             }

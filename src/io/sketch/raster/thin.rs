@@ -88,6 +88,9 @@ fn neighbour_groups(bits: u8) -> usize {
     groups
 }
 
+/// Candidates are examined between cancellation checks in chunks of this many.
+const CHECK_EVERY_PX: usize = 1 << 16;
+
 /// Thins `mask` (1 ink, 0 paper) in place to a 1-pixel 8-connected skeleton; stops soon
 /// after `cancel` is raised (checked every sub-iteration), the mask then half thinned.
 pub(super) fn thin(mask: &mut Plane, cancel: &CancelFlag) -> Result<(), Cancelled> {
@@ -109,12 +112,14 @@ pub(super) fn thin(mask: &mut Plane, cancel: &CancelFlag) -> Result<(), Cancelle
     while idle_steps < 2 {
         cancel.check()?;
         let examined = std::mem::take(&mut candidates[0]);
-        let removed: Vec<u32> = examined
-            .into_iter()
-            .filter(|&i| {
+        let mut removed: Vec<u32> = Vec::new();
+        // A sub-iteration over noise examines millions of pixels: checked in chunks.
+        for chunk in examined.chunks(CHECK_EVERY_PX) {
+            cancel.check()?;
+            removed.extend(chunk.iter().copied().filter(|&i| {
                 mask.data[i as usize] != 0 && guo_hall_removable(ring(mask, i as usize), step)
-            })
-            .collect();
+            }));
+        }
         for &i in &removed {
             mask.data[i as usize] = 0;
         }
