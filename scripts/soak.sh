@@ -105,10 +105,7 @@ start_server() {
     server_pid=$!
     for _ in $(seq 1 1200); do
         # A server started during a fault waits for the database: the fault still ends.
-        if [ "$fault_until" -gt 0 ] && [ "$(date +%s)" -ge "$fault_until" ]; then
-            fault_end
-            fault_until=0
-        fi
+        end_fault_when_due
         if grep -q 'listening on http://' "$out" 2>/dev/null; then
             base="http://$(sed -n 's/.*listening on http:\/\/\([^ ]*\) .*/\1/p' "$out" | head -n 1)"
             return 0
@@ -225,6 +222,14 @@ fault_end() {
     echo "$last_fault_end end" >>"$scratch/faults.txt"
 }
 
+# Ends the fault once its time is up.
+end_fault_when_due() {
+    if [ "$fault_until" -gt 0 ] && [ "$(date +%s)" -ge "$fault_until" ]; then
+        fault_end
+        fault_until=0
+    fi
+}
+
 start_server
 t0=$(date +%s)
 deadline=$((t0 + minutes * 60))
@@ -239,10 +244,7 @@ kind="no fault of the environment"
 echo "soak: $minutes min on $database, kill -9 and restart every $restart_every s, $kind; scratch $scratch"
 while [ "$(date +%s)" -lt "$deadline" ]; do
     now=$(date +%s)
-    if [ "$fault_until" -gt 0 ] && [ "$now" -ge "$fault_until" ]; then
-        fault_end
-        fault_until=0
-    fi
+    end_fault_when_due
     # No fault in the last minute: the end checks that jobs train after it.
     if [ "$fault_until" = 0 ] && [ "$now" -ge "$next_fault" ] && [ "$now" -lt $((deadline - 60 - fault_secs)) ]; then
         if fault_begin; then fault_until=$((now + fault_secs)); fi

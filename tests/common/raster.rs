@@ -196,16 +196,13 @@ pub fn adversarial_png(case: &str, width: u32, height: u32) -> Result<Vec<u8>, S
         image::codecs::png::CompressionType::Best,
         image::codecs::png::FilterType::Adaptive,
     );
+    let eight_bit = |raw: &[u8], colour| {
+        image::ImageEncoder::write_image(encoder, raw, width, height, colour)
+            .map_err(|e| e.to_string())
+    };
     if case == "noise8" {
         let img = GrayImage::from_fn(width, height, |_, _| image::Luma([rng.random::<u8>()]));
-        image::ImageEncoder::write_image(
-            encoder,
-            img.as_raw(),
-            width,
-            height,
-            image::ExtendedColorType::L8,
-        )
-        .map_err(|e| e.to_string())?;
+        eight_bit(img.as_raw(), image::ExtendedColorType::L8)?;
         return Ok(png);
     }
     if case == "noise-rgba" {
@@ -213,14 +210,7 @@ pub fn adversarial_png(case: &str, width: u32, height: u32) -> Result<Vec<u8>, S
             let v = rng.random::<u8>();
             image::Rgba([v, v, v, 255 - (rng.random::<u8>() >> 2)])
         });
-        image::ImageEncoder::write_image(
-            encoder,
-            img.as_raw(),
-            width,
-            height,
-            image::ExtendedColorType::Rgba8,
-        )
-        .map_err(|e| e.to_string())?;
+        eight_bit(img.as_raw(), image::ExtendedColorType::Rgba8)?;
         return Ok(png);
     }
     if !["noise1", "noise30", "grid", "checker", "lines", "lines3", "dots"].contains(&case) {

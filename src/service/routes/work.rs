@@ -57,20 +57,13 @@ impl<'a> SlotWork<'a> {
     /// would take longer than the request timeout, `503` when the server is shutting down.
     pub async fn start_long(state: &'a AppState) -> Result<Self, ServiceError> {
         let share = &state.long_work;
-        let timeout = state.config.request_timeout;
-        let deadline = tokio::time::Instant::now() + timeout;
-        let permit = share.acquire(deadline).await.map_err(|refused| match refused {
-            ShareRefused::TooLong { wait_secs, run_secs } => ServiceError::TooManyRequests {
-                detail: format!(
-                    "camera fits, model imports and cost estimates run {} at once; this one \
-                     would wait about {wait_secs:.0} s and take about {run_secs:.0} s, more \
-                     than the request timeout ({} s)",
-                    state.config.long_work_concurrency,
-                    timeout.as_secs()
-                ),
-                retry_after_secs: wait_secs.ceil().max(1.0) as u64,
-            },
-            ShareRefused::Closed => shutting_down(),
+        let deadline = tokio::time::Instant::now() + state.config.request_timeout;
+        let permit = share.acquire(deadline).await.map_err(|refused| {
+            let share = format!(
+                "camera fits, model imports and cost estimates run {} at once",
+                state.config.long_work_concurrency
+            );
+            share_refused(state, refused, &share)
         })?;
         SlotWork::under(state, permit, Some((share, Instant::now())))
     }
@@ -137,22 +130,31 @@ pub(super) async fn parsed_sketch(
     parsed.map_err(|e| ApiError::from(e).into())
 }
 
+/// A share's refusal: `429` with `Retry-After` when the wait and the work would pass the
+/// request timeout (`share` says what runs how many at once), `503` at a shutdown.
+fn share_refused(state: &AppState, refused: ShareRefused, share: &str) -> ServiceError {
+    match refused {
+        ShareRefused::TooLong { wait_secs, run_secs } => ServiceError::TooManyRequests {
+            detail: format!(
+                "{share}; this one would wait about {wait_secs:.0} s and take about \
+                 {run_secs:.0} s, more than the request timeout ({} s)",
+                state.config.request_timeout.as_secs()
+            ),
+            retry_after_secs: wait_secs.ceil().max(1.0) as u64,
+        },
+        ShareRefused::Closed => shutting_down(),
+    }
+}
+
 fn raster_refused(state: &AppState, refused: RasterRefused) -> ServiceError {
     let (concurrency, budget_mib) =
         (state.config.raster_concurrency, state.config.raster_memory_bytes >> 20);
     match refused {
-        RasterRefused::Share(ShareRefused::Closed) => shutting_down(),
-        RasterRefused::Share(ShareRefused::TooLong { wait_secs, run_secs }) => {
-            ServiceError::TooManyRequests {
-                detail: format!(
-                    "raster sketches are vectorized {concurrency} at once; this one would wait \
-                     about {wait_secs:.0} s and take about {run_secs:.0} s, more than the \
-                     request timeout ({} s)",
-                    state.config.request_timeout.as_secs()
-                ),
-                retry_after_secs: wait_secs.ceil().max(1.0) as u64,
-            }
-        }
+        RasterRefused::Share(refused) => share_refused(
+            state,
+            refused,
+            &format!("raster sketches are vectorized {concurrency} at once"),
+        ),
         RasterRefused::Memory { needed_mib, free_mib, run_secs } => ServiceError::TooManyRequests {
             detail: format!(
                 "vectorizing this picture needs up to {needed_mib} MiB; the raster budget \
