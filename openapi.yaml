@@ -81,7 +81,7 @@ paths:
       - {}
   /v1/meshes:
     get:
-      summary: Meshes, oldest first.
+      summary: 'Meshes, oldest first (`order=desc`: newest first).'
       operationId: listMeshes
       parameters:
       - name: limit
@@ -96,10 +96,18 @@ paths:
           minimum: 1
       - name: cursor
         in: query
-        description: The `next_cursor` of the previous page.
+        description: The `next_cursor` of the previous page (of the same `order`).
         required: false
         schema:
           type: string
+      - name: order
+        in: query
+        description: '`asc`: oldest first (the default); `desc`: newest first.'
+        required: false
+        schema:
+          oneOf:
+          - $ref: '#/components/schemas/ListOrder'
+          default: asc
       responses:
         '200':
           description: A page of meshes.
@@ -224,7 +232,7 @@ paths:
           $ref: '#/components/responses/Conflict'
   /v1/training-jobs:
     get:
-      summary: Training jobs, oldest first.
+      summary: 'Training jobs, oldest first (`order=desc`: newest first).'
       operationId: listTrainingJobs
       parameters:
       - name: limit
@@ -239,10 +247,18 @@ paths:
           minimum: 1
       - name: cursor
         in: query
-        description: The `next_cursor` of the previous page.
+        description: The `next_cursor` of the previous page (of the same `order`).
         required: false
         schema:
           type: string
+      - name: order
+        in: query
+        description: '`asc`: oldest first (the default); `desc`: newest first.'
+        required: false
+        schema:
+          oneOf:
+          - $ref: '#/components/schemas/ListOrder'
+          default: asc
       - name: status
         in: query
         description: Only jobs with this status.
@@ -355,7 +371,31 @@ paths:
         '408':
           $ref: '#/components/responses/Timeout'
     delete:
-      summary: Cancel or delete. A queued job is cancelled at once (200); a running one stops within a few seconds (202); an ended one (succeeded, failed, cancelled) is deleted (204; its model stays).
+      summary: 'Delete an ended job (succeeded, failed or cancelled; its model stays). A queued or running job is not deleted (409): cancel it first, so that a retried cancel never erases history.'
+      operationId: deleteTrainingJob
+      parameters:
+      - name: id
+        in: path
+        description: The job's id (a UUID).
+        required: true
+        schema:
+          type: string
+      responses:
+        '204':
+          description: Deleted; its model, if any, stays.
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '408':
+          $ref: '#/components/responses/Timeout'
+        '409':
+          $ref: '#/components/responses/Conflict'
+  /v1/training-jobs/{id}/cancel:
+    post:
+      summary: 'Cancel: a queued job is cancelled at once (200); a running one stops within a few seconds (202), whichever replica trains it; an ended one (succeeded, failed, cancelled) is returned as it is (200), so a retried cancel is harmless.'
       operationId: cancelTrainingJob
       parameters:
       - name: id
@@ -366,7 +406,7 @@ paths:
           type: string
       responses:
         '200':
-          description: Cancelled.
+          description: Cancelled, or had ended already (its `status` says how).
           content:
             application/json:
               schema:
@@ -377,8 +417,6 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/TrainingJob'
-        '204':
-          description: The ended job was deleted; its model, if any, stays.
         '401':
           $ref: '#/components/responses/Unauthorized'
         '404':
@@ -452,7 +490,7 @@ paths:
           $ref: '#/components/responses/Timeout'
   /v1/models:
     get:
-      summary: Models, oldest first.
+      summary: 'Models, oldest first (`order=desc`: newest first), without their training configuration (the model''s own `GET` has it).'
       operationId: listModels
       parameters:
       - name: limit
@@ -467,17 +505,25 @@ paths:
           minimum: 1
       - name: cursor
         in: query
-        description: The `next_cursor` of the previous page.
+        description: The `next_cursor` of the previous page (of the same `order`).
         required: false
         schema:
           type: string
+      - name: order
+        in: query
+        description: '`asc`: oldest first (the default); `desc`: newest first.'
+        required: false
+        schema:
+          oneOf:
+          - $ref: '#/components/schemas/ListOrder'
+          default: asc
       responses:
         '200':
           description: A page of models.
           content:
             application/json:
               schema:
-                $ref: '#/components/schemas/Page_Model'
+                $ref: '#/components/schemas/Page_ModelSummary'
         '400':
           $ref: '#/components/responses/BadRequest'
         '401':
@@ -730,7 +776,9 @@ paths:
           default: svg
       - name: scale
         in: query
-        description: 'With `format=png`: the picture''s size relative to the camera''s image.'
+        description: |-
+          With `format=png` (only; a 400 with svg or json): the picture's size relative to the
+          camera's image.
         required: false
         schema:
           type: number
@@ -810,7 +858,7 @@ paths:
           $ref: '#/components/responses/Invalid'
   /v1/models/{id}/turntable:
     get:
-      summary: 'Several views of one model side by side: the azimuths `azimuth_from_deg` to `azimuth_to_deg` in steps of `azimuth_step_deg` (at most 73), each drawn as the single render draws it (training camera, SVG), in one request.'
+      summary: 'Several views of one model side by side: the azimuths `azimuth_from_deg` to `azimuth_to_deg` in steps of `azimuth_step_deg` (at most 361), each drawn as the single render draws it (training camera, SVG), in one request: JSON of the views'' SVGs, or (`format=png`) an animated PNG of them.'
       operationId: renderTurntable
       parameters:
       - name: id
@@ -843,7 +891,7 @@ paths:
           minimum: -360
       - name: azimuth_step_deg
         in: query
-        description: Degrees between views; more than 0, and at most 73 views in all.
+        description: Degrees between views; more than 0, and at most 361 views in all.
         required: false
         schema:
           type: number
@@ -889,6 +937,39 @@ paths:
         schema:
           type: string
           default: deviated
+      - name: format
+        in: query
+        description: |-
+          `json` (every view's SVG, the default) or `png` (an animated PNG, APNG: the views as
+          frames, looping; every browser plays it in an `<img>`, other viewers show the first
+          frame).
+        required: false
+        schema:
+          oneOf:
+          - $ref: '#/components/schemas/TurntableFormat'
+          default: json
+      - name: scale
+        in: query
+        description: |-
+          With `format=png`: each frame's size relative to the camera's image (all frames
+          together at most 2^26 pixels).
+        required: false
+        schema:
+          type: number
+          format: double
+          default: 1
+          maximum: 4
+          minimum: 0.25
+      - name: frame_ms
+        in: query
+        description: 'With `format=png`: how long each frame is shown, milliseconds.'
+        required: false
+        schema:
+          type: integer
+          format: int32
+          default: 100
+          maximum: 2000
+          minimum: 20
       - name: If-None-Match
         in: header
         description: ETags of turntables the client has (weak ones match too), or `*`.
@@ -899,7 +980,7 @@ paths:
           - 'null'
       responses:
         '200':
-          description: The views, in azimuth order.
+          description: 'The views, in azimuth order: JSON, or an animated PNG (`format=png`).'
           headers:
             Cache-Control:
               schema:
@@ -913,6 +994,13 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/Turntable'
+            image/png:
+              schema:
+                type: array
+                items:
+                  type: integer
+                  format: int32
+                  minimum: 0
         '304':
           $ref: '#/components/responses/NotModified'
         '400':
@@ -1241,6 +1329,12 @@ components:
       - succeeded
       - failed
       - cancelled
+    ListOrder:
+      type: string
+      description: 'The order of a list, for the OpenAPI document only: [`paging`] reads the parameter.'
+      enum:
+      - asc
+      - desc
     LossTerms:
       type: object
       description: |-
@@ -1291,6 +1385,7 @@ components:
       - bytes
       - vertices
       - faces
+      - file_name
       - up_axis
       - created_at
       properties:
@@ -1309,6 +1404,14 @@ components:
           type: integer
           format: int64
           description: Triangles after triangulating polygons.
+        file_name:
+          type:
+          - string
+          - 'null'
+          description: |-
+            The file's name as first uploaded (the multipart part's `filename`; the same bytes
+            uploaded again keep it); null when none was sent.
+          maxLength: 120
         up_axis:
           type: string
           description: |-
@@ -1331,7 +1434,7 @@ components:
         mesh:
           type: string
           format: binary
-          description: OBJ file.
+          description: OBJ file; its part's `filename` is kept as the mesh's `file_name`.
           example: |
             v 0 0 0
             v 1 0 0
@@ -1347,8 +1450,42 @@ components:
             again with another `up` are a 409).
           example: +z
     Model:
+      allOf:
+      - $ref: '#/components/schemas/ModelSummary'
+        description: Everything a list shows.
+      - type: object
+        required:
+        - config
+        properties:
+          config:
+            type: object
+            description: 'The training configuration, every field filled in (only here: lists leave it out).'
+      description: |-
+        A stored model's metadata and metrics (the file itself: `/v1/models/{id}/file`): a
+        list item, [`ModelSummaryView`], and the training configuration.
+    ModelId:
+      type: string
+      format: uuid
+      description: 'A model''s id: a random UUID (an imported file gets a new one).'
+    ModelPatch:
       type: object
-      description: 'A stored model''s metadata and metrics (the file itself: `/v1/models/{id}/file`).'
+      description: 'A change to a model (JSON merge patch: a field left out stays as it is).'
+      properties:
+        name:
+          type:
+          - string
+          - 'null'
+          description: |-
+            The model's label: 1–120 characters after trimming (stored trimmed), no control
+            characters; null removes it.
+          maxLength: 120
+          minLength: 1
+      additionalProperties: false
+    ModelSummary:
+      type: object
+      description: |-
+        A model as lists show it: its metadata and metrics without the training configuration
+        (`GET /v1/models/{id}` has it), which is most of a model's JSON.
       required:
       - id
       - name
@@ -1358,7 +1495,6 @@ components:
       - training_camera
       - camera_fit
       - warnings
-      - config
       - metrics
       - job_id
       - has_sketch
@@ -1403,9 +1539,6 @@ components:
           description: |-
             What not to trust blindly about the model: its fits' warnings, and
             `no_alignment_gain` when it draws the sketch no closer than plain perspective.
-        config:
-          type: object
-          description: The training configuration, every field filled in.
         metrics:
           type: object
           description: |-
@@ -1428,24 +1561,6 @@ components:
         created_at:
           $ref: '#/components/schemas/Timestamp'
           description: When it was stored.
-    ModelId:
-      type: string
-      format: uuid
-      description: 'A model''s id: a random UUID (an imported file gets a new one).'
-    ModelPatch:
-      type: object
-      description: 'A change to a model (JSON merge patch: a field left out stays as it is).'
-      properties:
-        name:
-          type:
-          - string
-          - 'null'
-          description: |-
-            The model's label: 1–120 characters after trimming (stored trimmed), no control
-            characters; null removes it.
-          maxLength: 120
-          minLength: 1
-      additionalProperties: false
     ModelUpload:
       type: object
       description: The import form.
@@ -1473,6 +1588,7 @@ components:
             - bytes
             - vertices
             - faces
+            - file_name
             - up_axis
             - created_at
             properties:
@@ -1491,6 +1607,14 @@ components:
                 type: integer
                 format: int64
                 description: Triangles after triangulating polygons.
+              file_name:
+                type:
+                - string
+                - 'null'
+                description: |-
+                  The file's name as first uploaded (the multipart part's `filename`; the same bytes
+                  uploaded again keep it); null when none was sent.
+                maxLength: 120
               up_axis:
                 type: string
                 description: |-
@@ -1506,7 +1630,7 @@ components:
           - string
           - 'null'
           description: Pass as `cursor` for the next page; null on the last page.
-    Page_Model:
+    Page_ModelSummary:
       type: object
       description: A page of a list, oldest first.
       required:
@@ -1517,7 +1641,9 @@ components:
           type: array
           items:
             type: object
-            description: 'A stored model''s metadata and metrics (the file itself: `/v1/models/{id}/file`).'
+            description: |-
+              A model as lists show it: its metadata and metrics without the training configuration
+              (`GET /v1/models/{id}` has it), which is most of a model's JSON.
             required:
             - id
             - name
@@ -1527,7 +1653,6 @@ components:
             - training_camera
             - camera_fit
             - warnings
-            - config
             - metrics
             - job_id
             - has_sketch
@@ -1572,9 +1697,6 @@ components:
                 description: |-
                   What not to trust blindly about the model: its fits' warnings, and
                   `no_alignment_gain` when it draws the sketch no closer than plain perspective.
-              config:
-                type: object
-                description: The training configuration, every field filled in.
               metrics:
                 type: object
                 description: |-
@@ -1617,6 +1739,7 @@ components:
             description: A training job and its progress.
             required:
             - id
+            - name
             - status
             - mesh_id
             - stage
@@ -1637,6 +1760,15 @@ components:
               id:
                 $ref: '#/components/schemas/JobId'
                 description: The job's id.
+              name:
+                type:
+                - string
+                - 'null'
+                description: |-
+                  Its label, given when it was posted (the `name` field); its model takes it. Null
+                  when it has none.
+                maxLength: 120
+                minLength: 1
               status:
                 $ref: '#/components/schemas/JobStatus'
                 description: Where the job is in its life.
@@ -1815,7 +1947,9 @@ components:
           - number
           - 'null'
           format: double
-          description: 'With `format=png`: the picture''s size relative to the camera''s image.'
+          description: |-
+            With `format=png` (only; a 400 with svg or json): the picture's size relative to the
+            camera's image.
           default: 1
           maximum: 4
           minimum: 0.25
@@ -1916,6 +2050,7 @@ components:
       description: A training job and its progress.
       required:
       - id
+      - name
       - status
       - mesh_id
       - stage
@@ -1936,6 +2071,15 @@ components:
         id:
           $ref: '#/components/schemas/JobId'
           description: The job's id.
+        name:
+          type:
+          - string
+          - 'null'
+          description: |-
+            Its label, given when it was posted (the `name` field); its model takes it. Null
+            when it has none.
+          maxLength: 120
+          minLength: 1
         status:
           $ref: '#/components/schemas/JobStatus'
           description: Where the job is in its life.
@@ -2082,7 +2226,7 @@ components:
           - string
           - 'null'
           format: binary
-          description: OBJ file (or give mesh_id).
+          description: OBJ file (or give mesh_id); its part's `filename` is kept as the mesh's `file_name`.
         mesh_id:
           type:
           - string
@@ -2152,6 +2296,15 @@ components:
           - string
           - 'null'
           description: Training configuration JSON; every field optional.
+        name:
+          type:
+          - string
+          - 'null'
+          description: |-
+            The job's label, shown in lists (1–120 characters, the rules of a model's name); the
+            model it trains takes it.
+          maxLength: 120
+          minLength: 1
         rescale_sketch:
           type:
           - boolean
@@ -2222,6 +2375,12 @@ components:
           items:
             $ref: '#/components/schemas/TurntableFrame'
           description: The views, in azimuth order.
+    TurntableFormat:
+      type: string
+      description: What a turntable is written as, for the OpenAPI document only.
+      enum:
+      - json
+      - png
     TurntableFrame:
       type: object
       description: One view of a turntable.
@@ -2353,7 +2512,7 @@ components:
         WWW-Authenticate:
           schema:
             type: string
-          description: '`Bearer realm="human-perspective"`'
+          description: '`Bearer realm="human-perspective"`, with `error="invalid_token"` when a token was sent and is not the server''s'
       content:
         application/problem+json:
           schema:

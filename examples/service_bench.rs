@@ -194,7 +194,7 @@ fn main() {
     let iterations = (still["progress"].as_f64().unwrap_or(0.0)
         - before["progress"].as_f64().unwrap_or(0.0))
         * 100_000.0;
-    let _ = client().delete(server.url(&format!("/v1/training-jobs/{long_id}"))).send();
+    let _ = client().post(server.url(&format!("/v1/training-jobs/{long_id}/cancel"))).send();
     wait_job(&server, &long_id, Duration::from_secs(60), finished);
 
     // The analytic contours of the stored mesh in 36 views of the training camera: the

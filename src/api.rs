@@ -787,7 +787,17 @@ pub fn check_train_config(config: &TrainConfig) -> Result<(), ApiError> {
         }
     }
     if total > MAX_TOTAL_ITERATIONS {
-        return bad(format!("{total} iterations in all stages, more than {MAX_TOTAL_ITERATIONS}"));
+        // Name every stage's share: the default augmentation rounds count too, so
+        // `initial.iterations` alone cannot reach the maximum unless they are lowered or off.
+        let shares: Vec<String> = stages
+            .iter()
+            .map(|(name, optim)| format!("{name}.iterations {}", optim.iterations))
+            .collect();
+        return bad(format!(
+            "{total} iterations in all stages ({}), more than {MAX_TOTAL_ITERATIONS}: lower \
+             them, or set augmentation.enabled false",
+            shares.join(" + ")
+        ));
     }
     Ok(())
 }

@@ -68,3 +68,92 @@ where
 pub fn svg_to_png(svg: &str, scale: f32, max_pixels: u64) -> Result<Vec<u8>, PictureError> {
     png_bytes(&rasterize_svg(svg, scale, max_pixels)?)
 }
+
+/// Several SVG documents of one size as an animated PNG (APNG: every browser plays it in an
+/// `<img>`, and a viewer without APNG shows the first frame), each [`rasterize_svg`]'d in
+/// turn — one frame in memory at a time — and shown `frame_ms` milliseconds, looping.
+/// `max_pixels` bounds every frame's pixels together.
+pub fn svgs_to_apng(
+    svgs: &[String],
+    scale: f32,
+    max_pixels: u64,
+    frame_ms: u16,
+) -> Result<Vec<u8>, PictureError> {
+    let png_error = |e: png::EncodingError| PictureError::Png(e.to_string());
+    let frames = u32::try_from(svgs.len()).map_err(|_| PictureError::Png("frame count".into()))?;
+    let Some(first) = svgs.first() else {
+        return Err(PictureError::Png("an animation of no frames".into()));
+    };
+    // The first frame's size is every frame's (one camera's image); its pixels times the
+    // frame count are checked against the bound before the rest are drawn.
+    let first = rasterize_svg(first, scale, max_pixels)?;
+    let (width, height) = first.dimensions();
+    let total = u64::from(width) * u64::from(height) * u64::from(frames);
+    if total > max_pixels {
+        return Err(PictureError::Size {
+            width: u64::from(width),
+            height: u64::from(height) * u64::from(frames),
+            max: max_pixels,
+        });
+    }
+    let mut png = Vec::new();
+    let mut encoder = png::Encoder::new(&mut png, width, height);
+    encoder.set_color(png::ColorType::Rgb);
+    encoder.set_depth(png::BitDepth::Eight);
+    encoder.set_animated(frames, 0).map_err(png_error)?;
+    encoder.set_frame_delay(frame_ms, 1000).map_err(png_error)?;
+    let mut writer = encoder.write_header().map_err(png_error)?;
+    writer.write_image_data(first.as_raw()).map_err(png_error)?;
+    for svg in &svgs[1..] {
+        let frame = rasterize_svg(svg, scale, max_pixels)?;
+        if frame.dimensions() != (width, height) {
+            return Err(PictureError::Png("frames of different sizes".into()));
+        }
+        writer.write_image_data(frame.as_raw()).map_err(png_error)?;
+    }
+    writer.finish().map_err(png_error)?;
+    Ok(png)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn square(x: u32) -> String {
+        format!(
+            "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"40\" height=\"30\">\
+             <rect x=\"{x}\" y=\"5\" width=\"10\" height=\"10\" fill=\"black\"/></svg>"
+        )
+    }
+
+    #[test]
+    fn an_animation_has_every_frame_in_order() {
+        let svgs: Vec<String> = [0, 10, 20].map(square).into();
+        let apng = svgs_to_apng(&svgs, 1.0, 1 << 20, 80).unwrap();
+        let decoder = png::Decoder::new(std::io::Cursor::new(apng));
+        let mut reader = decoder.read_info().unwrap();
+        let control = reader.info().animation_control().unwrap();
+        assert_eq!((control.num_frames, control.num_plays), (3, 0));
+        let mut pixels = vec![0; reader.output_buffer_size().unwrap()];
+        for x in [0, 10, 20] {
+            let frame = reader.next_frame(&mut pixels).unwrap();
+            assert_eq!((frame.width, frame.height), (40, 30));
+            let delay = reader.info().frame_control().map(|f| (f.delay_num, f.delay_den));
+            assert_eq!(delay, Some((80, 1000)));
+            // The square is black where this frame drew it, white in the others' places.
+            let at = |px: u32| pixels[((10 * 40 + px) * 3) as usize];
+            assert_eq!(at(x + 5), 0, "frame {x}");
+            for other in [0, 10, 20].iter().filter(|&&o| o != x) {
+                assert_eq!(at(other + 5), 255, "frame {x} at {other}");
+            }
+        }
+    }
+
+    #[test]
+    fn the_frames_together_are_bounded() {
+        let svgs: Vec<String> = [0, 10, 20].map(square).into();
+        let e = svgs_to_apng(&svgs, 1.0, 3000, 80).unwrap_err();
+        assert!(matches!(e, PictureError::Size { max: 3000, .. }), "{e}");
+        assert!(svgs_to_apng(&svgs, 1.0, 3600, 80).is_ok(), "40×30×3 pixels fit in 3600");
+    }
+}

@@ -44,9 +44,12 @@ pub enum ServiceError {
     /// The body is not of the media type the route reads (415).
     #[error("{0}")]
     UnsupportedMediaType(String),
-    /// The server has a token and the request did not bring it (401).
-    #[error("this route requires `Authorization: Bearer <token>`")]
-    Unauthorized,
+    /// The server has a token and the request did not bring it, or brought another (401).
+    #[error("{}", unauthorized_detail(*.given))]
+    Unauthorized {
+        /// Whether the request had an `Authorization: Bearer` header (with the wrong token).
+        given: bool,
+    },
     /// Not ready: shutting down, or the database does not answer (503).
     #[error("{0}")]
     Unavailable(String),
@@ -81,25 +84,57 @@ fn database_detail(e: &sqlx::Error) -> String {
     }
 }
 
+/// What a 401 says: a missing token and a wrong one call for different fixes.
+fn unauthorized_detail(given: bool) -> &'static str {
+    if given {
+        "the bearer token is not this server's (`--api-token`): check the token sent in \
+         `Authorization: Bearer <token>`"
+    } else {
+        "this route requires `Authorization: Bearer <token>` (the server's `--api-token`)"
+    }
+}
+
 /// What a rejection says is wrong without the framework's phrase around it ("Failed to
 /// deserialize query string: …"): its cause (serde's message, with the field's path for
-/// JSON), else `text`, the rejection's own.
+/// JSON), else `text`, the rejection's own; in words for people rather than Rust's type
+/// names ([`plain_words`]).
 fn source_or_text(e: &dyn std::error::Error, text: String) -> String {
-    e.source().map_or(text, ToString::to_string)
+    plain_words(&e.source().map_or(text, |s| s.to_string()))
+}
+
+/// serde's and the standard library's parse messages with Rust's type names replaced:
+/// `expected f64` is `expected a number`, `invalid digit found in string` is `not a whole
+/// number`.
+fn plain_words(message: &str) -> String {
+    const WORDS: [(&str, &str); 12] = [
+        ("invalid float literal", "not a number"),
+        ("invalid digit found in string", "not a whole number"),
+        ("cannot parse integer from empty string", "empty, not a whole number"),
+        ("number too large to fit in target type", "too large a number"),
+        ("number too small to fit in target type", "too small a number"),
+        ("expected f64", "expected a number"),
+        ("expected f32", "expected a number"),
+        ("expected i64", "expected a whole number"),
+        ("expected u64", "expected a whole number (0 or more)"),
+        ("expected u32", "expected a whole number (0 or more)"),
+        ("expected usize", "expected a whole number (0 or more)"),
+        ("expected a borrowed string", "expected a string"),
+    ];
+    WORDS.iter().fold(message.to_string(), |text, (rust, plain)| text.replace(rust, plain))
 }
 
 impl From<JsonRejection> for ServiceError {
     fn from(e: JsonRejection) -> Self {
         match e {
             JsonRejection::MissingJsonContentType(_) => ServiceError::UnsupportedMediaType(
-                format!("expected an application/json body: {}", e.body_text()),
+                "this route reads a JSON body: send it with `Content-Type: application/json`"
+                    .into(),
             ),
             JsonRejection::BytesRejection(_) if e.status() == StatusCode::PAYLOAD_TOO_LARGE => {
                 ServiceError::TooLarge(e.body_text())
             }
-            JsonRejection::JsonDataError(_) => {
-                ServiceError::Invalid(format!("JSON body: {}", source_or_text(&e, e.body_text())))
-            }
+            // A field of the wrong type is a parameter that does not parse, as in a query
+            // (400); a document the body carries (a camera) is checked by its parser (422).
             _ => ServiceError::BadRequest(format!(
                 "JSON body: {}",
                 source_or_text(&e, e.body_text())
@@ -128,11 +163,8 @@ impl From<PathRejection> for ServiceError {
 }
 
 impl From<MultipartRejection> for ServiceError {
-    fn from(e: MultipartRejection) -> Self {
-        ServiceError::UnsupportedMediaType(format!(
-            "expected a multipart/form-data body: {}",
-            e.body_text()
-        ))
+    fn from(_: MultipartRejection) -> Self {
+        ServiceError::unsupported_form(None)
     }
 }
 
@@ -144,7 +176,10 @@ impl From<MultipartError> for ServiceError {
                 e.body_text()
             ))
         } else {
-            ServiceError::BadRequest(format!("malformed multipart body: {}", e.body_text()))
+            ServiceError::BadRequest(format!(
+                "malformed multipart/form-data body: {}",
+                plain_words(&e.body_text())
+            ))
         }
     }
 }
@@ -172,6 +207,22 @@ impl ServiceError {
         ServiceError::NotFound { what: T::WHAT, id: id.into() }
     }
 
+    /// A 415 for a route that reads a form: what it accepts, and what came (`content_type`,
+    /// when the request named one).
+    pub fn unsupported_form(content_type: Option<&str>) -> Self {
+        // A header may be long or hostile: a few words of it say enough.
+        let came = match content_type {
+            Some(given) => {
+                format!("; this request's is `{}`", given.chars().take(80).collect::<String>())
+            }
+            None => String::new(),
+        };
+        ServiceError::UnsupportedMediaType(format!(
+            "this route reads a multipart/form-data body (`Content-Type: multipart/form-data; \
+             boundary=…`, what `curl -F` and a browser's FormData send){came}"
+        ))
+    }
+
     /// The response's status.
     pub fn status(&self) -> StatusCode {
         match self {
@@ -181,7 +232,7 @@ impl ServiceError {
             ServiceError::Conflict(_) => StatusCode::CONFLICT,
             ServiceError::TooLarge(_) => StatusCode::PAYLOAD_TOO_LARGE,
             ServiceError::UnsupportedMediaType(_) => StatusCode::UNSUPPORTED_MEDIA_TYPE,
-            ServiceError::Unauthorized => StatusCode::UNAUTHORIZED,
+            ServiceError::Unauthorized { .. } => StatusCode::UNAUTHORIZED,
             ServiceError::Unavailable(_) => StatusCode::SERVICE_UNAVAILABLE,
             ServiceError::TooManyRequests { .. } => StatusCode::TOO_MANY_REQUESTS,
             ServiceError::Database(e) if is_storage_full(e) => StatusCode::INSUFFICIENT_STORAGE,
@@ -237,11 +288,16 @@ impl IntoResponse for ServiceError {
             let after = HeaderValue::from(UNAVAILABLE_RETRY_AFTER_SECS);
             response.headers_mut().insert(header::RETRY_AFTER, after);
         }
-        if matches!(self, ServiceError::Unauthorized) {
-            response.headers_mut().insert(
-                header::WWW_AUTHENTICATE,
-                HeaderValue::from_static("Bearer realm=\"human-perspective\""),
-            );
+        if let ServiceError::Unauthorized { given } = &self {
+            // RFC 6750 §3: a token that was sent and refused is `invalid_token`.
+            let challenge = if *given {
+                "Bearer realm=\"human-perspective\", error=\"invalid_token\""
+            } else {
+                "Bearer realm=\"human-perspective\""
+            };
+            response
+                .headers_mut()
+                .insert(header::WWW_AUTHENTICATE, HeaderValue::from_static(challenge));
         }
         response
     }

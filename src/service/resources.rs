@@ -275,6 +275,10 @@ pub struct MeshView {
     pub vertices: i64,
     /// Triangles after triangulating polygons.
     pub faces: i64,
+    /// The file's name as first uploaded (the multipart part's `filename`; the same bytes
+    /// uploaded again keep it); null when none was sent.
+    #[schema(required = true, max_length = 120)]
+    pub file_name: Option<String>,
     /// Which way is up in the file (`+y`, `+z`, … or `x,y,z`), given at its first upload:
     /// views of it turn about this axis, and it is stood upright on a model's.
     #[schema(example = "+y")]
@@ -289,6 +293,10 @@ pub struct MeshView {
 pub struct TrainingJobView {
     /// The job's id.
     pub id: JobId,
+    /// Its label, given when it was posted (the `name` field); its model takes it. Null
+    /// when it has none.
+    #[schema(required = true, min_length = 1, max_length = 120)]
+    pub name: Option<String>,
     /// Where the job is in its life.
     pub status: JobStatus,
     /// The mesh it trains on.
@@ -450,10 +458,26 @@ impl From<LossTerms> for LossTermsView {
     }
 }
 
-/// A stored model's metadata and metrics (the file itself: `/v1/models/{id}/file`).
+/// A stored model's metadata and metrics (the file itself: `/v1/models/{id}/file`): a
+/// list item, [`ModelSummaryView`], and the training configuration.
 #[derive(Debug, Clone, Serialize, sqlx::FromRow, ToSchema)]
 #[schema(as = Model)]
 pub struct ModelView {
+    /// Everything a list shows.
+    #[serde(flatten)]
+    #[sqlx(flatten)]
+    pub summary: ModelSummaryView,
+    /// The training configuration, every field filled in (only here: lists leave it out).
+    #[serde(serialize_with = "json_text")]
+    #[schema(value_type = Object)]
+    pub config: String,
+}
+
+/// A model as lists show it: its metadata and metrics without the training configuration
+/// (`GET /v1/models/{id}` has it), which is most of a model's JSON.
+#[derive(Debug, Clone, Serialize, sqlx::FromRow, ToSchema)]
+#[schema(as = ModelSummary)]
+pub struct ModelSummaryView {
     /// The model's id.
     pub id: ModelId,
     /// Its label (`PATCH /v1/models/{id}`); null when it has none.
@@ -481,10 +505,6 @@ pub struct ModelView {
     #[serde(serialize_with = "json_text")]
     #[schema(value_type = Vec<WarningView>)]
     pub warnings: String,
-    /// The training configuration, every field filled in.
-    #[serde(serialize_with = "json_text")]
-    #[schema(value_type = Object)]
-    pub config: String,
     /// SPEC §9 metrics: `training_view` (chamfer_analytic, chamfer_deviated,
     /// alignment_ratio, smoothness_ratio, ...) and `pairs`.
     #[serde(serialize_with = "json_text")]

@@ -270,7 +270,7 @@ fn long_poll_waits_for_the_end_of_a_job() {
         "answered at the bound: {waited:?}"
     );
     wait_job(&server, &id, Duration::from_secs(120), |j| j["status"] == "running");
-    let cancel = http.delete(server.url(&format!("/v1/training-jobs/{id}"))).send().unwrap();
+    let cancel = http.post(server.url(&format!("/v1/training-jobs/{id}/cancel"))).send().unwrap();
     assert_eq!(cancel.status(), 202);
     let started = Instant::now();
     let ended = get_json(&server, &format!("/v1/training-jobs/{id}?wait=25"));

@@ -51,7 +51,7 @@ fn renders_while_training_and_cancellation() {
 
     // Cancel the running job: 202, then cancelled within an iteration.
     let cancel =
-        client().delete(server.url(&format!("/v1/training-jobs/{long_id}"))).send().unwrap();
+        client().post(server.url(&format!("/v1/training-jobs/{long_id}/cancel"))).send().unwrap();
     assert_eq!(cancel.status(), 202);
     let cancelled = wait_job(&server, &long_id, Duration::from_secs(30), finished);
     assert_eq!(cancelled["status"], "cancelled", "{cancelled}");
@@ -62,13 +62,17 @@ fn renders_while_training_and_cancellation() {
     let b = json(post_job(&server, &inputs, Some(&mesh_id), LONG_CONFIG));
     let b_id = b["id"].as_str().unwrap();
     let cancel_b =
-        client().delete(server.url(&format!("/v1/training-jobs/{b_id}"))).send().unwrap();
+        client().post(server.url(&format!("/v1/training-jobs/{b_id}/cancel"))).send().unwrap();
     assert_eq!(cancel_b.status(), 200, "b waits behind a");
     assert_eq!(json(cancel_b)["status"], "cancelled");
     let a_id = a["id"].as_str().unwrap();
     wait_job(&server, a_id, Duration::from_secs(120), |j| j["status"] == "running");
     assert_eq!(
-        client().delete(server.url(&format!("/v1/training-jobs/{a_id}"))).send().unwrap().status(),
+        client()
+            .post(server.url(&format!("/v1/training-jobs/{a_id}/cancel")))
+            .send()
+            .unwrap()
+            .status(),
         202
     );
     wait_job(&server, a_id, Duration::from_secs(30), finished);

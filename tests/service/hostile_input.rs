@@ -377,7 +377,7 @@ fn bad_input_is_a_clean_4xx() {
         400,
         "render POST truncated JSON",
     );
-    assert_problem(render_post("application/json", "{}"), 422, "render POST without a camera");
+    assert_problem(render_post("application/json", "{}"), 400, "render POST without a camera");
     assert_problem(
         render_post("application/json", r#"{"camera": {"image": 3}}"#),
         422,
@@ -385,7 +385,7 @@ fn bad_input_is_a_clean_4xx() {
     );
     assert_problem(
         render_post("application/json", r#"{"camera": {}, "azimuth_deg": "left"}"#),
-        422,
+        400,
         "render POST wrong type",
     );
 

@@ -10,7 +10,6 @@ use std::time::{Duration, Instant};
 
 use crate::common::*;
 use reqwest::blocking::multipart::Form;
-use serde_json::Value;
 
 /// Waits until `/metrics` shows no render slot held; panics after `timeout`.
 fn wait_renders_idle(server: &Server, timeout: Duration) -> Duration {
@@ -20,14 +19,6 @@ fn wait_renders_idle(server: &Server, timeout: Duration) -> Duration {
         std::thread::sleep(Duration::from_millis(50));
     }
     started.elapsed()
-}
-
-/// Trains a small model on spot; returns its id.
-fn trained_model(server: &Server) -> (String, Value) {
-    let job = json(post_job(server, &spot_inputs(), None, QUICK_CONFIG));
-    let job = wait_job(server, job["id"].as_str().unwrap(), Duration::from_secs(180), finished);
-    assert_eq!(job["status"], "succeeded", "{job}");
-    (job["model_id"].as_str().unwrap().to_string(), job)
 }
 
 fn upload_mesh(server: &Server, obj: Vec<u8>, key: Option<&str>) -> reqwest::blocking::Response {

@@ -19,6 +19,7 @@ mod concurrency;
 mod contract;
 mod hostile_input;
 mod http_hardening;
+mod integrator;
 mod isolation;
 mod model_hardening;
 mod recovery;

@@ -101,7 +101,7 @@ fn training_over_the_budget_is_refused_with_the_estimate_and_its_drivers() {
         let accepted = post_job(&server, &inputs, None, config);
         assert_eq!(accepted.status(), 202, "{config}");
         let id = json(accepted)["id"].as_str().unwrap().to_string();
-        client().delete(server.url(&format!("/v1/training-jobs/{id}"))).send().unwrap();
+        client().post(server.url(&format!("/v1/training-jobs/{id}/cancel"))).send().unwrap();
     }
     server.assert_healthy("accepted jobs");
     drop(server);

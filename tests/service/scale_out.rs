@@ -212,7 +212,8 @@ fn replicas_share_the_queue_survive_a_killed_worker_and_render_alike() {
     }
     drop(lines);
     let asked = Instant::now();
-    let cancel = http.delete(api_2.url(&format!("/v1/training-jobs/{long_id}"))).send().unwrap();
+    let cancel =
+        http.post(api_2.url(&format!("/v1/training-jobs/{long_id}/cancel"))).send().unwrap();
     assert_eq!(cancel.status(), 202);
     let cancelled = wait_job(&api, &long_id, Duration::from_secs(20), finished);
     assert_eq!(cancelled["status"], "cancelled", "{cancelled}");

@@ -208,7 +208,7 @@ fn event_streams_are_bounded_and_end_with_their_client() {
         );
         std::thread::sleep(Duration::from_millis(100));
     }
-    let _ = client().delete(server.url(&format!("/v1/training-jobs/{job_id}"))).send();
+    let _ = client().post(server.url(&format!("/v1/training-jobs/{job_id}/cancel"))).send();
     server.assert_healthy("bounded event streams");
     drop(server);
 
@@ -361,15 +361,15 @@ fn turntables() {
     assert_eq!(views[2]["azimuth_deg"], 18.0);
     assert_eq!(views[0]["elevation_deg"], 15.0);
     assert!(views[0]["svg"].as_str().unwrap().contains(r#"id="analytic""#));
-    let all_around = json(turntable("azimuth_from_deg=-180&azimuth_to_deg=180&azimuth_step_deg=5"));
-    assert_eq!(all_around["views"].as_array().unwrap().len(), 73, "73 views are allowed");
+    let all_around = json(turntable("azimuth_from_deg=-180&azimuth_to_deg=180&azimuth_step_deg=1"));
+    assert_eq!(all_around["views"].as_array().unwrap().len(), 361, "361 views are allowed");
 
     let detail = assert_problem(
-        turntable("azimuth_from_deg=-180&azimuth_to_deg=180&azimuth_step_deg=1"),
+        turntable("azimuth_from_deg=-180&azimuth_to_deg=180&azimuth_step_deg=0.9"),
         400,
-        "361 views",
+        "401 views",
     );
-    assert!(detail.contains("361") && detail.contains("73"), "{detail}");
+    assert!(detail.contains("401") && detail.contains("361"), "{detail}");
     for query in [
         "azimuth_step_deg=0",
         "azimuth_step_deg=-5",
@@ -377,7 +377,7 @@ fn turntables() {
         "azimuth_from_deg=1e308",
         "elevation_deg=400",
         "layers=sketchy",
-        "format=png",
+        "format=svg",
         "placement=file&turn_deg=90",
     ] {
         assert_problem(turntable(query), 400, query);
@@ -424,10 +424,15 @@ fn model_names() {
         (serde_json::json!({"name": "evil\u{202E}gpj.exe"}), "a right-to-left override"),
         (serde_json::json!({"name": "\u{200B}\u{200D} \u{FEFF}"}), "only zero-width characters"),
         (serde_json::json!({"name": "a\u{FFFF}"}), "a noncharacter"),
+    ] {
+        assert_problem(patch(body), 422, what);
+    }
+    // A field of the wrong type or an unknown one is a malformed request, as in a query.
+    for (body, what) in [
         (serde_json::json!({"name": 7}), "a number"),
         (serde_json::json!({"label": "x"}), "an unknown field"),
     ] {
-        assert_problem(patch(body), 422, what);
+        assert_problem(patch(body), 400, what);
     }
     let detail = assert_problem(patch(serde_json::json!({"name": "x".repeat(121)})), 422, "long");
     assert!(detail.contains("name") && detail.contains("120"), "{detail}");
@@ -552,9 +557,9 @@ fn contours_of_a_stored_mesh() {
         (serde_json::json!({"mesh_id": "../etc/passwd", "camera": camera}), 404, "mesh"),
         (serde_json::json!({"mesh_id": mesh_id, "camera": wide}), 422, "projection.fov_y_deg"),
         (serde_json::json!({"mesh_id": mesh_id, "camera": {"image": 3}}), 422, "image"),
-        (serde_json::json!({"mesh_id": mesh_id}), 422, "camera"),
-        (serde_json::json!({"camera": camera}), 422, "mesh_id"),
-        (serde_json::json!({"mesh_id": mesh_id, "camera": camera, "x": 1}), 422, "x"),
+        (serde_json::json!({"mesh_id": mesh_id}), 400, "camera"),
+        (serde_json::json!({"camera": camera}), 400, "mesh_id"),
+        (serde_json::json!({"mesh_id": mesh_id, "camera": camera, "x": 1}), 400, "x"),
         (serde_json::json!({"mesh_id": mesh_id, "camera": camera, "format": "png"}), 400, "format"),
     ] {
         let (response, _) = contours(&body);

@@ -319,7 +319,8 @@ pub enum SketchError {
     },
     /// The sketch was drawn for another image size, and rescaling was not asked for.
     #[error(
-        "sketch image is {}x{} px but the camera image is {}x{} px (rescale explicitly to use it)",
+        "sketch image is {}x{} px but the camera image is {}x{} px: to scale the sketch to it, \
+         pass `rescale_sketch=true` (the API's form field) or `--rescale-sketch` (the CLI)",
         .sketch.width, .sketch.height, .image.width, .image.height
     )]
     ImageMismatch {

@@ -10,7 +10,8 @@ use serde::Deserialize;
 use utoipa::IntoParams;
 
 use crate::service::error::ServiceError;
-use crate::service::resources::ResourceId;
+use crate::service::resources::{MAX_MODEL_NAME_CHARS, ResourceId, check_model_name};
+use crate::service::store::PageSpec;
 
 /// A JSON body (`axum::Json`): 415 without a JSON content type, 413 over the limit, 422 for
 /// JSON of the wrong shape, 400 for text that is not JSON.
@@ -64,13 +65,24 @@ impl<S: Send + Sync, T: FromFields> FromRequest<S> for Form<T> {
     type Rejection = ServiceError;
 
     async fn from_request(req: Request, state: &S) -> Result<Self, ServiceError> {
+        let content_type = req.headers().get(axum::http::header::CONTENT_TYPE);
+        let given = content_type.map(|v| String::from_utf8_lossy(v.as_bytes()).into_owned());
+        if !given.as_deref().is_some_and(|t| {
+            t.trim_start().get(..19).is_some_and(|m| m.eq_ignore_ascii_case("multipart/form-data"))
+        }) {
+            return Err(ServiceError::unsupported_form(given.as_deref()));
+        }
         let MultipartBody(multipart) = MultipartBody::from_request(req, state).await?;
         T::from_fields(Fields::read(multipart, T::FIELDS, T::REPEATABLE).await?).map(Form)
     }
 }
 
-/// A multipart body's fields by name, each with its values in the order sent.
-pub struct Fields(HashMap<String, Vec<Bytes>>);
+/// A multipart body's fields by name, each with its values in the order sent, and the
+/// file name of each field's first value when it came with one.
+pub struct Fields {
+    values: HashMap<String, Vec<Bytes>>,
+    file_names: HashMap<String, String>,
+}
 
 impl Fields {
     /// Reads every field (only those `allowed`; each at most once unless `repeatable` says
@@ -81,9 +93,15 @@ impl Fields {
         repeatable: &[(&str, usize)],
     ) -> Result<Self, ServiceError> {
         let mut out: HashMap<String, Vec<Bytes>> = HashMap::new();
+        let mut file_names = HashMap::new();
         let mut refused = None;
         while let Some(field) = multipart.next_field().await? {
             let name = field.name().unwrap_or_default().to_string();
+            if let Some(file_name) = field.file_name()
+                && !file_names.contains_key(&name)
+            {
+                file_names.insert(name.clone(), file_name.to_string());
+            }
             let data = field.bytes().await?;
             // A refused field still has its data read, so the client gets its answer after
             // sending the whole body, on a connection that stays usable.
@@ -110,18 +128,34 @@ impl Fields {
         }
         match refused {
             Some(e) => Err(e),
-            None => Ok(Fields(out)),
+            None => Ok(Fields { values: out, file_names }),
         }
+    }
+
+    /// The file name a field's part came with, checked as a label: its last path component
+    /// (browsers send the base name; others may send a path), 422 when it is no name a list
+    /// can show ([`check_model_name`]'s rules).
+    pub fn file_name(&self, name: &str) -> Result<Option<String>, ServiceError> {
+        let Some(given) = self.file_names.get(name) else { return Ok(None) };
+        let base = given.rsplit(['/', '\\']).next().unwrap_or_default();
+        if base.trim().is_empty() {
+            return Ok(None);
+        }
+        // A long name is shortened rather than refused: it only labels the upload.
+        let base: String = base.chars().take(MAX_MODEL_NAME_CHARS).collect();
+        check_model_name(&base).map(Some).map_err(|why| {
+            ServiceError::Invalid(format!("the file name of form field `{name}`: {why}"))
+        })
     }
 
     /// A field's bytes, if given (its first value).
     pub fn bytes(&mut self, name: &str) -> Option<Bytes> {
-        self.0.remove(name).and_then(|values| values.into_iter().next())
+        self.values.remove(name).and_then(|values| values.into_iter().next())
     }
 
     /// Every value of a repeatable field, in the order sent.
     pub fn all(&mut self, name: &str) -> Vec<Bytes> {
-        self.0.remove(name).unwrap_or_default()
+        self.values.remove(name).unwrap_or_default()
     }
 
     /// A field's bytes; 400 when missing.
@@ -147,7 +181,7 @@ const DEFAULT_LIMIT: i64 = 20;
 /// Lists' largest page.
 const MAX_LIMIT: i64 = 100;
 
-/// Paging of a list: `limit` and the `cursor` a previous page returned.
+/// Paging of a list: `limit`, the `cursor` a previous page returned, and the `order`.
 #[derive(Deserialize, IntoParams)]
 #[serde(deny_unknown_fields)]
 #[into_params(parameter_in = Query)]
@@ -155,29 +189,58 @@ pub struct PageQuery {
     /// Items per page.
     #[param(minimum = 1, maximum = 100, default = 20)]
     pub limit: Option<i64>,
-    /// The `next_cursor` of the previous page.
+    /// The `next_cursor` of the previous page (of the same `order`).
     pub cursor: Option<String>,
+    /// `asc`: oldest first (the default); `desc`: newest first.
+    #[param(value_type = Option<ListOrder>, default = "asc")]
+    pub order: Option<String>,
 }
 
-/// (after, limit) for the store: the `seq` the page starts after, and its size.
-pub fn paging(limit: Option<i64>, cursor: Option<&str>) -> Result<(i64, i64), ServiceError> {
+/// The order of a list, for the OpenAPI document only: [`paging`] reads the parameter.
+#[allow(dead_code)]
+#[derive(utoipa::ToSchema)]
+#[schema(rename_all = "lowercase")]
+pub enum ListOrder {
+    /// Oldest first.
+    Asc,
+    /// Newest first.
+    Desc,
+}
+
+/// The page the store reads: from the `limit`, `cursor` and `order` parameters (400 naming
+/// the one that is wrong).
+pub fn paging(
+    limit: Option<i64>,
+    cursor: Option<&str>,
+    order: Option<&str>,
+) -> Result<PageSpec, ServiceError> {
     let limit = limit.unwrap_or(DEFAULT_LIMIT);
     if !(1..=MAX_LIMIT).contains(&limit) {
         return Err(ServiceError::BadRequest(format!("limit {limit}: must be in 1..={MAX_LIMIT}")));
     }
-    let after = match cursor {
-        None => 0,
-        Some(c) => c.parse::<i64>().ok().filter(|&n| n >= 0).ok_or_else(|| {
-            ServiceError::BadRequest(format!("cursor `{c}`: not a cursor this server returned"))
-        })?,
+    let newest_first = match order {
+        None | Some("asc") => false,
+        Some("desc") => true,
+        Some(other) => {
+            return Err(ServiceError::BadRequest(format!(
+                "order `{other}`: must be asc (oldest first) or desc (newest first)"
+            )));
+        }
     };
-    Ok((after, limit))
+    let cursor = cursor
+        .map(|c| {
+            c.parse::<i64>().ok().filter(|&n| n >= 0).ok_or_else(|| {
+                ServiceError::BadRequest(format!("cursor `{c}`: not a cursor this server returned"))
+            })
+        })
+        .transpose()?;
+    Ok(PageSpec { cursor, limit, newest_first })
 }
 
 impl PageQuery {
-    /// (after, limit) for the store.
-    pub fn paging(&self) -> Result<(i64, i64), ServiceError> {
-        paging(self.limit, self.cursor.as_deref())
+    /// The page for the store.
+    pub fn paging(&self) -> Result<PageSpec, ServiceError> {
+        paging(self.limit, self.cursor.as_deref(), self.order.as_deref())
     }
 }
 

@@ -4,7 +4,7 @@
 use utoipa::ToSchema;
 
 use crate::api::RenderFormat;
-use crate::io::picture::{PictureError, svg_to_png};
+use crate::io::picture::{PictureError, svg_to_png, svgs_to_apng};
 use crate::service::error::ServiceError;
 
 /// What a render is written as.
@@ -66,8 +66,15 @@ const SCALES: std::ops::RangeInclusive<f64> = 0.25..=4.0;
 /// The largest PNG render, pixels (4096², 64 MiB of pixmap while it is drawn).
 const MAX_PNG_PIXELS: u64 = 1 << 24;
 
-/// The `scale` parameter (default 1).
-pub(super) fn parse_scale(scale: Option<f64>) -> Result<f32, ServiceError> {
+/// The `scale` parameter (default 1) of a render in `format`: only a picture has a pixel
+/// size to scale, so with another format it is refused rather than silently ignored.
+pub(super) fn parse_scale(format: Format, scale: Option<f64>) -> Result<f32, ServiceError> {
+    if let (Some(s), Format::Svg | Format::Json) = (scale, format) {
+        return Err(ServiceError::BadRequest(format!(
+            "scale {s}: goes with format=png (an SVG is drawn at any size by its viewer, from \
+             its viewBox; JSON has no pixels)"
+        )));
+    }
     match scale.unwrap_or(1.0) {
         s if SCALES.contains(&s) => Ok(s as f32),
         s => Err(ServiceError::BadRequest(format!(
@@ -84,4 +91,40 @@ pub(super) fn picture(svg: &str, scale: f32) -> Result<Vec<u8>, ServiceError> {
         PictureError::Size { .. } => ServiceError::BadRequest(format!("scale {scale}: {e}")),
         other => ServiceError::Internal(format!("PNG render: {other}")),
     })
+}
+
+/// The most pixels of an animated turntable, all frames together (2^26: 85 frames of
+/// 1024×768 at scale 1, 341 at 0.5); its PNG is a few kilobytes a frame.
+const MAX_ANIMATION_PIXELS: u64 = 1 << 26;
+
+/// A turntable's views (SVG) as an animated PNG, `scale` times their size, each shown
+/// `frame_ms` milliseconds ([`check_animation_size`] bounded it before they were drawn).
+pub(super) fn animation(
+    svgs: &[String],
+    scale: f32,
+    frame_ms: u16,
+) -> Result<Vec<u8>, ServiceError> {
+    svgs_to_apng(svgs, scale, MAX_ANIMATION_PIXELS, frame_ms)
+        .map_err(|e| ServiceError::Internal(format!("turntable animation: {e}")))
+}
+
+/// An animated turntable's pixels against [`MAX_ANIMATION_PIXELS`], from the camera's image,
+/// before any view is drawn: 400 naming the parameters to change.
+pub(super) fn check_animation_size(
+    image: crate::io::camera::ImageSize,
+    scale: f32,
+    frames: usize,
+) -> Result<(), ServiceError> {
+    // Whole pixels, as the rasterizer rounds them.
+    let side = |px: u32| (px as f32 * scale).round().max(1.0) as u64;
+    let (width, height) = (side(image.width), side(image.height));
+    let pixels = width * height * frames as u64;
+    if pixels > MAX_ANIMATION_PIXELS {
+        return Err(ServiceError::BadRequest(format!(
+            "{frames} frames of {width}×{height} pixels (scale {scale}) are {pixels} pixels, more \
+             than an animated turntable's {MAX_ANIMATION_PIXELS}: draw fewer views (a larger \
+             azimuth_step_deg) or smaller ones (a smaller scale)"
+        )));
+    }
+    Ok(())
 }

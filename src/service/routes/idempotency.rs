@@ -108,8 +108,9 @@ async fn run_once(
         }
         IdempotencyClaim::Mismatch => {
             return Err(ServiceError::Invalid(format!(
-                "header `Idempotency-Key`: key `{key}` was used with a different request \
-                 (another body or route); use a new key for a new request"
+                "header `Idempotency-Key`: key `{key}` was used on this route with another \
+                 body; use a new key for a new request (keys are per route: the same key on \
+                 another route is a request of its own)"
             ))
             .into_response());
         }

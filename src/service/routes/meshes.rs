@@ -21,9 +21,12 @@ use crate::service::resources::{MeshId, MeshView, Page};
 /// The upload form.
 #[derive(ToSchema)]
 pub struct MeshUpload {
-    /// OBJ file.
+    /// OBJ file; its part's `filename` is kept as the mesh's `file_name`.
     #[schema(value_type = String, format = Binary, example = "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")]
     mesh: Bytes,
+    /// The `mesh` part's file name, checked.
+    #[schema(ignore)]
+    file_name: Option<String>,
     /// Which way is up in the file: `+y` (default), `+z`, `-z`, … or a vector `x,y,z`.
     /// Views turn the object about it; it is kept from the first upload (the same bytes
     /// again with another `up` are a 409).
@@ -34,7 +37,8 @@ pub struct MeshUpload {
 impl FromFields for MeshUpload {
     const FIELDS: &'static [&'static str] = &["mesh", "up"];
     fn from_fields(mut fields: Fields) -> Result<Self, ServiceError> {
-        Ok(MeshUpload { up: fields.text("up")?, mesh: fields.required("mesh")? })
+        let file_name = fields.file_name("mesh")?;
+        Ok(MeshUpload { up: fields.text("up")?, mesh: fields.required("mesh")?, file_name })
     }
 }
 
@@ -91,7 +95,7 @@ pub async fn check_mesh(state: &AppState, obj: Bytes) -> Result<CheckedMesh, Ser
     parsed.map_err(|e| ServiceError::from(ApiError::Mesh(e)))
 }
 
-/// Meshes, oldest first.
+/// Meshes, oldest first (`order=desc`: newest first).
 #[utoipa::path(get, path = "/meshes", operation_id = "listMeshes", params(PageQuery),
     responses(
         (status = 200, description = "A page of meshes.", body = Page<MeshView>),
@@ -101,8 +105,7 @@ pub async fn list_meshes(
     State(state): State<Arc<AppState>>,
     Query(q): Query<PageQuery>,
 ) -> Result<Json<Page<MeshView>>, ServiceError> {
-    let (after, limit) = q.paging()?;
-    Ok(Json(state.store.list_meshes(after, limit).await?))
+    Ok(Json(state.store.list_meshes(q.paging()?).await?))
 }
 
 /// Upload a mesh (OBJ). Content-addressed; uploading the same bytes again returns the
@@ -128,7 +131,14 @@ pub async fn create_mesh(
     let up_name = up.unwrap_or_default().name();
     let created = state
         .store
-        .insert_mesh(&mesh.id, &upload.mesh, mesh.vertices, mesh.faces, &up_name)
+        .insert_mesh(
+            &mesh.id,
+            &upload.mesh,
+            mesh.vertices,
+            mesh.faces,
+            &up_name,
+            upload.file_name.as_deref(),
+        )
         .await?;
     if !created {
         check_stored_up(&state, &mesh.id, up).await?;

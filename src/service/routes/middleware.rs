@@ -23,9 +23,9 @@ pub async fn require_token(
     next: Next,
 ) -> Response {
     if let Some(token) = &state.config.api_token
-        && !bearer_matches(req.headers(), token)
+        && let Err(refused) = check_bearer(req.headers(), token)
     {
-        return ServiceError::Unauthorized.into_response();
+        return refused.into_response();
     }
     next.run(req).await
 }
@@ -38,19 +38,22 @@ pub async fn require_metrics_token(
 ) -> Response {
     let token = state.config.metrics_token.as_ref().or(state.config.api_token.as_ref());
     if let Some(token) = token
-        && !bearer_matches(req.headers(), token)
+        && let Err(refused) = check_bearer(req.headers(), token)
     {
-        return ServiceError::Unauthorized.into_response();
+        return refused.into_response();
     }
     next.run(req).await
 }
 
-/// Whether the request brings `Authorization: Bearer <token>`; the scheme's name is
-/// case-insensitive (RFC 7235 §2.1), as `headers` decodes it.
-fn bearer_matches(headers: &HeaderMap, token: &str) -> bool {
-    headers
-        .typed_get::<Authorization<Bearer>>()
-        .is_some_and(|given| constant_time_eq(given.token().as_bytes(), token.as_bytes()))
+/// Whether the request brings `Authorization: Bearer <token>` (the scheme's name is
+/// case-insensitive, RFC 7235 §2.1, as `headers` decodes it); the 401 tells a missing
+/// token from a wrong one.
+fn check_bearer(headers: &HeaderMap, token: &str) -> Result<(), ServiceError> {
+    match headers.typed_get::<Authorization<Bearer>>() {
+        Some(given) if constant_time_eq(given.token().as_bytes(), token.as_bytes()) => Ok(()),
+        Some(_) => Err(ServiceError::Unauthorized { given: true }),
+        None => Err(ServiceError::Unauthorized { given: false }),
+    }
 }
 
 /// Compares without an early exit, so the time taken does not tell how much of a guess
@@ -203,15 +206,27 @@ mod tests {
         let with = |value: &str| {
             let mut headers = HeaderMap::new();
             headers.insert(header::AUTHORIZATION, HeaderValue::from_str(value).unwrap());
-            bearer_matches(&headers, "s3cret")
+            check_bearer(&headers, "s3cret")
         };
         for accepted in ["Bearer s3cret", "bearer s3cret", "BEARER s3cret", "bEaReR s3cret"] {
-            assert!(with(accepted), "{accepted}");
+            assert!(with(accepted).is_ok(), "{accepted}");
         }
-        for refused in ["Bearer S3CRET", "Bearer s3cre", "Basic s3cret", "Bearers3cret", "s3cret"] {
-            assert!(!with(refused), "{refused}");
+        // A bearer token that is not the server's is told apart from no bearer token.
+        for (refused, given) in [
+            ("Bearer S3CRET", true),
+            ("Bearer s3cre", true),
+            ("Basic s3cret", false),
+            ("Bearers3cret", false),
+            ("s3cret", false),
+        ] {
+            let refusal = with(refused).unwrap_err();
+            assert!(
+                matches!(refusal, ServiceError::Unauthorized { given: g } if g == given),
+                "{refused}: {refusal:?}"
+            );
         }
-        assert!(!bearer_matches(&HeaderMap::new(), "s3cret"));
+        let none = check_bearer(&HeaderMap::new(), "s3cret").unwrap_err();
+        assert!(matches!(none, ServiceError::Unauthorized { given: false }));
     }
 
     #[test]

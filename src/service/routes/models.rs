@@ -20,7 +20,7 @@ use crate::api;
 use crate::service::AppState;
 use crate::service::cache::RenderableModel;
 use crate::service::error::ServiceError;
-use crate::service::resources::{ModelId, ModelView, Page, check_model_name};
+use crate::service::resources::{ModelId, ModelSummaryView, ModelView, Page, check_model_name};
 use crate::service::store::NewModel;
 
 /// The import form.
@@ -97,18 +97,18 @@ pub async fn update_model(
     state.store.get_model(&id).await?.map(Json).ok_or_else(not_found)
 }
 
-/// Models, oldest first.
+/// Models, oldest first (`order=desc`: newest first), without their training
+/// configuration (the model's own `GET` has it).
 #[utoipa::path(get, path = "/models", operation_id = "listModels", params(PageQuery),
     responses(
-        (status = 200, description = "A page of models.", body = Page<ModelView>),
+        (status = 200, description = "A page of models.", body = Page<ModelSummaryView>),
         (status = 400, response = BadRequest),
     ))]
 pub async fn list_models(
     State(state): State<Arc<AppState>>,
     Query(q): Query<PageQuery>,
-) -> Result<Json<Page<ModelView>>, ServiceError> {
-    let (after, limit) = q.paging()?;
-    Ok(Json(state.store.list_models(after, limit).await?))
+) -> Result<Json<Page<ModelSummaryView>>, ServiceError> {
+    Ok(Json(state.store.list_models(q.paging()?).await?))
 }
 
 /// Delete a model.

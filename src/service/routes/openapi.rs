@@ -11,7 +11,9 @@ use utoipa::openapi::security::{HttpAuthScheme, HttpBuilder, SecurityScheme};
 use utoipa::openapi::{ContentBuilder, OpenApi, Ref, RefOr, Required, Response, ResponseBuilder};
 
 use self::body::{RenderCurve, RenderImage, RenderJson, RenderPng, Rendered};
+use super::extract::ListOrder;
 use super::idempotency;
+use super::renders::TurntableFormat;
 use crate::service::error::{PROBLEM_JSON, Problem};
 use crate::service::resources::TrainingProgressView;
 
@@ -34,7 +36,8 @@ in any case), and so does `/metrics` (with `HP_METRICS_TOKEN` instead when that 
     security((), ("bearer" = [])),
     components(
         schemas(
-            Problem, RenderJson, RenderImage, RenderCurve, RenderPng, TrainingProgressView
+            Problem, RenderJson, RenderImage, RenderCurve, RenderPng, TrainingProgressView,
+            ListOrder, TurntableFormat
         ),
         responses(
             Rendered, NotModified, BadRequest, Unauthorized, NotFound, MethodNotAllowed, Timeout,
@@ -73,7 +76,8 @@ problem_responses! {
     /// Malformed request (a parameter, a missing or unknown field).
     BadRequest;
     /// Missing or wrong bearer token.
-    Unauthorized ["WWW-Authenticate": "`Bearer realm=\"human-perspective\"`"];
+    Unauthorized ["WWW-Authenticate": "`Bearer realm=\"human-perspective\"`, with \
+        `error=\"invalid_token\"` when a token was sent and is not the server's"];
     /// No such resource (ids that are not ids name nothing).
     NotFound;
     /// The path exists but not with this method.

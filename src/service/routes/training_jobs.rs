@@ -13,10 +13,10 @@ use serde::Deserialize;
 use utoipa::ToSchema;
 
 use super::blocking::blocking;
-use super::extract::{Fields, Form, FromFields, Id, MeshField, Query, paging};
+use super::extract::{Fields, Form, FromFields, Id, ListOrder, MeshField, Query, paging};
 use super::meshes::{check_mesh, check_stored_up, parse_up};
 use super::openapi::{
-    BadRequest, Invalid, NotFound, TooLarge, TooManyRequests, UnsupportedMediaType,
+    BadRequest, Conflict, Invalid, NotFound, TooLarge, TooManyRequests, UnsupportedMediaType,
 };
 use super::work::{SlotWork, parsed_sketch};
 use crate::api::{self, ApiError, CameraFitRequest, JobCostInput, TrainingCamera};
@@ -24,7 +24,7 @@ use crate::cancel::CancelFlag;
 use crate::io::camera::{Camera, ImageSize};
 use crate::service::error::ServiceError;
 use crate::service::resources::{
-    JobAttemptsView, JobId, JobStatus, MeshId, Page, ResourceId, TrainingJobView,
+    JobAttemptsView, JobId, JobStatus, MeshId, Page, ResourceId, TrainingJobView, check_model_name,
 };
 use crate::service::store::NewJob;
 use crate::service::{AppState, events};
@@ -40,9 +40,12 @@ const QUEUE_FULL_RETRY_AFTER_SECS: u64 = 30;
 /// The form of a new job.
 #[derive(ToSchema)]
 pub struct TrainingJobForm {
-    /// OBJ file (or give mesh_id).
+    /// OBJ file (or give mesh_id); its part's `filename` is kept as the mesh's `file_name`.
     #[schema(value_type = Option<String>, format = Binary)]
     mesh: Option<Bytes>,
+    /// The `mesh` part's file name, checked.
+    #[schema(ignore)]
+    mesh_file_name: Option<String>,
     /// Id of an uploaded mesh (or give mesh).
     mesh_id: Option<String>,
     /// SVG, stroke JSON, DifferSketching JSON, or a PNG or JPEG picture of the drawing
@@ -76,6 +79,10 @@ pub struct TrainingJobForm {
     up: Option<String>,
     /// Training configuration JSON; every field optional.
     config: Option<String>,
+    /// The job's label, shown in lists (1–120 characters, the rules of a model's name); the
+    /// model it trains takes it.
+    #[schema(min_length = 1, max_length = 120)]
+    name: Option<String>,
     /// Scale a sketch drawn for another image size.
     #[schema(value_type = Option<bool>)]
     rescale_sketch: bool,
@@ -94,6 +101,7 @@ impl FromFields for TrainingJobForm {
         "up",
         "config",
         "rescale_sketch",
+        "name",
     ];
     const REPEATABLE: &'static [(&'static str, usize)] =
         &[("sketch", api::MAX_TRAINING_SKETCHES), ("camera", api::MAX_TRAINING_SKETCHES)];
@@ -120,7 +128,15 @@ impl FromFields for TrainingJobForm {
                 )));
             }
         };
+        let name = fields
+            .text("name")?
+            .map(|given| check_model_name(&given))
+            .transpose()
+            .map_err(ServiceError::Invalid)?;
+        let mesh_file_name = fields.file_name("mesh")?;
         Ok(TrainingJobForm {
+            name,
+            mesh_file_name,
             camera,
             image: fields.text("image")?,
             projection: fields.text("projection")?,
@@ -238,6 +254,8 @@ pub async fn create_job(
         mesh_id: &mesh_id,
         mesh: upload.as_ref().map(|(obj, v, f)| (obj.as_ref(), *v, *f)),
         mesh_up_axis: &up.unwrap_or_default().name(),
+        mesh_file_name: form.mesh_file_name.as_deref(),
+        name: form.name.as_deref(),
         sketch: &form.sketch[0],
         camera: &camera.to_stored(),
         config,
@@ -486,14 +504,17 @@ pub struct JobListQuery {
     /// Items per page.
     #[param(minimum = 1, maximum = 100, default = 20)]
     limit: Option<i64>,
-    /// The `next_cursor` of the previous page.
+    /// The `next_cursor` of the previous page (of the same `order`).
     cursor: Option<String>,
+    /// `asc`: oldest first (the default); `desc`: newest first.
+    #[param(value_type = Option<ListOrder>, default = "asc")]
+    order: Option<String>,
     /// Only jobs with this status.
     #[param(value_type = Option<JobStatus>)]
     status: Option<String>,
 }
 
-/// Training jobs, oldest first.
+/// Training jobs, oldest first (`order=desc`: newest first).
 #[utoipa::path(get, path = "/training-jobs", operation_id = "listTrainingJobs",
     params(JobListQuery),
     responses(
@@ -504,7 +525,7 @@ pub async fn list_jobs(
     State(state): State<Arc<AppState>>,
     Query(q): Query<JobListQuery>,
 ) -> Result<Json<Page<TrainingJobView>>, ServiceError> {
-    let (after, limit) = paging(q.limit, q.cursor.as_deref())?;
+    let spec = paging(q.limit, q.cursor.as_deref(), q.order.as_deref())?;
     let status = q
         .status
         .map(|s| {
@@ -514,19 +535,19 @@ pub async fn list_jobs(
             })
         })
         .transpose()?;
-    Ok(Json(state.store.list_jobs(status, after, limit).await?))
+    Ok(Json(state.store.list_jobs(status, spec).await?))
 }
 
-/// Cancel or delete. A queued job is cancelled at once (200); a running one stops within a
-/// few seconds (202); an ended one (succeeded, failed, cancelled) is deleted (204; its model
-/// stays).
-#[utoipa::path(delete, path = "/training-jobs/{id}", operation_id = "cancelTrainingJob",
+/// Cancel: a queued job is cancelled at once (200); a running one stops within a few
+/// seconds (202), whichever replica trains it; an ended one (succeeded, failed, cancelled)
+/// is returned as it is (200), so a retried cancel is harmless.
+#[utoipa::path(post, path = "/training-jobs/{id}/cancel", operation_id = "cancelTrainingJob",
     params(("id" = String, Path, description = "The job's id (a UUID).")),
     responses(
-        (status = 200, description = "Cancelled.", body = TrainingJobView),
+        (status = 200, description = "Cancelled, or had ended already (its `status` says \
+            how).", body = TrainingJobView),
         (status = 202, description = "Cancellation requested; the job becomes `cancelled` \
             within a few seconds.", body = TrainingJobView),
-        (status = 204, description = "The ended job was deleted; its model, if any, stays."),
         (status = 404, response = NotFound),
     ))]
 pub async fn cancel_job(
@@ -534,16 +555,40 @@ pub async fn cancel_job(
     Id(id): Id<JobId>,
 ) -> Result<Response, ServiceError> {
     let not_found = || ServiceError::not_found::<JobId>(id.as_str());
-    match state.store.cancel_or_delete_job(&id).await?.ok_or_else(not_found)? {
-        JobStatus::Queued | JobStatus::Running => {}
-        _ended => return Ok(StatusCode::NO_CONTENT.into_response()),
-    }
+    state.store.cancel_job(&id).await?.ok_or_else(not_found)?;
     // A running job's replica (any replica) reads the request at its next lease renewal,
     // within a second; one whose lease had expired was cancelled at once.
     let view = state.store.get_job(&id).await?.ok_or_else(not_found)?;
     let code =
         if view.status == JobStatus::Running { StatusCode::ACCEPTED } else { StatusCode::OK };
     Ok((code, Json(view)).into_response())
+}
+
+/// Delete an ended job (succeeded, failed or cancelled; its model stays). A queued or running
+/// job is not deleted (409): cancel it first, so that a retried cancel never erases history.
+#[utoipa::path(delete, path = "/training-jobs/{id}", operation_id = "deleteTrainingJob",
+    params(("id" = String, Path, description = "The job's id (a UUID).")),
+    responses(
+        (status = 204, description = "Deleted; its model, if any, stays."),
+        (status = 404, response = NotFound),
+        (status = 409, response = Conflict),
+    ))]
+pub async fn delete_job(
+    State(state): State<Arc<AppState>>,
+    Id(id): Id<JobId>,
+) -> Result<StatusCode, ServiceError> {
+    let status = state
+        .store
+        .delete_ended_job(&id)
+        .await?
+        .ok_or_else(|| ServiceError::not_found::<JobId>(id.as_str()))?;
+    if status.has_ended() {
+        return Ok(StatusCode::NO_CONTENT);
+    }
+    Err(ServiceError::Conflict(format!(
+        "training job `{id}` is {status}: cancel it first (`POST \
+         /v1/training-jobs/{id}/cancel`), then delete it once it has ended"
+    )))
 }
 
 /// A form's number field: a finite decimal (422 naming the field).

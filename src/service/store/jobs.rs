@@ -8,14 +8,14 @@
 use sqlx::FromRow;
 
 use super::meshes::{MeshRow, insert_mesh_on};
-use super::{Store, WithSeq, on_backend, page};
+use super::{PageSpec, Store, WithSeq, on_backend, page};
 use crate::service::resources::{
     JobAttemptView, JobId, JobStatus, LossTermsView, MeshId, Page, TrainingJobView,
 };
 
 /// The columns of a [`TrainingJobView`].
 const JOB_COLUMNS: &str = concat!(
-    "id, status, mesh_id, stage, progress, loss, iteration, iterations, loss_terms, attempts, error, ",
+    "id, name, status, mesh_id, stage, progress, loss, iteration, iterations, loss_terms, attempts, error, ",
     "model_id, training_seconds, created_at, started_at, finished_at, updated_at"
 );
 
@@ -39,6 +39,10 @@ pub struct NewJob<'a> {
     pub mesh: Option<(&'a [u8], usize, usize)>,
     /// The uploaded mesh's up axis ([`crate::io::mesh::UpAxis::name`]).
     pub mesh_up_axis: &'a str,
+    /// The uploaded mesh's file name, when the part had one.
+    pub mesh_file_name: Option<&'a str>,
+    /// The job's label (its model takes it).
+    pub name: Option<&'a str>,
     /// The sketch file as uploaded (SVG, stroke JSON or DifferSketching JSON).
     pub sketch: &'a [u8],
     /// Camera JSON.
@@ -211,18 +215,32 @@ fn close_expired_attempt(d: &super::Dialect) -> String {
     )
 }
 
+/// A job's status, its row locked (PostgreSQL) until the transaction ends, so concurrent
+/// cancels and deletes of one job take turns: `locked_status!(executor, dialect, id)`.
+macro_rules! locked_status {
+    ($executor:expr, $d:expr, $id:expr) => {
+        sqlx::query_scalar::<_, JobStatus>(&format!(
+            "SELECT status FROM jobs WHERE id = $1{}",
+            $d.for_update
+        ))
+        .bind($id)
+        .fetch_optional($executor)
+        .await
+    };
+}
+
 impl Store {
     /// Queues a job (and stores its uploaded mesh) in one transaction; the job as stored.
     pub async fn insert_job(&self, job: &NewJob<'_>) -> Result<TrainingJobView, sqlx::Error> {
         let sql = format!(
-            "INSERT INTO jobs (id, status, mesh_id, sketch, camera, config, rescale_sketch) \
-             VALUES ($1, $2, $3, $4, $5, $6, $7) RETURNING {JOB_COLUMNS}"
+            "INSERT INTO jobs (id, status, mesh_id, sketch, camera, config, rescale_sketch, name) \
+             VALUES ($1, $2, $3, $4, $5, $6, $7, $8) RETURNING {JOB_COLUMNS}"
         );
         on_backend!(self, |db, d| {
             let mut tx = db.begin().await?;
             if let Some((obj, vertices, faces)) = job.mesh {
-                let up_axis = job.mesh_up_axis;
-                let mesh = MeshRow { id: job.mesh_id, obj, vertices, faces, up_axis };
+                let (up_axis, file_name) = (job.mesh_up_axis, job.mesh_file_name);
+                let mesh = MeshRow { id: job.mesh_id, obj, vertices, faces, up_axis, file_name };
                 insert_mesh_on!(&mut *tx, &mesh)?;
             }
             let row = sqlx::query_as(&sql)
@@ -233,6 +251,7 @@ impl Store {
                 .bind(job.camera)
                 .bind(job.config)
                 .bind(job.rescale_sketch)
+                .bind(job.name)
                 .fetch_one(&mut *tx)
                 .await?;
             for (position, (sketch, camera)) in job.other_views.iter().enumerate() {
@@ -258,21 +277,22 @@ impl Store {
         on_backend!(self, |db, d| sqlx::query_as(&sql).bind(id).fetch_optional(db).await)
     }
 
-    /// Jobs (with this status, if given) after the cursor `after`, at most `limit`.
+    /// A page of jobs (with this status, if given).
     pub async fn list_jobs(
         &self,
         status: Option<JobStatus>,
-        after: i64,
-        limit: i64,
+        spec: PageSpec,
     ) -> Result<Page<TrainingJobView>, sqlx::Error> {
+        let (seq, order) = spec.clauses();
         let sql = format!(
-            "SELECT seq, {JOB_COLUMNS} FROM jobs WHERE seq > $1 AND ($2 IS NULL OR status = $2) \
-             ORDER BY seq LIMIT $3"
+            "SELECT seq, {JOB_COLUMNS} FROM jobs WHERE {seq} AND ($3 IS NULL OR status = $3) \
+             {order}"
         );
         let rows: Vec<WithSeq<TrainingJobView>> = on_backend!(self, |db, d| {
-            sqlx::query_as(&sql).bind(after).bind(status).bind(limit + 1).fetch_all(db).await?
+            let query = sqlx::query_as(&sql).bind(spec.after()).bind(spec.limit + 1);
+            query.bind(status).fetch_all(db).await?
         });
-        Ok(page(rows, limit))
+        Ok(page(rows, spec.limit))
     }
 
     /// A job's starts, oldest first (None: no such job).
@@ -547,27 +567,29 @@ impl Store {
                 return Ok(false);
             }
             super::models::insert_model_on!(&mut *tx, model)?;
+            // The model takes the job's name (given when the job was posted).
+            sqlx::query(
+                "UPDATE models SET name = (SELECT name FROM jobs WHERE id = $1) WHERE id = $2",
+            )
+            .bind(&lease.job_id)
+            .bind(model.id)
+            .execute(&mut *tx)
+            .await?;
             close_attempt!(&mut *tx, d, lease, "succeeded")?;
             tx.commit().await?;
             Ok(true)
         })
     }
 
-    /// A `DELETE` of a job: a queued one is cancelled at once, an ended one (succeeded,
-    /// failed, cancelled) is deleted (its model stays), a running one is asked to stop
+    /// Cancels a job: a queued one at once, a running one is asked to stop
     /// (`cancel_requested`, which its replica reads at its next lease renewal, whichever
-    /// replica it is) — or cancelled at once when its lease expired (no replica holds it).
-    /// Returns the status the job had (None: no such job).
-    pub async fn cancel_or_delete_job(&self, id: &JobId) -> Result<Option<JobStatus>, sqlx::Error> {
+    /// replica it is) — or cancelled at once when its lease expired (no replica holds it);
+    /// an ended one is left as it is, so a repeated cancel changes nothing. Returns the
+    /// status the job had (None: no such job).
+    pub async fn cancel_job(&self, id: &JobId) -> Result<Option<JobStatus>, sqlx::Error> {
         on_backend!(self, |db, d| {
             let mut tx = db.begin_with(d.begin_write).await?;
-            let status: Option<JobStatus> = sqlx::query_scalar(&format!(
-                "SELECT status FROM jobs WHERE id = $1{}",
-                d.for_update
-            ))
-            .bind(id)
-            .fetch_optional(&mut *tx)
-            .await?;
+            let status = locked_status!(&mut *tx, d, id)?;
             let cancel_now = format!(
                 "UPDATE jobs SET status = 'cancelled', finished_at = {now}, updated_at = {now} \
                  WHERE id = $1",
@@ -591,13 +613,21 @@ impl Store {
                         sqlx::query(&close_expired_attempt(d)).bind(id).execute(&mut *tx).await?;
                     }
                 }
-                Some(s) if s.has_ended() => {
-                    sqlx::query("DELETE FROM jobs WHERE id = $1")
-                        .bind(id)
-                        .execute(&mut *tx)
-                        .await?;
-                }
                 _ => {}
+            }
+            tx.commit().await?;
+            Ok(status)
+        })
+    }
+
+    /// Deletes an ended job (succeeded, failed, cancelled; its model stays). Returns the
+    /// status the job had (None: no such job); a queued or running one is not deleted.
+    pub async fn delete_ended_job(&self, id: &JobId) -> Result<Option<JobStatus>, sqlx::Error> {
+        on_backend!(self, |db, d| {
+            let mut tx = db.begin_with(d.begin_write).await?;
+            let status = locked_status!(&mut *tx, d, id)?;
+            if status.is_some_and(JobStatus::has_ended) {
+                sqlx::query("DELETE FROM jobs WHERE id = $1").bind(id).execute(&mut *tx).await?;
             }
             tx.commit().await?;
             Ok(status)

@@ -1,11 +1,11 @@
 //! Meshes, content-addressed by the SHA-256 of their OBJ bytes.
 
-use super::{Store, WithSeq, on_backend, page};
+use super::{PageSpec, Store, WithSeq, on_backend, page};
 use crate::service::resources::{MeshId, MeshView, Page};
 
 /// Inserts a mesh unless it exists (`insert_mesh_on!` binds it).
 pub(super) const INSERT_MESH_SQL: &str = "INSERT INTO meshes (id, obj, bytes, vertices, faces, \
-                                          up_axis) VALUES ($1, $2, $3, $4, $5, $6) \
+                                          up_axis, file_name) VALUES ($1, $2, $3, $4, $5, $6, $7) \
                                           ON CONFLICT (id) DO NOTHING";
 
 /// A mesh to store with its counts.
@@ -16,6 +16,8 @@ pub(super) struct MeshRow<'a> {
     pub faces: usize,
     /// [`crate::io::mesh::UpAxis::name`].
     pub up_axis: &'a str,
+    /// The upload's file name, when it had one.
+    pub file_name: Option<&'a str>,
 }
 
 /// Binds a [`MeshRow`] to [`INSERT_MESH`] and runs it on `$executor`; true when it was new.
@@ -29,6 +31,7 @@ macro_rules! insert_mesh_on {
             .bind(mesh.vertices as i64)
             .bind(mesh.faces as i64)
             .bind(mesh.up_axis)
+            .bind(mesh.file_name)
             .execute($executor)
             .await
             .map(|done| done.rows_affected() == 1)
@@ -45,15 +48,15 @@ impl Store {
         vertices: usize,
         faces: usize,
         up_axis: &str,
+        file_name: Option<&str>,
     ) -> Result<bool, sqlx::Error> {
-        let mesh = MeshRow { id, obj, vertices, faces, up_axis };
+        let mesh = MeshRow { id, obj, vertices, faces, up_axis, file_name };
         on_backend!(self, |db, d| insert_mesh_on!(db, &mesh))
     }
 
     /// A mesh's metadata.
     pub async fn get_mesh(&self, id: &MeshId) -> Result<Option<MeshView>, sqlx::Error> {
-        const SQL: &str =
-            "SELECT id, bytes, vertices, faces, up_axis, created_at FROM meshes WHERE id = $1";
+        const SQL: &str = "SELECT id, bytes, vertices, faces, file_name, up_axis, created_at FROM meshes WHERE id = $1";
         on_backend!(self, |db, d| sqlx::query_as(SQL).bind(id).fetch_optional(db).await)
     }
 
@@ -63,14 +66,17 @@ impl Store {
         on_backend!(self, |db, d| sqlx::query_as(SQL).bind(id).fetch_optional(db).await)
     }
 
-    /// Meshes after the cursor `after` (a `seq`; 0: from the start), at most `limit`.
-    pub async fn list_meshes(&self, after: i64, limit: i64) -> Result<Page<MeshView>, sqlx::Error> {
-        const SQL: &str = "SELECT seq, id, bytes, vertices, faces, up_axis, created_at FROM meshes \
-                           WHERE seq > $1 ORDER BY seq LIMIT $2";
+    /// A page of meshes.
+    pub async fn list_meshes(&self, spec: PageSpec) -> Result<Page<MeshView>, sqlx::Error> {
+        let (seq, order) = spec.clauses();
+        let sql = format!(
+            "SELECT seq, id, bytes, vertices, faces, file_name, up_axis, created_at FROM meshes \
+             WHERE {seq} {order}"
+        );
         let rows: Vec<WithSeq<MeshView>> = on_backend!(self, |db, d| {
-            sqlx::query_as(SQL).bind(after).bind(limit + 1).fetch_all(db).await?
+            sqlx::query_as(&sql).bind(spec.after()).bind(spec.limit + 1).fetch_all(db).await?
         });
-        Ok(page(rows, limit))
+        Ok(page(rows, spec.limit))
     }
 
     /// Deletes a mesh unless an unfinished job needs it. `Ok(None)`: no such mesh;

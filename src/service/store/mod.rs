@@ -304,6 +304,35 @@ struct WithSeq<T> {
     row: T,
 }
 
+/// Which page of a list to read: the rows after the cursor (a `seq`) in the list's order, at
+/// most `limit` of them.
+#[derive(Debug, Clone, Copy)]
+pub struct PageSpec {
+    /// The last `seq` of the previous page; none for the first page.
+    pub cursor: Option<i64>,
+    /// Rows per page.
+    pub limit: i64,
+    /// Newest first (descending `seq`) rather than oldest first.
+    pub newest_first: bool,
+}
+
+impl PageSpec {
+    /// The condition on `seq` with the cursor as `$1`, and the `ORDER BY … LIMIT $2` after
+    /// the rest of the `WHERE` (`{where}` and `{order}` in a query).
+    fn clauses(&self) -> (&'static str, &'static str) {
+        if self.newest_first {
+            ("seq < $1", "ORDER BY seq DESC LIMIT $2")
+        } else {
+            ("seq > $1", "ORDER BY seq LIMIT $2")
+        }
+    }
+
+    /// The cursor to bind as `$1`: the first page starts past either end.
+    fn after(&self) -> i64 {
+        self.cursor.unwrap_or(if self.newest_first { i64::MAX } else { 0 })
+    }
+}
+
 /// A page from the rows after a `seq` (`limit + 1` were read, so a further one tells that
 /// there is a next page); its cursor is the last item's `seq`.
 fn page<T>(rows: Vec<WithSeq<T>>, limit: i64) -> Page<T> {

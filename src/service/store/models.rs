@@ -1,8 +1,8 @@
 //! Models: the `.hpm` bytes and, from their metadata, the queryable columns.
 
-use super::{Store, WithSeq, on_backend, page};
+use super::{PageSpec, Store, WithSeq, on_backend, page};
 use crate::api::ModelMetadata;
-use crate::service::resources::{ModelId, ModelView, Page};
+use crate::service::resources::{ModelId, ModelSummaryView, ModelView, Page};
 
 /// A model row: the `.hpm` bytes and, from their metadata, the queryable columns.
 pub struct NewModel<'a> {
@@ -61,9 +61,9 @@ macro_rules! insert_model_on {
 }
 pub(super) use insert_model_on;
 
-/// The columns of a [`ModelView`].
+/// The columns of a [`ModelSummaryView`] (a [`ModelView`] adds `config`).
 const MODEL_COLUMNS: &str = concat!(
-    "id, name, bytes, kind, mesh_id, up_axis, training_camera, camera_fit, warnings, config, ",
+    "id, name, bytes, kind, mesh_id, up_axis, training_camera, camera_fit, warnings, ",
     "metrics, job_id, ",
     "sketch IS NOT NULL AS has_sketch, created_at"
 );
@@ -76,22 +76,18 @@ impl Store {
 
     /// A model's metadata.
     pub async fn get_model(&self, id: &ModelId) -> Result<Option<ModelView>, sqlx::Error> {
-        let sql = format!("SELECT {MODEL_COLUMNS} FROM models WHERE id = $1");
+        let sql = format!("SELECT {MODEL_COLUMNS}, config FROM models WHERE id = $1");
         on_backend!(self, |db, d| sqlx::query_as(&sql).bind(id).fetch_optional(db).await)
     }
 
-    /// Models after the cursor `after`, at most `limit`.
-    pub async fn list_models(
-        &self,
-        after: i64,
-        limit: i64,
-    ) -> Result<Page<ModelView>, sqlx::Error> {
-        let sql =
-            format!("SELECT seq, {MODEL_COLUMNS} FROM models WHERE seq > $1 ORDER BY seq LIMIT $2");
-        let rows: Vec<WithSeq<ModelView>> = on_backend!(self, |db, d| {
-            sqlx::query_as(&sql).bind(after).bind(limit + 1).fetch_all(db).await?
+    /// A page of models.
+    pub async fn list_models(&self, spec: PageSpec) -> Result<Page<ModelSummaryView>, sqlx::Error> {
+        let (seq, order) = spec.clauses();
+        let sql = format!("SELECT seq, {MODEL_COLUMNS} FROM models WHERE {seq} {order}");
+        let rows: Vec<WithSeq<ModelSummaryView>> = on_backend!(self, |db, d| {
+            sqlx::query_as(&sql).bind(spec.after()).bind(spec.limit + 1).fetch_all(db).await?
         });
-        Ok(page(rows, limit))
+        Ok(page(rows, spec.limit))
     }
 
     /// Sets (or with None removes) a model's name; false when there is no such model.

@@ -261,6 +261,14 @@ pub fn post_job(server: &Server, inputs: &Inputs, mesh_id: Option<&str>, config:
     client().post(server.url("/v1/training-jobs")).multipart(form).send().unwrap()
 }
 
+/// Trains a small model on spot; returns its id and the job.
+pub fn trained_model(server: &Server) -> (String, Value) {
+    let job = json(post_job(server, &spot_inputs(), None, QUICK_CONFIG));
+    let job = wait_job(server, job["id"].as_str().unwrap(), Duration::from_secs(180), finished);
+    assert_eq!(job["status"], "succeeded", "{job}");
+    (job["model_id"].as_str().unwrap().to_string(), job)
+}
+
 pub fn json(response: Response) -> Value {
     let status = response.status();
     let text = response.text().unwrap();

@@ -10,10 +10,11 @@ use axum::http::{HeaderMap, StatusCode};
 use axum::response::{IntoResponse, Response};
 use headers::ETag;
 
+pub use self::request::TurntableFormat;
 use self::request::{RenderBody, RenderQuery, RenderSpec, TurntableQuery, Views};
 use super::blocking::blocking;
 use super::extract::{Id, Json, Query};
-use super::format::{Format, picture};
+use super::format::{Format, animation, check_animation_size, picture};
 use super::negotiation::{body_response, client_has, with_validator};
 use super::openapi::{
     BadRequest, Invalid, NotFound, NotModified, TooLarge, UnsupportedMediaType, body,
@@ -78,8 +79,9 @@ pub async fn render_post(
 }
 
 /// Several views of one model side by side: the azimuths `azimuth_from_deg` to
-/// `azimuth_to_deg` in steps of `azimuth_step_deg` (at most 73), each drawn as the single
-/// render draws it (training camera, SVG), in one request.
+/// `azimuth_to_deg` in steps of `azimuth_step_deg` (at most 361), each drawn as the single
+/// render draws it (training camera, SVG), in one request: JSON of the views' SVGs, or
+/// (`format=png`) an animated PNG of them.
 #[utoipa::path(get, path = "/models/{id}/turntable", operation_id = "renderTurntable",
     params(
         ("id" = String, Path, description = "The model's id (a UUID)."),
@@ -88,7 +90,9 @@ pub async fn render_post(
             description = "ETags of turntables the client has (weak ones match too), or `*`."),
     ),
     responses(
-        (status = 200, description = "The views, in azimuth order.", body = TurntableView,
+        (status = 200, description = "The views, in azimuth order: JSON, or an animated PNG \
+            (`format=png`).",
+            content((TurntableView = "application/json"), (Vec<u8> = "image/png")),
             headers(
                 ("ETag" = String, description = "Strong validator from the model id and the \
                     view parameters."),
@@ -148,15 +152,31 @@ async fn render(
             ServiceError::Invalid(format!("model `{id}` carries no mesh: pass mesh_id"))
         })?,
     };
+    if let Views::Turntable { azimuths, frame_ms: Some(_) } = &spec.views {
+        let image = spec.camera.as_ref().unwrap_or(&model.training_camera).image;
+        check_animation_size(image, spec.scale, azimuths.len())?;
+    }
     let response = if client_has(headers, &etag) {
         StatusCode::NOT_MODIFIED.into_response()
     } else {
         let (format, views, elevation_deg) = (spec.format, spec.views.clone(), spec.elevation_deg);
+        let spec_scale = spec.scale;
         let mesh = spec.mesh_id.clone();
         let drawn = draw(state, model, surface, spec, slot.clone(), cancel.clone()).await?;
         let (content_type, body) = match views {
             Views::One(_) => (format.content_type(), drawn.into_iter().next().unwrap_or_default()),
-            Views::Turntable(azimuths) => {
+            Views::Turntable { frame_ms: Some(frame_ms), .. } => {
+                let svgs: Vec<String> = drawn
+                    .into_iter()
+                    .map(|svg| String::from_utf8_lossy(&svg).into_owned())
+                    .collect();
+                let scale = spec_scale;
+                let apng =
+                    blocking("turntable animation", move || animation(&svgs, scale, frame_ms))
+                        .await??;
+                ("image/png", apng)
+            }
+            Views::Turntable { azimuths, frame_ms: None } => {
                 let views = azimuths
                     .into_iter()
                     .zip(drawn)

@@ -41,7 +41,8 @@ pub struct RenderQuery {
     /// svg, json or png.
     #[param(value_type = Option<Format>, default = "svg")]
     format: Option<String>,
-    /// With `format=png`: the picture's size relative to the camera's image.
+    /// With `format=png` (only; a 400 with svg or json): the picture's size relative to the
+    /// camera's image.
     #[param(minimum = 0.25, maximum = 4, default = 1)]
     scale: Option<f64>,
 }
@@ -73,7 +74,8 @@ pub struct RenderBody {
     /// svg, json or png.
     #[schema(value_type = Option<Format>, default = "svg")]
     format: Option<String>,
-    /// With `format=png`: the picture's size relative to the camera's image.
+    /// With `format=png` (only; a 400 with svg or json): the picture's size relative to the
+    /// camera's image.
     #[schema(minimum = 0.25, maximum = 4, default = 1)]
     scale: Option<f64>,
 }
@@ -83,15 +85,20 @@ pub struct RenderBody {
 pub(super) enum Views {
     /// One view, turned by this azimuth.
     One(f64),
-    /// A turntable: these azimuths, in order.
-    Turntable(Vec<f64>),
+    /// A turntable: these azimuths, in order, as JSON of their SVGs or as an animation.
+    Turntable {
+        /// The views' azimuths.
+        azimuths: Vec<f64>,
+        /// As an animated PNG, each frame shown this many milliseconds; `None`: JSON.
+        frame_ms: Option<u16>,
+    },
 }
 
 impl Views {
     pub(super) fn azimuths(&self) -> &[f64] {
         match self {
             Views::One(azimuth) => std::slice::from_ref(azimuth),
-            Views::Turntable(azimuths) => azimuths,
+            Views::Turntable { azimuths, .. } => azimuths,
         }
     }
 }
@@ -117,9 +124,9 @@ impl RenderSpec {
 
     /// `POST /render`'s request: its camera turned by the offsets.
     pub(super) fn of_body(b: RenderBody) -> Result<Self, ServiceError> {
-        let camera = b
-            .camera
-            .ok_or_else(|| ServiceError::Invalid("missing field `camera` (camera JSON)".into()))?;
+        let camera = b.camera.ok_or_else(|| {
+            ServiceError::BadRequest("missing field `camera` (camera JSON)".into())
+        })?;
         let q = RenderQuery {
             azimuth_deg: b.azimuth_deg,
             elevation_deg: b.elevation_deg,
@@ -136,6 +143,33 @@ impl RenderSpec {
     /// The turntable's request: the training camera turned by each of its azimuths.
     pub(super) fn of_turntable(q: TurntableQuery) -> Result<Self, ServiceError> {
         let azimuths = q.azimuths()?;
+        let animated = match q.format.as_deref().unwrap_or("json") {
+            "json" => false,
+            "png" => true,
+            other => {
+                return Err(ServiceError::BadRequest(format!(
+                    "format `{other}`: a turntable is json (every view's SVG) or png (an \
+                     animated PNG of the views)"
+                )));
+            }
+        };
+        let frame_ms = match (q.frame_ms, animated) {
+            (Some(ms), false) => {
+                return Err(ServiceError::BadRequest(format!(
+                    "frame_ms {ms}: goes with format=png (an animation)"
+                )));
+            }
+            (Some(ms), true) if !FRAME_MS.contains(&ms) => {
+                return Err(ServiceError::BadRequest(format!(
+                    "frame_ms {ms}: must be within {}–{} milliseconds",
+                    FRAME_MS.start(),
+                    FRAME_MS.end()
+                )));
+            }
+            (ms, true) => Some(ms.unwrap_or(DEFAULT_FRAME_MS)),
+            (None, false) => None,
+        };
+        let scale = parse_scale(if animated { Format::Png } else { Format::Json }, q.scale)?;
         let view = RenderQuery {
             azimuth_deg: None,
             elevation_deg: q.elevation_deg,
@@ -146,7 +180,7 @@ impl RenderSpec {
             format: None,
             scale: None,
         };
-        Ok(Self { views: Views::Turntable(azimuths), ..Self::new(view, None)? })
+        Ok(Self { views: Views::Turntable { azimuths, frame_ms }, scale, ..Self::new(view, None)? })
     }
 
     fn new(q: RenderQuery, camera: Option<serde_json::Value>) -> Result<Self, ServiceError> {
@@ -155,7 +189,7 @@ impl RenderSpec {
         let layers_text = q.layers.unwrap_or_else(|| "deviated".into());
         api::parse_layers(&layers_text)?;
         let format = Format::parse(q.format.as_deref())?;
-        let scale = parse_scale(q.scale)?;
+        let scale = parse_scale(format, q.scale)?;
         let mesh_id = q
             .mesh_id
             .map(|m| MeshId::parse(&m).ok_or_else(|| ServiceError::not_found::<MeshId>(m)))
@@ -198,8 +232,12 @@ impl RenderSpec {
     }
 }
 
-/// The most views a turntable draws (5° steps all around).
-pub const MAX_TURNTABLE_VIEWS: usize = 73;
+/// The most views a turntable draws (1° steps all around, both ends); an animated one is
+/// bounded by its pixels too (`MAX_ANIMATION_PIXELS`).
+pub const MAX_TURNTABLE_VIEWS: usize = 361;
+/// How long an animated turntable shows each frame, milliseconds: the range and default.
+const FRAME_MS: std::ops::RangeInclusive<u16> = 20..=2000;
+const DEFAULT_FRAME_MS: u16 = 100;
 
 /// `GET /v1/models/{id}/turntable`'s parameters: the azimuths, and the single render's view
 /// parameters.
@@ -214,7 +252,7 @@ pub struct TurntableQuery {
     /// `azimuth_from_deg`.
     #[param(minimum = -360, maximum = 360, default = 60)]
     azimuth_to_deg: Option<f64>,
-    /// Degrees between views; more than 0, and at most 73 views in all.
+    /// Degrees between views; more than 0, and at most 361 views in all.
     #[param(exclusive_minimum = 0, default = 15)]
     azimuth_step_deg: Option<f64>,
     /// Every view's tip about the horizontal axis across the line of sight, degrees.
@@ -232,6 +270,29 @@ pub struct TurntableQuery {
     /// As in the single render.
     #[param(default = "deviated")]
     layers: Option<String>,
+    /// `json` (every view's SVG, the default) or `png` (an animated PNG, APNG: the views as
+    /// frames, looping; every browser plays it in an `<img>`, other viewers show the first
+    /// frame).
+    #[param(value_type = Option<TurntableFormat>, default = "json")]
+    format: Option<String>,
+    /// With `format=png`: each frame's size relative to the camera's image (all frames
+    /// together at most 2^26 pixels).
+    #[param(minimum = 0.25, maximum = 4, default = 1)]
+    scale: Option<f64>,
+    /// With `format=png`: how long each frame is shown, milliseconds.
+    #[param(minimum = 20, maximum = 2000, default = 100)]
+    frame_ms: Option<u16>,
+}
+
+/// What a turntable is written as, for the OpenAPI document only.
+#[allow(dead_code)]
+#[derive(ToSchema)]
+#[schema(rename_all = "lowercase")]
+pub enum TurntableFormat {
+    /// `{"views": [{"azimuth_deg", "elevation_deg", "svg"}]}`.
+    Json,
+    /// An animated PNG.
+    Png,
 }
 
 impl TurntableQuery {

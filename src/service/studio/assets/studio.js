@@ -430,7 +430,7 @@ async function followJob(id) {
 
 async function cancelTraining() {
   if (!runningJob) return;
-  await guarded("train-error", () => request("DELETE", `/v1/training-jobs/${runningJob}`));
+  await guarded("train-error", () => request("POST", `/v1/training-jobs/${runningJob}/cancel`));
 }
 
 // ---- models -------------------------------------------------------------------------------
