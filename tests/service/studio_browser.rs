@@ -243,6 +243,63 @@ fn changed_share(a: &RgbaImage, b: &RgbaImage) -> f64 {
     changed as f64 / (a.width() * a.height()).max(1) as f64
 }
 
+/// The camera in use, as the page exports it (its JSON text box).
+async fn exported_camera(client: &Client) -> TestResult<Value> {
+    let text = js(client, "return document.getElementById('camera-json').value;").await?;
+    Ok(serde_json::from_str(text.as_str().unwrap_or(""))?)
+}
+
+fn vector(v: &Value) -> [f64; 3] {
+    let k = |i: usize| v[i].as_f64().unwrap_or(f64::NAN);
+    [k(0), k(1), k(2)]
+}
+
+/// A look-at camera's roll about its line of sight, degrees, from the level orientation of an
+/// object standing on `+y` (its up upright in the picture): computed here, not by the page.
+fn roll_about_y(camera: &Value) -> f64 {
+    use glam::DVec3;
+    let view = &camera["view"];
+    let (eye, target, up) = (vector(&view["eye"]), vector(&view["target"]), vector(&view["up"]));
+    let forward = (DVec3::from(target) - DVec3::from(eye)).normalize();
+    let right = forward.cross(DVec3::Y).normalize();
+    let level = right.cross(forward);
+    let up = DVec3::from(up);
+    let shown = (up - forward * up.dot(forward)).normalize();
+    level.cross(shown).dot(forward).atan2(shown.dot(level)).to_degrees()
+}
+
+/// Clicks `button`, waits for the overlay of the camera it makes, and returns that camera.
+async fn camera_after_click(client: &Client, button: &str) -> TestResult<Value> {
+    let before = src(client, "contours-image").await?;
+    id(client, button).await?.click().await?;
+    new_src(client, "contours-image", &before).await?;
+    exported_camera(client).await
+}
+
+/// Types `text` into the camera JSON box.
+async fn type_camera_json(client: &Client, text: &str) -> TestResult {
+    client
+        .execute("document.getElementById('camera-json').value = arguments[0];", vec![json!(text)])
+        .await?;
+    Ok(())
+}
+
+/// The largest difference between two cameras' numbers (eye, target, up, field of view).
+fn camera_gap(a: &Value, b: &Value) -> f64 {
+    let mut gap = 0.0f64;
+    for key in ["eye", "target", "up"] {
+        let (p, q) = (vector(&a["view"][key]), vector(&b["view"][key]));
+        gap = gap.max((0..3).map(|i| (p[i] - q[i]).abs()).fold(0.0, f64::max));
+    }
+    let fov = |c: &Value| c["projection"]["fov_y_deg"].as_f64().unwrap_or(f64::NAN);
+    gap.max((fov(a) - fov(b)).abs())
+}
+
+/// The text of element `id`.
+async fn text(client: &Client, element: &str) -> TestResult<String> {
+    Ok(id(client, element).await?.text().await?)
+}
+
 /// Presses `key` `times` times in element `el` (a slider).
 async fn press(el: &Element, key: fantoccini::key::Key, times: usize) -> TestResult {
     let text: String = std::iter::repeat_n(char::from(key), times).collect();
@@ -321,6 +378,19 @@ async fn a_person_trains_turns_compares_and_downloads_in_the_studio() -> TestRes
     assert!((w / h - 1024.0 / 768.0).abs() < 0.02, "the stage has the sketch's aspect: {w}×{h}");
     let framed = crop(&screenshot(c, "01-example.png").await?, &canvas).await?;
     let (framed_px, _) = overlay_misalignment_px(&framed);
+    // Never aligned: Train says it fits the camera first, rather than sending the framing.
+    let note = text(c, "train-camera-note").await?;
+    assert!(note.contains("never aligned"), "Train's note before any fit: {note}");
+    let button = text(c, "train").await?;
+    assert!(button.contains("fitting the camera first"), "Train's label: {button}");
+    // The page's own camera-fit answer, kept to check what the page says of it.
+    js(
+        c,
+        "const f = window.fetch; window.fetch = async (...a) => { const r = await f(...a); \
+         if (String(a[0]).includes('/v1/camera-fits')) r.clone().json().then(j => { window.fitAnswer = j; }); \
+         return r; };",
+    )
+    .await?;
 
     // 2. Fit: the contours land on the sketch's lines — half their pixels within 5 px of one
     // (the synthetic artist's own lines stray by ~8 px from exact perspective at this
@@ -331,11 +401,31 @@ async fn a_person_trains_turns_compares_and_downloads_in_the_studio() -> TestRes
     new_src(c, "contours-image", &before_fit).await?;
     // The fit's numbers stay on the page (issue 25): its confidence in words and how well the
     // sketch determines the field of view.
-    let summary = id(c, "fit-summary").await?.text().await?;
-    assert!(
-        summary.contains("confidence") && summary.contains("fits as well from"),
-        "the fit's summary: {summary}"
+    let summary = text(c, "fit-summary").await?;
+    assert!(summary.contains("fits as well from"), "the fit's summary: {summary}");
+    // Its verdict in words, with the residual and the confidence the API answered.
+    until(c, "window.fitAnswer", 10).await?;
+    let answer = js(c, "return window.fitAnswer;").await?;
+    let (residual, confidence) = (
+        answer["residual"].as_f64().unwrap_or(f64::NAN),
+        answer["confidence"].as_f64().unwrap_or(f64::NAN),
     );
+    let verdict = text(c, "fit-verdict").await?;
+    let words = if confidence >= 0.7 { "Fit: good." } else { "Fit: doubtful" };
+    assert!(verdict.starts_with(words), "confidence {confidence}: {verdict}");
+    assert!(
+        verdict.contains(&format!("Confidence {confidence:.2}"))
+            && verdict.contains(&format!("residual {:.2}% of the diagonal", residual * 100.0))
+            && verdict.contains(" px: the contours lie "),
+        "the fit's residual and confidence ({residual}, {confidence}): {verdict}"
+    );
+    let note = text(c, "train-camera-note").await?;
+    assert!(
+        note.starts_with("Trains in the fit's best camera"),
+        "Train's note after the fit: {note}"
+    );
+    assert_eq!(text(c, "train").await?, "Train");
+    let fitted_camera = exported_camera(c).await?;
     let fitted = crop(&screenshot(c, "02-fitted.png").await?, &canvas).await?;
     let (fitted_px, orange) = overlay_misalignment_px(&fitted);
     assert!(orange > 500, "the overlay draws the contours ({orange} orange pixels)");
@@ -343,6 +433,16 @@ async fn a_person_trains_turns_compares_and_downloads_in_the_studio() -> TestRes
         fitted_px <= 5.0 && 3.0 * fitted_px < framed_px,
         "after fitting the contours lie on the sketch: {fitted_px:.2} px from its lines (framed: {framed_px:.2})"
     );
+
+    // The roll slider turns the picture by 20° (a gesture of its own), so that an orbit that
+    // rolled the camera would show below.
+    let before_roll = src(c, "contours-image").await?;
+    js(c, "const r = document.getElementById('roll'); r.value = '20'; r.dispatchEvent(new Event('input'));").await?;
+    new_src(c, "contours-image", &before_roll).await?;
+    tokio::time::sleep(Duration::from_millis(700)).await;
+    let rolled_camera = exported_camera(c).await?;
+    let roll_set = roll_about_y(&rolled_camera);
+    assert!((roll_set - 20.0).abs() < 1e-6, "the roll slider rolls: {roll_set}°");
 
     // Dragging orbits the camera: the overlay moves off the sketch, live.
     let before_drag = src(c, "contours-image").await?;
@@ -370,12 +470,69 @@ async fn a_person_trains_turns_compares_and_downloads_in_the_studio() -> TestRes
         dragged_px > 2.0 * fitted_px + 1.0,
         "the drag moved the contours: {dragged_px:.2} px (fitted {fitted_px:.2})"
     );
-    // Back to the fitted camera for training.
-    let before_back = src(c, "contours-image").await?;
-    c.find(Locator::Css("#fit-alternatives button")).await?.click().await?;
-    new_src(c, "contours-image", &before_back).await?;
+    // A pure orbit leaves the roll alone (the camera as exported, the roll computed here).
+    let dragged_camera = exported_camera(c).await?;
+    assert!(camera_gap(&rolled_camera, &dragged_camera) > 0.05, "the drag moved the camera");
+    let roll_dragged = roll_about_y(&dragged_camera);
+    assert!(
+        (roll_set - roll_dragged).abs() < 0.01,
+        "an orbit keeps the roll: {roll_set:.4}° before, {roll_dragged:.4}° after"
+    );
+    let shown = text(c, "roll-value").await?;
+    assert_eq!(shown, "20.0°", "the slider still shows the roll");
+    let note = text(c, "train-camera-note").await?;
+    assert!(note.contains("adjusted by hand"), "{note}");
 
-    // 3. Train (quick), watching the progress the server pushes.
+    // Undo: the drag was one gesture, one step back is the rolled camera, two the fitted one.
+    let undone = camera_after_click(c, "camera-undo").await?;
+    assert!(camera_gap(&undone, &rolled_camera) < 1e-9, "undo: {undone} vs {rolled_camera}");
+    let undone = camera_after_click(c, "camera-undo").await?;
+    assert!(camera_gap(&undone, &fitted_camera) < 1e-9, "undo: {undone} vs {fitted_camera}");
+    let roll_fitted = roll_about_y(&fitted_camera);
+    // Keys orbit and zoom; Reset comes back to the fit.
+    let before_keys = src(c, "contours-image").await?;
+    press(&canvas, fantoccini::key::Key::Left, 3).await?;
+    canvas.send_keys("++").await?;
+    new_src(c, "contours-image", &before_keys).await?;
+    tokio::time::sleep(Duration::from_millis(700)).await;
+    let keyed = exported_camera(c).await?;
+    assert!(camera_gap(&keyed, &fitted_camera) > 0.01, "the keys moved the camera");
+    assert!((roll_about_y(&keyed) - roll_fitted).abs() < 0.01, "nor do the keys roll it");
+    let keyed_json = js(c, "return document.getElementById('camera-json').value;").await?;
+    let keyed_json = keyed_json.as_str().unwrap_or("").to_string();
+    let reset = camera_after_click(c, "camera-reset").await?;
+    assert!(camera_gap(&reset, &fitted_camera) < 1e-9, "reset: the fitted camera");
+    // Export → import: the exported JSON, given back, is the camera in use again.
+    js(c, "document.getElementById('camera-json-box').open = true;").await?;
+    type_camera_json(c, &keyed_json).await?;
+    let imported = camera_after_click(c, "camera-apply").await?;
+    assert!(camera_gap(&imported, &keyed) < 1e-9, "import: {imported} vs {keyed}");
+    let state = text(c, "camera-state").await?;
+    assert!(state.contains("imported"), "the camera in use says where it came from: {state}");
+    screenshot(c, "03b-camera-json.png").await?;
+    // A camera the API refuses is named, and the camera in use stays.
+    type_camera_json(c, &keyed_json.replace("\"perspective\"", "\"fisheye\"")).await?;
+    id(c, "camera-apply").await?.click().await?;
+    until(c, "document.getElementById('camera-error').textContent.includes('projection')", 10)
+        .await?;
+    assert!(
+        camera_gap(&exported_camera(c).await?, &keyed) < 1e-9,
+        "a refused import changes nothing"
+    );
+    js(c, "document.getElementById('camera-json-box').open = false;").await?;
+    // Back to the fitted camera for training.
+    let back = camera_after_click(c, "camera-reset").await?;
+    assert!(camera_gap(&back, &fitted_camera) < 1e-9, "reset again");
+
+    // 3. Train (300 iterations, then augmentation rounds that are skipped: their rotated views
+    // agree within the whole diagonal), watching the progress the server pushes.
+    js(
+        c,
+        "const s = document.getElementById('train-config'); s.value = 'custom'; \
+         s.dispatchEvent(new Event('change')); document.getElementById('train-config-json').value = \
+         JSON.stringify({ initial: { iterations: 300 }, augmentation: { enabled: true, skip_below_norm: 1 } });",
+    )
+    .await?;
     id(c, "model-name").await?.send_keys("browser test").await?;
     id(c, "train").await?.click().await?;
     let started = Instant::now();
@@ -425,12 +582,59 @@ async fn a_person_trains_turns_compares_and_downloads_in_the_studio() -> TestRes
     if !shot_mid {
         screenshot(c, "04-training.png").await?;
     }
+    // The y axis's labels stand apart (a wide range labels every few decades).
+    let labels =
+        js(c, "return JSON.parse(document.getElementById('loss-chart').dataset.yLabels || '[]');")
+            .await?;
+    let ys: Vec<f64> =
+        labels.as_array().into_iter().flatten().filter_map(|l| l["y"].as_f64()).collect();
+    assert!(ys.len() >= 2, "the loss axis is labelled: {labels}");
+    assert!(
+        ys.windows(2).all(|w| (w[1] - w[0]).abs() >= 14.0),
+        "y labels at least one line of 11 px text apart: {labels}"
+    );
+    // The model's verdict next to the result: its alignment ratio (as the API has it), with
+    // its meaning; the skipped rounds say so.
+    until(c, "!document.getElementById('training-result').hidden", 20).await?;
+    let model = tokio::task::block_in_place(|| get_json(&server, "/v1/models"))["items"][0].clone();
+    let ratio = model["metrics"]["training_view"]["alignment_ratio"]
+        .as_f64()
+        .ok_or("no alignment ratio")?;
+    let result = text(c, "result-verdict").await?;
+    assert!(
+        result.contains(&format!("Alignment ratio {ratio:.3}"))
+            && result.contains("than plain perspective"),
+        "the result's alignment ratio {ratio}: {result}"
+    );
+    let rounds = model["metrics"]["augmentation"].as_array().cloned().unwrap_or_default();
+    assert!(
+        !rounds.is_empty() && rounds.iter().all(|r| r["trained"] == json!(false)),
+        "{rounds:?}"
+    );
+    let stages = text(c, "training-stages").await?;
+    for round in &rounds {
+        let line = format!(
+            "{}: skipped: its rotated views already agree",
+            round["stage"].as_str().unwrap_or("?")
+        );
+        assert!(stages.contains(&line), "the stages say `{line}`: {stages}");
+    }
+    js(c, "document.getElementById('training-result').scrollIntoView({ block: 'end' });").await?;
+    screenshot(c, "04b-trained.png").await?;
 
     // 4. Explore the model: it has its name; the slider redraws the drawing.
     id(c, "open-model").await?.click().await?;
     until(c, "!document.getElementById('explore').hidden", 20).await?;
     new_src(c, "explore-image", "").await?;
     assert_eq!(id(c, "explore-title").await?.text().await?, "browser test");
+    // The alignment ratio in the list and in the detail.
+    let listed = c.find(Locator::Css(".model .alignment")).await?.text().await?;
+    assert!(listed.contains(&format!("alignment ratio {ratio:.3}")), "the list: {listed}");
+    let detail = text(c, "model-quality").await?;
+    assert!(
+        detail.contains(&format!("Alignment ratio {ratio:.3}: the model draws")),
+        "the detail: {detail}"
+    );
     let image = id(c, "explore-image").await?;
     let straight = crop(&screenshot(c, "05-model.png").await?, &image).await?;
     let before = src(c, "explore-image").await?;
@@ -445,6 +649,42 @@ async fn a_person_trains_turns_compares_and_downloads_in_the_studio() -> TestRes
         "turning by 35° redraws the drawing ({:.3} of its pixels changed)",
         share
     );
+
+    // The turntable plays: frames of a whole turn cycle in the picture until paused.
+    id(c, "turntable-play").await?.click().await?;
+    until(c, "document.getElementById('turntable-status').textContent.startsWith('azimuth')", 60)
+        .await?;
+    let mut frames = std::collections::BTreeSet::new();
+    let mut shots = Vec::new();
+    let watching = Instant::now();
+    while watching.elapsed() < Duration::from_millis(1600) {
+        frames.insert(src(c, "explore-image").await?);
+        if shots.len() < 2
+            && watching.elapsed() > Duration::from_millis(500 * (shots.len() as u64 + 1))
+        {
+            shots.push(crop(&screenshot(c, "06b-turntable.png").await?, &image).await?);
+        }
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    assert!(frames.len() >= 5, "the turntable's frames cycle: {} seen", frames.len());
+    assert!(
+        shots.len() == 2 && changed_share(&shots[0], &shots[1]) > 0.01,
+        "and the picture turns"
+    );
+    let status = text(c, "turntable-status").await?;
+    assert!(status.contains("of 24"), "a whole turn every 15°: {status}");
+    id(c, "turntable-play").await?.click().await?;
+    until(
+        c,
+        "document.getElementById('turntable-play').getAttribute('aria-pressed') === 'false'",
+        5,
+    )
+    .await?;
+    // Paused, the slider's view comes back and stays.
+    tokio::time::sleep(Duration::from_millis(1500)).await;
+    let paused = src(c, "explore-image").await?;
+    tokio::time::sleep(Duration::from_millis(600)).await;
+    assert_eq!(paused, src(c, "explore-image").await?, "paused, the picture stays");
 
     // 5. Compare with a second model: one slider drives both sides.
     let second = tokio::task::block_in_place(|| {
@@ -484,6 +724,51 @@ async fn a_person_trains_turns_compares_and_downloads_in_the_studio() -> TestRes
     let shot = screenshot(c, "08-compare-turned.png").await?;
     assert!(changed_share(&a0, &crop(&shot, &a).await?) > 0.01, "the slider turned the left model");
     assert!(changed_share(&b0, &crop(&shot, &b).await?) > 0.01, "and the right one");
+    // Layers: the analytic drawing (orange) joins both sides.
+    let (sa, sb) = (src(c, "compare-image-a").await?, src(c, "compare-image-b").await?);
+    js(
+        c,
+        "const k = document.querySelector('input[name=compare-layer][value=analytic]'); k.checked = true; \
+         k.dispatchEvent(new Event('change'));",
+    )
+    .await?;
+    new_src(c, "compare-image-a", &sa).await?;
+    new_src(c, "compare-image-b", &sb).await?;
+    tokio::time::sleep(Duration::from_millis(500)).await;
+    let shot = screenshot(c, "08b-compare-layers.png").await?;
+    for side in [&a, &b] {
+        let orange = crop(&shot, side).await?.pixels().filter(|p| is_orange(p)).count();
+        assert!(orange > 200, "the analytic layer is drawn on each side: {orange} orange pixels");
+    }
+    // Overlay: the two models over each other, left blue, right red.
+    js(
+        c,
+        "const s = document.getElementById('compare-mode'); s.value = 'overlay'; \
+         s.dispatchEvent(new Event('change'));",
+    )
+    .await?;
+    until(c, "!document.getElementById('compare-overlay').hidden", 10).await?;
+    new_src(c, "compare-overlay-b", "").await?;
+    tokio::time::sleep(Duration::from_millis(500)).await;
+    let overlay = id(c, "compare-overlay").await?;
+    let shot = crop(&screenshot(c, "07b-overlay.png").await?, &overlay).await?;
+    let count = |f: fn(&Rgba<u8>) -> bool| shot.pixels().filter(|p| f(p)).count();
+    let blue = count(|p| {
+        let [r, g, b, _] = p.0.map(i32::from);
+        b > 150 && b - r > 80 && b - g > 30
+    });
+    let red = count(|p| {
+        let [r, g, b, _] = p.0.map(i32::from);
+        r > 150 && r - g > 90 && r - b > 90 && g < 90
+    });
+    assert!(
+        blue > 200 && red > 200,
+        "both models drawn over each other: {blue} blue, {red} red pixels"
+    );
+    assert!(
+        id(c, "compare-pair").await?.prop("hidden").await?.as_deref() == Some("true"),
+        "the overlay replaces the pair"
+    );
 
     // 6. Download the view as PNG: a real picture of the drawing.
     c.goto(&server.url("/#models")).await?;
@@ -606,6 +891,39 @@ async fn the_studio_fits_a_narrow_window_and_works_behind_a_token() -> TestResul
     assert_eq!(stored["up_axis"], json!("+z"), "{stored}");
     let mesh_error = id(c, "mesh-error").await?.text().await?;
     assert!(mesh_error.is_empty(), "{mesh_error}");
+
+    // The wrong mesh: the example's sketch (of the README's scene) fitted to spot. The fit
+    // says the drawing does not match, and the server's warning stands next to it.
+    c.goto(&server.url("/#new")).await?;
+    let sketch =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("src/service/studio/assets/example/sketch.svg");
+    id(c, "sketch-file").await?.send_keys(&sketch.display().to_string()).await?;
+    until(c, "!document.getElementById('step-camera').disabled", 30).await?;
+    let status = text(c, "inputs-status").await?;
+    assert!(status.contains("spot.obj") && status.contains("standing on +z"), "{status}");
+    id(c, "fit-camera").await?.click().await?;
+    until(c, "!document.getElementById('fit-verdict').hidden", 90).await?;
+    let verdict = text(c, "fit-verdict").await?;
+    assert!(verdict.starts_with("Fit: the drawing does not match this mesh."), "{verdict}");
+    assert!(verdict.contains("the contours miss the strokes"), "{verdict}");
+    let warning = js(
+        c,
+        "const w = document.querySelector('#fit-warnings li[data-code=low_fit_confidence]'); \
+         return w ? w.textContent : null;",
+    )
+    .await?;
+    assert!(
+        warning.as_str().is_some_and(|w| w.contains("does not match this mesh")),
+        "the low-confidence warning next to the fit: {warning}"
+    );
+    let verdict_box = id(c, "fit-verdict").await?.rectangle().await?;
+    let warnings_box = id(c, "fit-warnings").await?.rectangle().await?;
+    assert!(
+        warnings_box.1 >= verdict_box.1 && warnings_box.1 - verdict_box.1 < 200.0,
+        "the warnings stand under the verdict: {verdict_box:?}, {warnings_box:?}"
+    );
+    js(c, "document.getElementById('fit-verdict').scrollIntoView({ block: 'start' });").await?;
+    screenshot(c, "10-mismatch.png").await?;
 
     // A default-schedule job, cancelled from the page while it runs.
     c.goto(&server.url("/#new")).await?;

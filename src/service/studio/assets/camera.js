@@ -40,15 +40,16 @@ export function lookAt(camera, distance = 3) {
 
 /**
  * Orbits the eye about the target: `dAzimuth` about the object's up axis `objectUp` (a
- * turntable; the camera's `up` when not given), `dElevation` about the right axis.
+ * turntable; the camera's `up` when not given), `dElevation` about the horizontal axis
+ * across the line of sight. Both turn the whole camera rigidly about an axis square to the
+ * object's up, so an orbit never changes the roll (`rollAbout`).
  */
 export function orbit(camera, dAzimuthRad, dElevationRad, objectUp = null) {
   const { eye, target, up } = camera.view;
-  let offset = sub(eye, target);
   const upUnit = unit(objectUp || up);
-  offset = rotate(offset, upUnit, dAzimuthRad);
+  let offset = rotate(sub(eye, target), upUnit, dAzimuthRad);
   let newUp = rotate(up, upUnit, dAzimuthRad);
-  const right = unit(cross(scale(offset, -1), newUp));
+  const right = horizontal(scale(offset, -1), newUp, upUnit);
   const turned = rotate(offset, right, dElevationRad);
   // Stop short of looking straight along `up`, where the view would flip.
   if (Math.abs(dot(unit(turned), upUnit)) < 0.995) {
@@ -56,6 +57,26 @@ export function orbit(camera, dAzimuthRad, dElevationRad, objectUp = null) {
     newUp = rotate(newUp, right, dElevationRad);
   }
   return { ...camera, view: { eye: add(target, offset), target, up: newUp } };
+}
+
+/** The horizontal axis across the line of sight `forward` (the camera's right when level);
+ * looking straight along the object's up, the camera's own right. */
+function horizontal(forward, cameraUp, objectUp) {
+  const level = cross(unit(forward), objectUp);
+  return norm(level) > 1e-6 ? unit(level) : unit(cross(unit(forward), cameraUp));
+}
+
+/**
+ * The roll of `camera` about its line of sight, degrees: the angle from the level
+ * orientation (the object's up axis `objectUp` upright in the picture) to the camera's up as
+ * the picture shows it, with the sign of `roll` (0 for a camera made by `framing`).
+ */
+export function rollAbout(camera, objectUp) {
+  const forward = unit(sub(camera.view.target, camera.view.eye));
+  const right = horizontal(forward, camera.view.up, unit(objectUp));
+  const level = cross(right, forward);
+  const shown = unit(sub(camera.view.up, scale(forward, dot(camera.view.up, forward))));
+  return (Math.atan2(dot(cross(level, shown), forward), dot(shown, level)) * 180) / Math.PI;
 }
 
 /** Moves the eye towards (factor < 1) or away from the target. */

@@ -85,18 +85,40 @@ function showSection() {
 
 // ---- 1 · inputs ---------------------------------------------------------------------------
 
-const draft = { mesh: null, sketch: null, camera: null, fitCamera: null };
+// The camera in use (`camera`), the one Reset returns to (`fitCamera`: the fit, or the first
+// framing) and where each came from (`origin`: {kind: framing | fit | import, label}).
+const draft = {
+  mesh: null, sketch: null, camera: null, fitCamera: null,
+  origin: null, fitOrigin: null, adjusted: false, fit: null,
+};
 
-/** Uploads an OBJ standing on `up` (`+y`, `+z`, …; the server keeps a mesh's first one). */
-async function uploadMesh(blob, name, up = "+y") {
+async function postMesh(blob, name, up) {
   const form = new FormData();
   form.append("mesh", blob, name);
   form.append("up", up);
-  const view = await json("POST", "/v1/meshes", { body: form });
+  return json("POST", "/v1/meshes", { body: form });
+}
+
+/**
+ * Uploads an OBJ standing on `up` (`+y`, `+z`, …). The server keeps a mesh's first up axis
+ * (the same bytes with another one are a 409), so standing a stored file on another axis
+ * stores a copy: the same OBJ with a comment line naming the axis, another mesh id.
+ */
+async function uploadMesh(blob, name, up = "+y") {
+  let view;
+  let copy = false;
+  try {
+    view = await postMesh(blob, name, up);
+  } catch (e) {
+    if (!(e instanceof ApiError) || e.status !== 409) throw e;
+    const marked = new Blob([blob, `\n# stood on ${up} by the human-perspective studio\n`], { type: "text/plain" });
+    view = await postMesh(marked, name, up);
+    copy = true;
+  }
   const bounds = cam.objBounds(await blob.text());
   if (!bounds) throw new Error(`${name}: no vertices found`);
   const upAxis = view.up_axis || up;
-  return { id: view.id, name, faces: view.faces, bounds, radius: cam.radiusOf(bounds), up: upAxis };
+  return { id: view.id, name, faces: view.faces, bounds, radius: cam.radiusOf(bounds), up: upAxis, copy };
 }
 
 /** The training mesh's up vector (the turntable's axis), +y without a mesh. */
@@ -148,7 +170,10 @@ async function readSketch(blob, name) {
 function inputsChanged() {
   const { mesh, sketch } = draft;
   const parts = [];
-  if (mesh) parts.push(`mesh ${mesh.name} (${mesh.faces} faces)`);
+  if (mesh) {
+    const copy = mesh.copy ? ", a copy: the file was stored before on another up axis" : "";
+    parts.push(`mesh ${mesh.name} (${mesh.faces} faces, standing on ${mesh.up}${copy})`);
+  }
   if (sketch) parts.push(`sketch ${sketch.name} (${sketch.size.width}×${sketch.size.height} px)`);
   $("inputs-status").textContent = parts.length ? `Loaded: ${parts.join(", ")}.` : "";
   if (sketch) {
@@ -163,7 +188,16 @@ function inputsChanged() {
   $("step-train").disabled = !ready;
   if (ready) {
     const image = { width: sketch.size.width, height: sketch.size.height };
-    setCamera(draft.camera ? { ...draft.camera, image } : cam.framing(mesh.bounds, image, 40, meshUp()), { reference: true });
+    if (draft.camera) {
+      setCamera({ ...draft.camera, image }, { record: false });
+    } else {
+      cameraHistory.length = 0;
+      draft.fit = null;
+      showFitSummary(null);
+      setCamera(cam.framing(mesh.bounds, image, 40, meshUp()), {
+        reference: true, record: false, origin: { kind: "framing", label: "the first framing" },
+      });
+    }
   }
 }
 
@@ -223,19 +257,99 @@ function drawOverlay(drawing) {
   setImage($("contours-image"), url);
 }
 
-function setCamera(camera, { reference = false } = {}) {
+// The cameras before the last changes, newest last (Undo). Changes closer together than
+// GESTURE_MS are one gesture (a drag, a slider's slide, a burst of wheel steps): one entry.
+const cameraHistory = [];
+const HISTORY_LENGTH = 30;
+const GESTURE_MS = 600;
+let lastCameraChange = 0;
+
+/**
+ * Makes `camera` the one in use and draws its contours. `record`: `"gesture"` (a change by
+ * hand, coalesced), `"step"` (a fit, an import, a reset: always its own entry) or false;
+ * `origin` says where a camera that is not a hand change came from; `reference` makes it
+ * the camera Reset returns to.
+ */
+function setCamera(camera, { reference = false, record = "gesture", origin = null } = {}) {
   const looked = cam.withDepthRange(cam.lookAt(camera, draft.mesh ? 2 * draft.mesh.radius : 3), draft.mesh ? draft.mesh.radius : 1);
+  const now = performance.now();
+  if (record && draft.camera && (record === "step" || now - lastCameraChange > GESTURE_MS)) {
+    cameraHistory.push({ camera: draft.camera, origin: draft.origin, adjusted: draft.adjusted });
+    if (cameraHistory.length > HISTORY_LENGTH) cameraHistory.shift();
+  }
+  if (record) lastCameraChange = record === "step" ? 0 : now;
   draft.camera = looked;
-  if (reference) draft.fitCamera = looked;
-  const fov = looked.projection && looked.projection.fov_y_deg;
+  if (origin) {
+    draft.origin = origin;
+    draft.adjusted = false;
+  } else if (record === "gesture") {
+    draft.adjusted = true;
+  }
+  if (reference) {
+    draft.fitCamera = looked;
+    draft.fitOrigin = draft.origin;
+  }
+  showCamera();
+  contoursRequests.set(looked);
+}
+
+/** The camera in use on the page: sliders, the line saying what it is, its JSON, Train's note. */
+function showCamera() {
+  const camera = draft.camera;
+  const fov = camera.projection && camera.projection.fov_y_deg;
   if (fov) {
     $("fov").value = String(fov);
     $("fov-value").textContent = `${Number(fov).toFixed(1)}°`;
   }
-  const rollNow = draft.fitCamera ? cam.rollDeg(looked, draft.fitCamera) : 0;
+  const rollNow = cam.rollAbout(camera, meshUp());
   $("roll").value = String(rollNow);
   $("roll-value").textContent = `${rollNow.toFixed(1)}°`;
-  contoursRequests.set(looked);
+  const origin = draft.origin ? draft.origin.label : "a camera";
+  $("camera-state").textContent = `In use: ${origin}${draft.adjusted ? ", adjusted by hand" : ""}` +
+    `${fov ? ` · field of view ${Number(fov).toFixed(1)}°` : ""} · roll ${rollNow.toFixed(1)}°.`;
+  if (document.activeElement !== $("camera-json")) $("camera-json").value = JSON.stringify(camera, null, 2);
+  $("camera-undo").disabled = !cameraHistory.length;
+  $("camera-reset").disabled = !draft.fitCamera || JSON.stringify(camera) === JSON.stringify(draft.fitCamera);
+  showTrainNote();
+}
+
+function undoCamera() {
+  const last = cameraHistory.pop();
+  if (!last) return;
+  setCamera(last.camera, { record: false });
+  draft.origin = last.origin;
+  draft.adjusted = last.adjusted;
+  showCamera();
+}
+
+function resetCamera() {
+  if (!draft.fitCamera) return;
+  setCamera(draft.fitCamera, { record: "step", origin: draft.fitOrigin });
+}
+
+/** Camera JSON from the text box or a file, checked by the server (its 422 names the field),
+ * becomes the camera in use. */
+async function importCamera(text, source) {
+  await guarded("camera-error", async () => {
+    let camera;
+    try {
+      camera = JSON.parse(text);
+    } catch (e) {
+      throw new Error(`${source}: not JSON (${e.message})`);
+    }
+    const { width, height } = draft.sketch.size;
+    const image = camera && camera.image;
+    if (image && (image.width !== width || image.height !== height)) {
+      throw new Error(`${source}: its image is ${image.width}×${image.height} px, the sketch's ${width}×${height}`);
+    }
+    await json("POST", "/v1/contours", { body: { mesh_id: draft.mesh.id, camera, format: "json" } });
+    setCamera(camera, { record: "step", origin: { kind: "import", label: `the camera imported from ${source}` } });
+  });
+}
+
+function exportCamera() {
+  const blob = new Blob([JSON.stringify(draft.camera, null, 2)], { type: "application/json" });
+  download(URL.createObjectURL(blob), "camera.json");
 }
 
 async function fitCamera() {
@@ -248,6 +362,7 @@ async function fitCamera() {
     form.append("sketch", draft.sketch.blob, draft.sketch.name);
     if ($("fit-keep-fov").checked) form.append("fov_y_deg", $("fov").value);
     const fit = await json("POST", "/v1/camera-fits", { body: form });
+    draft.fit = fit;
     const choices = [{ camera: fit.camera, residual: fit.residual, label: "Best fit" }].concat(
       (fit.alternatives || []).map((a, i) => ({ camera: a.camera, residual: a.residual, label: `Alternative ${i + 1}` })),
     );
@@ -261,31 +376,61 @@ async function fitCamera() {
         b.addEventListener("click", () => {
           for (const other of group.children) other.setAttribute("aria-pressed", "false");
           b.setAttribute("aria-pressed", "true");
-          setCamera(c.camera, { reference: true });
+          const origin = { kind: "fit", label: `the fit's ${c.label.toLowerCase()}` };
+          setCamera(c.camera, { reference: true, record: "step", origin });
         });
         return b;
       }),
     );
-    setCamera(fit.camera, { reference: true });
+    setCamera(fit.camera, { reference: true, record: "step", origin: { kind: "fit", label: "the fit's best camera" } });
     showFitSummary(fit);
   });
   button.disabled = false;
   button.textContent = "Fit automatically";
 }
 
-/** What a person should make of a confidence (the CLI says the same words). */
-function confidenceWords(confidence) {
-  if (confidence >= 0.7) return "good";
-  if (confidence >= 0.4) return "doubtful";
-  return "poor: the drawing may not match this mesh";
+// What a fit's numbers mean. The server warns (`low_fit_confidence`) below a confidence of
+// LOW_CONFIDENCE (`FitParams::low_confidence`); a residual of half its truncation (2% of
+// the diagonal, `FitParams::truncation_norm` 0.04) is no fit at all, so one past half of
+// that means the lines do not lie on the strokes.
+const LOW_CONFIDENCE = 0.5;
+const GOOD_CONFIDENCE = 0.7;
+const FAR_RESIDUAL = 0.01;
+
+/** A fit's verdict: `good`, `doubtful` or `mismatch`, and its words. */
+function fitVerdict(fit) {
+  if (fit.confidence >= GOOD_CONFIDENCE) return { kind: "good", words: "good" };
+  if (fit.confidence >= LOW_CONFIDENCE) return { kind: "doubtful", words: "doubtful" };
+  if (fit.residual >= FAR_RESIDUAL) return { kind: "mismatch", words: "the drawing does not match this mesh" };
+  return { kind: "doubtful", words: "doubtful: another view fits nearly as well" };
 }
 
-/** The fit's numbers where the decision is made: residual, confidence in words, the field of
- * view's interval, and the warnings (kept until the next fit, not overwritten by captions). */
+/** The residual in pixels of the sketch and in words. */
+function residualWords(residual) {
+  const { width, height } = draft.sketch.size;
+  const px = residual * Math.hypot(width, height);
+  const how = residual < 0.005 ? "the contours lie on the strokes"
+    : residual < FAR_RESIDUAL ? "the contours lie near the strokes" : "the contours miss the strokes";
+  return `residual ${(residual * 100).toFixed(2)}% of the diagonal (about ${px.toFixed(1)} px: ${how})`;
+}
+
+/** The fit's numbers where the decision is made: its verdict, residual, confidence, the
+ * field of view's interval, and the warnings (kept until the next fit, not overwritten by
+ * captions). */
 function showFitSummary(fit) {
+  const verdict = $("fit-verdict");
+  verdict.hidden = !fit;
+  if (!fit) {
+    $("fit-summary").textContent = "";
+    $("fit-warnings").replaceChildren();
+    $("fit-alternatives").replaceChildren();
+    return;
+  }
+  const v = fitVerdict(fit);
+  verdict.className = `verdict ${v.kind}`;
+  verdict.textContent = `Fit: ${v.words}. Confidence ${fit.confidence.toFixed(2)}, ${residualWords(fit.residual)}.`;
   const fov = fit.camera.projection && fit.camera.projection.fov_y_deg;
-  let text = `Fitted in ${fit.seconds.toFixed(1)} s: residual ${(fit.residual * 100).toFixed(2)}% of the diagonal, ` +
-    `confidence ${fit.confidence.toFixed(2)} (${confidenceWords(fit.confidence)}).`;
+  let text = `Fitted in ${fit.seconds.toFixed(1)} s.`;
   if (fov) {
     text += ` Field of view ${Number(fov).toFixed(1)}°`;
     if (fit.fov_interval_deg) {
@@ -296,14 +441,17 @@ function showFitSummary(fit) {
     }
   }
   $("fit-summary").textContent = text;
-  $("fit-warnings").replaceChildren(
-    ...(fit.warnings || []).map((w) => {
-      const li = document.createElement("li");
-      li.dataset.code = w.code;
-      li.textContent = w.message;
-      return li;
-    }),
-  );
+  $("fit-warnings").replaceChildren(...warningItems(fit.warnings));
+}
+
+/** Warnings (`{code, message}`) as list items. */
+function warningItems(warnings) {
+  return (warnings || []).map((w) => {
+    const li = document.createElement("li");
+    li.dataset.code = w.code;
+    li.textContent = w.message;
+    return li;
+  });
 }
 
 function wireCameraControls() {
@@ -350,26 +498,83 @@ function wireCameraControls() {
   });
   $("fov").addEventListener("input", () => setCamera(cam.withFov(draft.camera, Number($("fov").value))));
   $("roll").addEventListener("input", () => {
-    const now = cam.rollDeg(draft.camera, draft.fitCamera);
+    const now = cam.rollAbout(draft.camera, meshUp());
     setCamera(cam.roll(draft.camera, ((Number($("roll").value) - now) * Math.PI) / 180));
   });
   $("show-contours").addEventListener("change", () => contoursRequests.set(draft.camera));
+  $("camera-undo").addEventListener("click", undoCamera);
+  $("camera-reset").addEventListener("click", resetCamera);
+  $("camera-apply").addEventListener("click", () => importCamera($("camera-json").value, "the text box"));
+  $("camera-download").addEventListener("click", exportCamera);
+  $("camera-file").addEventListener("change", async () => {
+    const file = $("camera-file").files[0];
+    if (file) await importCamera(await file.text(), file.name);
+    $("camera-file").value = "";
+  });
 }
 
 // ---- 3 · training -------------------------------------------------------------------------
 
 let chart;
 let runningJob = null;
+const SKIPPED = "skipped: its rotated views already agree with the model";
+
+/** Whether the camera in use was never aligned with the sketch: the first framing, untouched. */
+function neverAligned() {
+  return draft.origin && draft.origin.kind === "framing" && !draft.adjusted;
+}
+
+/** Train's note: which camera the training uses, and that a never aligned one is fitted first. */
+function showTrainNote() {
+  const note = $("train-camera-note");
+  const fitFirst = neverAligned();
+  $("train").textContent = fitFirst ? "Train (fitting the camera first)" : "Train";
+  const verdict = draft.origin && draft.origin.kind === "fit" && draft.fit ? fitVerdict(draft.fit) : null;
+  const unsure = verdict && verdict.kind !== "good";
+  note.classList.toggle("caution", Boolean(fitFirst || unsure || (draft.origin && draft.origin.kind === "framing")));
+  if (fitFirst) {
+    note.textContent = "The camera was never aligned with the sketch: the server fits it first (stage " +
+      "fitting_camera), as Fit automatically does. Fit it above to see and check it before training.";
+  } else if (draft.origin && draft.origin.kind === "framing") {
+    note.textContent = "Trains in the camera set by hand; it was never fitted (Fit automatically to compare).";
+  } else if (draft.origin) {
+    const fit = verdict ? ` (fit: ${verdict.words})` : "";
+    const check = unsure ? " Check the mesh, the sketch and the camera before training." : "";
+    note.textContent = `Trains in ${draft.origin.label}${fit}${draft.adjusted ? ", adjusted by hand" : ""}.${check}`;
+  } else {
+    note.textContent = "";
+  }
+}
+
+function trainingConfig() {
+  const kind = $("train-config").value;
+  if (kind === "quick") return QUICK_CONFIG;
+  if (kind === "custom") {
+    try {
+      return JSON.parse($("train-config-json").value || "{}");
+    } catch (e) {
+      throw new Error(`the configuration is not JSON (${e.message})`);
+    }
+  }
+  return null;
+}
 
 async function train() {
   $("train").disabled = true;
+  const fitFirst = neverAligned();
   const started = await guarded("train-error", async () => {
     const form = new FormData();
     form.append("mesh_id", draft.mesh.id);
     form.append("sketch", draft.sketch.blob, draft.sketch.name);
-    form.append("camera", new Blob([JSON.stringify(draft.camera)], { type: "application/json" }), "camera.json");
-    if ($("train-config").value === "quick") {
-      form.append("config", new Blob([JSON.stringify(QUICK_CONFIG)], { type: "application/json" }), "config.json");
+    if (fitFirst) {
+      form.append("camera", "auto");
+      form.append("image", `${draft.sketch.size.width}x${draft.sketch.size.height}`);
+    } else {
+      form.append("camera", new Blob([JSON.stringify(draft.camera)], { type: "application/json" }), "camera.json");
+    }
+    const config = trainingConfig();
+    if (config) {
+      form.append("config", new Blob([JSON.stringify(config)], { type: "application/json" }), "config.json");
     }
     return json("POST", "/v1/training-jobs", { body: form });
   });
@@ -379,8 +584,10 @@ async function train() {
   }
   runningJob = started.id;
   $("training").hidden = false;
+  $("training-result").hidden = true;
   $("cancel-training").hidden = false;
   chart.clear();
+  $("training-stages").replaceChildren();
   $("training-progress").value = 0;
   $("training-stage").textContent = "Queued…";
   const end = await guarded("train-error", () => followJob(started.id));
@@ -399,10 +606,24 @@ async function train() {
     open.addEventListener("click", () => {
       pendingModel = end.model_id;
     });
+    await guarded("train-error", async () => showTrainingResult(await json("GET", `/v1/models/${end.model_id}`)));
     $("training-stage").append(open);
   } else {
     $("training-stage").textContent = `Training ${end.status}${end.error ? `: ${end.error}` : ""}.`;
   }
+}
+
+/** The stage list under the chart: one line a stage, `text` its latest state. */
+function stageLine(stage, text) {
+  const list = $("training-stages");
+  let item = [...list.children].find((li) => li.dataset.stage === stage);
+  if (!item) {
+    item = document.createElement("li");
+    item.dataset.stage = stage;
+    list.append(item);
+  }
+  item.textContent = `${stage}: ${text}`;
+  item.classList.toggle("skipped", text.startsWith("skipped"));
 }
 
 /** Follows the job's events (Server-Sent Events) to its end; resolves to the ended job. */
@@ -413,10 +634,19 @@ async function followJob(id) {
     const event = JSON.parse(data);
     if (name === "progress") {
       $("training-progress").value = event.progress || 0;
+      // A stage reported with 0 iterations was skipped (an augmentation round whose rotated
+      // views already agree with the model), as the CLI says.
+      const skipped = Boolean(event.stage && event.stage.startsWith("augmentation.") && event.iterations === 0);
       const iter = event.iterations ? ` · iteration ${event.iteration} of ${event.iterations}` : "";
-      const loss = event.loss != null ? ` · loss ${Number(event.loss).toPrecision(3)}` : "";
-      $("training-stage").textContent = `${event.status}${event.stage ? ` · ${event.stage}` : ""}${iter}${loss}`;
-      chart.push(event.progress || 0, event.loss_terms);
+      const loss = event.loss != null && !skipped ? ` · loss ${Number(event.loss).toPrecision(3)}` : "";
+      const what = skipped ? `: ${SKIPPED}` : iter;
+      $("training-stage").textContent = `${event.status}${event.stage ? ` · ${event.stage}` : ""}${what}${loss}`;
+      if (event.stage && event.stage !== "done") {
+        const done = event.iterations ? `${event.iteration} of ${event.iterations} iterations` : "…";
+        stageLine(event.stage, skipped ? SKIPPED : done);
+      }
+      if (!skipped) chart.push(event.progress || 0, event.loss_terms, event.stage);
+      else chart.mark(event.progress || 0, `${event.stage.replace("augmentation.", "")} skipped`);
     } else if (name === "end") {
       ended = event;
       $("training-progress").value = event.status === "succeeded" ? 1 : $("training-progress").value;
@@ -431,6 +661,21 @@ async function followJob(id) {
 async function cancelTraining() {
   if (!runningJob) return;
   await guarded("train-error", () => request("DELETE", `/v1/training-jobs/${runningJob}`));
+}
+
+/** The trained model's verdict next to the training: alignment ratio, warnings, and which
+ * augmentation rounds ran (the model's record is the whole truth; the events are sampled). */
+function showTrainingResult(model) {
+  const metrics = metricsOf(model);
+  for (const item of $("training-stages").children) {
+    const ran = item.textContent.match(/: \d+ of (\d+) iterations$/);
+    if (ran) item.textContent = `${item.dataset.stage}: ${ran[1]} iterations, done`;
+  }
+  for (const round of metrics.augmentation || []) {
+    stageLine(round.stage, round.trained ? `trained (${round.views} rotated views)` : SKIPPED);
+  }
+  $("training-result").hidden = false;
+  showModelQuality(model, $("result-verdict"), $("result-warnings"));
 }
 
 // ---- models -------------------------------------------------------------------------------
@@ -452,6 +697,42 @@ function labelOf(model) {
   return model.name || `model ${model.id.slice(0, 8)}`;
 }
 
+/** The model's alignment ratio: chamfer(its drawing, sketch) / chamfer(plain perspective,
+ * sketch) in its training view (SPEC §9); null when unknown. */
+function alignmentOf(model) {
+  const ratio = (metricsOf(model).training_view || {}).alignment_ratio;
+  return Number.isFinite(ratio) ? ratio : null;
+}
+
+/** What an alignment ratio means, in one line. */
+function alignmentWords(ratio) {
+  if (ratio < 1) {
+    const closer = Math.round((1 - ratio) * 100);
+    return `the model draws ${closer}% closer to the sketch than plain perspective`;
+  }
+  return "the model draws no closer to the sketch than plain perspective: do not trust it";
+}
+
+function parsedWarnings(model) {
+  try {
+    const w = typeof model.warnings === "string" ? JSON.parse(model.warnings) : model.warnings;
+    return Array.isArray(w) ? w : [];
+  } catch {
+    return [];
+  }
+}
+
+/** A model's alignment ratio with its meaning, and its warnings, into `verdict` and `list`. */
+function showModelQuality(model, verdict, list) {
+  const ratio = alignmentOf(model);
+  const warnings = parsedWarnings(model);
+  const kind = ratio == null ? "" : ratio >= 1 ? "mismatch" : warnings.length ? "doubtful" : "good";
+  verdict.className = `verdict ${kind}`;
+  verdict.textContent = ratio == null ? "No alignment ratio recorded for this model."
+    : `Alignment ratio ${ratio.toFixed(3)}: ${alignmentWords(ratio)} (below 1 is better).`;
+  list.replaceChildren(...warningItems(warnings));
+}
+
 async function loadModels(more = false) {
   await guarded("models-error", async () => {
     const page = await json("GET", `/v1/models?limit=20${more && cursor ? `&cursor=${encodeURIComponent(cursor)}` : ""}`);
@@ -470,11 +751,16 @@ async function loadModels(more = false) {
         img.alt = "";
         img.width = 120;
         const text = document.createElement("span");
-        const ratio = metricsOf(m).alignment_ratio;
+        const ratio = alignmentOf(m);
         const strong = document.createElement("strong");
         strong.textContent = labelOf(m);
-        text.append(strong, document.createElement("br"),
-          `${new Date(m.created_at).toLocaleString()}${ratio != null ? ` · alignment ${Number(ratio).toFixed(3)}` : ""}`);
+        const quality = document.createElement("span");
+        quality.className = `alignment ${ratio != null && ratio < 1 ? "" : "mismatch"}`;
+        const gain = ratio < 1 ? `${Math.round((1 - ratio) * 100)}% closer than perspective` : "no gain";
+        quality.textContent = ratio != null ? `alignment ratio ${ratio.toFixed(3)} (${gain})` : "no alignment ratio";
+        const warned = parsedWarnings(m).length;
+        text.append(strong, document.createElement("br"), new Date(m.created_at).toLocaleString(),
+          document.createElement("br"), quality, warned ? ` · ${warned} warning${warned > 1 ? "s" : ""}` : "");
         button.append(img, text);
         button.addEventListener("click", () => selectModel(m));
         li.append(button);
@@ -518,6 +804,7 @@ const exploreRequests = new Latest(async (query) => {
 });
 
 function redrawExplore() {
+  stopTurntable();
   $("azimuth-value").textContent = `${$("azimuth").value}°`;
   $("elevation-value").textContent = `${$("elevation").value}°`;
   if (selected) exploreRequests.set(exploreParams());
@@ -529,8 +816,11 @@ function selectModel(model) {
   $("explore").hidden = false;
   $("explore-title").textContent = labelOf(model);
   $("model-label").value = model.name || "";
-  const m = metricsOf(model);
-  const parts = Object.entries(m).filter(([, v]) => typeof v === "number").map(([k, v]) => `${k} ${Number(v).toPrecision(3)}`);
+  stopTurntable();
+  showModelQuality(model, $("model-quality"), $("model-warnings"));
+  const m = metricsOf(model).training_view || {};
+  const parts = Object.entries(m).filter(([k, v]) => typeof v === "number" && k !== "alignment_ratio")
+    .map(([k, v]) => `${k.replaceAll("_", " ")} ${Number(v).toPrecision(3)}`);
   $("model-metrics").textContent = parts.join(" · ");
   for (const b of document.querySelectorAll(".model")) b.setAttribute("aria-pressed", b.dataset.modelId === model.id ? "true" : "false");
   redrawExplore();
@@ -552,10 +842,72 @@ async function otherMesh() {
   const file = $("other-mesh").files[0];
   if (!file) return;
   await guarded("explore-error", async () => {
-    const mesh = await uploadMesh(file, file.name, $("mesh-up").value);
+    const mesh = await uploadMesh(file, file.name, $("other-mesh-up").value);
     explore.meshId = mesh.id;
     redrawExplore();
   });
+}
+
+// The turntable: the API's views of a whole turn (every 15°) at the sliders' elevation,
+// cycled in the picture until paused or a control moves.
+const turntable = { timer: null, frames: [], index: 0, generation: 0 };
+const TURNTABLE_FRAME_MS = 160;
+
+function stopTurntable() {
+  turntable.generation++;
+  if (turntable.timer) clearInterval(turntable.timer);
+  turntable.timer = null;
+  for (const f of turntable.frames) URL.revokeObjectURL(f.url);
+  turntable.frames = [];
+  $("turntable-play").textContent = "Play turntable";
+  $("turntable-play").setAttribute("aria-pressed", "false");
+  $("turntable-status").textContent = "";
+}
+
+async function playTurntable() {
+  if (turntable.timer || !selected) {
+    stopTurntable();
+    if (selected) exploreRequests.set(exploreParams());
+    return;
+  }
+  const generation = ++turntable.generation;
+  $("turntable-play").textContent = "Pause";
+  $("turntable-play").setAttribute("aria-pressed", "true");
+  $("turntable-status").textContent = "Drawing the turn…";
+  await guarded("explore-error", async () => {
+    const layers = [...document.querySelectorAll("input[name=layer]:checked")].map((c) => c.value)
+      .filter((l) => l !== "sketch"); // the sketch exists in the training view only
+    const q = new URLSearchParams({
+      azimuth_from_deg: "-180", azimuth_to_deg: "165", azimuth_step_deg: "15",
+      elevation_deg: $("elevation").value, layers: (layers.length ? layers : ["deviated"]).join(","),
+    });
+    if (explore.meshId) {
+      q.set("mesh_id", explore.meshId);
+      const turn = Number($("turn").value) || 0;
+      if (turn) q.set("turn_deg", String(turn));
+    }
+    const started = performance.now();
+    const table = await json("GET", `/v1/models/${selected.id}/turntable?${q}`);
+    if (generation !== turntable.generation) return;
+    turntable.frames = table.views.map((v) => ({
+      azimuth: v.azimuth_deg,
+      url: URL.createObjectURL(new Blob([v.svg], { type: "image/svg+xml" })),
+    }));
+    turntable.index = turntable.frames.findIndex((f) => f.azimuth >= Number($("azimuth").value));
+    if (turntable.index < 0) turntable.index = 0;
+    const seconds = ((performance.now() - started) / 1000).toFixed(1);
+    const show = () => {
+      const frame = turntable.frames[turntable.index];
+      $("explore-image").src = frame.url;
+      $("explore-caption").textContent = `turntable: azimuth ${frame.azimuth}°, elevation ${$("elevation").value}°`;
+      $("turntable-status").textContent = `azimuth ${frame.azimuth}° · frame ${turntable.index + 1} of ` +
+        `${turntable.frames.length} (drawn in ${seconds} s)`;
+      turntable.index = (turntable.index + 1) % turntable.frames.length;
+    };
+    show();
+    turntable.timer = setInterval(show, TURNTABLE_FRAME_MS);
+  });
+  if (generation === turntable.generation && !turntable.timer) stopTurntable();
 }
 
 async function downloadAs(kind) {
@@ -595,18 +947,48 @@ async function loadCompare() {
   });
 }
 
-const compareRequests = new Latest(async ({ a, b, query }) => {
+const OVERLAY_COLOURS = { a: "#1f6feb", b: "#d1242f" };
+
+/** A render's SVG recoloured for the overlay: the model's own lines in `colour`; without
+ * the white ground when `transparent` (the upper picture). */
+function recoloured(svgText, colour, transparent) {
+  const doc = new DOMParser().parseFromString(svgText, "image/svg+xml");
+  const deviated = doc.getElementById("deviated");
+  if (deviated) deviated.setAttribute("stroke", colour);
+  if (transparent) for (const rect of doc.querySelectorAll("svg > rect")) rect.remove();
+  const text = new XMLSerializer().serializeToString(doc);
+  return URL.createObjectURL(new Blob([text], { type: "image/svg+xml" }));
+}
+
+const compareRequests = new Latest(async ({ a, b, query, mode }) => {
   await guarded("compare-error", async () => {
+    const names = {};
+    for (const [side, id] of [["a", a], ["b", b]]) {
+      const select = $(`compare-${side}`);
+      names[side] = select.options[select.selectedIndex]?.textContent || id;
+    }
+    $("compare-overlay").hidden = mode !== "overlay";
+    $("compare-pair").hidden = mode === "overlay";
+    if (mode === "overlay") {
+      // The right model over the left one; the analytic and sketch layers are the left's.
+      const bQuery = query.replace(/layers=[^&]*/, "layers=deviated");
+      const [ta, tb] = await Promise.all([
+        request("GET", `/v1/models/${a}/render?${query}`).then((r) => r.text()),
+        request("GET", `/v1/models/${b}/render?${bQuery}`).then((r) => r.text()),
+      ]);
+      setImage($("compare-overlay-a"), recoloured(ta, OVERLAY_COLOURS.a, false));
+      setImage($("compare-overlay-b"), recoloured(tb, OVERLAY_COLOURS.b, true));
+      $("compare-overlay-caption").textContent = `Blue: ${names.a}. Red: ${names.b}, drawn over it.`;
+      return;
+    }
     const [ua, ub] = await Promise.all([
       objectUrl("GET", `/v1/models/${a}/render?${query}`),
       objectUrl("GET", `/v1/models/${b}/render?${query}`),
     ]);
     setImage($("compare-image-a"), ua);
     setImage($("compare-image-b"), ub);
-    for (const [side, id] of [["a", a], ["b", b]]) {
-      const select = $(`compare-${side}`);
-      $(`compare-caption-${side}`).textContent = select.options[select.selectedIndex]?.textContent || id;
-    }
+    $("compare-caption-a").textContent = names.a;
+    $("compare-caption-b").textContent = names.b;
   });
 });
 
@@ -614,7 +996,10 @@ function redrawCompare() {
   $("compare-azimuth-value").textContent = `${$("compare-azimuth").value}°`;
   $("compare-elevation-value").textContent = `${$("compare-elevation").value}°`;
   const [a, b] = [$("compare-a").value, $("compare-b").value];
-  if (a && b) compareRequests.set({ a, b, query: viewQuery($("compare-azimuth").value, $("compare-elevation").value) });
+  const layers = [...document.querySelectorAll("input[name=compare-layer]:checked")].map((c) => c.value);
+  const extra = { layers: (layers.length ? layers : ["deviated"]).join(",") };
+  const query = viewQuery($("compare-azimuth").value, $("compare-elevation").value, extra);
+  if (a && b) compareRequests.set({ a, b, query, mode: $("compare-mode").value });
 }
 
 // ---- start --------------------------------------------------------------------------------
@@ -659,6 +1044,8 @@ function wire() {
   for (const id of ["azimuth", "elevation"]) $(id).addEventListener("input", redrawExplore);
   for (const c of document.querySelectorAll("input[name=layer]")) c.addEventListener("change", redrawExplore);
   $("turn").addEventListener("change", redrawExplore);
+  // The other mesh's up axis: the same choices as the training mesh's.
+  $("other-mesh-up").replaceChildren(...[...$("mesh-up").options].map((o) => o.cloneNode(true)));
   $("other-mesh").addEventListener("change", otherMesh);
   $("training-mesh").addEventListener("click", () => {
     explore.meshId = null;
@@ -671,6 +1058,12 @@ function wire() {
   $("download-hpm").addEventListener("click", () => downloadAs("hpm"));
   for (const id of ["compare-a", "compare-b"]) $(id).addEventListener("change", redrawCompare);
   for (const id of ["compare-azimuth", "compare-elevation"]) $(id).addEventListener("input", redrawCompare);
+  $("compare-mode").addEventListener("change", redrawCompare);
+  for (const c of document.querySelectorAll("input[name=compare-layer]")) c.addEventListener("change", redrawCompare);
+  $("turntable-play").addEventListener("click", playTurntable);
+  $("train-config").addEventListener("change", () => {
+    $("train-config-json").hidden = $("train-config").value !== "custom";
+  });
   showSection();
   document.body.dataset.ready = "true";
 }
