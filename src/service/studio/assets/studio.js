@@ -126,6 +126,27 @@ function meshUp() {
   return cam.upVector((draft.mesh && draft.mesh.up) || "+y");
 }
 
+/**
+ * Refuses a PNG or JPEG that is cut short (an interrupted download or copy): a browser shows
+ * the part that arrived, but the server cannot decode it, so it is refused now rather than
+ * when training starts. A PNG ends with its IEND chunk, a JPEG with the EOI marker.
+ */
+async function checkComplete(blob, name) {
+  const head = new Uint8Array(await blob.slice(0, 8).arrayBuffer());
+  const tail = new Uint8Array(await blob.slice(Math.max(0, blob.size - 12)).arrayBuffer());
+  const isPng = head.length === 8 && head[0] === 0x89 && head[1] === 0x50 && head[2] === 0x4e && head[3] === 0x47;
+  const isJpeg = head.length >= 3 && head[0] === 0xff && head[1] === 0xd8 && head[2] === 0xff;
+  const text = String.fromCharCode(...tail);
+  if (isPng && !text.includes("IEND")) {
+    throw new Error(`${name}: the PNG is cut short (no IEND chunk at its end): the file is incomplete`);
+  }
+  // Some writers pad after the marker; it is within the last bytes.
+  const jpegEnds = [...tail.keys()].some((i) => tail[i] === 0xff && tail[i + 1] === 0xd9);
+  if (isJpeg && !jpegEnds) {
+    throw new Error(`${name}: the JPEG is cut short (no end-of-image marker): the file is incomplete`);
+  }
+}
+
 /** The sketch's image size and a picture of it (JSON strokes are drawn as SVG here). */
 async function readSketch(blob, name) {
   const lower = name.toLowerCase();
@@ -144,6 +165,7 @@ async function readSketch(blob, name) {
     const url = linesUrl(image, lines, { colour: "black", widthPx: 1 });
     return { blob, name, url, size: { width: image.width, height: image.height } };
   }
+  await checkComplete(blob, name);
   const url = URL.createObjectURL(blob);
   const img = new Image();
   img.src = url;
@@ -576,28 +598,44 @@ async function train() {
     if (config) {
       form.append("config", new Blob([JSON.stringify(config)], { type: "application/json" }), "config.json");
     }
+    // Named when it is posted: the job keeps the name through a reload, and its model takes it.
+    const name = $("model-name").value.trim();
+    if (name) form.append("name", name);
     return json("POST", "/v1/training-jobs", { body: form });
   });
-  if (!started) {
-    $("train").disabled = false;
-    return;
-  }
-  runningJob = started.id;
+  $("train").disabled = false;
+  if (started) await watchJob(started);
+}
+
+/** A job's name as lists show it. */
+function jobLabel(job) {
+  return job.name || `job ${job.id.slice(0, 8)}`;
+}
+
+/** Follows `job` in the training panel (progress, loss chart, stages) to its end, and shows
+ * its model's verdict; any job, also one started before the page was loaded. */
+async function watchJob(job) {
+  // One job at a time: the panel follows it to its end (or its cancel).
+  if (runningJob) return;
+  runningJob = job.id;
+  $("train").disabled = true;
   $("training").hidden = false;
+  $("training").dataset.jobId = job.id;
+  $("training-title").textContent = `Following ${jobLabel(job)}.`;
   $("training-result").hidden = true;
   $("cancel-training").hidden = false;
   chart.clear();
   $("training-stages").replaceChildren();
-  $("training-progress").value = 0;
-  $("training-stage").textContent = "Queued…";
-  const end = await guarded("train-error", () => followJob(started.id));
+  $("training-progress").value = job.progress || 0;
+  $("training-stage").textContent = job.status === "queued" ? "Queued…" : `${job.status}…`;
+  loadJobs();
+  const end = await guarded("jobs-error", () => followJob(job.id));
   $("cancel-training").hidden = true;
   $("train").disabled = false;
   runningJob = null;
+  loadJobs();
   if (!end) return;
   if (end.status === "succeeded" && end.model_id) {
-    const name = $("model-name").value.trim();
-    if (name) await guarded("train-error", () => json("PATCH", `/v1/models/${end.model_id}`, { body: { name } }));
     $("training-stage").textContent = `Done in ${end.training_seconds.toFixed(1)} s: model ${end.model_id.slice(0, 8)}… `;
     const open = document.createElement("a");
     open.href = `#models`;
@@ -606,7 +644,7 @@ async function train() {
     open.addEventListener("click", () => {
       pendingModel = end.model_id;
     });
-    await guarded("train-error", async () => showTrainingResult(await json("GET", `/v1/models/${end.model_id}`)));
+    await guarded("jobs-error", async () => showTrainingResult(await json("GET", `/v1/models/${end.model_id}`)));
     $("training-stage").append(open);
   } else {
     $("training-stage").textContent = `Training ${end.status}${end.error ? `: ${end.error}` : ""}.`;
@@ -658,9 +696,61 @@ async function followJob(id) {
   return ended;
 }
 
+async function cancelJob(id) {
+  await guarded("jobs-error", () => request("POST", `/v1/training-jobs/${id}/cancel`));
+  loadJobs();
+}
+
 async function cancelTraining() {
-  if (!runningJob) return;
-  await guarded("train-error", () => request("POST", `/v1/training-jobs/${runningJob}/cancel`));
+  if (runningJob) await cancelJob(runningJob);
+}
+
+/** A button in a list row. */
+function rowButton(text, onClick) {
+  const button = document.createElement("button");
+  button.type = "button";
+  button.textContent = text;
+  button.addEventListener("click", onClick);
+  return button;
+}
+
+/** The latest jobs, newest first, each with what can be done to it: follow and cancel one
+ * that has not ended (after a reload too), delete one that has. The newest unfinished job
+ * is followed when nothing is. */
+async function loadJobs() {
+  const page = await guarded("jobs-error", () => json("GET", "/v1/training-jobs?order=desc&limit=8"));
+  if (!page) return;
+  const list = $("job-list");
+  list.replaceChildren(...page.items.map((job) => {
+    const li = document.createElement("li");
+    li.dataset.jobId = job.id;
+    li.dataset.status = job.status;
+    const label = document.createElement("strong");
+    label.textContent = jobLabel(job);
+    const running = job.status === "queued" || job.status === "running";
+    const state = running ? `${job.status}, ${Math.round((job.progress || 0) * 100)}%`
+      : `${job.status}${job.error ? `: ${job.error}` : ""}`;
+    li.append(label, ` · ${state} · ${new Date(job.created_at).toLocaleString()} `);
+    if (running) {
+      if (!runningJob) li.append(rowButton("Follow", () => watchJob(job)));
+      li.append(rowButton("Cancel", () => cancelJob(job.id)));
+    } else {
+      if (job.model_id) {
+        li.append(rowButton("Explore", () => {
+          pendingModel = job.model_id;
+          location.hash = "#models";
+        }));
+      }
+      li.append(rowButton("Delete", async () => {
+        await guarded("jobs-error", () => request("DELETE", `/v1/training-jobs/${job.id}`));
+        loadJobs();
+      }));
+    }
+    return li;
+  }));
+  if (!page.items.length) list.textContent = "No training jobs yet.";
+  const unfinished = page.items.find((j) => j.status === "queued" || j.status === "running");
+  if (unfinished && !runningJob) watchJob(unfinished);
 }
 
 /** The trained model's verdict next to the training: alignment ratio, warnings, and which
@@ -735,7 +825,8 @@ function showModelQuality(model, verdict, list) {
 
 async function loadModels(more = false) {
   await guarded("models-error", async () => {
-    const page = await json("GET", `/v1/models?limit=20${more && cursor ? `&cursor=${encodeURIComponent(cursor)}` : ""}`);
+    const after = more && cursor ? `&cursor=${encodeURIComponent(cursor)}` : "";
+    const page = await json("GET", `/v1/models?order=desc&limit=20${after}`);
     models = more ? models.concat(page.items) : page.items;
     cursor = page.next_cursor;
     $("more-models").hidden = !cursor;
@@ -818,12 +909,56 @@ function selectModel(model) {
   $("model-label").value = model.name || "";
   stopTurntable();
   showModelQuality(model, $("model-quality"), $("model-warnings"));
+  $("delete-model").textContent = "Delete";
+  $("model-origin").textContent = "";
+  json("GET", `/v1/meshes/${model.mesh_id}`).then(
+    (mesh) => {
+      if (selected !== model) return;
+      const file = mesh.file_name ? `${mesh.file_name}, ` : "";
+      $("model-origin").textContent = `Trained on ${file}${mesh.faces} faces, standing on ${mesh.up_axis}.`;
+    },
+    // The training mesh may have been deleted since; the model carries its own copy.
+    () => {
+      if (selected === model) $("model-origin").textContent = "Trained on a mesh no longer stored.";
+    },
+  );
   const m = metricsOf(model).training_view || {};
   const parts = Object.entries(m).filter(([k, v]) => typeof v === "number" && k !== "alignment_ratio")
     .map(([k, v]) => `${k.replaceAll("_", " ")} ${Number(v).toPrecision(3)}`);
   $("model-metrics").textContent = parts.join(" · ");
   for (const b of document.querySelectorAll(".model")) b.setAttribute("aria-pressed", b.dataset.modelId === model.id ? "true" : "false");
   redrawExplore();
+}
+
+/** Imports a `.hpm` file as a new model and opens it. */
+async function importModel() {
+  const file = $("import-model").files[0];
+  if (!file) return;
+  await guarded("models-error", async () => {
+    const form = new FormData();
+    form.append("model", file, file.name);
+    const model = await json("POST", "/v1/models", { body: form });
+    pendingModel = model.id;
+    $("import-model").value = "";
+    await loadModels();
+  });
+}
+
+/** Deletes the model shown, on a second click (the first asks). */
+async function deleteModel() {
+  const button = $("delete-model");
+  if (button.textContent === "Delete") {
+    button.textContent = "Click again to delete";
+    setTimeout(() => {
+      button.textContent = "Delete";
+    }, 4000);
+    return;
+  }
+  const gone = await guarded("explore-error", () => request("DELETE", `/v1/models/${selected.id}`));
+  if (gone === undefined) return;
+  selected = null;
+  $("explore").hidden = true;
+  await loadModels();
 }
 
 async function saveLabel() {
@@ -927,7 +1062,7 @@ async function downloadAs(kind) {
 
 async function loadCompare() {
   await guarded("compare-error", async () => {
-    const page = await json("GET", "/v1/models?limit=100");
+    const page = await json("GET", "/v1/models?order=desc&limit=100");
     for (const [id, index] of [["compare-a", 0], ["compare-b", 1]]) {
       const select = $(id);
       const keep = select.value;
@@ -1040,6 +1175,9 @@ function wire() {
   wireCameraControls();
   $("train").addEventListener("click", train);
   $("cancel-training").addEventListener("click", cancelTraining);
+  $("refresh-jobs").addEventListener("click", loadJobs);
+  $("import-model").addEventListener("change", importModel);
+  $("delete-model").addEventListener("click", deleteModel);
   $("more-models").addEventListener("click", () => loadModels(true));
   for (const id of ["azimuth", "elevation"]) $(id).addEventListener("input", redrawExplore);
   for (const c of document.querySelectorAll("input[name=layer]")) c.addEventListener("change", redrawExplore);
@@ -1065,6 +1203,7 @@ function wire() {
     $("train-config-json").hidden = $("train-config").value !== "custom";
   });
   showSection();
+  loadJobs();
   document.body.dataset.ready = "true";
 }
 
