@@ -15,7 +15,8 @@ use crate::geometry::contours::{ContourError, ContourParams, Contours, extract_c
 use crate::geometry::fitting::{CameraFit, FitError, JointFit};
 use crate::io::camera::{Camera, CameraError, ImageSize, ProjectionKind};
 use crate::io::mesh::{MeshError, MeshLimits, Normalization, UpAxis, parse_obj};
-use crate::io::sketch::{Sketch, SketchError};
+use crate::io::picture::{PictureError, svg_to_png};
+use crate::io::sketch::{Sketch, SketchError, SketchLimits, parse_sketch_sniffed};
 use crate::learning::camera_refinement::CameraFreedom;
 use crate::learning::cost::{TrainingCost, estimate_training_cost_of};
 use crate::learning::model_file::{ModelError, read_model, write_model};
@@ -132,6 +133,10 @@ pub enum ApiError {
     /// A model file's training camera does not parse.
     #[error("training camera: {0}")]
     TrainingCamera(CameraError),
+    /// A model file's embedded training sketch does not parse, or is not in the training
+    /// camera's image.
+    #[error("embedded sketch: {0}")]
+    EmbeddedSketch(SketchError),
     /// The view would take more contour samples than the budget (a camera zoomed in far, an
     /// object right in front of the eye). Never [`ContourError::Cancelled`]: that is
     /// [`ApiError::Cancelled`].
@@ -183,6 +188,10 @@ pub enum ApiError {
     /// A trained model could not be written as `.hpm` bytes.
     #[error("cannot write the model: {0}")]
     ModelWrite(ModelError),
+    /// A drawing could not be made a picture (its document or the encoder failed: a
+    /// program error; a picture too large is [`ApiError::Parameter`]).
+    #[error("PNG render: {0}")]
+    Picture(PictureError),
 }
 
 impl ApiError {
@@ -194,9 +203,10 @@ impl ApiError {
                 ErrorKind::TooLarge
             }
             ApiError::Cancelled => ErrorKind::Cancelled,
-            ApiError::Train(_) | ApiError::Encode(_) | ApiError::ModelWrite(_) => {
-                ErrorKind::Internal
-            }
+            ApiError::Train(_)
+            | ApiError::Encode(_)
+            | ApiError::ModelWrite(_)
+            | ApiError::Picture(_) => ErrorKind::Internal,
             ApiError::Angle { .. } | ApiError::Layers { .. } | ApiError::Parameter(_) => {
                 ErrorKind::Request
             }
@@ -209,6 +219,7 @@ impl ApiError {
             | ApiError::Model(_)
             | ApiError::EmbeddedMesh(_)
             | ApiError::TrainingCamera(_)
+            | ApiError::EmbeddedSketch(_)
             | ApiError::Contours(_)
             | ApiError::Fit(_)
             | ApiError::NoImageSize
@@ -284,6 +295,36 @@ pub enum RenderFormat {
     Svg,
     /// The SPEC §4/§8 JSON: curves with image and 3D points.
     Json,
+}
+
+/// The sizes a PNG render is drawn at, relative to the camera's image: the service's `scale`
+/// and the CLI's `--scale`.
+pub const PNG_SCALES: std::ops::RangeInclusive<f64> = 0.25..=4.0;
+
+/// The largest PNG render, pixels (4096², 64 MiB of pixmap while it is drawn).
+pub const MAX_PNG_PIXELS: u64 = 1 << 24;
+
+/// A PNG render's scale (`name` as the caller calls it) must be within [`PNG_SCALES`].
+pub fn check_png_scale(name: &str, scale: f64) -> Result<f32, ApiError> {
+    if PNG_SCALES.contains(&scale) {
+        Ok(scale as f32)
+    } else {
+        Err(ApiError::Parameter(format!(
+            "{name} {scale}: must be within {}–{} (the picture's size relative to the camera's \
+             image)",
+            PNG_SCALES.start(),
+            PNG_SCALES.end()
+        )))
+    }
+}
+
+/// A render's SVG drawn as a PNG picture on white, `scale` ([`check_png_scale`], named
+/// `name`) times its size, at most [`MAX_PNG_PIXELS`].
+pub fn render_png(svg: &str, scale: f32, name: &str) -> Result<Vec<u8>, ApiError> {
+    svg_to_png(svg, scale, MAX_PNG_PIXELS).map_err(|e| match e {
+        PictureError::Size { .. } => ApiError::Parameter(format!("{name} {scale}: {e}")),
+        other => ApiError::Picture(other),
+    })
 }
 
 /// Where a render puts the mesh it draws in the model's training world (issue 12): the
@@ -981,8 +1022,16 @@ pub fn train_model(
         ));
     }
     trained.metadata.warnings = warnings;
-    let hpm = write_model(&trained.model, &trained.metadata, Some(mesh_obj))
-        .map_err(ApiError::ModelWrite)?;
+    // The training view's sketch, in its camera's image: what a render's `sketch` layer
+    // draws beside the model's drawing, wherever the file goes.
+    let sketch_json = views.first().map(|v| v.sketch.to_json().to_string());
+    let hpm = write_model(
+        &trained.model,
+        &trained.metadata,
+        Some(mesh_obj),
+        sketch_json.as_ref().map(String::as_bytes),
+    )
+    .map_err(ApiError::ModelWrite)?;
     Ok(TrainOutput { trained, hpm })
 }
 
@@ -997,13 +1046,26 @@ pub struct LoadedModel {
     /// The training mesh the file carries, prepared for contour extraction (none when the
     /// file was written without it).
     pub surface: Option<Surface>,
+    /// The artist's training sketch the file carries, in the training camera's image (none
+    /// in files written before format version 3, or without it).
+    pub sketch: Option<Sketch>,
+}
+
+impl LoadedModel {
+    /// The training sketch, where a render in `camera` can draw it: it lives in the
+    /// training camera's image, so only a camera of that image size shows it (the service's
+    /// rule for its stored sketches too).
+    pub fn sketch_in(&self, camera: &Camera) -> Option<&Sketch> {
+        self.sketch.as_ref().filter(|s| s.image == Some(camera.image))
+    }
 }
 
 /// Reads a `.hpm` file and checks everything a render of it uses: the weights against the
-/// architecture (before allocating them), the training camera, and the embedded training
-/// mesh (checked against `mesh_limits`) prepared as a [`Surface`]. The service's import
-/// and its renders, and the CLI's `render` and `eval`, all read model files through it, so a
-/// file that imports renders.
+/// architecture (before allocating them), the training camera, the embedded training
+/// mesh (checked against `mesh_limits`) prepared as a [`Surface`], and the embedded training
+/// sketch (the default [`SketchLimits`], in the training camera's image). The service's
+/// import and its renders, and the CLI's `render` and `eval`, all read model files through
+/// it, so a file that imports renders.
 pub fn load_model(hpm: &[u8], mesh_limits: &MeshLimits) -> Result<LoadedModel, ApiError> {
     let file = read_model(hpm)?;
     let training_camera =
@@ -1016,7 +1078,15 @@ pub fn load_model(hpm: &[u8], mesh_limits: &MeshLimits) -> Result<LoadedModel, A
         })
         .transpose()
         .map_err(ApiError::EmbeddedMesh)?;
-    Ok(LoadedModel { model: file.model, metadata: file.metadata, training_camera, surface })
+    let sketch = file
+        .sketch_json
+        .map(|json| {
+            parse_sketch_sniffed(&json, &SketchLimits::default(), &CancelFlag::never())
+                .and_then(|s| s.fit_to_image(training_camera.image, false))
+        })
+        .transpose()
+        .map_err(ApiError::EmbeddedSketch)?;
+    Ok(LoadedModel { model: file.model, metadata: file.metadata, training_camera, surface, sketch })
 }
 
 /// [`load_model`], and the artist's sketch stored with the model (the service keeps it
@@ -1026,13 +1096,11 @@ pub fn load_model_with_sketch(
     hpm: &[u8],
     sketch: Option<&[u8]>,
     mesh_limits: &MeshLimits,
-    sketch_limits: &crate::io::sketch::SketchLimits,
+    sketch_limits: &SketchLimits,
 ) -> Result<(LoadedModel, Option<Sketch>), ApiError> {
     let loaded = load_model(hpm, mesh_limits)?;
     let sketch = sketch
-        .map(|bytes| {
-            crate::io::sketch::parse_sketch_sniffed(bytes, sketch_limits, &CancelFlag::never())
-        })
+        .map(|bytes| parse_sketch_sniffed(bytes, sketch_limits, &CancelFlag::never()))
         .transpose()?;
     Ok((loaded, sketch))
 }

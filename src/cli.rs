@@ -46,7 +46,8 @@ pub struct Cli {
 pub enum Command {
     /// Draw a mesh's visible contours (silhouettes, creases, boundaries) in a camera.
     Contours(ContoursArgs),
-    /// Match a mesh's contours to the strokes of a sketch drawn in the same camera.
+    /// Match a mesh's contours to the strokes of a sketch drawn in the same camera (SVG, JSON,
+    /// PNG or JPEG).
     Match(MatchArgs),
     /// Find the camera that aligns a mesh with a sketch of it (writes camera JSON).
     FitCamera(fit::FitCameraArgs),
@@ -54,11 +55,12 @@ pub enum Command {
     Synth(SynthArgs),
     /// Learn an artist's deviation from a sketch of a mesh; writes a model file (.hpm).
     Train(TrainArgs),
-    /// Draw a mesh with a trained model's deviation, from any view.
+    /// Draw a mesh with a trained model's deviation, from any view (SVG, JSON or PNG).
     Render(RenderArgs),
     /// Print a model's metrics as JSON (stored ones, and cross-view consistency).
     Eval(EvalArgs),
-    /// Run the HTTP service (REST API, training job queue, SQLite model store, renders).
+    /// Run the HTTP service: the studio (a web page at /), the REST API, the training job
+    /// queue, the model store (SQLite or PostgreSQL) and renders.
     Serve(ServeArgs),
     /// Vectorize a picture of a drawing (PNG or JPEG) into strokes, as every `--sketch` does,
     /// and write them (SVG to look at, or stroke JSON).

@@ -65,8 +65,8 @@ pub struct MatchArgs {
     /// The mesh and view.
     #[command(flatten)]
     pub view: ViewArgs,
-    /// The artist's sketch: `.svg`, `.json` (strokes or DifferSketching), or a picture
-    /// (`.png`, `.jpg`) vectorized.
+    /// The artist's sketch: SVG, stroke JSON, DifferSketching JSON, or a PNG or JPEG picture
+    /// (vectorized), told by its content.
     #[arg(long)]
     pub sketch: PathBuf,
     /// Scale the sketch to the camera's image if their sizes differ (else an error).

@@ -74,10 +74,10 @@ pub struct FitCameraArgs {
     /// Mesh (OBJ).
     #[arg(long)]
     pub mesh: PathBuf,
-    /// The sketch: `.svg`, `.json` (strokes or DifferSketching), or a picture (`.png`,
-    /// `.jpg`) vectorized. Repeat it for several sketches of the object from different views
-    /// by the same hand: their cameras are fitted together with one field of view, which
-    /// several views determine where one does not.
+    /// The sketch: SVG, stroke JSON, DifferSketching JSON, or a PNG or JPEG picture
+    /// (vectorized, as `vectorize` does), told by its content. Repeat it for several sketches
+    /// of the object from different views by the same hand: their cameras are fitted
+    /// together with one field of view, which several views determine where one does not.
     #[arg(long, required = true)]
     pub sketch: Vec<PathBuf>,
     /// How to search.

@@ -4,16 +4,16 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use clap::Args;
+use clap::{Args, ValueEnum};
 
 use super::error::{About, CliError};
 use super::progress::TrainProgress;
-use super::{load_camera, out_format, parse_up, to_json_text, write_output};
-use crate::api::{self, ViewRequest, parse_train_config, render_view, train_model};
+use super::{load_camera, parse_up, to_json_text, write_output};
+use crate::api::{self, RenderFormat, ViewRequest, parse_train_config, render_view, train_model};
 use crate::cancel::CancelFlag;
 use crate::geometry::fitting::CameraFit;
 use crate::geometry::surface::{Surface, SurfaceParams};
-use crate::io::camera::Camera;
+use crate::io::camera::{Camera, ImageSize};
 use crate::io::mesh::{MeshLimits, UpAxis, load_obj, parse_obj};
 use crate::io::sketch::{Sketch, SketchLimits, load_sketch};
 use crate::learning::cost::TrainingBudget;
@@ -41,9 +41,10 @@ pub struct TrainArgs {
     /// keeps it: its views turn the object about it.
     #[arg(long, default_value = "+y", value_parser = parse_up, allow_hyphen_values = true)]
     pub up: UpAxis,
-    /// The artist's sketch of it: `.svg`, `.json`, or a picture (`.png`, `.jpg`) vectorized.
-    /// Repeat it for several sketches of the object from different views by the same hand:
-    /// one model learns from all of them.
+    /// The artist's sketch of it: SVG, stroke JSON, DifferSketching JSON, or a PNG or JPEG
+    /// picture (vectorized), told by its content. Repeat it for several sketches of the
+    /// object from different views by the same hand: one model learns from all of them (the
+    /// model file keeps the first, for renders' `sketch` layer).
     #[arg(long, required = true)]
     pub sketch: Vec<PathBuf>,
     /// Camera JSON aligning the mesh with the sketch, or `auto`: fit it to the sketch first
@@ -106,17 +107,81 @@ pub struct RenderArgs {
     /// (positive: its front down, more of its top seen).
     #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     pub elevation: f64,
-    /// SVG layers, comma-separated: `deviated` (black), `analytic` (orange), `sketch`
-    /// (grey; needs `--sketch`).
+    /// Layers, comma-separated: `deviated` (black), `analytic` (orange), `sketch` (grey: the
+    /// artist's training sketch the model file carries, or `--sketch`).
     #[arg(long, default_value = "deviated")]
     pub layers: String,
-    /// The artist's sketch, drawn as the `sketch` layer (the training view's, typically):
-    /// `.svg`, `.json`, or a picture (`.png`, `.jpg`) vectorized.
+    /// A sketch to draw as the `sketch` layer instead of the one the model file carries
+    /// (in the camera's image): SVG, stroke JSON, DifferSketching JSON, or a PNG or JPEG
+    /// picture (vectorized), told by its content.
     #[arg(long)]
     pub sketch: Option<PathBuf>,
-    /// Output: `.svg` or `.json`.
+    /// Output format: `svg`, `json` (SPEC §8 curves) or `png` (the SVG drawing on white).
+    /// Default: --out's extension (`.svg`, `.json`, `.png`); a --format that contradicts it
+    /// is refused.
+    #[arg(long, value_enum)]
+    pub format: Option<RenderOutput>,
+    /// With PNG: the picture's size relative to the camera's image, 0.25–4 (default 1; at
+    /// most 4096² pixels), as the service's `scale`.
+    #[arg(long)]
+    pub scale: Option<f64>,
+    /// Output file: `.svg`, `.json` or `.png`.
     #[arg(long)]
     pub out: PathBuf,
+}
+
+/// What `render` writes (`--format`, or --out's extension).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum RenderOutput {
+    /// An SVG drawing.
+    Svg,
+    /// The SPEC §8 JSON: curves with image, analytic and 3D points.
+    Json,
+    /// The SVG drawing as a PNG picture on white.
+    Png,
+}
+
+impl RenderOutput {
+    /// The name `--format` takes, and the file extension that goes with it.
+    fn name(self) -> &'static str {
+        match self {
+            RenderOutput::Svg => "svg",
+            RenderOutput::Json => "json",
+            RenderOutput::Png => "png",
+        }
+    }
+
+    /// What the library draws: a picture is made of the SVG.
+    fn drawing(self) -> RenderFormat {
+        match self {
+            RenderOutput::Svg | RenderOutput::Png => RenderFormat::Svg,
+            RenderOutput::Json => RenderFormat::Json,
+        }
+    }
+
+    /// `--format` and `--out` together: the format given, or the one --out's extension
+    /// names; refused when they disagree or neither says.
+    fn choose(given: Option<Self>, out: &Path) -> Result<Self, CliError> {
+        let extension = out.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
+        let named = [RenderOutput::Svg, RenderOutput::Json, RenderOutput::Png]
+            .into_iter()
+            .find(|f| extension.as_deref() == Some(f.name()));
+        match (given, named) {
+            (Some(given), Some(named)) if given != named => Err(CliError::bad_input(format!(
+                "--format {} and --out {}: the file name says {}; name the file .{} or leave \
+                 --format out",
+                given.name(),
+                out.display(),
+                named.name(),
+                given.name()
+            ))),
+            (Some(format), _) | (None, Some(format)) => Ok(format),
+            (None, None) => Err(CliError::bad_input(format!(
+                "--out {}: the file name must end in .svg, .json or .png (or give --format)",
+                out.display()
+            ))),
+        }
+    }
 }
 
 fn read_input(path: &Path, what: &str) -> Result<Vec<u8>, CliError> {
@@ -253,7 +318,17 @@ fn training_views(
 }
 
 pub(super) fn render(args: RenderArgs, quiet: bool) -> Result<(), CliError> {
-    let format = out_format(&args.out)?;
+    let output = RenderOutput::choose(args.format, &args.out)?;
+    let scale = match (output, args.scale) {
+        (RenderOutput::Png, scale) => Some(api::check_png_scale("--scale", scale.unwrap_or(1.0))?),
+        (_, None) => None,
+        (other, Some(_)) => {
+            return Err(CliError::bad_input(format!(
+                "--scale sizes a PNG picture; this render is {} (--format png, or --out x.png)",
+                other.name()
+            )));
+        }
+    };
     api::check_angle("--azimuth", args.azimuth)?;
     api::check_angle("--elevation", args.elevation)?;
     let layers = api::parse_layers(&args.layers)?;
@@ -262,9 +337,6 @@ pub(super) fn render(args: RenderArgs, quiet: bool) -> Result<(), CliError> {
         args.turn_deg.as_deref(),
         ["--placement", "--turn-deg"],
     )?;
-    if layers.sketch && args.sketch.is_none() {
-        return Err(CliError::bad_input("--layers sketch needs --sketch"));
-    }
     if args.up.is_some() && args.mesh.is_none() {
         return Err(CliError::bad_input(
             "--up is the up axis of --mesh; the model's own mesh keeps the one it was trained with",
@@ -273,13 +345,17 @@ pub(super) fn render(args: RenderArgs, quiet: bool) -> Result<(), CliError> {
     // Timed from the model's loading, which prepares its mesh.
     let started = Instant::now();
     let loaded = load_model_file(&args.model)?;
-    let surface = match (&args.mesh, loaded.surface) {
-        (Some(path), _) => Surface::new(
-            load_obj(path, &MeshLimits::default())
-                .about(path.display())?
-                .with_up(args.up.unwrap_or_default()),
-            SurfaceParams::default(),
-        ),
+    let other_mesh;
+    let surface = match (&args.mesh, &loaded.surface) {
+        (Some(path), _) => {
+            other_mesh = Surface::new(
+                load_obj(path, &MeshLimits::default())
+                    .about(path.display())?
+                    .with_up(args.up.unwrap_or_default()),
+                SurfaceParams::default(),
+            );
+            &other_mesh
+        }
         (None, Some(surface)) => surface,
         (None, None) => {
             return Err(CliError::BadInput(format!(
@@ -290,9 +366,9 @@ pub(super) fn render(args: RenderArgs, quiet: bool) -> Result<(), CliError> {
     };
     let camera = match &args.camera {
         Some(path) => load_camera(path)?,
-        None => loaded.training_camera,
+        None => loaded.training_camera.clone(),
     };
-    let sketch = match &args.sketch {
+    let given_sketch = match &args.sketch {
         Some(path) => Some(
             load_sketch(path, &SketchLimits::default())
                 .and_then(|s| s.fit_to_image(camera.image, false))
@@ -300,19 +376,28 @@ pub(super) fn render(args: RenderArgs, quiet: bool) -> Result<(), CliError> {
         ),
         None => None,
     };
+    let sketch = match (&given_sketch, layers.sketch) {
+        (Some(sketch), _) => Some(sketch),
+        (None, true) => Some(carried_sketch(&loaded, &camera, &args.model)?),
+        (None, false) => None,
+    };
     let view = ViewRequest {
         camera: &camera,
         azimuth_deg: args.azimuth,
         elevation_deg: args.elevation,
         layers,
-        format,
-        sketch: sketch.as_ref(),
+        format: output.drawing(),
+        sketch,
         placement,
         training: &loaded.metadata.normalization,
         training_up: loaded.metadata.up_axis,
     };
-    let text = render_view(&loaded.model, &surface, &view, &CancelFlag::never())?;
-    write_output("--out", &args.out, text)?;
+    let text = render_view(&loaded.model, surface, &view, &CancelFlag::never())?;
+    let contents = match scale {
+        Some(scale) => api::render_png(&text, scale, "--scale")?,
+        None => text.into_bytes(),
+    };
+    write_output("--out", &args.out, contents)?;
     if !quiet {
         eprintln!(
             "render: {:.1} ms -> {}",
@@ -321,6 +406,33 @@ pub(super) fn render(args: RenderArgs, quiet: bool) -> Result<(), CliError> {
         );
     }
     Ok(())
+}
+
+/// The training sketch `model` (read from `path`) carries, for a `sketch` layer in `camera`;
+/// bad input saying why when there is none to draw there.
+fn carried_sketch<'a>(
+    model: &'a api::LoadedModel,
+    camera: &Camera,
+    path: &Path,
+) -> Result<&'a Sketch, CliError> {
+    if let Some(sketch) = model.sketch_in(camera) {
+        return Ok(sketch);
+    }
+    let image = |i: ImageSize| format!("{}×{}", i.width, i.height);
+    Err(CliError::bad_input(match &model.sketch {
+        None => format!(
+            "--layers sketch: {} carries no training sketch (files written before model format \
+             version 3 have none): pass --sketch",
+            path.display()
+        ),
+        Some(_) => format!(
+            "--layers sketch: the training sketch of {} is in its training camera's {} image, \
+             and --camera's is {}: pass --sketch",
+            path.display(),
+            image(model.training_camera.image),
+            image(camera.image)
+        ),
+    }))
 }
 
 /// A model file read with [`api::load_model`]; its errors name the file.

@@ -41,9 +41,10 @@ pub(super) fn serve(args: ServeArgs, quiet: bool) -> Result<(), CliError> {
         .build()
         .map_err(|e| CliError::Internal(format!("cannot start the async runtime: {e}")))?;
     let served = runtime.block_on(crate::service::serve(config));
-    // Blocking work still running (a mesh preparation between cancellation checks) must not
-    // hold the exit: dropping a runtime would wait for it.
-    runtime.shutdown_timeout(std::time::Duration::from_secs(1));
+    // Blocking work still running (a mesh preparation between cancellation checks, a large
+    // upload parsed) must not hold the exit: dropping a runtime would wait for it. Its
+    // requests were answered or dropped already; the process's exit ends it.
+    runtime.shutdown_timeout(std::time::Duration::from_millis(200));
     served.map_err(|e| match e {
         crate::service::StartError::Config(_)
         | crate::service::StartError::Listen { .. }

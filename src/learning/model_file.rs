@@ -2,11 +2,15 @@
 //!
 //! Layout: the magic line `HPM1\n`, a little-endian `u64` length and that many bytes of
 //! JSON metadata, a `u64` length and that many bytes of weights in the safetensors format
-//! (f32, named by their VarStore paths), and a `u64` length and the training mesh's OBJ
-//! bytes (length 0: none), so a model file renders its own mesh. The metadata carries everything needed to use the
-//! weights: the architecture, the training mesh's normalization and camera, the source
-//! mesh's hash, the training configuration and the metrics. Inside the service models are
-//! database rows; the file is the export/import format.
+//! (f32, named by their VarStore paths), a `u64` length and the training mesh's OBJ bytes
+//! (length 0: none), so a model file renders its own mesh, and (since format version 3) a
+//! `u64` length and the artist's training sketch as stroke JSON in the training camera's
+//! image (length 0: none), so it can draw the sketch it learned from beside its renders.
+//! Version 2 files end after the mesh and are read as carrying no sketch. The metadata
+//! carries everything needed to use the weights: the architecture, the training mesh's
+//! normalization and camera, the source mesh's hash, the training configuration and the
+//! metrics. Inside the service models are database rows; the file is the export/import
+//! format.
 
 use std::collections::HashMap;
 
@@ -20,8 +24,12 @@ use crate::io::mesh::{Normalization, UpAxis};
 use crate::warning::Warning;
 
 const MAGIC: &[u8] = b"HPM1\n";
-/// Version of the metadata schema; files with another are refused.
-pub const FORMAT_VERSION: u32 = 2;
+/// Version of the file this build writes (its metadata schema and layout); files of a
+/// version outside [`OLDEST_FORMAT_VERSION`]`..=FORMAT_VERSION` are refused.
+pub const FORMAT_VERSION: u32 = 3;
+/// The oldest version this build reads: version 2, the same but for the training sketch's
+/// part, which it lacks.
+pub const OLDEST_FORMAT_VERSION: u32 = 2;
 /// Largest accepted metadata block (the weights are bounded by the architecture).
 const MAX_METADATA_BYTES: u64 = 16 * 1024 * 1024;
 
@@ -84,7 +92,8 @@ pub enum ModelError {
     Metadata(#[from] serde_json::Error),
     /// A format version this build cannot read.
     #[error(
-        "model format version {found} is not supported (this build reads version {FORMAT_VERSION})"
+        "model format version {found} is not supported (this build reads versions \
+         {OLDEST_FORMAT_VERSION} to {FORMAT_VERSION})"
     )]
     Version {
         /// The version the file says.
@@ -106,11 +115,13 @@ pub fn sha256_hex(data: &[u8]) -> String {
     Sha256::digest(data).iter().map(|b| format!("{b:02x}")).collect()
 }
 
-/// Serializes a model and its metadata.
+/// Serializes a model and its metadata in the layout of [`FORMAT_VERSION`], with the
+/// training mesh's OBJ bytes and the training sketch's stroke JSON when given.
 pub fn write_model(
     model: &DeviationModel,
     metadata: &ModelMetadata,
     mesh_obj: Option<&[u8]>,
+    sketch_json: Option<&[u8]>,
 ) -> Result<Vec<u8>, ModelError> {
     let meta = serde_json::to_vec(metadata)?;
     let mut named: Vec<(String, Vec<u8>, Vec<usize>)> = Vec::new();
@@ -140,9 +151,11 @@ pub fn write_model(
     out.extend_from_slice(&meta);
     out.extend_from_slice(&(weights.len() as u64).to_le_bytes());
     out.extend_from_slice(&weights);
-    let mesh = mesh_obj.unwrap_or_default();
-    out.extend_from_slice(&(mesh.len() as u64).to_le_bytes());
-    out.extend_from_slice(mesh);
+    for part in [mesh_obj, sketch_json] {
+        let part = part.unwrap_or_default();
+        out.extend_from_slice(&(part.len() as u64).to_le_bytes());
+        out.extend_from_slice(part);
+    }
     Ok(out)
 }
 
@@ -171,6 +184,9 @@ pub struct ModelFile {
     pub metadata: ModelMetadata,
     /// The training mesh's OBJ bytes, if the file carries them.
     pub mesh_obj: Option<Vec<u8>>,
+    /// The training sketch as stroke JSON in the training camera's image, if the file
+    /// carries it (version 3 files written by a training; never version 2 ones).
+    pub sketch_json: Option<Vec<u8>>,
 }
 
 /// Reads a model file; every way it can be wrong is a [`ModelError`], never a panic.
@@ -189,7 +205,7 @@ pub fn read_model(data: &[u8]) -> Result<ModelFile, ModelError> {
         .get("format_version")
         .and_then(|v| v.as_u64())
         .unwrap_or(0) as u32;
-    if version != FORMAT_VERSION {
+    if !(OLDEST_FORMAT_VERSION..=FORMAT_VERSION).contains(&version) {
         return Err(ModelError::Version { found: version });
     }
     let metadata: ModelMetadata = serde_json::from_slice(meta_bytes)?;
@@ -198,6 +214,13 @@ pub fn read_model(data: &[u8]) -> Result<ModelFile, ModelError> {
     let mesh_len = take_len(&mut rest, "mesh length")?;
     let mesh = take(&mut rest, mesh_len, "mesh")?;
     let mesh_obj = (!mesh.is_empty()).then(|| mesh.to_vec());
+    let sketch = if version >= 3 {
+        let sketch_len = take_len(&mut rest, "sketch length")?;
+        take(&mut rest, sketch_len, "sketch")?
+    } else {
+        &[]
+    };
+    let sketch_json = (!sketch.is_empty()).then(|| sketch.to_vec());
     if !rest.is_empty() {
         return Err(ModelError::Trailing(rest.len()));
     }
@@ -260,7 +283,7 @@ pub fn read_model(data: &[u8]) -> Result<ModelFile, ModelError> {
         };
         tch::no_grad(|| var.copy_(&Tensor::from_slice(floats).view(shape.as_slice())));
     }
-    Ok(ModelFile { model, metadata, mesh_obj })
+    Ok(ModelFile { model, metadata, mesh_obj, sketch_json })
 }
 
 #[cfg(test)]
@@ -302,14 +325,36 @@ mod tests {
     #[test]
     fn a_model_round_trips_through_its_file() {
         let model = trained();
-        let bytes = write_model(&model, &metadata(), Some(b"v 0 0 0")).unwrap();
+        let sketch = br#"{"strokes": [{"points": [[1, 2], [3, 4]]}]}"#;
+        let bytes = write_model(&model, &metadata(), Some(b"v 0 0 0"), Some(sketch)).unwrap();
         let file = read_model(&bytes).unwrap();
         assert_eq!(file.metadata, metadata());
         assert_eq!(file.mesh_obj.as_deref(), Some(&b"v 0 0 0"[..]));
+        assert_eq!(file.sketch_json.as_deref(), Some(&sketch[..]));
         let back = file.model;
         let p = Tensor::rand([20, 3], (Kind::Float, tch::Device::Cpu));
         let diff = (model.matrices(&p) - back.matrices(&p)).abs().max().double_value(&[]);
         assert_eq!(diff, 0.0);
+    }
+
+    #[test]
+    fn version_2_files_still_read_as_carrying_no_sketch() {
+        let old = ModelMetadata { format_version: 2, ..metadata() };
+        let bytes = write_model(&trained(), &old, Some(b"v 0 0 0"), None).unwrap();
+        // Version 2 ended after the mesh: without the (empty) sketch part's length.
+        let (v2, sketch_len) = bytes.split_at(bytes.len() - 8);
+        assert_eq!(sketch_len, [0u8; 8]);
+        let file = read_model(v2).unwrap();
+        assert_eq!((file.metadata.format_version, file.sketch_json), (2, None));
+        assert_eq!(file.mesh_obj.as_deref(), Some(&b"v 0 0 0"[..]));
+        // A version 3 file must have the part, even empty.
+        let current = write_model(&trained(), &metadata(), None, None).unwrap();
+        let cut = &current[..current.len() - 8];
+        assert!(matches!(read_model(cut), Err(ModelError::Truncated("sketch length"))));
+        let mut ancient = metadata();
+        ancient.format_version = 1;
+        let err = read_model(&write_model(&trained(), &ancient, None, None).unwrap()).err();
+        assert!(matches!(err, Some(ModelError::Version { found: 1 })), "{err:?}");
     }
 
     #[test]
@@ -326,8 +371,8 @@ mod tests {
 
     #[test]
     fn corrupted_or_incompatible_files_fail_cleanly() {
-        let bytes = write_model(&trained(), &metadata(), None).unwrap();
-        assert!(read_model(&bytes).is_ok_and(|f| f.mesh_obj.is_none()));
+        let bytes = write_model(&trained(), &metadata(), None, None).unwrap();
+        assert!(read_model(&bytes).is_ok_and(|f| f.mesh_obj.is_none() && f.sketch_json.is_none()));
         assert!(matches!(read_model(b"hello"), Err(ModelError::NotAModel)));
         for cut in [6, 20, bytes.len() / 2, bytes.len() - 1] {
             assert!(read_model(&bytes[..cut]).is_err(), "truncated at {cut}");
@@ -345,21 +390,21 @@ mod tests {
         // A different architecture in the metadata than in the weights.
         let mut meta = metadata();
         meta.mlp.width = 32;
-        let mismatched = write_model(&trained(), &meta, None).unwrap();
+        let mismatched = write_model(&trained(), &meta, None, None).unwrap();
         assert!(matches!(read_model(&mismatched), Err(ModelError::Incompatible(_))));
         // An architecture out of the training bounds is refused by name, and one within
         // them whose weights do not match names the first tensor that differs.
         let mut huge = metadata();
         huge.mlp.width = 4096;
         huge.mlp.hidden_layers = 16;
-        let err = read_model(&write_model(&trained(), &huge, None).unwrap()).err();
+        let err = read_model(&write_model(&trained(), &huge, None, None).unwrap()).err();
         assert!(
             matches!(&err, Some(ModelError::Incompatible(m)) if m.contains("mlp.width 4096")),
             "{err:?}"
         );
         let mut deep = metadata();
         deep.mlp.hidden_layers = 3;
-        let err = read_model(&write_model(&trained(), &deep, None).unwrap()).err();
+        let err = read_model(&write_model(&trained(), &deep, None, None).unwrap()).err();
         assert!(
             matches!(&err, Some(ModelError::Incompatible(m)) if m.contains("weight")),
             "{err:?}"
@@ -367,7 +412,7 @@ mod tests {
         let mut future = metadata();
         future.format_version = 99;
         assert!(matches!(
-            read_model(&write_model(&trained(), &future, None).unwrap()),
+            read_model(&write_model(&trained(), &future, None, None).unwrap()),
             Err(ModelError::Version { found: 99 })
         ));
     }

@@ -6,8 +6,9 @@
 //! At the cap, the oldest connection that has not yet sent a whole request head is closed to
 //! make room (a slowloris client's stalled connections go first; one that sends requests
 //! keeps its place); when every connection is serving a request, the new one is answered 503
-//! and closed. On shutdown, idle connections close at once, those serving a request finish it
-//! within [`SHUTDOWN_GRACE`].
+//! and closed. On shutdown, idle connections and those whose first request head is not whole
+//! yet close at once; those serving a request finish it within [`SHUTDOWN_GRACE`], then are
+//! dropped, their requests' work with them.
 
 use std::collections::BTreeMap;
 use std::future::Future;
@@ -24,8 +25,11 @@ use tokio::sync::{Notify, OwnedSemaphorePermit, Semaphore, watch};
 use tower::ServiceExt as _;
 
 /// How long requests in flight get to finish once shutdown began; then their connections are
-/// dropped. Renders are cancelled at the signal, so this bounds the slow rest (a long poll).
-pub const SHUTDOWN_GRACE: Duration = Duration::from_secs(5);
+/// dropped. Renders, camera fits, long polls and event streams end at the signal by
+/// themselves, so what this bounds is a request still arriving (an upload's body) or
+/// uncancellable work (a large mesh parsed): kept short, so the server exits within a second
+/// whatever its clients do (it was 5 s, and one slow upload held every shutdown that long).
+pub const SHUTDOWN_GRACE: Duration = Duration::from_millis(500);
 
 /// File descriptors kept for everything but client connections: the database's connections
 /// (and their WAL files), stdio, training processes' pipes, `/proc` reads.
@@ -92,6 +96,19 @@ impl Registry {
         id
     }
 
+    /// Closes every connection that has not sent a whole request head (at shutdown: there
+    /// is no request of theirs to finish).
+    fn evict_unserved(&self) {
+        let mut open = self.open();
+        open.retain(|_, t| {
+            let served = t.served.load(Ordering::SeqCst);
+            if !served {
+                t.evict.notify_one();
+            }
+            served
+        });
+    }
+
     /// Closes the oldest connection that has not sent a whole request head; false if none.
     fn evict_oldest_unserved(&self) -> bool {
         let mut open = self.open();
@@ -116,7 +133,7 @@ impl Drop for Unregister {
 }
 
 /// Serves `app` on `listener` until `shutdown` completes, then lets requests in flight finish
-/// for up to [`SHUTDOWN_GRACE`].
+/// for up to [`SHUTDOWN_GRACE`] and drops the connections still open.
 pub async fn serve_connections(
     listener: TcpListener,
     app: Router,
@@ -129,7 +146,13 @@ pub async fn serve_connections(
     let mut builder = hyper::server::conn::http1::Builder::new();
     builder.timer(TokioTimer::new()).header_read_timeout(limits.header_read_timeout);
     let mut shutdown = std::pin::pin!(shutdown);
+    // Every connection's task, so that those still open after the grace are dropped (their
+    // requests' futures with them: a handler holding a database connection gives it back
+    // before the store closes).
+    let mut connections = tokio::task::JoinSet::new();
     loop {
+        // Finished connections' tasks, reaped so the set holds only open ones.
+        while connections.try_join_next().is_some() {}
         let stream = tokio::select! {
             biased;
             () = &mut shutdown => break,
@@ -148,7 +171,7 @@ pub async fn serve_connections(
             refuse(stream);
             continue;
         };
-        tokio::spawn(serve_one(
+        connections.spawn(serve_one(
             stream,
             permit,
             app.clone(),
@@ -159,13 +182,19 @@ pub async fn serve_connections(
     }
     drop(listener);
     let _ = stop.send(true);
+    // A connection whose first request head is not whole yet (a slow client mid-head) has
+    // nothing to finish, and hyper's graceful shutdown would wait for that head until the
+    // header-read timeout: it held every shutdown for the whole grace.
+    registry.evict_unserved();
     let all = u32::try_from(limits.max_connections).unwrap_or(u32::MAX);
     if tokio::time::timeout(SHUTDOWN_GRACE, slots.acquire_many(all)).await.is_err() {
         tracing::warn!(
-            grace_s = SHUTDOWN_GRACE.as_secs(),
+            connections = connections.len(),
+            grace_ms = SHUTDOWN_GRACE.as_millis() as u64,
             "requests still running after the shutdown grace: dropping their connections"
         );
     }
+    connections.shutdown().await;
 }
 
 /// A connection slot: a free one, or the one an evicted connection frees.

@@ -134,11 +134,13 @@ impl InFlight {
         InFlightGuard(self, id)
     }
 
-    /// Raises every tracked flag.
-    pub fn cancel_all(&self) {
-        for flag in self.flags().values() {
+    /// Raises every tracked flag; returns how many there were.
+    pub fn cancel_all(&self) -> usize {
+        let flags = self.flags();
+        for flag in flags.values() {
             flag.cancel();
         }
+        flags.len()
     }
 }
 
@@ -157,14 +159,40 @@ impl AppState {
         self.shutting_down.load(Ordering::SeqCst)
     }
 
-    /// The shutdown signal's work: refuse new work, stop renders in flight, wake workers
-    /// (they stop and put their job back).
+    /// The shutdown signal's work: refuse new work and work waiting for a slot, stop renders
+    /// in flight, wake workers
+    /// (they stop and put their job back), and log what it stopped: the work cancelled, and
+    /// the jobs this process was running, if any.
     fn begin_shutdown(&self) {
         self.shutting_down.store(true, Ordering::SeqCst);
+        // Renders waiting for a slot are refused (503) now rather than when a slot frees:
+        // the slot's holder may not stop within the shutdown grace.
+        self.render_slots.close();
         self.long_work.close();
         self.raster_work.close();
-        self.renders.cancel_all();
+        let cancelled = self.renders.cancel_all();
         self.job_added.notify_waiters();
+        let mut jobs: Vec<String> =
+            self.running.lock().unwrap_or_else(|p| p.into_inner()).iter().cloned().collect();
+        jobs.sort();
+        let training = match jobs.as_slice() {
+            [] if self.config.role.trains() => "no training job running".to_string(),
+            [] => "this replica trains nothing".to_string(),
+            [one] => format!("training job {one} stopping: it goes back to the queue"),
+            many => {
+                format!("training jobs {} stopping: they go back to the queue", many.join(", "))
+            }
+        };
+        let work = match cancelled {
+            0 => String::new(),
+            1 => "; the work of 1 request in flight cancelled (it answers 503)".to_string(),
+            n => format!("; the work of {n} requests in flight cancelled (they answer 503)"),
+        };
+        tracing::info!(
+            cancelled,
+            running_jobs = jobs.len(),
+            "shutting down: no new connections{work}; {training}"
+        );
     }
 }
 
@@ -280,34 +308,70 @@ pub async fn serve(config: ServiceConfig) -> Result<(), StartError> {
     tokio::spawn(worker::sweep(state.clone()));
     let app = routes::router(state.clone())?;
     let workers_count = workers.len();
+    let studio = studio_url_for(addr, role);
     tracing::info!(
         %addr, database = %shown_url, role = role.as_str(), replica = %state.replica,
-        workers = workers_count, "listening"
+        workers = workers_count, studio = studio.as_deref().unwrap_or(""), "listening"
     );
-    println!(
-        "human-perspective: listening on http://{addr} (API description: \
-         http://{addr}/openapi.yaml; database {shown_url}; role {}, replica {})",
-        role.as_str(),
-        state.replica
-    );
+    println!("{}", start_line(addr, studio.as_deref(), &shown_url, role, &state.replica));
     use std::io::Write as _;
     let _ = std::io::stdout().flush();
     let shutdown_state = state.clone();
+    let signalled = Arc::new(std::sync::OnceLock::new());
+    let signalled_at = signalled.clone();
     connections::serve_connections(listener, app, limits, async move {
         shutdown_signal().await;
-        tracing::info!(
-            "shutting down: no new connections, renders cancelled; the running job goes back \
-             to the queue"
-        );
+        let _ = signalled_at.set(std::time::Instant::now());
         shutdown_state.begin_shutdown();
     })
     .await;
     for w in workers {
-        // A worker re-queues its job within one training iteration; don't hang forever.
+        // A worker re-queues its job within half a second (its process killed if need be);
+        // don't hang forever.
         let _ = tokio::time::timeout(Duration::from_secs(60), w).await;
     }
     state.store.close().await;
+    if let Some(at) = signalled.get() {
+        tracing::info!(seconds = at.elapsed().as_secs_f64(), "stopped");
+    }
     Ok(())
+}
+
+/// Where a browser finds the studio of a server listening on `addr` (a wildcard address is
+/// reached on loopback): `None` for a role without it ([`Role::serves_api`]).
+fn studio_url_for(addr: SocketAddr, role: Role) -> Option<String> {
+    role.serves_api().then(|| {
+        let mut reachable = addr;
+        if addr.ip().is_unspecified() {
+            reachable.set_ip(match addr {
+                SocketAddr::V4(_) => std::net::Ipv4Addr::LOCALHOST.into(),
+                SocketAddr::V6(_) => std::net::Ipv6Addr::LOCALHOST.into(),
+            });
+        }
+        format!("http://{reachable}/")
+    })
+}
+
+/// The line `serve` prints on stdout once it accepts connections: the address, the studio's
+/// URL and the API description when this role serves them, the database, role and replica.
+fn start_line(
+    addr: SocketAddr,
+    studio: Option<&str>,
+    database: &str,
+    role: Role,
+    replica: &worker::ReplicaName,
+) -> String {
+    let serves = match studio {
+        Some(studio) => {
+            format!(" — the studio at {studio} (API description: http://{addr}/openapi.yaml;")
+        }
+        None => " (probes and metrics only: /healthz, /readyz, /metrics;".to_string(),
+    };
+    format!(
+        "human-perspective: listening on http://{addr}{serves} database {database}; role {}, \
+         replica {replica})",
+        role.as_str()
+    )
 }
 
 /// Why the store could not be opened (re-exported for [`serve`]'s callers).

@@ -207,12 +207,31 @@ pub async fn run(state: Arc<AppState>, index: usize) {
     tracing::info!(worker = index, "training worker stopped");
 }
 
+/// A job registered in [`AppState::running`] from its claim until its run has ended (its run
+/// directory removed): what a shutdown says it stops, and what the sweep leaves alone.
+struct Running<'a>(&'a AppState, String);
+
+impl<'a> Running<'a> {
+    fn register(state: &'a AppState, id: &str) -> Self {
+        state.running.lock().unwrap_or_else(|p| p.into_inner()).insert(id.to_string());
+        Running(state, id.to_string())
+    }
+}
+
+impl Drop for Running<'_> {
+    fn drop(&mut self) {
+        self.0.running.lock().unwrap_or_else(|p| p.into_inner()).remove(&self.1);
+    }
+}
+
 async fn run_job(state: &Arc<AppState>, job: ClaimedJob) {
     let lease = job.lease(state.replica.as_str());
     tracing::info!(
         job = %lease.job_id, attempt = job.attempts, start = lease.start, "training job started"
     );
+    let running = Running::register(state, &lease.job_id);
     let (outcome, seconds) = execute(state, &lease, job).await;
+    drop(running);
     let retry_later = matches!(outcome, JobOutcome::Interrupted | JobOutcome::LeaseLost)
         && !state.is_shutting_down();
     settle(state, &lease, outcome, seconds).await;
@@ -236,18 +255,12 @@ async fn execute(state: &Arc<AppState>, lease: &Lease, job: ClaimedJob) -> (JobO
             return (JobOutcome::Interrupted, 0.0);
         }
     };
-    if let Ok(mut running) = state.running.lock() {
-        running.insert(id.clone());
-    }
     let stop = Arc::new(StopFlags::default());
     let snapshot = Arc::new(Mutex::new(Snapshot::default()));
     let started = Instant::now();
     let report = spawn_supervisor(state, job, mesh, &stop, &snapshot);
     let report = heartbeat(state, lease, &snapshot, &stop, report).await;
     let seconds = started.elapsed().as_secs_f64();
-    if let Ok(mut running) = state.running.lock() {
-        running.remove(&id);
-    }
     (outcome(report, &stop), seconds)
 }
 
@@ -394,6 +407,9 @@ async fn finish(state: &AppState, lease: &Lease, how: JobEnd<'_>, seconds: f64) 
     let label = match &how {
         JobEnd::Failed(reason) => format!("failed: {reason}"),
         JobEnd::Cancelled => "cancelled".into(),
+        JobEnd::Requeued if state.is_shutting_down() => {
+            "re-queued: the server is shutting down (this start not counted)".into()
+        }
         JobEnd::Requeued => "re-queued".into(),
         JobEnd::LeaseLost => "re-queued after its lease went unrenewed".into(),
         JobEnd::Silent { reason, .. } | JobEnd::StorageFull { reason, .. } => {

@@ -122,5 +122,5 @@ pub fn model_file_bytes(
     };
     let mut embedded = Some(obj);
     change(&mut metadata, &mut embedded);
-    write_model(&DeviationModel::new(mlp, 1), &metadata, embedded.as_deref()).unwrap()
+    write_model(&DeviationModel::new(mlp, 1), &metadata, embedded.as_deref(), None).unwrap()
 }

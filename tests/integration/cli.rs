@@ -232,6 +232,167 @@ fn view_offsets_are_accepted_and_change_the_drawing() {
     assert_ne!(outputs[1], outputs[2]);
 }
 
+/// The `--help` text of `verb`'s option `flag`: its line and the indented lines under it.
+fn option_help(verb: &str, flag: &str) -> Option<String> {
+    let out = run(&[verb, "--help"]);
+    assert_success(&out);
+    let help = String::from_utf8_lossy(&out.stdout).into_owned();
+    let mut lines = help.lines().skip_while(|l| !l.trim_start().starts_with(&format!("{flag} ")));
+    let first = lines.next()?;
+    let rest = lines.take_while(|l| !l.trim_start().starts_with('-'));
+    Some(std::iter::once(first).chain(rest).collect::<Vec<_>>().join("\n"))
+}
+
+/// The verbs `human-perspective --help` lists (but `help`).
+fn verbs() -> Vec<String> {
+    let out = run(&["--help"]);
+    let help = String::from_utf8_lossy(&out.stdout).into_owned();
+    let listed = help.lines().skip_while(|l| !l.starts_with("Commands:")).skip(1);
+    let verbs: Vec<String> = listed
+        .take_while(|l| l.starts_with("  "))
+        // A verb's line; a wrapped description's go on further indented.
+        .filter(|l| !l.starts_with("   "))
+        .filter_map(|l| l.split_whitespace().next().map(String::from))
+        .filter(|v| v != "help")
+        .collect();
+    assert!(verbs.len() >= 10, "{help}");
+    verbs
+}
+
+/// Every verb that reads a sketch says which formats it takes (each is told by its content:
+/// SVG, stroke JSON, DifferSketching JSON, PNG and JPEG, the last two vectorized), `render`
+/// names PNG among its outputs, and `serve` says what its data directory holds.
+#[test]
+fn help_names_every_sketch_format_png_renders_and_what_the_data_dir_holds() {
+    let mut readers = Vec::new();
+    for verb in verbs() {
+        let Some(help) = option_help(&verb, "--sketch") else { continue };
+        let formats: &[&str] =
+            if verb == "vectorize" { &["PNG", "JPEG"] } else { &["SVG", "JSON", "PNG", "JPEG"] };
+        for format in formats {
+            assert!(help.contains(format), "{verb} --sketch does not name {format}: {help}");
+        }
+        readers.push(verb);
+    }
+    assert_eq!(readers, ["match", "fit-camera", "train", "render", "vectorize"]);
+    let format = option_help("render", "--format").unwrap();
+    assert!(["svg", "json", "png"].iter().all(|f| format.contains(f)), "{format}");
+    assert!(option_help("render", "--scale").unwrap().contains("0.25–4"));
+    let data_dir = option_help("serve", "--data-dir").unwrap();
+    for holds in ["hp.db", "meshes", "training jobs", "models", "work/"] {
+        assert!(data_dir.contains(holds), "--data-dir does not say it holds {holds}: {data_dir}");
+    }
+}
+
+/// `render` writes a PNG picture of its SVG (chosen by `--format png` or by `--out x.png`,
+/// `--scale` times the camera's image), the very pixels the library's rasterizer makes of
+/// that SVG; contradicting flags are refused; `--layers sketch` draws the training sketch
+/// the model file carries, stroke for stroke, or says why it cannot.
+#[test]
+fn render_draws_pngs_and_the_sketch_its_model_carries() {
+    use human_perspective::io::picture::rasterize_svg;
+    use human_perspective::learning::model_file::{read_model, write_model};
+    let scene = Scene::new();
+    let sketch = scene.path("sketch.json");
+    assert_success(&scene.verb("synth", &["--field", "twist", "--out", path_str(&sketch)]));
+    let config = scene.write(
+        "config.json",
+        r#"{"initial": {"iterations": 30}, "threads": 1, "augmentation": {"enabled": false}}"#,
+    );
+    let model = scene.path("model.hpm");
+    let args =
+        ["--sketch", path_str(&sketch), "--config", path_str(&config), "--out", path_str(&model)];
+    assert_success(&scene.verb("train", &args));
+    let render = |extra: &[&str]| {
+        run(&[&["render", "--model", path_str(&model), "--azimuth", "10"][..], extra].concat())
+    };
+
+    // PNG: by the extension, at the camera's size; by --format, at --scale.
+    let svg_path = scene.path("view.svg");
+    assert_success(&render(&["--out", path_str(&svg_path)]));
+    let svg = std::fs::read_to_string(&svg_path).unwrap();
+    for (args, scale, name) in
+        [(&[][..], 1.0, "view.png"), (&["--format", "png", "--scale", "0.5"][..], 0.5, "picture")]
+    {
+        let out = scene.path(name);
+        assert_success(&render(&[args, &["--out", path_str(&out)]].concat()));
+        let png = std::fs::read(&out).unwrap();
+        assert!(png.starts_with(b"\x89PNG\r\n\x1a\n"), "{name} is a PNG");
+        let picture = image::load_from_memory(&png).unwrap().to_rgb8();
+        let expected = rasterize_svg(&svg, scale, 1 << 24).unwrap();
+        assert_eq!(picture.dimensions(), ((320.0 * scale) as u32, (240.0 * scale) as u32));
+        assert!(picture == expected, "{name}: the library's picture of the same SVG");
+        let inked = picture.pixels().filter(|p| p.0 != [255; 3]).count();
+        assert!(inked > 100, "{name} shows the drawing: {inked} pixels not white");
+    }
+    let out = |name: &str| scene.path(name).display().to_string();
+    assert_bad_input(
+        &render(&["--format", "png", "--out", &out("x.svg")]),
+        &["--format png", ".svg"],
+    );
+    assert_bad_input(
+        &render(&["--format", "svg", "--out", &out("x.png")]),
+        &["--format svg", ".png"],
+    );
+    assert_bad_input(&render(&["--scale", "2", "--out", &out("x.svg")]), &["--scale", "svg"]);
+    assert_bad_input(&render(&["--scale", "2", "--out", &out("x.json")]), &["--scale", "json"]);
+    assert_bad_input(&render(&["--scale", "9", "--out", &out("x.png")]), &["--scale 9", "0.25"]);
+    assert_bad_input(&render(&["--out", &out("x.txt")]), &["x.txt", ".png", "--format"]);
+    assert!(!scene.path("x.svg").exists() && !scene.path("x.png").exists());
+
+    // The sketch layer without --sketch: the training sketch, each stroke one path, its
+    // points as the sketch file has them.
+    let layered = scene.path("layered.svg");
+    assert_success(&render(&["--layers", "sketch,deviated", "--out", path_str(&layered)]));
+    let drawn = std::fs::read_to_string(&layered).unwrap();
+    let group = drawn.split(r#"<g id="sketch""#).nth(1).expect("a sketch layer");
+    let group = &group[..group.find("</g>").unwrap()];
+    let paths: Vec<&str> =
+        group.split(r#"<path d=""#).skip(1).map(|p| &p[..p.find('"').unwrap()]).collect();
+    let sketch_doc: Value = serde_json::from_slice(&std::fs::read(&sketch).unwrap()).unwrap();
+    let strokes: Vec<String> = sketch_doc["strokes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| s["points"].as_array().unwrap().clone())
+        .filter(|points| points.len() >= 2)
+        .map(|points| {
+            let at =
+                |p: &Value| format!("{:.2} {:.2}", p[0].as_f64().unwrap(), p[1].as_f64().unwrap());
+            let tail: Vec<String> = points[1..].iter().map(|p| format!(" L{}", at(p))).collect();
+            format!("M{}{}", at(&points[0]), tail.concat())
+        })
+        .collect();
+    assert!(strokes.len() > 5, "{strokes:?}");
+    assert_eq!(paths, strokes, "the sketch layer is the training sketch");
+    assert!(drawn.contains(r#"id="deviated""#) && !drawn.contains(r#"id="analytic""#));
+
+    // A camera of another image size cannot show it; a model file from before the sketch was
+    // kept (format version 2) has none; --sketch draws either.
+    let mut wide = camera_json();
+    wide["image"] = json!({"width": 640, "height": 240});
+    let wide = scene.write("wide.json", wide.to_string());
+    let other_camera = ["--camera", path_str(&wide), "--layers", "sketch"];
+    assert_bad_input(
+        &render(&[&other_camera[..], &["--out", &out("x.svg")]].concat()),
+        &["--layers sketch", "320×240", "640×240", "--sketch"],
+    );
+    let file = read_model(&std::fs::read(&model).unwrap()).unwrap();
+    let mut v2 = file.metadata.clone();
+    v2.format_version = 2;
+    let bytes = write_model(&file.model, &v2, file.mesh_obj.as_deref(), None).unwrap();
+    let old = scene.write("old.hpm", &bytes[..bytes.len() - 8]);
+    let old_render = |extra: &[&str]| {
+        run(&[&["render", "--model", path_str(&old), "--layers", "sketch"][..], extra].concat())
+    };
+    assert_bad_input(
+        &old_render(&["--out", &out("x.svg")]),
+        &["old.hpm", "no training sketch", "--sketch"],
+    );
+    assert_success(&old_render(&["--sketch", path_str(&sketch), "--out", &out("old.svg")]));
+    assert!(std::fs::read_to_string(scene.path("old.svg")).unwrap().contains(r#"id="sketch""#));
+}
+
 #[test]
 fn help_and_version_exit_zero() {
     let out = run(&["--help"]);
@@ -614,18 +775,6 @@ fn train_then_render() {
         svg.to_str().unwrap(),
     ]));
     assert!(std::fs::read_to_string(&svg).unwrap().contains(r#"id="sketch""#));
-    assert_bad_input(
-        &run(&[
-            "render",
-            "--model",
-            model.to_str().unwrap(),
-            "--layers",
-            "sketch",
-            "--out",
-            svg.to_str().unwrap(),
-        ]),
-        &["--sketch"],
-    );
     let json = scene.path("r.json");
     assert_success(&run(&[
         "render",

@@ -356,7 +356,7 @@ fn a_trained_model_survives_its_file_with_metrics() {
         ..TrainConfig::default()
     };
     let trained = train(&surface, &camera, &field, &config);
-    let bytes = write_model(&trained.model, &trained.metadata, Some(b"o mesh")).unwrap();
+    let bytes = write_model(&trained.model, &trained.metadata, Some(b"o mesh"), None).unwrap();
     let file = read_model(&bytes).unwrap();
     assert_eq!(
         file.metadata.metrics["training_view"]["alignment_ratio"].as_f64(),

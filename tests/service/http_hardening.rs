@@ -230,14 +230,18 @@ fn sigterm_stops_the_server_promptly_while_renders_run() {
     let status = server.terminate();
     let took = stopping.elapsed();
     assert!(status.success(), "clean exit: {status:?}");
-    // Under the shutdown grace (5 s): the renders were cancelled, not waited for.
-    assert!(took < Duration::from_secs(4), "SIGTERM took {took:?} with renders running");
+    // Well under the old shutdown grace (5 s), which the bound failed at: the renders were
+    // cancelled, not waited for (the README says under a second; 3 s leaves a loaded
+    // machine room).
+    assert!(took < Duration::from_secs(3), "SIGTERM took {took:?} with renders running");
     let answered: Vec<u16> =
         renders.into_iter().filter_map(|r| r.join().unwrap().ok()).map(|s| s.as_u16()).collect();
-    // Cancelled renders answer 503; one may have finished before the signal; a request not
-    // yet accepted when the listener closed gets no answer.
+    // Renders waiting for the slot are refused with 503 at the signal; the running one
+    // answers 503 if its mesh preparation stops within the grace (half a second: parsing
+    // 500 000 faces does not stop), else its connection closes; one may have finished
+    // before the signal; a request not yet accepted when the listener closed gets no answer.
     assert!(answered.iter().all(|s| [200, 503].contains(s)), "{answered:?}");
-    assert!(answered.contains(&503), "the running render was cancelled: {answered:?}");
+    assert!(answered.contains(&503), "the waiting renders were refused: {answered:?}");
 }
 
 #[test]

@@ -135,6 +135,106 @@ fn a_worker_past_its_memory_or_time_limit_fails_its_job() {
     assert_eq!(get_json(&server, "/readyz")["status"], "ready");
 }
 
+/// SIGTERM: how long the server took to exit (cleanly), and its log's lines that say what
+/// the shutdown stopped.
+fn terminate_timed(server: Server) -> (Duration, Vec<String>) {
+    let log = server.data_dir.join("server.log");
+    let started = Instant::now();
+    let status = server.terminate();
+    let took = started.elapsed();
+    assert!(status.success(), "{status}");
+    let log = std::fs::read_to_string(log).unwrap();
+    let lines = log.lines().filter(|l| l.contains("shutting down") || l.contains("re-queued"));
+    (took, lines.map(String::from).collect())
+}
+
+/// A plain TCP connection to the server, and the `Host` to send on it.
+fn connect(server: &Server) -> (std::net::TcpStream, String) {
+    let host = server.base.trim_start_matches("http://").to_string();
+    (std::net::TcpStream::connect(&host).unwrap(), host)
+}
+
+/// SIGTERM's time with the event stream of a running job open: the stream ends with a
+/// `timeout` event, the job's worker process stops (killed half a second after it is asked,
+/// at a shutdown), and the log names the job it puts back. The bound is 3 s, well over the
+/// README's "under a second" (0.2–0.3 s measured): it failed at the old 5 s shutdown grace.
+#[test]
+fn sigterm_with_a_running_job_and_its_event_stream_exits_promptly_saying_what_it_stopped() {
+    use std::io::{BufRead, BufReader, Write};
+    let dir = temp_dir("shutdown-running");
+    let inputs = spot_inputs();
+    let server = Server::start(dir.path(), &[]);
+    let id = job_id(&json(post_job(&server, &inputs, None, LONG_CONFIG)));
+    wait_job(&server, &id, Duration::from_secs(120), running_with_progress);
+    let worker = the_worker(&server);
+    let (mut stream, host) = connect(&server);
+    write!(stream, "GET /v1/training-jobs/{id}/events HTTP/1.1\r\nHost: {host}\r\n\r\n").unwrap();
+    stream.set_read_timeout(Some(Duration::from_secs(30))).unwrap();
+    let mut events = BufReader::new(stream.try_clone().unwrap());
+    let mut line = String::new();
+    while !line.starts_with("event: progress") {
+        line.clear();
+        assert!(events.read_line(&mut line).unwrap() > 0, "the stream ended before its progress");
+    }
+    let data_dir = server.data_dir.clone();
+    let (took, lines) = terminate_timed(server);
+    assert!(took < Duration::from_secs(3), "SIGTERM took {took:?} with a job and a stream");
+    assert!(!alive(worker), "the worker stopped with the server");
+    let rest: Vec<String> = events.lines().map_while(Result::ok).collect();
+    assert!(rest.iter().any(|l| l == "event: timeout"), "the stream says it ended: {rest:?}");
+    assert!(lines.iter().any(|l| l.contains(&format!("training job {id} stopping"))), "{lines:?}");
+    assert!(
+        lines
+            .iter()
+            .any(|l| l.contains("re-queued: the server is shutting down") && l.contains(&id)),
+        "{lines:?}"
+    );
+    assert_eq!(inspect_database(&data_dir, &id).1, "queued", "back in the queue");
+}
+
+/// SIGTERM of a server with no job running (one has just succeeded) while clients hold
+/// connections in every state: idle after a request, sending a request head, sending a
+/// body. It exits within 3 s (the connection mid-head held it for the whole 5 s grace
+/// before, the body for all of it still: now half a second), and its log claims no job goes
+/// back to the queue.
+#[test]
+fn sigterm_when_idle_exits_promptly_whatever_clients_hold_and_claims_no_requeue() {
+    use std::io::{Read, Write};
+    let dir = temp_dir("shutdown-idle");
+    let inputs = spot_inputs();
+    let server = Server::start(dir.path(), &[]);
+    let id = job_id(&json(post_job(&server, &inputs, None, QUICK_CONFIG)));
+    let ended = wait_job(&server, &id, Duration::from_secs(120), finished);
+    assert_eq!(ended["status"], "succeeded", "{ended}");
+    let (mut idle, host) = connect(&server);
+    write!(idle, "GET /healthz HTTP/1.1\r\nHost: {host}\r\n\r\n").unwrap();
+    let mut answer = [0u8; 12];
+    idle.read_exact(&mut answer).unwrap();
+    assert_eq!(&answer, b"HTTP/1.1 200");
+    let (mut mid_head, _) = connect(&server);
+    write!(mid_head, "GET /healthz HTTP/1.1\r\nHost: {host}\r\n").unwrap();
+    let (mut mid_body, _) = connect(&server);
+    write!(
+        mid_body,
+        "POST /v1/meshes HTTP/1.1\r\nHost: {host}\r\ncontent-type: multipart/form-data; \
+         boundary=B\r\ncontent-length: 100000\r\n\r\n--B\r\n"
+    )
+    .unwrap();
+    std::thread::sleep(Duration::from_millis(300));
+    let data_dir = server.data_dir.clone();
+    let (took, lines) = terminate_timed(server);
+    assert!(
+        took < Duration::from_secs(3),
+        "SIGTERM took {took:?} with clients holding connections"
+    );
+    assert!(lines.iter().any(|l| l.contains("no training job running")), "{lines:?}");
+    assert!(
+        !lines.iter().any(|l| l.contains("queue") || l.contains("re-queued")),
+        "no job was running: {lines:?}"
+    );
+    assert_eq!(inspect_database(&data_dir, &id).1, "succeeded");
+}
+
 #[test]
 fn sigterm_stops_a_running_job_within_seconds_and_workers_die_with_their_server() {
     let dir = temp_dir("worker-stop");
@@ -144,12 +244,9 @@ fn sigterm_stops_a_running_job_within_seconds_and_workers_die_with_their_server(
     let id = job_id(&job);
     wait_job(&server, &id, Duration::from_secs(120), running_with_progress);
     let worker = the_worker(&server);
-    let started = Instant::now();
-    let status = server.terminate();
-    let took = started.elapsed();
-    assert!(status.success(), "{status}");
-    // The worker is asked to stop, and killed 2 s later if it has not.
-    assert!(took < Duration::from_secs(10), "SIGTERM took {took:?} with a job running");
+    let (took, _) = terminate_timed(server);
+    // The worker is asked to stop, and killed half a second later if it has not.
+    assert!(took < Duration::from_secs(3), "SIGTERM took {took:?} with a job running");
     assert!(!alive(worker), "the worker stopped with the server");
     assert_eq!(
         inspect_database(dir.path(), &id),

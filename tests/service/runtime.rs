@@ -105,6 +105,28 @@ fn logs_are_plain_text_off_a_terminal_and_json_when_asked() {
     assert!(events.iter().any(|e| e["fields"]["message"] == "listening"), "{log}");
 }
 
+/// The line `serve` prints once it listens names the studio's URL, and the page is there;
+/// an API replica names it too, a worker replica (which serves no page) does not.
+#[test]
+fn the_start_line_names_the_studio_and_the_page_answers_there() {
+    let dir = temp_dir("runtime-start-line");
+    for role in ["all", "api"] {
+        let server = Server::start(&dir.path().join(role), &["--role", role]);
+        let line = &server.start_line;
+        let url = line
+            .split("the studio at ")
+            .nth(1)
+            .and_then(|rest| rest.split_whitespace().next())
+            .unwrap_or_else(|| panic!("no studio URL in `{line}`"));
+        assert_eq!(url, format!("{}/", server.base), "{line}");
+        let page = client().get(url).send().unwrap();
+        assert_eq!(page.status(), 200, "{url}");
+        assert!(page.text().unwrap().contains("<html"), "the studio's page at {url}");
+    }
+    let worker = Server::start(&dir.path().join("worker"), &["--role", "worker"]);
+    assert!(!worker.start_line.contains("studio"), "{}", worker.start_line);
+}
+
 fn healthcheck(args: &[&str]) -> (Output, Duration) {
     healthcheck_listening_on(None, args)
 }

@@ -16,7 +16,11 @@ pub struct ServeArgs {
     /// Address to listen on (port 0: any free port; the chosen address is printed).
     #[arg(long, alias = "addr", env = "HP_LISTEN", default_value = defaults::LISTEN)]
     pub listen: String,
-    /// Directory of the SQLite database.
+    /// Directory of the server's files, created if missing: the SQLite database `hp.db`
+    /// (with its `-wal` and `-shm` files), which holds the meshes, training jobs, models and
+    /// their sketches, unless --database names another; and `work/`, each running training
+    /// job's inputs for its worker process, removed when the run ends (after a crash, by the
+    /// next start).
     #[arg(long, env = "HP_DATA_DIR", default_value = defaults::DATA_DIR)]
     pub data_dir: PathBuf,
     /// Database URL: `sqlite://PATH` (default: `sqlite://<data-dir>/hp.db`) or

@@ -19,8 +19,15 @@ use crate::service::store::ClaimedJob;
 /// How often the supervisor looks at its worker process (exit, stop requests, limits).
 const SUPERVISE_INTERVAL: Duration = Duration::from_millis(100);
 
-/// How long a worker process asked to stop (stdin closed) has before it is killed.
+/// How long a worker process asked to stop by a `DELETE` or a lost lease (stdin closed) has
+/// before it is killed.
 const STOP_GRACE: Duration = Duration::from_secs(2);
+
+/// The same at a shutdown, shorter: the run is put back in the queue whatever the process
+/// does, and the server exits within a second (`connections::SHUTDOWN_GRACE` runs beside
+/// it). A process stops by itself at its next iteration, within ~0.3 s; one still loading
+/// libtorch or drawing its contours would hold the exit for all of [`STOP_GRACE`].
+const SHUTDOWN_STOP_GRACE: Duration = Duration::from_millis(500);
 
 /// How long a worker process's death by a signal waits for the server's own shutdown flag:
 /// a signal sent to the whole process group (a terminal's Ctrl-C, a service manager
@@ -211,7 +218,8 @@ fn supervise(
             }
             watch.stop_asked = Some(Instant::now());
         }
-        let overdue = watch.stop_asked.is_some_and(|t| t.elapsed() > STOP_GRACE);
+        let grace = if state.is_shutting_down() { SHUTDOWN_STOP_GRACE } else { STOP_GRACE };
+        let overdue = watch.stop_asked.is_some_and(|t| t.elapsed() > grace);
         let (rss, vm) = memory_of(pid).unwrap_or_default();
         watch.peak_rss = watch.peak_rss.max(rss);
         watch.peak_vm = watch.peak_vm.max(vm);

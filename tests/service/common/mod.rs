@@ -30,6 +30,8 @@ pub struct Server {
     pub child: Child,
     pub base: String,
     pub data_dir: PathBuf,
+    /// The line it printed on stdout once it listened.
+    pub start_line: String,
 }
 
 impl Server {
@@ -116,10 +118,23 @@ impl Server {
             .and_then(|rest| rest.split_whitespace().next())
             .unwrap_or_else(|| panic!("no address in `{line}`"))
             .to_string();
-        assert!(line.contains("/openapi.yaml"), "the start line says where the docs are: {line}");
+        if extra.windows(2).any(|w| w == ["--role", "worker"]) {
+            assert!(line.contains("probes and metrics only"), "a worker serves no API: {line}");
+        } else {
+            assert!(
+                line.contains(&format!("the studio at http://{addr}/"))
+                    && line.contains(&format!("http://{addr}/openapi.yaml")),
+                "the start line says where the studio and the docs are: {line}"
+            );
+        }
         // Keep draining stdout so the server never blocks on a full pipe.
         std::thread::spawn(move || for _ in lines {});
-        Server { child, base: format!("http://{addr}"), data_dir: data_dir.to_path_buf() }
+        Server {
+            child,
+            base: format!("http://{addr}"),
+            data_dir: data_dir.to_path_buf(),
+            start_line: line,
+        }
     }
 
     pub fn url(&self, path: &str) -> String {
