@@ -102,8 +102,12 @@ fn the_readme_commands_run_verbatim() {
             .unwrap_or_else(|e| panic!("out/{json} is JSON: {e}\n{text}"));
         assert!(value.get("status").is_none(), "out/{json} is not a problem: {text}");
     }
-    let png = std::fs::read(out.join("az30.png")).unwrap_or_else(|e| panic!("out/az30.png: {e}"));
-    assert!(png.starts_with(b"\x89PNG\r\n\x1a\n"), "out/az30.png is a picture");
+    for name in ["az30.png", "render.png"] {
+        let png = std::fs::read(out.join(name)).unwrap_or_else(|e| panic!("out/{name}: {e}"));
+        assert!(png.starts_with(b"\x89PNG\r\n\x1a\n"), "out/{name} is a picture");
+    }
+    let layered = std::fs::read_to_string(out.join("render-sketch.svg")).unwrap();
+    assert!(layered.contains(r#"<g id="sketch""#), "the model's own sketch is drawn");
     for hpm in ["scene.hpm", "model.hpm"] {
         let bytes = std::fs::read(out.join(hpm)).unwrap_or_else(|e| panic!("out/{hpm}: {e}"));
         assert!(bytes.starts_with(b"HPM1\n"), "out/{hpm} is a model file");
