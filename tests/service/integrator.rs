@@ -394,3 +394,38 @@ fn turntables_come_as_animated_pngs_and_with_more_than_73_views() {
     }
     server.assert_healthy("turntables");
 }
+
+#[test]
+fn a_claim_left_by_a_stopped_server_does_not_hold_its_key() {
+    let dir = temp_dir("abandoned-key");
+    let server = Server::start(dir.path(), &[]);
+    // Claims as a request cut by a shutdown leaves them: no response, one made long before
+    // (100 s: past the 30 s request timeout), one just now (still running, as far as anyone
+    // can tell). Keys live the default 24 h, so a claim made `age` ago expires at now + 86400 - age.
+    for (key, age) in [("stale", "100"), ("fresh", "1")] {
+        let inserted = execute_sql(
+            dir.path(),
+            "INSERT INTO idempotency_keys (route, key, fingerprint, expires_at) \
+             VALUES ('/v1/meshes', ?1, 'another request', CAST(strftime('%s', 'now') AS INTEGER) + 86400 - ?2)",
+            "INSERT INTO idempotency_keys (route, key, fingerprint, expires_at) \
+             VALUES ('/v1/meshes', $1, 'another request', CAST(EXTRACT(EPOCH FROM now()) AS BIGINT) + 86400 - CAST($2 AS BIGINT))",
+            &[key, age],
+        );
+        assert_eq!(inserted, 1);
+    }
+    let upload = |key: &str| {
+        client()
+            .post(server.url("/v1/meshes"))
+            .header("idempotency-key", key)
+            .multipart(Form::new().part("mesh", part(mesh_bytes("spot"), "spot.obj")))
+            .send()
+            .unwrap()
+    };
+    assert_eq!(upload("stale").status(), 201, "an abandoned claim is taken over");
+    let replayed = upload("stale");
+    assert_eq!(replayed.status(), 201, "and then replays as any key does");
+    assert_eq!(replayed.headers()["idempotent-replayed"], "true");
+    // A claim that may still be running holds its key: another request under it is refused.
+    let detail = assert_problem(upload("fresh"), 422, "a claim that may still be running");
+    assert!(detail.contains("with another body"), "{detail}");
+}

@@ -3,8 +3,8 @@
 
 use utoipa::ToSchema;
 
-use crate::api::RenderFormat;
-use crate::io::picture::{PictureError, svg_to_png, svgs_to_apng};
+use crate::api::{self, RenderFormat};
+use crate::io::picture::svgs_to_apng;
 use crate::service::error::ServiceError;
 
 /// What a render is written as.
@@ -61,11 +61,6 @@ impl Format {
     }
 }
 
-/// A PNG render's pixel size relative to the camera's image.
-const SCALES: std::ops::RangeInclusive<f64> = 0.25..=4.0;
-/// The largest PNG render, pixels (4096², 64 MiB of pixmap while it is drawn).
-const MAX_PNG_PIXELS: u64 = 1 << 24;
-
 /// The `scale` parameter (default 1) of a render in `format`: only a picture has a pixel
 /// size to scale, so with another format it is refused rather than silently ignored.
 pub(super) fn parse_scale(format: Format, scale: Option<f64>) -> Result<f32, ServiceError> {
@@ -75,22 +70,12 @@ pub(super) fn parse_scale(format: Format, scale: Option<f64>) -> Result<f32, Ser
              its viewBox; JSON has no pixels)"
         )));
     }
-    match scale.unwrap_or(1.0) {
-        s if SCALES.contains(&s) => Ok(s as f32),
-        s => Err(ServiceError::BadRequest(format!(
-            "scale {s}: must be within {}–{} (the picture's size relative to the camera's image)",
-            SCALES.start(),
-            SCALES.end()
-        ))),
-    }
+    Ok(api::check_png_scale("scale", scale.unwrap_or(1.0))?)
 }
 
-/// A drawing's SVG as a PNG picture, `scale` times its size.
+/// A drawing's SVG as a PNG picture, `scale` times its size (the CLI's `render --format png`).
 pub(super) fn picture(svg: &str, scale: f32) -> Result<Vec<u8>, ServiceError> {
-    svg_to_png(svg, scale, MAX_PNG_PIXELS).map_err(|e| match e {
-        PictureError::Size { .. } => ServiceError::BadRequest(format!("scale {scale}: {e}")),
-        other => ServiceError::Internal(format!("PNG render: {other}")),
-    })
+    Ok(api::render_png(svg, scale, "scale")?)
 }
 
 /// The most pixels of an animated turntable, all frames together (2^26: 85 frames of

@@ -160,14 +160,20 @@ async fn claim(
     fingerprint: &str,
     ttl_secs: i64,
 ) -> Result<IdempotencyClaim, sqlx::Error> {
-    let claim = state.store.claim_idempotency_key(route, key, fingerprint, ttl_secs).await?;
+    // A request runs at most the request timeout; a few seconds more cover the shutdown
+    // grace and clock steps between replicas.
+    let abandoned_after = state.config.request_timeout.as_secs().saturating_add(10);
+    let abandoned_after = i64::try_from(abandoned_after).unwrap_or(i64::MAX);
+    let store = &state.store;
+    let claim =
+        store.claim_idempotency_key(route, key, fingerprint, ttl_secs, abandoned_after).await?;
     let IdempotencyClaim::Replay(stored) = &claim else { return Ok(claim) };
     let created = stored.location.as_deref().and_then(|l| l.rsplit('/').next()).unwrap_or("");
     if state.store.created_resource_exists(route, created).await? {
         return Ok(claim);
     }
-    state.store.forget_idempotency_key(route, key).await?;
-    state.store.claim_idempotency_key(route, key, fingerprint, ttl_secs).await
+    store.forget_idempotency_key(route, key).await?;
+    store.claim_idempotency_key(route, key, fingerprint, ttl_secs, abandoned_after).await
 }
 
 /// A claimed key whose request has not stored its response: released when dropped (the

@@ -187,9 +187,19 @@ pub async fn import_model(
     let loaded = checked?;
     let meta = loaded.metadata.clone();
     let id = ModelId::new_random();
-    let row = NewModel { id: id.as_str(), hpm: &hpm, metadata: &meta, sketch: None, job_id: None };
+    // The sketch a file carries (format 3) is stored beside it, as a trained model's is, so
+    // an imported model draws its `sketch` layer too.
+    let sketch_json = loaded.sketch.as_ref().map(|s| s.to_json().to_string().into_bytes());
+    let row = NewModel {
+        id: id.as_str(),
+        hpm: &hpm,
+        metadata: &meta,
+        sketch: sketch_json.as_deref(),
+        job_id: None,
+    };
     state.store.insert_model(&row).await?;
-    state.cache.put_model(&id, Arc::new(RenderableModel::new(loaded, None)));
+    let sketch = loaded.sketch.clone();
+    state.cache.put_model(&id, Arc::new(RenderableModel::new(loaded, sketch)));
     let view = state
         .store
         .get_model(&id)

@@ -32,15 +32,40 @@ pub enum IdempotencyClaim {
 
 impl Store {
     /// Claims `key` on `route` for a request with this `fingerprint`, or tells what the key
-    /// already holds. Expired keys are swept first; a new key lives `ttl_secs`.
+    /// already holds. Expired keys are swept first; a new key lives `ttl_secs`. A claim still
+    /// without a response `abandoned_after_secs` after it was made belongs to a request that
+    /// cannot be running any more (requests end at the request timeout; a server stopped
+    /// or killed meanwhile never released its claims): it is taken over.
     pub async fn claim_idempotency_key(
         &self,
         route: &str,
         key: &str,
         fingerprint: &str,
         ttl_secs: i64,
+        abandoned_after_secs: i64,
     ) -> Result<IdempotencyClaim, sqlx::Error> {
-        type Row = (String, Option<i64>, Option<String>, Option<String>, Option<Vec<u8>>);
+        let claim =
+            self.claim_once(route, key, fingerprint, ttl_secs, abandoned_after_secs).await?;
+        let Some(claim) = claim else {
+            self.release_idempotency_key(route, key).await?;
+            return Ok(self
+                .claim_once(route, key, fingerprint, ttl_secs, abandoned_after_secs)
+                .await?
+                .unwrap_or(IdempotencyClaim::InProgress));
+        };
+        Ok(claim)
+    }
+
+    /// One try of [`Store::claim_idempotency_key`]; `None`: the claim found was abandoned.
+    async fn claim_once(
+        &self,
+        route: &str,
+        key: &str,
+        fingerprint: &str,
+        ttl_secs: i64,
+        abandoned_after_secs: i64,
+    ) -> Result<Option<IdempotencyClaim>, sqlx::Error> {
+        type Row = (String, Option<i64>, Option<String>, Option<String>, Option<Vec<u8>>, bool);
         let (inserted, row): (bool, Option<Row>) = on_backend!(self, |db, d| {
             sqlx::query(&format!(
                 "DELETE FROM idempotency_keys WHERE expires_at <= {}",
@@ -64,25 +89,32 @@ impl Store {
             if inserted {
                 (true, None)
             } else {
-                let row = sqlx::query_as(
-                    "SELECT fingerprint, status, content_type, location, body \
+                // Claimed at `expires_at - ttl`: abandoned once `abandoned_after` has passed.
+                let row = sqlx::query_as(&format!(
+                    "SELECT fingerprint, status, content_type, location, body, \
+                     expires_at - $3 + $4 <= {} \
                      FROM idempotency_keys WHERE route = $1 AND key = $2",
-                )
+                    d.unix_now
+                ))
                 .bind(route)
                 .bind(key)
+                .bind(ttl_secs)
+                .bind(abandoned_after_secs)
                 .fetch_optional(db)
                 .await?;
                 (false, row)
             }
         });
         if inserted {
-            return Ok(IdempotencyClaim::New);
+            return Ok(Some(IdempotencyClaim::New));
         }
-        Ok(match row {
+        Ok(Some(match row {
             // Released between the insert and this read: the client may retry at once.
             None => IdempotencyClaim::InProgress,
-            Some((stored, _, _, _, _)) if stored != fingerprint => IdempotencyClaim::Mismatch,
-            Some((_, Some(status), content_type, location, body)) => {
+            // Nothing was stored under an abandoned claim: whatever the request, it is new.
+            Some((_, None, _, _, _, true)) => return Ok(None),
+            Some((stored, _, _, _, _, _)) if stored != fingerprint => IdempotencyClaim::Mismatch,
+            Some((_, Some(status), content_type, location, body, _)) => {
                 IdempotencyClaim::Replay(StoredResponse {
                     status: u16::try_from(status).unwrap_or(200),
                     content_type,
@@ -91,7 +123,7 @@ impl Store {
                 })
             }
             Some(_) => IdempotencyClaim::InProgress,
-        })
+        }))
     }
 
     /// Stores the response of a claimed key's request.
