@@ -406,9 +406,11 @@ fn a_claim_left_by_a_stopped_server_does_not_hold_its_key() {
         let inserted = execute_sql(
             dir.path(),
             "INSERT INTO idempotency_keys (route, key, fingerprint, expires_at) \
-             VALUES ('/v1/meshes', ?1, 'another request', CAST(strftime('%s', 'now') AS INTEGER) + 86400 - ?2)",
+             VALUES ('/v1/meshes', ?1, 'another request', \
+             CAST(strftime('%s', 'now') AS INTEGER) + 86400 - ?2)",
             "INSERT INTO idempotency_keys (route, key, fingerprint, expires_at) \
-             VALUES ('/v1/meshes', $1, 'another request', CAST(EXTRACT(EPOCH FROM now()) AS BIGINT) + 86400 - CAST($2 AS BIGINT))",
+             VALUES ('/v1/meshes', $1, 'another request', \
+             CAST(EXTRACT(EPOCH FROM now()) AS BIGINT) + 86400 - CAST($2 AS BIGINT))",
             &[key, age],
         );
         assert_eq!(inserted, 1);

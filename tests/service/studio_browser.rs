@@ -947,3 +947,78 @@ async fn the_studio_fits_a_narrow_window_and_works_behind_a_token() -> TestResul
     browser.stop().await;
     Ok(())
 }
+
+/// A person starts a named training, reloads the page while it runs, and finds the job (with
+/// its name) listed, followed again and cancellable; a truncated PNG sketch is refused when it
+/// is loaded, not when training starts.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_training_job_survives_a_reload_with_its_name() -> TestResult {
+    let data = temp_dir("studio-reload");
+    let server = Server::start(data.path(), &[]);
+    let browser = Browser::start(1280, 800).await?;
+    let c = browser.client();
+    c.goto(&server.url("/")).await?;
+    until(c, "document.body.dataset.ready === 'true'", 20).await?;
+    until(c, "document.getElementById('job-list').textContent.includes('No training jobs')", 10)
+        .await?;
+
+    // A PNG cut short is refused at once, naming the problem.
+    let mut png = Vec::new();
+    {
+        let mut encoder = png::Encoder::new(&mut png, 64, 64);
+        encoder.set_color(png::ColorType::Grayscale);
+        let mut writer = encoder.write_header()?;
+        writer.write_image_data(&[255u8; 64 * 64])?;
+    }
+    let cut = data.path().join("cut.png");
+    std::fs::write(&cut, &png[..png.len() / 2])?;
+    id(c, "sketch-file").await?.send_keys(&cut.display().to_string()).await?;
+    until(c, "document.getElementById('sketch-error').textContent.includes('cut short')", 10)
+        .await?;
+    let status = text(c, "inputs-status").await?;
+    assert!(!status.contains("cut.png"), "the cut picture is not loaded: {status}");
+
+    // A long training, named when it is posted.
+    id(c, "use-example").await?.click().await?;
+    until(c, "!document.getElementById('step-train').disabled", 30).await?;
+    js(
+        c,
+        "const s = document.getElementById('train-config'); s.value = 'custom'; \
+         s.dispatchEvent(new Event('change')); document.getElementById('train-config-json').value = \
+         JSON.stringify({ initial: { iterations: 50000 }, augmentation: { enabled: false } });",
+    )
+    .await?;
+    id(c, "model-name").await?.send_keys("reload me").await?;
+    id(c, "train").await?.click().await?;
+    let running = "document.querySelector('#job-list li[data-status=running]')";
+    until(c, running, 60).await?;
+    let job_id = js(c, &format!("return {running}.dataset.jobId;")).await?;
+    let job_id = job_id.as_str().ok_or("no job id")?.to_string();
+    let api_job = get_json(&server, &format!("/v1/training-jobs/{job_id}"));
+    assert_eq!(api_job["name"], "reload me", "the name went with the job: {api_job}");
+
+    // Reload: the page lists the job by its name and follows it again.
+    c.refresh().await?;
+    until(c, "document.body.dataset.ready === 'true'", 20).await?;
+    until(c, &format!("{running} && {running}.textContent.includes('reload me')"), 20).await?;
+    until(c, "document.getElementById('training-title').textContent.includes('reload me')", 20)
+        .await?;
+    let before =
+        js(c, "return Number(document.getElementById('training-progress').value);").await?;
+    let before = before.as_f64().unwrap_or(0.0);
+    until(c, &format!("Number(document.getElementById('training-progress').value) > {before}"), 60)
+        .await?;
+    js(c, "document.getElementById('training').scrollIntoView({ block: 'end' });").await?;
+    screenshot(c, "11-reloaded-job.png").await?;
+
+    // Cancel from the page: the job ends cancelled, and the list says so.
+    id(c, "cancel-training").await?.click().await?;
+    until(c, "document.querySelector('#job-list li[data-status=cancelled]')", 30).await?;
+    let ended = get_json(&server, &format!("/v1/training-jobs/{job_id}"));
+    assert_eq!(ended["status"], "cancelled", "{ended}");
+    let stage = text(c, "training-stage").await?;
+    assert!(stage.contains("cancelled"), "the panel says how it ended: {stage}");
+    browser.stop().await;
+    server.assert_healthy("a reload during training");
+    Ok(())
+}

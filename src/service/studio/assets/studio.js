@@ -732,8 +732,12 @@ async function loadJobs() {
       : `${job.status}${job.error ? `: ${job.error}` : ""}`;
     li.append(label, ` · ${state} · ${new Date(job.created_at).toLocaleString()} `);
     if (running) {
-      if (!runningJob) li.append(rowButton("Follow", () => watchJob(job)));
-      li.append(rowButton("Cancel", () => cancelJob(job.id)));
+      // The followed job's Cancel is the panel's, under the list.
+      if (runningJob === job.id) li.append("(followed below)");
+      else {
+        if (!runningJob) li.append(rowButton("Follow", () => watchJob(job)));
+        li.append(rowButton("Cancel", () => cancelJob(job.id)));
+      }
     } else {
       if (job.model_id) {
         li.append(rowButton("Explore", () => {
