@@ -243,9 +243,10 @@ fn joint_summary(joint: &JointFit) -> String {
 
 /// A confidence in words: what a person should make of it.
 pub fn confidence_words(confidence: f64) -> &'static str {
+    // Doubtful down to where the fit itself warns (`low_fit_confidence`), as the studio says.
     if confidence >= 0.7 {
         "good"
-    } else if confidence >= 0.4 {
+    } else if confidence >= crate::geometry::fitting::FitParams::default().low_confidence {
         "doubtful"
     } else {
         "poor: the drawing may not match this mesh"
