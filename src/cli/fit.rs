@@ -246,7 +246,7 @@ pub fn confidence_words(confidence: f64) -> &'static str {
     // Doubtful down to where the fit itself warns (`low_fit_confidence`), as the studio says.
     if confidence >= 0.7 {
         "good"
-    } else if confidence >= crate::geometry::fitting::FitParams::default().low_confidence {
+    } else if confidence >= FitParams::default().low_confidence {
         "doubtful"
     } else {
         "poor: the drawing may not match this mesh"
