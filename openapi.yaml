@@ -1331,7 +1331,7 @@ components:
       - cancelled
     ListOrder:
       type: string
-      description: 'The order of a list, for the OpenAPI document only: [`paging`] reads the parameter.'
+      description: The order of a list, by when its items were created.
       enum:
       - asc
       - desc
@@ -2377,7 +2377,7 @@ components:
           description: The views, in azimuth order.
     TurntableFormat:
       type: string
-      description: What a turntable is written as, for the OpenAPI document only.
+      description: 'What a turntable is written as: JSON of its views'' SVGs, or an animated PNG of them.'
       enum:
       - json
       - png

@@ -196,7 +196,8 @@ pub struct PageQuery {
     pub order: Option<String>,
 }
 
-/// The order of a list, for the OpenAPI document only: [`paging`] reads the parameter.
+/// The order of a list, by when its items were created.
+// For the OpenAPI document only: `paging` reads the parameter.
 #[allow(dead_code)]
 #[derive(utoipa::ToSchema)]
 #[schema(rename_all = "lowercase")]

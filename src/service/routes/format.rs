@@ -31,6 +31,18 @@ pub enum PlacementName {
     File,
 }
 
+/// What a turntable is written as: JSON of its views' SVGs, or an animated PNG of them.
+// For the OpenAPI document only: the turntable's request reads the parameter.
+#[allow(dead_code)]
+#[derive(Clone, Copy, ToSchema)]
+#[schema(rename_all = "lowercase")]
+pub enum TurntableFormat {
+    /// `{"views": [{"azimuth_deg", "elevation_deg", "svg"}]}`.
+    Json,
+    /// An animated PNG.
+    Png,
+}
+
 impl Format {
     /// The `format` parameter (default svg).
     pub(super) fn parse(text: Option<&str>) -> Result<Self, ServiceError> {

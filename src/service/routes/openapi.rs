@@ -12,8 +12,8 @@ use utoipa::openapi::{ContentBuilder, OpenApi, Ref, RefOr, Required, Response, R
 
 use self::body::{RenderCurve, RenderImage, RenderJson, RenderPng, Rendered};
 use super::extract::ListOrder;
+use super::format::TurntableFormat;
 use super::idempotency;
-use super::renders::TurntableFormat;
 use crate::service::error::{PROBLEM_JSON, Problem};
 use crate::service::resources::TrainingProgressView;
 

@@ -10,7 +10,6 @@ use axum::http::{HeaderMap, StatusCode};
 use axum::response::{IntoResponse, Response};
 use headers::ETag;
 
-pub use self::request::TurntableFormat;
 use self::request::{RenderBody, RenderQuery, RenderSpec, TurntableQuery, Views};
 use super::blocking::blocking;
 use super::extract::{Id, Json, Query};

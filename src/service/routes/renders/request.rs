@@ -4,7 +4,7 @@
 use serde::Deserialize;
 use utoipa::ToSchema;
 
-use super::super::format::{Format, PlacementName, parse_scale};
+use super::super::format::{Format, PlacementName, TurntableFormat, parse_scale};
 use crate::api::{self, ApiError, Placement, sha256_hex};
 use crate::io::camera::Camera;
 use crate::service::error::ServiceError;
@@ -282,17 +282,6 @@ pub struct TurntableQuery {
     /// With `format=png`: how long each frame is shown, milliseconds.
     #[param(minimum = 20, maximum = 2000, default = 100)]
     frame_ms: Option<u16>,
-}
-
-/// What a turntable is written as, for the OpenAPI document only.
-#[allow(dead_code)]
-#[derive(ToSchema)]
-#[schema(rename_all = "lowercase")]
-pub enum TurntableFormat {
-    /// `{"views": [{"azimuth_deg", "elevation_deg", "svg"}]}`.
-    Json,
-    /// An animated PNG.
-    Png,
 }
 
 impl TurntableQuery {
