@@ -364,11 +364,15 @@ impl Store {
             for id in cancelled.iter().chain(&failed) {
                 sqlx::query(&close_expired).bind(id).execute(&mut *tx).await?;
             }
+            // The clock moves between statements: a lease that expired since the two ends above
+            // were decided is not claimed unless they would have let it run again (it ends at
+            // the next claim instead).
             let candidate: Option<String> = sqlx::query_scalar(&format!(
-                "SELECT id FROM jobs WHERE status = 'queued' OR (status = 'running' AND {expired}) \
-                 ORDER BY seq LIMIT 1{}",
+                "SELECT id FROM jobs WHERE status = 'queued' OR (status = 'running' AND {expired} \
+                 AND attempts < $1 AND NOT cancel_requested) ORDER BY seq LIMIT 1{}",
                 d.for_update_skip_locked
             ))
+            .bind(max_attempts)
             .fetch_optional(&mut *tx)
             .await?;
             let Some(id) = candidate else {
