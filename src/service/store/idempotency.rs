@@ -44,16 +44,15 @@ impl Store {
         ttl_secs: i64,
         abandoned_after_secs: i64,
     ) -> Result<IdempotencyClaim, sqlx::Error> {
-        let claim =
-            self.claim_once(route, key, fingerprint, ttl_secs, abandoned_after_secs).await?;
-        let Some(claim) = claim else {
-            self.release_idempotency_key(route, key).await?;
-            return Ok(self
-                .claim_once(route, key, fingerprint, ttl_secs, abandoned_after_secs)
-                .await?
-                .unwrap_or(IdempotencyClaim::InProgress));
-        };
-        Ok(claim)
+        // Twice at most: an abandoned claim is released once, then claimed like a new key
+        // (another request may claim it first: then it is that request's).
+        for _ in 0..2 {
+            match self.claim_once(route, key, fingerprint, ttl_secs, abandoned_after_secs).await? {
+                Some(claim) => return Ok(claim),
+                None => self.release_idempotency_key(route, key).await?,
+            }
+        }
+        Ok(IdempotencyClaim::InProgress)
     }
 
     /// One try of [`Store::claim_idempotency_key`]; `None`: the claim found was abandoned.
