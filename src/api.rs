@@ -768,6 +768,9 @@ pub fn check_train_config(config: &TrainConfig) -> Result<(), ApiError> {
     within("camera_refinement.learning_rate", refinement.learning_rate, 0.0, 0.1)?;
     within("camera_refinement.fov_learning_rate", refinement.fov_learning_rate, 0.0, 0.1)?;
     let mut stages = vec![("initial".to_string(), config.initial)];
+    if config.mlp.has_trained_global() {
+        stages.insert(0, ("global".to_string(), config.global));
+    }
     if config.augmentation.enabled {
         let mut views = 0f64;
         for (k, round) in config.augmentation.rounds.iter().enumerate() {
@@ -826,6 +829,7 @@ pub fn check_train_config(config: &TrainConfig) -> Result<(), ApiError> {
                 optim.smoothness_sigma
             ));
         }
+        within(&format!("{name}.smoothness_margin_norm"), optim.smoothness_margin_norm, 0.0, 2.0)?;
     }
     if total > MAX_TOTAL_ITERATIONS {
         // Name every stage's share: the default augmentation rounds count too, so

@@ -38,7 +38,35 @@ pub struct DeviationField {
     pub twist_deg: f64,
     /// Horizontal lean: image x shifted by `lean·ŷ` in normalized device units.
     pub lean: f64,
+    /// Local features (issue 29): smooth bumps at fixed places of the normalized box
+    /// ([`BUMPS`]), each scaling the drawing about the image centre by up to `bumps` and
+    /// shifting it by up to `bumps / 2` (normalized device units) near its centre. Unlike
+    /// the low-order families, what such a field does in one part of space says nothing of
+    /// another part: a model must learn it where the sketch shows it and not invent it
+    /// elsewhere.
+    pub bumps: f64,
 }
+
+/// A bump of [`DeviationField::bumps`]: its centre (normalized object space), the sign of
+/// its scale and the direction of its shift in the image.
+struct Bump {
+    center: [f64; 3],
+    scale_sign: f64,
+    shift: [f64; 2],
+}
+
+/// Width (σ) of every bump, normalized object units: a quarter of the box's width.
+const BUMP_SIGMA: f64 = 0.35;
+
+/// The bumps' places, spread through the box so that every shape meets a few.
+const BUMPS: [Bump; 6] = [
+    Bump { center: [0.5, 0.5, 0.3], scale_sign: 1.0, shift: [0.6, -0.8] },
+    Bump { center: [-0.5, 0.2, -0.4], scale_sign: -1.0, shift: [-0.8, 0.6] },
+    Bump { center: [0.1, -0.5, 0.5], scale_sign: 1.0, shift: [1.0, 0.0] },
+    Bump { center: [-0.4, -0.3, -0.6], scale_sign: -1.0, shift: [0.0, 1.0] },
+    Bump { center: [0.6, -0.2, -0.5], scale_sign: -1.0, shift: [-0.6, -0.8] },
+    Bump { center: [-0.6, 0.6, 0.4], scale_sign: 1.0, shift: [0.8, 0.6] },
+];
 
 impl DeviationField {
     /// `D_true(p̂)`, with `D[3][3] = 1` as for the learned field.
@@ -57,7 +85,21 @@ impl DeviationField {
         // x_clip += lean·ŷ·w shifts x/w by lean·ŷ.
         let mut lean = DMat4::IDENTITY;
         lean.w_axis.x = self.lean * p.y;
-        lean * twist * scale
+        if self.bumps == 0.0 {
+            return lean * twist * scale;
+        }
+        // Bumps: a local scale and a local shift (x_clip += shift·w), each Gaussian in p̂.
+        let (mut bump_scale, mut shift) = (1.0, DVec2::ZERO);
+        for bump in &BUMPS {
+            let r2 = p.distance_squared(DVec3::from_array(bump.center));
+            let g = self.bumps * (-r2 / (2.0 * BUMP_SIGMA * BUMP_SIGMA)).exp();
+            bump_scale += bump.scale_sign * g;
+            shift += 0.5 * g * DVec2::from_array(bump.shift);
+        }
+        let mut bumps = DMat4::from_diagonal(DVec4::new(bump_scale, bump_scale, 1.0, 1.0));
+        bumps.w_axis.x = shift.x;
+        bumps.w_axis.y = shift.y;
+        bumps * lean * twist * scale
     }
 
     /// Image position of world point `p` drawn by this artist.
@@ -105,6 +147,7 @@ impl DeviationField {
             foreshortening_axis: self.foreshortening_axis,
             twist_deg: self.twist_deg * k,
             lean: self.lean * k,
+            bumps: self.bumps * k,
         }
     }
 
@@ -169,13 +212,30 @@ impl DeviationField {
                 lean: 0.015,
                 ..base
             },
+            "bumps" => Self { bumps: 0.05, ..base },
+            "mixed-bumps" => Self {
+                height_scale: 0.03,
+                foreshortening: 0.04,
+                twist_deg: 1.0,
+                lean: 0.01,
+                bumps: 0.03,
+                ..base
+            },
             _ => return None,
         })
     }
 
     /// The names [`DeviationField::preset`] knows.
-    pub const PRESETS: [&'static str; 6] =
-        ["identity", "height-scale", "foreshortening", "twist", "lean", "mixed"];
+    pub const PRESETS: [&'static str; 8] = [
+        "identity",
+        "height-scale",
+        "foreshortening",
+        "twist",
+        "lean",
+        "mixed",
+        "bumps",
+        "mixed-bumps",
+    ];
 }
 
 /// How the synthetic artist degrades strokes. Lengths are fractions of the image diagonal.

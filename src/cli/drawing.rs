@@ -99,7 +99,8 @@ pub struct SynthArgs {
     #[command(flatten)]
     pub view: ViewArgs,
     /// The artist's deviation: a preset (identity, height-scale, foreshortening, twist,
-    /// lean, mixed) or a JSON file with the field's terms.
+    /// lean, mixed; bumps and mixed-bumps, with local features) or a JSON file with the
+    /// field's terms.
     #[arg(long, default_value = "mixed")]
     pub field: String,
     /// Random seed: the same seed gives the same sketch.

@@ -76,6 +76,10 @@ impl TrainingBudget {
 /// only once the model exists).
 fn stages(config: &TrainConfig, fitted: bool) -> Vec<(OptimConfig, usize, usize)> {
     let mut stages = vec![(config.initial, 1, 0); 1 + config.refinement_stages(fitted)];
+    if config.mlp.has_trained_global() {
+        // Counted as an initial iteration: an over-estimate (it skips the network).
+        stages.push((config.global, 1, 0));
+    }
     if config.augmentation.enabled {
         for round in &config.augmentation.rounds {
             let views = round.azimuths_deg().len();
@@ -221,6 +225,9 @@ fn drivers(config: &TrainConfig, training_samples: usize) -> String {
         fields.push(format!("{name}.smoothness_pairs {}", optim.smoothness_pairs));
         fields.push(format!("{name}.depth_pairs {}", optim.depth_pairs));
     };
+    if config.mlp.has_trained_global() {
+        stage(&mut fields, "global", &config.global);
+    }
     stage(&mut fields, "initial", &config.initial);
     if config.augmentation.enabled {
         for (k, round) in config.augmentation.rounds.iter().enumerate() {

@@ -35,11 +35,105 @@ pub struct MlpConfig {
     /// tuning seed (`examples/learning_report.rs --translation-gain`): ±30° ratio 0.46 →
     /// 0.31 on fandisk, 0.29 → 0.24 on spot, the training view unchanged.
     pub translation_gain: f64,
+    /// A low-order part of `Δ` learned beside the network (issue 29): `Δ(p̂) = G(p̂) + R(p̂)`
+    /// with `G` affine in `p̂`, fitted first ([`GLOBAL_STAGE`](super::train::Stage::global)),
+    /// and the network `R` a residual on it. Away from the sketch's data an MLP is
+    /// unconstrained; the affine part is what the data supports there.
+    pub global_deviation: GlobalDeviation,
+    /// σ, normalized object units, of the Gaussian with which the residual `R` fades with
+    /// the distance from the training samples when the model draws (0: it never fades): a
+    /// point as far as the sketch never showed takes the global part's deviation (or none)
+    /// instead of whatever the network extrapolates there. Training sees no fade (its
+    /// samples are at distance 0).
+    pub residual_fade_norm: f64,
+    /// Training samples kept to measure that distance from (a farthest-point subset of the
+    /// sketch's matched samples, stored with the weights as `support`); 0 when there is no
+    /// fade.
+    pub support_points: usize,
 }
+
+/// The low-order part of the deviation ([`MlpConfig::global_deviation`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum GlobalDeviation {
+    /// None: `Δ` is the network alone (the paper's model; models before issue 29).
+    #[default]
+    None,
+    /// Affine in the normalized coordinates, `G(p̂) = W·p̂ + b`, in the entries of `Δ` that
+    /// act in the image plane the same way in every view: the 2×2 block of image `x`, `y`
+    /// (scales, rotation, shear) and the shifts of `x`, `y` by `w` (times the translation
+    /// gain); 24 numbers. The other entries (depth, the perspective divide) are left to the
+    /// network: one view barely constrains them, and their extrapolation is what moves far
+    /// views.
+    Affine,
+    /// Affine in every entry of `Δ` (60 numbers): measured in the learning report, it draws
+    /// far views worse than [`GlobalDeviation::Affine`].
+    AffineFull,
+    /// Not trained: after each stage, the least-squares affine fit (every entry) of the
+    /// network's `Δ` over the support; the network is trained alone, as without a global
+    /// part, and the drawing blends from it to this fit with the distance from the support
+    /// (`fade·R + (1 − fade)·G`), so near the sketch's data the model draws exactly as the
+    /// network does, and beyond it the low-order trend of what it learned.
+    Fitted,
+}
+
+/// The entries of `Δ` (row-major, of the 15 outputs) the [`GlobalDeviation::Affine`] part
+/// has: `Δ[0][0]`, `Δ[0][1]`, `Δ[0][3]`, `Δ[1][0]`, `Δ[1][1]`, `Δ[1][3]`.
+const IMAGE_PLANE_ENTRIES: [usize; 6] = [0, 1, 3, 4, 5, 7];
 
 impl Default for MlpConfig {
     fn default() -> Self {
-        Self { kind: ModelKind::Deviation3d, hidden_layers: 3, width: 128, translation_gain: 0.02 }
+        Self {
+            kind: ModelKind::Deviation3d,
+            hidden_layers: 3,
+            width: 128,
+            translation_gain: 0.02,
+            global_deviation: GlobalDeviation::None,
+            residual_fade_norm: DEFAULT_RESIDUAL_FADE_NORM,
+            support_points: DEFAULT_SUPPORT_POINTS,
+        }
+    }
+}
+
+/// [`MlpConfig::residual_fade_norm`]'s default, a quarter of the normalized box: chosen on the
+/// tuning seed among 0 (no fade), 0.2, 0.3 and 0.5 (`examples/learning_report.rs --seeds 1
+/// --config '{"mlp": {"residual_fade_norm": 0.5}}'`; the README's "Extrapolation"): the
+/// cross-shape mean over every field 0.783 → 0.760 and the worst case with local features
+/// 1.49 → 1.11, near views unchanged, low-order fields onto other shapes 0.656 → 0.690.
+pub const DEFAULT_RESIDUAL_FADE_NORM: f64 = 0.5;
+/// [`MlpConfig::support_points`]' default.
+pub const DEFAULT_SUPPORT_POINTS: usize = 512;
+
+impl MlpConfig {
+    /// The architecture models had before issue 29 (no global part, no fade): what a model
+    /// file of format 3 or older describes.
+    pub fn without_extrapolation(self) -> Self {
+        Self {
+            global_deviation: GlobalDeviation::None,
+            residual_fade_norm: 0.0,
+            support_points: 0,
+            ..self
+        }
+    }
+
+    /// Whether the model has a global part (3D models only).
+    pub fn has_global(&self) -> bool {
+        self.kind == ModelKind::Deviation3d && self.global_deviation != GlobalDeviation::None
+    }
+
+    /// Whether the model's global part is trained (not [`GlobalDeviation::Fitted`]).
+    pub fn has_trained_global(&self) -> bool {
+        self.has_global() && self.global_deviation != GlobalDeviation::Fitted
+    }
+
+    /// Whether the model keeps support points to fade its residual with (3D models only).
+    pub fn has_support(&self) -> bool {
+        self.kind == ModelKind::Deviation3d && self.residual_fade_norm > 0.0
+    }
+
+    /// The support points the model keeps (0 without a fade).
+    fn support_len(&self) -> usize {
+        if self.has_support() { self.support_points.max(1) } else { 0 }
     }
 }
 
@@ -48,6 +142,9 @@ impl Default for MlpConfig {
 pub const MAX_MLP_WIDTH: usize = 1024;
 /// Most hidden layers a model may have (see [`MAX_MLP_WIDTH`]).
 pub const MAX_HIDDEN_LAYERS: usize = 16;
+/// Most support points a model may keep ([`MlpConfig::support_points`]): each render
+/// measures every drawn sample's distance to each of them.
+pub const MAX_SUPPORT_POINTS: usize = 4096;
 
 impl MlpConfig {
     /// Inputs and outputs of the network for its kind.
@@ -76,6 +173,18 @@ impl MlpConfig {
                 self.translation_gain
             ));
         }
+        if !(0.0..=10.0).contains(&self.residual_fade_norm) {
+            return Err(format!(
+                "residual_fade_norm {:?}: must be in [0, 10] (0: no fade)",
+                self.residual_fade_norm
+            ));
+        }
+        if self.support_points > MAX_SUPPORT_POINTS {
+            return Err(format!(
+                "support_points {}: must be at most {MAX_SUPPORT_POINTS}",
+                self.support_points
+            ));
+        }
         Ok(())
     }
 
@@ -92,6 +201,13 @@ impl MlpConfig {
         }
         shapes.push(("out.weight".into(), vec![outputs, inputs]));
         shapes.push(("out.bias".into(), vec![outputs]));
+        if self.has_global() {
+            shapes.push(("global.weight".into(), vec![outputs, 3]));
+            shapes.push(("global.bias".into(), vec![outputs]));
+        }
+        if self.has_support() {
+            shapes.push(("support".into(), vec![self.support_len(), 3]));
+        }
         shapes
     }
 
@@ -100,24 +216,45 @@ impl MlpConfig {
         self.parameter_shapes().iter().map(|(_, s)| s.iter().product::<usize>()).sum()
     }
 
-    /// Multiply-adds of one forward pass of one point through the network.
+    /// Multiply-adds of one forward pass of one point through the network (and the global
+    /// part; the fade's distances, a render's only, are not counted).
     pub fn forward_multiply_adds(&self) -> usize {
         let (inputs, outputs) = self.inputs_outputs();
-        match self.hidden_layers {
-            0 => inputs * outputs,
-            l => inputs * self.width + (l - 1) * self.width * self.width + self.width * outputs,
-        }
+        let global = if self.has_global() { inputs * outputs } else { 0 };
+        global
+            + match self.hidden_layers {
+                0 => inputs * outputs,
+                l => inputs * self.width + (l - 1) * self.width * self.width + self.width * outputs,
+            }
     }
 }
 
 /// `D(p̂) = I + Δ(p̂)`: hidden SiLU layers, then a linear layer initialised to zero, so an
 /// untrained model is exactly the analytic projection; the shift entries of `Δ` are scaled
-/// by [`MlpConfig::translation_gain`].
+/// by [`MlpConfig::translation_gain`]. With a global part, `Δ = G + R` (both zero at first)
+/// and `R` may fade away from the training samples ([`MlpConfig::residual_fade_norm`]).
 #[derive(Debug)]
 pub struct DeviationMlp {
     layers: nn::Sequential,
     gain: Option<Tensor>,
+    /// The global part and, for [`GlobalDeviation::Affine`], the mask of its entries.
+    global: Option<(nn::Linear, Option<Tensor>)>,
+    /// `[K, 3]` training samples (normalized), not trained: where `R` has data.
+    support: Option<Tensor>,
+    fade_sigma: f64,
+    /// Whether the global part is fitted to `R` rather than trained ([`GlobalDeviation::Fitted`]).
+    fitted_global: bool,
+    /// Whether `R` is evaluated: off while the global part is fitted alone.
+    residual_on: bool,
 }
+
+/// Ridge of the [`GlobalDeviation::Fitted`] part's slopes, per support point (normalized
+/// units squared).
+const FITTED_RIDGE: f64 = 1e-3;
+
+/// Query points per block when measuring distances to the support (bounds the `[n, K]`
+/// distance matrix at 8192·K floats).
+const FADE_BLOCK: i64 = 8192;
 
 impl DeviationMlp {
     /// Creates the layers under `root` (the weights of the last one zero).
@@ -150,7 +287,126 @@ impl DeviationMlp {
                 }
                 Tensor::from_slice(&g).view([1, 15])
             });
-        Self { layers, gain }
+        let global = config.has_global().then(|| {
+            let mask = (config.global_deviation == GlobalDeviation::Affine).then(|| {
+                let m: Vec<f32> = (0..15)
+                    .map(|i| if IMAGE_PLANE_ENTRIES.contains(&i) { 1.0 } else { 0.0 })
+                    .collect();
+                Tensor::from_slice(&m).view([1, 15])
+            });
+            (nn::linear(root / "global", 3, outputs, zero), mask)
+        });
+        let support = config
+            .has_support()
+            .then(|| root.zeros_no_train("support", &[config.support_len() as i64, 3]));
+        Self {
+            layers,
+            gain,
+            global,
+            support,
+            fade_sigma: config.residual_fade_norm,
+            fitted_global: config.global_deviation == GlobalDeviation::Fitted,
+            residual_on: true,
+        }
+    }
+
+    /// Whether the residual network is evaluated (and trained): off while the global part
+    /// is fitted alone.
+    pub fn set_residual(&mut self, on: bool) {
+        self.residual_on = on;
+    }
+
+    /// Sets the support (`[K, 3]` normalized training samples, `K` the configuration's
+    /// [`MlpConfig::support_points`]); nothing without a fade.
+    pub fn set_support(&mut self, points: &Tensor) {
+        if let Some(support) = &mut self.support {
+            tch::no_grad(|| support.copy_(points));
+        }
+    }
+
+    /// Fits the [`GlobalDeviation::Fitted`] part to the network over the support: per entry
+    /// of `Δ`, the affine function of `p̂` closest in least squares to the network's outputs
+    /// at the support points (a small ridge keeps it defined when the support is flat, as a
+    /// single view's contour nearly is: along the unseen direction the fit stays level).
+    pub fn fit_global_to_residual(&mut self) {
+        let (Some(support), true) = (&self.support, self.fitted_global) else {
+            return;
+        };
+        let (x, y): (Vec<f32>, Vec<f32>) = tch::no_grad(|| {
+            let r = self.layers.forward(support);
+            let r = match &self.gain {
+                Some(g) => r * g,
+                None => r,
+            };
+            (
+                Vec::<f32>::try_from(support.view([-1])).unwrap_or_default(),
+                Vec::<f32>::try_from(r.view([-1])).unwrap_or_default(),
+            )
+        });
+        let points: Vec<glam::DVec3> = x
+            .chunks_exact(3)
+            .map(|c| glam::DVec3::new(c[0] as f64, c[1] as f64, c[2] as f64))
+            .collect();
+        let deltas: Vec<[f64; 15]> =
+            y.chunks_exact(15).map(|c| std::array::from_fn(|e| c[e] as f64)).collect();
+        self.fit_global(&points, &deltas);
+    }
+
+    /// Sets the global part to the least-squares affine fit of `deltas` (the 15 entries of
+    /// `Δ`, row-major, gains applied) at `points` (normalized), with a small ridge on the
+    /// slopes; nothing without a global part or points. The learning report's oracle fits
+    /// it to the synthetic artist's true field this way.
+    pub fn fit_global(&mut self, points: &[glam::DVec3], deltas: &[[f64; 15]]) {
+        let Some((global, _)) = &mut self.global else {
+            return;
+        };
+        let k = points.len().min(deltas.len());
+        if k == 0 {
+            return;
+        }
+        let gain: Vec<f64> = match &self.gain {
+            Some(g) => Vec::<f32>::try_from(g.view([-1]))
+                .unwrap_or_default()
+                .into_iter()
+                .map(f64::from)
+                .collect(),
+            None => vec![1.0; 15],
+        };
+        // Normal equations of [p̂, 1] → Δ, ridge on the slopes only.
+        let mut xtx = glam::DMat4::ZERO;
+        let mut xty = [glam::DVec4::ZERO; 15];
+        for (p, delta) in points.iter().zip(deltas) {
+            let row = p.extend(1.0);
+            xtx += glam::DMat4::from_cols(row * row.x, row * row.y, row * row.z, row * row.w);
+            for ((acc, d), g) in xty.iter_mut().zip(delta).zip(&gain) {
+                // The raw output the gain will scale to `d` (a zero gain: no entry to fit).
+                *acc += row * if *g != 0.0 { d / g } else { 0.0 };
+            }
+        }
+        let ridge = FITTED_RIDGE * k as f64;
+        xtx += glam::DMat4::from_diagonal(glam::DVec4::new(ridge, ridge, ridge, 0.0));
+        if xtx.determinant().abs() < 1e-12 {
+            return;
+        }
+        let inverse = xtx.inverse();
+        let (mut weight, mut bias) = (Vec::with_capacity(45), Vec::with_capacity(15));
+        for acc in &xty {
+            let w = inverse * *acc;
+            weight.extend([w.x as f32, w.y as f32, w.z as f32]);
+            bias.push(w.w as f32);
+        }
+        tch::no_grad(|| {
+            global.ws.copy_(&Tensor::from_slice(&weight).view([15, 3]));
+            if let Some(b) = &mut global.bs {
+                b.copy_(&Tensor::from_slice(&bias));
+            }
+        });
+    }
+
+    /// The residual network's trainable variables' names start with these (the global
+    /// part's with `global.`).
+    pub fn is_residual_variable(name: &str) -> bool {
+        name.starts_with("hidden") || name.starts_with("out.")
     }
 
     /// `[N, 2]` image points (diagonal units) → `[N, 2]` offsets, for [`ModelKind::Offset2d`].
@@ -158,18 +414,74 @@ impl DeviationMlp {
         self.layers.forward(points)
     }
 
-    /// `[N, 3]` normalized points → `[N, 4, 4]` deviation matrices.
+    /// `[N, 3]` normalized points → `[N, 4, 4]` deviation matrices, as training sees them
+    /// (no fade).
     pub fn matrices(&self, points: &Tensor) -> Tensor {
+        self.matrices_faded(points, None).0
+    }
+
+    /// [`DeviationMlp::matrices`] and, when the model has a global part, the residual's
+    /// share of `Δ` (`[N, 15]`, gains applied): what the residual penalty measures.
+    pub fn matrices_and_residual(&self, points: &Tensor) -> (Tensor, Option<Tensor>) {
+        self.matrices_faded(points, None)
+    }
+
+    /// [`DeviationMlp::matrices`] as the model draws: the residual faded with the distance
+    /// from the support ([`MlpConfig::residual_fade_norm`]).
+    pub fn drawing_matrices(&self, points: &Tensor) -> Tensor {
+        let fade = self.support.as_ref().filter(|_| self.fade_sigma > 0.0).map(|support| {
+            let n = points.size()[0];
+            let blocks: Vec<Tensor> = (0..n)
+                .step_by(FADE_BLOCK as usize)
+                .map(|start| {
+                    let block = points.narrow(0, start, FADE_BLOCK.min(n - start));
+                    Tensor::cdist(&block, support, 2.0, None::<i64>).amin([1i64].as_slice(), false)
+                })
+                .collect();
+            let d = Tensor::cat(&blocks, 0);
+            (d.pow_tensor_scalar(2) / (-2.0 * self.fade_sigma * self.fade_sigma)).exp().unsqueeze(1)
+        });
+        self.matrices_faded(points, fade.as_ref()).0
+    }
+
+    /// `D = I + gain·(G + fade·R)`, and `gain·fade·R` when there is a global part.
+    fn matrices_faded(&self, points: &Tensor, fade: Option<&Tensor>) -> (Tensor, Option<Tensor>) {
         let n = points.size()[0];
-        let delta15 = match &self.gain {
-            Some(g) => self.layers.forward(points) * g,
-            None => self.layers.forward(points),
+        let residual = self.residual_on.then(|| {
+            let r = self.layers.forward(points);
+            match fade {
+                Some(f) => r * f,
+                None => r,
+            }
+        });
+        // A fitted global part is not trained (training sees the network alone) and draws
+        // where the residual has faded.
+        let global = match (&self.global, self.fitted_global, fade) {
+            (None, ..) | (Some(_), true, None) => None,
+            (Some((g, _)), true, Some(f)) => Some(g.forward(points) * (1.0 - f)),
+            (Some((g, mask)), false, _) => Some(match mask {
+                Some(m) => g.forward(points) * m,
+                None => g.forward(points),
+            }),
         };
+        let gained = |t: Tensor| match &self.gain {
+            Some(g) => t * g,
+            None => t,
+        };
+        let residual_share =
+            residual.as_ref().filter(|_| global.is_some()).map(|r| gained(r.shallow_clone()));
+        let delta15 = match (residual, global) {
+            (Some(r), Some(g)) => r + g,
+            (Some(r), None) => r,
+            (None, Some(g)) => g,
+            (None, None) => Tensor::zeros([n, 15], (Kind::Float, points.device())),
+        };
+        let delta15 = gained(delta15);
         // Append the fixed zero for Δ[3][3] so that D[3][3] = 1.
         let delta =
             Tensor::cat(&[delta15, Tensor::zeros([n, 1], (Kind::Float, points.device()))], 1)
                 .view([n, 4, 4]);
-        delta + Tensor::eye(4, (Kind::Float, points.device()))
+        (delta + Tensor::eye(4, (Kind::Float, points.device())), residual_share)
     }
 }
 

@@ -30,10 +30,68 @@ impl DeviationModel {
         Self { vs, mlp, config, seed }
     }
 
-    /// `[N, 3]` normalized points → `[N, 4, 4]`, without gradients (3D models only).
+    /// `[N, 3]` normalized points → `[N, 4, 4]` as the model draws (the residual faded
+    /// away from its support), without gradients (3D models only).
     pub fn matrices(&self, points: &Tensor) -> Tensor {
-        tch::no_grad(|| self.mlp.matrices(points))
+        tch::no_grad(|| self.mlp.drawing_matrices(points))
     }
+
+    /// Keeps a farthest-point subset of `points` (normalized training samples with a
+    /// target) as the support the residual fades from ([`MlpConfig::residual_fade_norm`]);
+    /// nothing when the model has no fade or `points` is empty. Deterministic: the first
+    /// point starts the subset.
+    pub fn set_support(&mut self, points: &[glam::DVec3]) {
+        let k = self.config.support_points.max(1);
+        if !self.config.has_support() || points.is_empty() {
+            return;
+        }
+        let chosen = farthest_points(points, k);
+        let flat: Vec<f32> =
+            (0..k).flat_map(|i| chosen[i % chosen.len()].to_array().map(|x| x as f32)).collect();
+        self.mlp.set_support(&Tensor::from_slice(&flat).view([k as i64, 3]));
+    }
+}
+
+impl DeviationModel {
+    /// Runs `stage` with only the global part trained: the residual network off (not
+    /// evaluated, its variables not trained), then on again.
+    pub fn fit_global_alone<T>(
+        &mut self,
+        stage: impl FnOnce(&mut Self) -> Result<T, super::train::TrainError>,
+    ) -> Result<T, super::train::TrainError> {
+        self.residual_trainable(false);
+        let result = stage(self);
+        self.residual_trainable(true);
+        result
+    }
+
+    fn residual_trainable(&mut self, on: bool) {
+        self.mlp.set_residual(on);
+        for (name, var) in self.vs.variables() {
+            if DeviationMlp::is_residual_variable(&name) {
+                let _ = var.set_requires_grad(on);
+            }
+        }
+    }
+}
+
+/// Up to `k` of `points`, each the farthest from those chosen before it (O(n·k)).
+fn farthest_points(points: &[glam::DVec3], k: usize) -> Vec<glam::DVec3> {
+    let mut chosen = Vec::with_capacity(k.min(points.len()));
+    let mut nearest = vec![f64::INFINITY; points.len()];
+    let mut next = 0;
+    while chosen.len() < k.min(points.len()) {
+        let c = points[next];
+        chosen.push(c);
+        for (d, p) in nearest.iter_mut().zip(points) {
+            *d = d.min(p.distance_squared(c));
+        }
+        match nearest.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)) {
+            Some((i, &d)) if d > 0.0 => next = i,
+            _ => break, // every point is chosen or a duplicate of one
+        }
+    }
+    chosen
 }
 
 /// How far outside its image a deviated point may land before a render cuts it out: this

@@ -26,9 +26,12 @@ use crate::warning::Warning;
 const MAGIC: &[u8] = b"HPM1\n";
 /// Version of the file this build writes (its metadata schema and layout); files of a
 /// version outside [`OLDEST_FORMAT_VERSION`]`..=FORMAT_VERSION` are refused.
-pub const FORMAT_VERSION: u32 = 3;
-/// The oldest version this build reads: version 2, the same but for the training sketch's
-/// part, which it lacks.
+pub const FORMAT_VERSION: u32 = 4;
+/// The oldest version this build reads: version 2, the same as 3 but for the training
+/// sketch's part, which it lacks. Version 4 (issue 29) adds the architecture's global part
+/// and residual fade (`mlp.global_deviation`, `mlp.residual_fade_norm`,
+/// `mlp.support_points`, with their weights); an older file has neither, whatever today's
+/// defaults are.
 pub const OLDEST_FORMAT_VERSION: u32 = 2;
 /// Largest accepted metadata block (the weights are bounded by the architecture).
 const MAX_METADATA_BYTES: u64 = 16 * 1024 * 1024;
@@ -208,7 +211,10 @@ pub fn read_model(data: &[u8]) -> Result<ModelFile, ModelError> {
     if !(OLDEST_FORMAT_VERSION..=FORMAT_VERSION).contains(&version) {
         return Err(ModelError::Version { found: version });
     }
-    let metadata: ModelMetadata = serde_json::from_slice(meta_bytes)?;
+    let mut metadata: ModelMetadata = serde_json::from_slice(meta_bytes)?;
+    if version < 4 {
+        metadata.mlp = metadata.mlp.without_extrapolation();
+    }
     let weights_len = take_len(&mut rest, "weights length")?;
     let weights = take(&mut rest, weights_len, "weights")?;
     let mesh_len = take_len(&mut rest, "mesh length")?;
@@ -308,10 +314,11 @@ mod tests {
     }
 
     fn trained() -> DeviationModel {
-        let model = DeviationModel::new(
-            MlpConfig { hidden_layers: 2, width: 16, ..MlpConfig::default() },
-            7,
-        );
+        trained_as(MlpConfig { hidden_layers: 2, width: 16, ..MlpConfig::default() })
+    }
+
+    fn trained_as(mlp: MlpConfig) -> DeviationModel {
+        let model = DeviationModel::new(mlp, 7);
         // Perturb every weight so the round trip is not trivially zeros.
         for (_, mut v) in model.vs.variables() {
             tch::no_grad(|| {
@@ -338,9 +345,74 @@ mod tests {
     }
 
     #[test]
+    fn a_model_with_a_global_part_and_a_support_round_trips() {
+        let mlp = MlpConfig {
+            hidden_layers: 1,
+            width: 8,
+            global_deviation: super::super::mlp::GlobalDeviation::Affine,
+            residual_fade_norm: 0.2,
+            support_points: 5,
+            ..MlpConfig::default()
+        };
+        let mut model = DeviationModel::new(mlp, 3);
+        let support: Vec<glam::DVec3> =
+            (0..9).map(|i| glam::DVec3::new(i as f64 * 0.1, 0.2, -0.3)).collect();
+        model.set_support(&support);
+        for (name, mut v) in model.vs.variables() {
+            if name != "support" {
+                tch::no_grad(|| {
+                    v.copy_(&(Tensor::ones(v.size(), (Kind::Float, tch::Device::Cpu)) * 0.01))
+                });
+            }
+        }
+        let meta = ModelMetadata { mlp, ..metadata() };
+        let back = read_model(&write_model(&model, &meta, None, None).unwrap()).unwrap().model;
+        let p = Tensor::rand([20, 3], (Kind::Float, tch::Device::Cpu)) * 4.0 - 2.0;
+        let diff = (model.matrices(&p) - back.matrices(&p)).abs().max().double_value(&[]);
+        assert_eq!(diff, 0.0);
+        // Far from the support the residual has faded: only the global part is left.
+        let far = Tensor::from_slice(&[9.0f32, 9.0, 9.0]).view([1, 3]);
+        let mut global_only = DeviationModel::new(mlp, 3);
+        global_only.set_support(&support);
+        for (name, mut v) in global_only.vs.variables() {
+            if name.starts_with("global") {
+                tch::no_grad(|| {
+                    v.copy_(&(Tensor::ones(v.size(), (Kind::Float, tch::Device::Cpu)) * 0.01))
+                });
+            }
+        }
+        let diff = (back.matrices(&far) - global_only.matrices(&far)).abs().max().double_value(&[]);
+        assert!(diff < 1e-6, "{diff}");
+        // Near it, the residual counts.
+        let near = Tensor::from_slice(&[0.2f32, 0.2, -0.3]).view([1, 3]);
+        let diff =
+            (back.matrices(&near) - global_only.matrices(&near)).abs().max().double_value(&[]);
+        assert!(diff > 1e-3, "{diff}");
+    }
+
+    #[test]
+    fn files_before_version_4_read_without_a_global_part_or_fade() {
+        let mut old = metadata();
+        old.format_version = 3;
+        old.mlp = old.mlp.without_extrapolation();
+        let model = DeviationModel::new(old.mlp, 7);
+        let mut json = serde_json::to_value(&old).unwrap();
+        // A version 3 file's architecture has no such fields: today's defaults must not apply.
+        let mlp = json["mlp"].as_object_mut().unwrap();
+        for field in ["global_deviation", "residual_fade_norm", "support_points"] {
+            mlp.remove(field);
+        }
+        let parsed: ModelMetadata = serde_json::from_value(json).unwrap();
+        let bytes = write_model(&model, &parsed, None, None).unwrap();
+        let file = read_model(&bytes).unwrap();
+        assert_eq!(file.metadata.mlp, old.mlp);
+    }
+
+    #[test]
     fn version_2_files_still_read_as_carrying_no_sketch() {
-        let old = ModelMetadata { format_version: 2, ..metadata() };
-        let bytes = write_model(&trained(), &old, Some(b"v 0 0 0"), None).unwrap();
+        let mut old = ModelMetadata { format_version: 2, ..metadata() };
+        old.mlp = old.mlp.without_extrapolation();
+        let bytes = write_model(&trained_as(old.mlp), &old, Some(b"v 0 0 0"), None).unwrap();
         // Version 2 ended after the mesh: without the (empty) sketch part's length.
         let (v2, sketch_len) = bytes.split_at(bytes.len() - 8);
         assert_eq!(sketch_len, [0u8; 8]);

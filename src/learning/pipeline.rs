@@ -11,7 +11,7 @@
 
 use std::ops::ControlFlow;
 
-use glam::DVec2;
+use glam::{DVec2, DVec3};
 use serde::{Deserialize, Serialize};
 
 use rand::SeedableRng;
@@ -48,6 +48,11 @@ pub struct TrainConfig {
     pub mlp: MlpConfig,
     /// Weights of the five loss terms.
     pub weights: LossWeights,
+    /// The global deviation's stage, before the initial one, when the model has a global
+    /// part ([`MlpConfig::global_deviation`](super::mlp::MlpConfig::global_deviation)): the
+    /// affine part fitted alone to the sketch, so that the low-order trend is its and the
+    /// network learns what is left.
+    pub global: OptimConfig,
     /// The initial stage, on the sketch alone.
     pub initial: OptimConfig,
     /// Matching of the contours to the strokes.
@@ -203,6 +208,18 @@ pub fn curves_only(regularized: Vec<(std::ops::Range<usize>, Vec<DVec2>)>) -> Ve
     regularized.into_iter().map(|(_, c)| c).collect()
 }
 
+/// [`TrainConfig::global`]'s default: the affine part's 60 numbers need a larger step than
+/// the network's weights, and few iterations (each costs no pass through the network).
+pub const DEFAULT_GLOBAL_STAGE: OptimConfig = OptimConfig {
+    iterations: 200,
+    learning_rate: 2e-3,
+    final_lr_factor: 0.05,
+    smoothness_sigma: 0.1,
+    smoothness_pairs: 512,
+    depth_pairs: 512,
+    smoothness_margin_norm: 0.0,
+};
+
 impl Default for TrainConfig {
     fn default() -> Self {
         Self {
@@ -210,6 +227,7 @@ impl Default for TrainConfig {
             threads: 0,
             mlp: MlpConfig::default(),
             weights: LossWeights::default(),
+            global: DEFAULT_GLOBAL_STAGE,
             initial: OptimConfig::default(),
             matching: MatchParams::default(),
             contours: ContourParams::default(),
@@ -472,7 +490,7 @@ pub fn train_from_pairs(
     let (refined, rounds_kept, prepared) =
         rounds.draw_in(|cameras| prepare(&moved_inputs(inputs, cameras), config))?;
     let originals: Vec<PairSamples> = prepared.iter().map(|p| p.samples.clone()).collect();
-    let mut model = DeviationModel::new(config.mlp, config.seed);
+    let mut model = new_model(config, &originals, progress)?;
     optimise(
         &mut model,
         &[TrainingTensors::new(&originals)],
@@ -481,6 +499,7 @@ pub fn train_from_pairs(
         &Stage::initial(),
         progress,
     )?;
+    model.mlp.fit_global_to_residual();
     let mut records = Vec::new();
     if config.augmentation.enabled {
         for (r, round) in config.augmentation.rounds.iter().enumerate() {
@@ -496,6 +515,7 @@ pub fn train_from_pairs(
             if trained {
                 let batches = round_batches(&originals, augmented, round, &stage, model.seed);
                 optimise(&mut model, &batches, &config.weights, &round.optim, &stage, progress)?;
+                model.mlp.fit_global_to_residual();
             } else if progress(&Progress {
                 stage: stage.name(),
                 iteration: 0,
@@ -551,6 +571,35 @@ pub fn train_from_pairs(
     };
     let cameras = prepared.iter().map(|p| p.input.camera.clone()).collect();
     Ok(TrainedModel { model, metadata, metrics, augmentation: records, cameras })
+}
+
+/// A model for `pairs`: its support set from their matched samples, and its global part
+/// fitted alone first (stage `global`) when it has one.
+fn new_model(
+    config: &TrainConfig,
+    pairs: &[PairSamples],
+    progress: &mut dyn FnMut(&Progress) -> ControlFlow<()>,
+) -> Result<DeviationModel, TrainError> {
+    let mut model = DeviationModel::new(config.mlp, config.seed);
+    let matched: Vec<DVec3> = pairs
+        .iter()
+        .flat_map(|p| p.points_norm.iter().zip(&p.alpha).filter(|(_, a)| **a > 0.0))
+        .map(|(p, _)| *p)
+        .collect();
+    model.set_support(&matched);
+    if config.mlp.has_trained_global() && config.global.iterations > 0 {
+        model.fit_global_alone(|model| {
+            optimise(
+                model,
+                &[TrainingTensors::new(pairs)],
+                &config.weights,
+                &config.global,
+                &Stage::global(),
+                progress,
+            )
+        })?;
+    }
+    Ok(model)
 }
 
 /// A self-augmentation round's rotated views: their pairs, the model's regularized render

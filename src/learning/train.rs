@@ -36,18 +36,28 @@ pub struct LossWeights {
     pub smoothness: f64,
     /// Weight of `L_depth` (eq. 12), depth order of sample pairs.
     pub depth: f64,
+    /// Weight of the residual penalty (issue 29; models with a global part only): the mean
+    /// squared residual `‖R(p̂)‖²` over the samples and the smoothness points, so that the
+    /// low-order part carries what it can explain and the network only what it cannot.
+    pub residual: f64,
 }
 
 impl Default for LossWeights {
     fn default() -> Self {
-        Self { data: 0.01, shape: 10.0, slope: 0.1, smoothness: 0.1, depth: 1e-5 }
+        Self { data: 0.01, shape: 10.0, slope: 0.1, smoothness: 0.1, depth: 1e-5, residual: 0.0 }
     }
 }
 
 impl LossWeights {
     /// The paper's weights, for comparison (see the type's docs).
-    pub const PAPER: LossWeights =
-        LossWeights { data: 0.001, shape: 10.0, slope: 1.0, smoothness: 1.0, depth: 1e-5 };
+    pub const PAPER: LossWeights = LossWeights {
+        data: 0.001,
+        shape: 10.0,
+        slope: 1.0,
+        smoothness: 1.0,
+        depth: 1e-5,
+        residual: 0.0,
+    };
 }
 
 /// How one stage is optimised.
@@ -64,6 +74,10 @@ pub struct OptimConfig {
     pub smoothness_sigma: f64,
     /// Anchors per iteration for `L_S`, half on contour samples, half uniform in the box.
     pub smoothness_pairs: usize,
+    /// How far beyond the normalized box `[-1, 1]³` the uniform anchors of `L_S` reach
+    /// (normalized units, each side): `D` kept smooth where other shapes and far views will
+    /// ask for it, not only where the training mesh is.
+    pub smoothness_margin_norm: f64,
     /// Random pairs per iteration for `L_depth`.
     pub depth_pairs: usize,
 }
@@ -77,6 +91,7 @@ impl Default for OptimConfig {
             smoothness_sigma: 0.1,
             smoothness_pairs: 512,
             depth_pairs: 512,
+            smoothness_margin_norm: 0.0,
         }
     }
 }
@@ -96,6 +111,9 @@ pub struct LossTerms {
     pub smoothness: f64,
     /// `L_depth` (0 for the 2D ablation).
     pub depth: f64,
+    /// The residual penalty ([`LossWeights::residual`]; 0 when it is off).
+    #[serde(default)]
+    pub residual: f64,
 }
 
 /// Where training is, for progress reports. A stage reported once with `iterations` 0 was
@@ -143,8 +161,9 @@ fn losses(
         let v: Vec<i64> = (0..n).map(|_| rng.random_range(0..data.len)).collect();
         Tensor::from_slice(&v)
     };
+    let reach = 1.0 + optim.smoothness_margin_norm.max(0.0) as f32;
     let uniform = |rng: &mut ChaCha8Rng, n: usize| -> Tensor {
-        let v: Vec<f32> = (0..n).map(|_| rng.random_range(-1.0f32..1.0)).collect();
+        let v: Vec<f32> = (0..n).map(|_| rng.random_range(-reach..reach)).collect();
         Tensor::from_slice(&v)
     };
     let normal = |rng: &mut ChaCha8Rng, n: usize| -> Tensor {
@@ -166,7 +185,8 @@ fn losses(
     // partners: half the kernel launches of two passes, on a larger (more efficient) matrix
     // product; the anchors on the curves are samples, whose `D` the pass has already.
     let (n, h) = (data.len, half as i64);
-    let all = model.mlp.matrices(&Tensor::cat(&[&data.points, &in_box, &partner], 0));
+    let (all, residual) =
+        model.mlp.matrices_and_residual(&Tensor::cat(&[&data.points, &in_box, &partner], 0));
     let d = all.narrow(0, 0, n);
     let d_anchor = Tensor::cat(&[d.index_select(0, &on_curves), all.narrow(0, n, h)], 0);
     let clip = match cameras {
@@ -186,17 +206,28 @@ fn losses(
     let pairs = optim.depth_pairs.max(1);
     let (a, b) = (indices(rng, pairs), indices(rng, pairs));
     let l_depth = depth_loss(&depth, &data.analytic_depth, &a, &b);
-    TermTensors { smoothness: Some(l_smooth), depth: Some(l_depth), ..image_terms }
-        .weighted(weights)
+    // The residual penalty: the network's share of `Δ`, squared, over the same points.
+    let l_residual = residual.filter(|_| weights.residual > 0.0).map(|r| {
+        r.pow_tensor_scalar(2).sum_dim_intlist(1, false, tch::Kind::Float).mean(tch::Kind::Float)
+    });
+    TermTensors {
+        smoothness: Some(l_smooth),
+        depth: Some(l_depth),
+        residual: l_residual,
+        ..image_terms
+    }
+    .weighted(weights)
 }
 
-/// The loss terms as tensors, unweighted; the 2D ablation has no 3D terms (`None`).
+/// The loss terms as tensors, unweighted; the 2D ablation has no 3D terms (`None`), a model
+/// without a global part no residual penalty.
 struct TermTensors {
     data: Tensor,
     shape: Tensor,
     slope: Tensor,
     smoothness: Option<Tensor>,
     depth: Option<Tensor>,
+    residual: Option<Tensor>,
 }
 
 impl TermTensors {
@@ -208,6 +239,7 @@ impl TermTensors {
             slope: slope_loss(deviated, &data.edges),
             smoothness: None,
             depth: None,
+            residual: None,
         }
     }
 
@@ -216,12 +248,16 @@ impl TermTensors {
         let image =
             &self.data * weights.data + &self.shape * weights.shape + &self.slope * weights.slope;
         // Not `+=`: tch's is in place; the sum stays the one training always computed.
-        let total = [(&self.smoothness, weights.smoothness), (&self.depth, weights.depth)]
-            .into_iter()
-            .fold(image, |total, (term, weight)| match term {
-                Some(term) => total + term * weight,
-                None => total,
-            });
+        let total = [
+            (&self.smoothness, weights.smoothness),
+            (&self.depth, weights.depth),
+            (&self.residual, weights.residual),
+        ]
+        .into_iter()
+        .fold(image, |total, (term, weight)| match term {
+            Some(term) => total + term * weight,
+            None => total,
+        });
         let value = |t: &Option<Tensor>| t.as_ref().map_or(0.0, |t| t.double_value(&[]));
         let terms = LossTerms {
             total: total.double_value(&[]),
@@ -230,6 +266,7 @@ impl TermTensors {
             slope: self.slope.double_value(&[]),
             smoothness: value(&self.smoothness),
             depth: value(&self.depth),
+            residual: value(&self.residual),
         };
         (total, terms)
     }
@@ -283,6 +320,12 @@ impl Stage {
     /// initial stage (its own seed key, so the initial stage trains as it always did).
     pub fn camera_refinement() -> Self {
         Self { name: "camera_refinement".into(), seed_key: "camera_refinement".into() }
+    }
+
+    /// The global deviation's stage (issue 29): the affine part fitted alone, the residual
+    /// network off, before the initial stage trains both.
+    pub fn global() -> Self {
+        Self { name: "global".into(), seed_key: "global".into() }
     }
 
     /// The initial stage, on the sketch alone.

@@ -291,6 +291,7 @@ fn help_names_every_sketch_format_png_renders_and_what_the_data_dir_holds() {
 #[test]
 fn render_draws_pngs_and_the_sketch_its_model_carries() {
     use human_perspective::io::picture::rasterize_svg;
+    use human_perspective::learning::model::DeviationModel;
     use human_perspective::learning::model_file::{read_model, write_model};
     let scene = Scene::new();
     let sketch = scene.path("sketch.json");
@@ -380,7 +381,15 @@ fn render_draws_pngs_and_the_sketch_its_model_carries() {
     let file = read_model(&std::fs::read(&model).unwrap()).unwrap();
     let mut v2 = file.metadata.clone();
     v2.format_version = 2;
-    let bytes = write_model(&file.model, &v2, file.mesh_obj.as_deref(), None).unwrap();
+    // A version 2 file's architecture has no residual fade: its weights without the support.
+    v2.mlp = v2.mlp.without_extrapolation();
+    let old_model = DeviationModel::new(v2.mlp, 0);
+    let trained: std::collections::HashMap<String, tch::Tensor> =
+        file.model.vs.variables().into_iter().collect();
+    for (name, mut var) in old_model.vs.variables() {
+        tch::no_grad(|| var.copy_(&trained[&name]));
+    }
+    let bytes = write_model(&old_model, &v2, file.mesh_obj.as_deref(), None).unwrap();
     let old = scene.write("old.hpm", &bytes[..bytes.len() - 8]);
     let old_render = |extra: &[&str]| {
         run(&[&["render", "--model", path_str(&old), "--layers", "sketch"][..], extra].concat())
