@@ -1,5 +1,5 @@
 //! Mesh processing and the analytic line drawing: topology and split normals, coarse meshes
-//! Loop-subdivided first ([`surface`]), visibility ([`visibility`]), contours ([`contours`]),
+//! subdivided onto their facets first ([`surface`]), visibility ([`visibility`]), contours ([`contours`]),
 //! polyline resampling ([`resample`]), camera fitting ([`fitting`]). Depends only on
 //! [`crate::io`].
 pub mod contours;

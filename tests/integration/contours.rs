@@ -61,10 +61,13 @@ fn uncleaned(name: &str) -> (Surface, ContourParams) {
 
 /// Issue 13's measure of a clean drawing, in 4 views of every shipped mesh: at most 10%
 /// fragments (curves shorter than 5·l), fandisk and teapot no more fragments than before, and
-/// the outline of the surface drawn (suzanne's subdivided) covered (≥ 0.98).
+/// the outline of the surface drawn (suzanne's subdivided) covered (≥ 0.98); and issue 29's:
+/// the outline of the mesh as loaded covered as well (≥ 0.98; suzanne's subdivided surface
+/// lies on its facets, where Loop's alone left 0.77–0.88 of it).
 #[test]
 fn shipped_meshes_draw_clean_outlines_without_fragments() {
     for name in MESHES {
+        let input = load_mesh(name);
         let cleaned = surface(name);
         let (raw, raw_params) = uncleaned(name);
         for (v, from) in view_directions().into_iter().enumerate() {
@@ -86,6 +89,12 @@ fn shipped_meshes_draw_clean_outlines_without_fragments() {
             let coverage =
                 silhouette_coverage(&cleaned.mesh, &camera, &drawing, drawing.spacing_px).unwrap();
             assert!(coverage >= 0.98, "{name} view {v}: silhouette coverage {coverage:.3}");
+            let input_coverage =
+                silhouette_coverage(&input, &camera, &drawing, drawing.spacing_px).unwrap();
+            assert!(
+                input_coverage >= 0.98,
+                "{name} view {v}: the input mesh's outline covered {input_coverage:.3}"
+            );
         }
     }
 }

@@ -3,8 +3,8 @@
 //! every view (the service caches it); nothing here depends on the camera.
 //!
 //! The shared types (`types`), the preparation of a [`Surface`] (`prepare`), the faces'
-//! orientation and the edges' classes (`topology`), and the Loop step a coarse mesh is given
-//! first (`subdivide`).
+//! orientation and the edges' classes (`topology`), and the subdivision a coarse mesh is given
+//! first (`subdivide`: Loop steps fitted onto the input's facets).
 
 mod prepare;
 mod subdivide;

@@ -2,9 +2,9 @@
 
 use glam::DVec3;
 
-use super::subdivide::loop_step;
+use super::subdivide::{Subdivided, keep_only, subdivide};
 use super::topology::{Oriented, Topology, split_normals};
-use super::types::{Edge, EdgeClass, MAX_SUBDIVIDED_FACES, MAX_SUBDIVISION_STEPS, SurfaceParams};
+use super::types::{Edge, EdgeClass, SurfaceParams};
 use crate::cancel::{CancelFlag, Cancelled};
 use crate::geometry::visibility::RayCaster;
 use crate::io::mesh::Mesh;
@@ -50,38 +50,31 @@ impl Surface {
     /// is near-linear in the faces (sorting, hashing, breadth-first walks, union-find), with
     /// no recursion whose depth follows the input.
     pub fn prepare(
-        mut mesh: Mesh,
+        mesh: Mesh,
         params: SurfaceParams,
         cancel: &CancelFlag,
     ) -> Result<Self, Cancelled> {
-        for _ in 0..MAX_SUBDIVISION_STEPS {
-            let faces = mesh.triangles.len();
-            if faces >= params.subdivide_below_faces || 4 * faces > MAX_SUBDIVIDED_FACES {
-                break;
-            }
-            // The coarse mesh's creases (contrast test included) decide what stays sharp.
-            let coarse = Topology::of(&mesh, params, cancel)?;
-            let (positions, triangles) =
-                loop_step(&mesh.positions, &coarse.triangles, &coarse.edges);
-            // The object space stays the input mesh's: a model's points mean the same.
-            mesh = Mesh { positions, triangles, ..mesh };
-            cancel.check()?;
-        }
+        let Subdivided { mesh, creases } = subdivide(mesh, params, cancel)?;
         let oriented = Oriented::of(&mesh, cancel)?;
         // The BVH (half the preparation of a large mesh) needs only the oriented faces: it is
         // built on a second thread while this one classifies the edges and sums the normals.
         let bvh_faces = oriented.triangles.clone();
         let (ray_caster, prepared) = std::thread::scope(|scope| {
             let bvh = scope.spawn(|| RayCaster::new(&mesh.positions, &bvh_faces));
-            let prepared = Topology::classify(oriented, &mesh, params, cancel).map(|topology| {
-                let corner_normals = split_normals(
-                    &mesh.positions,
-                    &topology.triangles,
-                    &topology.face_normals,
-                    &topology.edges,
-                );
-                (topology, corner_normals)
-            });
+            let prepared =
+                Topology::classify(oriented, &mesh, params, cancel).map(|mut topology| {
+                    // A subdivided mesh's creases are its input's: no new fold from a step.
+                    if let Some(allowed) = &creases {
+                        keep_only(&mut topology.edges, allowed);
+                    }
+                    let corner_normals = split_normals(
+                        &mesh.positions,
+                        &topology.triangles,
+                        &topology.face_normals,
+                        &topology.edges,
+                    );
+                    (topology, corner_normals)
+                });
             let ray_caster = bvh.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic));
             (ray_caster, prepared)
         });

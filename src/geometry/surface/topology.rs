@@ -9,6 +9,7 @@ use crate::io::mesh::Mesh;
 
 /// A mesh's oriented faces and classified edges: what a subdivision step needs, and the
 /// start of a [`Surface`].
+#[derive(Clone)]
 pub(super) struct Topology {
     pub(super) triangles: Vec<[u32; 3]>,
     pub(super) face_normals: Vec<DVec3>,

@@ -43,14 +43,17 @@ pub struct SurfaceParams {
     /// than this share of the mesh's bounding-box diagonal is no crease but a few faceted
     /// edges, and is smoothed over. 0 keeps every line.
     pub min_crease_length_norm: f64,
-    /// A mesh with fewer faces than this is Loop-subdivided (`surface::subdivide`), each
-    /// step four faces for one, creases kept, until it has at least this many (at most
+    /// A mesh with fewer faces than this is subdivided (`surface::subdivide`), each step four
+    /// faces for one, creases kept, until it has at least this many (at most
     /// [`MAX_SUBDIVISION_STEPS`] steps, never past [`MAX_SUBDIVIDED_FACES`]): on a coarse
-    /// mesh the contour runs a facet's width inside the outline. 0 is off.
+    /// mesh the contour runs a facet's width inside the outline. Loop steps, the first of
+    /// several keeping every edge over the angle sharp, with the control points fitted so
+    /// that the result lies on the input's facets (not inside them, as Loop's alone). 0 is
+    /// off.
     pub subdivide_below_faces: usize,
 }
 
-/// Most Loop steps a coarse mesh is given (64 times its faces).
+/// Most subdivision steps a coarse mesh is given (64 times its faces).
 pub const MAX_SUBDIVISION_STEPS: usize = 3;
 
 /// A step that would make more faces than this is not taken, whatever a configuration asks.
