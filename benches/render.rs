@@ -12,6 +12,7 @@ mod common;
 use criterion::{Criterion, criterion_group, criterion_main};
 use glam::DVec3;
 use human_perspective::geometry::contours::extract_default_contours;
+use human_perspective::learning::mlp::MlpConfig;
 use human_perspective::learning::pipeline::{
     AugmentationConfig, TrainConfig, no_regularization, train_from_sketch,
 };
@@ -32,30 +33,41 @@ fn bench(c: &mut Criterion) {
         1,
     )
     .sketch;
-    // Render time does not depend on how well the model is trained.
-    let config = TrainConfig {
-        initial: OptimConfig { iterations: 10, ..OptimConfig::default() },
-        augmentation: AugmentationConfig { enabled: false, ..AugmentationConfig::default() },
-        ..TrainConfig::default()
+    // Render time does not depend on how well the model is trained; the residual's fade
+    // (issue 29, on by default) measures each sample's distance to the support, so the
+    // model without it is measured too.
+    let train = |mlp: MlpConfig| {
+        let config = TrainConfig {
+            mlp,
+            initial: OptimConfig { iterations: 10, ..OptimConfig::default() },
+            augmentation: AugmentationConfig { enabled: false, ..AugmentationConfig::default() },
+            ..TrainConfig::default()
+        };
+        train_from_sketch(
+            &surface,
+            "bench",
+            &camera,
+            &sketch,
+            &config,
+            &no_regularization,
+            &mut |_| ControlFlow::Continue(()),
+        )
+        .expect("training a benchmark model")
+        .model
     };
-    let model = train_from_sketch(
-        &surface,
-        "bench",
-        &camera,
-        &sketch,
-        &config,
-        &no_regularization,
-        &mut |_| ControlFlow::Continue(()),
-    )
-    .expect("training a benchmark model")
-    .model;
     let view = camera.with_view_offset(20.0, 0.0, norm.center(), DVec3::Y);
-    c.bench_function("render/spot/1024", |b| {
-        b.iter(|| {
-            let contours = extract_default_contours(&surface, &view).unwrap();
-            model.deviate(&contours, &view, &norm)
-        })
-    });
+    for (name, mlp) in [
+        ("render/spot/1024", MlpConfig::default()),
+        ("render/spot/1024/no-fade", MlpConfig::default().without_extrapolation()),
+    ] {
+        let model = train(mlp);
+        c.bench_function(name, |b| {
+            b.iter(|| {
+                let contours = extract_default_contours(&surface, &view).unwrap();
+                model.deviate(&contours, &view, &norm)
+            })
+        });
+    }
 }
 
 criterion_group! {

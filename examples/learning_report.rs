@@ -454,7 +454,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                     };
                     println!(
                         "| {mesh_name} | {field_name} | {seed} | {variant} | {:.3} | {:.3} | \
-                         {:.3} | {:.3} | {:.3} | {:.3} | {cross_text} | {:.2} | {:.2} | {}/{} | {rounds} | {seconds:.1} |",
+                         {:.3} | {:.3} | {:.3} | {:.3} | {cross_text} | {:.2} | {:.2} | {}/{} | \
+                         {rounds} | {seconds:.1} |",
                         row.train,
                         row.novel15,
                         row.novel30,

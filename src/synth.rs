@@ -39,7 +39,7 @@ pub struct DeviationField {
     /// Horizontal lean: image x shifted by `lean·ŷ` in normalized device units.
     pub lean: f64,
     /// Local features (issue 29): smooth bumps at fixed places of the normalized box
-    /// ([`BUMPS`]), each scaling the drawing about the image centre by up to `bumps` and
+    /// (the six of `synth.rs`), each scaling the drawing about the image centre by up to `bumps` and
     /// shifting it by up to `bumps / 2` (normalized device units) near its centre. Unlike
     /// the low-order families, what such a field does in one part of space says nothing of
     /// another part: a model must learn it where the sketch shows it and not invent it

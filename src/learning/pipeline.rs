@@ -817,7 +817,7 @@ mod tests {
     fn pair(targets: usize, alpha: f64) -> PairSamples {
         PairSamples {
             image: ImageSize { width: 10, height: 10 },
-            points_norm: vec![glam::DVec3::ZERO; targets],
+            points_norm: vec![DVec3::ZERO; targets],
             clip: vec![glam::DVec4::ONE; targets],
             // A gently bending curve, so every inner sample makes a shape triplet.
             analytic_px: (0..targets).map(|i| DVec2::new(i as f64, 0.1 * (i * i) as f64)).collect(),
@@ -831,14 +831,7 @@ mod tests {
     /// A camera whose eye is at `x` on the x axis, so rounds can be told apart.
     fn camera_at(x: f64) -> Camera {
         let image = ImageSize { width: 10, height: 10 };
-        Camera::look_at(
-            image,
-            glam::DVec3::new(x, 0.0, 5.0),
-            glam::DVec3::ZERO,
-            glam::DVec3::Y,
-            30.0,
-        )
-        .unwrap()
+        Camera::look_at(image, DVec3::new(x, 0.0, 5.0), DVec3::ZERO, DVec3::Y, 30.0).unwrap()
     }
 
     /// Each round moves the eye by 1 and loses the drawing from round `lose_at` on (`None`:
