@@ -547,3 +547,37 @@ fn a_field_of_view_fitted_free_is_refined_toward_the_drawing_camera() {
     let after = (refined.fov_y_deg().unwrap() - true_fov).abs();
     assert!(after < 0.8 * before, "the field of view is {after:.2}° off (was {before:.2}°)");
 }
+
+/// Issue 29: away from the samples the sketch matched, the network's residual fades, so a
+/// model draws there as the analytic projection instead of inventing a deviation; on its
+/// samples it draws as the network does. Checked on the matrices of a trained model.
+#[test]
+fn a_trained_model_falls_back_to_the_analytic_projection_far_from_its_data() {
+    let (spot, camera, _, trained) = acceptance_case("bumps", ModelKind::Deviation3d);
+    let model = &trained.model;
+    assert!(model.config.has_support(), "the default model fades its residual");
+    let points = |ps: &[DVec3]| {
+        let flat: Vec<f32> = ps.iter().flat_map(|p| p.to_array().map(|x| x as f32)).collect();
+        tch::Tensor::from_slice(&flat).view([ps.len() as i64, 3])
+    };
+    let eye = tch::Tensor::eye(4, (tch::Kind::Float, tch::Device::Cpu));
+    // Far outside the normalized box: nothing of the network is left.
+    let far = model.matrices(&points(&[DVec3::splat(6.0), DVec3::new(-6.0, 4.0, 0.0)]));
+    let far_delta = (far - &eye).abs().max().double_value(&[]);
+    assert!(far_delta < 1e-6, "far from the data Δ is {far_delta:e}, not 0");
+    // On the training contour's samples, the drawing is the network's (no fade there).
+    let contours = extract_default_contours(&spot, &camera).unwrap();
+    let norm = spot.mesh.normalization;
+    let on: Vec<DVec3> =
+        contours.curves.iter().flat_map(|c| &c.points3d).map(|p| norm.to_normalized(*p)).collect();
+    let on = points(&on);
+    let drawn = model.matrices(&on);
+    let trained_as = tch::no_grad(|| model.mlp.matrices(&on));
+    let delta = (&trained_as - &eye).abs().max().double_value(&[]);
+    let faded_by = (drawn - trained_as).abs().max().double_value(&[]) / delta;
+    println!(
+        "on the training samples: |Δ| up to {delta:.4}, the fade changes it by {faded_by:.3} of that"
+    );
+    assert!(delta > 1e-3, "the model learned a deviation ({delta:e})");
+    assert!(faded_by < 0.05, "the fade changed the training samples' Δ by {faded_by:.3} of it");
+}
