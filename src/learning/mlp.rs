@@ -35,10 +35,11 @@ pub struct MlpConfig {
     /// tuning seed (`examples/learning_report.rs --translation-gain`): ±30° ratio 0.46 →
     /// 0.31 on fandisk, 0.29 → 0.24 on spot, the training view unchanged.
     pub translation_gain: f64,
-    /// A low-order part of `Δ` learned beside the network (issue 29): `Δ(p̂) = G(p̂) + R(p̂)`
-    /// with `G` affine in `p̂`, fitted first ([`GLOBAL_STAGE`](super::train::Stage::global)),
-    /// and the network `R` a residual on it. Away from the sketch's data an MLP is
-    /// unconstrained; the affine part is what the data supports there.
+    /// A low-order part of `Δ` beside the network (issue 29): `Δ(p̂) = G(p̂) + R(p̂)` with
+    /// `G` affine in `p̂` and the network `R` a residual on it, `G` trained first (stage
+    /// `global`) or fitted to the network. An ablation, off by default: measured in the
+    /// learning report (README, "Extrapolation"), no variant of it drew other shapes or far
+    /// views better by more than 0.03, and the trained ones drew the near views worse.
     pub global_deviation: GlobalDeviation,
     /// σ, normalized object units, of the Gaussian with which the residual `R` fades with
     /// the distance from the training samples when the model draws (0: it never fades): a
@@ -63,11 +64,11 @@ pub enum GlobalDeviation {
     /// act in the image plane the same way in every view: the 2×2 block of image `x`, `y`
     /// (scales, rotation, shear) and the shifts of `x`, `y` by `w` (times the translation
     /// gain); 24 numbers. The other entries (depth, the perspective divide) are left to the
-    /// network: one view barely constrains them, and their extrapolation is what moves far
-    /// views.
+    /// network.
     Affine,
-    /// Affine in every entry of `Δ` (60 numbers): measured in the learning report, it draws
-    /// far views worse than [`GlobalDeviation::Affine`].
+    /// Affine in every entry of `Δ` (60 numbers). Trained alone it draws ±60° a little worse
+    /// than [`GlobalDeviation::Affine`] (0.877 vs 0.847 on the tuning cases); the learning
+    /// report's oracle is one, fitted to the true field.
     AffineFull,
     /// Not trained: after each stage, the least-squares affine fit (every entry) of the
     /// network's `Δ` over the support; the network is trained alone, as without a global
@@ -99,7 +100,9 @@ impl Default for MlpConfig {
 /// tuning seed among 0 (no fade), 0.2, 0.3 and 0.5 (`examples/learning_report.rs --seeds 1
 /// --config '{"mlp": {"residual_fade_norm": 0.5}}'`; the README's "Extrapolation"): the
 /// cross-shape mean over every field 0.783 → 0.760 and the worst case with local features
-/// 1.49 → 1.11, near views unchanged, low-order fields onto other shapes 0.656 → 0.690.
+/// 1.49 → 1.11, near views unchanged, low-order fields onto other shapes 0.656 → 0.690. On
+/// the report seeds the cases worse than the analytic drawing fall from 12 to 5 of 144 and
+/// the worst from 1.62 to 1.21, but the cross-shape mean is 0.650 → 0.667.
 pub const DEFAULT_RESIDUAL_FADE_NORM: f64 = 0.5;
 /// [`MlpConfig::support_points`]' default.
 pub const DEFAULT_SUPPORT_POINTS: usize = 512;
