@@ -55,10 +55,7 @@ impl DeviationModel {
 impl DeviationModel {
     /// Runs `stage` with only the global part trained: the residual network off (not
     /// evaluated, its variables not trained), then on again.
-    pub fn fit_global_alone<T>(
-        &mut self,
-        stage: impl FnOnce(&mut Self) -> Result<T, super::train::TrainError>,
-    ) -> Result<T, super::train::TrainError> {
+    pub fn fit_global_alone<T>(&mut self, stage: impl FnOnce(&mut Self) -> T) -> T {
         self.residual_trainable(false);
         let result = stage(self);
         self.residual_trainable(true);
