@@ -136,7 +136,7 @@ fn end_to_end(
     // `HP_REPORT_TRAIN_CONFIG`: JSON overrides of the training configuration (tuning).
     if let Ok(text) = std::env::var("HP_REPORT_TRAIN_CONFIG") {
         let mut value = serde_json::to_value(&config)?;
-        merge(&mut value, serde_json::from_str(&text)?);
+        common::merge_json(&mut value, serde_json::from_str(&text)?);
         config = serde_json::from_value(value)?;
     }
     let pairs: Vec<PairInput> = views
@@ -180,18 +180,6 @@ fn end_to_end(
             / chamfer(&true_seen.polylines(), &artist, l, diag).unwrap_or(f64::NAN);
     }
     Ok((train, novel, objective, camera.clone()))
-}
-
-/// `patch` merged into `base`, object by object.
-fn merge(base: &mut serde_json::Value, patch: serde_json::Value) {
-    match (base, patch) {
-        (serde_json::Value::Object(b), serde_json::Value::Object(p)) => {
-            for (k, v) in p {
-                merge(b.entry(k).or_insert(serde_json::Value::Null), v);
-            }
-        }
-        (b, p) => *b = p,
-    }
 }
 
 /// `--real`: every shipped mesh against every real sketch.

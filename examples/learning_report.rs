@@ -145,19 +145,6 @@ impl Groups {
     }
 }
 
-/// `patch` merged into `base`, objects key by key.
-fn merge(base: &mut Value, patch: &Value) {
-    match (base, patch) {
-        (Value::Object(b), Value::Object(p)) => {
-            for (k, v) in p {
-                merge(b.entry(k.clone()).or_insert(Value::Null), v);
-            }
-        }
-        (_, Value::Null) => {}
-        (b, p) => *b = p.clone(),
-    }
-}
-
 /// A view of the source mesh: its name in the table, camera and contours.
 struct View {
     kind: &'static str,
@@ -226,12 +213,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         arg("--augmentation").map(|j| serde_json::from_str(&j)).transpose()?.unwrap_or_default();
     let synth: SynthParams =
         arg("--synth").map(|j| serde_json::from_str(&j)).transpose()?.unwrap_or_default();
-    let config_patch: Value =
-        arg("--config").map(|j| serde_json::from_str(&j)).transpose()?.unwrap_or(Value::Null);
+    let config_patch: Option<Value> =
+        arg("--config").map(|j| serde_json::from_str(&j)).transpose()?;
     println!(
         "weights {weights:?}, {} initial iterations, translation gain {translation_gain}, fields \
-         calibrated to a deviation of {target_norm} of the diagonal, configuration patch {config_patch}",
-        optim.iterations
+         calibrated to a deviation of {target_norm} of the diagonal, configuration patch {}",
+        optim.iterations,
+        config_patch.clone().unwrap_or_default()
     );
     println!();
     println!(
@@ -327,9 +315,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                         augmentation,
                         ..TrainConfig::default()
                     };
-                    let mut config_json = serde_json::to_value(&config)?;
-                    merge(&mut config_json, &config_patch);
-                    let config: TrainConfig = serde_json::from_value(config_json)?;
+                    let config: TrainConfig = match &config_patch {
+                        Some(patch) => {
+                            let mut config_json = serde_json::to_value(&config)?;
+                            common::merge_json(&mut config_json, patch.clone());
+                            serde_json::from_value(config_json)?
+                        }
+                        None => config,
+                    };
                     // Iterations per second of each stage, from the progress reports.
                     let mut stages: Vec<(String, std::time::Instant)> = Vec::new();
                     let mut rates: Vec<String> = Vec::new();

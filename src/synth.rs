@@ -38,9 +38,9 @@ pub struct DeviationField {
     pub twist_deg: f64,
     /// Horizontal lean: image x shifted by `lean·ŷ` in normalized device units.
     pub lean: f64,
-    /// Local features (issue 29): smooth bumps at fixed places of the normalized box
-    /// (the six of `synth.rs`), each scaling the drawing about the image centre by up to `bumps` and
-    /// shifting it by up to `bumps / 2` (normalized device units) near its centre. Unlike
+    /// Local features (issue 29): six smooth bumps at fixed places of the normalized box,
+    /// each scaling the drawing about the image centre by up to `bumps` and shifting it by
+    /// up to `bumps / 2` (normalized device units) near its centre. Unlike
     /// the low-order families, what such a field does in one part of space says nothing of
     /// another part: a model must learn it where the sketch shows it and not invent it
     /// elsewhere.
@@ -55,7 +55,7 @@ struct Bump {
     shift: [f64; 2],
 }
 
-/// Width (σ) of every bump, normalized object units: a quarter of the box's width.
+/// Width (σ) of every bump, normalized object units: about a sixth of the box's width.
 const BUMP_SIGMA: f64 = 0.35;
 
 /// The bumps' places, spread through the box so that every shape meets a few.
@@ -586,4 +586,24 @@ fn offset_polyline(points: &[DVec2], offset: f64) -> Vec<DVec2> {
 fn bounds(points: &[DVec2]) -> Option<(DVec2, DVec2)> {
     let first = *points.first()?;
     Some(points.iter().fold((first, first), |(lo, hi), &p| (lo.min(p), hi.max(p))))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bumps_act_near_their_centres_and_scale_with_the_field() {
+        let field = DeviationField { bumps: 0.05, ..DeviationField::default() };
+        // At the first bump's centre its scale is nearly the whole amplitude (the others
+        // are far); far outside the box nothing is left.
+        let at = field.matrix(DVec3::from_array(BUMPS[0].center));
+        assert!((at.x_axis.x - 1.05).abs() < 0.01, "{}", at.x_axis.x);
+        assert!(at.w_axis.x > 0.0 && at.w_axis.y < 0.0, "shifted along the bump's direction");
+        let far = field.matrix(DVec3::splat(8.0));
+        assert!((far - DMat4::IDENTITY).abs_diff_eq(DMat4::ZERO, 1e-12));
+        // `scaled` scales the bumps with the other families (calibration relies on it).
+        let half = field.scaled(0.5).matrix(DVec3::from_array(BUMPS[0].center));
+        assert!(((half.x_axis.x - 1.0) - 0.5 * (at.x_axis.x - 1.0)).abs() < 1e-12);
+    }
 }

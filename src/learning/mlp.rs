@@ -135,7 +135,7 @@ impl MlpConfig {
     }
 
     /// The support points the model keeps (0 without a fade).
-    fn support_len(&self) -> usize {
+    pub fn support_len(&self) -> usize {
         if self.has_support() { self.support_points.max(1) } else { 0 }
     }
 }

@@ -41,8 +41,8 @@ impl DeviationModel {
     /// nothing when the model has no fade or `points` is empty. Deterministic: the first
     /// point starts the subset.
     pub fn set_support(&mut self, points: &[glam::DVec3]) {
-        let k = self.config.support_points.max(1);
-        if !self.config.has_support() || points.is_empty() {
+        let k = self.config.support_len();
+        if k == 0 || points.is_empty() {
             return;
         }
         let chosen = farthest_points(points, k);

@@ -210,15 +210,9 @@ pub fn curves_only(regularized: Vec<(std::ops::Range<usize>, Vec<DVec2>)>) -> Ve
 
 /// [`TrainConfig::global`]'s default: the affine part's 60 numbers need a larger step than
 /// the network's weights, and few iterations (each costs no pass through the network).
-pub const DEFAULT_GLOBAL_STAGE: OptimConfig = OptimConfig {
-    iterations: 200,
-    learning_rate: 2e-3,
-    final_lr_factor: 0.05,
-    smoothness_sigma: 0.1,
-    smoothness_pairs: 512,
-    depth_pairs: 512,
-    smoothness_margin_norm: 0.0,
-};
+pub fn default_global_stage() -> OptimConfig {
+    OptimConfig { iterations: 200, learning_rate: 2e-3, ..OptimConfig::default() }
+}
 
 impl Default for TrainConfig {
     fn default() -> Self {
@@ -227,7 +221,7 @@ impl Default for TrainConfig {
             threads: 0,
             mlp: MlpConfig::default(),
             weights: LossWeights::default(),
-            global: DEFAULT_GLOBAL_STAGE,
+            global: default_global_stage(),
             initial: OptimConfig::default(),
             matching: MatchParams::default(),
             contours: ContourParams::default(),
@@ -490,10 +484,11 @@ pub fn train_from_pairs(
     let (refined, rounds_kept, prepared) =
         rounds.draw_in(|cameras| prepare(&moved_inputs(inputs, cameras), config))?;
     let originals: Vec<PairSamples> = prepared.iter().map(|p| p.samples.clone()).collect();
-    let mut model = new_model(config, &originals, progress)?;
+    let initial_batch = [TrainingTensors::new(&originals)];
+    let mut model = new_model(config, &originals, &initial_batch, progress)?;
     optimise(
         &mut model,
-        &[TrainingTensors::new(&originals)],
+        &initial_batch,
         &config.weights,
         &config.initial,
         &Stage::initial(),
@@ -573,11 +568,13 @@ pub fn train_from_pairs(
     Ok(TrainedModel { model, metadata, metrics, augmentation: records, cameras })
 }
 
-/// A model for `pairs`: its support set from their matched samples, and its global part
-/// fitted alone first (stage `global`) when it has one.
+/// A model for `pairs` (`batch`: their tensors, the initial stage's): its support set from
+/// their matched samples, and its global part fitted alone first (stage `global`) when it
+/// has one.
 fn new_model(
     config: &TrainConfig,
     pairs: &[PairSamples],
+    batch: &[TrainingTensors],
     progress: &mut dyn FnMut(&Progress) -> ControlFlow<()>,
 ) -> Result<DeviationModel, TrainError> {
     let mut model = DeviationModel::new(config.mlp, config.seed);
@@ -589,14 +586,7 @@ fn new_model(
     model.set_support(&matched);
     if config.mlp.has_trained_global() && config.global.iterations > 0 {
         model.fit_global_alone(|model| {
-            optimise(
-                model,
-                &[TrainingTensors::new(pairs)],
-                &config.weights,
-                &config.global,
-                &Stage::global(),
-                progress,
-            )
+            optimise(model, batch, &config.weights, &config.global, &Stage::global(), progress)
         })?;
     }
     Ok(model)

@@ -234,6 +234,19 @@ pub fn dist_to_drawing(p: DVec2, contours: &Contours) -> f64 {
 }
 
 /// A report's comma-separated list argument (`--meshes spot,cow`), or `default`.
+/// `patch` merged into `base`, object by object (a report's `--config`-style override: a
+/// value in `patch`, `null` included, replaces the one in `base`).
+pub fn merge_json(base: &mut serde_json::Value, patch: serde_json::Value) {
+    match (base, patch) {
+        (serde_json::Value::Object(b), serde_json::Value::Object(p)) => {
+            for (k, v) in p {
+                merge_json(b.entry(k).or_insert(serde_json::Value::Null), v);
+            }
+        }
+        (b, p) => *b = p,
+    }
+}
+
 pub fn list_arg(args: &[String], name: &str, default: &[&str]) -> Vec<String> {
     args.iter()
         .position(|a| a == name)

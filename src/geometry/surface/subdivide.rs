@@ -269,7 +269,6 @@ pub(super) fn loop_step(
     let mut valence = vec![0u32; n];
     let mut sharp_sum = vec![DVec3::ZERO; n];
     let mut sharp_count = vec![0u32; n];
-
     for e in edges {
         let [a, b] = e.v.map(|v| v as usize);
         ring_sum[a] += positions[b];
