@@ -25,14 +25,23 @@ RUN --mount=type=cache,target=/usr/local/cargo/registry \
     && HP_GIT_COMMIT="$GIT_COMMIT" cargo build --release --locked \
     && cp target/release/human-perspective /usr/local/bin/human-perspective
 
-# Runtime stage: the binary and the shared libraries it loads. Its rpath points into the
-# venv's torch/lib, so those keep their paths; libtorch_cpu.so finds libgomp.so.1 there and
-# libcudart.so.13 and libcupti.so.13 through its own rpath ($ORIGIN/../../nvidia/cu13/lib).
-# Everything else it links (libstdc++, libgcc_s, libc) is in the base image.
+# Runtime stage: the binary and the shared libraries it loads, and nothing else: 0.46 GB of the
+# venv's 2.6 GB (all of torch/lib and nvidia/cu13/lib, which the stage copied before issue 30).
+# The binary's rpath points into the venv's torch/lib, so the libraries keep their paths;
+# libtorch_cpu.so finds libgomp.so.1 beside it and libcudart.so.13 and libcupti.so.13 through
+# its own rpath ($ORIGIN/../../nvidia/cu13/lib). Everything else it links (libstdc++,
+# libgcc_s, libc) is in the base image. tests/container.rs checks both ways that this is the
+# set: ldd and a training run in the rebuilt stage load nothing from outside it, and every
+# file copied here is loaded.
 FROM debian:bookworm-slim
 RUN useradd --system --home /data hp && mkdir -p /data && chown hp /data
-COPY --from=build /opt/torch/lib/python3.11/site-packages/torch/lib /opt/torch/lib/python3.11/site-packages/torch/lib
-COPY --from=build /opt/torch/lib/python3.11/site-packages/nvidia/cu13/lib /opt/torch/lib/python3.11/site-packages/nvidia/cu13/lib
+ARG TORCH_LIB=/opt/torch/lib/python3.11/site-packages/torch/lib
+ARG CUDA_LIB=/opt/torch/lib/python3.11/site-packages/nvidia/cu13/lib
+COPY --from=build ${TORCH_LIB}/libtorch_cpu.so ${TORCH_LIB}/libtorch_cpu.so
+COPY --from=build ${TORCH_LIB}/libc10.so ${TORCH_LIB}/libc10.so
+COPY --from=build ${TORCH_LIB}/libgomp.so.1 ${TORCH_LIB}/libgomp.so.1
+COPY --from=build ${CUDA_LIB}/libcudart.so.13 ${CUDA_LIB}/libcudart.so.13
+COPY --from=build ${CUDA_LIB}/libcupti.so.13 ${CUDA_LIB}/libcupti.so.13
 COPY --from=build /usr/local/bin/human-perspective /usr/local/bin/human-perspective
 USER hp
 ENV HP_LISTEN=0.0.0.0:8080 HP_DATA_DIR=/data

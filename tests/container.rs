@@ -5,7 +5,9 @@
 //! it with an empty environment plus the stage's `ENV`: `--version`, a `contours` render, the
 //! `ENTRYPOINT` (`serve`) and the `HEALTHCHECK`. `ldd` must resolve every library inside
 //! the root or the system's own directories — so a library directory the Dockerfile
-//! forgets fails here as the container would (exit 127).
+//! forgets fails here as the container would (exit 127) — and a training run in the root
+//! (`LD_DEBUG=files`) must load nothing from elsewhere and every library the stage copies:
+//! the file set is what the binary loads, no more (issue 30).
 
 #[path = "service/common/mod.rs"]
 mod service_common;
@@ -54,6 +56,14 @@ fn stages(dockerfile: &str) -> Vec<Vec<Instruction>> {
         stages.last_mut().expect("the Dockerfile starts with FROM").push(instruction);
     }
     stages
+}
+
+/// `${NAME}` in `text` replaced by the stage's `ARG NAME=default` values.
+fn expand_args(text: &str, args: &[(String, String)]) -> String {
+    let expanded =
+        args.iter().fold(text.to_string(), |t, (k, v)| t.replace(&format!("${{{k}}}"), v));
+    assert!(!expanded.contains("${"), "an ARG without a default in the runtime stage: {text}");
+    expanded
 }
 
 /// `ENV K=V K2=V2` pairs (the only form this Dockerfile uses).
@@ -110,9 +120,11 @@ fn runtime_stage() -> RuntimeStage {
         healthcheck: Vec::new(),
         build_venv,
     };
+    let mut build_args = Vec::new();
     for instruction in runtime {
-        let args = instruction.args.as_str();
+        let args = &expand_args(&instruction.args, &build_args);
         match instruction.keyword.as_str() {
+            "ARG" => build_args.extend(env_pairs(args)),
             "COPY" => {
                 let words: Vec<&str> = args.split_whitespace().collect();
                 assert!(
@@ -184,6 +196,8 @@ fn patchelf_output(patchelf: &str, args: &[&str]) -> String {
 struct Image {
     root: tempfile::TempDir,
     stage: RuntimeStage,
+    /// Each library the stage copies: where it is in the root, and its local source.
+    libraries: Vec<(PathBuf, PathBuf)>,
 }
 
 impl Image {
@@ -210,6 +224,7 @@ impl Image {
             .prefix("hp-container-")
             .tempdir_in(env!("CARGO_TARGET_TMPDIR"))
             .unwrap();
+        let mut libraries = Vec::new();
         for (src, dst) in &stage.copies {
             let local = local_source(src, &stage.build_venv, &local_site_packages);
             let target = rooted(root.path(), dst);
@@ -225,9 +240,10 @@ impl Image {
             } else {
                 assert!(local.exists(), "the Dockerfile copies {src}, locally {local:?}: missing");
                 link_tree(&local, &target);
+                libraries.push((target, local));
             }
         }
-        Image { root, stage }
+        Image { root, stage, libraries }
     }
 
     /// A path of the image, in the root.
@@ -279,13 +295,55 @@ fn libraries(binary: &Path) -> Vec<(String, PathBuf)> {
         .collect()
 }
 
-/// The system's own library directories (the base image provides what lives there).
+/// The shared objects a run loaded (its dependencies and any `dlopen`), from the dynamic
+/// loader's `LD_DEBUG=files` trace on stderr: one `calling init: PATH` line per object.
+fn loaded_objects(ld_debug: &str) -> Vec<PathBuf> {
+    let mut objects: Vec<PathBuf> = ld_debug
+        .lines()
+        .filter_map(|line| line.split_once("calling init: ").map(|(_, path)| path.trim()))
+        .map(|path| std::fs::canonicalize(path).unwrap_or_else(|e| panic!("{path}: {e}")))
+        .collect();
+    objects.sort();
+    objects.dedup();
+    objects
+}
+
+/// The total size of the files directly in `dir`.
+fn directory_bytes(dir: &Path) -> u64 {
+    std::fs::read_dir(dir)
+        .unwrap()
+        .map(|entry| entry.unwrap().metadata().unwrap())
+        .filter(|meta| meta.is_file())
+        .map(|meta| meta.len())
+        .sum()
+}
+
+/// The shared objects `debian:bookworm-slim` (the runtime stage's base) has: those of its
+/// `libc6`, `libstdc++6` and `libgcc-s1` packages that the binary links. This machine's own
+/// directories hold more (`libgomp.so.1` comes with gcc), so a library found there is the
+/// base image's only when its name is one of these.
+const BASE_IMAGE_LIBRARIES: &[&str] = &[
+    "ld-linux-x86-64.so.2",
+    "libc.so.6",
+    "libm.so.6",
+    "libdl.so.2",
+    "libpthread.so.0",
+    "librt.so.1",
+    "libutil.so.1",
+    "libstdc++.so.6",
+    "libgcc_s.so.1",
+];
+
+/// A library the base image provides: in the system's own directories, and one it has.
 fn is_system_library(path: &Path) -> bool {
     let dir = path.parent().unwrap();
     let standard = ["/lib", "/lib64", "/usr/lib", "/usr/lib64"].map(Path::new);
-    standard.contains(&dir)
+    let in_system_directory = standard.contains(&dir)
         || dir.parent().is_some_and(|up| standard.contains(&up))
-            && dir.file_name().is_some_and(|n| n.to_string_lossy().contains("-linux-gnu"))
+            && dir.file_name().is_some_and(|n| n.to_string_lossy().contains("-linux-gnu"));
+    // Canonical paths name the file itself (`libstdc++.so.6.0.30` for `libstdc++.so.6`).
+    let name = path.file_name().unwrap_or_default().to_string_lossy();
+    in_system_directory && BASE_IMAGE_LIBRARIES.iter().any(|soname| name.starts_with(soname))
 }
 
 /// Kills the server when the test ends, passing or not.
@@ -309,7 +367,7 @@ fn the_runtime_stage_runs_the_binary() {
     for (name, path) in &libraries {
         assert!(
             path.starts_with(&root) || is_system_library(path),
-            "{name} resolves to {path:?}, neither in the image nor a system directory"
+            "{name} resolves to {path:?}, neither in the image nor one of the base image's libraries"
         );
     }
     for name in ["libtorch_cpu.so", "libc10.so", "libcudart.so.13"] {
@@ -344,6 +402,60 @@ fn the_runtime_stage_runs_the_binary() {
     let in_tree = render(Path::new(BINARY), &out_dir.join("scene-tree.svg"), false);
     assert!(String::from_utf8_lossy(&in_image).contains("<svg"), "an SVG drawing");
     assert!(in_image == in_tree, "the image's binary draws what the build's draws");
+
+    // A short training (libtorch's CPU kernels, OpenMP threads), traced by the loader: every
+    // object it loads is the image's or the system's, and every library the stage copies is
+    // loaded — the file set is exactly what the binary needs.
+    let in_root = |program: &[&str]| {
+        let mut argv = binary.clone();
+        argv.extend(program.iter().map(|s| s.to_string()));
+        image.command(&argv, &[("LD_DEBUG", "files".to_string())]).output().unwrap()
+    };
+    let (scene, camera) =
+        (format!("{REPO}/examples/scene.obj"), format!("{REPO}/examples/camera.json"));
+    let sketch = out_dir.join("sketch.svg").display().to_string();
+    let config = out_dir.join("quick.json");
+    std::fs::write(&config, r#"{"initial":{"iterations":60},"augmentation":{"enabled":false}}"#)
+        .unwrap();
+    let out =
+        in_root(&["synth", "--quiet", "--mesh", &scene, "--camera", &camera, "--out", &sketch]);
+    assert_ran("synth in the image", &out);
+    let model = out_dir.join("model.hpm").display().to_string();
+    let config = config.display().to_string();
+    let out = in_root(&[
+        "train", "--quiet", "--mesh", &scene, "--sketch", &sketch, "--camera", &camera, "--config",
+        &config, "--out", &model,
+    ]);
+    assert_ran("train in the image", &out);
+    let loaded = loaded_objects(&String::from_utf8_lossy(&out.stderr));
+    assert!(loaded.len() >= 5, "the loader's trace lists the objects: {loaded:?}");
+    for object in &loaded {
+        assert!(
+            object.starts_with(&root) || is_system_library(object),
+            "training loaded {object:?}, neither from the image nor one of the base image's libraries"
+        );
+    }
+    let (mut image_bytes, mut directories) = (0, Vec::new());
+    for (library, local) in &image.libraries {
+        let library = std::fs::canonicalize(library).unwrap();
+        assert!(
+            loaded.contains(&library),
+            "the stage copies {library:?}, which nothing loads: {loaded:?}"
+        );
+        image_bytes += std::fs::metadata(local).unwrap().len();
+        directories.push(local.parent().unwrap().to_path_buf());
+    }
+    directories.sort();
+    directories.dedup();
+    // What the stage copied before issue 30: the whole directories these libraries live in.
+    let directory_total: u64 = directories.iter().map(|d| directory_bytes(d)).sum();
+    eprintln!(
+        "runtime libraries: {} files, {:.2} GB (their directories: {:.2} GB)",
+        image.libraries.len(),
+        image_bytes as f64 / 1e9,
+        directory_total as f64 / 1e9
+    );
+    assert!(image_bytes * 4 < directory_total, "the file set is a fraction of the directories'");
 
     // The entrypoint (serve) and the health check, with the image's environment; only the
     // port (a free one) and the data directory (in the root) differ.
