@@ -15,7 +15,7 @@
 //! (`--params`: JSON overrides of `FitParams`' numbers: directions, rolls, refined,
 //! max_evaluations, truncation_norm, sample_spacing_norm, initial_fov_deg)
 //!
-//! Tuning seeds: 1–8. Report seeds: 101–108 (the README's table).
+//! Tuning seeds: 1–8. Report seeds: 101–108 (docs/camera-fitting.md).
 //!
 //! `--real`: instead, fit every shipped mesh to every real human sketch in
 //! `../shared/data/sketches` (they depict other objects: a check that real strokes end in

@@ -1,4 +1,4 @@
-//! Draws the README gallery from the real meshes in `../shared/data/meshes`:
+//! Draws the book's gallery (docs/gallery.md) from the real meshes in `../shared/data/meshes`:
 //! `cargo run --release --example gallery` writes `docs/gallery/*.svg`: the analytic
 //! drawings of three real meshes, a matching of the example scene, and renders of a model
 //! learned from a synthetic sketch of spot (training view, 30° around, on the cow).

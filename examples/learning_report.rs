@@ -36,7 +36,7 @@
 //! comparison)
 //!
 //! Prints one row per run, then the means per mesh, per field and per variant (with the
-//! cross-shape worst case); `docs/learning-report*.md` are its outputs for the README's
+//! cross-shape worst case); `docs/learning-report*.md` are its outputs for the book's
 //! tables. The defaults were tuned on seeds 1 and 2; report on others (101, 102).
 
 use std::ops::ControlFlow;

@@ -1,5 +1,5 @@
 //! Matching quality on synthetic sketches with known correspondences — the table in the
-//! README. `cargo run --release --example matching_report` reports on seeds 101–105;
+//! book (docs/sketches.md). `cargo run --release --example matching_report` reports on seeds 101–105;
 //! `-- --tune` first searches the parameters on seeds 1–3 (never on the report seeds) and
 //! prints the best.
 

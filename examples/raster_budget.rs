@@ -1,5 +1,5 @@
 //! The worst rasters inside the sketch limits, vectorized one by one, each in its own process,
-//! reporting its wall time and peak resident memory: the figures the README's hardening
+//! reporting its wall time and peak resident memory: the figures the book's hardening
 //! section states, and the per-pixel estimate the service reserves from its raster budget
 //! (`io::sketch::raster_work_bytes`) is checked against.
 //!

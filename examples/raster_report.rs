@@ -209,7 +209,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     Ok(())
 }
 
-/// A picture pair for the README: spot drawn in pencil on shaded paper (JPEG 60), and its
+/// A picture pair for the book (docs/sketches.md): spot drawn in pencil on shaded paper (JPEG 60), and its
 /// vectorization as SVG.
 fn write_gallery(
     dir: &str,

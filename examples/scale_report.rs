@@ -10,7 +10,7 @@
 //! - **lease takeover** after `kill -9` of the worker training a job, with the default lease
 //!   (30 s): the time until the other worker claimed it.
 //!
-//! Prints a Markdown table (the README's "Scaling" section records it).
+//! Prints a Markdown table (docs/scaling.md records it).
 //!
 //! `cargo build --release && cargo run --release --example scale_report [-- JOBS CLIENTS SECONDS]`
 

@@ -5,7 +5,7 @@
 //! new azimuth: drawn, model and mesh cached); SVG renders while a long training job runs;
 //! the analytic contours of the stored spot mesh (`POST /v1/contours`, what the studio asks
 //! while a camera is dragged), and the server's idle and peak RSS (VmRSS / VmHWM). The
-//! README records its output.
+//! book records its output (docs/service-benchmark.md).
 //!
 //! `cargo build --release && cargo run --release --example service_bench [-- CLIENTS SECONDS]`
 

@@ -12,7 +12,7 @@
 //! It then exports every batch both schedules trained on (safetensors, in `--out`) and runs
 //! `examples/training_bench.py` with the project's torch venv: the same MLP, losses,
 //! sampled pairs and Adam written as eager PyTorch, timing the optimisation of each
-//! schedule. It prints the seconds and the ratios; the README's "Training speed" records
+//! schedule. It prints the seconds and the ratios; docs/training-speed.md records
 //! them.
 //!
 //! `source scripts/env.sh && cargo run --release --example training_bench -- [--mesh spot]

@@ -7,6 +7,8 @@ set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/env.sh"
 cd "$hp_root"
 bash scripts/lint.sh
+# The book (docs/, mdBook) into target/book; tests/docs.rs builds it again and follows its links.
+bash scripts/book.sh
 # The installers the tests call take turns when run at once (a fresh machine's first run).
 bash scripts/check-installers.sh
 # Release profile: the real-mesh tests and libtorch run at useful speed, and the run

@@ -17,7 +17,7 @@ use crate::geometry::resample::{resample_polyline, tangents, turning_angles};
 use crate::io::sketch::Sketch;
 
 /// Matching parameters; the defaults were chosen on synthetic sketches with known
-/// correspondences (see `tests/integration/matching.rs` and the README's matching table).
+/// correspondences (see `tests/integration/matching.rs` and the book's matching table, docs/sketches.md).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct MatchParams {

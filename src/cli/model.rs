@@ -56,7 +56,7 @@ pub struct TrainArgs {
     /// With `--camera auto`: how to search for it.
     #[command(flatten)]
     pub fit: super::fit::FitArgs,
-    /// Training configuration JSON (every field optional; see the README).
+    /// Training configuration JSON (every field optional; see docs/learning.md).
     #[arg(long)]
     pub config: Option<PathBuf>,
     /// Scale the sketch to the camera's image if their sizes differ.

@@ -38,7 +38,7 @@ pub struct MlpConfig {
     /// A low-order part of `Δ` beside the network (issue 29): `Δ(p̂) = G(p̂) + R(p̂)` with
     /// `G` affine in `p̂` and the network `R` a residual on it, `G` trained first (stage
     /// `global`) or fitted to the network. An ablation, off by default: measured in the
-    /// learning report (README, "Extrapolation"), no variant of it drew other shapes or far
+    /// learning report (docs/extrapolation.md), no variant of it drew other shapes or far
     /// views better by more than 0.03, and the trained ones drew the near views worse.
     pub global_deviation: GlobalDeviation,
     /// σ, normalized object units, of the Gaussian with which the residual `R` fades with
@@ -98,7 +98,7 @@ impl Default for MlpConfig {
 
 /// [`MlpConfig::residual_fade_norm`]'s default, a quarter of the normalized box: chosen on the
 /// tuning seed among 0 (no fade), 0.2, 0.3 and 0.5 (`examples/learning_report.rs --seeds 1
-/// --config '{"mlp": {"residual_fade_norm": 0.5}}'`; the README's "Extrapolation"): the
+/// --config '{"mlp": {"residual_fade_norm": 0.5}}'`; docs/extrapolation.md): the
 /// cross-shape mean over every field 0.783 → 0.760 and the worst case with local features
 /// 1.49 → 1.11, near views unchanged, low-order fields onto other shapes 0.656 → 0.690. On
 /// the report seeds the cases worse than the analytic drawing fall from 12 to 5 of 144 and

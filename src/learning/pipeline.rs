@@ -108,7 +108,7 @@ pub struct AugmentationConfig {
     /// regularized renders of them: when their [`RoundRecord::disagreement_norm`] (the
     /// mean distance from the model's render to the round's targets, image diagonals) is
     /// below this. Such a round's targets are where the model already draws, so retraining
-    /// on them is a fixed point (see the README's learning report). 0: every round runs.
+    /// on them is a fixed point (see docs/learning-quality.md). 0: every round runs.
     pub skip_below_norm: f64,
 }
 

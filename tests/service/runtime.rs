@@ -1,6 +1,6 @@
 //! The service's runtime around the API: `/metrics` carries the process's own metrics and
 //! the build; logs are plain text off a terminal (JSON when asked); `healthcheck` answers
-//! 0 / 1 / 2; `serve --help` shows every default, and the README's configuration table
+//! 0 / 1 / 2; `serve --help` shows every default, and the book's configuration table (docs/configuration.md)
 //! agrees with it.
 
 use std::collections::HashMap;
@@ -229,9 +229,9 @@ fn serve_help_shows_the_configs_defaults() {
     }
 }
 
-/// A README default as `serve --help` prints it: `64 MiB` → bytes, `1 000 000` → digits,
+/// A default in the book as `serve --help` prints it: `64 MiB` → bytes, `1 000 000` → digits,
 /// `none` → nothing.
-fn readme_value(cell: &str) -> Option<String> {
+fn book_value(cell: &str) -> Option<String> {
     let cell = cell.trim().trim_matches('`');
     if cell == "none" {
         return None;
@@ -244,10 +244,10 @@ fn readme_value(cell: &str) -> Option<String> {
 }
 
 #[test]
-fn the_readmes_configuration_table_matches_serve_help() {
-    let readme =
-        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/README.md")).unwrap();
-    let table = readme.split("### Configuration").nth(1).expect("a Configuration section");
+fn the_books_configuration_table_matches_serve_help() {
+    let table =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/docs/configuration.md"))
+            .unwrap();
     let help = help_defaults();
     let help_text = Command::new(BINARY).args(["serve", "--help"]).output().unwrap().stdout;
     let help_text = String::from_utf8(help_text).unwrap();
@@ -266,14 +266,14 @@ fn the_readmes_configuration_table_matches_serve_help() {
         for ((flag, env), value) in flags.iter().zip(&envs).zip(&values) {
             let flag = flag.trim_matches('`');
             let env = env.trim_matches('`');
-            assert!(help.contains_key(flag), "README's {flag} is a serve flag");
+            assert!(help.contains_key(flag), "the book's {flag} is a serve flag");
             assert!(help_text.contains(&format!("[env: {env}")), "{flag} reads {env}");
-            let expected = readme_value(value);
+            let expected = book_value(value);
             if expected.as_deref().is_some_and(|v| v.contains('<')) {
                 // A derived default (`sqlite://<data-dir>/hp.db`): the flag's help says it.
                 assert!(help_text.contains(expected.as_deref().unwrap()), "{flag}: {value}");
             } else {
-                assert_eq!(help[flag], expected, "README's default of {flag}");
+                assert_eq!(help[flag], expected, "the book's default of {flag}");
             }
             rows += 1;
         }

@@ -1,5 +1,5 @@
 //! `/v1/camera-fits`: the camera that aligns a mesh with a sketch of it (issue 12), fitted
-//! within the request. A fit takes seconds (the README's table), so it is synchronous: it
+//! within the request. A fit takes seconds (docs/camera-fitting.md), so it is synchronous: it
 //! holds a render slot, its time budget is the request timeout less a margin (past it, the
 //! best camera so far), and a request that times out or goes away stops its fit.
 
