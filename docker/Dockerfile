@@ -1,5 +1,5 @@
 # syntax=docker/dockerfile:1
-# The service in a container: `docker compose -f docker/compose.yaml up --build` (README).
+# The service in a container: `docker compose -f docker/compose.yaml up --build` (docs/configuration.md).
 # tests/container.rs rebuilds the runtime stage's file set from this file's
 # `COPY --from=build` lines, its ENV, ENTRYPOINT and HEALTHCHECK, and runs the binary with it.
 

@@ -24,7 +24,7 @@ x-human-perspective: &human-perspective
     args:
       GIT_COMMIT: ${GIT_COMMIT:-}
   # SIGTERM: the server stops accepting, puts a job it is training back in the queue and
-  # exits within a second or two (README, "The service").
+  # exits within a second or two (docs/service.md).
   stop_signal: SIGTERM
   stop_grace_period: 60s
 

@@ -215,7 +215,7 @@ fn the_3d_model_beats_the_2d_baseline_at_30_degrees() {
 /// sketch keeping half the data term: the model must stay where the sketch put it, in the
 /// training view and 30° away. Rendering the augmented views with the wrong camera moves
 /// it. (It does not improve them on synthetic sketches
-/// either — README, "How well it learns".)
+/// either — docs/learning-quality.md.)
 #[test]
 fn self_augmentation_keeps_what_the_sketch_taught() {
     let (spot, camera, field, with) = acceptance_case("mixed", ModelKind::Deviation3d);

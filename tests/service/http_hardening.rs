@@ -222,7 +222,7 @@ fn sigterm_stops_the_server_promptly_while_renders_run() {
     let took = stopping.elapsed();
     assert!(status.success(), "clean exit: {status:?}");
     // Well under the old shutdown grace (5 s), which the bound failed at: the renders were
-    // cancelled, not waited for (the README says under a second; 3 s leaves a loaded
+    // cancelled, not waited for (the book says under a second; 3 s leaves a loaded
     // machine room).
     assert!(took < Duration::from_secs(3), "SIGTERM took {took:?} with renders running");
     let answered: Vec<u16> =

@@ -157,7 +157,7 @@ fn connect(server: &Server) -> (std::net::TcpStream, String) {
 /// SIGTERM's time with the event stream of a running job open: the stream ends with a
 /// `timeout` event, the job's worker process stops (killed half a second after it is asked,
 /// at a shutdown), and the log names the job it puts back. The bound is 3 s, well over the
-/// README's "under a second" (0.2–0.3 s measured): it failed at the old 5 s shutdown grace.
+/// the book's "under a second" (0.2–0.3 s measured): it failed at the old 5 s shutdown grace.
 #[test]
 fn sigterm_with_a_running_job_and_its_event_stream_exits_promptly_saying_what_it_stopped() {
     use std::io::{BufRead, BufReader, Write};

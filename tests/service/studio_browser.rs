@@ -5,7 +5,7 @@
 //!
 //! `scripts/browser.sh` installs Debian's `chromium` and `chromium-driver` when missing (the
 //! test fails, it is not skipped, when it cannot). Screenshots of every step go to
-//! `target/studio-screenshots/`; `HP_UPDATE_SCREENSHOTS=1` also writes the README's copies in
+//! `target/studio-screenshots/`; `HP_UPDATE_SCREENSHOTS=1` also writes the book's copies in
 //! `docs/studio/`.
 
 use std::net::TcpListener;
