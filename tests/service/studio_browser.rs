@@ -329,11 +329,8 @@ async fn src(client: &Client, image_id: &str) -> TestResult<String> {
 
 /// A second quick model of the example through the API (for the comparison): another seed.
 fn train_second_model(server: &Server, mesh_id: &str) -> String {
-    let sketch = std::fs::read(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/src/service/studio/assets/example/sketch.svg"
-    ))
-    .unwrap();
+    let sketch =
+        std::fs::read(concat!(env!("CARGO_MANIFEST_DIR"), "/examples/sketch.svg")).unwrap();
     let camera =
         std::fs::read(concat!(env!("CARGO_MANIFEST_DIR"), "/examples/camera.json")).unwrap();
     let form = reqwest::blocking::multipart::Form::new()
@@ -895,8 +892,7 @@ async fn the_studio_fits_a_narrow_window_and_works_behind_a_token() -> TestResul
     // The wrong mesh: the example's sketch (of the README's scene) fitted to spot. The fit
     // says the drawing does not match, and the server's warning stands next to it.
     c.goto(&server.url("/#new")).await?;
-    let sketch =
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("src/service/studio/assets/example/sketch.svg");
+    let sketch = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/sketch.svg");
     id(c, "sketch-file").await?.send_keys(&sketch.display().to_string()).await?;
     until(c, "!document.getElementById('step-camera').disabled", 30).await?;
     let status = text(c, "inputs-status").await?;

@@ -32,8 +32,8 @@ macro_rules! asset {
 
 /// Everything the page loads. The example is the README's scene and a synthetic artist's
 /// sketch of it (`human-perspective synth --mesh examples/scene.obj --camera
-/// examples/camera.json --out src/service/studio/assets/example/sketch.svg`), so a first
-/// visit can train without bringing files.
+/// examples/camera.json --out examples/sketch.svg`), so a first visit can train without
+/// bringing files; the clients' examples train from the same files.
 const ASSETS: &[Asset] = &[
     asset!("index.html", "text/html; charset=utf-8", "assets/index.html"),
     asset!("studio.js", "text/javascript; charset=utf-8", "assets/studio.js"),
@@ -42,7 +42,7 @@ const ASSETS: &[Asset] = &[
     asset!("chart.js", "text/javascript; charset=utf-8", "assets/chart.js"),
     asset!("studio.css", "text/css; charset=utf-8", "assets/studio.css"),
     asset!("example/scene.obj", "text/plain; charset=utf-8", "../../../examples/scene.obj"),
-    asset!("example/sketch.svg", "image/svg+xml", "assets/example/sketch.svg"),
+    asset!("example/sketch.svg", "image/svg+xml", "../../../examples/sketch.svg"),
 ];
 
 /// The page may load only its own files and talk only to its own server; the SVGs it shows
