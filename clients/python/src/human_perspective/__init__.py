@@ -38,7 +38,13 @@ from .errors import (
     UnsupportedMediaType,
     WaitTimeout,
 )
-from .options import CameraFitOptions, RenderOptions, TrainOptions, TurntableOptions
+from .options import (
+    CameraFitOptions,
+    RenderOptions,
+    TrainOptions,
+    TurntableOptions,
+    ViewOptions,
+)
 from .resources import (
     ApiWarning,
     CameraFit,
@@ -115,5 +121,6 @@ __all__ = [
     "Unauthorized",
     "UnprocessableEntity",
     "UnsupportedMediaType",
+    "ViewOptions",
     "WaitTimeout",
 ]

@@ -57,6 +57,12 @@ def _read_file(value: FileInput, default_name: str) -> tuple[str, bytes]:
     if isinstance(value, (bytes, bytearray, memoryview)):
         return default_name, bytes(value)
     if isinstance(value, (str, os.PathLike)):
+        if isinstance(value, str) and (value.lstrip()[:1] in ("<", "{") or "\n" in value):
+            # A str is a path; content looks like this and comes as bytes.
+            raise ValueError(
+                "a str input is a file's path; give the file's content as bytes "
+                f"(text.encode()), not {value[:30]!r}…"
+            )
         path = Path(value)
         return path.name, path.read_bytes()
     if isinstance(value, SupportsRead):
@@ -100,7 +106,8 @@ def _sniff(data: bytes) -> tuple[str, str]:
 def sketch_part(sketch: SketchInput) -> Part:
     if isinstance(sketch, Mapping):
         return "sketch.json", json.dumps(sketch).encode(), "application/json"
-    if isinstance(sketch, SupportsSave) and not isinstance(sketch, SupportsRead):
+    # Bytes first: a render's `Png` has a `save` of its own.
+    if isinstance(sketch, SupportsSave) and not isinstance(sketch, (bytes, SupportsRead)):
         buffer = io.BytesIO()
         sketch.save(buffer, "PNG")
         return "sketch.png", buffer.getvalue(), "image/png"

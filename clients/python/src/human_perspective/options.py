@@ -52,7 +52,9 @@ class CameraFitOptions(TypedDict, total=False):
     seed: int
 
 
-class _ViewOptions(TypedDict, total=False):
+class ViewOptions(TypedDict, total=False):
+    """What renders and turntables share."""
+
     elevation_deg: float
     """Tip the object about the horizontal axis across the line of sight, degrees."""
     mesh: Mesh | str
@@ -64,7 +66,7 @@ class _ViewOptions(TypedDict, total=False):
     """PNG only: the picture's size relative to the camera's image (0.25–4)."""
 
 
-class RenderOptions(_ViewOptions, total=False):
+class RenderOptions(ViewOptions, total=False):
     """`render(...)`'s options."""
 
     azimuth_deg: float
@@ -73,7 +75,7 @@ class RenderOptions(_ViewOptions, total=False):
     """Draw in this camera instead of the training camera."""
 
 
-class TurntableOptions(_ViewOptions, total=False):
+class TurntableOptions(ViewOptions, total=False):
     """`turntable(...)`'s options."""
 
     azimuth_from_deg: float
