@@ -12,6 +12,8 @@ bash scripts/check-installers.sh
 # Release profile: the real-mesh tests and libtorch run at useful speed, and the run
 # command (scripts/run.sh) shares the same build.
 cargo test --release --all-targets "$@"
+# The Python client (clients/python): its pytest suite against this build's server.
+bash scripts/python-client.sh
 cargo test --release --doc "$@"
 # The service's suites again, on PostgreSQL (issue 15): a throw-away cluster that
 # scripts/postgres.sh starts (installing Debian's server when it is missing) and stops, each
