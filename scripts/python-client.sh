@@ -19,6 +19,10 @@ venv="${HP_PYTHON_CLIENT_VENV:-$hp_cache_root/python-client-$(sha256sum "$requir
 hp_cached_venv "$venv" "$(grep '^pytest==' "$requirements")" \
     "$venv/bin/python" -m pip install --quiet --disable-pip-version-check -r "$requirements"
 
+# Runs of several clones on one machine share the venv: each holds it while it reinstalls
+# the client and tests it.
+exec {run_lock}>"$venv.run.lock"
+flock "$run_lock"
 # Anew on every run: the client as this checkout has it. --no-build-isolation builds with
 # the venv's pinned setuptools (no download); `pip check` then fails if the client needs a
 # package the pinned environment lacks.
