@@ -11,7 +11,6 @@ import httpx
 import numpy as np
 import pytest
 from conftest import EXAMPLES, LONG, QUICK, TOKEN, Server, Trained
-from PIL import Image
 
 from human_perspective import (
     ApiError,

@@ -5,7 +5,7 @@ clients take them, the request as the service reads it, and how the answer is de
 from __future__ import annotations
 
 import json
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Sequence
 from typing import Any, Literal, TypeVar, Union
 
 import httpx

@@ -408,7 +408,7 @@ class Png(bytes):
         """The picture as a PIL image (`pip install 'human-perspective-client[image]'`)."""
         try:
             from PIL import Image
-        except ImportError as e:  # pragma: no cover - depends on the environment
+        except ImportError as e:
             raise ImportError(
                 "Png.image() needs Pillow: pip install 'human-perspective-client[image]'"
             ) from e
