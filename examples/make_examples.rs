@@ -1,5 +1,5 @@
-//! Regenerates the README's example inputs in `examples/` (scene, camera, a second shape):
-//! `cargo run --release --example make_examples`.
+//! Regenerates the example inputs in `examples/` (scene, camera, a second shape):
+//! `cargo run --release --example make_examples`. The sketch is `human-perspective synth`'s.
 //! A test (`tests/integration/examples.rs`) checks that the committed files match this output.
 
 use human_perspective::geometry::procedural::{EXAMPLE_CAMERA_JSON, example_scene, example_torus};

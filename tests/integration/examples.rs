@@ -1,4 +1,4 @@
-//! The README's example inputs are made by the project: the committed files equal what
+//! The example inputs (`examples/`) are made by the project: the committed files equal what
 //! `cargo run --example make_examples` writes, and the example draws a sensible picture.
 
 use human_perspective::geometry::contours::extract_default_contours;
@@ -45,4 +45,25 @@ fn example_scene_draws_torus_ball_and_box() {
     assert!(count(Silhouette) >= 4, "{} silhouettes", count(Silhouette));
     assert_eq!(count(Crease), 3, "the box's front corner has three creases");
     assert_eq!(count(Boundary), 0);
+}
+
+/// `examples/sketch.svg` (the studio's and the clients' example sketch) is what the synthetic
+/// artist draws of the example scene with its defaults, so it can be made again.
+#[test]
+fn committed_example_sketch_is_the_synthetic_artists() {
+    let root = env!("CARGO_MANIFEST_DIR");
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("sketch.svg");
+    let status = std::process::Command::new(env!("CARGO_BIN_EXE_human-perspective"))
+        .args(["synth", "--quiet", "--mesh", &format!("{root}/examples/scene.obj")])
+        .args(["--camera", &format!("{root}/examples/camera.json"), "--out"])
+        .arg(&out)
+        .status()
+        .unwrap();
+    assert!(status.success(), "synth ran");
+    assert!(
+        std::fs::read(&out).unwrap() == std::fs::read(format!("{root}/examples/sketch.svg")).unwrap(),
+        "examples/sketch.svg is stale: human-perspective synth --mesh examples/scene.obj \
+         --camera examples/camera.json --out examples/sketch.svg"
+    );
 }

@@ -35,3 +35,42 @@ def test_the_example_writes_eight_views(server: Server, tmp_path: Path) -> None:
     assert all(p.format == "PNG" and p.size == (1024, 768) for p in pictures)
     # Eight different views, not one drawn eight times.
     assert len({p.tobytes() for p in pictures}) == 8
+
+
+def python_blocks(markdown: str) -> list[str]:
+    """The ```python blocks of a Markdown text, in order."""
+    blocks: list[str] = []
+    current: list[str] | None = None
+    for line in markdown.splitlines():
+        fence = line.strip().startswith("```")
+        if current is None and fence and line.strip() == "```python":
+            current = []
+        elif current is not None and fence:
+            blocks.append("\n".join(current) + "\n")
+            current = None
+        elif current is not None:
+            current.append(line)
+    return blocks
+
+
+def test_the_readmes_python_runs_verbatim(server: Server, tmp_path: Path) -> None:
+    """The top-level README's Python block, as a user pastes it (only the URL is the test
+    server's), run from a folder laid out like the repository's root."""
+    [block] = python_blocks((REPO / "README.md").read_text())
+    assert '"http://127.0.0.1:8080"' in block
+    (tmp_path / "examples").symlink_to(EXAMPLES)
+    script = tmp_path / "readme.py"
+    script.write_text(block.replace('"http://127.0.0.1:8080"', repr(server.url)))
+    env = {k: v for k, v in os.environ.items() if k != "HP_API_TOKEN"}
+    run = subprocess.run(
+        [sys.executable, str(script)],
+        cwd=tmp_path,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert run.returncode == 0, run.stdout + run.stderr
+    assert "succeeded" in run.stdout, run.stdout
+    names = sorted(p.name for p in tmp_path.glob("view-*.png"))
+    assert names == [f"view-{azimuth:03d}.png" for azimuth in range(0, 360, 45)]
