@@ -62,7 +62,8 @@ fn committed_example_sketch_is_the_synthetic_artists() {
         .unwrap();
     assert!(status.success(), "synth ran");
     assert!(
-        std::fs::read(&out).unwrap() == std::fs::read(format!("{root}/examples/sketch.svg")).unwrap(),
+        std::fs::read(&out).unwrap()
+            == std::fs::read(format!("{root}/examples/sketch.svg")).unwrap(),
         "examples/sketch.svg is stale: human-perspective synth --mesh examples/scene.obj \
          --camera examples/camera.json --out examples/sketch.svg"
     );
