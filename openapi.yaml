@@ -79,6 +79,48 @@ paths:
           $ref: '#/components/responses/Timeout'
       security:
       - {}
+  /client/v1/api.js:
+    get:
+      summary: 'The API''s JavaScript client, an ES module: other frontends import it from here, and so does the studio. Public (no token: it holds no data); revalidated with its `ETag`.'
+      operationId: javascriptClient
+      parameters:
+      - name: If-None-Match
+        in: header
+        description: The ETag of the copy the client has.
+        required: false
+        schema:
+          type:
+          - string
+          - 'null'
+      responses:
+        '200':
+          description: The module (docs/javascript-client.md describes it).
+          headers:
+            Cache-Control:
+              schema:
+                type: string
+              description: '`no-cache`: revalidate every use.'
+            ETag:
+              schema:
+                type: string
+              description: Strong validator of the module's content.
+          content:
+            text/javascript:
+              schema:
+                type: string
+        '304':
+          description: The client's copy (If-None-Match) is current.
+          headers:
+            ETag:
+              schema:
+                type: string
+              description: Strong validator of the module's content.
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '408':
+          $ref: '#/components/responses/Timeout'
+      security:
+      - {}
   /v1/meshes:
     get:
       summary: 'Meshes, oldest first (`order=desc`: newest first).'

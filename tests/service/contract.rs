@@ -39,6 +39,7 @@ fn committed_openapi_is_generated() {
         "/v1/models/{id}/render",
         "/v1/models/{id}/turntable",
         "/v1/contours",
+        "/client/v1/api.js",
     ] {
         assert!(committed.contains(&format!("\n  {path}:\n")), "{path} is described");
     }

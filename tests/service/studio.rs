@@ -1,6 +1,7 @@
 //! The routes the web studio (issue 14) needs, for every client: a training job's live events
 //! (Server-Sent Events), the analytic contours of a stored mesh, PNG renders, turntables and
-//! model names — each against the real server over HTTP, failures included.
+//! model names — each against the real server over HTTP, failures included — and the
+//! JavaScript client (issue 30) at its stable path.
 
 use std::io::{BufRead, BufReader};
 use std::time::{Duration, Instant};
@@ -569,4 +570,58 @@ fn contours_of_a_stored_mesh() {
     let plain = http.post(server.url("/v1/contours")).body("{}").send().unwrap();
     assert_problem(plain, 415, "no JSON content type");
     server.assert_healthy("contours");
+}
+
+/// The JavaScript client is served at its stable path without the token, as JavaScript
+/// (nothing sniffed), revalidated by its ETag, with CORS for the origins `--cors-origins`
+/// allows (and none for others); it is the file the studio imports, and the API's answers
+/// to those origins let them read `Retry-After`, which the client waits for.
+#[test]
+fn the_javascript_client_is_served_at_its_stable_path() {
+    let dir = temp_dir("studio-client-module");
+    let server = Server::start(
+        dir.path(),
+        &["--api-token", "s3cret", "--cors-origins", "https://app.example"],
+    );
+    let http = client();
+    let url = server.url("/client/v1/api.js");
+    let response = http.get(&url).send().unwrap();
+    assert_eq!(response.status(), 200, "no token needed");
+    let headers = response.headers().clone();
+    assert_eq!(headers["content-type"], "text/javascript; charset=utf-8");
+    assert_eq!(headers["cache-control"], "no-cache");
+    assert_eq!(headers["x-content-type-options"], "nosniff");
+    assert!(headers.get("access-control-allow-origin").is_none(), "no Origin, no CORS header");
+    assert!(headers.get("content-security-policy").is_none(), "a module, not a page");
+    let etag = headers["etag"].to_str().unwrap().to_string();
+    let module = response.text().unwrap();
+    let source = concat!(env!("CARGO_MANIFEST_DIR"), "/src/service/studio/assets/api.js");
+    assert_eq!(module, std::fs::read_to_string(source).unwrap(), "the embedded file");
+    assert!(module.contains("export class Client") && module.contains("export class ApiError"));
+
+    let again = http.get(&url).header("if-none-match", &etag).send().unwrap();
+    assert_eq!(again.status(), 304, "revalidated by its ETag");
+    assert_eq!(again.headers()["etag"].to_str().unwrap(), etag);
+
+    let from = |origin: &str| http.get(&url).header("origin", origin).send().unwrap();
+    let allowed = from("https://app.example");
+    assert_eq!(allowed.status(), 200);
+    assert_eq!(allowed.headers()["access-control-allow-origin"], "https://app.example");
+    let vary = allowed.headers().get_all("vary").iter().map(|v| v.to_str().unwrap().to_lowercase());
+    assert!(vary.collect::<Vec<_>>().join(",").contains("origin"), "caches keep origins apart");
+    let other = from("https://elsewhere.example");
+    assert_eq!(other.status(), 200);
+    assert!(other.headers().get("access-control-allow-origin").is_none(), "origin not allowed");
+
+    // The studio imports this file from this path, and keeps no copy of its own.
+    let studio = http.get(server.url("/studio/studio.js")).send().unwrap().text().unwrap();
+    assert!(studio.contains(r#"from "/client/v1/api.js""#), "the studio is its first user");
+    assert_problem(http.get(server.url("/studio/api.js")).send().unwrap(), 404, "no copy");
+
+    // A refusal's Retry-After is readable from another origin (401 here: the header list).
+    let api = http.get(server.url("/v1/models")).header("origin", "https://app.example").send();
+    let api = api.unwrap();
+    let exposed = api.headers()["access-control-expose-headers"].to_str().unwrap().to_lowercase();
+    assert!(exposed.contains("retry-after"), "{exposed}");
+    assert_problem(api, 401, "the API still wants the token");
 }

@@ -1022,3 +1022,315 @@ async fn a_training_job_survives_a_reload_with_its_name() -> TestResult {
     server.assert_healthy("a reload during training");
     Ok(())
 }
+
+/// A page of another origin: a loopback HTTP server answering every request with one HTML
+/// page, until dropped.
+struct OtherOrigin {
+    origin: String,
+    stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+impl OtherOrigin {
+    fn serve(html: &'static str) -> TestResult<OtherOrigin> {
+        use std::io::{BufRead as _, Write as _};
+        use std::sync::atomic::Ordering;
+        let listener = TcpListener::bind("127.0.0.1:0")?;
+        let origin = format!("http://{}", listener.local_addr()?);
+        let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let stopped = stop.clone();
+        let thread = std::thread::spawn(move || {
+            for stream in listener.incoming() {
+                if stopped.load(Ordering::SeqCst) {
+                    return;
+                }
+                let Ok(mut stream) = stream else { continue };
+                let Ok(read) = stream.try_clone() else { continue };
+                let mut lines = std::io::BufReader::new(read).lines();
+                // The request's head, to its empty line; the page is the answer to anything.
+                while lines.next().is_some_and(|l| l.is_ok_and(|l| !l.is_empty())) {}
+                let head = format!(
+                    "HTTP/1.1 200 OK\r\ncontent-type: text/html; charset=utf-8\r\n\
+                     content-length: {}\r\ncache-control: no-store\r\nconnection: close\r\n\r\n",
+                    html.len()
+                );
+                let _ = stream
+                    .write_all(head.as_bytes())
+                    .and_then(|()| stream.write_all(html.as_bytes()));
+            }
+        });
+        Ok(OtherOrigin { origin, stop, thread: Some(thread) })
+    }
+}
+
+impl Drop for OtherOrigin {
+    fn drop(&mut self) {
+        self.stop.store(true, std::sync::atomic::Ordering::SeqCst);
+        // Wakes the accept loop, which then sees the flag.
+        let _ = std::net::TcpStream::connect(self.origin.trim_start_matches("http://"));
+        if let Some(thread) = self.thread.take() {
+            let _ = thread.join();
+        }
+    }
+}
+
+/// Another frontend: it imports the client from the server named in its query (`?server=`)
+/// and keeps it as `window.hp`; `window.caught(promise)` is what a rejection carries.
+const OTHER_FRONTEND: &str = r#"<!doctype html>
+<html lang="en"><head><meta charset="utf-8"><title>Another frontend</title>
+<script type="module">
+window.caught = async (promise) => {
+  try {
+    await promise;
+    return null;
+  } catch (e) {
+    const { name, message, status, title, detail, type, retryAfter } = e;
+    return { name, message, status, title, detail, type, retryAfter, isApiError: e instanceof window.hp.ApiError };
+  }
+};
+const server = new URLSearchParams(location.search).get("server");
+import(`${server}/client/v1/api.js`).then(
+  (module) => { window.hp = module; window.outcome = "imported"; },
+  (e) => { window.outcome = `refused: ${e}`; },
+);
+</script></head><body><p>A page of another origin.</p></body></html>
+"#;
+
+/// Runs `body` (an async function's body; `arguments` are `args`) in the page; its result.
+async fn in_page(client: &Client, body: &str, args: Vec<Value>) -> TestResult<Value> {
+    let script = format!(
+        "const args = [...arguments]; const done = args.pop(); \
+         (async function () {{ {body} }}).apply(null, args).then(done, (e) => done({{ thrown: String(e) }}));"
+    );
+    let value = client.execute_async(&script, args).await?;
+    assert!(value.get("thrown").is_none(), "the page's script threw: {value}");
+    Ok(value)
+}
+
+/// The JavaScript client as another frontend uses it, in a real browser: a page of another
+/// origin that `--cors-origins` allows imports it from its stable URL (one that is not allowed
+/// cannot) and gets every failure as an ApiError with the problem's fields: 401 without the
+/// token or with a wrong one, 404, 400, no answer at all (status 0); a full queue's 429 whose
+/// `Retry-After` (30 s) is over the wait cap comes back at once, a full event-stream 429 is
+/// waited out (its 5 s) and retried into a stream; retries of 503 are bounded, honour an HTTP
+/// date, stop with an abort, and reuse a creating call's Idempotency-Key, which the server
+/// honours. The server trains nothing (`--role api`), so a queued job stays queued.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn another_origins_page_uses_the_javascript_client() -> TestResult {
+    const TOKEN: &str = "s3cret-token";
+    let allowed = OtherOrigin::serve(OTHER_FRONTEND)?;
+    let refused = OtherOrigin::serve(OTHER_FRONTEND)?;
+    let data = temp_dir("studio-client");
+    let server = Server::start(
+        data.path(),
+        &[
+            "--api-token",
+            TOKEN,
+            "--cors-origins",
+            &allowed.origin,
+            "--role",
+            "api",
+            "--max-queued-jobs",
+            "1",
+            "--max-event-stream-secs",
+            "4",
+        ],
+    );
+    let browser = Browser::start(1024, 768).await?;
+    let c = browser.client();
+
+    c.goto(&format!("{}/?server={}", refused.origin, server.base)).await?;
+    until(c, "window.outcome !== undefined", 20).await?;
+    let outcome = js(c, "return window.outcome;").await?;
+    assert!(outcome.as_str().is_some_and(|o| o.starts_with("refused")), "not allowed: {outcome}");
+    c.goto(&format!("{}/?server={}", allowed.origin, server.base)).await?;
+    until(c, "window.outcome !== undefined", 20).await?;
+    assert_eq!(js(c, "return window.outcome;").await?, json!("imported"));
+
+    // Errors: the problem's status, title, detail and type.
+    let errors = in_page(
+        c,
+        "const [token] = arguments; const { Client } = window.hp; \
+         const api = new Client({ token }); \
+         return { base: new Client().baseUrl, \
+           anonymous: await caught(new Client().models()), \
+           wrong: await caught(new Client({ token: 'not-it' }).models()), \
+           missing: await caught(api.model('00000000-0000-4000-8000-000000000000')), \
+           bad: await caught(api.models({ limit: 1000 })), \
+           offline: await caught(new Client({ baseUrl: 'http://127.0.0.1:1', token }).models()), \
+           listed: await api.models() };",
+        vec![json!(TOKEN)],
+    )
+    .await?;
+    assert_eq!(errors["base"], json!(server.base), "by default, the server the module came from");
+    let anonymous = &errors["anonymous"];
+    assert_eq!(anonymous["isApiError"], json!(true), "{errors}");
+    assert_eq!(anonymous["name"], "ApiError");
+    assert_eq!(anonymous["status"], 401);
+    assert_eq!(anonymous["title"], "Unauthorized");
+    assert_eq!(anonymous["type"], "about:blank");
+    let text = |v: &Value| v.as_str().unwrap_or_default().to_string();
+    assert!(text(&anonymous["detail"]).contains("Authorization: Bearer"), "{anonymous}");
+    assert_eq!(anonymous["message"], anonymous["detail"]);
+    assert_eq!(errors["wrong"]["status"], 401);
+    assert!(text(&errors["wrong"]["detail"]).contains("not this server's"), "{errors}");
+    let missing = &errors["missing"];
+    assert_eq!((&missing["status"], &missing["title"]), (&json!(404), &json!("Not Found")));
+    assert_eq!(missing["detail"], "model `00000000-0000-4000-8000-000000000000` does not exist");
+    let bad = &errors["bad"];
+    assert_eq!((&bad["status"], &bad["title"]), (&json!(400), &json!("Bad Request")));
+    assert_eq!(bad["detail"], "limit 1000: must be in 1..=100");
+    let offline = &errors["offline"];
+    assert_eq!(
+        (&offline["isApiError"], &offline["status"]),
+        (&json!(true), &json!(0)),
+        "{offline}"
+    );
+    assert_eq!(offline["title"], "Network error");
+    assert!(text(&offline["detail"]).starts_with("cannot reach the service"), "{offline}");
+    assert_eq!(errors["listed"]["items"], json!([]), "with the token, the models");
+
+    // A real job queued from the page, then a full queue: its Retry-After is past the cap,
+    // so the call ends at once with it, after one try.
+    let queued = in_page(
+        c,
+        "const [token, server] = arguments; const { Client } = window.hp; \
+         const api = new Client({ token }); \
+         const obj = await (await fetch(`${server}/studio/example/scene.obj`)).blob(); \
+         const sketch = await (await fetch(`${server}/studio/example/sketch.svg`)).blob(); \
+         const mesh = await api.uploadMesh(new File([obj], 'scene.obj')); \
+         const job = await api.createTrainingJob({ mesh_id: mesh.id, sketch, name: 'queued' }); \
+         const keys = []; \
+         const counted = new Client({ token, fetch: (url, init) => { \
+           keys.push(init.headers['Idempotency-Key']); return fetch(url, init); } }); \
+         const started = performance.now(); \
+         const full = await caught(counted.createTrainingJob({ mesh_id: mesh.id, sketch })); \
+         return { mesh, job, full, keys, ms: performance.now() - started };",
+        vec![json!(TOKEN), json!(server.base)],
+    )
+    .await?;
+    assert_eq!(queued["mesh"]["file_name"], "scene.obj", "{queued}");
+    assert_eq!(
+        (&queued["job"]["status"], &queued["job"]["name"]),
+        (&json!("queued"), &json!("queued"))
+    );
+    let full = &queued["full"];
+    assert_eq!(
+        (&full["status"], &full["title"]),
+        (&json!(429), &json!("Too Many Requests")),
+        "{queued}"
+    );
+    assert_eq!(full["retryAfter"], 30, "Retry-After read across origins: {full}");
+    assert!(text(&full["detail"]).contains("--max-queued-jobs 1"), "{full}");
+    let keys = queued["keys"].as_array().ok_or("keys")?;
+    assert_eq!(keys.len(), 1, "not retried: {queued}");
+    let key = text(&keys[0]);
+    assert!(key.len() == 32 && key.chars().all(|c| c.is_ascii_hexdigit()), "{key}");
+    assert!(queued["ms"].as_f64().unwrap_or(f64::MAX) < 5000.0, "not waited: {queued}");
+
+    // Every event stream the job may have, held by this test: the page's is refused (429,
+    // Retry-After 5 s), waits, and its retry opens once the held ones have reached their
+    // 4 s bound.
+    let job_id = text(&queued["job"]["id"]);
+    let events = server.url(&format!("/v1/training-jobs/{job_id}/events"));
+    let held: Vec<_> = (0..8)
+        .map(|_| client().get(&events).bearer_auth(TOKEN).send())
+        .collect::<Result<_, _>>()?;
+    assert!(held.iter().all(|r| r.status() == 200), "8 streams open");
+    let followed = in_page(
+        c,
+        "const [token, job] = arguments; const { Client } = window.hp; \
+         const tries = []; const seen = []; const stop = new AbortController(); \
+         const api = new Client({ token, fetch: (url, init) => { tries.push(url); return fetch(url, init); } }); \
+         const started = performance.now(); \
+         const end = await caught(api.events(job, (name, data) => { \
+           seen.push([name, data.status]); if (name === 'progress') stop.abort(); }, { signal: stop.signal })); \
+         return { end, seen, tries: tries.length, ms: performance.now() - started };",
+        vec![json!(TOKEN), json!(job_id)],
+    )
+    .await?;
+    assert_eq!(followed["tries"], 2, "refused once, then the stream: {followed}");
+    let ms = followed["ms"].as_f64().unwrap_or(0.0);
+    assert!((4900.0..15000.0).contains(&ms), "waited its Retry-After (5 s): {followed}");
+    assert_eq!(followed["seen"], json!([["progress", "queued"]]), "{followed}");
+    assert_eq!(
+        (&followed["end"]["name"], &followed["end"]["isApiError"]),
+        (&json!("AbortError"), &json!(false))
+    );
+
+    // Retries with an injected fetch: bounded, told by an HTTP date, stopped by an abort; a
+    // creating call sends its key again, and the server holds it to that request.
+    let retried = in_page(
+        c,
+        "const [token] = arguments; const { Client } = window.hp; \
+         const refusal = (status, title, after) => new Response( \
+           JSON.stringify({ type: 'about:blank', title, status, detail: `${title}, injected` }), \
+           { status, headers: { 'Content-Type': 'application/problem+json', 'Retry-After': after } }); \
+         let n = 0; \
+         const busy = await caught(new Client({ token, fetch: async () => { n++; \
+           return refusal(503, 'Service Unavailable', '0'); } }).models()); \
+         const busyTries = n; n = 0; \
+         const once = await caught(new Client({ token, retries: 0, fetch: async () => { n++; \
+           return refusal(429, 'Too Many Requests', '0'); } }).models()); \
+         const onceTries = n; n = 0; \
+         const dated = new Client({ token, fetch: async (url, init) => ++n === 1 \
+           ? refusal(503, 'Service Unavailable', new Date(Date.now() + 2000).toUTCString()) : fetch(url, init) }); \
+         let started = performance.now(); \
+         const page = await dated.models(); \
+         const datedMs = performance.now() - started; const datedTries = n; \
+         const stop = new AbortController(); setTimeout(() => stop.abort(), 300); started = performance.now(); \
+         const aborted = await caught(new Client({ token, fetch: async () => \
+           refusal(503, 'Service Unavailable', '5') }).models({}, { signal: stop.signal })); \
+         const abortedMs = performance.now() - started; \
+         const keys = []; \
+         const flaky = new Client({ token, fetch: async (url, init) => { \
+           keys.push(init.headers['Idempotency-Key']); \
+           return keys.length === 1 ? refusal(503, 'Service Unavailable', '1') : fetch(url, init); } }); \
+         const triangle = new File(['v 0 0 0\\nv 1 0 0\\nv 0 1 0\\nf 1 2 3\\n'], 'triangle.obj'); \
+         started = performance.now(); \
+         const mesh = await flaky.uploadMesh(triangle, { up: '+z' }); \
+         const meshMs = performance.now() - started; \
+         const other = new File(['v 0 0 0\\nv 2 0 0\\nv 0 2 0\\nf 1 2 3\\n'], 'other.obj'); \
+         const reused = await caught(new Client({ token }).uploadMesh(other, { idempotencyKey: keys[0] })); \
+         return { busy, busyTries, once, onceTries, page, datedMs, datedTries, aborted, abortedMs, \
+           keys, mesh, meshMs, reused };",
+        vec![json!(TOKEN)],
+    )
+    .await?;
+    let r = &retried;
+    assert_eq!(
+        (&r["busy"]["status"], &r["busyTries"]),
+        (&json!(503), &json!(3)),
+        "3 tries at most: {r}"
+    );
+    assert_eq!(r["busy"]["detail"], "Service Unavailable, injected");
+    assert_eq!(
+        (&r["once"]["status"], &r["onceTries"]),
+        (&json!(429), &json!(1)),
+        "retries: 0: {r}"
+    );
+    assert_eq!(r["once"]["retryAfter"], 0);
+    assert_eq!((&r["page"]["items"], &r["datedTries"]), (&json!([]), &json!(2)), "{r}");
+    let dated_ms = r["datedMs"].as_f64().unwrap_or(0.0);
+    assert!((900.0..5000.0).contains(&dated_ms), "waited until the HTTP date: {r}");
+    assert_eq!(
+        (&r["aborted"]["name"], &r["aborted"]["isApiError"]),
+        (&json!("AbortError"), &json!(false))
+    );
+    assert!(r["abortedMs"].as_f64().unwrap_or(f64::MAX) < 2000.0, "the abort ends the wait: {r}");
+    let keys = r["keys"].as_array().ok_or("keys")?;
+    assert!(keys.len() == 2 && keys[0] == keys[1], "one key for both tries: {r}");
+    assert_eq!(
+        (&r["mesh"]["file_name"], &r["mesh"]["up_axis"]),
+        (&json!("triangle.obj"), &json!("+z"))
+    );
+    assert!(r["meshMs"].as_f64().unwrap_or(0.0) >= 950.0, "after its Retry-After: {r}");
+    let reused = &r["reused"];
+    assert_eq!(reused["status"], 422, "the server knows the key from the retry: {r}");
+    assert!(text(&reused["detail"]).contains("Idempotency-Key"), "{reused}");
+
+    drop(held);
+    browser.stop().await;
+    server.assert_healthy("another origin's page");
+    Ok(())
+}

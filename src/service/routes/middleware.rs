@@ -178,9 +178,13 @@ pub fn cors_layer(origins: &[String]) -> Result<Option<CorsLayer>, StartError> {
             header::IF_NONE_MATCH,
             header::HeaderName::from_static(super::idempotency::HEADER),
         ])
+        // What a page of another origin may read besides the safelisted headers: a 429's or
+        // 503's `Retry-After` above all, which the JavaScript client waits for.
         .expose_headers([
             header::ETAG,
             header::LOCATION,
+            header::RETRY_AFTER,
+            header::HeaderName::from_static(super::idempotency::REPLAYED),
             header::HeaderName::from_static("x-request-id"),
         ]);
     if origins.iter().any(|o| o == "*") {

@@ -41,7 +41,7 @@ use utoipa_axum::routes;
 
 pub use training_jobs::MAX_WAIT_SECS;
 
-use super::{AppState, StartError};
+use super::{AppState, StartError, studio};
 
 type Routes = OpenApiRouter<Arc<AppState>>;
 
@@ -80,6 +80,9 @@ fn all_routes(v1: Routes, metrics: Routes) -> Routes {
         .routes(routes!(health::readyz))
         .merge(metrics)
         .routes(routes!(health::openapi))
+        // The JavaScript client: public, as the document is (the studio's page is not an
+        // API resource and stays out of the document; the client is one for other programs).
+        .routes(routes!(studio::client_module))
         .nest("/v1", v1)
 }
 
@@ -111,8 +114,8 @@ pub fn router(state: Arc<AppState>) -> Result<Router, StartError> {
             doc.to_yaml().map_err(|e| StartError::Config(format!("OpenAPI document: {e}")))?;
         // The studio's page and files: public (no token; the page sends the one typed into
         // it), and not part of the API document.
-        app.route("/", get(super::studio::index))
-            .route("/studio/{*path}", get(super::studio::asset))
+        app.route("/", get(studio::index))
+            .route("/studio/{*path}", get(studio::asset))
             .layer(Extension(openapi::OpenApiText(Bytes::from(yaml))))
     } else {
         // A worker replica: probes and metrics only (every other path is a 404 problem).

@@ -1,11 +1,15 @@
 //! The studio (issue 14): the web page at `/` where an artist trains and explores a model,
-//! and the reference client of the API. Its files are plain ES modules with no build step,
-//! embedded in the binary (`ASSETS`), so the page needs no CDN and no network at run time
-//! and always matches the server that serves it. The page calls only the public `/v1` API;
-//! it is served without the token (it holds no data) and sends the one the user types.
+//! and the API's JavaScript client (issue 30), `api.js`, which the studio and other
+//! frontends import from its stable URL [`CLIENT_PATH`]. The files are plain ES modules with
+//! no build step, embedded in the binary (`ASSETS`), so the page needs no CDN and no network
+//! at run time and always matches the server that serves it. The page calls only the public
+//! `/v1` API; page and client are served without the token (they hold no data), and the
+//! page sends the one the user types.
 //!
 //! Every asset is revalidated (`Cache-Control: no-cache` with an `ETag` of its content): a
 //! new binary's page is never mixed with an old one's modules, and a reload costs a `304`.
+//! Like every response, an asset carries CORS headers for the origins `--cors-origins`
+//! allows, which a page of another origin needs to import the client as a module.
 
 use std::sync::OnceLock;
 
@@ -17,7 +21,12 @@ use headers::{ETag, HeaderMapExt, IfNoneMatch};
 use crate::api::sha256_hex;
 use crate::service::error::problem;
 
-/// One embedded file: its path under `/studio/`, media type and content.
+/// Where the JavaScript client is served for every frontend: versioned with the API it
+/// speaks (`/v1`), so a later API's client can stand beside it, and apart from `/studio/`,
+/// whose files may change with the page.
+pub const CLIENT_PATH: &str = "/client/v1/api.js";
+
+/// One embedded file: its URL path, media type and content.
 struct Asset {
     path: &'static str,
     content_type: &'static str,
@@ -30,19 +39,19 @@ macro_rules! asset {
     };
 }
 
-/// Everything the page loads. The example is the README's scene and a synthetic artist's
-/// sketch of it (`human-perspective synth --mesh examples/scene.obj --camera
-/// examples/camera.json --out src/service/studio/assets/example/sketch.svg`), so a first
-/// visit can train without bringing files.
+/// Everything the page loads, and the client. The example is the README's scene and a
+/// synthetic artist's sketch of it (`human-perspective synth --mesh examples/scene.obj
+/// --camera examples/camera.json --out src/service/studio/assets/example/sketch.svg`), so a
+/// first visit can train without bringing files.
 const ASSETS: &[Asset] = &[
-    asset!("index.html", "text/html; charset=utf-8", "assets/index.html"),
-    asset!("studio.js", "text/javascript; charset=utf-8", "assets/studio.js"),
-    asset!("api.js", "text/javascript; charset=utf-8", "assets/api.js"),
-    asset!("camera.js", "text/javascript; charset=utf-8", "assets/camera.js"),
-    asset!("chart.js", "text/javascript; charset=utf-8", "assets/chart.js"),
-    asset!("studio.css", "text/css; charset=utf-8", "assets/studio.css"),
-    asset!("example/scene.obj", "text/plain; charset=utf-8", "../../../examples/scene.obj"),
-    asset!("example/sketch.svg", "image/svg+xml", "assets/example/sketch.svg"),
+    asset!("/studio/index.html", "text/html; charset=utf-8", "assets/index.html"),
+    asset!("/studio/studio.js", "text/javascript; charset=utf-8", "assets/studio.js"),
+    asset!("/client/v1/api.js", "text/javascript; charset=utf-8", "assets/api.js"),
+    asset!("/studio/camera.js", "text/javascript; charset=utf-8", "assets/camera.js"),
+    asset!("/studio/chart.js", "text/javascript; charset=utf-8", "assets/chart.js"),
+    asset!("/studio/studio.css", "text/css; charset=utf-8", "assets/studio.css"),
+    asset!("/studio/example/scene.obj", "text/plain; charset=utf-8", "../../../examples/scene.obj"),
+    asset!("/studio/example/sketch.svg", "image/svg+xml", "assets/example/sketch.svg"),
 ];
 
 /// The page may load only its own files and talk only to its own server; the SVGs it shows
@@ -68,12 +77,31 @@ fn etags() -> &'static [ETag] {
 
 /// `GET /`: the page.
 pub async fn index(headers: HeaderMap) -> Response {
-    serve("index.html", &headers)
+    serve("/studio/index.html", &headers)
 }
 
 /// `GET /studio/{*path}`: the page's files.
 pub async fn asset(Path(path): Path<String>, headers: HeaderMap) -> Response {
-    serve(&path, &headers)
+    serve(&format!("/studio/{path}"), &headers)
+}
+
+/// The API's JavaScript client, an ES module: other frontends import it from here, and so
+/// does the studio. Public (no token: it holds no data); revalidated with its `ETag`.
+#[utoipa::path(get, path = "/client/v1/api.js", operation_id = "javascriptClient", security(()),
+    params(("If-None-Match" = Option<String>, Header,
+        description = "The ETag of the copy the client has.")),
+    responses(
+        (status = 200, description = "The module (docs/javascript-client.md describes it).",
+            body = String, content_type = "text/javascript",
+            headers(
+                ("ETag" = String, description = "Strong validator of the module's content."),
+                ("Cache-Control" = String, description = "`no-cache`: revalidate every use."),
+            )),
+        (status = 304, description = "The client's copy (If-None-Match) is current.",
+            headers(("ETag" = String, description = "Strong validator of the module's content."))),
+    ))]
+pub async fn client_module(headers: HeaderMap) -> Response {
+    serve(CLIENT_PATH, &headers)
 }
 
 fn serve(path: &str, request: &HeaderMap) -> Response {
@@ -111,12 +139,17 @@ mod tests {
         let find = |p: &str| ASSETS.iter().find(|a| a.path == p);
         for page in ASSETS.iter().filter(|a| a.path.ends_with(".html") || a.path.ends_with(".js")) {
             let text = std::str::from_utf8(page.bytes).expect("text assets are UTF-8");
-            // `src="/studio/x"`, `href="/studio/x"` and `from "./x.js"` name other assets.
+            // `src="/studio/x"`, `href="/studio/x"`, `from "/client/v1/x.js"` and (in the
+            // studio) `from "./x.js"` name other assets.
             for piece in text.split(['"', '\'']) {
-                let name = piece.strip_prefix("/studio/").or_else(|| piece.strip_prefix("./"));
-                if let Some(name) = name.filter(|n| n.ends_with(".js") || n.ends_with(".css")) {
+                let name = match piece.strip_prefix("./") {
+                    Some(relative) => format!("/studio/{relative}"),
+                    None => piece.to_string(),
+                };
+                let local = name.starts_with("/studio/") || name.starts_with("/client/");
+                if local && (name.ends_with(".js") || name.ends_with(".css")) {
                     assert!(
-                        find(name).is_some(),
+                        find(&name).is_some(),
                         "{} loads {name}, which is not embedded",
                         page.path
                     );
@@ -124,5 +157,6 @@ mod tests {
             }
         }
         assert_eq!(etags().len(), ASSETS.len());
+        assert!(find(CLIENT_PATH).is_some(), "the client is embedded at {CLIENT_PATH}");
     }
 }

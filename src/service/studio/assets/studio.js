@@ -1,13 +1,26 @@
-// The studio: the page's controls wired to the API (api.js). Three sections: a new model
+// The studio: the page's controls wired to the API through its JavaScript client, imported
+// from the stable URL other frontends use (/client/v1/api.js). Three sections: a new model
 // (inputs → camera alignment → live training), the models (explore one), and a comparison.
 // Every request that redraws while a control moves goes through `Latest`, so dragging sends
 // one request at a time and the last position always gets drawn.
 
-import { ApiError, json, objectUrl, readEvents, request, setToken, token } from "./api.js";
+import { ApiError, Client } from "/client/v1/api.js";
 import * as cam from "./camera.js";
 import { LossChart } from "./chart.js";
 
 const $ = (id) => document.getElementById(id);
+
+// The API token typed at the top right, kept in the tab's session storage only: the client
+// reads it for every request.
+const TOKEN_KEY = "hp-api-token";
+const storedToken = () => sessionStorage.getItem(TOKEN_KEY) || "";
+
+function storeToken(value) {
+  if (value) sessionStorage.setItem(TOKEN_KEY, value);
+  else sessionStorage.removeItem(TOKEN_KEY);
+}
+
+const api = new Client({ token: storedToken });
 const QUICK_CONFIG = { initial: { iterations: 300 }, augmentation: { enabled: false } };
 const SVG_NS = "http://www.w3.org/2000/svg";
 
@@ -16,7 +29,10 @@ const SVG_NS = "http://www.w3.org/2000/svg";
 function showError(id, error) {
   const el = $(id);
   if (!el) return;
-  el.textContent = error ? (error instanceof ApiError || error instanceof Error ? error.message : String(error)) : "";
+  let text = "";
+  if (error instanceof ApiError && error.status === 401) text = `${error.message} (set the API token at the top right)`;
+  else if (error) text = error instanceof Error ? error.message : String(error);
+  el.textContent = text;
 }
 
 /** Runs `task`, showing its error (or clearing it) in the element `errorId`. */
@@ -56,6 +72,16 @@ class Latest {
   }
 }
 
+/** A File of `blob` named `name` (a multipart part's filename; a mesh keeps it). */
+function named(blob, name) {
+  return new File([blob], name, { type: blob.type });
+}
+
+/** An object URL of SVG text, or of a Blob (a PNG) as it is. */
+function pictureUrl(picture) {
+  return URL.createObjectURL(picture instanceof Blob ? picture : new Blob([picture], { type: "image/svg+xml" }));
+}
+
 function setImage(img, url) {
   const old = img.dataset.objectUrl;
   img.src = url;
@@ -92,13 +118,6 @@ const draft = {
   origin: null, fitOrigin: null, adjusted: false, fit: null,
 };
 
-async function postMesh(blob, name, up) {
-  const form = new FormData();
-  form.append("mesh", blob, name);
-  form.append("up", up);
-  return json("POST", "/v1/meshes", { body: form });
-}
-
 /**
  * Uploads an OBJ standing on `up` (`+y`, `+z`, …). The server keeps a mesh's first up axis
  * (the same bytes with another one are a 409), so standing a stored file on another axis
@@ -108,11 +127,11 @@ async function uploadMesh(blob, name, up = "+y") {
   let view;
   let copy = false;
   try {
-    view = await postMesh(blob, name, up);
+    view = await api.uploadMesh(named(blob, name), { up });
   } catch (e) {
     if (!(e instanceof ApiError) || e.status !== 409) throw e;
     const marked = new Blob([blob, `\n# stood on ${up} by the human-perspective studio\n`], { type: "text/plain" });
-    view = await postMesh(marked, name, up);
+    view = await api.uploadMesh(named(marked, name), { up });
     copy = true;
   }
   const bounds = cam.objBounds(await blob.text());
@@ -246,9 +265,7 @@ const contoursRequests = new Latest(async (camera) => {
   }
   await guarded("contours-error", async () => {
     const started = performance.now();
-    const drawing = await json("POST", "/v1/contours", {
-      body: { mesh_id: draft.mesh.id, camera, format: "json" },
-    });
+    const drawing = await api.contours({ mesh_id: draft.mesh.id, camera, format: "json" });
     drawOverlay(drawing);
     const ms = performance.now() - started;
     $("align-caption").textContent = `Analytic contours (orange) of the current camera over the sketch, ` +
@@ -364,7 +381,7 @@ async function importCamera(text, source) {
     if (image && (image.width !== width || image.height !== height)) {
       throw new Error(`${source}: its image is ${image.width}×${image.height} px, the sketch's ${width}×${height}`);
     }
-    await json("POST", "/v1/contours", { body: { mesh_id: draft.mesh.id, camera, format: "json" } });
+    await api.contours({ mesh_id: draft.mesh.id, camera, format: "json" });
     setCamera(camera, { record: "step", origin: { kind: "import", label: `the camera imported from ${source}` } });
   });
 }
@@ -379,11 +396,11 @@ async function fitCamera() {
   button.disabled = true;
   button.textContent = "Fitting…";
   await guarded("fit-error", async () => {
-    const form = new FormData();
-    form.append("mesh_id", draft.mesh.id);
-    form.append("sketch", draft.sketch.blob, draft.sketch.name);
-    if ($("fit-keep-fov").checked) form.append("fov_y_deg", $("fov").value);
-    const fit = await json("POST", "/v1/camera-fits", { body: form });
+    const fit = await api.fitCamera({
+      mesh_id: draft.mesh.id,
+      sketch: named(draft.sketch.blob, draft.sketch.name),
+      fov_y_deg: $("fit-keep-fov").checked ? $("fov").value : undefined,
+    });
     draft.fit = fit;
     const choices = [{ camera: fit.camera, residual: fit.residual, label: "Best fit" }].concat(
       (fit.alternatives || []).map((a, i) => ({ camera: a.camera, residual: a.residual, label: `Alternative ${i + 1}` })),
@@ -585,23 +602,15 @@ async function train() {
   $("train").disabled = true;
   const fitFirst = neverAligned();
   const started = await guarded("train-error", async () => {
-    const form = new FormData();
-    form.append("mesh_id", draft.mesh.id);
-    form.append("sketch", draft.sketch.blob, draft.sketch.name);
-    if (fitFirst) {
-      form.append("camera", "auto");
-      form.append("image", `${draft.sketch.size.width}x${draft.sketch.size.height}`);
-    } else {
-      form.append("camera", new Blob([JSON.stringify(draft.camera)], { type: "application/json" }), "camera.json");
-    }
-    const config = trainingConfig();
-    if (config) {
-      form.append("config", new Blob([JSON.stringify(config)], { type: "application/json" }), "config.json");
-    }
-    // Named when it is posted: the job keeps the name through a reload, and its model takes it.
-    const name = $("model-name").value.trim();
-    if (name) form.append("name", name);
-    return json("POST", "/v1/training-jobs", { body: form });
+    return api.createTrainingJob({
+      mesh_id: draft.mesh.id,
+      sketch: named(draft.sketch.blob, draft.sketch.name),
+      camera: fitFirst ? "auto" : draft.camera,
+      image: fitFirst ? draft.sketch.size : undefined,
+      config: trainingConfig(),
+      // Named when it is posted: the job keeps the name through a reload, and its model takes it.
+      name: $("model-name").value.trim() || undefined,
+    });
   });
   $("train").disabled = false;
   if (started) await watchJob(started);
@@ -644,7 +653,7 @@ async function watchJob(job) {
     open.addEventListener("click", () => {
       pendingModel = end.model_id;
     });
-    await guarded("jobs-error", async () => showTrainingResult(await json("GET", `/v1/models/${end.model_id}`)));
+    await guarded("jobs-error", async () => showTrainingResult(await api.model(end.model_id)));
     $("training-stage").append(open);
   } else {
     $("training-stage").textContent = `Training ${end.status}${end.error ? `: ${end.error}` : ""}.`;
@@ -666,10 +675,8 @@ function stageLine(stage, text) {
 
 /** Follows the job's events (Server-Sent Events) to its end; resolves to the ended job. */
 async function followJob(id) {
-  const response = await request("GET", `/v1/training-jobs/${id}/events`, { accept: "text/event-stream" });
-  let ended = null;
-  await readEvents(response, (name, data) => {
-    const event = JSON.parse(data);
+  let timedOut = false;
+  const ended = await api.events(id, (name, event) => {
     if (name === "progress") {
       $("training-progress").value = event.progress || 0;
       // A stage reported with 0 iterations was skipped (an augmentation round whose rotated
@@ -686,18 +693,18 @@ async function followJob(id) {
       if (!skipped) chart.push(event.progress || 0, event.loss_terms, event.stage);
       else chart.mark(event.progress || 0, `${event.stage.replace("augmentation.", "")} skipped`);
     } else if (name === "end") {
-      ended = event;
       $("training-progress").value = event.status === "succeeded" ? 1 : $("training-progress").value;
     } else if (name === "timeout") {
-      throw new Error("the event stream timed out; the job goes on (see Models)");
+      timedOut = true;
     }
   });
+  if (timedOut) throw new Error("the event stream timed out; the job goes on (see Models)");
   if (!ended) throw new Error("the event stream ended before the job did");
   return ended;
 }
 
 async function cancelJob(id) {
-  await guarded("jobs-error", () => request("POST", `/v1/training-jobs/${id}/cancel`));
+  await guarded("jobs-error", () => api.cancelTrainingJob(id));
   loadJobs();
 }
 
@@ -718,7 +725,7 @@ function rowButton(text, onClick) {
  * that has not ended (after a reload too), delete one that has. The newest unfinished job
  * is followed when nothing is. */
 async function loadJobs() {
-  const page = await guarded("jobs-error", () => json("GET", "/v1/training-jobs?order=desc&limit=8"));
+  const page = await guarded("jobs-error", () => api.trainingJobs({ order: "desc", limit: 8 }));
   if (!page) return;
   const list = $("job-list");
   list.replaceChildren(...page.items.map((job) => {
@@ -746,7 +753,7 @@ async function loadJobs() {
         }));
       }
       li.append(rowButton("Delete", async () => {
-        await guarded("jobs-error", () => request("DELETE", `/v1/training-jobs/${job.id}`));
+        await guarded("jobs-error", () => api.deleteTrainingJob(job.id));
         loadJobs();
       }));
     }
@@ -829,8 +836,7 @@ function showModelQuality(model, verdict, list) {
 
 async function loadModels(more = false) {
   await guarded("models-error", async () => {
-    const after = more && cursor ? `&cursor=${encodeURIComponent(cursor)}` : "";
-    const page = await json("GET", `/v1/models?order=desc&limit=20${after}`);
+    const page = await api.models({ order: "desc", limit: 20, cursor: more && cursor ? cursor : undefined });
     models = more ? models.concat(page.items) : page.items;
     cursor = page.next_cursor;
     $("more-models").hidden = !cursor;
@@ -859,7 +865,7 @@ async function loadModels(more = false) {
         button.append(img, text);
         button.addEventListener("click", () => selectModel(m));
         li.append(button);
-        objectUrl("GET", `/v1/models/${m.id}/render`).then((url) => setImage(img, url), () => {});
+        api.render(m.id).then((svg) => setImage(img, pictureUrl(svg)), () => {});
         return li;
       }),
     );
@@ -872,26 +878,24 @@ async function loadModels(more = false) {
 
 const explore = { meshId: null };
 
-function viewQuery(azimuth, elevation, extra = {}) {
-  const q = new URLSearchParams({ azimuth_deg: String(azimuth), elevation_deg: String(elevation), ...extra });
-  return q.toString();
-}
-
-function exploreParams() {
+/** The explored view: the sliders, the layers ticked, the other mesh and its turn. */
+function exploreView() {
   const layers = [...document.querySelectorAll("input[name=layer]:checked")].map((c) => c.value);
-  const extra = { layers: (layers.length ? layers : ["deviated"]).join(",") };
+  const view = {
+    azimuth_deg: $("azimuth").value, elevation_deg: $("elevation").value, layers: layers.length ? layers : ["deviated"],
+  };
   if (explore.meshId) {
-    extra.mesh_id = explore.meshId;
+    view.mesh_id = explore.meshId;
     const turn = Number($("turn").value) || 0;
-    if (turn) extra.turn_deg = String(turn);
+    if (turn) view.turn_deg = String(turn);
   }
-  return viewQuery($("azimuth").value, $("elevation").value, extra);
+  return view;
 }
 
-const exploreRequests = new Latest(async (query) => {
+const exploreRequests = new Latest(async (view) => {
   await guarded("explore-error", async () => {
     const started = performance.now();
-    const url = await objectUrl("GET", `/v1/models/${selected.id}/render?${query}`);
+    const url = pictureUrl(await api.render(selected.id, view));
     setImage($("explore-image"), url);
     $("explore-caption").textContent = `azimuth ${$("azimuth").value}°, elevation ${$("elevation").value}° · ` +
       `${(performance.now() - started).toFixed(0)} ms`;
@@ -902,7 +906,7 @@ function redrawExplore() {
   stopTurntable();
   $("azimuth-value").textContent = `${$("azimuth").value}°`;
   $("elevation-value").textContent = `${$("elevation").value}°`;
-  if (selected) exploreRequests.set(exploreParams());
+  if (selected) exploreRequests.set(exploreView());
 }
 
 function selectModel(model) {
@@ -915,7 +919,7 @@ function selectModel(model) {
   showModelQuality(model, $("model-quality"), $("model-warnings"));
   $("delete-model").textContent = "Delete";
   $("model-origin").textContent = "";
-  json("GET", `/v1/meshes/${model.mesh_id}`).then(
+  api.mesh(model.mesh_id).then(
     (mesh) => {
       if (selected !== model) return;
       const file = mesh.file_name ? `${mesh.file_name}, ` : "";
@@ -939,9 +943,7 @@ async function importModel() {
   const file = $("import-model").files[0];
   if (!file) return;
   await guarded("models-error", async () => {
-    const form = new FormData();
-    form.append("model", file, file.name);
-    const model = await json("POST", "/v1/models", { body: form });
+    const model = await api.importModel(file);
     pendingModel = model.id;
     $("import-model").value = "";
     await loadModels();
@@ -958,8 +960,11 @@ async function deleteModel() {
     }, 4000);
     return;
   }
-  const gone = await guarded("explore-error", () => request("DELETE", `/v1/models/${selected.id}`));
-  if (gone === undefined) return;
+  const gone = await guarded("explore-error", async () => {
+    await api.deleteModel(selected.id);
+    return true;
+  });
+  if (!gone) return;
   selected = null;
   $("explore").hidden = true;
   await loadModels();
@@ -967,7 +972,7 @@ async function deleteModel() {
 
 async function saveLabel() {
   const name = $("model-label").value.trim();
-  const updated = await guarded("label-error", () => json("PATCH", `/v1/models/${selected.id}`, { body: { name: name || null } }));
+  const updated = await guarded("label-error", () => api.renameModel(selected.id, name || null));
   if (updated) {
     selected = updated;
     $("explore-title").textContent = labelOf(updated);
@@ -1006,7 +1011,7 @@ function stopTurntable() {
 async function playTurntable() {
   if (turntable.timer || !selected) {
     stopTurntable();
-    if (selected) exploreRequests.set(exploreParams());
+    if (selected) exploreRequests.set(exploreView());
     return;
   }
   const generation = ++turntable.generation;
@@ -1016,17 +1021,12 @@ async function playTurntable() {
   await guarded("explore-error", async () => {
     const layers = [...document.querySelectorAll("input[name=layer]:checked")].map((c) => c.value)
       .filter((l) => l !== "sketch"); // the sketch exists in the training view only
-    const q = new URLSearchParams({
-      azimuth_from_deg: "-180", azimuth_to_deg: "165", azimuth_step_deg: "15",
-      elevation_deg: $("elevation").value, layers: (layers.length ? layers : ["deviated"]).join(","),
-    });
-    if (explore.meshId) {
-      q.set("mesh_id", explore.meshId);
-      const turn = Number($("turn").value) || 0;
-      if (turn) q.set("turn_deg", String(turn));
-    }
+    const { mesh_id, turn_deg } = exploreView();
     const started = performance.now();
-    const table = await json("GET", `/v1/models/${selected.id}/turntable?${q}`);
+    const table = await api.turntable(selected.id, {
+      azimuth_from_deg: -180, azimuth_to_deg: 165, azimuth_step_deg: 15,
+      elevation_deg: $("elevation").value, layers: layers.length ? layers : ["deviated"], mesh_id, turn_deg,
+    });
     if (generation !== turntable.generation) return;
     turntable.frames = table.views.map((v) => ({
       azimuth: v.azimuth_deg,
@@ -1054,9 +1054,9 @@ async function downloadAs(kind) {
   await guarded("explore-error", async () => {
     const base = `${labelOf(selected).replace(/[^\w.-]+/g, "_")}`;
     if (kind === "hpm") {
-      download(await objectUrl("GET", `/v1/models/${selected.id}/file`), `${base}.hpm`);
+      download(URL.createObjectURL(await api.downloadModel(selected.id)), `${base}.hpm`);
     } else {
-      const url = await objectUrl("GET", `/v1/models/${selected.id}/render?${exploreParams()}&format=${kind}`);
+      const url = pictureUrl(await api.render(selected.id, { ...exploreView(), format: kind }));
       download(url, `${base}-az${$("azimuth").value}-el${$("elevation").value}.${kind}`);
     }
   });
@@ -1066,7 +1066,7 @@ async function downloadAs(kind) {
 
 async function loadCompare() {
   await guarded("compare-error", async () => {
-    const page = await json("GET", "/v1/models?order=desc&limit=100");
+    const page = await api.models({ order: "desc", limit: 100 });
     for (const [id, index] of [["compare-a", 0], ["compare-b", 1]]) {
       const select = $(id);
       const keep = select.value;
@@ -1099,7 +1099,7 @@ function recoloured(svgText, colour, transparent) {
   return URL.createObjectURL(new Blob([text], { type: "image/svg+xml" }));
 }
 
-const compareRequests = new Latest(async ({ a, b, query, mode }) => {
+const compareRequests = new Latest(async ({ a, b, view, mode }) => {
   await guarded("compare-error", async () => {
     const names = {};
     for (const [side, id] of [["a", a], ["b", b]]) {
@@ -1110,20 +1110,13 @@ const compareRequests = new Latest(async ({ a, b, query, mode }) => {
     $("compare-pair").hidden = mode === "overlay";
     if (mode === "overlay") {
       // The right model over the left one; the analytic and sketch layers are the left's.
-      const bQuery = query.replace(/layers=[^&]*/, "layers=deviated");
-      const [ta, tb] = await Promise.all([
-        request("GET", `/v1/models/${a}/render?${query}`).then((r) => r.text()),
-        request("GET", `/v1/models/${b}/render?${bQuery}`).then((r) => r.text()),
-      ]);
+      const [ta, tb] = await Promise.all([api.render(a, view), api.render(b, { ...view, layers: "deviated" })]);
       setImage($("compare-overlay-a"), recoloured(ta, OVERLAY_COLOURS.a, false));
       setImage($("compare-overlay-b"), recoloured(tb, OVERLAY_COLOURS.b, true));
       $("compare-overlay-caption").textContent = `Blue: ${names.a}. Red: ${names.b}, drawn over it.`;
       return;
     }
-    const [ua, ub] = await Promise.all([
-      objectUrl("GET", `/v1/models/${a}/render?${query}`),
-      objectUrl("GET", `/v1/models/${b}/render?${query}`),
-    ]);
+    const [ua, ub] = await Promise.all([api.render(a, view).then(pictureUrl), api.render(b, view).then(pictureUrl)]);
     setImage($("compare-image-a"), ua);
     setImage($("compare-image-b"), ub);
     $("compare-caption-a").textContent = names.a;
@@ -1136,18 +1129,20 @@ function redrawCompare() {
   $("compare-elevation-value").textContent = `${$("compare-elevation").value}°`;
   const [a, b] = [$("compare-a").value, $("compare-b").value];
   const layers = [...document.querySelectorAll("input[name=compare-layer]:checked")].map((c) => c.value);
-  const extra = { layers: (layers.length ? layers : ["deviated"]).join(",") };
-  const query = viewQuery($("compare-azimuth").value, $("compare-elevation").value, extra);
-  if (a && b) compareRequests.set({ a, b, query, mode: $("compare-mode").value });
+  const view = {
+    azimuth_deg: $("compare-azimuth").value, elevation_deg: $("compare-elevation").value,
+    layers: layers.length ? layers : ["deviated"],
+  };
+  if (a && b) compareRequests.set({ a, b, view, mode: $("compare-mode").value });
 }
 
 // ---- start --------------------------------------------------------------------------------
 
 function wire() {
   chart = new LossChart($("loss-chart"), $("loss-legend"));
-  $("token").value = token();
+  $("token").value = storedToken();
   $("token").addEventListener("change", () => {
-    setToken($("token").value.trim());
+    storeToken($("token").value.trim());
     showError("token-error", null);
     showSection();
   });
