@@ -1329,6 +1329,72 @@ async fn another_origins_page_uses_the_javascript_client() -> TestResult {
     assert_eq!(reused["status"], 422, "the server knows the key from the retry: {r}");
     assert!(text(&reused["detail"]).contains("Idempotency-Key"), "{reused}");
 
+    // Every other method against the real server, on an imported model (a small valid
+    // `.hpm`, the fuzzer's seed: a cube, width-4 layers), the meshes and the queued job.
+    let hpm =
+        std::fs::read(concat!(env!("CARGO_MANIFEST_DIR"), "/fuzz/seeds/hpm/cube_width4.hpm"))?;
+    let methods = in_page(
+        c,
+        "const [token, bytes, job, meshId] = arguments; const { Client } = window.hp; \
+         const api = new Client({ token }); \
+         const file = new File([new Uint8Array(bytes)], 'cube.hpm'); \
+         const model = await api.importModel(file); \
+         const named = await api.renameModel(model.id, 'cube'); \
+         const unnamed = await api.renameModel(model.id, null); \
+         const svg = await api.render(model.id, { azimuth_deg: 30, layers: ['deviated', 'analytic'] }); \
+         const drawing = await api.render(model.id, { format: 'json' }); \
+         const png = await api.render(model.id, { format: 'png', scale: 0.5 }); \
+         const camera = { ...model.training_camera, image: { width: 64, height: 48 } }; \
+         const inCamera = await api.render(model.id, { camera, format: 'json' }); \
+         const turn = await api.turntable(model.id, { azimuth_step_deg: 60 }); \
+         const apng = await api.turntable(model.id, { azimuth_step_deg: 60, format: 'png' }); \
+         const downloaded = new Uint8Array(await (await api.downloadModel(model.id)).arrayBuffer()); \
+         const full = await api.model(model.id); const listed = await api.models({ order: 'desc' }); \
+         await api.deleteModel(model.id); const deleted = await caught(api.model(model.id)); \
+         const meshes = await api.meshes({ limit: 10 }); const mesh = await api.mesh(meshId); \
+         const jobs = await api.trainingJobs({ status: 'queued' }); \
+         const waited = await api.trainingJob(job, { wait: 1 }); \
+         const attempts = await api.trainingJobAttempts(job); \
+         const cancelled = await api.cancelTrainingJob(job); await api.deleteTrainingJob(job); \
+         const gone = await caught(api.trainingJob(job)); \
+         const noSketch = await caught(api.fitCamera({ mesh_id: meshId })); \
+         const triangle = (await api.meshes()).items.find((m) => m.file_name === 'triangle.obj'); \
+         await api.deleteMesh(triangle.id); const meshGone = await caught(api.mesh(triangle.id)); \
+         return { model: model.id, named: named.name, unnamed: unnamed.name, svg: svg.slice(0, 200), \
+           curves: drawing.curves.length, png: [png.type, png.size], inCamera: inCamera.image, \
+           turn: turn.views.map((v) => v.azimuth_deg), apng: apng.type, \
+           same: downloaded.length === bytes.length && downloaded.every((b, i) => b === bytes[i]), \
+           config: typeof full.config, listed: listed.items.map((m) => m.id), deleted: deleted.status, \
+           meshes: meshes.items.length, mesh: mesh.file_name, jobs: jobs.items.map((j) => j.id), \
+           waited: waited.status, attempts: attempts.items, cancelled: cancelled.status, gone: gone.status, \
+           noSketch, meshGone: meshGone.status };",
+        vec![json!(TOKEN), json!(hpm), json!(job_id), queued["mesh"]["id"].clone()],
+    )
+    .await?;
+    let m = &methods;
+    assert_eq!((&m["named"], &m["unnamed"]), (&json!("cube"), &Value::Null), "{m}");
+    assert!(text(&m["svg"]).contains("<svg"), "SVG text: {m}");
+    assert!(m["curves"].as_u64().unwrap_or(0) > 0, "a Drawing: {m}");
+    assert_eq!(m["png"][0], "image/png");
+    assert!(m["png"][1].as_u64().unwrap_or(0) > 100, "a PNG Blob: {m}");
+    assert_eq!(m["inCamera"], json!({"width": 64, "height": 48}), "in the camera given: {m}");
+    assert_eq!(m["turn"], json!([-60, 0, 60]), "{m}");
+    assert_eq!(m["apng"], "image/png");
+    assert_eq!(m["same"], json!(true), "the downloaded file is the imported one: {m}");
+    assert_eq!(m["config"], "object");
+    assert_eq!(m["listed"], json!([m["model"]]));
+    assert_eq!(m["deleted"], 404);
+    assert_eq!((&m["meshes"], &m["mesh"]), (&json!(2), &json!("scene.obj")), "{m}");
+    assert_eq!(m["jobs"], json!([job_id]));
+    assert_eq!((&m["waited"], &m["attempts"]), (&json!("queued"), &json!([])), "{m}");
+    assert_eq!((&m["cancelled"], &m["gone"]), (&json!("cancelled"), &json!(404)), "{m}");
+    assert_eq!(
+        (&m["noSketch"]["status"], &m["noSketch"]["title"]),
+        (&json!(400), &json!("Bad Request"))
+    );
+    assert_eq!(m["noSketch"]["detail"], "missing form field `sketch`", "{m}");
+    assert_eq!(m["meshGone"], 404);
+
     drop(held);
     browser.stop().await;
     server.assert_healthy("another origin's page");

@@ -259,7 +259,8 @@ const RETRYABLE = new Set([429, 503]);
  *   module was loaded from, over http(s); else the page's own origin).
  * @property {string | (() => string)} [token] The API token (`HP_API_TOKEN`), or a function
  *   giving it for each request; none: no `Authorization` header.
- * @property {typeof fetch} [fetch] The fetch to use (default: the global one).
+ * @property {typeof fetch} [fetch] The fetch to use (default: the global `fetch` as it is at
+ *   each request, so a wrapper installed later is used too).
  * @property {number} [retries] Tries after the first when the answer is 429 or 503 (default 2).
  * @property {number} [maxRetryDelayMs] The longest `Retry-After` waited for (default 10 000);
  *   a longer one ends the call with its ApiError, whose `retryAfter` says when to try again.
@@ -435,7 +436,7 @@ function moduleServer() {
 
 // ---- the client ---------------------------------------------------------------------------
 
-/** The service's API: one method per operation of openapi.yaml. */
+/** The service's API: one method per `/v1` operation of openapi.yaml (and `request` for any route). */
 export class Client {
   #fetch;
 
@@ -443,7 +444,7 @@ export class Client {
   constructor({
     baseUrl = moduleServer(),
     token = "",
-    fetch = globalThis.fetch,
+    fetch,
     retries = DEFAULT_RETRIES,
     maxRetryDelayMs = DEFAULT_MAX_RETRY_DELAY_MS,
   } = {}) {
@@ -481,7 +482,8 @@ export class Client {
     }
     const q = queryString(query);
     const url = `${this.baseUrl}${path}${q ? `?${q}` : ""}`;
-    const fetchOnce = this.#fetch; // called unbound: a browser's fetch refuses another `this`
+    // Called unbound: a browser's fetch refuses another `this`.
+    const fetchOnce = this.#fetch || globalThis.fetch;
     for (let tries = 1; ; tries++) {
       let response;
       try {
