@@ -5,7 +5,7 @@
 //!
 //! `scripts/browser.sh` installs Debian's `chromium` and `chromium-driver` when missing (the
 //! test fails, it is not skipped, when it cannot). Screenshots of every step go to
-//! `target/studio-screenshots/`; `HP_UPDATE_SCREENSHOTS=1` also writes the README's copies in
+//! `target/studio-screenshots/`; `HP_UPDATE_SCREENSHOTS=1` also writes the book's copies in
 //! `docs/studio/`.
 
 use std::net::TcpListener;
@@ -329,11 +329,8 @@ async fn src(client: &Client, image_id: &str) -> TestResult<String> {
 
 /// A second quick model of the example through the API (for the comparison): another seed.
 fn train_second_model(server: &Server, mesh_id: &str) -> String {
-    let sketch = std::fs::read(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/src/service/studio/assets/example/sketch.svg"
-    ))
-    .unwrap();
+    let sketch =
+        std::fs::read(concat!(env!("CARGO_MANIFEST_DIR"), "/examples/sketch.svg")).unwrap();
     let camera =
         std::fs::read(concat!(env!("CARGO_MANIFEST_DIR"), "/examples/camera.json")).unwrap();
     let form = reqwest::blocking::multipart::Form::new()
@@ -895,8 +892,7 @@ async fn the_studio_fits_a_narrow_window_and_works_behind_a_token() -> TestResul
     // The wrong mesh: the example's sketch (of the README's scene) fitted to spot. The fit
     // says the drawing does not match, and the server's warning stands next to it.
     c.goto(&server.url("/#new")).await?;
-    let sketch =
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("src/service/studio/assets/example/sketch.svg");
+    let sketch = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/sketch.svg");
     id(c, "sketch-file").await?.send_keys(&sketch.display().to_string()).await?;
     until(c, "!document.getElementById('step-camera').disabled", 30).await?;
     let status = text(c, "inputs-status").await?;
@@ -1024,24 +1020,30 @@ async fn a_training_job_survives_a_reload_with_its_name() -> TestResult {
 }
 
 /// A page of another origin: a loopback HTTP server answering every request with one HTML
-/// page, until dropped.
+/// page, until dropped. Its origin is known before the page ([`OtherOrigin::serve`]).
 struct OtherOrigin {
     origin: String,
+    listener: Option<TcpListener>,
     stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
     thread: Option<std::thread::JoinHandle<()>>,
 }
 
 impl OtherOrigin {
-    fn serve(html: &'static str) -> TestResult<OtherOrigin> {
-        use std::io::{BufRead as _, Write as _};
-        use std::sync::atomic::Ordering;
+    fn bind() -> TestResult<OtherOrigin> {
         let listener = TcpListener::bind("127.0.0.1:0")?;
         let origin = format!("http://{}", listener.local_addr()?);
         let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
-        let stopped = stop.clone();
-        let thread = std::thread::spawn(move || {
+        Ok(OtherOrigin { origin, listener: Some(listener), stop, thread: None })
+    }
+
+    /// Answers every request with `html` from now on.
+    fn serve(&mut self, html: String) {
+        use std::io::{BufRead as _, Write as _};
+        let listener = self.listener.take().expect("served once");
+        let stopped = self.stop.clone();
+        self.thread = Some(std::thread::spawn(move || {
             for stream in listener.incoming() {
-                if stopped.load(Ordering::SeqCst) {
+                if stopped.load(std::sync::atomic::Ordering::SeqCst) {
                     return;
                 }
                 let Ok(mut stream) = stream else { continue };
@@ -1058,17 +1060,16 @@ impl OtherOrigin {
                     .write_all(head.as_bytes())
                     .and_then(|()| stream.write_all(html.as_bytes()));
             }
-        });
-        Ok(OtherOrigin { origin, stop, thread: Some(thread) })
+        }));
     }
 }
 
 impl Drop for OtherOrigin {
     fn drop(&mut self) {
         self.stop.store(true, std::sync::atomic::Ordering::SeqCst);
-        // Wakes the accept loop, which then sees the flag.
-        let _ = std::net::TcpStream::connect(self.origin.trim_start_matches("http://"));
         if let Some(thread) = self.thread.take() {
+            // Wakes the accept loop, which then sees the flag.
+            let _ = std::net::TcpStream::connect(self.origin.trim_start_matches("http://"));
             let _ = thread.join();
         }
     }
@@ -1118,8 +1119,10 @@ async fn in_page(client: &Client, body: &str, args: Vec<Value>) -> TestResult<Va
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn another_origins_page_uses_the_javascript_client() -> TestResult {
     const TOKEN: &str = "s3cret-token";
-    let allowed = OtherOrigin::serve(OTHER_FRONTEND)?;
-    let refused = OtherOrigin::serve(OTHER_FRONTEND)?;
+    let mut allowed = OtherOrigin::bind()?;
+    allowed.serve(OTHER_FRONTEND.to_string());
+    let mut refused = OtherOrigin::bind()?;
+    refused.serve(OTHER_FRONTEND.to_string());
     let data = temp_dir("studio-client");
     let server = Server::start(
         data.path(),
@@ -1399,4 +1402,69 @@ async fn another_origins_page_uses_the_javascript_client() -> TestResult {
     browser.stop().await;
     server.assert_healthy("another origin's page");
     Ok(())
+}
+
+/// The JavaScript client chapter's example page, as written (docs/javascript-client.md),
+/// served from another origin: without the token it shows the server's 401, without files
+/// the 400 naming the field, and with the example's mesh, sketch and camera it trains,
+/// following the progress, and shows the model's eight views as pictures.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_javascript_chapters_example_page_runs_as_written() -> TestResult {
+    const TOKEN: &str = "s3cret-token";
+    let chapter =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/docs/javascript-client.md"))?;
+    let page = chapter.split("```html\n").nth(1).and_then(|rest| rest.split("\n```").next());
+    let page = page.ok_or("the chapter has an html block")?;
+    assert!(page.contains(r#"from "http://127.0.0.1:8080/client/v1/api.js""#), "{page}");
+    let mut other = OtherOrigin::bind()?;
+    let data = temp_dir("studio-client-example");
+    let server =
+        Server::start(data.path(), &["--api-token", TOKEN, "--cors-origins", &other.origin]);
+    other.serve(page.replace("http://127.0.0.1:8080", &server.base));
+    let browser = Browser::start(1024, 768).await?;
+    let c = browser.client();
+    c.goto(&format!("{}/", other.origin)).await?;
+    let status = "document.getElementById('status').textContent";
+
+    id(c, "train").await?.click().await?;
+    until(c, &format!("{status}.startsWith('401 Unauthorized: ')"), 20).await?;
+    id(c, "token").await?.send_keys(TOKEN).await?;
+    id(c, "train").await?.click().await?;
+    until(c, &format!("{status} === '400 Bad Request: missing form field `sketch`'"), 20).await?;
+
+    let examples = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples");
+    for (input, file) in
+        [("mesh", "scene.obj"), ("sketch", "sketch.svg"), ("camera", "camera.json")]
+    {
+        id(c, input).await?.send_keys(&examples.join(file).display().to_string()).await?;
+    }
+    id(c, "train").await?.click().await?;
+    until(c, "Number(document.getElementById('progress').value) > 0", 60).await?;
+    until(c, "document.querySelectorAll('#views img').length === 8", 180).await?;
+    until(c, "[...document.querySelectorAll('#views img')].every((i) => i.complete)", 20).await?;
+    let views = js(
+        c,
+        "return [...document.querySelectorAll('#views img')].map((i) => [i.alt, i.naturalWidth]);",
+    )
+    .await?;
+    let views = views.as_array().ok_or("views")?;
+    for (k, view) in views.iter().enumerate() {
+        assert_eq!(view[0], json!(format!("azimuth {}°", 45 * k)), "{views:?}");
+        assert_eq!(view[1], 512, "a PNG at half the camera's 1024 px: {views:?}");
+    }
+    let shown = js(c, &format!("return {status};")).await?;
+    let models = get_json_with_token(&server, "/v1/models", TOKEN);
+    let model = models["items"][0]["id"].as_str().ok_or("a model")?;
+    assert_eq!(shown, json!(format!("model {model}")));
+    assert_eq!(models["items"][0]["name"], "eight views");
+    browser.stop().await;
+    server.assert_healthy("the chapter's page");
+    Ok(())
+}
+
+/// `GET path` with the bearer token, as JSON.
+fn get_json_with_token(server: &Server, path: &str, token: &str) -> Value {
+    crate::common::json(
+        client().get(server.url(path)).bearer_auth(token).send().expect("an answer"),
+    )
 }

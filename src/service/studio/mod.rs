@@ -41,8 +41,8 @@ macro_rules! asset {
 
 /// Everything the page loads, and the client. The example is the README's scene and a
 /// synthetic artist's sketch of it (`human-perspective synth --mesh examples/scene.obj
-/// --camera examples/camera.json --out src/service/studio/assets/example/sketch.svg`), so a
-/// first visit can train without bringing files.
+/// --camera examples/camera.json --out examples/sketch.svg`), so a first visit can train
+/// without bringing files; the clients' examples train from the same files.
 const ASSETS: &[Asset] = &[
     asset!("/studio/index.html", "text/html; charset=utf-8", "assets/index.html"),
     asset!("/studio/studio.js", "text/javascript; charset=utf-8", "assets/studio.js"),
@@ -51,7 +51,7 @@ const ASSETS: &[Asset] = &[
     asset!("/studio/chart.js", "text/javascript; charset=utf-8", "assets/chart.js"),
     asset!("/studio/studio.css", "text/css; charset=utf-8", "assets/studio.css"),
     asset!("/studio/example/scene.obj", "text/plain; charset=utf-8", "../../../examples/scene.obj"),
-    asset!("/studio/example/sketch.svg", "image/svg+xml", "assets/example/sketch.svg"),
+    asset!("/studio/example/sketch.svg", "image/svg+xml", "../../../examples/sketch.svg"),
 ];
 
 /// The page may load only its own files and talk only to its own server; the SVGs it shows
