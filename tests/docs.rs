@@ -220,7 +220,7 @@ fn broken_links(book: &Path) -> Vec<(String, String)> {
                 resolved.is_file() && resolved.canonicalize().is_ok_and(|p| p.starts_with(book));
             let anchored = fragment.is_empty()
                 || ids.get(&resolved).is_some_and(|ids| ids.contains(fragment))
-                || !resolved.extension().is_some_and(|e| e == "html");
+                || resolved.extension().is_none_or(|e| e != "html");
             if !exists || !anchored {
                 broken.push((
                     page.strip_prefix(book).unwrap().display().to_string(),

@@ -1464,7 +1464,5 @@ async fn the_javascript_chapters_example_page_runs_as_written() -> TestResult {
 
 /// `GET path` with the bearer token, as JSON.
 fn get_json_with_token(server: &Server, path: &str, token: &str) -> Value {
-    crate::common::json(
-        client().get(server.url(path)).bearer_auth(token).send().expect("an answer"),
-    )
+    json(client().get(server.url(path)).bearer_auth(token).send().expect("an answer"))
 }
