@@ -12,9 +12,6 @@
 // and field names are the API's own (snake_case, as openapi.yaml spells them), like the
 // objects it answers with. docs/javascript-client.md is the guide.
 
-/** The API version this module speaks (its URL is `/client/v1/api.js`). */
-export const API_VERSION = "v1";
-
 /** Tries after the first of a request answered 429 or 503. */
 const DEFAULT_RETRIES = 2;
 /** The longest Retry-After waited for, milliseconds; a longer one is the caller's to wait. */
