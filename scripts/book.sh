@@ -3,7 +3,7 @@
 # target/book, or the directory given: open target/book/index.html.
 #
 #   scripts/book.sh              # target/book
-#   scripts/book.sh /tmp/book    # elsewhere (tests/book.rs builds into a temporary one)
+#   scripts/book.sh /tmp/book    # elsewhere (tests/docs.rs builds into a temporary one)
 #
 # A pinned mdBook is installed first when missing (cargo install, about 90 s on 2 cores)
 # into the per-user cache, ~/.cache/human-perspective/mdbook-VERSION, shared by every

@@ -296,7 +296,9 @@ fn libraries(binary: &Path) -> Vec<(String, PathBuf)> {
 }
 
 /// The shared objects a run loaded (its dependencies and any `dlopen`), from the dynamic
-/// loader's `LD_DEBUG=files` trace on stderr: one `calling init: PATH` line per object.
+/// loader's `LD_DEBUG=files` trace on stderr: one `calling init: PATH` line per object. Only
+/// objects with initializers print one; every C++ library does (libstdc++'s static init),
+/// and one without would fail the "copied but never loaded" check loudly, not pass it.
 fn loaded_objects(ld_debug: &str) -> Vec<PathBuf> {
     let mut objects: Vec<PathBuf> = ld_debug
         .lines()

@@ -86,7 +86,7 @@ fn the_documentations_commands_run_verbatim() {
         .flat_map(|(page, text)| {
             fenced_blocks(&text, "sh").into_iter().map(move |b| (page.clone(), b))
         })
-        .filter(|(_, b)| !b.contains("./scripts/run.sh"))
+        .filter(|(_, b)| !b.starts_with("./scripts/run.sh "))
         .collect();
     assert!(
         blocks.len() >= 7,
@@ -274,18 +274,24 @@ fn heading_id(heading: &str) -> String {
         .collect()
 }
 
-#[test]
-fn the_readmes_links_lead_somewhere() {
-    let readme = read(Path::new(ROOT).join("README.md"));
+/// The ids of a Markdown text's headings (outside code blocks).
+fn heading_ids(markdown: &str) -> BTreeSet<String> {
     let mut ids = BTreeSet::new();
     let mut in_fence = false;
-    for line in readme.lines() {
+    for line in markdown.lines() {
         if line.trim_start().starts_with("```") {
             in_fence = !in_fence;
         } else if let Some(heading) = line.strip_prefix('#').filter(|_| !in_fence) {
             ids.insert(heading_id(heading.trim_start_matches('#').trim()));
         }
     }
+    ids
+}
+
+#[test]
+fn the_readmes_links_lead_somewhere() {
+    let readme = read(Path::new(ROOT).join("README.md"));
+    let ids = heading_ids(&readme);
     let markdown_links =
         readme.match_indices("](").filter_map(|(at, _)| readme[at + 2..].split_once(')'));
     let html_links =
@@ -296,11 +302,13 @@ fn the_readmes_links_lead_somewhere() {
         let (file, fragment) = target.split_once('#').unwrap_or((target, ""));
         if file.is_empty() {
             assert!(ids.contains(fragment), "README links to #{fragment}, which no heading is");
-        } else {
-            assert!(
-                Path::new(ROOT).join(file).exists(),
-                "README links to {target}, which does not exist"
-            );
+            continue;
+        }
+        let path = Path::new(ROOT).join(file);
+        assert!(path.exists(), "README links to {target}, which does not exist");
+        if !fragment.is_empty() && file.ends_with(".md") {
+            let ids = heading_ids(&read(&path));
+            assert!(ids.contains(fragment), "README links to {target}: {file} has no such heading");
         }
     }
 }

@@ -1261,6 +1261,36 @@ async fn another_origins_page_uses_the_javascript_client() -> TestResult {
         (&json!("AbortError"), &json!(false))
     );
 
+    // The event reader, fed by an injected fetch: a CRLF split between two chunks and lines
+    // ending in CR alone still make two events; a stream that closes before the end or its
+    // time bound rejects (status 0) rather than resolving like a time bound.
+    let read = in_page(
+        c,
+        "const { Client } = window.hp; \
+         const body = (chunks) => new ReadableStream({ start(s) { const e = new TextEncoder(); \
+           for (const x of chunks) s.enqueue(e.encode(x)); s.close(); } }); \
+         const api = (chunks) => new Client({ fetch: async () => new Response(body(chunks), \
+           { headers: { 'Content-Type': 'text/event-stream' } }) }); \
+         const seen = []; \
+         const end = await api(['event: progress\\r\\ndata: {\"progress\":0.5}\\r', \
+           '\\n\\r\\nevent: end\\rdata: {\"status\":\"succeeded\"}\\r\\r']) \
+           .events('j', (name, data) => seen.push([name, data])); \
+         const closed = await caught(api(['event: progress\\ndata: {}\\n\\n']).events('j')); \
+         return { seen, end, closed };",
+        vec![],
+    )
+    .await?;
+    assert_eq!(
+        read["seen"],
+        json!([["progress", {"progress": 0.5}], ["end", {"status": "succeeded"}]]),
+        "{read}"
+    );
+    assert_eq!(read["end"]["status"], "succeeded", "{read}");
+    assert_eq!(
+        (&read["closed"]["isApiError"], &read["closed"]["status"]),
+        (&json!(true), &json!(0))
+    );
+
     // Retries with an injected fetch: bounded, told by an HTTP date, stopped by an abort; a
     // creating call sends its key again, and the server holds it to that request.
     let retried = in_page(

@@ -4,7 +4,7 @@ every 45° around it, as PNG files in the current folder (view-000.png … view-
 
     pip install ./clients/python
     ./scripts/run.sh &            # the service, on http://127.0.0.1:8080
-    python clients/python/examples/eight_views.py
+    python3 clients/python/examples/eight_views.py
 
 HP_URL: the service (default http://127.0.0.1:8080); HP_API_TOKEN: its token, if it has
 one; HP_EXAMPLES: the repository's examples/ folder (default: ./examples, or the one of

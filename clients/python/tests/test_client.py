@@ -10,6 +10,7 @@ import uuid
 import httpx
 import numpy as np
 import pytest
+import human_perspective._sync as sync_module
 from conftest import EXAMPLES, LONG, QUICK, TOKEN, Server, Trained
 
 from human_perspective import (
@@ -257,29 +258,43 @@ class Recording(httpx.HTTPTransport):
         return response
 
 
-def test_tokens_and_a_full_queue(token_server: Server) -> None:
+def test_tokens_and_a_full_queue(token_server: Server, monkeypatch: pytest.MonkeyPatch) -> None:
     with Client(token_server.url) as anonymous, pytest.raises(Unauthorized) as missing:
         anonymous.meshes()
     with Client(token_server.url, token="wrong") as wrong, pytest.raises(Unauthorized) as bad:
         wrong.meshes()
     assert missing.value.status == bad.value.status == 401
     assert missing.value.detail != bad.value.detail  # missing and wrong, told apart
-    # The queue holds one job, which no worker takes: the next is a 429 with Retry-After,
-    # retried (waits capped at 0.1 s here) with the same Idempotency-Key, then raised.
+    # The queue holds one job, which no worker takes: the next is a 429 with Retry-After 30.
     recording = Recording()
-    retry = RetryPolicy(max_retries=2, max_wait=0.1)
-    with Client(token_server.url, token=TOKEN, retry=retry, transport=recording) as hp:
+    inputs = (EXAMPLES / "scene.obj", EXAMPLES / "sketch.svg", CAMERA)
+
+    def posts() -> list[tuple[str | None, int]]:
+        sent = [(key, status) for path, key, status in recording.sent if path == "/v1/training-jobs"]
+        recording.sent.clear()
+        return sent
+
+    # Beyond the policy's longest wait: raised at once, saying when to come back.
+    short = RetryPolicy(max_retries=2, max_wait=10)
+    with Client(token_server.url, token=TOKEN, retry=short, transport=recording) as hp:
         assert hp.meshes().items == ()
-        inputs = (EXAMPLES / "scene.obj", EXAMPLES / "sketch.svg", CAMERA)
         queued = hp.train(*inputs)
         recording.sent.clear()
         with pytest.raises(TooManyRequests) as full:
             hp.train(*inputs)
+        assert full.value.status == 429 and full.value.retry_after == 30
+        assert [status for _, status in posts()] == [429]
+        # Within it: waited out (here without waiting) and sent again with the same key,
+        # twice, then raised.
+        waits: list[float] = []
+        monkeypatch.setattr(sync_module, "_sleep", waits.append)
+        hp.retry = RetryPolicy(max_retries=2, max_wait=60)
+        with pytest.raises(TooManyRequests):
+            hp.train(*inputs)
         assert queued.cancel().status == "cancelled"
-    assert full.value.status == 429 and full.value.retry_after == 30
-    posts = [(key, status) for path, key, status in recording.sent if path == "/v1/training-jobs"]
-    assert len(posts) == 3 and {status for _, status in posts} == {429}
-    assert len({key for key, _ in posts}) == 1 and posts[0][0] is not None
+    sent = posts()
+    assert len(sent) == 3 and {status for _, status in sent} == {429} and waits == [30.0, 30.0]
+    assert len({key for key, _ in sent}) == 1 and sent[0][0] is not None
 
 
 def test_pages_follow_their_cursors(client: Client, trained: Trained) -> None:

@@ -22,6 +22,7 @@ from human_perspective import (
     BadRequest,
     Client,
     EventStreamError,
+    Mesh,
     NotFound,
     RetryPolicy,
     ServerError,
@@ -122,9 +123,9 @@ def test_429_and_503_are_retried_with_the_same_key_after_retry_after(sleeps: lis
     assert all(b"f 1 2 3" in r.read() for r in seen)
 
 
-def test_retries_are_bounded_and_their_waits_capped(sleeps: list[float]) -> None:
+def test_retries_are_bounded(sleeps: list[float]) -> None:
     seen: list[httpx.Request] = []
-    later = datetime.now(timezone.utc) + timedelta(hours=1)
+    later = datetime.now(timezone.utc) + timedelta(seconds=5)
     answers = [
         problem(503, "Service Unavailable", "not ready", **{"retry-after": format_datetime(later)})
         for _ in range(3)
@@ -134,9 +135,55 @@ def test_retries_are_bounded_and_their_waits_capped(sleeps: list[float]) -> None
     with Client("http://hp.test", retry=retry, transport=transport) as hp:
         with pytest.raises(ServiceUnavailable) as unavailable:
             hp.ready()
-    assert len(seen) == 3 and sleeps == [7.5, 7.5]
+    # An HTTP date a few seconds ahead (a second's resolution), twice, then the error.
+    assert len(seen) == 3 and len(sleeps) == 2 and all(3.0 < s <= 5.0 for s in sleeps)
     assert unavailable.value.status == 503 and unavailable.value.detail == "not ready"
+
+
+def test_a_retry_after_beyond_the_cap_is_raised_at_once(sleeps: list[float]) -> None:
+    seen: list[httpx.Request] = []
+    later = datetime.now(timezone.utc) + timedelta(hours=1)
+    answers = [problem(503, "Service Unavailable", "down", **{"retry-after": format_datetime(later)})]
+    transport = httpx.MockTransport(scripted(answers, seen))
+    with Client("http://hp.test", retry=RetryPolicy(max_wait=7.5), transport=transport) as hp:
+        with pytest.raises(ServiceUnavailable) as unavailable:
+            hp.ready()
+    assert len(seen) == 1 and sleeps == []
     assert unavailable.value.retry_after is not None and unavailable.value.retry_after > 3500
+
+
+def test_a_lost_answer_is_retried_only_where_repeating_is_safe(sleeps: list[float]) -> None:
+    def failing(error: httpx.TransportError, then: httpx.Response, seen: list[httpx.Request]) -> Handler:
+        def handle(request: httpx.Request) -> httpx.Response:
+            seen.append(request)
+            if len(seen) == 1:
+                raise error
+            return then
+
+        return handle
+
+    # A keyed creating call whose answer was lost: sent again with the same key.
+    seen: list[httpx.Request] = []
+    lost = httpx.ReadTimeout("no answer")
+    transport = httpx.MockTransport(failing(lost, httpx.Response(201, json=MESH), seen))
+    with Client("http://hp.test", transport=transport) as hp:
+        assert hp.upload_mesh(MESH_OBJ).id == MESH["id"]
+    assert len(seen) == 2 and sleeps == [0.5]
+    assert seen[0].headers["idempotency-key"] == seen[1].headers["idempotency-key"]
+    # A delete whose answer was lost is not repeated (the second would say 404)...
+    seen = []
+    transport = httpx.MockTransport(failing(lost, httpx.Response(204), seen))
+    with Client("http://hp.test", transport=transport) as hp:
+        with pytest.raises(httpx.ReadTimeout):
+            hp.delete_mesh("ab" * 32)
+    assert len(seen) == 1
+    # ...but one that never reached the server is.
+    seen = []
+    refused = httpx.ConnectError("connection refused")
+    transport = httpx.MockTransport(failing(refused, httpx.Response(204), seen))
+    with Client("http://hp.test", transport=transport) as hp:
+        hp.delete_mesh("ab" * 32)
+    assert len(seen) == 2
 
 
 def test_other_errors_are_not_retried(sleeps: list[float]) -> None:
@@ -157,6 +204,12 @@ def test_an_answer_that_is_no_problem_document_still_raises_by_status() -> None:
             hp.health()
     assert error.value.status == 502 and error.value.title == "Bad Gateway"
     assert "bad gateway" in error.value.detail
+    # A proxy's JSON of another shape: the HTTP status still decides.
+    answers = [httpx.Response(502, json={"status": "error", "title": None, "detail": 7})]
+    with Client("http://hp.test", transport=httpx.MockTransport(scripted(answers, []))) as hp:
+        with pytest.raises(ServerError) as error:
+            hp.health()
+    assert (error.value.status, error.value.title, error.value.detail) == (502, "Bad Gateway", "")
 
 
 def test_the_token_goes_as_a_bearer() -> None:
@@ -222,6 +275,16 @@ def test_reopening_is_bounded_and_a_deleted_job_raises() -> None:
             list(handle.events())
 
 
+def test_streams_that_end_at_their_bound_do_not_count_as_failures() -> None:
+    bound = "event: timeout\ndata: {}\n\n"
+    bodies = iter([events(progress(0.1, n), bound) for n in range(5)] + [events(end())])
+    transport = httpx.MockTransport(streaming(bodies))
+    with Client("http://hp.test", max_reconnects=1, transport=transport) as hp:
+        handle = hp.training_job(TrainingJob.from_json(job()))
+        seen = [e.event for e in handle.events()]
+    assert seen == ["progress"] * 5 + ["end"]
+
+
 def test_the_sse_parser_follows_the_format() -> None:
     parser = SseParser()
     lines = ["retry: 10", ": comment", "event: progress", "id: 7", "data: {", "data:}", ""]
@@ -233,6 +296,28 @@ def test_the_sse_parser_follows_the_format() -> None:
     follower = EventFollower(max_reconnects=0)
     assert follower.feed("event: something-new") is None
     assert follower.feed("data: {}") is None and follower.feed("") is None
+
+
+def test_waiting_polls_within_the_read_timeout_and_a_servers_limit() -> None:
+    seen: list[httpx.Request] = []
+    too_long = "wait 9: at most 4 seconds (the server's request timeout less one)"
+    answers = [
+        problem(400, "Bad Request", too_long),
+        httpx.Response(200, json=job("running")),
+        httpx.Response(200, json=job("succeeded")),
+    ]
+    transport = httpx.MockTransport(scripted(answers, seen))
+    with Client("http://hp.test", timeout=10.0, transport=transport) as hp:
+        handle = hp.training_job(TrainingJob.from_json(job()))
+        assert handle.wait().status == "succeeded"
+    # 9 s within the 10 s read timeout; the server's 400 halves it, and it stays halved.
+    assert [r.url.params["wait"] for r in seen] == ["9", "4", "4"]
+    # Another 400 is the caller's to see.
+    answers = [problem(400, "Bad Request", "the job id is malformed")]
+    transport = httpx.MockTransport(scripted(answers, []))
+    with Client("http://hp.test", transport=transport) as hp:
+        with pytest.raises(BadRequest):
+            hp.training_job(TrainingJob.from_json(job())).wait()
 
 
 def test_waiting_long_polls_and_times_out(sleeps: list[float]) -> None:
@@ -300,3 +385,9 @@ def test_inputs_become_the_bytes_the_service_reads() -> None:
     assert sketch_part(b"<svg/>")[0] == "sketch.svg"
     with pytest.raises(ValueError, match="as bytes"):
         sketch_part("<svg/>")
+
+
+def test_a_stored_mesh_is_not_uploaded_again() -> None:
+    stored = Mesh.from_json(MESH)
+    with pytest.raises(TypeError, match="stored already"):
+        mesh_part(stored)

@@ -13,10 +13,10 @@ import httpx
 from typing_extensions import Unpack
 
 from . import _ops as ops
-from ._core import Call, EventFollower, RetryPolicy, Waiter, raise_for_status
+from ._core import Call, EventFollower, RetryPolicy, Waiter, max_poll_secs, raise_for_status
 from ._inputs import CameraInput, FileInput, MeshInput, SketchInput
 from ._sync import DEFAULT_URL, http_options
-from .errors import TrainingFailed
+from .errors import BadRequest, TrainingFailed
 from .options import CameraFitOptions, RenderOptions, TrainOptions, TurntableOptions
 from .resources import (
     CameraFit,
@@ -53,6 +53,7 @@ class AsyncClient:
     ) -> None:
         self.retry = retry or RetryPolicy()
         self.max_reconnects = max_reconnects
+        self.max_poll_secs = max_poll_secs(timeout)
         options = http_options(base_url, token, timeout)
         self._http = httpx.AsyncClient(transport=transport, **options)
 
@@ -73,11 +74,17 @@ class AsyncClient:
     async def _send(self, call: Call[Any], *, stream: bool = False) -> httpx.Response:
         attempt = 0
         while True:
-            response = await self._http.send(call.request(self._http), stream=stream)
-            delay = self.retry.delay(response, attempt)
-            if delay is None:
-                break
-            await response.aclose()
+            try:
+                response = await self._http.send(call.request(self._http), stream=stream)
+            except httpx.TransportError as error:
+                delay = self.retry.delay_after_error(error, call, attempt)
+                if delay is None:
+                    raise
+            else:
+                delay = self.retry.delay(response, attempt)
+                if delay is None:
+                    break
+                await response.aclose()
             await _sleep(delay)
             attempt += 1
         if response.status_code >= 400:
@@ -199,15 +206,24 @@ class AsyncTrainingJobHandle:
         return self.info
 
     async def wait(self, timeout: float | None = None) -> TrainingJob:
-        waiter = Waiter(timeout)
+        waiter = Waiter(timeout, self._client.max_poll_secs)
         while not self.info.ended:
-            await self.refresh(wait=waiter.next_wait(self.info))
+            wait = waiter.next_wait(self.info)
+            try:
+                await self.refresh(wait=wait)
+            except BadRequest as error:
+                if not waiter.shorter(error, wait):
+                    raise
         return self.info
 
     async def events(self) -> AsyncIterator[TrainingEvent]:
+        """`TrainingJobHandle.events`, async. Leaving the loop early leaves its stream open
+        until the generator is collected: close it at once with
+        `async with contextlib.aclosing(job.events()) as events: async for event in events:`."""
         follower = EventFollower(self._client.max_reconnects)
         while True:
             response = await self._client._send(ops.training_job_events(self.id), stream=True)
+            failure: httpx.TransportError | None = None
             try:
                 async for line in response.aiter_lines():
                     event = follower.feed(line)
@@ -218,9 +234,11 @@ class AsyncTrainingJobHandle:
                     yield event
                     if follower.ended:
                         return
+            except httpx.TransportError as error:
+                failure = error
             finally:
                 await response.aclose()
-            follower.reconnect()
+            follower.reconnect(failure)
 
     async def cancel(self) -> TrainingJob:
         self.info = await self._client._run(ops.cancel_training_job(self.id))

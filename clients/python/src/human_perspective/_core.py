@@ -23,7 +23,7 @@ import httpx
 
 from ._inputs import Part
 from ._routes import ROUTES, Route
-from .errors import EventStreamError, WaitTimeout, problem_error
+from .errors import ApiError, EventStreamError, WaitTimeout, problem_error
 from .resources import TrainingEvent, TrainingJob, TrainingProgress
 
 T = TypeVar("T")
@@ -119,9 +119,14 @@ class RetryPolicy:
     """Bounded retries of answers that say "later": `429` and `503`.
 
     At most `max_retries` more attempts; each waits the answer's `Retry-After` (seconds or an
-    HTTP date), or `backoff`·2ⁿ seconds without one, and never more than `max_wait`. Every
-    call may be repeated: the creating POSTs carry an `Idempotency-Key`, the others are
-    reads, idempotent (cancel) or compute only (renders, fits).
+    HTTP date), or `backoff`·2ⁿ seconds without one. A `Retry-After` longer than `max_wait`
+    is not waited for: the error is raised at once, its `retry_after` saying when to come
+    back. Every call may be repeated: the creating POSTs carry an `Idempotency-Key`, the
+    others are reads, idempotent (cancel) or compute only (renders, fits).
+
+    A request that got no answer is retried alike (backoff only) when repeating it is safe:
+    always when the connection was never made, and otherwise for calls that change nothing
+    twice (reads, cancel, renders, and the creating calls by their `Idempotency-Key`).
     """
 
     max_retries: int = 3
@@ -134,8 +139,25 @@ class RetryPolicy:
         if response.status_code not in self.statuses or attempt >= self.max_retries:
             return None
         after = retry_after(response.headers)
-        wait = self.backoff * 2**attempt if after is None else after
-        return min(max(wait, 0.0), self.max_wait)
+        if after is None:
+            return self.backoff_secs(attempt)
+        return max(after, 0.0) if after <= self.max_wait else None
+
+    def backoff_secs(self, attempt: int) -> float:
+        """The wait before attempt `attempt + 1` when the answer names none."""
+        return min(self.backoff * 2.0**attempt, self.max_wait)
+
+    def delay_after_error(
+        self, error: httpx.TransportError, call: Call[Any], attempt: int
+    ) -> float | None:
+        """Seconds to wait before trying `call` again after `error` (no answer came), or
+        None to raise it."""
+        if attempt >= self.max_retries:
+            return None
+        never_sent = isinstance(error, (httpx.ConnectError, httpx.ConnectTimeout))
+        if not (never_sent or call.route.repeatable):
+            return None
+        return self.backoff_secs(attempt)
 
 
 def retry_after(headers: httpx.Headers) -> float | None:
@@ -177,13 +199,23 @@ class Waiter:
     """`job.wait(timeout)`'s schedule: long polls of at most `MAX_WAIT_SECS`, until the job
     has ended or the deadline has passed."""
 
-    def __init__(self, timeout: float | None) -> None:
+    def __init__(self, timeout: float | None, max_poll_secs: int = MAX_WAIT_SECS) -> None:
         self.deadline = None if timeout is None else time.monotonic() + timeout
+        self.max_poll_secs = max(1, min(MAX_WAIT_SECS, max_poll_secs))
+
+    def shorter(self, error: ApiError, wait: int) -> bool:
+        """After a `400` to a poll of `wait` s: a server with a shorter request timeout takes
+        shorter polls (its limit is `request timeout − 1`), so halve them, down to 1 s.
+        False: the error is another, or polls are as short as they go."""
+        if error.status != 400 or "wait" not in error.detail or wait <= 1:
+            return False
+        self.max_poll_secs = max(1, wait // 2)
+        return True
 
     def next_wait(self, job: TrainingJob) -> int:
         """The `wait` of the next poll; raises `WaitTimeout` once past the deadline."""
         if self.deadline is None:
-            return MAX_WAIT_SECS
+            return self.max_poll_secs
         left = self.deadline - time.monotonic()
         if left <= 0:
             raise WaitTimeout(
@@ -191,7 +223,13 @@ class Waiter:
                 f"({job.progress:.0%}) after the wait's timeout"
             )
         # At least a second, so a short remainder does not turn into a busy loop.
-        return max(1, min(MAX_WAIT_SECS, math.ceil(left)))
+        return max(1, min(self.max_poll_secs, math.ceil(left)))
+
+
+def max_poll_secs(timeout: float | httpx.Timeout | None) -> int:
+    """The longest poll a client's read timeout lets through (a second to spare)."""
+    read = timeout.read if isinstance(timeout, httpx.Timeout) else timeout
+    return MAX_WAIT_SECS if read is None else max(1, min(MAX_WAIT_SECS, math.floor(read) - 1))
 
 
 @dataclass
@@ -232,14 +270,16 @@ class SseParser:
 
 
 class EventFollower:
-    """Follows a job's events across streams: the service ends a stream after its time
-    bound (`event: timeout`) or when it stops, and the client opens another, at most
-    `max_reconnects` times."""
+    """Follows a job's events across streams. The service ends a stream after its time
+    bound (`event: timeout`): the client opens another, however long the job runs (the
+    streams end with it). A stream that ends otherwise before `end` (the server stopped, a
+    proxy cut it, the network failed) is reopened at most `max_reconnects` times."""
 
     def __init__(self, max_reconnects: int) -> None:
         self.max_reconnects = max_reconnects
         self.reconnects = 0
         self.ended = False
+        self._timed_out = False
         self._parser = SseParser()
 
     def feed(self, line: str) -> TrainingEvent | None:
@@ -257,14 +297,22 @@ class EventFollower:
             problem = json.loads(sse.data)
             status = int(problem.get("status", 500)) if isinstance(problem, dict) else 500
             raise problem_error(status, "event stream error", sse.data.encode())
-        # `timeout` (the stream's bound: reconnect) and events a newer server may add.
+        if sse.event == "timeout":
+            self._timed_out = True  # the stream's bound: it closes, and is reopened
+        # Events a newer server may add are skipped.
         return None
 
-    def reconnect(self) -> None:
-        """Called when a stream closed before `end`: raises once the reconnects are used up."""
+    def reconnect(self, error: Exception | None = None) -> None:
+        """Called when a stream closed before `end` (`error`: how it failed, if it did):
+        raises once the unexpected closes are used up."""
         self._parser = SseParser()
+        if self._timed_out and error is None:
+            self._timed_out = False
+            return
+        self._timed_out = False
         self.reconnects += 1
         if self.reconnects > self.max_reconnects:
+            why = f" (last: {error})" if error is not None else ""
             raise EventStreamError(
-                f"the event stream closed {self.reconnects} times before the job ended"
-            )
+                f"the event stream closed {self.reconnects} times before the job ended{why}"
+            ) from error

@@ -85,6 +85,12 @@ def obj_text(vertices: Iterable[Iterable[float]], faces: Iterable[Iterable[int]]
 
 
 def mesh_part(mesh: MeshInput) -> Part:
+    if isinstance(mesh, Mesh):
+        # Its `vertices` and `faces` are counts, not arrays: say what to do instead.
+        raise TypeError(
+            f"mesh {mesh.id} is stored already: train and render with it as it is "
+            "(upload_mesh takes an OBJ file, its bytes or arrays)"
+        )
     if isinstance(mesh, MeshArrays) and not isinstance(mesh, (str, bytes, os.PathLike)):
         return "mesh.obj", obj_text(mesh.vertices, mesh.faces), "text/plain"
     name, data = _read_file(mesh, "mesh.obj")

@@ -22,6 +22,19 @@ class Route:
     idempotent: bool = False
     """Whether the client sends an `Idempotency-Key` (the creating POSTs)."""
 
+    @property
+    def repeatable(self) -> bool:
+        """Whether sending it twice does what sending it once does, so a request whose answer
+        was lost may be sent again: reads, the keyed creating calls, and the calls below."""
+        return self.idempotent or self.method in ("GET", "HEAD") or self.operation in _REPEATABLE
+
+
+# Calls that change nothing the second time: a cancel, a rename to the same name, and the
+# POSTs that only compute (a render in a camera, a camera fit, contours).
+_REPEATABLE = frozenset(
+    {"cancelTrainingJob", "updateModel", "renderModelWithCamera", "fitCamera", "drawContours"}
+)
+
 
 _PAGE = ("limit", "cursor", "order")
 _VIEW = ("azimuth_deg", "elevation_deg", "mesh_id", "placement", "turn_deg", "layers")

@@ -11,9 +11,9 @@ import httpx
 from typing_extensions import Unpack
 
 from . import _ops as ops
-from ._core import Call, EventFollower, RetryPolicy, Waiter, raise_for_status
+from ._core import Call, EventFollower, RetryPolicy, Waiter, max_poll_secs, raise_for_status
 from ._inputs import CameraInput, FileInput, MeshInput, SketchInput
-from .errors import TrainingFailed
+from .errors import BadRequest, TrainingFailed
 from .options import CameraFitOptions, RenderOptions, TrainOptions, TurntableOptions
 from .resources import (
     CameraFit,
@@ -50,9 +50,11 @@ class Client:
     """A client of the human-perspective service.
 
     `token` is the server's API token (`HP_API_TOKEN`), sent as `Authorization: Bearer`.
-    `timeout` bounds each request (seconds; the event stream's reads too). Answers `429` and
-    `503` are retried as `retry` says (default: 3 times, waiting `Retry-After`, at most 30 s
-    each). Use it as a context manager, or call `close()`.
+    `timeout` bounds each request (seconds; the event stream's reads too; `wait()` polls
+    within it). Answers `429` and `503` are retried as `retry` says (default: 3 times,
+    waiting their `Retry-After`; one beyond 30 s is raised at once), and so are requests
+    that got no answer when sending them again is safe. Use it as a context manager, or call
+    `close()`.
     """
 
     def __init__(
@@ -67,6 +69,7 @@ class Client:
     ) -> None:
         self.retry = retry or RetryPolicy()
         self.max_reconnects = max_reconnects
+        self.max_poll_secs = max_poll_secs(timeout)
         self._http = httpx.Client(transport=transport, **http_options(base_url, token, timeout))
 
     def __enter__(self) -> Client:
@@ -87,11 +90,17 @@ class Client:
     def _send(self, call: Call[Any], *, stream: bool = False) -> httpx.Response:
         attempt = 0
         while True:
-            response = self._http.send(call.request(self._http), stream=stream)
-            delay = self.retry.delay(response, attempt)
-            if delay is None:
-                break
-            response.close()
+            try:
+                response = self._http.send(call.request(self._http), stream=stream)
+            except httpx.TransportError as error:
+                delay = self.retry.delay_after_error(error, call, attempt)
+                if delay is None:
+                    raise
+            else:
+                delay = self.retry.delay(response, attempt)
+                if delay is None:
+                    break
+                response.close()
             _sleep(delay)
             attempt += 1
         if response.status_code >= 400:
@@ -243,9 +252,14 @@ class TrainingJobHandle:
     def wait(self, timeout: float | None = None) -> TrainingJob:
         """Waits until the job has ended (whatever its status) and returns it; raises
         `WaitTimeout` after `timeout` seconds (None: until it ends)."""
-        waiter = Waiter(timeout)
+        waiter = Waiter(timeout, self._client.max_poll_secs)
         while not self.info.ended:
-            self.refresh(wait=waiter.next_wait(self.info))
+            wait = waiter.next_wait(self.info)
+            try:
+                self.refresh(wait=wait)
+            except BadRequest as error:
+                if not waiter.shorter(error, wait):
+                    raise
         return self.info
 
     def events(self) -> Iterator[TrainingEvent]:
@@ -255,6 +269,7 @@ class TrainingJobHandle:
         follower = EventFollower(self._client.max_reconnects)
         while True:
             response = self._client._send(ops.training_job_events(self.id), stream=True)
+            failure: httpx.TransportError | None = None
             try:
                 for line in response.iter_lines():
                     event = follower.feed(line)
@@ -265,9 +280,11 @@ class TrainingJobHandle:
                     yield event
                     if follower.ended:
                         return
+            except httpx.TransportError as error:
+                failure = error
             finally:
                 response.close()
-            follower.reconnect()
+            follower.reconnect(failure)
 
     def cancel(self) -> TrainingJob:
         """Cancels the job (a queued one at once, a running one within seconds: `wait()`);

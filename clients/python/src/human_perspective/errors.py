@@ -142,11 +142,18 @@ def problem_error(
         fields = None
     if not isinstance(fields, dict):
         fields = {"detail": body[:500].decode("utf-8", "replace").strip()}
+
+    def string(name: str, default: str) -> str:
+        value = fields.get(name)
+        return value if isinstance(value, str) and value else default
+
+    # The HTTP status decides, so the class and `status` always agree (a proxy's JSON may
+    # carry a `status` of its own).
     return error_class(status)(
-        int(fields.get("status", status)),
-        str(fields.get("title") or reason),
-        str(fields.get("detail") or ""),
-        str(fields.get("type") or "about:blank"),
+        status,
+        string("title", reason),
+        string("detail", ""),
+        string("type", "about:blank"),
         retry_after=retry_after,
         method=method,
         url=url,

@@ -299,6 +299,9 @@ function retryAfterMs(value) {
   if (value == null) return null;
   const text = value.trim();
   if (/^\d+$/.test(text)) return Number(text) * 1000;
+  // Neither delay-seconds nor an HTTP date (a fraction, say, which Date.parse would take
+  // for a day in 2001): as if there were none.
+  if (!/^[A-Za-z]{3}, /.test(text)) return null;
   const when = Date.parse(text);
   return Number.isNaN(when) ? null : Math.max(0, when - Date.now());
 }
@@ -394,11 +397,24 @@ async function decoded(response, format) {
 async function readEvents(response, onEvent) {
   const reader = response.body.pipeThrough(new TextDecoderStream()).getReader();
   let buffer = "";
+  let endedInCr = false;
   try {
     for (;;) {
-      const { value, done } = await reader.read();
+      let chunk;
+      try {
+        chunk = await reader.read();
+      } catch (e) {
+        if (e && e.name === "AbortError") throw e;
+        throw new ApiError(0, "Network error", `the event stream broke off: ${e && e.message}`);
+      }
+      const { done } = chunk;
       if (done) return;
-      buffer += value.replaceAll("\r\n", "\n");
+      // Lines end in LF, CRLF or CR; a CRLF may be split between chunks, so a chunk after one
+      // that ended in CR (already a newline) drops its leading LF.
+      let value = chunk.value;
+      if (endedInCr && value.startsWith("\n")) value = value.slice(1);
+      endedInCr = value.endsWith("\r");
+      buffer += value.replace(/\r\n?/g, "\n");
       let end;
       while ((end = buffer.indexOf("\n\n")) >= 0) {
         const block = buffer.slice(0, end);
@@ -594,7 +610,9 @@ export class Client {
    * `progress` (TrainingProgress), `end` (the TrainingJob), `timeout` (`{detail}`: the
    * stream's time bound passed, the job goes on) or `error` (a Problem: the job was deleted).
    * Resolves when the stream closes, with the ended job, or null after a `timeout`
-   * (call again to follow on); an `error` event rejects with its ApiError.
+   * (call again to follow on); an `error` event rejects with its ApiError, and so does a
+   * stream that closes with neither (status 0: the server stopped or the network failed),
+   * so a loop `while (!(ended = await api.events(…)))` always ends.
    * @param {string} jobId
    * @param {(name: string, data: any) => void} [onEvent]
    * @param {CallOptions} [options]
@@ -606,6 +624,7 @@ export class Client {
       signal,
     });
     let ended = null;
+    let timedOut = false;
     await readEvents(response, (name, text) => {
       let data = text;
       try {
@@ -615,11 +634,15 @@ export class Client {
       }
       if (onEvent) onEvent(name, data);
       if (name === "end") ended = data;
+      if (name === "timeout") timedOut = true;
       if (name === "error") {
         const p = data || {};
         throw new ApiError(p.status || 500, p.title || "", p.detail || String(text), { type: p.type, problem: p });
       }
     });
+    if (!ended && !timedOut) {
+      throw new ApiError(0, "Stream closed", "the event stream closed before the job ended");
+    }
     return ended;
   }
 
