@@ -1,5 +1,6 @@
 # syntax=docker/dockerfile:1
-# The service in a container: `docker compose -f docker/compose.yaml up --build` (docs/configuration.md).
+# The service in a container: `docker compose -f docker/compose.yaml --profile single up --build
+# human-perspective` (one process, SQLite; docs/configuration.md), or the scale-out (docs/scaling.md).
 # tests/container.rs rebuilds the runtime stage's file set from this file's
 # `COPY --from=build` lines, its ENV, ENTRYPOINT and HEALTHCHECK, and runs the binary with it.
 
