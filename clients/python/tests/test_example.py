@@ -1,5 +1,6 @@
 """`examples/eight_views.py` as a user runs it: a process of its own, in an empty folder,
-against the test server; it must leave eight PNG views there."""
+against the test server; it must leave eight PNG views there. And the READMEs' Python
+blocks, run as pasted."""
 
 from __future__ import annotations
 
@@ -8,6 +9,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
 from conftest import EXAMPLES, REPO, Server
 from PIL import Image
 
@@ -53,10 +55,19 @@ def python_blocks(markdown: str) -> list[str]:
     return blocks
 
 
-def test_the_readmes_python_runs_verbatim(server: Server, tmp_path: Path) -> None:
-    """The top-level README's Python block, as a user pastes it (only the URL is the test
-    server's), run from a folder laid out like the repository's root."""
-    [block] = python_blocks((REPO / "README.md").read_text())
+@pytest.mark.parametrize(
+    "readme, index",
+    [("README.md", 0), ("clients/python/README.md", 0), ("clients/python/README.md", 1)],
+)
+def test_the_readmes_python_runs_verbatim(
+    server: Server, tmp_path: Path, readme: str, index: int
+) -> None:
+    """The READMEs' ```python blocks (the top-level one's dozen lines, the client's quick
+    start and its async example) as a user pastes them (only the URL is the test server's),
+    run from a folder laid out like the repository's root."""
+    blocks = python_blocks((REPO / readme).read_text())
+    assert len(blocks) == (1 if readme == "README.md" else 2), f"{readme}'s Python blocks"
+    block = blocks[index]
     assert '"http://127.0.0.1:8080"' in block
     (tmp_path / "examples").symlink_to(EXAMPLES)
     script = tmp_path / "readme.py"
@@ -71,6 +82,9 @@ def test_the_readmes_python_runs_verbatim(server: Server, tmp_path: Path) -> Non
         timeout=300,
     )
     assert run.returncode == 0, run.stdout + run.stderr
-    assert "succeeded" in run.stdout, run.stdout
-    names = sorted(p.name for p in tmp_path.glob("view-*.png"))
-    assert names == [f"view-{azimuth:03d}.png" for azimuth in range(0, 360, 45)]
+    if "view-" in block:
+        names = sorted(p.name for p in tmp_path.glob("view-*.png"))
+        assert names == [f"view-{azimuth:03d}.png" for azimuth in range(0, 360, 45)]
+        assert "succeeded" in run.stdout, run.stdout
+    else:
+        assert run.stdout.strip().splitlines()[-1] == "1.0", run.stdout
