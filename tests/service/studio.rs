@@ -625,3 +625,53 @@ fn the_javascript_client_is_served_at_its_stable_path() {
     assert!(exposed.contains("retry-after"), "{exposed}");
     assert_problem(api, 401, "the API still wants the token");
 }
+
+/// The `/v1` paths a text names in string or template literals (`"/v1/x"`, `` `/v1/x/${id}` ``),
+/// each `${…}` as the document's `{id}`.
+fn client_paths(js: &str) -> std::collections::BTreeSet<String> {
+    let mut paths = std::collections::BTreeSet::new();
+    for line in
+        js.lines().filter(|l| !l.trim_start().starts_with("//") && !l.trim_start().starts_with('*'))
+    {
+        for (at, quote) in line.match_indices(['"', '`']) {
+            let rest = &line[at + quote.len()..];
+            let Some(literal) = rest.strip_prefix("/v1/").and_then(|r| r.split_once(quote)) else {
+                continue;
+            };
+            let mut path = String::from("/v1/");
+            let mut text = literal.0;
+            while let Some((head, tail)) = text.split_once("${") {
+                path.push_str(head);
+                path.push_str("{id}");
+                text = tail.split_once('}').map_or("", |(_, t)| t);
+            }
+            path.push_str(text);
+            paths.insert(path);
+        }
+    }
+    paths
+}
+
+/// The JavaScript client and `openapi.yaml` name the same `/v1` paths, both ways: the client
+/// reaches every resource the document describes and no other (the browser test
+/// `another_origins_page_uses_the_javascript_client` calls each method against the server,
+/// so a wrong method fails there). The Python client's own check is its `test_drift.py`.
+#[test]
+fn the_javascript_client_and_the_document_name_the_same_paths() {
+    let root = env!("CARGO_MANIFEST_DIR");
+    let js = std::fs::read_to_string(format!("{root}/src/service/studio/assets/api.js")).unwrap();
+    let document = std::fs::read_to_string(format!("{root}/openapi.yaml")).unwrap();
+    let documented: std::collections::BTreeSet<String> = document
+        .lines()
+        .filter_map(|l| l.strip_prefix("  /v1/")?.strip_suffix(':').map(|p| format!("/v1/{p}")))
+        .collect();
+    assert!(documented.len() >= 10, "the document's /v1 paths: {documented:?}");
+    let called = client_paths(&js);
+    assert_eq!(called, documented, "api.js's /v1 paths against openapi.yaml's");
+    // The reader itself: a template's parameter, a string, and a comment left out.
+    let sample = "// \"/v1/nothing\"\nf(`/v1/models/${id(m)}/render`, \"/v1/meshes\");";
+    assert_eq!(
+        client_paths(sample).into_iter().collect::<Vec<_>>(),
+        ["/v1/meshes", "/v1/models/{id}/render"]
+    );
+}
