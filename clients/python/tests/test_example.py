@@ -16,18 +16,24 @@ from PIL import Image
 SCRIPT = REPO / "clients" / "python" / "examples" / "eight_views.py"
 
 
-def test_the_example_writes_eight_views(server: Server, tmp_path: Path) -> None:
-    env = {**os.environ, "HP_URL": server.url, "HP_EXAMPLES": str(EXAMPLES)}
-    env.pop("HP_API_TOKEN", None)
+def run_script(script: Path, cwd: Path, **env: str) -> subprocess.CompletedProcess[str]:
+    """`python3 script` in `cwd` as a user runs it (no token: the test server has none), with
+    `env` added; it must succeed."""
+    environment = {k: v for k, v in os.environ.items() if k != "HP_API_TOKEN"} | env
     run = subprocess.run(
-        [sys.executable, str(SCRIPT)],
-        cwd=tmp_path,
-        env=env,
+        [sys.executable, str(script)],
+        cwd=cwd,
+        env=environment,
         capture_output=True,
         text=True,
         timeout=300,
     )
     assert run.returncode == 0, run.stdout + run.stderr
+    return run
+
+
+def test_the_example_writes_eight_views(server: Server, tmp_path: Path) -> None:
+    run = run_script(SCRIPT, tmp_path, HP_URL=server.url, HP_EXAMPLES=str(EXAMPLES))
     lines = run.stdout.splitlines()
     assert any(line.startswith("progress") and "running" in line for line in lines), lines
     assert any(line.startswith("end") and "succeeded" in line for line in lines), lines
@@ -72,16 +78,7 @@ def test_the_readmes_python_runs_verbatim(
     (tmp_path / "examples").symlink_to(EXAMPLES)
     script = tmp_path / "readme.py"
     script.write_text(block.replace('"http://127.0.0.1:8080"', repr(server.url)))
-    env = {k: v for k, v in os.environ.items() if k != "HP_API_TOKEN"}
-    run = subprocess.run(
-        [sys.executable, str(script)],
-        cwd=tmp_path,
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
-    assert run.returncode == 0, run.stdout + run.stderr
+    run = run_script(script, tmp_path)
     if "view-" in block:
         names = sorted(p.name for p in tmp_path.glob("view-*.png"))
         assert names == [f"view-{azimuth:03d}.png" for azimuth in range(0, 360, 45)]

@@ -14,7 +14,7 @@ from typing_extensions import Unpack
 from . import _inputs as inputs
 from ._core import Call, call, text
 from ._inputs import CameraInput, FileInput, MeshInput, SketchInput
-from .options import CameraFitOptions, RenderOptions, TrainOptions, TurntableOptions
+from .options import CameraFitOptions, RenderOptions, TrainOptions, TurntableOptions, ViewOptions
 from .resources import (
     CameraFit,
     Drawing,
@@ -213,12 +213,10 @@ def download_model(id: str) -> Call[bytes]:
     return call("downloadModel", lambda response: response.content, id=id)
 
 
-def render(id: str, format: RenderFormat, **options: Unpack[RenderOptions]) -> Call[Rendered]:
-    """A view: in the training camera (GET), or in `camera` (POST, the same parameters in
-    its JSON body)."""
+def _view(options: ViewOptions, format: str) -> dict[str, Any]:
+    """The parameters renders and turntables share, as the API names them."""
     mesh = options.get("mesh")
-    view: dict[str, Any] = {
-        "azimuth_deg": options.get("azimuth_deg"),
+    return {
         "elevation_deg": options.get("elevation_deg"),
         "mesh_id": None if mesh is None else inputs.mesh_id(mesh),
         "placement": options.get("placement"),
@@ -227,6 +225,12 @@ def render(id: str, format: RenderFormat, **options: Unpack[RenderOptions]) -> C
         "format": format,
         "scale": options.get("scale"),
     }
+
+
+def render(id: str, format: RenderFormat, **options: Unpack[RenderOptions]) -> Call[Rendered]:
+    """A view: in the training camera (GET), or in `camera` (POST, the same parameters in
+    its JSON body)."""
+    view = {"azimuth_deg": options.get("azimuth_deg"), **_view(options, format)}
     camera = options.get("camera")
     if camera is None:
         return call("renderModel", _rendered(format), id=id, query=view)
@@ -238,18 +242,11 @@ def render(id: str, format: RenderFormat, **options: Unpack[RenderOptions]) -> C
 def turntable(
     id: str, format: TurntableFormat, **options: Unpack[TurntableOptions]
 ) -> Call[Turntable | Png]:
-    mesh = options.get("mesh")
     query = {
         "azimuth_from_deg": options.get("azimuth_from_deg"),
         "azimuth_to_deg": options.get("azimuth_to_deg"),
         "azimuth_step_deg": options.get("azimuth_step_deg"),
-        "elevation_deg": options.get("elevation_deg"),
-        "mesh_id": None if mesh is None else inputs.mesh_id(mesh),
-        "placement": options.get("placement"),
-        "turn_deg": _optional(options.get("turn_deg")),
-        "layers": _optional(options.get("layers")),
-        "format": format,
-        "scale": options.get("scale"),
+        **_view(options, format),
         "frame_ms": options.get("frame_ms"),
     }
     decode: Callable[[httpx.Response], Turntable | Png]
